@@ -1,0 +1,164 @@
+# terrascene - top-level Makefile (the front door).  GPL-2.0-or-later.
+#
+#   make            library build/libterrascene.so and CLI build/terrascene
+#   make deps       install missing Debian packages (root), else print the line
+#   make test       C tests, ASan+UBSan C tests, CLI and Python/QGIS tests
+#   make test SUITE=tin   one C test suite (tests/c/test_tin.c)
+#   make test-asan  ASan+UBSan build of the C tests
+#   make bench      benchmarks (tests/bench), figures and ratios; never fails on timing
+#   make demo       runs the main job on samples/hilla into out/
+#   make install    PREFIX=/usr/local DESTDIR=
+#   make plugin-zip build/terrascene_qgis.zip
+#   make check-header, make clean
+
+PREFIX ?= /usr/local
+DESTDIR ?=
+CC ?= cc
+CXX ?= g++
+PYTHON ?= /usr/bin/python3
+SUITE ?=
+
+DEB_BUILD := build-essential pkg-config libgdal-dev libproj-dev libopenimageio-dev
+DEB_TEST  := gdal-bin python3-numpy python3-gdal python3-pytest qgis python3-qgis \
+             qgis-providers xvfb x11-apps imagemagick valgrind
+PKGS := gdal proj OpenImageIO
+
+VERSION := 0.1.0
+SOMAJOR := 0
+
+PKG_CFLAGS = $(shell pkg-config --cflags $(PKGS) 2>/dev/null)
+PKG_LIBS   = $(shell pkg-config --libs $(PKGS) 2>/dev/null)
+
+WARN := -Wall -Wextra -Wpedantic -Werror -Wshadow
+OPT ?= -O2 -g
+ARCH ?= -march=x86-64-v2
+CFLAGS_ALL = -std=c11 -D_POSIX_C_SOURCE=200809L $(OPT) $(ARCH) -fPIC -pthread $(WARN) \
+             -fvisibility=hidden -DTRS_BUILDING -Icore/include -Icore/src $(PKG_CFLAGS)
+CXXFLAGS_ALL = -std=c++17 $(OPT) $(ARCH) -fPIC -Wall -Wextra -Wpedantic -Werror \
+             -fvisibility=hidden -DTRS_BUILDING -Icore/include -Icore/src $(PKG_CFLAGS)
+LDLIBS_ALL = $(PKG_LIBS) -lstdc++ -lm -pthread
+
+B := build
+LIB_C   := $(sort $(wildcard core/src/*.c))
+LIB_CXX := core/src/io_image.cpp
+CLI_C   := $(sort $(wildcard core/cli/*.c))
+TEST_C  := $(sort $(wildcard tests/c/test_*.c))
+BENCH_C := $(sort $(wildcard tests/bench/bench_*.c))
+
+LIB_O  := $(LIB_C:core/src/%.c=$(B)/obj/%.o) $(LIB_CXX:core/src/%.cpp=$(B)/obj/%.o)
+CLI_O  := $(CLI_C:core/cli/%.c=$(B)/obj/cli/%.o)
+TESTS  := $(TEST_C:tests/c/%.c=$(B)/tests/%)
+BENCHES:= $(BENCH_C:tests/bench/%.c=$(B)/bench/%)
+
+SO      := $(B)/libterrascene.so.$(VERSION)
+AR_LIB  := $(B)/libterrascene.a
+
+.PHONY: all deps test test-c test-asan test-cli test-python test-plugin bench demo install \
+        plugin-zip check-header clean check-deps
+.DEFAULT_GOAL := all
+
+all: check-deps $(B)/libterrascene.so $(B)/terrascene
+
+# ---- dependencies -------------------------------------------------------
+check-deps:
+	@pkg-config --exists $(PKGS) || { echo "terrascene: missing build dependencies ($(PKGS)); run 'make deps'" >&2; \
+	  $(MAKE) --no-print-directory deps; }
+
+deps:
+	@sh tests/tools/deps.sh $(DEB_BUILD) $(DEB_TEST)
+
+# ---- library ------------------------------------------------------------
+$(B)/obj/%.o: core/src/%.c core/include/terrascene.h $(wildcard core/src/*.h)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_ALL) -c $< -o $@
+
+$(B)/obj/%.o: core/src/%.cpp core/include/terrascene.h $(wildcard core/src/*.h)
+	@mkdir -p $(dir $@)
+	$(CXX) $(CXXFLAGS_ALL) -c $< -o $@
+
+$(SO): $(LIB_O)
+	$(CC) -shared -Wl,-soname,libterrascene.so.$(SOMAJOR) -Wl,--no-undefined -o $@ $(LIB_O) $(LDLIBS_ALL)
+
+$(B)/libterrascene.so.$(SOMAJOR): $(SO)
+	ln -sf libterrascene.so.$(VERSION) $@
+$(B)/libterrascene.so: $(B)/libterrascene.so.$(SOMAJOR)
+	ln -sf libterrascene.so.$(SOMAJOR) $@
+
+$(AR_LIB): $(LIB_O)
+	rm -f $@ && ar rcs $@ $(LIB_O)
+
+# ---- CLI (links the static archive: it uses the io_ internals) -----------
+$(B)/obj/cli/%.o: core/cli/%.c core/include/terrascene.h $(wildcard core/cli/*.h) $(wildcard core/src/*.h)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_ALL) -Icore/cli -c $< -o $@
+
+$(B)/terrascene: $(CLI_O) $(AR_LIB)
+	$(CC) -o $@ $(CLI_O) $(AR_LIB) $(LDLIBS_ALL)
+
+# ---- C tests --------------------------------------------------------------
+TEST_SUPPORT := $(wildcard tests/c/support_*.c)
+$(B)/tests/%: tests/c/%.c tests/c/tcheck.h $(TEST_SUPPORT) $(AR_LIB)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_ALL) -Itests/c -o $@ $< $(TEST_SUPPORT) $(AR_LIB) $(LDLIBS_ALL)
+
+ifeq ($(SUITE),)
+RUN_TESTS := $(TESTS)
+else
+RUN_TESTS := $(B)/tests/test_$(SUITE)
+endif
+
+test-c: all $(RUN_TESTS)
+	@sh tests/tools/run_c_tests.sh $(RUN_TESTS)
+
+test-asan:
+	$(MAKE) --no-print-directory B=build/asan OPT="-O1 -g -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all" \
+	  LDLIBS_ALL="$(LDLIBS_ALL) -fsanitize=address,undefined" SUITE=$(SUITE) ASAN=1 test-c
+
+test-cli: all
+	$(PYTHON) -m pytest -q -p no:cacheprovider tests/cli
+
+test-python: all
+	$(PYTHON) -m pytest -q -p no:cacheprovider tests/python
+
+test-plugin: all
+	@sh tests/tools/run_plugin_tests.sh
+
+ifeq ($(SUITE),)
+test: test-c test-asan test-cli test-python test-plugin
+else
+test: test-c
+endif
+
+# ---- benchmarks -------------------------------------------------------------
+$(B)/bench/%: tests/bench/%.c $(AR_LIB)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_ALL) -O3 -Itests/c -o $@ $< $(AR_LIB) $(LDLIBS_ALL)
+
+bench: all $(BENCHES)
+	@for b in $(BENCHES); do echo "== $$b"; $$b || echo "(benchmark $$b exited $$?)"; done
+
+# ---- demo -------------------------------------------------------------------
+demo: all
+	@sh tests/tools/demo.sh
+
+# ---- install ----------------------------------------------------------------
+install: all
+	install -d $(DESTDIR)$(PREFIX)/include $(DESTDIR)$(PREFIX)/lib/pkgconfig $(DESTDIR)$(PREFIX)/bin
+	install -m 644 core/include/terrascene.h $(DESTDIR)$(PREFIX)/include/terrascene.h
+	install -m 755 $(SO) $(DESTDIR)$(PREFIX)/lib/libterrascene.so.$(VERSION)
+	ln -sf libterrascene.so.$(VERSION) $(DESTDIR)$(PREFIX)/lib/libterrascene.so.$(SOMAJOR)
+	ln -sf libterrascene.so.$(SOMAJOR) $(DESTDIR)$(PREFIX)/lib/libterrascene.so
+	install -m 755 $(B)/terrascene $(DESTDIR)$(PREFIX)/bin/terrascene
+	sed -e 's|@PREFIX@|$(PREFIX)|g' -e 's|@VERSION@|$(VERSION)|g' core/terrascene.pc.in \
+	  > $(DESTDIR)$(PREFIX)/lib/pkgconfig/terrascene.pc
+
+# ---- plugin zip ---------------------------------------------------------------
+plugin-zip: all
+	@sh tests/tools/plugin_zip.sh
+
+check-header:
+	$(CC) -std=c11 $(WARN) -fsyntax-only -x c core/include/terrascene.h
+	$(CXX) -std=c++17 -Wall -Wextra -Werror -fsyntax-only -x c++ core/include/terrascene.h
+
+clean:
+	rm -rf build out tests/scratch

@@ -1,0 +1,61 @@
+/* cli.h - shared pieces of the terrascene command-line tool.
+ * GPL-2.0-or-later.
+ *
+ * Each command lives in cmd_<name>.c and has the signature
+ *   int cmd_<name>(int argc, char **argv);   (argv[0] is the command name)
+ * returning the process exit status (0 ok, 1 failure, 2 usage error).
+ * JSON goes to stdout as one object; messages go to stderr. */
+#ifndef TRS_CLI_H
+#define TRS_CLI_H
+
+#include "terrascene.h"
+#include <stdio.h>
+
+/* Common input options (cli_common.c parses them; see cli_input_help). */
+typedef struct cli_inputs {
+    const char *parcels;     /* --parcels PATH[:LAYER] */
+    const char *veg;         /* --veg corn,wheat,barley,unused */
+    const char *elevation;   /* --elevation PATH[:LAYER] (points, TIN layer or DEM raster) */
+    const char *z_field;     /* --z-field NAME */
+    const char *textures;    /* --textures PATH[:LAYER] */
+    const char *crs;         /* --crs EPSG:n */
+    const char *assume_crs;  /* --assume-crs EPSG:n */
+    double z_scale;          /* --z-scale */
+    const char *unused_type; /* --unused-type NAME (default unused) */
+    const char *texture_field; /* --texture-field NAME (default Texture_image) */
+    int quiet;               /* --quiet: no progress on stderr */
+    int threads;             /* --threads N (0 = all cores) */
+} cli_inputs;
+
+void cli_inputs_init(cli_inputs *in);
+/** If argv[*i] is a common input option, consume it (and its value), advance
+ *  *i past it and return 1; return 0 if not one; -1 on a bad value (message
+ *  printed). */
+int cli_parse_input_option(cli_inputs *in, int argc, char **argv, int *i);
+/** Help text of the common input options (for each command's --help). */
+const char *cli_input_help(void);
+
+/* What cli_load_scene must load besides the parcels. */
+#define CLI_NEED_ELEVATION 1u
+#define CLI_NEED_TEXTURES 2u
+
+/** Read the inputs named in @p in from files (GDAL/OGR) into a new scene.
+ *  On failure prints "terrascene: <message>" to stderr and returns non-zero. */
+int cli_load_scene(trs_ctx *ctx, const cli_inputs *in, unsigned need, trs_scene **out);
+
+/** Print "terrascene COMMAND: message" to stderr (printf-style). */
+void cli_error(const char *cmd, const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 2, 3)))
+#endif
+    ;
+/** A progress callback printing to stderr (unless quiet). */
+int cli_progress(double fraction, const char *stage, void *user);
+/** A warning sink printing "terrascene: warning: ..." to stderr. */
+void cli_log(const char *msg, void *user);
+
+/** JSON helpers: write a string with escapes, a double (null for NaN/inf). */
+void cli_json_str(FILE *f, const char *s);
+void cli_json_num(FILE *f, double v);
+
+#endif

@@ -1,0 +1,89 @@
+/* alloc.c - the one allocator wrapper of the core.
+ *
+ * Every allocation goes through trs_malloc & co so tests can make the n-th
+ * allocation fail (trs_debug_fail_alloc_after) and prove that every error
+ * path frees what it took.  The failure counter is thread-local: it is the
+ * only mutable static state of the library and is used by tests only.
+ * GPL-2.0-or-later. */
+#include "trs_internal.h"
+
+#include <stdlib.h>
+#include <string.h>
+
+static _Thread_local long fail_countdown = -1; /* <0: disarmed */
+static _Thread_local long alloc_count = 0;
+
+static int should_fail(void)
+{
+    alloc_count++;
+    if (fail_countdown < 0)
+        return 0;
+    if (fail_countdown == 0) {
+        fail_countdown = -1;
+        return 1;
+    }
+    fail_countdown--;
+    return 0;
+}
+
+TRS_API long trs_debug_fail_alloc_after(long n)
+{
+    long c = alloc_count;
+    alloc_count = 0;
+    fail_countdown = n < 0 ? -1 : n;
+    return c;
+}
+
+void *trs_malloc(size_t size)
+{
+    if (should_fail())
+        return NULL;
+    return malloc(size ? size : 1);
+}
+
+void *trs_calloc(size_t count, size_t size)
+{
+    if (should_fail())
+        return NULL;
+    if (count == 0 || size == 0)
+        return calloc(1, 1);
+    return calloc(count, size);
+}
+
+void *trs_mallocarray(size_t count, size_t size)
+{
+    if (size && count > SIZE_MAX / size)
+        return NULL;
+    return trs_malloc(count * size);
+}
+
+void *trs_realloc(void *ptr, size_t size)
+{
+    if (should_fail())
+        return NULL;
+    return realloc(ptr, size ? size : 1);
+}
+
+void *trs_reallocarray(void *ptr, size_t count, size_t size)
+{
+    if (size && count > SIZE_MAX / size)
+        return NULL;
+    return trs_realloc(ptr, count * size);
+}
+
+char *trs_strdup(const char *s)
+{
+    size_t n;
+    char *d;
+    if (!s)
+        return NULL;
+    n = strlen(s) + 1;
+    d = trs_malloc(n);
+    if (d)
+        memcpy(d, s, n);
+    return d;
+}
+
+void trs_mfree(void *ptr) { free(ptr); }
+
+TRS_API void trs_free(void *ptr) { free(ptr); }

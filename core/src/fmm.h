@@ -1,0 +1,22 @@
+/* fmm.h - geodesic distances by fast marching on triangulated domains
+ * (Kimmel & Sethian 1998), fmm.c.  Plain arrays.  GPL-2.0-or-later. */
+#ifndef TRS_FMM_H
+#define TRS_FMM_H
+
+#include "trs_internal.h"
+
+/** Immutable mesh connectivity prepared once for many fast-marching runs
+ *  (vertex -> incident triangles, edge lengths...).  Thread-safe to share
+ *  between concurrent fmm_run calls. */
+typedef struct fmm_mesh fmm_mesh;
+
+int fmm_mesh_create(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int32_t *tri,
+                    fmm_mesh **out);
+void fmm_mesh_destroy(fmm_mesh *m);
+
+/** Distances from @p nsrc sources, row s of @p dist (nv doubles) from
+ *  src[s]; sources spread over @p nthreads threads.  +inf unreachable. */
+int fmm_distances(trs_ctx *ctx, const fmm_mesh *m, size_t nsrc, const int32_t *src,
+                  double *dist, int nthreads, trs_progress *prog);
+
+#endif

@@ -1,0 +1,42 @@
+/* io.h - the edges to GDAL/OGR, PROJ and OpenImageIO (io_*.c, io_image.cpp).
+ * Only these files include foreign headers; they turn foreign errors into
+ * trs status codes with the foreign message appended.  GPL-2.0-or-later. */
+#ifndef TRS_IO_H
+#define TRS_IO_H
+
+#include "trs_internal.h"
+#include "texture.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* ---- io_image.cpp (OpenImageIO) ---- */
+/** Read PNG/JPEG/TIFF/... into RGBA8 (grey/RGB expanded, alpha 255 when
+ *  absent, 16-bit/float converted).  TRS_ERR_IO naming the file. */
+int io_image_read(trs_ctx *ctx, const char *path, trs_image *out);
+/** Write w x h pixels of @p channels (1, 3 or 4) 8-bit channels, format by
+ *  extension (.png .jpg .jpeg .tif .tiff .exr ...).  TRS_ERR_IO. */
+int io_image_write(trs_ctx *ctx, const char *path, int w, int h, int channels,
+                   const uint8_t *pixels, size_t row_stride);
+
+/* ---- io_crs.c (PROJ) ---- */
+/** Canonical name of a CRS text ("EPSG:n" when identifiable, else WKT2),
+ *  its kind and unit: *projected = 1 for projected CRSs, *metres = 1 if its
+ *  linear unit is the metre.  Malloc'd (trs_mfree). */
+int io_crs_describe(trs_ctx *ctx, const char *crs, char **canonical, int *projected,
+                    int *metres);
+/** The UTM zone CRS ("EPSG:326zz" / "EPSG:327zz") for a lon/lat. */
+int io_crs_utm_for(trs_ctx *ctx, double lon, double lat, char *buf, size_t bufsize);
+/** Transform n points in place (x,y pairs at xy[2i], xy[2i+1]) from @p src
+ *  to @p dst, both as accepted by PROJ; axis order is always x=east/lon,
+ *  y=north/lat (traditional GIS order). */
+int io_crs_transform(trs_ctx *ctx, const char *src, const char *dst, size_t n, double *xy,
+                     size_t stride_doubles);
+/** Release the context's PROJ context (called by trs_ctx_destroy). */
+void io_crs_ctx_release(trs_ctx *ctx);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

@@ -1,0 +1,84 @@
+/* scene.h - the private layout of trs_scene, shared by the modules that
+ * fill it (api.c/scene.c inputs, select.c, tin.c glue, flatten.c glue,
+ * render glue).  GPL-2.0-or-later. */
+#ifndef TRS_SCENE_H
+#define TRS_SCENE_H
+
+#include "trs_internal.h"
+#include "tin.h"
+#include "texture.h"
+
+struct flat_result; /* flatten.h */
+struct render_cache; /* raycast.h */
+
+/* Elevation given as a DEM raster (trs_scene_add_dem), kept for bilinear
+ * sampling of Z at mesh vertices. */
+typedef struct scene_dem {
+    size_t w, h;
+    float *z;          /* w*h, NaN = missing, already z_scaled */
+    double gt[6];      /* geotransform in the working CRS, relative to origin */
+    int transformed;   /* non-zero if the DEM's CRS differed (then points only) */
+    size_t max_vertices;
+} scene_dem;
+
+struct trs_scene {
+    trs_scene_opts opts;       /* copied strings below */
+    char *opt_working_crs, *opt_assume_crs;
+
+    /* working CRS: canonical text ("EPSG:32638" or WKT) */
+    char *crs;
+    int have_crs;
+    double origin[3];          /* local origin in the working CRS (z = 0) */
+
+    /* parcels (input order) */
+    size_t nparcels;
+    int64_t *fid;
+    size_t nveg;
+    char **veg_names;
+    double *areas;             /* nparcels * nveg, NaN = NULL */
+    /* parcel geometry: rings relative to origin, not closed (last != first) */
+    size_t nrings;
+    size_t *ring_off;          /* nrings + 1, into ring_xy (points) */
+    double *ring_xy;           /* 2 per ring vertex */
+    double *ring_z;            /* 1 per ring vertex, NaN if the WKB had no Z */
+    int32_t *ring_parcel;      /* parcel index of each ring */
+    int32_t *ring_part;        /* part (polygon) index within its parcel */
+    uint8_t *ring_hole;        /* 1 for inner rings */
+    size_t nparts;
+    double pextent[4];         /* parcels' extent, working CRS (absolute) */
+
+    /* elevation points, relative to origin, z in metres */
+    size_t npoints, cap_points;
+    double *pts;               /* 3 per point */
+    /* existing TIN triangles given as elevation (9 doubles each, relative) */
+    size_t ntin_in;
+    double *tin_in;
+    scene_dem *dem;
+
+    /* texture table */
+    size_t ntex;
+    int64_t *tex_id;
+    char **tex_veg;
+    char **tex_path;
+    trs_image *tex_img;        /* ntex; .rgba NULL until loaded */
+
+    /* selection */
+    int selected;
+    int32_t *parcel_tex;       /* texture row per parcel */
+    int32_t *parcel_veg;       /* vegetation field per parcel, -1 = unused type */
+    char *unused_type;
+
+    /* derived stages */
+    tin_mesh *tin;             /* NULL until built */
+    int64_t *tri_fid;          /* per TIN triangle */
+    struct flat_result *uv[2]; /* per enum trs_mapping, NULL until flattened */
+    struct render_cache *rcache;
+
+    int from_mesh;             /* created by trs_scene_create_from_mesh */
+};
+
+/* Drop derived stages from @p stage on (0 = selection, 1 = tin, 2 = uv,
+ * 3 = render cache). */
+void scene_drop_derived(trs_scene *s, int stage);
+
+#endif
