@@ -77,7 +77,7 @@ $(B)/obj/%.o: core/src/%.cpp core/include/terrascene.h $(wildcard core/src/*.h)
 	$(CXX) $(CXXFLAGS_ALL) -c $< -o $@
 
 $(SO): $(LIB_O)
-	$(CC) -shared -Wl,-soname,libterrascene.so.$(SOMAJOR) -Wl,--no-undefined -o $@ $(LIB_O) $(LDLIBS_ALL)
+	$(CC) -shared -Wl,-soname,libterrascene.so.$(SOMAJOR) -Wl,--no-undefined -Wl,--version-script=core/terrascene.map -o $@ $(LIB_O) $(LDLIBS_ALL)
 
 $(B)/libterrascene.so.$(SOMAJOR): $(SO)
 	ln -sf libterrascene.so.$(VERSION) $@
