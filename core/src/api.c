@@ -5,6 +5,7 @@
 #include "io.h"
 
 #include <math.h>
+#include <stdio.h>
 #include <string.h>
 
 /** Default memory budget for one dense matrix (bytes). */
@@ -63,5 +64,736 @@ TRS_API int trs_ctx_set_log(trs_ctx *ctx, trs_log_fn fn, void *user)
         return TRS_ERR_MISUSE;
     ctx->log = fn;
     ctx->log_user = user;
+    return TRS_OK;
+}
+
+/* ======================================================================
+ * Scene inputs
+ * ==================================================================== */
+#include "scene.h"
+
+#include <stdlib.h>
+
+/** Largest accepted number of parcels / points / texture rows (guards
+ *  against garbage counts; ~2^31 keeps int32 indices valid). */
+#define TRS_MAX_ITEMS ((size_t)INT32_MAX - 1)
+
+TRS_API void trs_scene_opts_init(trs_scene_opts *opts)
+{
+    if (!opts)
+        return;
+    memset(opts, 0, sizeof *opts);
+    opts->z_scale = 1.0;
+}
+
+TRS_API int trs_scene_create(trs_ctx *ctx, const trs_scene_opts *opts, trs_scene **out)
+{
+    trs_scene *s;
+    trs_scene_opts def;
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (!out)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_create: out is NULL");
+    *out = NULL;
+    if (!opts) {
+        trs_scene_opts_init(&def);
+        opts = &def;
+    }
+    if (!isfinite(opts->z_scale) || opts->z_scale <= 0)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_create: z_scale must be a positive number, got %g",
+                       opts->z_scale);
+    s = trs_calloc(1, sizeof *s);
+    if (!s)
+        return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_create: out of memory");
+    s->opts = *opts;
+    if (opts->working_crs) {
+        int proj = 0, metres = 0, rc;
+        char *canon = NULL;
+        rc = io_crs_describe(ctx, opts->working_crs, &canon, &proj, &metres);
+        if (rc != TRS_OK) {
+            trs_scene_destroy(s);
+            return rc;
+        }
+        if (!proj || !metres) {
+            trs_mfree(canon);
+            trs_scene_destroy(s);
+            return trs_err(ctx, TRS_ERR_CRS, "working CRS '%s' is not a projected CRS in metres",
+                           opts->working_crs);
+        }
+        s->opt_working_crs = canon;
+    }
+    if (opts->assume_crs) {
+        int proj = 0, metres = 0, rc;
+        char *canon = NULL;
+        rc = io_crs_describe(ctx, opts->assume_crs, &canon, &proj, &metres);
+        if (rc != TRS_OK) {
+            trs_scene_destroy(s);
+            return rc;
+        }
+        s->opt_assume_crs = canon;
+    }
+    s->opts.working_crs = s->opt_working_crs;
+    s->opts.assume_crs = s->opt_assume_crs;
+    *out = s;
+    return TRS_OK;
+}
+
+/* Resolves an input layer's CRS: its own, else the assumed one, else error. */
+static int input_crs(trs_ctx *ctx, const trs_scene *s, const char *crs, const char *what,
+                     const char **use)
+{
+    if (crs && *crs) {
+        *use = crs;
+        return TRS_OK;
+    }
+    if (s->opt_assume_crs) {
+        *use = s->opt_assume_crs;
+        return TRS_OK;
+    }
+    return trs_err(ctx, TRS_ERR_CRS, "the %s have no CRS; say which it is (--assume-crs EPSG:n)", what);
+}
+
+/* Transforms xy pairs (stride in doubles) from @p src into the working CRS
+ * when they differ. */
+static int to_working(trs_ctx *ctx, const trs_scene *s, const char *src, size_t n, double *xy,
+                      size_t stride, const char *what)
+{
+    char *canon = NULL;
+    int proj, metres, rc, same;
+    rc = io_crs_describe(ctx, src, &canon, &proj, &metres);
+    if (rc != TRS_OK) {
+        trs_err_append(ctx, " (CRS of the %s)", what);
+        return rc;
+    }
+    same = strcmp(canon, s->crs) == 0;
+    trs_mfree(canon);
+    if (same)
+        return TRS_OK;
+    rc = io_crs_transform(ctx, src, s->crs, n, xy, stride);
+    if (rc != TRS_OK)
+        trs_err_append(ctx, " (reprojecting the %s)", what);
+    return rc;
+}
+
+static int cmp_i64(const void *a, const void *b)
+{
+    int64_t x = *(const int64_t *)a, y = *(const int64_t *)b;
+    return (x > y) - (x < y);
+}
+
+TRS_API int trs_scene_add_parcels_wkb(trs_ctx *ctx, trs_scene *s, const char *crs, size_t n,
+                                      const unsigned char *const *wkb, const size_t *wkb_size,
+                                      const int64_t *fid, size_t nveg,
+                                      const char *const *veg_names, const double *areas,
+                                      size_t row_stride)
+{
+    const char *src = NULL;
+    size_t i, j, npts;
+    int rc;
+    int64_t *sorted;
+    double ext[4] = {INFINITY, INFINITY, -INFINITY, -INFINITY};
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (!s || !wkb || !wkb_size || !fid || !veg_names || !areas)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_add_parcels_wkb: NULL argument");
+    if (s->nparcels || s->from_mesh)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_add_parcels_wkb: the scene already has parcels");
+    if (n == 0)
+        return trs_err(ctx, TRS_ERR_INPUT, "the parcel layer has no features");
+    if (n > TRS_MAX_ITEMS || nveg == 0 || nveg > 4096)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_add_parcels_wkb: bad count (n=%zu, nveg=%zu)", n, nveg);
+    if (row_stride < nveg * sizeof(double) || row_stride % sizeof(double))
+        return trs_err(ctx, TRS_ERR_MISUSE,
+                       "trs_scene_add_parcels_wkb: row_stride %zu must be a multiple of 8 and >= %zu",
+                       row_stride, nveg * sizeof(double));
+    for (j = 0; j < nveg; j++) {
+        size_t k;
+        if (!veg_names[j] || !*veg_names[j])
+            return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_add_parcels_wkb: vegetation name %zu is empty", j);
+        for (k = 0; k < j; k++)
+            if (!strcmp(veg_names[j], veg_names[k]))
+                return trs_err(ctx, TRS_ERR_INPUT, "vegetation field '%s' is given twice", veg_names[j]);
+    }
+    for (i = 0; i < n; i++)
+        if (!wkb[i] || wkb_size[i] == 0)
+            return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: empty geometry", (long long)fid[i]);
+    rc = input_crs(ctx, s, crs, "parcels", &src);
+    if (rc != TRS_OK)
+        return rc;
+
+    /* values */
+    for (i = 0; i < n; i++) {
+        const double *row = (const double *)(const void *)((const char *)areas + i * row_stride);
+        for (j = 0; j < nveg; j++)
+            if (isinf(row[j]) || row[j] < 0)
+                return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: field '%s' has %s area %g",
+                               (long long)fid[i], veg_names[j], isinf(row[j]) ? "an infinite" : "a negative",
+                               row[j]);
+    }
+    /* unique fids */
+    sorted = trs_mallocarray(n, sizeof *sorted);
+    if (!sorted)
+        return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_add_parcels_wkb: out of memory");
+    memcpy(sorted, fid, n * sizeof *sorted);
+    qsort(sorted, n, sizeof *sorted, cmp_i64);
+    for (i = 1; i < n; i++)
+        if (sorted[i] == sorted[i - 1]) {
+            long long d = (long long)sorted[i];
+            trs_mfree(sorted);
+            return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld appears twice", d);
+        }
+    trs_mfree(sorted);
+
+    s->fid = trs_mallocarray(n, sizeof *s->fid);
+    s->areas = trs_mallocarray(n * nveg, sizeof *s->areas);
+    s->veg_names = trs_calloc(nveg, sizeof *s->veg_names);
+    if (!s->fid || !s->areas || !s->veg_names)
+        goto nomem;
+    s->nveg = nveg;
+    for (j = 0; j < nveg; j++)
+        if (!(s->veg_names[j] = trs_strdup(veg_names[j])))
+            goto nomem;
+    for (i = 0; i < n; i++) {
+        const double *row = (const double *)(const void *)((const char *)areas + i * row_stride);
+        s->fid[i] = fid[i];
+        memcpy(s->areas + i * nveg, row, nveg * sizeof(double));
+    }
+    for (i = 0; i < n; i++) {
+        rc = scene_parse_wkb(ctx, s, (int32_t)i, fid[i], wkb[i], wkb_size[i]);
+        if (rc != TRS_OK)
+            goto fail;
+    }
+    npts = s->ring_off[s->nrings];
+
+    /* working CRS */
+    {
+        char *canon = NULL;
+        int proj = 0, metres = 0;
+        rc = io_crs_describe(ctx, src, &canon, &proj, &metres);
+        if (rc != TRS_OK) {
+            trs_err_append(ctx, " (CRS of the parcels)");
+            goto fail;
+        }
+        if (s->opt_working_crs) {
+            trs_mfree(canon);
+            s->crs = trs_strdup(s->opt_working_crs);
+        } else if (proj && metres) {
+            s->crs = canon;
+        } else {
+            /* centre of the data in lon/lat -> UTM zone */
+            double c[2] = {0, 0}, lo[2] = {INFINITY, INFINITY}, hi[2] = {-INFINITY, -INFINITY};
+            char utm[32];
+            trs_mfree(canon);
+            for (i = 0; i < npts; i++) {
+                lo[0] = fmin(lo[0], s->ring_xy[2 * i]);
+                lo[1] = fmin(lo[1], s->ring_xy[2 * i + 1]);
+                hi[0] = fmax(hi[0], s->ring_xy[2 * i]);
+                hi[1] = fmax(hi[1], s->ring_xy[2 * i + 1]);
+            }
+            c[0] = 0.5 * (lo[0] + hi[0]);
+            c[1] = 0.5 * (lo[1] + hi[1]);
+            rc = io_crs_transform(ctx, src, "EPSG:4326", 1, c, 2);
+            if (rc == TRS_OK)
+                rc = io_crs_utm_for(ctx, c[0], c[1], utm, sizeof utm);
+            if (rc != TRS_OK)
+                goto fail;
+            s->crs = trs_strdup(utm);
+        }
+        if (!s->crs)
+            goto nomem;
+        s->have_crs = 1;
+    }
+    rc = to_working(ctx, s, src, npts, s->ring_xy, 2, "parcels");
+    if (rc != TRS_OK)
+        goto fail;
+    for (i = 0; i < npts; i++) {
+        ext[0] = fmin(ext[0], s->ring_xy[2 * i]);
+        ext[1] = fmin(ext[1], s->ring_xy[2 * i + 1]);
+        ext[2] = fmax(ext[2], s->ring_xy[2 * i]);
+        ext[3] = fmax(ext[3], s->ring_xy[2 * i + 1]);
+        if (!isnan(s->ring_z[i]))
+            s->ring_z[i] *= s->opts.z_scale;
+    }
+    memcpy(s->pextent, ext, sizeof ext);
+    /* local origin: centre of the parcels' extent, rounded to the metre */
+    s->origin[0] = floor(0.5 * (ext[0] + ext[2]) + 0.5);
+    s->origin[1] = floor(0.5 * (ext[1] + ext[3]) + 0.5);
+    s->origin[2] = 0;
+    for (i = 0; i < npts; i++) {
+        s->ring_xy[2 * i] -= s->origin[0];
+        s->ring_xy[2 * i + 1] -= s->origin[1];
+    }
+    s->nparcels = n;
+    scene_drop_derived(s, 0);
+    return TRS_OK;
+nomem:
+    rc = trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_add_parcels_wkb: out of memory");
+fail:
+    /* leave the scene as it was: no parcels */
+    trs_mfree(s->fid);
+    trs_mfree(s->areas);
+    if (s->veg_names)
+        for (j = 0; j < nveg; j++)
+            trs_mfree(s->veg_names[j]);
+    trs_mfree(s->veg_names);
+    trs_mfree(s->crs);
+    s->fid = NULL;
+    s->areas = NULL;
+    s->veg_names = NULL;
+    s->crs = NULL;
+    s->have_crs = 0;
+    s->nveg = 0;
+    s->nrings = 0;
+    s->nparts = 0;
+    return rc;
+}
+
+/* Copies n xyz points (byte stride) into a new array, transformed into the
+ * working CRS and made relative to the origin; z scaled. */
+static int import_xyz(trs_ctx *ctx, trs_scene *s, const char *crs, size_t n, const double *xyz,
+                      size_t stride, size_t per_item, const char *what, double **out)
+{
+    const char *src = NULL;
+    double *p;
+    size_t i, k;
+    int rc;
+    *out = NULL;
+    rc = input_crs(ctx, s, crs, what, &src);
+    if (rc != TRS_OK)
+        return rc;
+    p = trs_mallocarray(n * per_item, 3 * sizeof(double));
+    if (!p)
+        return trs_err(ctx, TRS_ERR_NOMEM, "out of memory copying %zu %s", n, what);
+    for (i = 0; i < n; i++) {
+        const double *q = (const double *)(const void *)((const char *)xyz + i * stride);
+        for (k = 0; k < 3 * per_item; k++) {
+            if (!isfinite(q[k])) {
+                trs_mfree(p);
+                return trs_err(ctx, TRS_ERR_INPUT, "%s: item %zu has a %s coordinate (%s)", what, i,
+                               isnan(q[k]) ? "NaN" : "infinite", (k % 3) == 2 ? "z" : (k % 3) ? "y" : "x");
+            }
+            p[3 * i * per_item + k] = q[k];
+        }
+    }
+    rc = to_working(ctx, s, src, n * per_item, p, 3, what);
+    if (rc != TRS_OK) {
+        trs_mfree(p);
+        return rc;
+    }
+    for (i = 0; i < n * per_item; i++) {
+        p[3 * i] -= s->origin[0];
+        p[3 * i + 1] -= s->origin[1];
+        p[3 * i + 2] *= s->opts.z_scale;
+    }
+    *out = p;
+    return TRS_OK;
+}
+
+TRS_API int trs_scene_add_points(trs_ctx *ctx, trs_scene *s, const char *crs, size_t n,
+                                 const double *xyz, size_t stride)
+{
+    double *p;
+    int rc;
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (!s || (!xyz && n))
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_add_points: NULL argument");
+    if (!s->have_crs)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_add_points: add the parcels first (they fix the working CRS)");
+    if (stride < 3 * sizeof(double) || n > TRS_MAX_ITEMS - s->npoints)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_add_points: bad stride %zu or count %zu", stride, n);
+    if (n == 0)
+        return TRS_OK;
+    rc = import_xyz(ctx, s, crs, n, xyz, stride, 1, "elevation points", &p);
+    if (rc != TRS_OK)
+        return rc;
+    if (s->npoints + n > s->cap_points) {
+        size_t c = s->cap_points ? s->cap_points : 1024;
+        double *q;
+        while (c < s->npoints + n)
+            c *= 2;
+        q = trs_reallocarray(s->pts, c, 3 * sizeof(double));
+        if (!q) {
+            trs_mfree(p);
+            return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_add_points: out of memory");
+        }
+        s->pts = q;
+        s->cap_points = c;
+    }
+    memcpy(s->pts + 3 * s->npoints, p, n * 3 * sizeof(double));
+    s->npoints += n;
+    trs_mfree(p);
+    scene_drop_derived(s, 1);
+    return TRS_OK;
+}
+
+TRS_API int trs_scene_add_tin_triangles(trs_ctx *ctx, trs_scene *s, const char *crs, size_t n,
+                                        const double *xyz, size_t stride)
+{
+    double *p, *q;
+    int rc;
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (!s || (!xyz && n))
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_add_tin_triangles: NULL argument");
+    if (!s->have_crs)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_add_tin_triangles: add the parcels first");
+    if (stride < 9 * sizeof(double) || n > TRS_MAX_ITEMS / 3 - s->ntin_in)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_add_tin_triangles: bad stride %zu or count %zu", stride, n);
+    if (n == 0)
+        return TRS_OK;
+    rc = import_xyz(ctx, s, crs, n, xyz, stride, 3, "TIN triangles", &p);
+    if (rc != TRS_OK)
+        return rc;
+    q = trs_reallocarray(s->tin_in, s->ntin_in + n, 9 * sizeof(double));
+    if (!q) {
+        trs_mfree(p);
+        return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_add_tin_triangles: out of memory");
+    }
+    s->tin_in = q;
+    memcpy(s->tin_in + 9 * s->ntin_in, p, n * 9 * sizeof(double));
+    s->ntin_in += n;
+    trs_mfree(p);
+    scene_drop_derived(s, 1);
+    return TRS_OK;
+}
+
+TRS_API int trs_scene_add_dem(trs_ctx *ctx, trs_scene *s, const char *crs, size_t w, size_t h,
+                              const float *z, size_t row_stride, const double gt[6], double nodata,
+                              size_t max_vertices)
+{
+    const char *src = NULL;
+    char *canon = NULL;
+    int rc, proj, metres, same;
+    size_t r, c;
+    scene_dem *d;
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (!s || !z || !gt)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_add_dem: NULL argument");
+    if (!s->have_crs)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_add_dem: add the parcels first");
+    if (w < 2 || h < 2 || w > 65536 || h > 65536 || row_stride < w * sizeof(float))
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_add_dem: bad size %zux%zu or stride %zu", w, h, row_stride);
+    if (s->dem)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_add_dem: the scene already has a DEM");
+    rc = input_crs(ctx, s, crs, "DEM", &src);
+    if (rc != TRS_OK)
+        return rc;
+    rc = io_crs_describe(ctx, src, &canon, &proj, &metres);
+    if (rc != TRS_OK)
+        return rc;
+    same = !strcmp(canon, s->crs);
+    trs_mfree(canon);
+    if (!same) {
+        /* A DEM in another CRS becomes elevation points (its cell centres,
+         * thinned to the vertex budget), reprojected like any points. */
+        size_t budget = max_vertices ? max_vertices : 250000, step = 1, cnt = 0;
+        double *pts;
+        while ((w / step) * (h / step) > budget)
+            step++;
+        pts = trs_mallocarray(((w + step - 1) / step) * ((h + step - 1) / step), 3 * sizeof(double));
+        if (!pts)
+            return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_add_dem: out of memory");
+        for (r = 0; r < h; r += step)
+            for (c = 0; c < w; c += step) {
+                float v = ((const float *)(const void *)((const char *)z + r * row_stride))[c];
+                double x = gt[0] + (c + 0.5) * gt[1] + (r + 0.5) * gt[2];
+                double y = gt[3] + (c + 0.5) * gt[4] + (r + 0.5) * gt[5];
+                if (isnan(v) || (double)v == nodata || !isfinite(v))
+                    continue;
+                pts[3 * cnt] = x;
+                pts[3 * cnt + 1] = y;
+                pts[3 * cnt + 2] = v;
+                cnt++;
+            }
+        rc = trs_scene_add_points(ctx, s, src, cnt, pts, 3 * sizeof(double));
+        trs_mfree(pts);
+        return rc;
+    }
+    d = trs_calloc(1, sizeof *d);
+    if (!d || !(d->z = trs_mallocarray(w * h, sizeof(float)))) {
+        trs_mfree(d);
+        return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_add_dem: out of memory (%zux%zu)", w, h);
+    }
+    for (r = 0; r < h; r++)
+        for (c = 0; c < w; c++) {
+            float v = ((const float *)(const void *)((const char *)z + r * row_stride))[c];
+            d->z[r * w + c] = (isnan(v) || (double)v == nodata || !isfinite(v))
+                                  ? NAN
+                                  : (float)((double)v * s->opts.z_scale);
+        }
+    d->w = w;
+    d->h = h;
+    memcpy(d->gt, gt, sizeof d->gt);
+    d->gt[0] -= s->origin[0];
+    d->gt[3] -= s->origin[1];
+    d->max_vertices = max_vertices ? max_vertices : 250000;
+    s->dem = d;
+    scene_drop_derived(s, 1);
+    return TRS_OK;
+}
+
+TRS_API int trs_scene_set_textures(trs_ctx *ctx, trs_scene *s, size_t n, const int64_t *ids,
+                                   const char *const *veg, const char *const *paths)
+{
+    size_t i, j;
+    char dup[1024];
+    size_t dlen = 0;
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (!s || (n && (!ids || !veg || !paths)))
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_set_textures: NULL argument");
+    if (n > 65536)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_set_textures: %zu rows is too many", n);
+    if (n == 0)
+        return trs_err(ctx, TRS_ERR_INPUT, "the texture table has no rows");
+    dup[0] = 0;
+    for (i = 0; i < n; i++) {
+        if (!veg[i] || !*veg[i])
+            return trs_err(ctx, TRS_ERR_INPUT, "texture table row %zu (id %lld): empty vegetation type", i + 1,
+                           (long long)ids[i]);
+        if (!paths[i] || !*paths[i])
+            return trs_err(ctx, TRS_ERR_INPUT, "texture table row %zu (%s): empty image path", i + 1, veg[i]);
+        for (j = 0; j < i; j++)
+            if (!strcmp(veg[i], veg[j])) {
+                int w = snprintf(dup + dlen, sizeof dup - dlen, "%s'%s' (rows %zu and %zu)", dlen ? ", " : "",
+                                 veg[i], j + 1, i + 1);
+                if (w > 0 && (size_t)w < sizeof dup - dlen)
+                    dlen += (size_t)w;
+                break;
+            }
+    }
+    if (dlen)
+        return trs_err(ctx, TRS_ERR_INPUT, "the texture table has duplicate vegetation types: %s", dup);
+    scene_drop_derived(s, 0);
+    scene_free_textures(s);
+    s->tex_id = trs_mallocarray(n, sizeof *s->tex_id);
+    s->tex_veg = trs_calloc(n, sizeof *s->tex_veg);
+    s->tex_path = trs_calloc(n, sizeof *s->tex_path);
+    s->tex_img = trs_calloc(n, sizeof *s->tex_img);
+    s->ntex = n;
+    if (!s->tex_id || !s->tex_veg || !s->tex_path || !s->tex_img)
+        goto nomem;
+    for (i = 0; i < n; i++) {
+        s->tex_id[i] = ids[i];
+        if (!(s->tex_veg[i] = trs_strdup(veg[i])) || !(s->tex_path[i] = trs_strdup(paths[i])))
+            goto nomem;
+    }
+    return TRS_OK;
+nomem:
+    scene_free_textures(s);
+    return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_set_textures: out of memory");
+}
+
+TRS_API int trs_scene_set_texture_rgba(trs_ctx *ctx, trs_scene *s, size_t row, size_t w, size_t h,
+                                       const uint8_t *rgba, size_t row_stride)
+{
+    uint8_t *p;
+    size_t y;
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (!s || !rgba)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_set_texture_rgba: NULL argument");
+    if (row >= s->ntex)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_set_texture_rgba: row %zu out of range (%zu rows)", row,
+                       s->ntex);
+    if (w == 0 || h == 0 || w > 32768 || h > 32768 || (row_stride && row_stride < 4 * w))
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_set_texture_rgba: bad size %zux%zu / stride", w, h);
+    if (!row_stride)
+        row_stride = 4 * w;
+    p = trs_mallocarray(w * h, 4);
+    if (!p)
+        return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_set_texture_rgba: out of memory");
+    for (y = 0; y < h; y++)
+        memcpy(p + y * 4 * w, rgba + y * row_stride, 4 * w);
+    trs_image_clear(&s->tex_img[row]);
+    s->tex_img[row].w = (int)w;
+    s->tex_img[row].h = (int)h;
+    s->tex_img[row].rgba = p;
+    scene_drop_derived(s, 3);
+    return TRS_OK;
+}
+
+TRS_API int trs_scene_get_info(trs_ctx *ctx, const trs_scene *s, trs_scene_info *out)
+{
+    size_t i;
+    double e[4];
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (!s || !out)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_get_info: NULL argument");
+    memset(out, 0, sizeof *out);
+    out->parcels = s->nparcels;
+    out->parts = s->nparts;
+    out->points = s->npoints;
+    out->textures = s->ntex;
+    out->vegetation_fields = s->nveg;
+    out->crs = s->crs ? s->crs : "";
+    memcpy(e, s->pextent, sizeof e);
+    if (!s->nparcels)
+        e[0] = e[1] = e[2] = e[3] = NAN;
+    for (i = 0; i < s->npoints; i++) {
+        double x = s->pts[3 * i] + s->origin[0], y = s->pts[3 * i + 1] + s->origin[1];
+        e[0] = fmin(e[0], x);
+        e[1] = fmin(e[1], y);
+        e[2] = fmax(e[2], x);
+        e[3] = fmax(e[3], y);
+    }
+    memcpy(out->extent, e, sizeof e);
+    memcpy(out->origin, s->origin, sizeof out->origin);
+    if (s->tin) {
+        out->tin_vertices = s->tin->nv;
+        out->tin_triangles = s->tin->nt;
+    }
+    return TRS_OK;
+}
+
+TRS_API int trs_scene_parcel_fid(trs_ctx *ctx, const trs_scene *s, size_t i, int64_t *fid)
+{
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (!s || !fid)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_parcel_fid: NULL argument");
+    if (i >= s->nparcels)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_parcel_fid: index %zu out of range (%zu parcels)", i,
+                       s->nparcels);
+    *fid = s->fid[i];
+    return TRS_OK;
+}
+
+/* ======================================================================
+ * Texture selection
+ * ==================================================================== */
+#include "select.h"
+
+TRS_API void trs_select_opts_init(trs_select_opts *opts)
+{
+    if (!opts)
+        return;
+    opts->unused_type = "unused";
+    opts->check_images = 1;
+}
+
+TRS_API int trs_scene_select_textures(trs_ctx *ctx, trs_scene *s, const trs_select_opts *opts)
+{
+    trs_select_opts def;
+    int32_t *veg_row = NULL, *prow = NULL, *pveg = NULL, unused_row;
+    char missing[1024];
+    size_t mlen = 0, nmissing = 0, i, fallback;
+    int rc = TRS_OK;
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (!s)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_select_textures: scene is NULL");
+    if (!opts) {
+        trs_select_opts_init(&def);
+        opts = &def;
+    }
+    if (!opts->unused_type || !*opts->unused_type)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_select_textures: unused_type is empty");
+    if (!s->nparcels)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_select_textures: the scene has no parcels");
+    if (!s->ntex)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_select_textures: the scene has no texture table");
+    veg_row = trs_mallocarray(s->nveg, sizeof *veg_row);
+    prow = trs_mallocarray(s->nparcels, sizeof *prow);
+    pveg = trs_mallocarray(s->nparcels, sizeof *pveg);
+    if (!veg_row || !prow || !pveg) {
+        rc = trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_select_textures: out of memory");
+        goto done;
+    }
+    missing[0] = 0;
+    for (i = 0; i < s->nveg; i++) {
+        veg_row[i] = select_find_row(s->ntex, s->tex_veg, s->veg_names[i]);
+        if (veg_row[i] < 0) {
+            int w = snprintf(missing + mlen, sizeof missing - mlen, "%s'%s'", nmissing ? ", " : "",
+                             s->veg_names[i]);
+            if (w > 0 && (size_t)w < sizeof missing - mlen)
+                mlen += (size_t)w;
+            nmissing++;
+            veg_row[i] = INT32_MAX;
+        }
+    }
+    unused_row = select_find_row(s->ntex, s->tex_veg, opts->unused_type);
+    fallback = select_dominant(s->nparcels, s->nveg, s->areas, veg_row, unused_row, prow, pveg);
+    if (fallback && unused_row < 0) {
+        int w = snprintf(missing + mlen, sizeof missing - mlen, "%s'%s' (the type for parcels whose areas are all "
+                         "zero or NULL)", nmissing ? ", " : "", opts->unused_type);
+        if (w > 0 && (size_t)w < sizeof missing - mlen)
+            mlen += (size_t)w;
+        nmissing++;
+    }
+    if (opts->check_images) {
+        rc = scene_load_textures(ctx, s, NULL);
+        if (rc == TRS_ERR_NOMEM)
+            goto done;
+    }
+    if (nmissing) {
+        char imgmsg[TRS_ERRMSG_MAX];
+        snprintf(imgmsg, sizeof imgmsg, "%s", rc != TRS_OK ? trs_ctx_errmsg(ctx) : "");
+        rc = trs_err(ctx, TRS_ERR_INPUT, "no texture row for vegetation type%s %s%s%s", nmissing == 1 ? "" : "s",
+                     missing, imgmsg[0] ? "; also " : "", imgmsg);
+        goto done;
+    }
+    if (rc != TRS_OK)
+        goto done;
+    for (i = 0; i < s->nparcels; i++)
+        if (prow[i] == INT32_MAX) { /* cannot happen: missing rows were reported */
+            rc = trs_err(ctx, TRS_ERR_INTERNAL, "trs_scene_select_textures: unresolved row");
+            goto done;
+        }
+    scene_drop_derived(s, 0);
+    trs_mfree(s->unused_type);
+    s->unused_type = trs_strdup(opts->unused_type);
+    if (!s->unused_type) {
+        rc = trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_select_textures: out of memory");
+        goto done;
+    }
+    s->parcel_tex = prow;
+    s->parcel_veg = pveg;
+    prow = pveg = NULL;
+    s->selected = 1;
+done:
+    trs_mfree(veg_row);
+    trs_mfree(prow);
+    trs_mfree(pveg);
+    return rc;
+}
+
+TRS_API int trs_scene_parcel_texture(trs_ctx *ctx, const trs_scene *s, size_t i, size_t *texture_row,
+                                     const char **vegetation)
+{
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (!s)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_parcel_texture: scene is NULL");
+    if (!s->selected)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_parcel_texture: call trs_scene_select_textures first");
+    if (i >= s->nparcels)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_parcel_texture: index %zu out of range (%zu parcels)", i,
+                       s->nparcels);
+    if (texture_row)
+        *texture_row = (size_t)s->parcel_tex[i];
+    if (vegetation)
+        *vegetation = s->parcel_veg[i] < 0 ? s->unused_type : s->veg_names[s->parcel_veg[i]];
+    return TRS_OK;
+}
+
+TRS_API int trs_scene_texture_row(trs_ctx *ctx, const trs_scene *s, size_t row, int64_t *id,
+                                  const char **vegetation, const char **path)
+{
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (!s)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_texture_row: scene is NULL");
+    if (row >= s->ntex)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_texture_row: row %zu out of range (%zu rows)", row, s->ntex);
+    if (id)
+        *id = s->tex_id[row];
+    if (vegetation)
+        *vegetation = s->tex_veg[row];
+    if (path)
+        *path = s->tex_path[row];
     return TRS_OK;
 }

@@ -45,6 +45,7 @@ struct trs_scene {
     int32_t *ring_part;        /* part (polygon) index within its parcel */
     uint8_t *ring_hole;        /* 1 for inner rings */
     size_t nparts;
+    size_t cap_ring_off, cap_rings, cap_ring_pts; /* allocated capacities */
     double pextent[4];         /* parcels' extent, working CRS (absolute) */
 
     /* elevation points, relative to origin, z in metres */
@@ -80,5 +81,16 @@ struct trs_scene {
 /* Drop derived stages from @p stage on (0 = selection, 1 = tin, 2 = uv,
  * 3 = render cache). */
 void scene_drop_derived(trs_scene *s, int stage);
+
+/* Read every texture image whose rgba is still NULL (rows in @p rows_needed
+ * only when non-NULL: a ntex byte mask).  Collects every failure into one
+ * TRS_ERR_IO message listing all unreadable images.  (scene.c) */
+void scene_free_textures(trs_scene *s);
+int scene_load_textures(trs_ctx *ctx, trs_scene *s, const uint8_t *rows_needed);
+
+/* Parse one WKB Polygon/MultiPolygon into the scene's ring arrays (scene.c);
+ * coordinates are appended as given (no CRS change). */
+int scene_parse_wkb(trs_ctx *ctx, trs_scene *s, int32_t parcel, int64_t fid,
+                    const unsigned char *wkb, size_t size);
 
 #endif

@@ -1,0 +1,462 @@
+/* scene.c - scene storage: WKB parsing into rings, ring validation,
+ * derived-stage bookkeeping, texture loading, destruction.
+ * Public argument validation is in api.c.  GPL-2.0-or-later. */
+#include "scene.h"
+#include "flatten.h"
+#include "io.h"
+#include "raycast.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* ---- ring storage -------------------------------------------------------- */
+
+/* Capacity growth (doubling) of an array of @p elem-byte items. */
+static int grow(void **p, size_t *cap, size_t need, size_t elem)
+{
+    size_t c = *cap;
+    void *q;
+    if (need <= c)
+        return 1;
+    if (c < 16)
+        c = 16;
+    while (c < need)
+        c *= 2;
+    q = trs_reallocarray(*p, c, elem);
+    if (!q)
+        return 0;
+    *p = q;
+    *cap = c;
+    return 1;
+}
+
+static int rings_reserve(trs_scene *s, size_t add_rings, size_t add_pts)
+{
+    size_t nr = s->nrings + add_rings;
+    size_t np = (s->ring_off ? s->ring_off[s->nrings] : 0) + add_pts;
+    size_t c;
+    if (!s->ring_off) {
+        s->ring_off = trs_calloc(16, sizeof *s->ring_off);
+        if (!s->ring_off)
+            return 0;
+        s->cap_ring_off = 16;
+    }
+    if (!grow((void **)&s->ring_off, &s->cap_ring_off, nr + 1, sizeof *s->ring_off))
+        return 0;
+    c = s->cap_rings;
+    if (!grow((void **)&s->ring_parcel, &c, nr, sizeof *s->ring_parcel))
+        return 0;
+    c = s->cap_rings;
+    if (!grow((void **)&s->ring_part, &c, nr, sizeof *s->ring_part))
+        return 0;
+    c = s->cap_rings;
+    if (!grow((void **)&s->ring_hole, &c, nr, sizeof *s->ring_hole))
+        return 0;
+    s->cap_rings = c;
+    c = s->cap_ring_pts;
+    if (!grow((void **)&s->ring_xy, &c, np, 2 * sizeof *s->ring_xy))
+        return 0;
+    c = s->cap_ring_pts;
+    if (!grow((void **)&s->ring_z, &c, np, sizeof *s->ring_z))
+        return 0;
+    s->cap_ring_pts = c;
+    return 1;
+}
+
+/* ---- WKB ------------------------------------------------------------------ */
+
+typedef struct wkb_reader {
+    const unsigned char *p;
+    size_t size, pos;
+    int little;
+} wkb_reader;
+
+static int rd_u32(wkb_reader *r, uint32_t *v)
+{
+    const unsigned char *b;
+    if (r->size - r->pos < 4)
+        return 0;
+    b = r->p + r->pos;
+    r->pos += 4;
+    if (r->little)
+        *v = (uint32_t)b[0] | (uint32_t)b[1] << 8 | (uint32_t)b[2] << 16 | (uint32_t)b[3] << 24;
+    else
+        *v = (uint32_t)b[3] | (uint32_t)b[2] << 8 | (uint32_t)b[1] << 16 | (uint32_t)b[0] << 24;
+    return 1;
+}
+
+static int rd_f64(wkb_reader *r, double *v)
+{
+    unsigned char b[8];
+    int i;
+    if (r->size - r->pos < 8)
+        return 0;
+    for (i = 0; i < 8; i++)
+        b[i] = r->p[r->pos + (size_t)(r->little ? i : 7 - i)];
+    r->pos += 8;
+    memcpy(v, b, 8);
+    return 1;
+}
+
+/* Reads a geometry header: byte order, base type (1..7), dims (2, 3 or 4),
+ * hasz. */
+static int rd_header(wkb_reader *r, uint32_t *base, int *ncoord, int *hasz)
+{
+    uint32_t t;
+    int hz = 0, hm = 0;
+    if (r->size - r->pos < 1)
+        return 0;
+    r->little = r->p[r->pos] == 1;
+    if (r->p[r->pos] > 1)
+        return 0;
+    r->pos++;
+    if (!rd_u32(r, &t))
+        return 0;
+    if (t & 0x80000000u)
+        hz = 1;
+    if (t & 0x40000000u)
+        hm = 1;
+    if (t & 0x20000000u) { /* EWKB SRID */
+        uint32_t srid;
+        if (!rd_u32(r, &srid))
+            return 0;
+    }
+    t &= 0x0FFFFFFFu;
+    if (t >= 3000) {
+        hz = 1;
+        hm = 1;
+        t -= 3000;
+    } else if (t >= 2000) {
+        hm = 1;
+        t -= 2000;
+    } else if (t >= 1000) {
+        hz = 1;
+        t -= 1000;
+    }
+    *base = t;
+    *ncoord = 2 + hz + hm;
+    *hasz = hz;
+    return 1;
+}
+
+/* Segment intersection (proper or touching, excluding shared endpoints of
+ * consecutive segments) for the self-intersection check. */
+static double orient(const double *a, const double *b, const double *c)
+{
+    return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+}
+
+static int on_seg(const double *a, const double *b, const double *p)
+{
+    return fmin(a[0], b[0]) <= p[0] && p[0] <= fmax(a[0], b[0]) && fmin(a[1], b[1]) <= p[1] &&
+           p[1] <= fmax(a[1], b[1]);
+}
+
+static int seg_cross(const double *a, const double *b, const double *c, const double *d)
+{
+    double o1 = orient(a, b, c), o2 = orient(a, b, d), o3 = orient(c, d, a), o4 = orient(c, d, b);
+    if (((o1 > 0 && o2 < 0) || (o1 < 0 && o2 > 0)) && ((o3 > 0 && o4 < 0) || (o3 < 0 && o4 > 0)))
+        return 1;
+    if (o1 == 0 && on_seg(a, b, c))
+        return 1;
+    if (o2 == 0 && on_seg(a, b, d))
+        return 1;
+    if (o3 == 0 && on_seg(c, d, a))
+        return 1;
+    if (o4 == 0 && on_seg(c, d, b))
+        return 1;
+    return 0;
+}
+
+typedef struct seg_ref {
+    double xmin;
+    size_t i;
+} seg_ref;
+
+static int cmp_seg(const void *a, const void *b)
+{
+    double x = ((const seg_ref *)a)->xmin, y = ((const seg_ref *)b)->xmin;
+    return (x > y) - (x < y);
+}
+
+/* Returns 1 if the closed ring (n distinct vertices, xy) self-intersects,
+ * 0 if simple, -1 on allocation failure.  Sweep over x-sorted segments. */
+static int ring_self_intersects(const double *xy, size_t n)
+{
+    seg_ref *s;
+    size_t i, j;
+    int hit = 0;
+    if (n < 3)
+        return 1;
+    s = trs_mallocarray(n, sizeof *s);
+    if (!s)
+        return -1;
+    for (i = 0; i < n; i++) {
+        size_t k = (i + 1) % n;
+        s[i].xmin = fmin(xy[2 * i], xy[2 * k]);
+        s[i].i = i;
+    }
+    qsort(s, n, sizeof *s, cmp_seg);
+    for (i = 0; i < n && !hit; i++) {
+        size_t a = s[i].i, a2 = (a + 1) % n;
+        double axmax = fmax(xy[2 * a], xy[2 * a2]);
+        for (j = i + 1; j < n && s[j].xmin <= axmax; j++) {
+            size_t b = s[j].i, b2 = (b + 1) % n;
+            if (b == a2 || a == b2) { /* neighbours share a vertex: only overlap is bad */
+                const double *p = &xy[2 * a], *q = &xy[2 * a2];
+                const double *r = b == a2 ? &xy[2 * b2] : &xy[2 * b];
+                /* collinear fold-back: r lies on segment p-q, or q/p on the other */
+                if (orient(p, q, r) == 0 && (b == a2 ? on_seg(p, q, r) && !(r[0] == q[0] && r[1] == q[1])
+                                                      : on_seg(p, q, r) && !(r[0] == p[0] && r[1] == p[1])))
+                    hit = 1;
+                if (n == 3)
+                    continue;
+                continue;
+            }
+            if (seg_cross(&xy[2 * a], &xy[2 * a2], &xy[2 * b], &xy[2 * b2])) {
+                hit = 1;
+                break;
+            }
+        }
+    }
+    trs_mfree(s);
+    return hit;
+}
+
+static double ring_area2(const double *xy, size_t n)
+{
+    double a = 0;
+    size_t i;
+    for (i = 0; i < n; i++) {
+        size_t k = (i + 1) % n;
+        a += xy[2 * i] * xy[2 * k + 1] - xy[2 * k] * xy[2 * i + 1];
+    }
+    return a;
+}
+
+/* Reads one polygon body (after its header) as part @p part of parcel. */
+static int parse_polygon(trs_ctx *ctx, trs_scene *s, wkb_reader *r, int ncoord, int hasz,
+                         int32_t parcel, int64_t fid, int32_t part)
+{
+    uint32_t nr, k;
+    if (!rd_u32(r, &nr))
+        return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: truncated WKB", (long long)fid);
+    if (nr == 0)
+        return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: empty polygon", (long long)fid);
+    for (k = 0; k < nr; k++) {
+        uint32_t np, i;
+        size_t base, n;
+        double *xy;
+        int si;
+        if (!rd_u32(r, &np))
+            return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: truncated WKB", (long long)fid);
+        if ((size_t)np > (r->size - r->pos) / (size_t)(8 * ncoord))
+            return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: truncated WKB ring", (long long)fid);
+        if (np < 4)
+            return trs_err(ctx, TRS_ERR_INPUT,
+                           "parcel fid %lld: ring %u has %u points (a closed ring needs at least 4)",
+                           (long long)fid, k, np);
+        if (!rings_reserve(s, 1, np))
+            return trs_err(ctx, TRS_ERR_NOMEM, "parcel fid %lld: out of memory", (long long)fid);
+        base = s->ring_off[s->nrings];
+        xy = s->ring_xy + 2 * base;
+        n = 0;
+        for (i = 0; i < np; i++) {
+            double c[4] = {0, 0, NAN, 0};
+            int d;
+            for (d = 0; d < ncoord; d++)
+                if (!rd_f64(r, &c[d]))
+                    return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: truncated WKB", (long long)fid);
+            if (!isfinite(c[0]) || !isfinite(c[1]))
+                return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: ring %u vertex %u is not finite",
+                               (long long)fid, k, i);
+            if (!hasz)
+                c[2] = NAN;
+            /* drop consecutive duplicates */
+            if (n > 0 && xy[2 * (n - 1)] == c[0] && xy[2 * (n - 1) + 1] == c[1])
+                continue;
+            xy[2 * n] = c[0];
+            xy[2 * n + 1] = c[1];
+            s->ring_z[base + n] = c[2];
+            n++;
+        }
+        if (n < 2 || xy[0] != xy[2 * (n - 1)] || xy[1] != xy[2 * (n - 1) + 1])
+            return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: ring %u is not closed", (long long)fid, k);
+        n--; /* drop the closing vertex */
+        if (n < 3 || ring_area2(xy, n) == 0.0)
+            return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: ring %u has zero area", (long long)fid, k);
+        si = ring_self_intersects(xy, n);
+        if (si < 0)
+            return trs_err(ctx, TRS_ERR_NOMEM, "parcel fid %lld: out of memory", (long long)fid);
+        if (si)
+            return trs_err(ctx, TRS_ERR_INPUT,
+                           "parcel fid %lld: ring %u self-intersects (invalid geometry; repair it, "
+                           "e.g. with QGIS 'Fix geometries')",
+                           (long long)fid, k);
+        s->ring_parcel[s->nrings] = parcel;
+        s->ring_part[s->nrings] = part;
+        s->ring_hole[s->nrings] = k > 0;
+        s->nrings++;
+        s->ring_off[s->nrings] = base + n;
+    }
+    return TRS_OK;
+}
+
+int scene_parse_wkb(trs_ctx *ctx, trs_scene *s, int32_t parcel, int64_t fid,
+                    const unsigned char *wkb, size_t size)
+{
+    wkb_reader r = {wkb, size, 0, 1};
+    uint32_t base;
+    int ncoord, hasz, rc;
+    size_t rings0 = s->nrings;
+    if (!rd_header(&r, &base, &ncoord, &hasz))
+        return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: not a valid WKB geometry", (long long)fid);
+    if (base == 3) {
+        rc = parse_polygon(ctx, s, &r, ncoord, hasz, parcel, fid, 0);
+        if (rc == TRS_OK)
+            s->nparts++;
+    } else if (base == 6) {
+        uint32_t np, k;
+        if (!rd_u32(&r, &np))
+            return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: truncated WKB", (long long)fid);
+        if (np == 0)
+            return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: empty geometry", (long long)fid);
+        rc = TRS_OK;
+        for (k = 0; k < np && rc == TRS_OK; k++) {
+            uint32_t b2;
+            int nc2, hz2;
+            if (!rd_header(&r, &b2, &nc2, &hz2) || b2 != 3) {
+                rc = trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: MultiPolygon part %u is not a polygon",
+                             (long long)fid, k);
+                break;
+            }
+            rc = parse_polygon(ctx, s, &r, nc2, hz2, parcel, fid, (int32_t)k);
+            if (rc == TRS_OK)
+                s->nparts++;
+        }
+    } else {
+        static const char *const names[] = {"Geometry", "Point", "LineString", "Polygon", "MultiPoint",
+                                             "MultiLineString", "MultiPolygon", "GeometryCollection"};
+        return trs_err(ctx, TRS_ERR_INPUT,
+                       "parcel fid %lld: geometry is a %s, parcels must be Polygon or MultiPolygon",
+                       (long long)fid, base < 8 ? names[base] : "curve or surface type");
+    }
+    if (rc != TRS_OK)
+        s->nrings = rings0; /* forget this parcel's partial rings */
+    return rc;
+}
+
+/* ---- derived stages, textures, destruction ------------------------------------ */
+
+void scene_drop_derived(trs_scene *s, int stage)
+{
+    int m;
+    if (stage <= 3) {
+        render_cache_destroy(s->rcache);
+        s->rcache = NULL;
+    }
+    if (stage <= 2)
+        for (m = 0; m < 2; m++) {
+            flat_result_destroy(s->uv[m]);
+            s->uv[m] = NULL;
+        }
+    if (stage <= 1) {
+        tin_mesh_destroy(s->tin);
+        s->tin = NULL;
+        trs_mfree(s->tri_fid);
+        s->tri_fid = NULL;
+    }
+    if (stage <= 0) {
+        trs_mfree(s->parcel_tex);
+        trs_mfree(s->parcel_veg);
+        s->parcel_tex = NULL;
+        s->parcel_veg = NULL;
+        s->selected = 0;
+    }
+}
+
+int scene_load_textures(trs_ctx *ctx, trs_scene *s, const uint8_t *rows_needed)
+{
+    size_t i, bad = 0;
+    char msg[TRS_ERRMSG_MAX];
+    size_t len = 0;
+    int nomem = 0;
+    msg[0] = 0;
+    for (i = 0; i < s->ntex; i++) {
+        int rc;
+        if (s->tex_img[i].rgba || (rows_needed && !rows_needed[i]))
+            continue;
+        rc = io_image_read(ctx, s->tex_path[i], &s->tex_img[i]);
+        if (rc == TRS_OK)
+            continue;
+        if (rc == TRS_ERR_NOMEM)
+            nomem = 1;
+        bad++;
+        if (len < sizeof msg - 8) {
+            int w = snprintf(msg + len, sizeof msg - len, "%s\n  row %zu (%s): %s", bad == 1 ? "" : "",
+                             i + 1, s->tex_veg[i], trs_ctx_errmsg(ctx));
+            if (w > 0)
+                len += (size_t)w < sizeof msg - len ? (size_t)w : sizeof msg - len - 1;
+        }
+    }
+    if (!bad)
+        return TRS_OK;
+    if (nomem)
+        return trs_err(ctx, TRS_ERR_NOMEM, "out of memory reading texture images");
+    return trs_err(ctx, TRS_ERR_IO, "%zu texture image%s of the texture table cannot be read:%s", bad,
+                   bad == 1 ? "" : "s", msg);
+}
+
+static void free_strv(char **v, size_t n)
+{
+    size_t i;
+    if (!v)
+        return;
+    for (i = 0; i < n; i++)
+        trs_mfree(v[i]);
+    trs_mfree(v);
+}
+
+void scene_free_textures(trs_scene *s)
+{
+    size_t i;
+    for (i = 0; s->tex_img && i < s->ntex; i++)
+        trs_image_clear(&s->tex_img[i]);
+    trs_mfree(s->tex_img);
+    trs_mfree(s->tex_id);
+    free_strv(s->tex_veg, s->ntex);
+    free_strv(s->tex_path, s->ntex);
+    s->tex_img = NULL;
+    s->tex_id = NULL;
+    s->tex_veg = s->tex_path = NULL;
+    s->ntex = 0;
+}
+
+TRS_API void trs_scene_destroy(trs_scene *s)
+{
+    if (!s)
+        return;
+    scene_drop_derived(s, 0);
+    scene_free_textures(s);
+    trs_mfree(s->opt_working_crs);
+    trs_mfree(s->opt_assume_crs);
+    trs_mfree(s->crs);
+    trs_mfree(s->fid);
+    free_strv(s->veg_names, s->nveg);
+    trs_mfree(s->areas);
+    trs_mfree(s->ring_off);
+    trs_mfree(s->ring_xy);
+    trs_mfree(s->ring_z);
+    trs_mfree(s->ring_parcel);
+    trs_mfree(s->ring_part);
+    trs_mfree(s->ring_hole);
+    trs_mfree(s->pts);
+    trs_mfree(s->tin_in);
+    if (s->dem) {
+        trs_mfree(s->dem->z);
+        trs_mfree(s->dem);
+    }
+    trs_mfree(s->unused_type);
+    trs_mfree(s);
+}
