@@ -7,6 +7,7 @@
 #include "raycast.h"
 
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -394,8 +395,7 @@ int scene_load_textures(trs_ctx *ctx, trs_scene *s, const uint8_t *rows_needed)
             nomem = 1;
         bad++;
         if (len < sizeof msg - 8) {
-            int w = snprintf(msg + len, sizeof msg - len, "%s\n  row %zu (%s): %s", bad == 1 ? "" : "",
-                             i + 1, s->tex_veg[i], trs_ctx_errmsg(ctx));
+            int w = snprintf(msg + len, sizeof msg - len, "\n  row %zu (%s): %s", i + 1, s->tex_veg[i], trs_ctx_errmsg(ctx));
             if (w > 0)
                 len += (size_t)w < sizeof msg - len ? (size_t)w : sizeof msg - len - 1;
         }
@@ -459,4 +459,16 @@ TRS_API void trs_scene_destroy(trs_scene *s)
     }
     trs_mfree(s->unused_type);
     trs_mfree(s);
+}
+
+/* Fallback used only until texture.c provides the real trs_image_clear
+ * (which also frees the mip chain): weak, so the strong definition in
+ * texture.c replaces it at link time. */
+__attribute__((weak)) void trs_image_clear(trs_image *img)
+{
+    if (!img)
+        return;
+    trs_mfree(img->rgba);
+    img->rgba = NULL;
+    img->w = img->h = 0;
 }
