@@ -53,7 +53,7 @@ BENCHES:= $(BENCH_C:tests/bench/%.c=$(B)/bench/%)
 SO      := $(B)/libterrascene.so.$(VERSION)
 AR_LIB  := $(B)/libterrascene.a
 
-.PHONY: all deps test test-c test-asan test-cli test-python test-plugin bench demo install \
+.PHONY: all deps test test-c test-asan test-valgrind test-cli test-python test-plugin bench demo install \
         plugin-zip check-header clean check-deps
 .DEFAULT_GOAL := all
 
@@ -113,6 +113,12 @@ test-c: all $(RUN_TESTS)
 test-asan:
 	$(MAKE) --no-print-directory B=build/asan OPT="-O1 -g -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all" \
 	  LDLIBS_ALL="$(LDLIBS_ALL) -fsanitize=address,undefined" SUITE=$(SUITE) ASAN=1 test-c
+
+# valgrind over the C tests (slow; not part of `make test`)
+test-valgrind: all $(RUN_TESTS)
+	@for t in $(RUN_TESTS); do echo "== valgrind $$t"; \
+	  valgrind -q --error-exitcode=99 --leak-check=full --errors-for-leak-kinds=definite \
+	    --suppressions=tests/tools/valgrind.supp $$t || exit 1; done
 
 test-cli: all
 	$(PYTHON) -m pytest -q -p no:cacheprovider tests/cli

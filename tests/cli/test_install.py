@@ -1,0 +1,42 @@
+"""make install DESTDIR=... PREFIX=/usr/local gives a header, a library with
+its soname links and a pkg-config file that a C program builds against."""
+import os
+import subprocess
+import tempfile
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def test_install_layout_and_pkg_config_build():
+    with tempfile.TemporaryDirectory() as d:
+        dest = os.path.join(d, "root")
+        subprocess.run(["make", "-s", "install", "DESTDIR=" + dest, "PREFIX=/usr/local"],
+                       cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
+        pre = os.path.join(dest, "usr/local")
+        assert os.path.isfile(os.path.join(pre, "include/terrascene.h"))
+        lib = os.path.join(pre, "lib")
+        assert os.path.islink(os.path.join(lib, "libterrascene.so"))
+        assert os.readlink(os.path.join(lib, "libterrascene.so")) == "libterrascene.so.0"
+        assert os.path.islink(os.path.join(lib, "libterrascene.so.0"))
+        assert os.path.isfile(os.path.realpath(os.path.join(lib, "libterrascene.so.0")))
+        soname = subprocess.run(["objdump", "-p", os.path.join(lib, "libterrascene.so")],
+                                capture_output=True, text=True, check=True).stdout
+        assert "SONAME               libterrascene.so.0" in soname
+        # only trs_ symbols are exported
+        syms = subprocess.run(["nm", "-D", "--defined-only", os.path.join(lib, "libterrascene.so")],
+                              capture_output=True, text=True, check=True).stdout.split("\n")
+        names = [l.split()[-1] for l in syms if l.strip()]
+        assert names and all(n.startswith("trs_") for n in names), [n for n in names if not n.startswith("trs_")][:5]
+        env = dict(os.environ, PKG_CONFIG_PATH=os.path.join(lib, "pkgconfig"),
+                   PKG_CONFIG_SYSROOT_DIR=dest)
+        flags = subprocess.run(["pkg-config", "--cflags", "--libs", "terrascene"], env=env,
+                               capture_output=True, text=True, check=True).stdout.split()
+        src = os.path.join(d, "p.c")
+        with open(src, "w") as f:
+            f.write('#include <terrascene.h>\n#include <stdio.h>\n#include <string.h>\n'
+                    'int main(void){ puts(trs_errstr(0)); return strcmp(trs_errstr(0), "success"); }\n')
+        exe = os.path.join(d, "p")
+        subprocess.run(["cc", "-std=c11", "-Wall", "-Werror", src, "-o", exe] + flags, check=True)
+        out = subprocess.run([exe], env=dict(os.environ, LD_LIBRARY_PATH=lib),
+                             capture_output=True, text=True, check=True).stdout
+        assert out.strip() == "success"
