@@ -53,7 +53,7 @@ BENCHES:= $(BENCH_C:tests/bench/%.c=$(B)/bench/%)
 SO      := $(B)/libterrascene.so.$(VERSION)
 AR_LIB  := $(B)/libterrascene.a
 
-.PHONY: all deps test test-c test-asan test-valgrind test-cli test-python test-plugin bench demo install \
+.PHONY: all deps check-test-deps test test-c test-asan test-valgrind test-cli test-python test-plugin bench demo install \
         plugin-zip check-header clean check-deps
 .DEFAULT_GOAL := all
 
@@ -61,8 +61,10 @@ all: check-deps $(B)/libterrascene.so $(B)/terrascene
 
 # ---- dependencies -------------------------------------------------------
 check-deps:
-	@pkg-config --exists $(PKGS) || { echo "terrascene: missing build dependencies ($(PKGS)); run 'make deps'" >&2; \
-	  $(MAKE) --no-print-directory deps; }
+	@sh tests/tools/deps.sh $(DEB_BUILD)
+
+check-test-deps:
+	@sh tests/tools/deps.sh $(DEB_BUILD) $(DEB_TEST)
 
 deps:
 	@sh tests/tools/deps.sh $(DEB_BUILD) $(DEB_TEST)
@@ -130,7 +132,12 @@ test-plugin: all
 	@sh tests/tools/run_plugin_tests.sh
 
 ifeq ($(SUITE),)
-test: test-c test-asan test-cli test-python test-plugin
+test: check-test-deps
+	@$(MAKE) --no-print-directory test-c
+	@$(MAKE) --no-print-directory test-asan
+	@$(MAKE) --no-print-directory test-cli
+	@$(MAKE) --no-print-directory test-python
+	@$(MAKE) --no-print-directory test-plugin
 else
 test: test-c
 endif
