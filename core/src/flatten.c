@@ -1,6 +1,30 @@
-/* flatten.c - per-parcel texture coordinates (placeholder until the
- * flattening issue lands).  GPL-2.0-or-later. */
+/* flatten.c - per-parcel texture coordinates.
+ *
+ * Surface flattening as in the seed method: geodesic distances by fast
+ * marching (Kimmel & Sethian 1998, fmm.c), a planar embedding by classical
+ * or landmark MDS (Torgerson 1952; de Silva & Tenenbaum 2004, mds.c), then
+ * local/global ARAP refinement (Liu et al. 2008, arap.c).  The embedding is
+ * made orientation-preserving (reflected when MDS returns the mirror
+ * image), then placed on the surface's horizontal coordinates by the best
+ * rotation + translation (weighted orthogonal Procrustes without
+ * reflection, Kabsch 1976 in 2D) so that map north points to texture +v.
+ * The baseline is top-down projection (u, v from x, y).
+ * GPL-2.0-or-later. */
 #include "flatten.h"
+#include "fmm.h"
+#include "mds.h"
+#include "metrics.h"
+
+#include <math.h>
+#include <string.h>
+
+/* TRANSITIONAL: until mds.c is in the tree, reference it weakly so that the
+ * library links; flat_surface then starts ARAP from the projection. */
+#if defined(__GNUC__) && !defined(FLAT_STRONG_MDS)
+int mds_embed_mesh(trs_ctx *ctx, const fmm_mesh *m, size_t nv, size_t mem_budget,
+                   size_t landmarks, int nthreads, double *xy, trs_progress *prog)
+    __attribute__((weak));
+#endif
 
 void flat_result_destroy(flat_result *r)
 {
@@ -9,4 +33,439 @@ void flat_result_destroy(flat_result *r)
     trs_mfree(r->uv);
     trs_mfree(r->tri_component);
     trs_mfree(r);
+}
+
+/* Twice the signed area of triangle t in a 2D array (stride 2) or in the
+ * x, y of a 3D array (stride 3). */
+static double area2(const double *c, size_t stride, const int32_t *tv)
+{
+    const double *a = c + stride * (size_t)tv[0], *b = c + stride * (size_t)tv[1],
+                 *d = c + stride * (size_t)tv[2];
+    return (b[0] - a[0]) * (d[1] - a[1]) - (d[0] - a[0]) * (b[1] - a[1]);
+}
+
+static double area3d(const double *xyz, const int32_t *tv)
+{
+    const double *a = xyz + 3 * (size_t)tv[0], *b = xyz + 3 * (size_t)tv[1],
+                 *c = xyz + 3 * (size_t)tv[2];
+    double e1[3], e2[3], x, y, z;
+    int k;
+    for (k = 0; k < 3; k++) {
+        e1[k] = b[k] - a[k];
+        e2[k] = c[k] - a[k];
+    }
+    x = e1[1] * e2[2] - e1[2] * e2[1];
+    y = e1[2] * e2[0] - e1[0] * e2[2];
+    z = e1[0] * e2[1] - e1[1] * e2[0];
+    return 0.5 * sqrt(x * x + y * y + z * z);
+}
+
+/* Oriented UV area (relative to each triangle's winding seen from above). */
+static double oriented_area(size_t nt, const int32_t *tri, const double *xyz, const double *uv)
+{
+    double s = 0;
+    size_t t;
+    for (t = 0; t < nt; t++) {
+        double a = area2(uv, 2, tri + 3 * t);
+        s += area2(xyz, 3, tri + 3 * t) < 0 ? -a : a;
+    }
+    return s;
+}
+
+/* Exact isometric layout of a single triangle (CCW). */
+static void layout_triangle(const double *xyz, const int32_t *tv, double *uv)
+{
+    const double *p0 = xyz + 3 * (size_t)tv[0], *p1 = xyz + 3 * (size_t)tv[1],
+                 *p2 = xyz + 3 * (size_t)tv[2];
+    double e1[3], e2[3], l1, d, a2;
+    int k;
+    for (k = 0; k < 3; k++) {
+        e1[k] = p1[k] - p0[k];
+        e2[k] = p2[k] - p0[k];
+    }
+    l1 = sqrt(e1[0] * e1[0] + e1[1] * e1[1] + e1[2] * e1[2]);
+    d = e1[0] * e2[0] + e1[1] * e2[1] + e1[2] * e2[2];
+    a2 = 2.0 * area3d(xyz, tv);
+    memset(uv, 0, 6 * sizeof *uv);
+    uv[2 * tv[1]] = l1;
+    if (l1 > 0) {
+        uv[2 * tv[2]] = d / l1;
+        uv[2 * tv[2] + 1] = a2 / l1;
+    }
+}
+
+/* Move uv (2 per vertex) by the best rotation + translation onto the x, y
+ * of xyz, weighting vertices by their share of the surface area. */
+static int procrustes_to_xy(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt,
+                            const int32_t *tri, double *uv)
+{
+    double *w = trs_calloc(nv, sizeof *w);
+    double ws = 0, ce[2] = {0, 0}, cq[2] = {0, 0}, sd = 0, sx = 0, th, cs, sn;
+    size_t t, v;
+    if (!w)
+        return trs_err(ctx, TRS_ERR_NOMEM, "flatten: out of memory (%zu vertices)", nv);
+    for (t = 0; t < nt; t++) {
+        double a = area3d(xyz, tri + 3 * t) / 3.0;
+        int k;
+        for (k = 0; k < 3; k++)
+            w[tri[3 * t + k]] += a;
+    }
+    for (v = 0; v < nv; v++)
+        ws += w[v];
+    if (!(ws > 0)) {
+        for (v = 0; v < nv; v++)
+            w[v] = 1.0;
+        ws = (double)nv;
+    }
+    for (v = 0; v < nv; v++) {
+        ce[0] += w[v] * uv[2 * v];
+        ce[1] += w[v] * uv[2 * v + 1];
+        cq[0] += w[v] * xyz[3 * v];
+        cq[1] += w[v] * xyz[3 * v + 1];
+    }
+    ce[0] /= ws;
+    ce[1] /= ws;
+    cq[0] /= ws;
+    cq[1] /= ws;
+    for (v = 0; v < nv; v++) {
+        double ex = uv[2 * v] - ce[0], ey = uv[2 * v + 1] - ce[1];
+        double qx = xyz[3 * v] - cq[0], qy = xyz[3 * v + 1] - cq[1];
+        sd += w[v] * (ex * qx + ey * qy);
+        sx += w[v] * (ex * qy - ey * qx);
+    }
+    th = (sd == 0 && sx == 0) ? 0.0 : atan2(sx, sd);
+    cs = cos(th);
+    sn = sin(th);
+    for (v = 0; v < nv; v++) {
+        double ex = uv[2 * v] - ce[0], ey = uv[2 * v + 1] - ce[1];
+        uv[2 * v] = cs * ex - sn * ey + cq[0];
+        uv[2 * v + 1] = sn * ex + cs * ey + cq[1];
+    }
+    trs_mfree(w);
+    return TRS_OK;
+}
+
+static void rotate_and_scale(size_t nv, double *uv, double azimuth, const trs_flatten_opts *o)
+{
+    size_t v;
+    if (isfinite(azimuth) && azimuth != 0) {
+        /* counter-clockwise by the azimuth: the ground direction of bearing
+         * azimuth, (sin a, cos a), becomes +v */
+        double a = azimuth * (TRS_PI / 180.0), cs = cos(a), sn = sin(a);
+        for (v = 0; v < nv; v++) {
+            double x = uv[2 * v], y = uv[2 * v + 1];
+            uv[2 * v] = cs * x - sn * y;
+            uv[2 * v + 1] = sn * x + cs * y;
+        }
+    }
+    if (o->scale == TRS_SCALE_METRIC) {
+        double k = 1.0 / o->metres_per_repeat;
+        for (v = 0; v < 2 * nv; v++)
+            uv[v] *= k;
+    } else {
+        double bb[4] = {INFINITY, INFINITY, -INFINITY, -INFINITY}, w, h, s;
+        for (v = 0; v < nv; v++) {
+            bb[0] = fmin(bb[0], uv[2 * v]);
+            bb[1] = fmin(bb[1], uv[2 * v + 1]);
+            bb[2] = fmax(bb[2], uv[2 * v]);
+            bb[3] = fmax(bb[3], uv[2 * v + 1]);
+        }
+        w = bb[2] - bb[0];
+        h = bb[3] - bb[1];
+        s = fmax(w, h);
+        s = s > 0 ? 1.0 / s : 0.0;
+        for (v = 0; v < nv; v++) {
+            uv[2 * v] = (uv[2 * v] - bb[0]) * s + 0.5 * (1.0 - w * s);
+            uv[2 * v + 1] = (uv[2 * v + 1] - bb[1]) * s + 0.5 * (1.0 - h * s);
+        }
+    }
+}
+
+int flat_surface(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int32_t *tri,
+                 const trs_flatten_opts *opts, double azimuth, double *uv, trs_progress *prog,
+                 flat_stats *st)
+{
+    flat_stats s;
+    double *p = NULL, c[3] = {0, 0, 0}, bb[6];
+    size_t v, t;
+    int rc = TRS_OK, nth = trs_ctx_nthreads(ctx);
+    memset(&s, 0, sizeof s);
+    if (nv == 0)
+        goto out;
+    if (opts->method == TRS_MAP_PROJECTION || nt == 0) {
+        for (v = 0; v < nv; v++) {
+            uv[2 * v] = xyz[3 * v];
+            uv[2 * v + 1] = xyz[3 * v + 1];
+        }
+        goto place;
+    }
+    /* work centred on the bounding box for precision */
+    p = trs_mallocarray(3 * nv, sizeof *p);
+    if (!p)
+        return trs_err(ctx, TRS_ERR_NOMEM, "flatten: out of memory (%zu vertices)", nv);
+    bb[0] = bb[1] = bb[2] = INFINITY;
+    bb[3] = bb[4] = bb[5] = -INFINITY;
+    for (v = 0; v < nv; v++) {
+        int k;
+        for (k = 0; k < 3; k++) {
+            bb[k] = fmin(bb[k], xyz[3 * v + k]);
+            bb[3 + k] = fmax(bb[3 + k], xyz[3 * v + k]);
+        }
+    }
+    for (v = 0; v < 3; v++)
+        c[v] = 0.5 * (bb[v] + bb[3 + v]);
+    for (v = 0; v < nv; v++) {
+        p[3 * v] = xyz[3 * v] - c[0];
+        p[3 * v + 1] = xyz[3 * v + 1] - c[1];
+        p[3 * v + 2] = xyz[3 * v + 2] - c[2];
+    }
+    if (nt == 1 && nv == 3) {
+        layout_triangle(p, tri, uv);
+        s.embedding = 2;
+        if (oriented_area(nt, tri, p, uv) < 0) {
+            for (v = 0; v < nv; v++)
+                uv[2 * v] = -uv[2 * v];
+            s.reflected = 1;
+        }
+    } else {
+        fmm_mesh *m = NULL;
+        double t0 = trs_now_seconds(), a3 = 0, auv, k;
+        trs_progress sub = prog ? trs_progress_sub(prog, 0.0, 0.6) : (trs_progress){0};
+        if (!mds_embed_mesh)
+            rc = trs_err(ctx, TRS_ERR_NUMERIC, "MDS not available in this build");
+        else
+            rc = fmm_mesh_create(ctx, nv, p, nt, tri, &m);
+        if (!rc)
+            rc = mds_embed_mesh(ctx, m, nv, ctx->mem_budget, opts->landmarks, nth, uv,
+                                prog ? &sub : NULL);
+        fmm_mesh_destroy(m);
+        s.mds_s = trs_now_seconds() - t0;
+        if (rc == TRS_ERR_NUMERIC || rc == TRS_ERR_INPUT) {
+            trs_warn(ctx, "flatten: MDS failed (%s); starting from the projection", ctx->errmsg);
+            ctx->errmsg[0] = 0;
+            rc = TRS_OK;
+            for (v = 0; v < nv; v++) {
+                uv[2 * v] = p[3 * v];
+                uv[2 * v + 1] = p[3 * v + 1];
+            }
+            s.embedding = 3;
+        } else if (rc) {
+            goto out;
+        } else {
+            s.embedding = 1;
+        }
+        for (v = 0; v < 2 * nv; v++)
+            if (!isfinite(uv[v])) { /* unreachable vertex: should not happen on a connected surface */
+                rc = trs_err(ctx, TRS_ERR_NUMERIC, "flatten: non-finite embedding at vertex %zu",
+                             v / 2);
+                goto out;
+            }
+        if (oriented_area(nt, tri, p, uv) < 0) {
+            for (v = 0; v < nv; v++)
+                uv[2 * v] = -uv[2 * v];
+            s.reflected = 1;
+        }
+        /* scale so that the UV area equals the surface area (MDS shrinks) */
+        for (t = 0; t < nt; t++)
+            a3 += area3d(p, tri + 3 * t);
+        auv = fabs(oriented_area(nt, tri, p, uv)) * 0.5;
+        k = auv > 0 && a3 > 0 ? sqrt(a3 / auv) : 1.0;
+        for (v = 0; v < 2 * nv; v++)
+            uv[v] *= k;
+        if (opts->refine > 0) {
+            trs_progress sub2 = prog ? trs_progress_sub(prog, 0.6, 1.0) : (trs_progress){0};
+            t0 = trs_now_seconds();
+            rc = arap_refine(ctx, nv, p, nt, tri, uv, opts->refine, nth, prog ? &sub2 : NULL,
+                             &s.arap);
+            s.refine_s = trs_now_seconds() - t0;
+            if (rc)
+                goto out;
+        }
+    }
+    rc = procrustes_to_xy(ctx, nv, p, nt, tri, uv);
+    if (rc)
+        goto out;
+    for (v = 0; v < nv; v++) {
+        uv[2 * v] += c[0];
+        uv[2 * v + 1] += c[1];
+    }
+place:
+    rotate_and_scale(nv, uv, azimuth, opts);
+out:
+    trs_mfree(p);
+    if (st)
+        *st = s;
+    return rc;
+}
+
+/* ---- scenes ---------------------------------------------------------------- */
+
+static int32_t uf_find(int32_t *par, int32_t x)
+{
+    while (par[x] != x) {
+        par[x] = par[par[x]];
+        x = par[x];
+    }
+    return x;
+}
+
+int flat_tin(trs_ctx *ctx, const tin_mesh *tin, const int64_t *fid,
+             const trs_flatten_opts *opts, trs_progress *prog, flat_result **out)
+{
+    flat_result *r = NULL;
+    int32_t *loc = NULL, *par = NULL, *glob = NULL, *ltri = NULL, *cmap = NULL;
+    double *lxyz = NULL, *luv = NULL;
+    size_t maxt = 0, p, t, total;
+    int rc = TRS_OK;
+    *out = NULL;
+    r = trs_calloc(1, sizeof *r);
+    if (!r)
+        return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_flatten: out of memory");
+    r->nt = tin->nt;
+    r->opts = *opts;
+    r->opts.azimuth = NULL;
+    r->uv = trs_calloc(6 * tin->nt + 1, sizeof *r->uv);
+    r->tri_component = trs_mallocarray(tin->nt + 1, sizeof *r->tri_component);
+    loc = trs_mallocarray(tin->nv + 1, sizeof *loc);
+    if (!r->uv || !r->tri_component || !loc)
+        goto nomem;
+    for (t = 0; t < tin->nt; t++)
+        r->tri_component[t] = -1;
+    for (t = 0; t < tin->nv; t++)
+        loc[t] = -1;
+    for (p = 0; p < tin->nparcels; p++)
+        maxt = TRS_MAX(maxt, tin->parcel_tri_start[p + 1] - tin->parcel_tri_start[p]);
+    total = tin->parcel_tri_start[tin->nparcels];
+    par = trs_mallocarray(3 * maxt + 1, sizeof *par);
+    glob = trs_mallocarray(3 * maxt + 1, sizeof *glob);
+    ltri = trs_mallocarray(3 * maxt + 1, sizeof *ltri);
+    cmap = trs_mallocarray(3 * maxt + 1, sizeof *cmap);
+    lxyz = trs_mallocarray(9 * maxt + 1, sizeof *lxyz);
+    luv = trs_mallocarray(6 * maxt + 1, sizeof *luv);
+    if (!par || !glob || !ltri || !cmap || !lxyz || !luv)
+        goto nomem;
+    for (p = 0; p < tin->nparcels && !rc; p++) {
+        size_t t0 = tin->parcel_tri_start[p], t1 = tin->parcel_tri_start[p + 1];
+        size_t nl = 0, i, ncomp = 0;
+        double az = 0;
+        if (opts->azimuth && isfinite(opts->azimuth[p]))
+            az = opts->azimuth[p];
+        /* local vertex numbering and components */
+        for (t = t0; t < t1; t++) {
+            int k;
+            for (k = 0; k < 3; k++) {
+                int32_t g = tin->tri[3 * t + k];
+                if (loc[g] < 0) {
+                    loc[g] = (int32_t)nl;
+                    glob[nl] = g;
+                    par[nl] = (int32_t)nl;
+                    nl++;
+                }
+            }
+            {
+                int32_t a = uf_find(par, loc[tin->tri[3 * t]]);
+                int32_t b = uf_find(par, loc[tin->tri[3 * t + 1]]);
+                int32_t c = uf_find(par, loc[tin->tri[3 * t + 2]]);
+                par[b] = a;
+                par[uf_find(par, c)] = a;
+            }
+        }
+        for (i = 0; i < nl; i++)
+            cmap[i] = -1;
+        for (t = t0; t < t1; t++) {
+            int32_t root = uf_find(par, loc[tin->tri[3 * t]]);
+            if (cmap[root] < 0)
+                cmap[root] = (int32_t)ncomp++;
+            r->tri_component[t] = cmap[root];
+        }
+        for (i = 0; i < ncomp && !rc; i++) {
+            size_t nv = 0, nt = 0, j;
+            flat_stats st;
+            trs_progress sub;
+            /* gather component i: local vertex ids -> component ids */
+            for (j = 0; j < nl; j++)
+                cmap[j] = -1;
+            for (t = t0; t < t1; t++) {
+                int k;
+                if (r->tri_component[t] != (int32_t)i)
+                    continue;
+                for (k = 0; k < 3; k++) {
+                    int32_t l = loc[tin->tri[3 * t + k]];
+                    if (cmap[l] < 0) {
+                        cmap[l] = (int32_t)nv;
+                        memcpy(lxyz + 3 * nv, tin->xyz + 3 * (size_t)glob[l], 3 * sizeof *lxyz);
+                        nv++;
+                    }
+                    ltri[3 * nt + (size_t)k] = cmap[l];
+                }
+                nt++;
+            }
+            if (prog) {
+                double lo = total ? (double)t0 / (double)total : 0.0;
+                double hi = total ? (double)t1 / (double)total : 1.0;
+                sub = trs_progress_sub(prog, lo, hi);
+            }
+            rc = flat_surface(ctx, nv, lxyz, nt, ltri, opts, az, luv, prog ? &sub : NULL, &st);
+            if (rc) {
+                if (fid)
+                    trs_err_append(ctx, " (parcel fid %lld)", (long long)fid[p]);
+                break;
+            }
+            nt = 0;
+            for (t = t0; t < t1; t++) {
+                int k;
+                if (r->tri_component[t] != (int32_t)i)
+                    continue;
+                for (k = 0; k < 3; k++) {
+                    size_t lv = (size_t)ltri[3 * nt + (size_t)k];
+                    r->uv[6 * t + 2 * (size_t)k] = luv[2 * lv];
+                    r->uv[6 * t + 2 * (size_t)k + 1] = luv[2 * lv + 1];
+                }
+                nt++;
+            }
+        }
+        for (i = 0; i < nl; i++)
+            loc[glob[i]] = -1;
+        if (!rc && prog && total)
+            rc = trs_progress_report(ctx, prog, (double)t1 / (double)total, "flattening");
+    }
+    goto done;
+nomem:
+    rc = trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_flatten: out of memory (%zu triangles)", tin->nt);
+done:
+    trs_mfree(loc);
+    trs_mfree(par);
+    trs_mfree(glob);
+    trs_mfree(ltri);
+    trs_mfree(cmap);
+    trs_mfree(lxyz);
+    trs_mfree(luv);
+    if (rc) {
+        flat_result_destroy(r);
+        return rc;
+    }
+    *out = r;
+    return TRS_OK;
+}
+
+int flat_distortion(trs_ctx *ctx, const tin_mesh *tin, const flat_result *r, size_t parcel,
+                    trs_distortion *out)
+{
+    trs_distortion *parts;
+    size_t p;
+    int rc = TRS_OK;
+    if (parcel != (size_t)-1) {
+        size_t t0 = tin->parcel_tri_start[parcel], t1 = tin->parcel_tri_start[parcel + 1];
+        return metrics_distortion(ctx, tin->xyz, t1 - t0, tin->tri + 3 * t0, r->uv + 6 * t0,
+                                  r->tri_component + t0, out, NULL);
+    }
+    parts = trs_calloc(tin->nparcels + 1, sizeof *parts);
+    if (!parts)
+        return trs_err(ctx, TRS_ERR_NOMEM, "distortion: out of memory");
+    for (p = 0; p < tin->nparcels && !rc; p++)
+        rc = flat_distortion(ctx, tin, r, p, &parts[p]);
+    if (!rc)
+        metrics_combine(tin->nparcels, parts, out);
+    trs_mfree(parts);
+    return rc;
 }

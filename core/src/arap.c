@@ -1,0 +1,699 @@
+/* arap.c - as-rigid-as-possible refinement of a planar parameterization.
+ *
+ * Local/global iterations after Liu, Zhang, Xu, Gotsman & Gortler, "A
+ * local/global approach to mesh parameterization", SGP 2008: the local step
+ * finds, per triangle, the rotation closest to the Jacobian of the current
+ * map (2x2 polar decomposition in closed form, so never a reflection); the
+ * global step solves the cotangent-Laplacian system L u = b, whose matrix
+ * is fixed, so it is factored once (sparse Cholesky, geometric nested
+ * dissection ordering after George 1973 / Lipton, Rose & Tarjan 1979,
+ * up-looking numeric factorization over the elimination tree) and each
+ * iteration costs two triangular solves.  GPL-2.0-or-later. */
+#include "arap.h"
+
+#include <math.h>
+#include <string.h>
+
+/** Nested dissection stops splitting below this many vertices. */
+#define ND_LEAF 48
+/** Triangle area floor, relative to the sum of its squared edge lengths,
+ *  used in the cotangent weights (keeps slivers' weights finite). */
+#define ARAP_AREA_FLOOR 1e-7
+/** Early stop: largest vertex move below this fraction of the diameter. */
+#define ARAP_TOL 1e-7
+/** Step halvings tried before an iteration that flips triangles is
+ *  rejected. */
+#define ARAP_MAX_HALVINGS 10
+/** Columns factored between progress reports / cancel checks. */
+#define SPCHOL_REPORT_EVERY 8192
+
+struct spchol {
+    size_t n;
+    int32_t *perm;  /* new -> old */
+    int32_t *iperm; /* old -> new */
+    size_t *lp;     /* n + 1 column starts of L */
+    int32_t *li;    /* row indices, diagonal first in each column */
+    double *lx;
+};
+
+void spchol_destroy(spchol *f)
+{
+    if (!f)
+        return;
+    trs_mfree(f->perm);
+    trs_mfree(f->iperm);
+    trs_mfree(f->lp);
+    trs_mfree(f->li);
+    trs_mfree(f->lx);
+    trs_mfree(f);
+}
+
+size_t spchol_nnz(const spchol *f) { return f ? f->lp[f->n] : 0; }
+
+/* ---- geometric nested dissection ------------------------------------------ */
+
+typedef struct nd_state {
+    const int32_t *ptr, *adj;
+    const double *pos;
+    int32_t *order;
+    uint32_t *lab;
+    uint32_t stamp;
+    int axis;
+} nd_state;
+
+static double nd_key(const nd_state *s, int32_t v) { return s->pos[2 * (size_t)v + (size_t)s->axis]; }
+
+/* Partial sort order[lo..hi) so that order[k] has rank k by key. */
+static void nd_select(nd_state *s, size_t lo, size_t hi, size_t k)
+{
+    int32_t *a = s->order;
+    while (hi - lo > 1) {
+        size_t i = lo, j = hi - 1, mid = lo + (hi - lo) / 2;
+        double x0 = nd_key(s, a[lo]), x1 = nd_key(s, a[mid]), x2 = nd_key(s, a[hi - 1]);
+        double piv = x0 < x1 ? (x1 < x2 ? x1 : (x0 < x2 ? x2 : x0))
+                             : (x0 < x2 ? x0 : (x1 < x2 ? x2 : x1));
+        for (;;) {
+            while (nd_key(s, a[i]) < piv)
+                i++;
+            while (nd_key(s, a[j]) > piv)
+                j--;
+            if (i >= j)
+                break;
+            {
+                int32_t t = a[i];
+                a[i] = a[j];
+                a[j] = t;
+            }
+            i++;
+            j--;
+        }
+        /* [lo, j] <= piv <= [j+1, hi) */
+        if (k <= j)
+            hi = j + 1;
+        else
+            lo = j + 1;
+    }
+}
+
+static void nd_rec(nd_state *s, size_t lo, size_t hi, int depth)
+{
+    size_t n = hi - lo, i, mid, k;
+    double bb[4];
+    uint32_t la, lb;
+    if (n <= ND_LEAF || depth > 60)
+        return;
+    bb[0] = bb[1] = INFINITY;
+    bb[2] = bb[3] = -INFINITY;
+    for (i = lo; i < hi; i++) {
+        const double *p = s->pos + 2 * (size_t)s->order[i];
+        bb[0] = fmin(bb[0], p[0]);
+        bb[1] = fmin(bb[1], p[1]);
+        bb[2] = fmax(bb[2], p[0]);
+        bb[3] = fmax(bb[3], p[1]);
+    }
+    s->axis = (bb[2] - bb[0]) >= (bb[3] - bb[1]) ? 0 : 1;
+    mid = lo + n / 2;
+    nd_select(s, lo, hi, mid);
+    la = ++s->stamp;
+    lb = ++s->stamp;
+    for (i = lo; i < mid; i++)
+        s->lab[s->order[i]] = la;
+    for (i = mid; i < hi; i++)
+        s->lab[s->order[i]] = lb;
+    /* separator: the B vertices with a neighbour in A, moved to the end */
+    k = hi;
+    i = mid;
+    while (i < k) {
+        int32_t v = s->order[i];
+        int32_t p;
+        int sep = 0;
+        for (p = s->ptr[v]; p < s->ptr[v + 1]; p++)
+            if (s->lab[s->adj[p]] == la) {
+                sep = 1;
+                break;
+            }
+        if (sep) {
+            s->order[i] = s->order[--k];
+            s->order[k] = v;
+        } else {
+            i++;
+        }
+    }
+    nd_rec(s, lo, mid, depth + 1);
+    nd_rec(s, mid, k, depth + 1);
+}
+
+/* ---- factorization ----------------------------------------------------------- */
+
+/* Row pattern of L(k,:) (without k) into stack[top..n), topological order. */
+static size_t ereach(size_t k, const size_t *cp, const int32_t *ci, const int32_t *parent,
+                     int32_t *mark, int32_t *path, int32_t *stack, size_t n)
+{
+    size_t top = n, p;
+    mark[k] = (int32_t)k;
+    for (p = cp[k]; p < cp[k + 1]; p++) {
+        int32_t i = ci[p];
+        size_t len = 0;
+        while (mark[i] != (int32_t)k) {
+            path[len++] = i;
+            mark[i] = (int32_t)k;
+            i = parent[i];
+        }
+        while (len > 0)
+            stack[--top] = path[--len];
+    }
+    return top;
+}
+
+int spchol_factor(trs_ctx *ctx, size_t n, const int32_t *ptr, const int32_t *adj,
+                  const double *val, const double *diag, long pinned, const double *pos,
+                  trs_progress *prog, spchol **out)
+{
+    spchol *f = NULL;
+    size_t *cp = NULL, *cnt = NULL;
+    int32_t *ci = NULL, *parent = NULL, *anc = NULL, *mark = NULL, *path = NULL, *stack = NULL;
+    double *cx = NULL, *cd = NULL, *x = NULL;
+    uint32_t *lab = NULL;
+    size_t j, k, nnzc = 0;
+    int rc = TRS_OK;
+    *out = NULL;
+    if (n > (size_t)INT32_MAX - 1)
+        return trs_err(ctx, TRS_ERR_INPUT, "spchol: %zu rows is too many", n);
+    f = trs_calloc(1, sizeof *f);
+    if (!f)
+        return trs_err(ctx, TRS_ERR_NOMEM, "spchol: out of memory");
+    f->n = n;
+    f->perm = trs_mallocarray(n + 1, sizeof *f->perm);
+    f->iperm = trs_mallocarray(n + 1, sizeof *f->iperm);
+    f->lp = trs_mallocarray(n + 1, sizeof *f->lp);
+    cp = trs_mallocarray(n + 1, sizeof *cp);
+    cnt = trs_calloc(n + 1, sizeof *cnt);
+    parent = trs_mallocarray(n + 1, sizeof *parent);
+    anc = trs_mallocarray(n + 1, sizeof *anc);
+    mark = trs_mallocarray(n + 1, sizeof *mark);
+    path = trs_mallocarray(n + 1, sizeof *path);
+    stack = trs_mallocarray(n + 1, sizeof *stack);
+    cd = trs_mallocarray(n + 1, sizeof *cd);
+    x = trs_calloc(n + 1, sizeof *x);
+    if (!f->perm || !f->iperm || !f->lp || !cp || !cnt || !parent || !anc || !mark || !path ||
+        !stack || !cd || !x) {
+        rc = trs_err(ctx, TRS_ERR_NOMEM, "spchol: out of memory (%zu rows)", n);
+        goto done;
+    }
+    /* ordering */
+    for (j = 0; j < n; j++)
+        f->perm[j] = (int32_t)j;
+    if (pos && n > ND_LEAF) {
+        nd_state s;
+        lab = trs_calloc(n, sizeof *lab);
+        if (!lab) {
+            rc = trs_err(ctx, TRS_ERR_NOMEM, "spchol: out of memory (ordering)");
+            goto done;
+        }
+        s.ptr = ptr;
+        s.adj = adj;
+        s.pos = pos;
+        s.order = f->perm;
+        s.lab = lab;
+        s.stamp = 0;
+        s.axis = 0;
+        nd_rec(&s, 0, n, 0);
+    }
+    for (j = 0; j < n; j++)
+        f->iperm[f->perm[j]] = (int32_t)j;
+    /* upper triangle of P A P^T by columns */
+    for (j = 0; j < n; j++) {
+        int32_t v = f->perm[j], p;
+        cp[j] = nnzc;
+        if (v == pinned)
+            continue;
+        for (p = ptr[v]; p < ptr[v + 1]; p++)
+            if (adj[p] != pinned && f->iperm[adj[p]] < (int32_t)j)
+                nnzc++;
+    }
+    cp[n] = nnzc;
+    ci = trs_mallocarray(nnzc + 1, sizeof *ci);
+    cx = trs_mallocarray(nnzc + 1, sizeof *cx);
+    if (!ci || !cx) {
+        rc = trs_err(ctx, TRS_ERR_NOMEM, "spchol: out of memory (%zu entries)", nnzc);
+        goto done;
+    }
+    for (j = 0; j < n; j++) {
+        int32_t v = f->perm[j], p;
+        size_t q = cp[j];
+        cd[j] = v == pinned ? 1.0 : diag[v];
+        if (v == pinned)
+            continue;
+        for (p = ptr[v]; p < ptr[v + 1]; p++)
+            if (adj[p] != pinned && f->iperm[adj[p]] < (int32_t)j) {
+                ci[q] = f->iperm[adj[p]];
+                cx[q++] = val[p];
+            }
+    }
+    /* elimination tree */
+    for (k = 0; k < n; k++) {
+        size_t p;
+        parent[k] = -1;
+        anc[k] = -1;
+        for (p = cp[k]; p < cp[k + 1]; p++) {
+            int32_t i = ci[p];
+            while (i != -1 && i < (int32_t)k) {
+                int32_t nx = anc[i];
+                anc[i] = (int32_t)k;
+                if (nx == -1)
+                    parent[i] = (int32_t)k;
+                i = nx;
+            }
+        }
+    }
+    /* column counts from the row patterns */
+    for (k = 0; k < n; k++)
+        mark[k] = -1;
+    for (k = 0; k < n; k++) {
+        size_t top = ereach(k, cp, ci, parent, mark, path, stack, n), p;
+        cnt[k]++;
+        for (p = top; p < n; p++)
+            cnt[stack[p]]++;
+    }
+    f->lp[0] = 0;
+    for (k = 0; k < n; k++)
+        f->lp[k + 1] = f->lp[k] + cnt[k];
+    f->li = trs_mallocarray(f->lp[n] + 1, sizeof *f->li);
+    f->lx = trs_mallocarray(f->lp[n] + 1, sizeof *f->lx);
+    if (!f->li || !f->lx) {
+        rc = trs_err(ctx, TRS_ERR_NOMEM, "spchol: out of memory (factor of %zu entries)", f->lp[n]);
+        goto done;
+    }
+    /* numeric, up-looking: row k of L from the rows above */
+    for (k = 0; k < n; k++) {
+        cnt[k] = f->lp[k];
+        mark[k] = -1;
+    }
+    for (k = 0; k < n; k++) {
+        size_t top = ereach(k, cp, ci, parent, mark, path, stack, n), p;
+        double d = cd[k];
+        for (p = cp[k]; p < cp[k + 1]; p++)
+            x[ci[p]] = cx[p];
+        for (p = top; p < n; p++) {
+            int32_t i = stack[p];
+            size_t q, end = cnt[i];
+            double lki = x[i] / f->lx[f->lp[i]];
+            x[i] = 0;
+            for (q = f->lp[i] + 1; q < end; q++)
+                x[f->li[q]] -= f->lx[q] * lki;
+            d -= lki * lki;
+            f->li[end] = (int32_t)k;
+            f->lx[end] = lki;
+            cnt[i] = end + 1;
+        }
+        if (!(d > 0)) {
+            rc = trs_err(ctx, TRS_ERR_NUMERIC,
+                         "spchol: matrix not positive definite at row %zu (pivot %g)", k, d);
+            goto done;
+        }
+        f->li[cnt[k]] = (int32_t)k;
+        f->lx[cnt[k]++] = sqrt(d);
+        if (prog && (k + 1) % SPCHOL_REPORT_EVERY == 0) {
+            rc = trs_progress_report(ctx, prog, (double)(k + 1) / (double)n, "factoring");
+            if (rc)
+                goto done;
+        }
+    }
+done:
+    trs_mfree(cp);
+    trs_mfree(cnt);
+    trs_mfree(ci);
+    trs_mfree(cx);
+    trs_mfree(cd);
+    trs_mfree(x);
+    trs_mfree(parent);
+    trs_mfree(anc);
+    trs_mfree(mark);
+    trs_mfree(path);
+    trs_mfree(stack);
+    trs_mfree(lab);
+    if (rc) {
+        spchol_destroy(f);
+        return rc;
+    }
+    *out = f;
+    return TRS_OK;
+}
+
+void spchol_solve2(const spchol *f, double *b, double *w)
+{
+    size_t n = f->n, j;
+    const size_t *lp = f->lp;
+    const int32_t *li = f->li;
+    const double *lx = f->lx;
+    for (j = 0; j < n; j++) {
+        w[2 * j] = b[2 * (size_t)f->perm[j]];
+        w[2 * j + 1] = b[2 * (size_t)f->perm[j] + 1];
+    }
+    for (j = 0; j < n; j++) {
+        size_t q;
+        double y0 = w[2 * j] / lx[lp[j]], y1 = w[2 * j + 1] / lx[lp[j]];
+        w[2 * j] = y0;
+        w[2 * j + 1] = y1;
+        for (q = lp[j] + 1; q < lp[j + 1]; q++) {
+            size_t r = (size_t)li[q];
+            w[2 * r] -= lx[q] * y0;
+            w[2 * r + 1] -= lx[q] * y1;
+        }
+    }
+    for (j = n; j-- > 0;) {
+        size_t q;
+        double s0 = w[2 * j], s1 = w[2 * j + 1];
+        for (q = lp[j] + 1; q < lp[j + 1]; q++) {
+            size_t r = (size_t)li[q];
+            s0 -= lx[q] * w[2 * r];
+            s1 -= lx[q] * w[2 * r + 1];
+        }
+        w[2 * j] = s0 / lx[lp[j]];
+        w[2 * j + 1] = s1 / lx[lp[j]];
+    }
+    for (j = 0; j < n; j++) {
+        b[2 * (size_t)f->perm[j]] = w[2 * j];
+        b[2 * (size_t)f->perm[j] + 1] = w[2 * j + 1];
+    }
+}
+
+/* ---- ARAP ---------------------------------------------------------------------- */
+
+typedef struct arap_tri {
+    double c[3];  /* cotangent weight of edge k (opposite corner k), halved */
+    double dx[6]; /* isometric local edge vectors: corner k+1 -> corner k+2 */
+} arap_tri;
+
+typedef struct local_job {
+    size_t nt;
+    const int32_t *tri;
+    const arap_tri *at;
+    const double *uv;
+    double *rot; /* cos, sin per triangle */
+} local_job;
+
+static void local_step(void *user, size_t b, size_t e, int worker)
+{
+    local_job *J = user;
+    size_t t;
+    TRS_UNUSED(worker);
+    for (t = b; t < e; t++) {
+        const int32_t *tv = J->tri + 3 * t;
+        const arap_tri *a = &J->at[t];
+        double s00 = 0, s01 = 0, s10 = 0, s11 = 0, th;
+        int k;
+        for (k = 0; k < 3; k++) {
+            size_t i0 = (size_t)tv[(k + 1) % 3], i1 = (size_t)tv[(k + 2) % 3];
+            double du0 = J->uv[2 * i1] - J->uv[2 * i0], du1 = J->uv[2 * i1 + 1] - J->uv[2 * i0 + 1];
+            double c = a->c[k];
+            s00 += c * du0 * a->dx[2 * k];
+            s01 += c * du0 * a->dx[2 * k + 1];
+            s10 += c * du1 * a->dx[2 * k];
+            s11 += c * du1 * a->dx[2 * k + 1];
+        }
+        th = atan2(s10 - s01, s00 + s11);
+        J->rot[2 * t] = cos(th);
+        J->rot[2 * t + 1] = sin(th);
+    }
+}
+
+static size_t count_flipped(size_t nt, const int32_t *tri, const double *uv)
+{
+    size_t t, n = 0;
+    for (t = 0; t < nt; t++) {
+        const double *a = uv + 2 * (size_t)tri[3 * t], *b = uv + 2 * (size_t)tri[3 * t + 1],
+                     *c = uv + 2 * (size_t)tri[3 * t + 2];
+        double ar = (b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1]);
+        if (ar < 0)
+            n++;
+    }
+    return n;
+}
+
+static void setup_tri(const double *xyz, const int32_t *tv, arap_tri *a)
+{
+    const double *p0 = xyz + 3 * (size_t)tv[0], *p1 = xyz + 3 * (size_t)tv[1],
+                 *p2 = xyz + 3 * (size_t)tv[2];
+    double e1[3], e2[3], l1, x2, y2, cr[3], ar2, loc[6], l2sum;
+    int k;
+    for (k = 0; k < 3; k++) {
+        e1[k] = p1[k] - p0[k];
+        e2[k] = p2[k] - p0[k];
+    }
+    cr[0] = e1[1] * e2[2] - e1[2] * e2[1];
+    cr[1] = e1[2] * e2[0] - e1[0] * e2[2];
+    cr[2] = e1[0] * e2[1] - e1[1] * e2[0];
+    ar2 = sqrt(cr[0] * cr[0] + cr[1] * cr[1] + cr[2] * cr[2]); /* 2 * area */
+    l1 = sqrt(e1[0] * e1[0] + e1[1] * e1[1] + e1[2] * e1[2]);
+    if (l1 > 0) {
+        x2 = (e1[0] * e2[0] + e1[1] * e2[1] + e1[2] * e2[2]) / l1;
+        y2 = ar2 / l1;
+    } else {
+        x2 = sqrt(e2[0] * e2[0] + e2[1] * e2[1] + e2[2] * e2[2]);
+        y2 = 0;
+    }
+    loc[0] = 0;
+    loc[1] = 0;
+    loc[2] = l1;
+    loc[3] = 0;
+    loc[4] = x2;
+    loc[5] = y2;
+    l2sum = 0;
+    for (k = 0; k < 3; k++) {
+        int i0 = (k + 1) % 3, i1 = (k + 2) % 3;
+        a->dx[2 * k] = loc[2 * i1] - loc[2 * i0];
+        a->dx[2 * k + 1] = loc[2 * i1 + 1] - loc[2 * i0 + 1];
+        l2sum += a->dx[2 * k] * a->dx[2 * k] + a->dx[2 * k + 1] * a->dx[2 * k + 1];
+    }
+    ar2 = fmax(ar2, 2.0 * ARAP_AREA_FLOOR * l2sum);
+    if (!(ar2 > 0)) { /* all corners coincide */
+        a->c[0] = a->c[1] = a->c[2] = 0;
+        return;
+    }
+    for (k = 0; k < 3; k++) {
+        /* cot of the angle at corner k = (u . w) / (2 area), u, w the edges
+         * leaving k; the edges opposite: -dx[k+2] and dx[k+1] */
+        const double *u = a->dx + 2 * ((k + 2) % 3), *w = a->dx + 2 * ((k + 1) % 3);
+        a->c[k] = 0.5 * (-(u[0] * w[0] + u[1] * w[1])) / ar2;
+    }
+}
+
+/* Symmetric adjacency with summed weights (CSR, sorted, no diagonal). */
+static int build_laplacian(trs_ctx *ctx, size_t nv, size_t nt, const int32_t *tri,
+                           const arap_tri *at, int32_t **ptr_out, int32_t **adj_out,
+                           double **w_out, double **diag_out)
+{
+    int32_t *ptr = trs_calloc(nv + 1, sizeof *ptr), *adj = NULL, *fill = NULL;
+    double *w = NULL, *diag = NULL;
+    size_t t, v, m;
+    if (!ptr)
+        goto nomem;
+    for (t = 0; t < nt; t++) {
+        int k;
+        for (k = 0; k < 3; k++) {
+            ptr[tri[3 * t + (k + 1) % 3] + 1]++;
+            ptr[tri[3 * t + (k + 2) % 3] + 1]++;
+        }
+    }
+    for (v = 0; v < nv; v++)
+        ptr[v + 1] += ptr[v];
+    m = (size_t)ptr[nv];
+    adj = trs_mallocarray(m + 1, sizeof *adj);
+    w = trs_mallocarray(m + 1, sizeof *w);
+    fill = trs_mallocarray(nv + 1, sizeof *fill);
+    diag = trs_calloc(nv + 1, sizeof *diag);
+    if (!adj || !w || !fill || !diag)
+        goto nomem;
+    memcpy(fill, ptr, nv * sizeof *fill);
+    for (t = 0; t < nt; t++) {
+        int k;
+        for (k = 0; k < 3; k++) {
+            int32_t a = tri[3 * t + (k + 1) % 3], b = tri[3 * t + (k + 2) % 3];
+            double c = at[t].c[k];
+            adj[fill[a]] = b;
+            w[fill[a]++] = -c;
+            adj[fill[b]] = a;
+            w[fill[b]++] = -c;
+            diag[a] += c;
+            diag[b] += c;
+        }
+    }
+    /* sort each row by column (insertion sort: rows are short), merge */
+    {
+        int32_t out = 0;
+        for (v = 0; v < nv; v++) {
+            int32_t b = ptr[v], e = ptr[v + 1], i, j;
+            for (i = b + 1; i < e; i++) {
+                int32_t ka = adj[i];
+                double kw = w[i];
+                for (j = i - 1; j >= b && adj[j] > ka; j--) {
+                    adj[j + 1] = adj[j];
+                    w[j + 1] = w[j];
+                }
+                adj[j + 1] = ka;
+                w[j + 1] = kw;
+            }
+            ptr[v] = out;
+            for (i = b; i < e; i++) {
+                if (i > b && adj[i] == adj[i - 1]) {
+                    w[out - 1] += w[i];
+                } else {
+                    adj[out] = adj[i];
+                    w[out++] = w[i];
+                }
+            }
+        }
+        ptr[nv] = out;
+    }
+    trs_mfree(fill);
+    *ptr_out = ptr;
+    *adj_out = adj;
+    *w_out = w;
+    *diag_out = diag;
+    return TRS_OK;
+nomem:
+    trs_mfree(ptr);
+    trs_mfree(adj);
+    trs_mfree(w);
+    trs_mfree(fill);
+    trs_mfree(diag);
+    return trs_err(ctx, TRS_ERR_NOMEM, "arap: out of memory (%zu vertices)", nv);
+}
+
+int arap_refine(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int32_t *tri,
+                double *uv, int iters, int nthreads, trs_progress *prog, arap_info *info)
+{
+    arap_info inf;
+    arap_tri *at = NULL;
+    int32_t *ptr = NULL, *adj = NULL;
+    double *w = NULL, *diag = NULL, *rot = NULL, *b = NULL, *work = NULL, *old = NULL;
+    spchol *f = NULL;
+    size_t t, v, flipped;
+    double t0 = trs_now_seconds(), bb[4], diam;
+    long pinned;
+    int it, rc = TRS_OK;
+    memset(&inf, 0, sizeof inf);
+    if (iters <= 0 || nt == 0 || nv < 3) {
+        if (info)
+            *info = inf;
+        return TRS_OK;
+    }
+    inf.flipped_start = inf.flipped_end = count_flipped(nt, tri, uv);
+    at = trs_mallocarray(nt, sizeof *at);
+    rot = trs_mallocarray(2 * nt, sizeof *rot);
+    b = trs_mallocarray(2 * nv, sizeof *b);
+    work = trs_mallocarray(2 * nv, sizeof *work);
+    old = trs_mallocarray(2 * nv, sizeof *old);
+    if (!at || !rot || !b || !work || !old) {
+        rc = trs_err(ctx, TRS_ERR_NOMEM, "arap: out of memory (%zu triangles)", nt);
+        goto done;
+    }
+    for (t = 0; t < nt; t++)
+        setup_tri(xyz, tri + 3 * t, &at[t]);
+    rc = build_laplacian(ctx, nv, nt, tri, at, &ptr, &adj, &w, &diag);
+    if (rc)
+        goto done;
+    pinned = tri[0];
+    {
+        trs_progress sub = prog ? trs_progress_sub(prog, 0.0, 0.5) : (trs_progress){0};
+        rc = spchol_factor(ctx, nv, ptr, adj, w, diag, pinned, uv, prog ? &sub : NULL, &f);
+        if (rc)
+            goto done;
+    }
+    inf.nnz_l = spchol_nnz(f);
+    inf.factor_s = trs_now_seconds() - t0;
+    t0 = trs_now_seconds();
+    bb[0] = bb[1] = INFINITY;
+    bb[2] = bb[3] = -INFINITY;
+    for (v = 0; v < nv; v++) {
+        bb[0] = fmin(bb[0], uv[2 * v]);
+        bb[1] = fmin(bb[1], uv[2 * v + 1]);
+        bb[2] = fmax(bb[2], uv[2 * v]);
+        bb[3] = fmax(bb[3], uv[2 * v + 1]);
+    }
+    diam = hypot(bb[2] - bb[0], bb[3] - bb[1]);
+    flipped = inf.flipped_start;
+    for (it = 0; it < iters; it++) {
+        local_job J;
+        double maxmove = 0, s;
+        size_t nf;
+        int h;
+        J.nt = nt;
+        J.tri = tri;
+        J.at = at;
+        J.uv = uv;
+        J.rot = rot;
+        trs_par_for(nthreads, nt, 4096, local_step, &J);
+        memset(b, 0, 2 * nv * sizeof *b);
+        for (t = 0; t < nt; t++) {
+            const int32_t *tv = tri + 3 * t;
+            double cs = rot[2 * t], sn = rot[2 * t + 1];
+            int k;
+            for (k = 0; k < 3; k++) {
+                size_t i0 = (size_t)tv[(k + 1) % 3], i1 = (size_t)tv[(k + 2) % 3];
+                double c = at[t].c[k], dx = at[t].dx[2 * k], dy = at[t].dx[2 * k + 1];
+                double r0 = c * (cs * dx - sn * dy), r1 = c * (sn * dx + cs * dy);
+                b[2 * i1] += r0;
+                b[2 * i1 + 1] += r1;
+                b[2 * i0] -= r0;
+                b[2 * i0 + 1] -= r1;
+            }
+        }
+        {
+            int32_t p;
+            for (p = ptr[pinned]; p < ptr[pinned + 1]; p++) {
+                size_t i = (size_t)adj[p];
+                b[2 * i] -= w[p] * uv[2 * pinned];
+                b[2 * i + 1] -= w[p] * uv[2 * pinned + 1];
+            }
+            b[2 * pinned] = uv[2 * pinned];
+            b[2 * pinned + 1] = uv[2 * pinned + 1];
+        }
+        spchol_solve2(f, b, work);
+        memcpy(old, uv, 2 * nv * sizeof *uv);
+        s = 1.0;
+        for (h = 0;; h++) {
+            for (v = 0; v < 2 * nv; v++)
+                uv[v] = old[v] + s * (b[v] - old[v]);
+            nf = count_flipped(nt, tri, uv);
+            if (nf <= flipped || h >= ARAP_MAX_HALVINGS)
+                break;
+            s *= 0.5;
+            inf.backtracks++;
+        }
+        if (nf > flipped) { /* reject the iteration and stop */
+            memcpy(uv, old, 2 * nv * sizeof *uv);
+            inf.stopped_on_flip = 1;
+            break;
+        }
+        flipped = nf;
+        inf.iterations++;
+        for (v = 0; v < nv; v++)
+            maxmove = fmax(maxmove, hypot(uv[2 * v] - old[2 * v], uv[2 * v + 1] - old[2 * v + 1]));
+        if (prog) {
+            trs_progress sub = trs_progress_sub(prog, 0.5, 1.0);
+            rc = trs_progress_report(ctx, &sub, (double)(it + 1) / iters, "refining");
+            if (rc)
+                goto done;
+        }
+        if (maxmove <= ARAP_TOL * diam)
+            break;
+    }
+    inf.flipped_end = flipped;
+    inf.iterate_s = trs_now_seconds() - t0;
+done:
+    if (info)
+        *info = inf;
+    spchol_destroy(f);
+    trs_mfree(at);
+    trs_mfree(ptr);
+    trs_mfree(adj);
+    trs_mfree(w);
+    trs_mfree(diag);
+    trs_mfree(rot);
+    trs_mfree(b);
+    trs_mfree(work);
+    trs_mfree(old);
+    return rc;
+}
