@@ -19,4 +19,18 @@ void fmm_mesh_destroy(fmm_mesh *m);
 int fmm_distances(trs_ctx *ctx, const fmm_mesh *m, size_t nsrc, const int32_t *src,
                   double *dist, int nthreads, trs_progress *prog);
 
+/** Local update solvers (fmm_mesh_set_solver; set before any run). */
+enum fmm_solver {
+    FMM_SOLVER_POINT = 0,  /**< default: circular front from a virtual point source */
+    FMM_SOLVER_PLANAR = 1  /**< Kimmel-Sethian planar front */
+};
+void fmm_mesh_set_solver(fmm_mesh *m, int solver);
+
+/** Vertex count of a prepared mesh. */
+size_t fmm_mesh_vertices(const fmm_mesh *m);
+
+/** Diagnostics: triangle corners with an obtuse angle, and how many of
+ *  them were split by unfolding (the rest get edge updates only). */
+void fmm_mesh_stats(const fmm_mesh *m, size_t *obtuse, size_t *unfolded);
+
 #endif

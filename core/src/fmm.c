@@ -1,0 +1,639 @@
+/* fmm.c - geodesic distances on triangle meshes by fast marching.
+ *
+ * Method: R. Kimmel and J. A. Sethian, "Computing geodesic paths on
+ * manifolds", PNAS 95 (1998) 8431-8435.  A vertex C is updated through each
+ * incident triangle (A, B, C) from the two values T(A), T(B) by the planar
+ * wave front that passes A and B at those times (a quadratic in T(C)); the
+ * update is accepted only when the wave's characteristic reaches C from
+ * inside the triangle (causality), else C gets the edge updates
+ * T(A) + |AC|, T(B) + |BC| (Dijkstra-like).  An obtuse angle at C breaks
+ * that causality argument, so it is split: the neighbouring triangles are
+ * unfolded into the plane of (A, B, C) across the edge opposite C until a
+ * vertex D lands inside the section of directions that make acute angles
+ * with both CA and CB; C is then updated through the two virtual acute
+ * triangles (A, D, C) and (D, B, C).
+ *
+ * Everything the updates need (the "stencils": for each vertex C the
+ * pairs (A, B) with |CA|, |CB| and the angle at C, virtual ones included)
+ * is computed once in fmm_mesh_create, together with, for each vertex X,
+ * the list of stencils whose value may change when X is frozen.  The mesh
+ * is then read-only and shared by the worker threads; each worker owns a
+ * binary heap with decrease-key (position index) allocated once.
+ *
+ * GPL-2.0-or-later. */
+#include "fmm.h"
+
+#include <math.h>
+#include <stdatomic.h>
+#include <string.h>
+
+/** Most triangles unfolded to split one obtuse angle (K&S bound it by the
+ *  mesh's smallest angle; 16 covers angles up to about 175 degrees). */
+#define FMM_MAX_UNFOLD 16
+/** An angle whose cosine is below this is treated as obtuse and split. */
+#define FMM_OBTUSE_COS (-1e-9)
+/** Triangles with sin(angle) below this at a corner give edge updates only. */
+#define FMM_MIN_SIN 1e-10
+/** Slack (relative) in the causality test of the two-point update. */
+#define FMM_CAUSAL_EPS 1e-12
+/** Relative slack when two distance circles just miss each other. */
+#define FMM_CIRCLE_EPS 1e-9
+/** Sources per parallel chunk. */
+#define FMM_GRAIN 1
+
+/* One update stencil of vertex c: known A at angle 0 and distance b, known
+ * B at angle theta (cos c_, sin s_) and distance a, in the plane of C. */
+typedef struct fmm_stencil {
+    int32_t c, va, vb;
+    int32_t two;      /* 1: two-point update possible (non-degenerate) */
+    double a, b;      /* |CB|, |CA| */
+    double cs, sn;    /* cos, sin of the angle ACB */
+    double l, ex, ey; /* |AB| and the unit vector A->B in the frame of C */
+} fmm_stencil;
+
+struct fmm_mesh {
+    size_t nv, nt;
+    size_t ns;             /* stencils */
+    fmm_stencil *st;
+    size_t *upd_off;       /* nv+1: stencils to revisit when vertex X freezes */
+    int32_t *upd;          /* stencil indices */
+    size_t obtuse, unfolded; /* obtuse corners, and those split by unfolding */
+    int planar;            /* local solver: 1 planar front (K&S), 0 point source */
+};
+
+/* ---- mesh preparation -------------------------------------------------- */
+
+static double dist3(const double *p, const double *q)
+{
+    double dx = p[0] - q[0], dy = p[1] - q[1], dz = p[2] - q[2];
+    return sqrt(dx * dx + dy * dy + dz * dz);
+}
+
+static void stencil_set(fmm_stencil *s, int32_t c, int32_t va, int32_t vb, double b, double a,
+                        double cs)
+{
+    s->c = c;
+    s->va = va;
+    s->vb = vb;
+    s->a = a;
+    s->b = b;
+    if (cs > 1)
+        cs = 1;
+    if (cs < -1)
+        cs = -1;
+    s->cs = cs;
+    s->sn = sqrt(1 - cs * cs);
+    s->two = s->sn > FMM_MIN_SIN && a > 0 && b > 0 && isfinite(a) && isfinite(b);
+    {
+        double dx = a * cs - b, dy = a * s->sn;
+        s->l = sqrt(dx * dx + dy * dy);
+        s->ex = s->l > 0 ? dx / s->l : 1;
+        s->ey = s->l > 0 ? dy / s->l : 0;
+        if (!(s->l > 0))
+            s->two = 0;
+    }
+}
+
+/* The triangle other than @p not sharing edge (p, q), or -1. */
+static long tri_across(const size_t *vt_off, const int32_t *vt_idx, const int32_t *tri,
+                       int32_t p, int32_t q, long not)
+{
+    size_t k;
+    for (k = vt_off[p]; k < vt_off[p + 1]; k++) {
+        int32_t t = vt_idx[k];
+        const int32_t *v = tri + 3 * (size_t)t;
+        if (t == not)
+            continue;
+        if (v[0] == q || v[1] == q || v[2] == q)
+            return t;
+    }
+    return -1;
+}
+
+/* Unfold across the edge opposite the obtuse corner @p ci of triangle t.
+ * On success sets *vd and its unfolded 2D position (C at the origin, A on
+ * +x, B in the upper half plane) and returns 1. */
+static int unfold(const double *xyz, const int32_t *tri, const size_t *vt_off,
+                  const int32_t *vt_idx, long t, int32_t vc, int32_t va, int32_t vb, double b,
+                  double a, double cs, int32_t *vd, double *dpos)
+{
+    double sn = sqrt(TRS_MAX(0.0, 1 - cs * cs));
+    double A[2] = {b, 0}, B[2] = {a * cs, a * sn};
+    double P[2], Q[2], prev[2] = {0, 0};
+    int32_t vp = va, vq = vb;
+    long cur = t;
+    int k;
+    /* the acute section: directions within 90 degrees of both CA and CB */
+    double ua[2] = {1, 0}, ub[2] = {cs, sn};
+    (void)vc;
+    P[0] = A[0], P[1] = A[1];
+    Q[0] = B[0], Q[1] = B[1];
+    for (k = 0; k < FMM_MAX_UNFOLD; k++) {
+        long t2 = tri_across(vt_off, vt_idx, tri, vp, vq, cur);
+        const int32_t *v;
+        int32_t vr;
+        double e[2], d, lp, lq, x, h, nrm[2], R[2], side, da, db, rl;
+        if (t2 < 0)
+            return 0;
+        v = tri + 3 * (size_t)t2;
+        vr = v[0] != vp && v[0] != vq ? v[0] : v[1] != vp && v[1] != vq ? v[1] : v[2];
+        if (vr == vp || vr == vq)
+            return 0;
+        e[0] = Q[0] - P[0];
+        e[1] = Q[1] - P[1];
+        d = sqrt(e[0] * e[0] + e[1] * e[1]);
+        if (!(d > 0))
+            return 0;
+        e[0] /= d;
+        e[1] /= d;
+        lp = dist3(xyz + 3 * (size_t)vr, xyz + 3 * (size_t)vp);
+        lq = dist3(xyz + 3 * (size_t)vr, xyz + 3 * (size_t)vq);
+        x = (lp * lp - lq * lq + d * d) / (2 * d);
+        h = sqrt(TRS_MAX(0.0, lp * lp - x * x));
+        nrm[0] = -e[1];
+        nrm[1] = e[0];
+        side = (prev[0] - P[0]) * nrm[0] + (prev[1] - P[1]) * nrm[1];
+        if (side > 0)
+            h = -h;
+        R[0] = P[0] + x * e[0] + h * nrm[0];
+        R[1] = P[1] + x * e[1] + h * nrm[1];
+        rl = sqrt(R[0] * R[0] + R[1] * R[1]);
+        if (!(rl > 0))
+            return 0;
+        da = (R[0] * ua[0] + R[1] * ua[1]) / rl; /* cos angle to CA */
+        db = (R[0] * ub[0] + R[1] * ub[1]) / rl; /* cos angle to CB */
+        if (da > 1e-9 && db > 1e-9 && R[1] > 0) {
+            *vd = vr;
+            dpos[0] = R[0];
+            dpos[1] = R[1];
+            return 1;
+        }
+        /* which side of the section R fell on: cross(A-dir, R) tells */
+        if (db <= 1e-9 && R[0] * ub[1] - R[1] * ub[0] > 0) {
+            /* R is on the A side (below the section): go on across (R, Q) */
+            prev[0] = P[0], prev[1] = P[1];
+            P[0] = R[0], P[1] = R[1];
+            vp = vr;
+        } else {
+            /* R is on the B side: go on across (P, R) */
+            prev[0] = Q[0], prev[1] = Q[1];
+            Q[0] = R[0], Q[1] = R[1];
+            vq = vr;
+        }
+        cur = t2;
+    }
+    return 0;
+}
+
+void fmm_mesh_destroy(fmm_mesh *m)
+{
+    if (!m)
+        return;
+    trs_mfree(m->st);
+    trs_mfree(m->upd_off);
+    trs_mfree(m->upd);
+    trs_mfree(m);
+}
+
+size_t fmm_mesh_vertices(const fmm_mesh *m) { return m ? m->nv : 0; }
+
+void fmm_mesh_set_solver(fmm_mesh *m, int solver)
+{
+    if (m)
+        m->planar = solver == FMM_SOLVER_PLANAR;
+}
+
+void fmm_mesh_stats(const fmm_mesh *m, size_t *obtuse, size_t *unfolded)
+{
+    if (obtuse)
+        *obtuse = m ? m->obtuse : 0;
+    if (unfolded)
+        *unfolded = m ? m->unfolded : 0;
+}
+
+int fmm_mesh_create(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int32_t *tri,
+                    fmm_mesh **out)
+{
+    fmm_mesh *m = NULL;
+    size_t *vt_off = NULL, *fill = NULL;
+    int32_t *vt_idx = NULL;
+    double *loc = NULL;
+    size_t i, t, cap, ns;
+    double cen[3] = {0, 0, 0};
+    if (!out)
+        return trs_err(ctx, TRS_ERR_MISUSE, "fmm_mesh_create: out is NULL");
+    *out = NULL;
+    if ((nv && !xyz) || (nt && !tri))
+        return trs_err(ctx, TRS_ERR_MISUSE, "fmm_mesh_create: NULL array");
+    if (nv > (size_t)INT32_MAX || nt > (size_t)INT32_MAX / 3)
+        return trs_err(ctx, TRS_ERR_INPUT, "fmm_mesh_create: mesh too large");
+    for (t = 0; t < 3 * nt; t++)
+        if (tri[t] < 0 || (size_t)tri[t] >= nv)
+            return trs_err(ctx, TRS_ERR_INPUT,
+                           "fmm_mesh_create: triangle %zu: vertex index %ld out of range", t / 3,
+                           (long)tri[t]);
+    /* coordinates relative to the centroid: UTM-scale inputs lose nothing
+     * in the differences below */
+    for (i = 0; i < nv; i++) {
+        if (!isfinite(xyz[3 * i]) || !isfinite(xyz[3 * i + 1]) || !isfinite(xyz[3 * i + 2]))
+            return trs_err(ctx, TRS_ERR_INPUT, "fmm_mesh_create: vertex %zu: non-finite coordinate",
+                           i);
+        cen[0] += xyz[3 * i];
+        cen[1] += xyz[3 * i + 1];
+        cen[2] += xyz[3 * i + 2];
+    }
+    if (nv) {
+        cen[0] /= (double)nv;
+        cen[1] /= (double)nv;
+        cen[2] /= (double)nv;
+    }
+    m = trs_calloc(1, sizeof *m);
+    loc = trs_mallocarray(3 * nv, sizeof *loc);
+    vt_off = trs_calloc(nv + 1, sizeof *vt_off);
+    vt_idx = trs_mallocarray(3 * nt, sizeof *vt_idx);
+    fill = trs_mallocarray(nv + 1, sizeof *fill);
+    if (!m || !loc || !vt_off || !vt_idx || !fill)
+        goto nomem;
+    m->nv = nv;
+    m->nt = nt;
+    for (i = 0; i < nv; i++) {
+        loc[3 * i] = xyz[3 * i] - cen[0];
+        loc[3 * i + 1] = xyz[3 * i + 1] - cen[1];
+        loc[3 * i + 2] = xyz[3 * i + 2] - cen[2];
+    }
+    /* vertex -> triangles (CSR) */
+    for (t = 0; t < nt; t++) {
+        const int32_t *v = tri + 3 * t;
+        if (v[0] == v[1] || v[1] == v[2] || v[0] == v[2])
+            continue;
+        vt_off[v[0] + 1]++, vt_off[v[1] + 1]++, vt_off[v[2] + 1]++;
+    }
+    for (i = 0; i < nv; i++)
+        vt_off[i + 1] += vt_off[i];
+    memcpy(fill, vt_off, (nv + 1) * sizeof *fill);
+    for (t = 0; t < nt; t++) {
+        const int32_t *v = tri + 3 * t;
+        if (v[0] == v[1] || v[1] == v[2] || v[0] == v[2])
+            continue;
+        vt_idx[fill[v[0]]++] = (int32_t)t;
+        vt_idx[fill[v[1]]++] = (int32_t)t;
+        vt_idx[fill[v[2]]++] = (int32_t)t;
+    }
+    /* stencils: at most 2 per triangle corner */
+    cap = 6 * nt;
+    m->st = trs_mallocarray(cap ? cap : 1, sizeof *m->st);
+    if (!m->st)
+        goto nomem;
+    ns = 0;
+    for (t = 0; t < nt; t++) {
+        const int32_t *v = tri + 3 * t;
+        int k;
+        if (v[0] == v[1] || v[1] == v[2] || v[0] == v[2])
+            continue;
+        for (k = 0; k < 3; k++) {
+            int32_t vc = v[k], va = v[(k + 1) % 3], vb = v[(k + 2) % 3];
+            const double *pc = loc + 3 * (size_t)vc, *pa = loc + 3 * (size_t)va,
+                         *pb = loc + 3 * (size_t)vb;
+            double b = dist3(pc, pa), a = dist3(pc, pb), cs;
+            double ca[3] = {pa[0] - pc[0], pa[1] - pc[1], pa[2] - pc[2]};
+            double cb[3] = {pb[0] - pc[0], pb[1] - pc[1], pb[2] - pc[2]};
+            cs = (a > 0 && b > 0) ? (ca[0] * cb[0] + ca[1] * cb[1] + ca[2] * cb[2]) / (a * b) : 1;
+            if (cs < FMM_OBTUSE_COS && a > 0 && b > 0) {
+                int32_t vd;
+                double dp[2];
+                m->obtuse++;
+                if (unfold(loc, tri, vt_off, vt_idx, (long)t, vc, va, vb, b, a, cs, &vd, dp)) {
+                    double dl = sqrt(dp[0] * dp[0] + dp[1] * dp[1]);
+                    double sn = sqrt(TRS_MAX(0.0, 1 - cs * cs));
+                    double c1 = dp[0] / dl;                       /* angle A C D */
+                    double c2 = (dp[0] * cs + dp[1] * sn) / dl;   /* angle D C B */
+                    stencil_set(&m->st[ns++], vc, va, vd, b, dl, c1);
+                    stencil_set(&m->st[ns++], vc, vd, vb, dl, a, c2);
+                    m->unfolded++;
+                    continue;
+                }
+            }
+            stencil_set(&m->st[ns++], vc, va, vb, b, a, cs);
+            if (cs < FMM_OBTUSE_COS)
+                m->st[ns - 1].two = 0; /* not causal: edge updates only */
+        }
+    }
+    m->ns = ns;
+    if (ns < cap && ns > 0) {
+        fmm_stencil *s2 = trs_reallocarray(m->st, ns, sizeof *m->st);
+        if (s2)
+            m->st = s2;
+    }
+    /* update lists: stencil s is revisited when s.va or s.vb freezes */
+    m->upd_off = trs_calloc(nv + 1, sizeof *m->upd_off);
+    m->upd = trs_mallocarray(2 * ns, sizeof *m->upd);
+    if (!m->upd_off || !m->upd)
+        goto nomem;
+    for (i = 0; i < ns; i++) {
+        m->upd_off[m->st[i].va + 1]++;
+        m->upd_off[m->st[i].vb + 1]++;
+    }
+    for (i = 0; i < nv; i++)
+        m->upd_off[i + 1] += m->upd_off[i];
+    memcpy(fill, m->upd_off, (nv + 1) * sizeof *fill);
+    for (i = 0; i < ns; i++) {
+        m->upd[fill[m->st[i].va]++] = (int32_t)i;
+        m->upd[fill[m->st[i].vb]++] = (int32_t)i;
+    }
+    trs_mfree(loc);
+    trs_mfree(vt_off);
+    trs_mfree(vt_idx);
+    trs_mfree(fill);
+    *out = m;
+    return TRS_OK;
+nomem:
+    trs_mfree(loc);
+    trs_mfree(vt_off);
+    trs_mfree(vt_idx);
+    trs_mfree(fill);
+    fmm_mesh_destroy(m);
+    return trs_err(ctx, TRS_ERR_NOMEM, "fmm_mesh_create: out of memory (%zu vertices)", nv);
+}
+
+/* ---- one fast-marching run --------------------------------------------- */
+
+typedef struct fmm_work {
+    double *hkey;   /* heap keys */
+    int32_t *hv;    /* heap vertices */
+    int32_t *pos;   /* vertex -> heap slot, -1 not in heap */
+    uint8_t *frozen;
+    size_t hn;
+} fmm_work;
+
+static void heap_up(fmm_work *w, size_t i)
+{
+    double k = w->hkey[i];
+    int32_t v = w->hv[i];
+    while (i > 0) {
+        size_t p = (i - 1) / 2;
+        if (w->hkey[p] <= k)
+            break;
+        w->hkey[i] = w->hkey[p];
+        w->hv[i] = w->hv[p];
+        w->pos[w->hv[i]] = (int32_t)i;
+        i = p;
+    }
+    w->hkey[i] = k;
+    w->hv[i] = v;
+    w->pos[v] = (int32_t)i;
+}
+
+static void heap_down(fmm_work *w, size_t i)
+{
+    double k = w->hkey[i];
+    int32_t v = w->hv[i];
+    size_t n = w->hn;
+    for (;;) {
+        size_t c = 2 * i + 1;
+        if (c >= n)
+            break;
+        if (c + 1 < n && w->hkey[c + 1] < w->hkey[c])
+            c++;
+        if (w->hkey[c] >= k)
+            break;
+        w->hkey[i] = w->hkey[c];
+        w->hv[i] = w->hv[c];
+        w->pos[w->hv[i]] = (int32_t)i;
+        i = c;
+    }
+    w->hkey[i] = k;
+    w->hv[i] = v;
+    w->pos[v] = (int32_t)i;
+}
+
+/* Insert or decrease key. */
+static void heap_push(fmm_work *w, int32_t v, double key)
+{
+    int32_t p = w->pos[v];
+    if (p < 0) {
+        size_t i = w->hn++;
+        w->hkey[i] = key;
+        w->hv[i] = v;
+        heap_up(w, i);
+    } else if (key < w->hkey[p]) {
+        w->hkey[p] = key;
+        heap_up(w, (size_t)p);
+    }
+}
+
+static int32_t heap_pop(fmm_work *w)
+{
+    int32_t v = w->hv[0];
+    w->pos[v] = -1;
+    if (--w->hn > 0) {
+        w->hkey[0] = w->hkey[w->hn];
+        w->hv[0] = w->hv[w->hn];
+        heap_down(w, 0);
+    }
+    return v;
+}
+
+/* Planar wave front (Kimmel-Sethian): value at s.c from T(A) = ta and
+ * T(B) = tb, or +inf when the front does not pass causally.  With C at
+ * the origin, A = (b, 0), B = a (cos, sin), T(P) = T(C) + g.P, |g| = 1:
+ * g = p - t q with p = M^-1 (0, u), q = M^-1 (1, 1), M = [A; B]. */
+static double two_point_planar(const fmm_stencil *s, double ta, double tb)
+{
+    double u = tb - ta;
+    double q0 = 1 / s->b, q1 = (1 / s->a - s->cs / s->b) / s->sn;
+    double p1 = u / (s->a * s->sn);
+    double qq = q0 * q0 + q1 * q1;
+    double cr = p1 * q0;
+    double disc = qq - cr * cr;
+    double t, gx, gy, tol;
+    if (disc < 0)
+        return INFINITY;
+    t = (p1 * q1 + sqrt(disc)) / qq;
+    if (t < u || t < 0)
+        return INFINITY;
+    /* the characteristic -g must lie in cone(CA, CB) */
+    gx = -t * q0;
+    gy = p1 - t * q1;
+    tol = FMM_CAUSAL_EPS * (fabs(gx) + fabs(gy) + 1);
+    if (gy > tol || gy * s->cs < gx * s->sn - tol)
+        return INFINITY;
+    return ta + t;
+}
+
+/* Point-source (circular) wave front: the virtual source S is where the
+ * circles |S - A| = ta and |S - B| = tb meet beyond the edge AB (away from
+ * C); T(C) = |S| when the ray S -> C crosses AB (S in cone(CA, CB)), else
+ * +inf.  Exact for a point source on a developable surface. */
+static double two_point_circular(const fmm_stencil *s, double ta, double tb)
+{
+    double l = s->l, x, h2, h, sx, sy, t, tol;
+    x = ((ta - tb) * (ta + tb) + l * l) / (2 * l);
+    h2 = (ta - x) * (ta + x);
+    if (h2 < 0) {
+        if (h2 < -FMM_CIRCLE_EPS * ta * ta)
+            return INFINITY;
+        h2 = 0;
+    }
+    h = sqrt(h2);
+    /* A + x e - h n, n = (-ey, ex) points towards C */
+    sx = s->b + x * s->ex + h * s->ey;
+    sy = x * s->ey - h * s->ex;
+    tol = FMM_CAUSAL_EPS * (fabs(sx) + fabs(sy));
+    /* S in the cone: cross(A, S) >= 0 and cross(S, B) >= 0 */
+    if (sy < -tol || sx * s->sn - sy * s->cs < -tol)
+        return INFINITY;
+    t = sqrt(sx * sx + sy * sy);
+    if (t < ta || t < tb)
+        return INFINITY;
+    return t;
+}
+
+static double two_point(const fmm_stencil *s, double ta, double tb, int planar)
+{
+    return planar ? two_point_planar(s, ta, tb) : two_point_circular(s, ta, tb);
+}
+
+static void fmm_run(const fmm_mesh *m, fmm_work *w, int32_t src, double *T)
+{
+    size_t i;
+    for (i = 0; i < m->nv; i++) {
+        T[i] = INFINITY;
+        w->pos[i] = -1;
+        w->frozen[i] = 0;
+    }
+    w->hn = 0;
+    T[src] = 0;
+    heap_push(w, src, 0);
+    while (w->hn > 0) {
+        int32_t x = heap_pop(w);
+        double tx = T[x];
+        size_t k;
+        w->frozen[x] = 1;
+        for (k = m->upd_off[x]; k < m->upd_off[x + 1]; k++) {
+            const fmm_stencil *s = &m->st[m->upd[k]];
+            int32_t c = s->c, o;
+            double cand;
+            if (w->frozen[c])
+                continue;
+            if (s->va == x) {
+                o = s->vb;
+                cand = tx + s->b;
+                if (w->frozen[o]) {
+                    double c2 = s->two ? two_point(s, tx, T[o], m->planar) : INFINITY;
+                    double c3 = T[o] + s->a;
+                    if (c2 < cand)
+                        cand = c2;
+                    if (c3 < cand)
+                        cand = c3;
+                }
+            } else {
+                o = s->va;
+                cand = tx + s->a;
+                if (w->frozen[o]) {
+                    double c2 = s->two ? two_point(s, T[o], tx, m->planar) : INFINITY;
+                    double c3 = T[o] + s->b;
+                    if (c2 < cand)
+                        cand = c2;
+                    if (c3 < cand)
+                        cand = c3;
+                }
+            }
+            if (cand < T[c]) {
+                T[c] = cand;
+                heap_push(w, c, cand);
+            }
+        }
+    }
+}
+
+/* ---- many sources in parallel ------------------------------------------ */
+
+typedef struct fmm_job {
+    const fmm_mesh *m;
+    const int32_t *src;
+    double *dist;
+    fmm_work *work;
+    size_t nsrc;
+    atomic_size_t done;
+    atomic_int stop;
+    trs_ctx *ctx;
+    trs_progress *prog;
+} fmm_job;
+
+static void fmm_par(void *user, size_t begin, size_t end, int worker)
+{
+    fmm_job *j = user;
+    size_t s;
+    for (s = begin; s < end; s++) {
+        if (atomic_load(&j->stop))
+            return;
+        fmm_run(j->m, &j->work[worker], j->src[s], j->dist + s * j->m->nv);
+        atomic_fetch_add(&j->done, 1);
+        if (worker == 0 && j->prog) {
+            double f = (double)atomic_load(&j->done) / (double)j->nsrc;
+            if (trs_progress_report(j->ctx, j->prog, f, "geodesic distances") != TRS_OK)
+                atomic_store(&j->stop, 1);
+        }
+    }
+}
+
+static void work_free(fmm_work *w)
+{
+    trs_mfree(w->hkey);
+    trs_mfree(w->hv);
+    trs_mfree(w->pos);
+    trs_mfree(w->frozen);
+}
+
+int fmm_distances(trs_ctx *ctx, const fmm_mesh *m, size_t nsrc, const int32_t *src,
+                  double *dist, int nthreads, trs_progress *prog)
+{
+    fmm_job job;
+    fmm_work *work;
+    size_t s;
+    int i, nw, rc = TRS_OK;
+    if (!m || (nsrc && (!src || !dist)))
+        return trs_err(ctx, TRS_ERR_MISUSE, "fmm_distances: NULL argument");
+    for (s = 0; s < nsrc; s++)
+        if (src[s] < 0 || (size_t)src[s] >= m->nv)
+            return trs_err(ctx, TRS_ERR_INPUT, "fmm_distances: source %zu: vertex %ld out of range",
+                           s, (long)src[s]);
+    if (nsrc == 0)
+        return TRS_OK;
+    nw = nthreads < 1 ? 1 : nthreads;
+    if ((size_t)nw > nsrc)
+        nw = (int)nsrc;
+    if (nw > 64)
+        nw = 64;
+    work = trs_calloc((size_t)nw, sizeof *work);
+    if (!work)
+        return trs_err(ctx, TRS_ERR_NOMEM, "fmm_distances: out of memory");
+    for (i = 0; i < nw; i++) {
+        fmm_work *w = &work[i];
+        w->hkey = trs_mallocarray(m->nv, sizeof *w->hkey);
+        w->hv = trs_mallocarray(m->nv, sizeof *w->hv);
+        w->pos = trs_mallocarray(m->nv, sizeof *w->pos);
+        w->frozen = trs_malloc(m->nv);
+        if (!w->hkey || !w->hv || !w->pos || !w->frozen) {
+            rc = trs_err(ctx, TRS_ERR_NOMEM, "fmm_distances: out of memory (%zu vertices)", m->nv);
+            goto done;
+        }
+    }
+    job.m = m;
+    job.src = src;
+    job.dist = dist;
+    job.work = work;
+    job.nsrc = nsrc;
+    atomic_init(&job.done, 0);
+    atomic_init(&job.stop, 0);
+    job.ctx = ctx;
+    job.prog = prog;
+    trs_par_for(nw, nsrc, FMM_GRAIN, fmm_par, &job);
+    if (atomic_load(&job.stop))
+        rc = trs_err(ctx, TRS_ERR_CANCELLED, "fmm_distances: cancelled");
+done:
+    for (i = 0; i < nw; i++)
+        work_free(&work[i]);
+    trs_mfree(work);
+    return rc;
+}
