@@ -503,6 +503,9 @@ typedef struct trs_render_opts {
     uint8_t sky_top[3], sky_horizon[3]; /**< sky gradient */
     int preview;           /**< non-zero: half resolution, 1 spp, no shadows */
     double stretch_max;    /**< STRETCH shade: L2 value at the top of the colour scale (default 2) */
+    int composite_sky;     /**< non-zero: the sky is composited into rgba where rays miss
+                                (alpha 255 everywhere); 0 (default): straight alpha, alpha =
+                                covered share of the pixel, 0 where nothing was hit */
 } trs_render_opts;
 
 TRS_API void trs_render_opts_init(trs_render_opts *opts);

@@ -1,5 +1,558 @@
-/* raycast.c - ray casting (placeholder until the renderer issue lands).
+/* raycast.c - the render cache (float vertices relative to the origin with
+ * vertical exaggeration, smooth normals, BVH, outline masks, stretch) and
+ * the tiled renderer: n x n stratified supersampling (box, or tent by
+ * filter importance sampling: Ernst et al. 2006), tiles over trs_par_for,
+ * each pixel computed independently so the image does not depend on the
+ * thread count; progress and cancel from the calling thread (worker 0).
  * GPL-2.0-or-later. */
 #include "raycast.h"
+#include "flatten.h"
+#include "metrics.h"
+#include "scene.h"
+#include "shade.h"
 
-void render_cache_destroy(struct render_cache *rc) { (void)rc; }
+#include <math.h>
+#include <stdatomic.h>
+#include <string.h>
+
+/** Tile side in render-grid pixels. */
+#define RC_TILE 16
+/** Metres per repeat of the neutral ground texture of "outside" land. */
+#define RC_GROUND_REPEAT 40.0f
+/** Side of the procedural textures (texels). */
+#define RC_PROC_TEX 256
+/** Cells per side of the built-in checker. */
+#define RC_CHECKER_CELLS 8
+
+void render_cache_destroy(struct render_cache *rc)
+{
+    if (!rc)
+        return;
+    trs_mfree(rc->vtx);
+    trs_mfree(rc->vn);
+    bvh_destroy(rc->bvh);
+    trs_mfree(rc->edge_mask);
+    trs_mfree(rc->stretch[0]);
+    trs_mfree(rc->stretch[1]);
+    trs_image_clear(&rc->checker);
+    trs_image_clear(&rc->ground);
+    trs_mfree(rc);
+}
+
+int rc_prepare(trs_ctx *ctx, trs_scene *s, double exag, double *build_ms)
+{
+    const tin_mesh *m = s->tin;
+    struct render_cache *rc;
+    size_t i;
+    double zsum = 0, t0 = trs_now_seconds();
+    int rc_code, k;
+    *build_ms = 0;
+    if (s->rcache && s->rcache->exag == exag)
+        return TRS_OK;
+    rc = trs_calloc(1, sizeof *rc);
+    if (!rc)
+        return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory");
+    rc->exag = exag;
+    rc->nv = m->nv;
+    rc->nt = m->nt;
+    rc->vtx = trs_mallocarray(m->nv ? m->nv : 1, 3 * sizeof(float));
+    rc->vn = trs_calloc(m->nv ? m->nv : 1, 3 * sizeof(float));
+    if (!rc->vtx || !rc->vn) {
+        render_cache_destroy(rc);
+        return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (%zu vertices)", m->nv);
+    }
+    for (i = 0; i < m->nv; i++)
+        zsum += m->xyz[3 * i + 2];
+    rc->zref = m->nv ? zsum / (double)m->nv : 0.0;
+    for (k = 0; k < 3; k++) {
+        rc->lo[k] = INFINITY;
+        rc->hi[k] = -INFINITY;
+    }
+    for (i = 0; i < m->nv; i++) {
+        double p[3];
+        p[0] = m->xyz[3 * i];
+        p[1] = m->xyz[3 * i + 1];
+        p[2] = rc->zref + (m->xyz[3 * i + 2] - rc->zref) * exag;
+        for (k = 0; k < 3; k++) {
+            rc->vtx[3 * i + (size_t)k] = (float)p[k];
+            if (p[k] < rc->lo[k])
+                rc->lo[k] = p[k];
+            if (p[k] > rc->hi[k])
+                rc->hi[k] = p[k];
+        }
+    }
+    /* area-weighted vertex normals, oriented up where the face faces up */
+    for (i = 0; i < m->nt; i++) {
+        const float *a = rc->vtx + 3 * (size_t)m->tri[3 * i], *b = rc->vtx + 3 * (size_t)m->tri[3 * i + 1],
+                    *c = rc->vtx + 3 * (size_t)m->tri[3 * i + 2];
+        float e1[3], e2[3], n[3];
+        int c3;
+        for (k = 0; k < 3; k++) {
+            e1[k] = b[k] - a[k];
+            e2[k] = c[k] - a[k];
+        }
+        n[0] = e1[1] * e2[2] - e1[2] * e2[1];
+        n[1] = e1[2] * e2[0] - e1[0] * e2[2];
+        n[2] = e1[0] * e2[1] - e1[1] * e2[0];
+        for (c3 = 0; c3 < 3; c3++)
+            for (k = 0; k < 3; k++)
+                rc->vn[3 * (size_t)m->tri[3 * i + (size_t)c3] + (size_t)k] += n[k];
+    }
+    for (i = 0; i < m->nv; i++) {
+        float *n = rc->vn + 3 * i;
+        float l = sqrtf(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+        if (l > 0) {
+            n[0] /= l;
+            n[1] /= l;
+            n[2] /= l;
+        } else {
+            n[2] = 1;
+        }
+    }
+    rc_code = bvh_build(ctx, rc->vtx, m->nv, m->tri, m->nt, trs_ctx_nthreads(ctx), &rc->bvh);
+    if (rc_code != TRS_OK) {
+        render_cache_destroy(rc);
+        return rc_code;
+    }
+    render_cache_destroy(s->rcache);
+    s->rcache = rc;
+    *build_ms = 1000.0 * (trs_now_seconds() - t0);
+    return TRS_OK;
+}
+
+/* Parcel-boundary edges: an edge whose neighbour across it has another
+ * parcel tag (or, for scenes from parcels, none). */
+static int build_edge_mask(trs_ctx *ctx, const trs_scene *s, struct render_cache *rc)
+{
+    const tin_mesh *m = s->tin;
+    size_t nv = m->nv, nt = m->nt, i;
+    size_t *start = trs_calloc(nv + 1, sizeof *start);
+    int32_t *inc = trs_mallocarray(3 * nt + 1, sizeof *inc);
+    uint8_t *mask = trs_calloc(nt + 1, 1);
+    if (!start || !inc || !mask) {
+        trs_mfree(start);
+        trs_mfree(inc);
+        trs_mfree(mask);
+        return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (outlines)");
+    }
+    for (i = 0; i < 3 * nt; i++)
+        start[m->tri[i] + 1]++;
+    for (i = 0; i < nv; i++)
+        start[i + 1] += start[i];
+    {
+        size_t *fill = trs_mallocarray(nv + 1, sizeof *fill);
+        if (!fill) {
+            trs_mfree(start);
+            trs_mfree(inc);
+            trs_mfree(mask);
+            return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (outlines)");
+        }
+        memcpy(fill, start, (nv + 1) * sizeof *fill);
+        for (i = 0; i < nt; i++) {
+            int c;
+            for (c = 0; c < 3; c++)
+                inc[fill[m->tri[3 * i + (size_t)c]]++] = (int32_t)i;
+        }
+        trs_mfree(fill);
+    }
+    for (i = 0; i < nt; i++) {
+        int32_t p = m->tri_parcel ? m->tri_parcel[i] : 0;
+        int c;
+        for (c = 0; c < 3; c++) {
+            int32_t a = m->tri[3 * i + (size_t)(c + 1) % 3], b = m->tri[3 * i + (size_t)(c + 2) % 3];
+            size_t j;
+            int32_t nb = -1;
+            for (j = start[a]; j < start[a + 1]; j++) {
+                int32_t t2 = inc[j];
+                if ((size_t)t2 == i)
+                    continue;
+                if (m->tri[3 * (size_t)t2] == b || m->tri[3 * (size_t)t2 + 1] == b ||
+                    m->tri[3 * (size_t)t2 + 2] == b) {
+                    nb = t2;
+                    break;
+                }
+            }
+            if (nb < 0) {
+                if (!s->from_mesh && p >= 0)
+                    mask[i] |= (uint8_t)(1u << c);
+            } else if ((m->tri_parcel ? m->tri_parcel[nb] : 0) != p) {
+                mask[i] |= (uint8_t)(1u << c);
+            }
+        }
+    }
+    trs_mfree(start);
+    trs_mfree(inc);
+    rc->edge_mask = mask;
+    return TRS_OK;
+}
+
+static int build_stretch(trs_ctx *ctx, const trs_scene *s, struct render_cache *rc, int method)
+{
+    const tin_mesh *m = s->tin;
+    const flat_result *fr = s->uv[method];
+    double *sv;
+    float *st;
+    size_t p, i;
+    if (!fr)
+        return trs_err(ctx, TRS_ERR_MISUSE,
+                       "trs_scene_render: STRETCH shading needs the %s texture coordinates (trs_scene_flatten)",
+                       method == TRS_MAP_PROJECTION ? "projection" : "flattening");
+    sv = trs_mallocarray(2 * m->nt + 1, sizeof *sv);
+    st = trs_mallocarray(m->nt + 1, sizeof *st);
+    if (!sv || !st) {
+        trs_mfree(sv);
+        trs_mfree(st);
+        return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (stretch)");
+    }
+    for (i = 0; i < m->nt; i++)
+        st[i] = NAN;
+    for (p = 0; p < m->nparcels; p++) {
+        size_t a = m->parcel_tri_start[p], b = m->parcel_tri_start[p + 1];
+        trs_distortion d;
+        int rc_code;
+        if (b <= a)
+            continue;
+        rc_code = metrics_distortion(ctx, m->xyz, b - a, m->tri + 3 * a, fr->uv + 6 * a,
+                                     fr->tri_component ? fr->tri_component + a : NULL, &d, sv + 2 * a);
+        if (rc_code != TRS_OK) {
+            trs_mfree(sv);
+            trs_mfree(st);
+            return rc_code;
+        }
+        for (i = a; i < b; i++)
+            st[i] = (float)sqrt(0.5 * (sv[2 * i] * sv[2 * i] + sv[2 * i + 1] * sv[2 * i + 1]));
+    }
+    trs_mfree(sv);
+    rc->stretch[method] = st;
+    return TRS_OK;
+}
+
+/* Texture rows the render uses: from a selection, or row 0 of a mesh scene. */
+static int load_textures(trs_ctx *ctx, trs_scene *s, int method)
+{
+    uint8_t *need;
+    size_t i;
+    int rc_code = TRS_OK, any = 0;
+    if (!s->ntex || !s->uv[method])
+        return TRS_OK;
+    need = trs_calloc(s->ntex, 1);
+    if (!need)
+        return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory");
+    if (s->selected && s->parcel_tex) {
+        for (i = 0; i < s->nparcels; i++)
+            if (s->parcel_tex[i] >= 0 && (size_t)s->parcel_tex[i] < s->ntex) {
+                need[s->parcel_tex[i]] = 1;
+                any = 1;
+            }
+    } else if (s->from_mesh) {
+        need[0] = 1;
+        any = 1;
+    }
+    if (any)
+        rc_code = scene_load_textures(ctx, s, need);
+    for (i = 0; rc_code == TRS_OK && i < s->ntex; i++)
+        if (need[i] && s->tex_img[i].rgba && tex_build_mips(&s->tex_img[i]) != TRS_OK)
+            rc_code = trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (mipmaps)");
+    trs_mfree(need);
+    return rc_code;
+}
+
+int rc_prepare_extras(trs_ctx *ctx, trs_scene *s, const trs_render_opts *o)
+{
+    struct render_cache *rc = s->rcache;
+    int r;
+    int method = o->method == TRS_MAP_PROJECTION ? TRS_MAP_PROJECTION : TRS_MAP_FLATTEN;
+    if (o->outlines && !rc->edge_mask && (r = build_edge_mask(ctx, s, rc)) != TRS_OK)
+        return r;
+    if (o->shade == TRS_SHADE_STRETCH && !rc->stretch[method] &&
+        (r = build_stretch(ctx, s, rc, method)) != TRS_OK)
+        return r;
+    if (o->shade != TRS_SHADE_STRETCH && (r = load_textures(ctx, s, method)) != TRS_OK)
+        return r;
+    if (!rc->ground.rgba) {
+        if (tex_make_ground(&rc->ground, RC_PROC_TEX) != TRS_OK ||
+            tex_build_mips(&rc->ground) != TRS_OK)
+            return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory");
+    }
+    if (s->from_mesh && !s->ntex && s->uv[method] && !rc->checker.rgba) {
+        if (tex_make_checker(&rc->checker, RC_PROC_TEX, RC_CHECKER_CELLS) != TRS_OK ||
+            tex_build_mips(&rc->checker) != TRS_OK)
+            return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory");
+    }
+    return TRS_OK;
+}
+
+/* ---- the tiled renderer ------------------------------------------------------ */
+
+typedef struct rjob {
+    trs_ctx *ctx;
+    trs_progress *prog;
+    const trs_scene *s;
+    const bvh *bvh;
+    const cam_frame *cam;
+    const shade_env *env;
+    const trs_render_buffers *bufs;
+    size_t rgba_stride;
+    int W, H, gw, gh, scale, n, tent, composite, want_centre;
+    int ntx;
+    size_t ntiles;
+    float off[4]; /* sample offsets within a grid pixel, per stratum (n <= 4) */
+    atomic_int cancel;
+    atomic_size_t done;
+    atomic_uint_fast64_t shadow;
+} rjob;
+
+static float tent_warp(float u)
+{
+    /* inverse CDF of the tent on [-1, 1], shifted to pixel units [-0.5, 1.5) */
+    float x = u < 0.5f ? sqrtf(2.0f * u) - 1.0f : 1.0f - sqrtf(2.0f - 2.0f * u);
+    return 0.5f + x;
+}
+
+static uint8_t to8(float v)
+{
+    if (!(v > 0))
+        return 0;
+    if (v >= 1)
+        return 255;
+    return (uint8_t)(v * 255.0f + 0.5f);
+}
+
+static int64_t fid_of(const trs_scene *s, int32_t tri)
+{
+    int32_t p;
+    if (tri < 0)
+        return TRS_FID_MISS;
+    if (s->tri_fid)
+        return s->tri_fid[tri];
+    p = s->tin->tri_parcel ? s->tin->tri_parcel[tri] : 0;
+    if (p < 0)
+        return TRS_FID_OUTSIDE;
+    return s->fid && (size_t)p < s->nparcels ? s->fid[p] : 0;
+}
+
+static void trace(const rjob *j, double fx, double fy, bvh_ray *ray, bvh_hit *hit)
+{
+    double o[3], d[3];
+    float of[3], df[3];
+    int k;
+    cam_ray(j->cam, fx, fy, o, d);
+    for (k = 0; k < 3; k++) {
+        of[k] = (float)o[k];
+        df[k] = (float)d[k];
+    }
+    bvh_ray_setup(ray, of, df);
+    bvh_intersect(j->bvh, ray, 0.0f, INFINITY, hit);
+}
+
+static void render_tile(rjob *j, size_t tile, uint64_t *nshadow)
+{
+    int tx = (int)(tile % (size_t)j->ntx), ty = (int)(tile / (size_t)j->ntx);
+    int x0 = tx * RC_TILE, y0 = ty * RC_TILE;
+    int x1 = TRS_MIN(x0 + RC_TILE, j->gw), y1 = TRS_MIN(y0 + RC_TILE, j->gh);
+    int n = j->n, px, py, sx, sy, k;
+    const int cidx = n & 1 ? n / 2 : -1;
+    const float inv = 1.0f / (float)(n * n);
+    shade_film film;
+    film.cam = j->cam;
+    film.step = (double)j->scale / n;
+    for (py = y0; py < y1; py++)
+        for (px = x0; px < x1; px++) {
+            float hit_rgb[3] = {0, 0, 0}, all_rgb[3] = {0, 0, 0};
+            int nhit = 0, bx, by;
+            bvh_hit centre;
+            float cdepth;
+            centre.tri = -1;
+            centre.t = INFINITY;
+            for (sy = 0; sy < n; sy++)
+                for (sx = 0; sx < n; sx++) {
+                    bvh_ray ray;
+                    bvh_hit h;
+                    float c[3];
+                    film.fx = ((double)px + j->off[sx]) * j->scale;
+                    film.fy = ((double)py + j->off[sy]) * j->scale;
+                    trace(j, film.fx, film.fy, &ray, &h);
+                    if (h.tri >= 0) {
+                        shade_hit(j->env, &ray, &h, &film, c, nshadow);
+                        nhit++;
+                        for (k = 0; k < 3; k++)
+                            hit_rgb[k] += c[k];
+                    } else {
+                        shade_sky(j->env, ray.d, c);
+                    }
+                    for (k = 0; k < 3; k++)
+                        all_rgb[k] += c[k];
+                    if (sx == cidx && sy == cidx)
+                        centre = h;
+                }
+            if (cidx < 0 && j->want_centre) {
+                bvh_ray ray;
+                trace(j, ((double)px + 0.5) * j->scale, ((double)py + 0.5) * j->scale, &ray, &centre);
+            }
+            cdepth = centre.tri >= 0 ? (float)(centre.t + (j->cam->ortho ? j->cam->tshift : 0.0))
+                                     : INFINITY;
+            for (by = 0; by < j->scale; by++) {
+                int y = py * j->scale + by;
+                if (y >= j->H)
+                    break;
+                for (bx = 0; bx < j->scale; bx++) {
+                    int x = px * j->scale + bx;
+                    size_t pi = (size_t)y * (size_t)j->W + (size_t)x;
+                    if (x >= j->W)
+                        break;
+                    if (j->bufs->rgba) {
+                        uint8_t *q = j->bufs->rgba + (size_t)y * j->rgba_stride + 4 * (size_t)x;
+                        if (j->composite) {
+                            for (k = 0; k < 3; k++)
+                                q[k] = to8(all_rgb[k] * inv);
+                            q[3] = 255;
+                        } else if (nhit) {
+                            for (k = 0; k < 3; k++)
+                                q[k] = to8(hit_rgb[k] / (float)nhit);
+                            q[3] = to8((float)nhit * inv);
+                        } else {
+                            q[0] = q[1] = q[2] = q[3] = 0;
+                        }
+                    }
+                    if (j->bufs->depth)
+                        j->bufs->depth[pi] = cdepth;
+                    if (j->bufs->tri)
+                        j->bufs->tri[pi] = centre.tri;
+                    if (j->bufs->fid)
+                        j->bufs->fid[pi] = fid_of(j->s, centre.tri);
+                }
+            }
+        }
+}
+
+static void tile_job(void *user, size_t begin, size_t end, int worker)
+{
+    rjob *j = user;
+    size_t t;
+    uint64_t nshadow = 0;
+    for (t = begin; t < end; t++) {
+        if (!atomic_load(&j->cancel))
+            render_tile(j, t, &nshadow);
+        atomic_fetch_add(&j->done, 1);
+        if (worker == 0 && j->prog && j->prog->fn && !atomic_load(&j->cancel)) {
+            double f = (double)atomic_load(&j->done) / (double)j->ntiles;
+            if (trs_progress_report(j->ctx, j->prog, f, "render") != TRS_OK)
+                atomic_store(&j->cancel, 1);
+        }
+    }
+    atomic_fetch_add(&j->shadow, nshadow);
+}
+
+int rc_render(trs_ctx *ctx, trs_scene *s, const trs_camera *cam, const trs_render_opts *o,
+              const trs_render_buffers *bufs, trs_render_stats *stats, trs_progress *prog)
+{
+    struct render_cache *rc = s->rcache;
+    cam_frame cf;
+    shade_env env;
+    rjob *j;
+    const trs_image **pimg = NULL;
+    int method = o->method == TRS_MAP_PROJECTION ? TRS_MAP_PROJECTION : TRS_MAP_FLATTEN;
+    int r, k, spp, n, threads = trs_ctx_nthreads(ctx);
+    double t0, az, alt, diag;
+    size_t i;
+    r = cam_setup(ctx, cam, s->origin, o->width, o->height, rc->hi[2] > rc->lo[2] ? rc->hi[2] : 0.0, &cf);
+    if (r != TRS_OK)
+        return r;
+    memset(&env, 0, sizeof env);
+    env.rc = rc;
+    env.tris = s->tin->tri;
+    env.tri_parcel = s->tin->tri_parcel;
+    env.uv = s->uv[method] ? s->uv[method]->uv : NULL;
+    env.nparcels = s->tin->nparcels;
+    if (env.nparcels) {
+        pimg = trs_calloc(env.nparcels, sizeof *pimg);
+        if (!pimg)
+            return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory");
+        for (i = 0; i < env.nparcels; i++) {
+            const trs_image *img = NULL;
+            if (s->selected && s->parcel_tex && i < s->nparcels && s->parcel_tex[i] >= 0 &&
+                (size_t)s->parcel_tex[i] < s->ntex)
+                img = &s->tex_img[s->parcel_tex[i]];
+            else if (s->from_mesh)
+                img = s->ntex ? &s->tex_img[0] : &rc->checker;
+            if (img && !img->rgba)
+                img = NULL;
+            pimg[i] = img;
+        }
+    }
+    env.parcel_img = pimg;
+    env.mode = o->shade;
+    env.smooth = o->smooth_normals;
+    az = o->sun_azimuth * TRS_PI / 180.0;
+    alt = o->sun_altitude * TRS_PI / 180.0;
+    env.sun[0] = (float)(sin(az) * cos(alt));
+    env.sun[1] = (float)(cos(az) * cos(alt));
+    env.sun[2] = (float)sin(alt);
+    env.ambient = (float)o->ambient;
+    env.shadows = o->shadows && !o->preview;
+    diag = 0;
+    for (k = 0; k < 3; k++)
+        if (rc->hi[k] > rc->lo[k])
+            diag += (rc->hi[k] - rc->lo[k]) * (rc->hi[k] - rc->lo[k]);
+    diag = sqrt(diag);
+    env.shadow_eps = (float)(1e-3 + 2e-5 * diag);
+    env.outlines = o->outlines;
+    env.outline_half = (float)(0.5 * o->outline_width);
+    env.haze_per_m = (float)(o->haze / 1000.0);
+    for (k = 0; k < 3; k++) {
+        env.sky_top[k] = (float)o->sky_top[k] / 255.0f;
+        env.sky_hor[k] = (float)o->sky_horizon[k] / 255.0f;
+    }
+    env.stretch = rc->stretch[method];
+    env.stretch_max = (float)o->stretch_max;
+    env.ground_repeat = RC_GROUND_REPEAT;
+
+    j = trs_calloc(1, sizeof *j);
+    if (!j) {
+        trs_mfree(pimg);
+        return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory");
+    }
+    j->ctx = ctx;
+    j->prog = prog;
+    j->s = s;
+    j->bvh = rc->bvh;
+    j->cam = &cf;
+    j->env = &env;
+    j->bufs = bufs;
+    j->W = o->width;
+    j->H = o->height;
+    j->rgba_stride = bufs->rgba_stride ? bufs->rgba_stride : 4 * (size_t)o->width;
+    j->scale = o->preview ? 2 : 1;
+    j->gw = (j->W + j->scale - 1) / j->scale;
+    j->gh = (j->H + j->scale - 1) / j->scale;
+    spp = o->preview ? 1 : o->spp;
+    n = spp >= 16 ? 4 : spp >= 9 ? 3 : spp >= 4 ? 2 : 1;
+    j->n = n;
+    j->tent = o->filter == TRS_FILTER_TENT;
+    j->composite = o->composite_sky;
+    j->want_centre = bufs->depth || bufs->fid || bufs->tri;
+    for (k = 0; k < n; k++) {
+        float u = ((float)k + 0.5f) / (float)n;
+        j->off[k] = j->tent ? tent_warp(u) : u;
+    }
+    j->ntx = (j->gw + RC_TILE - 1) / RC_TILE;
+    j->ntiles = (size_t)j->ntx * (size_t)((j->gh + RC_TILE - 1) / RC_TILE);
+    atomic_init(&j->cancel, 0);
+    atomic_init(&j->done, 0);
+    atomic_init(&j->shadow, 0);
+    t0 = trs_now_seconds();
+    trs_par_for(threads, j->ntiles, 1, tile_job, j);
+    if (stats) {
+        stats->render_ms = 1000.0 * (trs_now_seconds() - t0);
+        stats->rays = (uint64_t)j->gw * (uint64_t)j->gh * (uint64_t)(n * n);
+        stats->shadow_rays = (uint64_t)atomic_load(&j->shadow);
+        stats->threads = threads;
+        stats->triangles = rc->nt;
+    }
+    r = atomic_load(&j->cancel) ? TRS_ERR_CANCELLED : TRS_OK;
+    trs_mfree(j);
+    trs_mfree(pimg);
+    if (r == TRS_OK && prog)
+        r = trs_progress_report(ctx, prog, 1.0, "render");
+    return r;
+}

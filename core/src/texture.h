@@ -14,4 +14,28 @@ typedef struct trs_image {
 
 void trs_image_clear(trs_image *img); /* frees rgba and mips, zeroes */
 
+/** Most anisotropic probes along the major axis of a pixel footprint. */
+#define TEX_MAX_ANISO 8
+
+/** Build the mip chain of @p img (box-filtered halvings down to 1x1) if it
+ *  is not there yet.  Not thread-safe (call before rendering).
+ *  TRS_OK, TRS_ERR_NOMEM. */
+int tex_build_mips(trs_image *img);
+
+/** Filtered texture lookup: texture coordinates (u, v) (v up, repeat wrap)
+ *  and the footprint of a pixel as two uv-space axes (du/dx, dv/dx) and
+ *  (du/dy, dv/dy).  Trilinear mipmapping with up to TEX_MAX_ANISO probes
+ *  along the major axis (anisotropic).  Falls back to bilinear level 0
+ *  without mips.  out: RGBA in [0, 1].  Thread-safe once the mips exist. */
+void tex_sample(const trs_image *img, double u, double v, const float dx[2], const float dy[2],
+                float out[4]);
+
+/** Fill @p img with a size x size checker of cells x cells squares (light
+ *  and dark grey-blue).  TRS_ERR_NOMEM. */
+int tex_make_checker(trs_image *img, int size, int cells);
+
+/** Fill @p img with a neutral, seamlessly tiling ground texture (soft value
+ *  noise in earth tones), size x size.  TRS_ERR_NOMEM. */
+int tex_make_ground(trs_image *img, int size);
+
 #endif

@@ -1,0 +1,377 @@
+/* api_render.c - public entry points of the render stage: cameras, render
+ * options, rendering, and scenes made from a plain mesh.  Argument
+ * validation lives here; the work is in camera.c, raycast.c, shade.c,
+ * texture.c and bvh.c.  GPL-2.0-or-later. */
+#include "flatten.h"
+#include "raycast.h"
+#include "scene.h"
+
+#include <math.h>
+#include <string.h>
+
+/** Default camera: azimuth and tilt (degrees), field of view, framing margin. */
+#define DEFAULT_CAM_AZIMUTH 200.0
+#define DEFAULT_CAM_TILT 55.0
+#define DEFAULT_CAM_VFOV 45.0
+#define DEFAULT_CAM_MARGIN 1.05
+/** Largest image side accepted (pixels). */
+#define RENDER_MAX_SIDE 32768
+
+TRS_API void trs_camera_init(trs_camera *cam)
+{
+    if (!cam)
+        return;
+    memset(cam, 0, sizeof *cam);
+    cam->look[1] = 1;
+    cam->up[2] = 1;
+    cam->vfov = DEFAULT_CAM_VFOV;
+}
+
+TRS_API void trs_render_opts_init(trs_render_opts *o)
+{
+    if (!o)
+        return;
+    memset(o, 0, sizeof *o);
+    o->width = 1280;
+    o->height = 800;
+    o->spp = 4;
+    o->filter = TRS_FILTER_TENT;
+    o->method = TRS_MAP_FLATTEN;
+    o->shade = TRS_SHADE_TEXTURE;
+    o->sun_azimuth = 315;
+    o->sun_altitude = 45;
+    o->ambient = 0.35;
+    o->shadows = 0;
+    o->smooth_normals = 1;
+    o->exaggeration = 1;
+    o->haze = 0;
+    o->outlines = 0;
+    o->outline_width = 1.5;
+    o->sky_top[0] = 96;
+    o->sky_top[1] = 148;
+    o->sky_top[2] = 214;
+    o->sky_horizon[0] = 206;
+    o->sky_horizon[1] = 222;
+    o->sky_horizon[2] = 236;
+    o->preview = 0;
+    o->stretch_max = 2;
+    o->composite_sky = 0;
+}
+
+/* Bounds of the scene (absolute) and its mean terrain height: from the TIN
+ * when built, else from the parcels' extent and the elevation points. */
+static int scene_bounds(trs_ctx *ctx, const trs_scene *s, double lo[3], double hi[3], double *zmean,
+                        const char *fn)
+{
+    size_t i;
+    int k;
+    double zs = 0;
+    for (k = 0; k < 3; k++) {
+        lo[k] = INFINITY;
+        hi[k] = -INFINITY;
+    }
+    if (s->tin && s->tin->nv) {
+        for (i = 0; i < s->tin->nv; i++)
+            for (k = 0; k < 3; k++) {
+                double v = s->tin->xyz[3 * i + (size_t)k] + s->origin[k];
+                lo[k] = v < lo[k] ? v : lo[k];
+                hi[k] = v > hi[k] ? v : hi[k];
+                if (k == 2)
+                    zs += v;
+            }
+        *zmean = zs / (double)s->tin->nv;
+        return TRS_OK;
+    }
+    if (s->nparcels && s->npoints) {
+        lo[0] = s->pextent[0];
+        lo[1] = s->pextent[1];
+        hi[0] = s->pextent[2];
+        hi[1] = s->pextent[3];
+        for (i = 0; i < s->npoints; i++) {
+            double z = s->pts[3 * i + 2] + s->origin[2];
+            lo[2] = z < lo[2] ? z : lo[2];
+            hi[2] = z > hi[2] ? z : hi[2];
+            zs += z;
+        }
+        *zmean = zs / (double)s->npoints;
+        return TRS_OK;
+    }
+    return trs_err(ctx, TRS_ERR_MISUSE, "%s: the scene has no terrain yet (add parcels and elevation, or build the TIN)",
+                   fn);
+}
+
+TRS_API int trs_camera_orbit(trs_ctx *ctx, const trs_scene *scene, const double *target,
+                             double azimuth, double tilt, double distance, double vfov,
+                             trs_camera *out)
+{
+    double tg[3];
+    if (!ctx || !out)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_camera_orbit: NULL argument");
+    if (!isfinite(azimuth) || !(tilt >= 0 && tilt < 180) || !(distance > 0) || !isfinite(distance) ||
+        !(vfov > 0 && vfov < 180))
+        return trs_err(ctx, TRS_ERR_MISUSE,
+                       "trs_camera_orbit: need finite azimuth, tilt in [0, 180), distance > 0, vfov in (0, 180) "
+                       "(got %g, %g, %g, %g)",
+                       azimuth, tilt, distance, vfov);
+    if (target) {
+        memcpy(tg, target, sizeof tg);
+        if (!isfinite(tg[0] + tg[1] + tg[2]))
+            return trs_err(ctx, TRS_ERR_MISUSE, "trs_camera_orbit: non-finite target");
+    } else {
+        double lo[3], hi[3], zm;
+        int r;
+        if (!scene)
+            return trs_err(ctx, TRS_ERR_MISUSE, "trs_camera_orbit: need a scene or a target");
+        if ((r = scene_bounds(ctx, scene, lo, hi, &zm, "trs_camera_orbit")) != TRS_OK)
+            return r;
+        tg[0] = 0.5 * (lo[0] + hi[0]);
+        tg[1] = 0.5 * (lo[1] + hi[1]);
+        tg[2] = zm;
+    }
+    trs_camera_init(out);
+    cam_orbit(tg, azimuth, tilt, distance, vfov, out);
+    return TRS_OK;
+}
+
+TRS_API int trs_camera_default(trs_ctx *ctx, const trs_scene *scene, double aspect,
+                               trs_camera *out)
+{
+    double lo[3], hi[3], zm, tg[3], rad = 0, half, hv;
+    int r, k;
+    if (!ctx || !scene || !out)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_camera_default: NULL argument");
+    if (!(aspect > 0) || !isfinite(aspect))
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_camera_default: aspect %g must be > 0", aspect);
+    if ((r = scene_bounds(ctx, scene, lo, hi, &zm, "trs_camera_default")) != TRS_OK)
+        return r;
+    tg[0] = 0.5 * (lo[0] + hi[0]);
+    tg[1] = 0.5 * (lo[1] + hi[1]);
+    tg[2] = zm;
+    for (k = 0; k < 3; k++) {
+        double a = fabs(lo[k] - tg[k]), b = fabs(hi[k] - tg[k]);
+        double m = a > b ? a : b;
+        rad += m * m;
+    }
+    rad = sqrt(rad);
+    if (!(rad > 0))
+        rad = 1;
+    hv = 0.5 * DEFAULT_CAM_VFOV * TRS_PI / 180.0;
+    half = atan(tan(hv) * aspect);
+    if (hv < half)
+        half = hv;
+    trs_camera_init(out);
+    cam_orbit(tg, DEFAULT_CAM_AZIMUTH, DEFAULT_CAM_TILT, DEFAULT_CAM_MARGIN * rad / sin(half),
+              DEFAULT_CAM_VFOV, out);
+    return TRS_OK;
+}
+
+TRS_API int trs_camera_ortho(trs_ctx *ctx, const trs_scene *scene, const double *extent,
+                             trs_camera *out)
+{
+    double lo[3], hi[3], zm, e[4];
+    int r;
+    if (!ctx || !out || (!scene && !extent))
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_camera_ortho: NULL argument");
+    lo[2] = 0;
+    hi[2] = 0;
+    if (scene) {
+        if ((r = scene_bounds(ctx, scene, lo, hi, &zm, "trs_camera_ortho")) != TRS_OK)
+            return r;
+    }
+    if (extent) {
+        memcpy(e, extent, sizeof e);
+    } else {
+        e[0] = lo[0];
+        e[1] = lo[1];
+        e[2] = hi[0];
+        e[3] = hi[1];
+    }
+    if (!(e[2] > e[0]) || !(e[3] > e[1]) || !isfinite(e[0] + e[1] + e[2] + e[3]))
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_camera_ortho: empty or non-finite extent");
+    trs_camera_init(out);
+    out->ortho = 1;
+    memcpy(out->ortho_extent, e, sizeof e);
+    out->pos[0] = out->look[0] = 0.5 * (e[0] + e[2]);
+    out->pos[1] = out->look[1] = 0.5 * (e[1] + e[3]);
+    out->pos[2] = hi[2] + 1.0 + 0.01 * (hi[2] - lo[2]);
+    out->look[2] = lo[2];
+    out->up[0] = 0;
+    out->up[1] = 1;
+    out->up[2] = 0;
+    return TRS_OK;
+}
+
+static int check_opts(trs_ctx *ctx, const trs_render_opts *o, const trs_render_buffers *b)
+{
+    if (o->width < 1 || o->height < 1 || o->width > RENDER_MAX_SIDE || o->height > RENDER_MAX_SIDE)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_render: image size %d x %d outside 1..%d", o->width,
+                       o->height, RENDER_MAX_SIDE);
+    if (o->spp != 1 && o->spp != 4 && o->spp != 9 && o->spp != 16)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_render: spp %d is not 1, 4, 9 or 16", o->spp);
+    if (o->filter != TRS_FILTER_BOX && o->filter != TRS_FILTER_TENT)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_render: unknown filter %d", o->filter);
+    if (o->method != TRS_MAP_FLATTEN && o->method != TRS_MAP_PROJECTION)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_render: unknown mapping method %d", o->method);
+    if (o->shade != TRS_SHADE_TEXTURE && o->shade != TRS_SHADE_UNLIT && o->shade != TRS_SHADE_STRETCH)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_render: unknown shade mode %d", o->shade);
+    if (!isfinite(o->sun_azimuth) || !(o->sun_altitude >= -90 && o->sun_altitude <= 90))
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_render: sun azimuth %g / altitude %g out of range",
+                       o->sun_azimuth, o->sun_altitude);
+    if (!(o->ambient >= 0 && o->ambient <= 1))
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_render: ambient %g outside [0, 1]", o->ambient);
+    if (!(o->exaggeration > 0) || !isfinite(o->exaggeration) || o->exaggeration > 1000)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_render: exaggeration %g outside (0, 1000]",
+                       o->exaggeration);
+    if (!(o->haze >= 0) || !isfinite(o->haze))
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_render: haze %g must be >= 0", o->haze);
+    if (o->outlines && (!(o->outline_width > 0) || !isfinite(o->outline_width)))
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_render: outline width %g must be > 0", o->outline_width);
+    if (o->shade == TRS_SHADE_STRETCH && !(o->stretch_max > 1))
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_render: stretch_max %g must be > 1", o->stretch_max);
+    if (b->rgba && b->rgba_stride && b->rgba_stride < 4 * (size_t)o->width)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_render: rgba_stride %zu < 4 * width", b->rgba_stride);
+    return TRS_OK;
+}
+
+TRS_API int trs_scene_render(trs_ctx *ctx, trs_scene *scene, const trs_camera *cam,
+                             const trs_render_opts *opts, const trs_render_buffers *bufs,
+                             trs_render_stats *stats, trs_progress_fn progress, void *user)
+{
+    trs_progress prog;
+    double build_ms = 0;
+    int r;
+    if (!ctx || !scene || !cam || !opts || !bufs)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_render: NULL argument");
+    if (stats)
+        memset(stats, 0, sizeof *stats);
+    if ((r = check_opts(ctx, opts, bufs)) != TRS_OK)
+        return r;
+    if (!scene->tin)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_render: build the TIN first (trs_scene_build_tin)");
+    trs_progress_init(&prog, progress, user);
+    if ((r = rc_prepare(ctx, scene, opts->exaggeration, &build_ms)) != TRS_OK)
+        return r;
+    if ((r = rc_prepare_extras(ctx, scene, opts)) != TRS_OK)
+        return r;
+    r = rc_render(ctx, scene, cam, opts, bufs, stats, progress ? &prog : NULL);
+    if (stats)
+        stats->build_ms = build_ms;
+    return r;
+}
+
+TRS_API int trs_scene_prepare_render(trs_ctx *ctx, trs_scene *scene, int method)
+{
+    trs_render_opts o;
+    double ms;
+    int r;
+    if (!ctx || !scene)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_prepare_render: NULL argument");
+    if (method != TRS_MAP_FLATTEN && method != TRS_MAP_PROJECTION)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_prepare_render: unknown mapping method %d", method);
+    if (!scene->tin)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_prepare_render: build the TIN first");
+    trs_render_opts_init(&o);
+    o.method = method;
+    o.outlines = 1;
+    if ((r = rc_prepare(ctx, scene, scene->rcache ? scene->rcache->exag : 1.0, &ms)) != TRS_OK)
+        return r;
+    if ((r = rc_prepare_extras(ctx, scene, &o)) != TRS_OK)
+        return r;
+    if (scene->uv[method]) {
+        o.shade = TRS_SHADE_STRETCH;
+        if ((r = rc_prepare_extras(ctx, scene, &o)) != TRS_OK)
+            return r;
+    }
+    return TRS_OK;
+}
+
+TRS_API int trs_scene_create_from_mesh(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt,
+                                       const int32_t *tris, const double *uv, trs_scene **out)
+{
+    trs_scene *s;
+    tin_mesh *m;
+    size_t i;
+    double lo[2] = {INFINITY, INFINITY}, hi[2] = {-INFINITY, -INFINITY};
+    int k;
+    if (out)
+        *out = NULL;
+    if (!ctx || !out || !xyz || !tris)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_create_from_mesh: NULL argument");
+    if (nv < 3 || nt < 1 || nv > (size_t)INT32_MAX || nt > (size_t)INT32_MAX / 4)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_create_from_mesh: %zu vertices / %zu triangles out of range",
+                       nv, nt);
+    for (i = 0; i < nv; i++) {
+        if (!isfinite(xyz[3 * i] + xyz[3 * i + 1] + xyz[3 * i + 2]))
+            return trs_err(ctx, TRS_ERR_INPUT, "trs_scene_create_from_mesh: vertex %zu is not finite", i);
+        for (k = 0; k < 2; k++) {
+            lo[k] = xyz[3 * i + (size_t)k] < lo[k] ? xyz[3 * i + (size_t)k] : lo[k];
+            hi[k] = xyz[3 * i + (size_t)k] > hi[k] ? xyz[3 * i + (size_t)k] : hi[k];
+        }
+        if (uv && !isfinite(uv[2 * i] + uv[2 * i + 1]))
+            return trs_err(ctx, TRS_ERR_INPUT, "trs_scene_create_from_mesh: uv of vertex %zu is not finite", i);
+    }
+    for (i = 0; i < 3 * nt; i++)
+        if (tris[i] < 0 || (size_t)tris[i] >= nv)
+            return trs_err(ctx, TRS_ERR_INPUT, "trs_scene_create_from_mesh: triangle %zu: vertex index %d outside 0..%zu",
+                           i / 3, (int)tris[i], nv - 1);
+    s = trs_calloc(1, sizeof *s);
+    if (!s)
+        return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_create_from_mesh: out of memory");
+    s->opts.z_scale = 1;
+    s->from_mesh = 1;
+    s->origin[0] = 0.5 * (lo[0] + hi[0]);
+    s->origin[1] = 0.5 * (lo[1] + hi[1]);
+    s->origin[2] = 0;
+    s->pextent[0] = lo[0];
+    s->pextent[1] = lo[1];
+    s->pextent[2] = hi[0];
+    s->pextent[3] = hi[1];
+    s->nparcels = 1;
+    s->fid = trs_calloc(1, sizeof *s->fid);
+    s->tin = m = trs_calloc(1, sizeof *m);
+    if (!s->fid || !m)
+        goto nomem;
+    m->nv = nv;
+    m->nt = nt;
+    m->nparcels = 1;
+    m->xyz = trs_mallocarray(nv, 3 * sizeof(double));
+    m->tri = trs_mallocarray(nt, 3 * sizeof(int32_t));
+    m->tri_parcel = trs_calloc(nt, sizeof(int32_t));
+    m->parcel_tri_start = trs_calloc(2, sizeof(size_t));
+    s->tri_fid = trs_calloc(nt, sizeof(int64_t));
+    if (!m->xyz || !m->tri || !m->tri_parcel || !m->parcel_tri_start || !s->tri_fid)
+        goto nomem;
+    for (i = 0; i < nv; i++)
+        for (k = 0; k < 3; k++)
+            m->xyz[3 * i + (size_t)k] = xyz[3 * i + (size_t)k] - s->origin[k];
+    memcpy(m->tri, tris, nt * 3 * sizeof(int32_t));
+    m->parcel_tri_start[1] = nt;
+    if (uv) {
+        int meth;
+        for (meth = 0; meth < 2; meth++) {
+            flat_result *fr = trs_calloc(1, sizeof *fr);
+            s->uv[meth] = fr;
+            if (!fr)
+                goto nomem;
+            fr->nt = nt;
+            fr->opts.method = meth;
+            fr->uv = trs_mallocarray(nt, 6 * sizeof(double));
+            fr->tri_component = trs_calloc(nt, sizeof(int32_t));
+            if (!fr->uv || !fr->tri_component)
+                goto nomem;
+            for (i = 0; i < nt; i++) {
+                int c;
+                for (c = 0; c < 3; c++) {
+                    fr->uv[6 * i + 2 * (size_t)c] = uv[2 * (size_t)tris[3 * i + (size_t)c]];
+                    fr->uv[6 * i + 2 * (size_t)c + 1] = uv[2 * (size_t)tris[3 * i + (size_t)c] + 1];
+                }
+            }
+        }
+    }
+    *out = s;
+    return TRS_OK;
+nomem:
+    trs_scene_destroy(s);
+    return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_create_from_mesh: out of memory (%zu vertices, %zu triangles)",
+                   nv, nt);
+}

@@ -1,0 +1,913 @@
+/* bvh.c - 4-wide BVH over triangles: binned SAH build (Wald 2007, "On fast
+ * construction of SAH-based bounding volume hierarchies"), collapsed to a
+ * 4-wide tree (Dammertz et al. 2008, "Shallow bounding volume hierarchies
+ * for fast SIMD ray tracing of incoherent rays"), traversed one ray at a
+ * time with SSE, four triangles per SSE test with the watertight
+ * ray-triangle intersection of Woop, Benthin and Wald 2013 ("Watertight
+ * ray/triangle intersection", JCGT 2(1)); box tests made conservative as in
+ * Ize 2013 ("Robust BVH ray traversal").
+ *
+ * The build is deterministic: the tree depends on the triangles only, not on
+ * the thread count.  Top levels are split on the calling thread (with the
+ * binning of large nodes spread over threads); below BVH_TASK_PRIMS
+ * triangles, subtrees are independent tasks built in parallel.
+ * GPL-2.0-or-later. */
+#include "bvh.h"
+
+#include <float.h>
+#include <math.h>
+#include <smmintrin.h>
+#include <string.h>
+
+/** SAH bins per axis. */
+#define BVH_BINS 16
+/** Relative cost of visiting a node vs. testing one block of 4 triangles. */
+#define BVH_COST_TRAV 1.0f
+#define BVH_COST_BLOCK 1.0f
+/** Subtrees with at most this many triangles are built as parallel tasks. */
+#define BVH_TASK_PRIMS 8192
+/** Nodes with more triangles than this bin in parallel chunks. */
+#define BVH_PAR_BIN_PRIMS 65536
+/** Chunk of triangles per parallel binning job. */
+#define BVH_BIN_CHUNK 16384
+/** Binary depth after which splits become index medians (bounds depth). */
+#define BVH_MAX_SAH_DEPTH 48
+/** Traversal stack entries (4-wide: at most 3 per level). */
+#define BVH_STACK 512
+
+/* ---- build ------------------------------------------------------------- */
+
+typedef struct bnode {
+    float lo[3], hi[3];
+    int32_t a;     /* inner: left child; leaf: first index into idx */
+    int32_t b;     /* inner: right child; leaf: -count */
+} bnode;
+
+typedef struct bbin {
+    float lo[3], hi[3];   /* triangle bounds */
+    float clo[3], chi[3]; /* centroid bounds */
+    int32_t n;
+} bbin;
+
+typedef struct btask {
+    size_t start, n;
+    int32_t node;
+    int depth;
+    float clo[3], chi[3];
+} btask;
+
+typedef struct bbuild {
+    const float *plo, *phi, *pc; /* 3 per triangle */
+    int32_t *idx;
+    bnode *nodes;                /* 2*nt task slots, then top nodes */
+    size_t nt;
+    size_t ntop, captop;         /* top nodes at nodes[2*nt + k] */
+    btask *tasks;
+    size_t ntasks, captasks;
+    int nthreads;
+    int nomem;
+    /* parallel binning scratch */
+    bbin (*chunkbins)[3][BVH_BINS];
+    size_t nchunks;
+    size_t bin_start;
+    int bin_axis_ok[3];
+    float bin_cmin[3], bin_scale[3];
+} bbuild;
+
+static void box_empty(float lo[3], float hi[3])
+{
+    int k;
+    for (k = 0; k < 3; k++) {
+        lo[k] = FLT_MAX;
+        hi[k] = -FLT_MAX;
+    }
+}
+
+static void box_grow(float lo[3], float hi[3], const float *plo, const float *phi)
+{
+    int k;
+    for (k = 0; k < 3; k++) {
+        if (plo[k] < lo[k])
+            lo[k] = plo[k];
+        if (phi[k] > hi[k])
+            hi[k] = phi[k];
+    }
+}
+
+static float box_area(const float lo[3], const float hi[3])
+{
+    float dx = hi[0] - lo[0], dy = hi[1] - lo[1], dz = hi[2] - lo[2];
+    if (dx < 0 || dy < 0 || dz < 0)
+        return 0.0f;
+    return 2.0f * (dx * dy + dy * dz + dz * dx);
+}
+
+static float blocks_of(int32_t n) { return (float)((n + BVH_LEAF_MAX - 1) / BVH_LEAF_MAX); }
+
+static void bin_range(const bbuild *bb, size_t b, size_t e, bbin bins[3][BVH_BINS],
+                      const int ok[3], const float cmin[3], const float scale[3])
+{
+    size_t i;
+    int k, j;
+    for (k = 0; k < 3; k++)
+        for (j = 0; j < BVH_BINS; j++) {
+            box_empty(bins[k][j].lo, bins[k][j].hi);
+            box_empty(bins[k][j].clo, bins[k][j].chi);
+            bins[k][j].n = 0;
+        }
+    for (i = b; i < e; i++) {
+        int32_t t = bb->idx[i];
+        const float *c = bb->pc + 3 * (size_t)t;
+        for (k = 0; k < 3; k++) {
+            bbin *bn;
+            int bi;
+            if (!ok[k])
+                continue;
+            bi = (int)((c[k] - cmin[k]) * scale[k]);
+            if (bi < 0)
+                bi = 0;
+            if (bi >= BVH_BINS)
+                bi = BVH_BINS - 1;
+            bn = &bins[k][bi];
+            bn->n++;
+            box_grow(bn->lo, bn->hi, bb->plo + 3 * (size_t)t, bb->phi + 3 * (size_t)t);
+            box_grow(bn->clo, bn->chi, c, c);
+        }
+    }
+}
+
+static void bin_chunk_job(void *user, size_t begin, size_t end, int worker)
+{
+    bbuild *bb = user;
+    size_t c;
+    TRS_UNUSED(worker);
+    for (c = begin; c < end; c++) {
+        size_t b = bb->bin_start + c * BVH_BIN_CHUNK;
+        size_t e = b + BVH_BIN_CHUNK;
+        bin_range(bb, b, e, bb->chunkbins[c], bb->bin_axis_ok, bb->bin_cmin, bb->bin_scale);
+    }
+}
+
+static void bin_merge(bbin *d, const bbin *s)
+{
+    d->n += s->n;
+    box_grow(d->lo, d->hi, s->lo, s->hi);
+    box_grow(d->clo, d->chi, s->clo, s->chi);
+}
+
+/* Bounds (and centroid bounds) of idx[start, start+n). */
+static void range_bounds(const bbuild *bb, size_t start, size_t n, float lo[3], float hi[3],
+                         float clo[3], float chi[3])
+{
+    size_t i;
+    box_empty(lo, hi);
+    box_empty(clo, chi);
+    for (i = start; i < start + n; i++) {
+        int32_t t = bb->idx[i];
+        box_grow(lo, hi, bb->plo + 3 * (size_t)t, bb->phi + 3 * (size_t)t);
+        box_grow(clo, chi, bb->pc + 3 * (size_t)t, bb->pc + 3 * (size_t)t);
+    }
+}
+
+typedef struct bsplit {
+    int axis, bin;        /* axis -1: no SAH split */
+    float cost;
+    float llo[3], lhi[3], lclo[3], lchi[3];
+    float rlo[3], rhi[3], rclo[3], rchi[3];
+    int32_t nl;
+    float pmin, pscale;   /* binning of the split axis, for the partition */
+} bsplit;
+
+/* Find the best SAH split of a node; parallel binning when allowed. */
+static void find_split(bbuild *bb, size_t start, size_t n, const float clo[3], const float chi[3],
+                       int parallel, bsplit *sp)
+{
+    bbin bins[3][BVH_BINS];
+    int ok[3], k, j;
+    float cmin[3], scale[3];
+    for (k = 0; k < 3; k++) {
+        float ext = chi[k] - clo[k];
+        ok[k] = ext > 0.0f;
+        cmin[k] = clo[k];
+        scale[k] = ok[k] ? (float)BVH_BINS * (1.0f - 1e-6f) / ext : 0.0f;
+    }
+    sp->axis = -1;
+    sp->cost = FLT_MAX;
+    if (!ok[0] && !ok[1] && !ok[2])
+        return;
+    if (parallel && n > BVH_PAR_BIN_PRIMS && bb->chunkbins) {
+        size_t nch = n / BVH_BIN_CHUNK, c; /* full chunks; the tail below */
+        if (nch > bb->nchunks)
+            nch = bb->nchunks;
+        bb->bin_start = start;
+        memcpy(bb->bin_axis_ok, ok, sizeof ok);
+        memcpy(bb->bin_cmin, cmin, sizeof cmin);
+        memcpy(bb->bin_scale, scale, sizeof scale);
+        trs_par_for(bb->nthreads, nch, 1, bin_chunk_job, bb);
+        bin_range(bb, start + nch * BVH_BIN_CHUNK, start + n, bins, ok, cmin, scale);
+        for (c = 0; c < nch; c++)
+            for (k = 0; k < 3; k++)
+                for (j = 0; j < BVH_BINS; j++)
+                    bin_merge(&bins[k][j], &bb->chunkbins[c][k][j]);
+    } else {
+        bin_range(bb, start, start + n, bins, ok, cmin, scale);
+    }
+    for (k = 0; k < 3; k++) {
+        float rarea[BVH_BINS];
+        int32_t rn[BVH_BINS];
+        bbin acc;
+        if (!ok[k])
+            continue;
+        box_empty(acc.lo, acc.hi);
+        acc.n = 0;
+        for (j = BVH_BINS - 1; j > 0; j--) {
+            acc.n += bins[k][j].n;
+            box_grow(acc.lo, acc.hi, bins[k][j].lo, bins[k][j].hi);
+            rarea[j] = box_area(acc.lo, acc.hi);
+            rn[j] = acc.n;
+        }
+        box_empty(acc.lo, acc.hi);
+        acc.n = 0;
+        for (j = 0; j < BVH_BINS - 1; j++) {
+            float cost;
+            acc.n += bins[k][j].n;
+            box_grow(acc.lo, acc.hi, bins[k][j].lo, bins[k][j].hi);
+            if (acc.n == 0 || rn[j + 1] == 0)
+                continue;
+            cost = box_area(acc.lo, acc.hi) * blocks_of(acc.n) +
+                   rarea[j + 1] * blocks_of(rn[j + 1]);
+            if (cost < sp->cost) {
+                sp->cost = cost;
+                sp->axis = k;
+                sp->bin = j + 1;
+            }
+        }
+    }
+    if (sp->axis < 0)
+        return;
+    /* child bounds from the bins */
+    k = sp->axis;
+    box_empty(sp->llo, sp->lhi);
+    box_empty(sp->lclo, sp->lchi);
+    box_empty(sp->rlo, sp->rhi);
+    box_empty(sp->rclo, sp->rchi);
+    sp->nl = 0;
+    for (j = 0; j < BVH_BINS; j++) {
+        const bbin *bn = &bins[k][j];
+        if (!bn->n)
+            continue;
+        if (j < sp->bin) {
+            sp->nl += bn->n;
+            box_grow(sp->llo, sp->lhi, bn->lo, bn->hi);
+            box_grow(sp->lclo, sp->lchi, bn->clo, bn->chi);
+        } else {
+            box_grow(sp->rlo, sp->rhi, bn->lo, bn->hi);
+            box_grow(sp->rclo, sp->rchi, bn->clo, bn->chi);
+        }
+    }
+    sp->pmin = cmin[k];
+    sp->pscale = scale[k];
+}
+
+static size_t partition(bbuild *bb, size_t start, size_t n, const bsplit *sp)
+{
+    size_t i = start, j = start + n;
+    int k = sp->axis;
+    while (i < j) {
+        int32_t t = bb->idx[i];
+        int bi = (int)((bb->pc[3 * (size_t)t + (size_t)k] - sp->pmin) * sp->pscale);
+        if (bi < 0)
+            bi = 0;
+        if (bi >= BVH_BINS)
+            bi = BVH_BINS - 1;
+        if (bi < sp->bin) {
+            i++;
+        } else {
+            j--;
+            bb->idx[i] = bb->idx[j];
+            bb->idx[j] = t;
+        }
+    }
+    return i - start;
+}
+
+static int32_t top_alloc(bbuild *bb)
+{
+    if (bb->ntop == bb->captop) {
+        size_t nc = bb->captop ? 2 * bb->captop : 64;
+        bnode *nn = trs_reallocarray(bb->nodes, 2 * bb->nt + nc, sizeof *nn);
+        if (!nn) {
+            bb->nomem = 1;
+            return -1;
+        }
+        bb->nodes = nn;
+        bb->captop = nc;
+    }
+    return (int32_t)(2 * bb->nt + bb->ntop++);
+}
+
+static int push_task(bbuild *bb, const btask *t)
+{
+    if (bb->ntasks == bb->captasks) {
+        size_t nc = bb->captasks ? 2 * bb->captasks : 64;
+        btask *nt = trs_reallocarray(bb->tasks, nc, sizeof *nt);
+        if (!nt) {
+            bb->nomem = 1;
+            return -1;
+        }
+        bb->tasks = nt;
+        bb->captasks = nc;
+    }
+    bb->tasks[bb->ntasks++] = *t;
+    return 0;
+}
+
+/* Build node @p ni over idx[start, start+n).  @p next: the task's node
+ * allocator (NULL in the top phase, where small nodes become tasks). */
+static void build_node(bbuild *bb, int32_t ni, size_t start, size_t n, const float lo[3],
+                       const float hi[3], const float clo[3], const float chi[3], int depth,
+                       int32_t *next)
+{
+    bsplit sp;
+    size_t nl;
+    int32_t ca, cb;
+    float area = box_area(lo, hi);
+    memcpy(bb->nodes[ni].lo, lo, 3 * sizeof(float));
+    memcpy(bb->nodes[ni].hi, hi, 3 * sizeof(float));
+    if (!next && n <= BVH_TASK_PRIMS) {
+        btask t;
+        t.start = start;
+        t.n = n;
+        t.node = ni;
+        t.depth = depth;
+        memcpy(t.clo, clo, sizeof t.clo);
+        memcpy(t.chi, chi, sizeof t.chi);
+        push_task(bb, &t);
+        return;
+    }
+    sp.axis = -1;
+    if (depth < BVH_MAX_SAH_DEPTH)
+        find_split(bb, start, n, clo, chi, next == NULL, &sp);
+    if (n <= BVH_LEAF_MAX &&
+        (sp.axis < 0 || BVH_COST_TRAV * area + BVH_COST_BLOCK * sp.cost >=
+                            BVH_COST_BLOCK * area * blocks_of((int32_t)n))) {
+        bb->nodes[ni].a = (int32_t)start;
+        bb->nodes[ni].b = -(int32_t)n;
+        return;
+    }
+    if (next) {
+        ca = (*next)++;
+        cb = (*next)++;
+    } else {
+        ca = top_alloc(bb);
+        cb = top_alloc(bb);
+        if (ca < 0 || cb < 0)
+            return;
+    }
+    bb->nodes[ni].a = ca;
+    bb->nodes[ni].b = cb;
+    if (sp.axis >= 0) {
+        nl = partition(bb, start, n, &sp);
+        if (nl == 0 || nl == n) /* cannot happen with consistent binning */
+            sp.axis = -1;
+    }
+    if (sp.axis >= 0) {
+        build_node(bb, ca, start, nl, sp.llo, sp.lhi, sp.lclo, sp.lchi, depth + 1, next);
+        if (bb->nomem)
+            return;
+        build_node(bb, cb, start + nl, n - nl, sp.rlo, sp.rhi, sp.rclo, sp.rchi, depth + 1, next);
+    } else {
+        float l1[3], h1[3], c1[3], d1[3];
+        nl = n / 2;
+        range_bounds(bb, start, nl, l1, h1, c1, d1);
+        build_node(bb, ca, start, nl, l1, h1, c1, d1, depth + 1, next);
+        if (bb->nomem)
+            return;
+        range_bounds(bb, start + nl, n - nl, l1, h1, c1, d1);
+        build_node(bb, cb, start + nl, n - nl, l1, h1, c1, d1, depth + 1, next);
+    }
+}
+
+static void task_job(void *user, size_t begin, size_t end, int worker)
+{
+    bbuild *bb = user;
+    size_t i;
+    TRS_UNUSED(worker);
+    for (i = begin; i < end; i++) {
+        btask *t = &bb->tasks[i];
+        int32_t next = (int32_t)(2 * t->start);
+        float lo[3], hi[3];
+        memcpy(lo, bb->nodes[t->node].lo, sizeof lo);
+        memcpy(hi, bb->nodes[t->node].hi, sizeof hi);
+        build_node(bb, t->node, t->start, t->n, lo, hi, t->clo, t->chi, t->depth, &next);
+    }
+}
+
+static int is_leaf(const bnode *n) { return n->b < 0; }
+
+static void count_nodes(const bnode *nodes, int32_t ni, size_t *inner, size_t *leaves)
+{
+    while (!is_leaf(&nodes[ni])) {
+        (*inner)++;
+        count_nodes(nodes, nodes[ni].a, inner, leaves);
+        ni = nodes[ni].b;
+    }
+    (*leaves)++;
+}
+
+typedef struct bemit {
+    const bbuild *bb;
+    const float *vtx;
+    const int32_t *tri;
+    bvh *out;
+} bemit;
+
+static int32_t emit_leaf(bemit *em, const bnode *n)
+{
+    bvh_tri4 *blk = &em->out->blocks[em->out->nblocks];
+    int32_t first = n->a, cnt = -n->b, l;
+    int c, k;
+    memset(blk, 0, sizeof *blk);
+    for (l = 0; l < 4; l++) {
+        if (l < cnt) {
+            int32_t t = em->bb->idx[first + l];
+            blk->id[l] = t;
+            for (c = 0; c < 3; c++) {
+                const float *p = em->vtx + 3 * (size_t)em->tri[3 * (size_t)t + (size_t)c];
+                for (k = 0; k < 3; k++)
+                    blk->v[c][k][l] = p[k];
+            }
+        } else {
+            blk->id[l] = -1;
+        }
+    }
+    return (int32_t)em->out->nblocks++;
+}
+
+static void node4_set_empty(bvh_node4 *n, int i)
+{
+    int k;
+    for (k = 0; k < 3; k++) {
+        n->b[k][i] = FLT_MAX;
+        n->b[3 + k][i] = -FLT_MAX;
+    }
+    n->child[i] = 0;
+}
+
+static void node4_set_box(bvh_node4 *n, int i, const bnode *bn)
+{
+    int k;
+    for (k = 0; k < 3; k++) {
+        n->b[k][i] = bn->lo[k];
+        n->b[3 + k][i] = bn->hi[k];
+    }
+}
+
+static int32_t emit_node(bemit *em, int32_t bi)
+{
+    const bnode *nodes = em->bb->nodes;
+    int32_t kids[4], me;
+    int nk, i;
+    bvh_node4 *n4;
+    if (is_leaf(&nodes[bi])) {
+        kids[0] = bi;
+        nk = 1;
+    } else {
+        kids[0] = nodes[bi].a;
+        kids[1] = nodes[bi].b;
+        nk = 2;
+    }
+    while (nk < 4) {
+        int best = -1;
+        float ba = -1.0f;
+        for (i = 0; i < nk; i++) {
+            const bnode *c = &nodes[kids[i]];
+            float a;
+            if (is_leaf(c))
+                continue;
+            a = box_area(c->lo, c->hi);
+            if (a > ba) {
+                ba = a;
+                best = i;
+            }
+        }
+        if (best < 0)
+            break;
+        kids[nk] = nodes[kids[best]].b;
+        kids[best] = nodes[kids[best]].a;
+        nk++;
+    }
+    me = (int32_t)em->out->nnodes++;
+    n4 = &em->out->nodes[me];
+    for (i = 0; i < 4; i++) {
+        if (i < nk)
+            node4_set_box(n4, i, &nodes[kids[i]]);
+        else
+            node4_set_empty(n4, i);
+    }
+    for (i = 0; i < nk; i++) {
+        const bnode *c = &nodes[kids[i]];
+        int32_t ref = is_leaf(c) ? ~emit_leaf(em, c) : emit_node(em, kids[i]);
+        em->out->nodes[me].child[i] = ref;
+    }
+    return me;
+}
+
+int bvh_build(trs_ctx *ctx, const float *vtx, size_t nv, const int32_t *tri, size_t nt,
+              int nthreads, bvh **out)
+{
+    bbuild bb;
+    bvh *b;
+    float *pb = NULL;
+    size_t i, inner = 0, leaves = 0;
+    float lo[3], hi[3], clo[3], chi[3];
+    int32_t root;
+    bemit em;
+    TRS_UNUSED(nv);
+    *out = NULL;
+    if (nt > (size_t)INT32_MAX / 4)
+        return trs_err(ctx, TRS_ERR_MISUSE, "bvh_build: %zu triangles is too many", nt);
+    b = trs_calloc(1, sizeof *b);
+    if (!b)
+        return trs_err(ctx, TRS_ERR_NOMEM, "bvh_build: out of memory");
+    b->ntris = nt;
+    box_empty(b->lo, b->hi);
+    if (nt == 0) {
+        *out = b;
+        return TRS_OK;
+    }
+    memset(&bb, 0, sizeof bb);
+    bb.nt = nt;
+    bb.nthreads = nthreads < 1 ? 1 : nthreads;
+    pb = trs_mallocarray(nt, 9 * sizeof(float));
+    bb.idx = trs_mallocarray(nt, sizeof(int32_t));
+    bb.nodes = trs_mallocarray(2 * nt + 64, sizeof(bnode));
+    bb.captop = 64;
+    if (nt > BVH_PAR_BIN_PRIMS) {
+        bb.nchunks = nt / BVH_BIN_CHUNK + 1;
+        bb.chunkbins = trs_mallocarray(bb.nchunks, sizeof *bb.chunkbins);
+    }
+    if (!pb || !bb.idx || !bb.nodes || (nt > BVH_PAR_BIN_PRIMS && !bb.chunkbins))
+        goto nomem;
+    bb.plo = pb;
+    bb.phi = pb + 3 * nt;
+    bb.pc = pb + 6 * nt;
+    for (i = 0; i < nt; i++) {
+        const float *p0 = vtx + 3 * (size_t)tri[3 * i], *p1 = vtx + 3 * (size_t)tri[3 * i + 1],
+                    *p2 = vtx + 3 * (size_t)tri[3 * i + 2];
+        int k;
+        for (k = 0; k < 3; k++) {
+            float mn = TRS_MIN(p0[k], TRS_MIN(p1[k], p2[k]));
+            float mx = TRS_MAX(p0[k], TRS_MAX(p1[k], p2[k]));
+            pb[3 * i + (size_t)k] = mn;
+            pb[3 * nt + 3 * i + (size_t)k] = mx;
+            pb[6 * nt + 3 * i + (size_t)k] = 0.5f * (mn + mx);
+        }
+        bb.idx[i] = (int32_t)i;
+    }
+    range_bounds(&bb, 0, nt, lo, hi, clo, chi);
+    memcpy(b->lo, lo, sizeof lo);
+    memcpy(b->hi, hi, sizeof hi);
+    root = top_alloc(&bb);
+    if (root < 0)
+        goto nomem;
+    build_node(&bb, root, 0, nt, lo, hi, clo, chi, 0, NULL);
+    if (bb.nomem)
+        goto nomem;
+    trs_par_for(bb.nthreads, bb.ntasks, 1, task_job, &bb);
+    count_nodes(bb.nodes, root, &inner, &leaves);
+    b->nodes = trs_mallocarray(inner + 1, sizeof(bvh_node4));
+    b->blocks = trs_mallocarray(leaves, sizeof(bvh_tri4));
+    if (!b->nodes || !b->blocks)
+        goto nomem;
+    em.bb = &bb;
+    em.vtx = vtx;
+    em.tri = tri;
+    em.out = b;
+    emit_node(&em, root);
+    trs_mfree(pb);
+    trs_mfree(bb.idx);
+    trs_mfree(bb.nodes);
+    trs_mfree(bb.tasks);
+    trs_mfree(bb.chunkbins);
+    *out = b;
+    return TRS_OK;
+nomem:
+    trs_mfree(pb);
+    trs_mfree(bb.idx);
+    trs_mfree(bb.nodes);
+    trs_mfree(bb.tasks);
+    trs_mfree(bb.chunkbins);
+    bvh_destroy(b);
+    return trs_err(ctx, TRS_ERR_NOMEM, "bvh_build: out of memory (%zu triangles)", nt);
+}
+
+void bvh_destroy(bvh *b)
+{
+    if (!b)
+        return;
+    trs_mfree(b->nodes);
+    trs_mfree(b->blocks);
+    trs_mfree(b);
+}
+
+/* ---- traversal ----------------------------------------------------------- */
+
+/** Guard for zero direction components (keeps 1/d finite). */
+#define BVH_DIR_EPS 1e-20f
+/** Ize 2013: 1 + 2 gamma(3), widens the box exit distance so that rounding
+ *  never culls a box the ray touches. */
+#define BVH_BOX_WIDEN 1.0000004f
+
+void bvh_ray_setup(bvh_ray *r, const float o[3], const float d[3])
+{
+    int k, kz = 0;
+    float ad[3];
+    for (k = 0; k < 3; k++) {
+        float dk = d[k];
+        r->o[k] = o[k];
+        r->d[k] = dk;
+        if (fabsf(dk) < BVH_DIR_EPS)
+            dk = dk < 0 ? -BVH_DIR_EPS : BVH_DIR_EPS;
+        r->inv[k] = 1.0f / dk;
+        ad[k] = fabsf(d[k]);
+    }
+    if (ad[1] > ad[kz])
+        kz = 1;
+    if (ad[2] > ad[kz])
+        kz = 2;
+    r->kz = kz;
+    r->kx = (kz + 1) % 3;
+    r->ky = (r->kx + 1) % 3;
+    if (d[kz] < 0) {
+        int t = r->kx;
+        r->kx = r->ky;
+        r->ky = t;
+    }
+    r->sx = d[r->kx] / d[kz];
+    r->sy = d[r->ky] / d[kz];
+    r->sz = 1.0f / d[kz];
+}
+
+/* Lane @p l of a block in double precision (the fallback of Woop et al. when
+ * an edge function is exactly zero in float). */
+static int lane_double(float ax, float ay, float bx, float by, float cx, float cy, float az,
+                       float bz, float cz, float tmin, float tmax, float *t, float *b1,
+                       float *b2)
+{
+    double U = (double)cx * by - (double)cy * bx;
+    double V = (double)ax * cy - (double)ay * cx;
+    double W = (double)bx * ay - (double)by * ax;
+    double det, T, tt;
+    if ((U < 0 || V < 0 || W < 0) && (U > 0 || V > 0 || W > 0))
+        return 0;
+    det = U + V + W;
+    if (det == 0)
+        return 0;
+    T = U * az + V * bz + W * cz;
+    tt = T / det;
+    if (!(tt > tmin && tt <= tmax))
+        return 0;
+    *t = (float)tt;
+    *b1 = (float)(V / det);
+    *b2 = (float)(W / det);
+    return 1;
+}
+
+/* Test a block; returns a bit mask of lanes hit with t in (tmin, *tmax];
+ * for closest-hit updates *tmax and the hit. */
+static inline int block_test(const bvh_tri4 *blk, const bvh_ray *r, float tmin, float *tmax,
+                             bvh_hit *hit, int anyhit)
+{
+    const int kx = r->kx, ky = r->ky, kz = r->kz;
+    const __m128 ox = _mm_set1_ps(r->o[kx]), oy = _mm_set1_ps(r->o[ky]),
+                 oz = _mm_set1_ps(r->o[kz]);
+    const __m128 sx = _mm_set1_ps(r->sx), sy = _mm_set1_ps(r->sy), sz = _mm_set1_ps(r->sz);
+    const __m128 zero = _mm_setzero_ps();
+    __m128 Az = _mm_sub_ps(_mm_load_ps(blk->v[0][kz]), oz);
+    __m128 Bz = _mm_sub_ps(_mm_load_ps(blk->v[1][kz]), oz);
+    __m128 Cz = _mm_sub_ps(_mm_load_ps(blk->v[2][kz]), oz);
+    __m128 Ax = _mm_sub_ps(_mm_sub_ps(_mm_load_ps(blk->v[0][kx]), ox), _mm_mul_ps(sx, Az));
+    __m128 Ay = _mm_sub_ps(_mm_sub_ps(_mm_load_ps(blk->v[0][ky]), oy), _mm_mul_ps(sy, Az));
+    __m128 Bx = _mm_sub_ps(_mm_sub_ps(_mm_load_ps(blk->v[1][kx]), ox), _mm_mul_ps(sx, Bz));
+    __m128 By = _mm_sub_ps(_mm_sub_ps(_mm_load_ps(blk->v[1][ky]), oy), _mm_mul_ps(sy, Bz));
+    __m128 Cx = _mm_sub_ps(_mm_sub_ps(_mm_load_ps(blk->v[2][kx]), ox), _mm_mul_ps(sx, Cz));
+    __m128 Cy = _mm_sub_ps(_mm_sub_ps(_mm_load_ps(blk->v[2][ky]), oy), _mm_mul_ps(sy, Cz));
+    __m128 U = _mm_sub_ps(_mm_mul_ps(Cx, By), _mm_mul_ps(Cy, Bx));
+    __m128 V = _mm_sub_ps(_mm_mul_ps(Ax, Cy), _mm_mul_ps(Ay, Cx));
+    __m128 W = _mm_sub_ps(_mm_mul_ps(Bx, Ay), _mm_mul_ps(By, Ax));
+    __m128 lanes = _mm_castsi128_ps(
+        _mm_cmpgt_epi32(_mm_load_si128((const __m128i *)blk->id), _mm_set1_epi32(-1)));
+    __m128 zl = _mm_or_ps(_mm_or_ps(_mm_cmpeq_ps(U, zero), _mm_cmpeq_ps(V, zero)),
+                          _mm_cmpeq_ps(W, zero));
+    __m128 neg = _mm_or_ps(_mm_or_ps(_mm_cmplt_ps(U, zero), _mm_cmplt_ps(V, zero)),
+                           _mm_cmplt_ps(W, zero));
+    __m128 pos = _mm_or_ps(_mm_or_ps(_mm_cmpgt_ps(U, zero), _mm_cmpgt_ps(V, zero)),
+                           _mm_cmpgt_ps(W, zero));
+    __m128 det, T, sgn, Ts, adet, valid;
+    int m, zm, hitmask = 0, l;
+    zl = _mm_and_ps(zl, lanes);
+    valid = _mm_andnot_ps(_mm_and_ps(neg, pos), lanes);
+    valid = _mm_andnot_ps(zl, valid);
+    m = _mm_movemask_ps(valid);
+    zm = _mm_movemask_ps(zl);
+    if (!m && !zm)
+        return 0;
+    Az = _mm_mul_ps(sz, Az);
+    Bz = _mm_mul_ps(sz, Bz);
+    Cz = _mm_mul_ps(sz, Cz);
+    if (m) {
+        det = _mm_add_ps(_mm_add_ps(U, V), W);
+        T = _mm_add_ps(_mm_add_ps(_mm_mul_ps(U, Az), _mm_mul_ps(V, Bz)), _mm_mul_ps(W, Cz));
+        sgn = _mm_and_ps(det, _mm_set1_ps(-0.0f));
+        Ts = _mm_xor_ps(T, sgn);
+        adet = _mm_xor_ps(det, sgn);
+        valid = _mm_and_ps(valid, _mm_cmpneq_ps(det, zero));
+        valid = _mm_and_ps(valid, _mm_cmpgt_ps(Ts, _mm_mul_ps(_mm_set1_ps(tmin), adet)));
+        valid = _mm_and_ps(valid, _mm_cmple_ps(Ts, _mm_mul_ps(_mm_set1_ps(*tmax), adet)));
+        m = _mm_movemask_ps(valid);
+        if (m) {
+            float tt[4], uu[4], vv[4], ww[4], dd[4];
+            if (anyhit)
+                return m;
+            _mm_storeu_ps(tt, T);
+            _mm_storeu_ps(dd, det);
+            _mm_storeu_ps(vv, V);
+            _mm_storeu_ps(ww, W);
+            _mm_storeu_ps(uu, U);
+            for (l = 0; l < 4; l++) {
+                float t;
+                if (!(m >> l & 1))
+                    continue;
+                t = tt[l] / dd[l];
+                if (t > tmin && (t < *tmax || (t == *tmax && hit->tri >= 0 && blk->id[l] < hit->tri) ||
+                                 (t == *tmax && hit->tri < 0))) {
+                    *tmax = t;
+                    hit->t = t;
+                    hit->b1 = vv[l] / dd[l];
+                    hit->b2 = ww[l] / dd[l];
+                    hit->tri = blk->id[l];
+                    hitmask |= 1 << l;
+                }
+            }
+        }
+    }
+    if (zm) {
+        float a[9][4];
+        _mm_storeu_ps(a[0], Ax);
+        _mm_storeu_ps(a[1], Ay);
+        _mm_storeu_ps(a[2], Bx);
+        _mm_storeu_ps(a[3], By);
+        _mm_storeu_ps(a[4], Cx);
+        _mm_storeu_ps(a[5], Cy);
+        _mm_storeu_ps(a[6], Az);
+        _mm_storeu_ps(a[7], Bz);
+        _mm_storeu_ps(a[8], Cz);
+        for (l = 0; l < 4; l++) {
+            float t, b1, b2;
+            if (!(zm >> l & 1))
+                continue;
+            if (!lane_double(a[0][l], a[1][l], a[2][l], a[3][l], a[4][l], a[5][l], a[6][l],
+                             a[7][l], a[8][l], tmin, *tmax, &t, &b1, &b2))
+                continue;
+            if (anyhit)
+                return 1 << l;
+            if (t < *tmax || hit->tri < 0 || blk->id[l] < hit->tri) {
+                *tmax = t;
+                hit->t = t;
+                hit->b1 = b1;
+                hit->b2 = b2;
+                hit->tri = blk->id[l];
+                hitmask |= 1 << l;
+            }
+        }
+    }
+    return hitmask;
+}
+
+typedef struct bstack {
+    int32_t ref;
+    float t;
+} bstack;
+
+static int traverse(const bvh *b, const bvh_ray *r, float tmin, float tmax, bvh_hit *hit,
+                    int anyhit)
+{
+    bstack stack[BVH_STACK];
+    int sp = 0, found = 0;
+    const int nx = r->d[0] >= 0 ? 0 : 3, ny = r->d[1] >= 0 ? 1 : 4, nz = r->d[2] >= 0 ? 2 : 5;
+    const int fx = 3 - nx, fy = 5 - ny, fz = 7 - nz;
+    const __m128 ox = _mm_set1_ps(r->o[0]), oy = _mm_set1_ps(r->o[1]), oz = _mm_set1_ps(r->o[2]);
+    const __m128 ix = _mm_set1_ps(r->inv[0]), iy = _mm_set1_ps(r->inv[1]),
+                 iz = _mm_set1_ps(r->inv[2]);
+    const __m128 tminv = _mm_set1_ps(tmin), widen = _mm_set1_ps(BVH_BOX_WIDEN);
+    float best = tmax;
+    int32_t ref;
+    if (!b->nnodes)
+        return 0;
+    hit->tri = -1;
+    hit->t = tmax;
+    ref = 0;
+    for (;;) {
+        if (ref >= 0) {
+            const bvh_node4 *n = &b->nodes[ref];
+            __m128 t0x = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(n->b[nx]), ox), ix);
+            __m128 t1x = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(n->b[fx]), ox), ix);
+            __m128 t0y = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(n->b[ny]), oy), iy);
+            __m128 t1y = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(n->b[fy]), oy), iy);
+            __m128 t0z = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(n->b[nz]), oz), iz);
+            __m128 t1z = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(n->b[fz]), oz), iz);
+            __m128 tn = _mm_max_ps(_mm_max_ps(t0x, t0y), _mm_max_ps(t0z, tminv));
+            __m128 tf = _mm_min_ps(_mm_min_ps(t1x, t1y), _mm_min_ps(t1z, _mm_set1_ps(best)));
+            int mask = _mm_movemask_ps(_mm_cmple_ps(tn, _mm_mul_ps(tf, widen)));
+            if (mask) {
+                float td[4];
+                int i0 = __builtin_ctz((unsigned)mask);
+                mask &= mask - 1;
+                if (!mask) {
+                    ref = n->child[i0];
+                    continue;
+                }
+                _mm_storeu_ps(td, tn);
+                {
+                    /* sort the hit children by entry distance, nearest first */
+                    bstack c[4];
+                    int nc = 0, i, j;
+                    c[nc].ref = n->child[i0];
+                    c[nc++].t = td[i0];
+                    while (mask) {
+                        int ii = __builtin_ctz((unsigned)mask);
+                        mask &= mask - 1;
+                        c[nc].ref = n->child[ii];
+                        c[nc].t = td[ii];
+                        for (j = nc; j > 0 && c[j].t < c[j - 1].t; j--) {
+                            bstack tmp = c[j];
+                            c[j] = c[j - 1];
+                            c[j - 1] = tmp;
+                        }
+                        nc++;
+                    }
+                    for (i = nc - 1; i > 0; i--)
+                        stack[sp++] = c[i];
+                    ref = c[0].ref;
+                    continue;
+                }
+            }
+        } else {
+            const bvh_tri4 *blk = &b->blocks[~ref];
+            if (block_test(blk, r, tmin, &best, hit, anyhit)) {
+                found = 1;
+                if (anyhit)
+                    return 1;
+            }
+        }
+        /* pop */
+        for (;;) {
+            if (sp == 0)
+                return found;
+            sp--;
+            if (stack[sp].t <= best * BVH_BOX_WIDEN)
+                break;
+        }
+        ref = stack[sp].ref;
+    }
+}
+
+int bvh_intersect(const bvh *b, const bvh_ray *r, float tmin, float tmax, bvh_hit *hit)
+{
+    int f = traverse(b, r, tmin, tmax, hit, 0);
+    if (!f) {
+        hit->tri = -1;
+        hit->t = INFINITY;
+        hit->b1 = hit->b2 = 0;
+    }
+    return f;
+}
+
+int bvh_occluded(const bvh *b, const bvh_ray *r, float tmin, float tmax)
+{
+    bvh_hit h;
+    return traverse(b, r, tmin, tmax, &h, 1);
+}
+
+int bvh_tri_intersect(const bvh_ray *r, const float *v0, const float *v1, const float *v2,
+                      float tmin, float tmax, bvh_hit *hit)
+{
+    bvh_tri4 blk;
+    int k, c;
+    float best = tmax;
+    const float *v[3];
+    v[0] = v0;
+    v[1] = v1;
+    v[2] = v2;
+    memset(&blk, 0, sizeof blk);
+    for (c = 0; c < 3; c++)
+        for (k = 0; k < 3; k++)
+            blk.v[c][k][0] = v[c][k];
+    blk.id[0] = 0;
+    blk.id[1] = blk.id[2] = blk.id[3] = -1;
+    hit->tri = -1;
+    if (!block_test(&blk, r, tmin, &best, hit, 0))
+        return 0;
+    return 1;
+}

@@ -1,0 +1,47 @@
+/* shade.h - surface shading of ray hits (shade.c): texture lookup with ray
+ * differentials, Lambert + ambient sun light, shadow rays, parcel outlines,
+ * haze and sky.  GPL-2.0-or-later. */
+#ifndef TRS_SHADE_H
+#define TRS_SHADE_H
+
+#include "raycast.h"
+
+/** Everything shading needs, resolved once per render (read-only). */
+typedef struct shade_env {
+    const struct render_cache *rc;
+    const int32_t *tris;          /* 3 per triangle */
+    const int32_t *tri_parcel;    /* per triangle, -1 outside (NULL: all parcel 0) */
+    const double *uv;             /* 6 per triangle, or NULL */
+    const trs_image *const *parcel_img; /* per parcel, NULL entry: neutral colour */
+    size_t nparcels;
+    int mode;                     /* enum trs_shade_mode */
+    int smooth;
+    float sun[3];                 /* unit vector towards the sun */
+    float ambient;
+    int shadows;
+    float shadow_eps;             /* metres: shadow ray start offset */
+    int outlines;
+    float outline_half;           /* pixels */
+    float haze_per_m;
+    float sky_top[3], sky_hor[3];
+    const float *stretch;         /* STRETCH: per triangle L2 stretch */
+    float stretch_max;
+    float ground_repeat;          /* metres per repeat of the ground texture */
+} shade_env;
+
+/** Where a sample came from, for ray differentials (offset rays step pixels
+ *  to the right and down). */
+typedef struct shade_film {
+    const cam_frame *cam;
+    double fx, fy, step;
+} shade_film;
+
+/** Colour of a hit (rgb in [0, 1]); adds the shadow rays cast to *nshadow. */
+void shade_hit(const shade_env *e, const bvh_ray *ray, const bvh_hit *h, const shade_film *film,
+               float rgb[3], uint64_t *nshadow);
+/** Sky colour seen along unit direction @p d. */
+void shade_sky(const shade_env *e, const float d[3], float rgb[3]);
+/** Heat-map colour of a stretch value (1 = blue .. stretch_max = red). */
+void shade_heat(float s, float smax, float rgb[3]);
+
+#endif

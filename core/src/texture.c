@@ -1,0 +1,249 @@
+/* texture.c - texture images: mip chains (box-filtered halvings, Williams
+ * 1983 "Pyramidal parametrics"), trilinear filtering with repeat wrap and a
+ * simple anisotropic extension (several trilinear probes along the major
+ * axis of the pixel footprint, as in Schilling et al. 1996 "Texram"), and
+ * procedural textures (checker, neutral ground).  GPL-2.0-or-later. */
+#include "texture.h"
+
+#include <math.h>
+#include <string.h>
+
+/** Most mip levels (a 2^31 texture side). */
+#define TEX_MAX_LEVELS 32
+
+typedef struct tex_mips {
+    int n;                          /* levels, level 0 is the image itself */
+    int w[TEX_MAX_LEVELS], h[TEX_MAX_LEVELS];
+    uint8_t *lv[TEX_MAX_LEVELS];    /* lv[0] borrowed from the image */
+} tex_mips;
+
+void trs_image_clear(trs_image *img)
+{
+    tex_mips *m;
+    int i;
+    if (!img)
+        return;
+    m = img->mips;
+    if (m) {
+        for (i = 1; i < m->n; i++)
+            trs_mfree(m->lv[i]);
+        trs_mfree(m);
+    }
+    trs_mfree(img->rgba);
+    img->rgba = NULL;
+    img->mips = NULL;
+    img->w = img->h = 0;
+}
+
+int tex_build_mips(trs_image *img)
+{
+    tex_mips *m;
+    int l;
+    if (img->mips || !img->rgba || img->w <= 0 || img->h <= 0)
+        return TRS_OK;
+    m = trs_calloc(1, sizeof *m);
+    if (!m)
+        return TRS_ERR_NOMEM;
+    m->n = 1;
+    m->w[0] = img->w;
+    m->h[0] = img->h;
+    m->lv[0] = img->rgba;
+    while ((m->w[m->n - 1] > 1 || m->h[m->n - 1] > 1) && m->n < TEX_MAX_LEVELS) {
+        int pw = m->w[m->n - 1], ph = m->h[m->n - 1];
+        int w = pw > 1 ? pw / 2 : 1, h = ph > 1 ? ph / 2 : 1, x, y, c;
+        const uint8_t *src = m->lv[m->n - 1];
+        uint8_t *dst = trs_mallocarray((size_t)w * (size_t)h, 4);
+        if (!dst) {
+            for (l = 1; l < m->n; l++)
+                trs_mfree(m->lv[l]);
+            trs_mfree(m);
+            return TRS_ERR_NOMEM;
+        }
+        for (y = 0; y < h; y++) {
+            int y0 = TRS_MIN(2 * y, ph - 1), y1 = TRS_MIN(2 * y + 1, ph - 1);
+            for (x = 0; x < w; x++) {
+                int x0 = TRS_MIN(2 * x, pw - 1), x1 = TRS_MIN(2 * x + 1, pw - 1);
+                for (c = 0; c < 4; c++) {
+                    unsigned s = (unsigned)src[((size_t)y0 * (size_t)pw + (size_t)x0) * 4 + (size_t)c] +
+                                 src[((size_t)y0 * (size_t)pw + (size_t)x1) * 4 + (size_t)c] +
+                                 src[((size_t)y1 * (size_t)pw + (size_t)x0) * 4 + (size_t)c] +
+                                 src[((size_t)y1 * (size_t)pw + (size_t)x1) * 4 + (size_t)c];
+                    dst[((size_t)y * (size_t)w + (size_t)x) * 4 + (size_t)c] = (uint8_t)((s + 2) / 4);
+                }
+            }
+        }
+        m->w[m->n] = w;
+        m->h[m->n] = h;
+        m->lv[m->n] = dst;
+        m->n++;
+    }
+    img->mips = m;
+    return TRS_OK;
+}
+
+static inline int wrap_i(int i, int n)
+{
+    i %= n;
+    return i < 0 ? i + n : i;
+}
+
+/* Bilinear lookup at one level; u, v already reduced to [0, 1). */
+static void bilinear(const uint8_t *px, int w, int h, double u, double v, float out[4])
+{
+    double x = u * w - 0.5, y = (1.0 - v) * h - 0.5;
+    double fx0 = floor(x), fy0 = floor(y);
+    float fx = (float)(x - fx0), fy = (float)(y - fy0);
+    int x0 = wrap_i((int)fx0, w), y0 = wrap_i((int)fy0, h);
+    int x1 = x0 + 1 == w ? 0 : x0 + 1, y1 = y0 + 1 == h ? 0 : y0 + 1;
+    const uint8_t *a = px + ((size_t)y0 * (size_t)w + (size_t)x0) * 4;
+    const uint8_t *b = px + ((size_t)y0 * (size_t)w + (size_t)x1) * 4;
+    const uint8_t *c = px + ((size_t)y1 * (size_t)w + (size_t)x0) * 4;
+    const uint8_t *d = px + ((size_t)y1 * (size_t)w + (size_t)x1) * 4;
+    float w00 = (1 - fx) * (1 - fy), w10 = fx * (1 - fy), w01 = (1 - fx) * fy, w11 = fx * fy;
+    int k;
+    for (k = 0; k < 4; k++)
+        out[k] = (w00 * a[k] + w10 * b[k] + w01 * c[k] + w11 * d[k]) * (1.0f / 255.0f);
+}
+
+static void trilinear(const trs_image *img, const tex_mips *m, double u, double v, float lod,
+                      float out[4])
+{
+    int l0, k;
+    float f, o1[4];
+    if (!m || lod <= 0.0f) {
+        bilinear(img->rgba, img->w, img->h, u, v, out);
+        return;
+    }
+    if (lod >= (float)(m->n - 1)) {
+        bilinear(m->lv[m->n - 1], m->w[m->n - 1], m->h[m->n - 1], u, v, out);
+        return;
+    }
+    l0 = (int)lod;
+    f = lod - (float)l0;
+    bilinear(m->lv[l0], m->w[l0], m->h[l0], u, v, out);
+    if (f <= 0.0f)
+        return;
+    bilinear(m->lv[l0 + 1], m->w[l0 + 1], m->h[l0 + 1], u, v, o1);
+    for (k = 0; k < 4; k++)
+        out[k] += f * (o1[k] - out[k]);
+}
+
+void tex_sample(const trs_image *img, double u, double v, const float dx[2], const float dy[2],
+                float out[4])
+{
+    const tex_mips *m = img->mips;
+    float ax = dx[0] * (float)img->w, ay = dx[1] * (float)img->h;
+    float bx = dy[0] * (float)img->w, by = dy[1] * (float)img->h;
+    float la = ax * ax + ay * ay, lb = bx * bx + by * by;
+    float major, minor, mu, mv, lod;
+    int n, i, k;
+    u -= floor(u);
+    v -= floor(v);
+    if (!(la == la) || !(lb == lb)) { /* NaN footprint: plain bilinear */
+        bilinear(img->rgba, img->w, img->h, u, v, out);
+        return;
+    }
+    if (la >= lb) {
+        major = sqrtf(la);
+        minor = sqrtf(lb);
+        mu = dx[0];
+        mv = dx[1];
+    } else {
+        major = sqrtf(lb);
+        minor = sqrtf(la);
+        mu = dy[0];
+        mv = dy[1];
+    }
+    if (major <= 1.0f || !m) {
+        trilinear(img, m, u, v, major > 0.0f ? log2f(major) : 0.0f, out);
+        return;
+    }
+    n = minor > 0.0f ? (int)ceilf(major / minor) : TEX_MAX_ANISO;
+    if (n > TEX_MAX_ANISO)
+        n = TEX_MAX_ANISO;
+    if (n < 1)
+        n = 1;
+    lod = log2f(major / (float)n);
+    if (n == 1) {
+        trilinear(img, m, u, v, lod, out);
+        return;
+    }
+    for (k = 0; k < 4; k++)
+        out[k] = 0.0f;
+    for (i = 0; i < n; i++) {
+        float o[4], s = ((float)i + 0.5f) / (float)n - 0.5f;
+        double uu = u + (double)(s * mu), vv = v + (double)(s * mv);
+        uu -= floor(uu);
+        vv -= floor(vv);
+        trilinear(img, m, uu, vv, lod, o);
+        for (k = 0; k < 4; k++)
+            out[k] += o[k];
+    }
+    for (k = 0; k < 4; k++)
+        out[k] /= (float)n;
+}
+
+int tex_make_checker(trs_image *img, int size, int cells)
+{
+    int x, y;
+    memset(img, 0, sizeof *img);
+    img->rgba = trs_mallocarray((size_t)size * (size_t)size, 4);
+    if (!img->rgba)
+        return TRS_ERR_NOMEM;
+    img->w = img->h = size;
+    for (y = 0; y < size; y++)
+        for (x = 0; x < size; x++) {
+            int on = ((x * cells / size) + (y * cells / size)) & 1;
+            uint8_t *p = img->rgba + ((size_t)y * (size_t)size + (size_t)x) * 4;
+            p[0] = on ? 235 : 60;
+            p[1] = on ? 235 : 70;
+            p[2] = on ? 225 : 95;
+            p[3] = 255;
+        }
+    return TRS_OK;
+}
+
+static uint32_t hash2(int x, int y)
+{
+    uint32_t h = (uint32_t)x * 374761393u + (uint32_t)y * 668265263u;
+    h = (h ^ (h >> 13)) * 1274126177u;
+    return h ^ (h >> 16);
+}
+
+/* Periodic value noise on a lattice of @p period cells. */
+static float vnoise(float x, float y, int period)
+{
+    int x0 = (int)floorf(x), y0 = (int)floorf(y);
+    float fx = x - (float)x0, fy = y - (float)y0;
+    float sx = fx * fx * (3 - 2 * fx), sy = fy * fy * (3 - 2 * fy);
+    int xa = wrap_i(x0, period), xb = wrap_i(x0 + 1, period);
+    int ya = wrap_i(y0, period), yb = wrap_i(y0 + 1, period);
+    float a = (float)(hash2(xa, ya) & 0xffff) / 65535.0f;
+    float b = (float)(hash2(xb, ya) & 0xffff) / 65535.0f;
+    float c = (float)(hash2(xa, yb) & 0xffff) / 65535.0f;
+    float d = (float)(hash2(xb, yb) & 0xffff) / 65535.0f;
+    return (a + (b - a) * sx) + ((c + (d - c) * sx) - (a + (b - a) * sx)) * sy;
+}
+
+int tex_make_ground(trs_image *img, int size)
+{
+    int x, y;
+    memset(img, 0, sizeof *img);
+    img->rgba = trs_mallocarray((size_t)size * (size_t)size, 4);
+    if (!img->rgba)
+        return TRS_ERR_NOMEM;
+    img->w = img->h = size;
+    for (y = 0; y < size; y++)
+        for (x = 0; x < size; x++) {
+            float fx = (float)x / (float)size, fy = (float)y / (float)size;
+            float n = 0.5f * vnoise(fx * 8, fy * 8, 8) + 0.3f * vnoise(fx * 32, fy * 32, 32) +
+                      0.2f * vnoise(fx * 64, fy * 64, 64);
+            float g = 0.80f + 0.25f * n;
+            uint8_t *p = img->rgba + ((size_t)y * (size_t)size + (size_t)x) * 4;
+            p[0] = (uint8_t)TRS_MIN(255.0f, 150.0f * g);
+            p[1] = (uint8_t)TRS_MIN(255.0f, 140.0f * g);
+            p[2] = (uint8_t)TRS_MIN(255.0f, 120.0f * g);
+            p[3] = 255;
+        }
+    return TRS_OK;
+}
