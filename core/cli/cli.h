@@ -54,6 +54,12 @@ int cli_progress(double fraction, const char *stage, void *user);
 /** A warning sink printing "terrascene: warning: ..." to stderr. */
 void cli_log(const char *msg, void *user);
 
+/** Split a comma-separated list (items trimmed; an empty item is an
+ *  error): 0 ok, -1 out of memory, -2 empty item.  Free with
+ *  cli_free_list. */
+int cli_split_list(const char *s, char ***items, size_t *n);
+void cli_free_list(char **items, size_t n);
+
 /** JSON helpers: write a string with escapes, a double (null for NaN/inf). */
 void cli_json_str(FILE *f, const char *s);
 void cli_json_num(FILE *f, double v);

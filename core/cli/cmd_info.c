@@ -1,11 +1,114 @@
-/* cmd_info.c - `terrascene info`.  GPL-2.0-or-later.
- * PLACEHOLDER: not implemented yet (the owning issue replaces this file). */
+/* cmd_info.c - `terrascene info`: summarise the inputs.  GPL-2.0-or-later.
+ *
+ * --json prints one object:
+ *   {"parcels": N, "parts": N, "points": N, "textures": N, "crs": "EPSG:32638",
+ *    "extent": [xmin, ymin, xmax, ymax], "origin": [x, y, z],
+ *    "vegetation_fields": ["corn", ...], "z_scale": 1}
+ * "textures" counts the rows of the texture table (0 without --textures);
+ * "extent" covers the parcels and the elevation points, working CRS. */
 #include "cli.h"
+
+#include <stdlib.h>
+#include <string.h>
+
+static void help(FILE *f)
+{
+    fprintf(f, "usage: terrascene info --parcels PATH[:LAYER] [--elevation ...] [--textures ...] "
+               "[--json]\n\n"
+               "Read the inputs, bring them into the working CRS and summarise them.\n\n"
+               "  --json                   one JSON object on stdout: parcels, parts, points,\n"
+               "                           textures (rows of the table), crs, extent,\n"
+               "                           origin, vegetation_fields, z_scale\n\n%s",
+            cli_input_help());
+}
 
 int cmd_info(int argc, char **argv)
 {
-    (void)argc;
-    (void)argv;
-    fprintf(stderr, "terrascene info: not implemented yet\n");
-    return 2;
+    cli_inputs in;
+    trs_ctx *ctx = NULL;
+    trs_scene *scene = NULL;
+    trs_scene_info info;
+    char **veg = NULL;
+    size_t nveg = 0, k;
+    int i = 1, json = 0, rc;
+
+    cli_inputs_init(&in);
+    while (i < argc) {
+        int r;
+        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
+            help(stdout);
+            return 0;
+        }
+        if (!strcmp(argv[i], "--json")) {
+            json = 1;
+            i++;
+            continue;
+        }
+        r = cli_parse_input_option(&in, argc, argv, &i);
+        if (r < 0)
+            return 2;
+        if (r == 0) {
+            cli_error("info", "unknown option '%s' (terrascene info --help)", argv[i]);
+            return 2;
+        }
+    }
+    if (trs_ctx_create(&ctx) != TRS_OK) {
+        cli_error("info", "out of memory");
+        return 1;
+    }
+    rc = cli_load_scene(ctx, &in, 0, &scene);
+    if (rc) {
+        trs_ctx_destroy(ctx);
+        return rc;
+    }
+    if (trs_scene_get_info(ctx, scene, &info) != TRS_OK ||
+        cli_split_list(in.veg, &veg, &nveg) != 0) {
+        cli_error("info", "%s", trs_ctx_errmsg(ctx));
+        trs_scene_destroy(scene);
+        trs_ctx_destroy(ctx);
+        return 1;
+    }
+    if (json) {
+        printf("{\"parcels\": %zu, \"parts\": %zu, \"points\": %zu, \"textures\": %zu, \"crs\": ",
+               info.parcels, info.parts, info.points, info.textures);
+        cli_json_str(stdout, info.crs);
+        printf(", \"extent\": [");
+        for (k = 0; k < 4; k++) {
+            if (k)
+                printf(", ");
+            cli_json_num(stdout, info.extent[k]);
+        }
+        printf("], \"origin\": [");
+        for (k = 0; k < 3; k++) {
+            if (k)
+                printf(", ");
+            cli_json_num(stdout, info.origin[k]);
+        }
+        printf("], \"vegetation_fields\": [");
+        for (k = 0; k < nveg; k++) {
+            if (k)
+                printf(", ");
+            cli_json_str(stdout, veg[k]);
+        }
+        printf("], \"z_scale\": ");
+        cli_json_num(stdout, in.z_scale);
+        printf("}\n");
+    } else {
+        printf("parcels:           %zu (%zu polygon parts)\n", info.parcels, info.parts);
+        printf("elevation points:  %zu\n", info.points);
+        printf("texture rows:      %zu\n", info.textures);
+        printf("working CRS:       %s\n", info.crs);
+        printf("extent:            %.3f %.3f %.3f %.3f\n", info.extent[0], info.extent[1],
+               info.extent[2], info.extent[3]);
+        printf("local origin:      %.3f %.3f %.3f\n", info.origin[0], info.origin[1],
+               info.origin[2]);
+        printf("vegetation fields:");
+        for (k = 0; k < nveg; k++)
+            printf(" %s", veg[k]);
+        printf("\n");
+    }
+    cli_free_list(veg, nveg);
+    trs_scene_destroy(scene);
+    trs_ctx_destroy(ctx);
+    return 0;
 }

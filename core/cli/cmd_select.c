@@ -1,11 +1,163 @@
-/* cmd_select.c - `terrascene select`.  GPL-2.0-or-later.
- * PLACEHOLDER: not implemented yet (the owning issue replaces this file). */
+/* cmd_select.c - `terrascene select`: each parcel's texture (the vegetation
+ * with the largest area; ties: the earlier texture-table row; all zero or
+ * NULL: the unused type), optionally written back to the parcel layer.
+ * GPL-2.0-or-later.
+ *
+ * --json prints one object:
+ *   {"parcels": [{"fid": 1, "vegetation": "wheat", "texture": "/abs/path.png",
+ *                 "texture_id": 2}, ...],
+ *    "written": false}                      (or, with --write:)
+ *    "written": true, "field": "Texture_image", "write_method": "transaction"
+ * With --write the texture field (created if missing) gets the absolute
+ * image path of every parcel, all parcels or none: one transaction where
+ * the format has them (GeoPackage, SQLite, PostGIS), else a temporary copy
+ * that replaces the files atomically.  Without --write nothing on disk
+ * changes.  The JSON is printed only after a successful write. */
 #include "cli.h"
+#include "io_vector.h"
+
+#include <stdlib.h>
+#include <string.h>
+
+static void help(FILE *f)
+{
+    fprintf(f,
+            "usage: terrascene select --parcels PATH[:LAYER] --textures PATH [--write] [--json]\n\n"
+            "Pick each parcel's texture: the vegetation field with the largest area; ties go\n"
+            "to the field whose texture row comes first in the table; parcels whose areas are\n"
+            "all zero or NULL get the --unused-type texture.  A vegetation field without a\n"
+            "texture row, or an unreadable image, is an error listing every missing item.\n\n"
+            "  --write                  store the absolute image path in the parcels'\n"
+            "                           --texture-field (default Texture_image; Texture_im in\n"
+            "                           Shapefiles), all parcels or none\n"
+            "  --json                   one JSON object on stdout:\n"
+            "                           {\"parcels\": [{\"fid\", \"vegetation\", \"texture\",\n"
+            "                           \"texture_id\"}...], \"written\", \"field\"}\n"
+            "  --no-check-images        do not read the images (only the table)\n\n%s",
+            cli_input_help());
+}
 
 int cmd_select(int argc, char **argv)
 {
-    (void)argc;
-    (void)argv;
-    fprintf(stderr, "terrascene select: not implemented yet\n");
-    return 2;
+    cli_inputs in;
+    trs_ctx *ctx = NULL;
+    trs_scene *scene = NULL;
+    trs_scene_info info;
+    trs_select_opts so;
+    int i = 1, json = 0, write = 0, check_images = 1, rc, method = 0, status = 1;
+    size_t k, n = 0;
+    int64_t *fids = NULL;
+    const char **paths = NULL, **vegs = NULL;
+    int64_t *tids = NULL;
+    char used[64] = "";
+
+    cli_inputs_init(&in);
+    while (i < argc) {
+        int r;
+        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
+            help(stdout);
+            return 0;
+        }
+        if (!strcmp(argv[i], "--json")) {
+            json = 1;
+            i++;
+            continue;
+        }
+        if (!strcmp(argv[i], "--write")) {
+            write = 1;
+            i++;
+            continue;
+        }
+        if (!strcmp(argv[i], "--no-check-images")) {
+            check_images = 0;
+            i++;
+            continue;
+        }
+        r = cli_parse_input_option(&in, argc, argv, &i);
+        if (r < 0)
+            return 2;
+        if (r == 0) {
+            cli_error("select", "unknown option '%s' (terrascene select --help)", argv[i]);
+            return 2;
+        }
+    }
+    if (trs_ctx_create(&ctx) != TRS_OK) {
+        cli_error("select", "out of memory");
+        return 1;
+    }
+    rc = cli_load_scene(ctx, &in, CLI_NEED_TEXTURES, &scene);
+    if (rc) {
+        trs_ctx_destroy(ctx);
+        return rc;
+    }
+    trs_select_opts_init(&so);
+    so.unused_type = in.unused_type;
+    so.check_images = check_images;
+    if (trs_scene_select_textures(ctx, scene, &so) != TRS_OK) {
+        cli_error("select", "%s", trs_ctx_errmsg(ctx));
+        goto done;
+    }
+    if (trs_scene_get_info(ctx, scene, &info) != TRS_OK) {
+        cli_error("select", "%s", trs_ctx_errmsg(ctx));
+        goto done;
+    }
+    n = info.parcels;
+    fids = calloc(n ? n : 1, sizeof *fids);
+    tids = calloc(n ? n : 1, sizeof *tids);
+    paths = calloc(n ? n : 1, sizeof *paths);
+    vegs = calloc(n ? n : 1, sizeof *vegs);
+    if (!fids || !tids || !paths || !vegs) {
+        cli_error("select", "out of memory");
+        goto done;
+    }
+    for (k = 0; k < n; k++) {
+        size_t row = 0;
+        if (trs_scene_parcel_fid(ctx, scene, k, &fids[k]) != TRS_OK ||
+            trs_scene_parcel_texture(ctx, scene, k, &row, &vegs[k]) != TRS_OK ||
+            trs_scene_texture_row(ctx, scene, row, &tids[k], NULL, &paths[k]) != TRS_OK) {
+            cli_error("select", "%s", trs_ctx_errmsg(ctx));
+            goto done;
+        }
+    }
+    if (write) {
+        if (io_vector_write_field(ctx, in.parcels, in.texture_field, IO_FIELD_STRING, n, fids,
+                                  paths, NULL, used, sizeof used, &method) != TRS_OK) {
+            cli_error("select", "nothing was written: %s", trs_ctx_errmsg(ctx));
+            goto done;
+        }
+        if (!in.quiet)
+            fprintf(stderr, "terrascene: wrote field '%s' of %zu parcels (%s)\n", used, n,
+                    method == IO_WRITE_TRANSACTION ? "one transaction"
+                                                   : "temporary copy, replaced atomically");
+    }
+    if (json) {
+        printf("{\"parcels\": [");
+        for (k = 0; k < n; k++) {
+            printf("%s\n  {\"fid\": %lld, \"vegetation\": ", k ? "," : "", (long long)fids[k]);
+            cli_json_str(stdout, vegs[k]);
+            printf(", \"texture\": ");
+            cli_json_str(stdout, paths[k]);
+            printf(", \"texture_id\": %lld}", (long long)tids[k]);
+        }
+        printf("%s], \"written\": %s", n ? "\n" : "", write ? "true" : "false");
+        if (write) {
+            printf(", \"field\": ");
+            cli_json_str(stdout, used);
+            printf(", \"write_method\": \"%s\"",
+                   method == IO_WRITE_TRANSACTION ? "transaction" : "copy-rename");
+        }
+        printf("}\n");
+    } else {
+        for (k = 0; k < n; k++)
+            printf("%lld\t%s\t%s\n", (long long)fids[k], vegs[k], paths[k]);
+    }
+    status = 0;
+done:
+    free(fids);
+    free(tids);
+    free(paths);
+    free(vegs);
+    trs_scene_destroy(scene);
+    trs_ctx_destroy(ctx);
+    return status;
 }

@@ -1,0 +1,1748 @@
+/* io_vector.c - the GDAL/OGR edge: parcels, elevation (points, TIN layer,
+ * DEM raster) and texture tables from files; the all-or-nothing write-back
+ * of one field (Texture_image, tex_stretch, ...).
+ *
+ * terrascene core, GPL-2.0-or-later.  The rules are listed in io_vector.h;
+ * in short:
+ *   - INVALID GEOMETRY IS REJECTED, NOT REPAIRED: a parcel whose geometry
+ *     is missing, empty, not polygonal, or not valid by GEOS (OGR_G_IsValid:
+ *     self-intersecting rings, holes outside their shell, overlapping
+ *     parts...) stops the read with an error naming the file, layer and fid
+ *     (and GEOS's reason).  Repairing silently would change areas the user
+ *     entered per parcel; the user fixes the layer (QGIS "Fix geometries").
+ *   - NULL vegetation values are NaN ("no area"); stored NaN, infinite or
+ *     negative values are errors naming the fid and field.
+ *   - CRS: exported per layer as "AUTH:CODE" or WKT2; the scene applies the
+ *     working-CRS policy (projected metric kept, geographic / feet -> UTM of
+ *     the centre, --crs overrides, no CRS is an error unless --assume-crs).
+ *
+ * GDAL errors are captured with a temporary thread-local error handler
+ * (CPLPushErrorHandlerEx) for the duration of each call and appended to the
+ * context's message as ": GDAL: <text>".  Nothing is printed.
+ */
+#include "io_vector.h"
+
+/* GDAL's headers use enumerators beyond int (wkbPoint25D...): not -Wpedantic clean. */
+#if defined(__GNUC__)
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wpedantic"
+#endif
+#include <cpl_conv.h>
+#include <cpl_error.h>
+#include <cpl_string.h>
+#include <gdal.h>
+#include <ogr_api.h>
+#include <ogr_srs_api.h>
+#if defined(__GNUC__)
+#pragma GCC diagnostic pop
+#endif
+
+#include <ctype.h>
+#include <dirent.h>
+#include <errno.h>
+#include <fcntl.h>
+#include <limits.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+/** Longest field name in dBase-based formats (Shapefile). */
+#define IO_DBF_NAME_MAX 10
+/** Longest string a dBase field holds. */
+#define IO_DBF_STRING_MAX 254
+/** Largest DEM accepted (cells), about 1 GiB of float32. */
+#define IO_DEM_MAX_CELLS ((size_t)1 << 28)
+/** Relative tolerance for "collinear" elevation points (of the extent). */
+#define IO_COLLINEAR_EPS 1e-9
+/** Environment variable of the write-back failure-injection test hook. */
+#define IO_FAIL_WRITE_ENV "TERRASCENE_TEST_FAIL_WRITE_AFTER"
+
+/* ---- GDAL error capture ----------------------------------------------------- */
+
+typedef struct gdal_cap {
+    char err[768];  /* last CE_Failure/CE_Fatal message */
+    char warn[512]; /* last CE_Warning message */
+} gdal_cap;
+
+static void CPL_STDCALL cap_handler(CPLErr cls, CPLErrorNum no, const char *msg)
+{
+    gdal_cap *c = CPLGetErrorHandlerUserData();
+    (void)no;
+    if (!c || !msg)
+        return;
+    if (cls == CE_Failure || cls == CE_Fatal)
+        snprintf(c->err, sizeof c->err, "%s", msg);
+    else if (cls == CE_Warning)
+        snprintf(c->warn, sizeof c->warn, "%s", msg);
+}
+
+static void cap_begin(gdal_cap *c)
+{
+    c->err[0] = c->warn[0] = '\0';
+    CPLPushErrorHandlerEx(cap_handler, c);
+    if (GDALGetDriverCount() == 0)
+        GDALAllRegister();
+}
+
+static void cap_end(void) { CPLPopErrorHandler(); }
+
+static void cap_clear(gdal_cap *c) { c->err[0] = c->warn[0] = '\0'; }
+
+/* Where an error happened: "parcels 'a.gpkg' layer 'p'". */
+typedef struct src_ref {
+    const char *what;
+    const char *path;
+    const char *layer;
+} src_ref;
+
+/* Record "<what> '<path>' layer '<layer>': <message>[: GDAL: <gdal>]". */
+static int src_err(trs_ctx *ctx, gdal_cap *cap, const src_ref *r, int code, const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 5, 6)))
+#endif
+    ;
+static int src_err(trs_ctx *ctx, gdal_cap *cap, const src_ref *r, int code, const char *fmt, ...)
+{
+    char buf[TRS_ERRMSG_MAX];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(buf, sizeof buf, fmt, ap);
+    va_end(ap);
+    if (r && r->layer)
+        trs_err(ctx, code, "%s '%s' layer '%s': %s", r->what, r->path, r->layer, buf);
+    else if (r)
+        trs_err(ctx, code, "%s '%s': %s", r->what, r->path, buf);
+    else
+        trs_err(ctx, code, "%s", buf);
+    if (cap && cap->err[0])
+        trs_err_append(ctx, ": GDAL: %s", cap->err);
+    if (cap)
+        cap_clear(cap);
+    return code;
+}
+
+static int nomem(trs_ctx *ctx, const src_ref *r)
+{
+    return src_err(ctx, NULL, r, TRS_ERR_NOMEM, "out of memory");
+}
+
+/* ---- small helpers ------------------------------------------------------------ */
+
+static char *dup_n(const char *s, size_t n)
+{
+    char *d = trs_malloc(n + 1);
+    if (d) {
+        memcpy(d, s, n);
+        d[n] = '\0';
+    }
+    return d;
+}
+
+/* Grow an array to hold @p need elements (doubling). */
+static int grow(void **p, size_t *cap, size_t need, size_t elem)
+{
+    size_t c;
+    void *q;
+    if (need <= *cap)
+        return 0;
+    c = *cap ? *cap : 64;
+    while (c < need)
+        c *= 2;
+    q = trs_reallocarray(*p, c, elem);
+    if (!q)
+        return -1;
+    *p = q;
+    *cap = c;
+    return 0;
+}
+
+static int is_file(const char *path)
+{
+    struct stat st;
+    return stat(path, &st) == 0;
+}
+
+int io_vector_split_spec(trs_ctx *ctx, const char *spec, char **path, char **layer)
+{
+    const char *colon;
+    *path = *layer = NULL;
+    if (!spec || !*spec)
+        return trs_err(ctx, TRS_ERR_MISUSE, "io_vector: empty data source name");
+    colon = strrchr(spec, ':');
+    if (is_file(spec) || !colon) {
+        *path = trs_strdup(spec);
+        return *path ? TRS_OK : trs_err(ctx, TRS_ERR_NOMEM, "io_vector: out of memory");
+    }
+    {
+        size_t plen = (size_t)(colon - spec);
+        char *prefix = dup_n(spec, plen);
+        if (!prefix)
+            return trs_err(ctx, TRS_ERR_NOMEM, "io_vector: out of memory");
+        /* "PG:dbname=..." and other connection strings have a bare prefix */
+        if (plen && (is_file(prefix) || strchr(prefix, '/') || strchr(prefix, '.'))) {
+            *path = prefix;
+            if (colon[1]) {
+                *layer = trs_strdup(colon + 1);
+                if (!*layer) {
+                    trs_mfree(prefix);
+                    *path = NULL;
+                    return trs_err(ctx, TRS_ERR_NOMEM, "io_vector: out of memory");
+                }
+            }
+            return TRS_OK;
+        }
+        trs_mfree(prefix);
+    }
+    *path = trs_strdup(spec);
+    return *path ? TRS_OK : trs_err(ctx, TRS_ERR_NOMEM, "io_vector: out of memory");
+}
+
+/* The path must exist unless it is a GDAL connection string / virtual path. */
+static int check_exists(trs_ctx *ctx, const src_ref *r)
+{
+    if (is_file(r->path) || strchr(r->path, ':') || !strncmp(r->path, "/vsi", 4))
+        return TRS_OK;
+    return trs_err(ctx, TRS_ERR_IO, "%s: file '%s' does not exist", r->what, r->path);
+}
+
+/* "AUTH:CODE" or WKT2 of an SRS; *out NULL for no SRS. */
+static int srs_text(trs_ctx *ctx, gdal_cap *cap, const src_ref *r, OGRSpatialReferenceH srs,
+                    char **out)
+{
+    const char *auth, *code;
+    *out = NULL;
+    if (!srs)
+        return TRS_OK;
+    auth = OSRGetAuthorityName(srs, NULL);
+    code = OSRGetAuthorityCode(srs, NULL);
+    if (auth && code) {
+        char buf[128];
+        snprintf(buf, sizeof buf, "%s:%s", auth, code);
+        *out = trs_strdup(buf);
+    } else {
+        char *wkt = NULL;
+        const char *opts[] = {"FORMAT=WKT2_2019", "MULTILINE=NO", NULL};
+        if (OSRExportToWktEx(srs, &wkt, opts) != OGRERR_NONE || !wkt) {
+            CPLFree(wkt);
+            return src_err(ctx, cap, r, TRS_ERR_CRS, "cannot export the layer's CRS as WKT");
+        }
+        *out = trs_strdup(wkt);
+        CPLFree(wkt);
+    }
+    return *out ? TRS_OK : nomem(ctx, r);
+}
+
+enum purpose { PURPOSE_POLYGONS, PURPOSE_ELEVATION, PURPOSE_TABLE };
+
+static int is_polygonal(OGRwkbGeometryType t)
+{
+    t = OGR_GT_Flatten(t);
+    return t == wkbPolygon || t == wkbMultiPolygon || t == wkbCurvePolygon || t == wkbMultiSurface;
+}
+
+static int is_pointlike(OGRwkbGeometryType t)
+{
+    t = OGR_GT_Flatten(t);
+    return t == wkbPoint || t == wkbMultiPoint;
+}
+
+static int is_trianglelike(OGRwkbGeometryType t)
+{
+    t = OGR_GT_Flatten(t);
+    return t == wkbPolygon || t == wkbMultiPolygon || t == wkbTriangle || t == wkbTIN ||
+           t == wkbPolyhedralSurface;
+}
+
+static int suits(OGRLayerH l, enum purpose p)
+{
+    OGRwkbGeometryType t = OGR_L_GetGeomType(l);
+    switch (p) {
+    case PURPOSE_POLYGONS:
+        return is_polygonal(t);
+    case PURPOSE_ELEVATION:
+        return is_pointlike(t) || is_trianglelike(t);
+    default:
+        return 1;
+    }
+}
+
+/* Comma-separated layer names, for messages. */
+static void layer_names(GDALDatasetH ds, char *buf, size_t size)
+{
+    int i, n = GDALDatasetGetLayerCount(ds);
+    size_t len = 0;
+    buf[0] = '\0';
+    for (i = 0; i < n && len + 1 < size; i++) {
+        int w = snprintf(buf + len, size - len, "%s'%s'", i ? ", " : "",
+                         OGR_L_GetName(GDALDatasetGetLayer(ds, i)));
+        if (w < 0)
+            break;
+        len += (size_t)w;
+    }
+    if (len >= size && size > 4)
+        memcpy(buf + size - 4, "...", 4);
+}
+
+/* Pick the layer named r->layer, or (none named) the only one / the first
+ * one suiting @p p.  Sets r->layer to the layer's name (borrowed from
+ * GDAL, valid while ds is open). */
+static int pick_layer(trs_ctx *ctx, gdal_cap *cap, src_ref *r, GDALDatasetH ds, enum purpose p,
+                      OGRLayerH *out)
+{
+    int i, n = GDALDatasetGetLayerCount(ds);
+    char names[512];
+    *out = NULL;
+    if (r->layer) {
+        OGRLayerH l = GDALDatasetGetLayerByName(ds, r->layer);
+        if (!l) {
+            const char *want = r->layer;
+            layer_names(ds, names, sizeof names);
+            r->layer = NULL;
+            return src_err(ctx, cap, r, TRS_ERR_INPUT, "no layer '%s' (layers: %s)", want,
+                           n ? names : "none");
+        }
+        *out = l;
+        return TRS_OK;
+    }
+    if (n <= 0)
+        return src_err(ctx, cap, r, TRS_ERR_INPUT, "the dataset has no vector layer");
+    *out = GDALDatasetGetLayer(ds, 0);
+    if (n > 1)
+        for (i = 0; i < n; i++) {
+            OGRLayerH l = GDALDatasetGetLayer(ds, i);
+            if (suits(l, p)) {
+                *out = l;
+                break;
+            }
+        }
+    r->layer = OGR_L_GetName(*out);
+    return TRS_OK;
+}
+
+static GDALDatasetH open_vector(trs_ctx *ctx, gdal_cap *cap, const src_ref *r, int update,
+                                int *rc)
+{
+    GDALDatasetH ds;
+    unsigned flags = GDAL_OF_VECTOR | (update ? GDAL_OF_UPDATE : GDAL_OF_READONLY);
+    *rc = TRS_OK;
+    ds = GDALOpenEx(r->path, flags | GDAL_OF_VERBOSE_ERROR, NULL, NULL, NULL);
+    if (!ds)
+        *rc = src_err(ctx, cap, r, TRS_ERR_IO, "cannot open as a vector dataset%s",
+                      update ? " for writing" : "");
+    return ds;
+}
+
+static int field_is_numeric(OGRFieldType t)
+{
+    return t == OFTInteger || t == OFTInteger64 || t == OFTReal;
+}
+
+/* Names and types of the fields of a layer, for messages. */
+static void field_list(OGRFeatureDefnH defn, int numeric_only, char *buf, size_t size)
+{
+    int i, n = OGR_FD_GetFieldCount(defn);
+    size_t len = 0;
+    buf[0] = '\0';
+    for (i = 0; i < n && len + 1 < size; i++) {
+        OGRFieldDefnH f = OGR_FD_GetFieldDefn(defn, i);
+        int w;
+        if (numeric_only && !field_is_numeric(OGR_Fld_GetType(f)))
+            continue;
+        w = snprintf(buf + len, size - len, "%s%s", len ? ", " : "", OGR_Fld_GetNameRef(f));
+        if (w < 0)
+            break;
+        len += (size_t)w;
+    }
+    if (!len)
+        snprintf(buf, size, "none");
+}
+
+static int have_geos(void)
+{
+    int a = 0, b = 0, c = 0;
+    return OGRGetGEOSVersion(&a, &b, &c) ? 1 : 0;
+}
+
+/* ---- parcels ------------------------------------------------------------------ */
+
+void io_parcels_free(io_parcels *p)
+{
+    size_t i;
+    if (!p)
+        return;
+    if (p->wkb)
+        for (i = 0; i < p->n; i++)
+            trs_mfree(p->wkb[i]);
+    trs_mfree(p->wkb);
+    trs_mfree(p->wkb_size);
+    trs_mfree(p->fid);
+    trs_mfree(p->areas);
+    trs_mfree(p->crs);
+    trs_mfree(p->path);
+    trs_mfree(p->layer);
+    trs_mfree(p->driver);
+    memset(p, 0, sizeof *p);
+}
+
+/* Checks one parcel geometry; returns a linear copy in *lin when it had
+ * curves (caller destroys). */
+static int check_parcel_geom(trs_ctx *ctx, gdal_cap *cap, const src_ref *r, long long fid,
+                             OGRGeometryH g, int geos, OGRGeometryH *lin)
+{
+    OGRwkbGeometryType t;
+    *lin = NULL;
+    if (!g)
+        return src_err(ctx, cap, r, TRS_ERR_INPUT, "fid %lld has no geometry", fid);
+    t = OGR_G_GetGeometryType(g);
+    if (!is_polygonal(t))
+        return src_err(ctx, cap, r, TRS_ERR_INPUT,
+                       "fid %lld is a %s, not a Polygon or MultiPolygon", fid,
+                       OGRGeometryTypeToName(t));
+    if (OGR_G_IsEmpty(g))
+        return src_err(ctx, cap, r, TRS_ERR_INPUT, "fid %lld has an empty geometry", fid);
+    if (OGR_G_HasCurveGeometry(g, TRUE)) {
+        *lin = OGR_G_GetLinearGeometry(g, 0.0, NULL);
+        if (!*lin)
+            return src_err(ctx, cap, r, TRS_ERR_INPUT, "fid %lld: cannot linearise its curves",
+                           fid);
+        g = *lin;
+    }
+    if (geos) {
+        cap_clear(cap);
+        if (!OGR_G_IsValid(g)) {
+            char why[512];
+            snprintf(why, sizeof why, "%s", cap->warn[0] ? cap->warn : cap->err);
+            cap_clear(cap);
+            if (*lin) {
+                OGR_G_DestroyGeometry(*lin);
+                *lin = NULL;
+            }
+            return src_err(ctx, cap, r, TRS_ERR_INPUT,
+                           "fid %lld has an invalid geometry (%s); invalid parcels are "
+                           "rejected, not repaired: fix the layer (e.g. QGIS Fix geometries)",
+                           fid, why[0] ? why : "GEOS says invalid");
+        }
+    }
+    return TRS_OK;
+}
+
+int io_vector_read_parcels(trs_ctx *ctx, const char *spec, size_t nveg, const char *const *veg,
+                           io_parcels *out)
+{
+    gdal_cap cap;
+    src_ref r = {"parcels", NULL, NULL};
+    GDALDatasetH ds = NULL;
+    OGRLayerH lyr;
+    OGRFeatureDefnH defn;
+    OGRFeatureH f = NULL;
+    int *idx = NULL, rc, geos;
+    size_t cap_n = 0, cap_sz = 0, cap_fid = 0, cap_area = 0, cap_wkb = 0, j;
+    char *path = NULL, *layer = NULL;
+
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (!out || !veg || nveg == 0)
+        return trs_err(ctx, TRS_ERR_MISUSE, "io_vector_read_parcels: bad arguments");
+    memset(out, 0, sizeof *out);
+    rc = io_vector_split_spec(ctx, spec, &path, &layer);
+    if (rc)
+        return rc;
+    out->path = path;
+    r.path = path;
+    r.layer = layer;
+    rc = check_exists(ctx, &r);
+    if (rc) {
+        trs_mfree(layer);
+        io_parcels_free(out);
+        return rc;
+    }
+    cap_begin(&cap);
+    ds = open_vector(ctx, &cap, &r, 0, &rc);
+    if (!ds)
+        goto fail;
+    rc = pick_layer(ctx, &cap, &r, ds, PURPOSE_POLYGONS, &lyr);
+    if (rc)
+        goto fail;
+    if (!(out->layer = trs_strdup(r.layer)) ||
+        !(out->driver = trs_strdup(GDALGetDriverShortName(GDALGetDatasetDriver(ds))))) {
+        rc = nomem(ctx, &r);
+        goto fail;
+    }
+    r.layer = out->layer;
+    {
+        OGRwkbGeometryType lt = OGR_L_GetGeomType(lyr);
+        if (OGR_GT_Flatten(lt) != wkbUnknown && !is_polygonal(lt)) {
+            rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
+                         "the layer holds %s geometries, not polygons (a parcel layer needs "
+                         "Polygon or MultiPolygon features)",
+                         lt == wkbNone ? "no" : OGRGeometryTypeToName(lt));
+            goto fail;
+        }
+    }
+    defn = OGR_L_GetLayerDefn(lyr);
+    idx = trs_mallocarray(nveg, sizeof *idx);
+    if (!idx) {
+        rc = nomem(ctx, &r);
+        goto fail;
+    }
+    {
+        char missing[512], bad[512];
+        size_t ml = 0, bl = 0;
+        missing[0] = bad[0] = '\0';
+        for (j = 0; j < nveg; j++) {
+            int w;
+            idx[j] = OGR_FD_GetFieldIndex(defn, veg[j]);
+            if (idx[j] < 0) {
+                w = snprintf(missing + ml, sizeof missing - ml, "%s'%s'", ml ? ", " : "", veg[j]);
+                if (w > 0 && (size_t)w < sizeof missing - ml)
+                    ml += (size_t)w;
+            } else {
+                OGRFieldType t = OGR_Fld_GetType(OGR_FD_GetFieldDefn(defn, idx[j]));
+                if (!field_is_numeric(t)) {
+                    w = snprintf(bad + bl, sizeof bad - bl, "%s'%s' is %s", bl ? ", " : "",
+                                 veg[j], OGR_GetFieldTypeName(t));
+                    if (w > 0 && (size_t)w < sizeof bad - bl)
+                        bl += (size_t)w;
+                }
+            }
+        }
+        if (ml || bl) {
+            char fields[512];
+            field_list(defn, 0, fields, sizeof fields);
+            if (ml)
+                rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
+                             "missing vegetation field%s %s%s%s (the layer's fields: %s)",
+                             strchr(missing, ',') ? "s" : "", missing, bl ? "; non-numeric: " : "",
+                             bad, fields);
+            else
+                rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
+                             "vegetation field%s %s, not numeric (areas must be numbers)",
+                             strchr(bad, ',') ? "s" : "", bad);
+            goto fail;
+        }
+    }
+    geos = have_geos();
+    OGR_L_ResetReading(lyr);
+    cap_clear(&cap);
+    while ((f = OGR_L_GetNextFeature(lyr)) != NULL) {
+        OGRGeometryH g = OGR_F_GetGeometryRef(f), lin = NULL;
+        long long fid = (long long)OGR_F_GetFID(f);
+        size_t n = out->n, sz;
+        double *row;
+        rc = check_parcel_geom(ctx, &cap, &r, fid, g, geos, &lin);
+        if (rc)
+            goto fail;
+        if (lin)
+            g = lin;
+        if (grow((void **)&out->wkb, &cap_wkb, n + 1, sizeof *out->wkb) ||
+            grow((void **)&out->wkb_size, &cap_sz, n + 1, sizeof *out->wkb_size) ||
+            grow((void **)&out->fid, &cap_fid, n + 1, sizeof *out->fid) ||
+            grow((void **)&out->areas, &cap_area, (n + 1) * nveg, sizeof *out->areas)) {
+            if (lin)
+                OGR_G_DestroyGeometry(lin);
+            rc = nomem(ctx, &r);
+            goto fail;
+        }
+        cap_n = n + 1;
+        sz = OGR_G_WkbSizeEx(g);
+        out->wkb[n] = trs_malloc(sz);
+        if (!out->wkb[n]) {
+            if (lin)
+                OGR_G_DestroyGeometry(lin);
+            rc = nomem(ctx, &r);
+            goto fail;
+        }
+        out->n = n + 1; /* owns wkb[n] from here */
+        if (OGR_G_ExportToIsoWkb(g, wkbNDR, out->wkb[n]) != OGRERR_NONE) {
+            if (lin)
+                OGR_G_DestroyGeometry(lin);
+            rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT, "fid %lld: cannot export its geometry", fid);
+            goto fail;
+        }
+        if (lin)
+            OGR_G_DestroyGeometry(lin);
+        out->wkb_size[n] = sz;
+        out->fid[n] = (int64_t)fid;
+        row = out->areas + n * nveg;
+        for (j = 0; j < nveg; j++) {
+            double v;
+            if (!OGR_F_IsFieldSetAndNotNull(f, idx[j])) {
+                row[j] = NAN;
+                continue;
+            }
+            v = OGR_F_GetFieldAsDouble(f, idx[j]);
+            if (!isfinite(v) || v < 0) {
+                rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
+                             "fid %lld: vegetation field '%s' has %s area (%g); areas must be "
+                             "finite and >= 0 (leave it NULL for none)",
+                             fid, veg[j], isnan(v) ? "a NaN" : isinf(v) ? "an infinite" : "a negative", v);
+                goto fail;
+            }
+            row[j] = v;
+        }
+        OGR_F_Destroy(f);
+        f = NULL;
+    }
+    if (cap.err[0]) {
+        rc = src_err(ctx, &cap, &r, TRS_ERR_IO, "reading the features failed");
+        goto fail;
+    }
+    if (out->n == 0) {
+        rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT, "the layer has no features");
+        goto fail;
+    }
+    (void)cap_n;
+    out->nveg = nveg;
+    rc = srs_text(ctx, &cap, &r, OGR_L_GetSpatialRef(lyr), &out->crs);
+    if (rc)
+        goto fail;
+    trs_mfree(idx);
+    trs_mfree(layer);
+    GDALClose(ds);
+    cap_end();
+    return TRS_OK;
+fail:
+    if (f)
+        OGR_F_Destroy(f);
+    trs_mfree(idx);
+    trs_mfree(layer);
+    if (ds)
+        GDALClose(ds);
+    cap_end();
+    io_parcels_free(out);
+    return rc;
+}
+
+/* ---- elevation ---------------------------------------------------------------- */
+
+void io_elevation_free(io_elevation *e)
+{
+    if (!e)
+        return;
+    trs_mfree(e->xyz);
+    trs_mfree(e->z);
+    trs_mfree(e->crs);
+    trs_mfree(e->path);
+    trs_mfree(e->layer);
+    memset(e, 0, sizeof *e);
+}
+
+/* At least three points not on one line (relative tolerance). */
+static int has_three_noncollinear(const double *xyz, size_t n, size_t stride)
+{
+    size_t i, far = 0;
+    double dmax = 0, ux, uy, len;
+    if (n < 3)
+        return 0;
+    for (i = 1; i < n; i++) {
+        double dx = xyz[i * stride] - xyz[0], dy = xyz[i * stride + 1] - xyz[1];
+        double d = dx * dx + dy * dy;
+        if (d > dmax) {
+            dmax = d;
+            far = i;
+        }
+    }
+    if (dmax <= 0)
+        return 0;
+    len = sqrt(dmax);
+    ux = (xyz[far * stride] - xyz[0]) / len;
+    uy = (xyz[far * stride + 1] - xyz[1]) / len;
+    for (i = 1; i < n; i++) {
+        double dx = xyz[i * stride] - xyz[0], dy = xyz[i * stride + 1] - xyz[1];
+        if (fabs(ux * dy - uy * dx) > IO_COLLINEAR_EPS * len)
+            return 1;
+    }
+    return 0;
+}
+
+static int add_xyz(trs_ctx *ctx, const src_ref *r, io_elevation *e, size_t *capv, double x,
+                   double y, double z)
+{
+    if (grow((void **)&e->xyz, capv, 3 * (e->n + 1), sizeof *e->xyz))
+        return nomem(ctx, r);
+    e->xyz[3 * e->n] = x;
+    e->xyz[3 * e->n + 1] = y;
+    e->xyz[3 * e->n + 2] = z;
+    e->n++;
+    return TRS_OK;
+}
+
+static int check_xyz(trs_ctx *ctx, gdal_cap *cap, const src_ref *r, long long fid, double x,
+                     double y, double z)
+{
+    if (!isfinite(x) || !isfinite(y))
+        return src_err(ctx, cap, r, TRS_ERR_INPUT, "fid %lld has a NaN or infinite x/y", fid);
+    if (!isfinite(z))
+        return src_err(ctx, cap, r, TRS_ERR_INPUT, "fid %lld has %s Z", fid,
+                       isnan(z) ? "a NaN" : "an infinite");
+    return TRS_OK;
+}
+
+/* One triangle (ring of 3 distinct corners, closed or not) into 9 doubles. */
+static int read_triangle(trs_ctx *ctx, gdal_cap *cap, const src_ref *r, long long fid,
+                         OGRGeometryH poly, io_elevation *e, size_t *capv)
+{
+    OGRGeometryH ring;
+    int np, k;
+    if (OGR_G_GetGeometryCount(poly) != 1)
+        return src_err(ctx, cap, r, TRS_ERR_INPUT,
+                       "fid %lld: a TIN triangle must be one ring without holes", fid);
+    ring = OGR_G_GetGeometryRef(poly, 0);
+    np = OGR_G_GetPointCount(ring);
+    if (np == 4 && (OGR_G_GetX(ring, 0) != OGR_G_GetX(ring, 3) ||
+                    OGR_G_GetY(ring, 0) != OGR_G_GetY(ring, 3)))
+        np = 5; /* four distinct corners */
+    if (np != 3 && np != 4)
+        return src_err(ctx, cap, r, TRS_ERR_INPUT,
+                       "fid %lld is not a triangle (%d ring points); a TIN layer holds triangles",
+                       fid, OGR_G_GetPointCount(ring));
+    for (k = 0; k < 3; k++) {
+        double x = OGR_G_GetX(ring, k), y = OGR_G_GetY(ring, k), z = OGR_G_GetZ(ring, k);
+        int rc = check_xyz(ctx, cap, r, fid, x, y, z);
+        if (!rc)
+            rc = add_xyz(ctx, r, e, capv, x, y, z);
+        if (rc)
+            return rc;
+    }
+    return TRS_OK;
+}
+
+static int read_dem(trs_ctx *ctx, gdal_cap *cap, src_ref *r, io_elevation *out)
+{
+    GDALDatasetH ds;
+    GDALRasterBandH band;
+    size_t w, h;
+    int has = 0, rc;
+    double nd;
+    ds = GDALOpenEx(r->path, GDAL_OF_RASTER | GDAL_OF_READONLY | GDAL_OF_VERBOSE_ERROR, NULL, NULL,
+                    NULL);
+    if (!ds)
+        return src_err(ctx, cap, r, TRS_ERR_IO,
+                       "cannot open as a vector layer or a raster (DEM)");
+    r->what = "elevation DEM";
+    if (GDALGetRasterCount(ds) < 1) {
+        GDALClose(ds);
+        return src_err(ctx, cap, r, TRS_ERR_INPUT, "the raster has no band");
+    }
+    w = (size_t)GDALGetRasterXSize(ds);
+    h = (size_t)GDALGetRasterYSize(ds);
+    if (w < 2 || h < 2 || w * h > IO_DEM_MAX_CELLS) {
+        GDALClose(ds);
+        return src_err(ctx, cap, r, TRS_ERR_INPUT, "DEM size %zux%zu is out of range (2x2 .. %zu cells)",
+                       w, h, IO_DEM_MAX_CELLS);
+    }
+    if (GDALGetGeoTransform(ds, out->gt) != CE_None) {
+        GDALClose(ds);
+        cap_clear(cap);
+        return src_err(ctx, cap, r, TRS_ERR_INPUT, "the raster has no geotransform");
+    }
+    out->z = trs_mallocarray(w * h, sizeof(float));
+    if (!out->z) {
+        GDALClose(ds);
+        return nomem(ctx, r);
+    }
+    band = GDALGetRasterBand(ds, 1);
+    if (GDALRasterIO(band, GF_Read, 0, 0, (int)w, (int)h, out->z, (int)w, (int)h, GDT_Float32, 0,
+                     0) != CE_None) {
+        GDALClose(ds);
+        return src_err(ctx, cap, r, TRS_ERR_IO, "cannot read band 1");
+    }
+    nd = GDALGetRasterNoDataValue(band, &has);
+    out->nodata = has ? nd : NAN;
+    out->w = w;
+    out->h = h;
+    out->kind = IO_ELEV_DEM;
+    rc = srs_text(ctx, cap, r, GDALGetSpatialRef(ds), &out->crs);
+    GDALClose(ds);
+    return rc;
+}
+
+int io_vector_read_elevation(trs_ctx *ctx, const char *spec, const char *z_field,
+                             io_elevation *out)
+{
+    gdal_cap cap;
+    src_ref r = {"elevation", NULL, NULL};
+    GDALDatasetH ds = NULL;
+    OGRLayerH lyr;
+    OGRFeatureH f = NULL;
+    OGRwkbGeometryType lt;
+    int rc, zi = -1, mode = 0; /* mode: IO_ELEV_POINTS / IO_ELEV_TIN, 0 = undecided */
+    size_t capv = 0;
+    char *path = NULL, *layer = NULL;
+
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (!out)
+        return trs_err(ctx, TRS_ERR_MISUSE, "io_vector_read_elevation: out is NULL");
+    memset(out, 0, sizeof *out);
+    out->nodata = NAN;
+    rc = io_vector_split_spec(ctx, spec, &path, &layer);
+    if (rc)
+        return rc;
+    out->path = path;
+    r.path = path;
+    r.layer = layer;
+    rc = check_exists(ctx, &r);
+    if (rc)
+        goto fail_nocap;
+    cap_begin(&cap);
+    ds = GDALOpenEx(path, GDAL_OF_VECTOR | GDAL_OF_READONLY, NULL, NULL, NULL);
+    if (!ds || GDALDatasetGetLayerCount(ds) == 0) {
+        if (ds)
+            GDALClose(ds);
+        ds = NULL;
+        cap_clear(&cap);
+        if (layer) {
+            rc = src_err(ctx, &cap, &r, TRS_ERR_IO, "cannot open as a vector dataset");
+            goto fail;
+        }
+        rc = read_dem(ctx, &cap, &r, out);
+        if (rc)
+            goto fail;
+        cap_end();
+        return TRS_OK;
+    }
+    rc = pick_layer(ctx, &cap, &r, ds, PURPOSE_ELEVATION, &lyr);
+    if (rc)
+        goto fail;
+    if (!(out->layer = trs_strdup(r.layer))) {
+        rc = nomem(ctx, &r);
+        goto fail;
+    }
+    r.layer = out->layer;
+    lt = OGR_L_GetGeomType(lyr);
+    if (OGR_GT_Flatten(lt) != wkbUnknown) {
+        if (is_pointlike(lt))
+            mode = IO_ELEV_POINTS;
+        else if (is_trianglelike(lt))
+            mode = IO_ELEV_TIN;
+        else {
+            rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
+                         "the layer holds %s geometries; elevation needs points with Z (or a "
+                         "Z field), a TIN layer of triangles, or a DEM raster",
+                         lt == wkbNone ? "no" : OGRGeometryTypeToName(lt));
+            goto fail;
+        }
+    }
+    if (z_field) {
+        OGRFeatureDefnH defn = OGR_L_GetLayerDefn(lyr);
+        char fields[512];
+        zi = OGR_FD_GetFieldIndex(defn, z_field);
+        if (zi < 0 || !field_is_numeric(OGR_Fld_GetType(OGR_FD_GetFieldDefn(defn, zi)))) {
+            field_list(defn, 1, fields, sizeof fields);
+            rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT, "%s Z field '%s' (numeric fields: %s)",
+                         zi < 0 ? "no" : "non-numeric", z_field, fields);
+            goto fail;
+        }
+        if (mode == IO_ELEV_TIN) {
+            rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
+                         "--z-field applies to point layers; a TIN layer needs triangles with Z");
+            goto fail;
+        }
+    } else if (mode == IO_ELEV_POINTS && !OGR_GT_HasZ(lt)) {
+        char fields[512];
+        field_list(OGR_L_GetLayerDefn(lyr), 1, fields, sizeof fields);
+        rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
+                     "the points have no Z; name the field holding the elevation with --z-field "
+                     "(numeric fields: %s)",
+                     fields);
+        goto fail;
+    }
+    OGR_L_ResetReading(lyr);
+    cap_clear(&cap);
+    while ((f = OGR_L_GetNextFeature(lyr)) != NULL) {
+        OGRGeometryH g = OGR_F_GetGeometryRef(f);
+        long long fid = (long long)OGR_F_GetFID(f);
+        OGRwkbGeometryType t;
+        int fmode;
+        if (!g || OGR_G_IsEmpty(g)) {
+            rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT, "fid %lld has no geometry", fid);
+            goto fail;
+        }
+        t = OGR_G_GetGeometryType(g);
+        fmode = is_pointlike(t) ? IO_ELEV_POINTS : is_trianglelike(t) ? IO_ELEV_TIN : 0;
+        if (!fmode || (mode && fmode != mode)) {
+            rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT, "fid %lld is a %s; expected %s", fid,
+                         OGRGeometryTypeToName(t),
+                         mode == IO_ELEV_TIN ? "triangles" : "points (or a TIN of triangles)");
+            goto fail;
+        }
+        mode = fmode;
+        if (!OGR_G_Is3D(g) && zi < 0) {
+            rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
+                         "fid %lld has no Z (give --z-field NAME for points)", fid);
+            goto fail;
+        }
+        if (mode == IO_ELEV_POINTS) {
+            double zf = 0;
+            int k, np = OGR_GT_Flatten(t) == wkbMultiPoint ? OGR_G_GetGeometryCount(g) : 1;
+            if (zi >= 0) {
+                if (!OGR_F_IsFieldSetAndNotNull(f, zi)) {
+                    rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT, "fid %lld: Z field '%s' is NULL",
+                                 fid, z_field);
+                    goto fail;
+                }
+                zf = OGR_F_GetFieldAsDouble(f, zi);
+            }
+            for (k = 0; k < np; k++) {
+                OGRGeometryH p = OGR_GT_Flatten(t) == wkbMultiPoint ? OGR_G_GetGeometryRef(g, k) : g;
+                double x = OGR_G_GetX(p, 0), y = OGR_G_GetY(p, 0);
+                double z = zi >= 0 ? zf : OGR_G_GetZ(p, 0);
+                if (OGR_G_IsEmpty(p))
+                    continue;
+                rc = check_xyz(ctx, &cap, &r, fid, x, y, z);
+                if (!rc)
+                    rc = add_xyz(ctx, &r, out, &capv, x, y, z);
+                if (rc)
+                    goto fail;
+            }
+        } else {
+            OGRwkbGeometryType ft = OGR_GT_Flatten(t);
+            if (ft == wkbPolygon || ft == wkbTriangle) {
+                rc = read_triangle(ctx, &cap, &r, fid, g, out, &capv);
+            } else {
+                int k, ng = OGR_G_GetGeometryCount(g);
+                rc = TRS_OK;
+                for (k = 0; k < ng && !rc; k++)
+                    rc = read_triangle(ctx, &cap, &r, fid, OGR_G_GetGeometryRef(g, k), out, &capv);
+            }
+            if (rc)
+                goto fail;
+        }
+        OGR_F_Destroy(f);
+        f = NULL;
+    }
+    if (cap.err[0]) {
+        rc = src_err(ctx, &cap, &r, TRS_ERR_IO, "reading the features failed");
+        goto fail;
+    }
+    if (!has_three_noncollinear(out->xyz, out->n, 3)) {
+        rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
+                     "fewer than three non-collinear points (%zu point%s); a terrain needs at "
+                     "least three points not on one line",
+                     out->n, out->n == 1 ? "" : "s");
+        goto fail;
+    }
+    out->kind = mode;
+    if (mode == IO_ELEV_TIN)
+        out->n /= 3; /* triangles */
+    rc = srs_text(ctx, &cap, &r, OGR_L_GetSpatialRef(lyr), &out->crs);
+    if (rc)
+        goto fail;
+    trs_mfree(layer);
+    GDALClose(ds);
+    cap_end();
+    return TRS_OK;
+fail:
+    if (f)
+        OGR_F_Destroy(f);
+    if (ds)
+        GDALClose(ds);
+    cap_end();
+fail_nocap:
+    trs_mfree(layer);
+    io_elevation_free(out);
+    return rc;
+}
+
+/* ---- texture table --------------------------------------------------------------- */
+
+void io_textures_free(io_textures *t)
+{
+    size_t i;
+    if (!t)
+        return;
+    for (i = 0; i < t->n; i++) {
+        if (t->veg)
+            trs_mfree(t->veg[i]);
+        if (t->paths)
+            trs_mfree(t->paths[i]);
+    }
+    trs_mfree(t->ids);
+    trs_mfree(t->veg);
+    trs_mfree(t->paths);
+    trs_mfree(t->path);
+    trs_mfree(t->layer);
+    memset(t, 0, sizeof *t);
+}
+
+/* Copy of s without leading/trailing white space. */
+static char *dup_trim(const char *s)
+{
+    size_t n;
+    while (*s && isspace((unsigned char)*s))
+        s++;
+    n = strlen(s);
+    while (n && isspace((unsigned char)s[n - 1]))
+        n--;
+    return dup_n(s, n);
+}
+
+/* Lexically normalise an absolute path in place ("//", "/./", "/../"). */
+static void normalize_path(char *p)
+{
+    char *out = p, *in = p;
+    if (*in != '/')
+        return;
+    while (*in) {
+        while (*in == '/')
+            in++;
+        if (!*in)
+            break;
+        if (in[0] == '.' && (in[1] == '/' || !in[1])) {
+            in += 1;
+            continue;
+        }
+        if (in[0] == '.' && in[1] == '.' && (in[2] == '/' || !in[2])) {
+            in += 2;
+            while (out > p && *--out != '/')
+                ;
+            continue;
+        }
+        *out++ = '/';
+        while (*in && *in != '/')
+            *out++ = *in++;
+    }
+    if (out == p)
+        *out++ = '/';
+    *out = '\0';
+}
+
+/* Absolute folder of a file path: lexical, like Python's os.path.abspath
+ * (the current directory joined in front of a relative path; "." and ".."
+ * resolved; symbolic links kept). */
+static char *abs_dir_of(const char *path)
+{
+    const char *slash = strrchr(path, '/');
+    char *dir, *res;
+    size_t dl;
+    if (!slash)
+        dir = trs_strdup(".");
+    else if (slash == path)
+        dir = trs_strdup("/");
+    else
+        dir = dup_n(path, (size_t)(slash - path));
+    if (!dir)
+        return NULL;
+    if (dir[0] == '/') {
+        normalize_path(dir);
+        return dir;
+    }
+    {
+        char cwd[PATH_MAX];
+        if (!getcwd(cwd, sizeof cwd)) {
+            trs_mfree(dir);
+            return NULL;
+        }
+        dl = strlen(cwd);
+        res = trs_malloc(dl + strlen(dir) + 2);
+        if (res) {
+            memcpy(res, cwd, dl);
+            res[dl] = '/';
+            memcpy(res + dl + 1, dir, strlen(dir) + 1);
+            normalize_path(res);
+        }
+    }
+    trs_mfree(dir);
+    return res;
+}
+
+static char *join_abs(const char *dir, const char *p)
+{
+    char *res;
+    size_t a, b;
+    if (p[0] == '/') {
+        res = trs_strdup(p);
+    } else {
+        a = strlen(dir);
+        b = strlen(p);
+        res = trs_malloc(a + b + 2);
+        if (res) {
+            memcpy(res, dir, a);
+            res[a] = '/';
+            memcpy(res + a + 1, p, b + 1);
+        }
+    }
+    if (res)
+        normalize_path(res);
+    return res;
+}
+
+int io_vector_read_textures(trs_ctx *ctx, const char *spec, const char *id_col,
+                            const char *veg_col, const char *path_col, io_textures *out)
+{
+    gdal_cap cap;
+    src_ref r = {"textures", NULL, NULL};
+    GDALDatasetH ds = NULL;
+    OGRLayerH lyr;
+    OGRFeatureDefnH defn;
+    OGRFeatureH f = NULL;
+    int rc, ii, vi, pi;
+    size_t cap_id = 0, cap_v = 0, cap_p = 0, row = 0;
+    char *path = NULL, *layer = NULL, *dir = NULL;
+
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (!out)
+        return trs_err(ctx, TRS_ERR_MISUSE, "io_vector_read_textures: out is NULL");
+    memset(out, 0, sizeof *out);
+    if (!id_col)
+        id_col = "id";
+    if (!veg_col)
+        veg_col = "vegetation";
+    if (!path_col)
+        path_col = "path";
+    rc = io_vector_split_spec(ctx, spec, &path, &layer);
+    if (rc)
+        return rc;
+    out->path = path;
+    r.path = path;
+    r.layer = layer;
+    rc = check_exists(ctx, &r);
+    if (rc) {
+        trs_mfree(layer);
+        io_textures_free(out);
+        return rc;
+    }
+    dir = abs_dir_of(path);
+    if (!dir) {
+        trs_mfree(layer);
+        rc = trs_err(ctx, errno == ENOMEM ? TRS_ERR_NOMEM : TRS_ERR_IO,
+                     "textures '%s': cannot resolve its folder: %s", path, strerror(errno));
+        io_textures_free(out);
+        return rc;
+    }
+    cap_begin(&cap);
+    ds = open_vector(ctx, &cap, &r, 0, &rc);
+    if (!ds)
+        goto fail;
+    rc = pick_layer(ctx, &cap, &r, ds, PURPOSE_TABLE, &lyr);
+    if (rc)
+        goto fail;
+    if (!(out->layer = trs_strdup(r.layer))) {
+        rc = nomem(ctx, &r);
+        goto fail;
+    }
+    r.layer = out->layer;
+    defn = OGR_L_GetLayerDefn(lyr);
+    ii = OGR_FD_GetFieldIndex(defn, id_col);
+    vi = OGR_FD_GetFieldIndex(defn, veg_col);
+    pi = OGR_FD_GetFieldIndex(defn, path_col);
+    if (vi < 0 || pi < 0) {
+        char fields[512];
+        field_list(defn, 0, fields, sizeof fields);
+        rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
+                     "no column '%s' (the table needs columns %s,%s,%s; it has: %s)",
+                     vi < 0 ? veg_col : path_col, id_col, veg_col, path_col, fields);
+        goto fail;
+    }
+    OGR_L_ResetReading(lyr);
+    cap_clear(&cap);
+    while ((f = OGR_L_GetNextFeature(lyr)) != NULL) {
+        int64_t id = (int64_t)(row + 1);
+        char *v, *p, *absp;
+        row++;
+        if (ii >= 0) {
+            if (!OGR_F_IsFieldSetAndNotNull(f, ii)) {
+                rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT, "row %zu: empty '%s'", row, id_col);
+                goto fail;
+            }
+            if (OGR_Fld_GetType(OGR_FD_GetFieldDefn(defn, ii)) == OFTString) {
+                const char *s = OGR_F_GetFieldAsString(f, ii);
+                char *end;
+                long long ll;
+                while (isspace((unsigned char)*s))
+                    s++;
+                errno = 0;
+                ll = strtoll(s, &end, 10);
+                while (isspace((unsigned char)*end))
+                    end++;
+                if (end == s || *end || errno) {
+                    rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
+                                 "row %zu: '%s' value '%s' is not an integer", row, id_col, s);
+                    goto fail;
+                }
+                id = (int64_t)ll;
+            } else {
+                id = (int64_t)OGR_F_GetFieldAsInteger64(f, ii);
+            }
+        }
+        if (grow((void **)&out->ids, &cap_id, out->n + 1, sizeof *out->ids) ||
+            grow((void **)&out->veg, &cap_v, out->n + 1, sizeof *out->veg) ||
+            grow((void **)&out->paths, &cap_p, out->n + 1, sizeof *out->paths)) {
+            rc = nomem(ctx, &r);
+            goto fail;
+        }
+        v = dup_trim(OGR_F_IsFieldSetAndNotNull(f, vi) ? OGR_F_GetFieldAsString(f, vi) : "");
+        p = dup_trim(OGR_F_IsFieldSetAndNotNull(f, pi) ? OGR_F_GetFieldAsString(f, pi) : "");
+        absp = p && *p ? join_abs(dir, p) : NULL;
+        if (!v || !p || (*p && !absp)) {
+            trs_mfree(v);
+            trs_mfree(p);
+            rc = nomem(ctx, &r);
+            goto fail;
+        }
+        if (!*v || !*p) {
+            rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT, "row %zu (id %lld): empty '%s'", row,
+                         (long long)id, !*v ? veg_col : path_col);
+            trs_mfree(v);
+            trs_mfree(p);
+            trs_mfree(absp);
+            goto fail;
+        }
+        trs_mfree(p);
+        out->ids[out->n] = id;
+        out->veg[out->n] = v;
+        out->paths[out->n] = absp;
+        out->n++;
+        OGR_F_Destroy(f);
+        f = NULL;
+    }
+    if (cap.err[0]) {
+        rc = src_err(ctx, &cap, &r, TRS_ERR_IO, "reading the rows failed");
+        goto fail;
+    }
+    if (out->n == 0) {
+        rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT, "the table has no rows");
+        goto fail;
+    }
+    /* duplicate vegetation types: named here with the file (the scene checks too) */
+    {
+        size_t i, k;
+        char dup[512];
+        size_t dl = 0;
+        dup[0] = '\0';
+        for (i = 0; i < out->n; i++)
+            for (k = 0; k < i; k++)
+                if (!strcmp(out->veg[i], out->veg[k])) {
+                    int w = snprintf(dup + dl, sizeof dup - dl, "%s'%s' (rows %zu and %zu)",
+                                     dl ? ", " : "", out->veg[i], k + 1, i + 1);
+                    if (w > 0 && (size_t)w < sizeof dup - dl)
+                        dl += (size_t)w;
+                    break;
+                }
+        if (dl) {
+            rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
+                         "duplicate vegetation type%s %s; each type needs exactly one row",
+                         strchr(dup, ',') ? "s" : "", dup);
+            goto fail;
+        }
+    }
+    trs_mfree(dir);
+    trs_mfree(layer);
+    GDALClose(ds);
+    cap_end();
+    return TRS_OK;
+fail:
+    if (f)
+        OGR_F_Destroy(f);
+    trs_mfree(dir);
+    trs_mfree(layer);
+    if (ds)
+        GDALClose(ds);
+    cap_end();
+    io_textures_free(out);
+    return rc;
+}
+
+/* ---- write-back -------------------------------------------------------------------- */
+
+/* TERRASCENE_TEST_FAIL_WRITE_AFTER=N, or -1 when unset. */
+static long fail_write_after(void)
+{
+    const char *s = getenv(IO_FAIL_WRITE_ENV);
+    char *end;
+    long v;
+    if (!s || !*s)
+        return -1;
+    v = strtol(s, &end, 10);
+    return (*end || v < 0) ? -1 : v;
+}
+
+typedef struct write_job {
+    const char *name;  /* field name to write (possibly shortened) */
+    int type;
+    size_t n;
+    const int64_t *fid;
+    const char *const *str;
+    const double *num;
+    int width;         /* String width for a new field (0 = unlimited) */
+} write_job;
+
+/* Create the field if missing and write every feature; no commit/rollback. */
+static int write_features(trs_ctx *ctx, gdal_cap *cap, const src_ref *r, OGRLayerH lyr,
+                          const write_job *job)
+{
+    OGRFeatureDefnH defn = OGR_L_GetLayerDefn(lyr);
+    int fi = OGR_FD_GetFieldIndex(defn, job->name);
+    long hook = fail_write_after();
+    size_t i;
+    if (fi < 0) {
+        OGRFieldDefnH fd = OGR_Fld_Create(job->name, job->type == IO_FIELD_STRING ? OFTString : OFTReal);
+        OGRErr e;
+        if (!fd)
+            return nomem(ctx, r);
+        if (job->width > 0)
+            OGR_Fld_SetWidth(fd, job->width);
+        e = OGR_L_CreateField(lyr, fd, FALSE);
+        OGR_Fld_Destroy(fd);
+        if (e != OGRERR_NONE)
+            return src_err(ctx, cap, r, TRS_ERR_IO, "cannot create field '%s'", job->name);
+        defn = OGR_L_GetLayerDefn(lyr);
+        fi = OGR_FD_GetFieldIndex(defn, job->name);
+        if (fi < 0)
+            return src_err(ctx, cap, r, TRS_ERR_IO, "field '%s' was not created", job->name);
+    }
+    for (i = 0; i < job->n; i++) {
+        OGRFeatureH f;
+        OGRErr e;
+        if (hook >= 0 && (long)i == hook)
+            return src_err(ctx, NULL, r, TRS_ERR_IO,
+                           "injected write failure after %ld features (%s)", hook,
+                           IO_FAIL_WRITE_ENV);
+        f = OGR_L_GetFeature(lyr, (GIntBig)job->fid[i]);
+        if (!f)
+            return src_err(ctx, cap, r, TRS_ERR_INPUT, "fid %lld not found while writing",
+                           (long long)job->fid[i]);
+        if (job->type == IO_FIELD_STRING)
+            OGR_F_SetFieldString(f, fi, job->str[i]);
+        else if (isfinite(job->num[i]))
+            OGR_F_SetFieldDouble(f, fi, job->num[i]);
+        else
+            OGR_F_SetFieldNull(f, fi);
+        e = OGR_L_SetFeature(lyr, f);
+        OGR_F_Destroy(f);
+        if (e != OGRERR_NONE)
+            return src_err(ctx, cap, r, TRS_ERR_IO, "cannot write fid %lld",
+                           (long long)job->fid[i]);
+    }
+    if (cap->err[0])
+        return src_err(ctx, cap, r, TRS_ERR_IO, "writing failed");
+    return TRS_OK;
+}
+
+static int write_transaction(trs_ctx *ctx, gdal_cap *cap, src_ref *r, const write_job *job)
+{
+    int rc;
+    GDALDatasetH ds = open_vector(ctx, cap, r, 1, &rc);
+    OGRLayerH lyr;
+    if (!ds)
+        return rc;
+    lyr = GDALDatasetGetLayerByName(ds, r->layer);
+    if (!lyr) {
+        GDALClose(ds);
+        return src_err(ctx, cap, r, TRS_ERR_IO, "layer vanished on reopening");
+    }
+    if (GDALDatasetStartTransaction(ds, FALSE) != OGRERR_NONE) {
+        GDALClose(ds);
+        return src_err(ctx, cap, r, TRS_ERR_IO, "cannot start a transaction");
+    }
+    rc = write_features(ctx, cap, r, lyr, job);
+    if (rc) {
+        GDALDatasetRollbackTransaction(ds);
+        GDALClose(ds);
+        return rc;
+    }
+    if (GDALDatasetCommitTransaction(ds) != OGRERR_NONE) {
+        rc = src_err(ctx, cap, r, TRS_ERR_IO, "commit failed; nothing was written");
+        GDALDatasetRollbackTransaction(ds);
+        GDALClose(ds);
+        return rc;
+    }
+    GDALClose(ds);
+    if (cap->err[0])
+        return src_err(ctx, cap, r, TRS_ERR_IO, "closing after the commit failed");
+    return TRS_OK;
+}
+
+static const char *base_name(const char *p)
+{
+    const char *s = strrchr(p, '/');
+    return s ? s + 1 : p;
+}
+
+static char *path_join(const char *dir, const char *name)
+{
+    size_t a = strlen(dir), b = strlen(name);
+    char *s = trs_malloc(a + b + 2);
+    if (s) {
+        memcpy(s, dir, a);
+        s[a] = '/';
+        memcpy(s + a + 1, name, b + 1);
+    }
+    return s;
+}
+
+/* Copy a regular file (mode kept), fsync'd. */
+static int copy_file(const char *from, const char *to)
+{
+    char buf[65536];
+    struct stat st;
+    int in, out, ok = 1;
+    ssize_t k;
+    in = open(from, O_RDONLY);
+    if (in < 0)
+        return -1;
+    if (fstat(in, &st) != 0 || !S_ISREG(st.st_mode)) {
+        close(in);
+        errno = EINVAL;
+        return -1;
+    }
+    out = open(to, O_WRONLY | O_CREAT | O_EXCL, st.st_mode & 07777);
+    if (out < 0) {
+        close(in);
+        return -1;
+    }
+    while (ok && (k = read(in, buf, sizeof buf)) != 0) {
+        ssize_t off = 0;
+        if (k < 0) {
+            if (errno == EINTR)
+                continue;
+            ok = 0;
+            break;
+        }
+        while (off < k) {
+            ssize_t w = write(out, buf + off, (size_t)(k - off));
+            if (w < 0) {
+                if (errno == EINTR)
+                    continue;
+                ok = 0;
+                break;
+            }
+            off += w;
+        }
+    }
+    if (ok && fsync(out) != 0)
+        ok = 0;
+    close(in);
+    if (close(out) != 0)
+        ok = 0;
+    return ok ? 0 : -1;
+}
+
+/* Remove the files of a temporary folder and the folder. */
+static void remove_tmpdir(const char *dir)
+{
+    DIR *d = opendir(dir);
+    struct dirent *e;
+    if (d) {
+        while ((e = readdir(d)) != NULL) {
+            char *p;
+            if (!strcmp(e->d_name, ".") || !strcmp(e->d_name, ".."))
+                continue;
+            p = path_join(dir, e->d_name);
+            if (p) {
+                unlink(p);
+                trs_mfree(p);
+            }
+        }
+        closedir(d);
+    }
+    rmdir(dir);
+}
+
+static int fsync_path(const char *p)
+{
+    int fd = open(p, O_RDONLY), rc;
+    if (fd < 0)
+        return -1;
+    rc = fsync(fd);
+    close(fd);
+    return rc;
+}
+
+static int write_copy_rename(trs_ctx *ctx, gdal_cap *cap, src_ref *r, const write_job *job,
+                             char **files, const char *driver)
+{
+    char *dir = NULL, *tmpl = NULL, *tmp_main = NULL;
+    const char *drivers[2] = {driver, NULL};
+    GDALDatasetH ds = NULL;
+    OGRLayerH lyr;
+    int rc = TRS_OK, i, made = 0;
+    const char *slash = strrchr(r->path, '/');
+    src_ref rc_ref = *r;
+    DIR *d = NULL;
+    struct dirent *e;
+
+    if (!files || !files[0])
+        return src_err(ctx, cap, r, TRS_ERR_IO,
+                       "the %s format has neither transactions nor files to copy: cannot write "
+                       "all-or-nothing",
+                       driver);
+    dir = slash ? dup_n(r->path, slash == r->path ? 1 : (size_t)(slash - r->path)) : trs_strdup(".");
+    if (!dir)
+        return nomem(ctx, r);
+    /* every file of the dataset must sit in the dataset's folder */
+    for (i = 0; files[i]; i++) {
+        const char *fs = strrchr(files[i], '/');
+        size_t dl = fs ? (size_t)(fs - files[i]) : 1;
+        const char *fd = fs ? files[i] : ".";
+        struct stat st;
+        if (fs == files[i])
+            dl = 1;
+        if (strlen(dir) != dl || strncmp(dir, fd, dl) || stat(files[i], &st) || !S_ISREG(st.st_mode)) {
+            rc = src_err(ctx, cap, r, TRS_ERR_IO,
+                         "cannot write all-or-nothing: dataset file '%s' is not a plain file "
+                         "beside '%s'",
+                         files[i], r->path);
+            goto done;
+        }
+    }
+    tmpl = path_join(dir, ".terrascene-write-XXXXXX");
+    if (!tmpl) {
+        rc = nomem(ctx, r);
+        goto done;
+    }
+    if (!mkdtemp(tmpl)) {
+        rc = src_err(ctx, cap, r, TRS_ERR_IO, "cannot create a temporary folder in '%s': %s", dir,
+                     strerror(errno));
+        goto done;
+    }
+    made = 1;
+    for (i = 0; files[i]; i++) {
+        char *to = path_join(tmpl, base_name(files[i]));
+        if (!to) {
+            rc = nomem(ctx, r);
+            goto done;
+        }
+        if (copy_file(files[i], to) != 0) {
+            rc = src_err(ctx, cap, r, TRS_ERR_IO, "cannot copy '%s' to '%s': %s", files[i], to,
+                         strerror(errno));
+            trs_mfree(to);
+            goto done;
+        }
+        trs_mfree(to);
+    }
+    tmp_main = path_join(tmpl, base_name(r->path));
+    if (!tmp_main) {
+        rc = nomem(ctx, r);
+        goto done;
+    }
+    rc_ref.path = tmp_main;
+    ds = GDALOpenEx(tmp_main, GDAL_OF_VECTOR | GDAL_OF_UPDATE | GDAL_OF_VERBOSE_ERROR, drivers,
+                    NULL, NULL);
+    if (!ds) {
+        rc = src_err(ctx, cap, r, TRS_ERR_IO, "cannot open the temporary copy for writing");
+        goto done;
+    }
+    lyr = GDALDatasetGetLayerByName(ds, r->layer);
+    if (!lyr) {
+        rc = src_err(ctx, cap, r, TRS_ERR_IO, "layer missing in the temporary copy");
+        goto done;
+    }
+    rc = write_features(ctx, cap, r, lyr, job);
+    if (rc)
+        goto done;
+    GDALClose(ds); /* flushes */
+    ds = NULL;
+    if (cap->err[0]) {
+        rc = src_err(ctx, cap, r, TRS_ERR_IO, "flushing the temporary copy failed");
+        goto done;
+    }
+    /* replace: each file of the copy (including any GDAL added) over its original */
+    d = opendir(tmpl);
+    if (!d) {
+        rc = src_err(ctx, cap, r, TRS_ERR_IO, "cannot list '%s': %s", tmpl, strerror(errno));
+        goto done;
+    }
+    while ((e = readdir(d)) != NULL) {
+        char *from, *to;
+        if (!strcmp(e->d_name, ".") || !strcmp(e->d_name, ".."))
+            continue;
+        from = path_join(tmpl, e->d_name);
+        to = path_join(dir, e->d_name);
+        if (!from || !to) {
+            trs_mfree(from);
+            trs_mfree(to);
+            rc = nomem(ctx, r);
+            goto done;
+        }
+        if (fsync_path(from) != 0 || rename(from, to) != 0) {
+            rc = src_err(ctx, cap, r, TRS_ERR_IO, "cannot replace '%s' by its written copy: %s",
+                         to, strerror(errno));
+            trs_mfree(from);
+            trs_mfree(to);
+            goto done;
+        }
+        trs_mfree(from);
+        trs_mfree(to);
+    }
+done:
+    (void)rc_ref;
+    if (d)
+        closedir(d);
+    if (ds)
+        GDALClose(ds);
+    if (made)
+        remove_tmpdir(tmpl);
+    trs_mfree(tmp_main);
+    trs_mfree(tmpl);
+    trs_mfree(dir);
+    return rc;
+}
+
+int io_vector_write_field(trs_ctx *ctx, const char *spec, const char *field, int type, size_t n,
+                          const int64_t *fid, const char *const *str, const double *num,
+                          char *used_name, size_t used_size, int *method)
+{
+    gdal_cap cap;
+    src_ref r = {"parcels", NULL, NULL};
+    GDALDatasetH ds = NULL;
+    OGRLayerH lyr;
+    OGRFeatureDefnH defn;
+    char *path = NULL, *layer = NULL, *lname = NULL, *driver = NULL, **files = NULL;
+    char name[64];
+    int rc, fi, transactional;
+    size_t i, maxlen = 0;
+    write_job job;
+
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (method)
+        *method = 0;
+    if (used_name && used_size)
+        used_name[0] = '\0';
+    if (!field || !*field || strlen(field) >= sizeof name || n == 0 || !fid ||
+        (type == IO_FIELD_STRING && !str) || (type == IO_FIELD_REAL && !num) ||
+        (type != IO_FIELD_STRING && type != IO_FIELD_REAL))
+        return trs_err(ctx, TRS_ERR_MISUSE, "io_vector_write_field: bad arguments");
+    if (type == IO_FIELD_STRING)
+        for (i = 0; i < n; i++)
+            if (!str[i])
+                return trs_err(ctx, TRS_ERR_MISUSE, "io_vector_write_field: string %zu is NULL", i);
+    rc = io_vector_split_spec(ctx, spec, &path, &layer);
+    if (rc)
+        return rc;
+    r.path = path;
+    r.layer = layer;
+    rc = check_exists(ctx, &r);
+    if (rc) {
+        trs_mfree(path);
+        trs_mfree(layer);
+        return rc;
+    }
+    cap_begin(&cap);
+    /* 1. checks on a read-only open: nothing on disk changes if they fail */
+    ds = open_vector(ctx, &cap, &r, 0, &rc);
+    if (!ds)
+        goto done;
+    rc = pick_layer(ctx, &cap, &r, ds, PURPOSE_POLYGONS, &lyr);
+    if (rc)
+        goto done;
+    lname = trs_strdup(r.layer);
+    driver = trs_strdup(GDALGetDriverShortName(GDALGetDatasetDriver(ds)));
+    if (!lname || !driver) {
+        rc = nomem(ctx, &r);
+        goto done;
+    }
+    r.layer = lname;
+    if (!strcmp(driver, "ESRI Shapefile"))
+        maxlen = IO_DBF_NAME_MAX;
+    snprintf(name, sizeof name, "%s", field);
+    if (maxlen && strlen(name) > maxlen) {
+        name[maxlen] = '\0';
+        trs_warn(ctx,
+                 "%s '%s': the %s format limits field names to %zu characters: writing field "
+                 "'%s' for '%s'",
+                 r.what, path, driver, maxlen, name, field);
+    }
+    defn = OGR_L_GetLayerDefn(lyr);
+    fi = OGR_FD_GetFieldIndex(defn, name);
+    job.width = 0;
+    if (fi >= 0) {
+        OGRFieldDefnH fd = OGR_FD_GetFieldDefn(defn, fi);
+        OGRFieldType t = OGR_Fld_GetType(fd);
+        if ((type == IO_FIELD_STRING && t != OFTString) || (type == IO_FIELD_REAL && t != OFTReal)) {
+            rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
+                         "field '%s' exists as %s; it must be %s to be written", name,
+                         OGR_GetFieldTypeName(t), type == IO_FIELD_STRING ? "String" : "Real");
+            goto done;
+        }
+        if (type == IO_FIELD_STRING && OGR_Fld_GetWidth(fd) > 0)
+            for (i = 0; i < n; i++)
+                if (strlen(str[i]) > (size_t)OGR_Fld_GetWidth(fd)) {
+                    rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
+                                 "fid %lld: the value (%zu characters) does not fit field '%s' "
+                                 "(width %d)",
+                                 (long long)fid[i], strlen(str[i]), name, OGR_Fld_GetWidth(fd));
+                    goto done;
+                }
+    } else if (type == IO_FIELD_STRING && maxlen) {
+        size_t w = 1;
+        for (i = 0; i < n; i++)
+            w = TRS_MAX(w, strlen(str[i]));
+        if (w > IO_DBF_STRING_MAX) {
+            rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
+                         "a value of %zu characters does not fit a %s string field (%d at most)",
+                         w, driver, IO_DBF_STRING_MAX);
+            goto done;
+        }
+        job.width = (int)w;
+    }
+    for (i = 0; i < n; i++) {
+        OGRFeatureH f = OGR_L_GetFeature(lyr, (GIntBig)fid[i]);
+        if (!f) {
+            cap_clear(&cap);
+            rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT, "no feature with fid %lld",
+                         (long long)fid[i]);
+            goto done;
+        }
+        OGR_F_Destroy(f);
+    }
+    transactional = GDALDatasetTestCapability(ds, ODsCTransactions);
+    if (!transactional) {
+        char **fl = GDALGetFileList(ds);
+        int k, cnt = CSLCount(fl);
+        files = trs_calloc((size_t)cnt + 1, sizeof *files);
+        if (!files) {
+            CSLDestroy(fl);
+            rc = nomem(ctx, &r);
+            goto done;
+        }
+        for (k = 0; k < cnt; k++)
+            if (!(files[k] = trs_strdup(fl[k]))) {
+                CSLDestroy(fl);
+                rc = nomem(ctx, &r);
+                goto done;
+            }
+        CSLDestroy(fl);
+    }
+    GDALClose(ds);
+    ds = NULL;
+    cap_clear(&cap);
+
+    /* 2. write */
+    job.name = name;
+    job.type = type;
+    job.n = n;
+    job.fid = fid;
+    job.str = str;
+    job.num = num;
+    if (transactional) {
+        rc = write_transaction(ctx, &cap, &r, &job);
+        if (!rc && method)
+            *method = IO_WRITE_TRANSACTION;
+    } else {
+        rc = write_copy_rename(ctx, &cap, &r, &job, files, driver);
+        if (!rc && method)
+            *method = IO_WRITE_COPY_RENAME;
+    }
+    if (!rc && used_name && used_size)
+        snprintf(used_name, used_size, "%s", name);
+done:
+    if (ds)
+        GDALClose(ds);
+    cap_end();
+    if (files)
+        for (i = 0; files[i]; i++)
+            trs_mfree(files[i]);
+    trs_mfree(files);
+    trs_mfree(driver);
+    trs_mfree(lname);
+    trs_mfree(layer);
+    trs_mfree(path);
+    return rc;
+}
