@@ -683,6 +683,28 @@ class Canvas:
                 G[k] += (cg - G[k]) * a
                 B[k] += (cb - B[k]) * a
 
+    def disc(self, cx, cy, r, col, alpha=1.0, lat=0.0):
+        """Round lump: brighter on the side facing the sun, darker at the rim."""
+        R, G, B = self.r, self.g, self.b
+        for py in range(int(math.floor(cy - r - 1.0)), int(math.ceil(cy + r + 1.0)) + 1):
+            row = (py & MASK) * TS
+            ey = py + 0.5 - cy
+            for px in range(int(math.floor(cx - r - 1.0)), int(math.ceil(cx + r + 1.0)) + 1):
+                ex = px + 0.5 - cx
+                d = math.sqrt(ex * ex + ey * ey)
+                a = r + 0.5 - d
+                if a <= 0.0:
+                    continue
+                if a > 1.0:
+                    a = 1.0
+                a *= alpha
+                u = d / r if d < r else 1.0
+                f = (1.0 + lat * (ex * LIGHT[0] + ey * LIGHT[1]) / r) * (1.0 - 0.22 * u * u)
+                k = row + (px & MASK)
+                R[k] += (col[0] * f - R[k]) * a
+                G[k] += (col[1] * f - G[k]) * a
+                B[k] += (col[2] * f - B[k]) * a
+
     def line(self, x0, y0, x1, y1, col, alpha):
         """Thin (about 1 px) anti-aliased line by bilinear splats."""
         L = math.hypot(x1 - x0, y1 - y0)
@@ -802,9 +824,9 @@ def soil_base(rng, col, rough):
         x, y = rng.uniform(0, TS), rng.uniform(0, TS)
         r = rng.uniform(0.6, 2.2)
         c = jit(rng, col, 0.25)
-        cv.capsule(x + 0.8, y + 0.8, x + 0.8, y + 0.8, r, r, (col[0] * 0.55, col[1] * 0.55, col[2] * 0.55),
-                   (col[0] * 0.55, col[1] * 0.55, col[2] * 0.55), 0.5)
-        cv.capsule(x, y, x, y, r, r, c, c, 0.9)
+        cv.disc(x - LIGHT[0] * r * 0.6, y - LIGHT[1] * r * 0.6, r,
+                (col[0] * 0.5, col[1] * 0.5, col[2] * 0.5), 0.45)
+        cv.disc(x, y, r, c, 0.9, 0.5)
     return cv
 
 
@@ -854,7 +876,7 @@ def tex_corn(rng):
             mr = (min(255, col[0] * 1.6 + 30), min(255, col[1] * 1.35 + 20), col[2] * 1.3 + 10)
             cv.line(px, py, xm, ym, mr, 0.35)
             cv.line(xm, ym, xe * 0.8 + xm * 0.2, ye * 0.8 + ym * 0.2, mr, 0.3)
-        cv.capsule(px, py, px, py, 1.8, 1.8, (120, 160, 60), (120, 160, 60), 0.9)
+        cv.disc(px, py, 1.8, (120, 160, 60), 0.9, 0.3)
     return cv
 
 
@@ -993,16 +1015,16 @@ def tex_soil(rng):
                           r * rng.uniform(0.45, 0.8)))
         for (lx, ly, lr) in lumps:
             ox, oy = -LIGHT[0] * lr * 0.7, -LIGHT[1] * lr * 0.7
-            cv.capsule(lx + ox, ly + oy, lx + ox, ly + oy, lr, lr, sh, sh, 0.45)
+            cv.disc(lx + ox, ly + oy, lr, sh, 0.45)
         for (lx, ly, lr) in lumps:
             cl = jit(rng, c, 0.06)
-            cv.capsule(lx, ly, lx, ly, lr, lr, cl, cl, 1.0, 0.6)
+            cv.disc(lx, ly, lr, cl, 1.0, 0.6)
     # a few pale stones and straw bits
     for _ in range(120):
         x, y = rng.uniform(0, TS), rng.uniform(0, TS)
         r = rng.uniform(0.8, 1.8)
         c = jit(rng, (196, 182, 160), 0.08)
-        cv.capsule(x, y, x, y, r, r, c, c, 0.9, 0.4)
+        cv.disc(x, y, r, c, 0.9, 0.4)
     for _ in range(90):
         x, y = rng.uniform(0, TS), rng.uniform(0, TS)
         a = rng.uniform(0, math.pi)
