@@ -1,11 +1,559 @@
-/* cmd_render.c - `terrascene render`.  GPL-2.0-or-later.
- * PLACEHOLDER: not implemented yet (the owning issue replaces this file). */
+/* cmd_render.c - `terrascene render`: ray-cast the textured scene (or a
+ * plain OBJ mesh with --mesh) to an image, with optional raw depth, parcel
+ * id and triangle buffers and a --stats JSON line.  GPL-2.0-or-later. */
 #include "cli.h"
+#include "io.h"
+#include "io_raster.h"
+#include "objload.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+static const char *RENDER_HELP =
+    "usage: terrascene render [input options] -o OUT.png|.jpg|.tif|.exr [options]\n"
+    "       terrascene render --mesh M.obj [--texture IMG] -o OUT [options]\n"
+    "\n"
+    "Ray-casts the textured scene (parcels + elevation + texture table) or a plain\n"
+    "OBJ mesh (z up; its vt with --texture IMG or a built-in checker; grey without vt).\n"
+    "\n"
+    "image:   --width W --height H (default 1280 x 800) --spp 1|4|9|16 (default 4)\n"
+    "         --filter box|tent (default tent) --threads N (0 = all cores)\n"
+    "         --preview (half resolution, 1 spp, no shadows)\n"
+    "camera:  --pos x,y,z --look x,y,z [--vfov deg (45)] [--up x,y,z (0,0,1)]\n"
+    "         or --azimuth deg --tilt deg --distance m [--target x,y,z] (orbit; missing\n"
+    "         values from the default view: azimuth 200, tilt 55, whole scene framed)\n"
+    "         or --ortho: top-down over the scene's extent, GeoTIFF with geotransform and\n"
+    "         CRS when OUT is .tif (height from the width for square pixels unless given)\n"
+    "         coordinates in the working CRS (scene) or the OBJ's own (--mesh)\n"
+    "shading: --method flatten|projection (default flatten) --shade texture|unlit|stretch\n"
+    "         --sun az,alt (default 315,45) --shadows --exaggeration E (default 1)\n"
+    "         --outlines [--outline-width PX] --haze PER_KM --flat (face normals)\n"
+    "         --transparent (alpha 0 where nothing is hit instead of the sky)\n"
+    "buffers: --depth OUT.f32 --ids OUT.i64 --tris OUT.i32 (raw little-endian, W x H,\n"
+    "         row-major from the top row, the pixel-centre ray: t (+inf miss), parcel\n"
+    "         fid (-1 miss, -2 outside), triangle index (-1 miss))\n"
+    "         --stats: one JSON line on stderr (triangles, build_ms, render_ms, rays,\n"
+    "         mrays_per_s, threads, shadow_rays)\n";
+
+/* The TIN stage may land after this file: referenced weakly so the tool
+ * links meanwhile (scene rendering then reports that it is missing). */
+#pragma weak trs_scene_build_tin
+#pragma weak trs_tin_opts_init
+
+static int parse_vec(const char *s, int n, double *out)
+{
+    int i;
+    char *end;
+    for (i = 0; i < n; i++) {
+        out[i] = strtod(s, &end);
+        if (end == s || !isfinite(out[i]))
+            return -1;
+        s = end;
+        if (i < n - 1) {
+            if (*s != ',')
+                return -1;
+            s++;
+        }
+    }
+    return *s ? -1 : 0;
+}
+
+static int parse_num(const char *s, double *out)
+{
+    char *end;
+    *out = strtod(s, &end);
+    return (end == s || *end || !isfinite(*out)) ? -1 : 0;
+}
+
+static const char *ext_of(const char *path)
+{
+    const char *d = strrchr(path, '.');
+    const char *sl = strrchr(path, '/');
+    return d && (!sl || d > sl) ? d + 1 : "";
+}
+
+static int ext_is(const char *path, const char *e)
+{
+    const char *x = ext_of(path);
+    size_t i;
+    for (i = 0; x[i] && e[i]; i++) {
+        char a = x[i] >= 'A' && x[i] <= 'Z' ? (char)(x[i] + 32) : x[i];
+        if (a != e[i])
+            return 0;
+    }
+    return !x[i] && !e[i];
+}
+
+/* Raw little-endian dump of n elements of @p size bytes. */
+static int write_raw(const char *path, const void *data, size_t n, size_t size)
+{
+    FILE *f = fopen(path, "wb");
+    const unsigned char *p = data;
+    size_t i;
+    int ok = 1;
+    const uint16_t probe = 1;
+    if (!f)
+        return -1;
+    if (*(const unsigned char *)&probe == 1) {
+        ok = fwrite(data, size, n, f) == n;
+    } else {
+        for (i = 0; i < n && ok; i++) {
+            unsigned char b[8];
+            size_t k;
+            for (k = 0; k < size; k++)
+                b[k] = p[i * size + size - 1 - k];
+            ok = fwrite(b, size, 1, f) == 1;
+        }
+    }
+    if (fclose(f) != 0)
+        ok = 0;
+    return ok ? 0 : -1;
+}
+
+/* OBJ -> scene: vertices split where one position carries several vt. */
+static int mesh_scene(trs_ctx *ctx, const char *path, const char *texture, trs_scene **out)
+{
+    obj_mesh m;
+    char err[512];
+    int rc;
+    size_t i;
+    double *xyz = NULL, *uv = NULL;
+    int32_t *tri = NULL;
+    size_t nv;
+    *out = NULL;
+    rc = obj_load(path, &m, err, sizeof err);
+    if (rc) {
+        fprintf(stderr, "terrascene render: %s\n", err);
+        return 1;
+    }
+    if (!m.nt) {
+        fprintf(stderr, "terrascene render: %s: no faces\n", path);
+        obj_mesh_free(&m);
+        return 1;
+    }
+    if (m.tri_vt && m.nvt) {
+        /* one output vertex per distinct (v, vt) pair, found through a
+         * per-position list of the vt already used with it */
+        int32_t *first = malloc(m.nv * sizeof *first);
+        int32_t *nextv = malloc(3 * m.nt * sizeof *nextv), *pv = malloc(3 * m.nt * sizeof *pv),
+                *pt = malloc(3 * m.nt * sizeof *pt);
+        tri = malloc(3 * m.nt * sizeof *tri);
+        nv = 0;
+        if (!first || !nextv || !pv || !pt || !tri) {
+            free(first), free(nextv), free(pv), free(pt);
+            free(tri);
+            obj_mesh_free(&m);
+            fprintf(stderr, "terrascene render: out of memory\n");
+            return 1;
+        }
+        for (i = 0; i < m.nv; i++)
+            first[i] = -1;
+        for (i = 0; i < 3 * m.nt; i++) {
+            int32_t v = m.tri[i], t = m.tri_vt[i], k;
+            for (k = first[v]; k >= 0; k = nextv[k])
+                if (pt[k] == t)
+                    break;
+            if (k < 0) {
+                k = (int32_t)nv++;
+                pv[k] = v;
+                pt[k] = t;
+                nextv[k] = first[v];
+                first[v] = k;
+            }
+            tri[i] = k;
+        }
+        xyz = malloc(nv * 3 * sizeof *xyz);
+        uv = malloc(nv * 2 * sizeof *uv);
+        if (xyz && uv)
+            for (i = 0; i < nv; i++) {
+                memcpy(xyz + 3 * i, m.xyz + 3 * (size_t)pv[i], 3 * sizeof *xyz);
+                uv[2 * i] = pt[i] >= 0 ? m.vt[2 * (size_t)pt[i]] : 0.0;
+                uv[2 * i + 1] = pt[i] >= 0 ? m.vt[2 * (size_t)pt[i] + 1] : 0.0;
+            }
+        free(first), free(nextv), free(pv), free(pt);
+        if (!xyz || !uv) {
+            free(xyz), free(uv), free(tri);
+            obj_mesh_free(&m);
+            fprintf(stderr, "terrascene render: out of memory\n");
+            return 1;
+        }
+        rc = trs_scene_create_from_mesh(ctx, nv, xyz, m.nt, tri, uv, out);
+        free(xyz), free(uv), free(tri);
+    } else {
+        rc = trs_scene_create_from_mesh(ctx, m.nv, m.xyz, m.nt, m.tri, NULL, out);
+    }
+    obj_mesh_free(&m);
+    if (rc != TRS_OK) {
+        fprintf(stderr, "terrascene render: %s: %s\n", path, trs_ctx_errmsg(ctx));
+        return 1;
+    }
+    if (texture) {
+        int64_t id = 0;
+        const char *veg = "mesh";
+        rc = trs_scene_set_textures(ctx, *out, 1, &id, &veg, &texture);
+        if (rc != TRS_OK) {
+            fprintf(stderr, "terrascene render: --texture %s: %s\n", texture, trs_ctx_errmsg(ctx));
+            trs_scene_destroy(*out);
+            *out = NULL;
+            return 1;
+        }
+    }
+    return 0;
+}
+
+static int usage_err(const char *msg, const char *arg)
+{
+    fprintf(stderr, "terrascene render: %s%s%s (terrascene render --help)\n", msg, arg ? " " : "",
+            arg ? arg : "");
+    return 2;
+}
 
 int cmd_render(int argc, char **argv)
 {
-    (void)argc;
-    (void)argv;
-    fprintf(stderr, "terrascene render: not implemented yet\n");
-    return 2;
+    cli_inputs in;
+    trs_ctx *ctx = NULL;
+    trs_scene *scene = NULL;
+    trs_camera cam;
+    trs_render_opts ro;
+    trs_render_buffers bufs;
+    trs_render_stats st;
+    const char *out = NULL, *mesh = NULL, *texture = NULL, *depth_out = NULL, *ids_out = NULL,
+               *tris_out = NULL;
+    double pos[3], look[3], up[3] = {0, 0, 1}, target[3], vfov = 45, az = NAN, tilt = NAN,
+                                                              dist = NAN, v2[2];
+    int have_pos = 0, have_look = 0, have_target = 0, ortho = 0, stats = 0, transparent = 0,
+        have_height = 0, threads = 0, i, rc = 1;
+    size_t npx;
+    memset(&in, 0, sizeof in);
+    cli_inputs_init(&in);
+    trs_render_opts_init(&ro);
+    for (i = 1; i < argc; i++) {
+        const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
+        double x;
+        if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
+            fputs(RENDER_HELP, stdout);
+            fputs(cli_input_help(), stdout);
+            return 0;
+        }
+#define NEED_VAL()                                                                                 \
+    do {                                                                                           \
+        if (!v)                                                                                    \
+            return usage_err("missing value after", a);                                            \
+        i++;                                                                                       \
+    } while (0)
+        if (!strcmp(a, "-o") || !strcmp(a, "--output")) {
+            NEED_VAL();
+            out = v;
+        } else if (!strcmp(a, "--mesh")) {
+            NEED_VAL();
+            mesh = v;
+        } else if (!strcmp(a, "--texture")) {
+            NEED_VAL();
+            texture = v;
+        } else if (!strcmp(a, "--width") || !strcmp(a, "--height") || !strcmp(a, "--spp")) {
+            NEED_VAL();
+            if (parse_num(v, &x) || x != floor(x) || x < 1 || x > 32768)
+                return usage_err("bad value for", a);
+            if (a[2] == 'w')
+                ro.width = (int)x;
+            else if (a[2] == 'h') {
+                ro.height = (int)x;
+                have_height = 1;
+            } else
+                ro.spp = (int)x;
+        } else if (!strcmp(a, "--threads")) {
+            NEED_VAL();
+            if (parse_num(v, &x) || x != floor(x) || x < 0 || x > 1024)
+                return usage_err("bad value for", a);
+            threads = (int)x;
+        } else if (!strcmp(a, "--pos")) {
+            NEED_VAL();
+            if (parse_vec(v, 3, pos))
+                return usage_err("--pos wants x,y,z, got", v);
+            have_pos = 1;
+        } else if (!strcmp(a, "--look")) {
+            NEED_VAL();
+            if (parse_vec(v, 3, look))
+                return usage_err("--look wants x,y,z, got", v);
+            have_look = 1;
+        } else if (!strcmp(a, "--up")) {
+            NEED_VAL();
+            if (parse_vec(v, 3, up))
+                return usage_err("--up wants x,y,z, got", v);
+        } else if (!strcmp(a, "--target")) {
+            NEED_VAL();
+            if (parse_vec(v, 3, target))
+                return usage_err("--target wants x,y,z, got", v);
+            have_target = 1;
+        } else if (!strcmp(a, "--vfov")) {
+            NEED_VAL();
+            if (parse_num(v, &vfov) || !(vfov > 0 && vfov < 180))
+                return usage_err("--vfov wants degrees in (0, 180), got", v);
+        } else if (!strcmp(a, "--azimuth")) {
+            NEED_VAL();
+            if (parse_num(v, &az))
+                return usage_err("bad --azimuth", v);
+        } else if (!strcmp(a, "--tilt")) {
+            NEED_VAL();
+            if (parse_num(v, &tilt) || !(tilt >= 0 && tilt < 180))
+                return usage_err("--tilt wants degrees in [0, 180), got", v);
+        } else if (!strcmp(a, "--distance")) {
+            NEED_VAL();
+            if (parse_num(v, &dist) || !(dist > 0))
+                return usage_err("--distance wants metres > 0, got", v);
+        } else if (!strcmp(a, "--ortho")) {
+            ortho = 1;
+        } else if (!strcmp(a, "--method")) {
+            NEED_VAL();
+            if (!strcmp(v, "flatten"))
+                ro.method = TRS_MAP_FLATTEN;
+            else if (!strcmp(v, "projection"))
+                ro.method = TRS_MAP_PROJECTION;
+            else
+                return usage_err("--method wants flatten or projection, got", v);
+        } else if (!strcmp(a, "--shade")) {
+            NEED_VAL();
+            if (!strcmp(v, "texture"))
+                ro.shade = TRS_SHADE_TEXTURE;
+            else if (!strcmp(v, "unlit"))
+                ro.shade = TRS_SHADE_UNLIT;
+            else if (!strcmp(v, "stretch"))
+                ro.shade = TRS_SHADE_STRETCH;
+            else
+                return usage_err("--shade wants texture, unlit or stretch, got", v);
+        } else if (!strcmp(a, "--filter")) {
+            NEED_VAL();
+            if (!strcmp(v, "box"))
+                ro.filter = TRS_FILTER_BOX;
+            else if (!strcmp(v, "tent"))
+                ro.filter = TRS_FILTER_TENT;
+            else
+                return usage_err("--filter wants box or tent, got", v);
+        } else if (!strcmp(a, "--sun")) {
+            NEED_VAL();
+            if (parse_vec(v, 2, v2) || !(v2[1] >= -90 && v2[1] <= 90))
+                return usage_err("--sun wants azimuth,altitude in degrees, got", v);
+            ro.sun_azimuth = v2[0];
+            ro.sun_altitude = v2[1];
+        } else if (!strcmp(a, "--shadows")) {
+            ro.shadows = 1;
+        } else if (!strcmp(a, "--flat")) {
+            ro.smooth_normals = 0;
+        } else if (!strcmp(a, "--preview")) {
+            ro.preview = 1;
+        } else if (!strcmp(a, "--exaggeration")) {
+            NEED_VAL();
+            if (parse_num(v, &ro.exaggeration) || !(ro.exaggeration > 0))
+                return usage_err("--exaggeration wants a factor > 0, got", v);
+        } else if (!strcmp(a, "--haze")) {
+            NEED_VAL();
+            if (parse_num(v, &ro.haze) || ro.haze < 0)
+                return usage_err("--haze wants a density per km >= 0, got", v);
+        } else if (!strcmp(a, "--outlines")) {
+            ro.outlines = 1;
+        } else if (!strcmp(a, "--outline-width")) {
+            NEED_VAL();
+            if (parse_num(v, &ro.outline_width) || !(ro.outline_width > 0))
+                return usage_err("--outline-width wants pixels > 0, got", v);
+        } else if (!strcmp(a, "--transparent")) {
+            transparent = 1;
+        } else if (!strcmp(a, "--depth")) {
+            NEED_VAL();
+            depth_out = v;
+        } else if (!strcmp(a, "--ids")) {
+            NEED_VAL();
+            ids_out = v;
+        } else if (!strcmp(a, "--tris")) {
+            NEED_VAL();
+            tris_out = v;
+        } else if (!strcmp(a, "--stats")) {
+            stats = 1;
+        } else {
+            int r = cli_parse_input_option(&in, argc, argv, &i);
+            if (r < 0)
+                return 2;
+            if (r == 0)
+                return usage_err("unknown option", a);
+            i--; /* cli_parse_input_option leaves i past the option; the loop adds one */
+        }
+#undef NEED_VAL
+    }
+    if (!out && !depth_out && !ids_out && !tris_out)
+        return usage_err("nothing to write: give -o OUT (or --depth/--ids/--tris)", NULL);
+    if (have_pos != have_look)
+        return usage_err("--pos and --look go together", NULL);
+    if (ro.spp != 1 && ro.spp != 4 && ro.spp != 9 && ro.spp != 16)
+        return usage_err("--spp must be 1, 4, 9 or 16", NULL);
+    if (out && transparent && (ext_is(out, "jpg") || ext_is(out, "jpeg")))
+        return usage_err("--transparent needs an output with alpha (PNG, TIFF, EXR), not JPEG", NULL);
+    if (threads == 0 && in.threads > 0)
+        threads = in.threads;
+    if (trs_ctx_create(&ctx) != TRS_OK) {
+        fprintf(stderr, "terrascene render: out of memory\n");
+        return 1;
+    }
+    trs_ctx_set_threads(ctx, threads);
+    trs_ctx_set_log(ctx, cli_log, NULL);
+
+    /* ---- the scene ---- */
+    if (mesh) {
+        if (mesh_scene(ctx, mesh, texture, &scene))
+            goto done;
+    } else {
+        trs_flatten_opts fo;
+        trs_tin_opts to;
+        if (!trs_scene_build_tin || !trs_tin_opts_init || !in.parcels) {
+            fprintf(stderr, "terrascene render: %s\n",
+                    !in.parcels ? "give the inputs (--parcels, --elevation, --textures) or --mesh M.obj"
+                                : "scene rendering needs the TIN stage, not built into this binary yet");
+            rc = in.parcels ? 1 : 2;
+            goto done;
+        }
+        if (cli_load_scene(ctx, &in, CLI_NEED_ELEVATION | (in.textures ? CLI_NEED_TEXTURES : 0u), &scene))
+            goto done;
+        if (in.textures) {
+            trs_select_opts so;
+            trs_select_opts_init(&so);
+            if (in.unused_type)
+                so.unused_type = in.unused_type;
+            if (trs_scene_select_textures(ctx, scene, &so) != TRS_OK) {
+                fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
+                goto done;
+            }
+        }
+        trs_tin_opts_init(&to);
+        if (trs_scene_build_tin(ctx, scene, &to, in.quiet ? NULL : cli_progress, NULL) != TRS_OK) {
+            fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
+            goto done;
+        }
+        if (ro.shade != TRS_SHADE_UNLIT || in.textures) {
+            trs_flatten_opts_init(&fo);
+            fo.method = ro.method;
+            if (trs_scene_flatten(ctx, scene, &fo, in.quiet ? NULL : cli_progress, NULL) != TRS_OK) {
+                fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
+                goto done;
+            }
+        }
+    }
+
+    /* ---- the camera ---- */
+    if (ortho) {
+        if (trs_camera_ortho(ctx, scene, NULL, &cam) != TRS_OK) {
+            fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
+            goto done;
+        }
+        if (!have_height) {
+            double px = (cam.ortho_extent[2] - cam.ortho_extent[0]) / ro.width;
+            double hh = floor((cam.ortho_extent[3] - cam.ortho_extent[1]) / px + 0.5);
+            ro.height = hh < 1 ? 1 : hh > 32768 ? 32768 : (int)hh;
+        }
+    } else if (have_pos) {
+        trs_camera_init(&cam);
+        memcpy(cam.pos, pos, sizeof pos);
+        memcpy(cam.look, look, sizeof look);
+        memcpy(cam.up, up, sizeof up);
+        cam.vfov = vfov;
+    } else {
+        trs_camera def;
+        if (trs_camera_default(ctx, scene, (double)ro.width / ro.height, &def) != TRS_OK) {
+            fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
+            goto done;
+        }
+        if (!isnan(az) || !isnan(tilt) || !isnan(dist) || have_target || vfov != 45) {
+            double d = 0;
+            int k;
+            for (k = 0; k < 3; k++)
+                d += (def.pos[k] - def.look[k]) * (def.pos[k] - def.look[k]);
+            if (trs_camera_orbit(ctx, scene, have_target ? target : def.look, isnan(az) ? 200 : az,
+                                 isnan(tilt) ? 55 : tilt, isnan(dist) ? sqrt(d) : dist, vfov,
+                                 &cam) != TRS_OK) {
+                fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
+                goto done;
+            }
+        } else {
+            cam = def;
+        }
+    }
+
+    /* ---- render ---- */
+    npx = (size_t)ro.width * (size_t)ro.height;
+    memset(&bufs, 0, sizeof bufs);
+    ro.composite_sky = !transparent;
+    bufs.rgba = out ? malloc(npx * 4) : NULL;
+    bufs.depth = depth_out ? malloc(npx * sizeof(float)) : NULL;
+    bufs.fid = ids_out ? malloc(npx * sizeof(int64_t)) : NULL;
+    bufs.tri = tris_out ? malloc(npx * sizeof(int32_t)) : NULL;
+    if ((out && !bufs.rgba) || (depth_out && !bufs.depth) || (ids_out && !bufs.fid) ||
+        (tris_out && !bufs.tri)) {
+        fprintf(stderr, "terrascene render: out of memory for %d x %d buffers\n", ro.width, ro.height);
+        goto freebufs;
+    }
+    if (trs_scene_render(ctx, scene, &cam, &ro, &bufs, &st, NULL, NULL) != TRS_OK) {
+        fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
+        goto freebufs;
+    }
+    if (stats) {
+        fprintf(stderr,
+                "{\"triangles\": %zu, \"build_ms\": %.3f, \"render_ms\": %.3f, \"rays\": %llu, "
+                "\"mrays_per_s\": %.3f, \"threads\": %d, \"shadow_rays\": %llu}\n",
+                st.triangles, st.build_ms, st.render_ms, (unsigned long long)st.rays,
+                st.render_ms > 0 ? (double)st.rays / (st.render_ms * 1000.0) : 0.0, st.threads,
+                (unsigned long long)st.shadow_rays);
+    }
+    rc = 0;
+    if (out) {
+        int channels = transparent ? 4 : 3, w;
+        if (channels == 3) /* pack RGB in place */
+            for (w = 0; (size_t)w < npx; w++) {
+                bufs.rgba[3 * (size_t)w] = bufs.rgba[4 * (size_t)w];
+                bufs.rgba[3 * (size_t)w + 1] = bufs.rgba[4 * (size_t)w + 1];
+                bufs.rgba[3 * (size_t)w + 2] = bufs.rgba[4 * (size_t)w + 2];
+            }
+        if (ortho && (ext_is(out, "tif") || ext_is(out, "tiff"))) {
+            trs_scene_info info;
+            const char *crs = in.crs;
+            double gt[6];
+            gt[0] = cam.ortho_extent[0];
+            gt[1] = (cam.ortho_extent[2] - cam.ortho_extent[0]) / ro.width;
+            gt[2] = 0;
+            gt[3] = cam.ortho_extent[3];
+            gt[4] = 0;
+            gt[5] = -(cam.ortho_extent[3] - cam.ortho_extent[1]) / ro.height;
+            if (!mesh && trs_scene_get_info(ctx, scene, &info) == TRS_OK && info.crs)
+                crs = info.crs;
+            if (io_raster_write_geotiff(ctx, out, ro.width, ro.height, channels, bufs.rgba, 0, gt, crs) !=
+                TRS_OK) {
+                fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
+                rc = 1;
+            }
+        } else if (io_image_write(ctx, out, ro.width, ro.height, channels, bufs.rgba, 0) != TRS_OK) {
+            fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
+            rc = 1;
+        } else if (ortho) {
+            fprintf(stderr, "terrascene render: warning: %s is not a GeoTIFF (.tif): written without georeferencing\n",
+                    out);
+        }
+    }
+    if (depth_out && write_raw(depth_out, bufs.depth, npx, sizeof(float))) {
+        fprintf(stderr, "terrascene render: cannot write %s\n", depth_out);
+        rc = 1;
+    }
+    if (ids_out && write_raw(ids_out, bufs.fid, npx, sizeof(int64_t))) {
+        fprintf(stderr, "terrascene render: cannot write %s\n", ids_out);
+        rc = 1;
+    }
+    if (tris_out && write_raw(tris_out, bufs.tri, npx, sizeof(int32_t))) {
+        fprintf(stderr, "terrascene render: cannot write %s\n", tris_out);
+        rc = 1;
+    }
+freebufs:
+    free(bufs.rgba);
+    free(bufs.depth);
+    free(bufs.fid);
+    free(bufs.tri);
+done:
+    trs_scene_destroy(scene);
+    trs_ctx_destroy(ctx);
+    return rc;
 }

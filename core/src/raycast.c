@@ -21,6 +21,9 @@
 #define RC_GROUND_REPEAT 40.0f
 /** Side of the procedural textures (texels). */
 #define RC_PROC_TEX 256
+/** Colour of untextured meshes and of parcels without a texture. */
+static const float RC_MESH_GREY[3] = {0.72f, 0.72f, 0.72f};
+static const float RC_PARCEL_NEUTRAL[3] = {0.80f, 0.77f, 0.66f};
 /** Cells per side of the built-in checker. */
 #define RC_CHECKER_CELLS 8
 
@@ -506,6 +509,8 @@ int rc_render(trs_ctx *ctx, trs_scene *s, const trs_camera *cam, const trs_rende
     env.stretch = rc->stretch[method];
     env.stretch_max = (float)o->stretch_max;
     env.ground_repeat = RC_GROUND_REPEAT;
+    for (k = 0; k < 3; k++)
+        env.neutral[k] = s->from_mesh ? RC_MESH_GREY[k] : RC_PARCEL_NEUTRAL[k];
 
     j = trs_calloc(1, sizeof *j);
     if (!j) {

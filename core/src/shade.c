@@ -10,7 +10,7 @@
 
 #include <math.h>
 
-/** Neutral colour of parcels without a texture (no selection / no uv). */
+/** Colour of stretch-less triangles in the STRETCH heat map. */
 static const float SHADE_NEUTRAL[3] = {0.80f, 0.77f, 0.66f};
 /** Colour and opacity of parcel outlines. */
 static const float SHADE_OUTLINE[3] = {0.08f, 0.08f, 0.07f};
@@ -196,9 +196,9 @@ void shade_hit(const shade_env *e, const bvh_ray *ray, const bvh_hit *h, const s
         base[1] = c[1];
         base[2] = c[2];
     } else {
-        base[0] = SHADE_NEUTRAL[0];
-        base[1] = SHADE_NEUTRAL[1];
-        base[2] = SHADE_NEUTRAL[2];
+        base[0] = e->neutral[0];
+        base[1] = e->neutral[1];
+        base[2] = e->neutral[2];
     }
     if (e->mode != TRS_SHADE_UNLIT) {
         float diff = dotf(ns, e->sun), light;

@@ -27,6 +27,7 @@ typedef struct shade_env {
     const float *stretch;         /* STRETCH: per triangle L2 stretch */
     float stretch_max;
     float ground_repeat;          /* metres per repeat of the ground texture */
+    float neutral[3];             /* colour of parcels without a texture */
 } shade_env;
 
 /** Where a sample came from, for ray differentials (offset rays step pixels

@@ -1,0 +1,105 @@
+/* io_raster.c - the GDAL edge for georeferenced raster output (ortho
+ * renders as GeoTIFF).  GDAL errors are captured with a temporary
+ * thread-local error handler and appended to ours.  GPL-2.0-or-later. */
+#include "io_raster.h"
+
+/* GDAL's headers use enumerators outside int (ogr_core.h) */
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wpedantic"
+#include <cpl_conv.h>
+#include <cpl_error.h>
+#include <cpl_string.h>
+#include <gdal.h>
+#include <ogr_srs_api.h>
+#pragma GCC diagnostic pop
+#include <string.h>
+
+typedef struct io_raster_err {
+    char msg[512];
+} io_raster_err;
+
+static void CPL_STDCALL capture(CPLErr cls, CPLErrorNum no, const char *msg)
+{
+    io_raster_err *e = CPLGetErrorHandlerUserData();
+    (void)no;
+    if (e && cls >= CE_Failure && msg && !e->msg[0]) {
+        strncpy(e->msg, msg, sizeof e->msg - 1);
+        e->msg[sizeof e->msg - 1] = 0;
+    }
+}
+
+int io_raster_write_geotiff(trs_ctx *ctx, const char *path, int w, int h, int channels,
+                            const uint8_t *px, size_t row_stride, const double gt[6],
+                            const char *crs)
+{
+    io_raster_err err;
+    GDALDriverH drv;
+    GDALDatasetH ds;
+    char **copts = NULL;
+    int b, y, rc = TRS_OK;
+    uint8_t *row;
+    double g[6];
+    if (w <= 0 || h <= 0 || (channels != 1 && channels != 3 && channels != 4))
+        return trs_err(ctx, TRS_ERR_MISUSE, "io_raster_write_geotiff '%s': bad size %dx%dx%d", path, w, h, channels);
+    if (!row_stride)
+        row_stride = (size_t)w * (size_t)channels;
+    row = trs_malloc((size_t)w);
+    if (!row)
+        return trs_err(ctx, TRS_ERR_NOMEM, "io_raster_write_geotiff: out of memory");
+    memset(&err, 0, sizeof err);
+    CPLPushErrorHandlerEx(capture, &err);
+    GDALAllRegister();
+    drv = GDALGetDriverByName("GTiff");
+    if (!drv) {
+        CPLPopErrorHandler();
+        trs_mfree(row);
+        return trs_err(ctx, TRS_ERR_IO, "cannot write '%s': GDAL has no GTiff driver", path);
+    }
+    copts = CSLSetNameValue(copts, "COMPRESS", "DEFLATE");
+    if (channels >= 3)
+        copts = CSLSetNameValue(copts, "PHOTOMETRIC", "RGB");
+    if (channels == 4)
+        copts = CSLSetNameValue(copts, "ALPHA", "UNASSOCIATED");
+    ds = GDALCreate(drv, path, w, h, channels, GDT_Byte, copts);
+    CSLDestroy(copts);
+    if (!ds) {
+        CPLPopErrorHandler();
+        trs_mfree(row);
+        return trs_err(ctx, TRS_ERR_IO, "cannot create GeoTIFF '%s': %s", path, err.msg[0] ? err.msg : "GDAL error");
+    }
+    memcpy(g, gt, sizeof g);
+    if (GDALSetGeoTransform(ds, g) != CE_None)
+        rc = trs_err(ctx, TRS_ERR_IO, "GeoTIFF '%s': cannot set the geotransform: %s", path, err.msg);
+    if (rc == TRS_OK && crs && crs[0]) {
+        OGRSpatialReferenceH srs = OSRNewSpatialReference(NULL);
+        char *wkt = NULL;
+        if (!srs || OSRSetFromUserInput(srs, crs) != OGRERR_NONE || OSRExportToWkt(srs, &wkt) != OGRERR_NONE)
+            rc = trs_err(ctx, TRS_ERR_CRS, "GeoTIFF '%s': cannot use CRS '%s': %s", path, crs, err.msg);
+        else if (GDALSetProjection(ds, wkt) != CE_None)
+            rc = trs_err(ctx, TRS_ERR_IO, "GeoTIFF '%s': cannot set the CRS: %s", path, err.msg);
+        CPLFree(wkt);
+        if (srs)
+            OSRDestroySpatialReference(srs);
+    }
+    for (b = 0; rc == TRS_OK && b < channels; b++) {
+        GDALRasterBandH band = GDALGetRasterBand(ds, b + 1);
+        if (channels == 4 && b == 3)
+            GDALSetRasterColorInterpretation(band, GCI_AlphaBand);
+        for (y = 0; y < h; y++) {
+            const uint8_t *src = px + (size_t)y * row_stride;
+            int x;
+            for (x = 0; x < w; x++)
+                row[x] = src[(size_t)x * (size_t)channels + (size_t)b];
+            if (GDALRasterIO(band, GF_Write, 0, y, w, 1, row, w, 1, GDT_Byte, 0, 0) != CE_None) {
+                rc = trs_err(ctx, TRS_ERR_IO, "cannot write GeoTIFF '%s': %s", path, err.msg);
+                break;
+            }
+        }
+    }
+    GDALClose(ds);
+    CPLPopErrorHandler();
+    if (rc == TRS_OK && err.msg[0])
+        rc = trs_err(ctx, TRS_ERR_IO, "cannot write GeoTIFF '%s': %s", path, err.msg);
+    trs_mfree(row);
+    return rc;
+}
