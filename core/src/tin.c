@@ -1,6 +1,1999 @@
-/* tin.c - constrained Delaunay TIN (placeholder until the TIN issue lands).
+/* tin.c - constrained Delaunay TIN with parcel tags.
+ *
+ * Algorithms (own implementation, after the literature):
+ *  - points: incremental Bowyer-Watson insertion (Bowyer 1981, Watson 1981)
+ *    in Hilbert-curve order with a stochastic visibility walk for point
+ *    location (Devillers, Pion & Teillaud, "Walking in a triangulation",
+ *    2002); a "ghost" triangle per convex-hull edge joins an infinite vertex
+ *    so every vertex has a closed star (the convention of CGAL / Shewchuk's
+ *    Triangle);
+ *  - exact orientation / in-circle predicates with a floating-point filter
+ *    (predicates.c, after Shewchuk 1997);
+ *  - constraints: each parcel-ring segment is walked from one end to the
+ *    other; vertices on (or, for ring vertices, within the snap tolerance of)
+ *    the segment split it, crossings of earlier constraints insert their
+ *    intersection point; the crossed edges are then removed by Sloan's
+ *    flipping (Sloan, "A fast algorithm for generating constrained Delaunay
+ *    triangulations", 1993) and the constrained Delaunay property restored
+ *    by Lawson flips;
+ *  - refinement: Ruppert / Chew style (Ruppert, "A Delaunay refinement
+ *    algorithm for quality 2-dimensional mesh generation", 1995):
+ *    circumcentres of bad triangles, encroached segments split at their
+ *    midpoints, bounded by a vertex budget;
+ *  - tags: flood fill across unconstrained edges; crossing a constraint
+ *    toggles the membership of every parcel whose ring owns that edge (ring
+ *    parity), so the parcels covering each region are known without point
+ *    in polygon tests.  The region goes to the covering parcel that comes
+ *    first (overlaps are warned about); no cover = "outside".
+ *
+ * Rules (also in tin.h):
+ *  - duplicate elevation points (same x, y): one vertex with the mean Z;
+ *  - ring vertices within the snap tolerance of an earlier ring vertex
+ *    become that vertex; a ring vertex within the tolerance of another
+ *    ring's segment splits that segment (the segment bends through it);
+ *    elevation points are never moved, but one exactly on a segment splits
+ *    it;
+ *  - Z of vertices that are not elevation points: zfunc (DEM) when given and
+ *    finite, else the input TIN triangle that contains it, else linear
+ *    interpolation in the triangulation of the elevation points alone;
+ *    outside that triangulation's convex hull, the Z of the nearest point
+ *    of the hull boundary (linear along the nearest hull edge): "extrapolated
+ *    from the nearest data".  Parcels with such vertices are warned about.
+ *
+ * Indices are 32-bit.  Vertex 0 is the infinite vertex.  Edge i of triangle
+ * t is opposite its corner i and runs from corner i+1 to corner i+2;
+ * tn[3t+i] is the twin half-edge, encoded (t' << 2) | i'.
  * GPL-2.0-or-later. */
 #include "tin.h"
+#include "predicates.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+/** Point-insertion steps between progress reports / cancel checks. */
+#define TIN_PROGRESS_EVERY 65536u
+/** Upper bound of constraint-insertion steps per ring segment (guards
+ *  against pathological loops in degenerate input). */
+#define TIN_SEGMENT_STEP_LIMIT 100000
+/** Refinement: at most this many Steiner points per input vertex (plus
+ *  TIN_REFINE_EXTRA), so refinement always terminates. */
+#define TIN_REFINE_PER_VERTEX 8
+#define TIN_REFINE_EXTRA 200000u
+/** Refinement never splits a segment shorter than this fraction of the
+ *  data's extent (metres relative). */
+#define TIN_REFINE_MIN_SEG 1e-7
+
+#define TIN_DEGEN (-1) /* internal: insertion would make a degenerate triangle */
+
+enum { VK_DEAD = 0, VK_POINT = 1, VK_RING = 2, VK_STEINER = 3 };
+
+static const int NXT[3] = {1, 2, 0};
+static const int PRV[3] = {2, 0, 1};
+
+typedef struct bedge {
+    int32_t a, b, he, cons;
+} bedge;
+
+typedef struct pairq {
+    int32_t *d; /* 2 per entry */
+    size_t head, n, cap;
+} pairq;
+
+typedef struct cdt {
+    trs_ctx *ctx;
+    /* vertices */
+    uint32_t nv, capv;
+    double *xy;     /* 2 per vertex, relative to the origin */
+    double *zs;     /* sum of Z (points) / final Z */
+    uint32_t *zc;   /* points merged into the vertex */
+    uint8_t *vk;    /* VK_* */
+    uint8_t *vext;  /* 1: Z extrapolated (outside the data) */
+    int32_t *vtri;  /* a triangle incident to the vertex */
+    int32_t *vscr;  /* scratch (cavity linking) */
+    /* triangles */
+    uint32_t nt, capt;
+    int32_t *tv, *tn, *tc; /* tc: constraint owner set per half-edge, -1 none; NULL before */
+    uint32_t *mark;
+    uint32_t stamp;
+    int32_t last;
+    /* scratch */
+    int32_t *cav;
+    uint32_t capcav;
+    bedge *bnd;
+    uint32_t capbnd;
+    uint64_t rng;
+    /* constraint owner sets: set s = {own_ring[s]} u set(own_next[s]) */
+    int32_t *own_ring, *own_next;
+    uint32_t nown, capown;
+    /* points-only triangulation for Z */
+    int32_t *ztv, *ztn;
+    uint32_t znt, znv;
+    int32_t zlast;
+    /* queues */
+    pairq q1, q2;
+    int32_t *segst; /* segment stack, 2 per entry */
+    size_t nsegst, capsegst;
+    double tol;
+    long steps;
+    uint32_t nnew;      /* triangles made by the last cdt_insert (in cav[]) */
+    double seconds[4];
+} cdt;
+
+#define PXY(c, v) (&(c)->xy[2 * (size_t)(v)])
+
+static int grow_arr(void **p, size_t *cap, size_t need, size_t elsize)
+{
+    size_t nc;
+    void *np;
+    if (need <= *cap)
+        return TRS_OK;
+    nc = *cap ? *cap : 16;
+    while (nc < need)
+        nc = nc + nc / 2 + 16;
+    np = trs_reallocarray(*p, nc, elsize);
+    if (!np)
+        return TRS_ERR_NOMEM;
+    *p = np;
+    *cap = nc;
+    return TRS_OK;
+}
+
+static int reserve_tris(cdt *c, size_t need)
+{
+    size_t nc;
+    void *p;
+    if (need <= c->capt)
+        return TRS_OK;
+    if (need > (size_t)INT32_MAX / 4)
+        return TRS_ERR_NOMEM;
+    nc = c->capt + c->capt / 2 + 64;
+    if (nc < need)
+        nc = need;
+    if (nc > (size_t)INT32_MAX / 4)
+        nc = (size_t)INT32_MAX / 4;
+    p = trs_reallocarray(c->tv, nc, 3 * sizeof(int32_t));
+    if (!p)
+        return TRS_ERR_NOMEM;
+    c->tv = p;
+    p = trs_reallocarray(c->tn, nc, 3 * sizeof(int32_t));
+    if (!p)
+        return TRS_ERR_NOMEM;
+    c->tn = p;
+    if (c->tc) {
+        p = trs_reallocarray(c->tc, nc, 3 * sizeof(int32_t));
+        if (!p)
+            return TRS_ERR_NOMEM;
+        c->tc = p;
+    }
+    p = trs_reallocarray(c->mark, nc, sizeof(uint32_t));
+    if (!p)
+        return TRS_ERR_NOMEM;
+    c->mark = p;
+    memset(c->mark + c->capt, 0, (nc - c->capt) * sizeof(uint32_t));
+    c->capt = (uint32_t)nc;
+    return TRS_OK;
+}
+
+static int reserve_verts(cdt *c, size_t need)
+{
+    size_t nc;
+    void *p;
+    if (need <= c->capv)
+        return TRS_OK;
+    if (need > (size_t)INT32_MAX / 2)
+        return TRS_ERR_NOMEM;
+    nc = c->capv + c->capv / 2 + 64;
+    if (nc < need)
+        nc = need;
+#define RV_(field, el)                                                                   \
+    p = trs_reallocarray(c->field, nc, el);                                              \
+    if (!p)                                                                              \
+        return TRS_ERR_NOMEM;                                                            \
+    c->field = p;
+    RV_(xy, 2 * sizeof(double));
+    RV_(zs, sizeof(double));
+    RV_(zc, sizeof(uint32_t));
+    RV_(vk, 1);
+    RV_(vext, 1);
+    RV_(vtri, sizeof(int32_t));
+    RV_(vscr, sizeof(int32_t));
+#undef RV_
+    c->capv = (uint32_t)nc;
+    return TRS_OK;
+}
+
+static uint32_t new_vertex(cdt *c, double x, double y, uint8_t kind)
+{
+    uint32_t v = c->nv++;
+    c->xy[2 * (size_t)v] = x;
+    c->xy[2 * (size_t)v + 1] = y;
+    c->zs[v] = 0.0;
+    c->zc[v] = 0;
+    c->vk[v] = kind;
+    c->vext[v] = 0;
+    c->vtri[v] = -1;
+    return v;
+}
+
+static inline uint64_t rng_next(uint64_t *s)
+{
+    uint64_t x = *s;
+    x ^= x << 13;
+    x ^= x >> 7;
+    x ^= x << 17;
+    *s = x;
+    return x;
+}
+
+static inline int is_ghost(const int32_t *tv, int32_t t)
+{
+    const int32_t *v = &tv[3 * (size_t)t];
+    return v[0] == 0 || v[1] == 0 || v[2] == 0;
+}
+
+/* p strictly between u and w, given that the three are collinear */
+static int strictly_between(const double *u, const double *w, const double *p)
+{
+    if (u[0] != w[0])
+        return (p[0] > u[0] && p[0] < w[0]) || (p[0] < u[0] && p[0] > w[0]);
+    return (p[1] > u[1] && p[1] < w[1]) || (p[1] < u[1] && p[1] > w[1]);
+}
+
+/* Is p inside the circumcircle of t (for a ghost: in the open half-plane
+ * outside its hull edge, or on the open edge)? */
+static int incircle_tri(const cdt *c, int32_t t, const double *p)
+{
+    const int32_t *v = &c->tv[3 * (size_t)t];
+    if (v[0] && v[1] && v[2])
+        return pred_incircle(PXY(c, v[0]), PXY(c, v[1]), PXY(c, v[2]), p) > 0;
+    {
+        int k = v[0] == 0 ? 0 : (v[1] == 0 ? 1 : 2);
+        const double *u = PXY(c, v[NXT[k]]), *w = PXY(c, v[PRV[k]]);
+        double o = pred_orient2d(u, w, p);
+        if (o > 0)
+            return 1;
+        if (o < 0)
+            return 0;
+        return strictly_between(u, w, p);
+    }
+}
+
+/* Walk from triangle t to the triangle containing p (closed), or to a ghost
+ * triangle whose open half-plane contains p. */
+static int32_t locate(const double *xy, const int32_t *tv, const int32_t *tn, int32_t t,
+                      const double *p, uint64_t *rng)
+{
+    for (;;) {
+        const int32_t *v = &tv[3 * (size_t)t];
+        int r, i, k;
+        if (v[0] == 0 || v[1] == 0 || v[2] == 0)
+            return t;
+        r = (int)(rng_next(rng) % 3u);
+        for (k = 0; k < 3; k++) {
+            i = (r + k) % 3;
+            if (pred_orient2d(&xy[2 * (size_t)v[NXT[i]]], &xy[2 * (size_t)v[PRV[i]]], p) < 0) {
+                t = tn[3 * (size_t)t + i] >> 2;
+                break;
+            }
+        }
+        if (k == 3)
+            return t;
+    }
+}
+
+static int push_bnd(cdt *c, uint32_t *n, int32_t a, int32_t b, int32_t he, int32_t cons)
+{
+    if (*n >= c->capbnd) {
+        size_t cap = c->capbnd;
+        if (grow_arr((void **)&c->bnd, &cap, (size_t)*n + 1, sizeof(bedge)))
+            return TRS_ERR_NOMEM;
+        c->capbnd = (uint32_t)cap;
+    }
+    c->bnd[*n].a = a;
+    c->bnd[*n].b = b;
+    c->bnd[*n].he = he;
+    c->bnd[*n].cons = cons;
+    (*n)++;
+    return TRS_OK;
+}
+
+static int push_cav(cdt *c, uint32_t *n, int32_t t)
+{
+    if (*n >= c->capcav) {
+        size_t cap = c->capcav;
+        if (grow_arr((void **)&c->cav, &cap, (size_t)*n + 1, sizeof(int32_t)))
+            return TRS_ERR_NOMEM;
+        c->capcav = (uint32_t)cap;
+    }
+    c->cav[(*n)++] = t;
+    return TRS_OK;
+}
+
+/* Bowyer-Watson insertion of vertex p.  The cavity is seeded with t0 (which
+ * contains p) and, when split_i >= 0, the triangle across t0's edge split_i
+ * (a constrained edge that p splits: both halves keep its owners).  The
+ * cavity never crosses a constrained edge.  With validate, checks that
+ * every new triangle is counter-clockwise first and returns TIN_DEGEN
+ * (nothing changed) if not. */
+static int cdt_insert(cdt *c, int32_t p, int32_t t0, int split_i, int validate)
+{
+    const double *pp = PXY(c, p);
+    uint32_t in, out, ncav = 0, nbnd = 0, k, j;
+    int32_t split_own = -1, su = -1, sw = -1;
+    size_t need;
+
+    if (c->stamp > 0xFFFFFFF0u) {
+        memset(c->mark, 0, (size_t)c->capt * sizeof(uint32_t));
+        c->stamp = 0;
+    }
+    c->stamp += 2;
+    in = c->stamp;
+    out = in + 1;
+    if (push_cav(c, &ncav, t0))
+        return TRS_ERR_NOMEM;
+    c->mark[t0] = in;
+    if (split_i >= 0) {
+        int32_t he = c->tn[3 * (size_t)t0 + split_i];
+        if (push_cav(c, &ncav, he >> 2))
+            return TRS_ERR_NOMEM;
+        c->mark[he >> 2] = in;
+        split_own = c->tc[3 * (size_t)t0 + split_i];
+        su = c->tv[3 * (size_t)t0 + NXT[split_i]];
+        sw = c->tv[3 * (size_t)t0 + PRV[split_i]];
+    }
+    for (k = 0; k < ncav; k++) {
+        int32_t t = c->cav[k];
+        for (int i = 0; i < 3; i++) {
+            int32_t he = c->tn[3 * (size_t)t + i], tt = he >> 2;
+            int32_t cons = c->tc ? c->tc[3 * (size_t)t + i] : -1;
+            if (c->mark[tt] == in)
+                continue;
+            if (cons < 0 && c->mark[tt] != out) {
+                if (incircle_tri(c, tt, pp)) {
+                    if (push_cav(c, &ncav, tt))
+                        return TRS_ERR_NOMEM;
+                    c->mark[tt] = in;
+                    continue;
+                }
+                c->mark[tt] = out;
+            }
+            if (push_bnd(c, &nbnd, c->tv[3 * (size_t)t + NXT[i]], c->tv[3 * (size_t)t + PRV[i]], he,
+                         cons))
+                return TRS_ERR_NOMEM;
+        }
+    }
+    if (c->tc || validate)
+        for (j = 0; j < nbnd; j++)
+            if (c->mark[c->bnd[j].he >> 2] == in)
+                return TIN_DEGEN; /* a constrained edge inside the cavity */
+    if (validate)
+        for (j = 0; j < nbnd; j++) {
+            const bedge *e = &c->bnd[j];
+            if (e->a && e->b && pred_orient2d(pp, PXY(c, e->a), PXY(c, e->b)) <= 0)
+                return TIN_DEGEN;
+        }
+    if (nbnd != ncav + 2)
+        return TIN_DEGEN; /* not a disk: cannot happen with exact predicates */
+    need = (size_t)c->nt + (nbnd - ncav);
+    if (reserve_tris(c, need))
+        return TRS_ERR_NOMEM;
+    for (j = ncav; j < nbnd; j++)
+        if (push_cav(c, &ncav, (int32_t)c->nt++))
+            return TRS_ERR_NOMEM;
+    /* ncav == nbnd now */
+    for (j = 0; j < nbnd; j++) {
+        const bedge *e = &c->bnd[j];
+        int32_t T = c->cav[j];
+        int32_t *v = &c->tv[3 * (size_t)T];
+        v[0] = p;
+        v[1] = e->a;
+        v[2] = e->b;
+        c->tn[3 * (size_t)T] = e->he;
+        c->tn[3 * (size_t)(e->he >> 2) + (e->he & 3)] = T << 2;
+        if (c->tc)
+            c->tc[3 * (size_t)T] = e->cons;
+        c->vscr[e->a] = T;
+        c->mark[T] = 0;
+    }
+    for (j = 0; j < nbnd; j++) {
+        const bedge *e = &c->bnd[j];
+        int32_t T = c->cav[j], T2 = c->vscr[e->b];
+        c->tn[3 * (size_t)T + 1] = (T2 << 2) | 2;
+        c->tn[3 * (size_t)T2 + 2] = (T << 2) | 1;
+        if (c->tc) {
+            c->tc[3 * (size_t)T + 1] = (split_own >= 0 && (e->b == su || e->b == sw)) ? split_own : -1;
+            c->tc[3 * (size_t)T + 2] = (split_own >= 0 && (e->a == su || e->a == sw)) ? split_own : -1;
+        }
+        c->vtri[e->a] = T;
+        c->vtri[e->b] = T;
+        if (e->a && e->b)
+            c->last = T;
+    }
+    c->vtri[p] = c->cav[0];
+    c->nnew = nbnd;
+    return TRS_OK;
+}
+
+/* Find the half-edge a->b: triangle *t, edge *i (corner i+1 = a, i+2 = b). */
+static int find_edge(const cdt *c, int32_t a, int32_t b, int32_t *t_out, int *i_out)
+{
+    int32_t t = c->vtri[a], start;
+    int k;
+    const int32_t *v = &c->tv[3 * (size_t)t];
+    k = v[0] == a ? 0 : (v[1] == a ? 1 : 2);
+    start = t;
+    do {
+        int32_t he;
+        v = &c->tv[3 * (size_t)t];
+        if (v[NXT[k]] == b) {
+            *t_out = t;
+            *i_out = PRV[k];
+            return 1;
+        }
+        he = c->tn[3 * (size_t)t + PRV[k]];
+        t = he >> 2;
+        k = PRV[he & 3];
+    } while (t != start);
+    return 0;
+}
+
+/* Flip the edge i of t1 (both sides real, quad convex: caller checks). */
+static void flip(cdt *c, int32_t t1, int i)
+{
+    int32_t he = c->tn[3 * (size_t)t1 + i], t2 = he >> 2;
+    int j = he & 3;
+    int32_t *v1 = &c->tv[3 * (size_t)t1], *v2 = &c->tv[3 * (size_t)t2];
+    int32_t x = v1[i], u = v1[NXT[i]], w = v1[PRV[i]], y = v2[j];
+    int32_t A = c->tn[3 * (size_t)t1 + NXT[i]], B = c->tn[3 * (size_t)t1 + PRV[i]];
+    int32_t C = c->tn[3 * (size_t)t2 + NXT[j]], D = c->tn[3 * (size_t)t2 + PRV[j]];
+    int32_t cA = -1, cB = -1, cC = -1, cD = -1;
+    if (c->tc) {
+        cA = c->tc[3 * (size_t)t1 + NXT[i]];
+        cB = c->tc[3 * (size_t)t1 + PRV[i]];
+        cC = c->tc[3 * (size_t)t2 + NXT[j]];
+        cD = c->tc[3 * (size_t)t2 + PRV[j]];
+    }
+    /* t1 = (x, u, y): e0 = C, e1 = diag, e2 = B;  t2 = (y, w, x): e0 = A, e1 = diag, e2 = D */
+    v1[0] = x, v1[1] = u, v1[2] = y;
+    v2[0] = y, v2[1] = w, v2[2] = x;
+    c->tn[3 * (size_t)t1 + 0] = C;
+    c->tn[3 * (size_t)t1 + 1] = (t2 << 2) | 1;
+    c->tn[3 * (size_t)t1 + 2] = B;
+    c->tn[3 * (size_t)t2 + 0] = A;
+    c->tn[3 * (size_t)t2 + 1] = (t1 << 2) | 1;
+    c->tn[3 * (size_t)t2 + 2] = D;
+    c->tn[3 * (size_t)(C >> 2) + (C & 3)] = (t1 << 2) | 0;
+    c->tn[3 * (size_t)(B >> 2) + (B & 3)] = (t1 << 2) | 2;
+    c->tn[3 * (size_t)(A >> 2) + (A & 3)] = (t2 << 2) | 0;
+    c->tn[3 * (size_t)(D >> 2) + (D & 3)] = (t2 << 2) | 2;
+    if (c->tc) {
+        c->tc[3 * (size_t)t1 + 0] = cC;
+        c->tc[3 * (size_t)t1 + 1] = -1;
+        c->tc[3 * (size_t)t1 + 2] = cB;
+        c->tc[3 * (size_t)t2 + 0] = cA;
+        c->tc[3 * (size_t)t2 + 1] = -1;
+        c->tc[3 * (size_t)t2 + 2] = cD;
+    }
+    c->vtri[x] = t1;
+    c->vtri[u] = t1;
+    c->vtri[y] = t1;
+    c->vtri[w] = t2;
+    if (x && u && y)
+        c->last = t1;
+}
+
+/* ---- queues of vertex pairs ---------------------------------------------- */
+
+static int pq_push(pairq *q, int32_t a, int32_t b)
+{
+    if (q->n + 1 > q->cap) {
+        /* linearise then grow */
+        size_t nc = q->cap ? q->cap * 2 : 64, i;
+        int32_t *nd = trs_mallocarray(nc, 2 * sizeof(int32_t));
+        if (!nd)
+            return TRS_ERR_NOMEM;
+        for (i = 0; i < q->n; i++) {
+            size_t s = (q->head + i) % q->cap;
+            nd[2 * i] = q->d[2 * s];
+            nd[2 * i + 1] = q->d[2 * s + 1];
+        }
+        trs_mfree(q->d);
+        q->d = nd;
+        q->cap = nc;
+        q->head = 0;
+    }
+    {
+        size_t s = (q->head + q->n) % q->cap;
+        q->d[2 * s] = a;
+        q->d[2 * s + 1] = b;
+        q->n++;
+    }
+    return TRS_OK;
+}
+
+static void pq_pop_front(pairq *q, int32_t *a, int32_t *b)
+{
+    *a = q->d[2 * q->head];
+    *b = q->d[2 * q->head + 1];
+    q->head = (q->head + 1) % q->cap;
+    q->n--;
+}
+
+static void pq_pop_back(pairq *q, int32_t *a, int32_t *b)
+{
+    size_t s = (q->head + q->n - 1) % q->cap;
+    *a = q->d[2 * s];
+    *b = q->d[2 * s + 1];
+    q->n--;
+}
+
+/* ---- Hilbert order ------------------------------------------------------------ */
+
+static uint32_t hilbert_key(uint32_t x, uint32_t y)
+{
+    uint32_t d = 0;
+    for (uint32_t s = 1u << 15; s > 0; s >>= 1) {
+        uint32_t rx = (x & s) ? 1u : 0u, ry = (y & s) ? 1u : 0u;
+        d += s * s * ((3u * rx) ^ ry);
+        if (ry == 0) {
+            uint32_t t;
+            if (rx == 1) {
+                x = 0xFFFFu - x;
+                y = 0xFFFFu - y;
+            }
+            t = x;
+            x = y;
+            y = t;
+        }
+    }
+    return d;
+}
+
+/* order[] = point indices sorted along a Hilbert curve (LSD radix sort) */
+static int hilbert_order(const double *xyz, size_t n, uint32_t *order)
+{
+    double xmin = INFINITY, ymin = INFINITY, xmax = -INFINITY, ymax = -INFINITY, sx, sy;
+    uint64_t *a = trs_mallocarray(n ? n : 1, sizeof(uint64_t));
+    uint64_t *b = trs_mallocarray(n ? n : 1, sizeof(uint64_t));
+    size_t i;
+    if (!a || !b) {
+        trs_mfree(a);
+        trs_mfree(b);
+        return TRS_ERR_NOMEM;
+    }
+    for (i = 0; i < n; i++) {
+        double x = xyz[3 * i], y = xyz[3 * i + 1];
+        xmin = x < xmin ? x : xmin;
+        xmax = x > xmax ? x : xmax;
+        ymin = y < ymin ? y : ymin;
+        ymax = y > ymax ? y : ymax;
+    }
+    sx = xmax > xmin ? 65535.0 / (xmax - xmin) : 0.0;
+    sy = ymax > ymin ? 65535.0 / (ymax - ymin) : 0.0;
+    for (i = 0; i < n; i++) {
+        uint32_t ix = (uint32_t)((xyz[3 * i] - xmin) * sx);
+        uint32_t iy = (uint32_t)((xyz[3 * i + 1] - ymin) * sy);
+        if (ix > 65535u)
+            ix = 65535u;
+        if (iy > 65535u)
+            iy = 65535u;
+        a[i] = ((uint64_t)hilbert_key(ix, iy) << 32) | (uint64_t)i;
+    }
+    for (int pass = 0; pass < 4; pass++) {
+        size_t cnt[256] = {0};
+        int sh = 32 + 8 * pass;
+        for (i = 0; i < n; i++)
+            cnt[(a[i] >> sh) & 255u]++;
+        for (size_t s = 0, k = 0; k < 256; k++) {
+            size_t t = cnt[k];
+            cnt[k] = s;
+            s += t;
+        }
+        for (i = 0; i < n; i++)
+            b[cnt[(a[i] >> sh) & 255u]++] = a[i];
+        {
+            uint64_t *t = a;
+            a = b;
+            b = t;
+        }
+    }
+    for (i = 0; i < n; i++)
+        order[i] = (uint32_t)(a[i] & 0xFFFFFFFFu);
+    trs_mfree(a);
+    trs_mfree(b);
+    return TRS_OK;
+}
+
+/* ---- initial triangle ------------------------------------------------------- */
+
+static void link_initial(cdt *c)
+{
+    /* brute-force twin matching among the first 4 triangles */
+    for (int t = 0; t < 4; t++)
+        for (int i = 0; i < 3; i++) {
+            int32_t a = c->tv[3 * t + NXT[i]], b = c->tv[3 * t + PRV[i]];
+            for (int s = 0; s < 4; s++)
+                for (int j = 0; j < 3; j++)
+                    if (c->tv[3 * s + NXT[j]] == b && c->tv[3 * s + PRV[j]] == a)
+                        c->tn[3 * t + i] = (s << 2) | j;
+        }
+}
+
+static void make_initial(cdt *c, int32_t a, int32_t b, int32_t d)
+{
+    int32_t v[3] = {a, b, d};
+    if (pred_orient2d(PXY(c, a), PXY(c, b), PXY(c, d)) < 0) {
+        v[1] = d;
+        v[2] = b;
+    }
+    c->tv[0] = v[0], c->tv[1] = v[1], c->tv[2] = v[2];
+    for (int i = 0; i < 3; i++) {
+        int32_t *g = &c->tv[3 * (i + 1)];
+        g[0] = v[PRV[i]];
+        g[1] = v[NXT[i]];
+        g[2] = 0;
+    }
+    c->nt = 4;
+    link_initial(c);
+    for (int i = 0; i < 3; i++)
+        c->vtri[v[i]] = 0;
+    c->vtri[0] = 1;
+    c->last = 0;
+}
+
+/* Insert vertex p (coordinates set) into the current triangulation.
+ * *dup receives the existing vertex with the same coordinates, or -1.
+ * With a constrained triangulation (c->tc), p on a constrained edge splits
+ * it.  Returns TRS_OK, TIN_DEGEN, TRS_ERR_NOMEM. */
+static int insert_vertex(cdt *c, int32_t p, int32_t *dup, int validate)
+{
+    const double *pp = PXY(c, p);
+    int32_t t = locate(c->xy, c->tv, c->tn, c->last, pp, &c->rng);
+    const int32_t *v = &c->tv[3 * (size_t)t];
+    int split_i = -1;
+    *dup = -1;
+    if (v[0] && v[1] && v[2]) {
+        for (int i = 0; i < 3; i++) {
+            const double *q = PXY(c, v[i]);
+            if (q[0] == pp[0] && q[1] == pp[1]) {
+                *dup = v[i];
+                return TRS_OK;
+            }
+        }
+        if (c->tc)
+            for (int i = 0; i < 3; i++)
+                if (c->tc[3 * (size_t)t + i] >= 0 &&
+                    pred_orient2d(PXY(c, v[NXT[i]]), PXY(c, v[PRV[i]]), pp) == 0) {
+                    split_i = i;
+                    break;
+                }
+    } else if (c->tc) {
+        /* on a constrained hull edge? */
+        int k = v[0] == 0 ? 0 : (v[1] == 0 ? 1 : 2);
+        if (c->tc[3 * (size_t)t + k] >= 0 &&
+            pred_orient2d(PXY(c, v[NXT[k]]), PXY(c, v[PRV[k]]), pp) == 0)
+            split_i = k;
+    }
+    return cdt_insert(c, p, t, split_i, validate);
+}
+
+/* ---- Z from the points-only triangulation ----------------------------------- */
+
+static double seg_dist2(const double *u, const double *w, const double *p, double *s_out)
+{
+    double dx = w[0] - u[0], dy = w[1] - u[1], l2 = dx * dx + dy * dy, s = 0.0, ex, ey;
+    if (l2 > 0)
+        s = ((p[0] - u[0]) * dx + (p[1] - u[1]) * dy) / l2;
+    s = s < 0 ? 0 : (s > 1 ? 1 : s);
+    ex = u[0] + s * dx - p[0];
+    ey = u[1] + s * dy - p[1];
+    *s_out = s;
+    return ex * ex + ey * ey;
+}
+
+/* Z at p in the points-only triangulation; *ext = 1 if p is outside its hull. */
+static double z_points(cdt *c, const double *p, int *ext)
+{
+    int32_t t = locate(c->xy, c->ztv, c->ztn, c->zlast, p, &c->rng);
+    const int32_t *v = &c->ztv[3 * (size_t)t];
+    if (v[0] && v[1] && v[2]) {
+        const double *a = PXY(c, v[0]), *b = PXY(c, v[1]), *d = PXY(c, v[2]);
+        double det = (b[0] - a[0]) * (d[1] - a[1]) - (b[1] - a[1]) * (d[0] - a[0]);
+        double l1 = ((p[0] - a[0]) * (d[1] - a[1]) - (p[1] - a[1]) * (d[0] - a[0])) / det;
+        double l2 = ((b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0])) / det;
+        c->zlast = t;
+        *ext = 0;
+        return c->zs[v[0]] + l1 * (c->zs[v[1]] - c->zs[v[0]]) + l2 * (c->zs[v[2]] - c->zs[v[0]]);
+    }
+    /* outside the hull: slide along the hull to the nearest edge */
+    {
+        int k = v[0] == 0 ? 0 : (v[1] == 0 ? 1 : 2);
+        int32_t u = v[NXT[k]], w = v[PRV[k]];
+        double s, d = seg_dist2(PXY(c, u), PXY(c, w), p, &s);
+        for (int guard = 0; guard < 1 << 30; guard++) {
+            int moved = 0;
+            for (int side = 0; side < 2 && !moved; side++) {
+                /* the ghost across the edge (w -> INF) or (INF -> u) */
+                const int32_t *vv = &c->ztv[3 * (size_t)t];
+                int kk = vv[0] == 0 ? 0 : (vv[1] == 0 ? 1 : 2);
+                int e = side == 0 ? NXT[kk] : PRV[kk];
+                int32_t t2 = c->ztn[3 * (size_t)t + e] >> 2;
+                const int32_t *v2 = &c->ztv[3 * (size_t)t2];
+                int k2 = v2[0] == 0 ? 0 : (v2[1] == 0 ? 1 : 2);
+                int32_t u2 = v2[NXT[k2]], w2 = v2[PRV[k2]];
+                double s2, d2 = seg_dist2(PXY(c, u2), PXY(c, w2), p, &s2);
+                if (d2 < d) {
+                    d = d2, s = s2, t = t2, u = u2, w = w2;
+                    moved = 1;
+                }
+            }
+            if (!moved)
+                break;
+        }
+        *ext = 1;
+        return c->zs[u] + s * (c->zs[w] - c->zs[u]);
+    }
+}
+
+/* ---- constraints ---------------------------------------------------------------- */
+
+static int32_t own_add(cdt *c, int32_t ring, int32_t parent)
+{
+    if (c->nown >= c->capown) {
+        size_t cap = c->capown, cap2 = c->capown;
+        if (grow_arr((void **)&c->own_ring, &cap, (size_t)c->nown + 1, sizeof(int32_t)) ||
+            grow_arr((void **)&c->own_next, &cap2, (size_t)c->nown + 1, sizeof(int32_t)))
+            return -1;
+        c->capown = (uint32_t)(cap < cap2 ? cap : cap2);
+    }
+    c->own_ring[c->nown] = ring;
+    c->own_next[c->nown] = parent;
+    return (int32_t)c->nown++;
+}
+
+static int mark_edge(cdt *c, int32_t t, int i, int32_t ring)
+{
+    int32_t s = own_add(c, ring, c->tc[3 * (size_t)t + i]), he;
+    if (s < 0)
+        return TRS_ERR_NOMEM;
+    he = c->tn[3 * (size_t)t + i];
+    c->tc[3 * (size_t)t + i] = s;
+    c->tc[3 * (size_t)(he >> 2) + (he & 3)] = s;
+    return TRS_OK;
+}
+
+/* Is x a ring / Steiner vertex within the snap tolerance of the open segment ab? */
+static int near_seg(const cdt *c, int32_t x, const double *A, const double *B)
+{
+    const double *X;
+    double dx, dy, l2, s, cr;
+    if (c->tol <= 0 || x == 0 || c->vk[x] == VK_POINT)
+        return 0;
+    X = PXY(c, x);
+    dx = B[0] - A[0];
+    dy = B[1] - A[1];
+    l2 = dx * dx + dy * dy;
+    s = (X[0] - A[0]) * dx + (X[1] - A[1]) * dy;
+    if (s <= 0 || s >= l2)
+        return 0;
+    cr = dx * (X[1] - A[1]) - dy * (X[0] - A[0]);
+    return cr * cr <= c->tol * c->tol * l2;
+}
+
+static int seg_push(cdt *c, int32_t a, int32_t b)
+{
+    size_t cap = c->capsegst;
+    if (c->nsegst + 2 > cap) {
+        if (grow_arr((void **)&c->segst, &cap, c->nsegst + 2, sizeof(int32_t)))
+            return TRS_ERR_NOMEM;
+        c->capsegst = cap;
+    }
+    c->segst[c->nsegst++] = a;
+    c->segst[c->nsegst++] = b;
+    return TRS_OK;
+}
+
+/* The new segment ab crosses the constrained edge e of t: insert the
+ * crossing point (splitting that edge) and return it in *x; if that would
+ * be degenerate, return the endpoint of the edge nearer to ab instead. */
+static int split_crossing(cdt *c, int32_t t, int e, double ax, double ay, double bx, double by,
+                          int32_t *x)
+{
+    int32_t u = c->tv[3 * (size_t)t + NXT[e]], w = c->tv[3 * (size_t)t + PRV[e]];
+    double ux = c->xy[2 * (size_t)u], uy = c->xy[2 * (size_t)u + 1];
+    double wx = c->xy[2 * (size_t)w], wy = c->xy[2 * (size_t)w + 1];
+    double dx = bx - ax, dy = by - ay, ex = wx - ux, ey = wy - uy;
+    double den = dx * ey - dy * ex, s, qx, qy, du, dw;
+    int rc;
+    if (den != 0.0) {
+        s = ((ux - ax) * ey - (uy - ay) * ex) / den;
+        qx = ax + s * dx;
+        qy = ay + s * dy;
+        if (reserve_verts(c, (size_t)c->nv + 1))
+            return TRS_ERR_NOMEM;
+        {
+            int32_t q = (int32_t)new_vertex(c, qx, qy, VK_STEINER);
+            rc = cdt_insert(c, q, t, e, 1);
+            if (rc == TRS_OK) {
+                *x = q;
+                return TRS_OK;
+            }
+            c->nv--;
+            if (rc != TIN_DEGEN)
+                return rc;
+        }
+    }
+    du = fabs(dx * (uy - ay) - dy * (ux - ax));
+    dw = fabs(dx * (wy - ay) - dy * (wx - ax));
+    *x = du <= dw ? u : w;
+    return TRS_OK;
+}
+
+static int sloan_flips(cdt *c, int32_t a, int32_t b)
+{
+    double A[2] = {c->xy[2 * (size_t)a], c->xy[2 * (size_t)a + 1]};
+    double B[2] = {c->xy[2 * (size_t)b], c->xy[2 * (size_t)b + 1]};
+    size_t limit = 64 + 8 * c->q1.n * c->q1.n, guard = 0;
+    c->q2.n = 0;
+    c->q2.head = 0;
+    while (c->q1.n) {
+        int32_t u, w, t, t2, x, y, he;
+        int i, j;
+        pq_pop_front(&c->q1, &u, &w);
+        if (!find_edge(c, u, w, &t, &i))
+            return trs_err(c->ctx, TRS_ERR_INTERNAL, "tin: lost a crossing edge");
+        he = c->tn[3 * (size_t)t + i];
+        t2 = he >> 2;
+        j = he & 3;
+        x = c->tv[3 * (size_t)t + i];
+        y = c->tv[3 * (size_t)t2 + j];
+        if (x && y && pred_orient2d(PXY(c, x), PXY(c, u), PXY(c, y)) > 0 &&
+            pred_orient2d(PXY(c, y), PXY(c, w), PXY(c, x)) > 0) {
+            double ox, oy;
+            flip(c, t, i);
+            ox = pred_orient2d(A, B, PXY(c, x));
+            oy = pred_orient2d(A, B, PXY(c, y));
+            if ((ox > 0 && oy < 0) || (ox < 0 && oy > 0)) {
+                if (pq_push(&c->q1, x, y))
+                    return TRS_ERR_NOMEM;
+            } else if (pq_push(&c->q2, x, y)) {
+                return TRS_ERR_NOMEM;
+            }
+        } else if (pq_push(&c->q1, u, w)) {
+            return TRS_ERR_NOMEM;
+        }
+        if (++guard > limit)
+            return trs_err(c->ctx, TRS_ERR_NUMERIC, "tin: constraint flipping did not converge");
+    }
+    return TRS_OK;
+}
+
+/* Lawson flips from the edges in q2 until every unconstrained edge is
+ * locally Delaunay. */
+static int lawson(cdt *c)
+{
+    while (c->q2.n) {
+        int32_t x, y, t, t2, he, o, apex, u, w;
+        int i, j;
+        pq_pop_back(&c->q2, &x, &y);
+        if (!find_edge(c, x, y, &t, &i))
+            continue;
+        if (c->tc && c->tc[3 * (size_t)t + i] >= 0)
+            continue;
+        he = c->tn[3 * (size_t)t + i];
+        t2 = he >> 2;
+        j = he & 3;
+        if (is_ghost(c->tv, t) || is_ghost(c->tv, t2))
+            continue;
+        o = c->tv[3 * (size_t)t2 + j];
+        apex = c->tv[3 * (size_t)t + i];
+        u = c->tv[3 * (size_t)t + NXT[i]];
+        w = c->tv[3 * (size_t)t + PRV[i]];
+        if (pred_incircle(PXY(c, apex), PXY(c, u), PXY(c, w), PXY(c, o)) > 0) {
+            flip(c, t, i);
+            if (pq_push(&c->q2, u, o) || pq_push(&c->q2, o, w) || pq_push(&c->q2, w, apex) ||
+                pq_push(&c->q2, apex, u))
+                return TRS_ERR_NOMEM;
+        }
+    }
+    return TRS_OK;
+}
+
+static int insert_segment(cdt *c, int32_t a0, int32_t b0, int32_t ring)
+{
+    long steps = 0;
+    int rc;
+    c->nsegst = 0;
+    if ((rc = seg_push(c, a0, b0)))
+        return rc;
+    while (c->nsegst) {
+        int32_t a = c->segst[c->nsegst - 2], b = c->segst[c->nsegst - 1];
+        int32_t t, start, found = -1, split = -1, u = 0, w = 0;
+        int i, k, fk = 0;
+        double A[2], B[2];
+        c->nsegst -= 2;
+        if (a == b)
+            continue;
+        if (++steps > TIN_SEGMENT_STEP_LIMIT)
+            return trs_err(c->ctx, TRS_ERR_NUMERIC, "tin: constraint insertion did not converge");
+        if (find_edge(c, a, b, &t, &i)) {
+            if ((rc = mark_edge(c, t, i, ring)))
+                return rc;
+            continue;
+        }
+        A[0] = c->xy[2 * (size_t)a], A[1] = c->xy[2 * (size_t)a + 1];
+        B[0] = c->xy[2 * (size_t)b], B[1] = c->xy[2 * (size_t)b + 1];
+        t = start = c->vtri[a];
+        k = c->tv[3 * (size_t)t] == a ? 0 : (c->tv[3 * (size_t)t + 1] == a ? 1 : 2);
+        do {
+            const int32_t *v = &c->tv[3 * (size_t)t];
+            int32_t he;
+            u = v[NXT[k]];
+            w = v[PRV[k]];
+            if (u && w) {
+                const double *U = PXY(c, u), *W = PXY(c, w);
+                double ou = pred_orient2d(A, U, B), ow;
+                if (ou == 0 && (U[0] - A[0]) * (B[0] - A[0]) + (U[1] - A[1]) * (B[1] - A[1]) > 0) {
+                    split = u;
+                    break;
+                }
+                ow = pred_orient2d(A, W, B);
+                if (ow == 0 && (W[0] - A[0]) * (B[0] - A[0]) + (W[1] - A[1]) * (B[1] - A[1]) > 0) {
+                    split = w;
+                    break;
+                }
+                if (ou > 0 && ow < 0) {
+                    found = t;
+                    fk = k;
+                    break;
+                }
+            }
+            he = c->tn[3 * (size_t)t + PRV[k]];
+            t = he >> 2;
+            k = PRV[he & 3];
+        } while (t != start);
+        if (split < 0 && found < 0)
+            return trs_err(c->ctx, TRS_ERR_INTERNAL, "tin: segment leaves the triangulation");
+        if (split < 0) {
+            if (near_seg(c, u, A, B))
+                split = u;
+            else if (near_seg(c, w, A, B))
+                split = w;
+        }
+        if (split < 0) {
+            int e = fk;
+            t = found;
+            c->q1.n = 0;
+            c->q1.head = 0;
+            for (;;) {
+                int32_t he, t2, x;
+                int j;
+                double ox;
+                if (c->tc[3 * (size_t)t + e] >= 0) {
+                    if ((rc = split_crossing(c, t, e, A[0], A[1], B[0], B[1], &split)))
+                        return rc;
+                    break;
+                }
+                if ((rc = pq_push(&c->q1, u, w)))
+                    return rc;
+                he = c->tn[3 * (size_t)t + e];
+                t2 = he >> 2;
+                j = he & 3;
+                x = c->tv[3 * (size_t)t2 + j];
+                if (x == b)
+                    break;
+                if (x == 0)
+                    return trs_err(c->ctx, TRS_ERR_INTERNAL, "tin: segment walk left the hull");
+                ox = pred_orient2d(A, B, PXY(c, x));
+                if (ox == 0 || near_seg(c, x, A, B)) {
+                    split = x;
+                    break;
+                }
+                t = t2;
+                if (ox > 0) {
+                    e = NXT[j];
+                    w = x;
+                } else {
+                    e = PRV[j];
+                    u = x;
+                }
+            }
+        }
+        if (split >= 0) {
+            if ((rc = seg_push(c, split, b)) || (rc = seg_push(c, a, split)))
+                return rc;
+            continue;
+        }
+        if ((rc = sloan_flips(c, a, b)))
+            return rc;
+        if (!find_edge(c, a, b, &t, &i))
+            return trs_err(c->ctx, TRS_ERR_INTERNAL, "tin: segment missing after flips");
+        if ((rc = mark_edge(c, t, i, ring)))
+            return rc;
+        if ((rc = lawson(c)))
+            return rc;
+    }
+    return TRS_OK;
+}
+
+/* ---- Z from an input TIN (uniform grid over its triangles) ------------------ */
+
+typedef struct zgrid {
+    size_t ntri;
+    const double *tri; /* 9 per triangle */
+    double x0, y0, cell;
+    size_t nx, ny;
+    uint32_t *start; /* nx*ny + 1 */
+    uint32_t *items;
+} zgrid;
+
+static void zgrid_free(zgrid *g)
+{
+    trs_mfree(g->start);
+    trs_mfree(g->items);
+}
+
+static void zgrid_cells(const zgrid *g, const double *t, size_t *i0, size_t *i1, size_t *j0,
+                        size_t *j1)
+{
+    double xmin = TRS_MIN(t[0], TRS_MIN(t[3], t[6])), xmax = TRS_MAX(t[0], TRS_MAX(t[3], t[6]));
+    double ymin = TRS_MIN(t[1], TRS_MIN(t[4], t[7])), ymax = TRS_MAX(t[1], TRS_MAX(t[4], t[7]));
+    double fx0 = floor((xmin - g->x0) / g->cell), fx1 = floor((xmax - g->x0) / g->cell);
+    double fy0 = floor((ymin - g->y0) / g->cell), fy1 = floor((ymax - g->y0) / g->cell);
+    *i0 = fx0 < 0 ? 0 : (size_t)fx0;
+    *i1 = fx1 < 0 ? 0 : (size_t)fx1;
+    *j0 = fy0 < 0 ? 0 : (size_t)fy0;
+    *j1 = fy1 < 0 ? 0 : (size_t)fy1;
+    if (*i1 >= g->nx)
+        *i1 = g->nx - 1;
+    if (*i0 > *i1)
+        *i0 = *i1;
+    if (*j1 >= g->ny)
+        *j1 = g->ny - 1;
+    if (*j0 > *j1)
+        *j0 = *j1;
+}
+
+static int zgrid_build(zgrid *g, const double *tri, size_t ntri)
+{
+    double xmin = INFINITY, ymin = INFINITY, xmax = -INFINITY, ymax = -INFINITY, area = 0;
+    size_t i, total = 0, nc;
+    memset(g, 0, sizeof *g);
+    g->tri = tri;
+    g->ntri = ntri;
+    for (i = 0; i < 3 * ntri; i++) {
+        double x = tri[3 * i], y = tri[3 * i + 1];
+        xmin = TRS_MIN(xmin, x), xmax = TRS_MAX(xmax, x);
+        ymin = TRS_MIN(ymin, y), ymax = TRS_MAX(ymax, y);
+    }
+    area = (xmax - xmin) * (ymax - ymin);
+    g->cell = area > 0 ? sqrt(area / (double)ntri) * 1.5 : 1.0;
+    if (!(g->cell > 0))
+        g->cell = 1.0;
+    g->x0 = xmin;
+    g->y0 = ymin;
+    g->nx = (size_t)((xmax - xmin) / g->cell) + 1;
+    g->ny = (size_t)((ymax - ymin) / g->cell) + 1;
+    while (g->nx * g->ny > 4 * ntri + 16) {
+        g->cell *= 1.5;
+        g->nx = (size_t)((xmax - xmin) / g->cell) + 1;
+        g->ny = (size_t)((ymax - ymin) / g->cell) + 1;
+    }
+    nc = g->nx * g->ny;
+    g->start = trs_calloc(nc + 1, sizeof(uint32_t));
+    if (!g->start)
+        return TRS_ERR_NOMEM;
+    for (i = 0; i < ntri; i++) {
+        size_t i0, i1, j0, j1;
+        zgrid_cells(g, tri + 9 * i, &i0, &i1, &j0, &j1);
+        for (size_t jj = j0; jj <= j1; jj++)
+            for (size_t ii = i0; ii <= i1; ii++)
+                g->start[jj * g->nx + ii + 1]++;
+    }
+    for (i = 0; i < nc; i++)
+        g->start[i + 1] += g->start[i];
+    total = g->start[nc];
+    g->items = trs_mallocarray(total ? total : 1, sizeof(uint32_t));
+    if (!g->items)
+        return TRS_ERR_NOMEM;
+    {
+        uint32_t *fill = trs_mallocarray(nc, sizeof(uint32_t));
+        if (!fill)
+            return TRS_ERR_NOMEM;
+        memcpy(fill, g->start, nc * sizeof(uint32_t));
+        for (i = 0; i < ntri; i++) {
+            size_t i0, i1, j0, j1;
+            zgrid_cells(g, tri + 9 * i, &i0, &i1, &j0, &j1);
+            for (size_t jj = j0; jj <= j1; jj++)
+                for (size_t ii = i0; ii <= i1; ii++)
+                    g->items[fill[jj * g->nx + ii]++] = (uint32_t)i;
+        }
+        trs_mfree(fill);
+    }
+    return TRS_OK;
+}
+
+/* Z at (x, y) in the input TIN; NaN if no triangle contains it. */
+static double zgrid_z(const zgrid *g, double x, double y)
+{
+    double fx = floor((x - g->x0) / g->cell), fy = floor((y - g->y0) / g->cell);
+    size_t ci, cj, c;
+    if (fx < 0 || fy < 0 || fx >= (double)g->nx || fy >= (double)g->ny)
+        return NAN;
+    ci = (size_t)fx;
+    cj = (size_t)fy;
+    c = cj * g->nx + ci;
+    for (uint32_t k = g->start[c]; k < g->start[c + 1]; k++) {
+        const double *t = g->tri + 9 * (size_t)g->items[k];
+        double det = (t[3] - t[0]) * (t[7] - t[1]) - (t[4] - t[1]) * (t[6] - t[0]);
+        double l1, l2, tolr = 1e-12;
+        if (det == 0)
+            continue;
+        l1 = ((x - t[0]) * (t[7] - t[1]) - (y - t[1]) * (t[6] - t[0])) / det;
+        l2 = ((t[3] - t[0]) * (y - t[1]) - (t[4] - t[1]) * (x - t[0])) / det;
+        if (l1 >= -tolr && l2 >= -tolr && l1 + l2 <= 1 + tolr)
+            return t[2] + l1 * (t[5] - t[2]) + l2 * (t[8] - t[2]);
+    }
+    return NAN;
+}
+
+/* ---- tagging ---------------------------------------------------------------------- */
+
+typedef struct tagger {
+    int32_t *region;          /* per triangle */
+    uint32_t *cov_off, *cov_len;
+    size_t nreg, capreg;
+    int32_t *pool;
+    size_t npool, cappool;
+    int32_t *front;           /* 3 per entry: tri, from region, owner set */
+    size_t nfront, capfront, hfront;
+    int32_t *stk;
+    size_t capstk;
+    int32_t *tmp;
+    size_t captmp;
+} tagger;
+
+static void tagger_free(tagger *g)
+{
+    trs_mfree(g->region);
+    trs_mfree(g->cov_off);
+    trs_mfree(g->cov_len);
+    trs_mfree(g->pool);
+    trs_mfree(g->front);
+    trs_mfree(g->stk);
+    trs_mfree(g->tmp);
+}
+
+static int flood(cdt *c, tagger *g, int32_t seed, int32_t r)
+{
+    size_t n = 0;
+    if (grow_arr((void **)&g->stk, &g->capstk, 1, sizeof(int32_t)))
+        return TRS_ERR_NOMEM;
+    g->region[seed] = r;
+    g->stk[n++] = seed;
+    while (n) {
+        int32_t t = g->stk[--n];
+        for (int i = 0; i < 3; i++) {
+            int32_t tt = c->tn[3 * (size_t)t + i] >> 2, cons = c->tc[3 * (size_t)t + i];
+            if (g->region[tt] >= 0)
+                continue;
+            if (cons >= 0) {
+                if (grow_arr((void **)&g->front, &g->capfront, 3 * (g->nfront + 1), sizeof(int32_t)))
+                    return TRS_ERR_NOMEM;
+                g->front[3 * g->nfront] = tt;
+                g->front[3 * g->nfront + 1] = r;
+                g->front[3 * g->nfront + 2] = cons;
+                g->nfront++;
+            } else {
+                g->region[tt] = r;
+                if (grow_arr((void **)&g->stk, &g->capstk, n + 1, sizeof(int32_t)))
+                    return TRS_ERR_NOMEM;
+                g->stk[n++] = tt;
+            }
+        }
+    }
+    return TRS_OK;
+}
+
+static int cmp_i32(const void *a, const void *b)
+{
+    int32_t x = *(const int32_t *)a, y = *(const int32_t *)b;
+    return (x > y) - (x < y);
+}
+
+static int new_region(tagger *g, const int32_t *cov, size_t n)
+{
+    if (g->nreg + 1 > g->capreg) {
+        size_t cap = g->capreg, cap2 = g->capreg;
+        if (grow_arr((void **)&g->cov_off, &cap, g->nreg + 1, sizeof(uint32_t)) ||
+            grow_arr((void **)&g->cov_len, &cap2, g->nreg + 1, sizeof(uint32_t)))
+            return TRS_ERR_NOMEM;
+        g->capreg = TRS_MIN(cap, cap2);
+    }
+    if (grow_arr((void **)&g->pool, &g->cappool, g->npool + n + 1, sizeof(int32_t)))
+        return TRS_ERR_NOMEM;
+    memcpy(g->pool + g->npool, cov, n * sizeof(int32_t));
+    g->cov_off[g->nreg] = (uint32_t)g->npool;
+    g->cov_len[g->nreg] = (uint32_t)n;
+    g->npool += n;
+    g->nreg++;
+    return TRS_OK;
+}
+
+/* Region of every triangle and the parcels covering each region. */
+static int tag_regions(cdt *c, const int32_t *ring_parcel, tagger *g)
+{
+    int rc;
+    memset(g, 0, sizeof *g);
+    g->region = trs_mallocarray(c->nt, sizeof(int32_t));
+    if (!g->region)
+        return TRS_ERR_NOMEM;
+    for (uint32_t t = 0; t < c->nt; t++)
+        g->region[t] = -1;
+    if ((rc = new_region(g, NULL, 0)))
+        return rc;
+    if ((rc = flood(c, g, c->vtri[0], 0)))
+        return rc;
+    while (g->hfront < g->nfront) {
+        int32_t tt = g->front[3 * g->hfront], fr = g->front[3 * g->hfront + 1];
+        int32_t s = g->front[3 * g->hfront + 2];
+        size_t nt = 0, nf, nout = 0, a = 0, b = 0;
+        g->hfront++;
+        if (g->region[tt] >= 0)
+            continue;
+        /* toggles: parcels of the owning rings, pairs cancel */
+        for (int32_t q = s; q >= 0; q = c->own_next[q]) {
+            if (grow_arr((void **)&g->tmp, &g->captmp, nt + 1, sizeof(int32_t)))
+                return TRS_ERR_NOMEM;
+            g->tmp[nt++] = ring_parcel[c->own_ring[q]];
+        }
+        qsort(g->tmp, nt, sizeof(int32_t), cmp_i32);
+        nf = 0;
+        for (size_t i = 0; i < nt;) {
+            size_t j = i;
+            while (j < nt && g->tmp[j] == g->tmp[i])
+                j++;
+            if ((j - i) & 1)
+                g->tmp[nf++] = g->tmp[i];
+            i = j;
+        }
+        /* symmetric difference with the cover of the region we come from */
+        {
+            size_t flen = g->cov_len[fr], need = nf + flen;
+            int32_t *res;
+            if (grow_arr((void **)&g->tmp, &g->captmp, nf + need + 1, sizeof(int32_t)))
+                return TRS_ERR_NOMEM;
+            res = g->tmp + nf;
+            {
+                const int32_t *fc = g->pool + g->cov_off[fr];
+                while (a < flen || b < nf) {
+                    if (b >= nf || (a < flen && fc[a] < g->tmp[b]))
+                        res[nout++] = fc[a++];
+                    else if (a >= flen || g->tmp[b] < fc[a])
+                        res[nout++] = g->tmp[b++];
+                    else
+                        a++, b++;
+                }
+            }
+            if ((rc = new_region(g, res, nout)))
+                return rc;
+        }
+        if ((rc = flood(c, g, tt, (int32_t)(g->nreg - 1))))
+            return rc;
+    }
+    return TRS_OK;
+}
+
+/* ---- refinement ---------------------------------------------------------------- */
+
+static int tri_bad(const cdt *c, int32_t t, double maxe2, double cosmin, double minlen2)
+{
+    const int32_t *v = &c->tv[3 * (size_t)t];
+    const double *a, *b, *d;
+    double la, lb, lc, lmin, lmax;
+    if (!v[0] || !v[1] || !v[2])
+        return 0;
+    a = PXY(c, v[0]), b = PXY(c, v[1]), d = PXY(c, v[2]);
+    la = (b[0] - d[0]) * (b[0] - d[0]) + (b[1] - d[1]) * (b[1] - d[1]);
+    lb = (a[0] - d[0]) * (a[0] - d[0]) + (a[1] - d[1]) * (a[1] - d[1]);
+    lc = (a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]);
+    lmin = TRS_MIN(la, TRS_MIN(lb, lc));
+    lmax = TRS_MAX(la, TRS_MAX(lb, lc));
+    if (lmin < minlen2)
+        return 0;
+    if (maxe2 > 0 && lmax > maxe2)
+        return 1;
+    if (cosmin < 1.0) {
+        /* the smallest angle is opposite the shortest edge */
+        double o1, o2, cs;
+        if (lmin == la)
+            o1 = lb, o2 = lc;
+        else if (lmin == lb)
+            o1 = la, o2 = lc;
+        else
+            o1 = la, o2 = lb;
+        cs = (o1 + o2 - lmin) / (2.0 * sqrt(o1 * o2));
+        if (cs > cosmin)
+            return 1;
+    }
+    return 0;
+}
+
+static int push_tri(int32_t **q, size_t *n, size_t *cap, int32_t t)
+{
+    if (grow_arr((void **)q, cap, *n + 1, sizeof(int32_t)))
+        return TRS_ERR_NOMEM;
+    (*q)[(*n)++] = t;
+    return TRS_OK;
+}
+
+/* Split edge i of t (a constrained or hull edge) at its midpoint. */
+static int split_mid(cdt *c, int32_t t, int i, double minlen2, int *done)
+{
+    int32_t u = c->tv[3 * (size_t)t + NXT[i]], w = c->tv[3 * (size_t)t + PRV[i]];
+    double mx, my, dx, dy;
+    int rc, cons;
+    int32_t p, dup;
+    *done = 0;
+    dx = c->xy[2 * (size_t)w] - c->xy[2 * (size_t)u];
+    dy = c->xy[2 * (size_t)w + 1] - c->xy[2 * (size_t)u + 1];
+    if (dx * dx + dy * dy < 4 * minlen2)
+        return TRS_OK;
+    mx = 0.5 * (c->xy[2 * (size_t)u] + c->xy[2 * (size_t)w]);
+    my = 0.5 * (c->xy[2 * (size_t)u + 1] + c->xy[2 * (size_t)w + 1]);
+    if (reserve_verts(c, (size_t)c->nv + 1))
+        return TRS_ERR_NOMEM;
+    p = (int32_t)new_vertex(c, mx, my, VK_STEINER);
+    cons = c->tc[3 * (size_t)t + i] >= 0;
+    if (cons) {
+        rc = cdt_insert(c, p, t, i, 1);
+    } else {
+        c->last = is_ghost(c->tv, t) ? c->tn[3 * (size_t)t + i] >> 2 : t;
+        rc = insert_vertex(c, p, &dup, 1);
+        if (rc == TRS_OK && dup >= 0)
+            rc = TIN_DEGEN;
+    }
+    if (rc == TIN_DEGEN) {
+        c->nv--;
+        return TRS_OK;
+    }
+    if (rc)
+        return rc;
+    *done = 1;
+    return TRS_OK;
+}
+
+static int refine(cdt *c, double max_edge, double min_angle, size_t budget, double minlen,
+                  trs_progress *prog, size_t *added)
+{
+    int32_t *q = NULL;
+    size_t nq = 0, cap = 0, head = 0, start_nv = c->nv;
+    double maxe2 = max_edge > 0 ? max_edge * max_edge : 0;
+    double cosmin = min_angle > 0 ? cos(TRS_MIN(min_angle, 34.0) * TRS_PI / 180.0) : 2.0;
+    double minlen2 = minlen * minlen;
+    int rc = TRS_OK;
+    unsigned long iter = 0;
+    for (uint32_t t = 0; t < c->nt; t++)
+        if (tri_bad(c, (int32_t)t, maxe2, cosmin, minlen2) && (rc = push_tri(&q, &nq, &cap, (int32_t)t)))
+            goto done;
+    while (head < nq) {
+        int32_t t = q[head++], cur, nnew_from;
+        const int32_t *v;
+        double g[2], cc[2], ax, ay, bx, by, dx, dy, d;
+        int inserted = 0, hit_i = -1, guard;
+        if (head > (1u << 20) && head * 2 > nq) { /* compact the queue */
+            memmove(q, q + head, (nq - head) * sizeof(int32_t));
+            nq -= head;
+            head = 0;
+        }
+        if (!tri_bad(c, t, maxe2, cosmin, minlen2))
+            continue;
+        if (c->nv - start_nv >= budget) {
+            trs_warn(c->ctx, "tin: refinement stopped at its budget of %zu new vertices", budget);
+            break;
+        }
+        if ((++iter & 1023u) == 0 &&
+            (rc = trs_progress_report(c->ctx, prog, (double)(c->nv - start_nv) / (double)budget, "tin: refining")))
+            goto done;
+        v = &c->tv[3 * (size_t)t];
+        ax = c->xy[2 * (size_t)v[1]] - c->xy[2 * (size_t)v[0]];
+        ay = c->xy[2 * (size_t)v[1] + 1] - c->xy[2 * (size_t)v[0] + 1];
+        bx = c->xy[2 * (size_t)v[2]] - c->xy[2 * (size_t)v[0]];
+        by = c->xy[2 * (size_t)v[2] + 1] - c->xy[2 * (size_t)v[0] + 1];
+        d = 2.0 * (ax * by - ay * bx);
+        if (d == 0)
+            continue;
+        dx = (by * (ax * ax + ay * ay) - ay * (bx * bx + by * by)) / d;
+        dy = (ax * (bx * bx + by * by) - bx * (ax * ax + ay * ay)) / d;
+        cc[0] = c->xy[2 * (size_t)v[0]] + dx;
+        cc[1] = c->xy[2 * (size_t)v[0] + 1] + dy;
+        g[0] = (c->xy[2 * (size_t)v[0]] + c->xy[2 * (size_t)v[1]] + c->xy[2 * (size_t)v[2]]) / 3.0;
+        g[1] = (c->xy[2 * (size_t)v[0] + 1] + c->xy[2 * (size_t)v[1] + 1] + c->xy[2 * (size_t)v[2] + 1]) / 3.0;
+        /* straight walk from the centroid to the circumcentre; stop at a
+         * constrained or hull edge */
+        cur = t;
+        for (guard = 0; guard < 1 << 20; guard++) {
+            const int32_t *w = &c->tv[3 * (size_t)cur];
+            int exit_i = -1;
+            for (int i = 0; i < 3; i++) {
+                const double *U = PXY(c, w[NXT[i]]), *W = PXY(c, w[PRV[i]]);
+                if (pred_orient2d(U, W, cc) < 0) {
+                    if (exit_i < 0)
+                        exit_i = i;
+                    if (pred_orient2d(g, cc, U) <= 0 && pred_orient2d(g, cc, W) >= 0) {
+                        exit_i = i;
+                        break;
+                    }
+                }
+            }
+            if (exit_i < 0)
+                break; /* cc in cur */
+            {
+                int32_t nb = c->tn[3 * (size_t)cur + exit_i] >> 2;
+                if (c->tc[3 * (size_t)cur + exit_i] >= 0 || is_ghost(c->tv, nb)) {
+                    hit_i = exit_i;
+                    break;
+                }
+                cur = nb;
+            }
+        }
+        if (hit_i < 0) {
+            /* encroachment of nearby segments by cc */
+            for (int k = 0; k < 4 && hit_i < 0; k++) {
+                int32_t tt = k == 0 ? cur : c->tn[3 * (size_t)cur + (k - 1)] >> 2;
+                if (is_ghost(c->tv, tt))
+                    continue;
+                for (int i = 0; i < 3; i++) {
+                    const double *U, *W;
+                    if (c->tc[3 * (size_t)tt + i] < 0 && !is_ghost(c->tv, c->tn[3 * (size_t)tt + i] >> 2))
+                        continue;
+                    U = PXY(c, c->tv[3 * (size_t)tt + NXT[i]]);
+                    W = PXY(c, c->tv[3 * (size_t)tt + PRV[i]]);
+                    if ((cc[0] - U[0]) * (cc[0] - W[0]) + (cc[1] - U[1]) * (cc[1] - W[1]) < 0) {
+                        cur = tt;
+                        hit_i = i;
+                        break;
+                    }
+                }
+            }
+        }
+        nnew_from = 0;
+        if (hit_i >= 0) {
+            if ((rc = split_mid(c, cur, hit_i, minlen2, &inserted)))
+                goto done;
+        } else {
+            int32_t p, dup;
+            if ((rc = reserve_verts(c, (size_t)c->nv + 1)))
+                goto done;
+            p = (int32_t)new_vertex(c, cc[0], cc[1], VK_STEINER);
+            c->last = cur;
+            rc = insert_vertex(c, p, &dup, 1);
+            if (rc == TIN_DEGEN || (rc == TRS_OK && dup >= 0)) {
+                c->nv--;
+                rc = TRS_OK;
+            } else if (rc) {
+                goto done;
+            } else {
+                inserted = 1;
+            }
+        }
+        if (inserted) {
+            /* the new triangles are in c->cav[0 .. ] (cdt_insert leaves them there) */
+            uint32_t nn = c->nnew;
+            for (uint32_t k = 0; k < nn; k++) {
+                int32_t tt = c->cav[k];
+                if (tri_bad(c, tt, maxe2, cosmin, minlen2) && (rc = push_tri(&q, &nq, &cap, tt)))
+                    goto done;
+            }
+            if (hit_i >= 0 && tri_bad(c, t, maxe2, cosmin, minlen2) && (rc = push_tri(&q, &nq, &cap, t)))
+                goto done;
+        }
+        (void)nnew_from;
+    }
+done:
+    *added = c->nv - start_nv;
+    trs_mfree(q);
+    return rc;
+}
+
+/* ---- build -------------------------------------------------------------------- */
+
+static void cdt_free(cdt *c)
+{
+    trs_mfree(c->xy);
+    trs_mfree(c->zs);
+    trs_mfree(c->zc);
+    trs_mfree(c->vk);
+    trs_mfree(c->vext);
+    trs_mfree(c->vtri);
+    trs_mfree(c->vscr);
+    trs_mfree(c->tv);
+    trs_mfree(c->tn);
+    trs_mfree(c->tc);
+    trs_mfree(c->mark);
+    trs_mfree(c->cav);
+    trs_mfree(c->bnd);
+    trs_mfree(c->own_ring);
+    trs_mfree(c->own_next);
+    trs_mfree(c->ztv);
+    trs_mfree(c->ztn);
+    trs_mfree(c->q1.d);
+    trs_mfree(c->q2.d);
+    trs_mfree(c->segst);
+}
+
+void tin_opts_defaults(trs_tin_opts *o)
+{
+    o->snap_tolerance = 0.01;
+    o->max_edge = 0.0;
+    o->min_angle = 0.0;
+    o->use_parcel_z = 0;
+}
+
+/* Ring vertices snapped to the first earlier ring vertex within tol:
+ * rep[i] = representative index (rep[i] == i for representatives). */
+static int snap_ring_vertices(const double *xy, size_t n, double tol, uint32_t *rep)
+{
+    size_t nb = 16, i;
+    uint32_t *head, *next;
+    if (!(tol > 0)) {
+        for (i = 0; i < n; i++)
+            rep[i] = (uint32_t)i;
+        return TRS_OK;
+    }
+    while (nb < 2 * n)
+        nb <<= 1;
+    head = trs_mallocarray(nb, sizeof(uint32_t));
+    next = trs_mallocarray(n ? n : 1, sizeof(uint32_t));
+    if (!head || !next) {
+        trs_mfree(head);
+        trs_mfree(next);
+        return TRS_ERR_NOMEM;
+    }
+    memset(head, 0xFF, nb * sizeof(uint32_t));
+#define CELLHASH_(ix, iy) ((size_t)(((uint64_t)(ix) * 0x9E3779B97F4A7C15ull ^ (uint64_t)(iy) * 0xC2B2AE3D27D4EB4Full) >> 20) & (nb - 1))
+    for (i = 0; i < n; i++) {
+        double x = xy[2 * i], y = xy[2 * i + 1];
+        int64_t ix = (int64_t)floor(x / tol), iy = (int64_t)floor(y / tol);
+        uint32_t found = UINT32_MAX;
+        double best = tol * tol;
+        for (int64_t dy = -1; dy <= 1; dy++)
+            for (int64_t dx = -1; dx <= 1; dx++) {
+                size_t h = CELLHASH_(ix + dx, iy + dy);
+                for (uint32_t k = head[h]; k != UINT32_MAX; k = next[k]) {
+                    double ex = xy[2 * (size_t)k] - x, ey = xy[2 * (size_t)k + 1] - y;
+                    double d2 = ex * ex + ey * ey;
+                    if (d2 <= best && (found == UINT32_MAX || d2 < best || k < found)) {
+                        best = d2;
+                        found = k;
+                    }
+                }
+            }
+        if (found != UINT32_MAX) {
+            rep[i] = found;
+        } else {
+            size_t h = CELLHASH_(ix, iy);
+            rep[i] = (uint32_t)i;
+            next[i] = head[h];
+            head[h] = (uint32_t)i;
+        }
+    }
+#undef CELLHASH_
+    trs_mfree(head);
+    trs_mfree(next);
+    return TRS_OK;
+}
+
+static void warn_fids(trs_ctx *ctx, const char *what, const int64_t *fid, const uint8_t *flag,
+                      size_t n)
+{
+    char buf[1024];
+    size_t len = 0, cnt = 0, i;
+    buf[0] = 0;
+    for (i = 0; i < n; i++) {
+        if (!flag[i])
+            continue;
+        if (cnt < 40 && len + 32 < sizeof buf)
+            len += (size_t)snprintf(buf + len, sizeof buf - len, "%s%lld", cnt ? ", " : "",
+                                    (long long)(fid ? fid[i] : (int64_t)i));
+        cnt++;
+    }
+    if (cnt)
+        trs_warn(ctx, "tin: %zu parcel(s) %s: fid %s%s", cnt, what, buf, cnt > 40 ? ", ..." : "");
+}
+
+static int cmp_pair(const void *a, const void *b)
+{
+    const int32_t *x = a, *y = b;
+    if (x[0] != y[0])
+        return (x[0] > y[0]) - (x[0] < y[0]);
+    return (x[1] > y[1]) - (x[1] < y[1]);
+}
+
+int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, trs_progress *prog,
+              tin_mesh **out)
+{
+    cdt cc, *c = &cc;
+    trs_tin_opts opts;
+    double *pts = NULL;
+    uint32_t *order = NULL, *rep = NULL;
+    int32_t *rvert = NULL, *vmap = NULL, *pairs = NULL;
+    uint8_t *pflag = NULL;
+    size_t np = 0, nrv, i, npairs = 0, cappairs = 0;
+    tin_mesh *m = NULL;
+    tagger tg;
+    zgrid zg;
+    int rc = TRS_OK, have_zg = 0;
+    int32_t v1 = -1, v2 = -1, v3 = -1;
+    double t0 = trs_now_seconds(), ext_scale = 0;
+
+    memset(c, 0, sizeof *c);
+    memset(&tg, 0, sizeof tg);
+    memset(&zg, 0, sizeof zg);
+    if (!out)
+        return trs_err(ctx, TRS_ERR_MISUSE, "tin_build: out is NULL");
+    *out = NULL;
+    if (!in)
+        return trs_err(ctx, TRS_ERR_MISUSE, "tin_build: input is NULL");
+    if (opts_in)
+        opts = *opts_in;
+    else
+        tin_opts_defaults(&opts);
+    c->ctx = ctx;
+    c->rng = 0x2545F4914F6CDD1Dull;
+    c->tol = opts.snap_tolerance > 0 ? opts.snap_tolerance : 0;
+    nrv = in->nrings ? in->ring_off[in->nrings] : 0;
+
+    /* ---- gather the elevation points */
+    np = in->npts + 3 * in->ntri_in;
+    if (opts.use_parcel_z && in->ring_z)
+        for (i = 0; i < nrv; i++)
+            np += isfinite(in->ring_z[i]) ? 1 : 0;
+    pts = trs_mallocarray(np ? np : 1, 3 * sizeof(double));
+    order = trs_mallocarray(np ? np : 1, sizeof(uint32_t));
+    if (!pts || !order) {
+        rc = TRS_ERR_NOMEM;
+        goto fail;
+    }
+    {
+        size_t k = 0;
+        for (i = 0; i < in->npts; i++)
+            if (isfinite(in->pts[3 * i]) && isfinite(in->pts[3 * i + 1]) && isfinite(in->pts[3 * i + 2])) {
+                memcpy(pts + 3 * k, in->pts + 3 * i, 3 * sizeof(double));
+                k++;
+            }
+        for (i = 0; i < 3 * in->ntri_in; i++)
+            if (isfinite(in->tri_xyz[3 * i]) && isfinite(in->tri_xyz[3 * i + 1]) &&
+                isfinite(in->tri_xyz[3 * i + 2])) {
+                memcpy(pts + 3 * k, in->tri_xyz + 3 * i, 3 * sizeof(double));
+                k++;
+            }
+        if (opts.use_parcel_z && in->ring_z)
+            for (i = 0; i < nrv; i++)
+                if (isfinite(in->ring_z[i])) {
+                    pts[3 * k] = in->ring_xy[2 * i];
+                    pts[3 * k + 1] = in->ring_xy[2 * i + 1];
+                    pts[3 * k + 2] = in->ring_z[i];
+                    k++;
+                }
+        np = k;
+    }
+    if (np < 3) {
+        rc = trs_err(ctx, TRS_ERR_INPUT, "tin: fewer than three elevation points (%zu)", np);
+        goto fail;
+    }
+    if ((rc = hilbert_order(pts, np, order)))
+        goto fail;
+    if ((rc = reserve_verts(c, 1 + np + nrv + nrv / 8 + 64)) ||
+        (rc = reserve_tris(c, 2 * (np + nrv) + nrv / 4 + 64)))
+        goto fail;
+    new_vertex(c, 0, 0, VK_DEAD); /* the infinite vertex */
+    for (i = 0; i < np; i++) {
+        const double *p = pts + 3 * (size_t)order[i];
+        uint32_t v = new_vertex(c, p[0], p[1], VK_POINT);
+        c->zs[v] = p[2];
+        c->zc[v] = 1;
+        ext_scale = TRS_MAX(ext_scale, TRS_MAX(fabs(p[0]), fabs(p[1])));
+    }
+    trs_mfree(pts);
+    pts = NULL;
+    trs_mfree(order);
+    order = NULL;
+
+    /* ---- initial triangle: the first three non-collinear points */
+    v1 = 1;
+    for (uint32_t v = 2; v < c->nv && v2 < 0; v++)
+        if (c->xy[2 * v] != c->xy[2] || c->xy[2 * v + 1] != c->xy[3])
+            v2 = (int32_t)v;
+    for (uint32_t v = 2; v2 > 0 && v < c->nv && v3 < 0; v++)
+        if (pred_orient2d(PXY(c, v1), PXY(c, v2), PXY(c, v)) != 0)
+            v3 = (int32_t)v;
+    if (v3 < 0) {
+        rc = trs_err(ctx, TRS_ERR_INPUT,
+                     "tin: the elevation points are all collinear (need three non-collinear points)");
+        goto fail;
+    }
+    make_initial(c, v1, v2, v3);
+    {
+        uint32_t npv = c->nv;
+        for (uint32_t v = 2; v < npv; v++) {
+            int32_t dup;
+            if ((int32_t)v == v2 || (int32_t)v == v3)
+                continue;
+            rc = insert_vertex(c, (int32_t)v, &dup, 0);
+            if (rc == TIN_DEGEN)
+                rc = trs_err(ctx, TRS_ERR_INTERNAL, "tin: degenerate point insertion");
+            if (rc)
+                goto fail;
+            if (dup >= 0) {
+                c->zs[dup] += c->zs[v];
+                c->zc[dup]++;
+                c->vk[v] = VK_DEAD;
+            }
+            if ((v & (TIN_PROGRESS_EVERY - 1)) == 0 &&
+                (rc = trs_progress_report(ctx, prog, 0.6 * (double)v / (double)npv, "tin: points")))
+                goto fail;
+        }
+        for (uint32_t v = 1; v < npv; v++)
+            if (c->vk[v] == VK_POINT)
+                c->zs[v] /= (double)c->zc[v];
+    }
+    /* the points-only triangulation, kept for Z */
+    c->znt = c->nt;
+    c->znv = c->nv;
+    c->zlast = c->last;
+    c->ztv = trs_mallocarray(c->nt, 3 * sizeof(int32_t));
+    c->ztn = trs_mallocarray(c->nt, 3 * sizeof(int32_t));
+    if (!c->ztv || !c->ztn) {
+        rc = TRS_ERR_NOMEM;
+        goto fail;
+    }
+    memcpy(c->ztv, c->tv, (size_t)c->nt * 3 * sizeof(int32_t));
+    memcpy(c->ztn, c->tn, (size_t)c->nt * 3 * sizeof(int32_t));
+    {
+        double tp = trs_now_seconds();
+
+        /* ---- ring vertices */
+        rep = trs_mallocarray(nrv ? nrv : 1, sizeof(uint32_t));
+        rvert = trs_mallocarray(nrv ? nrv : 1, sizeof(int32_t));
+        if (!rep || !rvert) {
+            rc = TRS_ERR_NOMEM;
+            goto fail;
+        }
+        if ((rc = snap_ring_vertices(in->ring_xy, nrv, c->tol, rep)))
+            goto fail;
+        for (i = 0; i < nrv; i++) {
+            int32_t dup, v;
+            if (rep[i] != i) {
+                rvert[i] = rvert[rep[i]];
+                continue;
+            }
+            if ((rc = reserve_verts(c, (size_t)c->nv + 1)))
+                goto fail;
+            v = (int32_t)new_vertex(c, in->ring_xy[2 * i], in->ring_xy[2 * i + 1], VK_RING);
+            rc = insert_vertex(c, v, &dup, 0);
+            if (rc == TIN_DEGEN)
+                rc = trs_err(ctx, TRS_ERR_INTERNAL, "tin: degenerate ring vertex insertion");
+            if (rc)
+                goto fail;
+            if (dup >= 0) {
+                c->nv--;
+                rvert[i] = dup;
+            } else {
+                rvert[i] = v;
+            }
+        }
+        if ((rc = trs_progress_report(ctx, prog, 0.65, "tin: constraints")))
+            goto fail;
+
+        /* ---- segments */
+        c->tc = trs_mallocarray(c->capt, 3 * sizeof(int32_t));
+        if (!c->tc) {
+            rc = TRS_ERR_NOMEM;
+            goto fail;
+        }
+        memset(c->tc, 0xFF, (size_t)c->capt * 3 * sizeof(int32_t));
+        for (size_t r = 0; r < in->nrings; r++) {
+            size_t o = in->ring_off[r], n = in->ring_off[r + 1] - o;
+            for (size_t k = 0; k < n; k++) {
+                int32_t a = rvert[o + k], b = rvert[o + (k + 1) % n];
+                if (a == b)
+                    continue;
+                rc = insert_segment(c, a, b, (int32_t)r);
+                if (rc) {
+                    if (rc != TRS_ERR_NOMEM && rc != TRS_ERR_CANCELLED)
+                        trs_err_append(ctx, " (parcel fid %lld)",
+                                       (long long)(in->fid ? in->fid[in->ring_parcel[r]] : (int64_t)in->ring_parcel[r]));
+                    goto fail;
+                }
+            }
+            if ((r & 255) == 0 &&
+                (rc = trs_progress_report(ctx, prog, 0.65 + 0.2 * (double)r / (double)in->nrings,
+                                          "tin: constraints")))
+                goto fail;
+        }
+        c->seconds[1] = trs_now_seconds() - tp;
+        c->seconds[0] = tp - t0;
+    }
+
+    /* ---- refinement */
+    if (opts.max_edge > 0 || opts.min_angle > 0) {
+        double tr = trs_now_seconds();
+        size_t budget = (size_t)TIN_REFINE_PER_VERTEX * c->nv + TIN_REFINE_EXTRA, added = 0;
+        trs_progress sub = prog ? trs_progress_sub(prog, 0.85, 0.9) : (trs_progress){0};
+        rc = refine(c, opts.max_edge, opts.min_angle, budget,
+                    TRS_MAX(ext_scale, 1.0) * TIN_REFINE_MIN_SEG, prog ? &sub : NULL, &added);
+        if (rc)
+            goto fail;
+        c->seconds[2] = trs_now_seconds() - tr;
+    }
+
+    /* ---- Z of the vertices that are not elevation points */
+    {
+        double tz = trs_now_seconds();
+        if (in->ntri_in && (rc = zgrid_build(&zg, in->tri_xyz, in->ntri_in)))
+            goto fail;
+        have_zg = in->ntri_in > 0;
+        for (uint32_t v = 1; v < c->nv; v++) {
+            double z = NAN;
+            int ext = 0;
+            if (c->vk[v] == VK_DEAD || c->vk[v] == VK_POINT)
+                continue;
+            if (in->zfunc) {
+                z = in->zfunc(in->zuser, c->xy[2 * v], c->xy[2 * v + 1]);
+                if (!isfinite(z))
+                    ext = 1;
+            }
+            if (!isfinite(z) && have_zg) {
+                z = zgrid_z(&zg, c->xy[2 * v], c->xy[2 * v + 1]);
+                if (!isfinite(z))
+                    ext = 1;
+            }
+            if (!isfinite(z)) {
+                int e2 = 0;
+                z = z_points(c, PXY(c, v), &e2);
+                ext |= e2;
+            }
+            c->zs[v] = z;
+            c->vext[v] = (uint8_t)ext;
+        }
+
+        /* ---- tags */
+        if ((rc = tag_regions(c, in->ring_parcel, &tg)))
+            goto fail;
+
+        /* ---- the mesh */
+        m = trs_calloc(1, sizeof *m);
+        vmap = trs_mallocarray(c->nv, sizeof(int32_t));
+        if (!m || !vmap) {
+            rc = TRS_ERR_NOMEM;
+            goto fail;
+        }
+        m->nparcels = in->nparcels;
+        for (uint32_t v = 0; v < c->nv; v++)
+            vmap[v] = (v == 0 || c->vk[v] == VK_DEAD) ? -1 : (int32_t)m->nv++;
+        for (uint32_t t = 0; t < c->nt; t++)
+            if (!is_ghost(c->tv, (int32_t)t))
+                m->nt++;
+        m->xyz = trs_mallocarray(m->nv ? m->nv : 1, 3 * sizeof(double));
+        m->tri = trs_mallocarray(m->nt ? m->nt : 1, 3 * sizeof(int32_t));
+        m->tri_parcel = trs_mallocarray(m->nt ? m->nt : 1, sizeof(int32_t));
+        m->parcel_tri_start = trs_calloc(in->nparcels + 2, sizeof(size_t));
+        pflag = trs_calloc(in->nparcels ? in->nparcels : 1, 1);
+        if (!m->xyz || !m->tri || !m->tri_parcel || !m->parcel_tri_start || !pflag) {
+            rc = TRS_ERR_NOMEM;
+            goto fail;
+        }
+        for (uint32_t v = 1; v < c->nv; v++)
+            if (vmap[v] >= 0) {
+                double *o = m->xyz + 3 * (size_t)vmap[v];
+                o[0] = c->xy[2 * v];
+                o[1] = c->xy[2 * v + 1];
+                o[2] = c->zs[v];
+            }
+        /* counting sort of the triangles by tag; outside (-1) last */
+        {
+            size_t *cnt = m->parcel_tri_start, np1 = in->nparcels;
+            for (uint32_t t = 0; t < c->nt; t++) {
+                int32_t r, tag;
+                if (is_ghost(c->tv, (int32_t)t))
+                    continue;
+                r = tg.region[t];
+                tag = (r >= 0 && tg.cov_len[r]) ? tg.pool[tg.cov_off[r]] : -1;
+                cnt[(tag < 0 ? np1 : (size_t)tag) + 1]++;
+            }
+            for (size_t p = 0; p <= np1; p++)
+                cnt[p + 1] += cnt[p];
+            /* cnt[p] is now the start of p; fill using a moving cursor */
+            {
+                size_t *cur = trs_mallocarray(np1 + 1, sizeof(size_t));
+                if (!cur) {
+                    rc = TRS_ERR_NOMEM;
+                    goto fail;
+                }
+                memcpy(cur, cnt, (np1 + 1) * sizeof(size_t));
+                for (uint32_t t = 0; t < c->nt; t++) {
+                    int32_t r, tag;
+                    size_t slot;
+                    if (is_ghost(c->tv, (int32_t)t))
+                        continue;
+                    r = tg.region[t];
+                    tag = (r >= 0 && tg.cov_len[r]) ? tg.pool[tg.cov_off[r]] : -1;
+                    slot = cur[tag < 0 ? np1 : (size_t)tag]++;
+                    m->tri[3 * slot] = vmap[c->tv[3 * (size_t)t]];
+                    m->tri[3 * slot + 1] = vmap[c->tv[3 * (size_t)t + 1]];
+                    m->tri[3 * slot + 2] = vmap[c->tv[3 * (size_t)t + 2]];
+                    m->tri_parcel[slot] = tag;
+                }
+                trs_mfree(cur);
+            }
+        }
+        /* ---- warnings: overlaps and extrapolation */
+        for (size_t r = 0; r < tg.nreg; r++) {
+            const int32_t *cv = tg.pool + tg.cov_off[r];
+            for (uint32_t k = 1; k < tg.cov_len[r]; k++) {
+                if (grow_arr((void **)&pairs, &cappairs, 2 * (npairs + 1), sizeof(int32_t))) {
+                    rc = TRS_ERR_NOMEM;
+                    goto fail;
+                }
+                pairs[2 * npairs] = cv[0];
+                pairs[2 * npairs + 1] = cv[k];
+                npairs++;
+            }
+        }
+        if (npairs) {
+            char buf[1024];
+            size_t len = 0, nu = 0;
+            qsort(pairs, npairs, 2 * sizeof(int32_t), cmp_pair);
+            for (i = 0; i < npairs; i++) {
+                if (i && pairs[2 * i] == pairs[2 * i - 2] && pairs[2 * i + 1] == pairs[2 * i - 1])
+                    continue;
+                if (nu < 30 && len + 48 < sizeof buf)
+                    len += (size_t)snprintf(buf + len, sizeof buf - len, "%s(%lld, %lld)", nu ? ", " : "",
+                                            (long long)(in->fid ? in->fid[pairs[2 * i]] : pairs[2 * i]),
+                                            (long long)(in->fid ? in->fid[pairs[2 * i + 1]] : pairs[2 * i + 1]));
+                nu++;
+            }
+            trs_warn(ctx, "tin: %zu pair(s) of overlapping parcels; each overlap goes to the first "
+                          "parcel of the pair (fids): %s%s", nu, buf, nu > 30 ? ", ..." : "");
+        }
+        for (size_t r = 0; r < in->nrings; r++)
+            for (size_t k = in->ring_off[r]; k < in->ring_off[r + 1]; k++)
+                if (c->vext[rvert[k]])
+                    pflag[in->ring_parcel[r]] = 1;
+        warn_fids(ctx,
+                  in->zfunc || in->ntri_in ? "lie partly outside the elevation data (Z extrapolated from the nearest data)"
+                                           : "lie partly outside the elevation points' hull (Z extrapolated from the nearest hull edge)",
+                  in->fid, pflag, in->nparcels);
+        c->seconds[3] = trs_now_seconds() - tz;
+        memcpy(m->seconds, c->seconds, sizeof m->seconds);
+        m->nv_points = 0;
+        for (uint32_t v = 1; v < c->nv; v++)
+            if (c->vk[v] == VK_POINT)
+                m->nv_points++;
+    }
+    if ((rc = trs_progress_report(ctx, prog, 1.0, "tin")))
+        goto fail;
+    *out = m;
+    m = NULL;
+fail:
+    if (rc == TRS_ERR_NOMEM)
+        trs_err(ctx, TRS_ERR_NOMEM, "tin: out of memory");
+    tin_mesh_destroy(m);
+    trs_mfree(pts);
+    trs_mfree(order);
+    trs_mfree(rep);
+    trs_mfree(rvert);
+    trs_mfree(vmap);
+    trs_mfree(pairs);
+    trs_mfree(pflag);
+    tagger_free(&tg);
+    zgrid_free(&zg);
+    cdt_free(c);
+    return rc;
+}
 
 void tin_mesh_destroy(tin_mesh *m)
 {

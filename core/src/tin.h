@@ -1,5 +1,28 @@
 /* tin.h - constrained Delaunay TIN with parcel tags (tin.c).
- * Plain arrays only; no GDAL.  GPL-2.0-or-later. */
+ * Plain arrays only; no GDAL.  GPL-2.0-or-later.
+ *
+ * Rules (documented for users in terrascene.h, trs_scene_build_tin):
+ *  - Elevation points with the same (x, y) become one vertex whose Z is the
+ *    mean of their Z values.
+ *  - Every parcel ring segment is an edge or a chain of edges.  Ring
+ *    vertices closer than snap_tolerance to an earlier ring vertex become
+ *    that vertex; a ring vertex closer than snap_tolerance to another ring's
+ *    segment splits that segment; crossing segments are split at their
+ *    intersection; an elevation point exactly on a segment splits it
+ *    (elevation points are never moved).
+ *  - Z of vertices that are not elevation points: zfunc (DEM) when given and
+ *    finite there; else the input TIN triangle containing it; else linear
+ *    interpolation in the Delaunay triangulation of the elevation points
+ *    alone; outside that triangulation's convex hull the Z of the nearest
+ *    point of the hull boundary ("extrapolated from the nearest data";
+ *    the parcels concerned are listed in a warning).
+ *  - Tags: a triangle belongs to a parcel when it lies inside the parcel
+ *    (outer rings minus holes, by ring parity).  Where parcels overlap, the
+ *    parcel that comes first in input order gets the triangle, and one
+ *    warning lists the (first, other) fid pairs.  Land no parcel covers
+ *    (gaps, slivers, around the parcels) is "outside" (-1).
+ *  - The mesh covers the convex hull of the elevation points and the parcel
+ *    vertices. */
 #ifndef TRS_TIN_H
 #define TRS_TIN_H
 
@@ -38,9 +61,19 @@ typedef struct tin_mesh {
     int32_t *tri;             /* 3 per triangle */
     int32_t *tri_parcel;      /* parcel index, -1 outside */
     size_t nparcels;
-    size_t *parcel_tri_start; /* nparcels + 1 */
+    size_t *parcel_tri_start; /* nparcels + 1 (+1 spare: the end of "outside") */
+    /* statistics (added by the TIN module) */
+    size_t nv_points;         /* vertices that are elevation points */
+    double seconds[4];        /* wall time: points, constraints, refinement, Z+tags+mesh */
 } tin_mesh;
 
+/** Fill the defaults of trs_tin_opts (snap 0.01 m, no refinement). */
+void tin_opts_defaults(trs_tin_opts *o);
+
+/** Build the constrained TIN.  opts NULL = defaults.  prog may be NULL.
+ *  Returns TRS_OK, TRS_ERR_INPUT (fewer than three non-collinear points),
+ *  TRS_ERR_NUMERIC, TRS_ERR_INTERNAL, TRS_ERR_NOMEM, TRS_ERR_CANCELLED;
+ *  on failure *out = NULL and nothing leaks. */
 int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts,
               trs_progress *prog, tin_mesh **out);
 void tin_mesh_destroy(tin_mesh *m);

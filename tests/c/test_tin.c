@@ -1,0 +1,659 @@
+/* test_tin.c - constrained TIN: invariants on random and adversarial inputs.
+ *
+ * The checks are independent of tin.c's own bookkeeping: they recompute
+ * everything from the output arrays (edge maps, exact orientation /
+ * in-circle, shoelace areas of the input polygons, brute-force point
+ * location for interpolated Z).  GPL-2.0-or-later. */
+#include "tcheck.h"
+#include "tin.h"
+#include "predicates.h"
+
+#include <stdint.h>
+#include <stdlib.h>
+
+/* ---- input builder ----------------------------------------------------------- */
+
+typedef struct inb {
+    double *pts;
+    size_t npts, cappts;
+    size_t *ring_off;
+    double *ring_xy;
+    int32_t *ring_parcel, *ring_part;
+    uint8_t *ring_hole;
+    size_t nrings, nrv, caprings, caprv;
+    size_t nparcels;
+    int64_t fid[4096];
+} inb;
+
+static uint64_t rs = 88172645463325252ull;
+static double urand(void)
+{
+    rs ^= rs << 13;
+    rs ^= rs >> 7;
+    rs ^= rs << 17;
+    return (double)(rs >> 11) * (1.0 / 9007199254740992.0);
+}
+
+static void inb_point(inb *b, double x, double y, double z)
+{
+    if (b->npts == b->cappts) {
+        b->cappts = b->cappts ? 2 * b->cappts : 1024;
+        b->pts = realloc(b->pts, b->cappts * 3 * sizeof(double));
+    }
+    b->pts[3 * b->npts] = x;
+    b->pts[3 * b->npts + 1] = y;
+    b->pts[3 * b->npts + 2] = z;
+    b->npts++;
+}
+
+/* add ring (n vertices, not closed) to parcel p (p == nparcels: new parcel) */
+static void inb_ring(inb *b, size_t p, const double *xy, size_t n, int hole)
+{
+    if (p >= b->nparcels) {
+        b->fid[b->nparcels] = 1000 + (int64_t)b->nparcels;
+        b->nparcels = p + 1;
+    }
+    if (b->nrings + 2 > b->caprings) {
+        b->caprings = b->caprings ? 2 * b->caprings : 64;
+        b->ring_off = realloc(b->ring_off, (b->caprings + 1) * sizeof(size_t));
+        b->ring_parcel = realloc(b->ring_parcel, b->caprings * sizeof(int32_t));
+        b->ring_part = realloc(b->ring_part, b->caprings * sizeof(int32_t));
+        b->ring_hole = realloc(b->ring_hole, b->caprings);
+    }
+    while (b->nrv + n > b->caprv) {
+        b->caprv = b->caprv ? 2 * b->caprv : 1024;
+        b->ring_xy = realloc(b->ring_xy, b->caprv * 2 * sizeof(double));
+    }
+    b->ring_off[b->nrings] = b->nrv;
+    memcpy(b->ring_xy + 2 * b->nrv, xy, n * 2 * sizeof(double));
+    b->nrv += n;
+    b->ring_parcel[b->nrings] = (int32_t)p;
+    b->ring_part[b->nrings] = 0;
+    b->ring_hole[b->nrings] = (uint8_t)hole;
+    b->nrings++;
+    b->ring_off[b->nrings] = b->nrv;
+}
+
+static void inb_rect(inb *b, size_t p, double x0, double y0, double x1, double y1, int hole)
+{
+    double r[8] = {x0, y0, x1, y0, x1, y1, x0, y1};
+    inb_ring(b, p, r, 4, hole);
+}
+
+static tin_input inb_input(const inb *b)
+{
+    tin_input in;
+    memset(&in, 0, sizeof in);
+    in.pts = b->pts;
+    in.npts = b->npts;
+    in.nrings = b->nrings;
+    in.ring_off = b->ring_off;
+    in.ring_xy = b->ring_xy;
+    in.ring_parcel = b->ring_parcel;
+    in.ring_part = b->ring_part;
+    in.ring_hole = b->ring_hole;
+    in.nparcels = b->nparcels;
+    in.fid = b->fid;
+    return in;
+}
+
+static void inb_free(inb *b)
+{
+    free(b->pts);
+    free(b->ring_off);
+    free(b->ring_xy);
+    free(b->ring_parcel);
+    free(b->ring_part);
+    free(b->ring_hole);
+    memset(b, 0, sizeof *b);
+}
+
+/* ---- edge map (open addressing) -------------------------------------------------- */
+
+typedef struct emap {
+    size_t cap;
+    uint64_t *key; /* (min << 32 | max) + 1, 0 empty */
+    int32_t *t[2]; /* triangles using the edge */
+    int32_t *dir;  /* +1 for the first use a<b */
+    int *cnt;
+} emap;
+
+static uint64_t ekey(int32_t a, int32_t b)
+{
+    uint32_t lo = (uint32_t)(a < b ? a : b), hi = (uint32_t)(a < b ? b : a);
+    return (((uint64_t)lo << 32) | hi) + 1;
+}
+
+static size_t emap_find(const emap *m, uint64_t k)
+{
+    size_t h = (size_t)((k * 0x9E3779B97F4A7C15ull) >> 17) & (m->cap - 1);
+    while (m->key[h] && m->key[h] != k)
+        h = (h + 1) & (m->cap - 1);
+    return h;
+}
+
+static void emap_build(emap *m, const tin_mesh *t)
+{
+    m->cap = 16;
+    while (m->cap < 4 * t->nt + 16)
+        m->cap <<= 1;
+    m->key = calloc(m->cap, sizeof(uint64_t));
+    m->t[0] = calloc(m->cap, sizeof(int32_t));
+    m->t[1] = calloc(m->cap, sizeof(int32_t));
+    m->cnt = calloc(m->cap, sizeof(int));
+    m->dir = calloc(m->cap, sizeof(int32_t));
+    for (size_t i = 0; i < t->nt; i++)
+        for (int e = 0; e < 3; e++) {
+            int32_t a = t->tri[3 * i + e], b = t->tri[3 * i + (e + 1) % 3];
+            uint64_t k = ekey(a, b);
+            size_t h = emap_find(m, k);
+            if (!m->key[h])
+                m->key[h] = k;
+            if (m->cnt[h] < 2)
+                m->t[m->cnt[h]][h] = (int32_t)i;
+            m->dir[h] += a < b ? 1 : -1;
+            m->cnt[h]++;
+        }
+}
+
+static void emap_free(emap *m)
+{
+    free(m->key);
+    free(m->t[0]);
+    free(m->t[1]);
+    free(m->cnt);
+    free(m->dir);
+}
+
+/* ---- checks ---------------------------------------------------------------------- */
+
+static double tri_area(const double *a, const double *b, const double *c)
+{
+    return 0.5 * ((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]));
+}
+
+static double ring_area(const double *xy, size_t n)
+{
+    /* shoelace relative to the first vertex (exact differences at UTM scale) */
+    double s = 0;
+    for (size_t i = 1; i + 1 < n; i++)
+        s += (xy[2 * i] - xy[0]) * (xy[2 * i + 3] - xy[1]) - (xy[2 * i + 1] - xy[1]) * (xy[2 * i + 2] - xy[0]);
+    return 0.5 * s;
+}
+
+static int cmp_d(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+typedef struct vsort {
+    double x, y;
+    int32_t i;
+} vsort;
+
+static int cmp_vs(const void *a, const void *b)
+{
+    const vsort *p = a, *q = b;
+    if (p->x != q->x)
+        return (p->x > q->x) - (p->x < q->x);
+    if (p->y != q->y)
+        return (p->y > q->y) - (p->y < q->y);
+    return 0;
+}
+
+/* find vertex by exact coordinates (binary search in sorted list) */
+static int32_t vfind(const vsort *vs, size_t n, double x, double y)
+{
+    size_t lo = 0, hi = n;
+    while (lo < hi) {
+        size_t mid = (lo + hi) / 2;
+        if (vs[mid].x < x || (vs[mid].x == x && vs[mid].y < y))
+            lo = mid + 1;
+        else
+            hi = mid;
+    }
+    if (lo < n && vs[lo].x == x && vs[lo].y == y)
+        return vs[lo].i;
+    return -1;
+}
+
+typedef struct checkopt {
+    int exact_rings;     /* rings are clean: check area 1e-9, Euler, constraints */
+    int check_z;         /* compare Z of non-point vertices with the points-only mesh */
+    const tin_mesh *zref; /* the points-only mesh */
+    double area_rel;
+} checkopt;
+
+static int on_seg_param(const double *a, const double *b, const double *p, double *s)
+{
+    double d[2] = {b[0] - a[0], b[1] - a[1]};
+    double l2 = d[0] * d[0] + d[1] * d[1], t;
+    if (pred_orient2d(a, b, p) != 0)
+        return 0;
+    t = ((p[0] - a[0]) * d[0] + (p[1] - a[1]) * d[1]) / l2;
+    if (t <= 0 || t >= 1)
+        return 0;
+    *s = t;
+    return 1;
+}
+
+/* all invariants; returns the number of failures */
+static void check_mesh(const tin_input *in, const tin_mesh *t, const checkopt *co)
+{
+    emap em;
+    vsort *vs;
+    size_t nbound = 0, bad_orient = 0, bad_manifold = 0, bad_delaunay = 0, i;
+    uint8_t *cons_edge;
+    double *pxy = NULL;
+
+    CHECK(t->nv > 0 && t->nt > 0);
+    CHECK_EQ_INT(t->parcel_tri_start[0], 0);
+    for (size_t p = 0; p < t->nparcels; p++) {
+        CHECK(t->parcel_tri_start[p] <= t->parcel_tri_start[p + 1]);
+        for (size_t k = t->parcel_tri_start[p]; k < t->parcel_tri_start[p + 1]; k++)
+            if (t->tri_parcel[k] != (int32_t)p) {
+                CHECK_MSG(0, "triangle %zu in range of parcel %zu has tag %d", k, p, t->tri_parcel[k]);
+                break;
+            }
+    }
+    for (size_t k = t->parcel_tri_start[t->nparcels]; k < t->nt; k++)
+        if (t->tri_parcel[k] != -1) {
+            CHECK_MSG(0, "outside range triangle %zu has tag %d", k, t->tri_parcel[k]);
+            break;
+        }
+    /* CCW, non-degenerate */
+    for (i = 0; i < t->nt; i++) {
+        const int32_t *v = t->tri + 3 * i;
+        if (v[0] < 0 || v[1] < 0 || v[2] < 0 || (size_t)v[0] >= t->nv || (size_t)v[1] >= t->nv ||
+            (size_t)v[2] >= t->nv) {
+            bad_orient++;
+            continue;
+        }
+        if (pred_orient2d(t->xyz + 3 * v[0], t->xyz + 3 * v[1], t->xyz + 3 * v[2]) <= 0)
+            bad_orient++;
+    }
+    CHECK_MSG(bad_orient == 0, "%zu triangles not CCW / degenerate", bad_orient);
+    /* edges: each used by 1 or 2 triangles, opposite directions when 2 */
+    emap_build(&em, t);
+    for (i = 0; i < em.cap; i++) {
+        if (!em.key[i])
+            continue;
+        if (em.cnt[i] > 2 || (em.cnt[i] == 2 && em.dir[i] != 0))
+            bad_manifold++;
+        if (em.cnt[i] == 1)
+            nbound++;
+    }
+    CHECK_MSG(bad_manifold == 0, "%zu non-manifold / inconsistently oriented edges", bad_manifold);
+    /* Euler of the whole mesh: a disk (V - E + F = 1) => no overlaps, one boundary */
+    {
+        size_t ne = 0;
+        for (i = 0; i < em.cap; i++)
+            ne += em.key[i] != 0;
+        CHECK_EQ_INT((long long)t->nv - (long long)ne + (long long)t->nt, 1);
+    }
+    /* vertices unique */
+    vs = malloc(t->nv * sizeof *vs);
+    for (i = 0; i < t->nv; i++) {
+        vs[i].x = t->xyz[3 * i];
+        vs[i].y = t->xyz[3 * i + 1];
+        vs[i].i = (int32_t)i;
+    }
+    qsort(vs, t->nv, sizeof *vs, cmp_vs);
+    {
+        size_t dups = 0;
+        for (i = 1; i < t->nv; i++)
+            dups += vs[i].x == vs[i - 1].x && vs[i].y == vs[i - 1].y;
+        CHECK_MSG(dups == 0, "%zu duplicate vertex coordinates", dups);
+    }
+    /* every elevation point is a vertex */
+    {
+        size_t miss = 0;
+        for (i = 0; i < in->npts; i++)
+            if (vfind(vs, t->nv, in->pts[3 * i], in->pts[3 * i + 1]) < 0)
+                miss++;
+        CHECK_MSG(miss == 0, "%zu elevation points are not vertices", miss);
+    }
+    /* constraints: every ring segment is a chain of mesh edges */
+    cons_edge = calloc(em.cap, 1);
+    if (co->exact_rings) {
+        size_t missing = 0;
+        double *par = malloc((t->nv + 2) * sizeof(double));
+        int32_t *pid = malloc((t->nv + 2) * sizeof(int32_t));
+        for (size_t r = 0; r < in->nrings; r++) {
+            size_t o = in->ring_off[r], n = in->ring_off[r + 1] - o;
+            for (size_t k = 0; k < n; k++) {
+                const double *a = in->ring_xy + 2 * (o + k), *b = in->ring_xy + 2 * (o + (k + 1) % n);
+                double xmin = fmin(a[0], b[0]), xmax = fmax(a[0], b[0]);
+                double ymin = fmin(a[1], b[1]), ymax = fmax(a[1], b[1]);
+                size_t np = 0;
+                int32_t va = vfind(vs, t->nv, a[0], a[1]), vb = vfind(vs, t->nv, b[0], b[1]);
+                if (va < 0 || vb < 0) {
+                    if (missing < 3)
+                        fprintf(stderr, "ring %zu vertex missing (%.17g %.17g) %d %d\n", r, a[0], a[1], va, vb);
+                    missing++;
+                    continue;
+                }
+                /* vertices on the open segment: scan the x-range of the sorted list */
+                {
+                    size_t lo = 0, hi = t->nv;
+                    while (lo < hi) {
+                        size_t mid = (lo + hi) / 2;
+                        if (vs[mid].x < xmin)
+                            lo = mid + 1;
+                        else
+                            hi = mid;
+                    }
+                    for (size_t q = lo; q < t->nv && vs[q].x <= xmax; q++) {
+                        double s, p[2] = {vs[q].x, vs[q].y};
+                        if (p[1] < ymin || p[1] > ymax)
+                            continue;
+                        if (on_seg_param(a, b, p, &s)) {
+                            par[np] = s;
+                            pid[np] = vs[q].i;
+                            np++;
+                        }
+                    }
+                }
+                /* sort by parameter (insertion sort, few) */
+                for (size_t x = 1; x < np; x++)
+                    for (size_t y = x; y > 0 && par[y - 1] > par[y]; y--) {
+                        double td = par[y];
+                        int32_t ti = pid[y];
+                        par[y] = par[y - 1], pid[y] = pid[y - 1];
+                        par[y - 1] = td, pid[y - 1] = ti;
+                    }
+                {
+                    int32_t prev = va;
+                    for (size_t x = 0; x <= np; x++) {
+                        int32_t cur = x < np ? pid[x] : vb;
+                        size_t h = emap_find(&em, ekey(prev, cur));
+                        if (!em.key[h]) {
+                            if (missing < 3)
+                                fprintf(stderr, "missing ring %zu seg %zu piece %zu/%zu: %d-%d (%.17g,%.17g)-(%.17g,%.17g)\n", r, k, x, np, prev, cur,
+                                        t->xyz[3*prev], t->xyz[3*prev+1], t->xyz[3*cur], t->xyz[3*cur+1]);
+                            missing++;
+                        }
+                        else
+                            cons_edge[h] = 1;
+                        prev = cur;
+                    }
+                }
+            }
+        }
+        CHECK_MSG(missing == 0, "%zu constraint pieces missing", missing);
+        free(par);
+        free(pid);
+    }
+    /* empty circle on every interior non-constraint edge */
+    if (co->exact_rings) {
+        for (i = 0; i < em.cap; i++) {
+            int32_t t1, t2, a, b, o2 = -1;
+            if (!em.key[i] || em.cnt[i] != 2 || cons_edge[i])
+                continue;
+            t1 = em.t[0][i];
+            t2 = em.t[1][i];
+            a = (int32_t)((em.key[i] - 1) >> 32);
+            b = (int32_t)((em.key[i] - 1) & 0xFFFFFFFFu);
+            for (int e = 0; e < 3; e++) {
+                int32_t v = t->tri[3 * t2 + e];
+                if (v != a && v != b)
+                    o2 = v;
+            }
+            if (pred_incircle(t->xyz + 3 * t->tri[3 * t1], t->xyz + 3 * t->tri[3 * t1 + 1],
+                              t->xyz + 3 * t->tri[3 * t1 + 2], t->xyz + 3 * o2) > 0)
+                bad_delaunay++;
+        }
+        CHECK_MSG(bad_delaunay == 0, "%zu non-constraint edges fail the empty-circle test", bad_delaunay);
+    }
+    /* per-parcel area and Euler characteristic */
+    if (co->exact_rings) {
+        for (size_t p = 0; p < in->nparcels; p++) {
+            double want = 0, got = 0;
+            long holes = 0, parts = 0;
+            for (size_t r = 0; r < in->nrings; r++) {
+                if (in->ring_parcel[r] != (int32_t)p)
+                    continue;
+                double a = fabs(ring_area(in->ring_xy + 2 * in->ring_off[r], in->ring_off[r + 1] - in->ring_off[r]));
+                want += in->ring_hole[r] ? -a : a;
+                holes += in->ring_hole[r];
+                parts += !in->ring_hole[r];
+            }
+            for (size_t k = t->parcel_tri_start[p]; k < t->parcel_tri_start[p + 1]; k++) {
+                const int32_t *v = t->tri + 3 * k;
+                got += tri_area(t->xyz + 3 * v[0], t->xyz + 3 * v[1], t->xyz + 3 * v[2]);
+            }
+            CHECK_MSG(fabs(got - want) <= co->area_rel * fabs(want), "parcel %zu area %.15g want %.15g", p, got, want);
+            {
+                /* V - E + F of the submesh */
+                emap sm;
+                tin_mesh sub = *t;
+                size_t ne = 0, nvv = 0;
+                uint8_t *used = calloc(t->nv, 1);
+                sub.nt = t->parcel_tri_start[p + 1] - t->parcel_tri_start[p];
+                sub.tri = t->tri + 3 * t->parcel_tri_start[p];
+                emap_build(&sm, &sub);
+                for (i = 0; i < sm.cap; i++)
+                    ne += sm.key[i] != 0;
+                for (i = 0; i < 3 * sub.nt; i++)
+                    if (!used[sub.tri[i]])
+                        used[sub.tri[i]] = 1, nvv++;
+                CHECK_MSG((long)nvv - (long)ne + (long)sub.nt == parts - holes,
+                          "parcel %zu Euler %ld want %ld", p, (long)nvv - (long)ne + (long)sub.nt, parts - holes);
+                emap_free(&sm);
+                free(used);
+            }
+        }
+    }
+    /* Z: non-point vertices = linear interpolation in the points-only mesh */
+    if (co->check_z && co->zref) {
+        const tin_mesh *z = co->zref;
+        size_t bad = 0, checked = 0;
+        vsort *pv = malloc(in->npts * sizeof *pv);
+        size_t npv = in->npts;
+        for (i = 0; i < npv; i++)
+            pv[i].x = in->pts[3 * i], pv[i].y = in->pts[3 * i + 1], pv[i].i = 0;
+        qsort(pv, npv, sizeof *pv, cmp_vs);
+        for (i = 0; i < t->nv && checked < 400; i++) {
+            const double *p = t->xyz + 3 * i;
+            if (vfind(pv, npv, p[0], p[1]) >= 0)
+                continue; /* an elevation point */
+            for (size_t k = 0; k < z->nt; k++) {
+                const double *a = z->xyz + 3 * z->tri[3 * k], *b = z->xyz + 3 * z->tri[3 * k + 1],
+                             *c = z->xyz + 3 * z->tri[3 * k + 2];
+                if (pred_orient2d(a, b, p) >= 0 && pred_orient2d(b, c, p) >= 0 && pred_orient2d(c, a, p) >= 0) {
+                    double det = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+                    double l1 = ((p[0] - a[0]) * (c[1] - a[1]) - (p[1] - a[1]) * (c[0] - a[0])) / det;
+                    double l2 = ((b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0])) / det;
+                    double zz = a[2] + l1 * (b[2] - a[2]) + l2 * (c[2] - a[2]);
+                    if (fabs(zz - p[2]) > 1e-9 * (1 + fabs(zz)))
+                        bad++;
+                    checked++;
+                    break;
+                }
+            }
+        }
+        CHECK_MSG(bad == 0, "%zu of %zu interpolated Z values differ", bad, checked);
+        free(pv);
+    }
+    free(pxy);
+    free(cons_edge);
+    free(vs);
+    emap_free(&em);
+    (void)cmp_d;
+    (void)nbound;
+}
+
+/* ---- scenarios ---------------------------------------------------------------- */
+
+static double zfun(double x, double y) { return 10 + 0.01 * x - 0.02 * y + 5 * sin(x * 0.01) * cos(y * 0.013); }
+
+/* rows x cols adjacent square parcels over [x0, x0+w] x [y0, y0+h]; every
+ * 7th parcel has a hole filled by another parcel */
+static void grid_parcels(inb *b, double x0, double y0, double w, double h, int rows, int cols)
+{
+    double dx = w / cols, dy = h / rows;
+    for (int r = 0; r < rows; r++)
+        for (int c = 0; c < cols; c++) {
+            size_t p = b->nparcels;
+            /* outer ring with an extra vertex mid-edge on the bottom side
+             * (T-junction free: the neighbour below gets the same vertex) */
+            double xa = x0 + c * dx, xb = x0 + (c + 1) * dx, ya = y0 + r * dy, yb = y0 + (r + 1) * dy;
+            double ring[12] = {xa, ya, 0.5 * (xa + xb), ya, xb, ya, xb, yb, 0.5 * (xa + xb), yb, xa, yb};
+            inb_ring(b, p, ring, 6, 0);
+            if ((r * cols + c) % 7 == 3) {
+                double hx0 = xa + 0.3 * dx, hx1 = xa + 0.6 * dx, hy0 = ya + 0.25 * dy, hy1 = ya + 0.7 * dy;
+                double hole[8] = {hx0, hy0, hx0, hy1, hx1, hy1, hx1, hy0}; /* CW */
+                inb_ring(b, p, hole, 4, 1);
+                inb_rect(b, b->nparcels, hx0, hy0, hx1, hy1, 0);
+            }
+        }
+}
+
+static tin_mesh *build(const tin_input *in, const trs_tin_opts *o, trs_ctx *ctx)
+{
+    tin_mesh *m = NULL;
+    int rc = tin_build(ctx, in, o, NULL, &m);
+    CHECK_MSG(rc == TRS_OK, "tin_build rc %d: %s", rc, trs_ctx_errmsg(ctx));
+    return m;
+}
+
+static void run_scenario(inb *b, int check_z, double area_rel)
+{
+    trs_ctx *ctx;
+    tin_input in = inb_input(b), pin = in;
+    tin_mesh *m, *z = NULL;
+    checkopt co = {1, check_z, NULL, area_rel};
+    trs_ctx_create(&ctx);
+    m = build(&in, NULL, ctx);
+    if (check_z) {
+        pin.nrings = 0;
+        pin.nparcels = 0;
+        z = build(&pin, NULL, ctx);
+        co.zref = z;
+    }
+    if (m)
+        check_mesh(&in, m, &co);
+    tin_mesh_destroy(m);
+    tin_mesh_destroy(z);
+    trs_ctx_destroy(ctx);
+}
+
+TEST(tin_random_points_grid_parcels)
+{
+    inb b = {0};
+    for (int i = 0; i < 3000; i++) {
+        double x = urand() * 1000, y = urand() * 1000;
+        inb_point(&b, x, y, zfun(x, y));
+    }
+    grid_parcels(&b, 100, 120, 800, 700, 6, 7);
+    run_scenario(&b, 1, 1e-9);
+    inb_free(&b);
+}
+
+TEST(tin_utm_offsets)
+{
+    inb b = {0};
+    double X = 4.0e5, Y = 3.6e6;
+    for (int i = 0; i < 3000; i++) {
+        double x = urand() * 1000, y = urand() * 1000;
+        inb_point(&b, X + x, Y + y, zfun(x, y));
+    }
+    grid_parcels(&b, X + 100, Y + 120, 800, 700, 5, 6);
+    run_scenario(&b, 1, 1e-9);
+    inb_free(&b);
+}
+
+TEST(tin_grid_points_cocircular)
+{
+    inb b = {0};
+    for (int i = 0; i <= 40; i++)
+        for (int j = 0; j <= 40; j++)
+            inb_point(&b, i * 25.0, j * 25.0, zfun(i * 25.0, j * 25.0));
+    /* parcels on grid lines (constraints through points) and off them */
+    grid_parcels(&b, 100, 100, 800, 800, 4, 4);
+    grid_parcels(&b, 0, 0, 0, 0, 0, 0);
+    run_scenario(&b, 1, 1e-9);
+    inb_free(&b);
+}
+
+TEST(tin_clusters_collinear_duplicates)
+{
+    inb b = {0};
+    for (int k = 0; k < 8; k++) {
+        double cx = urand() * 1000, cy = urand() * 1000;
+        for (int i = 0; i < 200; i++) {
+            double x = cx + (urand() - 0.5) * 1e-3, y = cy + (urand() - 0.5) * 1e-3;
+            inb_point(&b, x, y, zfun(x, y));
+        }
+    }
+    for (int i = 0; i < 500; i++) /* collinear runs */
+        inb_point(&b, 2.0 * i, 0.5 * 2.0 * i + 3, 1.0), inb_point(&b, 500.0, 1.7 * i, 2.0);
+    for (int i = 0; i < 300; i++) { /* duplicates with different Z */
+        double x = urand() * 1000, y = urand() * 1000;
+        inb_point(&b, x, y, 1.0);
+        inb_point(&b, x, y, 3.0);
+    }
+    inb_point(&b, 0, 0, 0), inb_point(&b, 1000, 0, 0), inb_point(&b, 1000, 1000, 0), inb_point(&b, 0, 1000, 0);
+    grid_parcels(&b, 50, 60, 900, 870, 5, 5);
+    run_scenario(&b, 0, 1e-9);
+    inb_free(&b);
+}
+
+TEST(tin_duplicate_points_mean_z)
+{
+    inb b = {0};
+    trs_ctx *ctx;
+    tin_input in;
+    tin_mesh *m;
+    inb_point(&b, 0, 0, 0);
+    inb_point(&b, 10, 0, 0);
+    inb_point(&b, 0, 10, 0);
+    inb_point(&b, 3, 3, 1);
+    inb_point(&b, 3, 3, 2);
+    inb_point(&b, 3, 3, 6);
+    in = inb_input(&b);
+    trs_ctx_create(&ctx);
+    m = build(&in, NULL, ctx);
+    if (m) {
+        CHECK_EQ_INT(m->nv, 4);
+        CHECK_EQ_INT(m->nt, 3);
+        for (size_t i = 0; i < m->nv; i++)
+            if (m->xyz[3 * i] == 3)
+                CHECK_NEAR(m->xyz[3 * i + 2], 3.0, 1e-12);
+    }
+    tin_mesh_destroy(m);
+    trs_ctx_destroy(ctx);
+    inb_free(&b);
+}
+
+TEST(tin_rejects_collinear_points)
+{
+    inb b = {0};
+    trs_ctx *ctx;
+    tin_input in;
+    tin_mesh *m = (tin_mesh *)1;
+    for (int i = 0; i < 10; i++)
+        inb_point(&b, i, 2 * i, 0);
+    in = inb_input(&b);
+    trs_ctx_create(&ctx);
+    CHECK_EQ_INT(tin_build(ctx, &in, NULL, NULL, &m), TRS_ERR_INPUT);
+    CHECK(m == NULL);
+    inb_free(&b);
+    inb_point(&b, 0, 0, 0);
+    in = inb_input(&b);
+    CHECK_EQ_INT(tin_build(ctx, &in, NULL, NULL, &m), TRS_ERR_INPUT);
+    trs_ctx_destroy(ctx);
+    inb_free(&b);
+}
+
+int main(void)
+{
+    RUN(tin_duplicate_points_mean_z);
+    RUN(tin_rejects_collinear_points);
+    RUN(tin_random_points_grid_parcels);
+    RUN(tin_utm_offsets);
+    RUN(tin_grid_points_cocircular);
+    RUN(tin_clusters_collinear_duplicates);
+    return tcheck_summary("tin");
+}
