@@ -357,6 +357,9 @@ void scene_drop_derived(trs_scene *s, int stage)
         render_cache_destroy(s->rcache);
         s->rcache = NULL;
     }
+    /* a scene made from a mesh has its TIN and uv as inputs: never dropped */
+    if (s->from_mesh && stage <= 2)
+        stage = 3;
     if (stage <= 2)
         for (m = 0; m < 2; m++) {
             flat_result_destroy(s->uv[m]);
@@ -437,6 +440,7 @@ TRS_API void trs_scene_destroy(trs_scene *s)
 {
     if (!s)
         return;
+    s->from_mesh = 0; /* so that the mesh's TIN and uv are freed too */
     scene_drop_derived(s, 0);
     scene_free_textures(s);
     trs_mfree(s->opt_working_crs);

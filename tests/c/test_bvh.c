@@ -1,0 +1,206 @@
+/* test_bvh.c - BVH build and traversal against brute force; watertight
+ * triangle test; determinism of the parallel build.  GPL-2.0-or-later. */
+#include "tcheck.h"
+
+#include "bvh.h"
+
+#include <float.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+static uint32_t rng_state = 12345u;
+static float frand(void)
+{
+    rng_state = rng_state * 1664525u + 1013904223u;
+    return (float)(rng_state >> 8) / 16777216.0f;
+}
+
+/* A height-field grid: (n+1)^2 vertices, 2 n^2 triangles over [0, size]^2. */
+static void grid_mesh(int n, float size, float **vtx, int32_t **tri, size_t *nv, size_t *nt)
+{
+    int i, j;
+    *nv = (size_t)(n + 1) * (size_t)(n + 1);
+    *nt = 2 * (size_t)n * (size_t)n;
+    *vtx = malloc(*nv * 3 * sizeof(float));
+    *tri = malloc(*nt * 3 * sizeof(int32_t));
+    for (j = 0; j <= n; j++)
+        for (i = 0; i <= n; i++) {
+            float *p = *vtx + 3 * ((size_t)j * (size_t)(n + 1) + (size_t)i);
+            p[0] = size * (float)i / (float)n;
+            p[1] = size * (float)j / (float)n;
+            p[2] = 0.05f * size * sinf(0.3f * (float)i) * cosf(0.2f * (float)j);
+        }
+    for (j = 0; j < n; j++)
+        for (i = 0; i < n; i++) {
+            int32_t a = j * (n + 1) + i, b = a + 1, c = a + n + 1, d = c + 1;
+            int32_t *t = *tri + 6 * ((size_t)j * (size_t)n + (size_t)i);
+            t[0] = a, t[1] = b, t[2] = d;
+            t[3] = a, t[4] = d, t[5] = c;
+        }
+}
+
+static int brute(const float *vtx, const int32_t *tri, size_t nt, const bvh_ray *r, bvh_hit *best)
+{
+    size_t i;
+    best->tri = -1;
+    best->t = INFINITY;
+    for (i = 0; i < nt; i++) {
+        bvh_hit h;
+        if (bvh_tri_intersect(r, vtx + 3 * tri[3 * i], vtx + 3 * tri[3 * i + 1], vtx + 3 * tri[3 * i + 2],
+                              0.0f, best->t, &h) &&
+            (h.t < best->t || best->tri < 0)) {
+            *best = h;
+            best->tri = (int32_t)i;
+        }
+    }
+    return best->tri >= 0;
+}
+
+TEST(bvh_empty_and_single)
+{
+    bvh *b = NULL;
+    float v[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+    int32_t t[3] = {0, 1, 2};
+    bvh_ray r;
+    bvh_hit h;
+    float o[3] = {0.25f, 0.25f, 1}, d[3] = {0, 0, -1};
+    CHECK(bvh_build(NULL, v, 3, t, 0, 1, &b) == TRS_OK);
+    bvh_ray_setup(&r, o, d);
+    CHECK(!bvh_intersect(b, &r, 0, INFINITY, &h));
+    CHECK_EQ_INT(h.tri, -1);
+    bvh_destroy(b);
+    CHECK(bvh_build(NULL, v, 3, t, 1, 1, &b) == TRS_OK);
+    CHECK(bvh_intersect(b, &r, 0, INFINITY, &h));
+    CHECK_EQ_INT(h.tri, 0);
+    CHECK_NEAR(h.t, 1.0, 1e-6);
+    CHECK_NEAR(h.b1, 0.25, 1e-6);
+    CHECK_NEAR(h.b2, 0.25, 1e-6);
+    CHECK(bvh_occluded(b, &r, 0, INFINITY));
+    CHECK(!bvh_occluded(b, &r, 0, 0.5f)); /* blocker beyond tmax */
+    o[0] = 0.6f, o[1] = 0.6f; /* outside the hypotenuse */
+    bvh_ray_setup(&r, o, d);
+    CHECK(!bvh_intersect(b, &r, 0, INFINITY, &h));
+    bvh_destroy(b);
+}
+
+TEST(bvh_matches_brute_force)
+{
+    float *vtx;
+    int32_t *tri;
+    size_t nv, nt;
+    bvh *b = NULL;
+    int k, bad = 0, hits = 0;
+    grid_mesh(40, 100.0f, &vtx, &tri, &nv, &nt);
+    CHECK(bvh_build(NULL, vtx, nv, tri, nt, 2, &b) == TRS_OK);
+    for (k = 0; k < 3000; k++) {
+        float o[3] = {-20 + 140 * frand(), -20 + 140 * frand(), 10 + 40 * frand()};
+        float tg[3] = {100 * frand(), 100 * frand(), 0};
+        float d[3] = {tg[0] - o[0], tg[1] - o[1], tg[2] - o[2]};
+        float l = sqrtf(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+        bvh_ray r;
+        bvh_hit a, bf;
+        d[0] /= l, d[1] /= l, d[2] /= l;
+        bvh_ray_setup(&r, o, d);
+        bvh_intersect(b, &r, 0, INFINITY, &a);
+        brute(vtx, tri, nt, &r, &bf);
+        if (bf.tri >= 0)
+            hits++;
+        if (a.tri != bf.tri && !(a.tri >= 0 && bf.tri >= 0 && a.t == bf.t))
+            bad++;
+        else if (a.tri >= 0 && fabsf(a.t - bf.t) > 1e-6f * bf.t)
+            bad++;
+        CHECK_EQ_INT(bvh_occluded(b, &r, 0, INFINITY), bf.tri >= 0);
+    }
+    CHECK_EQ_INT(bad, 0);
+    CHECK(hits > 2500);
+    bvh_destroy(b);
+    free(vtx);
+    free(tri);
+}
+
+TEST(bvh_build_independent_of_threads)
+{
+    float *vtx;
+    int32_t *tri;
+    size_t nv, nt;
+    bvh *a = NULL, *c = NULL;
+    grid_mesh(200, 1000.0f, &vtx, &tri, &nv, &nt); /* 80000 tris: parallel binning */
+    CHECK(bvh_build(NULL, vtx, nv, tri, nt, 1, &a) == TRS_OK);
+    CHECK(bvh_build(NULL, vtx, nv, tri, nt, 3, &c) == TRS_OK);
+    CHECK_EQ_INT(a->nnodes, c->nnodes);
+    CHECK_EQ_INT(a->nblocks, c->nblocks);
+    CHECK(a->nnodes == c->nnodes && !memcmp(a->nodes, c->nodes, a->nnodes * sizeof *a->nodes));
+    CHECK(a->nblocks == c->nblocks && !memcmp(a->blocks, c->blocks, a->nblocks * sizeof *a->blocks));
+    bvh_destroy(a);
+    bvh_destroy(c);
+    free(vtx);
+    free(tri);
+}
+
+TEST(bvh_degenerate_input)
+{
+    /* all triangles identical and zero-area ones mixed in: must build and not hit */
+    size_t nt = 1000, i;
+    float v[12] = {0, 0, 0, 1, 0, 0, 0, 1, 0, 0.5f, 0, 0};
+    int32_t *tri = malloc(nt * 3 * sizeof *tri);
+    bvh *b = NULL;
+    bvh_ray r;
+    bvh_hit h;
+    float o[3] = {0.2f, 0.2f, 1}, d[3] = {0, 0, -1};
+    for (i = 0; i < nt; i++) {
+        tri[3 * i] = 0;
+        tri[3 * i + 1] = i & 1 ? 3 : 1; /* odd: collinear 0,3,... degenerate with 2? no: (0,3,1) */
+        tri[3 * i + 2] = i & 1 ? 1 : 2;
+    }
+    CHECK(bvh_build(NULL, v, 4, tri, nt, 2, &b) == TRS_OK);
+    bvh_ray_setup(&r, o, d);
+    CHECK(bvh_intersect(b, &r, 0, INFINITY, &h));
+    CHECK(h.tri >= 0 && (h.tri & 1) == 0);
+    CHECK_NEAR(h.t, 1.0, 1e-6);
+    bvh_destroy(b);
+    free(tri);
+}
+
+TEST(bvh_watertight_shared_edges)
+{
+    /* rays through exact vertices and edges of a grid, straight down and
+     * slanted: none falls through */
+    float *vtx;
+    int32_t *tri;
+    size_t nv, nt;
+    bvh *b = NULL;
+    int i, j, miss = 0;
+    grid_mesh(16, 16.0f, &vtx, &tri, &nv, &nt);
+    for (i = 0; i < (int)nv; i++)
+        vtx[3 * i + 2] = 0; /* flat: every ray below hits */
+    CHECK(bvh_build(NULL, vtx, nv, tri, nt, 1, &b) == TRS_OK);
+    for (j = 2; j <= 28; j++)
+        for (i = 2; i <= 28; i++) {
+            float o[3] = {0.5f * (float)i, 0.5f * (float)j, 5}, d[3] = {0, 0, -1};
+            float d2[3] = {0.3f, -0.2f, -1};
+            float o2[3] = {0.5f * (float)i - 1.5f, 0.5f * (float)j + 1.0f, 5};
+            bvh_ray r;
+            bvh_hit h;
+            bvh_ray_setup(&r, o, d);
+            if (!bvh_intersect(b, &r, 0, INFINITY, &h))
+                miss++;
+            bvh_ray_setup(&r, o2, d2);
+            if (!bvh_intersect(b, &r, 0, INFINITY, &h))
+                miss++;
+        }
+    CHECK_EQ_INT(miss, 0);
+    bvh_destroy(b);
+    free(vtx);
+    free(tri);
+}
+
+int main(void)
+{
+    RUN(bvh_empty_and_single);
+    RUN(bvh_matches_brute_force);
+    RUN(bvh_build_independent_of_threads);
+    RUN(bvh_degenerate_input);
+    RUN(bvh_watertight_shared_edges);
+    return tcheck_summary("bvh");
+}

@@ -1,0 +1,778 @@
+/* test_render.c - the renderer against analytic ground truth: camera
+ * convention on a single triangle, textured checker plane from above and at
+ * an angle, watertightness, thread-count independence, parcel ids, box
+ * shadow, UTM-scale precision, misuse, cancel and allocation failures.
+ * GPL-2.0-or-later. */
+#include "tcheck.h"
+
+#include "raycast.h"
+#include "scene.h"
+#include "texture.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* ---- independent camera model (the documented convention) ---------------- */
+
+typedef struct tcam {
+    double pos[3], f[3], r[3], u[3], t;
+    int W, H;
+} tcam;
+
+static void tnorm(double v[3])
+{
+    double l = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+    v[0] /= l, v[1] /= l, v[2] /= l;
+}
+
+static void tcross(const double a[3], const double b[3], double o[3])
+{
+    o[0] = a[1] * b[2] - a[2] * b[1];
+    o[1] = a[2] * b[0] - a[0] * b[2];
+    o[2] = a[0] * b[1] - a[1] * b[0];
+}
+
+static void tcam_make(tcam *c, const trs_camera *cam, int W, int H)
+{
+    int k;
+    for (k = 0; k < 3; k++) {
+        c->pos[k] = cam->pos[k];
+        c->f[k] = cam->look[k] - cam->pos[k];
+    }
+    tnorm(c->f);
+    tcross(c->f, cam->up, c->r);
+    tnorm(c->r);
+    tcross(c->r, c->f, c->u);
+    c->t = tan(cam->vfov * TRS_PI / 360.0);
+    c->W = W;
+    c->H = H;
+}
+
+static void tcam_dir(const tcam *c, double fx, double fy, double d[3])
+{
+    double sx = (2 * fx / c->W - 1) * c->t * c->W / c->H, sy = (1 - 2 * fy / c->H) * c->t;
+    int k;
+    for (k = 0; k < 3; k++)
+        d[k] = c->f[k] + sx * c->r[k] + sy * c->u[k];
+    tnorm(d);
+}
+
+/* Ray / plane z = z0: ground point and t; 0 if no forward hit. */
+static int hit_plane(const tcam *c, const double d[3], double z0, double *x, double *y, double *t)
+{
+    if (!(d[2] < 0) && !(d[2] > 0))
+        return 0;
+    *t = (z0 - c->pos[2]) / d[2];
+    if (*t <= 0)
+        return 0;
+    *x = c->pos[0] + *t * d[0];
+    *y = c->pos[1] + *t * d[1];
+    return 1;
+}
+
+/* ---- scenes ------------------------------------------------------------------ */
+
+static trs_ctx *mkctx(int threads)
+{
+    trs_ctx *ctx = NULL;
+    trs_ctx_create(&ctx);
+    trs_ctx_set_threads(ctx, threads);
+    return ctx;
+}
+
+/* Height-field terrain: (n+1)^2 vertices over [x0, x0+size] x [y0, y0+size]. */
+static trs_scene *terrain(trs_ctx *ctx, int n, double size, double x0, double y0, int with_uv)
+{
+    size_t nv = (size_t)(n + 1) * (size_t)(n + 1), nt = 2 * (size_t)n * (size_t)n;
+    double *xyz = malloc(nv * 3 * sizeof *xyz), *uv = malloc(nv * 2 * sizeof *uv);
+    int32_t *tri = malloc(nt * 3 * sizeof *tri);
+    trs_scene *s = NULL;
+    int i, j;
+    for (j = 0; j <= n; j++)
+        for (i = 0; i <= n; i++) {
+            size_t v = (size_t)j * (size_t)(n + 1) + (size_t)i;
+            double fx = (double)i / n, fy = (double)j / n;
+            xyz[3 * v] = x0 + size * fx;
+            xyz[3 * v + 1] = y0 + size * fy;
+            xyz[3 * v + 2] = 100 + 0.12 * size * sin(6 * fx) * cos(5 * fy);
+            uv[2 * v] = 4 * fx;
+            uv[2 * v + 1] = 4 * fy;
+        }
+    for (j = 0; j < n; j++)
+        for (i = 0; i < n; i++) {
+            int32_t a = j * (n + 1) + i, b = a + 1, c = a + n + 1, d = c + 1;
+            int32_t *t = tri + 6 * ((size_t)j * (size_t)n + (size_t)i);
+            t[0] = a, t[1] = b, t[2] = d;
+            t[3] = a, t[4] = d, t[5] = c;
+        }
+    trs_scene_create_from_mesh(ctx, nv, xyz, nt, tri, with_uv ? uv : NULL, &s);
+    free(xyz);
+    free(uv);
+    free(tri);
+    return s;
+}
+
+static void bufs_alloc(trs_render_buffers *b, int W, int H)
+{
+    size_t n = (size_t)W * (size_t)H;
+    memset(b, 0, sizeof *b);
+    b->rgba = malloc(4 * n);
+    b->depth = malloc(n * sizeof(float));
+    b->fid = malloc(n * sizeof(int64_t));
+    b->tri = malloc(n * sizeof(int32_t));
+}
+
+static void bufs_free(trs_render_buffers *b)
+{
+    free(b->rgba);
+    free(b->depth);
+    free(b->fid);
+    free(b->tri);
+}
+
+/* ---- tests ------------------------------------------------------------------- */
+
+TEST(render_single_triangle_camera_convention)
+{
+    /* triangle in z = 0, oblique camera, non-square image: every pixel-centre
+     * ray hits or misses exactly as the documented convention predicts */
+    const double xyz[9] = {0, 0, 0, 4, 1, 0, 1, 3, 0};
+    const int32_t tri[3] = {0, 1, 2};
+    const int W = 96, H = 64;
+    trs_ctx *ctx = mkctx(2);
+    trs_scene *s = NULL;
+    trs_camera cam;
+    trs_render_opts o;
+    trs_render_buffers b;
+    tcam tc;
+    int x, y, bad = 0, checked = 0, hits = 0, badt = 0;
+    CHECK(trs_scene_create_from_mesh(ctx, 3, xyz, 1, tri, NULL, &s) == TRS_OK);
+    trs_camera_init(&cam);
+    cam.pos[0] = 1.5, cam.pos[1] = -4, cam.pos[2] = 5;
+    cam.look[0] = 1.8, cam.look[1] = 1.2, cam.look[2] = 0;
+    cam.vfov = 50;
+    trs_render_opts_init(&o);
+    o.width = W, o.height = H, o.spp = 1;
+    bufs_alloc(&b, W, H);
+    CHECK(trs_scene_render(ctx, s, &cam, &o, &b, NULL, NULL, NULL) == TRS_OK);
+    tcam_make(&tc, &cam, W, H);
+    for (y = 0; y < H; y++)
+        for (x = 0; x < W; x++) {
+            double d[3], px, py, t, e0, e1, e2, m;
+            int inside;
+            tcam_dir(&tc, x + 0.5, y + 0.5, d);
+            if (!hit_plane(&tc, d, 0, &px, &py, &t))
+                continue;
+            /* signed distances to the three edges (CCW triangle) */
+            e0 = ((4 - 0) * (py - 0) - (1 - 0) * (px - 0)) / sqrt(17.0);
+            e1 = ((1 - 4) * (py - 1) - (3 - 1) * (px - 4)) / sqrt(13.0);
+            e2 = ((0 - 1) * (py - 3) - (0 - 3) * (px - 1)) / sqrt(10.0);
+            m = fmin(e0, fmin(e1, e2));
+            if (fabs(m) < 1e-4)
+                continue; /* on an edge: either answer is right */
+            inside = m > 0;
+            checked++;
+            if ((b.tri[y * W + x] == 0) != inside)
+                bad++;
+            if (inside) {
+                hits++;
+                if (fabs(b.depth[y * W + x] - t) > 1e-5 * t)
+                    badt++;
+                if (b.fid[y * W + x] != 0)
+                    bad++;
+                if (b.rgba[4 * (y * W + x) + 3] != 255)
+                    bad++;
+            } else {
+                if (!isinf(b.depth[y * W + x]) || b.fid[y * W + x] != TRS_FID_MISS ||
+                    b.rgba[4 * (y * W + x) + 3] != 0)
+                    bad++;
+            }
+        }
+    CHECK(checked > W * H / 2);
+    CHECK(hits > 300);
+    CHECK_EQ_INT(bad, 0);
+    CHECK_EQ_INT(badt, 0);
+    bufs_free(&b);
+    trs_scene_destroy(s);
+    trs_ctx_destroy(ctx);
+}
+
+/* Checker plane [0,10]^2 at z = 0, uv = (x, y) / 10 (one texture over the
+ * square), texture cells x cells; expected colour from the analytic hit. */
+static void checker_plane_case(const trs_camera *cam, int W, int H, int *checked, int *bad)
+{
+    const double xyz[12] = {0, 0, 0, 10, 0, 0, 10, 10, 0, 0, 10, 0};
+    const double uv[8] = {0, 0, 1, 0, 1, 1, 0, 1};
+    const int32_t tri[6] = {0, 1, 2, 0, 2, 3};
+    const int TS = 256, CELLS = 8;
+    trs_ctx *ctx = mkctx(2);
+    trs_scene *s = NULL;
+    trs_render_opts o;
+    trs_render_buffers b;
+    uint8_t *tex = malloc((size_t)TS * TS * 4);
+    int64_t id = 1;
+    const char *veg = "checker", *path = "/nonexistent.png";
+    tcam tc;
+    int x, y, i;
+    for (y = 0; y < TS; y++)
+        for (x = 0; x < TS; x++) {
+            int on = ((x * CELLS / TS) + (y * CELLS / TS)) & 1;
+            uint8_t *p = tex + 4 * ((size_t)y * TS + (size_t)x);
+            p[0] = on ? 240 : 20;
+            p[1] = on ? 30 : 200;
+            p[2] = 90;
+            p[3] = 255;
+        }
+    CHECK(trs_scene_create_from_mesh(ctx, 4, xyz, 2, tri, uv, &s) == TRS_OK);
+    CHECK(trs_scene_set_textures(ctx, s, 1, &id, &veg, &path) == TRS_OK);
+    CHECK(trs_scene_set_texture_rgba(ctx, s, 0, TS, TS, tex, TS * 4) == TRS_OK);
+    trs_render_opts_init(&o);
+    o.width = W, o.height = H, o.spp = 1;
+    o.shade = TRS_SHADE_UNLIT;
+    bufs_alloc(&b, W, H);
+    {
+        int r = trs_scene_render(ctx, s, cam, &o, &b, NULL, NULL, NULL);
+        CHECK_MSG(r == TRS_OK, "%s", trs_ctx_errmsg(ctx));
+    }
+    tcam_make(&tc, cam, W, H);
+    *checked = *bad = 0;
+    for (y = 1; y < H - 1; y++)
+        for (x = 1; x < W - 1; x++) {
+            double d[3], px, py, t, qx[2], qy[2], foot = 0, u, v, du, dv;
+            int k, on;
+            const uint8_t *p = b.rgba + 4 * ((size_t)y * W + (size_t)x);
+            tcam_dir(&tc, x + 0.5, y + 0.5, d);
+            if (!hit_plane(&tc, d, 0, &px, &py, &t) || px < 0.3 || py < 0.3 || px > 9.7 || py > 9.7)
+                continue;
+            /* footprint: ground distance to the neighbours' hits */
+            for (k = 0; k < 2; k++) {
+                double dd[3], tt;
+                tcam_dir(&tc, x + 0.5 + (k == 0), y + 0.5 + (k == 1), dd);
+                if (!hit_plane(&tc, dd, 0, &qx[k], &qy[k], &tt)) {
+                    foot = 1e9;
+                    break;
+                }
+                foot = fmax(foot, hypot(qx[k] - px, qy[k] - py));
+            }
+            /* distance (metres) from the hit to the nearest cell boundary */
+            u = px / 10 * CELLS, v = py / 10 * CELLS;
+            du = fabs(u - floor(u + 0.5)) * 10 / CELLS;
+            dv = fabs(v - floor(v + 0.5)) * 10 / CELLS;
+            if (fmin(du, dv) < 1.5 * foot + 0.02)
+                continue;
+            /* texture rows run top to bottom, v up */
+            {
+                int tx = (int)floor(px / 10 * TS), ty = (int)floor((1 - py / 10) * TS);
+                on = ((tx * CELLS / TS) + (ty * CELLS / TS)) & 1;
+            }
+            (*checked)++;
+            i = on ? 0 : 1;
+            if (abs(p[0] - (i ? 20 : 240)) > 3 || abs(p[1] - (i ? 200 : 30)) > 3 || abs(p[2] - 90) > 3)
+                (*bad)++;
+        }
+    bufs_free(&b);
+    free(tex);
+    trs_scene_destroy(s);
+    trs_ctx_destroy(ctx);
+}
+
+TEST(render_checker_plane_from_above)
+{
+    trs_camera cam;
+    int checked, bad;
+    trs_camera_init(&cam);
+    cam.pos[0] = 5, cam.pos[1] = 5, cam.pos[2] = 14;
+    cam.look[0] = 5, cam.look[1] = 5, cam.look[2] = 0;
+    cam.up[0] = 0, cam.up[1] = 1, cam.up[2] = 0;
+    cam.vfov = 40;
+    checker_plane_case(&cam, 128, 128, &checked, &bad);
+    CHECK(checked > 4000);
+    CHECK_EQ_INT(bad, 0);
+}
+
+TEST(render_checker_plane_at_an_angle)
+{
+    trs_camera cam;
+    int checked, bad;
+    trs_camera_init(&cam);
+    cam.pos[0] = -3, cam.pos[1] = -6, cam.pos[2] = 5;
+    cam.look[0] = 5, cam.look[1] = 5, cam.look[2] = 0;
+    cam.vfov = 45;
+    checker_plane_case(&cam, 320, 240, &checked, &bad);
+    CHECK_MSG(checked > 2500, "%d pixels checked", checked);
+    CHECK_MSG(bad == 0, "%d of %d pixels off the analytic checker colour", bad, checked);
+}
+
+TEST(render_watertight_fan)
+{
+    /* a fan of 11 thin triangles around a vertex and a ring around it;
+     * every ray whose analytic hit lies inside the convex fan hits it */
+    enum { NF = 11 };
+    double xyz[3 * (NF + 1)];
+    int32_t tri[3 * NF];
+    const int W = 300, H = 300;
+    trs_ctx *ctx = mkctx(2);
+    trs_scene *s = NULL;
+    trs_camera cam;
+    trs_render_opts o;
+    trs_render_buffers b;
+    tcam tc;
+    int i, x, y, miss = 0, inside = 0, pass;
+    xyz[0] = 0.123, xyz[1] = -0.071, xyz[2] = 0;
+    for (i = 0; i < NF; i++) {
+        double a = 2 * TRS_PI * i / NF + 0.1 * sin(3.0 * i);
+        xyz[3 * (i + 1)] = 3 * cos(a);
+        xyz[3 * (i + 1) + 1] = 3 * sin(a);
+        xyz[3 * (i + 1) + 2] = 0;
+        tri[3 * i] = 0;
+        tri[3 * i + 1] = 1 + i;
+        tri[3 * i + 2] = 1 + (i + 1) % NF;
+    }
+    CHECK(trs_scene_create_from_mesh(ctx, NF + 1, xyz, NF, tri, NULL, &s) == TRS_OK);
+    for (pass = 0; pass < 2; pass++) {
+        trs_camera_init(&cam);
+        cam.pos[0] = pass ? -2.0 : 0.123;
+        cam.pos[1] = pass ? -5.0 : -0.071 - 1e-9;
+        cam.pos[2] = pass ? 4.0 : 8.0;
+        cam.look[0] = 0.123, cam.look[1] = -0.071, cam.look[2] = 0;
+        cam.vfov = 30;
+        trs_render_opts_init(&o);
+        o.width = W, o.height = H, o.spp = 1;
+        bufs_alloc(&b, W, H);
+        CHECK(trs_scene_render(ctx, s, &cam, &o, &b, NULL, NULL, NULL) == TRS_OK);
+        tcam_make(&tc, &cam, W, H);
+        for (y = 0; y < H; y++)
+            for (x = 0; x < W; x++) {
+                double d[3], px, py, t, r;
+                tcam_dir(&tc, x + 0.5, y + 0.5, d);
+                if (!hit_plane(&tc, d, 0, &px, &py, &t))
+                    continue;
+                r = hypot(px, py);
+                if (r > 2.5) /* inside the inscribed circle of the fan (r ~ 2.7+) */
+                    continue;
+                inside++;
+                if (b.tri[y * W + x] < 0)
+                    miss++;
+            }
+        bufs_free(&b);
+    }
+    CHECK(inside > 20000);
+    CHECK_EQ_INT(miss, 0);
+    trs_scene_destroy(s);
+    trs_ctx_destroy(ctx);
+}
+
+TEST(render_ortho_grid_through_vertices)
+{
+    /* ortho rays through exact vertices and edges of a flat grid */
+    enum { N = 8 };
+    double xyz[3 * (N + 1) * (N + 1)];
+    int32_t tri[6 * N * N];
+    trs_ctx *ctx = mkctx(1);
+    trs_scene *s = NULL;
+    trs_camera cam;
+    trs_render_opts o;
+    trs_render_buffers b;
+    double ext[4] = {-0.25, -0.25, N + 0.25, N + 0.25};
+    int i, j, miss = 0;
+    for (j = 0; j <= N; j++)
+        for (i = 0; i <= N; i++) {
+            double *p = xyz + 3 * (j * (N + 1) + i);
+            p[0] = i, p[1] = j, p[2] = 0;
+        }
+    for (j = 0; j < N; j++)
+        for (i = 0; i < N; i++) {
+            int32_t a = j * (N + 1) + i, bb = a + 1, c = a + N + 1, d = c + 1, *t = tri + 6 * (j * N + i);
+            t[0] = a, t[1] = bb, t[2] = d, t[3] = a, t[4] = d, t[5] = c;
+        }
+    CHECK(trs_scene_create_from_mesh(ctx, (N + 1) * (N + 1), xyz, 2 * N * N, tri, NULL, &s) == TRS_OK);
+    CHECK(trs_camera_ortho(ctx, s, ext, &cam) == TRS_OK);
+    trs_render_opts_init(&o);
+    o.width = o.height = 4 * N + 2; /* pixel size 0.25: centres on quarter points */
+    o.spp = 1;
+    bufs_alloc(&b, o.width, o.height);
+    CHECK(trs_scene_render(ctx, s, &cam, &o, &b, NULL, NULL, NULL) == TRS_OK);
+    for (j = 0; j < o.height; j++)
+        for (i = 0; i < o.width; i++) {
+            double gx = ext[0] + (i + 0.5) * 0.25, gy = ext[3] - (j + 0.5) * 0.25;
+            if (gx < 0 || gy < 0 || gx > N || gy > N)
+                continue;
+            if (b.tri[j * o.width + i] < 0)
+                miss++;
+            CHECK_NEAR(b.depth[j * o.width + i], cam.pos[2] - 0.0, 1e-4);
+        }
+    CHECK_EQ_INT(miss, 0);
+    bufs_free(&b);
+    trs_scene_destroy(s);
+    trs_ctx_destroy(ctx);
+}
+
+static void render_terrain(int threads, trs_render_buffers *b, int W, int H, int spp, int preview)
+{
+    trs_ctx *ctx = mkctx(threads);
+    trs_scene *s = terrain(ctx, 60, 500, 0, 0, 1);
+    trs_camera cam;
+    trs_render_opts o;
+    trs_camera_default(ctx, s, (double)W / H, &cam);
+    trs_render_opts_init(&o);
+    o.width = W, o.height = H, o.spp = spp;
+    o.shadows = 1;
+    o.outlines = 1;
+    o.haze = 0.5;
+    o.preview = preview;
+    bufs_alloc(b, W, H);
+    CHECK(trs_scene_render(ctx, s, &cam, &o, b, NULL, NULL, NULL) == TRS_OK);
+    trs_scene_destroy(s);
+    trs_ctx_destroy(ctx);
+}
+
+TEST(render_bit_identical_across_threads)
+{
+    const int W = 173, H = 101;
+    trs_render_buffers b1, b2, b7;
+    size_t n = (size_t)W * H;
+    int pv;
+    for (pv = 0; pv < 2; pv++) {
+        render_terrain(1, &b1, W, H, 4, pv);
+        render_terrain(2, &b2, W, H, 4, pv);
+        render_terrain(7, &b7, W, H, 4, pv);
+        CHECK(!memcmp(b1.rgba, b2.rgba, 4 * n) && !memcmp(b1.rgba, b7.rgba, 4 * n));
+        CHECK(!memcmp(b1.depth, b2.depth, 4 * n) && !memcmp(b1.depth, b7.depth, 4 * n));
+        CHECK(!memcmp(b1.tri, b2.tri, 4 * n) && !memcmp(b1.tri, b7.tri, 4 * n));
+        CHECK(!memcmp(b1.fid, b2.fid, 8 * n) && !memcmp(b1.fid, b7.fid, 8 * n));
+        bufs_free(&b1);
+        bufs_free(&b2);
+        bufs_free(&b7);
+    }
+}
+
+TEST(render_fid_is_tin_tag)
+{
+    /* tag the terrain's triangles with three parcels and outside land */
+    trs_ctx *ctx = mkctx(2);
+    trs_scene *s = terrain(ctx, 30, 300, 0, 0, 0);
+    tin_mesh *m = s->tin;
+    trs_camera cam;
+    trs_render_opts o;
+    trs_render_buffers b;
+    const int W = 120, H = 90;
+    size_t i, seen[4] = {0, 0, 0, 0};
+    int bad = 0, pass;
+    trs_mfree(s->fid);
+    s->fid = trs_calloc(3, sizeof *s->fid);
+    s->fid[0] = 101, s->fid[1] = 202, s->fid[2] = 9000000000LL;
+    s->nparcels = 3;
+    m->nparcels = 3;
+    trs_mfree(m->parcel_tri_start);
+    m->parcel_tri_start = trs_calloc(4, sizeof(size_t));
+    for (i = 0; i < m->nt; i++) {
+        int32_t p = (int32_t)((i / 7) % 4) - 1; /* -1 = outside */
+        m->tri_parcel[i] = p;
+        s->tri_fid[i] = p < 0 ? TRS_FID_OUTSIDE : s->fid[p];
+    }
+    trs_camera_default(ctx, s, (double)W / H, &cam);
+    trs_render_opts_init(&o);
+    o.width = W, o.height = H, o.spp = 4, o.outlines = 1;
+    for (pass = 0; pass < 2; pass++) {
+        if (pass == 1) { /* the same through the parcel table when tri_fid is absent */
+            trs_mfree(s->tri_fid);
+            s->tri_fid = NULL;
+        }
+        bufs_alloc(&b, W, H);
+        CHECK(trs_scene_render(ctx, s, &cam, &o, &b, NULL, NULL, NULL) == TRS_OK);
+        for (i = 0; i < (size_t)W * H; i++) {
+            int32_t t = b.tri[i];
+            int64_t want = t < 0 ? TRS_FID_MISS : m->tri_parcel[t] < 0 ? TRS_FID_OUTSIDE : s->fid[m->tri_parcel[t]];
+            if (b.fid[i] != want)
+                bad++;
+            if (t >= 0)
+                seen[m->tri_parcel[t] + 1]++;
+        }
+        bufs_free(&b);
+    }
+    CHECK_EQ_INT(bad, 0);
+    CHECK(seen[0] && seen[1] && seen[2] && seen[3]);
+    trs_scene_destroy(s);
+    trs_ctx_destroy(ctx);
+}
+
+TEST(render_box_shadow_where_geometry_says)
+{
+    /* ground 20 x 20 at z = 0 and a 2 x 2 x 2 box at [9, 11]^2; sun from the
+     * east (azimuth 90) at 45 degrees: the shadow covers x in [7, 9],
+     * y in [9, 11] on the ground */
+    static const double xyz[] = {0, 0, 0, 20, 0, 0, 20, 20, 0, 0, 20, 0,
+                                 9, 9, 0, 11, 9, 0, 11, 11, 0, 9, 11, 0,
+                                 9, 9, 2, 11, 9, 2, 11, 11, 2, 9, 11, 2};
+    static const int32_t tri[] = {0, 1, 2, 0, 2, 3,                         /* ground */
+                                  8, 9, 10, 8, 10, 11,                      /* top */
+                                  4, 5, 9, 4, 9, 8, 5, 6, 10, 5, 10, 9,     /* south, east */
+                                  6, 7, 11, 6, 11, 10, 7, 4, 8, 7, 8, 11};  /* north, west */
+    trs_ctx *ctx = mkctx(2);
+    trs_scene *s = NULL;
+    trs_camera cam;
+    trs_render_opts o;
+    trs_render_buffers b;
+    double ext[4] = {0, 0, 20, 20};
+    int i, j, nin = 0, nout = 0, bad = 0;
+    uint8_t dark = 0, lit = 0;
+    CHECK(trs_scene_create_from_mesh(ctx, 12, xyz, 12, tri, NULL, &s) == TRS_OK);
+    CHECK(trs_camera_ortho(ctx, s, ext, &cam) == TRS_OK);
+    trs_render_opts_init(&o);
+    o.width = o.height = 200;
+    o.spp = 1;
+    o.shadows = 1;
+    o.smooth_normals = 0;
+    o.sun_azimuth = 90;
+    o.sun_altitude = 45;
+    o.composite_sky = 1;
+    bufs_alloc(&b, o.width, o.height);
+    CHECK(trs_scene_render(ctx, s, &cam, &o, &b, NULL, NULL, NULL) == TRS_OK);
+    /* expected levels: grey * ambient, grey * (ambient + (1 - ambient) sin 45) */
+    dark = (uint8_t)(0.72 * 0.35 * 255 + 0.5);
+    lit = (uint8_t)(0.72 * (0.35 + 0.65 * sin(TRS_PI / 4)) * 255 + 0.5);
+    for (j = 0; j < o.height; j++)
+        for (i = 0; i < o.width; i++) {
+            double gx = (i + 0.5) * 0.1, gy = 20 - (j + 0.5) * 0.1;
+            int k = j * o.width + i, in_shadow, on_ground = b.tri[k] >= 0 && b.tri[k] < 2;
+            uint8_t g = b.rgba[4 * k];
+            if (!on_ground)
+                continue;
+            if (gx > 7.1 && gx < 8.9 && gy > 9.1 && gy < 10.9)
+                in_shadow = 1;
+            else if (gx < 6.9 || gx > 11.1 || gy < 8.9 || gy > 11.1)
+                in_shadow = 0;
+            else
+                continue;
+            if (in_shadow) {
+                nin++;
+                bad += abs(g - dark) > 2;
+            } else {
+                nout++;
+                bad += abs(g - lit) > 2;
+            }
+        }
+    CHECK(nin > 250);
+    CHECK(nout > 20000);
+    CHECK_MSG(bad == 0, "%d ground pixels off the expected shadow/lit level", bad);
+    bufs_free(&b);
+    trs_scene_destroy(s);
+    trs_ctx_destroy(ctx);
+}
+
+TEST(render_utm_scale_same_image_as_near_origin)
+{
+    const int W = 160, H = 100;
+    trs_ctx *ctx = mkctx(2);
+    trs_scene *a = terrain(ctx, 50, 800, -400, -400, 1);
+    trs_scene *u = terrain(ctx, 50, 800, 400000 - 400, 3600000 - 400, 1);
+    trs_camera ca, cu;
+    trs_render_opts o;
+    trs_render_buffers ba, bu;
+    size_t i, n = (size_t)W * H, same_tri = 0, maxd = 0;
+    trs_camera_default(ctx, a, (double)W / H, &ca);
+    cu = ca;
+    cu.pos[0] += 400000, cu.look[0] += 400000;
+    cu.pos[1] += 3600000, cu.look[1] += 3600000;
+    trs_render_opts_init(&o);
+    o.width = W, o.height = H, o.spp = 4, o.shadows = 1;
+    bufs_alloc(&ba, W, H);
+    bufs_alloc(&bu, W, H);
+    CHECK(trs_scene_render(ctx, a, &ca, &o, &ba, NULL, NULL, NULL) == TRS_OK);
+    CHECK(trs_scene_render(ctx, u, &cu, &o, &bu, NULL, NULL, NULL) == TRS_OK);
+    for (i = 0; i < n; i++) {
+        int k;
+        same_tri += ba.tri[i] == bu.tri[i];
+        for (k = 0; k < 4; k++) {
+            size_t d = (size_t)abs(ba.rgba[4 * i + k] - bu.rgba[4 * i + k]);
+            maxd = d > maxd ? d : maxd;
+        }
+    }
+    CHECK_MSG(same_tri >= n - n / 1000, "%zu of %zu triangle ids agree", same_tri, n);
+    CHECK_MSG(maxd <= 2, "max channel difference %zu", maxd);
+    bufs_free(&ba);
+    bufs_free(&bu);
+    trs_scene_destroy(a);
+    trs_scene_destroy(u);
+    trs_ctx_destroy(ctx);
+}
+
+TEST(render_orbit_convention)
+{
+    /* azimuth = bearing from target to camera, tilt from straight down */
+    trs_ctx *ctx = mkctx(1);
+    trs_camera c;
+    double t[3] = {10, 20, 5};
+    CHECK(trs_camera_orbit(ctx, NULL, t, 90, 90, 100, 45, &c) == TRS_OK);
+    CHECK_NEAR(c.pos[0], 110, 1e-9);
+    CHECK_NEAR(c.pos[1], 20, 1e-9);
+    CHECK_NEAR(c.pos[2], 5, 1e-9);
+    CHECK(trs_camera_orbit(ctx, NULL, t, 0, 0, 50, 45, &c) == TRS_OK);
+    CHECK_NEAR(c.pos[0], 10, 1e-9);
+    CHECK_NEAR(c.pos[1], 20, 1e-9);
+    CHECK_NEAR(c.pos[2], 55, 1e-9);
+    CHECK(trs_camera_orbit(ctx, NULL, t, 180, 45, 10, 45, &c) == TRS_OK);
+    CHECK_NEAR(c.pos[1], 20 - 10 * sin(TRS_PI / 4), 1e-9);
+    CHECK_NEAR(c.pos[2], 5 + 10 * cos(TRS_PI / 4), 1e-9);
+    CHECK(trs_camera_orbit(ctx, NULL, t, 0, 45, -1, 45, &c) == TRS_ERR_MISUSE);
+    CHECK(trs_camera_orbit(ctx, NULL, NULL, 0, 45, 1, 45, &c) == TRS_ERR_MISUSE);
+    trs_ctx_destroy(ctx);
+}
+
+TEST(render_exaggeration_scales_about_mean_height)
+{
+    /* top-down ortho over a slope: depth at the centre pixel is unchanged
+     * (mean height), at the edges it scales by the exaggeration */
+    const double xyz[12] = {0, 0, 0, 10, 0, 0, 10, 10, 10, 0, 10, 10};
+    const int32_t tri[6] = {0, 1, 2, 0, 2, 3};
+    trs_ctx *ctx = mkctx(1);
+    trs_scene *s = NULL;
+    trs_camera cam;
+    trs_render_opts o;
+    trs_render_buffers b;
+    double ext[4] = {0, 0, 10, 10};
+    float d1[2], d3[2];
+    int pass;
+    CHECK(trs_scene_create_from_mesh(ctx, 4, xyz, 2, tri, NULL, &s) == TRS_OK);
+    CHECK(trs_camera_ortho(ctx, s, ext, &cam) == TRS_OK);
+    cam.pos[2] = 100;
+    trs_render_opts_init(&o);
+    o.width = o.height = 10;
+    o.spp = 1;
+    for (pass = 0; pass < 2; pass++) {
+        trs_render_stats st;
+        o.exaggeration = pass ? 3 : 1;
+        bufs_alloc(&b, 10, 10);
+        CHECK(trs_scene_render(ctx, s, &cam, &o, &b, &st, NULL, NULL) == TRS_OK);
+        CHECK(st.build_ms > 0); /* rebuilt for each exaggeration */
+        (pass ? d3 : d1)[0] = b.depth[0 * 10 + 5];  /* y = 9.5 */
+        (pass ? d3 : d1)[1] = b.depth[9 * 10 + 5];  /* y = 0.5 */
+        bufs_free(&b);
+    }
+    CHECK_NEAR(d1[0], 100 - 9.5, 1e-3);
+    CHECK_NEAR(d1[1], 100 - 0.5, 1e-3);
+    CHECK_NEAR(d3[0], 100 - (5 + 3 * 4.5), 1e-3);
+    CHECK_NEAR(d3[1], 100 - (5 - 3 * 4.5), 1e-3);
+    trs_scene_destroy(s);
+    trs_ctx_destroy(ctx);
+}
+
+TEST(texture_mips_average)
+{
+    trs_image img;
+    float dx[2] = {0, 0}, dy[2] = {0, 0}, c[4];
+    CHECK(tex_make_checker(&img, 64, 8) == TRS_OK);
+    CHECK(tex_build_mips(&img) == TRS_OK);
+    /* a footprint covering the whole texture gives the mean colour */
+    dx[0] = 1, dy[1] = 1;
+    tex_sample(&img, 0.3, 0.6, dx, dy, c);
+    CHECK_NEAR(c[0], (235 + 60) / 2.0 / 255, 0.01);
+    CHECK_NEAR(c[2], (225 + 95) / 2.0 / 255, 0.01);
+    /* magnified: texel centre exact; repeat wrap */
+    dx[0] = dy[1] = 1e-4f;
+    tex_sample(&img, 0.5 / 64, 1 - 0.5 / 64, dx, dy, c);
+    CHECK_NEAR(c[0], 60 / 255.0, 1e-4);
+    tex_sample(&img, 3 + 0.5 / 64, -2 - 0.5 / 64 + 1, dx, dy, c);
+    CHECK_NEAR(c[0], 60 / 255.0, 1e-4);
+    trs_image_clear(&img);
+    CHECK(img.rgba == NULL && img.mips == NULL);
+}
+
+static int cancel_cb(double f, const char *stage, void *user)
+{
+    (void)stage;
+    (*(int *)user)++;
+    return f < 0.3;
+}
+
+TEST(render_misuse_and_cancel)
+{
+    trs_ctx *ctx = mkctx(2);
+    trs_scene *s = terrain(ctx, 20, 100, 0, 0, 1), *empty = NULL;
+    trs_camera cam;
+    trs_render_opts o;
+    trs_render_buffers b;
+    int calls = 0;
+    trs_camera_default(ctx, s, 1.0, &cam);
+    trs_render_opts_init(&o);
+    o.width = o.height = 64;
+    bufs_alloc(&b, 64, 64);
+    CHECK(trs_scene_render(NULL, s, &cam, &o, &b, NULL, NULL, NULL) == TRS_ERR_MISUSE);
+    CHECK(trs_scene_render(ctx, NULL, &cam, &o, &b, NULL, NULL, NULL) == TRS_ERR_MISUSE);
+    o.spp = 3;
+    CHECK(trs_scene_render(ctx, s, &cam, &o, &b, NULL, NULL, NULL) == TRS_ERR_MISUSE);
+    CHECK(strstr(trs_ctx_errmsg(ctx), "spp") != NULL);
+    o.spp = 4;
+    cam.look[0] = cam.pos[0], cam.look[1] = cam.pos[1], cam.look[2] = cam.pos[2];
+    CHECK(trs_scene_render(ctx, s, &cam, &o, &b, NULL, NULL, NULL) == TRS_ERR_MISUSE);
+    trs_camera_default(ctx, s, 1.0, &cam);
+    CHECK(trs_scene_create(ctx, NULL, &empty) == TRS_OK);
+    CHECK(trs_scene_render(ctx, empty, &cam, &o, &b, NULL, NULL, NULL) == TRS_ERR_MISUSE);
+    o.width = 512, o.height = 512;
+    bufs_free(&b);
+    bufs_alloc(&b, 512, 512);
+    CHECK(trs_scene_render(ctx, s, &cam, &o, &b, NULL, cancel_cb, &calls) == TRS_ERR_CANCELLED);
+    CHECK(calls >= 1);
+    /* the scene stays usable */
+    CHECK(trs_scene_render(ctx, s, &cam, &o, &b, NULL, NULL, NULL) == TRS_OK);
+    CHECK(trs_scene_create_from_mesh(ctx, 0, NULL, 0, NULL, NULL, &empty) == TRS_ERR_MISUSE);
+    bufs_free(&b);
+    trs_scene_destroy(s);
+    trs_ctx_destroy(ctx);
+}
+
+TEST(render_allocation_failures)
+{
+    const double xyz[12] = {0, 0, 0, 10, 0, 0, 10, 10, 1, 0, 10, 0};
+    const double uv[8] = {0, 0, 1, 0, 1, 1, 0, 1};
+    const int32_t tri[6] = {0, 1, 2, 0, 2, 3};
+    trs_ctx *ctx = mkctx(1);
+    trs_render_buffers b;
+    long n;
+    int ok = 0;
+    bufs_alloc(&b, 16, 16);
+    for (n = 0; n < 200 && !ok; n++) {
+        trs_scene *s = NULL;
+        trs_camera cam;
+        trs_render_opts o;
+        int r;
+        trs_debug_fail_alloc_after(n);
+        r = trs_scene_create_from_mesh(ctx, 4, xyz, 2, tri, uv, &s);
+        if (r == TRS_OK) {
+            trs_camera_default(ctx, s, 1.0, &cam);
+            trs_render_opts_init(&o);
+            o.width = o.height = 16;
+            o.outlines = 1;
+            r = trs_scene_render(ctx, s, &cam, &o, &b, NULL, NULL, NULL);
+            ok = r == TRS_OK;
+        } else {
+            CHECK(s == NULL);
+        }
+        CHECK(r == TRS_OK || r == TRS_ERR_NOMEM);
+        trs_debug_fail_alloc_after(-1);
+        trs_scene_destroy(s);
+    }
+    CHECK(ok);
+    bufs_free(&b);
+    trs_ctx_destroy(ctx);
+}
+
+int main(void)
+{
+    RUN(render_single_triangle_camera_convention);
+    RUN(render_checker_plane_from_above);
+    RUN(render_checker_plane_at_an_angle);
+    RUN(render_watertight_fan);
+    RUN(render_ortho_grid_through_vertices);
+    RUN(render_bit_identical_across_threads);
+    RUN(render_fid_is_tin_tag);
+    RUN(render_box_shadow_where_geometry_says);
+    RUN(render_utm_scale_same_image_as_near_origin);
+    RUN(render_orbit_convention);
+    RUN(render_exaggeration_scales_about_mean_height);
+    RUN(texture_mips_average);
+    RUN(render_misuse_and_cancel);
+    RUN(render_allocation_failures);
+    return tcheck_summary("render");
+}
