@@ -1,0 +1,875 @@
+"""Scene, option structs and free functions over the core (see _lib.py).
+
+Arrays go in as numpy arrays (converted to the dtype the core takes only
+when they are not already; strided rows pass as they are) and come out as
+numpy views of the core's memory or of buffers the caller owns.
+"""
+from __future__ import annotations
+
+import ctypes
+import math
+import os
+from ctypes import POINTER, byref, c_char_p, c_double, c_float, c_int32, c_int64, c_size_t, c_uint8
+
+import numpy as np
+
+from . import _lib
+from ._lib import (TRS_MAP_FLATTEN, TRS_MAP_PROJECTION, TRS_SCALE_FIT, TRS_SCALE_METRIC,
+                   MisuseError, Progress, call, lib)
+
+METHODS = {"flatten": TRS_MAP_FLATTEN, "projection": TRS_MAP_PROJECTION}
+SCALES = {"fit": TRS_SCALE_FIT, "metric": TRS_SCALE_METRIC, "metres": TRS_SCALE_METRIC}
+FILTERS = {"box": _lib.TRS_FILTER_BOX, "tent": _lib.TRS_FILTER_TENT}
+SHADES = {"texture": _lib.TRS_SHADE_TEXTURE, "unlit": _lib.TRS_SHADE_UNLIT,
+          "stretch": _lib.TRS_SHADE_STRETCH}
+
+
+def _enum(value, table, what):
+    if isinstance(value, str):
+        try:
+            return table[value.lower()]
+        except KeyError:
+            raise ValueError("unknown %s %r (expected one of %s)"
+                             % (what, value, ", ".join(sorted(table)))) from None
+    return int(value)
+
+
+def _enc(s):
+    if s is None:
+        return None
+    if isinstance(s, bytes):
+        return s
+    return str(s).encode("utf-8")
+
+
+def _dec(b):
+    return b.decode("utf-8", "replace") if b else ""
+
+
+def _ptr(arr, ctype):
+    return arr.ctypes.data_as(POINTER(ctype))
+
+
+def _rows(a, dtype, ncols, name):
+    """2-D array of ``dtype`` with >= ncols columns, contiguous within a row.
+
+    Returns (array, row_stride_bytes).  No copy when ``a`` already fits
+    (a view such as ``pts[:, :3]`` of an (n, 4) array passes as it is).
+    """
+    arr = np.asarray(a)
+    if arr.dtype != dtype:
+        arr = arr.astype(dtype)
+    if arr.ndim == 1 and ncols > 0 and arr.size % ncols == 0 and arr.size:
+        arr = arr.reshape(-1, ncols)
+    if arr.ndim != 2 or arr.shape[1] < ncols:
+        raise ValueError("%s: expected an (n, %d) array, got shape %s" % (name, ncols, arr.shape))
+    item = arr.dtype.itemsize
+    if arr.shape[0] > 0 and (arr.strides[1] != item or arr.strides[0] < ncols * item):
+        arr = np.ascontiguousarray(arr)
+    stride = arr.strides[0] if arr.shape[0] > 1 else ncols * item
+    return arr, stride
+
+
+def _vec(a, dtype, n, name):
+    arr = np.ascontiguousarray(a, dtype=dtype)
+    if arr.ndim != 1 or (n is not None and arr.shape[0] != n):
+        raise ValueError("%s: expected %s values, got shape %s"
+                         % (name, n if n is not None else "a 1-D array of", arr.shape))
+    return arr
+
+
+# ---------------------------------------------------------------------------
+# option / value structs: ctypes structs whose constructor fills the defaults
+# ---------------------------------------------------------------------------
+class _Struct:
+    _init = None
+    _enums = {}
+
+    def _setup(self, kwargs):
+        lib()._get(self._init)(byref(self))
+        for k, v in kwargs.items():
+            self._set(k, v)
+
+    def _set(self, k, v):
+        if k.startswith("_") or k not in [f[0] for f in self._fields_]:
+            raise TypeError("%s has no field %r" % (type(self).__name__, k))
+        if k in self._enums:
+            v = _enum(v, self._enums[k][0], self._enums[k][1])
+        cur = getattr(self, k)
+        if isinstance(cur, ctypes.Array):
+            vals = list(v)
+            if len(vals) != len(cur):
+                raise ValueError("%s.%s takes %d values" % (type(self).__name__, k, len(cur)))
+            for i, x in enumerate(vals):
+                cur[i] = x
+        else:
+            setattr(self, k, v)
+
+    def as_dict(self):
+        d = {}
+        for name, _t in self._fields_:
+            if name.startswith("_"):
+                continue
+            v = getattr(self, name)
+            if isinstance(v, ctypes.Array):
+                v = tuple(v)
+            elif isinstance(v, bytes):
+                v = v.decode("utf-8", "replace")
+            d[name] = v
+        return d
+
+    def replace(self, **kwargs):
+        """A copy with some fields changed."""
+        c = type(self).__new__(type(self))
+        ctypes.memmove(byref(c), byref(self), ctypes.sizeof(self))
+        for k, v in kwargs.items():
+            c._set(k, v)
+        return c
+
+    def __repr__(self):
+        return "%s(%s)" % (type(self).__name__,
+                           ", ".join("%s=%r" % kv for kv in self.as_dict().items()))
+
+
+class Camera(_lib.trs_camera, _Struct):
+    """A camera (``trs_camera``), working-CRS coordinates.
+
+    Parameters
+    ----------
+    **fields
+        ``pos``, ``look``, ``up`` (3 floats each), ``vfov`` (degrees),
+        ``ortho`` (int), ``ortho_extent`` (xmin, ymin, xmax, ymax).  The
+        rest keep the defaults of ``trs_camera_init``.
+
+    Examples
+    --------
+    >>> cam = Camera(pos=(0, -100, 50), look=(0, 0, 0), vfov=40)
+    >>> tuple(cam.up)
+    (0.0, 0.0, 1.0)
+    """
+    _init = "trs_camera_init"
+
+    def __init__(self, **fields):
+        super().__init__()
+        self._setup(fields)
+
+
+class RenderOptions(_lib.trs_render_opts, _Struct):
+    """Render options (``trs_render_opts``), defaults from the core.
+
+    Enumerated fields take names: ``method`` ('flatten' | 'projection'),
+    ``filter`` ('box' | 'tent'), ``shade`` ('texture' | 'unlit' |
+    'stretch').
+
+    Examples
+    --------
+    >>> o = RenderOptions(width=320, height=200, method="projection", preview=1)
+    >>> (o.width, o.height, o.method)
+    (320, 200, 1)
+    """
+    _init = "trs_render_opts_init"
+    _enums = {"method": (METHODS, "mapping method"), "filter": (FILTERS, "filter"),
+              "shade": (SHADES, "shade mode")}
+
+    def __init__(self, **fields):
+        super().__init__()
+        self._setup(fields)
+
+
+class FlattenOptions(_lib.trs_flatten_opts, _Struct):
+    """Flattening options (``trs_flatten_opts``); ``azimuth`` is set by
+    :meth:`Scene.flatten`/:func:`mesh_flatten` from an array."""
+    _init = "trs_flatten_opts_init"
+    _enums = {"method": (METHODS, "mapping method"), "scale": (SCALES, "texture scale")}
+
+    def __init__(self, **fields):
+        super().__init__()
+        self._setup(fields)
+
+
+class TinOptions(_lib.trs_tin_opts, _Struct):
+    """TIN options (``trs_tin_opts``)."""
+    _init = "trs_tin_opts_init"
+
+    def __init__(self, **fields):
+        super().__init__()
+        self._setup(fields)
+
+
+def _fields_only(struct):
+    d = {}
+    for name, _t in struct._fields_:
+        if not name.startswith("_"):
+            v = getattr(struct, name)
+            d[name] = tuple(v) if isinstance(v, ctypes.Array) else v
+    return d
+
+
+class SceneInfo:
+    """Summary of a scene (``trs_scene_info``), plain Python values."""
+
+    def __init__(self, s):
+        d = _fields_only(s)
+        d["crs"] = _dec(s.crs)
+        self.__dict__.update(d)
+
+    def as_dict(self):
+        return dict(self.__dict__)
+
+    def __repr__(self):
+        return "SceneInfo(%s)" % ", ".join("%s=%r" % kv for kv in self.__dict__.items())
+
+
+class Distortion(SceneInfo):
+    """Distortion figures (``trs_distortion``)."""
+
+    def __init__(self, s):  # noqa: D401 - no strings in this struct
+        self.__dict__.update(_fields_only(s))
+
+    def __repr__(self):
+        return "Distortion(%s)" % ", ".join("%s=%r" % kv for kv in self.__dict__.items())
+
+
+class RenderStats(Distortion):
+    """Render statistics (``trs_render_stats``)."""
+
+    def __repr__(self):
+        return "RenderStats(%s)" % ", ".join("%s=%r" % kv for kv in self.__dict__.items())
+
+
+class RenderResult:
+    """What :meth:`Scene.render` returns.
+
+    Attributes
+    ----------
+    rgba : numpy.ndarray or None
+        (H, W, 4) uint8, straight alpha, alpha 0 where nothing was hit; the
+        very array passed in (or allocated for the call).
+    depth : numpy.ndarray or None
+        (H, W) float32, hit distance, +inf on a miss.
+    fid : numpy.ndarray or None
+        (H, W) int64 parcel fid, -1 (TRS_FID_MISS) or -2 (TRS_FID_OUTSIDE).
+    tri : numpy.ndarray or None
+        (H, W) int32 TIN triangle index, -1 on a miss.
+    stats : RenderStats
+    camera : Camera
+    """
+
+    def __init__(self, rgba, depth, fid, tri, stats, camera, options):
+        self.rgba, self.depth, self.fid, self.tri = rgba, depth, fid, tri
+        self.stats, self.camera, self.options = stats, camera, options
+
+
+_NP_OF = {c_double: np.float64, c_int32: np.int32, c_int64: np.int64, c_size_t: np.uintp}
+
+
+class TinView:
+    """The scene's TIN (``trs_tin_view``) as numpy arrays.
+
+    With ``copy=False`` the arrays are read-only views of the core's memory,
+    valid until the TIN is rebuilt or the scene closed (the view keeps the
+    scene object alive, not the stage).
+    """
+
+    def __init__(self, scene, v, copy):
+        def arr(p, n, ctype, shape):
+            if n == 0 or not p:
+                return np.zeros(shape, dtype=_NP_OF[ctype])
+            a = np.ctypeslib.as_array(ctypes.cast(p, POINTER(ctype)), shape=shape)
+            if copy:
+                return a.copy()
+            a.flags.writeable = False
+            return a
+
+        self._scene = scene
+        self.origin = tuple(v.origin)
+        self.xyz = arr(v.xyz, v.vertices, c_double, (v.vertices, 3))
+        self.tris = arr(v.tris, v.triangles, c_int32, (v.triangles, 3))
+        self.tri_fid = arr(v.tri_fid, v.triangles, c_int64, (v.triangles,))
+        self.tri_parcel = arr(v.tri_parcel, v.triangles, c_int32, (v.triangles,))
+        self.parcel_tri_start = arr(v.parcel_tri_start, v.parcels + 1, c_size_t,
+                                    (v.parcels + 1,))
+        self.vertices, self.triangles, self.parcels = v.vertices, v.triangles, v.parcels
+
+
+class UVView:
+    """Texture coordinates of one mapping: ``uv`` (T, 3, 2) float64 (u, v of
+    each corner, v up) and ``tri_component`` (T,) int32.  Same lifetime rules
+    as :class:`TinView`."""
+
+    def __init__(self, scene, v, copy):
+        self._scene = scene
+        self.triangles = v.triangles
+        if v.triangles and v.uv:
+            uv = np.ctypeslib.as_array(v.uv, shape=(v.triangles, 3, 2))
+            comp = (np.ctypeslib.as_array(v.tri_component, shape=(v.triangles,))
+                    if v.tri_component else np.zeros(v.triangles, np.int32))
+        else:
+            uv, comp = np.zeros((0, 3, 2)), np.zeros(0, np.int32)
+        if copy:
+            uv, comp = uv.copy(), comp.copy()
+        else:
+            uv.flags.writeable = False
+            comp.flags.writeable = False
+        self.uv, self.tri_component = uv, comp
+
+
+def _mesh_args(xyz, tris):
+    xyz = np.ascontiguousarray(xyz, dtype=np.float64)
+    if xyz.ndim == 1:
+        xyz = xyz.reshape(-1, 3)
+    if xyz.ndim != 2 or xyz.shape[1] != 3:
+        raise ValueError("xyz: expected an (nv, 3) array, got shape %s" % (xyz.shape,))
+    tris = np.ascontiguousarray(tris, dtype=np.int32)
+    if tris.ndim == 1:
+        tris = tris.reshape(-1, 3)
+    if tris.ndim != 2 or tris.shape[1] != 3:
+        raise ValueError("tris: expected an (nt, 3) array, got shape %s" % (tris.shape,))
+    return xyz, tris
+
+
+def _check_buffer(a, dtype, shape, name):
+    if not isinstance(a, np.ndarray):
+        raise TypeError("%s: expected a numpy array, got %s" % (name, type(a).__name__))
+    if a.dtype != dtype:
+        raise TypeError("%s: expected dtype %s, got %s" % (name, np.dtype(dtype), a.dtype))
+    if a.shape != shape:
+        raise ValueError("%s: expected shape %s, got %s" % (name, shape, a.shape))
+    if not a.flags.writeable:
+        raise ValueError("%s: the array is read-only" % name)
+
+
+# ---------------------------------------------------------------------------
+# Scene
+# ---------------------------------------------------------------------------
+class Scene:
+    """A terrascene scene (owns one ``trs_scene``).
+
+    Parameters
+    ----------
+    working_crs : str, optional
+        Working CRS ("EPSG:n", WKT or PROJ string); default: the parcels'
+        CRS when projected in metres, else the UTM zone of their centre.
+    assume_crs : str, optional
+        CRS for inputs given without one.
+    z_scale : float, optional
+        Multiplier turning input Z into metres (default 1).
+
+    Examples
+    --------
+    >>> with Scene(assume_crs="EPSG:32638") as s:   # doctest: +SKIP
+    ...     s.add_parcels([wkb], [1], ["corn"], [[100.0]])
+    ...     s.add_points(xyz)
+    ...     s.select_textures()
+    """
+
+    def __init__(self, working_crs=None, assume_crs=None, z_scale=None, _handle=None):
+        self._h = None
+        if _handle is not None:
+            self._h = _handle
+            return
+        opts = _lib.trs_scene_opts()
+        lib().trs_scene_opts_init(byref(opts))
+        self._crs_bytes = (_enc(working_crs), _enc(assume_crs))
+        if working_crs is not None:
+            opts.working_crs = self._crs_bytes[0]
+        if assume_crs is not None:
+            opts.assume_crs = self._crs_bytes[1]
+        if z_scale is not None:
+            opts.z_scale = float(z_scale)
+        h = ctypes.c_void_p()
+        call("trs_scene_create", byref(opts), byref(h))
+        self._h = h
+
+    @classmethod
+    def from_mesh(cls, xyz, tris, uv=None):
+        """Scene from a plain mesh (``trs_scene_create_from_mesh``).
+
+        Parameters
+        ----------
+        xyz : array_like, (nv, 3) float64
+        tris : array_like, (nt, 3) int32
+        uv : array_like, (nv, 2) float64, optional (None: untextured grey)
+
+        Examples
+        --------
+        >>> s = Scene.from_mesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]])  # doctest: +SKIP
+        """
+        xyz, tris = _mesh_args(xyz, tris)
+        uvp = None
+        if uv is not None:
+            uv = np.ascontiguousarray(uv, dtype=np.float64).reshape(-1, 2)
+            if uv.shape[0] != xyz.shape[0]:
+                raise ValueError("uv: expected (%d, 2), got %s" % (xyz.shape[0], uv.shape))
+            uvp = _ptr(uv, c_double)
+        h = ctypes.c_void_p()
+        call("trs_scene_create_from_mesh", xyz.shape[0], _ptr(xyz, c_double), tris.shape[0],
+             _ptr(tris, c_int32), uvp, byref(h))
+        return cls(_handle=h)
+
+    # -- lifetime -----------------------------------------------------------
+    @property
+    def handle(self):
+        if not self._h:
+            raise MisuseError("terrascene: the scene is closed", _lib.TRS_ERR_MISUSE)
+        return self._h
+
+    @property
+    def closed(self):
+        return not self._h
+
+    def close(self):
+        """Destroy the scene (idempotent)."""
+        h, self._h = self._h, None
+        if h:
+            lib().trs_scene_destroy(h)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:
+            pass
+
+    # -- inputs -------------------------------------------------------------
+    def add_parcels(self, wkb, fid, veg_names, areas, crs=None):
+        """Add the parcel layer (``trs_scene_add_parcels_wkb``).
+
+        Parameters
+        ----------
+        wkb : sequence of bytes
+            One WKB Polygon/MultiPolygon per parcel.
+        fid : array_like of int64, (n,)
+            The layer's feature ids (unique).
+        veg_names : sequence of str
+            The vegetation field names.
+        areas : array_like of float64, (n, nveg)
+            Areas in m^2, NaN for NULL.  Row-strided arrays pass uncopied.
+        crs : str, optional
+            The layer's CRS (EPSG:n / WKT / PROJ); None: the scene's assume_crs.
+
+        Raises
+        ------
+        InputError
+            Bad geometry, area or duplicate fid (the message names the fid).
+        """
+        n = len(wkb)
+        blobs = [b if isinstance(b, bytes) else bytes(b) for b in wkb]
+        wkb_arr = (c_char_p * max(n, 1))(*blobs)
+        sizes = (c_size_t * max(n, 1))(*[len(b) for b in blobs])
+        fids = _vec(fid, np.int64, n, "fid")
+        names = [_enc(v) for v in veg_names]
+        nveg = len(names)
+        names_arr = (c_char_p * max(nveg, 1))(*names)
+        a = np.asarray(areas, dtype=np.float64)
+        if a.ndim == 1 and nveg == 1:
+            a = a.reshape(-1, 1)
+        if a.ndim != 2 or a.shape != (n, nveg):
+            raise ValueError("areas: expected shape (%d, %d), got %s" % (n, nveg, a.shape))
+        a, stride = _rows(a, np.float64, nveg, "areas")
+        call("trs_scene_add_parcels_wkb", self.handle, _enc(crs), n, wkb_arr, sizes,
+             _ptr(fids, c_int64), nveg, names_arr, _ptr(a, c_double), stride)
+
+    def add_points(self, xyz, crs=None):
+        """Add elevation points (``trs_scene_add_points``).
+
+        Parameters
+        ----------
+        xyz : array_like of float64, (n, >=3)
+            x, y, z per row (extra columns are skipped through the stride).
+        crs : str, optional
+        """
+        arr, stride = _rows(xyz, np.float64, 3, "xyz")
+        call("trs_scene_add_points", self.handle, _enc(crs), arr.shape[0], _ptr(arr, c_double),
+             stride)
+
+    def add_tin_triangles(self, xyz, crs=None):
+        """Add an existing TIN: (n, 9) or (n, 3, 3) float64 corner coordinates."""
+        a = np.asarray(xyz, dtype=np.float64)
+        if a.ndim == 3:
+            a = np.ascontiguousarray(a).reshape(a.shape[0], -1)
+        arr, stride = _rows(a, np.float64, 9, "xyz")
+        call("trs_scene_add_tin_triangles", self.handle, _enc(crs), arr.shape[0],
+             _ptr(arr, c_double), stride)
+
+    def add_dem(self, z, geotransform, nodata=float("nan"), crs=None, max_vertices=0):
+        """Add a DEM raster (``trs_scene_add_dem``).
+
+        Parameters
+        ----------
+        z : array_like of float32, (h, w), top row first
+        geotransform : 6 floats, GDAL convention
+        nodata : float
+        crs : str, optional
+        max_vertices : int, 0 = 250000
+        """
+        arr = np.asarray(z, dtype=np.float32)
+        if arr.ndim != 2:
+            raise ValueError("z: expected an (h, w) array, got shape %s" % (arr.shape,))
+        if arr.strides[1] != 4 or arr.strides[0] < 4 * arr.shape[1]:
+            arr = np.ascontiguousarray(arr)
+        gt = (c_double * 6)(*[float(v) for v in geotransform])
+        call("trs_scene_add_dem", self.handle, _enc(crs), arr.shape[1], arr.shape[0],
+             _ptr(arr, c_float), arr.strides[0] if arr.shape[0] > 1 else 4 * arr.shape[1],
+             gt, float(nodata), int(max_vertices))
+
+    def set_textures(self, ids, vegetation, paths):
+        """Set the texture table (``trs_scene_set_textures``): rows of
+        (id, vegetation type, image path)."""
+        n = len(vegetation)
+        idarr = _vec(ids, np.int64, n, "ids")
+        if len(paths) != n:
+            raise ValueError("paths: expected %d paths, got %d" % (n, len(paths)))
+        veg = (c_char_p * max(n, 1))(*[_enc(v) for v in vegetation])
+        pth = (c_char_p * max(n, 1))(*[os.fsencode(p) for p in paths])
+        call("trs_scene_set_textures", self.handle, n, _ptr(idarr, c_int64), veg, pth)
+
+    def set_texture_rgba(self, row, rgba):
+        """Give texture row ``row`` an in-memory RGBA8 image, (h, w, 4) uint8."""
+        a = np.asarray(rgba, dtype=np.uint8)
+        if a.ndim != 3 or a.shape[2] != 4:
+            raise ValueError("rgba: expected an (h, w, 4) uint8 array, got shape %s" % (a.shape,))
+        if a.strides[2] != 1 or a.strides[1] != 4:
+            a = np.ascontiguousarray(a)
+        call("trs_scene_set_texture_rgba", self.handle, int(row), a.shape[1], a.shape[0],
+             _ptr(a, c_uint8), a.strides[0] if a.shape[0] > 1 else 4 * a.shape[1])
+
+    # -- queries ------------------------------------------------------------
+    def info(self):
+        """Scene summary (:class:`SceneInfo`)."""
+        s = _lib.trs_scene_info()
+        call("trs_scene_get_info", self.handle, byref(s))
+        return SceneInfo(s)
+
+    def parcel_fid(self, i):
+        """Feature id of parcel ``i`` (input order)."""
+        v = c_int64()
+        call("trs_scene_parcel_fid", self.handle, int(i), byref(v))
+        return v.value
+
+    # -- selection ----------------------------------------------------------
+    def select_textures(self, unused_type=None, check_images=None):
+        """Pick each parcel's texture (``trs_scene_select_textures``).
+
+        Parameters
+        ----------
+        unused_type : str, optional
+            Type for parcels whose areas are all 0/NULL (default "unused").
+        check_images : bool, optional
+            Also read every texture image (default True).
+
+        Raises
+        ------
+        InputError, FileError
+            Every missing texture row / unreadable image, listed at once.
+        """
+        o = _lib.trs_select_opts()
+        lib().trs_select_opts_init(byref(o))
+        keep = _enc(unused_type)
+        if unused_type is not None:
+            o.unused_type = keep
+        if check_images is not None:
+            o.check_images = 1 if check_images else 0
+        call("trs_scene_select_textures", self.handle, byref(o))
+
+    def parcel_texture(self, i):
+        """(texture row, vegetation type) chosen for parcel ``i``."""
+        row = c_size_t()
+        veg = c_char_p()
+        call("trs_scene_parcel_texture", self.handle, int(i), byref(row), byref(veg))
+        return row.value, _dec(veg.value)
+
+    def texture_row(self, row):
+        """(id, vegetation type, path) of texture table row ``row``."""
+        tid = c_int64()
+        veg, path = c_char_p(), c_char_p()
+        call("trs_scene_texture_row", self.handle, int(row), byref(tid), byref(veg), byref(path))
+        return tid.value, _dec(veg.value), os.fsdecode(path.value or b"")
+
+    def selection(self):
+        """After :meth:`select_textures`: one dict per parcel, input order,
+        ``{"fid", "vegetation", "texture_row", "texture_id", "texture"}``."""
+        info = self.info()
+        rows = {}
+        out = []
+        for i in range(info.parcels):
+            r, veg = self.parcel_texture(i)
+            if r not in rows:
+                rows[r] = self.texture_row(r)
+            out.append({"fid": self.parcel_fid(i), "vegetation": veg, "texture_row": r,
+                        "texture_id": rows[r][0], "texture": rows[r][2]})
+        return out
+
+    # -- TIN ----------------------------------------------------------------
+    def build_tin(self, options=None, progress=None, **fields):
+        """Build the constrained TIN (``trs_scene_build_tin``).
+
+        Parameters
+        ----------
+        options : TinOptions, optional
+        progress : callable(fraction, stage) -> bool, optional
+            Return False to cancel (raises :class:`CancelledError`).
+        **fields
+            TinOptions fields (snap_tolerance, max_edge, min_angle, use_parcel_z).
+        """
+        o = options.replace(**fields) if options is not None else TinOptions(**fields)
+        Progress(progress).call("trs_scene_build_tin", self.handle, byref(o))
+
+    def tin(self, copy=False):
+        """The TIN as a :class:`TinView` (views unless ``copy``)."""
+        v = _lib.trs_tin_view()
+        call("trs_scene_get_tin", self.handle, byref(v))
+        return TinView(self, v, copy)
+
+    # -- texture coordinates ---------------------------------------------------
+    def flatten(self, options=None, progress=None, azimuth=None, **fields):
+        """Compute texture coordinates (``trs_scene_flatten``).
+
+        Parameters
+        ----------
+        options : FlattenOptions, optional
+        progress : callable(fraction, stage) -> bool, optional
+        azimuth : array_like of float64, (parcels,), optional
+            Per parcel the bearing texture +v points to (NaN = north).
+        **fields
+            FlattenOptions fields: method ('flatten' | 'projection'), scale
+            ('fit' | 'metric'), metres_per_repeat, refine, landmarks.
+        """
+        o = options.replace(**fields) if options is not None else FlattenOptions(**fields)
+        az = None
+        if azimuth is not None:
+            az = _vec(azimuth, np.float64, self.info().parcels, "azimuth")
+            o.azimuth = _ptr(az, c_double)
+        Progress(progress).call("trs_scene_flatten", self.handle, byref(o))
+
+    def uv(self, method="flatten", copy=False):
+        """Texture coordinates of ``method`` as a :class:`UVView`."""
+        v = _lib.trs_uv_view()
+        call("trs_scene_get_uv", self.handle, _enum(method, METHODS, "mapping method"), byref(v))
+        return UVView(self, v, copy)
+
+    def distortion(self, method="flatten", parcel=None):
+        """Distortion of ``method`` for parcel index ``parcel`` (None: whole scene)."""
+        d = _lib.trs_distortion()
+        p = ctypes.c_size_t(-1).value if parcel is None else int(parcel)
+        call("trs_scene_get_distortion", self.handle, _enum(method, METHODS, "mapping method"),
+             p, byref(d))
+        return Distortion(d)
+
+    # -- cameras ------------------------------------------------------------
+    def camera_default(self, aspect=1280 / 800):
+        """Camera that frames the whole scene at ``aspect`` (W/H)."""
+        cam = Camera()
+        call("trs_camera_default", self.handle, float(aspect), byref(cam))
+        return cam
+
+    def camera_orbit(self, azimuth, tilt, distance, target=None, vfov=45.0):
+        """Orbit camera (``trs_camera_orbit``): azimuth = bearing target->camera,
+        tilt from straight down, distance in metres; target None = scene centre."""
+        cam = Camera()
+        t = None if target is None else (c_double * 3)(*[float(v) for v in target])
+        call("trs_camera_orbit", self.handle, t, float(azimuth), float(tilt), float(distance),
+             float(vfov), byref(cam))
+        return cam
+
+    def camera_ortho(self, extent=None):
+        """Orthographic top-down camera over ``extent`` (None: the scene's)."""
+        cam = Camera()
+        e = None if extent is None else (c_double * 4)(*[float(v) for v in extent])
+        call("trs_camera_ortho", self.handle, e, byref(cam))
+        return cam
+
+    # -- rendering ----------------------------------------------------------
+    def prepare_render(self, method="flatten"):
+        """Build what rendering needs so that renders may run in parallel."""
+        call("trs_scene_prepare_render", self.handle, _enum(method, METHODS, "mapping method"))
+
+    def render(self, camera=None, options=None, *, rgba=None, depth=None, fid=None, tri=None,
+               buffers=("rgba", "depth", "fid", "tri"), progress=None, **fields):
+        """Render the scene into numpy buffers (``trs_scene_render``).
+
+        Parameters
+        ----------
+        camera : Camera, optional
+            Default: :meth:`camera_default` at the image's aspect.
+        options : RenderOptions, optional
+        rgba : numpy.ndarray, optional
+            (H, W, 4) uint8 the core renders into (rows may be padded);
+            allocated when missing and named in ``buffers``.
+        depth, fid, tri : numpy.ndarray, optional
+            (H, W) float32 / int64 / int32, C-contiguous.
+        buffers : sequence of str
+            Which buffers to allocate when not given.
+        progress : callable(fraction, stage) -> bool, optional
+            Return False to cancel (raises :class:`CancelledError`); safe
+            from a worker thread.
+        **fields
+            RenderOptions fields (width, height, spp, method, preview, ...).
+
+        Returns
+        -------
+        RenderResult
+            Whose arrays ARE the arrays passed in (no copies).
+
+        Examples
+        --------
+        >>> buf = np.zeros((200, 320, 4), np.uint8)        # doctest: +SKIP
+        >>> r = scene.render(rgba=buf, width=320, height=200)
+        >>> r.rgba is buf
+        True
+        """
+        o = options.replace(**fields) if options is not None else RenderOptions(**fields)
+        if rgba is not None and options is None and "width" not in fields and "height" not in fields:
+            if isinstance(rgba, np.ndarray) and rgba.ndim == 3:
+                o.height, o.width = rgba.shape[0], rgba.shape[1]
+        w, h = int(o.width), int(o.height)
+        if w <= 0 or h <= 0:
+            raise ValueError("render: width and height must be positive, got %d x %d" % (w, h))
+        if camera is None:
+            camera = self.camera_default(w / h)
+        want = set(buffers)
+        if rgba is None and "rgba" in want:
+            rgba = np.zeros((h, w, 4), np.uint8)
+        if depth is None and "depth" in want:
+            depth = np.empty((h, w), np.float32)
+        if fid is None and "fid" in want:
+            fid = np.empty((h, w), np.int64)
+        if tri is None and "tri" in want:
+            tri = np.empty((h, w), np.int32)
+        b = _lib.trs_render_buffers()
+        if rgba is not None:
+            if not isinstance(rgba, np.ndarray) or rgba.dtype != np.uint8:
+                raise TypeError("rgba: expected a uint8 numpy array")
+            if rgba.ndim != 3 or rgba.shape != (h, w, 4):
+                raise ValueError("rgba: expected shape %s, got %s" % ((h, w, 4), rgba.shape))
+            if rgba.strides[2] != 1 or rgba.strides[1] != 4 or rgba.strides[0] < 4 * w:
+                raise ValueError("rgba: pixels must be contiguous (strides (>=%d, 4, 1), got %s)"
+                                 % (4 * w, rgba.strides))
+            if not rgba.flags.writeable:
+                raise ValueError("rgba: the array is read-only")
+            b.rgba = _ptr(rgba, c_uint8)
+            b.rgba_stride = rgba.strides[0]
+        for name, arr, dt, ct in (("depth", depth, np.float32, c_float),
+                                  ("fid", fid, np.int64, c_int64),
+                                  ("tri", tri, np.int32, c_int32)):
+            if arr is None:
+                continue
+            _check_buffer(arr, dt, (h, w), name)
+            if not arr.flags.c_contiguous:
+                raise ValueError("%s: expected a C-contiguous array" % name)
+            setattr(b, name, _ptr(arr, ct))
+        st = _lib.trs_render_stats()
+        Progress(progress).call("trs_scene_render", self.handle, byref(camera), byref(o),
+                                byref(b), byref(st))
+        return RenderResult(rgba, depth, fid, tri, RenderStats(st), camera, o)
+
+
+# ---------------------------------------------------------------------------
+# free functions
+# ---------------------------------------------------------------------------
+def version():
+    """Library version string, e.g. ``'0.1.0'``."""
+    return _dec(lib().trs_version())
+
+
+def errstr(status):
+    """One-line meaning of a status code (``trs_errstr``).
+
+    Examples
+    --------
+    >>> errstr(0)
+    'success'
+    """
+    return _lib.errstr(status)
+
+
+def set_threads(n):
+    """Worker threads for this Python thread's context (0 = all cores)."""
+    call("trs_ctx_set_threads", int(n))
+
+
+def set_mem_budget(nbytes):
+    """Memory budget (bytes) for one dense matrix, this thread's context."""
+    call("trs_ctx_set_mem_budget", int(nbytes))
+
+
+def take_warnings():
+    """Warnings the core reported on this thread since the last call."""
+    return _lib.context().take_warnings()
+
+
+def debug_fail_alloc_after(n):
+    """TEST ONLY: make the n-th allocation from now on (this thread) fail."""
+    return int(lib().trs_debug_fail_alloc_after(int(n)))
+
+
+def geodesic(xyz, tris, sources):
+    """Geodesic distances by fast marching (``trs_geodesic``).
+
+    Returns
+    -------
+    numpy.ndarray, (len(sources), nv) float64
+        Row s: distances from vertex sources[s] (+inf where unreachable).
+
+    Examples
+    --------
+    >>> d = geodesic([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]], [0])  # doctest: +SKIP
+    """
+    xyz, tris = _mesh_args(xyz, tris)
+    src = np.ascontiguousarray(sources, dtype=np.int32).reshape(-1)
+    out = np.empty((src.shape[0], xyz.shape[0]), np.float64)
+    call("trs_geodesic", xyz.shape[0], _ptr(xyz, c_double), tris.shape[0], _ptr(tris, c_int32),
+         src.shape[0], _ptr(src, c_int32), _ptr(out, c_double))
+    return out
+
+
+def mesh_flatten(xyz, tris, options=None, **fields):
+    """Flatten one connected mesh surface (``trs_mesh_flatten``): (nv, 2) uv."""
+    xyz, tris = _mesh_args(xyz, tris)
+    o = options.replace(**fields) if options is not None else FlattenOptions(**fields)
+    uv = np.empty((xyz.shape[0], 2), np.float64)
+    call("trs_mesh_flatten", xyz.shape[0], _ptr(xyz, c_double), tris.shape[0],
+         _ptr(tris, c_int32), byref(o), _ptr(uv, c_double))
+    return uv
+
+
+def mesh_distortion(xyz, tris, uv):
+    """Distortion of a per-vertex uv on a mesh (:class:`Distortion`)."""
+    xyz, tris = _mesh_args(xyz, tris)
+    uv = np.ascontiguousarray(uv, dtype=np.float64).reshape(-1, 2)
+    if uv.shape[0] != xyz.shape[0]:
+        raise ValueError("uv: expected (%d, 2), got %s" % (xyz.shape[0], uv.shape))
+    d = _lib.trs_distortion()
+    call("trs_mesh_distortion", xyz.shape[0], _ptr(xyz, c_double), tris.shape[0],
+         _ptr(tris, c_int32), _ptr(uv, c_double), byref(d))
+    return Distortion(d)
+
+
+def snr_rms(reference, test, mask=None):
+    """SNR_rms = sqrt(sum ref^2 / sum (ref - test)^2) over the mask.
+
+    Examples
+    --------
+    >>> snr_rms([1.0, 2.0], [1.0, 2.0])   # doctest: +SKIP
+    inf
+    """
+    ref = np.ascontiguousarray(reference, dtype=np.float64).reshape(-1)
+    tst = np.ascontiguousarray(test, dtype=np.float64).reshape(-1)
+    if ref.shape != tst.shape:
+        raise ValueError("snr_rms: reference and test differ in size (%d, %d)"
+                         % (ref.size, tst.size))
+    mp = None
+    if mask is not None:
+        m = np.ascontiguousarray(mask, dtype=np.uint8).reshape(-1)
+        if m.shape != ref.shape:
+            raise ValueError("snr_rms: mask has %d values, expected %d" % (m.size, ref.size))
+        mp = _ptr(m, c_uint8)
+    out = c_double()
+    call("trs_snr_rms", ref.size, _ptr(ref, c_double), _ptr(tst, c_double), mp, byref(out))
+    return out.value if not math.isnan(out.value) else float("nan")
