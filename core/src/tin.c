@@ -51,6 +51,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 /** Point-insertion steps between progress reports / cancel checks. */
 #define TIN_PROGRESS_EVERY 65536u
@@ -64,6 +65,15 @@
 /** Refinement never splits a segment shorter than this fraction of the
  *  data's extent (metres relative). */
 #define TIN_REFINE_MIN_SEG 1e-7
+
+/* CPU time of the calling thread (the phase timings of tin_mesh.seconds) */
+static double cpu_seconds(void)
+{
+    struct timespec ts;
+    if (clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts))
+        return trs_now_seconds();
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
 
 #define TIN_DEGEN (-1) /* internal: insertion would make a degenerate triangle */
 
@@ -1618,6 +1628,7 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
     cdt cc, *c = &cc;
     trs_tin_opts opts;
     double *pts = NULL;
+    const double *src = NULL;
     uint32_t *order = NULL, *rep = NULL;
     int32_t *rvert = NULL, *vmap = NULL, *pairs = NULL;
     uint8_t *pflag = NULL;
@@ -1627,7 +1638,7 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
     zgrid zg;
     int rc = TRS_OK, have_zg = 0;
     int32_t v1 = -1, v2 = -1, v3 = -1;
-    double t0 = trs_now_seconds(), ext_scale = 0;
+    double t0 = cpu_seconds(), ext_scale = 0;
 
     memset(c, 0, sizeof *c);
     memset(&tg, 0, sizeof tg);
@@ -1646,52 +1657,65 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
     c->tol = opts.snap_tolerance > 0 ? opts.snap_tolerance : 0;
     nrv = in->nrings ? in->ring_off[in->nrings] : 0;
 
-    /* ---- gather the elevation points */
+    /* ---- gather the elevation points (copied only when there is more
+     * than one source or a non-finite value) */
     np = in->npts + 3 * in->ntri_in;
     if (opts.use_parcel_z && in->ring_z)
         for (i = 0; i < nrv; i++)
             np += isfinite(in->ring_z[i]) ? 1 : 0;
-    pts = trs_mallocarray(np ? np : 1, 3 * sizeof(double));
-    order = trs_mallocarray(np ? np : 1, sizeof(uint32_t));
-    if (!pts || !order) {
-        rc = TRS_ERR_NOMEM;
-        goto fail;
-    }
     {
-        size_t k = 0;
-        for (i = 0; i < in->npts; i++)
-            if (isfinite(in->pts[3 * i]) && isfinite(in->pts[3 * i + 1]) && isfinite(in->pts[3 * i + 2])) {
-                memcpy(pts + 3 * k, in->pts + 3 * i, 3 * sizeof(double));
-                k++;
+        int direct = np == in->npts;
+        for (i = 0; direct && i < in->npts; i++)
+            direct = isfinite(in->pts[3 * i]) && isfinite(in->pts[3 * i + 1]) && isfinite(in->pts[3 * i + 2]);
+        order = trs_mallocarray(np ? np : 1, sizeof(uint32_t));
+        if (!order) {
+            rc = TRS_ERR_NOMEM;
+            goto fail;
+        }
+        if (direct) {
+            src = in->pts;
+        } else {
+            size_t k = 0;
+            pts = trs_mallocarray(np ? np : 1, 3 * sizeof(double));
+            if (!pts) {
+                rc = TRS_ERR_NOMEM;
+                goto fail;
             }
-        for (i = 0; i < 3 * in->ntri_in; i++)
-            if (isfinite(in->tri_xyz[3 * i]) && isfinite(in->tri_xyz[3 * i + 1]) &&
-                isfinite(in->tri_xyz[3 * i + 2])) {
-                memcpy(pts + 3 * k, in->tri_xyz + 3 * i, 3 * sizeof(double));
-                k++;
-            }
-        if (opts.use_parcel_z && in->ring_z)
-            for (i = 0; i < nrv; i++)
-                if (isfinite(in->ring_z[i])) {
-                    pts[3 * k] = in->ring_xy[2 * i];
-                    pts[3 * k + 1] = in->ring_xy[2 * i + 1];
-                    pts[3 * k + 2] = in->ring_z[i];
+            for (i = 0; i < in->npts; i++)
+                if (isfinite(in->pts[3 * i]) && isfinite(in->pts[3 * i + 1]) && isfinite(in->pts[3 * i + 2])) {
+                    memcpy(pts + 3 * k, in->pts + 3 * i, 3 * sizeof(double));
                     k++;
                 }
-        np = k;
+            for (i = 0; i < 3 * in->ntri_in; i++)
+                if (isfinite(in->tri_xyz[3 * i]) && isfinite(in->tri_xyz[3 * i + 1]) &&
+                    isfinite(in->tri_xyz[3 * i + 2])) {
+                    memcpy(pts + 3 * k, in->tri_xyz + 3 * i, 3 * sizeof(double));
+                    k++;
+                }
+            if (opts.use_parcel_z && in->ring_z)
+                for (i = 0; i < nrv; i++)
+                    if (isfinite(in->ring_z[i])) {
+                        pts[3 * k] = in->ring_xy[2 * i];
+                        pts[3 * k + 1] = in->ring_xy[2 * i + 1];
+                        pts[3 * k + 2] = in->ring_z[i];
+                        k++;
+                    }
+            np = k;
+            src = pts;
+        }
     }
     if (np < 3) {
         rc = trs_err(ctx, TRS_ERR_INPUT, "tin: fewer than three elevation points (%zu)", np);
         goto fail;
     }
-    if ((rc = hilbert_order(pts, np, order)))
+    if ((rc = hilbert_order(src, np, order)))
         goto fail;
     if ((rc = reserve_verts(c, 1 + np + nrv + nrv / 8 + 64)) ||
         (rc = reserve_tris(c, 2 * (np + nrv) + nrv / 4 + 64)))
         goto fail;
     new_vertex(c, 0, 0, VK_DEAD); /* the infinite vertex */
     for (i = 0; i < np; i++) {
-        const double *p = pts + 3 * (size_t)order[i];
+        const double *p = src + 3 * (size_t)order[i];
         uint32_t v = new_vertex(c, p[0], p[1], VK_POINT);
         c->zs[v] = p[2];
         c->zc[v] = 1;
@@ -1753,7 +1777,7 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
     memcpy(c->ztv, c->tv, (size_t)c->nt * 3 * sizeof(int32_t));
     memcpy(c->ztn, c->tn, (size_t)c->nt * 3 * sizeof(int32_t));
     {
-        double tp = trs_now_seconds();
+        double tp = cpu_seconds();
 
         /* ---- ring vertices */
         rep = trs_mallocarray(nrv ? nrv : 1, sizeof(uint32_t));
@@ -1814,25 +1838,25 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
                                           "tin: constraints")))
                 goto fail;
         }
-        c->seconds[1] = trs_now_seconds() - tp;
+        c->seconds[1] = cpu_seconds() - tp;
         c->seconds[0] = tp - t0;
     }
 
     /* ---- refinement */
     if (opts.max_edge > 0 || opts.min_angle > 0) {
-        double tr = trs_now_seconds();
+        double tr = cpu_seconds();
         size_t budget = (size_t)TIN_REFINE_PER_VERTEX * c->nv + TIN_REFINE_EXTRA, added = 0;
         trs_progress sub = prog ? trs_progress_sub(prog, 0.85, 0.9) : (trs_progress){0};
         rc = refine(c, opts.max_edge, opts.min_angle, budget,
                     TRS_MAX(ext_scale, 1.0) * TIN_REFINE_MIN_SEG, prog ? &sub : NULL, &added);
         if (rc)
             goto fail;
-        c->seconds[2] = trs_now_seconds() - tr;
+        c->seconds[2] = cpu_seconds() - tr;
     }
 
     /* ---- Z of the vertices that are not elevation points */
     {
-        double tz = trs_now_seconds();
+        double tz = cpu_seconds();
         if (in->ntri_in && (rc = zgrid_build(&zg, in->tri_xyz, in->ntri_in)))
             goto fail;
         have_zg = in->ntri_in > 0;
@@ -1967,7 +1991,7 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
                   in->zfunc || in->ntri_in ? "lie partly outside the elevation data (Z extrapolated from the nearest data)"
                                            : "lie partly outside the elevation points' hull (Z extrapolated from the nearest hull edge)",
                   in->fid, pflag, in->nparcels);
-        c->seconds[3] = trs_now_seconds() - tz;
+        c->seconds[3] = cpu_seconds() - tz;
         memcpy(m->seconds, c->seconds, sizeof m->seconds);
         m->nv_points = 0;
         for (uint32_t v = 1; v < c->nv; v++)

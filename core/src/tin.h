@@ -64,7 +64,7 @@ typedef struct tin_mesh {
     size_t *parcel_tri_start; /* nparcels + 1 (+1 spare: the end of "outside") */
     /* statistics (added by the TIN module) */
     size_t nv_points;         /* vertices that are elevation points */
-    double seconds[4];        /* wall time: points, constraints, refinement, Z+tags+mesh */
+    double seconds[4];        /* CPU seconds of the calling thread: points, constraints, refinement, Z+tags+mesh */
 } tin_mesh;
 
 /** Fill the defaults of trs_tin_opts (snap 0.01 m, no refinement). */

@@ -1,0 +1,271 @@
+/* bench_tin.c - constrained TIN speed and memory.
+ *
+ * N random points with 10,000 adjacent parcels (a 100 x 100 grid of
+ * jittered quadrilaterals sharing boundary vertices, every 50th with a
+ * hole), built with tin_build (constraints and tags included) on one core.
+ * Baseline in the same run: GDAL's OGR_G_DelaunayTriangulation (GEOS) on
+ * the same points at a size where it finishes quickly (100k by default).
+ * Each size runs in a forked child so the peak RSS (wait4 ru_maxrss) is
+ * that run's own.  Sizes: 100k and 1M; 4M too when TRS_BENCH_4M=1.
+ * Timings on a shared machine are noisy: compare ratios from one run.
+ * GPL-2.0-or-later. */
+#define _DEFAULT_SOURCE 1 /* wait4 */
+#include "tin.h"
+
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wpedantic"
+#include <ogr_api.h>
+#include <cpl_conv.h>
+#pragma GCC diagnostic pop
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/resource.h>
+#include <sys/time.h>
+#include <sys/wait.h>
+#include <time.h>
+#include <unistd.h>
+
+#define GRID 100        /* parcels per side */
+#define EXTENT 10000.0  /* metres */
+
+static uint64_t rs = 0x9E3779B97F4A7C15ull;
+static double urand(void)
+{
+    rs ^= rs << 13;
+    rs ^= rs >> 7;
+    rs ^= rs << 17;
+    return (double)(rs >> 11) * (1.0 / 9007199254740992.0);
+}
+
+static double *make_points(size_t n)
+{
+    double *p = malloc(n * 3 * sizeof(double));
+    for (size_t i = 0; i < n; i++) {
+        double x = urand() * EXTENT, y = urand() * EXTENT;
+        p[3 * i] = x;
+        p[3 * i + 1] = y;
+        p[3 * i + 2] = 50 + 0.002 * x + 10 * sin(y * 0.001);
+    }
+    return p;
+}
+
+typedef struct parcels {
+    size_t nrings, nparcels;
+    size_t *off;
+    double *xy;
+    int32_t *rp, *part;
+    uint8_t *hole;
+    int64_t *fid;
+} parcels;
+
+static void node(int i, int j, double *x, double *y)
+{
+    double d = EXTENT * 0.9 / GRID, o = EXTENT * 0.05;
+    /* deterministic jitter of interior nodes (shared by all neighbours) */
+    uint64_t h = ((uint64_t)i * 73856093u) ^ ((uint64_t)j * 19349663u);
+    h ^= h >> 13;
+    h *= 0x5bd1e995u;
+    h ^= h >> 15;
+    *x = o + i * d + ((i > 0 && i < GRID) ? ((double)(h & 1023) / 1023.0 - 0.5) * 0.3 * d : 0);
+    *y = o + j * d + ((j > 0 && j < GRID) ? ((double)((h >> 10) & 1023) / 1023.0 - 0.5) * 0.3 * d : 0);
+}
+
+static parcels make_parcels(void)
+{
+    parcels P;
+    size_t cap = GRID * GRID * 2 + 8, rv = 0;
+    memset(&P, 0, sizeof P);
+    P.off = malloc((cap + 1) * sizeof(size_t));
+    P.xy = malloc(cap * 8 * 2 * sizeof(double));
+    P.rp = malloc(cap * sizeof(int32_t));
+    P.part = calloc(cap, sizeof(int32_t));
+    P.hole = calloc(cap, 1);
+    P.fid = malloc(cap * sizeof(int64_t));
+    for (int j = 0; j < GRID; j++)
+        for (int i = 0; i < GRID; i++) {
+            int ii[4] = {i, i + 1, i + 1, i}, jj[4] = {j, j, j + 1, j + 1};
+            size_t p = P.nparcels++;
+            P.fid[p] = (int64_t)p + 1;
+            P.off[P.nrings] = rv;
+            P.rp[P.nrings] = (int32_t)p;
+            for (int k = 0; k < 4; k++) {
+                node(ii[k], jj[k], &P.xy[2 * rv], &P.xy[2 * rv + 1]);
+                rv++;
+            }
+            P.nrings++;
+            if ((i + j * GRID) % 50 == 7) {
+                double cx = 0, cy = 0;
+                for (int k = 0; k < 4; k++)
+                    cx += P.xy[2 * (rv - 4 + k)] / 4, cy += P.xy[2 * (rv - 4 + k) + 1] / 4;
+                P.off[P.nrings] = rv;
+                P.rp[P.nrings] = (int32_t)p;
+                P.hole[P.nrings] = 1;
+                for (int k = 0; k < 4; k++) {
+                    double a = -k * 1.5707963267948966;
+                    P.xy[2 * rv] = cx + 15 * cos(a);
+                    P.xy[2 * rv + 1] = cy + 15 * sin(a);
+                    rv++;
+                }
+                P.nrings++;
+            }
+        }
+    P.off[P.nrings] = rv;
+    return P;
+}
+
+/* CPU seconds of this process (the child runs one thing): robust against
+ * the other users of a shared machine, unlike wall time */
+static double now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static double wall(void)
+{
+    struct timeval tv;
+    gettimeofday(&tv, NULL);
+    return (double)tv.tv_sec + 1e-6 * (double)tv.tv_usec;
+}
+
+/* what a child reports back */
+typedef struct result {
+    double seconds, wall, phase[4];
+    size_t nv, nt;
+    int rc;
+} result;
+
+static void run_ours(size_t n, int with_parcels, result *r)
+{
+    double *pts = make_points(n);
+    parcels P = make_parcels();
+    tin_input in;
+    tin_mesh *m = NULL;
+    trs_ctx *ctx;
+    double t0;
+    trs_ctx_create(&ctx);
+    memset(&in, 0, sizeof in);
+    in.pts = pts;
+    in.npts = n;
+    if (with_parcels) {
+        in.nrings = P.nrings;
+        in.ring_off = P.off;
+        in.ring_xy = P.xy;
+        in.ring_parcel = P.rp;
+        in.ring_part = P.part;
+        in.ring_hole = P.hole;
+        in.nparcels = P.nparcels;
+        in.fid = P.fid;
+    }
+    t0 = now();
+    r->wall = wall();
+    r->rc = tin_build(ctx, &in, NULL, NULL, &m);
+    r->seconds = now() - t0;
+    r->wall = wall() - r->wall;
+    if (m) {
+        r->nv = m->nv;
+        r->nt = m->nt;
+        memcpy(r->phase, m->seconds, sizeof r->phase);
+    }
+    tin_mesh_destroy(m);
+    trs_ctx_destroy(ctx);
+    free(pts);
+}
+
+static void run_gdal(size_t n, result *r)
+{
+    double *pts = make_points(n);
+    OGRGeometryH mp = OGR_G_CreateGeometry(wkbMultiPoint), tri;
+    double t0;
+    for (size_t i = 0; i < n; i++) {
+        OGRGeometryH p = OGR_G_CreateGeometry(wkbPoint);
+        OGR_G_SetPoint_2D(p, 0, pts[3 * i], pts[3 * i + 1]);
+        OGR_G_AddGeometryDirectly(mp, p);
+    }
+    t0 = now();
+    r->wall = wall();
+    tri = OGR_G_DelaunayTriangulation(mp, 0.0, FALSE);
+    r->seconds = now() - t0;
+    r->wall = wall() - r->wall;
+    r->rc = tri ? 0 : 1;
+    r->nt = tri ? (size_t)OGR_G_GetGeometryCount(tri) : 0;
+    if (tri)
+        OGR_G_DestroyGeometry(tri);
+    OGR_G_DestroyGeometry(mp);
+    free(pts);
+}
+
+/* run in a child; returns peak RSS in MB */
+static double in_child(int kind, size_t n, result *r)
+{
+    int fd[2];
+    pid_t pid;
+    struct rusage ru;
+    int st;
+    memset(r, 0, sizeof *r);
+    if (pipe(fd))
+        return -1;
+    pid = fork();
+    if (pid == 0) {
+        result rr;
+        memset(&rr, 0, sizeof rr);
+        close(fd[0]);
+        if (kind == 2)
+            run_gdal(n, &rr);
+        else
+            run_ours(n, kind == 1, &rr);
+        if (write(fd[1], &rr, sizeof rr) != (ssize_t)sizeof rr)
+            _exit(1);
+        _exit(0);
+    }
+    close(fd[1]);
+    if (read(fd[0], r, sizeof *r) != (ssize_t)sizeof *r)
+        r->rc = -1;
+    close(fd[0]);
+    wait4(pid, &st, 0, &ru);
+    return (double)ru.ru_maxrss / 1024.0;
+}
+
+int main(void)
+{
+    size_t sizes[3] = {100000, 1000000, 4000000};
+    int nsizes = getenv("TRS_BENCH_4M") ? 3 : 2;
+    size_t gdal_n = getenv("TRS_BENCH_GDAL_N") ? (size_t)atol(getenv("TRS_BENCH_GDAL_N")) : 100000;
+    result r, rg, rp;
+    double mem, memg;
+    OGRRegisterAll();
+    printf("bench_tin: %d x %d = %d adjacent parcels (every 50th with a hole), random points, one core\n",
+           GRID, GRID, GRID * GRID);
+    printf("(times are CPU seconds of the single-threaded run, wall in brackets; on a shared\n"
+           " machine both are noisy; ratios are from the same run)\n");
+    for (int s = 0; s < nsizes; s++) {
+        size_t n = sizes[s];
+        mem = in_child(1, n, &r);
+        in_child(0, n, &rp);
+        if (r.rc) {
+            printf("  n=%zu: tin_build failed (%d)\n", n, r.rc);
+            continue;
+        }
+        printf("  n=%8zu  CDT+tags %.3f s [wall %.3f] (points %.3f, constraints %.3f, Z+tags+mesh %.3f)  "
+               "%.2f Mpoints/s  peak RSS %.0f MB  [%zu vertices, %zu triangles]\n",
+               n, r.seconds, r.wall, r.phase[0], r.phase[1], r.phase[3], n / r.seconds / 1e6, mem, r.nv, r.nt);
+        printf("             points-only Delaunay %.3f s (%.2f Mpoints/s)\n", rp.seconds,
+               n / rp.seconds / 1e6);
+    }
+    memg = in_child(2, gdal_n, &rg);
+    in_child(0, gdal_n, &rp);
+    in_child(1, gdal_n, &r);
+    if (rg.rc == 0) {
+        printf("  GDAL OGR_G_DelaunayTriangulation n=%zu: %.3f s (%.3f Mpoints/s), peak %.0f MB (incl. the geometry)\n",
+               gdal_n, rg.seconds, gdal_n / rg.seconds / 1e6, memg);
+        printf("  ratio GDAL / terrascene at n=%zu: %.1fx (points only), %.1fx (terrascene with 10k parcels, constraints and tags)\n",
+               gdal_n, rg.seconds / rp.seconds, rg.seconds / r.seconds);
+    } else {
+        printf("  GDAL OGR_G_DelaunayTriangulation failed (GEOS missing?)\n");
+    }
+    return 0;
+}
