@@ -35,9 +35,18 @@
 /** Triangles with sin(angle) below this at a corner give edge updates only. */
 #define FMM_MIN_SIN 1e-10
 /** Slack (relative) in the causality test of the two-point update. */
-#define FMM_CAUSAL_EPS 1e-12
+#define FMM_CAUSAL_EPS 1e-6
 /** Relative slack when two distance circles just miss each other. */
 #define FMM_CIRCLE_EPS 1e-9
+/** Also give acute corners the two wider stencils through the vertex
+ *  across the opposite edge (more accurate on stretched triangles). */
+#ifndef FMM_EXTEND
+#define FMM_EXTEND 1
+#endif
+/** Correction sweeps after the march (0 = plain fast marching). */
+#ifndef FMM_SWEEPS
+#define FMM_SWEEPS 2
+#endif
 /** Sources per parallel chunk. */
 #define FMM_GRAIN 1
 
@@ -45,7 +54,8 @@
  * B at angle theta (cos c_, sin s_) and distance a, in the plane of C. */
 typedef struct fmm_stencil {
     int32_t c, va, vb;
-    int32_t two;      /* 1: two-point update possible (non-degenerate) */
+    int16_t two;      /* 1: two-point update possible (non-degenerate) */
+    int16_t virt;     /* 1: (A, B, C) is not a mesh triangle (unfolded vertex) */
     double a, b;      /* |CB|, |CA| */
     double cs, sn;    /* cos, sin of the angle ACB */
     double l, ex, ey; /* |AB| and the unit vector A->B in the frame of C */
@@ -57,8 +67,11 @@ struct fmm_mesh {
     fmm_stencil *st;
     size_t *upd_off;       /* nv+1: stencils to revisit when vertex X freezes */
     int32_t *upd;          /* stencil indices */
+    size_t *own_off;       /* nv+1: the stencils of vertex C (s.c == C) */
+    int32_t *own;
     size_t obtuse, unfolded; /* obtuse corners, and those split by unfolding */
     int planar;            /* local solver: 1 planar front (K&S), 0 point source */
+    double *xyz;           /* vertex coordinates relative to their centroid */
 };
 
 /* ---- mesh preparation -------------------------------------------------- */
@@ -70,8 +83,9 @@ static double dist3(const double *p, const double *q)
 }
 
 static void stencil_set(fmm_stencil *s, int32_t c, int32_t va, int32_t vb, double b, double a,
-                        double cs)
+                        double cs, int virt)
 {
+    s->virt = (int16_t)(virt != 0);
     s->c = c;
     s->va = va;
     s->vb = vb;
@@ -83,7 +97,7 @@ static void stencil_set(fmm_stencil *s, int32_t c, int32_t va, int32_t vb, doubl
         cs = -1;
     s->cs = cs;
     s->sn = sqrt(1 - cs * cs);
-    s->two = s->sn > FMM_MIN_SIN && a > 0 && b > 0 && isfinite(a) && isfinite(b);
+    s->two = (int16_t)(s->sn > FMM_MIN_SIN && a > 0 && b > 0 && isfinite(a) && isfinite(b));
     {
         double dx = a * cs - b, dy = a * s->sn;
         s->l = sqrt(dx * dx + dy * dy);
@@ -185,6 +199,41 @@ static int unfold(const double *xyz, const int32_t *tri, const size_t *vt_off,
     return 0;
 }
 
+/* The vertex across edge AB of triangle t, unfolded into the plane of
+ * (A, B, C) (C at the origin, A on +x, B above); 1 on success. */
+static int unfold_once(const double *xyz, const int32_t *tri, const size_t *vt_off,
+                       const int32_t *vt_idx, long t, int32_t va, int32_t vb, double b, double a,
+                       double cs, int32_t *vd, double *dpos)
+{
+    double sn = sqrt(TRS_MAX(0.0, 1 - cs * cs));
+    double P[2] = {b, 0}, Q[2] = {a * cs, a * sn}, e[2], d, lp, lq, x, h;
+    long t2 = tri_across(vt_off, vt_idx, tri, va, vb, t);
+    const int32_t *v;
+    int32_t vr;
+    if (t2 < 0)
+        return 0;
+    v = tri + 3 * (size_t)t2;
+    vr = v[0] != va && v[0] != vb ? v[0] : v[1] != va && v[1] != vb ? v[1] : v[2];
+    if (vr == va || vr == vb)
+        return 0;
+    e[0] = Q[0] - P[0];
+    e[1] = Q[1] - P[1];
+    d = sqrt(e[0] * e[0] + e[1] * e[1]);
+    if (!(d > 0))
+        return 0;
+    e[0] /= d;
+    e[1] /= d;
+    lp = dist3(xyz + 3 * (size_t)vr, xyz + 3 * (size_t)va);
+    lq = dist3(xyz + 3 * (size_t)vr, xyz + 3 * (size_t)vb);
+    x = (lp * lp - lq * lq + d * d) / (2 * d);
+    h = sqrt(TRS_MAX(0.0, lp * lp - x * x));
+    /* normal (-e1, e0) points to C's side (C = origin): go the other way */
+    dpos[0] = P[0] + x * e[0] + h * e[1];
+    dpos[1] = P[1] + x * e[1] - h * e[0];
+    *vd = vr;
+    return 1;
+}
+
 void fmm_mesh_destroy(fmm_mesh *m)
 {
     if (!m)
@@ -192,10 +241,15 @@ void fmm_mesh_destroy(fmm_mesh *m)
     trs_mfree(m->st);
     trs_mfree(m->upd_off);
     trs_mfree(m->upd);
+    trs_mfree(m->own_off);
+    trs_mfree(m->own);
+    trs_mfree(m->xyz);
     trs_mfree(m);
 }
 
 size_t fmm_mesh_vertices(const fmm_mesh *m) { return m ? m->nv : 0; }
+
+const double *fmm_mesh_xyz(const fmm_mesh *m) { return m ? m->xyz : NULL; }
 
 void fmm_mesh_set_solver(fmm_mesh *m, int solver)
 {
@@ -279,8 +333,8 @@ int fmm_mesh_create(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const
         vt_idx[fill[v[1]]++] = (int32_t)t;
         vt_idx[fill[v[2]]++] = (int32_t)t;
     }
-    /* stencils: at most 2 per triangle corner */
-    cap = 6 * nt;
+    /* stencils: at most 3 per triangle corner */
+    cap = 9 * nt;
     m->st = trs_mallocarray(cap ? cap : 1, sizeof *m->st);
     if (!m->st)
         goto nomem;
@@ -307,15 +361,31 @@ int fmm_mesh_create(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const
                     double sn = sqrt(TRS_MAX(0.0, 1 - cs * cs));
                     double c1 = dp[0] / dl;                       /* angle A C D */
                     double c2 = (dp[0] * cs + dp[1] * sn) / dl;   /* angle D C B */
-                    stencil_set(&m->st[ns++], vc, va, vd, b, dl, c1);
-                    stencil_set(&m->st[ns++], vc, vd, vb, dl, a, c2);
+                    stencil_set(&m->st[ns++], vc, va, vd, b, dl, c1, 1);
+                    stencil_set(&m->st[ns++], vc, vd, vb, dl, a, c2, 1);
                     m->unfolded++;
                     continue;
                 }
             }
-            stencil_set(&m->st[ns++], vc, va, vb, b, a, cs);
-            if (cs < FMM_OBTUSE_COS)
+            stencil_set(&m->st[ns++], vc, va, vb, b, a, cs, 0);
+            if (cs < FMM_OBTUSE_COS) {
                 m->st[ns - 1].two = 0; /* not causal: edge updates only */
+            } else if (FMM_EXTEND && a > 0 && b > 0) {
+                /* wider stencils through the vertex across AB when it
+                 * unfolds inside the angle ACB */
+                int32_t vd;
+                double dp[2], sn = sqrt(TRS_MAX(0.0, 1 - cs * cs));
+                if (unfold_once(loc, tri, vt_off, vt_idx, (long)t, va, vb, b, a, cs, &vd, dp)) {
+                    double dl = sqrt(dp[0] * dp[0] + dp[1] * dp[1]);
+                    double cra = dp[1] * b;                      /* cross(A, D) */
+                    double crb = dp[0] * a * sn - dp[1] * a * cs; /* cross(D, B) */
+                    if (dl > 0 && cra > 1e-9 * dl * b && crb > 1e-9 * dl * a) {
+                        stencil_set(&m->st[ns++], vc, va, vd, b, dl, dp[0] / dl, 1);
+                        stencil_set(&m->st[ns++], vc, vd, vb, dl, a,
+                                    (dp[0] * cs + dp[1] * sn) / dl, 1);
+                    }
+                }
+            }
         }
     }
     m->ns = ns;
@@ -340,7 +410,19 @@ int fmm_mesh_create(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const
         m->upd[fill[m->st[i].va]++] = (int32_t)i;
         m->upd[fill[m->st[i].vb]++] = (int32_t)i;
     }
-    trs_mfree(loc);
+    /* each vertex's own stencils, for the correction sweeps */
+    m->own_off = trs_calloc(nv + 1, sizeof *m->own_off);
+    m->own = trs_mallocarray(ns, sizeof *m->own);
+    if (!m->own_off || !m->own)
+        goto nomem;
+    for (i = 0; i < ns; i++)
+        m->own_off[m->st[i].c + 1]++;
+    for (i = 0; i < nv; i++)
+        m->own_off[i + 1] += m->own_off[i];
+    memcpy(fill, m->own_off, (nv + 1) * sizeof *fill);
+    for (i = 0; i < ns; i++)
+        m->own[fill[m->st[i].c]++] = (int32_t)i;
+    m->xyz = loc;
     trs_mfree(vt_off);
     trs_mfree(vt_idx);
     trs_mfree(fill);
@@ -362,6 +444,7 @@ typedef struct fmm_work {
     int32_t *hv;    /* heap vertices */
     int32_t *pos;   /* vertex -> heap slot, -1 not in heap */
     uint8_t *frozen;
+    int32_t *order; /* vertices in the order they froze */
     size_t hn;
 } fmm_work;
 
@@ -467,6 +550,7 @@ static double two_point_planar(const fmm_stencil *s, double ta, double tb)
 static double two_point_circular(const fmm_stencil *s, double ta, double tb)
 {
     double l = s->l, x, h2, h, sx, sy, t, tol;
+    int side;
     x = ((ta - tb) * (ta + tb) + l * l) / (2 * l);
     h2 = (ta - x) * (ta + x);
     if (h2 < 0) {
@@ -475,17 +559,23 @@ static double two_point_circular(const fmm_stencil *s, double ta, double tb)
         h2 = 0;
     }
     h = sqrt(h2);
-    /* A + x e - h n, n = (-ey, ex) points towards C */
-    sx = s->b + x * s->ex + h * s->ey;
-    sy = x * s->ey - h * s->ex;
-    tol = FMM_CAUSAL_EPS * (fabs(sx) + fabs(sy));
-    /* S in the cone: cross(A, S) >= 0 and cross(S, B) >= 0 */
-    if (sy < -tol || sx * s->sn - sy * s->cs < -tol)
-        return INFINITY;
-    t = sqrt(sx * sx + sy * sy);
-    if (t < ta || t < tb)
-        return INFINITY;
-    return t;
+    /* the far side of AB: A + x e - h n, n = (-ey, ex) points towards C.
+     * (Trying the near side too on unfolded stencils was measured: it
+     * admits mirror-image sources and makes the folds test worse.) */
+    for (side = 0; side < 1; side++) {
+        double hh = side ? -h : h;
+        sx = s->b + x * s->ex + hh * s->ey;
+        sy = x * s->ey - hh * s->ex;
+        tol = FMM_CAUSAL_EPS * (fabs(sx) + fabs(sy));
+        /* S in the cone: cross(A, S) >= 0 and cross(S, B) >= 0 */
+        if (sy < -tol || sx * s->sn - sy * s->cs < -tol)
+            continue;
+        t = sqrt(sx * sx + sy * sy);
+        if (t < ta || t < tb)
+            continue;
+        return t;
+    }
+    return INFINITY;
 }
 
 static double two_point(const fmm_stencil *s, double ta, double tb, int planar)
@@ -495,7 +585,8 @@ static double two_point(const fmm_stencil *s, double ta, double tb, int planar)
 
 static void fmm_run(const fmm_mesh *m, fmm_work *w, int32_t src, double *T)
 {
-    size_t i;
+    size_t i, nord = 0;
+    int sweep;
     for (i = 0; i < m->nv; i++) {
         T[i] = INFINITY;
         w->pos[i] = -1;
@@ -509,6 +600,7 @@ static void fmm_run(const fmm_mesh *m, fmm_work *w, int32_t src, double *T)
         double tx = T[x];
         size_t k;
         w->frozen[x] = 1;
+        w->order[nord++] = x;
         for (k = m->upd_off[x]; k < m->upd_off[x + 1]; k++) {
             const fmm_stencil *s = &m->st[m->upd[k]];
             int32_t c = s->c, o;
@@ -544,8 +636,35 @@ static void fmm_run(const fmm_mesh *m, fmm_work *w, int32_t src, double *T)
             }
         }
     }
+    /* correction sweeps in freezing order: every vertex takes the best of
+     * all its stencils with all values now known (values only decrease) */
+    for (sweep = 0; sweep < FMM_SWEEPS; sweep++) {
+        size_t changed = 0;
+        for (i = 1; i < nord; i++) {
+            int32_t c = w->order[i];
+            double best = T[c];
+            size_t k;
+            for (k = m->own_off[c]; k < m->own_off[c + 1]; k++) {
+                const fmm_stencil *s = &m->st[m->own[k]];
+                double ta = T[s->va], tb = T[s->vb], cand;
+                cand = TRS_MIN(ta + s->b, tb + s->a);
+                if (s->two && isfinite(ta) && isfinite(tb)) {
+                    double c2 = two_point(s, ta, tb, m->planar);
+                    if (c2 < cand)
+                        cand = c2;
+                }
+                if (cand < best)
+                    best = cand;
+            }
+            if (best < T[c] * (1 - 1e-12)) {
+                T[c] = best;
+                changed++;
+            }
+        }
+        if (!changed)
+            break;
+    }
 }
-
 /* ---- many sources in parallel ------------------------------------------ */
 
 typedef struct fmm_job {
@@ -583,6 +702,7 @@ static void work_free(fmm_work *w)
     trs_mfree(w->hv);
     trs_mfree(w->pos);
     trs_mfree(w->frozen);
+    trs_mfree(w->order);
 }
 
 int fmm_distances(trs_ctx *ctx, const fmm_mesh *m, size_t nsrc, const int32_t *src,
@@ -614,7 +734,8 @@ int fmm_distances(trs_ctx *ctx, const fmm_mesh *m, size_t nsrc, const int32_t *s
         w->hv = trs_mallocarray(m->nv, sizeof *w->hv);
         w->pos = trs_mallocarray(m->nv, sizeof *w->pos);
         w->frozen = trs_malloc(m->nv);
-        if (!w->hkey || !w->hv || !w->pos || !w->frozen) {
+        w->order = trs_mallocarray(m->nv, sizeof *w->order);
+        if (!w->hkey || !w->hv || !w->pos || !w->frozen || !w->order) {
             rc = trs_err(ctx, TRS_ERR_NOMEM, "fmm_distances: out of memory (%zu vertices)", m->nv);
             goto done;
         }

@@ -26,6 +26,10 @@ enum fmm_solver {
 };
 void fmm_mesh_set_solver(fmm_mesh *m, int solver);
 
+/** The mesh's vertex coordinates relative to their centroid (3 per
+ *  vertex, borrowed, valid while the mesh lives). */
+const double *fmm_mesh_xyz(const fmm_mesh *m);
+
 /** Vertex count of a prepared mesh. */
 size_t fmm_mesh_vertices(const fmm_mesh *m);
 
