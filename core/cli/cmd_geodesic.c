@@ -1,11 +1,141 @@
-/* cmd_geodesic.c - `terrascene geodesic`.  GPL-2.0-or-later.
- * PLACEHOLDER: not implemented yet (the owning issue replaces this file). */
+/* cmd_geodesic.c - `terrascene geodesic --mesh M.obj --source I`: fast-marching
+ * distances on an OBJ mesh from one vertex, one number per line (vertex
+ * order of the file), nothing else on stdout.  GPL-2.0-or-later. */
 #include "cli.h"
+#include "fmm.h"
+#include "objload.h"
+
+#include <errno.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+static const char help[] =
+    "usage: terrascene geodesic --mesh MESH.obj --source I [--threads N] [--solver point|planar]\n"
+    "\n"
+    "Geodesic (along the surface) distance from vertex I (0-based, OBJ order) to\n"
+    "every vertex of a triangle mesh, by fast marching (Kimmel-Sethian, with\n"
+    "obtuse triangles split by unfolding).  Prints exactly one number per line,\n"
+    "one line per vertex, in the file's vertex order (metres, or the OBJ's\n"
+    "units); 'inf' for vertices not connected to the source.  Polygons are\n"
+    "fan-triangulated; vt, vn, groups and materials are ignored.\n"
+    "\n"
+    "  --mesh PATH     Wavefront OBJ file (v and f lines are used)\n"
+    "  --source I      source vertex index, 0-based (negative: from the end, -1 = last)\n"
+    "  --threads N     worker threads (accepted for uniformity; one source runs on one)\n"
+    "  --solver S      local update: 'point' (default; circular front from a virtual\n"
+    "                  point source) or 'planar' (Kimmel-Sethian planar front)\n"
+    "  -h, --help      this help\n";
+
+static int parse_long(const char *s, long *out)
+{
+    char *e;
+    long v;
+    errno = 0;
+    v = strtol(s, &e, 10);
+    if (e == s || *e || errno == ERANGE)
+        return -1;
+    *out = v;
+    return 0;
+}
 
 int cmd_geodesic(int argc, char **argv)
 {
-    (void)argc;
-    (void)argv;
-    fprintf(stderr, "terrascene geodesic: not implemented yet\n");
-    return 2;
+    const char *mesh = NULL, *solver = "point";
+    long src = 0, threads = 0;
+    int have_src = 0, i, rc;
+    obj_mesh om;
+    char err[1024];
+    trs_ctx *ctx = NULL;
+    fmm_mesh *fm = NULL;
+    double *dist = NULL;
+    int32_t s32;
+    size_t v;
+    for (i = 1; i < argc; i++) {
+        const char *a = argv[i];
+        if (!strcmp(a, "-h") || !strcmp(a, "--help")) {
+            fputs(help, stdout);
+            return 0;
+        }
+        if (!strcmp(a, "--mesh") || !strcmp(a, "--source") || !strcmp(a, "--threads") ||
+            !strcmp(a, "--solver")) {
+            if (i + 1 >= argc) {
+                cli_error("geodesic", "%s needs a value", a);
+                return 2;
+            }
+            if (!strcmp(a, "--mesh")) {
+                mesh = argv[++i];
+            } else if (!strcmp(a, "--solver")) {
+                solver = argv[++i];
+                if (strcmp(solver, "point") && strcmp(solver, "planar")) {
+                    cli_error("geodesic", "--solver must be 'point' or 'planar', not '%s'", solver);
+                    return 2;
+                }
+            } else if (!strcmp(a, "--source")) {
+                if (parse_long(argv[++i], &src)) {
+                    cli_error("geodesic", "--source needs an integer, not '%s'", argv[i]);
+                    return 2;
+                }
+                have_src = 1;
+            } else {
+                if (parse_long(argv[++i], &threads) || threads < 0 || threads > 1024) {
+                    cli_error("geodesic", "--threads needs an integer 0..1024, not '%s'", argv[i]);
+                    return 2;
+                }
+            }
+            continue;
+        }
+        cli_error("geodesic", "unknown option '%s' (terrascene geodesic --help)", a);
+        return 2;
+    }
+    if (!mesh || !have_src) {
+        cli_error("geodesic", "--mesh and --source are required (terrascene geodesic --help)");
+        return 2;
+    }
+    rc = obj_load(mesh, &om, err, sizeof err);
+    if (rc) {
+        cli_error("geodesic", "%s", err);
+        return 1;
+    }
+    if (src < 0)
+        src += (long)om.nv;
+    if (src < 0 || (size_t)src >= om.nv) {
+        cli_error("geodesic", "--source %ld out of range (%zu vertices in %s)", src, om.nv, mesh);
+        obj_mesh_free(&om);
+        return 2;
+    }
+    s32 = (int32_t)src;
+    rc = trs_ctx_create(&ctx);
+    if (!rc && threads > 0)
+        rc = trs_ctx_set_threads(ctx, (int)threads);
+    if (!rc)
+        rc = fmm_mesh_create(ctx, om.nv, om.xyz, om.nt, om.tri, &fm);
+    if (!rc) {
+        fmm_mesh_set_solver(fm, !strcmp(solver, "planar") ? FMM_SOLVER_PLANAR : FMM_SOLVER_POINT);
+        dist = trs_mallocarray(om.nv, sizeof *dist);
+        if (!dist)
+            rc = TRS_ERR_NOMEM;
+    }
+    if (!rc)
+        rc = fmm_distances(ctx, fm, 1, &s32, dist, 1, NULL);
+    if (rc) {
+        cli_error("geodesic", "%s: %s", mesh, ctx && trs_ctx_errmsg(ctx)[0] ? trs_ctx_errmsg(ctx)
+                                                                          : trs_errstr(rc));
+    } else {
+        for (v = 0; v < om.nv; v++) {
+            if (isinf(dist[v]))
+                fputs("inf\n", stdout);
+            else
+                printf("%.17g\n", dist[v]);
+        }
+        if (fflush(stdout) != 0 || ferror(stdout)) {
+            cli_error("geodesic", "cannot write the distances: %s", strerror(errno));
+            rc = TRS_ERR_IO;
+        }
+    }
+    trs_mfree(dist);
+    fmm_mesh_destroy(fm);
+    trs_ctx_destroy(ctx);
+    obj_mesh_free(&om);
+    return rc ? 1 : 0;
 }
