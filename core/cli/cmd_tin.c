@@ -1,11 +1,218 @@
-/* cmd_tin.c - `terrascene tin`.  GPL-2.0-or-later.
- * PLACEHOLDER: not implemented yet (the owning issue replaces this file). */
+/* cmd_tin.c - `terrascene tin`: build the constrained TIN and write it as a
+ * GeoPackage (.gpkg: one Polygon Z per triangle, fields parcel_fid and
+ * texture) or a Wavefront OBJ (.obj: shared vertices, groups per parcel).
+ * GPL-2.0-or-later. */
 #include "cli.h"
+#include "scene.h"
+#include "tin.h"
+
+#include <errno.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include <strings.h>
+
+static void help(FILE *f)
+{
+    fprintf(f,
+            "usage: terrascene tin --parcels PATH[:LAYER] --elevation PATH[:LAYER]\n"
+            "                      [--textures PATH] -o OUT.gpkg|OUT.obj [tin options]\n\n"
+            "Build the constrained Delaunay TIN of the elevation with every parcel boundary\n"
+            "as edges, each triangle tagged with its parcel (or \"outside\"), and write it in\n"
+            "the working CRS:\n"
+            "  .gpkg  layer 'tin', one Polygon Z feature per triangle, fields parcel_fid\n"
+            "         (Integer64, NULL outside parcels) and texture (the parcel's image path,\n"
+            "         the --unused-type texture outside; NULL without --textures)\n"
+            "  .obj   'v x y z' once per vertex (shared by adjacent parcels), groups\n"
+            "         'g parcel_<fid>' and 'g outside', faces 'f a b c' counter-clockwise\n"
+            "         seen from above\n\n"
+            "tin options:\n"
+            "  -o, --output PATH        output file (.gpkg or .obj), required\n"
+            "  --snap M                 snap tolerance for nearly coincident parcel\n"
+            "                           vertices/boundaries, metres (default 0.01)\n"
+            "  --max-edge M             refine: longest edge, metres (default 0 = off)\n"
+            "  --min-angle DEG          refine: smallest angle, degrees, <= 30 (default 0)\n"
+            "  --use-parcel-z           parcel vertices that carry Z are elevation points\n"
+            "  --json                   print a JSON summary on stdout\n\n"
+            "rules: duplicate elevation points (same x, y) become one vertex with the mean\n"
+            "Z; parcel vertices get Z by linear interpolation in the points' triangulation\n"
+            "(or bilinear from a DEM, or from the input TIN's triangles); outside the data\n"
+            "the Z of the nearest data boundary (warned with the fids); overlapping parcels:\n"
+            "the overlap goes to the parcel that comes first (warned with fid pairs); gaps\n"
+            "and slivers between parcels are \"outside\".\n\n%s",
+            cli_input_help());
+}
+
+static int parse_num(const char *opt, const char *v, double lo, double hi, double *out)
+{
+    char *end;
+    double d;
+    if (!v) {
+        cli_error("tin", "%s needs a value", opt);
+        return -1;
+    }
+    errno = 0;
+    d = strtod(v, &end);
+    if (errno || end == v || *end || !isfinite(d) || d < lo || d > hi) {
+        cli_error("tin", "%s '%s': expected a number in [%g, %g]", opt, v, lo, hi);
+        return -1;
+    }
+    *out = d;
+    return 0;
+}
 
 int cmd_tin(int argc, char **argv)
 {
-    (void)argc;
-    (void)argv;
-    fprintf(stderr, "terrascene tin: not implemented yet\n");
-    return 2;
+    cli_inputs in;
+    trs_ctx *ctx = NULL;
+    trs_scene *scene = NULL;
+    trs_tin_opts to;
+    trs_tin_view tv;
+    const char *outp = NULL, **ptex = NULL, *ground = NULL;
+    int i = 1, json = 0, status = 1, rc;
+    size_t k, nout = 0;
+
+    cli_inputs_init(&in);
+    trs_tin_opts_init(&to);
+    while (i < argc) {
+        int r;
+        const char *a = argv[i];
+        const char *v = i + 1 < argc ? argv[i + 1] : NULL;
+        if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
+            help(stdout);
+            return 0;
+        }
+        if (!strcmp(a, "-o") || !strcmp(a, "--output")) {
+            if (!v) {
+                cli_error("tin", "%s needs a path", a);
+                return 2;
+            }
+            outp = v;
+            i += 2;
+            continue;
+        }
+        if (!strcmp(a, "--snap")) {
+            if (parse_num(a, v, 0, 1e6, &to.snap_tolerance))
+                return 2;
+            i += 2;
+            continue;
+        }
+        if (!strcmp(a, "--max-edge")) {
+            if (parse_num(a, v, 0, 1e9, &to.max_edge))
+                return 2;
+            i += 2;
+            continue;
+        }
+        if (!strcmp(a, "--min-angle")) {
+            if (parse_num(a, v, 0, 30, &to.min_angle))
+                return 2;
+            i += 2;
+            continue;
+        }
+        if (!strcmp(a, "--use-parcel-z")) {
+            to.use_parcel_z = 1;
+            i++;
+            continue;
+        }
+        if (!strcmp(a, "--json")) {
+            json = 1;
+            i++;
+            continue;
+        }
+        r = cli_parse_input_option(&in, argc, argv, &i);
+        if (r < 0)
+            return 2;
+        if (r == 0) {
+            cli_error("tin", "unknown option '%s' (terrascene tin --help)", a);
+            return 2;
+        }
+    }
+    if (!outp) {
+        cli_error("tin", "-o OUT.gpkg or -o OUT.obj is required (terrascene tin --help)");
+        return 2;
+    }
+    {
+        size_t n = strlen(outp);
+        if (!((n > 5 && !strcasecmp(outp + n - 5, ".gpkg")) || (n > 4 && !strcasecmp(outp + n - 4, ".obj")))) {
+            cli_error("tin", "output '%s' must end in .gpkg or .obj", outp);
+            return 2;
+        }
+    }
+    if (trs_ctx_create(&ctx) != TRS_OK) {
+        cli_error("tin", "out of memory");
+        return 1;
+    }
+    rc = cli_load_scene(ctx, &in, CLI_NEED_ELEVATION, &scene);
+    if (rc) {
+        trs_ctx_destroy(ctx);
+        return rc;
+    }
+    if (in.textures) {
+        trs_select_opts so;
+        trs_scene_info info;
+        trs_select_opts_init(&so);
+        so.unused_type = in.unused_type;
+        so.check_images = 0;
+        if (trs_scene_select_textures(ctx, scene, &so) != TRS_OK ||
+            trs_scene_get_info(ctx, scene, &info) != TRS_OK) {
+            cli_error("tin", "%s", trs_ctx_errmsg(ctx));
+            goto done;
+        }
+        ptex = calloc(info.parcels ? info.parcels : 1, sizeof *ptex);
+        if (!ptex) {
+            cli_error("tin", "out of memory");
+            goto done;
+        }
+        for (k = 0; k < info.parcels; k++) {
+            size_t row;
+            if (trs_scene_parcel_texture(ctx, scene, k, &row, NULL) != TRS_OK ||
+                trs_scene_texture_row(ctx, scene, row, NULL, NULL, &ptex[k]) != TRS_OK) {
+                cli_error("tin", "%s", trs_ctx_errmsg(ctx));
+                goto done;
+            }
+        }
+        for (k = 0; k < info.textures; k++) {
+            const char *veg = NULL, *path = NULL;
+            if (trs_scene_texture_row(ctx, scene, k, NULL, &veg, &path) == TRS_OK && veg &&
+                !strcmp(veg, in.unused_type)) {
+                ground = path;
+                break;
+            }
+        }
+    }
+    if (trs_scene_build_tin(ctx, scene, &to, in.quiet ? NULL : cli_progress, NULL) != TRS_OK) {
+        cli_error("tin", "%s", trs_ctx_errmsg(ctx));
+        goto done;
+    }
+    if (trs_scene_get_tin(ctx, scene, &tv) != TRS_OK) {
+        cli_error("tin", "%s", trs_ctx_errmsg(ctx));
+        goto done;
+    }
+    if (io_tin_write(ctx, scene, outp, ptex, ground) != TRS_OK) {
+        cli_error("tin", "%s", trs_ctx_errmsg(ctx));
+        goto done;
+    }
+    nout = tv.triangles - tv.parcel_tri_start[tv.parcels];
+    if (!in.quiet)
+        fprintf(stderr, "terrascene: wrote %s: %zu vertices, %zu triangles (%zu outside parcels)\n", outp,
+                tv.vertices, tv.triangles, nout);
+    if (json) {
+        printf("{\"output\": ");
+        cli_json_str(stdout, outp);
+        printf(", \"vertices\": %zu, \"triangles\": %zu, \"parcels\": %zu, \"outside_triangles\": %zu, "
+               "\"origin\": [",
+               tv.vertices, tv.triangles, tv.parcels, nout);
+        cli_json_num(stdout, tv.origin[0]);
+        printf(", ");
+        cli_json_num(stdout, tv.origin[1]);
+        printf(", ");
+        cli_json_num(stdout, tv.origin[2]);
+        printf("]}\n");
+    }
+    status = 0;
+done:
+    free(ptex);
+    trs_scene_destroy(scene);
+    trs_ctx_destroy(ctx);
+    return status;
 }

@@ -78,4 +78,16 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts,
               trs_progress *prog, tin_mesh **out);
 void tin_mesh_destroy(tin_mesh *m);
 
+/* ---- io_tin.c (GDAL edge) ----
+ * Write the scene's TIN to @p path: ".gpkg" = GeoPackage, layer "tin", one
+ * Polygon Z per triangle (ring = the three corners, closed), fields
+ * parcel_fid (Integer64, NULL for outside) and texture (parcel_tex[parcel
+ * index], ground_tex for outside; NULL when not given); ".obj" = Wavefront
+ * OBJ, "v x y z" once per vertex, groups "g parcel_<fid>" in parcel order
+ * then "g outside", faces "f a b c" counter-clockwise from above.  Both in
+ * the working CRS (origin added).  An existing file is replaced.
+ * TRS_ERR_MISUSE (no TIN, bad extension), TRS_ERR_IO. */
+int io_tin_write(trs_ctx *ctx, const trs_scene *s, const char *path, const char *const *parcel_tex,
+                 const char *ground_tex);
+
 #endif
