@@ -72,10 +72,16 @@ int cam_setup(trs_ctx *ctx, const trs_camera *cam, const double origin[3], int W
     cross3(out->r, out->f, out->u);
     out->ty = tan(0.5 * cam->vfov * TRS_PI / 180.0);
     out->tx = out->ty * (double)W / (double)H;
+    /* sx = (2 fx / W - 1) tx and sy = (1 - 2 fy / H) ty are affine in (fx, fy) */
+    for (k = 0; k < 3; k++) {
+        out->D0[k] = out->f[k] - out->tx * out->r[k] + out->ty * out->u[k];
+        out->Dx[k] = 2.0 * out->tx / (double)W * out->r[k];
+        out->Dy[k] = -2.0 * out->ty / (double)H * out->u[k];
+    }
     return TRS_OK;
 }
 
-void cam_ray(const cam_frame *c, double fx, double fy, double o[3], double d[3])
+void cam_ray_raw(const cam_frame *c, double fx, double fy, double o[3], double d[3])
 {
     int k;
     if (c->ortho) {
@@ -86,13 +92,20 @@ void cam_ray(const cam_frame *c, double fx, double fy, double o[3], double d[3])
         d[2] = -1;
         return;
     }
-    {
-        double sx = (2.0 * fx / c->W - 1.0) * c->tx, sy = (1.0 - 2.0 * fy / c->H) * c->ty;
-        for (k = 0; k < 3; k++) {
-            o[k] = c->pos[k];
-            d[k] = c->f[k] + sx * c->r[k] + sy * c->u[k];
-        }
-        norm3(d);
+    for (k = 0; k < 3; k++) {
+        o[k] = c->pos[k];
+        d[k] = c->D0[k] + fx * c->Dx[k] + fy * c->Dy[k];
+    }
+}
+
+void cam_ray(const cam_frame *c, double fx, double fy, double o[3], double d[3])
+{
+    cam_ray_raw(c, fx, fy, o, d);
+    if (!c->ortho) {
+        double il = 1.0 / sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+        d[0] *= il;
+        d[1] *= il;
+        d[2] *= il;
     }
 }
 

@@ -37,6 +37,7 @@ typedef struct cam_frame {
     double ext[4];        /* ortho: extent relative to origin */
     double zstart;        /* ortho: z (relative) where rays start */
     double tshift;        /* ortho: t offset so t counts from the camera plane */
+    double D0[3], Dx[3], Dy[3]; /* unnormalised direction D0 + fx Dx + fy Dy */
 } cam_frame;
 
 /** Resolve @p cam for a W x H image.  TRS_ERR_MISUSE for a degenerate camera
@@ -47,6 +48,8 @@ int cam_setup(trs_ctx *ctx, const trs_camera *cam, const double origin[3], int W
 /** Ray through film point (fx, fy) (pixel units): origin and unit direction
  *  relative to the origin. */
 void cam_ray(const cam_frame *c, double fx, double fy, double o[3], double d[3]);
+/** The same ray with an unnormalised direction (for ray differentials). */
+void cam_ray_raw(const cam_frame *c, double fx, double fy, double o[3], double d[3]);
 
 /** Orbit camera geometry (absolute coordinates). */
 void cam_orbit(const double target[3], double azimuth, double tilt, double distance, double vfov,

@@ -156,9 +156,9 @@ void shade_hit(const shade_env *e, const bvh_ray *ray, const bvh_hit *h, const s
     textured = e->mode != TRS_SHADE_STRETCH && (img || parcel < 0);
     if (textured || emask) {
         double o2[3], d2[3];
-        cam_ray(film->cam, film->fx + film->step, film->fy, o2, d2);
+        cam_ray_raw(film->cam, film->fx + film->step, film->fy, o2, d2);
         have_d = plane_point(o2, d2, p, ng, pdx);
-        cam_ray(film->cam, film->fx, film->fy + film->step, o2, d2);
+        cam_ray_raw(film->cam, film->fx, film->fy + film->step, o2, d2);
         have_d = have_d && plane_point(o2, d2, p, ng, pdy);
         if (have_d) {
             bary_of(v0, e1, e2, pdx, &bx1, &bx2);

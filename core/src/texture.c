@@ -6,6 +6,7 @@
 #include "texture.h"
 
 #include <math.h>
+#include <smmintrin.h>
 #include <string.h>
 
 /** Most mip levels (a 2^31 texture side). */
@@ -88,24 +89,38 @@ static inline int wrap_i(int i, int n)
 }
 
 /* Bilinear lookup at one level; u, v already reduced to [0, 1). */
-static void bilinear(const uint8_t *px, int w, int h, double u, double v, float out[4])
+static void bilinear(const uint8_t *px, int w, int h, float u, float v, float out[4])
 {
-    double x = u * w - 0.5, y = (1.0 - v) * h - 0.5;
-    double fx0 = floor(x), fy0 = floor(y);
-    float fx = (float)(x - fx0), fy = (float)(y - fy0);
-    int x0 = wrap_i((int)fx0, w), y0 = wrap_i((int)fy0, h);
-    int x1 = x0 + 1 == w ? 0 : x0 + 1, y1 = y0 + 1 == h ? 0 : y0 + 1;
-    const uint8_t *a = px + ((size_t)y0 * (size_t)w + (size_t)x0) * 4;
-    const uint8_t *b = px + ((size_t)y0 * (size_t)w + (size_t)x1) * 4;
-    const uint8_t *c = px + ((size_t)y1 * (size_t)w + (size_t)x0) * 4;
-    const uint8_t *d = px + ((size_t)y1 * (size_t)w + (size_t)x1) * 4;
-    float w00 = (1 - fx) * (1 - fy), w10 = fx * (1 - fy), w01 = (1 - fx) * fy, w11 = fx * fy;
-    int k;
-    for (k = 0; k < 4; k++)
-        out[k] = (w00 * a[k] + w10 * b[k] + w01 * c[k] + w11 * d[k]) * (1.0f / 255.0f);
+    float x = u * (float)w - 0.5f, y = (1.0f - v) * (float)h - 0.5f;
+    float fx0 = floorf(x), fy0 = floorf(y);
+    float fx = x - fx0, fy = y - fy0;
+    int x0 = (int)fx0, y0 = (int)fy0, x1, y1;
+    __m128 a, b, c, d, r;
+    if (x0 < 0)
+        x0 += w;
+    else if (x0 >= w)
+        x0 -= w;
+    if (y0 < 0)
+        y0 += h;
+    else if (y0 >= h)
+        y0 -= h;
+    x1 = x0 + 1 >= w ? 0 : x0 + 1;
+    y1 = y0 + 1 >= h ? 0 : y0 + 1;
+#define TEXEL(xx, yy)                                                                              \
+    _mm_cvtepi32_ps(_mm_cvtepu8_epi32(_mm_cvtsi32_si128(                                          \
+        *(const int32_t *)(const void *)(px + ((size_t)(yy) * (size_t)w + (size_t)(xx)) * 4))))
+    a = TEXEL(x0, y0);
+    b = TEXEL(x1, y0);
+    c = TEXEL(x0, y1);
+    d = TEXEL(x1, y1);
+#undef TEXEL
+    r = _mm_add_ps(_mm_add_ps(_mm_mul_ps(a, _mm_set1_ps((1 - fx) * (1 - fy))),
+                              _mm_mul_ps(b, _mm_set1_ps(fx * (1 - fy)))),
+                   _mm_add_ps(_mm_mul_ps(c, _mm_set1_ps((1 - fx) * fy)), _mm_mul_ps(d, _mm_set1_ps(fx * fy))));
+    _mm_storeu_ps(out, _mm_mul_ps(r, _mm_set1_ps(1.0f / 255.0f)));
 }
 
-static void trilinear(const trs_image *img, const tex_mips *m, double u, double v, float lod,
+static void trilinear(const trs_image *img, const tex_mips *m, float u, float v, float lod,
                       float out[4])
 {
     int l0, k;
@@ -137,10 +152,17 @@ void tex_sample(const trs_image *img, double u, double v, const float dx[2], con
     float la = ax * ax + ay * ay, lb = bx * bx + by * by;
     float major, minor, mu, mv, lod;
     int n, i, k;
+    float uf, vf;
     u -= floor(u);
     v -= floor(v);
+    uf = (float)u;
+    vf = (float)v;
+    if (uf >= 1.0f)
+        uf = 0.0f;
+    if (vf >= 1.0f)
+        vf = 0.0f;
     if (!(la == la) || !(lb == lb)) { /* NaN footprint: plain bilinear */
-        bilinear(img->rgba, img->w, img->h, u, v, out);
+        bilinear(img->rgba, img->w, img->h, uf, vf, out);
         return;
     }
     if (la >= lb) {
@@ -155,7 +177,7 @@ void tex_sample(const trs_image *img, double u, double v, const float dx[2], con
         mv = dy[1];
     }
     if (major <= 1.0f || !m) {
-        trilinear(img, m, u, v, major > 0.0f ? log2f(major) : 0.0f, out);
+        trilinear(img, m, uf, vf, major > 0.0f ? log2f(major) : 0.0f, out);
         return;
     }
     n = minor > 0.0f ? (int)ceilf(major / minor) : TEX_MAX_ANISO;
@@ -165,16 +187,20 @@ void tex_sample(const trs_image *img, double u, double v, const float dx[2], con
         n = 1;
     lod = log2f(major / (float)n);
     if (n == 1) {
-        trilinear(img, m, u, v, lod, out);
+        trilinear(img, m, uf, vf, lod, out);
         return;
     }
     for (k = 0; k < 4; k++)
         out[k] = 0.0f;
     for (i = 0; i < n; i++) {
         float o[4], s = ((float)i + 0.5f) / (float)n - 0.5f;
-        double uu = u + (double)(s * mu), vv = v + (double)(s * mv);
-        uu -= floor(uu);
-        vv -= floor(vv);
+        float uu = uf + s * mu, vv = vf + s * mv;
+        uu -= floorf(uu);
+        vv -= floorf(vv);
+        if (uu >= 1.0f)
+            uu = 0.0f;
+        if (vv >= 1.0f)
+            vv = 0.0f;
         trilinear(img, m, uu, vv, lod, o);
         for (k = 0; k < 4; k++)
             out[k] += o[k];

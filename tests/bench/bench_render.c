@@ -1,0 +1,230 @@
+/* bench_render.c - renderer throughput: Mrays per CPU-second and per
+ * wall-second at 1920x1080, 1 and 4 spp, 1 and 2 threads, on 20k, 200k and
+ * 2M-triangle terrains, oblique and horizon cameras, textured and lit; BVH
+ * build time; the 960x540 preview; and the ratio to a brute-force baseline
+ * (every triangle tested per ray) measured in the same run on a few rays.
+ *
+ * Environment: TRS_BENCH_SIZES=20000,200000 (triangle counts), TRS_BENCH_REPEAT=N
+ * (best of N, default 1).  Timings on a shared machine are noisy: compare
+ * the per-CPU-second figures.  Never fails on timing.  GPL-2.0-or-later. */
+#define _GNU_SOURCE
+#include "bvh.h"
+#include "raycast.h"
+#include "scene.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+static double cpu_now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* Rolling terrain of about @p ntri triangles over 3 km, at UTM coordinates. */
+static trs_scene *make_terrain(trs_ctx *ctx, size_t ntri, double *size_out)
+{
+    int n = (int)floor(sqrt((double)ntri / 2.0) + 0.5);
+    size_t nv = (size_t)(n + 1) * (size_t)(n + 1), nt = 2 * (size_t)n * (size_t)n, v;
+    double *xyz = malloc(nv * 3 * sizeof *xyz), *uv = malloc(nv * 2 * sizeof *uv);
+    int32_t *tri = malloc(nt * 3 * sizeof *tri);
+    const double size = 3000, x0 = 400000, y0 = 3600000;
+    trs_scene *s = NULL;
+    int i, j;
+    for (j = 0; j <= n; j++)
+        for (i = 0; i <= n; i++) {
+            double fx = (double)i / n, fy = (double)j / n;
+            v = (size_t)j * (size_t)(n + 1) + (size_t)i;
+            xyz[3 * v] = x0 + size * fx;
+            xyz[3 * v + 1] = y0 + size * fy;
+            xyz[3 * v + 2] = 30 + 60 * sin(5.1 * fx + 1) * cos(4.3 * fy) + 15 * sin(23 * fx * fy) +
+                             4 * sin(61 * fx + 3 * sin(47 * fy));
+            uv[2 * v] = size * fx / 25.0; /* 25 m per repeat */
+            uv[2 * v + 1] = size * fy / 25.0;
+        }
+    for (j = 0; j < n; j++)
+        for (i = 0; i < n; i++) {
+            int32_t a = j * (n + 1) + i, b = a + 1, c = a + n + 1, d = c + 1;
+            int32_t *t = tri + 6 * ((size_t)j * (size_t)n + (size_t)i);
+            t[0] = a, t[1] = b, t[2] = d;
+            t[3] = a, t[4] = d, t[5] = c;
+        }
+    if (trs_scene_create_from_mesh(ctx, nv, xyz, nt, tri, uv, &s) != TRS_OK)
+        fprintf(stderr, "bench_render: %s\n", trs_ctx_errmsg(ctx));
+    free(xyz);
+    free(uv);
+    free(tri);
+    *size_out = size;
+    return s;
+}
+
+typedef struct result {
+    double wall_s, cpu_s;
+    uint64_t rays;
+} result;
+
+static int render_once(trs_ctx *ctx, trs_scene *s, const trs_camera *cam, const trs_render_opts *o,
+                       trs_render_buffers *b, int repeat, result *res)
+{
+    int r;
+    res->wall_s = res->cpu_s = INFINITY;
+    for (r = 0; r < repeat; r++) {
+        trs_render_stats st;
+        double c0 = cpu_now(), w0 = trs_now_seconds(), c, w;
+        if (trs_scene_render(ctx, s, cam, o, b, &st, NULL, NULL) != TRS_OK) {
+            fprintf(stderr, "bench_render: %s\n", trs_ctx_errmsg(ctx));
+            return -1;
+        }
+        w = trs_now_seconds() - w0;
+        c = cpu_now() - c0;
+        if (w < res->wall_s) {
+            res->wall_s = w;
+            res->cpu_s = c;
+        }
+        res->rays = st.rays;
+    }
+    return 0;
+}
+
+/* Brute force: every triangle per ray (the same watertight test). */
+static double brute_rays_per_s(const struct render_cache *rc, const int32_t *tris, const cam_frame *cf,
+                               int W, int H, int nrays)
+{
+    double t0 = cpu_now();
+    int k, hits = 0;
+    size_t i;
+    for (k = 0; k < nrays; k++) {
+        double o[3], d[3];
+        float of[3], df[3];
+        bvh_ray r;
+        bvh_hit h, best;
+        int c;
+        cam_ray(cf, (k * 7919 % W) + 0.5, (k * 104729 % H) + 0.5, o, d);
+        for (c = 0; c < 3; c++) {
+            of[c] = (float)o[c];
+            df[c] = (float)d[c];
+        }
+        bvh_ray_setup(&r, of, df);
+        best.t = INFINITY;
+        best.tri = -1;
+        for (i = 0; i < rc->nt; i++)
+            if (bvh_tri_intersect(&r, rc->vtx + 3 * tris[3 * i], rc->vtx + 3 * tris[3 * i + 1],
+                                  rc->vtx + 3 * tris[3 * i + 2], 0, best.t, &h))
+                best = h;
+        hits += best.tri >= 0 || h.tri >= 0;
+    }
+    (void)hits;
+    return nrays / (cpu_now() - t0);
+}
+
+int main(void)
+{
+    size_t sizes[8] = {20000, 200000, 2000000};
+    int nsizes = 3, repeat = 1, si;
+    const char *env = getenv("TRS_BENCH_SIZES");
+    trs_ctx *ctx = NULL;
+    const int W = 1920, H = 1080;
+    trs_render_buffers b;
+    double brute_rps = 0, t_start = trs_now_seconds();
+    if (env) {
+        char *e = (char *)env;
+        nsizes = 0;
+        while (*e && nsizes < 8) {
+            sizes[nsizes++] = (size_t)strtoull(e, &e, 10);
+            if (*e == ',')
+                e++;
+            else
+                break;
+        }
+    }
+    if (getenv("TRS_BENCH_REPEAT"))
+        repeat = atoi(getenv("TRS_BENCH_REPEAT")) > 0 ? atoi(getenv("TRS_BENCH_REPEAT")) : 1;
+    trs_ctx_create(&ctx);
+    memset(&b, 0, sizeof b);
+    b.rgba = malloc((size_t)W * H * 4);
+    printf("bench_render: %dx%d, textured + lit (smooth normals, mipmapped checker, sun 315/45),\n"
+           "best of %d; machine shared: per-CPU-second figures are the ones to compare\n",
+           W, H, repeat);
+    printf("%-9s %-8s %3s %3s %9s %9s %11s %11s %9s\n", "tris", "camera", "spp", "thr", "wall_ms", "cpu_ms",
+           "Mray/cpu-s", "Mray/wall-s", "vs brute");
+    for (si = 0; si < nsizes; si++) {
+        double size, build_ms;
+        trs_scene *s = make_terrain(ctx, sizes[si], &size);
+        trs_camera cams[2];
+        trs_render_opts o;
+        int ci, spp, thr;
+        if (!s)
+            return 1;
+        trs_ctx_set_threads(ctx, 2);
+        trs_render_opts_init(&o);
+        o.width = W, o.height = H;
+        {
+            double c0 = cpu_now(), w0 = trs_now_seconds();
+            rc_prepare(ctx, s, 1.0, &build_ms);
+            printf("# %zu triangles: BVH build %.1f ms wall (%.1f ms CPU), %.3f s per million triangles, "
+                   "2 threads, %zu nodes, %zu leaf blocks\n",
+                   s->tin->nt, build_ms, 1000 * (cpu_now() - c0), (trs_now_seconds() - w0) / (s->tin->nt / 1e6),
+                   s->rcache->bvh->nnodes, s->rcache->bvh->nblocks);
+        }
+        trs_camera_default(ctx, s, (double)W / H, &cams[0]);
+        {
+            double t[3] = {400000 + 0.5 * size, 3600000 + 0.35 * size, 60};
+            trs_camera_orbit(ctx, s, t, 200, 84, 0.45 * size, 50, &cams[1]);
+            cams[1].pos[2] = 130; /* a few tens of metres above the hills */
+        }
+        if (si == 0) {
+            cam_frame cf;
+            rc_prepare_extras(ctx, s, &o);
+            cam_setup(ctx, &cams[0], s->origin, W, H, s->rcache->hi[2], &cf);
+            brute_rps = brute_rays_per_s(s->rcache, s->tin->tri, &cf, W, H, 300);
+            printf("# brute force baseline: %.4f Mrays per CPU-second on %zu triangles (300 rays),\n"
+                   "#   scaled by triangle count for the other sizes\n",
+                   brute_rps / 1e6, s->tin->nt);
+        }
+        for (ci = 0; ci < 2; ci++)
+            for (spp = 1; spp <= 4; spp += 3)
+                for (thr = 1; thr <= 2; thr++) {
+                    result r;
+                    double mcpu, mwall, brute_here;
+                    trs_ctx_set_threads(ctx, thr);
+                    o.spp = spp;
+                    if (render_once(ctx, s, &cams[ci], &o, &b, repeat, &r))
+                        return 1;
+                    mcpu = r.rays / r.cpu_s / 1e6;
+                    mwall = r.rays / r.wall_s / 1e6;
+                    brute_here = brute_rps * (double)sizes[0] / (double)s->tin->nt;
+                    printf("%-9zu %-8s %3d %3d %9.1f %9.1f %11.2f %11.2f %8.0fx\n", s->tin->nt,
+                           ci ? "horizon" : "oblique", spp, thr, 1000 * r.wall_s, 1000 * r.cpu_s, mcpu, mwall,
+                           mcpu * 1e6 / brute_here);
+                    fflush(stdout);
+                }
+        if (s->tin->nt >= 150000 && s->tin->nt <= 300000) {
+            result r;
+            trs_render_opts p = o;
+            trs_ctx_set_threads(ctx, 2);
+            p.width = 960 * 2, p.height = 540 * 2; /* preview: half of this, 1 spp */
+            p.preview = 1;
+            render_once(ctx, s, &cams[0], &p, &b, repeat < 3 ? 3 : repeat, &r);
+            printf("# preview 960x540 1 spp (no shadows), %zu tris, 2 threads: %.1f ms wall, %.1f ms CPU "
+                   "(target < 40 ms on 2 cores)\n",
+                   s->tin->nt, 1000 * r.wall_s, 1000 * r.cpu_s);
+        }
+        if (s->tin->nt >= 1500000) {
+            result r;
+            trs_ctx_set_threads(ctx, 2);
+            o.spp = 4;
+            render_once(ctx, s, &cams[0], &o, &b, 1, &r);
+            printf("# 1920x1080 4 spp, %zu tris, 2 threads, oblique: %.2f s wall, %.2f s CPU (target < 1.5 s)\n",
+                   s->tin->nt, r.wall_s, r.cpu_s);
+        }
+        trs_scene_destroy(s);
+    }
+    printf("# total %.1f s\n", trs_now_seconds() - t_start);
+    free(b.rgba);
+    trs_ctx_destroy(ctx);
+    return 0;
+}
