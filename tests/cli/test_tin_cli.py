@@ -1,0 +1,355 @@
+"""CLI tests of `terrascene tin` (constrained TIN, GeoPackage and OBJ output).
+
+Drives build/terrascene on samples/hilla and on small fixtures written here
+with osgeo.ogr / gdal.  Expected values come from the input files
+themselves (parcel polygon areas by OGR, a plane sampled into a DEM, the
+input TIN's own triangles), never from an earlier run of terrascene.
+
+Run: /usr/bin/python3 -m pytest -q tests/cli/test_tin_cli.py
+GPL-2.0-or-later.
+"""
+import json
+import math
+import os
+import subprocess
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import pytest
+from osgeo import gdal, ogr, osr
+
+gdal.UseExceptions()
+ogr.UseExceptions()
+
+ROOT = Path(__file__).resolve().parents[2]
+BIN = Path(os.environ.get("TERRASCENE_BIN", ROOT / "build" / "terrascene"))
+SAMPLE = ROOT / "samples" / "hilla"
+PARCELS = SAMPLE / "parcels.gpkg"
+ELEV = SAMPLE / "elevation.gpkg"
+TEXTURES = SAMPLE / "textures.csv"
+
+pytestmark = pytest.mark.skipif(not BIN.exists(), reason="build/terrascene not built")
+
+
+def run(*args):
+    return subprocess.run([str(BIN), *map(str, args)], capture_output=True, text=True, timeout=300)
+
+
+def parcel_areas(path):
+    ds = ogr.Open(str(path))
+    lyr = ds.GetLayer(0)
+    return {f.GetFID(): f.GetGeometryRef().GetArea() for f in lyr}
+
+
+def ring_area(pts):
+    x0, y0 = pts[0][0], pts[0][1]
+    s = 0.0
+    for i in range(1, len(pts) - 1):
+        s += (pts[i][0] - x0) * (pts[i + 1][1] - y0) - (pts[i][1] - y0) * (pts[i + 1][0] - x0)
+    return 0.5 * s
+
+
+def read_obj(path):
+    verts, faces, group = [], [], []
+    g = None
+    with open(path) as fh:
+        for line in fh:
+            if line.startswith("v "):
+                verts.append(tuple(float(t) for t in line.split()[1:4]))
+            elif line.startswith("g "):
+                g = line.split()[1]
+            elif line.startswith("f "):
+                faces.append(tuple(int(t) - 1 for t in line.split()[1:4]))
+                group.append(g)
+    return np.array(verts), np.array(faces, dtype=np.int64), group
+
+
+def read_gpkg(path):
+    ds = ogr.Open(str(path))
+    assert ds.GetLayerCount() == 1
+    lyr = ds.GetLayer(0)
+    tris = []
+    for f in lyr:
+        g = f.GetGeometryRef()
+        ring = g.GetGeometryRef(0)
+        pts = [ring.GetPoint(i) for i in range(ring.GetPointCount())]
+        fid = None if f.IsFieldNull("parcel_fid") else f.GetFieldAsInteger64("parcel_fid")
+        tex = None if f.IsFieldNull("texture") else f.GetFieldAsString("texture")
+        tris.append((fid, tex, pts))
+    return ds, lyr, tris
+
+
+def check_obj_mesh(verts, faces, single_loop=True):
+    # unique coordinates
+    keys = {tuple(v) for v in verts}
+    assert len(keys) == len(verts), "two vertices share coordinates"
+    # CCW, non-degenerate
+    a, b, c = verts[faces[:, 0]], verts[faces[:, 1]], verts[faces[:, 2]]
+    cross = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+    assert (cross > 0).all(), f"{(cross <= 0).sum()} faces not counter-clockwise"
+    # edge manifoldness
+    use = defaultdict(list)
+    for f in faces:
+        for k in range(3):
+            use[(int(f[k]), int(f[(k + 1) % 3]))].append(1)
+    bad = 0
+    boundary = []
+    for (u, v), l in use.items():
+        if len(l) > 1:
+            bad += 1
+        n_rev = len(use.get((v, u), []))
+        if n_rev == 0:
+            boundary.append((u, v))
+        elif n_rev != 1:
+            bad += 1
+    assert bad == 0, f"{bad} non-manifold edges"
+    # every vertex used
+    assert len(set(faces.ravel().tolist())) == len(verts)
+    if single_loop:
+        nxt = {}
+        for u, v in boundary:
+            assert u not in nxt, "boundary pinches at a vertex"
+            nxt[u] = v
+        start = boundary[0][0]
+        cur, n = start, 0
+        while True:
+            cur = nxt[cur]
+            n += 1
+            if cur == start:
+                break
+            assert n <= len(boundary)
+        assert n == len(boundary), "boundary is more than one loop"
+
+
+# ---------------------------------------------------------------- the sample
+@pytest.fixture(scope="module")
+def sample_out(tmp_path_factory):
+    d = tmp_path_factory.mktemp("tin")
+    gp, ob = d / "hilla.gpkg", d / "hilla.obj"
+    p = run("tin", "--parcels", PARCELS, "--elevation", ELEV, "--textures", TEXTURES, "-o", gp, "--json", "-q")
+    assert p.returncode == 0, p.stderr
+    summary = json.loads(p.stdout)
+    p2 = run("tin", "--parcels", PARCELS, "--elevation", ELEV, "-o", ob, "-q")
+    assert p2.returncode == 0, p2.stderr
+    return gp, ob, summary, p.stderr
+
+
+def test_gpkg_layout(sample_out):
+    gp, _, summary, _ = sample_out
+    ds, lyr, tris = read_gpkg(gp)
+    defn = lyr.GetLayerDefn()
+    assert defn.GetFieldDefn(defn.GetFieldIndex("parcel_fid")).GetType() == ogr.OFTInteger64
+    assert defn.GetFieldDefn(defn.GetFieldIndex("texture")).GetType() == ogr.OFTString
+    assert ogr.GT_Flatten(lyr.GetGeomType()) == ogr.wkbPolygon and ogr.GT_HasZ(lyr.GetGeomType())
+    srs = lyr.GetSpatialRef()
+    assert srs is not None and srs.GetAuthorityCode(None) == "32638"
+    assert len(tris) == summary["triangles"]
+    soil = str((SAMPLE / "textures" / "soil.png").resolve())
+    for fid, tex, pts in tris:
+        assert len(pts) == 4 and pts[0] == pts[3]
+        assert tex is not None and os.path.exists(tex)
+        if fid is None:
+            assert os.path.realpath(tex) == os.path.realpath(soil)
+        assert ring_area(pts) > 0  # counter-clockwise
+        assert 445000 < pts[0][0] < 448000 and 3592000 < pts[0][1] < 3595000  # working CRS
+
+
+def test_gpkg_parcel_areas(sample_out):
+    gp, _, _, _ = sample_out
+    want = parcel_areas(PARCELS)
+    _, _, tris = read_gpkg(gp)
+    got = defaultdict(float)
+    for fid, _, pts in tris:
+        if fid is not None:
+            got[fid] += ring_area(pts)
+    assert set(got) == set(want)
+    for fid, a in want.items():
+        assert abs(got[fid] - a) <= 1e-6 * a, (fid, got[fid], a)
+
+
+def test_obj_mesh(sample_out):
+    _, ob, summary, _ = sample_out
+    verts, faces, groups = read_obj(ob)
+    assert len(faces) == summary["triangles"] and len(verts) == summary["vertices"]
+    check_obj_mesh(verts, faces, single_loop=True)
+    want = parcel_areas(PARCELS)
+    assert {g for g in groups} == {f"parcel_{f}" for f in want} | {"outside"}
+    # groups are contiguous: parcels in layer order, outside last
+    order = []
+    for g in groups:
+        if not order or order[-1] != g:
+            order.append(g)
+    assert len(order) == len(set(order)) and order[-1] == "outside"
+    # per-group area
+    a, b, c = verts[faces[:, 0]], verts[faces[:, 1]], verts[faces[:, 2]]
+    area = 0.5 * ((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
+    acc = defaultdict(float)
+    for g, ar in zip(groups, area):
+        acc[g] += ar
+    for fid, w in want.items():
+        assert abs(acc[f"parcel_{fid}"] - w) <= 1e-6 * w
+
+
+def test_obj_vertices_include_elevation_points(sample_out):
+    _, ob, _, _ = sample_out
+    verts, _, _ = read_obj(ob)
+    keys = {(v[0], v[1]): v[2] for v in verts}
+    ds = ogr.Open(str(ELEV))
+    lyr = ds.GetLayer(0)
+    for f in lyr:
+        g = f.GetGeometryRef()
+        x, y, z = g.GetX(), g.GetY(), g.GetZ()
+        assert (x, y) in keys
+        assert abs(keys[(x, y)] - z) < 1e-9
+
+
+def test_refinement_max_edge(tmp_path):
+    out = tmp_path / "r.obj"
+    p = run("tin", "--parcels", PARCELS, "--elevation", ELEV, "-o", out, "--max-edge", "25", "--min-angle", "20", "-q")
+    assert p.returncode == 0, p.stderr
+    verts, faces, groups = read_obj(out)
+    check_obj_mesh(verts, faces, single_loop=True)
+    e = np.concatenate([np.linalg.norm(verts[faces[:, k], :2] - verts[faces[:, (k + 1) % 3], :2], axis=1)
+                        for k in range(3)])
+    assert e.max() <= 25.0 + 1e-6, e.max()
+    want = parcel_areas(PARCELS)
+    a, b, c = verts[faces[:, 0]], verts[faces[:, 1]], verts[faces[:, 2]]
+    area = 0.5 * ((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
+    acc = defaultdict(float)
+    for g, ar in zip(groups, area):
+        acc[g] += ar
+    for fid, w in want.items():
+        assert abs(acc[f"parcel_{fid}"] - w) <= 1e-6 * w
+
+
+# ---------------------------------------------------------------- fixtures
+def srs32638():
+    s = osr.SpatialReference()
+    s.ImportFromEPSG(32638)
+    return s
+
+
+def write_polys(path, polys):
+    drv = ogr.GetDriverByName("GPKG")
+    ds = drv.CreateDataSource(str(path))
+    lyr = ds.CreateLayer("parcels", srs32638(), ogr.wkbPolygon)
+    for name in ("corn", "wheat", "barley", "unused"):
+        lyr.CreateField(ogr.FieldDefn(name, ogr.OFTReal))
+    for wkt in polys:
+        f = ogr.Feature(lyr.GetLayerDefn())
+        f.SetGeometry(ogr.CreateGeometryFromWkt(wkt))
+        for name in ("corn", "wheat", "barley", "unused"):
+            f.SetField(name, 1.0)
+        lyr.CreateFeature(f)
+    ds = None
+
+
+def write_points(path, xyz):
+    drv = ogr.GetDriverByName("GPKG")
+    ds = drv.CreateDataSource(str(path))
+    lyr = ds.CreateLayer("points", srs32638(), ogr.wkbPoint25D)
+    for x, y, z in xyz:
+        f = ogr.Feature(lyr.GetLayerDefn())
+        g = ogr.Geometry(ogr.wkbPoint25D)
+        g.AddPoint(float(x), float(y), float(z))
+        f.SetGeometry(g)
+        lyr.CreateFeature(f)
+    ds = None
+
+
+X0, Y0 = 446000.0, 3593000.0
+
+
+def sq(x, y, s):
+    return f"POLYGON(({x} {y},{x+s} {y},{x+s} {y+s},{x} {y+s},{x} {y}))"
+
+
+def test_overlap_goes_to_first_parcel_with_warning(tmp_path):
+    write_polys(tmp_path / "p.gpkg", [sq(X0, Y0, 100), sq(X0 + 50, Y0 + 50, 100)])
+    rng = np.random.default_rng(1)
+    pts = [(X0 - 50 + 250 * u, Y0 - 50 + 250 * v, 10 + u) for u, v in rng.random((400, 2))]
+    write_points(tmp_path / "e.gpkg", pts)
+    out = tmp_path / "t.gpkg"
+    p = run("tin", "--parcels", tmp_path / "p.gpkg", "--elevation", tmp_path / "e.gpkg", "-o", out, "-q")
+    assert p.returncode == 0, p.stderr
+    assert "overlapping" in p.stderr and "(1, 2)" in p.stderr, p.stderr
+    _, _, tris = read_gpkg(out)
+    got = defaultdict(float)
+    for fid, _, pts3 in tris:
+        if fid is not None:
+            got[fid] += ring_area(pts3)
+    assert abs(got[1] - 10000) < 1e-6 * 10000
+    assert abs(got[2] - 7500) < 1e-6 * 7500
+
+
+def test_partly_outside_points_warns_and_meshes_whole(tmp_path):
+    write_polys(tmp_path / "p.gpkg", [sq(X0, Y0, 100), sq(X0 + 100, Y0, 100)])
+    rng = np.random.default_rng(2)
+    # points cover only x < X0 + 150
+    pts = [(X0 - 20 + 170 * u, Y0 - 20 + 140 * v, 5 + 0.01 * u) for u, v in rng.random((300, 2))]
+    write_points(tmp_path / "e.gpkg", pts)
+    out = tmp_path / "t.obj"
+    p = run("tin", "--parcels", tmp_path / "p.gpkg", "--elevation", tmp_path / "e.gpkg", "-o", out, "-q")
+    assert p.returncode == 0, p.stderr
+    assert "outside" in p.stderr and "fid 2" in p.stderr, p.stderr
+    verts, faces, groups = read_obj(out)
+    check_obj_mesh(verts, faces, single_loop=True)
+    a, b, c = verts[faces[:, 0]], verts[faces[:, 1]], verts[faces[:, 2]]
+    area = 0.5 * ((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
+    acc = defaultdict(float)
+    for g, ar in zip(groups, area):
+        acc[g] += ar
+    assert abs(acc["parcel_2"] - 10000) < 1e-6 * 10000
+    assert np.isfinite(verts[:, 2]).all()
+    zmin, zmax = min(p[2] for p in pts), max(p[2] for p in pts)
+    assert verts[:, 2].min() >= zmin - 1e-9 and verts[:, 2].max() <= zmax + 1e-9
+
+
+def test_dem_plane_sampled_bilinearly(tmp_path):
+    write_polys(tmp_path / "p.gpkg", [sq(X0 + 13.3, Y0 + 7.1, 60), sq(X0 + 73.3, Y0 + 7.1, 60)])
+    w, h, px = 80, 60, 2.5
+    gt = (X0 - 20, px, 0, Y0 + 130, 0, -px)
+    col, row = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
+    xs, ys = gt[0] + col * px, gt[3] - row * px
+    plane = lambda x, y: 20 + 0.01 * (x - X0) - 0.02 * (y - Y0)
+    z = plane(xs, ys).astype(np.float32)
+    ds = gdal.GetDriverByName("GTiff").Create(str(tmp_path / "dem.tif"), w, h, 1, gdal.GDT_Float32)
+    ds.SetGeoTransform(gt)
+    ds.SetProjection(srs32638().ExportToWkt())
+    ds.GetRasterBand(1).WriteArray(z)
+    ds = None
+    out = tmp_path / "t.obj"
+    p = run("tin", "--parcels", tmp_path / "p.gpkg", "--elevation", tmp_path / "dem.tif", "-o", out, "-q")
+    assert p.returncode == 0, p.stderr
+    verts, faces, groups = read_obj(out)
+    check_obj_mesh(verts, faces, single_loop=True)
+    err = np.abs(verts[:, 2] - plane(verts[:, 0], verts[:, 1]))
+    assert err.max() < 1e-3, err.max()  # float32 samples
+
+
+def test_tin_layer_as_elevation(tmp_path, sample_out):
+    gp, ob, _, _ = sample_out
+    out = tmp_path / "again.obj"
+    p = run("tin", "--parcels", PARCELS, "--elevation", gp, "-o", out, "-q")
+    assert p.returncode == 0, p.stderr
+    v1, f1, _ = read_obj(ob)
+    v2, f2, _ = read_obj(out)
+    check_obj_mesh(v2, f2, single_loop=True)
+    z1 = {(v[0], v[1]): v[2] for v in v1}
+    common = [(v, z1[(v[0], v[1])]) for v in v2 if (v[0], v[1]) in z1]
+    assert len(common) >= 0.99 * len(v1)
+    assert max(abs(v[2] - z) for v, z in common) < 1e-6
+
+
+def test_usage_errors(tmp_path):
+    assert run("tin", "--help").returncode == 0
+    p = run("tin", "--parcels", PARCELS, "--elevation", ELEV)
+    assert p.returncode == 2 and "-o" in p.stderr
+    p = run("tin", "--parcels", PARCELS, "--elevation", ELEV, "-o", tmp_path / "x.txt")
+    assert p.returncode == 2 and ".gpkg" in p.stderr
+    p = run("tin", "--parcels", PARCELS, "--elevation", ELEV, "-o", tmp_path / "x.obj", "--min-angle", "40")
+    assert p.returncode == 2
+    p = run("tin", "--parcels", PARCELS, "-o", tmp_path / "x.obj")
+    assert p.returncode != 0 and "elevation" in p.stderr
+    assert not (tmp_path / "x.obj").exists()
