@@ -36,10 +36,6 @@ static const char *RENDER_HELP =
     "         --stats: one JSON line on stderr (triangles, build_ms, render_ms, rays,\n"
     "         mrays_per_s, threads, shadow_rays)\n";
 
-/* The TIN stage may land after this file: referenced weakly so the tool
- * links meanwhile (scene rendering then reports that it is missing). */
-#pragma weak trs_scene_build_tin
-#pragma weak trs_tin_opts_init
 
 static int parse_vec(const char *s, int n, double *out)
 {
@@ -403,7 +399,7 @@ int cmd_render(int argc, char **argv)
     } else {
         trs_flatten_opts fo;
         trs_tin_opts to;
-        if (!trs_scene_build_tin || !trs_tin_opts_init || !in.parcels) {
+        if (!in.parcels) {
             fprintf(stderr, "terrascene render: %s\n",
                     !in.parcels ? "give the inputs (--parcels, --elevation, --textures) or --mesh M.obj"
                                 : "scene rendering needs the TIN stage, not built into this binary yet");

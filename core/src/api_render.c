@@ -136,32 +136,48 @@ TRS_API int trs_camera_orbit(trs_ctx *ctx, const trs_scene *scene, const double 
 TRS_API int trs_camera_default(trs_ctx *ctx, const trs_scene *scene, double aspect,
                                trs_camera *out)
 {
-    double lo[3], hi[3], zm, tg[3], rad = 0, half, hv;
-    int r, k;
+    double lo[3], hi[3], zm, tg[3], ty, tx, dist = 0, f[3], r[3], u[3], l;
+    int rc, k, c;
     if (!ctx || !scene || !out)
         return trs_err(ctx, TRS_ERR_MISUSE, "trs_camera_default: NULL argument");
     if (!(aspect > 0) || !isfinite(aspect))
         return trs_err(ctx, TRS_ERR_MISUSE, "trs_camera_default: aspect %g must be > 0", aspect);
-    if ((r = scene_bounds(ctx, scene, lo, hi, &zm, "trs_camera_default")) != TRS_OK)
-        return r;
+    if ((rc = scene_bounds(ctx, scene, lo, hi, &zm, "trs_camera_default")) != TRS_OK)
+        return rc;
     tg[0] = 0.5 * (lo[0] + hi[0]);
     tg[1] = 0.5 * (lo[1] + hi[1]);
     tg[2] = zm;
-    for (k = 0; k < 3; k++) {
-        double a = fabs(lo[k] - tg[k]), b = fabs(hi[k] - tg[k]);
-        double m = a > b ? a : b;
-        rad += m * m;
-    }
-    rad = sqrt(rad);
-    if (!(rad > 0))
-        rad = 1;
-    hv = 0.5 * DEFAULT_CAM_VFOV * TRS_PI / 180.0;
-    half = atan(tan(hv) * aspect);
-    if (hv < half)
-        half = hv;
     trs_camera_init(out);
-    cam_orbit(tg, DEFAULT_CAM_AZIMUTH, DEFAULT_CAM_TILT, DEFAULT_CAM_MARGIN * rad / sin(half),
-              DEFAULT_CAM_VFOV, out);
+    cam_orbit(tg, DEFAULT_CAM_AZIMUTH, DEFAULT_CAM_TILT, 1.0, DEFAULT_CAM_VFOV, out);
+    /* camera frame of the orbit direction; then the smallest distance that
+     * keeps all 8 corners of the bounding box in the view */
+    for (k = 0; k < 3; k++) {
+        f[k] = out->look[k] - out->pos[k];
+        u[k] = out->up[k];
+    }
+    r[0] = f[1] * u[2] - f[2] * u[1];
+    r[1] = f[2] * u[0] - f[0] * u[2];
+    r[2] = f[0] * u[1] - f[1] * u[0];
+    l = sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
+    for (k = 0; k < 3; k++)
+        r[k] /= l;
+    ty = tan(0.5 * DEFAULT_CAM_VFOV * TRS_PI / 180.0);
+    tx = ty * aspect;
+    for (c = 0; c < 8; c++) {
+        double p[3], x = 0, y = 0, z = 0;
+        p[0] = (c & 1 ? hi[0] : lo[0]) - tg[0];
+        p[1] = (c & 2 ? hi[1] : lo[1]) - tg[1];
+        p[2] = (c & 4 ? hi[2] : lo[2]) - tg[2];
+        for (k = 0; k < 3; k++) {
+            x += p[k] * r[k];
+            y += p[k] * u[k];
+            z += p[k] * f[k];
+        }
+        dist = fmax(dist, fmax(fabs(x) / tx, fabs(y) / ty) - z);
+    }
+    if (!(dist > 0))
+        dist = 1;
+    cam_orbit(tg, DEFAULT_CAM_AZIMUTH, DEFAULT_CAM_TILT, DEFAULT_CAM_MARGIN * dist, DEFAULT_CAM_VFOV, out);
     return TRS_OK;
 }
 

@@ -1,0 +1,199 @@
+# CLI tests of `terrascene render`: buffers and their formats, the camera
+# convention recomputed here with numpy, --stats, the ortho GeoTIFF read
+# back with GDAL, textured OBJ, the sample scene, usage errors.
+# GPL-2.0-or-later.
+#
+#   /usr/bin/python3 -m pytest -q tests/cli/test_render_cli.py
+import json
+import os
+import subprocess
+
+import numpy as np
+import pytest
+from osgeo import gdal, ogr
+
+gdal.UseExceptions()
+ogr.UseExceptions()
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+TRS = os.path.join(ROOT, 'build', 'terrascene')
+SAMPLES = os.path.join(ROOT, 'samples', 'hilla')
+
+
+def run(*args, ok=True):
+    r = subprocess.run([TRS, 'render', *map(str, args)], capture_output=True, text=True, timeout=300)
+    if ok:
+        assert r.returncode == 0, r.stderr
+    return r
+
+
+def write_obj(path, verts, faces, vts=None):
+    with open(path, 'w') as f:
+        for v in verts:
+            f.write('v %.17g %.17g %.17g\n' % tuple(v))
+        for t in vts or []:
+            f.write('vt %.17g %.17g\n' % tuple(t))
+        for fc in faces:
+            if vts:
+                f.write('f ' + ' '.join('%d/%d' % (i + 1, i + 1) for i in fc) + '\n')
+            else:
+                f.write('f ' + ' '.join(str(i + 1) for i in fc) + '\n')
+
+
+def camera_dirs(pos, look, up, vfov, W, H):
+    """Pixel-centre ray directions by the documented convention."""
+    pos, look, up = map(np.asarray, (pos, look, up))
+    f = look - pos
+    f = f / np.linalg.norm(f)
+    r = np.cross(f, up)
+    r = r / np.linalg.norm(r)
+    u = np.cross(r, f)
+    t = np.tan(np.radians(vfov) / 2)
+    fx = np.arange(W) + 0.5
+    fy = np.arange(H) + 0.5
+    sx = (2 * fx / W - 1) * t * W / H
+    sy = (1 - 2 * fy / H) * t
+    d = f[None, None, :] + sx[None, :, None] * r + sy[:, None, None] * u
+    return d / np.linalg.norm(d, axis=2)[:, :, None]
+
+
+def test_single_triangle_buffers_follow_camera_convention(tmp_path):
+    obj = tmp_path / 'tri.obj'
+    tri = np.array([[0, 0, 0], [4, 1, 0], [1, 3, 0]], float)
+    write_obj(obj, tri, [(0, 1, 2)])
+    W, H = 80, 50
+    pos, look, up = (1.5, -4, 5), (1.8, 1.2, 0), (0, 0, 1)
+    r = run('--mesh', obj, '-o', tmp_path / 'a.png', '--width', W, '--height', H, '--spp', 1,
+            '--pos', '1.5,-4,5', '--look', '1.8,1.2,0', '--vfov', 50,
+            '--tris', tmp_path / 'a.i32', '--depth', tmp_path / 'a.f32', '--ids', tmp_path / 'a.i64',
+            '--stats')
+    tris = np.fromfile(tmp_path / 'a.i32', '<i4').reshape(H, W)
+    depth = np.fromfile(tmp_path / 'a.f32', '<f4').reshape(H, W)
+    ids = np.fromfile(tmp_path / 'a.i64', '<i8').reshape(H, W)
+    d = camera_dirs(pos, look, up, 50, W, H)
+    t = (0 - pos[2]) / d[:, :, 2]
+    px = pos[0] + t * d[:, :, 0]
+    py = pos[1] + t * d[:, :, 1]
+    # signed edge distances of the CCW triangle
+    e = []
+    for a, b in ((0, 1), (1, 2), (2, 0)):
+        ax, ay, bx, by = tri[a][0], tri[a][1], tri[b][0], tri[b][1]
+        e.append(((bx - ax) * (py - ay) - (by - ay) * (px - ax)) / np.hypot(bx - ax, by - ay))
+    m = np.minimum(np.minimum(e[0], e[1]), e[2])
+    sure = (np.abs(m) > 1e-4) & (t > 0)
+    inside = m > 0
+    assert sure.sum() > W * H // 2
+    assert np.array_equal((tris == 0)[sure], inside[sure])
+    assert np.array_equal(ids[sure & inside], np.zeros((sure & inside).sum()))
+    assert np.all(ids[sure & ~inside] == -1) and np.all(tris[sure & ~inside] == -1)
+    assert np.all(np.isinf(depth[sure & ~inside]))
+    np.testing.assert_allclose(depth[sure & inside], t[sure & inside], rtol=1e-5)
+    st = json.loads(r.stderr.strip().splitlines()[-1])
+    for k in ('triangles', 'build_ms', 'render_ms', 'rays', 'mrays_per_s', 'threads'):
+        assert k in st
+    assert st['triangles'] == 1 and st['rays'] == W * H
+
+
+def test_ortho_geotiff_maps_pixel_centres_to_ground(tmp_path):
+    # a UTM-scale tilted quad of four triangles around a centre vertex
+    x0, y0 = 400123.0, 3600456.0
+    verts = [(x0, y0, 10), (x0 + 300, y0, 20), (x0 + 300, y0 + 200, 40), (x0, y0 + 200, 30),
+             (x0 + 150, y0 + 100, 25)]
+    faces = [(0, 1, 4), (1, 2, 4), (2, 3, 4), (3, 0, 4)]
+    obj = tmp_path / 'quad.obj'
+    write_obj(obj, verts, faces)
+    out = tmp_path / 'o.tif'
+    run('--mesh', obj, '--ortho', '-o', out, '--width', 150, '--spp', 1, '--crs', 'EPSG:32638',
+        '--tris', tmp_path / 'o.i32', '--depth', tmp_path / 'o.f32')
+    ds = gdal.Open(str(out))
+    W, H = ds.RasterXSize, ds.RasterYSize
+    assert (W, H) == (150, 100)  # square pixels: 2 m
+    gt = ds.GetGeoTransform()
+    np.testing.assert_allclose(gt, (x0, 2.0, 0, y0 + 200, 0, -2.0), atol=1e-6)
+    assert '32638' in ds.GetProjection() or 'UTM zone 38N' in ds.GetProjection()
+    tris = np.fromfile(tmp_path / 'o.i32', '<i4').reshape(H, W)
+    depth = np.fromfile(tmp_path / 'o.f32', '<f4').reshape(H, W)
+    V = np.array(verts)
+    bad = 0
+    ztop = None
+    for j in range(H):
+        for i in range(W):
+            gx = gt[0] + (i + 0.5) * gt[1]
+            gy = gt[3] + (j + 0.5) * gt[5]
+            k = tris[j, i]
+            assert k >= 0
+            a, b, c = (V[n] for n in faces[k])
+            # barycentrics of the ground point in the hit triangle (xy)
+            T = np.array([[b[0] - a[0], c[0] - a[0]], [b[1] - a[1], c[1] - a[1]]])
+            l1, l2 = np.linalg.solve(T, [gx - a[0], gy - a[1]])
+            if min(l1, l2, 1 - l1 - l2) < -1e-6:
+                bad += 1
+            z = a[2] + l1 * (b[2] - a[2]) + l2 * (c[2] - a[2])
+            # t counts down from the camera plane: z_hit + t is one constant
+            if ztop is None:
+                ztop = z + depth[j, i]
+            assert abs(z + depth[j, i] - ztop) < 1e-3
+    assert bad == 0
+    assert ds.RasterCount == 3
+
+
+def test_textured_obj_and_transparent(tmp_path):
+    verts = [(0, 0, 0), (10, 0, 0), (10, 10, 0), (0, 10, 0)]
+    vts = [(0, 0), (1, 0), (1, 1), (0, 1)]
+    obj = tmp_path / 'plane.obj'
+    write_obj(obj, verts, [(0, 1, 2, 3)], vts)
+    # a texture: left half red, right half blue
+    tex = np.zeros((64, 64, 4), np.uint8)
+    tex[:, :32] = (255, 0, 0, 255)
+    tex[:, 32:] = (0, 0, 255, 255)
+    drv = gdal.GetDriverByName('MEM').Create('', 64, 64, 4, gdal.GDT_Byte)
+    for k in range(4):
+        drv.GetRasterBand(k + 1).WriteArray(tex[:, :, k])
+    gdal.GetDriverByName('PNG').CreateCopy(str(tmp_path / 'tex.png'), drv)
+    out = tmp_path / 'p.png'
+    run('--mesh', obj, '--texture', tmp_path / 'tex.png', '-o', out, '--width', 64, '--height', 64,
+        '--pos', '5,5,20', '--look', '5,5,0', '--up', '0,1,0', '--vfov', 60, '--shade', 'unlit',
+        '--transparent')
+    img = gdal.Open(str(out)).ReadAsArray()  # bands, rows, cols
+    assert img.shape[0] == 4
+    assert img[3, 32, 2] == 0  # beyond the plane: transparent
+    assert img[3, 32, 20] == 255 and img[0, 32, 20] > 200 and img[2, 32, 20] < 50
+    assert img[3, 32, 44] == 255 and img[2, 32, 44] > 200 and img[0, 32, 44] < 50
+    # without --texture: the built-in checker, opaque sky
+    run('--mesh', obj, '-o', tmp_path / 'c.png', '--width', 64, '--height', 64, '--pos', '5,5,20',
+        '--look', '5,5,0', '--up', '0,1,0')
+    img = gdal.Open(str(tmp_path / 'c.png')).ReadAsArray()
+    assert img.shape[0] == 3
+
+
+def test_usage_errors(tmp_path):
+    obj = tmp_path / 't.obj'
+    write_obj(obj, [(0, 0, 0), (1, 0, 0), (0, 1, 0)], [(0, 1, 2)])
+    assert run('--mesh', obj, '-o', tmp_path / 'x.png', '--spp', 3, ok=False).returncode == 2
+    assert run('--mesh', obj, ok=False).returncode == 2
+    assert run('--mesh', obj, '-o', tmp_path / 'x.png', '--pos', '1,2', '--look', '0,0,0',
+               ok=False).returncode == 2
+    assert run('--mesh', obj, '-o', tmp_path / 'x.jpg', '--transparent', ok=False).returncode == 2
+    r = run('--mesh', tmp_path / 'missing.obj', '-o', tmp_path / 'x.png', ok=False)
+    assert r.returncode == 1 and 'missing.obj' in r.stderr
+    assert run('--help').stdout.startswith('usage: terrascene render')
+
+
+@pytest.mark.skipif(not os.path.exists(os.path.join(SAMPLES, 'parcels.gpkg')), reason='no samples')
+def test_sample_scene_ids_are_parcel_fids(tmp_path):
+    W, H = 240, 150
+    r = run('--parcels', os.path.join(SAMPLES, 'parcels.gpkg') + ':parcels', '--veg', 'corn,wheat,barley,unused',
+            '--elevation', os.path.join(SAMPLES, 'elevation.gpkg'), '--textures',
+            os.path.join(SAMPLES, 'textures.csv'), '--quiet', '-o', tmp_path / 's.png', '--width', W,
+            '--height', H, '--spp', 1, '--ids', tmp_path / 's.i64', '--outlines', '--stats',
+            '--method', 'projection')
+    ids = np.fromfile(tmp_path / 's.i64', '<i8')
+    assert ids.size == W * H
+    ds = ogr.Open(os.path.join(SAMPLES, 'parcels.gpkg'))
+    fids = {f.GetFID() for f in ds.GetLayerByName('parcels')}
+    vals = set(np.unique(ids).tolist())
+    assert vals - {-1, -2} <= fids
+    assert len(vals & fids) > len(fids) // 2  # most parcels visible in the default view
+    assert -2 in vals  # the land around the parcels
+    st = json.loads(r.stderr.strip().splitlines()[-1])
+    assert st['rays'] == W * H and st['triangles'] > 1000
