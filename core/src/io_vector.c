@@ -413,7 +413,7 @@ static int check_parcel_geom(trs_ctx *ctx, gdal_cap *cap, const src_ref *r, long
     if (geos) {
         cap_clear(cap);
         if (!OGR_G_IsValid(g)) {
-            char why[512];
+            char why[sizeof cap->err];
             snprintf(why, sizeof why, "%s", cap->warn[0] ? cap->warn : cap->err);
             cap_clear(cap);
             if (*lin) {
@@ -1013,12 +1013,15 @@ static void normalize_path(char *p)
 
 /* Absolute folder of a file path: lexical, like Python's os.path.abspath
  * (the current directory joined in front of a relative path; "." and ".."
- * resolved; symbolic links kept). */
-static char *abs_dir_of(const char *path)
+ * resolved; symbolic links kept).  Returns TRS_OK, TRS_ERR_NOMEM or
+ * TRS_ERR_IO (no current directory). */
+static int abs_dir_of(const char *path, char **out)
 {
     const char *slash = strrchr(path, '/');
     char *dir, *res;
-    size_t dl;
+    char cwd[PATH_MAX];
+    size_t dl, nl;
+    *out = NULL;
     if (!slash)
         dir = trs_strdup(".");
     else if (slash == path)
@@ -1026,28 +1029,30 @@ static char *abs_dir_of(const char *path)
     else
         dir = dup_n(path, (size_t)(slash - path));
     if (!dir)
-        return NULL;
+        return TRS_ERR_NOMEM;
     if (dir[0] == '/') {
         normalize_path(dir);
-        return dir;
+        *out = dir;
+        return TRS_OK;
     }
-    {
-        char cwd[PATH_MAX];
-        if (!getcwd(cwd, sizeof cwd)) {
-            trs_mfree(dir);
-            return NULL;
-        }
-        dl = strlen(cwd);
-        res = trs_malloc(dl + strlen(dir) + 2);
-        if (res) {
-            memcpy(res, cwd, dl);
-            res[dl] = '/';
-            memcpy(res + dl + 1, dir, strlen(dir) + 1);
-            normalize_path(res);
-        }
+    if (!getcwd(cwd, sizeof cwd)) {
+        trs_mfree(dir);
+        return TRS_ERR_IO;
     }
+    dl = strlen(cwd);
+    nl = strlen(dir);
+    res = trs_malloc(dl + nl + 2);
+    if (!res) {
+        trs_mfree(dir);
+        return TRS_ERR_NOMEM;
+    }
+    memcpy(res, cwd, dl);
+    res[dl] = '/';
+    memcpy(res + dl + 1, dir, nl + 1);
+    normalize_path(res);
     trs_mfree(dir);
-    return res;
+    *out = res;
+    return TRS_OK;
 }
 
 static char *join_abs(const char *dir, const char *p)
@@ -1107,11 +1112,13 @@ int io_vector_read_textures(trs_ctx *ctx, const char *spec, const char *id_col,
         io_textures_free(out);
         return rc;
     }
-    dir = abs_dir_of(path);
-    if (!dir) {
+    rc = abs_dir_of(path, &dir);
+    if (rc) {
         trs_mfree(layer);
-        rc = trs_err(ctx, errno == ENOMEM ? TRS_ERR_NOMEM : TRS_ERR_IO,
-                     "textures '%s': cannot resolve its folder: %s", path, strerror(errno));
+        if (rc == TRS_ERR_NOMEM)
+            nomem(ctx, &r);
+        else
+            trs_err(ctx, rc, "textures '%s': cannot resolve its folder: %s", path, strerror(errno));
         io_textures_free(out);
         return rc;
     }
@@ -1182,6 +1189,7 @@ int io_vector_read_textures(trs_ctx *ctx, const char *spec, const char *id_col,
         if (!v || !p || (*p && !absp)) {
             trs_mfree(v);
             trs_mfree(p);
+            trs_mfree(absp);
             rc = nomem(ctx, &r);
             goto fail;
         }
