@@ -31,3 +31,24 @@ mv "$OUT/selection.json.tmp" "$OUT/selection.json"
 
 n=$(grep -o '"fid"' "$OUT/selection.json" | wc -l | tr -d ' ')
 echo "demo: wrote $OUT/selection.json: texture selection for $n parcels of $S/parcels.gpkg"
+
+# render: the sample from three viewpoints (like the seed paper's Figure 10):
+# the default oblique view from the south-south-west, a steeper one from the
+# east, and a low one along the canal from the north; flattened texture
+# coordinates, sun shadows, parcel outlines, exaggeration 2
+S_IN="--parcels $S/parcels.gpkg:parcels --veg corn,wheat,barley,unused --elevation $S/elevation.gpkg --textures $S/textures.csv"
+i=0
+for view in "200 55" "100 40" "350 70"; do
+    i=$((i + 1))
+    set -- $view
+    # shellcheck disable=SC2086
+    if ! "$TRS" render $S_IN --quiet --azimuth "$1" --tilt "$2" --exaggeration 2 --shadows --outlines \
+            --width 1280 --height 800 --spp 4 -o "$OUT/view$i.png.tmp.png" --stats 2> "$OUT/view$i.stats"; then
+        cat "$OUT/view$i.stats" >&2
+        rm -f "$OUT/view$i.png.tmp.png"
+        echo "demo: terrascene render failed for view $i (azimuth $1, tilt $2)" >&2
+        exit 1
+    fi
+    mv "$OUT/view$i.png.tmp.png" "$OUT/view$i.png"
+    echo "demo: wrote $OUT/view$i.png (azimuth $1, tilt $2): $(tail -n 1 "$OUT/view$i.stats")"
+done
