@@ -1224,7 +1224,8 @@ static int new_region(tagger *g, const int32_t *cov, size_t n)
     }
     if (grow_arr((void **)&g->pool, &g->cappool, g->npool + n + 1, sizeof(int32_t)))
         return TRS_ERR_NOMEM;
-    memcpy(g->pool + g->npool, cov, n * sizeof(int32_t));
+    if (n)
+        memcpy(g->pool + g->npool, cov, n * sizeof(int32_t));
     g->cov_off[g->nreg] = (uint32_t)g->npool;
     g->cov_len[g->nreg] = (uint32_t)n;
     g->npool += n;

@@ -7,6 +7,8 @@
 #include "tcheck.h"
 #include "tin.h"
 #include "predicates.h"
+#include "scene.h"
+#include "support_wkb.h"
 
 #include <stdint.h>
 #include <stdlib.h>
@@ -647,6 +649,359 @@ TEST(tin_rejects_collinear_points)
     inb_free(&b);
 }
 
+
+/* ---- more scenarios ------------------------------------------------------------ */
+
+typedef struct logbuf {
+    char text[8192];
+} logbuf;
+
+static void log_cb(const char *msg, void *user)
+{
+    logbuf *l = user;
+    size_t n = strlen(l->text);
+    snprintf(l->text + n, sizeof l->text - n, "%s\n", msg);
+}
+
+static double parcel_area(const tin_mesh *m, size_t p)
+{
+    double a = 0;
+    for (size_t k = m->parcel_tri_start[p]; k < m->parcel_tri_start[p + 1]; k++) {
+        const int32_t *v = m->tri + 3 * k;
+        a += tri_area(m->xyz + 3 * v[0], m->xyz + 3 * v[1], m->xyz + 3 * v[2]);
+    }
+    return a;
+}
+
+static void random_points(inb *b, int n, double x0, double y0, double w)
+{
+    for (int i = 0; i < n; i++) {
+        double x = urand() * w, y = urand() * w;
+        inb_point(b, x0 + x, y0 + y, zfun(x, y));
+    }
+}
+
+TEST(tin_crossing_overlaps_first_parcel_wins)
+{
+    inb b = {0};
+    trs_ctx *ctx;
+    logbuf lb = {""};
+    tin_input in;
+    tin_mesh *m;
+    checkopt co = {0, 0, NULL, 1e-9};
+    random_points(&b, 2000, 0, 0, 1000);
+    inb_rect(&b, 0, 200, 200, 600, 600, 0);             /* fid 1000 */
+    inb_rect(&b, 1, 400, 300, 800, 500, 0);             /* fid 1001: crosses 1000 */
+    {
+        double tri[6] = {100, 700, 900, 650, 500, 950}; /* fid 1002, apart */
+        inb_ring(&b, 2, tri, 3, 0);
+    }
+    in = inb_input(&b);
+    trs_ctx_create(&ctx);
+    trs_ctx_set_log(ctx, log_cb, &lb);
+    m = build(&in, NULL, ctx);
+    if (m) {
+        check_mesh(&in, m, &co);
+        CHECK_NEAR(parcel_area(m, 0), 400.0 * 400, 1e-9 * 160000);
+        CHECK_NEAR(parcel_area(m, 1), 400.0 * 200 - 200.0 * 200, 1e-9 * 80000);
+        CHECK_NEAR(parcel_area(m, 2), fabs(ring_area(b.ring_xy + 2 * b.ring_off[2], 3)), 1e-9 * 1e5);
+        CHECK_MSG(strstr(lb.text, "(1000, 1001)") != NULL, "warning: %s", lb.text);
+    }
+    tin_mesh_destroy(m);
+    trs_ctx_destroy(ctx);
+    inb_free(&b);
+}
+
+TEST(tin_snaps_near_coincident_neighbours_and_keeps_wide_gaps)
+{
+    inb b = {0};
+    trs_ctx *ctx;
+    tin_input in;
+    tin_mesh *m;
+    checkopt co = {0, 0, NULL, 0};
+    random_points(&b, 1500, -50, -50, 400);
+    inb_rect(&b, 0, 0, 0, 100, 100, 0);
+    {
+        /* neighbour 4 mm to the right, with a T-junction vertex 3 mm off the
+         * shared edge: both snap (default tolerance 1 cm) */
+        double r[10] = {100.004, 0.002, 200, 0, 200, 100, 100.004, 100.001, 100.003, 50};
+        inb_ring(&b, 1, r, 5, 0);
+    }
+    inb_rect(&b, 2, 200.05, 0, 300, 100, 0); /* 5 cm gap: kept, "outside" */
+    in = inb_input(&b);
+    trs_ctx_create(&ctx);
+    m = build(&in, NULL, ctx);
+    if (m) {
+        size_t sliver = 0, gap = 0, shared = 0;
+        check_mesh(&in, m, &co);
+        for (size_t k = m->parcel_tri_start[m->nparcels]; k < m->nt; k++) {
+            const int32_t *v = m->tri + 3 * k;
+            double cx = (m->xyz[3 * v[0]] + m->xyz[3 * v[1]] + m->xyz[3 * v[2]]) / 3;
+            double cy = (m->xyz[3 * v[0] + 1] + m->xyz[3 * v[1] + 1] + m->xyz[3 * v[2] + 1]) / 3;
+            if (cx > 99.99 && cx < 100.01 && cy > 0.01 && cy < 99.99)
+                sliver++;
+            if (cx > 200.0 && cx < 200.05 && cy > 0.01 && cy < 99.99)
+                gap++;
+        }
+        CHECK_EQ_INT(sliver, 0);
+        CHECK(gap > 0);
+        /* the T-junction vertex is used by both parcels 0 and 1 */
+        for (size_t i = 0; i < m->nv; i++)
+            if (m->xyz[3 * i] == 100.003 && m->xyz[3 * i + 1] == 50) {
+                int in0 = 0, in1 = 0;
+                for (size_t k = 0; k < m->parcel_tri_start[2]; k++)
+                    for (int e = 0; e < 3; e++)
+                        if ((size_t)m->tri[3 * k + e] == i)
+                            *(m->tri_parcel[k] == 0 ? &in0 : &in1) = 1;
+                shared = in0 && in1;
+            }
+        CHECK(shared);
+        CHECK_NEAR(parcel_area(m, 0) + parcel_area(m, 1), 20000, 1.0);
+        CHECK_NEAR(parcel_area(m, 2), 99.95 * 100, 1e-9 * 1e4);
+    }
+    tin_mesh_destroy(m);
+    trs_ctx_destroy(ctx);
+    inb_free(&b);
+}
+
+TEST(tin_refinement_bounds_edges_and_angles)
+{
+    inb b = {0};
+    trs_ctx *ctx;
+    tin_input in;
+    tin_mesh *m;
+    trs_tin_opts o;
+    checkopt co = {1, 0, NULL, 1e-9};
+    size_t small = 0;
+    double lmax = 0;
+    for (int i = 0; i < 400; i++) {
+        double x = urand() * 1000, y = urand() * 1000;
+        inb_point(&b, x, y, zfun(x, y));
+    }
+    inb_point(&b, 0, 0, 0), inb_point(&b, 1000, 0, 0), inb_point(&b, 1000, 1000, 0), inb_point(&b, 0, 1000, 0);
+    grid_parcels(&b, 100, 100, 800, 800, 3, 3);
+    in = inb_input(&b);
+    tin_opts_defaults(&o);
+    o.max_edge = 40;
+    o.min_angle = 20;
+    trs_ctx_create(&ctx);
+    m = build(&in, &o, ctx);
+    if (m) {
+        check_mesh(&in, m, &co);
+        for (size_t k = 0; k < m->nt; k++) {
+            const double *p[3];
+            double l[3], mn;
+            for (int e = 0; e < 3; e++)
+                p[e] = m->xyz + 3 * m->tri[3 * k + e];
+            for (int e = 0; e < 3; e++)
+                l[e] = hypot(p[(e + 1) % 3][0] - p[(e + 2) % 3][0], p[(e + 1) % 3][1] - p[(e + 2) % 3][1]);
+            lmax = fmax(lmax, fmax(l[0], fmax(l[1], l[2])));
+            /* smallest angle via the law of cosines, opposite the shortest edge */
+            {
+                int s = l[0] <= l[1] && l[0] <= l[2] ? 0 : (l[1] <= l[2] ? 1 : 2);
+                double a = l[s], bb = l[(s + 1) % 3], cc = l[(s + 2) % 3];
+                mn = acos(fmin(1, (bb * bb + cc * cc - a * a) / (2 * bb * cc))) * 180 / 3.14159265358979;
+            }
+            small += mn < 20 - 1e-9;
+        }
+        CHECK_MSG(lmax <= 40 + 1e-9, "longest edge %g", lmax);
+        CHECK_MSG(small * 100 <= m->nt, "%zu of %zu triangles below 20 degrees", small, m->nt);
+    }
+    tin_mesh_destroy(m);
+    trs_ctx_destroy(ctx);
+    inb_free(&b);
+}
+
+static double plane_z(void *user, double x, double y)
+{
+    (void)user;
+    return 3 + 0.25 * x - 0.125 * y;
+}
+
+TEST(tin_zfunc_gives_ring_vertex_z)
+{
+    inb b = {0};
+    trs_ctx *ctx;
+    tin_input in;
+    tin_mesh *m;
+    for (int i = 0; i <= 10; i++)
+        for (int j = 0; j <= 10; j++)
+            inb_point(&b, i * 10.0, j * 10.0, plane_z(NULL, i * 10.0, j * 10.0));
+    inb_rect(&b, 0, 3.3, 4.4, 55.5, 66.6, 0);
+    in = inb_input(&b);
+    in.zfunc = plane_z;
+    trs_ctx_create(&ctx);
+    m = build(&in, NULL, ctx);
+    if (m)
+        for (size_t i = 0; i < m->nv; i++)
+            CHECK_NEAR(m->xyz[3 * i + 2], plane_z(NULL, m->xyz[3 * i], m->xyz[3 * i + 1]), 1e-9);
+    tin_mesh_destroy(m);
+    trs_ctx_destroy(ctx);
+    inb_free(&b);
+}
+
+TEST(tin_input_triangles_define_z_between_their_vertices)
+{
+    /* a kite whose given diagonal is NOT the Delaunay one: Z inside must come
+     * from the given triangles */
+    double tri[18] = {0, 0, 0, 100, 0, 0, 50, 10, 40, /* (0,0) (100,0) (50,10) */
+                      0, 0, 0, 50, 10, 40, 50, -10, 0}; /* unused shape below */
+    double quad[18] = {0, 0, 0, 100, 0, 0, 50, 40, 10, 0, 0, 0, 50, 40, 10, -50, 40, 0};
+    inb b = {0};
+    trs_ctx *ctx;
+    tin_input in;
+    tin_mesh *m;
+    (void)tri;
+    inb_rect(&b, 0, 10, 5, 40, 20, 0);
+    in = inb_input(&b);
+    in.tri_xyz = quad;
+    in.ntri_in = 2;
+    trs_ctx_create(&ctx);
+    m = build(&in, NULL, ctx);
+    if (m) {
+        for (size_t i = 0; i < m->nv; i++) {
+            double x = m->xyz[3 * i], y = m->xyz[3 * i + 1], z = m->xyz[3 * i + 2], want;
+            if (!(x == 10 || x == 40))
+                continue;
+            /* which given triangle contains (x, y): both contain points with y <= 40 x/50 ... */
+            {
+                const double *t = (y * 50 <= 40 * x && y * 50 <= 40 * (100 - x)) ? quad : quad + 9;
+                double det = (t[3] - t[0]) * (t[7] - t[1]) - (t[4] - t[1]) * (t[6] - t[0]);
+                double l1 = ((x - t[0]) * (t[7] - t[1]) - (y - t[1]) * (t[6] - t[0])) / det;
+                double l2 = ((t[3] - t[0]) * (y - t[1]) - (t[4] - t[1]) * (x - t[0])) / det;
+                want = t[2] + l1 * (t[5] - t[2]) + l2 * (t[8] - t[2]);
+            }
+            CHECK_NEAR(z, want, 1e-9);
+        }
+    }
+    tin_mesh_destroy(m);
+    trs_ctx_destroy(ctx);
+    inb_free(&b);
+}
+
+static int cancel_cb(double f, const char *stage, void *user)
+{
+    (void)stage;
+    (void)user;
+    return f < 0.5;
+}
+
+TEST(tin_cancel_and_allocation_failures)
+{
+    inb b = {0};
+    trs_ctx *ctx;
+    tin_input in;
+    tin_mesh *m = NULL;
+    trs_progress prog;
+    trs_tin_opts o;
+    long nalloc, k, nomem = 0, ok = 0, other = 0;
+    random_points(&b, 600, 0, 0, 1000);
+    grid_parcels(&b, 100, 100, 800, 800, 3, 3);
+    inb_rect(&b, b.nparcels, 150, 150, 420, 420, 0); /* overlaps and crosses */
+    in = inb_input(&b);
+    tin_opts_defaults(&o);
+    o.max_edge = 120;
+    trs_ctx_create(&ctx);
+    trs_progress_init(&prog, cancel_cb, NULL);
+    CHECK_EQ_INT(tin_build(ctx, &in, &o, &prog, &m), TRS_ERR_CANCELLED);
+    CHECK(m == NULL);
+    trs_debug_fail_alloc_after(-1);
+    CHECK_EQ_INT(tin_build(ctx, &in, &o, NULL, &m), TRS_OK);
+    nalloc = trs_debug_fail_alloc_after(-1);
+    tin_mesh_destroy(m);
+    CHECK(nalloc > 10);
+    for (k = 0; k < nalloc + 2; k++) {
+        int rc;
+        m = NULL;
+        trs_debug_fail_alloc_after(k);
+        rc = tin_build(ctx, &in, &o, NULL, &m);
+        trs_debug_fail_alloc_after(-1);
+        if (rc == TRS_ERR_NOMEM) {
+            nomem++;
+            CHECK(m == NULL);
+        } else if (rc == TRS_OK) {
+            ok++;
+            tin_mesh_destroy(m);
+        } else {
+            other++;
+        }
+    }
+    CHECK_MSG(other == 0, "%ld failures that were not NOMEM", other);
+    CHECK(nomem >= nalloc - 1);
+    trs_ctx_destroy(ctx);
+    inb_free(&b);
+}
+
+/* the public API through a scene at UTM coordinates */
+TEST(tin_scene_api_utm)
+{
+    trs_ctx *ctx;
+    trs_scene *s = NULL;
+    trs_tin_view v;
+    trs_tin_opts o;
+    wkbbuf w[3];
+    const unsigned char *wkbs[3];
+    size_t sizes[3];
+    int64_t fids[3] = {7, 9, 12};
+    const char *veg[1] = {"corn"};
+    double areas[3] = {1, 1, 1};
+    double X = 446000, Y = 3593000;
+    double r0[8] = {X, Y, X + 100, Y, X + 100, Y + 100, X, Y + 100};
+    double r1[8] = {X + 100, Y, X + 250, Y, X + 250, Y + 100, X + 100, Y + 100};
+    double h1[8] = {X + 150, Y + 20, X + 150, Y + 60, X + 190, Y + 60, X + 190, Y + 20};
+    double r2[8] = {X + 150, Y + 20, X + 190, Y + 20, X + 190, Y + 60, X + 150, Y + 60};
+    const double *rings1[2] = {r1, h1};
+    int n4[2] = {4, 4};
+    double *pts = malloc(3000 * 3 * sizeof(double));
+    memset(w, 0, sizeof w);
+    wkb_polygon(&w[0], 1, n4, (const double *const[]){r0});
+    wkb_polygon(&w[1], 2, n4, rings1);
+    wkb_polygon(&w[2], 1, n4, (const double *const[]){r2});
+    for (int i = 0; i < 3; i++)
+        wkbs[i] = w[i].p, sizes[i] = w[i].n;
+    for (int i = 0; i < 3000; i++) {
+        pts[3 * i] = X - 20 + urand() * 300;
+        pts[3 * i + 1] = Y - 20 + urand() * 140;
+        pts[3 * i + 2] = 30 + urand();
+    }
+    trs_ctx_create(&ctx);
+    CHECK_EQ_INT(trs_scene_create(ctx, NULL, &s), TRS_OK);
+    CHECK_EQ_INT(trs_scene_add_parcels_wkb(ctx, s, "EPSG:32638", 3, wkbs, sizes, fids, 1, veg, areas,
+                                           sizeof(double)), TRS_OK);
+    CHECK_EQ_INT(trs_scene_get_tin(ctx, s, &v), TRS_ERR_MISUSE);
+    CHECK_EQ_INT(trs_scene_build_tin(ctx, s, NULL, NULL, NULL), TRS_ERR_MISUSE); /* no elevation */
+    CHECK_EQ_INT(trs_scene_add_points(ctx, s, "EPSG:32638", 3000, pts, 3 * sizeof(double)), TRS_OK);
+    trs_tin_opts_init(&o);
+    o.min_angle = 45;
+    CHECK_EQ_INT(trs_scene_build_tin(ctx, s, &o, NULL, NULL), TRS_ERR_MISUSE);
+    trs_tin_opts_init(&o);
+    CHECK_EQ_INT(trs_scene_build_tin(ctx, s, &o, NULL, NULL), TRS_OK);
+    CHECK_EQ_INT(trs_scene_get_tin(ctx, s, &v), TRS_OK);
+    CHECK(v.parcels == 3 && v.vertices > 3000 && v.origin[0] > 4e5 && v.origin[1] > 3e6);
+    {
+        double want[3] = {10000, 15000 - 1600, 1600}, got[3] = {0, 0, 0};
+        int badfid = 0;
+        for (size_t p = 0; p < 3; p++)
+            for (size_t k = v.parcel_tri_start[p]; k < v.parcel_tri_start[p + 1]; k++) {
+                const int32_t *t = v.tris + 3 * k;
+                got[p] += tri_area(v.xyz + 3 * t[0], v.xyz + 3 * t[1], v.xyz + 3 * t[2]);
+                badfid += v.tri_fid[k] != fids[p] || v.tri_parcel[k] != (int32_t)p;
+            }
+        for (size_t k = v.parcel_tri_start[3]; k < v.triangles; k++)
+            badfid += v.tri_fid[k] != TRS_FID_OUTSIDE || v.tri_parcel[k] != -1;
+        CHECK_EQ_INT(badfid, 0);
+        for (int p = 0; p < 3; p++)
+            CHECK_NEAR(got[p], want[p], 1e-9 * want[p]);
+        for (size_t i = 0; i < v.vertices; i++)
+            CHECK(fabs(v.xyz[3 * i]) < 1000 && fabs(v.xyz[3 * i + 1]) < 1000);
+    }
+    trs_scene_destroy(s);
+    trs_ctx_destroy(ctx);
+    for (int i = 0; i < 3; i++)
+        wkb_free(&w[i]);
+    free(pts);
+}
+
 int main(void)
 {
     RUN(tin_duplicate_points_mean_z);
@@ -655,5 +1010,12 @@ int main(void)
     RUN(tin_utm_offsets);
     RUN(tin_grid_points_cocircular);
     RUN(tin_clusters_collinear_duplicates);
+    RUN(tin_crossing_overlaps_first_parcel_wins);
+    RUN(tin_snaps_near_coincident_neighbours_and_keeps_wide_gaps);
+    RUN(tin_refinement_bounds_edges_and_angles);
+    RUN(tin_zfunc_gives_ring_vertex_z);
+    RUN(tin_input_triangles_define_z_between_their_vertices);
+    RUN(tin_cancel_and_allocation_failures);
+    RUN(tin_scene_api_utm);
     return tcheck_summary("tin");
 }
