@@ -566,7 +566,7 @@ TRS_API int trs_scene_set_textures(trs_ctx *ctx, trs_scene *s, size_t n, const i
     }
     if (dlen)
         return trs_err(ctx, TRS_ERR_INPUT, "the texture table has duplicate vegetation types: %s", dup);
-    scene_drop_derived(s, 0);
+    scene_drop_selection(s); /* the TIN and texture coordinates do not depend on textures */
     scene_free_textures(s);
     s->tex_id = trs_mallocarray(n, sizeof *s->tex_id);
     s->tex_veg = trs_calloc(n, sizeof *s->tex_veg);
@@ -743,7 +743,7 @@ TRS_API int trs_scene_select_textures(trs_ctx *ctx, trs_scene *s, const trs_sele
             rc = trs_err(ctx, TRS_ERR_INTERNAL, "trs_scene_select_textures: unresolved row");
             goto done;
         }
-    scene_drop_derived(s, 0);
+    scene_drop_selection(s);
     trs_mfree(s->unused_type);
     s->unused_type = trs_strdup(opts->unused_type);
     if (!s->unused_type) {

@@ -380,6 +380,17 @@ void scene_drop_derived(trs_scene *s, int stage)
     }
 }
 
+void scene_drop_selection(trs_scene *s)
+{
+    render_cache_destroy(s->rcache);
+    s->rcache = NULL;
+    trs_mfree(s->parcel_tex);
+    trs_mfree(s->parcel_veg);
+    s->parcel_tex = NULL;
+    s->parcel_veg = NULL;
+    s->selected = 0;
+}
+
 int scene_load_textures(trs_ctx *ctx, trs_scene *s, const uint8_t *rows_needed)
 {
     size_t i, bad = 0;

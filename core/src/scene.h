@@ -78,9 +78,13 @@ struct trs_scene {
     int from_mesh;             /* created by trs_scene_create_from_mesh */
 };
 
-/* Drop derived stages from @p stage on (0 = selection, 1 = tin, 2 = uv,
- * 3 = render cache). */
+/* Drop derived stages from @p stage on: 0 = everything (selection, TIN,
+ * texture coordinates, render cache), 1 = TIN and what depends on it,
+ * 2 = texture coordinates and the render cache, 3 = the render cache. */
 void scene_drop_derived(trs_scene *s, int stage);
+/* Drop the texture selection and the render cache (which uses it); the TIN
+ * and texture coordinates do not depend on the texture table. */
+void scene_drop_selection(trs_scene *s);
 
 /* Read every texture image whose rgba is still NULL (rows in @p rows_needed
  * only when non-NULL: a ntex byte mask).  Collects every failure into one
