@@ -1,11 +1,1543 @@
-/* cmd_compare.c - `terrascene compare`.  GPL-2.0-or-later.
- * PLACEHOLDER: not implemented yet (the owning issue replaces this file). */
+/* cmd_compare.c - `terrascene compare`: flattening vs. top-down projection
+ * (ArcScene-style draping) on the user's land or on developable test
+ * surfaces with a known exact unfolding.  GPL-2.0-or-later.
+ *
+ *   terrascene compare [input options] -o DIR [--write-stretch]
+ *   terrascene compare --synthetic ridge|cylinder|cone|three-triangles -o DIR
+ *
+ * Writes into DIR: overview.png (and closeup.png of the steepest parcel),
+ * both methods side by side, same camera and light; heatmap_flatten.png,
+ * heatmap_projection.png (render W x H on top, legend below) and
+ * heatmaps.png; tris.i32 (per pixel of the heat maps: 0-based face index in
+ * flatten.obj / projection.obj, -1 nothing hit, -2 land outside parcels);
+ * snr.png (the unlit renders the SNR compares); metrics.csv; summary.md;
+ * summary.json; flatten.obj / projection.obj (+ .mtl, the layout of
+ * `terrascene flatten -o`); reference.obj in synthetic mode.
+ *
+ * SNR_rms protocol (docs/compare.md): the reference texture mapping is the
+ * exact unfolding (synthetic surfaces) or, on real land that has none, the
+ * converged as-rigid-as-possible map (--reference-refine iterations).  Each
+ * surface's reference is scaled to one texture repeat over its longest
+ * side; each method's texture coordinates are aligned to it per surface by
+ * the least-squares similarity without reflection (compare_synth.c); the
+ * three versions are rendered unlit with the same camera and compared as
+ * Rec. 709 luma over the pixels whose centre ray hits the surface and that
+ * are fully covered. */
 #include "cli.h"
+#include "compare_lib.h"
+#include "io.h"
+#include "io_vector.h"
+#include "metrics.h"
+
+#include <errno.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+
+/* The TIN stage may not be linked in yet while the team builds it; the
+ * synthetic mode does not need it. */
+#pragma weak trs_scene_build_tin
+#pragma weak trs_tin_opts_init
+#pragma weak trs_scene_get_tin
+
+/** Render size and samples per pixel of each panel (defaults). */
+#define CMP_DEFAULT_W 960
+#define CMP_DEFAULT_H 640
+#define CMP_DEFAULT_SPP 4
+/** ARAP iterations of the reference map on real terrain (no exact unfolding). */
+#define CMP_REF_REFINE 200
+/** Close-up camera: tilt (degrees from straight down), vertical field of view,
+ *  and margin factor on the parcel's radius. */
+#define CMP_CLOSE_TILT 55.0
+#define CMP_CLOSE_VFOV 40.0
+#define CMP_CLOSE_MARGIN 1.15
+/** Side of the procedural texture (pixels; a power of two so it tiles). */
+#define CMP_TEX_SIDE 512
+/** Label scale of the bitmap font in figures (pixel size of one font dot). */
+#define CMP_FONT 2
+/** Rows listed in summary.md's worst-parcel tables. */
+#define CMP_WORST 10
+
+static const char *CMD = "compare";
+static const char *METHOD_NAME[2] = {"flatten", "projection"};
+static const uint8_t PANEL_BG[3] = {214, 226, 238};
+static const uint8_t FIG_BG[3] = {250, 250, 250};
+static const uint8_t INK[3] = {20, 20, 20};
+
+typedef struct cmp_opts {
+    const char *outdir, *synthetic, *texture, *field;
+    int width, height, spp, refine, ref_refine, method, write_stretch;
+    double offset[2];
+} cmp_opts;
+
+/* The mesh compared: borrowed arrays (TIN view or the synthetic mesh). */
+typedef struct cmp_mesh {
+    size_t nv, nt, nparcels;
+    const double *xyz;   /* relative to origin */
+    double origin[3];
+    const int32_t *tri;
+    const size_t *pstart; /* nparcels + 1 */
+    int64_t *fid;         /* owned, per parcel */
+} cmp_mesh;
+
+typedef struct cmp_method {
+    const double *uv;       /* borrowed, 6 per triangle */
+    const int32_t *comp;    /* borrowed */
+    double *tri_l2;         /* per triangle, NaN outside */
+    trs_distortion total;
+    trs_distortion *parcel; /* nparcels */
+    double *aligned;        /* 6 per parcel triangle: aligned to the reference */
+    double sim[4];          /* synthetic: the alignment (one surface) */
+    double snr;
+    uint8_t *over, *close, *unlit; /* RGBA renders */
+} cmp_method;
+
+typedef struct cmp_run {
+    cmp_opts o;
+    trs_ctx *ctx;
+    trs_scene *scene;
+    int synthetic;
+    synth_mesh syn;
+    double *syn_xyz; /* synthetic vertices with the offset (absolute) */
+    cmp_mesh m;
+    size_t np_tri;   /* triangles of parcels: pstart[nparcels] */
+    size_t *pvert;
+    double *pslope, *parea;
+    const char **pveg;
+    size_t *ptex;
+    cmp_method M[2];
+    double *ref;     /* 6 per parcel triangle, normalised reference */
+    double ref_l2;   /* stretch of the reference map */
+    uint8_t *ref_rgba;
+    size_t snr_pixels, nsurf;
+    trs_image tex;
+    char tex_desc[1024];
+    trs_camera cam_over, cam_close;
+    int have_close;
+    size_t steep;
+    int32_t *tris_buf;
+    int32_t *obj_face; /* per triangle: face index in the OBJs, -1 outside */
+    int wrote_field;
+    char field_used[64];
+    int quiet;
+} cmp_run;
+
+/* ---- small helpers ---------------------------------------------------------- */
+
+static int fail(cmp_run *r, const char *what)
+{
+    cli_error(CMD, "%s: %s", what, trs_ctx_errmsg(r->ctx));
+    return 1;
+}
+
+static int nomem(void)
+{
+    cli_error(CMD, "out of memory");
+    return 1;
+}
+
+static char *path_in(const cmp_run *r, const char *name)
+{
+    size_t n = strlen(r->o.outdir) + strlen(name) + 2;
+    char *p = trs_malloc(n);
+    if (p)
+        snprintf(p, n, "%s/%s", r->o.outdir, name);
+    return p;
+}
+
+static FILE *open_out(const cmp_run *r, const char *name)
+{
+    char *p = path_in(r, name);
+    FILE *f = p ? fopen(p, "wb") : NULL;
+    if (!f)
+        cli_error(CMD, "cannot write %s/%s: %s", r->o.outdir, name, strerror(errno));
+    trs_mfree(p);
+    return f;
+}
+
+static int close_out(FILE *f, const cmp_run *r, const char *name)
+{
+    int bad = ferror(f);
+    if (fclose(f) || bad) {
+        cli_error(CMD, "error writing %s/%s", r->o.outdir, name);
+        return 1;
+    }
+    return 0;
+}
+
+static int mkdir_p(const char *dir)
+{
+    char buf[4096];
+    size_t i, n = strlen(dir);
+    struct stat st;
+    if (n == 0 || n >= sizeof buf)
+        return -1;
+    memcpy(buf, dir, n + 1);
+    for (i = 1; i <= n; i++)
+        if (buf[i] == '/' || buf[i] == '\0') {
+            char c = buf[i];
+            buf[i] = '\0';
+            if (mkdir(buf, 0777) && errno != EEXIST)
+                return -1;
+            buf[i] = c;
+        }
+    return stat(dir, &st) == 0 && S_ISDIR(st.st_mode) ? 0 : -1;
+}
+
+static void jnum(FILE *f, double v)
+{
+    if (isfinite(v))
+        fprintf(f, "%.10g", v);
+    else
+        fputs("null", f);
+}
+
+static void csvnum(FILE *f, double v)
+{
+    if (isfinite(v))
+        fprintf(f, "%.12g", v);
+}
+
+static int parse_int(const char *s, int lo, int hi, int *out)
+{
+    char *end;
+    long v;
+    errno = 0;
+    v = strtol(s, &end, 10);
+    if (end == s || *end || errno || v < lo || v > hi)
+        return -1;
+    *out = (int)v;
+    return 0;
+}
+
+/* ---- procedural texture ---------------------------------------------------------
+ * Tileable 512 x 512 structure at several scales (so that stretch changes
+ * what a pixel sees): a 64-pixel checker, crop-row-like sinusoidal stripes,
+ * and 4-pixel value noise. */
+static uint32_t hash2(uint32_t x, uint32_t y)
+{
+    uint32_t h = x * 0x8da6b343u ^ y * 0xd8163841u ^ 0x9e3779b9u;
+    h ^= h >> 15;
+    h *= 0x2c1b3c6du;
+    h ^= h >> 12;
+    h *= 0x297a2d39u;
+    h ^= h >> 15;
+    return h;
+}
+
+static int make_texture(trs_image *img)
+{
+    const int n = CMP_TEX_SIDE;
+    int x, y;
+    img->rgba = trs_mallocarray((size_t)n * n, 4);
+    if (!img->rgba)
+        return TRS_ERR_NOMEM;
+    img->w = img->h = n;
+    img->mips = NULL;
+    for (y = 0; y < n; y++)
+        for (x = 0; x < n; x++) {
+            double v = ((x / 64 + y / 64) & 1) ? 165.0 : 95.0;
+            uint8_t *p = img->rgba + 4 * ((size_t)y * n + x);
+            v += 35.0 * sin(2.0 * TRS_PI * (x + 0.25 * y) / 32.0);
+            v += (double)(hash2((uint32_t)(x / 4) & 127u, (uint32_t)(y / 4) & 127u) % 51u) - 25.0;
+            v = fmin(255.0, fmax(0.0, v));
+            p[0] = (uint8_t)lround(0.85 * v);
+            p[1] = (uint8_t)lround(v);
+            p[2] = (uint8_t)lround(0.55 * v);
+            p[3] = 255;
+        }
+    return TRS_OK;
+}
+
+static int set_texture(cmp_run *r, trs_scene *s)
+{
+    int64_t id = 1;
+    const char *veg = "compare";
+    const char *path = r->tex_desc;
+    if (trs_scene_set_textures(r->ctx, s, 1, &id, &veg, &path) ||
+        trs_scene_set_texture_rgba(r->ctx, s, 0, (size_t)r->tex.w, (size_t)r->tex.h, r->tex.rgba,
+                                   4 * (size_t)r->tex.w))
+        return fail(r, "setting the texture");
+    return 0;
+}
+
+/* ---- loading ------------------------------------------------------------------ */
+
+static int load_synthetic(cmp_run *r)
+{
+    size_t i;
+    int rc = synth_make(r->o.synthetic, &r->syn);
+    if (rc == TRS_ERR_MISUSE) {
+        cli_error(CMD, "--synthetic: unknown surface '%s' (ridge, cylinder, cone, three-triangles)",
+                  r->o.synthetic);
+        return 2;
+    }
+    if (rc)
+        return nomem();
+    r->syn_xyz = trs_mallocarray(3 * r->syn.nv, sizeof(double));
+    r->m.fid = trs_calloc(1, sizeof(int64_t));
+    r->m.pstart = NULL;
+    if (!r->syn_xyz || !r->m.fid)
+        return nomem();
+    for (i = 0; i < r->syn.nv; i++) {
+        r->syn_xyz[3 * i] = r->syn.xyz[3 * i] + r->o.offset[0];
+        r->syn_xyz[3 * i + 1] = r->syn.xyz[3 * i + 1] + r->o.offset[1];
+        r->syn_xyz[3 * i + 2] = r->syn.xyz[3 * i + 2];
+    }
+    if (trs_scene_create_from_mesh(r->ctx, r->syn.nv, r->syn_xyz, r->syn.nt, r->syn.tri, NULL,
+                                   &r->scene))
+        return fail(r, "making the surface's scene");
+    if (set_texture(r, r->scene))
+        return 1;
+    /* the mesh as compared: relative to the offset (the OBJs add it back) */
+    r->m.nv = r->syn.nv;
+    r->m.nt = r->syn.nt;
+    r->m.nparcels = 1;
+    r->m.xyz = r->syn.xyz;
+    r->m.origin[0] = r->o.offset[0];
+    r->m.origin[1] = r->o.offset[1];
+    r->m.origin[2] = 0;
+    r->m.tri = r->syn.tri;
+    return 0;
+}
+
+static size_t synth_pstart[2];
+
+static int load_scene(cmp_run *r, cli_inputs *in)
+{
+    trs_select_opts so;
+    trs_tin_opts to;
+    trs_tin_view tv;
+    size_t i;
+    if (!trs_scene_build_tin || !trs_scene_get_tin || !trs_tin_opts_init) {
+        cli_error(CMD, "this build has no TIN stage yet; only --synthetic works");
+        return 1;
+    }
+    if (cli_load_scene(r->ctx, in, CLI_NEED_ELEVATION | CLI_NEED_TEXTURES, &r->scene))
+        return 1;
+    trs_select_opts_init(&so);
+    so.unused_type = in->unused_type;
+    if (trs_scene_select_textures(r->ctx, r->scene, &so))
+        return fail(r, "selecting textures");
+    trs_tin_opts_init(&to);
+    if (trs_scene_build_tin(r->ctx, r->scene, &to, r->quiet ? NULL : cli_progress, NULL))
+        return fail(r, "building the TIN");
+    if (trs_scene_get_tin(r->ctx, r->scene, &tv))
+        return fail(r, "reading the TIN");
+    r->m.nv = tv.vertices;
+    r->m.nt = tv.triangles;
+    r->m.nparcels = tv.parcels;
+    r->m.xyz = tv.xyz;
+    memcpy(r->m.origin, tv.origin, sizeof r->m.origin);
+    r->m.tri = tv.tris;
+    r->m.pstart = tv.parcel_tri_start;
+    r->m.fid = trs_mallocarray(tv.parcels ? tv.parcels : 1, sizeof(int64_t));
+    if (!r->m.fid)
+        return nomem();
+    for (i = 0; i < tv.parcels; i++)
+        if (trs_scene_parcel_fid(r->ctx, r->scene, i, &r->m.fid[i]))
+            return fail(r, "reading parcel ids");
+    return 0;
+}
+
+/* ---- texture coordinates and metrics --------------------------------------------- */
+
+static int flatten_method(cmp_run *r, int method, int refine)
+{
+    trs_flatten_opts fo;
+    trs_flatten_opts_init(&fo);
+    fo.method = method;
+    if (refine >= 0)
+        fo.refine = refine;
+    if (trs_scene_flatten(r->ctx, r->scene, &fo, r->quiet ? NULL : cli_progress, NULL))
+        return fail(r, method == TRS_MAP_FLATTEN ? "flattening" : "projecting");
+    return 0;
+}
+
+static void tri_corners(const cmp_mesh *m, size_t t, double p[9])
+{
+    int k, d;
+    for (k = 0; k < 3; k++)
+        for (d = 0; d < 3; d++)
+            p[3 * k + d] = m->xyz[3 * (size_t)m->tri[3 * t + (size_t)k] + (size_t)d];
+}
+
+static double tri_area3(const double p[9], double n[3])
+{
+    double e1[3], e2[3];
+    int k;
+    for (k = 0; k < 3; k++)
+        e1[k] = p[3 + k] - p[k], e2[k] = p[6 + k] - p[k];
+    n[0] = e1[1] * e2[2] - e1[2] * e2[1];
+    n[1] = e1[2] * e2[0] - e1[0] * e2[2];
+    n[2] = e1[0] * e2[1] - e1[1] * e2[0];
+    return 0.5 * sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+}
+
+/* Per parcel: the metrics module's figures (trs_scene_get_distortion) and,
+ * per triangle, the L2 stretch from the same module's singular values. */
+static int method_metrics(cmp_run *r, int method)
+{
+    cmp_method *M = &r->M[method];
+    trs_uv_view uv;
+    double *sv = NULL;
+    size_t p, t;
+    if (trs_scene_get_uv(r->ctx, r->scene, method, &uv))
+        return fail(r, "reading texture coordinates");
+    if (uv.triangles != r->m.nt) {
+        cli_error(CMD, "internal: %zu uv triangles for %zu TIN triangles", uv.triangles, r->m.nt);
+        return 1;
+    }
+    M->uv = uv.uv;
+    M->comp = uv.tri_component;
+    M->tri_l2 = trs_mallocarray(r->m.nt, sizeof(double));
+    M->parcel = trs_calloc(r->m.nparcels, sizeof *M->parcel);
+    sv = trs_mallocarray(2 * (r->m.nt ? r->m.nt : 1), sizeof(double));
+    if (!M->tri_l2 || !M->parcel || !sv) {
+        trs_mfree(sv);
+        return nomem();
+    }
+    for (t = 0; t < r->m.nt; t++)
+        M->tri_l2[t] = NAN;
+    for (p = 0; p < r->m.nparcels; p++) {
+        size_t a = r->m.pstart[p], b = r->m.pstart[p + 1];
+        trs_distortion chk;
+        if (trs_scene_get_distortion(r->ctx, r->scene, method, p, &M->parcel[p])) {
+            trs_mfree(sv);
+            return fail(r, "measuring distortion");
+        }
+        if (b == a)
+            continue;
+        if (metrics_distortion(r->ctx, r->m.xyz, b - a, r->m.tri + 3 * a, M->uv + 6 * a,
+                               M->comp + a, &chk, sv + 2 * a)) {
+            trs_mfree(sv);
+            return fail(r, "measuring distortion");
+        }
+        for (t = a; t < b; t++)
+            M->tri_l2[t] = sqrt(0.5 * (sv[2 * t] * sv[2 * t] + sv[2 * t + 1] * sv[2 * t + 1]));
+    }
+    trs_mfree(sv);
+    if (trs_scene_get_distortion(r->ctx, r->scene, method, (size_t)-1, &M->total))
+        return fail(r, "measuring distortion");
+    return 0;
+}
+
+static int parcel_stats(cmp_run *r)
+{
+    size_t p, t, np = r->m.nparcels;
+    uint32_t *stamp = trs_calloc(r->m.nv ? r->m.nv : 1, sizeof *stamp);
+    r->pvert = trs_calloc(np, sizeof *r->pvert);
+    r->pslope = trs_calloc(np, sizeof *r->pslope);
+    r->parea = trs_calloc(np, sizeof *r->parea);
+    r->pveg = trs_calloc(np, sizeof *r->pveg);
+    r->ptex = trs_calloc(np, sizeof *r->ptex);
+    if (!stamp || !r->pvert || !r->pslope || !r->parea || !r->pveg || !r->ptex) {
+        trs_mfree(stamp);
+        return nomem();
+    }
+    for (p = 0; p < np; p++) {
+        double w = 0, s = 0;
+        int k;
+        for (t = r->m.pstart[p]; t < r->m.pstart[p + 1]; t++) {
+            double q[9], n[3], a;
+            tri_corners(&r->m, t, q);
+            a = tri_area3(q, n);
+            if (a > 0) {
+                s += a * acos(fmin(1.0, fabs(n[2]) / (2.0 * a))) * 180.0 / TRS_PI;
+                w += a;
+            }
+            for (k = 0; k < 3; k++) {
+                int32_t v = r->m.tri[3 * t + (size_t)k];
+                if (stamp[v] != (uint32_t)p + 1) {
+                    stamp[v] = (uint32_t)p + 1;
+                    r->pvert[p]++;
+                }
+            }
+        }
+        r->pslope[p] = w > 0 ? s / w : NAN;
+        r->parea[p] = w;
+        if (r->synthetic) {
+            r->pveg[p] = "synthetic";
+            r->ptex[p] = 0;
+        } else if (trs_scene_parcel_texture(r->ctx, r->scene, p, &r->ptex[p], &r->pveg[p])) {
+            r->pveg[p] = "";
+            r->ptex[p] = 0;
+        }
+    }
+    trs_mfree(stamp);
+    r->steep = 0;
+    for (p = 1; p < np; p++)
+        if (r->pslope[p] > r->pslope[r->steep] || !isfinite(r->pslope[r->steep]))
+            r->steep = p;
+    return 0;
+}
+
+/* ---- reference map and alignment ---------------------------------------------------- */
+
+/* Normalise each surface of the reference to one texture repeat over its
+ * longest side, then align each method to it per surface. */
+static int align_methods(cmp_run *r)
+{
+    size_t p, t, k, n = r->np_tri;
+    const int32_t *comp = r->M[TRS_MAP_FLATTEN].comp;
+    double *src = trs_mallocarray(6 * (n ? n : 1), sizeof(double));
+    double *dst = trs_mallocarray(6 * (n ? n : 1), sizeof(double));
+    double *w = trs_mallocarray(3 * (n ? n : 1), sizeof(double));
+    size_t *idx = trs_mallocarray(n ? n : 1, sizeof(size_t));
+    int mth;
+    for (mth = 0; mth < 2; mth++)
+        r->M[mth].aligned = trs_mallocarray(6 * (n ? n : 1), sizeof(double));
+    if (!src || !dst || !w || !idx || !r->M[0].aligned || !r->M[1].aligned) {
+        trs_mfree(src), trs_mfree(dst), trs_mfree(w), trs_mfree(idx);
+        return nomem();
+    }
+    r->nsurf = 0;
+    for (p = 0; p < r->m.nparcels; p++) {
+        size_t a = r->m.pstart[p], b = r->m.pstart[p + 1];
+        int32_t c, ncomp = 0;
+        for (t = a; t < b; t++)
+            if (comp[t] + 1 > ncomp)
+                ncomp = comp[t] + 1;
+        for (c = 0; c < ncomp; c++) {
+            size_t m = 0, j;
+            double lo[2] = {INFINITY, INFINITY}, hi[2] = {-INFINITY, -INFINITY}, side;
+            for (t = a; t < b; t++)
+                if (comp[t] == c)
+                    idx[m++] = t;
+            if (!m)
+                continue;
+            r->nsurf++;
+            for (j = 0; j < m; j++)
+                for (k = 0; k < 3; k++) {
+                    const double *q = r->ref + 6 * idx[j] + 2 * k;
+                    lo[0] = fmin(lo[0], q[0]), hi[0] = fmax(hi[0], q[0]);
+                    lo[1] = fmin(lo[1], q[1]), hi[1] = fmax(hi[1], q[1]);
+                }
+            side = fmax(hi[0] - lo[0], hi[1] - lo[1]);
+            if (!(side > 0))
+                side = 1;
+            for (j = 0; j < m; j++) {
+                double q[9], nn[3], ar;
+                tri_corners(&r->m, idx[j], q);
+                ar = tri_area3(q, nn);
+                for (k = 0; k < 3; k++) {
+                    double *g = r->ref + 6 * idx[j] + 2 * k;
+                    g[0] = (g[0] - lo[0]) / side;
+                    g[1] = (g[1] - lo[1]) / side;
+                    dst[6 * j + 2 * k] = g[0];
+                    dst[6 * j + 2 * k + 1] = g[1];
+                    w[3 * j + k] = ar / 3.0;
+                }
+            }
+            for (mth = 0; mth < 2; mth++) {
+                cmp_method *M = &r->M[mth];
+                double sim[4];
+                for (j = 0; j < m; j++)
+                    memcpy(src + 6 * j, M->uv + 6 * idx[j], 6 * sizeof(double));
+                compare_fit_similarity(3 * m, src, dst, w, sim);
+                compare_apply_similarity(sim, 3 * m, src, src);
+                for (j = 0; j < m; j++)
+                    memcpy(M->aligned + 6 * idx[j], src + 6 * j, 6 * sizeof(double));
+                if (r->nsurf == 1)
+                    memcpy(M->sim, sim, sizeof sim);
+            }
+        }
+    }
+    trs_mfree(src), trs_mfree(dst), trs_mfree(w), trs_mfree(idx);
+    return 0;
+}
+
+static int make_reference(cmp_run *r)
+{
+    size_t t, n = r->np_tri;
+    int k;
+    trs_distortion d;
+    r->ref = trs_mallocarray(6 * (n ? n : 1), sizeof(double));
+    if (!r->ref)
+        return nomem();
+    if (r->synthetic) {
+        for (t = 0; t < n; t++)
+            for (k = 0; k < 3; k++) {
+                int32_t v = r->m.tri[3 * t + (size_t)k];
+                r->ref[6 * t + 2 * (size_t)k] = r->syn.uv_exact[2 * (size_t)v];
+                r->ref[6 * t + 2 * (size_t)k + 1] = r->syn.uv_exact[2 * (size_t)v + 1];
+            }
+        if (metrics_distortion(r->ctx, r->m.xyz, n, r->m.tri, r->ref, NULL, &d, NULL))
+            return fail(r, "measuring the reference");
+        r->ref_l2 = d.l2_stretch;
+    } else {
+        trs_uv_view uv;
+        if (flatten_method(r, TRS_MAP_FLATTEN, r->o.ref_refine))
+            return 1;
+        if (trs_scene_get_uv(r->ctx, r->scene, TRS_MAP_FLATTEN, &uv))
+            return fail(r, "reading texture coordinates");
+        memcpy(r->ref, uv.uv, 6 * n * sizeof(double));
+        if (trs_scene_get_distortion(r->ctx, r->scene, TRS_MAP_FLATTEN, (size_t)-1, &d))
+            return fail(r, "measuring the reference");
+        r->ref_l2 = d.l2_stretch;
+    }
+    return 0;
+}
+
+/* ---- OBJ output (the layout of `terrascene flatten -o`) ----------------------------- */
+
+static int write_mtl(cmp_run *r, const char *name)
+{
+    FILE *f = open_out(r, name);
+    size_t i, ntex = 0;
+    if (!f)
+        return 1;
+    fprintf(f, "# terrascene compare: one material per texture image\n");
+    if (r->synthetic) {
+        fprintf(f, "newmtl texture\nKa 1 1 1\nKd 1 1 1\nKs 0 0 0\nillum 1\nmap_Kd texture.png\n");
+    } else {
+        trs_scene_info info;
+        if (!trs_scene_get_info(r->ctx, r->scene, &info))
+            ntex = info.textures;
+        for (i = 0; i < ntex; i++) {
+            int64_t id;
+            const char *veg, *path;
+            if (trs_scene_texture_row(r->ctx, r->scene, i, &id, &veg, &path))
+                continue;
+            fprintf(f, "\nnewmtl tex_%zu\nKa 1 1 1\nKd 1 1 1\nKs 0 0 0\nillum 1\nmap_Kd %s\n", i,
+                    path);
+        }
+    }
+    return close_out(f, r, name);
+}
+
+/* Faces in parcel order, within a parcel by surface (component); the same
+ * face order (r->obj_face) and group names for every file. */
+static int write_obj(cmp_run *r, const char *name, const char *mtl, const double *uv6,
+                     const int32_t *comp, const char *what)
+{
+    FILE *f = open_out(r, name);
+    int32_t *vt_of = trs_mallocarray(r->m.nv ? r->m.nv : 1, sizeof *vt_of);
+    size_t *vt_stamp = trs_calloc(r->m.nv ? r->m.nv : 1, sizeof *vt_stamp);
+    size_t p, t, v, nvt = 0, stamp = 0, face = 0;
+    int k;
+    if (!f || !vt_of || !vt_stamp) {
+        if (f)
+            fclose(f);
+        trs_mfree(vt_of), trs_mfree(vt_stamp);
+        return f ? nomem() : 1;
+    }
+    fprintf(f, "# terrascene compare: %s texture coordinates\n", what);
+    fprintf(f, "# v: working CRS (metres, no exaggeration); vt: v up; one group per parcel surface\n");
+    fprintf(f, "mtllib %s\n", mtl);
+    for (v = 0; v < r->m.nv; v++)
+        fprintf(f, "v %.6f %.6f %.6f\n", r->m.xyz[3 * v] + r->m.origin[0],
+                r->m.xyz[3 * v + 1] + r->m.origin[1], r->m.xyz[3 * v + 2] + r->m.origin[2]);
+    for (p = 0; p < r->m.nparcels; p++) {
+        size_t a = r->m.pstart[p], b = r->m.pstart[p + 1];
+        int32_t c, ncomp = 0;
+        for (t = a; t < b; t++)
+            if (comp[t] + 1 > ncomp)
+                ncomp = comp[t] + 1;
+        for (c = 0; c < ncomp; c++) {
+            int any = 0;
+            stamp++;
+            for (t = a; t < b; t++) {
+                if (comp[t] != c)
+                    continue;
+                if (!any) {
+                    if (ncomp > 1)
+                        fprintf(f, "g parcel_%lld_%d\n", (long long)r->m.fid[p], (int)c);
+                    else
+                        fprintf(f, "g parcel_%lld\n", (long long)r->m.fid[p]);
+                    if (r->synthetic)
+                        fprintf(f, "usemtl texture\n");
+                    else
+                        fprintf(f, "usemtl tex_%zu\n", r->ptex[p]);
+                    any = 1;
+                }
+                for (k = 0; k < 3; k++) {
+                    int32_t vv = r->m.tri[3 * t + (size_t)k];
+                    if (vt_stamp[vv] != stamp) {
+                        vt_stamp[vv] = stamp;
+                        vt_of[vv] = (int32_t)nvt++;
+                        fprintf(f, "vt %.12g %.12g\n", uv6[6 * t + 2 * (size_t)k],
+                                uv6[6 * t + 2 * (size_t)k + 1]);
+                    }
+                }
+                fprintf(f, "f %d/%d %d/%d %d/%d\n", r->m.tri[3 * t] + 1, vt_of[r->m.tri[3 * t]] + 1,
+                        r->m.tri[3 * t + 1] + 1, vt_of[r->m.tri[3 * t + 1]] + 1,
+                        r->m.tri[3 * t + 2] + 1, vt_of[r->m.tri[3 * t + 2]] + 1);
+                if (r->obj_face)
+                    r->obj_face[t] = (int32_t)face;
+                face++;
+            }
+        }
+    }
+    trs_mfree(vt_of), trs_mfree(vt_stamp);
+    return close_out(f, r, name);
+}
+
+/* ---- rendering ------------------------------------------------------------------------ */
+
+static int render(cmp_run *r, trs_scene *s, const trs_camera *cam, int method, int shade, int spp,
+                  uint8_t *rgba, int32_t *tri)
+{
+    trs_render_opts ro;
+    trs_render_buffers b;
+    trs_render_opts_init(&ro);
+    ro.width = r->o.width;
+    ro.height = r->o.height;
+    ro.spp = spp;
+    ro.method = method;
+    ro.shade = shade;
+    memset(&b, 0, sizeof b);
+    b.rgba = rgba;
+    b.tri = tri;
+    if (trs_scene_render(r->ctx, s, cam, &ro, &b, NULL, NULL, NULL))
+        return fail(r, "rendering");
+    return 0;
+}
+
+static uint8_t *alloc_rgba(const cmp_run *r)
+{
+    return trs_mallocarray((size_t)r->o.width * (size_t)r->o.height, 4);
+}
+
+/* Side-by-side figure: title, then each panel with its label above. */
+static int write_panels(cmp_run *r, const char *name, const char *title, int n,
+                        uint8_t *const *rgba, const char *const *labels, const uint8_t *bg,
+                        int legend)
+{
+    int W = r->o.width, H = r->o.height, gap = 12, sc = CMP_FONT;
+    int th = 8 * sc + 2 * gap, lh = 8 * sc + gap / 2, i;
+    int cw = n * W + (n + 1) * gap;
+    int ch = th + lh + H + gap + (legend ? cmp_legend_height(sc) + gap : 0);
+    cmp_canvas c;
+    char *path;
+    int rc;
+    if (cmp_canvas_init(&c, cw, ch, FIG_BG))
+        return nomem();
+    cmp_text(&c, gap, gap, sc, title, INK);
+    for (i = 0; i < n; i++) {
+        int x = gap + i * (W + gap);
+        cmp_text(&c, x, th, sc, labels[i], INK);
+        cmp_blit_rgba(&c, x, th + lh, W, H, rgba[i], 0, bg);
+    }
+    if (legend)
+        cmp_legend(&c, gap, th + lh + H + gap, cw - 2 * gap, sc);
+    path = path_in(r, name);
+    rc = path ? io_image_write(r->ctx, path, c.w, c.h, 3, c.rgb, 3 * (size_t)c.w) : TRS_ERR_NOMEM;
+    trs_mfree(path);
+    cmp_canvas_free(&c);
+    if (rc)
+        return fail(r, "writing a figure");
+    return 0;
+}
+
+static int closeup_camera(cmp_run *r)
+{
+    size_t p = r->steep, t, a = r->m.pstart[p], b = r->m.pstart[p + 1];
+    double c[3] = {0, 0, 0}, nrm[3] = {0, 0, 0}, w = 0, rad = 0, az;
+    int k;
+    if (b == a)
+        return 0;
+    for (t = a; t < b; t++) {
+        double q[9], n[3], ar = 0;
+        tri_corners(&r->m, t, q);
+        ar = tri_area3(q, n);
+        for (k = 0; k < 3; k++) {
+            c[k] += ar * (q[k] + q[3 + k] + q[6 + k]) / 3.0;
+            nrm[k] += n[k];
+        }
+        w += ar;
+    }
+    if (!(w > 0))
+        return 0;
+    for (k = 0; k < 3; k++)
+        c[k] /= w;
+    for (t = a; t < b; t++)
+        for (k = 0; k < 3; k++) {
+            const double *q = r->m.xyz + 3 * (size_t)r->m.tri[3 * t + (size_t)k];
+            double d = sqrt((q[0] - c[0]) * (q[0] - c[0]) + (q[1] - c[1]) * (q[1] - c[1]) +
+                            (q[2] - c[2]) * (q[2] - c[2]));
+            rad = fmax(rad, d);
+        }
+    /* stand on the downhill side (where the mean normal leans), look uphill */
+    az = hypot(nrm[0], nrm[1]) > 1e-9 * fabs(nrm[2]) ? atan2(nrm[0], nrm[1]) * 180.0 / TRS_PI
+                                                      : 200.0;
+    if (az < 0)
+        az += 360.0;
+    for (k = 0; k < 3; k++)
+        c[k] += r->m.origin[k];
+    if (trs_camera_orbit(r->ctx, r->scene, c, az, CMP_CLOSE_TILT,
+                         CMP_CLOSE_MARGIN * rad / sin(0.5 * CMP_CLOSE_VFOV * TRS_PI / 180.0) *
+                             fmax(1.0, (double)r->o.height / r->o.width),
+                         CMP_CLOSE_VFOV, &r->cam_close))
+        return fail(r, "placing the close-up camera");
+    r->have_close = 1;
+    return 0;
+}
+
+static int render_views(cmp_run *r)
+{
+    int mth;
+    char lab[2][160];
+    const char *labels[2];
+    uint8_t *im[2];
+    if (trs_camera_default(r->ctx, r->scene, (double)r->o.width / r->o.height, &r->cam_over))
+        return fail(r, "placing the camera");
+    if (!r->synthetic && closeup_camera(r))
+        return 1;
+    for (mth = 0; mth < 2; mth++) {
+        cmp_method *M = &r->M[mth];
+        M->over = alloc_rgba(r);
+        M->close = r->have_close ? alloc_rgba(r) : NULL;
+        if (!M->over || (r->have_close && !M->close))
+            return nomem();
+        if (render(r, r->scene, &r->cam_over, mth, TRS_SHADE_TEXTURE, r->o.spp, M->over, NULL))
+            return 1;
+        if (r->have_close &&
+            render(r, r->scene, &r->cam_close, mth, TRS_SHADE_TEXTURE, r->o.spp, M->close, NULL))
+            return 1;
+    }
+    /* projection left, flatten right */
+    snprintf(lab[0], sizeof lab[0], "projection (top-down draping)  L2 stretch %.3f",
+             r->M[TRS_MAP_PROJECTION].total.l2_stretch);
+    snprintf(lab[1], sizeof lab[1], "flatten (geodesic MDS + ARAP)  L2 stretch %.3f",
+             r->M[TRS_MAP_FLATTEN].total.l2_stretch);
+    labels[0] = lab[0], labels[1] = lab[1];
+    im[0] = r->M[TRS_MAP_PROJECTION].over, im[1] = r->M[TRS_MAP_FLATTEN].over;
+    {
+        char title[200];
+        if (r->synthetic)
+            snprintf(title, sizeof title, "terrascene compare: %s, same camera and light",
+                     r->syn.name);
+        else
+            snprintf(title, sizeof title, "terrascene compare: overview, same camera and light");
+        if (write_panels(r, "overview.png", title, 2, im, labels, PANEL_BG, 0))
+            return 1;
+    }
+    if (r->have_close) {
+        char title[200];
+        size_t p = r->steep;
+        snprintf(title, sizeof title, "close-up: steepest parcel, fid %lld, mean slope %.1f deg",
+                 (long long)r->m.fid[p], r->pslope[p]);
+        snprintf(lab[0], sizeof lab[0], "projection  L2 stretch %.3f",
+                 r->M[TRS_MAP_PROJECTION].parcel[p].l2_stretch);
+        snprintf(lab[1], sizeof lab[1], "flatten  L2 stretch %.3f",
+                 r->M[TRS_MAP_FLATTEN].parcel[p].l2_stretch);
+        im[0] = r->M[TRS_MAP_PROJECTION].close, im[1] = r->M[TRS_MAP_FLATTEN].close;
+        if (write_panels(r, "closeup.png", title, 2, im, labels, PANEL_BG, 0))
+            return 1;
+    }
+    return 0;
+}
+
+static void heat_pixel(const cmp_run *r, int mth, int32_t t, uint8_t *px)
+{
+    if (t < 0) {
+        memcpy(px, CMP_COLOUR_BACKGROUND, 3);
+        px[3] = 0;
+        return;
+    }
+    if ((size_t)t >= r->np_tri)
+        memcpy(px, CMP_COLOUR_OUTSIDE, 3);
+    else
+        cmp_scale_colour(r->M[mth].tri_l2[t], px);
+    px[3] = 255;
+}
+
+static int heat_maps(cmp_run *r)
+{
+    size_t npx = (size_t)r->o.width * (size_t)r->o.height, i;
+    int32_t *tri = trs_mallocarray(npx, sizeof *tri);
+    uint8_t *heat[2] = {alloc_rgba(r), alloc_rgba(r)};
+    int mth, rc = 1;
+    char lab[2][160];
+    const char *labels[2];
+    uint8_t *im[2];
+    FILE *f;
+    r->tris_buf = trs_mallocarray(npx, sizeof *r->tris_buf);
+    if (!tri || !heat[0] || !heat[1] || !r->tris_buf) {
+        nomem();
+        goto done;
+    }
+    /* one pixel-centre ray per pixel: the colour is that triangle's, exactly */
+    if (render(r, r->scene, &r->cam_over, TRS_MAP_FLATTEN, TRS_SHADE_UNLIT, 1, NULL, tri))
+        goto done;
+    for (i = 0; i < npx; i++) {
+        int32_t t = tri[i];
+        r->tris_buf[i] = t < 0 ? -1 : (size_t)t >= r->np_tri ? -2 : r->obj_face[t];
+        for (mth = 0; mth < 2; mth++)
+            heat_pixel(r, mth, t, heat[mth] + 4 * i);
+    }
+    f = open_out(r, "tris.i32");
+    if (!f)
+        goto done;
+    for (i = 0; i < npx; i++) {
+        uint32_t u = (uint32_t)r->tris_buf[i];
+        uint8_t le[4] = {(uint8_t)u, (uint8_t)(u >> 8), (uint8_t)(u >> 16), (uint8_t)(u >> 24)};
+        fwrite(le, 1, 4, f);
+    }
+    if (close_out(f, r, "tris.i32"))
+        goto done;
+    /* one file per method: the render (W x H, top) and a legend strip */
+    for (mth = 0; mth < 2; mth++) {
+        int W = r->o.width, H = r->o.height, sc = CMP_FONT, lh = 8 * sc + 8;
+        cmp_canvas c;
+        char name[64], *path, text[200];
+        int wr;
+        if (cmp_canvas_init(&c, W, H + lh + cmp_legend_height(sc) + 8, FIG_BG)) {
+            nomem();
+            goto done;
+        }
+        cmp_blit_rgba(&c, 0, 0, W, H, heat[mth], 0, CMP_COLOUR_BACKGROUND);
+        snprintf(text, sizeof text, "%s: L2 stretch %.3f", METHOD_NAME[mth],
+                 r->M[mth].total.l2_stretch);
+        cmp_text(&c, 8, H + 6, sc, text, INK);
+        cmp_legend(&c, 0, H + lh + 4, W, sc);
+        snprintf(name, sizeof name, "heatmap_%s.png", METHOD_NAME[mth]);
+        path = path_in(r, name);
+        wr = path ? io_image_write(r->ctx, path, c.w, c.h, 3, c.rgb, 3 * (size_t)c.w)
+                  : TRS_ERR_NOMEM;
+        trs_mfree(path);
+        cmp_canvas_free(&c);
+        if (wr) {
+            fail(r, "writing a heat map");
+            goto done;
+        }
+    }
+    snprintf(lab[0], sizeof lab[0], "projection: L2 stretch %.3f",
+             r->M[TRS_MAP_PROJECTION].total.l2_stretch);
+    snprintf(lab[1], sizeof lab[1], "flatten: L2 stretch %.3f",
+             r->M[TRS_MAP_FLATTEN].total.l2_stretch);
+    labels[0] = lab[0], labels[1] = lab[1];
+    im[0] = heat[TRS_MAP_PROJECTION], im[1] = heat[TRS_MAP_FLATTEN];
+    rc = write_panels(r, "heatmaps.png", "texture stretch per triangle, fixed colour scale", 2, im,
+                      labels, CMP_COLOUR_BACKGROUND, 1);
+done:
+    trs_mfree(tri), trs_mfree(heat[0]), trs_mfree(heat[1]);
+    return rc;
+}
+
+/* ---- SNR_rms ----------------------------------------------------------------------------- */
+
+static int render_uv(cmp_run *r, const double *uv6, uint8_t *rgba, int32_t *tri)
+{
+    size_t n = r->np_tri, t;
+    int k, d, rc;
+    double *xyz = trs_mallocarray(9 * n, sizeof(double));
+    double *uv = trs_mallocarray(6 * n, sizeof(double));
+    int32_t *ix = trs_mallocarray(3 * n, sizeof(int32_t));
+    trs_scene *s = NULL;
+    if (!xyz || !uv || !ix) {
+        trs_mfree(xyz), trs_mfree(uv), trs_mfree(ix);
+        return nomem();
+    }
+    /* corners duplicated per triangle: each surface has its own uv */
+    for (t = 0; t < n; t++)
+        for (k = 0; k < 3; k++) {
+            const double *q = r->m.xyz + 3 * (size_t)r->m.tri[3 * t + (size_t)k];
+            for (d = 0; d < 3; d++)
+                xyz[9 * t + 3 * (size_t)k + (size_t)d] = q[d] + r->m.origin[d];
+            uv[6 * t + 2 * (size_t)k] = uv6[6 * t + 2 * (size_t)k];
+            uv[6 * t + 2 * (size_t)k + 1] = uv6[6 * t + 2 * (size_t)k + 1];
+            ix[3 * t + (size_t)k] = (int32_t)(3 * t + (size_t)k);
+        }
+    rc = trs_scene_create_from_mesh(r->ctx, 3 * n, xyz, n, ix, uv, &s);
+    trs_mfree(xyz), trs_mfree(uv), trs_mfree(ix);
+    if (rc)
+        return fail(r, "making a scene for the SNR renders");
+    rc = set_texture(r, s);
+    if (!rc)
+        rc = render(r, s, &r->cam_over, TRS_MAP_FLATTEN, TRS_SHADE_UNLIT, r->o.spp, rgba, tri);
+    trs_scene_destroy(s);
+    return rc;
+}
+
+static double luma(const uint8_t *p)
+{
+    return 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2];
+}
+
+static int snr(cmp_run *r)
+{
+    size_t npx = (size_t)r->o.width * (size_t)r->o.height, i;
+    int32_t *tri = trs_mallocarray(npx, sizeof *tri);
+    uint8_t *mask = trs_mallocarray(npx, 1);
+    double *yr = trs_mallocarray(npx, sizeof(double)), *yt = trs_mallocarray(npx, sizeof(double));
+    int mth, rc = 1;
+    r->ref_rgba = alloc_rgba(r);
+    r->M[0].unlit = alloc_rgba(r);
+    r->M[1].unlit = alloc_rgba(r);
+    if (!tri || !mask || !yr || !yt || !r->ref_rgba || !r->M[0].unlit || !r->M[1].unlit) {
+        nomem();
+        goto done;
+    }
+    if (render_uv(r, r->ref, r->ref_rgba, tri))
+        goto done;
+    r->snr_pixels = 0;
+    for (i = 0; i < npx; i++) {
+        mask[i] = tri[i] >= 0 && r->ref_rgba[4 * i + 3] == 255;
+        r->snr_pixels += mask[i];
+        yr[i] = luma(r->ref_rgba + 4 * i);
+    }
+    for (mth = 0; mth < 2; mth++) {
+        cmp_method *M = &r->M[mth];
+        if (render_uv(r, M->aligned, M->unlit, NULL))
+            goto done;
+        for (i = 0; i < npx; i++)
+            yt[i] = luma(M->unlit + 4 * i);
+        if (trs_snr_rms(r->ctx, npx, yr, yt, mask, &M->snr)) {
+            fail(r, "SNR_rms");
+            goto done;
+        }
+    }
+    {
+        char lab[3][160], title[200];
+        const char *labels[3];
+        uint8_t *im[3];
+        snprintf(lab[0], sizeof lab[0], "reference (%s)",
+                 r->synthetic ? "exact unfolding" : "converged ARAP map");
+        snprintf(lab[1], sizeof lab[1], "flatten  SNR_rms %.2f", r->M[TRS_MAP_FLATTEN].snr);
+        snprintf(lab[2], sizeof lab[2], "projection  SNR_rms %.2f", r->M[TRS_MAP_PROJECTION].snr);
+        labels[0] = lab[0], labels[1] = lab[1], labels[2] = lab[2];
+        im[0] = r->ref_rgba, im[1] = r->M[TRS_MAP_FLATTEN].unlit,
+        im[2] = r->M[TRS_MAP_PROJECTION].unlit;
+        snprintf(title, sizeof title,
+                 "SNR_rms: unlit, same camera, uv aligned to the reference by a similarity");
+        rc = write_panels(r, "snr.png", title, 3, im, labels, PANEL_BG, 0);
+    }
+done:
+    trs_mfree(tri), trs_mfree(mask), trs_mfree(yr), trs_mfree(yt);
+    return rc;
+}
+
+/* ---- tables --------------------------------------------------------------------------------- */
+
+static int write_csv(cmp_run *r)
+{
+    FILE *f = open_out(r, "metrics.csv");
+    size_t p;
+    int mth;
+    if (!f)
+        return 1;
+    fprintf(f, "fid,vegetation,mean_slope_deg,vertices,triangles,surface_area_m2");
+    for (mth = 0; mth < 2; mth++)
+        fprintf(f, ",%s_l2,%s_linf,%s_angle,%s_area,%s_flipped,%s_mirrored", METHOD_NAME[mth],
+                METHOD_NAME[mth], METHOD_NAME[mth], METHOD_NAME[mth], METHOD_NAME[mth],
+                METHOD_NAME[mth]);
+    fputc('\n', f);
+    for (p = 0; p < r->m.nparcels; p++) {
+        const char *v = r->pveg[p];
+        fprintf(f, "%lld,", (long long)r->m.fid[p]);
+        if (strpbrk(v, ",\"\n")) {
+            fputc('"', f);
+            for (; *v; v++) {
+                if (*v == '"')
+                    fputc('"', f);
+                fputc(*v, f);
+            }
+            fputc('"', f);
+        } else {
+            fputs(v, f);
+        }
+        fputc(',', f);
+        csvnum(f, r->pslope[p]);
+        fprintf(f, ",%zu,%zu,", r->pvert[p], r->m.pstart[p + 1] - r->m.pstart[p]);
+        csvnum(f, r->parea[p]);
+        for (mth = 0; mth < 2; mth++) {
+            const trs_distortion *d = &r->M[mth].parcel[p];
+            fputc(',', f), csvnum(f, d->l2_stretch);
+            fputc(',', f), csvnum(f, d->linf_stretch);
+            fputc(',', f), csvnum(f, d->angle_distortion);
+            fputc(',', f), csvnum(f, d->area_distortion);
+            fprintf(f, ",%zu,%zu", d->flipped, d->mirrored);
+        }
+        fputc('\n', f);
+    }
+    return close_out(f, r, "metrics.csv");
+}
+
+static const cmp_run *sort_run;
+static int sort_method;
+static int by_l2_desc(const void *a, const void *b)
+{
+    double x = sort_run->M[sort_method].parcel[*(const size_t *)a].l2_stretch;
+    double y = sort_run->M[sort_method].parcel[*(const size_t *)b].l2_stretch;
+    if (!isfinite(x))
+        x = -1;
+    if (!isfinite(y))
+        y = -1;
+    return x < y ? 1 : x > y ? -1 : 0;
+}
+
+static void json_dist_pair(FILE *f, const char *key, double a, double b, int last)
+{
+    fprintf(f, "  \"%s\": {\"flatten\": ", key);
+    jnum(f, a);
+    fputs(", \"projection\": ", f);
+    jnum(f, b);
+    fprintf(f, "}%s\n", last ? "" : ",");
+}
+
+static void json_camera(FILE *f, const trs_camera *c)
+{
+    fprintf(f, "{\"pos\": [%.6f, %.6f, %.6f], \"look\": [%.6f, %.6f, %.6f], "
+               "\"up\": [%.6f, %.6f, %.6f], \"vfov\": %.6f}",
+            c->pos[0], c->pos[1], c->pos[2], c->look[0], c->look[1], c->look[2], c->up[0],
+            c->up[1], c->up[2], c->vfov);
+}
+
+static int write_json(cmp_run *r)
+{
+    FILE *f = open_out(r, "summary.json");
+    const trs_distortion *F = &r->M[TRS_MAP_FLATTEN].total, *P = &r->M[TRS_MAP_PROJECTION].total;
+    int i, mth;
+    size_t nv = 0, p;
+    if (!f)
+        return 1;
+    for (p = 0; p < r->m.nparcels; p++)
+        nv += r->pvert[p];
+    fprintf(f, "{\n  \"mode\": \"%s\",\n", r->synthetic ? "synthetic" : "scene");
+    if (r->synthetic) {
+        fputs("  \"surface\": ", f);
+        cli_json_str(f, r->syn.name);
+        fputs(",\n  \"description\": ", f);
+        cli_json_str(f, r->syn.description);
+        fputs(",\n", f);
+    }
+    json_dist_pair(f, "snr_rms", r->M[0].snr, r->M[1].snr, 0);
+    json_dist_pair(f, "l2_stretch", F->l2_stretch, P->l2_stretch, 0);
+    json_dist_pair(f, "linf_stretch", F->linf_stretch, P->linf_stretch, 0);
+    json_dist_pair(f, "angle_distortion", F->angle_distortion, P->angle_distortion, 0);
+    json_dist_pair(f, "area_distortion", F->area_distortion, P->area_distortion, 0);
+    json_dist_pair(f, "flipped", (double)F->flipped, (double)P->flipped, 0);
+    json_dist_pair(f, "mirrored", (double)F->mirrored, (double)P->mirrored, 0);
+    fputs("  \"surface_area_m2\": ", f);
+    jnum(f, F->surface_area);
+    fprintf(f, ",\n  \"parcels\": %zu,\n  \"surfaces\": %zu,\n  \"triangles\": %zu,\n"
+               "  \"parcel_vertices\": %zu,\n",
+            r->m.nparcels, r->nsurf, r->np_tri, nv);
+    fputs("  \"snr_reference\": {\"kind\": ", f);
+    cli_json_str(f, r->synthetic ? "exact unfolding" : "converged ARAP map");
+    if (!r->synthetic)
+        fprintf(f, ", \"refine\": %d", r->o.ref_refine);
+    fputs(", \"l2_stretch\": ", f);
+    jnum(f, r->ref_l2);
+    fprintf(f, ", \"pixels\": %zu, \"luma\": \"Rec. 709\", \"texture\": ", r->snr_pixels);
+    cli_json_str(f, r->tex_desc);
+    fputs("},\n", f);
+    if (r->synthetic) {
+        fputs("  \"alignment\": {", f);
+        for (mth = 0; mth < 2; mth++) {
+            const double *s = r->M[mth].sim;
+            fprintf(f, "%s\"%s\": {\"scale\": ", mth ? ", " : "", METHOD_NAME[mth]);
+            jnum(f, hypot(s[0], s[1]));
+            fputs(", \"rotation_deg\": ", f);
+            jnum(f, atan2(s[1], s[0]) * 180.0 / TRS_PI);
+            fputs(", \"tx\": ", f);
+            jnum(f, s[2]);
+            fputs(", \"ty\": ", f);
+            jnum(f, s[3]);
+            fputs("}", f);
+        }
+        fputs("},\n", f);
+    }
+    fputs("  \"seed_paper\": {\"snr_rms\": {\"flatten\": 2.445, \"projection\": 2.407}},\n", f);
+    fprintf(f, "  \"render\": {\"width\": %d, \"height\": %d, \"spp\": %d, \"camera\": ",
+            r->o.width, r->o.height, r->o.spp);
+    json_camera(f, &r->cam_over);
+    if (r->have_close) {
+        fputs(", \"closeup_camera\": ", f);
+        json_camera(f, &r->cam_close);
+    }
+    fputs("},\n", f);
+    if (!r->synthetic && r->m.nparcels) {
+        fprintf(f, "  \"steepest_parcel\": {\"fid\": %lld, \"mean_slope_deg\": ",
+                (long long)r->m.fid[r->steep]);
+        jnum(f, r->pslope[r->steep]);
+        fputs("},\n", f);
+    }
+    fputs("  \"colour_scale\": {\"quantity\": \"per-triangle L2 stretch\", \"stops\": [", f);
+    for (i = 0; i < CMP_SCALE_N; i++)
+        fprintf(f, "%s%.2f", i ? ", " : "", cmp_scale_stops[i]);
+    fputs("], \"rgb\": [", f);
+    for (i = 0; i < CMP_SCALE_N; i++)
+        fprintf(f, "%s[%d, %d, %d]", i ? ", " : "", cmp_scale_rgb[i][0], cmp_scale_rgb[i][1],
+                cmp_scale_rgb[i][2]);
+    fprintf(f, "], \"interpolation\": \"linear in L2 between stops, clamped\", "
+               "\"invalid\": [%d, %d, %d], \"outside\": [%d, %d, %d], \"background\": [%d, %d, %d]},\n",
+            CMP_COLOUR_INVALID[0], CMP_COLOUR_INVALID[1], CMP_COLOUR_INVALID[2],
+            CMP_COLOUR_OUTSIDE[0], CMP_COLOUR_OUTSIDE[1], CMP_COLOUR_OUTSIDE[2],
+            CMP_COLOUR_BACKGROUND[0], CMP_COLOUR_BACKGROUND[1], CMP_COLOUR_BACKGROUND[2]);
+    if (r->wrote_field) {
+        fputs("  \"stretch_field\": ", f);
+        cli_json_str(f, r->field_used);
+        fprintf(f, ", \"stretch_field_method\": \"%s\",\n", METHOD_NAME[r->o.method]);
+    }
+    fputs("  \"files\": [\"overview.png\", ", f);
+    if (r->have_close)
+        fputs("\"closeup.png\", ", f);
+    fputs("\"heatmap_flatten.png\", \"heatmap_projection.png\", \"heatmaps.png\", \"tris.i32\", "
+          "\"snr.png\", \"metrics.csv\", \"summary.md\", \"flatten.obj\", \"flatten.mtl\", "
+          "\"projection.obj\", \"projection.mtl\"",
+          f);
+    if (r->synthetic)
+        fputs(", \"reference.obj\", \"reference.mtl\", \"texture.png\"", f);
+    fputs("]\n}\n", f);
+    return close_out(f, r, "summary.json");
+}
+
+static void md_worst(FILE *f, cmp_run *r, size_t *order, int method)
+{
+    size_t k, n = r->m.nparcels < CMP_WORST ? r->m.nparcels : CMP_WORST;
+    sort_run = r;
+    sort_method = method;
+    qsort(order, r->m.nparcels, sizeof *order, by_l2_desc);
+    fprintf(f, "\n### Worst %zu parcels by %s L2 stretch\n\n", n, METHOD_NAME[method]);
+    fprintf(f, "| fid | vegetation | mean slope (deg) | vertices | projection L2 | projection Linf "
+               "| flatten L2 | flatten Linf |\n|---:|---|---:|---:|---:|---:|---:|---:|\n");
+    for (k = 0; k < n; k++) {
+        size_t p = order[k];
+        const trs_distortion *F = &r->M[TRS_MAP_FLATTEN].parcel[p],
+                             *P = &r->M[TRS_MAP_PROJECTION].parcel[p];
+        fprintf(f, "| %lld | %s | %.1f | %zu | %.4f | %.4f | %.4f | %.4f |\n",
+                (long long)r->m.fid[p], r->pveg[p], r->pslope[p], r->pvert[p], P->l2_stretch,
+                P->linf_stretch, F->l2_stretch, F->linf_stretch);
+    }
+}
+
+static int write_md(cmp_run *r)
+{
+    FILE *f = open_out(r, "summary.md");
+    const trs_distortion *F = &r->M[TRS_MAP_FLATTEN].total, *P = &r->M[TRS_MAP_PROJECTION].total;
+    size_t *order, p;
+    if (!f)
+        return 1;
+    if (r->synthetic)
+        fprintf(f, "# terrascene compare: %s\n\n%s.\n\n", r->syn.name, r->syn.description);
+    else
+        fprintf(f, "# terrascene compare: flattening vs. projection\n\n");
+    fprintf(f, "| | flatten | projection |\n|---|---:|---:|\n");
+    fprintf(f, "| SNR_rms vs. %s (larger is better) | %.3f | %.3f |\n",
+            r->synthetic ? "exact unfolding" : "converged ARAP map", r->M[0].snr, r->M[1].snr);
+    fprintf(f, "| L2 stretch (1 = isometric) | %.4f | %.4f |\n", F->l2_stretch, P->l2_stretch);
+    fprintf(f, "| Linf stretch (worst triangle) | %.4f | %.4f |\n", F->linf_stretch,
+            P->linf_stretch);
+    fprintf(f, "| angle distortion (1 = conformal) | %.4f | %.4f |\n", F->angle_distortion,
+            P->angle_distortion);
+    fprintf(f, "| area distortion (1 = equiareal) | %.4f | %.4f |\n", F->area_distortion,
+            P->area_distortion);
+    fprintf(f, "| flipped / mirrored triangles | %zu / %zu | %zu / %zu |\n", F->flipped,
+            F->mirrored, P->flipped, P->mirrored);
+    fprintf(f, "\nSeed paper (one close-up, reference image not stated): SNR_rms 2.445 "
+               "(flattening) vs. 2.407 (projection).\n");
+    fprintf(f, "\n%zu parcel(s), %zu surface(s), %zu triangles, %.0f m^2 of surface.  SNR over %zu "
+               "pixels (Rec. 709 luma, unlit, %dx%d, %d spp); reference map L2 stretch %.4f; "
+               "texture: %s.\n",
+            r->m.nparcels, r->nsurf, r->np_tri, F->surface_area, r->snr_pixels, r->o.width,
+            r->o.height, r->o.spp, r->ref_l2, r->tex_desc);
+    if (!r->synthetic)
+        fprintf(f, "\nOn real land there is no exact unfolding: the SNR reference is the "
+                   "as-rigid-as-possible map refined for %d iterations (its own L2 stretch "
+                   "above), so the SNR says how close each method comes to the best map "
+                   "found, not to a ground truth.\n",
+                r->o.ref_refine);
+    fprintf(f, "\n## Figures\n\n![overview](overview.png)\n\n");
+    if (r->have_close)
+        fprintf(f, "![close-up of the steepest parcel (fid %lld, %.1f deg)](closeup.png)\n\n",
+                (long long)r->m.fid[r->steep], r->pslope[r->steep]);
+    fprintf(f, "![texture stretch heat maps](heatmaps.png)\n\n![SNR renders](snr.png)\n");
+    order = trs_mallocarray(r->m.nparcels ? r->m.nparcels : 1, sizeof *order);
+    if (order && r->m.nparcels > 1) {
+        for (p = 0; p < r->m.nparcels; p++)
+            order[p] = p;
+        md_worst(f, r, order, TRS_MAP_PROJECTION);
+        md_worst(f, r, order, TRS_MAP_FLATTEN);
+    }
+    trs_mfree(order);
+    fprintf(f, "\nPer-parcel figures: metrics.csv.  Texture coordinates: flatten.obj, "
+               "projection.obj%s.\n",
+            r->synthetic ? ", reference.obj (exact unfolding)" : "");
+    return close_out(f, r, "summary.md");
+}
+
+static int write_stretch_field(cmp_run *r, const cli_inputs *in)
+{
+    size_t n = r->m.nparcels, p;
+    double *v = trs_mallocarray(n ? n : 1, sizeof *v);
+    int method = 0, rc;
+    if (!v)
+        return nomem();
+    for (p = 0; p < n; p++)
+        v[p] = r->M[r->o.method].parcel[p].l2_stretch;
+    rc = io_vector_write_field(r->ctx, in->parcels, r->o.field, IO_FIELD_REAL, n, r->m.fid, NULL,
+                               v, r->field_used, sizeof r->field_used, &method);
+    trs_mfree(v);
+    if (rc)
+        return fail(r, "writing the stretch field (the layer is unchanged)");
+    r->wrote_field = 1;
+    if (!r->quiet)
+        fprintf(stderr, "terrascene compare: wrote %s L2 stretch of %zu parcels to field %s (%s)\n",
+                METHOD_NAME[r->o.method], n, r->field_used,
+                method == IO_WRITE_TRANSACTION ? "one transaction" : "copy and rename");
+    return 0;
+}
+
+/* ---- command line ------------------------------------------------------------------------------ */
+
+static void usage(FILE *f)
+{
+    fprintf(f,
+            "usage: terrascene compare [input options] -o DIR [options]\n"
+            "       terrascene compare --synthetic ridge|cylinder|cone|three-triangles -o DIR\n\n"
+            "Flattening vs. top-down projection (ArcScene-style draping): side-by-side renders\n"
+            "(overview.png, closeup.png of the steepest parcel), per-triangle texture stretch\n"
+            "heat maps on a fixed colour scale (heatmap_*.png, heatmaps.png, tris.i32),\n"
+            "metrics.csv per parcel, summary.md, summary.json (snr_rms, l2_stretch, ...),\n"
+            "flatten.obj / projection.obj (the layout of terrascene flatten -o), snr.png.\n\n"
+            "options:\n"
+            "  -o, --output DIR        output folder (created)\n"
+            "  --synthetic NAME        a developable test surface with its exact unfolding\n"
+            "                          as the SNR reference instead of input layers\n"
+            "  --offset X,Y            synthetic: place the surface at X, Y (e.g.\n"
+            "                          400000,3600000 for UTM-scale coordinates)\n"
+            "  --texture PATH          texture image of the SNR renders (default: a built-in\n"
+            "                          procedural texture)\n"
+            "  --width N, --height N   panel size in pixels (default %d x %d)\n"
+            "  --spp N                 samples per pixel 1, 4, 9 or 16 (default %d)\n"
+            "  --refine N              flattening ARAP iterations (default: the library's)\n"
+            "  --reference-refine N    ARAP iterations of the SNR reference on real land\n"
+            "                          (default %d)\n"
+            "  --write-stretch         store each parcel's L2 stretch in the parcel layer\n"
+            "                          (all parcels or none)\n"
+            "  --stretch-field NAME    field name (default tex_stretch)\n"
+            "  --method flatten|projection  whose stretch --write-stretch stores (default\n"
+            "                          flatten)\n\n%s",
+            CMP_DEFAULT_W, CMP_DEFAULT_H, CMP_DEFAULT_SPP, CMP_REF_REFINE, cli_input_help());
+}
+
+static const char *opt_val(int argc, char **argv, int *i, const char *name, const char *alias,
+                           int *bad)
+{
+    const char *a = argv[*i];
+    size_t n = strlen(name);
+    if ((alias && !strcmp(a, alias)) || !strcmp(a, name)) {
+        if (*i + 1 >= argc) {
+            cli_error(CMD, "option %s needs a value", name);
+            *bad = 1;
+            return NULL;
+        }
+        return argv[++*i];
+    }
+    if (!strncmp(a, name, n) && a[n] == '=')
+        return a + n + 1;
+    return NULL;
+}
+
+static int parse_args(cmp_run *r, cli_inputs *in, int argc, char **argv)
+{
+    int i;
+    for (i = 1; i < argc; i++) {
+        const char *v;
+        int bad = 0, k;
+        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
+            usage(stdout);
+            return -1;
+        }
+        k = i;
+        switch (cli_parse_input_option(in, argc, argv, &k)) {
+        case 1:
+            i = k - 1;
+            continue;
+        case -1:
+            return 2;
+        default:
+            break;
+        }
+        if ((v = opt_val(argc, argv, &i, "--output", "-o", &bad)))
+            r->o.outdir = v;
+        else if ((v = opt_val(argc, argv, &i, "--synthetic", NULL, &bad)))
+            r->o.synthetic = v;
+        else if ((v = opt_val(argc, argv, &i, "--texture", NULL, &bad)))
+            r->o.texture = v;
+        else if ((v = opt_val(argc, argv, &i, "--stretch-field", NULL, &bad)))
+            r->o.field = v;
+        else if ((v = opt_val(argc, argv, &i, "--width", NULL, &bad))) {
+            if (parse_int(v, 16, 8192, &r->o.width))
+                return cli_error(CMD, "--width: 16..8192, got '%s'", v), 2;
+        } else if ((v = opt_val(argc, argv, &i, "--height", NULL, &bad))) {
+            if (parse_int(v, 16, 8192, &r->o.height))
+                return cli_error(CMD, "--height: 16..8192, got '%s'", v), 2;
+        } else if ((v = opt_val(argc, argv, &i, "--spp", NULL, &bad))) {
+            if (parse_int(v, 1, 16, &r->o.spp) ||
+                (r->o.spp != 1 && r->o.spp != 4 && r->o.spp != 9 && r->o.spp != 16))
+                return cli_error(CMD, "--spp: 1, 4, 9 or 16, got '%s'", v), 2;
+        } else if ((v = opt_val(argc, argv, &i, "--refine", NULL, &bad))) {
+            if (parse_int(v, 0, 10000, &r->o.refine))
+                return cli_error(CMD, "--refine: 0..10000, got '%s'", v), 2;
+        } else if ((v = opt_val(argc, argv, &i, "--reference-refine", NULL, &bad))) {
+            if (parse_int(v, 1, 10000, &r->o.ref_refine))
+                return cli_error(CMD, "--reference-refine: 1..10000, got '%s'", v), 2;
+        } else if ((v = opt_val(argc, argv, &i, "--method", NULL, &bad))) {
+            if (!strcmp(v, "flatten"))
+                r->o.method = TRS_MAP_FLATTEN;
+            else if (!strcmp(v, "projection"))
+                r->o.method = TRS_MAP_PROJECTION;
+            else
+                return cli_error(CMD, "--method: flatten or projection, got '%s'", v), 2;
+        } else if ((v = opt_val(argc, argv, &i, "--offset", NULL, &bad))) {
+            char *end;
+            r->o.offset[0] = strtod(v, &end);
+            if (*end != ',' || !isfinite(r->o.offset[0]))
+                return cli_error(CMD, "--offset: X,Y, got '%s'", v), 2;
+            r->o.offset[1] = strtod(end + 1, &end);
+            if (*end || !isfinite(r->o.offset[1]))
+                return cli_error(CMD, "--offset: X,Y, got '%s'", v), 2;
+        } else if (!strcmp(argv[i], "--write-stretch")) {
+            r->o.write_stretch = 1;
+        } else if (bad) {
+            return 2;
+        } else {
+            cli_error(CMD, "unknown option '%s' (terrascene compare --help)", argv[i]);
+            return 2;
+        }
+        if (bad)
+            return 2;
+    }
+    if (!r->o.outdir) {
+        cli_error(CMD, "-o DIR is required");
+        return 2;
+    }
+    if (r->o.synthetic && (in->parcels || in->elevation || in->textures)) {
+        cli_error(CMD, "--synthetic takes no input layers");
+        return 2;
+    }
+    if (r->o.synthetic && r->o.write_stretch) {
+        cli_error(CMD, "--write-stretch needs a parcel layer, not --synthetic");
+        return 2;
+    }
+    if (!r->o.synthetic && !in->parcels) {
+        cli_error(CMD, "give --parcels, --elevation and --textures, or --synthetic NAME");
+        return 2;
+    }
+    return 0;
+}
+
+static void run_free(cmp_run *r)
+{
+    int mth;
+    for (mth = 0; mth < 2; mth++) {
+        cmp_method *M = &r->M[mth];
+        trs_mfree(M->tri_l2), trs_mfree(M->parcel), trs_mfree(M->aligned);
+        trs_mfree(M->over), trs_mfree(M->close), trs_mfree(M->unlit);
+    }
+    trs_mfree(r->ref), trs_mfree(r->ref_rgba), trs_mfree(r->tris_buf), trs_mfree(r->obj_face);
+    trs_mfree(r->pvert), trs_mfree(r->pslope), trs_mfree(r->parea);
+    trs_mfree((void *)r->pveg), trs_mfree(r->ptex), trs_mfree(r->m.fid), trs_mfree(r->syn_xyz);
+    trs_mfree(r->tex.rgba);
+    synth_mesh_free(&r->syn);
+    trs_scene_destroy(r->scene);
+    trs_ctx_destroy(r->ctx);
+}
 
 int cmd_compare(int argc, char **argv)
 {
-    (void)argc;
-    (void)argv;
-    fprintf(stderr, "terrascene compare: not implemented yet\n");
-    return 2;
+    cmp_run R;
+    cli_inputs in;
+    int rc;
+    memset(&R, 0, sizeof R);
+    cli_inputs_init(&in);
+    R.o.width = CMP_DEFAULT_W;
+    R.o.height = CMP_DEFAULT_H;
+    R.o.spp = CMP_DEFAULT_SPP;
+    R.o.refine = -1;
+    R.o.ref_refine = CMP_REF_REFINE;
+    R.o.method = TRS_MAP_FLATTEN;
+    R.o.field = "tex_stretch";
+    rc = parse_args(&R, &in, argc, argv);
+    if (rc)
+        return rc < 0 ? 0 : rc;
+    R.quiet = in.quiet;
+    R.synthetic = R.o.synthetic != NULL;
+    if (trs_ctx_create(&R.ctx)) {
+        cli_error(CMD, "cannot create a context");
+        return 1;
+    }
+    trs_ctx_set_threads(R.ctx, in.threads);
+    trs_ctx_set_log(R.ctx, cli_log, NULL);
+    rc = 1;
+    if (mkdir_p(R.o.outdir)) {
+        cli_error(CMD, "cannot create folder %s: %s", R.o.outdir, strerror(errno));
+        goto out;
+    }
+    /* the texture of the SNR renders (and of the synthetic surfaces) */
+    if (R.o.texture) {
+        if (io_image_read(R.ctx, R.o.texture, &R.tex)) {
+            fail(&R, "--texture");
+            goto out;
+        }
+        snprintf(R.tex_desc, sizeof R.tex_desc, "%s", R.o.texture);
+    } else {
+        if (make_texture(&R.tex)) {
+            nomem();
+            goto out;
+        }
+        snprintf(R.tex_desc, sizeof R.tex_desc, "built-in procedural %dx%d", CMP_TEX_SIDE,
+                 CMP_TEX_SIDE);
+    }
+    if (R.synthetic) {
+        if ((rc = load_synthetic(&R)) != 0)
+            goto out;
+        synth_pstart[0] = 0;
+        synth_pstart[1] = R.syn.nt;
+        R.m.pstart = synth_pstart;
+        rc = 1;
+    } else if (load_scene(&R, &in)) {
+        goto out;
+    }
+    R.np_tri = R.m.pstart[R.m.nparcels];
+    R.obj_face = trs_mallocarray(R.m.nt ? R.m.nt : 1, sizeof *R.obj_face);
+    if (!R.obj_face) {
+        nomem();
+        goto out;
+    }
+    memset(R.obj_face, 0xff, (R.m.nt ? R.m.nt : 1) * sizeof *R.obj_face);
+    if (make_reference(&R) || flatten_method(&R, TRS_MAP_FLATTEN, R.o.refine) ||
+        flatten_method(&R, TRS_MAP_PROJECTION, R.o.refine) || method_metrics(&R, TRS_MAP_FLATTEN) ||
+        method_metrics(&R, TRS_MAP_PROJECTION) || parcel_stats(&R))
+        goto out;
+    if (!R.quiet)
+        fprintf(stderr, "terrascene compare: L2 stretch flatten %.4f, projection %.4f\n",
+                R.M[0].total.l2_stretch, R.M[1].total.l2_stretch);
+    /* files other tools recompute the figures from */
+    if (write_mtl(&R, "flatten.mtl") || write_mtl(&R, "projection.mtl") ||
+        write_obj(&R, "flatten.obj", "flatten.mtl", R.M[0].uv, R.M[0].comp, "flatten") ||
+        write_obj(&R, "projection.obj", "projection.mtl", R.M[1].uv, R.M[0].comp, "projection"))
+        goto out;
+    if (R.synthetic) {
+        char *tp = path_in(&R, "texture.png");
+        int w = tp ? io_image_write(R.ctx, tp, R.tex.w, R.tex.h, 4, R.tex.rgba, 4 * (size_t)R.tex.w)
+                   : TRS_ERR_NOMEM;
+        trs_mfree(tp);
+        if (w) {
+            fail(&R, "writing texture.png");
+            goto out;
+        }
+        if (write_mtl(&R, "reference.mtl") ||
+            write_obj(&R, "reference.obj", "reference.mtl", R.ref, R.M[0].comp,
+                      "exact unfolding (reference)"))
+            goto out;
+    }
+    if (align_methods(&R) || render_views(&R) || heat_maps(&R) || snr(&R))
+        goto out;
+    if (R.o.write_stretch && write_stretch_field(&R, &in))
+        goto out;
+    if (write_csv(&R) || write_json(&R) || write_md(&R))
+        goto out;
+    if (!R.quiet)
+        fprintf(stderr, "terrascene compare: SNR_rms flatten %.3f, projection %.3f; wrote %s/\n",
+                R.M[0].snr, R.M[1].snr, R.o.outdir);
+    rc = 0;
+out:
+    run_free(&R);
+    return rc;
 }
