@@ -10,6 +10,7 @@
  * up-looking numeric factorization over the elimination tree) and each
  * iteration costs two triangular solves.  GPL-2.0-or-later. */
 #include "arap.h"
+#include "metrics.h"
 
 #include <math.h>
 #include <string.h>
@@ -63,35 +64,36 @@ typedef struct nd_state {
 
 static double nd_key(const nd_state *s, int32_t v) { return s->pos[2 * (size_t)v + (size_t)s->axis]; }
 
-/* Partial sort order[lo..hi) so that order[k] has rank k by key. */
+/* Partial sort order[lo..hi) so that order[k] has rank k by key
+ * (quickselect with a three-way partition, so equal keys make progress). */
 static void nd_select(nd_state *s, size_t lo, size_t hi, size_t k)
 {
     int32_t *a = s->order;
     while (hi - lo > 1) {
-        size_t i = lo, j = hi - 1, mid = lo + (hi - lo) / 2;
+        size_t mid = lo + (hi - lo) / 2, lt = lo, i = lo, gt = hi;
         double x0 = nd_key(s, a[lo]), x1 = nd_key(s, a[mid]), x2 = nd_key(s, a[hi - 1]);
         double piv = x0 < x1 ? (x1 < x2 ? x1 : (x0 < x2 ? x2 : x0))
                              : (x0 < x2 ? x0 : (x1 < x2 ? x2 : x1));
-        for (;;) {
-            while (nd_key(s, a[i]) < piv)
+        /* [lo, lt) < piv, [lt, i) == piv, [gt, hi) > piv */
+        while (i < gt) {
+            double x = nd_key(s, a[i]);
+            int32_t t = a[i];
+            if (x < piv) {
+                a[i++] = a[lt];
+                a[lt++] = t;
+            } else if (x > piv) {
+                a[i] = a[--gt];
+                a[gt] = t;
+            } else {
                 i++;
-            while (nd_key(s, a[j]) > piv)
-                j--;
-            if (i >= j)
-                break;
-            {
-                int32_t t = a[i];
-                a[i] = a[j];
-                a[j] = t;
             }
-            i++;
-            j--;
         }
-        /* [lo, j] <= piv <= [j+1, hi) */
-        if (k <= j)
-            hi = j + 1;
+        if (k < lt)
+            hi = lt;
+        else if (k >= gt)
+            lo = gt;
         else
-            lo = j + 1;
+            return;
     }
 }
 
@@ -293,7 +295,7 @@ int spchol_factor(trs_ctx *ctx, size_t n, const int32_t *ptr, const int32_t *adj
         size_t top = ereach(k, cp, ci, parent, mark, path, stack, n), p;
         double d = cd[k];
         for (p = cp[k]; p < cp[k + 1]; p++)
-            x[ci[p]] = cx[p];
+            x[ci[p]] += cx[p];
         for (p = top; p < n; p++) {
             int32_t i = stack[p];
             size_t q, end = cnt[i];
@@ -429,6 +431,31 @@ static size_t count_flipped(size_t nt, const int32_t *tri, const double *uv)
             n++;
     }
     return n;
+}
+
+/* Sander L2 stretch of uv on the mesh, UV area scaled to the surface area
+ * (+inf if a triangle is degenerate in UV). */
+static double l2_stretch(const double *xyz, size_t nt, const int32_t *tri, const double *uv)
+{
+    double s2 = 0, a3s = 0, auvs = 0;
+    size_t t;
+    for (t = 0; t < nt; t++) {
+        double p[9], q[6], smax, smin, auv, a3;
+        int k, c;
+        for (k = 0; k < 3; k++) {
+            for (c = 0; c < 3; c++)
+                p[3 * k + c] = xyz[3 * (size_t)tri[3 * t + k] + (size_t)c];
+            q[2 * k] = uv[2 * (size_t)tri[3 * t + k]];
+            q[2 * k + 1] = uv[2 * (size_t)tri[3 * t + k] + 1];
+        }
+        metrics_tri_sv(p, q, &smax, &smin, &auv, &a3);
+        if (a3 <= 0)
+            continue;
+        s2 += a3 * 0.5 * (smax * smax + smin * smin);
+        a3s += a3;
+        auvs += fabs(auv);
+    }
+    return a3s > 0 ? sqrt(s2 / a3s * (auvs / a3s)) : INFINITY;
 }
 
 static void setup_tri(const double *xyz, const int32_t *tv, arap_tri *a)
@@ -614,6 +641,9 @@ int arap_refine(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int
     }
     diam = hypot(bb[2] - bb[0], bb[3] - bb[1]);
     flipped = inf.flipped_start;
+    inf.l2_start = inf.l2_end = l2_stretch(xyz, nt, tri, uv);
+    if (!isfinite(inf.l2_end))
+        inf.l2_end = INFINITY;
     for (it = 0; it < iters; it++) {
         local_job J;
         double maxmove = 0, s;
@@ -666,6 +696,18 @@ int arap_refine(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int
             memcpy(uv, old, 2 * nv * sizeof *uv);
             inf.stopped_on_flip = 1;
             break;
+        }
+        {
+            /* ARAP's energy keeps falling where Sander's stretch may rise
+             * (nearly collapsed triangles on strongly curved ground): stop
+             * at the iterate with the least L2 stretch */
+            double l2 = l2_stretch(xyz, nt, tri, uv);
+            if (!(l2 <= inf.l2_end)) {
+                memcpy(uv, old, 2 * nv * sizeof *uv);
+                inf.stopped_on_l2 = 1;
+                break;
+            }
+            inf.l2_end = l2;
         }
         flipped = nf;
         inf.iterations++;

@@ -38,6 +38,8 @@ typedef struct arap_info {
     int iterations;        /* local/global iterations run */
     int backtracks;        /* step halvings taken to avoid new flips */
     int stopped_on_flip;   /* 1 if an iteration was rejected because it flipped triangles */
+    int stopped_on_l2;     /* 1 if stopped because L2 stretch would rise */
+    double l2_start, l2_end; /* Sander L2 stretch (area-normalised) before / after */
     size_t flipped_start;  /* triangles with negative UV area before / after */
     size_t flipped_end;
     size_t nnz_l;          /* entries of the Cholesky factor */
@@ -49,8 +51,10 @@ typedef struct arap_info {
  *  connected triangle mesh (xyz: 3 per vertex) by up to @p iters
  *  local/global ARAP iterations with cotangent weights; one vertex is
  *  pinned.  An iteration that would create flipped triangles is
- *  backtracked towards the previous iterate; iterations stop early when
- *  the largest vertex move is below ARAP_TOL times the mesh diameter.
+ *  backtracked towards the previous iterate; an iteration that would
+ *  raise the L2 stretch (Sander 2001) is undone and ends the refinement;
+ *  iterations also stop when the largest vertex move is below ARAP_TOL
+ *  times the mesh diameter.
  *  @p info optional.  Returns TRS_OK, TRS_ERR_NUMERIC, TRS_ERR_NOMEM,
  *  TRS_ERR_CANCELLED (uv then holds the last accepted iterate). */
 int arap_refine(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int32_t *tri,

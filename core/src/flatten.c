@@ -18,13 +18,6 @@
 #include <math.h>
 #include <string.h>
 
-/* TRANSITIONAL: until mds.c is in the tree, reference it weakly so that the
- * library links; flat_surface then starts ARAP from the projection. */
-#if defined(__GNUC__) && !defined(FLAT_STRONG_MDS)
-int mds_embed_mesh(trs_ctx *ctx, const fmm_mesh *m, size_t nv, size_t mem_budget,
-                   size_t landmarks, int nthreads, double *xy, trs_progress *prog)
-    __attribute__((weak));
-#endif
 
 void flat_result_destroy(flat_result *r)
 {
@@ -231,10 +224,7 @@ int flat_surface(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const in
         fmm_mesh *m = NULL;
         double t0 = trs_now_seconds(), a3 = 0, auv, k;
         trs_progress sub = prog ? trs_progress_sub(prog, 0.0, 0.6) : (trs_progress){0};
-        if (!mds_embed_mesh)
-            rc = trs_err(ctx, TRS_ERR_NUMERIC, "MDS not available in this build");
-        else
-            rc = fmm_mesh_create(ctx, nv, p, nt, tri, &m);
+        rc = fmm_mesh_create(ctx, nv, p, nt, tri, &m);
         if (!rc)
             rc = mds_embed_mesh(ctx, m, nv, ctx->mem_budget, opts->landmarks, nth, uv,
                                 prog ? &sub : NULL);

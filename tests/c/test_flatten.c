@@ -1,0 +1,660 @@
+/* test_flatten.c - surface flattening and projection against developable
+ * surfaces whose exact unfolding is known, orientation, scale modes,
+ * multi-part / holed parcels, precision at UTM scale, the sparse solver.
+ * GPL-2.0-or-later. */
+#include "tcheck.h"
+#include "arap.h"
+#include "flatten.h"
+#include "metrics.h"
+#include "terrascene.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define DEG (TRS_PI / 180.0)
+
+typedef struct mesh {
+    size_t nv, nt;
+    double *xyz;   /* 3 per vertex */
+    double *exact; /* exact unfolding, 2 per vertex */
+    int32_t *tri;
+} mesh;
+
+static void mesh_free(mesh *m)
+{
+    free(m->xyz);
+    free(m->exact);
+    free(m->tri);
+}
+
+/* Grid of (nu+1) x (nw+1) parameter samples; f maps (s, t) in [0,1]^2 to a
+ * point and its exact unfolding; triangles CCW in (s, t). */
+typedef void (*surf_fn)(double s, double t, const double *prm, double p[3], double e[2]);
+
+static mesh make_grid(int nu, int nw, surf_fn f, const double *prm)
+{
+    mesh m;
+    int i, j;
+    size_t k = 0;
+    m.nv = (size_t)(nu + 1) * (size_t)(nw + 1);
+    m.nt = 2 * (size_t)nu * (size_t)nw;
+    m.xyz = malloc(3 * m.nv * sizeof(double));
+    m.exact = malloc(2 * m.nv * sizeof(double));
+    m.tri = malloc(3 * m.nt * sizeof(int32_t));
+    for (j = 0; j <= nw; j++)
+        for (i = 0; i <= nu; i++) {
+            size_t v = (size_t)j * (size_t)(nu + 1) + (size_t)i;
+            f((double)i / nu, (double)j / nw, prm, m.xyz + 3 * v, m.exact + 2 * v);
+        }
+    for (j = 0; j < nw; j++)
+        for (i = 0; i < nu; i++) {
+            int32_t a = j * (nu + 1) + i, b = a + 1, c = a + nu + 2, d = a + nu + 1;
+            /* alternate the diagonal to avoid a directional bias */
+            if ((i + j) % 2) {
+                int32_t t1[6] = {a, b, c, a, c, d};
+                memcpy(m.tri + k, t1, sizeof t1);
+            } else {
+                int32_t t2[6] = {a, b, d, b, c, d};
+                memcpy(m.tri + k, t2, sizeof t2);
+            }
+            k += 6;
+        }
+    return m;
+}
+
+/* cylinder section: axis x, radius R = prm[0], angle +-prm[1], length prm[2] */
+static void cyl(double s, double t, const double *prm, double p[3], double e[2])
+{
+    double R = prm[0], th = (2 * t - 1) * prm[1], L = prm[2];
+    p[0] = s * L;
+    p[1] = R * sin(th);
+    p[2] = R * cos(th);
+    e[0] = s * L;
+    e[1] = R * th;
+}
+
+/* ridge along x: two faces at slope prm[0] meeting at y = 0 */
+static void ridge(double s, double t, const double *prm, double p[3], double e[2])
+{
+    double W = prm[1], L = prm[2], y = (2 * t - 1) * W;
+    p[0] = s * L;
+    p[1] = y;
+    p[2] = (W - fabs(y)) * tan(prm[0]);
+    e[0] = s * L;
+    e[1] = y / cos(prm[0]);
+}
+
+/* cone sector: half-angle prm[0], generator length from prm[1] to prm[2],
+ * angular range prm[3]; apex up */
+static void cone(double s, double t, const double *prm, double p[3], double e[2])
+{
+    double a = prm[0], rho = prm[1] + s * (prm[2] - prm[1]), psi = t * prm[3];
+    double phi = psi * sin(a);
+    p[0] = rho * sin(a) * cos(psi);
+    p[1] = rho * sin(a) * sin(psi);
+    p[2] = -rho * cos(a);
+    e[0] = rho * cos(phi);
+    e[1] = rho * sin(phi);
+}
+
+/* steep terrain: sum of bumps, size prm[0], height factor prm[1] (1:
+ * slopes to about 60 degrees, 2: to about 75) */
+static void terrain(double s, double t, const double *prm, double p[3], double e[2])
+{
+    double L = prm[0], x = s * L, y = t * L;
+    p[0] = x;
+    p[1] = y;
+    p[2] = prm[1] * (0.25 * L * sin(2.1 * x / L * TRS_PI) * cos(1.3 * y / L * TRS_PI) +
+                     0.12 * L * sin(4.7 * (x + 0.3 * y) / L));
+    e[0] = e[1] = 0;
+}
+
+/* Max distance between uv and exact after the best rigid motion (no
+ * reflection), and the patch diameter. */
+static double rigid_error(size_t n, const double *uv, const double *ex, double *diam)
+{
+    double ca[2] = {0, 0}, cb[2] = {0, 0}, sd = 0, sx = 0, th, cs, sn, err = 0, bb[4];
+    size_t v;
+    for (v = 0; v < n; v++) {
+        ca[0] += uv[2 * v] / n;
+        ca[1] += uv[2 * v + 1] / n;
+        cb[0] += ex[2 * v] / n;
+        cb[1] += ex[2 * v + 1] / n;
+    }
+    for (v = 0; v < n; v++) {
+        double ax = uv[2 * v] - ca[0], ay = uv[2 * v + 1] - ca[1];
+        double bx = ex[2 * v] - cb[0], by = ex[2 * v + 1] - cb[1];
+        sd += ax * bx + ay * by;
+        sx += ax * by - ay * bx;
+    }
+    th = atan2(sx, sd);
+    cs = cos(th);
+    sn = sin(th);
+    bb[0] = bb[1] = INFINITY;
+    bb[2] = bb[3] = -INFINITY;
+    for (v = 0; v < n; v++) {
+        double ax = uv[2 * v] - ca[0], ay = uv[2 * v + 1] - ca[1];
+        double rx = cs * ax - sn * ay + cb[0], ry = sn * ax + cs * ay + cb[1];
+        err = fmax(err, hypot(rx - ex[2 * v], ry - ex[2 * v + 1]));
+        bb[0] = fmin(bb[0], ex[2 * v]);
+        bb[1] = fmin(bb[1], ex[2 * v + 1]);
+        bb[2] = fmax(bb[2], ex[2 * v]);
+        bb[3] = fmax(bb[3], ex[2 * v + 1]);
+    }
+    *diam = hypot(bb[2] - bb[0], bb[3] - bb[1]);
+    return err;
+}
+
+static trs_ctx *new_ctx(void)
+{
+    trs_ctx *c = NULL;
+    trs_ctx_create(&c);
+    trs_ctx_set_threads(c, 2);
+    return c;
+}
+
+static void check_developable(const char *name, mesh *m)
+{
+    trs_ctx *ctx = new_ctx();
+    trs_flatten_opts o;
+    trs_distortion d;
+    double *uv = malloc(2 * m->nv * sizeof *uv), diam, err;
+    trs_flatten_opts_init(&o);
+    o.scale = TRS_SCALE_METRIC;
+    o.metres_per_repeat = 1.0;
+    CHECK_EQ_INT(trs_mesh_flatten(ctx, m->nv, m->xyz, m->nt, m->tri, &o, uv), TRS_OK);
+    err = rigid_error(m->nv, uv, m->exact, &diam);
+    CHECK_MSG(err < 0.01 * diam, "%s: max error %g vs diameter %g", name, err, diam);
+    CHECK_EQ_INT(trs_mesh_distortion(ctx, m->nv, m->xyz, m->nt, m->tri, uv, &d), TRS_OK);
+    CHECK_MSG(d.l2_stretch < 1.01, "%s: L2 %g", name, d.l2_stretch);
+    CHECK_EQ_INT(d.flipped, 0);
+    CHECK_EQ_INT(d.mirrored, 0);
+    printf("  %s: %zu vertices, max error %.3g%% of diameter, L2 %.5f, Linf %.4f\n", name,
+           m->nv, 100 * err / diam, d.l2_stretch, d.linf_stretch);
+    free(uv);
+    trs_ctx_destroy(ctx);
+}
+
+TEST(flatten_cylinder_section_matches_unrolling)
+{
+    double prm[3] = {10.0, 70 * DEG, 30.0};
+    mesh m = make_grid(30, 30, cyl, prm);
+    check_developable("cylinder", &m);
+    mesh_free(&m);
+}
+
+TEST(flatten_ridge_40deg_matches_unfolding)
+{
+    double prm[3] = {40 * DEG, 10.0, 20.0};
+    mesh m = make_grid(20, 20, ridge, prm);
+    check_developable("ridge", &m);
+    mesh_free(&m);
+}
+
+TEST(flatten_cone_sector_matches_development)
+{
+    double prm[4] = {50 * DEG, 5.0, 25.0, 120 * DEG};
+    mesh m = make_grid(24, 32, cone, prm);
+    check_developable("cone", &m);
+    mesh_free(&m);
+}
+
+/* Projection on the 40-degree faces: singular values 1/cos 40 along the
+ * slope and 1 across, on every triangle. */
+TEST(projection_on_40deg_faces_stretches_by_1_over_cos40)
+{
+    double prm[3] = {40 * DEG, 10.0, 20.0};
+    mesh m = make_grid(10, 10, ridge, prm);
+    trs_ctx *ctx = new_ctx();
+    trs_flatten_opts o;
+    double *uv = malloc(2 * m.nv * sizeof *uv);
+    size_t t;
+    int ok = 1;
+    trs_distortion d;
+    trs_flatten_opts_init(&o);
+    o.method = TRS_MAP_PROJECTION;
+    o.scale = TRS_SCALE_METRIC;
+    o.metres_per_repeat = 1.0;
+    CHECK_EQ_INT(trs_mesh_flatten(ctx, m.nv, m.xyz, m.nt, m.tri, &o, uv), TRS_OK);
+    for (t = 0; t < m.nt; t++) {
+        double p[9], q[6], smax, smin, auv, a3;
+        int k, c;
+        for (k = 0; k < 3; k++) {
+            for (c = 0; c < 3; c++)
+                p[3 * k + c] = m.xyz[3 * (size_t)m.tri[3 * t + k] + c];
+            q[2 * k] = uv[2 * (size_t)m.tri[3 * t + k]];
+            q[2 * k + 1] = uv[2 * (size_t)m.tri[3 * t + k] + 1];
+        }
+        metrics_tri_sv(p, q, &smax, &smin, &auv, &a3);
+        if (fabs(smax - 1 / cos(40 * DEG)) > 1e-9 || fabs(smin - 1) > 1e-9)
+            ok = 0;
+    }
+    CHECK(ok);
+    CHECK_NEAR(1 / cos(40 * DEG), 1.3054, 1e-4);
+    CHECK_EQ_INT(trs_mesh_distortion(ctx, m.nv, m.xyz, m.nt, m.tri, uv, &d), TRS_OK);
+    CHECK(d.l2_stretch > 1.01);
+    CHECK_EQ_INT(d.flipped, 0);
+    free(uv);
+    mesh_free(&m);
+    trs_ctx_destroy(ctx);
+}
+
+/* On the symmetric ridge, north must map to +v: vertices on one x share u;
+ * and the flattened v span is the unfolded width 2W / cos 40. */
+TEST(flatten_north_is_plus_v)
+{
+    double prm[3] = {40 * DEG, 10.0, 20.0};
+    mesh m = make_grid(20, 20, ridge, prm);
+    trs_ctx *ctx = new_ctx();
+    trs_flatten_opts o;
+    double *uv = malloc(2 * m.nv * sizeof *uv);
+    size_t south = 5, north = 20 * 21 + 5; /* same column i = 5 */
+    trs_flatten_opts_init(&o);
+    o.scale = TRS_SCALE_METRIC;
+    o.metres_per_repeat = 1.0;
+    CHECK_EQ_INT(trs_mesh_flatten(ctx, m.nv, m.xyz, m.nt, m.tri, &o, uv), TRS_OK);
+    CHECK_NEAR(uv[2 * north] - uv[2 * south], 0.0, 0.01 * 20);
+    CHECK_NEAR(uv[2 * north + 1] - uv[2 * south + 1], 20 / cos(40 * DEG), 0.01 * 26);
+    /* east (vertex i = 20) has larger u than west (i = 0) */
+    CHECK(uv[2 * 20] - uv[0] > 19.5);
+    free(uv);
+    mesh_free(&m);
+    trs_ctx_destroy(ctx);
+}
+
+TEST(flatten_azimuth_rotates_texture)
+{
+    /* flat square: projection and flatten agree; azimuth 90: east -> +v */
+    double xyz[12] = {0, 0, 0, 4, 0, 0, 4, 2, 0, 0, 2, 0}, uv[8];
+    int32_t tri[6] = {0, 1, 2, 0, 2, 3};
+    trs_flatten_opts o;
+    trs_ctx *ctx = new_ctx();
+    flat_stats st;
+    int m;
+    trs_flatten_opts_init(&o);
+    o.scale = TRS_SCALE_METRIC;
+    o.metres_per_repeat = 2.0;
+    for (m = 0; m < 2; m++) {
+        o.method = m;
+        CHECK_EQ_INT(flat_surface(ctx, 4, xyz, 2, tri, &o, 90.0, uv, NULL, &st), TRS_OK);
+        /* east edge (0 -> 1) along +v, north edge (0 -> 3) along -u */
+        CHECK_NEAR(uv[2] - uv[0], 0, 1e-9);
+        CHECK_NEAR(uv[3] - uv[1], 2.0, 1e-9);
+        CHECK_NEAR(uv[6] - uv[0], -1.0, 1e-9);
+        CHECK_NEAR(uv[7] - uv[1], 0, 1e-9);
+    }
+    trs_ctx_destroy(ctx);
+}
+
+TEST(flatten_fit_fills_unit_square_aspect_kept)
+{
+    double prm[3] = {10.0, 60 * DEG, 40.0};
+    mesh m = make_grid(16, 8, cyl, prm);
+    trs_ctx *ctx = new_ctx();
+    trs_flatten_opts o;
+    double *uv = malloc(2 * m.nv * sizeof *uv), bb[4] = {1e9, 1e9, -1e9, -1e9};
+    size_t v;
+    int meth;
+    trs_flatten_opts_init(&o);
+    for (meth = 0; meth < 2; meth++) {
+        o.method = meth;
+        CHECK_EQ_INT(trs_mesh_flatten(ctx, m.nv, m.xyz, m.nt, m.tri, &o, uv), TRS_OK);
+        bb[0] = bb[1] = 1e9;
+        bb[2] = bb[3] = -1e9;
+        for (v = 0; v < m.nv; v++) {
+            bb[0] = fmin(bb[0], uv[2 * v]);
+            bb[1] = fmin(bb[1], uv[2 * v + 1]);
+            bb[2] = fmax(bb[2], uv[2 * v]);
+            bb[3] = fmax(bb[3], uv[2 * v + 1]);
+        }
+        CHECK(bb[0] >= -1e-12 && bb[1] >= -1e-12 && bb[2] <= 1 + 1e-12 && bb[3] <= 1 + 1e-12);
+        CHECK_NEAR(fmax(bb[2] - bb[0], bb[3] - bb[1]), 1.0, 1e-12);
+        /* aspect: length 40 along x, arc 2 * 10 * 60deg = 20.9 (flatten) or
+         * chord 2 * 10 * sin 60 = 17.3 (projection) across */
+        CHECK_NEAR(bb[2] - bb[0], 1.0, 1e-9);
+        CHECK_NEAR(bb[3] - bb[1], meth == 0 ? 20 * 60 * DEG / 40 : 20 * sin(60 * DEG) / 40, 0.01);
+    }
+    free(uv);
+    mesh_free(&m);
+    trs_ctx_destroy(ctx);
+}
+
+TEST(flatten_three_vertex_parcel)
+{
+    double xyz[9] = {0, 0, 0, 3, 0, 4, 0, 2, 0}, uv[6];
+    int32_t tri[3] = {0, 1, 2};
+    trs_flatten_opts o;
+    trs_ctx *ctx = new_ctx();
+    trs_distortion d;
+    trs_flatten_opts_init(&o);
+    o.scale = TRS_SCALE_METRIC;
+    o.metres_per_repeat = 1.0;
+    CHECK_EQ_INT(trs_mesh_flatten(ctx, 3, xyz, 1, tri, &o, uv), TRS_OK);
+    CHECK_NEAR(hypot(uv[2] - uv[0], uv[3] - uv[1]), 5.0, 1e-9);
+    CHECK_NEAR(hypot(uv[4] - uv[0], uv[5] - uv[1]), 2.0, 1e-9);
+    CHECK_NEAR(hypot(uv[4] - uv[2], uv[5] - uv[3]), sqrt(9 + 4 + 16), 1e-9);
+    CHECK_EQ_INT(trs_mesh_distortion(ctx, 3, xyz, 1, tri, uv, &d), TRS_OK);
+    CHECK_NEAR(d.l2_stretch, 1.0, 1e-9);
+    CHECK_EQ_INT(d.mirrored, 0);
+    trs_ctx_destroy(ctx);
+}
+
+TEST(flatten_same_at_utm_scale)
+{
+    double prm[2] = {60.0, 1.0};
+    mesh m = make_grid(24, 24, terrain, prm);
+    trs_ctx *ctx = new_ctx();
+    trs_flatten_opts o;
+    double *uv0 = malloc(2 * m.nv * sizeof(double)), *uv1 = malloc(2 * m.nv * sizeof(double));
+    double *shifted = malloc(3 * m.nv * sizeof(double)), maxd = 0;
+    size_t v;
+    int meth;
+    for (v = 0; v < m.nv; v++) {
+        shifted[3 * v] = m.xyz[3 * v] + 412345.678;
+        shifted[3 * v + 1] = m.xyz[3 * v + 1] + 3612345.678;
+        shifted[3 * v + 2] = m.xyz[3 * v + 2] + 31.0;
+    }
+    trs_flatten_opts_init(&o);
+    for (meth = 0; meth < 2; meth++) {
+        o.method = meth;
+        maxd = 0;
+        CHECK_EQ_INT(trs_mesh_flatten(ctx, m.nv, m.xyz, m.nt, m.tri, &o, uv0), TRS_OK);
+        CHECK_EQ_INT(trs_mesh_flatten(ctx, m.nv, shifted, m.nt, m.tri, &o, uv1), TRS_OK);
+        for (v = 0; v < 2 * m.nv; v++)
+            maxd = fmax(maxd, fabs(uv0[v] - uv1[v]));
+        CHECK_MSG(maxd < 1e-6, "method %d: max uv difference %g", meth, maxd);
+    }
+    free(uv0);
+    free(uv1);
+    free(shifted);
+    mesh_free(&m);
+    trs_ctx_destroy(ctx);
+}
+
+/* Steep terrain: refinement brings L2 to <= 1.02, far below projection. */
+TEST(flatten_steep_terrain_refined)
+{
+    double prm[2] = {100.0, 1.5};
+    mesh m = make_grid(30, 30, terrain, prm);
+    trs_ctx *ctx = new_ctx();
+    trs_flatten_opts o;
+    trs_distortion df, dp, d0;
+    double *uv = malloc(2 * m.nv * sizeof(double));
+    trs_flatten_opts_init(&o);
+    CHECK_EQ_INT(trs_mesh_flatten(ctx, m.nv, m.xyz, m.nt, m.tri, &o, uv), TRS_OK);
+    CHECK_EQ_INT(trs_mesh_distortion(ctx, m.nv, m.xyz, m.nt, m.tri, uv, &df), TRS_OK);
+    o.refine = 0;
+    CHECK_EQ_INT(trs_mesh_flatten(ctx, m.nv, m.xyz, m.nt, m.tri, &o, uv), TRS_OK);
+    CHECK_EQ_INT(trs_mesh_distortion(ctx, m.nv, m.xyz, m.nt, m.tri, uv, &d0), TRS_OK);
+    o.method = TRS_MAP_PROJECTION;
+    CHECK_EQ_INT(trs_mesh_flatten(ctx, m.nv, m.xyz, m.nt, m.tri, &o, uv), TRS_OK);
+    CHECK_EQ_INT(trs_mesh_distortion(ctx, m.nv, m.xyz, m.nt, m.tri, uv, &dp), TRS_OK);
+    printf("  steep terrain %zu vertices: L2 refined %.4f, unrefined %.4f, projection %.4f\n",
+           m.nv, df.l2_stretch, d0.l2_stretch, dp.l2_stretch);
+    CHECK(df.l2_stretch <= 1.02);
+    CHECK(df.l2_stretch < dp.l2_stretch);
+    CHECK(dp.l2_stretch > 1.1);
+    CHECK_EQ_INT(df.flipped, 0);
+    CHECK_EQ_INT(df.mirrored, 0);
+    free(uv);
+    mesh_free(&m);
+    trs_ctx_destroy(ctx);
+}
+
+/* A TIN with: parcel 0 = two separate patches (MultiPolygon), parcel 1 a
+ * patch with a hole, and outside triangles. */
+TEST(flatten_tin_multipart_and_holed_parcels)
+{
+    enum { G = 9 };
+    double prm[2] = {40.0, 1.0};
+    mesh m = make_grid(G - 1, G - 1, terrain, prm);
+    /* reorder triangles: cells x < 3 -> parcel 0 part A if y < 3, part B
+     * if y > 5; cells 4 <= x <= 7 ring around (5..6, 3..4) hole -> parcel 1;
+     * everything else outside */
+    int32_t *tri = malloc(3 * m.nt * sizeof(int32_t)), *tp = malloc(m.nt * sizeof(int32_t));
+    size_t start[3], t, k = 0;
+    int pass, i, j;
+    tin_mesh tin;
+    flat_result *r = NULL;
+    trs_ctx *ctx = new_ctx();
+    trs_flatten_opts o;
+    trs_distortion d;
+    for (pass = 0; pass < 3; pass++) {
+        start[pass < 2 ? pass : 2] = k;
+        for (t = 0; t < m.nt; t++) {
+            int cell = (int)(t / 2), ci = cell % (G - 1), cj = cell / (G - 1), p;
+            if (ci < 3 && (cj < 3 || cj > 4))
+                p = 0;
+            else if (ci >= 4 && ci <= 7 && cj >= 2 && cj <= 6 && !(ci >= 5 && ci <= 6 && cj >= 4 && cj <= 4))
+                p = 1;
+            else
+                p = 2;
+            if (p != pass)
+                continue;
+            memcpy(tri + 3 * k, m.tri + 3 * t, 3 * sizeof(int32_t));
+            tp[k] = p < 2 ? p : -1;
+            k++;
+        }
+    }
+    {
+        size_t pts[3] = {start[0], start[1], start[2]};
+        tin.nv = m.nv;
+        tin.xyz = m.xyz;
+        tin.nt = m.nt;
+        tin.tri = tri;
+        tin.tri_parcel = tp;
+        tin.nparcels = 2;
+        tin.parcel_tri_start = pts;
+        trs_flatten_opts_init(&o);
+        CHECK_EQ_INT(flat_tin(ctx, &tin, NULL, &o, NULL, &r), TRS_OK);
+        if (r) {
+            int maxc0 = -1, maxc1 = -1, out_ok = 1, in_ok = 1;
+            for (t = 0; t < m.nt; t++) {
+                if (t < pts[1])
+                    maxc0 = r->tri_component[t] > maxc0 ? r->tri_component[t] : maxc0;
+                else if (t < pts[2])
+                    maxc1 = r->tri_component[t] > maxc1 ? r->tri_component[t] : maxc1;
+                else if (r->tri_component[t] != -1)
+                    out_ok = 0;
+                if (t < pts[2])
+                    for (j = 0; j < 6; j++)
+                        if (!(r->uv[6 * t + (size_t)j] >= -1e-9 && r->uv[6 * t + (size_t)j] <= 1 + 1e-9))
+                            in_ok = 0;
+            }
+            CHECK_EQ_INT(maxc0, 1);
+            CHECK_EQ_INT(maxc1, 0);
+            CHECK(out_ok);
+            CHECK(in_ok);
+            for (i = 0; i < 2; i++) {
+                CHECK_EQ_INT(flat_distortion(ctx, &tin, r, (size_t)i, &d), TRS_OK);
+                CHECK_EQ_INT(d.flipped, 0);
+                CHECK_EQ_INT(d.mirrored, 0);
+                CHECK(d.l2_stretch < 1.05);
+            }
+            CHECK_EQ_INT(flat_distortion(ctx, &tin, r, (size_t)-1, &d), TRS_OK);
+            CHECK_EQ_INT(d.triangles, pts[2]);
+            flat_result_destroy(r);
+        }
+        /* allocation failures walk through flat_tin */
+        {
+            long n;
+            int rc = TRS_ERR_NOMEM, nomem_ok = 1;
+            for (n = 0; rc == TRS_ERR_NOMEM && n < 2000; n++) {
+                r = NULL;
+                trs_debug_fail_alloc_after(n);
+                rc = flat_tin(ctx, &tin, NULL, &o, NULL, &r);
+                trs_debug_fail_alloc_after(-1);
+                if (rc == TRS_ERR_NOMEM && r != NULL)
+                    nomem_ok = 0;
+                flat_result_destroy(r);
+            }
+            CHECK_EQ_INT(rc, TRS_OK);
+            CHECK(nomem_ok);
+        }
+    }
+    free(tri);
+    free(tp);
+    mesh_free(&m);
+    trs_ctx_destroy(ctx);
+}
+
+static int cancel_cb(double f, const char *stage, void *user)
+{
+    (void)f;
+    (void)stage;
+    return --*(int *)user > 0;
+}
+
+TEST(flatten_tin_cancel)
+{
+    double prm[2] = {40.0, 1.0};
+    mesh m = make_grid(8, 8, terrain, prm);
+    size_t pts[2] = {0, m.nt};
+    int32_t *tp = calloc(m.nt, sizeof(int32_t));
+    tin_mesh tin;
+    flat_result *r = NULL;
+    trs_ctx *ctx = new_ctx();
+    trs_flatten_opts o;
+    trs_progress prog;
+    int left = 1;
+    tin.nv = m.nv;
+    tin.xyz = m.xyz;
+    tin.nt = m.nt;
+    tin.tri = m.tri;
+    tin.tri_parcel = tp;
+    tin.nparcels = 1;
+    tin.parcel_tri_start = pts;
+    trs_flatten_opts_init(&o);
+    trs_progress_init(&prog, cancel_cb, &left);
+    CHECK_EQ_INT(flat_tin(ctx, &tin, NULL, &o, &prog, &r), TRS_ERR_CANCELLED);
+    CHECK(r == NULL);
+    free(tp);
+    mesh_free(&m);
+    trs_ctx_destroy(ctx);
+}
+
+TEST(flatten_rejects_bad_input)
+{
+    double xyz[12] = {0, 0, 0, 1, 0, 0, 1, 1, 0, 5, 5, 0}, uv[8];
+    int32_t tri[3] = {0, 1, 2}, two[6] = {0, 1, 2, 0, 1, 2};
+    trs_flatten_opts o;
+    trs_ctx *ctx = new_ctx();
+    trs_flatten_opts_init(&o);
+    CHECK_EQ_INT(o.refine, 8);
+    CHECK_EQ_INT(o.method, TRS_MAP_FLATTEN);
+    CHECK_EQ_INT(o.scale, TRS_SCALE_FIT);
+    CHECK_EQ_INT(trs_mesh_flatten(ctx, 4, xyz, 1, tri, &o, uv), TRS_ERR_INPUT); /* unused vertex */
+    CHECK_EQ_INT(trs_mesh_flatten(ctx, 3, xyz, 1, tri, &o, NULL), TRS_ERR_MISUSE);
+    CHECK_EQ_INT(trs_mesh_flatten(ctx, 3, xyz, 2, two, &o, uv), TRS_OK);
+    o.scale = TRS_SCALE_METRIC;
+    o.metres_per_repeat = 0;
+    CHECK_EQ_INT(trs_mesh_flatten(ctx, 3, xyz, 1, tri, &o, uv), TRS_ERR_MISUSE);
+    o.metres_per_repeat = 1;
+    o.method = 7;
+    CHECK_EQ_INT(trs_mesh_flatten(ctx, 3, xyz, 1, tri, &o, uv), TRS_ERR_MISUSE);
+    o.method = 0;
+    o.refine = -1;
+    CHECK_EQ_INT(trs_mesh_flatten(ctx, 3, xyz, 1, tri, &o, uv), TRS_ERR_MISUSE);
+    CHECK(strlen(trs_ctx_errmsg(ctx)) > 0);
+    trs_ctx_destroy(ctx);
+}
+
+/* The sparse Cholesky against a dense check: A x = b for a mesh Laplacian
+ * plus identity, random right-hand sides. */
+TEST(spchol_solves_mesh_laplacian)
+{
+    double prm[2] = {10.0, 1.0};
+    mesh m = make_grid(30, 30, terrain, prm);
+    size_t n = m.nv, t, i;
+    int32_t *ptr = calloc(n + 1, sizeof(int32_t)), *adj, *fill;
+    double *val, *diag = calloc(n, sizeof(double)), *b = malloc(2 * n * sizeof(double)),
+                 *x = malloc(2 * n * sizeof(double)), *w = malloc(2 * n * sizeof(double)),
+                 *pos = malloc(2 * n * sizeof(double)), res = 0, bn = 0;
+    spchol *f = NULL;
+    /* graph Laplacian with unit weights (duplicates summed) + identity */
+    for (t = 0; t < m.nt; t++) {
+        int k;
+        for (k = 0; k < 3; k++) {
+            ptr[m.tri[3 * t + k] + 1] += 2;
+        }
+    }
+    for (i = 0; i < n; i++)
+        ptr[i + 1] += ptr[i];
+    adj = malloc((size_t)ptr[n] * sizeof(int32_t));
+    val = malloc((size_t)ptr[n] * sizeof(double));
+    fill = malloc(n * sizeof(int32_t));
+    memcpy(fill, ptr, n * sizeof(int32_t));
+    for (t = 0; t < m.nt; t++) {
+        int k;
+        for (k = 0; k < 3; k++) {
+            int32_t a = m.tri[3 * t + k], c = m.tri[3 * t + (k + 1) % 3];
+            adj[fill[a]] = c;
+            val[fill[a]++] = -0.5;
+            adj[fill[c]] = a;
+            val[fill[c]++] = -0.5;
+            diag[a] += 0.5;
+            diag[c] += 0.5;
+        }
+    }
+    for (i = 0; i < n; i++) {
+        diag[i] += 1.0;
+        pos[2 * i] = m.xyz[3 * i];
+        pos[2 * i + 1] = m.xyz[3 * i + 1];
+    }
+    srand(7);
+    for (i = 0; i < 2 * n; i++)
+        x[i] = b[i] = (double)rand() / RAND_MAX - 0.5;
+    CHECK_EQ_INT(spchol_factor(NULL, n, ptr, adj, val, diag, -1, pos, NULL, &f), TRS_OK);
+    if (f) {
+        spchol_solve2(f, x, w);
+        for (i = 0; i < n; i++) {
+            int32_t p;
+            double r0 = diag[i] * x[2 * i] - b[2 * i], r1 = diag[i] * x[2 * i + 1] - b[2 * i + 1];
+            for (p = ptr[i]; p < ptr[i + 1]; p++) {
+                r0 += val[p] * x[2 * (size_t)adj[p]];
+                r1 += val[p] * x[2 * (size_t)adj[p] + 1];
+            }
+            res = fmax(res, fmax(fabs(r0), fabs(r1)));
+            bn = fmax(bn, fabs(b[2 * i]));
+        }
+        CHECK_MSG(res < 1e-10 * bn, "residual %g", res);
+        spchol_destroy(f);
+    }
+    /* a singular matrix (pure Laplacian, nothing pinned) is refused or
+     * pinned works */
+    for (i = 0; i < n; i++)
+        diag[i] -= 1.0;
+    f = NULL;
+    CHECK_EQ_INT(spchol_factor(NULL, n, ptr, adj, val, diag, 0, pos, NULL, &f), TRS_OK);
+    spchol_destroy(f);
+    free(ptr);
+    free(adj);
+    free(val);
+    free(fill);
+    free(diag);
+    free(b);
+    free(x);
+    free(w);
+    free(pos);
+    mesh_free(&m);
+}
+
+int main(void)
+{
+    RUN(flatten_cylinder_section_matches_unrolling);
+    RUN(flatten_ridge_40deg_matches_unfolding);
+    RUN(flatten_cone_sector_matches_development);
+    RUN(projection_on_40deg_faces_stretches_by_1_over_cos40);
+    RUN(flatten_north_is_plus_v);
+    RUN(flatten_azimuth_rotates_texture);
+    RUN(flatten_fit_fills_unit_square_aspect_kept);
+    RUN(flatten_three_vertex_parcel);
+    RUN(flatten_same_at_utm_scale);
+    RUN(flatten_steep_terrain_refined);
+    RUN(flatten_tin_multipart_and_holed_parcels);
+    RUN(flatten_tin_cancel);
+    RUN(flatten_rejects_bad_input);
+    RUN(spchol_solves_mesh_laplacian);
+    return tcheck_summary("flatten");
+}
