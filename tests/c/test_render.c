@@ -709,6 +709,7 @@ TEST(render_misuse_and_cancel)
     trs_camera_default(ctx, s, 1.0, &cam);
     CHECK(trs_scene_create(ctx, NULL, &empty) == TRS_OK);
     CHECK(trs_scene_render(ctx, empty, &cam, &o, &b, NULL, NULL, NULL) == TRS_ERR_MISUSE);
+    trs_scene_destroy(empty);
     o.width = 512, o.height = 512;
     bufs_free(&b);
     bufs_alloc(&b, 512, 512);
