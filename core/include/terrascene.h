@@ -311,7 +311,9 @@ typedef struct trs_tin_opts {
     double snap_tolerance;
     /** Refinement: maximum edge length (metres, 0 = none, default 0). */
     double max_edge;
-    /** Refinement: minimum angle (degrees, 0 = none, default 0; at most 30). */
+    /** Refinement: minimum angle (degrees, 0 = none, default 0; at most 30).
+     *  Refinement (Ruppert style) adds at most 8 vertices per vertex (plus
+     *  200000); near very small input angles the bound may not be met. */
     double min_angle;
     /** Non-zero: parcel vertices that carry Z are elevation points too
      *  (default 0). */
@@ -322,9 +324,39 @@ TRS_API void trs_tin_opts_init(trs_tin_opts *opts);
 
 /** Build the constrained TIN (needs parcels and an elevation source).
  *  Rebuilding drops texture coordinates and the BVH.
- *  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_INPUT (fewer than three
+ *
+ *  A constrained Delaunay triangulation (exact predicates) of the
+ *  elevation points (plus, for a DEM, its grid thinned to the vertex
+ *  budget; for an input TIN, its vertices) in which every parcel ring
+ *  segment is an edge or a chain of edges; away from the parcel
+ *  boundaries it is Delaunay.  It covers the convex hull of the
+ *  elevation points and the parcel vertices.  Rules:
+ *   - elevation points with the same x, y: one vertex, Z = the mean;
+ *   - parcel vertices closer than snap_tolerance to an earlier parcel
+ *     vertex become that vertex; a parcel vertex closer than
+ *     snap_tolerance to another parcel's boundary segment splits it;
+ *     crossing boundaries are split at their intersection; an elevation
+ *     point exactly on a boundary splits it (points are never moved);
+ *   - Z of vertices that are not elevation points: bilinear from the DEM
+ *     where it has data; else the input TIN triangle containing the
+ *     vertex; else linear interpolation in the triangulation of the
+ *     elevation points alone.  Outside the data (beyond the points'
+ *     convex hull, the DEM's data or the TIN's triangles), Z is the Z of
+ *     the nearest point of the points' hull boundary ("extrapolated from
+ *     the nearest data") and one warning lists the parcels concerned;
+ *   - each triangle is tagged with the parcel that contains it (outer
+ *     rings minus holes).  Where parcels overlap, the parcel that comes
+ *     first (input order) gets the overlap and one warning lists the
+ *     (first, other) fid pairs; land no parcel covers (gaps, slivers,
+ *     around the parcels) is "outside".  None of these is an error.
+ *  progress: called with stage names "tin: points", "tin: constraints",
+ *  "tin: refining", "tin".
+ *  @return TRS_OK, TRS_ERR_MISUSE (no parcels / elevation, bad option,
+ *  a scene made from a mesh), TRS_ERR_INPUT (fewer than three
  *  non-collinear points...), TRS_ERR_NUMERIC, TRS_ERR_NOMEM,
- *  TRS_ERR_CANCELLED.  Since 0.1. */
+ *  TRS_ERR_CANCELLED (the previous TIN, if any, is kept).  The TIN is
+ *  owned by the scene (trs_scene_get_tin).  One thread at a time per
+ *  scene.  Since 0.1. */
 TRS_API int trs_scene_build_tin(trs_ctx *ctx, trs_scene *scene, const trs_tin_opts *opts,
                                 trs_progress_fn progress, void *user);
 
@@ -348,6 +380,9 @@ typedef struct trs_tin_view {
 #define TRS_FID_MISS ((int64_t)-1)    /**< id buffer: ray hit nothing */
 #define TRS_FID_OUTSIDE ((int64_t)-2) /**< id buffer / tri_fid: land no parcel covers */
 
+/** Borrowed view of the scene's TIN (see trs_tin_view for lifetime).
+ *  @return TRS_OK, TRS_ERR_MISUSE (NULL argument, TIN not built).  May be
+ *  called from several threads once the TIN is built.  Since 0.1. */
 TRS_API int trs_scene_get_tin(trs_ctx *ctx, const trs_scene *scene, trs_tin_view *out);
 
 /** Make a scene from a plain mesh instead of parcels + elevation (for

@@ -1002,6 +1002,80 @@ TEST(tin_scene_api_utm)
     free(pts);
 }
 
+/* messy layers: random overlapping / crossing polygons, shared edges with
+ * extra vertices on one side, repeated vertices, near-duplicates, points
+ * on segments, parcels partly outside the points */
+TEST(tin_fuzz_messy_layers)
+{
+    int fails = 0;
+    for (int round = 0; round < (getenv("TIN_FUZZ") ? atoi(getenv("TIN_FUZZ")) : 40); round++) {
+        inb b = {0};
+        trs_ctx *ctx;
+        tin_input in;
+        tin_mesh *m = NULL;
+        checkopt co = {0, 0, NULL, 0};
+        int rc, np = 50 + (int)(urand() * 400);
+        double S = (round & 1) ? 1.0 : 1e-3; /* metres or millimetres scale */
+        double OX = (round & 2) ? 4e5 : 0, OY = (round & 2) ? 3.6e6 : 0;
+        for (int i = 0; i < np; i++) {
+            double x = urand() * 1000, y = urand() * 1000;
+            if (round % 5 == 0) /* a lattice: many exact collinearities with the rings */
+                x = floor(x / 50) * 50, y = floor(y / 50) * 50;
+            inb_point(&b, OX + x * S, OY + y * S, zfun(x, y));
+        }
+        for (int q = 0; q < 12; q++) {
+            double r[24];
+            int n = 3 + (int)(urand() * 6);
+            double cx = urand() * 1100 - 50, cy = urand() * 1100 - 50, rad = 30 + urand() * 300;
+            for (int k = 0; k < n; k++) {
+                double a = 2 * 3.14159265358979 * (k + 0.3 * urand()) / n;
+                double x = cx + rad * cos(a), y = cy + rad * sin(a);
+                if (round % 5 == 0)
+                    x = floor(x / 25) * 25, y = floor(y / 25) * 25;
+                r[2 * k] = OX + x * S;
+                r[2 * k + 1] = OY + y * S;
+            }
+            if (q % 4 == 3 && b.nrings) {
+                /* copy part of the previous ring (shared edge) with an extra
+                 * vertex on it and a repeated vertex */
+                size_t o = b.ring_off[b.nrings - 1];
+                double *pr = b.ring_xy + 2 * o;
+                double e[10] = {pr[2], pr[3], 0.5 * (pr[0] + pr[2]), 0.5 * (pr[1] + pr[3]), pr[0], pr[1], pr[0], pr[1],
+                                pr[0] + (pr[0] - pr[2]) * 0.5 + 20 * S, pr[1] - (pr[3] - pr[1]) * 0.5 + 25 * S};
+                inb_ring(&b, b.nparcels, e, 5, 0);
+                continue;
+            }
+            inb_ring(&b, b.nparcels, r, (size_t)n, 0);
+            if (q % 3 == 1) { /* a near-duplicate of a vertex of it, 3 mm away */
+                double t[6] = {r[0] + 0.003 * (S == 1.0), r[1], r[0] + 40 * S, r[1] - 60 * S, r[0] + 80 * S, r[1] + 5 * S};
+                inb_ring(&b, b.nparcels, t, 3, 0);
+            }
+            if (q % 5 == 2) /* an elevation point exactly on a segment */
+                inb_point(&b, 0.5 * (r[0] + r[2]), 0.5 * (r[1] + r[3]), 1.0);
+        }
+        in = inb_input(&b);
+        trs_ctx_create(&ctx);
+        {
+            trs_tin_opts o;
+            tin_opts_defaults(&o);
+            o.snap_tolerance = 0.01 * S;
+            if (round % 4 == 1)
+                o.max_edge = 80 * S, o.min_angle = 15;
+            rc = tin_build(ctx, &in, &o, NULL, &m);
+        }
+        if (rc != TRS_OK) {
+            fails++;
+            fprintf(stderr, "fuzz round %d: rc %d %s\n", round, rc, trs_ctx_errmsg(ctx));
+        } else {
+            check_mesh(&in, m, &co);
+        }
+        tin_mesh_destroy(m);
+        trs_ctx_destroy(ctx);
+        inb_free(&b);
+    }
+    CHECK_EQ_INT(fails, 0);
+}
+
 int main(void)
 {
     RUN(tin_duplicate_points_mean_z);
@@ -1017,5 +1091,6 @@ int main(void)
     RUN(tin_input_triangles_define_z_between_their_vertices);
     RUN(tin_cancel_and_allocation_failures);
     RUN(tin_scene_api_utm);
+    RUN(tin_fuzz_messy_layers);
     return tcheck_summary("tin");
 }
