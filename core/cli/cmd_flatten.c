@@ -1,11 +1,449 @@
-/* cmd_flatten.c - `terrascene flatten`.  GPL-2.0-or-later.
- * PLACEHOLDER: not implemented yet (the owning issue replaces this file). */
+/* cmd_flatten.c - `terrascene flatten`: texture coordinates by surface
+ * flattening or top-down projection, written as a textured Wavefront OBJ
+ * (+ MTL) and a metrics JSON file.  GPL-2.0-or-later. */
 #include "cli.h"
+#include "trs_internal.h"
+
+#include <errno.h>
+#include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+#include <strings.h>
+
+static void help(FILE *f)
+{
+    fprintf(f,
+            "usage: terrascene flatten [input options] --method flatten|projection\n"
+            "                          --scale fit|metric[:METRES] [--refine N]\n"
+            "                          [-o OUT.obj] [--metrics OUT.json]\n\n"
+            "Per-parcel texture coordinates.  flatten: fast-marching geodesic distances\n"
+            "on each parcel surface, classical (or landmark) MDS to the plane, never\n"
+            "mirrored, rotated so that map north points to texture +v, then N local/global\n"
+            "ARAP iterations; projection: u, v from x, y (top-down draping).\n\n"
+            "options:\n"
+            "  --method M           flatten (default) or projection\n"
+            "  --scale S            fit (default): each parcel surface fills [0,1]^2, aspect\n"
+            "                       kept; metric[:METRES]: one texture repeat per METRES of\n"
+            "                       ground (default 25)\n"
+            "  --refine N           ARAP iterations (default 8; 0 = plain MDS)\n"
+            "  --landmarks K        force landmark MDS with K landmarks (default: automatic\n"
+            "                       by the memory budget)\n"
+            "  -o, --output OUT.obj textured OBJ: 'v' in the working CRS (metres), 'vt' with\n"
+            "                       v up, one group per parcel surface 'g parcel_<fid>' (the\n"
+            "                       k-th part of a multi-part parcel 'g parcel_<fid>_<k>',\n"
+            "                       k from 1), faces 'f v/vt'; only parcels; OUT.mtl beside it\n"
+            "                       with one material per texture image (--textures), else\n"
+            "                       one grey material\n"
+            "  --metrics OUT.json   per-parcel distortion (Sander L2/Linf stretch, angle and\n"
+            "                       area distortion, flipped and mirrored triangles) and totals\n"
+            "  --json               print the totals as JSON on stdout\n\n%s",
+            cli_input_help());
+}
+
+static int parse_long(const char *opt, const char *v, long lo, long hi, long *out)
+{
+    char *end;
+    long d;
+    if (!v) {
+        cli_error("flatten", "%s needs a value", opt);
+        return -1;
+    }
+    errno = 0;
+    d = strtol(v, &end, 10);
+    if (errno || end == v || *end || d < lo || d > hi) {
+        cli_error("flatten", "%s '%s': expected an integer in [%ld, %ld]", opt, v, lo, hi);
+        return -1;
+    }
+    *out = d;
+    return 0;
+}
+
+static void json_distortion(FILE *f, const trs_distortion *d)
+{
+    fputs("\"triangles\": ", f);
+    fprintf(f, "%zu", d->triangles);
+    fputs(", \"surface_area\": ", f);
+    cli_json_num(f, d->surface_area);
+    fputs(", \"l2_stretch\": ", f);
+    cli_json_num(f, d->l2_stretch);
+    fputs(", \"linf_stretch\": ", f);
+    cli_json_num(f, d->linf_stretch);
+    fputs(", \"angle_distortion\": ", f);
+    cli_json_num(f, d->angle_distortion);
+    fputs(", \"area_distortion\": ", f);
+    cli_json_num(f, d->area_distortion);
+    fprintf(f, ", \"flipped\": %zu, \"mirrored\": %zu", d->flipped, d->mirrored);
+}
+
+/* Material name from a vegetation type: letters, digits, '_', '-'. */
+static void mtl_name(char *buf, size_t n, const char *veg, size_t row)
+{
+    size_t i = 0;
+    const char *s = veg ? veg : "";
+    for (; *s && i + 1 < n; s++)
+        buf[i++] = ((*s >= 'a' && *s <= 'z') || (*s >= 'A' && *s <= 'Z') || (*s >= '0' && *s <= '9') ||
+                    *s == '-' || *s == '_')
+                       ? *s
+                       : '_';
+    buf[i] = 0;
+    if (!i)
+        snprintf(buf, n, "texture_%zu", row);
+}
+
+static const char *basename_of(const char *p)
+{
+    const char *s = strrchr(p, '/');
+    return s ? s + 1 : p;
+}
+
+static int write_obj(trs_ctx *ctx, trs_scene *scene, const char *outp, int have_tex, int method,
+                     const char *header)
+{
+    trs_tin_view tv;
+    trs_uv_view uvv;
+    trs_scene_info info;
+    char *mtlp = NULL;
+    FILE *f = NULL, *m = NULL;
+    int32_t *vmap = NULL, *vtmap = NULL;
+    uint8_t *row_used = NULL;
+    size_t n = strlen(outp), p, t, nvout = 0, nvt = 0;
+    int ok = 0;
+    if (trs_scene_get_tin(ctx, scene, &tv) || trs_scene_get_uv(ctx, scene, method, &uvv) ||
+        trs_scene_get_info(ctx, scene, &info)) {
+        cli_error("flatten", "%s", trs_ctx_errmsg(ctx));
+        return 1;
+    }
+    mtlp = malloc(n + 5);
+    vmap = malloc((tv.vertices + 1) * sizeof *vmap);
+    vtmap = malloc((tv.vertices + 1) * sizeof *vtmap);
+    row_used = calloc(info.textures + 1, 1);
+    if (!mtlp || !vmap || !vtmap || !row_used) {
+        cli_error("flatten", "out of memory");
+        goto done;
+    }
+    memcpy(mtlp, outp, n + 1);
+    if (n > 4 && !strcasecmp(mtlp + n - 4, ".obj"))
+        mtlp[n - 4] = 0;
+    strcat(mtlp, ".mtl");
+    f = fopen(outp, "w");
+    if (!f) {
+        cli_error("flatten", "cannot write %s: %s", outp, strerror(errno));
+        goto done;
+    }
+    fprintf(f, "# terrascene %s flatten: %s\n# v: working CRS %s, metres; vt: v up\n", trs_version(),
+            header, info.crs ? info.crs : "(unknown)");
+    fprintf(f, "mtllib %s\n", basename_of(mtlp));
+    for (t = 0; t < tv.vertices; t++)
+        vmap[t] = vtmap[t] = -1;
+    for (t = 0; t < tv.parcel_tri_start[tv.parcels]; t++) {
+        int k;
+        for (k = 0; k < 3; k++) {
+            int32_t v = tv.tris[3 * t + (size_t)k];
+            if (vmap[v] < 0) {
+                vmap[v] = (int32_t)++nvout;
+                fprintf(f, "v %.6f %.6f %.6f\n", tv.xyz[3 * (size_t)v] + tv.origin[0],
+                        tv.xyz[3 * (size_t)v + 1] + tv.origin[1], tv.xyz[3 * (size_t)v + 2] + tv.origin[2]);
+            }
+        }
+    }
+    for (p = 0; p < tv.parcels; p++) {
+        size_t t0 = tv.parcel_tri_start[p], t1 = tv.parcel_tri_start[p + 1], row = 0;
+        int32_t ncomp = 0, c;
+        int64_t fid = 0;
+        char mname[128] = "parcel";
+        trs_scene_parcel_fid(ctx, scene, p, &fid);
+        if (have_tex) {
+            const char *veg = NULL;
+            if (trs_scene_parcel_texture(ctx, scene, p, &row, NULL) == TRS_OK &&
+                trs_scene_texture_row(ctx, scene, row, NULL, &veg, NULL) == TRS_OK) {
+                mtl_name(mname, sizeof mname, veg, row);
+                row_used[row] = 1;
+            }
+        }
+        for (t = t0; t < t1; t++)
+            if (uvv.tri_component[t] + 1 > ncomp)
+                ncomp = uvv.tri_component[t] + 1;
+        for (c = 0; c < ncomp; c++) {
+            if (ncomp > 1)
+                fprintf(f, "g parcel_%lld_%d\n", (long long)fid, c + 1);
+            else
+                fprintf(f, "g parcel_%lld\n", (long long)fid);
+            fprintf(f, "usemtl %s\n", mname);
+            for (t = t0; t < t1; t++) {
+                int k;
+                if (uvv.tri_component[t] != c)
+                    continue;
+                for (k = 0; k < 3; k++) {
+                    int32_t v = tv.tris[3 * t + (size_t)k];
+                    if (vtmap[v] < 0) {
+                        vtmap[v] = (int32_t)++nvt;
+                        fprintf(f, "vt %.12g %.12g\n", uvv.uv[6 * t + 2 * (size_t)k],
+                                uvv.uv[6 * t + 2 * (size_t)k + 1]);
+                    }
+                }
+                fprintf(f, "f %d/%d %d/%d %d/%d\n", vmap[tv.tris[3 * t]], vtmap[tv.tris[3 * t]],
+                        vmap[tv.tris[3 * t + 1]], vtmap[tv.tris[3 * t + 1]], vmap[tv.tris[3 * t + 2]],
+                        vtmap[tv.tris[3 * t + 2]]);
+            }
+            for (t = t0; t < t1; t++) /* a vertex gets a new vt in each surface */
+                if (uvv.tri_component[t] == c) {
+                    vtmap[tv.tris[3 * t]] = vtmap[tv.tris[3 * t + 1]] = vtmap[tv.tris[3 * t + 2]] = -1;
+                }
+        }
+    }
+    if (ferror(f) | fclose(f)) {
+        f = NULL;
+        cli_error("flatten", "error writing %s", outp);
+        goto done;
+    }
+    f = NULL;
+    m = fopen(mtlp, "w");
+    if (!m) {
+        cli_error("flatten", "cannot write %s: %s", mtlp, strerror(errno));
+        goto done;
+    }
+    fprintf(m, "# terrascene flatten: one material per texture image\n");
+    if (have_tex) {
+        for (p = 0; p < info.textures; p++) {
+            const char *veg = NULL, *path = NULL;
+            char mname[128];
+            if (!row_used[p] || trs_scene_texture_row(ctx, scene, p, NULL, &veg, &path) != TRS_OK)
+                continue;
+            mtl_name(mname, sizeof mname, veg, p);
+            fprintf(m, "newmtl %s\nKa 1 1 1\nKd 1 1 1\nKs 0 0 0\nillum 1\nmap_Kd %s\n\n", mname, path);
+        }
+    } else {
+        fprintf(m, "newmtl parcel\nKa 1 1 1\nKd 0.7 0.7 0.7\nKs 0 0 0\nillum 1\n");
+    }
+    if (ferror(m) | fclose(m)) {
+        m = NULL;
+        cli_error("flatten", "error writing %s", mtlp);
+        goto done;
+    }
+    m = NULL;
+    ok = 1;
+done:
+    if (f)
+        fclose(f);
+    if (m)
+        fclose(m);
+    free(mtlp);
+    free(vmap);
+    free(vtmap);
+    free(row_used);
+    return ok ? 0 : 1;
+}
 
 int cmd_flatten(int argc, char **argv)
 {
-    (void)argc;
-    (void)argv;
-    fprintf(stderr, "terrascene flatten: not implemented yet\n");
-    return 2;
+    cli_inputs in;
+    trs_ctx *ctx = NULL;
+    trs_scene *scene = NULL;
+    trs_flatten_opts fo;
+    const char *outp = NULL, *metp = NULL;
+    char header[160];
+    int i = 1, json = 0, status = 1;
+    double t0, t1;
+
+    cli_inputs_init(&in);
+    trs_flatten_opts_init(&fo);
+    while (i < argc) {
+        int r;
+        const char *a = argv[i];
+        const char *v = i + 1 < argc ? argv[i + 1] : NULL;
+        if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
+            help(stdout);
+            return 0;
+        }
+        if (!strcmp(a, "-o") || !strcmp(a, "--output") || !strcmp(a, "--metrics")) {
+            if (!v) {
+                cli_error("flatten", "%s needs a path", a);
+                return 2;
+            }
+            if (!strcmp(a, "--metrics"))
+                metp = v;
+            else
+                outp = v;
+            i += 2;
+            continue;
+        }
+        if (!strcmp(a, "--method")) {
+            if (v && !strcmp(v, "flatten"))
+                fo.method = TRS_MAP_FLATTEN;
+            else if (v && !strcmp(v, "projection"))
+                fo.method = TRS_MAP_PROJECTION;
+            else {
+                cli_error("flatten", "--method '%s': expected flatten or projection", v ? v : "");
+                return 2;
+            }
+            i += 2;
+            continue;
+        }
+        if (!strcmp(a, "--scale")) {
+            if (v && !strcmp(v, "fit")) {
+                fo.scale = TRS_SCALE_FIT;
+            } else if (v && !strncmp(v, "metric", 6) && (v[6] == 0 || v[6] == ':')) {
+                fo.scale = TRS_SCALE_METRIC;
+                if (v[6] == ':') {
+                    char *end;
+                    double d;
+                    errno = 0;
+                    d = strtod(v + 7, &end);
+                    if (errno || end == v + 7 || *end || !isfinite(d) || !(d > 0)) {
+                        cli_error("flatten", "--scale '%s': METRES must be a positive number", v);
+                        return 2;
+                    }
+                    fo.metres_per_repeat = d;
+                }
+            } else {
+                cli_error("flatten", "--scale '%s': expected fit or metric[:METRES]", v ? v : "");
+                return 2;
+            }
+            i += 2;
+            continue;
+        }
+        if (!strcmp(a, "--refine") || !strcmp(a, "--landmarks")) {
+            long n;
+            if (parse_long(a, v, 0, !strcmp(a, "--refine") ? 10000 : 100000000, &n))
+                return 2;
+            if (!strcmp(a, "--refine"))
+                fo.refine = (int)n;
+            else
+                fo.landmarks = (size_t)n;
+            i += 2;
+            continue;
+        }
+        if (!strcmp(a, "--json")) {
+            json = 1;
+            i++;
+            continue;
+        }
+        r = cli_parse_input_option(&in, argc, argv, &i);
+        if (r < 0)
+            return 2;
+        if (r == 0) {
+            cli_error("flatten", "unknown option '%s' (terrascene flatten --help)", a);
+            return 2;
+        }
+    }
+    if (outp) {
+        size_t n = strlen(outp);
+        if (!(n > 4 && !strcasecmp(outp + n - 4, ".obj"))) {
+            cli_error("flatten", "output '%s' must end in .obj", outp);
+            return 2;
+        }
+    }
+    if (trs_ctx_create(&ctx) != TRS_OK) {
+        cli_error("flatten", "out of memory");
+        return 1;
+    }
+    if (in.threads)
+        trs_ctx_set_threads(ctx, in.threads);
+    if (cli_load_scene(ctx, &in, CLI_NEED_ELEVATION, &scene)) {
+        trs_ctx_destroy(ctx);
+        return 1;
+    }
+    if (in.textures) {
+        trs_select_opts so;
+        trs_select_opts_init(&so);
+        so.unused_type = in.unused_type;
+        so.check_images = 0;
+        if (trs_scene_select_textures(ctx, scene, &so) != TRS_OK) {
+            cli_error("flatten", "%s", trs_ctx_errmsg(ctx));
+            goto done;
+        }
+    }
+    if (trs_scene_build_tin(ctx, scene, NULL, in.quiet ? NULL : cli_progress, NULL) != TRS_OK) {
+        cli_error("flatten", "%s", trs_ctx_errmsg(ctx));
+        goto done;
+    }
+    t0 = trs_now_seconds();
+    if (trs_scene_flatten(ctx, scene, &fo, in.quiet ? NULL : cli_progress, NULL) != TRS_OK) {
+        cli_error("flatten", "%s", trs_ctx_errmsg(ctx));
+        goto done;
+    }
+    t1 = trs_now_seconds();
+    if (fo.scale == TRS_SCALE_FIT)
+        snprintf(header, sizeof header, "method %s, scale fit, refine %d",
+                 fo.method == TRS_MAP_FLATTEN ? "flatten" : "projection",
+                 fo.method == TRS_MAP_FLATTEN ? fo.refine : 0);
+    else
+        snprintf(header, sizeof header, "method %s, scale metric:%.6g, refine %d",
+                 fo.method == TRS_MAP_FLATTEN ? "flatten" : "projection", fo.metres_per_repeat,
+                 fo.method == TRS_MAP_FLATTEN ? fo.refine : 0);
+    if (outp && write_obj(ctx, scene, outp, in.textures != NULL, fo.method, header))
+        goto done;
+    {
+        trs_scene_info info;
+        trs_distortion tot;
+        FILE *mf = NULL;
+        size_t p;
+        if (trs_scene_get_info(ctx, scene, &info) != TRS_OK ||
+            trs_scene_get_distortion(ctx, scene, fo.method, (size_t)-1, &tot) != TRS_OK) {
+            cli_error("flatten", "%s", trs_ctx_errmsg(ctx));
+            goto done;
+        }
+        if (metp) {
+            trs_uv_view uvv;
+            trs_tin_view tv;
+            mf = fopen(metp, "w");
+            if (!mf) {
+                cli_error("flatten", "cannot write %s: %s", metp, strerror(errno));
+                goto done;
+            }
+            trs_scene_get_uv(ctx, scene, fo.method, &uvv);
+            trs_scene_get_tin(ctx, scene, &tv);
+            fprintf(mf, "{\"method\": \"%s\", \"scale\": \"%s\", \"metres_per_repeat\": ",
+                    fo.method == TRS_MAP_FLATTEN ? "flatten" : "projection",
+                    fo.scale == TRS_SCALE_FIT ? "fit" : "metric");
+            cli_json_num(mf, fo.scale == TRS_SCALE_FIT ? NAN : fo.metres_per_repeat);
+            fprintf(mf, ", \"refine\": %d, \"seconds\": ", fo.method == TRS_MAP_FLATTEN ? fo.refine : 0);
+            cli_json_num(mf, t1 - t0);
+            fputs(",\n \"parcels\": [", mf);
+            for (p = 0; p < tv.parcels; p++) {
+                trs_distortion d;
+                int64_t fid = 0;
+                size_t t;
+                int32_t ncomp = 0;
+                if (trs_scene_get_distortion(ctx, scene, fo.method, p, &d) != TRS_OK) {
+                    cli_error("flatten", "%s", trs_ctx_errmsg(ctx));
+                    fclose(mf);
+                    goto done;
+                }
+                trs_scene_parcel_fid(ctx, scene, p, &fid);
+                for (t = tv.parcel_tri_start[p]; t < tv.parcel_tri_start[p + 1]; t++)
+                    if (uvv.tri_component[t] + 1 > ncomp)
+                        ncomp = uvv.tri_component[t] + 1;
+                fprintf(mf, "%s\n  {\"fid\": %lld, \"surfaces\": %d, ", p ? "," : "", (long long)fid, ncomp);
+                json_distortion(mf, &d);
+                fputs("}", mf);
+            }
+            fputs("],\n \"total\": {", mf);
+            json_distortion(mf, &tot);
+            fputs("}}\n", mf);
+            if (ferror(mf) | fclose(mf)) {
+                cli_error("flatten", "error writing %s", metp);
+                goto done;
+            }
+        }
+        if (!in.quiet)
+            fprintf(stderr,
+                    "terrascene: flatten (%s): %zu parcels in %.3f s: L2 stretch %.4f, Linf %.3f, "
+                    "%zu flipped, %zu mirrored triangles\n",
+                    fo.method == TRS_MAP_FLATTEN ? "flatten" : "projection", info.parcels, t1 - t0,
+                    tot.l2_stretch, tot.linf_stretch, tot.flipped, tot.mirrored);
+        if (json) {
+            printf("{\"method\": \"%s\", \"seconds\": ", fo.method == TRS_MAP_FLATTEN ? "flatten" : "projection");
+            cli_json_num(stdout, t1 - t0);
+            printf(", \"total\": {");
+            json_distortion(stdout, &tot);
+            printf("}}\n");
+        }
+    }
+    status = 0;
+done:
+    trs_scene_destroy(scene);
+    trs_ctx_destroy(ctx);
+    return status;
 }

@@ -506,6 +506,117 @@ static void setup_tri(const double *xyz, const int32_t *tv, arap_tri *a)
     }
 }
 
+/** Passes of flip repair over the flipped triangles. */
+#define FLIP_FIX_PASSES 6
+
+static double uv_area2(const double *uv, const int32_t *tv)
+{
+    const double *a = uv + 2 * (size_t)tv[0], *b = uv + 2 * (size_t)tv[1], *c = uv + 2 * (size_t)tv[2];
+    return (b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1]);
+}
+
+/* Repair flipped (or zero-area) UV triangles, typically slivers whose 3D
+ * angle is near 180 degrees: move one corner to where the triangle is
+ * similar to its surface shape given the other two corners, if that
+ * lowers the count of non-positive triangles around that vertex.
+ * Returns the flipped count left. */
+static size_t fix_flips(size_t nv, const double *xyz, size_t nt, const int32_t *tri, double *uv,
+                        const int32_t *vtp, const int32_t *vtl)
+{
+    size_t t, left = 0;
+    int pass;
+    for (pass = 0; pass < FLIP_FIX_PASSES; pass++) {
+        int changed = 0;
+        left = 0;
+        for (t = 0; t < nt; t++) {
+            const int32_t *tv = tri + 3 * t;
+            double loc[6], e1[3], e2[3], l1, cr[3], ang[3];
+            int k, order[3], q;
+            if (uv_area2(uv, tv) > 0)
+                continue;
+            {
+                const double *p0 = xyz + 3 * (size_t)tv[0], *p1 = xyz + 3 * (size_t)tv[1],
+                             *p2 = xyz + 3 * (size_t)tv[2];
+                for (k = 0; k < 3; k++) {
+                    e1[k] = p1[k] - p0[k];
+                    e2[k] = p2[k] - p0[k];
+                }
+                cr[0] = e1[1] * e2[2] - e1[2] * e2[1];
+                cr[1] = e1[2] * e2[0] - e1[0] * e2[2];
+                cr[2] = e1[0] * e2[1] - e1[1] * e2[0];
+                l1 = sqrt(e1[0] * e1[0] + e1[1] * e1[1] + e1[2] * e1[2]);
+                if (!(l1 > 0)) {
+                    left++;
+                    continue;
+                }
+                loc[0] = loc[1] = 0;
+                loc[2] = l1;
+                loc[3] = 0;
+                loc[4] = (e1[0] * e2[0] + e1[1] * e2[1] + e1[2] * e2[2]) / l1;
+                loc[5] = sqrt(cr[0] * cr[0] + cr[1] * cr[1] + cr[2] * cr[2]) / l1;
+            }
+            for (k = 0; k < 3; k++) {
+                const double *a = loc + 2 * k, *b = loc + 2 * ((k + 1) % 3), *c = loc + 2 * ((k + 2) % 3);
+                double ux = b[0] - a[0], uy = b[1] - a[1], wx = c[0] - a[0], wy = c[1] - a[1];
+                ang[k] = atan2(ux * wy - uy * wx, ux * wx + uy * wy);
+                order[k] = k;
+            }
+            for (k = 0; k < 2; k++) /* largest angle first */
+                for (q = 0; q < 2 - k; q++)
+                    if (ang[order[q]] < ang[order[q + 1]]) {
+                        int tmp = order[q];
+                        order[q] = order[q + 1];
+                        order[q + 1] = tmp;
+                    }
+            for (q = 0; q < 3; q++) {
+                int kk = order[q];
+                size_t v = (size_t)tv[kk], a = (size_t)tv[(kk + 1) % 3], b = (size_t)tv[(kk + 2) % 3];
+                const double *La = loc + 2 * ((kk + 1) % 3), *Lb = loc + 2 * ((kk + 2) % 3), *Lv = loc + 2 * kk;
+                double dx = uv[2 * b] - uv[2 * a], dy = uv[2 * b + 1] - uv[2 * a + 1];
+                double lx = Lb[0] - La[0], ly = Lb[1] - La[1], den = lx * lx + ly * ly;
+                double mr, mi, zx, zy, old[2];
+                int32_t p;
+                int before = 0, after = 0;
+                if (!(den > 0))
+                    continue;
+                /* similarity z -> Ua + (z - La) * (Ub - Ua) / (Lb - La) */
+                mr = (dx * lx + dy * ly) / den;
+                mi = (dy * lx - dx * ly) / den;
+                zx = Lv[0] - La[0];
+                zy = Lv[1] - La[1];
+                for (p = vtp[v]; p < vtp[v + 1]; p++)
+                    before += uv_area2(uv, tri + 3 * (size_t)vtl[p]) <= 0;
+                old[0] = uv[2 * v];
+                old[1] = uv[2 * v + 1];
+                uv[2 * v] = uv[2 * a] + mr * zx - mi * zy;
+                uv[2 * v + 1] = uv[2 * a + 1] + mi * zx + mr * zy;
+                for (p = vtp[v]; p < vtp[v + 1]; p++)
+                    after += uv_area2(uv, tri + 3 * (size_t)vtl[p]) <= 0;
+                if (after < before) {
+                    changed = 1;
+                    break;
+                }
+                uv[2 * v] = old[0];
+                uv[2 * v + 1] = old[1];
+            }
+            if (uv_area2(uv, tv) <= 0)
+                left++;
+        }
+        if (!changed)
+            break;
+    }
+    TRS_UNUSED(nv);
+    return left;
+}
+
+static size_t count_nonpositive(size_t nt, const int32_t *tri, const double *uv)
+{
+    size_t t, n = 0;
+    for (t = 0; t < nt; t++)
+        n += uv_area2(uv, tri + 3 * t) <= 0;
+    return n;
+}
+
 /* Symmetric adjacency with summed weights (CSR, sorted, no diagonal). */
 static int build_laplacian(trs_ctx *ctx, size_t nv, size_t nt, const int32_t *tri,
                            const arap_tri *at, int32_t **ptr_out, int32_t **adj_out,
@@ -723,6 +834,27 @@ int arap_refine(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int
             break;
     }
     inf.flipped_end = flipped;
+    if (flipped > 0 || count_nonpositive(nt, tri, uv) > 0) {
+        int32_t *vtp = trs_calloc(nv + 1, sizeof *vtp), *vtl = trs_mallocarray(3 * nt, sizeof *vtl);
+        if (!vtp || !vtl) {
+            trs_mfree(vtp);
+            trs_mfree(vtl);
+            rc = trs_err(ctx, TRS_ERR_NOMEM, "arap: out of memory (flip repair)");
+            goto done;
+        }
+        for (t = 0; t < 3 * nt; t++)
+            vtp[tri[t] + 1]++;
+        for (v = 0; v < nv; v++)
+            vtp[v + 1] += vtp[v];
+        for (t = 0; t < 3 * nt; t++)
+            vtl[vtp[tri[t]]++] = (int32_t)(t / 3);
+        for (v = nv; v > 0; v--)
+            vtp[v] = vtp[v - 1];
+        vtp[0] = 0;
+        inf.flipped_end = fix_flips(nv, xyz, nt, tri, uv, vtp, vtl);
+        trs_mfree(vtp);
+        trs_mfree(vtl);
+    }
     inf.iterate_s = trs_now_seconds() - t0;
 done:
     if (info)

@@ -19,6 +19,10 @@
 #include <string.h>
 
 
+/** Surfaces with at least this many triangles report their own progress
+ *  (stages inside one surface); smaller ones report per parcel. */
+#define FLAT_PROGRESS_MIN_TRIS 20000
+
 void flat_result_destroy(flat_result *r)
 {
     if (!r)
@@ -395,7 +399,9 @@ int flat_tin(trs_ctx *ctx, const tin_mesh *tin, const int64_t *fid,
                 double hi = total ? (double)t1 / (double)total : 1.0;
                 sub = trs_progress_sub(prog, lo, hi);
             }
-            rc = flat_surface(ctx, nv, lxyz, nt, ltri, opts, az, luv, prog ? &sub : NULL, &st);
+            /* small surfaces report per parcel only (bounded rate) */
+            rc = flat_surface(ctx, nv, lxyz, nt, ltri, opts, az, luv,
+                              prog && nt >= FLAT_PROGRESS_MIN_TRIS ? &sub : NULL, &st);
             if (rc) {
                 if (fid)
                     trs_err_append(ctx, " (parcel fid %lld)", (long long)fid[p]);
