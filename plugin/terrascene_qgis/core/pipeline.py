@@ -1,0 +1,259 @@
+"""The one code path from arrays to images (no QGIS layer access here).
+
+:class:`SceneInputs` holds what the adapters copied out of the layers;
+:func:`build_scene` runs the core's stages; :func:`render` renders one view.
+The Processing algorithms, the dialog's QgsTask and the result dock all go
+through these functions, so they may run on a worker thread.
+"""
+import math
+import os
+
+import numpy as np
+
+from ..bindings import terrascene as _ts
+
+METHODS = ("flatten", "projection")
+SCALES = ("fit", "metric")
+
+
+class SceneInputs:
+    """Plain data for one scene: parcels, elevation sources, texture table."""
+
+    def __init__(self, parcels, elevation, textures, working_crs=None, unused_type="unused",
+                 z_scale=1.0):
+        self.parcels = parcels            # adapters.ParcelData
+        self.elevation = list(elevation)  # [adapters.Elevation]
+        self.textures = textures          # adapters.TextureTable
+        self.working_crs = working_crs
+        self.unused_type = unused_type
+        self.z_scale = z_scale
+
+
+class RenderParams:
+    """Everything a render needs besides the scene (mirrors the dialog)."""
+
+    def __init__(self, **kw):
+        self.width = int(kw.get("width", 1280))
+        self.height = int(kw.get("height", 800))
+        self.method = kw.get("method", "flatten")
+        self.spp = int(kw.get("spp", 4))
+        self.sun_azimuth = float(kw.get("sun_azimuth", 315.0))
+        self.sun_altitude = float(kw.get("sun_altitude", 45.0))
+        self.exaggeration = float(kw.get("exaggeration", 1.0))
+        self.shadows = bool(kw.get("shadows", False))
+        self.outlines = bool(kw.get("outlines", False))
+        self.scale = kw.get("scale", "fit")
+        self.metres_per_repeat = float(kw.get("metres_per_repeat", 25.0))
+        # camera: None -> default framing; else dict of azimuth/tilt/distance/target/vfov
+        # or pos/look/up/vfov
+        self.camera = kw.get("camera")
+        self.preview = bool(kw.get("preview", False))
+        self.transparent = bool(kw.get("transparent", False))
+
+    def copy(self, **kw):
+        d = dict(self.__dict__)
+        d.update(kw)
+        return RenderParams(**d)
+
+
+class Stage:
+    """Map a stage's [0, 1] progress into [lo, hi] of an overall callback."""
+
+    def __init__(self, progress, lo, hi):
+        self.progress, self.lo, self.hi = progress, lo, hi
+
+    def __call__(self, fraction, stage=""):
+        if self.progress is None:
+            return True
+        return self.progress(self.lo + (self.hi - self.lo) * max(0.0, min(1.0, fraction)), stage)
+
+
+def _tick(progress, value, stage):
+    if progress is not None and progress(value, stage) is False:
+        raise _ts().CancelledError("cancelled", 7, stage)
+
+
+def new_scene(inputs):
+    """Scene with the inputs added (parcels, elevation, textures)."""
+    ts = _ts()
+    s = ts.Scene(working_crs=inputs.working_crs, z_scale=inputs.z_scale)
+    try:
+        p = inputs.parcels
+        s.add_parcels(p.wkb, p.fid, p.veg_names, p.areas, crs=p.crs)
+        for e in inputs.elevation:
+            e.add_to(s)
+        inputs.textures.add_to(s)
+    except BaseException:
+        s.close()
+        raise
+    return s
+
+
+def select(inputs, check_images=True):
+    """Texture selection only: list of dicts per parcel (fid, vegetation,
+    texture path, ...), without elevation."""
+    ts = _ts()
+    s = ts.Scene(working_crs=inputs.working_crs)
+    with s:
+        p = inputs.parcels
+        s.add_parcels(p.wkb, p.fid, p.veg_names, p.areas, crs=p.crs)
+        inputs.textures.add_to(s)
+        s.select_textures(unused_type=inputs.unused_type, check_images=check_images)
+        return s.selection()
+
+
+def build_scene(inputs, methods=("flatten",), params=None, progress=None):
+    """Build every stage a render of ``methods`` needs.
+
+    Returns
+    -------
+    terrascene.Scene
+        With selection, TIN, texture coordinates for each method, prepared
+        for rendering (so several threads may render it).
+    """
+    params = params or RenderParams()
+    _tick(progress, 0.0, "input")
+    s = new_scene(inputs)
+    try:
+        s.select_textures(unused_type=inputs.unused_type)
+        _tick(progress, 0.05, "selection")
+        s.build_tin(progress=Stage(progress, 0.05, 0.35))
+        methods = list(dict.fromkeys(methods))
+        span = 0.5 / max(1, len(methods))
+        for k, m in enumerate(methods):
+            s.flatten(progress=Stage(progress, 0.35 + k * span, 0.35 + (k + 1) * span),
+                      method=m, scale=params.scale,
+                      metres_per_repeat=params.metres_per_repeat)
+        for m in methods:
+            s.prepare_render(m)
+        _tick(progress, 0.9, "prepared")
+    except BaseException:
+        s.close()
+        raise
+    return s
+
+
+def camera_for(scene, params):
+    """The Camera of ``params.camera`` (None: frame the whole scene)."""
+    ts = _ts()
+    aspect = params.width / float(params.height)
+    cam = params.camera
+    if not cam:
+        return scene.camera_default(aspect)
+    if "pos" in cam and cam.get("pos") is not None:
+        kw = {"pos": cam["pos"], "look": cam["look"]}
+        if cam.get("up") is not None:
+            kw["up"] = cam["up"]
+        if cam.get("vfov"):
+            kw["vfov"] = cam["vfov"]
+        return ts.Camera(**kw)
+    base = scene.camera_default(aspect)
+    dist = cam.get("distance")
+    if not dist:
+        d = [base.pos[i] - base.look[i] for i in range(3)]
+        dist = math.sqrt(sum(v * v for v in d))
+    return scene.camera_orbit(cam.get("azimuth", 200.0), cam.get("tilt", 55.0), dist,
+                              target=cam.get("target"), vfov=cam.get("vfov") or base.vfov)
+
+
+def render_options(params):
+    ts = _ts()
+    return ts.RenderOptions(width=params.width, height=params.height, spp=params.spp,
+                            method=params.method, sun_azimuth=params.sun_azimuth,
+                            sun_altitude=params.sun_altitude,
+                            exaggeration=params.exaggeration, shadows=int(params.shadows),
+                            outlines=int(params.outlines), preview=int(params.preview),
+                            composite_sky=0 if params.transparent else 1)
+
+
+def render(scene, params, camera=None, progress=None, rgba=None, fid=None):
+    """Render one view; returns the bindings' RenderResult (rgba, depth, fid, tri)."""
+    cam = camera if camera is not None else camera_for(scene, params)
+    opts = render_options(params)
+    return scene.render(cam, opts, rgba=rgba, fid=fid, buffers=("rgba", "fid"),
+                        progress=progress)
+
+
+def composite_sky(rgba, sky_top=(120, 160, 215), sky_horizon=(215, 225, 235)):
+    """RGB (H, W, 3) uint8: straight-alpha ``rgba`` over a vertical sky gradient."""
+    h = rgba.shape[0]
+    t = np.linspace(0.0, 1.0, h, dtype=np.float32)[:, None, None]
+    sky = (np.asarray(sky_top, np.float32) * (1 - t) + np.asarray(sky_horizon, np.float32) * t)
+    a = rgba[..., 3:4].astype(np.float32) / 255.0
+    rgb = rgba[..., :3].astype(np.float32) * a + sky * (1.0 - a)
+    out = np.clip(np.rint(rgb), 0, 255).astype(np.uint8)
+    hit = rgba[..., 3] == 255
+    out[hit] = rgba[hit, :3]
+    return out
+
+
+def sky_of(result):
+    o = result.options
+    return tuple(o.sky_top), tuple(o.sky_horizon)
+
+
+def to_qimage(arr):
+    """QImage (deep copy) from (H, W, 3) or (H, W, 4) uint8."""
+    from qgis.PyQt.QtGui import QImage
+    a = np.ascontiguousarray(arr)
+    h, w, c = a.shape
+    fmt = QImage.Format_RGB888 if c == 3 else QImage.Format_RGBA8888
+    img = QImage(a.data, w, h, a.strides[0], fmt)
+    return img.copy()
+
+
+IMAGE_FORMATS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".tif": "TIFF", ".tiff": "TIFF"}
+
+
+def save_image(arr, path):
+    """Write (H, W, 3|4) uint8 to PNG/JPEG/TIFF by extension; raises OSError."""
+    ext = os.path.splitext(path)[1].lower()
+    fmt = IMAGE_FORMATS.get(ext)
+    if fmt is None:
+        raise OSError("cannot write '%s': use .png, .jpg or .tif" % path)
+    if fmt == "JPEG" and arr.shape[2] == 4:
+        arr = arr[..., :3]
+    d = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(d):
+        raise OSError("cannot write '%s': folder %s does not exist" % (path, d))
+    img = to_qimage(arr)
+    if not img.save(path, fmt, 92 if fmt == "JPEG" else -1):
+        raise OSError("cannot write image '%s'" % path)
+    return path
+
+
+def write_ortho_geotiff(scene, params, path, progress=None):
+    """Orthographic top-down render of the scene written as an RGBA GeoTIFF
+    (square pixels, width = params.width) with the working CRS."""
+    from osgeo import gdal, osr
+    info = scene.info()
+    xmin, ymin, xmax, ymax = info.extent
+    w = max(1, int(params.width))
+    px = (xmax - xmin) / w
+    h = max(1, int(round((ymax - ymin) / px)))
+    cam = scene.camera_ortho(None)
+    ext = tuple(cam.ortho_extent)
+    p = params.copy(width=w, height=h, camera=None)
+    res = scene.render(cam, render_options(p), buffers=("rgba",), progress=progress)
+    drv = gdal.GetDriverByName("GTiff")
+    ds = drv.Create(path, w, h, 4, gdal.GDT_Byte, ["COMPRESS=DEFLATE", "PHOTOMETRIC=RGB",
+                                                   "ALPHA=UNASSOCIATED"])
+    if ds is None:
+        raise OSError("cannot create GeoTIFF '%s': %s" % (path, gdal.GetLastErrorMsg()))
+    ds.SetGeoTransform((ext[0], (ext[2] - ext[0]) / w, 0.0, ext[3], 0.0,
+                        -(ext[3] - ext[1]) / h))
+    srs = osr.SpatialReference()
+    if info.crs and srs.SetFromUserInput(info.crs) == 0:
+        ds.SetProjection(srs.ExportToWkt())
+    for b in range(4):
+        ds.GetRasterBand(b + 1).WriteArray(res.rgba[..., b])
+    ds.GetRasterBand(4).SetColorInterpretation(gdal.GCI_AlphaBand)
+    ds.FlushCache()
+    ds = None
+    return path
+
+
+def texture_values(selection):
+    """{fid: absolute texture path} from a selection list."""
+    return {int(r["fid"]): os.path.abspath(r["texture"]) if r["texture"] else r["texture"]
+            for r in selection}

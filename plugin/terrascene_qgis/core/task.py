@@ -1,0 +1,88 @@
+"""QgsTask that builds and renders a scene off the main thread.
+
+The layer data is copied into :class:`SceneInputs` on the main thread
+before the task starts; ``run()`` touches no layer or project.  Progress
+goes to the task manager, cancel (``QgsTask.cancel``) reaches the core
+through the progress callback's return value.  ``finished()`` runs on the
+main thread and hands the outcome to ``on_done(task)``.
+"""
+import traceback
+
+from qgis.core import Qgis, QgsMessageLog, QgsTask
+
+from ..bindings import terrascene as _ts
+from . import pipeline
+
+LOG_TAG = "terrascene"
+
+
+class RenderTask(QgsTask):
+    """Build the scene and render it (both mappings when side-by-side).
+
+    Attributes after ``finished``: ``scene`` (kept for orbiting; owned by
+    whoever takes it), ``results`` ({method: RenderResult}), ``selection``,
+    ``error`` (message for the user, or None), ``cancelled``.
+    """
+
+    def __init__(self, inputs, params, methods=("flatten",), on_done=None,
+                 description="terrascene: 3D textured view"):
+        super().__init__(description, QgsTask.CanCancel)
+        self.inputs, self.params = inputs, params
+        self.methods = list(dict.fromkeys([params.method] + list(methods)))
+        self.on_done = on_done
+        self.scene = None
+        self.results = {}
+        self.selection = None
+        self.error = None
+        self.cancelled = False
+        self.warnings = []
+
+    def _progress(self, fraction, _stage=""):
+        self.setProgress(100.0 * max(0.0, min(1.0, fraction)))
+        return not self.isCanceled()
+
+    def run(self):
+        ts = _ts()
+        try:
+            self.scene = pipeline.build_scene(self.inputs, self.methods, self.params,
+                                              progress=pipeline.Stage(self._progress, 0, 0.8))
+            self.selection = self.scene.selection()
+            span = 0.2 / len(self.methods)
+            for k, m in enumerate(self.methods):
+                p = self.params.copy(method=m)
+                self.results[m] = pipeline.render(
+                    self.scene, p, progress=pipeline.Stage(self._progress, 0.8 + k * span,
+                                                           0.8 + (k + 1) * span))
+            self.warnings = ts.take_warnings()
+            return not self.isCanceled()
+        except ts.CancelledError:
+            self.cancelled = True
+        except ts.TerrasceneError as exc:
+            self.error = str(exc)
+        except Exception as exc:  # a bug: keep the traceback in the log, not in a dialog
+            self.error = "terrascene: unexpected error: %s" % exc
+            QgsMessageLog.logMessage(traceback.format_exc(), LOG_TAG, Qgis.Critical)
+        if self.scene is not None:
+            self.scene.close()
+            self.scene = None
+        return False
+
+    def finished(self, ok):
+        if not ok and not self.error:
+            self.cancelled = True
+        if self.error:
+            QgsMessageLog.logMessage(self.error, LOG_TAG, Qgis.Critical)
+        for w in self.warnings:
+            QgsMessageLog.logMessage(w, LOG_TAG, Qgis.Warning)
+        if self.on_done is not None:
+            try:
+                self.on_done(self, ok)
+            except Exception:
+                QgsMessageLog.logMessage(traceback.format_exc(), LOG_TAG, Qgis.Critical)
+        if not ok and self.scene is not None:
+            self.scene.close()
+            self.scene = None
+
+    def cancel(self):
+        self.cancelled = True
+        super().cancel()

@@ -1,0 +1,135 @@
+"""Texture_image write-back (main thread only).
+
+Two ways, as the issue asks:
+
+* :func:`write_edit_buffer` (the dialog): through the layer's edit buffer as
+  ONE undoable edit command; the user saves the edits as with any QGIS edit;
+  a layer already in edit mode keeps its other pending edits.
+* :func:`write_provider` (Processing ``selecttextures``): through the data
+  provider, all features or none (one changeAttributeValues call after the
+  field is added; on failure the field/values are put back).
+
+Both raise :class:`WriteBackError` with a message for the user (read-only
+layers included) and leave the layer unchanged on failure.
+"""
+from qgis.core import QgsField, QgsVectorDataProvider, QgsVectorLayer
+from qgis.PyQt.QtCore import QVariant
+
+from .adapters import texture_field_name
+
+
+class WriteBackError(RuntimeError):
+    """The texture field could not be written; the layer is unchanged."""
+
+
+def _check_layer(layer):
+    if not isinstance(layer, QgsVectorLayer) or not layer.isValid():
+        raise WriteBackError("terrascene: no valid parcel layer to write to")
+
+
+def _caps(layer):
+    return layer.dataProvider().capabilities()
+
+
+def read_only_reason(layer, need_add_field):
+    """None when ``layer`` accepts the write, else why not (for the user)."""
+    caps = _caps(layer)
+    if layer.readOnly():
+        return "layer '%s' is read-only" % layer.name()
+    if not caps & QgsVectorDataProvider.ChangeAttributeValues:
+        return ("layer '%s' cannot change attribute values (its format or provider is "
+                "read-only)" % layer.name())
+    if need_add_field and not caps & QgsVectorDataProvider.AddAttributes:
+        return "layer '%s' cannot add the field (its format does not allow it)" % layer.name()
+    return None
+
+
+def _new_field(name):
+    return QgsField(name, QVariant.String, "String", 254)
+
+
+def write_edit_buffer(layer, values, field_name=None):
+    """Write {fid: path} into the edit buffer as one undoable command.
+
+    Returns
+    -------
+    str
+        The field name written (Texture_image, or Texture_im for Shapefiles).
+    """
+    _check_layer(layer)
+    name = field_name or texture_field_name(layer)
+    idx = layer.fields().indexOf(name)
+    why = read_only_reason(layer, idx < 0)
+    if why:
+        raise WriteBackError("terrascene: %s; %s was not written" % (why, name))
+    started = False
+    if not layer.isEditable():
+        if not layer.startEditing():
+            raise WriteBackError("terrascene: layer '%s' cannot be edited; %s was not written"
+                                 % (layer.name(), name))
+        started = True
+    layer.beginEditCommand("terrascene: set %s" % name)
+    ok = True
+    try:
+        if idx < 0:
+            ok = layer.addAttribute(_new_field(name))
+            idx = layer.fields().indexOf(name)
+            ok = ok and idx >= 0
+        if ok:
+            for fid, path in values.items():
+                if not layer.changeAttributeValue(int(fid), idx, path):
+                    ok = False
+                    break
+    except Exception:
+        ok = False
+    if not ok:
+        layer.destroyEditCommand()
+        if started:
+            layer.rollBack()
+        raise WriteBackError("terrascene: could not write %s to layer '%s'; nothing was changed"
+                             % (name, layer.name()))
+    layer.endEditCommand()
+    return name
+
+
+def write_provider(layer, values, field_name=None):
+    """Write {fid: path} through the data provider, all features or none."""
+    _check_layer(layer)
+    name = field_name or texture_field_name(layer)
+    prov = layer.dataProvider()
+    idx = layer.fields().indexOf(name)
+    if idx >= 0 and layer.fields().fieldOrigin(idx) not in (layer.fields().OriginProvider,):
+        raise WriteBackError("terrascene: field %s of layer '%s' is not a field of the data "
+                             "source (it is virtual or joined)" % (name, layer.name()))
+    why = read_only_reason(layer, idx < 0)
+    if why:
+        raise WriteBackError("terrascene: %s; %s was not written" % (why, name))
+    added = False
+    if idx < 0:
+        if not prov.addAttributes([_new_field(name)]):
+            raise WriteBackError("terrascene: could not add field %s to layer '%s': %s"
+                                 % (name, layer.name(), "; ".join(prov.errors()) or "refused"))
+        layer.updateFields()
+        added = True
+    pidx = prov.fields().indexOf(name)
+    if pidx < 0:
+        raise WriteBackError("terrascene: field %s did not appear in layer '%s'"
+                             % (name, layer.name()))
+    old = {}
+    if not added:
+        for f in layer.getFeatures():
+            if f.id() in values:
+                old[f.id()] = {pidx: f.attribute(name)}
+    ok = prov.changeAttributeValues({int(fid): {pidx: v} for fid, v in values.items()})
+    if not ok:
+        msg = "; ".join(prov.errors()) or "the provider refused the change"
+        if added:
+            prov.deleteAttributes([pidx])
+        elif old:
+            prov.changeAttributeValues(old)
+        layer.updateFields()
+        raise WriteBackError("terrascene: could not write %s to layer '%s' (%s); the layer is "
+                             "unchanged" % (name, layer.name(), msg))
+    layer.updateFields()
+    layer.triggerRepaint()
+    return name

@@ -1,0 +1,201 @@
+"""The plugin object: actions, menu, layer context menu, provider, dock.
+
+initGui() and unload() mirror each other action for action.
+"""
+import os
+
+from qgis.core import Qgis, QgsApplication, QgsMapLayerType, QgsProject, QgsWkbTypes
+from qgis.PyQt.QtCore import QCoreApplication, Qt
+from qgis.PyQt.QtGui import QIcon
+from qgis.PyQt.QtWidgets import QAction
+
+from .processing.provider import TerrasceneProvider
+
+ICON = os.path.join(os.path.dirname(os.path.abspath(__file__)), "icon.png")
+MENU = "&terrascene"
+
+
+def tr(text):
+    return QCoreApplication.translate("terrascene", text)
+
+
+def _is_polygon(layer):
+    return (layer is not None and layer.type() == QgsMapLayerType.VectorLayer
+            and layer.geometryType() == QgsWkbTypes.PolygonGeometry)
+
+
+class TerrascenePlugin:
+    """terrascene plugin (``iface`` is None under qgis_process)."""
+
+    def __init__(self, iface):
+        self.iface = iface
+        self.provider = None
+        self.action = None
+        self.layer_action = None
+        self.toolbar = None
+        self.dialog = None
+        self.dock = None
+        self.tasks = []
+        self._layers_hooked = False
+
+    # -- Processing -------------------------------------------------------------
+    def initProcessing(self):  # noqa: N802 - QGIS API
+        if self.provider is None:
+            self.provider = TerrasceneProvider()
+            QgsApplication.processingRegistry().addProvider(self.provider)
+
+    # -- GUI --------------------------------------------------------------------
+    def initGui(self):  # noqa: N802
+        self.initProcessing()
+        mw = self.iface.mainWindow()
+        icon = QIcon(ICON)
+        self.action = QAction(icon, tr("3D textured view..."), mw)
+        self.action.setObjectName("terrasceneOpenDialog")
+        self.action.setToolTip(tr("terrascene: render a textured 3D view of a parcel layer"))
+        self.action.triggered.connect(self._open_from_toolbar)
+        self.toolbar = self.iface.addToolBar("terrascene")
+        self.toolbar.setObjectName("TerrasceneToolbar")
+        self.toolbar.addAction(self.action)
+        self.iface.addPluginToMenu(MENU, self.action)
+
+        self.layer_action = QAction(icon, tr("3D textured view..."), mw)
+        self.layer_action.setObjectName("terrasceneLayerContextAction")
+        self.layer_action.triggered.connect(self._open_from_layer_menu)
+        self.iface.addCustomActionForLayerType(self.layer_action, "",
+                                               QgsMapLayerType.VectorLayer, False)
+        for layer in QgsProject.instance().mapLayers().values():
+            self._hook_layer(layer)
+        QgsProject.instance().layersAdded.connect(self._layers_added)
+        self._layers_hooked = True
+
+    def unload(self):
+        if self._layers_hooked:
+            try:
+                QgsProject.instance().layersAdded.disconnect(self._layers_added)
+            except (TypeError, RuntimeError):
+                pass
+            self._layers_hooked = False
+        if self.layer_action is not None:
+            self.iface.removeCustomActionForLayerType(self.layer_action)
+            self.layer_action.deleteLater()
+            self.layer_action = None
+        if self.action is not None:
+            self.iface.removePluginMenu(MENU, self.action)
+            if self.toolbar is not None:
+                self.toolbar.removeAction(self.action)
+            self.action.deleteLater()
+            self.action = None
+        if self.toolbar is not None:
+            self.iface.mainWindow().removeToolBar(self.toolbar)
+            self.toolbar.deleteLater()
+            self.toolbar = None
+        for t in list(self.tasks):
+            try:
+                t.cancel()
+            except RuntimeError:
+                pass
+        self.tasks = []
+        if self.dialog is not None:
+            self.dialog.close()
+            self.dialog.deleteLater()
+            self.dialog = None
+        if self.dock is not None:
+            self.iface.removeDockWidget(self.dock)
+            self.dock.release()
+            self.dock.deleteLater()
+            self.dock = None
+        if self.provider is not None:
+            QgsApplication.processingRegistry().removeProvider(self.provider)
+            self.provider = None
+
+    def _hook_layer(self, layer):
+        if self.layer_action is not None and _is_polygon(layer):
+            self.iface.addCustomActionForLayer(self.layer_action, layer)
+
+    def _layers_added(self, layers):
+        for layer in layers:
+            self._hook_layer(layer)
+
+    # -- dialog -------------------------------------------------------------------
+    def _open_from_toolbar(self):
+        layer = self.iface.activeLayer()
+        self.open_dialog(layer if _is_polygon(layer) else None)
+
+    def _open_from_layer_menu(self):
+        view = self.iface.layerTreeView()
+        layer = view.currentLayer() if view is not None else None
+        self.open_dialog(layer or self.iface.activeLayer())
+
+    def open_dialog(self, layer=None):
+        """Show the dialog, prefilled with ``layer`` when it is a polygon layer."""
+        from .gui.dialog import TerrasceneDialog
+        if self.dialog is None:
+            self.dialog = TerrasceneDialog(self.iface.mainWindow())
+            self.dialog.accepted.connect(self._dialog_accepted)
+        self.dialog.prefill(layer if _is_polygon(layer) else None)
+        self.dialog.show()
+        self.dialog.raise_()
+        self.dialog.activateWindow()
+        return self.dialog
+
+    def _message(self, text, level=Qgis.Info, duration=6):
+        if self.iface is not None:
+            self.iface.messageBar().pushMessage("terrascene", text, level, duration)
+
+    def _dialog_accepted(self):
+        from .core.adapters import InputProblem
+        try:
+            job = self.dialog.collect()
+        except InputProblem as exc:
+            self._message(str(exc), Qgis.Warning, 10)
+            return
+        except Exception as exc:  # bindings missing and the like: no traceback for the user
+            self._message(str(exc), Qgis.Critical, 10)
+            return
+        self.run_job(job)
+
+    def run_job(self, job):
+        """Start a RenderTask for a dialog job (dict from TerrasceneDialog.collect)."""
+        from .core.task import RenderTask
+        methods = ["flatten", "projection"] if job["side_by_side"] else [job["params"].method]
+        task = RenderTask(job["inputs"], job["params"], methods,
+                          on_done=lambda t, ok, job=job: self._task_done(t, ok, job))
+        self.tasks.append(task)
+        QgsApplication.taskManager().addTask(task)
+        self._message(tr("rendering %d parcels in the background...")
+                      % len(job["inputs"].parcels), Qgis.Info, 3)
+        return task
+
+    def _task_done(self, task, ok, job):
+        if task in self.tasks:
+            self.tasks.remove(task)
+        if not ok:
+            if task.error:
+                self._message(task.error, Qgis.Critical, 15)
+            else:
+                self._message(tr("rendering cancelled; no layer was changed"), Qgis.Info, 5)
+            return
+        self.show_result(task, job)
+        if job["write_back"]:
+            from .core import pipeline, writeback
+            layer = job["layer"]
+            try:
+                name = writeback.write_edit_buffer(layer, pipeline.texture_values(task.selection))
+                self._message(tr("%s set for %d parcels of '%s' (in the edit buffer: save the "
+                                 "layer edits to keep them)") % (name, len(task.selection),
+                                                                 layer.name()),
+                              Qgis.Success, 8)
+            except writeback.WriteBackError as exc:
+                self._message(str(exc), Qgis.Warning, 12)
+
+    def show_result(self, task, job):
+        from .gui.dock import ResultDock
+        if self.dock is None:
+            self.dock = ResultDock(self.iface.mainWindow())
+            self.dock.setObjectName("TerrasceneResultDock")
+            self.iface.addDockWidget(Qt.RightDockWidgetArea, self.dock)
+        self.dock.set_result(task.scene, task.results, job["params"], job["layer"],
+                             side_by_side=job["side_by_side"])
+        task.scene = None  # the dock owns it now
+        self.dock.show()
+        self.dock.raise_()

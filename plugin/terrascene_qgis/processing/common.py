@@ -1,0 +1,80 @@
+"""Parameters and input reading shared by the terrascene algorithms."""
+import os
+
+from qgis.core import (QgsProcessing, QgsProcessingException, QgsProcessingParameterBoolean,
+                       QgsProcessingParameterField, QgsProcessingParameterMapLayer,
+                       QgsProcessingParameterString, QgsProcessingParameterVectorLayer,
+                       QgsProject)
+from qgis.PyQt.QtCore import QCoreApplication
+
+from ..core import adapters
+
+DEFAULT_VEG = list(adapters.DEFAULT_VEG_FIELDS)
+
+
+def tr(text):
+    return QCoreApplication.translate("terrascene", text)
+
+
+def add_parcel_params(alg):
+    alg.addParameter(QgsProcessingParameterVectorLayer(
+        "PARCELS", tr("Parcel layer (polygons)"), [QgsProcessing.TypeVectorPolygon]))
+    alg.addParameter(QgsProcessingParameterField(
+        "VEG_FIELDS", tr("Vegetation area fields"), DEFAULT_VEG, "PARCELS",
+        QgsProcessingParameterField.Numeric, True, True))
+    alg.addParameter(QgsProcessingParameterBoolean(
+        "SELECTED_ONLY", tr("Selected parcels only"), False, True))
+
+
+def add_texture_param(alg):
+    p = QgsProcessingParameterMapLayer(
+        "TEXTURES", tr("Texture table (CSV file id,vegetation,path, or a table layer)"),
+        None, False, [QgsProcessing.TypeVector])
+    alg.addParameter(p)
+    alg.addParameter(QgsProcessingParameterString(
+        "UNUSED_TYPE", tr("Vegetation type for parcels without any area"), "unused",
+        False, True))
+
+
+def fail(msg):
+    raise QgsProcessingException(msg)
+
+
+def veg_fields(alg, parameters, context, layer):
+    fields = alg.parameterAsFields(parameters, "VEG_FIELDS", context) or DEFAULT_VEG
+    out = []
+    for f in fields:
+        out.extend(x.strip() for x in str(f).replace(";", ",").split(",") if x.strip())
+    return out
+
+
+def parcels(alg, parameters, context):
+    layer = alg.parameterAsVectorLayer(parameters, "PARCELS", context)
+    if layer is None:
+        fail(tr("PARCELS: the parcel layer '%s' could not be loaded")
+             % parameters.get("PARCELS"))
+    sel = alg.parameterAsBool(parameters, "SELECTED_ONLY", context)
+    try:
+        data = adapters.parcels_from_layer(layer, veg_fields(alg, parameters, context, layer),
+                                           sel)
+    except adapters.InputProblem as exc:
+        fail("PARCELS: %s" % exc)
+    return layer, data
+
+
+def textures(alg, parameters, context):
+    raw = parameters.get("TEXTURES")
+    try:
+        if isinstance(raw, str) and os.path.isfile(raw):
+            return adapters.textures_from_csv(raw)
+        lyr = alg.parameterAsLayer(parameters, "TEXTURES", context)
+        if lyr is None:
+            fail(tr("TEXTURES: '%s' is neither a CSV file nor a table layer") % raw)
+        return adapters.textures_from_value(lyr)
+    except adapters.InputProblem as exc:
+        fail("TEXTURES: %s" % exc)
+
+
+def core_error(exc):
+    """QgsProcessingException from a bindings error (no traceback for the user)."""
+    return QgsProcessingException(str(exc))

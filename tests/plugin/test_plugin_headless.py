@@ -1,0 +1,700 @@
+"""Headless QGIS tests of the plugin: adapters, write-back, Processing
+algorithms, initGui/unload, the task path, the dialog and the dock.
+
+Expected values are recomputed here independently: the dominant
+vegetation from the GeoPackage attributes read with OGR, the Processing
+image against a render of the same scene made directly through the
+bindings from OGR-read inputs.
+"""
+import csv
+import math
+import os
+import time
+from unittest import mock
+
+import numpy as np
+import pytest
+from osgeo import gdal, ogr
+
+from conftest import needs_render
+
+gdal.UseExceptions()
+
+from qgis.core import (NULL, QgsApplication, QgsCoordinateReferenceSystem, QgsFeature,  # noqa
+                       QgsField, QgsGeometry, QgsPointXY, QgsProcessingException, QgsProject,
+                       QgsVectorLayer)
+from qgis.PyQt.QtCore import QCoreApplication, QEvent, QPoint, Qt, QVariant  # noqa: E402
+from qgis.PyQt.QtWidgets import QAction, QMainWindow, QToolBar  # noqa: E402
+
+VEG = ["corn", "wheat", "barley", "unused"]
+
+
+# ---------------------------------------------------------------------------
+# independent helpers
+# ---------------------------------------------------------------------------
+def read_textures_csv(path):
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    base = os.path.dirname(os.path.abspath(path))
+    return [(int(r["id"]), r["vegetation"], os.path.normpath(os.path.join(base, r["path"])))
+            for r in rows]
+
+
+def dominant(attrs, veg, table_veg, unused="unused"):
+    vals = [0.0 if attrs[v] is None else float(attrs[v]) for v in veg]
+    best = max(vals)
+    if best <= 0:
+        return unused
+    return min((v for v, a in zip(veg, vals) if a == best), key=table_veg.index)
+
+
+def ogr_parcels(path):
+    ds = ogr.Open(path)
+    lyr = ds.GetLayer(0)
+    out = []
+    for f in lyr:
+        out.append((f.GetFID(), {k: f.GetField(k) for k in f.keys()},
+                    f.GetGeometryRef().ExportToIsoWkb()))
+    return out, lyr.GetSpatialRef().GetAuthorityCode(None)
+
+
+def ogr_points(path):
+    ds = ogr.Open(path)
+    lyr = ds.GetLayer(0)
+    pts = []
+    for f in lyr:
+        g = f.GetGeometryRef()
+        pts.append((g.GetX(), g.GetY(), g.GetZ()))
+    return np.array(pts)
+
+
+def layer(path, name="parcels"):
+    lyr = QgsVectorLayer(path, name, "ogr")
+    assert lyr.isValid(), path
+    return lyr
+
+
+def memory_parcels(rows, with_null=False):
+    """Memory polygon layer (EPSG:32638) with corn/wheat/barley/unused."""
+    lyr = QgsVectorLayer("Polygon?crs=EPSG:32638&field=name:string&field=corn:double"
+                         "&field=wheat:double&field=barley:double&field=unused:double",
+                         "mem_parcels", "memory")
+    feats = []
+    for k, vals in enumerate(rows):
+        f = QgsFeature(lyr.fields())
+        x0, y0 = 400000 + 100 * k, 3600000
+        f.setGeometry(QgsGeometry.fromPolygonXY([[QgsPointXY(x0, y0), QgsPointXY(x0 + 90, y0),
+                                                  QgsPointXY(x0 + 90, y0 + 90),
+                                                  QgsPointXY(x0, y0 + 90)]]))
+        f.setAttributes(["p%d" % k] + [NULL if v is None else v for v in vals])
+        feats.append(f)
+    assert lyr.dataProvider().addFeatures(feats)[0]
+    return lyr
+
+
+def write_textures(tmp_path, order=("corn", "wheat", "barley", "unused")):
+    from wkbutil import write_png
+    colours = {"corn": (40, 150, 40), "wheat": (230, 210, 120), "barley": (200, 180, 60),
+               "unused": (120, 90, 60)}
+    os.makedirs(str(tmp_path / "tex"), exist_ok=True)
+    p = tmp_path / "tex.csv"
+    with open(str(p), "w") as fh:
+        fh.write("id,vegetation,path\n")
+        for k, v in enumerate(order):
+            write_png(str(tmp_path / "tex" / ("%s.png" % v)), 8, 8, colours[v])
+            fh.write("%d,%s,tex/%s.png\n" % (k + 1, v, v))
+    return str(p)
+
+
+# ---------------------------------------------------------------------------
+# adapters
+# ---------------------------------------------------------------------------
+def test_parcel_adapter_null_is_nan_and_wkb_round_trips(qgis_app):
+    from terrascene_qgis.core import adapters
+    lyr = memory_parcels([[1, 2, 3, 0], [None, 5, None, 0]])
+    d = adapters.parcels_from_layer(lyr, VEG)
+    assert d.fid.dtype == np.int64 and list(d.fid) == [f.id() for f in lyr.getFeatures()]
+    assert d.areas.shape == (2, 4)
+    assert d.areas[0].tolist() == [1, 2, 3, 0]
+    assert math.isnan(d.areas[1, 0]) and math.isnan(d.areas[1, 2]) and d.areas[1, 1] == 5
+    assert d.crs == "EPSG:32638"
+    g = ogr.CreateGeometryFromWkb(d.wkb[0])
+    assert g.GetArea() == pytest.approx(8100.0)
+
+
+def test_parcel_adapter_errors_name_the_problem(qgis_app):
+    from terrascene_qgis.core import adapters
+    lyr = memory_parcels([[1, 2, 3, 0]])
+    with pytest.raises(adapters.InputProblem, match="no field 'rice'"):
+        adapters.parcels_from_layer(lyr, ["corn", "rice"])
+    with pytest.raises(adapters.InputProblem, match="'name' is not numeric"):
+        adapters.parcels_from_layer(lyr, ["name"])
+    with pytest.raises(adapters.InputProblem, match="no feature is selected"):
+        adapters.parcels_from_layer(lyr, VEG, selected_only=True)
+    pts = QgsVectorLayer("Point?crs=EPSG:32638", "pts", "memory")
+    with pytest.raises(adapters.InputProblem, match="not a polygon layer"):
+        adapters.parcels_from_layer(pts, VEG)
+
+
+def test_parcel_adapter_selected_only(qgis_app):
+    from terrascene_qgis.core import adapters
+    lyr = memory_parcels([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0]])
+    ids = [f.id() for f in lyr.getFeatures()]
+    lyr.selectByIds([ids[1]])
+    d = adapters.parcels_from_layer(lyr, VEG, selected_only=True)
+    assert list(d.fid) == [ids[1]]
+
+
+def test_point_adapter_z_and_field(qgis_app):
+    from terrascene_qgis.core import adapters
+    lz = QgsVectorLayer("PointZ?crs=EPSG:32638&field=h:double", "pz", "memory")
+    feats = []
+    for k in range(4):
+        f = QgsFeature(lz.fields())
+        f.setGeometry(QgsGeometry.fromWkt("PointZ (%d %d %d)" % (400000 + k, 3600000 + 2 * k,
+                                                                  10 + k)))
+        f.setAttributes([100.0 + k])
+        feats.append(f)
+    lz.dataProvider().addFeatures(feats)
+    e = adapters.points_from_layer(lz)
+    assert e.xyz.shape == (4, 3) and e.xyz[:, 2].tolist() == [10, 11, 12, 13]
+    e = adapters.points_from_layer(lz, "h")
+    assert e.xyz[:, 2].tolist() == [100, 101, 102, 103]
+    l2 = QgsVectorLayer("Point?crs=EPSG:32638", "p2", "memory")
+    with pytest.raises(adapters.InputProblem, match="no Z values"):
+        adapters.points_from_layer(l2)
+
+
+def test_crs_string_authid_or_wkt(qgis_app):
+    from terrascene_qgis.core import adapters
+    assert adapters.crs_string(QgsCoordinateReferenceSystem("EPSG:32638")) == "EPSG:32638"
+    custom = QgsCoordinateReferenceSystem.fromProj(
+        "+proj=tmerc +lat_0=0 +lon_0=44.3 +k=1 +x_0=500000 +y_0=0 +ellps=WGS84 +units=m")
+    s = adapters.crs_string(custom)
+    assert s and not s.startswith("USER:") and ("TRANSVERSE" in s.upper() or "tmerc" in s)
+    assert adapters.crs_string(QgsCoordinateReferenceSystem()) is None
+
+
+def test_texture_csv_reader(tmp_path):
+    from terrascene_qgis.core import adapters
+    p = write_textures(tmp_path)
+    t = adapters.textures_from_csv(p)
+    assert t.vegetation == ["corn", "wheat", "barley", "unused"]
+    assert t.ids == [1, 2, 3, 4]
+    assert t.paths[0] == str(tmp_path / "tex" / "corn.png")
+    with pytest.raises(adapters.InputProblem, match="does not exist"):
+        adapters.textures_from_csv(str(tmp_path / "nope.csv"))
+    bad = tmp_path / "bad.csv"
+    bad.write_text("a,b\n1,2\n")
+    with pytest.raises(adapters.InputProblem, match="id,vegetation,path"):
+        adapters.textures_from_csv(str(bad))
+
+
+def test_guess_veg_fields(qgis_app):
+    from terrascene_qgis.core import adapters
+    lyr = QgsVectorLayer("Polygon?field=name:string&field=area:double&field=Wheat:double"
+                         "&field=corn:integer&field=fallow_m2:double", "g", "memory")
+    assert adapters.guess_veg_fields(lyr) == ["corn", "Wheat", "fallow_m2"]
+
+
+# ---------------------------------------------------------------------------
+# write-back
+# ---------------------------------------------------------------------------
+def test_edit_buffer_write_is_one_undoable_command(qgis_app):
+    from terrascene_qgis.core import writeback
+    lyr = memory_parcels([[1, 0, 0, 0], [0, 1, 0, 0]])
+    ids = [f.id() for f in lyr.getFeatures()]
+    assert lyr.startEditing()
+    lyr.changeAttributeValue(ids[0], lyr.fields().indexOf("name"), "pending")  # user's edit
+    n0 = lyr.undoStack().count()
+    name = writeback.write_edit_buffer(lyr, {ids[0]: "/t/corn.png", ids[1]: "/t/wheat.png"})
+    assert name == "Texture_image"
+    assert lyr.undoStack().count() == n0 + 1
+    got = {f.id(): f["Texture_image"] for f in lyr.getFeatures()}
+    assert got == {ids[0]: "/t/corn.png", ids[1]: "/t/wheat.png"}
+    assert lyr.isEditable() and lyr.isModified()
+    # nothing reached the provider yet
+    assert lyr.dataProvider().fields().indexOf("Texture_image") < 0
+    lyr.undoStack().undo()
+    assert lyr.fields().indexOf("Texture_image") < 0
+    assert lyr.getFeature(ids[0])["name"] == "pending"   # the user's edit survives
+    lyr.undoStack().redo()
+    assert lyr.commitChanges()
+    prov_vals = {f.id(): f["Texture_image"] for f in lyr.dataProvider().getFeatures()}
+    assert prov_vals[ids[1]] == "/t/wheat.png"
+
+
+def test_edit_buffer_write_read_only_layer_is_refused(qgis_app):
+    from terrascene_qgis.core import writeback
+    lyr = memory_parcels([[1, 0, 0, 0]])
+    lyr.setReadOnly(True)
+    with pytest.raises(writeback.WriteBackError, match="read-only"):
+        writeback.write_edit_buffer(lyr, {1: "/x.png"})
+    assert lyr.fields().indexOf("Texture_image") < 0 and not lyr.isEditable()
+
+
+def test_provider_write_failure_reverts(qgis_app):
+    from terrascene_qgis.core import writeback
+    lyr = memory_parcels([[1, 0, 0, 0], [0, 1, 0, 0]])
+    ids = [f.id() for f in lyr.getFeatures()]
+    real = lyr.dataProvider().changeAttributeValues
+    with mock.patch.object(type(lyr.dataProvider()), "changeAttributeValues",
+                           lambda self, m: False):
+        with pytest.raises(writeback.WriteBackError, match="unchanged"):
+            writeback.write_provider(lyr, {ids[0]: "/a.png", ids[1]: "/b.png"})
+    assert lyr.fields().indexOf("Texture_image") < 0
+    assert lyr.dataProvider().fields().indexOf("Texture_image") < 0
+    assert callable(real)
+
+
+def test_shapefile_gets_texture_im(qgis_app, tmp_path):
+    from terrascene_qgis.core import adapters
+    drv = ogr.GetDriverByName("ESRI Shapefile")
+    ds = drv.CreateDataSource(str(tmp_path / "p.shp"))
+    ds.CreateLayer("p", geom_type=ogr.wkbPolygon)
+    ds = None
+    lyr = layer(str(tmp_path / "p.shp"))
+    assert adapters.texture_field_name(lyr) == "Texture_im"
+
+
+# ---------------------------------------------------------------------------
+# Processing: selecttextures
+# ---------------------------------------------------------------------------
+def test_selecttextures_on_sample_matches_dominant_vegetation(provider, sample):
+    import processing
+    gpkg = str(sample / "parcels.gpkg")
+    csvp = str(sample / "textures.csv")
+    lyr = layer(gpkg)
+    res = processing.run("terrascene:selecttextures", {"PARCELS": lyr, "TEXTURES": csvp})
+    assert res["COUNT"] == lyr.featureCount()
+    table = read_textures_csv(csvp)
+    tveg = [v for _i, v, _p in table]
+    tpath = {v: p for _i, v, p in table}
+    rows, _epsg = ogr_parcels(gpkg)   # re-read from disk with OGR
+    assert rows
+    for fid, attrs, _w in rows:
+        assert attrs["Texture_image"] == tpath[dominant(attrs, VEG, tveg)], fid
+    # a second run updates the field in place (no second field)
+    processing.run("terrascene:selecttextures", {"PARCELS": lyr, "TEXTURES": csvp})
+    assert sum(1 for n in layer(gpkg).fields().names() if n.startswith("Texture")) == 1
+
+
+def test_selecttextures_tie_goes_to_earlier_table_row(provider, tmp_path):
+    import processing
+    lyr = memory_parcels([[50, 10, 50, 0], [0, 0, 0, 0], [None, None, None, None],
+                          [1, 2, 3, 4]])
+    # barley before corn in the table: the corn/barley tie goes to barley
+    csvp = write_textures(tmp_path, ("barley", "wheat", "corn", "unused"))
+    processing.run("terrascene:selecttextures", {"PARCELS": lyr, "TEXTURES": csvp})
+    got = [os.path.basename(f["Texture_image"]) for f in lyr.getFeatures()]
+    assert got == ["barley.png", "unused.png", "unused.png", "unused.png"]
+
+
+def test_selecttextures_bad_input_changes_nothing(provider, tmp_path):
+    import processing
+    lyr = memory_parcels([[1, 2, 3, 0]])
+    csvp = str(tmp_path / "t.csv")
+    with open(csvp, "w") as fh:
+        fh.write("id,vegetation,path\n1,corn,missing_corn.png\n")
+    with pytest.raises(QgsProcessingException) as ei:
+        processing.run("terrascene:selecttextures", {"PARCELS": lyr, "TEXTURES": csvp})
+    msg = str(ei.value)
+    assert "wheat" in msg and "barley" in msg
+    assert "Traceback" not in msg
+    assert lyr.fields().indexOf("Texture_image") < 0
+    with pytest.raises(QgsProcessingException, match="no field 'rice'"):
+        processing.run("terrascene:selecttextures",
+                       {"PARCELS": lyr, "VEG_FIELDS": ["corn", "rice"], "TEXTURES": csvp})
+
+
+def test_selecttextures_read_only_layer(provider, tmp_path):
+    import processing
+    lyr = memory_parcels([[1, 2, 3, 0]])
+    lyr.setReadOnly(True)
+    csvp = write_textures(tmp_path)
+    with pytest.raises(QgsProcessingException, match="read-only"):
+        processing.run("terrascene:selecttextures", {"PARCELS": lyr, "TEXTURES": csvp})
+
+
+def test_selecttextures_table_layer(provider, tmp_path):
+    import processing
+    csvp = write_textures(tmp_path)
+    table = QgsVectorLayer(csvp, "textures", "ogr")
+    assert table.isValid()
+    lyr = memory_parcels([[0, 9, 1, 0]])
+    processing.run("terrascene:selecttextures", {"PARCELS": lyr, "TEXTURES": table})
+    assert os.path.basename(next(lyr.getFeatures())["Texture_image"]) == "wheat.png"
+
+
+# ---------------------------------------------------------------------------
+# Processing: render
+# ---------------------------------------------------------------------------
+def bindings_render(sample, w, h, method="flatten"):
+    """The same scene rendered directly through the bindings from OGR reads."""
+    import terrascene as ts
+    rows, epsg = ogr_parcels(str(sample / "parcels.gpkg"))
+    pts = ogr_points(str(sample / "elevation.gpkg"))
+    table = read_textures_csv(str(sample / "textures.csv"))
+    crs = "EPSG:%s" % epsg
+    with ts.Scene() as s:
+        s.add_parcels([r[2] for r in rows], [r[0] for r in rows], VEG,
+                      [[math.nan if r[1][v] is None else r[1][v] for v in VEG] for r in rows],
+                      crs=crs)
+        s.add_points(pts, crs=crs)
+        s.set_textures([t[0] for t in table], [t[1] for t in table], [t[2] for t in table])
+        s.select_textures()
+        s.build_tin()
+        s.flatten(method=method)
+        r = s.render(s.camera_default(w / h), ts.RenderOptions(
+            width=w, height=h, method=method, composite_sky=1), buffers=("rgba", "fid"))
+        return r.rgba.copy(), r.fid.copy(), s.info()
+
+
+def read_rgb(path):
+    ds = gdal.Open(path)
+    return np.dstack([ds.GetRasterBand(b + 1).ReadAsArray() for b in range(3)])
+
+
+@needs_render()
+@pytest.mark.parametrize("method", ["flatten", "projection"])
+def test_render_matches_bindings_render(provider, sample, tmp_path, method):
+    import processing
+    out = str(tmp_path / ("r_%s.png" % method))
+    lyr = layer(str(sample / "parcels.gpkg"))
+    before = lyr.fields().names()
+    processing.run("terrascene:render", {
+        "PARCELS": lyr, "ELEVATION": str(sample / "elevation.gpkg"),
+        "TEXTURES": str(sample / "textures.csv"), "WIDTH": 200, "HEIGHT": 125,
+        "METHOD": method, "OUTPUT": out})
+    img = read_rgb(out)
+    assert img.shape == (125, 200, 3)
+    ref, fid, _info = bindings_render(sample, 200, 125, method)
+    diff = np.abs(img.astype(int) - ref[..., :3].astype(int))
+    assert np.mean(diff.max(axis=2) <= 1) > 0.999, diff.max()
+    assert np.mean(fid >= 0) > 0.05                    # parcels fill a good part
+    assert len(np.unique(img.reshape(-1, 3), axis=0)) > 200   # textured, not flat
+    assert layer(str(sample / "parcels.gpkg")).fields().names() == before  # no write
+
+
+@needs_render()
+def test_render_write_field_and_ortho(provider, sample, tmp_path):
+    import processing
+    gpkg = str(sample / "parcels.gpkg")
+    lyr = layer(gpkg)
+    tif = str(tmp_path / "ortho.tif")
+    res = processing.run("terrascene:render", {
+        "PARCELS": lyr, "ELEVATION": str(sample / "elevation.gpkg"),
+        "TEXTURES": str(sample / "textures.csv"), "WIDTH": 120, "HEIGHT": 80, "SPP": 1,
+        "METHOD": "projection", "WRITE_TEXTURE_FIELD": True,
+        "OUTPUT": str(tmp_path / "r.jpg"), "ORTHO_OUTPUT": tif})
+    assert res["ORTHO_OUTPUT"] == tif and os.path.exists(str(tmp_path / "r.jpg"))
+    rows, epsg = ogr_parcels(gpkg)
+    table = read_textures_csv(str(sample / "textures.csv"))
+    tveg = [t[1] for t in table]
+    tpath = {t[1]: t[2] for t in table}
+    for fid, attrs, _w in rows:
+        assert attrs["Texture_image"] == tpath[dominant(attrs, VEG, tveg)]
+    ds = gdal.Open(tif)
+    assert ds.RasterCount == 4 and ds.RasterXSize == 120
+    gt = ds.GetGeoTransform()
+    assert gt[1] == pytest.approx(-gt[5], rel=0.02)          # square pixels
+    pts = ogr_points(str(sample / "elevation.gpkg"))
+    xmin = min(pts[:, 0].min(), min(ogr.CreateGeometryFromWkb(r[2]).GetEnvelope()[0]
+                                    for r in rows))
+    assert gt[0] == pytest.approx(xmin, abs=2 * gt[1])
+    assert str(epsg) in ds.GetProjection()
+
+
+@needs_render()
+def test_render_camera_parameters(provider, sample, tmp_path):
+    import processing
+    base = {"PARCELS": str(sample / "parcels.gpkg"), "ELEVATION": str(sample / "elevation.gpkg"),
+            "TEXTURES": str(sample / "textures.csv"), "WIDTH": 80, "HEIGHT": 50, "SPP": 1}
+    a, b = str(tmp_path / "a.png"), str(tmp_path / "b.png")
+    processing.run("terrascene:render", dict(base, OUTPUT=a))
+    processing.run("terrascene:render", dict(base, OUTPUT=b, CAMERA_AZIMUTH=20, CAMERA_TILT=30))
+    assert not np.array_equal(read_rgb(a), read_rgb(b))
+
+
+def test_render_bad_input_is_a_clear_message(provider, tmp_path):
+    import processing
+    lyr = memory_parcels([[1, 2, 3, 0]])
+    csvp = write_textures(tmp_path)
+    pts = QgsVectorLayer("Point?crs=EPSG:32638", "flat", "memory")
+    with pytest.raises(QgsProcessingException) as ei:
+        processing.run("terrascene:render", {"PARCELS": lyr, "ELEVATION": pts,
+                                             "TEXTURES": csvp, "OUTPUT": str(tmp_path / "x.png")})
+    assert "no Z values" in str(ei.value) and "Traceback" not in str(ei.value)
+    pz = QgsVectorLayer("PointZ?crs=EPSG:32638", "pz", "memory")
+    feats = []
+    for k in range(3):
+        f = QgsFeature()
+        f.setGeometry(QgsGeometry.fromWkt("PointZ (%d %d 5)" % (400000 + 50 * k,
+                                                                3600000 + 40 * (k % 2))))
+        feats.append(f)
+    pz.dataProvider().addFeatures(feats)
+    with pytest.raises(QgsProcessingException, match="use .png"):
+        processing.run("terrascene:render", {"PARCELS": lyr, "TEXTURES": csvp,
+                                             "ELEVATION": pz,
+                                             "OUTPUT": str(tmp_path / "x.bmp")})
+    with pytest.raises(QgsProcessingException, match="ELEVATION"):
+        processing.run("terrascene:render", {"PARCELS": lyr, "TEXTURES": csvp,
+                                             "OUTPUT": str(tmp_path / "x.png")})
+
+
+def test_algorithms_and_parameter_names(provider):
+    reg = QgsApplication.processingRegistry()
+    sel = reg.algorithmById("terrascene:selecttextures")
+    ren = reg.algorithmById("terrascene:render")
+    assert sel is not None and ren is not None
+    names = {p.name() for p in ren.parameterDefinitions()}
+    for n in ("PARCELS", "VEG_FIELDS", "ELEVATION", "TEXTURES", "WIDTH", "HEIGHT", "METHOD",
+              "CAMERA_AZIMUTH", "CAMERA_TILT", "CAMERA_DISTANCE", "WRITE_TEXTURE_FIELD",
+              "OUTPUT", "ORTHO_OUTPUT"):
+        assert n in names, n
+    d = {p.name(): p for p in ren.parameterDefinitions()}
+    assert d["WIDTH"].defaultValue() == 1280 and d["HEIGHT"].defaultValue() == 800
+    assert d["METHOD"].defaultValue() == "flatten"
+    assert d["WRITE_TEXTURE_FIELD"].defaultValue() is False
+    assert list(d["VEG_FIELDS"].defaultValue()) == VEG
+    assert d["ORTHO_OUTPUT"].flags() & d["ORTHO_OUTPUT"].FlagOptional
+    assert {p.name() for p in sel.parameterDefinitions()} >= {"PARCELS", "VEG_FIELDS",
+                                                              "TEXTURES"}
+
+
+# ---------------------------------------------------------------------------
+# initGui / unload
+# ---------------------------------------------------------------------------
+def make_iface():
+    from qgis.gui import QgisInterface
+    mw = QMainWindow()
+    iface = mock.Mock(spec=QgisInterface)
+    iface.mainWindow.return_value = mw
+    iface.addToolBar.side_effect = lambda name: mw.addToolBar(name)
+    iface.activeLayer.return_value = None
+    return iface, mw
+
+
+def _flush():
+    QCoreApplication.sendPostedEvents(None, QEvent.DeferredDelete)
+    QCoreApplication.processEvents()
+
+
+def test_init_gui_and_unload_mirror(qgis_app):
+    from terrascene_qgis import classFactory
+    reg = QgsApplication.processingRegistry()
+    iface, mw = make_iface()
+    poly = memory_parcels([[1, 0, 0, 0]])
+    pts = QgsVectorLayer("PointZ?crs=EPSG:32638", "pts", "memory")
+    QgsProject.instance().addMapLayers([poly, pts])
+    try:
+        for _round in range(2):           # load, unload, load again
+            plugin = classFactory(iface)
+            iface.reset_mock()
+            plugin.initGui()
+            assert reg.providerById("terrascene") is not None
+            tb = mw.findChild(QToolBar, "TerrasceneToolbar")
+            assert tb is not None and plugin.action in tb.actions()
+            iface.addPluginToMenu.assert_called_once_with("&terrascene", plugin.action)
+            iface.addCustomActionForLayerType.assert_called_once()
+            hooked = [c.args[1] for c in iface.addCustomActionForLayer.call_args_list]
+            assert hooked == [poly]                       # polygon layers only
+            later = memory_parcels([[0, 1, 0, 0]])
+            QgsProject.instance().addMapLayer(later)
+            assert [c.args[1] for c in iface.addCustomActionForLayer.call_args_list][-1] is later
+            act, lact = plugin.action, plugin.layer_action
+            plugin.unload()
+            _flush()
+            iface.removePluginMenu.assert_called_once_with("&terrascene", act)
+            iface.removeCustomActionForLayerType.assert_called_once_with(lact)
+            assert mw.findChild(QToolBar, "TerrasceneToolbar") is None
+            assert [a for a in mw.findChildren(QAction)
+                    if a.objectName().startswith("terrascene")] == []
+            assert reg.providerById("terrascene") is None
+            QgsProject.instance().removeMapLayer(later.id())
+    finally:
+        QgsProject.instance().removeAllMapLayers()
+
+
+def test_init_processing_only(qgis_app):
+    from terrascene_qgis import classFactory
+    plugin = classFactory(None)           # qgis_process passes iface=None
+    plugin.initProcessing()
+    try:
+        assert QgsApplication.processingRegistry().algorithmById("terrascene:render")
+    finally:
+        QgsApplication.processingRegistry().removeProvider(plugin.provider)
+
+
+# ---------------------------------------------------------------------------
+# dialog
+# ---------------------------------------------------------------------------
+def test_dialog_prefill_guess_and_settings(qgis_app, sample):
+    from terrascene_qgis.gui.dialog import TerrasceneDialog
+    parcels = layer(str(sample / "parcels.gpkg"))
+    elev = layer(str(sample / "elevation.gpkg"), "elevation")
+    QgsProject.instance().addMapLayers([parcels, elev])
+    try:
+        dlg = TerrasceneDialog()
+        dlg.prefill(parcels)
+        assert dlg.parcels.currentLayer() is parcels
+        assert dlg.veg_fields() == VEG
+        assert os.path.samefile(dlg.tex_csv.filePath(), str(sample / "textures.csv"))
+        assert dlg.preview.count() == 4
+        assert all(not dlg.preview.item(i).icon().isNull() for i in range(4))
+        dlg.elev.setLayer(elev)
+        dlg.width_.setValue(333)
+        dlg.method.setCurrentIndex(1)
+        job = dlg.collect()
+        assert len(job["inputs"].parcels) == parcels.featureCount()
+        assert job["inputs"].elevation[0].xyz.shape[0] == elev.featureCount()
+        assert job["params"].width == 333 and job["params"].method == "projection"
+        dlg2 = TerrasceneDialog()
+        assert dlg2.width_.value() == 333 and dlg2.method.currentData() == "projection"
+        dlg2.width_.setValue(1280)
+        dlg2.method.setCurrentIndex(0)
+        dlg2.save()
+    finally:
+        QgsProject.instance().removeAllMapLayers()
+
+
+# ---------------------------------------------------------------------------
+# task and dock
+# ---------------------------------------------------------------------------
+def sample_job(sample, **kw):
+    from terrascene_qgis.core import adapters, pipeline
+    parcels = layer(str(sample / "parcels.gpkg"))
+    elev = layer(str(sample / "elevation.gpkg"), "elevation")
+    inputs = pipeline.SceneInputs(adapters.parcels_from_layer(parcels, VEG),
+                                  [adapters.points_from_layer(elev)],
+                                  adapters.textures_from_csv(str(sample / "textures.csv")))
+    params = pipeline.RenderParams(width=kw.get("width", 160), height=kw.get("height", 100),
+                                   spp=1, method=kw.get("method", "flatten"))
+    return parcels, inputs, params
+
+
+def wait_task(task, timeout=120):
+    t0 = time.time()
+    from qgis.core import QgsTask
+    while task.status() not in (QgsTask.Complete, QgsTask.Terminated):
+        QCoreApplication.processEvents()
+        time.sleep(0.01)
+        assert time.time() - t0 < timeout, "task did not finish"
+    for _ in range(20):
+        QCoreApplication.processEvents()
+
+
+@needs_render()
+def test_task_runs_in_background(qgis_app, sample):
+    from terrascene_qgis.core.task import RenderTask
+    parcels, inputs, params = sample_job(sample)
+    done = {}
+    task = RenderTask(inputs, params, ["flatten", "projection"],
+                      on_done=lambda t, ok: done.update(ok=ok))
+    QgsApplication.taskManager().addTask(task)
+    wait_task(task)
+    assert done.get("ok") is True, task.error
+    assert set(task.results) == {"flatten", "projection"}
+    assert task.results["flatten"].rgba.shape == (100, 160, 4)
+    assert len(task.selection) == parcels.featureCount()
+    task.scene.close()
+
+
+def test_task_cancel(qgis_app, sample):
+    from terrascene_qgis.core.task import RenderTask
+    parcels, inputs, params = sample_job(sample)
+    done = {}
+    task = RenderTask(inputs, params, on_done=lambda t, ok: done.update(ok=ok))
+    task.cancel()                     # cancelled before the first progress call
+    ok = task.run()
+    task.finished(ok)
+    assert ok is False and done["ok"] is False
+    assert task.cancelled and task.error is None and task.scene is None
+    assert parcels.fields().indexOf("Texture_image") < 0
+
+
+@needs_render()
+def test_task_cancel_while_running(qgis_app, sample):
+    from terrascene_qgis.core.task import RenderTask
+    _parcels, inputs, params = sample_job(sample, width=640, height=400)
+    params.spp = 16
+    done = {}
+    task = RenderTask(inputs, params, on_done=lambda t, ok: done.update(ok=ok))
+    seen = []
+    orig = task._progress
+
+    def prog(f, s=""):
+        seen.append(f)
+        if len(seen) == 3:
+            task.cancel()
+        return orig(f, s)
+
+    task._progress = prog
+    QgsApplication.taskManager().addTask(task)
+    wait_task(task)
+    assert done.get("ok") is False and task.cancelled and task.error is None
+
+
+@needs_render()
+def test_dock_orbit_identify_save(qgis_app, sample, tmp_path):
+    from qgis.PyQt.QtCore import QPointF
+    from qgis.PyQt.QtGui import QImage, QMouseEvent
+    from qgis.PyQt.QtTest import QTest
+    from terrascene_qgis.core.task import RenderTask
+    from terrascene_qgis.gui.dock import ResultDock
+    parcels, inputs, params = sample_job(sample)
+    QgsProject.instance().addMapLayer(parcels)
+    task = RenderTask(inputs, params)
+    assert task.run(), task.error
+    dock = ResultDock()
+    dock.resize(500, 420)
+    dock.show()
+    try:
+        dock.set_result(task.scene, task.results, params, parcels)
+        first = dock.results["flatten"].rgba.copy()
+        v = dock.view
+        # identify: a pixel whose fid the render says is a parcel
+        fid = dock.results["flatten"].fid
+        ys, xs = np.nonzero(fid >= 0)
+        y, x = int(ys[len(ys) // 2]), int(xs[len(xs) // 2])
+        attrs = dock.identify(x, y)
+        feat = parcels.getFeature(int(fid[y, x]))
+        assert attrs["fid"] == feat.id() and attrs["corn"] == feat["corn"]
+        assert dock.table.rowCount() == len(parcels.fields()) + 1
+        # drag with the real mouse: preview while dragging, full on release
+        c = v.rect().center()
+        QTest.mousePress(v, Qt.LeftButton, Qt.NoModifier, c)
+        for k in range(1, 6):    # QTest.mouseMove does not reach offscreen widgets
+            QCoreApplication.sendEvent(v, QMouseEvent(QEvent.MouseMove, QPointF(c + QPoint(
+                12 * k, 0)), Qt.LeftButton, Qt.LeftButton, Qt.NoModifier))
+        assert dock.results["flatten"].options.preview == 1
+        QTest.mouseRelease(v, Qt.LeftButton, Qt.NoModifier, c + QPoint(60, 0))
+        assert dock._task is not None
+        wait_task(dock._task)
+        assert dock.results["flatten"].options.preview == 0
+        assert not np.array_equal(dock.results["flatten"].rgba, first)
+        az = dock.orbit["azimuth"]
+        assert az == pytest.approx((dock.home["azimuth"] - 60 * 0.4 + 4 * 0.4 * 0) % 360,
+                                   abs=30)
+        dist = dock.orbit["distance"]
+        dock._wheel(1.0)
+        assert dock.orbit["distance"] < dist
+        wait_task(dock._task)
+        dock.reset_view()
+        wait_task(dock._task)
+        assert np.array_equal(dock.results["flatten"].rgba, first)
+        # side by side with the projection mapping
+        dock.act_side.setChecked(True)
+        wait_task(dock._task)
+        img = dock.composed()
+        assert img.shape == (100, 320, 3)
+        assert dock.fid_at(160 + x, y) == int(dock.results["projection"].fid[y, x])
+        for ext in ("png", "jpg", "tif"):
+            p = str(tmp_path / ("view.%s" % ext))
+            dock.save_image(p)
+            q = QImage(p)
+            assert (q.width(), q.height()) == (320, 100), ext
+    finally:
+        dock.release()
+        dock.deleteLater()
+        QgsProject.instance().removeAllMapLayers()

@@ -1,0 +1,45 @@
+#!/bin/sh
+# plugin_zip.sh - build build/terrascene_qgis.zip for QGIS "Install from ZIP".
+#
+# Layout inside the zip:
+#   terrascene_qgis/                 the plugin (metadata.txt at its top)
+#   terrascene_qgis/ext/terrascene/  the Python bindings, with
+#   terrascene_qgis/ext/terrascene/libterrascene.so.0   (a real file; the
+#                                    bindings look next to the package first)
+# The library is the Linux x86_64 build of this tree against Debian's GDAL,
+# PROJ and OpenImageIO.  Called by `make plugin-zip` (after `make`).
+set -eu
+cd "$(dirname "$0")/../.."
+B=${B:-build}
+LIB="$B/libterrascene.so.0"
+PY=${PYTHON:-/usr/bin/python3}
+[ -e "$LIB" ] || { echo "plugin_zip: $LIB is missing; run make first" >&2; exit 1; }
+STAGE="$B/plugin-zip"
+rm -rf "$STAGE"
+mkdir -p "$STAGE/terrascene_qgis/ext"
+# plugin sources (no caches)
+(cd plugin && tar --exclude='__pycache__' --exclude='*.pyc' --exclude='ext' -cf - terrascene_qgis) |
+    (cd "$STAGE" && tar -xf -)
+(cd bindings/python && tar --exclude='__pycache__' --exclude='*.pyc' -cf - terrascene) |
+    (cd "$STAGE/terrascene_qgis/ext" && tar -xf -)
+# the library as a real file (cp -L follows the soname symlink)
+cp -L "$LIB" "$STAGE/terrascene_qgis/ext/terrascene/libterrascene.so.0"
+strip --strip-debug "$STAGE/terrascene_qgis/ext/terrascene/libterrascene.so.0" 2>/dev/null || true
+cp LICENSE "$STAGE/terrascene_qgis/LICENSE" 2>/dev/null || true
+ZIP="$B/terrascene_qgis.zip"
+rm -f "$ZIP"
+"$PY" - "$STAGE" "$ZIP" <<'PYEOF'
+import os, sys, zipfile
+stage, out = sys.argv[1], sys.argv[2]
+with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as z:
+    for root, dirs, files in os.walk(os.path.join(stage, "terrascene_qgis")):
+        dirs.sort()
+        for f in sorted(files):
+            p = os.path.join(root, f)
+            arc = os.path.relpath(p, stage)
+            info = zipfile.ZipInfo.from_file(p, arc)
+            with open(p, "rb") as fh:
+                z.writestr(info, fh.read(), zipfile.ZIP_DEFLATED)
+PYEOF
+rm -rf "$STAGE"
+echo "plugin_zip: wrote $ZIP ($(du -k "$ZIP" | cut -f1) KiB)"
