@@ -37,6 +37,9 @@
 
 /* ---- build ------------------------------------------------------------- */
 
+/* Triangle bounds are kept as 4-float boxes (x, y, z, pad) so that binning
+ * runs on SSE registers; centroids are used doubled (lo + hi) throughout. */
+
 typedef struct bnode {
     float lo[3], hi[3];
     int32_t a;     /* inner: left child; leaf: first index into idx */
@@ -44,8 +47,7 @@ typedef struct bnode {
 } bnode;
 
 typedef struct bbin {
-    float lo[3], hi[3];   /* triangle bounds */
-    float clo[3], chi[3]; /* centroid bounds */
+    float lo[4], hi[4];
     int32_t n;
 } bbin;
 
@@ -53,11 +55,11 @@ typedef struct btask {
     size_t start, n;
     int32_t node;
     int depth;
-    float clo[3], chi[3];
+    float clo[4], chi[4];
 } btask;
 
 typedef struct bbuild {
-    const float *plo, *phi, *pc; /* 3 per triangle */
+    const float *plo, *phi;      /* 4 per triangle */
     int32_t *idx;
     bnode *nodes;                /* 2*nt task slots, then top nodes */
     size_t nt;
@@ -70,29 +72,9 @@ typedef struct bbuild {
     bbin (*chunkbins)[3][BVH_BINS];
     size_t nchunks;
     size_t bin_start;
-    int bin_axis_ok[3];
-    float bin_cmin[3], bin_scale[3];
+    __m128 bin_cmin, bin_scale;
+    int bin_ok[3];
 } bbuild;
-
-static void box_empty(float lo[3], float hi[3])
-{
-    int k;
-    for (k = 0; k < 3; k++) {
-        lo[k] = FLT_MAX;
-        hi[k] = -FLT_MAX;
-    }
-}
-
-static void box_grow(float lo[3], float hi[3], const float *plo, const float *phi)
-{
-    int k;
-    for (k = 0; k < 3; k++) {
-        if (plo[k] < lo[k])
-            lo[k] = plo[k];
-        if (phi[k] > hi[k])
-            hi[k] = phi[k];
-    }
-}
 
 static float box_area(const float lo[3], const float hi[3])
 {
@@ -104,34 +86,44 @@ static float box_area(const float lo[3], const float hi[3])
 
 static float blocks_of(int32_t n) { return (float)((n + BVH_LEAF_MAX - 1) / BVH_LEAF_MAX); }
 
-static void bin_range(const bbuild *bb, size_t b, size_t e, bbin bins[3][BVH_BINS],
-                      const int ok[3], const float cmin[3], const float scale[3])
+static void bins_clear(bbin bins[3][BVH_BINS])
 {
-    size_t i;
     int k, j;
     for (k = 0; k < 3; k++)
         for (j = 0; j < BVH_BINS; j++) {
-            box_empty(bins[k][j].lo, bins[k][j].hi);
-            box_empty(bins[k][j].clo, bins[k][j].chi);
+            _mm_storeu_ps(bins[k][j].lo, _mm_set1_ps(FLT_MAX));
+            _mm_storeu_ps(bins[k][j].hi, _mm_set1_ps(-FLT_MAX));
             bins[k][j].n = 0;
         }
+}
+
+/* Bin index per axis of a doubled centroid (the one formula used by both
+ * binning and partitioning, so that they agree exactly). */
+static inline __m128i bin_of(__m128 c2, __m128 cmin, __m128 scale)
+{
+    __m128i b = _mm_cvttps_epi32(_mm_mul_ps(_mm_sub_ps(c2, cmin), scale));
+    return _mm_min_epi32(_mm_max_epi32(b, _mm_setzero_si128()), _mm_set1_epi32(BVH_BINS - 1));
+}
+
+static void bin_range(const bbuild *bb, size_t b, size_t e, bbin bins[3][BVH_BINS], const int ok[3],
+                      __m128 cmin, __m128 scale)
+{
+    size_t i;
+    int k;
+    bins_clear(bins);
     for (i = b; i < e; i++) {
-        int32_t t = bb->idx[i];
-        const float *c = bb->pc + 3 * (size_t)t;
+        size_t t = (size_t)bb->idx[i];
+        __m128 lo = _mm_loadu_ps(bb->plo + 4 * t), hi = _mm_loadu_ps(bb->phi + 4 * t);
+        int32_t bi[4];
+        _mm_storeu_si128((__m128i *)(void *)bi, bin_of(_mm_add_ps(lo, hi), cmin, scale));
         for (k = 0; k < 3; k++) {
             bbin *bn;
-            int bi;
             if (!ok[k])
                 continue;
-            bi = (int)((c[k] - cmin[k]) * scale[k]);
-            if (bi < 0)
-                bi = 0;
-            if (bi >= BVH_BINS)
-                bi = BVH_BINS - 1;
-            bn = &bins[k][bi];
+            bn = &bins[k][bi[k]];
             bn->n++;
-            box_grow(bn->lo, bn->hi, bb->plo + 3 * (size_t)t, bb->phi + 3 * (size_t)t);
-            box_grow(bn->clo, bn->chi, c, c);
+            _mm_storeu_ps(bn->lo, _mm_min_ps(_mm_loadu_ps(bn->lo), lo));
+            _mm_storeu_ps(bn->hi, _mm_max_ps(_mm_loadu_ps(bn->hi), hi));
         }
     }
 }
@@ -143,48 +135,51 @@ static void bin_chunk_job(void *user, size_t begin, size_t end, int worker)
     TRS_UNUSED(worker);
     for (c = begin; c < end; c++) {
         size_t b = bb->bin_start + c * BVH_BIN_CHUNK;
-        size_t e = b + BVH_BIN_CHUNK;
-        bin_range(bb, b, e, bb->chunkbins[c], bb->bin_axis_ok, bb->bin_cmin, bb->bin_scale);
+        bin_range(bb, b, b + BVH_BIN_CHUNK, bb->chunkbins[c], bb->bin_ok, bb->bin_cmin, bb->bin_scale);
     }
 }
 
 static void bin_merge(bbin *d, const bbin *s)
 {
     d->n += s->n;
-    box_grow(d->lo, d->hi, s->lo, s->hi);
-    box_grow(d->clo, d->chi, s->clo, s->chi);
+    _mm_storeu_ps(d->lo, _mm_min_ps(_mm_loadu_ps(d->lo), _mm_loadu_ps(s->lo)));
+    _mm_storeu_ps(d->hi, _mm_max_ps(_mm_loadu_ps(d->hi), _mm_loadu_ps(s->hi)));
 }
 
-/* Bounds (and centroid bounds) of idx[start, start+n). */
-static void range_bounds(const bbuild *bb, size_t start, size_t n, float lo[3], float hi[3],
-                         float clo[3], float chi[3])
+/* Bounds and doubled-centroid bounds of idx[start, start+n). */
+static void range_bounds(const bbuild *bb, size_t start, size_t n, float lo[4], float hi[4],
+                         float clo[4], float chi[4])
 {
     size_t i;
-    box_empty(lo, hi);
-    box_empty(clo, chi);
+    __m128 l = _mm_set1_ps(FLT_MAX), h = _mm_set1_ps(-FLT_MAX), cl = l, ch = h;
     for (i = start; i < start + n; i++) {
-        int32_t t = bb->idx[i];
-        box_grow(lo, hi, bb->plo + 3 * (size_t)t, bb->phi + 3 * (size_t)t);
-        box_grow(clo, chi, bb->pc + 3 * (size_t)t, bb->pc + 3 * (size_t)t);
+        size_t t = (size_t)bb->idx[i];
+        __m128 a = _mm_loadu_ps(bb->plo + 4 * t), b = _mm_loadu_ps(bb->phi + 4 * t), c = _mm_add_ps(a, b);
+        l = _mm_min_ps(l, a);
+        h = _mm_max_ps(h, b);
+        cl = _mm_min_ps(cl, c);
+        ch = _mm_max_ps(ch, c);
     }
+    _mm_storeu_ps(lo, l);
+    _mm_storeu_ps(hi, h);
+    _mm_storeu_ps(clo, cl);
+    _mm_storeu_ps(chi, ch);
 }
 
 typedef struct bsplit {
     int axis, bin;        /* axis -1: no SAH split */
     float cost;
-    float llo[3], lhi[3], lclo[3], lchi[3];
-    float rlo[3], rhi[3], rclo[3], rchi[3];
-    int32_t nl;
-    float pmin, pscale;   /* binning of the split axis, for the partition */
+    float llo[4], lhi[4], rlo[4], rhi[4];
+    __m128 cmin, scale;   /* binning, for the partition */
 } bsplit;
 
 /* Find the best SAH split of a node; parallel binning when allowed. */
-static void find_split(bbuild *bb, size_t start, size_t n, const float clo[3], const float chi[3],
+static void find_split(bbuild *bb, size_t start, size_t n, const float clo[4], const float chi[4],
                        int parallel, bsplit *sp)
 {
     bbin bins[3][BVH_BINS];
     int ok[3], k, j;
-    float cmin[3], scale[3];
+    float cmin[4] = {0, 0, 0, 0}, scale[4] = {0, 0, 0, 0};
     for (k = 0; k < 3; k++) {
         float ext = chi[k] - clo[k];
         ok[k] = ext > 0.0f;
@@ -193,6 +188,8 @@ static void find_split(bbuild *bb, size_t start, size_t n, const float clo[3], c
     }
     sp->axis = -1;
     sp->cost = FLT_MAX;
+    sp->cmin = _mm_loadu_ps(cmin);
+    sp->scale = _mm_loadu_ps(scale);
     if (!ok[0] && !ok[1] && !ok[2])
         return;
     if (parallel && n > BVH_PAR_BIN_PRIMS && bb->chunkbins) {
@@ -200,42 +197,50 @@ static void find_split(bbuild *bb, size_t start, size_t n, const float clo[3], c
         if (nch > bb->nchunks)
             nch = bb->nchunks;
         bb->bin_start = start;
-        memcpy(bb->bin_axis_ok, ok, sizeof ok);
-        memcpy(bb->bin_cmin, cmin, sizeof cmin);
-        memcpy(bb->bin_scale, scale, sizeof scale);
+        memcpy(bb->bin_ok, ok, sizeof ok);
+        bb->bin_cmin = sp->cmin;
+        bb->bin_scale = sp->scale;
         trs_par_for(bb->nthreads, nch, 1, bin_chunk_job, bb);
-        bin_range(bb, start + nch * BVH_BIN_CHUNK, start + n, bins, ok, cmin, scale);
+        bin_range(bb, start + nch * BVH_BIN_CHUNK, start + n, bins, ok, sp->cmin, sp->scale);
         for (c = 0; c < nch; c++)
             for (k = 0; k < 3; k++)
                 for (j = 0; j < BVH_BINS; j++)
                     bin_merge(&bins[k][j], &bb->chunkbins[c][k][j]);
     } else {
-        bin_range(bb, start, start + n, bins, ok, cmin, scale);
+        bin_range(bb, start, start + n, bins, ok, sp->cmin, sp->scale);
     }
     for (k = 0; k < 3; k++) {
         float rarea[BVH_BINS];
-        int32_t rn[BVH_BINS];
-        bbin acc;
+        int32_t rn[BVH_BINS], an;
+        __m128 alo, ahi;
         if (!ok[k])
             continue;
-        box_empty(acc.lo, acc.hi);
-        acc.n = 0;
+        alo = _mm_set1_ps(FLT_MAX);
+        ahi = _mm_set1_ps(-FLT_MAX);
+        an = 0;
         for (j = BVH_BINS - 1; j > 0; j--) {
-            acc.n += bins[k][j].n;
-            box_grow(acc.lo, acc.hi, bins[k][j].lo, bins[k][j].hi);
-            rarea[j] = box_area(acc.lo, acc.hi);
-            rn[j] = acc.n;
+            float l[4], h[4];
+            an += bins[k][j].n;
+            alo = _mm_min_ps(alo, _mm_loadu_ps(bins[k][j].lo));
+            ahi = _mm_max_ps(ahi, _mm_loadu_ps(bins[k][j].hi));
+            _mm_storeu_ps(l, alo);
+            _mm_storeu_ps(h, ahi);
+            rarea[j] = box_area(l, h);
+            rn[j] = an;
         }
-        box_empty(acc.lo, acc.hi);
-        acc.n = 0;
+        alo = _mm_set1_ps(FLT_MAX);
+        ahi = _mm_set1_ps(-FLT_MAX);
+        an = 0;
         for (j = 0; j < BVH_BINS - 1; j++) {
-            float cost;
-            acc.n += bins[k][j].n;
-            box_grow(acc.lo, acc.hi, bins[k][j].lo, bins[k][j].hi);
-            if (acc.n == 0 || rn[j + 1] == 0)
+            float cost, l[4], h[4];
+            an += bins[k][j].n;
+            alo = _mm_min_ps(alo, _mm_loadu_ps(bins[k][j].lo));
+            ahi = _mm_max_ps(ahi, _mm_loadu_ps(bins[k][j].hi));
+            if (an == 0 || rn[j + 1] == 0)
                 continue;
-            cost = box_area(acc.lo, acc.hi) * blocks_of(acc.n) +
-                   rarea[j + 1] * blocks_of(rn[j + 1]);
+            _mm_storeu_ps(l, alo);
+            _mm_storeu_ps(h, ahi);
+            cost = box_area(l, h) * blocks_of(an) + rarea[j + 1] * blocks_of(rn[j + 1]);
             if (cost < sp->cost) {
                 sp->cost = cost;
                 sp->axis = k;
@@ -245,49 +250,56 @@ static void find_split(bbuild *bb, size_t start, size_t n, const float clo[3], c
     }
     if (sp->axis < 0)
         return;
-    /* child bounds from the bins */
-    k = sp->axis;
-    box_empty(sp->llo, sp->lhi);
-    box_empty(sp->lclo, sp->lchi);
-    box_empty(sp->rlo, sp->rhi);
-    box_empty(sp->rclo, sp->rchi);
-    sp->nl = 0;
-    for (j = 0; j < BVH_BINS; j++) {
-        const bbin *bn = &bins[k][j];
-        if (!bn->n)
-            continue;
-        if (j < sp->bin) {
-            sp->nl += bn->n;
-            box_grow(sp->llo, sp->lhi, bn->lo, bn->hi);
-            box_grow(sp->lclo, sp->lchi, bn->clo, bn->chi);
-        } else {
-            box_grow(sp->rlo, sp->rhi, bn->lo, bn->hi);
-            box_grow(sp->rclo, sp->rchi, bn->clo, bn->chi);
+    {
+        __m128 ll = _mm_set1_ps(FLT_MAX), lh = _mm_set1_ps(-FLT_MAX), rl = ll, rh = lh;
+        k = sp->axis;
+        for (j = 0; j < BVH_BINS; j++) {
+            const bbin *bn = &bins[k][j];
+            if (!bn->n)
+                continue;
+            if (j < sp->bin) {
+                ll = _mm_min_ps(ll, _mm_loadu_ps(bn->lo));
+                lh = _mm_max_ps(lh, _mm_loadu_ps(bn->hi));
+            } else {
+                rl = _mm_min_ps(rl, _mm_loadu_ps(bn->lo));
+                rh = _mm_max_ps(rh, _mm_loadu_ps(bn->hi));
+            }
         }
+        _mm_storeu_ps(sp->llo, ll);
+        _mm_storeu_ps(sp->lhi, lh);
+        _mm_storeu_ps(sp->rlo, rl);
+        _mm_storeu_ps(sp->rhi, rh);
     }
-    sp->pmin = cmin[k];
-    sp->pscale = scale[k];
 }
 
-static size_t partition(bbuild *bb, size_t start, size_t n, const bsplit *sp)
+/* Partition by the split bin; also the doubled-centroid bounds of both sides. */
+static size_t partition(bbuild *bb, size_t start, size_t n, const bsplit *sp, float lclo[4],
+                        float lchi[4], float rclo[4], float rchi[4])
 {
     size_t i = start, j = start + n;
     int k = sp->axis;
+    __m128 ll = _mm_set1_ps(FLT_MAX), lh = _mm_set1_ps(-FLT_MAX), rl = ll, rh = lh;
     while (i < j) {
         int32_t t = bb->idx[i];
-        int bi = (int)((bb->pc[3 * (size_t)t + (size_t)k] - sp->pmin) * sp->pscale);
-        if (bi < 0)
-            bi = 0;
-        if (bi >= BVH_BINS)
-            bi = BVH_BINS - 1;
-        if (bi < sp->bin) {
+        __m128 c2 = _mm_add_ps(_mm_loadu_ps(bb->plo + 4 * (size_t)t), _mm_loadu_ps(bb->phi + 4 * (size_t)t));
+        int32_t bi[4];
+        _mm_storeu_si128((__m128i *)(void *)bi, bin_of(c2, sp->cmin, sp->scale));
+        if (bi[k] < sp->bin) {
+            ll = _mm_min_ps(ll, c2);
+            lh = _mm_max_ps(lh, c2);
             i++;
         } else {
+            rl = _mm_min_ps(rl, c2);
+            rh = _mm_max_ps(rh, c2);
             j--;
             bb->idx[i] = bb->idx[j];
             bb->idx[j] = t;
         }
     }
+    _mm_storeu_ps(lclo, ll);
+    _mm_storeu_ps(lchi, lh);
+    _mm_storeu_ps(rclo, rl);
+    _mm_storeu_ps(rchi, rh);
     return i - start;
 }
 
@@ -324,14 +336,15 @@ static int push_task(bbuild *bb, const btask *t)
 
 /* Build node @p ni over idx[start, start+n).  @p next: the task's node
  * allocator (NULL in the top phase, where small nodes become tasks). */
-static void build_node(bbuild *bb, int32_t ni, size_t start, size_t n, const float lo[3],
-                       const float hi[3], const float clo[3], const float chi[3], int depth,
+static void build_node(bbuild *bb, int32_t ni, size_t start, size_t n, const float lo[4],
+                       const float hi[4], const float clo[4], const float chi[4], int depth,
                        int32_t *next)
 {
     bsplit sp;
     size_t nl;
     int32_t ca, cb;
     float area = box_area(lo, hi);
+    float lclo[4], lchi[4], rclo[4], rchi[4];
     memcpy(bb->nodes[ni].lo, lo, 3 * sizeof(float));
     memcpy(bb->nodes[ni].hi, hi, 3 * sizeof(float));
     if (!next && n <= BVH_TASK_PRIMS) {
@@ -367,17 +380,17 @@ static void build_node(bbuild *bb, int32_t ni, size_t start, size_t n, const flo
     bb->nodes[ni].a = ca;
     bb->nodes[ni].b = cb;
     if (sp.axis >= 0) {
-        nl = partition(bb, start, n, &sp);
+        nl = partition(bb, start, n, &sp, lclo, lchi, rclo, rchi);
         if (nl == 0 || nl == n) /* cannot happen with consistent binning */
             sp.axis = -1;
     }
     if (sp.axis >= 0) {
-        build_node(bb, ca, start, nl, sp.llo, sp.lhi, sp.lclo, sp.lchi, depth + 1, next);
+        build_node(bb, ca, start, nl, sp.llo, sp.lhi, lclo, lchi, depth + 1, next);
         if (bb->nomem)
             return;
-        build_node(bb, cb, start + nl, n - nl, sp.rlo, sp.rhi, sp.rclo, sp.rchi, depth + 1, next);
+        build_node(bb, cb, start + nl, n - nl, sp.rlo, sp.rhi, rclo, rchi, depth + 1, next);
     } else {
-        float l1[3], h1[3], c1[3], d1[3];
+        float l1[4], h1[4], c1[4], d1[4];
         nl = n / 2;
         range_bounds(bb, start, nl, l1, h1, c1, d1);
         build_node(bb, ca, start, nl, l1, h1, c1, d1, depth + 1, next);
@@ -396,9 +409,9 @@ static void task_job(void *user, size_t begin, size_t end, int worker)
     for (i = begin; i < end; i++) {
         btask *t = &bb->tasks[i];
         int32_t next = (int32_t)(2 * t->start);
-        float lo[3], hi[3];
-        memcpy(lo, bb->nodes[t->node].lo, sizeof lo);
-        memcpy(hi, bb->nodes[t->node].hi, sizeof hi);
+        float lo[4] = {0, 0, 0, 0}, hi[4] = {0, 0, 0, 0};
+        memcpy(lo, bb->nodes[t->node].lo, 3 * sizeof(float));
+        memcpy(hi, bb->nodes[t->node].hi, 3 * sizeof(float));
         build_node(bb, t->node, t->start, t->n, lo, hi, t->clo, t->chi, t->depth, &next);
     }
 }
@@ -513,16 +526,42 @@ static int32_t emit_node(bemit *em, int32_t bi)
     return me;
 }
 
+typedef struct bprep {
+    const float *vtx;
+    const int32_t *tri;
+    float *plo, *phi;
+    int32_t *idx;
+} bprep;
+
+static void prep_job(void *user, size_t begin, size_t end, int worker)
+{
+    bprep *p = user;
+    size_t i;
+    TRS_UNUSED(worker);
+    for (i = begin; i < end; i++) {
+        const float *p0 = p->vtx + 3 * (size_t)p->tri[3 * i], *p1 = p->vtx + 3 * (size_t)p->tri[3 * i + 1],
+                    *p2 = p->vtx + 3 * (size_t)p->tri[3 * i + 2];
+        int k;
+        for (k = 0; k < 3; k++) {
+            p->plo[4 * i + (size_t)k] = TRS_MIN(p0[k], TRS_MIN(p1[k], p2[k]));
+            p->phi[4 * i + (size_t)k] = TRS_MAX(p0[k], TRS_MAX(p1[k], p2[k]));
+        }
+        p->plo[4 * i + 3] = p->phi[4 * i + 3] = 0.0f;
+        p->idx[i] = (int32_t)i;
+    }
+}
+
 int bvh_build(trs_ctx *ctx, const float *vtx, size_t nv, const int32_t *tri, size_t nt,
               int nthreads, bvh **out)
 {
     bbuild bb;
     bvh *b;
     float *pb = NULL;
-    size_t i, inner = 0, leaves = 0;
-    float lo[3], hi[3], clo[3], chi[3];
+    size_t inner = 0, leaves = 0;
+    float lo[4], hi[4], clo[4], chi[4];
     int32_t root;
     bemit em;
+    bprep pp;
     TRS_UNUSED(nv);
     *out = NULL;
     if (nt > (size_t)INT32_MAX / 4)
@@ -531,7 +570,8 @@ int bvh_build(trs_ctx *ctx, const float *vtx, size_t nv, const int32_t *tri, siz
     if (!b)
         return trs_err(ctx, TRS_ERR_NOMEM, "bvh_build: out of memory");
     b->ntris = nt;
-    box_empty(b->lo, b->hi);
+    b->lo[0] = b->lo[1] = b->lo[2] = FLT_MAX;
+    b->hi[0] = b->hi[1] = b->hi[2] = -FLT_MAX;
     if (nt == 0) {
         *out = b;
         return TRS_OK;
@@ -539,7 +579,7 @@ int bvh_build(trs_ctx *ctx, const float *vtx, size_t nv, const int32_t *tri, siz
     memset(&bb, 0, sizeof bb);
     bb.nt = nt;
     bb.nthreads = nthreads < 1 ? 1 : nthreads;
-    pb = trs_mallocarray(nt, 9 * sizeof(float));
+    pb = trs_mallocarray(nt, 8 * sizeof(float));
     bb.idx = trs_mallocarray(nt, sizeof(int32_t));
     bb.nodes = trs_mallocarray(2 * nt + 64, sizeof(bnode));
     bb.captop = 64;
@@ -550,24 +590,16 @@ int bvh_build(trs_ctx *ctx, const float *vtx, size_t nv, const int32_t *tri, siz
     if (!pb || !bb.idx || !bb.nodes || (nt > BVH_PAR_BIN_PRIMS && !bb.chunkbins))
         goto nomem;
     bb.plo = pb;
-    bb.phi = pb + 3 * nt;
-    bb.pc = pb + 6 * nt;
-    for (i = 0; i < nt; i++) {
-        const float *p0 = vtx + 3 * (size_t)tri[3 * i], *p1 = vtx + 3 * (size_t)tri[3 * i + 1],
-                    *p2 = vtx + 3 * (size_t)tri[3 * i + 2];
-        int k;
-        for (k = 0; k < 3; k++) {
-            float mn = TRS_MIN(p0[k], TRS_MIN(p1[k], p2[k]));
-            float mx = TRS_MAX(p0[k], TRS_MAX(p1[k], p2[k]));
-            pb[3 * i + (size_t)k] = mn;
-            pb[3 * nt + 3 * i + (size_t)k] = mx;
-            pb[6 * nt + 3 * i + (size_t)k] = 0.5f * (mn + mx);
-        }
-        bb.idx[i] = (int32_t)i;
-    }
+    bb.phi = pb + 4 * nt;
+    pp.vtx = vtx;
+    pp.tri = tri;
+    pp.plo = pb;
+    pp.phi = pb + 4 * nt;
+    pp.idx = bb.idx;
+    trs_par_for(bb.nthreads, nt, BVH_BIN_CHUNK, prep_job, &pp);
     range_bounds(&bb, 0, nt, lo, hi, clo, chi);
-    memcpy(b->lo, lo, sizeof lo);
-    memcpy(b->hi, hi, sizeof hi);
+    memcpy(b->lo, lo, 3 * sizeof(float));
+    memcpy(b->hi, hi, 3 * sizeof(float));
     root = top_alloc(&bb);
     if (root < 0)
         goto nomem;
