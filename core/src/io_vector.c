@@ -439,7 +439,7 @@ int io_vector_read_parcels(trs_ctx *ctx, const char *spec, size_t nveg, const ch
     OGRFeatureDefnH defn;
     OGRFeatureH f = NULL;
     int *idx = NULL, rc, geos;
-    size_t cap_n = 0, cap_sz = 0, cap_fid = 0, cap_area = 0, cap_wkb = 0, j;
+    size_t cap_sz = 0, cap_fid = 0, cap_area = 0, cap_wkb = 0, j;
     char *path = NULL, *layer = NULL;
 
     if (!ctx)
@@ -546,7 +546,6 @@ int io_vector_read_parcels(trs_ctx *ctx, const char *spec, size_t nveg, const ch
             rc = nomem(ctx, &r);
             goto fail;
         }
-        cap_n = n + 1;
         sz = OGR_G_WkbSizeEx(g);
         out->wkb[n] = trs_malloc(sz);
         if (!out->wkb[n]) {
@@ -594,7 +593,6 @@ int io_vector_read_parcels(trs_ctx *ctx, const char *spec, size_t nveg, const ch
         rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT, "the layer has no features");
         goto fail;
     }
-    (void)cap_n;
     out->nveg = nveg;
     rc = srs_text(ctx, &cap, &r, OGR_L_GetSpatialRef(lyr), &out->crs);
     if (rc)
@@ -826,6 +824,13 @@ int io_vector_read_elevation(trs_ctx *ctx, const char *spec, const char *z_field
                          lt == wkbNone ? "no" : OGRGeometryTypeToName(lt));
             goto fail;
         }
+    }
+    if (mode == IO_ELEV_TIN && !OGR_GT_HasZ(lt)) {
+        rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
+                     "the layer holds 2D %s geometries; elevation needs points with Z (or a Z "
+                     "field), a TIN layer of triangles with Z, or a DEM raster",
+                     OGRGeometryTypeToName(lt));
+        goto fail;
     }
     if (z_field) {
         OGRFeatureDefnH defn = OGR_L_GetLayerDefn(lyr);
@@ -1452,6 +1457,26 @@ static void remove_tmpdir(const char *dir)
     rmdir(dir);
 }
 
+/* 1 when two files have the same bytes (0 also when either is unreadable). */
+static int files_equal(const char *a, const char *b)
+{
+    char ba[16384], bb[16384];
+    FILE *fa = fopen(a, "rb"), *fb = fopen(b, "rb");
+    int eq = fa && fb;
+    while (eq) {
+        size_t na = fread(ba, 1, sizeof ba, fa), nb = fread(bb, 1, sizeof bb, fb);
+        if (na != nb || memcmp(ba, bb, na))
+            eq = 0;
+        else if (na == 0)
+            break;
+    }
+    if (fa)
+        fclose(fa);
+    if (fb)
+        fclose(fb);
+    return eq;
+}
+
 static int fsync_path(const char *p)
 {
     int fd = open(p, O_RDONLY), rc;
@@ -1471,7 +1496,6 @@ static int write_copy_rename(trs_ctx *ctx, gdal_cap *cap, src_ref *r, const writ
     OGRLayerH lyr;
     int rc = TRS_OK, i, made = 0;
     const char *slash = strrchr(r->path, '/');
-    src_ref rc_ref = *r;
     DIR *d = NULL;
     struct dirent *e;
 
@@ -1529,7 +1553,6 @@ static int write_copy_rename(trs_ctx *ctx, gdal_cap *cap, src_ref *r, const writ
         rc = nomem(ctx, r);
         goto done;
     }
-    rc_ref.path = tmp_main;
     ds = GDALOpenEx(tmp_main, GDAL_OF_VECTOR | GDAL_OF_UPDATE | GDAL_OF_VERBOSE_ERROR, drivers,
                     NULL, NULL);
     if (!ds) {
@@ -1550,7 +1573,9 @@ static int write_copy_rename(trs_ctx *ctx, gdal_cap *cap, src_ref *r, const writ
         rc = src_err(ctx, cap, r, TRS_ERR_IO, "flushing the temporary copy failed");
         goto done;
     }
-    /* replace: each file of the copy (including any GDAL added) over its original */
+    /* replace: each changed file of the copy (including any GDAL added) over
+     * its original; unchanged ones are left alone, so that for a Shapefile
+     * field only the .dbf is replaced, in one atomic rename */
     d = opendir(tmpl);
     if (!d) {
         rc = src_err(ctx, cap, r, TRS_ERR_IO, "cannot list '%s': %s", tmpl, strerror(errno));
@@ -1568,6 +1593,11 @@ static int write_copy_rename(trs_ctx *ctx, gdal_cap *cap, src_ref *r, const writ
             rc = nomem(ctx, r);
             goto done;
         }
+        if (files_equal(from, to)) {
+            trs_mfree(from);
+            trs_mfree(to);
+            continue;
+        }
         if (fsync_path(from) != 0 || rename(from, to) != 0) {
             rc = src_err(ctx, cap, r, TRS_ERR_IO, "cannot replace '%s' by its written copy: %s",
                          to, strerror(errno));
@@ -1579,7 +1609,6 @@ static int write_copy_rename(trs_ctx *ctx, gdal_cap *cap, src_ref *r, const writ
         trs_mfree(to);
     }
 done:
-    (void)rc_ref;
     if (d)
         closedir(d);
     if (ds)

@@ -122,6 +122,8 @@ enum io_write_method { IO_WRITE_TRANSACTION = 1, IO_WRITE_COPY_RENAME = 2 };
  *  GDAL lists for the dataset) into a temporary folder next to the
  *  original, written there, and each file is then rename()d over its
  *  original; on error the copy is deleted and the originals are untouched.
+ *  Only the files whose bytes changed are replaced (a Shapefile field:
+ *  the .dbf alone, so one atomic rename).
  *  TEST HOOK: the environment variable TERRASCENE_TEST_FAIL_WRITE_AFTER=N
  *  makes the write fail (TRS_ERR_IO) after N features were written.
  *  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_IO, TRS_ERR_INPUT (unknown fid,
