@@ -43,10 +43,6 @@
 #ifndef FMM_EXTEND
 #define FMM_EXTEND 1
 #endif
-/** Correction sweeps after the march (0 = plain fast marching). */
-#ifndef FMM_SWEEPS
-#define FMM_SWEEPS 2
-#endif
 /** Sources per parallel chunk. */
 #define FMM_GRAIN 1
 
@@ -58,17 +54,26 @@ typedef struct fmm_stencil {
     int16_t virt;     /* 1: (A, B, C) is not a mesh triangle (unfolded vertex) */
     double a, b;      /* |CB|, |CA| */
     double cs, sn;    /* cos, sin of the angle ACB */
-    double l, ex, ey; /* |AB| and the unit vector A->B in the frame of C */
+    double il2;       /* 1 / |AB|^2 */
 } fmm_stencil;
+
+/* What a freezing vertex X needs to update C through one stencil, with X
+ * in the role of A (a stencil gives one entry to each of its two known
+ * vertices; swapping A and B mirrors the frame, which keeps every length
+ * and angle).  Single precision geometry: 32 bytes, read sequentially. */
+typedef struct fmm_upd {
+    int32_t c, o;     /* the vertex updated, the other known vertex */
+    float b, a;       /* |CX|, |CO| */
+    float cs, sn;     /* cos, sin of the angle XCO */
+    float il2;        /* 1 / |XO|^2 */
+    int32_t two;      /* two-point update possible */
+} fmm_upd;
 
 struct fmm_mesh {
     size_t nv, nt;
     size_t ns;             /* stencils */
-    fmm_stencil *st;
     size_t *upd_off;       /* nv+1: stencils to revisit when vertex X freezes */
-    int32_t *upd;          /* stencil indices */
-    size_t *own_off;       /* nv+1: the stencils of vertex C (s.c == C) */
-    int32_t *own;
+    fmm_upd *upd;          /* update entries, grouped by X */
     size_t obtuse, unfolded; /* obtuse corners, and those split by unfolding */
     int planar;            /* local solver: 1 planar front (K&S), 0 point source */
     double *xyz;           /* vertex coordinates relative to their centroid */
@@ -100,10 +105,9 @@ static void stencil_set(fmm_stencil *s, int32_t c, int32_t va, int32_t vb, doubl
     s->two = (int16_t)(s->sn > FMM_MIN_SIN && a > 0 && b > 0 && isfinite(a) && isfinite(b));
     {
         double dx = a * cs - b, dy = a * s->sn;
-        s->l = sqrt(dx * dx + dy * dy);
-        s->ex = s->l > 0 ? dx / s->l : 1;
-        s->ey = s->l > 0 ? dy / s->l : 0;
-        if (!(s->l > 0))
+        double l2 = dx * dx + dy * dy;
+        s->il2 = l2 > 0 ? 1 / l2 : 0;
+        if (!(l2 > 0))
             s->two = 0;
     }
 }
@@ -238,11 +242,8 @@ void fmm_mesh_destroy(fmm_mesh *m)
 {
     if (!m)
         return;
-    trs_mfree(m->st);
     trs_mfree(m->upd_off);
     trs_mfree(m->upd);
-    trs_mfree(m->own_off);
-    trs_mfree(m->own);
     trs_mfree(m->xyz);
     trs_mfree(m);
 }
@@ -272,6 +273,7 @@ int fmm_mesh_create(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const
     size_t *vt_off = NULL, *fill = NULL;
     int32_t *vt_idx = NULL;
     double *loc = NULL;
+    fmm_stencil *st = NULL;
     size_t i, t, cap, ns;
     double cen[3] = {0, 0, 0};
     if (!out)
@@ -335,8 +337,8 @@ int fmm_mesh_create(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const
     }
     /* stencils: at most 3 per triangle corner */
     cap = 9 * nt;
-    m->st = trs_mallocarray(cap ? cap : 1, sizeof *m->st);
-    if (!m->st)
+    st = trs_mallocarray(cap ? cap : 1, sizeof *st);
+    if (!st)
         goto nomem;
     ns = 0;
     for (t = 0; t < nt; t++) {
@@ -361,15 +363,15 @@ int fmm_mesh_create(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const
                     double sn = sqrt(TRS_MAX(0.0, 1 - cs * cs));
                     double c1 = dp[0] / dl;                       /* angle A C D */
                     double c2 = (dp[0] * cs + dp[1] * sn) / dl;   /* angle D C B */
-                    stencil_set(&m->st[ns++], vc, va, vd, b, dl, c1, 1);
-                    stencil_set(&m->st[ns++], vc, vd, vb, dl, a, c2, 1);
+                    stencil_set(&st[ns++], vc, va, vd, b, dl, c1, 1);
+                    stencil_set(&st[ns++], vc, vd, vb, dl, a, c2, 1);
                     m->unfolded++;
                     continue;
                 }
             }
-            stencil_set(&m->st[ns++], vc, va, vb, b, a, cs, 0);
+            stencil_set(&st[ns++], vc, va, vb, b, a, cs, 0);
             if (cs < FMM_OBTUSE_COS) {
-                m->st[ns - 1].two = 0; /* not causal: edge updates only */
+                st[ns - 1].two = 0; /* not causal: edge updates only */
             } else if (FMM_EXTEND && a > 0 && b > 0) {
                 /* wider stencils through the vertex across AB when it
                  * unfolds inside the angle ACB */
@@ -380,8 +382,8 @@ int fmm_mesh_create(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const
                     double cra = dp[1] * b;                      /* cross(A, D) */
                     double crb = dp[0] * a * sn - dp[1] * a * cs; /* cross(D, B) */
                     if (dl > 0 && cra > 1e-9 * dl * b && crb > 1e-9 * dl * a) {
-                        stencil_set(&m->st[ns++], vc, va, vd, b, dl, dp[0] / dl, 1);
-                        stencil_set(&m->st[ns++], vc, vd, vb, dl, a,
+                        stencil_set(&st[ns++], vc, va, vd, b, dl, dp[0] / dl, 1);
+                        stencil_set(&st[ns++], vc, vd, vb, dl, a,
                                     (dp[0] * cs + dp[1] * sn) / dl, 1);
                     }
                 }
@@ -389,39 +391,33 @@ int fmm_mesh_create(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const
         }
     }
     m->ns = ns;
-    if (ns < cap && ns > 0) {
-        fmm_stencil *s2 = trs_reallocarray(m->st, ns, sizeof *m->st);
-        if (s2)
-            m->st = s2;
-    }
-    /* update lists: stencil s is revisited when s.va or s.vb freezes */
+    /* update entries: stencil i goes to both of its known vertices */
     m->upd_off = trs_calloc(nv + 1, sizeof *m->upd_off);
-    m->upd = trs_mallocarray(2 * ns, sizeof *m->upd);
+    m->upd = trs_mallocarray(2 * ns + 1, sizeof *m->upd);
     if (!m->upd_off || !m->upd)
         goto nomem;
     for (i = 0; i < ns; i++) {
-        m->upd_off[m->st[i].va + 1]++;
-        m->upd_off[m->st[i].vb + 1]++;
+        m->upd_off[st[i].va + 1]++;
+        m->upd_off[st[i].vb + 1]++;
     }
     for (i = 0; i < nv; i++)
         m->upd_off[i + 1] += m->upd_off[i];
     memcpy(fill, m->upd_off, (nv + 1) * sizeof *fill);
     for (i = 0; i < ns; i++) {
-        m->upd[fill[m->st[i].va]++] = (int32_t)i;
-        m->upd[fill[m->st[i].vb]++] = (int32_t)i;
+        const fmm_stencil *q = &st[i];
+        fmm_upd *ua = &m->upd[fill[q->va]++], *ub = &m->upd[fill[q->vb]++];
+        ua->c = ub->c = q->c;
+        ua->o = q->vb;
+        ub->o = q->va;
+        ua->b = ub->a = (float)q->b;
+        ua->a = ub->b = (float)q->a;
+        ua->cs = ub->cs = (float)q->cs;
+        ua->sn = ub->sn = (float)q->sn;
+        ua->il2 = ub->il2 = (float)q->il2;
+        ua->two = ub->two = q->two;
     }
-    /* each vertex's own stencils, for the correction sweeps */
-    m->own_off = trs_calloc(nv + 1, sizeof *m->own_off);
-    m->own = trs_mallocarray(ns, sizeof *m->own);
-    if (!m->own_off || !m->own)
-        goto nomem;
-    for (i = 0; i < ns; i++)
-        m->own_off[m->st[i].c + 1]++;
-    for (i = 0; i < nv; i++)
-        m->own_off[i + 1] += m->own_off[i];
-    memcpy(fill, m->own_off, (nv + 1) * sizeof *fill);
-    for (i = 0; i < ns; i++)
-        m->own[fill[m->st[i].c]++] = (int32_t)i;
+    trs_mfree(st);
+    st = NULL;
     m->xyz = loc;
     trs_mfree(vt_off);
     trs_mfree(vt_idx);
@@ -429,6 +425,7 @@ int fmm_mesh_create(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const
     *out = m;
     return TRS_OK;
 nomem:
+    trs_mfree(st);
     trs_mfree(loc);
     trs_mfree(vt_off);
     trs_mfree(vt_idx);
@@ -444,7 +441,6 @@ typedef struct fmm_work {
     int32_t *hv;    /* heap vertices */
     int32_t *pos;   /* vertex -> heap slot, -1 not in heap */
     uint8_t *frozen;
-    int32_t *order; /* vertices in the order they froze */
     size_t hn;
 } fmm_work;
 
@@ -520,11 +516,12 @@ static int32_t heap_pop(fmm_work *w)
  * T(B) = tb, or +inf when the front does not pass causally.  With C at
  * the origin, A = (b, 0), B = a (cos, sin), T(P) = T(C) + g.P, |g| = 1:
  * g = p - t q with p = M^-1 (0, u), q = M^-1 (1, 1), M = [A; B]. */
-static double two_point_planar(const fmm_stencil *s, double ta, double tb)
+static double two_point_planar(const fmm_upd *s, double ta, double tb)
 {
     double u = tb - ta;
-    double q0 = 1 / s->b, q1 = (1 / s->a - s->cs / s->b) / s->sn;
-    double p1 = u / (s->a * s->sn);
+    double a = s->a, b = s->b, cs = s->cs, sn = s->sn;
+    double q0 = 1 / b, q1 = (1 / a - cs / b) / sn;
+    double p1 = u / (a * sn);
     double qq = q0 * q0 + q1 * q1;
     double cr = p1 * q0;
     double disc = qq - cr * cr;
@@ -538,7 +535,7 @@ static double two_point_planar(const fmm_stencil *s, double ta, double tb)
     gx = -t * q0;
     gy = p1 - t * q1;
     tol = FMM_CAUSAL_EPS * (fabs(gx) + fabs(gy) + 1);
-    if (gy > tol || gy * s->cs < gx * s->sn - tol)
+    if (gy > tol || gy * cs < gx * sn - tol)
         return INFINITY;
     return ta + t;
 }
@@ -547,46 +544,42 @@ static double two_point_planar(const fmm_stencil *s, double ta, double tb)
  * circles |S - A| = ta and |S - B| = tb meet beyond the edge AB (away from
  * C); T(C) = |S| when the ray S -> C crosses AB (S in cone(CA, CB)), else
  * +inf.  Exact for a point source on a developable surface. */
-static double two_point_circular(const fmm_stencil *s, double ta, double tb)
+static double two_point_circular(const fmm_upd *s, double ta, double tb, double cur)
 {
-    double l = s->l, x, h2, h, sx, sy, t, tol;
-    int side;
-    x = ((ta - tb) * (ta + tb) + l * l) / (2 * l);
-    h2 = (ta - x) * (ta + x);
-    if (h2 < 0) {
-        if (h2 < -FMM_CIRCLE_EPS * ta * ta)
+    /* E = B - A, N = (-Ey, Ex) points towards C; S = A + mu E - nu N */
+    double a = s->a, b = s->b, cs = s->cs, sn = s->sn, il2 = s->il2;
+    double ex = a * cs - b, ey = a * sn;
+    double mu = 0.5 * ((ta - tb) * (ta + tb) * il2 + 1);
+    double nu2 = ta * ta * il2 - mu * mu, nu, sx, sy, t2, tol;
+    if (nu2 < 0) {
+        if (nu2 < -FMM_CIRCLE_EPS * ta * ta * il2)
             return INFINITY;
-        h2 = 0;
+        nu2 = 0;
     }
-    h = sqrt(h2);
-    /* the far side of AB: A + x e - h n, n = (-ey, ex) points towards C.
-     * (Trying the near side too on unfolded stencils was measured: it
-     * admits mirror-image sources and makes the folds test worse.) */
-    for (side = 0; side < 1; side++) {
-        double hh = side ? -h : h;
-        sx = s->b + x * s->ex + hh * s->ey;
-        sy = x * s->ey - hh * s->ex;
-        tol = FMM_CAUSAL_EPS * (fabs(sx) + fabs(sy));
-        /* S in the cone: cross(A, S) >= 0 and cross(S, B) >= 0 */
-        if (sy < -tol || sx * s->sn - sy * s->cs < -tol)
-            continue;
-        t = sqrt(sx * sx + sy * sy);
-        if (t < ta || t < tb)
-            continue;
-        return t;
-    }
-    return INFINITY;
+    nu = sqrt(nu2);
+    /* the far side of AB only.  (Trying the near side too on unfolded
+     * stencils was measured: it admits mirror-image sources and makes the
+     * folds test worse.) */
+    sx = b + mu * ex + nu * ey;
+    sy = mu * ey - nu * ex;
+    tol = FMM_CAUSAL_EPS * (fabs(sx) + fabs(sy));
+    /* S in the cone: cross(A, S) >= 0 and cross(S, B) >= 0 */
+    if (sy < -tol || sx * sn - sy * cs < -tol)
+        return INFINITY;
+    t2 = sx * sx + sy * sy;
+    if (t2 >= cur * cur || t2 < ta * ta || t2 < tb * tb)
+        return INFINITY;
+    return sqrt(t2);
 }
 
-static double two_point(const fmm_stencil *s, double ta, double tb, int planar)
+static double two_point(const fmm_upd *s, double ta, double tb, double cur, int planar)
 {
-    return planar ? two_point_planar(s, ta, tb) : two_point_circular(s, ta, tb);
+    return planar ? two_point_planar(s, ta, tb) : two_point_circular(s, ta, tb, cur);
 }
 
 static void fmm_run(const fmm_mesh *m, fmm_work *w, int32_t src, double *T)
 {
-    size_t i, nord = 0;
-    int sweep;
+    size_t i;
     for (i = 0; i < m->nv; i++) {
         T[i] = INFINITY;
         w->pos[i] = -1;
@@ -600,34 +593,23 @@ static void fmm_run(const fmm_mesh *m, fmm_work *w, int32_t src, double *T)
         double tx = T[x];
         size_t k;
         w->frozen[x] = 1;
-        w->order[nord++] = x;
         for (k = m->upd_off[x]; k < m->upd_off[x + 1]; k++) {
-            const fmm_stencil *s = &m->st[m->upd[k]];
-            int32_t c = s->c, o;
+            const fmm_upd *u = &m->upd[k];
+            int32_t c = u->c, o = u->o;
             double cand;
             if (w->frozen[c])
                 continue;
-            if (s->va == x) {
-                o = s->vb;
-                cand = tx + s->b;
-                if (w->frozen[o]) {
-                    double c2 = s->two ? two_point(s, tx, T[o], m->planar) : INFINITY;
-                    double c3 = T[o] + s->a;
+            cand = T[c];
+            if (tx + u->b < cand)
+                cand = tx + u->b;
+            if (w->frozen[o]) {
+                double to = T[o];
+                if (to + u->a < cand)
+                    cand = to + u->a;
+                if (u->two) {
+                    double c2 = two_point(u, tx, to, cand, m->planar);
                     if (c2 < cand)
                         cand = c2;
-                    if (c3 < cand)
-                        cand = c3;
-                }
-            } else {
-                o = s->va;
-                cand = tx + s->a;
-                if (w->frozen[o]) {
-                    double c2 = s->two ? two_point(s, T[o], tx, m->planar) : INFINITY;
-                    double c3 = T[o] + s->b;
-                    if (c2 < cand)
-                        cand = c2;
-                    if (c3 < cand)
-                        cand = c3;
                 }
             }
             if (cand < T[c]) {
@@ -635,34 +617,6 @@ static void fmm_run(const fmm_mesh *m, fmm_work *w, int32_t src, double *T)
                 heap_push(w, c, cand);
             }
         }
-    }
-    /* correction sweeps in freezing order: every vertex takes the best of
-     * all its stencils with all values now known (values only decrease) */
-    for (sweep = 0; sweep < FMM_SWEEPS; sweep++) {
-        size_t changed = 0;
-        for (i = 1; i < nord; i++) {
-            int32_t c = w->order[i];
-            double best = T[c];
-            size_t k;
-            for (k = m->own_off[c]; k < m->own_off[c + 1]; k++) {
-                const fmm_stencil *s = &m->st[m->own[k]];
-                double ta = T[s->va], tb = T[s->vb], cand;
-                cand = TRS_MIN(ta + s->b, tb + s->a);
-                if (s->two && isfinite(ta) && isfinite(tb)) {
-                    double c2 = two_point(s, ta, tb, m->planar);
-                    if (c2 < cand)
-                        cand = c2;
-                }
-                if (cand < best)
-                    best = cand;
-            }
-            if (best < T[c] * (1 - 1e-12)) {
-                T[c] = best;
-                changed++;
-            }
-        }
-        if (!changed)
-            break;
     }
 }
 /* ---- many sources in parallel ------------------------------------------ */
@@ -702,7 +656,6 @@ static void work_free(fmm_work *w)
     trs_mfree(w->hv);
     trs_mfree(w->pos);
     trs_mfree(w->frozen);
-    trs_mfree(w->order);
 }
 
 int fmm_distances(trs_ctx *ctx, const fmm_mesh *m, size_t nsrc, const int32_t *src,
@@ -734,8 +687,7 @@ int fmm_distances(trs_ctx *ctx, const fmm_mesh *m, size_t nsrc, const int32_t *s
         w->hv = trs_mallocarray(m->nv, sizeof *w->hv);
         w->pos = trs_mallocarray(m->nv, sizeof *w->pos);
         w->frozen = trs_malloc(m->nv);
-        w->order = trs_mallocarray(m->nv, sizeof *w->order);
-        if (!w->hkey || !w->hv || !w->pos || !w->frozen || !w->order) {
+        if (!w->hkey || !w->hv || !w->pos || !w->frozen) {
             rc = trs_err(ctx, TRS_ERR_NOMEM, "fmm_distances: out of memory (%zu vertices)", m->nv);
             goto done;
         }

@@ -31,7 +31,7 @@
 /** Cyclic Jacobi sweeps cap (small dense symmetric eigenproblems). */
 #define MDS_JACOBI_SWEEPS 60
 /** Landmarks used when the caller passes 0 ("auto"). */
-#define MDS_DEFAULT_LANDMARKS 40
+#define MDS_DEFAULT_LANDMARKS 16
 /** Fewest landmarks for a 2D landmark embedding. */
 #define MDS_MIN_LANDMARKS 3
 /** Default dense-matrix budget (bytes) when neither caller nor ctx sets one. */

@@ -279,8 +279,8 @@ TEST(fmm_plane_wave_exact_on_a_line_of_sources_direction)
     d = malloc(g.nv * sizeof *d);
     CHECK(run_fmm(&g, &s, 1, d, 1) == 0);
     for (j = 0; j < 11; j++) {
-        CHECK_NEAR(d[j], (double)j, 1e-12);          /* along t */
-        CHECK_NEAR(d[j * 11], (double)j, 1e-12);     /* along s */
+        CHECK_NEAR(d[j], (double)j, 1e-6 * (double)j); /* along t (float geometry) */
+        CHECK_NEAR(d[j * 11], (double)j, 1e-6 * (double)j); /* along s */
     }
     free(d);
     gm_free(&g);
