@@ -319,9 +319,10 @@ TEST(mds_embed_rejects_disconnected)
     /* one triangle: exact */
     CHECK_EQ_INT(fmm_mesh_create(ctx, 3, xyz, 1, tri, &m), TRS_OK);
     CHECK_EQ_INT(mds_embed_mesh(ctx, m, 3, 0, 0, 1, xy, NULL), TRS_OK);
-    CHECK_NEAR(hypot(xy[0] - xy[2], xy[1] - xy[3]), 1, 1e-9);
-    CHECK_NEAR(hypot(xy[0] - xy[4], xy[1] - xy[5]), 1, 1e-9);
-    CHECK_NEAR(hypot(xy[2] - xy[4], xy[3] - xy[5]), sqrt(2.0), 1e-9);
+    /* (fmm stores single-precision geometry: ~1e-7 relative) */
+    CHECK_NEAR(hypot(xy[0] - xy[2], xy[1] - xy[3]), 1, 1e-6);
+    CHECK_NEAR(hypot(xy[0] - xy[4], xy[1] - xy[5]), 1, 1e-6);
+    CHECK_NEAR(hypot(xy[2] - xy[4], xy[3] - xy[5]), sqrt(2.0), 1e-6);
     fmm_mesh_destroy(m);
     trs_ctx_destroy(ctx);
 }
