@@ -20,11 +20,23 @@
 /** Triangle area floor, relative to the sum of its squared edge lengths,
  *  used in the cotangent weights (keeps slivers' weights finite). */
 #define ARAP_AREA_FLOOR 1e-7
+/** Early stop: an iteration improved the L2 stretch by less than this
+ *  fraction. */
+#define ARAP_L2_STALL 1e-4
 /** Early stop: largest vertex move below this fraction of the diameter. */
 #define ARAP_TOL 1e-7
 /** Step halvings tried before an iteration that flips triangles is
  *  rejected. */
 #define ARAP_MAX_HALVINGS 10
+/** Meshes up to this many vertices use the sparse Cholesky factor (exact
+ *  global steps); larger ones Jacobi-preconditioned conjugate gradients
+ *  warm-started from the previous iterate (inexact global steps, still
+ *  energy-decreasing), whose cost grows linearly. */
+#define ARAP_DIRECT_MAX 40000
+/** CG iterations per global step, and the relative residual that ends
+ *  them earlier. */
+#define ARAP_CG_MAXIT 25
+#define ARAP_CG_TOL 1e-6
 /** Columns factored between progress reports / cancel checks. */
 #define SPCHOL_REPORT_EVERY 8192
 
@@ -699,13 +711,108 @@ nomem:
     return trs_err(ctx, TRS_ERR_NOMEM, "arap: out of memory (%zu vertices)", nv);
 }
 
+/* ---- conjugate gradients (large meshes) ------------------------------------- */
+
+typedef struct spmv_job {
+    const int32_t *ptr, *adj;
+    const double *w, *diag, *x;
+    double *y;
+    long pinned;
+} spmv_job;
+
+/* y = A x for the pinned Laplacian, two interleaved columns */
+static void spmv_range(void *user, size_t b, size_t e, int worker)
+{
+    spmv_job *J = user;
+    size_t i;
+    TRS_UNUSED(worker);
+    for (i = b; i < e; i++) {
+        double y0, y1;
+        int32_t p;
+        if ((long)i == J->pinned) {
+            J->y[2 * i] = J->x[2 * i];
+            J->y[2 * i + 1] = J->x[2 * i + 1];
+            continue;
+        }
+        y0 = J->diag[i] * J->x[2 * i];
+        y1 = J->diag[i] * J->x[2 * i + 1];
+        for (p = J->ptr[i]; p < J->ptr[i + 1]; p++) {
+            size_t j = (size_t)J->adj[p];
+            if ((long)j == J->pinned)
+                continue;
+            y0 += J->w[p] * J->x[2 * j];
+            y1 += J->w[p] * J->x[2 * j + 1];
+        }
+        J->y[2 * i] = y0;
+        J->y[2 * i + 1] = y1;
+    }
+}
+
+/* Jacobi-preconditioned CG on both columns, warm-started from x; at most
+ * maxit iterations or until ||r|| <= tol ||b|| per column.  work: 8 n. */
+static int pcg2(size_t n, const int32_t *ptr, const int32_t *adj, const double *w,
+                const double *diag, long pinned, const double *b, double *x, double *work,
+                int maxit, double tol, int nthreads)
+{
+    double *r = work, *z = work + 2 * n, *p = work + 4 * n, *q = work + 6 * n;
+    double rz[2], bn[2] = {0, 0}, rn[2];
+    spmv_job J;
+    size_t i;
+    int it, c;
+    J.ptr = ptr;
+    J.adj = adj;
+    J.w = w;
+    J.diag = diag;
+    J.pinned = pinned;
+    J.x = x;
+    J.y = q;
+    trs_par_for(nthreads, n, 8192, spmv_range, &J);
+    rz[0] = rz[1] = 0;
+    for (i = 0; i < 2 * n; i++) {
+        double d = (long)(i / 2) == pinned ? 1.0 : diag[i / 2];
+        r[i] = b[i] - q[i];
+        z[i] = r[i] / d;
+        p[i] = z[i];
+        rz[i & 1] += r[i] * z[i];
+        bn[i & 1] += b[i] * b[i];
+    }
+    for (it = 0; it < maxit; it++) {
+        double pq[2] = {0, 0}, a[2], rz2[2] = {0, 0}, be[2];
+        J.x = p;
+        J.y = q;
+        trs_par_for(nthreads, n, 8192, spmv_range, &J);
+        for (i = 0; i < 2 * n; i++)
+            pq[i & 1] += p[i] * q[i];
+        for (c = 0; c < 2; c++)
+            a[c] = pq[c] > 0 ? rz[c] / pq[c] : 0.0;
+        rn[0] = rn[1] = 0;
+        for (i = 0; i < 2 * n; i++) {
+            double d = (long)(i / 2) == pinned ? 1.0 : diag[i / 2];
+            x[i] += a[i & 1] * p[i];
+            r[i] -= a[i & 1] * q[i];
+            z[i] = r[i] / d;
+            rz2[i & 1] += r[i] * z[i];
+            rn[i & 1] += r[i] * r[i];
+        }
+        if (rn[0] <= tol * tol * bn[0] && rn[1] <= tol * tol * bn[1])
+            return it + 1;
+        for (c = 0; c < 2; c++) {
+            be[c] = rz[c] > 0 ? rz2[c] / rz[c] : 0.0;
+            rz[c] = rz2[c];
+        }
+        for (i = 0; i < 2 * n; i++)
+            p[i] = z[i] + be[i & 1] * p[i];
+    }
+    return maxit;
+}
+
 int arap_refine(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int32_t *tri,
                 double *uv, int iters, int nthreads, trs_progress *prog, arap_info *info)
 {
     arap_info inf;
     arap_tri *at = NULL;
     int32_t *ptr = NULL, *adj = NULL;
-    double *w = NULL, *diag = NULL, *rot = NULL, *b = NULL, *work = NULL, *old = NULL;
+    double *w = NULL, *diag = NULL, *rot = NULL, *b = NULL, *work = NULL, *old = NULL, *cgw = NULL;
     spchol *f = NULL;
     size_t t, v, flipped;
     double t0 = trs_now_seconds(), bb[4], diam;
@@ -733,13 +840,19 @@ int arap_refine(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int
     if (rc)
         goto done;
     pinned = tri[0];
-    {
+    if (nv <= ARAP_DIRECT_MAX) {
         trs_progress sub = prog ? trs_progress_sub(prog, 0.0, 0.5) : (trs_progress){0};
         rc = spchol_factor(ctx, nv, ptr, adj, w, diag, pinned, uv, prog ? &sub : NULL, &f);
         if (rc)
             goto done;
+        inf.nnz_l = spchol_nnz(f);
+    } else {
+        cgw = trs_mallocarray(8 * nv, sizeof *cgw);
+        if (!cgw) {
+            rc = trs_err(ctx, TRS_ERR_NOMEM, "arap: out of memory (%zu vertices)", nv);
+            goto done;
+        }
     }
-    inf.nnz_l = spchol_nnz(f);
     inf.factor_s = trs_now_seconds() - t0;
     t0 = trs_now_seconds();
     bb[0] = bb[1] = INFINITY;
@@ -758,6 +871,7 @@ int arap_refine(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int
     for (it = 0; it < iters; it++) {
         local_job J;
         double maxmove = 0, s;
+        int stalled = 0;
         size_t nf;
         int h;
         J.nt = nt;
@@ -791,7 +905,15 @@ int arap_refine(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int
             b[2 * pinned] = uv[2 * pinned];
             b[2 * pinned + 1] = uv[2 * pinned + 1];
         }
-        spchol_solve2(f, b, work);
+        if (f) {
+            spchol_solve2(f, b, work);
+        } else {
+            /* warm start from the current iterate: b becomes the solution */
+            memcpy(work, b, 2 * nv * sizeof *b);
+            memcpy(b, uv, 2 * nv * sizeof *b);
+            inf.cg_iterations += pcg2(nv, ptr, adj, w, diag, pinned, work, b, cgw, ARAP_CG_MAXIT,
+                                      ARAP_CG_TOL, nthreads);
+        }
         memcpy(old, uv, 2 * nv * sizeof *uv);
         s = 1.0;
         for (h = 0;; h++) {
@@ -818,6 +940,7 @@ int arap_refine(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int
                 inf.stopped_on_l2 = 1;
                 break;
             }
+            stalled = inf.l2_end - l2 < ARAP_L2_STALL * l2;
             inf.l2_end = l2;
         }
         flipped = nf;
@@ -830,7 +953,7 @@ int arap_refine(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int
             if (rc)
                 goto done;
         }
-        if (maxmove <= ARAP_TOL * diam)
+        if (maxmove <= ARAP_TOL * diam || stalled)
             break;
     }
     inf.flipped_end = flipped;
@@ -869,5 +992,6 @@ done:
     trs_mfree(b);
     trs_mfree(work);
     trs_mfree(old);
+    trs_mfree(cgw);
     return rc;
 }

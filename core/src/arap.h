@@ -42,7 +42,8 @@ typedef struct arap_info {
     double l2_start, l2_end; /* Sander L2 stretch (area-normalised) before / after */
     size_t flipped_start;  /* triangles with negative UV area before / after */
     size_t flipped_end;
-    size_t nnz_l;          /* entries of the Cholesky factor */
+    size_t nnz_l;          /* entries of the Cholesky factor (0: CG was used) */
+    long cg_iterations;    /* conjugate-gradient iterations (large meshes) */
     double factor_s;       /* seconds: assembly + ordering + factorization */
     double iterate_s;      /* seconds: the iterations */
 } arap_info;
@@ -50,7 +51,8 @@ typedef struct arap_info {
 /** Refine @p uv (2 per vertex, in/out, counter-clockwise orientation) of a
  *  connected triangle mesh (xyz: 3 per vertex) by up to @p iters
  *  local/global ARAP iterations with cotangent weights; one vertex is
- *  pinned.  An iteration that would create flipped triangles is
+ *  pinned.  Global steps: sparse Cholesky up to ARAP_DIRECT_MAX vertices,
+ *  warm-started preconditioned CG above.  An iteration that would create flipped triangles is
  *  backtracked towards the previous iterate; an iteration that would
  *  raise the L2 stretch (Sander 2001) is undone and ends the refinement;
  *  iterations also stop when the largest vertex move is below ARAP_TOL
