@@ -616,3 +616,18 @@ def test_texture_table_from_ogr_table(fx):
                       f"{fx / 'tt.gpkg'}:textures")
     exp = expected_selection(fx / "parcels.gpkg", read_table(fx / "textures.csv"))
     assert {p["fid"]: (p["vegetation"], p["texture"]) for p in out["parcels"]} == exp
+
+
+def test_json_escapes_odd_paths(fx):
+    odd = fx / 'odd "dir" \\ é\tx'
+    odd.mkdir()
+    for f in ("corn", "wheat", "barley", "soil"):
+        shutil.copy(SAMPLE / "textures" / f"{f}.png", odd / f"{f}.png")
+    rows = [(i + 1, v, f"{odd.name}/{f}.png")
+            for i, (v, f) in enumerate(zip(VEG, ["corn", "wheat", "barley", "soil"]))]
+    make_textures(fx, rows, "odd.csv")
+    out, _ = run_json("select", "--json", "--parcels", fx / "parcels.gpkg", "--textures",
+                      fx / "odd.csv")
+    exp = expected_selection(fx / "parcels.gpkg", read_table(fx / "odd.csv"))
+    assert {p["fid"]: (p["vegetation"], p["texture"]) for p in out["parcels"]} == exp
+    assert any('"dir"' in p["texture"] for p in out["parcels"])
