@@ -44,6 +44,7 @@
  * t is opposite its corner i and runs from corner i+1 to corner i+2;
  * tn[3t+i] is the twin half-edge, encoded (t' << 2) | i'.
  * GPL-2.0-or-later. */
+#define _DEFAULT_SOURCE 1 /* madvise (transparent huge pages for the big arrays) */
 #include "tin.h"
 #include "predicates.h"
 
@@ -52,6 +53,9 @@
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
 
 /** Point-insertion steps between progress reports / cancel checks. */
 #define TIN_PROGRESS_EVERY 65536u
@@ -73,6 +77,27 @@ static double cpu_seconds(void)
     if (clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts))
         return trs_now_seconds();
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/** Arrays at least this large ask the kernel for transparent huge pages
+ *  (Linux, MADV_HUGEPAGE): far fewer page faults when a large TIN's
+ *  arrays are first touched. */
+#define TIN_HUGE_MIN ((size_t)8 << 20)
+
+static void hint_huge(void *p, size_t bytes)
+{
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+    uintptr_t a = (uintptr_t)p, e = a + bytes, pg = 4096;
+    if (!p || bytes < TIN_HUGE_MIN)
+        return;
+    a = (a + pg - 1) & ~(pg - 1);
+    e &= ~(pg - 1);
+    if (e > a)
+        (void)madvise((void *)a, e - a, MADV_HUGEPAGE);
+#else
+    (void)p;
+    (void)bytes;
+#endif
 }
 
 #define TIN_DEGEN (-1) /* internal: insertion would make a degenerate triangle */
@@ -167,20 +192,24 @@ static int reserve_tris(cdt *c, size_t need)
     if (!p)
         return TRS_ERR_NOMEM;
     c->tv = p;
+    hint_huge(p, nc * 3 * sizeof(int32_t));
     p = trs_reallocarray(c->tn, nc, 3 * sizeof(int32_t));
     if (!p)
         return TRS_ERR_NOMEM;
     c->tn = p;
+    hint_huge(p, nc * 3 * sizeof(int32_t));
     if (c->tc) {
         p = trs_reallocarray(c->tc, nc, 3 * sizeof(int32_t));
         if (!p)
             return TRS_ERR_NOMEM;
         c->tc = p;
+        hint_huge(p, nc * 3 * sizeof(int32_t));
     }
     p = trs_reallocarray(c->mark, nc, sizeof(uint32_t));
     if (!p)
         return TRS_ERR_NOMEM;
     c->mark = p;
+    hint_huge(p, nc * sizeof(uint32_t));
     memset(c->mark + c->capt, 0, (nc - c->capt) * sizeof(uint32_t));
     c->capt = (uint32_t)nc;
     return TRS_OK;
@@ -201,6 +230,7 @@ static int reserve_verts(cdt *c, size_t need)
     p = trs_reallocarray(c->field, nc, el);                                              \
     if (!p)                                                                              \
         return TRS_ERR_NOMEM;                                                            \
+    hint_huge(p, nc * (el));                                                             \
     c->field = p;
     RV_(xy, 2 * sizeof(double));
     RV_(zs, sizeof(double));
@@ -573,6 +603,8 @@ static int hilbert_order(const double *xyz, size_t n, uint32_t *order)
         trs_mfree(b);
         return TRS_ERR_NOMEM;
     }
+    hint_huge(a, n * sizeof(uint64_t));
+    hint_huge(b, n * sizeof(uint64_t));
     for (i = 0; i < n; i++) {
         double x = xyz[3 * i], y = xyz[3 * i + 1];
         xmin = x < xmin ? x : xmin;
@@ -1241,6 +1273,7 @@ static int tag_regions(cdt *c, const int32_t *ring_parcel, tagger *g)
     g->region = trs_mallocarray(c->nt, sizeof(int32_t));
     if (!g->region)
         return TRS_ERR_NOMEM;
+    hint_huge(g->region, (size_t)c->nt * sizeof(int32_t));
     for (uint32_t t = 0; t < c->nt; t++)
         g->region[t] = -1;
     if ((rc = new_region(g, NULL, 0)))
@@ -1775,6 +1808,8 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
         rc = TRS_ERR_NOMEM;
         goto fail;
     }
+    hint_huge(c->ztv, (size_t)c->nt * 3 * sizeof(int32_t));
+    hint_huge(c->ztn, (size_t)c->nt * 3 * sizeof(int32_t));
     memcpy(c->ztv, c->tv, (size_t)c->nt * 3 * sizeof(int32_t));
     memcpy(c->ztn, c->tn, (size_t)c->nt * 3 * sizeof(int32_t));
     {
@@ -1819,6 +1854,7 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
             rc = TRS_ERR_NOMEM;
             goto fail;
         }
+        hint_huge(c->tc, (size_t)c->capt * 3 * sizeof(int32_t));
         memset(c->tc, 0xFF, (size_t)c->capt * 3 * sizeof(int32_t));
         for (size_t r = 0; r < in->nrings; r++) {
             size_t o = in->ring_off[r], n = in->ring_off[r + 1] - o;
@@ -1911,6 +1947,9 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
             rc = TRS_ERR_NOMEM;
             goto fail;
         }
+        hint_huge(m->xyz, m->nv * 3 * sizeof(double));
+        hint_huge(m->tri, m->nt * 3 * sizeof(int32_t));
+        hint_huge(m->tri_parcel, m->nt * sizeof(int32_t));
         for (uint32_t v = 1; v < c->nv; v++)
             if (vmap[v] >= 0) {
                 double *o = m->xyz + 3 * (size_t)vmap[v];

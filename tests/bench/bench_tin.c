@@ -237,6 +237,7 @@ int main(void)
     size_t gdal_n = getenv("TRS_BENCH_GDAL_N") ? (size_t)atol(getenv("TRS_BENCH_GDAL_N")) : 100000;
     result r, rg, rp;
     double mem, memg;
+    setvbuf(stdout, NULL, _IOLBF, 0);
     OGRRegisterAll();
     printf("bench_tin: %d x %d = %d adjacent parcels (every 50th with a hole), random points, one core\n",
            GRID, GRID, GRID * GRID);
