@@ -194,6 +194,11 @@ class TerrascenePlugin:
             self.dock = ResultDock(self.iface.mainWindow())
             self.dock.setObjectName("TerrasceneResultDock")
             self.iface.addDockWidget(Qt.RightDockWidgetArea, self.dock)
+            mw = self.iface.mainWindow()
+            try:
+                mw.resizeDocks([self.dock], [max(480, int(mw.width() * 0.45))], Qt.Horizontal)
+            except (AttributeError, TypeError):
+                pass
         self.dock.set_result(task.scene, task.results, job["params"], job["layer"],
                              side_by_side=job["side_by_side"])
         task.scene = None  # the dock owns it now

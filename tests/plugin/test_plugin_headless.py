@@ -698,3 +698,70 @@ def test_dock_orbit_identify_save(qgis_app, sample, tmp_path):
         dock.release()
         dock.deleteLater()
         QgsProject.instance().removeAllMapLayers()
+
+
+# ---------------------------------------------------------------------------
+# the plugin's own flow: dialog -> message bar / task -> dock -> edit buffer
+# ---------------------------------------------------------------------------
+def _plugin_with_sample(sample):
+    from terrascene_qgis import classFactory
+    iface, mw = make_iface()
+    plugin = classFactory(iface)
+    plugin.initGui()
+    parcels = layer(str(sample / "parcels.gpkg"))
+    elev = layer(str(sample / "elevation.gpkg"), "elevation")
+    QgsProject.instance().addMapLayers([elev, parcels])
+    dlg = plugin.open_dialog(parcels)
+    dlg.elev.setLayer(elev)
+    dlg.tex_csv_radio.setChecked(True)
+    dlg.tex_csv.setFilePath(str(sample / "textures.csv"))   # not an earlier test's
+    return iface, mw, plugin, parcels, dlg
+
+
+def test_bad_dialog_input_goes_to_the_message_bar(qgis_app, sample):
+    from qgis.core import Qgis
+    iface, _mw, plugin, parcels, dlg = _plugin_with_sample(sample)
+    try:
+        for i in range(dlg.veg.count()):
+            dlg.veg.item(i).setCheckState(Qt.Unchecked)
+        dlg.accept()                      # emits accepted -> the plugin's slot
+        args = iface.messageBar().pushMessage.call_args.args
+        assert "no vegetation fields" in args[1] and args[2] == Qgis.Warning
+        assert plugin.tasks == []
+    finally:
+        plugin.unload()
+        QgsProject.instance().removeAllMapLayers()
+
+
+@needs_render()
+def test_dialog_task_dock_and_edit_buffer_write(qgis_app, sample):
+    from qgis.core import Qgis
+    iface, _mw, plugin, parcels, dlg = _plugin_with_sample(sample)
+    try:
+        for i in range(dlg.veg.count()):
+            dlg.veg.item(i).setCheckState(Qt.Checked if dlg.veg.item(i).text() in VEG
+                                          else Qt.Unchecked)
+        dlg.width_.setValue(160)
+        dlg.height_.setValue(100)
+        dlg.spp.setCurrentIndex(0)
+        dlg.write_back.setChecked(True)
+        dlg.side_by_side.setChecked(False)
+        dlg.accept()
+        assert len(plugin.tasks) == 1
+        wait_task(plugin.tasks[0])
+        assert plugin.dock is not None and plugin.dock.view.image is not None
+        iface.addDockWidget.assert_called_once()
+        assert parcels.isEditable() and parcels.undoStack().count() == 1
+        rows, _e = ogr_parcels(str(sample / "parcels.gpkg"))
+        table = read_textures_csv(str(sample / "textures.csv"))
+        tpath = {t[1]: t[2] for t in table}
+        want = {fid: tpath[dominant(a, VEG, [t[1] for t in table])] for fid, a, _w in rows}
+        got = {f.id(): f["Texture_image"] for f in parcels.getFeatures()}
+        assert got == want
+        last = iface.messageBar().pushMessage.call_args.args
+        assert last[2] == Qgis.Success and "edit buffer" in last[1]
+        parcels.rollBack()
+        assert parcels.fields().indexOf("Texture_image") < 0
+    finally:
+        plugin.unload()
+        QgsProject.instance().removeAllMapLayers()

@@ -8,15 +8,16 @@
 #                                    bindings look next to the package first)
 # The library is the Linux x86_64 build of this tree against Debian's GDAL,
 # PROJ and OpenImageIO.  Called by `make plugin-zip` (after `make`).
+# TERRASCENE_ZIP_LIB / TERRASCENE_ZIP_OUT override the library and the zip path.
 set -eu
 cd "$(dirname "$0")/../.."
-B=${B:-build}
-LIB="$B/libterrascene.so.0"
+LIB=${TERRASCENE_ZIP_LIB:-build/libterrascene.so.0}
+ZIP=${TERRASCENE_ZIP_OUT:-build/terrascene_qgis.zip}
 PY=${PYTHON:-/usr/bin/python3}
 [ -e "$LIB" ] || { echo "plugin_zip: $LIB is missing; run make first" >&2; exit 1; }
-STAGE="$B/plugin-zip"
-rm -rf "$STAGE"
-mkdir -p "$STAGE/terrascene_qgis/ext"
+STAGE=$(mktemp -d "${TMPDIR:-/tmp}/terrascene-zip.XXXXXX")
+trap 'rm -rf "$STAGE"' EXIT
+mkdir -p "$STAGE/terrascene_qgis/ext" "$(dirname "$ZIP")"
 # plugin sources (no caches)
 (cd plugin && tar --exclude='__pycache__' --exclude='*.pyc' --exclude='ext' -cf - terrascene_qgis) |
     (cd "$STAGE" && tar -xf -)
@@ -26,7 +27,6 @@ mkdir -p "$STAGE/terrascene_qgis/ext"
 cp -L "$LIB" "$STAGE/terrascene_qgis/ext/terrascene/libterrascene.so.0"
 strip --strip-debug "$STAGE/terrascene_qgis/ext/terrascene/libterrascene.so.0" 2>/dev/null || true
 cp LICENSE "$STAGE/terrascene_qgis/LICENSE" 2>/dev/null || true
-ZIP="$B/terrascene_qgis.zip"
 rm -f "$ZIP"
 "$PY" - "$STAGE" "$ZIP" <<'PYEOF'
 import os, sys, zipfile
@@ -41,5 +41,4 @@ with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as z:
             with open(p, "rb") as fh:
                 z.writestr(info, fh.read(), zipfile.ZIP_DEFLATED)
 PYEOF
-rm -rf "$STAGE"
 echo "plugin_zip: wrote $ZIP ($(du -k "$ZIP" | cut -f1) KiB)"

@@ -326,6 +326,13 @@ class ResultDock(QgsDockWidget):
         self.side_by_side = bool(on)
         if self.scene is None:
             return
+        if self._busy:
+            # computing the other mapping changes the scene: not while a
+            # background render reads it
+            try:
+                self._task.waitForFinished(60000)
+            except (AttributeError, RuntimeError):
+                pass
         try:
             for m in self.methods():
                 self._ensure_method(m)
@@ -388,7 +395,7 @@ class ResultDock(QgsDockWidget):
         feat = layer.getFeature(fid)
         attrs = {"fid": fid}
         self.table.setRowCount(len(layer.fields()) + 1)
-        self.table.setItem(0, 0, QTableWidgetItem("fid"))
+        self.table.setItem(0, 0, QTableWidgetItem(tr("feature id")))
         self.table.setItem(0, 1, QTableWidgetItem(str(fid)))
         for i, fld in enumerate(layer.fields()):
             v = feat.attribute(i) if feat.isValid() else None
