@@ -76,38 +76,6 @@ void shade_heat(float s, float smax, float rgb[3])
     }
 }
 
-/* Point where the ray (o, d) meets the plane through p with normal n;
- * returns 0 when parallel. */
-static int plane_point(const double o[3], const double d[3], const float p[3], const float n[3],
-                       float out[3])
-{
-    double dn = d[0] * n[0] + d[1] * n[1] + d[2] * n[2];
-    double t;
-    int k;
-    if (fabs(dn) < 1e-12)
-        return 0;
-    t = ((p[0] - o[0]) * n[0] + (p[1] - o[1]) * n[1] + (p[2] - o[2]) * n[2]) / dn;
-    for (k = 0; k < 3; k++)
-        out[k] = (float)(o[k] + t * d[k]);
-    return 1;
-}
-
-/* Barycentrics (b1, b2) of q in the triangle's plane (v0, e1, e2). */
-static void bary_of(const float v0[3], const float e1[3], const float e2[3], const float q[3],
-                    float *b1, float *b2)
-{
-    float w[3] = {q[0] - v0[0], q[1] - v0[1], q[2] - v0[2]};
-    float d00 = dotf(e1, e1), d01 = dotf(e1, e2), d11 = dotf(e2, e2);
-    float d20 = dotf(w, e1), d21 = dotf(w, e2);
-    float den = d00 * d11 - d01 * d01;
-    if (den == 0) {
-        *b1 = *b2 = 0;
-        return;
-    }
-    *b1 = (d11 * d20 - d01 * d21) / den;
-    *b2 = (d00 * d21 - d01 * d20) / den;
-}
-
 void shade_hit(const shade_env *e, const bvh_ray *ray, const bvh_hit *h, const shade_film *film,
                float rgb[3], uint64_t *nshadow)
 {
@@ -155,14 +123,54 @@ void shade_hit(const shade_env *e, const bvh_ray *ray, const bvh_hit *h, const s
         img = e->parcel_img[parcel];
     textured = e->mode != TRS_SHADE_STRETCH && (img || parcel < 0);
     if (textured || emask) {
-        double o2[3], d2[3];
-        cam_ray_raw(film->cam, film->fx + film->step, film->fy, o2, d2);
-        have_d = plane_point(o2, d2, p, ng, pdx);
-        cam_ray_raw(film->cam, film->fx, film->fy + film->step, o2, d2);
-        have_d = have_d && plane_point(o2, d2, p, ng, pdy);
-        if (have_d) {
-            bary_of(v0, e1, e2, pdx, &bx1, &bx2);
-            bary_of(v0, e1, e2, pdy, &by1, &by2);
+        /* offsets q from the hit to where the rays one sample step right and
+         * down meet the triangle's plane; barycentric deltas through the
+         * in-plane gradients g1, g2 of b1, b2 */
+        const cam_frame *c = film->cam;
+        float dn = dotf(ray->d, ng), st = (float)film->step;
+        float d00 = dotf(e1, e1), d01 = dotf(e1, e2), d11 = dotf(e2, e2);
+        float den = d00 * d11 - d01 * d01;
+        if (dn != 0.0f && den > 0.0f) {
+            float g1[3], g2[3], inv = 1.0f / den;
+            int a;
+            for (k = 0; k < 3; k++) {
+                g1[k] = (d11 * e1[k] - d01 * e2[k]) * inv;
+                g2[k] = (d00 * e2[k] - d01 * e1[k]) * inv;
+            }
+            have_d = 1;
+            for (a = 0; a < 2; a++) {
+                float *q = a ? pdy : pdx;
+                if (c->ortho) {
+                    /* parallel rays: the origin moves by one step on the ground */
+                    float sh[3] = {0, 0, 0}, t2;
+                    if (a)
+                        sh[1] = -(float)((c->ext[3] - c->ext[1]) / c->H) * st;
+                    else
+                        sh[0] = (float)((c->ext[2] - c->ext[0]) / c->W) * st;
+                    t2 = h->t - dotf(sh, ng) / dn;
+                    for (k = 0; k < 3; k++)
+                        q[k] = sh[k] + (t2 - h->t) * ray->d[k];
+                } else {
+                    const double *D = a ? c->Dy : c->Dx;
+                    float d2[3], dn2, t2;
+                    for (k = 0; k < 3; k++)
+                        d2[k] = (float)(c->D0[k] + film->fx * c->Dx[k] + film->fy * c->Dy[k] + st * D[k]);
+                    dn2 = dotf(d2, ng);
+                    if (dn2 == 0.0f) {
+                        have_d = 0;
+                        break;
+                    }
+                    t2 = h->t * dn / dn2;
+                    for (k = 0; k < 3; k++)
+                        q[k] = t2 * d2[k] - h->t * ray->d[k];
+                }
+            }
+            if (have_d) {
+                bx1 = b1 + dotf(g1, pdx);
+                bx2 = b2 + dotf(g2, pdx);
+                by1 = b1 + dotf(g1, pdy);
+                by2 = b2 + dotf(g2, pdy);
+            }
         }
     }
     if (e->mode == TRS_SHADE_STRETCH) {
@@ -186,10 +194,10 @@ void shade_hit(const shade_env *e, const bvh_ray *ray, const bvh_hit *h, const s
         float s = 1.0f / e->ground_repeat, c[4];
         float dx[2] = {0, 0}, dy[2] = {0, 0};
         if (have_d) {
-            dx[0] = (pdx[0] - p[0]) * s;
-            dx[1] = (pdx[1] - p[1]) * s;
-            dy[0] = (pdy[0] - p[0]) * s;
-            dy[1] = (pdy[1] - p[1]) * s;
+            dx[0] = pdx[0] * s;
+            dx[1] = pdx[1] * s;
+            dy[0] = pdy[0] * s;
+            dy[1] = pdy[1] * s;
         }
         tex_sample(&rc->ground, (double)p[0] * s, (double)p[1] * s, dx, dy, c);
         base[0] = c[0];
