@@ -43,6 +43,19 @@ const char *cli_input_help(void);
  *  On failure prints "terrascene: <message>" to stderr and returns non-zero. */
 int cli_load_scene(trs_ctx *ctx, const cli_inputs *in, unsigned need, trs_scene **out);
 
+/** What cli_load_scene_ex read (for reports such as `info`). */
+typedef struct cli_sources {
+    char parcels_layer[256];   /* layer name as opened */
+    char parcels_driver[64];   /* GDAL driver short name */
+    char parcels_crs[256];     /* the layer's own CRS ("" if none; WKT cut) */
+    const char *elevation_kind; /* "points", "tin", "dem" or NULL */
+    size_t elevation_items;    /* points / triangles / cells read */
+} cli_sources;
+
+/** cli_load_scene that also fills @p src (may be NULL). */
+int cli_load_scene_ex(trs_ctx *ctx, const cli_inputs *in, unsigned need, trs_scene **out,
+                      cli_sources *src);
+
 /** Print "terrascene COMMAND: message" to stderr (printf-style). */
 void cli_error(const char *cmd, const char *fmt, ...)
 #if defined(__GNUC__)

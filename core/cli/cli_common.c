@@ -338,6 +338,12 @@ static int need_crs(const char *what, const char *path, const char *layer, const
 
 int cli_load_scene(trs_ctx *ctx, const cli_inputs *in, unsigned need, trs_scene **out)
 {
+    return cli_load_scene_ex(ctx, in, need, out, NULL);
+}
+
+int cli_load_scene_ex(trs_ctx *ctx, const cli_inputs *in, unsigned need, trs_scene **out,
+                      cli_sources *src)
+{
     trs_scene_opts so;
     trs_scene *s = NULL;
     io_parcels P;
@@ -347,6 +353,8 @@ int cli_load_scene(trs_ctx *ctx, const cli_inputs *in, unsigned need, trs_scene 
 
     *out = NULL;
     memset(&P, 0, sizeof P);
+    if (src)
+        memset(src, 0, sizeof *src);
     if (!in->parcels) {
         fprintf(stderr, "terrascene: --parcels PATH[:LAYER] is required\n");
         return 2;
@@ -400,6 +408,11 @@ int cli_load_scene(trs_ctx *ctx, const cli_inputs *in, unsigned need, trs_scene 
                 trs_ctx_errmsg(ctx));
         goto fail;
     }
+    if (src) {
+        snprintf(src->parcels_layer, sizeof src->parcels_layer, "%s", P.layer);
+        snprintf(src->parcels_driver, sizeof src->parcels_driver, "%s", P.driver);
+        snprintf(src->parcels_crs, sizeof src->parcels_crs, "%s", P.crs ? P.crs : "");
+    }
 
     /* elevation */
     if (in->elevation) {
@@ -430,6 +443,12 @@ int cli_load_scene(trs_ctx *ctx, const cli_inputs *in, unsigned need, trs_scene 
                 fprintf(stderr, "terrascene: elevation '%s': %s\n", E.path, trs_ctx_errmsg(ctx));
             io_elevation_free(&E);
             goto fail;
+        }
+        if (src) {
+            src->elevation_kind = E.kind == IO_ELEV_POINTS ? "points"
+                                  : E.kind == IO_ELEV_TIN  ? "tin"
+                                                           : "dem";
+            src->elevation_items = E.kind == IO_ELEV_DEM ? E.w * E.h : E.n;
         }
         io_elevation_free(&E);
     }

@@ -3,7 +3,10 @@
  * --json prints one object:
  *   {"parcels": N, "parts": N, "points": N, "textures": N, "crs": "EPSG:32638",
  *    "extent": [xmin, ymin, xmax, ymax], "origin": [x, y, z],
- *    "vegetation_fields": ["corn", ...], "z_scale": 1}
+ *    "vegetation_fields": ["corn", ...], "z_scale": 1,
+ *    "parcels_layer": "parcels", "parcels_driver": "GPKG",
+ *    "parcels_crs": "EPSG:32638" (the layer's own; null if none),
+ *    "elevation": {"kind": "points"|"tin"|"dem", "items": N} or null}
  * "textures" counts the rows of the texture table (0 without --textures);
  * "extent" covers the parcels and the elevation points, working CRS. */
 #include "cli.h"
@@ -28,6 +31,7 @@ int cmd_info(int argc, char **argv)
     trs_ctx *ctx = NULL;
     trs_scene *scene = NULL;
     trs_scene_info info;
+    cli_sources src;
     char **veg = NULL;
     size_t nveg = 0, k;
     int i = 1, json = 0, rc;
@@ -56,7 +60,7 @@ int cmd_info(int argc, char **argv)
         cli_error("info", "out of memory");
         return 1;
     }
-    rc = cli_load_scene(ctx, &in, 0, &scene);
+    rc = cli_load_scene_ex(ctx, &in, 0, &scene, &src);
     if (rc) {
         trs_ctx_destroy(ctx);
         return rc;
@@ -92,10 +96,29 @@ int cmd_info(int argc, char **argv)
         }
         printf("], \"z_scale\": ");
         cli_json_num(stdout, in.z_scale);
+        printf(", \"parcels_layer\": ");
+        cli_json_str(stdout, src.parcels_layer);
+        printf(", \"parcels_driver\": ");
+        cli_json_str(stdout, src.parcels_driver);
+        printf(", \"parcels_crs\": ");
+        if (src.parcels_crs[0])
+            cli_json_str(stdout, src.parcels_crs);
+        else
+            printf("null");
+        printf(", \"elevation\": ");
+        if (src.elevation_kind) {
+            printf("{\"kind\": \"%s\", \"items\": %zu}", src.elevation_kind,
+                   src.elevation_items);
+        } else {
+            printf("null");
+        }
         printf("}\n");
     } else {
-        printf("parcels:           %zu (%zu polygon parts)\n", info.parcels, info.parts);
+        printf("parcels:           %zu (%zu polygon parts), layer '%s' (%s)\n", info.parcels,
+               info.parts, src.parcels_layer, src.parcels_driver);
         printf("elevation points:  %zu\n", info.points);
+        if (src.elevation_kind)
+            printf("elevation source:  %s, %zu items\n", src.elevation_kind, src.elevation_items);
         printf("texture rows:      %zu\n", info.textures);
         printf("working CRS:       %s\n", info.crs);
         printf("extent:            %.3f %.3f %.3f %.3f\n", info.extent[0], info.extent[1],

@@ -266,6 +266,9 @@ def test_info_sample(sample_guard):
         assert out["textures"] == len(fh.read().strip().splitlines()) - 1
     assert out["crs"] == "EPSG:32638"
     assert out["vegetation_fields"] == VEG
+    assert out["parcels_layer"] == ds.GetLayer(0).GetName()
+    assert out["parcels_driver"] == "GPKG"
+    assert out["elevation"] == {"kind": "points", "items": out["points"]}
     for a, b in zip(out["extent"], sample_extent()):
         assert a == pytest.approx(b, abs=1e-6)
 
@@ -342,6 +345,7 @@ def test_tin_layer_and_dem_raster_as_elevation(fx):
     make_layer(fx / "tin.gpkg", "GPKG", tris, [], 32638, ogr.wkbPolygon25D)
     out, _ = run_json("info", "--json", "--parcels", fx / "parcels.gpkg", "--elevation", fx / "tin.gpkg")
     assert out["parcels"] == 7
+    assert out["elevation"] == {"kind": "tin", "items": 2}
     drv = gdal.GetDriverByName("GTiff")
     ds = drv.Create(str(fx / "dem.tif"), 8, 6, 1, gdal.GDT_Float32)
     ds.SetGeoTransform([X0 - 100, 75, 0, Y0 + 400, 0, -100])
@@ -350,6 +354,7 @@ def test_tin_layer_and_dem_raster_as_elevation(fx):
     ds = None
     out, _ = run_json("info", "--json", "--parcels", fx / "parcels.gpkg", "--elevation", fx / "dem.tif")
     assert out["parcels"] == 7
+    assert out["elevation"] == {"kind": "dem", "items": 48}
 
 
 # ---------------------------------------------------------------- CRS rules
