@@ -35,12 +35,6 @@
 #include <string.h>
 #include <sys/stat.h>
 
-/* The TIN stage may not be linked in yet while the team builds it; the
- * synthetic mode does not need it. */
-#pragma weak trs_scene_build_tin
-#pragma weak trs_tin_opts_init
-#pragma weak trs_scene_get_tin
-
 /** Render size and samples per pixel of each panel (defaults). */
 #define CMP_DEFAULT_W 960
 #define CMP_DEFAULT_H 640
@@ -52,6 +46,10 @@
 #define CMP_CLOSE_TILT 55.0
 #define CMP_CLOSE_VFOV 40.0
 #define CMP_CLOSE_MARGIN 1.15
+/** SNR renders: pixels one texel spans at least (texture magnified), and the
+ *  smallest cosine of the view angle taken into account for that. */
+#define CMP_TEXEL_PIXELS 1.5
+#define CMP_GRAZING 0.25
 /** Side of the procedural texture (pixels; a power of two so it tiles). */
 #define CMP_TEX_SIDE 512
 /** Label scale of the bitmap font in figures (pixel size of one font dot). */
@@ -90,6 +88,10 @@ typedef struct cmp_method {
     double *aligned;        /* 6 per parcel triangle: aligned to the reference */
     double sim[4];          /* synthetic: the alignment (one surface) */
     double snr;
+    int snr_exact;          /* renders identical: snr is a lower bound */
+    double snr_steep;       /* pooled over the steepest quarter of the parcels */
+    double snr_close;       /* close-up view of the steepest parcel */
+    int snr_close_exact;
     uint8_t *over, *close, *unlit; /* RGBA renders */
 } cmp_method;
 
@@ -110,7 +112,11 @@ typedef struct cmp_run {
     double *ref;     /* 6 per parcel triangle, normalised reference */
     double ref_l2;   /* stretch of the reference map */
     uint8_t *ref_rgba;
-    size_t snr_pixels, nsurf;
+    size_t snr_pixels, nsurf, snr_close_pixels;
+    double *snr_acc;  /* 3 per parcel: sum ref^2, sum diff^2 flatten, projection */
+    size_t *snr_px;   /* SNR pixels per parcel */
+    size_t steep_q;   /* parcels in the steepest quarter */
+    double steep_q_slope; /* their smallest mean slope */
     trs_image tex;
     char tex_desc[1024];
     trs_camera cam_over, cam_close;
@@ -310,10 +316,6 @@ static int load_scene(cmp_run *r, cli_inputs *in)
     trs_tin_opts to;
     trs_tin_view tv;
     size_t i;
-    if (!trs_scene_build_tin || !trs_scene_get_tin || !trs_tin_opts_init) {
-        cli_error(CMD, "this build has no TIN stage yet; only --synthetic works");
-        return 1;
-    }
     if (cli_load_scene(r->ctx, in, CLI_NEED_ELEVATION | CLI_NEED_TEXTURES, &r->scene))
         return 1;
     trs_select_opts_init(&so);
@@ -475,8 +477,9 @@ static int parcel_stats(cmp_run *r)
 
 /* ---- reference map and alignment ---------------------------------------------------- */
 
-/* Normalise each surface of the reference to one texture repeat over its
- * longest side, then align each method to it per surface. */
+/* Scale each surface of the reference to metres (its UV area to its surface
+ * area; exact unfoldings already are), then align each method to it per
+ * surface.  The texture scale of a view is set when rendering (snr_view). */
 static int align_methods(cmp_run *r)
 {
     size_t p, t, k, n = r->np_tri;
@@ -514,9 +517,18 @@ static int align_methods(cmp_run *r)
                     lo[0] = fmin(lo[0], q[0]), hi[0] = fmax(hi[0], q[0]);
                     lo[1] = fmin(lo[1], q[1]), hi[1] = fmax(hi[1], q[1]);
                 }
-            side = fmax(hi[0] - lo[0], hi[1] - lo[1]);
-            if (!(side > 0))
-                side = 1;
+            /* metres: the reference's UV area scaled to the surface area */
+            {
+                double a3 = 0, auv = 0;
+                for (j = 0; j < m; j++) {
+                    double q[9], nn[3];
+                    const double *g = r->ref + 6 * idx[j];
+                    tri_corners(&r->m, idx[j], q);
+                    a3 += tri_area3(q, nn);
+                    auv += 0.5 * fabs((g[2] - g[0]) * (g[5] - g[1]) - (g[4] - g[0]) * (g[3] - g[1]));
+                }
+                side = auv > 0 && a3 > 0 ? sqrt(auv / a3) : 1.0;
+            }
             for (j = 0; j < m; j++) {
                 double q[9], nn[3], ar;
                 tri_corners(&r->m, idx[j], q);
@@ -731,11 +743,14 @@ static int write_panels(cmp_run *r, const char *name, const char *title, int n,
     return 0;
 }
 
-static int closeup_camera(cmp_run *r)
+/* A camera on the parcel's downhill side looking uphill at it (the mean
+ * normal's bearing), framing the whole parcel; *ok = 0 if it has no area. */
+static int parcel_camera(cmp_run *r, size_t p, trs_camera *cam, int *ok)
 {
-    size_t p = r->steep, t, a = r->m.pstart[p], b = r->m.pstart[p + 1];
+    size_t t, a = r->m.pstart[p], b = r->m.pstart[p + 1];
     double c[3] = {0, 0, 0}, nrm[3] = {0, 0, 0}, w = 0, rad = 0, az;
     int k;
+    *ok = 0;
     if (b == a)
         return 0;
     for (t = a; t < b; t++) {
@@ -769,9 +784,9 @@ static int closeup_camera(cmp_run *r)
     if (trs_camera_orbit(r->ctx, r->scene, c, az, CMP_CLOSE_TILT,
                          CMP_CLOSE_MARGIN * rad / sin(0.5 * CMP_CLOSE_VFOV * TRS_PI / 180.0) *
                              fmax(1.0, (double)r->o.height / r->o.width),
-                         CMP_CLOSE_VFOV, &r->cam_close))
+                         CMP_CLOSE_VFOV, cam))
         return fail(r, "placing the close-up camera");
-    r->have_close = 1;
+    *ok = 1;
     return 0;
 }
 
@@ -781,10 +796,20 @@ static int render_views(cmp_run *r)
     char lab[2][160];
     const char *labels[2];
     uint8_t *im[2];
-    if (trs_camera_default(r->ctx, r->scene, (double)r->o.width / r->o.height, &r->cam_over))
-        return fail(r, "placing the camera");
-    if (!r->synthetic && closeup_camera(r))
-        return 1;
+    if (r->synthetic) {
+        /* the one surface, seen from where it faces */
+        int ok = 0;
+        if (parcel_camera(r, 0, &r->cam_over, &ok))
+            return 1;
+        if (!ok && trs_camera_default(r->ctx, r->scene, (double)r->o.width / r->o.height,
+                                      &r->cam_over))
+            return fail(r, "placing the camera");
+    } else {
+        if (trs_camera_default(r->ctx, r->scene, (double)r->o.width / r->o.height, &r->cam_over))
+            return fail(r, "placing the camera");
+        if (parcel_camera(r, r->steep, &r->cam_close, &r->have_close))
+            return 1;
+    }
     for (mth = 0; mth < 2; mth++) {
         cmp_method *M = &r->M[mth];
         M->over = alloc_rgba(r);
@@ -919,7 +944,8 @@ done:
 
 /* ---- SNR_rms ----------------------------------------------------------------------------- */
 
-static int render_uv(cmp_run *r, const double *uv6, uint8_t *rgba, int32_t *tri)
+static int render_uv(cmp_run *r, const trs_camera *cam, const double *uv6, double scale,
+                     uint8_t *rgba, int32_t *tri)
 {
     size_t n = r->np_tri, t;
     int k, d, rc;
@@ -937,8 +963,8 @@ static int render_uv(cmp_run *r, const double *uv6, uint8_t *rgba, int32_t *tri)
             const double *q = r->m.xyz + 3 * (size_t)r->m.tri[3 * t + (size_t)k];
             for (d = 0; d < 3; d++)
                 xyz[9 * t + 3 * (size_t)k + (size_t)d] = q[d] + r->m.origin[d];
-            uv[6 * t + 2 * (size_t)k] = uv6[6 * t + 2 * (size_t)k];
-            uv[6 * t + 2 * (size_t)k + 1] = uv6[6 * t + 2 * (size_t)k + 1];
+            uv[6 * t + 2 * (size_t)k] = scale * uv6[6 * t + 2 * (size_t)k];
+            uv[6 * t + 2 * (size_t)k + 1] = scale * uv6[6 * t + 2 * (size_t)k + 1];
             ix[3 * t + (size_t)k] = (int32_t)(3 * t + (size_t)k);
         }
     rc = trs_scene_create_from_mesh(r->ctx, 3 * n, xyz, n, ix, uv, &s);
@@ -947,9 +973,60 @@ static int render_uv(cmp_run *r, const double *uv6, uint8_t *rgba, int32_t *tri)
         return fail(r, "making a scene for the SNR renders");
     rc = set_texture(r, s);
     if (!rc)
-        rc = render(r, s, &r->cam_over, TRS_MAP_FLATTEN, TRS_SHADE_UNLIT, r->o.spp, rgba, tri);
+        rc = render(r, s, cam, TRS_MAP_FLATTEN, TRS_SHADE_UNLIT, r->o.spp, rgba, tri);
     trs_scene_destroy(s);
     return rc;
+}
+
+/* Ground metres per texture repeat for the SNR renders of a view: the
+ * texture is magnified everywhere in the view (one texel spans at least
+ * CMP_TEXEL_PIXELS pixels, surfaces seen at grazing angles counted up to
+ * CMP_GRAZING), so that the renders differ by the mapping and not by
+ * texture-filter decisions (mip level, anisotropic taps) that jump with
+ * tiny changes of the texture coordinates. */
+static double view_metres_per_repeat(const cmp_run *r, const trs_camera *cam)
+{
+    double f[3], rr[3], u[3], nf, nr, tx, ty, alpha, worst = 0;
+    size_t t;
+    int k;
+    for (k = 0; k < 3; k++)
+        f[k] = cam->look[k] - cam->pos[k];
+    nf = sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]);
+    for (k = 0; k < 3; k++)
+        f[k] /= nf;
+    rr[0] = f[1] * cam->up[2] - f[2] * cam->up[1];
+    rr[1] = f[2] * cam->up[0] - f[0] * cam->up[2];
+    rr[2] = f[0] * cam->up[1] - f[1] * cam->up[0];
+    nr = sqrt(rr[0] * rr[0] + rr[1] * rr[1] + rr[2] * rr[2]);
+    for (k = 0; k < 3; k++)
+        rr[k] /= nr;
+    u[0] = rr[1] * f[2] - rr[2] * f[1];
+    u[1] = rr[2] * f[0] - rr[0] * f[2];
+    u[2] = rr[0] * f[1] - rr[1] * f[0];
+    ty = tan(0.5 * cam->vfov * TRS_PI / 180.0);
+    tx = ty * r->o.width / r->o.height;
+    alpha = 2.0 * ty / r->o.height; /* radians per pixel, near the centre */
+    for (t = 0; t < r->np_tri; t++) {
+        double q[9], n[3], c[3], d[3], a, z, dist, cs;
+        tri_corners(&r->m, t, q);
+        a = tri_area3(q, n);
+        if (!(a > 0))
+            continue;
+        for (k = 0; k < 3; k++) {
+            c[k] = (q[k] + q[3 + k] + q[6 + k]) / 3.0 + r->m.origin[k];
+            d[k] = c[k] - cam->pos[k];
+        }
+        z = d[0] * f[0] + d[1] * f[1] + d[2] * f[2];
+        if (z <= 0 || fabs(d[0] * rr[0] + d[1] * rr[1] + d[2] * rr[2]) > tx * z ||
+            fabs(d[0] * u[0] + d[1] * u[1] + d[2] * u[2]) > ty * z)
+            continue;
+        dist = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+        cs = fabs(d[0] * n[0] + d[1] * n[1] + d[2] * n[2]) / (dist * 2.0 * a);
+        worst = fmax(worst, dist * alpha / fmax(cs, CMP_GRAZING));
+    }
+    if (!(worst > 0))
+        worst = 1.0;
+    return worst * CMP_TEXEL_PIXELS * (double)r->tex.w;
 }
 
 static double luma(const uint8_t *p)
@@ -957,38 +1034,132 @@ static double luma(const uint8_t *p)
     return 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2];
 }
 
-static int snr(cmp_run *r)
+/* SNR_rms of one view.  out[m]: value (the bound sqrt(sum ref^2) when the
+ * renders are identical, exact[m] = 1); acc (optional, 3 per parcel: sum
+ * ref^2, sum diff^2 flatten, sum diff^2 projection) and px (pixels per
+ * parcel) accumulate per parcel through the triangle hit. */
+static int snr_view(cmp_run *r, const trs_camera *cam, uint8_t *ref_rgba, uint8_t *const *rgba,
+                    double out[2], int exact[2], size_t *pixels, double *acc, size_t *px)
 {
     size_t npx = (size_t)r->o.width * (size_t)r->o.height, i;
     int32_t *tri = trs_mallocarray(npx, sizeof *tri);
     uint8_t *mask = trs_mallocarray(npx, 1);
     double *yr = trs_mallocarray(npx, sizeof(double)), *yt = trs_mallocarray(npx, sizeof(double));
+    int32_t *tpar = trs_mallocarray(r->np_tri ? r->np_tri : 1, sizeof *tpar);
     int mth, rc = 1;
-    r->ref_rgba = alloc_rgba(r);
-    r->M[0].unlit = alloc_rgba(r);
-    r->M[1].unlit = alloc_rgba(r);
-    if (!tri || !mask || !yr || !yt || !r->ref_rgba || !r->M[0].unlit || !r->M[1].unlit) {
+    size_t p, t;
+    double L;
+    if (!tri || !mask || !yr || !yt || !tpar) {
         nomem();
         goto done;
     }
-    if (render_uv(r, r->ref, r->ref_rgba, tri))
+    for (p = 0; p < r->m.nparcels; p++)
+        for (t = r->m.pstart[p]; t < r->m.pstart[p + 1]; t++)
+            tpar[t] = (int32_t)p;
+    L = view_metres_per_repeat(r, cam);
+    if (render_uv(r, cam, r->ref, 1.0 / L, ref_rgba, tri))
         goto done;
-    r->snr_pixels = 0;
+    *pixels = 0;
     for (i = 0; i < npx; i++) {
-        mask[i] = tri[i] >= 0 && r->ref_rgba[4 * i + 3] == 255;
-        r->snr_pixels += mask[i];
-        yr[i] = luma(r->ref_rgba + 4 * i);
+        mask[i] = tri[i] >= 0 && (size_t)tri[i] < r->np_tri && ref_rgba[4 * i + 3] == 255;
+        *pixels += mask[i];
+        yr[i] = luma(ref_rgba + 4 * i);
+        if (mask[i] && acc) {
+            acc[3 * (size_t)tpar[tri[i]]] += yr[i] * yr[i];
+            px[tpar[tri[i]]]++;
+        }
     }
     for (mth = 0; mth < 2; mth++) {
-        cmp_method *M = &r->M[mth];
-        if (render_uv(r, M->aligned, M->unlit, NULL))
+        if (render_uv(r, cam, r->M[mth].aligned, 1.0 / L, rgba[mth], NULL))
             goto done;
-        for (i = 0; i < npx; i++)
-            yt[i] = luma(M->unlit + 4 * i);
-        if (trs_snr_rms(r->ctx, npx, yr, yt, mask, &M->snr)) {
+        for (i = 0; i < npx; i++) {
+            yt[i] = luma(rgba[mth] + 4 * i);
+            if (mask[i] && acc)
+                acc[3 * (size_t)tpar[tri[i]] + 1 + (size_t)mth] += (yr[i] - yt[i]) * (yr[i] - yt[i]);
+        }
+        if (trs_snr_rms(r->ctx, npx, yr, yt, mask, &out[mth])) {
             fail(r, "SNR_rms");
             goto done;
         }
+        exact[mth] = 0;
+        if (isinf(out[mth])) {
+            /* identical 8-bit renders: report the bound for one luma level
+             * of difference in one pixel (SNR >= it), flagged as exact */
+            double num = 0;
+            for (i = 0; i < npx; i++)
+                if (mask[i])
+                    num += yr[i] * yr[i];
+            out[mth] = sqrt(num);
+            exact[mth] = 1;
+        }
+    }
+    rc = 0;
+done:
+    trs_mfree(tri), trs_mfree(mask), trs_mfree(yr), trs_mfree(yt), trs_mfree(tpar);
+    return rc;
+}
+
+static double snr_of(double num, double den)
+{
+    return den > 0 ? sqrt(num / den) : num > 0 ? sqrt(num) : NAN;
+}
+
+static int snr(cmp_run *r)
+{
+    int mth, ex[2];
+    double v[2];
+    size_t np = r->m.nparcels, p;
+    r->ref_rgba = alloc_rgba(r);
+    r->M[0].unlit = alloc_rgba(r);
+    r->M[1].unlit = alloc_rgba(r);
+    r->snr_acc = trs_calloc(3 * (np ? np : 1), sizeof(double));
+    r->snr_px = trs_calloc(np ? np : 1, sizeof(size_t));
+    if (!r->ref_rgba || !r->M[0].unlit || !r->M[1].unlit || !r->snr_acc || !r->snr_px)
+        return nomem();
+    {
+        uint8_t *im[2] = {r->M[0].unlit, r->M[1].unlit};
+        if (snr_view(r, &r->cam_over, r->ref_rgba, im, v, ex, &r->snr_pixels, r->snr_acc,
+                     r->snr_px))
+            return 1;
+        for (mth = 0; mth < 2; mth++)
+            r->M[mth].snr = v[mth], r->M[mth].snr_exact = ex[mth];
+    }
+    /* the steepest quarter of the parcels (by mean slope), pooled */
+    if (np > 1) {
+        size_t *order = trs_mallocarray(np, sizeof *order), q = (np + 3) / 4, k;
+        double num = 0, den[2] = {0, 0};
+        if (!order)
+            return nomem();
+        for (p = 0; p < np; p++)
+            order[p] = p;
+        for (k = 0; k < q; k++) { /* partial selection sort: q is small */
+            size_t best = k, j;
+            for (j = k + 1; j < np; j++)
+                if (r->pslope[order[j]] > r->pslope[order[best]] || !isfinite(r->pslope[order[best]]))
+                    best = j;
+            p = order[k], order[k] = order[best], order[best] = p;
+            num += r->snr_acc[3 * order[k]];
+            den[0] += r->snr_acc[3 * order[k] + 1];
+            den[1] += r->snr_acc[3 * order[k] + 2];
+        }
+        r->steep_q = q;
+        r->steep_q_slope = r->pslope[order[q - 1]];
+        for (mth = 0; mth < 2; mth++)
+            r->M[mth].snr_steep = snr_of(num, den[mth]);
+        trs_mfree(order);
+    }
+    if (r->have_close) {
+        uint8_t *ref = alloc_rgba(r), *im[2] = {alloc_rgba(r), alloc_rgba(r)};
+        int rc = 1;
+        if (ref && im[0] && im[1])
+            rc = snr_view(r, &r->cam_close, ref, im, v, ex, &r->snr_close_pixels, NULL, NULL);
+        else
+            nomem();
+        trs_mfree(ref), trs_mfree(im[0]), trs_mfree(im[1]);
+        if (rc)
+            return 1;
+        for (mth = 0; mth < 2; mth++)
+            r->M[mth].snr_close = v[mth], r->M[mth].snr_close_exact = ex[mth];
     }
     {
         char lab[3][160], title[200];
@@ -996,18 +1167,18 @@ static int snr(cmp_run *r)
         uint8_t *im[3];
         snprintf(lab[0], sizeof lab[0], "reference (%s)",
                  r->synthetic ? "exact unfolding" : "converged ARAP map");
-        snprintf(lab[1], sizeof lab[1], "flatten  SNR_rms %.2f", r->M[TRS_MAP_FLATTEN].snr);
-        snprintf(lab[2], sizeof lab[2], "projection  SNR_rms %.2f", r->M[TRS_MAP_PROJECTION].snr);
+        snprintf(lab[1], sizeof lab[1], "flatten  SNR_rms %s%.2f%s",
+                 r->M[TRS_MAP_FLATTEN].snr_exact ? ">= " : "", r->M[TRS_MAP_FLATTEN].snr,
+                 r->M[TRS_MAP_FLATTEN].snr_exact ? " (identical)" : "");
+        snprintf(lab[2], sizeof lab[2], "projection  SNR_rms %s%.2f",
+                 r->M[TRS_MAP_PROJECTION].snr_exact ? ">= " : "", r->M[TRS_MAP_PROJECTION].snr);
         labels[0] = lab[0], labels[1] = lab[1], labels[2] = lab[2];
         im[0] = r->ref_rgba, im[1] = r->M[TRS_MAP_FLATTEN].unlit,
         im[2] = r->M[TRS_MAP_PROJECTION].unlit;
         snprintf(title, sizeof title,
                  "SNR_rms: unlit, same camera, uv aligned to the reference by a similarity");
-        rc = write_panels(r, "snr.png", title, 3, im, labels, PANEL_BG, 0);
+        return write_panels(r, "snr.png", title, 3, im, labels, PANEL_BG, 0);
     }
-done:
-    trs_mfree(tri), trs_mfree(mask), trs_mfree(yr), trs_mfree(yt);
-    return rc;
 }
 
 /* ---- tables --------------------------------------------------------------------------------- */
@@ -1024,7 +1195,7 @@ static int write_csv(cmp_run *r)
         fprintf(f, ",%s_l2,%s_linf,%s_angle,%s_area,%s_flipped,%s_mirrored", METHOD_NAME[mth],
                 METHOD_NAME[mth], METHOD_NAME[mth], METHOD_NAME[mth], METHOD_NAME[mth],
                 METHOD_NAME[mth]);
-    fputc('\n', f);
+    fprintf(f, ",snr_pixels,flatten_snr,projection_snr\n");
     for (p = 0; p < r->m.nparcels; p++) {
         const char *v = r->pveg[p];
         fprintf(f, "%lld,", (long long)r->m.fid[p]);
@@ -1051,6 +1222,10 @@ static int write_csv(cmp_run *r)
             fputc(',', f), csvnum(f, d->area_distortion);
             fprintf(f, ",%zu,%zu", d->flipped, d->mirrored);
         }
+        fprintf(f, ",%zu,", r->snr_px[p]);
+        csvnum(f, snr_of(r->snr_acc[3 * p], r->snr_acc[3 * p + 1]));
+        fputc(',', f);
+        csvnum(f, snr_of(r->snr_acc[3 * p], r->snr_acc[3 * p + 2]));
         fputc('\n', f);
     }
     return close_out(f, r, "metrics.csv");
@@ -1105,6 +1280,20 @@ static int write_json(cmp_run *r)
         fputs(",\n", f);
     }
     json_dist_pair(f, "snr_rms", r->M[0].snr, r->M[1].snr, 0);
+    fprintf(f, "  \"snr_identical\": {\"flatten\": %s, \"projection\": %s},\n",
+            r->M[0].snr_exact ? "true" : "false", r->M[1].snr_exact ? "true" : "false");
+    if (r->steep_q) {
+        json_dist_pair(f, "snr_rms_steep_quarter", r->M[0].snr_steep, r->M[1].snr_steep, 0);
+        fprintf(f, "  \"steep_quarter\": {\"parcels\": %zu, \"min_mean_slope_deg\": ", r->steep_q);
+        jnum(f, r->steep_q_slope);
+        fputs("},\n", f);
+    }
+    if (r->have_close) {
+        json_dist_pair(f, "snr_rms_closeup", r->M[0].snr_close, r->M[1].snr_close, 0);
+        fprintf(f, "  \"snr_closeup_identical\": {\"flatten\": %s, \"projection\": %s},\n",
+                r->M[0].snr_close_exact ? "true" : "false",
+                r->M[1].snr_close_exact ? "true" : "false");
+    }
     json_dist_pair(f, "l2_stretch", F->l2_stretch, P->l2_stretch, 0);
     json_dist_pair(f, "linf_stretch", F->linf_stretch, P->linf_stretch, 0);
     json_dist_pair(f, "angle_distortion", F->angle_distortion, P->angle_distortion, 0);
@@ -1180,8 +1369,9 @@ static int write_json(cmp_run *r)
           "\"snr.png\", \"metrics.csv\", \"summary.md\", \"flatten.obj\", \"flatten.mtl\", "
           "\"projection.obj\", \"projection.mtl\"",
           f);
+    fputs(", \"reference.obj\", \"reference.mtl\"", f);
     if (r->synthetic)
-        fputs(", \"reference.obj\", \"reference.mtl\", \"texture.png\"", f);
+        fputs(", \"texture.png\"", f);
     fputs("]\n}\n", f);
     return close_out(f, r, "summary.json");
 }
@@ -1217,8 +1407,18 @@ static int write_md(cmp_run *r)
     else
         fprintf(f, "# terrascene compare: flattening vs. projection\n\n");
     fprintf(f, "| | flatten | projection |\n|---|---:|---:|\n");
-    fprintf(f, "| SNR_rms vs. %s (larger is better) | %.3f | %.3f |\n",
-            r->synthetic ? "exact unfolding" : "converged ARAP map", r->M[0].snr, r->M[1].snr);
+    fprintf(f, "| SNR_rms vs. %s (larger is better) | %s%.3f | %s%.3f |\n",
+            r->synthetic ? "exact unfolding" : "converged ARAP map",
+            r->M[0].snr_exact ? "&ge; " : "", r->M[0].snr, r->M[1].snr_exact ? "&ge; " : "",
+            r->M[1].snr);
+    if (r->steep_q)
+        fprintf(f, "| SNR_rms, steepest quarter of the parcels (%zu, mean slope >= %.1f deg) | "
+                   "%.3f | %.3f |\n",
+                r->steep_q, r->steep_q_slope, r->M[0].snr_steep, r->M[1].snr_steep);
+    if (r->have_close)
+        fprintf(f, "| SNR_rms, close-up of the steepest parcel | %s%.3f | %s%.3f |\n",
+                r->M[0].snr_close_exact ? "&ge; " : "", r->M[0].snr_close,
+                r->M[1].snr_close_exact ? "&ge; " : "", r->M[1].snr_close);
     fprintf(f, "| L2 stretch (1 = isometric) | %.4f | %.4f |\n", F->l2_stretch, P->l2_stretch);
     fprintf(f, "| Linf stretch (worst triangle) | %.4f | %.4f |\n", F->linf_stretch,
             P->linf_stretch);
@@ -1430,6 +1630,7 @@ static void run_free(cmp_run *r)
         trs_mfree(M->tri_l2), trs_mfree(M->parcel), trs_mfree(M->aligned);
         trs_mfree(M->over), trs_mfree(M->close), trs_mfree(M->unlit);
     }
+    trs_mfree(r->snr_acc), trs_mfree(r->snr_px);
     trs_mfree(r->ref), trs_mfree(r->ref_rgba), trs_mfree(r->tris_buf), trs_mfree(r->obj_face);
     trs_mfree(r->pvert), trs_mfree(r->pslope), trs_mfree(r->parea);
     trs_mfree((void *)r->pveg), trs_mfree(r->ptex), trs_mfree(r->m.fid), trs_mfree(r->syn_xyz);
@@ -1522,11 +1723,12 @@ int cmd_compare(int argc, char **argv)
             fail(&R, "writing texture.png");
             goto out;
         }
-        if (write_mtl(&R, "reference.mtl") ||
-            write_obj(&R, "reference.obj", "reference.mtl", R.ref, R.M[0].comp,
-                      "exact unfolding (reference)"))
-            goto out;
     }
+    if (write_mtl(&R, "reference.mtl") ||
+        write_obj(&R, "reference.obj", "reference.mtl", R.ref, R.M[0].comp,
+                  R.synthetic ? "exact unfolding (SNR reference)"
+                              : "converged ARAP map (SNR reference)"))
+        goto out;
     if (align_methods(&R) || render_views(&R) || heat_maps(&R) || snr(&R))
         goto out;
     if (R.o.write_stretch && write_stretch_field(&R, &in))
