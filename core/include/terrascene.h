@@ -336,7 +336,9 @@ TRS_API void trs_tin_opts_init(trs_tin_opts *opts);
  *     vertex become that vertex; a parcel vertex closer than
  *     snap_tolerance to another parcel's boundary segment splits it;
  *     crossing boundaries are split at their intersection; an elevation
- *     point exactly on a boundary splits it (points are never moved);
+ *     point exactly on a boundary splits it (points are never moved); a
+ *     parcel vertex within 0.1 mm (or snap_tolerance if smaller) of an
+ *     elevation point becomes that point;
  *   - Z of vertices that are not elevation points: bilinear from the DEM
  *     where it has data; else the input TIN triangle containing the
  *     vertex; else linear interpolation in the triangulation of the

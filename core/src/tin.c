@@ -62,6 +62,10 @@
 /** Upper bound of constraint-insertion steps per ring segment (guards
  *  against pathological loops in degenerate input). */
 #define TIN_SEGMENT_STEP_LIMIT 100000
+/** A parcel vertex this close to an existing vertex (an elevation point)
+ *  becomes that vertex (metres; the snap tolerance if smaller): absorbs
+ *  reprojection noise without moving boundaries measurably. */
+#define TIN_POINT_SNAP 1e-4
 /** Refinement: at most this many Steiner points per input vertex (plus
  *  TIN_REFINE_EXTRA), so refinement always terminates. */
 #define TIN_REFINE_PER_VERTEX 8
@@ -153,6 +157,7 @@ typedef struct cdt {
     double tol;
     long steps;
     uint32_t nnew;      /* triangles made by the last cdt_insert (in cav[]) */
+    double psnap;       /* insert_vertex: an existing corner this close counts as a duplicate */
     double seconds[4];
 } cdt;
 
@@ -704,6 +709,19 @@ static int insert_vertex(cdt *c, int32_t p, int32_t *dup, int validate)
                 return TRS_OK;
             }
         }
+        if (c->psnap > 0) {
+            double best = c->psnap * c->psnap;
+            for (int i = 0; i < 3; i++) {
+                const double *q = PXY(c, v[i]);
+                double dx = q[0] - pp[0], dy = q[1] - pp[1];
+                if (dx * dx + dy * dy <= best) {
+                    best = dx * dx + dy * dy;
+                    *dup = v[i];
+                }
+            }
+            if (*dup >= 0)
+                return TRS_OK;
+        }
         if (c->tc)
             for (int i = 0; i < 3; i++)
                 if (c->tc[3 * (size_t)t + i] >= 0 &&
@@ -850,9 +868,13 @@ static int split_crossing(cdt *c, int32_t t, int e, double ax, double ay, double
     double den = dx * ey - dy * ex, s, qx, qy, du, dw;
     int rc;
     if (den != 0.0) {
+        double r2 = TRS_MIN(c->tol, TIN_POINT_SNAP) * TRS_MIN(c->tol, TIN_POINT_SNAP);
         s = ((ux - ax) * ey - (uy - ay) * ex) / den;
         qx = ax + s * dx;
         qy = ay + s * dy;
+        if (c->tol > 0 && ((qx - ux) * (qx - ux) + (qy - uy) * (qy - uy) <= r2 ||
+                           (qx - wx) * (qx - wx) + (qy - wy) * (qy - wy) <= r2))
+            goto snap; /* the crossing is (almost) an endpoint of the edge */
         if (reserve_verts(c, (size_t)c->nv + 1))
             return TRS_ERR_NOMEM;
         {
@@ -867,6 +889,7 @@ static int split_crossing(cdt *c, int32_t t, int e, double ax, double ay, double
                 return rc;
         }
     }
+snap:
     du = fabs(dx * (uy - ay) - dy * (ux - ax));
     dw = fabs(dx * (wy - ay) - dy * (wx - ax));
     *x = du <= dw ? u : w;
@@ -1824,6 +1847,7 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
         }
         if ((rc = snap_ring_vertices(in->ring_xy, nrv, c->tol, rep)))
             goto fail;
+        c->psnap = TRS_MIN(c->tol, TIN_POINT_SNAP);
         for (i = 0; i < nrv; i++) {
             int32_t dup, v;
             if (rep[i] != i) {
@@ -1845,6 +1869,7 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
                 rvert[i] = v;
             }
         }
+        c->psnap = 0;
         if ((rc = trs_progress_report(ctx, prog, 0.65, "tin: constraints")))
             goto fail;
 

@@ -9,7 +9,8 @@
  *    that vertex; a ring vertex closer than snap_tolerance to another ring's
  *    segment splits that segment; crossing segments are split at their
  *    intersection; an elevation point exactly on a segment splits it
- *    (elevation points are never moved).
+ *    (elevation points are never moved); a ring vertex within 0.1 mm (or
+ *    snap_tolerance if smaller) of an elevation point becomes that point.
  *  - Z of vertices that are not elevation points: zfunc (DEM) when given and
  *    finite there; else the input TIN triangle containing it; else linear
  *    interpolation in the Delaunay triangulation of the elevation points

@@ -1076,6 +1076,36 @@ TEST(tin_fuzz_messy_layers)
     CHECK_EQ_INT(fails, 0);
 }
 
+TEST(tin_parcel_vertex_at_reprojection_noise_from_a_point_merges)
+{
+    inb b = {0};
+    trs_ctx *ctx;
+    tin_input in;
+    tin_mesh *m;
+    double X = 4.0e5, Y = 3.6e6;
+    random_points(&b, 500, X, Y, 300);
+    inb_point(&b, X + 100, Y + 100, 7.0);
+    inb_point(&b, X + 200, Y + 100, 8.0);
+    {
+        double r[8] = {X + 100 + 3e-9, Y + 100 - 2e-9, X + 200 - 1e-9, Y + 100, X + 200, Y + 200, X + 100, Y + 200};
+        inb_ring(&b, 0, r, 4, 0);
+    }
+    in = inb_input(&b);
+    trs_ctx_create(&ctx);
+    m = build(&in, NULL, ctx);
+    if (m) {
+        size_t close = 0;
+        for (size_t i = 0; i < m->nv; i++)
+            for (size_t j = i + 1; j < m->nv; j++)
+                close += hypot(m->xyz[3 * i] - m->xyz[3 * j], m->xyz[3 * i + 1] - m->xyz[3 * j + 1]) < 1e-6;
+        CHECK_EQ_INT(close, 0);
+        CHECK_NEAR(parcel_area(m, 0), 10000, 1e-9 * 1e4 + 1e-5);
+    }
+    tin_mesh_destroy(m);
+    trs_ctx_destroy(ctx);
+    inb_free(&b);
+}
+
 int main(void)
 {
     RUN(tin_duplicate_points_mean_z);
@@ -1091,6 +1121,7 @@ int main(void)
     RUN(tin_input_triangles_define_z_between_their_vertices);
     RUN(tin_cancel_and_allocation_failures);
     RUN(tin_scene_api_utm);
+    RUN(tin_parcel_vertex_at_reprojection_noise_from_a_point_merges);
     RUN(tin_fuzz_messy_layers);
     return tcheck_summary("tin");
 }
