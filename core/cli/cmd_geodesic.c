@@ -109,7 +109,7 @@ int cmd_geodesic(int argc, char **argv)
     if (!rc && threads > 0)
         rc = trs_ctx_set_threads(ctx, (int)threads);
     if (!rc)
-        rc = fmm_mesh_create(ctx, om.nv, om.xyz, om.nt, om.tri, &fm);
+        rc = fmm_mesh_create_ex(ctx, om.nv, om.xyz, om.nt, om.tri, FMM_MESH_WIDE, &fm);
     if (!rc) {
         fmm_mesh_set_solver(fm, !strcmp(solver, "planar") ? FMM_SOLVER_PLANAR : FMM_SOLVER_POINT);
         dist = trs_mallocarray(om.nv, sizeof *dist);

@@ -37,7 +37,7 @@ TRS_API int trs_geodesic(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt,
                            i / 3);
     if (nsrc == 0)
         return TRS_OK;
-    rc = fmm_mesh_create(ctx, nv, xyz, nt, tris, &m);
+    rc = fmm_mesh_create_ex(ctx, nv, xyz, nt, tris, FMM_MESH_WIDE, &m);
     if (rc)
         return rc;
     rc = fmm_distances(ctx, m, nsrc, src, dist, trs_ctx_nthreads(ctx), NULL);

@@ -38,11 +38,6 @@
 #define FMM_CAUSAL_EPS 1e-6
 /** Relative slack when two distance circles just miss each other. */
 #define FMM_CIRCLE_EPS 1e-9
-/** Also give acute corners the two wider stencils through the vertex
- *  across the opposite edge (more accurate on stretched triangles). */
-#ifndef FMM_EXTEND
-#define FMM_EXTEND 1
-#endif
 /** Sources per parallel chunk. */
 #define FMM_GRAIN 1
 
@@ -238,6 +233,90 @@ static int unfold_once(const double *xyz, const int32_t *tri, const size_t *vt_o
     return 1;
 }
 
+/* The stencils of triangle t's three corners into st (at most 9);
+ * returns how many. */
+static size_t tri_stencils(const double *loc, const int32_t *tri, const size_t *vt_off,
+                           const int32_t *vt_idx, size_t t, int wide, fmm_stencil *st,
+                           size_t *nob, size_t *nun)
+{
+    size_t n = 0;
+    const int32_t *v = tri + 3 * t;
+    int k;
+    if (v[0] == v[1] || v[1] == v[2] || v[0] == v[2])
+        return 0;
+    for (k = 0; k < 3; k++) {
+        int32_t vc = v[k], va = v[(k + 1) % 3], vb = v[(k + 2) % 3];
+        const double *pc = loc + 3 * (size_t)vc, *pa = loc + 3 * (size_t)va,
+                     *pb = loc + 3 * (size_t)vb;
+        double b = dist3(pc, pa), a = dist3(pc, pb), cs;
+        double ca[3] = {pa[0] - pc[0], pa[1] - pc[1], pa[2] - pc[2]};
+        double cb[3] = {pb[0] - pc[0], pb[1] - pc[1], pb[2] - pc[2]};
+        cs = (a > 0 && b > 0) ? (ca[0] * cb[0] + ca[1] * cb[1] + ca[2] * cb[2]) / (a * b) : 1;
+        if (cs < FMM_OBTUSE_COS && a > 0 && b > 0) {
+            int32_t vd;
+            double dp[2];
+            (*nob)++;
+            if (unfold(loc, tri, vt_off, vt_idx, (long)t, vc, va, vb, b, a, cs, &vd, dp)) {
+                double dl = sqrt(dp[0] * dp[0] + dp[1] * dp[1]);
+                double sn = sqrt(TRS_MAX(0.0, 1 - cs * cs));
+                double c1 = dp[0] / dl;                       /* angle A C D */
+                double c2 = (dp[0] * cs + dp[1] * sn) / dl;   /* angle D C B */
+                stencil_set(&st[n++], vc, va, vd, b, dl, c1, 1);
+                stencil_set(&st[n++], vc, vd, vb, dl, a, c2, 1);
+                (*nun)++;
+                continue;
+            }
+        }
+        stencil_set(&st[n++], vc, va, vb, b, a, cs, 0);
+        if (cs < FMM_OBTUSE_COS) {
+            st[n - 1].two = 0; /* not causal: edge updates only */
+        } else if (wide && a > 0 && b > 0) {
+            /* wider stencils through the vertex across AB when it
+             * unfolds inside the angle ACB */
+            int32_t vd;
+            double dp[2], sn = sqrt(TRS_MAX(0.0, 1 - cs * cs));
+            if (unfold_once(loc, tri, vt_off, vt_idx, (long)t, va, vb, b, a, cs, &vd, dp)) {
+                double dl = sqrt(dp[0] * dp[0] + dp[1] * dp[1]);
+                double cra = dp[1] * b;                      /* cross(A, D) */
+                double crb = dp[0] * a * sn - dp[1] * a * cs; /* cross(D, B) */
+                if (dl > 0 && cra > 1e-9 * dl * b && crb > 1e-9 * dl * a) {
+                    stencil_set(&st[n++], vc, va, vd, b, dl, dp[0] / dl, 1);
+                    stencil_set(&st[n++], vc, vd, vb, dl, a,
+                                (dp[0] * cs + dp[1] * sn) / dl, 1);
+                }
+            }
+        }
+    }
+    return n;
+}
+
+typedef struct gen_job {
+    const double *loc;
+    const int32_t *tri;
+    const size_t *vt_off;
+    const int32_t *vt_idx;
+    size_t nt, nparts;
+    int wide;
+    fmm_stencil *st; /* 9 slots per triangle; part p writes from 9 * its first */
+    size_t *cnt, *nob, *nun;
+} gen_job;
+
+static void gen_parts(void *user, size_t b, size_t e, int worker)
+{
+    gen_job *j = user;
+    size_t p, t;
+    (void)worker;
+    for (p = b; p < e; p++) {
+        size_t t0 = p * j->nt / j->nparts, t1 = (p + 1) * j->nt / j->nparts, n = 0;
+        fmm_stencil *out = j->st + 9 * t0;
+        j->nob[p] = j->nun[p] = 0;
+        for (t = t0; t < t1; t++)
+            n += tri_stencils(j->loc, j->tri, j->vt_off, j->vt_idx, t, j->wide, out + n,
+                              &j->nob[p], &j->nun[p]);
+        j->cnt[p] = n;
+    }
+}
+
 void fmm_mesh_destroy(fmm_mesh *m)
 {
     if (!m)
@@ -269,11 +348,18 @@ void fmm_mesh_stats(const fmm_mesh *m, size_t *obtuse, size_t *unfolded)
 int fmm_mesh_create(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int32_t *tri,
                     fmm_mesh **out)
 {
+    return fmm_mesh_create_ex(ctx, nv, xyz, nt, tri, 0, out);
+}
+
+int fmm_mesh_create_ex(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int32_t *tri,
+                       unsigned flags, fmm_mesh **out)
+{
     fmm_mesh *m = NULL;
     size_t *vt_off = NULL, *fill = NULL;
     int32_t *vt_idx = NULL;
     double *loc = NULL;
     fmm_stencil *st = NULL;
+    size_t *pcnt = NULL, nparts = 1, p;
     size_t i, t, cap, ns;
     double cen[3] = {0, 0, 0};
     if (!out)
@@ -335,60 +421,36 @@ int fmm_mesh_create(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const
         vt_idx[fill[v[1]]++] = (int32_t)t;
         vt_idx[fill[v[2]]++] = (int32_t)t;
     }
-    /* stencils: at most 3 per triangle corner */
+    /* stencils: at most 3 per triangle corner, built in parallel parts
+     * (part p writes contiguously from slot 9 * its first triangle; the
+     * pages of unused slots are never touched) */
     cap = 9 * nt;
+    nparts = TRS_MIN((size_t)4 * (size_t)trs_ctx_nthreads(ctx), nt ? nt : 1);
     st = trs_mallocarray(cap ? cap : 1, sizeof *st);
-    if (!st)
+    pcnt = trs_calloc(3 * nparts, sizeof *pcnt);
+    if (!st || !pcnt)
         goto nomem;
+    {
+        gen_job gj;
+        gj.loc = loc;
+        gj.tri = tri;
+        gj.vt_off = vt_off;
+        gj.vt_idx = vt_idx;
+        gj.nt = nt;
+        gj.nparts = nparts;
+        gj.wide = (flags & FMM_MESH_WIDE) != 0;
+        gj.st = st;
+        gj.cnt = pcnt;
+        gj.nob = pcnt + nparts;
+        gj.nun = pcnt + 2 * nparts;
+        if (nt)
+            trs_par_for(trs_ctx_nthreads(ctx), nparts, 1, gen_parts, &gj);
+    }
     ns = 0;
-    for (t = 0; t < nt; t++) {
-        const int32_t *v = tri + 3 * t;
-        int k;
-        if (v[0] == v[1] || v[1] == v[2] || v[0] == v[2])
-            continue;
-        for (k = 0; k < 3; k++) {
-            int32_t vc = v[k], va = v[(k + 1) % 3], vb = v[(k + 2) % 3];
-            const double *pc = loc + 3 * (size_t)vc, *pa = loc + 3 * (size_t)va,
-                         *pb = loc + 3 * (size_t)vb;
-            double b = dist3(pc, pa), a = dist3(pc, pb), cs;
-            double ca[3] = {pa[0] - pc[0], pa[1] - pc[1], pa[2] - pc[2]};
-            double cb[3] = {pb[0] - pc[0], pb[1] - pc[1], pb[2] - pc[2]};
-            cs = (a > 0 && b > 0) ? (ca[0] * cb[0] + ca[1] * cb[1] + ca[2] * cb[2]) / (a * b) : 1;
-            if (cs < FMM_OBTUSE_COS && a > 0 && b > 0) {
-                int32_t vd;
-                double dp[2];
-                m->obtuse++;
-                if (unfold(loc, tri, vt_off, vt_idx, (long)t, vc, va, vb, b, a, cs, &vd, dp)) {
-                    double dl = sqrt(dp[0] * dp[0] + dp[1] * dp[1]);
-                    double sn = sqrt(TRS_MAX(0.0, 1 - cs * cs));
-                    double c1 = dp[0] / dl;                       /* angle A C D */
-                    double c2 = (dp[0] * cs + dp[1] * sn) / dl;   /* angle D C B */
-                    stencil_set(&st[ns++], vc, va, vd, b, dl, c1, 1);
-                    stencil_set(&st[ns++], vc, vd, vb, dl, a, c2, 1);
-                    m->unfolded++;
-                    continue;
-                }
-            }
-            stencil_set(&st[ns++], vc, va, vb, b, a, cs, 0);
-            if (cs < FMM_OBTUSE_COS) {
-                st[ns - 1].two = 0; /* not causal: edge updates only */
-            } else if (FMM_EXTEND && a > 0 && b > 0) {
-                /* wider stencils through the vertex across AB when it
-                 * unfolds inside the angle ACB */
-                int32_t vd;
-                double dp[2], sn = sqrt(TRS_MAX(0.0, 1 - cs * cs));
-                if (unfold_once(loc, tri, vt_off, vt_idx, (long)t, va, vb, b, a, cs, &vd, dp)) {
-                    double dl = sqrt(dp[0] * dp[0] + dp[1] * dp[1]);
-                    double cra = dp[1] * b;                      /* cross(A, D) */
-                    double crb = dp[0] * a * sn - dp[1] * a * cs; /* cross(D, B) */
-                    if (dl > 0 && cra > 1e-9 * dl * b && crb > 1e-9 * dl * a) {
-                        stencil_set(&st[ns++], vc, va, vd, b, dl, dp[0] / dl, 1);
-                        stencil_set(&st[ns++], vc, vd, vb, dl, a,
-                                    (dp[0] * cs + dp[1] * sn) / dl, 1);
-                    }
-                }
-            }
-        }
+    for (p = 0; p < nparts && nt; p++) {
+        ns += pcnt[p];
+        m->obtuse += pcnt[nparts + p];
+        m->unfolded += pcnt[2 * nparts + p];
     }
     m->ns = ns;
     /* update entries: stencil i goes to both of its known vertices */
@@ -396,15 +458,19 @@ int fmm_mesh_create(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const
     m->upd = trs_mallocarray(2 * ns + 1, sizeof *m->upd);
     if (!m->upd_off || !m->upd)
         goto nomem;
-    for (i = 0; i < ns; i++) {
-        m->upd_off[st[i].va + 1]++;
-        m->upd_off[st[i].vb + 1]++;
+    for (p = 0; p < nparts && nt; p++) {
+        const fmm_stencil *ps = st + 9 * (p * nt / nparts);
+        for (i = 0; i < pcnt[p]; i++) {
+            m->upd_off[ps[i].va + 1]++;
+            m->upd_off[ps[i].vb + 1]++;
+        }
     }
     for (i = 0; i < nv; i++)
         m->upd_off[i + 1] += m->upd_off[i];
     memcpy(fill, m->upd_off, (nv + 1) * sizeof *fill);
-    for (i = 0; i < ns; i++) {
-        const fmm_stencil *q = &st[i];
+    for (p = 0; p < nparts && nt; p++)
+    for (i = 0; i < pcnt[p]; i++) {
+        const fmm_stencil *q = st + 9 * (p * nt / nparts) + i;
         fmm_upd *ua = &m->upd[fill[q->va]++], *ub = &m->upd[fill[q->vb]++];
         ua->c = ub->c = q->c;
         ua->o = q->vb;
@@ -418,6 +484,8 @@ int fmm_mesh_create(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const
     }
     trs_mfree(st);
     st = NULL;
+    trs_mfree(pcnt);
+    pcnt = NULL;
     m->xyz = loc;
     trs_mfree(vt_off);
     trs_mfree(vt_idx);
@@ -426,6 +494,7 @@ int fmm_mesh_create(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const
     return TRS_OK;
 nomem:
     trs_mfree(st);
+    trs_mfree(pcnt);
     trs_mfree(loc);
     trs_mfree(vt_off);
     trs_mfree(vt_idx);

@@ -14,6 +14,21 @@ int fmm_mesh_create(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const
                     fmm_mesh **out);
 void fmm_mesh_destroy(fmm_mesh *m);
 
+/** fmm_mesh_create_ex flags. */
+enum fmm_mesh_flags {
+    /** Also give each acute corner C of triangle (A, B, C) the two wider
+     *  stencils through the vertex across AB (when it unfolds inside the
+     *  angle ACB).  More accurate on stretched triangles (steep terrain:
+     *  mean error 0.42% -> 0.34% in test_fmm), about 1.5-2x the time and
+     *  memory.  trs_geodesic and `terrascene geodesic` use it; the MDS path
+     *  (fmm_mesh_create) does not. */
+    FMM_MESH_WIDE = 1u
+};
+
+/** fmm_mesh_create with options (flags: enum fmm_mesh_flags). */
+int fmm_mesh_create_ex(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int32_t *tri,
+                       unsigned flags, fmm_mesh **out);
+
 /** Distances from @p nsrc sources, row s of @p dist (nv doubles) from
  *  src[s]; sources spread over @p nthreads threads.  +inf unreachable. */
 int fmm_distances(trs_ctx *ctx, const fmm_mesh *m, size_t nsrc, const int32_t *src,

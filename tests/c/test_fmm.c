@@ -74,6 +74,8 @@ typedef struct errstat {
     size_t n;
 } errstat;
 
+static unsigned mesh_flags = FMM_MESH_WIDE; /* what trs_geodesic and the CLI use */
+
 static int run_fmm(const gm_mesh *g, const int32_t *src, size_t nsrc, double *d, int threads)
 {
     fmm_mesh *m = NULL;
@@ -81,7 +83,7 @@ static int run_fmm(const gm_mesh *g, const int32_t *src, size_t nsrc, double *d,
     int rc = trs_ctx_create(&ctx);
     if (rc)
         return rc;
-    rc = fmm_mesh_create(ctx, g->nv, g->xyz, g->nt, g->tri, &m);
+    rc = fmm_mesh_create_ex(ctx, g->nv, g->xyz, g->nt, g->tri, mesh_flags, &m);
     if (!rc)
         rc = fmm_distances(ctx, m, nsrc, src, d, threads, NULL);
     if (rc)
@@ -478,6 +480,10 @@ TEST(fmm_steep_terrain_vs_polyhedral_reference)
     terrain_case("terrain", 5, 1.5, 12, 2);
     /* harsher: slopes to 84 degrees everywhere, ~87% obtuse */
     terrain_case("terrain_extreme", 9, 3, 0, 2);
+    /* the narrow stencils of fmm_mesh_create (the MDS path) */
+    mesh_flags = 0;
+    terrain_case("terrain_narrow", 5, 1.5, 12, 2);
+    mesh_flags = FMM_MESH_WIDE;
 }
 
 static void terrain_case(const char *name, double A, double B, double W, int diag)
@@ -507,8 +513,14 @@ static void terrain_case(const char *name, double A, double B, double W, int dia
     s4 = ci4[src];
     s8 = ci8[src];
     CHECK(run_fmm(&coarse, &src, 1, d, 1) == 0);
-    CHECK(run_fmm(&fine4, &s4, 1, d4, 1) == 0);
-    CHECK(run_fmm(&fine8, &s8, 1, d8, 1) == 0);
+    {
+        /* the reference always with the wide stencils */
+        unsigned keep = mesh_flags;
+        mesh_flags = FMM_MESH_WIDE;
+        CHECK(run_fmm(&fine4, &s4, 1, d4, 1) == 0);
+        CHECK(run_fmm(&fine8, &s8, 1, d8, 1) == 0);
+        mesh_flags = keep;
+    }
     for (v = 0; v < coarse.nv; v++) {
         double ref = d8[ci8[v]], e, e48;
         if ((int32_t)v == src)
