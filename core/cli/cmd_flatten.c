@@ -3,6 +3,7 @@
  * (+ MTL) and a metrics JSON file.  GPL-2.0-or-later. */
 #include "cli.h"
 #include "trs_internal.h"
+#include "io_vector.h"
 
 #include <errno.h>
 #include <math.h>
@@ -27,6 +28,10 @@ static void help(FILE *f)
             "                       kept; metric[:METRES]: one texture repeat per METRES of\n"
             "                       ground (default 25)\n"
             "  --refine N           ARAP iterations (default 8; 0 = plain MDS)\n"
+            "  --azimuth DEG        texture +v points to this ground bearing (degrees\n"
+            "                       clockwise from north) on every parcel (default 0: north)\n"
+            "  --azimuth-field NAME per-parcel bearing from a numeric field of the parcel\n"
+            "                       layer (NULL: --azimuth or north)\n"
             "  --landmarks K        force landmark MDS with K landmarks (default: automatic\n"
             "                       by the memory budget)\n"
             "  -o, --output OUT.obj textured OBJ: 'v' in the working CRS (metres), 'vt' with\n"
@@ -241,7 +246,8 @@ int cmd_flatten(int argc, char **argv)
     trs_ctx *ctx = NULL;
     trs_scene *scene = NULL;
     trs_flatten_opts fo;
-    const char *outp = NULL, *metp = NULL;
+    const char *outp = NULL, *metp = NULL, *azfield = NULL;
+    double az_all = 0, *az = NULL;
     char header[160];
     int i = 1, json = 0, status = 1;
     double t0, t1;
@@ -314,6 +320,26 @@ int cmd_flatten(int argc, char **argv)
             i += 2;
             continue;
         }
+        if (!strcmp(a, "--azimuth-field")) {
+            if (!v) {
+                cli_error("flatten", "%s needs a field name", a);
+                return 2;
+            }
+            azfield = v;
+            i += 2;
+            continue;
+        }
+        if (!strcmp(a, "--azimuth")) {
+            char *end;
+            errno = 0;
+            az_all = v ? strtod(v, &end) : NAN;
+            if (!v || errno || end == v || *end || !isfinite(az_all)) {
+                cli_error("flatten", "--azimuth '%s': expected degrees", v ? v : "");
+                return 2;
+            }
+            i += 2;
+            continue;
+        }
         if (!strcmp(a, "--json")) {
             json = 1;
             i++;
@@ -357,6 +383,44 @@ int cmd_flatten(int argc, char **argv)
     if (trs_scene_build_tin(ctx, scene, NULL, in.quiet ? NULL : cli_progress, NULL) != TRS_OK) {
         cli_error("flatten", "%s", trs_ctx_errmsg(ctx));
         goto done;
+    }
+    if (azfield || az_all != 0) {
+        trs_scene_info info;
+        size_t k, j;
+        if (trs_scene_get_info(ctx, scene, &info) != TRS_OK) {
+            cli_error("flatten", "%s", trs_ctx_errmsg(ctx));
+            goto done;
+        }
+        az = malloc((info.parcels + 1) * sizeof *az);
+        if (!az) {
+            cli_error("flatten", "out of memory");
+            goto done;
+        }
+        for (k = 0; k < info.parcels; k++)
+            az[k] = az_all;
+        if (azfield) {
+            io_parcels ip;
+            const char *names[1];
+            names[0] = azfield;
+            memset(&ip, 0, sizeof ip);
+            if (io_vector_read_parcels(ctx, in.parcels, 1, names, &ip) != TRS_OK) {
+                cli_error("flatten", "--azimuth-field %s: %s", azfield, trs_ctx_errmsg(ctx));
+                io_parcels_free(&ip);
+                goto done;
+            }
+            for (k = 0; k < info.parcels; k++) {
+                int64_t fid = 0;
+                trs_scene_parcel_fid(ctx, scene, k, &fid);
+                for (j = 0; j < ip.n; j++)
+                    if (ip.fid[j] == fid) {
+                        if (isfinite(ip.areas[j]))
+                            az[k] = ip.areas[j];
+                        break;
+                    }
+            }
+            io_parcels_free(&ip);
+        }
+        fo.azimuth = az;
     }
     t0 = trs_now_seconds();
     if (trs_scene_flatten(ctx, scene, &fo, in.quiet ? NULL : cli_progress, NULL) != TRS_OK) {
@@ -443,6 +507,7 @@ int cmd_flatten(int argc, char **argv)
     }
     status = 0;
 done:
+    free(az);
     trs_scene_destroy(scene);
     trs_ctx_destroy(ctx);
     return status;

@@ -238,3 +238,25 @@ def test_refine_zero_and_usage_errors(tmp_path):
         assert q.returncode == 2, (bad, q.stderr)
         assert q.stderr.startswith("terrascene")
     assert run("flatten", "--help").returncode == 0
+
+
+def test_azimuth_90_points_east_up(tmp_path):
+    """--azimuth 90: texture +v points east, so v follows x (and u follows -y)."""
+    obj = tmp_path / "az.obj"
+    p = run("flatten", *INPUTS, "--azimuth", "90", "-o", obj, "-q")
+    assert p.returncode == 0, p.stderr
+    V, T, groups, _ = read_obj(obj)
+    checked = 0
+    for name, g in groups.items():
+        f = np.array(g["f"])
+        x = V[f[:, :, 0]].reshape(-1, 3)[:, 0]
+        y = V[f[:, :, 0]].reshape(-1, 3)[:, 1]
+        uu = T[f[:, :, 1]].reshape(-1, 2)[:, 0]
+        vv = T[f[:, :, 1]].reshape(-1, 2)[:, 1]
+        if len(f) >= 4 and np.ptp(x) > 1 and np.ptp(y) > 1:
+            assert np.corrcoef(x, vv)[0, 1] > 0.9, name
+            assert np.corrcoef(y, uu)[0, 1] < -0.9, name
+            checked += 1
+    assert checked > 0
+    q = run("flatten", *INPUTS, "--azimuth-field", "no_such_field", "-q")
+    assert q.returncode == 1 and "no_such_field" in q.stderr
