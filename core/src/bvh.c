@@ -916,6 +916,137 @@ int bvh_intersect(const bvh *b, const bvh_ray *r, float tmin, float tmax, bvh_hi
     return f;
 }
 
+typedef struct bstack4 {
+    int32_t ref;
+    int32_t mask;   /* rays that entered this child */
+    float t[4];     /* their entry distances */
+} bstack4;
+
+void bvh_intersect4(const bvh *b, const bvh_ray r[4], int active, float tmin, bvh_hit hit[4])
+{
+    bstack4 stack[BVH_STACK];
+    int sp = 0, l, first = -1, sgn, mask;
+    float best[4];
+    __m128 ox, oy, oz, ix, iy, iz, bestv;
+    const __m128 tminv = _mm_set1_ps(tmin), widen = _mm_set1_ps(BVH_BOX_WIDEN);
+    int nx, ny, nz, fx, fy, fz;
+    int32_t ref;
+    for (l = 0; l < 4; l++) {
+        hit[l].tri = -1;
+        hit[l].t = INFINITY;
+        hit[l].b1 = hit[l].b2 = 0;
+        best[l] = INFINITY;
+    }
+    active &= 15;
+    if (!active || !b->nnodes)
+        return;
+    first = __builtin_ctz((unsigned)active);
+    sgn = (r[first].d[0] < 0) | (r[first].d[1] < 0) << 1 | (r[first].d[2] < 0) << 2;
+    mask = active;
+    for (l = 0; l < 4; l++) {
+        int sl;
+        if (!(active >> l & 1))
+            continue;
+        sl = (r[l].d[0] < 0) | (r[l].d[1] < 0) << 1 | (r[l].d[2] < 0) << 2;
+        if (sl != sgn) { /* not coherent: alone */
+            bvh_intersect(b, &r[l], tmin, INFINITY, &hit[l]);
+            mask &= ~(1 << l);
+        }
+    }
+    if (!mask)
+        return;
+    {
+        float t[6][4];
+        for (l = 0; l < 4; l++) {
+            const bvh_ray *rl = &r[(mask >> l & 1) ? l : first];
+            t[0][l] = rl->o[0], t[1][l] = rl->o[1], t[2][l] = rl->o[2];
+            t[3][l] = rl->inv[0], t[4][l] = rl->inv[1], t[5][l] = rl->inv[2];
+        }
+        ox = _mm_loadu_ps(t[0]), oy = _mm_loadu_ps(t[1]), oz = _mm_loadu_ps(t[2]);
+        ix = _mm_loadu_ps(t[3]), iy = _mm_loadu_ps(t[4]), iz = _mm_loadu_ps(t[5]);
+    }
+    nx = sgn & 1 ? 3 : 0, ny = sgn & 2 ? 4 : 1, nz = sgn & 4 ? 5 : 2;
+    fx = 3 - nx, fy = 5 - ny, fz = 7 - nz;
+    bestv = _mm_set1_ps(INFINITY);
+    active = mask;
+    ref = 0;
+    for (;;) {
+        if (ref >= 0) {
+            const bvh_node4 *n = &b->nodes[ref];
+            __m128 tn[4];
+            int rm[4], c, nc = 0, order[4], j;
+            float key[4];
+            __m128 tfw = _mm_mul_ps(bestv, widen);
+            for (c = 0; c < 4; c++) {
+                __m128 t0x = _mm_mul_ps(_mm_sub_ps(_mm_set1_ps(n->b[nx][c]), ox), ix);
+                __m128 t1x = _mm_mul_ps(_mm_sub_ps(_mm_set1_ps(n->b[fx][c]), ox), ix);
+                __m128 t0y = _mm_mul_ps(_mm_sub_ps(_mm_set1_ps(n->b[ny][c]), oy), iy);
+                __m128 t1y = _mm_mul_ps(_mm_sub_ps(_mm_set1_ps(n->b[fy][c]), oy), iy);
+                __m128 t0z = _mm_mul_ps(_mm_sub_ps(_mm_set1_ps(n->b[nz][c]), oz), iz);
+                __m128 t1z = _mm_mul_ps(_mm_sub_ps(_mm_set1_ps(n->b[fz][c]), oz), iz);
+                __m128 a = _mm_max_ps(_mm_max_ps(t0x, t0y), _mm_max_ps(t0z, tminv));
+                __m128 f = _mm_min_ps(_mm_min_ps(t1x, t1y), t1z);
+                /* same test as the single ray: tn <= min(tf, best) * widen */
+                int m = _mm_movemask_ps(_mm_and_ps(_mm_cmple_ps(a, _mm_mul_ps(f, widen)),
+                                                   _mm_cmple_ps(a, tfw))) & active;
+                tn[c] = a;
+                rm[c] = m;
+                if (m) {
+                    float tt[4];
+                    _mm_storeu_ps(tt, a);
+                    key[nc] = tt[__builtin_ctz((unsigned)m)];
+                    order[nc] = c;
+                    for (j = nc; j > 0 && key[j] < key[j - 1]; j--) {
+                        float tk = key[j];
+                        int to = order[j];
+                        key[j] = key[j - 1], order[j] = order[j - 1];
+                        key[j - 1] = tk, order[j - 1] = to;
+                    }
+                    nc++;
+                }
+            }
+            if (nc) {
+                for (j = nc - 1; j > 0; j--) {
+                    c = order[j];
+                    stack[sp].ref = n->child[c];
+                    stack[sp].mask = rm[c];
+                    _mm_storeu_ps(stack[sp].t, tn[c]);
+                    sp++;
+                }
+                ref = n->child[order[0]];
+                active = rm[order[0]];
+                continue;
+            }
+        } else {
+            const bvh_tri4 *blk = &b->blocks[~ref];
+            int a = active;
+            while (a) {
+                l = __builtin_ctz((unsigned)a);
+                a &= a - 1;
+                block_test(blk, &r[l], tmin, &best[l], &hit[l], 0);
+            }
+            bestv = _mm_loadu_ps(best);
+        }
+        /* pop */
+        for (;;) {
+            if (sp == 0)
+                goto done;
+            sp--;
+            active = stack[sp].mask &
+                     _mm_movemask_ps(_mm_cmple_ps(_mm_loadu_ps(stack[sp].t), _mm_mul_ps(bestv, widen)));
+            if (active)
+                break;
+        }
+        ref = stack[sp].ref;
+    }
+done:
+    for (l = 0; l < 4; l++)
+        if ((mask >> l & 1) && hit[l].tri < 0) {
+            hit[l].t = INFINITY;
+            hit[l].b1 = hit[l].b2 = 0;
+        }
+}
+
 int bvh_occluded(const bvh *b, const bvh_ray *r, float tmin, float tmax)
 {
     bvh_hit h;

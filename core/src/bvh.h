@@ -56,6 +56,11 @@ typedef struct bvh_hit {
 void bvh_ray_setup(bvh_ray *r, const float o[3], const float d[3]);
 /** Closest hit with t in (tmin, tmax]; returns 1 on a hit. */
 int bvh_intersect(const bvh *b, const bvh_ray *r, float tmin, float tmax, bvh_hit *hit);
+/** Closest hits of up to four coherent rays at once (a packet: the lanes
+ *  whose bit is set in @p active), t in (tmin, inf).  Each hit is the one
+ *  bvh_intersect gives for that ray; rays whose direction signs differ
+ *  from the first active ray's are traced alone. */
+void bvh_intersect4(const bvh *b, const bvh_ray r[4], int active, float tmin, bvh_hit hit[4]);
 /** Any hit with t in (tmin, tmax); returns 1 if occluded. */
 int bvh_occluded(const bvh *b, const bvh_ray *r, float tmin, float tmax);
 

@@ -334,7 +334,7 @@ static int64_t fid_of(const trs_scene *s, int32_t tri)
     return s->fid && (size_t)p < s->nparcels ? s->fid[p] : 0;
 }
 
-static void trace(const rjob *j, double fx, double fy, bvh_ray *ray, bvh_hit *hit)
+static void ray_at(const rjob *j, double fx, double fy, bvh_ray *ray)
 {
     double o[3], d[3];
     float of[3], df[3];
@@ -345,7 +345,29 @@ static void trace(const rjob *j, double fx, double fy, bvh_ray *ray, bvh_hit *hi
         df[k] = (float)d[k];
     }
     bvh_ray_setup(ray, of, df);
-    bvh_intersect(j->bvh, ray, 0.0f, INFINITY, hit);
+}
+
+/** Most samples traced together for one pixel group (16 spp, or 2x2 pixels). */
+#define RC_GROUP 16
+
+typedef struct rsample {
+    double fx, fy;
+    int pix;       /* pixel of the group (0..3) */
+    int centre;    /* the pixel-centre sample of its pixel */
+} rsample;
+
+/* Sample order within a pixel: 2x2 sub-blocks first, so that each packet of
+ * four is a compact 2x2 cluster. */
+static void stratum_of(int n, int i, int *sx, int *sy)
+{
+    if (n == 2 || n == 4) {
+        int q = i / 4, r = i % 4;
+        *sx = 2 * (q % (n / 2)) + (r & 1);
+        *sy = 2 * (q / (n / 2)) + (r >> 1);
+    } else {
+        *sx = i % n;
+        *sy = i / n;
+    }
 }
 
 static void render_tile(rjob *j, size_t tile, uint64_t *nshadow)
@@ -353,76 +375,120 @@ static void render_tile(rjob *j, size_t tile, uint64_t *nshadow)
     int tx = (int)(tile % (size_t)j->ntx), ty = (int)(tile / (size_t)j->ntx);
     int x0 = tx * RC_TILE, y0 = ty * RC_TILE;
     int x1 = TRS_MIN(x0 + RC_TILE, j->gw), y1 = TRS_MIN(y0 + RC_TILE, j->gh);
-    int n = j->n, px, py, sx, sy, k;
+    int n = j->n, px, py, k, step = n == 1 ? 2 : 1;
     const int cidx = n & 1 ? n / 2 : -1;
     const float inv = 1.0f / (float)(n * n);
     shade_film film;
     film.cam = j->cam;
     film.step = (double)j->scale / n;
-    for (py = y0; py < y1; py++)
-        for (px = x0; px < x1; px++) {
-            float hit_rgb[3] = {0, 0, 0}, all_rgb[3] = {0, 0, 0};
-            int nhit = 0, bx, by;
-            bvh_hit centre;
-            float cdepth;
-            centre.tri = -1;
-            centre.t = INFINITY;
-            for (sy = 0; sy < n; sy++)
-                for (sx = 0; sx < n; sx++) {
-                    bvh_ray ray;
-                    bvh_hit h;
-                    float c[3];
-                    film.fx = ((double)px + j->off[sx]) * j->scale;
-                    film.fy = ((double)py + j->off[sy]) * j->scale;
-                    trace(j, film.fx, film.fy, &ray, &h);
-                    if (h.tri >= 0) {
-                        shade_hit(j->env, &ray, &h, &film, c, nshadow);
-                        nhit++;
-                        for (k = 0; k < 3; k++)
-                            hit_rgb[k] += c[k];
-                    } else {
-                        shade_sky(j->env, ray.d, c);
-                    }
-                    for (k = 0; k < 3; k++)
-                        all_rgb[k] += c[k];
-                    if (sx == cidx && sy == cidx)
-                        centre = h;
+    for (py = y0; py < y1; py += step)
+        for (px = x0; px < x1; px += step) {
+            rsample smp[RC_GROUP];
+            bvh_ray rays[RC_GROUP];
+            bvh_hit hits[RC_GROUP];
+            float hit_rgb[4][3], all_rgb[4][3];
+            int nhit[4], gx[4], gy[4], np = 0, ns = 0, i, p;
+            bvh_hit centre[4];
+            memset(hit_rgb, 0, sizeof hit_rgb);
+            memset(all_rgb, 0, sizeof all_rgb);
+            /* the group: one pixel's n x n samples, or 2x2 pixels at 1 spp */
+            if (n == 1) {
+                for (i = 0; i < 4; i++) {
+                    int qx = px + (i & 1), qy = py + (i >> 1);
+                    if (qx >= x1 || qy >= y1)
+                        continue;
+                    gx[np] = qx;
+                    gy[np] = qy;
+                    smp[ns].fx = ((double)qx + j->off[0]) * j->scale;
+                    smp[ns].fy = ((double)qy + j->off[0]) * j->scale;
+                    smp[ns].pix = np;
+                    smp[ns].centre = 1;
+                    ns++;
+                    np++;
                 }
-            if (cidx < 0 && j->want_centre) {
-                bvh_ray ray;
-                trace(j, ((double)px + 0.5) * j->scale, ((double)py + 0.5) * j->scale, &ray, &centre);
+            } else {
+                gx[0] = px;
+                gy[0] = py;
+                np = 1;
+                for (i = 0; i < n * n; i++) {
+                    int sx, sy;
+                    stratum_of(n, i, &sx, &sy);
+                    smp[ns].fx = ((double)px + j->off[sx]) * j->scale;
+                    smp[ns].fy = ((double)py + j->off[sy]) * j->scale;
+                    smp[ns].pix = 0;
+                    smp[ns].centre = sx == cidx && sy == cidx;
+                    ns++;
+                }
             }
-            cdepth = centre.tri >= 0 ? (float)(centre.t + (j->cam->ortho ? j->cam->tshift : 0.0))
-                                     : INFINITY;
-            for (by = 0; by < j->scale; by++) {
-                int y = py * j->scale + by;
-                if (y >= j->H)
-                    break;
-                for (bx = 0; bx < j->scale; bx++) {
-                    int x = px * j->scale + bx;
-                    size_t pi = (size_t)y * (size_t)j->W + (size_t)x;
-                    if (x >= j->W)
+            for (i = 0; i < ns; i++)
+                ray_at(j, smp[i].fx, smp[i].fy, &rays[i]);
+            for (i = 0; i < ns; i += 4) {
+                int cnt = TRS_MIN(4, ns - i);
+                bvh_intersect4(j->bvh, rays + i, (1 << cnt) - 1, 0.0f, hits + i);
+            }
+            for (p = 0; p < np; p++) {
+                nhit[p] = 0;
+                centre[p].tri = -1;
+                centre[p].t = INFINITY;
+            }
+            for (i = 0; i < ns; i++) {
+                float c[3];
+                p = smp[i].pix;
+                film.fx = smp[i].fx;
+                film.fy = smp[i].fy;
+                if (hits[i].tri >= 0) {
+                    shade_hit(j->env, &rays[i], &hits[i], &film, c, nshadow);
+                    nhit[p]++;
+                    for (k = 0; k < 3; k++)
+                        hit_rgb[p][k] += c[k];
+                } else {
+                    shade_sky(j->env, rays[i].d, c);
+                }
+                for (k = 0; k < 3; k++)
+                    all_rgb[p][k] += c[k];
+                if (smp[i].centre)
+                    centre[p] = hits[i];
+            }
+            for (p = 0; p < np; p++) {
+                int bx, by;
+                float cdepth;
+                if (cidx < 0 && j->want_centre) {
+                    bvh_ray ray;
+                    ray_at(j, ((double)gx[p] + 0.5) * j->scale, ((double)gy[p] + 0.5) * j->scale, &ray);
+                    bvh_intersect(j->bvh, &ray, 0.0f, INFINITY, &centre[p]);
+                }
+                cdepth = centre[p].tri >= 0 ? (float)(centre[p].t + (j->cam->ortho ? j->cam->tshift : 0.0))
+                                            : INFINITY;
+                for (by = 0; by < j->scale; by++) {
+                    int y = gy[p] * j->scale + by;
+                    if (y >= j->H)
                         break;
-                    if (j->bufs->rgba) {
-                        uint8_t *q = j->bufs->rgba + (size_t)y * j->rgba_stride + 4 * (size_t)x;
-                        if (j->composite) {
-                            for (k = 0; k < 3; k++)
-                                q[k] = to8(all_rgb[k] * inv);
-                            q[3] = 255;
-                        } else if (nhit) {
-                            for (k = 0; k < 3; k++)
-                                q[k] = to8(hit_rgb[k] / (float)nhit);
-                            q[3] = to8((float)nhit * inv);
-                        } else {
-                            q[0] = q[1] = q[2] = q[3] = 0;
+                    for (bx = 0; bx < j->scale; bx++) {
+                        int x = gx[p] * j->scale + bx;
+                        size_t pi = (size_t)y * (size_t)j->W + (size_t)x;
+                        if (x >= j->W)
+                            break;
+                        if (j->bufs->rgba) {
+                            uint8_t *q = j->bufs->rgba + (size_t)y * j->rgba_stride + 4 * (size_t)x;
+                            if (j->composite) {
+                                for (k = 0; k < 3; k++)
+                                    q[k] = to8(all_rgb[p][k] * inv);
+                                q[3] = 255;
+                            } else if (nhit[p]) {
+                                for (k = 0; k < 3; k++)
+                                    q[k] = to8(hit_rgb[p][k] / (float)nhit[p]);
+                                q[3] = to8((float)nhit[p] * inv);
+                            } else {
+                                q[0] = q[1] = q[2] = q[3] = 0;
+                            }
                         }
+                        if (j->bufs->depth)
+                            j->bufs->depth[pi] = cdepth;
+                        if (j->bufs->tri)
+                            j->bufs->tri[pi] = centre[p].tri;
+                        if (j->bufs->fid)
+                            j->bufs->fid[pi] = fid_of(j->s, centre[p].tri);
                     }
-                    if (j->bufs->depth)
-                        j->bufs->depth[pi] = cdepth;
-                    if (j->bufs->tri)
-                        j->bufs->tri[pi] = centre.tri;
-                    if (j->bufs->fid)
-                        j->bufs->fid[pi] = fid_of(j->s, centre.tri);
                 }
             }
         }

@@ -195,8 +195,52 @@ TEST(bvh_watertight_shared_edges)
     free(tri);
 }
 
+TEST(bvh_packets_match_single_rays)
+{
+    float *vtx;
+    int32_t *tri;
+    size_t nv, nt;
+    bvh *b = NULL;
+    int k, l, bad = 0, hits = 0;
+    grid_mesh(60, 100.0f, &vtx, &tri, &nv, &nt);
+    CHECK(bvh_build(NULL, vtx, nv, tri, nt, 2, &b) == TRS_OK);
+    for (k = 0; k < 4000; k++) {
+        bvh_ray r[4];
+        bvh_hit h4[4];
+        float o[3] = {-20 + 140 * frand(), -20 + 140 * frand(), 10 + 40 * frand()};
+        float spread = k % 3 == 0 ? 40.0f : 0.5f; /* some packets incoherent */
+        int active = k % 7 == 0 ? (int)(frand() * 16) : 15;
+        for (l = 0; l < 4; l++) {
+            float tg[3] = {50 + 60 * (frand() - 0.5f) + spread * frand(), 50 + 60 * (frand() - 0.5f), 0};
+            float d[3] = {tg[0] - o[0], tg[1] - o[1], tg[2] - o[2]};
+            float len;
+            if (k % 5 == 0)
+                d[2] = -d[2] * (l & 1 ? 1.0f : -0.1f); /* mixed signs */
+            len = sqrtf(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+            d[0] /= len, d[1] /= len, d[2] /= len;
+            bvh_ray_setup(&r[l], o, d);
+        }
+        bvh_intersect4(b, r, active, 0.0f, h4);
+        for (l = 0; l < 4; l++) {
+            bvh_hit h;
+            if (!(active >> l & 1))
+                continue;
+            bvh_intersect(b, &r[l], 0.0f, INFINITY, &h);
+            hits += h.tri >= 0;
+            if (h.tri != h4[l].tri || (h.tri >= 0 && (h.t != h4[l].t || h.b1 != h4[l].b1)))
+                bad++;
+        }
+    }
+    CHECK_EQ_INT(bad, 0);
+    CHECK(hits > 3000);
+    bvh_destroy(b);
+    free(vtx);
+    free(tri);
+}
+
 int main(void)
 {
+    RUN(bvh_packets_match_single_rays);
     RUN(bvh_empty_and_single);
     RUN(bvh_matches_brute_force);
     RUN(bvh_build_independent_of_threads);
