@@ -70,6 +70,9 @@
  *  TIN_REFINE_EXTRA), so refinement always terminates. */
 #define TIN_REFINE_PER_VERTEX 8
 #define TIN_REFINE_EXTRA 200000u
+/** ... and never more than this many in all (a max_edge budget may ask for
+ *  more than the per-vertex bound, up to this). */
+#define TIN_REFINE_MAX 50000000u
 /** Refinement never splits a segment shorter than this fraction of the
  *  data's extent (metres relative). */
 #define TIN_REFINE_MIN_SEG 1e-7
@@ -1908,6 +1911,17 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
     if (opts.max_edge > 0 || opts.min_angle > 0) {
         double tr = cpu_seconds();
         size_t budget = (size_t)TIN_REFINE_PER_VERTEX * c->nv + TIN_REFINE_EXTRA, added = 0;
+        if (opts.max_edge > 0) {
+            /* enough for equilateral triangles of side max_edge over the extent */
+            double xmin = INFINITY, xmax = -INFINITY, ymin = INFINITY, ymax = -INFINITY, want;
+            for (uint32_t v = 1; v < c->nv; v++) {
+                xmin = TRS_MIN(xmin, c->xy[2 * v]), xmax = TRS_MAX(xmax, c->xy[2 * v]);
+                ymin = TRS_MIN(ymin, c->xy[2 * v + 1]), ymax = TRS_MAX(ymax, c->xy[2 * v + 1]);
+            }
+            want = 2.0 * (xmax - xmin) * (ymax - ymin) / (0.433 * opts.max_edge * opts.max_edge);
+            if (want > (double)budget)
+                budget = want < (double)TIN_REFINE_MAX ? (size_t)want : (size_t)TIN_REFINE_MAX;
+        }
         trs_progress sub = prog ? trs_progress_sub(prog, 0.85, 0.9) : (trs_progress){0};
         rc = refine(c, opts.max_edge, opts.min_angle, budget,
                     TRS_MAX(ext_scale, 1.0) * TIN_REFINE_MIN_SEG, prog ? &sub : NULL, &added);
