@@ -165,6 +165,38 @@ def test_point_adapter_z_and_field(qgis_app):
         adapters.points_from_layer(l2)
 
 
+def test_dem_and_tin_adapters(qgis_app, tmp_path):
+    from qgis.core import QgsRasterLayer
+    from terrascene_qgis.core import adapters
+    path = str(tmp_path / "dem.tif")
+    ds = gdal.GetDriverByName("GTiff").Create(path, 5, 4, 1, gdal.GDT_Float32)
+    ds.SetGeoTransform((400000, 10, 0, 3600040, 0, -10))
+    from osgeo import osr
+    srs = osr.SpatialReference()
+    srs.ImportFromEPSG(32638)
+    ds.SetProjection(srs.ExportToWkt())
+    z = np.arange(20, dtype=np.float32).reshape(4, 5)
+    ds.GetRasterBand(1).WriteArray(z)
+    ds.GetRasterBand(1).SetNoDataValue(-9999)
+    ds = None
+    dem = QgsRasterLayer(path, "dem")
+    e = adapters.elevation_from_layer(dem)
+    assert e.kind == "dem" and e.z.dtype == np.float32 and np.array_equal(e.z, z)
+    assert e.geotransform == (400000, 10, 0, 3600040, 0, -10) and e.nodata == -9999
+    assert e.crs == "EPSG:32638"
+    tin = QgsVectorLayer("PolygonZ?crs=EPSG:32638", "tin", "memory")
+    f = QgsFeature()
+    f.setGeometry(QgsGeometry.fromWkt("PolygonZ ((0 0 1, 10 0 2, 0 10 3, 0 0 1))"))
+    tin.dataProvider().addFeatures([f])
+    t = adapters.elevation_from_layer(tin)
+    assert t.kind == "tin" and t.tri.tolist() == [[0, 0, 1, 10, 0, 2, 0, 10, 3]]
+    f2 = QgsFeature()
+    f2.setGeometry(QgsGeometry.fromWkt("PolygonZ ((0 0 1, 10 0 2, 10 10 2, 0 10 3, 0 0 1))"))
+    tin.dataProvider().addFeatures([f2])
+    with pytest.raises(adapters.InputProblem, match="not a triangle"):
+        adapters.tin_from_layer(tin)
+
+
 def test_crs_string_authid_or_wkt(qgis_app):
     from terrascene_qgis.core import adapters
     assert adapters.crs_string(QgsCoordinateReferenceSystem("EPSG:32638")) == "EPSG:32638"
@@ -661,6 +693,10 @@ def test_dock_orbit_identify_save(qgis_app, sample, tmp_path):
         feat = parcels.getFeature(int(fid[y, x]))
         assert attrs["fid"] == feat.id() and attrs["corn"] == feat["corn"]
         assert dock.table.rowCount() == len(parcels.fields()) + 1
+        assert dock.highlight == feat.id()
+        shown = dock.view.image
+        c0 = shown.pixelColor(x, y)
+        assert (c0.red(), c0.green()) != tuple(dock.composed()[y, x, :2])   # tinted
         # drag with the real mouse: preview while dragging, full on release
         c = v.rect().center()
         QTest.mousePress(v, Qt.LeftButton, Qt.NoModifier, c)
@@ -765,3 +801,25 @@ def test_dialog_task_dock_and_edit_buffer_write(qgis_app, sample):
     finally:
         plugin.unload()
         QgsProject.instance().removeAllMapLayers()
+
+
+@needs_render()
+def test_render_with_a_dem_only(provider, tmp_path):
+    import processing
+    from osgeo import osr
+    path = str(tmp_path / "dem.tif")
+    ds = gdal.GetDriverByName("GTiff").Create(path, 60, 20, 1, gdal.GDT_Float32)
+    ds.SetGeoTransform((399900, 10, 0, 3600150, 0, -10))
+    srs = osr.SpatialReference()
+    srs.ImportFromEPSG(32638)
+    ds.SetProjection(srs.ExportToWkt())
+    yy, xx = np.mgrid[0:20, 0:60]
+    ds.GetRasterBand(1).WriteArray((20 + 5 * np.sin(xx / 6.0) + yy * 0.3).astype(np.float32))
+    ds = None
+    lyr = memory_parcels([[1, 2, 3, 0], [0, 5, 1, 0], [0, 0, 0, 0], [4, 0, 0, 1]])
+    out = str(tmp_path / "dem.png")
+    processing.run("terrascene:render", {"PARCELS": lyr, "DEM": path,
+                                         "TEXTURES": write_textures(tmp_path), "WIDTH": 96,
+                                         "HEIGHT": 60, "SPP": 1, "OUTPUT": out})
+    img = read_rgb(out)
+    assert img.shape == (60, 96, 3) and len(np.unique(img.reshape(-1, 3), axis=0)) > 20

@@ -663,3 +663,78 @@ def test_mesh_scene_renders(tmp_path):
         assert r.tri[16, 16] == 0 and r.fid[16, 16] == 0
         assert r.rgba[16, 16, 3] == 255
         assert r.depth[16, 16] == pytest.approx(20.0, rel=1e-3)
+
+
+# ---------------------------------------------------------------------------
+# other elevation sources, in-memory textures, warnings
+# ---------------------------------------------------------------------------
+def _plane(x, y):
+    return 12.0 + 0.02 * (x - E0) - 0.01 * (y - N0)
+
+
+@needs("trs_scene_add_dem", "trs_scene_build_tin", "trs_scene_get_tin")
+def test_dem_elevation_gives_the_plane():
+    w, h, px = 60, 40, 10.0
+    x0, y1 = E0 - 100, N0 + 2 * CELL + 100
+    cols = x0 + (np.arange(w) + 0.5) * px
+    rows = y1 - (np.arange(h) + 0.5) * px
+    z = _plane(cols[None, :], rows[:, None]).astype(np.float32)
+    gt = (x0, px, 0.0, y1, 0.0, -px)
+    with ts.Scene() as s:
+        s.add_parcels(parcels_wkb(), FIDS, VEG, AREAS, crs="EPSG:32638")
+        s.add_dem(z, gt, nodata=-9999, crs="EPSG:32638")
+        s.build_tin()
+        tin = s.tin()
+        xyz = tin.xyz + np.array(tin.origin)
+        inside = tin.tris[:tin.parcel_tri_start[6]].ravel()
+        p = xyz[np.unique(inside)]
+        # DEM samples sit at pixel centres; Z is bilinear: exact on a plane
+        assert np.max(np.abs(p[:, 2] - _plane(p[:, 0], p[:, 1]))) < 1e-3
+
+
+@needs("trs_scene_add_tin_triangles", "trs_scene_build_tin", "trs_scene_get_tin")
+def test_tin_triangles_elevation_gives_the_plane():
+    corners = [(E0 - 80, N0 - 80), (E0 + 380, N0 - 80), (E0 + 380, N0 + 280),
+               (E0 - 80, N0 + 280), (E0 + 150, N0 + 100)]
+    c = [(x, y, _plane(x, y)) for x, y in corners]
+    tri = np.array([c[0] + c[1] + c[4], c[1] + c[2] + c[4], c[2] + c[3] + c[4],
+                    c[3] + c[0] + c[4]], dtype=np.float64)
+    with ts.Scene() as s:
+        s.add_parcels(parcels_wkb(), FIDS, VEG, AREAS, crs="EPSG:32638")
+        s.add_tin_triangles(tri.reshape(4, 3, 3), crs="EPSG:32638")
+        s.build_tin()
+        tin = s.tin()
+        xyz = tin.xyz + np.array(tin.origin)
+        assert np.max(np.abs(xyz[:, 2] - _plane(xyz[:, 0], xyz[:, 1]))) < 1e-3
+
+
+@needs(*RENDER)
+def test_in_memory_texture_is_used(scene):
+    rgba = np.zeros((8, 8, 4), np.uint8)
+    rgba[...] = (10, 20, 250, 255)
+    scene.set_texture_rgba(TEX_ORDER.index("wheat"), rgba)
+    scene.select_textures()
+    scene.build_tin()
+    scene.flatten(method="projection")
+    cam, ext, h = _ortho(scene, 90)
+    r = scene.render(cam, ts.RenderOptions(width=90, height=h, spp=1, shade="unlit",
+                                           method="projection"))
+    gx, gy = E0 + 1.5 * CELL, N0 + 0.5 * CELL        # parcel 11 (wheat)
+    px = int((gx - ext[0]) / (ext[2] - ext[0]) * 90)
+    py = int((ext[3] - gy) / (ext[3] - ext[1]) * h)
+    assert r.fid[py, px] == 11
+    assert np.abs(r.rgba[py, px, :3].astype(int) - (10, 20, 250)).max() <= 3
+
+
+@needs("trs_scene_build_tin")
+def test_core_warnings_reach_python(textures):
+    a = polygon_wkb([square(E0, N0, 100)])
+    b = polygon_wkb([square(E0 + 50, N0 + 50, 100)])   # overlaps a
+    ts.take_warnings()
+    with ts.Scene() as s:
+        s.add_parcels([a, b], [1, 2], VEG, AREAS[:2], crs="EPSG:32638")
+        s.add_points(elevation_points(), crs="EPSG:32638")
+        s.build_tin()
+    w = ts.take_warnings()
+    assert any("overlap" in m for m in w), w
+    assert ts.take_warnings() == []

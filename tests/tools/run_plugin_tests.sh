@@ -10,7 +10,7 @@
 #      result.json under a timeout, never by QGIS's exit status.
 #
 # Without python3-qgis every step is skipped with the reason (exit 0); without
-# xvfb-run only step 4 is.  Artifacts (screenshots, logs) go to
+# Xvfb only step 4 is.  Artifacts (screenshots, logs) go to
 # tests/scratch/plugin/ (git-ignored).  E2E_TIMEOUT (s, default 240) bounds
 # the desktop run.
 set -u
@@ -89,8 +89,8 @@ fi
 
 # -- 4. desktop under Xvfb ------------------------------------------------------------
 say "4/4 QGIS desktop under Xvfb (button click, dock image, screenshots)"
-if ! command -v xvfb-run >/dev/null 2>&1 || ! command -v qgis >/dev/null 2>&1; then
-    say "SKIPPED desktop e2e: xvfb-run or qgis is not installed"
+if ! command -v Xvfb >/dev/null 2>&1 || ! command -v qgis >/dev/null 2>&1; then
+    say "SKIPPED desktop e2e: Xvfb (package xvfb) or qgis is not installed"
 elif ! [ -d "$UNZ/terrascene_qgis" ]; then
     say "FAILED: no plugin zip to install"; fail=1
 else
@@ -101,11 +101,19 @@ else
     printf '[PythonPlugins]\nterrascene_qgis=true\n' > "$PROF/profiles/default/QGIS/QGIS3.ini"
     cp -r samples/hilla/. "$E2E/data/"
     rm -f "$E2E/result.json"
+    # our own Xvfb on the first free display (xvfb-run needs xauth, which
+    # --no-install-recommends leaves out)
+    N=90
+    while [ -e "/tmp/.X$N-lock" ] || [ -e "/tmp/.X11-unix/X$N" ]; do N=$((N + 1)); done
+    Xvfb ":$N" -screen 0 1600x1000x24 -nolisten tcp >"$E2E/xvfb.log" 2>&1 &
+    XPID=$!
+    i=0
+    while ! [ -e "/tmp/.X11-unix/X$N" ] && [ $i -lt 100 ]; do sleep 0.1; i=$((i + 1)); done
     ( unset TERRASCENE_LIBRARY QGIS_PLUGINPATH QT_QPA_PLATFORM
-      export TERRASCENE_E2E_OUT="$E2E" TERRASCENE_E2E_DATA="$E2E/data"
-      timeout -k 10 "$E2E_TIMEOUT" xvfb-run -a -s '-screen 0 1600x1000x24' \
-          qgis --nologo --noversioncheck --profiles-path "$PROF" \
+      export DISPLAY=":$N" TERRASCENE_E2E_OUT="$E2E" TERRASCENE_E2E_DATA="$E2E/data"
+      timeout -k 10 "$E2E_TIMEOUT" qgis --nologo --noversioncheck --profiles-path "$PROF" \
           --code "$ROOT/tests/plugin/e2e_code.py" >"$E2E/qgis.log" 2>&1 ) || true
+    kill "$XPID" 2>/dev/null; wait "$XPID" 2>/dev/null
     if [ -e "$E2E/result.json" ] && "$PY" - "$E2E/result.json" <<'EOF'
 import json, sys
 r = json.load(open(sys.argv[1]))

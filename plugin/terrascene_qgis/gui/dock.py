@@ -22,6 +22,7 @@ DRAG_DEG_PER_PX = 0.4
 TILT_DEG_PER_PX = 0.3
 CLICK_SLOP_PX = 4
 MAX_TILT = 88.0
+HIGHLIGHT = (255, 230, 0)   # tint of the identified parcel
 
 
 def tr(text):
@@ -160,6 +161,7 @@ class ResultDock(QgsDockWidget):
         self._generation = 0
         self._busy = 0
         self._orphans = []
+        self.highlight = None
 
         w = QWidget()
         lay = QVBoxLayout(w)
@@ -211,6 +213,7 @@ class ResultDock(QgsDockWidget):
         self.home = self._orbit_of(cam)
         self.orbit = dict(self.home)
         self.side_by_side = bool(side_by_side)
+        self.highlight = None
         self.act_side.blockSignals(True)
         self.act_side.setChecked(self.side_by_side)
         self.act_side.blockSignals(False)
@@ -366,6 +369,15 @@ class ResultDock(QgsDockWidget):
         img = self.composed()
         if img is None:
             return
+        if self.highlight is not None:
+            ms = self.methods()
+            fids = [self.results[m].fid for m in ms if self.results.get(m) is not None]
+            if fids and all(f is not None for f in fids):
+                h = min(f.shape[0] for f in fids)
+                mask = np.concatenate([f[:h] for f in fids], axis=1) == self.highlight
+                if mask.shape == img.shape[:2]:
+                    img = img.copy()
+                    img[mask] = (0.55 * img[mask] + 0.45 * np.array(HIGHLIGHT)).astype(np.uint8)
         labels = self.methods() if self.side_by_side else []
         self.view.set_image(pipeline.to_qimage(img), labels)
 
@@ -384,6 +396,8 @@ class ResultDock(QgsDockWidget):
     def identify(self, x, y):
         fid = self.fid_at(x, y)
         self.table.setRowCount(0)
+        self.highlight = fid if fid >= 0 else None
+        self._show()
         if fid < 0:
             self.status.setText(tr("no parcel here") if fid == -1 else
                                 tr("land outside the parcels"))
