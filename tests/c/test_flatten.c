@@ -3,6 +3,7 @@
  * multi-part / holed parcels, precision at UTM scale, the sparse solver.
  * GPL-2.0-or-later. */
 #include "tcheck.h"
+#include "support_wkb.h"
 #include "arap.h"
 #include "flatten.h"
 #include "metrics.h"
@@ -640,6 +641,111 @@ TEST(spchol_solves_mesh_laplacian)
     mesh_free(&m);
 }
 
+static int stop_now(double f, const char *stage, void *user)
+{
+    (void)f;
+    (void)stage;
+    (void)user;
+    return 0;
+}
+
+/* Through the public scene API at UTM coordinates: a holed parcel, a
+ * two-part MultiPolygon and a small triangle on a 38-degree slope. */
+TEST(scene_flatten_real_tin_utm)
+{
+    const double X = 412000, Y = 3612000;
+    double a0[8] = {X, Y, X + 100, Y, X + 100, Y + 100, X, Y + 100};
+    double ah[8] = {X + 40, Y + 40, X + 40, Y + 60, X + 60, Y + 60, X + 60, Y + 40};
+    double b0[8] = {X + 150, Y, X + 200, Y, X + 200, Y + 50, X + 150, Y + 50};
+    double b1[8] = {X + 150, Y + 60, X + 200, Y + 60, X + 200, Y + 100, X + 150, Y + 100};
+    double c0[6] = {X + 220, Y, X + 240, Y, X + 230, Y + 15};
+    const double *ra[2] = {a0, ah};
+    int n4[2] = {4, 4}, n3[1] = {3};
+    wkbbuf w[3];
+    const unsigned char *wkbs[3];
+    size_t sizes[3], np = 0, p, t;
+    int64_t fids[3] = {10, 20, 30};
+    const char *veg[1] = {"corn"};
+    double areas[3] = {1, 1, 1}, *pts = malloc(60 * 30 * 3 * sizeof(double));
+    trs_ctx *ctx = new_ctx();
+    trs_scene *s = NULL;
+    trs_flatten_opts o;
+    trs_uv_view uf, up;
+    trs_distortion df, dp, all;
+    int i, j, m;
+    memset(w, 0, sizeof w);
+    wkb_polygon(&w[0], 2, n4, ra);
+    wkb_u8(&w[1], 1);
+    wkb_u32(&w[1], 6);
+    wkb_u32(&w[1], 2);
+    wkb_polygon(&w[1], 1, n4, (const double *const[]){b0});
+    wkb_polygon(&w[1], 1, n4, (const double *const[]){b1});
+    wkb_polygon(&w[2], 1, n3, (const double *const[]){c0});
+    for (i = 0; i < 3; i++) {
+        wkbs[i] = w[i].p;
+        sizes[i] = w[i].n;
+    }
+    for (j = 0; j < 30; j++)
+        for (i = 0; i < 60; i++) {
+            double x = -10 + 4.5 * i + 0.7 * sin(3.1 * i + j), y = -10 + 4.2 * j + 0.6 * cos(1.7 * i - j);
+            pts[3 * np] = X + x;
+            pts[3 * np + 1] = Y + y;
+            pts[3 * np + 2] = 30 + 0.8 * x + 10 * sin(y / 15);
+            np++;
+        }
+    CHECK_EQ_INT(trs_scene_create(ctx, NULL, &s), TRS_OK);
+    CHECK_EQ_INT(trs_scene_add_parcels_wkb(ctx, s, "EPSG:32638", 3, wkbs, sizes, fids, 1, veg, areas,
+                                           sizeof(double)), TRS_OK);
+    CHECK_EQ_INT(trs_scene_add_points(ctx, s, "EPSG:32638", np, pts, 3 * sizeof(double)), TRS_OK);
+    trs_flatten_opts_init(&o);
+    CHECK_EQ_INT(trs_scene_flatten(ctx, s, &o, NULL, NULL), TRS_ERR_MISUSE); /* no TIN yet */
+    CHECK_EQ_INT(trs_scene_build_tin(ctx, s, NULL, NULL, NULL), TRS_OK);
+    CHECK_EQ_INT(trs_scene_get_uv(ctx, s, TRS_MAP_FLATTEN, &uf), TRS_ERR_MISUSE);
+    CHECK_EQ_INT(trs_scene_flatten(ctx, s, &o, NULL, NULL), TRS_OK);
+    o.method = TRS_MAP_PROJECTION;
+    CHECK_EQ_INT(trs_scene_flatten(ctx, s, &o, NULL, NULL), TRS_OK);
+    CHECK_EQ_INT(trs_scene_flatten(ctx, s, &o, stop_now, NULL), TRS_ERR_CANCELLED);
+    CHECK_EQ_INT(trs_scene_get_uv(ctx, s, TRS_MAP_FLATTEN, &uf), TRS_OK);   /* both kept */
+    CHECK_EQ_INT(trs_scene_get_uv(ctx, s, TRS_MAP_PROJECTION, &up), TRS_OK); /* kept after cancel */
+    {
+        trs_tin_view tv;
+        int32_t maxc[3] = {-1, -1, -1};
+        int in01 = 1;
+        CHECK_EQ_INT(trs_scene_get_tin(ctx, s, &tv), TRS_OK);
+        CHECK_EQ_INT(uf.triangles, tv.triangles);
+        for (p = 0; p < 3; p++)
+            for (t = tv.parcel_tri_start[p]; t < tv.parcel_tri_start[p + 1]; t++) {
+                maxc[p] = uf.tri_component[t] > maxc[p] ? uf.tri_component[t] : maxc[p];
+                for (m = 0; m < 6; m++)
+                    in01 &= uf.uv[6 * t + (size_t)m] >= -1e-9 && uf.uv[6 * t + (size_t)m] <= 1 + 1e-9;
+            }
+        CHECK_EQ_INT(maxc[0], 0);
+        CHECK_EQ_INT(maxc[1], 1);
+        CHECK_EQ_INT(maxc[2], 0);
+        CHECK(in01);
+        for (t = tv.parcel_tri_start[3]; t < tv.triangles; t++)
+            CHECK(uf.tri_component[t] == -1);
+    }
+    for (p = 0; p < 3; p++) {
+        CHECK_EQ_INT(trs_scene_get_distortion(ctx, s, TRS_MAP_FLATTEN, p, &df), TRS_OK);
+        CHECK_EQ_INT(trs_scene_get_distortion(ctx, s, TRS_MAP_PROJECTION, p, &dp), TRS_OK);
+        CHECK_MSG(df.l2_stretch <= 1.02 && df.l2_stretch < dp.l2_stretch, "parcel %zu: L2 %g vs projection %g",
+                  p, df.l2_stretch, dp.l2_stretch);
+        CHECK_EQ_INT(df.flipped, 0);
+        CHECK_EQ_INT(df.mirrored, 0);
+        CHECK_EQ_INT(dp.mirrored, 0);
+    }
+    CHECK_EQ_INT(trs_scene_get_distortion(ctx, s, TRS_MAP_FLATTEN, (size_t)-1, &all), TRS_OK);
+    CHECK(all.l2_stretch <= 1.02);
+    CHECK_EQ_INT(trs_scene_get_distortion(ctx, s, TRS_MAP_FLATTEN, 3, &all), TRS_ERR_MISUSE);
+    CHECK_EQ_INT(trs_scene_get_distortion(ctx, s, 5, 0, &all), TRS_ERR_MISUSE);
+    trs_scene_destroy(s);
+    trs_ctx_destroy(ctx);
+    for (i = 0; i < 3; i++)
+        wkb_free(&w[i]);
+    free(pts);
+}
+
 int main(void)
 {
     RUN(flatten_cylinder_section_matches_unrolling);
@@ -656,5 +762,6 @@ int main(void)
     RUN(flatten_tin_cancel);
     RUN(flatten_rejects_bad_input);
     RUN(spchol_solves_mesh_laplacian);
+    RUN(scene_flatten_real_tin_utm);
     return tcheck_summary("flatten");
 }
