@@ -6,7 +6,7 @@
  * Baseline in the same run: GDAL's OGR_G_DelaunayTriangulation (GEOS) on
  * the same points at a size where it finishes quickly (100k by default).
  * Each size runs in a forked child so the peak RSS (wait4 ru_maxrss) is
- * that run's own.  Sizes: 100k and 1M; 4M too when TRS_BENCH_4M=1.
+ * that run's own.  Sizes: 100k, 1M and 4M (TRS_BENCH_QUICK=1: without 4M).
  * Timings on a shared machine are noisy: compare ratios from one run.
  * GPL-2.0-or-later. */
 #define _DEFAULT_SOURCE 1 /* wait4 */
@@ -233,7 +233,7 @@ static double in_child(int kind, size_t n, result *r)
 int main(void)
 {
     size_t sizes[3] = {100000, 1000000, 4000000};
-    int nsizes = getenv("TRS_BENCH_4M") ? 3 : 2;
+    int nsizes = getenv("TRS_BENCH_QUICK") ? 2 : 3;
     size_t gdal_n = getenv("TRS_BENCH_GDAL_N") ? (size_t)atol(getenv("TRS_BENCH_GDAL_N")) : 100000;
     result r, rg, rp;
     double mem, memg;
@@ -246,7 +246,8 @@ int main(void)
     for (int s = 0; s < nsizes; s++) {
         size_t n = sizes[s];
         mem = in_child(1, n, &r);
-        in_child(0, n, &rp);
+        if (n <= 1000000)
+            in_child(0, n, &rp);
         if (r.rc) {
             printf("  n=%zu: tin_build failed (%d)\n", n, r.rc);
             continue;
@@ -254,8 +255,9 @@ int main(void)
         printf("  n=%8zu  CDT+tags %.3f s [wall %.3f] (points %.3f, constraints %.3f, Z+tags+mesh %.3f)  "
                "%.2f Mpoints/s  peak RSS %.0f MB  [%zu vertices, %zu triangles]\n",
                n, r.seconds, r.wall, r.phase[0], r.phase[1], r.phase[3], n / r.seconds / 1e6, mem, r.nv, r.nt);
-        printf("             points-only Delaunay %.3f s (%.2f Mpoints/s)\n", rp.seconds,
-               n / rp.seconds / 1e6);
+        if (n <= 1000000)
+            printf("             points-only Delaunay %.3f s (%.2f Mpoints/s)\n", rp.seconds,
+                   n / rp.seconds / 1e6);
     }
     memg = in_child(2, gdal_n, &rg);
     in_child(0, gdal_n, &rp);
