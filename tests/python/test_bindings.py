@@ -738,3 +738,26 @@ def test_core_warnings_reach_python(textures):
     w = ts.take_warnings()
     assert any("overlap" in m for m in w), w
     assert ts.take_warnings() == []
+
+
+@needs(*RENDER)
+def test_render_releases_the_gil(built):
+    built.prepare_render("flatten")
+    done = threading.Event()
+    res = {}
+
+    def work():
+        try:
+            res["r"] = built.render(width=480, height=300, spp=4)
+        finally:
+            done.set()
+
+    t = threading.Thread(target=work)
+    count = 0
+    t.start()
+    while not done.is_set():      # pure Python: runs only if the call let go of the GIL
+        count += 1
+    t.join()
+    assert res["r"].stats.render_ms > 0
+    # some tens of ms of rendering; even a loaded core does > 1e4 iterations in that
+    assert count > 10000, count

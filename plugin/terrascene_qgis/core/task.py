@@ -42,7 +42,11 @@ class RenderTask(QgsTask):
         return not self.isCanceled()
 
     def run(self):
-        ts = _ts()
+        try:
+            ts = _ts()
+        except ImportError as exc:   # BindingsUnavailable: the library did not load
+            self.error = str(exc)
+            return False
         try:
             self.scene = pipeline.build_scene(self.inputs, self.methods, self.params,
                                               progress=pipeline.Stage(self._progress, 0, 0.8))

@@ -13,7 +13,6 @@ from qgis.core import (QgsProcessing, QgsProcessingAlgorithm, QgsProcessingExcep
                        QgsProcessingParameterNumber, QgsProcessingParameterRasterDestination,
                        QgsProcessingParameterString, QgsProcessingParameterVectorLayer)
 
-from ..bindings import terrascene as _ts
 from ..core import adapters, pipeline, writeback
 from . import common
 from .common import tr
@@ -205,7 +204,7 @@ class RenderAlgorithm(QgsProcessingAlgorithm):
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
         if self._prepare_error:
             raise QgsProcessingException(self._prepare_error)
-        ts = _ts()
+        ts = common.bindings()
         params = self._params(parameters, context)
         out = self.parameterAsFileOutput(parameters, "OUTPUT", context)
         ortho = self.parameterAsOutputLayer(parameters, "ORTHO_OUTPUT", context)

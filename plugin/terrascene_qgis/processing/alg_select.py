@@ -6,7 +6,6 @@ provider, all features or none; the output is the same layer.
 from qgis.core import (QgsProcessingAlgorithm, QgsProcessingOutputNumber,
                        QgsProcessingOutputVectorLayer, QgsProcessingParameterString)
 
-from ..bindings import terrascene as _ts
 from ..core import adapters, pipeline, writeback
 from . import common
 from .common import tr
@@ -48,7 +47,7 @@ class SelectTexturesAlgorithm(QgsProcessingAlgorithm):
         fname = self.parameterAsString(parameters, "TEXTURE_FIELD", context) or None
         if fname == adapters.TEXTURE_FIELD:
             fname = None  # let the format decide (Texture_im for Shapefiles)
-        ts = _ts()
+        ts = common.bindings()
         inputs = pipeline.SceneInputs(parcels, [], table, unused_type=unused)
         try:
             sel = pipeline.select(inputs)

@@ -75,6 +75,15 @@ def textures(alg, parameters, context):
         fail("TEXTURES: %s" % exc)
 
 
+def bindings():
+    """The terrascene bindings, or a QgsProcessingException saying why not."""
+    from ..bindings import BindingsUnavailable, terrascene
+    try:
+        return terrascene()
+    except BindingsUnavailable as exc:
+        raise QgsProcessingException(str(exc)) from None
+
+
 def core_error(exc):
     """QgsProcessingException from a bindings error (no traceback for the user)."""
     return QgsProcessingException(str(exc))
