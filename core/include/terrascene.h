@@ -416,8 +416,13 @@ typedef struct trs_flatten_opts {
 TRS_API void trs_flatten_opts_init(trs_flatten_opts *opts);
 
 /** Compute texture coordinates for every parcel with opts->method (each
- *  method's result is kept; computing one does not drop the other).
- *  Needs the TIN.  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_NUMERIC,
+ *  method's result is kept; computing one does not drop the other; the
+ *  render cache is dropped).  Per parcel and per connected component of
+ *  its triangles: never mirrored, +v towards map north (or opts->azimuth),
+ *  FIT: the surface's bounding box fills [0,1]^2 (aspect kept, centred);
+ *  METRIC: (u, v) = rotated plane coordinates relative to the scene origin
+ *  / metres_per_repeat.  opts NULL: defaults.  Needs the TIN.
+ *  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_NUMERIC,
  *  TRS_ERR_NOMEM, TRS_ERR_CANCELLED.  Since 0.1. */
 TRS_API int trs_scene_flatten(trs_ctx *ctx, trs_scene *scene, const trs_flatten_opts *opts,
                               trs_progress_fn progress, void *user);
@@ -434,7 +439,10 @@ typedef struct trs_uv_view {
 TRS_API int trs_scene_get_uv(trs_ctx *ctx, const trs_scene *scene, int method, trs_uv_view *out);
 
 /** Distortion of a mapping (Sander et al. 2001 stretch; angle and area
- *  distortion).  Parcel figures scale UV area to surface area first. */
+ *  distortion).  Parcel figures scale UV area to surface area first, each
+ *  surface (connected component, tri_component) of the parcel on its own;
+ *  singular values are those of the map from texture to surface; weights
+ *  are surface areas (triangles of zero area carry none). */
 typedef struct trs_distortion {
     double l2_stretch;     /**< sqrt(area-weighted mean of squared L2), 1 = isometric */
     double linf_stretch;   /**< max singular value, worst triangle */
@@ -459,9 +467,14 @@ TRS_API int trs_scene_get_distortion(trs_ctx *ctx, const trs_scene *scene, int m
 TRS_API int trs_geodesic(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt,
                          const int32_t *tris, size_t nsrc, const int32_t *src, double *dist);
 
-/** Flatten one mesh surface (must be connected): uv receives 2 doubles per
- *  vertex.  Uses opts->method/scale/refine/landmarks (azimuth ignored:
- *  north = +y).  Since 0.1. */
+/** Flatten one mesh surface (must be connected, every vertex in a
+ *  triangle, triangles counter-clockwise seen from above): uv receives 2
+ *  doubles per vertex.  Uses opts->method/scale/refine/landmarks (azimuth
+ *  ignored: north = +y).  In METRIC scale, u, v are x, y relative to the
+ *  centre of the mesh's bounding box (so a shifted mesh gets the same uv).
+ *  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_INPUT (index out of range,
+ *  unused vertex, several connected parts), TRS_ERR_NUMERIC,
+ *  TRS_ERR_NOMEM.  Since 0.1. */
 TRS_API int trs_mesh_flatten(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt,
                              const int32_t *tris, const trs_flatten_opts *opts, double *uv);
 
