@@ -191,6 +191,32 @@ def test_obj_mesh(sample_out):
         assert abs(acc[f"parcel_{fid}"] - w) <= 1e-6 * w
 
 
+def polygon_topology(path):
+    """fid -> (parts, holes) from the parcel layer itself."""
+    ds = ogr.Open(str(path))
+    out = {}
+    for f in ds.GetLayer(0):
+        g = f.GetGeometryRef()
+        polys = [g.GetGeometryRef(i) for i in range(g.GetGeometryCount())] \
+            if ogr.GT_Flatten(g.GetGeometryType()) == ogr.wkbMultiPolygon else [g]
+        out[f.GetFID()] = (len(polys), sum(p.GetGeometryCount() - 1 for p in polys))
+    return out
+
+
+def test_obj_parcel_submeshes_euler(sample_out):
+    _, ob, _, _ = sample_out
+    verts, faces, groups = read_obj(ob)
+    topo = polygon_topology(PARCELS)
+    by = defaultdict(list)
+    for f, g in zip(faces, groups):
+        by[g].append(f)
+    for fid, (parts, holes) in topo.items():
+        fs = np.array(by[f"parcel_{fid}"])
+        edges = {tuple(sorted((int(f[k]), int(f[(k + 1) % 3])))) for f in fs for k in range(3)}
+        nv = len(set(fs.ravel().tolist()))
+        assert nv - len(edges) + len(fs) == parts - holes, (fid, parts, holes)
+
+
 def test_obj_vertices_include_elevation_points(sample_out):
     _, ob, _, _ = sample_out
     verts, _, _ = read_obj(ob)
