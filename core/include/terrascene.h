@@ -526,7 +526,9 @@ TRS_API int trs_camera_orbit(trs_ctx *ctx, const trs_scene *scene, const double 
 TRS_API int trs_camera_default(trs_ctx *ctx, const trs_scene *scene, double aspect,
                                trs_camera *out);
 
-/** Orthographic top-down camera over @p extent (NULL: the scene's).  The
+/** Orthographic top-down camera over @p extent (NULL: the scene's: the TIN's
+ *  extent once built, else the parcels').  pos[2] is set above the highest
+ *  vertex; rays start above the exaggerated terrain in any case.  The
  *  pixel size is (xmax - xmin) / width; the caller picks the height as
  *  round((ymax - ymin) / pixel size) for square pixels. */
 TRS_API int trs_camera_ortho(trs_ctx *ctx, const trs_scene *scene, const double *extent,
@@ -546,7 +548,9 @@ typedef struct trs_render_opts {
     double ambient;        /**< ambient light share 0..1 (default 0.35) */
     int shadows;           /**< cast shadows by shadow rays (default 0) */
     int smooth_normals;    /**< vertex normals instead of face normals (default 1) */
-    double exaggeration;   /**< vertical exaggeration (default 1) */
+    double exaggeration;   /**< vertical exaggeration (default 1): z is scaled about the
+                                mean vertex height, so a camera aimed at the terrain stays
+                                aimed at it; the BVH is rebuilt when it changes */
     double haze;           /**< haze density per km (0 = off, default 0) */
     int outlines;          /**< draw parcel edges (default 0) */
     double outline_width;  /**< outline width in pixels (default 1.5) */
@@ -581,6 +585,14 @@ typedef struct trs_render_stats {
 } trs_render_stats;
 
 /** Render the scene.  The output is bit-identical for any thread count.
+ *  Textures: with a selection, each parcel's texture row with the texture
+ *  coordinates of opts->method (parcels without them are drawn in a neutral
+ *  colour); "outside" land in a neutral ground texture; a scene from a mesh
+ *  uses texture row 0 if the table has one, else a built-in checker (grey
+ *  without uv).  STRETCH shading needs the method's texture coordinates.
+ *  rgba gets straight alpha (the share of samples that hit) unless
+ *  opts->composite_sky.  Progress is reported per tile; cancel returns
+ *  TRS_ERR_CANCELLED with the buffers partly written.
  *  Builds the BVH on first use (not thread-safe then; call
  *  trs_scene_prepare_render first to render from several threads).
  *  @param stats  optional out.
@@ -590,8 +602,13 @@ TRS_API int trs_scene_render(trs_ctx *ctx, trs_scene *scene, const trs_camera *c
                              const trs_render_opts *opts, const trs_render_buffers *bufs,
                              trs_render_stats *stats, trs_progress_fn progress, void *user);
 
-/** Build what rendering needs (BVH, texture mipmaps, normals) so that the
- *  scene can then be rendered from several threads.  Since 0.1. */
+/** Build what rendering needs (BVH, vertex normals, texture images and
+ *  mipmaps, outline masks, the stretch of @p method when its texture
+ *  coordinates exist) so that the scene can then be rendered from several
+ *  threads at once, each with its own context.  The BVH is built for the
+ *  exaggeration of the last render (1 if none): render concurrently only
+ *  with that exaggeration.  @return TRS_OK, TRS_ERR_MISUSE (no TIN),
+ *  TRS_ERR_IO (a texture image), TRS_ERR_NOMEM.  Since 0.1. */
 TRS_API int trs_scene_prepare_render(trs_ctx *ctx, trs_scene *scene, int method);
 
 #ifdef __cplusplus
