@@ -191,12 +191,18 @@ static int mkdir_p(const char *dir)
     return stat(dir, &st) == 0 && S_ISDIR(st.st_mode) ? 0 : -1;
 }
 
+/* A JSON number that always reads back as a float ("1.0", not "1"). */
 static void jnum(FILE *f, double v)
 {
-    if (isfinite(v))
-        fprintf(f, "%.10g", v);
-    else
+    char b[40];
+    if (!isfinite(v)) {
         fputs("null", f);
+        return;
+    }
+    snprintf(b, sizeof b, "%.10g", v);
+    fputs(b, f);
+    if (!strpbrk(b, ".eEn"))
+        fputs(".0", f);
 }
 
 static void csvnum(FILE *f, double v)
@@ -594,6 +600,29 @@ static int make_reference(cmp_run *r)
 
 /* ---- OBJ output (the layout of `terrascene flatten -o`) ----------------------------- */
 
+/* Material name of texture row @p row: its vegetation type, with characters
+ * other than [A-Za-z0-9_-] replaced by '_' (as `terrascene flatten`). */
+static void mtl_name(const cmp_run *r, size_t row, char *buf, size_t n)
+{
+    int64_t id;
+    const char *veg = NULL, *path, *s;
+    size_t i = 0;
+    if (r->synthetic) {
+        snprintf(buf, n, "texture");
+        return;
+    }
+    if (trs_scene_texture_row(r->ctx, r->scene, row, &id, &veg, &path))
+        veg = NULL;
+    for (s = veg ? veg : ""; *s && i + 1 < n; s++)
+        buf[i++] = ((*s >= 'a' && *s <= 'z') || (*s >= 'A' && *s <= 'Z') || (*s >= '0' && *s <= '9') ||
+                    *s == '-' || *s == '_')
+                       ? *s
+                       : '_';
+    buf[i] = 0;
+    if (!i)
+        snprintf(buf, n, "texture_%zu", row);
+}
+
 static int write_mtl(cmp_run *r, const char *name)
 {
     FILE *f = open_out(r, name);
@@ -612,7 +641,9 @@ static int write_mtl(cmp_run *r, const char *name)
             const char *veg, *path;
             if (trs_scene_texture_row(r->ctx, r->scene, i, &id, &veg, &path))
                 continue;
-            fprintf(f, "\nnewmtl tex_%zu\nKa 1 1 1\nKd 1 1 1\nKs 0 0 0\nillum 1\nmap_Kd %s\n", i,
+            char mn[128];
+            mtl_name(r, i, mn, sizeof mn);
+            fprintf(f, "\nnewmtl %s\nKa 1 1 1\nKd 1 1 1\nKs 0 0 0\nillum 1\nmap_Kd %s\n", mn,
                     path);
         }
     }
@@ -626,21 +657,32 @@ static int write_obj(cmp_run *r, const char *name, const char *mtl, const double
 {
     FILE *f = open_out(r, name);
     int32_t *vt_of = trs_mallocarray(r->m.nv ? r->m.nv : 1, sizeof *vt_of);
+    int32_t *v_of = trs_mallocarray(r->m.nv ? r->m.nv : 1, sizeof *v_of);
     size_t *vt_stamp = trs_calloc(r->m.nv ? r->m.nv : 1, sizeof *vt_stamp);
-    size_t p, t, v, nvt = 0, stamp = 0, face = 0;
+    size_t p, t, v, nvt = 0, stamp = 0, face = 0, nvo = 0;
     int k;
-    if (!f || !vt_of || !vt_stamp) {
+    if (!f || !vt_of || !vt_stamp || !v_of) {
         if (f)
             fclose(f);
-        trs_mfree(vt_of), trs_mfree(vt_stamp);
+        trs_mfree(vt_of), trs_mfree(vt_stamp), trs_mfree(v_of);
         return f ? nomem() : 1;
     }
     fprintf(f, "# terrascene compare: %s texture coordinates\n", what);
     fprintf(f, "# v: working CRS (metres, no exaggeration); vt: v up; one group per parcel surface\n");
     fprintf(f, "mtllib %s\n", mtl);
+    /* only the parcels' vertices, in order of first use */
     for (v = 0; v < r->m.nv; v++)
-        fprintf(f, "v %.6f %.6f %.6f\n", r->m.xyz[3 * v] + r->m.origin[0],
-                r->m.xyz[3 * v + 1] + r->m.origin[1], r->m.xyz[3 * v + 2] + r->m.origin[2]);
+        v_of[v] = -1;
+    for (t = 0; t < r->np_tri; t++)
+        for (k = 0; k < 3; k++) {
+            int32_t vv = r->m.tri[3 * t + (size_t)k];
+            const double *q = r->m.xyz + 3 * (size_t)vv;
+            if (v_of[vv] >= 0)
+                continue;
+            v_of[vv] = (int32_t)nvo++;
+            fprintf(f, "v %.6f %.6f %.6f\n", q[0] + r->m.origin[0], q[1] + r->m.origin[1],
+                    q[2] + r->m.origin[2]);
+        }
     for (p = 0; p < r->m.nparcels; p++) {
         size_t a = r->m.pstart[p], b = r->m.pstart[p + 1];
         int32_t c, ncomp = 0;
@@ -655,13 +697,14 @@ static int write_obj(cmp_run *r, const char *name, const char *mtl, const double
                     continue;
                 if (!any) {
                     if (ncomp > 1)
-                        fprintf(f, "g parcel_%lld_%d\n", (long long)r->m.fid[p], (int)c);
+                        fprintf(f, "g parcel_%lld_%d\n", (long long)r->m.fid[p], (int)c + 1);
                     else
                         fprintf(f, "g parcel_%lld\n", (long long)r->m.fid[p]);
-                    if (r->synthetic)
-                        fprintf(f, "usemtl texture\n");
-                    else
-                        fprintf(f, "usemtl tex_%zu\n", r->ptex[p]);
+                    {
+                        char mn[128];
+                        mtl_name(r, r->ptex[p], mn, sizeof mn);
+                        fprintf(f, "usemtl %s\n", mn);
+                    }
                     any = 1;
                 }
                 for (k = 0; k < 3; k++) {
@@ -673,16 +716,17 @@ static int write_obj(cmp_run *r, const char *name, const char *mtl, const double
                                 uv6[6 * t + 2 * (size_t)k + 1]);
                     }
                 }
-                fprintf(f, "f %d/%d %d/%d %d/%d\n", r->m.tri[3 * t] + 1, vt_of[r->m.tri[3 * t]] + 1,
-                        r->m.tri[3 * t + 1] + 1, vt_of[r->m.tri[3 * t + 1]] + 1,
-                        r->m.tri[3 * t + 2] + 1, vt_of[r->m.tri[3 * t + 2]] + 1);
+                fprintf(f, "f %d/%d %d/%d %d/%d\n", v_of[r->m.tri[3 * t]] + 1,
+                        vt_of[r->m.tri[3 * t]] + 1, v_of[r->m.tri[3 * t + 1]] + 1,
+                        vt_of[r->m.tri[3 * t + 1]] + 1, v_of[r->m.tri[3 * t + 2]] + 1,
+                        vt_of[r->m.tri[3 * t + 2]] + 1);
                 if (r->obj_face)
                     r->obj_face[t] = (int32_t)face;
                 face++;
             }
         }
     }
-    trs_mfree(vt_of), trs_mfree(vt_stamp);
+    trs_mfree(vt_of), trs_mfree(vt_stamp), trs_mfree(v_of);
     return close_out(f, r, name);
 }
 
