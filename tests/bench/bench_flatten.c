@@ -130,7 +130,7 @@ int main(void)
     const char *env = getenv("TRS_BENCH_N");
     long nbig = env ? atol(env) : 200000;
     int side;
-    run proj, mds0, ref, full, lm;
+    run proj, mds0, ref, full, lm, lmref;
     mesh m;
     trs_ctx_create(&ctx);
     printf("bench_flatten: %d worker threads; wall times on a shared 2-core machine are noisy\n",
@@ -140,15 +140,19 @@ int main(void)
     m = make_terrain(44, 200.0);
     printf("steep terrain %zu vertices, %zu triangles: full vs landmark MDS (unrefined)\n", m.nv, m.nt);
     if (run_case(ctx, &m, TRS_MAP_PROJECTION, 0, 0, &proj) || run_case(ctx, &m, TRS_MAP_FLATTEN, 0, 0, &full) ||
-        run_case(ctx, &m, TRS_MAP_FLATTEN, 0, 64, &lm) || run_case(ctx, &m, TRS_MAP_FLATTEN, 8, 0, &ref))
+        run_case(ctx, &m, TRS_MAP_FLATTEN, 0, 64, &lm) || run_case(ctx, &m, TRS_MAP_FLATTEN, 8, 0, &ref) ||
+        run_case(ctx, &m, TRS_MAP_FLATTEN, 8, 64, &lmref))
         return 1;
     print_run("projection (baseline)", &proj);
     print_run("full MDS", &full);
     print_run("landmark MDS (64)", &lm);
     print_run("full MDS + refine 8", &ref);
-    printf("  landmark L2 / full L2 = %.4f (within 2%%: %s); full path time %.3f s (%s 1 s)\n", lm.l2 / full.l2,
-           fabs(lm.l2 / full.l2 - 1) <= 0.02 ? "yes" : "NO", full.wall + 0 * ref.wall,
-           full.wall < 1.0 ? "under" : "OVER");
+    print_run("landmark MDS + refine 8", &lmref);
+    printf("  landmark L2 / full L2: unrefined %.4f (within 2%%: %s), refined %.4f (within 2%%: %s)\n",
+           lm.l2 / full.l2, fabs(lm.l2 / full.l2 - 1) <= 0.02 ? "yes" : "NO", lmref.l2 / ref.l2,
+           fabs(lmref.l2 / ref.l2 - 1) <= 0.02 ? "yes" : "NO");
+    printf("  full path (FMM all pairs + MDS) %.3f s wall, %.3f s cpu (%s 1 s); landmark %.1fx faster\n",
+           full.wall, full.cpu, full.wall < 1.0 ? "under" : "OVER", full.wall / lm.wall);
     free(m.xyz);
     free(m.tri);
 
