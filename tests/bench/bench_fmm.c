@@ -204,6 +204,22 @@ static void bench_single(trs_ctx *ctx)
         fmm_distances(ctx, m, 1, &src, d, 1, NULL);
     tf = (trs_now_seconds() - t0) / (double)reps;
     ef = mean_rel(g.nv, d, ex);
+    printf("  one source, steep developable fold (exact geodesics by unfolding), %d runs each:\n",
+           (int)reps);
+    {
+        fmm_mesh *mw = NULL;
+        double tw, ew;
+        fmm_mesh_create_ex(ctx, g.nv, g.xyz, g.nt, g.tri, FMM_MESH_WIDE, &mw);
+        t0 = trs_now_seconds();
+        for (r = 0; r < reps; r++)
+            fmm_distances(ctx, mw, 1, &src, d, 1, NULL);
+        tw = (trs_now_seconds() - t0) / (double)reps;
+        ew = mean_rel(g.nv, d, ex);
+        printf("    fmm point-source, wide stencils (FMM_MESH_WIDE, CLI) %7.2f ms  mean rel err "
+               "%.2e\n",
+               1e3 * tw, ew);
+        fmm_mesh_destroy(mw);
+    }
     fmm_mesh_set_solver(m, FMM_SOLVER_PLANAR);
     t0 = trs_now_seconds();
     for (r = 0; r < reps; r++)
@@ -216,8 +232,7 @@ static void bench_single(trs_ctx *ctx)
         dj_run(&dg, src, d, h);
     tdj = (trs_now_seconds() - t0) / (double)reps;
     edj = mean_rel(g.nv, d, ex);
-    printf("  one source, steep developable fold (exact geodesics by unfolding):\n");
-    printf("    fmm point-source solver  %7.2f ms  mean rel err %.2e\n", 1e3 * tf, ef);
+    printf("    fmm point-source, narrow (MDS path)  %7.2f ms  mean rel err %.2e\n", 1e3 * tf, ef);
     printf("    fmm planar (K&S) solver  %7.2f ms  mean rel err %.2e\n", 1e3 * tp, ep);
     printf("    Dijkstra on edges        %7.2f ms  mean rel err %.2e\n", 1e3 * tdj, edj);
     printf("    ratios: time fmm/Dijkstra %.2f, error Dijkstra/fmm %.3g, planar/point %.3g\n",

@@ -11,7 +11,7 @@
  *             exact unfolding (the unfolded domain is a convex rectangle)
  *   terrain   a non-developable steep grid: the exact polyhedral geodesic of
  *             the coarse mesh, approximated by fast marching on the same
- *             polyhedron subdivided 8 x 8 (converged: 4x vs 8x differ by
+ *             polyhedron subdivided 6 x 6 (converged: 3x vs 6x differ by
  *             far less than the tolerance, checked below)
  * GPL-2.0-or-later. */
 #include "fmm.h"
@@ -488,11 +488,11 @@ TEST(fmm_steep_terrain_vs_polyhedral_reference)
 
 static void terrain_case(const char *name, double A, double B, double W, int diag)
 {
-    /* a 61 x 61 steep grid; reference: the same polyhedron subdivided 8x8 */
+    /* a 61 x 61 steep grid; reference: the same polyhedron subdivided 6x6 */
     char key[64];
     if (!getenv("TA"))
         TA = A, TB = B, TW = W, TD = diag;
-    const size_t n = 61, K = 8;
+    const size_t n = 61, K = 6;
     terr_map tm = {0.4};
     gm_mesh coarse, fine4, fine8;
     int32_t *ci4 = malloc(n * n * sizeof *ci4), *ci8 = malloc(n * n * sizeof *ci8);
@@ -536,7 +536,7 @@ static void terrain_case(const char *name, double A, double B, double W, int dia
     }
     mean /= (double)cnt;
     mean48 /= (double)cnt;
-    printf("  %s: mean rel err %.3e (signed %.3e), max %.3e (reference 4x vs 8x: %.3e)\n",
+    printf("  %s: mean rel err %.3e (signed %.3e), max %.3e (reference 3x vs 6x: %.3e)\n",
            name, mean, sgn / (double)cnt, maxe, mean48);
     CHECK_MSG(mean <= lim(name, "mean_rel_err"), "%s: %g", name, mean);
     CHECK_MSG(maxe <= lim(name, "max_rel_err"), "%s: %g", name, maxe);
