@@ -272,6 +272,11 @@ int flat_surface(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const in
             rc = arap_refine(ctx, nv, p, nt, tri, uv, opts->refine, nth, prog ? &sub2 : NULL,
                              &s.arap);
             s.refine_s = trs_now_seconds() - t0;
+            if (rc == TRS_ERR_NUMERIC) { /* degenerate surface: keep the embedding */
+                trs_warn(ctx, "flatten: refinement skipped (%s)", ctx->errmsg);
+                ctx->errmsg[0] = 0;
+                rc = TRS_OK;
+            }
             if (rc)
                 goto out;
         }

@@ -746,6 +746,44 @@ TEST(scene_flatten_real_tin_utm)
     free(pts);
 }
 
+/* A vertical wall (zero area seen from above) flattens isometrically; a
+ * mesh collapsed onto a line does not fail. */
+TEST(flatten_vertical_wall_and_degenerate)
+{
+    enum { N = 6 };
+    double xyz[3 * (N + 1) * (N + 1)], uv[2 * (N + 1) * (N + 1)];
+    int32_t tri[6 * N * N];
+    trs_ctx *ctx = new_ctx();
+    trs_flatten_opts o;
+    trs_distortion d;
+    int i, j, k = 0;
+    for (j = 0; j <= N; j++)
+        for (i = 0; i <= N; i++) {
+            int v = j * (N + 1) + i;
+            xyz[3 * v] = i * 2.0;
+            xyz[3 * v + 1] = 5.0;
+            xyz[3 * v + 2] = j * 3.0;
+        }
+    for (j = 0; j < N; j++)
+        for (i = 0; i < N; i++) {
+            int32_t a = j * (N + 1) + i, b = a + 1, c = a + N + 2, e = a + N + 1;
+            int32_t t1[6] = {a, b, c, a, c, e};
+            memcpy(tri + k, t1, sizeof t1);
+            k += 6;
+        }
+    trs_flatten_opts_init(&o);
+    CHECK_EQ_INT(trs_mesh_flatten(ctx, (N + 1) * (N + 1), xyz, 2 * N * N, tri, &o, uv), TRS_OK);
+    CHECK_EQ_INT(trs_mesh_distortion(ctx, (N + 1) * (N + 1), xyz, 2 * N * N, tri, uv, &d), TRS_OK);
+    CHECK_NEAR(d.l2_stretch, 1.0, 1e-6);
+    CHECK_EQ_INT(d.flipped, 0);
+    for (i = 0; i < (N + 1) * (N + 1); i++) /* collapse onto the x axis */
+        xyz[3 * i + 2] = 0;
+    CHECK_EQ_INT(trs_mesh_flatten(ctx, (N + 1) * (N + 1), xyz, 2 * N * N, tri, &o, uv), TRS_OK);
+    for (i = 0; i < 2 * (N + 1) * (N + 1); i++)
+        CHECK(isfinite(uv[i]));
+    trs_ctx_destroy(ctx);
+}
+
 int main(void)
 {
     RUN(flatten_cylinder_section_matches_unrolling);
@@ -763,5 +801,6 @@ int main(void)
     RUN(flatten_rejects_bad_input);
     RUN(spchol_solves_mesh_laplacian);
     RUN(scene_flatten_real_tin_utm);
+    RUN(flatten_vertical_wall_and_degenerate);
     return tcheck_summary("flatten");
 }
