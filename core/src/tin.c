@@ -579,17 +579,17 @@ static void pq_pop_back(pairq *q, int32_t *a, int32_t *b)
 
 /* ---- Hilbert order ------------------------------------------------------------ */
 
-static uint32_t hilbert_key(uint32_t x, uint32_t y)
+static uint32_t hilbert_key(uint32_t x, uint32_t y, int bits)
 {
-    uint32_t d = 0;
-    for (uint32_t s = 1u << 15; s > 0; s >>= 1) {
+    uint32_t d = 0, mask = (1u << bits) - 1u;
+    for (uint32_t s = 1u << (bits - 1); s > 0; s >>= 1) {
         uint32_t rx = (x & s) ? 1u : 0u, ry = (y & s) ? 1u : 0u;
         d += s * s * ((3u * rx) ^ ry);
         if (ry == 0) {
             uint32_t t;
             if (rx == 1) {
-                x = 0xFFFFu - x;
-                y = 0xFFFFu - y;
+                x = mask - x;
+                y = mask - y;
             }
             t = x;
             x = y;
@@ -599,13 +599,18 @@ static uint32_t hilbert_key(uint32_t x, uint32_t y)
     return d;
 }
 
-/* order[] = point indices sorted along a Hilbert curve (LSD radix sort) */
+/** Radix digit width of the Hilbert sort (bits). */
+#define TIN_RADIX_BITS 11
+
+/* order[] = point indices sorted along a Hilbert curve on a grid of about
+ * 4 cells per point (LSD radix sort of the keys) */
 static int hilbert_order(const double *xyz, size_t n, uint32_t *order)
 {
-    double xmin = INFINITY, ymin = INFINITY, xmax = -INFINITY, ymax = -INFINITY, sx, sy;
+    double xmin = INFINITY, ymin = INFINITY, xmax = -INFINITY, ymax = -INFINITY, sx, sy, side;
     uint64_t *a = trs_mallocarray(n ? n : 1, sizeof(uint64_t));
     uint64_t *b = trs_mallocarray(n ? n : 1, sizeof(uint64_t));
-    size_t i;
+    size_t i, *cnt;
+    int bits = 1, passes;
     if (!a || !b) {
         trs_mfree(a);
         trs_mfree(b);
@@ -613,6 +618,10 @@ static int hilbert_order(const double *xyz, size_t n, uint32_t *order)
     }
     hint_huge(a, n * sizeof(uint64_t));
     hint_huge(b, n * sizeof(uint64_t));
+    while (bits < 16 && ((size_t)1 << (2 * bits)) < 4 * n)
+        bits++;
+    side = (double)((1u << bits) - 1u);
+    passes = (2 * bits + TIN_RADIX_BITS - 1) / TIN_RADIX_BITS;
     for (i = 0; i < n; i++) {
         double x = xyz[3 * i], y = xyz[3 * i + 1];
         xmin = x < xmin ? x : xmin;
@@ -620,29 +629,36 @@ static int hilbert_order(const double *xyz, size_t n, uint32_t *order)
         ymin = y < ymin ? y : ymin;
         ymax = y > ymax ? y : ymax;
     }
-    sx = xmax > xmin ? 65535.0 / (xmax - xmin) : 0.0;
-    sy = ymax > ymin ? 65535.0 / (ymax - ymin) : 0.0;
+    sx = xmax > xmin ? side / (xmax - xmin) : 0.0;
+    sy = ymax > ymin ? side / (ymax - ymin) : 0.0;
     for (i = 0; i < n; i++) {
         uint32_t ix = (uint32_t)((xyz[3 * i] - xmin) * sx);
         uint32_t iy = (uint32_t)((xyz[3 * i + 1] - ymin) * sy);
-        if (ix > 65535u)
-            ix = 65535u;
-        if (iy > 65535u)
-            iy = 65535u;
-        a[i] = ((uint64_t)hilbert_key(ix, iy) << 32) | (uint64_t)i;
+        if (ix > (uint32_t)side)
+            ix = (uint32_t)side;
+        if (iy > (uint32_t)side)
+            iy = (uint32_t)side;
+        a[i] = ((uint64_t)hilbert_key(ix, iy, bits) << 32) | (uint64_t)i;
     }
-    for (int pass = 0; pass < 4; pass++) {
-        size_t cnt[256] = {0};
-        int sh = 32 + 8 * pass;
+    cnt = trs_calloc((size_t)1 << TIN_RADIX_BITS, sizeof(size_t));
+    if (!cnt) {
+        trs_mfree(a);
+        trs_mfree(b);
+        return TRS_ERR_NOMEM;
+    }
+    for (int pass = 0; pass < passes; pass++) {
+        int sh = 32 + TIN_RADIX_BITS * pass;
+        uint64_t dm = ((uint64_t)1 << TIN_RADIX_BITS) - 1;
+        memset(cnt, 0, ((size_t)1 << TIN_RADIX_BITS) * sizeof(size_t));
         for (i = 0; i < n; i++)
-            cnt[(a[i] >> sh) & 255u]++;
-        for (size_t s = 0, k = 0; k < 256; k++) {
+            cnt[(a[i] >> sh) & dm]++;
+        for (size_t s = 0, k = 0; k < ((size_t)1 << TIN_RADIX_BITS); k++) {
             size_t t = cnt[k];
             cnt[k] = s;
             s += t;
         }
         for (i = 0; i < n; i++)
-            b[cnt[(a[i] >> sh) & 255u]++] = a[i];
+            b[cnt[(a[i] >> sh) & dm]++] = a[i];
         {
             uint64_t *t = a;
             a = b;
@@ -651,6 +667,7 @@ static int hilbert_order(const double *xyz, size_t n, uint32_t *order)
     }
     for (i = 0; i < n; i++)
         order[i] = (uint32_t)(a[i] & 0xFFFFFFFFu);
+    trs_mfree(cnt);
     trs_mfree(a);
     trs_mfree(b);
     return TRS_OK;
