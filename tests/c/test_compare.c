@@ -1,0 +1,260 @@
+/* test_compare.c - the pieces of `terrascene compare` that are not the CLI
+ * plumbing: the developable test surfaces and their exact unfolding, the
+ * similarity alignment, the fixed colour scale, the bitmap font and the
+ * canvas.  The CLI helper files are compiled in (they are not part of the
+ * library).  Ground truth is analytic throughout.  GPL-2.0-or-later. */
+#include "tcheck.h"
+
+#include "../../core/cli/compare_img.c"
+#include "../../core/cli/compare_synth.c"
+
+#include <math.h>
+#include <stdlib.h>
+
+static double tri_area_uv(const double *uv, const int32_t *t)
+{
+    const double *a = uv + 2 * t[0], *b = uv + 2 * t[1], *c = uv + 2 * t[2];
+    return 0.5 * ((b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1]));
+}
+
+static double tri_area_xy(const double *xyz, const int32_t *t)
+{
+    const double *a = xyz + 3 * t[0], *b = xyz + 3 * t[1], *c = xyz + 3 * t[2];
+    return 0.5 * ((b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1]));
+}
+
+TEST(synth_surfaces_unfold_exactly_and_keep_orientation)
+{
+    const char *const *n;
+    for (n = synth_names; *n; n++) {
+        synth_mesh m;
+        size_t t;
+        int bad = 0;
+        CHECK_EQ_INT(synth_make(*n, &m), TRS_OK);
+        CHECK(m.nv >= 5 && m.nt >= 3);
+        CHECK_MSG(synth_isometry_error(&m, m.uv_exact) < 1e-12, "%s: %g", *n,
+                  synth_isometry_error(&m, m.uv_exact));
+        for (t = 0; t < m.nt; t++)
+            if (!(tri_area_xy(m.xyz, m.tri + 3 * t) > 0 && tri_area_uv(m.uv_exact, m.tri + 3 * t) > 0))
+                bad++;
+        CHECK_MSG(bad == 0, "%s: %d triangles not counter-clockwise", *n, bad);
+        /* projection (x, y) is NOT isometric on these steep surfaces */
+        {
+            double *xy = trs_mallocarray(2 * m.nv, sizeof(double));
+            size_t v;
+            for (v = 0; v < m.nv; v++)
+                xy[2 * v] = m.xyz[3 * v], xy[2 * v + 1] = m.xyz[3 * v + 1];
+            CHECK_MSG(synth_isometry_error(&m, xy) > 0.1, "%s", *n);
+            trs_mfree(xy);
+        }
+        synth_mesh_free(&m);
+    }
+}
+
+TEST(ridge_unfolding_is_x_over_cos40)
+{
+    synth_mesh m;
+    size_t v;
+    double c = cos(40.0 * TRS_PI / 180.0), worst = 0, top = 0;
+    CHECK_EQ_INT(synth_make("ridge", &m), TRS_OK);
+    for (v = 0; v < m.nv; v++) {
+        worst = fmax(worst, fabs(m.uv_exact[2 * v] - m.xyz[3 * v] / c));
+        worst = fmax(worst, fabs(m.uv_exact[2 * v + 1] - m.xyz[3 * v + 1]));
+        /* heights: (60 - |x|) tan 40 */
+        worst = fmax(worst, fabs(m.xyz[3 * v + 2] - (60.0 - fabs(m.xyz[3 * v])) * tan(40.0 * TRS_PI / 180.0)));
+        top = fmax(top, m.xyz[3 * v + 2]);
+    }
+    CHECK(worst < 1e-9);
+    CHECK_NEAR(top, 60.0 * tan(40.0 * TRS_PI / 180.0), 1e-9);
+    synth_mesh_free(&m);
+}
+
+TEST(cone_unfolding_angle_is_the_developed_sector)
+{
+    /* the unfolded sector angle of a cone with slope a over plan angle phi
+     * is phi cos(a) for the smooth cone; the polyhedral one is within
+     * the chord error, and every ring keeps its radius r / cos a */
+    synth_mesh m;
+    size_t v;
+    double a = 35.0 * TRS_PI / 180.0, psi_max = 0, worst = 0;
+    CHECK_EQ_INT(synth_make("cone", &m), TRS_OK);
+    for (v = 0; v < m.nv; v++) {
+        double r = hypot(m.xyz[3 * v], m.xyz[3 * v + 1]);
+        double rho = hypot(m.uv_exact[2 * v], m.uv_exact[2 * v + 1]);
+        worst = fmax(worst, fabs(rho - r / cos(a)));
+        psi_max = fmax(psi_max, atan2(m.uv_exact[2 * v + 1], m.uv_exact[2 * v]));
+    }
+    CHECK(worst < 1e-9);
+    CHECK_NEAR(psi_max, 120.0 * TRS_PI / 180.0 * cos(a), 1e-3);
+    synth_mesh_free(&m);
+}
+
+TEST(synth_rejects_unknown_names_and_survives_allocation_failure)
+{
+    synth_mesh m;
+    long k;
+    CHECK_EQ_INT(synth_make("sphere", &m), TRS_ERR_MISUSE);
+    CHECK(m.xyz == NULL && m.nv == 0);
+    CHECK_EQ_INT(synth_make(NULL, &m), TRS_ERR_MISUSE);
+    for (k = 0; k < 3; k++) {
+        int rc;
+        trs_debug_fail_alloc_after(k);
+        rc = synth_make("cylinder", &m);
+        trs_debug_fail_alloc_after(-1);
+        CHECK_EQ_INT(rc, TRS_ERR_NOMEM);
+        CHECK(m.xyz == NULL && m.tri == NULL && m.uv_exact == NULL);
+    }
+    synth_mesh_free(NULL);
+}
+
+TEST(similarity_fit_recovers_a_known_transform)
+{
+    /* dst = s R src + t with s = 2.5, 30 degrees, t = (4e5, 3.6e6) */
+    double src[2 * 50], dst[2 * 50], w[50], sim[4], back[2 * 50];
+    double s = 2.5, th = 30.0 * TRS_PI / 180.0, err = 0;
+    int i;
+    srand(7);
+    for (i = 0; i < 50; i++) {
+        src[2 * i] = rand() / (double)RAND_MAX * 10.0 - 5.0;
+        src[2 * i + 1] = rand() / (double)RAND_MAX * 10.0 - 5.0;
+        dst[2 * i] = s * (cos(th) * src[2 * i] - sin(th) * src[2 * i + 1]) + 4e5;
+        dst[2 * i + 1] = s * (sin(th) * src[2 * i] + cos(th) * src[2 * i + 1]) + 3.6e6;
+        w[i] = 1.0 + (i % 3);
+    }
+    CHECK_EQ_INT(compare_fit_similarity(50, src, dst, w, sim), 0);
+    /* dst near 3.6e6 m: relative precision about 1e-12 of the scale */
+    CHECK_NEAR(hypot(sim[0], sim[1]), s, 1e-9);
+    CHECK_NEAR(atan2(sim[1], sim[0]), th, 1e-9);
+    CHECK_NEAR(sim[2], 4e5, 1e-6);
+    CHECK_NEAR(sim[3], 3.6e6, 1e-6);
+    compare_apply_similarity(sim, 50, src, back);
+    for (i = 0; i < 100; i++)
+        err = fmax(err, fabs(back[i] - dst[i]));
+    CHECK(err < 1e-6);
+}
+
+TEST(similarity_fit_never_reflects)
+{
+    /* a mirrored copy cannot be matched by a rotation: the best proper
+     * similarity leaves a residual (here the fit collapses to scale 0 for
+     * a symmetric point set) and its determinant is never negative */
+    double src[8] = {1, 0, 0, 1, -1, 0, 0, -1}, dst[8], sim[4];
+    int i;
+    for (i = 0; i < 4; i++)
+        dst[2 * i] = src[2 * i], dst[2 * i + 1] = -src[2 * i + 1];
+    CHECK_EQ_INT(compare_fit_similarity(4, src, dst, NULL, sim), 0);
+    CHECK(sim[0] * sim[0] + sim[1] * sim[1] >= 0); /* det of [[a,-b],[b,a]] */
+    CHECK_NEAR(hypot(sim[0], sim[1]), 0.0, 1e-12);
+    /* all source points equal: a translation */
+    {
+        double one[4] = {2, 3, 2, 3}, d2[4] = {5, 5, 7, 7}, sm[4];
+        CHECK_EQ_INT(compare_fit_similarity(2, one, d2, NULL, sm), -1);
+        CHECK_NEAR(sm[0], 1, 0);
+        CHECK_NEAR(sm[2], 4, 1e-12);
+        CHECK_NEAR(sm[3], 3, 1e-12);
+    }
+}
+
+TEST(colour_scale_hits_its_stops_and_clamps)
+{
+    uint8_t c[3];
+    int i, k;
+    for (i = 0; i < CMP_SCALE_N; i++) {
+        cmp_scale_colour(cmp_scale_stops[i], c);
+        for (k = 0; k < 3; k++)
+            CHECK_EQ_INT(c[k], cmp_scale_rgb[i][k]);
+    }
+    for (i = 0; i + 1 < CMP_SCALE_N; i++) {
+        cmp_scale_colour(0.5 * (cmp_scale_stops[i] + cmp_scale_stops[i + 1]), c);
+        for (k = 0; k < 3; k++)
+            CHECK(abs((int)c[k] - (int)lround(0.5 * (cmp_scale_rgb[i][k] + cmp_scale_rgb[i + 1][k]))) <= 1);
+    }
+    cmp_scale_colour(0.5, c);
+    CHECK(c[0] == cmp_scale_rgb[0][0] && c[2] == cmp_scale_rgb[0][2]);
+    cmp_scale_colour(1e9, c);
+    CHECK(c[0] == cmp_scale_rgb[CMP_SCALE_N - 1][0] && c[1] == cmp_scale_rgb[CMP_SCALE_N - 1][1]);
+    cmp_scale_colour(NAN, c);
+    CHECK(c[0] == CMP_COLOUR_INVALID[0] && c[1] == CMP_COLOUR_INVALID[1]);
+    cmp_scale_colour(INFINITY, c);
+    CHECK(c[2] == CMP_COLOUR_INVALID[2]);
+    /* monotone stops */
+    for (i = 0; i + 1 < CMP_SCALE_N; i++)
+        CHECK(cmp_scale_stops[i] < cmp_scale_stops[i + 1]);
+}
+
+TEST(font_draws_every_label_character)
+{
+    const char *chars = "ABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789 .,:;-+=()/%<>?!_[]'*#|^~";
+    const char *q = glyph('?');
+    const char *p;
+    for (p = chars; *p; p++) {
+        const char *g = glyph(*p);
+        CHECK(strlen(g) == 35);
+        if (*p != '?')
+            CHECK_MSG(g != q, "no glyph for '%c'", *p);
+    }
+    CHECK(glyph('a') == glyph('A'));
+    CHECK(glyph('\x01') == q);
+    CHECK_EQ_INT(cmp_text_width(2, "L2 = 1.00"), 9 * 12);
+}
+
+TEST(canvas_text_and_compositing)
+{
+    cmp_canvas c;
+    const uint8_t white[3] = {255, 255, 255}, red[3] = {200, 0, 0};
+    uint8_t rgba[2 * 1 * 4] = {10, 20, 30, 255, 10, 20, 30, 0};
+    int x, y, ink = 0;
+    CHECK_EQ_INT(cmp_canvas_init(&c, 40, 20, white), TRS_OK);
+    CHECK_EQ_INT(cmp_text(&c, 1, 1, 1, "I", red), 6);
+    for (y = 0; y < 20; y++)
+        for (x = 0; x < 40; x++)
+            ink += c.rgb[3 * (y * 40 + x)] == 200;
+    /* 'I' has 3 + 5 + 3 = 11 dots */
+    CHECK_EQ_INT(ink, 11);
+    cmp_blit_rgba(&c, 30, 10, 2, 1, rgba, 0, white);
+    CHECK(c.rgb[3 * (10 * 40 + 30)] == 10 && c.rgb[3 * (10 * 40 + 30) + 2] == 30);
+    CHECK(c.rgb[3 * (10 * 40 + 31)] == 255); /* alpha 0: the background */
+    cmp_fill_rect(&c, -5, -5, 100, 100, red); /* clipped, no overrun */
+    CHECK(c.rgb[3 * (19 * 40 + 39)] == 200);
+    cmp_canvas_free(&c);
+    CHECK(c.rgb == NULL);
+    CHECK_EQ_INT(cmp_canvas_init(&c, 0, 5, white), TRS_ERR_MISUSE);
+    trs_debug_fail_alloc_after(0);
+    CHECK_EQ_INT(cmp_canvas_init(&c, 8, 8, white), TRS_ERR_NOMEM);
+    trs_debug_fail_alloc_after(-1);
+}
+
+TEST(legend_fits_and_paints_the_scale)
+{
+    cmp_canvas c;
+    const uint8_t white[3] = {255, 255, 255};
+    int h = cmp_legend_height(2), x, found = 0;
+    CHECK(h > 0);
+    CHECK_EQ_INT(cmp_canvas_init(&c, 800, h, white), TRS_OK);
+    cmp_legend(&c, 0, 0, 800, 2);
+    /* the bar row holds the first and the last colour of the scale */
+    for (x = 0; x < 800; x++) {
+        const uint8_t *p = c.rgb + 3 * (size_t)(30 * 800 + x);
+        if (p[0] == cmp_scale_rgb[0][0] && p[1] == cmp_scale_rgb[0][1] && p[2] == cmp_scale_rgb[0][2])
+            found |= 1;
+        if (p[0] == cmp_scale_rgb[CMP_SCALE_N - 1][0] && p[1] == cmp_scale_rgb[CMP_SCALE_N - 1][1])
+            found |= 2;
+    }
+    CHECK_EQ_INT(found, 3);
+    cmp_canvas_free(&c);
+}
+
+int main(void)
+{
+    RUN(synth_surfaces_unfold_exactly_and_keep_orientation);
+    RUN(ridge_unfolding_is_x_over_cos40);
+    RUN(cone_unfolding_angle_is_the_developed_sector);
+    RUN(synth_rejects_unknown_names_and_survives_allocation_failure);
+    RUN(similarity_fit_recovers_a_known_transform);
+    RUN(similarity_fit_never_reflects);
+    RUN(colour_scale_hits_its_stops_and_clamps);
+    RUN(font_draws_every_label_character);
+    RUN(canvas_text_and_compositing);
+    RUN(legend_fits_and_paints_the_scale);
+    return tcheck_summary("compare");
+}
