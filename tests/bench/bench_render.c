@@ -1,6 +1,7 @@
 /* bench_render.c - renderer throughput: Mrays per CPU-second and per
  * wall-second at 1920x1080, 1 and 4 spp, 1 and 2 threads, on 20k, 200k and
- * 2M-triangle terrains, oblique and horizon cameras, textured and lit; BVH
+ * 2M-triangle terrains, the default (whole scene), a frame-filling oblique
+ * and a horizon camera, textured and lit; BVH
  * build time; the 960x540 preview; and the ratio to a brute-force baseline
  * (every triangle tested per ray) measured in the same run on a few rays.
  *
@@ -65,6 +66,7 @@ static trs_scene *make_terrain(trs_ctx *ctx, size_t ntri, double *size_out)
 typedef struct result {
     double wall_s, cpu_s;
     uint64_t rays;
+    double coverage; /* share of pixels showing terrain */
 } result;
 
 static int render_once(trs_ctx *ctx, trs_scene *s, const trs_camera *cam, const trs_render_opts *o,
@@ -86,6 +88,12 @@ static int render_once(trs_ctx *ctx, trs_scene *s, const trs_camera *cam, const 
             res->cpu_s = c;
         }
         res->rays = st.rays;
+    }
+    if (b->rgba) {
+        size_t i, n = (size_t)o->width * (size_t)o->height, c = 0;
+        for (i = 0; i < n; i++)
+            c += b->rgba[4 * i + 3] != 0;
+        res->coverage = (double)c / (double)n;
     }
     return 0;
 }
@@ -149,14 +157,15 @@ int main(void)
     printf("bench_render: %dx%d, textured + lit (smooth normals, mipmapped checker, sun 315/45),\n"
            "best of %d; machine shared: per-CPU-second figures are the ones to compare\n",
            W, H, repeat);
-    printf("%-9s %-8s %3s %3s %9s %9s %11s %11s %9s\n", "tris", "camera", "spp", "thr", "wall_ms", "cpu_ms",
-           "Mray/cpu-s", "Mray/wall-s", "vs brute");
+    printf("%-9s %-8s %4s %3s %3s %9s %9s %11s %11s %9s\n", "tris", "camera", "hit%", "spp", "thr", "wall_ms",
+           "cpu_ms", "Mray/cpu-s", "Mray/wall-s", "vs brute");
     for (si = 0; si < nsizes; si++) {
         double size, build_ms;
         trs_scene *s = make_terrain(ctx, sizes[si], &size);
-        trs_camera cams[2];
+        trs_camera cams[3];
         trs_render_opts o;
         int ci, spp, thr;
+        result r4[3]; /* 4 spp, 2 threads, per camera */
         if (!s)
             return 1;
         trs_ctx_set_threads(ctx, 2);
@@ -172,9 +181,13 @@ int main(void)
         }
         trs_camera_default(ctx, s, (double)W / H, &cams[0]);
         {
+            double t[3] = {400000 + 0.5 * size, 3600000 + 0.5 * size, 40};
+            trs_camera_orbit(ctx, s, t, 200, 55, 0.5 * size, 45, &cams[1]); /* fills the frame */
+        }
+        {
             double t[3] = {400000 + 0.5 * size, 3600000 + 0.35 * size, 60};
-            trs_camera_orbit(ctx, s, t, 200, 84, 0.45 * size, 50, &cams[1]);
-            cams[1].pos[2] = 130; /* a few tens of metres above the hills */
+            trs_camera_orbit(ctx, s, t, 200, 84, 0.45 * size, 50, &cams[2]);
+            cams[2].pos[2] = 130; /* a few tens of metres above the hills */
         }
         if (si == 0) {
             cam_frame cf;
@@ -185,7 +198,7 @@ int main(void)
                    "#   scaled by triangle count for the other sizes\n",
                    brute_rps / 1e6, s->tin->nt);
         }
-        for (ci = 0; ci < 2; ci++)
+        for (ci = 0; ci < 3; ci++)
             for (spp = 1; spp <= 4; spp += 3)
                 for (thr = 1; thr <= 2; thr++) {
                     result r;
@@ -194,12 +207,14 @@ int main(void)
                     o.spp = spp;
                     if (render_once(ctx, s, &cams[ci], &o, &b, repeat, &r))
                         return 1;
+                    if (spp == 4 && thr == 2)
+                        r4[ci] = r;
                     mcpu = r.rays / r.cpu_s / 1e6;
                     mwall = r.rays / r.wall_s / 1e6;
                     brute_here = brute_rps * (double)sizes[0] / (double)s->tin->nt;
-                    printf("%-9zu %-8s %3d %3d %9.1f %9.1f %11.2f %11.2f %8.0fx\n", s->tin->nt,
-                           ci ? "horizon" : "oblique", spp, thr, 1000 * r.wall_s, 1000 * r.cpu_s, mcpu, mwall,
-                           mcpu * 1e6 / brute_here);
+                    printf("%-9zu %-8s %4.0f %3d %3d %9.1f %9.1f %11.2f %11.2f %8.0fx\n", s->tin->nt,
+                           ci == 0 ? "default" : ci == 1 ? "oblique" : "horizon", 100 * r.coverage, spp, thr,
+                           1000 * r.wall_s, 1000 * r.cpu_s, mcpu, mwall, mcpu * 1e6 / brute_here);
                     fflush(stdout);
                 }
         if (s->tin->nt >= 150000 && s->tin->nt <= 300000) {
@@ -208,19 +223,18 @@ int main(void)
             trs_ctx_set_threads(ctx, 2);
             p.width = 960 * 2, p.height = 540 * 2; /* preview: half of this, 1 spp */
             p.preview = 1;
-            render_once(ctx, s, &cams[0], &p, &b, repeat < 3 ? 3 : repeat, &r);
-            printf("# preview 960x540 1 spp (no shadows), %zu tris, 2 threads: %.1f ms wall, %.1f ms CPU "
-                   "(target < 40 ms on 2 cores)\n",
-                   s->tin->nt, 1000 * r.wall_s, 1000 * r.cpu_s);
+            for (ci = 0; ci < 2; ci++) {
+                render_once(ctx, s, &cams[ci], &p, &b, repeat < 3 ? 3 : repeat, &r);
+                printf("# preview 960x540 1 spp (no shadows), %zu tris, 2 threads, %s camera: %.1f ms wall, "
+                       "%.1f ms CPU (target < 40 ms on 2 cores)\n",
+                       s->tin->nt, ci ? "oblique" : "default", 1000 * r.wall_s, 1000 * r.cpu_s);
+            }
         }
-        if (s->tin->nt >= 1500000) {
-            result r;
-            trs_ctx_set_threads(ctx, 2);
-            o.spp = 4;
-            render_once(ctx, s, &cams[0], &o, &b, 1, &r);
-            printf("# 1920x1080 4 spp, %zu tris, 2 threads, oblique: %.2f s wall, %.2f s CPU (target < 1.5 s)\n",
-                   s->tin->nt, r.wall_s, r.cpu_s);
-        }
+        if (s->tin->nt >= 1500000)
+            for (ci = 0; ci < 2; ci++)
+                printf("# 1920x1080 4 spp, %zu tris, 2 threads, %s camera: %.2f s wall, %.2f s CPU (target < 1.5 s "
+                       "on 2 cores)\n",
+                       s->tin->nt, ci ? "oblique" : "default", r4[ci].wall_s, r4[ci].cpu_s);
         trs_scene_destroy(s);
     }
     printf("# total %.1f s\n", trs_now_seconds() - t_start);
