@@ -37,6 +37,9 @@ def log(step, **kw):
 
 
 def finish(ok, error=None):
+    if STATE.get("modal_dialogs"):
+        ok = False
+        error = (error or "") + "; modal dialogs appeared: %s" % STATE["modal_dialogs"]
     STATE["ok"] = bool(ok)
     if error:
         STATE["error"] = error
@@ -84,9 +87,35 @@ def wait_for(cond, then, what, timeout=150.0, every=300):
     later(every, poll)
 
 
+def watchdog():
+    """A modal dialog would block the run until the timeout: record it and close it."""
+    w = QApplication.activeModalWidget()
+    if w is not None:
+        STATE.setdefault("modal_dialogs", []).append("%s: %s" % (
+            type(w).__name__, getattr(w, "text", lambda: w.windowTitle())()))
+        log("modal-dialog-closed", what=STATE["modal_dialogs"][-1])
+        w.close()
+    QTimer.singleShot(500, watchdog)
+
+
+def install_from_zip():
+    """Plugins > Manage and Install Plugins > Install from ZIP, as a user would."""
+    zpath = os.environ.get("TERRASCENE_E2E_ZIP")
+    if not zpath:
+        return
+    import pyplugin_installer
+    import qgis.utils
+    assert "terrascene_qgis" not in qgis.utils.plugins, "the plugin was already loaded"
+    pyplugin_installer.instance().installFromZipFile(zpath)
+    assert "terrascene_qgis" in qgis.utils.active_plugins, "Install from ZIP did not start it"
+    import terrascene_qgis
+    log("installed-from-zip", zip=zpath, path=os.path.dirname(terrascene_qgis.__file__))
+
+
 def start():
     mw = iface.mainWindow()
     mw.setGeometry(0, 0, 1600, 1000)
+    install_from_zip()
     parcels = QgsVectorLayer(os.path.join(DATA, "parcels.gpkg"), "parcels", "ogr")
     elev = QgsVectorLayer(os.path.join(DATA, "elevation.gpkg"), "elevation", "ogr")
     assert parcels.isValid() and elev.isValid(), "sample layers did not load"
@@ -111,7 +140,16 @@ def start():
         "the context entry shows on a point layer"
     view.setCurrentLayer(parcels)
     button = tb.widgetForAction(act[0])
-    log("click-toolbar", visible=button.isVisible())
+    tb.show()
+    wait_for(lambda: button.isVisible() and tb.isVisible(), lambda: click_button(button),
+             "the toolbar button to show", timeout=30)
+
+
+def click_button(button):
+    shot("00_toolbar.png")
+    log("click-toolbar", visible=button.isVisible(),
+        at=[button.mapTo(iface.mainWindow(), QPoint(0, 0)).x(),
+            button.mapTo(iface.mainWindow(), QPoint(0, 0)).y()])
     QTest.mouseClick(button, Qt.LeftButton)
     later(800, fill_dialog)
 
@@ -154,7 +192,8 @@ def dock_shown():
     d = the_dock()
     d.raise_()
     img = d.view.image
-    log("dock", image=[img.width(), img.height()])
+    import terrascene
+    log("dock", image=[img.width(), img.height()], library=terrascene.library_path())
     later(1200, lambda: (shot("02_dock.png"), orbit(d)))
 
 
@@ -204,4 +243,5 @@ def identified(d, fid):
     finish(True)
 
 
+QTimer.singleShot(500, watchdog)
 later(1500, start)

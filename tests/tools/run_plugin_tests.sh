@@ -5,7 +5,8 @@
 #   2. make the plugin zip and check its layout
 #   3. qgis_process.bin run terrascene:render with the UNZIPPED plugin enabled
 #      in a fresh profile (pytest tests/plugin/test_qgis_process.py)
-#   4. real QGIS desktop under Xvfb with the plugin installed from the zip:
+#   4. real QGIS desktop under Xvfb, fresh profile, the plugin installed from
+#      the zip by the plugin installer (Install from ZIP):
 #      the toolbar button is clicked, the dock must show an image; judged by
 #      result.json under a timeout, never by QGIS's exit status.
 #
@@ -96,9 +97,9 @@ elif ! [ -d "$UNZ/terrascene_qgis" ]; then
 else
     E2E="$ART/e2e"
     PROF="$E2E/profiles"
-    mkdir -p "$PROF/profiles/default/QGIS" "$PROF/profiles/default/python/plugins" "$E2E/data"
-    cp -r "$UNZ/terrascene_qgis" "$PROF/profiles/default/python/plugins/"
-    printf '[PythonPlugins]\nterrascene_qgis=true\n' > "$PROF/profiles/default/QGIS/QGIS3.ini"
+    # a fresh profile without the plugin: e2e_code.py installs it from the
+    # zip through the plugin installer (Install from ZIP)
+    mkdir -p "$PROF" "$E2E/data"
     cp -r samples/hilla/. "$E2E/data/"
     rm -f "$E2E/result.json"
     # our own Xvfb on the first free display (xvfb-run needs xauth, which
@@ -111,6 +112,7 @@ else
     while ! [ -e "/tmp/.X11-unix/X$N" ] && [ $i -lt 100 ]; do sleep 0.1; i=$((i + 1)); done
     ( unset TERRASCENE_LIBRARY QGIS_PLUGINPATH QT_QPA_PLATFORM
       export DISPLAY=":$N" TERRASCENE_E2E_OUT="$E2E" TERRASCENE_E2E_DATA="$E2E/data"
+      export TERRASCENE_E2E_ZIP="$ZIP"
       timeout -k 10 "$E2E_TIMEOUT" qgis --nologo --noversioncheck --profiles-path "$PROF" \
           --code "$ROOT/tests/plugin/e2e_code.py" >"$E2E/qgis.log" 2>&1 ) || true
     kill "$XPID" 2>/dev/null; wait "$XPID" 2>/dev/null
