@@ -90,6 +90,7 @@ typedef struct cmp_method {
     double snr;
     int snr_exact;          /* renders identical: snr is a lower bound */
     double snr_steep;       /* pooled over the steepest quarter of the parcels */
+    int snr_steep_exact;
     double snr_close;       /* close-up view of the steepest parcel */
     int snr_close_exact;
     uint8_t *over, *close, *unlit; /* RGBA renders */
@@ -205,10 +206,13 @@ static void jnum(FILE *f, double v)
         fputs(".0", f);
 }
 
+/* A CSV number: empty for NaN, "inf" for +inf (identical SNR renders). */
 static void csvnum(FILE *f, double v)
 {
     if (isfinite(v))
         fprintf(f, "%.12g", v);
+    else if (isinf(v) && v > 0)
+        fputs("inf", f);
 }
 
 static int parse_int(const char *s, int lo, int hi, int *out)
@@ -1143,9 +1147,19 @@ done:
     return rc;
 }
 
+/* SNR_rms from sums; identical renders (den 0) give +inf. */
 static double snr_of(double num, double den)
 {
-    return den > 0 ? sqrt(num / den) : num > 0 ? sqrt(num) : NAN;
+    return den > 0 ? sqrt(num / den) : num > 0 ? INFINITY : NAN;
+}
+
+/* A pooled SNR for summary.json / summary.md: +inf becomes the bound
+ * sqrt(sum ref^2) with *exact = 1, as for the whole view. */
+static double snr_bounded(double num, double den, int *exact)
+{
+    double v = snr_of(num, den);
+    *exact = isinf(v);
+    return *exact ? sqrt(num) : v;
 }
 
 static int snr(cmp_run *r)
@@ -1189,7 +1203,7 @@ static int snr(cmp_run *r)
         r->steep_q = q;
         r->steep_q_slope = r->pslope[order[q - 1]];
         for (mth = 0; mth < 2; mth++)
-            r->M[mth].snr_steep = snr_of(num, den[mth]);
+            r->M[mth].snr_steep = snr_bounded(num, den[mth], &r->M[mth].snr_steep_exact);
         trs_mfree(order);
     }
     if (r->have_close) {
@@ -1328,6 +1342,9 @@ static int write_json(cmp_run *r)
             r->M[0].snr_exact ? "true" : "false", r->M[1].snr_exact ? "true" : "false");
     if (r->steep_q) {
         json_dist_pair(f, "snr_rms_steep_quarter", r->M[0].snr_steep, r->M[1].snr_steep, 0);
+        fprintf(f, "  \"snr_steep_quarter_identical\": {\"flatten\": %s, \"projection\": %s},\n",
+                r->M[0].snr_steep_exact ? "true" : "false",
+                r->M[1].snr_steep_exact ? "true" : "false");
         fprintf(f, "  \"steep_quarter\": {\"parcels\": %zu, \"min_mean_slope_deg\": ", r->steep_q);
         jnum(f, r->steep_q_slope);
         fputs("},\n", f);
@@ -1457,8 +1474,9 @@ static int write_md(cmp_run *r)
             r->M[1].snr);
     if (r->steep_q)
         fprintf(f, "| SNR_rms, steepest quarter of the parcels (%zu, mean slope >= %.1f deg) | "
-                   "%.3f | %.3f |\n",
-                r->steep_q, r->steep_q_slope, r->M[0].snr_steep, r->M[1].snr_steep);
+                   "%s%.3f | %s%.3f |\n",
+                r->steep_q, r->steep_q_slope, r->M[0].snr_steep_exact ? "&ge; " : "",
+                r->M[0].snr_steep, r->M[1].snr_steep_exact ? "&ge; " : "", r->M[1].snr_steep);
     if (r->have_close)
         fprintf(f, "| SNR_rms, close-up of the steepest parcel | %s%.3f | %s%.3f |\n",
                 r->M[0].snr_close_exact ? "&ge; " : "", r->M[0].snr_close,
