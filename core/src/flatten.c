@@ -19,6 +19,10 @@
 #include <string.h>
 
 
+/** Refined L2 stretch above which (or any flipped triangle left) the
+ *  refinement is also run from the projection and the better kept. */
+#define FLAT_RETRY_L2 1.02
+
 /** Surfaces with at least this many triangles report their own progress
  *  (stages inside one surface); smaller ones report per parcel. */
 #define FLAT_PROGRESS_MIN_TRIS 20000
@@ -276,6 +280,33 @@ int flat_surface(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const in
                 trs_warn(ctx, "flatten: refinement skipped (%s)", ctx->errmsg);
                 ctx->errmsg[0] = 0;
                 rc = TRS_OK;
+            } else if (!rc && (s.arap.flipped_end > 0 || !(s.arap.l2_end <= FLAT_RETRY_L2))) {
+                /* MDS folded the surface and ARAP could not unfold it:
+                 * refine from the projection too (flip-free on a TIN, whose
+                 * triangles are counter-clockwise seen from above) and keep
+                 * the better result */
+                double *alt = trs_mallocarray(2 * nv, sizeof *alt);
+                arap_info ai;
+                if (!alt) {
+                    rc = trs_err(ctx, TRS_ERR_NOMEM, "flatten: out of memory (%zu vertices)", nv);
+                    goto out;
+                }
+                for (v = 0; v < nv; v++) {
+                    alt[2 * v] = p[3 * v];
+                    alt[2 * v + 1] = p[3 * v + 1];
+                }
+                rc = arap_refine(ctx, nv, p, nt, tri, alt, opts->refine, nth, NULL, &ai);
+                if (rc == TRS_ERR_NUMERIC) {
+                    ctx->errmsg[0] = 0;
+                    rc = TRS_OK;
+                } else if (!rc && (ai.flipped_end < s.arap.flipped_end ||
+                                   (ai.flipped_end == s.arap.flipped_end && ai.l2_end < s.arap.l2_end))) {
+                    memcpy(uv, alt, 2 * nv * sizeof *uv);
+                    s.arap = ai;
+                    s.embedding = 4;
+                }
+                trs_mfree(alt);
+                s.refine_s = trs_now_seconds() - t0;
             }
             if (rc)
                 goto out;

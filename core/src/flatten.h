@@ -20,7 +20,9 @@ void flat_result_destroy(flat_result *r);
 /** What flat_surface did (diagnostics for tests and benchmarks). */
 typedef struct flat_stats {
     int embedding;        /* 0 projection, 1 MDS, 2 exact (single triangle),
-                             3 projection because MDS failed */
+                             3 projection because MDS failed,
+                             4 MDS, but the refinement from the projection
+                             was better (MDS had folded the surface) */
     int reflected;        /* the embedding was mirrored and got reflected */
     double mds_s;         /* seconds in fast marching + MDS */
     double refine_s;      /* seconds in ARAP (factor + iterations) */

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from osgeo import ogr
+from osgeo import ogr, osr
 
 ogr.UseExceptions()
 
@@ -260,3 +260,74 @@ def test_azimuth_90_points_east_up(tmp_path):
     assert checked > 0
     q = run("flatten", *INPUTS, "--azimuth-field", "no_such_field", "-q")
     assert q.returncode == 1 and "no_such_field" in q.stderr
+
+
+# ------------------------------------------------ a steep synthetic scene
+def _srs():
+    s = osr.SpatialReference()
+    s.ImportFromEPSG(32638)
+    return s
+
+
+def _steep_fixture(d):
+    """4 x 4 square parcels of 80 m at UTM scale on hills with slopes to
+    about 50 degrees; one parcel is a MultiPolygon, one has a hole."""
+    X0, Y0 = 446000.0, 3593000.0
+    ds = ogr.GetDriverByName("GPKG").CreateDataSource(str(d / "p.gpkg"))
+    lyr = ds.CreateLayer("parcels", _srs(), ogr.wkbMultiPolygon)
+    for name in ("corn", "wheat", "barley", "unused"):
+        lyr.CreateField(ogr.FieldDefn(name, ogr.OFTReal))
+    for j in range(4):
+        for i in range(4):
+            x, y = X0 + 80 * i, Y0 + 80 * j
+            if (i, j) == (1, 1):
+                wkt = ("MULTIPOLYGON(((%f %f,%f %f,%f %f,%f %f,%f %f)),((%f %f,%f %f,%f %f,%f %f,%f %f)))"
+                       % (x, y, x + 80, y, x + 80, y + 35, x, y + 35, x, y,
+                          x, y + 45, x + 80, y + 45, x + 80, y + 80, x, y + 80, x, y + 45))
+            elif (i, j) == (2, 2):
+                wkt = ("POLYGON((%f %f,%f %f,%f %f,%f %f,%f %f),(%f %f,%f %f,%f %f,%f %f,%f %f))"
+                       % (x, y, x + 80, y, x + 80, y + 80, x, y + 80, x, y,
+                          x + 30, y + 30, x + 30, y + 50, x + 50, y + 50, x + 50, y + 30, x + 30, y + 30))
+            else:
+                wkt = "POLYGON((%f %f,%f %f,%f %f,%f %f,%f %f))" % (x, y, x + 80, y, x + 80, y + 80, x, y + 80, x, y)
+            f = ogr.Feature(lyr.GetLayerDefn())
+            f.SetGeometry(ogr.ForceToMultiPolygon(ogr.CreateGeometryFromWkt(wkt)))
+            for k, name in enumerate(("corn", "wheat", "barley", "unused")):
+                f.SetField(name, float((i + j + k) % 4))
+            lyr.CreateFeature(f)
+    ds = None
+    ds = ogr.GetDriverByName("GPKG").CreateDataSource(str(d / "e.gpkg"))
+    lyr = ds.CreateLayer("points", _srs(), ogr.wkbPoint25D)
+    for yy in np.arange(-10, 331, 6.0):
+        for xx in np.arange(-10, 331, 6.0):
+            xj, yj = xx + 1.3 * math.sin(0.37 * xx + yy), yy + 1.1 * math.cos(0.29 * yy - xx)
+            z = 20 * math.sin(xj / 35.0) * math.cos(yj / 45.0) + 0.6 * xj
+            g = ogr.Geometry(ogr.wkbPoint25D)
+            g.AddPoint(X0 + xj, Y0 + yj, z)
+            f = ogr.Feature(lyr.GetLayerDefn())
+            f.SetGeometry(g)
+            lyr.CreateFeature(f)
+    ds = None
+    return ["--parcels", d / "p.gpkg", "--elevation", d / "e.gpkg"]
+
+
+def test_steep_scene_flatten_vs_projection(tmp_path):
+    inputs = _steep_fixture(tmp_path)
+    figs = {}
+    for method in ("flatten", "projection"):
+        obj = tmp_path / ("%s.obj" % method)
+        p = run("flatten", *inputs, "--method", method, "-o", obj, "-q")
+        assert p.returncode == 0, p.stderr
+        V, T, groups, _ = read_obj(obj)
+        assert "parcel_6_1" in groups and "parcel_6_2" in groups  # the MultiPolygon (fid 6)
+        figs[method] = parcel_figures(V, T, groups)
+    f, p = figs["flatten"], figs["projection"]
+    steep = sorted(f, key=lambda k: -f[k]["slope"])[:4]
+    mf = float(np.mean([f[k]["l2"] for k in steep]))
+    mp = float(np.mean([p[k]["l2"] for k in steep]))
+    print("steep fixture, steepest quarter (mean slope %.1f deg): flatten L2 %.4f, projection L2 %.4f"
+          % (np.mean([f[k]["slope"] for k in steep]), mf, mp))
+    assert np.mean([f[k]["slope"] for k in steep]) > 25
+    assert mf <= 1.03 and mf < mp and mp > 1.1
+    assert not any(f[k]["mirrored"] for k in f)
+    assert sum(f[k]["flipped"] for k in f) == 0
