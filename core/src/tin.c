@@ -1643,7 +1643,12 @@ static int snap_ring_vertices(const double *xy, size_t n, double tol, uint32_t *
 #define CELLHASH_(ix, iy) ((size_t)(((uint64_t)(ix) * 0x9E3779B97F4A7C15ull ^ (uint64_t)(iy) * 0xC2B2AE3D27D4EB4Full) >> 20) & (nb - 1))
     for (i = 0; i < n; i++) {
         double x = xy[2 * i], y = xy[2 * i + 1];
-        int64_t ix = (int64_t)floor(x / tol), iy = (int64_t)floor(y / tol);
+        double fx = floor(x / tol), fy = floor(y / tol);
+        int64_t ix, iy;
+        fx = fx < -4e18 ? -4e18 : (fx > 4e18 ? 4e18 : fx); /* huge / tiny tol: no overflow */
+        fy = fy < -4e18 ? -4e18 : (fy > 4e18 ? 4e18 : fy);
+        ix = (int64_t)fx;
+        iy = (int64_t)fy;
         uint32_t found = UINT32_MAX;
         double best = tol * tol;
         for (int64_t dy = -1; dy <= 1; dy++)
