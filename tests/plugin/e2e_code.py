@@ -240,7 +240,17 @@ def identified(d, fid):
     shot("03_orbit_identify.png")
     d.save_image(os.path.join(OUT, "view.png"))
     iface.mainWindow().grab().save(os.path.join(OUT, "04_main_window.png"))
-    finish(True)
+    # side by side with the projection mapping: click the dock's toolbar button
+    tb = d.findChild(QToolBar, "TerrasceneDockToolbar")
+    QTest.mouseClick(tb.widgetForAction(d.act_side), Qt.LeftButton)
+    wait_for(lambda: d._task is None and "projection" in d.results and
+             d.view.image.width() == 2 * d.results[d.params.method].rgba.shape[1],
+             lambda: side_by_side(d), "the side-by-side render")
+
+
+def side_by_side(d):
+    log("side-by-side", image=[d.view.image.width(), d.view.image.height()])
+    later(800, lambda: (shot("05_side_by_side.png"), finish(True)))
 
 
 QTimer.singleShot(500, watchdog)

@@ -268,10 +268,21 @@ class ResultDock(QgsDockWidget):
                                metres_per_repeat=self.params.metres_per_repeat)
             self.scene.prepare_render(method)
 
+    def preview_size(self):
+        """The output size scaled down to what the view shows (never up)."""
+        w, h = self.params.width, self.params.height
+        per = len(self.methods())
+        vw, vh = max(16, self.view.width() // per), max(16, self.view.height())
+        s = min(1.0, vw / float(w), vh / float(h))
+        return max(16, int(w * s)), max(16, int(h * s))
+
     def render_now(self, preview):
-        """Synchronous render of the current camera (the drag preview)."""
+        """Synchronous render of the current camera (the drag preview: render
+        option preview=1 at the size the view shows)."""
         cam = self.camera()
         p = self.params.copy(preview=preview)
+        if preview:
+            p.width, p.height = self.preview_size()
         for m in self.methods():
             self.results[m] = pipeline.render(self.scene, p.copy(method=m), camera=cam)
         self._show()
