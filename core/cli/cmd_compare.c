@@ -747,6 +747,8 @@ static int render(cmp_run *r, trs_scene *s, const trs_camera *cam, int method, i
     ro.spp = spp;
     ro.method = method;
     ro.shade = shade;
+    /* the lit views show the parcel edges; the compared renders do not */
+    ro.outlines = shade == TRS_SHADE_TEXTURE && !r->synthetic;
     memset(&b, 0, sizeof b);
     b.rgba = rgba;
     b.tri = tri;
