@@ -193,6 +193,7 @@ class TerrascenePlugin:
         if self.dock is None:
             self.dock = ResultDock(self.iface.mainWindow())
             self.dock.setObjectName("TerrasceneResultDock")
+            self.dock.canvas = self.iface.mapCanvas()
             self.iface.addDockWidget(Qt.RightDockWidgetArea, self.dock)
             mw = self.iface.mainWindow()
             try:

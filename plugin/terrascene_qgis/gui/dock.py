@@ -162,6 +162,7 @@ class ResultDock(QgsDockWidget):
         self._busy = 0
         self._orphans = []
         self.highlight = None
+        self.canvas = None      # the map canvas, to flash the identified parcel
 
         w = QWidget()
         lay = QVBoxLayout(w)
@@ -428,6 +429,11 @@ class ResultDock(QgsDockWidget):
             self.table.setItem(i + 1, 0, QTableWidgetItem(fld.name()))
             self.table.setItem(i + 1, 1, QTableWidgetItem("" if v is None else str(v)))
         self.status.setText(tr("parcel %d of '%s'") % (fid, layer.name()))
+        if self.canvas is not None:
+            try:
+                self.canvas.flashFeatureIds(layer, [fid])   # show it on the map too
+            except (AttributeError, RuntimeError, TypeError):
+                pass
         return attrs
 
     # -- save -----------------------------------------------------------------------------------
