@@ -263,6 +263,39 @@ def test_heat_map_colour_is_the_stretch_of_the_triangle_hit(synth, surface):
         assert (img[:, bg[0], bg[1]].T == np.array(scale["background"])).all()
 
 
+def render_tris(obj, js, tmp_path):
+    """The renderer's own --tris buffer of an OBJ at the camera summary.json gives."""
+    c = js["render"]["camera"]
+    W, H = js["render"]["width"], js["render"]["height"]
+    out = tmp_path / "tris_render.i32"
+    r = run("render", "--mesh", obj, "--pos", ",".join("%.6f" % v for v in c["pos"]),
+            "--look", ",".join("%.6f" % v for v in c["look"]),
+            "--up", ",".join("%.6f" % v for v in c["up"]), "--vfov", "%.6f" % c["vfov"],
+            "--width", W, "--height", H, "--spp", 1, "--tris", out, "-o", tmp_path / "r.png")
+    if r.returncode != 0:
+        pytest.skip("terrascene render --mesh not available: " + r.stderr.strip()[:200])
+    return np.fromfile(out, dtype="<i4").reshape(H, W)
+
+
+@pytest.mark.parametrize("surface", ["ridge", "cylinder"])
+def test_heat_map_against_the_renderers_own_triangle_buffer(synth, surface, tmp_path):
+    # an independent render of flatten.obj (OBJ face order) at the same camera
+    d, js = synth[surface]
+    W, H = js["render"]["width"], js["render"]["height"]
+    theirs = render_tris(d / "flatten.obj", js, tmp_path)
+    ours = np.fromfile(d / "tris.i32", dtype="<i4").reshape(H, W)
+    hit = (theirs >= 0) | (ours >= 0)
+    agree = (theirs == ours)[hit].mean()
+    assert agree > 0.995, agree
+    scale = js["colour_scale"]
+    for m in ("flatten", "projection"):
+        _, _, face_l2, _, _, _ = obj_figures(d / f"{m}.obj")
+        img = read_png(d / f"heatmap_{m}.png")[:3, :H, :W]
+        ys, xs = np.nonzero((theirs >= 0) & (theirs == ours))
+        exp = np.array([scale_colour(face_l2[t], scale) for t in theirs[ys, xs]])
+        assert np.abs(img[:, ys, xs].T - exp).max() <= 1.0 + 1e-9
+
+
 def test_surface_at_utm_scale_gives_the_same_figures(synth, tmp_path):
     d0, js0 = synth["ridge"]
     r = run("compare", "--synthetic", "ridge", "--offset", "400000,3600000", "-o", tmp_path, "-q",
