@@ -11,7 +11,8 @@
 #include <string.h>
 
 static const char help[] =
-    "usage: terrascene geodesic --mesh MESH.obj --source I [--threads N] [--solver point|planar]\n"
+    "usage: terrascene geodesic --mesh MESH.obj --source I [--subdivide K] [--threads N]\n"
+    "                           [--solver point|planar]\n"
     "\n"
     "Geodesic (along the surface) distance from vertex I (0-based, OBJ order) to\n"
     "every vertex of a triangle mesh, by fast marching (Kimmel-Sethian, with\n"
@@ -22,7 +23,14 @@ static const char help[] =
     "\n"
     "  --mesh PATH     Wavefront OBJ file (v and f lines are used)\n"
     "  --source I      source vertex index, 0-based (negative: from the end, -1 = last)\n"
-    "  --threads N     worker threads (accepted for uniformity; one source runs on one)\n"
+    "  --subdivide K   run on the mesh with every triangle split linearly K x K (the\n"
+    "                  same polyhedral surface; distances are read at the input\n"
+    "                  vertices): fast marching then converges to the exact\n"
+    "                  polyhedral geodesics (steep terrain test: mean error 0.32%\n"
+    "                  at K = 1, 0.09% at K = 3).  Default 3 (2 above 200,000\n"
+    "                  vertices, 1 above 2,000,000); 1 = the plain input mesh, as\n"
+    "                  the flattening stage uses it\n"
+    "  --threads N     worker threads for building the mesh\n"
     "  --solver S      local update: 'point' (default; circular front from a virtual\n"
     "                  point source) or 'planar' (Kimmel-Sethian planar front)\n"
     "  -h, --help      this help\n";
@@ -42,15 +50,16 @@ static int parse_long(const char *s, long *out)
 int cmd_geodesic(int argc, char **argv)
 {
     const char *mesh = NULL, *solver = "point";
-    long src = 0, threads = 0;
+    long src = 0, threads = 0, sub = -1;
     int have_src = 0, i, rc;
     obj_mesh om;
     char err[1024];
     trs_ctx *ctx = NULL;
     fmm_mesh *fm = NULL;
     double *dist = NULL;
-    int32_t s32;
-    size_t v;
+    int32_t s32, *ftri = NULL;
+    double *fxyz = NULL;
+    size_t v, fnv = 0, fnt = 0;
     for (i = 1; i < argc; i++) {
         const char *a = argv[i];
         if (!strcmp(a, "-h") || !strcmp(a, "--help")) {
@@ -58,7 +67,7 @@ int cmd_geodesic(int argc, char **argv)
             return 0;
         }
         if (!strcmp(a, "--mesh") || !strcmp(a, "--source") || !strcmp(a, "--threads") ||
-            !strcmp(a, "--solver")) {
+            !strcmp(a, "--solver") || !strcmp(a, "--subdivide")) {
             if (i + 1 >= argc) {
                 cli_error("geodesic", "%s needs a value", a);
                 return 2;
@@ -69,6 +78,11 @@ int cmd_geodesic(int argc, char **argv)
                 solver = argv[++i];
                 if (strcmp(solver, "point") && strcmp(solver, "planar")) {
                     cli_error("geodesic", "--solver must be 'point' or 'planar', not '%s'", solver);
+                    return 2;
+                }
+            } else if (!strcmp(a, "--subdivide")) {
+                if (parse_long(argv[++i], &sub) || sub < 1 || sub > 16) {
+                    cli_error("geodesic", "--subdivide needs an integer 1..16, not '%s'", argv[i]);
                     return 2;
                 }
             } else if (!strcmp(a, "--source")) {
@@ -108,11 +122,18 @@ int cmd_geodesic(int argc, char **argv)
     rc = trs_ctx_create(&ctx);
     if (!rc && threads > 0)
         rc = trs_ctx_set_threads(ctx, (int)threads);
+    if (sub < 0)
+        sub = om.nv > 2000000 ? 1 : om.nv > 200000 ? 2 : 3;
+    if (!rc && sub > 1) {
+        rc = fmm_subdivide(ctx, om.nv, om.xyz, om.nt, om.tri, (int)sub, &fnv, &fxyz, &fnt, &ftri);
+    } else if (!rc) {
+        fnv = om.nv, fxyz = om.xyz, fnt = om.nt, ftri = om.tri;
+    }
     if (!rc)
-        rc = fmm_mesh_create_ex(ctx, om.nv, om.xyz, om.nt, om.tri, FMM_MESH_WIDE, &fm);
+        rc = fmm_mesh_create_ex(ctx, fnv, fxyz, fnt, ftri, FMM_MESH_WIDE, &fm);
     if (!rc) {
         fmm_mesh_set_solver(fm, !strcmp(solver, "planar") ? FMM_SOLVER_PLANAR : FMM_SOLVER_POINT);
-        dist = trs_mallocarray(om.nv, sizeof *dist);
+        dist = trs_mallocarray(fnv, sizeof *dist);
         if (!dist)
             rc = TRS_ERR_NOMEM;
     }
@@ -134,6 +155,10 @@ int cmd_geodesic(int argc, char **argv)
         }
     }
     trs_mfree(dist);
+    if (fxyz != om.xyz)
+        trs_mfree(fxyz);
+    if (ftri != om.tri)
+        trs_mfree(ftri);
     fmm_mesh_destroy(fm);
     trs_ctx_destroy(ctx);
     obj_mesh_free(&om);

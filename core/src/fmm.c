@@ -52,15 +52,22 @@ typedef struct fmm_stencil {
     double il2;       /* 1 / |AB|^2 */
 } fmm_stencil;
 
+/** Precision of the stored update geometry (double: distances exact to
+ *  rounding, 56-byte entries; float: 32 bytes, ~1e-7 relative). */
+#ifndef FMM_REAL
+#define FMM_REAL double
+#endif
+typedef FMM_REAL fmm_real;
+
 /* What a freezing vertex X needs to update C through one stencil, with X
  * in the role of A (a stencil gives one entry to each of its two known
  * vertices; swapping A and B mirrors the frame, which keeps every length
- * and angle).  Single precision geometry: 32 bytes, read sequentially. */
+ * and angle).  Read sequentially. */
 typedef struct fmm_upd {
     int32_t c, o;     /* the vertex updated, the other known vertex */
-    float b, a;       /* |CX|, |CO| */
-    float cs, sn;     /* cos, sin of the angle XCO */
-    float il2;        /* 1 / |XO|^2 */
+    fmm_real b, a;    /* |CX|, |CO| */
+    fmm_real cs, sn;  /* cos, sin of the angle XCO */
+    fmm_real il2;     /* 1 / |XO|^2 */
     int32_t two;      /* two-point update possible */
 } fmm_upd;
 
@@ -475,11 +482,11 @@ int fmm_mesh_create_ex(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, co
         ua->c = ub->c = q->c;
         ua->o = q->vb;
         ub->o = q->va;
-        ua->b = ub->a = (float)q->b;
-        ua->a = ub->b = (float)q->a;
-        ua->cs = ub->cs = (float)q->cs;
-        ua->sn = ub->sn = (float)q->sn;
-        ua->il2 = ub->il2 = (float)q->il2;
+        ua->b = ub->a = (fmm_real)q->b;
+        ua->a = ub->b = (fmm_real)q->a;
+        ua->cs = ub->cs = (fmm_real)q->cs;
+        ua->sn = ub->sn = (fmm_real)q->sn;
+        ua->il2 = ub->il2 = (fmm_real)q->il2;
         ua->two = ub->two = q->two;
     }
     trs_mfree(st);
@@ -778,4 +785,167 @@ done:
         work_free(&work[i]);
     trs_mfree(work);
     return rc;
+}
+
+/* ---- linear subdivision ------------------------------------------------- */
+
+/* Open-addressing map of undirected edges (u < v) to dense ids. */
+typedef struct edge_map {
+    uint64_t *key; /* (u << 32 | v) + 1, 0 = empty */
+    int32_t *id;
+    size_t cap, n;
+} edge_map;
+
+static int32_t edge_get(edge_map *em, int32_t u, int32_t v)
+{
+    uint64_t k;
+    size_t h;
+    if (u > v) {
+        int32_t s = u;
+        u = v;
+        v = s;
+    }
+    k = ((uint64_t)(uint32_t)u << 32 | (uint32_t)v) + 1;
+    h = (size_t)((k * 0x9e3779b97f4a7c15ULL) >> 17) % em->cap;
+    while (em->key[h] && em->key[h] != k)
+        h = h + 1 == em->cap ? 0 : h + 1;
+    if (!em->key[h]) {
+        em->key[h] = k;
+        em->id[h] = (int32_t)em->n++;
+    }
+    return em->id[h];
+}
+
+int fmm_subdivide(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int32_t *tri,
+                  int k, size_t *nv_out, double **xyz_out, size_t *nt_out, int32_t **tri_out)
+{
+    edge_map em = {NULL, NULL, 0, 0};
+    int32_t *eid = NULL, *eu = NULL, *lat = NULL, *t2 = NULL;
+    double *x2 = NULL;
+    size_t t, ni, nvt, ntt, base;
+    int a, b;
+    if (!nv_out || !xyz_out || !nt_out || !tri_out)
+        return trs_err(ctx, TRS_ERR_MISUSE, "fmm_subdivide: NULL output");
+    *xyz_out = NULL;
+    *tri_out = NULL;
+    *nv_out = *nt_out = 0;
+    if (k < 1 || k > 64)
+        return trs_err(ctx, TRS_ERR_MISUSE, "fmm_subdivide: factor %d out of range 1..64", k);
+    for (t = 0; t < 3 * nt; t++)
+        if (tri[t] < 0 || (size_t)tri[t] >= nv)
+            return trs_err(ctx, TRS_ERR_INPUT, "fmm_subdivide: triangle %zu: bad vertex index",
+                           t / 3);
+    ni = k > 2 ? (size_t)(k - 1) * (size_t)(k - 2) / 2 : 0; /* interior points per triangle */
+    em.cap = 6 * nt + 16;
+    em.key = trs_calloc(em.cap, sizeof *em.key);
+    em.id = trs_mallocarray(em.cap, sizeof *em.id);
+    eid = trs_mallocarray(3 * nt + 1, sizeof *eid);
+    eu = trs_mallocarray(3 * nt + 1, sizeof *eu); /* the smaller endpoint of each edge id */
+    lat = trs_mallocarray((size_t)(k + 1) * (size_t)(k + 1), sizeof *lat);
+    if (!em.key || !em.id || !eid || !eu || !lat)
+        goto nomem;
+    for (t = 0; t < nt; t++)
+        for (a = 0; a < 3; a++) {
+            int32_t u = tri[3 * t + a], v = tri[3 * t + (a + 1) % 3];
+            int32_t e = edge_get(&em, u, v);
+            eid[3 * t + (size_t)a] = e;
+            eu[e] = u < v ? u : v;
+        }
+    base = nv + em.n * (size_t)(k - 1);
+    nvt = base + nt * ni;
+    ntt = nt * (size_t)k * (size_t)k;
+    if (nvt > (size_t)INT32_MAX || ntt > (size_t)INT32_MAX / 3) {
+        trs_mfree(em.key), trs_mfree(em.id), trs_mfree(eid), trs_mfree(eu), trs_mfree(lat);
+        return trs_err(ctx, TRS_ERR_INPUT, "fmm_subdivide: %zu vertices is too many", nvt);
+    }
+    x2 = trs_mallocarray(3 * nvt + 1, sizeof *x2);
+    t2 = trs_mallocarray(3 * ntt + 1, sizeof *t2);
+    if (!x2 || !t2)
+        goto nomem;
+    memcpy(x2, xyz, 3 * nv * sizeof *x2);
+    /* edge points: edge e from its smaller endpoint u to v, j = 1..k-1 */
+    for (t = 0; t < nt; t++)
+        for (a = 0; a < 3; a++) {
+            int32_t u = tri[3 * t + a], v = tri[3 * t + (a + 1) % 3], e = eid[3 * t + (size_t)a];
+            int j;
+            if (u != eu[e]) {
+                int32_t s = u;
+                u = v;
+                v = s;
+            }
+            for (j = 1; j < k; j++) {
+                double f = (double)j / k;
+                double *p = x2 + 3 * (nv + (size_t)e * (size_t)(k - 1) + (size_t)(j - 1));
+                for (b = 0; b < 3; b++)
+                    p[b] = xyz[3 * (size_t)u + (size_t)b] +
+                           f * (xyz[3 * (size_t)v + (size_t)b] - xyz[3 * (size_t)u + (size_t)b]);
+            }
+        }
+    ntt = 0;
+    for (t = 0; t < nt; t++) {
+        const int32_t *v = tri + 3 * t;
+        const double *A = xyz + 3 * (size_t)v[0], *B = xyz + 3 * (size_t)v[1],
+                     *C = xyz + 3 * (size_t)v[2];
+        size_t in = 0;
+        /* lattice (i, j): A + i/k (B - A) + j/k (C - A), i + j <= k */
+        for (a = 0; a <= k; a++)
+            for (b = 0; a + b <= k; b++) {
+                int32_t id;
+                if (a == 0 && b == 0)
+                    id = v[0];
+                else if (a == k)
+                    id = v[1];
+                else if (b == k)
+                    id = v[2];
+                else if (b == 0 || a == 0 || a + b == k) {
+                    /* on edge AB (b = 0, param a from A), CA (a = 0, param b from
+                     * A, edge index 2 runs C -> A) or BC (param b from B) */
+                    int32_t e, from;
+                    int j;
+                    if (b == 0)
+                        e = eid[3 * t], from = v[0], j = a;
+                    else if (a == 0)
+                        e = eid[3 * t + 2], from = v[0], j = b;
+                    else
+                        e = eid[3 * t + 1], from = v[1], j = b;
+                    if (from != eu[e])
+                        j = k - j;
+                    id = (int32_t)(nv + (size_t)e * (size_t)(k - 1) + (size_t)(j - 1));
+                } else {
+                    double fa = (double)a / k, fb = (double)b / k;
+                    double *p = x2 + 3 * (base + t * ni + in);
+                    int d;
+                    for (d = 0; d < 3; d++)
+                        p[d] = A[d] + fa * (B[d] - A[d]) + fb * (C[d] - A[d]);
+                    id = (int32_t)(base + t * ni + in);
+                    in++;
+                }
+                lat[a * (k + 1) + b] = id;
+            }
+        if (v[0] == v[1] || v[1] == v[2] || v[0] == v[2])
+            continue; /* degenerate: its points exist, no faces */
+        for (a = 0; a < k; a++)
+            for (b = 0; a + b < k; b++) {
+                int32_t *q = t2 + 3 * ntt++;
+                q[0] = lat[a * (k + 1) + b];
+                q[1] = lat[(a + 1) * (k + 1) + b];
+                q[2] = lat[a * (k + 1) + b + 1];
+                if (a + b + 1 < k) {
+                    q = t2 + 3 * ntt++;
+                    q[0] = lat[(a + 1) * (k + 1) + b];
+                    q[1] = lat[(a + 1) * (k + 1) + b + 1];
+                    q[2] = lat[a * (k + 1) + b + 1];
+                }
+            }
+    }
+    trs_mfree(em.key), trs_mfree(em.id), trs_mfree(eid), trs_mfree(eu), trs_mfree(lat);
+    *nv_out = nvt;
+    *xyz_out = x2;
+    *nt_out = ntt;
+    *tri_out = t2;
+    return TRS_OK;
+nomem:
+    trs_mfree(em.key), trs_mfree(em.id), trs_mfree(eid), trs_mfree(eu), trs_mfree(lat);
+    trs_mfree(x2), trs_mfree(t2);
+    return trs_err(ctx, TRS_ERR_NOMEM, "fmm_subdivide: out of memory");
 }

@@ -14,6 +14,14 @@ int fmm_mesh_create(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const
                     fmm_mesh **out);
 void fmm_mesh_destroy(fmm_mesh *m);
 
+/** Linear k x k subdivision of every triangle (same polyhedral surface,
+ *  k^2 times the triangles): fast marching on it converges to the exact
+ *  polyhedral geodesics of the input.  Vertex i of the input stays vertex
+ *  i; new edge and interior points follow.  Outputs allocated with
+ *  trs_malloc (free with trs_mfree).  k in 1..64. */
+int fmm_subdivide(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int32_t *tri,
+                  int k, size_t *nv_out, double **xyz_out, size_t *nt_out, int32_t **tri_out);
+
 /** fmm_mesh_create_ex flags. */
 enum fmm_mesh_flags {
     /** Also give each acute corner C of triangle (A, B, C) the two wider

@@ -281,8 +281,8 @@ TEST(fmm_plane_wave_exact_on_a_line_of_sources_direction)
     d = malloc(g.nv * sizeof *d);
     CHECK(run_fmm(&g, &s, 1, d, 1) == 0);
     for (j = 0; j < 11; j++) {
-        CHECK_NEAR(d[j], (double)j, 1e-6 * (double)j); /* along t (float geometry) */
-        CHECK_NEAR(d[j * 11], (double)j, 1e-6 * (double)j); /* along s */
+        CHECK_NEAR(d[j], (double)j, 1e-12);          /* along t */
+        CHECK_NEAR(d[j * 11], (double)j, 1e-12);     /* along s */
     }
     free(d);
     gm_free(&g);
@@ -536,6 +536,38 @@ static void terrain_case(const char *name, double A, double B, double W, int dia
     }
     mean /= (double)cnt;
     mean48 /= (double)cnt;
+    if (mesh_flags == FMM_MESH_WIDE) {
+        /* what `terrascene geodesic` does by default: FMM on the input
+         * subdivided 3 x 3 (fmm_subdivide), read at the input vertices */
+        size_t nv3, nt3;
+        double *x3 = NULL, *d3, m3 = 0, mx3 = 0;
+        int32_t *t3 = NULL;
+        gm_mesh g3;
+        CHECK_EQ_INT(fmm_subdivide(NULL, coarse.nv, coarse.xyz, coarse.nt, coarse.tri, 3, &nv3, &x3,
+                                   &nt3, &t3),
+                     TRS_OK);
+        g3.nv = nv3, g3.nt = nt3, g3.xyz = x3, g3.tri = t3, g3.uv = NULL;
+        CHECK_EQ_INT(nt3, 9 * coarse.nt);
+        d3 = malloc(nv3 * sizeof *d3);
+        CHECK(run_fmm(&g3, &src, 1, d3, 1) == 0);
+        for (v = 0; v < coarse.nv; v++) {
+            double ref = d8[ci8[v]], e;
+            if ((int32_t)v == src)
+                continue;
+            e = fabs(d3[v] - ref) / ref;
+            m3 += e;
+            if (e > mx3)
+                mx3 = e;
+        }
+        m3 /= (double)cnt;
+        printf("  %s, subdivided 3x3 (%zu vertices): mean rel err %.3e, max %.3e\n", name, nv3, m3,
+               mx3);
+        snprintf(key, sizeof key, "%s_sub3", name);
+        CHECK_MSG(m3 <= lim(key, "mean_rel_err"), "%s: %g", key, m3);
+        free(d3);
+        trs_mfree(x3);
+        trs_mfree(t3);
+    }
     printf("  %s: mean rel err %.3e (signed %.3e), max %.3e (reference 3x vs 6x: %.3e)\n",
            name, mean, sgn / (double)cnt, maxe, mean48);
     CHECK_MSG(mean <= lim(name, "mean_rel_err"), "%s: %g", name, mean);
@@ -649,6 +681,47 @@ TEST(fmm_allocation_failures_are_clean)
     gm_free(&g);
 }
 
+TEST(fmm_subdivide_structure_and_allocation_failures)
+{
+    /* two triangles sharing an edge, k = 4: 4 + 5 edges * 3 + 2 * 3 interior */
+    double xyz[12] = {0, 0, 0, 4, 0, 0, 0, 4, 0, 4, 4, 2};
+    int32_t tri[6] = {0, 1, 2, 1, 3, 2};
+    size_t nv2, nt2, t;
+    double *x2 = NULL, area = 0;
+    int32_t *t2 = NULL;
+    long n, i;
+    CHECK_EQ_INT(fmm_subdivide(NULL, 4, xyz, 2, tri, 4, &nv2, &x2, &nt2, &t2), TRS_OK);
+    CHECK_EQ_INT(nv2, 4 + 5 * 3 + 2 * 3);
+    CHECK_EQ_INT(nt2, 2 * 16);
+    for (t = 0; t < nt2; t++) {
+        const double *a = x2 + 3 * t2[3 * t], *b = x2 + 3 * t2[3 * t + 1], *c = x2 + 3 * t2[3 * t + 2];
+        double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]}, w[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+        double cx = u[1] * w[2] - u[2] * w[1], cy = u[2] * w[0] - u[0] * w[2], cz = u[0] * w[1] - u[1] * w[0];
+        area += 0.5 * sqrt(cx * cx + cy * cy + cz * cz);
+        CHECK(cz > 0); /* winding kept (both input triangles face +z) */
+    }
+    /* the same surface: area of the input = 8 + 0.5 |(0,4,-2) x (-4,4,0)| */
+    CHECK_NEAR(area, 8 + 0.5 * sqrt(64 + 64 + 256), 1e-9);
+    trs_mfree(x2);
+    trs_mfree(t2);
+    trs_debug_fail_alloc_after(-1);
+    CHECK_EQ_INT(fmm_subdivide(NULL, 4, xyz, 2, tri, 3, &nv2, &x2, &nt2, &t2), TRS_OK);
+    n = trs_debug_fail_alloc_after(-1);
+    trs_mfree(x2);
+    trs_mfree(t2);
+    for (i = 0; i < n; i++) {
+        int rc;
+        trs_debug_fail_alloc_after(i);
+        rc = fmm_subdivide(NULL, 4, xyz, 2, tri, 3, &nv2, &x2, &nt2, &t2);
+        trs_debug_fail_alloc_after(-1);
+        CHECK_EQ_INT(rc, TRS_ERR_NOMEM);
+        CHECK(x2 == NULL && t2 == NULL);
+    }
+    tri[5] = 9;
+    CHECK_EQ_INT(fmm_subdivide(NULL, 4, xyz, 2, tri, 3, &nv2, &x2, &nt2, &t2), TRS_ERR_INPUT);
+    CHECK_EQ_INT(fmm_subdivide(NULL, 4, xyz, 2, tri, 0, &nv2, &x2, &nt2, &t2), TRS_ERR_MISUSE);
+}
+
 int main(void)
 {
     if (getenv("TA")) {
@@ -671,5 +744,6 @@ int main(void)
     RUN(fmm_threads_match_single_thread);
     RUN(fmm_progress_and_cancel);
     RUN(fmm_allocation_failures_are_clean);
+    RUN(fmm_subdivide_structure_and_allocation_failures);
     return tcheck_summary("fmm");
 }

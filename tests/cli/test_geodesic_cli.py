@@ -142,6 +142,25 @@ def test_steep_fold_vs_exact_polyhedral_geodesics(tmp_path):
         assert rel.mean() < 0.01, (src, rel.mean())
 
 
+def test_subdivide_one_is_the_plain_mesh_and_default_is_at_least_as_accurate(tmp_path):
+    # a steep non-developable bump: the default (3 x 3 subdivision) and
+    # --subdivide 1 must agree closely, and both be exact at the source
+    n = 21
+    xs = np.linspace(0, 10, n)
+    xyz = np.array([(x, y, 6 * math.exp(-((x - 5) ** 2 + (y - 5) ** 2) / 4)) for x in xs for y in xs])
+    faces = grid_faces(n, n, np.random.default_rng(2))
+    p = tmp_path / "bump.obj"
+    write_obj(p, xyz, faces)
+    r1, r3 = run("--mesh", p, "--source", 0, "--subdivide", 1), run("--mesh", p, "--source", 0)
+    assert r1.returncode == 0 and r3.returncode == 0
+    d1, d3 = parse(r1.stdout, len(xyz)), parse(r3.stdout, len(xyz))
+    assert d1[0] == 0 and d3[0] == 0
+    rel = np.abs(d1[1:] - d3[1:]) / d3[1:]
+    assert rel.mean() < 0.02
+    # fast marching overestimates on coarse meshes: refined distances are not larger on average
+    assert np.mean(d3[1:] - d1[1:]) <= 1e-9
+
+
 def test_utm_offset_gives_the_same_distances(tmp_path):
     xyz, faces, _ = fold_mesh(ds=1.0)
     a, b = tmp_path / "a.obj", tmp_path / "b.obj"
@@ -190,7 +209,7 @@ def test_unreachable_vertices_print_inf(tmp_path):
     r = run("--mesh", p, "--source", 0)
     assert r.returncode == 0
     d = parse(r.stdout, 4)
-    assert math.isinf(d[3]) and d[1] == 1
+    assert math.isinf(d[3]) and abs(d[1] - 1) < 1e-12
 
 
 @pytest.mark.parametrize("args,status,needle", [
@@ -201,6 +220,7 @@ def test_unreachable_vertices_print_inf(tmp_path):
     (["--mesh", "GOOD", "--source", "3"], 2, "out of range"),
     (["--mesh", "GOOD", "--source", "x"], 2, "integer"),
     (["--mesh", "GOOD", "--source", "0", "--bogus"], 2, "unknown option"),
+    (["--mesh", "GOOD", "--source", "0", "--subdivide", "0"], 2, "--subdivide"),
 ])
 def test_errors(tmp_path, args, status, needle):
     good = tmp_path / "good.obj"
