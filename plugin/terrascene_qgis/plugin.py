@@ -180,12 +180,15 @@ class TerrascenePlugin:
             from .core import pipeline, writeback
             layer = job["layer"]
             try:
+                if layer is None or QgsProject.instance().mapLayer(layer.id()) is None:
+                    raise writeback.WriteBackError(tr("terrascene: the parcel layer was removed "
+                                                      "during the run; nothing was written"))
                 name = writeback.write_edit_buffer(layer, pipeline.texture_values(task.selection))
                 self._message(tr("%s set for %d parcels of '%s' (in the edit buffer: save the "
                                  "layer edits to keep them)") % (name, len(task.selection),
                                                                  layer.name()),
                               Qgis.Success, 8)
-            except writeback.WriteBackError as exc:
+            except (writeback.WriteBackError, RuntimeError) as exc:
                 self._message(str(exc), Qgis.Warning, 12)
 
     def show_result(self, task, job):
