@@ -761,3 +761,11 @@ def test_render_releases_the_gil(built):
     assert res["r"].stats.render_ms > 0
     # some tens of ms of rendering; even a loaded core does > 1e4 iterations in that
     assert count > 10000, count
+
+
+def test_docstring_examples_run():
+    import doctest
+    import terrascene._scene as sc
+    for mod in (ts, sc):
+        res = doctest.testmod(mod, optionflags=doctest.ELLIPSIS)
+        assert res.failed == 0, mod.__name__

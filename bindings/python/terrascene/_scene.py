@@ -719,9 +719,9 @@ class Scene:
 
         Examples
         --------
-        >>> buf = np.zeros((200, 320, 4), np.uint8)        # doctest: +SKIP
-        >>> r = scene.render(rgba=buf, width=320, height=200)
-        >>> r.rgba is buf
+        >>> buf = np.zeros((200, 320, 4), np.uint8)
+        >>> r = scene.render(rgba=buf, width=320, height=200)   # doctest: +SKIP
+        >>> r.rgba is buf                                        # doctest: +SKIP
         True
         """
         o = options.replace(**fields) if options is not None else RenderOptions(**fields)
