@@ -1106,6 +1106,71 @@ TEST(tin_parcel_vertex_at_reprojection_noise_from_a_point_merges)
     inb_free(&b);
 }
 
+/* DEM through the scene: plane sampled at cell centres, Z of every vertex
+ * must be the plane (bilinear is exact on planes); allocation failures in
+ * trs_scene_build_tin leave the scene usable and leak nothing */
+TEST(tin_scene_dem_plane_and_alloc_walk)
+{
+    trs_ctx *ctx;
+    trs_scene *s = NULL;
+    trs_tin_view v;
+    wkbbuf w = {0};
+    const unsigned char *wkbs[1];
+    size_t sizes[1];
+    int64_t fids[1] = {3};
+    const char *veg[1] = {"corn"};
+    double areas[1] = {1};
+    double X = 446000, Y = 3593000, gt[6] = {X - 50, 2.0, 0, Y + 150, 0, -2.0};
+    double r0[10] = {X + 1.3, Y + 2.7, X + 90.1, Y + 4.4, X + 95.5, Y + 88.8, X + 40, Y + 60, X + 3.3, Y + 91.9};
+    int n5[1] = {5};
+    size_t W = 120, H = 110;
+    float *z = malloc(W * H * sizeof(float));
+    long nalloc, nomem = 0, other = 0;
+    for (size_t r = 0; r < H; r++)
+        for (size_t c = 0; c < W; c++) {
+            double x = gt[0] + (c + 0.5) * gt[1], y = gt[3] + (r + 0.5) * gt[5];
+            z[r * W + c] = (float)(16 + 0.125 * (x - X) - 0.0625 * (y - Y));
+        }
+    wkb_polygon(&w, 1, n5, (const double *const[]){r0});
+    wkbs[0] = w.p, sizes[0] = w.n;
+    trs_ctx_create(&ctx);
+    CHECK_EQ_INT(trs_scene_create(ctx, NULL, &s), TRS_OK);
+    CHECK_EQ_INT(trs_scene_add_parcels_wkb(ctx, s, "EPSG:32638", 1, wkbs, sizes, fids, 1, veg, areas,
+                                           sizeof(double)), TRS_OK);
+    CHECK_EQ_INT(trs_scene_add_dem(ctx, s, "EPSG:32638", W, H, z, W * sizeof(float), gt, -9999, 2000), TRS_OK);
+    trs_debug_fail_alloc_after(-1);
+    CHECK_EQ_INT(trs_scene_build_tin(ctx, s, NULL, NULL, NULL), TRS_OK);
+    nalloc = trs_debug_fail_alloc_after(-1);
+    CHECK_EQ_INT(trs_scene_get_tin(ctx, s, &v), TRS_OK);
+    {
+        double worst = 0;
+        for (size_t i = 0; i < v.vertices; i++) {
+            double x = v.xyz[3 * i] + v.origin[0], y = v.xyz[3 * i + 1] + v.origin[1];
+            worst = fmax(worst, fabs(v.xyz[3 * i + 2] + v.origin[2] - (16 + 0.125 * (x - X) - 0.0625 * (y - Y))));
+        }
+        CHECK_MSG(worst < 1e-4, "worst DEM Z error %g", worst);
+        CHECK(v.vertices < 2000 + 100);
+    }
+    for (long k = 0; k < nalloc + 1; k++) {
+        int rc;
+        trs_debug_fail_alloc_after(k);
+        rc = trs_scene_build_tin(ctx, s, NULL, NULL, NULL);
+        trs_debug_fail_alloc_after(-1);
+        if (rc == TRS_ERR_NOMEM) {
+            nomem++;
+            CHECK_EQ_INT(trs_scene_get_tin(ctx, s, &v), TRS_OK); /* the previous TIN is kept */
+        } else if (rc != TRS_OK) {
+            other++;
+        }
+    }
+    CHECK_EQ_INT(other, 0);
+    CHECK(nomem >= nalloc - 1);
+    trs_scene_destroy(s);
+    trs_ctx_destroy(ctx);
+    wkb_free(&w);
+    free(z);
+}
+
 int main(void)
 {
     RUN(tin_duplicate_points_mean_z);
@@ -1122,6 +1187,7 @@ int main(void)
     RUN(tin_cancel_and_allocation_failures);
     RUN(tin_scene_api_utm);
     RUN(tin_parcel_vertex_at_reprojection_noise_from_a_point_merges);
+    RUN(tin_scene_dem_plane_and_alloc_walk);
     RUN(tin_fuzz_messy_layers);
     return tcheck_summary("tin");
 }
