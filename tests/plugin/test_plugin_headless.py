@@ -823,3 +823,39 @@ def test_render_with_a_dem_only(provider, tmp_path):
                                          "HEIGHT": 60, "SPP": 1, "OUTPUT": out})
     img = read_rgb(out)
     assert img.shape == (60, 96, 3) and len(np.unique(img.reshape(-1, 3), axis=0)) > 20
+
+
+@needs_render()
+def test_algorithms_chain_in_a_model(provider, sample, tmp_path):
+    """selecttextures -> render inside a Processing model (the model builder's
+    object), run like any algorithm."""
+    import processing
+    from qgis.core import (QgsProcessingContext, QgsProcessingFeedback,
+                           QgsProcessingModelAlgorithm, QgsProcessingModelChildAlgorithm,
+                           QgsProcessingModelChildParameterSource as Src,
+                           QgsProcessingModelParameter, QgsProcessingParameterVectorLayer)
+    m = QgsProcessingModelAlgorithm("terrascene chain", "tests")
+    m.addModelParameter(QgsProcessingParameterVectorLayer("parcels", "parcels"),
+                        QgsProcessingModelParameter("parcels"))
+    sel = QgsProcessingModelChildAlgorithm("terrascene:selecttextures")
+    sel.setChildId("sel")
+    sel.addParameterSources("PARCELS", [Src.fromModelParameter("parcels")])
+    sel.addParameterSources("TEXTURES", [Src.fromStaticValue(str(sample / "textures.csv"))])
+    m.addChildAlgorithm(sel)
+    ren = QgsProcessingModelChildAlgorithm("terrascene:render")
+    ren.setChildId("ren")
+    ren.addParameterSources("PARCELS", [Src.fromChildOutput("sel", "OUTPUT")])
+    ren.addParameterSources("ELEVATION", [Src.fromStaticValue(str(sample / "elevation.gpkg"))])
+    ren.addParameterSources("TEXTURES", [Src.fromStaticValue(str(sample / "textures.csv"))])
+    for k, v in (("WIDTH", 96), ("HEIGHT", 60), ("SPP", 1)):
+        ren.addParameterSources(k, [Src.fromStaticValue(v)])
+    out = str(tmp_path / "model.png")
+    ren.addParameterSources("OUTPUT", [Src.fromStaticValue(out)])
+    m.addChildAlgorithm(ren)
+    lyr = layer(str(sample / "parcels.gpkg"))
+    ctx = QgsProcessingContext()
+    fb = QgsProcessingFeedback()
+    ok, _res = m.run({"parcels": lyr}, ctx, fb)
+    assert ok
+    assert read_rgb(out).shape == (60, 96, 3)
+    assert lyr.fields().indexOf("Texture_image") >= 0
