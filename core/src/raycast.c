@@ -431,23 +431,80 @@ static void render_tile(rjob *j, size_t tile, uint64_t *nshadow)
                 centre[p].tri = -1;
                 centre[p].t = INFINITY;
             }
-            for (i = 0; i < ns; i++) {
-                float c[3];
-                p = smp[i].pix;
-                film.fx = smp[i].fx;
-                film.fy = smp[i].fy;
-                if (hits[i].tri >= 0) {
-                    shade_hit(j->env, &rays[i], &hits[i], &film, c, nshadow);
-                    nhit[p]++;
+            if (n == 1) {
+                for (i = 0; i < ns; i++) {
+                    float c[3];
+                    p = smp[i].pix;
+                    film.fx = smp[i].fx;
+                    film.fy = smp[i].fy;
+                    if (hits[i].tri >= 0) {
+                        shade_hit(j->env, &rays[i], &hits[i], &film, -1.0f, c, nshadow);
+                        nhit[p]++;
+                        for (k = 0; k < 3; k++)
+                            hit_rgb[p][k] += c[k];
+                    } else {
+                        shade_sky(j->env, rays[i].d, c);
+                    }
                     for (k = 0; k < 3; k++)
-                        hit_rgb[p][k] += c[k];
-                } else {
-                    shade_sky(j->env, rays[i].d, c);
-                }
-                for (k = 0; k < 3; k++)
-                    all_rgb[p][k] += c[k];
-                if (smp[i].centre)
+                        all_rgb[p][k] += c[k];
                     centre[p] = hits[i];
+                }
+            } else {
+                /* one pixel, n x n samples: shade once per triangle hit (at
+                 * the sample nearest the mean of its samples, with the
+                 * pixel's footprint for texture filtering), weighted by its
+                 * samples; misses see the sky per sample */
+                uint8_t done[RC_GROUP];
+                memset(done, 0, sizeof done);
+                for (i = 0; i < ns; i++) {
+                    float c[3];
+                    if (smp[i].centre)
+                        centre[0] = hits[i];
+                    if (done[i])
+                        continue;
+                    if (hits[i].tri < 0) {
+                        shade_sky(j->env, rays[i].d, c);
+                        for (k = 0; k < 3; k++)
+                            all_rgb[0][k] += c[k];
+                        continue;
+                    }
+                    {
+                        double mx = 0, my = 0, bd = INFINITY;
+                        int cnt = 0, q, rep = i;
+                        float vis = -1.0f;
+                        for (q = i; q < ns; q++)
+                            if (!done[q] && hits[q].tri == hits[i].tri) {
+                                mx += smp[q].fx;
+                                my += smp[q].fy;
+                                cnt++;
+                            }
+                        mx /= cnt;
+                        my /= cnt;
+                        for (q = i; q < ns; q++)
+                            if (!done[q] && hits[q].tri == hits[i].tri) {
+                                double dd = (smp[q].fx - mx) * (smp[q].fx - mx) + (smp[q].fy - my) * (smp[q].fy - my);
+                                if (dd < bd) {
+                                    bd = dd;
+                                    rep = q;
+                                }
+                                done[q] = 1;
+                                /* shadows per sample: their edges stay smooth */
+                                if (j->env->shadows && j->env->mode != TRS_SHADE_UNLIT)
+                                    vis = (vis < 0 ? 0.0f : vis) + shade_shadow(j->env, &rays[q], &hits[q], nshadow);
+                            }
+                        if (vis >= 0)
+                            vis /= (float)cnt;
+                        film.fx = smp[rep].fx;
+                        film.fy = smp[rep].fy;
+                        film.step = (double)j->scale;
+                        shade_hit(j->env, &rays[rep], &hits[rep], &film, vis, c, nshadow);
+                        nhit[0] += cnt;
+                        for (k = 0; k < 3; k++) {
+                            hit_rgb[0][k] += (float)cnt * c[k];
+                            all_rgb[0][k] += (float)cnt * c[k];
+                        }
+                    }
+                }
             }
             for (p = 0; p < np; p++) {
                 int bx, by;

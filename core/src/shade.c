@@ -76,8 +76,37 @@ void shade_heat(float s, float smax, float rgb[3])
     }
 }
 
+float shade_shadow(const shade_env *e, const bvh_ray *ray, const bvh_hit *h, uint64_t *nshadow)
+{
+    const struct render_cache *rc = e->rc;
+    const int32_t *tv = e->tris + 3 * (size_t)h->tri;
+    const float *v0 = rc->vtx + 3 * (size_t)tv[0], *v1 = rc->vtx + 3 * (size_t)tv[1],
+                *v2 = rc->vtx + 3 * (size_t)tv[2];
+    float e1[3], e2[3], ng[3], so[3];
+    bvh_ray sr;
+    int k;
+    for (k = 0; k < 3; k++) {
+        e1[k] = v1[k] - v0[k];
+        e2[k] = v2[k] - v0[k];
+    }
+    crossf(e1, e2, ng);
+    normf(ng);
+    if (dotf(ng, ray->d) > 0) {
+        ng[0] = -ng[0];
+        ng[1] = -ng[1];
+        ng[2] = -ng[2];
+    }
+    if (dotf(ng, e->sun) <= 0)
+        return 0.0f;
+    for (k = 0; k < 3; k++)
+        so[k] = ray->o[k] + h->t * ray->d[k] + e->shadow_eps * ng[k];
+    bvh_ray_setup(&sr, so, e->sun);
+    (*nshadow)++;
+    return bvh_occluded(rc->bvh, &sr, 0.0f, INFINITY) ? 0.0f : 1.0f;
+}
+
 void shade_hit(const shade_env *e, const bvh_ray *ray, const bvh_hit *h, const shade_film *film,
-               float rgb[3], uint64_t *nshadow)
+               float vis, float rgb[3], uint64_t *nshadow)
 {
     const struct render_cache *rc = e->rc;
     int32_t t = h->tri;
@@ -212,7 +241,9 @@ void shade_hit(const shade_env *e, const bvh_ray *ray, const bvh_hit *h, const s
         float diff = dotf(ns, e->sun), light;
         if (diff < 0)
             diff = 0;
-        if (e->shadows && diff > 0) {
+        if (e->shadows && vis >= 0) {
+            diff *= vis;
+        } else if (e->shadows && diff > 0) {
             if (dotf(ng, e->sun) <= 0) {
                 diff = 0;
             } else {
@@ -231,8 +262,12 @@ void shade_hit(const shade_env *e, const bvh_ray *ray, const bvh_hit *h, const s
             base[k] *= light;
     }
     if (emask && have_d) {
+        /* distance in pixels to the nearest boundary edge; the line's
+         * coverage of the pixel is taken analytically (a box pixel across a
+         * straight edge), so outlines are smooth even at 1 spp */
         float bc[3] = {b0, b1, b2};
         float bxs[3] = {1.0f - bx1 - bx2, bx1, bx2}, bys[3] = {1.0f - by1 - by2, by1, by2};
+        float dmin = INFINITY, cover;
         int i;
         for (i = 0; i < 3; i++) {
             float gx, gy, g, dpx;
@@ -244,11 +279,15 @@ void shade_hit(const shade_env *e, const bvh_ray *ray, const bvh_hit *h, const s
             if (!(g > 0))
                 continue;
             dpx = bc[i] * (float)film->step / g;
-            if (dpx < e->outline_half) {
-                for (k = 0; k < 3; k++)
-                    base[k] += SHADE_OUTLINE_ALPHA * (SHADE_OUTLINE[k] - base[k]);
-                break;
-            }
+            if (dpx < dmin)
+                dmin = dpx;
+        }
+        cover = e->outline_half + 0.5f - dmin;
+        if (cover > 0) {
+            if (cover > 1)
+                cover = 1;
+            for (k = 0; k < 3; k++)
+                base[k] += cover * SHADE_OUTLINE_ALPHA * (SHADE_OUTLINE[k] - base[k]);
         }
     }
     if (e->haze_per_m > 0) {

@@ -37,9 +37,14 @@ typedef struct shade_film {
     double fx, fy, step;
 } shade_film;
 
-/** Colour of a hit (rgb in [0, 1]); adds the shadow rays cast to *nshadow. */
+/** Colour of a hit (rgb in [0, 1]); adds the shadow rays cast to *nshadow.
+ *  @p vis: sun visibility in [0, 1] found by the caller (shade_shadow), or
+ *  negative to cast the shadow ray here (when shadows are on). */
 void shade_hit(const shade_env *e, const bvh_ray *ray, const bvh_hit *h, const shade_film *film,
-               float rgb[3], uint64_t *nshadow);
+               float vis, float rgb[3], uint64_t *nshadow);
+/** Sun visibility (0 or 1) of a hit by a shadow ray (counted in *nshadow);
+ *  0 without a ray where the surface faces away from the sun. */
+float shade_shadow(const shade_env *e, const bvh_ray *ray, const bvh_hit *h, uint64_t *nshadow);
 /** Sky colour seen along unit direction @p d. */
 void shade_sky(const shade_env *e, const float d[3], float rgb[3]);
 /** Heat-map colour of a stretch value (1 = blue .. stretch_max = red). */

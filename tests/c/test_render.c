@@ -515,7 +515,7 @@ TEST(render_box_shadow_where_geometry_says)
     trs_render_opts o;
     trs_render_buffers b;
     double ext[4] = {0, 0, 20, 20};
-    int i, j, nin = 0, nout = 0, bad = 0;
+    int i, j, nin = 0, nout = 0, bad = 0, pass;
     uint8_t dark = 0, lit = 0;
     CHECK(trs_scene_create_from_mesh(ctx, 12, xyz, 12, tri, NULL, &s) == TRS_OK);
     CHECK(trs_camera_ortho(ctx, s, ext, &cam) == TRS_OK);
@@ -527,36 +527,39 @@ TEST(render_box_shadow_where_geometry_says)
     o.sun_azimuth = 90;
     o.sun_altitude = 45;
     o.composite_sky = 1;
-    bufs_alloc(&b, o.width, o.height);
-    CHECK(trs_scene_render(ctx, s, &cam, &o, &b, NULL, NULL, NULL) == TRS_OK);
-    /* expected levels: grey * ambient, grey * (ambient + (1 - ambient) sin 45) */
-    dark = (uint8_t)(0.72 * 0.35 * 255 + 0.5);
-    lit = (uint8_t)(0.72 * (0.35 + 0.65 * sin(TRS_PI / 4)) * 255 + 0.5);
-    for (j = 0; j < o.height; j++)
-        for (i = 0; i < o.width; i++) {
-            double gx = (i + 0.5) * 0.1, gy = 20 - (j + 0.5) * 0.1;
-            int k = j * o.width + i, in_shadow, on_ground = b.tri[k] >= 0 && b.tri[k] < 2;
-            uint8_t g = b.rgba[4 * k];
-            if (!on_ground)
-                continue;
-            if (gx > 7.1 && gx < 8.9 && gy > 9.1 && gy < 10.9)
-                in_shadow = 1;
-            else if (gx < 6.9 || gx > 11.1 || gy < 8.9 || gy > 11.1)
-                in_shadow = 0;
-            else
-                continue;
-            if (in_shadow) {
-                nin++;
-                bad += abs(g - dark) > 2;
-            } else {
-                nout++;
-                bad += abs(g - lit) > 2;
+    for (pass = 0; pass < 2; pass++) {
+        o.spp = pass ? 4 : 1; /* 4 spp: shaded once per pixel, shadow rays per sample */
+        bufs_alloc(&b, o.width, o.height);
+        CHECK(trs_scene_render(ctx, s, &cam, &o, &b, NULL, NULL, NULL) == TRS_OK);
+        /* expected levels: grey * ambient, grey * (ambient + (1 - ambient) sin 45) */
+        dark = (uint8_t)(0.72 * 0.35 * 255 + 0.5);
+        lit = (uint8_t)(0.72 * (0.35 + 0.65 * sin(TRS_PI / 4)) * 255 + 0.5);
+        for (j = 0; j < o.height; j++)
+            for (i = 0; i < o.width; i++) {
+                double gx = (i + 0.5) * 0.1, gy = 20 - (j + 0.5) * 0.1;
+                int k = j * o.width + i, in_shadow, on_ground = b.tri[k] >= 0 && b.tri[k] < 2;
+                uint8_t g = b.rgba[4 * k];
+                if (!on_ground)
+                    continue;
+                if (gx > 7.1 && gx < 8.9 && gy > 9.1 && gy < 10.9)
+                    in_shadow = 1;
+                else if (gx < 6.9 || gx > 11.1 || gy < 8.9 || gy > 11.1)
+                    in_shadow = 0;
+                else
+                    continue;
+                if (in_shadow) {
+                    nin++;
+                    bad += abs(g - dark) > 2;
+                } else {
+                    nout++;
+                    bad += abs(g - lit) > 2;
+                }
             }
-        }
-    CHECK(nin > 250);
-    CHECK(nout > 20000);
+        bufs_free(&b);
+    }
+    CHECK(nin > 500);
+    CHECK(nout > 40000);
     CHECK_MSG(bad == 0, "%d ground pixels off the expected shadow/lit level", bad);
-    bufs_free(&b);
     trs_scene_destroy(s);
     trs_ctx_destroy(ctx);
 }
