@@ -18,6 +18,9 @@
 #include "geo_meshgen.h"
 #include "tcheck.h"
 
+/* The CLI's OBJ reader is not in the library: compile it into this test. */
+#include "../../core/cli/objload.c"
+
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -722,6 +725,60 @@ TEST(fmm_subdivide_structure_and_allocation_failures)
     CHECK_EQ_INT(fmm_subdivide(NULL, 4, xyz, 2, tri, 0, &nv2, &x2, &nt2, &t2), TRS_ERR_MISUSE);
 }
 
+TEST(objload_forms_errors_and_allocation_failures)
+{
+    const char *path = "build/tests/objload_test.obj";
+    FILE *f = fopen(path, "w");
+    obj_mesh om;
+    char err[256];
+    long n, i;
+    CHECK(f != NULL);
+    if (!f)
+        return;
+    fputs("# t\nv 0 0 0\nv 1 0 0 1\nv 1 1 0 0.5 0.5 0.5\r\nv 0 1 0\nvt 0 0\nvt 1\nvn 0 0 1\n"
+          "f 1 2 3\ng  parcel_7 \nf -4/1/1 -3/2/1 -2//1 -1/-1\ns off\nusemtl x\n",
+          f);
+    fclose(f);
+    CHECK_EQ_INT(obj_load(path, &om, err, sizeof err), 0);
+    CHECK_EQ_INT(om.nv, 4);
+    CHECK_EQ_INT(om.nvt, 2);
+    CHECK_EQ_INT(om.nt, 3);
+    CHECK_EQ_INT(om.nfaces, 2);
+    CHECK_EQ_INT(om.ngroups, 2);
+    if (om.ngroups == 2) {
+        CHECK(!strcmp(om.groups[0], "default"));
+        CHECK(!strcmp(om.groups[1], "parcel_7"));
+    }
+    if (om.nt == 3 && om.tri_vt) {
+        CHECK(om.tri[3] == 0 && om.tri[4] == 1 && om.tri[5] == 2);
+        CHECK(om.tri[6] == 0 && om.tri[7] == 2 && om.tri[8] == 3); /* fan */
+        CHECK(om.tri_vt[0] == -1 && om.tri_vt[3] == 0 && om.tri_vt[4] == 1 && om.tri_vt[5] == -1);
+        CHECK(om.tri_vt[8] == 1 && om.tri_group[0] == 0 && om.tri_group[2] == 1);
+    }
+    obj_mesh_free(&om);
+    /* every allocation failure reports NOMEM and leaks nothing */
+    trs_debug_fail_alloc_after(-1);
+    CHECK_EQ_INT(obj_load(path, &om, err, sizeof err), 0);
+    n = trs_debug_fail_alloc_after(-1);
+    obj_mesh_free(&om);
+    for (i = 0; i < n; i++) {
+        int rc;
+        trs_debug_fail_alloc_after(i);
+        rc = obj_load(path, &om, err, sizeof err);
+        trs_debug_fail_alloc_after(-1);
+        CHECK_MSG(rc == TRS_ERR_NOMEM, "allocation %ld: rc %d", i, rc);
+        CHECK(om.xyz == NULL && om.tri == NULL && om.groups == NULL);
+    }
+    /* errors name file:line */
+    f = fopen(path, "w");
+    fputs("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 2 9\n", f);
+    fclose(f);
+    CHECK_EQ_INT(obj_load(path, &om, err, sizeof err), TRS_ERR_INPUT);
+    CHECK(strstr(err, "objload_test.obj:5:") != NULL);
+    CHECK_EQ_INT(obj_load("build/tests/no_such.obj", &om, err, sizeof err), TRS_ERR_IO);
+    remove(path);
+}
+
 int main(void)
 {
     if (getenv("TA")) {
@@ -745,5 +802,6 @@ int main(void)
     RUN(fmm_progress_and_cancel);
     RUN(fmm_allocation_failures_are_clean);
     RUN(fmm_subdivide_structure_and_allocation_failures);
+    RUN(objload_forms_errors_and_allocation_failures);
     return tcheck_summary("fmm");
 }
