@@ -7,6 +7,7 @@
 
 #include "raycast.h"
 #include "scene.h"
+#include "shade.h"
 #include "texture.h"
 
 #include <math.h>
@@ -682,6 +683,56 @@ TEST(texture_mips_average)
     CHECK(img.rgba == NULL && img.mips == NULL);
 }
 
+TEST(render_preview_covers_2x2)
+{
+    const int W = 61, H = 40; /* odd width: the last column of blocks is cut */
+    trs_render_buffers b;
+    int x, y, bad = 0;
+    render_terrain(2, &b, W, H, 16, 1);
+    for (y = 0; y < H; y++)
+        for (x = 0; x < W; x++) {
+            int bx = x & ~1, by = y & ~1, k = y * W + x, k0 = by * W + bx;
+            bad += b.tri[k] != b.tri[k0] || memcmp(&b.depth[k], &b.depth[k0], sizeof(float)) ||
+                   memcmp(b.rgba + 4 * k, b.rgba + 4 * k0, 4);
+        }
+    CHECK_EQ_INT(bad, 0);
+    bufs_free(&b);
+}
+
+TEST(render_stretch_heat_map)
+{
+    /* uv = (2x, y) / 10 on a flat square: after the area scaling the
+     * singular values are sqrt(2) and 1/sqrt(2), L2 = sqrt(5/4) */
+    const double xyz[12] = {0, 0, 0, 10, 0, 0, 10, 10, 0, 0, 10, 0};
+    const double uv[8] = {0, 0, 2, 0, 2, 1, 0, 1};
+    const int32_t tri[6] = {0, 1, 2, 0, 2, 3};
+    trs_ctx *ctx = mkctx(1);
+    trs_scene *s = NULL;
+    trs_camera cam;
+    trs_render_opts o;
+    trs_render_buffers b;
+    double ext[4] = {0, 0, 10, 10};
+    float want[3];
+    int k;
+    CHECK(trs_scene_create_from_mesh(ctx, 4, xyz, 2, tri, uv, &s) == TRS_OK);
+    CHECK(trs_camera_ortho(ctx, s, ext, &cam) == TRS_OK);
+    trs_render_opts_init(&o);
+    o.width = o.height = 8;
+    o.spp = 1;
+    o.shade = TRS_SHADE_STRETCH;
+    o.ambient = 1; /* light = 1: the heat colour itself */
+    bufs_alloc(&b, 8, 8);
+    CHECK(trs_scene_render(ctx, s, &cam, &o, &b, NULL, NULL, NULL) == TRS_OK);
+    CHECK_NEAR(s->rcache->stretch[0][0], sqrt(1.25), 1e-6);
+    CHECK_NEAR(s->rcache->stretch[0][1], sqrt(1.25), 1e-6);
+    shade_heat((float)sqrt(1.25), 2.0f, want);
+    for (k = 0; k < 3; k++)
+        CHECK(abs(b.rgba[4 * (3 * 8 + 3) + k] - (int)(want[k] * 255 + 0.5f)) <= 1);
+    bufs_free(&b);
+    trs_scene_destroy(s);
+    trs_ctx_destroy(ctx);
+}
+
 static int cancel_cb(double f, const char *stage, void *user)
 {
     (void)stage;
@@ -776,6 +827,8 @@ int main(void)
     RUN(render_orbit_convention);
     RUN(render_exaggeration_scales_about_mean_height);
     RUN(texture_mips_average);
+    RUN(render_preview_covers_2x2);
+    RUN(render_stretch_heat_map);
     RUN(render_misuse_and_cancel);
     RUN(render_allocation_failures);
     return tcheck_summary("render");
