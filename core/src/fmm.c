@@ -13,12 +13,29 @@
  * with both CA and CB; C is then updated through the two virtual acute
  * triangles (A, D, C) and (D, B, C).
  *
- * Everything the updates need (the "stencils": for each vertex C the
- * pairs (A, B) with |CA|, |CB| and the angle at C, virtual ones included)
- * is computed once in fmm_mesh_create, together with, for each vertex X,
- * the list of stencils whose value may change when X is frozen.  The mesh
- * is then read-only and shared by the worker threads; each worker owns a
- * binary heap with decrease-key (position index) allocated once.
+ * Local solver.  The planar front above is available (FMM_SOLVER_PLANAR)
+ * but the default is a point-source front (the update used by Novotni and
+ * Klein, "Computing geodesic distances on triangular meshes", WSCG 2002):
+ * the virtual source S is where the circles |S - A| = T(A), |S - B| = T(B)
+ * meet beyond AB, T(C) = |S - C| when the ray S -> C crosses AB, with the
+ * same edge-update fallback.  It is exact on developable surfaces and the
+ * tests measured it 10-1000x more accurate than the planar front (plane,
+ * cylinder, cone, steep folds; 1.5e-3 vs 9.6e-3 on the 10k sphere).
+ *
+ * Stencils.  For each vertex C: one per incident triangle (A, B, C), or
+ * two virtual ones when the angle at C is obtuse and unfolding succeeds;
+ * with FMM_MESH_WIDE also the two through the vertex across AB when it
+ * unfolds inside the angle ACB (wider baselines: more accurate on the
+ * stretched triangles of steep terrain).  They are computed once in
+ * fmm_mesh_create (in parallel parts) and stored as update entries
+ * grouped by the vertex X whose freezing triggers them, so a run reads
+ * them sequentially.  The mesh is then read-only and shared by the worker
+ * threads; each worker owns a binary heap with decrease-key (position
+ * index) allocated once per fmm_distances call.
+ *
+ * fmm_subdivide refines a mesh linearly (same polyhedral surface): fast
+ * marching on it converges to the exact polyhedral geodesics of the input
+ * (used by `terrascene geodesic`).
  *
  * GPL-2.0-or-later. */
 #include "fmm.h"
