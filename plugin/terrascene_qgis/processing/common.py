@@ -58,7 +58,8 @@ def parcels(alg, parameters, context):
         data = adapters.parcels_from_layer(layer, veg_fields(alg, parameters, context, layer),
                                            sel)
     except adapters.InputProblem as exc:
-        fail("PARCELS: %s" % exc)
+        what = "VEG_FIELDS" if ("field" in str(exc) and "feature" not in str(exc)) else "PARCELS"
+        fail("%s: %s" % (what, exc))
     return layer, data
 
 
