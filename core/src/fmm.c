@@ -19,8 +19,8 @@
  * the virtual source S is where the circles |S - A| = T(A), |S - B| = T(B)
  * meet beyond AB, T(C) = |S - C| when the ray S -> C crosses AB, with the
  * same edge-update fallback.  It is exact on developable surfaces and the
- * tests measured it 10-1000x more accurate than the planar front (plane,
- * cylinder, cone, steep folds; 1.5e-3 vs 9.6e-3 on the 10k sphere).
+ * tests measured it 6x (10k sphere: 1.5e-3 vs 9.6e-3) to over 1000x (plane,
+ * cone, steep folds) more accurate than the planar front.
  *
  * Stencils.  For each vertex C: one per incident triangle (A, B, C), or
  * two virtual ones when the angle at C is obtuse and unfolding succeeds;
