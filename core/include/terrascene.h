@@ -328,8 +328,8 @@ TRS_API void trs_tin_opts_init(trs_tin_opts *opts);
  *  A constrained Delaunay triangulation (exact predicates) of the
  *  elevation points (plus, for a DEM, its grid thinned to the vertex
  *  budget; for an input TIN, its vertices) in which every parcel ring
- *  segment is an edge or a chain of edges; away from the parcel
- *  boundaries it is Delaunay.  It covers the convex hull of the
+ *  segment is an edge or a chain of edges (an input TIN's edges too, as
+ *  breaklines, so its surface is kept); away from these it is Delaunay.  It covers the convex hull of the
  *  elevation points and the parcel vertices.  Rules:
  *   - elevation points with the same x, y: one vertex, Z = the mean;
  *   - parcel vertices closer than snap_tolerance to an earlier parcel

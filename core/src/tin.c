@@ -835,7 +835,10 @@ static int32_t own_add(cdt *c, int32_t ring, int32_t parent)
 
 static int mark_edge(cdt *c, int32_t t, int i, int32_t ring)
 {
-    int32_t s = own_add(c, ring, c->tc[3 * (size_t)t + i]), he;
+    int32_t s, he;
+    if (ring < 0 && c->tc[3 * (size_t)t + i] >= 0)
+        return TRS_OK; /* a breakline on an edge that is already a constraint */
+    s = own_add(c, ring, c->tc[3 * (size_t)t + i]);
     if (s < 0)
         return TRS_ERR_NOMEM;
     he = c->tn[3 * (size_t)t + i];
@@ -1264,6 +1267,8 @@ static int flood(cdt *c, tagger *g, int32_t seed, int32_t r)
             int32_t tt = c->tn[3 * (size_t)t + i] >> 2, cons = c->tc[3 * (size_t)t + i];
             if (g->region[tt] >= 0)
                 continue;
+            if (cons >= 0 && c->own_ring[cons] < 0 && c->own_next[cons] < 0)
+                cons = -1; /* a breakline only: same region */
             if (cons >= 0) {
                 if (grow_arr((void **)&g->front, &g->capfront, 3 * (g->nfront + 1), sizeof(int32_t)))
                     return TRS_ERR_NOMEM;
@@ -1332,6 +1337,8 @@ static int tag_regions(cdt *c, const int32_t *ring_parcel, tagger *g)
             continue;
         /* toggles: parcels of the owning rings, pairs cancel */
         for (int32_t q = s; q >= 0; q = c->own_next[q]) {
+            if (c->own_ring[q] < 0)
+                continue; /* an input-TIN edge (breakline): no parcel boundary */
             if (grow_arr((void **)&g->tmp, &g->captmp, nt + 1, sizeof(int32_t)))
                 return TRS_ERR_NOMEM;
             g->tmp[nt++] = ring_parcel[c->own_ring[q]];
@@ -1711,6 +1718,7 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
     trs_tin_opts opts;
     double *pts = NULL;
     const double *src = NULL;
+    int32_t *tcg = NULL, *ginv = NULL, *vdup = NULL; /* input-TIN corners -> vertices */
     uint32_t *order = NULL, *rep = NULL;
     int32_t *rvert = NULL, *vmap = NULL, *pairs = NULL;
     uint8_t *pflag = NULL;
@@ -1768,11 +1776,21 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
                     memcpy(pts + 3 * k, in->pts + 3 * i, 3 * sizeof(double));
                     k++;
                 }
+            if (in->ntri_in) {
+                tcg = trs_mallocarray(3 * in->ntri_in, sizeof(int32_t));
+                if (!tcg) {
+                    rc = TRS_ERR_NOMEM;
+                    goto fail;
+                }
+            }
             for (i = 0; i < 3 * in->ntri_in; i++)
                 if (isfinite(in->tri_xyz[3 * i]) && isfinite(in->tri_xyz[3 * i + 1]) &&
                     isfinite(in->tri_xyz[3 * i + 2])) {
                     memcpy(pts + 3 * k, in->tri_xyz + 3 * i, 3 * sizeof(double));
+                    tcg[i] = (int32_t)k;
                     k++;
+                } else {
+                    tcg[i] = -1;
                 }
             if (opts.use_parcel_z && in->ring_z)
                 for (i = 0; i < nrv; i++)
@@ -1805,6 +1823,18 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
     }
     trs_mfree(pts);
     pts = NULL;
+    if (tcg) {
+        ginv = trs_mallocarray(np, sizeof(int32_t));
+        vdup = trs_mallocarray((size_t)c->nv, sizeof(int32_t));
+        if (!ginv || !vdup) {
+            rc = TRS_ERR_NOMEM;
+            goto fail;
+        }
+        for (i = 0; i < np; i++)
+            ginv[order[i]] = (int32_t)(i + 1);
+        for (i = 0; i < c->nv; i++)
+            vdup[i] = -1;
+    }
     trs_mfree(order);
     order = NULL;
 
@@ -1837,6 +1867,8 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
                 c->zs[dup] += c->zs[v];
                 c->zc[dup]++;
                 c->vk[v] = VK_DEAD;
+                if (vdup)
+                    vdup[v] = dup;
             }
             if ((v & (TIN_PROGRESS_EVERY - 1)) == 0 &&
                 (rc = trs_progress_report(ctx, prog, 0.6 * (double)v / (double)npv, "tin: points")))
@@ -1906,6 +1938,33 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
         }
         hint_huge(c->tc, (size_t)c->capt * 3 * sizeof(int32_t));
         memset(c->tc, 0xFF, (size_t)c->capt * 3 * sizeof(int32_t));
+        /* the input TIN's edges are breaklines (constraints of no parcel), so
+         * the mesh keeps the input's surface between its vertices */
+        for (size_t t = 0; tcg && t < in->ntri_in; t++) {
+            for (int k = 0; k < 3; k++) {
+                int32_t ga = tcg[3 * t + k], gb = tcg[3 * t + (k + 1) % 3], a, b;
+                if (ga < 0 || gb < 0)
+                    continue;
+                a = ginv[ga];
+                b = ginv[gb];
+                if (vdup[a] >= 0)
+                    a = vdup[a];
+                if (vdup[b] >= 0)
+                    b = vdup[b];
+                if (a == b)
+                    continue;
+                rc = insert_segment(c, a, b, -1);
+                if (rc) {
+                    if (rc != TRS_ERR_NOMEM && rc != TRS_ERR_CANCELLED)
+                        trs_err_append(ctx, " (input TIN triangle %zu)", t);
+                    goto fail;
+                }
+            }
+            if ((t & 4095) == 0 &&
+                (rc = trs_progress_report(ctx, prog, 0.65 + 0.05 * (double)t / (double)in->ntri_in,
+                                          "tin: constraints")))
+                goto fail;
+        }
         for (size_t r = 0; r < in->nrings; r++) {
             size_t o = in->ring_off[r], n = in->ring_off[r + 1] - o;
             for (size_t k = 0; k < n; k++) {
@@ -2109,6 +2168,9 @@ fail:
     tin_mesh_destroy(m);
     trs_mfree(pts);
     trs_mfree(order);
+    trs_mfree(tcg);
+    trs_mfree(ginv);
+    trs_mfree(vdup);
     trs_mfree(rep);
     trs_mfree(rvert);
     trs_mfree(vmap);

@@ -22,6 +22,9 @@
  *    parcel that comes first in input order gets the triangle, and one
  *    warning lists the (first, other) fid pairs.  Land no parcel covers
  *    (gaps, slivers, around the parcels) is "outside" (-1).
+ *  - An input TIN's edges are kept as breaklines (constraints that belong
+ *    to no parcel), so the mesh has the input's surface between its
+ *    vertices.
  *  - The mesh covers the convex hull of the elevation points and the parcel
  *    vertices. */
 #ifndef TRS_TIN_H

@@ -875,6 +875,65 @@ TEST(tin_input_triangles_define_z_between_their_vertices)
         }
     }
     tin_mesh_destroy(m);
+    m = NULL;
+    /* a larger input TIN (a jittered grid split along the NON-Delaunay
+     * diagonals): the output surface must be the input's surface */
+    {
+        enum { G = 12 };
+        double *tri2 = malloc(2 * G * G * 9 * sizeof(double)), gx[G + 1][G + 1], gy[G + 1][G + 1], gz[G + 1][G + 1];
+        size_t nt = 0, bad = 0, checked = 0;
+        for (int i = 0; i <= G; i++)
+            for (int j = 0; j <= G; j++) {
+                gx[i][j] = i * 10 + (i > 0 && i < G ? (urand() - 0.5) * 3 : 0);
+                gy[i][j] = j * 10 + (j > 0 && j < G ? (urand() - 0.5) * 3 : 0);
+                gz[i][j] = 5 * urand();
+            }
+        for (int i = 0; i < G; i++)
+            for (int j = 0; j < G; j++) {
+                int q[4][2] = {{i, j}, {i + 1, j}, {i + 1, j + 1}, {i, j + 1}};
+                int sp = (i + j) & 1; /* alternate diagonals */
+                int t0[3] = {0, 1, 2 + sp}, t1[3] = {sp ? 1 : 0, 2, 3};
+                if (sp)
+                    t0[0] = 0, t0[1] = 1, t0[2] = 3;
+                for (int k = 0; k < 3; k++) {
+                    tri2[9 * nt + 3 * k] = gx[q[t0[k]][0]][q[t0[k]][1]];
+                    tri2[9 * nt + 3 * k + 1] = gy[q[t0[k]][0]][q[t0[k]][1]];
+                    tri2[9 * nt + 3 * k + 2] = gz[q[t0[k]][0]][q[t0[k]][1]];
+                }
+                nt++;
+                for (int k = 0; k < 3; k++) {
+                    tri2[9 * nt + 3 * k] = gx[q[t1[k]][0]][q[t1[k]][1]];
+                    tri2[9 * nt + 3 * k + 1] = gy[q[t1[k]][0]][q[t1[k]][1]];
+                    tri2[9 * nt + 3 * k + 2] = gz[q[t1[k]][0]][q[t1[k]][1]];
+                }
+                nt++;
+            }
+        in.tri_xyz = tri2;
+        in.ntri_in = nt;
+        m = build(&in, NULL, ctx);
+        for (size_t k = 0; m && k < m->nt; k++) {
+            const double *a = m->xyz + 3 * m->tri[3 * k], *bb = m->xyz + 3 * m->tri[3 * k + 1],
+                         *cc = m->xyz + 3 * m->tri[3 * k + 2];
+            double cx = (a[0] + bb[0] + cc[0]) / 3, cy = (a[1] + bb[1] + cc[1]) / 3, cz = (a[2] + bb[2] + cc[2]) / 3;
+            for (size_t t = 0; t < nt; t++) {
+                const double *T = tri2 + 9 * t;
+                double det = (T[3] - T[0]) * (T[7] - T[1]) - (T[4] - T[1]) * (T[6] - T[0]);
+                double l1 = ((cx - T[0]) * (T[7] - T[1]) - (cy - T[1]) * (T[6] - T[0])) / det;
+                double l2 = ((T[3] - T[0]) * (cy - T[1]) - (T[4] - T[1]) * (cx - T[0])) / det;
+                if (l1 > 1e-9 && l2 > 1e-9 && l1 + l2 < 1 - 1e-9) {
+                    checked++;
+                    bad += fabs(T[2] + l1 * (T[5] - T[2]) + l2 * (T[8] - T[2]) - cz) > 1e-9;
+                    break;
+                }
+            }
+        }
+        CHECK(m && checked == m->nt && m->nt > nt);
+        CHECK_MSG(bad == 0, "%zu of %zu output triangles leave the input TIN's surface", bad, checked);
+        if (m)
+            CHECK_NEAR(parcel_area(m, 0), 30.0 * 15, 1e-9 * 450);
+        free(tri2);
+    }
+    tin_mesh_destroy(m);
     trs_ctx_destroy(ctx);
     inb_free(&b);
 }
