@@ -443,6 +443,8 @@ int cmd_render(int argc, char **argv)
             double px = (cam.ortho_extent[2] - cam.ortho_extent[0]) / ro.width;
             double hh = floor((cam.ortho_extent[3] - cam.ortho_extent[1]) / px + 0.5);
             ro.height = hh < 1 ? 1 : hh > 32768 ? 32768 : (int)hh;
+            /* exactly square pixels: the extent keeps its top edge */
+            cam.ortho_extent[1] = cam.ortho_extent[3] - ro.height * px;
         }
     } else if (have_pos) {
         trs_camera_init(&cam);
