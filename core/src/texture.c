@@ -82,6 +82,19 @@ int tex_build_mips(trs_image *img)
     return TRS_OK;
 }
 
+/* log2 for mip levels: exponent plus a quadratic in the mantissa (error
+ * below 0.005 of a level), x > 0. */
+static inline float lod_log2(float x)
+{
+    uint32_t i;
+    float m, e;
+    memcpy(&i, &x, sizeof i);
+    e = (float)((int)(i >> 23) - 128);
+    i = (i & 0x7fffffu) | 0x3f800000u;
+    memcpy(&m, &i, sizeof m);
+    return e + (-0.34484843f * m + 2.02466578f) * m - 0.67487759f;
+}
+
 static inline int wrap_i(int i, int n)
 {
     i %= n;
@@ -177,7 +190,7 @@ void tex_sample(const trs_image *img, double u, double v, const float dx[2], con
         mv = dy[1];
     }
     if (major <= 1.0f || !m) {
-        trilinear(img, m, uf, vf, major > 0.0f ? log2f(major) : 0.0f, out);
+        trilinear(img, m, uf, vf, major > 0.0f ? lod_log2(major) : 0.0f, out);
         return;
     }
     n = minor > 0.0f ? (int)ceilf(major / minor) : TEX_MAX_ANISO;
@@ -185,7 +198,7 @@ void tex_sample(const trs_image *img, double u, double v, const float dx[2], con
         n = TEX_MAX_ANISO;
     if (n < 1)
         n = 1;
-    lod = log2f(major / (float)n);
+    lod = lod_log2(major / (float)n);
     if (n == 1) {
         trilinear(img, m, uf, vf, lod, out);
         return;
