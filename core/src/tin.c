@@ -158,7 +158,6 @@ typedef struct cdt {
     int32_t *segst; /* segment stack, 2 per entry */
     size_t nsegst, capsegst;
     double tol;
-    long steps;
     uint32_t nnew;      /* triangles made by the last cdt_insert (in cav[]) */
     double psnap;       /* insert_vertex: an existing corner this close counts as a duplicate */
     double seconds[4];
@@ -1473,7 +1472,7 @@ static int refine(cdt *c, double max_edge, double min_angle, size_t budget, doub
         if (tri_bad(c, (int32_t)t, maxe2, cosmin, minlen2) && (rc = push_tri(&q, &nq, &cap, (int32_t)t)))
             goto done;
     while (head < nq) {
-        int32_t t = q[head++], cur, nnew_from;
+        int32_t t = q[head++], cur;
         const int32_t *v;
         double g[2], cc[2], ax, ay, bx, by, dx, dy, d;
         int inserted = 0, hit_i = -1, guard;
@@ -1553,7 +1552,6 @@ static int refine(cdt *c, double max_edge, double min_angle, size_t budget, doub
                 }
             }
         }
-        nnew_from = 0;
         if (hit_i >= 0) {
             if ((rc = split_mid(c, cur, hit_i, minlen2, &inserted)))
                 goto done;
@@ -1584,7 +1582,6 @@ static int refine(cdt *c, double max_edge, double min_angle, size_t budget, doub
             if (hit_i >= 0 && tri_bad(c, t, maxe2, cosmin, minlen2) && (rc = push_tri(&q, &nq, &cap, t)))
                 goto done;
         }
-        (void)nnew_from;
     }
 done:
     *added = c->nv - start_nv;
