@@ -676,9 +676,9 @@ void bvh_ray_setup(bvh_ray *r, const float o[3], const float d[3])
         r->kx = r->ky;
         r->ky = t;
     }
-    r->sx = d[r->kx] / d[kz];
-    r->sy = d[r->ky] / d[kz];
-    r->sz = 1.0f / d[kz];
+    r->sz = r->inv[kz]; /* |d[kz]| is the largest component: never guarded */
+    r->sx = d[r->kx] * r->sz;
+    r->sy = d[r->ky] * r->sz;
 }
 
 /* Lane @p l of a block in double precision (the fallback of Woop et al. when

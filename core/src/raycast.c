@@ -337,13 +337,17 @@ static int64_t fid_of(const trs_scene *s, int32_t tri)
 static void ray_at(const rjob *j, double fx, double fy, bvh_ray *ray)
 {
     double o[3], d[3];
-    float of[3], df[3];
+    float of[3], df[3], il;
     int k;
-    cam_ray(j->cam, fx, fy, o, d);
+    cam_ray_raw(j->cam, fx, fy, o, d); /* affine in double, normalised in float */
     for (k = 0; k < 3; k++) {
         of[k] = (float)o[k];
         df[k] = (float)d[k];
     }
+    il = 1.0f / sqrtf(df[0] * df[0] + df[1] * df[1] + df[2] * df[2]);
+    df[0] *= il;
+    df[1] *= il;
+    df[2] *= il;
     bvh_ray_setup(ray, of, df);
 }
 
