@@ -15,6 +15,8 @@
 #include <stdatomic.h>
 #include <string.h>
 
+/** Anisotropic texture probes in preview mode (speed over sharpness). */
+#define RC_PREVIEW_ANISO 2
 /** Tile side in render-grid pixels. */
 #define RC_TILE 16
 /** Metres per repeat of the neutral ground texture of "outside" land. */
@@ -636,6 +638,7 @@ int rc_render(trs_ctx *ctx, trs_scene *s, const trs_camera *cam, const trs_rende
     env.stretch = rc->stretch[method];
     env.stretch_max = (float)o->stretch_max;
     env.ground_repeat = RC_GROUND_REPEAT;
+    env.max_aniso = o->preview ? RC_PREVIEW_ANISO : TEX_MAX_ANISO;
     for (k = 0; k < 3; k++)
         env.neutral[k] = s->from_mesh ? RC_MESH_GREY[k] : RC_PARCEL_NEUTRAL[k];
 

@@ -215,7 +215,7 @@ void shade_hit(const shade_env *e, const bvh_ray *ray, const bvh_hit *h, const s
             dy[0] = (float)((by1 - b1) * du1 + (by2 - b2) * du2);
             dy[1] = (float)((by1 - b1) * dv1 + (by2 - b2) * dv2);
         }
-        tex_sample(img, u, v, dx, dy, c);
+        tex_sample(img, u, v, dx, dy, e->max_aniso, c);
         base[0] = c[0];
         base[1] = c[1];
         base[2] = c[2];
@@ -228,7 +228,7 @@ void shade_hit(const shade_env *e, const bvh_ray *ray, const bvh_hit *h, const s
             dy[0] = pdy[0] * s;
             dy[1] = pdy[1] * s;
         }
-        tex_sample(&rc->ground, (double)p[0] * s, (double)p[1] * s, dx, dy, c);
+        tex_sample(&rc->ground, (double)p[0] * s, (double)p[1] * s, dx, dy, e->max_aniso, c);
         base[0] = c[0];
         base[1] = c[1];
         base[2] = c[2];

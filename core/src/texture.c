@@ -157,7 +157,7 @@ static void trilinear(const trs_image *img, const tex_mips *m, float u, float v,
 }
 
 void tex_sample(const trs_image *img, double u, double v, const float dx[2], const float dy[2],
-                float out[4])
+                int max_aniso, float out[4])
 {
     const tex_mips *m = img->mips;
     float ax = dx[0] * (float)img->w, ay = dx[1] * (float)img->h;
@@ -193,9 +193,11 @@ void tex_sample(const trs_image *img, double u, double v, const float dx[2], con
         trilinear(img, m, uf, vf, major > 0.0f ? lod_log2(major) : 0.0f, out);
         return;
     }
-    n = minor > 0.0f ? (int)ceilf(major / minor) : TEX_MAX_ANISO;
-    if (n > TEX_MAX_ANISO)
-        n = TEX_MAX_ANISO;
+    if (max_aniso > TEX_MAX_ANISO)
+        max_aniso = TEX_MAX_ANISO;
+    n = minor > 0.0f ? (int)ceilf(major / minor) : max_aniso;
+    if (n > max_aniso)
+        n = max_aniso;
     if (n < 1)
         n = 1;
     lod = lod_log2(major / (float)n);

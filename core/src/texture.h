@@ -25,10 +25,12 @@ int tex_build_mips(trs_image *img);
 /** Filtered texture lookup: texture coordinates (u, v) (v up, repeat wrap)
  *  and the footprint of a pixel as two uv-space axes (du/dx, dv/dx) and
  *  (du/dy, dv/dy).  Trilinear mipmapping with up to TEX_MAX_ANISO probes
- *  along the major axis (anisotropic).  Falls back to bilinear level 0
- *  without mips.  out: RGBA in [0, 1].  Thread-safe once the mips exist. */
+ *  along the major axis (anisotropic), at most @p max_aniso (1 ..
+ *  TEX_MAX_ANISO; 1 = isotropic, the level of the major axis).  Falls back
+ *  to bilinear level 0 without mips.  out: RGBA in [0, 1].  Thread-safe
+ *  once the mips exist. */
 void tex_sample(const trs_image *img, double u, double v, const float dx[2], const float dy[2],
-                float out[4]);
+                int max_aniso, float out[4]);
 
 /** Fill @p img with a size x size checker of cells x cells squares (light
  *  and dark grey-blue).  TRS_ERR_NOMEM. */

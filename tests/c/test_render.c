@@ -670,14 +670,14 @@ TEST(texture_mips_average)
     CHECK(tex_build_mips(&img) == TRS_OK);
     /* a footprint covering the whole texture gives the mean colour */
     dx[0] = 1, dy[1] = 1;
-    tex_sample(&img, 0.3, 0.6, dx, dy, c);
+    tex_sample(&img, 0.3, 0.6, dx, dy, TEX_MAX_ANISO, c);
     CHECK_NEAR(c[0], (235 + 60) / 2.0 / 255, 0.01);
     CHECK_NEAR(c[2], (225 + 95) / 2.0 / 255, 0.01);
     /* magnified: texel centre exact; repeat wrap */
     dx[0] = dy[1] = 1e-4f;
-    tex_sample(&img, 0.5 / 64, 1 - 0.5 / 64, dx, dy, c);
+    tex_sample(&img, 0.5 / 64, 1 - 0.5 / 64, dx, dy, TEX_MAX_ANISO, c);
     CHECK_NEAR(c[0], 60 / 255.0, 1e-4);
-    tex_sample(&img, 3 + 0.5 / 64, -2 - 0.5 / 64 + 1, dx, dy, c);
+    tex_sample(&img, 3 + 0.5 / 64, -2 - 0.5 / 64 + 1, dx, dy, TEX_MAX_ANISO, c);
     CHECK_NEAR(c[0], 60 / 255.0, 1e-4);
     trs_image_clear(&img);
     CHECK(img.rgba == NULL && img.mips == NULL);
