@@ -475,15 +475,3 @@ TRS_API void trs_scene_destroy(trs_scene *s)
     trs_mfree(s->unused_type);
     trs_mfree(s);
 }
-
-/* Fallback used only until texture.c provides the real trs_image_clear
- * (which also frees the mip chain): weak, so the strong definition in
- * texture.c replaces it at link time. */
-__attribute__((weak)) void trs_image_clear(trs_image *img)
-{
-    if (!img)
-        return;
-    trs_mfree(img->rgba);
-    img->rgba = NULL;
-    img->w = img->h = 0;
-}
