@@ -30,7 +30,7 @@ struct trs_ctx {
     size_t mem_budget;           /* bytes a single dense matrix may take */
     trs_log_fn log;              /* warnings sink, may be NULL */
     void *log_user;
-    void *proj;                  /* PJ_CONTEXT*, owned by io_crs.c, lazily made */
+    void *proj;                  /* io_crs.c private state (PROJ context + last message), lazily made */
 };
 
 /** Record an error in @p ctx and return @p code (so callers can
