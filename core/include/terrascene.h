@@ -521,8 +521,12 @@ TRS_API int trs_camera_orbit(trs_ctx *ctx, const trs_scene *scene, const double 
                              double azimuth, double tilt, double distance, double vfov,
                              trs_camera *out);
 
-/** A camera that frames the whole scene at @p aspect (W/H), azimuth 200,
- *  tilt 55 (an oblique view from the south-south-west). */
+/** A camera that frames the parcels' extent (the land the user cares about;
+ *  a mesh scene: the whole mesh) tightly at @p aspect (W/H): the 8 corners
+ *  of that extent at the lowest and highest terrain within it fit the 45
+ *  degree view both ways with a 2% margin.  Azimuth 200, tilt 55 (an
+ *  oblique view from the south-south-west); look = where the view axis
+ *  meets the mean terrain height (the orbit target). */
 TRS_API int trs_camera_default(trs_ctx *ctx, const trs_scene *scene, double aspect,
                                trs_camera *out);
 

@@ -13,7 +13,7 @@
 #define DEFAULT_CAM_AZIMUTH 200.0
 #define DEFAULT_CAM_TILT 55.0
 #define DEFAULT_CAM_VFOV 45.0
-#define DEFAULT_CAM_MARGIN 1.05
+#define DEFAULT_CAM_MARGIN 1.02
 /** Largest image side accepted (pixels). */
 #define RENDER_MAX_SIDE 32768
 
@@ -133,24 +133,69 @@ TRS_API int trs_camera_orbit(trs_ctx *ctx, const trs_scene *scene, const double 
     return TRS_OK;
 }
 
+/* The land the default camera frames (absolute): the parcels' extent, at the
+ * lowest and highest terrain within it (TIN vertices once built, else the
+ * elevation points; the whole terrain's z range if none lies inside); the
+ * whole mesh for a mesh scene or a scene without parcels.  *zmean: mean
+ * terrain height (the orbit target's). */
+static int frame_bounds(trs_ctx *ctx, const trs_scene *s, double lo[3], double hi[3], double *zmean)
+{
+    double zl = INFINITY, zh = -INFINITY;
+    const double *e = s->pextent;
+    size_t i, n = 0;
+    int r = scene_bounds(ctx, s, lo, hi, zmean, "trs_camera_default");
+    if (r != TRS_OK || s->from_mesh || !s->nparcels || !(e[2] >= e[0]) || !(e[3] >= e[1]) ||
+        !isfinite(e[0] + e[1] + e[2] + e[3]))
+        return r;
+    if (s->tin && s->tin->nv) {
+        n = s->tin->nv;
+        for (i = 0; i < n; i++) {
+            const double *p = s->tin->xyz + 3 * i;
+            double x = p[0] + s->origin[0], y = p[1] + s->origin[1], z = p[2] + s->origin[2];
+            if (x >= e[0] && x <= e[2] && y >= e[1] && y <= e[3]) {
+                zl = z < zl ? z : zl;
+                zh = z > zh ? z : zh;
+            }
+        }
+    } else {
+        for (i = 0; i < s->npoints; i++) {
+            const double *p = s->pts + 3 * i;
+            double x = p[0] + s->origin[0], y = p[1] + s->origin[1], z = p[2] + s->origin[2];
+            if (x >= e[0] && x <= e[2] && y >= e[1] && y <= e[3]) {
+                zl = z < zl ? z : zl;
+                zh = z > zh ? z : zh;
+            }
+        }
+    }
+    lo[0] = e[0];
+    lo[1] = e[1];
+    hi[0] = e[2];
+    hi[1] = e[3];
+    if (zl <= zh) {
+        lo[2] = zl;
+        hi[2] = zh;
+    }
+    return TRS_OK;
+}
+
 TRS_API int trs_camera_default(trs_ctx *ctx, const trs_scene *scene, double aspect,
                                trs_camera *out)
 {
-    double lo[3], hi[3], zm, tg[3], ty, tx, dist = 0, f[3], r[3], u[3], l;
-    int rc, k, c;
+    double lo[3], hi[3], zm, tg[3], ty, tx, f[3], r[3], u[3], l, cx[8], cy[8], cz[8];
+    double dist = -INFINITY, xa[2] = {-INFINITY, INFINITY}, ya[2] = {-INFINITY, INFINITY}, pos[3], s;
+    int rc, k, c, i;
     if (!ctx || !scene || !out)
         return trs_err(ctx, TRS_ERR_MISUSE, "trs_camera_default: NULL argument");
     if (!(aspect > 0) || !isfinite(aspect))
         return trs_err(ctx, TRS_ERR_MISUSE, "trs_camera_default: aspect %g must be > 0", aspect);
-    if ((rc = scene_bounds(ctx, scene, lo, hi, &zm, "trs_camera_default")) != TRS_OK)
+    if ((rc = frame_bounds(ctx, scene, lo, hi, &zm)) != TRS_OK)
         return rc;
     tg[0] = 0.5 * (lo[0] + hi[0]);
     tg[1] = 0.5 * (lo[1] + hi[1]);
-    tg[2] = zm;
+    tg[2] = 0.5 * (lo[2] + hi[2]);
     trs_camera_init(out);
     cam_orbit(tg, DEFAULT_CAM_AZIMUTH, DEFAULT_CAM_TILT, 1.0, DEFAULT_CAM_VFOV, out);
-    /* camera frame of the orbit direction; then the smallest distance that
-     * keeps all 8 corners of the bounding box in the view */
+    /* camera frame of the orbit direction */
     for (k = 0; k < 3; k++) {
         f[k] = out->look[k] - out->pos[k];
         u[k] = out->up[k];
@@ -161,23 +206,51 @@ TRS_API int trs_camera_default(trs_ctx *ctx, const trs_scene *scene, double aspe
     l = sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
     for (k = 0; k < 3; k++)
         r[k] /= l;
-    ty = tan(0.5 * DEFAULT_CAM_VFOV * TRS_PI / 180.0);
+    ty = tan(0.5 * DEFAULT_CAM_VFOV * TRS_PI / 180.0) / DEFAULT_CAM_MARGIN;
     tx = ty * aspect;
+    /* the 8 corners in the frame (x right, y up, z along the view) about tg */
     for (c = 0; c < 8; c++) {
-        double p[3], x = 0, y = 0, z = 0;
+        double p[3];
         p[0] = (c & 1 ? hi[0] : lo[0]) - tg[0];
         p[1] = (c & 2 ? hi[1] : lo[1]) - tg[1];
         p[2] = (c & 4 ? hi[2] : lo[2]) - tg[2];
+        cx[c] = cy[c] = cz[c] = 0;
         for (k = 0; k < 3; k++) {
-            x += p[k] * r[k];
-            y += p[k] * u[k];
-            z += p[k] * f[k];
+            cx[c] += p[k] * r[k];
+            cy[c] += p[k] * u[k];
+            cz[c] += p[k] * f[k];
         }
-        dist = fmax(dist, fmax(fabs(x) / tx, fabs(y) / ty) - z);
     }
-    if (!(dist > 0))
+    /* Camera at tg - D f + a r + b u, view direction f: corner i is inside
+     * horizontally iff |cx_i - a| <= tx (cz_i + D).  Some a fits all corners
+     * iff cx_i - cx_j <= tx (cz_i + cz_j + 2 D) for all i, j: the smallest
+     * such D, both ways, is the tightest framing; a and b centre the
+     * corners' interval. */
+    for (c = 0; c < 8; c++)
+        for (i = 0; i < 8; i++) {
+            dist = fmax(dist, 0.5 * ((cx[c] - cx[i]) / tx - cz[c] - cz[i]));
+            dist = fmax(dist, 0.5 * ((cy[c] - cy[i]) / ty - cz[c] - cz[i]));
+        }
+    for (c = 0; c < 8; c++)
+        dist = fmax(dist, 1e-6 - cz[c]); /* every corner in front */
+    if (!(dist > 0) || !isfinite(dist))
         dist = 1;
-    cam_orbit(tg, DEFAULT_CAM_AZIMUTH, DEFAULT_CAM_TILT, DEFAULT_CAM_MARGIN * dist, DEFAULT_CAM_VFOV, out);
+    for (c = 0; c < 8; c++) {
+        xa[0] = fmax(xa[0], cx[c] - tx * (cz[c] + dist));
+        xa[1] = fmin(xa[1], cx[c] + tx * (cz[c] + dist));
+        ya[0] = fmax(ya[0], cy[c] - ty * (cz[c] + dist));
+        ya[1] = fmin(ya[1], cy[c] + ty * (cz[c] + dist));
+    }
+    for (k = 0; k < 3; k++)
+        pos[k] = tg[k] - dist * f[k] + 0.5 * (xa[0] + xa[1]) * r[k] + 0.5 * (ya[0] + ya[1]) * u[k];
+    /* the orbit target: where the view axis meets the mean terrain height
+     * (f points down at tilt 55) */
+    s = f[2] < 0 ? (pos[2] - zm) / -f[2] : dist;
+    if (!(s > 0) || !isfinite(s))
+        s = dist;
+    for (k = 0; k < 3; k++)
+        tg[k] = pos[k] + s * f[k];
+    cam_orbit(tg, DEFAULT_CAM_AZIMUTH, DEFAULT_CAM_TILT, s, DEFAULT_CAM_VFOV, out);
     return TRS_OK;
 }
 

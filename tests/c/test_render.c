@@ -624,6 +624,115 @@ TEST(render_orbit_convention)
     trs_ctx_destroy(ctx);
 }
 
+/* Project absolute point p with the documented convention: film (fx, fy);
+ * 0 if behind the camera. */
+static int tcam_project(const tcam *c, const double p[3], double *fx, double *fy)
+{
+    double q[3], x = 0, y = 0, z = 0;
+    int k;
+    for (k = 0; k < 3; k++)
+        q[k] = p[k] - c->pos[k];
+    for (k = 0; k < 3; k++) {
+        x += q[k] * c->r[k];
+        y += q[k] * c->u[k];
+        z += q[k] * c->f[k];
+    }
+    if (!(z > 0))
+        return 0;
+    *fx = 0.5 * c->W * (1 + x / z / (c->t * c->W / c->H));
+    *fy = 0.5 * c->H * (1 - y / z / c->t);
+    return 1;
+}
+
+/* Corners of box (lo, hi) on the film: all inside; returns the smallest gap
+ * to the image border over the corners and sides, relative to the side. */
+static double frame_gap(const trs_camera *cam, int W, int H, const double lo[3], const double hi[3],
+                        int *inside)
+{
+    tcam c;
+    double gap = INFINITY;
+    int k;
+    tcam_make(&c, cam, W, H);
+    *inside = 1;
+    for (k = 0; k < 8; k++) {
+        double p[3], fx, fy;
+        p[0] = k & 1 ? hi[0] : lo[0];
+        p[1] = k & 2 ? hi[1] : lo[1];
+        p[2] = k & 4 ? hi[2] : lo[2];
+        if (!tcam_project(&c, p, &fx, &fy) || fx < 0 || fx > W || fy < 0 || fy > H) {
+            *inside = 0;
+            continue;
+        }
+        gap = fmin(gap, fmin(fmin(fx, W - fx) / W, fmin(fy, H - fy) / H));
+    }
+    return gap;
+}
+
+TEST(render_default_camera_frames_the_parcels)
+{
+    /* a terrain at UTM scale whose parcels cover a corner of it: the default
+     * camera frames the parcels' extent (at the terrain heights within it)
+     * tightly, not the whole terrain; a mesh scene frames the whole mesh */
+    trs_ctx *ctx = mkctx(1);
+    const double X0 = 400000, Y0 = 3600000, SZ = 1000;
+    trs_scene *s = terrain(ctx, 40, SZ, X0, Y0, 0);
+    const int W = 1280, H = 800;
+    double lo[3] = {X0 + 100, Y0 + 250, INFINITY}, hi[3] = {X0 + 450, Y0 + 500, -INFINITY};
+    double mlo[3] = {INFINITY, INFINITY, INFINITY}, mhi[3] = {-INFINITY, -INFINITY, -INFINITY}, gap;
+    trs_camera cam;
+    size_t i;
+    int inside, k, a;
+    /* whole mesh first */
+    for (i = 0; i < s->tin->nv; i++)
+        for (k = 0; k < 3; k++) {
+            double v = s->tin->xyz[3 * i + (size_t)k] + s->origin[k];
+            mlo[k] = fmin(mlo[k], v);
+            mhi[k] = fmax(mhi[k], v);
+        }
+    for (a = 0; a < 2; a++) {
+        double asp = a ? 0.6 : (double)W / H;
+        int h = (int)(W / asp + 0.5);
+        CHECK(trs_camera_default(ctx, s, asp, &cam) == TRS_OK);
+        gap = frame_gap(&cam, W, h, mlo, mhi, &inside);
+        CHECK(inside);
+        CHECK(gap < 0.03);
+        CHECK_NEAR(cam.vfov, 45, 1e-12);
+    }
+    /* parcels over a part of it */
+    s->from_mesh = 0;
+    s->nparcels = 1;
+    s->pextent[0] = lo[0], s->pextent[1] = lo[1], s->pextent[2] = hi[0], s->pextent[3] = hi[1];
+    for (i = 0; i < s->tin->nv; i++) {
+        double x = s->tin->xyz[3 * i] + s->origin[0], y = s->tin->xyz[3 * i + 1] + s->origin[1];
+        double z = s->tin->xyz[3 * i + 2] + s->origin[2];
+        if (x >= lo[0] && x <= hi[0] && y >= lo[1] && y <= hi[1]) {
+            lo[2] = fmin(lo[2], z);
+            hi[2] = fmax(hi[2], z);
+        }
+    }
+    for (a = 0; a < 2; a++) {
+        double asp = a ? 0.6 : (double)W / H, az, tl, d[3];
+        int h = (int)(W / asp + 0.5);
+        CHECK(trs_camera_default(ctx, s, asp, &cam) == TRS_OK);
+        gap = frame_gap(&cam, W, h, lo, hi, &inside);
+        CHECK(inside);
+        CHECK(gap < 0.03);
+        /* still azimuth 200, tilt 55 */
+        for (k = 0; k < 3; k++)
+            d[k] = cam.pos[k] - cam.look[k];
+        az = atan2(d[0], d[1]) * 180 / TRS_PI;
+        tl = atan2(hypot(d[0], d[1]), d[2]) * 180 / TRS_PI;
+        CHECK_NEAR(az < 0 ? az + 360 : az, 200, 1e-9);
+        CHECK_NEAR(tl, 55, 1e-9);
+        /* the whole terrain does not fit any more: it was framed loosely */
+        frame_gap(&cam, W, h, mlo, mhi, &inside);
+        CHECK(!inside);
+    }
+    s->nparcels = 0;
+    trs_scene_destroy(s);
+    trs_ctx_destroy(ctx);
+}
+
 TEST(render_exaggeration_scales_about_mean_height)
 {
     /* top-down ortho over a slope: depth at the centre pixel is unchanged
@@ -825,6 +934,7 @@ int main(void)
     RUN(render_box_shadow_where_geometry_says);
     RUN(render_utm_scale_same_image_as_near_origin);
     RUN(render_orbit_convention);
+    RUN(render_default_camera_frames_the_parcels);
     RUN(render_exaggeration_scales_about_mean_height);
     RUN(texture_mips_average);
     RUN(render_preview_covers_2x2);
