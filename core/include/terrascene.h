@@ -350,7 +350,13 @@ TRS_API void trs_tin_opts_init(trs_tin_opts *opts);
  *     rings minus holes).  Where parcels overlap, the parcel that comes
  *     first (input order) gets the overlap and one warning lists the
  *     (first, other) fid pairs; land no parcel covers (gaps, slivers,
- *     around the parcels) is "outside".  None of these is an error.
+ *     around the parcels) is "outside".  None of these is an error;
+ *   - the surface is the terrain's (the triangulation of the elevation
+ *     points alone, or the input TIN): its edges are kept as breaklines
+ *     and a boundary gets a vertex wherever it crosses one, so boundaries
+ *     are draped on the terrain, not straight 3D lines through hills.
+ *     With min_angle > 0 the terrain's edges are released before quality
+ *     refinement (every vertex stays on the terrain).
  *  progress: called with stage names "tin: points", "tin: constraints",
  *  "tin: refining", "tin".
  *  @return TRS_OK, TRS_ERR_MISUSE (no parcels / elevation, bad option,

@@ -9,6 +9,11 @@
  *    Triangle);
  *  - exact orientation / in-circle predicates with a floating-point filter
  *    (predicates.c, after Shewchuk 1997);
+ *  - terrain: the points-only triangulation's edges become breaklines
+ *    before any parcel vertex is inserted, so every later vertex lies in
+ *    one terrain triangle or on one terrain edge and each segment's
+ *    crossings of terrain edges become Steiner vertices (split_crossing):
+ *    the final mesh refines the terrain and has exactly its surface;
  *  - constraints: each parcel-ring segment is walked from one end to the
  *    other; vertices on (or, for ring vertices, within the snap tolerance of)
  *    the segment split it, crossings of earlier constraints insert their
@@ -61,7 +66,7 @@
 #define TIN_PROGRESS_EVERY 65536u
 /** Upper bound of constraint-insertion steps per ring segment (guards
  *  against pathological loops in degenerate input). */
-#define TIN_SEGMENT_STEP_LIMIT 100000
+#define TIN_SEGMENT_STEP_LIMIT 20000000
 /** A parcel vertex this close to an existing vertex (an elevation point)
  *  becomes that vertex (metres; the snap tolerance if smaller): absorbs
  *  reprojection noise without moving boundaries measurably. */
@@ -109,7 +114,9 @@ static void hint_huge(void *p, size_t bytes)
 
 #define TIN_DEGEN (-1) /* internal: insertion would make a degenerate triangle */
 
-enum { VK_DEAD = 0, VK_POINT = 1, VK_RING = 2, VK_STEINER = 3 };
+/* VK_CROSS: where a segment crosses a constrained (terrain) edge; like
+ * points and ring vertices a corner for refinement's concentric shells */
+enum { VK_DEAD = 0, VK_POINT = 1, VK_RING = 2, VK_STEINER = 3, VK_CROSS = 4 };
 
 static const int NXT[3] = {1, 2, 0};
 static const int PRV[3] = {2, 0, 1};
@@ -900,7 +907,7 @@ static int split_crossing(cdt *c, int32_t t, int e, double ax, double ay, double
         if (reserve_verts(c, (size_t)c->nv + 1))
             return TRS_ERR_NOMEM;
         {
-            int32_t q = (int32_t)new_vertex(c, qx, qy, VK_STEINER);
+            int32_t q = (int32_t)new_vertex(c, qx, qy, VK_CROSS);
             rc = cdt_insert(c, q, t, e, 1);
             if (rc == TRS_OK) {
                 *x = q;
@@ -1401,14 +1408,18 @@ static int tri_bad(const cdt *c, int32_t t, double maxe2, double cosmin, double 
     if (cosmin < 1.0) {
         /* the smallest angle is opposite the shortest edge */
         double o1, o2, cs;
+        int k;
         if (lmin == la)
-            o1 = lb, o2 = lc;
+            o1 = lb, o2 = lc, k = 0;
         else if (lmin == lb)
-            o1 = la, o2 = lc;
+            o1 = la, o2 = lc, k = 1;
         else
-            o1 = la, o2 = lb;
+            o1 = la, o2 = lb, k = 2;
         cs = (o1 + o2 - lmin) / (2.0 * sqrt(o1 * o2));
-        if (cs > cosmin)
+        /* an angle between two constrained edges (a terrain triangle's, or
+         * where a boundary crosses a terrain edge) cannot be enlarged:
+         * refining it only cascades (Shewchuk's rule in Triangle) */
+        if (cs > cosmin && !(c->tc[3 * (size_t)t + NXT[k]] >= 0 && c->tc[3 * (size_t)t + PRV[k]] >= 0))
             return 1;
     }
     return 0;
@@ -1436,6 +1447,24 @@ static int split_mid(cdt *c, int32_t t, int i, double minlen2, int *done)
         return TRS_OK;
     mx = 0.5 * (c->xy[2 * (size_t)u] + c->xy[2 * (size_t)w]);
     my = 0.5 * (c->xy[2 * (size_t)u + 1] + c->xy[2 * (size_t)w + 1]);
+    {
+        /* concentric shells (Ruppert; Shewchuk's Triangle): a segment with
+         * one corner end (where segments meet at possibly small angles) is
+         * split at a power-of-two distance from that corner, so splits of
+         * neighbouring segments around a small angle line up instead of
+         * encroaching on each other forever */
+        int cu = c->vk[u] != VK_STEINER, cw = c->vk[w] != VK_STEINER;
+        if (cu != cw) {
+            double len = sqrt(dx * dx + dy * dy), d = exp2(floor(log2(0.5 * len) + 0.5)), f;
+            f = d / len;
+            if (f > 0.25 && f < 0.75) {
+                if (!cu)
+                    f = 1.0 - f;
+                mx = c->xy[2 * (size_t)u] + f * dx;
+                my = c->xy[2 * (size_t)u + 1] + f * dy;
+            }
+        }
+    }
     if (reserve_verts(c, (size_t)c->nv + 1))
         return TRS_ERR_NOMEM;
     p = (int32_t)new_vertex(c, mx, my, VK_STEINER);
@@ -1892,6 +1921,63 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
     {
         double tp = cpu_seconds();
 
+        /* ---- the terrain's edges become breaklines (constraints of no
+         * parcel) before any parcel vertex goes in: every later vertex
+         * lands inside one terrain triangle (or on one terrain edge, which
+         * it splits), and a parcel segment crossing a terrain edge gets a
+         * Steiner vertex there, so every triangle of the final mesh lies in
+         * one triangle of the terrain and the mesh has exactly the
+         * terrain's surface: boundaries are draped on it, never cut
+         * through it.  With an input TIN its own edges are the terrain
+         * (the points-only triangulation of its corners is not). */
+        c->tc = trs_mallocarray(c->capt, 3 * sizeof(int32_t));
+        if (!c->tc) {
+            rc = TRS_ERR_NOMEM;
+            goto fail;
+        }
+        hint_huge(c->tc, (size_t)c->capt * 3 * sizeof(int32_t));
+        memset(c->tc, 0xFF, (size_t)c->capt * 3 * sizeof(int32_t));
+        if (!in->ntri_in && (in->nrings || opts.max_edge > 0 || opts.min_angle > 0)) {
+            int32_t s0 = own_add(c, -1, -1);
+            if (s0 < 0) {
+                rc = TRS_ERR_NOMEM;
+                goto fail;
+            }
+            for (size_t k = 0; k < 3 * (size_t)c->nt; k++) {
+                size_t t = k / 3;
+                int e = (int)(k - 3 * t);
+                if (c->tv[3 * t + NXT[e]] && c->tv[3 * t + PRV[e]])
+                    c->tc[k] = s0;
+            }
+        }
+        /* the input TIN's edges are breaklines (constraints of no parcel), so
+         * the mesh keeps the input's surface between its vertices */
+        for (size_t t = 0; tcg && t < in->ntri_in; t++) {
+            for (int k = 0; k < 3; k++) {
+                int32_t ga = tcg[3 * t + k], gb = tcg[3 * t + (k + 1) % 3], a, b;
+                if (ga < 0 || gb < 0)
+                    continue;
+                a = ginv[ga];
+                b = ginv[gb];
+                if (vdup[a] >= 0)
+                    a = vdup[a];
+                if (vdup[b] >= 0)
+                    b = vdup[b];
+                if (a == b)
+                    continue;
+                rc = insert_segment(c, a, b, -1);
+                if (rc) {
+                    if (rc != TRS_ERR_NOMEM && rc != TRS_ERR_CANCELLED)
+                        trs_err_append(ctx, " (input TIN triangle %zu)", t);
+                    goto fail;
+                }
+            }
+            if ((t & 4095) == 0 &&
+                (rc = trs_progress_report(ctx, prog, 0.6 + 0.05 * (double)t / (double)in->ntri_in,
+                                          "tin: constraints")))
+                goto fail;
+        }
+
         /* ---- ring vertices */
         rep = trs_mallocarray(nrv ? nrv : 1, sizeof(uint32_t));
         rvert = trs_mallocarray(nrv ? nrv : 1, sizeof(int32_t));
@@ -1927,41 +2013,7 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
         if ((rc = trs_progress_report(ctx, prog, 0.65, "tin: constraints")))
             goto fail;
 
-        /* ---- segments */
-        c->tc = trs_mallocarray(c->capt, 3 * sizeof(int32_t));
-        if (!c->tc) {
-            rc = TRS_ERR_NOMEM;
-            goto fail;
-        }
-        hint_huge(c->tc, (size_t)c->capt * 3 * sizeof(int32_t));
-        memset(c->tc, 0xFF, (size_t)c->capt * 3 * sizeof(int32_t));
-        /* the input TIN's edges are breaklines (constraints of no parcel), so
-         * the mesh keeps the input's surface between its vertices */
-        for (size_t t = 0; tcg && t < in->ntri_in; t++) {
-            for (int k = 0; k < 3; k++) {
-                int32_t ga = tcg[3 * t + k], gb = tcg[3 * t + (k + 1) % 3], a, b;
-                if (ga < 0 || gb < 0)
-                    continue;
-                a = ginv[ga];
-                b = ginv[gb];
-                if (vdup[a] >= 0)
-                    a = vdup[a];
-                if (vdup[b] >= 0)
-                    b = vdup[b];
-                if (a == b)
-                    continue;
-                rc = insert_segment(c, a, b, -1);
-                if (rc) {
-                    if (rc != TRS_ERR_NOMEM && rc != TRS_ERR_CANCELLED)
-                        trs_err_append(ctx, " (input TIN triangle %zu)", t);
-                    goto fail;
-                }
-            }
-            if ((t & 4095) == 0 &&
-                (rc = trs_progress_report(ctx, prog, 0.65 + 0.05 * (double)t / (double)in->ntri_in,
-                                          "tin: constraints")))
-                goto fail;
-        }
+        /* ---- parcel segments */
         for (size_t r = 0; r < in->nrings; r++) {
             size_t o = in->ring_off[r], n = in->ring_off[r + 1] - o;
             for (size_t k = 0; k < n; k++) {
@@ -1988,6 +2040,26 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
     /* ---- refinement */
     if (opts.max_edge > 0 || opts.min_angle > 0) {
         double tr = cpu_seconds();
+        if (opts.min_angle > 0 && c->nown && c->own_ring[0] < 0 && !in->ntri_in) {
+            /* Quality refinement cannot keep the terrain's edges: their own
+             * small angles would make Ruppert's splitting cascade without
+             * end.  Release them (edges that are terrain only, set 0) and
+             * restore the constrained Delaunay property; every vertex stays
+             * on the terrain (its Z is interpolated there), boundaries keep
+             * their vertices where they cross terrain edges. */
+            c->q2.n = 0;
+            c->q2.head = 0;
+            for (size_t k = 0; k < 3 * (size_t)c->nt; k++)
+                if (c->tc[k] == 0) {
+                    size_t t = k / 3;
+                    int e = (int)(k - 3 * t);
+                    c->tc[k] = -1;
+                    if ((rc = pq_push(&c->q2, c->tv[3 * t + NXT[e]], c->tv[3 * t + PRV[e]])))
+                        goto fail;
+                }
+            if ((rc = lawson(c)))
+                goto fail;
+        }
         size_t budget = (size_t)TIN_REFINE_PER_VERTEX * c->nv + TIN_REFINE_EXTRA, added = 0;
         if (opts.max_edge > 0) {
             /* enough for equilateral triangles of side max_edge over the extent */

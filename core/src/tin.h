@@ -22,9 +22,25 @@
  *    parcel that comes first in input order gets the triangle, and one
  *    warning lists the (first, other) fid pairs.  Land no parcel covers
  *    (gaps, slivers, around the parcels) is "outside" (-1).
- *  - An input TIN's edges are kept as breaklines (constraints that belong
- *    to no parcel), so the mesh has the input's surface between its
- *    vertices.
+ *  - The terrain is the piecewise-linear surface of the Delaunay
+ *    triangulation of the elevation points (for a DEM: of the thinned
+ *    grid; for an input TIN: the input's own triangles), and the mesh has
+ *    exactly that surface: the terrain's edges are breaklines (constraints
+ *    that belong to no parcel), so a parcel vertex lands inside one terrain
+ *    triangle (or splits a terrain edge), and a boundary segment gets a
+ *    Steiner vertex wherever it crosses a terrain edge (Z linear along that
+ *    edge; a crossing within min(snap_tolerance, 0.1 mm) of the edge's
+ *    ends uses that vertex).  Boundaries are draped on the terrain, never
+ *    straight 3D lines through hills; no triangle is steeper than the
+ *    terrain's steepest.  The mesh is Delaunay except across constraints
+ *    (parcel segments and terrain edges).
+ *  - Refinement: max_edge alone keeps the terrain's edges (they are split
+ *    like parcel segments).  min_angle > 0 releases them first (their own
+ *    small angles would make quality refinement cascade without end): the
+ *    mesh is then constrained Delaunay on the parcel segments only, every
+ *    vertex still on the terrain, the surface between vertices a chord of
+ *    it.  Angles between two constrained edges are not refined; segments
+ *    with one corner end are split on concentric shells.
  *  - The mesh covers the convex hull of the elevation points and the parcel
  *    vertices. */
 #ifndef TRS_TIN_H

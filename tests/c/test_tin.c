@@ -240,6 +240,84 @@ static int on_seg_param(const double *a, const double *b, const double *p, doubl
     return 1;
 }
 
+/* Does the mesh edge ab lie on an edge of the reference (points-only)
+ * triangulation?  Such pieces of the terrain's edges are breaklines of the
+ * constrained TIN (tin.h), so they need not pass the empty-circle test. */
+static int on_ref_edge(const tin_mesh *ref, const double *a, const double *b)
+{
+    for (size_t k = 0; ref && k < ref->nt; k++)
+        for (int e = 0; e < 3; e++) {
+            const double *p = ref->xyz + 3 * ref->tri[3 * k + e], *q = ref->xyz + 3 * ref->tri[3 * k + (e + 1) % 3];
+            double dx = q[0] - p[0], dy = q[1] - p[1], l2 = dx * dx + dy * dy, l = sqrt(l2), tol = 1e-7;
+            double sa = ((a[0] - p[0]) * dx + (a[1] - p[1]) * dy) / l2, sb = ((b[0] - p[0]) * dx + (b[1] - p[1]) * dy) / l2;
+            double da = fabs(dx * (a[1] - p[1]) - dy * (a[0] - p[0])) / l, db = fabs(dx * (b[1] - p[1]) - dy * (b[0] - p[0])) / l;
+            if (da <= tol && db <= tol && sa >= -1e-9 && sa <= 1 + 1e-9 && sb >= -1e-9 && sb <= 1 + 1e-9)
+                return 1;
+        }
+    return 0;
+}
+
+/* Z of the mesh's surface at (x, y) by brute-force point location (closed
+ * triangles); NaN outside.  *tri_out = the triangle. */
+static double surf_z(const tin_mesh *m, const double *p, size_t *tri_out)
+{
+    for (size_t k = 0; k < m->nt; k++) {
+        const double *a = m->xyz + 3 * m->tri[3 * k], *b = m->xyz + 3 * m->tri[3 * k + 1],
+                     *c = m->xyz + 3 * m->tri[3 * k + 2];
+        if (pred_orient2d(a, b, p) >= 0 && pred_orient2d(b, c, p) >= 0 && pred_orient2d(c, a, p) >= 0) {
+            double det = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+            double l1 = ((p[0] - a[0]) * (c[1] - a[1]) - (p[1] - a[1]) * (c[0] - a[0])) / det;
+            double l2 = ((b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0])) / det;
+            if (tri_out)
+                *tri_out = k;
+            return a[2] + l1 * (b[2] - a[2]) + l2 * (c[2] - a[2]);
+        }
+    }
+    return NAN;
+}
+
+/* slope of triangle k in degrees */
+static double tri_slope(const tin_mesh *m, size_t k)
+{
+    const double *a = m->xyz + 3 * m->tri[3 * k], *b = m->xyz + 3 * m->tri[3 * k + 1], *c = m->xyz + 3 * m->tri[3 * k + 2];
+    double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]}, v[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+    double n[3] = {u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]};
+    return acos(fmin(1.0, fabs(n[2]) / sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]))) * 180.0 / 3.14159265358979323846;
+}
+
+/* The constrained TIN has the terrain's surface: at random points inside
+ * the reference's triangles the two surfaces agree (1e-9 relative), and no
+ * triangle is steeper than the reference's steepest (parcel boundaries are
+ * draped on the terrain, not straight 3D lines through hills). */
+static void check_terrain_surface(const tin_mesh *t, const tin_mesh *ref, int nsamples)
+{
+    size_t bad = 0, missing = 0;
+    double smax_ref = 0, smax = 0;
+    for (int s = 0; s < nsamples; s++) {
+        size_t k = (size_t)(urand() * (double)ref->nt) % ref->nt;
+        double r1 = urand(), r2 = urand(), p[2], zr, zt;
+        const double *a = ref->xyz + 3 * ref->tri[3 * k], *b = ref->xyz + 3 * ref->tri[3 * k + 1],
+                     *c = ref->xyz + 3 * ref->tri[3 * k + 2];
+        if (r1 + r2 > 1)
+            r1 = 1 - r1, r2 = 1 - r2;
+        p[0] = a[0] + r1 * (b[0] - a[0]) + r2 * (c[0] - a[0]);
+        p[1] = a[1] + r1 * (b[1] - a[1]) + r2 * (c[1] - a[1]);
+        zr = surf_z(ref, p, NULL);
+        zt = surf_z(t, p, NULL);
+        if (!isfinite(zt) || !isfinite(zr))
+            missing++;
+        else if (fabs(zt - zr) > 1e-9 * (1 + fabs(zr)))
+            bad++;
+    }
+    CHECK_MSG(missing == 0, "%zu of %d sample points not located", missing, nsamples);
+    CHECK_MSG(bad == 0, "%zu of %d sample points: the TIN's surface differs from the terrain's", bad, nsamples);
+    for (size_t k = 0; k < ref->nt; k++)
+        smax_ref = fmax(smax_ref, tri_slope(ref, k));
+    for (size_t k = 0; k < t->nt; k++)
+        smax = fmax(smax, tri_slope(t, k));
+    CHECK_MSG(smax <= smax_ref + 1e-9, "steepest triangle %.9f deg, terrain's steepest %.9f deg", smax, smax_ref);
+}
+
 /* all invariants; returns the number of failures */
 static void check_mesh(const tin_input *in, const tin_mesh *t, const checkopt *co)
 {
@@ -403,7 +481,8 @@ static void check_mesh(const tin_input *in, const tin_mesh *t, const checkopt *c
                     o2 = v;
             }
             if (pred_incircle(t->xyz + 3 * t->tri[3 * t1], t->xyz + 3 * t->tri[3 * t1 + 1],
-                              t->xyz + 3 * t->tri[3 * t1 + 2], t->xyz + 3 * o2) > 0)
+                              t->xyz + 3 * t->tri[3 * t1 + 2], t->xyz + 3 * o2) > 0 &&
+                !on_ref_edge(co->zref, t->xyz + 3 * a, t->xyz + 3 * b))
                 bad_delaunay++;
         }
         CHECK_MSG(bad_delaunay == 0, "%zu non-constraint edges fail the empty-circle test", bad_delaunay);
@@ -528,14 +607,15 @@ static void run_scenario(inb *b, int check_z, double area_rel)
     checkopt co = {1, check_z, NULL, area_rel};
     trs_ctx_create(&ctx);
     m = build(&in, NULL, ctx);
-    if (check_z) {
-        pin.nrings = 0;
-        pin.nparcels = 0;
-        z = build(&pin, NULL, ctx);
-        co.zref = z;
-    }
+    /* the reference terrain: tin_build without rings (no constraint code) */
+    pin.nrings = 0;
+    pin.nparcels = 0;
+    z = build(&pin, NULL, ctx);
+    co.zref = z;
     if (m)
         check_mesh(&in, m, &co);
+    if (m && z)
+        check_terrain_surface(m, z, 300);
     tin_mesh_destroy(m);
     tin_mesh_destroy(z);
     trs_ctx_destroy(ctx);

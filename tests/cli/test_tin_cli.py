@@ -379,3 +379,44 @@ def test_usage_errors(tmp_path):
     p = run("tin", "--parcels", PARCELS, "-o", tmp_path / "x.obj")
     assert p.returncode != 0 and "elevation" in p.stderr
     assert not (tmp_path / "x.obj").exists()
+
+
+# ------------------------------------------- boundaries draped on the terrain
+def _slopes_deg(v, f):
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    n = np.cross(b - a, c - a)
+    return np.degrees(np.arccos(np.clip(np.abs(n[:, 2]) / np.linalg.norm(n, axis=1), 0.0, 1.0)))
+
+
+def test_sample_mesh_is_the_points_terrain(sample_out):
+    """Every OBJ vertex lies on the piecewise-linear surface of the elevation
+    points (scipy's Delaunay triangulation, an independent implementation:
+    Qhull), and no triangle is steeper than the steepest triangle of that
+    surface: parcel boundaries are draped on the terrain, not cut through
+    hills as straight 3D lines (before the fix: 31 triangles over 80
+    degrees on this sample, against a terrain whose steepest is ~72)."""
+    spatial = pytest.importorskip("scipy.spatial")
+    _, ob, _, _ = sample_out
+    verts, faces, _ = read_obj(ob)
+    pts = defaultdict(list)
+    ds = ogr.Open(str(ELEV))
+    for f in ds.GetLayer(0):
+        g = f.GetGeometryRef()
+        pts[(g.GetX(), g.GetY())].append(g.GetZ())
+    xy = np.array(list(pts.keys()))
+    z = np.array([np.mean(v) for v in pts.values()])  # duplicates: mean Z (tin.h)
+    o = xy.mean(axis=0)
+    dt = spatial.Delaunay(xy - o)
+    simp = dt.find_simplex(verts[:, :2] - o)
+    assert (simp >= 0).all(), "the sample's points surround its parcels"
+    tr = dt.transform[simp]
+    bary2 = np.einsum("nij,nj->ni", tr[:, :2, :], verts[:, :2] - o - tr[:, 2, :])
+    bary = np.column_stack([bary2, 1 - bary2.sum(axis=1)])
+    zref = (z[dt.simplices[simp]] * bary).sum(axis=1)
+    err = np.abs(zref - verts[:, 2])
+    assert err.max() <= 1e-6, f"{(err > 1e-6).sum()} vertices off the terrain, worst {err.max():.3g} m"
+    tv = np.column_stack([xy - o, z])
+    steep_ref = _slopes_deg(tv, dt.simplices).max()
+    steep = _slopes_deg(np.column_stack([verts[:, :2] - o, verts[:, 2]]), faces)
+    assert steep.max() <= steep_ref + 1e-9, \
+        f"{(steep > steep_ref + 1e-9).sum()} triangles steeper than the terrain's {steep_ref:.3f} deg (max {steep.max():.3f})"
