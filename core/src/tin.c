@@ -1836,9 +1836,36 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
     }
     if ((rc = hilbert_order(src, np, order)))
         goto fail;
-    if ((rc = reserve_verts(c, 1 + np + nrv + nrv / 8 + 64)) ||
-        (rc = reserve_tris(c, 2 * (np + nrv) + nrv / 4 + 64)))
-        goto fail;
+    {
+        /* Steiner vertices where boundaries cross terrain edges: a segment
+         * of length L crosses about 1.1 L sqrt(density) Delaunay edges of
+         * uniform points (measured; shared boundaries count twice here, once
+         * in the mesh): reserving them up front avoids a 1.5x regrowth */
+        size_t nst = 0;
+        if (!in->ntri_in && nrv) {
+            double xmin = INFINITY, xmax = -INFINITY, ymin = INFINITY, ymax = -INFINITY, len = 0, area;
+            for (i = 0; i < np; i += 1 + np / 4096) {
+                const double *p = src + 3 * i;
+                xmin = TRS_MIN(xmin, p[0]), xmax = TRS_MAX(xmax, p[0]);
+                ymin = TRS_MIN(ymin, p[1]), ymax = TRS_MAX(ymax, p[1]);
+            }
+            for (size_t r = 0; r < in->nrings; r++) {
+                size_t o = in->ring_off[r], n = in->ring_off[r + 1] - o;
+                for (size_t k = 0; k < n; k++) {
+                    const double *a = in->ring_xy + 2 * (o + k), *b = in->ring_xy + 2 * (o + (k + 1) % n);
+                    len += hypot(b[0] - a[0], b[1] - a[1]);
+                }
+            }
+            area = (xmax - xmin) * (ymax - ymin);
+            if (area > 0 && isfinite(len)) {
+                double e = 0.6 * len * sqrt((double)np / area);
+                nst = e < (double)np ? (size_t)e : np;
+            }
+        }
+        if ((rc = reserve_verts(c, 1 + np + nrv + nrv / 8 + nst + 64)) ||
+            (rc = reserve_tris(c, 2 * (np + nrv + nst) + nrv / 4 + 64)))
+            goto fail;
+    }
     new_vertex(c, 0, 0, VK_DEAD); /* the infinite vertex */
     for (i = 0; i < np; i++) {
         const double *p = src + 3 * (size_t)order[i];
@@ -2110,9 +2137,19 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
             c->vext[v] = (uint8_t)ext;
         }
 
+        /* the points-only triangulation is not needed any more */
+        trs_mfree(c->ztv);
+        trs_mfree(c->ztn);
+        c->ztv = c->ztn = NULL;
+
         /* ---- tags */
         if ((rc = tag_regions(c, in->ring_parcel, &tg)))
             goto fail;
+        /* nor are the constraint flags and marks (lower peak memory) */
+        trs_mfree(c->tc);
+        trs_mfree(c->mark);
+        c->tc = NULL;
+        c->mark = NULL;
 
         /* ---- the mesh */
         m = trs_calloc(1, sizeof *m);
