@@ -1047,6 +1047,168 @@ done:
         }
 }
 
+/* Packet of rays from one common origin with one direction-sign octant
+ * (pinhole primary rays): inner nodes are culled with one interval test
+ * per node for the whole packet (the reciprocal directions span
+ * [ilo, ihi] per axis; (b - o) * inv is monotonic in inv, so the interval
+ * bounds every ray's float slab distance exactly, and the packet's entry
+ * interval contains each ray's); the boxes of leaf blocks get the per-ray
+ * test of bvh_intersect (4 rays at a time) and only the rays inside test
+ * the triangles.  Every ray ends with the hit bvh_intersect gives it. */
+typedef struct bstackp {
+    int32_t ref;
+    float t;
+} bstackp;
+
+static void packet_common(const bvh *b, const bvh_ray *r, int n, float tmin, bvh_hit *hit)
+{
+    bstackp stack[BVH_STACK];
+    _Alignas(16) float ix[BVH_PACKET_MAX], iy[BVH_PACKET_MAX], iz[BVH_PACKET_MAX], best[BVH_PACKET_MAX];
+    float ilo[3], ihi[3], bestmax = INFINITY;
+    const int sgn = (r[0].d[0] < 0) | (r[0].d[1] < 0) << 1 | (r[0].d[2] < 0) << 2;
+    const int nx = sgn & 1 ? 3 : 0, ny = sgn & 2 ? 4 : 1, nz = sgn & 4 ? 5 : 2;
+    const int fx = 3 - nx, fy = 5 - ny, fz = 7 - nz;
+    const int ng = (n + 3) / 4;
+    const __m128 ox = _mm_set1_ps(r[0].o[0]), oy = _mm_set1_ps(r[0].o[1]), oz = _mm_set1_ps(r[0].o[2]);
+    const __m128 tminv = _mm_set1_ps(tmin), widen = _mm_set1_ps(BVH_BOX_WIDEN);
+    __m128 ilx, ily, ilz, ihx, ihy, ihz;
+    int sp = 0, l, k;
+    int32_t ref = 0;
+    for (k = 0; k < 3; k++) {
+        ilo[k] = INFINITY;
+        ihi[k] = -INFINITY;
+    }
+    for (l = 0; l < 4 * ng; l++) {
+        const bvh_ray *rl = &r[l < n ? l : 0];
+        ix[l] = rl->inv[0], iy[l] = rl->inv[1], iz[l] = rl->inv[2];
+        best[l] = l < n ? INFINITY : -INFINITY; /* padding lanes never enter */
+        for (k = 0; k < 3; k++) {
+            ilo[k] = fminf(ilo[k], rl->inv[k]);
+            ihi[k] = fmaxf(ihi[k], rl->inv[k]);
+        }
+    }
+    for (l = 0; l < n; l++) {
+        hit[l].tri = -1;
+        hit[l].t = INFINITY;
+        hit[l].b1 = hit[l].b2 = 0;
+    }
+    ilx = _mm_set1_ps(ilo[0]), ily = _mm_set1_ps(ilo[1]), ilz = _mm_set1_ps(ilo[2]);
+    ihx = _mm_set1_ps(ihi[0]), ihy = _mm_set1_ps(ihi[1]), ihz = _mm_set1_ps(ihi[2]);
+    for (;;) {
+        const bvh_node4 *nd = &b->nodes[ref];
+        __m128 ax = _mm_sub_ps(_mm_load_ps(nd->b[nx]), ox), bx = _mm_sub_ps(_mm_load_ps(nd->b[fx]), ox);
+        __m128 ay = _mm_sub_ps(_mm_load_ps(nd->b[ny]), oy), by = _mm_sub_ps(_mm_load_ps(nd->b[fy]), oy);
+        __m128 az = _mm_sub_ps(_mm_load_ps(nd->b[nz]), oz), bz = _mm_sub_ps(_mm_load_ps(nd->b[fz]), oz);
+        __m128 tn = _mm_max_ps(_mm_max_ps(_mm_min_ps(_mm_mul_ps(ax, ilx), _mm_mul_ps(ax, ihx)),
+                                          _mm_min_ps(_mm_mul_ps(ay, ily), _mm_mul_ps(ay, ihy))),
+                               _mm_max_ps(_mm_min_ps(_mm_mul_ps(az, ilz), _mm_mul_ps(az, ihz)), tminv));
+        __m128 tf = _mm_min_ps(_mm_min_ps(_mm_max_ps(_mm_mul_ps(bx, ilx), _mm_mul_ps(bx, ihx)),
+                                          _mm_max_ps(_mm_mul_ps(by, ily), _mm_mul_ps(by, ihy))),
+                               _mm_min_ps(_mm_max_ps(_mm_mul_ps(bz, ilz), _mm_mul_ps(bz, ihz)),
+                                          _mm_set1_ps(bestmax)));
+        int mask = _mm_movemask_ps(_mm_cmple_ps(tn, _mm_mul_ps(tf, widen)));
+        int32_t next = -1;
+        if (mask) {
+            _Alignas(16) float td[4], ab[6][4];
+            bstackp c[4];
+            int nc = 0, i, j, have_ab = 0;
+            _mm_store_ps(td, tn);
+            while (mask) {
+                int ci = __builtin_ctz((unsigned)mask);
+                mask &= mask - 1;
+                if (nd->child[ci] < 0) {
+                    /* a leaf block: per-ray box test, then its triangles */
+                    const bvh_tri4 *blk = &b->blocks[~nd->child[ci]];
+                    __m128 cax, cbx, cay, cby, caz, cbz;
+                    if (!have_ab) {
+                        _mm_store_ps(ab[0], ax), _mm_store_ps(ab[1], bx), _mm_store_ps(ab[2], ay);
+                        _mm_store_ps(ab[3], by), _mm_store_ps(ab[4], az), _mm_store_ps(ab[5], bz);
+                        have_ab = 1;
+                    }
+                    cax = _mm_set1_ps(ab[0][ci]), cbx = _mm_set1_ps(ab[1][ci]), cay = _mm_set1_ps(ab[2][ci]);
+                    cby = _mm_set1_ps(ab[3][ci]), caz = _mm_set1_ps(ab[4][ci]), cbz = _mm_set1_ps(ab[5][ci]);
+                    int g, changed = 0;
+                    for (g = 0; g < ng; g++) {
+                        __m128 vx = _mm_load_ps(ix + 4 * g), vy = _mm_load_ps(iy + 4 * g),
+                               vz = _mm_load_ps(iz + 4 * g);
+                        __m128 a = _mm_max_ps(_mm_max_ps(_mm_mul_ps(cax, vx), _mm_mul_ps(cay, vy)),
+                                              _mm_max_ps(_mm_mul_ps(caz, vz), tminv));
+                        __m128 f = _mm_min_ps(_mm_min_ps(_mm_mul_ps(cbx, vx), _mm_mul_ps(cby, vy)),
+                                              _mm_mul_ps(cbz, vz));
+                        int m = _mm_movemask_ps(
+                            _mm_and_ps(_mm_cmple_ps(a, _mm_mul_ps(f, widen)),
+                                       _mm_cmple_ps(a, _mm_mul_ps(_mm_load_ps(best + 4 * g), widen))));
+                        while (m) {
+                            int li = 4 * g + __builtin_ctz((unsigned)m);
+                            m &= m - 1;
+                            if (block_test(blk, &r[li], tmin, &best[li], &hit[li], 0))
+                                changed = 1;
+                        }
+                    }
+                    if (changed) {
+                        __m128 bm = _mm_load_ps(best);
+                        for (g = 1; g < ng; g++)
+                            bm = _mm_max_ps(bm, _mm_load_ps(best + 4 * g));
+                        bm = _mm_max_ps(bm, _mm_shuffle_ps(bm, bm, _MM_SHUFFLE(2, 3, 0, 1)));
+                        bm = _mm_max_ps(bm, _mm_shuffle_ps(bm, bm, _MM_SHUFFLE(1, 0, 3, 2)));
+                        bestmax = _mm_cvtss_f32(bm);
+                    }
+                    continue;
+                }
+                c[nc].ref = nd->child[ci];
+                c[nc].t = td[ci];
+                for (j = nc; j > 0 && c[j].t < c[j - 1].t; j--) {
+                    bstackp tmp = c[j];
+                    c[j] = c[j - 1];
+                    c[j - 1] = tmp;
+                }
+                nc++;
+            }
+            if (nc) {
+                for (i = nc - 1; i > 0; i--)
+                    stack[sp++] = c[i];
+                next = c[0].ref;
+            }
+        }
+        if (next < 0) {
+            for (;;) {
+                if (sp == 0)
+                    goto done;
+                sp--;
+                if (stack[sp].t <= bestmax * BVH_BOX_WIDEN)
+                    break;
+            }
+            next = stack[sp].ref;
+        }
+        ref = next;
+    }
+done:
+    for (l = 0; l < n; l++)
+        if (hit[l].tri < 0) {
+            hit[l].t = INFINITY;
+            hit[l].b1 = hit[l].b2 = 0;
+        }
+}
+
+void bvh_intersect_packet(const bvh *b, const bvh_ray *r, int n, float tmin, bvh_hit *hit)
+{
+    int l, sgn, common = n <= BVH_PACKET_MAX;
+    if (n <= 0)
+        return;
+    sgn = (r[0].d[0] < 0) | (r[0].d[1] < 0) << 1 | (r[0].d[2] < 0) << 2;
+    for (l = 1; l < n && common; l++)
+        common = r[l].o[0] == r[0].o[0] && r[l].o[1] == r[0].o[1] && r[l].o[2] == r[0].o[2] &&
+                 ((r[l].d[0] < 0) | (r[l].d[1] < 0) << 1 | (r[l].d[2] < 0) << 2) == sgn;
+    if (common && b->nnodes) {
+        packet_common(b, r, n, tmin, hit);
+        return;
+    }
+    for (l = 0; l < n; l += 4) {
+        int cnt = TRS_MIN(4, n - l);
+        bvh_intersect4(b, r + l, (1 << cnt) - 1, tmin, hit + l);
+    }
+}
+
 int bvh_occluded(const bvh *b, const bvh_ray *r, float tmin, float tmax)
 {
     bvh_hit h;

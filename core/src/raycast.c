@@ -353,17 +353,18 @@ static void ray_at(const rjob *j, double fx, double fy, bvh_ray *ray)
     bvh_ray_setup(ray, of, df);
 }
 
-/** Most samples traced together for one pixel group (16 spp, or 2x2 pixels). */
-#define RC_GROUP 16
+/** Most samples traced together as one packet: 2x2 pixels of up to 16
+ *  samples, or 4x4 pixels at 1 spp. */
+#define RC_GROUP BVH_PACKET_MAX
+/** Most pixels of one group. */
+#define RC_GROUP_PIX 16
 
 typedef struct rsample {
     double fx, fy;
-    int pix;       /* pixel of the group (0..3) */
     int centre;    /* the pixel-centre sample of its pixel */
 } rsample;
 
-/* Sample order within a pixel: 2x2 sub-blocks first, so that each packet of
- * four is a compact 2x2 cluster. */
+/* Sample order within a pixel: 2x2 sub-blocks first (compact clusters). */
 static void stratum_of(int n, int i, int *sx, int *sy)
 {
     if (n == 2 || n == 4) {
@@ -376,146 +377,138 @@ static void stratum_of(int n, int i, int *sx, int *sy)
     }
 }
 
+/* One pixel of n x n samples (n >= 2): shade once per triangle hit (at the
+ * sample nearest the mean of its samples, with the pixel's footprint for
+ * texture filtering), weighted by its samples; misses see the sky per
+ * sample.  Sums into hit_rgb / all_rgb, hit samples into *nhit. */
+static void shade_pixel(rjob *j, const rsample *smp, const bvh_ray *rays, const bvh_hit *hits, int ns,
+                        shade_film *film, float hit_rgb[3], float all_rgb[3], int *nhit, bvh_hit *centre,
+                        uint64_t *nshadow)
+{
+    uint8_t done[16];
+    int i, k;
+    memset(done, 0, sizeof done);
+    for (i = 0; i < ns; i++) {
+        float c[3];
+        if (smp[i].centre)
+            *centre = hits[i];
+        if (done[i])
+            continue;
+        if (hits[i].tri < 0) {
+            shade_sky(j->env, rays[i].d, c);
+            for (k = 0; k < 3; k++)
+                all_rgb[k] += c[k];
+            continue;
+        }
+        {
+            double mx = 0, my = 0, bd = INFINITY;
+            int cnt = 0, q, rep = i;
+            float vis = -1.0f;
+            for (q = i; q < ns; q++)
+                if (!done[q] && hits[q].tri == hits[i].tri) {
+                    mx += smp[q].fx;
+                    my += smp[q].fy;
+                    cnt++;
+                }
+            mx /= cnt;
+            my /= cnt;
+            for (q = i; q < ns; q++)
+                if (!done[q] && hits[q].tri == hits[i].tri) {
+                    double dd = (smp[q].fx - mx) * (smp[q].fx - mx) + (smp[q].fy - my) * (smp[q].fy - my);
+                    if (dd < bd) {
+                        bd = dd;
+                        rep = q;
+                    }
+                    done[q] = 1;
+                    /* shadows per sample: their edges stay smooth */
+                    if (j->env->shadows && j->env->mode != TRS_SHADE_UNLIT)
+                        vis = (vis < 0 ? 0.0f : vis) + shade_shadow(j->env, &rays[q], &hits[q], nshadow);
+                }
+            if (vis >= 0)
+                vis /= (float)cnt;
+            film->fx = smp[rep].fx;
+            film->fy = smp[rep].fy;
+            film->step = (double)j->scale;
+            shade_hit(j->env, &rays[rep], &hits[rep], film, vis, c, nshadow);
+            *nhit += cnt;
+            for (k = 0; k < 3; k++) {
+                hit_rgb[k] += (float)cnt * c[k];
+                all_rgb[k] += (float)cnt * c[k];
+            }
+        }
+    }
+}
+
 static void render_tile(rjob *j, size_t tile, uint64_t *nshadow)
 {
     int tx = (int)(tile % (size_t)j->ntx), ty = (int)(tile / (size_t)j->ntx);
     int x0 = tx * RC_TILE, y0 = ty * RC_TILE;
     int x1 = TRS_MIN(x0 + RC_TILE, j->gw), y1 = TRS_MIN(y0 + RC_TILE, j->gh);
-    int n = j->n, px, py, k, step = n == 1 ? 2 : 1;
+    int n = j->n, nn = n * n, px, py, k, step = n == 1 ? 4 : 2;
     const int cidx = n & 1 ? n / 2 : -1;
-    const float inv = 1.0f / (float)(n * n);
+    const float inv = 1.0f / (float)nn;
     shade_film film;
     film.cam = j->cam;
-    film.step = (double)j->scale / n;
     for (py = y0; py < y1; py += step)
         for (px = x0; px < x1; px += step) {
             rsample smp[RC_GROUP];
             bvh_ray rays[RC_GROUP];
             bvh_hit hits[RC_GROUP];
-            float hit_rgb[4][3], all_rgb[4][3];
-            int nhit[4], gx[4], gy[4], np = 0, ns = 0, i, p;
-            bvh_hit centre[4];
-            memset(hit_rgb, 0, sizeof hit_rgb);
-            memset(all_rgb, 0, sizeof all_rgb);
-            /* the group: one pixel's n x n samples, or 2x2 pixels at 1 spp */
-            if (n == 1) {
-                for (i = 0; i < 4; i++) {
-                    int qx = px + (i & 1), qy = py + (i >> 1);
-                    if (qx >= x1 || qy >= y1)
-                        continue;
-                    gx[np] = qx;
-                    gy[np] = qy;
-                    smp[ns].fx = ((double)qx + j->off[0]) * j->scale;
-                    smp[ns].fy = ((double)qy + j->off[0]) * j->scale;
-                    smp[ns].pix = np;
-                    smp[ns].centre = 1;
-                    ns++;
-                    np++;
-                }
-            } else {
-                gx[0] = px;
-                gy[0] = py;
-                np = 1;
-                for (i = 0; i < n * n; i++) {
+            float hit_rgb[RC_GROUP_PIX][3], all_rgb[RC_GROUP_PIX][3];
+            int nhit[RC_GROUP_PIX], gx[RC_GROUP_PIX], gy[RC_GROUP_PIX], np = 0, ns = 0, i, p;
+            bvh_hit centre[RC_GROUP_PIX];
+            /* the group: step x step pixels of n x n samples each */
+            for (i = 0; i < step * step; i++) {
+                int qx = px + i % step, qy = py + i / step, q;
+                if (qx >= x1 || qy >= y1)
+                    continue;
+                gx[np] = qx;
+                gy[np] = qy;
+                for (q = 0; q < nn; q++) {
                     int sx, sy;
-                    stratum_of(n, i, &sx, &sy);
-                    smp[ns].fx = ((double)px + j->off[sx]) * j->scale;
-                    smp[ns].fy = ((double)py + j->off[sy]) * j->scale;
-                    smp[ns].pix = 0;
-                    smp[ns].centre = sx == cidx && sy == cidx;
+                    stratum_of(n, q, &sx, &sy);
+                    smp[ns].fx = ((double)qx + j->off[sx]) * j->scale;
+                    smp[ns].fy = ((double)qy + j->off[sy]) * j->scale;
+                    smp[ns].centre = n == 1 || (sx == cidx && sy == cidx);
                     ns++;
                 }
+                nhit[np] = 0;
+                centre[np].tri = -1;
+                centre[np].t = INFINITY;
+                for (k = 0; k < 3; k++)
+                    hit_rgb[np][k] = all_rgb[np][k] = 0.0f;
+                np++;
             }
             for (i = 0; i < ns; i++)
                 ray_at(j, smp[i].fx, smp[i].fy, &rays[i]);
-            for (i = 0; i < ns; i += 4) {
-                int cnt = TRS_MIN(4, ns - i);
-                bvh_intersect4(j->bvh, rays + i, (1 << cnt) - 1, 0.0f, hits + i);
-            }
-            for (p = 0; p < np; p++) {
-                nhit[p] = 0;
-                centre[p].tri = -1;
-                centre[p].t = INFINITY;
-            }
+            bvh_intersect_packet(j->bvh, rays, ns, 0.0f, hits);
             if (n == 1) {
+                film.step = (double)j->scale;
                 for (i = 0; i < ns; i++) {
                     float c[3];
-                    p = smp[i].pix;
                     film.fx = smp[i].fx;
                     film.fy = smp[i].fy;
                     if (hits[i].tri >= 0) {
                         shade_hit(j->env, &rays[i], &hits[i], &film, -1.0f, c, nshadow);
-                        nhit[p]++;
+                        nhit[i]++;
                         for (k = 0; k < 3; k++)
-                            hit_rgb[p][k] += c[k];
+                            hit_rgb[i][k] += c[k];
                     } else {
                         shade_sky(j->env, rays[i].d, c);
                     }
                     for (k = 0; k < 3; k++)
-                        all_rgb[p][k] += c[k];
-                    centre[p] = hits[i];
+                        all_rgb[i][k] += c[k];
+                    centre[i] = hits[i];
                 }
             } else {
-                /* one pixel, n x n samples: shade once per triangle hit (at
-                 * the sample nearest the mean of its samples, with the
-                 * pixel's footprint for texture filtering), weighted by its
-                 * samples; misses see the sky per sample */
-                uint8_t done[RC_GROUP];
-                memset(done, 0, sizeof done);
-                for (i = 0; i < ns; i++) {
-                    float c[3];
-                    if (smp[i].centre)
-                        centre[0] = hits[i];
-                    if (done[i])
-                        continue;
-                    if (hits[i].tri < 0) {
-                        shade_sky(j->env, rays[i].d, c);
-                        for (k = 0; k < 3; k++)
-                            all_rgb[0][k] += c[k];
-                        continue;
-                    }
-                    {
-                        double mx = 0, my = 0, bd = INFINITY;
-                        int cnt = 0, q, rep = i;
-                        float vis = -1.0f;
-                        for (q = i; q < ns; q++)
-                            if (!done[q] && hits[q].tri == hits[i].tri) {
-                                mx += smp[q].fx;
-                                my += smp[q].fy;
-                                cnt++;
-                            }
-                        mx /= cnt;
-                        my /= cnt;
-                        for (q = i; q < ns; q++)
-                            if (!done[q] && hits[q].tri == hits[i].tri) {
-                                double dd = (smp[q].fx - mx) * (smp[q].fx - mx) + (smp[q].fy - my) * (smp[q].fy - my);
-                                if (dd < bd) {
-                                    bd = dd;
-                                    rep = q;
-                                }
-                                done[q] = 1;
-                                /* shadows per sample: their edges stay smooth */
-                                if (j->env->shadows && j->env->mode != TRS_SHADE_UNLIT)
-                                    vis = (vis < 0 ? 0.0f : vis) + shade_shadow(j->env, &rays[q], &hits[q], nshadow);
-                            }
-                        if (vis >= 0)
-                            vis /= (float)cnt;
-                        film.fx = smp[rep].fx;
-                        film.fy = smp[rep].fy;
-                        film.step = (double)j->scale;
-                        shade_hit(j->env, &rays[rep], &hits[rep], &film, vis, c, nshadow);
-                        nhit[0] += cnt;
-                        for (k = 0; k < 3; k++) {
-                            hit_rgb[0][k] += (float)cnt * c[k];
-                            all_rgb[0][k] += (float)cnt * c[k];
-                        }
-                    }
-                }
+                for (p = 0; p < np; p++)
+                    shade_pixel(j, smp + p * nn, rays + p * nn, hits + p * nn, nn, &film, hit_rgb[p], all_rgb[p],
+                                &nhit[p], &centre[p], nshadow);
             }
             for (p = 0; p < np; p++) {
                 int bx, by;
                 float cdepth;
-                if (cidx < 0 && j->want_centre) {
+                if (cidx < 0 && n > 1 && j->want_centre) {
                     bvh_ray ray;
                     ray_at(j, ((double)gx[p] + 0.5) * j->scale, ((double)gy[p] + 0.5) * j->scale, &ray);
                     bvh_intersect(j->bvh, &ray, 0.0f, INFINITY, &centre[p]);

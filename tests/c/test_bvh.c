@@ -238,9 +238,65 @@ TEST(bvh_packets_match_single_rays)
     free(tri);
 }
 
+TEST(bvh_big_packets_match_single_rays)
+{
+    /* packets of 1..64 rays from one origin (the interval-culled path), some
+     * with grazing, vertical or axis-parallel directions, some with a
+     * second origin or mixed signs (the fallback): every hit bit-equal to
+     * the single ray's */
+    float *vtx;
+    int32_t *tri;
+    size_t nv, nt;
+    bvh *b = NULL;
+    int k, l, bad = 0, hits = 0;
+    grid_mesh(80, 100.0f, &vtx, &tri, &nv, &nt);
+    for (k = 0; k < (int)nv; k++)
+        vtx[3 * k + 2] = 3.0f * sinf(0.2f * vtx[3 * k]) * cosf(0.15f * vtx[3 * k + 1]);
+    CHECK(bvh_build(NULL, vtx, nv, tri, nt, 2, &b) == TRS_OK);
+    for (k = 0; k < 1500; k++) {
+        bvh_ray r[BVH_PACKET_MAX];
+        bvh_hit hp[BVH_PACKET_MAX];
+        float o[3] = {-20 + 140 * frand(), -20 + 140 * frand(), 5 + 60 * frand()};
+        float spread = k % 3 == 0 ? 40.0f : 1.0f;
+        float c[3] = {100 * frand(), 100 * frand(), 0};
+        int n = 1 + (int)(frand() * BVH_PACKET_MAX);
+        if (n > BVH_PACKET_MAX)
+            n = BVH_PACKET_MAX;
+        for (l = 0; l < n; l++) {
+            float d[3] = {c[0] + spread * (frand() - 0.5f) - o[0], c[1] + spread * (frand() - 0.5f) - o[1], -o[2]};
+            float oo[3] = {o[0], o[1], o[2]}, len;
+            if (k % 11 == 0)
+                d[0] = d[1] = 0; /* straight down */
+            if (k % 13 == 0)
+                d[2] = -0.02f * o[2]; /* grazing */
+            if (k % 17 == 0 && l == n - 1)
+                oo[0] += 1.0f; /* a second origin: fallback */
+            if (k % 19 == 0 && l == 0)
+                d[2] = -d[2]; /* mixed signs: fallback */
+            len = sqrtf(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+            d[0] /= len, d[1] /= len, d[2] /= len;
+            bvh_ray_setup(&r[l], oo, d);
+        }
+        bvh_intersect_packet(b, r, n, 0.0f, hp);
+        for (l = 0; l < n; l++) {
+            bvh_hit h;
+            bvh_intersect(b, &r[l], 0.0f, INFINITY, &h);
+            hits += h.tri >= 0;
+            if (h.tri != hp[l].tri || h.t != hp[l].t || h.b1 != hp[l].b1 || h.b2 != hp[l].b2)
+                bad++;
+        }
+    }
+    CHECK_EQ_INT(bad, 0);
+    CHECK(hits > 20000);
+    bvh_destroy(b);
+    free(vtx);
+    free(tri);
+}
+
 int main(void)
 {
     RUN(bvh_packets_match_single_rays);
+    RUN(bvh_big_packets_match_single_rays);
     RUN(bvh_empty_and_single);
     RUN(bvh_matches_brute_force);
     RUN(bvh_build_independent_of_threads);
