@@ -32,7 +32,8 @@ static void help(FILE *f)
             "                           Shapefiles), all parcels or none\n"
             "  --json                   one JSON object on stdout:\n"
             "                           {\"parcels\": [{\"fid\", \"vegetation\", \"texture\",\n"
-            "                           \"texture_id\"}...], \"written\", \"field\"}\n"
+            "                           \"texture_id\"}...], \"written\"} and, with --write,\n"
+            "                           \"field\" and \"write_method\"\n"
             "  --no-check-images        do not read the images (only the table)\n\n%s",
             cli_input_help());
 }

@@ -217,6 +217,13 @@ static int srs_text(trs_ctx *ctx, gdal_cap *cap, const src_ref *r, OGRSpatialRef
     if (!srs)
         return TRS_OK;
     auth = OSRGetAuthorityName(srs, NULL);
+    /* A GeoPackage layer written without a CRS carries srs_id 0 ("Undefined
+     * geographic SRS") or -1 ("Undefined Cartesian SRS"): that is no CRS. */
+    if (!auth) {
+        const char *name = OSRGetName(srs);
+        if (name && !strncmp(name, "Undefined ", 10))
+            return TRS_OK;
+    }
     code = OSRGetAuthorityCode(srs, NULL);
     if (auth && code) {
         char buf[128];

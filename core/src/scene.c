@@ -285,8 +285,9 @@ static int parse_polygon(trs_ctx *ctx, trs_scene *s, wkb_reader *r, int ncoord, 
         if (n < 2 || xy[0] != xy[2 * (n - 1)] || xy[1] != xy[2 * (n - 1) + 1])
             return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: ring %u is not closed", (long long)fid, k);
         n--; /* drop the closing vertex */
-        if (n < 3 || ring_area2(xy, n) == 0.0)
+        if (n < 3)
             return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: ring %u has zero area", (long long)fid, k);
+        /* self-intersection first: a symmetric bow-tie also has zero signed area */
         si = ring_self_intersects(xy, n);
         if (si < 0)
             return trs_err(ctx, TRS_ERR_NOMEM, "parcel fid %lld: out of memory", (long long)fid);
@@ -295,6 +296,8 @@ static int parse_polygon(trs_ctx *ctx, trs_scene *s, wkb_reader *r, int ncoord, 
                            "parcel fid %lld: ring %u self-intersects (invalid geometry; repair it, "
                            "e.g. with QGIS 'Fix geometries')",
                            (long long)fid, k);
+        if (ring_area2(xy, n) == 0.0)
+            return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: ring %u has zero area", (long long)fid, k);
         s->ring_parcel[s->nrings] = parcel;
         s->ring_part[s->nrings] = part;
         s->ring_hole[s->nrings] = k > 0;

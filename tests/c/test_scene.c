@@ -122,6 +122,18 @@ TEST(scene_rejects_self_intersecting_ring)
     sz[0] = b.n;
     CHECK_EQ_INT(trs_scene_add_parcels_wkb(ctx, s, "EPSG:32638", 1, w, sz, &fid, 4, veg, ar, 32), TRS_ERR_INPUT);
     CHECK(strstr(trs_ctx_errmsg(ctx), "fid 42") && strstr(trs_ctx_errmsg(ctx), "self-intersects"));
+    /* a symmetric bow-tie (zero signed area) is reported as self-intersecting too */
+    {
+        static const double sym[] = {E0, N0, E0 + 10, N0 + 10, E0 + 10, N0, E0, N0 + 10};
+        const double *r2[] = {sym};
+        wkb_reset(&b);
+        wkb_polygon(&b, 1, n, r2);
+        w[0] = b.p;
+        sz[0] = b.n;
+        CHECK_EQ_INT(trs_scene_add_parcels_wkb(ctx, s, "EPSG:32638", 1, w, sz, &fid, 4, veg, ar, 32),
+                     TRS_ERR_INPUT);
+        CHECK(strstr(trs_ctx_errmsg(ctx), "self-intersects") != NULL);
+    }
     wkb_free(&b);
     trs_scene_destroy(s);
     trs_ctx_destroy(ctx);

@@ -407,14 +407,27 @@ def test_points_in_other_crs_are_reprojected(fx):
     assert out["extent"] == pytest.approx([X0 - 50, Y0 - 50, X0 + 350, Y0 + 350], abs=1e-3)
 
 
-def test_missing_crs_is_error_unless_assumed(tmp_path):
-    make_layer(tmp_path / "nocrs.shp", "ESRI Shapefile", BASE_PARCELS, AREA_FIELDS, epsg=None)
-    assert not (tmp_path / "nocrs.prj").exists()
+@pytest.mark.parametrize("name", ["nocrs.shp", "nocrs.gpkg", "nocrs_cart.gpkg"])
+def test_missing_crs_is_error_unless_assumed(tmp_path, name):
+    path = tmp_path / name
+    if name.endswith(".shp"):
+        make_layer(path, "ESRI Shapefile", BASE_PARCELS, AREA_FIELDS, epsg=None)
+        assert not (tmp_path / "nocrs.prj").exists()
+    else:
+        # GeoPackage layers without a CRS: srs_id 0 ("Undefined geographic
+        # SRS", what GDAL and QGIS write) or -1 ("Undefined Cartesian SRS")
+        make_layer(path, "GPKG", BASE_PARCELS, AREA_FIELDS, epsg=None)
+        if name == "nocrs_cart.gpkg":
+            import sqlite3
+            con = sqlite3.connect(path)
+            con.execute("UPDATE gpkg_geometry_columns SET srs_id = -1")
+            con.execute("UPDATE gpkg_contents SET srs_id = -1")
+            con.commit()
+            con.close()
     before = tree_hashes(tmp_path)
-    p = run("info", "--json", "--parcels", tmp_path / "nocrs.shp")
-    assert_fails(p, "nocrs.shp", "no CRS", "--assume-crs")
-    out, _ = run_json("info", "--json", "--parcels", tmp_path / "nocrs.shp", "--assume-crs",
-                      "EPSG:32638")
+    p = run("info", "--json", "--parcels", path)
+    assert_fails(p, name, "no CRS", "--assume-crs")
+    out, _ = run_json("info", "--json", "--parcels", path, "--assume-crs", "EPSG:32638")
     assert out["crs"] == "EPSG:32638"
     assert tree_hashes(tmp_path) == before
 
