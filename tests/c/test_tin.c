@@ -289,12 +289,36 @@ static double tri_slope(const tin_mesh *m, size_t k)
  * the reference's triangles the two surfaces agree (1e-9 relative), and no
  * triangle is steeper than the reference's steepest (parcel boundaries are
  * draped on the terrain, not straight 3D lines through hills). */
-static void check_terrain_surface(const tin_mesh *t, const tin_mesh *ref, int nsamples)
+static void check_terrain_surface(const tin_mesh *t, const tin_mesh *ref, int nsamples, int check_slope, double rel,
+                                  double rel_ext)
 {
     size_t bad = 0, missing = 0;
     double smax_ref = 0, smax = 0;
+    /* uniform over the hull's area: the triangle by cumulative area */
+    double *cum = malloc(ref->nt * sizeof(double)), tot = 0, ext = 0, worst = 0;
+    {
+        double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+        for (size_t v = 0; v < ref->nv; v++)
+            for (int d = 0; d < 3; d++)
+                lo[d] = fmin(lo[d], ref->xyz[3 * v + d]), hi[d] = fmax(hi[d], ref->xyz[3 * v + d]);
+        ext = fmax(hi[0] - lo[0], fmax(hi[1] - lo[1], hi[2] - lo[2]));
+    }
+    for (size_t k = 0; k < ref->nt; k++) {
+        const int32_t *v = ref->tri + 3 * k;
+        tot += tri_area(ref->xyz + 3 * v[0], ref->xyz + 3 * v[1], ref->xyz + 3 * v[2]);
+        cum[k] = tot;
+    }
     for (int s = 0; s < nsamples; s++) {
-        size_t k = (size_t)(urand() * (double)ref->nt) % ref->nt;
+        double u = urand() * tot;
+        size_t lo = 0, hi = ref->nt - 1, k;
+        while (lo < hi) {
+            size_t mid = (lo + hi) / 2;
+            if (cum[mid] < u)
+                lo = mid + 1;
+            else
+                hi = mid;
+        }
+        k = lo;
         double r1 = urand(), r2 = urand(), p[2], zr, zt;
         const double *a = ref->xyz + 3 * ref->tri[3 * k], *b = ref->xyz + 3 * ref->tri[3 * k + 1],
                      *c = ref->xyz + 3 * ref->tri[3 * k + 2];
@@ -306,11 +330,37 @@ static void check_terrain_surface(const tin_mesh *t, const tin_mesh *ref, int ns
         zt = surf_z(t, p, NULL);
         if (!isfinite(zt) || !isfinite(zr))
             missing++;
-        else if (fabs(zt - zr) > 1e-9 * (1 + fabs(zr)))
+        else if ((worst = fmax(worst, fabs(zt - zr) / ext)), fabs(zt - zr) > rel * (1 + fabs(zr)) + rel_ext * ext) {
+            if (getenv("TIN_DEBUG")) {
+                size_t kt;
+                surf_z(t, p, &kt);
+                fprintf(stderr, "p %.17g %.17g zr %.17g zt %.17g\n", p[0], p[1], zr, zt);
+                for (int e = 0; e < 3; e++) {
+                    const double *v = t->xyz + 3 * t->tri[3 * kt + e];
+                    double bd = 1e300, bz = NAN;
+                    for (size_t k2 = 0; k2 < ref->nt; k2++)
+                        for (int e2 = 0; e2 < 3; e2++) {
+                            const double *P = ref->xyz + 3 * ref->tri[3 * k2 + e2], *Q = ref->xyz + 3 * ref->tri[3 * k2 + (e2 + 1) % 3];
+                            double dx = Q[0] - P[0], dy = Q[1] - P[1], l2 = dx * dx + dy * dy;
+                            double ss = ((v[0] - P[0]) * dx + (v[1] - P[1]) * dy) / l2, ex, ey;
+                            ss = ss < 0 ? 0 : (ss > 1 ? 1 : ss);
+                            ex = P[0] + ss * dx - v[0], ey = P[1] + ss * dy - v[1];
+                            if (ex * ex + ey * ey < bd)
+                                bd = ex * ex + ey * ey, bz = P[2] + ss * (Q[2] - P[2]);
+                        }
+                    fprintf(stderr, "  v %.17g %.17g %.17g ref %.17g nearest edge d %.3g z %.17g\n", v[0], v[1], v[2], surf_z(ref, v, NULL), sqrt(bd), bz);
+                }
+            }
             bad++;
+        }
     }
+    free(cum);
+    if (getenv("TIN_DEBUG"))
+        fprintf(stderr, "terrain check: worst |dz| / extent %.3g\n", worst);
     CHECK_MSG(missing == 0, "%zu of %d sample points not located", missing, nsamples);
     CHECK_MSG(bad == 0, "%zu of %d sample points: the TIN's surface differs from the terrain's", bad, nsamples);
+    if (!check_slope)
+        return;
     for (size_t k = 0; k < ref->nt; k++)
         smax_ref = fmax(smax_ref, tri_slope(ref, k));
     for (size_t k = 0; k < t->nt; k++)
@@ -615,7 +665,7 @@ static void run_scenario(inb *b, int check_z, double area_rel)
     if (m)
         check_mesh(&in, m, &co);
     if (m && z)
-        check_terrain_surface(m, z, 300);
+        check_terrain_surface(m, z, 300, 1, 1e-9, 0);
     tin_mesh_destroy(m);
     tin_mesh_destroy(z);
     trs_ctx_destroy(ctx);
@@ -1200,6 +1250,8 @@ TEST(tin_fuzz_messy_layers)
             o.snap_tolerance = 0.01 * S;
             if (round % 4 == 1)
                 o.max_edge = 80 * S, o.min_angle = 15;
+            if (round % 4 == 3)
+                o.max_edge = 60 * S; /* max_edge alone keeps the terrain's edges */
             rc = tin_build(ctx, &in, &o, NULL, &m);
         }
         if (rc != TRS_OK) {
@@ -1207,6 +1259,27 @@ TEST(tin_fuzz_messy_layers)
             fprintf(stderr, "fuzz round %d: rc %d %s\n", round, rc, trs_ctx_errmsg(ctx));
         } else {
             check_mesh(&in, m, &co);
+            if (round % 4 != 1) {
+                /* the surface inside the points' hull is the points-only
+                 * TIN's (rings reach outside the hull here: no slope bound
+                 * on the extrapolated part) */
+                tin_input pin = in;
+                tin_mesh *z = NULL;
+                pin.nrings = pin.nparcels = 0;
+                /* 1e-9 relative (of Z and of the extent), except at
+                 * millimetre scale with UTM offsets: there a Steiner vertex
+                 * on a terrain edge is off that edge by its coordinates'
+                 * rounding (4e5 * 2^-52, a few 1e-10 m, i.e. 1e-10 of the
+                 * 1 m extent), the terrain is 1000x steeper (zfun of
+                 * unscaled x: ~100 m/m) and slivers along boundaries
+                 * magnify that: worst seen 9e-8 of the extent in 1000
+                 * rounds (TIN_FUZZ=1000 TIN_DEBUG=1) */
+                if (tin_build(ctx, &pin, NULL, NULL, &z) == TRS_OK)
+                    check_terrain_surface(m, z, 200, 0, 1e-9, (S < 1 && OX != 0) ? 1e-6 : 1e-9);
+                else
+                    CHECK_MSG(0, "fuzz round %d: points-only reference failed", round);
+                tin_mesh_destroy(z);
+            }
         }
         tin_mesh_destroy(m);
         trs_ctx_destroy(ctx);
