@@ -1838,9 +1838,10 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
         goto fail;
     {
         /* Steiner vertices where boundaries cross terrain edges: a segment
-         * of length L crosses about 1.1 L sqrt(density) Delaunay edges of
-         * uniform points (measured; shared boundaries count twice here, once
-         * in the mesh): reserving them up front avoids a 1.5x regrowth */
+         * of length L crosses about 2.2 L sqrt(density) Delaunay edges of
+         * uniform points (measured on the benchmark; shared boundaries
+         * count twice in the sum below, once in the mesh): reserving them
+         * up front avoids regrowth copies (untouched reserve costs no RSS) */
         size_t nst = 0;
         if (!in->ntri_in && nrv) {
             double xmin = INFINITY, xmax = -INFINITY, ymin = INFINITY, ymax = -INFINITY, len = 0, area;
@@ -1858,7 +1859,7 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
             }
             area = (xmax - xmin) * (ymax - ymin);
             if (area > 0 && isfinite(len)) {
-                double e = 0.6 * len * sqrt((double)np / area);
+                double e = 1.25 * len * sqrt((double)np / area);
                 nst = e < (double)np ? (size_t)e : np;
             }
         }
@@ -1963,7 +1964,7 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
             goto fail;
         }
         hint_huge(c->tc, (size_t)c->capt * 3 * sizeof(int32_t));
-        memset(c->tc, 0xFF, (size_t)c->capt * 3 * sizeof(int32_t));
+        memset(c->tc, 0xFF, (size_t)c->nt * 3 * sizeof(int32_t)); /* new triangles set theirs */
         if (!in->ntri_in && (in->nrings || opts.max_edge > 0 || opts.min_angle > 0)) {
             int32_t s0 = own_add(c, -1, -1);
             if (s0 < 0) {
