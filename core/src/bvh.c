@@ -645,41 +645,9 @@ void bvh_destroy(bvh *b)
 
 /* ---- traversal ----------------------------------------------------------- */
 
-/** Guard for zero direction components (keeps 1/d finite). */
-#define BVH_DIR_EPS 1e-20f
 /** Ize 2013: 1 + 2 gamma(3), widens the box exit distance so that rounding
  *  never culls a box the ray touches. */
 #define BVH_BOX_WIDEN 1.0000004f
-
-void bvh_ray_setup(bvh_ray *r, const float o[3], const float d[3])
-{
-    int k, kz = 0;
-    float ad[3];
-    for (k = 0; k < 3; k++) {
-        float dk = d[k];
-        r->o[k] = o[k];
-        r->d[k] = dk;
-        if (fabsf(dk) < BVH_DIR_EPS)
-            dk = dk < 0 ? -BVH_DIR_EPS : BVH_DIR_EPS;
-        r->inv[k] = 1.0f / dk;
-        ad[k] = fabsf(d[k]);
-    }
-    if (ad[1] > ad[kz])
-        kz = 1;
-    if (ad[2] > ad[kz])
-        kz = 2;
-    r->kz = kz;
-    r->kx = (kz + 1) % 3;
-    r->ky = (r->kx + 1) % 3;
-    if (d[kz] < 0) {
-        int t = r->kx;
-        r->kx = r->ky;
-        r->ky = t;
-    }
-    r->sz = r->inv[kz]; /* |d[kz]| is the largest component: never guarded */
-    r->sx = d[r->kx] * r->sz;
-    r->sy = d[r->ky] * r->sz;
-}
 
 /* Lane @p l of a block in double precision (the fallback of Woop et al. when
  * an edge function is exactly zero in float). */

@@ -53,7 +53,38 @@ typedef struct bvh_hit {
     int32_t tri;    /* triangle index, -1 on a miss */
 } bvh_hit;
 
-void bvh_ray_setup(bvh_ray *r, const float o[3], const float d[3]);
+/** Guard for zero direction components (keeps 1/d finite). */
+#define BVH_DIR_EPS 1e-20f
+
+/** Prepare a ray: reciprocal direction, and the shear of Woop et al. (the
+ *  axis kz of the largest |d| component, kx, ky the others, swapped when
+ *  d[kz] < 0 to keep the winding). */
+static inline void bvh_ray_setup(bvh_ray *r, const float o[3], const float d[3])
+{
+    float ad0 = d[0] < 0 ? -d[0] : d[0], ad1 = d[1] < 0 ? -d[1] : d[1], ad2 = d[2] < 0 ? -d[2] : d[2];
+    float g0 = ad0 < BVH_DIR_EPS ? (d[0] < 0 ? -BVH_DIR_EPS : BVH_DIR_EPS) : d[0];
+    float g1 = ad1 < BVH_DIR_EPS ? (d[1] < 0 ? -BVH_DIR_EPS : BVH_DIR_EPS) : d[1];
+    float g2 = ad2 < BVH_DIR_EPS ? (d[2] < 0 ? -BVH_DIR_EPS : BVH_DIR_EPS) : d[2];
+    int kz = ad1 > ad0 ? 1 : 0, kx, ky;
+    if (ad2 > (kz ? ad1 : ad0))
+        kz = 2;
+    r->o[0] = o[0], r->o[1] = o[1], r->o[2] = o[2];
+    r->d[0] = d[0], r->d[1] = d[1], r->d[2] = d[2];
+    r->inv[0] = 1.0f / g0;
+    r->inv[1] = 1.0f / g1;
+    r->inv[2] = 1.0f / g2;
+    kx = kz == 2 ? 0 : kz + 1;
+    ky = kx == 2 ? 0 : kx + 1;
+    if (d[kz] < 0) {
+        int t = kx;
+        kx = ky;
+        ky = t;
+    }
+    r->kx = kx, r->ky = ky, r->kz = kz;
+    r->sz = r->inv[kz]; /* |d[kz]| is the largest component: never guarded */
+    r->sx = d[kx] * r->sz;
+    r->sy = d[ky] * r->sz;
+}
 /** Closest hit with t in (tmin, tmax]; returns 1 on a hit. */
 int bvh_intersect(const bvh *b, const bvh_ray *r, float tmin, float tmax, bvh_hit *hit);
 /** Closest hits of up to four coherent rays at once (a packet: the lanes

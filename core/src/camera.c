@@ -77,6 +77,9 @@ int cam_setup(trs_ctx *ctx, const trs_camera *cam, const double origin[3], int W
         out->D0[k] = out->f[k] - out->tx * out->r[k] + out->ty * out->u[k];
         out->Dx[k] = 2.0 * out->tx / (double)W * out->r[k];
         out->Dy[k] = -2.0 * out->ty / (double)H * out->u[k];
+        out->D0f[k] = (float)out->D0[k];
+        out->Dxf[k] = (float)out->Dx[k];
+        out->Dyf[k] = (float)out->Dy[k];
     }
     return TRS_OK;
 }

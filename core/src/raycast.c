@@ -338,13 +338,25 @@ static int64_t fid_of(const trs_scene *s, int32_t tri)
 
 static void ray_at(const rjob *j, double fx, double fy, bvh_ray *ray)
 {
-    double o[3], d[3];
-    float of[3], df[3], il;
+    const cam_frame *c = j->cam;
+    float of[3], df[3], il, x, y;
     int k;
-    cam_ray_raw(j->cam, fx, fy, o, d); /* affine in double, normalised in float */
+    if (c->ortho) {
+        double o[3], d[3];
+        cam_ray_raw(c, fx, fy, o, d);
+        for (k = 0; k < 3; k++) {
+            of[k] = (float)o[k];
+            df[k] = (float)d[k];
+        }
+        bvh_ray_setup(ray, of, df);
+        return;
+    }
+    /* affine in float, normalised in float */
+    x = (float)fx;
+    y = (float)fy;
     for (k = 0; k < 3; k++) {
-        of[k] = (float)o[k];
-        df[k] = (float)d[k];
+        of[k] = (float)c->pos[k];
+        df[k] = c->D0f[k] + x * c->Dxf[k] + y * c->Dyf[k];
     }
     il = 1.0f / sqrtf(df[0] * df[0] + df[1] * df[1] + df[2] * df[2]);
     df[0] *= il;
@@ -444,7 +456,7 @@ static void render_tile(rjob *j, size_t tile, uint64_t *nshadow)
     int tx = (int)(tile % (size_t)j->ntx), ty = (int)(tile / (size_t)j->ntx);
     int x0 = tx * RC_TILE, y0 = ty * RC_TILE;
     int x1 = TRS_MIN(x0 + RC_TILE, j->gw), y1 = TRS_MIN(y0 + RC_TILE, j->gh);
-    int n = j->n, nn = n * n, px, py, k, step = n == 1 ? 4 : 2;
+    int n = j->n, nn = n * n, px, py, k, step = n <= 2 ? 4 : 2;
     const int cidx = n & 1 ? n / 2 : -1;
     const float inv = 1.0f / (float)nn;
     shade_film film;

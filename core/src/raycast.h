@@ -38,6 +38,7 @@ typedef struct cam_frame {
     double zstart;        /* ortho: z (relative) where rays start */
     double tshift;        /* ortho: t offset so t counts from the camera plane */
     double D0[3], Dx[3], Dy[3]; /* unnormalised direction D0 + fx Dx + fy Dy */
+    float D0f[3], Dxf[3], Dyf[3]; /* the same in float (ray generation, footprints) */
 } cam_frame;
 
 /** Resolve @p cam for a W x H image.  TRS_ERR_MISUSE for a degenerate camera

@@ -30,11 +30,12 @@ static inline void crossf(const float a[3], const float b[3], float o[3])
 
 static inline void normf(float v[3])
 {
-    float l = sqrtf(dotf(v, v));
+    float l = dotf(v, v);
     if (l > 0) {
-        v[0] /= l;
-        v[1] /= l;
-        v[2] /= l;
+        l = 1.0f / sqrtf(l);
+        v[0] *= l;
+        v[1] *= l;
+        v[2] *= l;
     }
 }
 
@@ -156,7 +157,13 @@ void shade_hit(const shade_env *e, const bvh_ray *ray, const bvh_hit *h, const s
          * down meet the triangle's plane; barycentric deltas through the
          * in-plane gradients g1, g2 of b1, b2 */
         const cam_frame *c = film->cam;
-        float dn = dotf(ray->d, ng), st = (float)film->step;
+        float dn = dotf(ray->d, ng), st = (float)film->step, dc[3];
+        if (!c->ortho) {
+            /* the sample's unnormalised direction, in float (a footprint) */
+            float fx = (float)film->fx, fy = (float)film->fy;
+            for (k = 0; k < 3; k++)
+                dc[k] = c->D0f[k] + fx * c->Dxf[k] + fy * c->Dyf[k];
+        }
         float d00 = dotf(e1, e1), d01 = dotf(e1, e2), d11 = dotf(e2, e2);
         float den = d00 * d11 - d01 * d01;
         if (dn != 0.0f && den > 0.0f) {
@@ -180,10 +187,10 @@ void shade_hit(const shade_env *e, const bvh_ray *ray, const bvh_hit *h, const s
                     for (k = 0; k < 3; k++)
                         q[k] = sh[k] + (t2 - h->t) * ray->d[k];
                 } else {
-                    const double *D = a ? c->Dy : c->Dx;
+                    const float *D = a ? c->Dyf : c->Dxf;
                     float d2[3], dn2, t2;
                     for (k = 0; k < 3; k++)
-                        d2[k] = (float)(c->D0[k] + film->fx * c->Dx[k] + film->fy * c->Dy[k] + st * D[k]);
+                        d2[k] = dc[k] + st * D[k];
                     dn2 = dotf(d2, ng);
                     if (dn2 == 0.0f) {
                         have_d = 0;
