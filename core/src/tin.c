@@ -779,17 +779,19 @@ static double seg_dist2(const double *u, const double *w, const double *p, doubl
     return ex * ex + ey * ey;
 }
 
-/* Z at p in the points-only triangulation; *ext = 1 if p is outside its hull. */
-static double z_points(cdt *c, const double *p, int *ext)
+/* Z at p in the points-only triangulation; *ext = 1 if p is outside its
+ * hull.  *zlast: the walk's start (updated), *rng: its random state (one
+ * per thread: read-only on c). */
+static double z_points(const cdt *c, const double *p, int *ext, int32_t *zlast, uint64_t *rng)
 {
-    int32_t t = locate(c->xy, c->ztv, c->ztn, c->zlast, p, &c->rng);
+    int32_t t = locate(c->xy, c->ztv, c->ztn, *zlast, p, rng);
     const int32_t *v = &c->ztv[3 * (size_t)t];
     if (v[0] && v[1] && v[2]) {
         const double *a = PXY(c, v[0]), *b = PXY(c, v[1]), *d = PXY(c, v[2]);
         double det = (b[0] - a[0]) * (d[1] - a[1]) - (b[1] - a[1]) * (d[0] - a[0]);
         double l1 = ((p[0] - a[0]) * (d[1] - a[1]) - (p[1] - a[1]) * (d[0] - a[0])) / det;
         double l2 = ((b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0])) / det;
-        c->zlast = t;
+        *zlast = t;
         *ext = 0;
         return c->zs[v[0]] + l1 * (c->zs[v[1]] - c->zs[v[0]]) + l2 * (c->zs[v[2]] - c->zs[v[0]]);
     }
@@ -1618,6 +1620,54 @@ done:
     return rc;
 }
 
+/* ---- Z pass (parallel: every vertex by index, read-only triangulation) ---- */
+
+/** Vertices per chunk of the parallel Z pass. */
+#define TIN_ZPASS_GRAIN 16384u
+
+typedef struct zpass {
+    cdt *c;
+    const tin_input *in;
+    const zgrid *zg;
+} zpass;
+
+/* Z of the vertices [b, e) that are not elevation points.  Each chunk
+ * starts its walks from the same triangle with a random state derived from
+ * b, so the result does not depend on which thread runs it. */
+static void zpass_chunk(void *user, size_t b, size_t e, int worker)
+{
+    const zpass *zp = user;
+    cdt *c = zp->c;
+    int32_t zlast = c->zlast;
+    uint64_t rng = 0x9E3779B97F4A7C15ull ^ ((uint64_t)b * 0xD1B54A32D192ED03ull);
+    (void)worker;
+    if (!rng)
+        rng = 1;
+    for (size_t v = b ? b : 1; v < e; v++) {
+        double z = NAN;
+        int ext = 0;
+        if (c->vk[v] == VK_DEAD || c->vk[v] == VK_POINT)
+            continue;
+        if (zp->in->zfunc) {
+            z = zp->in->zfunc(zp->in->zuser, c->xy[2 * v], c->xy[2 * v + 1]);
+            if (!isfinite(z))
+                ext = 1;
+        }
+        if (!isfinite(z) && zp->zg) {
+            z = zgrid_z(zp->zg, c->xy[2 * v], c->xy[2 * v + 1]);
+            if (!isfinite(z))
+                ext = 1;
+        }
+        if (!isfinite(z)) {
+            int e2 = 0;
+            z = z_points(c, PXY(c, v), &e2, &zlast, &rng);
+            ext |= e2;
+        }
+        c->zs[v] = z;
+        c->vext[v] = (uint8_t)ext;
+    }
+}
+
 /* ---- build -------------------------------------------------------------------- */
 
 static void cdt_free(cdt *c)
@@ -2114,28 +2164,14 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
         if (in->ntri_in && (rc = zgrid_build(&zg, in->tri_xyz, in->ntri_in)))
             goto fail;
         have_zg = in->ntri_in > 0;
-        for (uint32_t v = 1; v < c->nv; v++) {
-            double z = NAN;
-            int ext = 0;
-            if (c->vk[v] == VK_DEAD || c->vk[v] == VK_POINT)
-                continue;
-            if (in->zfunc) {
-                z = in->zfunc(in->zuser, c->xy[2 * v], c->xy[2 * v + 1]);
-                if (!isfinite(z))
-                    ext = 1;
-            }
-            if (!isfinite(z) && have_zg) {
-                z = zgrid_z(&zg, c->xy[2 * v], c->xy[2 * v + 1]);
-                if (!isfinite(z))
-                    ext = 1;
-            }
-            if (!isfinite(z)) {
-                int e2 = 0;
-                z = z_points(c, PXY(c, v), &e2);
-                ext |= e2;
-            }
-            c->zs[v] = z;
-            c->vext[v] = (uint8_t)ext;
+        {
+            zpass zp = {c, in, have_zg ? &zg : NULL};
+            /* the DEM callback is not known to be thread-safe: one thread */
+            int nth = in->zfunc ? 1 : trs_ctx_nthreads(ctx);
+            if (nth > 1 && c->nv > 2 * TIN_ZPASS_GRAIN)
+                trs_par_for(nth, c->nv, TIN_ZPASS_GRAIN, zpass_chunk, &zp);
+            else
+                zpass_chunk(&zp, 0, c->nv, 0);
         }
 
         /* the points-only triangulation is not needed any more */

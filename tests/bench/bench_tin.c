@@ -7,6 +7,10 @@
  * the same points at a size where it finishes quickly (100k by default).
  * Each size runs in a forked child so the peak RSS (wait4 ru_maxrss) is
  * that run's own.  Sizes: 100k, 1M and 4M (TRS_BENCH_QUICK=1: without 4M).
+ * One thread unless said (the 1M size also runs on two threads: tin_build's
+ * Z pass is parallel).  Boundary segments get a vertex at every crossing of
+ * a terrain edge (draped on the terrain), so the mesh has ~40% more
+ * vertices than points at 1M with these parcels.
  * Timings on a shared machine are noisy: compare ratios from one run.
  * GPL-2.0-or-later. */
 #define _DEFAULT_SOURCE 1 /* wait4 */
@@ -139,7 +143,8 @@ typedef struct result {
     int rc;
 } result;
 
-static void run_ours(size_t n, int with_parcels, result *r)
+/* kind 0: points only, 1: with parcels, one thread; 3: with parcels, two threads */
+static void run_ours(size_t n, int with_parcels, int threads, result *r)
 {
     double *pts = make_points(n);
     parcels P = make_parcels();
@@ -148,6 +153,7 @@ static void run_ours(size_t n, int with_parcels, result *r)
     trs_ctx *ctx;
     double t0;
     trs_ctx_create(&ctx);
+    trs_ctx_set_threads(ctx, threads);
     memset(&in, 0, sizeof in);
     in.pts = pts;
     in.npts = n;
@@ -217,7 +223,7 @@ static double in_child(int kind, size_t n, result *r)
         if (kind == 2)
             run_gdal(n, &rr);
         else
-            run_ours(n, kind == 1, &rr);
+            run_ours(n, kind == 1 || kind == 3, kind == 3 ? 2 : 1, &rr);
         if (write(fd[1], &rr, sizeof rr) != (ssize_t)sizeof rr)
             _exit(1);
         _exit(0);
@@ -258,6 +264,22 @@ int main(void)
         if (n <= 1000000)
             printf("             points-only Delaunay %.3f s (%.2f Mpoints/s)\n", rp.seconds,
                    n / rp.seconds / 1e6);
+        if (n == 1000000) {
+            /* two threads (the Z pass is parallel): wall time against a
+             * one-thread run made right after, best of 3 each */
+            result r2, r1;
+            double w2 = 1e30, w1 = 1e30;
+            for (int k = 0; k < 3; k++) {
+                in_child(3, n, &r2);
+                in_child(1, n, &r1);
+                if (!r2.rc && r2.wall < w2)
+                    w2 = r2.wall;
+                if (!r1.rc && r1.wall < w1)
+                    w1 = r1.wall;
+            }
+            printf("             two threads: wall %.3f s, one thread %.3f s (best of 3, back to back): %.2fx\n", w2,
+                   w1, w1 / w2);
+        }
     }
     memg = in_child(2, gdal_n, &rg);
     in_child(0, gdal_n, &rp);

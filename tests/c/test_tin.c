@@ -683,6 +683,40 @@ TEST(tin_random_points_grid_parcels)
     inb_free(&b);
 }
 
+/* The parallel Z pass gives the same mesh, bit for bit, on 1 and 2
+ * threads (chunks start from a fixed state, whoever runs them). */
+TEST(tin_threads_same_result)
+{
+    inb b = {0};
+    tin_input in;
+    tin_mesh *m[2] = {NULL, NULL};
+    for (int i = 0; i < 20000; i++) {
+        double x = urand() * 1000, y = urand() * 1000;
+        inb_point(&b, 4e5 + x, 3.6e6 + y, zfun(x, y));
+    }
+    grid_parcels(&b, 4e5 + 10, 3.6e6 + 20, 980, 960, 20, 20);
+    in = inb_input(&b);
+    for (int k = 0; k < 2; k++) {
+        trs_ctx *ctx;
+        trs_ctx_create(&ctx);
+        trs_ctx_set_threads(ctx, k + 1);
+        m[k] = build(&in, NULL, ctx);
+        trs_ctx_destroy(ctx);
+    }
+    if (m[0] && m[1]) {
+        CHECK(m[0]->nv > 2 * 16384); /* large enough for the parallel pass */
+        CHECK_EQ_INT(m[0]->nv, m[1]->nv);
+        CHECK_EQ_INT(m[0]->nt, m[1]->nt);
+        if (m[0]->nv == m[1]->nv && m[0]->nt == m[1]->nt) {
+            CHECK(memcmp(m[0]->xyz, m[1]->xyz, m[0]->nv * 3 * sizeof(double)) == 0);
+            CHECK(memcmp(m[0]->tri, m[1]->tri, m[0]->nt * 3 * sizeof(int32_t)) == 0);
+        }
+    }
+    tin_mesh_destroy(m[0]);
+    tin_mesh_destroy(m[1]);
+    inb_free(&b);
+}
+
 TEST(tin_utm_offsets)
 {
     inb b = {0};
@@ -1388,6 +1422,7 @@ int main(void)
     RUN(tin_duplicate_points_mean_z);
     RUN(tin_rejects_collinear_points);
     RUN(tin_random_points_grid_parcels);
+    RUN(tin_threads_same_result);
     RUN(tin_utm_offsets);
     RUN(tin_grid_points_cocircular);
     RUN(tin_clusters_collinear_duplicates);
