@@ -38,11 +38,17 @@
  * (used by `terrascene geodesic`).
  *
  * GPL-2.0-or-later. */
+#if defined(__linux__) && !defined(_DEFAULT_SOURCE)
+#define _DEFAULT_SOURCE 1 /* madvise, MADV_HUGEPAGE */
+#endif
 #include "fmm.h"
 
 #include <math.h>
 #include <stdatomic.h>
 #include <string.h>
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
 
 /** Most triangles unfolded to split one obtuse angle (K&S bound it by the
  *  mesh's smallest angle; 16 covers angles up to about 175 degrees). */
@@ -62,30 +68,40 @@
  * B at angle theta (cos c_, sin s_) and distance a, in the plane of C. */
 typedef struct fmm_stencil {
     int32_t c, va, vb;
-    int16_t two;      /* 1: two-point update possible (non-degenerate) */
-    int16_t virt;     /* 1: (A, B, C) is not a mesh triangle (unfolded vertex) */
+    int two;          /* 1: two-point update possible (non-degenerate) */
     double a, b;      /* |CB|, |CA| */
     double cs, sn;    /* cos, sin of the angle ACB */
     double il2;       /* 1 / |AB|^2 */
 } fmm_stencil;
 
-/** Precision of the stored update geometry (double: distances exact to
- *  rounding, 56-byte entries; float: 32 bytes, ~1e-7 relative). */
+/** Precision of the stored update geometry.  double: distances exact to
+ *  rounding (test_fmm's plane-wave test needs 1e-12).  float halves the
+ *  entries but was measured to break causality decisions on a plane
+ *  (mean error 2e-4 at one resolution): keep double. */
 #ifndef FMM_REAL
 #define FMM_REAL double
 #endif
 typedef FMM_REAL fmm_real;
 
-/* What a freezing vertex X needs to update C through one stencil, with X
- * in the role of A (a stencil gives one entry to each of its two known
- * vertices; swapping A and B mirrors the frame, which keeps every length
- * and angle).  Read sequentially. */
+/* A stencil as stored between generation and grouping (48 bytes): vb is
+ * ~vb (negative) when the two-point update is not possible. */
+typedef struct fmm_sten {
+    int32_t c, va, vb, pad;
+    fmm_real b, a;    /* |CA|, |CB| */
+    fmm_real cs, sn;  /* cos, sin of the angle ACB */
+} fmm_sten;
+
+/* What a freezing vertex X needs to update C through one stencil, in the
+ * frame with C at the origin and X on the +x axis (a stencil gives one
+ * entry to each of its two known vertices; swapping them mirrors the
+ * frame, which keeps every length and angle): 40 bytes.  Read
+ * sequentially.  o is ~o (negative) when the two-point update is not
+ * possible (edge updates only).  1 / |XO|^2 is recomputed per use (one
+ * division) rather than stored. */
 typedef struct fmm_upd {
     int32_t c, o;     /* the vertex updated, the other known vertex */
     fmm_real b, a;    /* |CX|, |CO| */
-    fmm_real cs, sn;  /* cos, sin of the angle XCO */
-    fmm_real il2;     /* 1 / |XO|^2 */
-    int32_t two;      /* two-point update possible */
+    fmm_real ox, oy;  /* O in that frame: a (cos, sin) of the angle XCO, oy > 0 */
 } fmm_upd;
 
 struct fmm_mesh {
@@ -100,6 +116,22 @@ struct fmm_mesh {
 
 /* ---- mesh preparation -------------------------------------------------- */
 
+/* Ask for transparent huge pages on a large buffer about to be filled
+ * (Linux, THP in "madvise" mode): 512x fewer page faults, which were a
+ * third of fmm_mesh_create's time at 200k vertices.  A hint only. */
+static void fmm_hint_huge(void *p, size_t bytes)
+{
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+    const uintptr_t hp = (uintptr_t)2 << 20;
+    uintptr_t a = ((uintptr_t)p + hp - 1) & ~(hp - 1), e = ((uintptr_t)p + bytes) & ~(hp - 1);
+    if (bytes >= 4 * hp && e > a)
+        (void)madvise((void *)a, (size_t)(e - a), MADV_HUGEPAGE);
+#else
+    (void)p;
+    (void)bytes;
+#endif
+}
+
 static double dist3(const double *p, const double *q)
 {
     double dx = p[0] - q[0], dy = p[1] - q[1], dz = p[2] - q[2];
@@ -109,7 +141,7 @@ static double dist3(const double *p, const double *q)
 static void stencil_set(fmm_stencil *s, int32_t c, int32_t va, int32_t vb, double b, double a,
                         double cs, int virt)
 {
-    s->virt = (int16_t)(virt != 0);
+    (void)virt; /* 1: (A, B, C) is not a mesh triangle (unfolded vertex) */
     s->c = c;
     s->va = va;
     s->vb = vb;
@@ -121,7 +153,7 @@ static void stencil_set(fmm_stencil *s, int32_t c, int32_t va, int32_t vb, doubl
         cs = -1;
     s->cs = cs;
     s->sn = sqrt(1 - cs * cs);
-    s->two = (int16_t)(s->sn > FMM_MIN_SIN && a > 0 && b > 0 && isfinite(a) && isfinite(b));
+    s->two = (s->sn > FMM_MIN_SIN && a > 0 && b > 0 && isfinite(a) && isfinite(b));
     {
         double dx = a * cs - b, dy = a * s->sn;
         double l2 = dx * dx + dy * dy;
@@ -321,7 +353,7 @@ typedef struct gen_job {
     const int32_t *vt_idx;
     size_t nt, nparts;
     int wide;
-    fmm_stencil *st; /* 9 slots per triangle; part p writes from 9 * its first */
+    fmm_sten *st; /* 9 slots per triangle; part p writes from 9 * its first */
     size_t *cnt, *nob, *nun;
 } gen_job;
 
@@ -332,12 +364,82 @@ static void gen_parts(void *user, size_t b, size_t e, int worker)
     (void)worker;
     for (p = b; p < e; p++) {
         size_t t0 = p * j->nt / j->nparts, t1 = (p + 1) * j->nt / j->nparts, n = 0;
-        fmm_stencil *out = j->st + 9 * t0;
+        fmm_sten *out = j->st + 9 * t0;
         j->nob[p] = j->nun[p] = 0;
-        for (t = t0; t < t1; t++)
-            n += tri_stencils(j->loc, j->tri, j->vt_off, j->vt_idx, t, j->wide, out + n,
-                              &j->nob[p], &j->nun[p]);
+        for (t = t0; t < t1; t++) {
+            fmm_stencil tmp[9];
+            size_t q, nq = tri_stencils(j->loc, j->tri, j->vt_off, j->vt_idx, t, j->wide, tmp,
+                                        &j->nob[p], &j->nun[p]);
+            for (q = 0; q < nq; q++, n++) {
+                const fmm_stencil *a = &tmp[q];
+                fmm_sten *o = &out[n];
+                o->c = a->c;
+                o->va = a->va;
+                o->vb = a->two ? a->vb : ~a->vb;
+                o->pad = 0;
+                o->b = (fmm_real)a->b;
+                o->a = (fmm_real)a->a;
+                o->cs = (fmm_real)a->cs;
+                o->sn = (fmm_real)a->sn;
+            }
+        }
         j->cnt[p] = n;
+    }
+}
+
+/* Counting sort of the stencils' update entries by known vertex, one
+ * vertex range per call: pass 0 counts into off[x + 1], pass 1 writes
+ * from fill[x]. */
+typedef struct group_job {
+    const fmm_sten *st;
+    const size_t *cnt;
+    size_t nt, nparts, nv, nranges;
+    size_t *off, *fill;
+    fmm_upd *upd;
+    int pass;
+} group_job;
+
+static void group_ranges(void *user, size_t b, size_t e, int worker)
+{
+    group_job *j = user;
+    size_t r, p, i;
+    (void)worker;
+    for (r = b; r < e; r++) {
+        int32_t x0 = (int32_t)(r * j->nv / j->nranges), x1 = (int32_t)((r + 1) * j->nv / j->nranges);
+        for (p = 0; p < j->nparts; p++) {
+            const fmm_sten *ps = j->st + 9 * (p * j->nt / j->nparts);
+            for (i = 0; i < j->cnt[p]; i++) {
+                const fmm_sten *q = &ps[i];
+                int two = q->vb >= 0;
+                int32_t va = q->va, vb = two ? q->vb : ~q->vb;
+                int ina = va >= x0 && va < x1, inb = vb >= x0 && vb < x1;
+                if (j->pass == 0) {
+                    if (ina)
+                        j->off[va + 1]++;
+                    if (inb)
+                        j->off[vb + 1]++;
+                    continue;
+                }
+                if (ina) {
+                    fmm_upd *u = &j->upd[j->fill[va]++];
+                    u->c = q->c;
+                    u->o = two ? vb : ~vb;
+                    u->b = q->b;
+                    u->a = q->a;
+                    u->ox = q->a * q->cs;
+                    u->oy = q->a * q->sn;
+                }
+                if (inb) {
+                    fmm_upd *u = &j->upd[j->fill[vb]++];
+                    u->c = q->c;
+                    u->o = two ? va : ~va;
+                    u->b = q->a;
+                    u->a = q->b;
+                    u->ox = q->b * q->cs;
+                    u->oy = q->b * q->sn;
+                }
+            }
+        }
     }
 }
 
@@ -382,7 +484,7 @@ int fmm_mesh_create_ex(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, co
     size_t *vt_off = NULL, *fill = NULL;
     int32_t *vt_idx = NULL;
     double *loc = NULL;
-    fmm_stencil *st = NULL;
+    fmm_sten *st = NULL;
     size_t *pcnt = NULL, nparts = 1, p;
     size_t i, t, cap, ns;
     double cen[3] = {0, 0, 0};
@@ -454,6 +556,7 @@ int fmm_mesh_create_ex(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, co
     pcnt = trs_calloc(3 * nparts, sizeof *pcnt);
     if (!st || !pcnt)
         goto nomem;
+    fmm_hint_huge(st, cap * sizeof *st);
     {
         gen_job gj;
         gj.loc = loc;
@@ -477,34 +580,35 @@ int fmm_mesh_create_ex(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, co
         m->unfolded += pcnt[2 * nparts + p];
     }
     m->ns = ns;
-    /* update entries: stencil i goes to both of its known vertices */
+    /* update entries: stencil i goes to both of its known vertices,
+     * grouped by vertex with a counting sort; both passes run in parallel
+     * over vertex ranges (each range writes only its own counts and its
+     * own contiguous run of entries, so the pages are first touched by
+     * the thread that fills them) */
     m->upd_off = trs_calloc(nv + 1, sizeof *m->upd_off);
     m->upd = trs_mallocarray(2 * ns + 1, sizeof *m->upd);
     if (!m->upd_off || !m->upd)
         goto nomem;
-    for (p = 0; p < nparts && nt; p++) {
-        const fmm_stencil *ps = st + 9 * (p * nt / nparts);
-        for (i = 0; i < pcnt[p]; i++) {
-            m->upd_off[ps[i].va + 1]++;
-            m->upd_off[ps[i].vb + 1]++;
-        }
-    }
-    for (i = 0; i < nv; i++)
-        m->upd_off[i + 1] += m->upd_off[i];
-    memcpy(fill, m->upd_off, (nv + 1) * sizeof *fill);
-    for (p = 0; p < nparts && nt; p++)
-    for (i = 0; i < pcnt[p]; i++) {
-        const fmm_stencil *q = st + 9 * (p * nt / nparts) + i;
-        fmm_upd *ua = &m->upd[fill[q->va]++], *ub = &m->upd[fill[q->vb]++];
-        ua->c = ub->c = q->c;
-        ua->o = q->vb;
-        ub->o = q->va;
-        ua->b = ub->a = (fmm_real)q->b;
-        ua->a = ub->b = (fmm_real)q->a;
-        ua->cs = ub->cs = (fmm_real)q->cs;
-        ua->sn = ub->sn = (fmm_real)q->sn;
-        ua->il2 = ub->il2 = (fmm_real)q->il2;
-        ua->two = ub->two = q->two;
+    fmm_hint_huge(m->upd, (2 * ns + 1) * sizeof *m->upd);
+    if (nt) {
+        group_job gj;
+        int nth = trs_ctx_nthreads(ctx);
+        gj.st = st;
+        gj.cnt = pcnt;
+        gj.nt = nt;
+        gj.nparts = nparts;
+        gj.nv = nv;
+        gj.nranges = (size_t)(nth < 1 ? 1 : nth);
+        gj.off = m->upd_off;
+        gj.fill = fill;
+        gj.upd = m->upd;
+        gj.pass = 0;
+        trs_par_for(nth, gj.nranges, 1, group_ranges, &gj);
+        for (i = 0; i < nv; i++)
+            m->upd_off[i + 1] += m->upd_off[i];
+        memcpy(fill, m->upd_off, (nv + 1) * sizeof *fill);
+        gj.pass = 1;
+        trs_par_for(nth, gj.nranges, 1, group_ranges, &gj);
     }
     trs_mfree(st);
     st = NULL;
@@ -612,7 +716,7 @@ static int32_t heap_pop(fmm_work *w)
 static double two_point_planar(const fmm_upd *s, double ta, double tb)
 {
     double u = tb - ta;
-    double a = s->a, b = s->b, cs = s->cs, sn = s->sn;
+    double a = s->a, b = s->b, cs = s->ox / a, sn = s->oy / a;
     double q0 = 1 / b, q1 = (1 / a - cs / b) / sn;
     double p1 = u / (a * sn);
     double qq = q0 * q0 + q1 * q1;
@@ -640,8 +744,8 @@ static double two_point_planar(const fmm_upd *s, double ta, double tb)
 static double two_point_circular(const fmm_upd *s, double ta, double tb, double cur)
 {
     /* E = B - A, N = (-Ey, Ex) points towards C; S = A + mu E - nu N */
-    double a = s->a, b = s->b, cs = s->cs, sn = s->sn, il2 = s->il2;
-    double ex = a * cs - b, ey = a * sn;
+    double a = s->a, b = s->b, ox = s->ox, oy = s->oy;
+    double ex = ox - b, ey = oy, il2 = 1 / (ex * ex + ey * ey);
     double mu = 0.5 * ((ta - tb) * (ta + tb) * il2 + 1);
     double nu2 = ta * ta * il2 - mu * mu, nu, sx, sy, t2, tol;
     if (nu2 < 0) {
@@ -656,8 +760,8 @@ static double two_point_circular(const fmm_upd *s, double ta, double tb, double 
     sx = b + mu * ex + nu * ey;
     sy = mu * ey - nu * ex;
     tol = FMM_CAUSAL_EPS * (fabs(sx) + fabs(sy));
-    /* S in the cone: cross(A, S) >= 0 and cross(S, B) >= 0 */
-    if (sy < -tol || sx * sn - sy * cs < -tol)
+    /* S in the cone: cross(A, S) >= 0 and cross(S, B) >= 0 (times |CB|) */
+    if (sy < -tol || sx * oy - sy * ox < -tol * a)
         return INFINITY;
     t2 = sx * sx + sy * sy;
     if (t2 >= cur * cur || t2 < ta * ta || t2 < tb * tb)
@@ -688,10 +792,12 @@ static void fmm_run(const fmm_mesh *m, fmm_work *w, int32_t src, double *T)
         w->frozen[x] = 1;
         for (k = m->upd_off[x]; k < m->upd_off[x + 1]; k++) {
             const fmm_upd *u = &m->upd[k];
-            int32_t c = u->c, o = u->o;
+            int32_t c = u->c, o = u->o, two = o >= 0;
             double cand;
             if (w->frozen[c])
                 continue;
+            if (!two)
+                o = ~o;
             cand = T[c];
             if (tx + u->b < cand)
                 cand = tx + u->b;
@@ -699,7 +805,7 @@ static void fmm_run(const fmm_mesh *m, fmm_work *w, int32_t src, double *T)
                 double to = T[o];
                 if (to + u->a < cand)
                     cand = to + u->a;
-                if (u->two) {
+                if (two) {
                     double c2 = two_point(u, tx, to, cand, m->planar);
                     if (c2 < cand)
                         cand = c2;
