@@ -32,7 +32,8 @@
  *    edge; a crossing within min(snap_tolerance, 0.1 mm) of the edge's
  *    ends uses that vertex).  Boundaries are draped on the terrain, never
  *    straight 3D lines through hills; no triangle is steeper than the
- *    terrain's steepest.  The mesh is Delaunay except across constraints
+ *    terrain's steepest (with a DEM, Steiner vertices take the DEM's
+ *    bilinear Z instead, like every vertex that is not a grid point).  The mesh is Delaunay except across constraints
  *    (parcel segments and terrain edges).
  *  - Refinement: max_edge alone keeps the terrain's edges (they are split
  *    like parcel segments).  min_angle > 0 releases them first (their own
@@ -84,13 +85,17 @@ typedef struct tin_mesh {
     size_t *parcel_tri_start; /* nparcels + 1 (+1 spare: the end of "outside") */
     /* statistics (added by the TIN module) */
     size_t nv_points;         /* vertices that are elevation points */
-    double seconds[4];        /* CPU seconds of the calling thread: points, constraints, refinement, Z+tags+mesh */
+    double seconds[4];        /* CPU seconds of the calling thread: points, constraints, refinement, Z+tags+mesh
+                               * (the Z pass runs on the ctx's threads, its workers' share is not in [3]) */
 } tin_mesh;
 
 /** Fill the defaults of trs_tin_opts (snap 0.01 m, no refinement). */
 void tin_opts_defaults(trs_tin_opts *o);
 
 /** Build the constrained TIN.  opts NULL = defaults.  prog may be NULL.
+ *  Z of the vertices that are not elevation points is computed on the
+ *  ctx's worker threads (one thread when in->zfunc is set: the callback
+ *  need not be thread-safe); the result does not depend on the count.
  *  Returns TRS_OK, TRS_ERR_INPUT (fewer than three non-collinear points),
  *  TRS_ERR_NUMERIC, TRS_ERR_INTERNAL, TRS_ERR_NOMEM, TRS_ERR_CANCELLED;
  *  on failure *out = NULL and nothing leaks. */
