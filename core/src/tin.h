@@ -33,8 +33,9 @@
  *    ends uses that vertex).  Boundaries are draped on the terrain, never
  *    straight 3D lines through hills; no triangle is steeper than the
  *    terrain's steepest (with a DEM, Steiner vertices take the DEM's
- *    bilinear Z instead, like every vertex that is not a grid point).  The mesh is Delaunay except across constraints
- *    (parcel segments and terrain edges).
+ *    bilinear Z instead, like every vertex that is not a grid point).
+ *    The mesh is Delaunay except across constraints (parcel segments and
+ *    terrain edges).
  *  - Refinement: max_edge alone keeps the terrain's edges (they are split
  *    like parcel segments).  min_angle > 0 releases them first (their own
  *    small angles would make quality refinement cascade without end): the
