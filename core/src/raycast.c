@@ -15,7 +15,8 @@
 #include <stdatomic.h>
 #include <string.h>
 
-/** Anisotropic texture probes in preview mode (speed over sharpness). */
+/** Anisotropic texture probes in preview mode (speed over sharpness; each
+ *  "brilinear", texture.c). */
 #define RC_PREVIEW_ANISO 2
 /** Tile side in render-grid pixels. */
 #define RC_TILE 16
@@ -369,7 +370,7 @@ static void ray_at(const rjob *j, double fx, double fy, bvh_ray *ray)
  *  samples, or 4x4 pixels at 1 spp. */
 #define RC_GROUP BVH_PACKET_MAX
 /** Most pixels of one group. */
-#define RC_GROUP_PIX 16
+#define RC_GROUP_PIX 64
 
 typedef struct rsample {
     double fx, fy;
@@ -456,7 +457,7 @@ static void render_tile(rjob *j, size_t tile, uint64_t *nshadow)
     int tx = (int)(tile % (size_t)j->ntx), ty = (int)(tile / (size_t)j->ntx);
     int x0 = tx * RC_TILE, y0 = ty * RC_TILE;
     int x1 = TRS_MIN(x0 + RC_TILE, j->gw), y1 = TRS_MIN(y0 + RC_TILE, j->gh);
-    int n = j->n, nn = n * n, px, py, k, step = n <= 2 ? 4 : 2;
+    int n = j->n, nn = n * n, px, py, k, step = n == 1 ? 8 : n == 2 ? 4 : 2;
     const int cidx = n & 1 ? n / 2 : -1;
     const float inv = 1.0f / (float)nn;
     shade_film film;
@@ -520,6 +521,8 @@ static void render_tile(rjob *j, size_t tile, uint64_t *nshadow)
             for (p = 0; p < np; p++) {
                 int bx, by;
                 float cdepth;
+                uint8_t px8[4] = {0, 0, 0, 0};
+                int64_t fid = TRS_FID_MISS;
                 if (cidx < 0 && n > 1 && j->want_centre) {
                     bvh_ray ray;
                     ray_at(j, ((double)gx[p] + 0.5) * j->scale, ((double)gy[p] + 0.5) * j->scale, &ray);
@@ -527,6 +530,22 @@ static void render_tile(rjob *j, size_t tile, uint64_t *nshadow)
                 }
                 cdepth = centre[p].tri >= 0 ? (float)(centre[p].t + (j->cam->ortho ? j->cam->tshift : 0.0))
                                             : INFINITY;
+                if (j->bufs->rgba) {
+                    if (j->composite) {
+                        for (k = 0; k < 3; k++)
+                            px8[k] = to8(all_rgb[p][k] * inv);
+                        px8[3] = 255;
+                    } else if (nhit[p]) {
+                        float in = 1.0f / (float)nhit[p];
+                        for (k = 0; k < 3; k++)
+                            px8[k] = to8(hit_rgb[p][k] * in);
+                        px8[3] = to8((float)nhit[p] * inv);
+                    } else {
+                        px8[0] = px8[1] = px8[2] = px8[3] = 0;
+                    }
+                }
+                if (j->want_centre)
+                    fid = fid_of(j->s, centre[p].tri);
                 for (by = 0; by < j->scale; by++) {
                     int y = gy[p] * j->scale + by;
                     if (y >= j->H)
@@ -536,26 +555,14 @@ static void render_tile(rjob *j, size_t tile, uint64_t *nshadow)
                         size_t pi = (size_t)y * (size_t)j->W + (size_t)x;
                         if (x >= j->W)
                             break;
-                        if (j->bufs->rgba) {
-                            uint8_t *q = j->bufs->rgba + (size_t)y * j->rgba_stride + 4 * (size_t)x;
-                            if (j->composite) {
-                                for (k = 0; k < 3; k++)
-                                    q[k] = to8(all_rgb[p][k] * inv);
-                                q[3] = 255;
-                            } else if (nhit[p]) {
-                                for (k = 0; k < 3; k++)
-                                    q[k] = to8(hit_rgb[p][k] / (float)nhit[p]);
-                                q[3] = to8((float)nhit[p] * inv);
-                            } else {
-                                q[0] = q[1] = q[2] = q[3] = 0;
-                            }
-                        }
+                        if (j->bufs->rgba)
+                            memcpy(j->bufs->rgba + (size_t)y * j->rgba_stride + 4 * (size_t)x, px8, 4);
                         if (j->bufs->depth)
                             j->bufs->depth[pi] = cdepth;
                         if (j->bufs->tri)
                             j->bufs->tri[pi] = centre[p].tri;
                         if (j->bufs->fid)
-                            j->bufs->fid[pi] = fid_of(j->s, centre[p].tri);
+                            j->bufs->fid[pi] = fid;
                     }
                 }
             }
@@ -643,7 +650,7 @@ int rc_render(trs_ctx *ctx, trs_scene *s, const trs_camera *cam, const trs_rende
     env.stretch = rc->stretch[method];
     env.stretch_max = (float)o->stretch_max;
     env.ground_repeat = RC_GROUND_REPEAT;
-    env.max_aniso = o->preview ? RC_PREVIEW_ANISO : TEX_MAX_ANISO;
+    env.max_aniso = o->preview ? -RC_PREVIEW_ANISO : TEX_MAX_ANISO; /* preview: fast filtering */
     for (k = 0; k < 3; k++)
         env.neutral[k] = s->from_mesh ? RC_MESH_GREY[k] : RC_PARCEL_NEUTRAL[k];
 

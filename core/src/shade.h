@@ -28,7 +28,7 @@ typedef struct shade_env {
     float stretch_max;
     float ground_repeat;          /* metres per repeat of the ground texture */
     float neutral[3];             /* colour of parcels without a texture */
-    int max_aniso;                /* texture probes along the footprint (1 = isotropic) */
+    int max_aniso;                /* texture probes along the footprint (1 = isotropic; < 0: fast, tex_sample) */
 } shade_env;
 
 /** Where a sample came from, for ray differentials (offset rays step pixels

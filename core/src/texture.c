@@ -156,9 +156,48 @@ static void trilinear(const trs_image *img, const tex_mips *m, float u, float v,
         out[k] += f * (o1[k] - out[k]);
 }
 
+/* The fast mode: "brilinear" filtering, trilinear only within the middle
+ * half of each level interval (the blend weight rescaled to [0, 1] over
+ * it), one bilinear lookup elsewhere: about half the lookups of trilinear,
+ * without the visible seams of the nearest level. */
+static void brilinear(const trs_image *img, const tex_mips *m, float u, float v, float lod, float out[4])
+{
+    int l0, k;
+    float f, o1[4];
+    if (!m || lod <= 0.25f) {
+        bilinear(img->rgba, img->w, img->h, u, v, out);
+        return;
+    }
+    if (lod >= (float)(m->n - 1)) {
+        bilinear(m->lv[m->n - 1], m->w[m->n - 1], m->h[m->n - 1], u, v, out);
+        return;
+    }
+    l0 = (int)lod;
+    f = lod - (float)l0;
+    if (f >= 0.75f)
+        l0++;
+    bilinear(m->lv[l0], m->w[l0], m->h[l0], u, v, out);
+    if (f <= 0.25f || f >= 0.75f)
+        return;
+    f = 2.0f * (f - 0.25f);
+    bilinear(m->lv[l0 + 1], m->w[l0 + 1], m->h[l0 + 1], u, v, o1);
+    for (k = 0; k < 4; k++)
+        out[k] += f * (o1[k] - out[k]);
+}
+
+static inline void level_lookup(const trs_image *img, const tex_mips *m, float u, float v, float lod, int fast,
+                                float out[4])
+{
+    if (fast)
+        brilinear(img, m, u, v, lod, out);
+    else
+        trilinear(img, m, u, v, lod, out);
+}
+
 void tex_sample(const trs_image *img, double u, double v, const float dx[2], const float dy[2],
                 int max_aniso, float out[4])
 {
+    int fast = max_aniso < 0;
     const tex_mips *m = img->mips;
     float ax = dx[0] * (float)img->w, ay = dx[1] * (float)img->h;
     float bx = dy[0] * (float)img->w, by = dy[1] * (float)img->h;
@@ -190,9 +229,11 @@ void tex_sample(const trs_image *img, double u, double v, const float dx[2], con
         mv = dy[1];
     }
     if (major <= 1.0f || !m) {
-        trilinear(img, m, uf, vf, major > 0.0f ? lod_log2(major) : 0.0f, out);
+        level_lookup(img, m, uf, vf, major > 0.0f ? lod_log2(major) : 0.0f, fast, out);
         return;
     }
+    if (fast)
+        max_aniso = -max_aniso;
     if (max_aniso > TEX_MAX_ANISO)
         max_aniso = TEX_MAX_ANISO;
     n = minor > 0.0f ? (int)ceilf(major / minor) : max_aniso;
@@ -202,7 +243,7 @@ void tex_sample(const trs_image *img, double u, double v, const float dx[2], con
         n = 1;
     lod = lod_log2(major / (float)n);
     if (n == 1) {
-        trilinear(img, m, uf, vf, lod, out);
+        level_lookup(img, m, uf, vf, lod, fast, out);
         return;
     }
     for (k = 0; k < 4; k++)
@@ -216,7 +257,7 @@ void tex_sample(const trs_image *img, double u, double v, const float dx[2], con
             uu = 0.0f;
         if (vv >= 1.0f)
             vv = 0.0f;
-        trilinear(img, m, uu, vv, lod, o);
+        level_lookup(img, m, uu, vv, lod, fast, o);
         for (k = 0; k < 4; k++)
             out[k] += o[k];
     }

@@ -26,7 +26,10 @@ int tex_build_mips(trs_image *img);
  *  and the footprint of a pixel as two uv-space axes (du/dx, dv/dx) and
  *  (du/dy, dv/dy).  Trilinear mipmapping with up to TEX_MAX_ANISO probes
  *  along the major axis (anisotropic), at most @p max_aniso (1 ..
- *  TEX_MAX_ANISO; 1 = isotropic, the level of the major axis).  Falls back
+ *  TEX_MAX_ANISO; 1 = isotropic, the level of the major axis); a negative
+ *  @p max_aniso: at most -max_aniso probes, each "brilinear" (trilinear
+ *  only in the middle half between two levels, one bilinear lookup
+ *  elsewhere: the preview's fast mode).  Falls back
  *  to bilinear level 0 without mips.  out: RGBA in [0, 1].  Thread-safe
  *  once the mips exist. */
 void tex_sample(const trs_image *img, double u, double v, const float dx[2], const float dy[2],
