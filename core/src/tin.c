@@ -608,9 +608,35 @@ static uint32_t hilbert_key(uint32_t x, uint32_t y, int bits)
 /** Radix digit width of the Hilbert sort (bits). */
 #define TIN_RADIX_BITS 11
 
+typedef struct hkeys {
+    const double *xyz;
+    uint64_t *a;
+    double xmin, ymin, sx, sy, side;
+    int bits;
+} hkeys;
+
+/* keys of the points [b, e): (Hilbert index << 32) | point index */
+static void hkeys_chunk(void *user, size_t b, size_t e, int worker)
+{
+    const hkeys *h = user;
+    (void)worker;
+    for (size_t i = b; i < e; i++) {
+        uint32_t ix = (uint32_t)((h->xyz[3 * i] - h->xmin) * h->sx);
+        uint32_t iy = (uint32_t)((h->xyz[3 * i + 1] - h->ymin) * h->sy);
+        if (ix > (uint32_t)h->side)
+            ix = (uint32_t)h->side;
+        if (iy > (uint32_t)h->side)
+            iy = (uint32_t)h->side;
+        h->a[i] = ((uint64_t)hilbert_key(ix, iy, h->bits) << 32) | (uint64_t)i;
+    }
+}
+
+/** Points per chunk of the parallel Hilbert keys. */
+#define TIN_HKEY_GRAIN 65536u
+
 /* order[] = point indices sorted along a Hilbert curve on a grid of about
- * 4 cells per point (LSD radix sort of the keys) */
-static int hilbert_order(const double *xyz, size_t n, uint32_t *order)
+ * 4 cells per point (LSD radix sort of the keys; keys on nthreads) */
+static int hilbert_order(const double *xyz, size_t n, uint32_t *order, int nthreads)
 {
     double xmin = INFINITY, ymin = INFINITY, xmax = -INFINITY, ymax = -INFINITY, sx, sy, side;
     uint64_t *a = trs_mallocarray(n ? n : 1, sizeof(uint64_t));
@@ -637,14 +663,12 @@ static int hilbert_order(const double *xyz, size_t n, uint32_t *order)
     }
     sx = xmax > xmin ? side / (xmax - xmin) : 0.0;
     sy = ymax > ymin ? side / (ymax - ymin) : 0.0;
-    for (i = 0; i < n; i++) {
-        uint32_t ix = (uint32_t)((xyz[3 * i] - xmin) * sx);
-        uint32_t iy = (uint32_t)((xyz[3 * i + 1] - ymin) * sy);
-        if (ix > (uint32_t)side)
-            ix = (uint32_t)side;
-        if (iy > (uint32_t)side)
-            iy = (uint32_t)side;
-        a[i] = ((uint64_t)hilbert_key(ix, iy, bits) << 32) | (uint64_t)i;
+    {
+        hkeys h = {xyz, a, xmin, ymin, sx, sy, side, bits};
+        if (nthreads > 1 && n > 2 * TIN_HKEY_GRAIN)
+            trs_par_for(nthreads, n, TIN_HKEY_GRAIN, hkeys_chunk, &h);
+        else
+            hkeys_chunk(&h, 0, n, 0);
     }
     cnt = trs_calloc((size_t)1 << TIN_RADIX_BITS, sizeof(size_t));
     if (!cnt) {
@@ -1798,7 +1822,7 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
     uint32_t *order = NULL, *rep = NULL;
     int32_t *rvert = NULL, *vmap = NULL, *pairs = NULL;
     uint8_t *pflag = NULL;
-    size_t np = 0, nrv, i, npairs = 0, cappairs = 0;
+    size_t np = 0, nrv, i, npairs = 0, cappairs = 0, nst_est = 0;
     tin_mesh *m = NULL;
     tagger tg;
     zgrid zg;
@@ -1884,7 +1908,7 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
         rc = trs_err(ctx, TRS_ERR_INPUT, "tin: fewer than three elevation points (%zu)", np);
         goto fail;
     }
-    if ((rc = hilbert_order(src, np, order)))
+    if ((rc = hilbert_order(src, np, order, trs_ctx_nthreads(ctx))))
         goto fail;
     {
         /* Steiner vertices where boundaries cross terrain edges: a segment
@@ -1913,6 +1937,7 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
                 nst = e < (double)np ? (size_t)e : np;
             }
         }
+        nst_est = nst;
         if ((rc = reserve_verts(c, 1 + np + nrv + nrv / 8 + nst + 64)) ||
             (rc = reserve_tris(c, 2 * (np + nrv + nst) + nrv / 4 + 64)))
             goto fail;
@@ -2092,6 +2117,17 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
             goto fail;
 
         /* ---- parcel segments */
+        {
+            /* one owner set per constraint edge marked: reserve for the
+             * segments and the expected crossings (no regrowth copies) */
+            size_t want = (size_t)c->nown + 2 * nrv + 2 * nst_est + 64, cap = c->capown, cap2 = c->capown;
+            if (grow_arr((void **)&c->own_ring, &cap, want, sizeof(int32_t)) ||
+                grow_arr((void **)&c->own_next, &cap2, want, sizeof(int32_t))) {
+                rc = TRS_ERR_NOMEM;
+                goto fail;
+            }
+            c->capown = (uint32_t)TRS_MIN(cap, cap2);
+        }
         for (size_t r = 0; r < in->nrings; r++) {
             size_t o = in->ring_off[r], n = in->ring_off[r + 1] - o;
             for (size_t k = 0; k < n; k++) {
