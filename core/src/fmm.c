@@ -110,6 +110,7 @@ struct fmm_mesh {
     size_t *upd_off;       /* nv+1: stencils to revisit when vertex X freezes */
     fmm_upd *upd;          /* update entries, grouped by X */
     size_t obtuse, unfolded; /* obtuse corners, and those split by unfolding */
+    size_t peak;           /* bytes held at the peak of fmm_mesh_create */
     int planar;            /* local solver: 1 planar front (K&S), 0 point source */
     double *xyz;           /* vertex coordinates relative to their centroid */
 };
@@ -463,6 +464,16 @@ void fmm_mesh_set_solver(fmm_mesh *m, int solver)
         m->planar = solver == FMM_SOLVER_PLANAR;
 }
 
+size_t fmm_mesh_bytes(const fmm_mesh *m, size_t *peak)
+{
+    if (peak)
+        *peak = m ? m->peak : 0;
+    if (!m)
+        return 0;
+    return sizeof *m + (m->nv + 1) * sizeof *m->upd_off + (2 * m->ns + 1) * sizeof *m->upd +
+           3 * m->nv * sizeof *m->xyz;
+}
+
 void fmm_mesh_stats(const fmm_mesh *m, size_t *obtuse, size_t *unfolded)
 {
     if (obtuse)
@@ -610,6 +621,9 @@ int fmm_mesh_create_ex(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, co
         gj.pass = 1;
         trs_par_for(nth, gj.nranges, 1, group_ranges, &gj);
     }
+    /* the peak: everything above plus the stencils actually written */
+    m->peak = fmm_mesh_bytes(m, NULL) + ns * sizeof *st + (nv + 1) * (sizeof *vt_off + sizeof *fill) +
+              3 * nt * sizeof *vt_idx;
     trs_mfree(st);
     st = NULL;
     trs_mfree(pcnt);

@@ -7,7 +7,16 @@
 
 /** Immutable mesh connectivity prepared once for many fast-marching runs
  *  (vertex -> incident triangles, edge lengths...).  Thread-safe to share
- *  between concurrent fmm_run calls. */
+ *  between concurrent fmm_run calls.
+ *
+ *  Memory: 40 bytes per update entry (two per stencil; a stencil per
+ *  triangle corner, two where an obtuse angle is unfolded), plus 32 bytes
+ *  per vertex (offsets, coordinates).  On steep terrain grids (~7.3
+ *  stencils per vertex, 63% of triangles obtuse) that is ~620 bytes per
+ *  vertex held: 124 MB at 200,704 vertices (was ~890 bytes/vertex with
+ *  56-byte entries).  fmm_mesh_create peaks at about 1.6x that while the
+ *  stencils are staged (48 bytes each) and grouped.  FMM_MESH_WIDE adds
+ *  up to 2 stencils per acute corner (~1.5-2x).  Bounded: O(nv + nt). */
 typedef struct fmm_mesh fmm_mesh;
 
 int fmm_mesh_create(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int32_t *tri,
@@ -55,6 +64,11 @@ const double *fmm_mesh_xyz(const fmm_mesh *m);
 
 /** Vertex count of a prepared mesh. */
 size_t fmm_mesh_vertices(const fmm_mesh *m);
+
+/** Bytes the prepared mesh holds; *peak (optional): bytes held at the
+ *  peak of its creation (both exact for the arrays, allocator overhead
+ *  aside). */
+size_t fmm_mesh_bytes(const fmm_mesh *m, size_t *peak);
 
 /** Diagnostics: triangle corners with an obtuse angle, and how many of
  *  them were split by unfolding (the rest get edge updates only). */

@@ -334,6 +334,20 @@ static void bench_big(trs_ctx *ctx, int nth)
            "%.0f GiB\n",
            1e3 * tone, 1e3 * cone, 1e6 * cone / (double)g.nv,
            (double)g.nv * (double)g.nv * 8 / (1 << 30));
+    {
+        size_t peak, held = fmm_mesh_bytes(m, &peak), ob, un;
+        /* the former layout, for comparison: 56-byte update entries and
+         * 56-byte staged stencils (half as many), same counts */
+        double nv = (double)g.nv, ne = (double)(held - 32 * g.nv) / 40, old_held, old_peak;
+        old_held = (double)held + ne * (56 - 40);
+        old_peak = (double)peak + ne * (56 - 40) + ne / 2 * (56 - 48);
+        fmm_mesh_stats(m, &ob, &un);
+        printf("  fmm_mesh memory: %.1f MB held (%.0f bytes/vertex), %.1f MB at the peak of "
+               "creation (%.0f bytes/vertex); former 56-byte layout %.0f / %.0f bytes/vertex "
+               "(ratio held new/former %.2f); %zu of %zu triangles obtuse\n",
+               (double)held / 1e6, (double)held / nv, (double)peak / 1e6, (double)peak / nv,
+               old_held / nv, old_peak / nv, (double)held / old_held, ob, g.nt);
+    }
     fmm_mesh_destroy(m);
     free(xy);
     gm_free(&g);
