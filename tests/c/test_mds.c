@@ -10,6 +10,7 @@
 #include "geo_meshgen.h"
 #include "mds.h"
 #include "tcheck.h"
+#include "terrascene.h"
 
 #include <stdio.h>
 #include <stdlib.h>
@@ -303,6 +304,161 @@ TEST(mds_embed_landmark_matches_exact_unfolding)
     embed_check("landmark (forced 12)", 0, 12, 0.5, 0.01, NULL);
 }
 
+/* Steep jittered terrain like bench_flatten's (ridges with slopes to ~70
+ * degrees whose crests meander): side L metres, n x n cells. */
+static void steep_terrain(int n, double L, size_t *nv, double **xyz, size_t *nt, int32_t **tri)
+{
+    int i, j;
+    size_t k = 0;
+    *nv = (size_t)(n + 1) * (size_t)(n + 1);
+    *nt = 2 * (size_t)n * (size_t)n;
+    *xyz = malloc(3 * *nv * sizeof **xyz);
+    *tri = malloc(3 * *nt * sizeof **tri);
+    for (j = 0; j <= n; j++)
+        for (i = 0; i <= n; i++) {
+            double *p = *xyz + 3 * ((size_t)j * (size_t)(n + 1) + (size_t)i);
+            double x = L * i / n + 0.3 * L / n * sin(7.1 * i + 3.3 * j);
+            double y = L * j / n + 0.3 * L / n * cos(5.3 * i - 2.7 * j);
+            p[0] = x;
+            p[1] = y;
+            p[2] = L * (0.15 * sin(2 * TRS_PI * (x + 0.03 * L * sin(2 * TRS_PI * y / L)) / (0.3 * L)) +
+                        0.1 * y / L);
+        }
+    for (j = 0; j < n; j++)
+        for (i = 0; i < n; i++) {
+            int32_t a = j * (n + 1) + i, b = a + 1, c = a + n + 2, d = a + n + 1;
+            int32_t t1[6] = {a, b, c, a, c, d}, t2[6] = {a, b, d, b, c, d};
+            memcpy(*tri + k, (i + j) % 2 ? t1 : t2, sizeof t1);
+            k += 6;
+        }
+}
+
+/* L2 stretch of an embedding, mirrored first if it is mirrored as a whole
+ * (as flatten does) */
+static double embed_l2(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int32_t *tri,
+                       double *xy, size_t *flipped)
+{
+    trs_distortion d;
+    double a = 0;
+    size_t t, v;
+    for (t = 0; t < nt; t++) {
+        const int32_t *q = tri + 3 * t;
+        a += (xy[2 * q[1]] - xy[2 * q[0]]) * (xy[2 * q[2] + 1] - xy[2 * q[0] + 1]) -
+             (xy[2 * q[2]] - xy[2 * q[0]]) * (xy[2 * q[1] + 1] - xy[2 * q[0] + 1]);
+    }
+    if (a < 0)
+        for (v = 0; v < nv; v++)
+            xy[2 * v] = -xy[2 * v];
+    CHECK_EQ_INT(trs_mesh_distortion(ctx, nv, xyz, nt, tri, xy, &d), TRS_OK);
+    *flipped = d.flipped;
+    return d.l2_stretch;
+}
+
+TEST(mds_full_path_on_steep_terrain_is_the_true_top_pair)
+{
+    /* The full path's folds on steep terrain (bench_flatten: 4 flipped
+     * triangles at 2k) are not an eigensolver artefact: on the same kind
+     * of surface the embedding's columns are eigenvectors of B (computed
+     * here independently: own symmetrisation and double centring) to
+     * 1e-10, orthogonal, and no other eigenvalue comes near lambda_2
+     * (bounded through the Frobenius norm of B). */
+    trs_ctx *ctx = NULL;
+    fmm_mesh *m = NULL;
+    size_t nv, nt, i, j;
+    double *xyz, *d, *d2, *b, *xy, *x3, lam[2], l3 = 0, c12 = 0, rm_g = 0;
+    int32_t *tri, *src;
+    int k;
+    CHECK_EQ_INT(trs_ctx_create(&ctx), TRS_OK);
+    steep_terrain(30, 150.0, &nv, &xyz, &nt, &tri);
+    src = malloc(nv * sizeof *src);
+    d = malloc(nv * nv * sizeof *d);
+    d2 = malloc(nv * nv * sizeof *d2);
+    b = malloc(nv * nv * sizeof *b);
+    xy = malloc(2 * nv * sizeof *xy);
+    x3 = malloc(nv * sizeof *x3);
+    for (i = 0; i < nv; i++)
+        src[i] = (int32_t)i;
+    CHECK_EQ_INT(fmm_mesh_create(ctx, nv, xyz, nt, tri, &m), TRS_OK);
+    CHECK_EQ_INT(fmm_distances(ctx, m, nv, src, d, 2, NULL), TRS_OK);
+    for (i = 0; i < nv; i++)
+        for (j = 0; j < nv; j++) {
+            double s = 0.5 * (d[i * nv + j] + d[j * nv + i]);
+            d2[i * nv + j] = s * s;
+        }
+    for (i = 0; i < nv; i++) {
+        double s = 0;
+        for (j = 0; j < nv; j++)
+            s += d2[i * nv + j];
+        x3[i] = s / (double)nv; /* row means */
+        rm_g += x3[i];
+    }
+    rm_g /= (double)nv;
+    for (i = 0; i < nv; i++)
+        for (j = 0; j < nv; j++)
+            b[i * nv + j] = -0.5 * (d2[i * nv + j] - x3[i] - x3[j] + rm_g);
+    CHECK_EQ_INT(mds_classical(ctx, nv, d2, xy), TRS_OK);
+    for (k = 0; k < 2; k++) {
+        double nn = 0, r = 0;
+        for (i = 0; i < nv; i++)
+            nn += xy[2 * i + k] * xy[2 * i + k];
+        lam[k] = nn; /* |sqrt(lambda) v|^2 */
+        for (i = 0; i < nv; i++) {
+            double s = 0;
+            for (j = 0; j < nv; j++)
+                s += b[i * nv + j] * xy[2 * j + k];
+            r += (s - nn * xy[2 * i + k]) * (s - nn * xy[2 * i + k]);
+        }
+        printf("  steep terrain %zu vertices: lambda_%d %.8g, residual |Bx - lambda x| / "
+               "(lambda_1 |x|) %.2e\n",
+               nv, k + 1, nn, sqrt(r / nn) / lam[0]);
+        CHECK(sqrt(r / nn) <= 1e-10 * lam[0]);
+    }
+    for (i = 0; i < nv; i++)
+        c12 += xy[2 * i] * xy[2 * i + 1];
+    CHECK(fabs(c12) <= 1e-10 * sqrt(lam[0] * lam[1]));
+    /* every other eigenvalue: lambda_i^2 <= |B|_F^2 - lambda_1^2 - lambda_2^2 */
+    {
+        double f2 = 0;
+        for (i = 0; i < nv * nv; i++)
+            f2 += b[i] * b[i];
+        l3 = sqrt(fmax(0, f2 - lam[0] * lam[0] - lam[1] * lam[1]));
+    }
+    printf("  any other |eigenvalue| <= %.4g = %.2e lambda_2 (Frobenius bound)\n", l3, l3 / lam[1]);
+    CHECK(l3 < 0.5 * lam[1]);
+    fmm_mesh_destroy(m);
+    trs_ctx_destroy(ctx);
+    free(xyz), free(tri), free(src), free(d), free(d2), free(b), free(xy), free(x3);
+}
+
+TEST(mds_landmark_l2_within_2pc_of_full_on_steep_terrain)
+{
+    /* issue: landmark L2 within 2% of the full path where both run (the
+     * full path validated against an independent eigen-decomposition just
+     * above); landmark MDS may do better: its few distance fields have
+     * fewer cut-locus creases than all n of them */
+    trs_ctx *ctx = NULL;
+    fmm_mesh *m = NULL;
+    size_t nv, nt, ff, fl;
+    double *xyz, *xy, lf, ll;
+    int32_t *tri;
+    CHECK_EQ_INT(trs_ctx_create(&ctx), TRS_OK);
+    steep_terrain(30, 150.0, &nv, &xyz, &nt, &tri);
+    xy = malloc(2 * nv * sizeof *xy);
+    CHECK_EQ_INT(fmm_mesh_create(ctx, nv, xyz, nt, tri, &m), TRS_OK);
+    CHECK_EQ_INT(mds_embed_mesh(ctx, m, nv, 0, 0, 2, xy, NULL), TRS_OK);
+    lf = embed_l2(ctx, nv, xyz, nt, tri, xy, &ff);
+    CHECK_EQ_INT(mds_embed_mesh(ctx, m, nv, 0, 16, 2, xy, NULL), TRS_OK);
+    ll = embed_l2(ctx, nv, xyz, nt, tri, xy, &fl);
+    printf("  steep terrain %zu vertices, unrefined: full L2 %.4f (%zu flipped), landmark (16) "
+           "L2 %.4f (%zu flipped), ratio %.4f\n",
+           nv, lf, ff, ll, fl, ll / lf);
+    CHECK(ll <= 1.02 * lf);
+    CHECK(fl <= ff);
+    fmm_mesh_destroy(m);
+    trs_ctx_destroy(ctx);
+    free(xyz), free(tri), free(xy);
+}
+
 TEST(mds_embed_rejects_disconnected)
 {
     double xyz[18] = {0, 0, 0, 1, 0, 0, 0, 1, 0, 5, 5, 0, 6, 5, 0, 5, 6, 0};
@@ -394,6 +550,8 @@ int main(void)
     RUN(mds_degenerate_inputs);
     RUN(mds_embed_full_matches_exact_unfolding);
     RUN(mds_embed_landmark_matches_exact_unfolding);
+    RUN(mds_full_path_on_steep_terrain_is_the_true_top_pair);
+    RUN(mds_landmark_l2_within_2pc_of_full_on_steep_terrain);
     RUN(mds_embed_rejects_disconnected);
     RUN(mds_embed_cancel);
     RUN(mds_allocation_failures_are_clean);
