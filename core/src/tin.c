@@ -167,6 +167,8 @@ typedef struct cdt {
     double tol;
     uint32_t nnew;      /* triangles made by the last cdt_insert (in cav[]) */
     double psnap;       /* insert_vertex: an existing corner this close counts as a duplicate */
+    int zdirect;        /* terrain = the points' triangulation: ring and crossing vertices get
+                         * their Z when inserted (VK_RING / VK_CROSS skip the Z pass) */
     double seconds[4];
 } cdt;
 
@@ -936,6 +938,19 @@ static int split_crossing(cdt *c, int32_t t, int e, double ax, double ay, double
             int32_t q = (int32_t)new_vertex(c, qx, qy, VK_CROSS);
             rc = cdt_insert(c, q, t, e, 1);
             if (rc == TRS_OK) {
+                /* every edge of the mesh lies in one terrain triangle, so
+                 * the terrain along it is linear between its ends: Z of q
+                 * linear along the crossed edge.  Ends whose Z is not known
+                 * yet or extrapolated: the Z pass decides (VK_STEINER). */
+                int ku = c->vk[u], kw = c->vk[w];
+                if (c->zdirect && (ku == VK_POINT || ku == VK_RING || ku == VK_CROSS) &&
+                    (kw == VK_POINT || kw == VK_RING || kw == VK_CROSS) && !c->vext[u] && !c->vext[w]) {
+                    double l2 = ex * ex + ey * ey, f = l2 > 0 ? ((qx - ux) * ex + (qy - uy) * ey) / l2 : 0.0;
+                    f = f < 0 ? 0 : (f > 1 ? 1 : f);
+                    c->zs[q] = c->zs[u] + f * (c->zs[w] - c->zs[u]);
+                } else {
+                    c->vk[q] = VK_STEINER;
+                }
                 *x = q;
                 return TRS_OK;
             }
@@ -1670,7 +1685,8 @@ static void zpass_chunk(void *user, size_t b, size_t e, int worker)
     for (size_t v = b ? b : 1; v < e; v++) {
         double z = NAN;
         int ext = 0;
-        if (c->vk[v] == VK_DEAD || c->vk[v] == VK_POINT)
+        if (c->vk[v] == VK_DEAD || c->vk[v] == VK_POINT ||
+            (c->zdirect && (c->vk[v] == VK_RING || c->vk[v] == VK_CROSS)))
             continue;
         if (zp->in->zfunc) {
             z = zp->in->zfunc(zp->in->zuser, c->xy[2 * v], c->xy[2 * v + 1]);
@@ -2082,6 +2098,7 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
         }
 
         /* ---- ring vertices */
+        c->zdirect = !in->zfunc && !in->ntri_in;
         rep = trs_mallocarray(nrv ? nrv : 1, sizeof(uint32_t));
         rvert = trs_mallocarray(nrv ? nrv : 1, sizeof(int32_t));
         if (!rep || !rvert) {
@@ -2110,6 +2127,11 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
                 rvert[i] = dup;
             } else {
                 rvert[i] = v;
+                if (c->zdirect) {
+                    int ext = 0;
+                    c->zs[v] = z_points(c, PXY(c, v), &ext, &c->zlast, &c->rng);
+                    c->vext[v] = (uint8_t)ext;
+                }
             }
         }
         c->psnap = 0;
