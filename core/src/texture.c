@@ -202,7 +202,7 @@ void tex_sample(const trs_image *img, double u, double v, const float dx[2], con
     float ax = dx[0] * (float)img->w, ay = dx[1] * (float)img->h;
     float bx = dy[0] * (float)img->w, by = dy[1] * (float)img->h;
     float la = ax * ax + ay * ay, lb = bx * bx + by * by;
-    float major, minor, mu, mv, lod;
+    float major, minor, mu, mv, lod, inv_n;
     int n, i, k;
     float uf, vf;
     u -= floor(u);
@@ -236,7 +236,10 @@ void tex_sample(const trs_image *img, double u, double v, const float dx[2], con
         max_aniso = -max_aniso;
     if (max_aniso > TEX_MAX_ANISO)
         max_aniso = TEX_MAX_ANISO;
-    n = minor > 0.0f ? (int)ceilf(major / minor) : max_aniso;
+    /* probes: the axis ratio rounded (a footprint less than 1.5 times longer
+     * than wide takes one probe at the level of its major axis: slightly
+     * softer across, never aliased) */
+    n = minor > 0.0f ? (int)(major / minor + 0.5f) : max_aniso;
     if (n > max_aniso)
         n = max_aniso;
     if (n < 1)
@@ -248,8 +251,9 @@ void tex_sample(const trs_image *img, double u, double v, const float dx[2], con
     }
     for (k = 0; k < 4; k++)
         out[k] = 0.0f;
+    inv_n = 1.0f / (float)n;
     for (i = 0; i < n; i++) {
-        float o[4], s = ((float)i + 0.5f) / (float)n - 0.5f;
+        float o[4], s = ((float)i + 0.5f) * inv_n - 0.5f;
         float uu = uf + s * mu, vv = vf + s * mv;
         uu -= floorf(uu);
         vv -= floorf(vv);
@@ -262,7 +266,7 @@ void tex_sample(const trs_image *img, double u, double v, const float dx[2], con
             out[k] += o[k];
     }
     for (k = 0; k < 4; k++)
-        out[k] /= (float)n;
+        out[k] *= inv_n;
 }
 
 int tex_make_checker(trs_image *img, int size, int cells)
