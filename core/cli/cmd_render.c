@@ -22,7 +22,8 @@ static const char *RENDER_HELP =
     "         --preview (half resolution, 1 spp, no shadows)\n"
     "camera:  --pos x,y,z --look x,y,z [--vfov deg (45)] [--up x,y,z (0,0,1)]\n"
     "         or --azimuth deg --tilt deg --distance m [--target x,y,z] (orbit; missing\n"
-    "         values from the default view: azimuth 200, tilt 55, whole scene framed)\n"
+    "         values from the default view: azimuth 200, tilt 55; without --distance and\n"
+    "         --target the parcels are framed at that azimuth and tilt)\n"
     "         or --ortho: top-down over the scene's extent, GeoTIFF with geotransform and\n"
     "         CRS when OUT is .tif (height from the width for square pixels unless given)\n"
     "         coordinates in the working CRS (scene) or the OBJ's own (--mesh)\n"
@@ -458,7 +459,15 @@ int cmd_render(int argc, char **argv)
             fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
             goto done;
         }
-        if (!isnan(az) || !isnan(tilt) || !isnan(dist) || have_target || vfov != 45) {
+        if ((!isnan(az) || !isnan(tilt)) && isnan(dist) && !have_target && vfov == 45 &&
+            (isnan(tilt) || tilt < 90)) {
+            /* a new viewpoint, no distance: framed like the default camera */
+            if (trs_camera_frame(ctx, scene, (double)ro.width / ro.height, isnan(az) ? 200 : az,
+                                 isnan(tilt) ? 55 : tilt, &cam) != TRS_OK) {
+                fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
+                goto done;
+            }
+        } else if (!isnan(az) || !isnan(tilt) || !isnan(dist) || have_target || vfov != 45) {
             double d = 0;
             int k;
             for (k = 0; k < 3; k++)

@@ -536,6 +536,12 @@ TRS_API int trs_camera_orbit(trs_ctx *ctx, const trs_scene *scene, const double 
 TRS_API int trs_camera_default(trs_ctx *ctx, const trs_scene *scene, double aspect,
                                trs_camera *out);
 
+/** The framing of trs_camera_default for any @p azimuth and @p tilt (tilt
+ *  in [0, 90) degrees): the orbit distance and target that fit the same
+ *  corners tightly.  trs_camera_default is this at azimuth 200, tilt 55. */
+TRS_API int trs_camera_frame(trs_ctx *ctx, const trs_scene *scene, double aspect, double azimuth,
+                             double tilt, trs_camera *out);
+
 /** Orthographic top-down camera over @p extent (NULL: the scene's: the TIN's
  *  extent once built, else the parcels').  pos[2] is set above the highest
  *  vertex; rays start above the exaggerated terrain in any case.  The

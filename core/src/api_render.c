@@ -181,20 +181,29 @@ static int frame_bounds(trs_ctx *ctx, const trs_scene *s, double lo[3], double h
 TRS_API int trs_camera_default(trs_ctx *ctx, const trs_scene *scene, double aspect,
                                trs_camera *out)
 {
+    return trs_camera_frame(ctx, scene, aspect, DEFAULT_CAM_AZIMUTH, DEFAULT_CAM_TILT, out);
+}
+
+TRS_API int trs_camera_frame(trs_ctx *ctx, const trs_scene *scene, double aspect, double azimuth,
+                             double tilt, trs_camera *out)
+{
     double lo[3], hi[3], zm, tg[3], ty, tx, f[3], r[3], u[3], l, cx[8], cy[8], cz[8];
     double dist = -INFINITY, xa[2] = {-INFINITY, INFINITY}, ya[2] = {-INFINITY, INFINITY}, pos[3], s;
     int rc, k, c, i;
     if (!ctx || !scene || !out)
-        return trs_err(ctx, TRS_ERR_MISUSE, "trs_camera_default: NULL argument");
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_camera_frame: NULL argument");
     if (!(aspect > 0) || !isfinite(aspect))
-        return trs_err(ctx, TRS_ERR_MISUSE, "trs_camera_default: aspect %g must be > 0", aspect);
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_camera_frame: aspect %g must be > 0", aspect);
+    if (!isfinite(azimuth) || !(tilt >= 0 && tilt < 90))
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_camera_frame: azimuth %g / tilt %g: tilt must be in [0, 90)",
+                       azimuth, tilt);
     if ((rc = frame_bounds(ctx, scene, lo, hi, &zm)) != TRS_OK)
         return rc;
     tg[0] = 0.5 * (lo[0] + hi[0]);
     tg[1] = 0.5 * (lo[1] + hi[1]);
     tg[2] = 0.5 * (lo[2] + hi[2]);
     trs_camera_init(out);
-    cam_orbit(tg, DEFAULT_CAM_AZIMUTH, DEFAULT_CAM_TILT, 1.0, DEFAULT_CAM_VFOV, out);
+    cam_orbit(tg, azimuth, tilt, 1.0, DEFAULT_CAM_VFOV, out);
     /* camera frame of the orbit direction */
     for (k = 0; k < 3; k++) {
         f[k] = out->look[k] - out->pos[k];
@@ -244,13 +253,13 @@ TRS_API int trs_camera_default(trs_ctx *ctx, const trs_scene *scene, double aspe
     for (k = 0; k < 3; k++)
         pos[k] = tg[k] - dist * f[k] + 0.5 * (xa[0] + xa[1]) * r[k] + 0.5 * (ya[0] + ya[1]) * u[k];
     /* the orbit target: where the view axis meets the mean terrain height
-     * (f points down at tilt 55) */
+     * (f points down: tilt < 90) */
     s = f[2] < 0 ? (pos[2] - zm) / -f[2] : dist;
     if (!(s > 0) || !isfinite(s))
         s = dist;
     for (k = 0; k < 3; k++)
         tg[k] = pos[k] + s * f[k];
-    cam_orbit(tg, DEFAULT_CAM_AZIMUTH, DEFAULT_CAM_TILT, s, DEFAULT_CAM_VFOV, out);
+    cam_orbit(tg, azimuth, tilt, s, DEFAULT_CAM_VFOV, out);
     return TRS_OK;
 }
 

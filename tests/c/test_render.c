@@ -728,6 +728,15 @@ TEST(render_default_camera_frames_the_parcels)
         frame_gap(&cam, W, h, mlo, mhi, &inside);
         CHECK(!inside);
     }
+    /* the same framing from other viewpoints (trs_camera_frame) */
+    for (a = 0; a < 3; a++) {
+        const double az = a == 0 ? 100 : a == 1 ? 350 : 30, tl = a == 0 ? 40 : a == 1 ? 70 : 0;
+        CHECK(trs_camera_frame(ctx, s, (double)W / H, az, tl, &cam) == TRS_OK);
+        gap = frame_gap(&cam, W, H, lo, hi, &inside);
+        CHECK(inside);
+        CHECK(gap < 0.03);
+    }
+    CHECK(trs_camera_frame(ctx, s, (double)W / H, 0, 90, &cam) == TRS_ERR_MISUSE);
     s->nparcels = 0;
     trs_scene_destroy(s);
     trs_ctx_destroy(ctx);
