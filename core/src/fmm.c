@@ -94,14 +94,15 @@ typedef struct fmm_sten {
 /* What a freezing vertex X needs to update C through one stencil, in the
  * frame with C at the origin and X on the +x axis (a stencil gives one
  * entry to each of its two known vertices; swapping them mirrors the
- * frame, which keeps every length and angle): 40 bytes.  Read
+ * frame, which keeps every length and angle): 32 bytes.  Read
  * sequentially.  o is ~o (negative) when the two-point update is not
- * possible (edge updates only).  1 / |XO|^2 is recomputed per use (one
- * division) rather than stored. */
+ * possible (edge updates only).  |CO| is not stored: the edge update
+ * T(O) + |CO| was made by O's own entry when O froze, and the two-point
+ * solvers recompute what they need (1 / |XO|^2: one division). */
 typedef struct fmm_upd {
     int32_t c, o;     /* the vertex updated, the other known vertex */
-    fmm_real b, a;    /* |CX|, |CO| */
-    fmm_real ox, oy;  /* O in that frame: a (cos, sin) of the angle XCO, oy > 0 */
+    fmm_real b;       /* |CX| */
+    fmm_real ox, oy;  /* O in that frame: |CO| (cos, sin) of the angle XCO, oy > 0 */
 } fmm_upd;
 
 struct fmm_mesh {
@@ -426,7 +427,6 @@ static void group_ranges(void *user, size_t b, size_t e, int worker)
                     u->c = q->c;
                     u->o = two ? vb : ~vb;
                     u->b = q->b;
-                    u->a = q->a;
                     u->ox = q->a * q->cs;
                     u->oy = q->a * q->sn;
                 }
@@ -435,7 +435,6 @@ static void group_ranges(void *user, size_t b, size_t e, int worker)
                     u->c = q->c;
                     u->o = two ? va : ~va;
                     u->b = q->a;
-                    u->a = q->b;
                     u->ox = q->b * q->cs;
                     u->oy = q->b * q->sn;
                 }
@@ -730,7 +729,7 @@ static int32_t heap_pop(fmm_work *w)
 static double two_point_planar(const fmm_upd *s, double ta, double tb)
 {
     double u = tb - ta;
-    double a = s->a, b = s->b, cs = s->ox / a, sn = s->oy / a;
+    double a = sqrt(s->ox * s->ox + s->oy * s->oy), b = s->b, cs = s->ox / a, sn = s->oy / a;
     double q0 = 1 / b, q1 = (1 / a - cs / b) / sn;
     double p1 = u / (a * sn);
     double qq = q0 * q0 + q1 * q1;
@@ -758,7 +757,7 @@ static double two_point_planar(const fmm_upd *s, double ta, double tb)
 static double two_point_circular(const fmm_upd *s, double ta, double tb, double cur)
 {
     /* E = B - A, N = (-Ey, Ex) points towards C; S = A + mu E - nu N */
-    double a = s->a, b = s->b, ox = s->ox, oy = s->oy;
+    double b = s->b, ox = s->ox, oy = s->oy;
     double ex = ox - b, ey = oy, il2 = 1 / (ex * ex + ey * ey);
     double mu = 0.5 * ((ta - tb) * (ta + tb) * il2 + 1);
     double nu2 = ta * ta * il2 - mu * mu, nu, sx, sy, t2, tol;
@@ -774,8 +773,9 @@ static double two_point_circular(const fmm_upd *s, double ta, double tb, double 
     sx = b + mu * ex + nu * ey;
     sy = mu * ey - nu * ex;
     tol = FMM_CAUSAL_EPS * (fabs(sx) + fabs(sy));
-    /* S in the cone: cross(A, S) >= 0 and cross(S, B) >= 0 (times |CB|) */
-    if (sy < -tol || sx * oy - sy * ox < -tol * a)
+    /* S in the cone: cross(A, S) >= 0 and cross(S, B) >= 0 (times |CB|,
+     * for which |ox| + |oy| stands in the tolerance) */
+    if (sy < -tol || sx * oy - sy * ox < -tol * (fabs(ox) + fabs(oy)))
         return INFINITY;
     t2 = sx * sx + sy * sy;
     if (t2 >= cur * cur || t2 < ta * ta || t2 < tb * tb)
@@ -810,20 +810,14 @@ static void fmm_run(const fmm_mesh *m, fmm_work *w, int32_t src, double *T)
             double cand;
             if (w->frozen[c])
                 continue;
-            if (!two)
-                o = ~o;
             cand = T[c];
             if (tx + u->b < cand)
                 cand = tx + u->b;
-            if (w->frozen[o]) {
-                double to = T[o];
-                if (to + u->a < cand)
-                    cand = to + u->a;
-                if (two) {
-                    double c2 = two_point(u, tx, to, cand, m->planar);
-                    if (c2 < cand)
-                        cand = c2;
-                }
+            /* (T(O) + |CO| was offered by O's own entry when O froze) */
+            if (two && w->frozen[o]) {
+                double c2 = two_point(u, tx, T[o], cand, m->planar);
+                if (c2 < cand)
+                    cand = c2;
             }
             if (cand < T[c]) {
                 T[c] = cand;

@@ -9,12 +9,12 @@
  *  (vertex -> incident triangles, edge lengths...).  Thread-safe to share
  *  between concurrent fmm_run calls.
  *
- *  Memory: 40 bytes per update entry (two per stencil; a stencil per
+ *  Memory: 32 bytes per update entry (two per stencil; a stencil per
  *  triangle corner, two where an obtuse angle is unfolded), plus 32 bytes
  *  per vertex (offsets, coordinates).  On steep terrain grids (~7.3
- *  stencils per vertex, 63% of triangles obtuse) that is ~620 bytes per
- *  vertex held: 124 MB at 200,704 vertices (was ~890 bytes/vertex with
- *  56-byte entries).  fmm_mesh_create peaks at about 1.6x that while the
+ *  stencils per vertex, 63% of triangles obtuse) that is ~500 bytes per
+ *  vertex held: ~100 MB at 200,704 vertices (was ~840 bytes/vertex with
+ *  56-byte entries).  fmm_mesh_create peaks at about 1.8x that while the
  *  stencils are staged (48 bytes each) and grouped.  FMM_MESH_WIDE adds
  *  up to 2 stencils per acute corner (~1.5-2x).  Bounded: O(nv + nt). */
 typedef struct fmm_mesh fmm_mesh;

@@ -338,8 +338,8 @@ static void bench_big(trs_ctx *ctx, int nth)
         size_t peak, held = fmm_mesh_bytes(m, &peak), ob, un;
         /* the former layout, for comparison: 56-byte update entries and
          * 56-byte staged stencils (half as many), same counts */
-        double nv = (double)g.nv, ne = (double)(held - 32 * g.nv) / 40, old_held, old_peak;
-        old_held = (double)held + ne * (56 - 40);
+        double nv = (double)g.nv, ne = (double)(held - 32 * g.nv) / 32, old_held, old_peak;
+        old_held = (double)held + ne * (56 - 32);
         old_peak = (double)peak + ne * (56 - 40) + ne / 2 * (56 - 48);
         fmm_mesh_stats(m, &ob, &un);
         printf("  fmm_mesh memory: %.1f MB held (%.0f bytes/vertex), %.1f MB at the peak of "
