@@ -804,6 +804,15 @@ static void fmm_run(const fmm_mesh *m, fmm_work *w, int32_t src, double *T)
         double tx = T[x];
         size_t k;
         w->frozen[x] = 1;
+#if defined(__GNUC__)
+        /* the likely next vertex's entries (the new heap top): their
+         * first cache lines arrive while x's are processed */
+        if (w->hn > 0) {
+            const char *nx = (const char *)&m->upd[m->upd_off[w->hv[0]]];
+            __builtin_prefetch(nx);
+            __builtin_prefetch(nx + 64);
+        }
+#endif
         for (k = m->upd_off[x]; k < m->upd_off[x + 1]; k++) {
             const fmm_upd *u = &m->upd[k];
             int32_t c = u->c, o = u->o, two = o >= 0;
