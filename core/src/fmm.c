@@ -27,9 +27,11 @@
  * with FMM_MESH_WIDE also the two through the vertex across AB when it
  * unfolds inside the angle ACB (wider baselines: more accurate on the
  * stretched triangles of steep terrain).  They are computed once in
- * fmm_mesh_create (in parallel parts) and stored as update entries
- * grouped by the vertex X whose freezing triggers them, so a run reads
- * them sequentially.  The mesh is then read-only and shared by the worker
+ * fmm_mesh_create (in parallel parts, staged at 48 bytes each) and stored
+ * as 32-byte update entries grouped by the vertex X whose freezing
+ * triggers them (a counting sort, run in parallel over vertex ranges), so
+ * a run reads them sequentially; the next heap top's entries are
+ * prefetched.  Memory per vertex: see fmm.h.  The mesh is then read-only and shared by the worker
  * threads; each worker owns a binary heap with decrease-key (position
  * index) allocated once per fmm_distances call.
  *
