@@ -16,6 +16,19 @@
  * farthest point, the others are farthest with the batch's earlier picks
  * counted by their 3D (lower-bound) distance.
  *
+ * Quality on steep terrain.  Unrefined embeddings of both paths can fold
+ * a few triangles (bench_flatten: full path 4 of 3,872 at 2k; landmark
+ * path 52 of 397,832 at 200k).  That is not the eigensolver (test_mds:
+ * residual 1e-12 against an independent centring, other eigenvalues a few
+ * percent of lambda_2) but the geodesics themselves: a distance field is
+ * creased along its source's cut locus (geodesics round a ridge from
+ * both sides), and an embedding linear in d^2 folds there.  Measured at
+ * 200k with 8 and 16 farthest-point landmarks: 93-96% of the flipped
+ * triangles straddle a crease of some landmark's field (|grad d| < 0.9
+ * across the triangle) against 1.5-2.3% of all triangles; more landmarks
+ * (more creases) or more accurate distances (sharper creases) do not
+ * help.  Flattening's ARAP refinement removes them.
+ *
  * GPL-2.0-or-later. */
 #include "mds.h"
 
