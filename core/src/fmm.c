@@ -77,9 +77,9 @@ typedef struct fmm_stencil {
 } fmm_stencil;
 
 /** Precision of the stored update geometry.  double: distances exact to
- *  rounding (test_fmm's plane-wave test needs 1e-12).  float halves the
- *  entries but was measured to break causality decisions on a plane
- *  (mean error 2e-4 at one resolution): keep double. */
+ *  rounding (test_fmm's plane-wave test needs 1e-12).  float would
+ *  nearly halve the entries but was measured to give 1e-7 relative
+ *  errors there (the test fails): keep double. */
 #ifndef FMM_REAL
 #define FMM_REAL double
 #endif
