@@ -102,7 +102,7 @@ static inline int wrap_i(int i, int n)
 }
 
 /* Bilinear lookup at one level; u, v already reduced to [0, 1). */
-static void bilinear(const uint8_t *px, int w, int h, float u, float v, float out[4])
+static inline __attribute__((always_inline)) void bilinear(const uint8_t *px, int w, int h, float u, float v, float out[4])
 {
     float x = u * (float)w - 0.5f, y = (1.0f - v) * (float)h - 0.5f;
     float fx0 = floorf(x), fy0 = floorf(y);
@@ -133,7 +133,7 @@ static void bilinear(const uint8_t *px, int w, int h, float u, float v, float ou
     _mm_storeu_ps(out, _mm_mul_ps(r, _mm_set1_ps(1.0f / 255.0f)));
 }
 
-static void trilinear(const trs_image *img, const tex_mips *m, float u, float v, float lod,
+static inline __attribute__((always_inline)) void trilinear(const trs_image *img, const tex_mips *m, float u, float v, float lod,
                       float out[4])
 {
     int l0, k;
