@@ -148,9 +148,9 @@ int main(void)
     print_run("landmark MDS (64)", &lm);
     print_run("full MDS + refine 8", &ref);
     print_run("landmark MDS + refine 8", &lmref);
-    printf("  landmark L2 / full L2: unrefined %.4f (within 2%%: %s), refined %.4f (within 2%%: %s)\n",
-           lm.l2 / full.l2, fabs(lm.l2 / full.l2 - 1) <= 0.02 ? "yes" : "NO", lmref.l2 / ref.l2,
-           fabs(lmref.l2 / ref.l2 - 1) <= 0.02 ? "yes" : "NO");
+    printf("  landmark L2 / full L2: unrefined %.4f (at most 2%% above: %s), refined %.4f (at most 2%% above: %s)\n",
+           lm.l2 / full.l2, lm.l2 <= 1.02 * full.l2 ? "yes" : "NO", lmref.l2 / ref.l2,
+           lmref.l2 <= 1.02 * ref.l2 ? "yes" : "NO");
     printf("  full path (FMM all pairs + MDS) %.3f s wall, %.3f s cpu (%s 1 s); landmark %.1fx faster\n",
            full.wall, full.cpu, full.wall < 1.0 ? "under" : "OVER", full.wall / lm.wall);
     free(m.xyz);
