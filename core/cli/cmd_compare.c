@@ -684,7 +684,7 @@ static int write_obj(cmp_run *r, const char *name, const char *mtl, const double
             if (v_of[vv] >= 0)
                 continue;
             v_of[vv] = (int32_t)nvo++;
-            fprintf(f, "v %.6f %.6f %.6f\n", q[0] + r->m.origin[0], q[1] + r->m.origin[1],
+            fprintf(f, "v %.9f %.9f %.9f\n", q[0] + r->m.origin[0], q[1] + r->m.origin[1],
                     q[2] + r->m.origin[2]);
         }
     for (p = 0; p < r->m.nparcels; p++) {

@@ -147,7 +147,7 @@ static int write_obj(trs_ctx *ctx, trs_scene *scene, const char *outp, int have_
             int32_t v = tv.tris[3 * t + (size_t)k];
             if (vmap[v] < 0) {
                 vmap[v] = (int32_t)++nvout;
-                fprintf(f, "v %.6f %.6f %.6f\n", tv.xyz[3 * (size_t)v] + tv.origin[0],
+                fprintf(f, "v %.9f %.9f %.9f\n", tv.xyz[3 * (size_t)v] + tv.origin[0],
                         tv.xyz[3 * (size_t)v + 1] + tv.origin[1], tv.xyz[3 * (size_t)v + 2] + tv.origin[2]);
             }
         }

@@ -328,6 +328,11 @@ def test_steep_scene_flatten_vs_projection(tmp_path):
     print("steep fixture, steepest quarter (mean slope %.1f deg): flatten L2 %.4f, projection L2 %.4f"
           % (np.mean([f[k]["slope"] for k in steep]), mf, mp))
     assert np.mean([f[k]["slope"] for k in steep]) > 25
-    assert mf <= 1.03 and mf < mp and mp > 1.1
+    # projection on a plane of slope s stretches by 1/cos s along the slope; with texture
+    # area scaled to surface area its L2 is sqrt((1/cos s + cos s) / 2) (1.018 at 40 deg,
+    # 1.03 at 45 deg): a visible but modest figure once the TIN follows the terrain
+    s_mean = math.radians(np.mean([f[k]["slope"] for k in steep]))
+    plane = math.sqrt((1 / math.cos(s_mean) + math.cos(s_mean)) / 2)
+    assert mf <= 1.03 and mf < mp and mp > 1.01 and mp > 0.99 * plane
     assert not any(f[k]["mirrored"] for k in f)
     assert sum(f[k]["flipped"] for k in f) == 0
