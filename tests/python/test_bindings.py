@@ -652,6 +652,18 @@ def test_camera_orbit_convention(built):
     assert d[2] == pytest.approx(500 * math.cos(math.radians(60)), rel=1e-6)
 
 
+def test_camera_frame_bearing_and_default(built):
+    # the default camera is the framed view from bearing 200, tilt 55
+    a, b = built.camera_frame(200.0, 55.0, aspect=1.6), built.camera_default(1.6)
+    assert np.allclose(a.pos, b.pos) and np.allclose(a.look, b.look)
+    cam = built.camera_frame(90.0, 60.0, aspect=1.6)
+    d = np.array(cam.pos) - np.array(cam.look)
+    d /= np.linalg.norm(d)
+    # bearing 90 = the camera is due east of its look point; tilt 60 from straight down
+    assert math.degrees(math.atan2(d[0], d[1])) == pytest.approx(90.0, abs=1e-6)
+    assert math.degrees(math.acos(d[2])) == pytest.approx(60.0, abs=1e-6)
+
+
 def test_mesh_scene_renders(tmp_path):
     for n in ("trs_scene_create_from_mesh", "trs_scene_render", "trs_camera_init"):
         if not _lib.has(n):

@@ -319,6 +319,8 @@ FUNCTIONS = {
     "trs_camera_orbit": (c_int, [c_ctx_p, c_scene_p, _dptr, c_double, c_double, c_double,
                                  c_double, _P(trs_camera)]),
     "trs_camera_default": (c_int, [c_ctx_p, c_scene_p, c_double, _P(trs_camera)]),
+    "trs_camera_frame": (c_int, [c_ctx_p, c_scene_p, c_double, c_double, c_double,
+                                 _P(trs_camera)]),
     "trs_camera_ortho": (c_int, [c_ctx_p, c_scene_p, _dptr, _P(trs_camera)]),
     "trs_render_opts_init": (None, [_P(trs_render_opts)]),
     "trs_scene_render": (c_int, [c_ctx_p, c_scene_p, _P(trs_camera), _P(trs_render_opts),

@@ -664,9 +664,23 @@ class Scene:
 
     # -- cameras ------------------------------------------------------------
     def camera_default(self, aspect=1280 / 800):
-        """Camera that frames the whole scene at ``aspect`` (W/H)."""
+        """Camera that frames the parcels at ``aspect`` (W/H), azimuth 200, tilt 55."""
         cam = Camera()
         call("trs_camera_default", self.handle, float(aspect), byref(cam))
+        return cam
+
+    def camera_frame(self, azimuth, tilt, aspect=1280 / 800):
+        """Camera at compass bearing ``azimuth`` and ``tilt`` (degrees) that frames the
+        parcels tightly at ``aspect`` (``trs_camera_frame``; the default camera is
+        ``camera_frame(200, 55)``).
+
+        Examples
+        --------
+        >>> cam = scene.camera_frame(100, 40)   # doctest: +SKIP
+        """
+        cam = Camera()
+        call("trs_camera_frame", self.handle, float(aspect), float(azimuth), float(tilt),
+             byref(cam))
         return cam
 
     def camera_orbit(self, azimuth, tilt, distance, target=None, vfov=45.0):
