@@ -73,6 +73,12 @@ void cli_log(const char *msg, void *user);
 int cli_split_list(const char *s, char ***items, size_t *n);
 void cli_free_list(char **items, size_t n);
 
+/** Parse a texture scale "fit" or "metric[:METRES]" (the --scale option of
+ *  flatten, render and compare): sets *scale (enum trs_uv_scale) and, when
+ *  METRES is given, *metres.  Prints "terrascene CMD: ..." and returns -1 on a
+ *  bad value, 0 on success. */
+int cli_parse_scale(const char *cmd, const char *v, int *scale, double *metres);
+
 /** JSON helpers: write a string with escapes, a double (null for NaN/inf). */
 void cli_json_str(FILE *f, const char *s);
 void cli_json_num(FILE *f, double v);

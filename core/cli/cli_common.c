@@ -479,3 +479,28 @@ fail:
     trs_scene_destroy(s);
     return 1;
 }
+
+int cli_parse_scale(const char *cmd, const char *v, int *scale, double *metres)
+{
+    if (v && !strcmp(v, "fit")) {
+        *scale = TRS_SCALE_FIT;
+        return 0;
+    }
+    if (v && !strncmp(v, "metric", 6) && (v[6] == 0 || v[6] == ':')) {
+        *scale = TRS_SCALE_METRIC;
+        if (v[6] == ':') {
+            char *end;
+            double d;
+            errno = 0;
+            d = strtod(v + 7, &end);
+            if (errno || end == v + 7 || *end || !isfinite(d) || !(d > 0)) {
+                cli_error(cmd, "--scale '%s': METRES must be a positive number", v);
+                return -1;
+            }
+            *metres = d;
+        }
+        return 0;
+    }
+    cli_error(cmd, "--scale '%s': expected fit or metric[:METRES]", v ? v : "");
+    return -1;
+}

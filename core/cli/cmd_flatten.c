@@ -287,25 +287,8 @@ int cmd_flatten(int argc, char **argv)
             continue;
         }
         if (!strcmp(a, "--scale")) {
-            if (v && !strcmp(v, "fit")) {
-                fo.scale = TRS_SCALE_FIT;
-            } else if (v && !strncmp(v, "metric", 6) && (v[6] == 0 || v[6] == ':')) {
-                fo.scale = TRS_SCALE_METRIC;
-                if (v[6] == ':') {
-                    char *end;
-                    double d;
-                    errno = 0;
-                    d = strtod(v + 7, &end);
-                    if (errno || end == v + 7 || *end || !isfinite(d) || !(d > 0)) {
-                        cli_error("flatten", "--scale '%s': METRES must be a positive number", v);
-                        return 2;
-                    }
-                    fo.metres_per_repeat = d;
-                }
-            } else {
-                cli_error("flatten", "--scale '%s': expected fit or metric[:METRES]", v ? v : "");
+            if (cli_parse_scale("flatten", v, &fo.scale, &fo.metres_per_repeat))
                 return 2;
-            }
             i += 2;
             continue;
         }

@@ -28,6 +28,8 @@ static const char *RENDER_HELP =
     "         CRS when OUT is .tif (height from the width for square pixels unless given)\n"
     "         coordinates in the working CRS (scene) or the OBJ's own (--mesh)\n"
     "shading: --method flatten|projection (default flatten) --shade texture|unlit|stretch\n"
+    "         --scale fit|metric[:METRES] (texture scale, as terrascene flatten; default fit,\n"
+    "         metric: one repeat per 25 m) --refine N (ARAP iterations, as flatten)\n"
     "         --sun az,alt (default 315,45) --shadows --exaggeration E (default 1)\n"
     "         --outlines [--outline-width PX] --haze PER_KM --flat (face normals)\n"
     "         --transparent (alpha 0 where nothing is hit instead of the sky)\n"
@@ -220,7 +222,8 @@ int cmd_render(int argc, char **argv)
     double pos[3], look[3], up[3] = {0, 0, 1}, target[3], vfov = 45, az = NAN, tilt = NAN,
                                                               dist = NAN, v2[2];
     int have_pos = 0, have_look = 0, have_target = 0, ortho = 0, stats = 0, transparent = 0,
-        have_height = 0, threads = 0, i, rc = 1;
+        have_height = 0, threads = 0, i, rc = 1, uv_scale = TRS_SCALE_FIT, refine = -1;
+    double uv_metres = 0;
     size_t npx;
     memset(&in, 0, sizeof in);
     cli_inputs_init(&in);
@@ -309,6 +312,16 @@ int cmd_render(int argc, char **argv)
                 ro.method = TRS_MAP_PROJECTION;
             else
                 return usage_err("--method wants flatten or projection, got", v);
+        } else if (!strcmp(a, "--scale")) {
+            NEED_VAL();
+            if (cli_parse_scale("render", v, &uv_scale, &uv_metres))
+                return 2;
+        } else if (!strcmp(a, "--refine")) {
+            double d;
+            NEED_VAL();
+            if (parse_num(v, &d) || !(d >= 0 && d <= 1000) || d != floor(d))
+                return usage_err("--refine wants an iteration count 0..1000, got", v);
+            refine = (int)d;
         } else if (!strcmp(a, "--shade")) {
             NEED_VAL();
             if (!strcmp(v, "texture"))
@@ -427,6 +440,11 @@ int cmd_render(int argc, char **argv)
         if (ro.shade != TRS_SHADE_UNLIT || in.textures) {
             trs_flatten_opts_init(&fo);
             fo.method = ro.method;
+            fo.scale = uv_scale;
+            if (uv_metres > 0)
+                fo.metres_per_repeat = uv_metres;
+            if (refine >= 0)
+                fo.refine = refine;
             if (trs_scene_flatten(ctx, scene, &fo, in.quiet ? NULL : cli_progress, NULL) != TRS_OK) {
                 fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
                 goto done;

@@ -197,3 +197,78 @@ def test_sample_scene_ids_are_parcel_fids(tmp_path):
     assert -2 in vals  # the land around the parcels
     st = json.loads(r.stderr.strip().splitlines()[-1])
     assert st['rays'] == W * H and st['triangles'] > 1000
+
+
+def _write_checker_png(path, n=64):
+    """2 x 2 checker (black / white cells of n/2 pixels), RGB PNG, standard library only."""
+    import struct
+    import zlib
+    rows = b''
+    for y in range(n):
+        rows += b'\x00' + bytes(
+            (255 if ((x * 2 // n) + (y * 2 // n)) % 2 else 0) for x in range(n) for _ in range(3))
+    def chunk(t, d):
+        return struct.pack('>I', len(d)) + t + d + struct.pack('>I', zlib.crc32(t + d) & 0xffffffff)
+    with open(path, 'wb') as f:
+        f.write(b'\x89PNG\r\n\x1a\n' + chunk(b'IHDR', struct.pack('>IIBBBBB', n, n, 8, 2, 0, 0, 0))
+                + chunk(b'IDAT', zlib.compress(rows)) + chunk(b'IEND', b''))
+
+
+def test_texture_scale_metric_repeats_per_ground_metres(tmp_path):
+    """--scale metric:M gives one texture repeat (two checker cells) per M metres on flat
+    ground: counted along a row of an orthographic render; fit gives one over the parcel."""
+    from osgeo import osr
+    E, N = 400000.0, 3600000.0
+    srs = osr.SpatialReference()
+    srs.ImportFromEPSG(32638)
+    drv = ogr.GetDriverByName('GPKG')
+    ds = drv.CreateDataSource(str(tmp_path / 'p.gpkg'))
+    lyr = ds.CreateLayer('p', srs, ogr.wkbPolygon)
+    for name in ('corn', 'wheat', 'barley', 'unused'):
+        lyr.CreateField(ogr.FieldDefn(name, ogr.OFTReal))
+    f = ogr.Feature(lyr.GetLayerDefn())
+    f.SetGeometry(ogr.CreateGeometryFromWkt(
+        'POLYGON((%f %f,%f %f,%f %f,%f %f,%f %f))' % (E, N, E + 100, N, E + 100, N + 100, E, N + 100, E, N)))
+    f.SetField('corn', 10000.0)
+    lyr.CreateFeature(f)
+    ds = None
+    ds = drv.CreateDataSource(str(tmp_path / 'e.gpkg'))
+    lyr = ds.CreateLayer('e', srs, ogr.wkbPoint25D)
+    for i in range(13):
+        for j in range(13):
+            f = ogr.Feature(lyr.GetLayerDefn())
+            g = ogr.Geometry(ogr.wkbPoint25D)
+            g.AddPoint(E - 10 + 10 * i, N - 10 + 10 * j, 5.0)
+            f.SetGeometry(g)
+            lyr.CreateFeature(f)
+    ds = None
+    _write_checker_png(tmp_path / 'check.png')
+    with open(tmp_path / 't.csv', 'w') as fh:
+        fh.write('id,vegetation,path\n1,corn,check.png\n2,wheat,check.png\n3,barley,check.png\n'
+                 '4,unused,check.png\n')
+    common = ['--parcels', tmp_path / 'p.gpkg', '--elevation', tmp_path / 'e.gpkg', '--textures',
+              tmp_path / 't.csv', '--quiet', '--ortho', '--width', 240, '--spp', 4, '--shade', 'unlit']
+
+    def transitions(scale):
+        out = tmp_path / ('%s.png' % scale.replace(':', '_'))
+        run(*common, '--scale', scale, '--ids', tmp_path / 'ids.i64', '-o', out)
+        ids = np.fromfile(tmp_path / 'ids.i64', '<i8').reshape(-1, 240)
+        from osgeo import gdal
+        img = gdal.Open(str(out)).ReadAsArray()
+        lum = img[0].astype(float)
+        y = ids.shape[0] // 2
+        row = lum[y][ids[y] == 1]           # pixels of the parcel on the middle row
+        b = row > 127
+        return int(np.count_nonzero(b[1:] != b[:-1])), row.size
+
+    # the ortho view spans the points' 120 m at 240 px: 0.5 m per pixel, the parcel ~200 px
+    t10, n = transitions('metric:10')      # a cell per 5 m: 20 cells across 100 m
+    print("transitions metric:10", t10, "pixels", n)
+    assert 190 <= n <= 202
+    assert 17 <= t10 <= 21, t10
+    t25, _ = transitions('metric:25')      # a cell per 12.5 m: 8 cells
+    assert 6 <= t25 <= 9, t25
+    tfit, _ = transitions('fit')           # one repeat over the parcel: 2 cells
+    assert tfit <= 2, tfit
+    assert run('--mesh', tmp_path / 'none.obj', '--scale', 'metric:x', '-o', tmp_path / 'x.png',
+               ok=False).returncode == 2
