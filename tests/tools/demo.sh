@@ -52,3 +52,12 @@ for view in "200 55" "100 40" "350 70"; do
     mv "$OUT/view$i.png.tmp.png" "$OUT/view$i.png"
     echo "demo: wrote $OUT/view$i.png (azimuth $1, tilt $2): $(tail -n 1 "$OUT/view$i.stats")"
 done
+
+# compare: flattening vs. top-down projection on a developable test surface
+# (a ridge with two 40-degree faces) whose exact unfolding is the reference
+if ! "$TRS" compare --quiet --synthetic ridge -o "$OUT/compare_ridge" > /dev/null; then
+    echo "demo: terrascene compare --synthetic ridge failed" >&2
+    exit 1
+fi
+echo "demo: wrote $OUT/compare_ridge/ (overview.png, heatmaps.png, summary.md):"
+grep -A3 -i "snr" "$OUT/compare_ridge/summary.md" | head -n 4 | sed 's/^/demo:   /'
