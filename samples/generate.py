@@ -99,19 +99,21 @@ def levee_dz(d):
 
 
 def tell_dz(x, y):
-    """A tell: flat-topped mound 16 m high with ~40 degree flanks."""
+    """A tell: flat-topped mound 22 m high, ~300 m across with its apron, and
+    flanks of about 37 degrees, large enough to cover parts of a dozen
+    parcels (so that top-down draping visibly stretches there)."""
     dx = (x - TELL[0]) / 1.12
     dy = y - TELL[1]
     r = math.hypot(dx, dy)
     th = math.atan2(dy, dx)
     r = r * (1.0 + 0.06 * math.sin(3.0 * th + 0.4) + 0.03 * math.sin(7.0 * th))
-    if r <= 18.0:
-        return 16.0 - 0.004 * r * r                 # gently domed top
-    if r <= 31.0:
-        top = 16.0 - 0.004 * 18.0 * 18.0            # 14.704
-        return top + (4.0 - top) * (r - 18.0) / 13.0   # flank ~40 deg
-    if r <= 75.0:
-        u = (r - 31.0) / 44.0
+    if r <= 40.0:
+        return 22.0 - 0.0015 * r * r                # gently domed top
+    if r <= 64.0:
+        top = 22.0 - 0.0015 * 40.0 * 40.0           # 19.6
+        return top + (4.0 - top) * (r - 40.0) / 24.0   # flank ~33-37 deg
+    if r <= 140.0:
+        u = (r - 64.0) / 76.0
         return 4.0 * (1.0 - u) * (1.0 - u)          # debris apron
     return 0.0
 
@@ -570,7 +572,7 @@ def make_points():
                 y += rng.uniform(-10.0, 10.0)
             if not edge and abs(x - canal_x(y)) < CANAL_HALF + 4.0:
                 continue
-            if not edge and math.hypot(x - TELL[0], y - TELL[1]) < 95.0:
+            if not edge and math.hypot(x - TELL[0], y - TELL[1]) < 175.0:
                 continue
             add(x, y)
     # 2. canal: cross-sections every 14 m through the levee's break lines
@@ -582,13 +584,13 @@ def make_points():
             add(canal_x(yy) + d, yy)
         y += 14.0
     # 3. tell: rings, radially aligned on the flanks so the slope is captured
-    rings = [0, 5, 10, 15, 18, 20.5, 23, 25.5, 28, 31, 34, 38, 44, 52, 62, 75, 88]
-    flank_n = 56
+    rings = [0, 10, 20, 30, 40, 43, 46, 49, 52, 55, 58, 61, 64, 68, 76, 88, 102, 118, 140, 162]
+    flank_n = 72
     for rr in rings:
         if rr == 0:
             add(TELL[0], TELL[1])
             continue
-        if 18 <= rr <= 34:
+        if 40 <= rr <= 68:
             nn, ph = flank_n, 0.0
         else:
             nn, ph = max(6, int(round(2.0 * math.pi * rr / 7.0))), rng.uniform(0, 1)
