@@ -14,7 +14,7 @@
  * summary.json; flatten.obj / projection.obj (+ .mtl, the layout of
  * `terrascene flatten -o`); reference.obj in synthetic mode.
  *
- * SNR_rms protocol (docs/compare.md): the reference texture mapping is the
+ * SNR_rms protocol (the README section "Does flattening help?"): the reference texture mapping is the
  * exact unfolding (synthetic surfaces) or, on real land that has none, the
  * converged as-rigid-as-possible map (--reference-refine iterations).  Each
  * surface's reference is scaled to one texture repeat over its longest

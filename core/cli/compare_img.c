@@ -13,7 +13,7 @@
  * L2 = 1 is no stretch.  Stops are closer together near 1 so the small
  * stretch of flattening (1.00-1.02) and the large one of projection on
  * steep slopes (1.1-2) are both readable; a diverging blue-yellow-red ramp
- * (ColorBrewer RdYlBu colours).  Documented in docs/compare.md and
+ * (ColorBrewer RdYlBu colours).  Documented in the README section "Does flattening help?" and
  * written to summary.json ("colour_scale"). */
 const double cmp_scale_stops[CMP_SCALE_N] = {1.00, 1.02, 1.05, 1.10, 1.25, 1.50, 2.00};
 const uint8_t cmp_scale_rgb[CMP_SCALE_N][3] = {
