@@ -2,9 +2,9 @@
 # make demo: run terrascene on the sample data set (samples/hilla) into out/.
 # POSIX sh, run from the repository root.  GPL-2.0-or-later.
 #
-# For now the demo is the texture selection: each parcel's dominant
-# vegetation and the texture chosen for it, as JSON.  The renderer extends
-# this script to render the sample once `terrascene render` exists.
+# It writes out/selection.json (each parcel's dominant vegetation and
+# texture), out/view1..3.png (the textured scene from three viewpoints) and
+# out/compare_ridge/ (flattening vs. projection on a developable ridge).
 set -eu
 
 TRS=${TRS:-build/terrascene}
