@@ -12,6 +12,7 @@
 #include "shade.h"
 
 #include <math.h>
+#include <smmintrin.h>
 #include <stdatomic.h>
 #include <string.h>
 
@@ -377,6 +378,73 @@ typedef struct rsample {
     int centre;    /* the pixel-centre sample of its pixel */
 } rsample;
 
+/* The rays of a group, four at a time in SSE: the same float operations in
+ * the same order as ray_at and bvh_ray_setup (no FMA on this target), so
+ * the rays are bit for bit those of ray_at. */
+static void rays_of_group(const rjob *j, const rsample *smp, int ns, bvh_ray *rays)
+{
+    const cam_frame *c = j->cam;
+    float xs[RC_GROUP], ys[RC_GROUP], d[3][RC_GROUP], iv[3][RC_GROUP];
+    const __m128 one = _mm_set1_ps(1.0f), eps = _mm_set1_ps(BVH_DIR_EPS), neps = _mm_set1_ps(-BVH_DIR_EPS);
+    const __m128 zero = _mm_setzero_ps(), absm = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
+    int i, k, n4 = (ns + 3) & ~3;
+    float of[3];
+    if (c->ortho) {
+        for (i = 0; i < ns; i++)
+            ray_at(j, smp[i].fx, smp[i].fy, &rays[i]);
+        return;
+    }
+    for (i = 0; i < n4; i++) {
+        int q = i < ns ? i : ns - 1;
+        xs[i] = (float)smp[q].fx;
+        ys[i] = (float)smp[q].fy;
+    }
+    for (i = 0; i < n4; i += 4) {
+        __m128 x = _mm_loadu_ps(xs + i), y = _mm_loadu_ps(ys + i), dd[3], l, il;
+        for (k = 0; k < 3; k++)
+            dd[k] = _mm_add_ps(_mm_add_ps(_mm_set1_ps(c->D0f[k]), _mm_mul_ps(x, _mm_set1_ps(c->Dxf[k]))),
+                               _mm_mul_ps(y, _mm_set1_ps(c->Dyf[k])));
+        l = _mm_add_ps(_mm_add_ps(_mm_mul_ps(dd[0], dd[0]), _mm_mul_ps(dd[1], dd[1])), _mm_mul_ps(dd[2], dd[2]));
+        il = _mm_div_ps(one, _mm_sqrt_ps(l));
+        for (k = 0; k < 3; k++) {
+            __m128 v = _mm_mul_ps(dd[k], il), guard, g;
+            guard = _mm_blendv_ps(eps, neps, _mm_cmplt_ps(v, zero));
+            g = _mm_blendv_ps(v, guard, _mm_cmplt_ps(_mm_and_ps(v, absm), eps));
+            _mm_storeu_ps(d[k] + i, v);
+            _mm_storeu_ps(iv[k] + i, _mm_div_ps(one, g));
+        }
+    }
+    for (k = 0; k < 3; k++)
+        of[k] = (float)c->pos[k];
+    for (i = 0; i < ns; i++) {
+        bvh_ray *r = &rays[i];
+        float ad0, ad1, ad2;
+        int kz, kx, ky;
+        for (k = 0; k < 3; k++) {
+            r->o[k] = of[k];
+            r->d[k] = d[k][i];
+            r->inv[k] = iv[k][i];
+        }
+        ad0 = fabsf(r->d[0]);
+        ad1 = fabsf(r->d[1]);
+        ad2 = fabsf(r->d[2]);
+        kz = ad1 > ad0 ? 1 : 0;
+        if (ad2 > (kz ? ad1 : ad0))
+            kz = 2;
+        kx = kz == 2 ? 0 : kz + 1;
+        ky = kx == 2 ? 0 : kx + 1;
+        if (r->d[kz] < 0) {
+            int t = kx;
+            kx = ky;
+            ky = t;
+        }
+        r->kx = kx, r->ky = ky, r->kz = kz;
+        r->sz = r->inv[kz];
+        r->sx = r->d[kx] * r->sz;
+        r->sy = r->d[ky] * r->sz;
+    }
+}
+
 /* Sample order within a pixel: 2x2 sub-blocks first (compact clusters). */
 static void stratum_of(int n, int i, int *sx, int *sy)
 {
@@ -492,8 +560,7 @@ static void render_tile(rjob *j, size_t tile, uint64_t *nshadow)
                     hit_rgb[np][k] = all_rgb[np][k] = 0.0f;
                 np++;
             }
-            for (i = 0; i < ns; i++)
-                ray_at(j, smp[i].fx, smp[i].fy, &rays[i]);
+            rays_of_group(j, smp, ns, rays);
             bvh_intersect_packet(j->bvh, rays, ns, 0.0f, hits);
             if (n == 1) {
                 film.step = (double)j->scale;
