@@ -116,11 +116,19 @@ test-asan:
 	$(MAKE) --no-print-directory B=build/asan OPT="-O1 -g -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all" \
 	  LDLIBS_ALL="$(LDLIBS_ALL) -fsanitize=address,undefined" SUITE=$(SUITE) ASAN=1 test-c
 
-# valgrind over the C tests (slow; not part of `make test`)
-test-valgrind: all $(RUN_TESTS)
-	@for t in $(RUN_TESTS); do echo "== valgrind $$t"; \
+# valgrind over the C tests (slow; not part of `make test`).  OpenImageIO's
+# libhwy cannot start under valgrind, so these binaries link an image-I/O
+# stand-in (tests/tools/vg_image_stub.c) instead of io_image.cpp.
+VG_TESTS := $(patsubst tests/c/%.c,$(B)/vg/%,$(if $(SUITE),tests/c/test_$(SUITE).c,$(TEST_C)))
+$(B)/vg/%: tests/c/%.c tests/c/tcheck.h $(TEST_SUPPORT) tests/tools/vg_image_stub.c $(AR_LIB)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_ALL) -Itests/c -o $@ $< $(TEST_SUPPORT) tests/tools/vg_image_stub.c $(AR_LIB) \
+	  -Wl,--as-needed $(LDLIBS_ALL)
+
+test-valgrind: all $(VG_TESTS)
+	@fail=0; for t in $(VG_TESTS); do echo "== valgrind $$t"; \
 	  valgrind -q --error-exitcode=99 --leak-check=full --errors-for-leak-kinds=definite \
-	    --suppressions=tests/tools/valgrind.supp $$t || exit 1; done
+	    --suppressions=tests/tools/valgrind.supp $$t || fail=1; done; exit $$fail
 
 test-cli: all
 	$(PYTHON) -m pytest -q -p no:cacheprovider tests/cli

@@ -608,8 +608,9 @@ int bvh_build(trs_ctx *ctx, const float *vtx, size_t nv, const int32_t *tri, siz
         goto nomem;
     trs_par_for(bb.nthreads, bb.ntasks, 1, task_job, &bb);
     count_nodes(bb.nodes, root, &inner, &leaves);
-    b->nodes = trs_mallocarray(inner + 1, sizeof(bvh_node4));
-    b->blocks = trs_mallocarray(leaves, sizeof(bvh_tri4));
+    /* zeroed: unused child slots and padding are defined bytes */
+    b->nodes = trs_calloc(inner + 1, sizeof(bvh_node4));
+    b->blocks = trs_calloc(leaves, sizeof(bvh_tri4));
     if (!b->nodes || !b->blocks)
         goto nomem;
     em.bb = &bb;
