@@ -563,6 +563,30 @@ static void render_tile(rjob *j, size_t tile, uint64_t *nshadow)
             rays_of_group(j, smp, ns, rays);
             bvh_intersect_packet(j->bvh, rays, ns, 0.0f, hits);
             if (n == 1) {
+                /* shading reads per-triangle data the traversal did not
+                 * touch (corners, uv, parcel, vertices, normals): ask for it
+                 * for the whole group first so the cache misses overlap */
+                const shade_env *e = j->env;
+                for (i = 0; i < ns; i++)
+                    if (hits[i].tri >= 0) {
+                        size_t t = (size_t)hits[i].tri;
+                        __builtin_prefetch(e->tris + 3 * t);
+                        if (e->uv) {
+                            __builtin_prefetch(e->uv + 6 * t);
+                            __builtin_prefetch(e->uv + 6 * t + 5);
+                        }
+                        if (e->tri_parcel)
+                            __builtin_prefetch(e->tri_parcel + t);
+                    }
+                for (i = 0; i < ns; i++)
+                    if (hits[i].tri >= 0) {
+                        const int32_t *tv = e->tris + 3 * (size_t)hits[i].tri;
+                        for (k = 0; k < 3; k++) {
+                            __builtin_prefetch(e->rc->vtx + 3 * (size_t)tv[k]);
+                            if (e->smooth)
+                                __builtin_prefetch(e->rc->vn + 3 * (size_t)tv[k]);
+                        }
+                    }
                 film.step = (double)j->scale;
                 for (i = 0; i < ns; i++) {
                     float c[3];
