@@ -16,9 +16,10 @@
 #include <stdatomic.h>
 #include <string.h>
 
-/** Anisotropic texture probes in preview mode (speed over sharpness; each
- *  "brilinear", texture.c). */
-#define RC_PREVIEW_ANISO 2
+/** Texture probes in preview mode: one "brilinear" probe (texture.c) at the
+ *  mip level of the footprint's major axis (speed over sharpness: softer at
+ *  grazing angles, never aliased). */
+#define RC_PREVIEW_ANISO 1
 /** Tile side in render-grid pixels. */
 #define RC_TILE 16
 /** Metres per repeat of the neutral ground texture of "outside" land. */
