@@ -1052,8 +1052,10 @@ static void packet_common(const bvh *b, const bvh_ray *r, int n, float tmin, bvh
         ix[l] = rl->inv[0], iy[l] = rl->inv[1], iz[l] = rl->inv[2];
         best[l] = l < n ? INFINITY : -INFINITY; /* padding lanes never enter */
         for (k = 0; k < 3; k++) {
-            ilo[k] = fminf(ilo[k], rl->inv[k]);
-            ihi[k] = fmaxf(ihi[k], rl->inv[k]);
+            /* fminf/fmaxf without the libm call: a NaN v keeps the bound */
+            float v = rl->inv[k];
+            ilo[k] = v < ilo[k] ? v : ilo[k];
+            ihi[k] = v > ihi[k] ? v : ihi[k];
         }
     }
     for (l = 0; l < n; l++) {
