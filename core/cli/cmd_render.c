@@ -414,10 +414,9 @@ int cmd_render(int argc, char **argv)
         trs_flatten_opts fo;
         trs_tin_opts to;
         if (!in.parcels) {
-            fprintf(stderr, "terrascene render: %s\n",
-                    !in.parcels ? "give the inputs (--parcels, --elevation, --textures) or --mesh M.obj"
-                                : "scene rendering needs the TIN stage, not built into this binary yet");
-            rc = in.parcels ? 1 : 2;
+            fprintf(stderr, "terrascene render: give the inputs (--parcels, --elevation, --textures) "
+                            "or --mesh M.obj\n");
+            rc = 2;
             goto done;
         }
         if (cli_load_scene(ctx, &in, CLI_NEED_ELEVATION | (in.textures ? CLI_NEED_TEXTURES : 0u), &scene))

@@ -183,6 +183,37 @@ static long tri_across(const size_t *vt_off, const int32_t *vt_idx, const int32_
     return -1;
 }
 
+/* The triangle across edge (vp, vq) from triangle cur, with the edge laid
+ * out in 2D at P, Q: sets *t2, its third vertex *vr, the unit edge direction
+ * e, and the foot x along PQ and height h >= 0 of vr's unfolded position.
+ * Returns 1 on success, 0 at a boundary or a degenerate edge. */
+static int across_edge(const double *xyz, const int32_t *tri, const size_t *vt_off,
+                       const int32_t *vt_idx, long cur, int32_t vp, int32_t vq, const double *P,
+                       const double *Q, long *t2, int32_t *vr, double *e, double *x, double *h)
+{
+    const int32_t *v;
+    double d, lp, lq;
+    *t2 = tri_across(vt_off, vt_idx, tri, vp, vq, cur);
+    if (*t2 < 0)
+        return 0;
+    v = tri + 3 * (size_t)*t2;
+    *vr = v[0] != vp && v[0] != vq ? v[0] : v[1] != vp && v[1] != vq ? v[1] : v[2];
+    if (*vr == vp || *vr == vq)
+        return 0;
+    e[0] = Q[0] - P[0];
+    e[1] = Q[1] - P[1];
+    d = sqrt(e[0] * e[0] + e[1] * e[1]);
+    if (!(d > 0))
+        return 0;
+    e[0] /= d;
+    e[1] /= d;
+    lp = dist3(xyz + 3 * (size_t)*vr, xyz + 3 * (size_t)vp);
+    lq = dist3(xyz + 3 * (size_t)*vr, xyz + 3 * (size_t)vq);
+    *x = (lp * lp - lq * lq + d * d) / (2 * d);
+    *h = sqrt(TRS_MAX(0.0, lp * lp - *x * *x));
+    return 1;
+}
+
 /* Unfold across the edge opposite the obtuse corner @p ci of triangle t.
  * On success sets *vd and its unfolded 2D position (C at the origin, A on
  * +x, B in the upper half plane) and returns 1. */
@@ -202,27 +233,11 @@ static int unfold(const double *xyz, const int32_t *tri, const size_t *vt_off,
     P[0] = A[0], P[1] = A[1];
     Q[0] = B[0], Q[1] = B[1];
     for (k = 0; k < FMM_MAX_UNFOLD; k++) {
-        long t2 = tri_across(vt_off, vt_idx, tri, vp, vq, cur);
-        const int32_t *v;
+        long t2;
         int32_t vr;
-        double e[2], d, lp, lq, x, h, nrm[2], R[2], side, da, db, rl;
-        if (t2 < 0)
+        double e[2], x, h, nrm[2], R[2], side, da, db, rl;
+        if (!across_edge(xyz, tri, vt_off, vt_idx, cur, vp, vq, P, Q, &t2, &vr, e, &x, &h))
             return 0;
-        v = tri + 3 * (size_t)t2;
-        vr = v[0] != vp && v[0] != vq ? v[0] : v[1] != vp && v[1] != vq ? v[1] : v[2];
-        if (vr == vp || vr == vq)
-            return 0;
-        e[0] = Q[0] - P[0];
-        e[1] = Q[1] - P[1];
-        d = sqrt(e[0] * e[0] + e[1] * e[1]);
-        if (!(d > 0))
-            return 0;
-        e[0] /= d;
-        e[1] /= d;
-        lp = dist3(xyz + 3 * (size_t)vr, xyz + 3 * (size_t)vp);
-        lq = dist3(xyz + 3 * (size_t)vr, xyz + 3 * (size_t)vq);
-        x = (lp * lp - lq * lq + d * d) / (2 * d);
-        h = sqrt(TRS_MAX(0.0, lp * lp - x * x));
         nrm[0] = -e[1];
         nrm[1] = e[0];
         side = (prev[0] - P[0]) * nrm[0] + (prev[1] - P[1]) * nrm[1];
@@ -265,27 +280,11 @@ static int unfold_once(const double *xyz, const int32_t *tri, const size_t *vt_o
                        double cs, int32_t *vd, double *dpos)
 {
     double sn = sqrt(TRS_MAX(0.0, 1 - cs * cs));
-    double P[2] = {b, 0}, Q[2] = {a * cs, a * sn}, e[2], d, lp, lq, x, h;
-    long t2 = tri_across(vt_off, vt_idx, tri, va, vb, t);
-    const int32_t *v;
+    double P[2] = {b, 0}, Q[2] = {a * cs, a * sn}, e[2], x, h;
+    long t2;
     int32_t vr;
-    if (t2 < 0)
+    if (!across_edge(xyz, tri, vt_off, vt_idx, t, va, vb, P, Q, &t2, &vr, e, &x, &h))
         return 0;
-    v = tri + 3 * (size_t)t2;
-    vr = v[0] != va && v[0] != vb ? v[0] : v[1] != va && v[1] != vb ? v[1] : v[2];
-    if (vr == va || vr == vb)
-        return 0;
-    e[0] = Q[0] - P[0];
-    e[1] = Q[1] - P[1];
-    d = sqrt(e[0] * e[0] + e[1] * e[1]);
-    if (!(d > 0))
-        return 0;
-    e[0] /= d;
-    e[1] /= d;
-    lp = dist3(xyz + 3 * (size_t)vr, xyz + 3 * (size_t)va);
-    lq = dist3(xyz + 3 * (size_t)vr, xyz + 3 * (size_t)vb);
-    x = (lp * lp - lq * lq + d * d) / (2 * d);
-    h = sqrt(TRS_MAX(0.0, lp * lp - x * x));
     /* normal (-e1, e0) points to C's side (C = origin): go the other way */
     dpos[0] = P[0] + x * e[0] + h * e[1];
     dpos[1] = P[1] + x * e[1] - h * e[0];

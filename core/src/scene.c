@@ -211,8 +211,6 @@ static int ring_self_intersects(const double *xy, size_t n)
                 if (orient(p, q, r) == 0 && (b == a2 ? on_seg(p, q, r) && !(r[0] == q[0] && r[1] == q[1])
                                                       : on_seg(p, q, r) && !(r[0] == p[0] && r[1] == p[1])))
                     hit = 1;
-                if (n == 3)
-                    continue;
                 continue;
             }
             if (seg_cross(&xy[2 * a], &xy[2 * a2], &xy[2 * b], &xy[2 * b2])) {
