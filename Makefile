@@ -20,7 +20,7 @@ SUITE ?=
 
 DEB_BUILD := build-essential pkg-config libgdal-dev libproj-dev libopenimageio-dev
 DEB_TEST  := gdal-bin python3-numpy python3-scipy python3-gdal python3-pytest qgis python3-qgis \
-             qgis-providers xvfb x11-apps imagemagick valgrind
+             qgis-providers xvfb x11-apps imagemagick valgrind libembree-dev
 PKGS := gdal proj OpenImageIO
 
 VERSION := 0.1.0
@@ -97,6 +97,19 @@ $(B)/obj/cli/%.o: core/cli/%.c core/include/terrascene.h $(wildcard core/cli/*.h
 $(B)/terrascene: $(CLI_O) $(AR_LIB)
 	$(CC) -o $@ $(CLI_O) $(AR_LIB) $(LDLIBS_ALL)
 
+# ---- Intel Embree reference (optional: only where libembree-dev is installed) --
+# build/tools/embree_ref: the reference ray caster of tests/cli/test_embree_cli.py.
+EMBREE_H := $(wildcard /usr/include/embree3/rtcore.h)
+ifneq ($(EMBREE_H),)
+EMBREE_REF    := $(B)/tools/embree_ref
+EMBREE_CFLAGS := -DTRS_HAVE_EMBREE
+EMBREE_LIBS   := -lembree3
+endif
+
+$(B)/tools/embree_ref: tests/tools/embree_ref.c
+	@mkdir -p $(dir $@)
+	$(CC) -std=c11 -D_POSIX_C_SOURCE=200809L $(OPT) $(ARCH) $(WARN) -o $@ $< -lembree3 -lm
+
 # ---- C tests --------------------------------------------------------------
 TEST_SUPPORT := $(wildcard tests/c/support_*.c)
 $(B)/tests/%: tests/c/%.c tests/c/tcheck.h $(TEST_SUPPORT) $(AR_LIB)
@@ -130,7 +143,7 @@ test-valgrind: all $(VG_TESTS)
 	  valgrind -q --error-exitcode=99 --leak-check=full --errors-for-leak-kinds=definite \
 	    --suppressions=tests/tools/valgrind.supp $$t || fail=1; done; exit $$fail
 
-test-cli: all
+test-cli: all $(EMBREE_REF)
 	$(PYTHON) -m pytest -q -p no:cacheprovider tests/cli
 
 test-python: all
@@ -155,7 +168,13 @@ $(B)/bench/%: tests/bench/%.c $(AR_LIB)
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_ALL) -O3 -Itests/c -o $@ $< $(AR_LIB) $(LDLIBS_ALL)
 
-bench: all $(BENCHES)
+# bench_embree measures Intel Embree beside our renderer when its header is
+# there (-DTRS_HAVE_EMBREE, -lembree3); without it, it says so and exits 0.
+$(B)/bench/bench_embree: tests/bench/bench_embree.c $(AR_LIB)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_ALL) -O3 $(EMBREE_CFLAGS) -Itests/c -o $@ $< $(AR_LIB) $(LDLIBS_ALL) $(EMBREE_LIBS)
+
+bench: all $(BENCHES) $(EMBREE_REF)
 	@for b in $(BENCHES); do echo "== $$b"; $$b || echo "(benchmark $$b exited $$?)"; done
 
 # ---- demo -------------------------------------------------------------------
