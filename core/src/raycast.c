@@ -42,6 +42,8 @@ void render_cache_destroy(struct render_cache *rc)
     trs_mfree(rc->edge_mask);
     trs_mfree(rc->stretch[0]);
     trs_mfree(rc->stretch[1]);
+    trs_mfree(rc->srec_mem[0]);
+    trs_mfree(rc->srec_mem[1]);
     trs_image_clear(&rc->checker);
     trs_image_clear(&rc->ground);
     trs_mfree(rc);
@@ -235,6 +237,83 @@ static int build_stretch(trs_ctx *ctx, const trs_scene *s, struct render_cache *
     return TRS_OK;
 }
 
+typedef struct srec_job {
+    const struct render_cache *rc;
+    const int32_t *tri, *tri_parcel;
+    const double *uv; /* 6 per triangle, or NULL */
+    rc_srec *out;
+} srec_job;
+
+static void srec_range(void *user, size_t begin, size_t end, int worker)
+{
+    const srec_job *j = user;
+    size_t t;
+    (void)worker;
+    for (t = begin; t < end; t++) {
+        const float *a = j->rc->vtx + 3 * (size_t)j->tri[3 * t], *b = j->rc->vtx + 3 * (size_t)j->tri[3 * t + 1],
+                    *c = j->rc->vtx + 3 * (size_t)j->tri[3 * t + 2];
+        double e1[3], e2[3], n[3], ln, d00, d01, d11, den;
+        rc_srec *r = j->out + t;
+        int k;
+        for (k = 0; k < 3; k++) {
+            e1[k] = (double)b[k] - a[k];
+            e2[k] = (double)c[k] - a[k];
+        }
+        n[0] = e1[1] * e2[2] - e1[2] * e2[1];
+        n[1] = e1[2] * e2[0] - e1[0] * e2[2];
+        n[2] = e1[0] * e2[1] - e1[1] * e2[0];
+        ln = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+        d00 = e1[0] * e1[0] + e1[1] * e1[1] + e1[2] * e1[2];
+        d01 = e1[0] * e2[0] + e1[1] * e2[1] + e1[2] * e2[2];
+        d11 = e2[0] * e2[0] + e2[1] * e2[1] + e2[2] * e2[2];
+        den = d00 * d11 - d01 * d01;
+        memset(r, 0, sizeof *r);
+        if (ln > 0 && den > 0) {
+            r->nx = (float)(n[0] / ln);
+            r->ny = (float)(n[1] / ln);
+            r->nz = (float)(n[2] / ln);
+            r->g1x = (float)((d11 * e1[0] - d01 * e2[0]) / den);
+            r->g1y = (float)((d11 * e1[1] - d01 * e2[1]) / den);
+            r->g1z = (float)((d11 * e1[2] - d01 * e2[2]) / den);
+            r->g2x = (float)((d00 * e2[0] - d01 * e1[0]) / den);
+            r->g2y = (float)((d00 * e2[1] - d01 * e1[1]) / den);
+            r->g2z = (float)((d00 * e2[2] - d01 * e1[2]) / den);
+        }
+        if (j->uv) {
+            const double *q = j->uv + 6 * t;
+            double fu = floor(q[0]), fv = floor(q[1]);
+            r->u0 = (float)(q[0] - fu);
+            r->v0 = (float)(q[1] - fv);
+            r->du1 = (float)(q[2] - q[0]);
+            r->dv1 = (float)(q[3] - q[1]);
+            r->du2 = (float)(q[4] - q[0]);
+            r->dv2 = (float)(q[5] - q[1]);
+        }
+        r->parcel = j->tri_parcel ? j->tri_parcel[t] : 0;
+    }
+}
+
+/* The shading records of one mapping, 64-byte aligned (one cache line per
+ * triangle). */
+static int build_srec(trs_ctx *ctx, const trs_scene *s, struct render_cache *rc, int method)
+{
+    srec_job j;
+    uintptr_t a;
+    void *mem = trs_mallocarray(rc->nt + 2, sizeof(rc_srec));
+    if (!mem)
+        return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (%zu triangles)", rc->nt);
+    a = ((uintptr_t)mem + 63) & ~(uintptr_t)63;
+    j.rc = rc;
+    j.tri = s->tin->tri;
+    j.tri_parcel = s->tin->tri_parcel;
+    j.uv = s->uv[method] ? s->uv[method]->uv : NULL;
+    j.out = (rc_srec *)a;
+    trs_par_for(trs_ctx_nthreads(ctx), rc->nt, 4096, srec_range, &j);
+    rc->srec_mem[method] = mem;
+    rc->srec[method] = j.out;
+    return TRS_OK;
+}
+
 /* Texture rows the render uses: from a selection, or row 0 of a mesh scene. */
 static int load_textures(trs_ctx *ctx, trs_scene *s, int method)
 {
@@ -276,6 +355,8 @@ int rc_prepare_extras(trs_ctx *ctx, trs_scene *s, const trs_render_opts *o)
         (r = build_stretch(ctx, s, rc, method)) != TRS_OK)
         return r;
     if (o->shade != TRS_SHADE_STRETCH && (r = load_textures(ctx, s, method)) != TRS_OK)
+        return r;
+    if (!rc->srec[method] && (r = build_srec(ctx, s, rc, method)) != TRS_OK)
         return r;
     if (!rc->ground.rgba) {
         if (tex_make_ground(&rc->ground, RC_PROC_TEX) != TRS_OK ||
@@ -565,29 +646,22 @@ static void render_tile(rjob *j, size_t tile, uint64_t *nshadow)
             bvh_intersect_packet(j->bvh, rays, ns, 0.0f, hits);
             if (n == 1) {
                 /* shading reads per-triangle data the traversal did not
-                 * touch (corners, uv, parcel, vertices, normals): ask for it
-                 * for the whole group first so the cache misses overlap */
+                 * touch (the shading record, then the corners' normals): ask
+                 * for it for the whole group first so the misses overlap */
                 const shade_env *e = j->env;
                 for (i = 0; i < ns; i++)
                     if (hits[i].tri >= 0) {
-                        size_t t = (size_t)hits[i].tri;
-                        __builtin_prefetch(e->tris + 3 * t);
-                        if (e->uv) {
-                            __builtin_prefetch(e->uv + 6 * t);
-                            __builtin_prefetch(e->uv + 6 * t + 5);
-                        }
-                        if (e->tri_parcel)
-                            __builtin_prefetch(e->tri_parcel + t);
+                        __builtin_prefetch(e->srec + hits[i].tri);
+                        if (e->smooth)
+                            __builtin_prefetch(e->tris + 3 * (size_t)hits[i].tri);
                     }
-                for (i = 0; i < ns; i++)
-                    if (hits[i].tri >= 0) {
-                        const int32_t *tv = e->tris + 3 * (size_t)hits[i].tri;
-                        for (k = 0; k < 3; k++) {
-                            __builtin_prefetch(e->rc->vtx + 3 * (size_t)tv[k]);
-                            if (e->smooth)
+                if (e->smooth)
+                    for (i = 0; i < ns; i++)
+                        if (hits[i].tri >= 0) {
+                            const int32_t *tv = e->tris + 3 * (size_t)hits[i].tri;
+                            for (k = 0; k < 3; k++)
                                 __builtin_prefetch(e->rc->vn + 3 * (size_t)tv[k]);
                         }
-                    }
                 film.step = (double)j->scale;
                 for (i = 0; i < ns; i++) {
                     float c[3];
@@ -697,8 +771,8 @@ int rc_render(trs_ctx *ctx, trs_scene *s, const trs_camera *cam, const trs_rende
     memset(&env, 0, sizeof env);
     env.rc = rc;
     env.tris = s->tin->tri;
-    env.tri_parcel = s->tin->tri_parcel;
-    env.uv = s->uv[method] ? s->uv[method]->uv : NULL;
+    env.srec = rc->srec[method];
+    env.has_uv = s->uv[method] != NULL;
     env.nparcels = s->tin->nparcels;
     if (env.nparcels) {
         pimg = trs_calloc(env.nparcels, sizeof *pimg);

@@ -8,6 +8,19 @@
 #include "bvh.h"
 #include "texture.h"
 
+/** Per-triangle shading data for one texture mapping (64 bytes, triangle
+ *  order), derived once from the corners so that shading a hit reads one
+ *  cache line instead of recomputing edges, normal and barycentric
+ *  gradients from three scattered vertices. */
+typedef struct rc_srec {
+    float nx, ny, nz;         /* unit geometric normal (e1 x e2); 0 if degenerate */
+    float g1x, g1y, g1z;      /* in-plane gradient of barycentric b1 (1/m) */
+    float g2x, g2y, g2z;      /* of b2 */
+    float u0, v0;             /* uv of corner 0, integer part removed (repeat wrap) */
+    float du1, dv1, du2, dv2; /* uv of corners 1 and 2 minus corner 0 */
+    int32_t parcel;           /* parcel index, -1 outside */
+} rc_srec;
+
 /** What rendering derives from the TIN, for one vertical exaggeration.
  *  Exaggeration scales z about zref (the mean vertex height), so cameras
  *  aimed at the terrain stay aimed at it. */
@@ -21,6 +34,9 @@ struct render_cache {
     uint8_t *edge_mask;   /* nt: bit i = edge opposite corner i is a parcel
                              boundary; NULL until outlines are asked for */
     float *stretch[2];    /* nt per mapping: L2 stretch; NULL until asked */
+    rc_srec *srec[2];     /* nt per mapping (uv 0 without one), 64-byte aligned;
+                             NULL until rendered */
+    void *srec_mem[2];    /* the allocations behind srec */
     trs_image checker;    /* built-in texture of textured meshes without one */
     trs_image ground;     /* neutral texture of "outside" land */
     double lo[3], hi[3];  /* bounds, relative, exaggerated */

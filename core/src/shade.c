@@ -21,24 +21,6 @@ static inline float dotf(const float a[3], const float b[3])
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
 }
 
-static inline void crossf(const float a[3], const float b[3], float o[3])
-{
-    o[0] = a[1] * b[2] - a[2] * b[1];
-    o[1] = a[2] * b[0] - a[0] * b[2];
-    o[2] = a[0] * b[1] - a[1] * b[0];
-}
-
-static inline void normf(float v[3])
-{
-    float l = dotf(v, v);
-    if (l > 0) {
-        l = 1.0f / sqrtf(l);
-        v[0] *= l;
-        v[1] *= l;
-        v[2] *= l;
-    }
-}
-
 void shade_sky(const shade_env *e, const float d[3], float rgb[3])
 {
     float s = d[2] > 0 ? sqrtf(d[2]) : 0.0f;
@@ -79,19 +61,13 @@ void shade_heat(float s, float smax, float rgb[3])
 
 float shade_shadow(const shade_env *e, const bvh_ray *ray, const bvh_hit *h, uint64_t *nshadow)
 {
-    const struct render_cache *rc = e->rc;
-    const int32_t *tv = e->tris + 3 * (size_t)h->tri;
-    const float *v0 = rc->vtx + 3 * (size_t)tv[0], *v1 = rc->vtx + 3 * (size_t)tv[1],
-                *v2 = rc->vtx + 3 * (size_t)tv[2];
-    float e1[3], e2[3], ng[3], so[3];
+    const rc_srec *r = e->srec + h->tri;
+    float ng[3], so[3];
     bvh_ray sr;
     int k;
-    for (k = 0; k < 3; k++) {
-        e1[k] = v1[k] - v0[k];
-        e2[k] = v2[k] - v0[k];
-    }
-    crossf(e1, e2, ng);
-    normf(ng);
+    ng[0] = r->nx;
+    ng[1] = r->ny;
+    ng[2] = r->nz;
     if (dotf(ng, ray->d) > 0) {
         ng[0] = -ng[0];
         ng[1] = -ng[1];
@@ -103,138 +79,129 @@ float shade_shadow(const shade_env *e, const bvh_ray *ray, const bvh_hit *h, uin
         so[k] = ray->o[k] + h->t * ray->d[k] + e->shadow_eps * ng[k];
     bvh_ray_setup(&sr, so, e->sun);
     (*nshadow)++;
-    return bvh_occluded(rc->bvh, &sr, 0.0f, INFINITY) ? 0.0f : 1.0f;
+    return bvh_occluded(e->rc->bvh, &sr, 0.0f, INFINITY) ? 0.0f : 1.0f;
+}
+
+/* Offsets from the hit to where the rays one sample step to the right (qx)
+ * and down (qy) meet the hit triangle's plane (unit normal n facing the
+ * ray, dn = d . n < 0).  Returns 0 when an offset ray runs parallel to the
+ * plane. */
+static inline int film_offsets(const shade_film *film, const bvh_ray *ray, float th, float nx, float ny, float nz,
+                               float dn, float qx[3], float qy[3])
+{
+    const cam_frame *c = film->cam;
+    float st = (float)film->step;
+    int k;
+    if (c->ortho) {
+        /* parallel rays: the origin moves by one step on the ground */
+        float sx = (float)((c->ext[2] - c->ext[0]) / c->W) * st;
+        float sy = -(float)((c->ext[3] - c->ext[1]) / c->H) * st;
+        float tx = -sx * nx / dn, ty = -sy * ny / dn;
+        for (k = 0; k < 3; k++) {
+            qx[k] = tx * ray->d[k];
+            qy[k] = ty * ray->d[k];
+        }
+        qx[0] += sx;
+        qy[1] += sy;
+        return 1;
+    }
+    {
+        /* the sample's unnormalised direction (a footprint: float) */
+        float fx = (float)film->fx, fy = (float)film->fy;
+        float cx = c->D0f[0] + fx * c->Dxf[0] + fy * c->Dyf[0];
+        float cy = c->D0f[1] + fx * c->Dxf[1] + fy * c->Dyf[1];
+        float cz = c->D0f[2] + fx * c->Dxf[2] + fy * c->Dyf[2];
+        float ax = cx + st * c->Dxf[0], ay = cy + st * c->Dxf[1], az = cz + st * c->Dxf[2];
+        float bx = cx + st * c->Dyf[0], by = cy + st * c->Dyf[1], bz = cz + st * c->Dyf[2];
+        float dna = ax * nx + ay * ny + az * nz, dnb = bx * nx + by * ny + bz * nz, sa, sb;
+        if (dna == 0.0f || dnb == 0.0f)
+            return 0;
+        sa = th * dn / dna;
+        sb = th * dn / dnb;
+        qx[0] = sa * ax - th * ray->d[0];
+        qx[1] = sa * ay - th * ray->d[1];
+        qx[2] = sa * az - th * ray->d[2];
+        qy[0] = sb * bx - th * ray->d[0];
+        qy[1] = sb * by - th * ray->d[1];
+        qy[2] = sb * bz - th * ray->d[2];
+        return 1;
+    }
 }
 
 void shade_hit(const shade_env *e, const bvh_ray *ray, const bvh_hit *h, const shade_film *film,
                float vis, float rgb[3], uint64_t *nshadow)
 {
     const struct render_cache *rc = e->rc;
-    int32_t t = h->tri;
-    const int32_t *tv = e->tris + 3 * (size_t)t;
-    const float *v0 = rc->vtx + 3 * (size_t)tv[0], *v1 = rc->vtx + 3 * (size_t)tv[1],
-                *v2 = rc->vtx + 3 * (size_t)tv[2];
-    float e1[3], e2[3], ng[3], ns[3], p[3], base[3];
-    float b1 = h->b1, b2 = h->b2, b0 = 1.0f - b1 - b2;
-    int32_t parcel = e->tri_parcel ? e->tri_parcel[t] : 0;
+    const int32_t t = h->tri;
+    const rc_srec *r = e->srec + t;
+    const float th = h->t, b1 = h->b1, b2 = h->b2, b0 = 1.0f - b1 - b2;
+    float nx = r->nx, ny = r->ny, nz = r->nz, dn, ns[3], p[3], base[3];
+    float qx[3] = {0, 0, 0}, qy[3] = {0, 0, 0};
+    float db1x = 0, db2x = 0, db1y = 0, db2y = 0; /* barycentric steps per sample step */
+    const int32_t parcel = r->parcel;
     const trs_image *img = NULL;
     int k, have_d = 0, textured;
-    float pdx[3], pdy[3], bx1 = 0, bx2 = 0, by1 = 0, by2 = 0;
-    uint8_t emask = rc->edge_mask && e->outlines ? rc->edge_mask[t] : 0;
-    for (k = 0; k < 3; k++) {
-        e1[k] = v1[k] - v0[k];
-        e2[k] = v2[k] - v0[k];
-        p[k] = ray->o[k] + h->t * ray->d[k];
-    }
-    crossf(e1, e2, ng);
-    normf(ng);
-    if (dotf(ng, ray->d) > 0) {
-        ng[0] = -ng[0];
-        ng[1] = -ng[1];
-        ng[2] = -ng[2];
+    const uint8_t emask = rc->edge_mask && e->outlines ? rc->edge_mask[t] : 0;
+    for (k = 0; k < 3; k++)
+        p[k] = ray->o[k] + th * ray->d[k];
+    dn = ray->d[0] * nx + ray->d[1] * ny + ray->d[2] * nz;
+    if (dn > 0) {
+        nx = -nx;
+        ny = -ny;
+        nz = -nz;
+        dn = -dn;
     }
     if (e->smooth) {
+        const int32_t *tv = e->tris + 3 * (size_t)t;
         const float *n0 = rc->vn + 3 * (size_t)tv[0], *n1 = rc->vn + 3 * (size_t)tv[1],
                     *n2 = rc->vn + 3 * (size_t)tv[2];
+        float l;
         for (k = 0; k < 3; k++)
             ns[k] = b0 * n0[k] + b1 * n1[k] + b2 * n2[k];
-        normf(ns);
-        if (dotf(ns, ng) < 0) {
-            ns[0] = -ns[0];
-            ns[1] = -ns[1];
-            ns[2] = -ns[2];
+        l = ns[0] * ns[0] + ns[1] * ns[1] + ns[2] * ns[2];
+        if (l > 0) {
+            l = 1.0f / sqrtf(l);
+            if (ns[0] * nx + ns[1] * ny + ns[2] * nz < 0)
+                l = -l;
+            ns[0] *= l;
+            ns[1] *= l;
+            ns[2] *= l;
+        } else {
+            ns[0] = nx, ns[1] = ny, ns[2] = nz;
         }
     } else {
-        ns[0] = ng[0];
-        ns[1] = ng[1];
-        ns[2] = ng[2];
+        ns[0] = nx, ns[1] = ny, ns[2] = nz;
     }
-    if (e->mode != TRS_SHADE_STRETCH && parcel >= 0 && (size_t)parcel < e->nparcels && e->uv)
+    if (e->mode != TRS_SHADE_STRETCH && parcel >= 0 && (size_t)parcel < e->nparcels && e->has_uv)
         img = e->parcel_img[parcel];
     textured = e->mode != TRS_SHADE_STRETCH && (img || parcel < 0);
-    if (textured || emask) {
-        /* offsets q from the hit to where the rays one sample step right and
-         * down meet the triangle's plane; barycentric deltas through the
-         * in-plane gradients g1, g2 of b1, b2 */
-        const cam_frame *c = film->cam;
-        float dn = dotf(ray->d, ng), st = (float)film->step, dc[3];
-        if (!c->ortho) {
-            /* the sample's unnormalised direction, in float (a footprint) */
-            float fx = (float)film->fx, fy = (float)film->fy;
-            for (k = 0; k < 3; k++)
-                dc[k] = c->D0f[k] + fx * c->Dxf[k] + fy * c->Dyf[k];
-        }
-        float d00 = dotf(e1, e1), d01 = dotf(e1, e2), d11 = dotf(e2, e2);
-        float den = d00 * d11 - d01 * d01;
-        if (dn != 0.0f && den > 0.0f) {
-            float g1[3], g2[3], inv = 1.0f / den;
-            int a;
-            for (k = 0; k < 3; k++) {
-                g1[k] = (d11 * e1[k] - d01 * e2[k]) * inv;
-                g2[k] = (d00 * e2[k] - d01 * e1[k]) * inv;
-            }
-            have_d = 1;
-            for (a = 0; a < 2; a++) {
-                float *q = a ? pdy : pdx;
-                if (c->ortho) {
-                    /* parallel rays: the origin moves by one step on the ground */
-                    float sh[3] = {0, 0, 0}, t2;
-                    if (a)
-                        sh[1] = -(float)((c->ext[3] - c->ext[1]) / c->H) * st;
-                    else
-                        sh[0] = (float)((c->ext[2] - c->ext[0]) / c->W) * st;
-                    t2 = h->t - dotf(sh, ng) / dn;
-                    for (k = 0; k < 3; k++)
-                        q[k] = sh[k] + (t2 - h->t) * ray->d[k];
-                } else {
-                    const float *D = a ? c->Dyf : c->Dxf;
-                    float d2[3], dn2, t2;
-                    for (k = 0; k < 3; k++)
-                        d2[k] = dc[k] + st * D[k];
-                    dn2 = dotf(d2, ng);
-                    if (dn2 == 0.0f) {
-                        have_d = 0;
-                        break;
-                    }
-                    t2 = h->t * dn / dn2;
-                    for (k = 0; k < 3; k++)
-                        q[k] = t2 * d2[k] - h->t * ray->d[k];
-                }
-            }
-            if (have_d) {
-                bx1 = b1 + dotf(g1, pdx);
-                bx2 = b2 + dotf(g2, pdx);
-                by1 = b1 + dotf(g1, pdy);
-                by2 = b2 + dotf(g2, pdy);
-            }
-        }
+    if ((textured || emask) && dn != 0.0f && film_offsets(film, ray, th, nx, ny, nz, dn, qx, qy)) {
+        have_d = 1;
+        db1x = r->g1x * qx[0] + r->g1y * qx[1] + r->g1z * qx[2];
+        db2x = r->g2x * qx[0] + r->g2y * qx[1] + r->g2z * qx[2];
+        db1y = r->g1x * qy[0] + r->g1y * qy[1] + r->g1z * qy[2];
+        db2y = r->g2x * qy[0] + r->g2y * qy[1] + r->g2z * qy[2];
     }
     if (e->mode == TRS_SHADE_STRETCH) {
         shade_heat(e->stretch ? e->stretch[t] : NAN, e->stretch_max, base);
     } else if (img) {
-        const double *q = e->uv + 6 * (size_t)t;
-        double du1 = q[2] - q[0], dv1 = q[3] - q[1], du2 = q[4] - q[0], dv2 = q[5] - q[1];
-        double u = q[0] + b1 * du1 + b2 * du2, v = q[1] + b1 * dv1 + b2 * dv2;
-        float dx[2] = {0, 0}, dy[2] = {0, 0}, c[4];
-        if (have_d) {
-            dx[0] = (float)((bx1 - b1) * du1 + (bx2 - b2) * du2);
-            dx[1] = (float)((bx1 - b1) * dv1 + (bx2 - b2) * dv2);
-            dy[0] = (float)((by1 - b1) * du1 + (by2 - b2) * du2);
-            dy[1] = (float)((by1 - b1) * dv1 + (by2 - b2) * dv2);
-        }
+        float u = r->u0 + b1 * r->du1 + b2 * r->du2, v = r->v0 + b1 * r->dv1 + b2 * r->dv2, c[4];
+        float dx[2], dy[2];
+        dx[0] = db1x * r->du1 + db2x * r->du2;
+        dx[1] = db1x * r->dv1 + db2x * r->dv2;
+        dy[0] = db1y * r->du1 + db2y * r->du2;
+        dy[1] = db1y * r->dv1 + db2y * r->dv2;
         tex_sample(img, u, v, dx, dy, e->max_aniso, c);
         base[0] = c[0];
         base[1] = c[1];
         base[2] = c[2];
     } else if (parcel < 0 && rc->ground.rgba) {
         float s = 1.0f / e->ground_repeat, c[4];
-        float dx[2] = {0, 0}, dy[2] = {0, 0};
-        if (have_d) {
-            dx[0] = pdx[0] * s;
-            dx[1] = pdx[1] * s;
-            dy[0] = pdy[0] * s;
-            dy[1] = pdy[1] * s;
-        }
+        float dx[2], dy[2];
+        dx[0] = qx[0] * s;
+        dx[1] = qx[1] * s;
+        dy[0] = qy[0] * s;
+        dy[1] = qy[1] * s;
         tex_sample(&rc->ground, (double)p[0] * s, (double)p[1] * s, dx, dy, e->max_aniso, c);
         base[0] = c[0];
         base[1] = c[1];
@@ -251,13 +218,14 @@ void shade_hit(const shade_env *e, const bvh_ray *ray, const bvh_hit *h, const s
         if (e->shadows && vis >= 0) {
             diff *= vis;
         } else if (e->shadows && diff > 0) {
-            if (dotf(ng, e->sun) <= 0) {
+            if (nx * e->sun[0] + ny * e->sun[1] + nz * e->sun[2] <= 0) {
                 diff = 0;
             } else {
                 bvh_ray sr;
                 float so[3];
-                for (k = 0; k < 3; k++)
-                    so[k] = p[k] + e->shadow_eps * ng[k];
+                so[0] = p[0] + e->shadow_eps * nx;
+                so[1] = p[1] + e->shadow_eps * ny;
+                so[2] = p[2] + e->shadow_eps * nz;
                 bvh_ray_setup(&sr, so, e->sun);
                 (*nshadow)++;
                 if (bvh_occluded(rc->bvh, &sr, 0.0f, INFINITY))
@@ -269,20 +237,19 @@ void shade_hit(const shade_env *e, const bvh_ray *ray, const bvh_hit *h, const s
             base[k] *= light;
     }
     if (emask && have_d) {
-        /* distance in pixels to the nearest boundary edge; the line's
-         * coverage of the pixel is taken analytically (a box pixel across a
-         * straight edge), so outlines are smooth even at 1 spp */
-        float bc[3] = {b0, b1, b2};
-        float bxs[3] = {1.0f - bx1 - bx2, bx1, bx2}, bys[3] = {1.0f - by1 - by2, by1, by2};
+        /* distance in pixels to the nearest boundary edge (where the
+         * barycentric of the opposite corner is 0); the line's coverage of
+         * the pixel is taken analytically (a box pixel across a straight
+         * edge), so outlines are smooth even at 1 spp */
+        const float bc[3] = {b0, b1, b2};
+        const float gx[3] = {-db1x - db2x, db1x, db2x}, gy[3] = {-db1y - db2y, db1y, db2y};
         float dmin = INFINITY, cover;
         int i;
         for (i = 0; i < 3; i++) {
-            float gx, gy, g, dpx;
+            float g, dpx;
             if (!(emask >> i & 1))
                 continue;
-            gx = bxs[i] - bc[i];
-            gy = bys[i] - bc[i];
-            g = sqrtf(gx * gx + gy * gy);
+            g = sqrtf(gx[i] * gx[i] + gy[i] * gy[i]);
             if (!(g > 0))
                 continue;
             dpx = bc[i] * (float)film->step / g;
@@ -298,7 +265,7 @@ void shade_hit(const shade_env *e, const bvh_ray *ray, const bvh_hit *h, const s
         }
     }
     if (e->haze_per_m > 0) {
-        float f = expf(-e->haze_per_m * h->t);
+        float f = expf(-e->haze_per_m * th);
         for (k = 0; k < 3; k++)
             base[k] = base[k] * f + e->sky_hor[k] * (1.0f - f);
     }

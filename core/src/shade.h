@@ -10,8 +10,8 @@
 typedef struct shade_env {
     const struct render_cache *rc;
     const int32_t *tris;          /* 3 per triangle */
-    const int32_t *tri_parcel;    /* per triangle, -1 outside (NULL: all parcel 0) */
-    const double *uv;             /* 6 per triangle, or NULL */
+    const rc_srec *srec;          /* per triangle: normal, gradients, uv, parcel */
+    int has_uv;                   /* the mapping exists (else no parcel textures) */
     const trs_image *const *parcel_img; /* per parcel, NULL entry: neutral colour */
     size_t nparcels;
     int mode;                     /* enum trs_shade_mode */
