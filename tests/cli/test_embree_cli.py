@@ -135,6 +135,25 @@ def ridge_mesh(x0, y0, n=120, length=600.0):
     return np.array(verts), faces
 
 
+def fine_patch_mesh(x0, y0, n=120, cell=0.2):
+    """A 24 m patch of 0.2 m cells with bumps of a few cm, at coordinates
+    that are not float-representable: at UTM y ~ 3.6e6 a float's spacing is
+    0.25 m, more than a cell, so only a renderer that works relative to a
+    local origin resolves it."""
+    verts = []
+    for j in range(n + 1):
+        for i in range(n + 1):
+            x, y = i * cell, j * cell
+            verts.append((x0 + x, y0 + y, 0.3 * math.sin(x / 1.7) * math.cos(y / 2.3) + 0.05 * math.sin(3.1 * x * y)))
+    faces = []
+    for j in range(n):
+        for i in range(n):
+            a = j * (n + 1) + i
+            faces.append((a, a + 1, a + n + 2))
+            faces.append((a, a + n + 2, a + n + 1))
+    return np.array(verts), faces
+
+
 # ---- the comparison -------------------------------------------------------
 
 def cam_args(cam):
@@ -230,6 +249,8 @@ for _cam in ('oblique', 'near-horizon', 'top-down', 'far away'):
 for _cam in ('top-down', 'oblique', 'near-horizon', 'far away'):
     CASES.append(('fan UTM', _cam))
 CASES.append(('fan near 0', 'top-down'))
+for _cam in ('top-down', 'oblique', 'near-horizon'):
+    CASES.append(('fine patch UTM', _cam))
 for _cam in ('oblique', 'near-horizon', 'along crest', 'far away'):
     CASES.append(('ridge UTM', _cam))
 
@@ -241,6 +262,16 @@ def case_setup(tmp_path, mesh_name, cam_name):
         verts, faces = terrain_mesh(x0, y0)
         cam = terrain_cams(x0, y0)[cam_name]
         style = 'mixed'
+    elif mesh_name.startswith('fine patch'):
+        px, py = x0 + 1234.567, y0 + 765.4321
+        verts, faces = fine_patch_mesh(px, py)
+        cx, cy = px + 12, py + 12
+        cam = {
+            'top-down': dict(pos=(cx, cy, 30), look=(cx, cy, 0), up=(0, 1, 0), vfov=40),
+            'oblique': dict(pos=(cx - 6, cy - 20, 9), look=(cx, cy, 0)),
+            'near-horizon': dict(pos=(cx + 1, py - 3, 1.2), look=(cx - 2, py + 20, 0.2), vfov=50),
+        }[cam_name]
+        style = 'plain'
     elif mesh_name.startswith('fan'):
         verts, faces = fan_mesh(x0 + 1234.5, y0 + 678.25)
         cx, cy = x0 + 1234.5, y0 + 678.25
@@ -307,3 +338,21 @@ def test_embree_ref_reads_obj_like_terrascene(tmp_path):
     ours_d, ours_t, ref_d, ref_t = render_both(tmp_path, obj, cam, W, H)
     assert set(np.unique(ref_t)) == {-1, 0, 1, 2, 3, 4}
     assert (ours_t == ref_t).mean() > 0.995
+
+
+def test_embree_ref_bench_reports_json(tmp_path):
+    """--bench prints one JSON line: every sample ray counted, per call."""
+    import json
+    verts, faces = terrain_mesh(UX, UY, n=20)
+    obj = write_obj(tmp_path / 'b.obj', verts, faces)
+    cam = terrain_cams(UX, UY)['oblique']
+    r = subprocess.run([REF, '--bench', '--mesh', str(obj), *cam_args(cam), '--width', '64', '--height', '36',
+                        '--spp', '4', '--repeat', '1', '--quiet'], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert d['triangles'] == 800 and d['threads'] == 1 and d['spp'] == 4
+    assert d['ray1']['rays'] == 64 * 36 * 4 and d['ray1']['mrays_per_cpu_s'] > 0
+    for k in ('ray4', 'ray8', 'ray16'):
+        assert d[k] is None or (d[k]['rays'] == 64 * 36 * 4 and d[k]['hit'] == d['ray1']['hit'])
+    print('\n[embree] --bench smoke: ' + ', '.join(
+        '%s %.1f Mrays/CPU-s' % (k, d[k]['mrays_per_cpu_s']) for k in ('ray1', 'ray4', 'ray8', 'ray16') if d[k]))

@@ -288,7 +288,7 @@ static inline void fcam_dir(const fcam *fc, float fx, float fy, float d[3])
 /* Packet block shape (in samples) per width. */
 static void block_shape(int width, int *bw, int *bh)
 {
-    *bw = width >= 4 ? 4 : 2;
+    *bw = width >= 4 ? 4 : width == 1 ? 1 : 2;
     *bh = width / *bw;
     if (*bh < 1)
         *bh = 1;
@@ -392,13 +392,13 @@ static void usage(FILE *f)
             "usage: embree_ref --mesh M.obj --pos x,y,z --look x,y,z [--up x,y,z (0,0,1)]\n"
             "                  [--vfov deg (45)] [--width W (1280)] [--height H (800)]\n"
             "                  [--depth OUT.f32] [--tris OUT.i32] [--origin bbox|x,y,z]\n"
-            "                  [--quality low|medium|high (high)] [--no-robust]\n"
+            "                  [--quality low|medium|high (high)] [--robust | --no-robust]\n"
             "       embree_ref --bench [same camera/mesh options] [--spp 1|4|9|16 (1)] [--repeat N (3)]\n"
             "\n"
             "Reference ray caster on Intel Embree %d.%d.%d for `terrascene render --mesh`.\n"
             "Loads v/f lines of a plain OBJ (polygons fan-triangulated in face order, negative\n"
             "indices relative, vt/vn suffixes ignored), builds an RTC_GEOMETRY_TYPE_TRIANGLE scene\n"
-            "(robust traversal unless --no-robust) relative to --origin (default: the mesh's\n"
+            "(RTC_SCENE_FLAG_ROBUST unless --no-robust) relative to --origin (default: the mesh's\n"
             "bounding-box centre) and casts the pixel-centre ray (x+0.5, y+0.5) of every pixel\n"
             "with the camera convention of terrascene.h, computed in double:\n"
             "  f = normalize(look-pos), r = normalize(f x up), u = r x f,\n"
@@ -410,7 +410,8 @@ static void usage(FILE *f)
             "--bench: one Embree thread; times rtcIntersect1 and rtcIntersect4/8/16 (natively\n"
             "supported widths) over all sample rays (spp = n x n stratified, offsets (k+0.5)/n;\n"
             "float ray generation included, no shading), best of --repeat, and prints one JSON\n"
-            "line on stdout with Mrays per CPU-second.  Summary on stderr unless --quiet.\n",
+            "line on stdout with Mrays per CPU-second.  Summary on stderr unless --quiet.\n"
+            "The bench uses Embree's default scene flags (not robust: faster) unless --robust.\n",
             RTC_VERSION_MAJOR, RTC_VERSION_MINOR, RTC_VERSION_PATCH);
 }
 
@@ -448,7 +449,7 @@ int main(int argc, char **argv)
 {
     const char *obj = NULL, *depth_path = NULL, *tris_path = NULL, *origin_arg = "bbox";
     double pos[3], look[3], up[3] = {0, 0, 1}, vfov = 45, origin[3];
-    int have_pos = 0, have_look = 0, W = 1280, H = 800, bench = 0, spp = 1, repeat = 3, robust = 1, quiet = 0;
+    int have_pos = 0, have_look = 0, W = 1280, H = 800, bench = 0, spp = 1, repeat = 3, robust = -1, quiet = 0;
     enum RTCBuildQuality quality = RTC_BUILD_QUALITY_HIGH;
     mesh m;
     camera cam;
@@ -465,6 +466,8 @@ int main(int argc, char **argv)
             bench = 1;
         } else if (!strcmp(a, "--no-robust")) {
             robust = 0;
+        } else if (!strcmp(a, "--robust")) {
+            robust = 1;
         } else if (!strcmp(a, "--quiet")) {
             quiet = 1;
         } else if (!v) {
@@ -521,6 +524,8 @@ int main(int argc, char **argv)
         fprintf(stderr, "embree_ref: need --mesh, --pos x,y,z, --look x,y,z, W, H > 0, spp 1|4|9|16 (--help)\n");
         return 2;
     }
+    if (robust < 0)
+        robust = !bench; /* accuracy for the buffers, Embree's default (fastest) for timing */
     if (load_obj(obj, &m))
         return 1;
     if (!strcmp(origin_arg, "bbox")) {

@@ -1,0 +1,423 @@
+/* bench_embree.c - our renderer beside Intel Embree 3, in one run, on one
+ * thread, at 1920x1080, on the 200k-triangle terrain and the default /
+ * oblique / horizon cameras of bench_render.c:
+ *   ours:   trs_scene_render, textured + lit (the defaults: smooth normals,
+ *           mipmapped checker, sun 315/45), 4 spp and 1 spp;
+ *   Embree: rtcIntersect1 and the widest natively supported packet call
+ *           (rtcIntersect16/8/4), intersection only, no shading, over the
+ *           same n x n stratified sample rays per pixel (offsets (k+0.5)/n:
+ *           0.25/0.75 at 4 spp), generated in float like ours, on the same
+ *           float vertices (relative to the scene origin), scene built with
+ *           RTC_BUILD_QUALITY_HIGH, default scene flags.
+ * Prints Mrays per CPU-second, the ratio ours / Embree single-ray per camera
+ * (the issue's target is >= 1 at 4 spp) and, as a check, the share of
+ * pixels whose pixel-centre triangle is the same in both (same-tri%: exact
+ * index, so a ray through a shared edge that picks the neighbour counts as
+ * a difference here; tests/cli/test_embree_cli.py applies the full rule).
+ *
+ * Built by `make bench` with -DTRS_HAVE_EMBREE -lembree3 when
+ * /usr/include/embree3/rtcore.h exists; otherwise it prints that Embree is
+ * not installed and exits 0.  Environment: TRS_BENCH_TRIS=N (default
+ * 200000), TRS_BENCH_REPEAT=N (best of N, default 2).  Timings on a shared
+ * machine are noisy; the figures of one run are the ones to compare.
+ * Never fails on timing.  GPL-2.0-or-later. */
+#define _GNU_SOURCE
+#include <stdio.h>
+
+#ifndef TRS_HAVE_EMBREE
+int main(void)
+{
+    printf("bench_embree: Embree not installed (/usr/include/embree3/rtcore.h missing; "
+           "apt-get install libembree-dev): no comparison\n");
+    return 0;
+}
+#else
+
+#include "bvh.h"
+#include "raycast.h"
+#include "scene.h"
+
+#include <embree3/rtcore.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+static double cpu_now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* Rolling terrain of about @p ntri triangles over 3 km, at UTM coordinates
+ * (the terrain of bench_render.c). */
+static trs_scene *make_terrain(trs_ctx *ctx, size_t ntri, double *size_out)
+{
+    int n = (int)floor(sqrt((double)ntri / 2.0) + 0.5);
+    size_t nv = (size_t)(n + 1) * (size_t)(n + 1), nt = 2 * (size_t)n * (size_t)n, v;
+    double *xyz = malloc(nv * 3 * sizeof *xyz), *uv = malloc(nv * 2 * sizeof *uv);
+    int32_t *tri = malloc(nt * 3 * sizeof *tri);
+    const double size = 3000, x0 = 400000, y0 = 3600000;
+    trs_scene *s = NULL;
+    int i, j;
+    for (j = 0; j <= n; j++)
+        for (i = 0; i <= n; i++) {
+            double fx = (double)i / n, fy = (double)j / n;
+            v = (size_t)j * (size_t)(n + 1) + (size_t)i;
+            xyz[3 * v] = x0 + size * fx;
+            xyz[3 * v + 1] = y0 + size * fy;
+            xyz[3 * v + 2] = 30 + 60 * sin(5.1 * fx + 1) * cos(4.3 * fy) + 15 * sin(23 * fx * fy) +
+                             4 * sin(61 * fx + 3 * sin(47 * fy));
+            uv[2 * v] = size * fx / 25.0; /* 25 m per repeat */
+            uv[2 * v + 1] = size * fy / 25.0;
+        }
+    for (j = 0; j < n; j++)
+        for (i = 0; i < n; i++) {
+            int32_t a = j * (n + 1) + i, b = a + 1, c = a + n + 1, d = c + 1;
+            int32_t *t = tri + 6 * ((size_t)j * (size_t)n + (size_t)i);
+            t[0] = a, t[1] = b, t[2] = d;
+            t[3] = a, t[4] = d, t[5] = c;
+        }
+    if (trs_scene_create_from_mesh(ctx, nv, xyz, nt, tri, uv, &s) != TRS_OK)
+        fprintf(stderr, "bench_embree: %s\n", trs_ctx_errmsg(ctx));
+    free(xyz);
+    free(uv);
+    free(tri);
+    *size_out = size;
+    return s;
+}
+
+/* ---- Embree side ---------------------------------------------------------- */
+
+static void on_error(void *user, enum RTCError code, const char *str)
+{
+    (void)user;
+    fprintf(stderr, "bench_embree: Embree error %d: %s\n", (int)code, str ? str : "");
+}
+
+/* The float camera of ray_at in raycast.c: origin and affine direction map
+ * relative to the scene origin, normalised in float. */
+typedef struct fcam {
+    float o[3], D0[3], Dx[3], Dy[3];
+} fcam;
+
+static inline void fcam_dir(const fcam *fc, float fx, float fy, float d[3])
+{
+    float il;
+    d[0] = fc->D0[0] + fx * fc->Dx[0] + fy * fc->Dy[0];
+    d[1] = fc->D0[1] + fx * fc->Dx[1] + fy * fc->Dy[1];
+    d[2] = fc->D0[2] + fx * fc->Dx[2] + fy * fc->Dy[2];
+    il = 1.0f / sqrtf(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+    d[0] *= il;
+    d[1] *= il;
+    d[2] *= il;
+}
+
+/* Cast every sample ray (n x n per pixel) of a W x H image, in 4x4 / 4x2 /
+ * 2x2 blocks of the sample grid, with packets of @p width (1:
+ * rtcIntersect1).  Returns the hits; *nrays gets the rays cast. */
+static uint64_t embree_cast(RTCScene sc, const fcam *fc, int W, int H, int n, int width, uint64_t *nrays)
+{
+    int gw = W * n, gh = H * n, bw = width >= 4 ? 4 : width == 1 ? 1 : 2, bh = width / bw, bx, by;
+    uint64_t hits = 0, rays = 0;
+    float inv_n = 1.0f / (float)n;
+    struct RTCIntersectContext ic;
+    rtcInitIntersectContext(&ic);
+    if (width > 1)
+        ic.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+    for (by = 0; by < gh; by += bh)
+        for (bx = 0; bx < gw; bx += bw) {
+            if (width == 1) {
+                struct RTCRayHit rh;
+                float d[3];
+                fcam_dir(fc, ((float)bx + 0.5f) * inv_n, ((float)by + 0.5f) * inv_n, d);
+                rh.ray.org_x = fc->o[0];
+                rh.ray.org_y = fc->o[1];
+                rh.ray.org_z = fc->o[2];
+                rh.ray.dir_x = d[0];
+                rh.ray.dir_y = d[1];
+                rh.ray.dir_z = d[2];
+                rh.ray.tnear = 0.0f;
+                rh.ray.tfar = INFINITY;
+                rh.ray.time = 0.0f;
+                rh.ray.mask = 0xFFFFFFFFu;
+                rh.ray.id = 0;
+                rh.ray.flags = 0;
+                rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+                rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+                rtcIntersect1(sc, &ic, &rh);
+                hits += rh.hit.geomID != RTC_INVALID_GEOMETRY_ID;
+                rays++;
+            } else {
+                union {
+                    struct RTCRayHit16 h16;
+                    struct RTCRayHit8 h8;
+                    struct RTCRayHit4 h4;
+                } pk __attribute__((aligned(64)));
+                int valid[16] __attribute__((aligned(64)));
+                int i;
+                for (i = 0; i < width; i++) {
+                    int sx = bx + i % bw, sy = by + i / bw;
+                    float d[3];
+                    valid[i] = (sx < gw && sy < gh) ? -1 : 0;
+                    if (!valid[i])
+                        sx = bx, sy = by;
+                    else
+                        rays++;
+                    fcam_dir(fc, ((float)sx + 0.5f) * inv_n, ((float)sy + 0.5f) * inv_n, d);
+#define FILL(P)                                                                                             \
+    do {                                                                                                    \
+        (P).ray.org_x[i] = fc->o[0];                                                                        \
+        (P).ray.org_y[i] = fc->o[1];                                                                        \
+        (P).ray.org_z[i] = fc->o[2];                                                                        \
+        (P).ray.dir_x[i] = d[0];                                                                            \
+        (P).ray.dir_y[i] = d[1];                                                                            \
+        (P).ray.dir_z[i] = d[2];                                                                            \
+        (P).ray.tnear[i] = 0.0f;                                                                            \
+        (P).ray.tfar[i] = INFINITY;                                                                         \
+        (P).ray.time[i] = 0.0f;                                                                             \
+        (P).ray.mask[i] = 0xFFFFFFFFu;                                                                      \
+        (P).ray.id[i] = 0;                                                                                  \
+        (P).ray.flags[i] = 0;                                                                               \
+        (P).hit.geomID[i] = RTC_INVALID_GEOMETRY_ID;                                                        \
+        (P).hit.instID[0][i] = RTC_INVALID_GEOMETRY_ID;                                                     \
+    } while (0)
+                    if (width == 16)
+                        FILL(pk.h16);
+                    else if (width == 8)
+                        FILL(pk.h8);
+                    else
+                        FILL(pk.h4);
+#undef FILL
+                }
+                if (width == 16) {
+                    rtcIntersect16(valid, sc, &ic, &pk.h16);
+                    for (i = 0; i < 16; i++)
+                        hits += valid[i] && pk.h16.hit.geomID[i] != RTC_INVALID_GEOMETRY_ID;
+                } else if (width == 8) {
+                    rtcIntersect8(valid, sc, &ic, &pk.h8);
+                    for (i = 0; i < 8; i++)
+                        hits += valid[i] && pk.h8.hit.geomID[i] != RTC_INVALID_GEOMETRY_ID;
+                } else {
+                    rtcIntersect4(valid, sc, &ic, &pk.h4);
+                    for (i = 0; i < 4; i++)
+                        hits += valid[i] && pk.h4.hit.geomID[i] != RTC_INVALID_GEOMETRY_ID;
+                }
+            }
+        }
+    *nrays = rays;
+    return hits;
+}
+
+/* Best-of-@p repeat Mrays per CPU-second of embree_cast. */
+static double embree_rate(RTCScene sc, const fcam *fc, int W, int H, int n, int width, int repeat,
+                          double *hit_share)
+{
+    double best = INFINITY;
+    uint64_t rays = 0, hits = 0;
+    int r;
+    for (r = 0; r < repeat; r++) {
+        double c = cpu_now();
+        hits = embree_cast(sc, fc, W, H, n, width, &rays);
+        c = cpu_now() - c;
+        if (c < best)
+            best = c;
+    }
+    *hit_share = (double)hits / (double)rays;
+    return (double)rays / best / 1e6;
+}
+
+/* Best-of-@p repeat Mrays per CPU-second of trs_scene_render. */
+static double ours_rate(trs_ctx *ctx, trs_scene *s, const trs_camera *cam, const trs_render_opts *o,
+                        const trs_render_buffers *b, int repeat)
+{
+    double best = INFINITY;
+    uint64_t rays = 0;
+    int r;
+    for (r = 0; r < repeat; r++) {
+        trs_render_stats st;
+        double c = cpu_now();
+        if (trs_scene_render(ctx, s, cam, o, b, &st, NULL, NULL) != TRS_OK) {
+            fprintf(stderr, "bench_embree: %s\n", trs_ctx_errmsg(ctx));
+            return 0;
+        }
+        c = cpu_now() - c;
+        if (c < best)
+            best = c;
+        rays = st.rays;
+    }
+    return (double)rays / best / 1e6;
+}
+
+/* Share of pixels whose pixel-centre ray hits the same triangle (or both
+ * miss) in our tri buffer and in Embree (rays from cam_ray, in double). */
+static double centre_agreement(RTCScene sc, const cam_frame *cf, const int32_t *ours, int W, int H)
+{
+    struct RTCIntersectContext ic;
+    size_t same = 0;
+    int x, y;
+    rtcInitIntersectContext(&ic);
+    for (y = 0; y < H; y++)
+        for (x = 0; x < W; x++) {
+            struct RTCRayHit rh;
+            double o[3], d[3];
+            int32_t t;
+            cam_ray(cf, x + 0.5, y + 0.5, o, d);
+            memset(&rh, 0, sizeof rh);
+            rh.ray.org_x = (float)o[0];
+            rh.ray.org_y = (float)o[1];
+            rh.ray.org_z = (float)o[2];
+            rh.ray.dir_x = (float)d[0];
+            rh.ray.dir_y = (float)d[1];
+            rh.ray.dir_z = (float)d[2];
+            rh.ray.tfar = INFINITY;
+            rh.ray.mask = 0xFFFFFFFFu;
+            rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+            rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+            rtcIntersect1(sc, &ic, &rh);
+            t = rh.hit.geomID == RTC_INVALID_GEOMETRY_ID ? -1 : (int32_t)rh.hit.primID;
+            same += ours[(size_t)y * (size_t)W + (size_t)x] == t;
+        }
+    return (double)same / ((double)W * (double)H);
+}
+
+int main(void)
+{
+    static const int widths[3] = {16, 8, 4};
+    static const enum RTCDeviceProperty native[3] = {RTC_DEVICE_PROPERTY_NATIVE_RAY16_SUPPORTED,
+                                                     RTC_DEVICE_PROPERTY_NATIVE_RAY8_SUPPORTED,
+                                                     RTC_DEVICE_PROPERTY_NATIVE_RAY4_SUPPORTED};
+    const int W = 1920, H = 1080;
+    size_t ntri = 200000;
+    int repeat = 2, pw = 0, ci, k;
+    trs_ctx *ctx = NULL;
+    trs_scene *s;
+    trs_camera cams[3];
+    trs_render_opts o;
+    trs_render_buffers b;
+    double size, our_build_ms, emb_build_ms, t_start = trs_now_seconds();
+    RTCDevice dev;
+    RTCScene sc;
+    RTCGeometry g;
+    struct render_cache *rc;
+    float *vb;
+    unsigned *ib;
+    if (getenv("TRS_BENCH_TRIS") && atol(getenv("TRS_BENCH_TRIS")) > 0)
+        ntri = (size_t)atol(getenv("TRS_BENCH_TRIS"));
+    if (getenv("TRS_BENCH_REPEAT") && atoi(getenv("TRS_BENCH_REPEAT")) > 0)
+        repeat = atoi(getenv("TRS_BENCH_REPEAT"));
+
+    trs_ctx_create(&ctx);
+    trs_ctx_set_threads(ctx, 1);
+    s = make_terrain(ctx, ntri, &size);
+    if (!s)
+        return 1;
+    rc_prepare(ctx, s, 1.0, &our_build_ms);
+    rc = s->rcache;
+    trs_render_opts_init(&o);
+    o.width = W, o.height = H;
+    trs_camera_default(ctx, s, (double)W / H, &cams[0]);
+    {
+        double t[3] = {400000 + 0.5 * size, 3600000 + 0.5 * size, 40};
+        trs_camera_orbit(ctx, s, t, 200, 55, 0.5 * size, 45, &cams[1]);
+    }
+    {
+        double t[3] = {400000 + 0.5 * size, 3600000 + 0.35 * size, 60};
+        trs_camera_orbit(ctx, s, t, 200, 84, 0.45 * size, 50, &cams[2]);
+        cams[2].pos[2] = 130;
+    }
+
+    /* Embree: one thread, the same float vertices and triangles */
+    dev = rtcNewDevice("threads=1");
+    if (!dev) {
+        printf("bench_embree: rtcNewDevice failed (Embree error %d): no comparison\n", (int)rtcGetDeviceError(NULL));
+        return 0;
+    }
+    rtcSetDeviceErrorFunction(dev, on_error, NULL);
+    for (k = 0; k < 3; k++)
+        if (rtcGetDeviceProperty(dev, native[k])) {
+            pw = widths[k];
+            break;
+        }
+    {
+        double c0 = cpu_now();
+        sc = rtcNewScene(dev);
+        g = rtcNewGeometry(dev, RTC_GEOMETRY_TYPE_TRIANGLE);
+        vb = rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), rc->nv);
+        ib = rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(unsigned), rc->nt);
+        if (!vb || !ib)
+            return 1;
+        memcpy(vb, rc->vtx, rc->nv * 3 * sizeof(float));
+        memcpy(ib, s->tin->tri, rc->nt * 3 * sizeof(unsigned));
+        rtcSetGeometryBuildQuality(g, RTC_BUILD_QUALITY_HIGH);
+        rtcCommitGeometry(g);
+        rtcAttachGeometry(sc, g);
+        rtcReleaseGeometry(g);
+        rtcSetSceneBuildQuality(sc, RTC_BUILD_QUALITY_HIGH);
+        rtcCommitScene(sc);
+        emb_build_ms = 1000 * (cpu_now() - c0);
+    }
+
+    printf("bench_embree: %dx%d, 1 thread, %zu triangles; ours = trs_scene_render textured + lit (defaults);\n"
+           "Embree %d.%d.%d = intersection only (no shading), build quality high, packets rtcIntersect%d%s;\n"
+           "the same n x n sample rays per pixel; best of %d; Mrays per CPU-second (machine shared: noisy)\n"
+           "# BVH build, 1 thread: ours %.1f ms wall, Embree %.1f ms CPU\n",
+           W, H, rc->nt, RTC_VERSION_MAJOR, RTC_VERSION_MINOR, RTC_VERSION_PATCH, pw ? pw : 1,
+           pw ? "" : " (no native packets: single rays only)", repeat, our_build_ms, emb_build_ms);
+    printf("%-8s %4s %3s | %8s | %8s %8s | %11s %11s | %9s\n", "camera", "hit%", "spp", "ours", "E-ray1",
+           pw == 16 ? "E-ray16" : pw == 8 ? "E-ray8" : "E-ray4", "ours/E-ray1", "ours/E-pkt", "same-tri%");
+    memset(&b, 0, sizeof b);
+    b.rgba = malloc((size_t)W * H * 4);
+    for (ci = 0; ci < 3; ci++) {
+        cam_frame cf;
+        fcam fc;
+        int spp;
+        double agree;
+        int32_t *tri = malloc((size_t)W * H * sizeof *tri);
+        if (cam_setup(ctx, &cams[ci], s->origin, W, H, rc->hi[2], &cf) != TRS_OK) {
+            fprintf(stderr, "bench_embree: %s\n", trs_ctx_errmsg(ctx));
+            return 1;
+        }
+        for (k = 0; k < 3; k++) {
+            fc.o[k] = (float)cf.pos[k];
+            fc.D0[k] = cf.D0f[k];
+            fc.Dx[k] = cf.Dxf[k];
+            fc.Dy[k] = cf.Dyf[k];
+        }
+        {
+            /* untimed: our pixel-centre triangle buffer against Embree */
+            trs_render_buffers tb;
+            trs_render_opts o1 = o;
+            memset(&tb, 0, sizeof tb);
+            tb.tri = tri;
+            o1.spp = 1;
+            trs_scene_render(ctx, s, &cams[ci], &o1, &tb, NULL, NULL, NULL);
+            agree = centre_agreement(sc, &cf, tri, W, H);
+        }
+        for (spp = 4; spp >= 1; spp -= 3) {
+            int n = spp == 4 ? 2 : 1;
+            double ours, e1, ep = 0, hit;
+            o.spp = spp;
+            ours = ours_rate(ctx, s, &cams[ci], &o, &b, repeat);
+            e1 = embree_rate(sc, &fc, W, H, n, 1, repeat, &hit);
+            if (pw)
+                ep = embree_rate(sc, &fc, W, H, n, pw, repeat, &hit);
+            printf("%-8s %4.0f %3d | %8.2f | %8.2f %8.2f | %10.2fx %10.2fx | %9.3f\n",
+                   ci == 0 ? "default" : ci == 1 ? "oblique" : "horizon", 100 * hit, spp, ours, e1, ep, ours / e1,
+                   ep > 0 ? ours / ep : 0.0, 100 * agree);
+            fflush(stdout);
+        }
+        free(tri);
+    }
+    printf("# ours/E-ray1 >= 1 at 4 spp is the issue's throughput target (\"at least Embree's single-ray "
+           "rate\"); total %.1f s\n",
+           trs_now_seconds() - t_start);
+    rtcReleaseScene(sc);
+    rtcReleaseDevice(dev);
+    free(b.rgba);
+    trs_scene_destroy(s);
+    trs_ctx_destroy(ctx);
+    return 0;
+}
+#endif
