@@ -154,6 +154,36 @@ def fine_patch_mesh(x0, y0, n=120, cell=0.2):
     return np.array(verts), faces
 
 
+def messy_mesh(x0, y0, n=60, size=600.0):
+    """Terrain as an OBJ from the wild: unwelded quads (every other cell has
+    its own copies of its corners), zero-area triangles (a corner repeated,
+    three collinear corners) and a face listed twice."""
+    i = np.arange(n + 1) / n
+    fx, fy = np.meshgrid(i, i)
+    z = 20 * np.sin(7 * fx) * np.cos(5 * fy) + 5 * np.sin(31 * fx * fy)
+    verts = [tuple(v) for v in np.stack([x0 + size * fx, y0 + size * fy, z], axis=-1).reshape(-1, 3)]
+    faces = []
+    for j in range(n):
+        for k in range(n):
+            a = j * (n + 1) + k
+            q = [a, a + 1, a + n + 2, a + n + 1]
+            if (j + k) % 2:
+                base = len(verts)
+                verts.extend(verts[c] for c in q)
+                q = [base, base + 1, base + 2, base + 3]
+            faces.append(tuple(q))
+            if k % 7 == 0:
+                faces.append((q[0], q[1], q[1]))           # repeated corner
+            if k % 11 == 0:
+                m = len(verts)
+                p0, p1 = np.array(verts[q[0]]), np.array(verts[q[1]])
+                verts.append(tuple(0.5 * (p0 + p1)))
+                faces.append((q[0], m, q[1]))              # collinear corners
+            if j == k:
+                faces.append(tuple(q))                     # duplicate face
+    return np.array(verts), faces
+
+
 # ---- the comparison -------------------------------------------------------
 
 def cam_args(cam):
@@ -238,11 +268,12 @@ def terrain_cams(x0, y0):
         'near-horizon': dict(pos=(cx + 300, y0 + 0.2 * S, 140), look=(cx - 200, y0 + 0.9 * S, 95), vfov=40),
         'top-down': dict(pos=(cx, cy, 2600), look=(cx, cy, 0), up=(0, 1, 0), vfov=60),
         'far away': dict(pos=(cx - 14000, cy - 21000, 9000), look=(cx, cy, 30), vfov=9),
+        'rolled': dict(pos=(cx + 900, cy - 1500, 500), look=(cx - 300, cy + 600, 20), up=(0.6, 0.2, 1), vfov=70),
     }
 
 
 CASES = []
-for _cam in ('oblique', 'near-horizon', 'top-down', 'far away'):
+for _cam in ('oblique', 'near-horizon', 'top-down', 'far away', 'rolled'):
     CASES.append(('terrain UTM', _cam))
 for _cam in ('oblique', 'near-horizon', 'top-down', 'far away'):
     CASES.append(('terrain near 0', _cam))
@@ -253,6 +284,8 @@ for _cam in ('top-down', 'oblique', 'near-horizon'):
     CASES.append(('fine patch UTM', _cam))
 for _cam in ('oblique', 'near-horizon', 'along crest', 'far away'):
     CASES.append(('ridge UTM', _cam))
+for _cam in ('oblique', 'top-down'):
+    CASES.append(('messy OBJ UTM', _cam))
 
 
 def case_setup(tmp_path, mesh_name, cam_name):
@@ -261,6 +294,14 @@ def case_setup(tmp_path, mesh_name, cam_name):
     if mesh_name.startswith('terrain'):
         verts, faces = terrain_mesh(x0, y0)
         cam = terrain_cams(x0, y0)[cam_name]
+        style = 'mixed'
+    elif mesh_name.startswith('messy'):
+        verts, faces = messy_mesh(x0, y0)
+        cx, cy = x0 + 300, y0 + 300
+        cam = {
+            'oblique': dict(pos=(cx - 200, cy - 700, 350), look=(cx, cy, 0)),
+            'top-down': dict(pos=(cx, cy, 700), look=(cx, cy, 0), up=(0, 1, 0), vfov=50),
+        }[cam_name]
         style = 'mixed'
     elif mesh_name.startswith('fine patch'):
         px, py = x0 + 1234.567, y0 + 765.4321
@@ -294,8 +335,13 @@ def case_setup(tmp_path, mesh_name, cam_name):
         }[cam_name]
         style = 'mixed'
     obj = write_obj(tmp_path / 'm.obj', verts, faces, style)
-    # triangles in OBJ face order, fan-split (corner 0, k, k+1): adjacency only
-    tris = np.array([(f[0], f[k], f[k + 1]) for f in faces for k in range(1, len(f) - 1)], np.int64)
+    # triangles in OBJ face order, fan-split (corner 0, k, k+1), for the
+    # adjacency rule only: corners by position (an unwelded mesh's copies of
+    # a vertex are one vertex), as the OBJ file gives them
+    _, canon = np.unique(np.asarray(verts, np.float64), axis=0, return_inverse=True)
+    canon = canon.reshape(-1)
+    tris = np.array([(canon[f[0]], canon[f[k]], canon[f[k + 1]]) for f in faces for k in range(1, len(f) - 1)],
+                    np.int64)
     return obj, cam, tris
 
 
