@@ -202,7 +202,7 @@ void shade_hit(const shade_env *e, const bvh_ray *ray, const bvh_hit *h, const s
         dx[1] = qx[1] * s;
         dy[0] = qy[0] * s;
         dy[1] = qy[1] * s;
-        tex_sample(&rc->ground, (double)p[0] * s, (double)p[1] * s, dx, dy, e->max_aniso, c);
+        tex_sample(&rc->ground, p[0] * s, p[1] * s, dx, dy, e->max_aniso, c);
         base[0] = c[0];
         base[1] = c[1];
         base[2] = c[2];

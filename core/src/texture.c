@@ -101,14 +101,16 @@ static inline int wrap_i(int i, int n)
     return i < 0 ? i + n : i;
 }
 
-/* Bilinear lookup at one level; u, v already reduced to [0, 1). */
-static inline __attribute__((always_inline)) void bilinear(const uint8_t *px, int w, int h, float u, float v, float out[4])
+/* Bilinear lookup at one level, in texel units (0 .. 255 per channel);
+ * u, v already reduced to [0, 1). */
+static inline __attribute__((always_inline)) __m128 bilinear(const uint8_t *px, int w, int h, float u, float v)
 {
     float x = u * (float)w - 0.5f, y = (1.0f - v) * (float)h - 0.5f;
     float fx0 = floorf(x), fy0 = floorf(y);
     float fx = x - fx0, fy = y - fy0;
     int x0 = (int)fx0, y0 = (int)fy0, x1, y1;
-    __m128 a, b, c, d, r;
+    const uint8_t *r0, *r1;
+    __m128 a, b, c, d;
     if (x0 < 0)
         x0 += w;
     else if (x0 >= w)
@@ -119,102 +121,98 @@ static inline __attribute__((always_inline)) void bilinear(const uint8_t *px, in
         y0 -= h;
     x1 = x0 + 1 >= w ? 0 : x0 + 1;
     y1 = y0 + 1 >= h ? 0 : y0 + 1;
-#define TEXEL(xx, yy)                                                                              \
-    _mm_cvtepi32_ps(_mm_cvtepu8_epi32(_mm_cvtsi32_si128(                                          \
-        *(const int32_t *)(const void *)(px + ((size_t)(yy) * (size_t)w + (size_t)(xx)) * 4))))
-    a = TEXEL(x0, y0);
-    b = TEXEL(x1, y0);
-    c = TEXEL(x0, y1);
-    d = TEXEL(x1, y1);
+    r0 = px + (size_t)y0 * (size_t)w * 4;
+    r1 = px + (size_t)y1 * (size_t)w * 4;
+#define TEXEL(row, xx)                                                                             \
+    _mm_cvtepi32_ps(_mm_cvtepu8_epi32(_mm_cvtsi32_si128(*(const int32_t *)(const void *)((row) + (size_t)(xx) * 4))))
+    a = TEXEL(r0, x0);
+    b = TEXEL(r0, x1);
+    c = TEXEL(r1, x0);
+    d = TEXEL(r1, x1);
 #undef TEXEL
-    r = _mm_add_ps(_mm_add_ps(_mm_mul_ps(a, _mm_set1_ps((1 - fx) * (1 - fy))),
-                              _mm_mul_ps(b, _mm_set1_ps(fx * (1 - fy)))),
-                   _mm_add_ps(_mm_mul_ps(c, _mm_set1_ps((1 - fx) * fy)), _mm_mul_ps(d, _mm_set1_ps(fx * fy))));
-    _mm_storeu_ps(out, _mm_mul_ps(r, _mm_set1_ps(1.0f / 255.0f)));
+    /* lerp along x on both rows, then along y */
+    a = _mm_add_ps(a, _mm_mul_ps(_mm_sub_ps(b, a), _mm_set1_ps(fx)));
+    c = _mm_add_ps(c, _mm_mul_ps(_mm_sub_ps(d, c), _mm_set1_ps(fx)));
+    return _mm_add_ps(a, _mm_mul_ps(_mm_sub_ps(c, a), _mm_set1_ps(fy)));
 }
 
-static inline __attribute__((always_inline)) void trilinear(const trs_image *img, const tex_mips *m, float u, float v, float lod,
-                      float out[4])
+/** Which levels a lookup blends: level l (w x h texels at px), and with
+ *  weight f > 0 the next one (w2 x h2 at px2). */
+typedef struct tex_lv {
+    const uint8_t *px, *px2;
+    int w, h, w2, h2;
+    float f;
+} tex_lv;
+
+/* Levels for @p lod: trilinear (blend of the two levels around lod), or
+ * the fast "brilinear" mode: trilinear only within the middle half of each
+ * level interval (the weight rescaled to [0, 1] over it), one bilinear
+ * lookup elsewhere (about half the lookups, without the visible seams of
+ * the nearest level). */
+static inline void pick_levels(const trs_image *img, const tex_mips *m, float lod, int fast, tex_lv *L)
 {
-    int l0, k;
-    float f, o1[4];
-    if (!m || lod <= 0.0f) {
-        bilinear(img->rgba, img->w, img->h, u, v, out);
+    int l0;
+    float f;
+    L->f = 0.0f;
+    L->px2 = NULL;
+    L->w2 = L->h2 = 1;
+    if (!m || lod <= (fast ? 0.25f : 0.0f)) {
+        L->px = img->rgba, L->w = img->w, L->h = img->h;
         return;
     }
     if (lod >= (float)(m->n - 1)) {
-        bilinear(m->lv[m->n - 1], m->w[m->n - 1], m->h[m->n - 1], u, v, out);
+        L->px = m->lv[m->n - 1], L->w = m->w[m->n - 1], L->h = m->h[m->n - 1];
         return;
     }
     l0 = (int)lod;
     f = lod - (float)l0;
-    bilinear(m->lv[l0], m->w[l0], m->h[l0], u, v, out);
-    if (f <= 0.0f)
-        return;
-    bilinear(m->lv[l0 + 1], m->w[l0 + 1], m->h[l0 + 1], u, v, o1);
-    for (k = 0; k < 4; k++)
-        out[k] += f * (o1[k] - out[k]);
-}
-
-/* The fast mode: "brilinear" filtering, trilinear only within the middle
- * half of each level interval (the blend weight rescaled to [0, 1] over
- * it), one bilinear lookup elsewhere: about half the lookups of trilinear,
- * without the visible seams of the nearest level. */
-static void brilinear(const trs_image *img, const tex_mips *m, float u, float v, float lod, float out[4])
-{
-    int l0, k;
-    float f, o1[4];
-    if (!m || lod <= 0.25f) {
-        bilinear(img->rgba, img->w, img->h, u, v, out);
-        return;
+    if (fast) {
+        if (f >= 0.75f) {
+            l0++;
+            f = 0.0f;
+        } else {
+            f = f <= 0.25f ? 0.0f : 2.0f * (f - 0.25f);
+        }
     }
-    if (lod >= (float)(m->n - 1)) {
-        bilinear(m->lv[m->n - 1], m->w[m->n - 1], m->h[m->n - 1], u, v, out);
-        return;
+    L->px = m->lv[l0], L->w = m->w[l0], L->h = m->h[l0];
+    if (f > 0.0f) {
+        L->f = f;
+        L->px2 = m->lv[l0 + 1], L->w2 = m->w[l0 + 1], L->h2 = m->h[l0 + 1];
     }
-    l0 = (int)lod;
-    f = lod - (float)l0;
-    if (f >= 0.75f)
-        l0++;
-    bilinear(m->lv[l0], m->w[l0], m->h[l0], u, v, out);
-    if (f <= 0.25f || f >= 0.75f)
-        return;
-    f = 2.0f * (f - 0.25f);
-    bilinear(m->lv[l0 + 1], m->w[l0 + 1], m->h[l0 + 1], u, v, o1);
-    for (k = 0; k < 4; k++)
-        out[k] += f * (o1[k] - out[k]);
 }
 
-static inline void level_lookup(const trs_image *img, const tex_mips *m, float u, float v, float lod, int fast,
-                                float out[4])
+static inline __attribute__((always_inline)) __m128 probe(const tex_lv *L, float u, float v)
 {
-    if (fast)
-        brilinear(img, m, u, v, lod, out);
-    else
-        trilinear(img, m, u, v, lod, out);
+    __m128 c = bilinear(L->px, L->w, L->h, u, v);
+    if (L->f > 0.0f) {
+        __m128 c2 = bilinear(L->px2, L->w2, L->h2, u, v);
+        c = _mm_add_ps(c, _mm_mul_ps(_mm_sub_ps(c2, c), _mm_set1_ps(L->f)));
+    }
+    return c;
 }
 
-void tex_sample(const trs_image *img, double u, double v, const float dx[2], const float dy[2],
-                int max_aniso, float out[4])
+static inline float wrap01(float x)
+{
+    x -= floorf(x);
+    return x >= 1.0f ? 0.0f : x;
+}
+
+void tex_sample(const trs_image *img, float u, float v, const float dx[2], const float dy[2], int max_aniso,
+                float out[4])
 {
     int fast = max_aniso < 0;
     const tex_mips *m = img->mips;
     float ax = dx[0] * (float)img->w, ay = dx[1] * (float)img->h;
     float bx = dy[0] * (float)img->w, by = dy[1] * (float)img->h;
     float la = ax * ax + ay * ay, lb = bx * bx + by * by;
-    float major, minor, mu, mv, lod, inv_n;
-    int n, i, k;
-    float uf, vf;
-    u -= floor(u);
-    v -= floor(v);
-    uf = (float)u;
-    vf = (float)v;
-    if (uf >= 1.0f)
-        uf = 0.0f;
-    if (vf >= 1.0f)
-        vf = 0.0f;
+    float major, minor, mu, mv, lod;
+    int n, i;
+    tex_lv L;
+    __m128 acc;
+    u = wrap01(u);
+    v = wrap01(v);
     if (!(la == la) || !(lb == lb)) { /* NaN footprint: plain bilinear */
-        bilinear(img->rgba, img->w, img->h, uf, vf, out);
+        _mm_storeu_ps(out, _mm_mul_ps(bilinear(img->rgba, img->w, img->h, u, v), _mm_set1_ps(1.0f / 255.0f)));
         return;
     }
     if (la >= lb) {
@@ -229,7 +227,8 @@ void tex_sample(const trs_image *img, double u, double v, const float dx[2], con
         mv = dy[1];
     }
     if (major <= 1.0f || !m) {
-        level_lookup(img, m, uf, vf, major > 0.0f ? lod_log2(major) : 0.0f, fast, out);
+        pick_levels(img, m, major > 0.0f ? lod_log2(major) : 0.0f, fast, &L);
+        _mm_storeu_ps(out, _mm_mul_ps(probe(&L, u, v), _mm_set1_ps(1.0f / 255.0f)));
         return;
     }
     if (fast)
@@ -245,28 +244,20 @@ void tex_sample(const trs_image *img, double u, double v, const float dx[2], con
     if (n < 1)
         n = 1;
     lod = lod_log2(major / (float)n);
+    pick_levels(img, m, lod, fast, &L);
     if (n == 1) {
-        level_lookup(img, m, uf, vf, lod, fast, out);
+        _mm_storeu_ps(out, _mm_mul_ps(probe(&L, u, v), _mm_set1_ps(1.0f / 255.0f)));
         return;
     }
-    for (k = 0; k < 4; k++)
-        out[k] = 0.0f;
-    inv_n = 1.0f / (float)n;
-    for (i = 0; i < n; i++) {
-        float o[4], s = ((float)i + 0.5f) * inv_n - 0.5f;
-        float uu = uf + s * mu, vv = vf + s * mv;
-        uu -= floorf(uu);
-        vv -= floorf(vv);
-        if (uu >= 1.0f)
-            uu = 0.0f;
-        if (vv >= 1.0f)
-            vv = 0.0f;
-        level_lookup(img, m, uu, vv, lod, fast, o);
-        for (k = 0; k < 4; k++)
-            out[k] += o[k];
+    acc = _mm_setzero_ps();
+    {
+        float inv_n = 1.0f / (float)n;
+        for (i = 0; i < n; i++) {
+            float s = ((float)i + 0.5f) * inv_n - 0.5f;
+            acc = _mm_add_ps(acc, probe(&L, wrap01(u + s * mu), wrap01(v + s * mv)));
+        }
+        _mm_storeu_ps(out, _mm_mul_ps(acc, _mm_set1_ps(inv_n / 255.0f)));
     }
-    for (k = 0; k < 4; k++)
-        out[k] *= inv_n;
 }
 
 int tex_make_checker(trs_image *img, int size, int cells)

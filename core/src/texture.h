@@ -32,8 +32,8 @@ int tex_build_mips(trs_image *img);
  *  elsewhere: the preview's fast mode).  Falls back
  *  to bilinear level 0 without mips.  out: RGBA in [0, 1].  Thread-safe
  *  once the mips exist. */
-void tex_sample(const trs_image *img, double u, double v, const float dx[2], const float dy[2],
-                int max_aniso, float out[4]);
+void tex_sample(const trs_image *img, float u, float v, const float dx[2], const float dy[2], int max_aniso,
+                float out[4]);
 
 /** Fill @p img with a size x size checker of cells x cells squares (light
  *  and dark grey-blue).  TRS_ERR_NOMEM. */
