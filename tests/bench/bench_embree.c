@@ -114,12 +114,14 @@ static inline void fcam_dir(const fcam *fc, float fx, float fy, float d[3])
     d[2] *= il;
 }
 
-/* Cast every sample ray (n x n per pixel) of a W x H image, in 4x4 / 4x2 /
- * 2x2 blocks of the sample grid, with packets of @p width (1:
- * rtcIntersect1).  Returns the hits; *nrays gets the rays cast. */
+/* Cast every sample ray (n x n per pixel) of a W x H image: single rays
+ * (@p width 1, rtcIntersect1) pixel by pixel, each pixel's samples in turn;
+ * packets of @p width in 4x4 / 4x2 / 2x2 blocks of the sample grid.
+ * Returns the hits; *nrays gets the rays cast. */
 static uint64_t embree_cast(RTCScene sc, const fcam *fc, int W, int H, int n, int width, uint64_t *nrays)
 {
-    int gw = W * n, gh = H * n, bw = width >= 4 ? 4 : width == 1 ? 1 : 2, bh = width / bw, bx, by;
+    int gw = W * n, gh = H * n, bw = width >= 4 ? 4 : width == 1 ? n : 2, bh = width == 1 ? n : width / bw,
+        bx, by;
     uint64_t hits = 0, rays = 0;
     float inv_n = 1.0f / (float)n;
     struct RTCIntersectContext ic;
@@ -129,26 +131,30 @@ static uint64_t embree_cast(RTCScene sc, const fcam *fc, int W, int H, int n, in
     for (by = 0; by < gh; by += bh)
         for (bx = 0; bx < gw; bx += bw) {
             if (width == 1) {
-                struct RTCRayHit rh;
-                float d[3];
-                fcam_dir(fc, ((float)bx + 0.5f) * inv_n, ((float)by + 0.5f) * inv_n, d);
-                rh.ray.org_x = fc->o[0];
-                rh.ray.org_y = fc->o[1];
-                rh.ray.org_z = fc->o[2];
-                rh.ray.dir_x = d[0];
-                rh.ray.dir_y = d[1];
-                rh.ray.dir_z = d[2];
-                rh.ray.tnear = 0.0f;
-                rh.ray.tfar = INFINITY;
-                rh.ray.time = 0.0f;
-                rh.ray.mask = 0xFFFFFFFFu;
-                rh.ray.id = 0;
-                rh.ray.flags = 0;
-                rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-                rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
-                rtcIntersect1(sc, &ic, &rh);
-                hits += rh.hit.geomID != RTC_INVALID_GEOMETRY_ID;
-                rays++;
+                int sx, sy;
+                for (sy = by; sy < by + bh; sy++)
+                    for (sx = bx; sx < bx + bw; sx++) {
+                        struct RTCRayHit rh;
+                        float d[3];
+                        fcam_dir(fc, ((float)sx + 0.5f) * inv_n, ((float)sy + 0.5f) * inv_n, d);
+                        rh.ray.org_x = fc->o[0];
+                        rh.ray.org_y = fc->o[1];
+                        rh.ray.org_z = fc->o[2];
+                        rh.ray.dir_x = d[0];
+                        rh.ray.dir_y = d[1];
+                        rh.ray.dir_z = d[2];
+                        rh.ray.tnear = 0.0f;
+                        rh.ray.tfar = INFINITY;
+                        rh.ray.time = 0.0f;
+                        rh.ray.mask = 0xFFFFFFFFu;
+                        rh.ray.id = 0;
+                        rh.ray.flags = 0;
+                        rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+                        rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+                        rtcIntersect1(sc, &ic, &rh);
+                        hits += rh.hit.geomID != RTC_INVALID_GEOMETRY_ID;
+                        rays++;
+                    }
             } else {
                 union {
                     struct RTCRayHit16 h16;
@@ -210,44 +216,29 @@ static uint64_t embree_cast(RTCScene sc, const fcam *fc, int W, int H, int n, in
     return hits;
 }
 
-/* Best-of-@p repeat Mrays per CPU-second of embree_cast. */
-static double embree_rate(RTCScene sc, const fcam *fc, int W, int H, int n, int width, int repeat,
+/* CPU seconds of one embree_cast; *rays, *hit_share get its figures. */
+static double embree_time(RTCScene sc, const fcam *fc, int W, int H, int n, int width, uint64_t *rays,
                           double *hit_share)
 {
-    double best = INFINITY;
-    uint64_t rays = 0, hits = 0;
-    int r;
-    for (r = 0; r < repeat; r++) {
-        double c = cpu_now();
-        hits = embree_cast(sc, fc, W, H, n, width, &rays);
-        c = cpu_now() - c;
-        if (c < best)
-            best = c;
-    }
-    *hit_share = (double)hits / (double)rays;
-    return (double)rays / best / 1e6;
+    double c = cpu_now();
+    uint64_t hits = embree_cast(sc, fc, W, H, n, width, rays);
+    c = cpu_now() - c;
+    *hit_share = (double)hits / (double)*rays;
+    return c;
 }
 
-/* Best-of-@p repeat Mrays per CPU-second of trs_scene_render. */
-static double ours_rate(trs_ctx *ctx, trs_scene *s, const trs_camera *cam, const trs_render_opts *o,
-                        const trs_render_buffers *b, int repeat)
+/* CPU seconds of one trs_scene_render (-1 on failure); *rays gets its rays. */
+static double ours_time(trs_ctx *ctx, trs_scene *s, const trs_camera *cam, const trs_render_opts *o,
+                        const trs_render_buffers *b, uint64_t *rays)
 {
-    double best = INFINITY;
-    uint64_t rays = 0;
-    int r;
-    for (r = 0; r < repeat; r++) {
-        trs_render_stats st;
-        double c = cpu_now();
-        if (trs_scene_render(ctx, s, cam, o, b, &st, NULL, NULL) != TRS_OK) {
-            fprintf(stderr, "bench_embree: %s\n", trs_ctx_errmsg(ctx));
-            return 0;
-        }
-        c = cpu_now() - c;
-        if (c < best)
-            best = c;
-        rays = st.rays;
+    trs_render_stats st;
+    double c = cpu_now();
+    if (trs_scene_render(ctx, s, cam, o, b, &st, NULL, NULL) != TRS_OK) {
+        fprintf(stderr, "bench_embree: %s\n", trs_ctx_errmsg(ctx));
+        return -1;
     }
-    return (double)rays / best / 1e6;
+    *rays = st.rays;
+    return cpu_now() - c;
 }
 
 /* Share of pixels whose pixel-centre ray hits the same triangle (or both
@@ -361,7 +352,7 @@ int main(void)
 
     printf("bench_embree: %dx%d, 1 thread, %zu triangles; ours = trs_scene_render textured + lit (defaults);\n"
            "Embree %d.%d.%d = intersection only (no shading), build quality high, packets rtcIntersect%d%s;\n"
-           "the same n x n sample rays per pixel; best of %d; Mrays per CPU-second (machine shared: noisy)\n"
+           "the same n x n sample rays per pixel; best of %d, interleaved; Mrays per CPU-second (machine shared: noisy)\n"
            "# BVH build, 1 thread: ours %.1f ms wall, Embree %.1f ms CPU\n",
            W, H, rc->nt, RTC_VERSION_MAJOR, RTC_VERSION_MINOR, RTC_VERSION_PATCH, pw ? pw : 1,
            pw ? "" : " (no native packets: single rays only)", repeat, our_build_ms, emb_build_ms);
@@ -396,13 +387,28 @@ int main(void)
             agree = centre_agreement(sc, &cf, tri, W, H);
         }
         for (spp = 4; spp >= 1; spp -= 3) {
-            int n = spp == 4 ? 2 : 1;
-            double ours, e1, ep = 0, hit;
+            /* the three measurements interleaved, best of repeat each, so
+             * that a change of load on a shared machine hits all of them */
+            int n = spp == 4 ? 2 : 1, r;
+            double ours, e1, ep = 0, hit = 0, t, best[3] = {INFINITY, INFINITY, INFINITY};
+            uint64_t rays[3] = {0, 0, 0};
             o.spp = spp;
-            ours = ours_rate(ctx, s, &cams[ci], &o, &b, repeat);
-            e1 = embree_rate(sc, &fc, W, H, n, 1, repeat, &hit);
+            for (r = 0; r < repeat; r++) {
+                t = ours_time(ctx, s, &cams[ci], &o, &b, &rays[0]);
+                if (t < 0)
+                    return 1;
+                best[0] = t < best[0] ? t : best[0];
+                t = embree_time(sc, &fc, W, H, n, 1, &rays[1], &hit);
+                best[1] = t < best[1] ? t : best[1];
+                if (pw) {
+                    t = embree_time(sc, &fc, W, H, n, pw, &rays[2], &hit);
+                    best[2] = t < best[2] ? t : best[2];
+                }
+            }
+            ours = (double)rays[0] / best[0] / 1e6;
+            e1 = (double)rays[1] / best[1] / 1e6;
             if (pw)
-                ep = embree_rate(sc, &fc, W, H, n, pw, repeat, &hit);
+                ep = (double)rays[2] / best[2] / 1e6;
             printf("%-8s %4.0f %3d | %8.2f | %8.2f %8.2f | %10.2fx %10.2fx | %9.3f\n",
                    ci == 0 ? "default" : ci == 1 ? "oblique" : "horizon", 100 * hit, spp, ours, e1, ep, ours / e1,
                    ep > 0 ? ours / ep : 0.0, 100 * agree);

@@ -294,8 +294,9 @@ static void block_shape(int width, int *bw, int *bh)
         *bh = 1;
 }
 
-/* Cast every sample ray (n x n per pixel at offsets (k + 0.5) / n) in
- * blocks of the sample grid, with packets of @p width (1: rtcIntersect1).
+/* Cast every sample ray (n x n per pixel at offsets (k + 0.5) / n): single
+ * rays (@p width 1, rtcIntersect1) pixel by pixel, each pixel's samples in
+ * turn; packets of @p width in 4x4 / 4x2 / 2x2 blocks of the sample grid.
  * Returns the number of hits; *nrays gets the rays cast. */
 static uint64_t cast_all(RTCScene sc, const fcam *fc, int W, int H, int n, int width, uint64_t *nrays)
 {
@@ -307,26 +308,31 @@ static uint64_t cast_all(RTCScene sc, const fcam *fc, int W, int H, int n, int w
     if (width > 1)
         ic.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
     block_shape(width, &bw, &bh);
+    if (width == 1)
+        bw = bh = n; /* single rays: pixel by pixel, its n x n samples in turn */
     for (by = 0; by < gh; by += bh)
         for (bx = 0; bx < gw; bx += bw) {
             if (width == 1) {
-                struct RTCRayHit rh;
-                float d[3];
-                fcam_dir(fc, ((float)bx + 0.5f) * inv_n, ((float)by + 0.5f) * inv_n, d);
-                rh.ray.org_x = fc->o[0], rh.ray.org_y = fc->o[1], rh.ray.org_z = fc->o[2];
-                rh.ray.dir_x = d[0], rh.ray.dir_y = d[1], rh.ray.dir_z = d[2];
-                rh.ray.tnear = 0.0f;
-                rh.ray.tfar = INFINITY;
-                rh.ray.time = 0.0f;
-                rh.ray.mask = 0xFFFFFFFFu;
-                rh.ray.id = 0;
-                rh.ray.flags = 0;
-                rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-                rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
-                rtcIntersect1(sc, &ic, &rh);
-                hits += rh.hit.geomID != RTC_INVALID_GEOMETRY_ID;
-                rays++;
-                continue;
+                int sx, sy;
+                for (sy = by; sy < by + bh; sy++)
+                    for (sx = bx; sx < bx + bw; sx++) {
+                        struct RTCRayHit rh;
+                        float d[3];
+                        fcam_dir(fc, ((float)sx + 0.5f) * inv_n, ((float)sy + 0.5f) * inv_n, d);
+                        rh.ray.org_x = fc->o[0], rh.ray.org_y = fc->o[1], rh.ray.org_z = fc->o[2];
+                        rh.ray.dir_x = d[0], rh.ray.dir_y = d[1], rh.ray.dir_z = d[2];
+                        rh.ray.tnear = 0.0f;
+                        rh.ray.tfar = INFINITY;
+                        rh.ray.time = 0.0f;
+                        rh.ray.mask = 0xFFFFFFFFu;
+                        rh.ray.id = 0;
+                        rh.ray.flags = 0;
+                        rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+                        rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+                        rtcIntersect1(sc, &ic, &rh);
+                        hits += rh.hit.geomID != RTC_INVALID_GEOMETRY_ID;
+                        rays++;
+                    }
             } else {
                 /* one union serves the three packet layouts */
                 union {
