@@ -66,7 +66,7 @@ int rc_prepare(trs_ctx *ctx, trs_scene *s, double exag, double *build_ms)
     rc->nv = m->nv;
     rc->nt = m->nt;
     rc->vtx = trs_mallocarray(m->nv ? m->nv : 1, 3 * sizeof(float));
-    rc->vn = trs_calloc(m->nv ? m->nv : 1, 3 * sizeof(float));
+    rc->vn = trs_calloc(m->nv + 1, 3 * sizeof(float)); /* + 1: 4-float loads (shade_hit4) */
     if (!rc->vtx || !rc->vn) {
         render_cache_destroy(rc);
         return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (%zu vertices)", m->nv);
@@ -373,6 +373,8 @@ int rc_prepare_extras(trs_ctx *ctx, trs_scene *s, const trs_render_opts *o)
 
 /* ---- the tiled renderer ------------------------------------------------------ */
 
+int rc_debug_scalar_shading = 0;
+
 typedef struct rjob {
     trs_ctx *ctx;
     trs_progress *prog;
@@ -663,22 +665,59 @@ static void render_tile(rjob *j, size_t tile, uint64_t *nshadow)
                                 __builtin_prefetch(e->rc->vn + 3 * (size_t)tv[k]);
                         }
                 film.step = (double)j->scale;
-                for (i = 0; i < ns; i++) {
-                    float c[3];
-                    film.fx = smp[i].fx;
-                    film.fy = smp[i].fy;
-                    if (hits[i].tri >= 0) {
-                        shade_hit(j->env, &rays[i], &hits[i], &film, -1.0f, c, nshadow);
-                        nhit[i]++;
-                        for (k = 0; k < 3; k++)
-                            hit_rgb[i][k] += c[k];
-                    } else {
+                if (!j->cam->ortho && !rc_debug_scalar_shading) {
+                    /* hits four at a time (shade_hit4, the same colours as
+                     * shade_hit), sky per miss */
+                    int idx[RC_GROUP + 3], nh = 0, q;
+                    float fx4[RC_GROUP + 3], fy4[RC_GROUP + 3], c4[4][3];
+                    for (i = 0; i < ns; i++) {
+                        float c[3];
+                        centre[i] = hits[i];
+                        if (hits[i].tri >= 0) {
+                            idx[nh] = i;
+                            fx4[nh] = (float)smp[i].fx;
+                            fy4[nh] = (float)smp[i].fy;
+                            nh++;
+                            continue;
+                        }
                         shade_sky(j->env, rays[i].d, c);
+                        for (k = 0; k < 3; k++)
+                            all_rgb[i][k] += c[k];
                     }
-                    for (k = 0; k < 3; k++)
-                        all_rgb[i][k] += c[k];
-                    centre[i] = hits[i];
-                }
+                    for (q = nh; q < ((nh + 3) & ~3); q++) {
+                        idx[q] = idx[nh - 1];
+                        fx4[q] = fx4[nh - 1];
+                        fy4[q] = fy4[nh - 1];
+                    }
+                    for (q = 0; q < nh; q += 4) {
+                        int l;
+                        shade_hit4(e, j->cam, (float)j->scale, rays, hits, idx + q, fx4 + q, fy4 + q, c4, nshadow);
+                        for (l = 0; l < 4 && q + l < nh; l++) {
+                            i = idx[q + l];
+                            nhit[i]++;
+                            for (k = 0; k < 3; k++) {
+                                hit_rgb[i][k] += c4[l][k];
+                                all_rgb[i][k] += c4[l][k];
+                            }
+                        }
+                    }
+                } else
+                    for (i = 0; i < ns; i++) {
+                        float c[3];
+                        film.fx = smp[i].fx;
+                        film.fy = smp[i].fy;
+                        if (hits[i].tri >= 0) {
+                            shade_hit(j->env, &rays[i], &hits[i], &film, -1.0f, c, nshadow);
+                            nhit[i]++;
+                            for (k = 0; k < 3; k++)
+                                hit_rgb[i][k] += c[k];
+                        } else {
+                            shade_sky(j->env, rays[i].d, c);
+                        }
+                        for (k = 0; k < 3; k++)
+                            all_rgb[i][k] += c[k];
+                        centre[i] = hits[i];
+                    }
             } else {
                 for (p = 0; p < np; p++)
                     shade_pixel(j, smp + p * nn, rays + p * nn, hits + p * nn, nn, &film, hit_rgb[p], all_rgb[p],

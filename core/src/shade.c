@@ -9,6 +9,8 @@
 #include "shade.h"
 
 #include <math.h>
+#include <smmintrin.h>
+#include <stddef.h>
 
 /** Colour of stretch-less triangles in the STRETCH heat map. */
 static const float SHADE_NEUTRAL[3] = {0.80f, 0.77f, 0.66f};
@@ -271,4 +273,231 @@ void shade_hit(const shade_env *e, const bvh_ray *ray, const bvh_hit *h, const s
     }
     for (k = 0; k < 3; k++)
         rgb[k] = base[k];
+}
+
+/* ---- four hits at once ------------------------------------------------------ */
+
+#define V4(x) _mm_set1_ps(x)
+#define ADD _mm_add_ps
+#define SUB _mm_sub_ps
+#define MUL _mm_mul_ps
+#define DIV _mm_div_ps
+
+/* Lanes of four 4-float rows, transposed: out[c][lane] = row[lane][c]. */
+static inline void load_t4(const float *r0, const float *r1, const float *r2, const float *r3, __m128 out[4])
+{
+    __m128 a = _mm_loadu_ps(r0), b = _mm_loadu_ps(r1), c = _mm_loadu_ps(r2), d = _mm_loadu_ps(r3);
+    _MM_TRANSPOSE4_PS(a, b, c, d);
+    out[0] = a, out[1] = b, out[2] = c, out[3] = d;
+}
+
+/* a ? -x : x per lane (a: all-ones mask) */
+static inline __m128 negif(__m128 x, __m128 a)
+{
+    return _mm_xor_ps(x, _mm_and_ps(a, _mm_set1_ps(-0.0f)));
+}
+
+static inline __m128 dot3(__m128 ax, __m128 ay, __m128 az, __m128 bx, __m128 by, __m128 bz)
+{
+    return ADD(ADD(MUL(ax, bx), MUL(ay, by)), MUL(az, bz));
+}
+
+void shade_hit4(const shade_env *e, const cam_frame *c, float step, const bvh_ray *rays, const bvh_hit *hits,
+                const int idx[4], const float fx[4], const float fy[4], float rgb[4][3], uint64_t *nshadow)
+{
+    const struct render_cache *rc = e->rc;
+    const rc_srec *r[4];
+    __m128 R[16], D[4], H[4], N0[4], N1[4], N2[4];
+    __m128 nx, ny, nz, dn, flip, b0, px, py, pz, sx, sy, sz, ok;
+    __m128 qxx, qxy, qxz, qyx, qyy, qyz, db1x, db2x, db1y, db2y, u, v, dux, dvx, duy, dvy, diff;
+    float U[4], Vv[4], DUX[4], DVX[4], DUY[4], DVY[4], PX[4], PY[4], PZ[4], QX[2][4], QY[2][4], OK[4];
+    float NX[4], NY[4], NZ[4], DIFF[4], B[3][4], DB[4][4];
+    int i, k;
+    for (i = 0; i < 4; i++)
+        r[i] = e->srec + hits[idx[i]].tri;
+    for (k = 0; k < 4; k++)
+        load_t4((const float *)(const void *)r[0] + 4 * k, (const float *)(const void *)r[1] + 4 * k,
+                (const float *)(const void *)r[2] + 4 * k, (const float *)(const void *)r[3] + 4 * k, R + 4 * k);
+    /* R: nx ny nz g1x | g1y g1z g2x g2y | g2z u0 v0 du1 | dv1 du2 dv2 parcel */
+    /* d[0..2] and inv[0] of each ray; t, b1, b2, tri of each hit */
+#define RAY_D(i) (const float *)(const void *)((const char *)&rays[idx[i]] + offsetof(bvh_ray, d))
+#define HIT_T(i) (const float *)(const void *)&hits[idx[i]]
+    load_t4(RAY_D(0), RAY_D(1), RAY_D(2), RAY_D(3), D);
+    load_t4(HIT_T(0), HIT_T(1), HIT_T(2), HIT_T(3), H);
+#undef RAY_D
+#undef HIT_T
+    /* H: t b1 b2 tri */
+    b0 = SUB(SUB(V4(1.0f), H[1]), H[2]);
+    px = ADD(V4(rays[idx[0]].o[0]), MUL(H[0], D[0]));
+    py = ADD(V4(rays[idx[0]].o[1]), MUL(H[0], D[1]));
+    pz = ADD(V4(rays[idx[0]].o[2]), MUL(H[0], D[2]));
+    dn = dot3(D[0], D[1], D[2], R[0], R[1], R[2]);
+    flip = _mm_cmpgt_ps(dn, _mm_setzero_ps());
+    nx = negif(R[0], flip);
+    ny = negif(R[1], flip);
+    nz = negif(R[2], flip);
+    dn = negif(dn, flip);
+    if (e->smooth) {
+        __m128 l, il, neg, big;
+        const int32_t *tv[4];
+        for (i = 0; i < 4; i++)
+            tv[i] = e->tris + 3 * (size_t)hits[idx[i]].tri;
+        load_t4(rc->vn + 3 * (size_t)tv[0][0], rc->vn + 3 * (size_t)tv[1][0], rc->vn + 3 * (size_t)tv[2][0],
+                rc->vn + 3 * (size_t)tv[3][0], N0);
+        load_t4(rc->vn + 3 * (size_t)tv[0][1], rc->vn + 3 * (size_t)tv[1][1], rc->vn + 3 * (size_t)tv[2][1],
+                rc->vn + 3 * (size_t)tv[3][1], N1);
+        load_t4(rc->vn + 3 * (size_t)tv[0][2], rc->vn + 3 * (size_t)tv[1][2], rc->vn + 3 * (size_t)tv[2][2],
+                rc->vn + 3 * (size_t)tv[3][2], N2);
+        sx = ADD(ADD(MUL(b0, N0[0]), MUL(H[1], N1[0])), MUL(H[2], N2[0]));
+        sy = ADD(ADD(MUL(b0, N0[1]), MUL(H[1], N1[1])), MUL(H[2], N2[1]));
+        sz = ADD(ADD(MUL(b0, N0[2]), MUL(H[1], N1[2])), MUL(H[2], N2[2]));
+        l = dot3(sx, sy, sz, sx, sy, sz);
+        big = _mm_cmpgt_ps(l, _mm_setzero_ps());
+        il = DIV(V4(1.0f), _mm_sqrt_ps(l));
+        neg = _mm_cmplt_ps(dot3(sx, sy, sz, nx, ny, nz), _mm_setzero_ps());
+        il = negif(il, neg);
+        sx = _mm_blendv_ps(nx, MUL(sx, il), big);
+        sy = _mm_blendv_ps(ny, MUL(sy, il), big);
+        sz = _mm_blendv_ps(nz, MUL(sz, il), big);
+    } else {
+        sx = nx, sy = ny, sz = nz;
+    }
+    {
+        /* film offsets (film_offsets, pinhole) */
+        __m128 fxv = _mm_loadu_ps(fx), fyv = _mm_loadu_ps(fy), st = V4(step), cx, cy, cz, ax, ay, az, bx, by, bz;
+        __m128 dna, dnb, sa, sb, t = H[0];
+        cx = ADD(ADD(V4(c->D0f[0]), MUL(fxv, V4(c->Dxf[0]))), MUL(fyv, V4(c->Dyf[0])));
+        cy = ADD(ADD(V4(c->D0f[1]), MUL(fxv, V4(c->Dxf[1]))), MUL(fyv, V4(c->Dyf[1])));
+        cz = ADD(ADD(V4(c->D0f[2]), MUL(fxv, V4(c->Dxf[2]))), MUL(fyv, V4(c->Dyf[2])));
+        ax = ADD(cx, MUL(st, V4(c->Dxf[0])));
+        ay = ADD(cy, MUL(st, V4(c->Dxf[1])));
+        az = ADD(cz, MUL(st, V4(c->Dxf[2])));
+        bx = ADD(cx, MUL(st, V4(c->Dyf[0])));
+        by = ADD(cy, MUL(st, V4(c->Dyf[1])));
+        bz = ADD(cz, MUL(st, V4(c->Dyf[2])));
+        dna = dot3(ax, ay, az, nx, ny, nz);
+        dnb = dot3(bx, by, bz, nx, ny, nz);
+        ok = _mm_and_ps(_mm_cmpneq_ps(dn, _mm_setzero_ps()),
+                        _mm_and_ps(_mm_cmpneq_ps(dna, _mm_setzero_ps()), _mm_cmpneq_ps(dnb, _mm_setzero_ps())));
+        sa = DIV(MUL(t, dn), dna);
+        sb = DIV(MUL(t, dn), dnb);
+        qxx = _mm_and_ps(ok, SUB(MUL(sa, ax), MUL(t, D[0])));
+        qxy = _mm_and_ps(ok, SUB(MUL(sa, ay), MUL(t, D[1])));
+        qxz = _mm_and_ps(ok, SUB(MUL(sa, az), MUL(t, D[2])));
+        qyx = _mm_and_ps(ok, SUB(MUL(sb, bx), MUL(t, D[0])));
+        qyy = _mm_and_ps(ok, SUB(MUL(sb, by), MUL(t, D[1])));
+        qyz = _mm_and_ps(ok, SUB(MUL(sb, bz), MUL(t, D[2])));
+    }
+    db1x = _mm_and_ps(ok, dot3(R[3], R[4], R[5], qxx, qxy, qxz));
+    db2x = _mm_and_ps(ok, dot3(R[6], R[7], R[8], qxx, qxy, qxz));
+    db1y = _mm_and_ps(ok, dot3(R[3], R[4], R[5], qyx, qyy, qyz));
+    db2y = _mm_and_ps(ok, dot3(R[6], R[7], R[8], qyx, qyy, qyz));
+    u = ADD(ADD(R[9], MUL(H[1], R[11])), MUL(H[2], R[13]));
+    v = ADD(ADD(R[10], MUL(H[1], R[12])), MUL(H[2], R[14]));
+    dux = ADD(MUL(db1x, R[11]), MUL(db2x, R[13]));
+    dvx = ADD(MUL(db1x, R[12]), MUL(db2x, R[14]));
+    duy = ADD(MUL(db1y, R[11]), MUL(db2y, R[13]));
+    dvy = ADD(MUL(db1y, R[12]), MUL(db2y, R[14]));
+    diff = _mm_max_ps(dot3(sx, sy, sz, V4(e->sun[0]), V4(e->sun[1]), V4(e->sun[2])), _mm_setzero_ps());
+    _mm_storeu_ps(U, u);
+    _mm_storeu_ps(Vv, v);
+    _mm_storeu_ps(DUX, dux);
+    _mm_storeu_ps(DVX, dvx);
+    _mm_storeu_ps(DUY, duy);
+    _mm_storeu_ps(DVY, dvy);
+    _mm_storeu_ps(PX, px);
+    _mm_storeu_ps(PY, py);
+    _mm_storeu_ps(PZ, pz);
+    _mm_storeu_ps(QX[0], qxx);
+    _mm_storeu_ps(QX[1], qxy);
+    _mm_storeu_ps(QY[0], qyx);
+    _mm_storeu_ps(QY[1], qyy);
+    _mm_storeu_ps(OK, ok);
+    _mm_storeu_ps(NX, nx);
+    _mm_storeu_ps(NY, ny);
+    _mm_storeu_ps(NZ, nz);
+    _mm_storeu_ps(DIFF, diff);
+    _mm_storeu_ps(B[0], b0);
+    _mm_storeu_ps(B[1], H[1]);
+    _mm_storeu_ps(B[2], H[2]);
+    _mm_storeu_ps(DB[0], db1x);
+    _mm_storeu_ps(DB[1], db2x);
+    _mm_storeu_ps(DB[2], db1y);
+    _mm_storeu_ps(DB[3], db2y);
+    for (i = 0; i < 4; i++) {
+        const int32_t parcel = r[i]->parcel;
+        const int32_t t = hits[idx[i]].tri;
+        const trs_image *img = NULL;
+        float base[3];
+        if (e->mode != TRS_SHADE_STRETCH && parcel >= 0 && (size_t)parcel < e->nparcels && e->has_uv)
+            img = e->parcel_img[parcel];
+        if (e->mode == TRS_SHADE_STRETCH) {
+            shade_heat(e->stretch ? e->stretch[t] : NAN, e->stretch_max, base);
+        } else if (img) {
+            float cc[4], dx[2], dy[2];
+            dx[0] = DUX[i], dx[1] = DVX[i], dy[0] = DUY[i], dy[1] = DVY[i];
+            tex_sample(img, U[i], Vv[i], dx, dy, e->max_aniso, cc);
+            base[0] = cc[0], base[1] = cc[1], base[2] = cc[2];
+        } else if (parcel < 0 && rc->ground.rgba) {
+            float s = 1.0f / e->ground_repeat, cc[4], dx[2], dy[2];
+            dx[0] = QX[0][i] * s, dx[1] = QX[1][i] * s, dy[0] = QY[0][i] * s, dy[1] = QY[1][i] * s;
+            tex_sample(&rc->ground, PX[i] * s, PY[i] * s, dx, dy, e->max_aniso, cc);
+            base[0] = cc[0], base[1] = cc[1], base[2] = cc[2];
+        } else {
+            base[0] = e->neutral[0], base[1] = e->neutral[1], base[2] = e->neutral[2];
+        }
+        if (e->mode != TRS_SHADE_UNLIT) {
+            float d = DIFF[i], light;
+            if (e->shadows && d > 0) {
+                if (NX[i] * e->sun[0] + NY[i] * e->sun[1] + NZ[i] * e->sun[2] <= 0) {
+                    d = 0;
+                } else {
+                    bvh_ray sr;
+                    float so[3];
+                    so[0] = PX[i] + e->shadow_eps * NX[i];
+                    so[1] = PY[i] + e->shadow_eps * NY[i];
+                    so[2] = PZ[i] + e->shadow_eps * NZ[i];
+                    bvh_ray_setup(&sr, so, e->sun);
+                    (*nshadow)++;
+                    if (bvh_occluded(rc->bvh, &sr, 0.0f, INFINITY))
+                        d = 0;
+                }
+            }
+            light = e->ambient + (1.0f - e->ambient) * d;
+            for (k = 0; k < 3; k++)
+                base[k] *= light;
+        }
+        if (e->outlines && rc->edge_mask && rc->edge_mask[t] && OK[i] != 0.0f) {
+            const uint8_t emask = rc->edge_mask[t];
+            const float gx[3] = {-DB[0][i] - DB[1][i], DB[0][i], DB[1][i]};
+            const float gy[3] = {-DB[2][i] - DB[3][i], DB[2][i], DB[3][i]};
+            float dmin = INFINITY, cover;
+            int q;
+            for (q = 0; q < 3; q++) {
+                float g, dpx;
+                if (!(emask >> q & 1))
+                    continue;
+                g = sqrtf(gx[q] * gx[q] + gy[q] * gy[q]);
+                if (!(g > 0))
+                    continue;
+                dpx = B[q][i] * step / g;
+                if (dpx < dmin)
+                    dmin = dpx;
+            }
+            cover = e->outline_half + 0.5f - dmin;
+            if (cover > 0) {
+                if (cover > 1)
+                    cover = 1;
+                for (k = 0; k < 3; k++)
+                    base[k] += cover * SHADE_OUTLINE_ALPHA * (SHADE_OUTLINE[k] - base[k]);
+            }
+        }
+        if (e->haze_per_m > 0) {
+            float f = expf(-e->haze_per_m * hits[idx[i]].t);
+            for (k = 0; k < 3; k++)
+                base[k] = base[k] * f + e->sky_hor[k] * (1.0f - f);
+        }
+        for (k = 0; k < 3; k++)
+            rgb[i][k] = base[k];
+    }
 }

@@ -448,6 +448,61 @@ TEST(render_bit_identical_across_threads)
     }
 }
 
+/* The 1-spp path shades hits four at a time (shade_hit4); every colour must
+ * be bit for bit the one shade_hit gives, in every shading variant. */
+TEST(render_batched_shading_matches_scalar)
+{
+    trs_ctx *ctx = mkctx(2);
+    trs_scene *s = terrain(ctx, 40, 400, 400000, 3600000, 1);
+    tin_mesh *m = s->tin;
+    trs_camera cam;
+    trs_render_opts o;
+    trs_render_buffers b1, b2;
+    const int W = 150, H = 97;
+    size_t i, n = (size_t)W * H;
+    int v, differ = 0, hit = 0;
+    m->nparcels = 2;
+    trs_mfree(m->parcel_tri_start);
+    m->parcel_tri_start = trs_calloc(3, sizeof(size_t));
+    for (i = 0; i < m->nt; i++)
+        m->tri_parcel[i] = (int32_t)((i / 5) % 3) - 1; /* outside (ground texture), 0, 1 */
+    trs_mfree(s->tri_fid);
+    s->tri_fid = NULL;
+    {
+        double t[3] = {400200, 3600200, 120};
+        trs_camera_orbit(ctx, s, t, 30, 70, 350, 45, &cam);
+    }
+    for (v = 0; v < 12; v++) {
+        trs_render_opts_init(&o);
+        o.width = W, o.height = H, o.spp = 1;
+        o.smooth_normals = v & 1;
+        if (v & 2) {
+            o.shadows = 1;
+            o.outlines = 1;
+            o.haze = 2;
+        }
+        o.shade = v / 4 == 0 ? TRS_SHADE_TEXTURE : v / 4 == 1 ? TRS_SHADE_UNLIT : TRS_SHADE_TEXTURE;
+        o.preview = v / 4 == 2;
+        bufs_alloc(&b1, W, H);
+        bufs_alloc(&b2, W, H);
+        rc_debug_scalar_shading = 0;
+        CHECK(trs_scene_render(ctx, s, &cam, &o, &b1, NULL, NULL, NULL) == TRS_OK);
+        rc_debug_scalar_shading = 1;
+        CHECK(trs_scene_render(ctx, s, &cam, &o, &b2, NULL, NULL, NULL) == TRS_OK);
+        rc_debug_scalar_shading = 0;
+        if (memcmp(b1.rgba, b2.rgba, 4 * n))
+            differ++;
+        for (i = 0; i < n; i++)
+            hit += b1.tri[i] >= 0;
+        bufs_free(&b1);
+        bufs_free(&b2);
+    }
+    CHECK_EQ_INT(differ, 0);
+    CHECK(hit > (int)(n * 12 / 2)); /* the camera sees mostly terrain */
+    trs_scene_destroy(s);
+    trs_ctx_destroy(ctx);
+}
+
 TEST(render_fid_is_tin_tag)
 {
     /* tag the terrain's triangles with three parcels and outside land */
@@ -939,6 +994,7 @@ int main(void)
     RUN(render_watertight_fan);
     RUN(render_ortho_grid_through_vertices);
     RUN(render_bit_identical_across_threads);
+    RUN(render_batched_shading_matches_scalar);
     RUN(render_fid_is_tin_tag);
     RUN(render_box_shadow_where_geometry_says);
     RUN(render_utm_scale_same_image_as_near_origin);
