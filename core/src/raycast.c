@@ -388,6 +388,9 @@ typedef struct rjob {
     int ntx;
     size_t ntiles;
     float off[4]; /* sample offsets within a grid pixel, per stratum (n <= 4) */
+    int step;     /* a group is step x step grid pixels */
+    int centre_ray; /* the pixel-centre ray is not a sample: cast it apart */
+    struct rsample *pattern; /* a group's samples relative to its corner pixel */
     atomic_int cancel;
     atomic_size_t done;
     atomic_uint_fast64_t shadow;
@@ -451,8 +454,8 @@ static void ray_at(const rjob *j, double fx, double fy, bvh_ray *ray)
     bvh_ray_setup(ray, of, df);
 }
 
-/** Most samples traced together as one packet: 2x2 pixels of up to 16
- *  samples, or 4x4 pixels at 1 spp. */
+/** Most samples traced together as one packet: 8x8 pixels at 1 spp, 4x4
+ *  at 4 spp, 2x2 at 9 and 16. */
 #define RC_GROUP BVH_PACKET_MAX
 /** Most pixels of one group. */
 #define RC_GROUP_PIX 64
@@ -542,64 +545,107 @@ static void stratum_of(int n, int i, int *sx, int *sy)
     }
 }
 
-/* One pixel of n x n samples (n >= 2): shade once per triangle hit (at the
- * sample nearest the mean of its samples, with the pixel's footprint for
- * texture filtering), weighted by its samples; misses see the sky per
- * sample.  Sums into hit_rgb / all_rgb, hit samples into *nhit. */
-static void shade_pixel(rjob *j, const rsample *smp, const bvh_ray *rays, const bvh_hit *hits, int ns,
-                        shade_film *film, float hit_rgb[3], float all_rgb[3], int *nhit, bvh_hit *centre,
-                        uint64_t *nshadow)
+/* What one group shades: a triangle hit by some samples of one pixel,
+ * shaded once at its representative sample and weighted by the count. */
+typedef struct rshade {
+    int idx[RC_GROUP + 3];          /* representative sample */
+    int pix[RC_GROUP + 3];          /* pixel of the group */
+    int cnt[RC_GROUP + 3];          /* samples it stands for */
+    float fx[RC_GROUP + 3], fy[RC_GROUP + 3], vis[RC_GROUP + 3];
+    float rgb[RC_GROUP + 3][3];
+    int n;
+} rshade;
+
+/* The shading jobs of one pixel's samples smp[i0 .. i0 + nn): with one
+ * sample per pixel, the hit itself; with several, once per triangle hit (at
+ * the sample nearest the mean of its samples: the pixel's footprint drives
+ * texture filtering), weighted by its samples, shadows per sample so their
+ * edges stay smooth.  Misses see the sky per sample (into all_rgb). */
+static void pixel_jobs(const rjob *j, const rsample *smp, const bvh_ray *rays, const bvh_hit *hits, int i0, int nn,
+                       int p, rshade *sh, float all_rgb[3], bvh_hit *centre, uint64_t *nshadow)
 {
     uint8_t done[16];
-    int i, k;
+    int i, k, m = sh->n;
+    const int want_vis = j->env->shadows && j->env->mode != TRS_SHADE_UNLIT && nn > 1;
     memset(done, 0, sizeof done);
-    for (i = 0; i < ns; i++) {
-        float c[3];
+    for (i = i0; i < i0 + nn; i++) {
+        double mx = 0, my = 0, bd = INFINITY;
+        int cnt = 0, q, rep = i;
+        float vis = -1.0f;
         if (smp[i].centre)
             *centre = hits[i];
-        if (done[i])
+        if (done[i - i0])
             continue;
         if (hits[i].tri < 0) {
+            float c[3];
             shade_sky(j->env, rays[i].d, c);
             for (k = 0; k < 3; k++)
                 all_rgb[k] += c[k];
             continue;
         }
-        {
-            double mx = 0, my = 0, bd = INFINITY;
-            int cnt = 0, q, rep = i;
-            float vis = -1.0f;
-            for (q = i; q < ns; q++)
-                if (!done[q] && hits[q].tri == hits[i].tri) {
+        if (nn > 1) {
+            for (q = i; q < i0 + nn; q++)
+                if (!done[q - i0] && hits[q].tri == hits[i].tri) {
                     mx += smp[q].fx;
                     my += smp[q].fy;
                     cnt++;
                 }
             mx /= cnt;
             my /= cnt;
-            for (q = i; q < ns; q++)
-                if (!done[q] && hits[q].tri == hits[i].tri) {
+            for (q = i; q < i0 + nn; q++)
+                if (!done[q - i0] && hits[q].tri == hits[i].tri) {
                     double dd = (smp[q].fx - mx) * (smp[q].fx - mx) + (smp[q].fy - my) * (smp[q].fy - my);
                     if (dd < bd) {
                         bd = dd;
                         rep = q;
                     }
-                    done[q] = 1;
-                    /* shadows per sample: their edges stay smooth */
-                    if (j->env->shadows && j->env->mode != TRS_SHADE_UNLIT)
+                    done[q - i0] = 1;
+                    if (want_vis)
                         vis = (vis < 0 ? 0.0f : vis) + shade_shadow(j->env, &rays[q], &hits[q], nshadow);
                 }
             if (vis >= 0)
                 vis /= (float)cnt;
-            film->fx = smp[rep].fx;
-            film->fy = smp[rep].fy;
-            film->step = (double)j->scale;
-            shade_hit(j->env, &rays[rep], &hits[rep], film, vis, c, nshadow);
-            *nhit += cnt;
-            for (k = 0; k < 3; k++) {
-                hit_rgb[k] += (float)cnt * c[k];
-                all_rgb[k] += (float)cnt * c[k];
-            }
+        } else {
+            cnt = 1;
+        }
+        sh->idx[m] = rep;
+        sh->pix[m] = p;
+        sh->cnt[m] = cnt;
+        sh->fx[m] = (float)smp[rep].fx;
+        sh->fy[m] = (float)smp[rep].fy;
+        sh->vis[m] = vis;
+        m++;
+    }
+    sh->n = m;
+}
+
+/* Colours of the group's jobs: four at a time for a pinhole camera
+ * (shade_hit4), one at a time otherwise (shade_hit, the same colours). */
+static void shade_jobs(const rjob *j, const rsample *smp, const bvh_ray *rays, const bvh_hit *hits, rshade *sh,
+                       uint64_t *nshadow)
+{
+    int q, n = sh->n;
+    if (!n)
+        return;
+    if (!j->cam->ortho && !rc_debug_scalar_shading) {
+        for (q = n; q < ((n + 3) & ~3); q++) {
+            sh->idx[q] = sh->idx[n - 1];
+            sh->fx[q] = sh->fx[n - 1];
+            sh->fy[q] = sh->fy[n - 1];
+            sh->vis[q] = sh->vis[n - 1];
+        }
+        for (q = 0; q < n; q += 4)
+            shade_hit4(j->env, j->cam, (float)j->scale, rays, hits, sh->idx + q, sh->fx + q, sh->fy + q,
+                       sh->vis + q, sh->rgb + q, nshadow);
+    } else {
+        shade_film film;
+        film.cam = j->cam;
+        film.step = (double)j->scale;
+        for (q = 0; q < n; q++) {
+            int i = sh->idx[q];
+            film.fx = smp[i].fx;
+            film.fy = smp[i].fy;
+            shade_hit(j->env, &rays[i], &hits[i], &film, sh->vis[q], sh->rgb[q], nshadow);
         }
     }
 }
@@ -609,32 +655,30 @@ static void render_tile(rjob *j, size_t tile, uint64_t *nshadow)
     int tx = (int)(tile % (size_t)j->ntx), ty = (int)(tile / (size_t)j->ntx);
     int x0 = tx * RC_TILE, y0 = ty * RC_TILE;
     int x1 = TRS_MIN(x0 + RC_TILE, j->gw), y1 = TRS_MIN(y0 + RC_TILE, j->gh);
-    int n = j->n, nn = n * n, px, py, k, step = n == 1 ? 8 : n == 2 ? 4 : 2;
-    const int cidx = n & 1 ? n / 2 : -1;
+    int n = j->n, nn = n * n, px, py, k, step = j->step;
     const float inv = 1.0f / (float)nn;
-    shade_film film;
-    film.cam = j->cam;
     for (py = y0; py < y1; py += step)
         for (px = x0; px < x1; px += step) {
             rsample smp[RC_GROUP];
             bvh_ray rays[RC_GROUP];
             bvh_hit hits[RC_GROUP];
+            rshade sh;
             float hit_rgb[RC_GROUP_PIX][3], all_rgb[RC_GROUP_PIX][3];
-            int nhit[RC_GROUP_PIX], gx[RC_GROUP_PIX], gy[RC_GROUP_PIX], np = 0, ns = 0, i, p;
+            int nhit[RC_GROUP_PIX], gx[RC_GROUP_PIX], gy[RC_GROUP_PIX], np = 0, ns = 0, i, p, q;
             bvh_hit centre[RC_GROUP_PIX];
-            /* the group: step x step pixels of n x n samples each */
+            /* the group: step x step pixels of n x n samples each, from the
+             * pattern of sample offsets within a group */
             for (i = 0; i < step * step; i++) {
-                int qx = px + i % step, qy = py + i / step, q;
+                int qx = px + i % step, qy = py + i / step;
                 if (qx >= x1 || qy >= y1)
                     continue;
                 gx[np] = qx;
                 gy[np] = qy;
                 for (q = 0; q < nn; q++) {
-                    int sx, sy;
-                    stratum_of(n, q, &sx, &sy);
-                    smp[ns].fx = ((double)qx + j->off[sx]) * j->scale;
-                    smp[ns].fy = ((double)qy + j->off[sy]) * j->scale;
-                    smp[ns].centre = n == 1 || (sx == cidx && sy == cidx);
+                    const rsample *t = &j->pattern[i * nn + q];
+                    smp[ns].fx = ((double)px + t->fx) * j->scale;
+                    smp[ns].fy = ((double)py + t->fy) * j->scale;
+                    smp[ns].centre = t->centre;
                     ns++;
                 }
                 nhit[np] = 0;
@@ -646,7 +690,7 @@ static void render_tile(rjob *j, size_t tile, uint64_t *nshadow)
             }
             rays_of_group(j, smp, ns, rays);
             bvh_intersect_packet(j->bvh, rays, ns, 0.0f, hits);
-            if (n == 1) {
+            {
                 /* shading reads per-triangle data the traversal did not
                  * touch (the shading record, then the corners' normals): ask
                  * for it for the whole group first so the misses overlap */
@@ -664,71 +708,26 @@ static void render_tile(rjob *j, size_t tile, uint64_t *nshadow)
                             for (k = 0; k < 3; k++)
                                 __builtin_prefetch(e->rc->vn + 3 * (size_t)tv[k]);
                         }
-                film.step = (double)j->scale;
-                if (!j->cam->ortho && !rc_debug_scalar_shading) {
-                    /* hits four at a time (shade_hit4, the same colours as
-                     * shade_hit), sky per miss */
-                    int idx[RC_GROUP + 3], nh = 0, q;
-                    float fx4[RC_GROUP + 3], fy4[RC_GROUP + 3], c4[4][3];
-                    for (i = 0; i < ns; i++) {
-                        float c[3];
-                        centre[i] = hits[i];
-                        if (hits[i].tri >= 0) {
-                            idx[nh] = i;
-                            fx4[nh] = (float)smp[i].fx;
-                            fy4[nh] = (float)smp[i].fy;
-                            nh++;
-                            continue;
-                        }
-                        shade_sky(j->env, rays[i].d, c);
-                        for (k = 0; k < 3; k++)
-                            all_rgb[i][k] += c[k];
-                    }
-                    for (q = nh; q < ((nh + 3) & ~3); q++) {
-                        idx[q] = idx[nh - 1];
-                        fx4[q] = fx4[nh - 1];
-                        fy4[q] = fy4[nh - 1];
-                    }
-                    for (q = 0; q < nh; q += 4) {
-                        int l;
-                        shade_hit4(e, j->cam, (float)j->scale, rays, hits, idx + q, fx4 + q, fy4 + q, c4, nshadow);
-                        for (l = 0; l < 4 && q + l < nh; l++) {
-                            i = idx[q + l];
-                            nhit[i]++;
-                            for (k = 0; k < 3; k++) {
-                                hit_rgb[i][k] += c4[l][k];
-                                all_rgb[i][k] += c4[l][k];
-                            }
-                        }
-                    }
-                } else
-                    for (i = 0; i < ns; i++) {
-                        float c[3];
-                        film.fx = smp[i].fx;
-                        film.fy = smp[i].fy;
-                        if (hits[i].tri >= 0) {
-                            shade_hit(j->env, &rays[i], &hits[i], &film, -1.0f, c, nshadow);
-                            nhit[i]++;
-                            for (k = 0; k < 3; k++)
-                                hit_rgb[i][k] += c[k];
-                        } else {
-                            shade_sky(j->env, rays[i].d, c);
-                        }
-                        for (k = 0; k < 3; k++)
-                            all_rgb[i][k] += c[k];
-                        centre[i] = hits[i];
-                    }
-            } else {
-                for (p = 0; p < np; p++)
-                    shade_pixel(j, smp + p * nn, rays + p * nn, hits + p * nn, nn, &film, hit_rgb[p], all_rgb[p],
-                                &nhit[p], &centre[p], nshadow);
+            }
+            sh.n = 0;
+            for (p = 0; p < np; p++)
+                pixel_jobs(j, smp, rays, hits, p * nn, nn, p, &sh, all_rgb[p], &centre[p], nshadow);
+            shade_jobs(j, smp, rays, hits, &sh, nshadow);
+            for (q = 0; q < sh.n; q++) {
+                float w = (float)sh.cnt[q];
+                p = sh.pix[q];
+                nhit[p] += sh.cnt[q];
+                for (k = 0; k < 3; k++) {
+                    hit_rgb[p][k] += w * sh.rgb[q][k];
+                    all_rgb[p][k] += w * sh.rgb[q][k];
+                }
             }
             for (p = 0; p < np; p++) {
                 int bx, by;
                 float cdepth;
                 uint8_t px8[4] = {0, 0, 0, 0};
                 int64_t fid = TRS_FID_MISS;
-                if (cidx < 0 && n > 1 && j->want_centre) {
+                if (j->centre_ray && j->want_centre) {
                     bvh_ray ray;
                     ray_at(j, ((double)gx[p] + 0.5) * j->scale, ((double)gy[p] + 0.5) * j->scale, &ray);
                     bvh_intersect(j->bvh, &ray, 0.0f, INFINITY, &centre[p]);
@@ -745,8 +744,6 @@ static void render_tile(rjob *j, size_t tile, uint64_t *nshadow)
                         for (k = 0; k < 3; k++)
                             px8[k] = to8(hit_rgb[p][k] * in);
                         px8[3] = to8((float)nhit[p] * inv);
-                    } else {
-                        px8[0] = px8[1] = px8[2] = px8[3] = 0;
                     }
                 }
                 if (j->want_centre)
@@ -800,6 +797,7 @@ int rc_render(trs_ctx *ctx, trs_scene *s, const trs_camera *cam, const trs_rende
     shade_env env;
     rjob *j;
     const trs_image **pimg = NULL;
+    rsample pattern[RC_GROUP];
     int method = o->method == TRS_MAP_PROJECTION ? TRS_MAP_PROJECTION : TRS_MAP_FLATTEN;
     int r, k, spp, n, threads = trs_ctx_nthreads(ctx);
     double t0, az, alt, diag;
@@ -886,6 +884,21 @@ int rc_render(trs_ctx *ctx, trs_scene *s, const trs_camera *cam, const trs_rende
     for (k = 0; k < n; k++) {
         float u = ((float)k + 0.5f) / (float)n;
         j->off[k] = j->tent ? tent_warp(u) : u;
+    }
+    j->step = n == 1 ? 8 : n == 2 ? 4 : 2;
+    j->centre_ray = n % 2 == 0;
+    {
+        const int cidx = n & 1 ? n / 2 : -1;
+        int g, q, sx, sy;
+        for (g = 0; g < j->step * j->step; g++)
+            for (q = 0; q < n * n; q++) {
+                rsample *t = &pattern[g * n * n + q];
+                stratum_of(n, q, &sx, &sy);
+                t->fx = (double)(g % j->step) + j->off[sx];
+                t->fy = (double)(g / j->step) + j->off[sy];
+                t->centre = n == 1 || (sx == cidx && sy == cidx);
+            }
+        j->pattern = pattern;
     }
     j->ntx = (j->gw + RC_TILE - 1) / RC_TILE;
     j->ntiles = (size_t)j->ntx * (size_t)((j->gh + RC_TILE - 1) / RC_TILE);

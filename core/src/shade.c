@@ -303,7 +303,8 @@ static inline __m128 dot3(__m128 ax, __m128 ay, __m128 az, __m128 bx, __m128 by,
 }
 
 void shade_hit4(const shade_env *e, const cam_frame *c, float step, const bvh_ray *rays, const bvh_hit *hits,
-                const int idx[4], const float fx[4], const float fy[4], float rgb[4][3], uint64_t *nshadow)
+                const int idx[4], const float fx[4], const float fy[4], const float vis[4], float rgb[4][3],
+                uint64_t *nshadow)
 {
     const struct render_cache *rc = e->rc;
     const rc_srec *r[4];
@@ -448,7 +449,9 @@ void shade_hit4(const shade_env *e, const cam_frame *c, float step, const bvh_ra
         }
         if (e->mode != TRS_SHADE_UNLIT) {
             float d = DIFF[i], light;
-            if (e->shadows && d > 0) {
+            if (e->shadows && vis[i] >= 0) {
+                d *= vis[i];
+            } else if (e->shadows && d > 0) {
                 if (NX[i] * e->sun[0] + NY[i] * e->sun[1] + NZ[i] * e->sun[2] <= 0) {
                     d = 0;
                 } else {

@@ -43,14 +43,16 @@ typedef struct shade_film {
  *  negative to cast the shadow ray here (when shadows are on). */
 void shade_hit(const shade_env *e, const bvh_ray *ray, const bvh_hit *h, const shade_film *film,
                float vis, float rgb[3], uint64_t *nshadow);
-/** Shade four hits of one pinhole camera at once (SSE, structure of arrays:
- *  the 1-spp path).  Lane i: ray rays[idx[i]], hit hits[idx[i]] (a hit),
- *  film point (fx[i], fy[i]), sample step @p step; colours to rgb[i].  The
- *  same operations in the same order as shade_hit with vis < 0, so each
+/** Shade four hits of one pinhole camera at once (SSE, structure of arrays).
+ *  Lane i: ray rays[idx[i]], hit hits[idx[i]] (a hit), film point (fx[i],
+ *  fy[i]), sample step @p step, sun visibility vis[i] as for shade_hit
+ *  (negative: cast the shadow ray here when shadows are on); colours to
+ *  rgb[i].  The same operations in the same order as shade_hit, so each
  *  colour is bit for bit shade_hit's.  Callers fill unused lanes with a
  *  copy of a used one. */
 void shade_hit4(const shade_env *e, const cam_frame *cam, float step, const bvh_ray *rays, const bvh_hit *hits,
-                const int idx[4], const float fx[4], const float fy[4], float rgb[4][3], uint64_t *nshadow);
+                const int idx[4], const float fx[4], const float fy[4], const float vis[4], float rgb[4][3],
+                uint64_t *nshadow);
 /** Sun visibility (0 or 1) of a hit by a shadow ray (counted in *nshadow);
  *  0 without a ray where the surface faces away from the sun. */
 float shade_shadow(const shade_env *e, const bvh_ray *ray, const bvh_hit *h, uint64_t *nshadow);

@@ -448,8 +448,9 @@ TEST(render_bit_identical_across_threads)
     }
 }
 
-/* The 1-spp path shades hits four at a time (shade_hit4); every colour must
- * be bit for bit the one shade_hit gives, in every shading variant. */
+/* A pinhole camera's hits are shaded four at a time (shade_hit4); every
+ * colour must be bit for bit the one shade_hit gives, in every shading
+ * variant, at 1 spp, in preview and with several samples per pixel. */
 TEST(render_batched_shading_matches_scalar)
 {
     trs_ctx *ctx = mkctx(2);
@@ -472,9 +473,10 @@ TEST(render_batched_shading_matches_scalar)
         double t[3] = {400200, 3600200, 120};
         trs_camera_orbit(ctx, s, t, 30, 70, 350, 45, &cam);
     }
-    for (v = 0; v < 12; v++) {
+    for (v = 0; v < 20; v++) {
         trs_render_opts_init(&o);
-        o.width = W, o.height = H, o.spp = 1;
+        o.width = W, o.height = H;
+        o.spp = v / 4 == 3 ? 4 : v / 4 == 4 ? 9 : 1;
         o.smooth_normals = v & 1;
         if (v & 2) {
             o.shadows = 1;
@@ -498,7 +500,7 @@ TEST(render_batched_shading_matches_scalar)
         bufs_free(&b2);
     }
     CHECK_EQ_INT(differ, 0);
-    CHECK(hit > (int)(n * 12 / 2)); /* the camera sees mostly terrain */
+    CHECK(hit > (int)(n * 20 / 2)); /* the camera sees mostly terrain */
     trs_scene_destroy(s);
     trs_ctx_destroy(ctx);
 }
