@@ -567,6 +567,25 @@ static void pixel_jobs(const rjob *j, const rsample *smp, const bvh_ray *rays, c
     uint8_t done[16];
     int i, k, m = sh->n;
     const int want_vis = j->env->shadows && j->env->mode != TRS_SHADE_UNLIT && nn > 1;
+    if (nn == 1) {
+        /* one sample: the hit itself, or the sky */
+        *centre = hits[i0];
+        if (hits[i0].tri < 0) {
+            float c[3];
+            shade_sky(j->env, rays[i0].d, c);
+            for (k = 0; k < 3; k++)
+                all_rgb[k] += c[k];
+            return;
+        }
+        sh->idx[m] = i0;
+        sh->pix[m] = p;
+        sh->cnt[m] = 1;
+        sh->fx[m] = (float)smp[i0].fx;
+        sh->fy[m] = (float)smp[i0].fy;
+        sh->vis[m] = -1.0f;
+        sh->n = m + 1;
+        return;
+    }
     memset(done, 0, sizeof done);
     for (i = i0; i < i0 + nn; i++) {
         double mx = 0, my = 0, bd = INFINITY;
@@ -723,17 +742,15 @@ static void render_tile(rjob *j, size_t tile, uint64_t *nshadow)
                 }
             }
             for (p = 0; p < np; p++) {
-                int bx, by;
                 float cdepth;
                 uint8_t px8[4] = {0, 0, 0, 0};
                 int64_t fid = TRS_FID_MISS;
+                int x = gx[p] * j->scale, y = gy[p] * j->scale, bw, bh, bx, by;
                 if (j->centre_ray && j->want_centre) {
                     bvh_ray ray;
                     ray_at(j, ((double)gx[p] + 0.5) * j->scale, ((double)gy[p] + 0.5) * j->scale, &ray);
                     bvh_intersect(j->bvh, &ray, 0.0f, INFINITY, &centre[p]);
                 }
-                cdepth = centre[p].tri >= 0 ? (float)(centre[p].t + (j->cam->ortho ? j->cam->tshift : 0.0))
-                                            : INFINITY;
                 if (j->bufs->rgba) {
                     if (j->composite) {
                         for (k = 0; k < 3; k++)
@@ -746,25 +763,29 @@ static void render_tile(rjob *j, size_t tile, uint64_t *nshadow)
                         px8[3] = to8((float)nhit[p] * inv);
                     }
                 }
-                if (j->want_centre)
-                    fid = fid_of(j->s, centre[p].tri);
-                for (by = 0; by < j->scale; by++) {
-                    int y = gy[p] * j->scale + by;
-                    if (y >= j->H)
-                        break;
-                    for (bx = 0; bx < j->scale; bx++) {
-                        int x = gx[p] * j->scale + bx;
-                        size_t pi = (size_t)y * (size_t)j->W + (size_t)x;
-                        if (x >= j->W)
-                            break;
-                        if (j->bufs->rgba)
-                            memcpy(j->bufs->rgba + (size_t)y * j->rgba_stride + 4 * (size_t)x, px8, 4);
+                /* the grid pixel covers scale x scale image pixels (clipped) */
+                bw = TRS_MIN(j->scale, j->W - x);
+                bh = TRS_MIN(j->scale, j->H - y);
+                if (j->bufs->rgba)
+                    for (by = 0; by < bh; by++) {
+                        uint8_t *o = j->bufs->rgba + (size_t)(y + by) * j->rgba_stride + 4 * (size_t)x;
+                        for (bx = 0; bx < bw; bx++)
+                            memcpy(o + 4 * bx, px8, 4);
+                    }
+                if (!j->want_centre)
+                    continue;
+                cdepth = centre[p].tri >= 0 ? (float)(centre[p].t + (j->cam->ortho ? j->cam->tshift : 0.0))
+                                            : INFINITY;
+                fid = fid_of(j->s, centre[p].tri);
+                for (by = 0; by < bh; by++) {
+                    size_t pi = (size_t)(y + by) * (size_t)j->W + (size_t)x;
+                    for (bx = 0; bx < bw; bx++) {
                         if (j->bufs->depth)
-                            j->bufs->depth[pi] = cdepth;
+                            j->bufs->depth[pi + (size_t)bx] = cdepth;
                         if (j->bufs->tri)
-                            j->bufs->tri[pi] = centre[p].tri;
+                            j->bufs->tri[pi + (size_t)bx] = centre[p].tri;
                         if (j->bufs->fid)
-                            j->bufs->fid[pi] = fid;
+                            j->bufs->fid[pi + (size_t)bx] = fid;
                     }
                 }
             }
@@ -906,7 +927,14 @@ int rc_render(trs_ctx *ctx, trs_scene *s, const trs_camera *cam, const trs_rende
     atomic_init(&j->done, 0);
     atomic_init(&j->shadow, 0);
     t0 = trs_now_seconds();
-    trs_par_for(threads, j->ntiles, 1, tile_job, j);
+    /* runs of consecutive tiles (up to a row of tiles) per worker, at least
+     * 8 runs per thread for balance: interleaving single tiles between
+     * threads cost 20% more CPU (caches and shared lines) */
+    {
+        size_t grain = j->ntiles / (8 * (size_t)(threads > 0 ? threads : 1));
+        grain = TRS_MAX((size_t)1, TRS_MIN((size_t)j->ntx, grain));
+        trs_par_for(threads, j->ntiles, grain, tile_job, j);
+    }
     if (stats) {
         stats->render_ms = 1000.0 * (trs_now_seconds() - t0);
         stats->rays = (uint64_t)j->gw * (uint64_t)j->gh * (uint64_t)(n * n);
