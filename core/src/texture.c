@@ -181,14 +181,56 @@ static inline void pick_levels(const trs_image *img, const tex_mips *m, float lo
     }
 }
 
+/* Both bilinear lookups of a trilinear probe, the texel addressing of the
+ * two levels in one vector (lanes x, y of level 1, x, y of level 2): the
+ * same operations per coordinate as bilinear(), so the same colour. */
+static inline __attribute__((always_inline)) __m128 trilinear2(const tex_lv *L, float u, float v)
+{
+    const __m128i size = _mm_setr_epi32(L->w, L->h, L->w2, L->h2), zero = _mm_setzero_si128();
+    const float iv = 1.0f - v;
+    __m128 t = _mm_sub_ps(_mm_mul_ps(_mm_setr_ps(u, iv, u, iv), _mm_cvtepi32_ps(size)), _mm_set1_ps(0.5f));
+    __m128 t0 = _mm_floor_ps(t);
+    __m128i i0 = _mm_cvttps_epi32(t0), i1;
+    _Alignas(16) float fr[4];
+    _Alignas(16) int32_t a[4], b[4];
+    const uint8_t *r0, *r1, *s0, *s1;
+    __m128 c00, c01, c10, c11, d00, d01, d10, d11, c, d;
+    _mm_store_ps(fr, _mm_sub_ps(t, t0));
+    i0 = _mm_add_epi32(i0, _mm_and_si128(_mm_cmplt_epi32(i0, zero), size));
+    i0 = _mm_sub_epi32(i0, _mm_andnot_si128(_mm_cmplt_epi32(i0, size), size));
+    i1 = _mm_add_epi32(i0, _mm_set1_epi32(1));
+    i1 = _mm_and_si128(i1, _mm_cmplt_epi32(i1, size));
+    _mm_store_si128((__m128i *)(void *)a, i0);
+    _mm_store_si128((__m128i *)(void *)b, i1);
+    r0 = L->px + (size_t)a[1] * (size_t)L->w * 4;
+    r1 = L->px + (size_t)b[1] * (size_t)L->w * 4;
+    s0 = L->px2 + (size_t)a[3] * (size_t)L->w2 * 4;
+    s1 = L->px2 + (size_t)b[3] * (size_t)L->w2 * 4;
+#define TEXEL(row, xx)                                                                             \
+    _mm_cvtepi32_ps(_mm_cvtepu8_epi32(_mm_cvtsi32_si128(*(const int32_t *)(const void *)((row) + (size_t)(xx) * 4))))
+    c00 = TEXEL(r0, a[0]);
+    c01 = TEXEL(r0, b[0]);
+    c10 = TEXEL(r1, a[0]);
+    c11 = TEXEL(r1, b[0]);
+    d00 = TEXEL(s0, a[2]);
+    d01 = TEXEL(s0, b[2]);
+    d10 = TEXEL(s1, a[2]);
+    d11 = TEXEL(s1, b[2]);
+#undef TEXEL
+    c00 = _mm_add_ps(c00, _mm_mul_ps(_mm_sub_ps(c01, c00), _mm_set1_ps(fr[0])));
+    c10 = _mm_add_ps(c10, _mm_mul_ps(_mm_sub_ps(c11, c10), _mm_set1_ps(fr[0])));
+    c = _mm_add_ps(c00, _mm_mul_ps(_mm_sub_ps(c10, c00), _mm_set1_ps(fr[1])));
+    d00 = _mm_add_ps(d00, _mm_mul_ps(_mm_sub_ps(d01, d00), _mm_set1_ps(fr[2])));
+    d10 = _mm_add_ps(d10, _mm_mul_ps(_mm_sub_ps(d11, d10), _mm_set1_ps(fr[2])));
+    d = _mm_add_ps(d00, _mm_mul_ps(_mm_sub_ps(d10, d00), _mm_set1_ps(fr[3])));
+    return _mm_add_ps(c, _mm_mul_ps(_mm_sub_ps(d, c), _mm_set1_ps(L->f)));
+}
+
 static inline __attribute__((always_inline)) __m128 probe(const tex_lv *L, float u, float v)
 {
-    __m128 c = bilinear(L->px, L->w, L->h, u, v);
-    if (L->f > 0.0f) {
-        __m128 c2 = bilinear(L->px2, L->w2, L->h2, u, v);
-        c = _mm_add_ps(c, _mm_mul_ps(_mm_sub_ps(c2, c), _mm_set1_ps(L->f)));
-    }
-    return c;
+    if (L->f > 0.0f)
+        return trilinear2(L, u, v);
+    return bilinear(L->px, L->w, L->h, u, v);
 }
 
 static inline float wrap01(float x)
