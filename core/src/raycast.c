@@ -567,25 +567,6 @@ static void pixel_jobs(const rjob *j, const rsample *smp, const bvh_ray *rays, c
     uint8_t done[16];
     int i, k, m = sh->n;
     const int want_vis = j->env->shadows && j->env->mode != TRS_SHADE_UNLIT && nn > 1;
-    if (nn == 1) {
-        /* one sample: the hit itself, or the sky */
-        *centre = hits[i0];
-        if (hits[i0].tri < 0) {
-            float c[3];
-            shade_sky(j->env, rays[i0].d, c);
-            for (k = 0; k < 3; k++)
-                all_rgb[k] += c[k];
-            return;
-        }
-        sh->idx[m] = i0;
-        sh->pix[m] = p;
-        sh->cnt[m] = 1;
-        sh->fx[m] = (float)smp[i0].fx;
-        sh->fy[m] = (float)smp[i0].fy;
-        sh->vis[m] = -1.0f;
-        sh->n = m + 1;
-        return;
-    }
     memset(done, 0, sizeof done);
     for (i = i0; i < i0 + nn; i++) {
         double mx = 0, my = 0, bd = INFINITY;
@@ -669,6 +650,100 @@ static void shade_jobs(const rjob *j, const rsample *smp, const bvh_ray *rays, c
     }
 }
 
+/* Store a pixel's colour and centre-ray buffers over its scale x scale
+ * image pixels (clipped to the image). */
+static inline void put_pixel(const rjob *j, int gx, int gy, const uint8_t px8[4], const bvh_hit *centre)
+{
+    int x = gx * j->scale, y = gy * j->scale, bw, bh, bx, by;
+    bw = TRS_MIN(j->scale, j->W - x);
+    bh = TRS_MIN(j->scale, j->H - y);
+    if (j->bufs->rgba)
+        for (by = 0; by < bh; by++) {
+            uint8_t *o = j->bufs->rgba + (size_t)(y + by) * j->rgba_stride + 4 * (size_t)x;
+            for (bx = 0; bx < bw; bx++)
+                memcpy(o + 4 * bx, px8, 4);
+        }
+    if (j->want_centre) {
+        float cdepth = centre->tri >= 0 ? (float)(centre->t + (j->cam->ortho ? j->cam->tshift : 0.0)) : INFINITY;
+        int64_t fid = fid_of(j->s, centre->tri);
+        for (by = 0; by < bh; by++) {
+            size_t pi = (size_t)(y + by) * (size_t)j->W + (size_t)x;
+            for (bx = 0; bx < bw; bx++) {
+                if (j->bufs->depth)
+                    j->bufs->depth[pi + (size_t)bx] = cdepth;
+                if (j->bufs->tri)
+                    j->bufs->tri[pi + (size_t)bx] = centre->tri;
+                if (j->bufs->fid)
+                    j->bufs->fid[pi + (size_t)bx] = fid;
+            }
+        }
+    }
+}
+
+/* One group at 1 spp (the preview's and the 1-spp path): each sample is
+ * its pixel's centre ray; hits are shaded four at a time.  The same values
+ * as the general path of render_tile with n = 1. */
+static void render_group1(rjob *j, int px, int py, int x1, int y1, uint64_t *nshadow)
+{
+    const shade_env *e = j->env;
+    const int step = j->step;
+    rsample smp[RC_GROUP];
+    bvh_ray rays[RC_GROUP];
+    bvh_hit hits[RC_GROUP];
+    rshade sh;
+    float rgb[RC_GROUP][3];
+    int gx[RC_GROUP], gy[RC_GROUP], ns = 0, i, k, q;
+    for (i = 0; i < step * step; i++) {
+        int qx = px + i % step, qy = py + i / step;
+        if (qx >= x1 || qy >= y1)
+            continue;
+        gx[ns] = qx;
+        gy[ns] = qy;
+        smp[ns].fx = ((double)px + j->pattern[i].fx) * j->scale;
+        smp[ns].fy = ((double)py + j->pattern[i].fy) * j->scale;
+        smp[ns].centre = 1;
+        ns++;
+    }
+    rays_of_group(j, smp, ns, rays);
+    bvh_intersect_packet(j->bvh, rays, ns, 0.0f, hits);
+    sh.n = 0;
+    for (i = 0; i < ns; i++) {
+        if (hits[i].tri < 0) {
+            shade_sky(e, rays[i].d, rgb[i]);
+            continue;
+        }
+        __builtin_prefetch(e->srec + hits[i].tri);
+        if (e->smooth)
+            __builtin_prefetch(e->tris + 3 * (size_t)hits[i].tri);
+        sh.idx[sh.n] = i;
+        sh.pix[sh.n] = i;
+        sh.cnt[sh.n] = 1;
+        sh.fx[sh.n] = (float)smp[i].fx;
+        sh.fy[sh.n] = (float)smp[i].fy;
+        sh.vis[sh.n] = -1.0f;
+        sh.n++;
+    }
+    if (e->smooth)
+        for (q = 0; q < sh.n; q++) {
+            const int32_t *tv = e->tris + 3 * (size_t)hits[sh.idx[q]].tri;
+            for (k = 0; k < 3; k++)
+                __builtin_prefetch(e->rc->vn + 3 * (size_t)tv[k]);
+        }
+    shade_jobs(j, smp, rays, hits, &sh, nshadow);
+    for (q = 0; q < sh.n; q++)
+        for (k = 0; k < 3; k++)
+            rgb[sh.idx[q]][k] = sh.rgb[q][k];
+    for (i = 0; i < ns; i++) {
+        uint8_t px8[4] = {0, 0, 0, 0};
+        if (j->bufs->rgba && (j->composite || hits[i].tri >= 0)) {
+            for (k = 0; k < 3; k++)
+                px8[k] = to8(rgb[i][k]);
+            px8[3] = 255;
+        }
+        put_pixel(j, gx[i], gy[i], px8, &hits[i]);
+    }
+}
+
 static void render_tile(rjob *j, size_t tile, uint64_t *nshadow)
 {
     int tx = (int)(tile % (size_t)j->ntx), ty = (int)(tile / (size_t)j->ntx);
@@ -676,6 +751,12 @@ static void render_tile(rjob *j, size_t tile, uint64_t *nshadow)
     int x1 = TRS_MIN(x0 + RC_TILE, j->gw), y1 = TRS_MIN(y0 + RC_TILE, j->gh);
     int n = j->n, nn = n * n, px, py, k, step = j->step;
     const float inv = 1.0f / (float)nn;
+    if (n == 1) {
+        for (py = y0; py < y1; py += step)
+            for (px = x0; px < x1; px += step)
+                render_group1(j, px, py, x1, y1, nshadow);
+        return;
+    }
     for (py = y0; py < y1; py += step)
         for (px = x0; px < x1; px += step) {
             rsample smp[RC_GROUP];
@@ -742,10 +823,7 @@ static void render_tile(rjob *j, size_t tile, uint64_t *nshadow)
                 }
             }
             for (p = 0; p < np; p++) {
-                float cdepth;
                 uint8_t px8[4] = {0, 0, 0, 0};
-                int64_t fid = TRS_FID_MISS;
-                int x = gx[p] * j->scale, y = gy[p] * j->scale, bw, bh, bx, by;
                 if (j->centre_ray && j->want_centre) {
                     bvh_ray ray;
                     ray_at(j, ((double)gx[p] + 0.5) * j->scale, ((double)gy[p] + 0.5) * j->scale, &ray);
@@ -763,31 +841,7 @@ static void render_tile(rjob *j, size_t tile, uint64_t *nshadow)
                         px8[3] = to8((float)nhit[p] * inv);
                     }
                 }
-                /* the grid pixel covers scale x scale image pixels (clipped) */
-                bw = TRS_MIN(j->scale, j->W - x);
-                bh = TRS_MIN(j->scale, j->H - y);
-                if (j->bufs->rgba)
-                    for (by = 0; by < bh; by++) {
-                        uint8_t *o = j->bufs->rgba + (size_t)(y + by) * j->rgba_stride + 4 * (size_t)x;
-                        for (bx = 0; bx < bw; bx++)
-                            memcpy(o + 4 * bx, px8, 4);
-                    }
-                if (!j->want_centre)
-                    continue;
-                cdepth = centre[p].tri >= 0 ? (float)(centre[p].t + (j->cam->ortho ? j->cam->tshift : 0.0))
-                                            : INFINITY;
-                fid = fid_of(j->s, centre[p].tri);
-                for (by = 0; by < bh; by++) {
-                    size_t pi = (size_t)(y + by) * (size_t)j->W + (size_t)x;
-                    for (bx = 0; bx < bw; bx++) {
-                        if (j->bufs->depth)
-                            j->bufs->depth[pi + (size_t)bx] = cdepth;
-                        if (j->bufs->tri)
-                            j->bufs->tri[pi + (size_t)bx] = centre[p].tri;
-                        if (j->bufs->fid)
-                            j->bufs->fid[pi + (size_t)bx] = fid;
-                    }
-                }
+                put_pixel(j, gx[p], gy[p], px8, &centre[p]);
             }
         }
 }
