@@ -652,17 +652,27 @@ static void shade_jobs(const rjob *j, const rsample *smp, const bvh_ray *rays, c
 
 /* Store a pixel's colour and centre-ray buffers over its scale x scale
  * image pixels (clipped to the image). */
-static inline void put_pixel(const rjob *j, int gx, int gy, const uint8_t px8[4], const bvh_hit *centre)
+static inline __attribute__((always_inline)) void put_pixel(const rjob *j, int gx, int gy, const uint8_t px8[4], const bvh_hit *centre)
 {
     int x = gx * j->scale, y = gy * j->scale, bw, bh, bx, by;
     bw = TRS_MIN(j->scale, j->W - x);
     bh = TRS_MIN(j->scale, j->H - y);
-    if (j->bufs->rgba)
-        for (by = 0; by < bh; by++) {
-            uint8_t *o = j->bufs->rgba + (size_t)(y + by) * j->rgba_stride + 4 * (size_t)x;
-            for (bx = 0; bx < bw; bx++)
-                memcpy(o + 4 * bx, px8, 4);
+    if (j->bufs->rgba) {
+        uint8_t *o = j->bufs->rgba + (size_t)y * j->rgba_stride + 4 * (size_t)x;
+        if (bw == 1 && bh == 1) {
+            memcpy(o, px8, 4);
+        } else if (bw == 2 && bh == 2) { /* the preview */
+            uint8_t two[8];
+            memcpy(two, px8, 4);
+            memcpy(two + 4, px8, 4);
+            memcpy(o, two, 8);
+            memcpy(o + j->rgba_stride, two, 8);
+        } else {
+            for (by = 0; by < bh; by++)
+                for (bx = 0; bx < bw; bx++)
+                    memcpy(o + (size_t)by * j->rgba_stride + 4 * (size_t)bx, px8, 4);
         }
+    }
     if (j->want_centre) {
         float cdepth = centre->tri >= 0 ? (float)(centre->t + (j->cam->ortho ? j->cam->tshift : 0.0)) : INFINITY;
         int64_t fid = fid_of(j->s, centre->tri);
