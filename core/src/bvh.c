@@ -1033,7 +1033,7 @@ static void packet_common(const bvh *b, const bvh_ray *r, int n, float tmin, bvh
 {
     bstackp stack[BVH_STACK];
     _Alignas(16) float ix[BVH_PACKET_MAX], iy[BVH_PACKET_MAX], iz[BVH_PACKET_MAX], best[BVH_PACKET_MAX];
-    float ilo[3], ihi[3], bestmax = INFINITY;
+    float bestmax = INFINITY;
     const int sgn = (r[0].d[0] < 0) | (r[0].d[1] < 0) << 1 | (r[0].d[2] < 0) << 2;
     const int nx = sgn & 1 ? 3 : 0, ny = sgn & 2 ? 4 : 1, nz = sgn & 4 ? 5 : 2;
     const int fx = 3 - nx, fy = 5 - ny, fz = 7 - nz;
@@ -1043,28 +1043,35 @@ static void packet_common(const bvh *b, const bvh_ray *r, int n, float tmin, bvh
     __m128 ilx, ily, ilz, ihx, ihy, ihz;
     int sp = 0, l, k;
     int32_t ref = 0;
-    for (k = 0; k < 3; k++) {
-        ilo[k] = INFINITY;
-        ihi[k] = -INFINITY;
-    }
-    for (l = 0; l < 4 * ng; l++) {
-        const bvh_ray *rl = &r[l < n ? l : 0];
-        ix[l] = rl->inv[0], iy[l] = rl->inv[1], iz[l] = rl->inv[2];
-        best[l] = l < n ? INFINITY : -INFINITY; /* padding lanes never enter */
-        for (k = 0; k < 3; k++) {
-            /* fminf/fmaxf without the libm call: a NaN v keeps the bound */
-            float v = rl->inv[k];
-            ilo[k] = v < ilo[k] ? v : ilo[k];
-            ihi[k] = v > ihi[k] ? v : ihi[k];
+    {
+        /* reciprocal directions to SoA, four rays transposed at a time (the
+         * padding lanes of the last group repeat ray 0, and never enter:
+         * best -inf), and their bounds per axis in lanes 0..2 (min_ps(v, lo)
+         * is v < lo ? v : lo: a NaN v keeps the bound) */
+        __m128 lo4 = _mm_set1_ps(INFINITY), hi4 = _mm_set1_ps(-INFINITY);
+        const __m128 inf = _mm_set1_ps(INFINITY), ninf = _mm_set1_ps(-INFINITY);
+        const __m128i nv = _mm_set1_epi32(n), lane = _mm_setr_epi32(0, 1, 2, 3);
+        /* a miss: t +inf, b1 = b2 = 0, tri -1 (bvh_hit: t, b1, b2, tri) */
+        const __m128i nohit = _mm_setr_epi32(0x7f800000, 0, 0, -1);
+        for (k = 0; k < ng; k++) {
+            const int l0 = 4 * k;
+            __m128 v0 = _mm_loadu_ps(r[l0].inv), v1 = _mm_loadu_ps(r[l0 + 1 < n ? l0 + 1 : 0].inv);
+            __m128 v2 = _mm_loadu_ps(r[l0 + 2 < n ? l0 + 2 : 0].inv);
+            __m128 v3 = _mm_loadu_ps(r[l0 + 3 < n ? l0 + 3 : 0].inv);
+            __m128i in = _mm_cmpgt_epi32(nv, _mm_add_epi32(lane, _mm_set1_epi32(l0)));
+            lo4 = _mm_min_ps(_mm_min_ps(v0, v1), _mm_min_ps(v2, _mm_min_ps(v3, lo4)));
+            hi4 = _mm_max_ps(_mm_max_ps(v0, v1), _mm_max_ps(v2, _mm_max_ps(v3, hi4)));
+            _MM_TRANSPOSE4_PS(v0, v1, v2, v3);
+            _mm_store_ps(ix + l0, v0);
+            _mm_store_ps(iy + l0, v1);
+            _mm_store_ps(iz + l0, v2);
+            _mm_store_ps(best + l0, _mm_blendv_ps(ninf, inf, _mm_castsi128_ps(in)));
         }
+        for (l = 0; l < n; l++)
+            _mm_storeu_si128((__m128i *)(void *)&hit[l], nohit);
+        ilx = _mm_shuffle_ps(lo4, lo4, 0x00), ily = _mm_shuffle_ps(lo4, lo4, 0x55), ilz = _mm_shuffle_ps(lo4, lo4, 0xaa);
+        ihx = _mm_shuffle_ps(hi4, hi4, 0x00), ihy = _mm_shuffle_ps(hi4, hi4, 0x55), ihz = _mm_shuffle_ps(hi4, hi4, 0xaa);
     }
-    for (l = 0; l < n; l++) {
-        hit[l].tri = -1;
-        hit[l].t = INFINITY;
-        hit[l].b1 = hit[l].b2 = 0;
-    }
-    ilx = _mm_set1_ps(ilo[0]), ily = _mm_set1_ps(ilo[1]), ilz = _mm_set1_ps(ilo[2]);
-    ihx = _mm_set1_ps(ihi[0]), ihy = _mm_set1_ps(ihi[1]), ihz = _mm_set1_ps(ihi[2]);
     for (;;) {
         const bvh_node4 *nd = &b->nodes[ref];
         __m128 ax = _mm_sub_ps(_mm_load_ps(nd->b[nx]), ox), bx = _mm_sub_ps(_mm_load_ps(nd->b[fx]), ox);
@@ -1154,22 +1161,27 @@ static void packet_common(const bvh *b, const bvh_ray *r, int n, float tmin, bvh
         ref = next;
     }
 done:
-    for (l = 0; l < n; l++)
-        if (hit[l].tri < 0) {
-            hit[l].t = INFINITY;
-            hit[l].b1 = hit[l].b2 = 0;
-        }
+    return; /* misses keep their initial +inf, 0, 0, -1 */
 }
 
 void bvh_intersect_packet(const bvh *b, const bvh_ray *r, int n, float tmin, bvh_hit *hit)
 {
-    int l, sgn, common = n <= BVH_PACKET_MAX;
+    int l, common = n <= BVH_PACKET_MAX;
     if (n <= 0)
         return;
-    sgn = (r[0].d[0] < 0) | (r[0].d[1] < 0) << 1 | (r[0].d[2] < 0) << 2;
-    for (l = 1; l < n && common; l++)
-        common = r[l].o[0] == r[0].o[0] && r[l].o[1] == r[0].o[1] && r[l].o[2] == r[0].o[2] &&
-                 ((r[l].d[0] < 0) | (r[l].d[1] < 0) << 1 | (r[l].d[2] < 0) << 2) == sgn;
+    if (common) {
+        /* one origin (o[0..2] == ray 0's) and one sign octant (d[0..2] < 0
+         * as ray 0's), lanes 0..2 of loads at o and at d */
+        const __m128 zero = _mm_setzero_ps(), o0 = _mm_loadu_ps(r[0].o);
+        const __m128 s0 = _mm_cmplt_ps(_mm_loadu_ps(r[0].d), zero);
+        __m128 acc = _mm_castsi128_ps(_mm_set1_epi32(-1));
+        for (l = 1; l < n; l++) {
+            __m128 eq = _mm_cmpeq_ps(_mm_loadu_ps(r[l].o), o0);
+            __m128 sd = _mm_xor_ps(_mm_cmplt_ps(_mm_loadu_ps(r[l].d), zero), s0);
+            acc = _mm_and_ps(acc, _mm_andnot_ps(sd, eq));
+        }
+        common = (_mm_movemask_ps(acc) & 7) == 7;
+    }
     if (common && b->nnodes) {
         packet_common(b, r, n, tmin, hit);
         return;

@@ -293,10 +293,66 @@ TEST(bvh_big_packets_match_single_rays)
     free(tri);
 }
 
+TEST(bvh_packet_ties_pick_lowest_id)
+{
+    /* every triangle twice (the copy's corners rotated, so it lies in other
+     * lanes and blocks): equal t on both, and the packet must give the
+     * lower index, as brute force over all triangles does; pinhole packets
+     * of 64 and of 4 x 16 rays, t and barycentrics bit-equal */
+    float *vtx;
+    int32_t *tri, *tri2;
+    size_t nv, nt, i;
+    bvh *b = NULL;
+    int k, l, bad = 0, badt = 0, hits = 0;
+    grid_mesh(24, 100.0f, &vtx, &tri, &nv, &nt);
+    tri2 = malloc(2 * nt * 3 * sizeof *tri2);
+    for (i = 0; i < nt; i++) {
+        size_t d = (i * 7919) % nt; /* the copy at a scattered index */
+        memcpy(tri2 + 3 * i, tri + 3 * i, 3 * sizeof *tri2);
+        tri2[3 * (nt + d)] = tri[3 * i], tri2[3 * (nt + d) + 1] = tri[3 * i + 1];
+        tri2[3 * (nt + d) + 2] = tri[3 * i + 2];
+    }
+    /* 7919 is prime and does not divide nt = 1152: d is a permutation */
+    CHECK(bvh_build(NULL, vtx, nv, tri2, 2 * nt, 2, &b) == TRS_OK);
+    for (k = 0; k < 300; k++) {
+        bvh_ray r[BVH_PACKET_MAX];
+        bvh_hit hp[BVH_PACKET_MAX];
+        float o[3] = {-30 + 160 * frand(), -30 + 160 * frand(), 10 + 80 * frand()};
+        float c[3] = {100 * frand(), 100 * frand(), 0}, px = 0.02f + 2.0f * frand();
+        for (l = 0; l < BVH_PACKET_MAX; l++) {
+            /* k even: 8 x 8 pixels; odd: 4 x 4 pixels of 4 samples each */
+            float fx = k & 1 ? (float)(l / 4 % 4) + 0.25f + 0.5f * (float)(l & 1) : (float)(l % 8);
+            float fy = k & 1 ? (float)(l / 16) + 0.25f + 0.5f * (float)(l >> 1 & 1) : (float)(l / 8);
+            float d[3] = {c[0] + px * fx - o[0], c[1] + px * fy - o[1], c[2] - o[2]}, len;
+            len = sqrtf(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+            d[0] /= len, d[1] /= len, d[2] /= len;
+            bvh_ray_setup(&r[l], o, d);
+        }
+        bvh_intersect_packet(b, r, BVH_PACKET_MAX, 0.0f, hp);
+        for (l = 0; l < BVH_PACKET_MAX; l++) {
+            bvh_hit h;
+            brute(vtx, tri2, 2 * nt, &r[l], &h);
+            hits += h.tri >= 0;
+            if (h.tri != hp[l].tri)
+                bad++;
+            else if (h.tri >= 0 && (h.t != hp[l].t || h.b1 != hp[l].b1 || h.b2 != hp[l].b2))
+                badt++;
+        }
+    }
+    CHECK_EQ_INT(bad, 0);
+    CHECK_EQ_INT(badt, 0);
+    CHECK(hits > 10000);
+    bvh_destroy(b);
+    free(vtx);
+    free(tri);
+    free(tri2);
+}
+
 int main(void)
 {
     RUN(bvh_packets_match_single_rays);
     RUN(bvh_big_packets_match_single_rays);
+    RUN(bvh_packet_ties_pick_lowest_id);
     RUN(bvh_empty_and_single);
     RUN(bvh_matches_brute_force);
     RUN(bvh_build_independent_of_threads);
