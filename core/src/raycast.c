@@ -1,10 +1,14 @@
 /* raycast.c - the render cache (float vertices relative to the origin with
- * vertical exaggeration, smooth normals, BVH, outline masks, stretch) and
- * the tiled renderer: n x n stratified supersampling (box, or tent by
- * filter importance sampling: Ernst et al. 2006), tiles over trs_par_for,
- * each pixel computed independently so the image does not depend on the
- * thread count; progress and cancel from the calling thread (worker 0).
- * GPL-2.0-or-later. */
+ * vertical exaggeration, smooth normals, BVH, outline masks, stretch, and a
+ * 64-byte shading record per triangle and mapping) and the tiled renderer:
+ * n x n stratified supersampling (box, or tent by filter importance
+ * sampling: Ernst et al. 2006).  Tiles of 16 x 16 pixels go to the workers
+ * of trs_par_for in runs of consecutive tiles; within a tile, groups of up
+ * to 64 samples (8 x 8 pixels at 1 spp) are traced as one packet, then
+ * their (pixel, triangle) shading jobs are shaded four at a time
+ * (shade_hit4).  Each pixel is computed independently, so the image does
+ * not depend on the thread count; progress and cancel from the calling
+ * thread (worker 0).  GPL-2.0-or-later. */
 #include "raycast.h"
 #include "flatten.h"
 #include "metrics.h"

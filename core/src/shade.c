@@ -5,7 +5,10 @@
  * drive mip level and anisotropy (texture.c); the same barycentric
  * derivatives give the screen-space distance to parcel-boundary edges for
  * outlines.  Lighting: Lambert + ambient from a sun at azimuth/altitude, with
- * optional shadow rays.  GPL-2.0-or-later. */
+ * optional shadow rays.  Per-triangle data comes from the render cache's
+ * shading records (normal, barycentric gradients, uv); shade_hit4 does the
+ * geometric part for four hits in SSE with the same operations as
+ * shade_hit, textures per lane.  GPL-2.0-or-later. */
 #include "shade.h"
 
 #include <math.h>
