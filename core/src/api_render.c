@@ -250,8 +250,34 @@ TRS_API int trs_camera_frame(trs_ctx *ctx, const trs_scene *scene, double aspect
         ya[0] = fmax(ya[0], cy[c] - ty * (cz[c] + dist));
         ya[1] = fmin(ya[1], cy[c] + ty * (cz[c] + dist));
     }
-    for (k = 0; k < 3; k++)
-        pos[k] = tg[k] - dist * f[k] + 0.5 * (xa[0] + xa[1]) * r[k] + 0.5 * (ya[0] + ya[1]) * u[k];
+    /* within the feasible offsets, the ones that centre the corners' image:
+     * the highest and lowest projected corner equally far from the centre
+     * (both decrease as the offset grows: bisection) */
+    {
+        double ab[2];
+        int axis;
+        for (axis = 0; axis < 2; axis++) {
+            const double *cc = axis ? cy : cx, t = axis ? ty : tx;
+            double a0 = axis ? ya[0] : xa[0], a1 = axis ? ya[1] : xa[1], m = 0.5 * (a0 + a1);
+            if (a0 <= a1)
+                for (i = 0; i < 60; i++) {
+                    double pmax = -INFINITY, pmin = INFINITY;
+                    m = 0.5 * (a0 + a1);
+                    for (c = 0; c < 8; c++) {
+                        double pc = (cc[c] - m) / (t * (cz[c] + dist));
+                        pmax = fmax(pmax, pc);
+                        pmin = fmin(pmin, pc);
+                    }
+                    if (pmax + pmin > 0)
+                        a0 = m;
+                    else
+                        a1 = m;
+                }
+            ab[axis] = m;
+        }
+        for (k = 0; k < 3; k++)
+            pos[k] = tg[k] - dist * f[k] + ab[0] * r[k] + ab[1] * u[k];
+    }
     /* the orbit target: where the view axis meets the mean terrain height
      * (f points down: tilt < 90) */
     s = f[2] < 0 ? (pos[2] - zm) / -f[2] : dist;

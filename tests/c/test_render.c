@@ -725,6 +725,26 @@ static double frame_gap(const trs_camera *cam, int W, int H, const double lo[3],
     return gap;
 }
 
+/* How far off-centre the box's image is: the larger of |left gap - right
+ * gap| / W and |top gap - bottom gap| / H over the projected corners. */
+static double frame_imbalance(const trs_camera *cam, int W, int H, const double lo[3], const double hi[3])
+{
+    tcam c;
+    double x0 = INFINITY, x1 = -INFINITY, y0 = INFINITY, y1 = -INFINITY;
+    int k;
+    tcam_make(&c, cam, W, H);
+    for (k = 0; k < 8; k++) {
+        double p[3], fx, fy;
+        p[0] = k & 1 ? hi[0] : lo[0];
+        p[1] = k & 2 ? hi[1] : lo[1];
+        p[2] = k & 4 ? hi[2] : lo[2];
+        if (!tcam_project(&c, p, &fx, &fy))
+            return INFINITY;
+        x0 = fmin(x0, fx), x1 = fmax(x1, fx), y0 = fmin(y0, fy), y1 = fmax(y1, fy);
+    }
+    return fmax(fabs(x0 - (W - x1)) / W, fabs(y0 - (H - y1)) / H);
+}
+
 TEST(render_default_camera_frames_the_parcels)
 {
     /* a terrain at UTM scale whose parcels cover a corner of it: the default
@@ -774,6 +794,7 @@ TEST(render_default_camera_frames_the_parcels)
         gap = frame_gap(&cam, W, h, lo, hi, &inside);
         CHECK(inside);
         CHECK(gap < 0.03);
+        CHECK(frame_imbalance(&cam, W, h, lo, hi) < 1e-6);
         /* still azimuth 200, tilt 55 */
         for (k = 0; k < 3; k++)
             d[k] = cam.pos[k] - cam.look[k];
@@ -792,6 +813,8 @@ TEST(render_default_camera_frames_the_parcels)
         gap = frame_gap(&cam, W, H, lo, hi, &inside);
         CHECK(inside);
         CHECK(gap < 0.03);
+        /* centred on the film both ways (a low view is not pushed up) */
+        CHECK(frame_imbalance(&cam, W, H, lo, hi) < 1e-6);
     }
     CHECK(trs_camera_frame(ctx, s, (double)W / H, 0, 90, &cam) == TRS_ERR_MISUSE);
     s->nparcels = 0;
