@@ -675,25 +675,25 @@ static int lane_double(float ax, float ay, float bx, float by, float cx, float c
     return 1;
 }
 
-/* Test a block; returns a bit mask of lanes hit with t in (tmin, *tmax];
- * for closest-hit updates *tmax and the hit. */
-static inline int block_test(const bvh_tri4 *blk, const bvh_ray *r, float tmin, float *tmax,
-                             bvh_hit *hit, int anyhit)
+/* The test of a block of four triangles given its corners relative to the
+ * ray origin, unsheared (Az = v[0][kz] - o[kz], AX = v[0][kx] - o[kx],
+ * ...); returns non-zero when a lane is hit with t in (tmin, *tmax] and,
+ * for closest hit, beats the current hit (smaller t, or equal t and a
+ * lower triangle index; *tmax and the hit are updated); any hit: the mask
+ * of lanes hit. */
+static inline __attribute__((always_inline)) int tri4_test(const bvh_tri4 *blk, const bvh_ray *r, __m128 Az,
+                                                           __m128 Bz, __m128 Cz, __m128 AX, __m128 AY,
+                                                           __m128 BX, __m128 BY, __m128 CX, __m128 CY,
+                                                           float tmin, float *tmax, bvh_hit *hit, int anyhit)
 {
-    const int kx = r->kx, ky = r->ky, kz = r->kz;
-    const __m128 ox = _mm_set1_ps(r->o[kx]), oy = _mm_set1_ps(r->o[ky]),
-                 oz = _mm_set1_ps(r->o[kz]);
-    const __m128 sx = _mm_set1_ps(r->sx), sy = _mm_set1_ps(r->sy), sz = _mm_set1_ps(r->sz);
+    const __m128 sx = _mm_set1_ps(r->sx), sy = _mm_set1_ps(r->sy);
     const __m128 zero = _mm_setzero_ps();
-    __m128 Az = _mm_sub_ps(_mm_load_ps(blk->v[0][kz]), oz);
-    __m128 Bz = _mm_sub_ps(_mm_load_ps(blk->v[1][kz]), oz);
-    __m128 Cz = _mm_sub_ps(_mm_load_ps(blk->v[2][kz]), oz);
-    __m128 Ax = _mm_sub_ps(_mm_sub_ps(_mm_load_ps(blk->v[0][kx]), ox), _mm_mul_ps(sx, Az));
-    __m128 Ay = _mm_sub_ps(_mm_sub_ps(_mm_load_ps(blk->v[0][ky]), oy), _mm_mul_ps(sy, Az));
-    __m128 Bx = _mm_sub_ps(_mm_sub_ps(_mm_load_ps(blk->v[1][kx]), ox), _mm_mul_ps(sx, Bz));
-    __m128 By = _mm_sub_ps(_mm_sub_ps(_mm_load_ps(blk->v[1][ky]), oy), _mm_mul_ps(sy, Bz));
-    __m128 Cx = _mm_sub_ps(_mm_sub_ps(_mm_load_ps(blk->v[2][kx]), ox), _mm_mul_ps(sx, Cz));
-    __m128 Cy = _mm_sub_ps(_mm_sub_ps(_mm_load_ps(blk->v[2][ky]), oy), _mm_mul_ps(sy, Cz));
+    __m128 Ax = _mm_sub_ps(AX, _mm_mul_ps(sx, Az));
+    __m128 Ay = _mm_sub_ps(AY, _mm_mul_ps(sy, Az));
+    __m128 Bx = _mm_sub_ps(BX, _mm_mul_ps(sx, Bz));
+    __m128 By = _mm_sub_ps(BY, _mm_mul_ps(sy, Bz));
+    __m128 Cx = _mm_sub_ps(CX, _mm_mul_ps(sx, Cz));
+    __m128 Cy = _mm_sub_ps(CY, _mm_mul_ps(sy, Cz));
     __m128 U = _mm_sub_ps(_mm_mul_ps(Cx, By), _mm_mul_ps(Cy, Bx));
     __m128 V = _mm_sub_ps(_mm_mul_ps(Ax, Cy), _mm_mul_ps(Ay, Cx));
     __m128 W = _mm_sub_ps(_mm_mul_ps(Bx, Ay), _mm_mul_ps(By, Ax));
@@ -705,7 +705,7 @@ static inline int block_test(const bvh_tri4 *blk, const bvh_ray *r, float tmin, 
                            _mm_cmplt_ps(W, zero));
     __m128 pos = _mm_or_ps(_mm_or_ps(_mm_cmpgt_ps(U, zero), _mm_cmpgt_ps(V, zero)),
                            _mm_cmpgt_ps(W, zero));
-    __m128 det, T, sgn, Ts, adet, valid;
+    __m128 det, T, sgn, Ts, adet, valid, sz;
     int m, zm, hitmask = 0, l;
     zl = _mm_and_ps(zl, lanes);
     valid = _mm_andnot_ps(_mm_and_ps(neg, pos), lanes);
@@ -714,6 +714,7 @@ static inline int block_test(const bvh_tri4 *blk, const bvh_ray *r, float tmin, 
     zm = _mm_movemask_ps(zl);
     if (!m && !zm)
         return 0;
+    sz = _mm_set1_ps(r->sz);
     Az = _mm_mul_ps(sz, Az);
     Bz = _mm_mul_ps(sz, Bz);
     Cz = _mm_mul_ps(sz, Cz);
@@ -728,26 +729,40 @@ static inline int block_test(const bvh_tri4 *blk, const bvh_ray *r, float tmin, 
         valid = _mm_and_ps(valid, _mm_cmple_ps(Ts, _mm_mul_ps(_mm_set1_ps(*tmax), adet)));
         m = _mm_movemask_ps(valid);
         if (m) {
-            float tt[4], uu[4], vv[4], ww[4], dd[4];
+            /* t = T / det in all lanes (the IEEE quotient of each lane, as
+             * a scalar division gives); the nearest of the lanes with t >
+             * tmin, the lowest index among equal t, against the current
+             * hit under the same rule */
+            __m128 t4, tm;
+            float t;
+            int cand;
             if (anyhit)
                 return m;
-            _mm_storeu_ps(tt, T);
-            _mm_storeu_ps(dd, det);
-            _mm_storeu_ps(vv, V);
-            _mm_storeu_ps(ww, W);
-            _mm_storeu_ps(uu, U);
-            for (l = 0; l < 4; l++) {
-                float t;
-                if (!(m >> l & 1))
-                    continue;
-                t = tt[l] / dd[l];
-                if (t > tmin && (t < *tmax || (t == *tmax && hit->tri >= 0 && blk->id[l] < hit->tri) ||
-                                 (t == *tmax && hit->tri < 0))) {
+            t4 = _mm_div_ps(T, det);
+            valid = _mm_and_ps(valid, _mm_cmpgt_ps(t4, _mm_set1_ps(tmin)));
+            tm = _mm_blendv_ps(_mm_set1_ps(INFINITY), t4, valid);
+            tm = _mm_min_ps(tm, _mm_shuffle_ps(tm, tm, _MM_SHUFFLE(2, 3, 0, 1)));
+            tm = _mm_min_ps(tm, _mm_shuffle_ps(tm, tm, _MM_SHUFFLE(1, 0, 3, 2)));
+            cand = _mm_movemask_ps(_mm_and_ps(valid, _mm_cmpeq_ps(t4, tm)));
+            if (cand) {
+                int32_t id;
+                l = __builtin_ctz((unsigned)cand);
+                id = blk->id[l];
+                for (cand &= cand - 1; cand; cand &= cand - 1) {
+                    int j = __builtin_ctz((unsigned)cand);
+                    if (blk->id[j] < id)
+                        id = blk->id[j], l = j;
+                }
+                t = _mm_cvtss_f32(tm);
+                if (t < *tmax || (t == *tmax && (hit->tri < 0 || id < hit->tri))) {
+                    _Alignas(16) float b1[4], b2[4];
+                    _mm_store_ps(b1, _mm_div_ps(V, det));
+                    _mm_store_ps(b2, _mm_div_ps(W, det));
                     *tmax = t;
                     hit->t = t;
-                    hit->b1 = vv[l] / dd[l];
-                    hit->b2 = ww[l] / dd[l];
-                    hit->tri = blk->id[l];
+                    hit->b1 = b1[l];
+                    hit->b2 = b2[l];
+                    hit->tri = id;
                     hitmask |= 1 << l;
                 }
             }
@@ -784,6 +799,19 @@ static inline int block_test(const bvh_tri4 *blk, const bvh_ray *r, float tmin, 
         }
     }
     return hitmask;
+}
+
+/* Test a block against one ray (tri4_test). */
+static inline int block_test(const bvh_tri4 *blk, const bvh_ray *r, float tmin, float *tmax,
+                             bvh_hit *hit, int anyhit)
+{
+    const int kx = r->kx, ky = r->ky, kz = r->kz;
+    const __m128 ox = _mm_set1_ps(r->o[kx]), oy = _mm_set1_ps(r->o[ky]), oz = _mm_set1_ps(r->o[kz]);
+    return tri4_test(blk, r, _mm_sub_ps(_mm_load_ps(blk->v[0][kz]), oz), _mm_sub_ps(_mm_load_ps(blk->v[1][kz]), oz),
+                     _mm_sub_ps(_mm_load_ps(blk->v[2][kz]), oz), _mm_sub_ps(_mm_load_ps(blk->v[0][kx]), ox),
+                     _mm_sub_ps(_mm_load_ps(blk->v[0][ky]), oy), _mm_sub_ps(_mm_load_ps(blk->v[1][kx]), ox),
+                     _mm_sub_ps(_mm_load_ps(blk->v[1][ky]), oy), _mm_sub_ps(_mm_load_ps(blk->v[2][kx]), ox),
+                     _mm_sub_ps(_mm_load_ps(blk->v[2][ky]), oy), tmin, tmax, hit, anyhit);
 }
 
 typedef struct bstack {
@@ -1039,6 +1067,7 @@ static void packet_common(const bvh *b, const bvh_ray *r, int n, float tmin, bvh
     const int fx = 3 - nx, fy = 5 - ny, fz = 7 - nz;
     const int ng = (n + 3) / 4;
     const __m128 ox = _mm_set1_ps(r[0].o[0]), oy = _mm_set1_ps(r[0].o[1]), oz = _mm_set1_ps(r[0].o[2]);
+    const __m128 o3[3] = {ox, oy, oz};
     const __m128 tminv = _mm_set1_ps(tmin), widen = _mm_set1_ps(BVH_BOX_WIDEN);
     __m128 ilx, ily, ilz, ihx, ihy, ihz;
     int sp = 0, l, k;
@@ -1105,7 +1134,8 @@ static void packet_common(const bvh *b, const bvh_ray *r, int n, float tmin, bvh
                     }
                     cax = _mm_set1_ps(ab[0][ci]), cbx = _mm_set1_ps(ab[1][ci]), cay = _mm_set1_ps(ab[2][ci]);
                     cby = _mm_set1_ps(ab[3][ci]), caz = _mm_set1_ps(ab[4][ci]), cbz = _mm_set1_ps(ab[5][ci]);
-                    int g, changed = 0;
+                    int g, changed = 0, have_rel = 0;
+                    _Alignas(16) float rel[3][3][4];
                     for (g = 0; g < ng; g++) {
                         __m128 vx = _mm_load_ps(ix + 4 * g), vy = _mm_load_ps(iy + 4 * g),
                                vz = _mm_load_ps(iz + 4 * g);
@@ -1116,10 +1146,25 @@ static void packet_common(const bvh *b, const bvh_ray *r, int n, float tmin, bvh
                         int m = _mm_movemask_ps(
                             _mm_and_ps(_mm_cmple_ps(a, _mm_mul_ps(f, widen)),
                                        _mm_cmple_ps(a, _mm_mul_ps(_mm_load_ps(best + 4 * g), widen))));
+                        if (m && !have_rel) {
+                            /* the corners relative to the common origin,
+                             * once per block (the subtraction each ray's
+                             * test would do) */
+                            int vc, q;
+                            for (vc = 0; vc < 3; vc++)
+                                for (q = 0; q < 3; q++)
+                                    _mm_store_ps(rel[vc][q], _mm_sub_ps(_mm_load_ps(blk->v[vc][q]), o3[q]));
+                            have_rel = 1;
+                        }
                         while (m) {
                             int li = 4 * g + __builtin_ctz((unsigned)m);
+                            const bvh_ray *rl = &r[li];
+                            const int kx = rl->kx, ky = rl->ky, kz = rl->kz;
                             m &= m - 1;
-                            if (block_test(blk, &r[li], tmin, &best[li], &hit[li], 0))
+                            if (tri4_test(blk, rl, _mm_load_ps(rel[0][kz]), _mm_load_ps(rel[1][kz]),
+                                          _mm_load_ps(rel[2][kz]), _mm_load_ps(rel[0][kx]), _mm_load_ps(rel[0][ky]),
+                                          _mm_load_ps(rel[1][kx]), _mm_load_ps(rel[1][ky]), _mm_load_ps(rel[2][kx]),
+                                          _mm_load_ps(rel[2][ky]), tmin, &best[li], &hit[li], 0))
                                 changed = 1;
                         }
                     }
@@ -1170,13 +1215,17 @@ void bvh_intersect_packet(const bvh *b, const bvh_ray *r, int n, float tmin, bvh
     if (n <= 0)
         return;
     if (common) {
-        /* one origin (o[0..2] == ray 0's) and one sign octant (d[0..2] < 0
-         * as ray 0's), lanes 0..2 of loads at o and at d */
+        /* one origin (o[0..2] == ray 0's, and the same bits: no -0 beside
+         * +0, so that corners relative to ray 0's origin are each ray's)
+         * and one sign octant (d[0..2] < 0 as ray 0's), lanes 0..2 of
+         * loads at o and at d */
         const __m128 zero = _mm_setzero_ps(), o0 = _mm_loadu_ps(r[0].o);
         const __m128 s0 = _mm_cmplt_ps(_mm_loadu_ps(r[0].d), zero);
         __m128 acc = _mm_castsi128_ps(_mm_set1_epi32(-1));
         for (l = 1; l < n; l++) {
-            __m128 eq = _mm_cmpeq_ps(_mm_loadu_ps(r[l].o), o0);
+            __m128 ol = _mm_loadu_ps(r[l].o);
+            __m128 eq = _mm_and_ps(_mm_cmpeq_ps(ol, o0),
+                                   _mm_castsi128_ps(_mm_cmpeq_epi32(_mm_castps_si128(ol), _mm_castps_si128(o0))));
             __m128 sd = _mm_xor_ps(_mm_cmplt_ps(_mm_loadu_ps(r[l].d), zero), s0);
             acc = _mm_and_ps(acc, _mm_andnot_ps(sd, eq));
         }
