@@ -1065,7 +1065,8 @@ static void packet_common(const bvh *b, const bvh_ray *r, int n, float tmin, bvh
     const int sgn = (r[0].d[0] < 0) | (r[0].d[1] < 0) << 1 | (r[0].d[2] < 0) << 2;
     const int nx = sgn & 1 ? 3 : 0, ny = sgn & 2 ? 4 : 1, nz = sgn & 4 ? 5 : 2;
     const int fx = 3 - nx, fy = 5 - ny, fz = 7 - nz;
-    const int ng = (n + 3) / 4;
+    const int ng = (n + 3) / 4, nq = (ng + 3) / 4, gmask = (int)((1u << ng) - 1u);
+    __m128 gl[3][BVH_PACKET_MAX / 16], gh[3][BVH_PACKET_MAX / 16];
     const __m128 ox = _mm_set1_ps(r[0].o[0]), oy = _mm_set1_ps(r[0].o[1]), oz = _mm_set1_ps(r[0].o[2]);
     const __m128 o3[3] = {ox, oy, oz};
     const __m128 tminv = _mm_set1_ps(tmin), widen = _mm_set1_ps(BVH_BOX_WIDEN);
@@ -1098,6 +1099,22 @@ static void packet_common(const bvh *b, const bvh_ray *r, int n, float tmin, bvh
         }
         for (l = 0; l < n; l++)
             _mm_storeu_si128((__m128i *)(void *)&hit[l], nohit);
+        /* direction bounds per group, four groups to a vector (groups past
+         * the last repeat group 0; gmask leaves them out) */
+        for (k = 0; k < nq; k++) {
+            const float *src[3] = {ix, iy, iz};
+            int ax;
+            for (ax = 0; ax < 3; ax++) {
+                const float *p = src[ax];
+                __m128 g0 = _mm_load_ps(p + 16 * k);
+                __m128 g1 = _mm_load_ps(p + (4 * k + 1 < ng ? 16 * k + 4 : 0));
+                __m128 g2 = _mm_load_ps(p + (4 * k + 2 < ng ? 16 * k + 8 : 0));
+                __m128 g3 = _mm_load_ps(p + (4 * k + 3 < ng ? 16 * k + 12 : 0));
+                _MM_TRANSPOSE4_PS(g0, g1, g2, g3);
+                gl[ax][k] = _mm_min_ps(_mm_min_ps(g0, g1), _mm_min_ps(g2, g3));
+                gh[ax][k] = _mm_max_ps(_mm_max_ps(g0, g1), _mm_max_ps(g2, g3));
+            }
+        }
         ilx = _mm_shuffle_ps(lo4, lo4, 0x00), ily = _mm_shuffle_ps(lo4, lo4, 0x55), ilz = _mm_shuffle_ps(lo4, lo4, 0xaa);
         ihx = _mm_shuffle_ps(hi4, hi4, 0x00), ihy = _mm_shuffle_ps(hi4, hi4, 0x55), ihz = _mm_shuffle_ps(hi4, hi4, 0xaa);
     }
@@ -1134,9 +1151,27 @@ static void packet_common(const bvh *b, const bvh_ray *r, int n, float tmin, bvh
                     }
                     cax = _mm_set1_ps(ab[0][ci]), cbx = _mm_set1_ps(ab[1][ci]), cay = _mm_set1_ps(ab[2][ci]);
                     cby = _mm_set1_ps(ab[3][ci]), caz = _mm_set1_ps(ab[4][ci]), cbz = _mm_set1_ps(ab[5][ci]);
-                    int g, changed = 0, have_rel = 0;
+                    int changed = 0, have_rel = 0;
                     _Alignas(16) float rel[3][3][4];
-                    for (g = 0; g < ng; g++) {
+                    int q, gm = 0;
+                    const __m128 bmw = _mm_set1_ps(bestmax);
+                    for (q = 0; q < nq; q++) {
+                        /* four groups at once by their direction bounds (the
+                         * packet's node test per group): a group outside
+                         * has none of its rays inside */
+                        __m128 a = _mm_max_ps(
+                            _mm_max_ps(_mm_min_ps(_mm_mul_ps(cax, gl[0][q]), _mm_mul_ps(cax, gh[0][q])),
+                                       _mm_min_ps(_mm_mul_ps(cay, gl[1][q]), _mm_mul_ps(cay, gh[1][q]))),
+                            _mm_max_ps(_mm_min_ps(_mm_mul_ps(caz, gl[2][q]), _mm_mul_ps(caz, gh[2][q])), tminv));
+                        __m128 f = _mm_min_ps(
+                            _mm_min_ps(_mm_max_ps(_mm_mul_ps(cbx, gl[0][q]), _mm_mul_ps(cbx, gh[0][q])),
+                                       _mm_max_ps(_mm_mul_ps(cby, gl[1][q]), _mm_mul_ps(cby, gh[1][q]))),
+                            _mm_min_ps(_mm_max_ps(_mm_mul_ps(cbz, gl[2][q]), _mm_mul_ps(cbz, gh[2][q])), bmw));
+                        gm |= _mm_movemask_ps(_mm_cmple_ps(a, _mm_mul_ps(f, widen))) << 4 * q;
+                    }
+                    gm &= gmask;
+                    for (; gm; gm &= gm - 1) {
+                        const int g = __builtin_ctz((unsigned)gm);
                         __m128 vx = _mm_load_ps(ix + 4 * g), vy = _mm_load_ps(iy + 4 * g),
                                vz = _mm_load_ps(iz + 4 * g);
                         __m128 a = _mm_max_ps(_mm_max_ps(_mm_mul_ps(cax, vx), _mm_mul_ps(cay, vy)),
@@ -1150,10 +1185,10 @@ static void packet_common(const bvh *b, const bvh_ray *r, int n, float tmin, bvh
                             /* the corners relative to the common origin,
                              * once per block (the subtraction each ray's
                              * test would do) */
-                            int vc, q;
+                            int vc, va;
                             for (vc = 0; vc < 3; vc++)
-                                for (q = 0; q < 3; q++)
-                                    _mm_store_ps(rel[vc][q], _mm_sub_ps(_mm_load_ps(blk->v[vc][q]), o3[q]));
+                                for (va = 0; va < 3; va++)
+                                    _mm_store_ps(rel[vc][va], _mm_sub_ps(_mm_load_ps(blk->v[vc][va]), o3[va]));
                             have_rel = 1;
                         }
                         while (m) {
@@ -1170,6 +1205,7 @@ static void packet_common(const bvh *b, const bvh_ray *r, int n, float tmin, bvh
                     }
                     if (changed) {
                         __m128 bm = _mm_load_ps(best);
+                        int g;
                         for (g = 1; g < ng; g++)
                             bm = _mm_max_ps(bm, _mm_load_ps(best + 4 * g));
                         bm = _mm_max_ps(bm, _mm_shuffle_ps(bm, bm, _MM_SHUFFLE(2, 3, 0, 1)));
