@@ -315,7 +315,7 @@ void shade_hit4(const shade_env *e, const cam_frame *c, float step, const bvh_ra
     __m128 nx, ny, nz, dn, flip, b0, px, py, pz, sx, sy, sz, ok;
     __m128 qxx, qxy, qxz, qyx, qyy, qyz, db1x, db2x, db1y, db2y, u, v, dux, dvx, duy, dvy, diff;
     float U[4], Vv[4], DUX[4], DVX[4], DUY[4], DVY[4], PX[4], PY[4], PZ[4], QX[2][4], QY[2][4], OK[4];
-    float NX[4], NY[4], NZ[4], DIFF[4], B[3][4], DB[4][4];
+    float NX[4], NY[4], NZ[4], DIFF[4], B[3][4], DB[4][4], BASE[4][3];
     int i, k;
     for (i = 0; i < 4; i++)
         r[i] = e->srec + hits[idx[i]].tri;
@@ -428,28 +428,69 @@ void shade_hit4(const shade_env *e, const cam_frame *c, float step, const bvh_ra
     _mm_storeu_ps(DB[1], db2x);
     _mm_storeu_ps(DB[2], db1y);
     _mm_storeu_ps(DB[3], db2y);
-    for (i = 0; i < 4; i++) {
-        const int32_t parcel = r[i]->parcel;
-        const int32_t t = hits[idx[i]].tri;
-        const trs_image *img = NULL;
-        float base[3];
-        if (e->mode != TRS_SHADE_STRETCH && parcel >= 0 && (size_t)parcel < e->nparcels && e->has_uv)
-            img = e->parcel_img[parcel];
-        if (e->mode == TRS_SHADE_STRETCH) {
-            shade_heat(e->stretch ? e->stretch[t] : NAN, e->stretch_max, base);
-        } else if (img) {
-            float cc[4], dx[2], dy[2];
-            dx[0] = DUX[i], dx[1] = DVX[i], dy[0] = DUY[i], dy[1] = DVY[i];
-            tex_sample(img, U[i], Vv[i], dx, dy, e->max_aniso, cc);
-            base[0] = cc[0], base[1] = cc[1], base[2] = cc[2];
-        } else if (parcel < 0 && rc->ground.rgba) {
-            float s = 1.0f / e->ground_repeat, cc[4], dx[2], dy[2];
-            dx[0] = QX[0][i] * s, dx[1] = QX[1][i] * s, dy[0] = QY[0][i] * s, dy[1] = QY[1][i] * s;
-            tex_sample(&rc->ground, PX[i] * s, PY[i] * s, dx, dy, e->max_aniso, cc);
-            base[0] = cc[0], base[1] = cc[1], base[2] = cc[2];
-        } else {
-            base[0] = e->neutral[0], base[1] = e->neutral[1], base[2] = e->neutral[2];
+    {
+        /* base colours: lane kinds 0 = parcel texture, 1 = ground texture,
+         * 2 = neutral, 3 = stretch heat map */
+        const trs_image *ti[4];
+        float tu[4], tvv[4], tdux[4], tdvx[4], tduy[4], tdvy[4], tc[4][4];
+        int kind[4], ntex = 0, first = -1;
+        const float gs = 1.0f / e->ground_repeat;
+        for (i = 0; i < 4; i++) {
+            const int32_t parcel = r[i]->parcel;
+            const trs_image *img = NULL;
+            if (e->mode != TRS_SHADE_STRETCH && parcel >= 0 && (size_t)parcel < e->nparcels && e->has_uv)
+                img = e->parcel_img[parcel];
+            if (e->mode == TRS_SHADE_STRETCH) {
+                kind[i] = 3;
+            } else if (img) {
+                kind[i] = 0;
+                ti[i] = img;
+                tu[i] = U[i], tvv[i] = Vv[i], tdux[i] = DUX[i], tdvx[i] = DVX[i], tduy[i] = DUY[i], tdvy[i] = DVY[i];
+            } else if (parcel < 0 && rc->ground.rgba) {
+                kind[i] = 1;
+                ti[i] = &rc->ground;
+                tu[i] = PX[i] * gs, tvv[i] = PY[i] * gs;
+                tdux[i] = QX[0][i] * gs, tdvx[i] = QX[1][i] * gs, tduy[i] = QY[0][i] * gs, tdvy[i] = QY[1][i] * gs;
+            } else {
+                kind[i] = 2;
+            }
+            if (kind[i] <= 1) {
+                ntex++;
+                if (first < 0)
+                    first = i;
+            }
         }
+        if (ntex > 1 && e->max_aniso == -1) {
+            /* the preview's fast filtering: four lookups at once */
+            for (i = 0; i < 4; i++)
+                if (kind[i] > 1) { /* a lookup that is not used, in bounds */
+                    ti[i] = ti[first];
+                    tu[i] = tu[first], tvv[i] = tvv[first], tdux[i] = tdux[first], tdvx[i] = tdvx[first];
+                    tduy[i] = tduy[first], tdvy[i] = tdvy[first];
+                }
+            tex_sample4_fast(ti, tu, tvv, tdux, tdvx, tduy, tdvy, tc);
+        } else {
+            for (i = 0; i < 4; i++)
+                if (kind[i] <= 1) {
+                    float dx[2], dy[2];
+                    dx[0] = tdux[i], dx[1] = tdvx[i], dy[0] = tduy[i], dy[1] = tdvy[i];
+                    tex_sample(ti[i], tu[i], tvv[i], dx, dy, e->max_aniso, tc[i]);
+                }
+        }
+        for (i = 0; i < 4; i++) {
+            if (kind[i] == 3) {
+                const int32_t t = hits[idx[i]].tri;
+                shade_heat(e->stretch ? e->stretch[t] : NAN, e->stretch_max, BASE[i]);
+            } else if (kind[i] == 2) {
+                BASE[i][0] = e->neutral[0], BASE[i][1] = e->neutral[1], BASE[i][2] = e->neutral[2];
+            } else {
+                BASE[i][0] = tc[i][0], BASE[i][1] = tc[i][1], BASE[i][2] = tc[i][2];
+            }
+        }
+    }
+    for (i = 0; i < 4; i++) {
+        const int32_t t = hits[idx[i]].tri;
+        float *base = BASE[i];
         if (e->mode != TRS_SHADE_UNLIT) {
             float d = DIFF[i], light;
             if (e->shadows && vis[i] >= 0) {

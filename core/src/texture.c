@@ -239,6 +239,13 @@ static inline float wrap01(float x)
     return x >= 1.0f ? 0.0f : x;
 }
 
+/* wrap01 on four lanes (the same operations) */
+static inline __m128 wrap01_4(__m128 x)
+{
+    x = _mm_sub_ps(x, _mm_floor_ps(x));
+    return _mm_andnot_ps(_mm_cmpge_ps(x, _mm_set1_ps(1.0f)), x);
+}
+
 void tex_sample(const trs_image *img, float u, float v, const float dx[2], const float dy[2], int max_aniso,
                 float out[4])
 {
@@ -299,6 +306,122 @@ void tex_sample(const trs_image *img, float u, float v, const float dx[2], const
             acc = _mm_add_ps(acc, probe(&L, wrap01(u + s * mu), wrap01(v + s * mv)));
         }
         _mm_storeu_ps(out, _mm_mul_ps(acc, _mm_set1_ps(inv_n / 255.0f)));
+    }
+}
+
+/* lod_log2 on four lanes (the same operations) */
+static inline __m128 lod_log2_4(__m128 x)
+{
+    __m128i i = _mm_castps_si128(x);
+    __m128 e = _mm_cvtepi32_ps(_mm_sub_epi32(_mm_srli_epi32(i, 23), _mm_set1_epi32(128)));
+    __m128 m = _mm_castsi128_ps(_mm_or_si128(_mm_and_si128(i, _mm_set1_epi32(0x7fffff)), _mm_set1_epi32(0x3f800000)));
+    return _mm_sub_ps(
+        _mm_add_ps(e, _mm_mul_ps(_mm_add_ps(_mm_mul_ps(_mm_set1_ps(-0.34484843f), m), _mm_set1_ps(2.02466578f)), m)),
+        _mm_set1_ps(0.67487759f));
+}
+
+/* bilinear() at four points of four images (level px[l], w[l] x h[l]),
+ * u, v in [0, 1): the same operations lane by lane. */
+static inline void bilinear4(const uint8_t *const px[4], const int32_t w[4], const int32_t h[4], __m128 u,
+                             __m128 v, __m128 out[4])
+{
+    const __m128i wi = _mm_loadu_si128((const __m128i *)(const void *)w),
+                  hi = _mm_loadu_si128((const __m128i *)(const void *)h), zero = _mm_setzero_si128(),
+                  one = _mm_set1_epi32(1);
+    __m128 x = _mm_sub_ps(_mm_mul_ps(u, _mm_cvtepi32_ps(wi)), _mm_set1_ps(0.5f));
+    __m128 y = _mm_sub_ps(_mm_mul_ps(_mm_sub_ps(_mm_set1_ps(1.0f), v), _mm_cvtepi32_ps(hi)), _mm_set1_ps(0.5f));
+    __m128 fx0 = _mm_floor_ps(x), fy0 = _mm_floor_ps(y);
+    __m128i x0 = _mm_cvttps_epi32(fx0), y0 = _mm_cvttps_epi32(fy0), x1, y1;
+    _Alignas(16) float fx[4], fy[4];
+    _Alignas(16) int32_t ax0[4], ax1[4], ay0[4], ay1[4];
+    int l;
+    _mm_store_ps(fx, _mm_sub_ps(x, fx0));
+    _mm_store_ps(fy, _mm_sub_ps(y, fy0));
+    x0 = _mm_add_epi32(x0, _mm_and_si128(_mm_cmplt_epi32(x0, zero), wi));
+    x0 = _mm_sub_epi32(x0, _mm_andnot_si128(_mm_cmplt_epi32(x0, wi), wi));
+    y0 = _mm_add_epi32(y0, _mm_and_si128(_mm_cmplt_epi32(y0, zero), hi));
+    y0 = _mm_sub_epi32(y0, _mm_andnot_si128(_mm_cmplt_epi32(y0, hi), hi));
+    x1 = _mm_add_epi32(x0, one);
+    x1 = _mm_and_si128(x1, _mm_cmplt_epi32(x1, wi));
+    y1 = _mm_add_epi32(y0, one);
+    y1 = _mm_and_si128(y1, _mm_cmplt_epi32(y1, hi));
+    _mm_store_si128((__m128i *)(void *)ax0, x0);
+    _mm_store_si128((__m128i *)(void *)ax1, x1);
+    _mm_store_si128((__m128i *)(void *)ay0, y0);
+    _mm_store_si128((__m128i *)(void *)ay1, y1);
+    for (l = 0; l < 4; l++) {
+        const uint8_t *r0 = px[l] + (size_t)ay0[l] * (size_t)w[l] * 4, *r1 = px[l] + (size_t)ay1[l] * (size_t)w[l] * 4;
+#define TEXEL(row, xx)                                                                             \
+    _mm_cvtepi32_ps(_mm_cvtepu8_epi32(_mm_cvtsi32_si128(*(const int32_t *)(const void *)((row) + (size_t)(xx) * 4))))
+        __m128 a = TEXEL(r0, ax0[l]), b = TEXEL(r0, ax1[l]), c = TEXEL(r1, ax0[l]), d = TEXEL(r1, ax1[l]);
+#undef TEXEL
+        a = _mm_add_ps(a, _mm_mul_ps(_mm_sub_ps(b, a), _mm_set1_ps(fx[l])));
+        c = _mm_add_ps(c, _mm_mul_ps(_mm_sub_ps(d, c), _mm_set1_ps(fx[l])));
+        out[l] = _mm_add_ps(a, _mm_mul_ps(_mm_sub_ps(c, a), _mm_set1_ps(fy[l])));
+    }
+}
+
+void tex_sample4_fast(const trs_image *const img[4], const float u[4], const float v[4], const float dux[4],
+                      const float dvx[4], const float duy[4], const float dvy[4], float out[4][4])
+{
+    _Alignas(16) float wf[4], hf[4], lod[4], la4[4], lb4[4];
+    const uint8_t *px[4], *px2[4];
+    int32_t w[4], h[4], w2[4], h2[4], two = 0, l;
+    __m128 uu, vv, ax, ay, bx, by, la, lb, major, c0[4], c1[4];
+    tex_lv L[4];
+    for (l = 0; l < 4; l++) {
+        wf[l] = (float)img[l]->w;
+        hf[l] = (float)img[l]->h;
+    }
+    uu = wrap01_4(_mm_loadu_ps(u));
+    vv = wrap01_4(_mm_loadu_ps(v));
+    ax = _mm_mul_ps(_mm_loadu_ps(dux), _mm_load_ps(wf));
+    ay = _mm_mul_ps(_mm_loadu_ps(dvx), _mm_load_ps(hf));
+    bx = _mm_mul_ps(_mm_loadu_ps(duy), _mm_load_ps(wf));
+    by = _mm_mul_ps(_mm_loadu_ps(dvy), _mm_load_ps(hf));
+    la = _mm_add_ps(_mm_mul_ps(ax, ax), _mm_mul_ps(ay, ay));
+    lb = _mm_add_ps(_mm_mul_ps(bx, bx), _mm_mul_ps(by, by));
+    /* the major axis (la >= lb: la, else lb, as tex_sample), its level */
+    major = _mm_sqrt_ps(_mm_blendv_ps(lb, la, _mm_cmpge_ps(la, lb)));
+    _mm_store_ps(lod, _mm_and_ps(_mm_cmpgt_ps(major, _mm_setzero_ps()), lod_log2_4(major)));
+    _mm_store_ps(la4, la);
+    _mm_store_ps(lb4, lb);
+    for (l = 0; l < 4; l++) {
+        if (!(la4[l] == la4[l]) || !(lb4[l] == lb4[l])) {
+            /* a NaN footprint: tex_sample's plain bilinear */
+            float dx[2] = {dux[l], dvx[l]}, dy[2] = {duy[l], dvy[l]};
+            tex_sample(img[l], u[l], v[l], dx, dy, -1, out[l]);
+            L[l].px = NULL;
+            continue;
+        }
+        pick_levels(img[l], img[l]->mips, lod[l], 1, &L[l]);
+    }
+    for (l = 0; l < 4; l++) {
+        const tex_lv *q = &L[l];
+        if (!q->px) { /* a NaN lane: any valid level keeps the loads in bounds */
+            int o;
+            for (o = 0; o < 4 && !L[o].px; o++)
+                ;
+            if (o == 4)
+                return; /* every lane done by tex_sample */
+            q = &L[o];
+        }
+        px[l] = q->px, w[l] = q->w, h[l] = q->h;
+        px2[l] = q->f > 0.0f ? q->px2 : q->px;
+        w2[l] = q->f > 0.0f ? q->w2 : q->w;
+        h2[l] = q->f > 0.0f ? q->h2 : q->h;
+        two |= L[l].px && L[l].f > 0.0f;
+    }
+    bilinear4(px, w, h, uu, vv, c0);
+    if (two)
+        bilinear4(px2, w2, h2, uu, vv, c1);
+    for (l = 0; l < 4; l++) {
+        __m128 c = c0[l];
+        if (!L[l].px)
+            continue;
+        if (L[l].f > 0.0f)
+            c = _mm_add_ps(c, _mm_mul_ps(_mm_sub_ps(c1[l], c), _mm_set1_ps(L[l].f)));
+        _mm_storeu_ps(out[l], _mm_mul_ps(c, _mm_set1_ps(1.0f / 255.0f)));
     }
 }
 
