@@ -701,15 +701,15 @@ static inline __attribute__((always_inline)) int tri4_test(const bvh_tri4 *blk, 
         _mm_cmpgt_epi32(_mm_load_si128((const __m128i *)blk->id), _mm_set1_epi32(-1)));
     __m128 zl = _mm_or_ps(_mm_or_ps(_mm_cmpeq_ps(U, zero), _mm_cmpeq_ps(V, zero)),
                           _mm_cmpeq_ps(W, zero));
-    __m128 neg = _mm_or_ps(_mm_or_ps(_mm_cmplt_ps(U, zero), _mm_cmplt_ps(V, zero)),
-                           _mm_cmplt_ps(W, zero));
-    __m128 pos = _mm_or_ps(_mm_or_ps(_mm_cmpgt_ps(U, zero), _mm_cmpgt_ps(V, zero)),
-                           _mm_cmpgt_ps(W, zero));
+    /* no edge function zero (zl) and all of one sign: all > 0 or all < 0
+     * (a NaN lane may pass here, and fails the t test below: det and T
+     * are NaN) */
+    __m128 same = _mm_or_ps(_mm_cmpgt_ps(_mm_min_ps(_mm_min_ps(U, V), W), zero),
+                            _mm_cmplt_ps(_mm_max_ps(_mm_max_ps(U, V), W), zero));
     __m128 det, T, sgn, Ts, adet, valid, sz;
     int m, zm, hitmask = 0, l;
     zl = _mm_and_ps(zl, lanes);
-    valid = _mm_andnot_ps(_mm_and_ps(neg, pos), lanes);
-    valid = _mm_andnot_ps(zl, valid);
+    valid = _mm_andnot_ps(zl, _mm_and_ps(same, lanes));
     m = _mm_movemask_ps(valid);
     zm = _mm_movemask_ps(zl);
     if (!m && !zm)
