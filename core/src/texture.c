@@ -233,17 +233,19 @@ static inline __attribute__((always_inline)) __m128 probe(const tex_lv *L, float
     return bilinear(L->px, L->w, L->h, u, v);
 }
 
+/* x - floor(x) in [0, 1); NaN and infinite coordinates give 0 (texel
+ * addresses always in bounds) */
 static inline float wrap01(float x)
 {
     x -= floorf(x);
-    return x >= 1.0f ? 0.0f : x;
+    return x < 1.0f ? x : 0.0f;
 }
 
 /* wrap01 on four lanes (the same operations) */
 static inline __m128 wrap01_4(__m128 x)
 {
     x = _mm_sub_ps(x, _mm_floor_ps(x));
-    return _mm_andnot_ps(_mm_cmpge_ps(x, _mm_set1_ps(1.0f)), x);
+    return _mm_and_ps(_mm_cmplt_ps(x, _mm_set1_ps(1.0f)), x);
 }
 
 void tex_sample(const trs_image *img, float u, float v, const float dx[2], const float dy[2], int max_aniso,

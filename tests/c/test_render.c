@@ -877,6 +877,33 @@ TEST(texture_mips_average)
     CHECK_NEAR(c[0], 60 / 255.0, 1e-4);
     tex_sample(&img, 3 + 0.5 / 64, -2 - 0.5 / 64 + 1, dx, dy, TEX_MAX_ANISO, c);
     CHECK_NEAR(c[0], 60 / 255.0, 1e-4);
+    /* NaN or infinite coordinates read in bounds (as u, v = 0: the corner
+     * texels' mean under ASan) in every mode, four lanes at a time too */
+    {
+        const float bad[3] = {NAN, INFINITY, -INFINITY};
+        int b, mode;
+        for (b = 0; b < 3; b++)
+            for (mode = 0; mode < 3; mode++) {
+                const int aniso = mode == 0 ? 1 : mode == 1 ? TEX_MAX_ANISO : -1;
+                float d2x[2] = {0.02f, 0.001f}, d2y[2] = {0.0f, 0.005f}, c0[4];
+                tex_sample(&img, bad[b], 0.25f, d2x, d2y, aniso, c);
+                tex_sample(&img, 0.0f, 0.25f, d2x, d2y, aniso, c0);
+                CHECK(c[0] == c0[0] && c[1] == c0[1] && c[2] == c0[2]);
+            }
+        {
+            const trs_image *im4[4] = {&img, &img, &img, &img};
+            const float u4[4] = {NAN, 0.0f, INFINITY, 0.5f}, v4[4] = {0.25f, 0.25f, 0.25f, NAN};
+            const float dux[4] = {0.02f, 0.02f, 0.02f, 0.02f}, dz[4] = {0, 0, 0, 0}, dvy[4] = {0.005f, 0.005f, 0.005f, 0.005f};
+            float o4[4][4], one[4];
+            float ddx[2] = {0.02f, 0.0f}, ddy[2] = {0.0f, 0.005f};
+            int l;
+            tex_sample4_fast(im4, u4, v4, dux, dz, dz, dvy, o4);
+            for (l = 0; l < 4; l++) {
+                tex_sample(&img, u4[l], v4[l], ddx, ddy, -1, one);
+                CHECK(o4[l][0] == one[0] && o4[l][1] == one[1] && o4[l][2] == one[2] && o4[l][3] == one[3]);
+            }
+        }
+    }
     trs_image_clear(&img);
     CHECK(img.rgba == NULL && img.mips == NULL);
 }
