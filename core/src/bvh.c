@@ -1135,7 +1135,7 @@ static void packet_common(const bvh *b, const bvh_ray *r, int n, float tmin, bvh
         if (mask) {
             _Alignas(16) float td[4], ab[6][4];
             bstackp c[4];
-            int nc = 0, i, j, have_ab = 0;
+            int nc = 0, i, j, have_ab = 0, nchanged = 0;
             _mm_store_ps(td, tn);
             while (mask) {
                 int ci = __builtin_ctz((unsigned)mask);
@@ -1155,18 +1155,22 @@ static void packet_common(const bvh *b, const bvh_ray *r, int n, float tmin, bvh
                     _Alignas(16) float rel[3][3][4];
                     int q, gm = 0;
                     const __m128 bmw = _mm_set1_ps(bestmax);
+                    /* four groups at once by their direction bounds (the
+                     * packet's node test per group): a group outside has
+                     * none of its rays inside.  c * v is monotonic in v,
+                     * rising for c >= 0, so min(c lo, c hi) is c lo there
+                     * and c hi below: one product per plane and axis */
+                    const __m128 *sax = ab[0][ci] >= 0 ? gl[0] : gh[0];
+                    const __m128 *say = ab[2][ci] >= 0 ? gl[1] : gh[1];
+                    const __m128 *saz = ab[4][ci] >= 0 ? gl[2] : gh[2];
+                    const __m128 *sbx = ab[1][ci] >= 0 ? gh[0] : gl[0];
+                    const __m128 *sby = ab[3][ci] >= 0 ? gh[1] : gl[1];
+                    const __m128 *sbz = ab[5][ci] >= 0 ? gh[2] : gl[2];
                     for (q = 0; q < nq; q++) {
-                        /* four groups at once by their direction bounds (the
-                         * packet's node test per group): a group outside
-                         * has none of its rays inside */
-                        __m128 a = _mm_max_ps(
-                            _mm_max_ps(_mm_min_ps(_mm_mul_ps(cax, gl[0][q]), _mm_mul_ps(cax, gh[0][q])),
-                                       _mm_min_ps(_mm_mul_ps(cay, gl[1][q]), _mm_mul_ps(cay, gh[1][q]))),
-                            _mm_max_ps(_mm_min_ps(_mm_mul_ps(caz, gl[2][q]), _mm_mul_ps(caz, gh[2][q])), tminv));
-                        __m128 f = _mm_min_ps(
-                            _mm_min_ps(_mm_max_ps(_mm_mul_ps(cbx, gl[0][q]), _mm_mul_ps(cbx, gh[0][q])),
-                                       _mm_max_ps(_mm_mul_ps(cby, gl[1][q]), _mm_mul_ps(cby, gh[1][q]))),
-                            _mm_min_ps(_mm_max_ps(_mm_mul_ps(cbz, gl[2][q]), _mm_mul_ps(cbz, gh[2][q])), bmw));
+                        __m128 a = _mm_max_ps(_mm_max_ps(_mm_mul_ps(cax, sax[q]), _mm_mul_ps(cay, say[q])),
+                                              _mm_max_ps(_mm_mul_ps(caz, saz[q]), tminv));
+                        __m128 f = _mm_min_ps(_mm_min_ps(_mm_mul_ps(cbx, sbx[q]), _mm_mul_ps(cby, sby[q])),
+                                              _mm_min_ps(_mm_mul_ps(cbz, sbz[q]), bmw));
                         gm |= _mm_movemask_ps(_mm_cmple_ps(a, _mm_mul_ps(f, widen))) << 4 * q;
                     }
                     gm &= gmask;
@@ -1203,15 +1207,7 @@ static void packet_common(const bvh *b, const bvh_ray *r, int n, float tmin, bvh
                                 changed = 1;
                         }
                     }
-                    if (changed) {
-                        __m128 bm = _mm_load_ps(best);
-                        int g;
-                        for (g = 1; g < ng; g++)
-                            bm = _mm_max_ps(bm, _mm_load_ps(best + 4 * g));
-                        bm = _mm_max_ps(bm, _mm_shuffle_ps(bm, bm, _MM_SHUFFLE(2, 3, 0, 1)));
-                        bm = _mm_max_ps(bm, _mm_shuffle_ps(bm, bm, _MM_SHUFFLE(1, 0, 3, 2)));
-                        bestmax = _mm_cvtss_f32(bm);
-                    }
+                    nchanged |= changed;
                     continue;
                 }
                 c[nc].ref = nd->child[ci];
@@ -1222,6 +1218,17 @@ static void packet_common(const bvh *b, const bvh_ray *r, int n, float tmin, bvh
                     c[j - 1] = tmp;
                 }
                 nc++;
+            }
+            if (nchanged) {
+                /* the packet's largest best, once per node (the leaves
+                 * after the first used a larger one: conservative) */
+                __m128 bm = _mm_load_ps(best);
+                int g;
+                for (g = 1; g < ng; g++)
+                    bm = _mm_max_ps(bm, _mm_load_ps(best + 4 * g));
+                bm = _mm_max_ps(bm, _mm_shuffle_ps(bm, bm, _MM_SHUFFLE(2, 3, 0, 1)));
+                bm = _mm_max_ps(bm, _mm_shuffle_ps(bm, bm, _MM_SHUFFLE(1, 0, 3, 2)));
+                bestmax = _mm_cvtss_f32(bm);
             }
             if (nc) {
                 for (i = nc - 1; i > 0; i--)
