@@ -804,28 +804,26 @@ static void render_tile(rjob *j, size_t tile, uint64_t *nshadow)
             }
             rays_of_group(j, smp, ns, rays);
             bvh_intersect_packet(j->bvh, rays, ns, 0.0f, hits);
-            {
-                /* shading reads per-triangle data the traversal did not
-                 * touch (the shading record, then the corners' normals): ask
-                 * for it for the whole group first so the misses overlap */
-                const shade_env *e = j->env;
-                for (i = 0; i < ns; i++)
-                    if (hits[i].tri >= 0) {
-                        __builtin_prefetch(e->srec + hits[i].tri);
-                        if (e->smooth)
-                            __builtin_prefetch(e->tris + 3 * (size_t)hits[i].tri);
-                    }
-                if (e->smooth)
-                    for (i = 0; i < ns; i++)
-                        if (hits[i].tri >= 0) {
-                            const int32_t *tv = e->tris + 3 * (size_t)hits[i].tri;
-                            for (k = 0; k < 3; k++)
-                                __builtin_prefetch(e->rc->vn + 3 * (size_t)tv[k]);
-                        }
-            }
             sh.n = 0;
             for (p = 0; p < np; p++)
                 pixel_jobs(j, smp, rays, hits, p * nn, nn, p, &sh, all_rgb[p], &centre[p], nshadow);
+            {
+                /* shading reads per-triangle data the traversal did not
+                 * touch (the shading record, then the corners' normals): ask
+                 * for it for all the group's jobs first so the misses overlap */
+                const shade_env *e = j->env;
+                for (q = 0; q < sh.n; q++) {
+                    __builtin_prefetch(e->srec + hits[sh.idx[q]].tri);
+                    if (e->smooth)
+                        __builtin_prefetch(e->tris + 3 * (size_t)hits[sh.idx[q]].tri);
+                }
+                if (e->smooth)
+                    for (q = 0; q < sh.n; q++) {
+                        const int32_t *tv = e->tris + 3 * (size_t)hits[sh.idx[q]].tri;
+                        for (k = 0; k < 3; k++)
+                            __builtin_prefetch(e->rc->vn + 3 * (size_t)tv[k]);
+                    }
+            }
             shade_jobs(j, smp, rays, hits, &sh, nshadow);
             for (q = 0; q < sh.n; q++) {
                 float w = (float)sh.cnt[q];
