@@ -738,12 +738,16 @@ static inline __attribute__((always_inline)) int tri4_test(const bvh_tri4 *blk, 
             int cand;
             if (anyhit)
                 return m;
+            _Alignas(16) float tt[4];
             t4 = _mm_div_ps(T, det);
             valid = _mm_and_ps(valid, _mm_cmpgt_ps(t4, _mm_set1_ps(tmin)));
-            tm = _mm_blendv_ps(_mm_set1_ps(INFINITY), t4, valid);
-            tm = _mm_min_ps(tm, _mm_shuffle_ps(tm, tm, _MM_SHUFFLE(2, 3, 0, 1)));
-            tm = _mm_min_ps(tm, _mm_shuffle_ps(tm, tm, _MM_SHUFFLE(1, 0, 3, 2)));
-            cand = _mm_movemask_ps(_mm_and_ps(valid, _mm_cmpeq_ps(t4, tm)));
+            cand = _mm_movemask_ps(valid);
+            if (cand & (cand - 1)) {
+                tm = _mm_blendv_ps(_mm_set1_ps(INFINITY), t4, valid);
+                tm = _mm_min_ps(tm, _mm_shuffle_ps(tm, tm, _MM_SHUFFLE(2, 3, 0, 1)));
+                tm = _mm_min_ps(tm, _mm_shuffle_ps(tm, tm, _MM_SHUFFLE(1, 0, 3, 2)));
+                cand = _mm_movemask_ps(_mm_and_ps(valid, _mm_cmpeq_ps(t4, tm)));
+            }
             if (cand) {
                 int32_t id;
                 l = __builtin_ctz((unsigned)cand);
@@ -753,7 +757,8 @@ static inline __attribute__((always_inline)) int tri4_test(const bvh_tri4 *blk, 
                     if (blk->id[j] < id)
                         id = blk->id[j], l = j;
                 }
-                t = _mm_cvtss_f32(tm);
+                _mm_store_ps(tt, t4);
+                t = tt[l];
                 if (t < *tmax || (t == *tmax && (hit->tri < 0 || id < hit->tri))) {
                     _Alignas(16) float b1[4], b2[4];
                     _mm_store_ps(b1, _mm_div_ps(V, det));
