@@ -96,9 +96,10 @@ void bvh_intersect4(const bvh *b, const bvh_ray r[4], int active, float tmin, bv
 #define BVH_PACKET_MAX 64
 /** Closest hits of @p n (1 .. BVH_PACKET_MAX) coherent rays, t in (tmin,
  *  inf); each hit is the one bvh_intersect gives for that ray.  Rays from
- *  one common origin with one direction-sign octant (pinhole primary rays)
- *  are traversed as a packet, culled by one interval test per node; other
- *  packets fall back to bvh_intersect4 by fours. */
+ *  one common origin (the same float bits) with one direction-sign octant
+ *  (pinhole primary rays) are traversed as a packet, culled by one interval
+ *  test per node and per group of rays; other packets fall back to
+ *  bvh_intersect4 by fours. */
 void bvh_intersect_packet(const bvh *b, const bvh_ray *r, int n, float tmin, bvh_hit *hit);
 /** Any hit with t in (tmin, tmax); returns 1 if occluded. */
 int bvh_occluded(const bvh *b, const bvh_ray *r, float tmin, float tmax);
