@@ -1054,9 +1054,12 @@ done:
  * per node for the whole packet (the reciprocal directions span
  * [ilo, ihi] per axis; (b - o) * inv is monotonic in inv, so the interval
  * bounds every ray's float slab distance exactly, and the packet's entry
- * interval contains each ray's); the boxes of leaf blocks get the per-ray
- * test of bvh_intersect (4 rays at a time) and only the rays inside test
- * the triangles.  Every ray ends with the hit bvh_intersect gives it. */
+ * interval contains each ray's); the box of a leaf block is tested the same
+ * way against each group of 4 rays (four groups to a vector), then with
+ * the per-ray test of bvh_intersect in the groups that pass, and only the
+ * rays inside test the triangles (tri4_test on corners relative to the
+ * common origin, subtracted once per block).  Every ray ends with the hit
+ * bvh_intersect gives it. */
 typedef struct bstackp {
     int32_t ref;
     float t;
