@@ -24,8 +24,15 @@
 /** Relative cost of visiting a node vs. testing one block of 4 triangles. */
 #define BVH_COST_TRAV 1.0f
 #define BVH_COST_BLOCK 1.0f
-/** Subtrees with at most this many triangles are built as parallel tasks. */
+/** Subtrees with at most this many triangles, or at most 1/BVH_TASK_SPLIT of
+ *  all, are built as parallel tasks (largest first).  Where the task phase
+ *  starts does not change the tree, only the balance between threads. */
 #define BVH_TASK_PRIMS 8192
+#define BVH_TASK_SPLIT 32
+/** Leaves of at most BVH_LEAF_MAX triangles are made without a SAH test when
+ *  their box coordinates are within this magnitude: for finite areas the
+ *  test (node cost + split cost >= one block's cost) always holds. */
+#define BVH_LEAF_SAFE 1e18f
 /** Nodes with more triangles than this bin in parallel chunks. */
 #define BVH_PAR_BIN_PRIMS 65536
 /** Chunk of triangles per parallel binning job. */
@@ -63,9 +70,11 @@ typedef struct bbuild {
     int32_t *idx;
     bnode *nodes;                /* 2*nt task slots, then top nodes */
     size_t nt;
+    size_t task_prims;           /* top phase: nodes this small become tasks */
     size_t ntop, captop;         /* top nodes at nodes[2*nt + k] */
     btask *tasks;
     size_t ntasks, captasks;
+    size_t *order;               /* task indices, largest task first */
     int nthreads;
     int nomem;
     /* parallel binning scratch */
@@ -73,7 +82,6 @@ typedef struct bbuild {
     size_t nchunks;
     size_t bin_start;
     __m128 bin_cmin, bin_scale;
-    int bin_ok[3];
 } bbuild;
 
 static float box_area(const float lo[3], const float hi[3])
@@ -82,6 +90,19 @@ static float box_area(const float lo[3], const float hi[3])
     if (dx < 0 || dy < 0 || dz < 0)
         return 0.0f;
     return 2.0f * (dx * dy + dy * dz + dz * dx);
+}
+
+/* box_area of an SSE box (lanes x, y, z; w ignored), the same float
+ * operations in the same order: bit-identical. */
+static inline float area4(__m128 lo, __m128 hi)
+{
+    __m128 d = _mm_sub_ps(hi, lo);
+    __m128 p = _mm_mul_ps(d, _mm_shuffle_ps(d, d, _MM_SHUFFLE(3, 0, 2, 1))); /* dx dy, dy dz, dz dx */
+    __m128 s;
+    if (_mm_movemask_ps(_mm_cmplt_ps(d, _mm_setzero_ps())) & 7)
+        return 0.0f;
+    s = _mm_add_ss(_mm_add_ss(p, _mm_shuffle_ps(p, p, _MM_SHUFFLE(1, 1, 1, 1))), _mm_movehl_ps(p, p));
+    return 2.0f * _mm_cvtss_f32(s);
 }
 
 static float blocks_of(int32_t n) { return (float)((n + BVH_LEAF_MAX - 1) / BVH_LEAF_MAX); }
@@ -105,26 +126,28 @@ static inline __m128i bin_of(__m128 c2, __m128 cmin, __m128 scale)
     return _mm_min_epi32(_mm_max_epi32(b, _mm_setzero_si128()), _mm_set1_epi32(BVH_BINS - 1));
 }
 
-static void bin_range(const bbuild *bb, size_t b, size_t e, bbin bins[3][BVH_BINS], const int ok[3],
-                      __m128 cmin, __m128 scale)
+/* Bin idx[b, e) on all three axes (an axis of zero extent has scale 0: its
+ * triangles all land in bin 0 and find_split ignores it). */
+static void bin_range(const bbuild *bb, size_t b, size_t e, bbin bins[3][BVH_BINS], __m128 cmin,
+                      __m128 scale)
 {
     size_t i;
-    int k;
     bins_clear(bins);
     for (i = b; i < e; i++) {
         size_t t = (size_t)bb->idx[i];
         __m128 lo = _mm_loadu_ps(bb->plo + 4 * t), hi = _mm_loadu_ps(bb->phi + 4 * t);
-        int32_t bi[4];
-        _mm_storeu_si128((__m128i *)(void *)bi, bin_of(_mm_add_ps(lo, hi), cmin, scale));
-        for (k = 0; k < 3; k++) {
-            bbin *bn;
-            if (!ok[k])
-                continue;
-            bn = &bins[k][bi[k]];
-            bn->n++;
-            _mm_storeu_ps(bn->lo, _mm_min_ps(_mm_loadu_ps(bn->lo), lo));
-            _mm_storeu_ps(bn->hi, _mm_max_ps(_mm_loadu_ps(bn->hi), hi));
-        }
+        __m128i bi = bin_of(_mm_add_ps(lo, hi), cmin, scale);
+        bbin *b0 = &bins[0][_mm_cvtsi128_si32(bi)], *b1 = &bins[1][_mm_extract_epi32(bi, 1)],
+             *b2 = &bins[2][_mm_extract_epi32(bi, 2)];
+        b0->n++;
+        _mm_storeu_ps(b0->lo, _mm_min_ps(_mm_loadu_ps(b0->lo), lo));
+        _mm_storeu_ps(b0->hi, _mm_max_ps(_mm_loadu_ps(b0->hi), hi));
+        b1->n++;
+        _mm_storeu_ps(b1->lo, _mm_min_ps(_mm_loadu_ps(b1->lo), lo));
+        _mm_storeu_ps(b1->hi, _mm_max_ps(_mm_loadu_ps(b1->hi), hi));
+        b2->n++;
+        _mm_storeu_ps(b2->lo, _mm_min_ps(_mm_loadu_ps(b2->lo), lo));
+        _mm_storeu_ps(b2->hi, _mm_max_ps(_mm_loadu_ps(b2->hi), hi));
     }
 }
 
@@ -135,7 +158,7 @@ static void bin_chunk_job(void *user, size_t begin, size_t end, int worker)
     TRS_UNUSED(worker);
     for (c = begin; c < end; c++) {
         size_t b = bb->bin_start + c * BVH_BIN_CHUNK;
-        bin_range(bb, b, b + BVH_BIN_CHUNK, bb->chunkbins[c], bb->bin_ok, bb->bin_cmin, bb->bin_scale);
+        bin_range(bb, b, b + BVH_BIN_CHUNK, bb->chunkbins[c], bb->bin_cmin, bb->bin_scale);
     }
 }
 
@@ -197,19 +220,19 @@ static void find_split(bbuild *bb, size_t start, size_t n, const float clo[4], c
         if (nch > bb->nchunks)
             nch = bb->nchunks;
         bb->bin_start = start;
-        memcpy(bb->bin_ok, ok, sizeof ok);
         bb->bin_cmin = sp->cmin;
         bb->bin_scale = sp->scale;
         trs_par_for(bb->nthreads, nch, 1, bin_chunk_job, bb);
-        bin_range(bb, start + nch * BVH_BIN_CHUNK, start + n, bins, ok, sp->cmin, sp->scale);
+        bin_range(bb, start + nch * BVH_BIN_CHUNK, start + n, bins, sp->cmin, sp->scale);
         for (c = 0; c < nch; c++)
             for (k = 0; k < 3; k++)
                 for (j = 0; j < BVH_BINS; j++)
                     bin_merge(&bins[k][j], &bb->chunkbins[c][k][j]);
     } else {
-        bin_range(bb, start, start + n, bins, ok, sp->cmin, sp->scale);
+        bin_range(bb, start, start + n, bins, sp->cmin, sp->scale);
     }
     for (k = 0; k < 3; k++) {
+        /* right side of the split before bin j: count and area of bins j.. */
         float rarea[BVH_BINS];
         int32_t rn[BVH_BINS], an;
         __m128 alo, ahi;
@@ -219,28 +242,29 @@ static void find_split(bbuild *bb, size_t start, size_t n, const float clo[4], c
         ahi = _mm_set1_ps(-FLT_MAX);
         an = 0;
         for (j = BVH_BINS - 1; j > 0; j--) {
-            float l[4], h[4];
             an += bins[k][j].n;
             alo = _mm_min_ps(alo, _mm_loadu_ps(bins[k][j].lo));
             ahi = _mm_max_ps(ahi, _mm_loadu_ps(bins[k][j].hi));
-            _mm_storeu_ps(l, alo);
-            _mm_storeu_ps(h, ahi);
-            rarea[j] = box_area(l, h);
             rn[j] = an;
+            /* only read for a split after a non-empty bin j - 1 */
+            if (bins[k][j - 1].n)
+                rarea[j] = area4(alo, ahi);
         }
         alo = _mm_set1_ps(FLT_MAX);
         ahi = _mm_set1_ps(-FLT_MAX);
         an = 0;
+        /* A split after an empty bin j costs what the split after bin j - 1
+         * costs (same sides): it never wins the strict comparison, skipped. */
         for (j = 0; j < BVH_BINS - 1; j++) {
-            float cost, l[4], h[4];
-            an += bins[k][j].n;
+            float cost;
             alo = _mm_min_ps(alo, _mm_loadu_ps(bins[k][j].lo));
             ahi = _mm_max_ps(ahi, _mm_loadu_ps(bins[k][j].hi));
-            if (an == 0 || rn[j + 1] == 0)
+            if (!bins[k][j].n)
                 continue;
-            _mm_storeu_ps(l, alo);
-            _mm_storeu_ps(h, ahi);
-            cost = box_area(l, h) * blocks_of(an) + rarea[j + 1] * blocks_of(rn[j + 1]);
+            an += bins[k][j].n;
+            if (rn[j + 1] == 0)
+                break; /* nothing on the right from here on */
+            cost = area4(alo, ahi) * blocks_of(an) + rarea[j + 1] * blocks_of(rn[j + 1]);
             if (cost < sp->cost) {
                 sp->cost = cost;
                 sp->axis = k;
@@ -251,6 +275,7 @@ static void find_split(bbuild *bb, size_t start, size_t n, const float clo[4], c
     if (sp->axis < 0)
         return;
     {
+        /* child boxes: unions of the non-empty bins on either side */
         __m128 ll = _mm_set1_ps(FLT_MAX), lh = _mm_set1_ps(-FLT_MAX), rl = ll, rh = lh;
         k = sp->axis;
         for (j = 0; j < BVH_BINS; j++) {
@@ -334,6 +359,23 @@ static int push_task(bbuild *bb, const btask *t)
     return 0;
 }
 
+/* 1 when all box coordinates of idx[start, start+n) are below
+ * BVH_LEAF_SAFE in magnitude (NaN fails): box areas and SAH costs are then
+ * finite and a node of at most BVH_LEAF_MAX triangles is always a leaf. */
+static int leaf_safe(const bbuild *bb, size_t start, size_t n)
+{
+    const __m128 lim = _mm_set1_ps(BVH_LEAF_SAFE), sign = _mm_set1_ps(-0.0f);
+    __m128 ok = _mm_castsi128_ps(_mm_set1_epi32(-1));
+    size_t i;
+    for (i = start; i < start + n; i++) {
+        size_t t = (size_t)bb->idx[i];
+        __m128 lo = _mm_andnot_ps(sign, _mm_loadu_ps(bb->plo + 4 * t));
+        __m128 hi = _mm_andnot_ps(sign, _mm_loadu_ps(bb->phi + 4 * t));
+        ok = _mm_and_ps(ok, _mm_and_ps(_mm_cmplt_ps(lo, lim), _mm_cmplt_ps(hi, lim)));
+    }
+    return (_mm_movemask_ps(ok) & 7) == 7;
+}
+
 /* Build node @p ni over idx[start, start+n).  @p next: the task's node
  * allocator (NULL in the top phase, where small nodes become tasks). */
 static void build_node(bbuild *bb, int32_t ni, size_t start, size_t n, const float lo[4],
@@ -347,7 +389,7 @@ static void build_node(bbuild *bb, int32_t ni, size_t start, size_t n, const flo
     float lclo[4], lchi[4], rclo[4], rchi[4];
     memcpy(bb->nodes[ni].lo, lo, 3 * sizeof(float));
     memcpy(bb->nodes[ni].hi, hi, 3 * sizeof(float));
-    if (!next && n <= BVH_TASK_PRIMS) {
+    if (!next && n <= bb->task_prims) {
         btask t;
         t.start = start;
         t.n = n;
@@ -356,6 +398,11 @@ static void build_node(bbuild *bb, int32_t ni, size_t start, size_t n, const flo
         memcpy(t.clo, clo, sizeof t.clo);
         memcpy(t.chi, chi, sizeof t.chi);
         push_task(bb, &t);
+        return;
+    }
+    if (n <= BVH_LEAF_MAX && leaf_safe(bb, start, n)) {
+        bb->nodes[ni].a = (int32_t)start;
+        bb->nodes[ni].b = -(int32_t)n;
         return;
     }
     sp.axis = -1;
@@ -407,13 +454,30 @@ static void task_job(void *user, size_t begin, size_t end, int worker)
     size_t i;
     TRS_UNUSED(worker);
     for (i = begin; i < end; i++) {
-        btask *t = &bb->tasks[i];
+        btask *t = &bb->tasks[bb->order[i]];
         int32_t next = (int32_t)(2 * t->start);
         float lo[4] = {0, 0, 0, 0}, hi[4] = {0, 0, 0, 0};
         memcpy(lo, bb->nodes[t->node].lo, 3 * sizeof(float));
         memcpy(hi, bb->nodes[t->node].hi, 3 * sizeof(float));
         build_node(bb, t->node, t->start, t->n, lo, hi, t->clo, t->chi, t->depth, &next);
     }
+}
+
+/* Order the tasks largest first (ties by index: any order gives the same
+ * tree, this one balances the threads). */
+static int order_tasks(bbuild *bb)
+{
+    size_t i, j;
+    bb->order = trs_mallocarray(bb->ntasks ? bb->ntasks : 1, sizeof *bb->order);
+    if (!bb->order)
+        return -1;
+    for (i = 0; i < bb->ntasks; i++) {
+        size_t v = i, vn = bb->tasks[i].n;
+        for (j = i; j > 0 && bb->tasks[bb->order[j - 1]].n < vn; j--)
+            bb->order[j] = bb->order[j - 1];
+        bb->order[j] = v;
+    }
+    return 0;
 }
 
 static int is_leaf(const bnode *n) { return n->b < 0; }
@@ -579,6 +643,7 @@ int bvh_build(trs_ctx *ctx, const float *vtx, size_t nv, const int32_t *tri, siz
     memset(&bb, 0, sizeof bb);
     bb.nt = nt;
     bb.nthreads = nthreads < 1 ? 1 : nthreads;
+    bb.task_prims = TRS_MAX((size_t)BVH_TASK_PRIMS, nt / BVH_TASK_SPLIT);
     pb = trs_mallocarray(nt, 8 * sizeof(float));
     bb.idx = trs_mallocarray(nt, sizeof(int32_t));
     bb.nodes = trs_mallocarray(2 * nt + 64, sizeof(bnode));
@@ -606,6 +671,8 @@ int bvh_build(trs_ctx *ctx, const float *vtx, size_t nv, const int32_t *tri, siz
     build_node(&bb, root, 0, nt, lo, hi, clo, chi, 0, NULL);
     if (bb.nomem)
         goto nomem;
+    if (order_tasks(&bb) < 0)
+        goto nomem;
     trs_par_for(bb.nthreads, bb.ntasks, 1, task_job, &bb);
     count_nodes(bb.nodes, root, &inner, &leaves);
     /* zeroed: unused child slots and padding are defined bytes */
@@ -622,6 +689,7 @@ int bvh_build(trs_ctx *ctx, const float *vtx, size_t nv, const int32_t *tri, siz
     trs_mfree(bb.idx);
     trs_mfree(bb.nodes);
     trs_mfree(bb.tasks);
+    trs_mfree(bb.order);
     trs_mfree(bb.chunkbins);
     *out = b;
     return TRS_OK;
@@ -630,6 +698,7 @@ nomem:
     trs_mfree(bb.idx);
     trs_mfree(bb.nodes);
     trs_mfree(bb.tasks);
+    trs_mfree(bb.order);
     trs_mfree(bb.chunkbins);
     bvh_destroy(b);
     return trs_err(ctx, TRS_ERR_NOMEM, "bvh_build: out of memory (%zu triangles)", nt);

@@ -138,6 +138,54 @@ TEST(bvh_build_independent_of_threads)
     free(tri);
 }
 
+TEST(bvh_build_independent_of_threads_large)
+{
+    /* over 262144 triangles: tasks start above BVH_TASK_PRIMS (1/32 of all) */
+    float *vtx;
+    int32_t *tri;
+    size_t nv, nt;
+    bvh *a = NULL, *c = NULL;
+    grid_mesh(370, 1000.0f, &vtx, &tri, &nv, &nt);
+    CHECK(bvh_build(NULL, vtx, nv, tri, nt, 1, &a) == TRS_OK);
+    CHECK(bvh_build(NULL, vtx, nv, tri, nt, 2, &c) == TRS_OK);
+    CHECK(a->nnodes == c->nnodes && !memcmp(a->nodes, c->nodes, a->nnodes * sizeof *a->nodes));
+    CHECK(a->nblocks == c->nblocks && !memcmp(a->blocks, c->blocks, a->nblocks * sizeof *a->blocks));
+    bvh_destroy(a);
+    bvh_destroy(c);
+    free(vtx);
+    free(tri);
+}
+
+TEST(bvh_build_survives_allocation_failures)
+{
+    /* every allocation of a parallel build fails in turn: TRS_ERR_NOMEM, out
+     * NULL, nothing leaked (ASan) */
+    float *vtx;
+    int32_t *tri;
+    size_t nv, nt;
+    bvh *b = NULL;
+    trs_ctx *ctx = NULL;
+    long n, i;
+    grid_mesh(200, 1000.0f, &vtx, &tri, &nv, &nt);
+    CHECK_EQ_INT(trs_ctx_create(&ctx), TRS_OK);
+    trs_debug_fail_alloc_after(-1);
+    CHECK_EQ_INT(bvh_build(ctx, vtx, nv, tri, nt, 2, &b), TRS_OK);
+    n = trs_debug_fail_alloc_after(-1);
+    CHECK(n >= 5);
+    bvh_destroy(b);
+    for (i = 0; i < n; i++) {
+        int rc;
+        b = (bvh *)&rc; /* must come back NULL */
+        trs_debug_fail_alloc_after(i);
+        rc = bvh_build(ctx, vtx, nv, tri, nt, 2, &b);
+        trs_debug_fail_alloc_after(-1);
+        CHECK_MSG(rc == TRS_ERR_NOMEM && b == NULL, "allocation %ld: rc %d", i, rc);
+    }
+    trs_ctx_destroy(ctx);
+    free(vtx);
+    free(tri);
+}
+
 TEST(bvh_degenerate_input)
 {
     /* all triangles identical and zero-area ones mixed in: must build and not hit */
@@ -356,6 +404,8 @@ int main(void)
     RUN(bvh_empty_and_single);
     RUN(bvh_matches_brute_force);
     RUN(bvh_build_independent_of_threads);
+    RUN(bvh_build_independent_of_threads_large);
+    RUN(bvh_build_survives_allocation_failures);
     RUN(bvh_degenerate_input);
     RUN(bvh_watertight_shared_edges);
     return tcheck_summary("bvh");
