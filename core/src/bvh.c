@@ -492,16 +492,35 @@ static void count_nodes(const bnode *nodes, int32_t ni, size_t *inner, size_t *l
     (*leaves)++;
 }
 
+/* Emission of the 4-wide tree, in preorder (a node, then its children's
+ * subtrees in order; blocks in the order their leaves are met).  The top
+ * nodes are emitted on the calling thread; the subtrees below that lie in
+ * the task phase's nodes are counted, placed where the serial preorder puts
+ * them, and emitted in parallel: the same arrays, byte for byte. */
 typedef struct bemit {
     const bbuild *bb;
     const float *vtx;
     const int32_t *tri;
     bvh *out;
+    size_t nn, nb; /* next node and block index of this emitter */
 } bemit;
 
-static int32_t emit_leaf(bemit *em, const bnode *n)
+/* A subtree emitted by a parallel job. */
+typedef struct bdefer {
+    int32_t bi;    /* its binary root */
+    size_t nn, nb; /* its node and block counts, then its first node and block */
+} bdefer;
+
+typedef struct bemitall {
+    bemit em;
+    bdefer *def;
+    size_t ndef, capdef;
+    int nomem;
+} bemitall;
+
+static void emit_leaf(bemit *em, const bnode *n)
 {
-    bvh_tri4 *blk = &em->out->blocks[em->out->nblocks];
+    bvh_tri4 *blk = &em->out->blocks[em->nb++];
     int32_t first = n->a, cnt = -n->b, l;
     int c, k;
     memset(blk, 0, sizeof *blk);
@@ -518,7 +537,6 @@ static int32_t emit_leaf(bemit *em, const bnode *n)
             blk->id[l] = -1;
         }
     }
-    return (int32_t)em->out->nblocks++;
 }
 
 static void node4_set_empty(bvh_node4 *n, int i)
@@ -540,12 +558,11 @@ static void node4_set_box(bvh_node4 *n, int i, const bnode *bn)
     }
 }
 
-static int32_t emit_node(bemit *em, int32_t bi)
+/* The up to four binary nodes that become the children of the 4-wide node
+ * made from binary node @p bi: the largest inner one is opened until four. */
+static int collapse(const bnode *nodes, int32_t bi, int32_t kids[4])
 {
-    const bnode *nodes = em->bb->nodes;
-    int32_t kids[4], me;
     int nk, i;
-    bvh_node4 *n4;
     if (is_leaf(&nodes[bi])) {
         kids[0] = bi;
         nk = 1;
@@ -574,20 +591,147 @@ static int32_t emit_node(bemit *em, int32_t bi)
         kids[best] = nodes[kids[best]].a;
         nk++;
     }
-    me = (int32_t)em->out->nnodes++;
-    n4 = &em->out->nodes[me];
+    return nk;
+}
+
+static void node4_set_boxes(bvh_node4 *n4, const bnode *nodes, const int32_t kids[4], int nk)
+{
+    int i;
     for (i = 0; i < 4; i++) {
         if (i < nk)
             node4_set_box(n4, i, &nodes[kids[i]]);
         else
             node4_set_empty(n4, i);
     }
+}
+
+static int32_t emit_node(bemit *em, int32_t bi)
+{
+    const bnode *nodes = em->bb->nodes;
+    int32_t kids[4], me;
+    int nk = collapse(nodes, bi, kids), i;
+    me = (int32_t)em->nn++;
+    node4_set_boxes(&em->out->nodes[me], nodes, kids, nk);
     for (i = 0; i < nk; i++) {
         const bnode *c = &nodes[kids[i]];
-        int32_t ref = is_leaf(c) ? ~emit_leaf(em, c) : emit_node(em, kids[i]);
+        int32_t ref;
+        if (is_leaf(c)) {
+            ref = ~(int32_t)em->nb;
+            emit_leaf(em, c);
+        } else {
+            ref = emit_node(em, kids[i]);
+        }
         em->out->nodes[me].child[i] = ref;
     }
     return me;
+}
+
+/* Nodes and blocks that emit_node(bi) writes. */
+static void count_emit(const bnode *nodes, int32_t bi, size_t *nn, size_t *nb)
+{
+    int32_t kids[4];
+    int nk = collapse(nodes, bi, kids), i;
+    (*nn)++;
+    for (i = 0; i < nk; i++) {
+        if (is_leaf(&nodes[kids[i]]))
+            (*nb)++;
+        else
+            count_emit(nodes, kids[i], nn, nb);
+    }
+}
+
+/* The top of the tree, as emit_node; inner children among the task phase's
+ * nodes (index below 2 nt) are deferred.  @p place 0: only list them (in
+ * preorder); 1: write the top and give each listed subtree its place. */
+static int32_t emit_top(bemitall *ea, int32_t bi, int place, size_t *di)
+{
+    bemit *em = &ea->em;
+    const bnode *nodes = em->bb->nodes;
+    int32_t kids[4], me;
+    int nk = collapse(nodes, bi, kids), i;
+    me = (int32_t)em->nn++;
+    if (place)
+        node4_set_boxes(&em->out->nodes[me], nodes, kids, nk);
+    for (i = 0; i < nk; i++) {
+        const bnode *c = &nodes[kids[i]];
+        int32_t ref = 0;
+        if (is_leaf(c)) {
+            ref = ~(int32_t)em->nb;
+            if (place)
+                emit_leaf(em, c);
+            else
+                em->nb++;
+        } else if ((size_t)kids[i] < 2 * em->bb->nt) {
+            if (place) {
+                bdefer *d = &ea->def[(*di)++];
+                size_t cn = d->nn, cb = d->nb;
+                ref = (int32_t)em->nn; /* emit_node numbers its root first */
+                d->nn = em->nn;
+                d->nb = em->nb;
+                em->nn += cn;
+                em->nb += cb;
+            } else {
+                if (ea->ndef == ea->capdef) {
+                    size_t nc = ea->capdef ? 2 * ea->capdef : 64;
+                    bdefer *nd = trs_reallocarray(ea->def, nc, sizeof *nd);
+                    if (!nd) {
+                        ea->nomem = 1;
+                        return me;
+                    }
+                    ea->def = nd;
+                    ea->capdef = nc;
+                }
+                ea->def[ea->ndef].bi = kids[i];
+                ea->def[ea->ndef].nn = ea->def[ea->ndef].nb = 0;
+                ea->ndef++;
+            }
+        } else {
+            ref = emit_top(ea, kids[i], place, di);
+            if (ea->nomem)
+                return me;
+        }
+        if (place)
+            em->out->nodes[me].child[i] = ref;
+    }
+    return me;
+}
+
+static void count_job(void *user, size_t begin, size_t end, int worker)
+{
+    bemitall *ea = user;
+    size_t i;
+    TRS_UNUSED(worker);
+    for (i = begin; i < end; i++)
+        count_emit(ea->em.bb->nodes, ea->def[i].bi, &ea->def[i].nn, &ea->def[i].nb);
+}
+
+static void emit_job(void *user, size_t begin, size_t end, int worker)
+{
+    bemitall *ea = user;
+    size_t i;
+    TRS_UNUSED(worker);
+    for (i = begin; i < end; i++) {
+        bemit em = ea->em;
+        em.nn = ea->def[i].nn;
+        em.nb = ea->def[i].nb;
+        emit_node(&em, ea->def[i].bi);
+    }
+}
+
+/* Emit the tree from binary root @p root into b->nodes and b->blocks. */
+static int emit_tree(bemitall *ea, int32_t root, int nthreads)
+{
+    size_t di = 0;
+    emit_top(ea, root, 0, &di);
+    if (ea->nomem)
+        return -1;
+    trs_par_for(nthreads, ea->ndef, 1, count_job, ea);
+    ea->em.nn = ea->em.nb = 0;
+    emit_top(ea, root, 1, &di);
+    trs_par_for(nthreads, ea->ndef, 1, emit_job, ea);
+    ea->em.out->nnodes = ea->em.nn;
+    ea->em.out->nblocks = ea->em.nb;
+    return 0;
 }
 
 typedef struct bprep {
@@ -624,7 +768,7 @@ int bvh_build(trs_ctx *ctx, const float *vtx, size_t nv, const int32_t *tri, siz
     size_t inner = 0, leaves = 0;
     float lo[4], hi[4], clo[4], chi[4];
     int32_t root;
-    bemit em;
+    bemitall ea;
     bprep pp;
     TRS_UNUSED(nv);
     *out = NULL;
@@ -677,14 +821,22 @@ int bvh_build(trs_ctx *ctx, const float *vtx, size_t nv, const int32_t *tri, siz
     count_nodes(bb.nodes, root, &inner, &leaves);
     /* zeroed: unused child slots and padding are defined bytes */
     b->nodes = trs_calloc(inner + 1, sizeof(bvh_node4));
-    b->blocks = trs_calloc(leaves, sizeof(bvh_tri4));
+    /* the blocks (every byte written by emit_leaf) take over the triangle
+     * boxes' memory, no longer needed: its pages are already mapped */
+    if (b->nodes && (b->blocks = trs_reallocarray(pb, leaves, sizeof(bvh_tri4))) != NULL)
+        pb = NULL;
     if (!b->nodes || !b->blocks)
         goto nomem;
-    em.bb = &bb;
-    em.vtx = vtx;
-    em.tri = tri;
-    em.out = b;
-    emit_node(&em, root);
+    memset(&ea, 0, sizeof ea);
+    ea.em.bb = &bb;
+    ea.em.vtx = vtx;
+    ea.em.tri = tri;
+    ea.em.out = b;
+    if (emit_tree(&ea, root, bb.nthreads) < 0) {
+        trs_mfree(ea.def);
+        goto nomem;
+    }
+    trs_mfree(ea.def);
     trs_mfree(pb);
     trs_mfree(bb.idx);
     trs_mfree(bb.nodes);
