@@ -37,6 +37,9 @@
 #define BVH_PAR_BIN_PRIMS 65536
 /** Chunk of triangles per parallel binning job. */
 #define BVH_BIN_CHUNK 16384
+/** Nodes of at most this many triangles (<= BVH_BINS) find their split over
+ *  their non-empty bins only (the same split as the full sweep). */
+#define BVH_SMALL_PRIMS 16
 /** Binary depth after which splits become index medians (bounds depth). */
 #define BVH_MAX_SAH_DEPTH 48
 /** Traversal stack entries (4-wide: at most 3 per level). */
@@ -196,6 +199,107 @@ typedef struct bsplit {
     __m128 cmin, scale;   /* binning, for the partition */
 } bsplit;
 
+/* find_split for a node of at most BVH_SMALL_PRIMS triangles, all of whose
+ * box coordinates are below BVH_LEAF_SAFE in magnitude (else 0, nothing
+ * done): bins are filled and swept only where non-empty.  With finite boxes
+ * an empty bin leaves a union unchanged, and a split after an empty bin is
+ * skipped by find_split too: the same candidates in the same order, the same
+ * float costs, the same split. */
+static int split_small(const bbuild *bb, size_t start, size_t n, const int ok[3], bsplit *sp)
+{
+    bbin bins[3][BVH_BINS]; /* only the bins in mask[k] are set */
+    unsigned mask[3] = {0, 0, 0};
+    const __m128 lim = _mm_set1_ps(BVH_LEAF_SAFE), sign = _mm_set1_ps(-0.0f);
+    __m128 good = _mm_castsi128_ps(_mm_set1_epi32(-1));
+    size_t i;
+    int k, j;
+    for (i = start; i < start + n; i++) {
+        size_t t = (size_t)bb->idx[i];
+        __m128 lo = _mm_loadu_ps(bb->plo + 4 * t), hi = _mm_loadu_ps(bb->phi + 4 * t);
+        __m128i bv = bin_of(_mm_add_ps(lo, hi), sp->cmin, sp->scale);
+        int bi[3];
+        good = _mm_and_ps(good, _mm_and_ps(_mm_cmplt_ps(_mm_andnot_ps(sign, lo), lim),
+                                           _mm_cmplt_ps(_mm_andnot_ps(sign, hi), lim)));
+        bi[0] = _mm_cvtsi128_si32(bv);
+        bi[1] = _mm_extract_epi32(bv, 1);
+        bi[2] = _mm_extract_epi32(bv, 2);
+        for (k = 0; k < 3; k++) {
+            bbin *bn = &bins[k][bi[k]];
+            if (mask[k] >> bi[k] & 1u) {
+                bn->n++;
+                _mm_storeu_ps(bn->lo, _mm_min_ps(_mm_loadu_ps(bn->lo), lo));
+                _mm_storeu_ps(bn->hi, _mm_max_ps(_mm_loadu_ps(bn->hi), hi));
+            } else {
+                mask[k] |= 1u << bi[k];
+                bn->n = 1;
+                _mm_storeu_ps(bn->lo, lo);
+                _mm_storeu_ps(bn->hi, hi);
+            }
+        }
+    }
+    if ((_mm_movemask_ps(good) & 7) != 7)
+        return 0;
+    for (k = 0; k < 3; k++) {
+        int js[BVH_BINS], m = 0, q;
+        float rarea[BVH_BINS];
+        int32_t rn[BVH_BINS], an = 0;
+        __m128 alo, ahi;
+        if (!ok[k])
+            continue;
+        for (j = 0; j < BVH_BINS; j++)
+            if (mask[k] >> j & 1u)
+                js[m++] = j;
+        /* rarea[q], rn[q]: the bins js[q..m-1] */
+        alo = _mm_set1_ps(FLT_MAX);
+        ahi = _mm_set1_ps(-FLT_MAX);
+        for (q = m - 1; q > 0; q--) {
+            const bbin *bn = &bins[k][js[q]];
+            an += bn->n;
+            alo = _mm_min_ps(alo, _mm_loadu_ps(bn->lo));
+            ahi = _mm_max_ps(ahi, _mm_loadu_ps(bn->hi));
+            rarea[q] = area4(alo, ahi);
+            rn[q] = an;
+        }
+        alo = _mm_set1_ps(FLT_MAX);
+        ahi = _mm_set1_ps(-FLT_MAX);
+        an = 0;
+        for (q = 0; q < m - 1; q++) {
+            const bbin *bn = &bins[k][js[q]];
+            float cost;
+            an += bn->n;
+            alo = _mm_min_ps(alo, _mm_loadu_ps(bn->lo));
+            ahi = _mm_max_ps(ahi, _mm_loadu_ps(bn->hi));
+            cost = area4(alo, ahi) * blocks_of(an) + rarea[q + 1] * blocks_of(rn[q + 1]);
+            if (cost < sp->cost) {
+                sp->cost = cost;
+                sp->axis = k;
+                sp->bin = js[q] + 1;
+            }
+        }
+    }
+    if (sp->axis >= 0) {
+        __m128 ll = _mm_set1_ps(FLT_MAX), lh = _mm_set1_ps(-FLT_MAX), rl = ll, rh = lh;
+        k = sp->axis;
+        for (j = 0; j < BVH_BINS; j++) {
+            const bbin *bn = &bins[k][j];
+            if (!(mask[k] >> j & 1u))
+                continue;
+            if (j < sp->bin) {
+                ll = _mm_min_ps(ll, _mm_loadu_ps(bn->lo));
+                lh = _mm_max_ps(lh, _mm_loadu_ps(bn->hi));
+            } else {
+                rl = _mm_min_ps(rl, _mm_loadu_ps(bn->lo));
+                rh = _mm_max_ps(rh, _mm_loadu_ps(bn->hi));
+            }
+        }
+        _mm_storeu_ps(sp->llo, ll);
+        _mm_storeu_ps(sp->lhi, lh);
+        _mm_storeu_ps(sp->rlo, rl);
+        _mm_storeu_ps(sp->rhi, rh);
+    }
+    return 1;
+}
+
 /* Find the best SAH split of a node; parallel binning when allowed. */
 static void find_split(bbuild *bb, size_t start, size_t n, const float clo[4], const float chi[4],
                        int parallel, bsplit *sp)
@@ -214,6 +318,8 @@ static void find_split(bbuild *bb, size_t start, size_t n, const float clo[4], c
     sp->cmin = _mm_loadu_ps(cmin);
     sp->scale = _mm_loadu_ps(scale);
     if (!ok[0] && !ok[1] && !ok[2])
+        return;
+    if (n <= BVH_SMALL_PRIMS && split_small(bb, start, n, ok, sp))
         return;
     if (parallel && n > BVH_PAR_BIN_PRIMS && bb->chunkbins) {
         size_t nch = n / BVH_BIN_CHUNK, c; /* full chunks; the tail below */

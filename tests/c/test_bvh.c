@@ -186,6 +186,55 @@ TEST(bvh_build_survives_allocation_failures)
     free(tri);
 }
 
+TEST(bvh_nonfinite_and_huge_coordinates)
+{
+    /* a grid plus triangles with a NaN, an infinite or a 1e30 corner (the
+     * build's general path, not its finite-box shortcuts): hits still match
+     * brute force */
+    float *vtx, *v2;
+    int32_t *tri, *t2;
+    size_t nv, nt, k;
+    bvh *b = NULL;
+    int bad = 0, hits = 0, r;
+    grid_mesh(30, 100.0f, &vtx, &tri, &nv, &nt);
+    v2 = malloc((nv + 3) * 3 * sizeof *v2);
+    t2 = malloc((nt + 60) * 3 * sizeof *t2);
+    memcpy(v2, vtx, nv * 3 * sizeof *v2);
+    memcpy(t2, tri, nt * 3 * sizeof *t2);
+    v2[3 * nv] = NAN, v2[3 * nv + 1] = 50, v2[3 * nv + 2] = 0;
+    v2[3 * nv + 3] = 50, v2[3 * nv + 4] = INFINITY, v2[3 * nv + 5] = 0;
+    v2[3 * nv + 6] = 1e30f, v2[3 * nv + 7] = 1e30f, v2[3 * nv + 8] = -1e30f;
+    for (k = 0; k < 60; k++) { /* each odd corner joined to grid vertices */
+        t2[3 * (nt + k)] = (int32_t)(nv + k % 3);
+        t2[3 * (nt + k) + 1] = (int32_t)(7 * k % nv);
+        t2[3 * (nt + k) + 2] = (int32_t)((7 * k + 1) % nv);
+    }
+    CHECK(bvh_build(NULL, v2, nv + 3, t2, nt + 60, 2, &b) == TRS_OK);
+    for (r = 0; r < 2000; r++) {
+        float o[3] = {-20 + 140 * frand(), -20 + 140 * frand(), 10 + 40 * frand()};
+        float tg[3] = {100 * frand(), 100 * frand(), 0};
+        float d[3] = {tg[0] - o[0], tg[1] - o[1], tg[2] - o[2]};
+        float l = sqrtf(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+        bvh_ray ray;
+        bvh_hit a, bf;
+        d[0] /= l, d[1] /= l, d[2] /= l;
+        bvh_ray_setup(&ray, o, d);
+        bvh_intersect(b, &ray, 0, INFINITY, &a);
+        brute(v2, t2, nt + 60, &ray, &bf);
+        if (bf.tri >= 0)
+            hits++;
+        if (a.tri != bf.tri && !(a.tri >= 0 && bf.tri >= 0 && a.t == bf.t))
+            bad++;
+    }
+    CHECK_EQ_INT(bad, 0);
+    CHECK(hits > 1500);
+    bvh_destroy(b);
+    free(vtx);
+    free(tri);
+    free(v2);
+    free(t2);
+}
+
 TEST(bvh_degenerate_input)
 {
     /* all triangles identical and zero-area ones mixed in: must build and not hit */
@@ -406,6 +455,7 @@ int main(void)
     RUN(bvh_build_independent_of_threads);
     RUN(bvh_build_independent_of_threads_large);
     RUN(bvh_build_survives_allocation_failures);
+    RUN(bvh_nonfinite_and_huge_coordinates);
     RUN(bvh_degenerate_input);
     RUN(bvh_watertight_shared_edges);
     return tcheck_summary("bvh");
