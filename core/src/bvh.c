@@ -134,14 +134,18 @@ static inline __m128i bin_of(__m128 c2, __m128 cmin, __m128 scale)
 static void bin_range(const bbuild *bb, size_t b, size_t e, bbin bins[3][BVH_BINS], __m128 cmin,
                       __m128 scale)
 {
+    /* locals: the bin stores cannot then alias the build's pointers */
+    const int32_t *idx = bb->idx;
+    const float *plo = bb->plo, *phi = bb->phi;
+    bbin *bins0 = bins[0], *bins1 = bins[1], *bins2 = bins[2];
     size_t i;
     bins_clear(bins);
     for (i = b; i < e; i++) {
-        size_t t = (size_t)bb->idx[i];
-        __m128 lo = _mm_loadu_ps(bb->plo + 4 * t), hi = _mm_loadu_ps(bb->phi + 4 * t);
+        size_t t = (size_t)idx[i];
+        __m128 lo = _mm_loadu_ps(plo + 4 * t), hi = _mm_loadu_ps(phi + 4 * t);
         __m128i bi = bin_of(_mm_add_ps(lo, hi), cmin, scale);
-        bbin *b0 = &bins[0][_mm_cvtsi128_si32(bi)], *b1 = &bins[1][_mm_extract_epi32(bi, 1)],
-             *b2 = &bins[2][_mm_extract_epi32(bi, 2)];
+        bbin *b0 = bins0 + (uint32_t)_mm_cvtsi128_si32(bi), *b1 = bins1 + (uint32_t)_mm_extract_epi32(bi, 1),
+             *b2 = bins2 + (uint32_t)_mm_extract_epi32(bi, 2);
         b0->n++;
         _mm_storeu_ps(b0->lo, _mm_min_ps(_mm_loadu_ps(b0->lo), lo));
         _mm_storeu_ps(b0->hi, _mm_max_ps(_mm_loadu_ps(b0->hi), hi));
@@ -209,13 +213,15 @@ static int split_small(const bbuild *bb, size_t start, size_t n, const int ok[3]
 {
     bbin bins[3][BVH_BINS]; /* only the bins in mask[k] are set */
     unsigned mask[3] = {0, 0, 0};
+    const int32_t *idx = bb->idx;
+    const float *plo = bb->plo, *phi = bb->phi;
     const __m128 lim = _mm_set1_ps(BVH_LEAF_SAFE), sign = _mm_set1_ps(-0.0f);
     __m128 good = _mm_castsi128_ps(_mm_set1_epi32(-1));
     size_t i;
     int k, j;
     for (i = start; i < start + n; i++) {
-        size_t t = (size_t)bb->idx[i];
-        __m128 lo = _mm_loadu_ps(bb->plo + 4 * t), hi = _mm_loadu_ps(bb->phi + 4 * t);
+        size_t t = (size_t)idx[i];
+        __m128 lo = _mm_loadu_ps(plo + 4 * t), hi = _mm_loadu_ps(phi + 4 * t);
         __m128i bv = bin_of(_mm_add_ps(lo, hi), sp->cmin, sp->scale);
         int bi[3];
         good = _mm_and_ps(good, _mm_and_ps(_mm_cmplt_ps(_mm_andnot_ps(sign, lo), lim),
@@ -408,14 +414,17 @@ static size_t partition(bbuild *bb, size_t start, size_t n, const bsplit *sp, fl
                         float lchi[4], float rclo[4], float rchi[4])
 {
     size_t i = start, j = start + n;
-    int k = sp->axis;
+    int k = sp->axis, split = sp->bin;
+    int32_t *idx = bb->idx;
+    const float *plo = bb->plo, *phi = bb->phi;
+    const __m128 cmin = sp->cmin, scale = sp->scale;
     __m128 ll = _mm_set1_ps(FLT_MAX), lh = _mm_set1_ps(-FLT_MAX), rl = ll, rh = lh;
     while (i < j) {
-        int32_t t = bb->idx[i];
-        __m128 c2 = _mm_add_ps(_mm_loadu_ps(bb->plo + 4 * (size_t)t), _mm_loadu_ps(bb->phi + 4 * (size_t)t));
+        int32_t t = idx[i];
+        __m128 c2 = _mm_add_ps(_mm_loadu_ps(plo + 4 * (size_t)t), _mm_loadu_ps(phi + 4 * (size_t)t));
         int32_t bi[4];
-        _mm_storeu_si128((__m128i *)(void *)bi, bin_of(c2, sp->cmin, sp->scale));
-        if (bi[k] < sp->bin) {
+        _mm_storeu_si128((__m128i *)(void *)bi, bin_of(c2, cmin, scale));
+        if (bi[k] < split) {
             ll = _mm_min_ps(ll, c2);
             lh = _mm_max_ps(lh, c2);
             i++;
@@ -423,8 +432,8 @@ static size_t partition(bbuild *bb, size_t start, size_t n, const bsplit *sp, fl
             rl = _mm_min_ps(rl, c2);
             rh = _mm_max_ps(rh, c2);
             j--;
-            bb->idx[i] = bb->idx[j];
-            bb->idx[j] = t;
+            idx[i] = idx[j];
+            idx[j] = t;
         }
     }
     _mm_storeu_ps(lclo, ll);
