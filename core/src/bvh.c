@@ -10,7 +10,12 @@
  * The build is deterministic: the tree depends on the triangles only, not on
  * the thread count.  Top levels are split on the calling thread (with the
  * binning of large nodes spread over threads); below BVH_TASK_PRIMS
- * triangles, subtrees are independent tasks built in parallel.
+ * triangles (or 1/BVH_TASK_SPLIT of all), subtrees are independent tasks
+ * built in parallel, largest first.  The 4-wide tree is written in
+ * preorder, its lower subtrees by parallel jobs at precounted offsets.
+ * Shortcuts that give the same tree as the plain binned SAH: leaves of at
+ * most BVH_LEAF_MAX triangles without a SAH test, splits of small nodes
+ * swept over their occupied bins only, empty bins never evaluated.
  * GPL-2.0-or-later. */
 #include "bvh.h"
 
