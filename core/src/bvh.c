@@ -113,7 +113,8 @@ static inline float area4(__m128 lo, __m128 hi)
     return 2.0f * _mm_cvtss_f32(s);
 }
 
-static float blocks_of(int32_t n) { return (float)((n + BVH_LEAF_MAX - 1) / BVH_LEAF_MAX); }
+/* n >= 0 */
+static float blocks_of(int32_t n) { return (float)((uint32_t)(n + BVH_LEAF_MAX - 1) / BVH_LEAF_MAX); }
 
 static void bins_clear(bbin bins[3][BVH_BINS])
 {
