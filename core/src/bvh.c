@@ -8,10 +8,10 @@
  * Ize 2013 ("Robust BVH ray traversal").
  *
  * The build is deterministic: the tree depends on the triangles only, not on
- * the thread count.  Top levels are split on the calling thread (with the
- * binning of large nodes spread over threads); below BVH_TASK_PRIMS
- * triangles (or 1/BVH_TASK_SPLIT of all), subtrees are independent tasks
- * built in parallel, largest first.  The 4-wide tree is written in
+ * the thread count.  Top levels are split level by level (the nodes of a
+ * level in parallel, or one node with its binning spread over threads);
+ * below BVH_TASK_PRIMS triangles (or 1/BVH_TASK_SPLIT of all), subtrees are
+ * independent tasks built in parallel, largest first.  The 4-wide tree is written in
  * preorder, its lower subtrees by parallel jobs at precounted offsets.
  * Shortcuts that give the same tree as the plain binned SAH: leaves of at
  * most BVH_LEAF_MAX triangles without a SAH test, splits of small nodes
@@ -497,8 +497,8 @@ static int leaf_safe(const bbuild *bb, size_t start, size_t n)
     return (_mm_movemask_ps(ok) & 7) == 7;
 }
 
-/* Build node @p ni over idx[start, start+n).  @p next: the task's node
- * allocator (NULL in the top phase, where small nodes become tasks). */
+/* Build the subtree of a task: node @p ni over idx[start, start+n).
+ * @p next: the task's node allocator. */
 static void build_node(bbuild *bb, int32_t ni, size_t start, size_t n, const float lo[4],
                        const float hi[4], const float clo[4], const float chi[4], int depth,
                        int32_t *next)
@@ -510,17 +510,6 @@ static void build_node(bbuild *bb, int32_t ni, size_t start, size_t n, const flo
     float lclo[4], lchi[4], rclo[4], rchi[4];
     memcpy(bb->nodes[ni].lo, lo, 3 * sizeof(float));
     memcpy(bb->nodes[ni].hi, hi, 3 * sizeof(float));
-    if (!next && n <= bb->task_prims) {
-        btask t;
-        t.start = start;
-        t.n = n;
-        t.node = ni;
-        t.depth = depth;
-        memcpy(t.clo, clo, sizeof t.clo);
-        memcpy(t.chi, chi, sizeof t.chi);
-        push_task(bb, &t);
-        return;
-    }
     if (n <= BVH_LEAF_MAX && leaf_safe(bb, start, n)) {
         bb->nodes[ni].a = (int32_t)start;
         bb->nodes[ni].b = -(int32_t)n;
@@ -528,7 +517,7 @@ static void build_node(bbuild *bb, int32_t ni, size_t start, size_t n, const flo
     }
     sp.axis = -1;
     if (depth < BVH_MAX_SAH_DEPTH)
-        find_split(bb, start, n, clo, chi, next == NULL, &sp);
+        find_split(bb, start, n, clo, chi, 0, &sp);
     if (n <= BVH_LEAF_MAX &&
         (sp.axis < 0 || BVH_COST_TRAV * area + BVH_COST_BLOCK * sp.cost >=
                             BVH_COST_BLOCK * area * blocks_of((int32_t)n))) {
@@ -536,15 +525,8 @@ static void build_node(bbuild *bb, int32_t ni, size_t start, size_t n, const flo
         bb->nodes[ni].b = -(int32_t)n;
         return;
     }
-    if (next) {
-        ca = (*next)++;
-        cb = (*next)++;
-    } else {
-        ca = top_alloc(bb);
-        cb = top_alloc(bb);
-        if (ca < 0 || cb < 0)
-            return;
-    }
+    ca = (*next)++;
+    cb = (*next)++;
     bb->nodes[ni].a = ca;
     bb->nodes[ni].b = cb;
     if (sp.axis >= 0) {
@@ -554,19 +536,171 @@ static void build_node(bbuild *bb, int32_t ni, size_t start, size_t n, const flo
     }
     if (sp.axis >= 0) {
         build_node(bb, ca, start, nl, sp.llo, sp.lhi, lclo, lchi, depth + 1, next);
-        if (bb->nomem)
-            return;
         build_node(bb, cb, start + nl, n - nl, sp.rlo, sp.rhi, rclo, rchi, depth + 1, next);
     } else {
         float l1[4], h1[4], c1[4], d1[4];
         nl = n / 2;
         range_bounds(bb, start, nl, l1, h1, c1, d1);
         build_node(bb, ca, start, nl, l1, h1, c1, d1, depth + 1, next);
-        if (bb->nomem)
-            return;
         range_bounds(bb, start + nl, n - nl, l1, h1, c1, d1);
         build_node(bb, cb, start + nl, n - nl, l1, h1, c1, d1, depth + 1, next);
     }
+}
+
+/* The top phase, level by level: the nodes of one level are split in
+ * parallel (each with serial binning) when there are several, else with
+ * parallel binning; children get their node slots on the calling thread,
+ * and those of at most task_prims triangles become tasks.  Every node is
+ * split exactly as build_node splits it (same binning, same in-place
+ * partition), so the tree is build_node's; only the top nodes' slots and the
+ * tasks' list order differ, and neither reaches the output. */
+typedef struct bjob {
+    int32_t ni;
+    int depth;
+    size_t start, n, nl;  /* nl: triangles of the left child, once split */
+    float lo[4], hi[4], clo[4], chi[4];
+    float c[8][4];        /* children: lo, hi, clo, chi of the left, then the right */
+} bjob;
+
+typedef struct btop {
+    bbuild *bb;
+    bjob *cur;
+    int parallel;         /* binning of one node spread over threads */
+} btop;
+
+static void top_split(bbuild *bb, bjob *j, int parallel)
+{
+    bsplit sp;
+    size_t n = j->n;
+    sp.axis = -1;
+    if (j->depth < BVH_MAX_SAH_DEPTH)
+        find_split(bb, j->start, n, j->clo, j->chi, parallel, &sp);
+    if (sp.axis >= 0) {
+        j->nl = partition(bb, j->start, n, &sp, j->c[2], j->c[3], j->c[6], j->c[7]);
+        if (j->nl == 0 || j->nl == n) /* cannot happen with consistent binning */
+            sp.axis = -1;
+    }
+    if (sp.axis >= 0) {
+        memcpy(j->c[0], sp.llo, sizeof j->c[0]);
+        memcpy(j->c[1], sp.lhi, sizeof j->c[1]);
+        memcpy(j->c[4], sp.rlo, sizeof j->c[4]);
+        memcpy(j->c[5], sp.rhi, sizeof j->c[5]);
+    } else {
+        j->nl = n / 2;
+        range_bounds(bb, j->start, j->nl, j->c[0], j->c[1], j->c[2], j->c[3]);
+        range_bounds(bb, j->start + j->nl, n - j->nl, j->c[4], j->c[5], j->c[6], j->c[7]);
+    }
+}
+
+static void top_job(void *user, size_t begin, size_t end, int worker)
+{
+    btop *tp = user;
+    size_t i;
+    TRS_UNUSED(worker);
+    for (i = begin; i < end; i++)
+        top_split(tp->bb, &tp->cur[i], 0);
+}
+
+/* Top phase from the root node @p root; 0, or -1 out of memory. */
+static int build_top(bbuild *bb, int32_t root, const float lo[4], const float hi[4], const float clo[4],
+                     const float chi[4])
+{
+    /* the nodes of one level have disjoint ranges of more than task_prims
+     * triangles each: fewer than nt / task_prims + 1 of them */
+    size_t cap = bb->nt / bb->task_prims + 1, ncur = 0, nnext, i;
+    bjob *cur = trs_mallocarray(cap, sizeof *cur), *next = trs_mallocarray(cap, sizeof *next);
+    btop tp;
+    int rc = 0;
+    if (!cur || !next) {
+        rc = -1;
+        goto done;
+    }
+    memcpy(bb->nodes[root].lo, lo, 3 * sizeof(float));
+    memcpy(bb->nodes[root].hi, hi, 3 * sizeof(float));
+    if (bb->nt <= bb->task_prims) {
+        btask t;
+        t.start = 0;
+        t.n = bb->nt;
+        t.node = root;
+        t.depth = 0;
+        memcpy(t.clo, clo, sizeof t.clo);
+        memcpy(t.chi, chi, sizeof t.chi);
+        rc = push_task(bb, &t);
+        goto done;
+    }
+    cur[0].ni = root;
+    cur[0].depth = 0;
+    cur[0].start = 0;
+    cur[0].n = bb->nt;
+    memcpy(cur[0].lo, lo, sizeof cur[0].lo);
+    memcpy(cur[0].hi, hi, sizeof cur[0].hi);
+    memcpy(cur[0].clo, clo, sizeof cur[0].clo);
+    memcpy(cur[0].chi, chi, sizeof cur[0].chi);
+    ncur = 1;
+    while (ncur > 0) {
+        if (ncur > 1 && bb->nthreads > 1) {
+            tp.bb = bb;
+            tp.cur = cur;
+            tp.parallel = 0;
+            trs_par_for(bb->nthreads, ncur, 1, top_job, &tp);
+        } else {
+            for (i = 0; i < ncur; i++)
+                top_split(bb, &cur[i], 1);
+        }
+        nnext = 0;
+        for (i = 0; i < ncur; i++) {
+            const bjob *j = &cur[i];
+            int32_t kid[2];
+            int s;
+            kid[0] = top_alloc(bb);
+            kid[1] = top_alloc(bb);
+            if (kid[0] < 0 || kid[1] < 0) {
+                rc = -1;
+                goto done;
+            }
+            bb->nodes[j->ni].a = kid[0];
+            bb->nodes[j->ni].b = kid[1];
+            for (s = 0; s < 2; s++) {
+                size_t cs = s ? j->start + j->nl : j->start, cn = s ? j->n - j->nl : j->nl;
+                const float(*c)[4] = j->c + 4 * s;
+                memcpy(bb->nodes[kid[s]].lo, c[0], 3 * sizeof(float));
+                memcpy(bb->nodes[kid[s]].hi, c[1], 3 * sizeof(float));
+                if (cn <= bb->task_prims) {
+                    btask t;
+                    t.start = cs;
+                    t.n = cn;
+                    t.node = kid[s];
+                    t.depth = j->depth + 1;
+                    memcpy(t.clo, c[2], sizeof t.clo);
+                    memcpy(t.chi, c[3], sizeof t.chi);
+                    if (push_task(bb, &t) < 0) {
+                        rc = -1;
+                        goto done;
+                    }
+                } else {
+                    bjob *nj = &next[nnext++];
+                    nj->ni = kid[s];
+                    nj->depth = j->depth + 1;
+                    nj->start = cs;
+                    nj->n = cn;
+                    memcpy(nj->lo, c[0], sizeof nj->lo);
+                    memcpy(nj->hi, c[1], sizeof nj->hi);
+                    memcpy(nj->clo, c[2], sizeof nj->clo);
+                    memcpy(nj->chi, c[3], sizeof nj->chi);
+                }
+            }
+        }
+        {
+            bjob *t = cur;
+            cur = next;
+            next = t;
+            ncur = nnext;
+        }
+    }
+done:
+    trs_mfree(cur);
+    trs_mfree(next);
+    return rc;
 }
 
 static void task_job(void *user, size_t begin, size_t end, int worker)
@@ -933,8 +1067,7 @@ int bvh_build(trs_ctx *ctx, const float *vtx, size_t nv, const int32_t *tri, siz
     root = top_alloc(&bb);
     if (root < 0)
         goto nomem;
-    build_node(&bb, root, 0, nt, lo, hi, clo, chi, 0, NULL);
-    if (bb.nomem)
+    if (build_top(&bb, root, lo, hi, clo, chi) < 0 || bb.nomem)
         goto nomem;
     if (order_tasks(&bb) < 0)
         goto nomem;
