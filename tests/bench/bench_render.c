@@ -6,7 +6,7 @@
  * (every triangle tested per ray) measured in the same run on a few rays.
  *
  * Environment: TRS_BENCH_SIZES=20000,200000 (triangle counts), TRS_BENCH_REPEAT=N
- * (best of N, default 1).  Timings on a shared machine are noisy: compare
+ * (best of N, default 2).  Timings on a shared machine are noisy: compare
  * the per-CPU-second figures.  Never fails on timing.  GPL-2.0-or-later. */
 #define _GNU_SOURCE
 #include "bvh.h"
@@ -132,7 +132,7 @@ static double brute_rays_per_s(const struct render_cache *rc, const int32_t *tri
 int main(void)
 {
     size_t sizes[8] = {20000, 200000, 2000000};
-    int nsizes = 3, repeat = 1, si;
+    int nsizes = 3, repeat = 2, si;
     const char *env = getenv("TRS_BENCH_SIZES");
     trs_ctx *ctx = NULL;
     const int W = 1920, H = 1080;
@@ -179,6 +179,14 @@ int main(void)
                    s->tin->nt, build_ms, 1000 * (cpu_now() - c0), (trs_now_seconds() - w0) / (s->tin->nt / 1e6),
                    s->rcache->bvh->nnodes, s->rcache->bvh->nblocks);
         }
+        {
+            /* shading records, mipmaps, procedural textures: built by the
+             * first render of a mapping, kept out of the timed renders */
+            double w0 = trs_now_seconds();
+            rc_prepare_extras(ctx, s, &o);
+            printf("#   shading records + textures (first render only): %.1f ms wall\n",
+                   1000 * (trs_now_seconds() - w0));
+        }
         trs_camera_default(ctx, s, (double)W / H, &cams[0]);
         {
             double t[3] = {400000 + 0.5 * size, 3600000 + 0.5 * size, 40};
@@ -191,7 +199,6 @@ int main(void)
         }
         if (si == 0) {
             cam_frame cf;
-            rc_prepare_extras(ctx, s, &o);
             cam_setup(ctx, &cams[0], s->origin, W, H, s->rcache->hi[2], &cf);
             brute_rps = brute_rays_per_s(s->rcache, s->tin->tri, &cf, W, H, 300);
             printf("# brute force baseline: %.4f Mrays per CPU-second on %zu triangles (300 rays),\n"
