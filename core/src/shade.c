@@ -133,6 +133,74 @@ static inline int film_offsets(const shade_film *film, const bvh_ray *ray, float
     }
 }
 
+/* The light on a hit, shared by shade_hit and shade_hit4 (the same
+ * operations for both): ambient plus the Lambert term diff (>= 0) of the
+ * shading normal, in shadow when the sun visibility vis says so, or (vis <
+ * 0, shadows on) when a shadow ray from the hit *p (offset along the
+ * geometric normal *n facing the ray) is blocked.  n and p by pointer: read
+ * only for a shadow ray. */
+static inline float sun_light(const shade_env *e, float diff, float vis, const float *nx, const float *ny,
+                              const float *nz, const float *px, const float *py, const float *pz, uint64_t *nshadow)
+{
+    if (e->shadows && vis >= 0) {
+        diff *= vis;
+    } else if (e->shadows && diff > 0) {
+        if (*nx * e->sun[0] + *ny * e->sun[1] + *nz * e->sun[2] <= 0) {
+            diff = 0;
+        } else {
+            bvh_ray sr;
+            float so[3];
+            so[0] = *px + e->shadow_eps * *nx;
+            so[1] = *py + e->shadow_eps * *ny;
+            so[2] = *pz + e->shadow_eps * *nz;
+            bvh_ray_setup(&sr, so, e->sun);
+            (*nshadow)++;
+            if (bvh_occluded(e->rc->bvh, &sr, 0.0f, INFINITY))
+                diff = 0;
+        }
+    }
+    return e->ambient + (1.0f - e->ambient) * diff;
+}
+
+/* A parcel outline over the base colour: the distance in pixels to the
+ * nearest boundary edge in @p emask (where the barycentric bc of the
+ * opposite corner is 0; gx, gy: bc's steps per sample step right and
+ * down); the line's coverage of the pixel is taken analytically (a box
+ * pixel across a straight edge), so outlines are smooth even at 1 spp. */
+static void outline_blend(const shade_env *e, uint8_t emask, const float bc[3], const float gx[3], const float gy[3],
+                          float step, float base[3])
+{
+    float dmin = INFINITY, cover;
+    int i, k;
+    for (i = 0; i < 3; i++) {
+        float g, dpx;
+        if (!(emask >> i & 1))
+            continue;
+        g = sqrtf(gx[i] * gx[i] + gy[i] * gy[i]);
+        if (!(g > 0))
+            continue;
+        dpx = bc[i] * step / g;
+        if (dpx < dmin)
+            dmin = dpx;
+    }
+    cover = e->outline_half + 0.5f - dmin;
+    if (cover > 0) {
+        if (cover > 1)
+            cover = 1;
+        for (k = 0; k < 3; k++)
+            base[k] += cover * SHADE_OUTLINE_ALPHA * (SHADE_OUTLINE[k] - base[k]);
+    }
+}
+
+/* Distance haze towards the horizon colour at hit distance t. */
+static void haze_blend(const shade_env *e, float t, float base[3])
+{
+    float f = expf(-e->haze_per_m * t);
+    int k;
+    for (k = 0; k < 3; k++)
+        base[k] = base[k] * f + e->sky_hor[k] * (1.0f - f);
+}
+
 void shade_hit(const shade_env *e, const bvh_ray *ray, const bvh_hit *h, const shade_film *film,
                float vis, float rgb[3], uint64_t *nshadow)
 {
@@ -220,60 +288,17 @@ void shade_hit(const shade_env *e, const bvh_ray *ray, const bvh_hit *h, const s
         float diff = dotf(ns, e->sun), light;
         if (diff < 0)
             diff = 0;
-        if (e->shadows && vis >= 0) {
-            diff *= vis;
-        } else if (e->shadows && diff > 0) {
-            if (nx * e->sun[0] + ny * e->sun[1] + nz * e->sun[2] <= 0) {
-                diff = 0;
-            } else {
-                bvh_ray sr;
-                float so[3];
-                so[0] = p[0] + e->shadow_eps * nx;
-                so[1] = p[1] + e->shadow_eps * ny;
-                so[2] = p[2] + e->shadow_eps * nz;
-                bvh_ray_setup(&sr, so, e->sun);
-                (*nshadow)++;
-                if (bvh_occluded(rc->bvh, &sr, 0.0f, INFINITY))
-                    diff = 0;
-            }
-        }
-        light = e->ambient + (1.0f - e->ambient) * diff;
+        light = sun_light(e, diff, vis, &nx, &ny, &nz, &p[0], &p[1], &p[2], nshadow);
         for (k = 0; k < 3; k++)
             base[k] *= light;
     }
     if (emask && have_d) {
-        /* distance in pixels to the nearest boundary edge (where the
-         * barycentric of the opposite corner is 0); the line's coverage of
-         * the pixel is taken analytically (a box pixel across a straight
-         * edge), so outlines are smooth even at 1 spp */
         const float bc[3] = {b0, b1, b2};
         const float gx[3] = {-db1x - db2x, db1x, db2x}, gy[3] = {-db1y - db2y, db1y, db2y};
-        float dmin = INFINITY, cover;
-        int i;
-        for (i = 0; i < 3; i++) {
-            float g, dpx;
-            if (!(emask >> i & 1))
-                continue;
-            g = sqrtf(gx[i] * gx[i] + gy[i] * gy[i]);
-            if (!(g > 0))
-                continue;
-            dpx = bc[i] * (float)film->step / g;
-            if (dpx < dmin)
-                dmin = dpx;
-        }
-        cover = e->outline_half + 0.5f - dmin;
-        if (cover > 0) {
-            if (cover > 1)
-                cover = 1;
-            for (k = 0; k < 3; k++)
-                base[k] += cover * SHADE_OUTLINE_ALPHA * (SHADE_OUTLINE[k] - base[k]);
-        }
+        outline_blend(e, emask, bc, gx, gy, (float)film->step, base);
     }
-    if (e->haze_per_m > 0) {
-        float f = expf(-e->haze_per_m * th);
-        for (k = 0; k < 3; k++)
-            base[k] = base[k] * f + e->sky_hor[k] * (1.0f - f);
-    }
+    if (e->haze_per_m > 0)
+        haze_blend(e, th, base);
     for (k = 0; k < 3; k++)
         rgb[k] = base[k];
 }
@@ -492,58 +517,18 @@ void shade_hit4(const shade_env *e, const cam_frame *c, float step, const bvh_ra
         const int32_t t = hits[idx[i]].tri;
         float *base = BASE[i];
         if (e->mode != TRS_SHADE_UNLIT) {
-            float d = DIFF[i], light;
-            if (e->shadows && vis[i] >= 0) {
-                d *= vis[i];
-            } else if (e->shadows && d > 0) {
-                if (NX[i] * e->sun[0] + NY[i] * e->sun[1] + NZ[i] * e->sun[2] <= 0) {
-                    d = 0;
-                } else {
-                    bvh_ray sr;
-                    float so[3];
-                    so[0] = PX[i] + e->shadow_eps * NX[i];
-                    so[1] = PY[i] + e->shadow_eps * NY[i];
-                    so[2] = PZ[i] + e->shadow_eps * NZ[i];
-                    bvh_ray_setup(&sr, so, e->sun);
-                    (*nshadow)++;
-                    if (bvh_occluded(rc->bvh, &sr, 0.0f, INFINITY))
-                        d = 0;
-                }
-            }
-            light = e->ambient + (1.0f - e->ambient) * d;
+            float light = sun_light(e, DIFF[i], vis[i], &NX[i], &NY[i], &NZ[i], &PX[i], &PY[i], &PZ[i], nshadow);
             for (k = 0; k < 3; k++)
                 base[k] *= light;
         }
         if (e->outlines && rc->edge_mask && rc->edge_mask[t] && OK[i] != 0.0f) {
-            const uint8_t emask = rc->edge_mask[t];
+            const float bc[3] = {B[0][i], B[1][i], B[2][i]};
             const float gx[3] = {-DB[0][i] - DB[1][i], DB[0][i], DB[1][i]};
             const float gy[3] = {-DB[2][i] - DB[3][i], DB[2][i], DB[3][i]};
-            float dmin = INFINITY, cover;
-            int q;
-            for (q = 0; q < 3; q++) {
-                float g, dpx;
-                if (!(emask >> q & 1))
-                    continue;
-                g = sqrtf(gx[q] * gx[q] + gy[q] * gy[q]);
-                if (!(g > 0))
-                    continue;
-                dpx = B[q][i] * step / g;
-                if (dpx < dmin)
-                    dmin = dpx;
-            }
-            cover = e->outline_half + 0.5f - dmin;
-            if (cover > 0) {
-                if (cover > 1)
-                    cover = 1;
-                for (k = 0; k < 3; k++)
-                    base[k] += cover * SHADE_OUTLINE_ALPHA * (SHADE_OUTLINE[k] - base[k]);
-            }
+            outline_blend(e, rc->edge_mask[t], bc, gx, gy, step, base);
         }
-        if (e->haze_per_m > 0) {
-            float f = expf(-e->haze_per_m * hits[idx[i]].t);
-            for (k = 0; k < 3; k++)
-                base[k] = base[k] * f + e->sky_hor[k] * (1.0f - f);
-        }
+        if (e->haze_per_m > 0)
+            haze_blend(e, hits[idx[i]].t, base);
         for (k = 0; k < 3; k++)
             rgb[i][k] = base[k];
     }
