@@ -36,6 +36,7 @@ int main(void)
 #include "bvh.h"
 #include "raycast.h"
 #include "scene.h"
+#include "bench_terrain.h"
 
 #include <embree3/rtcore.h>
 #include <math.h>
@@ -43,50 +44,7 @@ int main(void)
 #include <string.h>
 #include <time.h>
 
-static double cpu_now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
 
-/* Rolling terrain of about @p ntri triangles over 3 km, at UTM coordinates
- * (the terrain of bench_render.c). */
-static trs_scene *make_terrain(trs_ctx *ctx, size_t ntri, double *size_out)
-{
-    int n = (int)floor(sqrt((double)ntri / 2.0) + 0.5);
-    size_t nv = (size_t)(n + 1) * (size_t)(n + 1), nt = 2 * (size_t)n * (size_t)n, v;
-    double *xyz = malloc(nv * 3 * sizeof *xyz), *uv = malloc(nv * 2 * sizeof *uv);
-    int32_t *tri = malloc(nt * 3 * sizeof *tri);
-    const double size = 3000, x0 = 400000, y0 = 3600000;
-    trs_scene *s = NULL;
-    int i, j;
-    for (j = 0; j <= n; j++)
-        for (i = 0; i <= n; i++) {
-            double fx = (double)i / n, fy = (double)j / n;
-            v = (size_t)j * (size_t)(n + 1) + (size_t)i;
-            xyz[3 * v] = x0 + size * fx;
-            xyz[3 * v + 1] = y0 + size * fy;
-            xyz[3 * v + 2] = 30 + 60 * sin(5.1 * fx + 1) * cos(4.3 * fy) + 15 * sin(23 * fx * fy) +
-                             4 * sin(61 * fx + 3 * sin(47 * fy));
-            uv[2 * v] = size * fx / 25.0; /* 25 m per repeat */
-            uv[2 * v + 1] = size * fy / 25.0;
-        }
-    for (j = 0; j < n; j++)
-        for (i = 0; i < n; i++) {
-            int32_t a = j * (n + 1) + i, b = a + 1, c = a + n + 1, d = c + 1;
-            int32_t *t = tri + 6 * ((size_t)j * (size_t)n + (size_t)i);
-            t[0] = a, t[1] = b, t[2] = d;
-            t[3] = a, t[4] = d, t[5] = c;
-        }
-    if (trs_scene_create_from_mesh(ctx, nv, xyz, nt, tri, uv, &s) != TRS_OK)
-        fprintf(stderr, "bench_embree: %s\n", trs_ctx_errmsg(ctx));
-    free(xyz);
-    free(uv);
-    free(tri);
-    *size_out = size;
-    return s;
-}
 
 /* ---- Embree side ---------------------------------------------------------- */
 
@@ -220,9 +178,9 @@ static uint64_t embree_cast(RTCScene sc, const fcam *fc, int W, int H, int n, in
 static double embree_time(RTCScene sc, const fcam *fc, int W, int H, int n, int width, uint64_t *rays,
                           double *hit_share)
 {
-    double c = cpu_now();
+    double c = bench_cpu_now();
     uint64_t hits = embree_cast(sc, fc, W, H, n, width, rays);
-    c = cpu_now() - c;
+    c = bench_cpu_now() - c;
     *hit_share = (double)hits / (double)*rays;
     return c;
 }
@@ -232,13 +190,13 @@ static double ours_time(trs_ctx *ctx, trs_scene *s, const trs_camera *cam, const
                         const trs_render_buffers *b, uint64_t *rays)
 {
     trs_render_stats st;
-    double c = cpu_now();
+    double c = bench_cpu_now();
     if (trs_scene_render(ctx, s, cam, o, b, &st, NULL, NULL) != TRS_OK) {
         fprintf(stderr, "bench_embree: %s\n", trs_ctx_errmsg(ctx));
         return -1;
     }
     *rays = st.rays;
-    return cpu_now() - c;
+    return bench_cpu_now() - c;
 }
 
 /* Share of pixels whose pixel-centre ray hits the same triangle (or both
@@ -301,23 +259,14 @@ int main(void)
 
     trs_ctx_create(&ctx);
     trs_ctx_set_threads(ctx, 1);
-    s = make_terrain(ctx, ntri, &size);
+    s = bench_terrain(ctx, ntri, &size);
     if (!s)
         return 1;
     rc_prepare(ctx, s, 1.0, &our_build_ms);
     rc = s->rcache;
     trs_render_opts_init(&o);
     o.width = W, o.height = H;
-    trs_camera_default(ctx, s, (double)W / H, &cams[0]);
-    {
-        double t[3] = {400000 + 0.5 * size, 3600000 + 0.5 * size, 40};
-        trs_camera_orbit(ctx, s, t, 200, 55, 0.5 * size, 45, &cams[1]);
-    }
-    {
-        double t[3] = {400000 + 0.5 * size, 3600000 + 0.35 * size, 60};
-        trs_camera_orbit(ctx, s, t, 200, 84, 0.45 * size, 50, &cams[2]);
-        cams[2].pos[2] = 130;
-    }
+    bench_cameras(ctx, s, size, (double)W / H, cams);
 
     /* Embree: one thread, the same float vertices and triangles */
     dev = rtcNewDevice("threads=1");
@@ -332,7 +281,7 @@ int main(void)
             break;
         }
     {
-        double c0 = cpu_now();
+        double c0 = bench_cpu_now();
         sc = rtcNewScene(dev);
         g = rtcNewGeometry(dev, RTC_GEOMETRY_TYPE_TRIANGLE);
         vb = rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), rc->nv);
@@ -347,7 +296,7 @@ int main(void)
         rtcReleaseGeometry(g);
         rtcSetSceneBuildQuality(sc, RTC_BUILD_QUALITY_HIGH);
         rtcCommitScene(sc);
-        emb_build_ms = 1000 * (cpu_now() - c0);
+        emb_build_ms = 1000 * (bench_cpu_now() - c0);
     }
 
     printf("bench_embree: %dx%d, 1 thread, %zu triangles; ours = trs_scene_render textured + lit (defaults);\n"

@@ -12,6 +12,7 @@
 #include "bvh.h"
 #include "raycast.h"
 #include "scene.h"
+#include "bench_terrain.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -19,49 +20,7 @@
 #include <string.h>
 #include <time.h>
 
-static double cpu_now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
 
-/* Rolling terrain of about @p ntri triangles over 3 km, at UTM coordinates. */
-static trs_scene *make_terrain(trs_ctx *ctx, size_t ntri, double *size_out)
-{
-    int n = (int)floor(sqrt((double)ntri / 2.0) + 0.5);
-    size_t nv = (size_t)(n + 1) * (size_t)(n + 1), nt = 2 * (size_t)n * (size_t)n, v;
-    double *xyz = malloc(nv * 3 * sizeof *xyz), *uv = malloc(nv * 2 * sizeof *uv);
-    int32_t *tri = malloc(nt * 3 * sizeof *tri);
-    const double size = 3000, x0 = 400000, y0 = 3600000;
-    trs_scene *s = NULL;
-    int i, j;
-    for (j = 0; j <= n; j++)
-        for (i = 0; i <= n; i++) {
-            double fx = (double)i / n, fy = (double)j / n;
-            v = (size_t)j * (size_t)(n + 1) + (size_t)i;
-            xyz[3 * v] = x0 + size * fx;
-            xyz[3 * v + 1] = y0 + size * fy;
-            xyz[3 * v + 2] = 30 + 60 * sin(5.1 * fx + 1) * cos(4.3 * fy) + 15 * sin(23 * fx * fy) +
-                             4 * sin(61 * fx + 3 * sin(47 * fy));
-            uv[2 * v] = size * fx / 25.0; /* 25 m per repeat */
-            uv[2 * v + 1] = size * fy / 25.0;
-        }
-    for (j = 0; j < n; j++)
-        for (i = 0; i < n; i++) {
-            int32_t a = j * (n + 1) + i, b = a + 1, c = a + n + 1, d = c + 1;
-            int32_t *t = tri + 6 * ((size_t)j * (size_t)n + (size_t)i);
-            t[0] = a, t[1] = b, t[2] = d;
-            t[3] = a, t[4] = d, t[5] = c;
-        }
-    if (trs_scene_create_from_mesh(ctx, nv, xyz, nt, tri, uv, &s) != TRS_OK)
-        fprintf(stderr, "bench_render: %s\n", trs_ctx_errmsg(ctx));
-    free(xyz);
-    free(uv);
-    free(tri);
-    *size_out = size;
-    return s;
-}
 
 typedef struct result {
     double wall_s, cpu_s;
@@ -76,13 +35,13 @@ static int render_once(trs_ctx *ctx, trs_scene *s, const trs_camera *cam, const 
     res->wall_s = res->cpu_s = INFINITY;
     for (r = 0; r < repeat; r++) {
         trs_render_stats st;
-        double c0 = cpu_now(), w0 = trs_now_seconds(), c, w;
+        double c0 = bench_cpu_now(), w0 = trs_now_seconds(), c, w;
         if (trs_scene_render(ctx, s, cam, o, b, &st, NULL, NULL) != TRS_OK) {
             fprintf(stderr, "bench_render: %s\n", trs_ctx_errmsg(ctx));
             return -1;
         }
         w = trs_now_seconds() - w0;
-        c = cpu_now() - c0;
+        c = bench_cpu_now() - c0;
         if (w < res->wall_s) {
             res->wall_s = w;
             res->cpu_s = c;
@@ -102,7 +61,7 @@ static int render_once(trs_ctx *ctx, trs_scene *s, const trs_camera *cam, const 
 static double brute_rays_per_s(const struct render_cache *rc, const int32_t *tris, const cam_frame *cf,
                                int W, int H, int nrays)
 {
-    double t0 = cpu_now();
+    double t0 = bench_cpu_now();
     int k, hits = 0;
     size_t i;
     for (k = 0; k < nrays; k++) {
@@ -126,7 +85,7 @@ static double brute_rays_per_s(const struct render_cache *rc, const int32_t *tri
         hits += best.tri >= 0 || h.tri >= 0;
     }
     (void)hits;
-    return nrays / (cpu_now() - t0);
+    return nrays / (bench_cpu_now() - t0);
 }
 
 int main(void)
@@ -161,7 +120,7 @@ int main(void)
            "cpu_ms", "Mray/cpu-s", "Mray/wall-s", "vs brute");
     for (si = 0; si < nsizes; si++) {
         double size, build_ms;
-        trs_scene *s = make_terrain(ctx, sizes[si], &size);
+        trs_scene *s = bench_terrain(ctx, sizes[si], &size);
         trs_camera cams[3];
         trs_render_opts o;
         int ci, spp, thr;
@@ -172,11 +131,11 @@ int main(void)
         trs_render_opts_init(&o);
         o.width = W, o.height = H;
         {
-            double c0 = cpu_now(), w0 = trs_now_seconds();
+            double c0 = bench_cpu_now(), w0 = trs_now_seconds();
             rc_prepare(ctx, s, 1.0, &build_ms);
             printf("# %zu triangles: BVH build %.1f ms wall (%.1f ms CPU), %.3f s per million triangles, "
                    "2 threads, %zu nodes, %zu leaf blocks\n",
-                   s->tin->nt, build_ms, 1000 * (cpu_now() - c0), (trs_now_seconds() - w0) / (s->tin->nt / 1e6),
+                   s->tin->nt, build_ms, 1000 * (bench_cpu_now() - c0), (trs_now_seconds() - w0) / (s->tin->nt / 1e6),
                    s->rcache->bvh->nnodes, s->rcache->bvh->nblocks);
         }
         {
@@ -187,16 +146,7 @@ int main(void)
             printf("#   shading records + textures (first render only): %.1f ms wall\n",
                    1000 * (trs_now_seconds() - w0));
         }
-        trs_camera_default(ctx, s, (double)W / H, &cams[0]);
-        {
-            double t[3] = {400000 + 0.5 * size, 3600000 + 0.5 * size, 40};
-            trs_camera_orbit(ctx, s, t, 200, 55, 0.5 * size, 45, &cams[1]); /* fills the frame */
-        }
-        {
-            double t[3] = {400000 + 0.5 * size, 3600000 + 0.35 * size, 60};
-            trs_camera_orbit(ctx, s, t, 200, 84, 0.45 * size, 50, &cams[2]);
-            cams[2].pos[2] = 130; /* a few tens of metres above the hills */
-        }
+        bench_cameras(ctx, s, size, (double)W / H, cams);
         if (si == 0) {
             cam_frame cf;
             cam_setup(ctx, &cams[0], s->origin, W, H, s->rcache->hi[2], &cf);
