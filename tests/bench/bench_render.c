@@ -131,11 +131,26 @@ int main(void)
         trs_render_opts_init(&o);
         o.width = W, o.height = H;
         {
-            double c0 = bench_cpu_now(), w0 = trs_now_seconds();
-            rc_prepare(ctx, s, 1.0, &build_ms);
-            printf("# %zu triangles: BVH build %.1f ms wall (%.1f ms CPU), %.3f s per million triangles, "
-                   "2 threads, %zu nodes, %zu leaf blocks\n",
-                   s->tin->nt, build_ms, 1000 * (bench_cpu_now() - c0), (trs_now_seconds() - w0) / (s->tin->nt / 1e6),
+            /* the render cache (vertices, normals, BVH), best of 3 builds
+             * (the first one also pays for page faults and cold caches) */
+            double best_w = INFINITY, best_c = INFINITY, first_w = 0;
+            int rep;
+            for (rep = 0; rep < 3; rep++) {
+                double c0 = bench_cpu_now(), w0 = trs_now_seconds(), w;
+                render_cache_destroy(s->rcache);
+                s->rcache = NULL;
+                rc_prepare(ctx, s, 1.0, &build_ms);
+                w = trs_now_seconds() - w0;
+                if (rep == 0)
+                    first_w = w;
+                if (w < best_w) {
+                    best_w = w;
+                    best_c = bench_cpu_now() - c0;
+                }
+            }
+            printf("# %zu triangles: BVH build (render cache) %.1f ms wall (%.1f ms CPU), %.3f s per million "
+                   "triangles, 2 threads, best of 3 (first %.3f s/M); %zu nodes, %zu leaf blocks\n",
+                   s->tin->nt, 1000 * best_w, 1000 * best_c, best_w / (s->tin->nt / 1e6), first_w / (s->tin->nt / 1e6),
                    s->rcache->bvh->nnodes, s->rcache->bvh->nblocks);
         }
         {
