@@ -79,7 +79,7 @@ int rc_prepare(trs_ctx *ctx, struct trs_scene *s, double exaggeration, double *b
 /** Make sure what @p o needs exists: outline masks, stretch of the mapping,
  *  texture images and their mips, procedural textures. */
 int rc_prepare_extras(trs_ctx *ctx, struct trs_scene *s, const trs_render_opts *o);
-/** Tests only: nonzero makes the 1-spp path shade hit by hit with
+/** Tests only: nonzero makes pinhole renders shade hit by hit with
  *  shade_hit instead of four at a time with shade_hit4 (same colours). */
 extern int rc_debug_scalar_shading;
 
