@@ -305,6 +305,13 @@ void shade_hit(const shade_env *e, const bvh_ray *ray, const bvh_hit *h, const s
 
 /* ---- four hits at once ------------------------------------------------------ */
 
+/* shade_hit4 reads a record as four rows of four floats */
+_Static_assert(sizeof(rc_srec) == 64 && offsetof(rc_srec, g1x) == 12 && offsetof(rc_srec, u0) == 36 &&
+                   offsetof(rc_srec, parcel) == 60,
+               "rc_srec: 16 floats in the order shade_hit4 transposes");
+_Static_assert(offsetof(bvh_hit, t) == 0 && offsetof(bvh_hit, b1) == 4 && offsetof(bvh_hit, b2) == 8,
+               "bvh_hit: t, b1, b2 first (shade_hit4 loads them as one row)");
+
 #define V4(x) _mm_set1_ps(x)
 #define ADD _mm_add_ps
 #define SUB _mm_sub_ps
