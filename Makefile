@@ -106,7 +106,7 @@ EMBREE_CFLAGS := -DTRS_HAVE_EMBREE
 EMBREE_LIBS   := -lembree3
 endif
 
-$(B)/tools/embree_ref: tests/tools/embree_ref.c
+$(B)/tools/embree_ref: tests/tools/embree_ref.c tests/tools/embree_cast.h
 	@mkdir -p $(dir $@)
 	$(CC) -std=c11 -D_POSIX_C_SOURCE=200809L $(OPT) $(ARCH) $(WARN) -o $@ $< -lembree3 -lm
 
@@ -164,13 +164,13 @@ test: test-c
 endif
 
 # ---- benchmarks -------------------------------------------------------------
-$(B)/bench/%: tests/bench/%.c $(AR_LIB)
+$(B)/bench/%: tests/bench/%.c tests/bench/bench_terrain.h $(AR_LIB)
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_ALL) -O3 -Itests/c -o $@ $< $(AR_LIB) $(LDLIBS_ALL)
 
 # bench_embree measures Intel Embree beside our renderer when its header is
 # there (-DTRS_HAVE_EMBREE, -lembree3); without it, it says so and exits 0.
-$(B)/bench/bench_embree: tests/bench/bench_embree.c $(AR_LIB)
+$(B)/bench/bench_embree: tests/bench/bench_embree.c tests/tools/embree_cast.h tests/bench/bench_terrain.h $(AR_LIB)
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_ALL) -O3 $(EMBREE_CFLAGS) -Itests/c -o $@ $< $(AR_LIB) $(LDLIBS_ALL) $(EMBREE_LIBS)
 

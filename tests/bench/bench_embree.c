@@ -39,6 +39,8 @@ int main(void)
 #include "bench_terrain.h"
 
 #include <embree3/rtcore.h>
+
+#include "../tools/embree_cast.h"
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -54,132 +56,12 @@ static void on_error(void *user, enum RTCError code, const char *str)
     fprintf(stderr, "bench_embree: Embree error %d: %s\n", (int)code, str ? str : "");
 }
 
-/* The float camera of ray_at in raycast.c: origin and affine direction map
- * relative to the scene origin, normalised in float. */
-typedef struct fcam {
-    float o[3], D0[3], Dx[3], Dy[3];
-} fcam;
-
-static inline void fcam_dir(const fcam *fc, float fx, float fy, float d[3])
-{
-    float il;
-    d[0] = fc->D0[0] + fx * fc->Dx[0] + fy * fc->Dy[0];
-    d[1] = fc->D0[1] + fx * fc->Dx[1] + fy * fc->Dy[1];
-    d[2] = fc->D0[2] + fx * fc->Dx[2] + fy * fc->Dy[2];
-    il = 1.0f / sqrtf(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
-    d[0] *= il;
-    d[1] *= il;
-    d[2] *= il;
-}
-
-/* Cast every sample ray (n x n per pixel) of a W x H image: single rays
- * (@p width 1, rtcIntersect1) pixel by pixel, each pixel's samples in turn;
- * packets of @p width in 4x4 / 4x2 / 2x2 blocks of the sample grid.
- * Returns the hits; *nrays gets the rays cast. */
-static uint64_t embree_cast(RTCScene sc, const fcam *fc, int W, int H, int n, int width, uint64_t *nrays)
-{
-    int gw = W * n, gh = H * n, bw = width >= 4 ? 4 : width == 1 ? n : 2, bh = width == 1 ? n : width / bw,
-        bx, by;
-    uint64_t hits = 0, rays = 0;
-    float inv_n = 1.0f / (float)n;
-    struct RTCIntersectContext ic;
-    rtcInitIntersectContext(&ic);
-    if (width > 1)
-        ic.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-    for (by = 0; by < gh; by += bh)
-        for (bx = 0; bx < gw; bx += bw) {
-            if (width == 1) {
-                int sx, sy;
-                for (sy = by; sy < by + bh; sy++)
-                    for (sx = bx; sx < bx + bw; sx++) {
-                        struct RTCRayHit rh;
-                        float d[3];
-                        fcam_dir(fc, ((float)sx + 0.5f) * inv_n, ((float)sy + 0.5f) * inv_n, d);
-                        rh.ray.org_x = fc->o[0];
-                        rh.ray.org_y = fc->o[1];
-                        rh.ray.org_z = fc->o[2];
-                        rh.ray.dir_x = d[0];
-                        rh.ray.dir_y = d[1];
-                        rh.ray.dir_z = d[2];
-                        rh.ray.tnear = 0.0f;
-                        rh.ray.tfar = INFINITY;
-                        rh.ray.time = 0.0f;
-                        rh.ray.mask = 0xFFFFFFFFu;
-                        rh.ray.id = 0;
-                        rh.ray.flags = 0;
-                        rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-                        rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
-                        rtcIntersect1(sc, &ic, &rh);
-                        hits += rh.hit.geomID != RTC_INVALID_GEOMETRY_ID;
-                        rays++;
-                    }
-            } else {
-                union {
-                    struct RTCRayHit16 h16;
-                    struct RTCRayHit8 h8;
-                    struct RTCRayHit4 h4;
-                } pk __attribute__((aligned(64)));
-                int valid[16] __attribute__((aligned(64)));
-                int i;
-                for (i = 0; i < width; i++) {
-                    int sx = bx + i % bw, sy = by + i / bw;
-                    float d[3];
-                    valid[i] = (sx < gw && sy < gh) ? -1 : 0;
-                    if (!valid[i])
-                        sx = bx, sy = by;
-                    else
-                        rays++;
-                    fcam_dir(fc, ((float)sx + 0.5f) * inv_n, ((float)sy + 0.5f) * inv_n, d);
-#define FILL(P)                                                                                             \
-    do {                                                                                                    \
-        (P).ray.org_x[i] = fc->o[0];                                                                        \
-        (P).ray.org_y[i] = fc->o[1];                                                                        \
-        (P).ray.org_z[i] = fc->o[2];                                                                        \
-        (P).ray.dir_x[i] = d[0];                                                                            \
-        (P).ray.dir_y[i] = d[1];                                                                            \
-        (P).ray.dir_z[i] = d[2];                                                                            \
-        (P).ray.tnear[i] = 0.0f;                                                                            \
-        (P).ray.tfar[i] = INFINITY;                                                                         \
-        (P).ray.time[i] = 0.0f;                                                                             \
-        (P).ray.mask[i] = 0xFFFFFFFFu;                                                                      \
-        (P).ray.id[i] = 0;                                                                                  \
-        (P).ray.flags[i] = 0;                                                                               \
-        (P).hit.geomID[i] = RTC_INVALID_GEOMETRY_ID;                                                        \
-        (P).hit.instID[0][i] = RTC_INVALID_GEOMETRY_ID;                                                     \
-    } while (0)
-                    if (width == 16)
-                        FILL(pk.h16);
-                    else if (width == 8)
-                        FILL(pk.h8);
-                    else
-                        FILL(pk.h4);
-#undef FILL
-                }
-                if (width == 16) {
-                    rtcIntersect16(valid, sc, &ic, &pk.h16);
-                    for (i = 0; i < 16; i++)
-                        hits += valid[i] && pk.h16.hit.geomID[i] != RTC_INVALID_GEOMETRY_ID;
-                } else if (width == 8) {
-                    rtcIntersect8(valid, sc, &ic, &pk.h8);
-                    for (i = 0; i < 8; i++)
-                        hits += valid[i] && pk.h8.hit.geomID[i] != RTC_INVALID_GEOMETRY_ID;
-                } else {
-                    rtcIntersect4(valid, sc, &ic, &pk.h4);
-                    for (i = 0; i < 4; i++)
-                        hits += valid[i] && pk.h4.hit.geomID[i] != RTC_INVALID_GEOMETRY_ID;
-                }
-            }
-        }
-    *nrays = rays;
-    return hits;
-}
-
-/* CPU seconds of one embree_cast; *rays, *hit_share get its figures. */
+/* CPU seconds of one embree_cast_all; *rays, *hit_share get its figures. */
 static double embree_time(RTCScene sc, const fcam *fc, int W, int H, int n, int width, uint64_t *rays,
                           double *hit_share)
 {
     double c = bench_cpu_now();
-    uint64_t hits = embree_cast(sc, fc, W, H, n, width, rays);
+    uint64_t hits = embree_cast_all(sc, fc, W, H, n, width, rays);
     c = bench_cpu_now() - c;
     *hit_share = (double)hits / (double)*rays;
     return c;
