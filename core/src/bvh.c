@@ -209,6 +209,30 @@ typedef struct bsplit {
     __m128 cmin, scale;   /* binning, for the partition */
 } bsplit;
 
+/* The split's child boxes: unions of the occupied bins (bit j of
+ * @p occupied) before and from sp->bin on the split axis. */
+static void split_boxes(const bbin bins[BVH_BINS], uint32_t occupied, bsplit *sp)
+{
+    __m128 ll = _mm_set1_ps(FLT_MAX), lh = _mm_set1_ps(-FLT_MAX), rl = ll, rh = lh;
+    int j;
+    for (j = 0; j < BVH_BINS; j++) {
+        const bbin *bn = &bins[j];
+        if (!(occupied >> j & 1u))
+            continue;
+        if (j < sp->bin) {
+            ll = _mm_min_ps(ll, _mm_loadu_ps(bn->lo));
+            lh = _mm_max_ps(lh, _mm_loadu_ps(bn->hi));
+        } else {
+            rl = _mm_min_ps(rl, _mm_loadu_ps(bn->lo));
+            rh = _mm_max_ps(rh, _mm_loadu_ps(bn->hi));
+        }
+    }
+    _mm_storeu_ps(sp->llo, ll);
+    _mm_storeu_ps(sp->lhi, lh);
+    _mm_storeu_ps(sp->rlo, rl);
+    _mm_storeu_ps(sp->rhi, rh);
+}
+
 /* find_split for a node of at most BVH_SMALL_PRIMS triangles, all of whose
  * box coordinates are below BVH_LEAF_SAFE in magnitude (else 0, nothing
  * done): bins are filled and swept only where non-empty.  With finite boxes
@@ -289,26 +313,8 @@ static int split_small(const bbuild *bb, size_t start, size_t n, const int ok[3]
             }
         }
     }
-    if (sp->axis >= 0) {
-        __m128 ll = _mm_set1_ps(FLT_MAX), lh = _mm_set1_ps(-FLT_MAX), rl = ll, rh = lh;
-        k = sp->axis;
-        for (j = 0; j < BVH_BINS; j++) {
-            const bbin *bn = &bins[k][j];
-            if (!(mask[k] >> j & 1u))
-                continue;
-            if (j < sp->bin) {
-                ll = _mm_min_ps(ll, _mm_loadu_ps(bn->lo));
-                lh = _mm_max_ps(lh, _mm_loadu_ps(bn->hi));
-            } else {
-                rl = _mm_min_ps(rl, _mm_loadu_ps(bn->lo));
-                rh = _mm_max_ps(rh, _mm_loadu_ps(bn->hi));
-            }
-        }
-        _mm_storeu_ps(sp->llo, ll);
-        _mm_storeu_ps(sp->lhi, lh);
-        _mm_storeu_ps(sp->rlo, rl);
-        _mm_storeu_ps(sp->rhi, rh);
-    }
+    if (sp->axis >= 0)
+        split_boxes(bins[sp->axis], mask[sp->axis], sp);
     return 1;
 }
 
@@ -393,25 +399,11 @@ static void find_split(bbuild *bb, size_t start, size_t n, const float clo[4], c
     if (sp->axis < 0)
         return;
     {
-        /* child boxes: unions of the non-empty bins on either side */
-        __m128 ll = _mm_set1_ps(FLT_MAX), lh = _mm_set1_ps(-FLT_MAX), rl = ll, rh = lh;
-        k = sp->axis;
-        for (j = 0; j < BVH_BINS; j++) {
-            const bbin *bn = &bins[k][j];
-            if (!bn->n)
-                continue;
-            if (j < sp->bin) {
-                ll = _mm_min_ps(ll, _mm_loadu_ps(bn->lo));
-                lh = _mm_max_ps(lh, _mm_loadu_ps(bn->hi));
-            } else {
-                rl = _mm_min_ps(rl, _mm_loadu_ps(bn->lo));
-                rh = _mm_max_ps(rh, _mm_loadu_ps(bn->hi));
-            }
-        }
-        _mm_storeu_ps(sp->llo, ll);
-        _mm_storeu_ps(sp->lhi, lh);
-        _mm_storeu_ps(sp->rlo, rl);
-        _mm_storeu_ps(sp->rhi, rh);
+        uint32_t occupied = 0;
+        for (j = 0; j < BVH_BINS; j++)
+            if (bins[sp->axis][j].n)
+                occupied |= 1u << j;
+        split_boxes(bins[sp->axis], occupied, sp);
     }
 }
 
