@@ -15,6 +15,21 @@ typedef struct fcam {
     float o[3], D0[3], Dx[3], Dy[3];
 } fcam;
 
+/* A single ray from o along d, t in [0, inf), no hit yet. */
+static inline void embree_ray1(struct RTCRayHit *rh, const float o[3], const float d[3])
+{
+    rh->ray.org_x = o[0], rh->ray.org_y = o[1], rh->ray.org_z = o[2];
+    rh->ray.dir_x = d[0], rh->ray.dir_y = d[1], rh->ray.dir_z = d[2];
+    rh->ray.tnear = 0.0f;
+    rh->ray.tfar = INFINITY;
+    rh->ray.time = 0.0f;
+    rh->ray.mask = 0xFFFFFFFFu;
+    rh->ray.id = 0;
+    rh->ray.flags = 0;
+    rh->hit.geomID = RTC_INVALID_GEOMETRY_ID;
+    rh->hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+}
+
 static inline void fcam_dir(const fcam *fc, float fx, float fy, float d[3])
 {
     float il;
@@ -61,16 +76,7 @@ static uint64_t embree_cast_all(RTCScene sc, const fcam *fc, int W, int H, int n
                         struct RTCRayHit rh;
                         float d[3];
                         fcam_dir(fc, ((float)sx + 0.5f) * inv_n, ((float)sy + 0.5f) * inv_n, d);
-                        rh.ray.org_x = fc->o[0], rh.ray.org_y = fc->o[1], rh.ray.org_z = fc->o[2];
-                        rh.ray.dir_x = d[0], rh.ray.dir_y = d[1], rh.ray.dir_z = d[2];
-                        rh.ray.tnear = 0.0f;
-                        rh.ray.tfar = INFINITY;
-                        rh.ray.time = 0.0f;
-                        rh.ray.mask = 0xFFFFFFFFu;
-                        rh.ray.id = 0;
-                        rh.ray.flags = 0;
-                        rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-                        rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+                        embree_ray1(&rh, fc->o, d);
                         rtcIntersect1(sc, &ic, &rh);
                         hits += rh.hit.geomID != RTC_INVALID_GEOMETRY_ID;
                         rays++;

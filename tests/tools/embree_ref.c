@@ -459,16 +459,10 @@ int main(int argc, char **argv)
                 struct RTCRayHit rh;
                 double d[3];
                 camera_dir(&cam, x + 0.5, y + 0.5, d);
-                rh.ray.org_x = o[0], rh.ray.org_y = o[1], rh.ray.org_z = o[2];
-                rh.ray.dir_x = (float)d[0], rh.ray.dir_y = (float)d[1], rh.ray.dir_z = (float)d[2];
-                rh.ray.tnear = 0.0f;
-                rh.ray.tfar = INFINITY;
-                rh.ray.time = 0.0f;
-                rh.ray.mask = 0xFFFFFFFFu;
-                rh.ray.id = 0;
-                rh.ray.flags = 0;
-                rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-                rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+                {
+                    const float df[3] = {(float)d[0], (float)d[1], (float)d[2]};
+                    embree_ray1(&rh, o, df);
+                }
                 rtcIntersect1(sc, &ic, &rh);
                 p = (size_t)y * (size_t)W + (size_t)x;
                 if (rh.hit.geomID != RTC_INVALID_GEOMETRY_ID) {
