@@ -553,8 +553,8 @@ static void stratum_of(int n, int i, int *sx, int *sy)
  * shaded once at its representative sample and weighted by the count. */
 typedef struct rshade {
     int idx[RC_GROUP + 3];          /* representative sample */
-    int pix[RC_GROUP + 3];          /* pixel of the group */
-    int cnt[RC_GROUP + 3];          /* samples it stands for */
+    int pix[RC_GROUP + 3];          /* pixel of the group (several samples per pixel) */
+    int cnt[RC_GROUP + 3];          /* samples it stands for (several per pixel) */
     float fx[RC_GROUP + 3], fy[RC_GROUP + 3], vis[RC_GROUP + 3];
     float rgb[RC_GROUP + 3][3];
     int n;
@@ -730,8 +730,6 @@ static void render_group1(rjob *j, int px, int py, int x1, int y1, uint64_t *nsh
         if (e->smooth)
             __builtin_prefetch(e->tris + 3 * (size_t)hits[i].tri);
         sh.idx[sh.n] = i;
-        sh.pix[sh.n] = i;
-        sh.cnt[sh.n] = 1;
         sh.fx[sh.n] = (float)smp[i].fx;
         sh.fy[sh.n] = (float)smp[i].fy;
         sh.vis[sh.n] = -1.0f;
