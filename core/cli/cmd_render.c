@@ -21,9 +21,9 @@ static const char *RENDER_HELP =
     "         --filter box|tent (default tent) --threads N (0 = all cores)\n"
     "         --preview (half resolution, 1 spp, no shadows)\n"
     "camera:  --pos x,y,z --look x,y,z [--vfov deg (45)] [--up x,y,z (0,0,1)]\n"
-    "         or --azimuth deg --tilt deg --distance m [--target x,y,z] (orbit; missing\n"
-    "         values from the default view: azimuth 200, tilt 55; without --distance and\n"
-    "         --target the parcels are framed at that azimuth and tilt)\n"
+    "         or --azimuth deg --tilt deg --distance m [--target x,y,z] [--vfov deg] (orbit;\n"
+    "         azimuth 200, tilt 55, vfov 45 when not given; a target or distance not given\n"
+    "         is the one that frames the parcels at that azimuth, tilt and vfov)\n"
     "         or --ortho: top-down over the scene's extent, GeoTIFF with geotransform and\n"
     "         CRS when OUT is .tif (height from the width for square pixels unless given)\n"
     "         coordinates in the working CRS (scene) or the OBJ's own (--mesh)\n"
@@ -219,7 +219,7 @@ int cmd_render(int argc, char **argv)
     trs_render_stats st;
     const char *out = NULL, *mesh = NULL, *texture = NULL, *depth_out = NULL, *ids_out = NULL,
                *tris_out = NULL;
-    double pos[3], look[3], up[3] = {0, 0, 1}, target[3], vfov = 45, az = NAN, tilt = NAN,
+    double pos[3], look[3], up[3] = {0, 0, 1}, target[3], vfov = NAN, az = NAN, tilt = NAN,
                                                               dist = NAN, v2[2];
     int have_pos = 0, have_look = 0, have_target = 0, ortho = 0, stats = 0, transparent = 0,
         have_height = 0, threads = 0, i, rc = 1, uv_scale = TRS_SCALE_FIT, refine = -1;
@@ -464,39 +464,25 @@ int cmd_render(int argc, char **argv)
             /* exactly square pixels: the extent keeps its top edge */
             cam.ortho_extent[1] = cam.ortho_extent[3] - ro.height * px;
         }
-    } else if (have_pos) {
-        trs_camera_init(&cam);
-        memcpy(cam.pos, pos, sizeof pos);
-        memcpy(cam.look, look, sizeof look);
-        memcpy(cam.up, up, sizeof up);
-        cam.vfov = vfov;
     } else {
-        trs_camera def;
-        if (trs_camera_default(ctx, scene, (double)ro.width / ro.height, &def) != TRS_OK) {
+        /* one view request: the policy (defaults, framing) is the library's */
+        trs_view view;
+        trs_view_init(&view);
+        view.azimuth = az;
+        view.tilt = tilt;
+        view.distance = dist;
+        view.vfov = vfov;
+        if (have_target)
+            memcpy(view.target, target, sizeof target);
+        if (have_pos) {
+            view.has_pos = 1;
+            memcpy(view.pos, pos, sizeof pos);
+            memcpy(view.look, look, sizeof look);
+            memcpy(view.up, up, sizeof up);
+        }
+        if (trs_view_camera(ctx, scene, &view, (double)ro.width / ro.height, &cam) != TRS_OK) {
             fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
             goto done;
-        }
-        if ((!isnan(az) || !isnan(tilt)) && isnan(dist) && !have_target && vfov == 45 &&
-            (isnan(tilt) || tilt < 90)) {
-            /* a new viewpoint, no distance: framed like the default camera */
-            if (trs_camera_frame(ctx, scene, (double)ro.width / ro.height, isnan(az) ? 200 : az,
-                                 isnan(tilt) ? 55 : tilt, &cam) != TRS_OK) {
-                fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
-                goto done;
-            }
-        } else if (!isnan(az) || !isnan(tilt) || !isnan(dist) || have_target || vfov != 45) {
-            double d = 0;
-            int k;
-            for (k = 0; k < 3; k++)
-                d += (def.pos[k] - def.look[k]) * (def.pos[k] - def.look[k]);
-            if (trs_camera_orbit(ctx, scene, have_target ? target : def.look, isnan(az) ? 200 : az,
-                                 isnan(tilt) ? 55 : tilt, isnan(dist) ? sqrt(d) : dist, vfov,
-                                 &cam) != TRS_OK) {
-                fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
-                goto done;
-            }
-        } else {
-            cam = def;
         }
     }
 

@@ -550,6 +550,53 @@ TRS_API int trs_camera_frame(trs_ctx *ctx, const trs_scene *scene, double aspect
 TRS_API int trs_camera_ortho(trs_ctx *ctx, const trs_scene *scene, const double *extent,
                              trs_camera *out);
 
+/** What a user asks of the camera (a view request): every front end (CLI,
+ *  Processing, the plugin's dialog and dock, compare) fills one of these and
+ *  turns it into a camera with trs_view_camera, so the defaults and the
+ *  policy below live in one place.  NAN (or 0 for the flags) = not asked.
+ *  trs_view_init sets everything unset (zoom 1).
+ *
+ *  Policy of trs_view_camera, in this order:
+ *  - ortho: trs_camera_ortho over ortho_extent (unset: the scene's);
+ *  - has_pos: the camera at pos looking at look (up unset: +z; vfov unset: 45);
+ *  - otherwise an orbit: azimuth unset = 200, tilt unset = 55, vfov unset =
+ *    45.  For tilt < 90 the framing of trs_camera_frame at that azimuth,
+ *    tilt and vfov gives the target and distance that are not asked (so a
+ *    new angle alone frames the parcels as the default view does, and
+ *    orbiting keeps them centred); for tilt >= 90 the unasked target is the
+ *    scene's centre at mean terrain height and the distance the default
+ *    view's.  Finally the distance is multiplied by zoom (< 1: closer).
+ *  Nothing asked gives exactly trs_camera_default.  Since 0.2. */
+typedef struct trs_view {
+    double azimuth;        /**< compass bearing target -> camera, degrees */
+    double tilt;           /**< from straight down, degrees: [0, 180) */
+    double distance;       /**< camera to target, metres (> 0) */
+    double target[3];      /**< orbit target, working CRS (all three or none) */
+    double vfov;           /**< vertical field of view, degrees (0, 180) */
+    double zoom;           /**< distance factor applied last (default 1; > 0) */
+    int has_pos;           /**< non-zero: pos / look / up below, no orbit */
+    double pos[3], look[3];/**< working CRS */
+    double up[3];          /**< unset (NAN): (0, 0, 1) */
+    int ortho;             /**< non-zero: orthographic top-down */
+    double ortho_extent[4];/**< xmin, ymin, xmax, ymax; unset (NAN): the scene's */
+} trs_view;
+
+TRS_API void trs_view_init(trs_view *view);
+
+/** The camera of a view request for @p scene at @p aspect (W / H) (policy:
+ *  see trs_view).  @return TRS_OK, TRS_ERR_MISUSE (NULL, out-of-range
+ *  field: the message names it and its range; a scene without terrain when
+ *  framing is needed).  Thread use: reads the scene only.  Since 0.2. */
+TRS_API int trs_view_camera(trs_ctx *ctx, const trs_scene *scene, const trs_view *view,
+                            double aspect, trs_camera *out);
+
+/** The inverse for interactive orbiting: the orbit view request (azimuth,
+ *  tilt, distance, target = cam->look, vfov; zoom 1) whose trs_view_camera
+ *  is @p cam (to rounding) for a perspective camera with the default up
+ *  convention; an ortho camera gives an ortho request over its extent.
+ *  @return TRS_OK, TRS_ERR_MISUSE (NULL, pos == look).  Since 0.2. */
+TRS_API int trs_view_from_camera(trs_ctx *ctx, const trs_camera *cam, trs_view *out);
+
 enum trs_filter { TRS_FILTER_BOX = 0, TRS_FILTER_TENT = 1 };
 enum trs_shade_mode { TRS_SHADE_TEXTURE = 0, TRS_SHADE_UNLIT = 1, TRS_SHADE_STRETCH = 2 };
 

@@ -178,6 +178,9 @@ static int frame_bounds(trs_ctx *ctx, const trs_scene *s, double lo[3], double h
     return TRS_OK;
 }
 
+static int frame_camera(trs_ctx *ctx, const trs_scene *scene, double aspect, double azimuth,
+                        double tilt, double vfov, trs_camera *out);
+
 TRS_API int trs_camera_default(trs_ctx *ctx, const trs_scene *scene, double aspect,
                                trs_camera *out)
 {
@@ -187,9 +190,6 @@ TRS_API int trs_camera_default(trs_ctx *ctx, const trs_scene *scene, double aspe
 TRS_API int trs_camera_frame(trs_ctx *ctx, const trs_scene *scene, double aspect, double azimuth,
                              double tilt, trs_camera *out)
 {
-    double lo[3], hi[3], zm, tg[3], ty, tx, f[3], r[3], u[3], l, cx[8], cy[8], cz[8];
-    double dist = -INFINITY, xa[2] = {-INFINITY, INFINITY}, ya[2] = {-INFINITY, INFINITY}, pos[3], s;
-    int rc, k, c, i;
     if (!ctx || !scene || !out)
         return trs_err(ctx, TRS_ERR_MISUSE, "trs_camera_frame: NULL argument");
     if (!(aspect > 0) || !isfinite(aspect))
@@ -197,13 +197,23 @@ TRS_API int trs_camera_frame(trs_ctx *ctx, const trs_scene *scene, double aspect
     if (!isfinite(azimuth) || !(tilt >= 0 && tilt < 90))
         return trs_err(ctx, TRS_ERR_MISUSE, "trs_camera_frame: azimuth %g / tilt %g: tilt must be in [0, 90)",
                        azimuth, tilt);
+    return frame_camera(ctx, scene, aspect, azimuth, tilt, DEFAULT_CAM_VFOV, out);
+}
+
+/* trs_camera_frame for any vertical field of view (arguments checked). */
+static int frame_camera(trs_ctx *ctx, const trs_scene *scene, double aspect, double azimuth,
+                        double tilt, double vfov, trs_camera *out)
+{
+    double lo[3], hi[3], zm, tg[3], ty, tx, f[3], r[3], u[3], l, cx[8], cy[8], cz[8];
+    double dist = -INFINITY, xa[2] = {-INFINITY, INFINITY}, ya[2] = {-INFINITY, INFINITY}, pos[3], s;
+    int rc, k, c, i;
     if ((rc = frame_bounds(ctx, scene, lo, hi, &zm)) != TRS_OK)
         return rc;
     tg[0] = 0.5 * (lo[0] + hi[0]);
     tg[1] = 0.5 * (lo[1] + hi[1]);
     tg[2] = 0.5 * (lo[2] + hi[2]);
     trs_camera_init(out);
-    cam_orbit(tg, azimuth, tilt, 1.0, DEFAULT_CAM_VFOV, out);
+    cam_orbit(tg, azimuth, tilt, 1.0, vfov, out);
     /* camera frame of the orbit direction */
     for (k = 0; k < 3; k++) {
         f[k] = out->look[k] - out->pos[k];
@@ -215,7 +225,7 @@ TRS_API int trs_camera_frame(trs_ctx *ctx, const trs_scene *scene, double aspect
     l = sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
     for (k = 0; k < 3; k++)
         r[k] /= l;
-    ty = tan(0.5 * DEFAULT_CAM_VFOV * TRS_PI / 180.0) / DEFAULT_CAM_MARGIN;
+    ty = tan(0.5 * vfov * TRS_PI / 180.0) / DEFAULT_CAM_MARGIN;
     tx = ty * aspect;
     /* the 8 corners in the frame (x right, y up, z along the view) about tg */
     for (c = 0; c < 8; c++) {
@@ -285,7 +295,7 @@ TRS_API int trs_camera_frame(trs_ctx *ctx, const trs_scene *scene, double aspect
         s = dist;
     for (k = 0; k < 3; k++)
         tg[k] = pos[k] + s * f[k];
-    cam_orbit(tg, azimuth, tilt, s, DEFAULT_CAM_VFOV, out);
+    cam_orbit(tg, azimuth, tilt, s, vfov, out);
     return TRS_OK;
 }
 
@@ -322,6 +332,146 @@ TRS_API int trs_camera_ortho(trs_ctx *ctx, const trs_scene *scene, const double 
     out->up[0] = 0;
     out->up[1] = 1;
     out->up[2] = 0;
+    return TRS_OK;
+}
+
+/* ---- view requests ---------------------------------------------------- */
+
+TRS_API void trs_view_init(trs_view *v)
+{
+    int k;
+    if (!v)
+        return;
+    memset(v, 0, sizeof *v);
+    v->azimuth = v->tilt = v->distance = v->vfov = NAN;
+    v->zoom = 1;
+    for (k = 0; k < 3; k++)
+        v->target[k] = v->pos[k] = v->look[k] = v->up[k] = NAN;
+    for (k = 0; k < 4; k++)
+        v->ortho_extent[k] = NAN;
+}
+
+static int is_set(double v) { return !isnan(v); }
+
+/* every asked field finite and in range; the message names the field */
+static int check_view(trs_ctx *ctx, const trs_view *v)
+{
+    int k, nt = 0, ne = 0;
+    if (is_set(v->azimuth) && !isfinite(v->azimuth))
+        return trs_err(ctx, TRS_ERR_MISUSE, "view: azimuth %g must be finite (degrees)", v->azimuth);
+    if (is_set(v->tilt) && !(v->tilt >= 0 && v->tilt < 180))
+        return trs_err(ctx, TRS_ERR_MISUSE, "view: tilt %g must be in [0, 180) degrees", v->tilt);
+    if (is_set(v->distance) && !(v->distance > 0 && isfinite(v->distance)))
+        return trs_err(ctx, TRS_ERR_MISUSE, "view: distance %g must be > 0 metres", v->distance);
+    if (is_set(v->vfov) && !(v->vfov > 0 && v->vfov < 180))
+        return trs_err(ctx, TRS_ERR_MISUSE, "view: vfov %g must be in (0, 180) degrees", v->vfov);
+    if (!(v->zoom > 0 && isfinite(v->zoom)))
+        return trs_err(ctx, TRS_ERR_MISUSE, "view: zoom %g must be > 0", v->zoom);
+    for (k = 0; k < 3; k++)
+        nt += is_set(v->target[k]);
+    if (nt && (nt < 3 || !isfinite(v->target[0] + v->target[1] + v->target[2])))
+        return trs_err(ctx, TRS_ERR_MISUSE, "view: target needs three finite coordinates");
+    if (v->has_pos) {
+        double d = 0;
+        if (!isfinite(v->pos[0] + v->pos[1] + v->pos[2] + v->look[0] + v->look[1] + v->look[2]))
+            return trs_err(ctx, TRS_ERR_MISUSE, "view: pos and look need three finite coordinates each");
+        for (k = 0; k < 3; k++)
+            d += (v->pos[k] - v->look[k]) * (v->pos[k] - v->look[k]);
+        if (!(d > 0))
+            return trs_err(ctx, TRS_ERR_MISUSE, "view: pos and look are the same point");
+    }
+    for (k = 0; k < 4; k++)
+        ne += is_set(v->ortho_extent[k]);
+    if (ne && ne < 4)
+        return trs_err(ctx, TRS_ERR_MISUSE, "view: ortho_extent needs all four of xmin, ymin, xmax, ymax");
+    return TRS_OK;
+}
+
+TRS_API int trs_view_camera(trs_ctx *ctx, const trs_scene *scene, const trs_view *v, double aspect,
+                            trs_camera *out)
+{
+    double az, tilt, vfov, tg[3], dist, lo[3], hi[3], zm;
+    trs_camera fr;
+    int rc, k;
+    if (!ctx || !scene || !v || !out)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_view_camera: NULL argument");
+    if (!(aspect > 0) || !isfinite(aspect))
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_view_camera: aspect %g must be > 0", aspect);
+    if ((rc = check_view(ctx, v)) != TRS_OK)
+        return rc;
+    if (v->ortho)
+        return trs_camera_ortho(ctx, scene, is_set(v->ortho_extent[0]) ? v->ortho_extent : NULL, out);
+    if (v->has_pos) {
+        trs_camera_init(out);
+        memcpy(out->pos, v->pos, sizeof out->pos);
+        memcpy(out->look, v->look, sizeof out->look);
+        if (is_set(v->up[0]) || is_set(v->up[1]) || is_set(v->up[2]))
+            for (k = 0; k < 3; k++)
+                out->up[k] = is_set(v->up[k]) ? v->up[k] : 0;
+        out->vfov = is_set(v->vfov) ? v->vfov : DEFAULT_CAM_VFOV;
+        return TRS_OK;
+    }
+    az = is_set(v->azimuth) ? v->azimuth : DEFAULT_CAM_AZIMUTH;
+    tilt = is_set(v->tilt) ? v->tilt : DEFAULT_CAM_TILT;
+    vfov = is_set(v->vfov) ? v->vfov : DEFAULT_CAM_VFOV;
+    if (tilt < 90) {
+        /* the framing at this angle gives what is not asked */
+        if ((rc = frame_camera(ctx, scene, aspect, az, tilt, vfov, &fr)) != TRS_OK)
+            return rc;
+    } else {
+        /* horizontal or upward: no framing; the scene's centre at the
+         * default view's distance */
+        if ((rc = frame_camera(ctx, scene, aspect, DEFAULT_CAM_AZIMUTH, DEFAULT_CAM_TILT,
+                               DEFAULT_CAM_VFOV, &fr)) != TRS_OK)
+            return rc;
+        if ((rc = scene_bounds(ctx, scene, lo, hi, &zm, "trs_view_camera")) != TRS_OK)
+            return rc;
+        fr.look[0] = 0.5 * (lo[0] + hi[0]);
+        fr.look[1] = 0.5 * (lo[1] + hi[1]);
+        fr.look[2] = zm;
+    }
+    dist = 0;
+    for (k = 0; k < 3; k++)
+        dist += (fr.pos[k] - fr.look[k]) * (fr.pos[k] - fr.look[k]);
+    dist = sqrt(dist);
+    if (is_set(v->distance))
+        dist = v->distance;
+    for (k = 0; k < 3; k++)
+        tg[k] = is_set(v->target[0]) ? v->target[k] : fr.look[k];
+    if (!is_set(v->target[0]) && !is_set(v->distance) && v->zoom == 1 && tilt < 90) {
+        *out = fr; /* exactly the framed camera (trs_camera_default when nothing is asked) */
+        return TRS_OK;
+    }
+    trs_camera_init(out);
+    cam_orbit(tg, az, tilt, dist * v->zoom, vfov, out);
+    return TRS_OK;
+}
+
+TRS_API int trs_view_from_camera(trs_ctx *ctx, const trs_camera *cam, trs_view *out)
+{
+    double d[3], len = 0, h;
+    int k;
+    if (!ctx || !cam || !out)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_view_from_camera: NULL argument");
+    trs_view_init(out);
+    if (cam->ortho) {
+        out->ortho = 1;
+        memcpy(out->ortho_extent, cam->ortho_extent, sizeof out->ortho_extent);
+        return TRS_OK;
+    }
+    for (k = 0; k < 3; k++) {
+        d[k] = cam->pos[k] - cam->look[k];
+        len += d[k] * d[k];
+    }
+    len = sqrt(len);
+    if (!(len > 0) || !isfinite(len))
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_view_from_camera: pos and look are the same point");
+    h = sqrt(d[0] * d[0] + d[1] * d[1]);
+    out->azimuth = h > 0 ? fmod(atan2(d[0], d[1]) * 180.0 / TRS_PI + 360.0, 360.0) : 0.0;
+    out->tilt = acos(fmax(-1.0, fmin(1.0, d[2] / len))) * 180.0 / TRS_PI;
+    out->distance = len;
+    memcpy(out->target, cam->look, sizeof out->target);
+    out->vfov = cam->vfov;
     return TRS_OK;
 }
 

@@ -822,6 +822,108 @@ TEST(render_default_camera_frames_the_parcels)
     trs_ctx_destroy(ctx);
 }
 
+TEST(render_view_request_policy)
+{
+    /* trs_view_camera: nothing asked = trs_camera_default exactly; an angle
+     * alone = trs_camera_frame exactly; any vfov frames the parcels (checked
+     * by projecting the parcels' box with the test's own camera model);
+     * distance / zoom / target act about the framed target; the inverse
+     * reads an orbit camera back; bad fields are named */
+    trs_ctx *ctx = mkctx(1);
+    const double X0 = 400000, Y0 = 3600000, SZ = 1000;
+    trs_scene *s = terrain(ctx, 40, SZ, X0, Y0, 0);
+    const int W = 1280, H = 800;
+    double lo[3] = {X0 + 100, Y0 + 250, INFINITY}, hi[3] = {X0 + 450, Y0 + 500, -INFINITY}, gap;
+    trs_camera cam, ref;
+    trs_view v, back;
+    size_t i;
+    int inside, k, a;
+    s->from_mesh = 0;
+    s->nparcels = 1;
+    s->pextent[0] = lo[0], s->pextent[1] = lo[1], s->pextent[2] = hi[0], s->pextent[3] = hi[1];
+    for (i = 0; i < s->tin->nv; i++) {
+        double x = s->tin->xyz[3 * i] + s->origin[0], y = s->tin->xyz[3 * i + 1] + s->origin[1];
+        double z = s->tin->xyz[3 * i + 2] + s->origin[2];
+        if (x >= lo[0] && x <= hi[0] && y >= lo[1] && y <= hi[1]) {
+            lo[2] = fmin(lo[2], z);
+            hi[2] = fmax(hi[2], z);
+        }
+    }
+    trs_view_init(&v);
+    CHECK(isnan(v.azimuth) && isnan(v.tilt) && isnan(v.target[0]) && v.zoom == 1 && !v.has_pos);
+    CHECK(trs_view_camera(ctx, s, &v, (double)W / H, &cam) == TRS_OK);
+    CHECK(trs_camera_default(ctx, s, (double)W / H, &ref) == TRS_OK);
+    CHECK(!memcmp(&cam, &ref, sizeof cam));
+    for (a = 0; a < 4; a++) {
+        v.azimuth = 90.0 * a;
+        CHECK(trs_view_camera(ctx, s, &v, (double)W / H, &cam) == TRS_OK);
+        CHECK(trs_camera_frame(ctx, s, (double)W / H, 90.0 * a, 55, &ref) == TRS_OK);
+        CHECK(!memcmp(&cam, &ref, sizeof cam));
+        gap = frame_gap(&cam, W, H, lo, hi, &inside);
+        CHECK(inside && gap < 0.03);
+        CHECK(frame_imbalance(&cam, W, H, lo, hi) < 1e-6);
+    }
+    /* a narrower or wider field of view still frames the parcels tightly */
+    trs_view_init(&v);
+    for (a = 0; a < 2; a++) {
+        v.vfov = a ? 70 : 25;
+        v.tilt = 35;
+        CHECK(trs_view_camera(ctx, s, &v, (double)W / H, &cam) == TRS_OK);
+        CHECK_NEAR(cam.vfov, v.vfov, 0);
+        gap = frame_gap(&cam, W, H, lo, hi, &inside);
+        CHECK(inside && gap < 0.03);
+    }
+    /* zoom scales the framed distance about the framed target */
+    trs_view_init(&v);
+    v.azimuth = 20;
+    CHECK(trs_view_camera(ctx, s, &v, (double)W / H, &ref) == TRS_OK);
+    v.zoom = 0.5;
+    CHECK(trs_view_camera(ctx, s, &v, (double)W / H, &cam) == TRS_OK);
+    for (k = 0; k < 3; k++) {
+        CHECK_NEAR(cam.look[k], ref.look[k], 1e-6);
+        CHECK_NEAR(cam.pos[k] - cam.look[k], 0.5 * (ref.pos[k] - ref.look[k]), 1e-6);
+    }
+    /* the inverse: the orbit request of a camera gives that camera back */
+    CHECK(trs_view_from_camera(ctx, &cam, &back) == TRS_OK);
+    CHECK_NEAR(back.azimuth, 20, 1e-9);
+    CHECK_NEAR(back.tilt, 55, 1e-9);
+    CHECK(trs_view_camera(ctx, s, &back, (double)W / H, &ref) == TRS_OK);
+    for (k = 0; k < 3; k++) {
+        CHECK_NEAR(ref.pos[k], cam.pos[k], 1e-6);
+        CHECK_NEAR(ref.look[k], cam.look[k], 1e-6);
+    }
+    /* a horizontal view has no framing: about the scene's centre */
+    trs_view_init(&v);
+    v.tilt = 90;
+    v.azimuth = 0;
+    CHECK(trs_view_camera(ctx, s, &v, (double)W / H, &cam) == TRS_OK);
+    CHECK_NEAR(cam.pos[2], cam.look[2], 1e-6);
+    CHECK(cam.pos[1] > cam.look[1]);
+    /* explicit position; misuse names the field and its range */
+    trs_view_init(&v);
+    v.has_pos = 1;
+    v.pos[0] = X0, v.pos[1] = Y0 - 500, v.pos[2] = 400;
+    v.look[0] = X0 + 500, v.look[1] = Y0 + 500, v.look[2] = 0;
+    CHECK(trs_view_camera(ctx, s, &v, (double)W / H, &cam) == TRS_OK);
+    CHECK(cam.pos[1] == Y0 - 500 && cam.look[0] == X0 + 500 && cam.up[2] == 1 && cam.vfov == 45);
+    trs_view_init(&v);
+    v.tilt = 200;
+    CHECK(trs_view_camera(ctx, s, &v, 1.0, &cam) == TRS_ERR_MISUSE);
+    CHECK(strstr(trs_ctx_errmsg(ctx), "tilt") && strstr(trs_ctx_errmsg(ctx), "[0, 180)"));
+    trs_view_init(&v);
+    v.zoom = 0;
+    CHECK(trs_view_camera(ctx, s, &v, 1.0, &cam) == TRS_ERR_MISUSE);
+    CHECK(strstr(trs_ctx_errmsg(ctx), "zoom") != NULL);
+    trs_view_init(&v);
+    v.target[0] = X0;
+    CHECK(trs_view_camera(ctx, s, &v, 1.0, &cam) == TRS_ERR_MISUSE);
+    CHECK(strstr(trs_ctx_errmsg(ctx), "target") != NULL);
+    CHECK(trs_view_camera(ctx, s, NULL, 1.0, &cam) == TRS_ERR_MISUSE);
+    s->nparcels = 0;
+    trs_scene_destroy(s);
+    trs_ctx_destroy(ctx);
+}
+
 TEST(render_exaggeration_scales_about_mean_height)
 {
     /* top-down ortho over a slope: depth at the centre pixel is unchanged
@@ -1052,6 +1154,7 @@ int main(void)
     RUN(render_utm_scale_same_image_as_near_origin);
     RUN(render_orbit_convention);
     RUN(render_default_camera_frames_the_parcels);
+    RUN(render_view_request_policy);
     RUN(render_exaggeration_scales_about_mean_height);
     RUN(texture_mips_average);
     RUN(render_preview_covers_2x2);

@@ -710,11 +710,15 @@ def test_dock_orbit_identify_save(qgis_app, sample, tmp_path):
         assert dock.results["flatten"].options.preview == 0
         assert not np.array_equal(dock.results["flatten"].rgba, first)
         az = dock.orbit["azimuth"]
-        assert az == pytest.approx((dock.home["azimuth"] - 60 * 0.4 + 4 * 0.4 * 0) % 360,
-                                   abs=30)
-        dist = dock.orbit["distance"]
+        assert az == pytest.approx((200 - 60 * 0.4 + 4 * 0.4 * 0) % 360, abs=30)
+        cam0 = dock.camera()
         dock._wheel(1.0)
-        assert dock.orbit["distance"] < dist
+        cam1 = dock.camera()
+        assert dock.orbit["zoom"] < 1.0
+        d0 = np.linalg.norm(np.subtract(cam0.pos, cam0.look))
+        d1 = np.linalg.norm(np.subtract(cam1.pos, cam1.look))
+        assert d1 == pytest.approx(0.85 * d0, rel=1e-9)
+        assert np.allclose(cam1.look, cam0.look)
         wait_task(dock._task)
         dock.reset_view()
         wait_task(dock._task)
@@ -859,3 +863,68 @@ def test_algorithms_chain_in_a_model(provider, sample, tmp_path):
     assert ok
     assert read_rgb(out).shape == (60, 96, 3)
     assert lyr.fields().indexOf("Texture_image") >= 0
+
+
+# ---------------------------------------------------------------------------
+# one view request (trs_view): the dock and Processing frame the scene
+# ---------------------------------------------------------------------------
+def _sample_scene_and_fids(sample, parcels):
+    from terrascene_qgis.core import pipeline
+    _p, inputs, params = sample_job(sample, width=320, height=200)
+    scene = pipeline.build_scene(inputs, ["flatten"], params)
+    return scene, params, {f.id() for f in parcels.getFeatures()}
+
+
+@needs_render()
+def test_dock_orbit_keeps_every_parcel_in_frame(qgis_app, sample):
+    """Orbiting the dock to 0/90/180/270 at the default tilt keeps the whole
+    sample in view: every parcel id is in the id buffer (the old pivot, the
+    default camera's look point, lost half the farm at azimuth 20)."""
+    from terrascene_qgis.core import pipeline
+    from terrascene_qgis.gui.dock import ResultDock
+    parcels = layer(str(sample / "parcels.gpkg"))
+    scene, params, fids = _sample_scene_and_fids(sample, parcels)
+    dock = ResultDock()
+    try:
+        res = pipeline.render(scene, params)
+        dock.set_result(scene, {"flatten": res}, params, parcels)
+        scene = None    # the dock owns it
+        for az in (0, 90, 180, 270, 20):
+            dock.orbit["azimuth"] = float(az)
+            dock.orbit["tilt"] = 55.0
+            r = pipeline.render(dock.scene, dock.params, camera=dock.camera())
+            seen = set(np.unique(r.fid[r.fid >= 0]).tolist())
+            assert fids <= seen, (az, sorted(fids - seen))
+            # and the parcels are centred left to right
+            ys, xs = np.nonzero(r.fid >= 0)
+            assert abs(xs.mean() / r.fid.shape[1] - 0.5) < 0.12, az
+    finally:
+        if scene is not None:
+            scene.close()
+        dock.release()
+        dock.deleteLater()
+
+
+@needs_render()
+@pytest.mark.parametrize("given", [{"CAMERA_AZIMUTH": 20}, {"CAMERA_TILT": 30},
+                                   {"CAMERA_AZIMUTH": 120, "CAMERA_TILT": 70}])
+def test_processing_partial_camera_frames_every_parcel(provider, sample, given):
+    """Processing given only an azimuth (or a tilt) frames the scene like the
+    default view instead of keeping the default distance about a new target."""
+    from qgis.core import QgsProcessingContext
+    from terrascene_qgis.core import pipeline
+    parcels = layer(str(sample / "parcels.gpkg"))
+    alg = QgsApplication.processingRegistry().createAlgorithmById("terrascene:render")
+    params = alg._params(dict({"WIDTH": 320, "HEIGHT": 200, "SPP": 1}, **given),
+                         QgsProcessingContext())
+    scene, _p, fids = _sample_scene_and_fids(sample, parcels)
+    try:
+        cam = pipeline.camera_for(scene, params)
+        view = scene.view_from_camera(cam)
+        for k, v in given.items():
+            assert getattr(view, k.split("_")[1].lower()) == pytest.approx(v, abs=1e-9)
+        r = pipeline.render(scene, params, camera=cam)
+        seen = set(np.unique(r.fid[r.fid >= 0]).tolist())
+        assert fids <= seen, sorted(fids - seen)
+    finally:
+        scene.close()

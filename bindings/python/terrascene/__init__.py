@@ -22,7 +22,7 @@ from ._lib import (TRS_FID_MISS, TRS_FID_OUTSIDE, TRS_MAP_FLATTEN, TRS_MAP_PROJE
                    NumericError, TerrasceneError, has)
 from ._lib import ERRORS as _ERRORS
 from ._scene import (Camera, Distortion, FlattenOptions, RenderOptions, RenderResult,
-                     RenderStats, Scene, SceneInfo, TinOptions, TinView, UVView,
+                     RenderStats, Scene, SceneInfo, TinOptions, TinView, UVView, View,
                      debug_fail_alloc_after, errstr, geodesic, mesh_distortion, mesh_flatten,
                      set_mem_budget, set_threads, snr_rms, take_warnings, version)
 
@@ -40,7 +40,7 @@ def library_path():
 
 __all__ = [
     "Scene", "Camera", "RenderOptions", "FlattenOptions", "TinOptions", "RenderResult",
-    "RenderStats", "SceneInfo", "Distortion", "TinView", "UVView",
+    "RenderStats", "SceneInfo", "Distortion", "TinView", "UVView", "View",
     "TerrasceneError", "MisuseError", "InputError", "NumericError", "FileError", "CRSError",
     "NoMemoryError", "CancelledError", "InternalError", "NotAvailableError",
     "LibraryNotFoundError", "ERRORS", "TRS_FID_MISS", "TRS_FID_OUTSIDE", "TRS_MAP_FLATTEN",

@@ -218,6 +218,13 @@ class trs_camera(Structure):
                 ("vfov", c_double), ("ortho", c_int), ("ortho_extent", c_double * 4), _SLACK]
 
 
+class trs_view(Structure):
+    _fields_ = [("azimuth", c_double), ("tilt", c_double), ("distance", c_double),
+                ("target", c_double * 3), ("vfov", c_double), ("zoom", c_double),
+                ("has_pos", c_int), ("pos", c_double * 3), ("look", c_double * 3),
+                ("up", c_double * 3), ("ortho", c_int), ("ortho_extent", c_double * 4), _SLACK]
+
+
 class trs_render_opts(Structure):
     _fields_ = [("width", c_int), ("height", c_int), ("spp", c_int), ("filter", c_int),
                 ("method", c_int), ("shade", c_int), ("sun_azimuth", c_double),
@@ -243,7 +250,7 @@ class trs_render_stats(Structure):
 #: struct name in terrascene.h -> ctypes class (tests compare the fields)
 STRUCTS = {cls.__name__: cls for cls in (
     trs_scene_opts, trs_scene_info, trs_select_opts, trs_tin_opts, trs_tin_view,
-    trs_flatten_opts, trs_uv_view, trs_distortion, trs_camera, trs_render_opts,
+    trs_flatten_opts, trs_uv_view, trs_distortion, trs_camera, trs_view, trs_render_opts,
     trs_render_buffers, trs_render_stats)}
 
 # ---------------------------------------------------------------------------
@@ -322,6 +329,9 @@ FUNCTIONS = {
     "trs_camera_frame": (c_int, [c_ctx_p, c_scene_p, c_double, c_double, c_double,
                                  _P(trs_camera)]),
     "trs_camera_ortho": (c_int, [c_ctx_p, c_scene_p, _dptr, _P(trs_camera)]),
+    "trs_view_init": (None, [_P(trs_view)]),
+    "trs_view_camera": (c_int, [c_ctx_p, c_scene_p, _P(trs_view), c_double, _P(trs_camera)]),
+    "trs_view_from_camera": (c_int, [c_ctx_p, _P(trs_camera), _P(trs_view)]),
     "trs_render_opts_init": (None, [_P(trs_render_opts)]),
     "trs_scene_render": (c_int, [c_ctx_p, c_scene_p, _P(trs_camera), _P(trs_render_opts),
                                  _P(trs_render_buffers), _P(trs_render_stats), PROGRESS_FN,

@@ -154,6 +154,40 @@ class Camera(_lib.trs_camera, _Struct):
         self._setup(fields)
 
 
+class View(_lib.trs_view, _Struct):
+    """A view request (``trs_view``): what a user asks of the camera; unset
+    fields are NaN and the library's policy fills them (``Scene.view_camera``).
+
+    Parameters
+    ----------
+    **fields
+        ``azimuth``, ``tilt``, ``distance``, ``vfov`` (degrees / metres),
+        ``target`` (3 floats), ``zoom`` (distance factor, default 1),
+        ``pos`` / ``look`` / ``up`` (giving ``pos`` sets ``has_pos``),
+        ``ortho``, ``ortho_extent``.
+
+    Examples
+    --------
+    >>> v = View(azimuth=90)
+    >>> (v.azimuth, math.isnan(v.tilt), v.zoom)
+    (90.0, True, 1.0)
+    """
+    _init = "trs_view_init"
+
+    def __init__(self, **fields):
+        super().__init__()
+        if "pos" in fields and "has_pos" not in fields:
+            fields["has_pos"] = 1
+        self._setup(fields)
+
+    def is_set(self, name):
+        """True when field ``name`` was asked (not NaN)."""
+        v = getattr(self, name)
+        if isinstance(v, ctypes.Array):
+            return not any(math.isnan(x) for x in v)
+        return not (isinstance(v, float) and math.isnan(v))
+
+
 class RenderOptions(_lib.trs_render_opts, _Struct):
     """Render options (``trs_render_opts``), defaults from the core.
 
@@ -691,6 +725,30 @@ class Scene:
         call("trs_camera_orbit", self.handle, t, float(azimuth), float(tilt), float(distance),
              float(vfov), byref(cam))
         return cam
+
+    def view_camera(self, view=None, aspect=1280 / 800, **fields):
+        """The camera of a view request (``trs_view_camera``): ``view`` a
+        :class:`View` (or None) and/or its fields as keywords; what is not
+        asked comes from the library's policy (azimuth 200, tilt 55, vfov 45;
+        target and distance framing the parcels at that angle).
+
+        Examples
+        --------
+        >>> cam = scene.view_camera(azimuth=90, aspect=16 / 9)   # doctest: +SKIP
+        """
+        v = View(**fields) if view is None else (view.replace(**fields) if fields else view)
+        if fields and view is not None and "pos" in fields and "has_pos" not in fields:
+            v.has_pos = 1
+        cam = Camera()
+        call("trs_view_camera", self.handle, byref(v), float(aspect), byref(cam))
+        return cam
+
+    @staticmethod
+    def view_from_camera(camera):
+        """The orbit :class:`View` whose camera is ``camera`` (``trs_view_from_camera``)."""
+        v = View()
+        call("trs_view_from_camera", byref(camera), byref(v))
+        return v
 
     def camera_ortho(self, extent=None):
         """Orthographic top-down camera over ``extent`` (None: the scene's)."""

@@ -44,8 +44,8 @@ class RenderParams:
         self.outlines = bool(kw.get("outlines", False))
         self.scale = kw.get("scale", "fit")
         self.metres_per_repeat = float(kw.get("metres_per_repeat", 25.0))
-        # camera: None -> default framing; else dict of azimuth/tilt/distance/target/vfov
-        # or pos/look/up/vfov
+        # camera: a view request dict (see view_of): None -> the default view;
+        # azimuth/tilt/distance/target/vfov/zoom or pos/look/up/vfov
         self.camera = kw.get("camera")
         self.preview = bool(kw.get("preview", False))
         self.transparent = bool(kw.get("transparent", False))
@@ -133,27 +133,21 @@ def build_scene(inputs, methods=("flatten",), params=None, progress=None):
     return s
 
 
-def camera_for(scene, params):
-    """The Camera of ``params.camera`` (None: frame the whole scene)."""
+def view_of(camera):
+    """The bindings' View of a camera request dict (None: nothing asked).
+
+    Keys as ``trs_view``'s fields (azimuth, tilt, distance, target, vfov,
+    zoom, pos, look, up, ortho, ortho_extent); missing or None = not asked:
+    the library's policy (trs_view_camera) fills them, the defaults live there."""
     ts = _ts()
+    fields = {k: v for k, v in (camera or {}).items() if v is not None}
+    return ts.View(**fields)
+
+
+def camera_for(scene, params):
+    """The Camera of ``params.camera`` (a view request dict; None: the default view)."""
     aspect = params.width / float(params.height)
-    cam = params.camera
-    if not cam:
-        return scene.camera_default(aspect)
-    if "pos" in cam and cam.get("pos") is not None:
-        kw = {"pos": cam["pos"], "look": cam["look"]}
-        if cam.get("up") is not None:
-            kw["up"] = cam["up"]
-        if cam.get("vfov"):
-            kw["vfov"] = cam["vfov"]
-        return ts.Camera(**kw)
-    base = scene.camera_default(aspect)
-    dist = cam.get("distance")
-    if not dist:
-        d = [base.pos[i] - base.look[i] for i in range(3)]
-        dist = math.sqrt(sum(v * v for v in d))
-    return scene.camera_orbit(cam.get("azimuth", 200.0), cam.get("tilt", 55.0), dist,
-                              target=cam.get("target"), vfov=cam.get("vfov") or base.vfov)
+    return scene.view_camera(view_of(params.camera), aspect)
 
 
 def render_options(params):

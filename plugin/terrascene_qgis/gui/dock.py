@@ -211,7 +211,7 @@ class ResultDock(QgsDockWidget):
         self.layer_id = layer.id() if layer is not None else None
         self.results = dict(results)
         cam = self.results[params.method].camera
-        self.home = self._orbit_of(cam)
+        self.home = self._home_of(cam, params)
         self.orbit = dict(self.home)
         self.side_by_side = bool(side_by_side)
         self.highlight = None
@@ -242,18 +242,29 @@ class ResultDock(QgsDockWidget):
 
     # -- camera --------------------------------------------------------------------------
     @staticmethod
-    def _orbit_of(cam):
-        d = [cam.pos[i] - cam.look[i] for i in range(3)]
-        dist = math.sqrt(sum(v * v for v in d)) or 1.0
-        tilt = math.degrees(math.acos(max(-1.0, min(1.0, d[2] / dist))))
-        az = math.degrees(math.atan2(d[0], d[1])) % 360.0
-        return {"azimuth": az, "tilt": tilt, "distance": dist, "target": tuple(cam.look),
-                "vfov": cam.vfov}
+    def _home_of(cam, params):
+        """The dock's view request at the start: what the user asked (the
+        library frames the rest about the scene); an explicit position becomes
+        an orbit about its look point."""
+        asked = {k: v for k, v in (params.camera or {}).items() if v is not None}
+        if asked.get("pos") is not None:
+            v = _ts().Scene.view_from_camera(cam)
+            return {"azimuth": v.azimuth, "tilt": v.tilt, "distance": v.distance,
+                    "target": tuple(v.target), "vfov": v.vfov}
+        return asked
+
+    def _angles(self):
+        """Azimuth and tilt of the current view (read back from its camera when
+        the request leaves them to the default)."""
+        if "azimuth" not in self.orbit or "tilt" not in self.orbit:
+            v = _ts().Scene.view_from_camera(self.camera())
+            self.orbit.setdefault("azimuth", v.azimuth)
+            self.orbit.setdefault("tilt", v.tilt)
 
     def camera(self):
-        o = self.orbit
-        return self.scene.camera_orbit(o["azimuth"], o["tilt"], o["distance"],
-                                       target=o["target"], vfov=o["vfov"])
+        """The camera of the dock's current view request (trs_view_camera)."""
+        aspect = self.params.width / float(self.params.height)
+        return self.scene.view_camera(pipeline.view_of(self.orbit), aspect)
 
     def methods(self):
         m = [self.params.method]
@@ -318,6 +329,7 @@ class ResultDock(QgsDockWidget):
     def _drag(self, dx, dy):
         if self.scene is None:
             return
+        self._angles()
         self.orbit["azimuth"] = (self.orbit["azimuth"] - dx * DRAG_DEG_PER_PX) % 360.0
         self.orbit["tilt"] = max(0.0, min(MAX_TILT, self.orbit["tilt"] - dy * TILT_DEG_PER_PX))
         self._safe(self.render_now, True)
@@ -328,7 +340,7 @@ class ResultDock(QgsDockWidget):
     def _wheel(self, steps):
         if self.scene is None:
             return
-        self.orbit["distance"] *= 0.85 ** steps
+        self.orbit["zoom"] = self.orbit.get("zoom", 1.0) * 0.85 ** steps
         self._safe(self.render_full)
 
     def reset_view(self):

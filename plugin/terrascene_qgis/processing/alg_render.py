@@ -171,12 +171,13 @@ class RenderAlgorithm(QgsProcessingAlgorithm):
         cam = None
         pos = _xyz(self.parameterAsString(parameters, "CAMERA_POS", context), "CAMERA_POS")
         look = _xyz(self.parameterAsString(parameters, "CAMERA_LOOK", context), "CAMERA_LOOK")
-        vfov = g(parameters, "VFOV", context) or 45.0
+        vfov = g(parameters, "VFOV", context)
         if pos is not None or look is not None:
             if pos is None or look is None:
                 raise QgsProcessingException("CAMERA_POS and CAMERA_LOOK go together")
             cam = {"pos": pos, "look": look, "vfov": vfov}
         else:
+            # a view request of what was given; the library frames the rest
             orbit = {}
             for key, pname in (("azimuth", "CAMERA_AZIMUTH"), ("tilt", "CAMERA_TILT"),
                                ("distance", "CAMERA_DISTANCE")):
@@ -186,11 +187,9 @@ class RenderAlgorithm(QgsProcessingAlgorithm):
                           "CAMERA_TARGET")
             if target is not None:
                 orbit["target"] = target
-            if orbit or vfov != 45.0:
-                orbit.setdefault("azimuth", 200.0)
-                orbit.setdefault("tilt", 55.0)
+            if vfov is not None and vfov != 45.0:
                 orbit["vfov"] = vfov
-                cam = orbit
+            cam = orbit or None
         return pipeline.RenderParams(
             width=w, height=h, method=method, scale=scale, spp=spp,
             metres_per_repeat=g(parameters, "METRES_PER_REPEAT", context) or 25.0,
