@@ -1,6 +1,7 @@
 /* cli_common.c - what every terrascene command shares: the common input
- * options, loading the inputs from files into a scene (through io_vector
- * and the public scene API), JSON helpers, progress and warnings.
+ * options, loading the inputs from files into a scene (through the
+ * library's file readers, trs_scene_read_*), JSON helpers, progress and
+ * warnings.
  * GPL-2.0-or-later.
  *
  * Input rules (the library applies them; listed here for --help):
@@ -14,7 +15,6 @@
  *   - Z in metres unless --z-scale (0.3048 for feet).
  */
 #include "cli.h"
-#include "io_vector.h"
 
 #include <ctype.h>
 #include <errno.h>
@@ -30,7 +30,7 @@ void cli_inputs_init(cli_inputs *in)
     in->veg = "corn,wheat,barley,unused";
     in->z_scale = 1.0;
     in->unused_type = "unused";
-    in->texture_field = IO_TEXTURE_FIELD;
+    in->texture_field = TRS_TEXTURE_FIELD;
     in->threads = 0;
 }
 
@@ -318,24 +318,6 @@ void cli_json_num(FILE *f, double v)
     fputs(buf, f);
 }
 
-/* "terrascene: <what> '<path>' has no CRS..." when a layer has none and no
- * --assume-crs was given (the scene says the same without the file). */
-static int need_crs(const char *what, const char *path, const char *layer, const char *crs,
-                    const cli_inputs *in)
-{
-    if (crs || in->assume_crs)
-        return 0;
-    if (layer)
-        fprintf(stderr,
-                "terrascene: %s '%s' layer '%s' has no CRS; say which it is with --assume-crs "
-                "EPSG:n\n",
-                what, path, layer);
-    else
-        fprintf(stderr, "terrascene: %s '%s' has no CRS; say which it is with --assume-crs EPSG:n\n",
-                what, path);
-    return 1;
-}
-
 int cli_load_scene(trs_ctx *ctx, const cli_inputs *in, unsigned need, trs_scene **out)
 {
     return cli_load_scene_ex(ctx, in, need, out, NULL);
@@ -346,13 +328,12 @@ int cli_load_scene_ex(trs_ctx *ctx, const cli_inputs *in, unsigned need, trs_sce
 {
     trs_scene_opts so;
     trs_scene *s = NULL;
-    io_parcels P;
+    trs_source_info info;
     char **veg = NULL;
     size_t nveg = 0;
     int rc;
 
     *out = NULL;
-    memset(&P, 0, sizeof P);
     if (src)
         memset(src, 0, sizeof *src);
     if (!in->parcels) {
@@ -390,91 +371,41 @@ int cli_load_scene_ex(trs_ctx *ctx, const cli_inputs *in, unsigned need, trs_sce
         goto fail;
     }
 
-    /* parcels */
-    rc = io_vector_read_parcels(ctx, in->parcels, nveg, (const char *const *)veg, &P);
+    /* the inputs, through the library's file readers (one set of rules) */
+    rc = trs_scene_read_parcels(ctx, s, in->parcels, nveg, (const char *const *)veg, &info);
     if (rc) {
         fprintf(stderr, "terrascene: %s\n", trs_ctx_errmsg(ctx));
         goto fail;
     }
-    if (need_crs("parcels", P.path, P.layer, P.crs, in)) {
-        rc = TRS_ERR_CRS;
-        goto fail;
-    }
-    rc = trs_scene_add_parcels_wkb(ctx, s, P.crs, P.n, (const unsigned char *const *)P.wkb,
-                                   P.wkb_size, P.fid, nveg, (const char *const *)veg, P.areas,
-                                   nveg * sizeof(double));
-    if (rc) {
-        fprintf(stderr, "terrascene: parcels '%s' layer '%s': %s\n", P.path, P.layer,
-                trs_ctx_errmsg(ctx));
-        goto fail;
-    }
     if (src) {
-        snprintf(src->parcels_layer, sizeof src->parcels_layer, "%s", P.layer);
-        snprintf(src->parcels_driver, sizeof src->parcels_driver, "%s", P.driver);
-        snprintf(src->parcels_crs, sizeof src->parcels_crs, "%s", P.crs ? P.crs : "");
+        snprintf(src->parcels_layer, sizeof src->parcels_layer, "%s", info.layer);
+        snprintf(src->parcels_driver, sizeof src->parcels_driver, "%s", info.driver);
+        /* the CRS is cut to the report's field (a WKT may be longer) */
+        memcpy(src->parcels_crs, info.crs, sizeof src->parcels_crs - 1);
+        src->parcels_crs[sizeof src->parcels_crs - 1] = '\0';
     }
-
-    /* elevation */
     if (in->elevation) {
-        io_elevation E;
-        rc = io_vector_read_elevation(ctx, in->elevation, in->z_field, &E);
+        rc = trs_scene_read_elevation(ctx, s, in->elevation, in->z_field, &info);
         if (rc) {
             fprintf(stderr, "terrascene: %s\n", trs_ctx_errmsg(ctx));
-            goto fail;
-        }
-        if (need_crs(E.kind == IO_ELEV_DEM ? "elevation DEM" : "elevation", E.path, E.layer, E.crs,
-                     in)) {
-            io_elevation_free(&E);
-            rc = TRS_ERR_CRS;
-            goto fail;
-        }
-        if (E.kind == IO_ELEV_POINTS)
-            rc = trs_scene_add_points(ctx, s, E.crs, E.n, E.xyz, 3 * sizeof(double));
-        else if (E.kind == IO_ELEV_TIN)
-            rc = trs_scene_add_tin_triangles(ctx, s, E.crs, E.n, E.xyz, 9 * sizeof(double));
-        else
-            rc = trs_scene_add_dem(ctx, s, E.crs, E.w, E.h, E.z, E.w * sizeof(float), E.gt,
-                                   E.nodata, 0);
-        if (rc) {
-            if (E.layer)
-                fprintf(stderr, "terrascene: elevation '%s' layer '%s': %s\n", E.path, E.layer,
-                        trs_ctx_errmsg(ctx));
-            else
-                fprintf(stderr, "terrascene: elevation '%s': %s\n", E.path, trs_ctx_errmsg(ctx));
-            io_elevation_free(&E);
             goto fail;
         }
         if (src) {
-            src->elevation_kind = E.kind == IO_ELEV_POINTS ? "points"
-                                  : E.kind == IO_ELEV_TIN  ? "tin"
-                                                           : "dem";
-            src->elevation_items = E.kind == IO_ELEV_DEM ? E.w * E.h : E.n;
+            src->elevation_kind = info.kind;
+            src->elevation_items = info.items;
         }
-        io_elevation_free(&E);
     }
-
-    /* texture table */
     if (in->textures) {
-        io_textures T;
-        rc = io_vector_read_textures(ctx, in->textures, NULL, NULL, NULL, &T);
+        rc = trs_scene_read_textures(ctx, s, in->textures, &info);
         if (rc) {
             fprintf(stderr, "terrascene: %s\n", trs_ctx_errmsg(ctx));
             goto fail;
         }
-        rc = trs_scene_set_textures(ctx, s, T.n, T.ids, (const char *const *)T.veg,
-                                    (const char *const *)T.paths);
-        if (rc)
-            fprintf(stderr, "terrascene: textures '%s': %s\n", T.path, trs_ctx_errmsg(ctx));
-        io_textures_free(&T);
-        if (rc)
-            goto fail;
     }
-    io_parcels_free(&P);
     cli_free_list(veg, nveg);
     *out = s;
     return 0;
 fail:
-    io_parcels_free(&P);
     cli_free_list(veg, nveg);
     trs_scene_destroy(s);
     return 1;

@@ -2,8 +2,6 @@
  * plain OBJ mesh with --mesh) to an image, with optional raw depth, parcel
  * id and triangle buffers and a --stats JSON line.  GPL-2.0-or-later. */
 #include "cli.h"
-#include "io.h"
-#include "io_raster.h"
 #include "objload.h"
 
 #include <math.h>
@@ -532,12 +530,12 @@ int cmd_render(int argc, char **argv)
             gt[5] = -(cam.ortho_extent[3] - cam.ortho_extent[1]) / ro.height;
             if (!mesh && trs_scene_get_info(ctx, scene, &info) == TRS_OK && info.crs)
                 crs = info.crs;
-            if (io_raster_write_geotiff(ctx, out, ro.width, ro.height, channels, bufs.rgba, 0, gt, crs) !=
+            if (trs_image_write_geotiff(ctx, out, ro.width, ro.height, channels, bufs.rgba, 0, gt, crs) !=
                 TRS_OK) {
                 fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
                 rc = 1;
             }
-        } else if (io_image_write(ctx, out, ro.width, ro.height, channels, bufs.rgba, 0) != TRS_OK) {
+        } else if (trs_image_write(ctx, out, ro.width, ro.height, channels, bufs.rgba, 0) != TRS_OK) {
             fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
             rc = 1;
         } else if (ortho) {

@@ -14,7 +14,6 @@
  * that replaces the files atomically.  Without --write nothing on disk
  * changes.  The JSON is printed only after a successful write. */
 #include "cli.h"
-#include "io_vector.h"
 
 #include <stdlib.h>
 #include <string.h>
@@ -121,14 +120,14 @@ int cmd_select(int argc, char **argv)
         }
     }
     if (write) {
-        if (io_vector_write_field(ctx, in.parcels, in.texture_field, IO_FIELD_STRING, n, fids,
+        if (trs_layer_write_field(ctx, in.parcels, in.texture_field, TRS_FIELD_STRING, n, fids,
                                   paths, NULL, used, sizeof used, &method) != TRS_OK) {
             cli_error("select", "nothing was written: %s", trs_ctx_errmsg(ctx));
             goto done;
         }
         if (!in.quiet)
             fprintf(stderr, "terrascene: wrote field '%s' of %zu parcels (%s)\n", used, n,
-                    method == IO_WRITE_TRANSACTION ? "one transaction"
+                    method == TRS_WRITE_TRANSACTION ? "one transaction"
                                                    : "temporary copy, replaced atomically");
     }
     if (json) {
@@ -145,7 +144,7 @@ int cmd_select(int argc, char **argv)
             printf(", \"field\": ");
             cli_json_str(stdout, used);
             printf(", \"write_method\": \"%s\"",
-                   method == IO_WRITE_TRANSACTION ? "transaction" : "copy-rename");
+                   method == TRS_WRITE_TRANSACTION ? "transaction" : "copy-rename");
         }
         printf("}\n");
     } else {

@@ -249,6 +249,116 @@ TRS_API int trs_scene_set_textures(trs_ctx *ctx, trs_scene *scene, size_t n,
 TRS_API int trs_scene_set_texture_rgba(trs_ctx *ctx, trs_scene *scene, size_t row, size_t w,
                                        size_t h, const uint8_t *rgba, size_t row_stride);
 
+/* ---- Inputs from files (GDAL/OGR), the same rules for every front end ----
+ *
+ * A source is "PATH[:LAYER]": any OGR vector format (GeoPackage, Shapefile,
+ * GeoJSON, CSV, ...) or, for elevation, a GDAL raster.  LAYER may be left
+ * out when the dataset has one suitable layer (else the error lists them).
+ * Every message names the file, the layer, and the feature id or field.
+ *
+ * Texture table rule (one for all front ends, files and in-memory tables
+ * alike): a CSV with a header row `id,vegetation,path`, or any OGR table
+ * with those fields (names matched case-insensitively); `id` may be absent
+ * (the row number from 1 is used); rows whose cells are all empty are
+ * skipped; any other row with an empty id, vegetation or path is an error
+ * naming the row; an id is an integer ("3.0" is accepted); values are
+ * trimmed; vegetation types must be unique; image paths relative to the
+ * table's folder are made absolute against it (lexically). */
+
+/** What was read, for reports.  Fixed-size strings (cut if longer). */
+typedef struct trs_source_info {
+    char path[1024];     /**< dataset path as opened */
+    char layer[256];     /**< layer name ("" for a raster) */
+    char driver[64];     /**< GDAL driver short name (parcels) */
+    char crs[1024];      /**< the source's CRS as read ("" when it has none) */
+    const char *kind;    /**< "parcels", "points", "tin", "dem" or "textures" (static) */
+    size_t items;        /**< features, points, triangles, DEM cells or rows read */
+} trs_source_info;
+
+/** Read the parcel layer @p spec with the @p nveg vegetation fields @p veg
+ *  and add it to the scene (trs_scene_add_parcels_wkb).  A layer without a
+ *  CRS uses the scene's assume_crs.  @param info  optional out.
+ *  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_IO (file, layer, missing field),
+ *  TRS_ERR_INPUT, TRS_ERR_CRS, TRS_ERR_NOMEM.  Since 0.2. */
+TRS_API int trs_scene_read_parcels(trs_ctx *ctx, trs_scene *scene, const char *spec, size_t nveg,
+                                   const char *const *veg, trs_source_info *info);
+
+/** Read elevation from @p spec and add it: a vector layer of points (Z from
+ *  the geometry, or from the numeric field @p z_field when not NULL), a TIN
+ *  layer of triangle PolygonZ features, or a raster (a DEM, band 1; tried
+ *  when the dataset has no vector layer).  @return as
+ *  trs_scene_read_parcels.  Since 0.2. */
+TRS_API int trs_scene_read_elevation(trs_ctx *ctx, trs_scene *scene, const char *spec,
+                                     const char *z_field, trs_source_info *info);
+
+/** Read the texture table @p spec (rule above) and set it on the scene
+ *  (trs_scene_set_textures).  Since 0.2. */
+TRS_API int trs_scene_read_textures(trs_ctx *ctx, trs_scene *scene, const char *spec,
+                                    trs_source_info *info);
+
+/** A texture table read from a file without a scene (for dialogs). */
+typedef struct trs_texture_table trs_texture_table;
+
+/** Read a texture table (rule above).  *out NULL on failure; release with
+ *  trs_texture_table_destroy.  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_IO,
+ *  TRS_ERR_INPUT, TRS_ERR_NOMEM.  Since 0.2. */
+TRS_API int trs_texture_table_read(trs_ctx *ctx, const char *spec, trs_texture_table **out);
+
+/** The same rule over a table the caller holds (a QGIS layer in memory):
+ *  @p names the @p ncols column names, @p cells nrows x ncols texts row by
+ *  row (NULL = unset), @p base_dir the folder relative paths are joined to
+ *  (NULL: kept as given), @p where names the table in messages (NULL:
+ *  "texture table").  Copied.  Since 0.2. */
+TRS_API int trs_texture_table_from_rows(trs_ctx *ctx, const char *where, size_t ncols,
+                                        const char *const *names, size_t nrows,
+                                        const char *const *cells, const char *base_dir,
+                                        trs_texture_table **out);
+TRS_API void trs_texture_table_destroy(trs_texture_table *table);
+/** Number of rows (0 for NULL). */
+TRS_API size_t trs_texture_table_count(const trs_texture_table *table);
+/** Row @p i: id, vegetation type and absolute image path (borrowed, valid
+ *  while the table lives).  @return TRS_OK, TRS_ERR_MISUSE. */
+TRS_API int trs_texture_table_row(trs_ctx *ctx, const trs_texture_table *table, size_t i,
+                                  int64_t *id, const char **vegetation, const char **path);
+
+/** The parcel field the chosen texture's path is written to by default. */
+#define TRS_TEXTURE_FIELD "Texture_image"
+
+enum trs_field_type { TRS_FIELD_STRING = 0, TRS_FIELD_REAL = 1 };
+enum trs_write_method { TRS_WRITE_TRANSACTION = 1, TRS_WRITE_COPY_RENAME = 2 };
+
+/** Write one field of the features of layer @p spec, all of them or none
+ *  (the user's data is never left half-written).  Feature fid[i] gets
+ *  str[i] (TRS_FIELD_STRING) or num[i] (TRS_FIELD_REAL, NaN = NULL); the
+ *  field is created when missing.  Formats with transactions (GeoPackage,
+ *  SQLite, PostgreSQL) are written in one transaction rolled back on any
+ *  error; others are written on a copy beside the original that replaces
+ *  it only when complete.  Formats with 10-character names (Shapefile) cut
+ *  a longer name (a warning says so); the name used goes to @p used_name
+ *  (may be NULL).  @param method  optional out: enum trs_write_method.
+ *  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_IO, TRS_ERR_INPUT (unknown fid,
+ *  a field of another type, a value the format cannot hold), TRS_ERR_NOMEM.
+ *  Since 0.2. */
+TRS_API int trs_layer_write_field(trs_ctx *ctx, const char *spec, const char *field, int type,
+                                  size_t n, const int64_t *fid, const char *const *str,
+                                  const double *num, char *used_name, size_t used_size,
+                                  int *method);
+
+/** Write w x h pixels of @p channels (1, 3 or 4) 8-bit channels as an image,
+ *  format by the extension (.png, .jpg/.jpeg, .tif/.tiff), rows of
+ *  @p row_stride bytes (0: w * channels) from the top.
+ *  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_IO (naming the file).  Since 0.2. */
+TRS_API int trs_image_write(trs_ctx *ctx, const char *path, int w, int h, int channels,
+                            const uint8_t *px, size_t row_stride);
+
+/** The same as a georeferenced GeoTIFF: GDAL geotransform @p gt (pixel
+ *  corners) and CRS @p crs (EPSG:n, WKT or PROJ text; NULL or "" = none);
+ *  RGBA gets its alpha as band 4.  @return TRS_OK, TRS_ERR_MISUSE,
+ *  TRS_ERR_IO, TRS_ERR_CRS, TRS_ERR_NOMEM.  Since 0.2. */
+TRS_API int trs_image_write_geotiff(trs_ctx *ctx, const char *path, int w, int h, int channels,
+                                    const uint8_t *px, size_t row_stride, const double gt[6],
+                                    const char *crs);
+
 /** Scene summary. */
 typedef struct trs_scene_info {
     size_t parcels;      /**< parcels added */

@@ -85,6 +85,12 @@ extern "C" int io_image_write(trs_ctx *ctx, const char *path, int w, int h, int 
             return trs_err(ctx, TRS_ERR_IO, "cannot write image '%s': JPEG has no alpha channel", path);
         if (fmt == "jpeg")
             spec.attribute("CompressionQuality", 92);
+        if (channels == 4) {
+            /* our alpha is straight (unassociated): without this OIIO takes
+             * the pixels as premultiplied and divides PNG colours by alpha */
+            spec.alpha_channel = 3;
+            spec.attribute("oiio:UnassociatedAlpha", 1);
+        }
         if (!outp->open(path, spec)) {
             std::string e = outp->geterror();
             return trs_err(ctx, TRS_ERR_IO, "cannot write image '%s': %s", path, e.c_str());

@@ -21,6 +21,7 @@
  * context's message as ": GDAL: <text>".  Nothing is printed.
  */
 #include "io_vector.h"
+#include "textable.h"
 
 /* GDAL's headers use enumerators beyond int (wkbPoint25D...): not -Wpedantic clean. */
 #if defined(__GNUC__)
@@ -981,113 +982,6 @@ void io_textures_free(io_textures *t)
     memset(t, 0, sizeof *t);
 }
 
-/* Copy of s without leading/trailing white space. */
-static char *dup_trim(const char *s)
-{
-    size_t n;
-    while (*s && isspace((unsigned char)*s))
-        s++;
-    n = strlen(s);
-    while (n && isspace((unsigned char)s[n - 1]))
-        n--;
-    return dup_n(s, n);
-}
-
-/* Lexically normalise an absolute path in place ("//", "/./", "/../"). */
-static void normalize_path(char *p)
-{
-    char *out = p, *in = p;
-    if (*in != '/')
-        return;
-    while (*in) {
-        while (*in == '/')
-            in++;
-        if (!*in)
-            break;
-        if (in[0] == '.' && (in[1] == '/' || !in[1])) {
-            in += 1;
-            continue;
-        }
-        if (in[0] == '.' && in[1] == '.' && (in[2] == '/' || !in[2])) {
-            in += 2;
-            while (out > p && *--out != '/')
-                ;
-            continue;
-        }
-        *out++ = '/';
-        while (*in && *in != '/')
-            *out++ = *in++;
-    }
-    if (out == p)
-        *out++ = '/';
-    *out = '\0';
-}
-
-/* Absolute folder of a file path: lexical, like Python's os.path.abspath
- * (the current directory joined in front of a relative path; "." and ".."
- * resolved; symbolic links kept).  Returns TRS_OK, TRS_ERR_NOMEM or
- * TRS_ERR_IO (no current directory). */
-static int abs_dir_of(const char *path, char **out)
-{
-    const char *slash = strrchr(path, '/');
-    char *dir, *res;
-    char cwd[PATH_MAX];
-    size_t dl, nl;
-    *out = NULL;
-    if (!slash)
-        dir = trs_strdup(".");
-    else if (slash == path)
-        dir = trs_strdup("/");
-    else
-        dir = dup_n(path, (size_t)(slash - path));
-    if (!dir)
-        return TRS_ERR_NOMEM;
-    if (dir[0] == '/') {
-        normalize_path(dir);
-        *out = dir;
-        return TRS_OK;
-    }
-    if (!getcwd(cwd, sizeof cwd)) {
-        trs_mfree(dir);
-        return TRS_ERR_IO;
-    }
-    dl = strlen(cwd);
-    nl = strlen(dir);
-    res = trs_malloc(dl + nl + 2);
-    if (!res) {
-        trs_mfree(dir);
-        return TRS_ERR_NOMEM;
-    }
-    memcpy(res, cwd, dl);
-    res[dl] = '/';
-    memcpy(res + dl + 1, dir, nl + 1);
-    normalize_path(res);
-    trs_mfree(dir);
-    *out = res;
-    return TRS_OK;
-}
-
-static char *join_abs(const char *dir, const char *p)
-{
-    char *res;
-    size_t a, b;
-    if (p[0] == '/') {
-        res = trs_strdup(p);
-    } else {
-        a = strlen(dir);
-        b = strlen(p);
-        res = trs_malloc(a + b + 2);
-        if (res) {
-            memcpy(res, dir, a);
-            res[a] = '/';
-            memcpy(res + a + 1, p, b + 1);
-        }
-    }
-    if (res)
-        normalize_path(res);
-    return res;
-}
-
 int io_vector_read_textures(trs_ctx *ctx, const char *spec, const char *id_col,
                             const char *veg_col, const char *path_col, io_textures *out)
 {
@@ -1097,21 +991,15 @@ int io_vector_read_textures(trs_ctx *ctx, const char *spec, const char *id_col,
     OGRLayerH lyr;
     OGRFeatureDefnH defn;
     OGRFeatureH f = NULL;
-    int rc, ii, vi, pi;
-    size_t cap_id = 0, cap_v = 0, cap_p = 0, row = 0;
-    char *path = NULL, *layer = NULL, *dir = NULL;
-
+    int rc, nf = 0, c;
+    size_t ncells = 0, cap_cells = 0, nrows = 0, i;
+    char *path = NULL, *layer = NULL, *dir = NULL, *where = NULL;
+    char **names = NULL, **cells = NULL;
     if (!ctx)
         return TRS_ERR_MISUSE;
     if (!out)
         return trs_err(ctx, TRS_ERR_MISUSE, "io_vector_read_textures: out is NULL");
     memset(out, 0, sizeof *out);
-    if (!id_col)
-        id_col = "id";
-    if (!veg_col)
-        veg_col = "vegetation";
-    if (!path_col)
-        path_col = "path";
     rc = io_vector_split_spec(ctx, spec, &path, &layer);
     if (rc)
         return rc;
@@ -1124,7 +1012,7 @@ int io_vector_read_textures(trs_ctx *ctx, const char *spec, const char *id_col,
         io_textures_free(out);
         return rc;
     }
-    rc = abs_dir_of(path, &dir);
+    rc = textable_abs_dir_of(path, &dir);
     if (rc) {
         trs_mfree(layer);
         if (rc == TRS_ERR_NOMEM)
@@ -1146,78 +1034,35 @@ int io_vector_read_textures(trs_ctx *ctx, const char *spec, const char *id_col,
         goto fail;
     }
     r.layer = out->layer;
+    /* the table as cells of text; the rule is textable.c's */
     defn = OGR_L_GetLayerDefn(lyr);
-    ii = OGR_FD_GetFieldIndex(defn, id_col);
-    vi = OGR_FD_GetFieldIndex(defn, veg_col);
-    pi = OGR_FD_GetFieldIndex(defn, path_col);
-    if (vi < 0 || pi < 0) {
-        char fields[512];
-        field_list(defn, 0, fields, sizeof fields);
-        rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
-                     "no column '%s' (the table needs columns %s,%s,%s; it has: %s)",
-                     vi < 0 ? veg_col : path_col, id_col, veg_col, path_col, fields);
+    nf = OGR_FD_GetFieldCount(defn);
+    if (nf > 0 && !(names = trs_calloc((size_t)nf, sizeof *names))) {
+        rc = nomem(ctx, &r);
         goto fail;
     }
+    for (c = 0; c < nf; c++)
+        if (!(names[c] = trs_strdup(OGR_Fld_GetNameRef(OGR_FD_GetFieldDefn(defn, c))))) {
+            rc = nomem(ctx, &r);
+            goto fail;
+        }
     OGR_L_ResetReading(lyr);
     cap_clear(&cap);
     while ((f = OGR_L_GetNextFeature(lyr)) != NULL) {
-        int64_t id = (int64_t)(row + 1);
-        char *v, *p, *absp;
-        row++;
-        if (ii >= 0) {
-            if (!OGR_F_IsFieldSetAndNotNull(f, ii)) {
-                rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT, "row %zu: empty '%s'", row, id_col);
+        if (grow((void **)&cells, &cap_cells, ncells + (size_t)nf + 1, sizeof *cells)) {
+            rc = nomem(ctx, &r);
+            goto fail;
+        }
+        for (c = 0; c < nf; c++) {
+            const char *v = OGR_F_IsFieldSetAndNotNull(f, c) ? OGR_F_GetFieldAsString(f, c) : NULL;
+            cells[ncells] = v ? trs_strdup(v) : NULL;
+            if (v && !cells[ncells]) {
+                rc = nomem(ctx, &r);
                 goto fail;
             }
-            if (OGR_Fld_GetType(OGR_FD_GetFieldDefn(defn, ii)) == OFTString) {
-                const char *s = OGR_F_GetFieldAsString(f, ii);
-                char *end;
-                long long ll;
-                while (isspace((unsigned char)*s))
-                    s++;
-                errno = 0;
-                ll = strtoll(s, &end, 10);
-                while (isspace((unsigned char)*end))
-                    end++;
-                if (end == s || *end || errno) {
-                    rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
-                                 "row %zu: '%s' value '%s' is not an integer", row, id_col, s);
-                    goto fail;
-                }
-                id = (int64_t)ll;
-            } else {
-                id = (int64_t)OGR_F_GetFieldAsInteger64(f, ii);
-            }
+            ncells++;
         }
-        if (grow((void **)&out->ids, &cap_id, out->n + 1, sizeof *out->ids) ||
-            grow((void **)&out->veg, &cap_v, out->n + 1, sizeof *out->veg) ||
-            grow((void **)&out->paths, &cap_p, out->n + 1, sizeof *out->paths)) {
-            rc = nomem(ctx, &r);
-            goto fail;
-        }
-        v = dup_trim(OGR_F_IsFieldSetAndNotNull(f, vi) ? OGR_F_GetFieldAsString(f, vi) : "");
-        p = dup_trim(OGR_F_IsFieldSetAndNotNull(f, pi) ? OGR_F_GetFieldAsString(f, pi) : "");
-        absp = p && *p ? join_abs(dir, p) : NULL;
-        if (!v || !p || (*p && !absp)) {
-            trs_mfree(v);
-            trs_mfree(p);
-            trs_mfree(absp);
-            rc = nomem(ctx, &r);
-            goto fail;
-        }
-        if (!*v || !*p) {
-            rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT, "row %zu (id %lld): empty '%s'", row,
-                         (long long)id, !*v ? veg_col : path_col);
-            trs_mfree(v);
-            trs_mfree(p);
-            trs_mfree(absp);
-            goto fail;
-        }
-        trs_mfree(p);
-        out->ids[out->n] = id;
-        out->veg[out->n] = v;
-        out->paths[out->n] = absp;
-        out->n++;
+        nrows++;
         OGR_F_Destroy(f);
         f = NULL;
     }
@@ -1225,32 +1070,25 @@ int io_vector_read_textures(trs_ctx *ctx, const char *spec, const char *id_col,
         rc = src_err(ctx, &cap, &r, TRS_ERR_IO, "reading the rows failed");
         goto fail;
     }
-    if (out->n == 0) {
-        rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT, "the table has no rows");
-        goto fail;
-    }
-    /* duplicate vegetation types: named here with the file (the scene checks too) */
     {
-        size_t i, k;
-        char dup[512];
-        size_t dl = 0;
-        dup[0] = '\0';
-        for (i = 0; i < out->n; i++)
-            for (k = 0; k < i; k++)
-                if (!strcmp(out->veg[i], out->veg[k])) {
-                    int w = snprintf(dup + dl, sizeof dup - dl, "%s'%s' (rows %zu and %zu)",
-                                     dl ? ", " : "", out->veg[i], k + 1, i + 1);
-                    if (w > 0 && (size_t)w < sizeof dup - dl)
-                        dl += (size_t)w;
-                    break;
-                }
-        if (dl) {
-            rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
-                         "duplicate vegetation type%s %s; each type needs exactly one row",
-                         strchr(dup, ',') ? "s" : "", dup);
+        size_t wl = strlen(path) + strlen(r.layer) + 32;
+        if (!(where = trs_malloc(wl))) {
+            rc = nomem(ctx, &r);
             goto fail;
         }
+        snprintf(where, wl, "textures '%s' layer '%s'", path, r.layer);
     }
+    rc = textable_from_cells(ctx, where, (size_t)nf, (const char *const *)names, nrows,
+                             (const char *const *)cells, dir, id_col, veg_col, path_col, out);
+    if (rc)
+        goto fail;
+    for (i = 0; i < ncells; i++)
+        trs_mfree(cells[i]);
+    for (c = 0; c < nf; c++)
+        trs_mfree(names[c]);
+    trs_mfree(cells);
+    trs_mfree(names);
+    trs_mfree(where);
     trs_mfree(dir);
     trs_mfree(layer);
     GDALClose(ds);
@@ -1259,6 +1097,13 @@ int io_vector_read_textures(trs_ctx *ctx, const char *spec, const char *id_col,
 fail:
     if (f)
         OGR_F_Destroy(f);
+    for (i = 0; i < ncells; i++)
+        trs_mfree(cells[i]);
+    for (c = 0; names && c < nf; c++)
+        trs_mfree(names[c]);
+    trs_mfree(cells);
+    trs_mfree(names);
+    trs_mfree(where);
     trs_mfree(dir);
     trs_mfree(layer);
     if (ds)

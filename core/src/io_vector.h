@@ -134,6 +134,6 @@ int io_vector_write_field(trs_ctx *ctx, const char *spec, const char *field, int
                           char *used_name, size_t used_size, int *method);
 
 /** The default write-back field and the 10-character variant. */
-#define IO_TEXTURE_FIELD "Texture_image"
+#define IO_TEXTURE_FIELD TRS_TEXTURE_FIELD
 
 #endif

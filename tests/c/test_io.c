@@ -509,6 +509,116 @@ static int field_matches(const char *path, const char *field, size_t n, const in
     return ok;
 }
 
+TEST(io_public_readers_table_rule_and_writers)
+{
+    /* the public file edge: trs_scene_read_* fill a scene like the in-memory
+     * calls (counts, CRS, info), the texture-table rule is the same over a
+     * file and over cells (values checked against literals), and the image
+     * writers round-trip through GDAL */
+    trs_ctx *c = new_ctx();
+    trs_scene_opts so;
+    trs_scene *s = NULL;
+    trs_scene_info si;
+    trs_source_info info;
+    trs_texture_table *tt = NULL;
+    fx_feat f[3];
+    int64_t id;
+    const char *veg, *path;
+    char want[1400];
+    base_parcels(f);
+    write_parcels(tpath("pp.gpkg"), "GPKG", 32638, f, 3, OFTReal);
+    trs_scene_opts_init(&so);
+    CHECK_EQ_INT(trs_scene_create(c, &so, &s), TRS_OK);
+    CHECK_EQ_INT(trs_scene_read_parcels(c, s, tpath("pp.gpkg"), 3, VEG3, &info), TRS_OK);
+    CHECK(!strcmp(info.kind, "parcels") && info.items == 3 && !strcmp(info.driver, "GPKG"));
+    CHECK(!strcmp(info.layer, "parcels") && !strcmp(info.crs, "EPSG:32638"));
+    CHECK_EQ_INT(trs_scene_get_info(c, s, &si), TRS_OK);
+    CHECK(si.parcels == 3 && si.vegetation_fields == 3);
+    /* a missing vegetation field names the file and the field */
+    {
+        const char *bad[1] = {"rye"};
+        trs_scene *s2 = NULL;
+        CHECK_EQ_INT(trs_scene_create(c, &so, &s2), TRS_OK);
+        CHECK(trs_scene_read_parcels(c, s2, tpath("pp.gpkg"), 1, bad, NULL) != TRS_OK);
+        CHECK(strstr(trs_ctx_errmsg(c), "pp.gpkg") && strstr(trs_ctx_errmsg(c), "rye"));
+        trs_scene_destroy(s2);
+    }
+    /* the texture table: a file ... */
+    mkdir(tpath("tp"), 0755);
+    write_text(tpath("tp/t.csv"), "ID,Vegetation,Path\n7,corn,img/c.png\n,,\n8.0, wheat ,/a/w.png\n");
+    CHECK_EQ_INT(trs_scene_read_textures(c, s, tpath("tp/t.csv"), &info), TRS_OK);
+    CHECK(info.items == 2 && !strcmp(info.kind, "textures"));
+    CHECK_EQ_INT(trs_texture_table_read(c, tpath("tp/t.csv"), &tt), TRS_OK);
+    CHECK_EQ_INT(trs_texture_table_count(tt), 2);
+    CHECK_EQ_INT(trs_texture_table_row(c, tt, 1, &id, &veg, &path), TRS_OK);
+    CHECK(id == 8 && !strcmp(veg, "wheat") && !strcmp(path, "/a/w.png"));
+    CHECK_EQ_INT(trs_texture_table_row(c, tt, 0, &id, &veg, &path), TRS_OK);
+    snprintf(want, sizeof want, "%s/tp/img/c.png", tmpdir);
+    CHECK(id == 7 && !strcmp(path, want));
+    CHECK_EQ_INT(trs_texture_table_row(c, tt, 2, &id, &veg, &path), TRS_ERR_MISUSE);
+    trs_texture_table_destroy(tt);
+    tt = NULL;
+    /* ... and the same rule over cells held in memory */
+    {
+        const char *names[3] = {"path", "VEGETATION", "other"};
+        const char *cells[9] = {"c.png", "corn", "x", NULL, NULL, NULL, "sub/../w.png", "wheat", "y"};
+        const char *cells2[6] = {"c.png", "corn", "x", "", "wheat", "y"};
+        const char *alias[2] = {"veg", "file"};
+        const char *acells[2] = {"corn", "c.png"};
+        CHECK_EQ_INT(trs_texture_table_from_rows(c, NULL, 3, names, 3, cells, tpath("tp"), &tt),
+                     TRS_OK);
+        CHECK_EQ_INT(trs_texture_table_count(tt), 2);
+        CHECK_EQ_INT(trs_texture_table_row(c, tt, 1, &id, &veg, &path), TRS_OK);
+        snprintf(want, sizeof want, "%s/tp/w.png", tmpdir);
+        CHECK(id == 3 && !strcmp(veg, "wheat") && !strcmp(path, want)); /* row number, blank skipped */
+        trs_texture_table_destroy(tt);
+        tt = NULL;
+        CHECK_EQ_INT(trs_texture_table_from_rows(c, "layer 't'", 3, names, 2, cells2, NULL, &tt),
+                     TRS_ERR_INPUT);
+        CHECK(tt == NULL && strstr(trs_ctx_errmsg(c), "layer 't'") &&
+              strstr(trs_ctx_errmsg(c), "row 2") && strstr(trs_ctx_errmsg(c), "empty 'path'"));
+        /* no column aliases: one rule */
+        CHECK_EQ_INT(trs_texture_table_from_rows(c, NULL, 2, alias, 1, acells, NULL, &tt), TRS_ERR_INPUT);
+        CHECK(strstr(trs_ctx_errmsg(c), "no column 'vegetation'") != NULL);
+    }
+    /* images: PNG and GeoTIFF read back by GDAL */
+    {
+        uint8_t px[4 * 3 * 2];
+        double gt[6] = {X0, 2, 0, Y0 + 4, 0, -2}, g2[6];
+        GDALDatasetH ds;
+        int k, ok = 1;
+        for (k = 0; k < 24; k++)
+            px[k] = (uint8_t)(k * 10);
+        CHECK_EQ_INT(trs_image_write(c, tpath("im.png"), 3, 2, 4, px, 0), TRS_OK);
+        CHECK_EQ_INT(trs_image_write_geotiff(c, tpath("im.tif"), 3, 2, 4, px, 12, gt, "EPSG:32638"),
+                     TRS_OK);
+        CHECK_EQ_INT(trs_image_write(c, tpath("im.png"), 3, 2, 2, px, 0), TRS_ERR_MISUSE);
+        ds = GDALOpen(tpath("im.tif"), GA_ReadOnly);
+        CHECK(ds != NULL);
+        if (ds) {
+            uint8_t back[6];
+            CHECK(GDALGetRasterCount(ds) == 4 && GDALGetRasterXSize(ds) == 3);
+            GDALGetGeoTransform(ds, g2);
+            for (k = 0; k < 6; k++)
+                ok &= g2[k] == gt[k];
+            CHECK(ok);
+            CHECK(strstr(GDALGetProjectionRef(ds), "32638") != NULL);
+            CHECK(GDALRasterIO(GDALGetRasterBand(ds, 3), GF_Read, 0, 0, 3, 2, back, 3, 2, GDT_Byte, 0,
+                               0) == CE_None);
+            for (k = 0; k < 6; k++)
+                ok &= back[k] == px[4 * k + 2];
+            CHECK(ok);
+            GDALClose(ds);
+        }
+        ds = GDALOpen(tpath("im.png"), GA_ReadOnly);
+        CHECK(ds != NULL && GDALGetRasterCount(ds) == 4);
+        if (ds)
+            GDALClose(ds);
+    }
+    trs_scene_destroy(s);
+    trs_ctx_destroy(c);
+}
+
 TEST(io_write_back_gpkg_transaction_all_or_nothing)
 {
     trs_ctx *c = new_ctx();
@@ -705,6 +815,7 @@ int main(void)
     RUN(io_reads_elevation_points_multipoints_and_rejects_bad_z);
     RUN(io_reads_tin_layer_and_dem);
     RUN(io_reads_texture_table_csv);
+    RUN(io_public_readers_table_rule_and_writers);
     RUN(io_write_back_gpkg_transaction_all_or_nothing);
     RUN(io_write_back_shapefile_copy_rename_all_or_nothing);
     RUN(io_allocation_failures_free_everything);

@@ -928,3 +928,64 @@ def test_processing_partial_camera_frames_every_parcel(provider, sample, given):
         assert fids <= seen, sorted(fids - seen)
     finally:
         scene.close()
+
+
+# ---------------------------------------------------------------------------
+# one texture-table rule: the plugin reads tables through the library
+# ---------------------------------------------------------------------------
+def test_texture_table_one_rule_for_files_and_layers(qgis_app, tmp_path):
+    """A CSV read by path, the same table as a GeoPackage path and as a QGIS
+    layer give the same rows (the library's rule); column aliases that the
+    plugin once accepted and the CLI refused are refused everywhere."""
+    from terrascene_qgis.core import adapters
+    p = tmp_path / "t.csv"
+    p.write_text("id,vegetation,path\n7,corn,img/c.png\n,,\n9, wheat ,/abs/w.png\n")
+    a = adapters.textures_from_file(str(p))
+    assert (a.ids, a.vegetation) == ([7, 9], ["corn", "wheat"])
+    assert a.paths == [str(tmp_path / "img" / "c.png"), "/abs/w.png"]
+    gp = str(tmp_path / "t.gpkg")
+    ds = ogr.GetDriverByName("GPKG").CreateDataSource(gp)
+    lyr = ds.CreateLayer("textures", geom_type=ogr.wkbNone)
+    lyr.CreateField(ogr.FieldDefn("id", ogr.OFTInteger))
+    for name in ("vegetation", "path"):
+        lyr.CreateField(ogr.FieldDefn(name, ogr.OFTString))
+    for tid, veg, path in ((7, "corn", "img/c.png"), (9, "wheat", "/abs/w.png")):
+        f = ogr.Feature(lyr.GetLayerDefn())
+        f["id"], f["vegetation"], f["path"] = tid, veg, path
+        lyr.CreateFeature(f)
+    ds = None
+    b = adapters.textures_from_file(gp)
+    c = adapters.textures_from_value(QgsVectorLayer(gp + "|layername=textures", "t", "ogr"))
+    for t in (b, c):
+        assert (t.ids, t.vegetation, t.paths) == (a.ids, a.vegetation, a.paths)
+    alias = tmp_path / "alias.csv"
+    alias.write_text("texture_id,veg,image\n1,corn,c.png\n")
+    with pytest.raises(adapters.InputProblem, match="no column 'vegetation'"):
+        adapters.textures_from_file(str(alias))
+    mem = QgsVectorLayer("None?field=veg:string&field=image:string", "m", "memory")
+    with pytest.raises(adapters.InputProblem, match="no column 'vegetation'"):
+        adapters.textures_from_layer(mem)
+
+
+@needs_render()
+def test_processing_textures_as_geopackage_path(provider, sample, tmp_path):
+    """TEXTURES given as a GeoPackage path is read as a table, not as CSV
+    (it was parsed as CSV: a UTF-8 decode error)."""
+    import processing
+    rows = read_textures_csv(str(sample / "textures.csv"))
+    gp = str(tmp_path / "tex.gpkg")
+    ds = ogr.GetDriverByName("GPKG").CreateDataSource(gp)
+    lyr = ds.CreateLayer("textures", geom_type=ogr.wkbNone)
+    for name in ("id", "vegetation", "path"):
+        lyr.CreateField(ogr.FieldDefn(name, ogr.OFTString))
+    for tid, veg, path in rows:
+        f = ogr.Feature(lyr.GetLayerDefn())
+        f["id"], f["vegetation"] = str(tid), veg
+        f["path"] = os.path.join(str(sample), path) if not os.path.isabs(path) else path
+        lyr.CreateFeature(f)
+    ds = None
+    out = str(tmp_path / "r.png")
+    processing.run("terrascene:render", {
+        "PARCELS": str(sample / "parcels.gpkg"), "ELEVATION": str(sample / "elevation.gpkg"),
+        "TEXTURES": gp, "WIDTH": 80, "HEIGHT": 50, "SPP": 1, "OUTPUT": out})
+    assert read_rgb(out).shape == (50, 80, 3)

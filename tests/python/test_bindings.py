@@ -781,3 +781,52 @@ def test_docstring_examples_run():
     for mod in (ts, sc):
         res = doctest.testmod(mod, optionflags=doctest.ELLIPSIS)
         assert res.failed == 0, mod.__name__
+
+
+def test_file_edge_readers_and_writers(tmp_path):
+    """Scene.read_* go through the library's readers (the CLI's rules) and
+    write_field / write_image / write_geotiff through its writers; values
+    are read back with GDAL/OGR."""
+    from osgeo import gdal, ogr, osr
+    gp = str(tmp_path / "p.gpkg")
+    srs = osr.SpatialReference()
+    srs.ImportFromEPSG(32638)
+    ds = ogr.GetDriverByName("GPKG").CreateDataSource(gp)
+    lyr = ds.CreateLayer("parcels", srs, ogr.wkbPolygon)
+    for v in VEG:
+        lyr.CreateField(ogr.FieldDefn(v, ogr.OFTReal))
+    for k, w in enumerate(parcels_wkb()):
+        f = ogr.Feature(lyr.GetLayerDefn())
+        f.SetGeometry(ogr.CreateGeometryFromWkb(w))
+        for j, v in enumerate(VEG):
+            f[v] = float(AREAS[k][j]) if not np.isnan(AREAS[k][j]) else None
+        lyr.CreateFeature(f)
+    ds = None
+    csvp = tmp_path / "t.csv"
+    csvp.write_text("id,vegetation,path\n" + "".join(
+        "%d,%s,%s.png\n" % (i + 1, v, v) for i, v in enumerate(TEX_ORDER)))
+    with ts.Scene() as s:
+        info = s.read_parcels(gp, VEG)
+        assert info["kind"] == "parcels" and info["items"] == 6 and info["crs"] == "EPSG:32638"
+        t = s.read_textures(str(csvp))
+        assert t["items"] == len(TEX_ORDER)
+        assert s.info().parcels == 6
+    rows = ts.read_texture_table(str(csvp))
+    assert [r[1] for r in rows] == list(TEX_ORDER)
+    assert rows[0][2] == str(tmp_path / (TEX_ORDER[0] + ".png"))
+    with pytest.raises(ts.InputError, match="row 1"):
+        ts.texture_table_from_rows(["id", "vegetation", "path"], [["x", "corn", "a.png"]])
+    name, method = ts.write_field(gp, "Texture_image", [1, 2], ["a.png", "b.png"])
+    assert (name, method) == ("Texture_image", "transaction")
+    ds = ogr.Open(gp)
+    got = {f.GetFID(): f["Texture_image"] for f in ds.GetLayer(0)}
+    assert got[1] == "a.png" and got[2] == "b.png" and got[3] is None
+    ds = None
+    img = np.arange(2 * 3 * 4, dtype=np.uint8).reshape(2, 3, 4)
+    ts.write_image(str(tmp_path / "a.png"), img)
+    ts.write_geotiff(str(tmp_path / "a.tif"), img, (E0, 1, 0, N0, 0, -1), "EPSG:32638")
+    for name in ("a.png", "a.tif"):
+        r = gdal.Open(str(tmp_path / name))
+        assert np.array_equal(np.dstack([r.GetRasterBand(b + 1).ReadAsArray() for b in range(4)]),
+                              img)
+    assert gdal.Open(str(tmp_path / "a.tif")).GetGeoTransform() == (E0, 1, 0, N0, 0, -1)

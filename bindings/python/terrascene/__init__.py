@@ -24,6 +24,8 @@ from ._lib import ERRORS as _ERRORS
 from ._scene import (Camera, Distortion, FlattenOptions, RenderOptions, RenderResult,
                      RenderStats, Scene, SceneInfo, TinOptions, TinView, UVView, View,
                      debug_fail_alloc_after, errstr, geodesic, mesh_distortion, mesh_flatten,
+                     read_texture_table, texture_table_from_rows, write_field, write_geotiff,
+                     write_image,
                      set_mem_budget, set_threads, snr_rms, take_warnings, version)
 
 __version__ = "0.1.0"
@@ -46,5 +48,6 @@ __all__ = [
     "LibraryNotFoundError", "ERRORS", "TRS_FID_MISS", "TRS_FID_OUTSIDE", "TRS_MAP_FLATTEN",
     "TRS_MAP_PROJECTION", "has", "version", "errstr", "set_threads", "set_mem_budget",
     "take_warnings", "debug_fail_alloc_after", "geodesic", "mesh_flatten", "mesh_distortion",
-    "snr_rms", "library_path",
+    "snr_rms", "library_path", "read_texture_table", "texture_table_from_rows", "write_field",
+    "write_image", "write_geotiff",
 ]

@@ -26,7 +26,7 @@ import ctypes.util
 import logging
 import os
 import threading
-from ctypes import (CFUNCTYPE, POINTER, Structure, c_char_p, c_double, c_float, c_int,
+from ctypes import (CFUNCTYPE, POINTER, Structure, c_char, c_char_p, c_double, c_float, c_int,
                     c_int32, c_int64, c_long, c_size_t, c_uint8, c_uint64, c_void_p)
 
 __all__ = ["lib", "has", "check", "context", "TerrasceneError"]
@@ -179,6 +179,11 @@ class trs_scene_info(Structure):
                 ("tin_vertices", c_size_t), ("tin_triangles", c_size_t), _SLACK]
 
 
+class trs_source_info(Structure):
+    _fields_ = [("path", c_char * 1024), ("layer", c_char * 256), ("driver", c_char * 64),
+                ("crs", c_char * 1024), ("kind", c_char_p), ("items", c_size_t), _SLACK]
+
+
 class trs_select_opts(Structure):
     _fields_ = [("unused_type", c_char_p), ("check_images", c_int), _SLACK]
 
@@ -249,7 +254,7 @@ class trs_render_stats(Structure):
 
 #: struct name in terrascene.h -> ctypes class (tests compare the fields)
 STRUCTS = {cls.__name__: cls for cls in (
-    trs_scene_opts, trs_scene_info, trs_select_opts, trs_tin_opts, trs_tin_view,
+    trs_scene_opts, trs_scene_info, trs_source_info, trs_select_opts, trs_tin_opts, trs_tin_view,
     trs_flatten_opts, trs_uv_view, trs_distortion, trs_camera, trs_view, trs_render_opts,
     trs_render_buffers, trs_render_stats)}
 
@@ -292,6 +297,25 @@ FUNCTIONS = {
     "trs_scene_set_texture_rgba": (c_int, [c_ctx_p, c_scene_p, c_size_t, c_size_t, c_size_t,
                                            _P(c_uint8), c_size_t]),
     "trs_scene_get_info": (c_int, [c_ctx_p, c_scene_p, _P(trs_scene_info)]),
+    # inputs and outputs by path (the library's file edge)
+    "trs_scene_read_parcels": (c_int, [c_ctx_p, c_scene_p, c_char_p, c_size_t, _P(c_char_p),
+                                       _P(trs_source_info)]),
+    "trs_scene_read_elevation": (c_int, [c_ctx_p, c_scene_p, c_char_p, c_char_p,
+                                         _P(trs_source_info)]),
+    "trs_scene_read_textures": (c_int, [c_ctx_p, c_scene_p, c_char_p, _P(trs_source_info)]),
+    "trs_texture_table_read": (c_int, [c_ctx_p, c_char_p, _P(c_void_p)]),
+    "trs_texture_table_from_rows": (c_int, [c_ctx_p, c_char_p, c_size_t, _P(c_char_p),
+                                            c_size_t, _P(c_char_p), c_char_p, _P(c_void_p)]),
+    "trs_texture_table_destroy": (None, [c_void_p]),
+    "trs_texture_table_count": (c_size_t, [c_void_p]),
+    "trs_texture_table_row": (c_int, [c_ctx_p, c_void_p, c_size_t, _P(c_int64), _P(c_char_p),
+                                      _P(c_char_p)]),
+    "trs_layer_write_field": (c_int, [c_ctx_p, c_char_p, c_char_p, c_int, c_size_t,
+                                      _P(c_int64), _P(c_char_p), _dptr, c_char_p, c_size_t,
+                                      _P(c_int)]),
+    "trs_image_write": (c_int, [c_ctx_p, c_char_p, c_int, c_int, c_int, _P(c_uint8), c_size_t]),
+    "trs_image_write_geotiff": (c_int, [c_ctx_p, c_char_p, c_int, c_int, c_int, _P(c_uint8),
+                                        c_size_t, _dptr, c_char_p]),
     "trs_scene_parcel_fid": (c_int, [c_ctx_p, c_scene_p, c_size_t, _P(c_int64)]),
     # selection
     "trs_select_opts_init": (None, [_P(trs_select_opts)]),

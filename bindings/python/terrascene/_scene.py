@@ -564,6 +564,29 @@ class Scene:
         pth = (c_char_p * max(n, 1))(*[os.fsencode(p) for p in paths])
         call("trs_scene_set_textures", self.handle, n, _ptr(idarr, c_int64), veg, pth)
 
+    def read_parcels(self, spec, vegetation=("corn", "wheat", "barley", "unused")):
+        """Read the parcel layer ``PATH[:LAYER]`` with the library's reader
+        (``trs_scene_read_parcels``, the CLI's rules); returns the source info."""
+        names = [_enc(v) for v in vegetation]
+        arr = (c_char_p * max(len(names), 1))(*names)
+        info = _lib.trs_source_info()
+        call("trs_scene_read_parcels", self.handle, os.fsencode(spec), len(names), arr,
+             byref(info))
+        return _source_info(info)
+
+    def read_elevation(self, spec, z_field=None):
+        """Read elevation (points, TIN layer or DEM raster) from ``PATH[:LAYER]``."""
+        info = _lib.trs_source_info()
+        call("trs_scene_read_elevation", self.handle, os.fsencode(spec), _enc(z_field),
+             byref(info))
+        return _source_info(info)
+
+    def read_textures(self, spec):
+        """Read the texture table ``PATH[:LAYER]`` (the one rule of terrascene.h)."""
+        info = _lib.trs_source_info()
+        call("trs_scene_read_textures", self.handle, os.fsencode(spec), byref(info))
+        return _source_info(info)
+
     def set_texture_rgba(self, row, rgba):
         """Give texture row ``row`` an in-memory RGBA8 image, (h, w, 4) uint8."""
         a = np.asarray(rgba, dtype=np.uint8)
@@ -921,6 +944,115 @@ def mesh_distortion(xyz, tris, uv):
     call("trs_mesh_distortion", xyz.shape[0], _ptr(xyz, c_double), tris.shape[0],
          _ptr(tris, c_int32), _ptr(uv, c_double), byref(d))
     return Distortion(d)
+
+
+def _source_info(info):
+    return {"path": os.fsdecode(info.path), "layer": info.layer.decode("utf-8", "replace"),
+            "driver": info.driver.decode(), "crs": info.crs.decode("utf-8", "replace"),
+            "kind": info.kind.decode() if info.kind else None, "items": int(info.items)}
+
+
+def _table_rows(handle):
+    f = lib()._get
+    rows = []
+    try:
+        for i in range(f("trs_texture_table_count")(handle)):
+            tid, veg, path = c_int64(), c_char_p(), c_char_p()
+            call("trs_texture_table_row", handle, i, byref(tid), byref(veg), byref(path))
+            rows.append((int(tid.value), veg.value.decode("utf-8"), os.fsdecode(path.value)))
+    finally:
+        f("trs_texture_table_destroy")(handle)
+    return rows
+
+
+def read_texture_table(spec):
+    """Rows ``(id, vegetation, absolute image path)`` of the texture table at
+    ``PATH[:LAYER]``, by the one rule written in terrascene.h (the CLI's).
+
+    Examples
+    --------
+    >>> read_texture_table("samples/hilla/textures.csv")[0][1]   # doctest: +SKIP
+    'corn'
+    """
+    h = ctypes.c_void_p()
+    call("trs_texture_table_read", os.fsencode(spec), byref(h))
+    return _table_rows(h)
+
+
+def texture_table_from_rows(names, rows, base_dir=None, where=None):
+    """The same rule over a table held in memory: ``names`` the column names,
+    ``rows`` sequences of cell values (None = unset; other values are turned
+    into text), relative paths joined to ``base_dir``."""
+    ncol = len(names)
+    cells = []
+    for r in rows:
+        r = list(r)
+        if len(r) != ncol:
+            raise ValueError("texture_table_from_rows: a row has %d cells, expected %d"
+                             % (len(r), ncol))
+        for v in r:
+            if v is None:
+                cells.append(None)
+            elif isinstance(v, float) and v == int(v):
+                cells.append(_enc(str(int(v))))
+            else:
+                cells.append(_enc(str(v)))
+    name_arr = (c_char_p * max(ncol, 1))(*[_enc(n) for n in names])
+    cell_arr = (c_char_p * max(len(cells), 1))(*cells)
+    h = ctypes.c_void_p()
+    call("trs_texture_table_from_rows", _enc(where), ncol, name_arr, len(rows), cell_arr,
+         None if base_dir is None else os.fsencode(base_dir), byref(h))
+    return _table_rows(h)
+
+
+def write_field(spec, field, fids, values):
+    """Write one field of layer ``PATH[:LAYER]``, all features or none
+    (``trs_layer_write_field``): ``fids[i]`` gets ``values[i]`` (strings, or
+    numbers with NaN as NULL).  Returns ``(name used, method)``, method
+    'transaction' or 'copy'."""
+    n = len(fids)
+    if len(values) != n:
+        raise ValueError("write_field: %d fids but %d values" % (n, len(values)))
+    fid = np.ascontiguousarray(fids, dtype=np.int64)
+    strs = all(isinstance(v, str) for v in values) and n > 0
+    used = ctypes.create_string_buffer(256)
+    method = ctypes.c_int()
+    if strs:
+        arr = (c_char_p * max(n, 1))(*[_enc(v) for v in values])
+        call("trs_layer_write_field", os.fsencode(spec), _enc(field), 0, n,
+             _ptr(fid, c_int64), arr, None, used, 256, byref(method))
+    else:
+        num = np.ascontiguousarray(values, dtype=np.float64)
+        call("trs_layer_write_field", os.fsencode(spec), _enc(field), 1, n,
+             _ptr(fid, c_int64), None, _ptr(num, c_double), used, 256, byref(method))
+    return used.value.decode("utf-8"), "transaction" if method.value == 1 else "copy"
+
+
+def _pixels(img):
+    a = np.asarray(img, dtype=np.uint8)
+    if a.ndim == 2:
+        a = a[:, :, None]
+    if a.ndim != 3 or a.shape[2] not in (1, 3, 4):
+        raise ValueError("image: expected an (h, w), (h, w, 3) or (h, w, 4) uint8 array, got %s"
+                         % (a.shape,))
+    if a.strides[2] != 1 or a.strides[1] != a.shape[2]:
+        a = np.ascontiguousarray(a)
+    return a
+
+
+def write_image(path, img):
+    """Write an (h, w[, 1|3|4]) uint8 array as PNG / JPEG / TIFF (by extension)."""
+    a = _pixels(img)
+    call("trs_image_write", os.fsencode(path), a.shape[1], a.shape[0], a.shape[2],
+         _ptr(a, c_uint8), a.strides[0])
+
+
+def write_geotiff(path, img, geotransform, crs=None):
+    """Write an image as a georeferenced GeoTIFF (GDAL geotransform, CRS text)."""
+    a = _pixels(img)
+    gt = (c_double * 6)(*[float(v) for v in geotransform])
+    call("trs_image_write_geotiff", os.fsencode(path), a.shape[1], a.shape[0], a.shape[2],
+         _ptr(a, c_uint8), a.strides[0], gt, _enc(crs))
 
 
 def snr_rms(reference, test, mask=None):

@@ -6,7 +6,6 @@ worker thread can hand to the bindings without touching QGIS.  Bad input
 raises :class:`InputProblem` with a message that names the layer, field,
 feature id or file.
 """
-import csv
 import math
 import os
 
@@ -289,93 +288,56 @@ class TextureTable:
         scene.set_textures(self.ids, self.vegetation, self.paths)
 
 
-def _table_rows(header, rows, where, base):
-    low = [h.strip().lower() for h in header]
-
-    def col(names, fallback):
-        for n in names:
-            if n in low:
-                return low.index(n)
-        return fallback
-
-    ci = col(("id", "texture_id"), None)
-    cv = col(("vegetation", "veg", "type", "vegetation_type"), None)
-    cp = col(("path", "image", "file", "texture", "image_path"), None)
-    if cv is None or cp is None:
-        raise InputProblem("texture table %s: expected the columns id,vegetation,path "
-                           "(found: %s)" % (where, ", ".join(header)))
-    ids, veg, paths = [], [], []
-    for k, row in enumerate(rows):
-        if not any(str(c).strip() for c in row if c is not None):
-            continue
-        try:
-            v = str(row[cv]).strip()
-            p = str(row[cp]).strip()
-        except IndexError:
-            raise InputProblem("texture table %s: row %d has too few columns" % (where, k + 2)) \
-                from None
-        if not v or not p:
-            raise InputProblem("texture table %s: row %d has an empty vegetation or path"
-                               % (where, k + 2))
-        tid = k + 1
-        if ci is not None and row[ci] not in (None, "") and row[ci] != NULL:
-            try:
-                tid = int(float(row[ci]))
-            except (TypeError, ValueError):
-                raise InputProblem("texture table %s: row %d: id '%s' is not a number"
-                                   % (where, k + 2, row[ci])) from None
-        ids.append(tid)
-        veg.append(v)
-        if not os.path.isabs(p) and base:
-            p = os.path.normpath(os.path.join(base, p))
-        paths.append(p)
-    if not veg:
-        raise InputProblem("texture table %s has no rows" % where)
-    return TextureTable(ids, veg, paths, where)
+def _ts():
+    from ..bindings import terrascene
+    return terrascene()
 
 
-def textures_from_csv(path):
-    """Read a texture CSV (header id,vegetation,path; paths relative to it)."""
-    if not path or not os.path.isfile(path):
-        raise InputProblem("texture table '%s' does not exist" % path)
+def _table(rows, source):
+    return TextureTable([r[0] for r in rows], [r[1] for r in rows], [r[2] for r in rows], source)
+
+
+def textures_from_file(path):
+    """Read a texture table file (CSV, GeoPackage, any OGR table; ``PATH[:LAYER]``)
+    with the library's reader: the rule of terrascene.h, the same as the CLI's."""
+    if not path:
+        raise InputProblem("no texture table given")
+    ts = _ts()
     try:
-        with open(path, newline="", encoding="utf-8-sig") as fh:
-            sample = fh.read(4096)
-            fh.seek(0)
-            try:
-                dialect = csv.Sniffer().sniff(sample, delimiters=",;\t")
-            except csv.Error:
-                dialect = csv.excel
-            reader = csv.reader(fh, dialect)
-            header = next(reader, None)
-            if header is None:
-                raise InputProblem("texture table '%s' is empty" % path)
-            rows = list(reader)
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputProblem("texture table '%s' cannot be read: %s" % (path, exc)) from None
-    return _table_rows(header, rows, "'%s'" % path, os.path.dirname(os.path.abspath(path)))
+        return _table(ts.read_texture_table(path), "'%s'" % path)
+    except ts.TerrasceneError as exc:
+        raise InputProblem(str(exc)) from None
+
+
+#: the old name (a CSV is one of the formats the library reads)
+textures_from_csv = textures_from_file
 
 
 def textures_from_layer(layer):
-    """Read a table layer (any vector layer) with id, vegetation, path fields."""
+    """Read a table layer (any vector layer, its edit buffer included) with the
+    library's texture-table rule over its attribute rows."""
     if not isinstance(layer, QgsVectorLayer) or not layer.isValid():
         raise InputProblem("terrascene: no valid texture table layer given")
     header = layer.fields().names()
-    rows = [list(f.attributes()) for f in layer.getFeatures()]
-    base = os.path.dirname(layer_file(layer)) if layer_file(layer) else ""
-    return _table_rows(header, rows, "layer '%s'" % layer.name(), base)
+    rows = [[None if (v is None or v == NULL) else v for v in f.attributes()]
+            for f in layer.getFeatures()]
+    base = os.path.dirname(layer_file(layer)) if layer_file(layer) else None
+    ts = _ts()
+    try:
+        return _table(ts.texture_table_from_rows(header, rows, base_dir=base,
+                                                 where="layer '%s'" % layer.name()),
+                      "layer '%s'" % layer.name())
+    except ts.TerrasceneError as exc:
+        raise InputProblem(str(exc)) from None
 
 
 def textures_from_value(value, project=None):
     """A CSV path, a layer, a layer id or a layer name -> TextureTable."""
     if isinstance(value, QgsVectorLayer):
-        path = layer_file(value)
-        if path.lower().endswith(".csv"):
-            return textures_from_csv(path)
         return textures_from_layer(value)
     if isinstance(value, str) and value:
         if os.path.isfile(value):
-            return textures_from_csv(value)
+            return textures_from_file(value)
         if project is not None:
             lyr = project.mapLayer(value)
             if lyr is None:

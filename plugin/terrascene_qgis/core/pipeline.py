@@ -219,7 +219,6 @@ def save_image(arr, path):
 def write_ortho_geotiff(scene, params, path, progress=None):
     """Orthographic top-down render of the scene written as an RGBA GeoTIFF
     (square pixels, width = params.width) with the working CRS."""
-    from osgeo import gdal, osr
     info = scene.info()
     xmin, ymin, xmax, ymax = info.extent
     w = max(1, int(params.width))
@@ -229,21 +228,12 @@ def write_ortho_geotiff(scene, params, path, progress=None):
     ext = tuple(cam.ortho_extent)
     p = params.copy(width=w, height=h, camera=None)
     res = scene.render(cam, render_options(p), buffers=("rgba",), progress=progress)
-    drv = gdal.GetDriverByName("GTiff")
-    ds = drv.Create(path, w, h, 4, gdal.GDT_Byte, ["COMPRESS=DEFLATE", "PHOTOMETRIC=RGB",
-                                                   "ALPHA=UNASSOCIATED"])
-    if ds is None:
-        raise OSError("cannot create GeoTIFF '%s': %s" % (path, gdal.GetLastErrorMsg()))
-    ds.SetGeoTransform((ext[0], (ext[2] - ext[0]) / w, 0.0, ext[3], 0.0,
-                        -(ext[3] - ext[1]) / h))
-    srs = osr.SpatialReference()
-    if info.crs and srs.SetFromUserInput(info.crs) == 0:
-        ds.SetProjection(srs.ExportToWkt())
-    for b in range(4):
-        ds.GetRasterBand(b + 1).WriteArray(res.rgba[..., b])
-    ds.GetRasterBand(4).SetColorInterpretation(gdal.GCI_AlphaBand)
-    ds.FlushCache()
-    ds = None
+    ts = _ts()
+    gt = (ext[0], (ext[2] - ext[0]) / w, 0.0, ext[3], 0.0, -(ext[3] - ext[1]) / h)
+    try:
+        ts.write_geotiff(path, res.rgba, gt, info.crs)
+    except ts.TerrasceneError as exc:
+        raise OSError(str(exc)) from None
     return path
 
 

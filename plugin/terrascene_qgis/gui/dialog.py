@@ -291,7 +291,7 @@ class TerrasceneDialog(QDialog):
     def texture_table(self):
         if self.tex_layer_radio.isChecked():
             return adapters.textures_from_value(self.tex_layer.currentLayer())
-        return adapters.textures_from_csv(self.tex_csv.filePath())
+        return adapters.textures_from_file(self.tex_csv.filePath())
 
     def _update_preview(self, *_):
         self.preview.clear()

@@ -67,10 +67,10 @@ def textures(alg, parameters, context):
     raw = parameters.get("TEXTURES")
     try:
         if isinstance(raw, str) and os.path.isfile(raw):
-            return adapters.textures_from_csv(raw)
+            return adapters.textures_from_file(raw)
         lyr = alg.parameterAsLayer(parameters, "TEXTURES", context)
         if lyr is None:
-            fail(tr("TEXTURES: '%s' is neither a CSV file nor a table layer") % raw)
+            fail(tr("TEXTURES: '%s' is neither a table file nor a table layer") % raw)
         return adapters.textures_from_value(lyr)
     except adapters.InputProblem as exc:
         fail("TEXTURES: %s" % exc)
