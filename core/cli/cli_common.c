@@ -360,7 +360,8 @@ int cli_load_scene_ex(trs_ctx *ctx, const cli_inputs *in, unsigned need, trs_sce
         return 2;
     }
     trs_ctx_set_log(ctx, cli_log, NULL);
-    trs_ctx_set_threads(ctx, in->threads);
+    if (in->threads > 0) /* else keep what the command set (render --threads) */
+        trs_ctx_set_threads(ctx, in->threads);
     trs_scene_opts_init(&so);
     so.working_crs = in->crs;
     so.assume_crs = in->assume_crs;

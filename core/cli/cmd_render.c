@@ -410,7 +410,8 @@ int cmd_render(int argc, char **argv)
             goto done;
     } else {
         trs_flatten_opts fo;
-        trs_tin_opts to;
+        trs_select_opts so;
+        trs_run_opts run;
         if (!in.parcels) {
             fprintf(stderr, "terrascene render: give the inputs (--parcels, --elevation, --textures) "
                             "or --mesh M.obj\n");
@@ -419,33 +420,25 @@ int cmd_render(int argc, char **argv)
         }
         if (cli_load_scene(ctx, &in, CLI_NEED_ELEVATION | (in.textures ? CLI_NEED_TEXTURES : 0u), &scene))
             goto done;
-        if (in.textures) {
-            trs_select_opts so;
-            trs_select_opts_init(&so);
-            if (in.unused_type)
-                so.unused_type = in.unused_type;
-            if (trs_scene_select_textures(ctx, scene, &so) != TRS_OK) {
-                fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
-                goto done;
-            }
-        }
-        trs_tin_opts_init(&to);
-        if (trs_scene_build_tin(ctx, scene, &to, in.quiet ? NULL : cli_progress, NULL) != TRS_OK) {
+        /* the stages a render needs, by the library's stage runner */
+        trs_select_opts_init(&so);
+        if (in.unused_type)
+            so.unused_type = in.unused_type;
+        trs_flatten_opts_init(&fo);
+        fo.scale = uv_scale;
+        if (uv_metres > 0)
+            fo.metres_per_repeat = uv_metres;
+        if (refine >= 0)
+            fo.refine = refine;
+        trs_run_opts_init(&run);
+        run.select = in.textures != NULL;
+        run.select_opts = &so;
+        run.flatten_opts = &fo;
+        run.methods = ro.shade != TRS_SHADE_UNLIT || in.textures ? 1u << ro.method : 0u;
+        run.prepare = run.methods != 0;
+        if (trs_scene_run(ctx, scene, &run, in.quiet ? NULL : cli_progress, NULL) != TRS_OK) {
             fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
             goto done;
-        }
-        if (ro.shade != TRS_SHADE_UNLIT || in.textures) {
-            trs_flatten_opts_init(&fo);
-            fo.method = ro.method;
-            fo.scale = uv_scale;
-            if (uv_metres > 0)
-                fo.metres_per_repeat = uv_metres;
-            if (refine >= 0)
-                fo.refine = refine;
-            if (trs_scene_flatten(ctx, scene, &fo, in.quiet ? NULL : cli_progress, NULL) != TRS_OK) {
-                fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
-                goto done;
-            }
         }
     }
 

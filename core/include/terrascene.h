@@ -784,6 +784,44 @@ TRS_API int trs_scene_render(trs_ctx *ctx, trs_scene *scene, const trs_camera *c
  *  TRS_ERR_IO (a texture image), TRS_ERR_NOMEM.  Since 0.1. */
 TRS_API int trs_scene_prepare_render(trs_ctx *ctx, trs_scene *scene, int method);
 
+/* ======================================================================
+ * Stage runner
+ * ==================================================================== */
+
+/** What trs_scene_run builds.  trs_run_opts_init: selection on, the
+ *  flatten mapping, prepared for rendering, every stage's own defaults. */
+typedef struct trs_run_opts {
+    int select;                          /**< non-zero: texture selection (when a table is set) */
+    const trs_select_opts *select_opts;  /**< NULL: defaults */
+    const trs_tin_opts *tin_opts;        /**< NULL: defaults */
+    const trs_flatten_opts *flatten_opts;/**< NULL: defaults (its method is set per mapping) */
+    unsigned methods;                    /**< mappings: bits 1u << TRS_MAP_FLATTEN / PROJECTION */
+    int prepare;                         /**< non-zero: trs_scene_prepare_render each mapping */
+} trs_run_opts;
+
+TRS_API void trs_run_opts_init(trs_run_opts *opts);
+
+/** Build what a render needs, in order: texture selection, the TIN, the
+ *  texture coordinates of each mapping in opts->methods, the prepared render
+ *  state; the same as calling those stages one by one (they stay public),
+ *  with one @p progress callback whose sub-ranges follow each stage's
+ *  measured cost (per texture image, elevation point, DEM cell, triangle),
+ *  re-split after each stage with what is then known.  opts NULL: defaults.
+ *  Needs parcels and elevation.  @return any status of the stages it runs;
+ *  TRS_ERR_CANCELLED when the callback returns 0 (the scene stays valid
+ *  with the stages that finished).  Since 0.2. */
+TRS_API int trs_scene_run(trs_ctx *ctx, trs_scene *scene, const trs_run_opts *opts,
+                          trs_progress_fn progress, void *user);
+
+/** The runner's cost model, for front ends that split one progress bar
+ *  between building and rendering: the expected seconds of trs_scene_run
+ *  with @p run (NULL: not counted) plus one render with @p render (NULL: not
+ *  counted), from what the scene holds now.  Only ratios are meaningful
+ *  (the constants were measured on one 2-core machine).  0 for a NULL
+ *  scene.  Since 0.2. */
+TRS_API double trs_estimate_seconds(const trs_scene *scene, const trs_run_opts *run,
+                                    const trs_render_opts *render);
+
 #ifdef __cplusplus
 }
 #endif

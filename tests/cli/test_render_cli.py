@@ -272,3 +272,15 @@ def test_texture_scale_metric_repeats_per_ground_metres(tmp_path):
     assert tfit <= 2, tfit
     assert run('--mesh', tmp_path / 'none.obj', '--scale', 'metric:x', '-o', tmp_path / 'x.png',
                ok=False).returncode == 2
+
+
+@pytest.mark.parametrize('threads', [1, 2])
+def test_threads_option_is_kept_for_parcel_input(tmp_path, threads):
+    """render --threads N with parcels + elevation renders with N threads (the
+    scene loader reset the count to all cores: --stats said 2 for --threads 1)."""
+    r = run('--parcels', os.path.join(SAMPLES, 'parcels.gpkg'),
+            '--elevation', os.path.join(SAMPLES, 'elevation.gpkg'), '--textures',
+            os.path.join(SAMPLES, 'textures.csv'), '--quiet', '-o', tmp_path / 't.png',
+            '--width', 64, '--height', 40, '--spp', 1, '--threads', threads, '--stats')
+    st = json.loads(r.stderr.strip().splitlines()[-1])
+    assert st['threads'] == threads

@@ -989,3 +989,62 @@ def test_processing_textures_as_geopackage_path(provider, sample, tmp_path):
         "PARCELS": str(sample / "parcels.gpkg"), "ELEVATION": str(sample / "elevation.gpkg"),
         "TEXTURES": gp, "WIDTH": 80, "HEIGHT": 50, "SPP": 1, "OUTPUT": out})
     assert read_rgb(out).shape == (50, 80, 3)
+
+
+# ---------------------------------------------------------------------------
+# one stage runner: the progress bar follows the time
+# ---------------------------------------------------------------------------
+def _dem_under_sample(sample, path, n=160):
+    """A DEM-like raster (sum of sines, UTM 38N) over the sample's parcels."""
+    from osgeo import osr
+    rows, _epsg = ogr_parcels(str(sample / "parcels.gpkg"))
+    env = [ogr.CreateGeometryFromWkb(r[2]).GetEnvelope() for r in rows]
+    x0, x1 = min(e[0] for e in env), max(e[1] for e in env)
+    y0, y1 = min(e[2] for e in env), max(e[3] for e in env)
+    m = 0.1 * max(x1 - x0, y1 - y0)
+    cell = (max(x1 - x0, y1 - y0) + 2 * m) / n
+    X0, Y1 = x0 - m, y1 + m
+    gy, gx = np.mgrid[0:n, 0:n]
+    gx = X0 + (gx + 0.5) * cell
+    gy = Y1 - (gy + 0.5) * cell
+    z = 30 + 8 * np.sin(gx / 300.0) * np.cos(gy / 420.0) + 3 * np.sin(gx / 70.0 + gy / 90.0)
+    ds = gdal.GetDriverByName("GTiff").Create(path, n, n, 1, gdal.GDT_Float32)
+    ds.SetGeoTransform((X0, cell, 0, Y1, 0, -cell))
+    srs = osr.SpatialReference()
+    srs.ImportFromEPSG(32638)
+    ds.SetProjection(srs.ExportToWkt())
+    ds.GetRasterBand(1).WriteArray(z.astype(np.float32))
+    ds = None
+    return path
+
+
+@needs_render()
+def test_task_progress_follows_elapsed_time_on_a_dem_scene(qgis_app, sample, tmp_path):
+    """The plugin's render task on a DEM scene: at every progress callback the
+    fraction shown is within 15 percentage points of the elapsed-time share
+    (the old fixed split reached 80 % in the first seconds and sat there)."""
+    from qgis.core import QgsRasterLayer
+    from terrascene_qgis.core import adapters, pipeline
+    from terrascene_qgis.core.task import RenderTask
+    dem = QgsRasterLayer(_dem_under_sample(sample, str(tmp_path / "dem.tif")), "dem")
+    parcels = layer(str(sample / "parcels.gpkg"))
+    inputs = pipeline.SceneInputs(adapters.parcels_from_layer(parcels, VEG),
+                                  [adapters.elevation_from_layer(dem)],
+                                  adapters.textures_from_file(str(sample / "textures.csv")))
+    params = pipeline.RenderParams(width=640, height=400, spp=4)
+    rec = []
+
+    class Timed(RenderTask):
+        def _progress(self, fraction, stage=""):
+            rec.append((time.perf_counter(), fraction, stage))
+            return super()._progress(fraction, stage)
+    task = Timed(inputs, params)
+    t0 = time.perf_counter()
+    assert task.run(), task.error
+    t1 = time.perf_counter()
+    task.scene.close()
+    assert len(rec) > 10
+    worst = max(rec, key=lambda r: abs(r[1] - (r[0] - t0) / (t1 - t0)))
+    err = abs(worst[1] - (worst[0] - t0) / (t1 - t0))
+    print("progress: %d callbacks over %.2f s, worst %.3f at %r" % (len(rec), t1 - t0, err, worst[2]))
+    assert err <= 0.15, worst

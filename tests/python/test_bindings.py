@@ -830,3 +830,43 @@ def test_file_edge_readers_and_writers(tmp_path):
         assert np.array_equal(np.dstack([r.GetRasterBand(b + 1).ReadAsArray() for b in range(4)]),
                               img)
     assert gdal.Open(str(tmp_path / "a.tif")).GetGeoTransform() == (E0, 1, 0, N0, 0, -1)
+
+
+def test_stage_runner_matches_the_stages_one_by_one(textures):
+    """Scene.run (trs_scene_run) = select + TIN + each mapping + prepare, with
+    one monotonic progress in [0, 1] ending at 1; cancelling stops it with the
+    scene still usable; the cost model grows with the work asked."""
+    def fresh():
+        s = ts.Scene()
+        s.add_parcels(parcels_wkb(), FIDS, VEG, AREAS, crs="EPSG:32638")
+        s.add_points(elevation_points(), crs="EPSG:32638")
+        s.set_textures(*textures)
+        return s
+    with fresh() as a, fresh() as b:
+        seen = []
+        a.run(("flatten", "projection"), progress=lambda f, st: seen.append(f) or True)
+        assert seen[0] == 0.0 and seen[-1] == 1.0
+        assert all(x <= y + 1e-12 for x, y in zip(seen, seen[1:]))
+        b.select_textures()
+        b.build_tin()
+        b.flatten(method="flatten")
+        b.flatten(method="projection")
+        for m in ("flatten", "projection"):
+            assert np.array_equal(a.uv(m).uv, b.uv(m).uv)
+        assert a.selection() == b.selection()
+        assert a.info().tin_triangles == b.info().tin_triangles
+    with fresh() as c:
+        e1 = c.estimate_seconds(("flatten",))
+        e2 = c.estimate_seconds(("flatten", "projection"))
+        r1 = c.estimate_seconds(render=ts.RenderOptions(spp=1), build=False)
+        r4 = c.estimate_seconds(render=ts.RenderOptions(spp=4), build=False)
+        assert 0 < e1 < e2 and 0 < r1 < r4 and r4 == pytest.approx(4 * r1)
+        calls = []
+
+        def stop(f, st):
+            calls.append(st)
+            return "tin" not in st    # cancel once the TIN stage reports
+        with pytest.raises(ts.CancelledError):
+            c.run(progress=stop)
+        c.run()                       # and the scene is still usable
+        assert c.uv("flatten").uv.shape[0] == c.info().tin_triangles

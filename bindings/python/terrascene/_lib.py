@@ -27,7 +27,7 @@ import logging
 import os
 import threading
 from ctypes import (CFUNCTYPE, POINTER, Structure, c_char, c_char_p, c_double, c_float, c_int,
-                    c_int32, c_int64, c_long, c_size_t, c_uint8, c_uint64, c_void_p)
+                    c_int32, c_int64, c_long, c_size_t, c_uint, c_uint8, c_uint64, c_void_p)
 
 __all__ = ["lib", "has", "check", "context", "TerrasceneError"]
 
@@ -218,6 +218,12 @@ class trs_distortion(Structure):
                 ("triangles", c_size_t), _SLACK]
 
 
+class trs_run_opts(Structure):
+    _fields_ = [("select", c_int), ("select_opts", POINTER(trs_select_opts)),
+                ("tin_opts", POINTER(trs_tin_opts)), ("flatten_opts", POINTER(trs_flatten_opts)),
+                ("methods", c_uint), ("prepare", c_int), _SLACK]
+
+
 class trs_camera(Structure):
     _fields_ = [("pos", c_double * 3), ("look", c_double * 3), ("up", c_double * 3),
                 ("vfov", c_double), ("ortho", c_int), ("ortho_extent", c_double * 4), _SLACK]
@@ -255,7 +261,7 @@ class trs_render_stats(Structure):
 #: struct name in terrascene.h -> ctypes class (tests compare the fields)
 STRUCTS = {cls.__name__: cls for cls in (
     trs_scene_opts, trs_scene_info, trs_source_info, trs_select_opts, trs_tin_opts, trs_tin_view,
-    trs_flatten_opts, trs_uv_view, trs_distortion, trs_camera, trs_view, trs_render_opts,
+    trs_flatten_opts, trs_uv_view, trs_distortion, trs_run_opts, trs_camera, trs_view, trs_render_opts,
     trs_render_buffers, trs_render_stats)}
 
 # ---------------------------------------------------------------------------
@@ -353,6 +359,9 @@ FUNCTIONS = {
     "trs_camera_frame": (c_int, [c_ctx_p, c_scene_p, c_double, c_double, c_double,
                                  _P(trs_camera)]),
     "trs_camera_ortho": (c_int, [c_ctx_p, c_scene_p, _dptr, _P(trs_camera)]),
+    "trs_run_opts_init": (None, [_P(trs_run_opts)]),
+    "trs_scene_run": (c_int, [c_ctx_p, c_scene_p, _P(trs_run_opts), PROGRESS_FN, c_void_p]),
+    "trs_estimate_seconds": (c_double, [c_scene_p, _P(trs_run_opts), _P(trs_render_opts)]),
     "trs_view_init": (None, [_P(trs_view)]),
     "trs_view_camera": (c_int, [c_ctx_p, c_scene_p, _P(trs_view), c_double, _P(trs_camera)]),
     "trs_view_from_camera": (c_int, [c_ctx_p, _P(trs_camera), _P(trs_view)]),

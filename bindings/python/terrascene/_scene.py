@@ -705,6 +705,41 @@ class Scene:
             o.azimuth = _ptr(az, c_double)
         Progress(progress).call("trs_scene_flatten", self.handle, byref(o))
 
+    def run(self, methods=("flatten",), progress=None, select=True, unused_type=None,
+            tin=None, flatten=None, prepare=True):
+        """Build what a render needs in one call (``trs_scene_run``): texture
+        selection, the TIN, the texture coordinates of each of ``methods``
+        and the prepared render state, with one progress callback split by
+        the stages' measured costs.
+
+        Parameters
+        ----------
+        methods : sequence of 'flatten' | 'projection'
+        progress : callable(fraction, stage) -> bool, optional
+        select : bool
+            Run the texture selection (when a texture table is set).
+        unused_type : str, optional
+        tin : TinOptions or dict, optional
+        flatten : FlattenOptions or dict, optional (its method is ignored)
+        prepare : bool
+
+        Examples
+        --------
+        >>> scene.run(("flatten", "projection"), progress=print)   # doctest: +SKIP
+        """
+        o, _keep = _run_opts(methods, select, unused_type, tin, flatten, prepare)
+        Progress(progress).call("trs_scene_run", self.handle, byref(o))
+
+    def estimate_seconds(self, methods=("flatten",), render=None, build=True, **run_fields):
+        """The runner's cost model (``trs_estimate_seconds``): expected seconds
+        of :meth:`run` with ``methods`` (when ``build``) plus one render with
+        the :class:`RenderOptions` ``render`` (when given).  Only ratios mean
+        something: front ends use it to split one progress bar."""
+        o, _keep = _run_opts(methods, **run_fields) if build else (None, None)
+        return float(lib()._get("trs_estimate_seconds")(
+            self.handle, byref(o) if o is not None else None,
+            byref(render) if render is not None else None))
+
     def uv(self, method="flatten", copy=False):
         """Texture coordinates of ``method`` as a :class:`UVView`."""
         v = _lib.trs_uv_view()
@@ -944,6 +979,35 @@ def mesh_distortion(xyz, tris, uv):
     call("trs_mesh_distortion", xyz.shape[0], _ptr(xyz, c_double), tris.shape[0],
          _ptr(tris, c_int32), _ptr(uv, c_double), byref(d))
     return Distortion(d)
+
+
+def _run_opts(methods=("flatten",), select=True, unused_type=None, tin=None, flatten=None,
+              prepare=True):
+    """A trs_run_opts and the objects it points into (keep them alive)."""
+    o = _lib.trs_run_opts()
+    lib()._get("trs_run_opts_init")(byref(o))
+    o.select = 1 if select else 0
+    o.prepare = 1 if prepare else 0
+    o.methods = 0
+    for m in methods:
+        o.methods |= 1 << _enum(m, METHODS, "mapping method")
+    keep = []
+    if unused_type is not None:
+        so = _lib.trs_select_opts()
+        lib().trs_select_opts_init(byref(so))
+        keep.append(_enc(unused_type))
+        so.unused_type = keep[-1]
+        keep.append(so)
+        o.select_opts = ctypes.pointer(so)
+    if tin is not None:
+        to = tin if isinstance(tin, TinOptions) else TinOptions(**tin)
+        keep.append(to)
+        o.tin_opts = ctypes.cast(ctypes.pointer(to), POINTER(_lib.trs_tin_opts))
+    if flatten is not None:
+        fo = flatten if isinstance(flatten, FlattenOptions) else FlattenOptions(**flatten)
+        keep.append(fo)
+        o.flatten_opts = ctypes.cast(ctypes.pointer(fo), POINTER(_lib.trs_flatten_opts))
+    return o, keep
 
 
 def _source_info(info):

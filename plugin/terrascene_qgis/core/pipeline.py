@@ -115,22 +115,22 @@ def build_scene(inputs, methods=("flatten",), params=None, progress=None):
     _tick(progress, 0.0, "input")
     s = new_scene(inputs)
     try:
-        s.select_textures(unused_type=inputs.unused_type)
-        _tick(progress, 0.05, "selection")
-        s.build_tin(progress=Stage(progress, 0.05, 0.35))
-        methods = list(dict.fromkeys(methods))
-        span = 0.5 / max(1, len(methods))
-        for k, m in enumerate(methods):
-            s.flatten(progress=Stage(progress, 0.35 + k * span, 0.35 + (k + 1) * span),
-                      method=m, scale=params.scale,
-                      metres_per_repeat=params.metres_per_repeat)
-        for m in methods:
-            s.prepare_render(m)
-        _tick(progress, 0.9, "prepared")
+        # one library call: selection, TIN, each mapping, prepared; its
+        # progress is split by the stages' measured costs
+        s.run(list(dict.fromkeys(methods)), progress=progress, unused_type=inputs.unused_type,
+              flatten={"scale": params.scale, "metres_per_repeat": params.metres_per_repeat})
     except BaseException:
         s.close()
         raise
     return s
+
+
+def build_share(inputs_scene, methods, params, renders=1):
+    """The share of one progress bar that building takes before ``renders``
+    renders of ``params`` (the library's cost model, trs_estimate_seconds)."""
+    b = inputs_scene.estimate_seconds(list(dict.fromkeys(methods)))
+    r = inputs_scene.estimate_seconds(render=render_options(params), build=False) * renders
+    return b / (b + r) if b + r > 0 else 0.9
 
 
 def view_of(camera):

@@ -48,15 +48,20 @@ class RenderTask(QgsTask):
             self.error = str(exc)
             return False
         try:
-            self.scene = pipeline.build_scene(self.inputs, self.methods, self.params,
-                                              progress=pipeline.Stage(self._progress, 0, 0.8))
+            self.scene = pipeline.new_scene(self.inputs)
+            # one bar for building and rendering, split by the library's cost model
+            b = pipeline.build_share(self.scene, self.methods, self.params, len(self.methods))
+            self.scene.run(self.methods, progress=pipeline.Stage(self._progress, 0, b),
+                           unused_type=self.inputs.unused_type,
+                           flatten={"scale": self.params.scale,
+                                    "metres_per_repeat": self.params.metres_per_repeat})
             self.selection = self.scene.selection()
-            span = 0.2 / len(self.methods)
+            span = (1.0 - b) / len(self.methods)
             for k, m in enumerate(self.methods):
                 p = self.params.copy(method=m)
                 self.results[m] = pipeline.render(
-                    self.scene, p, progress=pipeline.Stage(self._progress, 0.8 + k * span,
-                                                           0.8 + (k + 1) * span))
+                    self.scene, p, progress=pipeline.Stage(self._progress, b + k * span,
+                                                           b + (k + 1) * span))
             self.warnings = ts.take_warnings()
             return not self.isCanceled()
         except ts.CancelledError:

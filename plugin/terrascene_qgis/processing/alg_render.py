@@ -218,14 +218,20 @@ class RenderAlgorithm(QgsProcessingAlgorithm):
 
         scene = None
         try:
-            scene = pipeline.build_scene(self._inputs, [params.method], params,
-                                         pipeline.Stage(progress, 0.0, 0.7))
-            res = pipeline.render(scene, params, progress=pipeline.Stage(progress, 0.7, 0.9))
+            scene = pipeline.new_scene(self._inputs)
+            # one bar: building, the render, the ortho render, by the core's cost model
+            b = pipeline.build_share(scene, [params.method], params, 2 if ortho else 1)
+            r = b + (1.0 - b) / (2 if ortho else 1)
+            scene.run([params.method], progress=pipeline.Stage(progress, 0.0, b),
+                      unused_type=self._inputs.unused_type,
+                      flatten={"scale": params.scale,
+                               "metres_per_repeat": params.metres_per_repeat})
+            res = pipeline.render(scene, params, progress=pipeline.Stage(progress, b, r))
             rgb = pipeline.composite_sky(res.rgba, *pipeline.sky_of(res))
             pipeline.save_image(rgb, out)
             if ortho:
                 pipeline.write_ortho_geotiff(scene, params, ortho,
-                                             pipeline.Stage(progress, 0.9, 1.0))
+                                             pipeline.Stage(progress, r, 1.0))
             self._selection = scene.selection()
             cam = res.camera
             feedback.pushInfo("camera pos %s look %s vfov %.1f; %d triangles, render %.0f ms"
