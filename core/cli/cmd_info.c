@@ -6,6 +6,14 @@
  *    "vegetation_fields": ["corn", ...], "z_scale": 1,
  *    "parcels_layer": "parcels", "parcels_driver": "GPKG",
  *    "parcels_crs": "EPSG:32638" (the layer's own; null if none),
+ *    "crs_choice": "parcels"|"utm"|"option" (the working CRS is the
+ *      parcels' own, the UTM zone of their centre, or --crs),
+ *    "crs_reason": "" | "geographic" | "not metres" | "scale error" (why
+ *      the parcels' CRS was not kept),
+ *    "crs_scale_factor": k of the working CRS at the parcels' centre,
+ *    "parcels_crs_scale_factor": k of the parcels' CRS there (null if it is
+ *      not projected), "crs_max_scale_error": 0.005,
+ *    "centre_lonlat": [lon, lat],
  *    "elevation": {"kind": "points"|"tin"|"dem", "items": N} or null}
  * "textures" counts the rows of the texture table (0 without --textures);
  * "extent" covers the parcels and the elevation points, working CRS. */
@@ -21,7 +29,9 @@ static void help(FILE *f)
                "Read the inputs, bring them into the working CRS and summarise them.\n\n"
                "  --json                   one JSON object on stdout: parcels, parts, points,\n"
                "                           textures (rows of the table), crs, extent,\n"
-               "                           origin, vegetation_fields, z_scale\n\n%s",
+               "                           origin, vegetation_fields, z_scale, crs_choice\n"
+               "                           (parcels|utm|option), crs_reason, crs_scale_factor,\n"
+               "                           parcels_crs_scale_factor, centre_lonlat\n\n%s",
             cli_input_help());
 }
 
@@ -31,6 +41,7 @@ int cmd_info(int argc, char **argv)
     trs_ctx *ctx = NULL;
     trs_scene *scene = NULL;
     trs_scene_info info;
+    trs_crs_report cr;
     cli_sources src;
     char **veg = NULL;
     size_t nveg = 0, k;
@@ -66,6 +77,7 @@ int cmd_info(int argc, char **argv)
         return rc;
     }
     if (trs_scene_get_info(ctx, scene, &info) != TRS_OK ||
+        trs_scene_get_crs_report(ctx, scene, &cr) != TRS_OK ||
         cli_split_list(in.veg, &veg, &nveg) != 0) {
         cli_error("info", "%s", trs_ctx_errmsg(ctx));
         trs_scene_destroy(scene);
@@ -105,6 +117,21 @@ int cmd_info(int argc, char **argv)
             cli_json_str(stdout, src.parcels_crs);
         else
             printf("null");
+        printf(", \"crs_choice\": ");
+        cli_json_str(stdout, cr.choice_name);
+        printf(", \"crs_reason\": ");
+        cli_json_str(stdout, cr.reason);
+        printf(", \"crs_scale_factor\": ");
+        cli_json_num(stdout, cr.scale_factor);
+        printf(", \"parcels_crs_scale_factor\": ");
+        cli_json_num(stdout, cr.parcels_scale_factor);
+        printf(", \"crs_max_scale_error\": ");
+        cli_json_num(stdout, cr.max_scale_error);
+        printf(", \"centre_lonlat\": [");
+        cli_json_num(stdout, cr.centre_lonlat[0]);
+        printf(", ");
+        cli_json_num(stdout, cr.centre_lonlat[1]);
+        printf("]");
         printf(", \"elevation\": ");
         if (src.elevation_kind) {
             printf("{\"kind\": \"%s\", \"items\": %zu}", src.elevation_kind,
@@ -120,7 +147,11 @@ int cmd_info(int argc, char **argv)
         if (src.elevation_kind)
             printf("elevation source:  %s, %zu items\n", src.elevation_kind, src.elevation_items);
         printf("texture rows:      %zu\n", info.textures);
-        printf("working CRS:       %s\n", info.crs);
+        printf("working CRS:       %s (%s%s%s, scale factor %.6g at the centre)\n", info.crs,
+               cr.choice == TRS_CRS_FROM_PARCELS ? "the parcels' CRS"
+               : cr.choice == TRS_CRS_FROM_UTM   ? "UTM zone of the parcels' centre"
+                                                 : "--crs",
+               cr.reason[0] ? "; parcels' CRS: " : "", cr.reason, cr.scale_factor);
         printf("extent:            %.3f %.3f %.3f %.3f\n", info.extent[0], info.extent[1],
                info.extent[2], info.extent[3]);
         printf("local origin:      %.3f %.3f %.3f\n", info.origin[0], info.origin[1],

@@ -159,8 +159,12 @@ TRS_API long trs_debug_fail_alloc_after(long n);
 /** Scene options. */
 typedef struct trs_scene_opts {
     /** Working CRS ("EPSG:n", WKT or PROJ string), or NULL: the parcels'
-     *  CRS when it is projected in metres, else the UTM zone of the
-     *  parcels' centre. */
+     *  CRS when it is projected in metres and its scale error at the
+     *  parcels' centre is at most TRS_CRS_MAX_SCALE_ERROR, else the UTM
+     *  zone of the parcels' centre.  A working CRS given here must be
+     *  projected in metres (checked by trs_scene_create) and within
+     *  TRS_CRS_MAX_SCALE_ERROR at the parcels' centre (checked by
+     *  trs_scene_add_parcels_wkb: TRS_ERR_CRS naming its scale factor). */
     const char *working_crs;
     /** CRS to assume for inputs that come without one (NULL: such inputs
      *  are an error). */
@@ -266,6 +270,42 @@ typedef struct trs_scene_info {
 /** Summary of the scene.  Borrowed strings live as long as the scene.
  *  @return TRS_OK, TRS_ERR_MISUSE.  Since 0.1. */
 TRS_API int trs_scene_get_info(trs_ctx *ctx, const trs_scene *scene, trs_scene_info *out);
+
+/** Largest relative scale error (|h-1|, |k-1|, |areal-1| from PROJ's
+ *  proj_factors, at the parcels' centre) for which a projected CRS in
+ *  metres is used as the working CRS: 0.5 %.  UTM keeps within 0.1 % over
+ *  its zone; Web Mercator (EPSG:3857) is 1/cos(latitude) (1.246 at 36.6 N).
+ *  A parcel layer in a CRS beyond it gets the UTM zone of its centre (with
+ *  a warning); a working_crs beyond it is an error naming its scale factor. */
+#define TRS_CRS_MAX_SCALE_ERROR 0.005
+
+/** How the working CRS was chosen (trs_crs_report.choice). */
+enum trs_crs_choice {
+    TRS_CRS_FROM_PARCELS = 1, /**< the parcels' own CRS (projected, metres, small scale error) */
+    TRS_CRS_FROM_UTM = 2,     /**< the UTM zone of the parcels' centre */
+    TRS_CRS_FROM_OPTION = 3   /**< trs_scene_opts.working_crs (--crs) */
+};
+
+/** The working CRS and why it was chosen. */
+typedef struct trs_crs_report {
+    const char *crs;          /**< working CRS (as trs_scene_info.crs); borrowed */
+    int choice;               /**< enum trs_crs_choice */
+    const char *choice_name;  /**< "parcels", "utm" or "option"; static */
+    const char *parcels_crs;  /**< the parcels' CRS, canonical; borrowed */
+    /** Why the parcels' CRS was not kept, "" when it was (or --crs was
+     *  given): "geographic", "not metres", "scale error"; static. */
+    const char *reason;
+    double scale_factor;      /**< working CRS: scale factor furthest from 1 (meridional
+                                   or parallel) at the parcels' centre; NaN if unknown */
+    double parcels_scale_factor; /**< the same for the parcels' CRS; NaN if not projected */
+    double max_scale_error;   /**< TRS_CRS_MAX_SCALE_ERROR */
+    double centre_lonlat[2];  /**< the parcels' centre, degrees (NaN if unknown) */
+} trs_crs_report;
+
+/** How the working CRS was chosen (after trs_scene_add_parcels_wkb).
+ *  @return TRS_OK, TRS_ERR_MISUSE (no parcels yet).  Borrowed strings live
+ *  as long as the scene.  Since 0.2. */
+TRS_API int trs_scene_get_crs_report(trs_ctx *ctx, const trs_scene *scene, trs_crs_report *out);
 
 /** Parcel @p i (input order): its fid; borrowed. */
 TRS_API int trs_scene_parcel_fid(trs_ctx *ctx, const trs_scene *scene, size_t i, int64_t *fid);

@@ -175,6 +175,183 @@ static int to_working(trs_ctx *ctx, const trs_scene *s, const char *src, size_t 
     return rc;
 }
 
+/* "UTM zone 38N" for "EPSG:32638" (else ""). */
+static void utm_zone_name(const char *code, char *buf, size_t size)
+{
+    int c = 0;
+    buf[0] = '\0';
+    if (sscanf(code, "EPSG:%d", &c) == 1 && ((c > 32600 && c <= 32660) || (c > 32700 && c <= 32760)))
+        snprintf(buf, size, "UTM zone %d%c", c % 100, c < 32700 ? 'N' : 'S');
+}
+
+/* "36.6 N, 44.4 E" */
+static void lonlat_text(const double c[2], char *buf, size_t size)
+{
+    snprintf(buf, size, "%.1f %c, %.1f %c", fabs(c[1]), c[1] < 0 ? 'S' : 'N', fabs(c[0]),
+             c[0] < 0 ? 'W' : 'E');
+}
+
+/* The working CRS of a scene whose parcels (s->ring_xy, npts points, still
+ * in @p src) were just read: --crs if given (refused when its scale error
+ * at the parcels' centre exceeds TRS_CRS_MAX_SCALE_ERROR), else the
+ * parcels' CRS when it is projected in metres and within that error, else
+ * the UTM zone of the centre.  Fills s->crs and the crs_* report fields. */
+static int choose_working_crs(trs_ctx *ctx, trs_scene *s, const char *src, size_t npts)
+{
+    char *canon = NULL;
+    int proj = 0, metres = 0, rc;
+    size_t i;
+    double lo[2] = {INFINITY, INFINITY}, hi[2] = {-INFINITY, -INFINITY}, mid[2], ll[2];
+    char utm[32], zone[32], where[64];
+    io_crs_scale sc;
+
+    s->crs_scale = s->crs_parcels_scale = NAN;
+    s->crs_reason = "";
+    s->crs_centre[0] = s->crs_centre[1] = NAN;
+    rc = io_crs_describe(ctx, src, &canon, &proj, &metres);
+    if (rc != TRS_OK) {
+        trs_err_append(ctx, " (CRS of the parcels)");
+        return rc;
+    }
+    s->crs_parcels = canon;
+    for (i = 0; i < npts; i++) {
+        lo[0] = fmin(lo[0], s->ring_xy[2 * i]);
+        lo[1] = fmin(lo[1], s->ring_xy[2 * i + 1]);
+        hi[0] = fmax(hi[0], s->ring_xy[2 * i]);
+        hi[1] = fmax(hi[1], s->ring_xy[2 * i + 1]);
+    }
+    mid[0] = 0.5 * (lo[0] + hi[0]);
+    mid[1] = 0.5 * (lo[1] + hi[1]);
+    if (!proj) {
+        /* geographic: the coordinates must be longitudes/latitudes */
+        if (!(lo[0] >= -540.0 && hi[0] <= 540.0 && lo[1] >= -90.0 && hi[1] <= 90.0)) {
+            double bad[2] = {lo[0], lo[1]};
+            if (!(lo[0] >= -540.0 && hi[0] <= 540.0)) {
+                bad[0] = fabs(lo[0]) > fabs(hi[0]) ? lo[0] : hi[0];
+                bad[1] = mid[1];
+            } else {
+                bad[0] = mid[0];
+                bad[1] = fabs(lo[1]) > fabs(hi[1]) ? lo[1] : hi[1];
+            }
+            return trs_err(ctx, TRS_ERR_CRS,
+                           "the parcels' CRS %.200s is geographic (longitude/latitude in "
+                           "degrees) but their coordinates reach (%.10g, %.10g), which is no "
+                           "longitude/latitude",
+                           canon, bad[0], bad[1]);
+        }
+        ll[0] = mid[0];
+        ll[1] = mid[1];
+    } else {
+        ll[0] = mid[0];
+        ll[1] = mid[1];
+        rc = io_crs_transform(ctx, src, "EPSG:4326", 1, ll, 2);
+        if (rc != TRS_OK) {
+            trs_err_append(ctx, " (the centre of the parcels)");
+            return rc;
+        }
+        if (metres) {
+            rc = io_crs_scale_at(ctx, src, mid[0], mid[1], &sc);
+            if (rc != TRS_OK)
+                return rc;
+            if (sc.known)
+                s->crs_parcels_scale = sc.worst;
+        }
+    }
+    s->crs_centre[0] = ll[0];
+    s->crs_centre[1] = ll[1];
+    lonlat_text(ll, where, sizeof where);
+    rc = io_crs_utm_for(ctx, ll[0], ll[1], utm, sizeof utm);
+    if (rc != TRS_OK)
+        return rc;
+    utm_zone_name(utm, zone, sizeof zone);
+
+    if (s->opt_working_crs) {
+        double w[2] = {mid[0], mid[1]};
+        s->crs_choice = TRS_CRS_FROM_OPTION;
+        rc = io_crs_transform(ctx, src, s->opt_working_crs, 1, w, 2);
+        if (rc != TRS_OK) {
+            trs_err_append(ctx, " (the centre of the parcels)");
+            return rc;
+        }
+        rc = io_crs_scale_at(ctx, s->opt_working_crs, w[0], w[1], &sc);
+        if (rc != TRS_OK)
+            return rc;
+        if (sc.known && sc.error > TRS_CRS_MAX_SCALE_ERROR)
+            return trs_err(ctx, TRS_ERR_CRS,
+                           "working CRS %.200s is not metric at the parcels' centre (%s): its "
+                           "scale factor there is %.4f east-west and %.4f north-south (areas "
+                           "%+.1f %%; at most %g %% is accepted); use a CRS made for the area, "
+                           "e.g. %s (%s)",
+                           s->opt_working_crs, where, sc.parallel, sc.meridional,
+                           100.0 * (sc.areal - 1.0), 100.0 * TRS_CRS_MAX_SCALE_ERROR, utm, zone);
+        s->crs_scale = sc.known ? sc.worst : NAN;
+        s->crs = trs_strdup(s->opt_working_crs);
+        return s->crs ? TRS_OK : TRS_ERR_NOMEM;
+    }
+    if (proj && metres) {
+        /* kept unless PROJ measures a scale error beyond the threshold */
+        if (!isfinite(s->crs_parcels_scale)) {
+            s->crs_choice = TRS_CRS_FROM_PARCELS;
+            s->crs = trs_strdup(canon);
+            return s->crs ? TRS_OK : TRS_ERR_NOMEM;
+        }
+        rc = io_crs_scale_at(ctx, src, mid[0], mid[1], &sc);
+        if (rc != TRS_OK)
+            return rc;
+        if (sc.error <= TRS_CRS_MAX_SCALE_ERROR) {
+            s->crs_choice = TRS_CRS_FROM_PARCELS;
+            s->crs_scale = sc.worst;
+            s->crs = trs_strdup(canon);
+            return s->crs ? TRS_OK : TRS_ERR_NOMEM;
+        }
+        trs_warn(ctx,
+                 "the parcels' CRS %.200s is not metric at their centre (%s): scale factor "
+                 "%.4f east-west and %.4f north-south (areas %+.1f %%; at most %g %% is "
+                 "accepted); working in %s (%s) instead",
+                 canon, where, sc.parallel, sc.meridional, 100.0 * (sc.areal - 1.0),
+                 100.0 * TRS_CRS_MAX_SCALE_ERROR, utm, zone);
+    }
+    s->crs_choice = TRS_CRS_FROM_UTM;
+    s->crs_reason = !proj ? "geographic" : !metres ? "not metres" : "scale error";
+    s->crs = trs_strdup(utm);
+    if (!s->crs)
+        return TRS_ERR_NOMEM;
+    {
+        double w[2] = {ll[0], ll[1]};
+        rc = io_crs_transform(ctx, "EPSG:4326", utm, 1, w, 2);
+        if (rc == TRS_OK)
+            rc = io_crs_scale_at(ctx, utm, w[0], w[1], &sc);
+        if (rc != TRS_OK)
+            return rc;
+        s->crs_scale = sc.known ? sc.worst : NAN;
+    }
+    return TRS_OK;
+}
+
+TRS_API int trs_scene_get_crs_report(trs_ctx *ctx, const trs_scene *s, trs_crs_report *out)
+{
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (!s || !out)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_get_crs_report: NULL argument");
+    memset(out, 0, sizeof *out);
+    if (!s->have_crs || !s->crs_choice)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_get_crs_report: the scene has no parcels");
+    out->crs = s->crs;
+    out->choice = s->crs_choice;
+    out->choice_name = s->crs_choice == TRS_CRS_FROM_PARCELS ? "parcels"
+                       : s->crs_choice == TRS_CRS_FROM_UTM   ? "utm"
+                                                             : "option";
+    out->parcels_crs = s->crs_parcels ? s->crs_parcels : "";
+    out->reason = s->crs_reason ? s->crs_reason : "";
+    out->scale_factor = s->crs_scale;
+    out->parcels_scale_factor = s->crs_parcels_scale;
+    out->max_scale_error = TRS_CRS_MAX_SCALE_ERROR;
+    out->centre_lonlat[0] = s->crs_centre[0];
+    out->centre_lonlat[1] = s->crs_centre[1];
+    return TRS_OK;
+}
+
 static int cmp_i64(const void *a, const void *b)
 {
     int64_t x = *(const int64_t *)a, y = *(const int64_t *)b;
@@ -266,43 +443,12 @@ TRS_API int trs_scene_add_parcels_wkb(trs_ctx *ctx, trs_scene *s, const char *cr
     npts = s->ring_off[s->nrings];
 
     /* working CRS */
-    {
-        char *canon = NULL;
-        int proj = 0, metres = 0;
-        rc = io_crs_describe(ctx, src, &canon, &proj, &metres);
-        if (rc != TRS_OK) {
-            trs_err_append(ctx, " (CRS of the parcels)");
-            goto fail;
-        }
-        if (s->opt_working_crs) {
-            trs_mfree(canon);
-            s->crs = trs_strdup(s->opt_working_crs);
-        } else if (proj && metres) {
-            s->crs = canon;
-        } else {
-            /* centre of the data in lon/lat -> UTM zone */
-            double c[2] = {0, 0}, lo[2] = {INFINITY, INFINITY}, hi[2] = {-INFINITY, -INFINITY};
-            char utm[32];
-            trs_mfree(canon);
-            for (i = 0; i < npts; i++) {
-                lo[0] = fmin(lo[0], s->ring_xy[2 * i]);
-                lo[1] = fmin(lo[1], s->ring_xy[2 * i + 1]);
-                hi[0] = fmax(hi[0], s->ring_xy[2 * i]);
-                hi[1] = fmax(hi[1], s->ring_xy[2 * i + 1]);
-            }
-            c[0] = 0.5 * (lo[0] + hi[0]);
-            c[1] = 0.5 * (lo[1] + hi[1]);
-            rc = io_crs_transform(ctx, src, "EPSG:4326", 1, c, 2);
-            if (rc == TRS_OK)
-                rc = io_crs_utm_for(ctx, c[0], c[1], utm, sizeof utm);
-            if (rc != TRS_OK)
-                goto fail;
-            s->crs = trs_strdup(utm);
-        }
-        if (!s->crs)
-            goto nomem;
-        s->have_crs = 1;
-    }
+    rc = choose_working_crs(ctx, s, src, npts);
+    if (rc == TRS_ERR_NOMEM)
+        goto nomem;
+    if (rc != TRS_OK)
+        goto fail;
+    s->have_crs = 1;
     rc = to_working(ctx, s, src, npts, s->ring_xy, 2, "parcels");
     if (rc != TRS_OK)
         goto fail;
@@ -337,6 +483,8 @@ fail:
             trs_mfree(s->veg_names[j]);
     trs_mfree(s->veg_names);
     trs_mfree(s->crs);
+    trs_mfree(s->crs_parcels);
+    s->crs_parcels = NULL;
     s->fid = NULL;
     s->areas = NULL;
     s->veg_names = NULL;

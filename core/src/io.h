@@ -33,6 +33,19 @@ int io_crs_utm_for(trs_ctx *ctx, double lon, double lat, char *buf, size_t bufsi
  *  y=north/lat (traditional GIS order). */
 int io_crs_transform(trs_ctx *ctx, const char *src, const char *dst, size_t n, double *xy,
                      size_t stride_doubles);
+/** Scale factors of a projected CRS at one point (from PROJ's
+ *  proj_factors): known = 0 when the CRS is not projected (geographic,
+ *  engineering) or PROJ cannot differentiate it there. */
+typedef struct io_crs_scale {
+    int known;
+    double meridional, parallel, areal; /* h, k, s */
+    double worst;                       /* h or k, whichever is further from 1 */
+    double error;                       /* max(|h-1|, |k-1|, |s-1|) */
+    double lon, lat;                    /* the point, degrees (NaN if not projected) */
+} io_crs_scale;
+/** Scale factors of @p crs at (x, y) given in that CRS.  TRS_ERR_CRS when
+ *  the point cannot be brought to longitude/latitude. */
+int io_crs_scale_at(trs_ctx *ctx, const char *crs, double x, double y, io_crs_scale *out);
 /** Release the context's PROJ context (called by trs_ctx_destroy). */
 void io_crs_ctx_release(trs_ctx *ctx);
 

@@ -12,9 +12,13 @@
  *     It says whether it is projected (projected and engineering CRSs
  *     count; a compound CRS is judged by its horizontal part, a bound CRS
  *     by its source) and whether its first axis is in metres.
- *   - The working CRS policy (projected metric kept, geographic or feet ->
- *     UTM of the data's centre, --crs overrides, missing CRS is an error
- *     unless --assume-crs) is applied by the scene with these answers.
+ *   - The working CRS policy (projected metric kept when its scale error
+ *     at the data's centre, io_crs_scale_at, is within
+ *     TRS_CRS_MAX_SCALE_ERROR; geographic, feet or distorting -> UTM of the
+ *     data's centre; --crs overrides but must be within the same error;
+ *     missing CRS is an error unless --assume-crs) is applied by the scene
+ *     (api.c) with these answers.
+ *   - Messages name the CRS and the cause, never a function of this file.
  *   - Axis order is always x = east / longitude, y = north / latitude
  *     (proj_normalize_for_visualization), whatever the authority says.
  *
@@ -68,11 +72,11 @@ static int proj_state(trs_ctx *ctx, io_proj **out)
     }
     p = trs_calloc(1, sizeof *p);
     if (!p)
-        return trs_err(ctx, TRS_ERR_NOMEM, "io_crs: out of memory creating the PROJ context");
+        return trs_err(ctx, TRS_ERR_NOMEM, "out of memory creating the PROJ context");
     p->pc = proj_context_create();
     if (!p->pc) {
         trs_mfree(p);
-        return trs_err(ctx, TRS_ERR_CRS, "io_crs: PROJ could not create a context");
+        return trs_err(ctx, TRS_ERR_CRS, "PROJ could not create a context");
     }
     proj_log_level(p->pc, PJ_LOG_ERROR);
     proj_log_func(p->pc, p, proj_log_cb);
@@ -115,7 +119,7 @@ static int crs_create(trs_ctx *ctx, io_proj *p, const char *text, const char *wh
         size_t len = strlen(text);
         char *t = trs_malloc(len + sizeof " +type=crs");
         if (!t)
-            return trs_err(ctx, TRS_ERR_NOMEM, "io_crs: out of memory");
+            return trs_err(ctx, TRS_ERR_NOMEM, "out of memory reading a CRS");
         memcpy(t, text, len);
         memcpy(t + len, " +type=crs", sizeof " +type=crs");
         obj = proj_create(p->pc, t);
@@ -124,13 +128,13 @@ static int crs_create(trs_ctx *ctx, io_proj *p, const char *text, const char *wh
         obj = proj_create(p->pc, text);
     }
     if (!obj) {
-        trs_err(ctx, TRS_ERR_CRS, "io_crs: %s CRS '%.200s' is not understood", what, text);
+        trs_err(ctx, TRS_ERR_CRS, "%s CRS '%.200s' is not understood", what, text);
         return proj_fail(ctx, p, TRS_ERR_CRS, NULL);
     }
     if (!proj_is_crs(obj)) {
         proj_destroy(obj);
         return trs_err(ctx, TRS_ERR_CRS,
-                       "io_crs: %s '%.200s' is not a coordinate reference system", what, text);
+                       "%s '%.200s' is not a coordinate reference system", what, text);
     }
     *out = obj;
     return TRS_OK;
@@ -189,7 +193,7 @@ static int crs_code(trs_ctx *ctx, io_proj *p, PJ *crs, char **out)
     }
     *out = trs_strdup(buf);
     if (!*out)
-        return trs_err(ctx, TRS_ERR_NOMEM, "io_crs: out of memory");
+        return trs_err(ctx, TRS_ERR_NOMEM, "out of memory reading a CRS");
     return TRS_OK;
 }
 
@@ -205,7 +209,7 @@ int io_crs_describe(trs_ctx *ctx, const char *crs, char **canonical, int *projec
     if (!ctx)
         return TRS_ERR_MISUSE;
     if (!crs || !crs[0])
-        return trs_err(ctx, TRS_ERR_MISUSE, "io_crs_describe: empty CRS");
+        return trs_err(ctx, TRS_ERR_MISUSE, "empty CRS text");
     st = proj_state(ctx, &p);
     if (st)
         return st;
@@ -240,13 +244,13 @@ int io_crs_describe(trs_ctx *ctx, const char *crs, char **canonical, int *projec
             const char *wkt = proj_as_wkt(p->pc, obj, PJ_WKT2_2019, opts);
             if (!wkt) {
                 proj_destroy(obj);
-                trs_err(ctx, TRS_ERR_CRS, "io_crs_describe: cannot export '%.200s' as WKT", crs);
+                trs_err(ctx, TRS_ERR_CRS, "cannot export the CRS '%.200s' as WKT", crs);
                 return proj_fail(ctx, p, TRS_ERR_CRS, NULL);
             }
             name = trs_strdup(wkt);
             if (!name) {
                 proj_destroy(obj);
-                return trs_err(ctx, TRS_ERR_NOMEM, "io_crs_describe: out of memory");
+                return trs_err(ctx, TRS_ERR_NOMEM, "out of memory naming a CRS");
             }
         }
         *canonical = name;
@@ -265,10 +269,10 @@ int io_crs_utm_for(trs_ctx *ctx, double lon, double lat, char *buf, size_t bufsi
     if (!ctx)
         return TRS_ERR_MISUSE;
     if (!buf || bufsize < 11)
-        return trs_err(ctx, TRS_ERR_MISUSE, "io_crs_utm_for: buffer too small");
+        return trs_err(ctx, TRS_ERR_MISUSE, "UTM zone name: buffer too small");
     buf[0] = '\0';
     if (!isfinite(lon) || !isfinite(lat) || lat < -90.0 || lat > 90.0)
-        return trs_err(ctx, TRS_ERR_CRS, "io_crs_utm_for: (%g, %g) is not a longitude/latitude",
+        return trs_err(ctx, TRS_ERR_CRS, "cannot choose a UTM zone: (%.10g, %.10g) is not a longitude/latitude",
                        lon, lat);
     lon = fmod(lon + 180.0, 360.0);
     if (lon < 0)
@@ -305,7 +309,7 @@ int io_crs_transform(trs_ctx *ctx, const char *src, const char *dst, size_t n, d
     if (!ctx)
         return TRS_ERR_MISUSE;
     if (!src || !dst || !src[0] || !dst[0] || (n && !xy) || stride_doubles < 2)
-        return trs_err(ctx, TRS_ERR_MISUSE, "io_crs_transform: bad arguments");
+        return trs_err(ctx, TRS_ERR_MISUSE, "coordinate transformation: bad arguments");
     if (n == 0 || !strcmp(src, dst))
         return TRS_OK;
     st = proj_state(ctx, &p);
@@ -326,14 +330,14 @@ int io_crs_transform(trs_ctx *ctx, const char *src, const char *dst, size_t n, d
     }
     op = proj_create_crs_to_crs_from_pj(p->pc, s, d, NULL, NULL);
     if (!op) {
-        trs_err(ctx, TRS_ERR_CRS, "io_crs_transform: no transformation from %.200s to %.200s",
+        trs_err(ctx, TRS_ERR_CRS, "no transformation from %.200s to %.200s",
                 src, dst);
         st = proj_fail(ctx, p, TRS_ERR_CRS, NULL);
         goto done;
     }
     norm = proj_normalize_for_visualization(p->pc, op);
     if (!norm) {
-        trs_err(ctx, TRS_ERR_CRS, "io_crs_transform: cannot normalise the axis order of %.200s -> %.200s",
+        trs_err(ctx, TRS_ERR_CRS, "cannot normalise the axis order of %.200s -> %.200s",
                 src, dst);
         st = proj_fail(ctx, p, TRS_ERR_CRS, NULL);
         goto done;
@@ -347,7 +351,7 @@ int io_crs_transform(trs_ctx *ctx, const char *src, const char *dst, size_t n, d
     }
     if (i < n || ntrans != n) {
         trs_err(ctx, TRS_ERR_CRS,
-                "io_crs_transform: point %zu cannot be transformed from %.200s to %.200s", i, src,
+                "point %zu of %zu cannot be transformed from %.200s to %.200s", i + 1, n, src,
                 dst);
         st = proj_fail(ctx, p, TRS_ERR_CRS, norm);
         proj_errno_reset(norm);
@@ -357,5 +361,85 @@ done:
     proj_destroy(op);
     proj_destroy(d);
     proj_destroy(s);
+    return st;
+}
+
+int io_crs_scale_at(trs_ctx *ctx, const char *crs, double x, double y, io_crs_scale *out)
+{
+    io_proj *p;
+    PJ *obj = NULL, *h = NULL, *geo = NULL, *op = NULL, *norm = NULL;
+    PJ_COORD c;
+    PJ_FACTORS f;
+    int st;
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (!crs || !crs[0] || !out)
+        return TRS_ERR_MISUSE;
+    memset(out, 0, sizeof *out);
+    out->meridional = out->parallel = out->areal = out->worst = NAN;
+    out->lon = out->lat = NAN;
+    st = proj_state(ctx, &p);
+    if (st)
+        return st;
+    st = crs_create(ctx, p, crs, "the", &obj);
+    if (st)
+        return st;
+    h = crs_horizontal(p, obj);
+    if (!h || proj_get_type(h) != PJ_TYPE_PROJECTED_CRS) {
+        /* geographic, engineering or other: no map projection to measure */
+        st = TRS_OK;
+        goto done;
+    }
+    geo = proj_crs_get_geodetic_crs(p->pc, h);
+    if (geo)
+        op = proj_create_crs_to_crs_from_pj(p->pc, h, geo, NULL, NULL);
+    if (op)
+        norm = proj_normalize_for_visualization(p->pc, op);
+    if (!norm) {
+        trs_err(ctx, TRS_ERR_CRS, "cannot find the longitude/latitude of (%g, %g) in %.200s", x, y,
+                crs);
+        st = proj_fail(ctx, p, TRS_ERR_CRS, NULL);
+        goto done;
+    }
+    c = proj_coord(x, y, 0, 0);
+    c = proj_trans(norm, PJ_FWD, c);
+    if (!isfinite(c.xy.x) || !isfinite(c.xy.y) || c.xy.x == HUGE_VAL ||
+        fabs(c.xy.y) > 90.0) {
+        trs_err(ctx, TRS_ERR_CRS, "(%g, %g) is outside the area where %.200s is defined", x, y,
+                crs);
+        st = proj_fail(ctx, p, TRS_ERR_CRS, norm);
+        goto done;
+    }
+    out->lon = c.xy.x;
+    out->lat = c.xy.y;
+    /* proj_factors takes the projected CRS itself (PROJ >= 8.2) and a
+     * longitude/latitude in radians, in that order, on its base CRS. */
+    f = proj_factors(h, proj_coord(proj_torad(c.xy.x), proj_torad(c.xy.y), 0, 0));
+    if (proj_errno(h) || !isfinite(f.meridional_scale) || !isfinite(f.parallel_scale) ||
+        !isfinite(f.areal_scale) || f.meridional_scale <= 0 || f.parallel_scale <= 0) {
+        /* PROJ cannot differentiate this projection here: say unknown */
+        proj_errno_reset(h);
+        p->msg[0] = '\0';
+        st = TRS_OK;
+        goto done;
+    }
+    out->known = 1;
+    out->meridional = f.meridional_scale;
+    out->parallel = f.parallel_scale;
+    out->areal = f.areal_scale;
+    /* the scale factor furthest from 1 (as a ratio, either way) */
+    out->worst = f.meridional_scale;
+    if (fabs(log(f.parallel_scale)) > fabs(log(out->worst)))
+        out->worst = f.parallel_scale;
+    out->error = fabs(out->worst - 1.0);
+    if (fabs(f.areal_scale - 1.0) > out->error)
+        out->error = fabs(f.areal_scale - 1.0);
+    st = TRS_OK;
+done:
+    proj_destroy(norm);
+    proj_destroy(op);
+    proj_destroy(geo);
+    proj_destroy(h);
+    proj_destroy(obj);
     return st;
 }

@@ -458,6 +458,7 @@ TRS_API void trs_scene_destroy(trs_scene *s)
     trs_mfree(s->opt_working_crs);
     trs_mfree(s->opt_assume_crs);
     trs_mfree(s->crs);
+    trs_mfree(s->crs_parcels);
     trs_mfree(s->fid);
     free_strv(s->veg_names, s->nveg);
     trs_mfree(s->areas);

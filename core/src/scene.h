@@ -28,6 +28,13 @@ struct trs_scene {
     /* working CRS: canonical text ("EPSG:32638" or WKT) */
     char *crs;
     int have_crs;
+    /* how it was chosen (trs_scene_get_crs_report): TRS_CRS_FROM_* */
+    int crs_choice;
+    const char *crs_reason;    /* static: "", "geographic", "not metres", "scale error" */
+    char *crs_parcels;         /* the parcels' CRS, canonical */
+    double crs_scale;          /* working CRS's worst scale factor at the centre (NaN: unknown) */
+    double crs_parcels_scale;  /* the parcels' CRS's (NaN: not projected / unknown) */
+    double crs_centre[2];      /* the parcels' centre, longitude/latitude (degrees) */
     double origin[3];          /* local origin in the working CRS (z = 0) */
 
     /* parcels (input order) */

@@ -7,6 +7,7 @@
  * meridian that series is accurate to far below a millimetre.
  * GPL-2.0-or-later. */
 #include "io.h"
+#include "support_wkb.h"
 #include "tcheck.h"
 
 #include <math.h>
@@ -202,7 +203,7 @@ TEST(crs_untransformable_point_is_reported)
     trs_ctx *c = new_ctx();
     double p[4] = {44.0, 32.0, 44.0, 95.0}; /* second point: latitude 95 */
     CHECK_EQ_INT(io_crs_transform(c, "EPSG:4326", "EPSG:32638", 2, p, 2), TRS_ERR_CRS);
-    CHECK_MSG(strstr(trs_ctx_errmsg(c), "point 1") != NULL, "message: %s", trs_ctx_errmsg(c));
+    CHECK_MSG(strstr(trs_ctx_errmsg(c), "point 2 of 2") != NULL, "message: %s", trs_ctx_errmsg(c));
     trs_ctx_destroy(c);
 }
 
@@ -263,6 +264,237 @@ TEST(crs_allocation_failures_free_everything)
     CHECK(ok_desc && ok_tr);
 }
 
+/* ---- scale error and the working CRS (issue 12 item 5) ---------------- */
+
+/* Web Mercator's scale factors measured on the WGS 84 ellipsoid: x = a lon,
+ * y = a ln tan(pi/4 + lat/2) with the geodetic latitude, so along the
+ * parallel k = a / (N cos lat) and along the meridian h = a / (M cos lat)
+ * (N, M: the ellipsoid's radii of curvature).  At 36.6 N: 1.2441, 1.2495
+ * (the sphere's 1/cos(lat) = 1.2456 lies between). */
+static void web_mercator_hk(double lat_deg, double *h, double *k)
+{
+    double e2 = WGS84_F * (2.0 - WGS84_F), phi = lat_deg * TRS_PI / 180.0;
+    double w = 1.0 - e2 * sin(phi) * sin(phi);
+    *k = sqrt(w) / cos(phi);
+    *h = pow(w, 1.5) / ((1.0 - e2) * cos(phi));
+}
+
+TEST(crs_scale_web_mercator_matches_ellipsoidal_formulas)
+{
+    trs_ctx *c = new_ctx();
+    io_crs_scale sc;
+    double lat = 36.6, p[2] = {-4.5, lat}, h, k;
+    web_mercator_hk(lat, &h, &k);
+    CHECK_EQ_INT(io_crs_transform(c, "EPSG:4326", "EPSG:3857", 1, p, 2), TRS_OK);
+    CHECK_EQ_INT(io_crs_scale_at(c, "EPSG:3857", p[0], p[1], &sc), TRS_OK);
+    CHECK(sc.known);
+    CHECK_NEAR(sc.lat, lat, 1e-9);
+    CHECK_NEAR(sc.lon, -4.5, 1e-9);
+    CHECK_NEAR(sc.parallel, k, 1e-7);
+    CHECK_NEAR(sc.meridional, h, 1e-7);
+    CHECK_NEAR(sc.worst, h, 1e-7);
+    CHECK_NEAR(sc.areal, h * k, 1e-6);
+    CHECK_NEAR(sqrt(h * k), 1.246, 1e-3); /* the issue's figure, 1/cos(36.6) */
+    CHECK(sc.error > TRS_CRS_MAX_SCALE_ERROR);
+    trs_ctx_destroy(c);
+}
+
+TEST(crs_scale_utm_is_k0_on_the_central_meridian)
+{
+    /* Transverse Mercator: k = k0 = 0.9996 on the central meridian (45 E
+     * for zone 38); off it, k = k0 (1 + (dlon cos lat)^2 / 2 ...) to first
+     * order on the sphere: 3 degrees east at 32.5 N about 1.000578. */
+    trs_ctx *c = new_ctx();
+    io_crs_scale sc;
+    double p[2] = {45.0, 32.5}, q[2] = {48.0, 32.5};
+    double b = (3.0 * TRS_PI / 180.0) * cos(32.5 * TRS_PI / 180.0);
+    double k_off = 0.9996 * (1.0 + b * b / 2.0);
+    CHECK_EQ_INT(io_crs_transform(c, "EPSG:4326", "EPSG:32638", 1, p, 2), TRS_OK);
+    CHECK_EQ_INT(io_crs_scale_at(c, "EPSG:32638", p[0], p[1], &sc), TRS_OK);
+    CHECK(sc.known);
+    CHECK_NEAR(sc.parallel, 0.9996, 1e-9);
+    CHECK_NEAR(sc.meridional, 0.9996, 1e-9);
+    CHECK(sc.error <= TRS_CRS_MAX_SCALE_ERROR);
+    CHECK_EQ_INT(io_crs_transform(c, "EPSG:4326", "EPSG:32638", 1, q, 2), TRS_OK);
+    CHECK_EQ_INT(io_crs_scale_at(c, "EPSG:32638", q[0], q[1], &sc), TRS_OK);
+    CHECK_NEAR(sc.parallel, k_off, 2e-5); /* first-order spherical formula */
+    /* geographic: nothing to measure */
+    CHECK_EQ_INT(io_crs_scale_at(c, "EPSG:4326", 44.0, 32.0, &sc), TRS_OK);
+    CHECK(!sc.known);
+    trs_ctx_destroy(c);
+}
+
+static void warn_sink(const char *msg, void *user)
+{
+    char *buf = user;
+    size_t len = strlen(buf);
+    snprintf(buf + len, 4096 - len, "%s\n", msg);
+}
+
+/* A scene with one 200 m square parcel centred on (lon, lat), given in
+ * @p layer_crs (transformed here from lon/lat with PROJ). */
+static int scene_square(trs_ctx *c, const char *layer_crs, const char *working, double lon,
+                        double lat, trs_scene **out)
+{
+    trs_scene_opts o;
+    trs_scene *s = NULL;
+    double ctr[2] = {lon, lat}, xy[8];
+    const double *rings[1] = {xy};
+    int np = 4, rc, k;
+    double d = 100.0;
+    wkbbuf b = {0};
+    const unsigned char *w[1];
+    size_t ws[1];
+    int64_t fid = 1;
+    const char *veg[1] = {"corn"};
+    double area = 1.0;
+    *out = NULL;
+    if (io_crs_transform(c, "EPSG:4326", layer_crs, 1, ctr, 2) != TRS_OK)
+        return -1;
+    if (strstr(layer_crs, "4326"))
+        d = 0.001;
+    for (k = 0; k < 4; k++) {
+        xy[2 * k] = ctr[0] + ((k == 1 || k == 2) ? d : -d);
+        xy[2 * k + 1] = ctr[1] + (k >= 2 ? d : -d);
+    }
+    wkb_polygon(&b, 1, &np, rings);
+    w[0] = b.p;
+    ws[0] = b.n;
+    trs_scene_opts_init(&o);
+    o.working_crs = working;
+    rc = trs_scene_create(c, &o, &s);
+    if (rc == TRS_OK)
+        rc = trs_scene_add_parcels_wkb(c, s, layer_crs, 1, w, ws, &fid, 1, veg, &area,
+                                       sizeof(double));
+    wkb_free(&b);
+    if (rc != TRS_OK) {
+        trs_scene_destroy(s);
+        return rc;
+    }
+    *out = s;
+    return TRS_OK;
+}
+
+TEST(crs_parcels_in_web_mercator_get_utm_with_warning)
+{
+    trs_ctx *c = new_ctx();
+    trs_scene *s = NULL;
+    trs_crs_report r;
+    char warn[4096] = "";
+    trs_ctx_set_log(c, warn_sink, warn);
+    CHECK_EQ_INT(scene_square(c, "EPSG:3857", NULL, -4.5, 36.6, &s), TRS_OK);
+    CHECK_EQ_INT(trs_scene_get_crs_report(c, s, &r), TRS_OK);
+    CHECK_MSG(!strcmp(r.crs, "EPSG:32630"), "crs %s", r.crs); /* 4.5 W: zone 30 */
+    CHECK_EQ_INT(r.choice, TRS_CRS_FROM_UTM);
+    CHECK(!strcmp(r.choice_name, "utm"));
+    CHECK(!strcmp(r.reason, "scale error"));
+    CHECK(!strcmp(r.parcels_crs, "EPSG:3857"));
+    {
+        double h, k;
+        web_mercator_hk(36.6, &h, &k);
+        CHECK_NEAR(r.parcels_scale_factor, h, 1e-6);
+    }
+    CHECK_NEAR(r.scale_factor, 0.9996 * (1.0 + pow(1.5 * TRS_PI / 180.0 * cos(36.6 * TRS_PI / 180.0), 2) / 2.0), 2e-5);
+    CHECK_NEAR(r.centre_lonlat[0], -4.5, 1e-6);
+    CHECK_NEAR(r.centre_lonlat[1], 36.6, 1e-6);
+    CHECK_MSG(strstr(warn, "EPSG:3857") && strstr(warn, "1.2441") && strstr(warn, "1.2495") && strstr(warn, "EPSG:32630"),
+              "warning: %s", warn);
+    trs_scene_destroy(s);
+    trs_ctx_destroy(c);
+}
+
+TEST(crs_explicit_web_mercator_is_an_error_naming_its_scale)
+{
+    trs_ctx *c = new_ctx();
+    trs_scene *s = NULL;
+    const char *m;
+    CHECK_EQ_INT(scene_square(c, "EPSG:32630", "EPSG:3857", -4.5, 36.6, &s), TRS_ERR_CRS);
+    CHECK(s == NULL);
+    m = trs_ctx_errmsg(c);
+    CHECK_MSG(strstr(m, "EPSG:3857") && strstr(m, "1.2441") && strstr(m, "1.2495") && strstr(m, "EPSG:32630") &&
+                  !strstr(m, "io_crs"),
+              "message: %s", m);
+    /* a working CRS within the threshold is kept as given */
+    CHECK_EQ_INT(scene_square(c, "EPSG:3857", "EPSG:32630", -4.5, 36.6, &s), TRS_OK);
+    if (s) {
+        trs_crs_report r;
+        CHECK_EQ_INT(trs_scene_get_crs_report(c, s, &r), TRS_OK);
+        CHECK(!strcmp(r.crs, "EPSG:32630"));
+        CHECK_EQ_INT(r.choice, TRS_CRS_FROM_OPTION);
+        CHECK(!strcmp(r.reason, ""));
+    }
+    trs_scene_destroy(s);
+    trs_ctx_destroy(c);
+}
+
+TEST(crs_parcels_in_utm_are_kept)
+{
+    trs_ctx *c = new_ctx();
+    trs_scene *s = NULL;
+    trs_crs_report r;
+    char warn[4096] = "";
+    trs_ctx_set_log(c, warn_sink, warn);
+    /* also a neighbouring zone's CRS 2 degrees past its edge at 32 N:
+     * k about 1.0038, within 0.5 %: kept */
+    CHECK_EQ_INT(scene_square(c, "EPSG:32638", NULL, 44.42, 32.46, &s), TRS_OK);
+    CHECK_EQ_INT(trs_scene_get_crs_report(c, s, &r), TRS_OK);
+    CHECK(!strcmp(r.crs, "EPSG:32638"));
+    CHECK_EQ_INT(r.choice, TRS_CRS_FROM_PARCELS);
+    CHECK(!strcmp(r.reason, ""));
+    CHECK_NEAR(r.scale_factor, r.parcels_scale_factor, 0.0);
+    trs_scene_destroy(s);
+    /* 9 degrees from zone 38's meridian (54 E), k about 1.0096: too far */
+    CHECK_EQ_INT(scene_square(c, "EPSG:32638", NULL, 54.0, 32.0, &s), TRS_OK);
+    CHECK_EQ_INT(trs_scene_get_crs_report(c, s, &r), TRS_OK);
+    CHECK_MSG(!strcmp(r.crs, "EPSG:32640"), "crs %s", r.crs);
+    CHECK(!strcmp(r.reason, "scale error"));
+    CHECK(r.parcels_scale_factor > 1.0 + TRS_CRS_MAX_SCALE_ERROR);
+    CHECK(warn[0] != '\0');
+    trs_scene_destroy(s);
+    trs_ctx_destroy(c);
+}
+
+TEST(crs_geographic_layer_with_metre_coordinates_names_the_cause)
+{
+    /* A layer said to be EPSG:4326 whose coordinates are UTM metres (a
+     * GeoJSON without "crs"): no internal name, the coordinates and the
+     * CRS named. */
+    trs_ctx *c = new_ctx();
+    trs_scene *s = NULL;
+    trs_scene_opts o;
+    double xy[8] = {445950, 3590000, 446050, 3590000, 446050, 3590100, 445950, 3590100};
+    const double *rings[1] = {xy};
+    int np = 4;
+    wkbbuf b = {0};
+    const unsigned char *w[1];
+    size_t ws[1];
+    int64_t fid = 1;
+    const char *veg[1] = {"corn"};
+    double area = 1.0;
+    const char *m;
+    wkb_polygon(&b, 1, &np, rings);
+    w[0] = b.p;
+    ws[0] = b.n;
+    trs_scene_opts_init(&o);
+    CHECK_EQ_INT(trs_scene_create(c, &o, &s), TRS_OK);
+    CHECK_EQ_INT(trs_scene_add_parcels_wkb(c, s, "EPSG:4326", 1, w, ws, &fid, 1, veg, &area,
+                                           sizeof(double)),
+                 TRS_ERR_CRS);
+    m = trs_ctx_errmsg(c);
+    CHECK_MSG(!strstr(m, "io_crs") && strstr(m, "EPSG:4326") && strstr(m, "446050") &&
+                  strstr(m, "longitude/latitude"),
+              "message: %s", m);
+    wkb_free(&b);
+    trs_scene_destroy(s);
+    /* the UTM chooser itself names no function either */
+    {
+        char u[32];
+        CHECK_EQ_INT(io_crs_utm_for(c, 305.0, 435.0, u, sizeof u), TRS_ERR_CRS);
+        CHECK_MSG(!strstr(trs_ctx_errmsg(c), "io_crs"), "message: %s", trs_ctx_errmsg(c));
+    }
+    trs_ctx_destroy(c);
+}
+
 int main(void)
 {
     RUN(crs_hilla_wgs84_to_utm38_matches_kruger);
@@ -276,5 +508,11 @@ int main(void)
     RUN(crs_untransformable_point_is_reported);
     RUN(crs_utm_zone_rules);
     RUN(crs_allocation_failures_free_everything);
+    RUN(crs_scale_web_mercator_matches_ellipsoidal_formulas);
+    RUN(crs_scale_utm_is_k0_on_the_central_meridian);
+    RUN(crs_parcels_in_web_mercator_get_utm_with_warning);
+    RUN(crs_explicit_web_mercator_is_an_error_naming_its_scale);
+    RUN(crs_parcels_in_utm_are_kept);
+    RUN(crs_geographic_layer_with_metre_coordinates_names_the_cause);
     return tcheck_summary("crs");
 }
