@@ -38,6 +38,10 @@ const char *cli_input_help(void);
 /* What cli_load_scene must load besides the parcels. */
 #define CLI_NEED_ELEVATION 1u
 #define CLI_NEED_TEXTURES 2u
+/* The command uses no geometry (select): parcels without a CRS are read in
+ * a local metric frame instead of being refused (unless other layers need
+ * reprojecting to them). */
+#define CLI_CRS_OPTIONAL 4u
 
 /** Read the inputs named in @p in from files (GDAL/OGR) into a new scene.
  *  On failure prints "terrascene: <message>" to stderr and returns non-zero. */
@@ -55,6 +59,11 @@ typedef struct cli_sources {
 /** cli_load_scene that also fills @p src (may be NULL). */
 int cli_load_scene_ex(trs_ctx *ctx, const cli_inputs *in, unsigned need, trs_scene **out,
                       cli_sources *src);
+
+/** "" or, once per process when the parcel layer counts its fids from 0
+ *  and @p msg names a fid, a sentence to append saying how such fids relate
+ *  to QGIS's attribute-table rows. */
+const char *cli_fid_note(const char *msg);
 
 /** Print "terrascene COMMAND: message" to stderr (printf-style). */
 void cli_error(const char *cmd, const char *fmt, ...)

@@ -8,9 +8,19 @@
  *     invalid geometry (GEOS) is rejected with its fid, never repaired;
  *     vegetation fields numeric, NULL = no area; negative/NaN/inf = error.
  *   - CRS: the parcels' CRS is the working CRS when it is projected in
- *     metres; a geographic CRS or one in feet gets the UTM zone of the
- *     parcels' centre; --crs EPSG:n overrides; other layers are reprojected;
- *     a layer without a CRS is an error unless --assume-crs EPSG:n.
+ *     metres and its scale error at the parcels' centre is at most 0.5 %
+ *     (TRS_CRS_MAX_SCALE_ERROR; Web Mercator is not); a geographic CRS,
+ *     one in feet or one that distorts gets the UTM zone of the parcels'
+ *     centre; --crs EPSG:n overrides (refused beyond 0.5 %); other layers
+ *     are reprojected; a layer without a CRS is an error unless
+ *     --assume-crs EPSG:n (select, which uses no geometry, accepts it).
+ *   - GeoJSON is read as EPSG:4326 by the GeoJSON rules (RFC 7946) unless
+ *     it has a "crs" member; one whose coordinates are not longitudes /
+ *     latitudes is refused with that said, or read in --assume-crs.
+ *   - Feature ids in messages are the layer's fids as QGIS shows them
+ *     ($id, Identify, "fid" of a GeoPackage).  Shapefile and GeoJSON count
+ *     them from 0 (QGIS 3.22 too), while QGIS's attribute table numbers its
+ *     rows from 1: the first message naming a fid of such a layer says so.
  *   - Z in metres unless --z-scale (0.3048 for feet).
  */
 #include "cli.h"
@@ -37,11 +47,11 @@ void cli_inputs_init(cli_inputs *in)
 void cli_error(const char *cmd, const char *fmt, ...)
 {
     va_list ap;
-    fprintf(stderr, "terrascene %s: ", cmd ? cmd : "");
+    char buf[4096];
     va_start(ap, fmt);
-    vfprintf(stderr, fmt, ap);
+    vsnprintf(buf, sizeof buf, fmt, ap);
     va_end(ap);
-    fputc('\n', stderr);
+    fprintf(stderr, "terrascene %s: %s%s\n", cmd ? cmd : "", buf, cli_fid_note(buf));
 }
 
 /* Value of "--name VALUE" or "--name=VALUE"; NULL if argv[*i] is not --name. */
@@ -257,10 +267,26 @@ int cli_progress(double fraction, const char *stage, void *user)
     return 1;
 }
 
+/* Set by cli_load_scene_ex when the parcel layer numbers its features from
+ * 0 (Shapefile, GeoJSON, ...): the first message naming a fid then says how
+ * that relates to QGIS's attribute table.  One process, one scene. */
+static int g_fid_from_zero, g_fid_note_done;
+
+const char *cli_fid_note(const char *msg)
+{
+    static const char note[] =
+        " (fids as QGIS shows them in $id and Identify: this layer counts them from 0, so fid N "
+        "is row N+1 of its unsorted attribute table)";
+    if (!g_fid_from_zero || g_fid_note_done || !msg || !strstr(msg, "fid"))
+        return "";
+    g_fid_note_done = 1;
+    return note;
+}
+
 void cli_log(const char *msg, void *user)
 {
     (void)user;
-    fprintf(stderr, "terrascene: warning: %s\n", msg);
+    fprintf(stderr, "terrascene: warning: %s%s\n", msg, cli_fid_note(msg));
 }
 
 void cli_json_str(FILE *f, const char *s)
@@ -336,6 +362,63 @@ static int need_crs(const char *what, const char *path, const char *layer, const
     return 1;
 }
 
+/* The first x, y of an ISO little-endian Polygon / MultiPolygon WKB (what
+ * io_vector gives); 0 if there is none. */
+static int wkb_first_xy(const unsigned char *w, size_t n, double xy[2])
+{
+    size_t off = 0;
+    uint32_t type, cnt;
+    int depth;
+    for (depth = 0; depth < 2; depth++) {
+        if (off + 9 > n || w[off] != 1)
+            return 0;
+        memcpy(&type, w + off + 1, 4);
+        memcpy(&cnt, w + off + 5, 4);
+        if (cnt == 0)
+            return 0;
+        type %= 1000;
+        if (type == 6) { /* MultiPolygon: the first part */
+            off += 9;
+            continue;
+        }
+        if (type != 3 || off + 13 + 16 > n)
+            return 0;
+        memcpy(&cnt, w + off + 9, 4);
+        if (cnt == 0)
+            return 0;
+        memcpy(&xy[0], w + off + 13, 8);
+        memcpy(&xy[1], w + off + 21, 8);
+        return 1;
+    }
+    return 0;
+}
+
+/* 1 if the CRS text is WGS 84 longitude/latitude (GeoJSON's CRS by rule). */
+static int is_wgs84_geographic(const char *crs)
+{
+    return crs && (!strcmp(crs, "EPSG:4326") || !strcmp(crs, "OGC:CRS84") ||
+                   !strcmp(crs, "EPSG:4979"));
+}
+
+/* A parcel whose first vertex is no longitude/latitude (index into P), or
+ * -1 when all are. */
+static long not_lonlat(const io_parcels *P, double xy[2])
+{
+    size_t i;
+    for (i = 0; i < P->n; i++)
+        if (wkb_first_xy(P->wkb[i], P->wkb_size[i], xy) &&
+            !(fabs(xy[0]) <= 360.0 && fabs(xy[1]) <= 90.0))
+            return (long)i;
+    return -1;
+}
+
+/** A local metric frame for parcels without a CRS when the command uses no
+ *  geometry (select). */
+static const char LOCAL_FRAME_CRS[] =
+    "ENGCRS[\"local frame of a layer without CRS\",EDATUM[\"unknown\"],CS[Cartesian,2],"
+    "AXIS[\"easting (X)\",east,ORDER[1],LENGTHUNIT[\"metre\",1]],"
+    "AXIS[\"northing (Y)\",north,ORDER[2],LENGTHUNIT[\"metre\",1]]]";
+
 int cli_load_scene(trs_ctx *ctx, const cli_inputs *in, unsigned need, trs_scene **out)
 {
     return cli_load_scene_ex(ctx, in, need, out, NULL);
@@ -349,6 +432,7 @@ int cli_load_scene_ex(trs_ctx *ctx, const cli_inputs *in, unsigned need, trs_sce
     io_parcels P;
     char **veg = NULL;
     size_t nveg = 0;
+    const char *parcels_crs = NULL;
     int rc;
 
     *out = NULL;
@@ -396,16 +480,44 @@ int cli_load_scene_ex(trs_ctx *ctx, const cli_inputs *in, unsigned need, trs_sce
         fprintf(stderr, "terrascene: %s\n", trs_ctx_errmsg(ctx));
         goto fail;
     }
-    if (need_crs("parcels", P.path, P.layer, P.crs, in)) {
+    {
+        size_t i;
+        g_fid_from_zero = 0;
+        for (i = 0; i < P.n; i++)
+            if (P.fid[i] == 0)
+                g_fid_from_zero = 1;
+    }
+    parcels_crs = P.crs;
+    if (!P.crs && !in->assume_crs && (need & CLI_CRS_OPTIONAL) && !in->elevation && !in->crs) {
+        /* texture selection uses no geometry: no CRS needed */
+        parcels_crs = LOCAL_FRAME_CRS;
+    } else if (need_crs("parcels", P.path, P.layer, P.crs, in)) {
         rc = TRS_ERR_CRS;
         goto fail;
     }
-    rc = trs_scene_add_parcels_wkb(ctx, s, P.crs, P.n, (const unsigned char *const *)P.wkb,
+    if (P.driver && !strcmp(P.driver, "GeoJSON") && is_wgs84_geographic(P.crs)) {
+        double xy[2];
+        long bad = not_lonlat(&P, xy);
+        if (bad >= 0 && in->assume_crs) {
+            parcels_crs = in->assume_crs;
+        } else if (bad >= 0) {
+            fprintf(stderr,
+                    "terrascene: parcels '%s': GeoJSON is read as EPSG:4326 (longitude/latitude "
+                    "in degrees) by the GeoJSON rules (RFC 7946) when it has no \"crs\" member, "
+                    "but fid %lld starts at (%.10g, %.10g), which is no longitude/latitude; if "
+                    "the coordinates are metres, say which CRS with --assume-crs EPSG:n (e.g. "
+                    "the UTM zone, EPSG:326zz north / 327zz south)%s\n",
+                    P.path, (long long)P.fid[bad], xy[0], xy[1], cli_fid_note("fid"));
+            rc = TRS_ERR_CRS;
+            goto fail;
+        }
+    }
+    rc = trs_scene_add_parcels_wkb(ctx, s, parcels_crs, P.n, (const unsigned char *const *)P.wkb,
                                    P.wkb_size, P.fid, nveg, (const char *const *)veg, P.areas,
                                    nveg * sizeof(double));
     if (rc) {
-        fprintf(stderr, "terrascene: parcels '%s' layer '%s': %s\n", P.path, P.layer,
-                trs_ctx_errmsg(ctx));
+        fprintf(stderr, "terrascene: parcels '%s' layer '%s': %s%s\n", P.path, P.layer,
+                trs_ctx_errmsg(ctx), cli_fid_note(trs_ctx_errmsg(ctx)));
         goto fail;
     }
     if (src) {

@@ -383,11 +383,9 @@ int cmd_flatten(int argc, char **argv)
             az[k] = az_all;
         if (azfield) {
             io_parcels ip;
-            const char *names[1];
-            names[0] = azfield;
             memset(&ip, 0, sizeof ip);
-            if (io_vector_read_parcels(ctx, in.parcels, 1, names, &ip) != TRS_OK) {
-                cli_error("flatten", "--azimuth-field %s: %s", azfield, trs_ctx_errmsg(ctx));
+            if (io_vector_read_parcel_azimuths(ctx, in.parcels, azfield, &ip) != TRS_OK) {
+                cli_error("flatten", "%s", trs_ctx_errmsg(ctx));
                 io_parcels_free(&ip);
                 goto done;
             }

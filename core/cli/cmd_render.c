@@ -201,6 +201,9 @@ static int mesh_scene(trs_ctx *ctx, const char *path, const char *texture, trs_s
     return 0;
 }
 
+/** Largest image side the CLI accepts (the library's own limit). */
+#define RENDER_CLI_MAX_SIDE 32768
+
 static int usage_err(const char *msg, const char *arg)
 {
     fprintf(stderr, "terrascene render: %s%s%s (terrascene render --help)\n", msg, arg ? " " : "",
@@ -253,8 +256,16 @@ int cmd_render(int argc, char **argv)
             texture = v;
         } else if (!strcmp(a, "--width") || !strcmp(a, "--height") || !strcmp(a, "--spp")) {
             NEED_VAL();
-            if (parse_num(v, &x) || x != floor(x) || x < 1 || x > 32768)
-                return usage_err("bad value for", a);
+            if (a[2] == 's' && (parse_num(v, &x) || (x != 1 && x != 4 && x != 9 && x != 16))) {
+                fprintf(stderr, "terrascene render: --spp must be 1, 4, 9 or 16 samples per pixel, "
+                                "got '%s'\n", v);
+                return 2;
+            }
+            if (parse_num(v, &x) || x != floor(x) || x < 1 || x > RENDER_CLI_MAX_SIDE) {
+                fprintf(stderr, "terrascene render: %s must be a whole number of pixels from 1 to %d "
+                                "(the largest image side), got '%s'\n", a, RENDER_CLI_MAX_SIDE, v);
+                return 2;
+            }
             if (a[2] == 'w')
                 ro.width = (int)x;
             else if (a[2] == 'h') {
@@ -264,8 +275,11 @@ int cmd_render(int argc, char **argv)
                 ro.spp = (int)x;
         } else if (!strcmp(a, "--threads")) {
             NEED_VAL();
-            if (parse_num(v, &x) || x != floor(x) || x < 0 || x > 1024)
-                return usage_err("bad value for", a);
+            if (parse_num(v, &x) || x != floor(x) || x < 0 || x > 1024) {
+                fprintf(stderr, "terrascene render: --threads must be 0 (all cores) .. 1024, got "
+                                "'%s'\n", v);
+                return 2;
+            }
             threads = (int)x;
         } else if (!strcmp(a, "--pos")) {
             NEED_VAL();
@@ -460,7 +474,7 @@ int cmd_render(int argc, char **argv)
         if (!have_height) {
             double px = (cam.ortho_extent[2] - cam.ortho_extent[0]) / ro.width;
             double hh = floor((cam.ortho_extent[3] - cam.ortho_extent[1]) / px + 0.5);
-            ro.height = hh < 1 ? 1 : hh > 32768 ? 32768 : (int)hh;
+            ro.height = hh < 1 ? 1 : hh > RENDER_CLI_MAX_SIDE ? RENDER_CLI_MAX_SIDE : (int)hh;
             /* exactly square pixels: the extent keeps its top edge */
             cam.ortho_extent[1] = cam.ortho_extent[3] - ro.height * px;
         }

@@ -86,7 +86,7 @@ int cmd_select(int argc, char **argv)
         cli_error("select", "out of memory");
         return 1;
     }
-    rc = cli_load_scene(ctx, &in, CLI_NEED_TEXTURES, &scene);
+    rc = cli_load_scene(ctx, &in, CLI_NEED_TEXTURES | CLI_CRS_OPTIONAL, &scene);
     if (rc) {
         trs_ctx_destroy(ctx);
         return rc;

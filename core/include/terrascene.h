@@ -249,7 +249,11 @@ TRS_API int trs_scene_set_textures(trs_ctx *ctx, trs_scene *scene, size_t n,
                                    const char *const *paths);
 
 /** Give texture row @p row its image in memory (RGBA8, straight alpha, w x h,
- *  row stride in bytes) instead of reading its path.  Copied.  Since 0.1. */
+ *  row stride in bytes) instead of reading its path.  Copied.  Transparent
+ *  pixels (alpha < 255), here as in images read from paths, are composited
+ *  once over the neutral ground texture of "outside" land (tiled texel for
+ *  texel) and the image becomes opaque, with a warning; they never render
+ *  as the RGB under them.  Since 0.1. */
 TRS_API int trs_scene_set_texture_rgba(trs_ctx *ctx, trs_scene *scene, size_t row, size_t w,
                                        size_t h, const uint8_t *rgba, size_t row_stride);
 
@@ -271,10 +275,12 @@ typedef struct trs_scene_info {
  *  @return TRS_OK, TRS_ERR_MISUSE.  Since 0.1. */
 TRS_API int trs_scene_get_info(trs_ctx *ctx, const trs_scene *scene, trs_scene_info *out);
 
-/** Largest relative scale error (|h-1|, |k-1|, |areal-1| from PROJ's
- *  proj_factors, at the parcels' centre) for which a projected CRS in
+/** Largest relative scale error of lengths (max |h-1|, |k-1|: meridional
+ *  and parallel scale factors from PROJ's proj_factors, at the parcels'
+ *  centre; areas then err by about twice that) for which a projected CRS in
  *  metres is used as the working CRS: 0.5 %.  UTM keeps within 0.1 % over
- *  its zone; Web Mercator (EPSG:3857) is 1/cos(latitude) (1.246 at 36.6 N).
+ *  its zone (0.4 % half a zone beyond it); Web Mercator (EPSG:3857) is about
+ *  1/cos(latitude) (1.2441 east-west, 1.2495 north-south at 36.6 N).
  *  A parcel layer in a CRS beyond it gets the UTM zone of its centre (with
  *  a warning); a working_crs beyond it is an error naming its scale factor. */
 #define TRS_CRS_MAX_SCALE_ERROR 0.005

@@ -279,11 +279,12 @@ static int choose_working_crs(trs_ctx *ctx, trs_scene *s, const char *src, size_
         if (sc.known && sc.error > TRS_CRS_MAX_SCALE_ERROR)
             return trs_err(ctx, TRS_ERR_CRS,
                            "working CRS %.200s is not metric at the parcels' centre (%s): its "
-                           "scale factor there is %.4f east-west and %.4f north-south (areas "
-                           "%+.1f %%; at most %g %% is accepted); use a CRS made for the area, "
-                           "e.g. %s (%s)",
+                           "scale factor there is %.4f east-west and %.4f north-south (lengths "
+                           "%+.2f %%, areas %+.2f %%; at most %g %% on lengths is accepted); use "
+                           "a CRS made for the area, e.g. %s (%s)",
                            s->opt_working_crs, where, sc.parallel, sc.meridional,
-                           100.0 * (sc.areal - 1.0), 100.0 * TRS_CRS_MAX_SCALE_ERROR, utm, zone);
+                           100.0 * (sc.worst - 1.0), 100.0 * (sc.areal - 1.0),
+                           100.0 * TRS_CRS_MAX_SCALE_ERROR, utm, zone);
         s->crs_scale = sc.known ? sc.worst : NAN;
         s->crs = trs_strdup(s->opt_working_crs);
         return s->crs ? TRS_OK : TRS_ERR_NOMEM;
@@ -306,10 +307,10 @@ static int choose_working_crs(trs_ctx *ctx, trs_scene *s, const char *src, size_
         }
         trs_warn(ctx,
                  "the parcels' CRS %.200s is not metric at their centre (%s): scale factor "
-                 "%.4f east-west and %.4f north-south (areas %+.1f %%; at most %g %% is "
-                 "accepted); working in %s (%s) instead",
-                 canon, where, sc.parallel, sc.meridional, 100.0 * (sc.areal - 1.0),
-                 100.0 * TRS_CRS_MAX_SCALE_ERROR, utm, zone);
+                 "%.4f east-west and %.4f north-south (lengths %+.2f %%, areas %+.2f %%; at "
+                 "most %g %% on lengths is accepted); working in %s (%s) instead",
+                 canon, where, sc.parallel, sc.meridional, 100.0 * (sc.worst - 1.0),
+                 100.0 * (sc.areal - 1.0), 100.0 * TRS_CRS_MAX_SCALE_ERROR, utm, zone);
     }
     s->crs_choice = TRS_CRS_FROM_UTM;
     s->crs_reason = !proj ? "geographic" : !metres ? "not metres" : "scale error";
@@ -760,7 +761,7 @@ TRS_API int trs_scene_set_texture_rgba(trs_ctx *ctx, trs_scene *s, size_t row, s
     s->tex_img[row].h = (int)h;
     s->tex_img[row].rgba = p;
     scene_drop_derived(s, 3);
-    return TRS_OK;
+    return scene_texture_alpha(ctx, s, row, NULL);
 }
 
 TRS_API int trs_scene_get_info(trs_ctx *ctx, const trs_scene *s, trs_scene_info *out)
@@ -866,11 +867,23 @@ TRS_API int trs_scene_select_textures(trs_ctx *ctx, trs_scene *s, const trs_sele
     unused_row = select_find_row(s->ntex, s->tex_veg, opts->unused_type);
     fallback = select_dominant(s->nparcels, s->nveg, s->areas, veg_row, unused_row, prow, pveg);
     if (fallback && unused_row < 0) {
-        int w = snprintf(missing + mlen, sizeof missing - mlen, "%s'%s' (the type for parcels whose areas are all "
+        /* name it once: the unused type may also be a vegetation field
+         * listed above */
+        size_t k;
+        int listed = 0, w = 0;
+        for (k = 0; k < s->nveg; k++)
+            if (veg_row[k] == INT32_MAX && !strcmp(s->veg_names[k], opts->unused_type))
+                listed = 1;
+        if (listed)
+            w = snprintf(missing + mlen, sizeof missing - mlen,
+                         " (also the type for parcels whose areas are all zero or NULL)");
+        else
+            w = snprintf(missing + mlen, sizeof missing - mlen, "%s'%s' (the type for parcels whose areas are all "
                          "zero or NULL)", nmissing ? ", " : "", opts->unused_type);
         if (w > 0 && (size_t)w < sizeof missing - mlen)
             mlen += (size_t)w;
-        nmissing++;
+        if (!listed)
+            nmissing++;
     }
     if (opts->check_images) {
         rc = scene_load_textures(ctx, s, NULL);

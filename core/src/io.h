@@ -40,7 +40,7 @@ typedef struct io_crs_scale {
     int known;
     double meridional, parallel, areal; /* h, k, s */
     double worst;                       /* h or k, whichever is further from 1 */
-    double error;                       /* max(|h-1|, |k-1|, |s-1|) */
+    double error;                       /* max(|h-1|, |k-1|) (lengths) */
     double lon, lat;                    /* the point, degrees (NaN if not projected) */
 } io_crs_scale;
 /** Scale factors of @p crs at (x, y) given in that CRS.  TRS_ERR_CRS when

@@ -432,8 +432,6 @@ int io_crs_scale_at(trs_ctx *ctx, const char *crs, double x, double y, io_crs_sc
     if (fabs(log(f.parallel_scale)) > fabs(log(out->worst)))
         out->worst = f.parallel_scale;
     out->error = fabs(out->worst - 1.0);
-    if (fabs(f.areal_scale - 1.0) > out->error)
-        out->error = fabs(f.areal_scale - 1.0);
     st = TRS_OK;
 done:
     proj_destroy(norm);

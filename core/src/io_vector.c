@@ -436,8 +436,10 @@ static int check_parcel_geom(trs_ctx *ctx, gdal_cap *cap, const src_ref *r, long
     return TRS_OK;
 }
 
-int io_vector_read_parcels(trs_ctx *ctx, const char *spec, size_t nveg, const char *const *veg,
-                           io_parcels *out)
+/* @p azimuth: the one field is --azimuth-field (degrees, any finite value),
+ * not vegetation areas; messages name it so. */
+static int read_parcels(trs_ctx *ctx, const char *spec, size_t nveg, const char *const *veg,
+                        int azimuth, io_parcels *out)
 {
     gdal_cap cap;
     src_ref r = {"parcels", NULL, NULL};
@@ -519,15 +521,21 @@ int io_vector_read_parcels(trs_ctx *ctx, const char *spec, size_t nveg, const ch
         if (ml || bl) {
             char fields[512];
             field_list(defn, 0, fields, sizeof fields);
-            if (ml)
+            if (ml && azimuth)
+                rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
+                             "--azimuth-field %s is not a field of the layer (its fields: %s)",
+                             missing, fields);
+            else if (ml)
                 rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
                              "missing vegetation field%s %s%s%s (the layer's fields: %s)",
                              strchr(missing, ',') ? "s" : "", missing, bl ? "; non-numeric: " : "",
                              bad, fields);
             else
                 rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
-                             "vegetation field%s %s, not numeric (areas must be numbers)",
-                             strchr(bad, ',') ? "s" : "", bad);
+                             "%s%s %s, not numeric (%s must be numbers)",
+                             azimuth ? "--azimuth-field" : "vegetation field",
+                             !azimuth && strchr(bad, ',') ? "s" : "", bad,
+                             azimuth ? "azimuths" : "areas");
             goto fail;
         }
     }
@@ -580,7 +588,14 @@ int io_vector_read_parcels(trs_ctx *ctx, const char *spec, size_t nveg, const ch
                 continue;
             }
             v = OGR_F_GetFieldAsDouble(f, idx[j]);
-            if (!isfinite(v) || v < 0) {
+            if (azimuth && !isfinite(v)) {
+                rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
+                             "fid %lld: --azimuth-field '%s' is %s; azimuths are finite degrees "
+                             "(leave it NULL for the default)",
+                             fid, veg[j], isnan(v) ? "NaN" : "infinite");
+                goto fail;
+            }
+            if (!azimuth && (!isfinite(v) || v < 0)) {
                 rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
                              "fid %lld: vegetation field '%s' has %s area (%g); areas must be "
                              "finite and >= 0 (leave it NULL for none)",
@@ -619,6 +634,20 @@ fail:
     cap_end();
     io_parcels_free(out);
     return rc;
+}
+
+int io_vector_read_parcels(trs_ctx *ctx, const char *spec, size_t nveg, const char *const *veg,
+                           io_parcels *out)
+{
+    return read_parcels(ctx, spec, nveg, veg, 0, out);
+}
+
+int io_vector_read_parcel_azimuths(trs_ctx *ctx, const char *spec, const char *field,
+                                   io_parcels *out)
+{
+    const char *names[1];
+    names[0] = field;
+    return read_parcels(ctx, spec, 1, names, 1, out);
 }
 
 /* ---- elevation ---------------------------------------------------------------- */

@@ -61,6 +61,10 @@ typedef struct io_parcels {
 /** Read a parcel layer with @p nveg vegetation fields named @p veg. */
 int io_vector_read_parcels(trs_ctx *ctx, const char *spec, size_t nveg, const char *const *veg,
                            io_parcels *out);
+/** The same for one numeric field of azimuths in degrees (--azimuth-field):
+ *  any finite value, NULL = NaN; messages name --azimuth-field. */
+int io_vector_read_parcel_azimuths(trs_ctx *ctx, const char *spec, const char *field,
+                                   io_parcels *out);
 void io_parcels_free(io_parcels *p);
 
 /* ---- elevation ----------------------------------------------------------- */

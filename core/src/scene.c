@@ -392,6 +392,33 @@ void scene_drop_selection(trs_scene *s)
     s->selected = 0;
 }
 
+int scene_texture_alpha(trs_ctx *ctx, trs_scene *s, size_t row, const char *path)
+{
+    tex_alpha_stats st;
+    trs_image *img = &s->tex_img[row];
+    if (tex_composite_over_ground(img, &st) != TRS_OK) {
+        trs_image_clear(img);
+        return trs_err(ctx, TRS_ERR_NOMEM, "out of memory making texture '%s' opaque",
+                       path ? path : s->tex_veg[row]);
+    }
+    if (st.clear || st.partial) {
+        double pc = 100.0 * (double)st.clear / (double)st.texels;
+        double pp = 100.0 * (double)st.partial / (double)st.texels;
+        if (path)
+            trs_warn(ctx,
+                     "texture '%s' has transparent pixels (%.1f %% fully, %.1f %% partly): the "
+                     "neutral ground texture shows through them",
+                     path, pc, pp);
+        else
+            trs_warn(ctx,
+                     "texture row %zu ('%s', an image given in memory) has transparent pixels "
+                     "(%.1f %% fully, %.1f %% partly): the neutral ground texture shows through "
+                     "them",
+                     row + 1, s->tex_veg[row], pc, pp);
+    }
+    return TRS_OK;
+}
+
 int scene_load_textures(trs_ctx *ctx, trs_scene *s, const uint8_t *rows_needed)
 {
     size_t i, bad = 0;
@@ -404,6 +431,8 @@ int scene_load_textures(trs_ctx *ctx, trs_scene *s, const uint8_t *rows_needed)
         if (s->tex_img[i].rgba || (rows_needed && !rows_needed[i]))
             continue;
         rc = io_image_read(ctx, s->tex_path[i], &s->tex_img[i]);
+        if (rc == TRS_OK)
+            rc = scene_texture_alpha(ctx, s, i, s->tex_path[i]);
         if (rc == TRS_OK)
             continue;
         if (rc == TRS_ERR_NOMEM)

@@ -97,6 +97,10 @@ void scene_drop_selection(trs_scene *s);
  * only when non-NULL: a ntex byte mask).  Collects every failure into one
  * TRS_ERR_IO message listing all unreadable images.  (scene.c) */
 void scene_free_textures(trs_scene *s);
+/* Make texture row @p row opaque over the ground texture (texture.c) and
+ * warn, naming @p path (NULL: an image given in memory), when it had
+ * transparent pixels.  TRS_OK, TRS_ERR_NOMEM. */
+int scene_texture_alpha(trs_ctx *ctx, trs_scene *s, size_t row, const char *path);
 int scene_load_textures(trs_ctx *ctx, trs_scene *s, const uint8_t *rows_needed);
 
 /* Parse one WKB Polygon/MultiPolygon into the scene's ring arrays (scene.c);

@@ -491,3 +491,55 @@ int tex_make_ground(trs_image *img, int size)
         }
     return TRS_OK;
 }
+
+int tex_composite_over_ground(trs_image *img, tex_alpha_stats *st)
+{
+    size_t i, n;
+    trs_image g;
+    memset(st, 0, sizeof *st);
+    if (!img || !img->rgba || img->w <= 0 || img->h <= 0)
+        return TRS_OK;
+    n = (size_t)img->w * (size_t)img->h;
+    for (i = 0; i < n; i++) {
+        uint8_t a = img->rgba[4 * i + 3];
+        if (a == 0)
+            st->clear++;
+        else if (a < 255)
+            st->partial++;
+    }
+    st->texels = n;
+    if (!st->clear && !st->partial)
+        return TRS_OK; /* opaque: untouched, bit for bit */
+    if (tex_make_ground(&g, TEX_GROUND_SIDE) != TRS_OK)
+        return TRS_ERR_NOMEM;
+    {
+        int x, y;
+        for (y = 0; y < img->h; y++) {
+            uint8_t *row = img->rgba + (size_t)y * (size_t)img->w * 4;
+            const uint8_t *grow = g.rgba + (size_t)(y % TEX_GROUND_SIDE) * TEX_GROUND_SIDE * 4;
+            for (x = 0; x < img->w; x++) {
+                uint8_t *p = row + (size_t)x * 4;
+                const uint8_t *q = grow + (size_t)(x % TEX_GROUND_SIDE) * 4;
+                unsigned a = p[3], b = 255u - a, k;
+                if (a == 255)
+                    continue;
+                /* straight alpha: c = a c + (1 - a) ground, rounded */
+                for (k = 0; k < 3; k++)
+                    p[k] = (uint8_t)((a * p[k] + b * q[k] + 127u) / 255u);
+                p[3] = 255;
+            }
+        }
+    }
+    trs_image_clear(&g);
+    /* mips made from the transparent image are stale */
+    if (img->mips) {
+        uint8_t *keep = img->rgba;
+        int w = img->w, h = img->h;
+        img->rgba = NULL;
+        trs_image_clear(img);
+        img->rgba = keep;
+        img->w = w;
+        img->h = h;
+    }
+    return TRS_OK;
+}

@@ -49,4 +49,24 @@ int tex_make_checker(trs_image *img, int size, int cells);
  *  noise in earth tones), size x size.  TRS_ERR_NOMEM. */
 int tex_make_ground(trs_image *img, int size);
 
+/** Side of the neutral ground texture that transparent texels show. */
+#define TEX_GROUND_SIDE 256
+
+/** Texel counts of an image's alpha. */
+typedef struct tex_alpha_stats {
+    size_t texels;  /* w * h */
+    size_t clear;   /* alpha 0 */
+    size_t partial; /* 0 < alpha < 255 */
+} tex_alpha_stats;
+
+/** Make an image opaque by compositing it (straight alpha) over the
+ *  neutral ground texture of "outside" land (tex_make_ground, side
+ *  TEX_GROUND_SIDE), tiled texel for texel from the image's top-left
+ *  corner: rgb = (a rgb + (255 - a) ground) / 255, rounded; alpha 255.
+ *  Done once when a texture is loaded, so shading costs nothing more and
+ *  transparent texels never render as the black (or whatever) RGB under
+ *  them.  An opaque image is not touched.  Fills @p st.  TRS_OK,
+ *  TRS_ERR_NOMEM (image unchanged). */
+int tex_composite_over_ground(trs_image *img, tex_alpha_stats *st);
+
 #endif
