@@ -393,6 +393,30 @@ static int wkb_first_xy(const unsigned char *w, size_t n, double xy[2])
     return 0;
 }
 
+/* 1 if a layer spec (PATH[:LAYER]) names a format whose OGR fids are
+ * record numbers from 0 (Shapefile, GeoJSON): for messages about a layer
+ * that could not be read whole. */
+static int zero_based_format(const char *spec)
+{
+    static const char *const ext[] = {".shp", ".dbf", ".geojson", ".json", ".geojsonl",
+                                      ".geojsons"};
+    size_t k, n = strlen(spec);
+    for (k = 0; k < sizeof ext / sizeof ext[0]; k++) {
+        size_t e = strlen(ext[k]);
+        const char *hit = NULL, *q = spec;
+        /* the extension, at the end or before ":LAYER" */
+        while ((q = strstr(q, ext[k])) != NULL) {
+            if (q[e] == '\0' || q[e] == ':')
+                hit = q;
+            q++;
+        }
+        if (hit)
+            return 1;
+        (void)n;
+    }
+    return 0;
+}
+
 /* 1 if the CRS text is WGS 84 longitude/latitude (GeoJSON's CRS by rule). */
 static int is_wgs84_geographic(const char *crs)
 {
@@ -477,7 +501,9 @@ int cli_load_scene_ex(trs_ctx *ctx, const cli_inputs *in, unsigned need, trs_sce
     /* parcels */
     rc = io_vector_read_parcels(ctx, in->parcels, nveg, (const char *const *)veg, &P);
     if (rc) {
-        fprintf(stderr, "terrascene: %s\n", trs_ctx_errmsg(ctx));
+        g_fid_from_zero = zero_based_format(in->parcels);
+        fprintf(stderr, "terrascene: %s%s\n", trs_ctx_errmsg(ctx),
+                cli_fid_note(trs_ctx_errmsg(ctx)));
         goto fail;
     }
     {

@@ -245,6 +245,14 @@ static int choose_working_crs(trs_ctx *ctx, trs_scene *s, const char *src, size_
         ll[0] = mid[0];
         ll[1] = mid[1];
         rc = io_crs_transform(ctx, src, "EPSG:4326", 1, ll, 2);
+        if (rc != TRS_OK && metres && !s->opt_working_crs) {
+            /* an engineering (local) frame, with no longitude/latitude:
+             * nothing to measure, kept as it is */
+            ctx->errmsg[0] = '\0';
+            s->crs_choice = TRS_CRS_FROM_PARCELS;
+            s->crs = trs_strdup(canon);
+            return s->crs ? TRS_OK : TRS_ERR_NOMEM;
+        }
         if (rc != TRS_OK) {
             trs_err_append(ctx, " (the centre of the parcels)");
             return rc;
