@@ -179,6 +179,13 @@ class trs_scene_info(Structure):
                 ("tin_vertices", c_size_t), ("tin_triangles", c_size_t), _SLACK]
 
 
+class trs_crs_report(Structure):
+    _fields_ = [("crs", c_char_p), ("choice", c_int), ("choice_name", c_char_p),
+                ("parcels_crs", c_char_p), ("reason", c_char_p), ("scale_factor", c_double),
+                ("parcels_scale_factor", c_double), ("max_scale_error", c_double),
+                ("centre_lonlat", c_double * 2), _SLACK]
+
+
 class trs_select_opts(Structure):
     _fields_ = [("unused_type", c_char_p), ("check_images", c_int), _SLACK]
 
@@ -242,7 +249,7 @@ class trs_render_stats(Structure):
 
 #: struct name in terrascene.h -> ctypes class (tests compare the fields)
 STRUCTS = {cls.__name__: cls for cls in (
-    trs_scene_opts, trs_scene_info, trs_select_opts, trs_tin_opts, trs_tin_view,
+    trs_scene_opts, trs_scene_info, trs_crs_report, trs_select_opts, trs_tin_opts, trs_tin_view,
     trs_flatten_opts, trs_uv_view, trs_distortion, trs_camera, trs_render_opts,
     trs_render_buffers, trs_render_stats)}
 
@@ -285,6 +292,7 @@ FUNCTIONS = {
     "trs_scene_set_texture_rgba": (c_int, [c_ctx_p, c_scene_p, c_size_t, c_size_t, c_size_t,
                                            _P(c_uint8), c_size_t]),
     "trs_scene_get_info": (c_int, [c_ctx_p, c_scene_p, _P(trs_scene_info)]),
+    "trs_scene_get_crs_report": (c_int, [c_ctx_p, c_scene_p, _P(trs_crs_report)]),
     "trs_scene_parcel_fid": (c_int, [c_ctx_p, c_scene_p, c_size_t, _P(c_int64)]),
     # selection
     "trs_select_opts_init": (None, [_P(trs_select_opts)]),

@@ -547,6 +547,32 @@ class Scene:
         call("trs_scene_get_info", self.handle, byref(s))
         return SceneInfo(s)
 
+    def crs_report(self):
+        """How the working CRS was chosen (``trs_scene_get_crs_report``).
+
+        Returns
+        -------
+        dict
+            ``crs``, ``choice`` ("parcels", "utm" or "option"), ``parcels_crs``,
+            ``reason`` ("" or why the parcels' CRS was not kept: "geographic",
+            "not metres", "scale error"), ``scale_factor`` and
+            ``parcels_scale_factor`` (at the parcels' centre; NaN if unknown),
+            ``max_scale_error`` (0.005) and ``centre_lonlat``.
+
+        Examples
+        --------
+        >>> scene.crs_report()["choice"]  # doctest: +SKIP
+        'utm'
+        """
+        r = _lib.trs_crs_report()
+        call("trs_scene_get_crs_report", self.handle, byref(r))
+        dec = lambda b: b.decode() if b else ""
+        return {"crs": dec(r.crs), "choice": dec(r.choice_name), "parcels_crs": dec(r.parcels_crs),
+                "reason": dec(r.reason), "scale_factor": r.scale_factor,
+                "parcels_scale_factor": r.parcels_scale_factor,
+                "max_scale_error": r.max_scale_error,
+                "centre_lonlat": (r.centre_lonlat[0], r.centre_lonlat[1])}
+
     def parcel_fid(self, i):
         """Feature id of parcel ``i`` (input order)."""
         v = c_int64()
