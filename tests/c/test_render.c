@@ -1037,10 +1037,99 @@ TEST(render_allocation_failures)
     bufs_free(&b);
     trs_ctx_destroy(ctx);
 }
+/* ---- transparent textures (issue 12 item 6) ------------------------------- */
+
+TEST(texture_alpha_composites_over_ground_once)
+{
+    /* 300 x 3 texels (wider than the 256-texel ground: the ground tiles):
+     * alpha 0 (RGB black), 128 (red), 255 (blue).  Expected per texel from
+     * the straight-alpha formula against the documented base (the ground
+     * texture at x mod 256, y mod 256). */
+    trs_image img, g;
+    tex_alpha_stats st;
+    int w = 300, h = 3, x, y, k, bad = 0;
+    memset(&img, 0, sizeof img);
+    img.w = w;
+    img.h = h;
+    img.rgba = trs_mallocarray((size_t)w * (size_t)h, 4);
+    CHECK(img.rgba != NULL);
+    if (!img.rgba)
+        return;
+    for (y = 0; y < h; y++)
+        for (x = 0; x < w; x++) {
+            uint8_t *p = img.rgba + 4 * ((size_t)y * (size_t)w + (size_t)x);
+            p[0] = y == 1 ? 200 : 0;
+            p[1] = 0;
+            p[2] = y == 2 ? 220 : 0;
+            p[3] = y == 0 ? 0 : y == 1 ? 128 : 255;
+        }
+    CHECK_EQ_INT(tex_make_ground(&g, TEX_GROUND_SIDE), TRS_OK);
+    CHECK_EQ_INT(tex_composite_over_ground(&img, &st), TRS_OK);
+    CHECK(st.texels == 900 && st.clear == 300 && st.partial == 300);
+    for (y = 0; y < h; y++)
+        for (x = 0; x < w; x++) {
+            const uint8_t *p = img.rgba + 4 * ((size_t)y * (size_t)w + (size_t)x);
+            const uint8_t *q = g.rgba + 4 * ((size_t)(y % TEX_GROUND_SIDE) * TEX_GROUND_SIDE +
+                                             (size_t)(x % TEX_GROUND_SIDE));
+            double a = y == 0 ? 0.0 : y == 1 ? 128.0 / 255.0 : 1.0;
+            double src[3] = {y == 1 ? 200.0 : 0.0, 0.0, y == 2 ? 220.0 : 0.0};
+            for (k = 0; k < 3; k++) {
+                double want = a * src[k] + (1.0 - a) * q[k];
+                if (fabs(p[k] - want) > 0.5 + 1e-9)
+                    bad++;
+            }
+            if (p[3] != 255)
+                bad++;
+            if (y == 0 && p[0] + p[1] + p[2] < 3 * 60) /* never black */
+                bad++;
+        }
+    CHECK_EQ_INT(bad, 0);
+    /* opaque now: a second pass finds nothing and changes nothing */
+    CHECK_EQ_INT(tex_composite_over_ground(&img, &st), TRS_OK);
+    CHECK(st.clear == 0 && st.partial == 0);
+    trs_image_clear(&g);
+    trs_image_clear(&img);
+}
+
+TEST(texture_alpha_opaque_image_untouched_and_nomem_leaves_it)
+{
+    trs_image img;
+    tex_alpha_stats st;
+    uint8_t ref[64];
+    int i;
+    long k;
+    memset(&img, 0, sizeof img);
+    img.w = img.h = 4;
+    img.rgba = trs_mallocarray(16, 4);
+    CHECK(img.rgba != NULL);
+    if (!img.rgba)
+        return;
+    for (i = 0; i < 64; i++)
+        img.rgba[i] = (uint8_t)((i % 4) == 3 ? 255 : i * 3);
+    memcpy(ref, img.rgba, 64);
+    CHECK_EQ_INT(tex_composite_over_ground(&img, &st), TRS_OK);
+    CHECK(memcmp(ref, img.rgba, 64) == 0);
+    img.rgba[3] = 0;
+    ref[3] = 0;
+    for (k = 0; k < 4; k++) {
+        int rc;
+        trs_debug_fail_alloc_after(k);
+        rc = tex_composite_over_ground(&img, &st);
+        trs_debug_fail_alloc_after(-1);
+        if (rc == TRS_OK)
+            break;
+        CHECK_EQ_INT(rc, TRS_ERR_NOMEM);
+        CHECK(memcmp(ref, img.rgba, 64) == 0); /* unchanged on failure */
+    }
+    CHECK(img.rgba[3] == 255);
+    trs_image_clear(&img);
+}
 
 int main(void)
 {
     RUN(render_single_triangle_camera_convention);
+    RUN(texture_alpha_composites_over_ground_once);
+    RUN(texture_alpha_opaque_image_untouched_and_nomem_leaves_it);
     RUN(render_checker_plane_from_above);
     RUN(render_checker_plane_at_an_angle);
     RUN(render_watertight_fan);
