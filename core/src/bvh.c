@@ -1023,7 +1023,7 @@ int bvh_build(trs_ctx *ctx, const float *vtx, size_t nv, const int32_t *tri, siz
         return trs_err(ctx, TRS_ERR_MISUSE, "bvh_build: %zu triangles is too many", nt);
     b = trs_calloc(1, sizeof *b);
     if (!b)
-        return trs_err(ctx, TRS_ERR_NOMEM, "bvh_build: out of memory");
+        return trs_err(ctx, TRS_ERR_NOMEM, "building the render BVH: out of memory");
     b->ntris = nt;
     b->lo[0] = b->lo[1] = b->lo[2] = FLT_MAX;
     b->hi[0] = b->hi[1] = b->hi[2] = -FLT_MAX;
@@ -1099,7 +1099,7 @@ nomem:
     trs_mfree(bb.order);
     trs_mfree(bb.chunkbins);
     bvh_destroy(b);
-    return trs_err(ctx, TRS_ERR_NOMEM, "bvh_build: out of memory (%zu triangles)", nt);
+    return trs_err(ctx, TRS_ERR_NOMEM, "building the render BVH: out of memory (%zu triangles)", nt);
 }
 
 void bvh_destroy(bvh *b)

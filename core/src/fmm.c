@@ -500,22 +500,22 @@ int fmm_mesh_create_ex(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, co
     size_t i, t, cap, ns;
     double cen[3] = {0, 0, 0};
     if (!out)
-        return trs_err(ctx, TRS_ERR_MISUSE, "fmm_mesh_create: out is NULL");
+        return trs_err(ctx, TRS_ERR_MISUSE, "geodesic mesh: out is NULL");
     *out = NULL;
     if ((nv && !xyz) || (nt && !tri))
-        return trs_err(ctx, TRS_ERR_MISUSE, "fmm_mesh_create: NULL array");
+        return trs_err(ctx, TRS_ERR_MISUSE, "geodesic mesh: NULL array");
     if (nv > (size_t)INT32_MAX || nt > (size_t)INT32_MAX / 3)
-        return trs_err(ctx, TRS_ERR_INPUT, "fmm_mesh_create: mesh too large");
+        return trs_err(ctx, TRS_ERR_INPUT, "geodesic mesh: mesh too large");
     for (t = 0; t < 3 * nt; t++)
         if (tri[t] < 0 || (size_t)tri[t] >= nv)
             return trs_err(ctx, TRS_ERR_INPUT,
-                           "fmm_mesh_create: triangle %zu: vertex index %ld out of range", t / 3,
+                           "geodesic mesh: triangle %zu: vertex index %ld out of range", t / 3,
                            (long)tri[t]);
     /* coordinates relative to the centroid: UTM-scale inputs lose nothing
      * in the differences below */
     for (i = 0; i < nv; i++) {
         if (!isfinite(xyz[3 * i]) || !isfinite(xyz[3 * i + 1]) || !isfinite(xyz[3 * i + 2]))
-            return trs_err(ctx, TRS_ERR_INPUT, "fmm_mesh_create: vertex %zu: non-finite coordinate",
+            return trs_err(ctx, TRS_ERR_INPUT, "geodesic mesh: vertex %zu: non-finite coordinate",
                            i);
         cen[0] += xyz[3 * i];
         cen[1] += xyz[3 * i + 1];
@@ -642,7 +642,7 @@ nomem:
     trs_mfree(vt_idx);
     trs_mfree(fill);
     fmm_mesh_destroy(m);
-    return trs_err(ctx, TRS_ERR_NOMEM, "fmm_mesh_create: out of memory (%zu vertices)", nv);
+    return trs_err(ctx, TRS_ERR_NOMEM, "geodesic mesh: out of memory (%zu vertices)", nv);
 }
 
 /* ---- one fast-marching run --------------------------------------------- */
@@ -883,10 +883,10 @@ int fmm_distances(trs_ctx *ctx, const fmm_mesh *m, size_t nsrc, const int32_t *s
     size_t s;
     int i, nw, rc = TRS_OK;
     if (!m || (nsrc && (!src || !dist)))
-        return trs_err(ctx, TRS_ERR_MISUSE, "fmm_distances: NULL argument");
+        return trs_err(ctx, TRS_ERR_MISUSE, "geodesic distances: NULL argument");
     for (s = 0; s < nsrc; s++)
         if (src[s] < 0 || (size_t)src[s] >= m->nv)
-            return trs_err(ctx, TRS_ERR_INPUT, "fmm_distances: source %zu: vertex %ld out of range",
+            return trs_err(ctx, TRS_ERR_INPUT, "geodesic distances: source %zu: vertex %ld out of range",
                            s, (long)src[s]);
     if (nsrc == 0)
         return TRS_OK;
@@ -897,7 +897,7 @@ int fmm_distances(trs_ctx *ctx, const fmm_mesh *m, size_t nsrc, const int32_t *s
         nw = 64;
     work = trs_calloc((size_t)nw, sizeof *work);
     if (!work)
-        return trs_err(ctx, TRS_ERR_NOMEM, "fmm_distances: out of memory");
+        return trs_err(ctx, TRS_ERR_NOMEM, "geodesic distances: out of memory");
     for (i = 0; i < nw; i++) {
         fmm_work *w = &work[i];
         w->hkey = trs_mallocarray(m->nv, sizeof *w->hkey);
@@ -905,7 +905,7 @@ int fmm_distances(trs_ctx *ctx, const fmm_mesh *m, size_t nsrc, const int32_t *s
         w->pos = trs_mallocarray(m->nv, sizeof *w->pos);
         w->frozen = trs_malloc(m->nv);
         if (!w->hkey || !w->hv || !w->pos || !w->frozen) {
-            rc = trs_err(ctx, TRS_ERR_NOMEM, "fmm_distances: out of memory (%zu vertices)", m->nv);
+            rc = trs_err(ctx, TRS_ERR_NOMEM, "geodesic distances: out of memory (%zu vertices)", m->nv);
             goto done;
         }
     }
@@ -920,7 +920,7 @@ int fmm_distances(trs_ctx *ctx, const fmm_mesh *m, size_t nsrc, const int32_t *s
     job.prog = prog;
     trs_par_for(nw, nsrc, FMM_GRAIN, fmm_par, &job);
     if (atomic_load(&job.stop))
-        rc = trs_err(ctx, TRS_ERR_CANCELLED, "fmm_distances: cancelled");
+        rc = trs_err(ctx, TRS_ERR_CANCELLED, "geodesic distances: cancelled");
 done:
     for (i = 0; i < nw; i++)
         work_free(&work[i]);
@@ -966,15 +966,15 @@ int fmm_subdivide(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const i
     size_t t, ni, nvt, ntt, base;
     int a, b;
     if (!nv_out || !xyz_out || !nt_out || !tri_out)
-        return trs_err(ctx, TRS_ERR_MISUSE, "fmm_subdivide: NULL output");
+        return trs_err(ctx, TRS_ERR_MISUSE, "mesh subdivision: NULL output");
     *xyz_out = NULL;
     *tri_out = NULL;
     *nv_out = *nt_out = 0;
     if (k < 1 || k > 64)
-        return trs_err(ctx, TRS_ERR_MISUSE, "fmm_subdivide: factor %d out of range 1..64", k);
+        return trs_err(ctx, TRS_ERR_MISUSE, "mesh subdivision: factor %d out of range 1..64", k);
     for (t = 0; t < 3 * nt; t++)
         if (tri[t] < 0 || (size_t)tri[t] >= nv)
-            return trs_err(ctx, TRS_ERR_INPUT, "fmm_subdivide: triangle %zu: bad vertex index",
+            return trs_err(ctx, TRS_ERR_INPUT, "mesh subdivision: triangle %zu: bad vertex index",
                            t / 3);
     ni = k > 2 ? (size_t)(k - 1) * (size_t)(k - 2) / 2 : 0; /* interior points per triangle */
     em.cap = 6 * nt + 16;
@@ -997,7 +997,7 @@ int fmm_subdivide(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const i
     ntt = nt * (size_t)k * (size_t)k;
     if (nvt > (size_t)INT32_MAX || ntt > (size_t)INT32_MAX / 3) {
         trs_mfree(em.key), trs_mfree(em.id), trs_mfree(eid), trs_mfree(eu), trs_mfree(lat);
-        return trs_err(ctx, TRS_ERR_INPUT, "fmm_subdivide: %zu vertices is too many", nvt);
+        return trs_err(ctx, TRS_ERR_INPUT, "mesh subdivision: %zu vertices is too many", nvt);
     }
     x2 = trs_mallocarray(3 * nvt + 1, sizeof *x2);
     t2 = trs_mallocarray(3 * ntt + 1, sizeof *t2);
@@ -1088,5 +1088,5 @@ int fmm_subdivide(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const i
 nomem:
     trs_mfree(em.key), trs_mfree(em.id), trs_mfree(eid), trs_mfree(eu), trs_mfree(lat);
     trs_mfree(x2), trs_mfree(t2);
-    return trs_err(ctx, TRS_ERR_NOMEM, "fmm_subdivide: out of memory");
+    return trs_err(ctx, TRS_ERR_NOMEM, "mesh subdivision: out of memory");
 }

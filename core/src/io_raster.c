@@ -45,7 +45,7 @@ int io_raster_write_geotiff(trs_ctx *ctx, const char *path, int w, int h, int ch
         row_stride = (size_t)w * (size_t)channels;
     row = trs_malloc((size_t)w);
     if (!row)
-        return trs_err(ctx, TRS_ERR_NOMEM, "io_raster_write_geotiff: out of memory");
+        return trs_err(ctx, TRS_ERR_NOMEM, "writing the GeoTIFF: out of memory");
     memset(&err, 0, sizeof err);
     CPLPushErrorHandlerEx(capture, &err);
     GDALAllRegister();

@@ -170,17 +170,17 @@ int io_vector_split_spec(trs_ctx *ctx, const char *spec, char **path, char **lay
     const char *colon;
     *path = *layer = NULL;
     if (!spec || !*spec)
-        return trs_err(ctx, TRS_ERR_MISUSE, "io_vector: empty data source name");
+        return trs_err(ctx, TRS_ERR_MISUSE, "empty layer path");
     colon = strrchr(spec, ':');
     if (is_file(spec) || !colon) {
         *path = trs_strdup(spec);
-        return *path ? TRS_OK : trs_err(ctx, TRS_ERR_NOMEM, "io_vector: out of memory");
+        return *path ? TRS_OK : trs_err(ctx, TRS_ERR_NOMEM, "out of memory reading a layer name");
     }
     {
         size_t plen = (size_t)(colon - spec);
         char *prefix = dup_n(spec, plen);
         if (!prefix)
-            return trs_err(ctx, TRS_ERR_NOMEM, "io_vector: out of memory");
+            return trs_err(ctx, TRS_ERR_NOMEM, "out of memory reading a layer name");
         /* "PG:dbname=..." and other connection strings have a bare prefix */
         if (plen && (is_file(prefix) || strchr(prefix, '/') || strchr(prefix, '.'))) {
             *path = prefix;
@@ -189,7 +189,7 @@ int io_vector_split_spec(trs_ctx *ctx, const char *spec, char **path, char **lay
                 if (!*layer) {
                     trs_mfree(prefix);
                     *path = NULL;
-                    return trs_err(ctx, TRS_ERR_NOMEM, "io_vector: out of memory");
+                    return trs_err(ctx, TRS_ERR_NOMEM, "out of memory reading a layer name");
                 }
             }
             return TRS_OK;
@@ -197,7 +197,7 @@ int io_vector_split_spec(trs_ctx *ctx, const char *spec, char **path, char **lay
         trs_mfree(prefix);
     }
     *path = trs_strdup(spec);
-    return *path ? TRS_OK : trs_err(ctx, TRS_ERR_NOMEM, "io_vector: out of memory");
+    return *path ? TRS_OK : trs_err(ctx, TRS_ERR_NOMEM, "out of memory reading a layer name");
 }
 
 /* The path must exist unless it is a GDAL connection string / virtual path. */

@@ -180,7 +180,7 @@ static int lanczos_top2(trs_ctx *ctx, size_t n, const double *b, double *xy, int
     ev = trs_mallocarray(mmax * mmax, sizeof *ev);
     ew = trs_mallocarray(mmax, sizeof *ew);
     if (!q || !w || !alpha || !beta || !t || !ev || !ew) {
-        rc = trs_err(ctx, TRS_ERR_NOMEM, "mds_classical: out of memory (n = %zu)", n);
+        rc = trs_err(ctx, TRS_ERR_NOMEM, "flattening (classical MDS): out of memory (n = %zu)", n);
         goto done;
     }
     /* deterministic pseudo-random start vector */
@@ -244,7 +244,7 @@ static int lanczos_top2(trs_ctx *ctx, size_t n, const double *b, double *xy, int
                 q[(j + 1) * n + i] = w[i] / nb;
     }
     if (!converged && m < 2) {
-        rc = trs_err(ctx, TRS_ERR_NUMERIC, "mds_classical: Lanczos did not converge");
+        rc = trs_err(ctx, TRS_ERR_NUMERIC, "flattening (classical MDS): the Lanczos eigensolver did not converge");
         goto done;
     }
     /* Ritz vectors: xy[:,d] = sqrt(lambda_d) * Q s_d */
@@ -275,7 +275,7 @@ static int double_centre(trs_ctx *ctx, size_t n, double *d2)
     double *rm = trs_mallocarray(n, sizeof *rm), g = 0;
     size_t i, j;
     if (!rm)
-        return trs_err(ctx, TRS_ERR_NOMEM, "mds_classical: out of memory (n = %zu)", n);
+        return trs_err(ctx, TRS_ERR_NOMEM, "flattening (classical MDS): out of memory (n = %zu)", n);
     for (i = 0; i < n; i++)
         for (j = i + 1; j < n; j++) {
             double s = 0.5 * (d2[i * n + j] + d2[j * n + i]);
@@ -307,7 +307,7 @@ static int classical_threads(trs_ctx *ctx, size_t n, double *d2, double *xy, int
         return TRS_OK;
     for (i = 0; i < n * n; i++)
         if (!isfinite(d2[i]))
-            return trs_err(ctx, TRS_ERR_INPUT, "mds_classical: distance %zu-%zu is not finite",
+            return trs_err(ctx, TRS_ERR_INPUT, "flattening (classical MDS): geodesic distance %zu-%zu is not finite",
                            i / n, i % n);
     if (n == 1) {
         xy[0] = xy[1] = 0;
@@ -337,7 +337,7 @@ static int full_path(trs_ctx *ctx, const fmm_mesh *m, size_t nv, int nthreads, d
     if (!d || !src) {
         trs_mfree(d);
         trs_mfree(src);
-        return trs_err(ctx, TRS_ERR_NOMEM, "mds_embed_mesh: out of memory (%zu x %zu distances)",
+        return trs_err(ctx, TRS_ERR_NOMEM, "flattening (MDS): out of memory (%zu x %zu distances)",
                        nv, nv);
     }
     for (i = 0; i < nv; i++)
@@ -354,7 +354,7 @@ static int full_path(trs_ctx *ctx, const fmm_mesh *m, size_t nv, int nthreads, d
         if (!isfinite(d[i])) {
             trs_mfree(d);
             return trs_err(ctx, TRS_ERR_INPUT,
-                           "mds_embed_mesh: mesh is not connected (vertex %zu cannot reach %zu)",
+                           "flattening (MDS): the surface is not connected (vertex %zu cannot reach %zu)",
                            i / nv, i % nv);
         }
         d[i] *= d[i];
@@ -412,7 +412,7 @@ static int landmark_path(trs_ctx *ctx, const fmm_mesh *m, size_t nv,
     ew = trs_mallocarray(k, sizeof *ew);
     dmean = trs_mallocarray(k, sizeof *dmean);
     if (!rows || !mind || !lb || !lm || !bk || !ev || !ew || !dmean) {
-        rc = trs_err(ctx, TRS_ERR_NOMEM, "mds_embed_mesh: out of memory (%zu landmarks x %zu)", k,
+        rc = trs_err(ctx, TRS_ERR_NOMEM, "flattening (landmark MDS): out of memory (%zu landmarks x %zu)", k,
                      nv);
         goto done;
     }
@@ -426,7 +426,7 @@ static int landmark_path(trs_ctx *ctx, const fmm_mesh *m, size_t nv,
         for (v = 0; v < nv; v++) {
             if (!isfinite(rows[v])) {
                 rc = trs_err(ctx, TRS_ERR_INPUT,
-                             "mds_embed_mesh: mesh is not connected (vertex 0 cannot reach %zu)",
+                             "flattening (MDS): the surface is not connected (vertex 0 cannot reach %zu)",
                              v);
                 goto done;
             }

@@ -82,7 +82,7 @@ int metrics_distortion(trs_ctx *ctx, const double *xyz, size_t nt, const int32_t
     if (ncomp > METRICS_STACK_COMPS) {
         acc = trs_calloc(3 * ncomp, sizeof *acc);
         if (!acc)
-            return trs_err(ctx, TRS_ERR_NOMEM, "metrics: out of memory (%zu surfaces)", ncomp);
+            return trs_err(ctx, TRS_ERR_NOMEM, "distortion metrics: out of memory (%zu surfaces)", ncomp);
     } else {
         memset(stack_acc, 0, sizeof stack_acc);
     }

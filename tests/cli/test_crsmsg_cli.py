@@ -425,3 +425,24 @@ def test_no_internal_names_in_crs_messages(tmp_path):
         r = run("info", "--json", "--parcels", p, *args)
         assert r.returncode != 0, args
         no_internal_names(r.stderr)
+
+
+def test_no_user_facing_message_starts_with_an_internal_name():
+    """Every status message a user can meet (input, numeric, I/O, CRS, out of
+    memory, cancelled; not misuse / internal, which are programmer errors and
+    may name the public function misused) names the stage in words, never an
+    internal function such as io_crs_utm_for or mds_classical."""
+    pat = re.compile(r'trs_err\s*\(\s*[\w\->]+\s*,\s*(TRS_ERR_\w+)\s*,\s*"([A-Za-z][\w]*_[\w]+):')
+    found = []
+    for d in ("core/src", "core/cli"):
+        for f in sorted((ROOT / d).iterdir()):
+            if f.suffix not in (".c", ".cpp"):
+                continue
+            text = f.read_text()
+            for m in pat.finditer(text):
+                if m.group(1) in ("TRS_ERR_MISUSE", "TRS_ERR_INTERNAL"):
+                    continue
+                if m.group(2).startswith("trs_"):
+                    continue  # a public function's name, documented in the header
+                found.append(f"{f.name}:{text.count(chr(10), 0, m.start()) + 1}: {m.group(2)}")
+    assert not found, "\n".join(found)
