@@ -418,6 +418,13 @@ static int zero_based_format(const char *spec)
     return 0;
 }
 
+/* 1 if @p path is a GeoJSON file by its name. */
+static int is_geojson_path(const char *path)
+{
+    size_t n = path ? strlen(path) : 0;
+    return (n > 8 && !strcmp(path + n - 8, ".geojson")) || (n > 5 && !strcmp(path + n - 5, ".json"));
+}
+
 /* 1 if the CRS text is WGS 84 longitude/latitude (GeoJSON's CRS by rule). */
 static int is_wgs84_geographic(const char *crs)
 {
@@ -457,7 +464,7 @@ int cli_load_scene_ex(trs_ctx *ctx, const cli_inputs *in, unsigned need, trs_sce
     io_parcels P;
     char **veg = NULL;
     size_t nveg = 0;
-    const char *parcels_crs = NULL;
+    const char *parcels_crs = NULL, *elev_crs = NULL;
     int rc;
 
     *out = NULL;
@@ -567,10 +574,29 @@ int cli_load_scene_ex(trs_ctx *ctx, const cli_inputs *in, unsigned need, trs_sce
             rc = TRS_ERR_CRS;
             goto fail;
         }
+        elev_crs = E.crs;
+        if (E.kind != IO_ELEV_DEM && E.n && is_geojson_path(E.path) && is_wgs84_geographic(E.crs) &&
+            !(fabs(E.xyz[0]) <= 360.0 && fabs(E.xyz[1]) <= 90.0)) {
+            /* the same GeoJSON rule as for the parcels */
+            if (in->assume_crs) {
+                elev_crs = in->assume_crs;
+            } else {
+                fprintf(stderr,
+                        "terrascene: elevation '%s': GeoJSON is read as EPSG:4326 (longitude/"
+                        "latitude in degrees) by the GeoJSON rules (RFC 7946) when it has no "
+                        "\"crs\" member, but its first point is (%.10g, %.10g), which is no "
+                        "longitude/latitude; if the coordinates are metres, say which CRS with "
+                        "--assume-crs EPSG:n\n",
+                        E.path, E.xyz[0], E.xyz[1]);
+                io_elevation_free(&E);
+                rc = TRS_ERR_CRS;
+                goto fail;
+            }
+        }
         if (E.kind == IO_ELEV_POINTS)
-            rc = trs_scene_add_points(ctx, s, E.crs, E.n, E.xyz, 3 * sizeof(double));
+            rc = trs_scene_add_points(ctx, s, elev_crs, E.n, E.xyz, 3 * sizeof(double));
         else if (E.kind == IO_ELEV_TIN)
-            rc = trs_scene_add_tin_triangles(ctx, s, E.crs, E.n, E.xyz, 9 * sizeof(double));
+            rc = trs_scene_add_tin_triangles(ctx, s, elev_crs, E.n, E.xyz, 9 * sizeof(double));
         else
             rc = trs_scene_add_dem(ctx, s, E.crs, E.w, E.h, E.z, E.w * sizeof(float), E.gt,
                                    E.nodata, 0);

@@ -446,3 +446,21 @@ def test_no_user_facing_message_starts_with_an_internal_name():
                     continue  # a public function's name, documented in the header
                 found.append(f"{f.name}:{text.count(chr(10), 0, m.start()) + 1}: {m.group(2)}")
     assert not found, "\n".join(found)
+
+
+def test_elevation_geojson_in_metres_says_so_and_takes_assume_crs(tmp_path):
+    parcels = make_parcels(tmp_path / "p.gpkg", "GPKG", [square(446000, 3593000, 100)], 32638)
+    rng = np.random.default_rng(3)
+    feats = [{"type": "Feature", "properties": {},
+              "geometry": {"type": "Point", "coordinates": [float(x), float(y), 30.0]}}
+             for x, y in zip(rng.uniform(445950, 446150, 50), rng.uniform(3592950, 3593150, 50))]
+    e = tmp_path / "pts.geojson"
+    e.write_text(json.dumps({"type": "FeatureCollection", "features": feats}))
+    r = run("info", "--json", "--parcels", parcels, "--elevation", e)
+    assert r.returncode != 0 and r.stdout == ""
+    for needle in ("pts.geojson", "EPSG:4326", "GeoJSON", "--assume-crs"):
+        assert needle in r.stderr, (needle, r.stderr)
+    no_internal_names(r.stderr)
+    r = run("info", "--json", "--parcels", parcels, "--elevation", e, "--assume-crs", "EPSG:32638")
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["points"] == 50
