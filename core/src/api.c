@@ -203,8 +203,9 @@ static int choose_working_crs(trs_ctx *ctx, trs_scene *s, const char *src, size_
     size_t i;
     double lo[2] = {INFINITY, INFINITY}, hi[2] = {-INFINITY, -INFINITY}, mid[2], ll[2];
     char utm[32], zone[32], where[64];
-    io_crs_scale sc;
+    io_crs_scale sc, psc;
 
+    memset(&psc, 0, sizeof psc);
     s->crs_scale = s->crs_parcels_scale = NAN;
     s->crs_reason = "";
     s->crs_centre[0] = s->crs_centre[1] = NAN;
@@ -258,11 +259,11 @@ static int choose_working_crs(trs_ctx *ctx, trs_scene *s, const char *src, size_
             return rc;
         }
         if (metres) {
-            rc = io_crs_scale_at(ctx, src, mid[0], mid[1], &sc);
+            rc = io_crs_scale_at(ctx, src, mid[0], mid[1], &psc);
             if (rc != TRS_OK)
                 return rc;
-            if (sc.known)
-                s->crs_parcels_scale = sc.worst;
+            if (psc.known)
+                s->crs_parcels_scale = psc.worst;
         }
     }
     s->crs_centre[0] = ll[0];
@@ -299,20 +300,13 @@ static int choose_working_crs(trs_ctx *ctx, trs_scene *s, const char *src, size_
     }
     if (proj && metres) {
         /* kept unless PROJ measures a scale error beyond the threshold */
-        if (!isfinite(s->crs_parcels_scale)) {
+        if (!psc.known || psc.error <= TRS_CRS_MAX_SCALE_ERROR) {
             s->crs_choice = TRS_CRS_FROM_PARCELS;
+            s->crs_scale = psc.known ? psc.worst : NAN;
             s->crs = trs_strdup(canon);
             return s->crs ? TRS_OK : TRS_ERR_NOMEM;
         }
-        rc = io_crs_scale_at(ctx, src, mid[0], mid[1], &sc);
-        if (rc != TRS_OK)
-            return rc;
-        if (sc.error <= TRS_CRS_MAX_SCALE_ERROR) {
-            s->crs_choice = TRS_CRS_FROM_PARCELS;
-            s->crs_scale = sc.worst;
-            s->crs = trs_strdup(canon);
-            return s->crs ? TRS_OK : TRS_ERR_NOMEM;
-        }
+        sc = psc;
         trs_warn(ctx,
                  "the parcels' CRS %.200s is not metric at their centre (%s): scale factor "
                  "%.4f east-west and %.4f north-south (lengths %+.2f %%, areas %+.2f %%; at "
