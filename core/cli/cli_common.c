@@ -9,9 +9,19 @@
  *     invalid geometry (GEOS) is rejected with its fid, never repaired;
  *     vegetation fields numeric, NULL = no area; negative/NaN/inf = error.
  *   - CRS: the parcels' CRS is the working CRS when it is projected in
- *     metres; a geographic CRS or one in feet gets the UTM zone of the
- *     parcels' centre; --crs EPSG:n overrides; other layers are reprojected;
- *     a layer without a CRS is an error unless --assume-crs EPSG:n.
+ *     metres and its scale error at the parcels' centre is at most 0.5 %
+ *     (TRS_CRS_MAX_SCALE_ERROR; Web Mercator is not); a geographic CRS,
+ *     one in feet or one that distorts gets the UTM zone of the parcels'
+ *     centre; --crs EPSG:n overrides (refused beyond 0.5 %); other layers
+ *     are reprojected; a layer without a CRS is an error unless
+ *     --assume-crs EPSG:n (select, which uses no geometry, accepts it).
+ *   - GeoJSON is read as EPSG:4326 by the GeoJSON rules (RFC 7946) unless
+ *     it has a "crs" member; one whose coordinates are not longitudes /
+ *     latitudes is refused with that said, or read in --assume-crs.
+ *   - Feature ids in messages are the layer's fids as QGIS shows them
+ *     ($id, Identify, "fid" of a GeoPackage).  Shapefile and GeoJSON count
+ *     them from 0 (QGIS 3.22 too), while QGIS's attribute table numbers its
+ *     rows from 1: the first message naming a fid of such a layer says so.
  *   - Z in metres unless --z-scale (0.3048 for feet).
  */
 #include "cli.h"
@@ -37,11 +47,11 @@ void cli_inputs_init(cli_inputs *in)
 void cli_error(const char *cmd, const char *fmt, ...)
 {
     va_list ap;
-    fprintf(stderr, "terrascene %s: ", cmd ? cmd : "");
+    char buf[4096];
     va_start(ap, fmt);
-    vfprintf(stderr, fmt, ap);
+    vsnprintf(buf, sizeof buf, fmt, ap);
     va_end(ap);
-    fputc('\n', stderr);
+    fprintf(stderr, "terrascene %s: %s%s\n", cmd ? cmd : "", buf, cli_fid_note(buf));
 }
 
 /* Value of "--name VALUE" or "--name=VALUE"; NULL if argv[*i] is not --name. */
@@ -158,8 +168,9 @@ const char *cli_input_help(void)
            "  --z-field NAME           take point Z from this numeric field\n"
            "  --textures PATH[:LAYER]  texture table: CSV (id,vegetation,path) or OGR table;\n"
            "                           image paths relative to the table's folder\n"
-           "  --crs EPSG:n             working CRS (projected, metres); default: the\n"
-           "                           parcels' CRS if projected in metres, else the UTM\n"
+           "  --crs EPSG:n             working CRS (projected, metres, at most 0.5 % scale\n"
+           "                           error at the parcels' centre); default: the\n"
+           "                           parcels' CRS if it is such a CRS, else the UTM\n"
            "                           zone of the parcels' centre\n"
            "  --assume-crs EPSG:n      CRS of inputs that have none (else an error)\n"
            "  --z-scale F              multiply Z by F to get metres (0.3048 for feet)\n"
@@ -257,10 +268,26 @@ int cli_progress(double fraction, const char *stage, void *user)
     return 1;
 }
 
+/* Set by cli_load_scene_ex when the parcel layer numbers its features from
+ * 0 (Shapefile, GeoJSON, ...): the first message naming a fid then says how
+ * that relates to QGIS's attribute table.  One process, one scene. */
+static int g_fid_from_zero, g_fid_note_done;
+
+const char *cli_fid_note(const char *msg)
+{
+    static const char note[] =
+        " (fids as QGIS shows them in $id and Identify: this layer counts them from 0, so fid N "
+        "is row N+1 of its unsorted attribute table)";
+    if (!g_fid_from_zero || g_fid_note_done || !msg || !strstr(msg, "fid"))
+        return "";
+    g_fid_note_done = 1;
+    return note;
+}
+
 void cli_log(const char *msg, void *user)
 {
     (void)user;
-    fprintf(stderr, "terrascene: warning: %s\n", msg);
+    fprintf(stderr, "terrascene: warning: %s%s\n", msg, cli_fid_note(msg));
 }
 
 void cli_json_str(FILE *f, const char *s)
@@ -318,6 +345,37 @@ void cli_json_num(FILE *f, double v)
     fputs(buf, f);
 }
 
+/* 1 if a layer spec (PATH[:LAYER]) names a format whose OGR fids are
+ * record numbers from 0 (Shapefile, GeoJSON): for messages about a layer
+ * that could not be read whole. */
+static int zero_based_format(const char *spec)
+{
+    static const char *const ext[] = {".shp", ".dbf", ".geojson", ".json", ".geojsonl",
+                                      ".geojsons"};
+    size_t k, n = strlen(spec);
+    for (k = 0; k < sizeof ext / sizeof ext[0]; k++) {
+        size_t e = strlen(ext[k]);
+        const char *hit = NULL, *q = spec;
+        /* the extension, at the end or before ":LAYER" */
+        while ((q = strstr(q, ext[k])) != NULL) {
+            if (q[e] == '\0' || q[e] == ':')
+                hit = q;
+            q++;
+        }
+        if (hit)
+            return 1;
+        (void)n;
+    }
+    return 0;
+}
+
+/** A local metric frame for parcels without a CRS when the command uses no
+ *  geometry (select). */
+static const char LOCAL_FRAME_CRS[] =
+    "ENGCRS[\"local frame of a layer without CRS\",EDATUM[\"unknown\"],CS[Cartesian,2],"
+    "AXIS[\"easting (X)\",east,ORDER[1],LENGTHUNIT[\"metre\",1]],"
+    "AXIS[\"northing (Y)\",north,ORDER[2],LENGTHUNIT[\"metre\",1]]]";
+
 int cli_load_scene(trs_ctx *ctx, const cli_inputs *in, unsigned need, trs_scene **out)
 {
     return cli_load_scene_ex(ctx, in, need, out, NULL);
@@ -330,7 +388,7 @@ int cli_load_scene_ex(trs_ctx *ctx, const cli_inputs *in, unsigned need, trs_sce
     trs_scene *s = NULL;
     trs_source_info info;
     char **veg = NULL;
-    size_t nveg = 0;
+    size_t nveg = 0, i;
     int rc;
 
     *out = NULL;
@@ -366,6 +424,8 @@ int cli_load_scene_ex(trs_ctx *ctx, const cli_inputs *in, unsigned need, trs_sce
     so.working_crs = in->crs;
     so.assume_crs = in->assume_crs;
     so.z_scale = in->z_scale;
+    if (!in->assume_crs && (need & CLI_CRS_OPTIONAL) && !in->elevation && !in->crs)
+        so.assume_crs = LOCAL_FRAME_CRS; /* texture selection uses no geometry: no CRS needed */
     rc = trs_scene_create(ctx, &so, &s);
     if (rc) {
         fprintf(stderr, "terrascene: %s\n", trs_ctx_errmsg(ctx));
@@ -375,8 +435,15 @@ int cli_load_scene_ex(trs_ctx *ctx, const cli_inputs *in, unsigned need, trs_sce
     /* the inputs, through the library's file readers (one set of rules) */
     rc = trs_scene_read_parcels(ctx, s, in->parcels, nveg, (const char *const *)veg, &info);
     if (rc) {
-        fprintf(stderr, "terrascene: %s\n", trs_ctx_errmsg(ctx));
+        g_fid_from_zero = zero_based_format(in->parcels);
+        fprintf(stderr, "terrascene: %s%s\n", trs_ctx_errmsg(ctx), cli_fid_note(trs_ctx_errmsg(ctx)));
         goto fail;
+    }
+    g_fid_from_zero = 0;
+    for (i = 0; i < info.items && !g_fid_from_zero; i++) {
+        int64_t fid;
+        if (trs_scene_parcel_fid(ctx, s, i, &fid) == TRS_OK && fid == 0)
+            g_fid_from_zero = 1;
     }
     if (src) {
         snprintf(src->parcels_layer, sizeof src->parcels_layer, "%s", info.layer);

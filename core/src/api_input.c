@@ -8,10 +8,65 @@
 #include "io.h"
 #include "io_raster.h"
 #include "io_vector.h"
+#include "scene.h"
 #include "textable.h"
 
+#include <math.h>
 #include <stdio.h>
 #include <string.h>
+
+/* ---- GeoJSON's CRS rule ---------------------------------------------------
+ * GeoJSON without a "crs" member is longitude/latitude (RFC 7946); OGR then
+ * reports EPSG:4326.  Files whose coordinates are plainly no degrees (often
+ * metres written by a tool that dropped the member) are told so, or read in
+ * the scene's assumed CRS when one is given. */
+
+/* The first x, y of an ISO little-endian Polygon / MultiPolygon WKB (what
+ * io_vector gives); 0 if there is none. */
+static int wkb_first_xy(const unsigned char *w, size_t n, double xy[2])
+{
+    size_t off = 0;
+    uint32_t type, cnt;
+    int depth;
+    for (depth = 0; depth < 2; depth++) {
+        if (off + 9 > n || w[off] != 1)
+            return 0;
+        memcpy(&type, w + off + 1, 4);
+        memcpy(&cnt, w + off + 5, 4);
+        if (cnt == 0)
+            return 0;
+        type %= 1000;
+        if (type == 6) { /* MultiPolygon: the first part */
+            off += 9;
+            continue;
+        }
+        if (type != 3 || off + 13 + 16 > n)
+            return 0;
+        memcpy(&cnt, w + off + 9, 4);
+        if (cnt == 0)
+            return 0;
+        memcpy(&xy[0], w + off + 13, 8);
+        memcpy(&xy[1], w + off + 21, 8);
+        return 1;
+    }
+    return 0;
+}
+
+static int is_geojson_path(const char *path)
+{
+    size_t n = path ? strlen(path) : 0;
+    return (n > 8 && !strcmp(path + n - 8, ".geojson")) || (n > 5 && !strcmp(path + n - 5, ".json"));
+}
+
+static int is_wgs84_geographic(const char *crs)
+{
+    return crs && (!strcmp(crs, "EPSG:4326") || !strcmp(crs, "OGC:CRS84") || !strcmp(crs, "EPSG:4979"));
+}
+
+static int is_lonlat(const double xy[2])
+{
+    return fabs(xy[0]) <= 360.0 && fabs(xy[1]) <= 90.0;
+}
 
 /* ctx's message, prefixed: "<what> '<path>'[ layer '<layer>']: <message>" */
 static int prefixed(trs_ctx *ctx, int rc, const char *what, const char *path, const char *layer)
@@ -41,6 +96,7 @@ TRS_API int trs_scene_read_parcels(trs_ctx *ctx, trs_scene *scene, const char *s
                                    const char *const *veg, trs_source_info *info)
 {
     io_parcels P;
+    const char *crs;
     size_t i;
     int rc;
     if (!ctx || !scene || !spec || !veg || !nveg)
@@ -53,7 +109,27 @@ TRS_API int trs_scene_read_parcels(trs_ctx *ctx, trs_scene *scene, const char *s
     memset(&P, 0, sizeof P);
     if ((rc = io_vector_read_parcels(ctx, spec, nveg, veg, &P)) != TRS_OK)
         return rc;
-    rc = trs_scene_add_parcels_wkb(ctx, scene, P.crs, P.n, (const unsigned char *const *)P.wkb,
+    crs = P.crs;
+    if (P.driver && !strcmp(P.driver, "GeoJSON") && is_wgs84_geographic(P.crs)) {
+        double xy[2];
+        for (i = 0; i < P.n; i++)
+            if (wkb_first_xy(P.wkb[i], P.wkb_size[i], xy) && !is_lonlat(xy))
+                break;
+        if (i < P.n && scene->opt_assume_crs) {
+            crs = scene->opt_assume_crs;
+        } else if (i < P.n) {
+            rc = trs_err(ctx, TRS_ERR_CRS,
+                         "parcels '%s': GeoJSON is read as EPSG:4326 (longitude/latitude in degrees) "
+                         "by the GeoJSON rules (RFC 7946) when it has no \"crs\" member, but fid %lld "
+                         "starts at (%.10g, %.10g), which is no longitude/latitude; if the "
+                         "coordinates are metres, say which CRS with --assume-crs EPSG:n (e.g. the "
+                         "UTM zone, EPSG:326zz north / 327zz south)",
+                         P.path, (long long)P.fid[i], xy[0], xy[1]);
+            io_parcels_free(&P);
+            return rc;
+        }
+    }
+    rc = trs_scene_add_parcels_wkb(ctx, scene, crs, P.n, (const unsigned char *const *)P.wkb,
                                    P.wkb_size, P.fid, nveg, veg, P.areas, nveg * sizeof(double));
     if (rc != TRS_OK)
         rc = prefixed(ctx, rc, "parcels", P.path, P.layer);
@@ -67,7 +143,7 @@ TRS_API int trs_scene_read_elevation(trs_ctx *ctx, trs_scene *scene, const char 
                                      const char *z_field, trs_source_info *info)
 {
     io_elevation E;
-    const char *kind;
+    const char *kind, *crs;
     size_t items;
     int rc;
     if (!ctx || !scene || !spec)
@@ -75,14 +151,31 @@ TRS_API int trs_scene_read_elevation(trs_ctx *ctx, trs_scene *scene, const char 
     memset(&E, 0, sizeof E);
     if ((rc = io_vector_read_elevation(ctx, spec, z_field, &E)) != TRS_OK)
         return rc;
+    crs = E.crs;
+    if (E.kind != IO_ELEV_DEM && E.n && is_geojson_path(E.path) && is_wgs84_geographic(E.crs) &&
+        !is_lonlat(E.xyz)) {
+        /* the same GeoJSON rule as for the parcels */
+        if (scene->opt_assume_crs) {
+            crs = scene->opt_assume_crs;
+        } else {
+            rc = trs_err(ctx, TRS_ERR_CRS,
+                         "elevation '%s': GeoJSON is read as EPSG:4326 (longitude/latitude in "
+                         "degrees) by the GeoJSON rules (RFC 7946) when it has no \"crs\" member, "
+                         "but its first point is (%.10g, %.10g), which is no longitude/latitude; "
+                         "if the coordinates are metres, say which CRS with --assume-crs EPSG:n",
+                         E.path, E.xyz[0], E.xyz[1]);
+            io_elevation_free(&E);
+            return rc;
+        }
+    }
     if (E.kind == IO_ELEV_POINTS) {
         kind = "points";
         items = E.n;
-        rc = trs_scene_add_points(ctx, scene, E.crs, E.n, E.xyz, 3 * sizeof(double));
+        rc = trs_scene_add_points(ctx, scene, crs, E.n, E.xyz, 3 * sizeof(double));
     } else if (E.kind == IO_ELEV_TIN) {
         kind = "tin";
         items = E.n;
-        rc = trs_scene_add_tin_triangles(ctx, scene, E.crs, E.n, E.xyz, 9 * sizeof(double));
+        rc = trs_scene_add_tin_triangles(ctx, scene, crs, E.n, E.xyz, 9 * sizeof(double));
     } else {
         kind = "dem";
         items = E.w * E.h;

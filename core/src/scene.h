@@ -28,6 +28,13 @@ struct trs_scene {
     /* working CRS: canonical text ("EPSG:32638" or WKT) */
     char *crs;
     int have_crs;
+    /* how it was chosen (trs_scene_get_crs_report): TRS_CRS_FROM_* */
+    int crs_choice;
+    const char *crs_reason;    /* static: "", "geographic", "not metres", "scale error" */
+    char *crs_parcels;         /* the parcels' CRS, canonical */
+    double crs_scale;          /* working CRS's worst scale factor at the centre (NaN: unknown) */
+    double crs_parcels_scale;  /* the parcels' CRS's (NaN: not projected / unknown) */
+    double crs_centre[2];      /* the parcels' centre, longitude/latitude (degrees) */
     double origin[3];          /* local origin in the working CRS (z = 0) */
 
     /* parcels (input order) */
@@ -90,6 +97,10 @@ void scene_drop_selection(trs_scene *s);
  * only when non-NULL: a ntex byte mask).  Collects every failure into one
  * TRS_ERR_IO message listing all unreadable images.  (scene.c) */
 void scene_free_textures(trs_scene *s);
+/* Make texture row @p row opaque over the ground texture (texture.c) and
+ * warn, naming @p path (NULL: an image given in memory), when it had
+ * transparent pixels.  TRS_OK, TRS_ERR_NOMEM. */
+int scene_texture_alpha(trs_ctx *ctx, trs_scene *s, size_t row, const char *path);
 int scene_load_textures(trs_ctx *ctx, trs_scene *s, const uint8_t *rows_needed);
 
 /* Parse one WKB Polygon/MultiPolygon into the scene's ring arrays (scene.c);
