@@ -5,6 +5,7 @@
 #include "flatten.h"
 #include "io.h"
 #include "raycast.h"
+#include "ring.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -141,99 +142,6 @@ static int rd_header(wkb_reader *r, uint32_t *base, int *ncoord, int *hasz)
     return 1;
 }
 
-/* Segment intersection (proper or touching, excluding shared endpoints of
- * consecutive segments) for the self-intersection check. */
-static double orient(const double *a, const double *b, const double *c)
-{
-    return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
-}
-
-static int on_seg(const double *a, const double *b, const double *p)
-{
-    return fmin(a[0], b[0]) <= p[0] && p[0] <= fmax(a[0], b[0]) && fmin(a[1], b[1]) <= p[1] &&
-           p[1] <= fmax(a[1], b[1]);
-}
-
-static int seg_cross(const double *a, const double *b, const double *c, const double *d)
-{
-    double o1 = orient(a, b, c), o2 = orient(a, b, d), o3 = orient(c, d, a), o4 = orient(c, d, b);
-    if (((o1 > 0 && o2 < 0) || (o1 < 0 && o2 > 0)) && ((o3 > 0 && o4 < 0) || (o3 < 0 && o4 > 0)))
-        return 1;
-    if (o1 == 0 && on_seg(a, b, c))
-        return 1;
-    if (o2 == 0 && on_seg(a, b, d))
-        return 1;
-    if (o3 == 0 && on_seg(c, d, a))
-        return 1;
-    if (o4 == 0 && on_seg(c, d, b))
-        return 1;
-    return 0;
-}
-
-typedef struct seg_ref {
-    double xmin;
-    size_t i;
-} seg_ref;
-
-static int cmp_seg(const void *a, const void *b)
-{
-    double x = ((const seg_ref *)a)->xmin, y = ((const seg_ref *)b)->xmin;
-    return (x > y) - (x < y);
-}
-
-/* Returns 1 if the closed ring (n distinct vertices, xy) self-intersects,
- * 0 if simple, -1 on allocation failure.  Sweep over x-sorted segments. */
-static int ring_self_intersects(const double *xy, size_t n)
-{
-    seg_ref *s;
-    size_t i, j;
-    int hit = 0;
-    if (n < 3)
-        return 1;
-    s = trs_mallocarray(n, sizeof *s);
-    if (!s)
-        return -1;
-    for (i = 0; i < n; i++) {
-        size_t k = (i + 1) % n;
-        s[i].xmin = fmin(xy[2 * i], xy[2 * k]);
-        s[i].i = i;
-    }
-    qsort(s, n, sizeof *s, cmp_seg);
-    for (i = 0; i < n && !hit; i++) {
-        size_t a = s[i].i, a2 = (a + 1) % n;
-        double axmax = fmax(xy[2 * a], xy[2 * a2]);
-        for (j = i + 1; j < n && s[j].xmin <= axmax; j++) {
-            size_t b = s[j].i, b2 = (b + 1) % n;
-            if (b == a2 || a == b2) { /* neighbours share a vertex: only overlap is bad */
-                const double *p = &xy[2 * a], *q = &xy[2 * a2];
-                const double *r = b == a2 ? &xy[2 * b2] : &xy[2 * b];
-                /* collinear fold-back: r lies on segment p-q, or q/p on the other */
-                if (orient(p, q, r) == 0 && (b == a2 ? on_seg(p, q, r) && !(r[0] == q[0] && r[1] == q[1])
-                                                      : on_seg(p, q, r) && !(r[0] == p[0] && r[1] == p[1])))
-                    hit = 1;
-                continue;
-            }
-            if (seg_cross(&xy[2 * a], &xy[2 * a2], &xy[2 * b], &xy[2 * b2])) {
-                hit = 1;
-                break;
-            }
-        }
-    }
-    trs_mfree(s);
-    return hit;
-}
-
-static double ring_area2(const double *xy, size_t n)
-{
-    double a = 0;
-    size_t i;
-    for (i = 0; i < n; i++) {
-        size_t k = (i + 1) % n;
-        a += xy[2 * i] * xy[2 * k + 1] - xy[2 * k] * xy[2 * i + 1];
-    }
-    return a;
-}
-
 /* Reads one polygon body (after its header) as part @p part of parcel. */
 static int parse_polygon(trs_ctx *ctx, trs_scene *s, wkb_reader *r, int ncoord, int hasz,
                          int32_t parcel, int64_t fid, int32_t part)
@@ -286,7 +194,7 @@ static int parse_polygon(trs_ctx *ctx, trs_scene *s, wkb_reader *r, int ncoord, 
         if (n < 3)
             return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: ring %u has zero area", (long long)fid, k);
         /* self-intersection first: a symmetric bow-tie also has zero signed area */
-        si = ring_self_intersects(xy, n);
+        si = ring_self_intersects(ctx, xy, n, NULL);
         if (si < 0)
             return trs_err(ctx, TRS_ERR_NOMEM, "parcel fid %lld: out of memory", (long long)fid);
         if (si)
