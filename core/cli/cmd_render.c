@@ -131,6 +131,9 @@ static int mesh_scene(trs_ctx *ctx, const char *path, const char *texture, trs_s
         obj_mesh_free(&m);
         return 1;
     }
+    if (m.ndup)
+        fprintf(stderr, "terrascene render: warning: %s: %zu repeated face%s dropped (same three vertices as an "
+                        "earlier face)\n", path, m.ndup, m.ndup == 1 ? "" : "s");
     if (m.tri_vt && m.nvt) {
         /* one output vertex per distinct (v, vt) pair, found through a
          * per-position list of the vt already used with it */

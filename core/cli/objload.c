@@ -7,6 +7,7 @@
 
 #include <ctype.h>
 #include <errno.h>
+#include <limits.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -15,6 +16,9 @@
 
 /** Initial capacity (elements) of the growing arrays. */
 #define OBJ_INITIAL_CAP 256
+/** Most triangles a mesh may have: callers number the 3 corners of each
+ *  in int32. */
+#define OBJ_MAX_TRIANGLES ((size_t)INT32_MAX / 3)
 /** Initial line buffer size (bytes); lines of any length are read. */
 #define OBJ_LINE_CAP 256
 
@@ -173,7 +177,8 @@ static long resolve(long raw, size_t count)
 {
     if (raw > 0)
         return raw - 1;
-    if (raw < 0 && (size_t)(-raw) <= count)
+    /* -raw would overflow for LONG_MIN: compare in unsigned arithmetic */
+    if (raw < 0 && count <= (size_t)LONG_MAX && 0UL - (unsigned long)raw <= (unsigned long)count)
         return (long)count + raw;
     return -1;
 }
@@ -284,9 +289,12 @@ static int read_face(obj_reader *r, obj_mesh *m, char *s)
     if (g < 0)
         return obj_fail(r, TRS_ERR_NOMEM, "out of memory");
     {
-        size_t need = m->nt + nc - 2, cap = r->cap_t;
-        if (need > (size_t)INT32_MAX)
-            return obj_fail(r, TRS_ERR_INPUT, "too many triangles");
+        size_t need, cap = r->cap_t;
+        /* corners are numbered in int32 by the callers: 3 * triangles must fit */
+        if (nc - 2 > OBJ_MAX_TRIANGLES - m->nt)
+            return obj_fail(r, TRS_ERR_INPUT, "too many triangles (more than %lu)",
+                            (unsigned long)OBJ_MAX_TRIANGLES);
+        need = m->nt + nc - 2;
         if (obj_grow((void **)&m->tri, &cap, need * 3, sizeof *m->tri))
             return obj_fail(r, TRS_ERR_NOMEM, "out of memory");
         if (cap != r->cap_t) {
@@ -371,6 +379,69 @@ static int read_line(obj_reader *r, obj_mesh *m, char *s)
     return 0;
 }
 
+/* Sorted vertex triple of triangle t (the key of a duplicate). */
+static void tri_key(const int32_t *tri, size_t t, uint32_t k[3])
+{
+    uint32_t a = (uint32_t)tri[3 * t], b = (uint32_t)tri[3 * t + 1], c = (uint32_t)tri[3 * t + 2], x;
+    if (a > b)
+        x = a, a = b, b = x;
+    if (b > c)
+        x = b, b = c, c = x;
+    if (a > b)
+        x = a, a = b, b = x;
+    k[0] = a, k[1] = b, k[2] = c;
+}
+
+static uint64_t key_hash(const uint32_t k[3])
+{
+    uint64_t h = (uint64_t)k[0] * 0x9E3779B97F4A7C15ull;
+    h ^= ((uint64_t)k[1] + 0x632BE59BD9B4E019ull) * 0xBF58476D1CE4E5B9ull;
+    h ^= ((uint64_t)k[2] + 0x2545F4914F6CDD1Dull) * 0x94D049BB133111EBull;
+    return h ^ (h >> 31);
+}
+
+/* Drop triangles whose three vertices (in any order) an earlier triangle
+ * already has; keeps the first, in file order.  O(n) with a hash table of
+ * 2 slots per triangle.  Returns 0, or -1 out of memory. */
+static int dedup_triangles(obj_mesh *m)
+{
+    size_t cap = 16, mask, t, w = 0;
+    int32_t *slot;
+    while (cap < 2 * m->nt)
+        cap *= 2;
+    mask = cap - 1;
+    slot = trs_mallocarray(cap, sizeof *slot);
+    if (!slot)
+        return -1;
+    for (t = 0; t < cap; t++)
+        slot[t] = -1;
+    for (t = 0; t < m->nt; t++) {
+        uint32_t k[3], q[3];
+        size_t h;
+        tri_key(m->tri, t, k);
+        for (h = (size_t)key_hash(k) & mask; slot[h] >= 0; h = (h + 1) & mask) {
+            tri_key(m->tri, (size_t)slot[h], q);
+            if (q[0] == k[0] && q[1] == k[1] && q[2] == k[2])
+                break;
+        }
+        if (slot[h] >= 0)
+            continue; /* a duplicate of the (kept) triangle slot[h] */
+        /* keep t: moved down to w (w <= t, and slot entries name kept ones) */
+        if (w != t) {
+            memmove(m->tri + 3 * w, m->tri + 3 * t, 3 * sizeof *m->tri);
+            if (m->tri_vt)
+                memmove(m->tri_vt + 3 * w, m->tri_vt + 3 * t, 3 * sizeof *m->tri_vt);
+            m->tri_group[w] = m->tri_group[t];
+        }
+        slot[h] = (int32_t)w;
+        w++;
+    }
+    trs_mfree(slot);
+    m->ndup = m->nt - w;
+    m->nt = w;
+    return 0;
+}
+
 void obj_mesh_free(obj_mesh *m)
 {
     size_t i;
@@ -446,6 +517,10 @@ int obj_load(const char *path, obj_mesh *out, char *err, size_t errlen)
             r.line = 0;
             rc = obj_fail(&r, TRS_ERR_INPUT, "no vertices");
         }
+    }
+    if (!rc && out->nt > 0 && dedup_triangles(out)) {
+        r.line = 0;
+        rc = obj_fail(&r, TRS_ERR_NOMEM, "out of memory");
     }
     if (!rc && !r.any_vt) {
         trs_mfree(out->tri_vt);
