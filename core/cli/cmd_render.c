@@ -132,7 +132,7 @@ static int mesh_scene(trs_ctx *ctx, const char *path, const char *texture, trs_s
         return 1;
     }
     if (m.ndup)
-        fprintf(stderr, "terrascene render: warning: %s: %zu repeated face%s dropped (same three vertices as an "
+        fprintf(stderr, "terrascene render: warning: %s: %zu repeated face%s dropped (same corners and group as an "
                         "earlier face)\n", path, m.ndup, m.ndup == 1 ? "" : "s");
     if (m.tri_vt && m.nvt) {
         /* one output vertex per distinct (v, vt) pair, found through a

@@ -379,30 +379,45 @@ static int read_line(obj_reader *r, obj_mesh *m, char *s)
     return 0;
 }
 
-/* Sorted vertex triple of triangle t (the key of a duplicate). */
-static void tri_key(const int32_t *tri, size_t t, uint32_t k[3])
+/* Key of triangle t for finding repeats: its three (vertex, vt) corners
+ * sorted, then its group (7 words). */
+#define OBJ_KEY 7
+static void tri_key(const obj_mesh *m, size_t t, uint32_t k[OBJ_KEY])
 {
-    uint32_t a = (uint32_t)tri[3 * t], b = (uint32_t)tri[3 * t + 1], c = (uint32_t)tri[3 * t + 2], x;
-    if (a > b)
-        x = a, a = b, b = x;
-    if (b > c)
-        x = b, b = c, c = x;
-    if (a > b)
-        x = a, a = b, b = x;
-    k[0] = a, k[1] = b, k[2] = c;
+    uint64_t c[3], x;
+    int i;
+    for (i = 0; i < 3; i++)
+        c[i] = (uint64_t)(uint32_t)m->tri[3 * t + (size_t)i] << 32 |
+               (uint32_t)(m->tri_vt ? m->tri_vt[3 * t + (size_t)i] : -1);
+    if (c[0] > c[1])
+        x = c[0], c[0] = c[1], c[1] = x;
+    if (c[1] > c[2])
+        x = c[1], c[1] = c[2], c[2] = x;
+    if (c[0] > c[1])
+        x = c[0], c[0] = c[1], c[1] = x;
+    for (i = 0; i < 3; i++) {
+        k[2 * i] = (uint32_t)(c[i] >> 32);
+        k[2 * i + 1] = (uint32_t)c[i];
+    }
+    k[6] = (uint32_t)m->tri_group[t];
 }
 
-static uint64_t key_hash(const uint32_t k[3])
+static uint64_t key_hash(const uint32_t k[OBJ_KEY])
 {
-    uint64_t h = (uint64_t)k[0] * 0x9E3779B97F4A7C15ull;
-    h ^= ((uint64_t)k[1] + 0x632BE59BD9B4E019ull) * 0xBF58476D1CE4E5B9ull;
-    h ^= ((uint64_t)k[2] + 0x2545F4914F6CDD1Dull) * 0x94D049BB133111EBull;
-    return h ^ (h >> 31);
+    uint64_t h = 0x2545F4914F6CDD1Dull;
+    int i;
+    for (i = 0; i < OBJ_KEY; i++) {
+        h ^= k[i];
+        h *= 0x9E3779B97F4A7C15ull;
+        h ^= h >> 29;
+    }
+    return h;
 }
 
-/* Drop triangles whose three vertices (in any order) an earlier triangle
- * already has; keeps the first, in file order.  O(n) with a hash table of
- * 2 slots per triangle.  Returns 0, or -1 out of memory. */
+/* Drop triangles that repeat an earlier one: the same three corners
+ * (vertex and vt, in any order or winding) in the same group; keeps the
+ * first, in file order.  O(n) with a hash table of 2 slots per triangle.
+ * Returns 0, or -1 out of memory. */
 static int dedup_triangles(obj_mesh *m)
 {
     size_t cap = 16, mask, t, w = 0;
@@ -416,21 +431,21 @@ static int dedup_triangles(obj_mesh *m)
     for (t = 0; t < cap; t++)
         slot[t] = -1;
     for (t = 0; t < m->nt; t++) {
-        uint32_t k[3], q[3];
+        uint32_t k[OBJ_KEY], q[OBJ_KEY];
         size_t h;
-        tri_key(m->tri, t, k);
+        tri_key(m, t, k);
         for (h = (size_t)key_hash(k) & mask; slot[h] >= 0; h = (h + 1) & mask) {
-            tri_key(m->tri, (size_t)slot[h], q);
-            if (q[0] == k[0] && q[1] == k[1] && q[2] == k[2])
+            tri_key(m, (size_t)slot[h], q);
+            if (!memcmp(q, k, sizeof k))
                 break;
         }
         if (slot[h] >= 0)
-            continue; /* a duplicate of the (kept) triangle slot[h] */
-        /* keep t: moved down to w (w <= t, and slot entries name kept ones) */
+            continue; /* repeats the (kept) triangle slot[h] */
+        /* keep t: moved down to w (w <= t; the table names kept ones only) */
         if (w != t) {
-            memmove(m->tri + 3 * w, m->tri + 3 * t, 3 * sizeof *m->tri);
+            memcpy(m->tri + 3 * w, m->tri + 3 * t, 3 * sizeof *m->tri);
             if (m->tri_vt)
-                memmove(m->tri_vt + 3 * w, m->tri_vt + 3 * t, 3 * sizeof *m->tri_vt);
+                memcpy(m->tri_vt + 3 * w, m->tri_vt + 3 * t, 3 * sizeof *m->tri_vt);
             m->tri_group[w] = m->tri_group[t];
         }
         slot[h] = (int32_t)w;

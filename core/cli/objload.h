@@ -29,7 +29,7 @@ typedef struct obj_mesh {
     size_t ngroups;     /* groups that hold at least one face, first-use order */
     char **groups;      /* ngroups NUL-terminated names */
     size_t nfaces;      /* polygon faces read (before triangulation) */
-    size_t ndup;        /* triangles dropped as duplicates of an earlier one */
+    size_t ndup;        /* triangles dropped as repeats of an earlier one */
 } obj_mesh;
 
 /** Load @p path into @p out (zeroed first).  On failure returns non-zero,

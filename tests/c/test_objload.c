@@ -60,15 +60,25 @@ TEST(objload_repeated_faces_are_kept_once_in_file_order)
                                 (const char *const[]){"f 1 2 3", "f 2 3 1", "f 3 2 1", "f 1 3 2"}[i % 4]);
     len += (size_t)snprintf(t + len, cap - len, "g b\nf 1 3 4\nf 4 3 1\nf 1 2 3 4\n");
     CHECK_EQ_INT(load_text(t, &om, err, sizeof err), 0);
-    /* distinct vertex sets: {1,2,3} and {1,3,4}; the quad fans into both */
-    CHECK_EQ_INT(om.nt, 2);
-    CHECK_EQ_INT(om.ndup, nrep + 1 + 2);
+    /* kept: {1,2,3} in a, {1,3,4} in b, and the quad's {1,2,3} (group b:
+     * the same corners in another group are another face) */
+    CHECK_EQ_INT(om.nt, 3);
+    CHECK_EQ_INT(om.ndup, nrep + 2);
     CHECK_EQ_INT(om.nfaces, nrep + 4);
-    if (om.nt == 2) {
+    if (om.nt == 3) {
         CHECK(om.tri[0] == 0 && om.tri[1] == 1 && om.tri[2] == 2);
         CHECK(om.tri[3] == 0 && om.tri[4] == 2 && om.tri[5] == 3);
-        CHECK(om.tri_group[0] == 0 && om.tri_group[1] == 1);
+        CHECK(om.tri[6] == 0 && om.tri[7] == 1 && om.tri[8] == 2);
+        CHECK(om.tri_group[0] == 0 && om.tri_group[1] == 1 && om.tri_group[2] == 1);
     }
+    /* the same vertices with other texture coordinates: another face */
+    obj_mesh_free(&om);
+    CHECK_EQ_INT(load_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nvt 0 0\nvt 1 0\nvt 1 1\n"
+                           "f 1/1 2/2 3/3\nf 2/2 3/3 1/1\nf 1/2 2/1 3/3\n",
+                           &om, err, sizeof err),
+                 0);
+    CHECK_EQ_INT(om.nt, 2);
+    CHECK_EQ_INT(om.ndup, 1);
     obj_mesh_free(&om);
     /* a mesh with no repeats keeps everything */
     CHECK_EQ_INT(load_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\nf 1 2 4\n", &om, err, sizeof err), 0);
