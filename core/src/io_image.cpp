@@ -5,21 +5,76 @@
 
 #include <OpenImageIO/imageio.h>
 
+#include <algorithm>
+#include <cerrno>
 #include <cstring>
 #include <exception>
+#include <new>
 #include <memory>
 #include <string>
 #include <vector>
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 using OIIO::ImageInput;
 using OIIO::ImageOutput;
 using OIIO::ImageSpec;
 using OIIO::TypeDesc;
 
+/* Largest texture side kept (pixels): a larger image is box-filtered down
+ * by the smallest integer factor that brings both sides to at most this,
+ * while it is decoded (a warning says so).  8192^2 RGBA8 is 256 MiB, plus a
+ * third for the mip chain. */
+#define IO_TEXTURE_MAX_SIDE 8192
+/* Channels read from a texture: the first four (R, G, B, A); any further
+ * channel is not decoded. */
+#define IO_TEXTURE_MAX_CHANNELS 4
+/* Largest image read at all (input pixels; decoding cost grows with it). */
+#define IO_TEXTURE_MAX_PIXELS ((uint64_t)1 << 30)
+/* Largest input row (pixels): one row of rows is decoded at a time. */
+#define IO_TEXTURE_MAX_WIDTH (1 << 20)
+/* Input rows decoded per call (rounded to whole output rows). */
+#define IO_TEXTURE_STRIP_ROWS 32
+
+/* Only regular files are read: a FIFO or a device (/dev/zero) would block
+ * or never end.  Checked by path, then again on a non-blocking descriptor
+ * (so that a FIFO swapped in is not waited on). */
+static int regular_file(trs_ctx *ctx, const char *path)
+{
+    struct stat st;
+    int fd;
+    const char *kind;
+    if (stat(path, &st) != 0)
+        return trs_err(ctx, TRS_ERR_IO, "cannot read image '%s': %s", path, std::strerror(errno));
+    if (S_ISREG(st.st_mode)) {
+        fd = open(path, O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+        if (fd < 0)
+            return trs_err(ctx, TRS_ERR_IO, "cannot read image '%s': %s", path, std::strerror(errno));
+        if (fstat(fd, &st) != 0)
+            st.st_mode = 0;
+        close(fd);
+        if (S_ISREG(st.st_mode))
+            return TRS_OK;
+    }
+    kind = S_ISDIR(st.st_mode)    ? "a folder"
+           : S_ISFIFO(st.st_mode) ? "a named pipe"
+           : S_ISCHR(st.st_mode)  ? "a character device"
+           : S_ISBLK(st.st_mode)  ? "a block device"
+           : S_ISSOCK(st.st_mode) ? "a socket"
+                                  : "not a regular file";
+    return trs_err(ctx, TRS_ERR_IO, "image '%s' is %s: only regular image files are read", path, kind);
+}
+
 extern "C" int io_image_read(trs_ctx *ctx, const char *path, trs_image *out)
 {
+    uint8_t *rgba = nullptr;
     try {
         std::memset(out, 0, sizeof *out);
+        int rc = regular_file(ctx, path);
+        if (rc != TRS_OK)
+            return rc;
         auto in = ImageInput::open(path);
         if (!in) {
             std::string e = OIIO::geterror();
@@ -27,42 +82,88 @@ extern "C" int io_image_read(trs_ctx *ctx, const char *path, trs_image *out)
         }
         const ImageSpec &spec = in->spec();
         int w = spec.width, h = spec.height, nc = spec.nchannels;
-        if (w <= 0 || h <= 0 || nc <= 0 || (size_t)w * (size_t)h > ((size_t)1 << 28)) {
+        if (w <= 0 || h <= 0 || nc <= 0 || w > IO_TEXTURE_MAX_WIDTH ||
+            (uint64_t)w * (uint64_t)h > IO_TEXTURE_MAX_PIXELS) {
             in->close();
-            return trs_err(ctx, TRS_ERR_IO, "image '%s': unsupported size %dx%d with %d channels", path, w,
-                           h, nc);
+            return trs_err(ctx, TRS_ERR_IO,
+                           "image '%s': unsupported size %dx%d with %d channels (textures are read up to "
+                           "%d pixels wide and %llu pixels in all)",
+                           path, w, h, nc, IO_TEXTURE_MAX_WIDTH, (unsigned long long)IO_TEXTURE_MAX_PIXELS);
         }
-        std::vector<uint8_t> buf((size_t)w * h * nc);
-        if (!in->read_image(0, 0, 0, nc, TypeDesc::UINT8, buf.data())) {
-            std::string e = in->geterror();
+        int ncr = nc < IO_TEXTURE_MAX_CHANNELS ? nc : IO_TEXTURE_MAX_CHANNELS;
+        int side = w > h ? w : h;
+        int f = (side + IO_TEXTURE_MAX_SIDE - 1) / IO_TEXTURE_MAX_SIDE;
+        int ow = (w + f - 1) / f, oh = (h + f - 1) / f;
+        size_t bytes = (size_t)ow * (size_t)oh * 4, need = bytes + bytes / 3; /* + mip chain */
+        if (need > ctx->mem_budget) {
             in->close();
-            return trs_err(ctx, TRS_ERR_IO, "image '%s' is corrupt or truncated: %s", path, e.c_str());
+            return trs_err(ctx, TRS_ERR_NOMEM,
+                           "image '%s' (%dx%d) needs %zu MiB as a texture, more than the memory budget of %zu MiB",
+                           path, ow, oh, (need + (1u << 20) - 1) >> 20, ctx->mem_budget >> 20);
         }
-        in->close();
-        uint8_t *rgba = (uint8_t *)trs_mallocarray((size_t)w * h, 4);
+        if (nc > IO_TEXTURE_MAX_CHANNELS)
+            trs_warn(ctx, "image '%s' has %d channels: only the first %d (RGBA) are read", path, nc,
+                     IO_TEXTURE_MAX_CHANNELS);
+        if (f > 1)
+            trs_warn(ctx, "image '%s' is %dx%d: reduced to %dx%d on load (textures are at most %d pixels a side)",
+                     path, w, h, ow, oh, IO_TEXTURE_MAX_SIDE);
+        rgba = (uint8_t *)trs_mallocarray((size_t)ow * (size_t)oh, 4);
         if (!rgba)
-            return trs_err(ctx, TRS_ERR_NOMEM, "image '%s': out of memory (%dx%d)", path, w, h);
-        for (size_t i = 0, n = (size_t)w * h; i < n; i++) {
-            const uint8_t *s = &buf[i * nc];
-            uint8_t *d = &rgba[i * 4];
-            if (nc == 1 || nc == 2) {
-                d[0] = d[1] = d[2] = s[0];
-                d[3] = nc == 2 ? s[1] : 255;
-            } else {
-                d[0] = s[0];
-                d[1] = s[1];
-                d[2] = s[2];
-                d[3] = nc >= 4 ? s[3] : 255;
+            return trs_err(ctx, TRS_ERR_NOMEM, "image '%s': out of memory (%dx%d)", path, ow, oh);
+        int rows = f * (IO_TEXTURE_STRIP_ROWS / f > 0 ? IO_TEXTURE_STRIP_ROWS / f : 1);
+        std::vector<uint8_t> strip((size_t)rows * (size_t)w * (size_t)ncr);
+        std::vector<uint32_t> acc((size_t)ow * (size_t)ncr);
+        int y0 = spec.y, z0 = spec.z;
+        for (int ys = 0; ys < h; ys += rows) {
+            int ye = ys + rows < h ? ys + rows : h;
+            if (!in->read_scanlines(0, 0, y0 + ys, y0 + ye, z0, 0, ncr, TypeDesc::UINT8, strip.data())) {
+                std::string e = in->geterror();
+                in->close();
+                trs_mfree(rgba);
+                return trs_err(ctx, TRS_ERR_IO, "image '%s' is corrupt or truncated: %s", path, e.c_str());
+            }
+            for (int oy = ys / f; oy * f < ye; oy++) {
+                int ya = oy * f, yb = ya + f < h ? ya + f : h;
+                std::fill(acc.begin(), acc.end(), 0u);
+                for (int y = ya; y < yb; y++) {
+                    const uint8_t *row = &strip[(size_t)(y - ys) * (size_t)w * (size_t)ncr];
+                    for (int x = 0; x < w; x++)
+                        for (int c = 0; c < ncr; c++)
+                            acc[(size_t)(x / f) * (size_t)ncr + (size_t)c] += row[(size_t)x * (size_t)ncr + (size_t)c];
+                }
+                for (int ox = 0; ox < ow; ox++) {
+                    int xa = ox * f, xb = xa + f < w ? xa + f : w;
+                    uint32_t cnt = (uint32_t)(xb - xa) * (uint32_t)(yb - ya);
+                    uint8_t s[IO_TEXTURE_MAX_CHANNELS];
+                    uint8_t *d = &rgba[((size_t)oy * (size_t)ow + (size_t)ox) * 4];
+                    for (int c = 0; c < ncr; c++)
+                        s[c] = (uint8_t)((acc[(size_t)ox * (size_t)ncr + (size_t)c] + cnt / 2) / cnt);
+                    if (ncr == 1 || ncr == 2) {
+                        d[0] = d[1] = d[2] = s[0];
+                        d[3] = ncr == 2 ? s[1] : 255;
+                    } else {
+                        d[0] = s[0];
+                        d[1] = s[1];
+                        d[2] = s[2];
+                        d[3] = ncr >= 4 ? s[3] : 255;
+                    }
+                }
             }
         }
-        out->w = w;
-        out->h = h;
+        in->close();
+        out->w = ow;
+        out->h = oh;
         out->rgba = rgba;
         out->mips = nullptr;
         return TRS_OK;
+    } catch (const std::bad_alloc &) {
+        trs_mfree(rgba);
+        return trs_err(ctx, TRS_ERR_NOMEM, "image '%s': out of memory", path);
     } catch (const std::exception &e) {
+        trs_mfree(rgba);
         return trs_err(ctx, TRS_ERR_IO, "cannot read image '%s': %s", path, e.what());
     } catch (...) {
+        trs_mfree(rgba);
         return trs_err(ctx, TRS_ERR_IO, "cannot read image '%s': unknown error", path);
     }
 }
