@@ -134,7 +134,10 @@ TRS_API const char *trs_ctx_errmsg(const trs_ctx *ctx);
 TRS_API int trs_ctx_set_threads(trs_ctx *ctx, int n);
 
 /** Memory budget in bytes for one dense matrix (default 512 MiB).  Stages
- *  that would exceed it switch to a scalable method (landmark MDS).
+ *  that would exceed it switch to a scalable method (landmark MDS).  It
+ *  also bounds one decoded texture image (with its mip chain) and the
+ *  vertices a TIN refinement (max_edge) may add; beyond it they are
+ *  refused before anything is allocated.
  *  @return TRS_OK, TRS_ERR_MISUSE (ctx NULL or bytes < 1 MiB).  Since 0.1. */
 TRS_API int trs_ctx_set_mem_budget(trs_ctx *ctx, size_t bytes);
 
@@ -309,7 +312,12 @@ typedef struct trs_tin_opts {
     /** Snap tolerance for nearly coincident parcel vertices / boundaries
      *  (metres, default 0.01). */
     double snap_tolerance;
-    /** Refinement: maximum edge length (metres, 0 = none, default 0). */
+    /** Refinement: maximum edge length (metres, 0 = none, default 0).  A
+     *  request whose vertices (at least the area the TIN covers over
+     *  sqrt(3)/2 max_edge^2) would not fit the context's memory budget at
+     *  150 bytes a vertex is refused before refining (TRS_ERR_INPUT; the
+     *  message gives the vertices it needs and the smallest max_edge that
+     *  fits). */
     double max_edge;
     /** Refinement: minimum angle (degrees, 0 = none, default 0; at most 30).
      *  Refinement (Ruppert style) adds at most 8 vertices per vertex (plus

@@ -5,6 +5,7 @@
 #include "tin.h"
 
 #include <math.h>
+#include <stdlib.h>
 #include <string.h>
 
 TRS_API void trs_tin_opts_init(trs_tin_opts *opts)
@@ -80,6 +81,96 @@ static int dem_points(const scene_dem *d, double **out, size_t *n)
     return TRS_OK;
 }
 
+/** Bytes a TIN vertex costs while refining (triangulation, queues, the
+ *  mesh, per-vertex Z and tags; measured: 7.7 GB for 50M vertices). */
+#define TIN_BYTES_PER_VERTEX 150.0
+/** Area of one triangle of a refined TIN at most: equilateral of side
+ *  max_edge (sqrt(3)/4 max_edge^2); a triangulation has about two
+ *  triangles per vertex. */
+#define TIN_EQUILATERAL_AREA 0.4330127018922193
+
+typedef struct hpt {
+    double x, y;
+} hpt;
+
+static int cmp_hpt(const void *pa, const void *pb)
+{
+    const hpt *a = pa, *b = pb;
+    if (a->x != b->x)
+        return a->x < b->x ? -1 : 1;
+    return (a->y > b->y) - (a->y < b->y);
+}
+
+static double cross3(const hpt *o, const hpt *a, const hpt *b)
+{
+    return (a->x - o->x) * (b->y - o->y) - (a->y - o->y) * (b->x - o->x);
+}
+
+/* Area of the convex hull of the points (Andrew's monotone chain): the TIN
+ * covers at least this.  Coordinates are relative to the scene's origin.
+ * Returns -1 when out of memory. */
+static double hull_area(const tin_input *in)
+{
+    size_t n = in->npts + in->ring_off[in->nrings] + 3 * in->ntri_in, m = 0, i, k = 0;
+    hpt *p = trs_mallocarray(n ? n : 1, sizeof *p), *h;
+    double a = 0;
+    if (!p)
+        return -1;
+    for (i = 0; i < in->npts; i++)
+        p[m].x = in->pts[3 * i], p[m].y = in->pts[3 * i + 1], m++;
+    for (i = 0; i < in->ring_off[in->nrings]; i++)
+        p[m].x = in->ring_xy[2 * i], p[m].y = in->ring_xy[2 * i + 1], m++;
+    for (i = 0; i < 3 * in->ntri_in; i++)
+        p[m].x = in->tri_xyz[3 * i], p[m].y = in->tri_xyz[3 * i + 1], m++;
+    if (m < 3) {
+        trs_mfree(p);
+        return 0;
+    }
+    h = trs_mallocarray(2 * m + 1, sizeof *h);
+    if (!h) {
+        trs_mfree(p);
+        return -1;
+    }
+    qsort(p, m, sizeof *p, cmp_hpt);
+    for (i = 0; i < m; i++) { /* lower hull */
+        while (k >= 2 && cross3(&h[k - 2], &h[k - 1], &p[i]) <= 0)
+            k--;
+        h[k++] = p[i];
+    }
+    for (i = m - 1, m = k + 1; i-- > 0;) { /* upper hull */
+        while (k >= m && cross3(&h[k - 2], &h[k - 1], &p[i]) <= 0)
+            k--;
+        h[k++] = p[i];
+    }
+    for (i = 1; i + 1 < k; i++)
+        a += cross3(&h[0], &h[i], &h[i + 1]);
+    trs_mfree(p);
+    trs_mfree(h);
+    return 0.5 * fabs(a);
+}
+
+/* Refuse a max_edge refinement whose vertices cannot fit the memory budget,
+ * before refining: every triangle of the result has edges <= max_edge, so
+ * area <= TIN_EQUILATERAL_AREA max_edge^2, and the TIN covers the hull. */
+static int check_refine_budget(trs_ctx *ctx, const tin_input *in, double max_edge)
+{
+    double area = hull_area(in), need, allowed, emin;
+    size_t have = in->npts + in->ring_off[in->nrings] + 3 * in->ntri_in;
+    if (area < 0)
+        return trs_err(ctx, TRS_ERR_NOMEM, "tin: out of memory");
+    need = area / (2.0 * TIN_EQUILATERAL_AREA * max_edge * max_edge); /* vertices: half the triangles */
+    allowed = (double)ctx->mem_budget / TIN_BYTES_PER_VERTEX;
+    if (need <= (double)have || need - (double)have <= allowed)
+        return TRS_OK;
+    emin = sqrt(area / (2.0 * TIN_EQUILATERAL_AREA * (allowed + (double)have)));
+    return trs_err(ctx, TRS_ERR_INPUT,
+                   "tin: a maximum edge of %g m over the %.0f m^2 the TIN covers needs at least %.0f vertices "
+                   "(about %.1f GB), more than the memory budget of %zu MiB allows (%.0f vertices); use a "
+                   "maximum edge of at least %.3g m or a larger memory budget",
+                   max_edge, area, need, need * TIN_BYTES_PER_VERTEX / 1e9, ctx->mem_budget >> 20,
+                   allowed + (double)have, emin);
+}
+
 TRS_API int trs_scene_build_tin(trs_ctx *ctx, trs_scene *s, const trs_tin_opts *opts,
                                 trs_progress_fn progress, void *user)
 {
@@ -149,6 +240,10 @@ TRS_API int trs_scene_build_tin(trs_ctx *ctx, trs_scene *s, const trs_tin_opts *
         in.npts = s->npoints + ng;
         in.zfunc = dem_sample;
         in.zuser = s->dem;
+    }
+    if (o.max_edge > 0 && (rc = check_refine_budget(ctx, &in, o.max_edge)) != TRS_OK) {
+        trs_mfree(pts);
+        return rc;
     }
     trs_progress_init(&prog, progress, user);
     rc = tin_build(ctx, &in, &o, &prog, &m);
