@@ -175,6 +175,29 @@ static int to_working(trs_ctx *ctx, const trs_scene *s, const char *src, size_t 
     return rc;
 }
 
+/** Largest |x| or |y| of an input in the working CRS (metres): the
+ *  Earth's circumference is 4e7 m; beyond this a coordinate is a unit or
+ *  CRS mistake, and the exact predicates would overflow further out. */
+#define TRS_MAX_COORD 1e9
+/** Largest |Z| (metres, after z_scale): no terrain is 1000 km high; beyond
+ *  this flattening and shading overflow. */
+#define TRS_MAX_Z 1e6
+
+/* Message for a vertex or point whose value is beyond the limits above;
+ * "" when it is within them.  @p z may be NaN (no Z). */
+static const char *range_problem(double x, double y, double z)
+{
+    if (!isfinite(x) || !isfinite(y))
+        return "x/y is not finite in the working CRS";
+    if (fabs(x) > TRS_MAX_COORD || fabs(y) > TRS_MAX_COORD)
+        return "x/y is out of range (at most 1e9 m from the working CRS's origin)";
+    if (isinf(z))
+        return "Z is not finite after the z-scale (overflow)";
+    if (fabs(z) > TRS_MAX_Z)
+        return "Z is out of range after the z-scale (at most 1e6 m)";
+    return "";
+}
+
 static int cmp_i64(const void *a, const void *b)
 {
     int64_t x = *(const int64_t *)a, y = *(const int64_t *)b;
@@ -306,13 +329,24 @@ TRS_API int trs_scene_add_parcels_wkb(trs_ctx *ctx, trs_scene *s, const char *cr
     rc = to_working(ctx, s, src, npts, s->ring_xy, 2, "parcels");
     if (rc != TRS_OK)
         goto fail;
+    for (i = 0; i < npts; i++)
+        if (!isnan(s->ring_z[i]))
+            s->ring_z[i] *= s->opts.z_scale;
+    for (j = 0; j < s->nrings; j++)
+        for (i = s->ring_off[j]; i < s->ring_off[j + 1]; i++) {
+            const char *why = range_problem(s->ring_xy[2 * i], s->ring_xy[2 * i + 1], s->ring_z[i]);
+            if (*why) {
+                rc = trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: vertex (%.10g, %.10g, Z %g): %s",
+                             (long long)s->fid[s->ring_parcel[j]], s->ring_xy[2 * i], s->ring_xy[2 * i + 1],
+                             s->ring_z[i], why);
+                goto fail;
+            }
+        }
     for (i = 0; i < npts; i++) {
         ext[0] = fmin(ext[0], s->ring_xy[2 * i]);
         ext[1] = fmin(ext[1], s->ring_xy[2 * i + 1]);
         ext[2] = fmax(ext[2], s->ring_xy[2 * i]);
         ext[3] = fmax(ext[3], s->ring_xy[2 * i + 1]);
-        if (!isnan(s->ring_z[i]))
-            s->ring_z[i] *= s->opts.z_scale;
     }
     memcpy(s->pextent, ext, sizeof ext);
     /* local origin: centre of the parcels' extent, rounded to the metre */
@@ -381,9 +415,17 @@ static int import_xyz(trs_ctx *ctx, trs_scene *s, const char *crs, size_t n, con
         return rc;
     }
     for (i = 0; i < n * per_item; i++) {
+        const char *why;
+        p[3 * i + 2] *= s->opts.z_scale;
+        why = range_problem(p[3 * i], p[3 * i + 1], p[3 * i + 2]);
+        if (*why) {
+            rc = trs_err(ctx, TRS_ERR_INPUT, "%s: item %zu (%.10g, %.10g, Z %g): %s", what, i / per_item, p[3 * i],
+                         p[3 * i + 1], p[3 * i + 2], why);
+            trs_mfree(p);
+            return rc;
+        }
         p[3 * i] -= s->origin[0];
         p[3 * i + 1] -= s->origin[1];
-        p[3 * i + 2] *= s->opts.z_scale;
     }
     *out = p;
     return TRS_OK;

@@ -8,6 +8,13 @@
 
 /** Ortho rays start at least this far (metres) above the highest vertex. */
 #define CAM_ORTHO_CLEARANCE 1.0
+/** A camera position or look point farther than this (metres, per axis)
+ *  from the scene's origin is refused: the ray arithmetic would lose every
+ *  digit of the scene (and overflow further out). */
+#define CAM_MAX_DISTANCE 1e9
+/** Smallest sine of the angle between the up vector and the view direction
+ *  (about 2e-4 degrees). */
+#define CAM_MIN_UP_SINE 1e-12
 
 static double dot3(const double a[3], const double b[3])
 {
@@ -61,14 +68,43 @@ int cam_setup(trs_ctx *ctx, const trs_camera *cam, const double origin[3], int W
     if (!(cam->vfov > 0 && cam->vfov < 180))
         return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_render: vfov %g outside (0, 180) degrees",
                        cam->vfov);
-    for (k = 0; k < 3; k++)
-        out->f[k] = cam->look[k] - cam->pos[k];
-    if (!(norm3(out->f) > 0) || !isfinite(dot3(out->f, out->f)))
-        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_render: camera look point equals its position");
-    cross3(out->f, cam->up, out->r);
-    if (!(norm3(out->r) > 1e-12 * sqrt(dot3(cam->up, cam->up))) || !isfinite(out->r[0]))
-        return trs_err(ctx, TRS_ERR_MISUSE,
-                       "trs_scene_render: camera up vector is zero or parallel to the view direction");
+    {
+        /* say what is wrong with the camera, in the order a user fixes it */
+        static const char *const what[3] = {"position", "look point", "up vector"};
+        const double *v[3] = {cam->pos, cam->look, cam->up};
+        double up[3], m = 0;
+        int j;
+        for (j = 0; j < 3; j++) {
+            if (!isfinite(v[j][0]) || !isfinite(v[j][1]) || !isfinite(v[j][2]))
+                return trs_err(ctx, TRS_ERR_MISUSE, "camera %s (%g, %g, %g) is not finite", what[j], v[j][0],
+                               v[j][1], v[j][2]);
+            for (k = 0; j < 2 && k < 3; k++)
+                if (fabs(v[j][k] - origin[k]) > CAM_MAX_DISTANCE)
+                    return trs_err(ctx, TRS_ERR_MISUSE,
+                                   "camera %s (%g, %g, %g) is more than %g m from the scene: out of range", what[j],
+                                   v[j][0], v[j][1], v[j][2], CAM_MAX_DISTANCE);
+        }
+        for (k = 0; k < 3; k++)
+            out->f[k] = (cam->look[k] - origin[k]) - out->pos[k];
+        if (!(norm3(out->f) > 0))
+            return trs_err(ctx, TRS_ERR_MISUSE, "camera look point equals its position (%g, %g, %g)", cam->pos[0],
+                           cam->pos[1], cam->pos[2]);
+        /* the up vector's direction only: scaled first, so that a huge or
+         * tiny (but non-zero) vector neither overflows nor vanishes */
+        for (k = 0; k < 3; k++)
+            m = fmax(m, fabs(cam->up[k]));
+        if (!(m > 0))
+            return trs_err(ctx, TRS_ERR_MISUSE, "camera up vector is zero");
+        for (k = 0; k < 3; k++)
+            up[k] = cam->up[k] / m;
+        norm3(up);
+        cross3(out->f, up, out->r);
+        if (!(norm3(out->r) > CAM_MIN_UP_SINE))
+            return trs_err(ctx, TRS_ERR_MISUSE,
+                           "camera up vector (%g, %g, %g) is parallel to the view direction (%g, %g, %g): "
+                           "give an up vector that is not along the line of sight",
+                           cam->up[0], cam->up[1], cam->up[2], out->f[0], out->f[1], out->f[2]);
+    }
     cross3(out->r, out->f, out->u);
     out->ty = tan(0.5 * cam->vfov * TRS_PI / 180.0);
     out->tx = out->ty * (double)W / (double)H;

@@ -871,7 +871,12 @@ int io_vector_read_elevation(trs_ctx *ctx, const char *spec, const char *z_field
         OGRwkbGeometryType t;
         int fmode;
         if (!g || OGR_G_IsEmpty(g)) {
-            rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT, "fid %lld has no geometry", fid);
+            /* OGR reads a point with a NaN x or y as an empty point (the
+             * GeoPackage encoding of POINT EMPTY is NaN coordinates) */
+            rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
+                         !g ? "fid %lld has no geometry"
+                            : "fid %lld has an empty geometry or a NaN coordinate (read as empty)",
+                         fid);
             goto fail;
         }
         t = OGR_G_GetGeometryType(g);

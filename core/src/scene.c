@@ -68,6 +68,11 @@ static int rings_reserve(trs_scene *s, size_t add_rings, size_t add_pts)
 
 /* ---- WKB ------------------------------------------------------------------ */
 
+/** Largest |x| or |y| of a parcel vertex in its own CRS (metres, feet or
+ *  degrees): far beyond any real CRS, and small enough that the ring
+ *  check's exact predicates cannot overflow (products stay below 1e25). */
+#define SCENE_MAX_INPUT_COORD 1e12
+
 typedef struct wkb_reader {
     const unsigned char *p;
     size_t size, pos;
@@ -178,6 +183,11 @@ static int parse_polygon(trs_ctx *ctx, trs_scene *s, wkb_reader *r, int ncoord, 
             if (!isfinite(c[0]) || !isfinite(c[1]))
                 return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: ring %u vertex %u is not finite",
                                (long long)fid, k, i);
+            if (fabs(c[0]) > SCENE_MAX_INPUT_COORD || fabs(c[1]) > SCENE_MAX_INPUT_COORD)
+                return trs_err(ctx, TRS_ERR_INPUT,
+                               "parcel fid %lld: ring %u vertex %u (%g, %g) is out of range (at most %g in the "
+                               "layer's CRS)",
+                               (long long)fid, k, i, c[0], c[1], SCENE_MAX_INPUT_COORD);
             if (!hasz)
                 c[2] = NAN;
             /* drop consecutive duplicates */
