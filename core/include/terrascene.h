@@ -210,13 +210,29 @@ TRS_API int trs_scene_add_parcels_wkb(trs_ctx *ctx, trs_scene *scene, const char
                                       size_t nveg, const char *const *veg_names,
                                       const double *areas, size_t row_stride);
 
+/** trs_scene_add_parcels_wkb with a progress callback (stage "parcels",
+ *  then "parcels: ring check" inside long rings, whose simplicity check is
+ *  O(n log n): a 1M-vertex ring takes under a second).  Returning 0 from
+ *  @p progress cancels: TRS_ERR_CANCELLED, and the scene stays without
+ *  parcels.  Parcel vertices beyond 1e12 in their CRS or 1e9 m in the
+ *  working CRS, and Z beyond 1e6 m after z_scale, are TRS_ERR_INPUT naming
+ *  the fid (both functions).  Since 0.1. */
+TRS_API int trs_scene_add_parcels_wkb_progress(trs_ctx *ctx, trs_scene *scene, const char *crs,
+                                               size_t n, const unsigned char *const *wkb,
+                                               const size_t *wkb_size, const int64_t *fid,
+                                               size_t nveg, const char *const *veg_names,
+                                               const double *areas, size_t row_stride,
+                                               trs_progress_fn progress, void *user);
+
 /** Add elevation points (after the parcels; may be called several times).
  *  @param crs  the points' CRS, or NULL for the scene's assume_crs.
  *  @param xyz  n points of 3 doubles (x, y, z), point i at
  *              (const char*)xyz + i*stride.
  *  @param stride  bytes between points (>= 3*sizeof(double)).
- *  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_INPUT (NaN/inf coordinate: the
- *  message gives the index), TRS_ERR_CRS, TRS_ERR_NOMEM.  Since 0.1. */
+ *  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_INPUT (NaN/inf coordinate, x/y
+ *  beyond 1e9 m in the working CRS, Z overflowing or beyond 1e6 m after
+ *  z_scale: the message gives the index and the point), TRS_ERR_CRS,
+ *  TRS_ERR_NOMEM.  Since 0.1. */
 TRS_API int trs_scene_add_points(trs_ctx *ctx, trs_scene *scene, const char *crs, size_t n,
                                  const double *xyz, size_t stride);
 

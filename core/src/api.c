@@ -210,11 +210,22 @@ TRS_API int trs_scene_add_parcels_wkb(trs_ctx *ctx, trs_scene *s, const char *cr
                                       const char *const *veg_names, const double *areas,
                                       size_t row_stride)
 {
+    return trs_scene_add_parcels_wkb_progress(ctx, s, crs, n, wkb, wkb_size, fid, nveg, veg_names, areas,
+                                              row_stride, NULL, NULL);
+}
+
+TRS_API int trs_scene_add_parcels_wkb_progress(trs_ctx *ctx, trs_scene *s, const char *crs, size_t n,
+                                               const unsigned char *const *wkb, const size_t *wkb_size,
+                                               const int64_t *fid, size_t nveg,
+                                               const char *const *veg_names, const double *areas,
+                                               size_t row_stride, trs_progress_fn progress, void *user)
+{
     const char *src = NULL;
     size_t i, j, npts;
     int rc;
     int64_t *sorted;
     double ext[4] = {INFINITY, INFINITY, -INFINITY, -INFINITY};
+    trs_progress prog;
     if (!ctx)
         return TRS_ERR_MISUSE;
     if (!s || !wkb || !wkb_size || !fid || !veg_names || !areas)
@@ -281,8 +292,12 @@ TRS_API int trs_scene_add_parcels_wkb(trs_ctx *ctx, trs_scene *s, const char *cr
         s->fid[i] = fid[i];
         memcpy(s->areas + i * nveg, row, nveg * sizeof(double));
     }
+    trs_progress_init(&prog, progress, user);
     for (i = 0; i < n; i++) {
-        rc = scene_parse_wkb(ctx, s, (int32_t)i, fid[i], wkb[i], wkb_size[i]);
+        trs_progress sub = trs_progress_sub(&prog, (double)i / (double)n, (double)(i + 1) / (double)n);
+        rc = trs_progress_report(ctx, &prog, (double)i / (double)n, "parcels");
+        if (rc == TRS_OK)
+            rc = scene_parse_wkb(ctx, s, (int32_t)i, fid[i], wkb[i], wkb_size[i], progress ? &sub : NULL);
         if (rc != TRS_OK)
             goto fail;
     }

@@ -149,7 +149,7 @@ static int rd_header(wkb_reader *r, uint32_t *base, int *ncoord, int *hasz)
 
 /* Reads one polygon body (after its header) as part @p part of parcel. */
 static int parse_polygon(trs_ctx *ctx, trs_scene *s, wkb_reader *r, int ncoord, int hasz,
-                         int32_t parcel, int64_t fid, int32_t part)
+                         int32_t parcel, int64_t fid, int32_t part, trs_progress *prog)
 {
     uint32_t nr, k;
     if (!rd_u32(r, &nr))
@@ -204,7 +204,9 @@ static int parse_polygon(trs_ctx *ctx, trs_scene *s, wkb_reader *r, int ncoord, 
         if (n < 3)
             return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: ring %u has zero area", (long long)fid, k);
         /* self-intersection first: a symmetric bow-tie also has zero signed area */
-        si = ring_self_intersects(ctx, xy, n, NULL);
+        si = ring_self_intersects(ctx, xy, n, prog);
+        if (si == -2)
+            return TRS_ERR_CANCELLED; /* the message is set */
         if (si < 0)
             return trs_err(ctx, TRS_ERR_NOMEM, "parcel fid %lld: out of memory", (long long)fid);
         if (si)
@@ -224,7 +226,7 @@ static int parse_polygon(trs_ctx *ctx, trs_scene *s, wkb_reader *r, int ncoord, 
 }
 
 int scene_parse_wkb(trs_ctx *ctx, trs_scene *s, int32_t parcel, int64_t fid,
-                    const unsigned char *wkb, size_t size)
+                    const unsigned char *wkb, size_t size, trs_progress *prog)
 {
     wkb_reader r = {wkb, size, 0, 1};
     uint32_t base;
@@ -233,7 +235,7 @@ int scene_parse_wkb(trs_ctx *ctx, trs_scene *s, int32_t parcel, int64_t fid,
     if (!rd_header(&r, &base, &ncoord, &hasz))
         return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: not a valid WKB geometry", (long long)fid);
     if (base == 3) {
-        rc = parse_polygon(ctx, s, &r, ncoord, hasz, parcel, fid, 0);
+        rc = parse_polygon(ctx, s, &r, ncoord, hasz, parcel, fid, 0, prog);
         if (rc == TRS_OK)
             s->nparts++;
     } else if (base == 6) {
@@ -251,7 +253,7 @@ int scene_parse_wkb(trs_ctx *ctx, trs_scene *s, int32_t parcel, int64_t fid,
                              (long long)fid, k);
                 break;
             }
-            rc = parse_polygon(ctx, s, &r, nc2, hz2, parcel, fid, (int32_t)k);
+            rc = parse_polygon(ctx, s, &r, nc2, hz2, parcel, fid, (int32_t)k, prog);
             if (rc == TRS_OK)
                 s->nparts++;
         }

@@ -93,8 +93,10 @@ void scene_free_textures(trs_scene *s);
 int scene_load_textures(trs_ctx *ctx, trs_scene *s, const uint8_t *rows_needed);
 
 /* Parse one WKB Polygon/MultiPolygon into the scene's ring arrays (scene.c);
- * coordinates are appended as given (no CRS change). */
+ * coordinates are appended as given (no CRS change).  @p prog (may be NULL)
+ * is reported during the check of long rings; TRS_ERR_CANCELLED when it
+ * cancels. */
 int scene_parse_wkb(trs_ctx *ctx, trs_scene *s, int32_t parcel, int64_t fid,
-                    const unsigned char *wkb, size_t size);
+                    const unsigned char *wkb, size_t size, trs_progress *prog);
 
 #endif

@@ -374,6 +374,55 @@ TEST(scene_comb_parcel_of_200k_vertices_is_accepted)
     free(xy);
 }
 
+static int cancel_second(double f, const char *stage, void *user)
+{
+    int *calls = user;
+    (void)f;
+    if (strstr(stage, "ring check"))
+        return ++*calls < 2;
+    return 1;
+}
+
+TEST(scene_parcel_ring_check_can_be_cancelled_and_the_scene_stays_usable)
+{
+    trs_ctx *ctx;
+    trs_scene *s = NULL;
+    size_t teeth = 100000, m;
+    double *xy = malloc((4 * teeth + 3) * 2 * sizeof *xy);
+    wkbbuf a = {0};
+    const double *r1[1];
+    int n1[1], calls = 0;
+    const unsigned char *w[1];
+    size_t sz[1];
+    int64_t fid = 9;
+    static const char *const veg[] = {"corn"};
+    static const double areas[] = {1};
+    m = make_comb(teeth, xy);
+    r1[0] = xy;
+    n1[0] = (int)m;
+    wkb_polygon(&a, 1, n1, r1);
+    w[0] = a.p;
+    sz[0] = a.n;
+    trs_ctx_create(&ctx);
+    trs_scene_create(ctx, NULL, &s);
+    CHECK_EQ_INT(trs_scene_add_parcels_wkb_progress(ctx, s, "EPSG:32638", 1, w, sz, &fid, 1, veg, areas,
+                                                    sizeof(double), cancel_second, &calls),
+                 TRS_ERR_CANCELLED);
+    CHECK_EQ_INT(calls, 2);
+    CHECK(strstr(trs_ctx_errmsg(ctx), "cancelled") != NULL);
+    CHECK_EQ_INT(s->nparcels, 0);
+    /* the same scene takes the parcels afterwards */
+    CHECK_MSG(trs_scene_add_parcels_wkb_progress(ctx, s, "EPSG:32638", 1, w, sz, &fid, 1, veg, areas,
+                                                 sizeof(double), NULL, NULL) == TRS_OK,
+              "%s", trs_ctx_errmsg(ctx));
+    CHECK_EQ_INT(s->nparcels, 1);
+    CHECK_EQ_INT(s->nrings, 1);
+    wkb_free(&a);
+    trs_scene_destroy(s);
+    trs_ctx_destroy(ctx);
+    free(xy);
+}
+
 int main(void)
 {
     RUN(ring_sweep_agrees_with_brute_force_on_random_rings);
@@ -384,5 +433,6 @@ int main(void)
     RUN(ring_area_of_small_square_at_utm_scale);
     RUN(scene_accepts_tiny_square_at_utm_coordinates);
     RUN(scene_comb_parcel_of_200k_vertices_is_accepted);
+    RUN(scene_parcel_ring_check_can_be_cancelled_and_the_scene_stays_usable);
     return tcheck_summary("ring");
 }
