@@ -164,7 +164,7 @@ static int check_refine_budget(trs_ctx *ctx, const tin_input *in, double max_edg
         return TRS_OK;
     emin = sqrt(area / (2.0 * TIN_EQUILATERAL_AREA * (allowed + (double)have)));
     return trs_err(ctx, TRS_ERR_INPUT,
-                   "tin: a maximum edge of %g m over the %.0f m^2 the TIN covers needs at least %.0f vertices "
+                   "a maximum edge of %g m over the %.0f m^2 the TIN covers needs at least %.0f vertices "
                    "(about %.1f GB), more than the memory budget of %zu MiB allows (%.0f vertices); use a "
                    "maximum edge of at least %.3g m or a larger memory budget",
                    max_edge, area, need, need * TIN_BYTES_PER_VERTEX / 1e9, ctx->mem_budget >> 20,

@@ -48,3 +48,93 @@ def test_render_refuses_obj_index_long_min(tmp_path):
     assert r.returncode == 1
     assert 'm.obj:4:' in r.stderr and 'out of range' in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+def _texture_table(tmp_path, corn_path):
+    t = tmp_path / 'textures.csv'
+    tex = os.path.join(SAMPLES, 'textures')
+    t.write_text('id,vegetation,path\n1,corn,%s\n2,wheat,%s\n3,barley,%s\n4,unused,%s\n' % (
+        corn_path, os.path.join(tex, 'wheat.png'), os.path.join(tex, 'barley.png'),
+        os.path.join(tex, 'soil.png')))
+    return t
+
+
+def test_select_and_render_refuse_a_fifo_or_device_texture_without_blocking(tmp_path):
+    fifo = tmp_path / 'corn.png'
+    os.mkfifo(fifo)
+    for corn in (fifo, '/dev/zero'):
+        table = _texture_table(tmp_path, corn)
+        # used to block forever (no writer on the FIFO; /dev/zero never ends)
+        r = trs('select', '--parcels', os.path.join(SAMPLES, 'parcels.gpkg'), '--textures', table,
+                timeout=60)
+        assert r.returncode != 0
+        kind = 'named pipe' if corn == fifo else 'character device'
+        assert str(corn) in r.stderr and kind in r.stderr, r.stderr
+        r = trs('render', '--parcels', os.path.join(SAMPLES, 'parcels.gpkg'), '--elevation',
+                os.path.join(SAMPLES, 'elevation.gpkg'), '--textures', table, '--quiet',
+                '-o', tmp_path / 'x.png', '--width', 32, '--height', 24, timeout=120)
+        assert r.returncode != 0
+        assert kind in r.stderr, r.stderr
+
+
+def _square_and_points(tmp_path, z_of=lambda x, y: 30 + 0.035 * x, extra=None):
+    from osgeo import ogr, osr
+    srs = osr.SpatialReference()
+    srs.ImportFromEPSG(32638)
+    e, n = 445000.0, 3594000.0
+    d = ogr.GetDriverByName('GPKG').CreateDataSource(str(tmp_path / 'sq.gpkg'))
+    lyr = d.CreateLayer('parcels', srs, ogr.wkbPolygon)
+    lyr.CreateField(ogr.FieldDefn('corn', ogr.OFTReal))
+    f = ogr.Feature(lyr.GetLayerDefn())
+    f.SetGeometry(ogr.CreateGeometryFromWkt('POLYGON((%r %r,%r %r,%r %r,%r %r,%r %r))' % (
+        e, n, e + 300, n, e + 300, n + 300, e, n + 300, e, n)))
+    f.SetField('corn', 1.0)
+    lyr.CreateFeature(f)
+    d = None
+    rng = np.random.default_rng(7)
+    d = ogr.GetDriverByName('GPKG').CreateDataSource(str(tmp_path / 'pts.gpkg'))
+    lyr = d.CreateLayer('pts', srs, ogr.wkbPoint25D)
+    pts = [(e - 20 + 340 * rng.random(), n - 20 + 340 * rng.random()) for _ in range(150)]
+    pts += [(e - 30, n - 30), (e + 330, n - 30), (e + 330, n + 330), (e - 30, n + 330)]
+    for i, (x, y) in enumerate(pts):
+        f = ogr.Feature(lyr.GetLayerDefn())
+        g = ogr.Geometry(ogr.wkbPoint25D)
+        if extra and i == 40:
+            x = extra
+        g.AddPoint(x, y, z_of(x - e, y - n))
+        f.SetGeometry(g)
+        lyr.CreateFeature(f)
+    d = None
+    return tmp_path / 'sq.gpkg', tmp_path / 'pts.gpkg'
+
+
+def test_tin_max_edge_beyond_the_budget_is_refused_at_once(tmp_path):
+    par, pts = _square_and_points(tmp_path)
+    # 300 m square at 0.05 m: >= 41.6M vertices (it used to build 50M, 7.7 GB)
+    r = trs('tin', '--parcels', par, '--elevation', pts, '--veg', 'corn', '--max-edge', '0.05',
+            '-o', tmp_path / 't.obj', timeout=60)
+    assert r.returncode == 1
+    assert 'memory budget' in r.stderr and 'tin: tin:' not in r.stderr, r.stderr
+    need = float(r.stderr.split('needs at least ')[1].split()[0])
+    assert need >= 300 * 300 / (3 ** 0.5 / 2 * 0.05 ** 2)
+    assert not (tmp_path / 't.obj').exists()
+    r = trs('tin', '--parcels', par, '--elevation', pts, '--veg', 'corn', '--max-edge', '10',
+            '-o', tmp_path / 't.obj', timeout=60)
+    assert r.returncode == 0, r.stderr
+
+
+def test_nan_point_and_overflowing_z_are_named(tmp_path):
+    par, pts = _square_and_points(tmp_path, extra=float('nan'))
+    r = trs('tin', '--parcels', par, '--elevation', pts, '--veg', 'corn', '-o', tmp_path / 't.obj')
+    assert r.returncode == 1
+    assert 'fid 41' in r.stderr and 'NaN coordinate' in r.stderr, r.stderr
+    par, pts = _square_and_points(tmp_path)
+    r = trs('tin', '--parcels', par, '--elevation', pts, '--veg', 'corn', '--z-scale', '1e308',
+            '-o', tmp_path / 't.obj')
+    assert r.returncode == 1
+    assert 'not finite after the z-scale' in r.stderr and 'collinear' not in r.stderr, r.stderr
+    par, pts = _square_and_points(tmp_path, z_of=lambda x, y: 1e300 * (1 + x))
+    r = trs('flatten', '--parcels', par, '--elevation', pts, '--veg', 'corn', '--method', 'flatten',
+            '--scale', 'fit', '-o', tmp_path / 'f.obj')
+    assert r.returncode == 1, r.stderr  # used to exit 0 writing 'vt -nan'
+    assert 'Z is out of range' in r.stderr, r.stderr
