@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <cstdio>
 #include <cstring>
 #include <exception>
 #include <new>
@@ -37,6 +38,129 @@ using OIIO::TypeDesc;
 #define IO_TEXTURE_MAX_WIDTH (1 << 20)
 /* Input rows decoded per call (rounded to whole output rows). */
 #define IO_TEXTURE_STRIP_ROWS 32
+
+/* All pending errors of @p in, as one line, and none left behind: OIIO
+ * prints errors that were never retrieved to stderr when the ImageInput is
+ * destroyed, which would put a decoder's lines beside ours. */
+static std::string take_errors(ImageInput *in)
+{
+    std::string all;
+    for (int k = 0; k < 8 && in->has_error(); k++) {
+        std::string e = in->geterror();
+        if (e.empty())
+            break;
+        if (!all.empty())
+            all += "; ";
+        all += e;
+    }
+    for (char &c : all)
+        if (c == '\n' || c == '\r')
+            c = ' ';
+    return all;
+}
+
+/* Close @p in and drop anything it still has to say (see take_errors). */
+static void close_quietly(ImageInput *in)
+{
+    in->close();
+    (void)take_errors(in);
+    (void)OIIO::geterror(); /* the global list, printed at exit otherwise */
+}
+
+/* ---- PNG structure check --------------------------------------------------
+ * libpng prints "libpng error: ..." to stderr itself when OIIO's handler
+ * returns, and OIIO reports its own lines; a damaged PNG is therefore
+ * checked here first (chunk layout and every chunk's CRC-32, PNG spec
+ * section 5), so that it is refused with one message of ours and the
+ * decoder only sees well-formed files. */
+static uint32_t crc_table[256];
+static int crc_ready = 0;
+
+static void crc_init()
+{
+    for (uint32_t n = 0; n < 256; n++) {
+        uint32_t c = n;
+        for (int k = 0; k < 8; k++)
+            c = (c & 1) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
+        crc_table[n] = c;
+    }
+    crc_ready = 1; /* the same values from any thread: a benign race */
+}
+
+static uint32_t crc_update(uint32_t c, const unsigned char *b, size_t n)
+{
+    for (size_t i = 0; i < n; i++)
+        c = crc_table[(c ^ b[i]) & 0xFF] ^ (c >> 8);
+    return c;
+}
+
+static uint32_t be32(const unsigned char *b)
+{
+    return (uint32_t)b[0] << 24 | (uint32_t)b[1] << 16 | (uint32_t)b[2] << 8 | (uint32_t)b[3];
+}
+
+/* TRS_OK for a file that is not a PNG (left to OIIO) or a well-formed one. */
+static int png_check(trs_ctx *ctx, const char *path)
+{
+    static const unsigned char sig[8] = {137, 80, 78, 71, 13, 10, 26, 10};
+    unsigned char hdr[8], buf[65536];
+    int nchunk = 0, rc = TRS_OK;
+    FILE *f = std::fopen(path, "rb");
+    if (!f)
+        return trs_err(ctx, TRS_ERR_IO, "cannot read image '%s': %s", path, std::strerror(errno));
+    if (std::fread(hdr, 1, 8, f) != 8 || std::memcmp(hdr, sig, 8) != 0) {
+        std::fclose(f);
+        return TRS_OK;
+    }
+    if (!crc_ready)
+        crc_init();
+    for (;;) {
+        char type[5];
+        uint32_t len, crc, want;
+        if (std::fread(hdr, 1, 8, f) != 8) {
+            rc = trs_err(ctx, TRS_ERR_IO, "image '%s' is a truncated PNG (it ends before its IEND chunk)", path);
+            break;
+        }
+        len = be32(hdr);
+        std::memcpy(type, hdr + 4, 4);
+        type[4] = 0;
+        for (int k = 0; k < 4; k++)
+            if (!((type[k] >= 'A' && type[k] <= 'Z') || (type[k] >= 'a' && type[k] <= 'z'))) {
+                rc = trs_err(ctx, TRS_ERR_IO, "image '%s' is a damaged PNG (chunk %d has an invalid type)", path,
+                             nchunk + 1);
+                break;
+            }
+        if (rc != TRS_OK)
+            break;
+        if (len > 0x7FFFFFFFu || (nchunk == 0 && std::strcmp(type, "IHDR") != 0)) {
+            rc = trs_err(ctx, TRS_ERR_IO, "image '%s' is a damaged PNG (chunk %d '%s')", path, nchunk + 1, type);
+            break;
+        }
+        crc = crc_update(0xFFFFFFFFu, hdr + 4, 4);
+        while (len > 0) {
+            size_t want_n = len < sizeof buf ? len : sizeof buf;
+            if (std::fread(buf, 1, want_n, f) != want_n)
+                break;
+            crc = crc_update(crc, buf, want_n);
+            len -= (uint32_t)want_n;
+        }
+        if (len > 0 || std::fread(hdr, 1, 4, f) != 4) {
+            rc = trs_err(ctx, TRS_ERR_IO, "image '%s' is a truncated PNG (it ends inside chunk '%s')", path, type);
+            break;
+        }
+        want = be32(hdr);
+        if ((crc ^ 0xFFFFFFFFu) != want) {
+            rc = trs_err(ctx, TRS_ERR_IO, "image '%s' is a damaged PNG (chunk '%s' fails its CRC check)", path,
+                         type);
+            break;
+        }
+        nchunk++;
+        if (!std::strcmp(type, "IEND"))
+            break;
+    }
+    std::fclose(f);
+    return rc;
+}
 
 /* Only regular files are read: a FIFO or a device (/dev/zero) would block
  * or never end.  Checked by path, then again on a non-blocking descriptor
@@ -73,18 +197,23 @@ extern "C" int io_image_read(trs_ctx *ctx, const char *path, trs_image *out)
     try {
         std::memset(out, 0, sizeof *out);
         int rc = regular_file(ctx, path);
+        if (rc == TRS_OK)
+            rc = png_check(ctx, path);
         if (rc != TRS_OK)
             return rc;
         auto in = ImageInput::open(path);
         if (!in) {
             std::string e = OIIO::geterror();
+            for (char &c : e)
+                if (c == '\n' || c == '\r')
+                    c = ' ';
             return trs_err(ctx, TRS_ERR_IO, "cannot read image '%s': %s", path, e.c_str());
         }
         const ImageSpec &spec = in->spec();
         int w = spec.width, h = spec.height, nc = spec.nchannels;
         if (w <= 0 || h <= 0 || nc <= 0 || w > IO_TEXTURE_MAX_WIDTH ||
             (uint64_t)w * (uint64_t)h > IO_TEXTURE_MAX_PIXELS) {
-            in->close();
+            close_quietly(in.get());
             return trs_err(ctx, TRS_ERR_IO,
                            "image '%s': unsupported size %dx%d with %d channels (textures are read up to "
                            "%d pixels wide and %llu pixels in all)",
@@ -96,7 +225,7 @@ extern "C" int io_image_read(trs_ctx *ctx, const char *path, trs_image *out)
         int ow = (w + f - 1) / f, oh = (h + f - 1) / f;
         size_t bytes = (size_t)ow * (size_t)oh * 4, need = bytes + bytes / 3; /* + mip chain */
         if (need > ctx->mem_budget) {
-            in->close();
+            close_quietly(in.get());
             return trs_err(ctx, TRS_ERR_NOMEM,
                            "image '%s' (%dx%d) needs %zu MiB as a texture, more than the memory budget of %zu MiB",
                            path, ow, oh, (need + (1u << 20) - 1) >> 20, ctx->mem_budget >> 20);
@@ -118,7 +247,7 @@ extern "C" int io_image_read(trs_ctx *ctx, const char *path, trs_image *out)
             int ye = ys + rows < h ? ys + rows : h;
             if (!in->read_scanlines(0, 0, y0 + ys, y0 + ye, z0, 0, ncr, TypeDesc::UINT8, strip.data())) {
                 std::string e = in->geterror();
-                in->close();
+                close_quietly(in.get());
                 trs_mfree(rgba);
                 return trs_err(ctx, TRS_ERR_IO, "image '%s' is corrupt or truncated: %s", path, e.c_str());
             }
@@ -150,7 +279,7 @@ extern "C" int io_image_read(trs_ctx *ctx, const char *path, trs_image *out)
                 }
             }
         }
-        in->close();
+        close_quietly(in.get());
         out->w = ow;
         out->h = oh;
         out->rgba = rgba;

@@ -16,6 +16,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -192,6 +193,82 @@ TEST(image_allocation_failure_is_nomem)
     trs_ctx_destroy(ctx);
 }
 
+/* Reads @p path with stderr sent to a file; returns the status, and in
+ * @p said what the decoder libraries printed there. */
+static int read_capturing_stderr(trs_ctx *ctx, const char *path, trs_image *img, char *said, size_t n)
+{
+    const char *cap = DIR_ "/stderr.txt";
+    int saved, fd, rc;
+    FILE *f;
+    fflush(stderr);
+    saved = dup(2);
+    fd = open(cap, O_WRONLY | O_CREAT | O_TRUNC, 0600);
+    dup2(fd, 2);
+    close(fd);
+    rc = io_image_read(ctx, path, img);
+    fflush(stderr);
+    dup2(saved, 2);
+    close(saved);
+    said[0] = 0;
+    f = fopen(cap, "r");
+    if (f) {
+        size_t k = fread(said, 1, n - 1, f);
+        said[k] = 0;
+        fclose(f);
+    }
+    unlink(cap);
+    return rc;
+}
+
+TEST(image_damaged_png_is_one_message_of_ours_and_nothing_on_stderr)
+{
+    trs_ctx *ctx;
+    trs_image img;
+    const char *path = DIR_ "/damaged.png";
+    uint8_t px[64 * 64 * 3];
+    char said[1024];
+    long size;
+    unsigned char *bytes;
+    FILE *f;
+    int i;
+    for (i = 0; i < (int)sizeof px; i++)
+        px[i] = (uint8_t)(i * 31 + (i >> 7));
+    trs_ctx_create(&ctx);
+    CHECK_EQ_INT(io_image_write(ctx, path, 64, 64, 3, px, 0), TRS_OK);
+    f = fopen(path, "rb");
+    fseek(f, 0, SEEK_END);
+    size = ftell(f);
+    rewind(f);
+    bytes = malloc((size_t)size);
+    CHECK(fread(bytes, 1, (size_t)size, f) == (size_t)size);
+    fclose(f);
+    /* intact: read, nothing printed */
+    CHECK_EQ_INT(read_capturing_stderr(ctx, path, &img, said, sizeof said), TRS_OK);
+    CHECK_MSG(said[0] == 0, "%s", said);
+    trs_image_clear(&img);
+    /* truncated in the middle of its data */
+    f = fopen(path, "wb");
+    fwrite(bytes, 1, (size_t)size / 2, f);
+    fclose(f);
+    CHECK_EQ_INT(read_capturing_stderr(ctx, path, &img, said, sizeof said), TRS_ERR_IO);
+    CHECK_MSG(said[0] == 0, "printed: %s", said); /* was "libpng error: ..." and OIIO's lines */
+    CHECK_MSG(strstr(trs_ctx_errmsg(ctx), "damaged.png") && strstr(trs_ctx_errmsg(ctx), "truncated"), "%s",
+              trs_ctx_errmsg(ctx));
+    CHECK(!strchr(trs_ctx_errmsg(ctx), '\n'));
+    /* one byte of the image data flipped */
+    bytes[size / 2] ^= 0x5A;
+    f = fopen(path, "wb");
+    fwrite(bytes, 1, (size_t)size, f);
+    fclose(f);
+    CHECK_EQ_INT(read_capturing_stderr(ctx, path, &img, said, sizeof said), TRS_ERR_IO);
+    CHECK_MSG(said[0] == 0, "printed: %s", said);
+    CHECK_MSG(strstr(trs_ctx_errmsg(ctx), "damaged PNG") && strstr(trs_ctx_errmsg(ctx), "CRC"), "%s",
+              trs_ctx_errmsg(ctx));
+    free(bytes);
+    unlink(path);
+    trs_ctx_destroy(ctx);
+}
+
 int main(void)
 {
     mkdir("build", 0755);
@@ -202,6 +279,7 @@ int main(void)
     RUN(image_channels_beyond_four_are_not_decoded);
     RUN(image_beyond_the_memory_budget_is_refused_before_decoding);
     RUN(image_allocation_failure_is_nomem);
+    RUN(image_damaged_png_is_one_message_of_ours_and_nothing_on_stderr);
     rmdir(DIR_);
     return tcheck_summary("image");
 }
