@@ -116,6 +116,9 @@ $(B)/tests/%: tests/c/%.c tests/c/tcheck.h $(TEST_SUPPORT) $(AR_LIB)
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_ALL) -Itests/c -o $@ $< $(TEST_SUPPORT) $(AR_LIB) $(LDLIBS_ALL)
 
+# suites that compile the CLI's OBJ reader in (#include "../../core/cli/objload.c")
+$(B)/tests/test_objload $(B)/tests/test_fmm: core/cli/objload.c core/cli/objload.h
+
 ifeq ($(SUITE),)
 RUN_TESTS := $(TESTS)
 else
