@@ -224,7 +224,7 @@ extern "C" int io_image_read(trs_ctx *ctx, const char *path, trs_image *out)
         int f = (side + IO_TEXTURE_MAX_SIDE - 1) / IO_TEXTURE_MAX_SIDE;
         int ow = (w + f - 1) / f, oh = (h + f - 1) / f;
         size_t bytes = (size_t)ow * (size_t)oh * 4, need = bytes + bytes / 3; /* + mip chain */
-        if (need > ctx->mem_budget) {
+        if (ctx && need > ctx->mem_budget) {
             close_quietly(in.get());
             return trs_err(ctx, TRS_ERR_NOMEM,
                            "image '%s' (%dx%d) needs %zu MiB as a texture, more than the memory budget of %zu MiB",
