@@ -134,7 +134,10 @@ TRS_API const char *trs_ctx_errmsg(const trs_ctx *ctx);
 TRS_API int trs_ctx_set_threads(trs_ctx *ctx, int n);
 
 /** Memory budget in bytes for one dense matrix (default 512 MiB).  Stages
- *  that would exceed it switch to a scalable method (landmark MDS).
+ *  that would exceed it switch to a scalable method (landmark MDS).  It
+ *  also bounds one decoded texture image (with its mip chain) and the
+ *  vertices a TIN refinement (max_edge) may add; beyond it they are
+ *  refused before anything is allocated.
  *  @return TRS_OK, TRS_ERR_MISUSE (ctx NULL or bytes < 1 MiB).  Since 0.1. */
 TRS_API int trs_ctx_set_mem_budget(trs_ctx *ctx, size_t bytes);
 
@@ -211,13 +214,29 @@ TRS_API int trs_scene_add_parcels_wkb(trs_ctx *ctx, trs_scene *scene, const char
                                       size_t nveg, const char *const *veg_names,
                                       const double *areas, size_t row_stride);
 
+/** trs_scene_add_parcels_wkb with a progress callback (stage "parcels",
+ *  then "parcels: ring check" inside long rings, whose simplicity check is
+ *  O(n log n): a 1M-vertex ring takes under a second).  Returning 0 from
+ *  @p progress cancels: TRS_ERR_CANCELLED, and the scene stays without
+ *  parcels.  Parcel vertices beyond 1e12 in their CRS or 1e9 m in the
+ *  working CRS, and Z beyond 1e6 m after z_scale, are TRS_ERR_INPUT naming
+ *  the fid (both functions).  Since 0.1. */
+TRS_API int trs_scene_add_parcels_wkb_progress(trs_ctx *ctx, trs_scene *scene, const char *crs,
+                                               size_t n, const unsigned char *const *wkb,
+                                               const size_t *wkb_size, const int64_t *fid,
+                                               size_t nveg, const char *const *veg_names,
+                                               const double *areas, size_t row_stride,
+                                               trs_progress_fn progress, void *user);
+
 /** Add elevation points (after the parcels; may be called several times).
  *  @param crs  the points' CRS, or NULL for the scene's assume_crs.
  *  @param xyz  n points of 3 doubles (x, y, z), point i at
  *              (const char*)xyz + i*stride.
  *  @param stride  bytes between points (>= 3*sizeof(double)).
- *  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_INPUT (NaN/inf coordinate: the
- *  message gives the index), TRS_ERR_CRS, TRS_ERR_NOMEM.  Since 0.1. */
+ *  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_INPUT (NaN/inf coordinate, x/y
+ *  beyond 1e9 m in the working CRS, Z overflowing or beyond 1e6 m after
+ *  z_scale: the message gives the index and the point), TRS_ERR_CRS,
+ *  TRS_ERR_NOMEM.  Since 0.1. */
 TRS_API int trs_scene_add_points(trs_ctx *ctx, trs_scene *scene, const char *crs, size_t n,
                                  const double *xyz, size_t stride);
 
@@ -465,7 +484,12 @@ typedef struct trs_tin_opts {
     /** Snap tolerance for nearly coincident parcel vertices / boundaries
      *  (metres, default 0.01). */
     double snap_tolerance;
-    /** Refinement: maximum edge length (metres, 0 = none, default 0). */
+    /** Refinement: maximum edge length (metres, 0 = none, default 0).  A
+     *  request whose vertices (at least the area the TIN covers over
+     *  sqrt(3)/2 max_edge^2) would not fit the context's memory budget at
+     *  150 bytes a vertex is refused before refining (TRS_ERR_INPUT; the
+     *  message gives the vertices it needs and the smallest max_edge that
+     *  fits). */
     double max_edge;
     /** Refinement: minimum angle (degrees, 0 = none, default 0; at most 30).
      *  Refinement (Ruppert style) adds at most 8 vertices per vertex (plus
