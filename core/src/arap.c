@@ -20,11 +20,15 @@
 /** Triangle area floor, relative to the sum of its squared edge lengths,
  *  used in the cotangent weights (keeps slivers' weights finite). */
 #define ARAP_AREA_FLOOR 1e-7
-/** Early stop: an iteration improved the L2 stretch by less than this
- *  fraction. */
-#define ARAP_L2_STALL 1e-4
-/** Early stop: largest vertex move below this fraction of the diameter. */
-#define ARAP_TOL 1e-7
+/** Convergence: the refinement stops when one local/global iteration
+ *  lowers the ARAP energy E = sum_t A_t ||J_t - R_t||_F^2 by less than
+ *  this fraction of E (Liu et al. 2008's energy, cotangent form). */
+#define ARAP_ENERGY_RTOL 1e-5
+/** Convergence: E below this fraction of the surface area (an isometry
+ *  up to rounding: developable ground). */
+#define ARAP_ENERGY_ATOL 1e-14
+/** Convergence: largest vertex move below this fraction of the diameter. */
+#define ARAP_TOL 1e-9
 /** Step halvings tried before an iteration that flips triangles is
  *  rejected. */
 #define ARAP_MAX_HALVINGS 10
@@ -405,8 +409,15 @@ typedef struct local_job {
     const arap_tri *at;
     const double *uv;
     double *rot; /* cos, sin per triangle */
+    double *en;  /* per triangle: its ARAP energy at uv with that rotation */
 } local_job;
 
+/* The rotation closest to the cotangent-weighted cross-covariance
+ * S = sum_k c_k d_k x_k^T (d: UV edge, x: isometric edge) is the unit
+ * (cos, sin) along (s00 + s11, s10 - s01) (2x2 polar decomposition without
+ * reflection; no trigonometry); the triangle's energy
+ * sum_k c_k |d_k - R x_k|^2 is formed directly (not as a difference of
+ * large terms, which would lose the small energies of gentle ground). */
 static void local_step(void *user, size_t b, size_t e, int worker)
 {
     local_job *J = user;
@@ -415,21 +426,49 @@ static void local_step(void *user, size_t b, size_t e, int worker)
     for (t = b; t < e; t++) {
         const int32_t *tv = J->tri + 3 * t;
         const arap_tri *a = &J->at[t];
-        double s00 = 0, s01 = 0, s10 = 0, s11 = 0, th;
+        double s00 = 0, s01 = 0, s10 = 0, s11 = 0, ca, sa, r, d[6], en = 0;
         int k;
         for (k = 0; k < 3; k++) {
             size_t i0 = (size_t)tv[(k + 1) % 3], i1 = (size_t)tv[(k + 2) % 3];
             double du0 = J->uv[2 * i1] - J->uv[2 * i0], du1 = J->uv[2 * i1 + 1] - J->uv[2 * i0 + 1];
             double c = a->c[k];
+            d[2 * k] = du0;
+            d[2 * k + 1] = du1;
             s00 += c * du0 * a->dx[2 * k];
             s01 += c * du0 * a->dx[2 * k + 1];
             s10 += c * du1 * a->dx[2 * k];
             s11 += c * du1 * a->dx[2 * k + 1];
         }
-        th = atan2(s10 - s01, s00 + s11);
-        J->rot[2 * t] = cos(th);
-        J->rot[2 * t + 1] = sin(th);
+        ca = s00 + s11;
+        sa = s10 - s01;
+        r = hypot(ca, sa);
+        if (r > 0) {
+            ca /= r;
+            sa /= r;
+        } else {
+            ca = 1.0;
+            sa = 0.0;
+        }
+        for (k = 0; k < 3; k++) {
+            double x = a->dx[2 * k], y = a->dx[2 * k + 1];
+            double ex = d[2 * k] - (ca * x - sa * y), ey = d[2 * k + 1] - (sa * x + ca * y);
+            en += a->c[k] * (ex * ex + ey * ey);
+        }
+        J->rot[2 * t] = ca;
+        J->rot[2 * t + 1] = sa;
+        J->en[t] = en;
     }
+}
+
+/* Sum of the per-triangle energies in triangle order (deterministic,
+ * whichever worker computed them). */
+static double sum_energy(size_t nt, const double *en)
+{
+    double s = 0;
+    size_t t;
+    for (t = 0; t < nt; t++)
+        s += en[t];
+    return s;
 }
 
 static size_t count_flipped(size_t nt, const int32_t *tri, const double *uv)
@@ -468,6 +507,23 @@ static double l2_stretch(const double *xyz, size_t nt, const int32_t *tri, const
         auvs += fabs(auv);
     }
     return a3s > 0 ? sqrt(s2 / a3s * (auvs / a3s)) : INFINITY;
+}
+
+/* Surface area of triangle tv. */
+static double area3(const double *xyz, const int32_t *tv)
+{
+    const double *p0 = xyz + 3 * (size_t)tv[0], *p1 = xyz + 3 * (size_t)tv[1],
+                 *p2 = xyz + 3 * (size_t)tv[2];
+    double e1[3], e2[3], cr[3];
+    int k;
+    for (k = 0; k < 3; k++) {
+        e1[k] = p1[k] - p0[k];
+        e2[k] = p2[k] - p0[k];
+    }
+    cr[0] = e1[1] * e2[2] - e1[2] * e2[1];
+    cr[1] = e1[2] * e2[0] - e1[0] * e2[2];
+    cr[2] = e1[0] * e2[1] - e1[1] * e2[0];
+    return 0.5 * sqrt(cr[0] * cr[0] + cr[1] * cr[1] + cr[2] * cr[2]);
 }
 
 static void setup_tri(const double *xyz, const int32_t *tv, arap_tri *a)
@@ -806,6 +862,27 @@ static int pcg2(size_t n, const int32_t *ptr, const int32_t *adj, const double *
     return maxit;
 }
 
+double arap_energy(const double *xyz, size_t nt, const int32_t *tri, const double *uv)
+{
+    double e = 0;
+    size_t t;
+    for (t = 0; t < nt; t++) {
+        arap_tri a;
+        double rot[2], en;
+        local_job J;
+        setup_tri(xyz, tri + 3 * t, &a);
+        J.nt = 1;
+        J.tri = tri + 3 * t;
+        J.at = &a;
+        J.uv = uv;
+        J.rot = rot;
+        J.en = &en;
+        local_step(&J, 0, 1, 0);
+        e += en;
+    }
+    return e;
+}
+
 int arap_refine(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int32_t *tri,
                 double *uv, int iters, int nthreads, trs_progress *prog, arap_info *info)
 {
@@ -813,11 +890,13 @@ int arap_refine(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int
     arap_tri *at = NULL;
     int32_t *ptr = NULL, *adj = NULL;
     double *w = NULL, *diag = NULL, *rot = NULL, *b = NULL, *work = NULL, *old = NULL, *cgw = NULL;
+    double *en = NULL;
     spchol *f = NULL;
     size_t t, v, flipped;
-    double t0 = trs_now_seconds(), bb[4], diam;
+    double t0 = trs_now_seconds(), bb[4], diam, area = 0, e_prev;
     long pinned;
     int it, rc = TRS_OK;
+    local_job J;
     memset(&inf, 0, sizeof inf);
     if (iters <= 0 || nt == 0 || nv < 3) {
         if (info)
@@ -827,15 +906,18 @@ int arap_refine(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int
     inf.flipped_start = inf.flipped_end = count_flipped(nt, tri, uv);
     at = trs_mallocarray(nt, sizeof *at);
     rot = trs_mallocarray(2 * nt, sizeof *rot);
+    en = trs_mallocarray(nt, sizeof *en);
     b = trs_mallocarray(2 * nv, sizeof *b);
     work = trs_mallocarray(2 * nv, sizeof *work);
     old = trs_mallocarray(2 * nv, sizeof *old);
-    if (!at || !rot || !b || !work || !old) {
+    if (!at || !rot || !en || !b || !work || !old) {
         rc = trs_err(ctx, TRS_ERR_NOMEM, "arap: out of memory (%zu triangles)", nt);
         goto done;
     }
-    for (t = 0; t < nt; t++)
+    for (t = 0; t < nt; t++) {
         setup_tri(xyz, tri + 3 * t, &at[t]);
+        area += area3(xyz, tri + 3 * t);
+    }
     rc = build_laplacian(ctx, nv, nt, tri, at, &ptr, &adj, &w, &diag);
     if (rc)
         goto done;
@@ -865,21 +947,23 @@ int arap_refine(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int
     }
     diam = hypot(bb[2] - bb[0], bb[3] - bb[1]);
     flipped = inf.flipped_start;
-    inf.l2_start = inf.l2_end = l2_stretch(xyz, nt, tri, uv);
-    if (!isfinite(inf.l2_end))
-        inf.l2_end = INFINITY;
-    for (it = 0; it < iters; it++) {
-        local_job J;
-        double maxmove = 0, s;
-        int stalled = 0;
+    inf.l2_start = l2_stretch(xyz, nt, tri, uv);
+    J.nt = nt;
+    J.tri = tri;
+    J.at = at;
+    J.rot = rot;
+    J.en = en;
+    /* local step at the start: rotations for the first global step and the
+     * starting energy */
+    J.uv = uv;
+    trs_par_for(nthreads, nt, 4096, local_step, &J);
+    inf.energy_start = inf.energy_end = e_prev = sum_energy(nt, en);
+    if (!(e_prev > ARAP_ENERGY_ATOL * area))
+        inf.converged = 1;
+    for (it = 0; it < iters && !inf.converged; it++) {
+        double maxmove = 0, sc, e;
         size_t nf;
         int h;
-        J.nt = nt;
-        J.tri = tri;
-        J.at = at;
-        J.uv = uv;
-        J.rot = rot;
-        trs_par_for(nthreads, nt, 4096, local_step, &J);
         memset(b, 0, 2 * nv * sizeof *b);
         for (t = 0; t < nt; t++) {
             const int32_t *tv = tri + 3 * t;
@@ -914,15 +998,18 @@ int arap_refine(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int
             inf.cg_iterations += pcg2(nv, ptr, adj, w, diag, pinned, work, b, cgw, ARAP_CG_MAXIT,
                                       ARAP_CG_TOL, nthreads);
         }
+        /* the global step minimises E over uv for fixed rotations, and E is
+         * convex there: any step towards its solution lowers E, so the flip
+         * guard may shorten the step without losing the descent */
         memcpy(old, uv, 2 * nv * sizeof *uv);
-        s = 1.0;
+        sc = 1.0;
         for (h = 0;; h++) {
             for (v = 0; v < 2 * nv; v++)
-                uv[v] = old[v] + s * (b[v] - old[v]);
+                uv[v] = old[v] + sc * (b[v] - old[v]);
             nf = count_flipped(nt, tri, uv);
             if (nf <= flipped || h >= ARAP_MAX_HALVINGS)
                 break;
-            s *= 0.5;
+            sc *= 0.5;
             inf.backtracks++;
         }
         if (nf > flipped) { /* reject the iteration and stop */
@@ -930,31 +1017,24 @@ int arap_refine(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int
             inf.stopped_on_flip = 1;
             break;
         }
-        {
-            /* ARAP's energy keeps falling where Sander's stretch may rise
-             * (nearly collapsed triangles on strongly curved ground): stop
-             * at the iterate with the least L2 stretch */
-            double l2 = l2_stretch(xyz, nt, tri, uv);
-            if (!(l2 <= inf.l2_end)) {
-                memcpy(uv, old, 2 * nv * sizeof *uv);
-                inf.stopped_on_l2 = 1;
-                break;
-            }
-            stalled = inf.l2_end - l2 < ARAP_L2_STALL * l2;
-            inf.l2_end = l2;
-        }
         flipped = nf;
         inf.iterations++;
+        /* local step: the next rotations and the energy of this iterate */
+        trs_par_for(nthreads, nt, 4096, local_step, &J);
+        e = sum_energy(nt, en);
         for (v = 0; v < nv; v++)
             maxmove = fmax(maxmove, hypot(uv[2 * v] - old[2 * v], uv[2 * v + 1] - old[2 * v + 1]));
+        inf.energy_end = e;
+        if (e_prev - e <= ARAP_ENERGY_RTOL * e_prev || e <= ARAP_ENERGY_ATOL * area ||
+            maxmove <= ARAP_TOL * diam)
+            inf.converged = 1;
+        e_prev = e;
         if (prog) {
             trs_progress sub = trs_progress_sub(prog, 0.5, 1.0);
             rc = trs_progress_report(ctx, &sub, (double)(it + 1) / iters, "refining");
             if (rc)
                 goto done;
         }
-        if (maxmove <= ARAP_TOL * diam || stalled)
-            break;
     }
     inf.flipped_end = flipped;
     if (flipped > 0 || count_nonpositive(nt, tri, uv) > 0) {
@@ -977,7 +1057,9 @@ int arap_refine(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int
         inf.flipped_end = fix_flips(nv, xyz, nt, tri, uv, vtp, vtl);
         trs_mfree(vtp);
         trs_mfree(vtl);
+        inf.energy_end = arap_energy(xyz, nt, tri, uv);
     }
+    inf.l2_end = l2_stretch(xyz, nt, tri, uv);
     inf.iterate_s = trs_now_seconds() - t0;
 done:
     if (info)
@@ -989,6 +1071,7 @@ done:
     trs_mfree(w);
     trs_mfree(diag);
     trs_mfree(rot);
+    trs_mfree(en);
     trs_mfree(b);
     trs_mfree(work);
     trs_mfree(old);

@@ -35,10 +35,14 @@ void spchol_destroy(spchol *f);
 /* ---- ARAP --------------------------------------------------------------- */
 
 typedef struct arap_info {
-    int iterations;        /* local/global iterations run */
+    int iterations;        /* local/global iterations run (global steps taken) */
     int backtracks;        /* step halvings taken to avoid new flips */
     int stopped_on_flip;   /* 1 if an iteration was rejected because it flipped triangles */
-    int stopped_on_l2;     /* 1 if stopped because L2 stretch would rise */
+    int converged;         /* 1 if the energy stopped falling (ARAP_ENERGY_RTOL), reached
+                              ~0, or the vertices stopped moving; 0 if stopped by the cap
+                              or the flip guard */
+    double energy_start;   /* ARAP energy sum_t A_t ||J_t - R_t||_F^2 (m^2) at the start */
+    double energy_end;     /* ... at the result */
     double l2_start, l2_end; /* Sander L2 stretch (area-normalised) before / after */
     size_t flipped_start;  /* triangles with negative UV area before / after */
     size_t flipped_end;
@@ -48,15 +52,24 @@ typedef struct arap_info {
     double iterate_s;      /* seconds: the iterations */
 } arap_info;
 
+/** ARAP energy of @p uv (2 per vertex) on the mesh: sum over triangles of
+ *  area * ||J - R||_F^2, J the Jacobian from the triangle's isometric
+ *  layout to UV and R the closest rotation (cotangent form, as
+ *  arap_refine minimises it).  Metres squared. */
+double arap_energy(const double *xyz, size_t nt, const int32_t *tri, const double *uv);
+
 /** Refine @p uv (2 per vertex, in/out, counter-clockwise orientation) of a
- *  connected triangle mesh (xyz: 3 per vertex) by up to @p iters
- *  local/global ARAP iterations with cotangent weights; one vertex is
+ *  connected triangle mesh (xyz: 3 per vertex) by local/global ARAP
+ *  iterations with cotangent weights (Liu et al. 2008); one vertex is
  *  pinned.  Global steps: sparse Cholesky up to ARAP_DIRECT_MAX vertices,
- *  warm-started preconditioned CG above.  An iteration that would create flipped triangles is
- *  backtracked towards the previous iterate; an iteration that would
- *  raise the L2 stretch (Sander 2001) is undone and ends the refinement;
- *  iterations also stop when the largest vertex move is below ARAP_TOL
- *  times the mesh diameter.
+ *  warm-started preconditioned CG above; each iteration lowers the
+ *  energy (arap_energy).  Stops when converged: an iteration lowers the
+ *  energy by less than ARAP_ENERGY_RTOL (1e-5) of itself, the energy is
+ *  below ARAP_ENERGY_ATOL times the surface area, or no vertex moves more
+ *  than ARAP_TOL of the diameter; or after @p iters iterations (the cap);
+ *  or when an iteration would create flipped triangles even after
+ *  ARAP_MAX_HALVINGS step halvings (backtracked towards the previous
+ *  iterate, which is kept).  Flipped triangles left are repaired locally.
  *  @p info optional.  Returns TRS_OK, TRS_ERR_NUMERIC, TRS_ERR_NOMEM,
  *  TRS_ERR_CANCELLED (uv then holds the last accepted iterate). */
 int arap_refine(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int32_t *tri,

@@ -19,9 +19,9 @@
 #include <string.h>
 
 
-/** Refined L2 stretch above which (or any flipped triangle left) the
- *  refinement is also run from the projection and the better kept. */
-#define FLAT_RETRY_L2 1.02
+/** Rounds of the projection guard (guard_projection) before it falls
+ *  back to the projection itself. */
+#define FLAT_GUARD_ROUNDS 40
 
 /** Surfaces with at least this many triangles report their own progress
  *  (stages inside one surface); smaller ones report per parcel. */
@@ -146,6 +146,148 @@ static int procrustes_to_xy(trs_ctx *ctx, size_t nv, const double *xyz, size_t n
     return TRS_OK;
 }
 
+/* Triangles with a non-positive UV area. */
+static size_t count_nonpositive(size_t nt, const int32_t *tri, const double *uv)
+{
+    size_t t, n = 0;
+    for (t = 0; t < nt; t++)
+        n += area2(uv, 2, tri + 3 * t) <= 0;
+    return n;
+}
+
+/* Stretch of uv (2 per vertex) as metrics_distortion measures it for one
+ * surface: UV area scaled to the surface area, L2 over triangles of
+ * positive area, Linf their largest scaled singular value; *nonpos: UV
+ * triangles of non-positive area; tri_smax (nt, optional): each
+ * triangle's scaled Linf (0 for triangles of zero area). */
+static void surface_stretch(const double *xyz, size_t nt, const int32_t *tri, const double *uv,
+                            double *l2, double *linf, size_t *nonpos, double *tri_smax)
+{
+    double a3s = 0, auvs = 0, s2 = 0, mx = 0, k;
+    size_t t, np = 0;
+    int pass;
+    for (pass = 0; pass < 2; pass++) {
+        k = pass && a3s > 0 && auvs > 0 ? sqrt(auvs / a3s) : 1.0;
+        for (t = 0; t < nt; t++) {
+            double pp[9], q[6], smax, smin, auv, a3;
+            int j, d;
+            for (j = 0; j < 3; j++) {
+                for (d = 0; d < 3; d++)
+                    pp[3 * j + d] = xyz[3 * (size_t)tri[3 * t + j] + (size_t)d];
+                q[2 * j] = uv[2 * (size_t)tri[3 * t + j]];
+                q[2 * j + 1] = uv[2 * (size_t)tri[3 * t + j] + 1];
+            }
+            metrics_tri_sv(pp, q, &smax, &smin, &auv, &a3);
+            if (!pass) {
+                a3s += a3;
+                auvs += fabs(auv);
+                np += auv <= 0;
+                continue;
+            }
+            if (tri_smax)
+                tri_smax[t] = a3 > 0 ? smax * k : 0.0;
+            if (a3 <= 0)
+                continue;
+            s2 += a3 * 0.5 * (smax * k * smax * k + smin * k * smin * k);
+            if (!(smax * k <= mx))
+                mx = smax * k;
+        }
+    }
+    *l2 = a3s > 0 ? sqrt(s2 / a3s) : INFINITY;
+    *linf = mx;
+    *nonpos = np;
+}
+
+/* The projection guard.  ARAP minimises an L2-type energy; Sander's L2
+ * stretch is close to it but not the same, and Linf (a maximum over
+ * triangles) is not controlled by it at all: a small sliver may end
+ * compressed across while costing almost no energy.  On a height field
+ * the projection P (x, y) is a valid map, so it bounds what the result
+ * may cost: the refined map A (aligned onto x, y) is kept where it is no
+ * worse than P in L2 and Linf and folds nothing; otherwise the result is
+ * P + s (A - P) with a per-vertex s in [0, 1], starting at 1, halved at
+ * the corners of every triangle above P's Linf or folded (and everywhere
+ * when L2 is above P's), for up to FLAT_GUARD_ROUNDS rounds; s = 0 (P)
+ * meets the bounds by construction, so the result always does.  Only the
+ * offending neighbourhoods move back towards P. */
+static int guard_projection(trs_ctx *ctx, size_t nv, const double *p, size_t nt,
+                            const int32_t *tri, double *uv, flat_stats *st)
+{
+    double *pr = NULL, *a = NULL, *sv = NULL, *tsm = NULL;
+    double l2p, linfp, l2, linf;
+    size_t npp, np, v, t;
+    int round, ok;
+    surface_stretch(p, nt, tri, uv, &l2, &linf, &np, NULL);
+    pr = trs_mallocarray(2 * nv, sizeof *pr);
+    if (!pr)
+        return trs_err(ctx, TRS_ERR_NOMEM, "flatten: out of memory (%zu vertices)", nv);
+    for (v = 0; v < nv; v++) {
+        pr[2 * v] = p[3 * v];
+        pr[2 * v + 1] = p[3 * v + 1];
+    }
+    surface_stretch(p, nt, tri, pr, &l2p, &linfp, &npp, NULL);
+    st->l2_projection = l2p;
+    st->linf_projection = linfp;
+    if (np == 0 && l2 <= l2p && linf <= linfp) {
+        trs_mfree(pr);
+        return TRS_OK;
+    }
+    a = trs_mallocarray(2 * nv, sizeof *a);
+    sv = trs_mallocarray(nv, sizeof *sv);
+    tsm = trs_mallocarray(nt, sizeof *tsm);
+    if (!a || !sv || !tsm) {
+        trs_mfree(pr);
+        trs_mfree(a);
+        trs_mfree(sv);
+        trs_mfree(tsm);
+        return trs_err(ctx, TRS_ERR_NOMEM, "flatten: out of memory (%zu vertices)", nv);
+    }
+    memcpy(a, uv, 2 * nv * sizeof *a);
+    for (v = 0; v < nv; v++)
+        sv[v] = 1.0;
+    ok = 0;
+    for (round = 0; round < FLAT_GUARD_ROUNDS; round++) {
+        int all;
+        surface_stretch(p, nt, tri, uv, &l2, &linf, &np, tsm);
+        if (np == 0 && l2 <= l2p && linf <= linfp) {
+            ok = 1;
+            break;
+        }
+        all = !(l2 <= l2p);
+        /* mark with a negative sign, then halve once per marked vertex */
+        for (t = 0; t < nt; t++) {
+            const int32_t *tv = tri + 3 * t;
+            if (all || !(tsm[t] <= linfp) || area2(uv, 2, tv) <= 0) {
+                int j;
+                for (j = 0; j < 3; j++)
+                    if (sv[tv[j]] > 0)
+                        sv[tv[j]] = -sv[tv[j]];
+            }
+        }
+        for (v = 0; v < nv; v++) {
+            if (sv[v] < 0)
+                sv[v] = round + 1 < FLAT_GUARD_ROUNDS - 1 ? -0.5 * sv[v] : 0.0;
+            uv[2 * v] = pr[2 * v] + sv[v] * (a[2 * v] - pr[2 * v]);
+            uv[2 * v + 1] = pr[2 * v + 1] + sv[v] * (a[2 * v + 1] - pr[2 * v + 1]);
+        }
+        st->guard_rounds++;
+    }
+    if (!ok) {
+        surface_stretch(p, nt, tri, uv, &l2, &linf, &np, NULL);
+        ok = np == 0 && l2 <= l2p && linf <= linfp;
+    }
+    if (!ok) /* the projection itself */
+        memcpy(uv, pr, 2 * nv * sizeof *uv);
+    st->guard = ok ? 1 : 2;
+    for (v = 0; v < nv; v++)
+        st->guard_moved += sv[v] < 1.0;
+    trs_mfree(pr);
+    trs_mfree(a);
+    trs_mfree(sv);
+    trs_mfree(tsm);
+    return TRS_OK;
+}
+
 static void rotate_and_scale(size_t nv, double *uv, double azimuth, const trs_flatten_opts *o)
 {
     size_t v;
@@ -187,9 +329,9 @@ int flat_surface(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const in
                  flat_stats *st)
 {
     flat_stats s;
-    double *p = NULL, c[3] = {0, 0, 0}, bb[6];
+    double *p = NULL, *pr = NULL, c[3] = {0, 0, 0}, bb[6];
     size_t v, t;
-    int rc = TRS_OK, nth = trs_ctx_nthreads(ctx);
+    int rc = TRS_OK, nth = trs_ctx_nthreads(ctx), proj_valid = 0;
     memset(&s, 0, sizeof s);
     if (nv == 0)
         goto out;
@@ -202,8 +344,12 @@ int flat_surface(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const in
     }
     /* work centred on the bounding box for precision */
     p = trs_mallocarray(3 * nv, sizeof *p);
-    if (!p)
+    pr = trs_mallocarray(2 * nv, sizeof *pr);
+    if (!p || !pr) {
+        trs_mfree(p);
+        trs_mfree(pr);
         return trs_err(ctx, TRS_ERR_NOMEM, "flatten: out of memory (%zu vertices)", nv);
+    }
     bb[0] = bb[1] = bb[2] = INFINITY;
     bb[3] = bb[4] = bb[5] = -INFINITY;
     for (v = 0; v < nv; v++) {
@@ -220,6 +366,9 @@ int flat_surface(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const in
         p[3 * v + 1] = xyz[3 * v + 1] - c[1];
         p[3 * v + 2] = xyz[3 * v + 2] - c[2];
     }
+    proj_valid = 1;
+    for (t = 0; t < nt && proj_valid; t++)
+        proj_valid = area2(p, 3, tri + 3 * t) > 0;
     if (nt == 1 && nv == 3) {
         layout_triangle(p, tri, uv);
         s.embedding = 2;
@@ -270,6 +419,23 @@ int flat_surface(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const in
         k = auv > 0 && a3 > 0 ? sqrt(a3 / auv) : 1.0;
         for (v = 0; v < 2 * nv; v++)
             uv[v] *= k;
+        /* start from the better candidate map: the projection is one too
+         * where it is valid (every triangle counter-clockwise seen from
+         * above, as on a TIN); it wins over the MDS map if MDS folded a
+         * triangle or has the higher ARAP energy (usual on gentle land,
+         * where the projection is nearly isometric already) */
+        if (proj_valid && opts->refine > 0 && s.embedding == 1) {
+            size_t fm = count_nonpositive(nt, tri, uv);
+            double em = fm ? INFINITY : arap_energy(p, nt, tri, uv);
+            for (v = 0; v < nv; v++) {
+                pr[2 * v] = p[3 * v];
+                pr[2 * v + 1] = p[3 * v + 1];
+            }
+            if (!(em < arap_energy(p, nt, tri, pr))) {
+                memcpy(uv, pr, 2 * nv * sizeof *uv);
+                s.start = 1;
+            }
+        }
         if (opts->refine > 0) {
             trs_progress sub2 = prog ? trs_progress_sub(prog, 0.6, 1.0) : (trs_progress){0};
             t0 = trs_now_seconds();
@@ -280,33 +446,6 @@ int flat_surface(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const in
                 trs_warn(ctx, "flatten: refinement skipped (%s)", ctx->errmsg);
                 ctx->errmsg[0] = 0;
                 rc = TRS_OK;
-            } else if (!rc && (s.arap.flipped_end > 0 || !(s.arap.l2_end <= FLAT_RETRY_L2))) {
-                /* MDS folded the surface and ARAP could not unfold it:
-                 * refine from the projection too (flip-free on a TIN, whose
-                 * triangles are counter-clockwise seen from above) and keep
-                 * the better result */
-                double *alt = trs_mallocarray(2 * nv, sizeof *alt);
-                arap_info ai;
-                if (!alt) {
-                    rc = trs_err(ctx, TRS_ERR_NOMEM, "flatten: out of memory (%zu vertices)", nv);
-                    goto out;
-                }
-                for (v = 0; v < nv; v++) {
-                    alt[2 * v] = p[3 * v];
-                    alt[2 * v + 1] = p[3 * v + 1];
-                }
-                rc = arap_refine(ctx, nv, p, nt, tri, alt, opts->refine, nth, NULL, &ai);
-                if (rc == TRS_ERR_NUMERIC) {
-                    ctx->errmsg[0] = 0;
-                    rc = TRS_OK;
-                } else if (!rc && (ai.flipped_end < s.arap.flipped_end ||
-                                   (ai.flipped_end == s.arap.flipped_end && ai.l2_end < s.arap.l2_end))) {
-                    memcpy(uv, alt, 2 * nv * sizeof *uv);
-                    s.arap = ai;
-                    s.embedding = 4;
-                }
-                trs_mfree(alt);
-                s.refine_s = trs_now_seconds() - t0;
             }
             if (rc)
                 goto out;
@@ -315,6 +454,11 @@ int flat_surface(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const in
     rc = procrustes_to_xy(ctx, nv, p, nt, tri, uv);
     if (rc)
         goto out;
+    if (proj_valid && opts->method == TRS_MAP_FLATTEN && opts->refine > 0) {
+        rc = guard_projection(ctx, nv, p, nt, tri, uv, &s);
+        if (rc)
+            goto out;
+    }
     for (v = 0; v < nv; v++) {
         uv[2 * v] += c[0];
         uv[2 * v + 1] += c[1];
@@ -323,6 +467,7 @@ place:
     rotate_and_scale(nv, uv, azimuth, opts);
 out:
     trs_mfree(p);
+    trs_mfree(pr);
     if (st)
         *st = s;
     return rc;

@@ -20,10 +20,18 @@ void flat_result_destroy(flat_result *r);
 /** What flat_surface did (diagnostics for tests and benchmarks). */
 typedef struct flat_stats {
     int embedding;        /* 0 projection, 1 MDS, 2 exact (single triangle),
-                             3 projection because MDS failed,
-                             4 MDS, but the refinement from the projection
-                             was better (MDS had folded the surface) */
+                             3 projection because MDS failed */
     int reflected;        /* the embedding was mirrored and got reflected */
+    int start;            /* the refinement started from: 0 the embedding,
+                             1 the projection (lower ARAP energy, or MDS folded) */
+    int guard;            /* projection guard: 0 the refined map met the
+                             projection's L2 and Linf as it was, 1 parts of it
+                             were moved towards the projection, 2 the
+                             projection itself was kept */
+    int guard_rounds;     /* rounds the guard took */
+    size_t guard_moved;   /* vertices the guard moved towards the projection */
+    double l2_projection, linf_projection; /* the projection's stretch (the
+                             guard's bounds; 0 when not computed) */
     double mds_s;         /* seconds in fast marching + MDS */
     double refine_s;      /* seconds in ARAP (factor + iterations) */
     arap_info arap;
