@@ -47,6 +47,12 @@
 #define MDS_DEFAULT_LANDMARKS 16
 /** Fewest landmarks for a 2D landmark embedding. */
 #define MDS_MIN_LANDMARKS 3
+/** Auto mode uses the full path (all n fast marchings) up to this many
+ *  vertices; above, landmark MDS (MDS_DEFAULT_LANDMARKS fast marchings).
+ *  The full embedding is exact but only a start for the ARAP refinement,
+ *  which reaches the same optimum from either (bench: identical L2 after
+ *  refinement at 961 and 2,025 vertices). */
+#define MDS_AUTO_FULL_MAX 256
 /** Default dense-matrix budget (bytes) when neither caller nor ctx sets one. */
 #define MDS_DEFAULT_BUDGET ((size_t)512 << 20)
 /** Rows per chunk of the parallel matrix-vector product. */
@@ -566,8 +572,12 @@ int mds_embed_mesh(trs_ctx *ctx, const fmm_mesh *m, size_t nv, size_t mem_budget
         xy[0] = xy[1] = 0;
         return TRS_OK;
     }
-    full = landmarks == 0 && nv <= budget / sizeof(double) / nv;
-    if (!full && nv <= 2 * TRS_MAX(landmarks, (size_t)MDS_MIN_LANDMARKS) &&
+    full = (landmarks == MDS_LANDMARKS_FULL || (landmarks == 0 && nv <= MDS_AUTO_FULL_MAX)) &&
+           nv <= budget / sizeof(double) / nv;
+    if (landmarks == MDS_LANDMARKS_FULL)
+        landmarks = 0;
+    if (!full && nv <= 2 * TRS_MAX(landmarks ? landmarks : (size_t)MDS_DEFAULT_LANDMARKS,
+                                   (size_t)MDS_MIN_LANDMARKS) &&
         nv <= budget / sizeof(double) / nv)
         full = 1; /* fewer vertices than landmarks would need: exact is cheaper */
     if (full)

@@ -7,10 +7,18 @@
 #include "trs_internal.h"
 #include "fmm.h"
 
-/** 2D embedding of a mesh's vertices from geodesic distances: full
- *  classical MDS when an n x n double matrix fits @p mem_budget bytes,
- *  landmark MDS otherwise (or when landmarks > 0 forces it).  xy receives
- *  2 doubles per vertex. */
+/** @p landmarks value asking for the full path (all-pairs geodesics and
+ *  classical MDS) whatever the size, memory budget permitting. */
+#define MDS_LANDMARKS_FULL ((size_t)-1)
+
+/** 2D embedding of a mesh's vertices from geodesic distances.
+ *  landmarks 0 (auto): full classical MDS up to MDS_AUTO_FULL_MAX (256)
+ *  vertices when an n x n double matrix fits @p mem_budget bytes,
+ *  landmark MDS above (its cost grows as n log n against the full
+ *  path's n^2 log n: measured 0.79 s against 0.013 s at 2,025 vertices);
+ *  landmarks > 0 forces landmark MDS with that many; MDS_LANDMARKS_FULL
+ *  asks for the full path (landmark MDS if the matrix does not fit).  xy
+ *  receives 2 doubles per vertex. */
 int mds_embed_mesh(trs_ctx *ctx, const fmm_mesh *m, size_t nv, size_t mem_budget,
                    size_t landmarks, int nthreads, double *xy, trs_progress *prog);
 

@@ -294,7 +294,7 @@ static void embed_check(const char *what, size_t mem_budget, size_t landmarks, d
 
 TEST(mds_embed_full_matches_exact_unfolding)
 {
-    embed_check("full", 0, 0, 0.5, 0.01, NULL);
+    embed_check("full", 0, MDS_LANDMARKS_FULL, 0.5, 0.01, NULL);
 }
 
 TEST(mds_embed_landmark_matches_exact_unfolding)
@@ -445,7 +445,7 @@ TEST(mds_landmark_l2_within_2pc_of_full_on_steep_terrain)
     steep_terrain(30, 150.0, &nv, &xyz, &nt, &tri);
     xy = malloc(2 * nv * sizeof *xy);
     CHECK_EQ_INT(fmm_mesh_create(ctx, nv, xyz, nt, tri, &m), TRS_OK);
-    CHECK_EQ_INT(mds_embed_mesh(ctx, m, nv, 0, 0, 2, xy, NULL), TRS_OK);
+    CHECK_EQ_INT(mds_embed_mesh(ctx, m, nv, 0, MDS_LANDMARKS_FULL, 2, xy, NULL), TRS_OK);
     lf = embed_l2(ctx, nv, xyz, nt, tri, xy, &ff);
     CHECK_EQ_INT(mds_embed_mesh(ctx, m, nv, 0, 16, 2, xy, NULL), TRS_OK);
     ll = embed_l2(ctx, nv, xyz, nt, tri, xy, &fl);
@@ -490,6 +490,46 @@ static int cancel_at(double f, const char *s, void *u)
     return f < 0.2;
 }
 
+TEST(mds_auto_is_full_up_to_256_vertices_then_landmarks)
+{
+    /* auto (landmarks 0): the exact full path on small surfaces, landmark
+     * MDS (16) above MDS_AUTO_FULL_MAX = 256 vertices, where the full path's
+     * n fast marchings cost far more (and ARAP refines either start) */
+    size_t sides[2] = {14, 24}, i;
+    for (i = 0; i < 2; i++) {
+        trs_ctx *ctx = NULL;
+        fmm_mesh *m = NULL;
+        size_t nv, nt, v;
+        double *xyz, *xa, *xf, *xl, dfull = 0, dlm = 0;
+        int32_t *tri;
+        CHECK_EQ_INT(trs_ctx_create(&ctx), TRS_OK);
+        steep_terrain((int)sides[i], 150.0, &nv, &xyz, &nt, &tri);
+        xa = malloc(2 * nv * sizeof *xa);
+        xf = malloc(2 * nv * sizeof *xf);
+        xl = malloc(2 * nv * sizeof *xl);
+        CHECK_EQ_INT(fmm_mesh_create(ctx, nv, xyz, nt, tri, &m), TRS_OK);
+        CHECK_EQ_INT(mds_embed_mesh(ctx, m, nv, 0, 0, 1, xa, NULL), TRS_OK);
+        CHECK_EQ_INT(mds_embed_mesh(ctx, m, nv, 0, MDS_LANDMARKS_FULL, 1, xf, NULL), TRS_OK);
+        CHECK_EQ_INT(mds_embed_mesh(ctx, m, nv, 0, 16, 1, xl, NULL), TRS_OK);
+        for (v = 0; v < 2 * nv; v++) {
+            dfull = fmax(dfull, fabs(xa[v] - xf[v]));
+            dlm = fmax(dlm, fabs(xa[v] - xl[v]));
+        }
+        printf("  %zu vertices: auto vs full max diff %.3g m, vs 16 landmarks %.3g m\n", nv, dfull, dlm);
+        if (nv <= 256)
+            CHECK_MSG(dfull == 0 && dlm > 0, "%zu vertices: auto should be the full path", nv);
+        else
+            CHECK_MSG(dlm == 0 && dfull > 0, "%zu vertices: auto should be 16 landmarks", nv);
+        fmm_mesh_destroy(m);
+        trs_ctx_destroy(ctx);
+        free(xyz);
+        free(tri);
+        free(xa);
+        free(xf);
+        free(xl);
+    }
+}
+
 TEST(mds_embed_cancel)
 {
     gm_mesh g;
@@ -502,7 +542,7 @@ TEST(mds_embed_cancel)
     CHECK_EQ_INT(trs_ctx_create(&ctx), TRS_OK);
     CHECK_EQ_INT(fmm_mesh_create(ctx, g.nv, g.xyz, g.nt, g.tri, &m), TRS_OK);
     trs_progress_init(&p, cancel_at, NULL);
-    CHECK_EQ_INT(mds_embed_mesh(ctx, m, g.nv, 0, 0, 1, xy, &p), TRS_ERR_CANCELLED);
+    CHECK_EQ_INT(mds_embed_mesh(ctx, m, g.nv, 0, MDS_LANDMARKS_FULL, 1, xy, &p), TRS_ERR_CANCELLED);
     trs_progress_init(&p, cancel_at, NULL);
     CHECK_EQ_INT(mds_embed_mesh(ctx, m, g.nv, 0, 20, 1, xy, &p), TRS_ERR_CANCELLED);
     fmm_mesh_destroy(m);
@@ -552,6 +592,7 @@ int main(void)
     RUN(mds_embed_landmark_matches_exact_unfolding);
     RUN(mds_full_path_on_steep_terrain_is_the_true_top_pair);
     RUN(mds_landmark_l2_within_2pc_of_full_on_steep_terrain);
+    RUN(mds_auto_is_full_up_to_256_vertices_then_landmarks);
     RUN(mds_embed_rejects_disconnected);
     RUN(mds_embed_cancel);
     RUN(mds_allocation_failures_are_clean);
