@@ -20,14 +20,18 @@ static void help(FILE *f)
             "                          [-o OUT.obj] [--metrics OUT.json]\n\n"
             "Per-parcel texture coordinates.  flatten: fast-marching geodesic distances\n"
             "on each parcel surface, classical (or landmark) MDS to the plane, never\n"
-            "mirrored, rotated so that map north points to texture +v, then N local/global\n"
-            "ARAP iterations; projection: u, v from x, y (top-down draping).\n\n"
+            "mirrored, then local/global ARAP iterations from the MDS map or the\n"
+            "projection (the lower ARAP energy) until converged, bounded by the projection\n"
+            "(never worse in L2 or Linf stretch where it is a valid map), rotated so that\n"
+            "map north points to texture +v; projection: u, v from x, y (top-down draping).\n\n"
             "options:\n"
             "  --method M           flatten (default) or projection\n"
             "  --scale S            fit (default): each parcel surface fills [0,1]^2, aspect\n"
             "                       kept; metric[:METRES]: one texture repeat per METRES of\n"
             "                       ground (default 25)\n"
-            "  --refine N           ARAP iterations (default 8; 0 = plain MDS)\n"
+            "  --refine N           most ARAP iterations (default 100; 0 = plain MDS); the\n"
+            "                       refinement stops earlier when an iteration lowers the\n"
+            "                       ARAP energy by less than 1e-5 of itself (converged)\n"
             "  --azimuth DEG        texture +v points to this ground bearing (degrees\n"
             "                       clockwise from north) on every parcel (default 0: north)\n"
             "  --azimuth-field NAME per-parcel bearing from a numeric field of the parcel\n"
@@ -41,7 +45,10 @@ static void help(FILE *f)
             "                       with one material per texture image (--textures), else\n"
             "                       one grey material\n"
             "  --metrics OUT.json   per-parcel distortion (Sander L2/Linf stretch, angle and\n"
-            "                       area distortion, flipped and mirrored triangles) and totals\n"
+            "                       area distortion, flipped and mirrored triangles) and totals;\n"
+            "                       flatten: per parcel surface ('parts') the ARAP iterations,\n"
+            "                       final and starting energy, converged, start (mds or\n"
+            "                       projection) and guard (none, blend, projection, off)\n"
             "  --json               print the totals as JSON on stdout\n\n%s",
             cli_input_help());
 }
@@ -434,6 +441,8 @@ int cmd_flatten(int argc, char **argv)
         if (metp) {
             trs_uv_view uvv;
             trs_tin_view tv;
+            size_t parts_n = 0, parts_conv = 0;
+            int it_max = 0;
             mf = fopen(metp, "w");
             if (!mf) {
                 cli_error("flatten", "cannot write %s: %s", metp, strerror(errno));
@@ -464,11 +473,43 @@ int cmd_flatten(int argc, char **argv)
                         ncomp = uvv.tri_component[t] + 1;
                 fprintf(mf, "%s\n  {\"fid\": %lld, \"surfaces\": %d, ", p ? "," : "", (long long)fid, ncomp);
                 json_distortion(mf, &d);
+                if (fo.method == TRS_MAP_FLATTEN) {
+                    size_t np = 0, k;
+                    const trs_flatten_part *fp = NULL;
+                    if (trs_scene_get_flatten_parts(ctx, scene, fo.method, p, &np, &fp) != TRS_OK) {
+                        cli_error("flatten", "%s", trs_ctx_errmsg(ctx));
+                        fclose(mf);
+                        goto done;
+                    }
+                    fputs(", \"parts\": [", mf);
+                    for (k = 0; k < np; k++) {
+                        fprintf(mf, "%s{\"triangles\": %zu, \"iterations\": %d, \"energy\": ", k ? ", " : "",
+                                fp[k].triangles, fp[k].iterations);
+                        cli_json_num(mf, fp[k].energy);
+                        fputs(", \"energy_start\": ", mf);
+                        cli_json_num(mf, fp[k].energy_start);
+                        fprintf(mf, ", \"converged\": %s, \"start\": \"%s\", \"guard\": \"%s\"}",
+                                fp[k].converged ? "true" : "false", fp[k].start ? "projection" : "mds",
+                                fp[k].guard == 0   ? "none"
+                                : fp[k].guard == 1 ? "blend"
+                                : fp[k].guard == 2 ? "projection"
+                                                   : "off");
+                        parts_n++;
+                        parts_conv += fp[k].converged != 0;
+                        if (fp[k].iterations > it_max)
+                            it_max = fp[k].iterations;
+                    }
+                    fputs("]", mf);
+                }
                 fputs("}", mf);
             }
             fputs("],\n \"total\": {", mf);
             json_distortion(mf, &tot);
-            fputs("}}\n", mf);
+            fputs("}", mf);
+            if (fo.method == TRS_MAP_FLATTEN)
+                fprintf(mf, ",\n \"refinement\": {\"parts\": %zu, \"converged\": %zu, \"iterations_max\": %d}",
+                        parts_n, parts_conv, it_max);
+            fputs("}\n", mf);
             if (ferror(mf) | fclose(mf)) {
                 cli_error("flatten", "error writing %s", metp);
                 goto done;

@@ -412,7 +412,8 @@ typedef struct trs_flatten_opts {
     int method;                /**< enum trs_mapping (default FLATTEN) */
     int scale;                 /**< enum trs_uv_scale (default FIT) */
     double metres_per_repeat;  /**< METRIC: ground metres per texture repeat (default 25) */
-    int refine;                /**< ARAP refinement iterations (default 8; 0 = off) */
+    int refine;                /**< cap on ARAP refinement iterations, which stop earlier
+                                    when converged (trs_flatten_part; default 100; 0 = off) */
     const double *azimuth;     /**< NULL: map north -> texture +v; else per parcel (input
                                     order) the azimuth (deg clockwise from north) that
                                     texture +v points to; NaN = north */
@@ -443,6 +444,40 @@ typedef struct trs_uv_view {
 } trs_uv_view;
 
 TRS_API int trs_scene_get_uv(trs_ctx *ctx, const trs_scene *scene, int method, trs_uv_view *out);
+
+/** How the flattening of one surface (connected part of a parcel) went.
+ *  The ARAP refinement (Liu et al. 2008) starts from the MDS embedding or
+ *  from the top-down projection, whichever has the lower ARAP energy (the
+ *  projection also when MDS folded a triangle), and iterates until one
+ *  iteration lowers the energy by less than 1e-5 of itself (converged),
+ *  or opts->refine iterations (the cap), or a step that would fold a
+ *  triangle even when shortened.  On ground where the projection is a
+ *  valid map (every triangle counter-clockwise seen from above, as on a
+ *  TIN) the result is then bounded by it: vertices near triangles where
+ *  the refined map is worse than the projection in Linf (or everywhere
+ *  when L2 is worse) are moved back towards the projection until the
+ *  surface is no worse than the projection in L2 and Linf, with no folded
+ *  triangle ("guard"). */
+typedef struct trs_flatten_part {
+    int iterations;        /**< ARAP iterations run */
+    int converged;         /**< 1: stopped on the energy tolerance; 0: on the cap or a fold */
+    double energy;         /**< final ARAP energy sum_t area_t ||J_t - R_t||_F^2, m^2 */
+    double energy_start;   /**< ARAP energy of the starting map, m^2 */
+    int start;             /**< 0: the MDS embedding, 1: the projection */
+    int guard;             /**< 0: kept as refined, 1: partly moved towards the
+                                projection, 2: the projection kept; -1: no guard
+                                (projection not a valid map, or refine 0) */
+    size_t triangles;      /**< triangles of this surface */
+} trs_flatten_part;
+
+/** Per-surface flattening records of parcel @p parcel (input order) for
+ *  @p method: *count gets the parcel's surface count (its tri_component
+ *  values 0 .. count-1), *parts a borrowed array of them, valid until the
+ *  method is flattened again or the scene is destroyed (all zero for
+ *  TRS_MAP_PROJECTION).  @return TRS_OK, TRS_ERR_MISUSE.  Since 0.2. */
+TRS_API int trs_scene_get_flatten_parts(trs_ctx *ctx, const trs_scene *scene, int method,
+                                        size_t parcel, size_t *count,
+                                        const trs_flatten_part **parts);
 
 /** Distortion of a mapping (Sander et al. 2001 stretch; angle and area
  *  distortion).  Parcel figures scale UV area to surface area first, each

@@ -9,9 +9,11 @@
 #include <math.h>
 #include <string.h>
 
-/** Default ARAP iterations: enough to bring steep terrain from the MDS
- *  start (L2 about 1.03) to L2 <= 1.02 (see tests/bench/bench_flatten.c). */
-#define FLAT_DEFAULT_REFINE 8
+/** Default cap on ARAP iterations.  The refinement stops earlier when
+ *  converged (relative energy tolerance, arap.h): 20-55 iterations on
+ *  the generated corpus (tests/cli/test_flatten_corpus.py) and on steep
+ *  terrain of 2k-150k vertices. */
+#define FLAT_DEFAULT_REFINE 100
 /** Default METRIC scale: ground metres per texture repeat. */
 #define FLAT_DEFAULT_METRES 25.0
 /** Most ARAP iterations accepted. */
@@ -147,6 +149,30 @@ TRS_API int trs_scene_get_distortion(trs_ctx *ctx, const trs_scene *scene, int m
         return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_get_distortion: parcel %zu out of range (%zu parcels)",
                        parcel, scene->tin->nparcels);
     return flat_distortion(ctx, scene->tin, scene->uv[method], parcel, out);
+}
+
+TRS_API int trs_scene_get_flatten_parts(trs_ctx *ctx, const trs_scene *scene, int method,
+                                        size_t parcel, size_t *count,
+                                        const trs_flatten_part **parts)
+{
+    const flat_result *r;
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (!scene || !count || !parts)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_get_flatten_parts: NULL scene, count or parts");
+    if (method != TRS_MAP_FLATTEN && method != TRS_MAP_PROJECTION)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_get_flatten_parts: method %d is not a trs_mapping",
+                       method);
+    r = scene->uv[method];
+    if (!scene->tin || !r || !r->part_start)
+        return trs_err(ctx, TRS_ERR_MISUSE,
+                       "trs_scene_get_flatten_parts: no texture coordinates for method %d yet", method);
+    if (parcel >= scene->tin->nparcels)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_get_flatten_parts: parcel %zu out of range (%zu parcels)",
+                       parcel, scene->tin->nparcels);
+    *count = r->part_start[parcel + 1] - r->part_start[parcel];
+    *parts = r->parts + r->part_start[parcel];
+    return TRS_OK;
 }
 
 static int32_t uf_root(int32_t *par, int32_t x)

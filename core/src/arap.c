@@ -35,8 +35,11 @@
 /** Meshes up to this many vertices use the sparse Cholesky factor (exact
  *  global steps); larger ones Jacobi-preconditioned conjugate gradients
  *  warm-started from the previous iterate (inexact global steps, still
- *  energy-decreasing), whose cost grows linearly. */
-#define ARAP_DIRECT_MAX 40000
+ *  energy-decreasing, but slow to converge: at 150k vertices 200 CG-ARAP
+ *  iterations left 12x the energy that 53 exact ones reach).  The factor
+ *  of a terrain mesh holds about 57 entries per vertex at 150k vertices
+ *  (12 bytes each: ~0.7 kB per vertex, ~200 MB at this limit). */
+#define ARAP_DIRECT_MAX 300000
 /** CG iterations per global step, and the relative residual that ends
  *  them earlier. */
 #define ARAP_CG_MAXIT 25

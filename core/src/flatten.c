@@ -33,6 +33,8 @@ void flat_result_destroy(flat_result *r)
         return;
     trs_mfree(r->uv);
     trs_mfree(r->tri_component);
+    trs_mfree(r->part_start);
+    trs_mfree(r->parts);
     trs_mfree(r);
 }
 
@@ -146,15 +148,6 @@ static int procrustes_to_xy(trs_ctx *ctx, size_t nv, const double *xyz, size_t n
     return TRS_OK;
 }
 
-/* Triangles with a non-positive UV area. */
-static size_t count_nonpositive(size_t nt, const int32_t *tri, const double *uv)
-{
-    size_t t, n = 0;
-    for (t = 0; t < nt; t++)
-        n += area2(uv, 2, tri + 3 * t) <= 0;
-    return n;
-}
-
 /* Stretch of uv (2 per vertex) as metrics_distortion measures it for one
  * surface: UV area scaled to the surface area, L2 over triangles of
  * positive area, Linf their largest scaled singular value; *nonpos: UV
@@ -228,6 +221,7 @@ static int guard_projection(trs_ctx *ctx, size_t nv, const double *p, size_t nt,
     surface_stretch(p, nt, tri, pr, &l2p, &linfp, &npp, NULL);
     st->l2_projection = l2p;
     st->linf_projection = linfp;
+    st->guard = 0;
     if (np == 0 && l2 <= l2p && linf <= linfp) {
         trs_mfree(pr);
         return TRS_OK;
@@ -333,6 +327,7 @@ int flat_surface(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const in
     size_t v, t;
     int rc = TRS_OK, nth = trs_ctx_nthreads(ctx), proj_valid = 0;
     memset(&s, 0, sizeof s);
+    s.guard = -1;
     if (nv == 0)
         goto out;
     if (opts->method == TRS_MAP_PROJECTION || nt == 0) {
@@ -421,12 +416,14 @@ int flat_surface(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const in
             uv[v] *= k;
         /* start from the better candidate map: the projection is one too
          * where it is valid (every triangle counter-clockwise seen from
-         * above, as on a TIN); it wins over the MDS map if MDS folded a
-         * triangle or has the higher ARAP energy (usual on gentle land,
-         * where the projection is nearly isometric already) */
+         * above, as on a TIN); it wins over the MDS map if that has the
+         * higher ARAP energy (usual on gentle land, where the projection is
+         * nearly isometric already).  A triangle MDS folded counts through
+         * its energy only: ARAP unfolds a few such from an otherwise good
+         * start (steep terrain), which the projection's high energy there
+         * cannot match */
         if (proj_valid && opts->refine > 0 && s.embedding == 1) {
-            size_t fm = count_nonpositive(nt, tri, uv);
-            double em = fm ? INFINITY : arap_energy(p, nt, tri, uv);
+            double em = arap_energy(p, nt, tri, uv);
             for (v = 0; v < nv; v++) {
                 pr[2 * v] = p[3 * v];
                 pr[2 * v + 1] = p[3 * v + 1];
@@ -490,7 +487,7 @@ int flat_tin(trs_ctx *ctx, const tin_mesh *tin, const int64_t *fid,
     flat_result *r = NULL;
     int32_t *loc = NULL, *par = NULL, *glob = NULL, *ltri = NULL, *cmap = NULL;
     double *lxyz = NULL, *luv = NULL;
-    size_t maxt = 0, p, t, total;
+    size_t maxt = 0, p, t, total, cap_parts = 0;
     int rc = TRS_OK;
     *out = NULL;
     r = trs_calloc(1, sizeof *r);
@@ -501,8 +498,9 @@ int flat_tin(trs_ctx *ctx, const tin_mesh *tin, const int64_t *fid,
     r->opts.azimuth = NULL;
     r->uv = trs_calloc(6 * tin->nt + 1, sizeof *r->uv);
     r->tri_component = trs_mallocarray(tin->nt + 1, sizeof *r->tri_component);
+    r->part_start = trs_calloc(tin->nparcels + 1, sizeof *r->part_start);
     loc = trs_mallocarray(tin->nv + 1, sizeof *loc);
-    if (!r->uv || !r->tri_component || !loc)
+    if (!r->uv || !r->tri_component || !r->part_start || !loc)
         goto nomem;
     for (t = 0; t < tin->nt; t++)
         r->tri_component[t] = -1;
@@ -553,6 +551,15 @@ int flat_tin(trs_ctx *ctx, const tin_mesh *tin, const int64_t *fid,
                 cmap[root] = (int32_t)ncomp++;
             r->tri_component[t] = cmap[root];
         }
+        r->part_start[p + 1] = r->part_start[p] + ncomp;
+        if (r->part_start[p + 1] > cap_parts) {
+            size_t nc = TRS_MAX(2 * cap_parts, r->part_start[p + 1] + 16);
+            trs_flatten_part *np = trs_reallocarray(r->parts, nc, sizeof *np);
+            if (!np)
+                goto nomem;
+            r->parts = np;
+            cap_parts = nc;
+        }
         for (i = 0; i < ncomp && !rc; i++) {
             size_t nv = 0, nt = 0, j;
             flat_stats st;
@@ -587,6 +594,17 @@ int flat_tin(trs_ctx *ctx, const tin_mesh *tin, const int64_t *fid,
                 if (fid)
                     trs_err_append(ctx, " (parcel fid %lld)", (long long)fid[p]);
                 break;
+            }
+            {
+                trs_flatten_part *fp = &r->parts[r->part_start[p] + i];
+                memset(fp, 0, sizeof *fp);
+                fp->iterations = st.arap.iterations;
+                fp->converged = st.arap.converged;
+                fp->energy = st.arap.energy_end;
+                fp->energy_start = st.arap.energy_start;
+                fp->start = st.start;
+                fp->guard = st.guard;
+                fp->triangles = nt;
             }
             nt = 0;
             for (t = t0; t < t1; t++) {

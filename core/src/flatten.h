@@ -12,6 +12,9 @@ typedef struct flat_result {
     size_t nt;
     double *uv;              /* 6 per triangle (corner u,v), v up */
     int32_t *tri_component;  /* surface index within the parcel (-1 outside) */
+    size_t *part_start;      /* nparcels + 1: parcel p's surfaces are
+                                parts[part_start[p] .. part_start[p + 1]) */
+    trs_flatten_part *parts; /* per surface, in parcel order then component order */
     trs_flatten_opts opts;   /* as computed (azimuth pointer cleared) */
 } flat_result;
 

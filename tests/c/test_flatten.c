@@ -500,6 +500,159 @@ TEST(flatten_tin_multipart_and_holed_parcels)
     trs_ctx_destroy(ctx);
 }
 
+/* ---- never worse than projection; convergence (issue 13) ------------------- */
+
+/* Land as a height field z(x, y) on a jittered grid of side L at UTM-scale
+ * coordinates: kind 0 gentle (1.5 degree tilt + 2 m undulation, slopes
+ * under 4 degrees), kind 1 near-flat DEM-like (15 m over L = 10 km, long
+ * triangles), kind 2 steep ridges (the bench terrain: slopes to ~60
+ * degrees). */
+static mesh make_land(int n, double L, int kind, unsigned seed)
+{
+    mesh m = make_grid(n, n, terrain, (double[2]){L, 0.0});
+    size_t v;
+    srand(seed);
+    for (v = 0; v < m.nv; v++) {
+        double x = m.xyz[3 * v], y = m.xyz[3 * v + 1], z;
+        int i = (int)(v % (size_t)(n + 1)), j = (int)(v / (size_t)(n + 1));
+        if (i > 0 && i < n && j > 0 && j < n) { /* jitter inside, keep the border straight */
+            x += 0.2 * L / n * (2.0 * rand() / RAND_MAX - 1.0);
+            y += 0.2 * L / n * (2.0 * rand() / RAND_MAX - 1.0);
+        }
+        if (kind == 0)
+            z = 0.026 * x + 0.004 * y + 2.0 * sin(x / 37.0) * cos(y / 53.0);
+        else if (kind == 1)
+            z = 300.0 + 9.0 * sin(x / 2100.0) * cos(y / 2700.0) + 5.0 * sin((x + y) / 1300.0);
+        else
+            z = L * (0.15 * sin(2 * TRS_PI * (x + 0.03 * L * sin(2 * TRS_PI * y / L)) / (0.3 * L)) +
+                     0.1 * y / L);
+        m.xyz[3 * v] = x + 431000.0;
+        m.xyz[3 * v + 1] = y + 3581000.0;
+        m.xyz[3 * v + 2] = z;
+    }
+    return m;
+}
+
+/* Rule 1 of issue 13 through the public API: default flattening is no
+ * worse than top-down projection in L2 and Linf stretch, and folds
+ * nothing, on gentle, near-flat and steep land.  Before the fix the
+ * refinement stopped after 2 iterations (an L2 gain under 1e-4 of L2 ended
+ * it, while on gentle land the whole excess over 1 is ~1e-5) and started
+ * from the MDS map: flatten lost on Linf everywhere here. */
+TEST(flatten_never_worse_than_projection_on_land)
+{
+    static const struct { int n, kind; double L; } cases[] = {
+        {16, 0, 400.0}, {24, 0, 900.0}, {20, 1, 10000.0}, {22, 2, 2000.0}, {30, 2, 2000.0}};
+    size_t c;
+    trs_ctx *ctx = new_ctx();
+    for (c = 0; c < sizeof cases / sizeof cases[0]; c++) {
+        mesh m = make_land(cases[c].n, cases[c].L, cases[c].kind, 7u + (unsigned)c);
+        trs_flatten_opts o;
+        trs_distortion df, dp;
+        double *uv = malloc(2 * m.nv * sizeof(double));
+        trs_flatten_opts_init(&o);
+        CHECK_EQ_INT(trs_mesh_flatten(ctx, m.nv, m.xyz, m.nt, m.tri, &o, uv), TRS_OK);
+        CHECK_EQ_INT(trs_mesh_distortion(ctx, m.nv, m.xyz, m.nt, m.tri, uv, &df), TRS_OK);
+        o.method = TRS_MAP_PROJECTION;
+        CHECK_EQ_INT(trs_mesh_flatten(ctx, m.nv, m.xyz, m.nt, m.tri, &o, uv), TRS_OK);
+        CHECK_EQ_INT(trs_mesh_distortion(ctx, m.nv, m.xyz, m.nt, m.tri, uv, &dp), TRS_OK);
+        printf("  land kind %d, %zu vertices: flatten L2 %.9f Linf %.6f, projection L2 %.9f Linf %.6f\n",
+               cases[c].kind, m.nv, df.l2_stretch, df.linf_stretch, dp.l2_stretch, dp.linf_stretch);
+        CHECK_MSG(df.l2_stretch <= dp.l2_stretch + 1e-9, "case %zu: L2 %.9f > projection %.9f", c,
+                  df.l2_stretch, dp.l2_stretch);
+        CHECK_MSG(df.linf_stretch <= dp.linf_stretch + 1e-9, "case %zu: Linf %.9f > projection %.9f", c,
+                  df.linf_stretch, dp.linf_stretch);
+        CHECK_EQ_INT(df.flipped, 0);
+        CHECK_EQ_INT(df.mirrored, 0);
+        free(uv);
+        mesh_free(&m);
+    }
+    trs_ctx_destroy(ctx);
+}
+
+/* The refinement stops on its energy tolerance, not on the cap: the same
+ * iteration count under a larger cap, energy never rising from one cap to
+ * the next, and a cap below the need reported as not converged. */
+TEST(flatten_refinement_converges_on_energy_tolerance)
+{
+    int kind;
+    trs_ctx *ctx = new_ctx();
+    for (kind = 0; kind < 3; kind += 2) {
+        mesh m = make_land(20, kind ? 2000.0 : 600.0, kind, 3u);
+        trs_flatten_opts o;
+        flat_stats st, st2;
+        double *uv = malloc(2 * m.nv * sizeof(double)), prev = INFINITY;
+        int k;
+        trs_flatten_opts_init(&o);
+        o.scale = TRS_SCALE_METRIC;
+        CHECK_EQ_INT(flat_surface(ctx, m.nv, m.xyz, m.nt, m.tri, &o, 0.0, uv, NULL, &st), TRS_OK);
+        printf("  kind %d: %d iterations, converged %d, start %s, energy %.4g -> %.4g m^2, guard %d\n", kind,
+               st.arap.iterations, st.arap.converged, st.start ? "projection" : "mds", st.arap.energy_start,
+               st.arap.energy_end, st.guard);
+        CHECK_EQ_INT(st.arap.converged, 1);
+        CHECK(st.arap.iterations > 1 && st.arap.iterations < o.refine);
+        CHECK(st.arap.energy_end < st.arap.energy_start);
+        o.refine = st.arap.iterations + 40;
+        CHECK_EQ_INT(flat_surface(ctx, m.nv, m.xyz, m.nt, m.tri, &o, 0.0, uv, NULL, &st2), TRS_OK);
+        CHECK_EQ_INT(st2.arap.iterations, st.arap.iterations);
+        CHECK_EQ_INT(st2.arap.converged, 1);
+        for (k = 1; k <= 4; k++) {
+            o.refine = k;
+            CHECK_EQ_INT(flat_surface(ctx, m.nv, m.xyz, m.nt, m.tri, &o, 0.0, uv, NULL, &st2), TRS_OK);
+            CHECK_EQ_INT(st2.arap.iterations, k);
+            CHECK_EQ_INT(st2.arap.converged, 0);
+            CHECK_MSG(st2.arap.energy_end <= prev * (1 + 1e-12), "cap %d: energy %.6g rose from %.6g", k,
+                      st2.arap.energy_end, prev);
+            prev = st2.arap.energy_end;
+        }
+        free(uv);
+        mesh_free(&m);
+    }
+    trs_ctx_destroy(ctx);
+}
+
+/* ARAP energy against closed forms on one right triangle of area 1/2:
+ * sum area * ||J - R||_F^2, R the rotation closest to J. */
+TEST(arap_energy_matches_closed_form)
+{
+    const double xyz[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+    const int32_t tri[3] = {0, 1, 2};
+    double uv[6];
+    double c = cos(0.7), s = sin(0.7);
+    /* a rotation: 0 */
+    uv[0] = 5;
+    uv[1] = -2;
+    uv[2] = 5 + c;
+    uv[3] = -2 + s;
+    uv[4] = 5 - s;
+    uv[5] = -2 + c;
+    CHECK_NEAR(arap_energy(xyz, 1, tri, uv), 0.0, 1e-15);
+    /* uniform scale 2: J = 2R, ||J - R||^2 = 2 */
+    uv[0] = uv[1] = 0;
+    uv[2] = 2 * c;
+    uv[3] = 2 * s;
+    uv[4] = -2 * s;
+    uv[5] = 2 * c;
+    CHECK_NEAR(arap_energy(xyz, 1, tri, uv), 0.5 * 2.0, 1e-12);
+    /* stretch 3 along x: J = diag(3, 1), R = I, ||J - R||^2 = 4 */
+    uv[2] = 3;
+    uv[3] = 0;
+    uv[4] = 0;
+    uv[5] = 1;
+    CHECK_NEAR(arap_energy(xyz, 1, tri, uv), 0.5 * 4.0, 1e-12);
+    /* shear: J = [[1, 1], [0, 1]]; polar rotation angle atan(1/2) */
+    uv[2] = 1;
+    uv[3] = 0;
+    uv[4] = 1;
+    uv[5] = 1;
+    {
+        double th = atan2(-1.0, 2.0), ct = cos(th), st = sin(th);
+        /* ||J - R||^2 with R = [[ct, -st], [st, ct]] */
+        double e = (1 - ct) * (1 - ct) + (1 + st) * (1 + st) + st * st + (1 - ct) * (1 - ct);
+        CHECK_NEAR(arap_energy(xyz, 1, tri, uv), 0.5 * e, 1e-12);
+    }
+}
+
 static int cancel_cb(double f, const char *stage, void *user)
 {
     (void)f;
@@ -542,7 +695,7 @@ TEST(flatten_rejects_bad_input)
     trs_flatten_opts o;
     trs_ctx *ctx = new_ctx();
     trs_flatten_opts_init(&o);
-    CHECK_EQ_INT(o.refine, 8);
+    CHECK_EQ_INT(o.refine, 100);
     CHECK_EQ_INT(o.method, TRS_MAP_FLATTEN);
     CHECK_EQ_INT(o.scale, TRS_SCALE_FIT);
     CHECK_EQ_INT(trs_mesh_flatten(ctx, 4, xyz, 1, tri, &o, uv), TRS_ERR_INPUT); /* unused vertex */
@@ -802,5 +955,8 @@ int main(void)
     RUN(spchol_solves_mesh_laplacian);
     RUN(scene_flatten_real_tin_utm);
     RUN(flatten_vertical_wall_and_degenerate);
+    RUN(flatten_never_worse_than_projection_on_land);
+    RUN(flatten_refinement_converges_on_energy_tolerance);
+    RUN(arap_energy_matches_closed_form);
     return tcheck_summary("flatten");
 }
