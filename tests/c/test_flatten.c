@@ -538,7 +538,8 @@ static mesh make_land(int n, double L, int kind, unsigned seed)
  * nothing, on gentle, near-flat and steep land.  Before the fix the
  * refinement stopped after 2 iterations (an L2 gain under 1e-4 of L2 ended
  * it, while on gentle land the whole excess over 1 is ~1e-5) and started
- * from the MDS map: flatten lost on Linf everywhere here. */
+ * from the MDS map: on the near-flat DEM-like case flatten had L2
+ * 1.000000145 against 1.000000000 and Linf 1.00496 against 1.000035. */
 TEST(flatten_never_worse_than_projection_on_land)
 {
     static const struct { int n, kind; double L; } cases[] = {
