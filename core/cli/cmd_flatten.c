@@ -31,7 +31,7 @@ static void help(FILE *f)
             "                       ground (default 25)\n"
             "  --refine N           most ARAP iterations (default 100; 0 = plain MDS); the\n"
             "                       refinement stops earlier when an iteration lowers the\n"
-            "                       ARAP energy by less than 1e-5 of itself (converged)\n"
+            "                       ARAP energy by less than 1e-4 of itself (converged)\n"
             "  --azimuth DEG        texture +v points to this ground bearing (degrees\n"
             "                       clockwise from north) on every parcel (default 0: north)\n"
             "  --azimuth-field NAME per-parcel bearing from a numeric field of the parcel\n"

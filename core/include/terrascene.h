@@ -449,7 +449,7 @@ TRS_API int trs_scene_get_uv(trs_ctx *ctx, const trs_scene *scene, int method, t
  *  The ARAP refinement (Liu et al. 2008) starts from the MDS embedding or
  *  from the top-down projection, whichever has the lower ARAP energy (the
  *  projection also when MDS folded a triangle), and iterates until one
- *  iteration lowers the energy by less than 1e-5 of itself (converged),
+ *  iteration lowers the energy by less than 1e-4 of itself (converged),
  *  or opts->refine iterations (the cap), or a step that would fold a
  *  triangle even when shortened.  On ground where the projection is a
  *  valid map (every triangle counter-clockwise seen from above, as on a

@@ -23,7 +23,7 @@
 /** Convergence: the refinement stops when one local/global iteration
  *  lowers the ARAP energy E = sum_t A_t ||J_t - R_t||_F^2 by less than
  *  this fraction of E (Liu et al. 2008's energy, cotangent form). */
-#define ARAP_ENERGY_RTOL 1e-5
+#define ARAP_ENERGY_RTOL 1e-4
 /** Convergence: E below this fraction of the surface area (an isometry
  *  up to rounding: developable ground). */
 #define ARAP_ENERGY_ATOL 1e-14
@@ -444,7 +444,7 @@ static void local_step(void *user, size_t b, size_t e, int worker)
         }
         ca = s00 + s11;
         sa = s10 - s01;
-        r = hypot(ca, sa);
+        r = sqrt(ca * ca + sa * sa);
         if (r > 0) {
             ca /= r;
             sa /= r;

@@ -64,7 +64,7 @@ double arap_energy(const double *xyz, size_t nt, const int32_t *tri, const doubl
  *  pinned.  Global steps: sparse Cholesky up to ARAP_DIRECT_MAX vertices,
  *  warm-started preconditioned CG above; each iteration lowers the
  *  energy (arap_energy).  Stops when converged: an iteration lowers the
- *  energy by less than ARAP_ENERGY_RTOL (1e-5) of itself, the energy is
+ *  energy by less than ARAP_ENERGY_RTOL (1e-4) of itself, the energy is
  *  below ARAP_ENERGY_ATOL times the surface area, or no vertex moves more
  *  than ARAP_TOL of the diameter; or after @p iters iterations (the cap);
  *  or when an iteration would create flipped triangles even after

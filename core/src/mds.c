@@ -47,12 +47,15 @@
 #define MDS_DEFAULT_LANDMARKS 16
 /** Fewest landmarks for a 2D landmark embedding. */
 #define MDS_MIN_LANDMARKS 3
-/** Auto mode uses the full path (all n fast marchings) up to this many
- *  vertices; above, landmark MDS (MDS_DEFAULT_LANDMARKS fast marchings).
- *  The full embedding is exact but only a start for the ARAP refinement,
- *  which reaches the same optimum from either (bench: identical L2 after
- *  refinement at 961 and 2,025 vertices). */
-#define MDS_AUTO_FULL_MAX 256
+/** Auto mode uses the full path (all n fast marchings, Lanczos with a
+ *  dense tridiagonal solve per check) up to this many vertices (twice
+ *  the default landmark count); above, landmark MDS
+ *  (MDS_DEFAULT_LANDMARKS fast marchings).  The full embedding is exact
+ *  but only a start for the ARAP refinement, which reaches the same
+ *  optimum from either (identical L2 after refinement at 961 and 2,025
+ *  vertices; full path 13 ms against 2.4 ms at 169 vertices, 0.79 s
+ *  against 0.013 s at 2,025). */
+#define MDS_AUTO_FULL_MAX 32
 /** Default dense-matrix budget (bytes) when neither caller nor ctx sets one. */
 #define MDS_DEFAULT_BUDGET ((size_t)512 << 20)
 /** Rows per chunk of the parallel matrix-vector product. */

@@ -12,10 +12,10 @@
 #define MDS_LANDMARKS_FULL ((size_t)-1)
 
 /** 2D embedding of a mesh's vertices from geodesic distances.
- *  landmarks 0 (auto): full classical MDS up to MDS_AUTO_FULL_MAX (256)
+ *  landmarks 0 (auto): full classical MDS up to MDS_AUTO_FULL_MAX (32)
  *  vertices when an n x n double matrix fits @p mem_budget bytes,
  *  landmark MDS above (its cost grows as n log n against the full
- *  path's n^2 log n: measured 0.79 s against 0.013 s at 2,025 vertices);
+ *  path's n^2 log n: measured 13 ms against 2.4 ms at 169 vertices);
  *  landmarks > 0 forces landmark MDS with that many; MDS_LANDMARKS_FULL
  *  asks for the full path (landmark MDS if the matrix does not fit).  xy
  *  receives 2 doubles per vertex. */

@@ -490,12 +490,13 @@ static int cancel_at(double f, const char *s, void *u)
     return f < 0.2;
 }
 
-TEST(mds_auto_is_full_up_to_256_vertices_then_landmarks)
+TEST(mds_auto_is_full_up_to_32_vertices_then_landmarks)
 {
-    /* auto (landmarks 0): the exact full path on small surfaces, landmark
-     * MDS (16) above MDS_AUTO_FULL_MAX = 256 vertices, where the full path's
-     * n fast marchings cost far more (and ARAP refines either start) */
-    size_t sides[2] = {14, 24}, i;
+    /* auto (landmarks 0): the exact full path on tiny surfaces, landmark
+     * MDS (16) above MDS_AUTO_FULL_MAX = 32 vertices, where the full path's
+     * n fast marchings and its Lanczos cost more (169 vertices: 13 ms
+     * against 2.4 ms; ARAP refines either start) */
+    size_t sides[2] = {4, 14}, i;
     for (i = 0; i < 2; i++) {
         trs_ctx *ctx = NULL;
         fmm_mesh *m = NULL;
@@ -516,8 +517,8 @@ TEST(mds_auto_is_full_up_to_256_vertices_then_landmarks)
             dlm = fmax(dlm, fabs(xa[v] - xl[v]));
         }
         printf("  %zu vertices: auto vs full max diff %.3g m, vs 16 landmarks %.3g m\n", nv, dfull, dlm);
-        if (nv <= 256)
-            CHECK_MSG(dfull == 0 && dlm > 0, "%zu vertices: auto should be the full path", nv);
+        if (nv <= 32)
+            CHECK_MSG(dfull == 0, "%zu vertices: auto should be the full path", nv);
         else
             CHECK_MSG(dlm == 0 && dfull > 0, "%zu vertices: auto should be 16 landmarks", nv);
         fmm_mesh_destroy(m);
@@ -592,7 +593,7 @@ int main(void)
     RUN(mds_embed_landmark_matches_exact_unfolding);
     RUN(mds_full_path_on_steep_terrain_is_the_true_top_pair);
     RUN(mds_landmark_l2_within_2pc_of_full_on_steep_terrain);
-    RUN(mds_auto_is_full_up_to_256_vertices_then_landmarks);
+    RUN(mds_auto_is_full_up_to_32_vertices_then_landmarks);
     RUN(mds_embed_rejects_disconnected);
     RUN(mds_embed_cancel);
     RUN(mds_allocation_failures_are_clean);
