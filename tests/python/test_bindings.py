@@ -516,6 +516,23 @@ def test_tin_view_arrays(built):
     assert copy.xyz.flags.writeable and np.array_equal(copy.xyz, tin.xyz)
 
 
+def test_flatten_parts_report_convergence(built):
+    """Per-surface records: each parcel's surfaces sum to its triangles, the
+    energy fell from the start, the refinement converged below the cap."""
+    tin = built.tin()
+    for i in range(len(FIDS)):
+        parts = built.flatten_parts(i)
+        comp = built.uv().tri_component[tin.parcel_tri_start[i]:tin.parcel_tri_start[i + 1]]
+        assert len(parts) == int(comp.max()) + 1
+        assert sum(p["triangles"] for p in parts) == len(comp)
+        for p in parts:
+            assert p["converged"] == 1 and 0 <= p["iterations"] < 100
+            assert 0 <= p["energy"] <= p["energy_start"]
+            assert p["start"] in (0, 1) and p["guard"] in (0, 1, 2)
+    with pytest.raises(ts.TerrasceneError):
+        built.flatten_parts(len(FIDS))
+
+
 def _ortho(built, w):
     cam = built.camera_ortho()
     ext = tuple(cam.ortho_extent)

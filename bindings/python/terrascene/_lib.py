@@ -213,6 +213,13 @@ class trs_distortion(Structure):
                 ("triangles", c_size_t), _SLACK]
 
 
+class trs_flatten_part(Structure):
+    # read as an array the library owns: exact layout, no slack
+    _fields_ = [("iterations", c_int), ("converged", c_int), ("energy", c_double),
+                ("energy_start", c_double), ("start", c_int), ("guard", c_int),
+                ("triangles", c_size_t)]
+
+
 class trs_camera(Structure):
     _fields_ = [("pos", c_double * 3), ("look", c_double * 3), ("up", c_double * 3),
                 ("vfov", c_double), ("ortho", c_int), ("ortho_extent", c_double * 4), _SLACK]
@@ -243,7 +250,7 @@ class trs_render_stats(Structure):
 #: struct name in terrascene.h -> ctypes class (tests compare the fields)
 STRUCTS = {cls.__name__: cls for cls in (
     trs_scene_opts, trs_scene_info, trs_select_opts, trs_tin_opts, trs_tin_view,
-    trs_flatten_opts, trs_uv_view, trs_distortion, trs_camera, trs_render_opts,
+    trs_flatten_opts, trs_uv_view, trs_distortion, trs_flatten_part, trs_camera, trs_render_opts,
     trs_render_buffers, trs_render_stats)}
 
 # ---------------------------------------------------------------------------
@@ -307,6 +314,8 @@ FUNCTIONS = {
     "trs_scene_get_uv": (c_int, [c_ctx_p, c_scene_p, c_int, _P(trs_uv_view)]),
     "trs_scene_get_distortion": (c_int, [c_ctx_p, c_scene_p, c_int, c_size_t,
                                          _P(trs_distortion)]),
+    "trs_scene_get_flatten_parts": (c_int, [c_ctx_p, c_scene_p, c_int, c_size_t, _P(c_size_t),
+                                            _P(_P(trs_flatten_part))]),
     "trs_geodesic": (c_int, [c_ctx_p, c_size_t, _dptr, c_size_t, _i32ptr, c_size_t, _i32ptr,
                              _dptr]),
     "trs_mesh_flatten": (c_int, [c_ctx_p, c_size_t, _dptr, c_size_t, _i32ptr,

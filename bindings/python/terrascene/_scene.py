@@ -662,6 +662,23 @@ class Scene:
              p, byref(d))
         return Distortion(d)
 
+    def flatten_parts(self, parcel, method="flatten"):
+        """How the flattening of each surface of parcel index ``parcel`` went
+        (``trs_scene_get_flatten_parts``): a list of dicts with iterations,
+        converged, energy, energy_start (m^2), start (0 MDS, 1 projection),
+        guard (0 none, 1 blend, 2 projection, -1 off) and triangles.
+
+        Examples
+        --------
+        >>> scene.flatten_parts(0)[0]["converged"]   # doctest: +SKIP
+        1
+        """
+        n = ctypes.c_size_t()
+        arr = ctypes.POINTER(_lib.trs_flatten_part)()
+        call("trs_scene_get_flatten_parts", self.handle, _enum(method, METHODS, "mapping method"),
+             int(parcel), byref(n), byref(arr))
+        return [_fields_only(arr[i]) for i in range(n.value)]
+
     # -- cameras ------------------------------------------------------------
     def camera_default(self, aspect=1280 / 800):
         """Camera that frames the parcels at ``aspect`` (W/H), azimuth 200, tilt 55."""
