@@ -10,7 +10,8 @@ fixed seed:
   ~500 m grid, 10-30 m of smooth relief over ~10 km: the parcel boundaries
   cut the long TIN triangles and add Steiner vertices and slivers;
 - ``gentle``: many small parcels (100-400 m) on land sloping under 4
-  degrees, random elevation points whose hull misses some parcels;
+  degrees, random elevation points whose hull misses some parcels, and a
+  two-part parcel;
 - ``steep``: fields on ridges and valley sides (mean slope ~10-15 degrees).
 
 Usage: /usr/bin/python3 tests/cli/flatten_corpus.py KIND OUTDIR
@@ -47,8 +48,9 @@ def _ring(cx, cy, rx, ry, n, rng, rough):
 
 
 def write_scene(outdir, parcels, points):
-    """parcels: list of (fid, [ring, ...]) in local metres (first ring outer);
-    points: list of (x, y, z) in local metres."""
+    """parcels: list of (fid, [ring, ...]) in local metres (first ring outer)
+    or (fid, [[ring, ...], [ring, ...]]) for a multi-part parcel; points:
+    list of (x, y, z) in local metres."""
     os.makedirs(outdir, exist_ok=True)
     drv = ogr.GetDriverByName("GPKG")
     pp = os.path.join(outdir, "parcels.gpkg")
@@ -63,14 +65,16 @@ def write_scene(outdir, parcels, points):
     for fid, rings in parcels:
         f = ogr.Feature(lyr.GetLayerDefn())
         f.SetFID(fid)
-        poly = ogr.Geometry(ogr.wkbPolygon)
-        for ring in rings:
-            r = ogr.Geometry(ogr.wkbLinearRing)
-            for x, y in ring + [ring[0]]:
-                r.AddPoint_2D(E0 + x, N0 + y)
-            poly.AddGeometry(r)
         mp = ogr.Geometry(ogr.wkbMultiPolygon)
-        mp.AddGeometry(poly)
+        polys = rings if isinstance(rings[0][0][0], (list, tuple)) else [rings]
+        for prings in polys:
+            poly = ogr.Geometry(ogr.wkbPolygon)
+            for ring in prings:
+                r = ogr.Geometry(ogr.wkbLinearRing)
+                for x, y in ring + [ring[0]]:
+                    r.AddPoint_2D(E0 + x, N0 + y)
+                poly.AddGeometry(r)
+            mp.AddGeometry(poly)
         f.SetGeometry(mp)
         f.SetField("corn", 1.0 + fid % 3)
         f.SetField("wheat", 1.0 + fid % 2)
@@ -144,6 +148,9 @@ def gentle(rng):
             rx, ry = rng.uniform(50, 120), rng.uniform(50, 120)
             parcels.append((fid, [_ring(cx, cy, rx, ry, rng.randint(6, 30), rng, 0.15)]))
             fid += 1
+    # a two-part parcel astride two grid cells (each part flattened alone)
+    parcels.append((fid, [[_ring(830, 830, 40, 30, 12, rng, 0.1)],
+                          [_ring(1110, 830, 35, 45, 14, rng, 0.1)]]))
     return parcels, pts
 
 

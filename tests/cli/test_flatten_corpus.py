@@ -20,6 +20,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -43,8 +44,8 @@ def scene(request, tmp_path_factory):
     d = tmp_path_factory.mktemp(request.param)
     pp, ep = flatten_corpus.make(request.param, str(d))
     inputs = ["--parcels", pp, "--elevation", ep, "-q"]
-    run("flatten", *inputs, "--metrics", d / "F.json")
-    run("flatten", "--method", "projection", *inputs, "--metrics", d / "P.json")
+    run("flatten", *inputs, "--metrics", d / "F.json", "-o", d / "F.obj")
+    run("flatten", "--method", "projection", *inputs, "--metrics", d / "P.json", "-o", d / "P.obj")
     with open(d / "F.json") as fh:
         f = json.load(fh)
     with open(d / "P.json") as fh:
@@ -112,3 +113,61 @@ def test_refine_cap_stops_before_convergence(scene):
         r = proj[q["fid"]]
         assert q["l2_stretch"] <= r["l2_stretch"] + TOL and q["linf_stretch"] <= r["linf_stretch"] + TOL
         assert q["flipped"] == 0
+
+
+def _obj_groups(path):
+    """v, vt and per group its faces as (v, vt) index triples (0-based)."""
+    v, vt, groups, cur = [], [], {}, None
+    with open(path) as fh:
+        for line in fh:
+            w = line.split()
+            if not w:
+                continue
+            if w[0] == "v":
+                v.append([float(x) for x in w[1:4]])
+            elif w[0] == "vt":
+                vt.append([float(x) for x in w[1:3]])
+            elif w[0] == "g":
+                cur = groups.setdefault(w[1], [])
+            elif w[0] == "f":
+                cur.append([tuple(int(i) - 1 for i in c.split("/")) for c in w[1:4]])
+    return np.array(v), np.array(vt), groups
+
+
+def _stretch(V, T, faces):
+    """Sander L2 / Linf of one surface, computed here from the OBJ (UV area
+    scaled to surface area; singular values of d(surface)/d(uv)), and the
+    count of UV triangles wound against the surface seen from above."""
+    f = np.array(faces)
+    P, Q = V[f[:, :, 0]], T[f[:, :, 1]]
+    P = P - P.mean(axis=(0, 1))
+    e3 = np.stack([P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]], axis=2)
+    e2 = np.stack([Q[:, 1] - Q[:, 0], Q[:, 2] - Q[:, 0]], axis=2)
+    a3 = 0.5 * np.linalg.norm(np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]), axis=1)
+    auv = 0.5 * np.linalg.det(e2)
+    axy = 0.5 * np.linalg.det(e3[:, :2, :])
+    k = np.sqrt(np.abs(auv).sum() / a3.sum())
+    sv = np.linalg.svd(e3 @ np.linalg.inv(e2), compute_uv=False) * k
+    keep = a3 > 0
+    l2 = np.sqrt((a3[keep] * 0.5 * (sv[keep] ** 2).sum(axis=1)).sum() / a3[keep].sum())
+    return l2, sv[keep, 0].max(), int((np.sign(auv) != np.sign(axy)).sum())
+
+
+def test_never_worse_than_projection_per_part_from_the_obj(scene):
+    """Rule 1 per connected part (OBJ group), recomputed independently."""
+    kind, _, d, _, _ = scene
+    Vf, Tf, gf = _obj_groups(d / "F.obj")
+    Vp, Tp, gp = _obj_groups(d / "P.obj")
+    assert sorted(gf) == sorted(gp)
+    multi = [g for g in gf if g.count("_") == 2]
+    worst = [-np.inf, -np.inf]
+    for g in gf:
+        l2f, linff, flf = _stretch(Vf, Tf, gf[g])
+        l2p, linfp, _ = _stretch(Vp, Tp, gp[g])
+        assert flf == 0, g
+        assert l2f <= l2p + TOL and linff <= linfp + TOL, (g, l2f, l2p, linff, linfp)
+        worst = [max(worst[0], l2f - l2p), max(worst[1], linff - linfp)]
+    print("\n  corpus %s: %d parts (%d of multi-part parcels), max over parts of flatten - projection: "
+          "L2 %.2e, Linf %.2e" % (kind, len(gf), len(multi), worst[0], worst[1]))
+    if kind == "gentle":
+        assert len(multi) == 2
