@@ -22,6 +22,8 @@
 /** Rounds of the projection guard (guard_projection) before it falls
  *  back to the projection itself. */
 #define FLAT_GUARD_ROUNDS 40
+/** Passes over the triangles that grade the guard's blend factors. */
+#define FLAT_GUARD_GRADE 2
 
 /** Surfaces with at least this many triangles report their own progress
  *  (stages inside one surface); smaller ones report per parcel. */
@@ -221,6 +223,8 @@ static int guard_projection(trs_ctx *ctx, size_t nv, const double *p, size_t nt,
     surface_stretch(p, nt, tri, pr, &l2p, &linfp, &npp, NULL);
     st->l2_projection = l2p;
     st->linf_projection = linfp;
+    st->l2_refined = l2;
+    st->linf_refined = linf;
     st->guard = 0;
     if (np == 0 && l2 <= l2p && linf <= linfp) {
         trs_mfree(pr);
@@ -248,6 +252,7 @@ static int guard_projection(trs_ctx *ctx, size_t nv, const double *p, size_t nt,
             break;
         }
         all = !(l2 <= l2p);
+
         /* mark with a negative sign, then halve once per marked vertex */
         for (t = 0; t < nt; t++) {
             const int32_t *tv = tri + 3 * t;
@@ -258,9 +263,23 @@ static int guard_projection(trs_ctx *ctx, size_t nv, const double *p, size_t nt,
                         sv[tv[j]] = -sv[tv[j]];
             }
         }
-        for (v = 0; v < nv; v++) {
+        for (v = 0; v < nv; v++)
             if (sv[v] < 0)
                 sv[v] = round + 1 < FLAT_GUARD_ROUNDS - 1 ? -0.5 * sv[v] : 0.0;
+        /* grade the blend: a vertex keeps at most (1 + s) / 2 of the
+         * refined map next to a vertex that keeps s, so that neighbouring
+         * corners blend alike and each triangle's Jacobian stays close to
+         * a convex combination of the two maps' (an abrupt change of s
+         * across a triangle would distort it on its own) */
+        for (t = 0; t < FLAT_GUARD_GRADE * nt; t++) {
+            const int32_t *tv = tri + 3 * (t % nt);
+            double mn = fmin(sv[tv[0]], fmin(sv[tv[1]], sv[tv[2]])), cap = 0.5 * (1.0 + mn);
+            int j;
+            for (j = 0; j < 3; j++)
+                if (sv[tv[j]] > cap)
+                    sv[tv[j]] = cap;
+        }
+        for (v = 0; v < nv; v++) {
             uv[2 * v] = pr[2 * v] + sv[v] * (a[2 * v] - pr[2 * v]);
             uv[2 * v + 1] = pr[2 * v + 1] + sv[v] * (a[2 * v + 1] - pr[2 * v + 1]);
         }

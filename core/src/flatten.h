@@ -35,6 +35,7 @@ typedef struct flat_stats {
     size_t guard_moved;   /* vertices the guard moved towards the projection */
     double l2_projection, linf_projection; /* the projection's stretch (the
                              guard's bounds; 0 when not computed) */
+    double l2_refined, linf_refined; /* the refined map's, before the guard */
     double mds_s;         /* seconds in fast marching + MDS */
     double refine_s;      /* seconds in ARAP (factor + iterations) */
     arap_info arap;

@@ -506,7 +506,7 @@ TEST(flatten_tin_multipart_and_holed_parcels)
  * coordinates: kind 0 gentle (1.5 degree tilt + 2 m undulation, slopes
  * under 4 degrees), kind 1 near-flat DEM-like (15 m over L = 10 km, long
  * triangles), kind 2 steep ridges (the bench terrain: slopes to ~60
- * degrees). */
+ * degrees), kind 3 the same on bench_flatten's own jittered grid. */
 static mesh make_land(int n, double L, int kind, unsigned seed)
 {
     mesh m = make_grid(n, n, terrain, (double[2]){L, 0.0});
@@ -515,7 +515,10 @@ static mesh make_land(int n, double L, int kind, unsigned seed)
     for (v = 0; v < m.nv; v++) {
         double x = m.xyz[3 * v], y = m.xyz[3 * v + 1], z;
         int i = (int)(v % (size_t)(n + 1)), j = (int)(v / (size_t)(n + 1));
-        if (i > 0 && i < n && j > 0 && j < n) { /* jitter inside, keep the border straight */
+        if (kind == 3) { /* bench_flatten's jitter: deterministic, the border too */
+            x = L * i / n + 0.3 * L / n * sin(7.1 * i + 3.3 * j);
+            y = L * j / n + 0.3 * L / n * cos(5.3 * i - 2.7 * j);
+        } else if (i > 0 && i < n && j > 0 && j < n) { /* jitter inside, keep the border straight */
             x += 0.2 * L / n * (2.0 * rand() / RAND_MAX - 1.0);
             y += 0.2 * L / n * (2.0 * rand() / RAND_MAX - 1.0);
         }
@@ -609,6 +612,52 @@ TEST(flatten_refinement_converges_on_energy_tolerance)
         free(uv);
         mesh_free(&m);
     }
+    trs_ctx_destroy(ctx);
+}
+
+/* The projection guard.  On very steep, coarse terrain (slopes to ~60
+ * degrees over 140 m cells) the converged ARAP map is far better than the
+ * projection in L2 but has a triangle more stretched than the projection's
+ * worst (ARAP's energy barely weighs a small, steep triangle); the guard
+ * moves that neighbourhood towards the projection and the result meets
+ * both bounds, checked by the metrics code path (trs_mesh_distortion)
+ * against the projection's; without it Linf would be the refined map's. */
+TEST(flatten_guard_bounds_steep_coarse_terrain_by_projection)
+{
+    static const int sides[] = {14, 22};
+    size_t c;
+    int needed = 0;
+    trs_ctx *ctx = new_ctx();
+    for (c = 0; c < sizeof sides / sizeof sides[0]; c++) {
+        mesh m = make_land(sides[c], 2000.0, 3, 11u);
+        trs_flatten_opts o;
+        flat_stats st;
+        trs_distortion df, dp;
+        double *uv = malloc(2 * m.nv * sizeof(double));
+        trs_flatten_opts_init(&o);
+        CHECK_EQ_INT(flat_surface(ctx, m.nv, m.xyz, m.nt, m.tri, &o, 0.0, uv, NULL, &st), TRS_OK);
+        CHECK_EQ_INT(trs_mesh_distortion(ctx, m.nv, m.xyz, m.nt, m.tri, uv, &df), TRS_OK);
+        o.method = TRS_MAP_PROJECTION;
+        CHECK_EQ_INT(trs_mesh_flatten(ctx, m.nv, m.xyz, m.nt, m.tri, &o, uv), TRS_OK);
+        CHECK_EQ_INT(trs_mesh_distortion(ctx, m.nv, m.xyz, m.nt, m.tri, uv, &dp), TRS_OK);
+        printf("  %zu vertices: refined L2 %.6f Linf %.4f; projection L2 %.6f Linf %.4f; guard %d after %d "
+               "rounds, %zu vertices moved; result L2 %.6f Linf %.4f\n",
+               m.nv, st.l2_refined, st.linf_refined, st.l2_projection, st.linf_projection, st.guard,
+               st.guard_rounds, st.guard_moved, df.l2_stretch, df.linf_stretch);
+        CHECK(st.guard >= 0);
+        if (st.linf_refined > st.linf_projection || st.l2_refined > st.l2_projection) {
+            needed++;
+            CHECK(st.guard >= 1);
+        }
+        CHECK_NEAR(st.l2_projection, dp.l2_stretch, 1e-9);
+        CHECK_NEAR(st.linf_projection, dp.linf_stretch, 1e-9);
+        CHECK(df.l2_stretch <= dp.l2_stretch + 1e-9);
+        CHECK(df.linf_stretch <= dp.linf_stretch + 1e-9);
+        CHECK_EQ_INT(df.flipped, 0);
+        free(uv);
+        mesh_free(&m);
+    }
+    CHECK_MSG(needed > 0, "no case where the refined map alone broke the bound: the test tests nothing");
     trs_ctx_destroy(ctx);
 }
 
@@ -959,5 +1008,6 @@ int main(void)
     RUN(flatten_never_worse_than_projection_on_land);
     RUN(flatten_refinement_converges_on_energy_tolerance);
     RUN(arap_energy_matches_closed_form);
+    RUN(flatten_guard_bounds_steep_coarse_terrain_by_projection);
     return tcheck_summary("flatten");
 }
