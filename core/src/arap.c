@@ -44,6 +44,9 @@
  *  them earlier. */
 #define ARAP_CG_MAXIT 25
 #define ARAP_CG_TOL 1e-6
+/** Factor the two halves of the first nested-dissection split on two
+ *  threads when each has at least this many rows. */
+#define SPCHOL_PAR_MIN 4096
 /** Columns factored between progress reports / cancel checks. */
 #define SPCHOL_REPORT_EVERY 8192
 
@@ -79,6 +82,8 @@ typedef struct nd_state {
     uint32_t *lab;
     uint32_t stamp;
     int axis;
+    size_t top_a, top_b; /* the first split: A = [0, top_a), B = [top_a, top_b),
+                            separator [top_b, n); 0, 0 if none */
 } nd_state;
 
 static double nd_key(const nd_state *s, int32_t v) { return s->pos[2 * (size_t)v + (size_t)s->axis]; }
@@ -160,6 +165,10 @@ static void nd_rec(nd_state *s, size_t lo, size_t hi, int depth)
             i++;
         }
     }
+    if (depth == 0) {
+        s->top_a = mid;
+        s->top_b = k;
+    }
     nd_rec(s, lo, mid, depth + 1);
     nd_rec(s, mid, k, depth + 1);
 }
@@ -186,10 +195,77 @@ static size_t ereach(size_t k, const size_t *cp, const int32_t *ci, const int32_
     return top;
 }
 
+/* Shared state of the numeric factorization. */
+typedef struct chol_num {
+    size_t n;
+    const size_t *cp;
+    const int32_t *ci, *parent;
+    const double *cx, *cd;
+    int32_t *mark;
+    double *x;
+    size_t *cnt;
+    spchol *f;
+    size_t range[3];  /* rows [range[t], range[t + 1]) for task t */
+    int32_t *path[2], *stack[2];
+    size_t bad[2];    /* first row that was not positive definite + 1, per task */
+    double pivot[2];
+} chol_num;
+
+/* Row k of L (up-looking): touches only columns in k's elimination
+ * subtree, so rows of disjoint subtrees may run at once.  0 or -1 (pivot
+ * <= 0, in *piv). */
+static int factor_row(chol_num *c, size_t k, int32_t *path, int32_t *stack, double *piv)
+{
+    spchol *f = c->f;
+    size_t top = ereach(k, c->cp, c->ci, c->parent, c->mark, path, stack, c->n), p;
+    double d = c->cd[k];
+    for (p = c->cp[k]; p < c->cp[k + 1]; p++)
+        c->x[c->ci[p]] += c->cx[p];
+    for (p = top; p < c->n; p++) {
+        int32_t i = stack[p];
+        size_t q, end = c->cnt[i];
+        double lki = c->x[i] / f->lx[f->lp[i]];
+        c->x[i] = 0;
+        for (q = f->lp[i] + 1; q < end; q++)
+            c->x[f->li[q]] -= f->lx[q] * lki;
+        d -= lki * lki;
+        f->li[end] = (int32_t)k;
+        f->lx[end] = lki;
+        c->cnt[i] = end + 1;
+    }
+    if (!(d > 0)) {
+        *piv = d;
+        return -1;
+    }
+    f->li[c->cnt[k]] = (int32_t)k;
+    f->lx[c->cnt[k]++] = sqrt(d);
+    return 0;
+}
+
+/* Tasks 0 and 1: the rows of the two halves of the first nested
+ * dissection split (independent subtrees). */
+static void factor_halves(void *user, size_t b, size_t e, int worker)
+{
+    chol_num *c = user;
+    size_t t;
+    TRS_UNUSED(worker);
+    for (t = b; t < e; t++) {
+        size_t k;
+        for (k = c->range[t]; k < c->range[t + 1]; k++)
+            if (factor_row(c, k, c->path[t], c->stack[t], &c->pivot[t])) {
+                c->bad[t] = k + 1;
+                break;
+            }
+    }
+}
+
 int spchol_factor(trs_ctx *ctx, size_t n, const int32_t *ptr, const int32_t *adj,
                   const double *val, const double *diag, long pinned, const double *pos,
-                  trs_progress *prog, spchol **out)
+                  int nthreads, trs_progress *prog, spchol **out)
 {
+    chol_num cn;
+    int32_t *path2 = NULL, *stack2 = NULL;
+    size_t top_a = 0, top_b = 0, k0 = 0;
     spchol *f = NULL;
     size_t *cp = NULL, *cnt = NULL;
     int32_t *ci = NULL, *parent = NULL, *anc = NULL, *mark = NULL, *path = NULL, *stack = NULL;
@@ -238,7 +314,10 @@ int spchol_factor(trs_ctx *ctx, size_t n, const int32_t *ptr, const int32_t *adj
         s.lab = lab;
         s.stamp = 0;
         s.axis = 0;
+        s.top_a = s.top_b = 0;
         nd_rec(&s, 0, n, 0);
+        top_a = s.top_a;
+        top_b = s.top_b;
     }
     for (j = 0; j < n; j++)
         f->iperm[f->perm[j]] = (int32_t)j;
@@ -305,35 +384,54 @@ int spchol_factor(trs_ctx *ctx, size_t n, const int32_t *ptr, const int32_t *adj
         rc = trs_err(ctx, TRS_ERR_NOMEM, "spchol: out of memory (factor of %zu entries)", f->lp[n]);
         goto done;
     }
-    /* numeric, up-looking: row k of L from the rows above */
+    /* numeric, up-looking: row k of L from the rows above; the two halves
+     * of the first dissection in parallel, then the separator */
     for (k = 0; k < n; k++) {
         cnt[k] = f->lp[k];
         mark[k] = -1;
     }
-    for (k = 0; k < n; k++) {
-        size_t top = ereach(k, cp, ci, parent, mark, path, stack, n), p;
-        double d = cd[k];
-        for (p = cp[k]; p < cp[k + 1]; p++)
-            x[ci[p]] += cx[p];
-        for (p = top; p < n; p++) {
-            int32_t i = stack[p];
-            size_t q, end = cnt[i];
-            double lki = x[i] / f->lx[f->lp[i]];
-            x[i] = 0;
-            for (q = f->lp[i] + 1; q < end; q++)
-                x[f->li[q]] -= f->lx[q] * lki;
-            d -= lki * lki;
-            f->li[end] = (int32_t)k;
-            f->lx[end] = lki;
-            cnt[i] = end + 1;
-        }
-        if (!(d > 0)) {
-            rc = trs_err(ctx, TRS_ERR_NUMERIC,
-                         "spchol: matrix not positive definite at row %zu (pivot %g)", k, d);
+    memset(&cn, 0, sizeof cn);
+    cn.n = n;
+    cn.cp = cp;
+    cn.ci = ci;
+    cn.parent = parent;
+    cn.cx = cx;
+    cn.cd = cd;
+    cn.mark = mark;
+    cn.x = x;
+    cn.cnt = cnt;
+    cn.f = f;
+    cn.path[0] = path;
+    cn.stack[0] = stack;
+    if (nthreads > 1 && top_a >= SPCHOL_PAR_MIN && top_b - top_a >= SPCHOL_PAR_MIN) {
+        path2 = trs_mallocarray(n + 1, sizeof *path2);
+        stack2 = trs_mallocarray(n + 1, sizeof *stack2);
+        if (!path2 || !stack2) {
+            rc = trs_err(ctx, TRS_ERR_NOMEM, "spchol: out of memory (%zu rows)", n);
             goto done;
         }
-        f->li[cnt[k]] = (int32_t)k;
-        f->lx[cnt[k]++] = sqrt(d);
+        cn.path[1] = path2;
+        cn.stack[1] = stack2;
+        cn.range[0] = 0;
+        cn.range[1] = top_a;
+        cn.range[2] = top_b;
+        trs_par_for(2, 2, 1, factor_halves, &cn);
+        for (j = 0; j < 2; j++)
+            if (cn.bad[j]) {
+                rc = trs_err(ctx, TRS_ERR_NUMERIC,
+                             "spchol: matrix not positive definite at row %zu (pivot %g)", cn.bad[j] - 1,
+                             cn.pivot[j]);
+                goto done;
+            }
+        k0 = top_b;
+    }
+    for (k = k0; k < n; k++) {
+        double piv = 0;
+        if (factor_row(&cn, k, path, stack, &piv)) {
+            rc = trs_err(ctx, TRS_ERR_NUMERIC,
+                         "spchol: matrix not positive definite at row %zu (pivot %g)", k, piv);
+            goto done;
+        }
         if (prog && (k + 1) % SPCHOL_REPORT_EVERY == 0) {
             rc = trs_progress_report(ctx, prog, (double)(k + 1) / (double)n, "factoring");
             if (rc)
@@ -341,6 +439,8 @@ int spchol_factor(trs_ctx *ctx, size_t n, const int32_t *ptr, const int32_t *adj
         }
     }
 done:
+    trs_mfree(path2);
+    trs_mfree(stack2);
     trs_mfree(cp);
     trs_mfree(cnt);
     trs_mfree(ci);
@@ -927,7 +1027,7 @@ int arap_refine(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int
     pinned = tri[0];
     if (nv <= ARAP_DIRECT_MAX) {
         trs_progress sub = prog ? trs_progress_sub(prog, 0.0, 0.5) : (trs_progress){0};
-        rc = spchol_factor(ctx, nv, ptr, adj, w, diag, pinned, uv, prog ? &sub : NULL, &f);
+        rc = spchol_factor(ctx, nv, ptr, adj, w, diag, pinned, uv, nthreads, prog ? &sub : NULL, &f);
         if (rc)
             goto done;
         inf.nnz_l = spchol_nnz(f);

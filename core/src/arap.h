@@ -17,11 +17,13 @@ typedef struct spchol spchol;
  *  Row/column @p pinned (or -1 for none) is replaced by the identity (its
  *  off-diagonal entries are dropped).  @p pos (2 per row, optional) are
  *  planar positions used for geometric nested dissection (NULL: natural
- *  order).  Returns TRS_OK, TRS_ERR_NUMERIC (not positive definite),
+ *  order); with @p nthreads > 1 the two halves of the first dissection
+ *  split are factored on two threads (the same factor, bit for bit).
+ *  Returns TRS_OK, TRS_ERR_NUMERIC (not positive definite),
  *  TRS_ERR_NOMEM, TRS_ERR_CANCELLED. */
 int spchol_factor(trs_ctx *ctx, size_t n, const int32_t *ptr, const int32_t *adj,
                   const double *val, const double *diag, long pinned, const double *pos,
-                  trs_progress *prog, spchol **out);
+                  int nthreads, trs_progress *prog, spchol **out);
 
 /** Solve A x = b for two right-hand sides at once: b holds 2 doubles per
  *  row (interleaved), overwritten by x.  @p work: 2 n doubles. */

@@ -766,10 +766,12 @@ TEST(flatten_rejects_bad_input)
 
 /* The sparse Cholesky against a dense check: A x = b for a mesh Laplacian
  * plus identity, random right-hand sides. */
-TEST(spchol_solves_mesh_laplacian)
+/* Solve (graph Laplacian + I) x = b on a side x side terrain grid with
+ * nthreads; x (2 n) returned, malloc'ed. */
+static double *spchol_check(int side, int nthreads, size_t *nout)
 {
     double prm[2] = {10.0, 1.0};
-    mesh m = make_grid(30, 30, terrain, prm);
+    mesh m = make_grid(side, side, terrain, prm);
     size_t n = m.nv, t, i;
     int32_t *ptr = calloc(n + 1, sizeof(int32_t)), *adj, *fill;
     double *val, *diag = calloc(n, sizeof(double)), *b = malloc(2 * n * sizeof(double)),
@@ -809,7 +811,7 @@ TEST(spchol_solves_mesh_laplacian)
     srand(7);
     for (i = 0; i < 2 * n; i++)
         x[i] = b[i] = (double)rand() / RAND_MAX - 0.5;
-    CHECK_EQ_INT(spchol_factor(NULL, n, ptr, adj, val, diag, -1, pos, NULL, &f), TRS_OK);
+    CHECK_EQ_INT(spchol_factor(NULL, n, ptr, adj, val, diag, -1, pos, nthreads, NULL, &f), TRS_OK);
     if (f) {
         spchol_solve2(f, x, w);
         for (i = 0; i < n; i++) {
@@ -830,7 +832,7 @@ TEST(spchol_solves_mesh_laplacian)
     for (i = 0; i < n; i++)
         diag[i] -= 1.0;
     f = NULL;
-    CHECK_EQ_INT(spchol_factor(NULL, n, ptr, adj, val, diag, 0, pos, NULL, &f), TRS_OK);
+    CHECK_EQ_INT(spchol_factor(NULL, n, ptr, adj, val, diag, 0, pos, nthreads, NULL, &f), TRS_OK);
     spchol_destroy(f);
     free(ptr);
     free(adj);
@@ -838,10 +840,29 @@ TEST(spchol_solves_mesh_laplacian)
     free(fill);
     free(diag);
     free(b);
-    free(x);
     free(w);
     free(pos);
     mesh_free(&m);
+    *nout = n;
+    return x;
+}
+
+TEST(spchol_solves_mesh_laplacian)
+{
+    size_t n, n1, n2, i;
+    double *x = spchol_check(30, 1, &n), *x1, *x2;
+    int same = 1;
+    free(x);
+    /* 17k rows: the two halves of the first dissection (over 4,096 rows
+     * each) factor on two threads; the factor is the same bit for bit */
+    x1 = spchol_check(130, 1, &n1);
+    x2 = spchol_check(130, 2, &n2);
+    CHECK_EQ_INT(n1, n2);
+    for (i = 0; i < 2 * n1; i++)
+        same &= x1[i] == x2[i];
+    CHECK_MSG(same, "two-thread factor differs from one-thread");
+    free(x1);
+    free(x2);
 }
 
 static int stop_now(double f, const char *stage, void *user)
