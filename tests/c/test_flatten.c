@@ -661,6 +661,32 @@ TEST(flatten_guard_bounds_steep_coarse_terrain_by_projection)
     trs_ctx_destroy(ctx);
 }
 
+/* Allocation failures walked through the whole flattening of a surface
+ * whose guard acts (steep coarse terrain): every failure point gives
+ * TRS_ERR_NOMEM (never a crash or leak: run under ASan), then it works. */
+TEST(flatten_alloc_failures_walked)
+{
+    mesh m = make_land(14, 2000.0, 3, 11u);
+    trs_ctx *ctx = new_ctx();
+    trs_flatten_opts o;
+    double *uv = malloc(2 * m.nv * sizeof(double));
+    int k, rc = TRS_ERR_NOMEM, nomem = 0;
+    trs_flatten_opts_init(&o);
+    for (k = 0; k < 400 && rc == TRS_ERR_NOMEM; k++) {
+        trs_debug_fail_alloc_after(k);
+        rc = trs_mesh_flatten(ctx, m.nv, m.xyz, m.nt, m.tri, &o, uv);
+        trs_debug_fail_alloc_after(-1);
+        nomem += rc == TRS_ERR_NOMEM;
+        CHECK_MSG(rc == TRS_OK || rc == TRS_ERR_NOMEM, "failure point %d: status %d", k, rc);
+    }
+    printf("  %d allocation failure points, then TRS_OK\n", nomem);
+    CHECK_EQ_INT(rc, TRS_OK);
+    CHECK(nomem > 20);
+    free(uv);
+    mesh_free(&m);
+    trs_ctx_destroy(ctx);
+}
+
 /* ARAP energy against closed forms on one right triangle of area 1/2:
  * sum area * ||J - R||_F^2, R the rotation closest to J. */
 TEST(arap_energy_matches_closed_form)
@@ -1029,6 +1055,7 @@ int main(void)
     RUN(flatten_never_worse_than_projection_on_land);
     RUN(flatten_refinement_converges_on_energy_tolerance);
     RUN(arap_energy_matches_closed_form);
+    RUN(flatten_alloc_failures_walked);
     RUN(flatten_guard_bounds_steep_coarse_terrain_by_projection);
     return tcheck_summary("flatten");
 }
