@@ -3,7 +3,25 @@
  * Surface flattening as in the seed method: geodesic distances by fast
  * marching (Kimmel & Sethian 1998, fmm.c), a planar embedding by classical
  * or landmark MDS (Torgerson 1952; de Silva & Tenenbaum 2004, mds.c), then
- * local/global ARAP refinement (Liu et al. 2008, arap.c).  The embedding is
+ * local/global ARAP refinement (Liu et al. 2008, arap.c) to convergence
+ * (relative energy tolerance; opts->refine caps the iterations), started
+ * from the MDS map or the top-down projection, whichever has the lower
+ * ARAP energy.  Where the projection is a valid map (a TIN seen from
+ * above) it bounds the result: guard_projection keeps the refined map
+ * where it is no worse than the projection in Sander L2 and Linf and
+ * blends the offending neighbourhoods back towards it otherwise.
+ *
+ * Why the plain path lost to projection on gentle land (issue 13, measured
+ * on the generated corpus, tests/cli/test_flatten_corpus.py): ARAP stopped
+ * when an iteration gained less than 1e-4 of the L2 stretch, i.e. after 2
+ * iterations wherever L2 - 1 is ~1e-5, and stopped at once (0 iterations)
+ * when the first step raised L2 from a folded MDS map (Linf 24 on a
+ * near-flat district); on gentle land the projection is nearly isometric
+ * already and a far better start than MDS; and Linf, a maximum over
+ * triangles, is not what ARAP's area-weighted energy controls (a small
+ * steep triangle may end compressed at little cost), hence the guard.
+ *
+ * The embedding is
  * made orientation-preserving (reflected when MDS returns the mirror
  * image), then placed on the surface's horizontal coordinates by the best
  * rotation + translation (weighted orthogonal Procrustes without
