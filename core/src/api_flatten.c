@@ -1,12 +1,17 @@
 /* api_flatten.c - public entry points of the texture-coordinate stage
  * (flattening / projection) and the distortion metrics: argument
- * validation, then flatten.c / metrics.c.  GPL-2.0-or-later. */
+ * validation, then flatten.c / metrics.c; and the parcel / part scheduler
+ * flat_tin (declared in flatten.h), which runs the parts on the worker
+ * threads.  GPL-2.0-or-later. */
 #include "trs_internal.h"
 #include "flatten.h"
 #include "metrics.h"
 #include "scene.h"
 
 #include <math.h>
+#include <stdatomic.h>
+#include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 /** Default ARAP iterations: enough to bring steep terrain from the MDS
@@ -109,6 +114,511 @@ TRS_API int trs_scene_flatten(trs_ctx *ctx, trs_scene *scene, const trs_flatten_
     scene_drop_derived(scene, 3);
     flat_result_destroy(scene->uv[o.method]);
     scene->uv[o.method] = r;
+    return TRS_OK;
+}
+
+/* ---- the parcel / part scheduler (flat_tin) ------------------------------
+ *
+ * Every parcel is cut into its connected parts (triangles joined through
+ * shared vertices); each part is flattened on its own by flat_surface.
+ * Scheduling (the cause of "two threads slower than one": the old loop ran
+ * the parts one after another and let each small part start and join its
+ * own worker threads three or four times, in fast marching's stencil
+ * build, its grouping and its sources, so 100k small parcels cost some
+ * 400,000 thread starts and context switches):
+ *   - big parts (FLAT_BIG_TRIS triangles or more, or whose full MDS matrix
+ *     would take more than its share of the memory budget) run one after
+ *     another on the calling thread, each with all the context's threads
+ *     inside (fast marching sources, ARAP steps) and its own progress;
+ *   - all other parts run in one parallel loop over parts, largest first,
+ *     one part per worker at a time, one thread inside each part.
+ * A part's result does not depend on which worker ran it nor on the
+ * thread count (flat_surface is deterministic for any inner thread count;
+ * tests/c/test_par.c checks it bit for bit).  Progress and cancellation are
+ * handled on the calling thread only (worker 0 of trs_par_for); warnings
+ * raised inside parts are collected and replayed on the calling thread in
+ * part order, each naming its parcel.  The first failing part (in part
+ * order among those that ran) gives the error, naming its parcel's fid.
+ * Extra memory: 4 bytes per parcel triangle (part lists), 24 bytes per
+ * part, and per worker 4 bytes per TIN vertex plus the largest part's
+ * local copy. */
+
+/** Parts with at least this many triangles run alone, with every worker
+ *  thread inside them, and report their own progress. */
+#define FLAT_BIG_TRIS 20000
+
+typedef struct flat_part {
+    size_t parcel;  /* parcel index */
+    size_t off;     /* first entry in the part triangle list */
+    size_t nt, nv;  /* triangles, vertices */
+    int32_t comp;   /* component index within the parcel */
+    int32_t pad;
+} flat_part;
+
+typedef struct flat_warn {
+    size_t part;
+    char *msg;
+} flat_warn;
+
+typedef struct flat_worker {
+    trs_ctx wc;         /* copy of the caller's settings; own message and log */
+    int32_t *loc;       /* TIN vertex -> local id, -1 (nv of the TIN) */
+    int32_t *glob, *ltri;
+    double *lxyz, *luv;
+    size_t cur;         /* part being run (for warnings) */
+    size_t err_part;    /* first failing part, (size_t)-1 none */
+    int err_rc;
+    char err_msg[TRS_ERRMSG_MAX];
+    flat_warn *warn;
+    size_t nwarn, capwarn;
+    int warn_nomem;
+} flat_worker;
+
+typedef struct flat_sched {
+    trs_ctx *ctx;
+    const tin_mesh *tin;
+    const trs_flatten_opts *opts;
+    flat_result *r;
+    const flat_part *parts;
+    const int32_t *ptri;    /* triangles of each part, contiguous */
+    const size_t *order;    /* small parts, largest first */
+    flat_worker *w;
+    trs_progress *prog;
+    size_t total;           /* parcel triangles */
+    atomic_size_t done;     /* triangles flattened */
+    atomic_int stop;
+    int cancel_rc;          /* set by worker 0 when the progress callback stops */
+} flat_sched;
+
+static void worker_log(const char *message, void *user)
+{
+    flat_worker *w = user;
+    if (w->nwarn == w->capwarn) {
+        size_t cap = w->capwarn ? 2 * w->capwarn : 8;
+        flat_warn *nw = trs_reallocarray(w->warn, cap, sizeof *nw);
+        if (!nw) {
+            w->warn_nomem = 1;
+            return;
+        }
+        w->warn = nw;
+        w->capwarn = cap;
+    }
+    w->warn[w->nwarn].part = w->cur;
+    w->warn[w->nwarn].msg = trs_strdup(message);
+    if (!w->warn[w->nwarn].msg) {
+        w->warn_nomem = 1;
+        return;
+    }
+    w->nwarn++;
+}
+
+static int warn_cmp(const void *a, const void *b)
+{
+    const flat_warn *x = a, *y = b;
+    return x->part < y->part ? -1 : x->part > y->part ? 1 : 0;
+}
+
+/* Flatten part k with worker w (its context set to nthreads inner threads). */
+static int run_part(flat_sched *S, flat_worker *w, size_t k, trs_progress *prog)
+{
+    const flat_part *pt = &S->parts[k];
+    const tin_mesh *tin = S->tin;
+    const int32_t *tl = S->ptri + pt->off;
+    size_t nv = 0, j;
+    double az = 0;
+    int rc, c;
+    if (S->opts->azimuth && isfinite(S->opts->azimuth[pt->parcel]))
+        az = S->opts->azimuth[pt->parcel];
+    for (j = 0; j < pt->nt; j++)
+        for (c = 0; c < 3; c++) {
+            int32_t g = tin->tri[3 * (size_t)tl[j] + (size_t)c];
+            if (w->loc[g] < 0) {
+                w->loc[g] = (int32_t)nv;
+                w->glob[nv] = g;
+                memcpy(w->lxyz + 3 * nv, tin->xyz + 3 * (size_t)g, 3 * sizeof *w->lxyz);
+                nv++;
+            }
+            w->ltri[3 * j + (size_t)c] = w->loc[g];
+        }
+    for (j = 0; j < nv; j++)
+        w->loc[w->glob[j]] = -1;
+    w->cur = k;
+    w->wc.errmsg[0] = 0;
+    rc = flat_surface(&w->wc, nv, w->lxyz, pt->nt, w->ltri, S->opts, az, w->luv, prog, NULL);
+    if (rc)
+        return rc;
+    for (j = 0; j < pt->nt; j++) {
+        size_t t = (size_t)tl[j];
+        for (c = 0; c < 3; c++) {
+            size_t lv = (size_t)w->ltri[3 * j + (size_t)c];
+            S->r->uv[6 * t + 2 * (size_t)c] = w->luv[2 * lv];
+            S->r->uv[6 * t + 2 * (size_t)c + 1] = w->luv[2 * lv + 1];
+        }
+    }
+    return TRS_OK;
+}
+
+static void part_failed(flat_worker *w, size_t k, int rc)
+{
+    if (w->err_part == (size_t)-1 || k < w->err_part) {
+        w->err_part = k;
+        w->err_rc = rc;
+        snprintf(w->err_msg, sizeof w->err_msg, "%s", w->wc.errmsg);
+    }
+}
+
+static void small_parts(void *user, size_t b, size_t e, int worker)
+{
+    flat_sched *S = user;
+    flat_worker *w = &S->w[worker];
+    size_t i;
+    for (i = b; i < e; i++) {
+        size_t k = S->order[i], d;
+        int rc;
+        if (atomic_load(&S->stop))
+            return;
+        rc = run_part(S, w, k, NULL);
+        if (rc) {
+            part_failed(w, k, rc);
+            atomic_store(&S->stop, 1);
+            return;
+        }
+        d = atomic_fetch_add(&S->done, S->parts[k].nt) + S->parts[k].nt;
+        if (worker == 0 && S->prog && S->total) {
+            rc = trs_progress_report(S->ctx, S->prog, (double)d / (double)S->total, "flattening");
+            if (rc) {
+                S->cancel_rc = rc;
+                atomic_store(&S->stop, 1);
+                return;
+            }
+        }
+    }
+}
+
+/* qsort has no user pointer: sort (size, index) keys instead */
+typedef struct part_key {
+    size_t nt, k;
+} part_key;
+
+static int key_cmp(const void *a, const void *b)
+{
+    const part_key *x = a, *y = b;
+    if (x->nt != y->nt)
+        return x->nt > y->nt ? -1 : 1;
+    return x->k < y->k ? -1 : x->k > y->k ? 1 : 0;
+}
+
+static int32_t uf_find(int32_t *par, int32_t x)
+{
+    while (par[x] != x) {
+        par[x] = par[par[x]];
+        x = par[x];
+    }
+    return x;
+}
+
+static int part_is_big(const flat_part *pt, int nth, size_t budget)
+{
+    return pt->nt >= FLAT_BIG_TRIS ||
+           (nth > 1 && budget && pt->nv > 0 && pt->nv > budget / (size_t)nth / sizeof(double) / pt->nv);
+}
+
+int flat_tin(trs_ctx *ctx, const tin_mesh *tin, const int64_t *fid,
+             const trs_flatten_opts *opts, trs_progress *prog, flat_result **out)
+{
+    flat_result *r = NULL;
+    int32_t *loc = NULL, *par = NULL, *glob = NULL, *cmap = NULL, *ptri = NULL;
+    size_t *cnv = NULL, *fill = NULL, *order = NULL;
+    flat_part *parts = NULL;
+    part_key *keys = NULL;
+    flat_worker *w = NULL;
+    flat_sched S;
+    size_t maxt = 0, p, t, total, nparts = 0, nsmall = 0, maxsmall_t = 0, maxsmall_v = 0, maxall_t = 0,
+           maxall_v = 0, k, budget;
+    int rc = TRS_OK, nth = trs_ctx_nthreads(ctx), nw, i;
+    *out = NULL;
+    r = trs_calloc(1, sizeof *r);
+    if (!r)
+        return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_flatten: out of memory");
+    r->nt = tin->nt;
+    r->opts = *opts;
+    r->opts.azimuth = NULL;
+    r->uv = trs_calloc(6 * tin->nt + 1, sizeof *r->uv);
+    r->tri_component = trs_mallocarray(tin->nt + 1, sizeof *r->tri_component);
+    loc = trs_mallocarray(tin->nv + 1, sizeof *loc);
+    if (!r->uv || !r->tri_component || !loc)
+        goto nomem;
+    for (t = 0; t < tin->nt; t++)
+        r->tri_component[t] = -1;
+    for (t = 0; t < tin->nv; t++)
+        loc[t] = -1;
+    for (p = 0; p < tin->nparcels; p++)
+        maxt = TRS_MAX(maxt, tin->parcel_tri_start[p + 1] - tin->parcel_tri_start[p]);
+    total = tin->parcel_tri_start[tin->nparcels];
+    par = trs_mallocarray(3 * maxt + 1, sizeof *par);
+    glob = trs_mallocarray(3 * maxt + 1, sizeof *glob);
+    cmap = trs_mallocarray(3 * maxt + 1, sizeof *cmap);
+    cnv = trs_calloc(3 * maxt + 1, sizeof *cnv);
+    if (!par || !glob || !cmap || !cnv)
+        goto nomem;
+    /* pass 1: components of every parcel (tri_component) and the parts'
+     * vertex counts; parts numbered parcel by parcel, component by
+     * component */
+    for (p = 0; p < tin->nparcels; p++) {
+        size_t t0 = tin->parcel_tri_start[p], t1 = tin->parcel_tri_start[p + 1];
+        size_t nl = 0, j, ncomp = 0;
+        for (t = t0; t < t1; t++) {
+            int c;
+            for (c = 0; c < 3; c++) {
+                int32_t g = tin->tri[3 * t + (size_t)c];
+                if (loc[g] < 0) {
+                    loc[g] = (int32_t)nl;
+                    glob[nl] = g;
+                    par[nl] = (int32_t)nl;
+                    nl++;
+                }
+            }
+            {
+                int32_t a = uf_find(par, loc[tin->tri[3 * t]]);
+                int32_t b = uf_find(par, loc[tin->tri[3 * t + 1]]);
+                int32_t c2 = uf_find(par, loc[tin->tri[3 * t + 2]]);
+                par[b] = a;
+                par[uf_find(par, c2)] = a;
+            }
+        }
+        for (j = 0; j < nl; j++)
+            cmap[j] = -1;
+        for (t = t0; t < t1; t++) {
+            int32_t root = uf_find(par, loc[tin->tri[3 * t]]);
+            if (cmap[root] < 0)
+                cmap[root] = (int32_t)ncomp++;
+            r->tri_component[t] = cmap[root];
+        }
+        for (j = 0; j < ncomp; j++)
+            cnv[j] = 0;
+        for (j = 0; j < nl; j++)
+            cnv[cmap[uf_find(par, (int32_t)j)]]++;
+        for (j = 0; j < nl; j++)
+            loc[glob[j]] = -1;
+        if (ncomp) {
+            flat_part *np = trs_reallocarray(parts, nparts + ncomp, sizeof *np);
+            if (!np)
+                goto nomem;
+            parts = np;
+            for (j = 0; j < ncomp; j++) {
+                parts[nparts + j].parcel = p;
+                parts[nparts + j].comp = (int32_t)j;
+                parts[nparts + j].nv = cnv[j];
+                parts[nparts + j].nt = 0;
+                parts[nparts + j].pad = 0;
+            }
+            for (t = t0; t < t1; t++)
+                parts[nparts + (size_t)r->tri_component[t]].nt++;
+            nparts += ncomp;
+        }
+    }
+    trs_mfree(par);
+    trs_mfree(glob);
+    trs_mfree(cmap);
+    trs_mfree(cnv);
+    par = glob = cmap = NULL;
+    cnv = NULL;
+    /* pass 2: the triangle list of every part (in triangle order) */
+    ptri = trs_mallocarray(total + 1, sizeof *ptri);
+    fill = trs_mallocarray(nparts + 1, sizeof *fill);
+    if (!ptri || !fill)
+        goto nomem;
+    for (k = 0, t = 0; k < nparts; k++) {
+        parts[k].off = t;
+        fill[k] = t;
+        t += parts[k].nt;
+    }
+    {
+        size_t base = 0;
+        for (p = 0; p < tin->nparcels; p++) {
+            size_t t0 = tin->parcel_tri_start[p], t1 = tin->parcel_tri_start[p + 1];
+            int32_t nc = -1;
+            for (t = t0; t < t1; t++) {
+                ptri[fill[base + (size_t)r->tri_component[t]]++] = (int32_t)t;
+                nc = TRS_MAX(nc, r->tri_component[t]);
+            }
+            base += (size_t)(nc + 1);
+        }
+    }
+    trs_mfree(fill);
+    fill = NULL;
+    /* which parts are small (parallel over parts) */
+    budget = ctx->mem_budget;
+    keys = trs_mallocarray(nparts + 1, sizeof *keys);
+    order = trs_mallocarray(nparts + 1, sizeof *order);
+    if (!keys || !order)
+        goto nomem;
+    for (k = 0; k < nparts; k++) {
+        const flat_part *pt = &parts[k];
+        int big = part_is_big(pt, nth, budget);
+        maxall_t = TRS_MAX(maxall_t, pt->nt);
+        maxall_v = TRS_MAX(maxall_v, pt->nv);
+        if (!big) {
+            keys[nsmall].nt = pt->nt;
+            keys[nsmall].k = k;
+            nsmall++;
+            maxsmall_t = TRS_MAX(maxsmall_t, pt->nt);
+            maxsmall_v = TRS_MAX(maxsmall_v, pt->nv);
+        }
+    }
+    qsort(keys, nsmall, sizeof *keys, key_cmp);
+    for (k = 0; k < nsmall; k++)
+        order[k] = keys[k].k;
+    trs_mfree(keys);
+    keys = NULL;
+    /* workers: worker 0 (the calling thread) also runs the big parts */
+    nw = nsmall > 1 ? (int)TRS_MIN((size_t)nth, nsmall) : 1;
+    w = trs_calloc((size_t)nw, sizeof *w);
+    if (!w)
+        goto nomem;
+    for (i = 0; i < nw; i++) {
+        size_t mt = i == 0 ? maxall_t : maxsmall_t, mv = i == 0 ? maxall_v : maxsmall_v;
+        w[i].wc = *ctx;
+        w[i].wc.errmsg[0] = 0;
+        w[i].wc.threads = 1;
+        w[i].wc.proj = NULL;
+        w[i].wc.log = worker_log;
+        w[i].wc.log_user = &w[i];
+        w[i].err_part = (size_t)-1;
+        w[i].loc = i == 0 ? loc : trs_mallocarray(tin->nv + 1, sizeof *w[i].loc);
+        w[i].glob = trs_mallocarray(mv + 1, sizeof *w[i].glob);
+        w[i].ltri = trs_mallocarray(3 * mt + 1, sizeof *w[i].ltri);
+        w[i].lxyz = trs_mallocarray(3 * mv + 1, sizeof *w[i].lxyz);
+        w[i].luv = trs_mallocarray(2 * mv + 1, sizeof *w[i].luv);
+        if (!w[i].loc || !w[i].glob || !w[i].ltri || !w[i].lxyz || !w[i].luv) {
+            nw = i + 1;
+            goto nomem;
+        }
+        if (i > 0)
+            for (t = 0; t < tin->nv; t++)
+                w[i].loc[t] = -1;
+    }
+    loc = NULL; /* owned by worker 0 now */
+    S.ctx = ctx;
+    S.tin = tin;
+    S.opts = opts;
+    S.r = r;
+    S.parts = parts;
+    S.ptri = ptri;
+    S.order = order;
+    S.w = w;
+    S.prog = prog;
+    S.total = total;
+    atomic_init(&S.done, 0);
+    atomic_init(&S.stop, 0);
+    S.cancel_rc = TRS_OK;
+    /* big parts, one at a time, every thread inside */
+    w[0].wc.threads = nth;
+    for (k = 0; k < nparts && !rc; k++) {
+        const flat_part *pt = &parts[k];
+        int big = part_is_big(pt, nth, budget);
+        trs_progress sub;
+        size_t d;
+        if (!big)
+            continue;
+        d = atomic_load(&S.done);
+        if (prog && total)
+            sub = trs_progress_sub(prog, (double)d / (double)total, (double)(d + pt->nt) / (double)total);
+        rc = run_part(&S, &w[0], k, prog && pt->nt >= FLAT_BIG_TRIS ? &sub : NULL);
+        if (rc) {
+            part_failed(&w[0], k, rc);
+            break;
+        }
+        atomic_fetch_add(&S.done, pt->nt);
+        if (prog && total)
+            rc = trs_progress_report(ctx, prog, (double)(d + pt->nt) / (double)total, "flattening");
+    }
+    w[0].wc.threads = 1;
+    /* small parts, in parallel over parts */
+    if (!rc && w[0].err_part == (size_t)-1) {
+        trs_par_for(nw, nsmall, 1, small_parts, &S);
+        rc = S.cancel_rc;
+    }
+    /* the first failure in part order */
+    {
+        size_t fk = (size_t)-1;
+        int fw = -1;
+        for (i = 0; i < nw; i++)
+            if (w[i].err_part != (size_t)-1 && (fk == (size_t)-1 || w[i].err_part < fk)) {
+                fk = w[i].err_part;
+                fw = i;
+            }
+        if (fw >= 0) {
+            rc = trs_err(ctx, w[fw].err_rc, "%s", w[fw].err_msg);
+            if (fid)
+                trs_err_append(ctx, " (parcel fid %lld)", (long long)fid[parts[fk].parcel]);
+        }
+    }
+    /* warnings, in part order, on the calling thread */
+    if (ctx->log) {
+        size_t nwarn = 0, m = 0;
+        flat_warn *all;
+        int lost = 0;
+        for (i = 0; i < nw; i++) {
+            nwarn += w[i].nwarn;
+            lost |= w[i].warn_nomem;
+        }
+        all = trs_mallocarray(nwarn + 1, sizeof *all);
+        if (all) {
+            for (i = 0; i < nw; i++) {
+                memcpy(all + m, w[i].warn, w[i].nwarn * sizeof *all);
+                m += w[i].nwarn;
+            }
+            qsort(all, nwarn, sizeof *all, warn_cmp);
+            for (m = 0; m < nwarn; m++) {
+                const flat_part *pt = &parts[all[m].part];
+                if (fid)
+                    trs_warn(ctx, "parcel fid %lld, part %d: %s", (long long)fid[pt->parcel], (int)pt->comp,
+                             all[m].msg);
+                else
+                    trs_warn(ctx, "parcel %zu, part %d: %s", pt->parcel, (int)pt->comp, all[m].msg);
+            }
+            trs_mfree(all);
+        }
+        if (lost || !all)
+            trs_warn(ctx, "flatten: some warnings were lost (out of memory)");
+    }
+    goto done;
+nomem:
+    rc = trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_flatten: out of memory (%zu triangles)", tin->nt);
+done:
+    if (w) {
+        for (i = 0; i < nw; i++) {
+            size_t m;
+            if (i > 0)
+                trs_mfree(w[i].loc);
+            else
+                loc = w[0].loc;
+            trs_mfree(w[i].glob);
+            trs_mfree(w[i].ltri);
+            trs_mfree(w[i].lxyz);
+            trs_mfree(w[i].luv);
+            for (m = 0; m < w[i].nwarn; m++)
+                trs_mfree(w[i].warn[m].msg);
+            trs_mfree(w[i].warn);
+        }
+        trs_mfree(w);
+    }
+    trs_mfree(loc);
+    trs_mfree(par);
+    trs_mfree(glob);
+    trs_mfree(cmap);
+    trs_mfree(cnv);
+    trs_mfree(ptri);
+    trs_mfree(fill);
+    trs_mfree(order);
+    trs_mfree(keys);
+    trs_mfree(parts);
+    if (rc) {
+        flat_result_destroy(r);
+        return rc;
+    }
+    *out = r;
     return TRS_OK;
 }
 
