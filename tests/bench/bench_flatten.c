@@ -1,11 +1,18 @@
 /* bench_flatten.c - flattening benchmark: landmark MDS + ARAP refinement on
  * generated steep terrain (N = 200,000 vertices by default), full vs
- * landmark MDS at N ~ 2,000, and the whole sample scene through the CLI.
- * Baselines measured in the same run: plain projection, unrefined MDS.
- * Timings are wall-clock and process CPU seconds; the machine is shared,
- * so wall times are noisy.  Never fails on timing.
- *   TRS_BENCH_N=VERTICES  size of the large case (default 200000)
+ * landmark MDS at N ~ 2,000, the whole sample scene through the CLI, and
+ * scenes through the parcel / part scheduler (flat_tin) with 1 and 2
+ * threads: 300k and 1M parcel triangles in 4 large parcels, and 100k
+ * small parcels over 5M triangles (gentle land), each with its extra peak
+ * heap memory per TIN vertex (the result's 52 bytes per triangle included).
+ * Baselines measured in the same run: plain projection, unrefined MDS, one
+ * thread.  Timings are wall-clock and process CPU seconds; the machine is
+ * shared, so wall times are noisy.  Never fails on timing.
+ *   TRS_BENCH_N=VERTICES        size of the large terrain case (default 200000)
+ *   TRS_BENCH_PARCELS=N         small parcels of the scene case (default 100000)
+ *   TRS_BENCH_SCENE_TRIS=T,T..  triangles of the large-parcel cases (default 300000,1000000)
  * GPL-2.0-or-later. */
+#define _DEFAULT_SOURCE 1 /* usleep, mallinfo2 */
 #include "flatten.h"
 #include "metrics.h"
 #include "terrascene.h"
@@ -15,6 +22,11 @@
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#include <malloc.h>
+#include <pthread.h>
+#include <stdatomic.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 typedef struct mesh {
     size_t nv, nt;
@@ -124,6 +136,183 @@ static int sample_scene(const char *method, double *secs, double *l2)
     return 0;
 }
 
+/* ---- scenes through flat_tin ---------------------------------------------- */
+
+/* A TIN of G x G parcels of b x b cells (about 10 m, jittered) on gentle
+ * land (1-4 degree slopes, long swells), every triangle in a parcel,
+ * triangles grouped by parcel as tin_build leaves them. */
+static tin_mesh make_parcel_tin(int G, int b)
+{
+    tin_mesh m;
+    int n = G * b, i, j, p;
+    size_t k = 0;
+    memset(&m, 0, sizeof m);
+    m.nv = (size_t)(n + 1) * (size_t)(n + 1);
+    m.nt = 2 * (size_t)n * (size_t)n;
+    m.nparcels = (size_t)G * (size_t)G;
+    m.xyz = malloc(3 * m.nv * sizeof(double));
+    m.tri = malloc(3 * m.nt * sizeof(int32_t));
+    m.tri_parcel = malloc(m.nt * sizeof(int32_t));
+    m.parcel_tri_start = malloc((m.nparcels + 2) * sizeof(size_t));
+    for (j = 0; j <= n; j++)
+        for (i = 0; i <= n; i++) {
+            size_t v = (size_t)j * (size_t)(n + 1) + (size_t)i;
+            double x = 10.0 * i + 2.0 * sin(7.1 * i + 3.3 * j), y = 10.0 * j + 2.0 * cos(5.3 * i - 2.7 * j);
+            m.xyz[3 * v] = x;
+            m.xyz[3 * v + 1] = y;
+            m.xyz[3 * v + 2] = 0.03 * x - 0.01 * y + 25.0 * sin(x / 700.0) * cos(y / 900.0) +
+                               0.3 * sin(0.7 * x + 0.3 * y);
+        }
+    for (p = 0; p < G * G; p++) {
+        int pi = p % G, pj = p / G, ci, cj;
+        m.parcel_tri_start[p] = k;
+        for (cj = 0; cj < b; cj++)
+            for (ci = 0; ci < b; ci++) {
+                int32_t ii = pi * b + ci, jj = pj * b + cj;
+                int32_t a = jj * (n + 1) + ii, bb = a + 1, c = a + n + 2, d = a + n + 1;
+                int32_t t1[6] = {a, bb, c, a, c, d}, t2[6] = {a, bb, d, bb, c, d};
+                memcpy(m.tri + 3 * k, (ii + jj) % 2 ? t1 : t2, sizeof t1);
+                m.tri_parcel[k] = m.tri_parcel[k + 1] = p;
+                k += 2;
+            }
+    }
+    m.parcel_tri_start[m.nparcels] = m.parcel_tri_start[m.nparcels + 1] = k;
+    return m;
+}
+
+static void free_parcel_tin(tin_mesh *m)
+{
+    free(m->xyz);
+    free(m->tri);
+    free(m->tri_parcel);
+    free(m->parcel_tri_start);
+}
+
+/* Heap bytes in use (glibc mallinfo2: arenas + mmapped blocks).  The
+ * sandbox this was written on reports no RSS (VmRSS, ru_maxrss stay flat),
+ * so the peak is sampled from the allocator by a thread every
+ * PEAK_SAMPLE_US while the call runs. */
+#define PEAK_SAMPLE_US 1000
+
+static size_t heap_bytes(void)
+{
+    struct mallinfo2 mi = mallinfo2();
+    return mi.uordblks + mi.hblkhd;
+}
+
+typedef struct peak_sampler {
+    atomic_int stop;
+    size_t peak;
+} peak_sampler;
+
+static void *peak_thread(void *p)
+{
+    peak_sampler *ps = p;
+    while (!atomic_load(&ps->stop)) {
+        size_t b = heap_bytes();
+        if (b > ps->peak)
+            ps->peak = b;
+        usleep(PEAK_SAMPLE_US);
+    }
+    return NULL;
+}
+
+typedef struct scene_run {
+    double wall, cpu, l2;
+    long extra_kb; /* peak RSS above the RSS before the call, -1 unknown */
+    int rc;
+} scene_run;
+
+static scene_run run_scene_here(const tin_mesh *m, int threads)
+{
+    scene_run r;
+    trs_ctx *ctx = NULL;
+    trs_flatten_opts o;
+    flat_result *res = NULL;
+    trs_distortion d;
+    peak_sampler ps;
+    pthread_t th;
+    size_t before;
+    int sampling;
+    double w0, c0;
+    trs_ctx_create(&ctx);
+    trs_ctx_set_threads(ctx, threads);
+    trs_flatten_opts_init(&o);
+    before = heap_bytes();
+    atomic_init(&ps.stop, 0);
+    ps.peak = before;
+    sampling = pthread_create(&th, NULL, peak_thread, &ps) == 0;
+    w0 = trs_now_seconds();
+    c0 = cpu_now();
+    r.rc = flat_tin(ctx, m, NULL, &o, NULL, &res);
+    r.wall = trs_now_seconds() - w0;
+    r.cpu = cpu_now() - c0;
+    if (sampling) {
+        atomic_store(&ps.stop, 1);
+        pthread_join(th, NULL);
+    }
+    r.extra_kb = sampling ? (long)((ps.peak - before) / 1024) : -1;
+    r.l2 = NAN;
+    if (r.rc)
+        fprintf(stderr, "bench_flatten: %s\n", trs_ctx_errmsg(ctx));
+    else if (flat_distortion(ctx, m, res, (size_t)-1, &d) == TRS_OK)
+        r.l2 = d.l2_stretch;
+    flat_result_destroy(res);
+    trs_ctx_destroy(ctx);
+    return r;
+}
+
+/* in a child process, so that each run's peak memory is its own (memory
+ * freed by an earlier run stays in the heap) */
+static scene_run run_scene(const tin_mesh *m, int threads)
+{
+    scene_run r;
+    int fd[2];
+    pid_t pid;
+    memset(&r, 0, sizeof r);
+    r.rc = -1;
+    fflush(stdout);
+    if (pipe(fd) != 0)
+        return run_scene_here(m, threads);
+    pid = fork();
+    if (pid < 0) {
+        close(fd[0]);
+        close(fd[1]);
+        return run_scene_here(m, threads);
+    }
+    if (pid == 0) {
+        scene_run c = run_scene_here(m, threads);
+        ssize_t w = write(fd[1], &c, sizeof c);
+        _exit(w == (ssize_t)sizeof c ? 0 : 1);
+    }
+    close(fd[1]);
+    if (read(fd[0], &r, sizeof r) != (ssize_t)sizeof r)
+        r.rc = -1;
+    close(fd[0]);
+    waitpid(pid, NULL, 0);
+    return r;
+}
+
+/* one scene, 1 thread then 2 threads; prints both and the ratio */
+static void scene_case(const char *name, int G, int b)
+{
+    tin_mesh m = make_parcel_tin(G, b);
+    scene_run r1, r2;
+    printf("scene %s: %zu parcels, %zu triangles, %zu vertices (flat_tin, default options)\n", name, m.nparcels,
+           m.nt, m.nv);
+    r1 = run_scene(&m, 1);
+    r2 = run_scene(&m, 2);
+    if (!r1.rc && !r2.rc) {
+        printf("  1 thread : wall %7.3f s  cpu %7.3f s  L2 %.5f  extra heap peak %6.1f MB (%.0f bytes per vertex)\n",
+               r1.wall, r1.cpu, r1.l2, r1.extra_kb / 1024.0, r1.extra_kb * 1024.0 / (double)m.nv);
+        printf("  2 threads: wall %7.3f s  cpu %7.3f s  L2 %.5f  extra heap peak %6.1f MB (%.0f bytes per vertex)\n",
+               r2.wall, r2.cpu, r2.l2, r2.extra_kb / 1024.0, r2.extra_kb * 1024.0 / (double)m.nv);
+        printf("  speed-up 2 threads / 1 thread: wall %.2fx, cpu per triangle %.2f us (1 thread); same L2: %s\n",
+               r1.wall / r2.wall, 1e6 * r1.cpu / (double)m.nt, r1.l2 == r2.l2 ? "yes" : "NO");
+    }
+    free_parcel_tin(&m);
+}
+
 int main(void)
 {
     trs_ctx *ctx = NULL;
@@ -188,6 +377,30 @@ int main(void)
                    sf, sf < 0.5 ? "under" : "OVER", lf, sp, lp, sp > 0 ? sf / sp : 0.0);
         else
             printf("sample scene: build/terrascene or samples/hilla not available, skipped\n");
+    }
+
+    /* ---- scenes through the parcel / part scheduler --------------------------- */
+    {
+        const char *ev = getenv("TRS_BENCH_SCENE_TRIS");
+        const char *pv = getenv("TRS_BENCH_PARCELS");
+        char list[256], *tok, *save = NULL;
+        long np = pv ? atol(pv) : 100000;
+        snprintf(list, sizeof list, "%s", ev ? ev : "300000,1000000");
+        for (tok = strtok_r(list, ",", &save); tok; tok = strtok_r(NULL, ",", &save)) {
+            long nt = atol(tok);
+            int b = (int)floor(sqrt((double)nt / 8.0) + 0.5); /* 4 parcels of b x b cells */
+            char name[64];
+            if (b < 2)
+                continue;
+            snprintf(name, sizeof name, "%ldk triangles in 4 large parcels", nt / 1000);
+            scene_case(name, 2, b);
+        }
+        if (np > 0) {
+            int G = (int)floor(sqrt((double)np) + 0.5);
+            char name[64];
+            snprintf(name, sizeof name, "%dk small parcels of 50 triangles", G * G / 1000);
+            scene_case(name, G, 5);
+        }
     }
     trs_ctx_destroy(ctx);
     return 0;
