@@ -20,7 +20,7 @@ SUITE ?=
 
 DEB_BUILD := build-essential pkg-config libgdal-dev libproj-dev libopenimageio-dev
 DEB_TEST  := gdal-bin python3-numpy python3-scipy python3-gdal python3-pytest qgis python3-qgis \
-             qgis-providers xvfb x11-apps imagemagick valgrind libembree-dev
+             qgis-providers xvfb x11-apps imagemagick valgrind libembree-dev libcgal-dev libeigen3-dev
 PKGS := gdal proj OpenImageIO
 
 VERSION := 0.1.0
@@ -110,6 +110,22 @@ $(B)/tools/embree_ref: tests/tools/embree_ref.c tests/tools/embree_cast.h
 	@mkdir -p $(dir $@)
 	$(CC) -std=c11 -D_POSIX_C_SOURCE=200809L $(OPT) $(ARCH) $(WARN) -o $@ $< -lembree3 -lm
 
+# ---- CGAL ARAP reference (optional: only where libcgal-dev + libeigen3-dev are) --
+# build/tools/cgal_arap_ref: CGAL's ARAP_parameterizer_3 on an OBJ, the flattening
+# reference of tests/cli/test_cgal_arap_cli.py and bench_flatten (test/bench only).
+CGAL_H := $(wildcard /usr/include/CGAL/Surface_mesh_parameterization/ARAP_parameterizer_3.h)
+EIGEN_H := $(wildcard /usr/include/eigen3/Eigen/Sparse)
+ifneq ($(CGAL_H),)
+ifneq ($(EIGEN_H),)
+CGAL_REF := $(B)/tools/cgal_arap_ref
+endif
+endif
+
+$(B)/tools/cgal_arap_ref: tests/tools/cgal_arap_ref.cpp
+	@mkdir -p $(dir $@)
+	$(CXX) -std=c++17 -O2 -DNDEBUG -DCGAL_EIGEN3_ENABLED -I/usr/include/eigen3 $(ARCH) -Wall -Wextra -Wpedantic \
+	  -Werror -o $@ $<
+
 # ---- C tests --------------------------------------------------------------
 TEST_SUPPORT := $(wildcard tests/c/support_*.c)
 $(B)/tests/%: tests/c/%.c tests/c/tcheck.h $(TEST_SUPPORT) $(AR_LIB)
@@ -143,7 +159,7 @@ test-valgrind: all $(VG_TESTS)
 	  valgrind -q --error-exitcode=99 --leak-check=full --errors-for-leak-kinds=definite \
 	    --suppressions=tests/tools/valgrind.supp $$t || fail=1; done; exit $$fail
 
-test-cli: all $(EMBREE_REF)
+test-cli: all $(EMBREE_REF) $(CGAL_REF)
 	$(PYTHON) -m pytest -q -p no:cacheprovider tests/cli
 
 test-python: all
@@ -174,7 +190,7 @@ $(B)/bench/bench_embree: tests/bench/bench_embree.c tests/tools/embree_cast.h te
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_ALL) -O3 $(EMBREE_CFLAGS) -Itests/c -o $@ $< $(AR_LIB) $(LDLIBS_ALL) $(EMBREE_LIBS)
 
-bench: all $(BENCHES) $(EMBREE_REF)
+bench: all $(BENCHES) $(EMBREE_REF) $(CGAL_REF)
 	@for b in $(BENCHES); do echo "== $$b"; $$b || echo "(benchmark $$b exited $$?)"; done
 
 # ---- demo -------------------------------------------------------------------
