@@ -6,11 +6,14 @@
  * small parcels over 5M triangles (gentle land), each with its extra peak
  * heap memory per TIN vertex (the result's 52 bytes per triangle included).
  * Baselines measured in the same run: plain projection, unrefined MDS, one
- * thread.  Timings are wall-clock and process CPU seconds; the machine is
+ * thread, CGAL's ARAP_parameterizer_3 (tests/tools/cgal_arap_ref) on the
+ * same steep terrain at 2,500 and 40,000 vertices.  Timings are wall-clock and process CPU seconds; the machine is
  * shared, so wall times are noisy.  Never fails on timing.
  *   TRS_BENCH_N=VERTICES        size of the large terrain case (default 200000)
  *   TRS_BENCH_PARCELS=N         small parcels of the scene case (default 100000)
  *   TRS_BENCH_SCENE_TRIS=T,T..  triangles of the large-parcel cases (default 300000,1000000)
+ *   TRS_BENCH_CGAL=N,N..        vertices of the CGAL ARAP comparisons (default 2500,40000;
+ *                               needs build/tools/cgal_arap_ref, else skipped)
  * GPL-2.0-or-later. */
 #define _DEFAULT_SOURCE 1 /* usleep, mallinfo2 */
 #include "flatten.h"
@@ -134,6 +137,80 @@ static int sample_scene(const char *method, double *secs, double *l2)
     s = strstr(buf, "\"l2_stretch\": ");
     *l2 = s ? atof(s + 14) : NAN;
     return 0;
+}
+
+/* ---- against CGAL ARAP (build/tools/cgal_arap_ref) --------------------------- */
+
+/* CGAL's uv of mesh m (2 per vertex) and the seconds of its parameterize()
+ * call; -1 when the tool is missing or fails. */
+static int cgal_arap(const mesh *m, double *uv, double *secs)
+{
+    char in[] = "/tmp/bench_flatten_XXXXXX", out[64], cmd[256], buf[512], line[256];
+    FILE *f, *p;
+    size_t i, n = 0;
+    int fd = mkstemp(in);
+    const char *s;
+    if (access("build/tools/cgal_arap_ref", X_OK) != 0 || fd < 0)
+        return -1;
+    f = fdopen(fd, "w");
+    for (i = 0; i < m->nv; i++)
+        fprintf(f, "v %.17g %.17g %.17g\n", m->xyz[3 * i], m->xyz[3 * i + 1], m->xyz[3 * i + 2]);
+    for (i = 0; i < m->nt; i++)
+        fprintf(f, "f %d %d %d\n", m->tri[3 * i] + 1, m->tri[3 * i + 1] + 1, m->tri[3 * i + 2] + 1);
+    fclose(f);
+    snprintf(out, sizeof out, "%s.out.obj", in);
+    snprintf(cmd, sizeof cmd, "build/tools/cgal_arap_ref %s %s", in, out);
+    p = popen(cmd, "r");
+    buf[0] = 0;
+    if (p) {
+        size_t k = fread(buf, 1, sizeof buf - 1, p);
+        buf[k] = 0;
+        if (pclose(p) != 0)
+            buf[0] = 0;
+    }
+    remove(in);
+    s = strstr(buf, "\"seconds\": ");
+    if (!s) {
+        remove(out);
+        return -1;
+    }
+    *secs = atof(s + 11);
+    f = fopen(out, "r");
+    while (f && fgets(line, sizeof line, f))
+        if (line[0] == 'v' && line[1] == 't' && n < m->nv && sscanf(line + 2, "%lf %lf", &uv[2 * n], &uv[2 * n + 1]) == 2)
+            n++;
+    if (f)
+        fclose(f);
+    remove(out);
+    return n == m->nv ? 0 : -1;
+}
+
+/* terrascene's default flattening vs CGAL ARAP on steep terrain of about
+ * nv vertices: L2 of both (trs_mesh_distortion), times, ratio */
+static void cgal_case(trs_ctx *ctx, int side)
+{
+    mesh m = make_terrain(side, 10.0 * side);
+    double *uv = malloc(2 * m.nv * sizeof(double)), cs = 0;
+    run ours;
+    trs_distortion d;
+    printf("steep terrain %zu vertices, %zu triangles: terrascene (default options) vs CGAL ARAP_parameterizer_3 "
+           "(CGAL defaults: lambda 1000, 50 iterations)\n",
+           m.nv, m.nt);
+    if (run_case(ctx, &m, TRS_MAP_FLATTEN, 8, 0, &ours) == TRS_OK)
+        print_run("terrascene", &ours);
+    if (cgal_arap(&m, uv, &cs) != 0) {
+        printf("  CGAL ARAP: build/tools/cgal_arap_ref not built or failed (needs libcgal-dev, libeigen3-dev), "
+               "skipped\n");
+    } else if (trs_mesh_distortion(ctx, m.nv, m.xyz, m.nt, m.tri, uv, &d) == TRS_OK) {
+        printf("  %-28s wall %7.3f s                  L2 %.4f  Linf %7.3f  flipped %zu\n", "CGAL ARAP", cs,
+               d.l2_stretch, d.linf_stretch, d.flipped);
+        printf("  time ratio terrascene / CGAL ARAP %.3f (%s); L2 terrascene - CGAL %+.2e (at most 1e-4: %s)\n",
+               ours.wall / cs, ours.wall <= cs ? "no slower" : "SLOWER", ours.l2 - d.l2_stretch,
+               ours.l2 <= d.l2_stretch + 1e-4 ? "yes" : "NO");
+    }
+    free(uv);
+    free(m.xyz);
+    free(m.tri);
 }
 
 /* ---- scenes through flat_tin ---------------------------------------------- */
@@ -377,6 +454,18 @@ int main(void)
                    sf, sf < 0.5 ? "under" : "OVER", lf, sp, lp, sp > 0 ? sf / sp : 0.0);
         else
             printf("sample scene: build/terrascene or samples/hilla not available, skipped\n");
+    }
+
+    /* ---- against CGAL ARAP at 2,500 and 40,000 vertices ------------------------- */
+    {
+        const char *cv = getenv("TRS_BENCH_CGAL");
+        char list[256], *tok, *save = NULL;
+        snprintf(list, sizeof list, "%s", cv ? cv : "2500,40000");
+        for (tok = strtok_r(list, ",", &save); tok; tok = strtok_r(NULL, ",", &save)) {
+            long n = atol(tok);
+            if (n >= 9)
+                cgal_case(ctx, (int)floor(sqrt((double)n)) - 1);
+        }
     }
 
     /* ---- scenes through the parcel / part scheduler --------------------------- */
