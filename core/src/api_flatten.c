@@ -482,7 +482,7 @@ int flat_tin(trs_ctx *ctx, const tin_mesh *tin, const int64_t *fid,
         w[i].wc.errmsg[0] = 0;
         w[i].wc.threads = 1;
         w[i].wc.proj = NULL;
-        w[i].wc.log = worker_log;
+        w[i].wc.log = ctx->log ? worker_log : NULL; /* no sink: nothing to collect */
         w[i].wc.log_user = &w[i];
         w[i].err_part = (size_t)-1;
         w[i].loc = i == 0 ? loc : trs_mallocarray(tin->nv + 1, sizeof *w[i].loc);

@@ -8,6 +8,7 @@
 #include "terrascene.h"
 
 #include <math.h>
+#include <pthread.h>
 #include <stdatomic.h>
 #include <stdint.h>
 #include <stdlib.h>
@@ -380,6 +381,78 @@ TEST(flat_tin_no_thread_start_per_part)
     scene_free(&s);
 }
 
+typedef struct log_state {
+    pthread_t caller;
+    int calls, off_thread, named;
+} log_state;
+
+static void log_cb(const char *msg, void *user)
+{
+    log_state *l = user;
+    l->calls++;
+    l->off_thread += !pthread_equal(pthread_self(), l->caller);
+    l->named += strstr(msg, "parcel fid 77, part 0: ") == msg;
+}
+
+/* A warning raised inside a part running on a worker thread reaches the
+ * context's log on the calling thread, naming the parcel by fid: a parcel
+ * of two zero-area triangles (its refinement is skipped) among 60 good
+ * parcels. */
+TEST(flat_tin_warnings_name_the_parcel_on_the_calling_thread)
+{
+    scene s = make_scene(12, 2, 0);
+    size_t np = s.tin.nparcels, nv = s.tin.nv, nt = s.tin.nt, i;
+    int64_t *fid = malloc((np + 1) * sizeof *fid);
+    trs_flatten_opts o;
+    flat_result *r = NULL;
+    trs_ctx *ctx = ctx_threads(2);
+    log_state ls;
+    int rc;
+    /* append parcel np: vertices on a line, two triangles of zero area */
+    s.tin.xyz = realloc(s.tin.xyz, 3 * (nv + 4) * sizeof(double));
+    s.tin.tri = realloc(s.tin.tri, 3 * (nt + 2) * sizeof(int32_t));
+    s.tin.tri_parcel = realloc(s.tin.tri_parcel, (nt + 2) * sizeof(int32_t));
+    s.tin.parcel_tri_start = realloc(s.tin.parcel_tri_start, (np + 3) * sizeof(size_t));
+    /* the outside triangles move behind the new parcel's two */
+    memmove(s.tin.tri + 3 * (s.tin.parcel_tri_start[np] + 2), s.tin.tri + 3 * s.tin.parcel_tri_start[np],
+            3 * (nt - s.tin.parcel_tri_start[np]) * sizeof(int32_t));
+    memmove(s.tin.tri_parcel + s.tin.parcel_tri_start[np] + 2, s.tin.tri_parcel + s.tin.parcel_tri_start[np],
+            (nt - s.tin.parcel_tri_start[np]) * sizeof(int32_t));
+    for (i = 0; i < 4; i++) {
+        s.tin.xyz[3 * (nv + i)] = 500.0 + (double)i;
+        s.tin.xyz[3 * (nv + i) + 1] = 500.0;
+        s.tin.xyz[3 * (nv + i) + 2] = 3.0;
+    }
+    {
+        size_t t0 = s.tin.parcel_tri_start[np];
+        int32_t d[6] = {(int32_t)nv, (int32_t)nv + 1, (int32_t)nv + 2, (int32_t)nv + 1, (int32_t)nv + 2,
+                        (int32_t)nv + 3};
+        memcpy(s.tin.tri + 3 * t0, d, sizeof d);
+        s.tin.tri_parcel[t0] = s.tin.tri_parcel[t0 + 1] = (int32_t)np;
+        s.tin.parcel_tri_start[np + 1] = t0 + 2;
+        s.tin.parcel_tri_start[np + 2] = nt + 2;
+    }
+    s.tin.nv = nv + 4;
+    s.tin.nt = nt + 2;
+    s.tin.nparcels = np + 1;
+    for (i = 0; i < np; i++)
+        fid[i] = 1000 + (int64_t)i;
+    fid[np] = 77;
+    ls.caller = pthread_self();
+    ls.calls = ls.off_thread = ls.named = 0;
+    trs_ctx_set_log(ctx, log_cb, &ls);
+    trs_flatten_opts_init(&o);
+    rc = flat_tin(ctx, &s.tin, fid, &o, NULL, &r);
+    CHECK_EQ_INT(rc, TRS_OK);
+    CHECK_EQ_INT(ls.calls, 1);
+    CHECK_EQ_INT(ls.named, 1);
+    CHECK_EQ_INT(ls.off_thread, 0);
+    flat_result_destroy(r);
+    free(fid);
+    trs_ctx_destroy(ctx);
+    scene_free(&s);
+}
+
 typedef struct cancel_state {
     int left;
     int calls;
@@ -447,6 +520,7 @@ int main(void)
     RUN(flat_tin_same_for_every_thread_count);
     RUN(flat_tin_big_part_beside_small_ones);
     RUN(flat_tin_no_thread_start_per_part);
+    RUN(flat_tin_warnings_name_the_parcel_on_the_calling_thread);
     RUN(flat_tin_cancel_with_workers);
     RUN(flat_tin_alloc_failures_with_workers);
     return tcheck_summary("par");
