@@ -563,12 +563,13 @@ int flat_tin(trs_ctx *ctx, const tin_mesh *tin, const int64_t *fid,
             nwarn += w[i].nwarn;
             lost |= w[i].warn_nomem;
         }
-        all = trs_mallocarray(nwarn + 1, sizeof *all);
+        all = nwarn ? trs_mallocarray(nwarn, sizeof *all) : NULL;
         if (all) {
-            for (i = 0; i < nw; i++) {
-                memcpy(all + m, w[i].warn, w[i].nwarn * sizeof *all);
-                m += w[i].nwarn;
-            }
+            for (i = 0; i < nw; i++)
+                if (w[i].nwarn) {
+                    memcpy(all + m, w[i].warn, w[i].nwarn * sizeof *all);
+                    m += w[i].nwarn;
+                }
             qsort(all, nwarn, sizeof *all, warn_cmp);
             for (m = 0; m < nwarn; m++) {
                 const flat_part *pt = &parts[all[m].part];
@@ -580,7 +581,7 @@ int flat_tin(trs_ctx *ctx, const tin_mesh *tin, const int64_t *fid,
             }
             trs_mfree(all);
         }
-        if (lost || !all)
+        if (lost || (nwarn && !all))
             trs_warn(ctx, "flatten: some warnings were lost (out of memory)");
     }
     goto done;
