@@ -333,7 +333,7 @@ int flat_tin(trs_ctx *ctx, const tin_mesh *tin, const int64_t *fid,
     part_key *keys = NULL;
     flat_worker *w = NULL;
     flat_sched S;
-    size_t maxt = 0, p, t, total, nparts = 0, nsmall = 0, maxsmall_t = 0, maxsmall_v = 0, maxall_t = 0,
+    size_t maxt = 0, p, t, total, nparts = 0, capparts = 0, nsmall = 0, maxsmall_t = 0, maxsmall_v = 0, maxall_t = 0,
            maxall_v = 0, k, budget;
     int rc = TRS_OK, nth = trs_ctx_nthreads(ctx), nw, i;
     *out = NULL;
@@ -400,11 +400,15 @@ int flat_tin(trs_ctx *ctx, const tin_mesh *tin, const int64_t *fid,
             cnv[cmap[uf_find(par, (int32_t)j)]]++;
         for (j = 0; j < nl; j++)
             loc[glob[j]] = -1;
-        if (ncomp) {
-            flat_part *np = trs_reallocarray(parts, nparts + ncomp, sizeof *np);
+        if (nparts + ncomp > capparts) { /* geometric growth: no quadratic copying */
+            size_t cap = TRS_MAX(2 * capparts, nparts + ncomp);
+            flat_part *np = trs_reallocarray(parts, TRS_MAX(cap, (size_t)16), sizeof *np);
             if (!np)
                 goto nomem;
             parts = np;
+            capparts = TRS_MAX(cap, (size_t)16);
+        }
+        if (ncomp) {
             for (j = 0; j < ncomp; j++) {
                 parts[nparts + j].parcel = p;
                 parts[nparts + j].comp = (int32_t)j;
