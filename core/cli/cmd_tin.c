@@ -33,10 +33,14 @@ static void help(FILE *f)
             "  --max-edge M             refine: longest edge, metres (default 0 = off)\n"
             "  --min-angle DEG          refine: smallest angle, degrees, <= 30 (default 0)\n"
             "  --use-parcel-z           parcel vertices that carry Z are elevation points\n"
+            "  --dem-tolerance M        with a DEM: largest vertical error of the TIN at any\n"
+            "                           DEM cell centre inside the parcels, metres\n"
+            "                           (default 0.5); the DEM is triangulated adaptively\n"
             "  --json                   print a JSON summary on stdout\n\n"
             "rules: duplicate elevation points (same x, y) become one vertex with the mean\n"
             "Z; parcel vertices get Z by linear interpolation in the points' triangulation\n"
-            "(or bilinear from a DEM, or from the input TIN's triangles); outside the data\n"
+            "(or bilinear from a DEM in its own CRS, or from the input TIN's triangles);\n"
+            "DEM nodata is never a height; outside the data\n"
             "the Z of the nearest data boundary (warned with the fids); overlapping parcels:\n"
             "the overlap goes to the parcel that comes first (warned with fid pairs); gaps\n"
             "and slivers between parcels are \"outside\".\n\n%s",
@@ -105,6 +109,12 @@ int cmd_tin(int argc, char **argv)
         }
         if (!strcmp(a, "--min-angle")) {
             if (parse_num(a, v, 0, 30, &to.min_angle))
+                return 2;
+            i += 2;
+            continue;
+        }
+        if (!strcmp(a, "--dem-tolerance")) {
+            if (parse_num(a, v, 1e-6, 1e6, &to.dem_tolerance))
                 return 2;
             i += 2;
             continue;

@@ -226,10 +226,22 @@ TRS_API int trs_scene_add_tin_triangles(trs_ctx *ctx, trs_scene *scene, const ch
 
 /** Add a DEM raster as elevation: w x h float32 samples, row-major from the
  *  top row, row stride in bytes; geotransform as GDAL's (gt[0] + col*gt[1]
- *  + row*gt[2], gt[3] + col*gt[4] + row*gt[5], pixel corner convention);
- *  samples equal to nodata (or NaN) are missing.  The TIN is made from the
- *  grid thinned to max_vertices (0: 250000) plus the parcel constraints,
- *  with Z sampled bilinearly.  Since 0.1. */
+ *  + row*gt[2], gt[3] + col*gt[4] + row*gt[5], pixel corner convention) in
+ *  the DEM's own CRS @p crs (NULL: the scene's assume_crs); samples equal
+ *  to nodata (compared as double and as float) or NaN are missing.
+ *  The DEM is kept in its own CRS, never warped: a TIN vertex's Z is the
+ *  DEM's bilinear value at that vertex transformed into the DEM's CRS
+ *  (renormalised over the neighbouring cells that have data; none: no
+ *  value, and the TIN's rule for "outside the data" applies).  At
+ *  trs_scene_build_tin, the cells under the parcels' extent (plus 2 cells)
+ *  are triangulated adaptively (greedy insertion, Garland & Heckbert 1995)
+ *  to trs_tin_opts.dem_tolerance, at most max_vertices cells (0: no cap;
+ *  a cap that stops it early gives a warning).
+ *  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_INPUT (every cell nodata, zero,
+ *  degenerate or non-finite pixel size, a value that is infinite or
+ *  overflows float with the z-scale, fewer than 3 cells with data under
+ *  the parcels, no overlap with the parcels: the message says which),
+ *  TRS_ERR_CRS, TRS_ERR_NOMEM.  Data copied.  Since 0.1. */
 TRS_API int trs_scene_add_dem(trs_ctx *ctx, trs_scene *scene, const char *crs, size_t w,
                               size_t h, const float *z, size_t row_stride,
                               const double geotransform[6], double nodata,
@@ -318,7 +330,17 @@ typedef struct trs_tin_opts {
     /** Non-zero: parcel vertices that carry Z are elevation points too
      *  (default 0). */
     int use_parcel_z;
+    /** With a DEM: the largest vertical error (metres) of the TIN at any DEM
+     *  cell centre with data inside the parcels (default
+     *  TRS_DEM_TOLERANCE_DEFAULT; 0 = that default).  Since 0.2. */
+    double dem_tolerance;
 } trs_tin_opts;
+
+/** Default trs_tin_opts.dem_tolerance, metres: keeps the relief of gentle
+ *  farmland DEMs (1-4 degree slopes, 1-10 m cells, decimetre vertical
+ *  resolution) to within half a metre with 10-100x fewer triangles than
+ *  cells. */
+#define TRS_DEM_TOLERANCE_DEFAULT 0.5
 
 TRS_API void trs_tin_opts_init(trs_tin_opts *opts);
 

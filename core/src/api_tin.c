@@ -9,75 +9,10 @@
 
 TRS_API void trs_tin_opts_init(trs_tin_opts *opts)
 {
-    if (opts)
+    if (opts) {
         tin_opts_defaults(opts);
-}
-
-/* Bilinear Z of the DEM at (x, y) relative to the origin: between the four
- * nearest cell centres, renormalised over the ones that have data; NaN
- * outside the raster's footprint or where none of the four has data. */
-static double dem_sample(void *user, double x, double y)
-{
-    const scene_dem *d = user;
-    const double *g = d->gt;
-    double det = g[1] * g[5] - g[2] * g[4], dx = x - g[0], dy = y - g[3], col, row, u, v, fu, fv;
-    double wsum = 0, zsum = 0;
-    long c0, r0;
-    if (det == 0)
-        return NAN;
-    col = (g[5] * dx - g[2] * dy) / det;
-    row = (-g[4] * dx + g[1] * dy) / det;
-    if (!(col >= 0 && row >= 0 && col <= (double)d->w && row <= (double)d->h))
-        return NAN;
-    u = col - 0.5;
-    v = row - 0.5;
-    u = u < 0 ? 0 : (u > (double)(d->w - 1) ? (double)(d->w - 1) : u);
-    v = v < 0 ? 0 : (v > (double)(d->h - 1) ? (double)(d->h - 1) : v);
-    c0 = (long)floor(u);
-    r0 = (long)floor(v);
-    if (c0 >= (long)d->w - 1)
-        c0 = (long)d->w - 2;
-    if (r0 >= (long)d->h - 1)
-        r0 = (long)d->h - 2;
-    fu = u - (double)c0;
-    fv = v - (double)r0;
-    for (int k = 0; k < 4; k++) {
-        long cc = c0 + (k & 1), rr = r0 + (k >> 1);
-        double w = ((k & 1) ? fu : 1 - fu) * ((k >> 1) ? fv : 1 - fv);
-        float z = d->z[(size_t)rr * d->w + (size_t)cc];
-        if (w > 0 && !isnan(z)) {
-            wsum += w;
-            zsum += w * (double)z;
-        }
+        opts->dem_tolerance = TRS_DEM_TOLERANCE_DEFAULT;
     }
-    if (!(wsum > 1e-12))
-        return NAN;
-    return zsum / wsum;
-}
-
-/* The DEM grid thinned to its vertex budget: cell centres with data. */
-static int dem_points(const scene_dem *d, double **out, size_t *n)
-{
-    size_t step = 1, cnt = 0, r, c;
-    double *p;
-    while ((d->w / step) * (d->h / step) > d->max_vertices)
-        step++;
-    p = trs_mallocarray(((d->w + step - 1) / step) * ((d->h + step - 1) / step) + 1, 3 * sizeof(double));
-    if (!p)
-        return TRS_ERR_NOMEM;
-    for (r = 0; r < d->h; r += step)
-        for (c = 0; c < d->w; c += step) {
-            float z = d->z[r * d->w + c];
-            if (isnan(z))
-                continue;
-            p[3 * cnt] = d->gt[0] + ((double)c + 0.5) * d->gt[1] + ((double)r + 0.5) * d->gt[2];
-            p[3 * cnt + 1] = d->gt[3] + ((double)c + 0.5) * d->gt[4] + ((double)r + 0.5) * d->gt[5];
-            p[3 * cnt + 2] = z;
-            cnt++;
-        }
-    *out = p;
-    *n = cnt;
-    return TRS_OK;
 }
 
 TRS_API int trs_scene_build_tin(trs_ctx *ctx, trs_scene *s, const trs_tin_opts *opts,
@@ -87,7 +22,6 @@ TRS_API int trs_scene_build_tin(trs_ctx *ctx, trs_scene *s, const trs_tin_opts *
     tin_input in;
     tin_mesh *m = NULL;
     int64_t *fid = NULL;
-    double *pts = NULL;
     trs_progress prog;
     int rc;
     size_t i;
@@ -98,11 +32,14 @@ TRS_API int trs_scene_build_tin(trs_ctx *ctx, trs_scene *s, const trs_tin_opts *
     if (opts)
         o = *opts;
     else
-        tin_opts_defaults(&o);
+        trs_tin_opts_init(&o);
     if (!(o.snap_tolerance >= 0) || !isfinite(o.snap_tolerance))
         return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_build_tin: snap_tolerance %g must be >= 0", o.snap_tolerance);
     if (!(o.max_edge >= 0) || !isfinite(o.max_edge))
         return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_build_tin: max_edge %g must be >= 0", o.max_edge);
+    if (!(o.dem_tolerance >= 0) || !isfinite(o.dem_tolerance))
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_build_tin: dem_tolerance %g must be >= 0 metres",
+                       o.dem_tolerance);
     if (!(o.min_angle >= 0 && o.min_angle <= 30))
         return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_build_tin: min_angle %g must be in [0, 30] degrees",
                        o.min_angle);
@@ -128,31 +65,12 @@ TRS_API int trs_scene_build_tin(trs_ctx *ctx, trs_scene *s, const trs_tin_opts *
     in.ring_hole = s->ring_hole;
     in.nparcels = s->nparcels;
     in.fid = s->fid;
-    if (s->dem) {
-        double *gp = NULL;
-        size_t ng = 0;
-        if (dem_points(s->dem, &gp, &ng))
-            return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_build_tin: out of memory");
-        if (s->npoints) {
-            pts = trs_mallocarray(s->npoints + ng, 3 * sizeof(double));
-            if (!pts) {
-                trs_mfree(gp);
-                return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_build_tin: out of memory");
-            }
-            memcpy(pts, s->pts, s->npoints * 3 * sizeof(double));
-            memcpy(pts + 3 * s->npoints, gp, ng * 3 * sizeof(double));
-            trs_mfree(gp);
-        } else {
-            pts = gp;
-        }
-        in.pts = pts;
-        in.npts = s->npoints + ng;
-        in.zfunc = dem_sample;
-        in.zuser = s->dem;
-    }
+    in.source_kind = s->ntin_in ? "input TIN" : "elevation points";
     trs_progress_init(&prog, progress, user);
-    rc = tin_build(ctx, &in, &o, &prog, &m);
-    trs_mfree(pts);
+    if (s->dem)
+        rc = dem_build_tin(ctx, s, &in, &o, &prog, &m);
+    else
+        rc = tin_build(ctx, &in, &o, &prog, &m);
     if (rc != TRS_OK)
         return rc;
     fid = trs_mallocarray(m->nt ? m->nt : 1, sizeof(int64_t));

@@ -742,7 +742,8 @@ static int read_dem(trs_ctx *ctx, gdal_cap *cap, src_ref *r, io_elevation *out)
     if (GDALGetGeoTransform(ds, out->gt) != CE_None) {
         GDALClose(ds);
         cap_clear(cap);
-        return src_err(ctx, cap, r, TRS_ERR_INPUT, "the raster has no geotransform");
+        return src_err(ctx, cap, r, TRS_ERR_INPUT,
+                       "the raster has no geotransform (no georeferencing, or a zero pixel size)");
     }
     out->z = trs_mallocarray(w * h, sizeof(float));
     if (!out->z) {

@@ -469,10 +469,7 @@ TRS_API void trs_scene_destroy(trs_scene *s)
     trs_mfree(s->ring_hole);
     trs_mfree(s->pts);
     trs_mfree(s->tin_in);
-    if (s->dem) {
-        trs_mfree(s->dem->z);
-        trs_mfree(s->dem);
-    }
+    scene_dem_destroy(s->dem);
     trs_mfree(s->unused_type);
     trs_mfree(s);
 }

@@ -11,15 +11,32 @@
 struct flat_result; /* flatten.h */
 struct render_cache; /* raycast.h */
 
-/* Elevation given as a DEM raster (trs_scene_add_dem), kept for bilinear
- * sampling of Z at mesh vertices. */
+/* Elevation given as a DEM raster (trs_scene_add_dem), kept whole in its
+ * own CRS for bilinear sampling at mesh vertices (api_dem.c). */
 typedef struct scene_dem {
     size_t w, h;
     float *z;          /* w*h, NaN = missing, already z_scaled */
-    double gt[6];      /* geotransform in the working CRS, relative to origin */
-    int transformed;   /* non-zero if the DEM's CRS differed (then points only) */
-    size_t max_vertices;
+    double gt[6];      /* GDAL geotransform in the DEM's own CRS (absolute) */
+    double igt[4];     /* inverse of gt's linear part: pixel = igt * (X - gt0, Y - gt3) */
+    int reproject;     /* non-zero when the DEM's CRS is not the working CRS */
+    char *crs;         /* the DEM's CRS (canonical) when reproject, else NULL */
+    double origin[2];  /* the scene's origin (working CRS) */
+    /* working CRS (relative to origin) -> DEM CRS when reproject: ln x ln
+     * nodes over lbox (xmin, ymin, xmax, ymax), row-major from ymin */
+    size_t ln;
+    double lbox[4];
+    double *lxy;
+    /* the window of cells under the parcels' extent (+ margin) */
+    size_t c0, r0, cw, ch;
+    size_t max_vertices; /* 0: no cap */
 } scene_dem;
+
+void scene_dem_destroy(scene_dem *d);
+/* The TIN of a scene with a DEM: simplified DEM cells (plus the scene's
+ * points) through tin_build with the DEM as zfunc, checked and rebuilt until
+ * every DEM cell centre inside the parcels is within the tolerance. */
+int dem_build_tin(trs_ctx *ctx, trs_scene *s, tin_input *in, const trs_tin_opts *o, trs_progress *prog,
+                  tin_mesh **out);
 
 struct trs_scene {
     trs_scene_opts opts;       /* copied strings below */

@@ -2348,10 +2348,17 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
             for (size_t k = in->ring_off[r]; k < in->ring_off[r + 1]; k++)
                 if (c->vext[rvert[k]])
                     pflag[in->ring_parcel[r]] = 1;
-        warn_fids(ctx,
-                  in->zfunc || in->ntri_in ? "lie partly outside the elevation data (Z extrapolated from the nearest data)"
-                                           : "lie partly outside the elevation points' hull (Z extrapolated from the nearest hull edge)",
-                  in->fid, pflag, in->nparcels);
+        if (in->source_kind && strcmp(in->source_kind, "elevation points")) {
+            char what[160];
+            snprintf(what, sizeof what, "lie partly outside the %s's data (Z extrapolated from the nearest data)",
+                     in->source_kind);
+            warn_fids(ctx, what, in->fid, pflag, in->nparcels);
+        } else {
+            warn_fids(ctx,
+                      in->zfunc || in->ntri_in ? "lie partly outside the elevation data (Z extrapolated from the nearest data)"
+                                               : "lie partly outside the elevation points' hull (Z extrapolated from the nearest hull edge)",
+                      in->fid, pflag, in->nparcels);
+        }
         c->seconds[3] = cpu_seconds() - tz;
         memcpy(m->seconds, c->seconds, sizeof m->seconds);
         m->nv_points = 0;

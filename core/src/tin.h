@@ -72,6 +72,9 @@ typedef struct tin_input {
      * (x, y) relative to origin, NaN outside the data. */
     double (*zfunc)(void *user, double x, double y);
     void *zuser;
+    /* what the elevation is, for messages ("DEM", "elevation points",
+     * "input TIN"); NULL: "elevation points" */
+    const char *source_kind;
 } tin_input;
 
 /** The mesh.  Triangles are grouped by parcel (parcel_tri_start, nparcels+1

@@ -185,7 +185,7 @@ class trs_select_opts(Structure):
 
 class trs_tin_opts(Structure):
     _fields_ = [("snap_tolerance", c_double), ("max_edge", c_double), ("min_angle", c_double),
-                ("use_parcel_z", c_int), _SLACK]
+                ("use_parcel_z", c_int), ("dem_tolerance", c_double), _SLACK]
 
 
 class trs_tin_view(Structure):

@@ -616,7 +616,8 @@ class Scene:
         progress : callable(fraction, stage) -> bool, optional
             Return False to cancel (raises :class:`CancelledError`).
         **fields
-            TinOptions fields (snap_tolerance, max_edge, min_angle, use_parcel_z).
+            TinOptions fields (snap_tolerance, max_edge, min_angle, use_parcel_z,
+            dem_tolerance).
         """
         o = options.replace(**fields) if options is not None else TinOptions(**fields)
         Progress(progress).call("trs_scene_build_tin", self.handle, byref(o))
