@@ -18,6 +18,9 @@
 
 #include <math.h>
 #include <string.h>
+#ifdef __SSE2__
+#include <emmintrin.h>
+#endif
 
 __extension__ typedef __int128 ds_i128;
 
@@ -121,56 +124,104 @@ static void heap_remove(ds_state *s, uint32_t t)
     }
 }
 
+/* Worst point of row y between columns xl..xr (reals, rounded inwards
+ * with DS_SPAN_EPS of slack).  The search runs in float relative to the
+ * triangle's first vertex (|plane - z| is found to ~1e-6 m); the caller
+ * recomputes the winner's error in double. */
+static inline void scan_row(const ds_state *s, int64_t y, double xl, double xr, float za, int64_t ax, int64_t ay,
+                            double gx, double gy, float *best, uint32_t *bi)
+{
+    int64_t xa, xb, x;
+    const float *zr = s->z + y * s->w;
+    float b = *best, p0, g = (float)gx;
+    if (xl > xr) {
+        double t = xl;
+        xl = xr;
+        xr = t;
+    }
+    xa = (int64_t)ceil(xl - DS_SPAN_EPS);
+    xb = (int64_t)floor(xr + DS_SPAN_EPS);
+    p0 = (float)(gx * (double)(xa - ax) + gy * (double)(y - ay)); /* plane - za at xa */
+    x = xa;
+#ifdef __SSE2__
+    {
+        __m128 bv = _mm_set1_ps(b), zav = _mm_set1_ps(za), g4 = _mm_set1_ps(4 * g);
+        __m128 pv = _mm_add_ps(_mm_set1_ps(p0), _mm_mul_ps(_mm_set1_ps(g), _mm_set_ps(3, 2, 1, 0)));
+        const __m128 absmask = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
+        /* whole blocks of 4, then the last partial block masked when the row
+         * has 4 samples from x on (reads stay inside the row) */
+        for (; x <= xb && x + 3 < s->w; x += 4, pv = _mm_add_ps(pv, g4)) {
+            __m128 e = _mm_and_ps(_mm_sub_ps(pv, _mm_sub_ps(_mm_loadu_ps(zr + x), zav)), absmask);
+            int mk = _mm_movemask_ps(_mm_cmpgt_ps(e, bv)); /* NaN (no data) compares false */
+            if (x + 3 > xb)
+                mk &= (1 << (xb - x + 1)) - 1;
+            if (mk) {
+                float ev[4];
+                _mm_storeu_ps(ev, e);
+                for (int i = 0; i < 4; i++)
+                    if (((mk >> i) & 1) && ev[i] > b) {
+                        b = ev[i];
+                        *bi = (uint32_t)(y * s->w + x + i);
+                    }
+                bv = _mm_set1_ps(b);
+            }
+        }
+    }
+#endif
+    for (; x <= xb; x++) {
+        float e = fabsf(p0 + g * (float)(x - xa) - (zr[x] - za));
+        if (e > b) {
+            b = e;
+            *bi = (uint32_t)(y * s->w + x);
+        }
+    }
+    *best = b;
+}
+
 /* Rescan triangle t: its worst grid point and error; (re)place it in the
- * heap when that error exceeds the tolerance. */
+ * heap when that error exceeds the tolerance.  Rows are spans between the
+ * long edge (top to bottom vertex) and the two short ones. */
 static void scan_triangle(ds_state *s, uint32_t t)
 {
-    uint32_t a = s->tv[3 * t], b = s->tv[3 * t + 1], c = s->tv[3 * t + 2];
+    uint32_t a = s->tv[3 * t], b = s->tv[3 * t + 1], c = s->tv[3 * t + 2], v[3], tmp;
     int64_t ax = s->vx[a], ay = s->vy[a], bx = s->vx[b], by = s->vy[b], cx = s->vx[c], cy = s->vy[c];
     double za = s->zv[s->vidx[a]], zb = s->zv[s->vidx[b]], zc = s->zv[s->vidx[c]];
     double det = (double)((bx - ax) * (cy - ay) - (by - ay) * (cx - ax));
     double gx = ((zb - za) * (double)(cy - ay) - (zc - za) * (double)(by - ay)) / det;
     double gy = ((zc - za) * (double)(bx - ax) - (zb - za) * (double)(cx - ax)) / det;
-    int64_t y0 = ay < by ? (ay < cy ? ay : cy) : (by < cy ? by : cy);
-    int64_t y1 = ay > by ? (ay > cy ? ay : cy) : (by > cy ? by : cy);
-    const int64_t ex[3][4] = {{ax, ay, bx, by}, {bx, by, cx, cy}, {cx, cy, ax, ay}};
-    double best = -1;
+    double x0, x1, x2, sl, s01, s12, best;
+    float fbest = -1, fza = (float)za;
+    int64_t y0, y1, y2, y;
     uint32_t bi = s->vidx[a];
-    for (int64_t y = y0; y <= y1; y++) {
-        double xl = INFINITY, xr = -INFINITY;
-        int64_t x, xa, xb;
-        const float *zr = s->z + y * s->w;
-        double zp;
-        for (int k = 0; k < 3; k++) {
-            int64_t px = ex[k][0], py = ex[k][1], qx = ex[k][2], qy = ex[k][3];
-            double xi;
-            if (py == qy) {
-                if (py == y) {
-                    xl = fmin(xl, (double)(px < qx ? px : qx));
-                    xr = fmax(xr, (double)(px > qx ? px : qx));
-                }
-                continue;
-            }
-            if (y < (py < qy ? py : qy) || y > (py > qy ? py : qy))
-                continue;
-            xi = (double)px + (double)(y - py) * (double)(qx - px) / (double)(qy - py);
-            xl = fmin(xl, xi);
-            xr = fmax(xr, xi);
-        }
-        if (!(xl <= xr))
-            continue;
-        xa = (int64_t)ceil(xl - DS_SPAN_EPS);
-        xb = (int64_t)floor(xr + DS_SPAN_EPS);
-        zp = za + gx * (double)(xa - ax) + gy * (double)(y - ay);
-        for (x = xa; x <= xb; x++, zp += gx) {
-            double e = fabs(zp - (double)zr[x]); /* NaN (no data) never wins */
-            if (e > best) {
-                best = e;
-                bi = (uint32_t)(y * s->w + x);
-            }
-        }
+    v[0] = a;
+    v[1] = b;
+    v[2] = c;
+    /* sort by row */
+    if (s->vy[v[1]] < s->vy[v[0]])
+        tmp = v[0], v[0] = v[1], v[1] = tmp;
+    if (s->vy[v[2]] < s->vy[v[1]])
+        tmp = v[1], v[1] = v[2], v[2] = tmp;
+    if (s->vy[v[1]] < s->vy[v[0]])
+        tmp = v[0], v[0] = v[1], v[1] = tmp;
+    x0 = s->vx[v[0]], x1 = s->vx[v[1]], x2 = s->vx[v[2]];
+    y0 = s->vy[v[0]], y1 = s->vy[v[1]], y2 = s->vy[v[2]];
+    sl = (x2 - x0) / (double)(y2 - y0); /* y2 > y0: the triangle is not degenerate */
+    s01 = y1 > y0 ? (x1 - x0) / (double)(y1 - y0) : 0;
+    s12 = y2 > y1 ? (x2 - x1) / (double)(y2 - y1) : 0;
+    for (y = y0; y < y1; y++)
+        scan_row(s, y, x0 + sl * (double)(y - y0), x0 + s01 * (double)(y - y0), fza, ax, ay, gx, gy, &fbest, &bi);
+    if (y2 > y1) {
+        for (y = y1; y <= y2; y++)
+            scan_row(s, y, x0 + sl * (double)(y - y0), x1 + s12 * (double)(y - y1), fza, ax, ay, gx, gy, &fbest,
+                     &bi);
+    } else {
+        scan_row(s, y2, x2, x1, fza, ax, ay, gx, gy, &fbest, &bi); /* flat bottom */
     }
-    if (best < 0)
+    /* the winner's error in double (float found it) */
+    best = fbest < 0 ? 0
+                     : fabs(za + gx * (double)((int64_t)(bi % (uint32_t)s->w) - ax) +
+                            gy * (double)((int64_t)(bi / (uint32_t)s->w) - ay) - (double)s->z[bi]);
+    if (isnan(best))
         best = 0;
     s->cand[t] = bi;
     s->cerr[t] = (float)best;
