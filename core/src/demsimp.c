@@ -124,16 +124,32 @@ static void heap_remove(ds_state *s, uint32_t t)
     }
 }
 
+/* What a row scan of one triangle needs (see scan_row). */
+typedef struct ds_scan {
+    const float *z;
+    int64_t w, ax, ay;
+    double gx, gy;
+    float za, g;
+#ifdef __SSE2__
+    __m128 zav, ramp, g4, absmask;
+#endif
+} ds_scan;
+
+#if defined(__GNUC__)
+#define DS_INLINE static inline __attribute__((always_inline))
+#else
+#define DS_INLINE static inline
+#endif
+
 /* Worst point of row y between columns xl..xr (reals, rounded inwards
  * with DS_SPAN_EPS of slack).  The search runs in float relative to the
  * triangle's first vertex (|plane - z| is found to ~1e-6 m); the caller
  * recomputes the winner's error in double. */
-static inline void scan_row(const ds_state *s, int64_t y, double xl, double xr, float za, int64_t ax, int64_t ay,
-                            double gx, double gy, float *best, uint32_t *bi)
+DS_INLINE void scan_row(const ds_scan *q, int64_t y, double xl, double xr, float *best, uint32_t *bi)
 {
     int64_t xa, xb, x;
-    const float *zr = s->z + y * s->w;
-    float b = *best, p0, g = (float)gx;
+    const float *zr = q->z + y * q->w;
+    float b = *best, p0;
     if (xl > xr) {
         double t = xl;
         xl = xr;
@@ -141,38 +157,48 @@ static inline void scan_row(const ds_state *s, int64_t y, double xl, double xr, 
     }
     xa = (int64_t)ceil(xl - DS_SPAN_EPS);
     xb = (int64_t)floor(xr + DS_SPAN_EPS);
-    p0 = (float)(gx * (double)(xa - ax) + gy * (double)(y - ay)); /* plane - za at xa */
+    p0 = (float)(q->gx * (double)(xa - q->ax) + q->gy * (double)(y - q->ay)); /* plane - za at xa */
     x = xa;
 #ifdef __SSE2__
     {
-        __m128 bv = _mm_set1_ps(b), zav = _mm_set1_ps(za), g4 = _mm_set1_ps(4 * g);
-        __m128 pv = _mm_add_ps(_mm_set1_ps(p0), _mm_mul_ps(_mm_set1_ps(g), _mm_set_ps(3, 2, 1, 0)));
-        const __m128 absmask = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
-        /* whole blocks of 4, then the last partial block masked when the row
-         * has 4 samples from x on (reads stay inside the row) */
-        for (; x <= xb && x + 3 < s->w; x += 4, pv = _mm_add_ps(pv, g4)) {
-            __m128 e = _mm_and_ps(_mm_sub_ps(pv, _mm_sub_ps(_mm_loadu_ps(zr + x), zav)), absmask);
-            int mk = _mm_movemask_ps(_mm_cmpgt_ps(e, bv)); /* NaN (no data) compares false */
-            if (x + 3 > xb)
-                mk &= (1 << (xb - x + 1)) - 1;
+        __m128 bv = _mm_set1_ps(b), pv = _mm_add_ps(_mm_set1_ps(p0), q->ramp);
+        int mk;
+        for (; x + 3 <= xb; x += 4, pv = _mm_add_ps(pv, q->g4)) {
+            __m128 e = _mm_and_ps(_mm_sub_ps(pv, _mm_sub_ps(_mm_loadu_ps(zr + x), q->zav)), q->absmask);
+            mk = _mm_movemask_ps(_mm_cmpgt_ps(e, bv)); /* NaN (no data) compares false */
             if (mk) {
                 float ev[4];
                 _mm_storeu_ps(ev, e);
                 for (int i = 0; i < 4; i++)
-                    if (((mk >> i) & 1) && ev[i] > b) {
+                    if (ev[i] > b) {
                         b = ev[i];
-                        *bi = (uint32_t)(y * s->w + x + i);
+                        *bi = (uint32_t)(y * q->w + x + i);
                     }
                 bv = _mm_set1_ps(b);
             }
         }
+        /* the last 1-3 points as one masked block when the row has room */
+        if (x <= xb && x + 3 < q->w) {
+            __m128 e = _mm_and_ps(_mm_sub_ps(pv, _mm_sub_ps(_mm_loadu_ps(zr + x), q->zav)), q->absmask);
+            mk = _mm_movemask_ps(_mm_cmpgt_ps(e, bv)) & ((1 << (xb - x + 1)) - 1);
+            if (mk) {
+                float ev[4];
+                _mm_storeu_ps(ev, e);
+                for (int i = 0; i <= xb - x; i++)
+                    if (ev[i] > b) {
+                        b = ev[i];
+                        *bi = (uint32_t)(y * q->w + x + i);
+                    }
+            }
+            x = xb + 1;
+        }
     }
 #endif
     for (; x <= xb; x++) {
-        float e = fabsf(p0 + g * (float)(x - xa) - (zr[x] - za));
+        float e = fabsf(p0 + q->g * (float)(x - xa) - (zr[x] - q->za));
         if (e > b) {
             b = e;
-            *bi = (uint32_t)(y * s->w + x);
+            *bi = (uint32_t)(y * q->w + x);
         }
     }
     *best = b;
@@ -190,9 +216,24 @@ static void scan_triangle(ds_state *s, uint32_t t)
     double gx = ((zb - za) * (double)(cy - ay) - (zc - za) * (double)(by - ay)) / det;
     double gy = ((zc - za) * (double)(bx - ax) - (zb - za) * (double)(cx - ax)) / det;
     double x0, x1, x2, sl, s01, s12, best;
-    float fbest = -1, fza = (float)za;
+    float fbest = -1;
     int64_t y0, y1, y2, y;
     uint32_t bi = s->vidx[a];
+    ds_scan q;
+    q.z = s->z;
+    q.w = s->w;
+    q.ax = ax;
+    q.ay = ay;
+    q.gx = gx;
+    q.gy = gy;
+    q.za = (float)za;
+    q.g = (float)gx;
+#ifdef __SSE2__
+    q.zav = _mm_set1_ps(q.za);
+    q.ramp = _mm_mul_ps(_mm_set1_ps(q.g), _mm_set_ps(3, 2, 1, 0));
+    q.g4 = _mm_set1_ps(4 * q.g);
+    q.absmask = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
+#endif
     v[0] = a;
     v[1] = b;
     v[2] = c;
@@ -209,13 +250,12 @@ static void scan_triangle(ds_state *s, uint32_t t)
     s01 = y1 > y0 ? (x1 - x0) / (double)(y1 - y0) : 0;
     s12 = y2 > y1 ? (x2 - x1) / (double)(y2 - y1) : 0;
     for (y = y0; y < y1; y++)
-        scan_row(s, y, x0 + sl * (double)(y - y0), x0 + s01 * (double)(y - y0), fza, ax, ay, gx, gy, &fbest, &bi);
+        scan_row(&q, y, x0 + sl * (double)(y - y0), x0 + s01 * (double)(y - y0), &fbest, &bi);
     if (y2 > y1) {
         for (y = y1; y <= y2; y++)
-            scan_row(s, y, x0 + sl * (double)(y - y0), x1 + s12 * (double)(y - y1), fza, ax, ay, gx, gy, &fbest,
-                     &bi);
+            scan_row(&q, y, x0 + sl * (double)(y - y0), x1 + s12 * (double)(y - y1), &fbest, &bi);
     } else {
-        scan_row(s, y2, x2, x1, fza, ax, ay, gx, gy, &fbest, &bi); /* flat bottom */
+        scan_row(&q, y2, x2, x1, &fbest, &bi); /* flat bottom */
     }
     /* the winner's error in double (float found it) */
     best = fbest < 0 ? 0
