@@ -507,7 +507,9 @@ class Scene:
         geotransform : 6 floats, GDAL convention
         nodata : float
         crs : str, optional
-        max_vertices : int, 0 = 250000
+        max_vertices : int, optional
+            Cap on the DEM cells the adaptive triangulation may choose
+            (0 = none: ``TinOptions.dem_tolerance`` alone decides).
         """
         arr = np.asarray(z, dtype=np.float32)
         if arr.ndim != 2:
