@@ -275,9 +275,13 @@ static void run_stage(size_t n, const float *z)
         goto out;
     }
     t1 = now();
-    printf("  stage trs_scene_build_tin (DEM %zux%zu, 400 parcels, tolerance %.2g m, 1 thread): %zu vertices, "
-           "%zu triangles, %.3f s\n",
-           n, n, TOL, v.vertices, v.triangles, t1 - t0);
+    {
+        struct rusage ru;
+        getrusage(RUSAGE_SELF, &ru);
+        printf("  stage trs_scene_build_tin (DEM %zux%zu, 400 parcels, tolerance %.2g m, 1 thread): %zu vertices, "
+               "%zu triangles, %.3f s wall; peak RSS of this process (grid, scene's DEM copy, TIN) %.0f MiB\n",
+               n, n, TOL, v.vertices, v.triangles, t1 - t0, (double)ru.ru_maxrss / 1024.0);
+    }
 out:
     trs_scene_destroy(s);
     trs_ctx_destroy(ctx);
