@@ -360,3 +360,40 @@ def test_dem_message_no_overlap(tmp_path):
 def test_dem_tolerance_option_checked(tmp_path):
     p = run("tin", "--dem-tolerance", "-1", "-o", tmp_path / "t.gpkg")
     assert p.returncode == 2 and "--dem-tolerance" in p.stderr
+
+
+def test_parcels_beyond_the_dem_take_no_height_from_outside(tmp_path):
+    # parcels reach 150 m past the DEM's west and south edges
+    xs, ys = cell_centres(GT, W, H)
+    z = land(xs, ys)
+    write_dem(tmp_path / "dem.tif", z, GT, 32638, nodata=-9999)
+    write_polys(tmp_path / "p.gpkg", messy_parcels(X0 - 200, Y0 - 180, 6, 5, 90, seed=9))
+    out = tmp_path / "t.gpkg"
+    p = run("tin", "--parcels", tmp_path / "p.gpkg", "--elevation", tmp_path / "dem.tif", "-o", out)
+    assert p.returncode == 0, p.stderr
+    assert "outside the DEM's data" in p.stderr, p.stderr
+    tris, fids = read_tin(out)
+    assert np.isfinite(tris[:, :, 2]).all()
+    assert tris[:, :, 2].min() >= z.min() - 1e-3 and tris[:, :, 2].max() <= z.max() + 1e-3
+    worst, n = max_error_at_cells(tris, fids, xs.ravel(), ys.ravel(), z.ravel().astype(np.float32))
+    assert n > 1000 and worst <= 0.5 + 1e-6, (n, worst)
+
+
+def test_rotated_dem_grid_gives_no_walls(tmp_path):
+    # a DEM whose grid is rotated 10 degrees in the parcels' own CRS: its
+    # cells' outer rows are not exactly collinear in floating point
+    a = math.radians(10)
+    gt = (X0 - 150, PX * math.cos(a), PX * math.sin(a), Y0 + 700, PX * math.sin(a), -PX * math.cos(a))
+    w, h = 230, 190
+    xs, ys = cell_centres(gt, w, h)
+    z = land(xs, ys)
+    write_dem(tmp_path / "dem.tif", z, gt, 32638)
+    write_polys(tmp_path / "p.gpkg", messy_parcels(X0 + 20, Y0 + 30, 6, 5, 90))
+    out = tmp_path / "t.gpkg"
+    p = run("tin", "--parcels", tmp_path / "p.gpkg", "--elevation", tmp_path / "dem.tif", "-o", out, "-q")
+    assert p.returncode == 0, p.stderr
+    tris, fids = read_tin(out)
+    slopes = tri_slopes_deg(tris)
+    assert slopes.max() < 60, slopes.max()
+    worst, n = max_error_at_cells(tris, fids, xs.ravel(), ys.ravel(), z.ravel().astype(np.float32))
+    assert n > 1000 and worst <= 0.5 + 1e-6, (n, worst)
