@@ -348,8 +348,9 @@ TRS_API void trs_tin_opts_init(trs_tin_opts *opts);
  *  Rebuilding drops texture coordinates and the BVH.
  *
  *  A constrained Delaunay triangulation (exact predicates) of the
- *  elevation points (plus, for a DEM, its grid thinned to the vertex
- *  budget; for an input TIN, its vertices) in which every parcel ring
+ *  elevation points (plus, for a DEM, the cells chosen by its adaptive
+ *  triangulation to opts->dem_tolerance, see trs_scene_add_dem; for an
+ *  input TIN, its vertices) in which every parcel ring
  *  segment is an edge or a chain of edges (an input TIN's edges too, as
  *  breaklines, so its surface is kept); away from these it is Delaunay.  It covers the convex hull of the
  *  elevation points and the parcel vertices.  Rules:
@@ -361,10 +362,13 @@ TRS_API void trs_tin_opts_init(trs_tin_opts *opts);
  *     point exactly on a boundary splits it (points are never moved); a
  *     parcel vertex within 0.1 mm (or snap_tolerance if smaller) of an
  *     elevation point becomes that point;
- *   - Z of vertices that are not elevation points: bilinear from the DEM
- *     where it has data; else the input TIN triangle containing the
- *     vertex; else linear interpolation in the triangulation of the
- *     elevation points alone.  Outside the data (beyond the points'
+ *   - Z of vertices that are not elevation points: the input TIN
+ *     triangle containing the vertex; else linear interpolation in the
+ *     triangulation of the elevation points alone (for a DEM: of its
+ *     chosen cells, so no triangle is steeper than that surface's facets;
+ *     then every DEM cell centre with data inside the parcels is checked
+ *     against the final TIN and cells off by more than dem_tolerance are
+ *     added, the TIN rebuilt).  Outside the data (beyond the points'
  *     convex hull, the DEM's data or the TIN's triangles), Z is the Z of
  *     the nearest point of the points' hull boundary ("extrapolated from
  *     the nearest data") and one warning lists the parcels concerned;
