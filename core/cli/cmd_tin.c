@@ -39,11 +39,11 @@ static void help(FILE *f)
             "  --json                   print a JSON summary on stdout\n\n"
             "rules: duplicate elevation points (same x, y) become one vertex with the mean\n"
             "Z; parcel vertices get Z by linear interpolation in the points' triangulation\n"
-            "(or bilinear from a DEM in its own CRS, or from the input TIN's triangles);\n"
-            "DEM nodata is never a height; outside the data\n"
-            "the Z of the nearest data boundary (warned with the fids); overlapping parcels:\n"
-            "the overlap goes to the parcel that comes first (warned with fid pairs); gaps\n"
-            "and slivers between parcels are \"outside\".\n\n%s",
+            "(for a DEM: the triangulation of its adaptively chosen cells, the DEM read in\n"
+            "its own CRS, nodata never a height; or the input TIN's triangles); outside\n"
+            "the data the Z of the nearest data boundary (warned with the fids);\n"
+            "overlapping parcels: the overlap goes to the parcel that comes first (warned\n"
+            "with fid pairs); gaps and slivers between parcels are \"outside\".\n\n%s",
             cli_input_help());
 }
 
