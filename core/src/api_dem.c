@@ -8,8 +8,9 @@
  * The DEM is never warped: where its CRS differs from the working CRS, a
  * point of the working CRS is mapped into the DEM's CRS through a lattice
  * of DEM_LATTICE_N^2 nodes transformed by PROJ once (io_crs_transform),
- * bilinear between nodes (the map is smooth: at 150 m spacing the error of
- * UTM -> longitude/latitude is below 1 mm), and the DEM cells chosen as
+ * bilinear between nodes (the map is smooth: at 150 m spacing, a 10 km
+ * extent, the error of UTM -> longitude/latitude is below 1 mm; it grows
+ * with the square of the extent), and the DEM cells chosen as
  * vertices are transformed exactly.  GPL-2.0-or-later. */
 #include "demsimp.h"
 #include "io.h"
