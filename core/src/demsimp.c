@@ -3,7 +3,8 @@
  * Garland & Heckbert, "Fast polygonal approximation of terrains and height
  * fields" (CMU-CS-95-181, 1995), the variant without data-dependent
  * triangulation: the mesh is the Delaunay triangulation of the points
- * chosen so far (Lawson's flips after each insertion); every triangle keeps
+ * chosen so far (starting from a coarse lattice of grid points, see
+ * DS_START_CELLS) (Lawson's flips after each insertion); every triangle keeps
  * its worst grid point (largest |plane - z|) as its candidate; a max-heap
  * over the triangles whose candidate exceeds the tolerance gives the next
  * point; after an insertion only the triangles that were created or flipped
@@ -27,6 +28,15 @@ __extension__ typedef __int128 ds_i128;
 /** Slack (grid units) when a row's span is rounded to grid columns, so
  *  that points on an edge are scanned by both of its triangles. */
 #define DS_SPAN_EPS 1e-9
+/** The insertion starts from a lattice of about DS_START_CELLS x
+ *  DS_START_CELLS rectangles (two triangles each) instead of the grid's
+ *  two corner triangles: the first insertions, each rescanning most of the
+ *  grid, are skipped (21% fewer instructions at 2049 x 2049, 0.15% more
+ *  triangles).  Lattice spacing at least DS_START_MIN_SPACING cells, so
+ *  grids under 128 cells start from their corners and smooth DEMs keep
+ *  few triangles. */
+#define DS_START_CELLS 32
+#define DS_START_MIN_SPACING 64
 
 typedef struct ds_state {
     const float *z, *zv;
@@ -280,10 +290,16 @@ static void scan_triangle(ds_state *s, uint32_t t)
     }
 }
 
+static int grow_to(ds_state *s, uint32_t cv, uint32_t ct);
 static int grow(ds_state *s)
 {
-    if (s->nv + 1 > s->cv) {
-        uint32_t n = s->cv * 2;
+    return grow_to(s, s->nv + 1 > s->cv ? s->cv * 2 : s->cv, s->nt + 2 > s->ct ? s->ct * 2 : s->ct);
+}
+
+static int grow_to(ds_state *s, uint32_t cv, uint32_t ct)
+{
+    if (cv > s->cv) {
+        uint32_t n = cv;
         void *p;
         if (!(p = trs_reallocarray(s->vidx, n, sizeof *s->vidx)))
             return -1;
@@ -296,8 +312,8 @@ static int grow(ds_state *s)
         s->vy = p;
         s->cv = n;
     }
-    if (s->nt + 2 > s->ct) {
-        uint32_t n = s->ct * 2;
+    if (ct > s->ct) {
+        uint32_t n = ct;
         void *p;
         if (!(p = trs_reallocarray(s->tv, n, 3 * sizeof *s->tv)))
             return -1;
@@ -515,21 +531,44 @@ int demsimp_run(trs_ctx *ctx, const float *z, const float *zv, size_t w, size_t 
     W = (uint32_t)w - 1;
     H = (uint32_t)h - 1;
     {
-        const uint32_t corner[4] = {0, W, H * (uint32_t)w + W, H * (uint32_t)w};
-        for (int k = 0; k < 4; k++) {
-            s.vidx[k] = corner[k];
-            s.vx[k] = (int32_t)(corner[k] % (uint32_t)w);
-            s.vy[k] = (int32_t)(corner[k] / (uint32_t)w);
-        }
+        /* the starting lattice (see DS_START_CELLS) */
+        uint32_t S = ((W > H ? W : H) + DS_START_CELLS - 1) / DS_START_CELLS, nx, ny, i, j;
+        S = S < DS_START_MIN_SPACING ? DS_START_MIN_SPACING : S;
+        nx = W / S > 0 ? W / S : 1;
+        ny = H / S > 0 ? H / S : 1;
+        if (max_points && (size_t)(nx + 1) * (ny + 1) > max_points)
+            nx = ny = 1; /* the cap wins: start from the corners */
+        while ((nx + 1) * (ny + 1) > s.cv || 2 * nx * ny > s.ct)
+            if (grow_to(&s, 2 * s.cv, 2 * s.ct))
+                goto nomem;
+        for (j = 0; j <= ny; j++)
+            for (i = 0; i <= nx; i++) {
+                uint32_t v = j * (nx + 1) + i, cx = (uint32_t)(((uint64_t)i * W + nx / 2) / nx),
+                         cy = (uint32_t)(((uint64_t)j * H + ny / 2) / ny);
+                s.vidx[v] = cy * (uint32_t)w + cx;
+                s.vx[v] = (int32_t)cx;
+                s.vy[v] = (int32_t)cy;
+            }
+        s.nv = (nx + 1) * (ny + 1);
+        s.nt = 2 * nx * ny;
+        for (j = 0; j < ny; j++)
+            for (i = 0; i < nx; i++) {
+                uint32_t k = j * nx + i, t0 = 2 * k, t1 = 2 * k + 1;
+                uint32_t va = j * (nx + 1) + i, vb = va + 1, vc = va + nx + 2, vd = va + nx + 1;
+                s.tv[3 * t0] = va, s.tv[3 * t0 + 1] = vb, s.tv[3 * t0 + 2] = vc;
+                s.tv[3 * t1] = va, s.tv[3 * t1 + 1] = vc, s.tv[3 * t1 + 2] = vd;
+                s.th[3 * t0] = j ? (int32_t)(3 * (2 * (k - nx) + 1) + 1) : -1;
+                s.th[3 * t0 + 1] = i + 1 < nx ? (int32_t)(3 * (2 * (k + 1) + 1) + 2) : -1;
+                s.th[3 * t0 + 2] = (int32_t)(3 * t1);
+                s.th[3 * t1] = (int32_t)(3 * t0 + 2);
+                s.th[3 * t1 + 1] = j + 1 < ny ? (int32_t)(3 * (2 * (k + nx))) : -1;
+                s.th[3 * t1 + 2] = i ? (int32_t)(3 * (2 * (k - 1)) + 1) : -1;
+                s.hpos[t0] = s.hpos[t1] = -1;
+                s.stamp[t0] = s.stamp[t1] = 0;
+            }
+        for (uint32_t t = 0; t < s.nt; t++)
+            scan_triangle(&s, t);
     }
-    s.nv = 4;
-    s.nt = 2;
-    s.hpos[0] = s.hpos[1] = -1;
-    s.stamp[0] = s.stamp[1] = 0;
-    set_tri(&s, 0, 0, 1, 2, -1, -1, -1);
-    set_tri(&s, 1, 0, 2, 3, (int32_t)2, -1, -1);
-    scan_triangle(&s, 0);
-    scan_triangle(&s, 1);
     while (s.nh && !(max_points && s.nv >= max_points)) {
         uint32_t t = s.heap[0];
         if (grow(&s) || insert(&s, t, s.cand[t]))

@@ -4,7 +4,8 @@
  *
  * Greedy insertion after Garland & Heckbert, "Fast polygonal approximation
  * of terrains and height fields" (CMU-CS-95-181, 1995): start from the two
- * triangles of the grid's corners; repeatedly insert the grid point of
+ * triangles of the grid's corners (large grids: from a lattice of about
+ * 32 x 32 rectangles of grid points); repeatedly insert the grid point of
  * largest vertical error into the Delaunay triangulation of the points so
  * far (Lawson flips, exact integer predicates) and rescan only the
  * triangles that changed, until no grid point with data is farther than

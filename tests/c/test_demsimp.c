@@ -144,6 +144,39 @@ TEST(demsimp_error_bound_tiling_and_delaunay_on_hills)
     free(z);
 }
 
+/* A grid large enough to start from a lattice (spacing 64 cells): the
+ * same guarantees, and a plane still needs only the lattice. */
+TEST(demsimp_lattice_start_keeps_the_guarantees)
+{
+    trs_ctx *ctx;
+    demsimp_result R;
+    size_t w = 300, h = 260;
+    float *z = grid(w, h, hills), *p = grid(w, h, plane);
+    double area, amin, err;
+    trs_ctx_create(&ctx);
+    CHECK_EQ_INT(demsimp_run(ctx, z, z, w, h, 0.1, 0, &R), TRS_OK);
+    err = check_mesh(z, w, h, &R, &area, &amin);
+    CHECK_MSG(err <= 0.1 + 1e-5, "max error %g", err);
+    CHECK_NEAR(area, (double)(w - 1) * (double)(h - 1), 1e-6);
+    CHECK(amin > 0);
+    CHECK_EQ_INT((int)delaunay_violations(w, &R), 0);
+    demsimp_result_free(&R);
+    CHECK_EQ_INT(demsimp_run(ctx, p, p, w, h, 0.1, 0, &R), TRS_OK);
+    CHECK_EQ_INT((int)R.npts, 5 * 5); /* 4 x 4 lattice rectangles */
+    CHECK(check_mesh(p, w, h, &R, &area, &amin) < 1e-4);
+    CHECK_NEAR(area, (double)(w - 1) * (double)(h - 1), 1e-6);
+    CHECK_EQ_INT((int)delaunay_violations(w, &R), 0);
+    demsimp_result_free(&R);
+    /* a cap below the lattice: corners */
+    CHECK_EQ_INT(demsimp_run(ctx, z, z, w, h, 0.1, 10, &R), TRS_OK);
+    CHECK_EQ_INT((int)R.npts, 10);
+    CHECK(R.capped);
+    demsimp_result_free(&R);
+    trs_ctx_destroy(ctx);
+    free(z);
+    free(p);
+}
+
 /* A bowl on a square grid: many cocircular grid points (exact in-circle
  * ties) must still give a valid tiling. */
 TEST(demsimp_cocircular_ties_tile_the_grid)
@@ -301,6 +334,7 @@ int main(void)
     RUN(demsimp_plane_is_two_triangles);
     RUN(demsimp_error_bound_tiling_and_delaunay_on_hills);
     RUN(demsimp_cocircular_ties_tile_the_grid);
+    RUN(demsimp_lattice_start_keeps_the_guarantees);
     RUN(demsimp_nodata_never_chosen);
     RUN(demsimp_fill_stays_in_the_data_range);
     RUN(demsimp_cap_and_allocation_failures);
