@@ -541,7 +541,9 @@ class Scene:
         geotransform : 6 floats, GDAL convention
         nodata : float
         crs : str, optional
-        max_vertices : int, 0 = 250000
+        max_vertices : int, optional
+            Cap on the DEM cells the adaptive triangulation may choose
+            (0 = none: ``TinOptions.dem_tolerance`` alone decides).
         """
         arr = np.asarray(z, dtype=np.float32)
         if arr.ndim != 2:
@@ -699,7 +701,8 @@ class Scene:
         progress : callable(fraction, stage) -> bool, optional
             Return False to cancel (raises :class:`CancelledError`).
         **fields
-            TinOptions fields (snap_tolerance, max_edge, min_angle, use_parcel_z).
+            TinOptions fields (snap_tolerance, max_edge, min_angle, use_parcel_z,
+            dem_tolerance).
         """
         o = options.replace(**fields) if options is not None else TinOptions(**fields)
         Progress(progress).call("trs_scene_build_tin", self.handle, byref(o))
