@@ -550,6 +550,13 @@ static int verify(const scene_dem *d, const tin_mesh *m, double tol, int worst_o
     return 0;
 }
 
+/** Progress of dem_build_tin's rounds (see there): the share of a round's
+ *  range its build takes, round 0's share of what follows the
+ *  simplification, and the extra rounds expected. */
+#define DEM_PROGRESS_BUILD 0.6
+#define DEM_PROGRESS_ROUND0 0.3
+#define DEM_PROGRESS_ROUNDS 3
+
 int dem_build_tin(trs_ctx *ctx, trs_scene *s, tin_input *in, const trs_tin_opts *o, trs_progress *prog,
                   tin_mesh **out)
 {
@@ -563,6 +570,7 @@ int dem_build_tin(trs_ctx *ctx, trs_scene *s, tin_input *in, const trs_tin_opts 
     tin_mesh *m = NULL;
     double tol = o->dem_tolerance > 0 ? o->dem_tolerance : TRS_DEM_TOLERANCE_DEFAULT, emax = 0;
     int rc = TRS_OK, gaps = 0, round;
+    double lo;
     trs_progress sub;
     memset(&R, 0, sizeof R);
     *out = NULL;
@@ -616,22 +624,32 @@ int dem_build_tin(trs_ctx *ctx, trs_scene *s, tin_input *in, const trs_tin_opts 
         if ((rc = add_frame(ctx, s, d, s->npoints, &P)))
             goto done;
     }
+    /* progress: the simplification took [0, 0.3]; each round is a full
+     * build (DEM_PROGRESS_BUILD of its range) and a check of every cell
+     * (the rest); round 0 gets DEM_PROGRESS_ROUND0 of what is left, later
+     * rounds share what remains as if DEM_PROGRESS_ROUNDS more came
+     * (measured on generated land: 1 to 4 extra rounds, each about as long
+     * as round 0 without the simplification) */
+    lo = 0.3;
     for (round = 0;; round++) {
         size_t before = P.n;
+        double hi = round == 0 ? lo + DEM_PROGRESS_ROUND0 * (1.0 - lo)
+                               : lo + (1.0 - lo) / TRS_MAX(2.0, (double)(DEM_PROGRESS_ROUNDS + 1 - round));
         in->pts = P.p;
         in->npts = P.n;
-        if (round == 0) {
-            sub = trs_progress_sub(prog, 0.3, 0.9);
-        } else {
-            if ((rc = trs_progress_report(ctx, prog, 0.9 + 0.1 * round / (DEM_VERIFY_ROUNDS + 1), "tin: DEM check")))
-                goto done;
-            trs_progress_init(&sub, NULL, NULL);
-        }
+        sub = trs_progress_sub(prog, lo, lo + DEM_PROGRESS_BUILD * (hi - lo));
+        if (round && (rc = trs_progress_report(ctx, prog, lo, "tin: DEM check")))
+            goto done;
         if ((rc = tin_build(ctx, in, o, &sub, &m)))
+            goto done;
+        if ((rc = trs_progress_report(ctx, prog, lo + DEM_PROGRESS_BUILD * (hi - lo), "tin: DEM check")))
             goto done;
         nfail = 0;
         if (verify(d, m, tol, round < DEM_VERIFY_WORST_ROUNDS, &fail, &nfail, &cfail, &emax))
             goto nomem;
+        if ((rc = trs_progress_report(ctx, prog, hi, "tin: DEM check")))
+            goto done;
+        lo = hi;
         if (!nfail)
             break;
         if (round + 1 < DEM_VERIFY_ROUNDS) {

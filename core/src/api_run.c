@@ -10,28 +10,35 @@
 
 #include <math.h>
 #include <string.h>
+#include <sys/stat.h>
 
 /* Stage costs in seconds per item, measured on the sample and on a DEM
- * scene (2-core machine; tests/python/test_bindings.py checks the split
- * against elapsed time).  Only their ratios matter. */
-/** Selection: reading one texture image (the check reads them all). */
-#define RUN_COST_SELECT_PER_ROW 0.03
+ * scene (2-core machine, after the adaptive DEM triangulation and the
+ * converged flattening; tests/plugin/test_plugin_headless.py checks the
+ * split against elapsed time).  Only their ratios matter. */
+/** Selection: reading one texture image (the check reads them all), a
+ *  fixed part and a part per byte of the image file (decoding). */
+#define RUN_COST_SELECT_PER_ROW 0.002
+#define RUN_COST_SELECT_PER_FILE_BYTE 2.5e-8
 /** TIN: per elevation point, per DEM cell, per parcel boundary vertex. */
-#define RUN_COST_TIN_PER_POINT 4e-6
-#define RUN_COST_TIN_PER_CELL 8e-6
-#define RUN_COST_TIN_PER_RING_VERTEX 4e-6
-/** Triangles expected per elevation point / DEM cell before the TIN exists. */
+#define RUN_COST_TIN_PER_POINT 3e-6
+#define RUN_COST_TIN_PER_CELL 6e-7
+#define RUN_COST_TIN_PER_RING_VERTEX 3e-6
+/** Triangles expected per elevation point / DEM cell before the TIN exists
+ *  (a DEM is simplified to its tolerance: a few per cent of its cells). */
 #define RUN_TRIS_PER_POINT 2.2
-#define RUN_TRIS_PER_CELL 2.0
+#define RUN_TRIS_PER_CELL 0.05
 /** Flattening (fast marching + MDS + ARAP) per parcel triangle; the
  *  projection per triangle. */
-#define RUN_COST_FLATTEN_PER_TRI 4e-5
+#define RUN_COST_FLATTEN_PER_TRI 8e-6
 #define RUN_COST_PROJECTION_PER_TRI 1e-7
 /** Preparing the render state (BVH, shading records) per triangle and mapping. */
-#define RUN_COST_PREPARE_PER_TRI 1.5e-6
+#define RUN_COST_PREPARE_PER_TRI 2.5e-6
+/** ... and per texture image (mipmaps). */
+#define RUN_COST_PREPARE_PER_TEXTURE 0.005
 /** Rendering: per primary ray (textured, lit, both threads of the machine
  *  the costs were measured on), and the extra share of shadow rays. */
-#define RUN_COST_RENDER_PER_RAY 2.5e-7
+#define RUN_COST_RENDER_PER_RAY 1.5e-7
 #define RUN_COST_SHADOW_FACTOR 0.8
 /** A floor for every stage so that none gets an empty range. */
 #define RUN_COST_MIN 1e-3
@@ -77,12 +84,20 @@ static void costs(const trs_scene *s, const int run[ST_N], int nmethods, double 
         tris = RUN_TRIS_PER_POINT * (pts + ring) + RUN_TRIS_PER_CELL * cells;
         ptris = tris;
     }
-    c[ST_SELECT] = RUN_COST_SELECT_PER_ROW * (double)s->ntex;
+    c[ST_SELECT] = 0;
+    if (run[ST_SELECT])
+        for (k = 0; k < (int)s->ntex; k++) {
+            struct stat sb;
+            c[ST_SELECT] += RUN_COST_SELECT_PER_ROW;
+            if (s->tex_path && s->tex_path[k] && stat(s->tex_path[k], &sb) == 0)
+                c[ST_SELECT] += RUN_COST_SELECT_PER_FILE_BYTE * (double)sb.st_size;
+        }
     c[ST_TIN] = RUN_COST_TIN_PER_POINT * pts + RUN_COST_TIN_PER_CELL * cells +
                 RUN_COST_TIN_PER_RING_VERTEX * ring;
     c[ST_FLATTEN] = RUN_COST_FLATTEN_PER_TRI * ptris;
     c[ST_PROJECTION] = RUN_COST_PROJECTION_PER_TRI * tris;
-    c[ST_PREPARE] = RUN_COST_PREPARE_PER_TRI * tris * (nmethods > 0 ? nmethods : 1);
+    c[ST_PREPARE] = (RUN_COST_PREPARE_PER_TRI * tris + RUN_COST_PREPARE_PER_TEXTURE * (double)s->ntex) *
+                    (nmethods > 0 ? nmethods : 1);
     for (k = 0; k < ST_N; k++)
         c[k] = run[k] ? fmax(c[k], RUN_COST_MIN) : 0;
 }

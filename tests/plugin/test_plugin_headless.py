@@ -994,20 +994,17 @@ def test_processing_textures_as_geopackage_path(provider, sample, tmp_path):
 # ---------------------------------------------------------------------------
 # one stage runner: the progress bar follows the time
 # ---------------------------------------------------------------------------
-def _dem_under_sample(sample, path, n=160):
-    """A DEM-like raster (sum of sines, UTM 38N) over the sample's parcels."""
+def _dem_farm(tmp_path, n=800, cell=5.0, grid=10):
+    """A DEM-like scene: an n x n raster of `cell` m (rolling land with
+    field-scale relief, UTM 38N) under grid x grid square parcels."""
     from osgeo import osr
-    rows, _epsg = ogr_parcels(str(sample / "parcels.gpkg"))
-    env = [ogr.CreateGeometryFromWkb(r[2]).GetEnvelope() for r in rows]
-    x0, x1 = min(e[0] for e in env), max(e[1] for e in env)
-    y0, y1 = min(e[2] for e in env), max(e[3] for e in env)
-    m = 0.1 * max(x1 - x0, y1 - y0)
-    cell = (max(x1 - x0, y1 - y0) + 2 * m) / n
-    X0, Y1 = x0 - m, y1 + m
+    X0, Y1 = 400000.0, 3600000.0 + n * cell
     gy, gx = np.mgrid[0:n, 0:n]
     gx = X0 + (gx + 0.5) * cell
     gy = Y1 - (gy + 0.5) * cell
-    z = 30 + 8 * np.sin(gx / 300.0) * np.cos(gy / 420.0) + 3 * np.sin(gx / 70.0 + gy / 90.0)
+    z = (30 + 12 * np.sin(gx / 400.0) * np.cos(gy / 520.0) + 4 * np.sin(gx / 90.0 + gy / 110.0)
+         + 1.5 * np.sin(gx / 9.0) * np.cos(gy / 11.0))
+    path = str(tmp_path / "dem.tif")
     ds = gdal.GetDriverByName("GTiff").Create(path, n, n, 1, gdal.GDT_Float32)
     ds.SetGeoTransform((X0, cell, 0, Y1, 0, -cell))
     srs = osr.SpatialReference()
@@ -1015,22 +1012,36 @@ def _dem_under_sample(sample, path, n=160):
     ds.SetProjection(srs.ExportToWkt())
     ds.GetRasterBand(1).WriteArray(z.astype(np.float32))
     ds = None
-    return path
+    lyr = QgsVectorLayer("Polygon?crs=EPSG:32638&field=corn:double&field=wheat:double"
+                         "&field=barley:double&field=unused:double", "farm", "memory")
+    side = (n * cell - 200.0) / grid
+    feats = []
+    for k in range(grid * grid):
+        r, c = divmod(k, grid)
+        x0, y0 = X0 + 100 + c * side, 3600000.0 + 100 + r * side
+        f = QgsFeature(lyr.fields())
+        f.setGeometry(QgsGeometry.fromPolygonXY([[QgsPointXY(x0, y0), QgsPointXY(x0 + side, y0),
+                                                  QgsPointXY(x0 + side, y0 + side),
+                                                  QgsPointXY(x0, y0 + side)]]))
+        f.setAttributes([float(k % 4 == j) for j in range(4)])
+        feats.append(f)
+    assert lyr.dataProvider().addFeatures(feats)[0]
+    return lyr, path
 
 
 @needs_render()
-def test_task_progress_follows_elapsed_time_on_a_dem_scene(qgis_app, sample, tmp_path):
+def test_task_progress_follows_elapsed_time_on_a_dem_scene(qgis_app, tmp_path):
     """The plugin's render task on a DEM scene: at every progress callback the
     fraction shown is within 15 percentage points of the elapsed-time share
     (the old fixed split reached 80 % in the first seconds and sat there)."""
     from qgis.core import QgsRasterLayer
     from terrascene_qgis.core import adapters, pipeline
     from terrascene_qgis.core.task import RenderTask
-    dem = QgsRasterLayer(_dem_under_sample(sample, str(tmp_path / "dem.tif")), "dem")
-    parcels = layer(str(sample / "parcels.gpkg"))
+    parcels, dem_path = _dem_farm(tmp_path)
+    dem = QgsRasterLayer(dem_path, "dem")
     inputs = pipeline.SceneInputs(adapters.parcels_from_layer(parcels, VEG),
                                   [adapters.elevation_from_layer(dem)],
-                                  adapters.textures_from_file(str(sample / "textures.csv")))
+                                  adapters.textures_from_file(write_textures(tmp_path)))
     params = pipeline.RenderParams(width=640, height=400, spp=4)
     rec = []
 
@@ -1042,9 +1053,15 @@ def test_task_progress_follows_elapsed_time_on_a_dem_scene(qgis_app, sample, tmp
     t0 = time.perf_counter()
     assert task.run(), task.error
     t1 = time.perf_counter()
-    task.scene.close()
     assert len(rec) > 10
     worst = max(rec, key=lambda r: abs(r[1] - (r[0] - t0) / (t1 - t0)))
     err = abs(worst[1] - (worst[0] - t0) / (t1 - t0))
-    print("progress: %d callbacks over %.2f s, worst %.3f at %r" % (len(rec), t1 - t0, err, worst[2]))
+    print("progress: %d callbacks over %.2f s (%d triangles), worst %.3f at %r"
+          % (len(rec), t1 - t0, task.scene.info().tin_triangles, err, worst[2]))
+    task.scene.close()
+    prev = None
+    for t, f, st in rec:   # the stage boundaries, for the log
+        if st != prev:
+            print("  %-24s elapsed %.3f shown %.3f" % (st, (t - t0) / (t1 - t0), f))
+            prev = st
     assert err <= 0.15, worst
