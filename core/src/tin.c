@@ -160,6 +160,8 @@ typedef struct cdt {
     int32_t *ztv, *ztn;
     uint32_t znt, znv;
     int32_t zlast;
+    uint8_t *zcov;      /* per points-only triangle: 1 = inside the data's coverage (NULL: all) */
+    double cov_len;     /* coverage: longest edge of a covered triangle (metres; 0 = no test) */
     /* queues */
     pairq q1, q2;
     int32_t *segst; /* segment stack, 2 per entry */
@@ -805,6 +807,14 @@ static double seg_dist2(const double *u, const double *w, const double *p, doubl
     return ex * ex + ey * ey;
 }
 
+/* squared distance within which p counts as on an edge: its coordinates'
+ * rounding (Steiner vertices on an edge are off it by a few ulps) */
+static double on_edge2(const double *p)
+{
+    double e = 1e-12 * (fabs(p[0]) + fabs(p[1]) + 1.0);
+    return e * e;
+}
+
 /* Z at p in the points-only triangulation; *ext = 1 if p is outside its
  * hull.  *zlast: the walk's start (updated), *rng: its random state (one
  * per thread: read-only on c). */
@@ -818,7 +828,14 @@ static double z_points(const cdt *c, const double *p, int *ext, int32_t *zlast, 
         double l1 = ((p[0] - a[0]) * (d[1] - a[1]) - (p[1] - a[1]) * (d[0] - a[0])) / det;
         double l2 = ((b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0])) / det;
         *zlast = t;
-        *ext = 0;
+        *ext = c->zcov && !c->zcov[t];
+        if (*ext) /* on an edge of a covered neighbour: the data's own edge */
+            for (int i = 0; i < 3 && *ext; i++) {
+                double s;
+                if (c->zcov[c->ztn[3 * (size_t)t + i] >> 2] &&
+                    seg_dist2(PXY(c, v[NXT[i]]), PXY(c, v[PRV[i]]), p, &s) <= on_edge2(p))
+                    *ext = 0;
+            }
         return c->zs[v[0]] + l1 * (c->zs[v[1]] - c->zs[v[0]]) + l2 * (c->zs[v[2]] - c->zs[v[0]]);
     }
     /* outside the hull: slide along the hull to the nearest edge */
@@ -846,7 +863,12 @@ static double z_points(const cdt *c, const double *p, int *ext, int32_t *zlast, 
             if (!moved)
                 break;
         }
-        *ext = 1;
+        {
+            /* on the hull edge of a covered triangle (up to rounding): data */
+            const int32_t *vv = &c->ztv[3 * (size_t)t];
+            int kk = vv[0] == 0 ? 0 : (vv[1] == 0 ? 1 : 2);
+            *ext = !(c->zcov && c->zcov[c->ztn[3 * (size_t)t + kk] >> 2] && d <= on_edge2(p));
+        }
         return c->zs[u] + s * (c->zs[w] - c->zs[u]);
     }
 }
@@ -1708,6 +1730,291 @@ static void zpass_chunk(void *user, size_t b, size_t e, int worker)
     }
 }
 
+/* ---- coverage of the elevation data and the smooth extrapolation ---------- */
+
+/** Coverage: a triangle of the elevation points' own Delaunay triangulation
+ *  is inside the data's coverage when none of its edges is longer than
+ *  TIN_COVER_K times the median edge of that triangulation (an
+ *  alpha-shape-like rule on edge length: long hull slivers and holes in
+ *  the data are outside).  Z is linearly interpolated only there. */
+#define TIN_COVER_K 3.0
+/** Edges sampled for the median (evenly spread over the triangles). */
+#define TIN_COVER_SAMPLES 200000u
+/** Outside the coverage, fill vertices on a square grid of this many
+ *  median edges carry the extrapolated surface (the parcels' extent only). */
+#define TIN_FILL_K 2.0
+/** ... at most this many grid nodes per elevation point (+ TIN_FILL_EXTRA):
+ *  the grid is made coarser beyond that. */
+#define TIN_FILL_PER_POINT 2.0
+#define TIN_FILL_EXTRA 100000.0
+/** Harmonic fill: conjugate-gradient iterations at most, and the stop:
+ *  largest Z change per iteration below this (metres). */
+#define TIN_HARM_MAXIT 20000
+#define TIN_HARM_TOL 1e-7
+
+static int cmp_dbl(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+/* Mark the points-only triangles (c->tv, before any constraint) inside the
+ * coverage; sets c->zcov (znt entries) and c->cov_len. */
+static int cover_mark(cdt *c)
+{
+    size_t nt = c->nt, ns = 0, step, cap;
+    double *len;
+    double lmax2;
+    c->zcov = trs_mallocarray(nt ? nt : 1, 1);
+    if (!c->zcov)
+        return TRS_ERR_NOMEM;
+    step = nt / TIN_COVER_SAMPLES + 1;
+    cap = 3 * (nt / step + 1);
+    len = trs_mallocarray(cap, sizeof(double));
+    if (!len)
+        return TRS_ERR_NOMEM;
+    for (size_t t = 0; t < nt; t += step) {
+        const int32_t *v = &c->tv[3 * t];
+        if (!v[0] || !v[1] || !v[2])
+            continue;
+        for (int i = 0; i < 3 && ns < cap; i++) {
+            const double *a = PXY(c, v[NXT[i]]), *b = PXY(c, v[PRV[i]]);
+            len[ns++] = hypot(b[0] - a[0], b[1] - a[1]);
+        }
+    }
+    if (ns) {
+        qsort(len, ns, sizeof(double), cmp_dbl);
+        c->cov_len = TIN_COVER_K * len[ns / 2];
+    }
+    trs_mfree(len);
+    lmax2 = c->cov_len * c->cov_len;
+    for (size_t t = 0; t < nt; t++) {
+        const int32_t *v = &c->tv[3 * t];
+        int ok = v[0] && v[1] && v[2] && c->cov_len > 0;
+        for (int i = 0; i < 3 && ok; i++) {
+            const double *a = PXY(c, v[NXT[i]]), *b = PXY(c, v[PRV[i]]);
+            double dx = b[0] - a[0], dy = b[1] - a[1];
+            ok = dx * dx + dy * dy <= lmax2;
+        }
+        c->zcov[t] = (uint8_t)ok;
+    }
+    return TRS_OK;
+}
+
+/* Outside the coverage (inside the mesh and the parcel rings' extent), put
+ * fill vertices on a square grid so the extrapolated surface has vertices
+ * of its own instead of long thin triangles between far data.  A node goes
+ * in only where the points' triangulation does not cover it and it is at
+ * least a third of the spacing from the corners and edges of the mesh
+ * triangle it lands in. */
+static int fill_uncovered(cdt *c, const double *ring_xy, size_t nrv, size_t npts)
+{
+    double xmin = INFINITY, xmax = -INFINITY, ymin = INFINITY, ymax = -INFINITY, h, far2;
+    size_t nx, ny;
+    int32_t zl = c->zlast;
+    uint64_t rng = 0x1F83D9ABFB41BD6Bull;
+    if (!c->zcov || c->cov_len <= 0 || !nrv)
+        return TRS_OK;
+    for (size_t i = 0; i < nrv; i++) {
+        xmin = TRS_MIN(xmin, ring_xy[2 * i]), xmax = TRS_MAX(xmax, ring_xy[2 * i]);
+        ymin = TRS_MIN(ymin, ring_xy[2 * i + 1]), ymax = TRS_MAX(ymax, ring_xy[2 * i + 1]);
+    }
+    h = TIN_FILL_K * c->cov_len / TIN_COVER_K;
+    {
+        double want = TIN_FILL_PER_POINT * (double)npts + TIN_FILL_EXTRA;
+        double n = ((xmax - xmin) / h + 1) * ((ymax - ymin) / h + 1);
+        if (!(n <= want))
+            h *= sqrt(n / want);
+    }
+    if (!(h > 0) || !isfinite(h))
+        return TRS_OK;
+    nx = (size_t)((xmax - xmin) / h) + 1;
+    ny = (size_t)((ymax - ymin) / h) + 1;
+    far2 = (h / 3) * (h / 3);
+    for (size_t j = 0; j < ny; j++)
+        for (size_t ii = 0; ii < nx; ii++) {
+            size_t i = (j & 1) ? nx - 1 - ii : ii; /* serpentine: short walks */
+            double p[2];
+            int32_t t, dup, v;
+            const int32_t *tv;
+            int ok = 1, rc;
+            p[0] = xmin + ((double)i + 0.5) * h - 0.5 * ((double)nx * h - (xmax - xmin));
+            p[1] = ymin + ((double)j + 0.5) * h - 0.5 * ((double)ny * h - (ymax - ymin));
+            t = locate(c->xy, c->ztv, c->ztn, zl, p, &rng);
+            tv = &c->ztv[3 * (size_t)t];
+            if (tv[0] && tv[1] && tv[2]) {
+                zl = t;
+                if (c->zcov[t])
+                    continue;
+            }
+            t = locate(c->xy, c->tv, c->tn, c->last, p, &rng);
+            tv = &c->tv[3 * (size_t)t];
+            if (!tv[0] || !tv[1] || !tv[2])
+                continue; /* outside the mesh */
+            c->last = t;
+            for (int k = 0; k < 3 && ok; k++) {
+                double s;
+                ok = seg_dist2(PXY(c, tv[NXT[k]]), PXY(c, tv[PRV[k]]), p, &s) >= far2;
+            }
+            if (!ok)
+                continue;
+            if ((rc = reserve_verts(c, (size_t)c->nv + 1)))
+                return rc;
+            v = (int32_t)new_vertex(c, p[0], p[1], VK_STEINER);
+            rc = insert_vertex(c, v, &dup, 1);
+            if (rc == TIN_DEGEN || (rc == TRS_OK && dup >= 0)) {
+                c->nv--;
+                continue;
+            }
+            if (rc)
+                return rc;
+        }
+    return TRS_OK;
+}
+
+/* Harmonic fill (the discrete Laplace equation, as in harmonic
+ * interpolation / membrane fill: Z minimises sum w_ij (z_i - z_j)^2 over
+ * the mesh edges with w_ij = 1 / |edge| in plan, the data's vertices held
+ * fixed): Z of every extrapolated vertex (c->vext) becomes the weighted
+ * mean of its neighbours.  The solution is smooth, stays within the Z range
+ * of the data around it (maximum principle: no walls, no overshoot), and in
+ * one dimension is exactly linear interpolation.  Solved by conjugate
+ * gradients with a diagonal preconditioner, started from the nearest-data
+ * values. */
+static int harmonic_fill(cdt *c)
+{
+    uint32_t nv = c->nv, nu = 0;
+    int32_t *ui = NULL, *col = NULL;
+    size_t *off = NULL, nnz = 0;
+    double *w = NULL, *diag = NULL, *b = NULL, *x = NULL, *r = NULL, *zz = NULL, *pp = NULL, *q = NULL;
+    int rc = TRS_OK;
+    for (uint32_t v = 1; v < nv; v++)
+        if (c->vk[v] != VK_DEAD && c->vk[v] != VK_POINT && c->vext[v])
+            nu++;
+    if (!nu)
+        return TRS_OK;
+    ui = trs_mallocarray(nv, sizeof(int32_t));
+    off = trs_calloc((size_t)nu + 1, sizeof(size_t));
+    if (!ui || !off) {
+        rc = TRS_ERR_NOMEM;
+        goto done;
+    }
+    nu = 0;
+    for (uint32_t v = 0; v < nv; v++)
+        ui[v] = (v && c->vk[v] != VK_DEAD && c->vk[v] != VK_POINT && c->vext[v]) ? (int32_t)nu++ : -1;
+    /* rows: one entry per half-edge a->b leaving an unknown a (ghost
+     * triangles included, so hull edges count from both sides) */
+    for (uint32_t t = 0; t < c->nt; t++)
+        for (int i = 0; i < 3; i++) {
+            int32_t a = c->tv[3 * (size_t)t + NXT[i]], bb = c->tv[3 * (size_t)t + PRV[i]];
+            if (a && bb && ui[a] >= 0)
+                off[ui[a] + 1]++;
+        }
+    for (uint32_t k = 0; k < nu; k++)
+        off[k + 1] += off[k];
+    nnz = off[nu];
+    col = trs_mallocarray(nnz ? nnz : 1, sizeof(int32_t));
+    w = trs_mallocarray(nnz ? nnz : 1, sizeof(double));
+    diag = trs_calloc(nu, sizeof(double));
+    b = trs_calloc(nu, sizeof(double));
+    x = trs_mallocarray(nu, sizeof(double));
+    r = trs_mallocarray(nu, sizeof(double));
+    zz = trs_mallocarray(nu, sizeof(double));
+    pp = trs_mallocarray(nu, sizeof(double));
+    q = trs_mallocarray(nu, sizeof(double));
+    if (!col || !w || !diag || !b || !x || !r || !zz || !pp || !q) {
+        rc = TRS_ERR_NOMEM;
+        goto done;
+    }
+    {
+        size_t *cur = off; /* fill with off[k] as a cursor, restored below */
+        for (uint32_t t = 0; t < c->nt; t++)
+            for (int i = 0; i < 3; i++) {
+                int32_t a = c->tv[3 * (size_t)t + NXT[i]], bb = c->tv[3 * (size_t)t + PRV[i]];
+                if (a && bb && ui[a] >= 0) {
+                    const double *pa = PXY(c, a), *pb = PXY(c, bb);
+                    double l = hypot(pb[0] - pa[0], pb[1] - pa[1]);
+                    double ww = 1.0 / TRS_MAX(l, 1e-9);
+                    size_t k = cur[ui[a]]++;
+                    diag[ui[a]] += ww;
+                    if (ui[bb] >= 0) {
+                        col[k] = ui[bb];
+                        w[k] = ww;
+                    } else {
+                        col[k] = -1;
+                        w[k] = 0;
+                        b[ui[a]] += ww * c->zs[bb];
+                    }
+                }
+            }
+        for (uint32_t k = nu; k > 0; k--)
+            off[k] = off[k - 1];
+        off[0] = 0;
+    }
+    /* CG on A x = b, A = diag - W (symmetric, positive definite: every
+     * component of unknowns touches a known vertex) */
+    {
+        double rz = 0, rz1;
+        for (uint32_t v = 1; v < nv; v++)
+            if (ui[v] >= 0)
+                x[ui[v]] = isfinite(c->zs[v]) ? c->zs[v] : 0.0;
+        for (uint32_t k = 0; k < nu; k++) {
+            double ax = diag[k] * x[k];
+            for (size_t e = off[k]; e < off[k + 1]; e++)
+                if (col[e] >= 0)
+                    ax -= w[e] * x[col[e]];
+            r[k] = b[k] - ax;
+            zz[k] = r[k] / diag[k];
+            pp[k] = zz[k];
+            rz += r[k] * zz[k];
+        }
+        for (int it = 0; it < TIN_HARM_MAXIT && rz > 0; it++) {
+            double pq = 0, alpha, dmax = 0;
+            for (uint32_t k = 0; k < nu; k++) {
+                double a = diag[k] * pp[k];
+                for (size_t e = off[k]; e < off[k + 1]; e++)
+                    if (col[e] >= 0)
+                        a -= w[e] * pp[col[e]];
+                q[k] = a;
+                pq += pp[k] * a;
+            }
+            if (!(pq > 0))
+                break;
+            alpha = rz / pq;
+            rz1 = 0;
+            for (uint32_t k = 0; k < nu; k++) {
+                double dx = alpha * pp[k];
+                x[k] += dx;
+                dmax = TRS_MAX(dmax, fabs(dx));
+                r[k] -= alpha * q[k];
+                zz[k] = r[k] / diag[k];
+                rz1 += r[k] * zz[k];
+            }
+            if (dmax < TIN_HARM_TOL)
+                break;
+            for (uint32_t k = 0; k < nu; k++)
+                pp[k] = zz[k] + (rz1 / rz) * pp[k];
+            rz = rz1;
+        }
+        for (uint32_t v = 1; v < nv; v++)
+            if (ui[v] >= 0)
+                c->zs[v] = x[ui[v]];
+    }
+done:
+    trs_mfree(ui);
+    trs_mfree(off);
+    trs_mfree(col);
+    trs_mfree(w);
+    trs_mfree(diag);
+    trs_mfree(b);
+    trs_mfree(x);
+    trs_mfree(r);
+    trs_mfree(zz);
+    trs_mfree(pp);
+    trs_mfree(q);
+    return rc;
+}
+
 /* ---- build -------------------------------------------------------------------- */
 
 static void cdt_free(cdt *c)
@@ -1717,6 +2024,7 @@ static void cdt_free(cdt *c)
     trs_mfree(c->zc);
     trs_mfree(c->vk);
     trs_mfree(c->vext);
+    trs_mfree(c->zcov);
     trs_mfree(c->vtri);
     trs_mfree(c->vscr);
     trs_mfree(c->tv);
@@ -1801,22 +2109,36 @@ static int snap_ring_vertices(const double *xy, size_t n, double tol, uint32_t *
     return TRS_OK;
 }
 
-static void warn_fids(trs_ctx *ctx, const char *what, const int64_t *fid, const uint8_t *flag,
-                      size_t n)
+/* One warning: the parcels whose Z is partly extrapolated, each with the
+ * extrapolated area (triangle areas weighted by the share of their corners
+ * whose Z is extrapolated) in m^2 and % of the parcel, the source named. */
+static void warn_extrapolated(trs_ctx *ctx, const tin_input *in, const double *parea)
 {
-    char buf[1024];
-    size_t len = 0, cnt = 0, i;
+    char buf[1400];
+    size_t len = 0, cnt = 0;
+    int kind = in->src_kind != TIN_SRC_AUTO ? in->src_kind
+               : in->zfunc                ? TIN_SRC_DEM
+               : in->ntri_in              ? TIN_SRC_TIN
+                                          : TIN_SRC_POINTS;
+    const char *what = kind == TIN_SRC_DEM ? "the DEM (nodata or outside it)"
+                       : kind == TIN_SRC_TIN ? "the input TIN"
+                                             : "the elevation points' coverage";
     buf[0] = 0;
-    for (i = 0; i < n; i++) {
-        if (!flag[i])
+    for (size_t p = 0; p < in->nparcels; p++) {
+        double a = parea[2 * p], e = parea[2 * p + 1];
+        if (!(e > 0))
             continue;
-        if (cnt < 40 && len + 32 < sizeof buf)
-            len += (size_t)snprintf(buf + len, sizeof buf - len, "%s%lld", cnt ? ", " : "",
-                                    (long long)(fid ? fid[i] : (int64_t)i));
+        if (cnt < 30 && len + 64 < sizeof buf)
+            len += (size_t)snprintf(buf + len, sizeof buf - len, "%sfid %lld: %.1f m^2 (%.1f %%)", cnt ? ", " : "",
+                                    (long long)(in->fid ? in->fid[p] : (int64_t)p), e,
+                                    a > 0 ? 100.0 * e / a : 100.0);
         cnt++;
     }
     if (cnt)
-        trs_warn(ctx, "tin: %zu parcel(s) %s: fid %s%s", cnt, what, buf, cnt > 40 ? ", ..." : "");
+        trs_warn(ctx,
+                 "tin: %zu parcel(s) lie partly outside %s; Z there is extrapolated smoothly from the "
+                 "nearest data (harmonic fill); extrapolated area: %s%s",
+                 cnt, what, buf, cnt > 30 ? ", ..." : "");
 }
 
 static int cmp_pair(const void *a, const void *b)
@@ -1837,7 +2159,7 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
     int32_t *tcg = NULL, *ginv = NULL, *vdup = NULL; /* input-TIN corners -> vertices */
     uint32_t *order = NULL, *rep = NULL;
     int32_t *rvert = NULL, *vmap = NULL, *pairs = NULL;
-    uint8_t *pflag = NULL;
+    double *parea = NULL; /* per parcel: area, extrapolated area (m^2) */
     size_t np = 0, nrv, i, npairs = 0, cappairs = 0, nst_est = 0;
     tin_mesh *m = NULL;
     tagger tg;
@@ -2023,6 +2345,9 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
             if (c->vk[v] == VK_POINT)
                 c->zs[v] /= (double)c->zc[v];
     }
+    /* the data's coverage (not for an input TIN: its triangles are the terrain) */
+    if (!in->ntri_in && (rc = cover_mark(c)))
+        goto fail;
     /* the points-only triangulation, kept for Z */
     c->znt = c->nt;
     c->znv = c->nv;
@@ -2065,7 +2390,10 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
             for (size_t k = 0; k < 3 * (size_t)c->nt; k++) {
                 size_t t = k / 3;
                 int e = (int)(k - 3 * t);
-                if (c->tv[3 * t + NXT[e]] && c->tv[3 * t + PRV[e]])
+                /* terrain: edges of the coverage (outside it the
+                 * points' triangles are no surface: the fill decides) */
+                if (c->tv[3 * t + NXT[e]] && c->tv[3 * t + PRV[e]] &&
+                    (c->zcov[t] || c->zcov[c->tn[k] >> 2]))
                     c->tc[k] = s0;
             }
         }
@@ -2169,6 +2497,9 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
                                           "tin: constraints")))
                 goto fail;
         }
+        /* ---- fill vertices outside the data's coverage */
+        if (!in->ntri_in && (rc = fill_uncovered(c, in->ring_xy, nrv, np)))
+            goto fail;
         c->seconds[1] = cpu_seconds() - tp;
         c->seconds[0] = tp - t0;
     }
@@ -2231,6 +2562,9 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
             else
                 zpass_chunk(&zp, 0, c->nv, 0);
         }
+        /* ---- smooth Z outside the data (harmonic fill) */
+        if ((rc = harmonic_fill(c)))
+            goto fail;
 
         /* the points-only triangulation is not needed any more */
         trs_mfree(c->ztv);
@@ -2263,8 +2597,8 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
         m->tri = trs_mallocarray(m->nt ? m->nt : 1, 3 * sizeof(int32_t));
         m->tri_parcel = trs_mallocarray(m->nt ? m->nt : 1, sizeof(int32_t));
         m->parcel_tri_start = trs_calloc(in->nparcels + 2, sizeof(size_t));
-        pflag = trs_calloc(in->nparcels ? in->nparcels : 1, 1);
-        if (!m->xyz || !m->tri || !m->tri_parcel || !m->parcel_tri_start || !pflag) {
+        parea = trs_calloc(in->nparcels ? 2 * in->nparcels : 1, sizeof(double));
+        if (!m->xyz || !m->tri || !m->tri_parcel || !m->parcel_tri_start || !parea) {
             rc = TRS_ERR_NOMEM;
             goto fail;
         }
@@ -2311,6 +2645,14 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
                     m->tri[3 * slot + 1] = vmap[c->tv[3 * (size_t)t + 1]];
                     m->tri[3 * slot + 2] = vmap[c->tv[3 * (size_t)t + 2]];
                     m->tri_parcel[slot] = tag;
+                    if (tag >= 0) {
+                        const int32_t *tv = &c->tv[3 * (size_t)t];
+                        const double *a = PXY(c, tv[0]), *b = PXY(c, tv[1]), *d = PXY(c, tv[2]);
+                        double ar = 0.5 * fabs((b[0] - a[0]) * (d[1] - a[1]) - (b[1] - a[1]) * (d[0] - a[0]));
+                        int ne = c->vext[tv[0]] + c->vext[tv[1]] + c->vext[tv[2]];
+                        parea[2 * (size_t)tag] += ar;
+                        parea[2 * (size_t)tag + 1] += ar * (double)ne / 3.0;
+                    }
                 }
                 trs_mfree(cur);
             }
@@ -2344,14 +2686,7 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
             trs_warn(ctx, "tin: %zu pair(s) of overlapping parcels; each overlap goes to the first "
                           "parcel of the pair (fids): %s%s", nu, buf, nu > 30 ? ", ..." : "");
         }
-        for (size_t r = 0; r < in->nrings; r++)
-            for (size_t k = in->ring_off[r]; k < in->ring_off[r + 1]; k++)
-                if (c->vext[rvert[k]])
-                    pflag[in->ring_parcel[r]] = 1;
-        warn_fids(ctx,
-                  in->zfunc || in->ntri_in ? "lie partly outside the elevation data (Z extrapolated from the nearest data)"
-                                           : "lie partly outside the elevation points' hull (Z extrapolated from the nearest hull edge)",
-                  in->fid, pflag, in->nparcels);
+        warn_extrapolated(ctx, in, parea);
         c->seconds[3] = cpu_seconds() - tz;
         memcpy(m->seconds, c->seconds, sizeof m->seconds);
         m->nv_points = 0;
@@ -2376,7 +2711,7 @@ fail:
     trs_mfree(rvert);
     trs_mfree(vmap);
     trs_mfree(pairs);
-    trs_mfree(pflag);
+    trs_mfree(parea);
     tagger_free(&tg);
     zgrid_free(&zg);
     cdt_free(c);

@@ -72,7 +72,12 @@ typedef struct tin_input {
      * (x, y) relative to origin, NaN outside the data. */
     double (*zfunc)(void *user, double x, double y);
     void *zuser;
+    /* what the elevation is, for messages (TIN_SRC_*; AUTO: DEM when
+     * zfunc is set, else input TIN when tri_xyz is, else points) */
+    int src_kind;
 } tin_input;
+
+enum { TIN_SRC_AUTO = 0, TIN_SRC_POINTS = 1, TIN_SRC_DEM = 2, TIN_SRC_TIN = 3 };
 
 /** The mesh.  Triangles are grouped by parcel (parcel_tri_start, nparcels+1
  *  entries), outside triangles last; CCW seen from above. */

@@ -285,6 +285,33 @@ static double tri_slope(const tin_mesh *m, size_t k)
     return acos(fmin(1.0, fabs(n[2]) / sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]))) * 180.0 / 3.14159265358979323846;
 }
 
+/* The data's coverage, recomputed here from the documented rule (tin.h):
+ * a triangle of the points' own Delaunay triangulation is covered when no
+ * edge of it is longer than 3 x the median edge (the median over the three
+ * edges of every triangle).  Returns one flag per triangle of ref. */
+static uint8_t *cover_flags(const tin_mesh *ref)
+{
+    double *len = malloc(3 * ref->nt * sizeof(double)), lim;
+    uint8_t *f = malloc(ref->nt ? ref->nt : 1);
+    for (size_t k = 0; k < ref->nt; k++)
+        for (int e = 0; e < 3; e++) {
+            const double *a = ref->xyz + 3 * ref->tri[3 * k + e], *b = ref->xyz + 3 * ref->tri[3 * k + (e + 1) % 3];
+            len[3 * k + e] = hypot(b[0] - a[0], b[1] - a[1]);
+        }
+    qsort(len, 3 * ref->nt, sizeof(double), cmp_d);
+    lim = 3.0 * len[3 * ref->nt / 2];
+    for (size_t k = 0; k < ref->nt; k++) {
+        f[k] = 1;
+        for (int e = 0; e < 3; e++) {
+            const double *a = ref->xyz + 3 * ref->tri[3 * k + e], *b = ref->xyz + 3 * ref->tri[3 * k + (e + 1) % 3];
+            if (hypot(b[0] - a[0], b[1] - a[1]) > lim)
+                f[k] = 0;
+        }
+    }
+    free(len);
+    return f;
+}
+
 /* The constrained TIN has the terrain's surface: at random points inside
  * the reference's triangles the two surfaces agree (1e-9 relative), and no
  * triangle is steeper than the reference's steepest (parcel boundaries are
@@ -296,6 +323,8 @@ static void check_terrain_surface(const tin_mesh *t, const tin_mesh *ref, int ns
     double smax_ref = 0, smax = 0;
     /* uniform over the hull's area: the triangle by cumulative area */
     double *cum = malloc(ref->nt * sizeof(double)), tot = 0, ext = 0, worst = 0;
+    uint8_t *cov = cover_flags(ref);
+    int nskip = 0;
     {
         double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
         for (size_t v = 0; v < ref->nv; v++)
@@ -320,6 +349,10 @@ static void check_terrain_surface(const tin_mesh *t, const tin_mesh *ref, int ns
         }
         k = lo;
         double r1 = urand(), r2 = urand(), p[2], zr, zt;
+        if (!cov[k]) { /* outside the data's coverage: extrapolated, not the terrain */
+            nskip++;
+            continue;
+        }
         const double *a = ref->xyz + 3 * ref->tri[3 * k], *b = ref->xyz + 3 * ref->tri[3 * k + 1],
                      *c = ref->xyz + 3 * ref->tri[3 * k + 2];
         if (r1 + r2 > 1)
@@ -357,15 +390,40 @@ static void check_terrain_surface(const tin_mesh *t, const tin_mesh *ref, int ns
     free(cum);
     if (getenv("TIN_DEBUG"))
         fprintf(stderr, "terrain check: worst |dz| / extent %.3g\n", worst);
+    CHECK_MSG(check_slope == 2 || nskip < nsamples / 2, "%d of %d samples outside the coverage", nskip, nsamples);
     CHECK_MSG(missing == 0, "%zu of %d sample points not located", missing, nsamples);
     CHECK_MSG(bad == 0, "%zu of %d sample points: the TIN's surface differs from the terrain's", bad, nsamples);
-    if (!check_slope)
-        return;
-    for (size_t k = 0; k < ref->nt; k++)
-        smax_ref = fmax(smax_ref, tri_slope(ref, k));
-    for (size_t k = 0; k < t->nt; k++)
-        smax = fmax(smax, tri_slope(t, k));
-    CHECK_MSG(smax <= smax_ref + 1e-9, "steepest triangle %.9f deg, terrain's steepest %.9f deg", smax, smax_ref);
+    if (check_slope) {
+        /* inside the coverage the surface is the terrain's (checked above);
+         * outside it the smooth fill.  In the parcels: the covered
+         * terrain's steepest + 2 degrees (issue 12's bound); outside them
+         * (the points' own hull slivers stay): the whole terrain's steepest */
+        double smax_all = 0, smax_out = 0;
+        for (size_t k = 0; k < ref->nt; k++) {
+            if (cov[k])
+                smax_ref = fmax(smax_ref, tri_slope(ref, k));
+            smax_all = fmax(smax_all, tri_slope(ref, k));
+        }
+        if (check_slope == 2)
+            smax_ref = smax_all; /* adversarial data: the coverage is a few clusters */
+        for (size_t k = 0; k < t->nt; k++) {
+            if (t->tri_parcel[k] < 0) {
+                smax_out = fmax(smax_out, tri_slope(t, k));
+                continue;
+            }
+            if (getenv("TIN_DEBUG") && tri_slope(t, k) > smax_ref + 2.0)
+                for (int e = 0; e < 3; e++) {
+                    const double *v = t->xyz + 3 * t->tri[3 * k + e];
+                    fprintf(stderr, "steep %zu: %.6f %.6f %.6f tag %d\n", k, v[0], v[1], v[2], t->tri_parcel[k]);
+                }
+            smax = fmax(smax, tri_slope(t, k));
+        }
+        CHECK_MSG(smax <= smax_ref + 2.0, "steepest in-parcel triangle %.9f deg, covered terrain's steepest %.9f deg",
+                  smax, smax_ref);
+        CHECK_MSG(smax_out <= smax_all + 1e-9, "steepest outside triangle %.9f deg, terrain's steepest %.9f deg",
+                  smax_out, smax_all);
+    }
+    free(cov);
 }
 
 /* all invariants; returns the number of failures */
@@ -582,6 +640,7 @@ static void check_mesh(const tin_input *in, const tin_mesh *t, const checkopt *c
         size_t bad = 0, checked = 0;
         vsort *pv = malloc(in->npts * sizeof *pv);
         size_t npv = in->npts;
+        uint8_t *cov = cover_flags(z);
         for (i = 0; i < npv; i++)
             pv[i].x = in->pts[3 * i], pv[i].y = in->pts[3 * i + 1], pv[i].i = 0;
         qsort(pv, npv, sizeof *pv, cmp_vs);
@@ -597,6 +656,8 @@ static void check_mesh(const tin_input *in, const tin_mesh *t, const checkopt *c
                     double l1 = ((p[0] - a[0]) * (c[1] - a[1]) - (p[1] - a[1]) * (c[0] - a[0])) / det;
                     double l2 = ((b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0])) / det;
                     double zz = a[2] + l1 * (b[2] - a[2]) + l2 * (c[2] - a[2]);
+                    if (!cov[k])
+                        break; /* outside the coverage: extrapolated */
                     if (fabs(zz - p[2]) > 1e-9 * (1 + fabs(zz)))
                         bad++;
                     checked++;
@@ -606,6 +667,7 @@ static void check_mesh(const tin_input *in, const tin_mesh *t, const checkopt *c
         }
         CHECK_MSG(bad == 0, "%zu of %zu interpolated Z values differ", bad, checked);
         free(pv);
+        free(cov);
     }
     free(pxy);
     free(cons_edge);
@@ -649,7 +711,7 @@ static tin_mesh *build(const tin_input *in, const trs_tin_opts *o, trs_ctx *ctx)
     return m;
 }
 
-static void run_scenario(inb *b, int check_z, double area_rel)
+static void run_scenario_(inb *b, int check_z, double area_rel, int check_slope)
 {
     trs_ctx *ctx;
     tin_input in = inb_input(b), pin = in;
@@ -665,11 +727,12 @@ static void run_scenario(inb *b, int check_z, double area_rel)
     if (m)
         check_mesh(&in, m, &co);
     if (m && z)
-        check_terrain_surface(m, z, 300, 1, 1e-9, 0);
+        check_terrain_surface(m, z, 300, check_slope, 1e-9, 0);
     tin_mesh_destroy(m);
     tin_mesh_destroy(z);
     trs_ctx_destroy(ctx);
 }
+#define run_scenario(b, check_z, area_rel) run_scenario_(b, check_z, area_rel, 1)
 
 TEST(tin_random_points_grid_parcels)
 {
@@ -762,7 +825,7 @@ TEST(tin_clusters_collinear_duplicates)
     }
     inb_point(&b, 0, 0, 0), inb_point(&b, 1000, 0, 0), inb_point(&b, 1000, 1000, 0), inb_point(&b, 0, 1000, 0);
     grid_parcels(&b, 50, 60, 900, 870, 5, 5);
-    run_scenario(&b, 0, 1e-9);
+    run_scenario_(&b, 0, 1e-9, 2);
     inb_free(&b);
 }
 
