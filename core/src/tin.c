@@ -81,6 +81,33 @@
 /** Refinement never splits a segment shorter than this fraction of the
  *  data's extent (metres relative). */
 #define TIN_REFINE_MIN_SEG 1e-7
+/** Coverage: a triangle of the elevation points' own Delaunay triangulation
+ *  is inside the data's coverage when none of its edges is longer than
+ *  TIN_COVER_K times the median edge of that triangulation (an
+ *  alpha-shape-like rule on edge length: long hull slivers and holes in
+ *  the data are outside).  Z is linearly interpolated only there. */
+#define TIN_COVER_K 3.0
+/** Edges sampled for the median (evenly spread over the triangles). */
+#define TIN_COVER_SAMPLES 200000u
+/** Outside the coverage, fill vertices carry the extrapolated surface: the
+ *  uncovered part is refined to edges of at most this many median edges
+ *  (or the points' mean spacing over their extent, if larger) and angles
+ *  of at least TIN_FILL_MIN_ANGLE degrees (0: edge length only) ... */
+#define TIN_FILL_K 2.0
+#define TIN_FILL_MIN_ANGLE 0.0
+/** The fill splits a segment at the foot of an elevation point closer to
+ *  it than this fraction of the fill's edge length (and a quarter of the
+ *  segment); the foot takes the point's Z, so no sliver joins the data to
+ *  an extrapolated segment a few millimetres away. */
+#define TIN_FILL_NEAR 0.05
+/** ... with at most this many fill vertices per elevation point (+
+ *  TIN_FILL_EXTRA) */
+#define TIN_FILL_PER_POINT 2.0
+#define TIN_FILL_EXTRA 100000.0
+/** Harmonic fill: conjugate-gradient iterations at most, and the stop:
+ *  largest Z change per iteration below this (metres). */
+#define TIN_HARM_MAXIT 20000
+#define TIN_HARM_TOL 1e-10
 
 /* CPU time of the calling thread (the phase timings of tin_mesh.seconds) */
 static double cpu_seconds(void)
@@ -162,6 +189,8 @@ typedef struct cdt {
     int32_t zlast;
     uint8_t *zcov;      /* per points-only triangle: 1 = inside the data's coverage (NULL: all) */
     double cov_len;     /* coverage: longest edge of a covered triangle (metres; 0 = no test) */
+    int32_t *nearz;     /* fill vertices at the foot of an elevation point: (vertex, point) pairs */
+    uint32_t nnear, capnear;
     /* queues */
     pairq q1, q2;
     int32_t *segst; /* segment stack, 2 per entry */
@@ -1496,9 +1525,12 @@ static int push_tri(int32_t **q, size_t *n, size_t *cap, int32_t t)
     return TRS_OK;
 }
 
-/* Split edge i of t (a constrained or hull edge) at its midpoint. */
-static int split_mid(cdt *c, int32_t t, int i, double minlen2, int *done)
+/* Split edge i of t (a constrained or hull edge) at its midpoint.  With
+ * near2 > 0 (the fill): at the foot of an elevation point closer than
+ * sqrt(near2) to it (see below). */
+static int split_mid(cdt *c, int32_t t, int i, double minlen2, double near2, int *done)
 {
+    int32_t near_from = -1;
     int32_t u = c->tv[3 * (size_t)t + NXT[i]], w = c->tv[3 * (size_t)t + PRV[i]];
     double mx, my, dx, dy;
     int rc, cons;
@@ -1528,6 +1560,35 @@ static int split_mid(cdt *c, int32_t t, int i, double minlen2, int *done)
             }
         }
     }
+    if (near2 > 0) {
+        /* the fill: an elevation point close to the segment (an apex of
+         * either side) splits it at its foot, which takes the point's Z
+         * (no sliver between the data and an extrapolated segment) */
+        int32_t t2 = c->tn[3 * (size_t)t + i] >> 2, best = -1;
+        double l2 = dx * dx + dy * dy, bd = INFINITY, bf = 0;
+        for (int k = 0; k < 2; k++) {
+            int32_t tt = k ? t2 : t, q = -1;
+            for (int j = 0; j < 3; j++) {
+                int32_t v = c->tv[3 * (size_t)tt + j];
+                if (v != u && v != w)
+                    q = v;
+            }
+            if (q > 0 && c->vk[q] == VK_POINT) {
+                double f = ((c->xy[2 * (size_t)q] - c->xy[2 * (size_t)u]) * dx +
+                            (c->xy[2 * (size_t)q + 1] - c->xy[2 * (size_t)u + 1]) * dy) / l2;
+                double ex = c->xy[2 * (size_t)u] + f * dx - c->xy[2 * (size_t)q];
+                double ey = c->xy[2 * (size_t)u + 1] + f * dy - c->xy[2 * (size_t)q + 1];
+                double d2 = ex * ex + ey * ey;
+                if (f > 0.1 && f < 0.9 && d2 < l2 / 16 && d2 < near2 && d2 < bd)
+                    bd = d2, bf = f, best = q;
+            }
+        }
+        if (best > 0) {
+            mx = c->xy[2 * (size_t)u] + bf * dx;
+            my = c->xy[2 * (size_t)u + 1] + bf * dy;
+            near_from = best;
+        }
+    }
     if (reserve_verts(c, (size_t)c->nv + 1))
         return TRS_ERR_NOMEM;
     p = (int32_t)new_vertex(c, mx, my, VK_STEINER);
@@ -1546,12 +1607,51 @@ static int split_mid(cdt *c, int32_t t, int i, double minlen2, int *done)
     }
     if (rc)
         return rc;
+    if (near_from > 0) {
+        if (c->nnear >= c->capnear) {
+            size_t cap = c->capnear;
+            if (grow_arr((void **)&c->nearz, &cap, 2 * ((size_t)c->nnear + 1), sizeof(int32_t)))
+                return TRS_ERR_NOMEM;
+            c->capnear = (uint32_t)(cap / 2);
+        }
+        c->nearz[2 * (size_t)c->nnear] = p;
+        c->nearz[2 * (size_t)c->nnear + 1] = near_from;
+        c->nnear++;
+    }
     *done = 1;
     return TRS_OK;
 }
 
+/* 1 if triangle t of the mesh lies outside the data's coverage (its
+ * centroid in an uncovered or ghost triangle of the points'
+ * triangulation: the coverage's boundary is constrained, so a mesh triangle
+ * is wholly on one side) */
+static int tri_uncovered(cdt *c, int32_t t)
+{
+    const int32_t *v = &c->tv[3 * (size_t)t];
+    double g[2];
+    int32_t z;
+    const int32_t *zv;
+    if (!v[0] || !v[1] || !v[2])
+        return 0;
+    g[0] = (c->xy[2 * (size_t)v[0]] + c->xy[2 * (size_t)v[1]] + c->xy[2 * (size_t)v[2]]) / 3.0;
+    g[1] = (c->xy[2 * (size_t)v[0] + 1] + c->xy[2 * (size_t)v[1] + 1] + c->xy[2 * (size_t)v[2] + 1]) / 3.0;
+    z = locate(c->xy, c->ztv, c->ztn, c->zlast, g, &c->rng);
+    zv = &c->ztv[3 * (size_t)z];
+    if (!zv[0] || !zv[1] || !zv[2])
+        return 1;
+    c->zlast = z;
+    return !c->zcov[z];
+}
+
+/* with uncov: only triangles outside the data's coverage are refined */
+static int refine_bad(cdt *c, int32_t t, double maxe2, double cosmin, double minlen2, int uncov)
+{
+    return tri_bad(c, t, maxe2, cosmin, minlen2) && (!uncov || tri_uncovered(c, t));
+}
+
 static int refine(cdt *c, double max_edge, double min_angle, size_t budget, double minlen,
-                  trs_progress *prog, size_t *added)
+                  trs_progress *prog, size_t *added, int uncov)
 {
     int32_t *q = NULL;
     size_t nq = 0, cap = 0, head = 0, start_nv = c->nv;
@@ -1561,7 +1661,7 @@ static int refine(cdt *c, double max_edge, double min_angle, size_t budget, doub
     int rc = TRS_OK;
     unsigned long iter = 0;
     for (uint32_t t = 0; t < c->nt; t++)
-        if (tri_bad(c, (int32_t)t, maxe2, cosmin, minlen2) && (rc = push_tri(&q, &nq, &cap, (int32_t)t)))
+        if (refine_bad(c, (int32_t)t, maxe2, cosmin, minlen2, uncov) && (rc = push_tri(&q, &nq, &cap, (int32_t)t)))
             goto done;
     while (head < nq) {
         int32_t t = q[head++], cur;
@@ -1573,10 +1673,11 @@ static int refine(cdt *c, double max_edge, double min_angle, size_t budget, doub
             nq -= head;
             head = 0;
         }
-        if (!tri_bad(c, t, maxe2, cosmin, minlen2))
+        if (!refine_bad(c, t, maxe2, cosmin, minlen2, uncov))
             continue;
         if (c->nv - start_nv >= budget) {
-            trs_warn(c->ctx, "tin: refinement stopped at its budget of %zu new vertices", budget);
+            if (!uncov)
+                trs_warn(c->ctx, "tin: refinement stopped at its budget of %zu new vertices", budget);
             break;
         }
         if ((++iter & 1023u) == 0 &&
@@ -1644,8 +1745,10 @@ static int refine(cdt *c, double max_edge, double min_angle, size_t budget, doub
                 }
             }
         }
+        if (hit_i >= 0 && uncov && is_ghost(c->tv, c->tn[3 * (size_t)cur + hit_i] >> 2))
+            continue; /* the fill never splits the hull (slivers along it) */
         if (hit_i >= 0) {
-            if ((rc = split_mid(c, cur, hit_i, minlen2, &inserted)))
+            if ((rc = split_mid(c, cur, hit_i, minlen2, uncov ? maxe2 * TIN_FILL_NEAR * TIN_FILL_NEAR : 0, &inserted)))
                 goto done;
         } else {
             int32_t p, dup;
@@ -1668,10 +1771,10 @@ static int refine(cdt *c, double max_edge, double min_angle, size_t budget, doub
             uint32_t nn = c->nnew;
             for (uint32_t k = 0; k < nn; k++) {
                 int32_t tt = c->cav[k];
-                if (tri_bad(c, tt, maxe2, cosmin, minlen2) && (rc = push_tri(&q, &nq, &cap, tt)))
+                if (refine_bad(c, tt, maxe2, cosmin, minlen2, uncov) && (rc = push_tri(&q, &nq, &cap, tt)))
                     goto done;
             }
-            if (hit_i >= 0 && tri_bad(c, t, maxe2, cosmin, minlen2) && (rc = push_tri(&q, &nq, &cap, t)))
+            if (hit_i >= 0 && refine_bad(c, t, maxe2, cosmin, minlen2, uncov) && (rc = push_tri(&q, &nq, &cap, t)))
                 goto done;
         }
     }
@@ -1732,25 +1835,6 @@ static void zpass_chunk(void *user, size_t b, size_t e, int worker)
 
 /* ---- coverage of the elevation data and the smooth extrapolation ---------- */
 
-/** Coverage: a triangle of the elevation points' own Delaunay triangulation
- *  is inside the data's coverage when none of its edges is longer than
- *  TIN_COVER_K times the median edge of that triangulation (an
- *  alpha-shape-like rule on edge length: long hull slivers and holes in
- *  the data are outside).  Z is linearly interpolated only there. */
-#define TIN_COVER_K 3.0
-/** Edges sampled for the median (evenly spread over the triangles). */
-#define TIN_COVER_SAMPLES 200000u
-/** Outside the coverage, fill vertices on a square grid of this many
- *  median edges carry the extrapolated surface (the parcels' extent only). */
-#define TIN_FILL_K 2.0
-/** ... at most this many grid nodes per elevation point (+ TIN_FILL_EXTRA):
- *  the grid is made coarser beyond that. */
-#define TIN_FILL_PER_POINT 2.0
-#define TIN_FILL_EXTRA 100000.0
-/** Harmonic fill: conjugate-gradient iterations at most, and the stop:
- *  largest Z change per iteration below this (metres). */
-#define TIN_HARM_MAXIT 20000
-#define TIN_HARM_TOL 1e-7
 
 static int cmp_dbl(const void *a, const void *b)
 {
@@ -1801,93 +1885,26 @@ static int cover_mark(cdt *c)
     return TRS_OK;
 }
 
-/* Outside the coverage (inside the mesh and the parcel rings' extent), put
- * fill vertices on a square grid so the extrapolated surface has vertices
- * of its own instead of long thin triangles between far data.  A node goes
- * in only where the points' triangulation does not cover it and it is at
- * least a third of the spacing from the corners and edges of the mesh
- * triangle it lands in. */
-static int fill_uncovered(cdt *c, const double *ring_xy, size_t nrv, size_t npts)
-{
-    double xmin = INFINITY, xmax = -INFINITY, ymin = INFINITY, ymax = -INFINITY, h, far2;
-    size_t nx, ny;
-    int32_t zl = c->zlast;
-    uint64_t rng = 0x1F83D9ABFB41BD6Bull;
-    if (!c->zcov || c->cov_len <= 0 || !nrv)
-        return TRS_OK;
-    for (size_t i = 0; i < nrv; i++) {
-        xmin = TRS_MIN(xmin, ring_xy[2 * i]), xmax = TRS_MAX(xmax, ring_xy[2 * i]);
-        ymin = TRS_MIN(ymin, ring_xy[2 * i + 1]), ymax = TRS_MAX(ymax, ring_xy[2 * i + 1]);
-    }
-    h = TIN_FILL_K * c->cov_len / TIN_COVER_K;
-    {
-        double want = TIN_FILL_PER_POINT * (double)npts + TIN_FILL_EXTRA;
-        double n = ((xmax - xmin) / h + 1) * ((ymax - ymin) / h + 1);
-        if (!(n <= want))
-            h *= sqrt(n / want);
-    }
-    if (!(h > 0) || !isfinite(h))
-        return TRS_OK;
-    nx = (size_t)((xmax - xmin) / h) + 1;
-    ny = (size_t)((ymax - ymin) / h) + 1;
-    far2 = (h / 3) * (h / 3);
-    for (size_t j = 0; j < ny; j++)
-        for (size_t ii = 0; ii < nx; ii++) {
-            size_t i = (j & 1) ? nx - 1 - ii : ii; /* serpentine: short walks */
-            double p[2];
-            int32_t t, dup, v;
-            const int32_t *tv;
-            int ok = 1, rc;
-            p[0] = xmin + ((double)i + 0.5) * h - 0.5 * ((double)nx * h - (xmax - xmin));
-            p[1] = ymin + ((double)j + 0.5) * h - 0.5 * ((double)ny * h - (ymax - ymin));
-            t = locate(c->xy, c->ztv, c->ztn, zl, p, &rng);
-            tv = &c->ztv[3 * (size_t)t];
-            if (tv[0] && tv[1] && tv[2]) {
-                zl = t;
-                if (c->zcov[t])
-                    continue;
-            }
-            t = locate(c->xy, c->tv, c->tn, c->last, p, &rng);
-            tv = &c->tv[3 * (size_t)t];
-            if (!tv[0] || !tv[1] || !tv[2])
-                continue; /* outside the mesh */
-            c->last = t;
-            for (int k = 0; k < 3 && ok; k++) {
-                double s;
-                ok = seg_dist2(PXY(c, tv[NXT[k]]), PXY(c, tv[PRV[k]]), p, &s) >= far2;
-            }
-            if (!ok)
-                continue;
-            if ((rc = reserve_verts(c, (size_t)c->nv + 1)))
-                return rc;
-            v = (int32_t)new_vertex(c, p[0], p[1], VK_STEINER);
-            rc = insert_vertex(c, v, &dup, 1);
-            if (rc == TIN_DEGEN || (rc == TRS_OK && dup >= 0)) {
-                c->nv--;
-                continue;
-            }
-            if (rc)
-                return rc;
-        }
-    return TRS_OK;
-}
-
-/* Harmonic fill (the discrete Laplace equation, as in harmonic
- * interpolation / membrane fill: Z minimises sum w_ij (z_i - z_j)^2 over
- * the mesh edges with w_ij = 1 / |edge| in plan, the data's vertices held
- * fixed): Z of every extrapolated vertex (c->vext) becomes the weighted
- * mean of its neighbours.  The solution is smooth, stays within the Z range
- * of the data around it (maximum principle: no walls, no overshoot), and in
- * one dimension is exactly linear interpolation.  Solved by conjugate
- * gradients with a diagonal preconditioner, started from the nearest-data
- * values. */
+/* Harmonic fill of the residual from the trend (the discrete Laplace
+ * equation, as in harmonic interpolation / membrane fill): Z = P + r, P
+ * the least-squares plane through the data vertices bordering the
+ * extrapolated part, r minimising sum w_ij (r_i - r_j)^2 over the mesh
+ * edges with w_ij = 1 / |edge| in plan, the data's vertices held fixed
+ * (r = z - P there): r of every extrapolated vertex (c->vext) is the
+ * weighted mean of its neighbours'.  Smooth, exact on planar land (r = 0),
+ * the residual within its range around the data (maximum principle: no
+ * walls, no overshoot of the detail), in one dimension exactly linear
+ * interpolation.  Solved by conjugate gradients with a diagonal
+ * preconditioner, started from the nearest-data values. */
 static int harmonic_fill(cdt *c)
 {
     uint32_t nv = c->nv, nu = 0;
     int32_t *ui = NULL, *col = NULL;
     size_t *off = NULL, nnz = 0;
     double *w = NULL, *diag = NULL, *b = NULL, *x = NULL, *r = NULL, *zz = NULL, *pp = NULL, *q = NULL;
+    double trend[5]; /* z = t0 (x - t3) + t1 (y - t4) + t2 */
     int rc = TRS_OK;
+#define TREND(v) (trend[0] * (c->xy[2 * (size_t)(v)] - trend[3]) + trend[1] * (c->xy[2 * (size_t)(v) + 1] - trend[4]) + trend[2])
     for (uint32_t v = 1; v < nv; v++)
         if (c->vk[v] != VK_DEAD && c->vk[v] != VK_POINT && c->vext[v])
             nu++;
@@ -1913,6 +1930,42 @@ static int harmonic_fill(cdt *c)
     for (uint32_t k = 0; k < nu; k++)
         off[k + 1] += off[k];
     nnz = off[nu];
+    /* the trend: least-squares plane through the data vertices that border
+     * the extrapolated part (once per bordering edge) */
+    {
+        double S[6] = {0}, Sz[3] = {0}, n = 0, cx = 0, cy = 0;
+        for (int pass = 0; pass < 2; pass++)
+            for (uint32_t t = 0; t < c->nt; t++)
+                for (int i = 0; i < 3; i++) {
+                    int32_t a = c->tv[3 * (size_t)t + NXT[i]], bb = c->tv[3 * (size_t)t + PRV[i]];
+                    if (a && bb && ui[a] >= 0 && ui[bb] < 0) {
+                        double x0 = c->xy[2 * (size_t)bb], y0 = c->xy[2 * (size_t)bb + 1], z0 = c->zs[bb];
+                        if (pass == 0) {
+                            cx += x0, cy += y0, n++;
+                            continue;
+                        }
+                        x0 -= cx, y0 -= cy;
+                        S[0] += x0 * x0, S[1] += x0 * y0, S[2] += x0, S[3] += y0 * y0, S[4] += y0, S[5] += 1;
+                        Sz[0] += x0 * z0, Sz[1] += y0 * z0, Sz[2] += z0;
+                    }
+                    if (pass == 0 && t + 1 == c->nt && i == 2 && n > 0)
+                        cx /= n, cy /= n;
+                }
+        trend[0] = 0, trend[1] = 0, trend[2] = S[5] > 0 ? Sz[2] / S[5] : 0, trend[3] = cx, trend[4] = cy;
+        {
+            /* 3x3 normal equations by Cramer's rule; a degenerate border
+             * (collinear) keeps the constant mean */
+            double a11 = S[0], a12 = S[1], a13 = S[2], a22 = S[3], a23 = S[4], a33 = S[5];
+            double det = a11 * (a22 * a33 - a23 * a23) - a12 * (a12 * a33 - a23 * a13) + a13 * (a12 * a23 - a22 * a13);
+            double scale = (a11 + a22) * (a11 + a22) * a33;
+            if (S[5] >= 3 && scale > 0 && fabs(det) > 1e-12 * scale) {
+                double b1 = Sz[0], b2 = Sz[1], b3 = Sz[2];
+                trend[0] = (b1 * (a22 * a33 - a23 * a23) - a12 * (b2 * a33 - a23 * b3) + a13 * (b2 * a23 - a22 * b3)) / det;
+                trend[1] = (a11 * (b2 * a33 - a23 * b3) - b1 * (a12 * a33 - a23 * a13) + a13 * (a12 * b3 - b2 * a13)) / det;
+                trend[2] = (a11 * (a22 * b3 - b2 * a23) - a12 * (a12 * b3 - b2 * a13) + b1 * (a12 * a23 - a22 * a13)) / det;
+            }
+        }
+    }
     col = trs_mallocarray(nnz ? nnz : 1, sizeof(int32_t));
     w = trs_mallocarray(nnz ? nnz : 1, sizeof(double));
     diag = trs_calloc(nu, sizeof(double));
@@ -1943,7 +1996,7 @@ static int harmonic_fill(cdt *c)
                     } else {
                         col[k] = -1;
                         w[k] = 0;
-                        b[ui[a]] += ww * c->zs[bb];
+                        b[ui[a]] += ww * (c->zs[bb] - TREND(bb));
                     }
                 }
             }
@@ -1957,7 +2010,7 @@ static int harmonic_fill(cdt *c)
         double rz = 0, rz1;
         for (uint32_t v = 1; v < nv; v++)
             if (ui[v] >= 0)
-                x[ui[v]] = isfinite(c->zs[v]) ? c->zs[v] : 0.0;
+                x[ui[v]] = isfinite(c->zs[v]) ? c->zs[v] - TREND(v) : 0.0;
         for (uint32_t k = 0; k < nu; k++) {
             double ax = diag[k] * x[k];
             for (size_t e = off[k]; e < off[k + 1]; e++)
@@ -1998,7 +2051,7 @@ static int harmonic_fill(cdt *c)
         }
         for (uint32_t v = 1; v < nv; v++)
             if (ui[v] >= 0)
-                c->zs[v] = x[ui[v]];
+                c->zs[v] = x[ui[v]] + TREND(v);
     }
 done:
     trs_mfree(ui);
@@ -2013,6 +2066,7 @@ done:
     trs_mfree(pp);
     trs_mfree(q);
     return rc;
+#undef TREND
 }
 
 /* ---- build -------------------------------------------------------------------- */
@@ -2025,6 +2079,7 @@ static void cdt_free(cdt *c)
     trs_mfree(c->vk);
     trs_mfree(c->vext);
     trs_mfree(c->zcov);
+    trs_mfree(c->nearz);
     trs_mfree(c->vtri);
     trs_mfree(c->vscr);
     trs_mfree(c->tv);
@@ -2497,9 +2552,28 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
                                           "tin: constraints")))
                 goto fail;
         }
-        /* ---- fill vertices outside the data's coverage */
-        if (!in->ntri_in && (rc = fill_uncovered(c, in->ring_xy, nrv, np)))
-            goto fail;
+        /* ---- fill vertices outside the data's coverage: a quality
+         * refinement (edges <= TIN_FILL_K median edges, angles >=
+         * TIN_FILL_MIN_ANGLE) of the uncovered part only, so the
+         * extrapolated surface has vertices of its own instead of long thin
+         * triangles between far data */
+        if (!in->ntri_in && c->zcov && c->cov_len > 0 && nrv) {
+            double h = TIN_FILL_K * c->cov_len / TIN_COVER_K, xmin = INFINITY, xmax = -INFINITY, ymin = INFINITY,
+                   ymax = -INFINITY;
+            /* at least the mean spacing of the points over their extent
+             * (clustered data: a tiny median must not make the fill dense) */
+            for (uint32_t v = 1; v < c->znv; v++)
+                if (c->vk[v] == VK_POINT) {
+                    xmin = TRS_MIN(xmin, c->xy[2 * v]), xmax = TRS_MAX(xmax, c->xy[2 * v]);
+                    ymin = TRS_MIN(ymin, c->xy[2 * v + 1]), ymax = TRS_MAX(ymax, c->xy[2 * v + 1]);
+                }
+            if (xmax > xmin && ymax > ymin)
+                h = TRS_MAX(h, sqrt((xmax - xmin) * (ymax - ymin) / (double)np));
+            size_t added = 0, budget = (size_t)(TIN_FILL_PER_POINT * (double)np + TIN_FILL_EXTRA);
+            if ((rc = refine(c, h, TIN_FILL_MIN_ANGLE, budget, TRS_MAX(ext_scale, 1.0) * TIN_REFINE_MIN_SEG, NULL,
+                             &added, 1)))
+                goto fail;
+        }
         c->seconds[1] = cpu_seconds() - tp;
         c->seconds[0] = tp - t0;
     }
@@ -2541,7 +2615,7 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
         }
         trs_progress sub = prog ? trs_progress_sub(prog, 0.85, 0.9) : (trs_progress){0};
         rc = refine(c, opts.max_edge, opts.min_angle, budget,
-                    TRS_MAX(ext_scale, 1.0) * TIN_REFINE_MIN_SEG, prog ? &sub : NULL, &added);
+                    TRS_MAX(ext_scale, 1.0) * TIN_REFINE_MIN_SEG, prog ? &sub : NULL, &added, 0);
         if (rc)
             goto fail;
         c->seconds[2] = cpu_seconds() - tr;
@@ -2559,10 +2633,19 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
             int nth = in->zfunc ? 1 : trs_ctx_nthreads(ctx);
             if (nth > 1 && c->nv > 2 * TIN_ZPASS_GRAIN)
                 trs_par_for(nth, c->nv, TIN_ZPASS_GRAIN, zpass_chunk, &zp);
-            else
-                zpass_chunk(&zp, 0, c->nv, 0);
+            else /* the same chunks (bit-identical Z, whatever the thread count) */
+                for (size_t b0 = 0; b0 < c->nv; b0 += TIN_ZPASS_GRAIN)
+                    zpass_chunk(&zp, b0, TRS_MIN(b0 + TIN_ZPASS_GRAIN, (size_t)c->nv), 0);
         }
-        /* ---- smooth Z outside the data (harmonic fill) */
+        /* ---- smooth Z outside the data (harmonic fill); the feet of
+         * elevation points on segments take the point's Z (data) */
+        for (uint32_t k = 0; k < c->nnear; k++) {
+            int32_t q = c->nearz[2 * (size_t)k], pt = c->nearz[2 * (size_t)k + 1];
+            if (c->vext[q]) {
+                c->zs[q] = c->zs[pt];
+                c->vext[q] = 0;
+            }
+        }
         if ((rc = harmonic_fill(c)))
             goto fail;
 

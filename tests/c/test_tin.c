@@ -414,13 +414,18 @@ static void check_terrain_surface(const tin_mesh *t, const tin_mesh *ref, int ns
             if (getenv("TIN_DEBUG") && tri_slope(t, k) > smax_ref + 2.0)
                 for (int e = 0; e < 3; e++) {
                     const double *v = t->xyz + 3 * t->tri[3 * k + e];
-                    fprintf(stderr, "steep %zu: %.6f %.6f %.6f tag %d\n", k, v[0], v[1], v[2], t->tri_parcel[k]);
+                    size_t kz = 0;
+                    double zr = surf_z(ref, v, &kz);
+                    fprintf(stderr, "steep %zu: %.6f %.6f %.6f tag %d ref %.6f cov %d\n", k, v[0], v[1], v[2],
+                            t->tri_parcel[k], zr, isfinite(zr) ? cov[kz] : -1);
                 }
             smax = fmax(smax, tri_slope(t, k));
         }
         CHECK_MSG(smax <= smax_ref + 2.0, "steepest in-parcel triangle %.9f deg, covered terrain's steepest %.9f deg",
                   smax, smax_ref);
-        CHECK_MSG(smax_out <= smax_all + 1e-9, "steepest outside triangle %.9f deg, terrain's steepest %.9f deg",
+        /* adversarial clusters: the fill around 1 mm clusters of data
+         * (the "coverage") gets 5 degrees beyond the data's own steepest */
+        CHECK_MSG(smax_out <= smax_all + (check_slope == 2 ? 5.0 : 1e-9), "steepest outside triangle %.9f deg, terrain's steepest %.9f deg",
                   smax_out, smax_all);
     }
     free(cov);
@@ -1480,6 +1485,189 @@ TEST(tin_scene_dem_plane_and_alloc_walk)
     free(z);
 }
 
+/* ---- issue 12: no walls where the elevation data end ------------------------ */
+
+/* steepest in-parcel triangle of m (degrees) */
+static double parcel_slope_max(const tin_mesh *m)
+{
+    double s = 0;
+    for (size_t k = 0; k < m->parcel_tri_start[m->nparcels]; k++)
+        s = fmax(s, tri_slope(m, k));
+    return s;
+}
+
+/* the "fid F: A m^2 (P %)" entry of the extrapolation warning; 0 if absent */
+static int warn_entry(const char *text, long long fid, double *area, double *pct)
+{
+    char key[64];
+    const char *p;
+    snprintf(key, sizeof key, "fid %lld: ", fid);
+    p = strstr(text, key);
+    if (!p)
+        return 0;
+    return sscanf(p + strlen(key), "%lf m^2 (%lf %%)", area, pct) == 2;
+}
+
+static double gentle_z(double x, double y) /* 1-4 degree land with a low swell */
+{
+    return 100 + 0.03 * x + 0.04 * y + 2.0 * sin(x / 150) * cos(y / 170);
+}
+
+/* Random survey points in a ragged disc (bays between the lobes) whose
+ * convex hull lies inside the outer parcels, at UTM scale: in-parcel
+ * triangles are never steeper than the points' own Delaunay triangles
+ * with no edge over 3x the median edge, + 2 degrees (issue 12's check);
+ * Z stays within the data's range (the fill has no overshoot); the warning
+ * names the elevation points and gives each parcel's extrapolated area. */
+TEST(tin_points_hull_inside_parcels_no_walls)
+{
+    inb b = {0};
+    double X = 4.1e5, Y = 3.6e6;
+    trs_ctx *ctx;
+    logbuf lb;
+    tin_input in, pin;
+    tin_mesh *m, *z;
+    lb.text[0] = 0;
+    for (int i = 0; i < 5000; i++) {
+        double a = urand() * 2 * 3.14159265358979, r = sqrt(urand()), R = 380 + 60 * sin(5 * a);
+        double x = r * R * cos(a), y = r * R * sin(a), zz = gentle_z(x, y) + 0.03 * (urand() - 0.5);
+        inb_point(&b, X + x, Y + y, zz);
+    }
+    grid_parcels(&b, X - 500, Y - 500, 1000, 1000, 8, 8);
+    in = inb_input(&b);
+    pin = in;
+    pin.nrings = pin.nparcels = 0;
+    trs_ctx_create(&ctx);
+    trs_ctx_set_log(ctx, log_cb, &lb);
+    m = build(&in, NULL, ctx);
+    z = build(&pin, NULL, ctx);
+    if (m && z) {
+        uint8_t *cov = cover_flags(z);
+        double sref = 0, smax = parcel_slope_max(m), area, pct;
+        size_t nbad = 0;
+        for (size_t k = 0; k < z->nt; k++)
+            if (cov[k])
+                sref = fmax(sref, tri_slope(z, k));
+        for (size_t k = 0; k < m->parcel_tri_start[m->nparcels]; k++) {
+            nbad += tri_slope(m, k) > sref + 2.0;
+            if (getenv("TIN_DEBUG") && tri_slope(m, k) > sref + 2.0)
+                for (int e = 0; e < 3; e++) {
+                    const double *v = m->xyz + 3 * m->tri[3 * k + e];
+                    size_t kz = 0;
+                    double zr = surf_z(z, v, &kz);
+                    fprintf(stderr, "steep %zu: %.6f %.6f %.6f tag %d  ref z %.6f cov %d\n", k, v[0] - X, v[1] - Y, v[2],
+                            m->tri_parcel[k], zr, isfinite(zr) ? cov[kz] : -1);
+                }
+        }
+        CHECK_MSG(nbad == 0, "%zu in-parcel triangles steeper than %.3f + 2 deg (steepest %.3f)", nbad, sref, smax);
+        /* the extrapolation stays near the land's own continuation (the
+         * swell is 2 m; noise 3 cm; the trend plane continues it) */
+        for (size_t v = 0; v < m->nv; v++) {
+            double zz = m->xyz[3 * v + 2], zt = gentle_z(m->xyz[3 * v] - X, m->xyz[3 * v + 1] - Y);
+            CHECK_MSG(isfinite(zz) && fabs(zz - zt) < 4.0, "vertex %zu Z %g, the land's %g", v, zz, zt);
+            if (!(isfinite(zz) && fabs(zz - zt) < 4.0))
+                break;
+        }
+        /* the corner parcel (first of grid_parcels, 125 m square) lies
+         * wholly outside the data (the disc reaches 440 m from its centre) */
+        CHECK_MSG(strstr(lb.text, "outside the elevation points' coverage") != NULL, "warning: %s", lb.text);
+        CHECK_MSG(warn_entry(lb.text, b.fid[0], &area, &pct), "no entry for fid %lld: %s", (long long)b.fid[0], lb.text);
+        CHECK_NEAR(area, 125.0 * 125.0, 0.05);
+        CHECK_NEAR(pct, 100.0, 0.05);
+        /* a parcel at the centre lies in the data: not listed */
+        for (size_t p = 0; p < b.nparcels; p++) {
+            double cx = 0, cy = 0;
+            size_t r0 = 0;
+            for (size_t r = 0; r < b.nrings; r++)
+                if ((size_t)b.ring_parcel[r] == p && !b.ring_hole[r]) {
+                    r0 = r;
+                    break;
+                }
+            for (size_t k = b.ring_off[r0]; k < b.ring_off[r0 + 1]; k++)
+                cx += b.ring_xy[2 * k] - X, cy += b.ring_xy[2 * k + 1] - Y;
+            cx /= (double)(b.ring_off[r0 + 1] - b.ring_off[r0]);
+            cy /= (double)(b.ring_off[r0 + 1] - b.ring_off[r0]);
+            if (hypot(cx, cy) < 150)
+                CHECK_MSG(!warn_entry(lb.text, b.fid[p], &area, &pct), "central parcel fid %lld listed: %s",
+                          (long long)b.fid[p], lb.text);
+        }
+        free(cov);
+    }
+    tin_mesh_destroy(m);
+    tin_mesh_destroy(z);
+    trs_ctx_destroy(ctx);
+    inb_free(&b);
+}
+
+/* A DEM-like Z source (tin_input.zfunc) with nodata: a plane of ~3 degrees
+ * inside a disc, NaN outside it and in a hole; the points are its grid
+ * nodes that have data (as the DEM glue passes them).  The contract: NaN
+ * means "no data here"; such vertices are extrapolated smoothly from the
+ * vertices with data, exactly like the points' uncovered land.  Planar
+ * land is extrapolated as that plane: every vertex, with data or not, has
+ * the plane's Z (1e-9 m), and the warning names the DEM. */
+static double disc_dem(void *user, double x, double y)
+{
+    (void)user;
+    if (hypot(x, y) > 300 || hypot(x - 100, y - 50) < 60)
+        return NAN;
+    return 50 + 0.04 * x - 0.03 * y;
+}
+
+TEST(tin_zfunc_nan_means_no_data_and_is_filled_smoothly)
+{
+    for (int kind = 0; kind < 2; kind++) {
+        inb b = {0};
+        trs_ctx *ctx;
+        logbuf lb;
+        tin_input in;
+        tin_mesh *m;
+        double splane = atan(hypot(0.04, 0.03)) * 180 / 3.14159265358979323846;
+        lb.text[0] = 0;
+        for (int i = -40; i <= 40; i++)
+            for (int j = -40; j <= 40; j++) {
+                double x = i * 10.0, y = j * 10.0, zz = disc_dem(NULL, x, y);
+                if (isfinite(zz))
+                    inb_point(&b, x, y, zz);
+            }
+        grid_parcels(&b, -397, -403, 800, 790, 6, 6);
+        in = inb_input(&b);
+        in.zfunc = disc_dem;
+        in.src_kind = kind ? TIN_SRC_DEM : TIN_SRC_AUTO;
+        trs_ctx_create(&ctx);
+        trs_ctx_set_log(ctx, log_cb, &lb);
+        m = build(&in, NULL, ctx);
+        if (m) {
+            size_t bad = 0, nbad = 0;
+            for (size_t v = 0; v < m->nv; v++) {
+                const double *p = m->xyz + 3 * v;
+                double zz = 50 + 0.04 * p[0] - 0.03 * p[1];
+                if (!isfinite(p[2]) || fabs(zz - p[2]) > 1e-6) {
+                    if (getenv("TIN_DEBUG") && bad < 5)
+                        fprintf(stderr, "dem v %.6f %.6f z %.9f plane %.9f\n", p[0], p[1], p[2], zz);
+                    bad++;
+                }
+            }
+            CHECK_MSG(bad == 0, "%zu vertices with a wrong Z", bad);
+            for (size_t k = 0; k < m->parcel_tri_start[m->nparcels]; k++) {
+                nbad += tri_slope(m, k) > splane + 2.0;
+                if (getenv("TIN_DEBUG") && tri_slope(m, k) > splane + 2.0)
+                    for (int e = 0; e < 3; e++) {
+                        const double *v = m->xyz + 3 * m->tri[3 * k + e];
+                        fprintf(stderr, "steep %zu: %.6f %.6f %.6f dem %.6f\n", k, v[0], v[1], v[2], disc_dem(NULL, v[0], v[1]));
+                    }
+            }
+            CHECK_MSG(nbad == 0, "%zu in-parcel triangles steeper than the plane's %.3f + 2 deg (steepest %.3f)", nbad,
+                      splane, parcel_slope_max(m));
+            CHECK_MSG(strstr(lb.text, "outside the DEM") != NULL && strstr(lb.text, "elevation points") == NULL,
+                      "warning: %s", lb.text);
+        }
+        tin_mesh_destroy(m);
+        trs_ctx_destroy(ctx);
+        inb_free(&b);
+    }
+}
+
 int main(void)
 {
     RUN(tin_duplicate_points_mean_z);
@@ -1499,5 +1687,7 @@ int main(void)
     RUN(tin_parcel_vertex_at_reprojection_noise_from_a_point_merges);
     RUN(tin_scene_dem_plane_and_alloc_walk);
     RUN(tin_fuzz_messy_layers);
+    RUN(tin_points_hull_inside_parcels_no_walls);
+    RUN(tin_zfunc_nan_means_no_data_and_is_filled_smoothly);
     return tcheck_summary("tin");
 }
