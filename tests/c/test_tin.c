@@ -1513,8 +1513,10 @@ static double gentle_z(double x, double y) /* 1-4 degree land with a low swell *
     return 100 + 0.03 * x + 0.04 * y + 2.0 * sin(x / 150) * cos(y / 170);
 }
 
-/* Random survey points in a ragged disc (bays between the lobes) whose
- * convex hull lies inside the outer parcels, at UTM scale: in-parcel
+/* Random survey points in a block with a ragged lobe (bays between its
+ * fingers) whose convex hull lies inside the outer parcels, at UTM scale
+ * (the old linear Z along the long hull triangles made walls where points
+ * a few decimetres inside differ by decimetres to metres): in-parcel
  * triangles are never steeper than the points' own Delaunay triangles
  * with no edge over 3x the median edge, + 2 degrees (issue 12's check);
  * Z stays within the data's range (the fill has no overshoot); the warning
@@ -1528,10 +1530,15 @@ TEST(tin_points_hull_inside_parcels_no_walls)
     tin_input in, pin;
     tin_mesh *m, *z;
     lb.text[0] = 0;
-    for (int i = 0; i < 5000; i++) {
-        double a = urand() * 2 * 3.14159265358979, r = sqrt(urand()), R = 380 + 60 * sin(5 * a);
-        double x = r * R * cos(a), y = r * R * sin(a), zz = gentle_z(x, y) + 0.03 * (urand() - 0.5);
+    for (int i = 0; i < 5000; i++) { /* a survey over a 780 x 740 m block */
+        double x = urand() * 780 - 400, y = urand() * 740 - 380, zz = gentle_z(x, y) + 0.002 * (urand() - 0.5);
         inb_point(&b, X + x, Y + y, zz);
+    }
+    for (int i = 0; i < 1500; i++) { /* and a ragged lobe beyond it (bays between its fingers) */
+        double a = urand() * 3.14159265358979, r = 380 + urand() * 60 * (0.5 + 0.5 * sin(7 * a));
+        double x = r * cos(a), y = r * sin(a), zz = gentle_z(x, y) + 0.002 * (urand() - 0.5);
+        if (y > 360)
+            inb_point(&b, X + x, Y + y, zz);
     }
     grid_parcels(&b, X - 500, Y - 500, 1000, 1000, 8, 8);
     in = inb_input(&b);
@@ -1559,6 +1566,8 @@ TEST(tin_points_hull_inside_parcels_no_walls)
                             m->tri_parcel[k], zr, isfinite(zr) ? cov[kz] : -1);
                 }
         }
+        if (getenv("TIN_DEBUG"))
+            fprintf(stderr, "in-parcel steepest %.3f deg, covered data's %.3f deg\n", smax, sref);
         CHECK_MSG(nbad == 0, "%zu in-parcel triangles steeper than %.3f + 2 deg (steepest %.3f)", nbad, sref, smax);
         /* the extrapolation stays near the land's own continuation (the
          * swell is 2 m; noise 3 cm; the trend plane continues it) */
@@ -1568,8 +1577,9 @@ TEST(tin_points_hull_inside_parcels_no_walls)
             if (!(isfinite(zz) && fabs(zz - zt) < 4.0))
                 break;
         }
-        /* the corner parcel (first of grid_parcels, 125 m square) lies
-         * wholly outside the data (the disc reaches 440 m from its centre) */
+        /* the corner parcel (first of grid_parcels, 125 m square at
+         * (-500, -500)) lies wholly outside the data (the block starts at
+         * (-400, -380)) */
         CHECK_MSG(strstr(lb.text, "outside the elevation points' coverage") != NULL, "warning: %s", lb.text);
         CHECK_MSG(warn_entry(lb.text, b.fid[0], &area, &pct), "no entry for fid %lld: %s", (long long)b.fid[0], lb.text);
         CHECK_NEAR(area, 125.0 * 125.0, 0.05);
