@@ -342,10 +342,17 @@ TRS_API void trs_tin_opts_init(trs_tin_opts *opts);
  *   - Z of vertices that are not elevation points: bilinear from the DEM
  *     where it has data; else the input TIN triangle containing the
  *     vertex; else linear interpolation in the triangulation of the
- *     elevation points alone.  Outside the data (beyond the points'
- *     convex hull, the DEM's data or the TIN's triangles), Z is the Z of
- *     the nearest point of the points' hull boundary ("extrapolated from
- *     the nearest data") and one warning lists the parcels concerned;
+ *     elevation points alone, inside their coverage: the points'
+ *     Delaunay triangles with no edge longer than 3 x the median edge.
+ *     Outside the data (beyond that coverage, DEM nodata or beyond the
+ *     DEM, outside the TIN's triangles) the mesh gets fill vertices
+ *     (edges up to 2 median edges or the points' mean spacing) and Z is
+ *     extrapolated smoothly: the least-squares plane through the data
+ *     vertices bordering the gap plus a harmonic fill of the residual
+ *     (edge weights 1 / length; exact on planar land).  One warning lists
+ *     the parcels concerned with their extrapolated area in m^2 and %
+ *     (triangle areas weighted by the share of extrapolated corners) and
+ *     names the source ("elevation points", "DEM", "input TIN");
  *   - each triangle is tagged with the parcel that contains it (outer
  *     rings minus holes).  Where parcels overlap, the parcel that comes
  *     first (input order) gets the overlap and one warning lists the

@@ -40,10 +40,17 @@
  *    it;
  *  - Z of vertices that are not elevation points: zfunc (DEM) when given and
  *    finite, else the input TIN triangle that contains it, else linear
- *    interpolation in the triangulation of the elevation points alone;
- *    outside that triangulation's convex hull, the Z of the nearest point
- *    of the hull boundary (linear along the nearest hull edge): "extrapolated
- *    from the nearest data".  Parcels with such vertices are warned about.
+ *    interpolation in the triangulation of the elevation points alone
+ *    inside its coverage (triangles with no edge over TIN_COVER_K median
+ *    edges; an alpha-shape-like rule on edge length, cf. Edelsbrunner,
+ *    Kirkpatrick & Seidel 1983); elsewhere fill vertices (a refinement of
+ *    the uncovered part) and a smooth extrapolation: the least-squares
+ *    plane of the bordering data plus a harmonic fill of the residual
+ *    (the discrete Dirichlet problem, minimising the membrane energy with
+ *    1/length edge weights; harmonic interpolation as in e.g. Pinkall &
+ *    Polthier 1993 with positive weights), solved by preconditioned
+ *    conjugate gradients.  Parcels with extrapolated area are warned
+ *    about, with m^2 and %.
  *
  * Indices are 32-bit.  Vertex 0 is the infinite vertex.  Edge i of triangle
  * t is opposite its corner i and runs from corner i+1 to corner i+2;

@@ -12,11 +12,20 @@
  *    (elevation points are never moved); a ring vertex within 0.1 mm (or
  *    snap_tolerance if smaller) of an elevation point becomes that point.
  *  - Z of vertices that are not elevation points: zfunc (DEM) when given and
- *    finite there; else the input TIN triangle containing it; else linear
- *    interpolation in the Delaunay triangulation of the elevation points
- *    alone; outside that triangulation's convex hull the Z of the nearest
- *    point of the hull boundary ("extrapolated from the nearest data";
- *    the parcels concerned are listed in a warning).
+ *    finite there (NaN = no data here: nodata or outside the DEM); else the
+ *    input TIN triangle containing it; else linear interpolation in the
+ *    Delaunay triangulation of the elevation points alone, inside its
+ *    coverage: the triangles with no edge longer than TIN_COVER_K (3) x
+ *    the median edge.  Everywhere else (outside that coverage, where zfunc
+ *    is NaN, outside the input TIN) Z is extrapolated: the uncovered part
+ *    gets fill vertices (a refinement of it to edges of TIN_FILL_K (2)
+ *    median edges or the mean point spacing; a segment passing an
+ *    elevation point closer than 5 % of that is split at the point's foot,
+ *    which takes the point's Z), then the extrapolated vertices take the
+ *    least-squares plane of the data vertices bordering them plus a
+ *    harmonic fill of the residual (1/length edge weights): smooth, exact
+ *    on planar land.  The parcels concerned are listed in one warning with
+ *    their extrapolated area (m^2 and %), naming the source (src_kind).
  *  - Tags: a triangle belongs to a parcel when it lies inside the parcel
  *    (outer rings minus holes, by ring parity).  Where parcels overlap, the
  *    parcel that comes first in input order gets the triangle, and one
