@@ -343,10 +343,12 @@ TRS_API void trs_tin_opts_init(trs_tin_opts *opts);
  *     where it has data; else the input TIN triangle containing the
  *     vertex; else linear interpolation in the triangulation of the
  *     elevation points alone, inside their coverage: the points'
- *     Delaunay triangles with no edge longer than 3 x the median edge.
+ *     Delaunay triangles whose every edge is at most 3 x the local spacing
+ *     at one of its ends (sqrt(2 A / n) for the n triangles of area A
+ *     around a point).
  *     Outside the data (beyond that coverage, DEM nodata or beyond the
  *     DEM, outside the TIN's triangles) the mesh gets fill vertices
- *     (edges up to 2 median edges or the points' mean spacing) and Z is
+ *     (edges up to 2 median local spacings or the points' mean spacing) and Z is
  *     extrapolated smoothly: the least-squares plane through the data
  *     vertices bordering the gap plus a harmonic fill of the residual
  *     (edge weights 1 / length; exact on planar land).  One warning lists

@@ -41,8 +41,8 @@
  *  - Z of vertices that are not elevation points: zfunc (DEM) when given and
  *    finite, else the input TIN triangle that contains it, else linear
  *    interpolation in the triangulation of the elevation points alone
- *    inside its coverage (triangles with no edge over TIN_COVER_K median
- *    edges; an alpha-shape-like rule on edge length, cf. Edelsbrunner,
+ *    inside its coverage (triangles with no edge over TIN_COVER_K local
+ *    spacings at both its ends; an alpha-shape-like rule on edge length, cf. Edelsbrunner,
  *    Kirkpatrick & Seidel 1983); elsewhere fill vertices (a refinement of
  *    the uncovered part) and a smooth extrapolation: the least-squares
  *    plane of the bordering data plus a harmonic fill of the residual
@@ -89,12 +89,13 @@
  *  data's extent (metres relative). */
 #define TIN_REFINE_MIN_SEG 1e-7
 /** Coverage: a triangle of the elevation points' own Delaunay triangulation
- *  is inside the data's coverage when none of its edges is longer than
- *  TIN_COVER_K times the median edge of that triangulation (an
+ *  is inside the data's coverage when each of its edges is at most
+ *  TIN_COVER_K times the local spacing at one of its ends (cover_mark; an
  *  alpha-shape-like rule on edge length: long hull slivers and holes in
- *  the data are outside).  Z is linearly interpolated only there. */
+ *  the data are outside, sparse but even data is not).  Z is linearly
+ *  interpolated only there. */
 #define TIN_COVER_K 3.0
-/** Edges sampled for the median (evenly spread over the triangles). */
+/** Points sampled for the median local spacing (the fill's edge length). */
 #define TIN_COVER_SAMPLES 200000u
 /** Outside the coverage, fill vertices carry the extrapolated surface: the
  *  uncovered part is refined to edges of at most this many median edges
@@ -1850,46 +1851,62 @@ static int cmp_dbl(const void *a, const void *b)
 }
 
 /* Mark the points-only triangles (c->tv, before any constraint) inside the
- * coverage; sets c->zcov (znt entries) and c->cov_len. */
+ * coverage: every edge at most TIN_COVER_K x the local spacing of one of its
+ * ends, the local spacing of a point being sqrt(2 A / n) for the n
+ * triangles of area A around it (the edge of an equilateral triangle of
+ * that mean area, times 0.93: the spacing of the data there; long hull
+ * slivers have little area, so they do not stretch it).  Sets c->zcov (one
+ * flag per triangle) and c->cov_len (TIN_COVER_K x the median local
+ * spacing, for the fill). */
 static int cover_mark(cdt *c)
 {
-    size_t nt = c->nt, ns = 0, step, cap;
-    double *len;
-    double lmax2;
+    size_t nt = c->nt, nv = c->nv, nmed = 0, step = nv / TIN_COVER_SAMPLES + 1;
+    double *sp = NULL, *med = NULL;
+    uint32_t *cnt = NULL;
+    int rc = TRS_OK;
     c->zcov = trs_mallocarray(nt ? nt : 1, 1);
-    if (!c->zcov)
-        return TRS_ERR_NOMEM;
-    step = nt / TIN_COVER_SAMPLES + 1;
-    cap = 3 * (nt / step + 1);
-    len = trs_mallocarray(cap, sizeof(double));
-    if (!len)
-        return TRS_ERR_NOMEM;
-    for (size_t t = 0; t < nt; t += step) {
-        const int32_t *v = &c->tv[3 * t];
-        if (!v[0] || !v[1] || !v[2])
-            continue;
-        for (int i = 0; i < 3 && ns < cap; i++) {
-            const double *a = PXY(c, v[NXT[i]]), *b = PXY(c, v[PRV[i]]);
-            len[ns++] = hypot(b[0] - a[0], b[1] - a[1]);
-        }
+    sp = trs_calloc(nv ? nv : 1, sizeof(double));
+    cnt = trs_calloc(nv ? nv : 1, sizeof(uint32_t));
+    med = trs_mallocarray(TIN_COVER_SAMPLES + 1, sizeof(double));
+    if (!c->zcov || !sp || !cnt || !med) {
+        rc = TRS_ERR_NOMEM;
+        goto done;
     }
-    if (ns) {
-        qsort(len, ns, sizeof(double), cmp_dbl);
-        c->cov_len = TIN_COVER_K * len[ns / 2];
-    }
-    trs_mfree(len);
-    lmax2 = c->cov_len * c->cov_len;
     for (size_t t = 0; t < nt; t++) {
         const int32_t *v = &c->tv[3 * t];
-        int ok = v[0] && v[1] && v[2] && c->cov_len > 0;
+        const double *a, *b, *d;
+        double ar;
+        if (!v[0] || !v[1] || !v[2])
+            continue;
+        a = PXY(c, v[0]), b = PXY(c, v[1]), d = PXY(c, v[2]);
+        ar = 0.5 * fabs((b[0] - a[0]) * (d[1] - a[1]) - (b[1] - a[1]) * (d[0] - a[0]));
+        for (int i = 0; i < 3; i++)
+            sp[v[i]] += ar, cnt[v[i]]++;
+    }
+    for (size_t v = 1; v < nv; v++) {
+        sp[v] = cnt[v] ? sqrt(2.0 * sp[v] / (double)cnt[v]) : 0.0;
+        if (cnt[v] && v % step == 0 && nmed <= TIN_COVER_SAMPLES)
+            med[nmed++] = sp[v];
+    }
+    if (nmed) {
+        qsort(med, nmed, sizeof(double), cmp_dbl);
+        c->cov_len = TIN_COVER_K * med[nmed / 2];
+    }
+    for (size_t t = 0; t < nt; t++) {
+        const int32_t *v = &c->tv[3 * t];
+        int ok = v[0] && v[1] && v[2];
         for (int i = 0; i < 3 && ok; i++) {
-            const double *a = PXY(c, v[NXT[i]]), *b = PXY(c, v[PRV[i]]);
-            double dx = b[0] - a[0], dy = b[1] - a[1];
-            ok = dx * dx + dy * dy <= lmax2;
+            int32_t ia = v[NXT[i]], ib = v[PRV[i]];
+            const double *a = PXY(c, ia), *b = PXY(c, ib);
+            ok = hypot(b[0] - a[0], b[1] - a[1]) <= TIN_COVER_K * TRS_MAX(sp[ia], sp[ib]);
         }
         c->zcov[t] = (uint8_t)ok;
     }
-    return TRS_OK;
+done:
+    trs_mfree(sp);
+    trs_mfree(cnt);
+    trs_mfree(med);
+    return rc;
 }
 
 /* Harmonic fill of the residual from the trend (the discrete Laplace
@@ -2172,8 +2189,8 @@ static int snap_ring_vertices(const double *xy, size_t n, double tol, uint32_t *
 }
 
 /* One warning: the parcels whose Z is partly extrapolated, each with the
- * extrapolated area (triangle areas weighted by the share of their corners
- * whose Z is extrapolated) in m^2 and % of the parcel, the source named. */
+ * extrapolated area (its triangles outside the data's coverage or where
+ * the DEM has no data) in m^2 and % of the parcel, the source named. */
 static void warn_extrapolated(trs_ctx *ctx, const tin_input *in, const double *parea)
 {
     char buf[1400];
@@ -2222,6 +2239,7 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
     uint32_t *order = NULL, *rep = NULL;
     int32_t *rvert = NULL, *vmap = NULL, *pairs = NULL;
     double *parea = NULL; /* per parcel: area, extrapolated area (m^2) */
+    uint8_t *textr = NULL; /* per triangle: 1 = outside the data */
     size_t np = 0, nrv, i, npairs = 0, cappairs = 0, nst_est = 0;
     tin_mesh *m = NULL;
     tagger tg;
@@ -2655,6 +2673,29 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
         }
         if ((rc = harmonic_fill(c)))
             goto fail;
+        /* which triangles lie outside the data (for the warning's areas):
+         * outside the coverage (whose boundary is constrained, so a
+         * triangle is wholly on one side), or where zfunc has no data at
+         * the centroid */
+        textr = trs_calloc(c->nt ? c->nt : 1, 1);
+        if (!textr) {
+            rc = TRS_ERR_NOMEM;
+            goto fail;
+        }
+        for (uint32_t t = 0; t < c->nt; t++) {
+            const int32_t *tv = &c->tv[3 * (size_t)t];
+            if (!tv[0] || !tv[1] || !tv[2] || !(c->vext[tv[0]] | c->vext[tv[1]] | c->vext[tv[2]] | !!c->zcov))
+                continue;
+            if (c->zcov && tri_uncovered(c, (int32_t)t))
+                textr[t] = 1;
+            else if (in->zfunc) {
+                double gx = (c->xy[2 * (size_t)tv[0]] + c->xy[2 * (size_t)tv[1]] + c->xy[2 * (size_t)tv[2]]) / 3.0;
+                double gy = (c->xy[2 * (size_t)tv[0] + 1] + c->xy[2 * (size_t)tv[1] + 1] + c->xy[2 * (size_t)tv[2] + 1]) / 3.0;
+                textr[t] = !isfinite(in->zfunc(in->zuser, gx, gy));
+            } else if (!c->zcov && c->vext[tv[0]] + c->vext[tv[1]] + c->vext[tv[2]] >= 2) {
+                textr[t] = 1; /* input TIN: outside its triangles */
+            }
+        }
 
         /* the points-only triangulation is not needed any more */
         trs_mfree(c->ztv);
@@ -2739,9 +2780,9 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
                         const int32_t *tv = &c->tv[3 * (size_t)t];
                         const double *a = PXY(c, tv[0]), *b = PXY(c, tv[1]), *d = PXY(c, tv[2]);
                         double ar = 0.5 * fabs((b[0] - a[0]) * (d[1] - a[1]) - (b[1] - a[1]) * (d[0] - a[0]));
-                        int ne = c->vext[tv[0]] + c->vext[tv[1]] + c->vext[tv[2]];
                         parea[2 * (size_t)tag] += ar;
-                        parea[2 * (size_t)tag + 1] += ar * (double)ne / 3.0;
+                        if (textr[t])
+                            parea[2 * (size_t)tag + 1] += ar;
                     }
                 }
                 trs_mfree(cur);
@@ -2802,6 +2843,7 @@ fail:
     trs_mfree(vmap);
     trs_mfree(pairs);
     trs_mfree(parea);
+    trs_mfree(textr);
     tagger_free(&tg);
     zgrid_free(&zg);
     cdt_free(c);

@@ -15,11 +15,12 @@
  *    finite there (NaN = no data here: nodata or outside the DEM); else the
  *    input TIN triangle containing it; else linear interpolation in the
  *    Delaunay triangulation of the elevation points alone, inside its
- *    coverage: the triangles with no edge longer than TIN_COVER_K (3) x
- *    the median edge.  Everywhere else (outside that coverage, where zfunc
+ *    coverage: the triangles whose every edge is at most TIN_COVER_K (3)
+ *    x the local spacing at one of its ends (sqrt(2 A / n) for the n
+ *    triangles of area A around a point).  Everywhere else (outside that coverage, where zfunc
  *    is NaN, outside the input TIN) Z is extrapolated: the uncovered part
  *    gets fill vertices (a refinement of it to edges of TIN_FILL_K (2)
- *    median edges or the mean point spacing; a segment passing an
+ *    median local spacings or the mean point spacing; a segment passing an
  *    elevation point closer than 5 % of that is split at the point's foot,
  *    which takes the point's Z), then the extrapolated vertices take the
  *    least-squares plane of the data vertices bordering them plus a

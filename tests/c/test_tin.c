@@ -286,29 +286,38 @@ static double tri_slope(const tin_mesh *m, size_t k)
 }
 
 /* The data's coverage, recomputed here from the documented rule (tin.h):
- * a triangle of the points' own Delaunay triangulation is covered when no
- * edge of it is longer than 3 x the median edge (the median over the three
- * edges of every triangle).  Returns one flag per triangle of ref. */
+ * a triangle of the points' own Delaunay triangulation is covered when
+ * every edge of it is at most 3 x the local spacing of one of its ends,
+ * sqrt(2 A / n) for the n triangles of total area A around the vertex.
+ * Returns one flag per triangle of ref. */
+static double elen(const tin_mesh *m, size_t a, size_t b)
+{
+    return hypot(m->xyz[3 * b] - m->xyz[3 * a], m->xyz[3 * b + 1] - m->xyz[3 * a + 1]);
+}
+
 static uint8_t *cover_flags(const tin_mesh *ref)
 {
-    double *len = malloc(3 * ref->nt * sizeof(double)), lim;
+    double *sp = calloc(ref->nv, sizeof(double));
+    int *cnt = calloc(ref->nv, sizeof(int));
     uint8_t *f = malloc(ref->nt ? ref->nt : 1);
-    for (size_t k = 0; k < ref->nt; k++)
-        for (int e = 0; e < 3; e++) {
-            const double *a = ref->xyz + 3 * ref->tri[3 * k + e], *b = ref->xyz + 3 * ref->tri[3 * k + (e + 1) % 3];
-            len[3 * k + e] = hypot(b[0] - a[0], b[1] - a[1]);
-        }
-    qsort(len, 3 * ref->nt, sizeof(double), cmp_d);
-    lim = 3.0 * len[3 * ref->nt / 2];
+    for (size_t k = 0; k < ref->nt; k++) {
+        const int32_t *v = ref->tri + 3 * k;
+        double ar = tri_area(ref->xyz + 3 * v[0], ref->xyz + 3 * v[1], ref->xyz + 3 * v[2]);
+        for (int i = 0; i < 3; i++)
+            sp[v[i]] += ar, cnt[v[i]]++;
+    }
+    for (size_t v = 0; v < ref->nv; v++)
+        sp[v] = cnt[v] ? sqrt(2 * sp[v] / cnt[v]) : 0;
     for (size_t k = 0; k < ref->nt; k++) {
         f[k] = 1;
-        for (int e = 0; e < 3; e++) {
-            const double *a = ref->xyz + 3 * ref->tri[3 * k + e], *b = ref->xyz + 3 * ref->tri[3 * k + (e + 1) % 3];
-            if (hypot(b[0] - a[0], b[1] - a[1]) > lim)
+        for (int i = 0; i < 3; i++) {
+            size_t a = (size_t)ref->tri[3 * k + i], b = (size_t)ref->tri[3 * k + (i + 1) % 3];
+            if (elen(ref, a, b) > 3.0 * fmax(sp[a], sp[b]))
                 f[k] = 0;
         }
     }
-    free(len);
+    free(sp);
+    free(cnt);
     return f;
 }
 

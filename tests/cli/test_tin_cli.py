@@ -328,8 +328,11 @@ def test_partly_outside_points_warns_and_meshes_whole(tmp_path):
         acc[g] += ar
     assert abs(acc["parcel_2"] - 10000) < 1e-6 * 10000
     assert np.isfinite(verts[:, 2]).all()
+    # the extrapolation continues the trend plane of the bordering data
+    # (here 0.01 m over 170 m): 60 m beyond the data it stays within 1 cm
     zmin, zmax = min(p[2] for p in pts), max(p[2] for p in pts)
-    assert verts[:, 2].min() >= zmin - 1e-9 and verts[:, 2].max() <= zmax + 1e-9
+    assert verts[:, 2].min() >= zmin - 0.01 and verts[:, 2].max() <= zmax + 0.01
+    assert "outside the elevation points' coverage" in p.stderr, p.stderr
 
 
 def test_dem_plane_sampled_bilinearly(tmp_path):
@@ -388,16 +391,35 @@ def _slopes_deg(v, f):
     return np.degrees(np.arccos(np.clip(np.abs(n[:, 2]) / np.linalg.norm(n, axis=1), 0.0, 1.0)))
 
 
+def _coverage(xy, simplices):
+    """The data's coverage by the documented rule (tin.h): Delaunay
+    triangles whose every edge is at most 3 x the local spacing of one of
+    its ends, sqrt(2 A / n) for the n triangles of total area A around the
+    vertex."""
+    p = xy[simplices]
+    ar = 0.5 * np.abs((p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1]) - (p[:, 1, 1] - p[:, 0, 1]) * (p[:, 2, 0] - p[:, 0, 0]))
+    a_sum = np.bincount(simplices.ravel(), np.repeat(ar, 3), minlength=len(xy))
+    cnt = np.bincount(simplices.ravel(), minlength=len(xy))
+    sp = np.sqrt(2 * a_sum / np.maximum(cnt, 1))
+    ok = np.ones(len(simplices), bool)
+    for k in range(3):
+        a, b = simplices[:, k], simplices[:, (k + 1) % 3]
+        ok &= np.linalg.norm(xy[b] - xy[a], axis=1) <= 3.0 * np.maximum(sp[a], sp[b])
+    return ok
+
+
 def test_sample_mesh_is_the_points_terrain(sample_out):
-    """Every OBJ vertex lies on the piecewise-linear surface of the elevation
-    points (scipy's Delaunay triangulation, an independent implementation:
-    Qhull), and no triangle is steeper than the steepest triangle of that
-    surface: parcel boundaries are draped on the terrain, not cut through
-    hills as straight 3D lines (before the fix: 31 triangles over 80
+    """Every OBJ vertex inside the points' coverage lies on the
+    piecewise-linear surface of the elevation points (scipy's Delaunay
+    triangulation, an independent implementation: Qhull), and no in-parcel
+    triangle is steeper than the steepest covered triangle of that surface
+    + 2 degrees (issue 12's check), no outside one steeper than the
+    surface's steepest: parcel boundaries are draped on the terrain, not cut
+    through hills as straight 3D lines (before the fix: 31 triangles over 80
     degrees on this sample, against a terrain whose steepest is ~72)."""
     spatial = pytest.importorskip("scipy.spatial")
     _, ob, _, _ = sample_out
-    verts, faces, _ = read_obj(ob)
+    verts, faces, _groups = read_obj(ob)
     pts = defaultdict(list)
     ds = ogr.Open(str(ELEV))
     for f in ds.GetLayer(0):
@@ -409,6 +431,11 @@ def test_sample_mesh_is_the_points_terrain(sample_out):
     dt = spatial.Delaunay(xy - o)
     simp = dt.find_simplex(verts[:, :2] - o)
     assert (simp >= 0).all(), "the sample's points surround its parcels"
+    cov = _coverage(xy - o, dt.simplices)
+    assert cov.mean() > 0.9
+    inside = cov[simp]
+    verts_all, verts = verts, verts[inside]
+    simp = simp[inside]
     tr = dt.transform[simp]
     bary2 = np.einsum("nij,nj->ni", tr[:, :2, :], verts[:, :2] - o - tr[:, 2, :])
     bary = np.column_stack([bary2, 1 - bary2.sum(axis=1)])
@@ -416,7 +443,77 @@ def test_sample_mesh_is_the_points_terrain(sample_out):
     err = np.abs(zref - verts[:, 2])
     assert err.max() <= 1e-6, f"{(err > 1e-6).sum()} vertices off the terrain, worst {err.max():.3g} m"
     tv = np.column_stack([xy - o, z])
-    steep_ref = _slopes_deg(tv, dt.simplices).max()
-    steep = _slopes_deg(np.column_stack([verts[:, :2] - o, verts[:, 2]]), faces)
-    assert steep.max() <= steep_ref + 1e-9, \
-        f"{(steep > steep_ref + 1e-9).sum()} triangles steeper than the terrain's {steep_ref:.3f} deg (max {steep.max():.3f})"
+    sl_ref = _slopes_deg(tv, dt.simplices)
+    steep_ref, steep_all = sl_ref[cov].max(), sl_ref.max()
+    steep = _slopes_deg(np.column_stack([verts_all[:, :2] - o, verts_all[:, 2]]), faces)
+    inp = np.array([g != "outside" for g in _groups])
+    assert steep[inp].max() <= steep_ref + 2.0, \
+        f"{(steep[inp] > steep_ref + 2.0).sum()} in-parcel triangles steeper than the covered terrain's {steep_ref:.3f} + 2 deg (max {steep[inp].max():.3f})"
+    assert steep[~inp].max() <= steep_all + 1e-9, \
+        f"{(steep[~inp] > steep_all + 1e-9).sum()} outside triangles steeper than the terrain's {steep_all:.3f} deg"
+
+
+# ------------------------------------------- issue 12: no walls at the data's edges
+def _edge_scene(tmp_path, seed=5):
+    """Random survey points over a block whose convex hull lies inside the
+    outer parcels of a 6 x 6 grid of adjacent parcels (UTM 38N), on
+    gentle land (2-3 degrees and a low swell, 2 mm noise)."""
+    rng = np.random.default_rng(seed)
+    polys = []
+    s = 100.0
+    for j in range(6):
+        for i in range(6):
+            polys.append(sq(X0 + i * s, Y0 + j * s, s))
+    write_polys(tmp_path / "p.gpkg", polys)
+    uv = rng.random((4000, 2))
+    x = X0 + 60 + 470 * uv[:, 0]
+    y = Y0 + 40 + 500 * uv[:, 1]
+    z = 30 + 0.04 * (x - X0) + 0.02 * (y - Y0) + 1.5 * np.sin((x - X0) / 90) * np.cos((y - Y0) / 110)
+    z += 0.002 * (rng.random(len(z)) - 0.5)
+    pts = np.column_stack([x, y, z])
+    write_points(tmp_path / "e.gpkg", pts)
+    return pts
+
+
+def _issue_bound(pts):
+    """Issue 12's reference: the steepest of the points' own Delaunay
+    triangles (Qhull) with no edge longer than 3 x the median edge."""
+    spatial = pytest.importorskip("scipy.spatial")
+    xy = pts[:, :2] - pts[:, :2].mean(axis=0)
+    dt = spatial.Delaunay(xy)
+    e = np.stack([np.linalg.norm(xy[dt.simplices[:, (k + 1) % 3]] - xy[dt.simplices[:, k]], axis=1) for k in range(3)], axis=1)
+    keep = (e <= 3.0 * np.median(e)).all(axis=1)
+    return _slopes_deg(np.column_stack([xy, pts[:, 2]]), dt.simplices[keep]).max()
+
+
+@pytest.mark.parametrize("refine", [False, True])
+def test_no_walls_where_the_points_end(tmp_path, refine):
+    """`tin -o X.gpkg` on points whose hull lies inside the outer parcels:
+    every in-parcel triangle is at most the issue's bound (+ 2 degrees), with
+    and without --min-angle 25 --max-edge 20; the warning names the elevation
+    points and gives the extrapolated area per parcel in m^2 and %."""
+    pts = _edge_scene(tmp_path)
+    bound = _issue_bound(pts)
+    out = tmp_path / "t.gpkg"
+    args = ["tin", "--parcels", tmp_path / "p.gpkg", "--elevation", tmp_path / "e.gpkg", "-o", out]
+    if refine:
+        args += ["--min-angle", "25", "--max-edge", "20"]
+    p = run(*args)
+    assert p.returncode == 0, p.stderr
+    assert "outside the elevation points' coverage" in p.stderr and "m^2 (" in p.stderr, p.stderr
+    # the corner parcel (fid 1, [X0, X0+100] x [Y0, Y0+100]) is 60 % outside
+    # the block in x and 40 % in y: 1 - 0.4 * 0.6 = 76 % of it lies outside
+    # the points (their hull is a bit smaller than the block)
+    import re
+    m = re.search(r"fid 1: ([0-9.]+) m\^2 \(([0-9.]+) %\)", p.stderr)
+    assert m, p.stderr
+    assert 7600 - 1 <= float(m.group(1)) <= 10000 and 76 - 0.01 <= float(m.group(2)) <= 100
+    _, _, tris = read_gpkg(out)
+    sl = []
+    for fid, _, pts3 in tris:
+        if fid is None:
+            continue
+        v = np.array(pts3[:3])
+        sl.append(_slopes_deg(v[None, :, :].reshape(3, 3) - v[0], np.array([[0, 1, 2]]))[0])
+    sl = np.array(sl)
+    assert sl.max() <= bound + 2.0, f"{(sl > bound + 2).sum()} in-parcel triangles over {bound:.2f} + 2 deg (max {sl.max():.2f})"
