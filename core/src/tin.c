@@ -88,6 +88,9 @@
 /** Refinement never splits a segment shorter than this fraction of the
  *  data's extent (metres relative). */
 #define TIN_REFINE_MIN_SEG 1e-7
+/** Refinement (and the fill) never makes a triangle of a plan area below
+ *  this (m^2) with a vertex of its own: such an insertion is skipped. */
+#define TIN_REFINE_MIN_AREA 1e-4
 /** Coverage: a triangle of the elevation points' own Delaunay triangulation
  *  is inside the data's coverage when each of its edges is at most
  *  TIN_COVER_K times the local spacing at one of its ends (cover_mark; an
@@ -208,6 +211,7 @@ typedef struct cdt {
     double psnap;       /* insert_vertex: an existing corner this close counts as a duplicate */
     int zdirect;        /* terrain = the points' triangulation: ring and crossing vertices get
                          * their Z when inserted (VK_RING / VK_CROSS skip the Z pass) */
+    double min_area;    /* refinement: no new triangle of a smaller plan area (m^2; 0 = any) */
     double seconds[4];
 } cdt;
 
@@ -468,6 +472,11 @@ static int cdt_insert(cdt *c, int32_t p, int32_t t0, int split_i, int validate)
             const bedge *e = &c->bnd[j];
             if (e->a && e->b && pred_orient2d(pp, PXY(c, e->a), PXY(c, e->b)) <= 0)
                 return TIN_DEGEN;
+            if (c->min_area > 0 && e->a && e->b) {
+                const double *a = PXY(c, e->a), *b = PXY(c, e->b);
+                if (0.5 * ((a[0] - pp[0]) * (b[1] - pp[1]) - (a[1] - pp[1]) * (b[0] - pp[0])) < c->min_area)
+                    return TIN_DEGEN; /* refinement: no sliver of its own */
+            }
         }
     if (nbnd != ncav + 2)
         return TIN_DEGEN; /* not a disk: cannot happen with exact predicates */
@@ -1668,6 +1677,7 @@ static int refine(cdt *c, double max_edge, double min_angle, size_t budget, doub
     double minlen2 = minlen * minlen;
     int rc = TRS_OK;
     unsigned long iter = 0;
+    c->min_area = TIN_REFINE_MIN_AREA;
     for (uint32_t t = 0; t < c->nt; t++)
         if (refine_bad(c, (int32_t)t, maxe2, cosmin, minlen2, uncov) && (rc = push_tri(&q, &nq, &cap, (int32_t)t)))
             goto done;
@@ -1787,6 +1797,7 @@ static int refine(cdt *c, double max_edge, double min_angle, size_t budget, doub
         }
     }
 done:
+    c->min_area = 0;
     *added = c->nv - start_nv;
     trs_mfree(q);
     return rc;

@@ -1687,6 +1687,93 @@ TEST(tin_zfunc_nan_means_no_data_and_is_filled_smoothly)
     }
 }
 
+/* Issue 12 item 4: refinement never makes the terrain worse.  On the
+ * survey block whose hull lies inside the outer parcels (UTM scale), with
+ * --min-angle 25 --max-edge 20, --max-edge 20 alone and --min-angle 25
+ * alone: no triangle steeper than the unrefined TIN's steepest (in the
+ * parcels and outside them), and no triangle with a vertex the refinement
+ * added (one the unrefined TIN lacks) of plan area below 1e-4 m^2. */
+TEST(tin_refinement_never_makes_the_terrain_worse)
+{
+    inb b = {0};
+    double X = 4.1e5, Y = 3.6e6;
+    trs_ctx *ctx;
+    tin_input in;
+    tin_mesh *m0;
+    for (int i = 0; i < 4000; i++) {
+        double x = urand() * 470 + 60, y = urand() * 500 + 40;
+        inb_point(&b, X + x, Y + y, gentle_z(x, y) + 0.002 * (urand() - 0.5));
+    }
+    grid_parcels(&b, X, Y, 600, 600, 6, 6);
+    /* small features real layers have: a point 3 mm from a boundary, a
+     * parcel corner 5 mm from a neighbour's boundary (kept at --snap
+     * 0.001), a 4 mm gap between two parcels */
+    inb_point(&b, X + 250, Y + 300.003, gentle_z(250, 300));
+    {
+        double t1[6] = {X + 130, Y + 200.005, X + 170, Y + 260, X + 110, Y + 250};
+        double t2[8] = {X + 330, Y + 330, X + 350, Y + 330, X + 350, Y + 350, X + 330, Y + 350};
+        double t3[8] = {X + 350.004, Y + 330, X + 370, Y + 330, X + 370, Y + 350, X + 350.004, Y + 350};
+        inb_ring(&b, b.nparcels, t1, 3, 0);
+        inb_ring(&b, b.nparcels, t2, 4, 0);
+        inb_ring(&b, b.nparcels, t3, 4, 0);
+    }
+    in = inb_input(&b);
+    trs_ctx_create(&ctx);
+    {
+        trs_tin_opts o0;
+        tin_opts_defaults(&o0);
+        o0.snap_tolerance = 0.001;
+        m0 = build(&in, &o0, ctx);
+    }
+    for (int mode = 0; m0 && mode < 3; mode++) {
+        trs_tin_opts o;
+        tin_mesh *m;
+        vsort *vs = malloc(m0->nv * sizeof *vs);
+        double s0 = 0, s1 = 0, amin = INFINITY;
+        size_t nsteep = 0, nsmall = 0;
+        tin_opts_defaults(&o);
+        o.snap_tolerance = 0.001;
+        o.min_angle = mode == 1 ? 0 : 25;
+        o.max_edge = mode == 2 ? 0 : 20;
+        m = build(&in, &o, ctx);
+        if (!m) {
+            free(vs);
+            break;
+        }
+        for (size_t k = 0; k < m0->nt; k++)
+            s0 = fmax(s0, tri_slope(m0, k));
+        for (size_t v = 0; v < m0->nv; v++)
+            vs[v].x = m0->xyz[3 * v], vs[v].y = m0->xyz[3 * v + 1], vs[v].i = 0;
+        qsort(vs, m0->nv, sizeof *vs, cmp_vs);
+        for (size_t k = 0; k < m->nt; k++) {
+            const int32_t *t = m->tri + 3 * k;
+            double s = tri_slope(m, k), ar;
+            int added = 0;
+            s1 = fmax(s1, s);
+            nsteep += s > s0 + 1e-9;
+            for (int e = 0; e < 3; e++)
+                added |= vfind(vs, m0->nv, m->xyz[3 * t[e]], m->xyz[3 * t[e] + 1]) < 0;
+            ar = tri_area(m->xyz + 3 * t[0], m->xyz + 3 * t[1], m->xyz + 3 * t[2]);
+            if (added) {
+                amin = fmin(amin, ar);
+                nsmall += ar < 1e-4;
+            }
+        }
+        if (getenv("TIN_DEBUG"))
+            fprintf(stderr, "refine mode %d: unrefined steepest %.4f, refined %.4f, smallest added %.3g m^2, nt %zu -> %zu\n", mode, s0, s1, amin, m0->nt, m->nt);
+        CHECK_MSG(nsteep == 0, "mode %d: %zu triangles steeper than the unrefined TIN's %.4f deg (steepest %.4f)", mode,
+                  nsteep, s0, s1);
+        CHECK_MSG(nsmall == 0, "mode %d: %zu triangles of the refinement under 1e-4 m^2 (smallest %.3g)", mode, nsmall,
+                  amin);
+        CHECK(m->nt > m0->nt);
+        tin_mesh_destroy(m);
+        free(vs);
+    }
+    tin_mesh_destroy(m0);
+    trs_ctx_destroy(ctx);
+    inb_free(&b);
+}
+
 int main(void)
 {
     RUN(tin_duplicate_points_mean_z);
@@ -1708,5 +1795,6 @@ int main(void)
     RUN(tin_fuzz_messy_layers);
     RUN(tin_points_hull_inside_parcels_no_walls);
     RUN(tin_zfunc_nan_means_no_data_and_is_filled_smoothly);
+    RUN(tin_refinement_never_makes_the_terrain_worse);
     return tcheck_summary("tin");
 }
