@@ -88,6 +88,10 @@
 /** Refinement never splits a segment shorter than this fraction of the
  *  data's extent (metres relative). */
 #define TIN_REFINE_MIN_SEG 1e-7
+/** A crossing vertex of another segment within the snap tolerance of a
+ *  segment splits it only if it lies within this sine of the segment's
+ *  direction seen from the nearer end (the two run along each other). */
+#define TIN_STEINER_SNAP_SIN 0.01
 /** Refinement (and the fill) never makes a triangle of a plan area below
  *  this (m^2) with a vertex of its own: such an insertion is skipped. */
 #define TIN_REFINE_MIN_AREA 1e-4
@@ -212,6 +216,11 @@ typedef struct cdt {
     int zdirect;        /* terrain = the points' triangulation: ring and crossing vertices get
                          * their Z when inserted (VK_RING / VK_CROSS skip the Z pass) */
     double min_area;    /* refinement: no new triangle of a smaller plan area (m^2; 0 = any) */
+    /* chains of the parcel segments inserted so far (a shared segment is
+     * inserted once; its neighbour marks the same chain of edges) */
+    int chain_rec;      /* insert_segment appends the far end of each piece it marks */
+    int32_t *chain;     /* pool of chain vertices */
+    size_t nchain, capchain;
     double seconds[4];
 } cdt;
 
@@ -964,7 +973,20 @@ static int near_seg(const cdt *c, int32_t x, const double *A, const double *B)
     if (s <= 0 || s >= l2)
         return 0;
     cr = dx * (X[1] - A[1]) - dy * (X[0] - A[0]);
-    return cr * cr <= c->tol * c->tol * l2;
+    if (cr * cr > c->tol * c->tol * l2)
+        return 0;
+    if (c->vk[x] != VK_RING) {
+        /* a vertex made on another segment (a crossing): only when that
+         * segment runs along this one (within TIN_STEINER_SNAP_SIN of the
+         * direction seen from the nearer end), never the Steiner vertices
+         * of a neighbour meeting this segment at a corner */
+        double da2 = (X[0] - A[0]) * (X[0] - A[0]) + (X[1] - A[1]) * (X[1] - A[1]);
+        double db2 = (X[0] - B[0]) * (X[0] - B[0]) + (X[1] - B[1]) * (X[1] - B[1]);
+        double d2 = cr * cr / l2; /* squared distance to the line */
+        if (d2 > TIN_STEINER_SNAP_SIN * TIN_STEINER_SNAP_SIN * TRS_MIN(da2, db2))
+            return 0;
+    }
+    return 1;
 }
 
 static int seg_push(cdt *c, int32_t a, int32_t b)
@@ -993,13 +1015,11 @@ static int split_crossing(cdt *c, int32_t t, int e, double ax, double ay, double
     double den = dx * ey - dy * ex, s, qx, qy, du, dw;
     int rc;
     if (den != 0.0) {
-        double r2 = TRS_MIN(c->tol, TIN_POINT_SNAP) * TRS_MIN(c->tol, TIN_POINT_SNAP);
         s = ((ux - ax) * ey - (uy - ay) * ex) / den;
         qx = ax + s * dx;
         qy = ay + s * dy;
-        if (c->tol > 0 && ((qx - ux) * (qx - ux) + (qy - uy) * (qy - uy) <= r2 ||
-                           (qx - wx) * (qx - wx) + (qy - wy) * (qy - wy) <= r2))
-            goto snap; /* the crossing is (almost) an endpoint of the edge */
+        /* no snapping to the edge's ends: a boundary bends through a point
+         * only when the crossing cannot be inserted (degenerate) */
         if (reserve_verts(c, (size_t)c->nv + 1))
             return TRS_ERR_NOMEM;
         {
@@ -1027,7 +1047,6 @@ static int split_crossing(cdt *c, int32_t t, int e, double ax, double ay, double
                 return rc;
         }
     }
-snap:
     du = fabs(dx * (uy - ay) - dy * (ux - ax));
     dw = fabs(dx * (wy - ay) - dy * (wx - ax));
     *x = du <= dw ? u : w;
@@ -1104,6 +1123,16 @@ static int lawson(cdt *c)
     return TRS_OK;
 }
 
+static int chain_push(cdt *c, int32_t v)
+{
+    if (!c->chain_rec)
+        return TRS_OK;
+    if (grow_arr((void **)&c->chain, &c->capchain, c->nchain + 1, sizeof(int32_t)))
+        return TRS_ERR_NOMEM;
+    c->chain[c->nchain++] = v;
+    return TRS_OK;
+}
+
 static int insert_segment(cdt *c, int32_t a0, int32_t b0, int32_t ring)
 {
     long steps = 0;
@@ -1122,7 +1151,7 @@ static int insert_segment(cdt *c, int32_t a0, int32_t b0, int32_t ring)
         if (++steps > TIN_SEGMENT_STEP_LIMIT)
             return trs_err(c->ctx, TRS_ERR_NUMERIC, "tin: constraint insertion did not converge");
         if (find_edge(c, a, b, &t, &i)) {
-            if ((rc = mark_edge(c, t, i, ring)))
+            if ((rc = mark_edge(c, t, i, ring)) || (rc = chain_push(c, b)))
                 return rc;
             continue;
         }
@@ -1213,7 +1242,7 @@ static int insert_segment(cdt *c, int32_t a0, int32_t b0, int32_t ring)
             return rc;
         if (!find_edge(c, a, b, &t, &i))
             return trs_err(c->ctx, TRS_ERR_INTERNAL, "tin: segment missing after flips");
-        if ((rc = mark_edge(c, t, i, ring)))
+        if ((rc = mark_edge(c, t, i, ring)) || (rc = chain_push(c, b)))
             return rc;
         if ((rc = lawson(c)))
             return rc;
@@ -2115,6 +2144,7 @@ static void cdt_free(cdt *c)
     trs_mfree(c->vext);
     trs_mfree(c->zcov);
     trs_mfree(c->nearz);
+    trs_mfree(c->chain);
     trs_mfree(c->vtri);
     trs_mfree(c->vscr);
     trs_mfree(c->tv);
@@ -2231,6 +2261,73 @@ static void warn_extrapolated(trs_ctx *ctx, const tin_input *in, const double *p
                  cnt, what, buf, cnt > 30 ? ", ..." : "");
 }
 
+/* Parcel segments inserted so far, by their end vertices (unordered):
+ * open addressing, key 0 = empty. */
+typedef struct seg_map {
+    uint64_t *key;
+    size_t *off, *len, cap;
+} seg_map;
+
+static int seg_map_init(seg_map *m, size_t n)
+{
+    size_t cap = 16;
+    while (cap < 2 * n + 16)
+        cap *= 2;
+    m->cap = cap;
+    m->key = trs_calloc(cap, sizeof(uint64_t));
+    m->off = trs_mallocarray(cap, sizeof(size_t));
+    m->len = trs_mallocarray(cap, sizeof(size_t));
+    return m->key && m->off && m->len ? TRS_OK : TRS_ERR_NOMEM;
+}
+
+static void seg_map_free(seg_map *m)
+{
+    trs_mfree(m->key);
+    trs_mfree(m->off);
+    trs_mfree(m->len);
+}
+
+static uint64_t seg_key(int32_t a, int32_t b)
+{
+    uint64_t lo = (uint64_t)(uint32_t)TRS_MIN(a, b), hi = (uint64_t)(uint32_t)TRS_MAX(a, b);
+    return lo << 32 | hi; /* never 0: vertex 0 is the infinite vertex */
+}
+
+/* the slot of segment (a, b): its entry, or the empty slot for it */
+static size_t seg_map_slot(const seg_map *m, int32_t a, int32_t b)
+{
+    uint64_t k = seg_key(a, b);
+    size_t i = (size_t)((k * 0x9E3779B97F4A7C15ull) >> 20) & (m->cap - 1);
+    while (m->key[i] && m->key[i] != k)
+        i = (i + 1) & (m->cap - 1);
+    return i;
+}
+
+static void seg_map_put(seg_map *m, size_t slot, int32_t a, int32_t b, size_t off, size_t len)
+{
+    m->key[slot] = seg_key(a, b);
+    m->off[slot] = off;
+    m->len[slot] = len;
+}
+
+/* Mark ring r on the chain v[0..n) of a segment inserted before; a piece
+ * split since (by a crossing) is inserted again, piece by piece. */
+static int mark_chain(cdt *c, const int32_t *v, size_t n, int32_t r)
+{
+    int rc;
+    for (size_t k = 0; k + 1 < n; k++) {
+        int32_t t, u = v[k], w = v[k + 1];
+        int i;
+        if (find_edge(c, u, w, &t, &i) && c->tc[3 * (size_t)t + i] >= 0)
+            rc = mark_edge(c, t, i, r);
+        else
+            rc = insert_segment(c, u, w, r);
+        if (rc)
+            return rc;
+    }
+    return TRS_OK;
+}
+
 static int cmp_pair(const void *a, const void *b)
 {
     const int32_t *x = a, *y = b;
@@ -2255,6 +2352,7 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
     tin_mesh *m = NULL;
     tagger tg;
     zgrid zg;
+    seg_map sm = {0};
     int rc = TRS_OK, have_zg = 0;
     int32_t v1 = -1, v2 = -1, v3 = -1;
     double t0 = cpu_seconds(), ext_scale = 0;
@@ -2569,13 +2667,29 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
             }
             c->capown = (uint32_t)TRS_MIN(cap, cap2);
         }
+        if ((rc = seg_map_init(&sm, nrv)))
+            goto fail;
         for (size_t r = 0; r < in->nrings; r++) {
             size_t o = in->ring_off[r], n = in->ring_off[r + 1] - o;
             for (size_t k = 0; k < n; k++) {
                 int32_t a = rvert[o + k], b = rvert[o + (k + 1) % n];
+                size_t slot;
                 if (a == b)
                     continue;
-                rc = insert_segment(c, a, b, (int32_t)r);
+                slot = seg_map_slot(&sm, a, b);
+                if (sm.key[slot]) {
+                    /* inserted before (a shared boundary): mark its chain */
+                    rc = mark_chain(c, c->chain + sm.off[slot], sm.len[slot], (int32_t)r);
+                } else {
+                    size_t c0 = c->nchain;
+                    c->chain_rec = 1;
+                    rc = chain_push(c, a);
+                    if (!rc)
+                        rc = insert_segment(c, a, b, (int32_t)r);
+                    c->chain_rec = 0;
+                    if (!rc)
+                        seg_map_put(&sm, slot, a, b, c0, c->nchain - c0);
+                }
                 if (rc) {
                     if (rc != TRS_ERR_NOMEM && rc != TRS_ERR_CANCELLED)
                         trs_err_append(ctx, " (parcel fid %lld)",
@@ -2857,6 +2971,7 @@ fail:
     trs_mfree(textr);
     tagger_free(&tg);
     zgrid_free(&zg);
+    seg_map_free(&sm);
     cdt_free(c);
     return rc;
 }

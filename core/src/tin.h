@@ -7,10 +7,16 @@
  *  - Every parcel ring segment is an edge or a chain of edges.  Ring
  *    vertices closer than snap_tolerance to an earlier ring vertex become
  *    that vertex; a ring vertex closer than snap_tolerance to another ring's
- *    segment splits that segment; crossing segments are split at their
- *    intersection; an elevation point exactly on a segment splits it
- *    (elevation points are never moved); a ring vertex within 0.1 mm (or
+ *    segment splits that segment; a crossing vertex made on another
+ *    segment splits it only when that segment runs along it (within
+ *    TIN_STEINER_SNAP_SIN), never at a corner; crossing segments are split
+ *    at their intersection; an elevation point exactly on a segment splits
+ *    it (elevation points are never moved); a ring vertex within 0.1 mm (or
  *    snap_tolerance if smaller) of an elevation point becomes that point.
+ *    A segment shared by neighbours (same two end vertices, after
+ *    snapping) is inserted once: the neighbour's ring marks the same chain
+ *    of edges, so exactly shared boundaries stay shared with any snap
+ *    tolerance, 0 included, and snapping moves nothing already exact.
  *  - Z of vertices that are not elevation points: zfunc (DEM) when given and
  *    finite there (NaN = no data here: nodata or outside the DEM); else the
  *    input TIN triangle containing it; else linear interpolation in the
@@ -39,8 +45,8 @@
  *    that belong to no parcel), so a parcel vertex lands inside one terrain
  *    triangle (or splits a terrain edge), and a boundary segment gets a
  *    Steiner vertex wherever it crosses a terrain edge (Z linear along that
- *    edge; a crossing within min(snap_tolerance, 0.1 mm) of the edge's
- *    ends uses that vertex).  Boundaries are draped on the terrain, never
+ *    edge; the segment bends through the edge's end only when the crossing
+ *    is too close to it to be inserted).  Boundaries are draped on the terrain, never
  *    straight 3D lines through hills; no triangle is steeper than the
  *    terrain's steepest (with a DEM, Steiner vertices take the DEM's
  *    bilinear Z instead, like every vertex that is not a grid point).

@@ -1774,6 +1774,63 @@ TEST(tin_refinement_never_makes_the_terrain_worse)
     inb_free(&b);
 }
 
+/* Issue 12 item 7: shared boundaries stay shared.  A jittered lattice of
+ * quadrilateral parcels (UTM scale): neighbours share their corners bit
+ * for bit (and so their edges), the shared edges run at every angle, and
+ * random elevation points put Steiner vertices on both sides of them.  With
+ * --snap 0, 0.01 and 0.1: no overlap warning, and every parcel's tagged
+ * area equals its shoelace area to 1e-9 relative. */
+TEST(tin_shared_boundaries_stay_shared_at_any_snap)
+{
+    enum { NX = 9, NY = 8 };
+    inb b = {0};
+    double X = 4.3e5, Y = 3.61e6, gx[NX + 1][NY + 1], gy[NX + 1][NY + 1], want[NX * NY];
+    for (int i = 0; i <= NX; i++)
+        for (int j = 0; j <= NY; j++) {
+            gx[i][j] = X + 60.0 * i + (i && i < NX ? 25.0 * (urand() - 0.5) : 0) + 0.123456789 * j;
+            gy[i][j] = Y + 55.0 * j + (j && j < NY ? 25.0 * (urand() - 0.5) : 0) + 0.0987654321 * i;
+        }
+    for (int i = 0; i < 30000; i++) {
+        double x = urand() * 620 - 30, y = urand() * 520 - 30;
+        inb_point(&b, X + x, Y + y, gentle_z(x, y));
+    }
+    for (int j = 0; j < NY; j++)
+        for (int i = 0; i < NX; i++) {
+            double r[8] = {gx[i][j], gy[i][j], gx[i + 1][j], gy[i + 1][j], gx[i + 1][j + 1], gy[i + 1][j + 1], gx[i][j + 1], gy[i][j + 1]};
+            want[b.nparcels] = fabs(ring_area(r, 4));
+            inb_ring(&b, b.nparcels, r, 4, 0);
+        }
+    for (int s = 0; s < 3; s++) {
+        trs_ctx *ctx;
+        logbuf lb;
+        trs_tin_opts o;
+        tin_input in = inb_input(&b);
+        tin_mesh *m;
+        lb.text[0] = 0;
+        tin_opts_defaults(&o);
+        o.snap_tolerance = s == 0 ? 0 : (s == 1 ? 0.01 : 0.1);
+        trs_ctx_create(&ctx);
+        trs_ctx_set_log(ctx, log_cb, &lb);
+        m = build(&in, &o, ctx);
+        if (m) {
+            double worst = 0;
+            size_t nzero = 0;
+            CHECK_MSG(strstr(lb.text, "overlapping") == NULL, "snap %g: %s", o.snap_tolerance, lb.text);
+            for (size_t p = 0; p < b.nparcels; p++)
+                worst = fmax(worst, fabs(parcel_area(m, p) - want[p]) / want[p]);
+            CHECK_MSG(worst <= 1e-9, "snap %g: tagged areas off by up to %.3g relative", o.snap_tolerance, worst);
+            for (size_t k = 0; k < m->nt; k++) {
+                const int32_t *t = m->tri + 3 * k;
+                nzero += !(tri_area(m->xyz + 3 * t[0], m->xyz + 3 * t[1], m->xyz + 3 * t[2]) > 0);
+            }
+            CHECK_MSG(nzero == 0, "snap %g: %zu triangles of zero area", o.snap_tolerance, nzero);
+        }
+        tin_mesh_destroy(m);
+        trs_ctx_destroy(ctx);
+    }
+    inb_free(&b);
+}
+
 int main(void)
 {
     RUN(tin_duplicate_points_mean_z);
@@ -1796,5 +1853,6 @@ int main(void)
     RUN(tin_points_hull_inside_parcels_no_walls);
     RUN(tin_zfunc_nan_means_no_data_and_is_filled_smoothly);
     RUN(tin_refinement_never_makes_the_terrain_worse);
+    RUN(tin_shared_boundaries_stay_shared_at_any_snap);
     return tcheck_summary("tin");
 }
