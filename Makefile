@@ -20,7 +20,7 @@ SUITE ?=
 
 DEB_BUILD := build-essential pkg-config libgdal-dev libproj-dev libopenimageio-dev
 DEB_TEST  := gdal-bin python3-numpy python3-scipy python3-gdal python3-pytest qgis python3-qgis \
-             qgis-providers xvfb x11-apps imagemagick valgrind libembree-dev
+             qgis-providers xvfb x11-apps imagemagick valgrind libembree-dev libcgal-dev
 PKGS := gdal proj OpenImageIO
 
 VERSION := 0.1.0
@@ -174,7 +174,15 @@ $(B)/bench/bench_embree: tests/bench/bench_embree.c tests/tools/embree_cast.h te
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_ALL) -O3 $(EMBREE_CFLAGS) -Itests/c -o $@ $< $(AR_LIB) $(LDLIBS_ALL) $(EMBREE_LIBS)
 
-bench: all $(BENCHES) $(EMBREE_REF)
+# build/tools/cgal_cdt_ref: CGAL's constrained Delaunay triangulation, the
+# reference bench_tin compares time and memory with (tests only; built when
+# the CGAL header is installed, Debian libcgal-dev).
+CGAL_CDT_REF := $(if $(wildcard /usr/include/CGAL/Constrained_Delaunay_triangulation_2.h),$(B)/tools/cgal_cdt_ref)
+$(B)/tools/cgal_cdt_ref: tests/tools/cgal_cdt_ref.cpp
+	@mkdir -p $(dir $@)
+	$(CXX) -std=c++17 -O2 -DNDEBUG -Wall -Wextra -Werror -o $@ $< -lgmp -lmpfr
+
+bench: all $(BENCHES) $(EMBREE_REF) $(CGAL_CDT_REF)
 	@for b in $(BENCHES); do echo "== $$b"; $$b || echo "(benchmark $$b exited $$?)"; done
 
 # ---- demo -------------------------------------------------------------------

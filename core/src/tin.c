@@ -2830,11 +2830,16 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
         /* ---- tags */
         if ((rc = tag_regions(c, in->ring_parcel, &tg)))
             goto fail;
-        /* nor are the constraint flags and marks (lower peak memory) */
+        /* nor are the constraint flags and marks, the adjacency and the
+         * vertex links (lower peak memory: the mesh is made from tv) */
         trs_mfree(c->tc);
         trs_mfree(c->mark);
-        c->tc = NULL;
-        c->mark = NULL;
+        trs_mfree(c->tn);
+        trs_mfree(c->vtri);
+        trs_mfree(c->vscr);
+        trs_mfree(c->zc);
+        c->tc = c->tn = c->vtri = c->vscr = NULL;
+        c->mark = c->zc = NULL;
 
         /* ---- the mesh */
         m = trs_calloc(1, sizeof *m);

@@ -11,6 +11,9 @@
  * Z pass is parallel).  Boundary segments get a vertex at every crossing of
  * a terrain edge (draped on the terrain), so the mesh has ~40% more
  * vertices than points at 1M with these parcels.
+ * At 1M points, CGAL's constrained Delaunay triangulation (build/tools/
+ * cgal_cdt_ref, where libcgal-dev is installed) on the same scene, with the
+ * time and peak-memory ratios (TRS_BENCH_CGAL_ALL=1: at every size).
  * Timings on a shared machine are noisy: compare ratios from one run.
  * GPL-2.0-or-later. */
 #define _DEFAULT_SOURCE 1 /* wait4 */
@@ -205,6 +208,37 @@ static void run_gdal(size_t n, result *r)
     free(pts);
 }
 
+/* kind 4: write the points and rings for the CGAL reference (a child, so
+ * the parent's random state stays that of the other children) */
+static void write_scene(size_t n, const char *path, result *r)
+{
+    double *pts = make_points(n);
+    parcels P = make_parcels();
+    FILE *f = fopen(path, "wb");
+    uint64_t u = n, nr = P.nrings;
+    r->rc = 1;
+    if (!f) {
+        free(pts);
+        return;
+    }
+    fwrite(&u, 8, 1, f);
+    for (size_t i = 0; i < n; i++)
+        fwrite(pts + 3 * i, 8, 2, f);
+    fwrite(&nr, 8, 1, f);
+    for (size_t k = 0; k <= P.nrings; k++) {
+        u = P.off[k];
+        fwrite(&u, 8, 1, f);
+    }
+    fwrite(P.xy, 8, 2 * P.off[P.nrings], f);
+    r->rc = fclose(f) ? 1 : 0;
+    free(pts);
+}
+
+/* CGAL's constrained Delaunay triangulation of the same scene
+ * (build/tools/cgal_cdt_ref, built where libcgal-dev is installed): CPU
+ * seconds and peak RSS (MB) as the tool reports them; 0 when absent */
+static int run_cgal(size_t n, double *sec, double *mb);
+
 /* run in a child; returns peak RSS in MB */
 static double in_child(int kind, size_t n, result *r)
 {
@@ -222,6 +256,8 @@ static double in_child(int kind, size_t n, result *r)
         close(fd[0]);
         if (kind == 2)
             run_gdal(n, &rr);
+        else if (kind == 4)
+            write_scene(n, getenv("TRS_BENCH_SCENE"), &rr);
         else
             run_ours(n, kind == 1 || kind == 3, kind == 3 ? 2 : 1, &rr);
         if (write(fd[1], &rr, sizeof rr) != (ssize_t)sizeof rr)
@@ -234,6 +270,37 @@ static double in_child(int kind, size_t n, result *r)
     close(fd[0]);
     wait4(pid, &st, 0, &ru);
     return (double)ru.ru_maxrss / 1024.0;
+}
+
+static int run_cgal(size_t n, double *sec, double *mb)
+{
+    const char *tool = getenv("TRS_CGAL_CDT_REF") ? getenv("TRS_CGAL_CDT_REF") : "build/tools/cgal_cdt_ref";
+    char path[256], cmd[600], line[512];
+    result r;
+    FILE *p;
+    long kb = 0;
+    size_t nv = 0, nf = 0, nin = 0;
+    int ok = 0;
+    if (access(tool, X_OK))
+        return 0;
+    snprintf(path, sizeof path, "/tmp/bench_tin_cgal_%ld.bin", (long)getpid());
+    setenv("TRS_BENCH_SCENE", path, 1);
+    in_child(4, n, &r);
+    if (r.rc) {
+        unlink(path);
+        return 0;
+    }
+    snprintf(cmd, sizeof cmd, "%s %s", tool, path);
+    p = popen(cmd, "r");
+    while (p && fgets(line, sizeof line, p))
+        if (sscanf(line, "cgal_cdt_ref: vertices %zu faces %zu in_parcels %zu seconds %lf peak_kb %ld", &nv, &nf, &nin,
+                   sec, &kb) == 5)
+            ok = 1;
+    if (p)
+        pclose(p);
+    unlink(path);
+    *mb = (double)kb / 1024.0;
+    return ok;
 }
 
 int main(void)
@@ -279,6 +346,20 @@ int main(void)
             }
             printf("             two threads: wall %.3f s, one thread %.3f s (best of 3, back to back): %.2fx\n", w2,
                    w1, w1 / w2);
+        }
+        if (n == 1000000 || getenv("TRS_BENCH_CGAL_ALL")) {
+            /* CGAL's CDT (points, constraints, parity tags) on the same
+             * scene, then ours again right after (noise) */
+            double cs = 0, cmb = 0, m2;
+            result r3;
+            if (run_cgal(n, &cs, &cmb)) {
+                m2 = in_child(1, n, &r3);
+                printf("             CGAL CDT (points, constraints, tags) %.3f s, peak RSS %.0f MB; terrascene %.3f s, "
+                       "peak %.0f MB: time ratio %.2fx, memory ratio %.2fx (terrascene / CGAL)\n",
+                       cs, cmb, r3.seconds, m2, r3.seconds / cs, m2 / cmb);
+            } else {
+                printf("             CGAL CDT reference not built (libcgal-dev missing)\n");
+            }
         }
     }
     memg = in_child(2, gdal_n, &rg);
