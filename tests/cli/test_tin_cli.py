@@ -517,3 +517,43 @@ def test_no_walls_where_the_points_end(tmp_path, refine):
         sl.append(_slopes_deg(v[None, :, :].reshape(3, 3) - v[0], np.array([[0, 1, 2]]))[0])
     sl = np.array(sl)
     assert sl.max() <= bound + 2.0, f"{(sl > bound + 2).sum()} in-parcel triangles over {bound:.2f} + 2 deg (max {sl.max():.2f})"
+
+
+# ------------------------------------------- issue 12: shared boundaries stay shared
+@pytest.mark.parametrize("snap", ["0", "0.01", "0.1"])
+def test_shared_boundaries_exact_at_any_snap(tmp_path, snap):
+    """A jittered lattice of quadrilateral parcels sharing their corners bit
+    for bit (UTM 38N), 20k random points: `tin --snap S -o X.gpkg` gives no
+    overlap warning and tagged areas equal to OGR's polygon areas within
+    1e-9 relative, with --snap 0 too (before: 110 overlapping pairs and
+    zero-area triangles at 0, areas off 1e-7 / 1e-3 at 0.01 / 0.1)."""
+    rng = np.random.default_rng(12)
+    nx, ny = 7, 6
+    gx = X0 + 60.0 * np.arange(nx + 1)[:, None] + 0.1234567 * np.arange(ny + 1)[None, :]
+    gy = Y0 + 55.0 * np.arange(ny + 1)[None, :] + 0.0987654 * np.arange(nx + 1)[:, None]
+    jx, jy = 25 * (rng.random(gx.shape) - 0.5), 25 * (rng.random(gy.shape) - 0.5)
+    jx[[0, -1], :] = 0
+    jy[:, [0, -1]] = 0
+    gx, gy = gx + jx, gy + jy
+    polys = []
+    for j in range(ny):
+        for i in range(nx):
+            c = [(gx[i, j], gy[i, j]), (gx[i + 1, j], gy[i + 1, j]), (gx[i + 1, j + 1], gy[i + 1, j + 1]), (gx[i, j + 1], gy[i, j + 1])]
+            polys.append("POLYGON((" + ",".join(f"{x!r} {y!r}" for x, y in c + c[:1]) + "))")
+    write_polys(tmp_path / "p.gpkg", polys)
+    uv = rng.random((20000, 2))
+    x, y = X0 - 20 + 470 * uv[:, 0], Y0 - 20 + 380 * uv[:, 1]
+    write_points(tmp_path / "e.gpkg", np.column_stack([x, y, 20 + 0.01 * (x - X0) + np.sin((y - Y0) / 40)]))
+    out = tmp_path / "t.gpkg"
+    p = run("tin", "--parcels", tmp_path / "p.gpkg", "--elevation", tmp_path / "e.gpkg", "--snap", snap, "-o", out, "-q")
+    assert p.returncode == 0, p.stderr
+    assert "overlapping" not in p.stderr, p.stderr
+    want = parcel_areas(tmp_path / "p.gpkg")
+    _, _, tris = read_gpkg(out)
+    got = defaultdict(float)
+    for fid, _, pts3 in tris:
+        assert ring_area(pts3) > 0
+        if fid is not None:
+            got[fid] += ring_area(pts3)
+    worst = max(abs(got[f] - a) / a for f, a in want.items())
+    assert worst <= 1e-9, f"tagged areas off by up to {worst:.3g} relative"
