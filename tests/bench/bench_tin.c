@@ -13,7 +13,8 @@
  * vertices than points at 1M with these parcels.
  * At 1M points, CGAL's constrained Delaunay triangulation (build/tools/
  * cgal_cdt_ref, where libcgal-dev is installed) on the same scene, with the
- * time and peak-memory ratios (TRS_BENCH_CGAL_ALL=1: at every size).
+ * time and peak-memory ratios (TRS_BENCH_CGAL_ALL=1: at every size;
+ * TRS_BENCH_TIN_N=n: size n alone with CGAL, no GDAL, no thread runs).
  * Timings on a shared machine are noisy: compare ratios from one run.
  * GPL-2.0-or-later. */
 #define _DEFAULT_SOURCE 1 /* wait4 */
@@ -306,7 +307,7 @@ static int run_cgal(size_t n, double *sec, double *mb)
 int main(void)
 {
     size_t sizes[3] = {100000, 1000000, 4000000};
-    int nsizes = getenv("TRS_BENCH_QUICK") ? 2 : 3;
+    int nsizes = getenv("TRS_BENCH_QUICK") ? 2 : 3, only = getenv("TRS_BENCH_TIN_N") != NULL;
     size_t gdal_n = getenv("TRS_BENCH_GDAL_N") ? (size_t)atol(getenv("TRS_BENCH_GDAL_N")) : 100000;
     result r, rg, rp;
     double mem, memg;
@@ -316,6 +317,11 @@ int main(void)
            GRID, GRID, GRID * GRID);
     printf("(times are CPU seconds of the single-threaded run, wall in brackets; on a shared\n"
            " machine both are noisy; ratios are from the same run)\n");
+    if (only) { /* TRS_BENCH_TIN_N=n: that size alone, with the CGAL reference, no GDAL */
+        sizes[0] = (size_t)atol(getenv("TRS_BENCH_TIN_N"));
+        nsizes = 1;
+        setenv("TRS_BENCH_CGAL_ALL", "1", 1);
+    }
     for (int s = 0; s < nsizes; s++) {
         size_t n = sizes[s];
         mem = in_child(1, n, &r);
@@ -331,7 +337,7 @@ int main(void)
         if (n <= 1000000)
             printf("             points-only Delaunay %.3f s (%.2f Mpoints/s)\n", rp.seconds,
                    n / rp.seconds / 1e6);
-        if (n == 1000000) {
+        if (n == 1000000 && !only) {
             /* two threads (the Z pass is parallel): wall time against a
              * one-thread run made right after, best of 3 each */
             result r2, r1;
@@ -362,6 +368,8 @@ int main(void)
             }
         }
     }
+    if (only)
+        return 0;
     memg = in_child(2, gdal_n, &rg);
     in_child(0, gdal_n, &rp);
     in_child(1, gdal_n, &r);
