@@ -165,6 +165,7 @@ static const int PRV[3] = {2, 0, 1};
 
 typedef struct bedge {
     int32_t a, b, he, cons;
+    uint8_t cls; /* coverage class of the cavity triangle it bounded */
 } bedge;
 
 typedef struct pairq {
@@ -203,6 +204,8 @@ typedef struct cdt {
     uint32_t znt, znv;
     int32_t zlast;
     uint8_t *zcov;      /* per points-only triangle: 1 = inside the data's coverage (NULL: all) */
+    uint8_t *tcov;      /* per live triangle: 1 = outside the coverage (kept through insertions
+                         * and flips: the coverage's boundary stays constrained) */
     double cov_len;     /* coverage: longest edge of a covered triangle (metres; 0 = no test) */
     int32_t *nearz;     /* fill vertices at the foot of an elevation point: (vertex, point) pairs */
     uint32_t nnear, capnear;
@@ -272,6 +275,12 @@ static int reserve_tris(cdt *c, size_t need)
             return TRS_ERR_NOMEM;
         c->tc = p;
         hint_huge(p, nc * 3 * sizeof(int32_t));
+    }
+    if (c->tcov) {
+        p = trs_reallocarray(c->tcov, nc, 1);
+        if (!p)
+            return TRS_ERR_NOMEM;
+        c->tcov = p;
     }
     p = trs_reallocarray(c->mark, nc, sizeof(uint32_t));
     if (!p)
@@ -391,7 +400,7 @@ static int32_t locate(const double *xy, const int32_t *tv, const int32_t *tn, in
     }
 }
 
-static int push_bnd(cdt *c, uint32_t *n, int32_t a, int32_t b, int32_t he, int32_t cons)
+static int push_bnd(cdt *c, uint32_t *n, int32_t a, int32_t b, int32_t he, int32_t cons, uint8_t cls)
 {
     if (*n >= c->capbnd) {
         size_t cap = c->capbnd;
@@ -403,6 +412,7 @@ static int push_bnd(cdt *c, uint32_t *n, int32_t a, int32_t b, int32_t he, int32
     c->bnd[*n].b = b;
     c->bnd[*n].he = he;
     c->bnd[*n].cons = cons;
+    c->bnd[*n].cls = cls;
     (*n)++;
     return TRS_OK;
 }
@@ -468,7 +478,7 @@ static int cdt_insert(cdt *c, int32_t p, int32_t t0, int split_i, int validate)
                 c->mark[tt] = out;
             }
             if (push_bnd(c, &nbnd, c->tv[3 * (size_t)t + NXT[i]], c->tv[3 * (size_t)t + PRV[i]], he,
-                         cons))
+                         cons, c->tcov ? c->tcov[t] : 0))
                 return TRS_ERR_NOMEM;
         }
     }
@@ -507,6 +517,8 @@ static int cdt_insert(cdt *c, int32_t p, int32_t t0, int split_i, int validate)
         c->tn[3 * (size_t)(e->he >> 2) + (e->he & 3)] = T << 2;
         if (c->tc)
             c->tc[3 * (size_t)T] = e->cons;
+        if (c->tcov)
+            c->tcov[T] = e->cls; /* the side of (a, b): one class (its bounds are constrained) */
         c->vscr[e->a] = T;
         c->mark[T] = 0;
     }
@@ -1680,6 +1692,8 @@ static int tri_uncovered(cdt *c, int32_t t)
     const int32_t *zv;
     if (!v[0] || !v[1] || !v[2])
         return 0;
+    if (c->tcov)
+        return c->tcov[t];
     g[0] = (c->xy[2 * (size_t)v[0]] + c->xy[2 * (size_t)v[1]] + c->xy[2 * (size_t)v[2]]) / 3.0;
     g[1] = (c->xy[2 * (size_t)v[0] + 1] + c->xy[2 * (size_t)v[1] + 1] + c->xy[2 * (size_t)v[2] + 1]) / 3.0;
     z = locate(c->xy, c->ztv, c->ztn, c->zlast, g, &c->rng);
@@ -2143,6 +2157,7 @@ static void cdt_free(cdt *c)
     trs_mfree(c->vk);
     trs_mfree(c->vext);
     trs_mfree(c->zcov);
+    trs_mfree(c->tcov);
     trs_mfree(c->nearz);
     trs_mfree(c->chain);
     trs_mfree(c->vtri);
@@ -2576,6 +2591,15 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
                 rc = TRS_ERR_NOMEM;
                 goto fail;
             }
+            if (c->zcov) { /* coverage classes of the live triangles (tri_uncovered) */
+                c->tcov = trs_mallocarray(c->capt, 1);
+                if (!c->tcov) {
+                    rc = TRS_ERR_NOMEM;
+                    goto fail;
+                }
+                for (uint32_t t = 0; t < c->nt; t++)
+                    c->tcov[t] = (uint8_t)!c->zcov[t];
+            }
             for (size_t k = 0; k < 3 * (size_t)c->nt; k++) {
                 size_t t = k / 3;
                 int e = (int)(k - 3 * t);
@@ -2750,6 +2774,10 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
                 }
             if ((rc = lawson(c)))
                 goto fail;
+            /* the coverage's boundary may be flipped away: the classes of
+             * the live triangles are no longer kept (point location) */
+            trs_mfree(c->tcov);
+            c->tcov = NULL;
         }
         size_t budget = (size_t)TIN_REFINE_PER_VERTEX * c->nv + TIN_REFINE_EXTRA, added = 0;
         if (opts.max_edge > 0) {
@@ -2809,8 +2837,9 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
         }
         for (uint32_t t = 0; t < c->nt; t++) {
             const int32_t *tv = &c->tv[3 * (size_t)t];
-            if (!tv[0] || !tv[1] || !tv[2] || !(c->vext[tv[0]] | c->vext[tv[1]] | c->vext[tv[2]] | !!c->zcov))
-                continue;
+            if (!tv[0] || !tv[1] || !tv[2] ||
+                !(c->vext[tv[0]] | c->vext[tv[1]] | c->vext[tv[2]] | (c->tcov != NULL)))
+                continue; /* (without the classes: triangles with an extrapolated corner) */
             if (c->zcov && tri_uncovered(c, (int32_t)t))
                 textr[t] = 1;
             else if (in->zfunc) {
@@ -2834,6 +2863,8 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
          * vertex links (lower peak memory: the mesh is made from tv) */
         trs_mfree(c->tc);
         trs_mfree(c->mark);
+        trs_mfree(c->tcov);
+        c->tcov = NULL;
         trs_mfree(c->tn);
         trs_mfree(c->vtri);
         trs_mfree(c->vscr);
