@@ -92,6 +92,11 @@
  *  segment splits it only if it lies within this sine of the segment's
  *  direction seen from the nearer end (the two run along each other). */
 #define TIN_STEINER_SNAP_SIN 0.01
+/** A segment crossing an edge this close to the edge's end (metres) goes
+ *  through that end: the resolution of coordinates at UTM scale (a double
+ *  near 1e7 m has a 2e-9 m step), so no two vertices print the same, and
+ *  far below what moves an area by 1e-9. */
+#define TIN_CROSS_SNAP 1e-8
 /** Refinement (and the fill) never makes a triangle of a plan area below
  *  this (m^2) with a vertex of its own: such an insertion is skipped. */
 #define TIN_REFINE_MIN_AREA 1e-4
@@ -1027,11 +1032,15 @@ static int split_crossing(cdt *c, int32_t t, int e, double ax, double ay, double
     double den = dx * ey - dy * ex, s, qx, qy, du, dw;
     int rc;
     if (den != 0.0) {
+        double r2 = TIN_CROSS_SNAP * TIN_CROSS_SNAP;
         s = ((ux - ax) * ey - (uy - ay) * ex) / den;
         qx = ax + s * dx;
         qy = ay + s * dy;
-        /* no snapping to the edge's ends: a boundary bends through a point
-         * only when the crossing cannot be inserted (degenerate) */
+        /* a boundary bends through the edge's end only when the crossing
+         * is that end to the coordinates' resolution (TIN_CROSS_SNAP) or
+         * cannot be inserted (degenerate) */
+        if ((qx - ux) * (qx - ux) + (qy - uy) * (qy - uy) <= r2 || (qx - wx) * (qx - wx) + (qy - wy) * (qy - wy) <= r2)
+            goto snap;
         if (reserve_verts(c, (size_t)c->nv + 1))
             return TRS_ERR_NOMEM;
         {
@@ -1059,6 +1068,7 @@ static int split_crossing(cdt *c, int32_t t, int e, double ax, double ay, double
                 return rc;
         }
     }
+snap:
     du = fabs(dx * (uy - ay) - dy * (ux - ax));
     dw = fabs(dx * (wy - ay) - dy * (wx - ax));
     *x = du <= dw ? u : w;

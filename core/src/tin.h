@@ -46,7 +46,7 @@
  *    triangle (or splits a terrain edge), and a boundary segment gets a
  *    Steiner vertex wherever it crosses a terrain edge (Z linear along that
  *    edge; the segment bends through the edge's end only when the crossing
- *    is too close to it to be inserted).  Boundaries are draped on the terrain, never
+ *    is within 1e-8 m of it or too close to be inserted).  Boundaries are draped on the terrain, never
  *    straight 3D lines through hills; no triangle is steeper than the
  *    terrain's steepest (with a DEM, Steiner vertices take the DEM's
  *    bilinear Z instead, like every vertex that is not a grid point).
