@@ -127,7 +127,7 @@
 /** Harmonic fill: conjugate-gradient iterations at most, and the stop:
  *  largest Z change per iteration below this (metres). */
 #define TIN_HARM_MAXIT 20000
-#define TIN_HARM_TOL 1e-10
+#define TIN_HARM_TOL 1e-9
 
 /* CPU time of the calling thread (the phase timings of tin_mesh.seconds) */
 static double cpu_seconds(void)
@@ -1835,6 +1835,8 @@ static int refine(cdt *c, double max_edge, double min_angle, size_t budget, doub
                 goto done;
             } else {
                 inserted = 1;
+                if (uncov)
+                    c->vext[p] = 2; /* a fill vertex, inside the uncovered part */
             }
         }
         if (inserted) {
@@ -1889,6 +1891,13 @@ static void zpass_chunk(void *user, size_t b, size_t e, int worker)
             z = zp->in->zfunc(zp->in->zuser, c->xy[2 * v], c->xy[2 * v + 1]);
             if (!isfinite(z))
                 ext = 1;
+        }
+        if (c->vext[v] == 2 && !isfinite(z)) {
+            /* a fill vertex: outside the coverage by construction; the
+             * harmonic fill sets Z (no point location) */
+            c->zs[v] = NAN;
+            c->vext[v] = 1;
+            continue;
         }
         if (!isfinite(z) && zp->zg) {
             z = zgrid_z(zp->zg, c->xy[2 * v], c->xy[2 * v + 1]);
