@@ -58,7 +58,11 @@
  *    mesh is then constrained Delaunay on the parcel segments only, every
  *    vertex still on the terrain, the surface between vertices a chord of
  *    it.  Angles between two constrained edges are not refined; segments
- *    with one corner end are split on concentric shells.
+ *    with one corner end are split on concentric shells.  Refinement never
+ *    inserts a vertex that would make a triangle of plan area below 1e-4
+ *    m^2 (TIN_REFINE_MIN_AREA); the coverage's boundary stays a breakline
+ *    through max_edge refinement (min_angle releases it like every terrain
+ *    edge).
  *  - The mesh covers the convex hull of the elevation points and the parcel
  *    vertices. */
 #ifndef TRS_TIN_H
