@@ -544,14 +544,23 @@ TRS_API void trs_tin_opts_init(trs_tin_opts *opts);
  *     elevation point becomes that point;
  *   - Z of vertices that are not elevation points: the input TIN
  *     triangle containing the vertex; else linear interpolation in the
- *     triangulation of the elevation points alone (for a DEM: of its
- *     chosen cells, so no triangle is steeper than that surface's facets;
- *     then every DEM cell centre with data inside the parcels is checked
- *     against the final TIN and cells off by more than dem_tolerance are
- *     added, the TIN rebuilt).  Outside the data (beyond the points'
- *     convex hull, the DEM's data or the TIN's triangles), Z is the Z of
- *     the nearest point of the points' hull boundary ("extrapolated from
- *     the nearest data") and one warning lists the parcels concerned;
+ *     triangulation of the elevation points alone, inside their coverage:
+ *     the points' Delaunay triangles whose every edge is at most 3 x the
+ *     local spacing at one of its ends (sqrt(2 A / n) for the n triangles
+ *     of area A around a point).  For a DEM: linear on its chosen cells
+ *     (so no triangle is steeper than that surface's facets); then every
+ *     DEM cell centre with data inside the parcels is checked against the
+ *     final TIN and cells off by more than dem_tolerance are added, the
+ *     TIN rebuilt.
+ *     Outside the data (beyond the points' coverage, outside the DEM's
+ *     data, outside the TIN's triangles) the mesh gets fill vertices
+ *     (edges up to 2 median local spacings or the points' mean spacing)
+ *     and Z is extrapolated smoothly: the least-squares plane through the
+ *     data vertices bordering the gap plus a harmonic fill of the residual
+ *     (edge weights 1 / length; exact on planar land).  One warning lists
+ *     the parcels concerned with their extrapolated area in m^2 and %
+ *     (triangle areas weighted by the share of extrapolated corners) and
+ *     names the source ("elevation points", "DEM", "input TIN");
  *   - each triangle is tagged with the parcel that contains it (outer
  *     rings minus holes).  Where parcels overlap, the parcel that comes
  *     first (input order) gets the overlap and one warning lists the

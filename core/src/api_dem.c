@@ -581,7 +581,7 @@ int dem_build_tin(trs_ctx *ctx, trs_scene *s, tin_input *in, const trs_tin_opts 
      * vertices up to 14 degrees steep on 3 degree land. */
     in->zfunc = NULL;
     in->zuser = NULL;
-    in->source_kind = "DEM";
+    in->src_kind = TIN_SRC_DEM;
     zw = trs_mallocarray(nw, sizeof *zw);
     used = trs_calloc(nw, 1);
     if (!zw || !used)

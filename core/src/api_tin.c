@@ -156,7 +156,7 @@ TRS_API int trs_scene_build_tin(trs_ctx *ctx, trs_scene *s, const trs_tin_opts *
     in.ring_hole = s->ring_hole;
     in.nparcels = s->nparcels;
     in.fid = s->fid;
-    in.source_kind = s->ntin_in ? "input TIN" : "elevation points";
+    in.src_kind = s->ntin_in ? TIN_SRC_TIN : TIN_SRC_POINTS;
     if (o.max_edge > 0 && (rc = check_refine_budget(ctx, &in, o.max_edge)) != TRS_OK)
         return rc;
     trs_progress_init(&prog, progress, user);

@@ -40,10 +40,17 @@
  *    it;
  *  - Z of vertices that are not elevation points: zfunc (DEM) when given and
  *    finite, else the input TIN triangle that contains it, else linear
- *    interpolation in the triangulation of the elevation points alone;
- *    outside that triangulation's convex hull, the Z of the nearest point
- *    of the hull boundary (linear along the nearest hull edge): "extrapolated
- *    from the nearest data".  Parcels with such vertices are warned about.
+ *    interpolation in the triangulation of the elevation points alone
+ *    inside its coverage (triangles with no edge over TIN_COVER_K local
+ *    spacings at both its ends; an alpha-shape-like rule on edge length, cf. Edelsbrunner,
+ *    Kirkpatrick & Seidel 1983); elsewhere fill vertices (a refinement of
+ *    the uncovered part) and a smooth extrapolation: the least-squares
+ *    plane of the bordering data plus a harmonic fill of the residual
+ *    (the discrete Dirichlet problem, minimising the membrane energy with
+ *    1/length edge weights; harmonic interpolation as in e.g. Pinkall &
+ *    Polthier 1993 with positive weights), solved by preconditioned
+ *    conjugate gradients.  Parcels with extrapolated area are warned
+ *    about, with m^2 and %.
  *
  * Indices are 32-bit.  Vertex 0 is the infinite vertex.  Edge i of triangle
  * t is opposite its corner i and runs from corner i+1 to corner i+2;
@@ -81,6 +88,46 @@
 /** Refinement never splits a segment shorter than this fraction of the
  *  data's extent (metres relative). */
 #define TIN_REFINE_MIN_SEG 1e-7
+/** A crossing vertex of another segment within the snap tolerance of a
+ *  segment splits it only if it lies within this sine of the segment's
+ *  direction seen from the nearer end (the two run along each other). */
+#define TIN_STEINER_SNAP_SIN 0.01
+/** A segment crossing an edge this close to the edge's end (metres) goes
+ *  through that end: the resolution of coordinates at UTM scale (a double
+ *  near 1e7 m has a 2e-9 m step), so no two vertices print the same, and
+ *  far below what moves an area by 1e-9. */
+#define TIN_CROSS_SNAP 1e-8
+/** Refinement (and the fill) never makes a triangle of a plan area below
+ *  this (m^2) with a vertex of its own: such an insertion is skipped. */
+#define TIN_REFINE_MIN_AREA 1e-4
+/** Coverage: a triangle of the elevation points' own Delaunay triangulation
+ *  is inside the data's coverage when each of its edges is at most
+ *  TIN_COVER_K times the local spacing at one of its ends (cover_mark; an
+ *  alpha-shape-like rule on edge length: long hull slivers and holes in
+ *  the data are outside, sparse but even data is not).  Z is linearly
+ *  interpolated only there. */
+#define TIN_COVER_K 3.0
+/** Points sampled for the median local spacing (the fill's edge length). */
+#define TIN_COVER_SAMPLES 200000u
+/** Outside the coverage, fill vertices carry the extrapolated surface: the
+ *  uncovered part is refined to edges of at most this many median edges
+ *  (or the points' mean spacing over their extent, if larger) and angles
+ *  of at least TIN_FILL_MIN_ANGLE degrees (0: edge length only) ... */
+#define TIN_FILL_K 2.0
+#define TIN_FILL_MIN_ANGLE 0.0
+/** The fill splits a segment at the foot of an elevation point closer to
+ *  it than this fraction of the fill's edge length (and a quarter of the
+ *  segment); the foot takes the point's Z, so no sliver joins the data to
+ *  an extrapolated segment a few millimetres away. */
+#define TIN_FILL_NEAR 0.05
+/** ... with at most this many fill vertices per elevation point (+
+ *  TIN_FILL_EXTRA) */
+#define TIN_FILL_PER_POINT 2.0
+#define TIN_FILL_EXTRA 100000.0
+/** Harmonic fill: conjugate-gradient iterations at most, and the stop:
+ *  largest Z change per iteration below this (metres). */
+#define TIN_HARM_MAXIT 20000
+#define TIN_HARM_TOL 1e-9
 
 /* CPU time of the calling thread (the phase timings of tin_mesh.seconds) */
 static double cpu_seconds(void)
@@ -123,6 +170,7 @@ static const int PRV[3] = {2, 0, 1};
 
 typedef struct bedge {
     int32_t a, b, he, cons;
+    uint8_t cls; /* coverage class of the cavity triangle it bounded */
 } bedge;
 
 typedef struct pairq {
@@ -160,6 +208,12 @@ typedef struct cdt {
     int32_t *ztv, *ztn;
     uint32_t znt, znv;
     int32_t zlast;
+    uint8_t *zcov;      /* per points-only triangle: 1 = inside the data's coverage (NULL: all) */
+    uint8_t *tcov;      /* per live triangle: 1 = outside the coverage (kept through insertions
+                         * and flips: the coverage's boundary stays constrained) */
+    double cov_len;     /* coverage: longest edge of a covered triangle (metres; 0 = no test) */
+    int32_t *nearz;     /* fill vertices at the foot of an elevation point: (vertex, point) pairs */
+    uint32_t nnear, capnear;
     /* queues */
     pairq q1, q2;
     int32_t *segst; /* segment stack, 2 per entry */
@@ -169,6 +223,12 @@ typedef struct cdt {
     double psnap;       /* insert_vertex: an existing corner this close counts as a duplicate */
     int zdirect;        /* terrain = the points' triangulation: ring and crossing vertices get
                          * their Z when inserted (VK_RING / VK_CROSS skip the Z pass) */
+    double min_area;    /* refinement: no new triangle of a smaller plan area (m^2; 0 = any) */
+    /* chains of the parcel segments inserted so far (a shared segment is
+     * inserted once; its neighbour marks the same chain of edges) */
+    int chain_rec;      /* insert_segment appends the far end of each piece it marks */
+    int32_t *chain;     /* pool of chain vertices */
+    size_t nchain, capchain;
     double seconds[4];
 } cdt;
 
@@ -220,6 +280,12 @@ static int reserve_tris(cdt *c, size_t need)
             return TRS_ERR_NOMEM;
         c->tc = p;
         hint_huge(p, nc * 3 * sizeof(int32_t));
+    }
+    if (c->tcov) {
+        p = trs_reallocarray(c->tcov, nc, 1);
+        if (!p)
+            return TRS_ERR_NOMEM;
+        c->tcov = p;
     }
     p = trs_reallocarray(c->mark, nc, sizeof(uint32_t));
     if (!p)
@@ -339,7 +405,7 @@ static int32_t locate(const double *xy, const int32_t *tv, const int32_t *tn, in
     }
 }
 
-static int push_bnd(cdt *c, uint32_t *n, int32_t a, int32_t b, int32_t he, int32_t cons)
+static int push_bnd(cdt *c, uint32_t *n, int32_t a, int32_t b, int32_t he, int32_t cons, uint8_t cls)
 {
     if (*n >= c->capbnd) {
         size_t cap = c->capbnd;
@@ -351,6 +417,7 @@ static int push_bnd(cdt *c, uint32_t *n, int32_t a, int32_t b, int32_t he, int32
     c->bnd[*n].b = b;
     c->bnd[*n].he = he;
     c->bnd[*n].cons = cons;
+    c->bnd[*n].cls = cls;
     (*n)++;
     return TRS_OK;
 }
@@ -416,7 +483,7 @@ static int cdt_insert(cdt *c, int32_t p, int32_t t0, int split_i, int validate)
                 c->mark[tt] = out;
             }
             if (push_bnd(c, &nbnd, c->tv[3 * (size_t)t + NXT[i]], c->tv[3 * (size_t)t + PRV[i]], he,
-                         cons))
+                         cons, c->tcov ? c->tcov[t] : 0))
                 return TRS_ERR_NOMEM;
         }
     }
@@ -429,6 +496,11 @@ static int cdt_insert(cdt *c, int32_t p, int32_t t0, int split_i, int validate)
             const bedge *e = &c->bnd[j];
             if (e->a && e->b && pred_orient2d(pp, PXY(c, e->a), PXY(c, e->b)) <= 0)
                 return TIN_DEGEN;
+            if (c->min_area > 0 && e->a && e->b) {
+                const double *a = PXY(c, e->a), *b = PXY(c, e->b);
+                if (0.5 * ((a[0] - pp[0]) * (b[1] - pp[1]) - (a[1] - pp[1]) * (b[0] - pp[0])) < c->min_area)
+                    return TIN_DEGEN; /* refinement: no sliver of its own */
+            }
         }
     if (nbnd != ncav + 2)
         return TIN_DEGEN; /* not a disk: cannot happen with exact predicates */
@@ -450,6 +522,8 @@ static int cdt_insert(cdt *c, int32_t p, int32_t t0, int split_i, int validate)
         c->tn[3 * (size_t)(e->he >> 2) + (e->he & 3)] = T << 2;
         if (c->tc)
             c->tc[3 * (size_t)T] = e->cons;
+        if (c->tcov)
+            c->tcov[T] = e->cls; /* the side of (a, b): one class (its bounds are constrained) */
         c->vscr[e->a] = T;
         c->mark[T] = 0;
     }
@@ -805,6 +879,14 @@ static double seg_dist2(const double *u, const double *w, const double *p, doubl
     return ex * ex + ey * ey;
 }
 
+/* squared distance within which p counts as on an edge: its coordinates'
+ * rounding (Steiner vertices on an edge are off it by a few ulps) */
+static double on_edge2(const double *p)
+{
+    double e = 1e-12 * (fabs(p[0]) + fabs(p[1]) + 1.0);
+    return e * e;
+}
+
 /* Z at p in the points-only triangulation; *ext = 1 if p is outside its
  * hull.  *zlast: the walk's start (updated), *rng: its random state (one
  * per thread: read-only on c). */
@@ -818,7 +900,14 @@ static double z_points(const cdt *c, const double *p, int *ext, int32_t *zlast, 
         double l1 = ((p[0] - a[0]) * (d[1] - a[1]) - (p[1] - a[1]) * (d[0] - a[0])) / det;
         double l2 = ((b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0])) / det;
         *zlast = t;
-        *ext = 0;
+        *ext = c->zcov && !c->zcov[t];
+        if (*ext) /* on an edge of a covered neighbour: the data's own edge */
+            for (int i = 0; i < 3 && *ext; i++) {
+                double s;
+                if (c->zcov[c->ztn[3 * (size_t)t + i] >> 2] &&
+                    seg_dist2(PXY(c, v[NXT[i]]), PXY(c, v[PRV[i]]), p, &s) <= on_edge2(p))
+                    *ext = 0;
+            }
         return c->zs[v[0]] + l1 * (c->zs[v[1]] - c->zs[v[0]]) + l2 * (c->zs[v[2]] - c->zs[v[0]]);
     }
     /* outside the hull: slide along the hull to the nearest edge */
@@ -846,7 +935,12 @@ static double z_points(const cdt *c, const double *p, int *ext, int32_t *zlast, 
             if (!moved)
                 break;
         }
-        *ext = 1;
+        {
+            /* on the hull edge of a covered triangle (up to rounding): data */
+            const int32_t *vv = &c->ztv[3 * (size_t)t];
+            int kk = vv[0] == 0 ? 0 : (vv[1] == 0 ? 1 : 2);
+            *ext = !(c->zcov && c->zcov[c->ztn[3 * (size_t)t + kk] >> 2] && d <= on_edge2(p));
+        }
         return c->zs[u] + s * (c->zs[w] - c->zs[u]);
     }
 }
@@ -896,7 +990,20 @@ static int near_seg(const cdt *c, int32_t x, const double *A, const double *B)
     if (s <= 0 || s >= l2)
         return 0;
     cr = dx * (X[1] - A[1]) - dy * (X[0] - A[0]);
-    return cr * cr <= c->tol * c->tol * l2;
+    if (cr * cr > c->tol * c->tol * l2)
+        return 0;
+    if (c->vk[x] != VK_RING) {
+        /* a vertex made on another segment (a crossing): only when that
+         * segment runs along this one (within TIN_STEINER_SNAP_SIN of the
+         * direction seen from the nearer end), never the Steiner vertices
+         * of a neighbour meeting this segment at a corner */
+        double da2 = (X[0] - A[0]) * (X[0] - A[0]) + (X[1] - A[1]) * (X[1] - A[1]);
+        double db2 = (X[0] - B[0]) * (X[0] - B[0]) + (X[1] - B[1]) * (X[1] - B[1]);
+        double d2 = cr * cr / l2; /* squared distance to the line */
+        if (d2 > TIN_STEINER_SNAP_SIN * TIN_STEINER_SNAP_SIN * TRS_MIN(da2, db2))
+            return 0;
+    }
+    return 1;
 }
 
 static int seg_push(cdt *c, int32_t a, int32_t b)
@@ -925,13 +1032,15 @@ static int split_crossing(cdt *c, int32_t t, int e, double ax, double ay, double
     double den = dx * ey - dy * ex, s, qx, qy, du, dw;
     int rc;
     if (den != 0.0) {
-        double r2 = TRS_MIN(c->tol, TIN_POINT_SNAP) * TRS_MIN(c->tol, TIN_POINT_SNAP);
+        double r2 = TIN_CROSS_SNAP * TIN_CROSS_SNAP;
         s = ((ux - ax) * ey - (uy - ay) * ex) / den;
         qx = ax + s * dx;
         qy = ay + s * dy;
-        if (c->tol > 0 && ((qx - ux) * (qx - ux) + (qy - uy) * (qy - uy) <= r2 ||
-                           (qx - wx) * (qx - wx) + (qy - wy) * (qy - wy) <= r2))
-            goto snap; /* the crossing is (almost) an endpoint of the edge */
+        /* a boundary bends through the edge's end only when the crossing
+         * is that end to the coordinates' resolution (TIN_CROSS_SNAP) or
+         * cannot be inserted (degenerate) */
+        if ((qx - ux) * (qx - ux) + (qy - uy) * (qy - uy) <= r2 || (qx - wx) * (qx - wx) + (qy - wy) * (qy - wy) <= r2)
+            goto snap;
         if (reserve_verts(c, (size_t)c->nv + 1))
             return TRS_ERR_NOMEM;
         {
@@ -1036,6 +1145,16 @@ static int lawson(cdt *c)
     return TRS_OK;
 }
 
+static int chain_push(cdt *c, int32_t v)
+{
+    if (!c->chain_rec)
+        return TRS_OK;
+    if (grow_arr((void **)&c->chain, &c->capchain, c->nchain + 1, sizeof(int32_t)))
+        return TRS_ERR_NOMEM;
+    c->chain[c->nchain++] = v;
+    return TRS_OK;
+}
+
 static int insert_segment(cdt *c, int32_t a0, int32_t b0, int32_t ring)
 {
     long steps = 0;
@@ -1054,7 +1173,7 @@ static int insert_segment(cdt *c, int32_t a0, int32_t b0, int32_t ring)
         if (++steps > TIN_SEGMENT_STEP_LIMIT)
             return trs_err(c->ctx, TRS_ERR_NUMERIC, "tin: constraint insertion did not converge");
         if (find_edge(c, a, b, &t, &i)) {
-            if ((rc = mark_edge(c, t, i, ring)))
+            if ((rc = mark_edge(c, t, i, ring)) || (rc = chain_push(c, b)))
                 return rc;
             continue;
         }
@@ -1145,7 +1264,7 @@ static int insert_segment(cdt *c, int32_t a0, int32_t b0, int32_t ring)
             return rc;
         if (!find_edge(c, a, b, &t, &i))
             return trs_err(c->ctx, TRS_ERR_INTERNAL, "tin: segment missing after flips");
-        if ((rc = mark_edge(c, t, i, ring)))
+        if ((rc = mark_edge(c, t, i, ring)) || (rc = chain_push(c, b)))
             return rc;
         if ((rc = lawson(c)))
             return rc;
@@ -1474,9 +1593,12 @@ static int push_tri(int32_t **q, size_t *n, size_t *cap, int32_t t)
     return TRS_OK;
 }
 
-/* Split edge i of t (a constrained or hull edge) at its midpoint. */
-static int split_mid(cdt *c, int32_t t, int i, double minlen2, int *done)
+/* Split edge i of t (a constrained or hull edge) at its midpoint.  With
+ * near2 > 0 (the fill): at the foot of an elevation point closer than
+ * sqrt(near2) to it (see below). */
+static int split_mid(cdt *c, int32_t t, int i, double minlen2, double near2, int *done)
 {
+    int32_t near_from = -1;
     int32_t u = c->tv[3 * (size_t)t + NXT[i]], w = c->tv[3 * (size_t)t + PRV[i]];
     double mx, my, dx, dy;
     int rc, cons;
@@ -1506,6 +1628,35 @@ static int split_mid(cdt *c, int32_t t, int i, double minlen2, int *done)
             }
         }
     }
+    if (near2 > 0) {
+        /* the fill: an elevation point close to the segment (an apex of
+         * either side) splits it at its foot, which takes the point's Z
+         * (no sliver between the data and an extrapolated segment) */
+        int32_t t2 = c->tn[3 * (size_t)t + i] >> 2, best = -1;
+        double l2 = dx * dx + dy * dy, bd = INFINITY, bf = 0;
+        for (int k = 0; k < 2; k++) {
+            int32_t tt = k ? t2 : t, q = -1;
+            for (int j = 0; j < 3; j++) {
+                int32_t v = c->tv[3 * (size_t)tt + j];
+                if (v != u && v != w)
+                    q = v;
+            }
+            if (q > 0 && c->vk[q] == VK_POINT) {
+                double f = ((c->xy[2 * (size_t)q] - c->xy[2 * (size_t)u]) * dx +
+                            (c->xy[2 * (size_t)q + 1] - c->xy[2 * (size_t)u + 1]) * dy) / l2;
+                double ex = c->xy[2 * (size_t)u] + f * dx - c->xy[2 * (size_t)q];
+                double ey = c->xy[2 * (size_t)u + 1] + f * dy - c->xy[2 * (size_t)q + 1];
+                double d2 = ex * ex + ey * ey;
+                if (f > 0.1 && f < 0.9 && d2 < l2 / 16 && d2 < near2 && d2 < bd)
+                    bd = d2, bf = f, best = q;
+            }
+        }
+        if (best > 0) {
+            mx = c->xy[2 * (size_t)u] + bf * dx;
+            my = c->xy[2 * (size_t)u + 1] + bf * dy;
+            near_from = best;
+        }
+    }
     if (reserve_verts(c, (size_t)c->nv + 1))
         return TRS_ERR_NOMEM;
     p = (int32_t)new_vertex(c, mx, my, VK_STEINER);
@@ -1524,12 +1675,53 @@ static int split_mid(cdt *c, int32_t t, int i, double minlen2, int *done)
     }
     if (rc)
         return rc;
+    if (near_from > 0) {
+        if (c->nnear >= c->capnear) {
+            size_t cap = c->capnear;
+            if (grow_arr((void **)&c->nearz, &cap, 2 * ((size_t)c->nnear + 1), sizeof(int32_t)))
+                return TRS_ERR_NOMEM;
+            c->capnear = (uint32_t)(cap / 2);
+        }
+        c->nearz[2 * (size_t)c->nnear] = p;
+        c->nearz[2 * (size_t)c->nnear + 1] = near_from;
+        c->nnear++;
+    }
     *done = 1;
     return TRS_OK;
 }
 
+/* 1 if triangle t of the mesh lies outside the data's coverage (its
+ * centroid in an uncovered or ghost triangle of the points'
+ * triangulation: the coverage's boundary is constrained, so a mesh triangle
+ * is wholly on one side) */
+static int tri_uncovered(cdt *c, int32_t t)
+{
+    const int32_t *v = &c->tv[3 * (size_t)t];
+    double g[2];
+    int32_t z;
+    const int32_t *zv;
+    if (!v[0] || !v[1] || !v[2])
+        return 0;
+    if (c->tcov)
+        return c->tcov[t];
+    g[0] = (c->xy[2 * (size_t)v[0]] + c->xy[2 * (size_t)v[1]] + c->xy[2 * (size_t)v[2]]) / 3.0;
+    g[1] = (c->xy[2 * (size_t)v[0] + 1] + c->xy[2 * (size_t)v[1] + 1] + c->xy[2 * (size_t)v[2] + 1]) / 3.0;
+    z = locate(c->xy, c->ztv, c->ztn, c->zlast, g, &c->rng);
+    zv = &c->ztv[3 * (size_t)z];
+    if (!zv[0] || !zv[1] || !zv[2])
+        return 1;
+    c->zlast = z;
+    return c->zcov ? !c->zcov[z] : 0; /* no coverage test (a DEM's cells): inside the hull is data */
+}
+
+/* with uncov: only triangles outside the data's coverage are refined */
+static int refine_bad(cdt *c, int32_t t, double maxe2, double cosmin, double minlen2, int uncov)
+{
+    return tri_bad(c, t, maxe2, cosmin, minlen2) && (!uncov || tri_uncovered(c, t));
+}
+
 static int refine(cdt *c, double max_edge, double min_angle, size_t budget, double minlen,
-                  trs_progress *prog, size_t *added)
+                  trs_progress *prog, size_t *added, int uncov)
 {
     int32_t *q = NULL;
     size_t nq = 0, cap = 0, head = 0, start_nv = c->nv;
@@ -1538,8 +1730,9 @@ static int refine(cdt *c, double max_edge, double min_angle, size_t budget, doub
     double minlen2 = minlen * minlen;
     int rc = TRS_OK;
     unsigned long iter = 0;
+    c->min_area = TIN_REFINE_MIN_AREA;
     for (uint32_t t = 0; t < c->nt; t++)
-        if (tri_bad(c, (int32_t)t, maxe2, cosmin, minlen2) && (rc = push_tri(&q, &nq, &cap, (int32_t)t)))
+        if (refine_bad(c, (int32_t)t, maxe2, cosmin, minlen2, uncov) && (rc = push_tri(&q, &nq, &cap, (int32_t)t)))
             goto done;
     while (head < nq) {
         int32_t t = q[head++], cur;
@@ -1551,10 +1744,11 @@ static int refine(cdt *c, double max_edge, double min_angle, size_t budget, doub
             nq -= head;
             head = 0;
         }
-        if (!tri_bad(c, t, maxe2, cosmin, minlen2))
+        if (!refine_bad(c, t, maxe2, cosmin, minlen2, uncov))
             continue;
         if (c->nv - start_nv >= budget) {
-            trs_warn(c->ctx, "tin: refinement stopped at its budget of %zu new vertices", budget);
+            if (!uncov)
+                trs_warn(c->ctx, "tin: refinement stopped at its budget of %zu new vertices", budget);
             break;
         }
         if ((++iter & 1023u) == 0 &&
@@ -1622,8 +1816,10 @@ static int refine(cdt *c, double max_edge, double min_angle, size_t budget, doub
                 }
             }
         }
+        if (hit_i >= 0 && uncov && is_ghost(c->tv, c->tn[3 * (size_t)cur + hit_i] >> 2))
+            continue; /* the fill never splits the hull (slivers along it) */
         if (hit_i >= 0) {
-            if ((rc = split_mid(c, cur, hit_i, minlen2, &inserted)))
+            if ((rc = split_mid(c, cur, hit_i, minlen2, uncov ? maxe2 * TIN_FILL_NEAR * TIN_FILL_NEAR : 0, &inserted)))
                 goto done;
         } else {
             int32_t p, dup;
@@ -1639,6 +1835,8 @@ static int refine(cdt *c, double max_edge, double min_angle, size_t budget, doub
                 goto done;
             } else {
                 inserted = 1;
+                if (uncov)
+                    c->vext[p] = 2; /* a fill vertex, inside the uncovered part */
             }
         }
         if (inserted) {
@@ -1646,14 +1844,15 @@ static int refine(cdt *c, double max_edge, double min_angle, size_t budget, doub
             uint32_t nn = c->nnew;
             for (uint32_t k = 0; k < nn; k++) {
                 int32_t tt = c->cav[k];
-                if (tri_bad(c, tt, maxe2, cosmin, minlen2) && (rc = push_tri(&q, &nq, &cap, tt)))
+                if (refine_bad(c, tt, maxe2, cosmin, minlen2, uncov) && (rc = push_tri(&q, &nq, &cap, tt)))
                     goto done;
             }
-            if (hit_i >= 0 && tri_bad(c, t, maxe2, cosmin, minlen2) && (rc = push_tri(&q, &nq, &cap, t)))
+            if (hit_i >= 0 && refine_bad(c, t, maxe2, cosmin, minlen2, uncov) && (rc = push_tri(&q, &nq, &cap, t)))
                 goto done;
         }
     }
 done:
+    c->min_area = 0;
     *added = c->nv - start_nv;
     trs_mfree(q);
     return rc;
@@ -1693,6 +1892,13 @@ static void zpass_chunk(void *user, size_t b, size_t e, int worker)
             if (!isfinite(z))
                 ext = 1;
         }
+        if (c->vext[v] == 2 && !isfinite(z)) {
+            /* a fill vertex: outside the coverage by construction; the
+             * harmonic fill sets Z (no point location) */
+            c->zs[v] = NAN;
+            c->vext[v] = 1;
+            continue;
+        }
         if (!isfinite(z) && zp->zg) {
             z = zgrid_z(zp->zg, c->xy[2 * v], c->xy[2 * v + 1]);
             if (!isfinite(z))
@@ -1708,6 +1914,258 @@ static void zpass_chunk(void *user, size_t b, size_t e, int worker)
     }
 }
 
+/* ---- coverage of the elevation data and the smooth extrapolation ---------- */
+
+
+static int cmp_dbl(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+/* Mark the points-only triangles (c->tv, before any constraint) inside the
+ * coverage: every edge at most TIN_COVER_K x the local spacing of one of its
+ * ends, the local spacing of a point being sqrt(2 A / n) for the n
+ * triangles of area A around it (the edge of an equilateral triangle of
+ * that mean area, times 0.93: the spacing of the data there; long hull
+ * slivers have little area, so they do not stretch it).  Sets c->zcov (one
+ * flag per triangle) and c->cov_len (TIN_COVER_K x the median local
+ * spacing, for the fill). */
+static int cover_mark(cdt *c)
+{
+    size_t nt = c->nt, nv = c->nv, nmed = 0, step = nv / TIN_COVER_SAMPLES + 1;
+    double *sp = NULL, *med = NULL;
+    uint32_t *cnt = NULL;
+    int rc = TRS_OK;
+    c->zcov = trs_mallocarray(nt ? nt : 1, 1);
+    sp = trs_calloc(nv ? nv : 1, sizeof(double));
+    cnt = trs_calloc(nv ? nv : 1, sizeof(uint32_t));
+    med = trs_mallocarray(TIN_COVER_SAMPLES + 1, sizeof(double));
+    if (!c->zcov || !sp || !cnt || !med) {
+        rc = TRS_ERR_NOMEM;
+        goto done;
+    }
+    for (size_t t = 0; t < nt; t++) {
+        const int32_t *v = &c->tv[3 * t];
+        const double *a, *b, *d;
+        double ar;
+        if (!v[0] || !v[1] || !v[2])
+            continue;
+        a = PXY(c, v[0]), b = PXY(c, v[1]), d = PXY(c, v[2]);
+        ar = 0.5 * fabs((b[0] - a[0]) * (d[1] - a[1]) - (b[1] - a[1]) * (d[0] - a[0]));
+        for (int i = 0; i < 3; i++)
+            sp[v[i]] += ar, cnt[v[i]]++;
+    }
+    for (size_t v = 1; v < nv; v++) {
+        sp[v] = cnt[v] ? sqrt(2.0 * sp[v] / (double)cnt[v]) : 0.0;
+        if (cnt[v] && v % step == 0 && nmed <= TIN_COVER_SAMPLES)
+            med[nmed++] = sp[v];
+    }
+    if (nmed) {
+        qsort(med, nmed, sizeof(double), cmp_dbl);
+        c->cov_len = TIN_COVER_K * med[nmed / 2];
+    }
+    for (size_t t = 0; t < nt; t++) {
+        const int32_t *v = &c->tv[3 * t];
+        int ok = v[0] && v[1] && v[2];
+        for (int i = 0; i < 3 && ok; i++) {
+            int32_t ia = v[NXT[i]], ib = v[PRV[i]];
+            const double *a = PXY(c, ia), *b = PXY(c, ib);
+            ok = hypot(b[0] - a[0], b[1] - a[1]) <= TIN_COVER_K * TRS_MAX(sp[ia], sp[ib]);
+        }
+        c->zcov[t] = (uint8_t)ok;
+    }
+done:
+    trs_mfree(sp);
+    trs_mfree(cnt);
+    trs_mfree(med);
+    return rc;
+}
+
+/* Harmonic fill of the residual from the trend (the discrete Laplace
+ * equation, as in harmonic interpolation / membrane fill): Z = P + r, P
+ * the least-squares plane through the data vertices bordering the
+ * extrapolated part, r minimising sum w_ij (r_i - r_j)^2 over the mesh
+ * edges with w_ij = 1 / |edge| in plan, the data's vertices held fixed
+ * (r = z - P there): r of every extrapolated vertex (c->vext) is the
+ * weighted mean of its neighbours'.  Smooth, exact on planar land (r = 0),
+ * the residual within its range around the data (maximum principle: no
+ * walls, no overshoot of the detail), in one dimension exactly linear
+ * interpolation.  Solved by conjugate gradients with a diagonal
+ * preconditioner, started from the nearest-data values. */
+static int harmonic_fill(cdt *c)
+{
+    uint32_t nv = c->nv, nu = 0;
+    int32_t *ui = NULL, *col = NULL;
+    size_t *off = NULL, nnz = 0;
+    double *w = NULL, *diag = NULL, *b = NULL, *x = NULL, *r = NULL, *zz = NULL, *pp = NULL, *q = NULL;
+    double trend[5]; /* z = t0 (x - t3) + t1 (y - t4) + t2 */
+    int rc = TRS_OK;
+#define TREND(v) (trend[0] * (c->xy[2 * (size_t)(v)] - trend[3]) + trend[1] * (c->xy[2 * (size_t)(v) + 1] - trend[4]) + trend[2])
+    for (uint32_t v = 1; v < nv; v++)
+        if (c->vk[v] != VK_DEAD && c->vk[v] != VK_POINT && c->vext[v])
+            nu++;
+    if (!nu)
+        return TRS_OK;
+    ui = trs_mallocarray(nv, sizeof(int32_t));
+    off = trs_calloc((size_t)nu + 1, sizeof(size_t));
+    if (!ui || !off) {
+        rc = TRS_ERR_NOMEM;
+        goto done;
+    }
+    nu = 0;
+    for (uint32_t v = 0; v < nv; v++)
+        ui[v] = (v && c->vk[v] != VK_DEAD && c->vk[v] != VK_POINT && c->vext[v]) ? (int32_t)nu++ : -1;
+    /* rows: one entry per half-edge a->b leaving an unknown a (ghost
+     * triangles included, so hull edges count from both sides) */
+    for (uint32_t t = 0; t < c->nt; t++)
+        for (int i = 0; i < 3; i++) {
+            int32_t a = c->tv[3 * (size_t)t + NXT[i]], bb = c->tv[3 * (size_t)t + PRV[i]];
+            if (a && bb && ui[a] >= 0)
+                off[ui[a] + 1]++;
+        }
+    for (uint32_t k = 0; k < nu; k++)
+        off[k + 1] += off[k];
+    nnz = off[nu];
+    /* the trend: least-squares plane through the data vertices that border
+     * the extrapolated part (once per bordering edge) */
+    {
+        double S[6] = {0}, Sz[3] = {0}, n = 0, cx = 0, cy = 0;
+        for (int pass = 0; pass < 2; pass++)
+            for (uint32_t t = 0; t < c->nt; t++)
+                for (int i = 0; i < 3; i++) {
+                    int32_t a = c->tv[3 * (size_t)t + NXT[i]], bb = c->tv[3 * (size_t)t + PRV[i]];
+                    if (a && bb && ui[a] >= 0 && ui[bb] < 0) {
+                        double x0 = c->xy[2 * (size_t)bb], y0 = c->xy[2 * (size_t)bb + 1], z0 = c->zs[bb];
+                        if (pass == 0) {
+                            cx += x0, cy += y0, n++;
+                            continue;
+                        }
+                        x0 -= cx, y0 -= cy;
+                        S[0] += x0 * x0, S[1] += x0 * y0, S[2] += x0, S[3] += y0 * y0, S[4] += y0, S[5] += 1;
+                        Sz[0] += x0 * z0, Sz[1] += y0 * z0, Sz[2] += z0;
+                    }
+                    if (pass == 0 && t + 1 == c->nt && i == 2 && n > 0)
+                        cx /= n, cy /= n;
+                }
+        trend[0] = 0, trend[1] = 0, trend[2] = S[5] > 0 ? Sz[2] / S[5] : 0, trend[3] = cx, trend[4] = cy;
+        {
+            /* 3x3 normal equations by Cramer's rule; a degenerate border
+             * (collinear) keeps the constant mean */
+            double a11 = S[0], a12 = S[1], a13 = S[2], a22 = S[3], a23 = S[4], a33 = S[5];
+            double det = a11 * (a22 * a33 - a23 * a23) - a12 * (a12 * a33 - a23 * a13) + a13 * (a12 * a23 - a22 * a13);
+            double scale = (a11 + a22) * (a11 + a22) * a33;
+            if (S[5] >= 3 && scale > 0 && fabs(det) > 1e-12 * scale) {
+                double b1 = Sz[0], b2 = Sz[1], b3 = Sz[2];
+                trend[0] = (b1 * (a22 * a33 - a23 * a23) - a12 * (b2 * a33 - a23 * b3) + a13 * (b2 * a23 - a22 * b3)) / det;
+                trend[1] = (a11 * (b2 * a33 - a23 * b3) - b1 * (a12 * a33 - a23 * a13) + a13 * (a12 * b3 - b2 * a13)) / det;
+                trend[2] = (a11 * (a22 * b3 - b2 * a23) - a12 * (a12 * b3 - b2 * a13) + b1 * (a12 * a23 - a22 * a13)) / det;
+            }
+        }
+    }
+    col = trs_mallocarray(nnz ? nnz : 1, sizeof(int32_t));
+    w = trs_mallocarray(nnz ? nnz : 1, sizeof(double));
+    diag = trs_calloc(nu, sizeof(double));
+    b = trs_calloc(nu, sizeof(double));
+    x = trs_mallocarray(nu, sizeof(double));
+    r = trs_mallocarray(nu, sizeof(double));
+    zz = trs_mallocarray(nu, sizeof(double));
+    pp = trs_mallocarray(nu, sizeof(double));
+    q = trs_mallocarray(nu, sizeof(double));
+    if (!col || !w || !diag || !b || !x || !r || !zz || !pp || !q) {
+        rc = TRS_ERR_NOMEM;
+        goto done;
+    }
+    {
+        size_t *cur = off; /* fill with off[k] as a cursor, restored below */
+        for (uint32_t t = 0; t < c->nt; t++)
+            for (int i = 0; i < 3; i++) {
+                int32_t a = c->tv[3 * (size_t)t + NXT[i]], bb = c->tv[3 * (size_t)t + PRV[i]];
+                if (a && bb && ui[a] >= 0) {
+                    const double *pa = PXY(c, a), *pb = PXY(c, bb);
+                    double l = hypot(pb[0] - pa[0], pb[1] - pa[1]);
+                    double ww = 1.0 / TRS_MAX(l, 1e-9);
+                    size_t k = cur[ui[a]]++;
+                    diag[ui[a]] += ww;
+                    if (ui[bb] >= 0) {
+                        col[k] = ui[bb];
+                        w[k] = ww;
+                    } else {
+                        col[k] = -1;
+                        w[k] = 0;
+                        b[ui[a]] += ww * (c->zs[bb] - TREND(bb));
+                    }
+                }
+            }
+        for (uint32_t k = nu; k > 0; k--)
+            off[k] = off[k - 1];
+        off[0] = 0;
+    }
+    /* CG on A x = b, A = diag - W (symmetric, positive definite: every
+     * component of unknowns touches a known vertex) */
+    {
+        double rz = 0, rz1;
+        for (uint32_t v = 1; v < nv; v++)
+            if (ui[v] >= 0)
+                x[ui[v]] = isfinite(c->zs[v]) ? c->zs[v] - TREND(v) : 0.0;
+        for (uint32_t k = 0; k < nu; k++) {
+            double ax = diag[k] * x[k];
+            for (size_t e = off[k]; e < off[k + 1]; e++)
+                if (col[e] >= 0)
+                    ax -= w[e] * x[col[e]];
+            r[k] = b[k] - ax;
+            zz[k] = r[k] / diag[k];
+            pp[k] = zz[k];
+            rz += r[k] * zz[k];
+        }
+        for (int it = 0; it < TIN_HARM_MAXIT && rz > 0; it++) {
+            double pq = 0, alpha, dmax = 0;
+            for (uint32_t k = 0; k < nu; k++) {
+                double a = diag[k] * pp[k];
+                for (size_t e = off[k]; e < off[k + 1]; e++)
+                    if (col[e] >= 0)
+                        a -= w[e] * pp[col[e]];
+                q[k] = a;
+                pq += pp[k] * a;
+            }
+            if (!(pq > 0))
+                break;
+            alpha = rz / pq;
+            rz1 = 0;
+            for (uint32_t k = 0; k < nu; k++) {
+                double dx = alpha * pp[k];
+                x[k] += dx;
+                dmax = TRS_MAX(dmax, fabs(dx));
+                r[k] -= alpha * q[k];
+                zz[k] = r[k] / diag[k];
+                rz1 += r[k] * zz[k];
+            }
+            if (dmax < TIN_HARM_TOL)
+                break;
+            for (uint32_t k = 0; k < nu; k++)
+                pp[k] = zz[k] + (rz1 / rz) * pp[k];
+            rz = rz1;
+        }
+        for (uint32_t v = 1; v < nv; v++)
+            if (ui[v] >= 0)
+                c->zs[v] = x[ui[v]] + TREND(v);
+    }
+done:
+    trs_mfree(ui);
+    trs_mfree(off);
+    trs_mfree(col);
+    trs_mfree(w);
+    trs_mfree(diag);
+    trs_mfree(b);
+    trs_mfree(x);
+    trs_mfree(r);
+    trs_mfree(zz);
+    trs_mfree(pp);
+    trs_mfree(q);
+    return rc;
+#undef TREND
+}
+
 /* ---- build -------------------------------------------------------------------- */
 
 static void cdt_free(cdt *c)
@@ -1717,6 +2175,10 @@ static void cdt_free(cdt *c)
     trs_mfree(c->zc);
     trs_mfree(c->vk);
     trs_mfree(c->vext);
+    trs_mfree(c->zcov);
+    trs_mfree(c->tcov);
+    trs_mfree(c->nearz);
+    trs_mfree(c->chain);
     trs_mfree(c->vtri);
     trs_mfree(c->vscr);
     trs_mfree(c->tv);
@@ -1801,22 +2263,103 @@ static int snap_ring_vertices(const double *xy, size_t n, double tol, uint32_t *
     return TRS_OK;
 }
 
-static void warn_fids(trs_ctx *ctx, const char *what, const int64_t *fid, const uint8_t *flag,
-                      size_t n)
+/* One warning: the parcels whose Z is partly extrapolated, each with the
+ * extrapolated area (its triangles outside the data's coverage or where
+ * the DEM has no data) in m^2 and % of the parcel, the source named. */
+static void warn_extrapolated(trs_ctx *ctx, const tin_input *in, const double *parea)
 {
-    char buf[1024];
-    size_t len = 0, cnt = 0, i;
+    char buf[1400];
+    size_t len = 0, cnt = 0;
+    int kind = in->src_kind != TIN_SRC_AUTO ? in->src_kind
+               : in->zfunc                ? TIN_SRC_DEM
+               : in->ntri_in              ? TIN_SRC_TIN
+                                          : TIN_SRC_POINTS;
+    const char *what = kind == TIN_SRC_DEM ? "the DEM (nodata or outside it)"
+                       : kind == TIN_SRC_TIN ? "the input TIN"
+                                             : "the elevation points' coverage";
     buf[0] = 0;
-    for (i = 0; i < n; i++) {
-        if (!flag[i])
+    for (size_t p = 0; p < in->nparcels; p++) {
+        double a = parea[2 * p], e = parea[2 * p + 1];
+        if (!(e > 0))
             continue;
-        if (cnt < 40 && len + 32 < sizeof buf)
-            len += (size_t)snprintf(buf + len, sizeof buf - len, "%s%lld", cnt ? ", " : "",
-                                    (long long)(fid ? fid[i] : (int64_t)i));
+        if (cnt < 30 && len + 64 < sizeof buf)
+            len += (size_t)snprintf(buf + len, sizeof buf - len, "%sfid %lld: %.1f m^2 (%.1f %%)", cnt ? ", " : "",
+                                    (long long)(in->fid ? in->fid[p] : (int64_t)p), e,
+                                    a > 0 ? 100.0 * e / a : 100.0);
         cnt++;
     }
     if (cnt)
-        trs_warn(ctx, "tin: %zu parcel(s) %s: fid %s%s", cnt, what, buf, cnt > 40 ? ", ..." : "");
+        trs_warn(ctx,
+                 "tin: %zu parcel(s) lie partly outside %s; Z there is extrapolated smoothly from the "
+                 "nearest data (harmonic fill); extrapolated area: %s%s",
+                 cnt, what, buf, cnt > 30 ? ", ..." : "");
+}
+
+/* Parcel segments inserted so far, by their end vertices (unordered):
+ * open addressing, key 0 = empty. */
+typedef struct seg_map {
+    uint64_t *key;
+    size_t *off, *len, cap;
+} seg_map;
+
+static int seg_map_init(seg_map *m, size_t n)
+{
+    size_t cap = 16;
+    while (cap < 2 * n + 16)
+        cap *= 2;
+    m->cap = cap;
+    m->key = trs_calloc(cap, sizeof(uint64_t));
+    m->off = trs_mallocarray(cap, sizeof(size_t));
+    m->len = trs_mallocarray(cap, sizeof(size_t));
+    return m->key && m->off && m->len ? TRS_OK : TRS_ERR_NOMEM;
+}
+
+static void seg_map_free(seg_map *m)
+{
+    trs_mfree(m->key);
+    trs_mfree(m->off);
+    trs_mfree(m->len);
+}
+
+static uint64_t seg_key(int32_t a, int32_t b)
+{
+    uint64_t lo = (uint64_t)(uint32_t)TRS_MIN(a, b), hi = (uint64_t)(uint32_t)TRS_MAX(a, b);
+    return lo << 32 | hi; /* never 0: vertex 0 is the infinite vertex */
+}
+
+/* the slot of segment (a, b): its entry, or the empty slot for it */
+static size_t seg_map_slot(const seg_map *m, int32_t a, int32_t b)
+{
+    uint64_t k = seg_key(a, b);
+    size_t i = (size_t)((k * 0x9E3779B97F4A7C15ull) >> 20) & (m->cap - 1);
+    while (m->key[i] && m->key[i] != k)
+        i = (i + 1) & (m->cap - 1);
+    return i;
+}
+
+static void seg_map_put(seg_map *m, size_t slot, int32_t a, int32_t b, size_t off, size_t len)
+{
+    m->key[slot] = seg_key(a, b);
+    m->off[slot] = off;
+    m->len[slot] = len;
+}
+
+/* Mark ring r on the chain v[0..n) of a segment inserted before; a piece
+ * split since (by a crossing) is inserted again, piece by piece. */
+static int mark_chain(cdt *c, const int32_t *v, size_t n, int32_t r)
+{
+    int rc;
+    for (size_t k = 0; k + 1 < n; k++) {
+        int32_t t, u = v[k], w = v[k + 1];
+        int i;
+        if (find_edge(c, u, w, &t, &i) && c->tc[3 * (size_t)t + i] >= 0)
+            rc = mark_edge(c, t, i, r);
+        else
+            rc = insert_segment(c, u, w, r);
+        if (rc)
+            return rc;
+    }
+    return TRS_OK;
 }
 
 static int cmp_pair(const void *a, const void *b)
@@ -1837,11 +2380,13 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
     int32_t *tcg = NULL, *ginv = NULL, *vdup = NULL; /* input-TIN corners -> vertices */
     uint32_t *order = NULL, *rep = NULL;
     int32_t *rvert = NULL, *vmap = NULL, *pairs = NULL;
-    uint8_t *pflag = NULL;
+    double *parea = NULL; /* per parcel: area, extrapolated area (m^2) */
+    uint8_t *textr = NULL; /* per triangle: 1 = outside the data */
     size_t np = 0, nrv, i, npairs = 0, cappairs = 0, nst_est = 0;
     tin_mesh *m = NULL;
     tagger tg;
     zgrid zg;
+    seg_map sm = {0};
     int rc = TRS_OK, have_zg = 0;
     int32_t v1 = -1, v2 = -1, v3 = -1;
     double t0 = cpu_seconds(), ext_scale = 0;
@@ -2023,6 +2568,11 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
             if (c->vk[v] == VK_POINT)
                 c->zs[v] /= (double)c->zc[v];
     }
+    /* the data's coverage (not for an input TIN: its triangles are the
+     * terrain; not for a DEM's chosen cells: their triangulation is checked
+     * against the DEM cell by cell, and sparse flat land is not a gap) */
+    if (!in->ntri_in && in->src_kind != TIN_SRC_DEM && (rc = cover_mark(c)))
+        goto fail;
     /* the points-only triangulation, kept for Z */
     c->znt = c->nt;
     c->znv = c->nv;
@@ -2062,10 +2612,22 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
                 rc = TRS_ERR_NOMEM;
                 goto fail;
             }
+            if (c->zcov) { /* coverage classes of the live triangles (tri_uncovered) */
+                c->tcov = trs_mallocarray(c->capt, 1);
+                if (!c->tcov) {
+                    rc = TRS_ERR_NOMEM;
+                    goto fail;
+                }
+                for (uint32_t t = 0; t < c->nt; t++)
+                    c->tcov[t] = (uint8_t)!c->zcov[t];
+            }
             for (size_t k = 0; k < 3 * (size_t)c->nt; k++) {
                 size_t t = k / 3;
                 int e = (int)(k - 3 * t);
-                if (c->tv[3 * t + NXT[e]] && c->tv[3 * t + PRV[e]])
+                /* terrain: edges of the coverage (outside it the
+                 * points' triangles are no surface: the fill decides) */
+                if (c->tv[3 * t + NXT[e]] && c->tv[3 * t + PRV[e]] &&
+                    (!c->zcov || c->zcov[t] || c->zcov[c->tn[k] >> 2]))
                     c->tc[k] = s0;
             }
         }
@@ -2150,13 +2712,29 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
             }
             c->capown = (uint32_t)TRS_MIN(cap, cap2);
         }
+        if ((rc = seg_map_init(&sm, nrv)))
+            goto fail;
         for (size_t r = 0; r < in->nrings; r++) {
             size_t o = in->ring_off[r], n = in->ring_off[r + 1] - o;
             for (size_t k = 0; k < n; k++) {
                 int32_t a = rvert[o + k], b = rvert[o + (k + 1) % n];
+                size_t slot;
                 if (a == b)
                     continue;
-                rc = insert_segment(c, a, b, (int32_t)r);
+                slot = seg_map_slot(&sm, a, b);
+                if (sm.key[slot]) {
+                    /* inserted before (a shared boundary): mark its chain */
+                    rc = mark_chain(c, c->chain + sm.off[slot], sm.len[slot], (int32_t)r);
+                } else {
+                    size_t c0 = c->nchain;
+                    c->chain_rec = 1;
+                    rc = chain_push(c, a);
+                    if (!rc)
+                        rc = insert_segment(c, a, b, (int32_t)r);
+                    c->chain_rec = 0;
+                    if (!rc)
+                        seg_map_put(&sm, slot, a, b, c0, c->nchain - c0);
+                }
                 if (rc) {
                     if (rc != TRS_ERR_NOMEM && rc != TRS_ERR_CANCELLED)
                         trs_err_append(ctx, " (parcel fid %lld)",
@@ -2167,6 +2745,28 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
             if ((r & 255) == 0 &&
                 (rc = trs_progress_report(ctx, prog, 0.65 + 0.2 * (double)r / (double)in->nrings,
                                           "tin: constraints")))
+                goto fail;
+        }
+        /* ---- fill vertices outside the data's coverage: a quality
+         * refinement (edges <= TIN_FILL_K median edges, angles >=
+         * TIN_FILL_MIN_ANGLE) of the uncovered part only, so the
+         * extrapolated surface has vertices of its own instead of long thin
+         * triangles between far data */
+        if (!in->ntri_in && c->zcov && c->cov_len > 0 && nrv) {
+            double h = TIN_FILL_K * c->cov_len / TIN_COVER_K, xmin = INFINITY, xmax = -INFINITY, ymin = INFINITY,
+                   ymax = -INFINITY;
+            /* at least the mean spacing of the points over their extent
+             * (clustered data: a tiny median must not make the fill dense) */
+            for (uint32_t v = 1; v < c->znv; v++)
+                if (c->vk[v] == VK_POINT) {
+                    xmin = TRS_MIN(xmin, c->xy[2 * v]), xmax = TRS_MAX(xmax, c->xy[2 * v]);
+                    ymin = TRS_MIN(ymin, c->xy[2 * v + 1]), ymax = TRS_MAX(ymax, c->xy[2 * v + 1]);
+                }
+            if (xmax > xmin && ymax > ymin)
+                h = TRS_MAX(h, sqrt((xmax - xmin) * (ymax - ymin) / (double)np));
+            size_t added = 0, budget = (size_t)(TIN_FILL_PER_POINT * (double)np + TIN_FILL_EXTRA);
+            if ((rc = refine(c, h, TIN_FILL_MIN_ANGLE, budget, TRS_MAX(ext_scale, 1.0) * TIN_REFINE_MIN_SEG, NULL,
+                             &added, 1)))
                 goto fail;
         }
         c->seconds[1] = cpu_seconds() - tp;
@@ -2195,6 +2795,10 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
                 }
             if ((rc = lawson(c)))
                 goto fail;
+            /* the coverage's boundary may be flipped away: the classes of
+             * the live triangles are no longer kept (point location) */
+            trs_mfree(c->tcov);
+            c->tcov = NULL;
         }
         size_t budget = (size_t)TIN_REFINE_PER_VERTEX * c->nv + TIN_REFINE_EXTRA, added = 0;
         if (opts.max_edge > 0) {
@@ -2210,7 +2814,7 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
         }
         trs_progress sub = prog ? trs_progress_sub(prog, 0.85, 0.9) : (trs_progress){0};
         rc = refine(c, opts.max_edge, opts.min_angle, budget,
-                    TRS_MAX(ext_scale, 1.0) * TIN_REFINE_MIN_SEG, prog ? &sub : NULL, &added);
+                    TRS_MAX(ext_scale, 1.0) * TIN_REFINE_MIN_SEG, prog ? &sub : NULL, &added, 0);
         if (rc)
             goto fail;
         c->seconds[2] = cpu_seconds() - tr;
@@ -2228,8 +2832,44 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
             int nth = in->zfunc ? 1 : trs_ctx_nthreads(ctx);
             if (nth > 1 && c->nv > 2 * TIN_ZPASS_GRAIN)
                 trs_par_for(nth, c->nv, TIN_ZPASS_GRAIN, zpass_chunk, &zp);
-            else
-                zpass_chunk(&zp, 0, c->nv, 0);
+            else /* the same chunks (bit-identical Z, whatever the thread count) */
+                for (size_t b0 = 0; b0 < c->nv; b0 += TIN_ZPASS_GRAIN)
+                    zpass_chunk(&zp, b0, TRS_MIN(b0 + TIN_ZPASS_GRAIN, (size_t)c->nv), 0);
+        }
+        /* ---- smooth Z outside the data (harmonic fill); the feet of
+         * elevation points on segments take the point's Z (data) */
+        for (uint32_t k = 0; k < c->nnear; k++) {
+            int32_t q = c->nearz[2 * (size_t)k], pt = c->nearz[2 * (size_t)k + 1];
+            if (c->vext[q]) {
+                c->zs[q] = c->zs[pt];
+                c->vext[q] = 0;
+            }
+        }
+        if ((rc = harmonic_fill(c)))
+            goto fail;
+        /* which triangles lie outside the data (for the warning's areas):
+         * outside the coverage (whose boundary is constrained, so a
+         * triangle is wholly on one side), or where zfunc has no data at
+         * the centroid */
+        textr = trs_calloc(c->nt ? c->nt : 1, 1);
+        if (!textr) {
+            rc = TRS_ERR_NOMEM;
+            goto fail;
+        }
+        for (uint32_t t = 0; t < c->nt; t++) {
+            const int32_t *tv = &c->tv[3 * (size_t)t];
+            if (!tv[0] || !tv[1] || !tv[2] ||
+                !(c->vext[tv[0]] | c->vext[tv[1]] | c->vext[tv[2]] | (c->tcov != NULL)))
+                continue; /* (without the classes: triangles with an extrapolated corner) */
+            if (c->zcov && tri_uncovered(c, (int32_t)t))
+                textr[t] = 1;
+            else if (in->zfunc) {
+                double gx = (c->xy[2 * (size_t)tv[0]] + c->xy[2 * (size_t)tv[1]] + c->xy[2 * (size_t)tv[2]]) / 3.0;
+                double gy = (c->xy[2 * (size_t)tv[0] + 1] + c->xy[2 * (size_t)tv[1] + 1] + c->xy[2 * (size_t)tv[2] + 1]) / 3.0;
+                textr[t] = !isfinite(in->zfunc(in->zuser, gx, gy));
+            } else if (!c->zcov && c->vext[tv[0]] + c->vext[tv[1]] + c->vext[tv[2]] >= 2) {
+                textr[t] = 1; /* input TIN: outside its triangles */
+            }
         }
 
         /* the points-only triangulation is not needed any more */
@@ -2240,11 +2880,18 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
         /* ---- tags */
         if ((rc = tag_regions(c, in->ring_parcel, &tg)))
             goto fail;
-        /* nor are the constraint flags and marks (lower peak memory) */
+        /* nor are the constraint flags and marks, the adjacency and the
+         * vertex links (lower peak memory: the mesh is made from tv) */
         trs_mfree(c->tc);
         trs_mfree(c->mark);
-        c->tc = NULL;
-        c->mark = NULL;
+        trs_mfree(c->tcov);
+        c->tcov = NULL;
+        trs_mfree(c->tn);
+        trs_mfree(c->vtri);
+        trs_mfree(c->vscr);
+        trs_mfree(c->zc);
+        c->tc = c->tn = c->vtri = c->vscr = NULL;
+        c->mark = c->zc = NULL;
 
         /* ---- the mesh */
         m = trs_calloc(1, sizeof *m);
@@ -2263,8 +2910,8 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
         m->tri = trs_mallocarray(m->nt ? m->nt : 1, 3 * sizeof(int32_t));
         m->tri_parcel = trs_mallocarray(m->nt ? m->nt : 1, sizeof(int32_t));
         m->parcel_tri_start = trs_calloc(in->nparcels + 2, sizeof(size_t));
-        pflag = trs_calloc(in->nparcels ? in->nparcels : 1, 1);
-        if (!m->xyz || !m->tri || !m->tri_parcel || !m->parcel_tri_start || !pflag) {
+        parea = trs_calloc(in->nparcels ? 2 * in->nparcels : 1, sizeof(double));
+        if (!m->xyz || !m->tri || !m->tri_parcel || !m->parcel_tri_start || !parea) {
             rc = TRS_ERR_NOMEM;
             goto fail;
         }
@@ -2311,6 +2958,14 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
                     m->tri[3 * slot + 1] = vmap[c->tv[3 * (size_t)t + 1]];
                     m->tri[3 * slot + 2] = vmap[c->tv[3 * (size_t)t + 2]];
                     m->tri_parcel[slot] = tag;
+                    if (tag >= 0) {
+                        const int32_t *tv = &c->tv[3 * (size_t)t];
+                        const double *a = PXY(c, tv[0]), *b = PXY(c, tv[1]), *d = PXY(c, tv[2]);
+                        double ar = 0.5 * fabs((b[0] - a[0]) * (d[1] - a[1]) - (b[1] - a[1]) * (d[0] - a[0]));
+                        parea[2 * (size_t)tag] += ar;
+                        if (textr[t])
+                            parea[2 * (size_t)tag + 1] += ar;
+                    }
                 }
                 trs_mfree(cur);
             }
@@ -2344,21 +2999,7 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
             trs_warn(ctx, "tin: %zu pair(s) of overlapping parcels; each overlap goes to the first "
                           "parcel of the pair (fids): %s%s", nu, buf, nu > 30 ? ", ..." : "");
         }
-        for (size_t r = 0; r < in->nrings; r++)
-            for (size_t k = in->ring_off[r]; k < in->ring_off[r + 1]; k++)
-                if (c->vext[rvert[k]])
-                    pflag[in->ring_parcel[r]] = 1;
-        if (in->source_kind && strcmp(in->source_kind, "elevation points")) {
-            char what[160];
-            snprintf(what, sizeof what, "lie partly outside the %s's data (Z extrapolated from the nearest data)",
-                     in->source_kind);
-            warn_fids(ctx, what, in->fid, pflag, in->nparcels);
-        } else {
-            warn_fids(ctx,
-                      in->zfunc || in->ntri_in ? "lie partly outside the elevation data (Z extrapolated from the nearest data)"
-                                               : "lie partly outside the elevation points' hull (Z extrapolated from the nearest hull edge)",
-                      in->fid, pflag, in->nparcels);
-        }
+        warn_extrapolated(ctx, in, parea);
         c->seconds[3] = cpu_seconds() - tz;
         memcpy(m->seconds, c->seconds, sizeof m->seconds);
         m->nv_points = 0;
@@ -2383,9 +3024,11 @@ fail:
     trs_mfree(rvert);
     trs_mfree(vmap);
     trs_mfree(pairs);
-    trs_mfree(pflag);
+    trs_mfree(parea);
+    trs_mfree(textr);
     tagger_free(&tg);
     zgrid_free(&zg);
+    seg_map_free(&sm);
     cdt_free(c);
     return rc;
 }

@@ -7,16 +7,32 @@
  *  - Every parcel ring segment is an edge or a chain of edges.  Ring
  *    vertices closer than snap_tolerance to an earlier ring vertex become
  *    that vertex; a ring vertex closer than snap_tolerance to another ring's
- *    segment splits that segment; crossing segments are split at their
- *    intersection; an elevation point exactly on a segment splits it
- *    (elevation points are never moved); a ring vertex within 0.1 mm (or
+ *    segment splits that segment; a crossing vertex made on another
+ *    segment splits it only when that segment runs along it (within
+ *    TIN_STEINER_SNAP_SIN), never at a corner; crossing segments are split
+ *    at their intersection; an elevation point exactly on a segment splits
+ *    it (elevation points are never moved); a ring vertex within 0.1 mm (or
  *    snap_tolerance if smaller) of an elevation point becomes that point.
+ *    A segment shared by neighbours (same two end vertices, after
+ *    snapping) is inserted once: the neighbour's ring marks the same chain
+ *    of edges, so exactly shared boundaries stay shared with any snap
+ *    tolerance, 0 included, and snapping moves nothing already exact.
  *  - Z of vertices that are not elevation points: zfunc (DEM) when given and
- *    finite there; else the input TIN triangle containing it; else linear
- *    interpolation in the Delaunay triangulation of the elevation points
- *    alone; outside that triangulation's convex hull the Z of the nearest
- *    point of the hull boundary ("extrapolated from the nearest data";
- *    the parcels concerned are listed in a warning).
+ *    finite there (NaN = no data here: nodata or outside the DEM); else the
+ *    input TIN triangle containing it; else linear interpolation in the
+ *    Delaunay triangulation of the elevation points alone, inside its
+ *    coverage: the triangles whose every edge is at most TIN_COVER_K (3)
+ *    x the local spacing at one of its ends (sqrt(2 A / n) for the n
+ *    triangles of area A around a point).  Everywhere else (outside that coverage, where zfunc
+ *    is NaN, outside the input TIN) Z is extrapolated: the uncovered part
+ *    gets fill vertices (a refinement of it to edges of TIN_FILL_K (2)
+ *    median local spacings or the mean point spacing; a segment passing an
+ *    elevation point closer than 5 % of that is split at the point's foot,
+ *    which takes the point's Z), then the extrapolated vertices take the
+ *    least-squares plane of the data vertices bordering them plus a
+ *    harmonic fill of the residual (1/length edge weights): smooth, exact
+ *    on planar land.  The parcels concerned are listed in one warning with
+ *    their extrapolated area (m^2 and %), naming the source (src_kind).
  *  - Tags: a triangle belongs to a parcel when it lies inside the parcel
  *    (outer rings minus holes, by ring parity).  Where parcels overlap, the
  *    parcel that comes first in input order gets the triangle, and one
@@ -29,8 +45,8 @@
  *    that belong to no parcel), so a parcel vertex lands inside one terrain
  *    triangle (or splits a terrain edge), and a boundary segment gets a
  *    Steiner vertex wherever it crosses a terrain edge (Z linear along that
- *    edge; a crossing within min(snap_tolerance, 0.1 mm) of the edge's
- *    ends uses that vertex).  Boundaries are draped on the terrain, never
+ *    edge; the segment bends through the edge's end only when the crossing
+ *    is within 1e-8 m of it or too close to be inserted).  Boundaries are draped on the terrain, never
  *    straight 3D lines through hills; no triangle is steeper than the
  *    terrain's steepest (with a DEM, Steiner vertices take the DEM's
  *    bilinear Z instead, like every vertex that is not a grid point).
@@ -42,7 +58,11 @@
  *    mesh is then constrained Delaunay on the parcel segments only, every
  *    vertex still on the terrain, the surface between vertices a chord of
  *    it.  Angles between two constrained edges are not refined; segments
- *    with one corner end are split on concentric shells.
+ *    with one corner end are split on concentric shells.  Refinement never
+ *    inserts a vertex that would make a triangle of plan area below 1e-4
+ *    m^2 (TIN_REFINE_MIN_AREA); the coverage's boundary stays a breakline
+ *    through max_edge refinement (min_angle releases it like every terrain
+ *    edge).
  *  - The mesh covers the convex hull of the elevation points and the parcel
  *    vertices. */
 #ifndef TRS_TIN_H
@@ -72,10 +92,12 @@ typedef struct tin_input {
      * (x, y) relative to origin, NaN outside the data. */
     double (*zfunc)(void *user, double x, double y);
     void *zuser;
-    /* what the elevation is, for messages ("DEM", "elevation points",
-     * "input TIN"); NULL: "elevation points" */
-    const char *source_kind;
+    /* what the elevation is, for messages (TIN_SRC_*; AUTO: DEM when
+     * zfunc is set, else input TIN when tri_xyz is, else points) */
+    int src_kind;
 } tin_input;
+
+enum { TIN_SRC_AUTO = 0, TIN_SRC_POINTS = 1, TIN_SRC_DEM = 2, TIN_SRC_TIN = 3 };
 
 /** The mesh.  Triangles are grouped by parcel (parcel_tri_start, nparcels+1
  *  entries), outside triangles last; CCW seen from above. */

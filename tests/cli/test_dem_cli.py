@@ -371,7 +371,7 @@ def test_parcels_beyond_the_dem_take_no_height_from_outside(tmp_path):
     out = tmp_path / "t.gpkg"
     p = run("tin", "--parcels", tmp_path / "p.gpkg", "--elevation", tmp_path / "dem.tif", "-o", out)
     assert p.returncode == 0, p.stderr
-    assert "outside the DEM's data" in p.stderr, p.stderr
+    assert "outside the DEM" in p.stderr and "extrapolated area" in p.stderr, p.stderr
     tris, fids = read_tin(out)
     assert np.isfinite(tris[:, :, 2]).all()
     assert tris[:, :, 2].min() >= z.min() - 1e-3 and tris[:, :, 2].max() <= z.max() + 1e-3
