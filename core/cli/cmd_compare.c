@@ -24,8 +24,10 @@
  * Rec. 709 luma over the pixels whose centre ray hits the surface and that
  * are fully covered. */
 #include "cli.h"
+#include "cli_out.h"
 #include "compare_lib.h"
 #include "io.h"
+#include "io_raster.h"
 #include "io_vector.h"
 #include "metrics.h"
 
@@ -153,24 +155,62 @@ static char *path_in(const cmp_run *r, const char *name)
     return p;
 }
 
+/* Output files go through a temporary file renamed when complete
+ * (cli_out.h); the open ones are kept here, looked up by their FILE. */
+#define CMP_OPEN_OUTS 4
+static cli_outfile open_outs[CMP_OPEN_OUTS];
+static char *open_paths[CMP_OPEN_OUTS];
+
 static FILE *open_out(const cmp_run *r, const char *name)
 {
     char *p = path_in(r, name);
-    FILE *f = p ? fopen(p, "wb") : NULL;
-    if (!f)
-        cli_error(CMD, "cannot write %s/%s: %s", r->o.outdir, name, strerror(errno));
-    trs_mfree(p);
+    FILE *f = NULL;
+    int k;
+    if (!p) {
+        cli_error(CMD, "out of memory");
+        return NULL;
+    }
+    for (k = 0; k < CMP_OPEN_OUTS && open_outs[k].f; k++)
+        ;
+    if (k == CMP_OPEN_OUTS) {
+        cli_error(CMD, "cannot write %s: too many files open", p);
+        trs_mfree(p);
+        return NULL;
+    }
+    f = cli_out_open(CMD, p, "wb", &open_outs[k]);
+    if (f)
+        open_paths[k] = p;
+    else
+        trs_mfree(p);
     return f;
 }
 
 static int close_out(FILE *f, const cmp_run *r, const char *name)
 {
-    int bad = ferror(f);
-    if (fclose(f) || bad) {
-        cli_error(CMD, "error writing %s/%s", r->o.outdir, name);
+    int k, rc;
+    (void)r;
+    (void)name;
+    for (k = 0; k < CMP_OPEN_OUTS && open_outs[k].f != f; k++)
+        ;
+    if (k == CMP_OPEN_OUTS)
         return 1;
-    }
-    return 0;
+    rc = cli_out_close(CMD, &open_outs[k]);
+    trs_mfree(open_paths[k]);
+    open_paths[k] = NULL;
+    return rc;
+}
+
+/* Give up an open output (the temporary file is removed). */
+static void discard_out(FILE *f)
+{
+    int k;
+    for (k = 0; k < CMP_OPEN_OUTS && open_outs[k].f != f; k++)
+        ;
+    if (k == CMP_OPEN_OUTS)
+        return;
+    cli_out_discard(&open_outs[k]);
+    trs_mfree(open_paths[k]);
+    open_paths[k] = NULL;
 }
 
 static int mkdir_p(const char *dir)
@@ -667,7 +707,7 @@ static int write_obj(cmp_run *r, const char *name, const char *mtl, const double
     int k;
     if (!f || !vt_of || !vt_stamp || !v_of) {
         if (f)
-            fclose(f);
+            discard_out(f);
         trs_mfree(vt_of), trs_mfree(vt_stamp), trs_mfree(v_of);
         return f ? nomem() : 1;
     }
@@ -785,7 +825,7 @@ static int write_panels(cmp_run *r, const char *name, const char *title, int n,
     if (legend)
         cmp_legend(&c, gap, th + lh + H + gap, cw - 2 * gap, sc);
     path = path_in(r, name);
-    rc = path ? io_image_write(r->ctx, path, c.w, c.h, 3, c.rgb, 3 * (size_t)c.w) : TRS_ERR_NOMEM;
+    rc = path ? io_raster_save_image(r->ctx, path, c.w, c.h, 3, c.rgb, 3 * (size_t)c.w) : TRS_ERR_NOMEM;
     trs_mfree(path);
     cmp_canvas_free(&c);
     if (rc)
@@ -970,7 +1010,7 @@ static int heat_maps(cmp_run *r)
         cmp_legend(&c, 0, H + lh + 4, W, sc);
         snprintf(name, sizeof name, "heatmap_%s.png", METHOD_NAME[mth]);
         path = path_in(r, name);
-        wr = path ? io_image_write(r->ctx, path, c.w, c.h, 3, c.rgb, 3 * (size_t)c.w)
+        wr = path ? io_raster_save_image(r->ctx, path, c.w, c.h, 3, c.rgb, 3 * (size_t)c.w)
                   : TRS_ERR_NOMEM;
         trs_mfree(path);
         cmp_canvas_free(&c);
@@ -1537,7 +1577,8 @@ static int write_stretch_field(cmp_run *r, const cli_inputs *in)
                                v, r->field_used, sizeof r->field_used, &method);
     trs_mfree(v);
     if (rc)
-        return fail(r, "writing the stretch field (the layer is unchanged)");
+        return fail(r, method == IO_WRITE_PARTIAL ? "writing the stretch field (stopped half-way)"
+                                                  : "writing the stretch field (the layer is unchanged)");
     r->wrote_field = 1;
     if (!r->quiet)
         fprintf(stderr, "terrascene compare: wrote %s L2 stretch of %zu parcels to field %s (%s)\n",
@@ -1780,7 +1821,7 @@ int cmd_compare(int argc, char **argv)
         goto out;
     if (R.synthetic) {
         char *tp = path_in(&R, "texture.png");
-        int w = tp ? io_image_write(R.ctx, tp, R.tex.w, R.tex.h, 4, R.tex.rgba, 4 * (size_t)R.tex.w)
+        int w = tp ? io_raster_save_image(R.ctx, tp, R.tex.w, R.tex.h, 4, R.tex.rgba, 4 * (size_t)R.tex.w)
                    : TRS_ERR_NOMEM;
         trs_mfree(tp);
         if (w) {

@@ -2,6 +2,7 @@
  * flattening or top-down projection, written as a textured Wavefront OBJ
  * (+ MTL) and a metrics JSON file.  GPL-2.0-or-later. */
 #include "cli.h"
+#include "cli_out.h"
 #include "trs_internal.h"
 #include "io_vector.h"
 
@@ -110,10 +111,13 @@ static int write_obj(trs_ctx *ctx, trs_scene *scene, const char *outp, int have_
     trs_scene_info info;
     char *mtlp = NULL;
     FILE *f = NULL, *m = NULL;
+    cli_outfile fo_obj, fo_mtl;
     int32_t *vmap = NULL, *vtmap = NULL;
     uint8_t *row_used = NULL;
     size_t n = strlen(outp), p, t, nvout = 0, nvt = 0;
     int ok = 0;
+    memset(&fo_obj, 0, sizeof fo_obj);
+    memset(&fo_mtl, 0, sizeof fo_mtl);
     if (trs_scene_get_tin(ctx, scene, &tv) || trs_scene_get_uv(ctx, scene, method, &uvv) ||
         trs_scene_get_info(ctx, scene, &info)) {
         cli_error("flatten", "%s", trs_ctx_errmsg(ctx));
@@ -131,11 +135,9 @@ static int write_obj(trs_ctx *ctx, trs_scene *scene, const char *outp, int have_
     if (n > 4 && !strcasecmp(mtlp + n - 4, ".obj"))
         mtlp[n - 4] = 0;
     strcat(mtlp, ".mtl");
-    f = fopen(outp, "w");
-    if (!f) {
-        cli_error("flatten", "cannot write %s: %s", outp, strerror(errno));
+    f = cli_out_open("flatten", outp, "w", &fo_obj);
+    if (!f)
         goto done;
-    }
     fprintf(f, "# terrascene %s flatten: %s\n# v: working CRS %s, metres; vt: v up\n", trs_version(),
             header, info.crs ? info.crs : "(unknown)");
     fprintf(f, "mtllib %s\n", basename_of(mtlp));
@@ -197,17 +199,12 @@ static int write_obj(trs_ctx *ctx, trs_scene *scene, const char *outp, int have_
                 }
         }
     }
-    if (ferror(f) | fclose(f)) {
-        f = NULL;
-        cli_error("flatten", "error writing %s", outp);
-        goto done;
-    }
     f = NULL;
-    m = fopen(mtlp, "w");
-    if (!m) {
-        cli_error("flatten", "cannot write %s: %s", mtlp, strerror(errno));
+    if (cli_out_close("flatten", &fo_obj))
         goto done;
-    }
+    m = cli_out_open("flatten", mtlp, "w", &fo_mtl);
+    if (!m)
+        goto done;
     fprintf(m, "# terrascene flatten: one material per texture image\n");
     if (have_tex) {
         for (p = 0; p < info.textures; p++) {
@@ -221,18 +218,13 @@ static int write_obj(trs_ctx *ctx, trs_scene *scene, const char *outp, int have_
     } else {
         fprintf(m, "newmtl parcel\nKa 1 1 1\nKd 0.7 0.7 0.7\nKs 0 0 0\nillum 1\n");
     }
-    if (ferror(m) | fclose(m)) {
-        m = NULL;
-        cli_error("flatten", "error writing %s", mtlp);
-        goto done;
-    }
     m = NULL;
+    if (cli_out_close("flatten", &fo_mtl))
+        goto done;
     ok = 1;
 done:
-    if (f)
-        fclose(f);
-    if (m)
-        fclose(m);
+    cli_out_discard(&fo_obj);
+    cli_out_discard(&fo_mtl);
     free(mtlp);
     free(vmap);
     free(vtmap);
@@ -343,6 +335,11 @@ int cmd_flatten(int argc, char **argv)
             return 2;
         }
     }
+    {
+        const char *outs[2] = {outp, metp};
+        if (cli_out_check("flatten", &in, outs, 2, NULL, 0))
+            return 2;
+    }
     if (trs_ctx_create(&ctx) != TRS_OK) {
         cli_error("flatten", "out of memory");
         return 1;
@@ -434,11 +431,10 @@ int cmd_flatten(int argc, char **argv)
         if (metp) {
             trs_uv_view uvv;
             trs_tin_view tv;
-            mf = fopen(metp, "w");
-            if (!mf) {
-                cli_error("flatten", "cannot write %s: %s", metp, strerror(errno));
+            cli_outfile fo_met;
+            mf = cli_out_open("flatten", metp, "w", &fo_met);
+            if (!mf)
                 goto done;
-            }
             trs_scene_get_uv(ctx, scene, fo.method, &uvv);
             trs_scene_get_tin(ctx, scene, &tv);
             fprintf(mf, "{\"method\": \"%s\", \"scale\": \"%s\", \"metres_per_repeat\": ",
@@ -455,7 +451,7 @@ int cmd_flatten(int argc, char **argv)
                 int32_t ncomp = 0;
                 if (trs_scene_get_distortion(ctx, scene, fo.method, p, &d) != TRS_OK) {
                     cli_error("flatten", "%s", trs_ctx_errmsg(ctx));
-                    fclose(mf);
+                    cli_out_discard(&fo_met);
                     goto done;
                 }
                 trs_scene_parcel_fid(ctx, scene, p, &fid);
@@ -469,10 +465,8 @@ int cmd_flatten(int argc, char **argv)
             fputs("],\n \"total\": {", mf);
             json_distortion(mf, &tot);
             fputs("}}\n", mf);
-            if (ferror(mf) | fclose(mf)) {
-                cli_error("flatten", "error writing %s", metp);
+            if (cli_out_close("flatten", &fo_met))
                 goto done;
-            }
         }
         if (!in.quiet)
             fprintf(stderr,

@@ -2,6 +2,7 @@
  * plain OBJ mesh with --mesh) to an image, with optional raw depth, parcel
  * id and triangle buffers and a --stats JSON line.  GPL-2.0-or-later. */
 #include "cli.h"
+#include "cli_out.h"
 #include "io.h"
 #include "io_raster.h"
 #include "objload.h"
@@ -84,10 +85,12 @@ static int ext_is(const char *path, const char *e)
     return !x[i] && !e[i];
 }
 
-/* Raw little-endian dump of n elements of @p size bytes. */
+/* Raw little-endian dump of n elements of @p size bytes (through a
+ * temporary file, renamed when complete: cli_out.h). */
 static int write_raw(const char *path, const void *data, size_t n, size_t size)
 {
-    FILE *f = fopen(path, "wb");
+    cli_outfile of;
+    FILE *f = cli_out_open("render", path, "wb", &of);
     const unsigned char *p = data;
     size_t i;
     int ok = 1;
@@ -105,9 +108,11 @@ static int write_raw(const char *path, const void *data, size_t n, size_t size)
             ok = fwrite(b, size, 1, f) == 1;
         }
     }
-    if (fclose(f) != 0)
-        ok = 0;
-    return ok ? 0 : -1;
+    if (!ok) {
+        cli_out_discard(&of);
+        return -1;
+    }
+    return cli_out_close("render", &of) ? -1 : 0;
 }
 
 /* OBJ -> scene: vertices split where one position carries several vt. */
@@ -397,6 +402,11 @@ int cmd_render(int argc, char **argv)
         return usage_err("--spp must be 1, 4, 9 or 16", NULL);
     if (out && transparent && (ext_is(out, "jpg") || ext_is(out, "jpeg")))
         return usage_err("--transparent needs an output with alpha (PNG, TIFF, EXR), not JPEG", NULL);
+    {
+        const char *outs[4] = {out, depth_out, ids_out, tris_out}, *extra[2] = {mesh, texture};
+        if (cli_out_check("render", &in, outs, 4, extra, 2))
+            return 2;
+    }
     if (threads == 0 && in.threads > 0)
         threads = in.threads;
     if (trs_ctx_create(&ctx) != TRS_OK) {
@@ -551,7 +561,7 @@ int cmd_render(int argc, char **argv)
                 fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
                 rc = 1;
             }
-        } else if (io_image_write(ctx, out, ro.width, ro.height, channels, bufs.rgba, 0) != TRS_OK) {
+        } else if (io_raster_save_image(ctx, out, ro.width, ro.height, channels, bufs.rgba, 0) != TRS_OK) {
             fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
             rc = 1;
         } else if (ortho) {

@@ -3,6 +3,7 @@
  * texture) or a Wavefront OBJ (.obj: shared vertices, groups per parcel).
  * GPL-2.0-or-later. */
 #include "cli.h"
+#include "cli_out.h"
 #include "scene.h"
 #include "tin.h"
 
@@ -138,6 +139,8 @@ int cmd_tin(int argc, char **argv)
             return 2;
         }
     }
+    if (cli_out_check("tin", &in, &outp, 1, NULL, 0))
+        return 2;
     if (trs_ctx_create(&ctx) != TRS_OK) {
         cli_error("tin", "out of memory");
         return 1;

@@ -2,6 +2,8 @@
  * renders as GeoTIFF).  GDAL errors are captured with a temporary
  * thread-local error handler and appended to ours.  GPL-2.0-or-later. */
 #include "io_raster.h"
+#include "io.h"
+#include "io_out.h"
 
 /* GDAL's headers use enumerators outside int (ogr_core.h) */
 #pragma GCC diagnostic push
@@ -28,9 +30,114 @@ static void CPL_STDCALL capture(CPLErr cls, CPLErrorNum no, const char *msg)
     }
 }
 
+/* Re-open a written raster with GDAL and read every pixel of every band:
+ * a truncated or unreadable file fails here, before it replaces anything.
+ * TRS_ERR_IO; 1 (no error recorded) when GDAL cannot identify the format. */
+static int check_raster(trs_ctx *ctx, io_raster_err *err, const char *tmp, const char *path, int w,
+                        int h, int channels)
+{
+    GDALDatasetH ds;
+    uint8_t *row;
+    int b, y, rc = TRS_OK, n;
+    err->msg[0] = '\0';
+    if (GDALGetDriverCount() == 0)
+        GDALAllRegister();
+    if (!GDALIdentifyDriverEx(tmp, GDAL_OF_RASTER, NULL, NULL))
+        return 1;
+    ds = GDALOpenEx(tmp, GDAL_OF_RASTER | GDAL_OF_READONLY, NULL, NULL, NULL);
+    if (!ds)
+        return trs_err(ctx, TRS_ERR_IO, "image '%s': the written file cannot be read back: %s; the old file is kept",
+                       path, err->msg[0] ? err->msg : "unreadable");
+    n = GDALGetRasterCount(ds);
+    if (GDALGetRasterXSize(ds) != w || GDALGetRasterYSize(ds) != h || n < 1 || n > channels) {
+        GDALClose(ds);
+        return trs_err(ctx, TRS_ERR_IO, "image '%s': the written file reads back as %dx%d with %d bands, not %dx%d; the old file is kept",
+                       path, GDALGetRasterXSize(ds), GDALGetRasterYSize(ds), n, w, h);
+    }
+    row = trs_malloc((size_t)w);
+    if (!row) {
+        GDALClose(ds);
+        return trs_err(ctx, TRS_ERR_NOMEM, "image '%s': out of memory while checking it", path);
+    }
+    for (b = 1; b <= n && !rc; b++)
+        for (y = 0; y < h && !rc; y++)
+            if (GDALRasterIO(GDALGetRasterBand(ds, b), GF_Read, 0, y, w, 1, row, w, 1, GDT_Byte, 0, 0) != CE_None ||
+                err->msg[0])
+                rc = trs_err(ctx, TRS_ERR_IO, "image '%s': the written file is damaged (%s); the old file is kept",
+                             path, err->msg[0] ? err->msg : "read error");
+    trs_mfree(row);
+    GDALClose(ds);
+    return rc;
+}
+
+int io_raster_save_image(trs_ctx *ctx, const char *path, int w, int h, int channels,
+                         const uint8_t *px, size_t row_stride)
+{
+    io_out out;
+    io_raster_err err;
+    int rc = io_out_begin(ctx, "image output", path, NULL, 0, &out);
+    if (rc)
+        return rc;
+    rc = io_image_write(ctx, out.tmp, w, h, channels, px, row_stride);
+    if (!rc) {
+        memset(&err, 0, sizeof err);
+        CPLPushErrorHandlerEx(capture, &err);
+        rc = check_raster(ctx, &err, out.tmp, path, w, h, channels);
+        CPLPopErrorHandler();
+        if (rc == 1) { /* a format GDAL does not read: read it back with OIIO */
+            trs_image im;
+            memset(&im, 0, sizeof im);
+            rc = io_image_read(ctx, out.tmp, &im);
+            if (rc)
+                trs_err(ctx, TRS_ERR_IO, "image '%s': the written file cannot be read back; the old file is kept", path);
+            trs_image_clear(&im);
+        }
+    } else {
+        /* name the file the user asked for, not the temporary one */
+        char cause[512];
+        const char *m = trs_ctx_errmsg(ctx), *c = m ? strstr(m, "': ") : NULL;
+        snprintf(cause, sizeof cause, "%s", c ? c + 3 : (m ? m : ""));
+        trs_err(ctx, rc, "cannot write image '%s': %s; the old file is kept", path, cause);
+    }
+    if (rc) {
+        io_out_abort(&out);
+        return rc;
+    }
+    return io_out_commit(ctx, &out, -1);
+}
+
+static int write_geotiff(trs_ctx *ctx, const char *path, int w, int h, int channels,
+                         const uint8_t *px, size_t row_stride, const double gt[6],
+                         const char *crs);
+
 int io_raster_write_geotiff(trs_ctx *ctx, const char *path, int w, int h, int channels,
                             const uint8_t *px, size_t row_stride, const double gt[6],
                             const char *crs)
+{
+    io_out out;
+    io_raster_err err;
+    int rc = io_out_begin(ctx, "GeoTIFF output", path, NULL, 0, &out);
+    if (rc)
+        return rc;
+    rc = write_geotiff(ctx, out.tmp, w, h, channels, px, row_stride, gt, crs);
+    if (!rc) {
+        memset(&err, 0, sizeof err);
+        CPLPushErrorHandlerEx(capture, &err);
+        rc = check_raster(ctx, &err, out.tmp, path, w, h, channels);
+        CPLPopErrorHandler();
+        if (rc == 1)
+            rc = trs_err(ctx, TRS_ERR_IO, "GeoTIFF '%s': GDAL does not recognise the written file; the old file is kept", path);
+    }
+    if (rc) {
+        io_out_abort(&out);
+        return rc;
+    }
+    return io_out_commit(ctx, &out, -1);
+}
+
+static int write_geotiff(trs_ctx *ctx, const char *path, int w, int h, int channels,
+                         const uint8_t *px, size_t row_stride, const double gt[6],
+                         const char *crs)
 {
     io_raster_err err;
     GDALDriverH drv;

@@ -17,6 +17,13 @@ int io_raster_write_geotiff(trs_ctx *ctx, const char *path, int w, int h, int ch
                             const uint8_t *px, size_t row_stride, const double gt[6],
                             const char *crs);
 
+/** Write an image by extension (io_image_write: .png .jpg .tif ...) through
+ *  a temporary file beside @p path, read back and checked (GDAL, or OIIO
+ *  for formats GDAL does not read) before it replaces @p path (io_out.h).
+ *  The GeoTIFF writer above does the same. */
+int io_raster_save_image(trs_ctx *ctx, const char *path, int w, int h, int channels,
+                         const uint8_t *px, size_t row_stride);
+
 #ifdef __cplusplus
 }
 #endif

@@ -4,6 +4,7 @@
  * the working CRS (the scene's origin is added back).  GDAL errors are
  * captured with a temporary error handler and appended to ours.
  * GPL-2.0-or-later. */
+#include "io_out.h"
 #include "scene.h"
 #include "tin.h"
 
@@ -11,6 +12,7 @@
 #pragma GCC diagnostic ignored "-Wpedantic"
 #include <cpl_conv.h>
 #include <cpl_error.h>
+#include <cpl_string.h>
 #include <gdal.h>
 #include <ogr_api.h>
 #include <ogr_srs_api.h>
@@ -22,8 +24,9 @@
 #include <strings.h>
 #include <unistd.h>
 
-/** Triangles written per GeoPackage transaction. */
-#define IO_TIN_TXN_ROWS 200000
+/** SPATIAL_INDEX layer option of the GeoPackage TIN ("YES": the R-tree
+ *  every GIS expects; GDAL fills it once, after the rows). */
+#define IO_TIN_GPKG_SPATIAL_INDEX "YES"
 
 typedef struct tcap {
     char err[768];
@@ -44,6 +47,49 @@ static const char *tri_texture(const char *const *ptex, const char *ground, int3
     return ptex ? ptex[parcel] : NULL;
 }
 
+/* Thread-local GDAL config options set for one write and restored after
+ * (no global state changes). */
+typedef struct cfg_save {
+    const char *key;
+    char *old;
+} cfg_save;
+
+static void cfg_set(cfg_save *c, const char *key, const char *val)
+{
+    const char *o = CPLGetThreadLocalConfigOption(key, NULL);
+    c->key = key;
+    c->old = o ? CPLStrdup(o) : NULL;
+    CPLSetThreadLocalConfigOption(key, val);
+}
+
+static void cfg_restore(cfg_save *c)
+{
+    CPLSetThreadLocalConfigOption(c->key, c->old);
+    CPLFree(c->old);
+    c->old = NULL;
+}
+
+/* Re-open a written GeoPackage and check it holds layer 'tin' with
+ * exactly @p nt features. */
+static int check_gpkg(trs_ctx *ctx, tcap *cap, const char *tmp, const char *path, size_t nt)
+{
+    const char *drivers[2] = {"GPKG", NULL};
+    GDALDatasetH ds = GDALOpenEx(tmp, GDAL_OF_VECTOR | GDAL_OF_READONLY, drivers, NULL, NULL);
+    OGRLayerH lyr;
+    GIntBig n;
+    if (!ds)
+        return trs_err(ctx, TRS_ERR_IO, "tin: '%s': the written file cannot be re-opened: %s; the old file is kept",
+                       path, cap->err[0] ? cap->err : "not a GeoPackage");
+    lyr = GDALDatasetGetLayerByName(ds, "tin");
+    n = lyr ? OGR_L_GetFeatureCount(lyr, TRUE) : -1;
+    GDALClose(ds);
+    if (n != (GIntBig)nt)
+        return trs_err(ctx, TRS_ERR_IO,
+                       "tin: '%s': the written file holds %lld of %zu triangles; the old file is kept",
+                       path, (long long)n, nt);
+    return TRS_OK;
+}
+
 static int write_gpkg(trs_ctx *ctx, const trs_scene *s, const char *path, const char *const *ptex,
                       const char *ground)
 {
@@ -55,10 +101,24 @@ static int write_gpkg(trs_ctx *ctx, const trs_scene *s, const char *path, const 
     OGRSpatialReferenceH srs = NULL;
     OGRFieldDefnH fd;
     OGRFeatureDefnH defn;
+    OGRFeatureH f = NULL;
+    OGRGeometryH ring;
+    cfg_save cfg[2];
+    char **lopt = NULL;
+    io_out out;
+    const char *tmp;
     int rc = TRS_OK, ifid, itex;
     size_t t;
 
+    rc = io_out_begin(ctx, "tin output", path, NULL, 0, &out);
+    if (rc)
+        return rc;
+    tmp = out.tmp;
     CPLPushErrorHandlerEx(tcap_handler, &cap);
+    /* the temporary file needs no journal and no syncs while it is written:
+     * it is fsync'd and checked before it replaces anything */
+    cfg_set(&cfg[0], "OGR_SQLITE_JOURNAL", "OFF");
+    cfg_set(&cfg[1], "OGR_SQLITE_SYNCHRONOUS", "OFF");
     if (GDALGetDriverCount() == 0)
         GDALAllRegister();
     drv = GDALGetDriverByName("GPKG");
@@ -66,11 +126,7 @@ static int write_gpkg(trs_ctx *ctx, const trs_scene *s, const char *path, const 
         rc = trs_err(ctx, TRS_ERR_IO, "tin: GDAL has no GPKG driver");
         goto done;
     }
-    if (access(path, F_OK) == 0 && unlink(path) != 0) {
-        rc = trs_err(ctx, TRS_ERR_IO, "tin: cannot replace '%s': %s", path, strerror(errno));
-        goto done;
-    }
-    ds = GDALCreate(drv, path, 0, 0, 0, GDT_Unknown, NULL);
+    ds = GDALCreate(drv, tmp, 0, 0, 0, GDT_Unknown, NULL);
     if (!ds) {
         rc = trs_err(ctx, TRS_ERR_IO, "tin: cannot create '%s': %s", path, cap.err);
         goto done;
@@ -84,7 +140,9 @@ static int write_gpkg(trs_ctx *ctx, const trs_scene *s, const char *path, const 
             OSRSetAxisMappingStrategy(srs, OAMS_TRADITIONAL_GIS_ORDER);
         }
     }
-    lyr = GDALDatasetCreateLayer(ds, "tin", srs, wkbPolygon25D, NULL);
+    lopt = CSLSetNameValue(lopt, "SPATIAL_INDEX", IO_TIN_GPKG_SPATIAL_INDEX);
+    lyr = GDALDatasetCreateLayer(ds, "tin", srs, wkbPolygon25D, lopt);
+    CSLDestroy(lopt);
     if (!lyr) {
         rc = trs_err(ctx, TRS_ERR_IO, "tin: cannot create layer 'tin' in '%s': %s", path, cap.err);
         goto done;
@@ -104,22 +162,29 @@ static int write_gpkg(trs_ctx *ctx, const trs_scene *s, const char *path, const 
     defn = OGR_L_GetLayerDefn(lyr);
     ifid = OGR_FD_GetFieldIndex(defn, "parcel_fid");
     itex = OGR_FD_GetFieldIndex(defn, "texture");
+    /* one feature and one triangle geometry, reused for every row */
+    f = OGR_F_Create(defn);
+    {
+        OGRGeometryH poly = OGR_G_CreateGeometry(wkbPolygon25D);
+        ring = OGR_G_CreateGeometry(wkbLinearRing);
+        for (int k = 0; k <= 3; k++)
+            OGR_G_AddPoint(ring, 0, 0, 0);
+        OGR_G_AddGeometryDirectly(poly, ring);
+        OGR_F_SetGeometryDirectly(f, poly);
+        ring = OGR_G_GetGeometryRef(OGR_F_GetGeometryRef(f), 0);
+    }
     if (GDALDatasetStartTransaction(ds, FALSE) != OGRERR_NONE) {
         rc = trs_err(ctx, TRS_ERR_IO, "tin: '%s': cannot start a transaction: %s", path, cap.err);
         goto done;
     }
     for (t = 0; t < m->nt && !rc; t++) {
-        OGRFeatureH f = OGR_F_Create(defn);
-        OGRGeometryH poly = OGR_G_CreateGeometry(wkbPolygon25D);
-        OGRGeometryH ring = OGR_G_CreateGeometry(wkbLinearRing);
         int32_t p = m->tri_parcel[t];
         const char *tex = tri_texture(ptex, ground, p);
         for (int k = 0; k <= 3; k++) {
             const double *v = m->xyz + 3 * (size_t)m->tri[3 * t + (k % 3)];
-            OGR_G_AddPoint(ring, v[0] + s->origin[0], v[1] + s->origin[1], v[2] + s->origin[2]);
+            OGR_G_SetPoint(ring, k, v[0] + s->origin[0], v[1] + s->origin[1], v[2] + s->origin[2]);
         }
-        OGR_G_AddGeometryDirectly(poly, ring);
-        OGR_F_SetGeometryDirectly(f, poly);
+        OGR_F_SetFID(f, OGRNullFID);
         if (p >= 0)
             OGR_F_SetFieldInteger64(f, ifid, (GIntBig)s->fid[p]);
         else
@@ -130,36 +195,49 @@ static int write_gpkg(trs_ctx *ctx, const trs_scene *s, const char *path, const 
             OGR_F_SetFieldNull(f, itex);
         if (OGR_L_CreateFeature(lyr, f) != OGRERR_NONE)
             rc = trs_err(ctx, TRS_ERR_IO, "tin: '%s': cannot write triangle %zu: %s", path, t, cap.err);
-        OGR_F_Destroy(f);
-        if (!rc && (t + 1) % IO_TIN_TXN_ROWS == 0 &&
-            (GDALDatasetCommitTransaction(ds) != OGRERR_NONE ||
-             GDALDatasetStartTransaction(ds, FALSE) != OGRERR_NONE))
-            rc = trs_err(ctx, TRS_ERR_IO, "tin: '%s': commit failed: %s", path, cap.err);
     }
     if (!rc && GDALDatasetCommitTransaction(ds) != OGRERR_NONE)
         rc = trs_err(ctx, TRS_ERR_IO, "tin: '%s': commit failed: %s", path, cap.err);
 done:
+    if (f)
+        OGR_F_Destroy(f);
     if (ds) {
         cap.err[0] = '\0';
         GDALClose(ds);
         if (cap.err[0] && !rc)
-            rc = trs_err(ctx, TRS_ERR_IO, "tin: closing '%s' failed: %s", path, cap.err);
+            rc = trs_err(ctx, TRS_ERR_IO, "tin: writing '%s' failed: %s", path, cap.err);
     }
     if (srs)
         OSRDestroySpatialReference(srs);
+    cfg_restore(&cfg[1]);
+    cfg_restore(&cfg[0]);
+    if (!rc) {
+        cap.err[0] = '\0';
+        rc = check_gpkg(ctx, &cap, tmp, path, m->nt);
+    }
     CPLPopErrorHandler();
-    if (rc && ds)
-        unlink(path);
-    return rc;
+    if (rc) {
+        io_out_abort(&out);
+        return rc;
+    }
+    return io_out_commit(ctx, &out, -1);
 }
 
 static int write_obj(trs_ctx *ctx, const trs_scene *s, const char *path)
 {
     const tin_mesh *m = s->tin;
-    FILE *f = fopen(path, "w");
+    io_out out;
+    FILE *f;
     size_t i, p;
-    if (!f)
-        return trs_err(ctx, TRS_ERR_IO, "tin: cannot create '%s': %s", path, strerror(errno));
+    int rc = io_out_begin(ctx, "tin output", path, NULL, 0, &out);
+    if (rc)
+        return rc;
+    f = fopen(out.tmp, "w");
+    if (!f) {
+        rc = trs_err(ctx, TRS_ERR_IO, "tin: cannot create '%s': %s", path, strerror(errno));
+        io_out_abort(&out);
+        return rc;
+    }
     fprintf(f, "# terrascene TIN: %zu vertices, %zu triangles, working CRS %s\n", m->nv, m->nt,
             s->crs ? s->crs : "(unknown)");
     for (i = 0; i < m->nv; i++)
@@ -176,11 +254,20 @@ static int write_obj(trs_ctx *ctx, const trs_scene *s, const char *path)
         for (i = a; i < b; i++)
             fprintf(f, "f %d %d %d\n", m->tri[3 * i] + 1, m->tri[3 * i + 1] + 1, m->tri[3 * i + 2] + 1);
     }
-    if (ferror(f) | fclose(f)) {
-        unlink(path);
-        return trs_err(ctx, TRS_ERR_IO, "tin: writing '%s' failed", path);
+    if (fflush(f) != 0 || ferror(f)) {
+        int e = errno;
+        fclose(f);
+        io_out_abort(&out);
+        return trs_err(ctx, TRS_ERR_IO, "tin: writing '%s' failed: %s; the old file is kept", path,
+                       strerror(e));
     }
-    return TRS_OK;
+    if (fclose(f) != 0) {
+        int e = errno;
+        io_out_abort(&out);
+        return trs_err(ctx, TRS_ERR_IO, "tin: writing '%s' failed: %s; the old file is kept", path,
+                       strerror(e));
+    }
+    return io_out_commit(ctx, &out, -1);
 }
 
 int io_tin_write(trs_ctx *ctx, const trs_scene *s, const char *path, const char *const *parcel_tex,
