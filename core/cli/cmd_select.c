@@ -123,13 +123,16 @@ int cmd_select(int argc, char **argv)
     if (write) {
         if (io_vector_write_field(ctx, in.parcels, in.texture_field, IO_FIELD_STRING, n, fids,
                                   paths, NULL, used, sizeof used, &method) != TRS_OK) {
-            cli_error("select", "nothing was written: %s", trs_ctx_errmsg(ctx));
+            if (method == IO_WRITE_PARTIAL)
+                cli_error("select", "%s", trs_ctx_errmsg(ctx));
+            else
+                cli_error("select", "nothing was written: %s", trs_ctx_errmsg(ctx));
             goto done;
         }
         if (!in.quiet)
             fprintf(stderr, "terrascene: wrote field '%s' of %zu parcels (%s)\n", used, n,
                     method == IO_WRITE_TRANSACTION ? "one transaction"
-                                                   : "temporary copy, replaced atomically");
+                                                   : "temporary copy, verified, then renamed");
     }
     if (json) {
         printf("{\"parcels\": [");

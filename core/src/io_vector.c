@@ -21,6 +21,7 @@
  * context's message as ": GDAL: <text>".  Nothing is printed.
  */
 #include "io_vector.h"
+#include "io_out.h"
 
 /* GDAL's headers use enumerators beyond int (wkbPoint25D...): not -Wpedantic clean. */
 #if defined(__GNUC__)
@@ -46,6 +47,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <strings.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -59,6 +61,9 @@
 #define IO_COLLINEAR_EPS 1e-9
 /** Environment variable of the write-back failure-injection test hook. */
 #define IO_FAIL_WRITE_ENV "TERRASCENE_TEST_FAIL_WRITE_AFTER"
+/** Relative tolerance when a written Real field is read back (dBase
+ *  stores decimal text with 15 digits after the point). */
+#define IO_VERIFY_REL 1e-9
 
 /* ---- GDAL error capture ----------------------------------------------------- */
 
@@ -329,12 +334,65 @@ static int pick_layer(trs_ctx *ctx, gdal_cap *cap, src_ref *r, GDALDatasetH ds, 
     return TRS_OK;
 }
 
+/* A GeoPackage / SQLite file whose writer was killed keeps a hot journal
+ * ("<file>-journal"); SQLite rolls it back only on a read-write open, and
+ * until then every read-only open fails ("attempt to write a readonly
+ * database").  Roll it back here with one read-write open, or say exactly
+ * that when the file is not writable. */
+static int recover_hot_journal(trs_ctx *ctx, gdal_cap *cap, const src_ref *r)
+{
+    size_t n = strlen(r->path);
+    char *j = trs_malloc(n + 9);
+    struct stat st;
+    GDALDatasetH ds;
+    int hot;
+    if (!j)
+        return nomem(ctx, r);
+    memcpy(j, r->path, n);
+    memcpy(j + n, "-journal", 9);
+    hot = stat(j, &st) == 0 && S_ISREG(st.st_mode) && st.st_size > 0;
+    if (!hot) {
+        trs_mfree(j);
+        return TRS_OK;
+    }
+    if (access(r->path, W_OK) != 0) {
+        int rc = src_err(ctx, NULL, r, TRS_ERR_IO,
+                         "holds an interrupted write (hot journal '%s') that SQLite rolls back "
+                         "only when the file is opened read-write, and it is not writable here: "
+                         "open it once read-write as its owner (e.g. ogrinfo '%s')",
+                         j, r->path);
+        trs_mfree(j);
+        return rc;
+    }
+    ds = GDALOpenEx(r->path, GDAL_OF_VECTOR | GDAL_OF_UPDATE, NULL, NULL, NULL);
+    if (ds) {
+        GDALDatasetGetLayerCount(ds);
+        GDALClose(ds);
+    }
+    hot = stat(j, &st) == 0 && st.st_size > 0;
+    if (hot) {
+        int rc = src_err(ctx, cap, r, TRS_ERR_IO,
+                         "holds an interrupted write (hot journal '%s') that could not be rolled "
+                         "back",
+                         j);
+        trs_mfree(j);
+        return rc;
+    }
+    trs_warn(ctx, "%s '%s': rolled back an interrupted earlier write (hot journal '%s')", r->what,
+             r->path, j);
+    trs_mfree(j);
+    cap_clear(cap);
+    return TRS_OK;
+}
+
 static GDALDatasetH open_vector(trs_ctx *ctx, gdal_cap *cap, const src_ref *r, int update,
                                 int *rc)
 {
     GDALDatasetH ds;
     unsigned flags = GDAL_OF_VECTOR | (update ? GDAL_OF_UPDATE : GDAL_OF_READONLY);
     *rc = TRS_OK;
+    if (!update && (*rc = recover_hot_journal(ctx, cap, r)) != TRS_OK)
+        return NULL;
     ds = GDALOpenEx(r->path, flags | GDAL_OF_VERBOSE_ERROR, NULL, NULL, NULL);
     if (!ds)
         *rc = src_err(ctx, cap, r, TRS_ERR_IO, "cannot open as a vector dataset%s",
@@ -1396,12 +1454,178 @@ static char *path_join(const char *dir, const char *name)
     return s;
 }
 
-/* Copy a regular file (mode kept), fsync'd. */
+/* ---- copy-and-rename helpers ---------------------------------------------- */
+
+/** Name of the journal of a multi-file replacement, beside the dataset:
+ *  ".terrascene-journal-<main file name>"; one line per rename
+ *  "<temporary file>\t<target>", written and fsync'd before the first
+ *  rename, removed after the last.  A journal left by a killed or failed
+ *  run is rolled forward (every temporary file it lists was verified before
+ *  the journal was written) by io_vector_recover_dir on the next write. */
+#define IO_JOURNAL_PREFIX ".terrascene-journal-"
+
+/* Roll forward every journal in @p dir; returns the number of journals
+ * completed, -1 when one could not be (left in place). */
+static int recover_journals(const char *dir)
+{
+    DIR *d = opendir(dir);
+    struct dirent *e;
+    int done = 0;
+    if (!d)
+        return 0;
+    while ((e = readdir(d)) != NULL) {
+        char *jp, line[2 * PATH_MAX + 2];
+        FILE *jf;
+        int ok = 1;
+        if (strncmp(e->d_name, IO_JOURNAL_PREFIX, sizeof IO_JOURNAL_PREFIX - 1))
+            continue;
+        jp = path_join(dir, e->d_name);
+        if (!jp)
+            break;
+        jf = fopen(jp, "r");
+        if (!jf) {
+            trs_mfree(jp);
+            continue;
+        }
+        while (fgets(line, sizeof line, jf)) {
+            char *tab = strchr(line, '\t'), *nl = strchr(line, '\n');
+            struct stat st;
+            if (!tab || !nl) {
+                ok = 0; /* a journal cut short was never complete: no rename was made */
+                break;
+            }
+            *tab = '\0';
+            *nl = '\0';
+            if (lstat(line, &st) == 0 && rename(line, tab + 1) != 0)
+                ok = -1;
+        }
+        fclose(jf);
+        if (ok >= 0) {
+            io_out_fsync_dir(dir);
+            unlink(jp);
+            io_out_fsync_dir(dir);
+            done++;
+        } else {
+            done = -1;
+        }
+        trs_mfree(jp);
+    }
+    closedir(d);
+    return done;
+}
+
+/* 1 when every byte of the records of a .dbf is ASCII (so the file reads
+ * the same in any ASCII-compatible encoding, UTF-8 included). */
+static int dbf_is_ascii(const char *path)
+{
+    unsigned char hdr[32], buf[16384];
+    FILE *f = fopen(path, "rb");
+    size_t hl, k, i;
+    int ok = 1;
+    if (!f)
+        return 0;
+    if (fread(hdr, 1, sizeof hdr, f) != sizeof hdr) {
+        fclose(f);
+        return 0;
+    }
+    hl = (size_t)hdr[8] | ((size_t)hdr[9] << 8);
+    if (fseek(f, (long)hl, SEEK_SET) != 0) {
+        fclose(f);
+        return 0;
+    }
+    while (ok && (k = fread(buf, 1, sizeof buf, f)) > 0)
+        for (i = 0; i < k; i++)
+            if (buf[i] >= 0x80) {
+                ok = 0;
+                break;
+            }
+    fclose(f);
+    return ok;
+}
+
+static int is_ascii(const char *s)
+{
+    for (; *s; s++)
+        if ((unsigned char)*s >= 0x80)
+            return 0;
+    return 1;
+}
+
+/* Re-open the written copy and check it: the same feature count as the
+ * original and, for every fid written, the value that was meant. */
+static int verify_copy(trs_ctx *ctx, gdal_cap *cap, const src_ref *r, const char *tmp_main,
+                       const char *driver, const write_job *job, GIntBig count0)
+{
+    const char *drivers[2] = {driver, NULL};
+    GDALDatasetH ds;
+    OGRLayerH lyr;
+    int fi, rc = TRS_OK;
+    size_t i;
+    GIntBig n;
+    double prec_tol;
+    cap_clear(cap);
+    ds = GDALOpenEx(tmp_main, GDAL_OF_VECTOR | GDAL_OF_READONLY, drivers, NULL, NULL);
+    if (!ds)
+        return src_err(ctx, cap, r, TRS_ERR_IO,
+                       "the written copy cannot be re-opened (disk full?); nothing was written");
+    lyr = GDALDatasetGetLayerByName(ds, r->layer);
+    n = lyr ? OGR_L_GetFeatureCount(lyr, TRUE) : -1;
+    if (n != count0) {
+        GDALClose(ds);
+        return src_err(ctx, cap, r, TRS_ERR_IO,
+                       "the written copy holds %lld of %lld features (disk full?); nothing was "
+                       "written",
+                       (long long)n, (long long)count0);
+    }
+    fi = OGR_FD_GetFieldIndex(OGR_L_GetLayerDefn(lyr), job->name);
+    if (fi < 0) {
+        GDALClose(ds);
+        return src_err(ctx, cap, r, TRS_ERR_IO,
+                       "the written copy has no field '%s'; nothing was written", job->name);
+    }
+    {
+        int prec = OGR_Fld_GetPrecision(OGR_FD_GetFieldDefn(OGR_L_GetLayerDefn(lyr), fi));
+        /* a stored decimal rounds to the field's precision */
+        prec_tol = prec > 0 ? 0.5 * pow(10.0, -prec) * (1 + 1e-9) : 0.0;
+    }
+    for (i = 0; i < job->n && !rc; i++) {
+        OGRFeatureH f = OGR_L_GetFeature(lyr, (GIntBig)job->fid[i]);
+        if (!f) {
+            rc = src_err(ctx, cap, r, TRS_ERR_IO,
+                         "fid %lld is missing from the written copy; nothing was written",
+                         (long long)job->fid[i]);
+            break;
+        }
+        if (job->type == IO_FIELD_STRING) {
+            const char *got = OGR_F_IsFieldSetAndNotNull(f, fi) ? OGR_F_GetFieldAsString(f, fi) : "";
+            if (strcmp(got, job->str[i]))
+                rc = src_err(ctx, NULL, r, TRS_ERR_INPUT,
+                             "fid %lld: field '%s' reads back as '%s' instead of '%s' (the "
+                             "format's encoding cannot store the value); nothing was written",
+                             (long long)job->fid[i], job->name, got, job->str[i]);
+        } else {
+            double want = job->num[i];
+            int set = OGR_F_IsFieldSetAndNotNull(f, fi);
+            double got = set ? OGR_F_GetFieldAsDouble(f, fi) : NAN;
+            if (isfinite(want) != set ||
+                (set && !(fabs(got - want) <= fmax(prec_tol, IO_VERIFY_REL * fmax(1.0, fabs(want))))))
+                rc = src_err(ctx, NULL, r, TRS_ERR_IO,
+                             "fid %lld: field '%s' reads back as %.17g instead of %.17g; nothing "
+                             "was written",
+                             (long long)job->fid[i], job->name, got, want);
+        }
+        OGR_F_Destroy(f);
+    }
+    GDALClose(ds);
+    return rc;
+}
+
+/* Copy a regular file, fsync'd; mode and owner kept. */
 static int copy_file(const char *from, const char *to)
 {
     char buf[65536];
     struct stat st;
-    int in, out, ok = 1;
+    int in, out, ok = 1, e = 0;
     ssize_t k;
     in = open(from, O_RDONLY);
     if (in < 0)
@@ -1413,7 +1637,9 @@ static int copy_file(const char *from, const char *to)
     }
     out = open(to, O_WRONLY | O_CREAT | O_EXCL, st.st_mode & 07777);
     if (out < 0) {
+        e = errno;
         close(in);
+        errno = e;
         return -1;
     }
     while (ok && (k = read(in, buf, sizeof buf)) != 0) {
@@ -1437,9 +1663,19 @@ static int copy_file(const char *from, const char *to)
     }
     if (ok && fsync(out) != 0)
         ok = 0;
-    close(in);
-    if (close(out) != 0)
+    if (ok && fchmod(out, st.st_mode & 07777) != 0)
         ok = 0;
+    if (ok && (st.st_uid != geteuid() || st.st_gid != getegid()) && fchown(out, st.st_uid, st.st_gid) != 0)
+        ok = 0;
+    if (!ok)
+        e = errno;
+    close(in);
+    if (close(out) != 0 && ok) {
+        ok = 0;
+        e = errno;
+    }
+    if (!ok)
+        errno = e;
     return ok ? 0 : -1;
 }
 
@@ -1494,62 +1730,126 @@ static int fsync_path(const char *p)
     return rc;
 }
 
+/* One file to replace: the written copy and the file it replaces. */
+typedef struct repl {
+    char *from, *to;
+    int is_new; /* GDAL added it (e.g. a .cpg) */
+} repl;
+
 static int write_copy_rename(trs_ctx *ctx, gdal_cap *cap, src_ref *r, const write_job *job,
-                             char **files, const char *driver)
+                             char **files, const char *driver, GIntBig count0, int *partial)
 {
-    char *dir = NULL, *tmpl = NULL, *tmp_main = NULL;
+    char *dir = NULL, *tmpl = NULL, *tmp_main = NULL, *main_real = NULL, *jpath = NULL;
+    char **real = NULL;
     const char *drivers[2] = {driver, NULL};
     GDALDatasetH ds = NULL;
     OGRLayerH lyr;
-    int rc = TRS_OK, i, made = 0;
-    const char *slash = strrchr(r->path, '/');
+    int rc = TRS_OK, i, made = 0, nfiles = 0, need_cpg = 0;
+    size_t nrep = 0, k, done_k = 0;
+    repl *rep = NULL;
     DIR *d = NULL;
     struct dirent *e;
+    dev_t dev = 0;
 
+    *partial = 0;
     if (!files || !files[0])
         return src_err(ctx, cap, r, TRS_ERR_IO,
                        "the %s format has neither transactions nor files to copy: cannot write "
                        "all-or-nothing",
                        driver);
-    dir = slash ? dup_n(r->path, slash == r->path ? 1 : (size_t)(slash - r->path)) : trs_strdup(".");
-    if (!dir)
+    for (nfiles = 0; files[nfiles]; nfiles++)
+        ;
+    real = trs_calloc((size_t)nfiles + 1, sizeof *real);
+    if (!real)
         return nomem(ctx, r);
-    /* every file of the dataset must sit in the dataset's folder */
-    for (i = 0; files[i]; i++) {
-        const char *fs = strrchr(files[i], '/');
-        size_t dl = fs ? (size_t)(fs - files[i]) : 1;
-        const char *fd = fs ? files[i] : ".";
+    /* every file of the dataset: followed through symlinks, a plain file
+     * with one link, all in one folder (where the copy is made) */
+    for (i = 0; i < nfiles; i++) {
         struct stat st;
-        if (fs == files[i])
-            dl = 1;
-        if (strlen(dir) != dl || strncmp(dir, fd, dl) || stat(files[i], &st) || !S_ISREG(st.st_mode)) {
-            rc = src_err(ctx, cap, r, TRS_ERR_IO,
-                         "cannot write all-or-nothing: dataset file '%s' is not a plain file "
-                         "beside '%s'",
-                         files[i], r->path);
+        const char *fs;
+        char *fdir;
+        real[i] = io_out_resolve(files[i]);
+        if (!real[i]) {
+            rc = src_err(ctx, cap, r, TRS_ERR_IO, "cannot follow '%s': %s; nothing was written",
+                         files[i], strerror(errno));
             goto done;
         }
+        if (stat(real[i], &st) != 0 || !S_ISREG(st.st_mode)) {
+            rc = src_err(ctx, cap, r, TRS_ERR_IO,
+                         "cannot write all-or-nothing: dataset file '%s' is not a plain file; "
+                         "nothing was written",
+                         files[i]);
+            goto done;
+        }
+        if (st.st_nlink > 1) {
+            rc = src_err(ctx, cap, r, TRS_ERR_IO,
+                         "dataset file '%s' has %lu hard links, which a copy-and-rename write "
+                         "would break: nothing was written (remove the other links, or convert "
+                         "the layer to GeoPackage)",
+                         files[i], (unsigned long)st.st_nlink);
+            goto done;
+        }
+        fs = strrchr(real[i], '/');
+        fdir = fs ? dup_n(real[i], fs == real[i] ? 1 : (size_t)(fs - real[i])) : trs_strdup(".");
+        if (!fdir) {
+            rc = nomem(ctx, r);
+            goto done;
+        }
+        if (!dir) {
+            dir = fdir;
+            dev = st.st_dev;
+        } else {
+            int same = !strcmp(dir, fdir) && st.st_dev == dev;
+            trs_mfree(fdir);
+            if (!same) {
+                rc = src_err(ctx, cap, r, TRS_ERR_IO,
+                             "cannot write all-or-nothing: the dataset's files (symbolic links "
+                             "followed) are in different folders ('%s' is not beside the "
+                             "others); nothing was written",
+                             files[i]);
+                goto done;
+            }
+        }
     }
-    tmpl = path_join(dir, ".terrascene-write-XXXXXX");
+    main_real = io_out_resolve(r->path);
+    if (!main_real) {
+        rc = nomem(ctx, r);
+        goto done;
+    }
+    /* a journal left by a killed run completes first; then stale folders go */
+    if (recover_journals(dir) < 0) {
+        rc = src_err(ctx, cap, r, TRS_ERR_IO,
+                     "an earlier interrupted write-back in '%s' cannot be completed (see its "
+                     "%s* file); nothing was written",
+                     dir, IO_JOURNAL_PREFIX);
+        goto done;
+    }
+    io_out_clean_stale(dir);
+    {
+        char nm[64];
+        snprintf(nm, sizeof nm, ".terrascene-write-%ld-XXXXXX", (long)getpid());
+        tmpl = path_join(dir, nm);
+    }
     if (!tmpl) {
         rc = nomem(ctx, r);
         goto done;
     }
     if (!mkdtemp(tmpl)) {
-        rc = src_err(ctx, cap, r, TRS_ERR_IO, "cannot create a temporary folder in '%s': %s", dir,
+        rc = src_err(ctx, cap, r, TRS_ERR_IO,
+                     "cannot create a temporary folder in '%s': %s; nothing was written", dir,
                      strerror(errno));
         goto done;
     }
     made = 1;
-    for (i = 0; files[i]; i++) {
+    for (i = 0; i < nfiles; i++) {
         char *to = path_join(tmpl, base_name(files[i]));
         if (!to) {
             rc = nomem(ctx, r);
             goto done;
         }
-        if (copy_file(files[i], to) != 0) {
-            rc = src_err(ctx, cap, r, TRS_ERR_IO, "cannot copy '%s' to '%s': %s", files[i], to,
-                         strerror(errno));
+        if (copy_file(real[i], to) != 0) {
+            rc = src_err(ctx, cap, r, TRS_ERR_IO, "cannot copy '%s' to '%s': %s; nothing was written",
+                         files[i], to, strerror(errno));
             trs_mfree(to);
             goto done;
         }
@@ -1560,15 +1860,64 @@ static int write_copy_rename(trs_ctx *ctx, gdal_cap *cap, src_ref *r, const writ
         rc = nomem(ctx, r);
         goto done;
     }
+    /* Shapefile without a .cpg: GDAL would store non-Latin-1 text as '?'.
+     * When the .dbf holds ASCII only, add a .cpg saying UTF-8 (the old
+     * values read the same) and write UTF-8. */
+    if (!strcmp(driver, "ESRI Shapefile") && job->type == IO_FIELD_STRING) {
+        int any = 0, has_cpg = 0;
+        size_t j;
+        for (j = 0; j < job->n && !any; j++)
+            any = !is_ascii(job->str[j]);
+        for (i = 0; i < nfiles; i++) {
+            size_t L = strlen(files[i]);
+            if (L > 4 && !strcasecmp(files[i] + L - 4, ".cpg"))
+                has_cpg = 1;
+        }
+        if (any && !has_cpg) {
+            char *dbf = NULL;
+            for (i = 0; i < nfiles; i++) {
+                size_t L = strlen(files[i]);
+                if (L > 4 && !strcasecmp(files[i] + L - 4, ".dbf"))
+                    dbf = real[i];
+            }
+            if (dbf && dbf_is_ascii(dbf))
+                need_cpg = 1;
+        }
+    }
+    if (need_cpg) {
+        size_t L = strlen(tmp_main);
+        char *cpg = trs_malloc(L + 5);
+        FILE *cf;
+        const char *dot = strrchr(base_name(tmp_main), '.');
+        if (!cpg) {
+            rc = nomem(ctx, r);
+            goto done;
+        }
+        memcpy(cpg, tmp_main, L + 1);
+        if (dot)
+            cpg[L - strlen(dot)] = '\0';
+        strcat(cpg, ".cpg");
+        cf = fopen(cpg, "w");
+        if (!cf || fputs("UTF-8\n", cf) < 0 || fflush(cf) != 0 || fsync(fileno(cf)) != 0) {
+            rc = src_err(ctx, cap, r, TRS_ERR_IO, "cannot write '%s': %s; nothing was written", cpg,
+                         strerror(errno));
+            if (cf)
+                fclose(cf);
+            trs_mfree(cpg);
+            goto done;
+        }
+        fclose(cf);
+        trs_mfree(cpg);
+    }
     ds = GDALOpenEx(tmp_main, GDAL_OF_VECTOR | GDAL_OF_UPDATE | GDAL_OF_VERBOSE_ERROR, drivers,
                     NULL, NULL);
     if (!ds) {
-        rc = src_err(ctx, cap, r, TRS_ERR_IO, "cannot open the temporary copy for writing");
+        rc = src_err(ctx, cap, r, TRS_ERR_IO, "cannot open the temporary copy for writing; nothing was written");
         goto done;
     }
     lyr = GDALDatasetGetLayerByName(ds, r->layer);
     if (!lyr) {
-        rc = src_err(ctx, cap, r, TRS_ERR_IO, "layer missing in the temporary copy");
+        rc = src_err(ctx, cap, r, TRS_ERR_IO, "layer missing in the temporary copy; nothing was written");
         goto done;
     }
     rc = write_features(ctx, cap, r, lyr, job);
@@ -1577,23 +1926,62 @@ static int write_copy_rename(trs_ctx *ctx, gdal_cap *cap, src_ref *r, const writ
     GDALClose(ds); /* flushes */
     ds = NULL;
     if (cap->err[0]) {
-        rc = src_err(ctx, cap, r, TRS_ERR_IO, "flushing the temporary copy failed");
+        rc = src_err(ctx, cap, r, TRS_ERR_IO, "flushing the temporary copy failed; nothing was written");
         goto done;
     }
-    /* replace: each changed file of the copy (including any GDAL added) over
-     * its original; unchanged ones are left alone, so that for a Shapefile
-     * field only the .dbf is replaced, in one atomic rename */
+    /* every file of the copy on disk, then read back and checked */
     d = opendir(tmpl);
     if (!d) {
-        rc = src_err(ctx, cap, r, TRS_ERR_IO, "cannot list '%s': %s", tmpl, strerror(errno));
+        rc = src_err(ctx, cap, r, TRS_ERR_IO, "cannot list '%s': %s; nothing was written", tmpl,
+                     strerror(errno));
         goto done;
     }
     while ((e = readdir(d)) != NULL) {
-        char *from, *to;
+        char *from;
         if (!strcmp(e->d_name, ".") || !strcmp(e->d_name, ".."))
             continue;
         from = path_join(tmpl, e->d_name);
-        to = path_join(dir, e->d_name);
+        if (!from) {
+            rc = nomem(ctx, r);
+            goto done;
+        }
+        if (fsync_path(from) != 0) {
+            rc = src_err(ctx, cap, r, TRS_ERR_IO, "cannot sync the written copy '%s': %s; nothing was written",
+                         from, strerror(errno));
+            trs_mfree(from);
+            goto done;
+        }
+        trs_mfree(from);
+    }
+    closedir(d);
+    d = NULL;
+    rc = verify_copy(ctx, cap, r, tmp_main, driver, job, count0);
+    if (rc)
+        goto done;
+    /* the replacements: each changed file of the copy (including any GDAL
+     * added) over its original; unchanged ones are left alone, so that for
+     * a Shapefile field only the .dbf is replaced, in one atomic rename */
+    d = opendir(tmpl);
+    if (!d) {
+        rc = src_err(ctx, cap, r, TRS_ERR_IO, "cannot list '%s': %s; nothing was written", tmpl,
+                     strerror(errno));
+        goto done;
+    }
+    while ((e = readdir(d)) != NULL) {
+        char *from, *to = NULL;
+        repl *nr;
+        int is_new = 1;
+        if (!strcmp(e->d_name, ".") || !strcmp(e->d_name, ".."))
+            continue;
+        from = path_join(tmpl, e->d_name);
+        for (i = 0; i < nfiles; i++)
+            if (!strcmp(base_name(files[i]), e->d_name)) {
+                to = trs_strdup(real[i]);
+                is_new = 0;
+                break;
+            }
+        if (is_new)
+            to = path_join(dir, e->d_name);
         if (!from || !to) {
             trs_mfree(from);
             trs_mfree(to);
@@ -1605,15 +1993,83 @@ static int write_copy_rename(trs_ctx *ctx, gdal_cap *cap, src_ref *r, const writ
             trs_mfree(to);
             continue;
         }
-        if (fsync_path(from) != 0 || rename(from, to) != 0) {
-            rc = src_err(ctx, cap, r, TRS_ERR_IO, "cannot replace '%s' by its written copy: %s",
-                         to, strerror(errno));
+        nr = trs_realloc(rep, (nrep + 1) * sizeof *rep);
+        if (!nr) {
             trs_mfree(from);
             trs_mfree(to);
+            rc = nomem(ctx, r);
             goto done;
         }
-        trs_mfree(from);
-        trs_mfree(to);
+        rep = nr;
+        rep[nrep].from = from;
+        rep[nrep].to = to;
+        rep[nrep].is_new = is_new;
+        nrep++;
+    }
+    closedir(d);
+    d = NULL;
+    /* new files first (a .cpg saying UTF-8 beside an ASCII .dbf changes
+     * nothing that is already there), then the changed ones */
+    for (k = 1; k < nrep; k++)
+        if (rep[k].is_new && !rep[0].is_new) {
+            repl t = rep[0];
+            rep[0] = rep[k];
+            rep[k] = t;
+        }
+    if (nrep > 1) {
+        FILE *jf;
+        char nm[PATH_MAX];
+        snprintf(nm, sizeof nm, "%s%s", IO_JOURNAL_PREFIX, base_name(main_real));
+        jpath = path_join(dir, nm);
+        if (!jpath) {
+            rc = nomem(ctx, r);
+            goto done;
+        }
+        jf = fopen(jpath, "w");
+        for (k = 0; jf && k < nrep; k++)
+            fprintf(jf, "%s\t%s\n", rep[k].from, rep[k].to);
+        if (!jf || fflush(jf) != 0 || ferror(jf) || fsync(fileno(jf)) != 0 || fclose(jf) != 0 ||
+            io_out_fsync_dir(dir) != 0) {
+            rc = src_err(ctx, cap, r, TRS_ERR_IO, "cannot write the journal '%s': %s; nothing was written",
+                         jpath, strerror(errno));
+            unlink(jpath);
+            trs_mfree(jpath);
+            jpath = NULL;
+            goto done;
+        }
+        made = 0; /* the journal now owns the temporary folder */
+    }
+    for (k = 0; k < nrep; k++) {
+        if (rename(rep[k].from, rep[k].to) != 0) {
+            int en = errno;
+            if (k == 0) {
+                rc = src_err(ctx, cap, r, TRS_ERR_IO, "cannot replace '%s' by its written copy: %s; nothing was written",
+                             rep[k].to, strerror(en));
+                if (jpath) {
+                    unlink(jpath);
+                    made = 1;
+                }
+            } else {
+                *partial = 1;
+                rc = src_err(ctx, cap, r, TRS_ERR_IO,
+                             "replacing the dataset's files stopped after %zu of %zu (%s: %s): "
+                             "the field is PARTLY written; the journal '%s' completes it on the "
+                             "next write-back to this folder",
+                             k, nrep, rep[k].to, strerror(en), jpath);
+            }
+            goto done;
+        }
+        done_k = k + 1;
+    }
+    if (io_out_fsync_dir(dir) != 0) {
+        rc = src_err(ctx, cap, r, TRS_ERR_IO, "the field was written, but syncing '%s' failed: %s", dir,
+                     strerror(errno));
+        *partial = 1;
+    }
+    if (jpath && done_k == nrep) {
+        unlink(jpath);
+        io_out_fsync_dir(dir);
+        made = 1;
     }
 done:
     if (d)
@@ -1622,6 +2078,17 @@ done:
         GDALClose(ds);
     if (made)
         remove_tmpdir(tmpl);
+    for (k = 0; k < nrep; k++) {
+        trs_mfree(rep[k].from);
+        trs_mfree(rep[k].to);
+    }
+    trs_mfree(rep);
+    if (real)
+        for (i = 0; i < nfiles; i++)
+            trs_mfree(real[i]);
+    trs_mfree(real);
+    trs_mfree(jpath);
+    trs_mfree(main_real);
     trs_mfree(tmp_main);
     trs_mfree(tmpl);
     trs_mfree(dir);
@@ -1639,9 +2106,10 @@ int io_vector_write_field(trs_ctx *ctx, const char *spec, const char *field, int
     OGRFeatureDefnH defn;
     char *path = NULL, *layer = NULL, *lname = NULL, *driver = NULL, **files = NULL;
     char name[64];
-    int rc, fi, transactional;
+    int rc, fi, transactional, partial = 0;
     size_t i, maxlen = 0;
     write_job job;
+    GIntBig count0;
 
     if (!ctx)
         return TRS_ERR_MISUSE;
@@ -1736,6 +2204,7 @@ int io_vector_write_field(trs_ctx *ctx, const char *spec, const char *field, int
         }
         OGR_F_Destroy(f);
     }
+    count0 = OGR_L_GetFeatureCount(lyr, TRUE);
     transactional = GDALDatasetTestCapability(ds, ODsCTransactions);
     if (!transactional) {
         char **fl = GDALGetFileList(ds);
@@ -1770,9 +2239,9 @@ int io_vector_write_field(trs_ctx *ctx, const char *spec, const char *field, int
         if (!rc && method)
             *method = IO_WRITE_TRANSACTION;
     } else {
-        rc = write_copy_rename(ctx, &cap, &r, &job, files, driver);
-        if (!rc && method)
-            *method = IO_WRITE_COPY_RENAME;
+        rc = write_copy_rename(ctx, &cap, &r, &job, files, driver, count0, &partial);
+        if (method && (!rc || partial))
+            *method = partial ? IO_WRITE_PARTIAL : IO_WRITE_COPY_RENAME;
     }
     if (!rc && used_name && used_size)
         snprintf(used_name, used_size, "%s", name);

@@ -103,7 +103,11 @@ void io_textures_free(io_textures *t);
 enum io_field_type { IO_FIELD_STRING = 0, IO_FIELD_REAL = 1 };
 
 /** How io_vector_write_field made the change. */
-enum io_write_method { IO_WRITE_TRANSACTION = 1, IO_WRITE_COPY_RENAME = 2 };
+enum io_write_method { IO_WRITE_TRANSACTION = 1, IO_WRITE_COPY_RENAME = 2,
+                       /* on failure only: a multi-file replacement stopped
+                        * half-way; its journal completes it on the next
+                        * write-back (the message says so) */
+                       IO_WRITE_PARTIAL = 3 };
 
 /** Write one field of the features of a layer, all of them or none.
  *  @param field   field name (created if missing, as String or Real).  In
@@ -122,8 +126,17 @@ enum io_write_method { IO_WRITE_TRANSACTION = 1, IO_WRITE_COPY_RENAME = 2 };
  *  GDAL lists for the dataset) into a temporary folder next to the
  *  original, written there, and each file is then rename()d over its
  *  original; on error the copy is deleted and the originals are untouched.
- *  Only the files whose bytes changed are replaced (a Shapefile field:
- *  the .dbf alone, so one atomic rename).
+ *  Before any rename the copy is fsync'd, re-opened and checked (feature
+ *  count, every written value read back); the folder is fsync'd after.
+ *  Symbolic links are kept (the files they point to are replaced), as are
+ *  mode and owner; a file with several hard links is refused.  Only the
+ *  files whose bytes changed are replaced (a Shapefile field: the .dbf
+ *  alone, so one atomic rename); several are replaced under a journal
+ *  (".terrascene-journal-<name>", rolled forward on the next write-back).
+ *  A Shapefile without .cpg whose .dbf is ASCII gets a .cpg "UTF-8" when a
+ *  value is not ASCII; a value the layer's encoding cannot store is
+ *  refused (TRS_ERR_INPUT), never stored as something else.  Stale
+ *  ".terrascene-write-<pid>-*" folders of dead processes are removed.
  *  TEST HOOK: the environment variable TERRASCENE_TEST_FAIL_WRITE_AFTER=N
  *  makes the write fail (TRS_ERR_IO) after N features were written.
  *  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_IO, TRS_ERR_INPUT (unknown fid,
