@@ -1993,6 +1993,20 @@ static int write_copy_rename(trs_ctx *ctx, gdal_cap *cap, src_ref *r, const writ
             trs_mfree(to);
             continue;
         }
+        if (!is_new) { /* GDAL may have made the file anew: the original's mode and owner */
+            struct stat so, sn;
+            if (stat(to, &so) != 0 || stat(from, &sn) != 0 ||
+                ((sn.st_uid != so.st_uid || sn.st_gid != so.st_gid) && chown(from, so.st_uid, so.st_gid) != 0) ||
+                chmod(from, so.st_mode & 07777) != 0) {
+                rc = src_err(ctx, cap, r, TRS_ERR_IO,
+                             "cannot give the written copy of '%s' its mode and owner: %s; nothing "
+                             "was written",
+                             to, strerror(errno));
+                trs_mfree(from);
+                trs_mfree(to);
+                goto done;
+            }
+        }
         nr = trs_realloc(rep, (nrep + 1) * sizeof *rep);
         if (!nr) {
             trs_mfree(from);
