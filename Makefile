@@ -5,6 +5,7 @@
 #   make test       C tests, ASan+UBSan C tests, CLI and Python/QGIS tests
 #   make test SUITE=tin   one C test suite (tests/c/test_tin.c)
 #   make test-asan  ASan+UBSan build of the C tests
+#   make test-faults full-disk (tmpfs, or RLIMIT_FSIZE) and kill -9 tests of every write path
 #   make bench      benchmarks (tests/bench), figures and ratios; never fails on timing
 #   make demo       runs the main job on samples/hilla into out/
 #   make install    PREFIX=/usr/local DESTDIR=
@@ -53,7 +54,7 @@ BENCHES:= $(BENCH_C:tests/bench/%.c=$(B)/bench/%)
 SO      := $(B)/libterrascene.so.$(VERSION)
 AR_LIB  := $(B)/libterrascene.a
 
-.PHONY: all deps check-test-deps test test-c test-asan test-valgrind test-cli test-python test-plugin bench demo install \
+.PHONY: all deps check-test-deps test test-c test-asan test-faults test-valgrind test-cli test-python test-plugin bench demo install \
         plugin-zip check-header clean check-deps
 .DEFAULT_GOAL := all
 
@@ -145,6 +146,11 @@ test-valgrind: all $(VG_TESTS)
 
 test-cli: all $(EMBREE_REF)
 	$(PYTHON) -m pytest -q -p no:cacheprovider tests/cli
+
+# full-disk scans and kill -9 loops over every write path (tests/faults);
+# a few minutes; .ci/run runs it after make test
+test-faults: all
+	$(PYTHON) -m pytest -q -p no:cacheprovider tests/faults
 
 test-python: all
 	$(PYTHON) -m pytest -q -p no:cacheprovider tests/python
