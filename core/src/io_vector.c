@@ -49,6 +49,7 @@
 #include <string.h>
 #include <strings.h>
 #include <sys/stat.h>
+#include <sys/statvfs.h>
 #include <unistd.h>
 
 /** Longest field name in dBase-based formats (Shapefile). */
@@ -64,6 +65,10 @@
 /** Relative tolerance when a written Real field is read back (dBase
  *  stores decimal text with 15 digits after the point). */
 #define IO_VERIFY_REL 1e-9
+/** Free-space check before a transactional write-back (check_room): bytes
+ *  counted per written row besides its value, and a fixed margin. */
+#define IO_ROOM_PER_ROW 64
+#define IO_ROOM_MARGIN (256u * 1024u)
 
 /* ---- GDAL error capture ----------------------------------------------------- */
 
@@ -1402,11 +1407,70 @@ static int write_features(trs_ctx *ctx, gdal_cap *cap, const src_ref *r, OGRLaye
     return TRS_OK;
 }
 
+/* Close a dataset after a failed, rolled-back write without letting the
+ * driver write anything more: GDAL's GeoPackage driver updates
+ * gpkg_contents.last_change on close even after a rollback (and on a full
+ * disk that small write may succeed), so the connection is made read-only
+ * first (SQLite's query_only) and the file stays byte-identical. */
+static void close_after_failure(GDALDatasetH ds, gdal_cap *cap, int rollback)
+{
+    char saved[sizeof cap->err];
+    OGRLayerH rs;
+    memcpy(saved, cap->err, sizeof saved);
+    rs = GDALDatasetExecuteSQL(ds, "PRAGMA query_only = 1", NULL, NULL);
+    if (rs)
+        GDALDatasetReleaseResultSet(ds, rs);
+    if (rollback)
+        GDALDatasetRollbackTransaction(ds);
+    GDALClose(ds);
+    memcpy(cap->err, saved, sizeof saved);
+}
+
+/* Free space a transactional write-back of a file dataset needs before it
+ * starts: its rollback journal can hold every page of the file, plus the
+ * growth of the new values (twice: table and journal), plus a margin.
+ * Checked first because GDAL's GeoPackage driver, once SQLite reports a
+ * full disk mid-transaction, may commit a gpkg_contents.last_change update
+ * on its own; with this much room SQLite never gets there. */
+static int check_room(trs_ctx *ctx, gdal_cap *cap, const src_ref *r, const write_job *job)
+{
+    struct stat st;
+    struct statvfs vs;
+    unsigned long long need, have, grow = 0;
+    size_t i;
+    char *dir;
+    const char *sl;
+    if (stat(r->path, &st) != 0 || !S_ISREG(st.st_mode))
+        return TRS_OK; /* not a file (a database server): nothing to check */
+    for (i = 0; i < job->n; i++)
+        grow += IO_ROOM_PER_ROW + (job->type == IO_FIELD_STRING ? strlen(job->str[i]) : 8);
+    need = (unsigned long long)st.st_size + 2 * grow + IO_ROOM_MARGIN;
+    sl = strrchr(r->path, '/');
+    dir = sl ? dup_n(r->path, sl == r->path ? 1 : (size_t)(sl - r->path)) : trs_strdup(".");
+    if (!dir)
+        return nomem(ctx, r);
+    if (statvfs(dir, &vs) != 0) {
+        trs_mfree(dir);
+        return TRS_OK;
+    }
+    trs_mfree(dir);
+    have = (unsigned long long)vs.f_bavail * vs.f_frsize;
+    if (have < need)
+        return src_err(ctx, cap, r, TRS_ERR_IO,
+                       "not enough free space to write safely: %llu KiB free, %llu KiB needed "
+                       "(the file, its journal and the new values); nothing was written",
+                       have / 1024, (need + 1023) / 1024);
+    return TRS_OK;
+}
+
 static int write_transaction(trs_ctx *ctx, gdal_cap *cap, src_ref *r, const write_job *job)
 {
-    int rc;
-    GDALDatasetH ds = open_vector(ctx, cap, r, 1, &rc);
+    int rc = check_room(ctx, cap, r, job);
+    GDALDatasetH ds;
     OGRLayerH lyr;
+    if (rc)
+        return rc;
+    ds = open_vector(ctx, cap, r, 1, &rc);
     if (!ds)
         return rc;
     lyr = GDALDatasetGetLayerByName(ds, r->layer);
@@ -1415,19 +1479,20 @@ static int write_transaction(trs_ctx *ctx, gdal_cap *cap, src_ref *r, const writ
         return src_err(ctx, cap, r, TRS_ERR_IO, "layer vanished on reopening");
     }
     if (GDALDatasetStartTransaction(ds, FALSE) != OGRERR_NONE) {
-        GDALClose(ds);
-        return src_err(ctx, cap, r, TRS_ERR_IO, "cannot start a transaction");
+        rc = src_err(ctx, cap, r, TRS_ERR_IO, "cannot start a transaction");
+        close_after_failure(ds, cap, 0);
+        return rc;
     }
     rc = write_features(ctx, cap, r, lyr, job);
     if (rc) {
-        GDALDatasetRollbackTransaction(ds);
-        GDALClose(ds);
+        close_after_failure(ds, cap, 1);
+        cap_clear(cap);
         return rc;
     }
     if (GDALDatasetCommitTransaction(ds) != OGRERR_NONE) {
         rc = src_err(ctx, cap, r, TRS_ERR_IO, "commit failed; nothing was written");
-        GDALDatasetRollbackTransaction(ds);
-        GDALClose(ds);
+        close_after_failure(ds, cap, 1);
+        cap_clear(cap);
         return rc;
     }
     GDALClose(ds);

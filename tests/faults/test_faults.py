@@ -365,3 +365,24 @@ def test_kill_during_tin_output_keeps_the_old_file(tmp_path):
         assert n == n_old  # the old file or the complete new one, never a part
     assert subprocess.run(args).returncode == 0
     assert not leftovers(tmp_path), leftovers(tmp_path)
+
+
+def test_gpkg_write_back_on_a_nearly_full_disk_leaves_it_byte_identical(disk):
+    """Issue 18 item 7: the levels where SQLite runs out mid-transaction (a
+    few pages free) changed gpkg_contents.last_change on the old code."""
+    work = disk.dir / "g"
+    work.mkdir()
+    make_parcels(work / "parcels.gpkg", "GPKG", 12)
+    tex = make_textures(work)
+    for free in list(range(0, 80 * 1024, 4096)) + [4 << 20]:
+        before = hashes(work)
+        disk.leave_free(free)
+        p = disk.run("select", "--write", "--parcels", work / "parcels.gpkg", "--textures", tex)
+        disk.clear()
+        if p.returncode == 0:
+            assert free > 80 * 1024, f"{free} B free: written where it cannot fit?"
+            vals = field_of(work / "parcels.gpkg", "Texture_image")
+            assert all(v and v.endswith(".png") for v in vals.values())
+        else:
+            assert hashes(work) == before, f"{free} B free: a failed write changed the file:\n{p.stderr}"
+            assert "nothing was written" in p.stderr
