@@ -19,14 +19,16 @@
 #pragma GCC diagnostic pop
 
 #include <errno.h>
+#include <math.h>
+#include <stdarg.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 #include <strings.h>
 #include <unistd.h>
 
-/** SPATIAL_INDEX layer option of the GeoPackage TIN ("YES": the R-tree
- *  every GIS expects; GDAL fills it once, after the rows). */
-#define IO_TIN_GPKG_SPATIAL_INDEX "YES"
+/** Most R-tree triggers a GeoPackage table has (GDAL 3.6 makes 6-7). */
+#define IO_TIN_MAX_TRIGGERS 16
 
 typedef struct tcap {
     char err[768];
@@ -69,6 +71,312 @@ static void cfg_restore(cfg_save *c)
     c->old = NULL;
 }
 
+/* ---- GeoPackage R-tree, bulk-loaded ------------------------------------------
+ * GDAL fills a GeoPackage's R-tree (SQLite's rtree module, the
+ * gpkg_rtree_index extension) one row at a time, which costs 2-3x the
+ * whole OBJ output at 1M triangles.  Here the index is made by GDAL while
+ * the table is still empty (CreateSpatialIndex: virtual table, triggers,
+ * extension row), its triggers are set aside while the rows go in, and the
+ * tree is then written directly into the rtree module's node, rowid and
+ * parent tables, packed bottom-up from the triangles sorted along a Morton
+ * curve (a sort-tile packing in the spirit of Leutenegger et al. 1997,
+ * "STR: a simple and efficient algorithm for R-tree packing").  The node
+ * layout is SQLite's (rtree.c file format: 2-byte depth on the root, 2-byte
+ * cell count, cells of a 64-bit id and four 32-bit floats, big-endian; lower
+ * bounds rounded down and upper bounds up to float).  Then the triggers
+ * come back.  Tests check the tree with SQLite's rtreecheck(). */
+
+/** R-tree nodes per multi-row INSERT of the bulk load (a few MB of SQL). */
+#define IO_TIN_RTREE_BATCH 2048
+
+typedef struct rt_box {
+    float b[4];      /* minx, maxx, miny, maxy */
+    int64_t id;      /* fid (leaves) or child node number */
+    uint64_t key;    /* Morton key of the centre (32 bits used) */
+} rt_box;
+
+static float f_down(double d)
+{
+    float f = (float)d;
+    if ((double)f > d)
+        f = nextafterf(f, -INFINITY);
+    return f;
+}
+
+static float f_up(double d)
+{
+    float f = (float)d;
+    if ((double)f < d)
+        f = nextafterf(f, INFINITY);
+    return f;
+}
+
+/* Sort @p n boxes by their 32-bit key: LSD radix sort, 4 passes of 8
+ * bits (stable; a tenth of qsort's time at 1M boxes).  -1 on no memory. */
+static int rt_sort(rt_box *box, size_t n)
+{
+    rt_box *tmp = trs_mallocarray(n ? n : 1, sizeof *tmp), *src = box, *dst = tmp, *sw;
+    size_t cnt[256], i;
+    int pass;
+    if (!tmp)
+        return -1;
+    for (pass = 0; pass < 4; pass++) {
+        int sh = 8 * pass;
+        size_t sum = 0;
+        memset(cnt, 0, sizeof cnt);
+        for (i = 0; i < n; i++)
+            cnt[(src[i].key >> sh) & 255]++;
+        for (i = 0; i < 256; i++) {
+            size_t c = cnt[i];
+            cnt[i] = sum;
+            sum += c;
+        }
+        for (i = 0; i < n; i++)
+            dst[cnt[(src[i].key >> sh) & 255]++] = src[i];
+        sw = src;
+        src = dst;
+        dst = sw;
+    }
+    /* after 4 passes the sorted boxes are back in box */
+    trs_mfree(tmp);
+    return 0;
+}
+
+static uint64_t spread16(uint32_t v)
+{
+    uint64_t x = v & 0xffffu;
+    x = (x | (x << 8)) & 0x00ff00ffu;
+    x = (x | (x << 4)) & 0x0f0f0f0fu;
+    x = (x | (x << 2)) & 0x33333333u;
+    x = (x | (x << 1)) & 0x55555555u;
+    return x;
+}
+
+static void put_be64(unsigned char *p, uint64_t v)
+{
+    for (int k = 7; k >= 0; k--, v >>= 8)
+        p[k] = (unsigned char)(v & 0xff);
+}
+
+static void put_bef(unsigned char *p, float f)
+{
+    uint32_t u;
+    memcpy(&u, &f, 4);
+    p[0] = (unsigned char)(u >> 24);
+    p[1] = (unsigned char)(u >> 16);
+    p[2] = (unsigned char)(u >> 8);
+    p[3] = (unsigned char)u;
+}
+
+/* A growing SQL text buffer. */
+typedef struct sqlbuf {
+    char *s;
+    size_t n, cap;
+    int bad;
+} sqlbuf;
+
+static void sb_add(sqlbuf *b, const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 2, 3)))
+#endif
+    ;
+static void sb_add(sqlbuf *b, const char *fmt, ...)
+{
+    va_list ap;
+    int k;
+    if (b->bad)
+        return;
+    for (;;) {
+        size_t room = b->cap - b->n;
+        va_start(ap, fmt);
+        k = vsnprintf(b->s ? b->s + b->n : NULL, b->s ? room : 0, fmt, ap);
+        va_end(ap);
+        if (k < 0) {
+            b->bad = 1;
+            return;
+        }
+        if (b->s && (size_t)k < room) {
+            b->n += (size_t)k;
+            return;
+        }
+        {
+            size_t nc = (b->cap ? 2 * b->cap : 65536) + (size_t)k;
+            char *ns = trs_realloc(b->s, nc);
+            if (!ns) {
+                b->bad = 1;
+                return;
+            }
+            b->s = ns;
+            b->cap = nc;
+        }
+    }
+}
+
+static int sql_exec(GDALDatasetH ds, const char *sql)
+{
+    OGRLayerH rs;
+    CPLErrorReset();
+    rs = GDALDatasetExecuteSQL(ds, sql, NULL, NULL);
+    if (rs)
+        GDALDatasetReleaseResultSet(ds, rs);
+    return CPLGetLastErrorType() >= CE_Failure ? -1 : 0;
+}
+
+static int sb_flush(GDALDatasetH ds, sqlbuf *b)
+{
+    int r = 0;
+    if (b->bad)
+        return -1;
+    if (b->n)
+        r = sql_exec(ds, b->s);
+    b->n = 0;
+    if (b->s)
+        b->s[0] = '\0';
+    return r;
+}
+
+/* Append "[v0,v1,...]" of @p n integers to @p b. */
+static void sb_json_ints(sqlbuf *b, const int64_t *v, size_t n)
+{
+    size_t i;
+    sb_add(b, "[");
+    for (i = 0; i < n; i++)
+        sb_add(b, i ? ",%lld" : "%lld", (long long)v[i]);
+    sb_add(b, "]");
+}
+
+/* Write the packed tree of @p n leaf boxes (sorted in place; ids are the
+ * fids 1..n) into the shadow tables of rtree @p rt whose nodes are
+ * @p node_size bytes.  Few statements: GDAL's ExecuteSQL costs per call,
+ * so the rowid and parent tables come from one JSON array each. */
+static int rtree_load(GDALDatasetH ds, const char *rt, rt_box *box, size_t n, size_t node_size)
+{
+    size_t per = (node_size - 4) / 24, level_n = n, k, next_node = 2, depth = 0, nnodes = 0;
+    rt_box *lvl = box, *up = NULL;
+    unsigned char *node = trs_malloc(node_size);
+    int64_t *leaf_of = trs_mallocarray(n ? n : 1, sizeof *leaf_of);
+    int64_t *parent_of = NULL; /* by node number - 2 */
+    size_t total_nodes = 0;
+    sqlbuf nodes = {0}, js = {0};
+    int rc = 0;
+    static const char hx[] = "0123456789ABCDEF";
+    if (!node || !leaf_of || per < 2) {
+        trs_mfree(node);
+        trs_mfree(leaf_of);
+        return -1;
+    }
+    for (k = n; k > 1; k = (k + per - 1) / per)
+        total_nodes += (k + per - 1) / per;
+    parent_of = trs_mallocarray(total_nodes + 1, sizeof *parent_of);
+    if (!parent_of) {
+        trs_mfree(node);
+        trs_mfree(leaf_of);
+        return -1;
+    }
+    if (rt_sort(box, n)) {
+        trs_mfree(node);
+        trs_mfree(leaf_of);
+        trs_mfree(parent_of);
+        return -1;
+    }
+    for (;;) {
+        size_t groups = (level_n + per - 1) / per, g;
+        int is_root = groups == 1;
+        up = is_root ? NULL : trs_mallocarray(groups, sizeof *up);
+        if (!is_root && !up) {
+            rc = -1;
+            break;
+        }
+        for (g = 0; g < groups && !rc; g++) {
+            size_t a = g * per, b = TRS_MIN(level_n, a + per), c;
+            int64_t nodeno = is_root ? 1 : (int64_t)next_node++;
+            float bb[4] = {INFINITY, -INFINITY, INFINITY, -INFINITY};
+            char *hex;
+            memset(node, 0, node_size);
+            node[0] = (unsigned char)(is_root ? depth >> 8 : 0);
+            node[1] = (unsigned char)(is_root ? depth & 0xff : 0);
+            node[2] = (unsigned char)((b - a) >> 8);
+            node[3] = (unsigned char)((b - a) & 0xff);
+            for (c = a; c < b; c++) {
+                unsigned char *cell = node + 4 + 24 * (c - a);
+                put_be64(cell, (uint64_t)lvl[c].id);
+                for (int j = 0; j < 4; j++)
+                    put_bef(cell + 8 + 4 * j, lvl[c].b[j]);
+                bb[0] = fminf(bb[0], lvl[c].b[0]);
+                bb[1] = fmaxf(bb[1], lvl[c].b[1]);
+                bb[2] = fminf(bb[2], lvl[c].b[2]);
+                bb[3] = fmaxf(bb[3], lvl[c].b[3]);
+                if (depth == 0)
+                    leaf_of[lvl[c].id - 1] = nodeno;
+                else
+                    parent_of[lvl[c].id - 2] = nodeno;
+            }
+            if (is_root) {
+                if (sb_flush(ds, &nodes))
+                    rc = -1;
+                nnodes = 0;
+                sb_add(&nodes, "UPDATE \"%s_node\" SET data = x'", rt);
+            } else {
+                if (nnodes == 0)
+                    sb_add(&nodes, "INSERT INTO \"%s_node\"(nodeno,data) VALUES ", rt);
+                sb_add(&nodes, "%s(%lld,x'", nnodes ? "," : "", (long long)nodeno);
+            }
+            /* the node's bytes as hex, straight into the statement */
+            sb_add(&nodes, "%*s", (int)(2 * node_size), "");
+            if (!nodes.bad) {
+                hex = nodes.s + nodes.n - 2 * node_size;
+                for (k = 0; k < node_size; k++) {
+                    hex[2 * k] = hx[node[k] >> 4];
+                    hex[2 * k + 1] = hx[node[k] & 15];
+                }
+            }
+            if (is_root) {
+                sb_add(&nodes, "' WHERE nodeno = 1");
+                if (sb_flush(ds, &nodes))
+                    rc = -1;
+            } else {
+                sb_add(&nodes, "')");
+                if (++nnodes == IO_TIN_RTREE_BATCH) {
+                    nnodes = 0;
+                    if (sb_flush(ds, &nodes))
+                        rc = -1;
+                }
+                up[g].id = nodeno;
+                memcpy(up[g].b, bb, sizeof bb);
+            }
+        }
+        if (lvl != box)
+            trs_mfree(lvl);
+        lvl = up;
+        if (rc || !up)
+            break;
+        level_n = groups;
+        depth++;
+    }
+    if (lvl && lvl != box)
+        trs_mfree(lvl);
+    if (!rc) {
+        sb_add(&js, "INSERT INTO \"%s_rowid\"(rowid,nodeno) SELECT key + 1, value FROM json_each('", rt);
+        sb_json_ints(&js, leaf_of, n);
+        sb_add(&js, "')");
+        if (sb_flush(ds, &js))
+            rc = -1;
+    }
+    if (!rc && next_node > 2) {
+        sb_add(&js, "INSERT INTO \"%s_parent\"(nodeno,parentnode) SELECT key + 2, value FROM json_each('", rt);
+        sb_json_ints(&js, parent_of, next_node - 2);
+        sb_add(&js, "')");
+        if (sb_flush(ds, &js))
+            rc = -1;
+    }
+    trs_mfree(nodes.s);
+    trs_mfree(js.s);
+    trs_mfree(node);
+    trs_mfree(leaf_of);
+    trs_mfree(parent_of);
+    return rc;
+}
+
 /* Re-open a written GeoPackage and check it holds layer 'tin' with
  * exactly @p nt features. */
 static int check_gpkg(trs_ctx *ctx, tcap *cap, const char *tmp, const char *path, size_t nt)
@@ -107,8 +415,11 @@ static int write_gpkg(trs_ctx *ctx, const trs_scene *s, const char *path, const 
     char **lopt = NULL;
     io_out out;
     const char *tmp;
-    int rc = TRS_OK, ifid, itex;
-    size_t t;
+    int rc = TRS_OK, ifid, itex, ntrig = 0;
+    size_t t, node_size = 0;
+    char rtname[300], *trig_name[IO_TIN_MAX_TRIGGERS], *trig_sql[IO_TIN_MAX_TRIGGERS];
+    rt_box *boxes = NULL;
+    double ext[4] = {INFINITY, -INFINITY, INFINITY, -INFINITY};
 
     rc = io_out_begin(ctx, "tin output", path, NULL, 0, &out);
     if (rc)
@@ -140,7 +451,7 @@ static int write_gpkg(trs_ctx *ctx, const trs_scene *s, const char *path, const 
             OSRSetAxisMappingStrategy(srs, OAMS_TRADITIONAL_GIS_ORDER);
         }
     }
-    lopt = CSLSetNameValue(lopt, "SPATIAL_INDEX", IO_TIN_GPKG_SPATIAL_INDEX);
+    lopt = CSLSetNameValue(lopt, "SPATIAL_INDEX", "NO"); /* made below, bulk-loaded */
     lyr = GDALDatasetCreateLayer(ds, "tin", srs, wkbPolygon25D, lopt);
     CSLDestroy(lopt);
     if (!lyr) {
@@ -159,6 +470,60 @@ static int write_gpkg(trs_ctx *ctx, const trs_scene *s, const char *path, const 
     OGR_Fld_Destroy(fd);
     if (rc)
         goto done;
+    /* the R-tree while the table is empty; its triggers set aside */
+    {
+        char sql[512];
+        const char *gcol = OGR_L_GetGeometryColumn(lyr);
+        OGRLayerH res;
+        OGRFeatureH tf;
+        snprintf(rtname, sizeof rtname, "rtree_tin_%s", gcol && *gcol ? gcol : "geom");
+        snprintf(sql, sizeof sql, "SELECT CreateSpatialIndex('tin', '%s')", gcol && *gcol ? gcol : "geom");
+        if (sql_exec(ds, sql)) {
+            rc = trs_err(ctx, TRS_ERR_IO, "tin: '%s': cannot create the spatial index: %s", path, cap.err);
+            goto done;
+        }
+        snprintf(sql, sizeof sql, "SELECT name, sql FROM sqlite_master WHERE type = 'trigger' AND name LIKE '%s%%'",
+                 rtname);
+        res = GDALDatasetExecuteSQL(ds, sql, NULL, NULL);
+        while (res && (tf = OGR_L_GetNextFeature(res)) != NULL) {
+            if (ntrig < IO_TIN_MAX_TRIGGERS) {
+                trig_name[ntrig] = trs_strdup(OGR_F_GetFieldAsString(tf, 0));
+                trig_sql[ntrig] = trs_strdup(OGR_F_GetFieldAsString(tf, 1));
+                ntrig++;
+            }
+            OGR_F_Destroy(tf);
+        }
+        if (res)
+            GDALDatasetReleaseResultSet(ds, res);
+        snprintf(sql, sizeof sql, "SELECT length(data) FROM \"%s_node\" WHERE nodeno = 1", rtname);
+        res = GDALDatasetExecuteSQL(ds, sql, NULL, NULL);
+        if (res && (tf = OGR_L_GetNextFeature(res)) != NULL) {
+            node_size = (size_t)OGR_F_GetFieldAsInteger(tf, 0);
+            OGR_F_Destroy(tf);
+        }
+        if (res)
+            GDALDatasetReleaseResultSet(ds, res);
+        for (int k = 0; k < ntrig; k++) {
+            if (!trig_name[k] || !trig_sql[k]) {
+                rc = trs_err(ctx, TRS_ERR_NOMEM, "tin: out of memory");
+                goto done;
+            }
+            snprintf(sql, sizeof sql, "DROP TRIGGER \"%s\"", trig_name[k]);
+            if (sql_exec(ds, sql)) {
+                rc = trs_err(ctx, TRS_ERR_IO, "tin: '%s': cannot prepare the spatial index: %s", path, cap.err);
+                goto done;
+            }
+        }
+        if (ntrig == 0 || node_size < 4 + 2 * 24) {
+            rc = trs_err(ctx, TRS_ERR_IO, "tin: '%s': the spatial index has an unexpected layout", path);
+            goto done;
+        }
+        boxes = trs_mallocarray(m->nt ? m->nt : 1, sizeof *boxes);
+        if (!boxes) {
+            rc = trs_err(ctx, TRS_ERR_NOMEM, "tin: out of memory for the spatial index of %zu triangles", m->nt);
+            goto done;
+        }
+    }
     defn = OGR_L_GetLayerDefn(lyr);
     ifid = OGR_FD_GetFieldIndex(defn, "parcel_fid");
     itex = OGR_FD_GetFieldIndex(defn, "texture");
@@ -180,11 +545,26 @@ static int write_gpkg(trs_ctx *ctx, const trs_scene *s, const char *path, const 
     for (t = 0; t < m->nt && !rc; t++) {
         int32_t p = m->tri_parcel[t];
         const char *tex = tri_texture(ptex, ground, p);
+        double bx[4] = {INFINITY, -INFINITY, INFINITY, -INFINITY};
         for (int k = 0; k <= 3; k++) {
             const double *v = m->xyz + 3 * (size_t)m->tri[3 * t + (k % 3)];
-            OGR_G_SetPoint(ring, k, v[0] + s->origin[0], v[1] + s->origin[1], v[2] + s->origin[2]);
+            double x = v[0] + s->origin[0], y = v[1] + s->origin[1];
+            OGR_G_SetPoint(ring, k, x, y, v[2] + s->origin[2]);
+            bx[0] = fmin(bx[0], x);
+            bx[1] = fmax(bx[1], x);
+            bx[2] = fmin(bx[2], y);
+            bx[3] = fmax(bx[3], y);
         }
-        OGR_F_SetFID(f, OGRNullFID);
+        boxes[t].b[0] = f_down(bx[0]);
+        boxes[t].b[1] = f_up(bx[1]);
+        boxes[t].b[2] = f_down(bx[2]);
+        boxes[t].b[3] = f_up(bx[3]);
+        boxes[t].id = (int64_t)t + 1;
+        ext[0] = fmin(ext[0], bx[0]);
+        ext[1] = fmax(ext[1], bx[1]);
+        ext[2] = fmin(ext[2], bx[2]);
+        ext[3] = fmax(ext[3], bx[3]);
+        OGR_F_SetFID(f, (GIntBig)t + 1);
         if (p >= 0)
             OGR_F_SetFieldInteger64(f, ifid, (GIntBig)s->fid[p]);
         else
@@ -196,9 +576,32 @@ static int write_gpkg(trs_ctx *ctx, const trs_scene *s, const char *path, const 
         if (OGR_L_CreateFeature(lyr, f) != OGRERR_NONE)
             rc = trs_err(ctx, TRS_ERR_IO, "tin: '%s': cannot write triangle %zu: %s", path, t, cap.err);
     }
+    if (!rc) { /* the R-tree, packed, then its triggers back */
+        double sx = ext[1] > ext[0] ? 65535.0 / (ext[1] - ext[0]) : 0.0;
+        double sy = ext[3] > ext[2] ? 65535.0 / (ext[3] - ext[2]) : 0.0;
+        for (t = 0; t < m->nt; t++) {
+            double cx = 0.5 * ((double)boxes[t].b[0] + boxes[t].b[1]) - ext[0];
+            double cy = 0.5 * ((double)boxes[t].b[2] + boxes[t].b[3]) - ext[2];
+            uint32_t qx = (uint32_t)fmin(65535.0, fmax(0.0, cx * sx));
+            uint32_t qy = (uint32_t)fmin(65535.0, fmax(0.0, cy * sy));
+            boxes[t].key = spread16(qx) | (spread16(qy) << 1);
+        }
+        if (rtree_load(ds, rtname, boxes, m->nt, node_size))
+            rc = trs_err(ctx, TRS_ERR_IO, "tin: '%s': cannot write the spatial index: %s", path,
+                         cap.err[0] ? cap.err : "out of memory");
+        for (int k = 0; k < ntrig && !rc; k++)
+            if (sql_exec(ds, trig_sql[k]))
+                rc = trs_err(ctx, TRS_ERR_IO, "tin: '%s': cannot restore the spatial index triggers: %s",
+                             path, cap.err);
+    }
     if (!rc && GDALDatasetCommitTransaction(ds) != OGRERR_NONE)
         rc = trs_err(ctx, TRS_ERR_IO, "tin: '%s': commit failed: %s", path, cap.err);
 done:
+    for (int k = 0; k < ntrig; k++) {
+        trs_mfree(trig_name[k]);
+        trs_mfree(trig_sql[k]);
+    }
+    trs_mfree(boxes);
     if (f)
         OGR_F_Destroy(f);
     if (ds) {

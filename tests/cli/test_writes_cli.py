@@ -239,3 +239,42 @@ def test_gpkg_hot_journal_after_kill_is_rolled_back_on_read(fx):
     ds = None
     assert n == len(BASE_PARCELS)
     assert (fx / "parcels.gpkg").read_bytes() == before
+
+
+def test_tin_gpkg_spatial_index_is_complete_and_valid(fx):
+    """The bulk-loaded R-tree: SQLite's own rtreecheck, one entry per
+    triangle, and window queries that agree with a brute-force scan of the
+    triangles' own bounding boxes (read with OGR)."""
+    out = fx / "tin.gpkg"
+    p = run("tin", "--parcels", fx / "parcels.gpkg", "--elevation", fx / "pts.gpkg",
+            "--max-edge", "15", "-o", out)
+    assert p.returncode == 0, p.stderr
+    ds = ogr.Open(str(out))
+    lyr = ds.GetLayerByName("tin")
+    boxes = {f.GetFID(): f.GetGeometryRef().GetEnvelope() for f in lyr}
+    ds = None
+    assert len(boxes) > 200
+    con = sqlite3.connect(str(out))
+    assert con.execute("SELECT rtreecheck('rtree_tin_geom')").fetchone()[0] == "ok"
+    assert con.execute("SELECT count(*) FROM rtree_tin_geom").fetchone()[0] == len(boxes)
+    ext = con.execute("SELECT extension_name FROM gpkg_extensions WHERE table_name = 'tin'").fetchall()
+    assert ("gpkg_rtree_index",) in ext
+    trig = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type = 'trigger'")}
+    assert "rtree_tin_geom_insert" in trig and "rtree_tin_geom_delete" in trig
+    import random
+    rng = random.Random(4)
+    for _ in range(25):
+        x = X0 + rng.uniform(-20, 320)
+        y = Y0 + rng.uniform(-20, 270)
+        w = rng.uniform(1, 60)
+        got = {r[0] for r in con.execute(
+            "SELECT id FROM rtree_tin_geom WHERE maxx >= ? AND minx <= ? AND maxy >= ? AND miny <= ?",
+            (x, x + w, y, y + w))}
+        # float32 boxes are rounded outwards: every true hit is found, and
+        # no hit is further than float32 rounding (1 m at 3.6e6) away
+        want = {fid for fid, (a, b, c, d) in boxes.items()
+                if b >= x and a <= x + w and d >= y and c <= y + w}
+        near = {fid for fid, (a, b, c, d) in boxes.items()
+                if b >= x - 1 and a <= x + w + 1 and d >= y - 1 and c <= y + w + 1}
+        assert want <= got <= near
+    con.close()
