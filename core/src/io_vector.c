@@ -42,6 +42,7 @@
 #include <dirent.h>
 #include <errno.h>
 #include <fcntl.h>
+#include <signal.h>
 #include <limits.h>
 #include <math.h>
 #include <stdio.h>
@@ -339,6 +340,26 @@ static int pick_layer(trs_ctx *ctx, gdal_cap *cap, src_ref *r, GDALDatasetH ds, 
     return TRS_OK;
 }
 
+static int recover_journals(const char *dir);
+
+/* A write-back killed between the renames of a multi-file replacement
+ * left a journal beside the dataset: complete it before anything reads. */
+static void recover_dataset_dir(trs_ctx *ctx, const src_ref *r)
+{
+    char *real = io_out_resolve(r->path), *sl;
+    if (!real)
+        return;
+    sl = strrchr(real, '/');
+    if (sl && sl != real)
+        *sl = '\0';
+    else if (sl)
+        sl[1] = '\0';
+    if (recover_journals(sl ? real : ".") > 0)
+        trs_warn(ctx, "%s '%s': completed an interrupted earlier write-back (its journal)", r->what,
+                 r->path);
+    trs_mfree(real);
+}
+
 /* A GeoPackage / SQLite file whose writer was killed keeps a hot journal
  * ("<file>-journal"); SQLite rolls it back only on a read-write open, and
  * until then every read-only open fails ("attempt to write a readonly
@@ -396,6 +417,7 @@ static GDALDatasetH open_vector(trs_ctx *ctx, gdal_cap *cap, const src_ref *r, i
     GDALDatasetH ds;
     unsigned flags = GDAL_OF_VECTOR | (update ? GDAL_OF_UPDATE : GDAL_OF_READONLY);
     *rc = TRS_OK;
+    recover_dataset_dir(ctx, r);
     if (!update && (*rc = recover_hot_journal(ctx, cap, r)) != TRS_OK)
         return NULL;
     ds = GDALOpenEx(r->path, flags | GDAL_OF_VERBOSE_ERROR, NULL, NULL, NULL);
@@ -1522,7 +1544,7 @@ static char *path_join(const char *dir, const char *name)
 /* ---- copy-and-rename helpers ---------------------------------------------- */
 
 /** Name of the journal of a multi-file replacement, beside the dataset:
- *  ".terrascene-journal-<main file name>"; one line per rename
+ *  ".terrascene-journal-<pid>-<main file name>"; one line per rename
  *  "<temporary file>\t<target>", written and fsync'd before the first
  *  rename, removed after the last.  A journal left by a killed or failed
  *  run is rolled forward (every temporary file it lists was verified before
@@ -1544,6 +1566,14 @@ static int recover_journals(const char *dir)
         int ok = 1;
         if (strncmp(e->d_name, IO_JOURNAL_PREFIX, sizeof IO_JOURNAL_PREFIX - 1))
             continue;
+        {   /* ".terrascene-journal-<pid>-<name>": a live writer's is its own */
+            const char *q = e->d_name + sizeof IO_JOURNAL_PREFIX - 1;
+            char *end;
+            long pid = strtol(q, &end, 10);
+            if (end != q && *end == '-' && pid > 0 && pid != (long)getpid() &&
+                (kill((pid_t)pid, 0) == 0 || errno == EPERM))
+                continue;
+        }
         jp = path_join(dir, e->d_name);
         if (!jp)
             break;
@@ -2098,7 +2128,7 @@ static int write_copy_rename(trs_ctx *ctx, gdal_cap *cap, src_ref *r, const writ
     if (nrep > 1) {
         FILE *jf;
         char nm[PATH_MAX];
-        snprintf(nm, sizeof nm, "%s%s", IO_JOURNAL_PREFIX, base_name(main_real));
+        snprintf(nm, sizeof nm, "%s%ld-%s", IO_JOURNAL_PREFIX, (long)getpid(), base_name(main_real));
         jpath = path_join(dir, nm);
         if (!jpath) {
             rc = nomem(ctx, r);

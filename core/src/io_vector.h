@@ -132,7 +132,8 @@ enum io_write_method { IO_WRITE_TRANSACTION = 1, IO_WRITE_COPY_RENAME = 2,
  *  mode and owner; a file with several hard links is refused.  Only the
  *  files whose bytes changed are replaced (a Shapefile field: the .dbf
  *  alone, so one atomic rename); several are replaced under a journal
- *  (".terrascene-journal-<name>", rolled forward on the next write-back).
+ *  (".terrascene-journal-<pid>-<name>", rolled forward by the next open
+ *  of a dataset in that folder, once that process is gone).
  *  A Shapefile without .cpg whose .dbf is ASCII gets a .cpg "UTF-8" when a
  *  value is not ASCII; a value the layer's encoding cannot store is
  *  refused (TRS_ERR_INPUT), never stored as something else.  Stale
