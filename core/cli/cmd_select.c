@@ -11,8 +11,9 @@
  * With --write the texture field (created if missing) gets the absolute
  * image path of every parcel, all parcels or none: one transaction where
  * the format has them (GeoPackage, SQLite, PostGIS), else a temporary copy
- * that replaces the files atomically.  Without --write nothing on disk
- * changes.  The JSON is printed only after a successful write. */
+ * that is re-opened and verified before it is renamed over the files (see
+ * io_vector.h for links, encodings and journals).  Without --write nothing
+ * on disk changes.  The JSON is printed only after a successful write. */
 #include "cli.h"
 #include "io_vector.h"
 
