@@ -6,7 +6,8 @@
  * ratios.  Never fails on timing.  Owner: engineer "writes" (bench_tin.c is
  * the TIN's own bench).
  *
- *   build/bench/bench_gpkg [vertices]   (default 1000000: about 2M triangles)
+ *   build/bench/bench_gpkg [vertices]   (default 1000000: about 2M triangles;
+ *   GDAL's default writer on 50000 vertices; BENCH_GPKG_NO_GDAL=1 skips it)
  *
  * GPL-2.0-or-later. */
 #include "bench_terrain.h"
@@ -25,6 +26,9 @@
 #include <sys/stat.h>
 #include <sys/time.h>
 #include <unistd.h>
+
+/** Mesh size (vertices) of the comparison with GDAL's default writer. */
+#define IO_BENCH_GDAL_VERTICES 50000
 
 static double wall(void)
 {
@@ -124,22 +128,32 @@ int main(int argc, char **argv)
         t = wall() - t;
         best_gpkg = t < best_gpkg ? t : best_gpkg;
         printf("  round %d  -o .gpkg  %7.2f s  (%.0f MB, R-tree bulk-loaded)\n", round + 1, t, fsize_mb(gpkg));
-        if (round == 0 && !(skip_ref && *skip_ref)) {
-            t = wall();
-            gdal_default(s, ref);
-            t_gdal = wall() - t;
-            printf("  round 1  GDAL default GPKG writer %7.2f s  (%.0f MB, R-tree filled by GDAL)\n", t_gdal,
-                   fsize_mb(ref));
-            unlink(ref);
-        }
         unlink(obj);
         unlink(gpkg);
     }
-    printf("bench_gpkg: best .gpkg %.2f s / best .obj %.2f s = %.2fx (goal <= 2x)\n", best_gpkg, best_obj,
-           best_gpkg / best_obj);
-    if (t_gdal > 0)
-        printf("bench_gpkg: GDAL default writer %.2f s / ours %.2f s = %.2fx faster\n", t_gdal, best_gpkg,
-               t_gdal / best_gpkg);
+    printf("bench_gpkg: best .gpkg %.2f s / best .obj %.2f s = %.2fx (write alone; goal for the whole "
+           "tin command <= 2x)\n",
+           best_gpkg, best_obj, best_gpkg / best_obj);
+    trs_scene_destroy(s);
+    s = NULL;
+    /* GDAL's default writer is slow: compared on a smaller mesh */
+    if (!(skip_ref && *skip_ref)) {
+        size_t nref = nvert < IO_BENCH_GDAL_VERTICES ? nvert : IO_BENCH_GDAL_VERTICES;
+        double t_ours;
+        s = bench_terrain(ctx, 2 * nref, &size);
+        if (s) {
+            t = wall();
+            io_tin_write(ctx, s, gpkg, NULL, NULL);
+            t_ours = wall() - t;
+            unlink(gpkg);
+            t = wall();
+            gdal_default(s, ref);
+            t_gdal = wall() - t;
+            unlink(ref);
+            printf("bench_gpkg: %zu triangles: GDAL default writer %.2f s / ours %.2f s = %.2fx faster\n",
+                   s->tin->nt, t_gdal, t_ours, t_gdal / t_ours);
+        }
+    }
     rmdir(dir);
     trs_scene_destroy(s);
     trs_ctx_destroy(ctx);
