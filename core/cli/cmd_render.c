@@ -3,8 +3,6 @@
  * id and triangle buffers and a --stats JSON line.  GPL-2.0-or-later. */
 #include "cli.h"
 #include "cli_out.h"
-#include "io.h"
-#include "io_raster.h"
 #include "objload.h"
 
 #include <math.h>
@@ -22,9 +20,9 @@ static const char *RENDER_HELP =
     "         --filter box|tent (default tent) --threads N (0 = all cores)\n"
     "         --preview (half resolution, 1 spp, no shadows)\n"
     "camera:  --pos x,y,z --look x,y,z [--vfov deg (45)] [--up x,y,z (0,0,1)]\n"
-    "         or --azimuth deg --tilt deg --distance m [--target x,y,z] (orbit; missing\n"
-    "         values from the default view: azimuth 200, tilt 55; without --distance and\n"
-    "         --target the parcels are framed at that azimuth and tilt)\n"
+    "         or --azimuth deg --tilt deg --distance m [--target x,y,z] [--vfov deg] (orbit;\n"
+    "         azimuth 200, tilt 55, vfov 45 when not given; a target or distance not given\n"
+    "         is the one that frames the parcels at that azimuth, tilt and vfov)\n"
     "         or --ortho: top-down over the scene's extent, GeoTIFF with geotransform and\n"
     "         CRS when OUT is .tif (height from the width for square pixels unless given)\n"
     "         coordinates in the working CRS (scene) or the OBJ's own (--mesh)\n"
@@ -206,6 +204,9 @@ static int mesh_scene(trs_ctx *ctx, const char *path, const char *texture, trs_s
     return 0;
 }
 
+/** Largest image side the CLI accepts (the library's own limit). */
+#define RENDER_CLI_MAX_SIDE 32768
+
 static int usage_err(const char *msg, const char *arg)
 {
     fprintf(stderr, "terrascene render: %s%s%s (terrascene render --help)\n", msg, arg ? " " : "",
@@ -224,7 +225,7 @@ int cmd_render(int argc, char **argv)
     trs_render_stats st;
     const char *out = NULL, *mesh = NULL, *texture = NULL, *depth_out = NULL, *ids_out = NULL,
                *tris_out = NULL;
-    double pos[3], look[3], up[3] = {0, 0, 1}, target[3], vfov = 45, az = NAN, tilt = NAN,
+    double pos[3], look[3], up[3] = {0, 0, 1}, target[3], vfov = NAN, az = NAN, tilt = NAN,
                                                               dist = NAN, v2[2];
     int have_pos = 0, have_look = 0, have_target = 0, ortho = 0, stats = 0, transparent = 0,
         have_height = 0, threads = 0, i, rc = 1, uv_scale = TRS_SCALE_FIT, refine = -1;
@@ -258,8 +259,16 @@ int cmd_render(int argc, char **argv)
             texture = v;
         } else if (!strcmp(a, "--width") || !strcmp(a, "--height") || !strcmp(a, "--spp")) {
             NEED_VAL();
-            if (parse_num(v, &x) || x != floor(x) || x < 1 || x > 32768)
-                return usage_err("bad value for", a);
+            if (a[2] == 's' && (parse_num(v, &x) || (x != 1 && x != 4 && x != 9 && x != 16))) {
+                fprintf(stderr, "terrascene render: --spp must be 1, 4, 9 or 16 samples per pixel, "
+                                "got '%s'\n", v);
+                return 2;
+            }
+            if (parse_num(v, &x) || x != floor(x) || x < 1 || x > RENDER_CLI_MAX_SIDE) {
+                fprintf(stderr, "terrascene render: %s must be a whole number of pixels from 1 to %d "
+                                "(the largest image side), got '%s'\n", a, RENDER_CLI_MAX_SIDE, v);
+                return 2;
+            }
             if (a[2] == 'w')
                 ro.width = (int)x;
             else if (a[2] == 'h') {
@@ -269,8 +278,11 @@ int cmd_render(int argc, char **argv)
                 ro.spp = (int)x;
         } else if (!strcmp(a, "--threads")) {
             NEED_VAL();
-            if (parse_num(v, &x) || x != floor(x) || x < 0 || x > 1024)
-                return usage_err("bad value for", a);
+            if (parse_num(v, &x) || x != floor(x) || x < 0 || x > 1024) {
+                fprintf(stderr, "terrascene render: --threads must be 0 (all cores) .. 1024, got "
+                                "'%s'\n", v);
+                return 2;
+            }
             threads = (int)x;
         } else if (!strcmp(a, "--pos")) {
             NEED_VAL();
@@ -422,7 +434,8 @@ int cmd_render(int argc, char **argv)
             goto done;
     } else {
         trs_flatten_opts fo;
-        trs_tin_opts to;
+        trs_select_opts so;
+        trs_run_opts run;
         if (!in.parcels) {
             fprintf(stderr, "terrascene render: give the inputs (--parcels, --elevation, --textures) "
                             "or --mesh M.obj\n");
@@ -431,33 +444,25 @@ int cmd_render(int argc, char **argv)
         }
         if (cli_load_scene(ctx, &in, CLI_NEED_ELEVATION | (in.textures ? CLI_NEED_TEXTURES : 0u), &scene))
             goto done;
-        if (in.textures) {
-            trs_select_opts so;
-            trs_select_opts_init(&so);
-            if (in.unused_type)
-                so.unused_type = in.unused_type;
-            if (trs_scene_select_textures(ctx, scene, &so) != TRS_OK) {
-                fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
-                goto done;
-            }
-        }
-        trs_tin_opts_init(&to);
-        if (trs_scene_build_tin(ctx, scene, &to, in.quiet ? NULL : cli_progress, NULL) != TRS_OK) {
+        /* the stages a render needs, by the library's stage runner */
+        trs_select_opts_init(&so);
+        if (in.unused_type)
+            so.unused_type = in.unused_type;
+        trs_flatten_opts_init(&fo);
+        fo.scale = uv_scale;
+        if (uv_metres > 0)
+            fo.metres_per_repeat = uv_metres;
+        if (refine >= 0)
+            fo.refine = refine;
+        trs_run_opts_init(&run);
+        run.select = in.textures != NULL;
+        run.select_opts = &so;
+        run.flatten_opts = &fo;
+        run.methods = ro.shade != TRS_SHADE_UNLIT || in.textures ? 1u << ro.method : 0u;
+        run.prepare = run.methods != 0;
+        if (trs_scene_run(ctx, scene, &run, in.quiet ? NULL : cli_progress, NULL) != TRS_OK) {
             fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
             goto done;
-        }
-        if (ro.shade != TRS_SHADE_UNLIT || in.textures) {
-            trs_flatten_opts_init(&fo);
-            fo.method = ro.method;
-            fo.scale = uv_scale;
-            if (uv_metres > 0)
-                fo.metres_per_repeat = uv_metres;
-            if (refine >= 0)
-                fo.refine = refine;
-            if (trs_scene_flatten(ctx, scene, &fo, in.quiet ? NULL : cli_progress, NULL) != TRS_OK) {
-                fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
-                goto done;
-            }
         }
     }
 
@@ -470,43 +475,29 @@ int cmd_render(int argc, char **argv)
         if (!have_height) {
             double px = (cam.ortho_extent[2] - cam.ortho_extent[0]) / ro.width;
             double hh = floor((cam.ortho_extent[3] - cam.ortho_extent[1]) / px + 0.5);
-            ro.height = hh < 1 ? 1 : hh > 32768 ? 32768 : (int)hh;
+            ro.height = hh < 1 ? 1 : hh > RENDER_CLI_MAX_SIDE ? RENDER_CLI_MAX_SIDE : (int)hh;
             /* exactly square pixels: the extent keeps its top edge */
             cam.ortho_extent[1] = cam.ortho_extent[3] - ro.height * px;
         }
-    } else if (have_pos) {
-        trs_camera_init(&cam);
-        memcpy(cam.pos, pos, sizeof pos);
-        memcpy(cam.look, look, sizeof look);
-        memcpy(cam.up, up, sizeof up);
-        cam.vfov = vfov;
     } else {
-        trs_camera def;
-        if (trs_camera_default(ctx, scene, (double)ro.width / ro.height, &def) != TRS_OK) {
+        /* one view request: the policy (defaults, framing) is the library's */
+        trs_view view;
+        trs_view_init(&view);
+        view.azimuth = az;
+        view.tilt = tilt;
+        view.distance = dist;
+        view.vfov = vfov;
+        if (have_target)
+            memcpy(view.target, target, sizeof target);
+        if (have_pos) {
+            view.has_pos = 1;
+            memcpy(view.pos, pos, sizeof pos);
+            memcpy(view.look, look, sizeof look);
+            memcpy(view.up, up, sizeof up);
+        }
+        if (trs_view_camera(ctx, scene, &view, (double)ro.width / ro.height, &cam) != TRS_OK) {
             fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
             goto done;
-        }
-        if ((!isnan(az) || !isnan(tilt)) && isnan(dist) && !have_target && vfov == 45 &&
-            (isnan(tilt) || tilt < 90)) {
-            /* a new viewpoint, no distance: framed like the default camera */
-            if (trs_camera_frame(ctx, scene, (double)ro.width / ro.height, isnan(az) ? 200 : az,
-                                 isnan(tilt) ? 55 : tilt, &cam) != TRS_OK) {
-                fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
-                goto done;
-            }
-        } else if (!isnan(az) || !isnan(tilt) || !isnan(dist) || have_target || vfov != 45) {
-            double d = 0;
-            int k;
-            for (k = 0; k < 3; k++)
-                d += (def.pos[k] - def.look[k]) * (def.pos[k] - def.look[k]);
-            if (trs_camera_orbit(ctx, scene, have_target ? target : def.look, isnan(az) ? 200 : az,
-                                 isnan(tilt) ? 55 : tilt, isnan(dist) ? sqrt(d) : dist, vfov,
-                                 &cam) != TRS_OK) {
-                fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
-                goto done;
-            }
-        } else {
-            cam = def;
         }
     }
 
@@ -556,12 +547,12 @@ int cmd_render(int argc, char **argv)
             gt[5] = -(cam.ortho_extent[3] - cam.ortho_extent[1]) / ro.height;
             if (!mesh && trs_scene_get_info(ctx, scene, &info) == TRS_OK && info.crs)
                 crs = info.crs;
-            if (io_raster_write_geotiff(ctx, out, ro.width, ro.height, channels, bufs.rgba, 0, gt, crs) !=
+            if (trs_image_write_geotiff(ctx, out, ro.width, ro.height, channels, bufs.rgba, 0, gt, crs) !=
                 TRS_OK) {
                 fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
                 rc = 1;
             }
-        } else if (io_raster_save_image(ctx, out, ro.width, ro.height, channels, bufs.rgba, 0) != TRS_OK) {
+        } else if (trs_image_write(ctx, out, ro.width, ro.height, channels, bufs.rgba, 0) != TRS_OK) {
             fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
             rc = 1;
         } else if (ortho) {

@@ -15,7 +15,6 @@
  * io_vector.h for links, encodings and journals).  Without --write nothing
  * on disk changes.  The JSON is printed only after a successful write. */
 #include "cli.h"
-#include "io_vector.h"
 
 #include <stdlib.h>
 #include <string.h>
@@ -87,7 +86,7 @@ int cmd_select(int argc, char **argv)
         cli_error("select", "out of memory");
         return 1;
     }
-    rc = cli_load_scene(ctx, &in, CLI_NEED_TEXTURES, &scene);
+    rc = cli_load_scene(ctx, &in, CLI_NEED_TEXTURES | CLI_CRS_OPTIONAL, &scene);
     if (rc) {
         trs_ctx_destroy(ctx);
         return rc;
@@ -122,9 +121,9 @@ int cmd_select(int argc, char **argv)
         }
     }
     if (write) {
-        if (io_vector_write_field(ctx, in.parcels, in.texture_field, IO_FIELD_STRING, n, fids,
+        if (trs_layer_write_field(ctx, in.parcels, in.texture_field, TRS_FIELD_STRING, n, fids,
                                   paths, NULL, used, sizeof used, &method) != TRS_OK) {
-            if (method == IO_WRITE_PARTIAL)
+            if (method == TRS_WRITE_PARTIAL)
                 cli_error("select", "%s", trs_ctx_errmsg(ctx));
             else
                 cli_error("select", "nothing was written: %s", trs_ctx_errmsg(ctx));
@@ -132,8 +131,8 @@ int cmd_select(int argc, char **argv)
         }
         if (!in.quiet)
             fprintf(stderr, "terrascene: wrote field '%s' of %zu parcels (%s)\n", used, n,
-                    method == IO_WRITE_TRANSACTION ? "one transaction"
-                                                   : "temporary copy, verified, then renamed");
+                    method == TRS_WRITE_TRANSACTION ? "one transaction"
+                                                    : "temporary copy, verified, then renamed");
     }
     if (json) {
         printf("{\"parcels\": [");
@@ -149,7 +148,7 @@ int cmd_select(int argc, char **argv)
             printf(", \"field\": ");
             cli_json_str(stdout, used);
             printf(", \"write_method\": \"%s\"",
-                   method == IO_WRITE_TRANSACTION ? "transaction" : "copy-rename");
+                   method == TRS_WRITE_TRANSACTION ? "transaction" : "copy-rename");
         }
         printf("}\n");
     } else {

@@ -159,8 +159,12 @@ TRS_API long trs_debug_fail_alloc_after(long n);
 /** Scene options. */
 typedef struct trs_scene_opts {
     /** Working CRS ("EPSG:n", WKT or PROJ string), or NULL: the parcels'
-     *  CRS when it is projected in metres, else the UTM zone of the
-     *  parcels' centre. */
+     *  CRS when it is projected in metres and its scale error at the
+     *  parcels' centre is at most TRS_CRS_MAX_SCALE_ERROR, else the UTM
+     *  zone of the parcels' centre.  A working CRS given here must be
+     *  projected in metres (checked by trs_scene_create) and within
+     *  TRS_CRS_MAX_SCALE_ERROR at the parcels' centre (checked by
+     *  trs_scene_add_parcels_wkb: TRS_ERR_CRS naming its scale factor). */
     const char *working_crs;
     /** CRS to assume for inputs that come without one (NULL: such inputs
      *  are an error). */
@@ -245,9 +249,133 @@ TRS_API int trs_scene_set_textures(trs_ctx *ctx, trs_scene *scene, size_t n,
                                    const char *const *paths);
 
 /** Give texture row @p row its image in memory (RGBA8, straight alpha, w x h,
- *  row stride in bytes) instead of reading its path.  Copied.  Since 0.1. */
+ *  row stride in bytes) instead of reading its path.  Copied.  Transparent
+ *  pixels (alpha < 255), here as in images read from paths, are composited
+ *  once over the neutral ground texture of "outside" land (tiled texel for
+ *  texel) and the image becomes opaque, with a warning; they never render
+ *  as the RGB under them.  Since 0.1. */
 TRS_API int trs_scene_set_texture_rgba(trs_ctx *ctx, trs_scene *scene, size_t row, size_t w,
                                        size_t h, const uint8_t *rgba, size_t row_stride);
+
+/* ---- Inputs from files (GDAL/OGR), the same rules for every front end ----
+ *
+ * A source is "PATH[:LAYER]": any OGR vector format (GeoPackage, Shapefile,
+ * GeoJSON, CSV, ...) or, for elevation, a GDAL raster.  LAYER may be left
+ * out when the dataset has one suitable layer (else the error lists them).
+ * Every message names the file, the layer, and the feature id or field.
+ *
+ * Texture table rule (one for all front ends, files and in-memory tables
+ * alike): a CSV with a header row `id,vegetation,path`, or any OGR table
+ * with those fields (names matched case-insensitively); `id` may be absent
+ * (the row number from 1 is used); rows whose cells are all empty are
+ * skipped; any other row with an empty id, vegetation or path is an error
+ * naming the row; an id is an integer ("3.0" is accepted); values are
+ * trimmed; vegetation types must be unique; image paths relative to the
+ * table's folder are made absolute against it (lexically). */
+
+/** What was read, for reports.  Fixed-size strings (cut if longer). */
+typedef struct trs_source_info {
+    char path[1024];     /**< dataset path as opened */
+    char layer[256];     /**< layer name ("" for a raster) */
+    char driver[64];     /**< GDAL driver short name (parcels) */
+    char crs[1024];      /**< the source's CRS as read ("" when it has none) */
+    const char *kind;    /**< "parcels", "points", "tin", "dem" or "textures" (static) */
+    size_t items;        /**< features, points, triangles, DEM cells or rows read */
+} trs_source_info;
+
+/** Read the parcel layer @p spec with the @p nveg vegetation fields @p veg
+ *  and add it to the scene (trs_scene_add_parcels_wkb).  A layer without a
+ *  CRS uses the scene's assume_crs.  @param info  optional out.
+ *  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_IO (file, layer, missing field),
+ *  TRS_ERR_INPUT, TRS_ERR_CRS, TRS_ERR_NOMEM.  Since 0.2. */
+TRS_API int trs_scene_read_parcels(trs_ctx *ctx, trs_scene *scene, const char *spec, size_t nveg,
+                                   const char *const *veg, trs_source_info *info);
+
+/** Read elevation from @p spec and add it: a vector layer of points (Z from
+ *  the geometry, or from the numeric field @p z_field when not NULL), a TIN
+ *  layer of triangle PolygonZ features, or a raster (a DEM, band 1; tried
+ *  when the dataset has no vector layer).  @return as
+ *  trs_scene_read_parcels.  Since 0.2. */
+TRS_API int trs_scene_read_elevation(trs_ctx *ctx, trs_scene *scene, const char *spec,
+                                     const char *z_field, trs_source_info *info);
+
+/** Read the texture table @p spec (rule above) and set it on the scene
+ *  (trs_scene_set_textures).  Since 0.2. */
+TRS_API int trs_scene_read_textures(trs_ctx *ctx, trs_scene *scene, const char *spec,
+                                    trs_source_info *info);
+
+/** A texture table read from a file without a scene (for dialogs). */
+typedef struct trs_texture_table trs_texture_table;
+
+/** Read a texture table (rule above).  *out NULL on failure; release with
+ *  trs_texture_table_destroy.  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_IO,
+ *  TRS_ERR_INPUT, TRS_ERR_NOMEM.  Since 0.2. */
+TRS_API int trs_texture_table_read(trs_ctx *ctx, const char *spec, trs_texture_table **out);
+
+/** The same rule over a table the caller holds (a QGIS layer in memory):
+ *  @p names the @p ncols column names, @p cells nrows x ncols texts row by
+ *  row (NULL = unset), @p base_dir the folder relative paths are joined to
+ *  (NULL: kept as given), @p where names the table in messages (NULL:
+ *  "texture table").  Copied.  Since 0.2. */
+TRS_API int trs_texture_table_from_rows(trs_ctx *ctx, const char *where, size_t ncols,
+                                        const char *const *names, size_t nrows,
+                                        const char *const *cells, const char *base_dir,
+                                        trs_texture_table **out);
+TRS_API void trs_texture_table_destroy(trs_texture_table *table);
+/** Number of rows (0 for NULL). */
+TRS_API size_t trs_texture_table_count(const trs_texture_table *table);
+/** Row @p i: id, vegetation type and absolute image path (borrowed, valid
+ *  while the table lives).  @return TRS_OK, TRS_ERR_MISUSE. */
+TRS_API int trs_texture_table_row(trs_ctx *ctx, const trs_texture_table *table, size_t i,
+                                  int64_t *id, const char **vegetation, const char **path);
+
+/** The parcel field the chosen texture's path is written to by default. */
+#define TRS_TEXTURE_FIELD "Texture_image"
+
+enum trs_field_type { TRS_FIELD_STRING = 0, TRS_FIELD_REAL = 1 };
+enum trs_write_method { TRS_WRITE_TRANSACTION = 1, TRS_WRITE_COPY_RENAME = 2,
+                        /** on failure only: a multi-file replacement stopped
+                         *  half-way; a journal beside the data completes it
+                         *  on the next open (the message says so).  Since 0.2. */
+                        TRS_WRITE_PARTIAL = 3 };
+
+/** Write one field of the features of layer @p spec, all of them or none
+ *  (the user's data is never left half-written).  Feature fid[i] gets
+ *  str[i] (TRS_FIELD_STRING) or num[i] (TRS_FIELD_REAL, NaN = NULL); the
+ *  field is created when missing.  Formats with transactions (GeoPackage,
+ *  SQLite, PostgreSQL) are written in one transaction rolled back on any
+ *  error (after checking the free space it needs); others are written on a
+ *  copy beside the original, re-opened and verified (feature count, every
+ *  value read back), that replaces it only then (symlinks, mode and owner
+ *  kept; a hard-linked file is refused; a value the encoding cannot store
+ *  is refused).  Formats with 10-character names (Shapefile) cut
+ *  a longer name (a warning says so); the name used goes to @p used_name
+ *  (may be NULL).  @param method  optional out: enum trs_write_method.
+ *  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_IO, TRS_ERR_INPUT (unknown fid,
+ *  a field of another type, a value the format cannot hold), TRS_ERR_NOMEM.
+ *  Since 0.2. */
+TRS_API int trs_layer_write_field(trs_ctx *ctx, const char *spec, const char *field, int type,
+                                  size_t n, const int64_t *fid, const char *const *str,
+                                  const double *num, char *used_name, size_t used_size,
+                                  int *method);
+
+/** Write w x h pixels of @p channels (1, 3 or 4) 8-bit channels as an image,
+ *  format by the extension (.png, .jpg/.jpeg, .tif/.tiff), rows of
+ *  @p row_stride bytes (0: w * channels) from the top.  Written to a
+ *  temporary file beside @p path, read back and checked, then renamed over
+ *  it: a failed write leaves an existing file as it was (also for the
+ *  GeoTIFF below).
+ *  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_IO (naming the file).  Since 0.2. */
+TRS_API int trs_image_write(trs_ctx *ctx, const char *path, int w, int h, int channels,
+                            const uint8_t *px, size_t row_stride);
+
+/** The same as a georeferenced GeoTIFF: GDAL geotransform @p gt (pixel
+ *  corners) and CRS @p crs (EPSG:n, WKT or PROJ text; NULL or "" = none);
+ *  RGBA gets its alpha as band 4.  @return TRS_OK, TRS_ERR_MISUSE,
+ *  TRS_ERR_IO, TRS_ERR_CRS, TRS_ERR_NOMEM.  Since 0.2. */
+TRS_API int trs_image_write_geotiff(trs_ctx *ctx, const char *path, int w, int h, int channels,
+                                    const uint8_t *px, size_t row_stride, const double gt[6],
+                                    const char *crs);
 
 /** Scene summary. */
 typedef struct trs_scene_info {
@@ -266,6 +394,44 @@ typedef struct trs_scene_info {
 /** Summary of the scene.  Borrowed strings live as long as the scene.
  *  @return TRS_OK, TRS_ERR_MISUSE.  Since 0.1. */
 TRS_API int trs_scene_get_info(trs_ctx *ctx, const trs_scene *scene, trs_scene_info *out);
+
+/** Largest relative scale error of lengths (max |h-1|, |k-1|: meridional
+ *  and parallel scale factors from PROJ's proj_factors, at the parcels'
+ *  centre; areas then err by about twice that) for which a projected CRS in
+ *  metres is used as the working CRS: 0.5 %.  UTM keeps within 0.1 % over
+ *  its zone (0.4 % half a zone beyond it); Web Mercator (EPSG:3857) is about
+ *  1/cos(latitude) (1.2441 east-west, 1.2495 north-south at 36.6 N).
+ *  A parcel layer in a CRS beyond it gets the UTM zone of its centre (with
+ *  a warning); a working_crs beyond it is an error naming its scale factor. */
+#define TRS_CRS_MAX_SCALE_ERROR 0.005
+
+/** How the working CRS was chosen (trs_crs_report.choice). */
+enum trs_crs_choice {
+    TRS_CRS_FROM_PARCELS = 1, /**< the parcels' own CRS (projected, metres, small scale error) */
+    TRS_CRS_FROM_UTM = 2,     /**< the UTM zone of the parcels' centre */
+    TRS_CRS_FROM_OPTION = 3   /**< trs_scene_opts.working_crs (--crs) */
+};
+
+/** The working CRS and why it was chosen. */
+typedef struct trs_crs_report {
+    const char *crs;          /**< working CRS (as trs_scene_info.crs); borrowed */
+    int choice;               /**< enum trs_crs_choice */
+    const char *choice_name;  /**< "parcels", "utm" or "option"; static */
+    const char *parcels_crs;  /**< the parcels' CRS, canonical; borrowed */
+    /** Why the parcels' CRS was not kept, "" when it was (or --crs was
+     *  given): "geographic", "not metres", "scale error"; static. */
+    const char *reason;
+    double scale_factor;      /**< working CRS: scale factor furthest from 1 (meridional
+                                   or parallel) at the parcels' centre; NaN if unknown */
+    double parcels_scale_factor; /**< the same for the parcels' CRS; NaN if not projected */
+    double max_scale_error;   /**< TRS_CRS_MAX_SCALE_ERROR */
+    double centre_lonlat[2];  /**< the parcels' centre, degrees (NaN if unknown) */
+} trs_crs_report;
+
+/** How the working CRS was chosen (after trs_scene_add_parcels_wkb).
+ *  @return TRS_OK, TRS_ERR_MISUSE (no parcels yet).  Borrowed strings live
+ *  as long as the scene.  Since 0.2. */
+TRS_API int trs_scene_get_crs_report(trs_ctx *ctx, const trs_scene *scene, trs_crs_report *out);
 
 /** Parcel @p i (input order): its fid; borrowed. */
 TRS_API int trs_scene_parcel_fid(trs_ctx *ctx, const trs_scene *scene, size_t i, int64_t *fid);
@@ -550,6 +716,53 @@ TRS_API int trs_camera_frame(trs_ctx *ctx, const trs_scene *scene, double aspect
 TRS_API int trs_camera_ortho(trs_ctx *ctx, const trs_scene *scene, const double *extent,
                              trs_camera *out);
 
+/** What a user asks of the camera (a view request): every front end (CLI,
+ *  Processing, the plugin's dialog and dock, compare) fills one of these and
+ *  turns it into a camera with trs_view_camera, so the defaults and the
+ *  policy below live in one place.  NAN (or 0 for the flags) = not asked.
+ *  trs_view_init sets everything unset (zoom 1).
+ *
+ *  Policy of trs_view_camera, in this order:
+ *  - ortho: trs_camera_ortho over ortho_extent (unset: the scene's);
+ *  - has_pos: the camera at pos looking at look (up unset: +z; vfov unset: 45);
+ *  - otherwise an orbit: azimuth unset = 200, tilt unset = 55, vfov unset =
+ *    45.  For tilt < 90 the framing of trs_camera_frame at that azimuth,
+ *    tilt and vfov gives the target and distance that are not asked (so a
+ *    new angle alone frames the parcels as the default view does, and
+ *    orbiting keeps them centred); for tilt >= 90 the unasked target is the
+ *    scene's centre at mean terrain height and the distance the default
+ *    view's.  Finally the distance is multiplied by zoom (< 1: closer).
+ *  Nothing asked gives exactly trs_camera_default.  Since 0.2. */
+typedef struct trs_view {
+    double azimuth;        /**< compass bearing target -> camera, degrees */
+    double tilt;           /**< from straight down, degrees: [0, 180) */
+    double distance;       /**< camera to target, metres (> 0) */
+    double target[3];      /**< orbit target, working CRS (all three or none) */
+    double vfov;           /**< vertical field of view, degrees (0, 180) */
+    double zoom;           /**< distance factor applied last (default 1; > 0) */
+    int has_pos;           /**< non-zero: pos / look / up below, no orbit */
+    double pos[3], look[3];/**< working CRS */
+    double up[3];          /**< unset (NAN): (0, 0, 1) */
+    int ortho;             /**< non-zero: orthographic top-down */
+    double ortho_extent[4];/**< xmin, ymin, xmax, ymax; unset (NAN): the scene's */
+} trs_view;
+
+TRS_API void trs_view_init(trs_view *view);
+
+/** The camera of a view request for @p scene at @p aspect (W / H) (policy:
+ *  see trs_view).  @return TRS_OK, TRS_ERR_MISUSE (NULL, out-of-range
+ *  field: the message names it and its range; a scene without terrain when
+ *  framing is needed).  Thread use: reads the scene only.  Since 0.2. */
+TRS_API int trs_view_camera(trs_ctx *ctx, const trs_scene *scene, const trs_view *view,
+                            double aspect, trs_camera *out);
+
+/** The inverse for interactive orbiting: the orbit view request (azimuth,
+ *  tilt, distance, target = cam->look, vfov; zoom 1) whose trs_view_camera
+ *  is @p cam (to rounding) for a perspective camera with the default up
+ *  convention; an ortho camera gives an ortho request over its extent.
+ *  @return TRS_OK, TRS_ERR_MISUSE (NULL, pos == look).  Since 0.2. */
+TRS_API int trs_view_from_camera(trs_ctx *ctx, const trs_camera *cam, trs_view *out);
+
 enum trs_filter { TRS_FILTER_BOX = 0, TRS_FILTER_TENT = 1 };
 enum trs_shade_mode { TRS_SHADE_TEXTURE = 0, TRS_SHADE_UNLIT = 1, TRS_SHADE_STRETCH = 2 };
 
@@ -626,6 +839,44 @@ TRS_API int trs_scene_render(trs_ctx *ctx, trs_scene *scene, const trs_camera *c
  *  with that exaggeration.  @return TRS_OK, TRS_ERR_MISUSE (no TIN),
  *  TRS_ERR_IO (a texture image), TRS_ERR_NOMEM.  Since 0.1. */
 TRS_API int trs_scene_prepare_render(trs_ctx *ctx, trs_scene *scene, int method);
+
+/* ======================================================================
+ * Stage runner
+ * ==================================================================== */
+
+/** What trs_scene_run builds.  trs_run_opts_init: selection on, the
+ *  flatten mapping, prepared for rendering, every stage's own defaults. */
+typedef struct trs_run_opts {
+    int select;                          /**< non-zero: texture selection (when a table is set) */
+    const trs_select_opts *select_opts;  /**< NULL: defaults */
+    const trs_tin_opts *tin_opts;        /**< NULL: defaults */
+    const trs_flatten_opts *flatten_opts;/**< NULL: defaults (its method is set per mapping) */
+    unsigned methods;                    /**< mappings: bits 1u << TRS_MAP_FLATTEN / PROJECTION */
+    int prepare;                         /**< non-zero: trs_scene_prepare_render each mapping */
+} trs_run_opts;
+
+TRS_API void trs_run_opts_init(trs_run_opts *opts);
+
+/** Build what a render needs, in order: texture selection, the TIN, the
+ *  texture coordinates of each mapping in opts->methods, the prepared render
+ *  state; the same as calling those stages one by one (they stay public),
+ *  with one @p progress callback whose sub-ranges follow each stage's
+ *  measured cost (per texture image, elevation point, DEM cell, triangle),
+ *  re-split after each stage with what is then known.  opts NULL: defaults.
+ *  Needs parcels and elevation.  @return any status of the stages it runs;
+ *  TRS_ERR_CANCELLED when the callback returns 0 (the scene stays valid
+ *  with the stages that finished).  Since 0.2. */
+TRS_API int trs_scene_run(trs_ctx *ctx, trs_scene *scene, const trs_run_opts *opts,
+                          trs_progress_fn progress, void *user);
+
+/** The runner's cost model, for front ends that split one progress bar
+ *  between building and rendering: the expected seconds of trs_scene_run
+ *  with @p run (NULL: not counted) plus one render with @p render (NULL: not
+ *  counted), from what the scene holds now.  Only ratios are meaningful
+ *  (the constants were measured on one 2-core machine).  0 for a NULL
+ *  scene.  Since 0.2. */
+TRS_API double trs_estimate_seconds(const trs_scene *scene, const trs_run_opts *run,
+                                    const trs_render_opts *render);
 
 #ifdef __cplusplus
 }

@@ -822,6 +822,108 @@ TEST(render_default_camera_frames_the_parcels)
     trs_ctx_destroy(ctx);
 }
 
+TEST(render_view_request_policy)
+{
+    /* trs_view_camera: nothing asked = trs_camera_default exactly; an angle
+     * alone = trs_camera_frame exactly; any vfov frames the parcels (checked
+     * by projecting the parcels' box with the test's own camera model);
+     * distance / zoom / target act about the framed target; the inverse
+     * reads an orbit camera back; bad fields are named */
+    trs_ctx *ctx = mkctx(1);
+    const double X0 = 400000, Y0 = 3600000, SZ = 1000;
+    trs_scene *s = terrain(ctx, 40, SZ, X0, Y0, 0);
+    const int W = 1280, H = 800;
+    double lo[3] = {X0 + 100, Y0 + 250, INFINITY}, hi[3] = {X0 + 450, Y0 + 500, -INFINITY}, gap;
+    trs_camera cam, ref;
+    trs_view v, back;
+    size_t i;
+    int inside, k, a;
+    s->from_mesh = 0;
+    s->nparcels = 1;
+    s->pextent[0] = lo[0], s->pextent[1] = lo[1], s->pextent[2] = hi[0], s->pextent[3] = hi[1];
+    for (i = 0; i < s->tin->nv; i++) {
+        double x = s->tin->xyz[3 * i] + s->origin[0], y = s->tin->xyz[3 * i + 1] + s->origin[1];
+        double z = s->tin->xyz[3 * i + 2] + s->origin[2];
+        if (x >= lo[0] && x <= hi[0] && y >= lo[1] && y <= hi[1]) {
+            lo[2] = fmin(lo[2], z);
+            hi[2] = fmax(hi[2], z);
+        }
+    }
+    trs_view_init(&v);
+    CHECK(isnan(v.azimuth) && isnan(v.tilt) && isnan(v.target[0]) && v.zoom == 1 && !v.has_pos);
+    CHECK(trs_view_camera(ctx, s, &v, (double)W / H, &cam) == TRS_OK);
+    CHECK(trs_camera_default(ctx, s, (double)W / H, &ref) == TRS_OK);
+    CHECK(!memcmp(&cam, &ref, sizeof cam));
+    for (a = 0; a < 4; a++) {
+        v.azimuth = 90.0 * a;
+        CHECK(trs_view_camera(ctx, s, &v, (double)W / H, &cam) == TRS_OK);
+        CHECK(trs_camera_frame(ctx, s, (double)W / H, 90.0 * a, 55, &ref) == TRS_OK);
+        CHECK(!memcmp(&cam, &ref, sizeof cam));
+        gap = frame_gap(&cam, W, H, lo, hi, &inside);
+        CHECK(inside && gap < 0.03);
+        CHECK(frame_imbalance(&cam, W, H, lo, hi) < 1e-6);
+    }
+    /* a narrower or wider field of view still frames the parcels tightly */
+    trs_view_init(&v);
+    for (a = 0; a < 2; a++) {
+        v.vfov = a ? 70 : 25;
+        v.tilt = 35;
+        CHECK(trs_view_camera(ctx, s, &v, (double)W / H, &cam) == TRS_OK);
+        CHECK_NEAR(cam.vfov, v.vfov, 0);
+        gap = frame_gap(&cam, W, H, lo, hi, &inside);
+        CHECK(inside && gap < 0.03);
+    }
+    /* zoom scales the framed distance about the framed target */
+    trs_view_init(&v);
+    v.azimuth = 20;
+    CHECK(trs_view_camera(ctx, s, &v, (double)W / H, &ref) == TRS_OK);
+    v.zoom = 0.5;
+    CHECK(trs_view_camera(ctx, s, &v, (double)W / H, &cam) == TRS_OK);
+    for (k = 0; k < 3; k++) {
+        CHECK_NEAR(cam.look[k], ref.look[k], 1e-6);
+        CHECK_NEAR(cam.pos[k] - cam.look[k], 0.5 * (ref.pos[k] - ref.look[k]), 1e-6);
+    }
+    /* the inverse: the orbit request of a camera gives that camera back */
+    CHECK(trs_view_from_camera(ctx, &cam, &back) == TRS_OK);
+    CHECK_NEAR(back.azimuth, 20, 1e-9);
+    CHECK_NEAR(back.tilt, 55, 1e-9);
+    CHECK(trs_view_camera(ctx, s, &back, (double)W / H, &ref) == TRS_OK);
+    for (k = 0; k < 3; k++) {
+        CHECK_NEAR(ref.pos[k], cam.pos[k], 1e-6);
+        CHECK_NEAR(ref.look[k], cam.look[k], 1e-6);
+    }
+    /* a horizontal view has no framing: about the scene's centre */
+    trs_view_init(&v);
+    v.tilt = 90;
+    v.azimuth = 0;
+    CHECK(trs_view_camera(ctx, s, &v, (double)W / H, &cam) == TRS_OK);
+    CHECK_NEAR(cam.pos[2], cam.look[2], 1e-6);
+    CHECK(cam.pos[1] > cam.look[1]);
+    /* explicit position; misuse names the field and its range */
+    trs_view_init(&v);
+    v.has_pos = 1;
+    v.pos[0] = X0, v.pos[1] = Y0 - 500, v.pos[2] = 400;
+    v.look[0] = X0 + 500, v.look[1] = Y0 + 500, v.look[2] = 0;
+    CHECK(trs_view_camera(ctx, s, &v, (double)W / H, &cam) == TRS_OK);
+    CHECK(cam.pos[1] == Y0 - 500 && cam.look[0] == X0 + 500 && cam.up[2] == 1 && cam.vfov == 45);
+    trs_view_init(&v);
+    v.tilt = 200;
+    CHECK(trs_view_camera(ctx, s, &v, 1.0, &cam) == TRS_ERR_MISUSE);
+    CHECK(strstr(trs_ctx_errmsg(ctx), "tilt") && strstr(trs_ctx_errmsg(ctx), "[0, 180)"));
+    trs_view_init(&v);
+    v.zoom = 0;
+    CHECK(trs_view_camera(ctx, s, &v, 1.0, &cam) == TRS_ERR_MISUSE);
+    CHECK(strstr(trs_ctx_errmsg(ctx), "zoom") != NULL);
+    trs_view_init(&v);
+    v.target[0] = X0;
+    CHECK(trs_view_camera(ctx, s, &v, 1.0, &cam) == TRS_ERR_MISUSE);
+    CHECK(strstr(trs_ctx_errmsg(ctx), "target") != NULL);
+    CHECK(trs_view_camera(ctx, s, NULL, 1.0, &cam) == TRS_ERR_MISUSE);
+    s->nparcels = 0;
+    trs_scene_destroy(s);
+    trs_ctx_destroy(ctx);
+}
+
 TEST(render_exaggeration_scales_about_mean_height)
 {
     /* top-down ortho over a slope: depth at the centre pixel is unchanged
@@ -1037,10 +1139,99 @@ TEST(render_allocation_failures)
     bufs_free(&b);
     trs_ctx_destroy(ctx);
 }
+/* ---- transparent textures (issue 12 item 6) ------------------------------- */
+
+TEST(texture_alpha_composites_over_ground_once)
+{
+    /* 300 x 3 texels (wider than the 256-texel ground: the ground tiles):
+     * alpha 0 (RGB black), 128 (red), 255 (blue).  Expected per texel from
+     * the straight-alpha formula against the documented base (the ground
+     * texture at x mod 256, y mod 256). */
+    trs_image img, g;
+    tex_alpha_stats st;
+    int w = 300, h = 3, x, y, k, bad = 0;
+    memset(&img, 0, sizeof img);
+    img.w = w;
+    img.h = h;
+    img.rgba = trs_mallocarray((size_t)w * (size_t)h, 4);
+    CHECK(img.rgba != NULL);
+    if (!img.rgba)
+        return;
+    for (y = 0; y < h; y++)
+        for (x = 0; x < w; x++) {
+            uint8_t *p = img.rgba + 4 * ((size_t)y * (size_t)w + (size_t)x);
+            p[0] = y == 1 ? 200 : 0;
+            p[1] = 0;
+            p[2] = y == 2 ? 220 : 0;
+            p[3] = y == 0 ? 0 : y == 1 ? 128 : 255;
+        }
+    CHECK_EQ_INT(tex_make_ground(&g, TEX_GROUND_SIDE), TRS_OK);
+    CHECK_EQ_INT(tex_composite_over_ground(&img, &st), TRS_OK);
+    CHECK(st.texels == 900 && st.clear == 300 && st.partial == 300);
+    for (y = 0; y < h; y++)
+        for (x = 0; x < w; x++) {
+            const uint8_t *p = img.rgba + 4 * ((size_t)y * (size_t)w + (size_t)x);
+            const uint8_t *q = g.rgba + 4 * ((size_t)(y % TEX_GROUND_SIDE) * TEX_GROUND_SIDE +
+                                             (size_t)(x % TEX_GROUND_SIDE));
+            double a = y == 0 ? 0.0 : y == 1 ? 128.0 / 255.0 : 1.0;
+            double src[3] = {y == 1 ? 200.0 : 0.0, 0.0, y == 2 ? 220.0 : 0.0};
+            for (k = 0; k < 3; k++) {
+                double want = a * src[k] + (1.0 - a) * q[k];
+                if (fabs(p[k] - want) > 0.5 + 1e-9)
+                    bad++;
+            }
+            if (p[3] != 255)
+                bad++;
+            if (y == 0 && p[0] + p[1] + p[2] < 3 * 60) /* never black */
+                bad++;
+        }
+    CHECK_EQ_INT(bad, 0);
+    /* opaque now: a second pass finds nothing and changes nothing */
+    CHECK_EQ_INT(tex_composite_over_ground(&img, &st), TRS_OK);
+    CHECK(st.clear == 0 && st.partial == 0);
+    trs_image_clear(&g);
+    trs_image_clear(&img);
+}
+
+TEST(texture_alpha_opaque_image_untouched_and_nomem_leaves_it)
+{
+    trs_image img;
+    tex_alpha_stats st;
+    uint8_t ref[64];
+    int i;
+    long k;
+    memset(&img, 0, sizeof img);
+    img.w = img.h = 4;
+    img.rgba = trs_mallocarray(16, 4);
+    CHECK(img.rgba != NULL);
+    if (!img.rgba)
+        return;
+    for (i = 0; i < 64; i++)
+        img.rgba[i] = (uint8_t)((i % 4) == 3 ? 255 : i * 3);
+    memcpy(ref, img.rgba, 64);
+    CHECK_EQ_INT(tex_composite_over_ground(&img, &st), TRS_OK);
+    CHECK(memcmp(ref, img.rgba, 64) == 0);
+    img.rgba[3] = 0;
+    ref[3] = 0;
+    for (k = 0; k < 4; k++) {
+        int rc;
+        trs_debug_fail_alloc_after(k);
+        rc = tex_composite_over_ground(&img, &st);
+        trs_debug_fail_alloc_after(-1);
+        if (rc == TRS_OK)
+            break;
+        CHECK_EQ_INT(rc, TRS_ERR_NOMEM);
+        CHECK(memcmp(ref, img.rgba, 64) == 0); /* unchanged on failure */
+    }
+    CHECK(img.rgba[3] == 255);
+    trs_image_clear(&img);
+}
 
 int main(void)
 {
     RUN(render_single_triangle_camera_convention);
+    RUN(texture_alpha_composites_over_ground_once);
+    RUN(texture_alpha_opaque_image_untouched_and_nomem_leaves_it);
     RUN(render_checker_plane_from_above);
     RUN(render_checker_plane_at_an_angle);
     RUN(render_watertight_fan);
@@ -1052,6 +1243,7 @@ int main(void)
     RUN(render_utm_scale_same_image_as_near_origin);
     RUN(render_orbit_convention);
     RUN(render_default_camera_frames_the_parcels);
+    RUN(render_view_request_policy);
     RUN(render_exaggeration_scales_about_mean_height);
     RUN(texture_mips_average);
     RUN(render_preview_covers_2x2);

@@ -710,11 +710,15 @@ def test_dock_orbit_identify_save(qgis_app, sample, tmp_path):
         assert dock.results["flatten"].options.preview == 0
         assert not np.array_equal(dock.results["flatten"].rgba, first)
         az = dock.orbit["azimuth"]
-        assert az == pytest.approx((dock.home["azimuth"] - 60 * 0.4 + 4 * 0.4 * 0) % 360,
-                                   abs=30)
-        dist = dock.orbit["distance"]
+        assert az == pytest.approx((200 - 60 * 0.4 + 4 * 0.4 * 0) % 360, abs=30)
+        cam0 = dock.camera()
         dock._wheel(1.0)
-        assert dock.orbit["distance"] < dist
+        cam1 = dock.camera()
+        assert dock.orbit["zoom"] < 1.0
+        d0 = np.linalg.norm(np.subtract(cam0.pos, cam0.look))
+        d1 = np.linalg.norm(np.subtract(cam1.pos, cam1.look))
+        assert d1 == pytest.approx(0.85 * d0, rel=1e-9)
+        assert np.allclose(cam1.look, cam0.look)
         wait_task(dock._task)
         dock.reset_view()
         wait_task(dock._task)
@@ -859,3 +863,188 @@ def test_algorithms_chain_in_a_model(provider, sample, tmp_path):
     assert ok
     assert read_rgb(out).shape == (60, 96, 3)
     assert lyr.fields().indexOf("Texture_image") >= 0
+
+
+# ---------------------------------------------------------------------------
+# one view request (trs_view): the dock and Processing frame the scene
+# ---------------------------------------------------------------------------
+def _sample_scene_and_fids(sample, parcels):
+    from terrascene_qgis.core import pipeline
+    _p, inputs, params = sample_job(sample, width=320, height=200)
+    scene = pipeline.build_scene(inputs, ["flatten"], params)
+    return scene, params, {f.id() for f in parcels.getFeatures()}
+
+
+@needs_render()
+def test_dock_orbit_keeps_every_parcel_in_frame(qgis_app, sample):
+    """Orbiting the dock to 0/90/180/270 at the default tilt keeps the whole
+    sample in view: every parcel id is in the id buffer (the old pivot, the
+    default camera's look point, lost half the farm at azimuth 20)."""
+    from terrascene_qgis.core import pipeline
+    from terrascene_qgis.gui.dock import ResultDock
+    parcels = layer(str(sample / "parcels.gpkg"))
+    scene, params, fids = _sample_scene_and_fids(sample, parcels)
+    dock = ResultDock()
+    try:
+        res = pipeline.render(scene, params)
+        dock.set_result(scene, {"flatten": res}, params, parcels)
+        scene = None    # the dock owns it
+        for az in (0, 90, 180, 270, 20):
+            dock.orbit["azimuth"] = float(az)
+            dock.orbit["tilt"] = 55.0
+            r = pipeline.render(dock.scene, dock.params, camera=dock.camera())
+            seen = set(np.unique(r.fid[r.fid >= 0]).tolist())
+            assert fids <= seen, (az, sorted(fids - seen))
+            # and the parcels are centred left to right
+            ys, xs = np.nonzero(r.fid >= 0)
+            assert abs(xs.mean() / r.fid.shape[1] - 0.5) < 0.12, az
+    finally:
+        if scene is not None:
+            scene.close()
+        dock.release()
+        dock.deleteLater()
+
+
+@needs_render()
+@pytest.mark.parametrize("given", [{"CAMERA_AZIMUTH": 20}, {"CAMERA_TILT": 30},
+                                   {"CAMERA_AZIMUTH": 120, "CAMERA_TILT": 70}])
+def test_processing_partial_camera_frames_every_parcel(provider, sample, given):
+    """Processing given only an azimuth (or a tilt) frames the scene like the
+    default view instead of keeping the default distance about a new target."""
+    from qgis.core import QgsProcessingContext
+    from terrascene_qgis.core import pipeline
+    parcels = layer(str(sample / "parcels.gpkg"))
+    alg = QgsApplication.processingRegistry().createAlgorithmById("terrascene:render")
+    params = alg._params(dict({"WIDTH": 320, "HEIGHT": 200, "SPP": 1}, **given),
+                         QgsProcessingContext())
+    scene, _p, fids = _sample_scene_and_fids(sample, parcels)
+    try:
+        cam = pipeline.camera_for(scene, params)
+        view = scene.view_from_camera(cam)
+        for k, v in given.items():
+            assert getattr(view, k.split("_")[1].lower()) == pytest.approx(v, abs=1e-9)
+        r = pipeline.render(scene, params, camera=cam)
+        seen = set(np.unique(r.fid[r.fid >= 0]).tolist())
+        assert fids <= seen, sorted(fids - seen)
+    finally:
+        scene.close()
+
+
+# ---------------------------------------------------------------------------
+# one texture-table rule: the plugin reads tables through the library
+# ---------------------------------------------------------------------------
+def test_texture_table_one_rule_for_files_and_layers(qgis_app, tmp_path):
+    """A CSV read by path, the same table as a GeoPackage path and as a QGIS
+    layer give the same rows (the library's rule); column aliases that the
+    plugin once accepted and the CLI refused are refused everywhere."""
+    from terrascene_qgis.core import adapters
+    p = tmp_path / "t.csv"
+    p.write_text("id,vegetation,path\n7,corn,img/c.png\n,,\n9, wheat ,/abs/w.png\n")
+    a = adapters.textures_from_file(str(p))
+    assert (a.ids, a.vegetation) == ([7, 9], ["corn", "wheat"])
+    assert a.paths == [str(tmp_path / "img" / "c.png"), "/abs/w.png"]
+    gp = str(tmp_path / "t.gpkg")
+    ds = ogr.GetDriverByName("GPKG").CreateDataSource(gp)
+    lyr = ds.CreateLayer("textures", geom_type=ogr.wkbNone)
+    lyr.CreateField(ogr.FieldDefn("id", ogr.OFTInteger))
+    for name in ("vegetation", "path"):
+        lyr.CreateField(ogr.FieldDefn(name, ogr.OFTString))
+    for tid, veg, path in ((7, "corn", "img/c.png"), (9, "wheat", "/abs/w.png")):
+        f = ogr.Feature(lyr.GetLayerDefn())
+        f["id"], f["vegetation"], f["path"] = tid, veg, path
+        lyr.CreateFeature(f)
+    ds = None
+    b = adapters.textures_from_file(gp)
+    c = adapters.textures_from_value(QgsVectorLayer(gp + "|layername=textures", "t", "ogr"))
+    for t in (b, c):
+        assert (t.ids, t.vegetation, t.paths) == (a.ids, a.vegetation, a.paths)
+    alias = tmp_path / "alias.csv"
+    alias.write_text("texture_id,veg,image\n1,corn,c.png\n")
+    with pytest.raises(adapters.InputProblem, match="no column 'vegetation'"):
+        adapters.textures_from_file(str(alias))
+    mem = QgsVectorLayer("None?field=veg:string&field=image:string", "m", "memory")
+    with pytest.raises(adapters.InputProblem, match="no column 'vegetation'"):
+        adapters.textures_from_layer(mem)
+
+
+@needs_render()
+def test_processing_textures_as_geopackage_path(provider, sample, tmp_path):
+    """TEXTURES given as a GeoPackage path is read as a table, not as CSV
+    (it was parsed as CSV: a UTF-8 decode error)."""
+    import processing
+    rows = read_textures_csv(str(sample / "textures.csv"))
+    gp = str(tmp_path / "tex.gpkg")
+    ds = ogr.GetDriverByName("GPKG").CreateDataSource(gp)
+    lyr = ds.CreateLayer("textures", geom_type=ogr.wkbNone)
+    for name in ("id", "vegetation", "path"):
+        lyr.CreateField(ogr.FieldDefn(name, ogr.OFTString))
+    for tid, veg, path in rows:
+        f = ogr.Feature(lyr.GetLayerDefn())
+        f["id"], f["vegetation"] = str(tid), veg
+        f["path"] = os.path.join(str(sample), path) if not os.path.isabs(path) else path
+        lyr.CreateFeature(f)
+    ds = None
+    out = str(tmp_path / "r.png")
+    processing.run("terrascene:render", {
+        "PARCELS": str(sample / "parcels.gpkg"), "ELEVATION": str(sample / "elevation.gpkg"),
+        "TEXTURES": gp, "WIDTH": 80, "HEIGHT": 50, "SPP": 1, "OUTPUT": out})
+    assert read_rgb(out).shape == (50, 80, 3)
+
+
+# ---------------------------------------------------------------------------
+# one stage runner: the progress bar follows the time
+# ---------------------------------------------------------------------------
+def _dem_under_sample(sample, path, n=160):
+    """A DEM-like raster (sum of sines, UTM 38N) over the sample's parcels."""
+    from osgeo import osr
+    rows, _epsg = ogr_parcels(str(sample / "parcels.gpkg"))
+    env = [ogr.CreateGeometryFromWkb(r[2]).GetEnvelope() for r in rows]
+    x0, x1 = min(e[0] for e in env), max(e[1] for e in env)
+    y0, y1 = min(e[2] for e in env), max(e[3] for e in env)
+    m = 0.1 * max(x1 - x0, y1 - y0)
+    cell = (max(x1 - x0, y1 - y0) + 2 * m) / n
+    X0, Y1 = x0 - m, y1 + m
+    gy, gx = np.mgrid[0:n, 0:n]
+    gx = X0 + (gx + 0.5) * cell
+    gy = Y1 - (gy + 0.5) * cell
+    z = 30 + 8 * np.sin(gx / 300.0) * np.cos(gy / 420.0) + 3 * np.sin(gx / 70.0 + gy / 90.0)
+    ds = gdal.GetDriverByName("GTiff").Create(path, n, n, 1, gdal.GDT_Float32)
+    ds.SetGeoTransform((X0, cell, 0, Y1, 0, -cell))
+    srs = osr.SpatialReference()
+    srs.ImportFromEPSG(32638)
+    ds.SetProjection(srs.ExportToWkt())
+    ds.GetRasterBand(1).WriteArray(z.astype(np.float32))
+    ds = None
+    return path
+
+
+@needs_render()
+def test_task_progress_follows_elapsed_time_on_a_dem_scene(qgis_app, sample, tmp_path):
+    """The plugin's render task on a DEM scene: at every progress callback the
+    fraction shown is within 15 percentage points of the elapsed-time share
+    (the old fixed split reached 80 % in the first seconds and sat there)."""
+    from qgis.core import QgsRasterLayer
+    from terrascene_qgis.core import adapters, pipeline
+    from terrascene_qgis.core.task import RenderTask
+    dem = QgsRasterLayer(_dem_under_sample(sample, str(tmp_path / "dem.tif")), "dem")
+    parcels = layer(str(sample / "parcels.gpkg"))
+    inputs = pipeline.SceneInputs(adapters.parcels_from_layer(parcels, VEG),
+                                  [adapters.elevation_from_layer(dem)],
+                                  adapters.textures_from_file(str(sample / "textures.csv")))
+    params = pipeline.RenderParams(width=640, height=400, spp=4)
+    rec = []
+
+    class Timed(RenderTask):
+        def _progress(self, fraction, stage=""):
+            rec.append((time.perf_counter(), fraction, stage))
+            return super()._progress(fraction, stage)
+    task = Timed(inputs, params)
+    t0 = time.perf_counter()
+    assert task.run(), task.error
+    t1 = time.perf_counter()
+    task.scene.close()
+    assert len(rec) > 10
+    worst = max(rec, key=lambda r: abs(r[1] - (r[0] - t0) / (t1 - t0)))
+    err = abs(worst[1] - (worst[0] - t0) / (t1 - t0))
+    print("progress: %d callbacks over %.2f s, worst %.3f at %r" % (len(rec), t1 - t0, err, worst[2]))
+    assert err <= 0.15, worst

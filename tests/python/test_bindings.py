@@ -781,3 +781,92 @@ def test_docstring_examples_run():
     for mod in (ts, sc):
         res = doctest.testmod(mod, optionflags=doctest.ELLIPSIS)
         assert res.failed == 0, mod.__name__
+
+
+def test_file_edge_readers_and_writers(tmp_path):
+    """Scene.read_* go through the library's readers (the CLI's rules) and
+    write_field / write_image / write_geotiff through its writers; values
+    are read back with GDAL/OGR."""
+    from osgeo import gdal, ogr, osr
+    gp = str(tmp_path / "p.gpkg")
+    srs = osr.SpatialReference()
+    srs.ImportFromEPSG(32638)
+    ds = ogr.GetDriverByName("GPKG").CreateDataSource(gp)
+    lyr = ds.CreateLayer("parcels", srs, ogr.wkbPolygon)
+    for v in VEG:
+        lyr.CreateField(ogr.FieldDefn(v, ogr.OFTReal))
+    for k, w in enumerate(parcels_wkb()):
+        f = ogr.Feature(lyr.GetLayerDefn())
+        f.SetGeometry(ogr.CreateGeometryFromWkb(w))
+        for j, v in enumerate(VEG):
+            f[v] = float(AREAS[k][j]) if not np.isnan(AREAS[k][j]) else None
+        lyr.CreateFeature(f)
+    ds = None
+    csvp = tmp_path / "t.csv"
+    csvp.write_text("id,vegetation,path\n" + "".join(
+        "%d,%s,%s.png\n" % (i + 1, v, v) for i, v in enumerate(TEX_ORDER)))
+    with ts.Scene() as s:
+        info = s.read_parcels(gp, VEG)
+        assert info["kind"] == "parcels" and info["items"] == 6 and info["crs"] == "EPSG:32638"
+        t = s.read_textures(str(csvp))
+        assert t["items"] == len(TEX_ORDER)
+        assert s.info().parcels == 6
+    rows = ts.read_texture_table(str(csvp))
+    assert [r[1] for r in rows] == list(TEX_ORDER)
+    assert rows[0][2] == str(tmp_path / (TEX_ORDER[0] + ".png"))
+    with pytest.raises(ts.InputError, match="row 1"):
+        ts.texture_table_from_rows(["id", "vegetation", "path"], [["x", "corn", "a.png"]])
+    name, method = ts.write_field(gp, "Texture_image", [1, 2], ["a.png", "b.png"])
+    assert (name, method) == ("Texture_image", "transaction")
+    ds = ogr.Open(gp)
+    got = {f.GetFID(): f["Texture_image"] for f in ds.GetLayer(0)}
+    assert got[1] == "a.png" and got[2] == "b.png" and got[3] is None
+    ds = None
+    img = np.arange(2 * 3 * 4, dtype=np.uint8).reshape(2, 3, 4)
+    ts.write_image(str(tmp_path / "a.png"), img)
+    ts.write_geotiff(str(tmp_path / "a.tif"), img, (E0, 1, 0, N0, 0, -1), "EPSG:32638")
+    for name in ("a.png", "a.tif"):
+        r = gdal.Open(str(tmp_path / name))
+        assert np.array_equal(np.dstack([r.GetRasterBand(b + 1).ReadAsArray() for b in range(4)]),
+                              img)
+    assert gdal.Open(str(tmp_path / "a.tif")).GetGeoTransform() == (E0, 1, 0, N0, 0, -1)
+
+
+def test_stage_runner_matches_the_stages_one_by_one(textures):
+    """Scene.run (trs_scene_run) = select + TIN + each mapping + prepare, with
+    one monotonic progress in [0, 1] ending at 1; cancelling stops it with the
+    scene still usable; the cost model grows with the work asked."""
+    def fresh():
+        s = ts.Scene()
+        s.add_parcels(parcels_wkb(), FIDS, VEG, AREAS, crs="EPSG:32638")
+        s.add_points(elevation_points(), crs="EPSG:32638")
+        s.set_textures(*textures)
+        return s
+    with fresh() as a, fresh() as b:
+        seen = []
+        a.run(("flatten", "projection"), progress=lambda f, st: seen.append(f) or True)
+        assert seen[0] == 0.0 and seen[-1] == 1.0
+        assert all(x <= y + 1e-12 for x, y in zip(seen, seen[1:]))
+        b.select_textures()
+        b.build_tin()
+        b.flatten(method="flatten")
+        b.flatten(method="projection")
+        for m in ("flatten", "projection"):
+            assert np.array_equal(a.uv(m).uv, b.uv(m).uv)
+        assert a.selection() == b.selection()
+        assert a.info().tin_triangles == b.info().tin_triangles
+    with fresh() as c:
+        e1 = c.estimate_seconds(("flatten",))
+        e2 = c.estimate_seconds(("flatten", "projection"))
+        r1 = c.estimate_seconds(render=ts.RenderOptions(spp=1), build=False)
+        r4 = c.estimate_seconds(render=ts.RenderOptions(spp=4), build=False)
+        assert 0 < e1 < e2 and 0 < r1 < r4 and r4 == pytest.approx(4 * r1)
+        calls = []
+
+        def stop(f, st):
+            calls.append(st)
+            return "tin" not in st    # cancel once the TIN stage reports
+        with pytest.raises(ts.CancelledError):
+            c.run(progress=stop)
+        c.run()                       # and the scene is still usable
+        assert c.uv("flatten").uv.shape[0] == c.info().tin_triangles

@@ -26,8 +26,8 @@ import ctypes.util
 import logging
 import os
 import threading
-from ctypes import (CFUNCTYPE, POINTER, Structure, c_char_p, c_double, c_float, c_int,
-                    c_int32, c_int64, c_long, c_size_t, c_uint8, c_uint64, c_void_p)
+from ctypes import (CFUNCTYPE, POINTER, Structure, c_char, c_char_p, c_double, c_float, c_int,
+                    c_int32, c_int64, c_long, c_size_t, c_uint, c_uint8, c_uint64, c_void_p)
 
 __all__ = ["lib", "has", "check", "context", "TerrasceneError"]
 
@@ -179,6 +179,18 @@ class trs_scene_info(Structure):
                 ("tin_vertices", c_size_t), ("tin_triangles", c_size_t), _SLACK]
 
 
+class trs_source_info(Structure):
+    _fields_ = [("path", c_char * 1024), ("layer", c_char * 256), ("driver", c_char * 64),
+                ("crs", c_char * 1024), ("kind", c_char_p), ("items", c_size_t), _SLACK]
+
+
+class trs_crs_report(Structure):
+    _fields_ = [("crs", c_char_p), ("choice", c_int), ("choice_name", c_char_p),
+                ("parcels_crs", c_char_p), ("reason", c_char_p), ("scale_factor", c_double),
+                ("parcels_scale_factor", c_double), ("max_scale_error", c_double),
+                ("centre_lonlat", c_double * 2), _SLACK]
+
+
 class trs_select_opts(Structure):
     _fields_ = [("unused_type", c_char_p), ("check_images", c_int), _SLACK]
 
@@ -213,9 +225,22 @@ class trs_distortion(Structure):
                 ("triangles", c_size_t), _SLACK]
 
 
+class trs_run_opts(Structure):
+    _fields_ = [("select", c_int), ("select_opts", POINTER(trs_select_opts)),
+                ("tin_opts", POINTER(trs_tin_opts)), ("flatten_opts", POINTER(trs_flatten_opts)),
+                ("methods", c_uint), ("prepare", c_int), _SLACK]
+
+
 class trs_camera(Structure):
     _fields_ = [("pos", c_double * 3), ("look", c_double * 3), ("up", c_double * 3),
                 ("vfov", c_double), ("ortho", c_int), ("ortho_extent", c_double * 4), _SLACK]
+
+
+class trs_view(Structure):
+    _fields_ = [("azimuth", c_double), ("tilt", c_double), ("distance", c_double),
+                ("target", c_double * 3), ("vfov", c_double), ("zoom", c_double),
+                ("has_pos", c_int), ("pos", c_double * 3), ("look", c_double * 3),
+                ("up", c_double * 3), ("ortho", c_int), ("ortho_extent", c_double * 4), _SLACK]
 
 
 class trs_render_opts(Structure):
@@ -242,8 +267,9 @@ class trs_render_stats(Structure):
 
 #: struct name in terrascene.h -> ctypes class (tests compare the fields)
 STRUCTS = {cls.__name__: cls for cls in (
-    trs_scene_opts, trs_scene_info, trs_select_opts, trs_tin_opts, trs_tin_view,
-    trs_flatten_opts, trs_uv_view, trs_distortion, trs_camera, trs_render_opts,
+    trs_scene_opts, trs_scene_info, trs_crs_report, trs_source_info, trs_select_opts, trs_tin_opts,
+    trs_tin_view, trs_flatten_opts, trs_uv_view, trs_distortion, trs_run_opts, trs_camera, trs_view,
+    trs_render_opts,
     trs_render_buffers, trs_render_stats)}
 
 # ---------------------------------------------------------------------------
@@ -285,6 +311,26 @@ FUNCTIONS = {
     "trs_scene_set_texture_rgba": (c_int, [c_ctx_p, c_scene_p, c_size_t, c_size_t, c_size_t,
                                            _P(c_uint8), c_size_t]),
     "trs_scene_get_info": (c_int, [c_ctx_p, c_scene_p, _P(trs_scene_info)]),
+    "trs_scene_get_crs_report": (c_int, [c_ctx_p, c_scene_p, _P(trs_crs_report)]),
+    # inputs and outputs by path (the library's file edge)
+    "trs_scene_read_parcels": (c_int, [c_ctx_p, c_scene_p, c_char_p, c_size_t, _P(c_char_p),
+                                       _P(trs_source_info)]),
+    "trs_scene_read_elevation": (c_int, [c_ctx_p, c_scene_p, c_char_p, c_char_p,
+                                         _P(trs_source_info)]),
+    "trs_scene_read_textures": (c_int, [c_ctx_p, c_scene_p, c_char_p, _P(trs_source_info)]),
+    "trs_texture_table_read": (c_int, [c_ctx_p, c_char_p, _P(c_void_p)]),
+    "trs_texture_table_from_rows": (c_int, [c_ctx_p, c_char_p, c_size_t, _P(c_char_p),
+                                            c_size_t, _P(c_char_p), c_char_p, _P(c_void_p)]),
+    "trs_texture_table_destroy": (None, [c_void_p]),
+    "trs_texture_table_count": (c_size_t, [c_void_p]),
+    "trs_texture_table_row": (c_int, [c_ctx_p, c_void_p, c_size_t, _P(c_int64), _P(c_char_p),
+                                      _P(c_char_p)]),
+    "trs_layer_write_field": (c_int, [c_ctx_p, c_char_p, c_char_p, c_int, c_size_t,
+                                      _P(c_int64), _P(c_char_p), _dptr, c_char_p, c_size_t,
+                                      _P(c_int)]),
+    "trs_image_write": (c_int, [c_ctx_p, c_char_p, c_int, c_int, c_int, _P(c_uint8), c_size_t]),
+    "trs_image_write_geotiff": (c_int, [c_ctx_p, c_char_p, c_int, c_int, c_int, _P(c_uint8),
+                                        c_size_t, _dptr, c_char_p]),
     "trs_scene_parcel_fid": (c_int, [c_ctx_p, c_scene_p, c_size_t, _P(c_int64)]),
     # selection
     "trs_select_opts_init": (None, [_P(trs_select_opts)]),
@@ -322,6 +368,12 @@ FUNCTIONS = {
     "trs_camera_frame": (c_int, [c_ctx_p, c_scene_p, c_double, c_double, c_double,
                                  _P(trs_camera)]),
     "trs_camera_ortho": (c_int, [c_ctx_p, c_scene_p, _dptr, _P(trs_camera)]),
+    "trs_run_opts_init": (None, [_P(trs_run_opts)]),
+    "trs_scene_run": (c_int, [c_ctx_p, c_scene_p, _P(trs_run_opts), PROGRESS_FN, c_void_p]),
+    "trs_estimate_seconds": (c_double, [c_scene_p, _P(trs_run_opts), _P(trs_render_opts)]),
+    "trs_view_init": (None, [_P(trs_view)]),
+    "trs_view_camera": (c_int, [c_ctx_p, c_scene_p, _P(trs_view), c_double, _P(trs_camera)]),
+    "trs_view_from_camera": (c_int, [c_ctx_p, _P(trs_camera), _P(trs_view)]),
     "trs_render_opts_init": (None, [_P(trs_render_opts)]),
     "trs_scene_render": (c_int, [c_ctx_p, c_scene_p, _P(trs_camera), _P(trs_render_opts),
                                  _P(trs_render_buffers), _P(trs_render_stats), PROGRESS_FN,

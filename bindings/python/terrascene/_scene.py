@@ -154,6 +154,40 @@ class Camera(_lib.trs_camera, _Struct):
         self._setup(fields)
 
 
+class View(_lib.trs_view, _Struct):
+    """A view request (``trs_view``): what a user asks of the camera; unset
+    fields are NaN and the library's policy fills them (``Scene.view_camera``).
+
+    Parameters
+    ----------
+    **fields
+        ``azimuth``, ``tilt``, ``distance``, ``vfov`` (degrees / metres),
+        ``target`` (3 floats), ``zoom`` (distance factor, default 1),
+        ``pos`` / ``look`` / ``up`` (giving ``pos`` sets ``has_pos``),
+        ``ortho``, ``ortho_extent``.
+
+    Examples
+    --------
+    >>> v = View(azimuth=90)
+    >>> (v.azimuth, math.isnan(v.tilt), v.zoom)
+    (90.0, True, 1.0)
+    """
+    _init = "trs_view_init"
+
+    def __init__(self, **fields):
+        super().__init__()
+        if "pos" in fields and "has_pos" not in fields:
+            fields["has_pos"] = 1
+        self._setup(fields)
+
+    def is_set(self, name):
+        """True when field ``name`` was asked (not NaN)."""
+        v = getattr(self, name)
+        if isinstance(v, ctypes.Array):
+            return not any(math.isnan(x) for x in v)
+        return not (isinstance(v, float) and math.isnan(v))
+
+
 class RenderOptions(_lib.trs_render_opts, _Struct):
     """Render options (``trs_render_opts``), defaults from the core.
 
@@ -530,6 +564,29 @@ class Scene:
         pth = (c_char_p * max(n, 1))(*[os.fsencode(p) for p in paths])
         call("trs_scene_set_textures", self.handle, n, _ptr(idarr, c_int64), veg, pth)
 
+    def read_parcels(self, spec, vegetation=("corn", "wheat", "barley", "unused")):
+        """Read the parcel layer ``PATH[:LAYER]`` with the library's reader
+        (``trs_scene_read_parcels``, the CLI's rules); returns the source info."""
+        names = [_enc(v) for v in vegetation]
+        arr = (c_char_p * max(len(names), 1))(*names)
+        info = _lib.trs_source_info()
+        call("trs_scene_read_parcels", self.handle, os.fsencode(spec), len(names), arr,
+             byref(info))
+        return _source_info(info)
+
+    def read_elevation(self, spec, z_field=None):
+        """Read elevation (points, TIN layer or DEM raster) from ``PATH[:LAYER]``."""
+        info = _lib.trs_source_info()
+        call("trs_scene_read_elevation", self.handle, os.fsencode(spec), _enc(z_field),
+             byref(info))
+        return _source_info(info)
+
+    def read_textures(self, spec):
+        """Read the texture table ``PATH[:LAYER]`` (the one rule of terrascene.h)."""
+        info = _lib.trs_source_info()
+        call("trs_scene_read_textures", self.handle, os.fsencode(spec), byref(info))
+        return _source_info(info)
+
     def set_texture_rgba(self, row, rgba):
         """Give texture row ``row`` an in-memory RGBA8 image, (h, w, 4) uint8."""
         a = np.asarray(rgba, dtype=np.uint8)
@@ -546,6 +603,32 @@ class Scene:
         s = _lib.trs_scene_info()
         call("trs_scene_get_info", self.handle, byref(s))
         return SceneInfo(s)
+
+    def crs_report(self):
+        """How the working CRS was chosen (``trs_scene_get_crs_report``).
+
+        Returns
+        -------
+        dict
+            ``crs``, ``choice`` ("parcels", "utm" or "option"), ``parcels_crs``,
+            ``reason`` ("" or why the parcels' CRS was not kept: "geographic",
+            "not metres", "scale error"), ``scale_factor`` and
+            ``parcels_scale_factor`` (at the parcels' centre; NaN if unknown),
+            ``max_scale_error`` (0.005) and ``centre_lonlat``.
+
+        Examples
+        --------
+        >>> scene.crs_report()["choice"]  # doctest: +SKIP
+        'utm'
+        """
+        r = _lib.trs_crs_report()
+        call("trs_scene_get_crs_report", self.handle, byref(r))
+        dec = lambda b: b.decode() if b else ""
+        return {"crs": dec(r.crs), "choice": dec(r.choice_name), "parcels_crs": dec(r.parcels_crs),
+                "reason": dec(r.reason), "scale_factor": r.scale_factor,
+                "parcels_scale_factor": r.parcels_scale_factor,
+                "max_scale_error": r.max_scale_error,
+                "centre_lonlat": (r.centre_lonlat[0], r.centre_lonlat[1])}
 
     def parcel_fid(self, i):
         """Feature id of parcel ``i`` (input order)."""
@@ -648,6 +731,41 @@ class Scene:
             o.azimuth = _ptr(az, c_double)
         Progress(progress).call("trs_scene_flatten", self.handle, byref(o))
 
+    def run(self, methods=("flatten",), progress=None, select=True, unused_type=None,
+            tin=None, flatten=None, prepare=True):
+        """Build what a render needs in one call (``trs_scene_run``): texture
+        selection, the TIN, the texture coordinates of each of ``methods``
+        and the prepared render state, with one progress callback split by
+        the stages' measured costs.
+
+        Parameters
+        ----------
+        methods : sequence of 'flatten' | 'projection'
+        progress : callable(fraction, stage) -> bool, optional
+        select : bool
+            Run the texture selection (when a texture table is set).
+        unused_type : str, optional
+        tin : TinOptions or dict, optional
+        flatten : FlattenOptions or dict, optional (its method is ignored)
+        prepare : bool
+
+        Examples
+        --------
+        >>> scene.run(("flatten", "projection"), progress=print)   # doctest: +SKIP
+        """
+        o, _keep = _run_opts(methods, select, unused_type, tin, flatten, prepare)
+        Progress(progress).call("trs_scene_run", self.handle, byref(o))
+
+    def estimate_seconds(self, methods=("flatten",), render=None, build=True, **run_fields):
+        """The runner's cost model (``trs_estimate_seconds``): expected seconds
+        of :meth:`run` with ``methods`` (when ``build``) plus one render with
+        the :class:`RenderOptions` ``render`` (when given).  Only ratios mean
+        something: front ends use it to split one progress bar."""
+        o, _keep = _run_opts(methods, **run_fields) if build else (None, None)
+        return float(lib()._get("trs_estimate_seconds")(
+            self.handle, byref(o) if o is not None else None,
+            byref(render) if render is not None else None))
+
     def uv(self, method="flatten", copy=False):
         """Texture coordinates of ``method`` as a :class:`UVView`."""
         v = _lib.trs_uv_view()
@@ -691,6 +809,30 @@ class Scene:
         call("trs_camera_orbit", self.handle, t, float(azimuth), float(tilt), float(distance),
              float(vfov), byref(cam))
         return cam
+
+    def view_camera(self, view=None, aspect=1280 / 800, **fields):
+        """The camera of a view request (``trs_view_camera``): ``view`` a
+        :class:`View` (or None) and/or its fields as keywords; what is not
+        asked comes from the library's policy (azimuth 200, tilt 55, vfov 45;
+        target and distance framing the parcels at that angle).
+
+        Examples
+        --------
+        >>> cam = scene.view_camera(azimuth=90, aspect=16 / 9)   # doctest: +SKIP
+        """
+        v = View(**fields) if view is None else (view.replace(**fields) if fields else view)
+        if fields and view is not None and "pos" in fields and "has_pos" not in fields:
+            v.has_pos = 1
+        cam = Camera()
+        call("trs_view_camera", self.handle, byref(v), float(aspect), byref(cam))
+        return cam
+
+    @staticmethod
+    def view_from_camera(camera):
+        """The orbit :class:`View` whose camera is ``camera`` (``trs_view_from_camera``)."""
+        v = View()
+        call("trs_view_from_camera", byref(camera), byref(v))
+        return v
 
     def camera_ortho(self, extent=None):
         """Orthographic top-down camera over ``extent`` (None: the scene's)."""
@@ -863,6 +1005,144 @@ def mesh_distortion(xyz, tris, uv):
     call("trs_mesh_distortion", xyz.shape[0], _ptr(xyz, c_double), tris.shape[0],
          _ptr(tris, c_int32), _ptr(uv, c_double), byref(d))
     return Distortion(d)
+
+
+def _run_opts(methods=("flatten",), select=True, unused_type=None, tin=None, flatten=None,
+              prepare=True):
+    """A trs_run_opts and the objects it points into (keep them alive)."""
+    o = _lib.trs_run_opts()
+    lib()._get("trs_run_opts_init")(byref(o))
+    o.select = 1 if select else 0
+    o.prepare = 1 if prepare else 0
+    o.methods = 0
+    for m in methods:
+        o.methods |= 1 << _enum(m, METHODS, "mapping method")
+    keep = []
+    if unused_type is not None:
+        so = _lib.trs_select_opts()
+        lib().trs_select_opts_init(byref(so))
+        keep.append(_enc(unused_type))
+        so.unused_type = keep[-1]
+        keep.append(so)
+        o.select_opts = ctypes.pointer(so)
+    if tin is not None:
+        to = tin if isinstance(tin, TinOptions) else TinOptions(**tin)
+        keep.append(to)
+        o.tin_opts = ctypes.cast(ctypes.pointer(to), POINTER(_lib.trs_tin_opts))
+    if flatten is not None:
+        fo = flatten if isinstance(flatten, FlattenOptions) else FlattenOptions(**flatten)
+        keep.append(fo)
+        o.flatten_opts = ctypes.cast(ctypes.pointer(fo), POINTER(_lib.trs_flatten_opts))
+    return o, keep
+
+
+def _source_info(info):
+    return {"path": os.fsdecode(info.path), "layer": info.layer.decode("utf-8", "replace"),
+            "driver": info.driver.decode(), "crs": info.crs.decode("utf-8", "replace"),
+            "kind": info.kind.decode() if info.kind else None, "items": int(info.items)}
+
+
+def _table_rows(handle):
+    f = lib()._get
+    rows = []
+    try:
+        for i in range(f("trs_texture_table_count")(handle)):
+            tid, veg, path = c_int64(), c_char_p(), c_char_p()
+            call("trs_texture_table_row", handle, i, byref(tid), byref(veg), byref(path))
+            rows.append((int(tid.value), veg.value.decode("utf-8"), os.fsdecode(path.value)))
+    finally:
+        f("trs_texture_table_destroy")(handle)
+    return rows
+
+
+def read_texture_table(spec):
+    """Rows ``(id, vegetation, absolute image path)`` of the texture table at
+    ``PATH[:LAYER]``, by the one rule written in terrascene.h (the CLI's).
+
+    Examples
+    --------
+    >>> read_texture_table("samples/hilla/textures.csv")[0][1]   # doctest: +SKIP
+    'corn'
+    """
+    h = ctypes.c_void_p()
+    call("trs_texture_table_read", os.fsencode(spec), byref(h))
+    return _table_rows(h)
+
+
+def texture_table_from_rows(names, rows, base_dir=None, where=None):
+    """The same rule over a table held in memory: ``names`` the column names,
+    ``rows`` sequences of cell values (None = unset; other values are turned
+    into text), relative paths joined to ``base_dir``."""
+    ncol = len(names)
+    cells = []
+    for r in rows:
+        r = list(r)
+        if len(r) != ncol:
+            raise ValueError("texture_table_from_rows: a row has %d cells, expected %d"
+                             % (len(r), ncol))
+        for v in r:
+            if v is None:
+                cells.append(None)
+            elif isinstance(v, float) and v == int(v):
+                cells.append(_enc(str(int(v))))
+            else:
+                cells.append(_enc(str(v)))
+    name_arr = (c_char_p * max(ncol, 1))(*[_enc(n) for n in names])
+    cell_arr = (c_char_p * max(len(cells), 1))(*cells)
+    h = ctypes.c_void_p()
+    call("trs_texture_table_from_rows", _enc(where), ncol, name_arr, len(rows), cell_arr,
+         None if base_dir is None else os.fsencode(base_dir), byref(h))
+    return _table_rows(h)
+
+
+def write_field(spec, field, fids, values):
+    """Write one field of layer ``PATH[:LAYER]``, all features or none
+    (``trs_layer_write_field``): ``fids[i]`` gets ``values[i]`` (strings, or
+    numbers with NaN as NULL).  Returns ``(name used, method)``, method
+    'transaction' or 'copy'."""
+    n = len(fids)
+    if len(values) != n:
+        raise ValueError("write_field: %d fids but %d values" % (n, len(values)))
+    fid = np.ascontiguousarray(fids, dtype=np.int64)
+    strs = all(isinstance(v, str) for v in values) and n > 0
+    used = ctypes.create_string_buffer(256)
+    method = ctypes.c_int()
+    if strs:
+        arr = (c_char_p * max(n, 1))(*[_enc(v) for v in values])
+        call("trs_layer_write_field", os.fsencode(spec), _enc(field), 0, n,
+             _ptr(fid, c_int64), arr, None, used, 256, byref(method))
+    else:
+        num = np.ascontiguousarray(values, dtype=np.float64)
+        call("trs_layer_write_field", os.fsencode(spec), _enc(field), 1, n,
+             _ptr(fid, c_int64), None, _ptr(num, c_double), used, 256, byref(method))
+    return used.value.decode("utf-8"), "transaction" if method.value == 1 else "copy"
+
+
+def _pixels(img):
+    a = np.asarray(img, dtype=np.uint8)
+    if a.ndim == 2:
+        a = a[:, :, None]
+    if a.ndim != 3 or a.shape[2] not in (1, 3, 4):
+        raise ValueError("image: expected an (h, w), (h, w, 3) or (h, w, 4) uint8 array, got %s"
+                         % (a.shape,))
+    if a.strides[2] != 1 or a.strides[1] != a.shape[2]:
+        a = np.ascontiguousarray(a)
+    return a
+
+
+def write_image(path, img):
+    """Write an (h, w[, 1|3|4]) uint8 array as PNG / JPEG / TIFF (by extension)."""
+    a = _pixels(img)
+    call("trs_image_write", os.fsencode(path), a.shape[1], a.shape[0], a.shape[2],
+         _ptr(a, c_uint8), a.strides[0])
+
+
+def write_geotiff(path, img, geotransform, crs=None):
+    """Write an image as a georeferenced GeoTIFF (GDAL geotransform, CRS text)."""
+    a = _pixels(img)
+    gt = (c_double * 6)(*[float(v) for v in geotransform])
+    call("trs_image_write_geotiff", os.fsencode(path), a.shape[1], a.shape[0], a.shape[2],
+         _ptr(a, c_uint8), a.strides[0], gt, _enc(crs))
 
 
 def snr_rms(reference, test, mask=None):

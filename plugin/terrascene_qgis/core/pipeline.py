@@ -44,8 +44,8 @@ class RenderParams:
         self.outlines = bool(kw.get("outlines", False))
         self.scale = kw.get("scale", "fit")
         self.metres_per_repeat = float(kw.get("metres_per_repeat", 25.0))
-        # camera: None -> default framing; else dict of azimuth/tilt/distance/target/vfov
-        # or pos/look/up/vfov
+        # camera: a view request dict (see view_of): None -> the default view;
+        # azimuth/tilt/distance/target/vfov/zoom or pos/look/up/vfov
         self.camera = kw.get("camera")
         self.preview = bool(kw.get("preview", False))
         self.transparent = bool(kw.get("transparent", False))
@@ -115,45 +115,39 @@ def build_scene(inputs, methods=("flatten",), params=None, progress=None):
     _tick(progress, 0.0, "input")
     s = new_scene(inputs)
     try:
-        s.select_textures(unused_type=inputs.unused_type)
-        _tick(progress, 0.05, "selection")
-        s.build_tin(progress=Stage(progress, 0.05, 0.35))
-        methods = list(dict.fromkeys(methods))
-        span = 0.5 / max(1, len(methods))
-        for k, m in enumerate(methods):
-            s.flatten(progress=Stage(progress, 0.35 + k * span, 0.35 + (k + 1) * span),
-                      method=m, scale=params.scale,
-                      metres_per_repeat=params.metres_per_repeat)
-        for m in methods:
-            s.prepare_render(m)
-        _tick(progress, 0.9, "prepared")
+        # one library call: selection, TIN, each mapping, prepared; its
+        # progress is split by the stages' measured costs
+        s.run(list(dict.fromkeys(methods)), progress=progress, unused_type=inputs.unused_type,
+              flatten={"scale": params.scale, "metres_per_repeat": params.metres_per_repeat})
     except BaseException:
         s.close()
         raise
     return s
 
 
-def camera_for(scene, params):
-    """The Camera of ``params.camera`` (None: frame the whole scene)."""
+def build_share(inputs_scene, methods, params, renders=1):
+    """The share of one progress bar that building takes before ``renders``
+    renders of ``params`` (the library's cost model, trs_estimate_seconds)."""
+    b = inputs_scene.estimate_seconds(list(dict.fromkeys(methods)))
+    r = inputs_scene.estimate_seconds(render=render_options(params), build=False) * renders
+    return b / (b + r) if b + r > 0 else 0.9
+
+
+def view_of(camera):
+    """The bindings' View of a camera request dict (None: nothing asked).
+
+    Keys as ``trs_view``'s fields (azimuth, tilt, distance, target, vfov,
+    zoom, pos, look, up, ortho, ortho_extent); missing or None = not asked:
+    the library's policy (trs_view_camera) fills them, the defaults live there."""
     ts = _ts()
+    fields = {k: v for k, v in (camera or {}).items() if v is not None}
+    return ts.View(**fields)
+
+
+def camera_for(scene, params):
+    """The Camera of ``params.camera`` (a view request dict; None: the default view)."""
     aspect = params.width / float(params.height)
-    cam = params.camera
-    if not cam:
-        return scene.camera_default(aspect)
-    if "pos" in cam and cam.get("pos") is not None:
-        kw = {"pos": cam["pos"], "look": cam["look"]}
-        if cam.get("up") is not None:
-            kw["up"] = cam["up"]
-        if cam.get("vfov"):
-            kw["vfov"] = cam["vfov"]
-        return ts.Camera(**kw)
-    base = scene.camera_default(aspect)
-    dist = cam.get("distance")
-    if not dist:
-        d = [base.pos[i] - base.look[i] for i in range(3)]
-        dist = math.sqrt(sum(v * v for v in d))
-    return scene.camera_orbit(cam.get("azimuth", 200.0), cam.get("tilt", 55.0), dist,
-                              target=cam.get("target"), vfov=cam.get("vfov") or base.vfov)
+    return scene.view_camera(view_of(params.camera), aspect)
 
 
 def render_options(params):
@@ -225,7 +219,6 @@ def save_image(arr, path):
 def write_ortho_geotiff(scene, params, path, progress=None):
     """Orthographic top-down render of the scene written as an RGBA GeoTIFF
     (square pixels, width = params.width) with the working CRS."""
-    from osgeo import gdal, osr
     info = scene.info()
     xmin, ymin, xmax, ymax = info.extent
     w = max(1, int(params.width))
@@ -235,21 +228,12 @@ def write_ortho_geotiff(scene, params, path, progress=None):
     ext = tuple(cam.ortho_extent)
     p = params.copy(width=w, height=h, camera=None)
     res = scene.render(cam, render_options(p), buffers=("rgba",), progress=progress)
-    drv = gdal.GetDriverByName("GTiff")
-    ds = drv.Create(path, w, h, 4, gdal.GDT_Byte, ["COMPRESS=DEFLATE", "PHOTOMETRIC=RGB",
-                                                   "ALPHA=UNASSOCIATED"])
-    if ds is None:
-        raise OSError("cannot create GeoTIFF '%s': %s" % (path, gdal.GetLastErrorMsg()))
-    ds.SetGeoTransform((ext[0], (ext[2] - ext[0]) / w, 0.0, ext[3], 0.0,
-                        -(ext[3] - ext[1]) / h))
-    srs = osr.SpatialReference()
-    if info.crs and srs.SetFromUserInput(info.crs) == 0:
-        ds.SetProjection(srs.ExportToWkt())
-    for b in range(4):
-        ds.GetRasterBand(b + 1).WriteArray(res.rgba[..., b])
-    ds.GetRasterBand(4).SetColorInterpretation(gdal.GCI_AlphaBand)
-    ds.FlushCache()
-    ds = None
+    ts = _ts()
+    gt = (ext[0], (ext[2] - ext[0]) / w, 0.0, ext[3], 0.0, -(ext[3] - ext[1]) / h)
+    try:
+        ts.write_geotiff(path, res.rgba, gt, info.crs)
+    except ts.TerrasceneError as exc:
+        raise OSError(str(exc)) from None
     return path
 
 

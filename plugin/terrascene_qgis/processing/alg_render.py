@@ -171,12 +171,13 @@ class RenderAlgorithm(QgsProcessingAlgorithm):
         cam = None
         pos = _xyz(self.parameterAsString(parameters, "CAMERA_POS", context), "CAMERA_POS")
         look = _xyz(self.parameterAsString(parameters, "CAMERA_LOOK", context), "CAMERA_LOOK")
-        vfov = g(parameters, "VFOV", context) or 45.0
+        vfov = g(parameters, "VFOV", context)
         if pos is not None or look is not None:
             if pos is None or look is None:
                 raise QgsProcessingException("CAMERA_POS and CAMERA_LOOK go together")
             cam = {"pos": pos, "look": look, "vfov": vfov}
         else:
+            # a view request of what was given; the library frames the rest
             orbit = {}
             for key, pname in (("azimuth", "CAMERA_AZIMUTH"), ("tilt", "CAMERA_TILT"),
                                ("distance", "CAMERA_DISTANCE")):
@@ -186,11 +187,9 @@ class RenderAlgorithm(QgsProcessingAlgorithm):
                           "CAMERA_TARGET")
             if target is not None:
                 orbit["target"] = target
-            if orbit or vfov != 45.0:
-                orbit.setdefault("azimuth", 200.0)
-                orbit.setdefault("tilt", 55.0)
+            if vfov is not None and vfov != 45.0:
                 orbit["vfov"] = vfov
-                cam = orbit
+            cam = orbit or None
         return pipeline.RenderParams(
             width=w, height=h, method=method, scale=scale, spp=spp,
             metres_per_repeat=g(parameters, "METRES_PER_REPEAT", context) or 25.0,
@@ -219,14 +218,20 @@ class RenderAlgorithm(QgsProcessingAlgorithm):
 
         scene = None
         try:
-            scene = pipeline.build_scene(self._inputs, [params.method], params,
-                                         pipeline.Stage(progress, 0.0, 0.7))
-            res = pipeline.render(scene, params, progress=pipeline.Stage(progress, 0.7, 0.9))
+            scene = pipeline.new_scene(self._inputs)
+            # one bar: building, the render, the ortho render, by the core's cost model
+            b = pipeline.build_share(scene, [params.method], params, 2 if ortho else 1)
+            r = b + (1.0 - b) / (2 if ortho else 1)
+            scene.run([params.method], progress=pipeline.Stage(progress, 0.0, b),
+                      unused_type=self._inputs.unused_type,
+                      flatten={"scale": params.scale,
+                               "metres_per_repeat": params.metres_per_repeat})
+            res = pipeline.render(scene, params, progress=pipeline.Stage(progress, b, r))
             rgb = pipeline.composite_sky(res.rgba, *pipeline.sky_of(res))
             pipeline.save_image(rgb, out)
             if ortho:
                 pipeline.write_ortho_geotiff(scene, params, ortho,
-                                             pipeline.Stage(progress, 0.9, 1.0))
+                                             pipeline.Stage(progress, r, 1.0))
             self._selection = scene.selection()
             cam = res.camera
             feedback.pushInfo("camera pos %s look %s vfov %.1f; %d triangles, render %.0f ms"
