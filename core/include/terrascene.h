@@ -134,7 +134,10 @@ TRS_API const char *trs_ctx_errmsg(const trs_ctx *ctx);
 TRS_API int trs_ctx_set_threads(trs_ctx *ctx, int n);
 
 /** Memory budget in bytes for one dense matrix (default 512 MiB).  Stages
- *  that would exceed it switch to a scalable method (landmark MDS).
+ *  that would exceed it switch to a scalable method (landmark MDS).  It
+ *  also bounds one decoded texture image (with its mip chain) and the
+ *  vertices a TIN refinement (max_edge) may add; beyond it they are
+ *  refused before anything is allocated.
  *  @return TRS_OK, TRS_ERR_MISUSE (ctx NULL or bytes < 1 MiB).  Since 0.1. */
 TRS_API int trs_ctx_set_mem_budget(trs_ctx *ctx, size_t bytes);
 
@@ -211,13 +214,29 @@ TRS_API int trs_scene_add_parcels_wkb(trs_ctx *ctx, trs_scene *scene, const char
                                       size_t nveg, const char *const *veg_names,
                                       const double *areas, size_t row_stride);
 
+/** trs_scene_add_parcels_wkb with a progress callback (stage "parcels",
+ *  then "parcels: ring check" inside long rings, whose simplicity check is
+ *  O(n log n): a 1M-vertex ring takes under a second).  Returning 0 from
+ *  @p progress cancels: TRS_ERR_CANCELLED, and the scene stays without
+ *  parcels.  Parcel vertices beyond 1e12 in their CRS or 1e9 m in the
+ *  working CRS, and Z beyond 1e6 m after z_scale, are TRS_ERR_INPUT naming
+ *  the fid (both functions).  Since 0.1. */
+TRS_API int trs_scene_add_parcels_wkb_progress(trs_ctx *ctx, trs_scene *scene, const char *crs,
+                                               size_t n, const unsigned char *const *wkb,
+                                               const size_t *wkb_size, const int64_t *fid,
+                                               size_t nveg, const char *const *veg_names,
+                                               const double *areas, size_t row_stride,
+                                               trs_progress_fn progress, void *user);
+
 /** Add elevation points (after the parcels; may be called several times).
  *  @param crs  the points' CRS, or NULL for the scene's assume_crs.
  *  @param xyz  n points of 3 doubles (x, y, z), point i at
  *              (const char*)xyz + i*stride.
  *  @param stride  bytes between points (>= 3*sizeof(double)).
- *  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_INPUT (NaN/inf coordinate: the
- *  message gives the index), TRS_ERR_CRS, TRS_ERR_NOMEM.  Since 0.1. */
+ *  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_INPUT (NaN/inf coordinate, x/y
+ *  beyond 1e9 m in the working CRS, Z overflowing or beyond 1e6 m after
+ *  z_scale: the message gives the index and the point), TRS_ERR_CRS,
+ *  TRS_ERR_NOMEM.  Since 0.1. */
 TRS_API int trs_scene_add_points(trs_ctx *ctx, trs_scene *scene, const char *crs, size_t n,
                                  const double *xyz, size_t stride);
 
@@ -475,7 +494,12 @@ typedef struct trs_tin_opts {
     /** Snap tolerance for nearly coincident parcel vertices / boundaries
      *  (metres, default 0.01). */
     double snap_tolerance;
-    /** Refinement: maximum edge length (metres, 0 = none, default 0). */
+    /** Refinement: maximum edge length (metres, 0 = none, default 0).  A
+     *  request whose vertices (at least the area the TIN covers over
+     *  sqrt(3)/2 max_edge^2) would not fit the context's memory budget at
+     *  150 bytes a vertex is refused before refining (TRS_ERR_INPUT; the
+     *  message gives the vertices it needs and the smallest max_edge that
+     *  fits). */
     double max_edge;
     /** Refinement: minimum angle (degrees, 0 = none, default 0; at most 30).
      *  Refinement (Ruppert style) adds at most 8 vertices per vertex (plus
@@ -578,7 +602,8 @@ typedef struct trs_flatten_opts {
     int method;                /**< enum trs_mapping (default FLATTEN) */
     int scale;                 /**< enum trs_uv_scale (default FIT) */
     double metres_per_repeat;  /**< METRIC: ground metres per texture repeat (default 25) */
-    int refine;                /**< ARAP refinement iterations (default 8; 0 = off) */
+    int refine;                /**< cap on ARAP refinement iterations, which stop earlier
+                                    when converged (trs_flatten_part; default 100; 0 = off) */
     const double *azimuth;     /**< NULL: map north -> texture +v; else per parcel (input
                                     order) the azimuth (deg clockwise from north) that
                                     texture +v points to; NaN = north */
@@ -609,6 +634,40 @@ typedef struct trs_uv_view {
 } trs_uv_view;
 
 TRS_API int trs_scene_get_uv(trs_ctx *ctx, const trs_scene *scene, int method, trs_uv_view *out);
+
+/** How the flattening of one surface (connected part of a parcel) went.
+ *  The ARAP refinement (Liu et al. 2008) starts from the MDS embedding or
+ *  from the top-down projection, whichever has the lower ARAP energy (the
+ *  projection also when MDS folded a triangle), and iterates until one
+ *  iteration lowers the energy by less than 1e-4 of itself (converged),
+ *  or opts->refine iterations (the cap), or a step that would fold a
+ *  triangle even when shortened.  On ground where the projection is a
+ *  valid map (every triangle counter-clockwise seen from above, as on a
+ *  TIN) the result is then bounded by it: vertices near triangles where
+ *  the refined map is worse than the projection in Linf (or everywhere
+ *  when L2 is worse) are moved back towards the projection until the
+ *  surface is no worse than the projection in L2 and Linf, with no folded
+ *  triangle ("guard"). */
+typedef struct trs_flatten_part {
+    int iterations;        /**< ARAP iterations run */
+    int converged;         /**< 1: stopped on the energy tolerance; 0: on the cap or a fold */
+    double energy;         /**< final ARAP energy sum_t area_t ||J_t - R_t||_F^2, m^2 */
+    double energy_start;   /**< ARAP energy of the starting map, m^2 */
+    int start;             /**< 0: the MDS embedding, 1: the projection */
+    int guard;             /**< 0: kept as refined, 1: partly moved towards the
+                                projection, 2: the projection kept; -1: no guard
+                                (projection not a valid map, or refine 0) */
+    size_t triangles;      /**< triangles of this surface */
+} trs_flatten_part;
+
+/** Per-surface flattening records of parcel @p parcel (input order) for
+ *  @p method: *count gets the parcel's surface count (its tri_component
+ *  values 0 .. count-1), *parts a borrowed array of them, valid until the
+ *  method is flattened again or the scene is destroyed (all zero for
+ *  TRS_MAP_PROJECTION).  @return TRS_OK, TRS_ERR_MISUSE.  Since 0.2. */
+TRS_API int trs_scene_get_flatten_parts(trs_ctx *ctx, const trs_scene *scene, int method,
+                                        size_t parcel, size_t *count,
+                                        const trs_flatten_part **parts);
 
 /** Distortion of a mapping (Sander et al. 2001 stretch; angle and area
  *  distortion).  Parcel figures scale UV area to surface area first, each

@@ -500,6 +500,235 @@ TEST(flatten_tin_multipart_and_holed_parcels)
     trs_ctx_destroy(ctx);
 }
 
+/* ---- never worse than projection; convergence (issue 13) ------------------- */
+
+/* Land as a height field z(x, y) on a jittered grid of side L at UTM-scale
+ * coordinates: kind 0 gentle (1.5 degree tilt + 2 m undulation, slopes
+ * under 4 degrees), kind 1 near-flat DEM-like (15 m over L = 10 km, long
+ * triangles), kind 2 steep ridges (the bench terrain: slopes to ~60
+ * degrees), kind 3 the same on bench_flatten's own jittered grid. */
+static mesh make_land(int n, double L, int kind, unsigned seed)
+{
+    mesh m = make_grid(n, n, terrain, (double[2]){L, 0.0});
+    size_t v;
+    srand(seed);
+    for (v = 0; v < m.nv; v++) {
+        double x = m.xyz[3 * v], y = m.xyz[3 * v + 1], z;
+        int i = (int)(v % (size_t)(n + 1)), j = (int)(v / (size_t)(n + 1));
+        if (kind == 3) { /* bench_flatten's jitter: deterministic, the border too */
+            x = L * i / n + 0.3 * L / n * sin(7.1 * i + 3.3 * j);
+            y = L * j / n + 0.3 * L / n * cos(5.3 * i - 2.7 * j);
+        } else if (i > 0 && i < n && j > 0 && j < n) { /* jitter inside, keep the border straight */
+            x += 0.2 * L / n * (2.0 * rand() / RAND_MAX - 1.0);
+            y += 0.2 * L / n * (2.0 * rand() / RAND_MAX - 1.0);
+        }
+        if (kind == 0)
+            z = 0.026 * x + 0.004 * y + 2.0 * sin(x / 37.0) * cos(y / 53.0);
+        else if (kind == 1)
+            z = 300.0 + 9.0 * sin(x / 2100.0) * cos(y / 2700.0) + 5.0 * sin((x + y) / 1300.0);
+        else
+            z = L * (0.15 * sin(2 * TRS_PI * (x + 0.03 * L * sin(2 * TRS_PI * y / L)) / (0.3 * L)) +
+                     0.1 * y / L);
+        m.xyz[3 * v] = x + 431000.0;
+        m.xyz[3 * v + 1] = y + 3581000.0;
+        m.xyz[3 * v + 2] = z;
+    }
+    return m;
+}
+
+/* Rule 1 of issue 13 through the public API: default flattening is no
+ * worse than top-down projection in L2 and Linf stretch, and folds
+ * nothing, on gentle, near-flat and steep land.  Before the fix the
+ * refinement stopped after 2 iterations (an L2 gain under 1e-4 of L2 ended
+ * it, while on gentle land the whole excess over 1 is ~1e-5) and started
+ * from the MDS map: on the near-flat DEM-like case flatten had L2
+ * 1.000000145 against 1.000000000 and Linf 1.00496 against 1.000035. */
+TEST(flatten_never_worse_than_projection_on_land)
+{
+    static const struct { int n, kind; double L; } cases[] = {
+        {16, 0, 400.0}, {24, 0, 900.0}, {20, 1, 10000.0}, {22, 2, 2000.0}, {30, 2, 2000.0}};
+    size_t c;
+    trs_ctx *ctx = new_ctx();
+    for (c = 0; c < sizeof cases / sizeof cases[0]; c++) {
+        mesh m = make_land(cases[c].n, cases[c].L, cases[c].kind, 7u + (unsigned)c);
+        trs_flatten_opts o;
+        trs_distortion df, dp;
+        double *uv = malloc(2 * m.nv * sizeof(double));
+        trs_flatten_opts_init(&o);
+        CHECK_EQ_INT(trs_mesh_flatten(ctx, m.nv, m.xyz, m.nt, m.tri, &o, uv), TRS_OK);
+        CHECK_EQ_INT(trs_mesh_distortion(ctx, m.nv, m.xyz, m.nt, m.tri, uv, &df), TRS_OK);
+        o.method = TRS_MAP_PROJECTION;
+        CHECK_EQ_INT(trs_mesh_flatten(ctx, m.nv, m.xyz, m.nt, m.tri, &o, uv), TRS_OK);
+        CHECK_EQ_INT(trs_mesh_distortion(ctx, m.nv, m.xyz, m.nt, m.tri, uv, &dp), TRS_OK);
+        printf("  land kind %d, %zu vertices: flatten L2 %.9f Linf %.6f, projection L2 %.9f Linf %.6f\n",
+               cases[c].kind, m.nv, df.l2_stretch, df.linf_stretch, dp.l2_stretch, dp.linf_stretch);
+        CHECK_MSG(df.l2_stretch <= dp.l2_stretch + 1e-9, "case %zu: L2 %.9f > projection %.9f", c,
+                  df.l2_stretch, dp.l2_stretch);
+        CHECK_MSG(df.linf_stretch <= dp.linf_stretch + 1e-9, "case %zu: Linf %.9f > projection %.9f", c,
+                  df.linf_stretch, dp.linf_stretch);
+        CHECK_EQ_INT(df.flipped, 0);
+        CHECK_EQ_INT(df.mirrored, 0);
+        free(uv);
+        mesh_free(&m);
+    }
+    trs_ctx_destroy(ctx);
+}
+
+/* The refinement stops on its energy tolerance, not on the cap: the same
+ * iteration count under a larger cap, energy never rising from one cap to
+ * the next, and a cap below the need reported as not converged. */
+TEST(flatten_refinement_converges_on_energy_tolerance)
+{
+    int kind;
+    trs_ctx *ctx = new_ctx();
+    for (kind = 0; kind < 3; kind += 2) {
+        mesh m = make_land(20, kind ? 2000.0 : 600.0, kind, 3u);
+        trs_flatten_opts o;
+        flat_stats st, st2;
+        double *uv = malloc(2 * m.nv * sizeof(double)), prev = INFINITY;
+        int k;
+        trs_flatten_opts_init(&o);
+        o.scale = TRS_SCALE_METRIC;
+        CHECK_EQ_INT(flat_surface(ctx, m.nv, m.xyz, m.nt, m.tri, &o, 0.0, uv, NULL, &st), TRS_OK);
+        printf("  kind %d: %d iterations, converged %d, start %s, energy %.4g -> %.4g m^2, guard %d\n", kind,
+               st.arap.iterations, st.arap.converged, st.start ? "projection" : "mds", st.arap.energy_start,
+               st.arap.energy_end, st.guard);
+        CHECK_EQ_INT(st.arap.converged, 1);
+        CHECK(st.arap.iterations > 1 && st.arap.iterations < o.refine);
+        CHECK(st.arap.energy_end < st.arap.energy_start);
+        o.refine = st.arap.iterations + 40;
+        CHECK_EQ_INT(flat_surface(ctx, m.nv, m.xyz, m.nt, m.tri, &o, 0.0, uv, NULL, &st2), TRS_OK);
+        CHECK_EQ_INT(st2.arap.iterations, st.arap.iterations);
+        CHECK_EQ_INT(st2.arap.converged, 1);
+        for (k = 1; k <= 4; k++) {
+            o.refine = k;
+            CHECK_EQ_INT(flat_surface(ctx, m.nv, m.xyz, m.nt, m.tri, &o, 0.0, uv, NULL, &st2), TRS_OK);
+            CHECK_EQ_INT(st2.arap.iterations, k);
+            CHECK_EQ_INT(st2.arap.converged, 0);
+            CHECK_MSG(st2.arap.energy_end <= prev * (1 + 1e-12), "cap %d: energy %.6g rose from %.6g", k,
+                      st2.arap.energy_end, prev);
+            prev = st2.arap.energy_end;
+        }
+        free(uv);
+        mesh_free(&m);
+    }
+    trs_ctx_destroy(ctx);
+}
+
+/* The projection guard.  On very steep, coarse terrain (slopes to ~60
+ * degrees over 140 m cells) the converged ARAP map is far better than the
+ * projection in L2 but has a triangle more stretched than the projection's
+ * worst (ARAP's energy barely weighs a small, steep triangle); the guard
+ * moves that neighbourhood towards the projection and the result meets
+ * both bounds, checked by the metrics code path (trs_mesh_distortion)
+ * against the projection's; without it Linf would be the refined map's. */
+TEST(flatten_guard_bounds_steep_coarse_terrain_by_projection)
+{
+    static const int sides[] = {14, 22};
+    size_t c;
+    int needed = 0;
+    trs_ctx *ctx = new_ctx();
+    for (c = 0; c < sizeof sides / sizeof sides[0]; c++) {
+        mesh m = make_land(sides[c], 2000.0, 3, 11u);
+        trs_flatten_opts o;
+        flat_stats st;
+        trs_distortion df, dp;
+        double *uv = malloc(2 * m.nv * sizeof(double));
+        trs_flatten_opts_init(&o);
+        CHECK_EQ_INT(flat_surface(ctx, m.nv, m.xyz, m.nt, m.tri, &o, 0.0, uv, NULL, &st), TRS_OK);
+        CHECK_EQ_INT(trs_mesh_distortion(ctx, m.nv, m.xyz, m.nt, m.tri, uv, &df), TRS_OK);
+        o.method = TRS_MAP_PROJECTION;
+        CHECK_EQ_INT(trs_mesh_flatten(ctx, m.nv, m.xyz, m.nt, m.tri, &o, uv), TRS_OK);
+        CHECK_EQ_INT(trs_mesh_distortion(ctx, m.nv, m.xyz, m.nt, m.tri, uv, &dp), TRS_OK);
+        printf("  %zu vertices: refined L2 %.6f Linf %.4f; projection L2 %.6f Linf %.4f; guard %d after %d "
+               "rounds, %zu vertices moved; result L2 %.6f Linf %.4f\n",
+               m.nv, st.l2_refined, st.linf_refined, st.l2_projection, st.linf_projection, st.guard,
+               st.guard_rounds, st.guard_moved, df.l2_stretch, df.linf_stretch);
+        CHECK(st.guard >= 0);
+        if (st.linf_refined > st.linf_projection || st.l2_refined > st.l2_projection) {
+            needed++;
+            CHECK(st.guard >= 1);
+        }
+        CHECK_NEAR(st.l2_projection, dp.l2_stretch, 1e-9);
+        CHECK_NEAR(st.linf_projection, dp.linf_stretch, 1e-9);
+        CHECK(df.l2_stretch <= dp.l2_stretch + 1e-9);
+        CHECK(df.linf_stretch <= dp.linf_stretch + 1e-9);
+        CHECK_EQ_INT(df.flipped, 0);
+        free(uv);
+        mesh_free(&m);
+    }
+    CHECK_MSG(needed > 0, "no case where the refined map alone broke the bound: the test tests nothing");
+    trs_ctx_destroy(ctx);
+}
+
+/* Allocation failures walked through the whole flattening of a surface
+ * whose guard acts (steep coarse terrain): every failure point gives
+ * TRS_ERR_NOMEM (never a crash or leak: run under ASan), then it works. */
+TEST(flatten_alloc_failures_walked)
+{
+    mesh m = make_land(14, 2000.0, 3, 11u);
+    trs_ctx *ctx = new_ctx();
+    trs_flatten_opts o;
+    double *uv = malloc(2 * m.nv * sizeof(double));
+    int k, rc = TRS_ERR_NOMEM, nomem = 0;
+    trs_flatten_opts_init(&o);
+    for (k = 0; k < 400 && rc == TRS_ERR_NOMEM; k++) {
+        trs_debug_fail_alloc_after(k);
+        rc = trs_mesh_flatten(ctx, m.nv, m.xyz, m.nt, m.tri, &o, uv);
+        trs_debug_fail_alloc_after(-1);
+        nomem += rc == TRS_ERR_NOMEM;
+        CHECK_MSG(rc == TRS_OK || rc == TRS_ERR_NOMEM, "failure point %d: status %d", k, rc);
+    }
+    printf("  %d allocation failure points, then TRS_OK\n", nomem);
+    CHECK_EQ_INT(rc, TRS_OK);
+    CHECK(nomem > 20);
+    free(uv);
+    mesh_free(&m);
+    trs_ctx_destroy(ctx);
+}
+
+/* ARAP energy against closed forms on one right triangle of area 1/2:
+ * sum area * ||J - R||_F^2, R the rotation closest to J. */
+TEST(arap_energy_matches_closed_form)
+{
+    const double xyz[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+    const int32_t tri[3] = {0, 1, 2};
+    double uv[6];
+    double c = cos(0.7), s = sin(0.7);
+    /* a rotation: 0 */
+    uv[0] = 5;
+    uv[1] = -2;
+    uv[2] = 5 + c;
+    uv[3] = -2 + s;
+    uv[4] = 5 - s;
+    uv[5] = -2 + c;
+    CHECK_NEAR(arap_energy(xyz, 1, tri, uv), 0.0, 1e-15);
+    /* uniform scale 2: J = 2R, ||J - R||^2 = 2 */
+    uv[0] = uv[1] = 0;
+    uv[2] = 2 * c;
+    uv[3] = 2 * s;
+    uv[4] = -2 * s;
+    uv[5] = 2 * c;
+    CHECK_NEAR(arap_energy(xyz, 1, tri, uv), 0.5 * 2.0, 1e-12);
+    /* stretch 3 along x: J = diag(3, 1), R = I, ||J - R||^2 = 4 */
+    uv[2] = 3;
+    uv[3] = 0;
+    uv[4] = 0;
+    uv[5] = 1;
+    CHECK_NEAR(arap_energy(xyz, 1, tri, uv), 0.5 * 4.0, 1e-12);
+    /* shear: J = [[1, 1], [0, 1]]; polar rotation angle atan(1/2) */
+    uv[2] = 1;
+    uv[3] = 0;
+    uv[4] = 1;
+    uv[5] = 1;
+    {
+        double th = atan2(-1.0, 2.0), ct = cos(th), st = sin(th);
+        /* ||J - R||^2 with R = [[ct, -st], [st, ct]] */
+        double e = (1 - ct) * (1 - ct) + (1 + st) * (1 + st) + st * st + (1 - ct) * (1 - ct);
+        CHECK_NEAR(arap_energy(xyz, 1, tri, uv), 0.5 * e, 1e-12);
+    }
+}
+
 static int cancel_cb(double f, const char *stage, void *user)
 {
     (void)f;
@@ -542,7 +771,7 @@ TEST(flatten_rejects_bad_input)
     trs_flatten_opts o;
     trs_ctx *ctx = new_ctx();
     trs_flatten_opts_init(&o);
-    CHECK_EQ_INT(o.refine, 8);
+    CHECK_EQ_INT(o.refine, 100);
     CHECK_EQ_INT(o.method, TRS_MAP_FLATTEN);
     CHECK_EQ_INT(o.scale, TRS_SCALE_FIT);
     CHECK_EQ_INT(trs_mesh_flatten(ctx, 4, xyz, 1, tri, &o, uv), TRS_ERR_INPUT); /* unused vertex */
@@ -563,10 +792,12 @@ TEST(flatten_rejects_bad_input)
 
 /* The sparse Cholesky against a dense check: A x = b for a mesh Laplacian
  * plus identity, random right-hand sides. */
-TEST(spchol_solves_mesh_laplacian)
+/* Solve (graph Laplacian + I) x = b on a side x side terrain grid with
+ * nthreads; x (2 n) returned, malloc'ed. */
+static double *spchol_check(int side, int nthreads, size_t *nout)
 {
     double prm[2] = {10.0, 1.0};
-    mesh m = make_grid(30, 30, terrain, prm);
+    mesh m = make_grid(side, side, terrain, prm);
     size_t n = m.nv, t, i;
     int32_t *ptr = calloc(n + 1, sizeof(int32_t)), *adj, *fill;
     double *val, *diag = calloc(n, sizeof(double)), *b = malloc(2 * n * sizeof(double)),
@@ -606,7 +837,7 @@ TEST(spchol_solves_mesh_laplacian)
     srand(7);
     for (i = 0; i < 2 * n; i++)
         x[i] = b[i] = (double)rand() / RAND_MAX - 0.5;
-    CHECK_EQ_INT(spchol_factor(NULL, n, ptr, adj, val, diag, -1, pos, NULL, &f), TRS_OK);
+    CHECK_EQ_INT(spchol_factor(NULL, n, ptr, adj, val, diag, -1, pos, nthreads, NULL, &f), TRS_OK);
     if (f) {
         spchol_solve2(f, x, w);
         for (i = 0; i < n; i++) {
@@ -627,7 +858,7 @@ TEST(spchol_solves_mesh_laplacian)
     for (i = 0; i < n; i++)
         diag[i] -= 1.0;
     f = NULL;
-    CHECK_EQ_INT(spchol_factor(NULL, n, ptr, adj, val, diag, 0, pos, NULL, &f), TRS_OK);
+    CHECK_EQ_INT(spchol_factor(NULL, n, ptr, adj, val, diag, 0, pos, nthreads, NULL, &f), TRS_OK);
     spchol_destroy(f);
     free(ptr);
     free(adj);
@@ -635,10 +866,29 @@ TEST(spchol_solves_mesh_laplacian)
     free(fill);
     free(diag);
     free(b);
-    free(x);
     free(w);
     free(pos);
     mesh_free(&m);
+    *nout = n;
+    return x;
+}
+
+TEST(spchol_solves_mesh_laplacian)
+{
+    size_t n, n1, n2, i;
+    double *x = spchol_check(30, 1, &n), *x1, *x2;
+    int same = 1;
+    free(x);
+    /* 17k rows: the two halves of the first dissection (over 4,096 rows
+     * each) factor on two threads; the factor is the same bit for bit */
+    x1 = spchol_check(130, 1, &n1);
+    x2 = spchol_check(130, 2, &n2);
+    CHECK_EQ_INT(n1, n2);
+    for (i = 0; i < 2 * n1; i++)
+        same &= x1[i] == x2[i];
+    CHECK_MSG(same, "two-thread factor differs from one-thread");
+    free(x1);
+    free(x2);
 }
 
 static int stop_now(double f, const char *stage, void *user)
@@ -802,5 +1052,10 @@ int main(void)
     RUN(spchol_solves_mesh_laplacian);
     RUN(scene_flatten_real_tin_utm);
     RUN(flatten_vertical_wall_and_degenerate);
+    RUN(flatten_never_worse_than_projection_on_land);
+    RUN(flatten_refinement_converges_on_energy_tolerance);
+    RUN(arap_energy_matches_closed_form);
+    RUN(flatten_alloc_failures_walked);
+    RUN(flatten_guard_bounds_steep_coarse_terrain_by_projection);
     return tcheck_summary("flatten");
 }
