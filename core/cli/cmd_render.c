@@ -2,6 +2,7 @@
  * plain OBJ mesh with --mesh) to an image, with optional raw depth, parcel
  * id and triangle buffers and a --stats JSON line.  GPL-2.0-or-later. */
 #include "cli.h"
+#include "cli_out.h"
 #include "objload.h"
 
 #include <math.h>
@@ -82,10 +83,12 @@ static int ext_is(const char *path, const char *e)
     return !x[i] && !e[i];
 }
 
-/* Raw little-endian dump of n elements of @p size bytes. */
+/* Raw little-endian dump of n elements of @p size bytes (through a
+ * temporary file, renamed when complete: cli_out.h). */
 static int write_raw(const char *path, const void *data, size_t n, size_t size)
 {
-    FILE *f = fopen(path, "wb");
+    cli_outfile of;
+    FILE *f = cli_out_open("render", path, "wb", &of);
     const unsigned char *p = data;
     size_t i;
     int ok = 1;
@@ -103,13 +106,18 @@ static int write_raw(const char *path, const void *data, size_t n, size_t size)
             ok = fwrite(b, size, 1, f) == 1;
         }
     }
-    if (fclose(f) != 0)
-        ok = 0;
-    return ok ? 0 : -1;
+    if (!ok) {
+        cli_out_discard(&of);
+        return -1;
+    }
+    return cli_out_close("render", &of) ? -1 : 0;
 }
 
-/* OBJ -> scene: vertices split where one position carries several vt. */
-static int mesh_scene(trs_ctx *ctx, const char *path, const char *texture, trs_scene **out)
+/* OBJ -> scene: vertices split where one position carries several vt.
+ * *tri_src: per scene triangle its index among the OBJ's triangles when
+ * repeated faces were dropped (else NULL), so --tris names the file's. */
+static int mesh_scene(trs_ctx *ctx, const char *path, const char *texture, trs_scene **out,
+                      int32_t **tri_src)
 {
     obj_mesh m;
     char err[512];
@@ -183,6 +191,8 @@ static int mesh_scene(trs_ctx *ctx, const char *path, const char *texture, trs_s
     } else {
         rc = trs_scene_create_from_mesh(ctx, m.nv, m.xyz, m.nt, m.tri, NULL, out);
     }
+    *tri_src = m.tri_src;
+    m.tri_src = NULL;
     obj_mesh_free(&m);
     if (rc != TRS_OK) {
         fprintf(stderr, "terrascene render: %s: %s\n", path, trs_ctx_errmsg(ctx));
@@ -217,6 +227,7 @@ int cmd_render(int argc, char **argv)
     cli_inputs in;
     trs_ctx *ctx = NULL;
     trs_scene *scene = NULL;
+    int32_t *tri_src = NULL;
     trs_camera cam;
     trs_render_opts ro;
     trs_render_buffers bufs;
@@ -412,6 +423,11 @@ int cmd_render(int argc, char **argv)
         return usage_err("--spp must be 1, 4, 9 or 16", NULL);
     if (out && transparent && (ext_is(out, "jpg") || ext_is(out, "jpeg")))
         return usage_err("--transparent needs an output with alpha (PNG, TIFF, EXR), not JPEG", NULL);
+    {
+        const char *outs[4] = {out, depth_out, ids_out, tris_out}, *extra[2] = {mesh, texture};
+        if (cli_out_check("render", &in, outs, 4, extra, 2))
+            return 2;
+    }
     if (threads == 0 && in.threads > 0)
         threads = in.threads;
     if (trs_ctx_create(&ctx) != TRS_OK) {
@@ -423,7 +439,7 @@ int cmd_render(int argc, char **argv)
 
     /* ---- the scene ---- */
     if (mesh) {
-        if (mesh_scene(ctx, mesh, texture, &scene))
+        if (mesh_scene(ctx, mesh, texture, &scene, &tri_src))
             goto done;
     } else {
         trs_flatten_opts fo;
@@ -561,6 +577,10 @@ int cmd_render(int argc, char **argv)
         fprintf(stderr, "terrascene render: cannot write %s\n", ids_out);
         rc = 1;
     }
+    if (tris_out && tri_src) /* the OBJ's own triangle numbers */
+        for (size_t px = 0; px < npx; px++)
+            if (bufs.tri[px] >= 0)
+                bufs.tri[px] = tri_src[bufs.tri[px]];
     if (tris_out && write_raw(tris_out, bufs.tri, npx, sizeof(int32_t))) {
         fprintf(stderr, "terrascene render: cannot write %s\n", tris_out);
         rc = 1;
@@ -571,6 +591,7 @@ freebufs:
     free(bufs.fid);
     free(bufs.tri);
 done:
+    trs_mfree(tri_src);
     trs_scene_destroy(scene);
     trs_ctx_destroy(ctx);
     return rc;

@@ -11,8 +11,9 @@
  * With --write the texture field (created if missing) gets the absolute
  * image path of every parcel, all parcels or none: one transaction where
  * the format has them (GeoPackage, SQLite, PostGIS), else a temporary copy
- * that replaces the files atomically.  Without --write nothing on disk
- * changes.  The JSON is printed only after a successful write. */
+ * that is re-opened and verified before it is renamed over the files (see
+ * io_vector.h for links, encodings and journals).  Without --write nothing
+ * on disk changes.  The JSON is printed only after a successful write. */
 #include "cli.h"
 
 #include <stdlib.h>
@@ -122,13 +123,16 @@ int cmd_select(int argc, char **argv)
     if (write) {
         if (trs_layer_write_field(ctx, in.parcels, in.texture_field, TRS_FIELD_STRING, n, fids,
                                   paths, NULL, used, sizeof used, &method) != TRS_OK) {
-            cli_error("select", "nothing was written: %s", trs_ctx_errmsg(ctx));
+            if (method == TRS_WRITE_PARTIAL)
+                cli_error("select", "%s", trs_ctx_errmsg(ctx));
+            else
+                cli_error("select", "nothing was written: %s", trs_ctx_errmsg(ctx));
             goto done;
         }
         if (!in.quiet)
             fprintf(stderr, "terrascene: wrote field '%s' of %zu parcels (%s)\n", used, n,
                     method == TRS_WRITE_TRANSACTION ? "one transaction"
-                                                   : "temporary copy, replaced atomically");
+                                                    : "temporary copy, verified, then renamed");
     }
     if (json) {
         printf("{\"parcels\": [");

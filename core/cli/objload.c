@@ -421,13 +421,17 @@ static uint64_t key_hash(const uint32_t k[OBJ_KEY])
 static int dedup_triangles(obj_mesh *m)
 {
     size_t cap = 16, mask, t, w = 0;
-    int32_t *slot;
+    int32_t *slot, *src;
     while (cap < 2 * m->nt)
         cap *= 2;
     mask = cap - 1;
     slot = trs_mallocarray(cap, sizeof *slot);
-    if (!slot)
+    src = trs_mallocarray(m->nt + 1, sizeof *src);
+    if (!slot || !src) {
+        trs_mfree(slot);
+        trs_mfree(src);
         return -1;
+    }
     for (t = 0; t < cap; t++)
         slot[t] = -1;
     for (t = 0; t < m->nt; t++) {
@@ -449,11 +453,16 @@ static int dedup_triangles(obj_mesh *m)
             m->tri_group[w] = m->tri_group[t];
         }
         slot[h] = (int32_t)w;
+        src[w] = (int32_t)t;
         w++;
     }
     trs_mfree(slot);
     m->ndup = m->nt - w;
     m->nt = w;
+    if (m->ndup)
+        m->tri_src = src;
+    else
+        trs_mfree(src);
     return 0;
 }
 
@@ -467,6 +476,7 @@ void obj_mesh_free(obj_mesh *m)
     trs_mfree(m->tri);
     trs_mfree(m->tri_vt);
     trs_mfree(m->tri_group);
+    trs_mfree(m->tri_src);
     for (i = 0; i < m->ngroups; i++)
         trs_mfree(m->groups[i]);
     trs_mfree(m->groups);

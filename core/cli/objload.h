@@ -30,6 +30,8 @@ typedef struct obj_mesh {
     char **groups;      /* ngroups NUL-terminated names */
     size_t nfaces;      /* polygon faces read (before triangulation) */
     size_t ndup;        /* triangles dropped as repeats of an earlier one */
+    int32_t *tri_src;   /* per kept triangle: its index among the file's triangles
+                           (before the repeats were dropped); NULL when none was */
 } obj_mesh;
 
 /** Load @p path into @p out (zeroed first).  On failure returns non-zero,

@@ -364,15 +364,22 @@ TRS_API int trs_texture_table_row(trs_ctx *ctx, const trs_texture_table *table, 
 #define TRS_TEXTURE_FIELD "Texture_image"
 
 enum trs_field_type { TRS_FIELD_STRING = 0, TRS_FIELD_REAL = 1 };
-enum trs_write_method { TRS_WRITE_TRANSACTION = 1, TRS_WRITE_COPY_RENAME = 2 };
+enum trs_write_method { TRS_WRITE_TRANSACTION = 1, TRS_WRITE_COPY_RENAME = 2,
+                        /** on failure only: a multi-file replacement stopped
+                         *  half-way; a journal beside the data completes it
+                         *  on the next open (the message says so).  Since 0.2. */
+                        TRS_WRITE_PARTIAL = 3 };
 
 /** Write one field of the features of layer @p spec, all of them or none
  *  (the user's data is never left half-written).  Feature fid[i] gets
  *  str[i] (TRS_FIELD_STRING) or num[i] (TRS_FIELD_REAL, NaN = NULL); the
  *  field is created when missing.  Formats with transactions (GeoPackage,
  *  SQLite, PostgreSQL) are written in one transaction rolled back on any
- *  error; others are written on a copy beside the original that replaces
- *  it only when complete.  Formats with 10-character names (Shapefile) cut
+ *  error (after checking the free space it needs); others are written on a
+ *  copy beside the original, re-opened and verified (feature count, every
+ *  value read back), that replaces it only then (symlinks, mode and owner
+ *  kept; a hard-linked file is refused; a value the encoding cannot store
+ *  is refused).  Formats with 10-character names (Shapefile) cut
  *  a longer name (a warning says so); the name used goes to @p used_name
  *  (may be NULL).  @param method  optional out: enum trs_write_method.
  *  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_IO, TRS_ERR_INPUT (unknown fid,
@@ -385,7 +392,10 @@ TRS_API int trs_layer_write_field(trs_ctx *ctx, const char *spec, const char *fi
 
 /** Write w x h pixels of @p channels (1, 3 or 4) 8-bit channels as an image,
  *  format by the extension (.png, .jpg/.jpeg, .tif/.tiff), rows of
- *  @p row_stride bytes (0: w * channels) from the top.
+ *  @p row_stride bytes (0: w * channels) from the top.  Written to a
+ *  temporary file beside @p path, read back and checked, then renamed over
+ *  it: a failed write leaves an existing file as it was (also for the
+ *  GeoTIFF below).
  *  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_IO (naming the file).  Since 0.2. */
 TRS_API int trs_image_write(trs_ctx *ctx, const char *path, int w, int h, int channels,
                             const uint8_t *px, size_t row_stride);

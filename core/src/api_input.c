@@ -346,7 +346,7 @@ TRS_API int trs_image_write(trs_ctx *ctx, const char *path, int w, int h, int ch
     int rc = check_pixels(ctx, "trs_image_write", path, w, h, channels, px, row_stride);
     if (rc != TRS_OK)
         return rc;
-    return io_image_write(ctx, path, w, h, channels, px,
+    return io_raster_save_image(ctx, path, w, h, channels, px,
                           row_stride ? row_stride : (size_t)w * (size_t)channels);
 }
 

@@ -70,6 +70,10 @@ TEST(objload_repeated_faces_are_kept_once_in_file_order)
         CHECK(om.tri[3] == 0 && om.tri[4] == 2 && om.tri[5] == 3);
         CHECK(om.tri[6] == 0 && om.tri[7] == 1 && om.tri[8] == 2);
         CHECK(om.tri_group[0] == 0 && om.tri_group[1] == 1 && om.tri_group[2] == 1);
+        /* the kept triangles' numbers in the file (1 + nrep triangles in a,
+         * then b's: {1,3,4}, {4,3,1} dropped, the quad's two) */
+        CHECK(om.tri_src && om.tri_src[0] == 0 && om.tri_src[1] == (int32_t)nrep + 1 &&
+              om.tri_src[2] == (int32_t)nrep + 3);
     }
     /* the same vertices with other texture coordinates: another face */
     obj_mesh_free(&om);
@@ -84,6 +88,7 @@ TEST(objload_repeated_faces_are_kept_once_in_file_order)
     CHECK_EQ_INT(load_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\nf 1 2 4\n", &om, err, sizeof err), 0);
     CHECK_EQ_INT(om.nt, 3);
     CHECK_EQ_INT(om.ndup, 0);
+    CHECK(om.tri_src == NULL);
     obj_mesh_free(&om);
     free(t);
 }
