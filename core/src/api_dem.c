@@ -555,7 +555,7 @@ static int verify(const scene_dem *d, const tin_mesh *m, double tol, int worst_o
  *  simplification, and the extra rounds expected. */
 #define DEM_PROGRESS_BUILD 0.6
 #define DEM_PROGRESS_ROUND0 0.3
-#define DEM_PROGRESS_ROUNDS 3
+#define DEM_PROGRESS_ROUNDS 4
 
 int dem_build_tin(trs_ctx *ctx, trs_scene *s, tin_input *in, const trs_tin_opts *o, trs_progress *prog,
                   tin_mesh **out)
@@ -628,7 +628,7 @@ int dem_build_tin(trs_ctx *ctx, trs_scene *s, tin_input *in, const trs_tin_opts 
      * build (DEM_PROGRESS_BUILD of its range) and a check of every cell
      * (the rest); round 0 gets DEM_PROGRESS_ROUND0 of what is left, later
      * rounds share what remains as if DEM_PROGRESS_ROUNDS more came
-     * (measured on generated land: 1 to 4 extra rounds, each about as long
+     * (measured on generated land: 1 to 5 extra rounds, each about as long
      * as round 0 without the simplification) */
     lo = 0.3;
     for (round = 0;; round++) {

@@ -22,23 +22,25 @@
 #define RUN_COST_SELECT_PER_FILE_BYTE 2.5e-8
 /** TIN: per elevation point, per DEM cell, per parcel boundary vertex. */
 #define RUN_COST_TIN_PER_POINT 3e-6
-#define RUN_COST_TIN_PER_CELL 6e-7
+#define RUN_COST_TIN_PER_CELL 4.5e-7
 #define RUN_COST_TIN_PER_RING_VERTEX 3e-6
 /** Triangles expected per elevation point / DEM cell before the TIN exists
  *  (a DEM is simplified to its tolerance: a few per cent of its cells). */
 #define RUN_TRIS_PER_POINT 2.2
 #define RUN_TRIS_PER_CELL 0.05
-/** Flattening (fast marching + MDS + ARAP) per parcel triangle; the
- *  projection per triangle. */
-#define RUN_COST_FLATTEN_PER_TRI 8e-6
+/** Flattening (fast marching + MDS + ARAP to convergence) per parcel
+ *  triangle and per parcel (its parts' fixed cost); the projection per
+ *  triangle. */
+#define RUN_COST_FLATTEN_PER_TRI 2e-6
+#define RUN_COST_FLATTEN_PER_PARCEL 2e-4
 #define RUN_COST_PROJECTION_PER_TRI 1e-7
 /** Preparing the render state (BVH, shading records) per triangle and mapping. */
-#define RUN_COST_PREPARE_PER_TRI 2.5e-6
+#define RUN_COST_PREPARE_PER_TRI 8e-7
 /** ... and per texture image (mipmaps). */
 #define RUN_COST_PREPARE_PER_TEXTURE 0.005
 /** Rendering: per primary ray (textured, lit, both threads of the machine
  *  the costs were measured on), and the extra share of shadow rays. */
-#define RUN_COST_RENDER_PER_RAY 1.5e-7
+#define RUN_COST_RENDER_PER_RAY 6e-8
 #define RUN_COST_SHADOW_FACTOR 0.8
 /** A floor for every stage so that none gets an empty range. */
 #define RUN_COST_MIN 1e-3
@@ -94,7 +96,7 @@ static void costs(const trs_scene *s, const int run[ST_N], int nmethods, double 
         }
     c[ST_TIN] = RUN_COST_TIN_PER_POINT * pts + RUN_COST_TIN_PER_CELL * cells +
                 RUN_COST_TIN_PER_RING_VERTEX * ring;
-    c[ST_FLATTEN] = RUN_COST_FLATTEN_PER_TRI * ptris;
+    c[ST_FLATTEN] = RUN_COST_FLATTEN_PER_TRI * ptris + RUN_COST_FLATTEN_PER_PARCEL * (double)s->nparcels;
     c[ST_PROJECTION] = RUN_COST_PROJECTION_PER_TRI * tris;
     c[ST_PREPARE] = (RUN_COST_PREPARE_PER_TRI * tris + RUN_COST_PREPARE_PER_TEXTURE * (double)s->ntex) *
                     (nmethods > 0 ? nmethods : 1);
