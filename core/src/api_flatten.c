@@ -5,6 +5,7 @@
  * threads.  GPL-2.0-or-later. */
 #include "trs_internal.h"
 #include "flatten.h"
+#include "mds.h"
 #include "metrics.h"
 #include "scene.h"
 
@@ -132,6 +133,8 @@ TRS_API int trs_scene_flatten(trs_ctx *ctx, trs_scene *scene, const trs_flatten_
  *     would take more than its share of the memory budget) run one after
  *     another on the calling thread, each with all the context's threads
  *     inside (fast marching sources, ARAP steps) and its own progress;
+ *     but when there are at least as many parts of FLAT_BIG_TRIS triangles
+ *     as threads they join the parallel loop below (part_is_big);
  *   - all other parts run in one parallel loop over parts, largest first,
  *     one part per worker at a time, one thread inside each part.
  * A part's result does not depend on which worker ran it nor on the
@@ -333,10 +336,19 @@ static int32_t uf_find(int32_t *par, int32_t x)
     return x;
 }
 
-static int part_is_big(const flat_part *pt, int nth, size_t budget)
+/* A part whose full MDS matrix would take more than its share of the
+ * budget runs alone; so does one of FLAT_BIG_TRIS triangles or more, unless
+ * there are at least as many such parts as threads (@p many_big): then they
+ * run side by side, one thread each, which beats one after another with
+ * all threads inside (ARAP's factorisation is mostly serial: 1M triangles
+ * in 4 parcels, 2 threads, 6.6 s one after another). */
+static int part_is_big(const flat_part *pt, int nth, size_t budget, int many_big, int full_mds)
 {
-    return pt->nt >= FLAT_BIG_TRIS ||
-           (nth > 1 && budget && pt->nv > 0 && pt->nv > budget / (size_t)nth / sizeof(double) / pt->nv);
+    /* the n x n matrix exists only on the forced full path (auto mode takes
+     * landmark MDS above a few dozen vertices, mds.h) */
+    return (pt->nt >= FLAT_BIG_TRIS && !many_big) ||
+           (full_mds && nth > 1 && budget && pt->nv > 0 &&
+            pt->nv > budget / (size_t)nth / sizeof(double) / pt->nv);
 }
 
 int flat_tin(trs_ctx *ctx, const tin_mesh *tin, const int64_t *fid,
@@ -351,7 +363,8 @@ int flat_tin(trs_ctx *ctx, const tin_mesh *tin, const int64_t *fid,
     flat_sched S;
     size_t maxt = 0, p, t, total, nparts = 0, capparts = 0, nsmall = 0, maxsmall_t = 0, maxsmall_v = 0, maxall_t = 0,
            maxall_v = 0, k, budget;
-    int rc = TRS_OK, nth = trs_ctx_nthreads(ctx), nw, i;
+    int rc = TRS_OK, nth = trs_ctx_nthreads(ctx), nw, i, many_big = 0;
+    int full_mds = opts->landmarks == MDS_LANDMARKS_FULL;
     *out = NULL;
     r = trs_calloc(1, sizeof *r);
     if (!r)
@@ -478,9 +491,15 @@ int flat_tin(trs_ctx *ctx, const tin_mesh *tin, const int64_t *fid,
     order = trs_mallocarray(nparts + 1, sizeof *order);
     if (!keys || !order)
         goto nomem;
+    {
+        size_t nbig = 0;
+        for (k = 0; k < nparts; k++)
+            nbig += parts[k].nt >= FLAT_BIG_TRIS && !part_is_big(&parts[k], nth, budget, 1, full_mds);
+        many_big = nth > 1 && nbig >= (size_t)nth;
+    }
     for (k = 0; k < nparts; k++) {
         const flat_part *pt = &parts[k];
-        int big = part_is_big(pt, nth, budget);
+        int big = part_is_big(pt, nth, budget, many_big, full_mds);
         maxall_t = TRS_MAX(maxall_t, pt->nt);
         maxall_v = TRS_MAX(maxall_v, pt->nv);
         if (!big) {
@@ -541,7 +560,7 @@ int flat_tin(trs_ctx *ctx, const tin_mesh *tin, const int64_t *fid,
     w[0].wc.threads = nth;
     for (k = 0; k < nparts && !rc; k++) {
         const flat_part *pt = &parts[k];
-        int big = part_is_big(pt, nth, budget);
+        int big = part_is_big(pt, nth, budget, many_big, full_mds);
         trs_progress sub;
         size_t d;
         if (!big)

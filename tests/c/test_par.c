@@ -78,6 +78,9 @@ static double urand(void)
  * every 7th parcel also owns a second, separate rectangle (two parts), a
  * band of cells is outside every parcel.  If big > 0, one more parcel of
  * big x big cells is placed in the corner. */
+/* make_scene: a second big x big parcel beside the first when set */
+static int g_second_big;
+
 static scene make_scene(int n, int bmax, int big)
 {
     scene s;
@@ -94,6 +97,12 @@ static scene make_scene(int n, int bmax, int big)
             for (i = 0; i < big; i++)
                 s.cell_parcel[j * n + i] = np;
         np++;
+        if (g_second_big && 2 * big + 1 <= n) {
+            for (j = 0; j < big; j++)
+                for (i = big + 1; i < 2 * big + 1; i++)
+                    s.cell_parcel[j * n + i] = np;
+            np++;
+        }
     }
     for (j = 0; j < n; j++)
         for (i = 0; i < n; i++) {
@@ -357,6 +366,37 @@ TEST(flat_tin_big_part_beside_small_ones)
     scene_free(&s);
 }
 
+/* As many big parts as threads: they run side by side, one thread each
+ * (not one after another with every thread inside), so 1 and 2 threads
+ * give the same bits, and each part the same as flattened alone. */
+TEST(flat_tin_big_parts_side_by_side)
+{
+    scene s;
+    trs_flatten_opts o;
+    flat_result *r1 = NULL, *r2 = NULL;
+    trs_ctx *c1 = ctx_threads(1), *c2 = ctx_threads(2);
+    size_t nparts = 0, nmulti = 0;
+    g_second_big = 1;
+    s = make_scene(205, 3, 101); /* two parcels of 101 x 101 cells: 20,402 triangles each */
+    g_second_big = 0;
+    trs_flatten_opts_init(&o);
+    CHECK(s.tin.parcel_tri_start[2] - s.tin.parcel_tri_start[1] >= 20000);
+    CHECK_EQ_INT(flat_tin(c1, &s.tin, NULL, &o, NULL, &r1), TRS_OK);
+    CHECK_EQ_INT(flat_tin(c2, &s.tin, NULL, &o, NULL, &r2), TRS_OK);
+    if (r1 && r2) {
+        CHECK(memcmp(r1->uv, r2->uv, 6 * s.tin.nt * sizeof(double)) == 0);
+        CHECK_EQ_INT(compare_parts(&s, r2, &o, 0.0, &nparts, &nmulti), 0);
+        printf("  two big parts of %zu and %zu triangles beside %zu parts: 1 and 2 threads identical\n",
+               s.tin.parcel_tri_start[1], s.tin.parcel_tri_start[2] - s.tin.parcel_tri_start[1],
+               nparts - 2);
+    }
+    flat_result_destroy(r1);
+    flat_result_destroy(r2);
+    trs_ctx_destroy(c1);
+    trs_ctx_destroy(c2);
+    scene_free(&s);
+}
+
 /* The defect of issue 13: every small part started and joined its own
  * worker threads (3-4 times), so 100k parcels made some 400,000 context
  * switches and two threads were slower than one.  Now a scene of many
@@ -519,6 +559,7 @@ int main(void)
     RUN(par_for_runs_every_index_once);
     RUN(flat_tin_same_for_every_thread_count);
     RUN(flat_tin_big_part_beside_small_ones);
+    RUN(flat_tin_big_parts_side_by_side);
     RUN(flat_tin_no_thread_start_per_part);
     RUN(flat_tin_warnings_name_the_parcel_on_the_calling_thread);
     RUN(flat_tin_cancel_with_workers);
