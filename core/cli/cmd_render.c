@@ -29,6 +29,8 @@ static const char *RENDER_HELP =
     "shading: --method flatten|projection (default flatten) --shade texture|unlit|stretch\n"
     "         --scale fit|metric[:METRES] (texture scale, as terrascene flatten; default fit,\n"
     "         metric: one repeat per 25 m) --refine N (ARAP iterations, as flatten)\n"
+    "terrain: --dem-tolerance M (with a DEM: largest vertical error of the TIN, metres,\n"
+    "         as tin; default 0.5)\n"
     "         --sun az,alt (default 315,45) --shadows --exaggeration E (default 1)\n"
     "         --outlines [--outline-width PX] --haze PER_KM --flat (face normals)\n"
     "         --transparent (alpha 0 where nothing is hit instead of the sky)\n"
@@ -238,7 +240,7 @@ int cmd_render(int argc, char **argv)
                                                               dist = NAN, v2[2];
     int have_pos = 0, have_look = 0, have_target = 0, ortho = 0, stats = 0, transparent = 0,
         have_height = 0, threads = 0, i, rc = 1, uv_scale = TRS_SCALE_FIT, refine = -1;
-    double uv_metres = 0;
+    double uv_metres = 0, dem_tol = NAN;
     size_t npx;
     memset(&in, 0, sizeof in);
     cli_inputs_init(&in);
@@ -342,6 +344,10 @@ int cmd_render(int argc, char **argv)
             NEED_VAL();
             if (cli_parse_scale("render", v, &uv_scale, &uv_metres))
                 return 2;
+        } else if (!strcmp(a, "--dem-tolerance")) {
+            NEED_VAL();
+            if (parse_num(v, &dem_tol) || !(dem_tol >= 1e-6 && dem_tol <= 1e6))
+                return usage_err("--dem-tolerance wants metres in [1e-6, 1e6], got", v);
         } else if (!strcmp(a, "--refine")) {
             double d;
             NEED_VAL();
@@ -444,6 +450,7 @@ int cmd_render(int argc, char **argv)
     } else {
         trs_flatten_opts fo;
         trs_select_opts so;
+        trs_tin_opts tin_o;
         trs_run_opts run;
         if (!in.parcels) {
             fprintf(stderr, "terrascene render: give the inputs (--parcels, --elevation, --textures) "
@@ -463,7 +470,11 @@ int cmd_render(int argc, char **argv)
             fo.metres_per_repeat = uv_metres;
         if (refine >= 0)
             fo.refine = refine;
+        trs_tin_opts_init(&tin_o);
+        if (!isnan(dem_tol))
+            tin_o.dem_tolerance = dem_tol;
         trs_run_opts_init(&run);
+        run.tin_opts = &tin_o;
         run.select = in.textures != NULL;
         run.select_opts = &so;
         run.flatten_opts = &fo;

@@ -41,8 +41,10 @@ static void help(FILE *f)
             "rules: duplicate elevation points (same x, y) become one vertex with the mean\n"
             "Z; parcel vertices get Z by linear interpolation in the points' triangulation\n"
             "(for a DEM: the triangulation of its adaptively chosen cells, the DEM read in\n"
-            "its own CRS, nodata never a height; or the input TIN's triangles); outside\n"
-            "the data the Z of the nearest data boundary (warned with the fids);\n"
+            "its own CRS, nodata never a height; or the input TIN's triangles); where the\n"
+            "data stop being dense (points) or have none (DEM nodata, beyond the data) Z is\n"
+            "extrapolated smoothly (trend plane + harmonic fill; warned with each parcel's\n"
+            "extrapolated area);\n"
             "overlapping parcels: the overlap goes to the parcel that comes first (warned\n"
             "with fid pairs); gaps and slivers between parcels are \"outside\".\n\n%s",
             cli_input_help());

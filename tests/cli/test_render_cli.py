@@ -284,3 +284,39 @@ def test_threads_option_is_kept_for_parcel_input(tmp_path, threads):
             '--width', 64, '--height', 40, '--spp', 1, '--threads', threads, '--stats')
     st = json.loads(r.stderr.strip().splitlines()[-1])
     assert st['threads'] == threads
+
+
+def test_render_dem_tolerance_option(tmp_path):
+    """render --dem-tolerance reaches the DEM triangulation as tin's does: a
+    finer tolerance gives more triangles (--stats), a bad value is named."""
+    from osgeo import osr
+    n, cell, x0, y1 = 120, 5.0, 400000.0, 3600600.0
+    gy, gx = np.mgrid[0:n, 0:n]
+    z = 30 + 6 * np.sin(gx / 9.0) * np.cos(gy / 13.0) + 0.05 * gx
+    dem = tmp_path / 'dem.tif'
+    ds = gdal.GetDriverByName('GTiff').Create(str(dem), n, n, 1, gdal.GDT_Float32)
+    ds.SetGeoTransform((x0, cell, 0, y1, 0, -cell))
+    srs = osr.SpatialReference()
+    srs.ImportFromEPSG(32638)
+    ds.SetProjection(srs.ExportToWkt())
+    ds.GetRasterBand(1).WriteArray(z.astype(np.float32))
+    ds = None
+    gp = tmp_path / 'p.gpkg'
+    ods = ogr.GetDriverByName('GPKG').CreateDataSource(str(gp))
+    lyr = ods.CreateLayer('parcels', srs, ogr.wkbPolygon)
+    for f in ('corn', 'wheat', 'barley', 'unused'):
+        lyr.CreateField(ogr.FieldDefn(f, ogr.OFTReal))
+    ft = ogr.Feature(lyr.GetLayerDefn())
+    ft.SetGeometry(ogr.CreateGeometryFromWkt('POLYGON ((%f %f, %f %f, %f %f, %f %f, %f %f))' % (
+        x0 + 50, y1 - 550, x0 + 550, y1 - 550, x0 + 550, y1 - 50, x0 + 50, y1 - 50, x0 + 50, y1 - 550)))
+    ft['corn'] = 1.0
+    lyr.CreateFeature(ft)
+    ods = None
+    tris = {}
+    for tol in (2.0, 0.1):
+        r = run('--parcels', gp, '--elevation', dem, '--quiet', '-o', tmp_path / 'r.png', '--width', 64,
+                '--height', 40, '--spp', 1, '--shade', 'unlit', '--dem-tolerance', tol, '--stats')
+        tris[tol] = json.loads(r.stderr.strip().splitlines()[-1])['triangles']
+    assert tris[0.1] > 2 * tris[2.0], tris
+    r = run('--parcels', gp, '--elevation', dem, '-o', tmp_path / 'r.png', '--dem-tolerance', '-1', ok=False)
+    assert r.returncode != 0 and '--dem-tolerance' in r.stderr
