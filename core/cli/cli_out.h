@@ -5,12 +5,11 @@
 #define TRS_CLI_OUT_H
 
 #include "cli.h"
-#include "io_out.h"
 
 #include <stdio.h>
 
 typedef struct cli_outfile {
-    io_out o;
+    trs_output *o;
     FILE *f;
     const char *path;
 } cli_outfile;

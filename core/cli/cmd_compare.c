@@ -27,7 +27,6 @@
 #include "cli_out.h"
 #include "compare_lib.h"
 #include "io.h"
-#include "io_raster.h"
 #include "io_vector.h"
 #include "metrics.h"
 
@@ -825,7 +824,7 @@ static int write_panels(cmp_run *r, const char *name, const char *title, int n,
     if (legend)
         cmp_legend(&c, gap, th + lh + H + gap, cw - 2 * gap, sc);
     path = path_in(r, name);
-    rc = path ? io_raster_save_image(r->ctx, path, c.w, c.h, 3, c.rgb, 3 * (size_t)c.w) : TRS_ERR_NOMEM;
+    rc = path ? trs_image_write(r->ctx, path, c.w, c.h, 3, c.rgb, 3 * (size_t)c.w) : TRS_ERR_NOMEM;
     trs_mfree(path);
     cmp_canvas_free(&c);
     if (rc)
@@ -1010,7 +1009,7 @@ static int heat_maps(cmp_run *r)
         cmp_legend(&c, 0, H + lh + 4, W, sc);
         snprintf(name, sizeof name, "heatmap_%s.png", METHOD_NAME[mth]);
         path = path_in(r, name);
-        wr = path ? io_raster_save_image(r->ctx, path, c.w, c.h, 3, c.rgb, 3 * (size_t)c.w)
+        wr = path ? trs_image_write(r->ctx, path, c.w, c.h, 3, c.rgb, 3 * (size_t)c.w)
                   : TRS_ERR_NOMEM;
         trs_mfree(path);
         cmp_canvas_free(&c);
@@ -1821,7 +1820,7 @@ int cmd_compare(int argc, char **argv)
         goto out;
     if (R.synthetic) {
         char *tp = path_in(&R, "texture.png");
-        int w = tp ? io_raster_save_image(R.ctx, tp, R.tex.w, R.tex.h, 4, R.tex.rgba, 4 * (size_t)R.tex.w)
+        int w = tp ? trs_image_write(R.ctx, tp, R.tex.w, R.tex.h, 4, R.tex.rgba, 4 * (size_t)R.tex.w)
                    : TRS_ERR_NOMEM;
         trs_mfree(tp);
         if (w) {

@@ -602,7 +602,7 @@ freebufs:
     free(bufs.fid);
     free(bufs.tri);
 done:
-    trs_mfree(tri_src);
+    trs_free(tri_src); /* objload allocates with the core's allocator */
     trs_scene_destroy(scene);
     trs_ctx_destroy(ctx);
     return rc;

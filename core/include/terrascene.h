@@ -390,6 +390,30 @@ TRS_API int trs_layer_write_field(trs_ctx *ctx, const char *spec, const char *fi
                                   const double *num, char *used_name, size_t used_size,
                                   int *method);
 
+/** An output file written safely: to a temporary file beside @p path that
+ *  replaces it only at trs_output_commit, after it was flushed, checked
+ *  (non-empty, readable back) and fsync'd, keeping the old file's mode and
+ *  owner and writing through a symlink.  What the caller writes goes to
+ *  trs_output_tmp_path.  Since 0.2. */
+typedef struct trs_output trs_output;
+
+/** Start an output.  *out NULL on failure.  @return TRS_OK, TRS_ERR_MISUSE,
+ *  TRS_ERR_IO (folder not writable, a hard-linked target), TRS_ERR_NOMEM. */
+TRS_API int trs_output_begin(trs_ctx *ctx, const char *path, trs_output **out);
+/** The temporary file to write (borrowed, valid until commit or abort). */
+TRS_API const char *trs_output_tmp_path(const trs_output *out);
+/** Check and rename into place; frees @p out whatever the result (on
+ *  failure the old file is kept).  @return TRS_OK, TRS_ERR_IO. */
+TRS_API int trs_output_commit(trs_ctx *ctx, trs_output *out);
+/** Drop the temporary file; frees @p out (NULL: no-op). */
+TRS_API void trs_output_abort(trs_output *out);
+/** 1 when writing @p output would overwrite the input @p input_spec
+ *  ("PATH[:LAYER]"; the same file through links, or one of a Shapefile's
+ *  files), 0 when not (or when the spec cannot be read). */
+TRS_API int trs_output_collides(trs_ctx *ctx, const char *output, const char *input_spec);
+/** 1 when @p a and @p b name the same existing file (device and inode). */
+TRS_API int trs_same_file(const char *a, const char *b);
+
 /** Write w x h pixels of @p channels (1, 3 or 4) 8-bit channels as an image,
  *  format by the extension (.png, .jpg/.jpeg, .tif/.tiff), rows of
  *  @p row_stride bytes (0: w * channels) from the top.  Written to a

@@ -6,6 +6,7 @@
  * calls an in-memory front end uses (trs_scene_add_*), so a file and a
  * QGIS layer are held to one set of rules.  GPL-2.0-or-later. */
 #include "io.h"
+#include "io_out.h"
 #include "io_raster.h"
 #include "io_vector.h"
 #include "scene.h"
@@ -324,6 +325,72 @@ TRS_API int trs_layer_write_field(trs_ctx *ctx, const char *spec, const char *fi
     return io_vector_write_field(ctx, spec, field,
                                  type == TRS_FIELD_STRING ? IO_FIELD_STRING : IO_FIELD_REAL, n, fid,
                                  str, num, used_name, used_size, method);
+}
+
+/* ---- safe output files ----------------------------------------------------- */
+
+struct trs_output {
+    io_out o;
+};
+
+TRS_API int trs_output_begin(trs_ctx *ctx, const char *path, trs_output **out)
+{
+    trs_output *o;
+    int rc;
+    if (out)
+        *out = NULL;
+    if (!ctx || !path || !out)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_output_begin: NULL argument");
+    if (!(o = trs_calloc(1, sizeof *o)))
+        return trs_err(ctx, TRS_ERR_NOMEM, "output '%s': out of memory", path);
+    if ((rc = io_out_begin(ctx, "output", path, NULL, 0, &o->o)) != TRS_OK) {
+        trs_mfree(o);
+        return rc;
+    }
+    *out = o;
+    return TRS_OK;
+}
+
+TRS_API const char *trs_output_tmp_path(const trs_output *o)
+{
+    return o ? o->o.tmp : NULL;
+}
+
+TRS_API int trs_output_commit(trs_ctx *ctx, trs_output *o)
+{
+    int rc;
+    if (!ctx || !o) {
+        trs_output_abort(o);
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_output_commit: NULL argument");
+    }
+    rc = io_out_commit(ctx, &o->o, -1);
+    trs_mfree(o);
+    return rc;
+}
+
+TRS_API void trs_output_abort(trs_output *o)
+{
+    if (!o)
+        return;
+    io_out_abort(&o->o);
+    trs_mfree(o);
+}
+
+TRS_API int trs_output_collides(trs_ctx *ctx, const char *output, const char *input_spec)
+{
+    char *path = NULL, *layer = NULL;
+    int hit;
+    if (!ctx || !output || !input_spec || io_vector_split_spec(ctx, input_spec, &path, &layer) != TRS_OK)
+        return 0;
+    hit = io_out_collides(output, path) != 0;
+    trs_mfree(path);
+    trs_mfree(layer);
+    return hit;
+}
+
+TRS_API int trs_same_file(const char *a, const char *b)
+{
+    return a && b && io_out_same_file(a, b) != 0;
 }
 
 static int check_pixels(trs_ctx *ctx, const char *fn, const char *path, int w, int h, int channels,

@@ -615,6 +615,27 @@ TEST(io_public_readers_table_rule_and_writers)
         if (ds)
             GDALClose(ds);
     }
+    /* safe outputs: nothing at the target until commit; an input is detected */
+    {
+        trs_output *o = NULL;
+        FILE *fo;
+        struct stat sb;
+        unlink(tpath("out.txt"));
+        CHECK_EQ_INT(trs_output_begin(c, tpath("out.txt"), &o), TRS_OK);
+        fo = o ? fopen(trs_output_tmp_path(o), "w") : NULL;
+        CHECK(fo != NULL);
+        if (fo) {
+            fputs("hello\n", fo);
+            fclose(fo);
+        }
+        CHECK(stat(tpath("out.txt"), &sb) != 0); /* not there yet */
+        CHECK_EQ_INT(trs_output_commit(c, o), TRS_OK);
+        CHECK(stat(tpath("out.txt"), &sb) == 0 && sb.st_size == 6);
+        CHECK(trs_output_collides(c, tpath("pp.gpkg"), tpath("pp.gpkg")) == 1);
+        CHECK(trs_output_collides(c, tpath("out.txt"), tpath("pp.gpkg")) == 0);
+        CHECK(trs_same_file(tpath("out.txt"), tpath("out.txt")) == 1);
+        CHECK(trs_same_file(tpath("out.txt"), tpath("pp.gpkg")) == 0);
+    }
     trs_scene_destroy(s);
     trs_ctx_destroy(c);
 }
