@@ -361,6 +361,28 @@ static void recover_dataset_dir(trs_ctx *ctx, const src_ref *r)
     trs_mfree(real);
 }
 
+/* Whether "<file>-journal" is hot by SQLite's own test: present, not
+ * empty, and its first byte not zero.  A writer killed before it synced its
+ * journal leaves one whose header magic is still zeros (SQLite writes the
+ * magic only after the sync, and no page of the database before it): the
+ * database is intact, SQLite ignores that journal and overwrites it on the
+ * next write, so it is not an interrupted write. */
+static int journal_is_hot(const char *j)
+{
+    struct stat st;
+    unsigned char first = 0;
+    FILE *f;
+    if (stat(j, &st) != 0 || !S_ISREG(st.st_mode) || st.st_size <= 0)
+        return 0;
+    f = fopen(j, "rb");
+    if (!f)
+        return 1; /* cannot tell: let the read-write open decide */
+    if (fread(&first, 1, 1, f) != 1)
+        first = 0;
+    fclose(f);
+    return first != 0;
+}
+
 /* A GeoPackage / SQLite file whose writer was killed keeps a hot journal
  * ("<file>-journal"); SQLite rolls it back only on a read-write open, and
  * until then every read-only open fails ("attempt to write a readonly
@@ -370,15 +392,12 @@ static int recover_hot_journal(trs_ctx *ctx, gdal_cap *cap, const src_ref *r)
 {
     size_t n = strlen(r->path);
     char *j = trs_malloc(n + 9);
-    struct stat st;
     GDALDatasetH ds;
-    int hot;
     if (!j)
         return nomem(ctx, r);
     memcpy(j, r->path, n);
     memcpy(j + n, "-journal", 9);
-    hot = stat(j, &st) == 0 && S_ISREG(st.st_mode) && st.st_size > 0;
-    if (!hot) {
+    if (!journal_is_hot(j)) {
         trs_mfree(j);
         return TRS_OK;
     }
@@ -396,8 +415,7 @@ static int recover_hot_journal(trs_ctx *ctx, gdal_cap *cap, const src_ref *r)
         GDALDatasetGetLayerCount(ds);
         GDALClose(ds);
     }
-    hot = stat(j, &st) == 0 && st.st_size > 0;
-    if (hot) {
+    if (journal_is_hot(j)) {
         int rc = src_err(ctx, cap, r, TRS_ERR_IO,
                          "holds an interrupted write (hot journal '%s') that could not be rolled "
                          "back",

@@ -11,6 +11,7 @@ test-faults).
 Run: /usr/bin/python3 -m pytest -q -p no:cacheprovider tests/cli/test_writes_cli.py
 GPL-2.0-or-later.
 """
+import json
 import os
 import signal
 import sqlite3
@@ -239,6 +240,46 @@ def test_gpkg_hot_journal_after_kill_is_rolled_back_on_read(fx):
     ds = None
     assert n == len(BASE_PARCELS)
     assert (fx / "parcels.gpkg").read_bytes() == before
+
+
+def test_gpkg_journal_of_a_writer_killed_before_its_sync_is_not_an_error(fx):
+    """A writer killed before it synced its journal leaves '<file>-journal'
+    with the header magic still zeros (SQLite writes the magic only after
+    the sync, and no database page before it): SQLite calls it not hot and
+    the database is intact.  Seen in CI after a kill -9 of select --write:
+    this must read, even from a read-only file, and say nothing of it."""
+    before = (fx / "parcels.gpkg").read_bytes()
+    code = ("import sqlite3, os, sys\n"
+            "c = sqlite3.connect(sys.argv[1], isolation_level=None)\n"
+            "c.execute('PRAGMA cache_size=1')\n"
+            "c.execute('BEGIN')\n"
+            "c.execute(\"UPDATE gpkg_contents SET description = 'half-written'\")\n"
+            "c.execute(\"CREATE TABLE junk(x)\")\n"
+            "c.execute(\"INSERT INTO junk SELECT randomblob(4000) FROM (WITH RECURSIVE r(i) AS "
+            "(SELECT 1 UNION ALL SELECT i+1 FROM r WHERE i < 500) SELECT i FROM r)\")\n"
+            "os.kill(os.getpid(), 9)\n")
+    probe = fx / "probe.gpkg"
+    probe.write_bytes(before)
+    subprocess.run([sys.executable, "-c", code, str(probe)])
+    journal = (fx / "probe.gpkg-journal").read_bytes()
+    assert len(journal) > 512 and journal[0] != 0  # a real, hot journal ...
+    (fx / "probe.gpkg-journal").unlink()
+    probe.unlink()
+    # ... with its header as it stands before the sync
+    (fx / "parcels.gpkg-journal").write_bytes(bytes(28) + journal[28:])
+    for mode in (0o644, 0o444):
+        (fx / "parcels.gpkg").chmod(mode)
+        p = run("select", "--json", "--parcels", fx / "parcels.gpkg", "--textures",
+                fx / "textures.csv")
+        assert p.returncode == 0, p.stderr
+        assert "journal" not in p.stderr
+        assert len(json.loads(p.stdout)["parcels"]) == len(BASE_PARCELS)
+        assert (fx / "parcels.gpkg").read_bytes() == before
+    (fx / "parcels.gpkg").chmod(0o644)
+    # the next write-back overwrites that journal and removes it
+    p = select_write(fx, fx / "parcels.gpkg")
+    assert p.returncode == 0, p.stderr
+    assert not (fx / "parcels.gpkg-journal").exists()
 
 
 def test_tin_gpkg_spatial_index_is_complete_and_valid(fx):
