@@ -49,6 +49,9 @@
 #define SPCHOL_PAR_MIN 4096
 /** Columns factored between progress reports / cancel checks. */
 #define SPCHOL_REPORT_EVERY 8192
+/** What the messages of this file call the stage (the user sees them). */
+#define ARAP_WHAT "flattening (ARAP refinement)"
+#define SPCHOL_WHAT "flattening (ARAP refinement, sparse factorisation)"
 
 struct spchol {
     size_t n;
@@ -275,10 +278,10 @@ int spchol_factor(trs_ctx *ctx, size_t n, const int32_t *ptr, const int32_t *adj
     int rc = TRS_OK;
     *out = NULL;
     if (n > (size_t)INT32_MAX - 1)
-        return trs_err(ctx, TRS_ERR_INPUT, "spchol: %zu rows is too many", n);
+        return trs_err(ctx, TRS_ERR_INPUT, SPCHOL_WHAT ": %zu rows is too many", n);
     f = trs_calloc(1, sizeof *f);
     if (!f)
-        return trs_err(ctx, TRS_ERR_NOMEM, "spchol: out of memory");
+        return trs_err(ctx, TRS_ERR_NOMEM, SPCHOL_WHAT ": out of memory");
     f->n = n;
     f->perm = trs_mallocarray(n + 1, sizeof *f->perm);
     f->iperm = trs_mallocarray(n + 1, sizeof *f->iperm);
@@ -294,7 +297,7 @@ int spchol_factor(trs_ctx *ctx, size_t n, const int32_t *ptr, const int32_t *adj
     x = trs_calloc(n + 1, sizeof *x);
     if (!f->perm || !f->iperm || !f->lp || !cp || !cnt || !parent || !anc || !mark || !path ||
         !stack || !cd || !x) {
-        rc = trs_err(ctx, TRS_ERR_NOMEM, "spchol: out of memory (%zu rows)", n);
+        rc = trs_err(ctx, TRS_ERR_NOMEM, SPCHOL_WHAT ": out of memory (%zu rows)", n);
         goto done;
     }
     /* ordering */
@@ -304,7 +307,7 @@ int spchol_factor(trs_ctx *ctx, size_t n, const int32_t *ptr, const int32_t *adj
         nd_state s;
         lab = trs_calloc(n, sizeof *lab);
         if (!lab) {
-            rc = trs_err(ctx, TRS_ERR_NOMEM, "spchol: out of memory (ordering)");
+            rc = trs_err(ctx, TRS_ERR_NOMEM, SPCHOL_WHAT ": out of memory (ordering)");
             goto done;
         }
         s.ptr = ptr;
@@ -335,7 +338,7 @@ int spchol_factor(trs_ctx *ctx, size_t n, const int32_t *ptr, const int32_t *adj
     ci = trs_mallocarray(nnzc + 1, sizeof *ci);
     cx = trs_mallocarray(nnzc + 1, sizeof *cx);
     if (!ci || !cx) {
-        rc = trs_err(ctx, TRS_ERR_NOMEM, "spchol: out of memory (%zu entries)", nnzc);
+        rc = trs_err(ctx, TRS_ERR_NOMEM, SPCHOL_WHAT ": out of memory (%zu entries)", nnzc);
         goto done;
     }
     for (j = 0; j < n; j++) {
@@ -381,7 +384,7 @@ int spchol_factor(trs_ctx *ctx, size_t n, const int32_t *ptr, const int32_t *adj
     f->li = trs_mallocarray(f->lp[n] + 1, sizeof *f->li);
     f->lx = trs_mallocarray(f->lp[n] + 1, sizeof *f->lx);
     if (!f->li || !f->lx) {
-        rc = trs_err(ctx, TRS_ERR_NOMEM, "spchol: out of memory (factor of %zu entries)", f->lp[n]);
+        rc = trs_err(ctx, TRS_ERR_NOMEM, SPCHOL_WHAT ": out of memory (factor of %zu entries)", f->lp[n]);
         goto done;
     }
     /* numeric, up-looking: row k of L from the rows above; the two halves
@@ -407,7 +410,7 @@ int spchol_factor(trs_ctx *ctx, size_t n, const int32_t *ptr, const int32_t *adj
         path2 = trs_mallocarray(n + 1, sizeof *path2);
         stack2 = trs_mallocarray(n + 1, sizeof *stack2);
         if (!path2 || !stack2) {
-            rc = trs_err(ctx, TRS_ERR_NOMEM, "spchol: out of memory (%zu rows)", n);
+            rc = trs_err(ctx, TRS_ERR_NOMEM, SPCHOL_WHAT ": out of memory (%zu rows)", n);
             goto done;
         }
         cn.path[1] = path2;
@@ -419,7 +422,8 @@ int spchol_factor(trs_ctx *ctx, size_t n, const int32_t *ptr, const int32_t *adj
         for (j = 0; j < 2; j++)
             if (cn.bad[j]) {
                 rc = trs_err(ctx, TRS_ERR_NUMERIC,
-                             "spchol: matrix not positive definite at row %zu (pivot %g)", cn.bad[j] - 1,
+                             SPCHOL_WHAT ": the cotangent system is not positive definite at row %zu "
+                             "(pivot %g; near-degenerate triangles)", cn.bad[j] - 1,
                              cn.pivot[j]);
                 goto done;
             }
@@ -429,7 +433,8 @@ int spchol_factor(trs_ctx *ctx, size_t n, const int32_t *ptr, const int32_t *adj
         double piv = 0;
         if (factor_row(&cn, k, path, stack, &piv)) {
             rc = trs_err(ctx, TRS_ERR_NUMERIC,
-                         "spchol: matrix not positive definite at row %zu (pivot %g)", k, piv);
+                         SPCHOL_WHAT ": the cotangent system is not positive definite at row %zu "
+                         "(pivot %g; near-degenerate triangles)", k, piv);
             goto done;
         }
         if (prog && (k + 1) % SPCHOL_REPORT_EVERY == 0) {
@@ -867,7 +872,7 @@ nomem:
     trs_mfree(w);
     trs_mfree(fill);
     trs_mfree(diag);
-    return trs_err(ctx, TRS_ERR_NOMEM, "arap: out of memory (%zu vertices)", nv);
+    return trs_err(ctx, TRS_ERR_NOMEM, ARAP_WHAT ": out of memory (%zu vertices)", nv);
 }
 
 /* ---- conjugate gradients (large meshes) ------------------------------------- */
@@ -1014,7 +1019,7 @@ int arap_refine(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int
     work = trs_mallocarray(2 * nv, sizeof *work);
     old = trs_mallocarray(2 * nv, sizeof *old);
     if (!at || !rot || !en || !b || !work || !old) {
-        rc = trs_err(ctx, TRS_ERR_NOMEM, "arap: out of memory (%zu triangles)", nt);
+        rc = trs_err(ctx, TRS_ERR_NOMEM, ARAP_WHAT ": out of memory (%zu triangles)", nt);
         goto done;
     }
     for (t = 0; t < nt; t++) {
@@ -1034,7 +1039,7 @@ int arap_refine(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int
     } else {
         cgw = trs_mallocarray(8 * nv, sizeof *cgw);
         if (!cgw) {
-            rc = trs_err(ctx, TRS_ERR_NOMEM, "arap: out of memory (%zu vertices)", nv);
+            rc = trs_err(ctx, TRS_ERR_NOMEM, ARAP_WHAT ": out of memory (%zu vertices)", nv);
             goto done;
         }
     }
@@ -1145,7 +1150,7 @@ int arap_refine(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int
         if (!vtp || !vtl) {
             trs_mfree(vtp);
             trs_mfree(vtl);
-            rc = trs_err(ctx, TRS_ERR_NOMEM, "arap: out of memory (flip repair)");
+            rc = trs_err(ctx, TRS_ERR_NOMEM, ARAP_WHAT ": out of memory (flip repair)");
             goto done;
         }
         for (t = 0; t < 3 * nt; t++)
