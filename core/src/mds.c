@@ -4,7 +4,7 @@
  * J = I - 11^T/n; the embedding is sqrt(lambda_k) v_k for the two largest
  * eigenpairs of B, found by Lanczos iteration with full
  * reorthogonalisation (one O(n^2) product per step) and Rayleigh-Ritz on
- * the tridiagonal matrix (cyclic Jacobi).
+ * the tridiagonal matrix (implicit symmetric QR).
  *
  * Landmark MDS (V. de Silva and J. B. Tenenbaum, "Sparse multidimensional
  * scaling using landmark points", 2004): classical MDS of k landmarks
@@ -32,6 +32,7 @@
  * GPL-2.0-or-later. */
 #include "mds.h"
 
+#include <float.h>
 #include <math.h>
 #include <string.h>
 
@@ -41,8 +42,6 @@
 #define MDS_LANCZOS_TOL 1e-10
 /** Steps between convergence checks. */
 #define MDS_LANCZOS_CHECK 4
-/** Cyclic Jacobi sweeps cap (small dense symmetric eigenproblems). */
-#define MDS_JACOBI_SWEEPS 60
 /** Landmarks used when the caller passes 0 ("auto"). */
 #define MDS_DEFAULT_LANDMARKS 16
 /** Fewest landmarks for a 2D landmark embedding. */
@@ -61,57 +60,129 @@
 /** Rows per chunk of the parallel matrix-vector product. */
 #define MDS_MATVEC_GRAIN 64
 
-/* ---- small dense symmetric eigen solver (cyclic Jacobi) --------------------
- * a: n x n row-major symmetric (destroyed); w: n eigenvalues; v: n x n,
- * column j = eigenvector j (row-major: v[i*n + j]). */
-static void jacobi_eigen(size_t n, double *a, double *w, double *v)
+/* ---- small dense symmetric eigen solvers ------------------------------------
+ * Householder reduction to tridiagonal form, then the implicit symmetric
+ * QR step with Wilkinson's shift (Golub & Van Loan, Matrix Computations,
+ * 4th ed., algorithms 8.3.1 and 8.3.2), rotations accumulated into the
+ * eigenvectors: about 9 n^3 flops against ~50 n^3 for the cyclic Jacobi
+ * this replaced (the 16 x 16 landmark problem of every small parcel was a
+ * fifth of flattening 100k small parcels). */
+
+/* Eigen-decomposition of the symmetric tridiagonal matrix with diagonal
+ * d[0..n) and off-diagonal e[0..n-1) (e[i] couples i and i+1); z (n x n,
+ * row-major) holds an orthogonal matrix on entry and is multiplied on the
+ * right by the rotations, so with z = I its columns end as the
+ * eigenvectors.  On return d holds the eigenvalues (unsorted). */
+static void tridiag_qr(size_t n, double *d, double *e, double *z)
 {
-    size_t i, j, k;
-    int sweep;
+    size_t m = n ? n - 1 : 0, i, k, l, steps = 0, cap = 64 * (n + 1);
+    while (m > 0) {
+        double dd, em, mu, x, zz;
+        if (fabs(e[m - 1]) <= DBL_EPSILON * (fabs(d[m - 1]) + fabs(d[m])) ||
+            fabs(e[m - 1]) < DBL_MIN || steps >= cap) {
+            e[m - 1] = 0;
+            m--;
+            continue;
+        }
+        l = m - 1;
+        while (l > 0 && fabs(e[l - 1]) > DBL_EPSILON * (fabs(d[l - 1]) + fabs(d[l])) &&
+               fabs(e[l - 1]) >= DBL_MIN)
+            l--;
+        steps++;
+        /* Wilkinson's shift: the eigenvalue of the trailing 2 x 2 nearer d[m] */
+        dd = 0.5 * (d[m - 1] - d[m]);
+        em = e[m - 1];
+        mu = d[m] - em * em / (dd + copysign(hypot(dd, em), dd));
+        x = d[l] - mu;
+        zz = e[l];
+        for (k = l; k < m; k++) {
+            double r = hypot(x, zz), c, s, a, b, dk1, cc, ss, cs;
+            if (r == 0) {
+                c = 1;
+                s = 0;
+            } else {
+                c = x / r;
+                s = -zz / r;
+            }
+            if (k > l)
+                e[k - 1] = r; /* the bulge is gone from column k - 1 */
+            a = d[k];
+            b = e[k];
+            dk1 = d[k + 1];
+            cc = c * c;
+            ss = s * s;
+            cs = c * s;
+            d[k] = a * cc - 2 * b * cs + dk1 * ss;
+            d[k + 1] = a * ss + 2 * b * cs + dk1 * cc;
+            e[k] = (a - dk1) * cs + b * (cc - ss);
+            if (k + 1 < m) { /* the rotation moves the bulge to (k + 2, k) */
+                x = e[k];
+                zz = -s * e[k + 1];
+                e[k + 1] *= c;
+            }
+            for (i = 0; i < n; i++) {
+                double zi = z[i * n + k], zj = z[i * n + k + 1];
+                z[i * n + k] = c * zi - s * zj;
+                z[i * n + k + 1] = s * zi + c * zj;
+            }
+        }
+    }
+}
+
+/* a: n x n row-major symmetric (destroyed: it ends as scratch); w: the n
+ * eigenvalues (unsorted); v: n x n, column j = eigenvector j (row-major:
+ * v[i*n + j]).  Needs n doubles of scratch in work. */
+static void sym_eigen(size_t n, double *a, double *w, double *v, double *work)
+{
+    size_t i, j, k, r;
     for (i = 0; i < n; i++)
         for (j = 0; j < n; j++)
             v[i * n + j] = i == j ? 1.0 : 0.0;
-    for (sweep = 0; sweep < MDS_JACOBI_SWEEPS; sweep++) {
-        double off = 0, tot = 0;
-        for (i = 0; i < n; i++)
-            for (j = 0; j < n; j++) {
-                double x = a[i * n + j] * a[i * n + j];
-                tot += x;
-                if (i != j)
-                    off += x;
-            }
-        if (off <= 1e-30 * tot || off == 0)
-            break;
-        for (i = 0; i + 1 < n; i++)
-            for (j = i + 1; j < n; j++) {
-                double apq = a[i * n + j], app, aqq, theta, t, c, s;
-                if (fabs(apq) < 1e-300)
-                    continue;
-                app = a[i * n + i];
-                aqq = a[j * n + j];
-                theta = (aqq - app) / (2 * apq);
-                t = (theta >= 0 ? 1.0 : -1.0) / (fabs(theta) + sqrt(theta * theta + 1));
-                c = 1 / sqrt(t * t + 1);
-                s = t * c;
-                for (k = 0; k < n; k++) {
-                    double aki = a[k * n + i], akj = a[k * n + j];
-                    a[k * n + i] = c * aki - s * akj;
-                    a[k * n + j] = s * aki + c * akj;
-                }
-                for (k = 0; k < n; k++) {
-                    double aik = a[i * n + k], ajk = a[j * n + k];
-                    a[i * n + k] = c * aik - s * ajk;
-                    a[j * n + k] = s * aik + c * ajk;
-                }
-                for (k = 0; k < n; k++) {
-                    double vki = v[k * n + i], vkj = v[k * n + j];
-                    v[k * n + i] = c * vki - s * vkj;
-                    v[k * n + j] = s * vki + c * vkj;
-                }
-            }
+    /* Householder: column k below the subdiagonal is zeroed by
+     * H = I - beta u u^T, u = x - alpha e_0 (x that column's tail), applied
+     * on both sides of the trailing block and accumulated into v */
+    for (k = 0; k + 2 < n; k++) {
+        size_t m = n - k - 1, o = k + 1;
+        double sigma = 0, alpha, beta, kk = 0, *u = work, *p = w;
+        for (i = 0; i < m; i++) {
+            u[i] = a[(o + i) * n + k];
+            sigma += u[i] * u[i];
+        }
+        if (sigma < DBL_MIN)
+            continue;
+        alpha = -copysign(sqrt(sigma), u[0]);
+        beta = 1.0 / (sigma - alpha * u[0]); /* 2 / (u^T u) */
+        u[0] -= alpha;
+        for (i = 0; i < m; i++) {
+            double sum = 0;
+            for (j = 0; j < m; j++)
+                sum += a[(o + i) * n + o + j] * u[j];
+            p[i] = beta * sum;
+            kk += u[i] * p[i];
+        }
+        kk *= 0.5 * beta;
+        for (i = 0; i < m; i++)
+            p[i] -= kk * u[i]; /* w = p - K u */
+        for (i = 0; i < m; i++)
+            for (j = 0; j < m; j++)
+                a[(o + i) * n + o + j] -= u[i] * p[j] + p[i] * u[j];
+        a[o * n + k] = a[k * n + o] = alpha;
+        for (i = 1; i < m; i++)
+            a[(o + i) * n + k] = a[k * n + o + i] = 0;
+        for (r = 0; r < n; r++) {
+            double t = 0;
+            for (j = 0; j < m; j++)
+                t += v[r * n + o + j] * u[j];
+            t *= beta;
+            for (j = 0; j < m; j++)
+                v[r * n + o + j] -= t * u[j];
+        }
     }
-    for (i = 0; i < n; i++)
+    for (i = 0; i < n; i++) {
         w[i] = a[i * n + i];
+        work[i] = i + 1 < n ? a[(i + 1) * n + i] : 0;
+    }
+    tridiag_qr(n, w, work, v);
 }
 
 /* Indices of the two largest of w[0..n). */
@@ -229,13 +300,14 @@ static int lanczos_top2(trs_ctx *ctx, size_t n, const double *b, double *xy, int
         m = j + 1;
         if ((m % MDS_LANCZOS_CHECK == 0) || m == mmax || nb <= 1e-13 * fabs(alpha[0]) + 1e-300) {
             double scale, r1, r2;
-            memset(t, 0, m * m * sizeof *t);
             for (i = 0; i < m; i++) {
-                t[i * m + i] = alpha[i];
-                if (i + 1 < m)
-                    t[i * m + i + 1] = t[(i + 1) * m + i] = beta[i + 1];
+                size_t c2;
+                ew[i] = alpha[i];
+                t[i] = i + 1 < m ? beta[i + 1] : 0;
+                for (c2 = 0; c2 < m; c2++)
+                    ev[i * m + c2] = i == c2 ? 1.0 : 0.0;
             }
-            jacobi_eigen(m, t, ew, ev);
+            tridiag_qr(m, ew, t, ev);
             top_two(m, ew, &sel[0], &sel[1]);
             lam[0] = ew[sel[0]];
             lam[1] = m > 1 ? ew[sel[1]] : 0;
@@ -418,7 +490,7 @@ static int landmark_path(trs_ctx *ctx, const fmm_mesh *m, size_t nv,
     lm = trs_mallocarray(k, sizeof *lm);
     bk = trs_mallocarray(k * k, sizeof *bk);
     ev = trs_mallocarray(k * k, sizeof *ev);
-    ew = trs_mallocarray(k, sizeof *ew);
+    ew = trs_mallocarray(2 * k, sizeof *ew); /* eigenvalues, then the solver's scratch */
     dmean = trs_mallocarray(k, sizeof *dmean);
     if (!rows || !mind || !lb || !lm || !bk || !ev || !ew || !dmean) {
         rc = trs_err(ctx, TRS_ERR_NOMEM, "flattening (landmark MDS): out of memory (%zu landmarks x %zu)", k,
@@ -521,7 +593,7 @@ static int landmark_path(trs_ctx *ctx, const fmm_mesh *m, size_t nv,
     rc = double_centre(ctx, nl, bk);
     if (rc)
         goto done;
-    jacobi_eigen(nl, bk, ew, ev);
+    sym_eigen(nl, bk, ew, ev, ew + k);
     {
         size_t s1, s2, d;
         top_two(nl, ew, &s1, &s2);
