@@ -132,7 +132,7 @@ static void tridiag_qr(size_t n, double *d, double *e, double *z)
 /* a: n x n row-major symmetric (destroyed: it ends as scratch); w: the n
  * eigenvalues (unsorted); v: n x n, column j = eigenvector j (row-major:
  * v[i*n + j]).  Needs n doubles of scratch in work. */
-static void sym_eigen(size_t n, double *a, double *w, double *v, double *work)
+void mds_sym_eigen(size_t n, double *a, double *w, double *v, double *work)
 {
     size_t i, j, k, r;
     for (i = 0; i < n; i++)
@@ -593,7 +593,7 @@ static int landmark_path(trs_ctx *ctx, const fmm_mesh *m, size_t nv,
     rc = double_centre(ctx, nl, bk);
     if (rc)
         goto done;
-    sym_eigen(nl, bk, ew, ev, ew + k);
+    mds_sym_eigen(nl, bk, ew, ev, ew + k);
     {
         size_t s1, s2, d;
         top_two(nl, ew, &s1, &s2);

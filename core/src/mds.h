@@ -27,4 +27,10 @@ int mds_embed_mesh(trs_ctx *ctx, const fmm_mesh *m, size_t nv, size_t mem_budget
  *  xy = 2 per point. */
 int mds_classical(trs_ctx *ctx, size_t n, double *d2, double *xy);
 
+/** Eigen-decomposition of a small dense symmetric matrix (Householder
+ *  tridiagonalisation + implicit symmetric QR): a n x n row-major
+ *  (destroyed), w the n eigenvalues (unsorted), v n x n with column j the
+ *  unit eigenvector of w[j] (v[i*n + j]), work n doubles of scratch. */
+void mds_sym_eigen(size_t n, double *a, double *w, double *v, double *work);
+
 #endif

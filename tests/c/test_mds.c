@@ -235,6 +235,83 @@ TEST(mds_lanczos_matches_dense_eigensolver)
     free(src), free(d), free(d2), free(b), free(w), free(v), free(xy);
 }
 
+TEST(mds_dense_eigensolver_residuals)
+{
+    /* A v = lambda v and V^T V = I, checked directly, on random symmetric
+     * matrices, the identity (every eigenvalue repeated), zero, rank 2
+     * (a double eigenvalue 0 of multiplicity n - 2) and near-diagonal
+     * ones, n = 1..33; and the spectrum of the path graph's Laplacian-like
+     * matrix tridiag(-1, 2, -1), lambda_k = 2 - 2 cos(k pi / (n + 1)) */
+    static double a[33 * 33], a0[33 * 33], w[33], v[33 * 33], work[33];
+    double worst = 0, worst_orth = 0, worst_spec = 0;
+    size_t n, i, j, k;
+    int trial;
+    unsigned seed = 12345;
+    for (trial = 0; trial < 600; trial++) {
+        int kind = trial % 6;
+        double scale = 0, p[33], q[33];
+        n = 1 + (size_t)trial % 33;
+        for (i = 0; i < n; i++) {
+            seed = seed * 1103515245u + 12345u;
+            p[i] = (double)(seed >> 8) / 8388608.0 - 1.0;
+            seed = seed * 1103515245u + 12345u;
+            q[i] = (double)(seed >> 8) / 8388608.0 - 1.0;
+        }
+        for (i = 0; i < n; i++)
+            for (j = 0; j <= i; j++) {
+                double x;
+                seed = seed * 1103515245u + 12345u;
+                x = (double)(seed >> 8) / 8388608.0 - 1.0;
+                if (kind == 1)
+                    x = i == j;
+                else if (kind == 2)
+                    x = 0;
+                else if (kind == 3)
+                    x = p[i] * p[j] + q[i] * q[j];
+                else if (kind == 4)
+                    x = i == j ? 1.0 + 1e-9 * (double)i : 1e-12 * x;
+                else if (kind == 5)
+                    x = i == j ? 2.0 : (i == j + 1 ? -1.0 : 0.0);
+                a[i * n + j] = a[j * n + i] = x;
+            }
+        memcpy(a0, a, n * n * sizeof *a);
+        for (i = 0; i < n * n; i++)
+            scale = scale > fabs(a0[i]) ? scale : fabs(a0[i]);
+        mds_sym_eigen(n, a, w, v, work);
+        for (k = 0; k < n; k++) {
+            double r = 0;
+            for (i = 0; i < n; i++) {
+                double s = -w[k] * v[i * n + k];
+                for (j = 0; j < n; j++)
+                    s += a0[i * n + j] * v[j * n + k];
+                r += s * s;
+            }
+            if (scale > 0 && sqrt(r) / scale > worst)
+                worst = sqrt(r) / scale;
+            for (j = 0; j < n; j++) {
+                double s = 0;
+                for (i = 0; i < n; i++)
+                    s += v[i * n + k] * v[i * n + j];
+                s -= k == j;
+                worst_orth = fabs(s) > worst_orth ? fabs(s) : worst_orth;
+            }
+        }
+        if (kind == 5) { /* every analytic eigenvalue is found */
+            for (k = 1; k <= n; k++) {
+                double want = 2 - 2 * cos((double)k * 3.14159265358979323846 / (double)(n + 1)), best = 1e300;
+                for (i = 0; i < n; i++)
+                    best = fabs(w[i] - want) < best ? fabs(w[i] - want) : best;
+                worst_spec = best > worst_spec ? best : worst_spec;
+            }
+        }
+    }
+    printf("  dense eigensolver: residual %.2e, orthonormality %.2e, path spectrum %.2e\n", worst,
+           worst_orth, worst_spec);
+    CHECK(worst < 1e-12);
+    CHECK(worst_orth < 1e-12);
+    CHECK(worst_spec < 1e-12);
+}
+
 TEST(mds_degenerate_inputs)
 {
     trs_ctx *ctx = NULL;
@@ -588,6 +665,7 @@ int main(void)
 {
     RUN(mds_classical_recovers_planar_points);
     RUN(mds_lanczos_matches_dense_eigensolver);
+    RUN(mds_dense_eigensolver_residuals);
     RUN(mds_degenerate_inputs);
     RUN(mds_embed_full_matches_exact_unfolding);
     RUN(mds_embed_landmark_matches_exact_unfolding);
