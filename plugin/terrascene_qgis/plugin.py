@@ -144,6 +144,11 @@ class TerrascenePlugin:
 
     def _dialog_accepted(self):
         from .core.adapters import InputProblem
+        job = getattr(self.dialog, "job", None)   # the dialog validated it before closing
+        if job is not None:
+            self.dialog.job = None
+            self.run_job(job)
+            return
         try:
             job = self.dialog.collect()
         except InputProblem as exc:

@@ -764,7 +764,9 @@ def test_bad_dialog_input_goes_to_the_message_bar(qgis_app, sample):
     try:
         for i in range(dlg.veg.count()):
             dlg.veg.item(i).setCheckState(Qt.Unchecked)
-        dlg.accept()                      # emits accepted -> the plugin's slot
+        dlg.accept()                      # validated first: the dialog stays open
+        assert "no vegetation fields" in dlg.error.text() and plugin.tasks == []
+        dlg.accepted.emit()               # accepted without the check: the message bar
         args = iface.messageBar().pushMessage.call_args.args
         assert "no vegetation fields" in args[1] and args[2] == Qgis.Warning
         assert plugin.tasks == []

@@ -56,12 +56,30 @@ def texture_field_name(layer):
     return TEXTURE_FIELD
 
 
+#: field names that are identifiers, never areas
+ID_FIELDS = ("fid", "ogc_fid", "objectid", "gid")
+
+
+def may_be_vegetation(layer, index, pk=None):
+    """Whether field ``index`` may hold a vegetation area: numeric, not the
+    layer's primary key (the GeoPackage ``fid``) nor an id-named field."""
+    fld = layer.fields().at(index)
+    if not fld.isNumeric():
+        return False
+    if pk is None:
+        pk = set(layer.primaryKeyAttributes()) if hasattr(layer, "primaryKeyAttributes") \
+            else set()
+    if index in pk or fld.name().lower() in ID_FIELDS:
+        return False
+    return True
+
+
 def guess_veg_fields(layer):
     """Numeric fields whose names look like vegetation types (the defaults
     corn, wheat, barley, unused first when present)."""
     if layer is None:
         return []
-    numeric = [f.name() for f in layer.fields() if f.isNumeric()]
+    numeric = [f.name() for i, f in enumerate(layer.fields()) if may_be_vegetation(layer, i)]
     lower = {n.lower(): n for n in numeric}
     out = [lower[d] for d in DEFAULT_VEG_FIELDS if d in lower]
     for n in numeric:

@@ -8,7 +8,7 @@ from qgis.PyQt.QtGui import QIcon, QPixmap
 from qgis.PyQt.QtWidgets import (QCheckBox, QComboBox, QDialog, QDialogButtonBox,
                                  QDoubleSpinBox, QFormLayout, QGroupBox, QHBoxLayout, QLabel,
                                  QListView, QListWidget, QListWidgetItem, QRadioButton,
-                                 QSpinBox, QVBoxLayout, QWidget)
+                                 QScrollArea, QSpinBox, QVBoxLayout, QWidget)
 
 from ..core import adapters, pipeline
 
@@ -27,7 +27,21 @@ class TerrasceneDialog(QDialog):
         super().__init__(parent)
         self.setObjectName("TerrasceneDialog")
         self.setWindowTitle(tr("terrascene: 3D textured view"))
-        lay = QVBoxLayout(self)
+        outer = QVBoxLayout(self)
+        # the settings scroll (they need ~980 px); the error line and the
+        # Render/Cancel buttons stay visible on a 1366 x 768 screen
+        body = QWidget()
+        body.setObjectName("settingsBody")
+        lay = QVBoxLayout(body)
+        lay.setContentsMargins(0, 0, 0, 0)
+        self.scroll = QScrollArea()
+        self.scroll.setObjectName("settingsScroll")
+        self.scroll.setWidgetResizable(True)
+        self.scroll.setFrameShape(QScrollArea.NoFrame)
+        self.scroll.setHorizontalScrollBarPolicy(Qt.ScrollBarAlwaysOff)
+        self.scroll.setWidget(body)
+        outer.addWidget(self.scroll, 1)
+        self.job = None
 
         # parcels ---------------------------------------------------------------
         g = QGroupBox(tr("Parcels"))
@@ -184,9 +198,48 @@ class TerrasceneDialog(QDialog):
         self.buttons.button(QDialogButtonBox.Ok).setObjectName("renderButton")
         self.buttons.accepted.connect(self.accept)
         self.buttons.rejected.connect(self.reject)
-        lay.addWidget(self.buttons)
+        self.error = QLabel()
+        self.error.setObjectName("inputError")
+        self.error.setWordWrap(True)
+        self.error.setStyleSheet("color: #b00000;")
+        self.error.hide()
+        outer.addWidget(self.error)
+        outer.addWidget(self.buttons)
+        body.adjustSize()
+        self.scroll.setMinimumWidth(body.sizeHint().width() + 24)
         self._elev_kind_changed()
         self.restore()
+
+    def sizeHint(self):  # noqa: N802
+        """The settings' natural size, no taller than the screen's available
+        height less a margin (the rest scrolls)."""
+        hint = super().sizeHint()
+        body = self.scroll.widget().sizeHint()
+        h = body.height() + self.buttons.sizeHint().height() + 40
+        screen = self.screen() if hasattr(self, "screen") else None
+        if screen is not None:
+            h = min(h, screen.availableGeometry().height() - 60)
+        return QSize(max(hint.width(), self.scroll.minimumWidth() + 24), max(200, h))
+
+    # -- validate before closing ---------------------------------------------------
+    def accept(self):
+        """Render: read and check the inputs first; on a problem the dialog
+        stays open and says what to fix (``self.job`` holds the result)."""
+        self.job = None
+        try:
+            self.job = self.collect()
+        except adapters.InputProblem as exc:
+            self.show_error(str(exc))
+            return
+        except Exception as exc:  # bindings missing and the like: no traceback
+            self.show_error(str(exc))
+            return
+        self.error.hide()
+        super().accept()
+
+    def show_error(self, text):
+        self.error.setText(text)
+        self.error.show()
 
     # -- state ---------------------------------------------------------------------
     def restore(self):
@@ -210,7 +263,6 @@ class TerrasceneDialog(QDialog):
         self.shadows.setChecked(s.value(S + "shadows", False, type=bool))
         self.outlines.setChecked(s.value(S + "outlines", False, type=bool))
         self.write_back.setChecked(s.value(S + "write_back", False, type=bool))
-        self.selected_only.setChecked(s.value(S + "selected_only", False, type=bool))
         self._saved_veg = s.value(S + "veg_fields", [], type=list) or []
         self._saved_elev = s.value(S + "elevation_layer", "", type=str)
 
@@ -232,7 +284,9 @@ class TerrasceneDialog(QDialog):
         s.setValue(S + "shadows", self.shadows.isChecked())
         s.setValue(S + "outlines", self.outlines.isChecked())
         s.setValue(S + "write_back", self.write_back.isChecked())
-        s.setValue(S + "selected_only", self.selected_only.isChecked())
+        pl = self.parcels.currentLayer()
+        if pl is not None:   # per layer, in the project: a selection belongs to its layer
+            pl.setCustomProperty(S + "selected_only", self.selected_only.isChecked())
         s.setValue(S + "veg_fields", self.veg_fields())
         el = self.elev.currentLayer()
         s.setValue(S + "elevation_layer", el.name() if el is not None else "")
@@ -257,13 +311,17 @@ class TerrasceneDialog(QDialog):
 
     def _parcels_changed(self, layer):
         self.veg.clear()
+        self.selected_only.setChecked(False)
         if layer is None:
             return
+        v = layer.customProperty(S + "selected_only", False)
+        self.selected_only.setChecked(v in (True, "true", "1", 1))
+        pk = set(layer.primaryKeyAttributes()) if hasattr(layer, "primaryKeyAttributes") else set()
         guessed = adapters.guess_veg_fields(layer)
         saved = [n for n in getattr(self, "_saved_veg", []) if layer.fields().indexOf(n) >= 0]
         chosen = set(saved or guessed)
-        for fld in layer.fields():
-            if not fld.isNumeric():
+        for i, fld in enumerate(layer.fields()):
+            if not fld.isNumeric() or not adapters.may_be_vegetation(layer, i, pk):
                 continue
             it = QListWidgetItem(fld.name())
             it.setFlags(it.flags() | Qt.ItemIsUserCheckable)

@@ -1,0 +1,237 @@
+"""Headless QGIS tests of the defects of issue 16 (each failed before its fix).
+
+The dialog, the plugin's task path and the dock are driven as a user would
+(offscreen Qt platform, real QGIS 3.22); expected values are recomputed
+here from the inputs (OGR, QgsProject), not taken from the plugin.
+"""
+import os
+import time
+from unittest import mock
+
+import numpy as np
+import pytest
+from osgeo import ogr
+
+from conftest import needs_render
+
+from qgis.core import Qgis, QgsApplication, QgsProject, QgsTask, QgsVectorLayer  # noqa: E402
+from qgis.PyQt.QtCore import QCoreApplication, QEvent, QSize, Qt  # noqa: E402
+from qgis.PyQt.QtWidgets import QMainWindow  # noqa: E402
+
+VEG = ["corn", "wheat", "barley", "unused"]
+
+
+def layer(path, name="parcels"):
+    lyr = QgsVectorLayer(path, name, "ogr")
+    assert lyr.isValid(), path
+    return lyr
+
+
+def make_iface():
+    from qgis.gui import QgisInterface
+    mw = QMainWindow()
+    iface = mock.Mock(spec=QgisInterface)
+    iface.mainWindow.return_value = mw
+    iface.addToolBar.side_effect = lambda name: mw.addToolBar(name)
+    iface.activeLayer.return_value = None
+    return iface, mw
+
+
+def wait_task(task, timeout=120):
+    t0 = time.time()
+    while task.status() not in (QgsTask.Complete, QgsTask.Terminated):
+        QCoreApplication.processEvents()
+        time.sleep(0.01)
+        assert time.time() - t0 < timeout, "task did not finish"
+    for _ in range(20):
+        QCoreApplication.processEvents()
+
+
+def wait_idle(timeout=120):
+    t0 = time.time()
+    while QgsApplication.taskManager().countActiveTasks() > 0:
+        QCoreApplication.processEvents()
+        time.sleep(0.01)
+        assert time.time() - t0 < timeout, "tasks did not finish"
+    for _ in range(30):
+        QCoreApplication.processEvents()
+
+
+class LogCatcher:
+    """Messages of QGIS's message log (the Log Messages panel) during a test."""
+
+    def __init__(self):
+        self.rows = []
+        QgsApplication.messageLog().messageReceived.connect(self._got)
+
+    def _got(self, msg, tag, level):
+        self.rows.append((msg, tag, level))
+
+    def close(self):
+        QgsApplication.messageLog().messageReceived.disconnect(self._got)
+
+    def tracebacks(self):
+        return [m for m, _t, _l in self.rows if "Traceback" in m]
+
+
+def plugin_with_sample(sample):
+    from terrascene_qgis import classFactory
+    iface, mw = make_iface()
+    plugin = classFactory(iface)
+    plugin.initGui()
+    parcels = layer(str(sample / "parcels.gpkg"))
+    elev = layer(str(sample / "elevation.gpkg"), "elevation")
+    QgsProject.instance().addMapLayers([elev, parcels])
+    dlg = plugin.open_dialog(parcels)
+    dlg.elev.setLayer(elev)
+    dlg.tex_csv_radio.setChecked(True)
+    dlg.tex_csv.setFilePath(str(sample / "textures.csv"))
+    for i in range(dlg.veg.count()):
+        dlg.veg.item(i).setCheckState(Qt.Checked if dlg.veg.item(i).text() in VEG
+                                      else Qt.Unchecked)
+    dlg.width_.setValue(160)
+    dlg.height_.setValue(100)
+    dlg.spp.setCurrentIndex(0)
+    dlg.write_back.setChecked(False)
+    dlg.side_by_side.setChecked(False)
+    return iface, mw, plugin, parcels, dlg
+
+
+def bar_texts(iface):
+    """(text, level) of every message the plugin pushed to the message bar."""
+    out = []
+    bar = iface.messageBar()
+    for c in bar.pushMessage.call_args_list:
+        out.append((c.args[0] + ": " + c.args[1], c.args[2]))
+    for c in bar.pushItem.call_args_list:
+        it = c.args[0]
+        out.append((it.title() + ": " + it.text(), it.level()))
+    return out
+
+
+# ---------------------------------------------------------------------------
+# 1. the dialog fits a 1366 x 768 screen (Render/Cancel visible)
+# ---------------------------------------------------------------------------
+def test_dialog_fits_1366x768_with_buttons_visible(qgis_app, sample):
+    from qgis.PyQt.QtWidgets import QDialogButtonBox
+    from terrascene_qgis.gui.dialog import TerrasceneDialog
+    parcels = layer(str(sample / "parcels.gpkg"))
+    QgsProject.instance().addMapLayers([parcels])
+    try:
+        dlg = TerrasceneDialog()
+        dlg.prefill(parcels)
+        # a 1366 x 768 screen less the panel and title bar: 700 px for the dialog
+        dlg.resize(700, 700)
+        dlg.show()
+        for _ in range(10):
+            QCoreApplication.processEvents()
+        assert dlg.height() <= 700, "the dialog cannot shrink to %d px" % dlg.height()
+        assert dlg.minimumSizeHint().height() <= 700
+        for b in (QDialogButtonBox.Ok, QDialogButtonBox.Cancel):
+            btn = dlg.buttons.button(b)
+            assert btn.isVisible()
+            r = btn.geometry().translated(btn.parentWidget().mapTo(dlg, btn.pos()) - btn.pos())
+            assert 0 <= r.top() and r.bottom() <= dlg.height(), (r, dlg.height())
+        dlg.close()
+    finally:
+        QgsProject.instance().removeAllMapLayers()
+
+
+# ---------------------------------------------------------------------------
+# 11. validate before closing
+# ---------------------------------------------------------------------------
+@pytest.mark.parametrize("problem", ["no_veg", "two_points", "empty_selection"])
+def test_dialog_validates_before_closing(qgis_app, sample, tmp_path, problem):
+    iface, _mw, plugin, parcels, dlg = plugin_with_sample(sample)
+    try:
+        want = None
+        if problem == "no_veg":
+            for i in range(dlg.veg.count()):
+                dlg.veg.item(i).setCheckState(Qt.Unchecked)
+            want = "no vegetation fields"
+        elif problem == "two_points":
+            pts = QgsVectorLayer("PointZ?crs=EPSG:32638", "two", "memory")
+            from qgis.core import QgsFeature, QgsGeometry, QgsPoint
+            feats = []
+            for x, y, z in ((0, 0, 1), (5, 5, 2)):
+                f = QgsFeature()
+                f.setGeometry(QgsGeometry(QgsPoint(x, y, z)))
+                feats.append(f)
+            pts.dataProvider().addFeatures(feats)
+            QgsProject.instance().addMapLayer(pts)
+            dlg.elev.setLayer(pts)
+            want = "2 points"
+        else:
+            dlg.selected_only.setChecked(True)
+            parcels.removeSelection()
+            want = "no feature is selected"
+        dlg.show()
+        dlg.buttons.button(dlg.buttons.Ok).click()
+        QCoreApplication.processEvents()
+        assert dlg.isVisible(), "the dialog closed on bad input"
+        assert want in dlg.error.text() and dlg.error.isVisible()
+        assert plugin.tasks == []
+        # fixed input: the same click closes it and starts the task
+        if problem == "no_veg":
+            dlg.veg.item(0).setCheckState(Qt.Checked)
+        elif problem == "two_points":
+            dlg.elev.setLayer(QgsProject.instance().mapLayersByName("elevation")[0])
+        else:
+            parcels.selectByIds([next(parcels.getFeatures()).id()])
+        dlg.buttons.button(dlg.buttons.Ok).click()
+        QCoreApplication.processEvents()
+        assert not dlg.isVisible() and len(plugin.tasks) == 1
+        if problem == "empty_selection":
+            assert len(plugin.tasks[0].inputs.parcels) == 1
+        plugin.tasks[0].cancel()
+        wait_idle()
+    finally:
+        plugin.unload()
+        QgsProject.instance().removeAllMapLayers()
+
+
+# ---------------------------------------------------------------------------
+# 14. fid is not a vegetation field; 15. selected-only is per layer
+# ---------------------------------------------------------------------------
+def test_fid_is_not_offered_as_vegetation_field(qgis_app, sample):
+    from terrascene_qgis.core import adapters
+    from terrascene_qgis.gui.dialog import TerrasceneDialog
+    path = str(sample / "parcels.gpkg")
+    ds = ogr.Open(path)
+    fid_col = ds.GetLayer(0).GetFIDColumn()
+    assert fid_col == "fid"
+    parcels = layer(path)
+    assert parcels.fields().indexOf(fid_col) >= 0   # QGIS shows it as a field
+    QgsProject.instance().addMapLayers([parcels])
+    try:
+        dlg = TerrasceneDialog()
+        dlg.prefill(parcels)
+        offered = [dlg.veg.item(i).text() for i in range(dlg.veg.count())]
+        assert fid_col not in offered and set(VEG) <= set(offered)
+        assert fid_col not in adapters.guess_veg_fields(parcels)
+    finally:
+        QgsProject.instance().removeAllMapLayers()
+
+
+def test_selected_only_belongs_to_its_layer(qgis_app, sample):
+    from terrascene_qgis.gui.dialog import TerrasceneDialog
+    a = layer(str(sample / "parcels.gpkg"), "a")
+    b = layer(str(sample / "parcels.gpkg"), "b")
+    elev = layer(str(sample / "elevation.gpkg"), "elevation")
+    QgsProject.instance().addMapLayers([a, b, elev])
+    try:
+        a.selectByIds([next(a.getFeatures()).id()])
+        dlg = TerrasceneDialog()
+        dlg.prefill(a)
+        dlg.elev.setLayer(elev)
+        dlg.tex_csv.setFilePath(str(sample / "textures.csv"))
+        dlg.selected_only.setChecked(True)
+        dlg.collect()                       # saves the settings
+        dlg2 = TerrasceneDialog()           # a later dialog, another layer
+        dlg2.prefill(b)
+        assert not dlg2.selected_only.isChecked()
+        dlg2.prefill(a)                     # the layer it was set for keeps it
+        assert dlg2.selected_only.isChecked()
+        a.setCustomProperty("terrascene/selected_only", False)
+    finally:
+        QgsProject.instance().removeAllMapLayers()
