@@ -19,6 +19,27 @@ def tr(text):
     return QCoreApplication.translate("terrascene", text)
 
 
+PREFIX = "terrascene:"
+
+
+def strip_prefix(text):
+    """``text`` without leading "terrascene:" prefixes (the bar's title says it)."""
+    text = str(text).strip()
+    while text.lower().startswith(PREFIX):
+        text = text[len(PREFIX):].lstrip()
+    return text
+
+
+def summary(text, limit=160):
+    """One readable line of a long message: its first line up to the first
+    "; " (the library's warnings put the cause first, the details after)."""
+    line = (strip_prefix(text).splitlines() or [""])[0]
+    cut = line.find("; ")
+    if cut > 0:
+        line = line[:cut]
+    return line if len(line) <= limit else line[:limit - 3].rstrip() + "..."
+
+
 def _is_polygon(layer):
     return (layer is not None and layer.type() == QgsMapLayerType.VectorLayer
             and layer.geometryType() == QgsWkbTypes.PolygonGeometry)
@@ -138,9 +159,45 @@ class TerrascenePlugin:
         self.dialog.activateWindow()
         return self.dialog
 
-    def _message(self, text, level=Qgis.Info, duration=6):
-        if self.iface is not None:
+    def _message(self, text, level=Qgis.Info, duration=6, details=None):
+        """A message in the bar, titled "terrascene" once: a text that already
+        starts with "terrascene:" loses that prefix; a multi-line text (or one
+        with ``details``) shows its first line and a "Details" button with
+        the whole text."""
+        if self.iface is None:
+            return None
+        text = strip_prefix(text)
+        lines = [ln for ln in text.splitlines() if ln.strip()] or [""]
+        if details is None and len(lines) > 1:
+            details = text
+        if details is None:
             self.iface.messageBar().pushMessage("terrascene", text, level, duration)
+            return None
+        return self._push_details(lines[0], details, level, duration)
+
+    def _push_details(self, first, details, level, duration):
+        from qgis.gui import QgsMessageBarItem
+        from qgis.PyQt.QtWidgets import QMessageBox, QPushButton
+        button = QPushButton(tr("Details"))
+        button.setObjectName("terrasceneDetails")
+        mw = self.iface.mainWindow()
+
+        def show():
+            box = QMessageBox(QMessageBox.Information if level <= Qgis.Info else
+                              QMessageBox.Warning, "terrascene", first, QMessageBox.Close, mw)
+            box.setObjectName("terrasceneDetailsBox")
+            box.setDetailedText(details)
+            box.setInformativeText(details if len(details) < 2000 else details[:2000] + "...")
+            box.setAttribute(Qt.WA_DeleteOnClose)
+            box.show()
+            self._details_box = box
+        button.clicked.connect(show)
+        item = QgsMessageBarItem("terrascene", first, button, level, duration)
+        item.setObjectName("terrasceneMessage")
+        item.details = details
+        item.button = button       # keep the Python wrapper (and the widget) alive
+        self.iface.messageBar().pushItem(item)
+        return item
 
     def _dialog_accepted(self):
         from .core.adapters import InputProblem
@@ -171,6 +228,17 @@ class TerrascenePlugin:
                       % len(job["inputs"].parcels), Qgis.Info, 3)
         return task
 
+    def _layer_of(self, job):
+        """The job's parcel layer if it is still in the project, else None."""
+        lid = job.get("layer_id")
+        if lid is None:
+            lyr = job.get("layer")
+            try:
+                lid = lyr.id() if lyr is not None else None
+            except RuntimeError:   # the C++ layer is gone
+                return None
+        return QgsProject.instance().mapLayer(lid) if lid else None
+
     def _task_done(self, task, ok, job):
         if task in self.tasks:
             self.tasks.remove(task)
@@ -180,14 +248,26 @@ class TerrascenePlugin:
             else:
                 self._message(tr("rendering cancelled; no layer was changed"), Qgis.Info, 5)
             return
+        layer = self._layer_of(job)
+        if layer is None:
+            # removed while the task ran: no half-updated dock, no write
+            if task.scene is not None:
+                task.scene.close()
+                task.scene = None
+            self._message(tr("the parcel layer '%s' was removed during the run; the view "
+                             "was not shown and nothing was written")
+                          % job.get("layer_name", "?"), Qgis.Warning, 12)
+            return
+        job = dict(job, layer=layer)
         self.show_result(task, job)
+        if task.warnings:
+            n = len(task.warnings)
+            first = summary(task.warnings[0])
+            self._message(first if n == 1 else tr("%d warnings: %s ...") % (n, first),
+                          Qgis.Warning, 15, details="\n".join(task.warnings))
         if job["write_back"]:
             from .core import pipeline, writeback
-            layer = job["layer"]
             try:
-                if layer is None or QgsProject.instance().mapLayer(layer.id()) is None:
-                    raise writeback.WriteBackError(tr("terrascene: the parcel layer was removed "
-                                                      "during the run; nothing was written"))
                 name = writeback.write_edit_buffer(layer, pipeline.texture_values(task.selection))
                 self._message(tr("%s set for %d parcels of '%s' (in the edit buffer: save the "
                                  "layer edits to keep them)") % (name, len(task.selection),

@@ -21,6 +21,15 @@ from qgis.PyQt.QtWidgets import QMainWindow  # noqa: E402
 VEG = ["corn", "wheat", "barley", "unused"]
 
 
+@pytest.fixture(autouse=True)
+def _clean_settings():
+    """The dialog saves its choices in QgsSettings: leave none of this file's
+    (temporary) paths for the other test files."""
+    yield
+    from qgis.core import QgsSettings
+    QgsSettings().remove("terrascene")
+
+
 def layer(path, name="parcels"):
     lyr = QgsVectorLayer(path, name, "ogr")
     assert lyr.isValid(), path
@@ -234,4 +243,143 @@ def test_selected_only_belongs_to_its_layer(qgis_app, sample):
         assert dlg2.selected_only.isChecked()
         a.setCustomProperty("terrascene/selected_only", False)
     finally:
+        QgsProject.instance().removeAllMapLayers()
+
+
+# ---------------------------------------------------------------------------
+# 2. the parcel layer removed during a run
+# ---------------------------------------------------------------------------
+@needs_render()
+def test_layer_removed_during_run_says_so_without_traceback(qgis_app, sample):
+    iface, _mw, plugin, parcels, dlg = plugin_with_sample(sample)
+    log = LogCatcher()
+    try:
+        dlg.write_back.setChecked(True)
+        dlg.buttons.button(dlg.buttons.Ok).click()
+        assert len(plugin.tasks) == 1
+        task = plugin.tasks[0]
+        name = parcels.name()
+        QgsProject.instance().removeMapLayer(parcels.id())   # deletes the layer
+        wait_task(task)
+        wait_idle()
+        assert log.tracebacks() == []
+        msgs = bar_texts(iface)
+        hit = [m for m in msgs if "removed during the run" in m[0]]
+        assert hit and hit[-1][1] == Qgis.Warning and "'%s'" % name in hit[-1][0]
+        assert plugin.dock is None          # no half-updated dock
+        assert plugin.tasks == []
+    finally:
+        log.close()
+        plugin.unload()
+        QgsProject.instance().removeAllMapLayers()
+
+
+# ---------------------------------------------------------------------------
+# 9. warnings in the message bar with details; 10. messages
+# ---------------------------------------------------------------------------
+def _half_elevation(sample):
+    """The sample's elevation points west of their median x (memory layer)
+    and the fids of the parcels wholly outside those points' hull (OGR)."""
+    from qgis.core import QgsFeature
+    src = layer(str(sample / "elevation.gpkg"), "elevation")
+    xs = sorted(f.geometry().constGet().x() for f in src.getFeatures())
+    mx = xs[len(xs) // 2]
+    half = QgsVectorLayer("PointZ?crs=EPSG:32638", "west", "memory")
+    feats = []
+    hull = ogr.Geometry(ogr.wkbMultiPoint)
+    for f in src.getFeatures():
+        p = f.geometry().constGet()
+        if p.x() < mx:
+            g = QgsFeature()
+            g.setGeometry(f.geometry())
+            feats.append(g)
+            pt = ogr.Geometry(ogr.wkbPoint)
+            pt.AddPoint_2D(p.x(), p.y())
+            hull.AddGeometry(pt)
+    half.dataProvider().addFeatures(feats)
+    hull = hull.ConvexHull()
+    ds = ogr.Open(str(sample / "parcels.gpkg"))
+    outside = [f.GetFID() for f in ds.GetLayer(0) if not f.GetGeometryRef().Intersects(hull)]
+    return half, outside
+
+
+@needs_render()
+def test_warnings_reach_the_message_bar_with_details(qgis_app, sample):
+    iface, _mw, plugin, parcels, dlg = plugin_with_sample(sample)
+    try:
+        half, outside = _half_elevation(sample)
+        assert len(outside) >= 3
+        QgsProject.instance().addMapLayer(half)
+        dlg.elev.setLayer(half)
+        dlg.buttons.button(dlg.buttons.Ok).click()
+        wait_task(plugin.tasks[0])
+        wait_idle()
+        assert plugin.dock is not None and plugin.dock.view.image is not None
+        items = [c.args[0] for c in iface.messageBar().pushItem.call_args_list]
+        warn = [it for it in items if it.level() == Qgis.Warning
+                and "outside the elevation" in it.text()]
+        assert warn, [it.text() for it in items]
+        it = warn[-1]
+        assert "\n" not in it.text() and len(it.text()) < 200   # one readable line
+        assert not it.text().lower().startswith("terrascene")
+        # the details hold every warning in full: each parcel wholly outside is named
+        for fid in outside[:5]:
+            assert ("fid %d:" % fid) in it.details, fid
+        from qgis.PyQt.QtWidgets import QPushButton
+        btn = it.widget()
+        assert isinstance(btn, QPushButton) and btn.objectName() == "terrasceneDetails"
+        btn.click()
+        box = plugin._details_box
+        assert box.isVisible() and ("fid %d:" % outside[0]) in box.detailedText()
+        box.close()
+    finally:
+        plugin.unload()
+        QgsProject.instance().removeAllMapLayers()
+
+
+def test_messages_no_doubled_prefix_and_multi_line_kept(qgis_app):
+    from terrascene_qgis import classFactory
+    iface, _mw = make_iface()
+    plugin = classFactory(iface)
+    plugin.initGui()
+    try:
+        plugin._message("terrascene: parcel layer 'p': feature 7 has no geometry",
+                        Qgis.Warning)
+        title, text = iface.messageBar().pushMessage.call_args.args[:2]
+        assert "%s: %s" % (title, text) == \
+            "terrascene: parcel layer 'p': feature 7 has no geometry"
+        long = "terrascene: cannot read 'a.tif'\nGDAL: not a TIFF file\nline three"
+        item = plugin._message(long, Qgis.Critical)
+        pushed = iface.messageBar().pushItem.call_args.args[0]
+        assert pushed is item and item.text() == "cannot read 'a.tif'"
+        assert item.details.endswith("GDAL: not a TIFF file\nline three")
+    finally:
+        plugin.unload()
+
+
+@needs_render()
+def test_user_cancel_is_not_a_failure(qgis_app, sample):
+    iface, _mw, plugin, parcels, dlg = plugin_with_sample(sample)
+    try:
+        dlg.width_.setValue(640)
+        dlg.height_.setValue(400)
+        dlg.spp.setCurrentIndex(3)
+        dlg.buttons.button(dlg.buttons.Ok).click()
+        task = plugin.tasks[0]
+        ends = []
+        task.taskCompleted.connect(lambda: ends.append("complete"))
+        task.taskTerminated.connect(lambda: ends.append("terminated"))
+        t0 = time.time()
+        while task.progress() <= 0 and time.time() - t0 < 30:
+            QCoreApplication.processEvents()
+            time.sleep(0.005)
+        task.cancel()
+        wait_idle()
+        assert ends == ["complete"]       # "terminated" is QGIS's "Task failed"
+        msgs = bar_texts(iface)
+        assert msgs[-1][1] == Qgis.Info and "cancelled" in msgs[-1][0]
+        assert not any(m[1] == Qgis.Critical for m in msgs)
+        assert plugin.dock is None
+    finally:
+        plugin.unload()
         QgsProject.instance().removeAllMapLayers()

@@ -640,13 +640,15 @@ def test_task_cancel(qgis_app, sample):
     task.cancel()                     # cancelled before the first progress call
     ok = task.run()
     task.finished(ok)
-    assert ok is False and done["ok"] is False
+    # not a failure for QGIS (no "Task failed"), but no result for on_done
+    assert ok is True and done["ok"] is False
     assert task.cancelled and task.error is None and task.scene is None
     assert parcels.fields().indexOf("Texture_image") < 0
 
 
 @needs_render()
 def test_task_cancel_while_running(qgis_app, sample):
+    from qgis.core import QgsTask
     from terrascene_qgis.core.task import RenderTask
     _parcels, inputs, params = sample_job(sample, width=640, height=400)
     params.spp = 16
@@ -662,9 +664,13 @@ def test_task_cancel_while_running(qgis_app, sample):
         return orig(f, s)
 
     task._progress = prog
+    ends = []
+    task.taskCompleted.connect(lambda: ends.append(QgsTask.Complete))
+    task.taskTerminated.connect(lambda: ends.append(QgsTask.Terminated))
     QgsApplication.taskManager().addTask(task)
     wait_task(task)
     assert done.get("ok") is False and task.cancelled and task.error is None
+    assert ends == [QgsTask.Complete]    # QGIS says "Task failed" for Terminated
 
 
 @needs_render()

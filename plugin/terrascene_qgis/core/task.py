@@ -63,7 +63,10 @@ class RenderTask(QgsTask):
                     self.scene, p, progress=pipeline.Stage(self._progress, b + k * span,
                                                            b + (k + 1) * span))
             self.warnings = ts.take_warnings()
-            return not self.isCanceled()
+            if self.isCanceled():
+                self.cancelled = True
+            else:
+                return True
         except ts.CancelledError:
             self.cancelled = True
         except ts.TerrasceneError as exc:
@@ -74,11 +77,14 @@ class RenderTask(QgsTask):
         if self.scene is not None:
             self.scene.close()
             self.scene = None
-        return False
+        # a user's cancel is not a failure: QGIS reports a task that returns
+        # False as "Task failed"; on_done gets ok=False and cancelled=True
+        return self.cancelled and not self.error
 
     def finished(self, ok):
         if not ok and not self.error:
             self.cancelled = True
+        ok = bool(ok) and not self.cancelled and self.scene is not None
         if self.error:
             QgsMessageLog.logMessage(self.error, LOG_TAG, Qgis.Critical)
         for w in self.warnings:

@@ -406,5 +406,6 @@ class TerrasceneDialog(QDialog):
         table = self.texture_table()
         self.save()
         return {"inputs": pipeline.SceneInputs(parcels, [elev], table), "params": self.params(),
-                "layer": layer, "side_by_side": self.side_by_side.isChecked(),
+                "layer": layer, "layer_id": layer.id(), "layer_name": layer.name(),
+                "side_by_side": self.side_by_side.isChecked(),
                 "write_back": self.write_back.isChecked()}
