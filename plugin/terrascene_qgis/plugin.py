@@ -282,6 +282,7 @@ class TerrascenePlugin:
             self.dock = ResultDock(self.iface.mainWindow())
             self.dock.setObjectName("TerrasceneResultDock")
             self.dock.canvas = self.iface.mapCanvas()
+            self.dock.notify = lambda text, level: self._message(text, level, 8)
             self.iface.addDockWidget(Qt.RightDockWidgetArea, self.dock)
             mw = self.iface.mainWindow()
             try:

@@ -383,3 +383,129 @@ def test_user_cancel_is_not_a_failure(qgis_app, sample):
     finally:
         plugin.unload()
         QgsProject.instance().removeAllMapLayers()
+
+
+# ---------------------------------------------------------------------------
+# 7. superseded renders cancelled; 16. the view's own size and quality
+# ---------------------------------------------------------------------------
+def _dock_with_sample(sample, width=4000, height=2500, spp=16):
+    """A shown dock holding the sample scene, as after a big export render
+    (the export's params: width x height, spp)."""
+    from terrascene_qgis.core import adapters, pipeline
+    from terrascene_qgis.gui.dock import ResultDock
+    parcels = layer(str(sample / "parcels.gpkg"))
+    elev = layer(str(sample / "elevation.gpkg"), "elevation")
+    QgsProject.instance().addMapLayer(parcels)
+    inputs = pipeline.SceneInputs(adapters.parcels_from_layer(parcels, VEG),
+                                  [adapters.points_from_layer(elev)],
+                                  adapters.textures_from_file(str(sample / "textures.csv")))
+    params = pipeline.RenderParams(width=width, height=height, spp=spp)
+    small = params.copy(width=160, height=100, spp=1)
+    scene = pipeline.build_scene(inputs, ["flatten"], small)
+    res = pipeline.render(scene, small)
+    dock = ResultDock()
+    dock.resize(520, 460)
+    dock.show()
+    for _ in range(5):
+        QCoreApplication.processEvents()
+    dock.set_result(scene, {"flatten": res}, params, parcels)
+    return dock, parcels
+
+
+@needs_render()
+def test_dock_renders_at_its_own_size_not_the_export_size(qgis_app, sample):
+    dock, _parcels = _dock_with_sample(sample)
+    try:
+        task = dock.render_full()
+        assert (task.params.width, task.params.height) != (4000, 2500)
+        assert task.params.width <= dock.view.width() and \
+            task.params.height <= dock.view.height()
+        assert task.params.spp == dock.quality <= 4
+        wait_idle()
+        r = dock.results["flatten"]
+        assert r.rgba.shape[:2] == (task.params.height, task.params.width)
+        # the shown image fills the view's width or height (own aspect)
+        tr_ = dock.view.target_rect()
+        assert tr_.width() >= dock.view.width() - 2 or tr_.height() >= dock.view.height() - 2
+        # the dock's params still hold the export settings (for Save / export)
+        assert (dock.params.width, dock.params.height, dock.params.spp) == (4000, 2500, 16)
+    finally:
+        dock.release()
+        dock.deleteLater()
+        QgsProject.instance().removeAllMapLayers()
+
+
+@needs_render()
+def test_superseded_dock_renders_are_cancelled_latest_wins(qgis_app, sample):
+    from terrascene_qgis.core import pipeline
+    dock, _parcels = _dock_with_sample(sample)
+    try:
+        dock.quality = 16               # slow enough that each one is still running
+        tasks = []
+        for k in range(5):              # five wheel notches in a row
+            dock._wheel(1.0)
+            tasks.append(dock._task)
+        gens = list(range(dock._generation - 4, dock._generation + 1))
+        wait_idle()
+        done = dict(dock.finished_renders[-5:])
+        assert set(done) == set(gens)
+        assert done[gens[-1]] is True                     # the latest is shown
+        assert [done[g] for g in gens[:-1]] == [False] * 4, done   # the others cancelled
+        # what is shown is the last request's view: a direct render of its camera
+        cam = dock.camera()
+        want = pipeline.render(dock.scene, dock.view_params(), camera=cam)
+        assert np.array_equal(dock.results["flatten"].rgba, want.rgba)
+        assert dock._tasks == []
+    finally:
+        dock.release()
+        dock.deleteLater()
+        QgsProject.instance().removeAllMapLayers()
+
+
+# ---------------------------------------------------------------------------
+# 12. save image: suffix, folder, feedback in the message bar
+# ---------------------------------------------------------------------------
+@needs_render()
+def test_save_image_suffix_folder_and_feedback(qgis_app, sample, tmp_path, monkeypatch):
+    from qgis.PyQt.QtGui import QImage
+    from terrascene_qgis.gui import dock as dock_mod
+    dock, _parcels = _dock_with_sample(sample)
+    said = []
+    dock.notify = lambda text, level: said.append((text, level))
+    try:
+        proj = tmp_path / "project"
+        proj.mkdir()
+        QgsProject.instance().setFileName(str(proj / "farm.qgz"))
+        dock.save_folder = None
+        from qgis.core import QgsSettings
+        QgsSettings().remove("terrascene/save_folder")
+        start = dock.save_start_path()
+        assert os.path.dirname(start) == str(proj)          # not the process's cwd
+        asked = []
+
+        def fake_dialog(parent, title, start_path, filters):
+            asked.append(start_path)
+            return str(tmp_path / "out" / "myview"), ""
+        (tmp_path / "out").mkdir()
+        monkeypatch.setattr(dock_mod.QFileDialog, "getSaveFileName", fake_dialog)
+        out = dock.save_dialog()
+        assert out == str(tmp_path / "out" / "myview.png")
+        q = QImage(out)
+        img = dock.composed()
+        assert (q.width(), q.height()) == (img.shape[1], img.shape[0])
+        assert said[-1][1] == Qgis.Success and out in said[-1][0]
+        # the next dialog opens where the last image went
+        dock.save_dialog()
+        assert os.path.dirname(asked[-1]) == str(tmp_path / "out")
+        # an error goes to the message bar too, the status line keeps its hint
+        hint = dock.status.text()
+        monkeypatch.setattr(dock_mod.QFileDialog, "getSaveFileName",
+                            lambda *a: (str(tmp_path / "missing" / "v.png"), ""))
+        assert dock.save_dialog() is None
+        assert said[-1][1] == Qgis.Critical and "does not exist" in said[-1][0]
+        assert dock.status.text() == hint
+    finally:
+        QgsProject.instance().setFileName("")
+        dock.release()
+        dock.deleteLater()
+        QgsProject.instance().removeAllMapLayers()

@@ -689,7 +689,11 @@ def test_dock_orbit_identify_save(qgis_app, sample, tmp_path):
     dock.show()
     try:
         dock.set_result(task.scene, task.results, params, parcels)
+        dock.render_full()                # the view's own size and quality
+        wait_task(dock._task)
         first = dock.results["flatten"].rgba.copy()
+        vw, vh = dock.view_size()
+        assert first.shape == (vh, vw, 4) and vw <= dock.view.width()
         v = dock.view
         # identify: a pixel whose fid the render says is a parcel
         fid = dock.results["flatten"].fid
@@ -733,13 +737,14 @@ def test_dock_orbit_identify_save(qgis_app, sample, tmp_path):
         dock.act_side.setChecked(True)
         wait_task(dock._task)
         img = dock.composed()
-        assert img.shape == (100, 320, 3)
-        assert dock.fid_at(160 + x, y) == int(dock.results["projection"].fid[y, x])
+        hw, hh = dock.view_size()
+        assert img.shape == (hh, 2 * hw, 3) and 2 * hw <= dock.view.width()
+        assert dock.fid_at(hw + x // 2, y) == int(dock.results["projection"].fid[y, x // 2])
         for ext in ("png", "jpg", "tif"):
             p = str(tmp_path / ("view.%s" % ext))
             dock.save_image(p)
             q = QImage(p)
-            assert (q.width(), q.height()) == (320, 100), ext
+            assert (q.width(), q.height()) == (2 * hw, hh), ext
     finally:
         dock.release()
         dock.deleteLater()

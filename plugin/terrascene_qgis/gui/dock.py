@@ -6,9 +6,10 @@ preview render (render option preview=1) on the main thread while the mouse
 drags, the full-quality render in a QgsTask on release.
 """
 import math
+import os
 
 import numpy as np
-from qgis.core import Qgis, QgsApplication, QgsMessageLog, QgsProject, QgsTask
+from qgis.core import Qgis, QgsApplication, QgsMessageLog, QgsProject, QgsSettings, QgsTask
 from qgis.gui import QgsDockWidget
 from qgis.PyQt.QtCore import QCoreApplication, QPoint, QRect, Qt, pyqtSignal
 from qgis.PyQt.QtGui import QColor, QFont, QPainter
@@ -118,7 +119,10 @@ class ImageView(QWidget):
 
 
 class _FullRender(QgsTask):
-    """Full-quality render of the dock's scene (one or two mappings)."""
+    """Full-quality render of the dock's scene (one or two mappings).
+
+    A superseded render is cancelled by the dock; it then ends as Complete
+    (not "Task failed") with ``rendered`` False and its images dropped."""
 
     def __init__(self, scene, params, camera, methods, done):
         super().__init__(tr("terrascene: render view"), QgsTask.CanCancel)
@@ -126,6 +130,7 @@ class _FullRender(QgsTask):
         self.done = done
         self.results = {}
         self.error = None
+        self.rendered = False
 
     def run(self):
         ts = _ts()
@@ -134,15 +139,17 @@ class _FullRender(QgsTask):
                 self.results[m] = pipeline.render(
                     self.scene, self.params.copy(method=m), camera=self.camera,
                     progress=lambda f, s: (self.setProgress(100 * f), not self.isCanceled())[1])
+            self.rendered = not self.isCanceled()
             return True
         except ts.CancelledError:
-            return False
+            self.results = {}
+            return True
         except Exception as exc:
             self.error = str(exc)
             return False
 
     def finished(self, ok):
-        self.done(self, ok)
+        self.done(self, ok and self.rendered)
 
 
 class ResultDock(QgsDockWidget):
@@ -158,7 +165,12 @@ class ResultDock(QgsDockWidget):
         self.orbit = None
         self.home = None
         self._task = None
+        self._tasks = []        # every render still running (superseded ones cancelled)
+        self.quality = 4        # the view's own samples per pixel (not the export's)
+        self.notify = None      # fn(text, level): the message bar (set by the plugin)
+        self.save_folder = None
         self._generation = 0
+        self.finished_renders = []   # (generation, rendered) of the last 50 renders
         self._busy = 0
         self._orphans = []
         self.highlight = None
@@ -230,9 +242,9 @@ class ResultDock(QgsDockWidget):
 
     def release(self):
         """Close the scene (plugin unload)."""
-        if self._task is not None:
+        for t in list(self._tasks):
             try:
-                self._task.cancel()
+                t.cancel()
             except RuntimeError:
                 pass
         self._drop_scene()
@@ -262,9 +274,25 @@ class ResultDock(QgsDockWidget):
             self.orbit.setdefault("tilt", v.tilt)
 
     def camera(self):
-        """The camera of the dock's current view request (trs_view_camera)."""
-        aspect = self.params.width / float(self.params.height)
-        return self.scene.view_camera(pipeline.view_of(self.orbit), aspect)
+        """The camera of the dock's current view request (trs_view_camera),
+        at the aspect of the view's own images."""
+        w, h = self.view_size()
+        return self.scene.view_camera(pipeline.view_of(self.orbit), w / float(h))
+
+    def view_size(self):
+        """The size of one view image: what the widget shows (device pixels),
+        never the export size of the dialog (a 4000 x 2500 export must not
+        make every orbit step a 4000 x 2500 render)."""
+        per = len(self.methods()) if self.params is not None else 1
+        ratio = self.devicePixelRatioF() if hasattr(self, "devicePixelRatioF") else 1.0
+        vw = int(self.view.width() * ratio) // per
+        vh = int(self.view.height() * ratio)
+        return max(16, min(2048, vw)), max(16, min(2048, vh))
+
+    def view_params(self, preview=False):
+        """The export settings with the view's own size and quality."""
+        w, h = self.view_size()
+        return self.params.copy(width=w, height=h, spp=self.quality, preview=preview)
 
     def methods(self):
         m = [self.params.method]
@@ -281,38 +309,44 @@ class ResultDock(QgsDockWidget):
             self.scene.prepare_render(method)
 
     def preview_size(self):
-        """The output size scaled down to what the view shows (never up)."""
-        w, h = self.params.width, self.params.height
-        per = len(self.methods())
-        vw, vh = max(16, self.view.width() // per), max(16, self.view.height())
-        s = min(1.0, vw / float(w), vh / float(h))
-        return max(16, int(w * s)), max(16, int(h * s))
+        """The size of the drag preview images (the view's own size)."""
+        return self.view_size()
 
     def render_now(self, preview):
         """Synchronous render of the current camera (the drag preview: render
         option preview=1 at the size the view shows)."""
         cam = self.camera()
-        p = self.params.copy(preview=preview)
-        if preview:
-            p.width, p.height = self.preview_size()
+        p = self.view_params(preview=preview)
         for m in self.methods():
             self.results[m] = pipeline.render(self.scene, p.copy(method=m), camera=cam)
         self._show()
 
     def render_full(self):
-        """Full-quality render in the background; the newest request wins."""
+        """Full-quality render of the view in the background: the newest
+        request wins, every older one still running is cancelled."""
         if self.scene is None:
-            return
+            return None
         self._generation += 1
         gen = self._generation
-        task = _FullRender(self.scene, self.params, self.camera(), self.methods(),
+        for old in self._tasks:
+            try:
+                old.cancel()
+            except RuntimeError:   # already deleted by the task manager
+                pass
+        task = _FullRender(self.scene, self.view_params(), self.camera(), self.methods(),
                            lambda t, ok, gen=gen: self._full_done(t, ok, gen))
         self._busy += 1
         self._task = task
+        self._tasks.append(task)
         QgsApplication.taskManager().addTask(task)
+        return task
 
     def _full_done(self, task, ok, gen):
         self._busy -= 1
+        if task in self._tasks:
+            self._tasks.remove(task)
+        self.finished_renders.append((gen, bool(ok)))
+        del self.finished_renders[:-50]
         if self._task is task:
             self._task = None
         if not self._busy:
@@ -320,8 +354,7 @@ class ResultDock(QgsDockWidget):
                 s.close()
             self._orphans = []
         if task.error:
-            self.status.setText(task.error)
-            QgsMessageLog.logMessage(task.error, "terrascene", Qgis.Critical)
+            self._say(task.error, Qgis.Critical)
         if ok and gen == self._generation and task.scene is self.scene:
             self.results.update(task.results)
             self._show()
@@ -356,10 +389,11 @@ class ResultDock(QgsDockWidget):
         if self._busy:
             # computing the other mapping changes the scene: not while a
             # background render reads it
-            try:
-                self._task.waitForFinished(60000)
-            except (AttributeError, RuntimeError):
-                pass
+            for t in list(self._tasks):
+                try:
+                    t.waitForFinished(60000)
+                except (AttributeError, RuntimeError):
+                    pass
         try:
             for m in self.methods():
                 self._ensure_method(m)
@@ -372,8 +406,7 @@ class ResultDock(QgsDockWidget):
         try:
             fn(*args)
         except Exception as exc:  # show it, no traceback dialog
-            self.status.setText(str(exc))
-            QgsMessageLog.logMessage(str(exc), "terrascene", Qgis.Warning)
+            self._say(str(exc), Qgis.Warning)
 
     # -- display ---------------------------------------------------------------------------
     def composed(self):
@@ -449,19 +482,49 @@ class ResultDock(QgsDockWidget):
         return attrs
 
     # -- save -----------------------------------------------------------------------------------
+    def _say(self, text, level=Qgis.Info):
+        """A result or an error for the user: the message bar when the plugin
+        gave one (``notify``), else the status line; always the log."""
+        QgsMessageLog.logMessage(text, "terrascene",
+                                 Qgis.Info if level in (Qgis.Info, Qgis.Success) else level)
+        if self.notify is not None:
+            self.notify(text, level)
+        else:
+            self.status.setText(text)
+
     def save_image(self, path):
+        """Write the shown view; a name without a known suffix gets ".png".
+        Returns the path written (raises OSError)."""
         img = self.composed()
         if img is None:
             raise OSError("nothing rendered yet")
-        return pipeline.save_image(img, path)
+        if os.path.splitext(path)[1].lower() not in pipeline.IMAGE_FORMATS:
+            path += ".png"
+        out = pipeline.save_image(img, path)
+        self.save_folder = os.path.dirname(os.path.abspath(out))
+        QgsSettings().setValue("terrascene/save_folder", self.save_folder)
+        return out
+
+    def save_start_path(self):
+        """Where the save dialog opens: the folder of the last save, else the
+        project's folder, else the home folder (never the process's cwd)."""
+        d = self.save_folder or QgsSettings().value("terrascene/save_folder", "", type=str)
+        if not d or not os.path.isdir(d):
+            d = QgsProject.instance().homePath() or ""
+        if not d or not os.path.isdir(d):
+            d = os.path.expanduser("~")
+        return os.path.join(d, "terrascene.png")
 
     def save_dialog(self):
         path, _f = QFileDialog.getSaveFileName(
-            self, tr("Save the view"), "terrascene.png",
+            self, tr("Save the view"), self.save_start_path(),
             tr("PNG (*.png);;JPEG (*.jpg *.jpeg);;TIFF (*.tif *.tiff)"))
-        if path:
-            try:
-                self.save_image(path)
-                self.status.setText(tr("saved %s") % path)
-            except OSError as exc:
-                self.status.setText(str(exc))
+        if not path:
+            return None
+        try:
+            out = self.save_image(path)
+        except OSError as exc:
+            self._say(str(exc), Qgis.Critical)
+            return None
+        self._say(tr("saved the view to %s") % out, Qgis.Success)
+        return out
