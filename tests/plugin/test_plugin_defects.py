@@ -509,3 +509,61 @@ def test_save_image_suffix_folder_and_feedback(qgis_app, sample, tmp_path, monke
         dock.release()
         dock.deleteLater()
         QgsProject.instance().removeAllMapLayers()
+
+
+# ---------------------------------------------------------------------------
+# 6. enum parameters by number, as QGIS's help says
+# ---------------------------------------------------------------------------
+def _read_rgb(path):
+    from osgeo import gdal
+    ds = gdal.Open(path)
+    return np.dstack([ds.GetRasterBand(i + 1).ReadAsArray() for i in range(3)])
+
+
+@needs_render()
+def test_processing_method_by_number(provider, sample, tmp_path):
+    import processing
+    from qgis.core import QgsProcessingException
+    base = {"PARCELS": str(sample / "parcels.gpkg"), "ELEVATION": str(sample / "elevation.gpkg"),
+            "TEXTURES": str(sample / "textures.csv"), "WIDTH": 96, "HEIGHT": 60, "SPP": 1}
+    imgs = {}
+    for key, m in (("name", "projection"), ("int", 1), ("str", "1"), ("flat", 0)):
+        out = str(tmp_path / ("%s.png" % key))
+        processing.run("terrascene:render", dict(base, METHOD=m, OUTPUT=out))
+        imgs[key] = _read_rgb(out)
+    assert np.array_equal(imgs["int"], imgs["name"]) and np.array_equal(imgs["str"], imgs["name"])
+    assert not np.array_equal(imgs["flat"], imgs["name"])
+    help_ = QgsApplication.processingRegistry().algorithmById("terrascene:render")
+    assert help_ is not None
+    with pytest.raises(QgsProcessingException):
+        processing.run("terrascene:render", dict(base, METHOD=2, OUTPUT=str(tmp_path / "x.png")))
+
+
+# ---------------------------------------------------------------------------
+# 13. the ortho GeoTIFF: no GDAL warning when written nor when QGIS opens it
+# ---------------------------------------------------------------------------
+@needs_render()
+def test_ortho_geotiff_without_gdal_warnings(provider, sample, tmp_path):
+    import processing
+    from osgeo import gdal
+    from qgis.core import QgsRasterLayer
+    seen = []
+
+    def handler(cls, num, msg):
+        if cls in (gdal.CE_Warning, gdal.CE_Failure):
+            seen.append((cls, num, msg))
+    ortho = str(tmp_path / "ortho.tif")
+    gdal.PushErrorHandler(handler)
+    try:
+        processing.run("terrascene:render", {
+            "PARCELS": str(sample / "parcels.gpkg"), "ELEVATION": str(sample / "elevation.gpkg"),
+            "TEXTURES": str(sample / "textures.csv"), "WIDTH": 96, "HEIGHT": 60, "SPP": 1,
+            "OUTPUT": str(tmp_path / "v.png"), "ORTHO_OUTPUT": ortho})
+        rl = QgsRasterLayer(ortho, "ortho")
+        assert rl.isValid() and rl.bandCount() == 4
+        ds = gdal.Open(ortho)
+        assert ds.GetRasterBand(4).GetColorInterpretation() == gdal.GCI_AlphaBand
+        ds = None
+    finally:
+        gdal.PopErrorHandler()
+    assert seen == []

@@ -33,6 +33,34 @@ def _xyz(text, name):
     return v
 
 
+ENUMS = {"METHOD": METHODS, "TEXTURE_SCALE": SCALES}
+
+
+def enum_name(value, options, name):
+    """An enum parameter's value as its option name: the name itself or its
+    index (QGIS's help for enums says numbers are accepted: 1 = options[1]).
+    None/"" -> None; anything else raises QgsProcessingException."""
+    if value is None or (isinstance(value, str) and value.strip() == ""):
+        return None
+    if isinstance(value, (list, tuple)) and len(value) == 1:
+        value = value[0]
+    if isinstance(value, bool):
+        value = str(value)
+    if isinstance(value, (int, float)) and float(value).is_integer():
+        value = int(value)
+    text = str(value).strip()
+    if text in options:
+        return text
+    try:
+        k = int(text)
+    except ValueError:
+        k = None
+    if k is not None and 0 <= k < len(options):
+        return options[k]
+    raise QgsProcessingException("%s: '%s' is not one of %s (or their numbers 0-%d)"
+                                 % (name, value, ", ".join(options), len(options) - 1))
+
+
 class RenderAlgorithm(QgsProcessingAlgorithm):
     def __init__(self):
         super().__init__()
@@ -124,6 +152,19 @@ class RenderAlgorithm(QgsProcessingAlgorithm):
         self.addParameter(QgsProcessingParameterRasterDestination(
             "ORTHO_OUTPUT", tr("Orthographic top-down GeoTIFF"), None, True, False))
 
+    def checkParameterValues(self, parameters, context):  # noqa: N802
+        """Enums by name or number (METHOD=1 is projection); the rest as QGIS
+        checks it."""
+        fixed = dict(parameters)
+        for name, options in ENUMS.items():
+            try:
+                v = enum_name(parameters.get(name), options, name)
+            except QgsProcessingException as exc:
+                return False, str(exc)
+            if v is not None:
+                fixed[name] = v
+        return super().checkParameterValues(fixed, context)
+
     # -- main thread: read the layers ------------------------------------------------
     def prepareAlgorithm(self, parameters, context, feedback):  # noqa: N802
         # an exception here would reach the user only as "There were errors
@@ -163,8 +204,8 @@ class RenderAlgorithm(QgsProcessingAlgorithm):
         g = self.parameterAsDouble
         w = self.parameterAsInt(parameters, "WIDTH", context) or 1280
         h = self.parameterAsInt(parameters, "HEIGHT", context) or 800
-        method = self.parameterAsEnumString(parameters, "METHOD", context) or "flatten"
-        scale = self.parameterAsEnumString(parameters, "TEXTURE_SCALE", context) or "fit"
+        method = enum_name(parameters.get("METHOD"), METHODS, "METHOD") or "flatten"
+        scale = enum_name(parameters.get("TEXTURE_SCALE"), SCALES, "TEXTURE_SCALE") or "fit"
         spp = self.parameterAsInt(parameters, "SPP", context) or 4
         if spp not in (1, 4, 9, 16):
             raise QgsProcessingException("SPP: %d is not one of 1, 4, 9, 16" % spp)
