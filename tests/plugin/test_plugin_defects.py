@@ -567,3 +567,41 @@ def test_ortho_geotiff_without_gdal_warnings(provider, sample, tmp_path):
     finally:
         gdal.PopErrorHandler()
     assert seen == []
+
+
+# ---------------------------------------------------------------------------
+# 5. the Processing dialog does not pre-fill TEXTURES with the parcel layer
+# ---------------------------------------------------------------------------
+@pytest.mark.parametrize("alg_id", ["terrascene:render", "terrascene:selecttextures"])
+def test_processing_dialog_leaves_textures_empty(provider, sample, tmp_path, alg_id):
+    import processing
+    from qgis.core import QgsProcessingContext, QgsProcessingException
+    from qgis.gui import QgsGui, QgsProcessingGui, QgsProcessingParameterWidgetContext
+    parcels = layer(str(sample / "parcels.gpkg"))
+    QgsProject.instance().addMapLayer(parcels)
+    try:
+        alg = QgsApplication.processingRegistry().createAlgorithmById(alg_id)
+        par = alg.parameterDefinition("TEXTURES")
+        w = QgsGui.processingGuiRegistry().createParameterWidgetWrapper(
+            par, QgsProcessingGui.Standard)
+        ctx = QgsProcessingContext()
+        ctx.setProject(QgsProject.instance())
+        wc = QgsProcessingParameterWidgetContext()
+        wc.setProject(QgsProject.instance())
+        w.setWidgetContext(wc)
+        w.createWrappedWidget(ctx)
+        w.setParameterValue(par.defaultValue(), ctx)
+        assert w.parameterValue() in (None, "")       # it was the parcel layer
+        # still required: a clear message without it, and for a missing file
+        for tex, want in ((None, "no texture table given"),
+                          (str(tmp_path / "nope.csv"), "does not exist")):
+            ok, msg = alg.checkParameterValues(
+                {"PARCELS": parcels.id(), "TEXTURES": tex,
+                 "OUTPUT": str(tmp_path / "o.png")}, ctx)
+            assert not ok and want in msg and msg.startswith("TEXTURES")
+        with pytest.raises(QgsProcessingException):
+            processing.run(alg_id, {"PARCELS": parcels.id(),
+                                    "ELEVATION": str(sample / "elevation.gpkg"),
+                                    "OUTPUT": str(tmp_path / "o.png")})
+    finally:
+        QgsProject.instance().removeAllMapLayers()

@@ -163,6 +163,9 @@ class RenderAlgorithm(QgsProcessingAlgorithm):
                 return False, str(exc)
             if v is not None:
                 fixed[name] = v
+        ok, msg = common.check_textures(parameters)
+        if not ok:
+            return False, msg
         return super().checkParameterValues(fixed, context)
 
     # -- main thread: read the layers ------------------------------------------------

@@ -40,6 +40,12 @@ class SelectTexturesAlgorithm(QgsProcessingAlgorithm):
         self.addOutput(QgsProcessingOutputVectorLayer("OUTPUT", tr("Parcels with textures")))
         self.addOutput(QgsProcessingOutputNumber("COUNT", tr("Parcels written")))
 
+    def checkParameterValues(self, parameters, context):  # noqa: N802
+        ok, msg = common.check_textures(parameters)
+        if not ok:
+            return False, msg
+        return super().checkParameterValues(parameters, context)
+
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
         layer, parcels = common.parcels(self, parameters, context)
         table = common.textures(self, parameters, context)

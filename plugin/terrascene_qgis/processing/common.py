@@ -27,13 +27,30 @@ def add_parcel_params(alg):
 
 
 def add_texture_param(alg):
+    # flagged optional only so that the Processing dialog does not pre-fill it
+    # with the first vector layer (the parcels); check_textures requires it
     p = QgsProcessingParameterMapLayer(
-        "TEXTURES", tr("Texture table (CSV file id,vegetation,path, or a table layer)"),
-        None, False, [QgsProcessing.TypeVector])
+        "TEXTURES", tr("Texture table (CSV / GeoPackage file id,vegetation,path, or a "
+                       "table layer; required)"),
+        None, True, [QgsProcessing.TypeVector])
     alg.addParameter(p)
     alg.addParameter(QgsProcessingParameterString(
         "UNUSED_TYPE", tr("Vegetation type for parcels without any area"), "unused",
         False, True))
+
+
+def check_textures(parameters):
+    """(ok, message) for checkParameterValues: TEXTURES must be given."""
+    raw = parameters.get("TEXTURES")
+    if raw is None or (isinstance(raw, str) and not raw.strip()):
+        return False, tr("TEXTURES: no texture table given (a CSV or GeoPackage file with "
+                         "columns id, vegetation, path, or a table layer)")
+    if isinstance(raw, str) and os.sep in raw:
+        path = raw.split("|")[0]
+        spec = path.rsplit(":", 1)[0] if ":" in os.path.basename(path) else path  # PATH:LAYER
+        if not os.path.exists(path) and not os.path.exists(spec):
+            return False, tr("TEXTURES: the file '%s' does not exist") % raw
+    return True, ""
 
 
 def fail(msg):
@@ -65,6 +82,9 @@ def parcels(alg, parameters, context):
 
 def textures(alg, parameters, context):
     raw = parameters.get("TEXTURES")
+    ok, msg = check_textures(parameters)
+    if not ok:
+        fail(msg)
     try:
         if isinstance(raw, str) and os.path.isfile(raw):
             return adapters.textures_from_file(raw)
