@@ -446,14 +446,15 @@ def test_superseded_dock_renders_are_cancelled_latest_wins(qgis_app, sample):
             dock._wheel(1.0)
             tasks.append(dock._task)
         gens = list(range(dock._generation - 4, dock._generation + 1))
+        last_params, last_cam = tasks[-1].params, tasks[-1].camera
         wait_idle()
         done = dict(dock.finished_renders[-5:])
         assert set(done) == set(gens)
         assert done[gens[-1]] is True                     # the latest is shown
         assert [done[g] for g in gens[:-1]] == [False] * 4, done   # the others cancelled
         # what is shown is the last request's view: a direct render of its camera
-        cam = dock.camera()
-        want = pipeline.render(dock.scene, dock.view_params(), camera=cam)
+        assert np.allclose(last_cam.pos, dock.camera().pos)   # the last request's camera
+        want = pipeline.render(dock.scene, last_params, camera=last_cam)
         assert np.array_equal(dock.results["flatten"].rgba, want.rgba)
         assert dock._tasks == []
     finally:

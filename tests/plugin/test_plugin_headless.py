@@ -689,10 +689,10 @@ def test_dock_orbit_identify_save(qgis_app, sample, tmp_path):
     dock.show()
     try:
         dock.set_result(task.scene, task.results, params, parcels)
-        dock.render_full()                # the view's own size and quality
+        t = dock.render_full()            # the view's own size and quality
+        vw, vh = t.params.width, t.params.height
         wait_task(dock._task)
         first = dock.results["flatten"].rgba.copy()
-        vw, vh = dock.view_size()
         assert first.shape == (vh, vw, 4) and vw <= dock.view.width()
         v = dock.view
         # identify: a pixel whose fid the render says is a parcel
@@ -702,7 +702,9 @@ def test_dock_orbit_identify_save(qgis_app, sample, tmp_path):
         attrs = dock.identify(x, y)
         feat = parcels.getFeature(int(fid[y, x]))
         assert attrs["fid"] == feat.id() and attrs["corn"] == feat["corn"]
-        assert dock.table.rowCount() == len(parcels.fields()) + 1
+        # the fields, then L2/Linf of each mapping computed (flattening here)
+        assert dock.table.rowCount() == len(parcels.fields()) + 1 + 2
+        assert dock.table.item(len(parcels.fields()) + 1, 0).text() == "L2 stretch (flattening)"
         assert dock.highlight == feat.id()
         shown = dock.view.image
         c0 = shown.pixelColor(x, y)

@@ -49,6 +49,9 @@ class RenderParams:
         self.camera = kw.get("camera")
         self.preview = bool(kw.get("preview", False))
         self.transparent = bool(kw.get("transparent", False))
+        # "texture" (lit), or "stretch": the heat map of the mapping's L2
+        # stretch on the library's one colour scale
+        self.shade = kw.get("shade", "texture")
 
     def copy(self, **kw):
         d = dict(self.__dict__)
@@ -157,7 +160,8 @@ def render_options(params):
                             sun_altitude=params.sun_altitude,
                             exaggeration=params.exaggeration, shadows=int(params.shadows),
                             outlines=int(params.outlines), preview=int(params.preview),
-                            composite_sky=0 if params.transparent else 1)
+                            composite_sky=0 if params.transparent else 1,
+                            shade=getattr(params, "shade", "texture") or "texture")
 
 
 def render(scene, params, camera=None, progress=None, rgba=None, fid=None):
@@ -166,6 +170,39 @@ def render(scene, params, camera=None, progress=None, rgba=None, fid=None):
     opts = render_options(params)
     return scene.render(cam, opts, rgba=rgba, fid=fid, buffers=("rgba", "fid"),
                         progress=progress)
+
+
+def stretch_scale():
+    """The stops of the library's one stretch colour scale as
+    [(l2, (r, g, b))], or None when the loaded library predates it
+    (trs_stretch_scale_stop, the comparison issue)."""
+    import ctypes
+    try:
+        from terrascene import _lib
+        dll = _lib.lib()._dll
+        f = dll.trs_stretch_scale_stop
+    except (ImportError, AttributeError, OSError):
+        return None
+    f.restype = ctypes.c_double
+    f.argtypes = [ctypes.c_int, ctypes.POINTER(ctypes.c_uint8 * 3)]
+    out = []
+    for i in range(64):
+        rgb = (ctypes.c_uint8 * 3)()
+        v = f(i, ctypes.byref(rgb))
+        if not math.isfinite(v):
+            break
+        out.append((v, tuple(rgb)))
+    return out or None
+
+
+def fmt_stretch(v):
+    """A stretch figure with digits enough to tell two close ones apart:
+    "1 + 2.345e-04" near 1, else 5 decimals."""
+    if v is None or not math.isfinite(v):
+        return "n/a"
+    if abs(v - 1.0) < 1e-2:
+        return "1 %s %.3e" % ("+" if v >= 1.0 else "-", abs(v - 1.0))
+    return "%.5f" % v
 
 
 def composite_sky(rgba, sky_top=(120, 160, 215), sky_horizon=(215, 225, 235)):

@@ -13,8 +13,9 @@ from qgis.core import Qgis, QgsApplication, QgsMessageLog, QgsProject, QgsSettin
 from qgis.gui import QgsDockWidget
 from qgis.PyQt.QtCore import QCoreApplication, QPoint, QRect, Qt, pyqtSignal
 from qgis.PyQt.QtGui import QColor, QFont, QPainter
-from qgis.PyQt.QtWidgets import (QAction, QFileDialog, QLabel, QTableWidget, QTableWidgetItem,
-                                 QToolBar, QVBoxLayout, QWidget, QSplitter, QHeaderView)
+from qgis.PyQt.QtWidgets import (QAction, QCheckBox, QComboBox, QDoubleSpinBox, QFileDialog,
+                                 QHBoxLayout, QHeaderView, QLabel, QSplitter, QTableWidget,
+                                 QTableWidgetItem, QToolBar, QVBoxLayout, QWidget)
 
 from ..bindings import terrascene as _ts
 from ..core import pipeline
@@ -43,6 +44,9 @@ class ImageView(QWidget):
         self.setObjectName("TerrasceneImageView")
         self.image = None
         self.labels = []
+        self.stacked = False     # side by side images one above the other
+        self.legend = None       # [(value, (r, g, b))] stops, or [] for numbers only
+        self.legend_title = ""
         self._press = None
         self._last = None
         self._moved = False
@@ -83,8 +87,45 @@ class ImageView(QWidget):
                 p.setFont(f)
                 n = len(self.labels)
                 for k, text in enumerate(self.labels):
-                    p.drawText(r.x() + k * r.width() // n + 8, r.y() + 18, text)
+                    if self.stacked:
+                        p.drawText(r.x() + 8, r.y() + k * r.height() // n + 18, text)
+                    else:
+                        p.drawText(r.x() + k * r.width() // n + 8, r.y() + 18, text)
+            if self.legend is not None:
+                self._paint_legend(p, r)
         p.end()
+
+    def legend_rect(self):
+        """Where the colour legend is drawn (bottom left of the image)."""
+        r = self.target_rect()
+        w = max(120, min(260, r.width() // 2))
+        return QRect(r.x() + 8, r.bottom() - 8 - 40, w, 40)
+
+    def _paint_legend(self, p, r):
+        box = self.legend_rect()
+        p.fillRect(box.adjusted(-4, -16, 4, 4), QColor(255, 255, 255, 215))
+        p.setPen(QColor(0, 0, 0))
+        f = QFont()
+        f.setPointSize(8)
+        p.setFont(f)
+        p.drawText(box.x(), box.y() - 4, self.legend_title)
+        bar = QRect(box.x(), box.y() + 2, box.width(), 14)
+        stops = self.legend
+        if stops:
+            lo, hi = stops[0][0], stops[-1][0]
+            for x in range(bar.width()):
+                v = lo + (hi - lo) * x / max(1, bar.width() - 1)
+                c = _lerp_stops(stops, v)
+                p.setPen(QColor(*c))
+                p.drawLine(bar.x() + x, bar.y(), bar.x() + x, bar.bottom())
+            p.setPen(QColor(0, 0, 0))
+            for k in (0, len(stops) // 2, len(stops) - 1):
+                v = stops[k][0]
+                x = bar.x() + int((v - lo) / (hi - lo or 1) * (bar.width() - 1))
+                p.drawText(max(box.x(), min(x - 12, bar.right() - 30)), bar.bottom() + 13,
+                           "%.3g" % v)
+        else:
+            p.drawText(bar.x(), bar.bottom(), tr("(colour scale: library too old)"))
 
     def mousePressEvent(self, ev):  # noqa: N802
         if ev.button() == Qt.LeftButton:
@@ -116,6 +157,21 @@ class ImageView(QWidget):
 
     def wheelEvent(self, ev):  # noqa: N802
         self.wheeled.emit(ev.angleDelta().y() / 120.0)
+
+
+def _lerp_stops(stops, v):
+    """Colour of ``v`` between the scale's stops (for the legend bar only:
+    the heat map itself is coloured by the library)."""
+    if v <= stops[0][0]:
+        return stops[0][1]
+    for (a, ca), (b, cb) in zip(stops, stops[1:]):
+        if v <= b:
+            t = (v - a) / (b - a) if b > a else 0.0
+            return tuple(int(round(x + (y - x) * t)) for x, y in zip(ca, cb))
+    return stops[-1][1]
+
+
+METHOD_LABEL = {"flatten": "flattening", "projection": "projection"}
 
 
 class _FullRender(QgsTask):
@@ -175,6 +231,10 @@ class ResultDock(QgsDockWidget):
         self._orphans = []
         self.highlight = None
         self.canvas = None      # the map canvas, to flash the identified parcel
+        self.distortion = False  # the heat map of the mapping's stretch
+        self.figures = {}        # {method: trs_distortion of the scene}
+        self._fid_index = None   # {fid: parcel index}
+        self._last_exag = None
 
         w = QWidget()
         lay = QVBoxLayout(w)
@@ -194,6 +254,7 @@ class ResultDock(QgsDockWidget):
         for a in (self.act_reset, self.act_save, self.act_side):
             tb.addAction(a)
         lay.addWidget(tb)
+        lay.addWidget(self._build_controls())
         split = QSplitter(Qt.Vertical)
         self.view = ImageView()
         self.view.dragged.connect(self._drag)
@@ -201,12 +262,19 @@ class ResultDock(QgsDockWidget):
         self.view.clicked.connect(self.identify)
         self.view.wheeled.connect(self._wheel)
         split.addWidget(self.view)
+        self.figures_label = QLabel()
+        self.figures_label.setObjectName("TerrasceneFigures")
+        self.figures_label.setWordWrap(True)
+        self.figures_label.setTextInteractionFlags(Qt.TextSelectableByMouse)
+        # two lines, always: the view keeps its size when the text changes
+        self.figures_label.setFixedHeight(self.figures_label.fontMetrics().lineSpacing() * 2 + 6)
+        split.addWidget(self.figures_label)
         self.table = QTableWidget(0, 2)
         self.table.setObjectName("TerrasceneAttributes")
         self.table.setHorizontalHeaderLabels([tr("Field"), tr("Value")])
         self.table.horizontalHeader().setSectionResizeMode(QHeaderView.Stretch)
         split.addWidget(self.table)
-        split.setSizes([400, 120])
+        split.setSizes([600, 40, 120])
         lay.addWidget(split, 1)
         self.status = QLabel(tr("Drag to orbit, wheel to zoom, click a parcel to identify it."))
         self.status.setObjectName("TerrasceneStatus")
@@ -214,6 +282,183 @@ class ResultDock(QgsDockWidget):
         lay.addWidget(self.status)
         self.setWidget(w)
         self.setMinimumWidth(420)
+
+    # -- live controls (no rebuild: the scene stays, only the view is rendered) --------
+    def _build_controls(self):
+        # a toolbar: what does not fit the dock's width goes behind its ">>"
+        box = QToolBar()
+        box.setObjectName("TerrasceneDockControls")
+        self.c_method = QComboBox()
+        self.c_method.setObjectName("dockMethod")
+        self.c_method.addItem(tr("Flattening"), "flatten")
+        self.c_method.addItem(tr("Projection"), "projection")
+        self.c_method.setToolTip(tr("Texture mapping shown"))
+        self.c_distortion = QCheckBox(tr("Distortion"))
+        self.c_distortion.setObjectName("dockDistortion")
+        self.c_distortion.setToolTip(tr("Heat map of the mapping's L2 stretch (1 = no stretch)"))
+        self.c_exag = QDoubleSpinBox()
+        self.c_exag.setObjectName("dockExaggeration")
+        self.c_exag.setRange(0.1, 100.0)
+        self.c_exag.setSingleStep(0.5)
+        self.c_exag.setPrefix(tr("z x"))
+        self.c_exag.setToolTip(tr("Vertical exaggeration"))
+        self.c_sun_az = QDoubleSpinBox()
+        self.c_sun_az.setObjectName("dockSunAzimuth")
+        self.c_sun_az.setRange(0.0, 360.0)
+        self.c_sun_az.setWrapping(True)
+        self.c_sun_az.setSingleStep(15.0)
+        self.c_sun_az.setToolTip(tr("Sun azimuth (degrees)"))
+        self.c_sun_az.setPrefix(tr("sun "))
+        self.c_sun_az.setDecimals(0)
+        self.c_sun_alt = QDoubleSpinBox()
+        self.c_sun_alt.setObjectName("dockSunAltitude")
+        self.c_sun_alt.setRange(0.0, 90.0)
+        self.c_sun_alt.setSingleStep(5.0)
+        self.c_sun_alt.setToolTip(tr("Sun altitude (degrees)"))
+        self.c_sun_alt.setPrefix(tr("alt "))
+        self.c_sun_alt.setDecimals(0)
+        self.c_shadows = QCheckBox(tr("Shadows"))
+        self.c_shadows.setObjectName("dockShadows")
+        self.c_outlines = QCheckBox(tr("Outlines"))
+        self.c_outlines.setObjectName("dockOutlines")
+        self.c_quality = QComboBox()
+        self.c_quality.setObjectName("dockQuality")
+        for n in (1, 4, 9, 16):
+            self.c_quality.addItem(tr("%d spp") % n, n)
+        self.c_quality.setCurrentIndex(1)
+        self.c_quality.setToolTip(tr("View quality (samples per pixel of the dock's view)"))
+        for w in (self.c_method, self.c_distortion, self.c_exag, self.c_sun_az, self.c_sun_alt,
+                  self.c_shadows, self.c_outlines, self.c_quality):
+            box.addWidget(w)
+        self.c_method.currentIndexChanged.connect(self._controls_changed)
+        self.c_distortion.toggled.connect(self._controls_changed)
+        self.c_exag.valueChanged.connect(self._controls_changed)
+        self.c_sun_az.valueChanged.connect(self._controls_changed)
+        self.c_sun_alt.valueChanged.connect(self._controls_changed)
+        self.c_shadows.toggled.connect(self._controls_changed)
+        self.c_outlines.toggled.connect(self._controls_changed)
+        self.c_quality.currentIndexChanged.connect(self._controls_changed)
+        return box
+
+    def _sync_controls(self):
+        """Show the current settings in the controls (no signals)."""
+        p = self.params
+        ws = (self.c_method, self.c_distortion, self.c_exag, self.c_sun_az, self.c_sun_alt,
+              self.c_shadows, self.c_outlines, self.c_quality)
+        for w in ws:
+            w.blockSignals(True)
+        self.c_method.setCurrentIndex(max(0, self.c_method.findData(p.method)))
+        self.c_distortion.setChecked(self.distortion)
+        self.c_exag.setValue(p.exaggeration)
+        self.c_sun_az.setValue(p.sun_azimuth % 360.0)
+        self.c_sun_alt.setValue(p.sun_altitude)
+        self.c_shadows.setChecked(p.shadows)
+        self.c_outlines.setChecked(p.outlines)
+        self.c_quality.setCurrentIndex(max(0, self.c_quality.findData(self.quality)))
+        for w in ws:
+            w.blockSignals(False)
+
+    def _controls_changed(self, *_):
+        if self.params is None or self.scene is None:
+            return
+        self._safe(self.apply_settings, method=self.c_method.currentData(),
+                   distortion=self.c_distortion.isChecked(),
+                   exaggeration=self.c_exag.value(), sun_azimuth=self.c_sun_az.value(),
+                   sun_altitude=self.c_sun_alt.value(), shadows=self.c_shadows.isChecked(),
+                   outlines=self.c_outlines.isChecked(), quality=self.c_quality.currentData())
+
+    def apply_settings(self, method=None, distortion=None, quality=None, **params):
+        """Change the view's settings and re-render it, without rebuilding the
+        scene: ``method`` ('flatten' | 'projection'; the other mapping is
+        computed once when first asked), ``distortion`` (the heat map),
+        ``quality`` (spp of the view), and any of RenderParams' exaggeration,
+        sun_azimuth, sun_altitude, shadows, outlines."""
+        changes = dict(params)
+        if method is not None and method != self.params.method:
+            self._wait_tasks()
+            self._ensure_method(method)
+            changes["method"] = method
+        if distortion is not None:
+            self.distortion = bool(distortion)
+            if self.distortion:
+                self._wait_tasks()
+                for m in pipeline.METHODS:
+                    self._ensure_method(m)
+        if quality is not None:
+            self.quality = int(quality)
+        if changes:
+            self.params = self.params.copy(**changes)
+        self._sync_controls()
+        self.update_figures()
+        return self.render_full()
+
+    def _wait_tasks(self, timeout_ms=60000):
+        """Cancel and wait for the running renders (before the scene changes:
+        a new mapping, another exaggeration)."""
+        for t in list(self._tasks):
+            try:
+                t.cancel()
+                t.waitForFinished(timeout_ms)
+            except (AttributeError, RuntimeError):
+                pass
+
+    # -- distortion figures ----------------------------------------------------------
+    def fid_index(self):
+        if self._fid_index is None:
+            n = self.scene.info().parcels
+            self._fid_index = {self.scene.parcel_fid(i): i for i in range(n)}
+        return self._fid_index
+
+    def scene_figures(self):
+        """{method: Distortion} of the whole scene for the mappings computed."""
+        out = {}
+        for m in pipeline.METHODS:
+            try:
+                out[m] = self.scene.distortion(m)
+            except _ts().TerrasceneError:
+                pass
+        return out
+
+    def parcel_figures(self, fid):
+        """{method: Distortion} of parcel ``fid`` for the mappings computed."""
+        i = self.fid_index().get(int(fid))
+        if i is None:
+            return {}
+        out = {}
+        for m in pipeline.METHODS:
+            try:
+                out[m] = self.scene.distortion(m, parcel=i)
+            except _ts().TerrasceneError:
+                pass
+        return out
+
+    def figures_text(self, fid=None):
+        def line(what, figs):
+            parts = []
+            for m in pipeline.METHODS:
+                d = figs.get(m)
+                if d is not None and d.triangles:
+                    parts.append("%s L2 %s, Linf %s" % (METHOD_LABEL[m], pipeline.fmt_stretch(
+                        d.l2_stretch), pipeline.fmt_stretch(d.linf_stretch)))
+            return "%s: %s" % (what, "; ".join(parts)) if parts else ""
+        rows = [line(tr("Scene"), self.figures)]
+        if fid is not None:
+            rows.append(line(tr("Parcel %d") % fid, self.parcel_figures(fid)))
+        return "\n".join(r for r in rows if r)
+
+    def update_figures(self):
+        if self.scene is None:
+            return
+        self.figures = self.scene_figures()
+        self.figures_label.setText(self.figures_text(self.highlight))
+        if self.distortion:
+            stops = pipeline.stretch_scale()
+            self.view.legend = stops if stops else []
+            self.view.legend_title = tr("L2 stretch of %s (1 = none)") % ", ".join(
+                METHOD_LABEL[m] for m in self.methods())
+        else:
+            self.view.legend = None
+        self.view.update()
 
     # -- scene ownership ---------------------------------------------------------------
     def set_result(self, scene, results, params, layer, side_by_side=False):
@@ -227,6 +472,9 @@ class ResultDock(QgsDockWidget):
         self.orbit = dict(self.home)
         self.side_by_side = bool(side_by_side)
         self.highlight = None
+        self._fid_index = None
+        self._sync_controls()
+        self.update_figures()
         self.act_side.blockSignals(True)
         self.act_side.setChecked(self.side_by_side)
         self.act_side.blockSignals(False)
@@ -285,14 +533,27 @@ class ResultDock(QgsDockWidget):
         make every orbit step a 4000 x 2500 render)."""
         per = len(self.methods()) if self.params is not None else 1
         ratio = self.devicePixelRatioF() if hasattr(self, "devicePixelRatioF") else 1.0
-        vw = int(self.view.width() * ratio) // per
+        vw = int(self.view.width() * ratio)
         vh = int(self.view.height() * ratio)
+        if self.stacked():
+            vh //= per
+        else:
+            vw //= per
         return max(16, min(2048, vw)), max(16, min(2048, vh))
+
+    def stacked(self):
+        """Side by side: one above the other when that gives each image the
+        larger short side (a tall, narrow dock), else left and right."""
+        if not self.side_by_side:
+            return False
+        w, h = self.view.width(), self.view.height()
+        return min(w, h / 2.0) > min(w / 2.0, h)
 
     def view_params(self, preview=False):
         """The export settings with the view's own size and quality."""
         w, h = self.view_size()
-        return self.params.copy(width=w, height=h, spp=self.quality, preview=preview)
+        return self.params.copy(width=w, height=h, spp=self.quality, preview=preview,
+                                shade="stretch" if self.distortion else "texture")
 
     def methods(self):
         m = [self.params.method]
@@ -328,6 +589,13 @@ class ResultDock(QgsDockWidget):
             return None
         self._generation += 1
         gen = self._generation
+        if self._last_exag is not None and self.params.exaggeration != self._last_exag:
+            # the BVH is rebuilt for a new exaggeration: not while another
+            # render reads it; one small render here rebuilds it first
+            self._wait_tasks()
+            pipeline.render(self.scene, self.params.copy(width=16, height=16, spp=1,
+                                                         preview=True), camera=self.camera())
+        self._last_exag = self.params.exaggeration
         for old in self._tasks:
             try:
                 old.cancel()
@@ -398,13 +666,14 @@ class ResultDock(QgsDockWidget):
             for m in self.methods():
                 self._ensure_method(m)
         except Exception as exc:
-            self.status.setText(str(exc))
+            self._say(str(exc), Qgis.Warning)
             return
+        self.update_figures()
         self._safe(self.render_full)
 
-    def _safe(self, fn, *args):
+    def _safe(self, fn, *args, **kw):
         try:
-            fn(*args)
+            return fn(*args, **kw)
         except Exception as exc:  # show it, no traceback dialog
             self._say(str(exc), Qgis.Warning)
 
@@ -419,6 +688,9 @@ class ResultDock(QgsDockWidget):
             parts.append(pipeline.composite_sky(r.rgba, *pipeline.sky_of(r)))
         if not parts:
             return None
+        if self.stacked():
+            w = min(p.shape[1] for p in parts)
+            return np.concatenate([p[:, :w] for p in parts], axis=0)
         h = min(p.shape[0] for p in parts)
         return np.concatenate([p[:h] for p in parts], axis=1)
 
@@ -430,12 +702,17 @@ class ResultDock(QgsDockWidget):
             ms = self.methods()
             fids = [self.results[m].fid for m in ms if self.results.get(m) is not None]
             if fids and all(f is not None for f in fids):
-                h = min(f.shape[0] for f in fids)
-                mask = np.concatenate([f[:h] for f in fids], axis=1) == self.highlight
+                if self.stacked():
+                    w = min(f.shape[1] for f in fids)
+                    mask = np.concatenate([f[:, :w] for f in fids], axis=0) == self.highlight
+                else:
+                    h = min(f.shape[0] for f in fids)
+                    mask = np.concatenate([f[:h] for f in fids], axis=1) == self.highlight
                 if mask.shape == img.shape[:2]:
                     img = img.copy()
                     img[mask] = (0.55 * img[mask] + 0.45 * np.array(HIGHLIGHT)).astype(np.uint8)
-        labels = self.methods() if self.side_by_side else []
+        labels = [METHOD_LABEL[m] for m in self.methods()] if self.side_by_side else []
+        self.view.stacked = self.stacked()
         self.view.set_image(pipeline.to_qimage(img), labels)
 
     # -- identify ------------------------------------------------------------------------------
@@ -445,6 +722,11 @@ class ResultDock(QgsDockWidget):
         r0 = self.results.get(ms[0])
         if r0 is None or r0.fid is None:
             return -1
+        if self.stacked():
+            h = r0.fid.shape[0]
+            k = min(len(ms) - 1, y // h)
+            r = self.results.get(ms[k])
+            return int(r.fid[y - k * h, min(x, r.fid.shape[1] - 1)])
         w = r0.fid.shape[1]
         k = min(len(ms) - 1, x // w)
         r = self.results.get(ms[k])
@@ -473,6 +755,19 @@ class ResultDock(QgsDockWidget):
             attrs[fld.name()] = v
             self.table.setItem(i + 1, 0, QTableWidgetItem(fld.name()))
             self.table.setItem(i + 1, 1, QTableWidgetItem("" if v is None else str(v)))
+        figs = self.parcel_figures(fid)
+        for m in pipeline.METHODS:
+            d = figs.get(m)
+            if d is None or not d.triangles:
+                continue
+            for what, v in (("L2", d.l2_stretch), ("Linf", d.linf_stretch)):
+                r = self.table.rowCount()
+                self.table.insertRow(r)
+                self.table.setItem(r, 0, QTableWidgetItem(tr("%s stretch (%s)")
+                                                          % (what, METHOD_LABEL[m])))
+                self.table.setItem(r, 1, QTableWidgetItem(pipeline.fmt_stretch(v)))
+                attrs["%s_%s" % (what.lower(), m)] = v
+        self.figures_label.setText(self.figures_text(fid))
         self.status.setText(tr("parcel %d of '%s'") % (fid, layer.name()))
         if self.canvas is not None:
             try:

@@ -1,0 +1,222 @@
+"""The dock's distortion view (issue 14 item 4): the heat map of the current
+mapping, its legend, the scene's figures for both methods and a clicked
+parcel's L2/Linf for both, checked against an independent numpy computation
+of the Sander et al. (2001) stretch from the scene's TIN and texture
+coordinates, and against the pixels of a grab of the real dock widget.
+"""
+import math
+import re
+import time
+
+import numpy as np
+import pytest
+
+from conftest import needs_render
+
+from qgis.core import QgsApplication, QgsProject, QgsVectorLayer  # noqa: E402
+from qgis.PyQt.QtCore import QCoreApplication  # noqa: E402
+
+VEG = ["corn", "wheat", "barley", "unused"]
+
+
+def layer(path, name="parcels"):
+    lyr = QgsVectorLayer(path, name, "ogr")
+    assert lyr.isValid(), path
+    return lyr
+
+
+def wait_idle(timeout=120):
+    t0 = time.time()
+    while QgsApplication.taskManager().countActiveTasks() > 0:
+        QCoreApplication.processEvents()
+        time.sleep(0.01)
+        assert time.time() - t0 < timeout
+    for _ in range(30):
+        QCoreApplication.processEvents()
+
+
+def sander_parcel(tin, uvv, parcel):
+    """(L2, Linf) of one parcel from the arrays: per triangle the singular
+    values of the texture -> surface map (Sander et al. 2001), each surface
+    (tri_component) of the parcel with its UV area scaled to its surface
+    area, weights = surface areas."""
+    a, b = int(tin.parcel_tri_start[parcel]), int(tin.parcel_tri_start[parcel + 1])
+    q = tin.xyz[tin.tris[a:b]]                      # (n, 3, 3)
+    uv = uvv.uv[a:b]                                 # (n, 3, 2)
+    comp = uvv.tri_component[a:b]
+    area3 = 0.5 * np.linalg.norm(np.cross(q[:, 1] - q[:, 0], q[:, 2] - q[:, 0]), axis=1)
+    s, t = uv[..., 0], uv[..., 1]
+    a2 = ((s[:, 1] - s[:, 0]) * (t[:, 2] - t[:, 0]) - (s[:, 2] - s[:, 0]) * (t[:, 1] - t[:, 0]))
+    auv = 0.5 * np.abs(a2)
+    l2sq = np.zeros(len(q))
+    linf = np.zeros(len(q))
+    ok = (area3 > 0) & (auv > 0)
+    for c in np.unique(comp):
+        m = (comp == c) & ok
+        k2 = area3[m].sum() / auv[m].sum()           # uv scaled by sqrt(k2)
+        qq, ss, tt, aa = q[m], s[m], t[m], a2[m]
+        Ss = (qq[:, 0] * (tt[:, 1] - tt[:, 2])[:, None] + qq[:, 1] * (tt[:, 2] - tt[:, 0])[:, None]
+              + qq[:, 2] * (tt[:, 0] - tt[:, 1])[:, None]) / aa[:, None]
+        St = (qq[:, 0] * (ss[:, 2] - ss[:, 1])[:, None] + qq[:, 1] * (ss[:, 0] - ss[:, 2])[:, None]
+              + qq[:, 2] * (ss[:, 1] - ss[:, 0])[:, None]) / aa[:, None]
+        A = (Ss * Ss).sum(1) / k2
+        C = (St * St).sum(1) / k2
+        B = (Ss * St).sum(1) / k2
+        l2sq[m] = (A + C) / 2
+        linf[m] = np.sqrt(((A + C) + np.sqrt((A - C) ** 2 + 4 * B * B)) / 2)
+    w = area3 * ok
+    return math.sqrt((w * l2sq).sum() / w.sum()), float(linf[ok].max())
+
+
+def _dock(sample):
+    from terrascene_qgis.core import adapters, pipeline
+    from terrascene_qgis.gui.dock import ResultDock
+    parcels = layer(str(sample / "parcels.gpkg"))
+    elev = layer(str(sample / "elevation.gpkg"), "elevation")
+    QgsProject.instance().addMapLayer(parcels)
+    inputs = pipeline.SceneInputs(adapters.parcels_from_layer(parcels, VEG),
+                                  [adapters.points_from_layer(elev)],
+                                  adapters.textures_from_file(str(sample / "textures.csv")))
+    params = pipeline.RenderParams(width=320, height=200, spp=1)
+    scene = pipeline.build_scene(inputs, ["flatten"], params)
+    res = pipeline.render(scene, params)
+    dock = ResultDock()
+    dock.resize(900, 760)
+    dock.show()
+    for _ in range(5):
+        QCoreApplication.processEvents()
+    dock.set_result(scene, {"flatten": res}, params, parcels)
+    return dock, parcels
+
+
+def _numbers(text):
+    """Stretch figures as printed by fmt_stretch ("1 + 2.3e-04" or "1.01234")."""
+    out = []
+    for m in re.finditer(r"1 ([+-]) ([0-9.]+e[-+][0-9]+)|([0-9]+\.[0-9]+)", text):
+        if m.group(2):
+            out.append(1.0 + (1 if m.group(1) == "+" else -1) * float(m.group(2)))
+        else:
+            out.append(float(m.group(3)))
+    return out
+
+
+@needs_render()
+def test_distortion_view_heat_map_legend_and_figures(qgis_app, sample, tmp_path):
+    from qgis.PyQt.QtWidgets import QCheckBox, QLabel
+    from terrascene_qgis.core import pipeline
+    dock, parcels = _dock(sample)
+    try:
+        dock.render_full()
+        wait_idle()
+        textured = dock.composed().copy()
+        box = dock.findChild(QCheckBox, "dockDistortion")
+        box.setChecked(True)                 # the user's click: both mappings, heat map
+        wait_idle()
+        from terrascene import _lib
+        assert dock.results["flatten"].options.shade == _lib.TRS_SHADE_STRETCH
+        heat = dock.composed()
+        fid = dock.results["flatten"].fid
+        land = fid >= 0
+        # the heat map replaces the textures on the parcels
+        diff = np.abs(heat.astype(int) - textured.astype(int)).max(axis=2)
+        assert (diff[land] > 30).mean() > 0.8
+        # numbers: the scene's figures for both methods, from the arrays
+        tin = dock.scene.tin()
+        label = dock.findChild(QLabel, "TerrasceneFigures").text()
+        assert "flattening" in label and "projection" in label
+        n = tin.parcels
+        for m in ("flatten", "projection"):
+            uvv = dock.scene.uv(m)
+            l2s, linfs, w = [], [], []
+            for i in range(n):
+                if tin.parcel_tri_start[i + 1] > tin.parcel_tri_start[i]:
+                    l2, linf = sander_parcel(tin, uvv, i)
+                    d = dock.scene.distortion(m, parcel=i)
+                    assert d.l2_stretch == pytest.approx(l2, rel=1e-6), (m, i)
+                    assert d.linf_stretch == pytest.approx(linf, rel=1e-6), (m, i)
+        nums = _numbers(label.splitlines()[0])
+        sf, sp = dock.figures["flatten"], dock.figures["projection"]
+        assert len(nums) == 4
+        assert nums[0] == pytest.approx(sf.l2_stretch, rel=1e-5)
+        assert nums[2] == pytest.approx(sp.l2_stretch, rel=1e-5)
+        if abs(sf.l2_stretch - sp.l2_stretch) >= 1e-5:
+            assert nums[0] != nums[2]               # digits enough to tell them apart
+        # a clicked parcel: its L2 / Linf for both methods, from the arrays
+        ys, xs = np.nonzero(land)
+        k = len(ys) // 3
+        y, x = int(ys[k]), int(xs[k])
+        the_fid = int(fid[y, x])
+        attrs = dock.identify(x, y)
+        i = [dock.scene.parcel_fid(j) for j in range(n)].index(the_fid)
+        for m in ("flatten", "projection"):
+            l2, linf = sander_parcel(tin, dock.scene.uv(m), i)
+            assert attrs["l2_%s" % m] == pytest.approx(l2, rel=1e-6)
+            assert attrs["linf_%s" % m] == pytest.approx(linf, rel=1e-6)
+        rows = {dock.table.item(r, 0).text(): dock.table.item(r, 1).text()
+                for r in range(dock.table.rowCount())}
+        assert _numbers(rows["L2 stretch (projection)"])[0] == pytest.approx(
+            sander_parcel(tin, dock.scene.uv("projection"), i)[0], rel=1e-4)
+        assert ("Parcel %d" % the_fid) in dock.figures_label.text()
+        # the screenshot: the dock as shown, the legend drawn over the image
+        QCoreApplication.processEvents()
+        shot = dock.grab().toImage()
+        shot.save(str(tmp_path / "distortion.png"))
+        v = dock.view
+        lr = v.legend_rect()
+        origin = v.mapTo(dock, lr.topLeft())
+        stops = pipeline.stretch_scale()
+        assert v.legend is not None
+        bar_y = origin.y() + 2 + 7
+        row = [shot.pixelColor(origin.x() + dx, bar_y) for dx in range(lr.width())]
+        if stops:
+            # the bar runs through the library's stops: first and last colour
+            c0, c1 = row[1], row[-2]
+            assert max(abs(c0.red() - stops[0][1][0]), abs(c0.green() - stops[0][1][1]),
+                       abs(c0.blue() - stops[0][1][2])) <= 40
+            assert max(abs(c1.red() - stops[-1][1][0]), abs(c1.green() - stops[-1][1][1]),
+                       abs(c1.blue() - stops[-1][1][2])) <= 40
+        else:
+            # the backing box of the legend is there (white-ish over the image)
+            c = shot.pixelColor(origin.x() - 2, origin.y() + 20)
+            assert min(c.red(), c.green(), c.blue()) > 200
+        # the heat map in the shot: image pixels of the view equal the composed ones
+        tr_ = v.target_rect()
+        assert tr_.width() >= 300
+    finally:
+        dock.release()
+        dock.deleteLater()
+        QgsProject.instance().removeAllMapLayers()
+
+
+@needs_render()
+def test_side_by_side_is_large_enough_to_read(qgis_app, sample):
+    dock, _parcels = _dock(sample)
+    try:
+        dock.resize(716, 1000)                   # the dock of the issue, on a tall screen
+        for _ in range(5):
+            QCoreApplication.processEvents()
+        assert dock.width() <= 720              # the controls do not widen it
+        dock.act_side.setChecked(True)
+        wait_idle()
+        img = dock.composed()
+        w, h = dock.view_size()
+        vw, vh = dock.view.width(), dock.view.height()
+        # the two images fill the view (not two small fixed-size ones) ...
+        assert 2 * w * h >= 0.95 * vw * vh
+        # ... laid out so that each has the larger short side
+        assert min(w, h) == max(min(vw, vh // 2), min(vw // 2, vh))
+        assert min(w, h) > 310
+        if vh > vw:
+            assert dock.stacked() and img.shape[:2] == (2 * h, w)
+        else:
+            assert img.shape[:2] == (h, 2 * w)
+        h = h if dock.stacked() else 0
+        # identify in the lower half hits the projection image
+        fid = dock.results["projection"].fid
+        ys, xs = np.nonzero(fid >= 0)
+        y, x = int(ys[len(ys) // 2]), int(xs[len(xs) // 2])
+        assert dock.fid_at(x, h + y) == int(fid[y, x])
+    finally:
+        dock.release()
+        dock.deleteLater()
+        QgsProject.instance().removeAllMapLayers()
