@@ -220,3 +220,51 @@ def test_side_by_side_is_large_enough_to_read(qgis_app, sample):
         dock.release()
         dock.deleteLater()
         QgsProject.instance().removeAllMapLayers()
+
+
+@needs_render()
+def test_live_controls_rerender_without_rebuilding(qgis_app, sample):
+    """Each dock control re-renders the kept scene (same handle, no rebuild)
+    and the image is the one a direct render with that setting gives."""
+    from qgis.PyQt.QtWidgets import QCheckBox, QComboBox, QDoubleSpinBox
+    from terrascene_qgis.core import pipeline
+    dock, _parcels = _dock(sample)
+    try:
+        handle = dock.scene.handle
+        tin_tris = dock.scene.info().tin_triangles
+        steps = [("dockExaggeration", QDoubleSpinBox, 3.0, "exaggeration", 3.0),
+                 ("dockSunAzimuth", QDoubleSpinBox, 90.0, "sun_azimuth", 90.0),
+                 ("dockSunAltitude", QDoubleSpinBox, 20.0, "sun_altitude", 20.0),
+                 ("dockShadows", QCheckBox, True, "shadows", True),
+                 ("dockOutlines", QCheckBox, True, "outlines", True),
+                 ("dockMethod", QComboBox, 1, "method", "projection"),
+                 ("dockQuality", QComboBox, 0, None, None)]
+        prev = None
+        for name, cls, value, key, want in steps:
+            w = dock.findChild(cls, name)
+            assert w is not None, name
+            if cls is QCheckBox:
+                w.setChecked(value)
+            elif cls is QComboBox:
+                w.setCurrentIndex(value)
+            else:
+                w.setValue(value)
+            t = dock._task
+            p, cam = t.params, t.camera
+            wait_idle()
+            if key is not None:
+                assert getattr(dock.params, key) == want, name
+                assert getattr(p, key) == want, name
+            else:
+                assert p.spp == 1
+            assert dock.scene.handle == handle and dock.scene.info().tin_triangles == tin_tris
+            got = dock.results[dock.params.method].rgba
+            ref = pipeline.render(dock.scene, p, camera=cam).rgba
+            assert np.array_equal(got, ref), name
+            if prev is not None and got.shape == prev.shape:
+                assert not np.array_equal(got, prev), name   # the setting shows
+            prev = got.copy()
+    finally:
+        dock.release()
+        dock.deleteLater()
+        QgsProject.instance().removeAllMapLayers()
