@@ -2,6 +2,7 @@
 
 initGui() and unload() mirror each other action for action.
 """
+import json
 import os
 
 from qgis.core import Qgis, QgsApplication, QgsMapLayerType, QgsProject, QgsWkbTypes
@@ -13,6 +14,8 @@ from .processing.provider import TerrasceneProvider
 
 ICON = os.path.join(os.path.dirname(os.path.abspath(__file__)), "icon.png")
 MENU = "&terrascene"
+#: the project entry (scope, key) holding the plugin's state as JSON
+PROJECT_SCOPE, PROJECT_KEY = "terrascene", "state"
 
 
 def tr(text):
@@ -87,14 +90,21 @@ class TerrascenePlugin:
         for layer in QgsProject.instance().mapLayers().values():
             self._hook_layer(layer)
         QgsProject.instance().layersAdded.connect(self._layers_added)
+        QgsProject.instance().writeProject.connect(self._write_project)
+        QgsProject.instance().readProject.connect(self._read_project)
         self._layers_hooked = True
+        self.restored = None
+        self._read_project()
 
     def unload(self):
         if self._layers_hooked:
-            try:
-                QgsProject.instance().layersAdded.disconnect(self._layers_added)
-            except (TypeError, RuntimeError):
-                pass
+            for sig, slot in ((QgsProject.instance().layersAdded, self._layers_added),
+                              (QgsProject.instance().writeProject, self._write_project),
+                              (QgsProject.instance().readProject, self._read_project)):
+                try:
+                    sig.disconnect(slot)
+                except (TypeError, RuntimeError):
+                    pass
             self._layers_hooked = False
         if self.layer_action is not None:
             self.iface.removeCustomActionForLayerType(self.layer_action)
@@ -129,6 +139,53 @@ class TerrascenePlugin:
             QgsApplication.processingRegistry().removeProvider(self.provider)
             self.provider = None
 
+    # -- saved with the project ----------------------------------------------------
+    def project_state(self):
+        """What the .qgz keeps: the dialog's inputs and settings, the dock's
+        view (its view request and the resolved camera) and view settings."""
+        st = {"version": 1}
+        if self.dialog is not None:
+            st["dialog"] = self.dialog.state()
+        elif self.restored and self.restored.get("dialog"):
+            st["dialog"] = self.restored["dialog"]
+        d = self.dock
+        if d is not None and d.scene is not None:
+            cam = d.camera()
+            st["view"] = {k: (list(v) if isinstance(v, (tuple, list)) else v)
+                          for k, v in (d.orbit or {}).items()}
+            st["camera"] = {"pos": list(cam.pos), "look": list(cam.look), "up": list(cam.up),
+                            "vfov": cam.vfov}
+            st["dock"] = {"quality": d.quality, "distortion": d.distortion,
+                          "side_by_side": d.side_by_side, "method": d.params.method,
+                          "exaggeration": d.params.exaggeration,
+                          "sun_azimuth": d.params.sun_azimuth,
+                          "sun_altitude": d.params.sun_altitude,
+                          "shadows": d.params.shadows, "outlines": d.params.outlines}
+        elif self.restored:
+            for k in ("view", "camera", "dock"):
+                if k in self.restored:
+                    st[k] = self.restored[k]
+        return st
+
+    def _write_project(self, *_):
+        try:
+            QgsProject.instance().writeEntry(PROJECT_SCOPE, PROJECT_KEY,
+                                             json.dumps(self.project_state()))
+        except Exception as exc:  # never break the project's save
+            self._message(tr("could not store the 3D view in the project: %s") % exc,
+                          Qgis.Warning, 8)
+
+    def _read_project(self, *_):
+        text, ok = QgsProject.instance().readEntry(PROJECT_SCOPE, PROJECT_KEY, "")
+        self.restored = None
+        if ok and text:
+            try:
+                self.restored = json.loads(text)
+            except ValueError:
+                self.restored = None
+        if self.restored and self.dialog is not None and self.restored.get("dialog"):
+            self.dialog.apply_state(self.restored["dialog"])
+
     def _hook_layer(self, layer):
         if self.layer_action is not None and _is_polygon(layer):
             self.iface.addCustomActionForLayer(self.layer_action, layer)
@@ -154,6 +211,10 @@ class TerrascenePlugin:
             self.dialog = TerrasceneDialog(self.iface.mainWindow())
             self.dialog.accepted.connect(self._dialog_accepted)
         self.dialog.prefill(layer if _is_polygon(layer) else None)
+        st = self.restored or {}
+        if st.get("dialog") and (layer is None or layer.id() == st["dialog"].get("parcels")):
+            # the project's inputs and settings (reopened project: same view)
+            self.dialog.apply_state(st["dialog"])
         self.dialog.show()
         self.dialog.raise_()
         self.dialog.activateWindow()
@@ -219,6 +280,12 @@ class TerrascenePlugin:
     def run_job(self, job):
         """Start a RenderTask for a dialog job (dict from TerrasceneDialog.collect)."""
         from .core.task import RenderTask
+        st = self.restored or {}
+        if st.get("camera") and job["params"].camera is None and \
+                st.get("dialog", {}).get("parcels") == job.get("layer_id"):
+            # the project's saved view: its camera, exactly
+            job["params"] = job["params"].copy(camera=dict(st["camera"]))
+            job["dock"] = st.get("dock")
         methods = ["flatten", "projection"] if job["side_by_side"] else [job["params"].method]
         task = RenderTask(job["inputs"], job["params"], methods,
                           on_done=lambda t, ok, job=job: self._task_done(t, ok, job))
@@ -292,5 +359,8 @@ class TerrascenePlugin:
         self.dock.set_result(task.scene, task.results, job["params"], job["layer"],
                              side_by_side=job["side_by_side"])
         task.scene = None  # the dock owns it now
+        ds = job.get("dock")
+        if ds:
+            self.dock.apply_settings(quality=ds.get("quality"), distortion=ds.get("distortion"))
         self.dock.show()
         self.dock.raise_()

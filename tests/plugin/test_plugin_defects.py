@@ -606,3 +606,61 @@ def test_processing_dialog_leaves_textures_empty(provider, sample, tmp_path, alg
                                     "OUTPUT": str(tmp_path / "o.png")})
     finally:
         QgsProject.instance().removeAllMapLayers()
+
+
+# ---------------------------------------------------------------------------
+# feature 3: saved with the project, the same view after reopening
+# ---------------------------------------------------------------------------
+@needs_render()
+def test_project_saves_inputs_settings_and_camera(qgis_app, sample, tmp_path):
+    from terrascene_qgis import classFactory
+    iface, _mw, plugin, parcels, dlg = plugin_with_sample(sample)
+    qgz = str(tmp_path / "farm.qgz")
+    try:
+        dlg.sun_az.setValue(123.0)
+        dlg.exag.setValue(2.5)
+        dlg.method.setCurrentIndex(1)              # projection
+        dlg.buttons.button(dlg.buttons.Ok).click()
+        wait_task(plugin.tasks[0])
+        wait_idle()
+        dock = plugin.dock
+        dock.orbit.update({"azimuth": 77.123456789, "tilt": 41.5, "zoom": 0.8})
+        dock.apply_settings(quality=1, distortion=True)
+        wait_idle()
+        cam = dock.camera()
+        saved = (tuple(cam.pos), tuple(cam.look), cam.vfov)
+        assert QgsProject.instance().write(qgz)
+    finally:
+        plugin.unload()
+        QgsProject.instance().clear()
+    # reopen in a fresh plugin, press the button, Render
+    from qgis.core import QgsSettings
+    QgsSettings().remove("terrascene")                 # nothing from the settings
+    iface2, _mw2 = make_iface()
+    plugin2 = classFactory(iface2)
+    plugin2.initGui()
+    try:
+        assert QgsProject.instance().read(qgz)
+        lyr = [l for l in QgsProject.instance().mapLayers().values() if l.name() == "parcels"][0]
+        iface2.activeLayer.return_value = lyr
+        plugin2._open_from_toolbar()
+        d2 = plugin2.dialog
+        assert d2.parcels.currentLayer().id() == lyr.id()
+        assert d2.sun_az.value() == 123.0 and d2.exag.value() == 2.5
+        assert d2.method.currentData() == "projection"
+        assert d2.elev.currentLayer() is not None and d2.elev.currentLayer().name() == "elevation"
+        assert d2.veg_fields() == VEG
+        d2.buttons.button(d2.buttons.Ok).click()
+        assert plugin2.tasks, d2.error.text()
+        wait_task(plugin2.tasks[0])
+        wait_idle()
+        dock2 = plugin2.dock
+        c2 = dock2.camera()
+        for a, b in zip(saved[0] + saved[1], tuple(c2.pos) + tuple(c2.look)):
+            assert abs(a - b) <= 1e-6, (saved, c2)
+        assert abs(saved[2] - c2.vfov) <= 1e-6
+        assert dock2.quality == 1 and dock2.distortion
+        assert dock2.params.method == "projection" and dock2.params.exaggeration == 2.5
+    finally:
+        plugin2.unload()
+        QgsProject.instance().clear()

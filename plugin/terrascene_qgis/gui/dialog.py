@@ -291,6 +291,72 @@ class TerrasceneDialog(QDialog):
         el = self.elev.currentLayer()
         s.setValue(S + "elevation_layer", el.name() if el is not None else "")
 
+    # -- the project's copy (saved in the .qgz, restored on open) ----------------------
+    def state(self):
+        """The dialog's inputs and settings as plain JSON-able values (layers
+        by id)."""
+        def lid(combo):
+            lyr = combo.currentLayer()
+            return lyr.id() if lyr is not None else None
+        return {"parcels": lid(self.parcels), "veg_fields": self.veg_fields(),
+                "selected_only": self.selected_only.isChecked(),
+                "elevation_kind": self.elev_kind.currentData(), "elevation": lid(self.elev),
+                "z_field": self.zfield.currentField() or "",
+                "textures_from_layer": self.tex_layer_radio.isChecked(),
+                "textures_csv": self.tex_csv.filePath(), "textures_layer": lid(self.tex_layer),
+                "side_by_side": self.side_by_side.isChecked(),
+                "write_back": self.write_back.isChecked(),
+                "params": {k: v for k, v in self.params().__dict__.items()
+                           if k not in ("camera", "preview", "transparent")}}
+
+    def apply_state(self, st):
+        """Set the dialog from :meth:`state` (missing layers are skipped)."""
+        prj = QgsProject.instance()
+
+        def layer(key):
+            return prj.mapLayer(st.get(key) or "") if st.get(key) else None
+        pl = layer("parcels")
+        if pl is not None:
+            self.parcels.setLayer(pl)
+            self._parcels_changed(pl)
+            want = set(st.get("veg_fields") or [])
+            if want:
+                for i in range(self.veg.count()):
+                    it = self.veg.item(i)
+                    it.setCheckState(Qt.Checked if it.text() in want else Qt.Unchecked)
+        self.selected_only.setChecked(bool(st.get("selected_only", False)))
+        kind = st.get("elevation_kind")
+        if kind in ELEV_KINDS:
+            self.elev_kind.setCurrentIndex(ELEV_KINDS.index(kind))
+        el = layer("elevation")
+        if el is not None:
+            self.elev.setLayer(el)
+            self._elev_changed(el)
+            if st.get("z_field"):
+                self.zfield.setField(st["z_field"])
+        self.tex_layer_radio.setChecked(bool(st.get("textures_from_layer")))
+        self.tex_csv_radio.setChecked(not st.get("textures_from_layer"))
+        if st.get("textures_csv"):
+            self.tex_csv.setFilePath(st["textures_csv"])
+        tl = layer("textures_layer")
+        if tl is not None:
+            self.tex_layer.setLayer(tl)
+        self.side_by_side.setChecked(bool(st.get("side_by_side")))
+        self.write_back.setChecked(bool(st.get("write_back")))
+        p = st.get("params") or {}
+        self.method.setCurrentIndex(max(0, self.method.findData(p.get("method", "flatten"))))
+        self.scale.setCurrentIndex(max(0, self.scale.findData(p.get("scale", "fit"))))
+        self.mpr.setValue(float(p.get("metres_per_repeat", self.mpr.value())))
+        self.width_.setValue(int(p.get("width", self.width_.value())))
+        self.height_.setValue(int(p.get("height", self.height_.value())))
+        self.spp.setCurrentIndex(max(0, self.spp.findData(int(p.get("spp", 4)))))
+        self.sun_az.setValue(float(p.get("sun_azimuth", self.sun_az.value())))
+        self.sun_alt.setValue(float(p.get("sun_altitude", self.sun_alt.value())))
+        self.exag.setValue(float(p.get("exaggeration", self.exag.value())))
+        self.shadows.setChecked(bool(p.get("shadows", False)))
+        self.outlines.setChecked(bool(p.get("outlines", False)))
+        self._update_preview()
+
     # -- prefill -------------------------------------------------------------------
     def prefill(self, layer=None):
         """Select ``layer`` as parcels; guess elevation and texture table."""
