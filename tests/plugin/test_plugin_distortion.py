@@ -268,3 +268,50 @@ def test_live_controls_rerender_without_rebuilding(qgis_app, sample):
         dock.release()
         dock.deleteLater()
         QgsProject.instance().removeAllMapLayers()
+
+
+@needs_render()
+def test_pan_follows_the_mouse_and_keyboard_orbits(qgis_app, sample):
+    from qgis.PyQt.QtCore import QEvent, QPoint, QPointF, Qt
+    from qgis.PyQt.QtGui import QKeyEvent, QMouseEvent
+    dock, _parcels = _dock(sample)
+    try:
+        dock.orbit.update({"tilt": 0.0})        # top-down: the ground moves rigidly
+        dock.render_now(False)
+        fid0 = dock.results["flatten"].fid.copy()
+        vals, counts = np.unique(fid0[fid0 >= 0], return_counts=True)
+        f = int(vals[np.argmax(counts)])        # the largest parcel in view
+        x0 = np.nonzero(fid0 == f)[1].mean()
+        y0 = np.nonzero(fid0 == f)[0].mean()
+        v = dock.view
+        c = v.rect().center()
+        # a right-button drag of 60 px to the right, 30 px down, with real events
+        for k in range(0, 7):
+            et = QEvent.MouseButtonPress if k == 0 else QEvent.MouseMove
+            btns = Qt.RightButton
+            QCoreApplication.sendEvent(v, QMouseEvent(et, QPointF(c + QPoint(10 * k, 5 * k)),
+                                                      Qt.RightButton, btns, Qt.NoModifier))
+        QCoreApplication.sendEvent(v, QMouseEvent(QEvent.MouseButtonRelease,
+                                                  QPointF(c + QPoint(60, 30)), Qt.RightButton,
+                                                  Qt.NoButton, Qt.NoModifier))
+        wait_idle()
+        dock.render_now(False)
+        fid1 = dock.results["flatten"].fid
+        x1 = np.nonzero(fid1 == f)[1].mean()
+        y1 = np.nonzero(fid1 == f)[0].mean()
+        sx = fid1.shape[1] / float(v.width())
+        assert x1 - x0 == pytest.approx(60 * sx, rel=0.25), (x0, x1)
+        assert y1 - y0 == pytest.approx(30 * sx, rel=0.35), (y0, y1)
+        # keyboard: Left orbits by +5 degrees, '+' zooms in
+        az = dock.orbit["azimuth"]
+        d = dock.orbit.get("zoom", 1.0)
+        QCoreApplication.sendEvent(v, QKeyEvent(QEvent.KeyPress, Qt.Key_Left, Qt.NoModifier))
+        assert dock.orbit["azimuth"] == pytest.approx((az + 5.0) % 360.0)
+        QCoreApplication.sendEvent(v, QKeyEvent(QEvent.KeyPress, Qt.Key_Plus, Qt.NoModifier,
+                                                "+"))
+        assert dock.orbit.get("zoom", 1.0) == pytest.approx(0.85 * d)
+        wait_idle()
+    finally:
+        dock.release()
+        dock.deleteLater()
+        QgsProject.instance().removeAllMapLayers()

@@ -12,7 +12,7 @@ import numpy as np
 from qgis.core import Qgis, QgsApplication, QgsMessageLog, QgsProject, QgsSettings, QgsTask
 from qgis.gui import QgsDockWidget
 from qgis.PyQt.QtCore import QCoreApplication, QPoint, QRect, Qt, pyqtSignal
-from qgis.PyQt.QtGui import QColor, QFont, QPainter
+from qgis.PyQt.QtGui import QColor, QFont, QImage, QPainter
 from qgis.PyQt.QtWidgets import (QAction, QCheckBox, QComboBox, QDoubleSpinBox, QFileDialog,
                                  QHBoxLayout, QHeaderView, QLabel, QSplitter, QTableWidget,
                                  QTableWidgetItem, QToolBar, QVBoxLayout, QWidget)
@@ -25,6 +25,10 @@ TILT_DEG_PER_PX = 0.3
 CLICK_SLOP_PX = 4
 MAX_TILT = 88.0
 HIGHLIGHT = (255, 230, 0)   # tint of the identified parcel
+KEY_ORBIT_DEG = 5.0         # arrows: azimuth / tilt step
+KEY_PAN_PX = 40             # shift + arrows: pan step, as a drag of that many pixels
+KEYS = (Qt.Key_Left, Qt.Key_Right, Qt.Key_Up, Qt.Key_Down, Qt.Key_Plus, Qt.Key_Minus,
+        Qt.Key_Equal, Qt.Key_Home)
 
 
 def tr(text):
@@ -38,6 +42,8 @@ class ImageView(QWidget):
     drag_finished = pyqtSignal()
     clicked = pyqtSignal(int, int)       # image pixel x, y
     wheeled = pyqtSignal(float)          # steps (+ = zoom in)
+    panned = pyqtSignal(int, int)        # dx, dy of a right (or shift+left) drag
+    key = pyqtSignal(int, int)           # Qt key, modifiers
 
     def __init__(self, parent=None):
         super().__init__(parent)
@@ -52,6 +58,8 @@ class ImageView(QWidget):
         self._moved = False
         self.setMinimumSize(200, 140)
         self.setMouseTracking(False)
+        self.setFocusPolicy(Qt.StrongFocus)
+        self._pan = False
 
     def set_image(self, image, labels=()):
         self.image = image
@@ -128,10 +136,12 @@ class ImageView(QWidget):
             p.drawText(bar.x(), bar.bottom(), tr("(colour scale: library too old)"))
 
     def mousePressEvent(self, ev):  # noqa: N802
-        if ev.button() == Qt.LeftButton:
+        self.setFocus(Qt.MouseFocusReason)
+        if ev.button() in (Qt.LeftButton, Qt.RightButton):
             self._press = ev.pos()
             self._last = ev.pos()
             self._moved = False
+            self._pan = ev.button() == Qt.RightButton or bool(ev.modifiers() & Qt.ShiftModifier)
 
     def mouseMoveEvent(self, ev):  # noqa: N802
         if self._press is None:
@@ -142,21 +152,28 @@ class ImageView(QWidget):
             d = ev.pos() - self._last
             self._last = ev.pos()
             if d.x() or d.y():
-                self.dragged.emit(d.x(), d.y())
+                (self.panned if self._pan else self.dragged).emit(d.x(), d.y())
 
     def mouseReleaseEvent(self, ev):  # noqa: N802
-        if ev.button() != Qt.LeftButton or self._press is None:
+        if ev.button() not in (Qt.LeftButton, Qt.RightButton) or self._press is None:
             return
         moved, self._press = self._moved, None
         if moved:
             self.drag_finished.emit()
-        else:
+        elif ev.button() == Qt.LeftButton:
             xy = self.to_image(ev.pos())
             if xy is not None:
                 self.clicked.emit(xy[0], xy[1])
 
     def wheelEvent(self, ev):  # noqa: N802
         self.wheeled.emit(ev.angleDelta().y() / 120.0)
+
+    def keyPressEvent(self, ev):  # noqa: N802
+        if ev.key() in KEYS:
+            self.key.emit(ev.key(), int(ev.modifiers()))
+            ev.accept()
+        else:
+            super().keyPressEvent(ev)
 
 
 def _lerp_stops(stops, v):
@@ -172,6 +189,19 @@ def _lerp_stops(stops, v):
 
 
 METHOD_LABEL = {"flatten": "flattening", "projection": "projection"}
+
+
+def view_of_camera(cam):
+    """trs_view_from_camera, with the azimuth of a top-down camera (tilt 0)
+    read from its up vector (the library reports 0 there, which turned the
+    view when a pan or a key made the request explicit)."""
+    v = _ts().Scene.view_from_camera(cam)
+    if abs(v.tilt) < 1e-6:
+        ux, uy = cam.up[0], cam.up[1]
+        if math.hypot(ux, uy) > 1e-9:
+            # the up vector of a camera at azimuth a is -(sin a, cos a) on the ground
+            v.azimuth = math.degrees(math.atan2(-ux, -uy)) % 360.0
+    return v
 
 
 class _FullRender(QgsTask):
@@ -235,6 +265,10 @@ class ResultDock(QgsDockWidget):
         self.figures = {}        # {method: trs_distortion of the scene}
         self._fid_index = None   # {fid: parcel index}
         self._last_exag = None
+        self.fast_display = True  # the core's buffer straight into the QImage
+        self._bufs = {}
+        self._shown_buffer = None  # keeps the array behind the shown QImage alive
+        self.frame_ms = {}         # the last frame's times: core, display
 
         w = QWidget()
         lay = QVBoxLayout(w)
@@ -261,6 +295,8 @@ class ResultDock(QgsDockWidget):
         self.view.drag_finished.connect(self._drag_done)
         self.view.clicked.connect(self.identify)
         self.view.wheeled.connect(self._wheel)
+        self.view.panned.connect(self._pan)
+        self.view.key.connect(self._key)
         split.addWidget(self.view)
         self.figures_label = QLabel()
         self.figures_label.setObjectName("TerrasceneFigures")
@@ -508,7 +544,7 @@ class ResultDock(QgsDockWidget):
         an orbit about its look point."""
         asked = {k: v for k, v in (params.camera or {}).items() if v is not None}
         if asked.get("pos") is not None:
-            v = _ts().Scene.view_from_camera(cam)
+            v = view_of_camera(cam)
             return {"azimuth": v.azimuth, "tilt": v.tilt, "distance": v.distance,
                     "target": tuple(v.target), "vfov": v.vfov}
         return asked
@@ -517,7 +553,7 @@ class ResultDock(QgsDockWidget):
         """Azimuth and tilt of the current view (read back from its camera when
         the request leaves them to the default)."""
         if "azimuth" not in self.orbit or "tilt" not in self.orbit:
-            v = _ts().Scene.view_from_camera(self.camera())
+            v = view_of_camera(self.camera())
             self.orbit.setdefault("azimuth", v.azimuth)
             self.orbit.setdefault("tilt", v.tilt)
 
@@ -579,8 +615,23 @@ class ResultDock(QgsDockWidget):
         cam = self.camera()
         p = self.view_params(preview=preview)
         for m in self.methods():
-            self.results[m] = pipeline.render(self.scene, p.copy(method=m), camera=cam)
+            rgba, fid = self._buffers(m, p.width, p.height)
+            self.results[m] = pipeline.render(self.scene, p.copy(method=m), camera=cam,
+                                              rgba=rgba, fid=fid)
         self._show()
+
+    def _buffers(self, method, w, h):
+        """The preview's own rgba/fid buffers, reused frame after frame (the
+        core renders into them; the shown QImage points at rgba, no copy).
+        Background renders get fresh ones."""
+        if not self.fast_display:
+            return None, None
+        key = (method, w, h)
+        bufs = self._bufs.get(method)
+        if bufs is None or bufs[0] != key:
+            bufs = (key, np.zeros((h, w, 4), np.uint8), np.zeros((h, w), np.int64))
+            self._bufs[method] = bufs
+        return bufs[1], bufs[2]
 
     def render_full(self):
         """Full-quality render of the view in the background: the newest
@@ -635,6 +686,67 @@ class ResultDock(QgsDockWidget):
         self.orbit["tilt"] = max(0.0, min(MAX_TILT, self.orbit["tilt"] - dy * TILT_DEG_PER_PX))
         self._safe(self.render_now, True)
 
+    def _explicit_orbit(self):
+        """Make the view request explicit (azimuth, tilt, distance, target,
+        vfov of the current camera) so that moving its target keeps the rest."""
+        if not all(k in self.orbit for k in ("azimuth", "tilt", "distance", "target")):
+            v = view_of_camera(self.camera())
+            self.orbit = {"azimuth": v.azimuth, "tilt": v.tilt, "distance": v.distance,
+                          "target": tuple(v.target), "vfov": v.vfov}
+
+    def pan_by(self, dx, dy):
+        """Move the view's target so that the ground under the view follows a
+        drag of (dx, dy) pixels (right / shift drag, shift + arrows)."""
+        self._explicit_orbit()
+        cam = self.camera()
+        pos, look, up = (np.asarray(cam.pos, float), np.asarray(cam.look, float),
+                         np.asarray(cam.up, float))
+        fwd = look - pos
+        d = float(np.linalg.norm(fwd))
+        fwd /= d
+        right = np.cross(fwd, up)
+        right /= np.linalg.norm(right)
+        sup = np.cross(right, fwd)               # screen up
+        # their directions on the ground (the target moves in its plane)
+        rg = np.array([right[0], right[1], 0.0])
+        ug = np.array([sup[0], sup[1], 0.0])
+        if np.linalg.norm(ug) < 1e-9:            # horizontal view: up is z
+            ug = np.array([fwd[0], fwd[1], 0.0])
+        rg /= max(1e-12, np.linalg.norm(rg))
+        ug /= max(1e-12, np.linalg.norm(ug))
+        per_px = 2.0 * d * math.tan(math.radians(cam.vfov) / 2.0) / max(1, self.view.height())
+        # the ground follows the cursor: the target moves the other way
+        t = np.asarray(self.orbit["target"], float) - dx * per_px * rg + dy * per_px * ug
+        self.orbit["target"] = tuple(float(v) for v in t)
+
+    def _pan(self, dx, dy):
+        if self.scene is None:
+            return
+        self.pan_by(dx, dy)
+        self._safe(self.render_now, True)
+
+    def _key(self, key, mods):
+        if self.scene is None:
+            return
+        shift = bool(mods & int(Qt.ShiftModifier))
+        if key == Qt.Key_Home:
+            return self.reset_view()
+        if key in (Qt.Key_Plus, Qt.Key_Equal):
+            return self._wheel(1.0)
+        if key == Qt.Key_Minus:
+            return self._wheel(-1.0)
+        if shift:
+            dx = {Qt.Key_Left: -KEY_PAN_PX, Qt.Key_Right: KEY_PAN_PX}.get(key, 0)
+            dy = {Qt.Key_Up: -KEY_PAN_PX, Qt.Key_Down: KEY_PAN_PX}.get(key, 0)
+            self.pan_by(dx, dy)
+        else:
+            self._angles()
+            da = {Qt.Key_Left: KEY_ORBIT_DEG, Qt.Key_Right: -KEY_ORBIT_DEG}.get(key, 0.0)
+            dt = {Qt.Key_Up: -KEY_ORBIT_DEG, Qt.Key_Down: KEY_ORBIT_DEG}.get(key, 0.0)
+            self.orbit["azimuth"] = (self.orbit["azimuth"] + da) % 360.0
+            self.orbit["tilt"] = max(0.0, min(MAX_TILT, self.orbit["tilt"] + dt))
+        self._safe(self.render_full)
+
     def _drag_done(self):
         self._safe(self.render_full)
 
@@ -685,7 +797,10 @@ class ResultDock(QgsDockWidget):
             r = self.results.get(m)
             if r is None or r.rgba is None:
                 continue
-            parts.append(pipeline.composite_sky(r.rgba, *pipeline.sky_of(r)))
+            if self.fast_display and r.options.composite_sky:
+                parts.append(r.rgba[..., :3])    # the core composited the sky
+            else:
+                parts.append(pipeline.composite_sky(r.rgba, *pipeline.sky_of(r)))
         if not parts:
             return None
         if self.stacked():
@@ -695,6 +810,29 @@ class ResultDock(QgsDockWidget):
         return np.concatenate([p[:h] for p in parts], axis=1)
 
     def _show(self):
+        import time
+        t0 = time.perf_counter()
+        ms = self.methods()
+        r = self.results.get(ms[0])
+        if (self.fast_display and len(ms) == 1 and self.highlight is None and r is not None
+                and r.rgba is not None and r.options.composite_sky):
+            # one view, sky composited by the core (alpha 255): hand its
+            # buffer to QImage as it is (no numpy pass, no copy)
+            a = r.rgba
+            if a.flags.c_contiguous:
+                self._shown_buffer = a
+                img = QImage(a.data, a.shape[1], a.shape[0], a.strides[0],
+                             QImage.Format_RGBA8888)
+                self.view.stacked = False
+                self.view.set_image(img, [])
+                self.frame_ms = {"core": r.stats.render_ms,
+                                 "display": 1000.0 * (time.perf_counter() - t0)}
+                return
+        self._show_composed()
+        self.frame_ms = {"core": r.stats.render_ms if r is not None else 0.0,
+                         "display": 1000.0 * (time.perf_counter() - t0)}
+
+    def _show_composed(self):
         img = self.composed()
         if img is None:
             return
