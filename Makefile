@@ -209,6 +209,9 @@ $(B)/tools/cgal_cdt_ref: tests/tools/cgal_cdt_ref.cpp
 
 bench: all $(BENCHES) $(EMBREE_REF) $(CGAL_REF) $(CGAL_CDT_REF)
 	@for b in $(BENCHES); do echo "== $$b"; $$b || echo "(benchmark $$b exited $$?)"; done
+	@echo "== tests/bench/bench_plugin_orbit.py (the plugin dock's orbit frame time)"; \
+	  TERRASCENE_LIBRARY=$(CURDIR)/$(B)/libterrascene.so.0 QT_QPA_PLATFORM=offscreen \
+	  $(PYTHON) tests/bench/bench_plugin_orbit.py || echo "(bench_plugin_orbit exited $$?)"
 
 # ---- demo -------------------------------------------------------------------
 demo: all
