@@ -7,13 +7,13 @@ thread) only when WRITE_TEXTURE_FIELD is true.
 """
 import os
 
-from qgis.core import (QgsProcessing, QgsProcessingAlgorithm, QgsProcessingException,
+from qgis.core import (QgsProcessingAlgorithm, QgsProcessingException,
                        QgsProcessingParameterBoolean, QgsProcessingParameterEnum,
-                       QgsProcessingParameterFileDestination, QgsProcessingParameterField,
+                       QgsProcessingParameterFileDestination,
                        QgsProcessingParameterNumber, QgsProcessingParameterRasterDestination,
-                       QgsProcessingParameterString, QgsProcessingParameterVectorLayer)
+                       QgsProcessingParameterString)
 
-from ..core import adapters, pipeline, writeback
+from ..core import pipeline, writeback
 from . import common
 from .common import tr
 
@@ -90,18 +90,7 @@ class RenderAlgorithm(QgsProcessingAlgorithm):
 
     def initAlgorithm(self, config=None):  # noqa: N802
         common.add_parcel_params(self)
-        self.addParameter(QgsProcessingParameterVectorLayer(
-            "ELEVATION", tr("Elevation points (PointZ, or a Z field)"),
-            [QgsProcessing.TypeVectorPoint], None, True))
-        self.addParameter(QgsProcessingParameterField(
-            "Z_FIELD", tr("Z field of the elevation points (empty: the geometry's Z)"), None,
-            "ELEVATION", QgsProcessingParameterField.Numeric, False, True))
-        from qgis.core import QgsProcessingParameterRasterLayer
-        self.addParameter(QgsProcessingParameterRasterLayer(
-            "DEM", tr("DEM raster (instead of or besides the points)"), None, True))
-        self.addParameter(QgsProcessingParameterVectorLayer(
-            "TIN", tr("Existing TIN (triangles with Z)"), [QgsProcessing.TypeVectorPolygon],
-            None, True))
+        common.add_elevation_params(self)
         common.add_texture_param(self)
         num = QgsProcessingParameterNumber
         self.addParameter(num("WIDTH", tr("Image width (pixels)"), num.Integer, 1280, True, 16,
@@ -181,22 +170,7 @@ class RenderAlgorithm(QgsProcessingAlgorithm):
 
     def _read_layers(self, parameters, context):
         layer, parcels = common.parcels(self, parameters, context)
-        elevation = []
-        ev = self.parameterAsVectorLayer(parameters, "ELEVATION", context)
-        zf = self.parameterAsString(parameters, "Z_FIELD", context) or None
-        try:
-            if ev is not None:
-                elevation.append(adapters.points_from_layer(ev, zf))
-            dem = self.parameterAsRasterLayer(parameters, "DEM", context)
-            if dem is not None:
-                elevation.append(adapters.dem_from_raster(dem))
-            tin = self.parameterAsVectorLayer(parameters, "TIN", context)
-            if tin is not None:
-                elevation.append(adapters.tin_from_layer(tin))
-        except adapters.InputProblem as exc:
-            raise QgsProcessingException("ELEVATION: %s" % exc)
-        if not elevation:
-            raise QgsProcessingException(tr("ELEVATION: give elevation points, a DEM or a TIN"))
+        elevation = common.elevation(self, parameters, context)
         table = common.textures(self, parameters, context)
         unused = self.parameterAsString(parameters, "UNUSED_TYPE", context) or "unused"
         self._inputs = pipeline.SceneInputs(parcels, elevation, table, unused_type=unused)

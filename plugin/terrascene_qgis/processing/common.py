@@ -108,3 +108,40 @@ def bindings():
 def core_error(exc):
     """QgsProcessingException from a bindings error (no traceback for the user)."""
     return QgsProcessingException(str(exc))
+
+
+def add_elevation_params(alg):
+    """ELEVATION (points), Z_FIELD, DEM, TIN: at least one of them."""
+    from qgis.core import QgsProcessingParameterRasterLayer
+    alg.addParameter(QgsProcessingParameterVectorLayer(
+        "ELEVATION", tr("Elevation points (PointZ, or a Z field)"),
+        [QgsProcessing.TypeVectorPoint], None, True))
+    alg.addParameter(QgsProcessingParameterField(
+        "Z_FIELD", tr("Z field of the elevation points (empty: the geometry's Z)"), None,
+        "ELEVATION", QgsProcessingParameterField.Numeric, False, True))
+    alg.addParameter(QgsProcessingParameterRasterLayer(
+        "DEM", tr("DEM raster (instead of or besides the points)"), None, True))
+    alg.addParameter(QgsProcessingParameterVectorLayer(
+        "TIN", tr("Existing TIN (triangles with Z)"), [QgsProcessing.TypeVectorPolygon],
+        None, True))
+
+
+def elevation(alg, parameters, context):
+    """[adapters.Elevation] of ELEVATION / DEM / TIN (main thread)."""
+    out = []
+    ev = alg.parameterAsVectorLayer(parameters, "ELEVATION", context)
+    zf = alg.parameterAsString(parameters, "Z_FIELD", context) or None
+    try:
+        if ev is not None:
+            out.append(adapters.points_from_layer(ev, zf))
+        dem = alg.parameterAsRasterLayer(parameters, "DEM", context)
+        if dem is not None:
+            out.append(adapters.dem_from_raster(dem))
+        tin = alg.parameterAsVectorLayer(parameters, "TIN", context)
+        if tin is not None:
+            out.append(adapters.tin_from_layer(tin))
+    except adapters.InputProblem as exc:
+        fail("ELEVATION: %s" % exc)
+    if not out:
+        fail(tr("ELEVATION: give elevation points, a DEM or a TIN"))
+    return out

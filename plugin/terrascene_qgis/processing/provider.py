@@ -1,4 +1,4 @@
-"""Processing provider ``terrascene`` (algorithms selecttextures, render)."""
+"""Processing provider ``terrascene`` (algorithms selecttextures, render, tin, flatten)."""
 import os
 
 from qgis.core import QgsProcessingProvider
@@ -13,8 +13,11 @@ class TerrasceneProvider(QgsProcessingProvider):
     def loadAlgorithms(self):  # noqa: N802 - QGIS API
         from .alg_render import RenderAlgorithm
         from .alg_select import SelectTexturesAlgorithm
+        from .alg_tin import FlattenAlgorithm, TinAlgorithm
         self.addAlgorithm(SelectTexturesAlgorithm())
         self.addAlgorithm(RenderAlgorithm())
+        self.addAlgorithm(TinAlgorithm())
+        self.addAlgorithm(FlattenAlgorithm())
 
     def id(self):
         return "terrascene"
