@@ -5,8 +5,11 @@ TERRASCENE_E2E_DATA (folder with parcels.gpkg, elevation.gpkg, textures.csv).
 
 Steps: load the sample, check the toolbar button and the layer-tree context
 menu entry, CLICK the toolbar button (QTest on the real button widget), fill
-what the dialog did not guess, click its Render button, wait for the dock's
-image, orbit it with mouse events, click a parcel, save screenshots, write
+what the dialog did not guess, check that it fits 700 px (a 1366 x 768
+screen) with its buttons visible, click its Render button, wait for the
+dock's image, orbit it with mouse events, click a parcel, side by side, click
+the Distortion box (heat map, legend in the screenshot's pixels, the scene's
+and a clicked parcel's figures for both methods), save screenshots, write
 result.json, leave QGIS.  Every step is guarded: a failure is written to
 result.json and QGIS quits (os._exit as a last resort), never a modal dialog.
 """
@@ -15,7 +18,7 @@ import os
 import time
 import traceback
 
-from qgis.core import QgsApplication, QgsProject, QgsVectorLayer
+from qgis.core import QgsProject, QgsVectorLayer
 from qgis.PyQt.QtCore import QEvent, QPoint, QPointF, Qt, QTimer
 from qgis.PyQt.QtGui import QMouseEvent
 from qgis.PyQt.QtTest import QTest
@@ -167,8 +170,22 @@ def fill_dialog():
         dlg.tex_csv.setFilePath(os.path.join(DATA, "textures.csv"))
     dlg.width_.setValue(800)
     dlg.height_.setValue(500)
-    later(1200, lambda: shot("01_dialog.png"))
+    # a 1366 x 768 screen: the dialog shrinks to 700 px (settings scroll) and
+    # Render / Cancel stay inside it (they were off-screen at 984 px)
+    dlg.move(0, 0)
+    dlg.resize(dlg.width(), 700)
+    later(1000, lambda: dialog_fits(dlg))
     later(1500, lambda: click_render(dlg))
+
+
+def dialog_fits(dlg):
+    btn = dlg.findChild(QPushButton, "renderButton")
+    top = btn.mapTo(dlg, QPoint(0, 0)).y()
+    log("dialog-1366x768", height=dlg.height(), render_button_top=top,
+        visible=btn.isVisible())
+    assert dlg.height() <= 700 and btn.isVisible() and top + btn.height() <= dlg.height(), \
+        "the dialog does not fit 700 px with its buttons visible"
+    shot("01_dialog.png")
 
 
 def click_render(dlg):
@@ -209,7 +226,7 @@ def orbit(d):
     log("drag", preview=int(d.results[d.params.method].options.preview),
         azimuth=d.orbit["azimuth"], tilt=d.orbit["tilt"])
     QTest.mouseRelease(v, Qt.LeftButton, Qt.NoModifier, c + QPoint(105, 28))
-    wait_for(lambda: d._task is None and d.results[d.params.method].options.preview == 0,
+    wait_for(lambda: not d._tasks and d.results[d.params.method].options.preview == 0,
              lambda: orbited(d, first), "the full-quality render after the drag")
 
 
@@ -243,14 +260,79 @@ def identified(d, fid):
     # side by side with the projection mapping: click the dock's toolbar button
     tb = d.findChild(QToolBar, "TerrasceneDockToolbar")
     QTest.mouseClick(tb.widgetForAction(d.act_side), Qt.LeftButton)
-    wait_for(lambda: d._task is None and "projection" in d.results and
-             d.view.image.width() == 2 * d.results[d.params.method].rgba.shape[1],
+    wait_for(lambda: not d._tasks and "projection" in d.results and
+             d.results["projection"].options.preview == 0 and
+             (d.view.image.width(), d.view.image.height()) ==
+             tuple(reversed(d.composed().shape[:2])),
              lambda: side_by_side(d), "the side-by-side render")
 
 
 def side_by_side(d):
-    log("side-by-side", image=[d.view.image.width(), d.view.image.height()])
-    later(800, lambda: (shot("05_side_by_side.png"), finish(True)))
+    w, h = d.view_size()
+    log("side-by-side", image=[d.view.image.width(), d.view.image.height()], half=[w, h],
+        stacked=d.stacked(), view=[d.view.width(), d.view.height()])
+    assert min(w, h) > 310, "the side-by-side halves are small (%dx%d)" % (w, h)
+    later(800, lambda: (shot("05_side_by_side.png"), distortion(d)))
+
+
+def distortion(d):
+    """Click the dock's Distortion box: the heat map, its legend and the figures."""
+    from qgis.PyQt.QtWidgets import QCheckBox
+    STATE["textured"] = d.composed().copy()
+    box = d.findChild(QCheckBox, "dockDistortion")
+    assert box is not None and box.isVisible(), "no Distortion control in the dock"
+    QTest.mouseClick(box, Qt.LeftButton, Qt.NoModifier, QPoint(8, box.height() // 2))
+    log("click-distortion", checked=box.isChecked())
+    wait_for(lambda: not d._tasks and d.distortion and
+             all(r.options.shade == 2 for r in d.results.values()),
+             lambda: later(800, lambda: distortion_shown(d)), "the distortion view")
+
+
+def distortion_shown(d):
+    import numpy as np
+    from qgis.PyQt.QtWidgets import QLabel
+    heat = d.composed()
+    tex = STATE.pop("textured")
+    fid = np.concatenate([d.results[m].fid for m in d.methods()],
+                         axis=0 if d.stacked() else 1)
+    same_shape = heat.shape == tex.shape
+    changed = float((np.abs(heat.astype(int) - tex.astype(int)).max(axis=2)[fid >= 0] > 30)
+                    .mean()) if same_shape else 1.0
+    label = d.findChild(QLabel, "TerrasceneFigures")
+    log("distortion", changed_share=changed, figures=label.text(), legend=d.view.legend)
+    assert changed > 0.8, "the heat map does not replace the textures"
+    assert "flattening L2" in label.text() and "projection L2" in label.text(), label.text()
+    # the screenshot, checked by its pixels: the legend's white box over the image
+    p = os.path.join(OUT, "06_distortion.png")
+    QApplication.primaryScreen().grabWindow(0).save(p)
+    from qgis.PyQt.QtGui import QImage
+    shotimg = QImage(p)
+    lr = d.view.legend_rect()
+    g = d.view.mapToGlobal(lr.topLeft())
+    c = shotimg.pixelColor(g.x() - 2, g.y() + 20)
+    log("distortion-screenshot", path=p, legend_pixel=[c.red(), c.green(), c.blue()])
+    assert min(c.red(), c.green(), c.blue()) > 200, "no legend in the screenshot"
+    # a parcel's figures for both methods on a click
+    ys, xs = np.nonzero(d.results[d.methods()[0]].fid >= 0)
+    k = len(ys) // 2
+    y, x = int(ys[k]), int(xs[k])
+    f = int(d.results[d.methods()[0]].fid[y, x])
+    r = d.view.target_rect()
+    img = d.view.image
+    px = QPoint(r.x() + int((x + 0.5) * r.width() / img.width()),
+                r.y() + int((y + 0.5) * r.height() / img.height()))
+    QTest.mouseClick(d.view, Qt.LeftButton, Qt.NoModifier, px)
+    later(800, lambda: parcel_figures(d, f))
+
+
+def parcel_figures(d, fid):
+    from qgis.PyQt.QtWidgets import QLabel
+    text = d.findChild(QLabel, "TerrasceneFigures").text()
+    rows = [d.table.item(i, 0).text() for i in range(d.table.rowCount())]
+    log("parcel-figures", fid=fid, figures=text, rows=rows[-4:])
+    assert ("Parcel %d" % fid) in text, text
+    assert "L2 stretch (flattening)" in rows and "L2 stretch (projection)" in rows, rows
+    later(500, lambda: (shot("07_distortion_parcel.png"), finish(True)))
 
 
 QTimer.singleShot(500, watchdog)

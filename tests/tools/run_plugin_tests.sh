@@ -7,8 +7,11 @@
 #      in a fresh profile (pytest tests/plugin/test_qgis_process.py)
 #   4. real QGIS desktop under Xvfb, fresh profile, the plugin installed from
 #      the zip by the plugin installer (Install from ZIP):
-#      the toolbar button is clicked, the dock must show an image; judged by
-#      result.json under a timeout, never by QGIS's exit status.
+#      the toolbar button is clicked, the dialog must fit 700 px, the dock must
+#      show an image, orbit, identify, side by side, the distortion view (heat
+#      map, legend, figures; screenshots checked by pixels); judged by
+#      result.json under a timeout, never by QGIS's exit status; no
+#      QObject::moveToThread warning in QGIS's log.
 #
 # Without python3-qgis every step is skipped with the reason (exit 0); without
 # Xvfb only step 4 is.  Artifacts (screenshots, logs) go to
@@ -127,6 +130,13 @@ sys.exit(0 if r.get("ok") else 1)
 EOF
     then
         say "desktop e2e ok; screenshots in $E2E"
+        # issue 16: QGIS logged 8x "QObject::moveToThread: Current thread ... is
+        # not the object's thread" for the plugin's tasks
+        if grep -q "moveToThread" "$E2E/qgis.log"; then
+            say "FAILED: QObject::moveToThread warnings in $E2E/qgis.log:"
+            grep "moveToThread" "$E2E/qgis.log" | head -3
+            fail=1
+        fi
     else
         say "FAILED: desktop e2e (see $E2E/result.json, $E2E/progress.json, $E2E/qgis.log)"
         fail=1
