@@ -315,3 +315,55 @@ def test_pan_follows_the_mouse_and_keyboard_orbits(qgis_app, sample):
         dock.release()
         dock.deleteLater()
         QgsProject.instance().removeAllMapLayers()
+
+
+@needs_render()
+def test_add_view_to_layout_at_300_dpi(qgis_app, sample, tmp_path):
+    """The layout's picture is the view rendered for 300 dpi: exporting the
+    layout at 300 dpi gives, where the picture is, the pixels of a direct
+    render of the dock's camera at that size (not an upscaled screen grab)."""
+    from qgis.core import QgsLayoutExporter
+    from qgis.PyQt.QtGui import QImage
+    from terrascene_qgis.core import pipeline
+    dock, _parcels = _dock(sample)
+    try:
+        dock.orbit.update({"azimuth": 140.0})
+        layout, pic, label, (wpx, hpx) = dock.add_to_layout(width_mm=120.0, dpi=300,
+                                                            pos_mm=(20.0, 20.0))
+        assert wpx == round(120 / 25.4 * 300) and wpx > 1.5 * dock.view.width()
+        assert "flattening" in label.text() and "L2 stretch" in label.text()
+        out = str(tmp_path / "layout.png")
+        ex = QgsLayoutExporter(layout)
+        st = QgsLayoutExporter.ImageExportSettings()
+        st.dpi = 300
+        assert ex.exportToImage(out, st) == QgsLayoutExporter.Success
+        page = QImage(out)
+        assert abs(page.width() - 297 / 25.4 * 300) <= 1    # A4 landscape at 300 dpi
+        x0 = int(round(20 / 25.4 * 300))
+        ptr = page.convertToFormat(QImage.Format_RGB888)
+        bits = ptr.constBits()
+        bits.setsize(ptr.height() * ptr.bytesPerLine())
+        arr = np.frombuffer(bits, np.uint8).reshape(ptr.height(), ptr.bytesPerLine())
+        arr = arr[:, :ptr.width() * 3].reshape(ptr.height(), ptr.width(), 3)
+        # the reference: the same camera rendered straight at that size
+        cam = dock.scene.view_camera(pipeline.view_of(dock.orbit), wpx / float(hpx))
+        ref = pipeline.render(dock.scene, dock.params.copy(width=wpx, height=hpx), camera=cam)
+        want = ref.rgba[2:hpx - 2, 2:wpx - 2, :3].astype(int)
+        crop = arr[x0 + 2:x0 + hpx - 2, x0 + 2:x0 + wpx - 2].astype(int)
+        err = np.abs(crop - want).mean()
+        # the layout's painter resamples a little (2-3 levels on average); a
+        # screen grab of a quarter the size, scaled up, is far off
+        small = pipeline.render(dock.scene, dock.params.copy(width=wpx // 4, height=hpx // 4),
+                                camera=cam).rgba[..., :3]
+        up = np.repeat(np.repeat(small, 4, axis=0), 4, axis=1)
+        up = up[2:hpx - 2, 2:wpx - 2].astype(int)
+        coarse = np.abs(up[:crop.shape[0], :crop.shape[1]] - want[:up.shape[0], :up.shape[1]]) \
+            .mean()
+        print("layout picture vs a direct 300 dpi render: mean |diff| %.2f levels; an upscaled "
+              "quarter-size render: %.2f" % (err, coarse))
+        assert err < 5.0 and coarse > 2 * err
+    finally:
+        dock.release()
+        dock.deleteLater()
+        QgsProject.instance().removeAllMapLayers()
+        QgsProject.instance().layoutManager().clear()

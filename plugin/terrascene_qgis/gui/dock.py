@@ -366,6 +366,12 @@ class ResultDock(QgsDockWidget):
         for w in (self.c_method, self.c_distortion, self.c_exag, self.c_sun_az, self.c_sun_alt,
                   self.c_shadows, self.c_outlines, self.c_quality):
             box.addWidget(w)
+        self.act_layout = QAction(tr("Add view to layout"), self)
+        self.act_layout.setObjectName("terrasceneAddToLayout")
+        self.act_layout.setToolTip(tr("Put the current view into a print layout, rendered at "
+                                      "the layout's resolution, with a caption"))
+        self.act_layout.triggered.connect(lambda: self._safe(self.add_to_layout_action))
+        box.addAction(self.act_layout)
         self.c_method.currentIndexChanged.connect(self._controls_changed)
         self.c_distortion.toggled.connect(self._controls_changed)
         self.c_exag.valueChanged.connect(self._controls_changed)
@@ -915,6 +921,100 @@ class ResultDock(QgsDockWidget):
         return attrs
 
     # -- save -----------------------------------------------------------------------------------
+    # -- print layouts -------------------------------------------------------------------
+    LAYOUT_NAME = "terrascene"
+
+    def caption(self):
+        """The view's caption: mapping(s) and the scene's figures."""
+        figs = self.figures or self.scene_figures()
+        parts = []
+        for m in self.methods():
+            d = figs.get(m)
+            txt = METHOD_LABEL[m]
+            if d is not None and d.triangles:
+                txt += " (L2 stretch %s, Linf %s)" % (pipeline.fmt_stretch(d.l2_stretch),
+                                                      pipeline.fmt_stretch(d.linf_stretch))
+            parts.append(txt)
+        what = tr("distortion of ") if self.distortion else ""
+        return tr("terrascene 3D view, %s%s") % (what, "; ".join(parts))
+
+    def add_to_layout(self, layout=None, width_mm=180.0, dpi=None, pos_mm=(15.0, 15.0)):
+        """Put the current view into a print ``layout`` (default: the
+        project's layout "terrascene", created when missing) as a picture of
+        ``width_mm`` at the view's aspect, rendered for the layout's export
+        resolution (``dpi``, default the layout's) at the export quality: not
+        an upscaled screen grab.  A caption below names the mapping and its
+        figures.  Returns (layout, picture, label, (width_px, height_px))."""
+        import base64
+        from qgis.core import (QgsLayoutItemLabel, QgsLayoutItemPicture, QgsLayoutPoint,
+                               QgsLayoutSize, QgsPrintLayout, QgsUnitTypes)
+        from qgis.PyQt.QtCore import QBuffer, QByteArray, QIODevice
+        if self.scene is None:
+            raise OSError(tr("nothing to add: no view yet"))
+        prj = QgsProject.instance()
+        if layout is None:
+            layout = prj.layoutManager().layoutByName(self.LAYOUT_NAME)
+            if layout is None:
+                layout = QgsPrintLayout(prj)
+                layout.initializeDefaults()
+                layout.setName(self.LAYOUT_NAME)
+                prj.layoutManager().addLayout(layout)
+        dpi = float(dpi or layout.renderContext().dpi() or 300.0)
+        vw, vh = self.view_size()
+        per = len(self.methods())
+        if self.stacked():
+            aspect = vw / float(vh * per)
+        else:
+            aspect = vw * per / float(vh)
+        height_mm = width_mm / aspect
+        wpx = max(16, int(round(width_mm / 25.4 * dpi)))
+        hpx = max(16, int(round(height_mm / 25.4 * dpi)))
+        one = (wpx // per, hpx) if not self.stacked() else (wpx, hpx // per)
+        cam = self.scene.view_camera(pipeline.view_of(self.orbit), one[0] / float(one[1]))
+        p = self.params.copy(width=one[0], height=one[1], preview=False,
+                             shade="stretch" if self.distortion else "texture")
+        parts = []
+        for m in self.methods():
+            r = pipeline.render(self.scene, p.copy(method=m), camera=cam)
+            parts.append(r.rgba[..., :3] if r.options.composite_sky else
+                         pipeline.composite_sky(r.rgba, *pipeline.sky_of(r)))
+        img = np.concatenate(parts, axis=0 if self.stacked() else 1)
+        q = pipeline.to_qimage(img)
+        data = QByteArray()
+        buf = QBuffer(data)
+        buf.open(QIODevice.WriteOnly)
+        q.save(buf, "PNG")
+        buf.close()
+        pic = QgsLayoutItemPicture(layout)
+        pic.setId("terrascene view")
+        # embedded in the project (base64), no side file to lose
+        pic.setPicturePath("base64:" + base64.b64encode(bytes(data)).decode("ascii"),
+                           QgsLayoutItemPicture.FormatRaster)
+        pic.setResizeMode(QgsLayoutItemPicture.Stretch)
+        layout.addLayoutItem(pic)
+        # on the export's pixel grid: one image pixel per exported pixel
+        mm = 25.4 / dpi
+        px0 = (round(pos_mm[0] / mm) * mm, round(pos_mm[1] / mm) * mm)
+        pic.attemptMove(QgsLayoutPoint(px0[0], px0[1], QgsUnitTypes.LayoutMillimeters))
+        pic.attemptResize(QgsLayoutSize(img.shape[1] * mm, img.shape[0] * mm,
+                                        QgsUnitTypes.LayoutMillimeters))
+        pos_mm = px0
+        label = QgsLayoutItemLabel(layout)
+        label.setId("terrascene caption")
+        label.setText(self.caption())
+        layout.addLayoutItem(label)
+        label.attemptMove(QgsLayoutPoint(pos_mm[0], pos_mm[1] + pic.sizeWithUnits().height() + 2,
+                                         QgsUnitTypes.LayoutMillimeters))
+        label.attemptResize(QgsLayoutSize(width_mm, 12, QgsUnitTypes.LayoutMillimeters))
+        self.layout_image = img
+        return layout, pic, label, (img.shape[1], img.shape[0])
+
+    def add_to_layout_action(self):
+        layout, _pic, _label, size = self.add_to_layout()
+        self._say(tr("added the view to the print layout '%s' (%d x %d px at %d dpi)")
+                  % (layout.name(), size[0], size[1], layout.renderContext().dpi()),
+                  Qgis.Success)
+
     def _say(self, text, level=Qgis.Info):
         """A result or an error for the user: the message bar when the plugin
         gave one (``notify``), else the status line; always the log."""
