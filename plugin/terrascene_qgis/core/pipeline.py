@@ -278,3 +278,65 @@ def texture_values(selection):
     """{fid: absolute texture path} from a selection list."""
     return {int(r["fid"]): os.path.abspath(r["texture"]) if r["texture"] else r["texture"]
             for r in selection}
+
+
+# -- animation ------------------------------------------------------------------------
+def orbit_views(view, frames, degrees=360.0):
+    """``frames`` view requests orbiting ``view`` (a request dict with at
+    least azimuth) by ``degrees`` in equal steps (the last step does not
+    repeat the first frame of a full turn)."""
+    base = dict(view or {})
+    az0 = float(base.get("azimuth", 0.0))
+    out = []
+    for k in range(int(frames)):
+        v = dict(base)
+        v["azimuth"] = (az0 + degrees * k / float(frames)) % 360.0
+        out.append(v)
+    return out
+
+
+def render_frames(scene, params, views, folder, progress=None, stem="frame", paths=None):
+    """Render one image per view request into ``folder`` (PNG, numbered from
+    0000); ``progress(fraction, stage)`` returning False cancels (raises the
+    bindings' CancelledError).  Returns the list of paths (``paths``, when
+    given, receives them as they are written).  Memory: one frame at a time."""
+    ts = _ts()
+    if not os.path.isdir(folder):
+        raise OSError("cannot write frames: folder %s does not exist" % folder)
+    paths = [] if paths is None else paths
+    n = len(views)
+    for k, v in enumerate(views):
+        if progress is not None and progress(k / float(max(1, n)), "frame %d" % k) is False:
+            raise ts.CancelledError("cancelled", 7, "animation")
+        p = params.copy(camera=v)
+        res = render(scene, p, progress=None if progress is None else Stage(
+            progress, k / float(n), (k + 1) / float(n)))
+        rgb = res.rgba[..., :3] if res.options.composite_sky else \
+            composite_sky(res.rgba, *sky_of(res))
+        path = os.path.join(folder, "%s_%04d.png" % (stem, k))
+        save_image(rgb, path)
+        paths.append(path)
+    return paths
+
+
+def write_gif(paths, out, fps=12.0):
+    """An animated GIF (looping) of the PNG ``paths`` with Pillow
+    (python3-pil); raises OSError when Pillow is missing or the write fails."""
+    try:
+        from PIL import Image
+    except ImportError:
+        raise OSError("cannot write the animated GIF '%s': Pillow (python3-pil) is not "
+                      "installed; the frames are in %s" % (out, os.path.dirname(paths[0])))
+    if not paths:
+        raise OSError("cannot write '%s': no frames" % out)
+    d = os.path.dirname(os.path.abspath(out))
+    if not os.path.isdir(d):
+        raise OSError("cannot write '%s': folder %s does not exist" % (out, d))
+    frames = [Image.open(p).convert("RGB").quantize(256, method=Image.Quantize.MEDIANCUT)
+              for p in paths]
+    try:
+        frames[0].save(out, save_all=True, append_images=frames[1:], loop=0,
+                       duration=int(round(1000.0 / fps)), optimize=False)
+    except (OSError, ValueError) as exc:
+        raise OSError("cannot write the animated GIF '%s': %s" % (out, exc)) from None
+    return out

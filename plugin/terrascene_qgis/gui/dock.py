@@ -238,6 +238,37 @@ class _FullRender(QgsTask):
         self.done(self, ok and self.rendered)
 
 
+class _AnimationTask(QgsTask):
+    """An orbit of the dock's scene to PNG frames and an animated GIF."""
+
+    def __init__(self, scene, params, views, folder, gif, fps, done):
+        super().__init__(tr("terrascene: orbit animation"), QgsTask.CanCancel)
+        self.scene, self.params, self.views = scene, params, views
+        self.folder, self.gif, self.fps, self.done = folder, gif, fps, done
+        self.paths = []
+        self.error = None
+        self.cancelled = False
+
+    def run(self):
+        ts = _ts()
+        try:
+            pipeline.render_frames(
+                self.scene, self.params, self.views, self.folder,
+                lambda f, s="": (self.setProgress(97.0 * f), not self.isCanceled())[1],
+                paths=self.paths)
+            pipeline.write_gif(self.paths, self.gif, self.fps)
+            return True
+        except ts.CancelledError:
+            self.cancelled = True
+            return True       # a user's cancel is not "Task failed"
+        except (OSError, ts.TerrasceneError) as exc:
+            self.error = str(exc)
+            return False
+
+    def finished(self, ok):
+        self.done(self, bool(ok) and not self.cancelled)
+
+
 class ResultDock(QgsDockWidget):
     """The rendered view; keeps the scene and orbits it."""
 
@@ -372,6 +403,12 @@ class ResultDock(QgsDockWidget):
                                       "the layout's resolution, with a caption"))
         self.act_layout.triggered.connect(lambda: self._safe(self.add_to_layout_action))
         box.addAction(self.act_layout)
+        self.act_anim = QAction(tr("Animate orbit..."), self)
+        self.act_anim.setObjectName("terrasceneAnimate")
+        self.act_anim.setToolTip(tr("Render a full orbit of the current view to an animated "
+                                    "GIF (and its PNG frames), in the background"))
+        self.act_anim.triggered.connect(lambda: self._safe(self.animate_dialog))
+        box.addAction(self.act_anim)
         self.c_method.currentIndexChanged.connect(self._controls_changed)
         self.c_distortion.toggled.connect(self._controls_changed)
         self.c_exag.valueChanged.connect(self._controls_changed)
@@ -1014,6 +1051,49 @@ class ResultDock(QgsDockWidget):
         self._say(tr("added the view to the print layout '%s' (%d x %d px at %d dpi)")
                   % (layout.name(), size[0], size[1], layout.renderContext().dpi()),
                   Qgis.Success)
+
+    # -- animation ------------------------------------------------------------------------
+    def animate(self, gif, frames=36, degrees=360.0, fps=12.0, folder=None):
+        """Start a background orbit of the current view (the view's size and
+        quality) to PNG frames in ``folder`` (default: next to ``gif``, in
+        "<name>_frames") and the animated GIF ``gif``.  Returns the task."""
+        if self.scene is None:
+            raise OSError(tr("nothing to animate: no view yet"))
+        if os.path.splitext(gif)[1].lower() != ".gif":
+            gif += ".gif"
+        folder = folder or os.path.splitext(gif)[0] + "_frames"
+        os.makedirs(folder, exist_ok=True)
+        self._wait_tasks()
+        self._explicit_orbit()
+        views = pipeline.orbit_views(self.orbit, frames, degrees)
+        w, h = self.view_size() if not self.side_by_side else (self.view.width(),
+                                                               self.view.height())
+        p = self.view_params().copy(width=w, height=h)
+        task = _AnimationTask(self.scene, p, views, folder, gif, fps, self._animation_done)
+        self._busy += 1
+        self._anim = task
+        QgsApplication.taskManager().addTask(task)
+        return task
+
+    def _animation_done(self, task, ok):
+        self._busy -= 1
+        self.last_animation = (task.gif, list(task.paths), bool(ok), task.cancelled)
+        if task.error:
+            self._say(task.error, Qgis.Critical)
+        elif task.cancelled:
+            self._say(tr("animation cancelled (%d frames written in %s)")
+                      % (len(task.paths), task.folder), Qgis.Info)
+        elif ok:
+            self._say(tr("wrote the orbit animation %s (%d frames in %s)")
+                      % (task.gif, len(task.paths), task.folder), Qgis.Success)
+
+    def animate_dialog(self):
+        start = os.path.join(os.path.dirname(self.save_start_path()), "terrascene_orbit.gif")
+        path, _f = QFileDialog.getSaveFileName(self, tr("Orbit animation"), start,
+                                               tr("Animated GIF (*.gif)"))
+        if path:
+            return self.animate(path)
+        return None
 
     def _say(self, text, level=Qgis.Info):
         """A result or an error for the user: the message bar when the plugin

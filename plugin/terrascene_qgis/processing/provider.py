@@ -1,4 +1,4 @@
-"""Processing provider ``terrascene`` (algorithms selecttextures, render, tin, flatten)."""
+"""Processing provider ``terrascene`` (algorithms selecttextures, render, tin, flatten, animation)."""
 import os
 
 from qgis.core import QgsProcessingProvider
@@ -18,6 +18,8 @@ class TerrasceneProvider(QgsProcessingProvider):
         self.addAlgorithm(RenderAlgorithm())
         self.addAlgorithm(TinAlgorithm())
         self.addAlgorithm(FlattenAlgorithm())
+        from .alg_animation import AnimationAlgorithm
+        self.addAlgorithm(AnimationAlgorithm())
 
     def id(self):
         return "terrascene"

@@ -1,0 +1,119 @@
+"""Orbit animation (issue 16 feature 5): Processing terrascene:animation and
+the dock's "Animate orbit"; frames checked against direct renders of the
+orbit's cameras, the GIF decoded with Pillow."""
+import os
+import time
+
+import numpy as np
+import pytest
+
+from conftest import needs_render
+
+from qgis.core import QgsApplication, QgsProcessingException, QgsProject  # noqa: E402
+from qgis.PyQt.QtCore import QCoreApplication  # noqa: E402
+
+PIL = pytest.importorskip("PIL.Image")
+
+
+def _read_rgb(path):
+    return np.asarray(PIL.open(path).convert("RGB"))
+
+
+@needs_render()
+def test_processing_animation_frames_and_gif(provider, sample, tmp_path):
+    import processing
+    from qgis.core import QgsProcessingContext
+    from terrascene_qgis.core import adapters, pipeline
+    frames = tmp_path / "frames"
+    gif = str(tmp_path / "orbit.gif")
+    base = {"PARCELS": str(sample / "parcels.gpkg"), "ELEVATION": str(sample / "elevation.gpkg"),
+            "TEXTURES": str(sample / "textures.csv"), "WIDTH": 120, "HEIGHT": 80, "SPP": 1,
+            "CAMERA_AZIMUTH": 30, "CAMERA_TILT": 50}
+    res = processing.run("terrascene:animation", dict(base, FRAMES=6, DEGREES=90, FPS=10,
+                                                     FRAMES_FOLDER=str(frames), OUTPUT=gif))
+    assert res["OUTPUT"] == gif
+    paths = sorted(os.listdir(str(frames)))
+    assert paths == ["frame_%04d.png" % k for k in range(6)]
+    im = PIL.open(gif)
+    assert im.n_frames == 6 and im.info.get("loop") == 0 and im.info["duration"] == 100
+    # frame k is the view at azimuth 30 + 15 k: a direct render of that request
+    from qgis.core import QgsVectorLayer
+    pl = QgsVectorLayer(str(sample / "parcels.gpkg"), "p", "ogr")
+    el = QgsVectorLayer(str(sample / "elevation.gpkg"), "e", "ogr")
+    inputs = pipeline.SceneInputs(adapters.parcels_from_layer(pl, adapters.DEFAULT_VEG_FIELDS),
+                                  [adapters.points_from_layer(el)],
+                                  adapters.textures_from_file(str(sample / "textures.csv")))
+    params = pipeline.RenderParams(width=120, height=80, spp=1,
+                                   camera={"azimuth": 30.0, "tilt": 50.0})
+    scene = pipeline.build_scene(inputs, ["flatten"], params)
+    try:
+        v = scene.view_from_camera(pipeline.camera_for(scene, params))
+        for k in (0, 3, 5):
+            cam = scene.view_camera(pipeline.view_of(
+                {"azimuth": 30.0 + 15.0 * k, "tilt": v.tilt, "distance": v.distance,
+                 "target": tuple(v.target), "vfov": v.vfov}), 1.5)
+            want = pipeline.render(scene, params, camera=cam).rgba[..., :3]
+            got = _read_rgb(str(frames / ("frame_%04d.png" % k)))
+            assert np.abs(got.astype(int) - want.astype(int)).max() <= 1, k
+            im.seek(k)
+            g = np.asarray(im.convert("RGB")).astype(int)
+            assert np.abs(g - want.astype(int)).mean() < 6, k     # 256-colour GIF
+        assert not np.array_equal(_read_rgb(str(frames / "frame_0000.png")),
+                                  _read_rgb(str(frames / "frame_0005.png")))
+    finally:
+        scene.close()
+    with pytest.raises(QgsProcessingException):
+        processing.run("terrascene:animation", dict(base, FRAMES=4, OUTPUT=str(tmp_path / "a.mp4")))
+    # cancel: the feedback's cancel stops it
+    from qgis.core import QgsProcessingFeedback
+    fb = QgsProcessingFeedback()
+    fb.progressChanged.connect(lambda p: fb.cancel() if p > 50 else None)
+    with pytest.raises(QgsProcessingException, match="cancel"):
+        processing.run("terrascene:animation", dict(base, FRAMES=12, OUTPUT=str(tmp_path / "c.gif"),
+                                                   FRAMES_FOLDER=str(tmp_path / "c")),
+                       feedback=fb)
+    assert len(os.listdir(str(tmp_path / "c"))) < 12
+
+
+@needs_render()
+def test_dock_animate_orbit_in_the_background(qgis_app, sample, tmp_path):
+    from test_plugin_distortion import _dock, wait_idle
+    from terrascene_qgis.core import pipeline
+    dock, _parcels = _dock(sample)
+    said = []
+    dock.notify = lambda text, level: said.append((text, level))
+    try:
+        dock.orbit.update({"azimuth": 10.0, "tilt": 45.0})
+        task = dock.animate(str(tmp_path / "orbit"), frames=8, degrees=360.0, fps=8)
+        p, views = task.params, task.views
+        wait_idle()
+        gif, paths, ok, cancelled = dock.last_animation
+        assert ok and not cancelled and gif == str(tmp_path / "orbit.gif")
+        assert len(paths) == 8 and PIL.open(gif).n_frames == 8
+        assert [round(v["azimuth"], 9) for v in views] == [(10.0 + 45.0 * k) % 360 for k in
+                                                           range(8)]
+        # frame 2: the orbit's request rendered directly
+        cam = dock.scene.view_camera(pipeline.view_of(views[2]), p.width / float(p.height))
+        want = pipeline.render(dock.scene, p, camera=cam).rgba[..., :3]
+        got = _read_rgb(paths[2])
+        assert np.abs(got.astype(int) - want.astype(int)).max() <= 1
+        assert "orbit.gif" in said[-1][0]
+        # cancel: no failure, fewer frames
+        dock.quality = 16
+        task = dock.animate(str(tmp_path / "c.gif"), frames=40)
+        t0 = time.time()
+        while task.progress() < 5 and time.time() - t0 < 60:
+            QCoreApplication.processEvents()
+            time.sleep(0.01)
+        task.cancel()
+        wait_idle()
+        _g, paths, ok, cancelled = dock.last_animation
+        assert cancelled and not ok and 0 < len(paths) < 40
+        assert sorted(os.listdir(str(tmp_path / "c_frames"))) == [os.path.basename(q)
+                                                                 for q in paths]
+        assert not os.path.exists(str(tmp_path / "c.gif"))
+        assert "cancelled" in said[-1][0]
+    finally:
+        dock.release()
+        dock.deleteLater()
+        QgsProject.instance().removeAllMapLayers()
