@@ -48,7 +48,9 @@ cp -L build/libterrascene.so.0 "$SNAP/libterrascene.so.0"
 # -- 1. headless ---------------------------------------------------------------
 say "1/4 headless plugin tests"
 TERRASCENE_LIBRARY="$SNAP/libterrascene.so.0" \
-    timeout 600 "$PY" -m pytest -q -p no:cacheprovider tests/plugin/test_plugin_headless.py \
+    timeout 900 "$PY" -m pytest -q -p no:cacheprovider tests/plugin/test_plugin_headless.py \
+    tests/plugin/test_plugin_defects.py tests/plugin/test_plugin_distortion.py \
+    tests/plugin/test_plugin_stages.py tests/plugin/test_plugin_animation.py \
     || { say "FAILED: headless plugin tests"; fail=1; }
 
 # -- 2. zip ------------------------------------------------------------------------
