@@ -900,6 +900,8 @@ def test_dock_orbit_keeps_every_parcel_in_frame(qgis_app, sample):
     parcels = layer(str(sample / "parcels.gpkg"))
     scene, params, fids = _sample_scene_and_fids(sample, parcels)
     dock = ResultDock()
+    dock.resize(560, 700)                  # a dock taller than wide: a narrow frame
+    dock.show()
     try:
         res = pipeline.render(scene, params)
         dock.set_result(scene, {"flatten": res}, params, parcels)
@@ -907,7 +909,8 @@ def test_dock_orbit_keeps_every_parcel_in_frame(qgis_app, sample):
         for az in (0, 90, 180, 270, 20):
             dock.orbit["azimuth"] = float(az)
             dock.orbit["tilt"] = 55.0
-            r = pipeline.render(dock.scene, dock.params, camera=dock.camera())
+            dock.render_now(False)         # the dock's own image (its size and aspect)
+            r = dock.results["flatten"]
             seen = set(np.unique(r.fid[r.fid >= 0]).tolist())
             assert fids <= seen, (az, sorted(fids - seen))
             # and the parcels are centred left to right
