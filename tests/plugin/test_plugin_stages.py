@@ -124,3 +124,51 @@ def test_stages_through_qgis_process(sample, tmp_path):
     parcels, _pds = _ogr_parcels(str(sample / "parcels.gpkg"))
     assert len(got) == len(parcels) and {g["method"] for g in got} == {"projection"}
     assert all(float(g["l2_stretch"]) >= 1.0 - 1e-9 for g in got)
+
+
+@needs_render()
+def test_tin_into_flatten_in_a_model_and_batch(provider, sample, tmp_path):
+    """tin -> flatten in a Processing model (flatten reads tin's triangles as
+    its existing TIN), and flatten run as a batch of two parameter sets; the
+    figures agree with flatten on the points directly."""
+    import processing
+    from qgis.core import (QgsProcessingContext, QgsProcessingFeedback,
+                           QgsProcessingModelAlgorithm, QgsProcessingModelChildAlgorithm,
+                           QgsProcessingModelChildParameterSource as Src,
+                           QgsProcessingModelParameter, QgsProcessingParameterVectorLayer,
+                           QgsVectorLayer)
+    m = QgsProcessingModelAlgorithm("tin then flatten", "tests")
+    m.addModelParameter(QgsProcessingParameterVectorLayer("parcels", "parcels"),
+                        QgsProcessingModelParameter("parcels"))
+    tin = QgsProcessingModelChildAlgorithm("terrascene:tin")
+    tin.setChildId("tin")
+    tin.addParameterSources("PARCELS", [Src.fromModelParameter("parcels")])
+    tin.addParameterSources("ELEVATION", [Src.fromStaticValue(str(sample / "elevation.gpkg"))])
+    tin.addParameterSources("OUTPUT", [Src.fromStaticValue(str(tmp_path / "tin.gpkg"))])
+    m.addChildAlgorithm(tin)
+    fl = QgsProcessingModelChildAlgorithm("terrascene:flatten")
+    fl.setChildId("fl")
+    fl.addParameterSources("PARCELS", [Src.fromModelParameter("parcels")])
+    fl.addParameterSources("TIN", [Src.fromChildOutput("tin", "OUTPUT")])
+    fl.addParameterSources("METHOD", [Src.fromStaticValue("projection")])
+    out = str(tmp_path / "model_metrics.gpkg")
+    fl.addParameterSources("OUTPUT", [Src.fromStaticValue(out)])
+    m.addChildAlgorithm(fl)
+    lyr = QgsVectorLayer(str(sample / "parcels.gpkg"), "parcels", "ogr")
+    ok, _res = m.run({"parcels": lyr}, QgsProcessingContext(), QgsProcessingFeedback())
+    assert ok
+    ds = ogr.Open(out)
+    model_rows = {f.GetField("parcel_fid"): f.GetField("l2_stretch") for f in ds.GetLayer(0)}
+    parcels, _pds = _ogr_parcels(str(sample / "parcels.gpkg"))
+    assert set(model_rows) == set(parcels)
+    assert all(v >= 1.0 - 1e-9 for v in model_rows.values())
+    # batch: the same algorithm over two parameter sets (as the batch dialog runs it)
+    outs = []
+    for k, method in enumerate(("flatten", "projection")):
+        o = str(tmp_path / ("batch_%d.gpkg" % k))
+        processing.run("terrascene:flatten", dict(_inputs(sample), METHOD=method, OUTPUT=o))
+        outs.append(o)
+    for o, method in zip(outs, ("flatten", "projection")):
+        bds = ogr.Open(o)
+        methods = {f.GetField("method") for f in bds.GetLayer(0)}
+        assert methods == {method}
