@@ -664,3 +664,33 @@ def test_project_saves_inputs_settings_and_camera(qgis_app, sample, tmp_path):
     finally:
         plugin2.unload()
         QgsProject.instance().clear()
+
+
+# ---------------------------------------------------------------------------
+# 10. a Processing error is reported once by the algorithm (QGIS adds its log
+#     copy); a write-back that cannot happen fails the run, before the work
+# ---------------------------------------------------------------------------
+@needs_render()
+def test_processing_write_back_error_reported_once(provider, sample, tmp_path):
+    from qgis.core import QgsProcessingFeedback
+    lyr = layer(str(sample / "parcels.gpkg"))
+    lyr.setReadOnly(True)
+    seen = []
+
+    class FB(QgsProcessingFeedback):
+        def reportError(self, error, fatalError=False):  # noqa: N802,N803
+            seen.append(error)
+            super().reportError(error, fatalError)
+    out = tmp_path / "v.png"
+    # the run fails (QGIS 3.22 let a failed write in postProcessAlgorithm pass
+    # as a success) before any rendering, with the reason reported once
+    from qgis.core import QgsProcessingContext
+    alg = QgsApplication.processingRegistry().createAlgorithmById("terrascene:render")
+    _res, ok = alg.run({
+        "PARCELS": lyr, "ELEVATION": str(sample / "elevation.gpkg"),
+        "TEXTURES": str(sample / "textures.csv"), "WIDTH": 48, "HEIGHT": 30, "SPP": 1,
+        "WRITE_TEXTURE_FIELD": True, "OUTPUT": str(out)}, QgsProcessingContext(), FB())
+    assert not ok
+    hits = [e for e in seen if "read-only" in e]
+    assert len(hits) == 1 and hits[0].startswith("WRITE_TEXTURE_FIELD"), seen
+    assert not out.exists()

@@ -13,7 +13,7 @@ from qgis.core import (QgsProcessingAlgorithm, QgsProcessingException,
                        QgsProcessingParameterNumber, QgsProcessingParameterRasterDestination,
                        QgsProcessingParameterString)
 
-from ..core import pipeline, writeback
+from ..core import adapters, pipeline, writeback
 from . import common
 from .common import tr
 
@@ -176,6 +176,14 @@ class RenderAlgorithm(QgsProcessingAlgorithm):
         self._inputs = pipeline.SceneInputs(parcels, elevation, table, unused_type=unused)
         self._layer = layer
         self._write = self.parameterAsBool(parameters, "WRITE_TEXTURE_FIELD", context)
+        if self._write:
+            # checked before the work: QGIS 3.22 reports an exception of
+            # postProcessAlgorithm but still returns the run as a success
+            name = adapters.texture_field_name(layer)
+            why = writeback.read_only_reason(layer, layer.fields().indexOf(name) < 0)
+            if why:
+                raise QgsProcessingException("WRITE_TEXTURE_FIELD: %s; nothing was written"
+                                             % why)
 
     def _params(self, parameters, context):
         g = self.parameterAsDouble
@@ -281,6 +289,5 @@ class RenderAlgorithm(QgsProcessingAlgorithm):
                                                 pipeline.texture_values(self._selection))
                 feedback.pushInfo(tr("wrote %s for %d parcels") % (name, len(self._selection)))
             except writeback.WriteBackError as exc:
-                feedback.reportError(str(exc), True)
                 raise QgsProcessingException(str(exc))
         return dict(self._results)
