@@ -117,3 +117,24 @@ def test_dock_animate_orbit_in_the_background(qgis_app, sample, tmp_path):
         dock.release()
         dock.deleteLater()
         QgsProject.instance().removeAllMapLayers()
+
+
+@needs_render()
+def test_dock_release_during_an_animation(qgis_app, sample, tmp_path):
+    """Unloading the plugin (dock.release) while an orbit renders: the task is
+    cancelled and the scene closed only after it stopped reading it."""
+    from test_plugin_distortion import _dock, wait_idle
+    dock, _parcels = _dock(sample)
+    dock.quality = 16
+    scene = dock.scene
+    task = dock.animate(str(tmp_path / "u.gif"), frames=30)
+    t0 = time.time()
+    while task.progress() <= 0 and time.time() - t0 < 60:
+        QCoreApplication.processEvents()
+        time.sleep(0.01)
+    dock.release()
+    assert not scene.closed          # still read by the task
+    wait_idle()
+    assert scene.closed and dock.last_animation[3]      # cancelled, then closed
+    dock.deleteLater()
+    QgsProject.instance().removeAllMapLayers()

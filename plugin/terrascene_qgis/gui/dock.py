@@ -569,12 +569,20 @@ class ResultDock(QgsDockWidget):
 
     def release(self):
         """Close the scene (plugin unload)."""
-        for t in list(self._tasks):
+        for t in list(self._tasks) + [getattr(self, "_anim", None)]:
             try:
-                t.cancel()
+                if t is not None:
+                    t.cancel()
             except RuntimeError:
                 pass
         self._drop_scene()
+
+    def _close_orphans(self):
+        """Close the scenes dropped while a task still read them."""
+        if not self._busy:
+            for s in self._orphans:
+                s.close()
+            self._orphans = []
 
     def closeEvent(self, ev):  # noqa: N802
         super().closeEvent(ev)
@@ -711,10 +719,7 @@ class ResultDock(QgsDockWidget):
         del self.finished_renders[:-50]
         if self._task is task:
             self._task = None
-        if not self._busy:
-            for s in self._orphans:
-                s.close()
-            self._orphans = []
+        self._close_orphans()
         if task.error:
             self._say(task.error, Qgis.Critical)
         if ok and gen == self._generation and task.scene is self.scene:
@@ -1077,6 +1082,8 @@ class ResultDock(QgsDockWidget):
 
     def _animation_done(self, task, ok):
         self._busy -= 1
+        self._anim = None
+        self._close_orphans()
         self.last_animation = (task.gif, list(task.paths), bool(ok), task.cancelled)
         if task.error:
             self._say(task.error, Qgis.Critical)
