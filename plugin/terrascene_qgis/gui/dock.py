@@ -235,7 +235,10 @@ class _FullRender(QgsTask):
             return False
 
     def finished(self, ok):
-        self.done(self, ok and self.rendered)
+        try:
+            self.done(self, ok and self.rendered)
+        except RuntimeError:   # the dock was deleted meanwhile (plugin unloaded)
+            pass
 
 
 class _AnimationTask(QgsTask):
@@ -266,7 +269,10 @@ class _AnimationTask(QgsTask):
             return False
 
     def finished(self, ok):
-        self.done(self, bool(ok) and not self.cancelled)
+        try:
+            self.done(self, bool(ok) and not self.cancelled)
+        except RuntimeError:   # the dock was deleted meanwhile (plugin unloaded)
+            pass
 
 
 class ResultDock(QgsDockWidget):
