@@ -9,7 +9,7 @@ import pytest
 
 from conftest import needs_render
 
-from qgis.core import QgsApplication, QgsProcessingException, QgsProject  # noqa: E402
+from qgis.core import QgsProcessingException, QgsProject  # noqa: E402
 from qgis.PyQt.QtCore import QCoreApplication  # noqa: E402
 
 PIL = pytest.importorskip("PIL.Image")
@@ -22,7 +22,6 @@ def _read_rgb(path):
 @needs_render()
 def test_processing_animation_frames_and_gif(provider, sample, tmp_path):
     import processing
-    from qgis.core import QgsProcessingContext
     from terrascene_qgis.core import adapters, pipeline
     frames = tmp_path / "frames"
     gif = str(tmp_path / "orbit.gif")

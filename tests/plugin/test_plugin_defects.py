@@ -15,7 +15,7 @@ from osgeo import ogr
 from conftest import needs_render
 
 from qgis.core import Qgis, QgsApplication, QgsProject, QgsTask, QgsVectorLayer  # noqa: E402
-from qgis.PyQt.QtCore import QCoreApplication, QEvent, QSize, Qt  # noqa: E402
+from qgis.PyQt.QtCore import QCoreApplication, Qt  # noqa: E402
 from qgis.PyQt.QtWidgets import QMainWindow  # noqa: E402
 
 VEG = ["corn", "wheat", "barley", "unused"]

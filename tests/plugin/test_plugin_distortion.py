@@ -127,7 +127,6 @@ def test_distortion_view_heat_map_legend_and_figures(qgis_app, sample, tmp_path)
         n = tin.parcels
         for m in ("flatten", "projection"):
             uvv = dock.scene.uv(m)
-            l2s, linfs, w = [], [], []
             for i in range(n):
                 if tin.parcel_tri_start[i + 1] > tin.parcel_tri_start[i]:
                     l2, linf = sander_parcel(tin, uvv, i)

@@ -5,14 +5,13 @@ import os
 import shutil
 import subprocess
 
-import numpy as np
 import pytest
 from osgeo import ogr
 
 from conftest import PLUGIN_DIR, needs_render
 from test_plugin_distortion import sander_parcel
 
-from qgis.core import QgsApplication, QgsProcessingException  # noqa: E402
+from qgis.core import QgsProcessingException  # noqa: E402
 
 
 def _inputs(sample):

@@ -11,10 +11,10 @@ import os
 import numpy as np
 from qgis.core import Qgis, QgsApplication, QgsMessageLog, QgsProject, QgsSettings, QgsTask
 from qgis.gui import QgsDockWidget
-from qgis.PyQt.QtCore import QCoreApplication, QPoint, QRect, Qt, pyqtSignal
+from qgis.PyQt.QtCore import QCoreApplication, QRect, Qt, pyqtSignal
 from qgis.PyQt.QtGui import QColor, QFont, QImage, QPainter
 from qgis.PyQt.QtWidgets import (QAction, QCheckBox, QComboBox, QDoubleSpinBox, QFileDialog,
-                                 QHBoxLayout, QHeaderView, QLabel, QSplitter, QTableWidget,
+                                 QHeaderView, QLabel, QSplitter, QTableWidget,
                                  QTableWidgetItem, QToolBar, QVBoxLayout, QWidget)
 
 from ..bindings import terrascene as _ts
