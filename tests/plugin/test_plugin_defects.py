@@ -470,7 +470,7 @@ def test_superseded_dock_renders_are_cancelled_latest_wins(qgis_app, sample):
 def test_save_image_suffix_folder_and_feedback(qgis_app, sample, tmp_path, monkeypatch):
     from qgis.PyQt.QtGui import QImage
     from terrascene_qgis.gui import dock as dock_mod
-    dock, _parcels = _dock_with_sample(sample)
+    dock, _parcels = _dock_with_sample(sample, width=320, height=200, spp=1)
     said = []
     dock.notify = lambda text, level: said.append((text, level))
     try:
@@ -489,14 +489,23 @@ def test_save_image_suffix_folder_and_feedback(qgis_app, sample, tmp_path, monke
             return str(tmp_path / "out" / "myview"), ""
         (tmp_path / "out").mkdir()
         monkeypatch.setattr(dock_mod.QFileDialog, "getSaveFileName", fake_dialog)
-        out = dock.save_dialog()
-        assert out == str(tmp_path / "out" / "myview.png")
+        dock.params = dock.params.copy(width=320, height=200, spp=1)   # the export settings
+        task = dock.save_dialog()
+        p, cam = task.params, task.camera
+        wait_idle()
+        out = str(tmp_path / "out" / "myview.png")
+        assert dock.last_saved == out
         q = QImage(out)
-        img = dock.composed()
-        assert (q.width(), q.height()) == (img.shape[1], img.shape[0])
+        # the export size, not the view's: the camera rendered at 320 x 200
+        assert (q.width(), q.height()) == (320, 200) and (p.width, p.height) == (320, 200)
+        from terrascene_qgis.core import pipeline
+        want = pipeline.render(dock.scene, p, camera=cam).rgba[..., :3]
+        got = _read_rgb(out)
+        assert np.abs(got.astype(int) - want.astype(int)).max() <= 1
         assert said[-1][1] == Qgis.Success and out in said[-1][0]
         # the next dialog opens where the last image went
         dock.save_dialog()
+        wait_idle()
         assert os.path.dirname(asked[-1]) == str(tmp_path / "out")
         # an error goes to the message bar too, the status line keeps its hint
         hint = dock.status.text()

@@ -1142,15 +1142,61 @@ class ResultDock(QgsDockWidget):
         return os.path.join(d, "terrascene.png")
 
     def save_dialog(self):
+        """Save image...: the current camera rendered at the export size and
+        quality of the dialog (not the view's own size), in the background;
+        the result or the error goes to the message bar.  Returns the task
+        (None when nothing was started)."""
         path, _f = QFileDialog.getSaveFileName(
             self, tr("Save the view"), self.save_start_path(),
             tr("PNG (*.png);;JPEG (*.jpg *.jpeg);;TIFF (*.tif *.tiff)"))
         if not path:
             return None
         try:
-            out = self.save_image(path)
+            return self.save_export(path)
         except OSError as exc:
             self._say(str(exc), Qgis.Critical)
             return None
-        self._say(tr("saved the view to %s") % out, Qgis.Success)
-        return out
+
+    def save_export(self, path):
+        """Start the export-size render of the current view to ``path`` (a
+        bare name gets .png); raises OSError for a bad name or folder."""
+        if self.scene is None:
+            raise OSError(tr("nothing rendered yet"))
+        if os.path.splitext(path)[1].lower() not in pipeline.IMAGE_FORMATS:
+            path += ".png"
+        d = os.path.dirname(os.path.abspath(path))
+        if not os.path.isdir(d):
+            raise OSError("cannot write '%s': folder %s does not exist" % (path, d))
+        p = self.params.copy(preview=False, shade="stretch" if self.distortion else "texture")
+        cam = self.scene.view_camera(pipeline.view_of(self.orbit), p.width / float(p.height))
+        stacked = self.stacked()
+
+        def done(task, ok, path=path, stacked=stacked):
+            self._busy -= 1
+            self._close_orphans()
+            if task.error:
+                self._say(task.error, Qgis.Critical)
+                return
+            if not ok:
+                self._say(tr("saving %s cancelled") % path, Qgis.Info)
+                return
+            parts = [task.results[m].rgba[..., :3] if task.results[m].options.composite_sky
+                     else pipeline.composite_sky(task.results[m].rgba,
+                                                 *pipeline.sky_of(task.results[m]))
+                     for m in task.methods]
+            img = np.concatenate(parts, axis=0 if stacked else 1)
+            try:
+                out = pipeline.save_image(img, path)
+            except OSError as exc:
+                self._say(str(exc), Qgis.Critical)
+                return
+            self.save_folder = os.path.dirname(os.path.abspath(out))
+            QgsSettings().setValue("terrascene/save_folder", self.save_folder)
+            self.last_saved = out
+            self._say(tr("saved the view to %s (%d x %d)") % (out, img.shape[1], img.shape[0]),
+                      Qgis.Success)
+        task = _FullRender(self.scene, p, cam, self.methods(), done)
+        self._busy += 1
+        self._save_task = task
+        QgsApplication.taskManager().addTask(task)
+        return task
