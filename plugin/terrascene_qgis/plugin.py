@@ -92,6 +92,7 @@ class TerrascenePlugin:
         QgsProject.instance().layersAdded.connect(self._layers_added)
         QgsProject.instance().writeProject.connect(self._write_project)
         QgsProject.instance().readProject.connect(self._read_project)
+        QgsProject.instance().cleared.connect(self._project_cleared)
         self._layers_hooked = True
         self.restored = None
         self._read_project()
@@ -100,7 +101,8 @@ class TerrascenePlugin:
         if self._layers_hooked:
             for sig, slot in ((QgsProject.instance().layersAdded, self._layers_added),
                               (QgsProject.instance().writeProject, self._write_project),
-                              (QgsProject.instance().readProject, self._read_project)):
+                              (QgsProject.instance().readProject, self._read_project),
+                              (QgsProject.instance().cleared, self._project_cleared)):
                 try:
                     sig.disconnect(slot)
                 except (TypeError, RuntimeError):
@@ -174,6 +176,9 @@ class TerrascenePlugin:
         except Exception as exc:  # never break the project's save
             self._message(tr("could not store the 3D view in the project: %s") % exc,
                           Qgis.Warning, 8)
+
+    def _project_cleared(self):
+        self.restored = None      # a new project: nothing of the old one's view
 
     def _read_project(self, *_):
         text, ok = QgsProject.instance().readEntry(PROJECT_SCOPE, PROJECT_KEY, "")
