@@ -563,6 +563,7 @@ def test_ortho_geotiff_without_gdal_warnings(provider, sample, tmp_path):
         if cls in (gdal.CE_Warning, gdal.CE_Failure):
             seen.append((cls, num, msg))
     ortho = str(tmp_path / "ortho.tif")
+    log = LogCatcher()          # QGIS's GDAL provider logs GDAL's messages there
     gdal.PushErrorHandler(handler)
     try:
         processing.run("terrascene:render", {
@@ -571,12 +572,20 @@ def test_ortho_geotiff_without_gdal_warnings(provider, sample, tmp_path):
             "OUTPUT": str(tmp_path / "v.png"), "ORTHO_OUTPUT": ortho})
         rl = QgsRasterLayer(ortho, "ortho")
         assert rl.isValid() and rl.bandCount() == 4
+        blk = rl.dataProvider().block(4, rl.extent(), 32, 32)     # read it, as drawing does
+        assert blk.isValid()
+        QgsProject.instance().addMapLayer(rl)                      # as Processing loads it
+        QCoreApplication.processEvents()
         ds = gdal.Open(ortho)
         assert ds.GetRasterBand(4).GetColorInterpretation() == gdal.GCI_AlphaBand
         ds = None
     finally:
         gdal.PopErrorHandler()
+        log.close()
+        QgsProject.instance().removeAllMapLayers()
     assert seen == []
+    gdal_msgs = [r for r in log.rows if r[1] == "GDAL" or "warning" in r[0].lower()]
+    assert gdal_msgs == [], gdal_msgs
 
 
 # ---------------------------------------------------------------------------
