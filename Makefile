@@ -20,7 +20,7 @@ PYTHON ?= /usr/bin/python3
 SUITE ?=
 
 DEB_BUILD := build-essential pkg-config libgdal-dev libproj-dev libopenimageio-dev
-DEB_TEST  := gdal-bin python3-numpy python3-scipy python3-gdal python3-pytest qgis python3-qgis \
+DEB_TEST  := gdal-bin python3-numpy python3-scipy python3-gdal python3-pytest qgis python3-qgis python3-pil \
              qgis-providers xvfb x11-apps imagemagick valgrind libembree-dev libcgal-dev libeigen3-dev
 PKGS := gdal proj OpenImageIO
 
@@ -209,6 +209,9 @@ $(B)/tools/cgal_cdt_ref: tests/tools/cgal_cdt_ref.cpp
 
 bench: all $(BENCHES) $(EMBREE_REF) $(CGAL_REF) $(CGAL_CDT_REF)
 	@for b in $(BENCHES); do echo "== $$b"; $$b || echo "(benchmark $$b exited $$?)"; done
+	@echo "== tests/bench/bench_plugin_orbit.py (the plugin dock's orbit frame time)"; \
+	  TERRASCENE_LIBRARY=$(CURDIR)/$(B)/libterrascene.so.0 QT_QPA_PLATFORM=offscreen \
+	  $(PYTHON) tests/bench/bench_plugin_orbit.py || echo "(bench_plugin_orbit exited $$?)"
 
 # ---- demo -------------------------------------------------------------------
 demo: all

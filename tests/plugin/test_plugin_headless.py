@@ -640,13 +640,15 @@ def test_task_cancel(qgis_app, sample):
     task.cancel()                     # cancelled before the first progress call
     ok = task.run()
     task.finished(ok)
-    assert ok is False and done["ok"] is False
+    # not a failure for QGIS (no "Task failed"), but no result for on_done
+    assert ok is True and done["ok"] is False
     assert task.cancelled and task.error is None and task.scene is None
     assert parcels.fields().indexOf("Texture_image") < 0
 
 
 @needs_render()
 def test_task_cancel_while_running(qgis_app, sample):
+    from qgis.core import QgsTask
     from terrascene_qgis.core.task import RenderTask
     _parcels, inputs, params = sample_job(sample, width=640, height=400)
     params.spp = 16
@@ -662,9 +664,13 @@ def test_task_cancel_while_running(qgis_app, sample):
         return orig(f, s)
 
     task._progress = prog
+    ends = []
+    task.taskCompleted.connect(lambda: ends.append(QgsTask.Complete))
+    task.taskTerminated.connect(lambda: ends.append(QgsTask.Terminated))
     QgsApplication.taskManager().addTask(task)
     wait_task(task)
     assert done.get("ok") is False and task.cancelled and task.error is None
+    assert ends == [QgsTask.Complete]    # QGIS says "Task failed" for Terminated
 
 
 @needs_render()
@@ -683,7 +689,11 @@ def test_dock_orbit_identify_save(qgis_app, sample, tmp_path):
     dock.show()
     try:
         dock.set_result(task.scene, task.results, params, parcels)
+        t = dock.render_full()            # the view's own size and quality
+        vw, vh = t.params.width, t.params.height
+        wait_task(dock._task)
         first = dock.results["flatten"].rgba.copy()
+        assert first.shape == (vh, vw, 4) and vw <= dock.view.width()
         v = dock.view
         # identify: a pixel whose fid the render says is a parcel
         fid = dock.results["flatten"].fid
@@ -692,7 +702,9 @@ def test_dock_orbit_identify_save(qgis_app, sample, tmp_path):
         attrs = dock.identify(x, y)
         feat = parcels.getFeature(int(fid[y, x]))
         assert attrs["fid"] == feat.id() and attrs["corn"] == feat["corn"]
-        assert dock.table.rowCount() == len(parcels.fields()) + 1
+        # the fields, then L2/Linf of each mapping computed (flattening here)
+        assert dock.table.rowCount() == len(parcels.fields()) + 1 + 2
+        assert dock.table.item(len(parcels.fields()) + 1, 0).text() == "L2 stretch (flattening)"
         assert dock.highlight == feat.id()
         shown = dock.view.image
         c0 = shown.pixelColor(x, y)
@@ -727,13 +739,14 @@ def test_dock_orbit_identify_save(qgis_app, sample, tmp_path):
         dock.act_side.setChecked(True)
         wait_task(dock._task)
         img = dock.composed()
-        assert img.shape == (100, 320, 3)
-        assert dock.fid_at(160 + x, y) == int(dock.results["projection"].fid[y, x])
+        hw, hh = dock.view_size()
+        assert img.shape == (hh, 2 * hw, 3) and 2 * hw <= dock.view.width()
+        assert dock.fid_at(hw + x // 2, y) == int(dock.results["projection"].fid[y, x // 2])
         for ext in ("png", "jpg", "tif"):
             p = str(tmp_path / ("view.%s" % ext))
             dock.save_image(p)
             q = QImage(p)
-            assert (q.width(), q.height()) == (320, 100), ext
+            assert (q.width(), q.height()) == (2 * hw, hh), ext
     finally:
         dock.release()
         dock.deleteLater()
@@ -764,7 +777,9 @@ def test_bad_dialog_input_goes_to_the_message_bar(qgis_app, sample):
     try:
         for i in range(dlg.veg.count()):
             dlg.veg.item(i).setCheckState(Qt.Unchecked)
-        dlg.accept()                      # emits accepted -> the plugin's slot
+        dlg.accept()                      # validated first: the dialog stays open
+        assert "no vegetation fields" in dlg.error.text() and plugin.tasks == []
+        dlg.accepted.emit()               # accepted without the check: the message bar
         args = iface.messageBar().pushMessage.call_args.args
         assert "no vegetation fields" in args[1] and args[2] == Qgis.Warning
         assert plugin.tasks == []
@@ -885,6 +900,8 @@ def test_dock_orbit_keeps_every_parcel_in_frame(qgis_app, sample):
     parcels = layer(str(sample / "parcels.gpkg"))
     scene, params, fids = _sample_scene_and_fids(sample, parcels)
     dock = ResultDock()
+    dock.resize(560, 700)                  # a dock taller than wide: a narrow frame
+    dock.show()
     try:
         res = pipeline.render(scene, params)
         dock.set_result(scene, {"flatten": res}, params, parcels)
@@ -892,7 +909,8 @@ def test_dock_orbit_keeps_every_parcel_in_frame(qgis_app, sample):
         for az in (0, 90, 180, 270, 20):
             dock.orbit["azimuth"] = float(az)
             dock.orbit["tilt"] = 55.0
-            r = pipeline.render(dock.scene, dock.params, camera=dock.camera())
+            dock.render_now(False)         # the dock's own image (its size and aspect)
+            r = dock.results["flatten"]
             seen = set(np.unique(r.fid[r.fid >= 0]).tolist())
             assert fids <= seen, (az, sorted(fids - seen))
             # and the parcels are centred left to right

@@ -8,7 +8,7 @@ from qgis.PyQt.QtGui import QIcon, QPixmap
 from qgis.PyQt.QtWidgets import (QCheckBox, QComboBox, QDialog, QDialogButtonBox,
                                  QDoubleSpinBox, QFormLayout, QGroupBox, QHBoxLayout, QLabel,
                                  QListView, QListWidget, QListWidgetItem, QRadioButton,
-                                 QSpinBox, QVBoxLayout, QWidget)
+                                 QScrollArea, QSpinBox, QVBoxLayout, QWidget)
 
 from ..core import adapters, pipeline
 
@@ -27,7 +27,21 @@ class TerrasceneDialog(QDialog):
         super().__init__(parent)
         self.setObjectName("TerrasceneDialog")
         self.setWindowTitle(tr("terrascene: 3D textured view"))
-        lay = QVBoxLayout(self)
+        outer = QVBoxLayout(self)
+        # the settings scroll (they need ~980 px); the error line and the
+        # Render/Cancel buttons stay visible on a 1366 x 768 screen
+        body = QWidget()
+        body.setObjectName("settingsBody")
+        lay = QVBoxLayout(body)
+        lay.setContentsMargins(0, 0, 0, 0)
+        self.scroll = QScrollArea()
+        self.scroll.setObjectName("settingsScroll")
+        self.scroll.setWidgetResizable(True)
+        self.scroll.setFrameShape(QScrollArea.NoFrame)
+        self.scroll.setHorizontalScrollBarPolicy(Qt.ScrollBarAlwaysOff)
+        self.scroll.setWidget(body)
+        outer.addWidget(self.scroll, 1)
+        self.job = None
 
         # parcels ---------------------------------------------------------------
         g = QGroupBox(tr("Parcels"))
@@ -184,9 +198,48 @@ class TerrasceneDialog(QDialog):
         self.buttons.button(QDialogButtonBox.Ok).setObjectName("renderButton")
         self.buttons.accepted.connect(self.accept)
         self.buttons.rejected.connect(self.reject)
-        lay.addWidget(self.buttons)
+        self.error = QLabel()
+        self.error.setObjectName("inputError")
+        self.error.setWordWrap(True)
+        self.error.setStyleSheet("color: #b00000;")
+        self.error.hide()
+        outer.addWidget(self.error)
+        outer.addWidget(self.buttons)
+        body.adjustSize()
+        self.scroll.setMinimumWidth(body.sizeHint().width() + 24)
         self._elev_kind_changed()
         self.restore()
+
+    def sizeHint(self):  # noqa: N802
+        """The settings' natural size, no taller than the screen's available
+        height less a margin (the rest scrolls)."""
+        hint = super().sizeHint()
+        body = self.scroll.widget().sizeHint()
+        h = body.height() + self.buttons.sizeHint().height() + 40
+        screen = self.screen() if hasattr(self, "screen") else None
+        if screen is not None:
+            h = min(h, screen.availableGeometry().height() - 60)
+        return QSize(max(hint.width(), self.scroll.minimumWidth() + 24), max(200, h))
+
+    # -- validate before closing ---------------------------------------------------
+    def accept(self):
+        """Render: read and check the inputs first; on a problem the dialog
+        stays open and says what to fix (``self.job`` holds the result)."""
+        self.job = None
+        try:
+            self.job = self.collect()
+        except adapters.InputProblem as exc:
+            self.show_error(str(exc))
+            return
+        except Exception as exc:  # bindings missing and the like: no traceback
+            self.show_error(str(exc))
+            return
+        self.error.hide()
+        super().accept()
+
+    def show_error(self, text):
+        self.error.setText(text)
+        self.error.show()
 
     # -- state ---------------------------------------------------------------------
     def restore(self):
@@ -210,7 +263,6 @@ class TerrasceneDialog(QDialog):
         self.shadows.setChecked(s.value(S + "shadows", False, type=bool))
         self.outlines.setChecked(s.value(S + "outlines", False, type=bool))
         self.write_back.setChecked(s.value(S + "write_back", False, type=bool))
-        self.selected_only.setChecked(s.value(S + "selected_only", False, type=bool))
         self._saved_veg = s.value(S + "veg_fields", [], type=list) or []
         self._saved_elev = s.value(S + "elevation_layer", "", type=str)
 
@@ -232,10 +284,78 @@ class TerrasceneDialog(QDialog):
         s.setValue(S + "shadows", self.shadows.isChecked())
         s.setValue(S + "outlines", self.outlines.isChecked())
         s.setValue(S + "write_back", self.write_back.isChecked())
-        s.setValue(S + "selected_only", self.selected_only.isChecked())
+        pl = self.parcels.currentLayer()
+        if pl is not None:   # per layer, in the project: a selection belongs to its layer
+            pl.setCustomProperty(S + "selected_only", self.selected_only.isChecked())
         s.setValue(S + "veg_fields", self.veg_fields())
         el = self.elev.currentLayer()
         s.setValue(S + "elevation_layer", el.name() if el is not None else "")
+
+    # -- the project's copy (saved in the .qgz, restored on open) ----------------------
+    def state(self):
+        """The dialog's inputs and settings as plain JSON-able values (layers
+        by id)."""
+        def lid(combo):
+            lyr = combo.currentLayer()
+            return lyr.id() if lyr is not None else None
+        return {"parcels": lid(self.parcels), "veg_fields": self.veg_fields(),
+                "selected_only": self.selected_only.isChecked(),
+                "elevation_kind": self.elev_kind.currentData(), "elevation": lid(self.elev),
+                "z_field": self.zfield.currentField() or "",
+                "textures_from_layer": self.tex_layer_radio.isChecked(),
+                "textures_csv": self.tex_csv.filePath(), "textures_layer": lid(self.tex_layer),
+                "side_by_side": self.side_by_side.isChecked(),
+                "write_back": self.write_back.isChecked(),
+                "params": {k: v for k, v in self.params().__dict__.items()
+                           if k not in ("camera", "preview", "transparent")}}
+
+    def apply_state(self, st):
+        """Set the dialog from :meth:`state` (missing layers are skipped)."""
+        prj = QgsProject.instance()
+
+        def layer(key):
+            return prj.mapLayer(st.get(key) or "") if st.get(key) else None
+        pl = layer("parcels")
+        if pl is not None:
+            self.parcels.setLayer(pl)
+            self._parcels_changed(pl)
+            want = set(st.get("veg_fields") or [])
+            if want:
+                for i in range(self.veg.count()):
+                    it = self.veg.item(i)
+                    it.setCheckState(Qt.Checked if it.text() in want else Qt.Unchecked)
+        self.selected_only.setChecked(bool(st.get("selected_only", False)))
+        kind = st.get("elevation_kind")
+        if kind in ELEV_KINDS:
+            self.elev_kind.setCurrentIndex(ELEV_KINDS.index(kind))
+        el = layer("elevation")
+        if el is not None:
+            self.elev.setLayer(el)
+            self._elev_changed(el)
+            if st.get("z_field"):
+                self.zfield.setField(st["z_field"])
+        self.tex_layer_radio.setChecked(bool(st.get("textures_from_layer")))
+        self.tex_csv_radio.setChecked(not st.get("textures_from_layer"))
+        if st.get("textures_csv"):
+            self.tex_csv.setFilePath(st["textures_csv"])
+        tl = layer("textures_layer")
+        if tl is not None:
+            self.tex_layer.setLayer(tl)
+        self.side_by_side.setChecked(bool(st.get("side_by_side")))
+        self.write_back.setChecked(bool(st.get("write_back")))
+        p = st.get("params") or {}
+        self.method.setCurrentIndex(max(0, self.method.findData(p.get("method", "flatten"))))
+        self.scale.setCurrentIndex(max(0, self.scale.findData(p.get("scale", "fit"))))
+        self.mpr.setValue(float(p.get("metres_per_repeat", self.mpr.value())))
+        self.width_.setValue(int(p.get("width", self.width_.value())))
+        self.height_.setValue(int(p.get("height", self.height_.value())))
+        self.spp.setCurrentIndex(max(0, self.spp.findData(int(p.get("spp", 4)))))
+        self.sun_az.setValue(float(p.get("sun_azimuth", self.sun_az.value())))
+        self.sun_alt.setValue(float(p.get("sun_altitude", self.sun_alt.value())))
+        self.exag.setValue(float(p.get("exaggeration", self.exag.value())))
+        self.shadows.setChecked(bool(p.get("shadows", False)))
+        self.outlines.setChecked(bool(p.get("outlines", False)))
+        self._update_preview()
 
     # -- prefill -------------------------------------------------------------------
     def prefill(self, layer=None):
@@ -257,13 +377,17 @@ class TerrasceneDialog(QDialog):
 
     def _parcels_changed(self, layer):
         self.veg.clear()
+        self.selected_only.setChecked(False)
         if layer is None:
             return
+        v = layer.customProperty(S + "selected_only", False)
+        self.selected_only.setChecked(v in (True, "true", "1", 1))
+        pk = set(layer.primaryKeyAttributes()) if hasattr(layer, "primaryKeyAttributes") else set()
         guessed = adapters.guess_veg_fields(layer)
         saved = [n for n in getattr(self, "_saved_veg", []) if layer.fields().indexOf(n) >= 0]
         chosen = set(saved or guessed)
-        for fld in layer.fields():
-            if not fld.isNumeric():
+        for i, fld in enumerate(layer.fields()):
+            if not fld.isNumeric() or not adapters.may_be_vegetation(layer, i, pk):
                 continue
             it = QListWidgetItem(fld.name())
             it.setFlags(it.flags() | Qt.ItemIsUserCheckable)
@@ -348,5 +472,6 @@ class TerrasceneDialog(QDialog):
         table = self.texture_table()
         self.save()
         return {"inputs": pipeline.SceneInputs(parcels, [elev], table), "params": self.params(),
-                "layer": layer, "side_by_side": self.side_by_side.isChecked(),
+                "layer": layer, "layer_id": layer.id(), "layer_name": layer.name(),
+                "side_by_side": self.side_by_side.isChecked(),
                 "write_back": self.write_back.isChecked()}

@@ -6,14 +6,16 @@ preview render (render option preview=1) on the main thread while the mouse
 drags, the full-quality render in a QgsTask on release.
 """
 import math
+import os
 
 import numpy as np
-from qgis.core import Qgis, QgsApplication, QgsMessageLog, QgsProject, QgsTask
+from qgis.core import Qgis, QgsApplication, QgsMessageLog, QgsProject, QgsSettings, QgsTask
 from qgis.gui import QgsDockWidget
-from qgis.PyQt.QtCore import QCoreApplication, QPoint, QRect, Qt, pyqtSignal
-from qgis.PyQt.QtGui import QColor, QFont, QPainter
-from qgis.PyQt.QtWidgets import (QAction, QFileDialog, QLabel, QTableWidget, QTableWidgetItem,
-                                 QToolBar, QVBoxLayout, QWidget, QSplitter, QHeaderView)
+from qgis.PyQt.QtCore import QCoreApplication, QRect, Qt, pyqtSignal
+from qgis.PyQt.QtGui import QColor, QFont, QImage, QPainter
+from qgis.PyQt.QtWidgets import (QAction, QCheckBox, QComboBox, QDoubleSpinBox, QFileDialog,
+                                 QHeaderView, QLabel, QSplitter, QTableWidget,
+                                 QTableWidgetItem, QToolBar, QVBoxLayout, QWidget)
 
 from ..bindings import terrascene as _ts
 from ..core import pipeline
@@ -23,6 +25,10 @@ TILT_DEG_PER_PX = 0.3
 CLICK_SLOP_PX = 4
 MAX_TILT = 88.0
 HIGHLIGHT = (255, 230, 0)   # tint of the identified parcel
+KEY_ORBIT_DEG = 5.0         # arrows: azimuth / tilt step
+KEY_PAN_PX = 40             # shift + arrows: pan step, as a drag of that many pixels
+KEYS = (Qt.Key_Left, Qt.Key_Right, Qt.Key_Up, Qt.Key_Down, Qt.Key_Plus, Qt.Key_Minus,
+        Qt.Key_Equal, Qt.Key_Home)
 
 
 def tr(text):
@@ -36,17 +42,24 @@ class ImageView(QWidget):
     drag_finished = pyqtSignal()
     clicked = pyqtSignal(int, int)       # image pixel x, y
     wheeled = pyqtSignal(float)          # steps (+ = zoom in)
+    panned = pyqtSignal(int, int)        # dx, dy of a right (or shift+left) drag
+    key = pyqtSignal(int, int)           # Qt key, modifiers
 
     def __init__(self, parent=None):
         super().__init__(parent)
         self.setObjectName("TerrasceneImageView")
         self.image = None
         self.labels = []
+        self.stacked = False     # side by side images one above the other
+        self.legend = None       # [(value, (r, g, b))] stops, or [] for numbers only
+        self.legend_title = ""
         self._press = None
         self._last = None
         self._moved = False
         self.setMinimumSize(200, 140)
         self.setMouseTracking(False)
+        self.setFocusPolicy(Qt.StrongFocus)
+        self._pan = False
 
     def set_image(self, image, labels=()):
         self.image = image
@@ -82,14 +95,53 @@ class ImageView(QWidget):
                 p.setFont(f)
                 n = len(self.labels)
                 for k, text in enumerate(self.labels):
-                    p.drawText(r.x() + k * r.width() // n + 8, r.y() + 18, text)
+                    if self.stacked:
+                        p.drawText(r.x() + 8, r.y() + k * r.height() // n + 18, text)
+                    else:
+                        p.drawText(r.x() + k * r.width() // n + 8, r.y() + 18, text)
+            if self.legend is not None:
+                self._paint_legend(p, r)
         p.end()
 
+    def legend_rect(self):
+        """Where the colour legend is drawn (bottom left of the image)."""
+        r = self.target_rect()
+        w = max(120, min(260, r.width() // 2))
+        return QRect(r.x() + 8, r.bottom() - 8 - 40, w, 40)
+
+    def _paint_legend(self, p, r):
+        box = self.legend_rect()
+        p.fillRect(box.adjusted(-4, -16, 4, 4), QColor(255, 255, 255, 215))
+        p.setPen(QColor(0, 0, 0))
+        f = QFont()
+        f.setPointSize(8)
+        p.setFont(f)
+        p.drawText(box.x(), box.y() - 4, self.legend_title)
+        bar = QRect(box.x(), box.y() + 2, box.width(), 14)
+        stops = self.legend
+        if stops:
+            lo, hi = stops[0][0], stops[-1][0]
+            for x in range(bar.width()):
+                v = lo + (hi - lo) * x / max(1, bar.width() - 1)
+                c = _lerp_stops(stops, v)
+                p.setPen(QColor(*c))
+                p.drawLine(bar.x() + x, bar.y(), bar.x() + x, bar.bottom())
+            p.setPen(QColor(0, 0, 0))
+            for k in (0, len(stops) // 2, len(stops) - 1):
+                v = stops[k][0]
+                x = bar.x() + int((v - lo) / (hi - lo or 1) * (bar.width() - 1))
+                p.drawText(max(box.x(), min(x - 12, bar.right() - 30)), bar.bottom() + 13,
+                           "%.3g" % v)
+        else:
+            p.drawText(bar.x(), bar.bottom(), tr("(colour scale: library too old)"))
+
     def mousePressEvent(self, ev):  # noqa: N802
-        if ev.button() == Qt.LeftButton:
+        self.setFocus(Qt.MouseFocusReason)
+        if ev.button() in (Qt.LeftButton, Qt.RightButton):
             self._press = ev.pos()
             self._last = ev.pos()
             self._moved = False
+            self._pan = ev.button() == Qt.RightButton or bool(ev.modifiers() & Qt.ShiftModifier)
 
     def mouseMoveEvent(self, ev):  # noqa: N802
         if self._press is None:
@@ -100,15 +152,15 @@ class ImageView(QWidget):
             d = ev.pos() - self._last
             self._last = ev.pos()
             if d.x() or d.y():
-                self.dragged.emit(d.x(), d.y())
+                (self.panned if self._pan else self.dragged).emit(d.x(), d.y())
 
     def mouseReleaseEvent(self, ev):  # noqa: N802
-        if ev.button() != Qt.LeftButton or self._press is None:
+        if ev.button() not in (Qt.LeftButton, Qt.RightButton) or self._press is None:
             return
         moved, self._press = self._moved, None
         if moved:
             self.drag_finished.emit()
-        else:
+        elif ev.button() == Qt.LeftButton:
             xy = self.to_image(ev.pos())
             if xy is not None:
                 self.clicked.emit(xy[0], xy[1])
@@ -116,9 +168,47 @@ class ImageView(QWidget):
     def wheelEvent(self, ev):  # noqa: N802
         self.wheeled.emit(ev.angleDelta().y() / 120.0)
 
+    def keyPressEvent(self, ev):  # noqa: N802
+        if ev.key() in KEYS:
+            self.key.emit(ev.key(), int(ev.modifiers()))
+            ev.accept()
+        else:
+            super().keyPressEvent(ev)
+
+
+def _lerp_stops(stops, v):
+    """Colour of ``v`` between the scale's stops (for the legend bar only:
+    the heat map itself is coloured by the library)."""
+    if v <= stops[0][0]:
+        return stops[0][1]
+    for (a, ca), (b, cb) in zip(stops, stops[1:]):
+        if v <= b:
+            t = (v - a) / (b - a) if b > a else 0.0
+            return tuple(int(round(x + (y - x) * t)) for x, y in zip(ca, cb))
+    return stops[-1][1]
+
+
+METHOD_LABEL = {"flatten": "flattening", "projection": "projection"}
+
+
+def view_of_camera(cam):
+    """trs_view_from_camera, with the azimuth of a top-down camera (tilt 0)
+    read from its up vector (the library reports 0 there, which turned the
+    view when a pan or a key made the request explicit)."""
+    v = _ts().Scene.view_from_camera(cam)
+    if abs(v.tilt) < 1e-6:
+        ux, uy = cam.up[0], cam.up[1]
+        if math.hypot(ux, uy) > 1e-9:
+            # the up vector of a camera at azimuth a is -(sin a, cos a) on the ground
+            v.azimuth = math.degrees(math.atan2(-ux, -uy)) % 360.0
+    return v
+
 
 class _FullRender(QgsTask):
-    """Full-quality render of the dock's scene (one or two mappings)."""
+    """Full-quality render of the dock's scene (one or two mappings).
+
+    A superseded render is cancelled by the dock; it then ends as Complete
+    (not "Task failed") with ``rendered`` False and its images dropped."""
 
     def __init__(self, scene, params, camera, methods, done):
         super().__init__(tr("terrascene: render view"), QgsTask.CanCancel)
@@ -126,6 +216,7 @@ class _FullRender(QgsTask):
         self.done = done
         self.results = {}
         self.error = None
+        self.rendered = False
 
     def run(self):
         ts = _ts()
@@ -134,15 +225,54 @@ class _FullRender(QgsTask):
                 self.results[m] = pipeline.render(
                     self.scene, self.params.copy(method=m), camera=self.camera,
                     progress=lambda f, s: (self.setProgress(100 * f), not self.isCanceled())[1])
+            self.rendered = not self.isCanceled()
             return True
         except ts.CancelledError:
-            return False
+            self.results = {}
+            return True
         except Exception as exc:
             self.error = str(exc)
             return False
 
     def finished(self, ok):
-        self.done(self, ok)
+        try:
+            self.done(self, ok and self.rendered)
+        except RuntimeError:   # the dock was deleted meanwhile (plugin unloaded)
+            pass
+
+
+class _AnimationTask(QgsTask):
+    """An orbit of the dock's scene to PNG frames and an animated GIF."""
+
+    def __init__(self, scene, params, views, folder, gif, fps, done):
+        super().__init__(tr("terrascene: orbit animation"), QgsTask.CanCancel)
+        self.scene, self.params, self.views = scene, params, views
+        self.folder, self.gif, self.fps, self.done = folder, gif, fps, done
+        self.paths = []
+        self.error = None
+        self.cancelled = False
+
+    def run(self):
+        ts = _ts()
+        try:
+            pipeline.render_frames(
+                self.scene, self.params, self.views, self.folder,
+                lambda f, s="": (self.setProgress(97.0 * f), not self.isCanceled())[1],
+                paths=self.paths)
+            pipeline.write_gif(self.paths, self.gif, self.fps)
+            return True
+        except ts.CancelledError:
+            self.cancelled = True
+            return True       # a user's cancel is not "Task failed"
+        except (OSError, ts.TerrasceneError) as exc:
+            self.error = str(exc)
+            return False
+
+    def finished(self, ok):
+        try:
+            self.done(self, bool(ok) and not self.cancelled)
+        except RuntimeError:   # the dock was deleted meanwhile (plugin unloaded)
+            pass
 
 
 class ResultDock(QgsDockWidget):
@@ -158,11 +288,24 @@ class ResultDock(QgsDockWidget):
         self.orbit = None
         self.home = None
         self._task = None
+        self._tasks = []        # every render still running (superseded ones cancelled)
+        self.quality = 4        # the view's own samples per pixel (not the export's)
+        self.notify = None      # fn(text, level): the message bar (set by the plugin)
+        self.save_folder = None
         self._generation = 0
+        self.finished_renders = []   # (generation, rendered) of the last 50 renders
         self._busy = 0
         self._orphans = []
         self.highlight = None
         self.canvas = None      # the map canvas, to flash the identified parcel
+        self.distortion = False  # the heat map of the mapping's stretch
+        self.figures = {}        # {method: trs_distortion of the scene}
+        self._fid_index = None   # {fid: parcel index}
+        self._last_exag = None
+        self.fast_display = True  # the core's buffer straight into the QImage
+        self._bufs = {}
+        self._shown_buffer = None  # keeps the array behind the shown QImage alive
+        self.frame_ms = {}         # the last frame's times: core, display
 
         w = QWidget()
         lay = QVBoxLayout(w)
@@ -182,19 +325,29 @@ class ResultDock(QgsDockWidget):
         for a in (self.act_reset, self.act_save, self.act_side):
             tb.addAction(a)
         lay.addWidget(tb)
+        lay.addWidget(self._build_controls())
         split = QSplitter(Qt.Vertical)
         self.view = ImageView()
         self.view.dragged.connect(self._drag)
         self.view.drag_finished.connect(self._drag_done)
         self.view.clicked.connect(self.identify)
         self.view.wheeled.connect(self._wheel)
+        self.view.panned.connect(self._pan)
+        self.view.key.connect(self._key)
         split.addWidget(self.view)
+        self.figures_label = QLabel()
+        self.figures_label.setObjectName("TerrasceneFigures")
+        self.figures_label.setWordWrap(True)
+        self.figures_label.setTextInteractionFlags(Qt.TextSelectableByMouse)
+        # two lines, always: the view keeps its size when the text changes
+        self.figures_label.setFixedHeight(self.figures_label.fontMetrics().lineSpacing() * 2 + 6)
+        split.addWidget(self.figures_label)
         self.table = QTableWidget(0, 2)
         self.table.setObjectName("TerrasceneAttributes")
         self.table.setHorizontalHeaderLabels([tr("Field"), tr("Value")])
         self.table.horizontalHeader().setSectionResizeMode(QHeaderView.Stretch)
         split.addWidget(self.table)
-        split.setSizes([400, 120])
+        split.setSizes([600, 40, 120])
         lay.addWidget(split, 1)
         self.status = QLabel(tr("Drag to orbit, wheel to zoom, click a parcel to identify it."))
         self.status.setObjectName("TerrasceneStatus")
@@ -202,6 +355,195 @@ class ResultDock(QgsDockWidget):
         lay.addWidget(self.status)
         self.setWidget(w)
         self.setMinimumWidth(420)
+
+    # -- live controls (no rebuild: the scene stays, only the view is rendered) --------
+    def _build_controls(self):
+        # a toolbar: what does not fit the dock's width goes behind its ">>"
+        box = QToolBar()
+        box.setObjectName("TerrasceneDockControls")
+        self.c_method = QComboBox()
+        self.c_method.setObjectName("dockMethod")
+        self.c_method.addItem(tr("Flattening"), "flatten")
+        self.c_method.addItem(tr("Projection"), "projection")
+        self.c_method.setToolTip(tr("Texture mapping shown"))
+        self.c_distortion = QCheckBox(tr("Distortion"))
+        self.c_distortion.setObjectName("dockDistortion")
+        self.c_distortion.setToolTip(tr("Heat map of the mapping's L2 stretch (1 = no stretch)"))
+        self.c_exag = QDoubleSpinBox()
+        self.c_exag.setObjectName("dockExaggeration")
+        self.c_exag.setRange(0.1, 100.0)
+        self.c_exag.setSingleStep(0.5)
+        self.c_exag.setPrefix(tr("z x"))
+        self.c_exag.setToolTip(tr("Vertical exaggeration"))
+        self.c_sun_az = QDoubleSpinBox()
+        self.c_sun_az.setObjectName("dockSunAzimuth")
+        self.c_sun_az.setRange(0.0, 360.0)
+        self.c_sun_az.setWrapping(True)
+        self.c_sun_az.setSingleStep(15.0)
+        self.c_sun_az.setToolTip(tr("Sun azimuth (degrees)"))
+        self.c_sun_az.setPrefix(tr("sun "))
+        self.c_sun_az.setDecimals(0)
+        self.c_sun_alt = QDoubleSpinBox()
+        self.c_sun_alt.setObjectName("dockSunAltitude")
+        self.c_sun_alt.setRange(0.0, 90.0)
+        self.c_sun_alt.setSingleStep(5.0)
+        self.c_sun_alt.setToolTip(tr("Sun altitude (degrees)"))
+        self.c_sun_alt.setPrefix(tr("alt "))
+        self.c_sun_alt.setDecimals(0)
+        self.c_shadows = QCheckBox(tr("Shadows"))
+        self.c_shadows.setObjectName("dockShadows")
+        self.c_outlines = QCheckBox(tr("Outlines"))
+        self.c_outlines.setObjectName("dockOutlines")
+        self.c_quality = QComboBox()
+        self.c_quality.setObjectName("dockQuality")
+        for n in (1, 4, 9, 16):
+            self.c_quality.addItem(tr("%d spp") % n, n)
+        self.c_quality.setCurrentIndex(1)
+        self.c_quality.setToolTip(tr("View quality (samples per pixel of the dock's view)"))
+        for w in (self.c_method, self.c_distortion, self.c_exag, self.c_sun_az, self.c_sun_alt,
+                  self.c_shadows, self.c_outlines, self.c_quality):
+            box.addWidget(w)
+        self.act_layout = QAction(tr("Add view to layout"), self)
+        self.act_layout.setObjectName("terrasceneAddToLayout")
+        self.act_layout.setToolTip(tr("Put the current view into a print layout, rendered at "
+                                      "the layout's resolution, with a caption"))
+        self.act_layout.triggered.connect(lambda: self._safe(self.add_to_layout_action))
+        box.addAction(self.act_layout)
+        self.act_anim = QAction(tr("Animate orbit..."), self)
+        self.act_anim.setObjectName("terrasceneAnimate")
+        self.act_anim.setToolTip(tr("Render a full orbit of the current view to an animated "
+                                    "GIF (and its PNG frames), in the background"))
+        self.act_anim.triggered.connect(lambda: self._safe(self.animate_dialog))
+        box.addAction(self.act_anim)
+        self.c_method.currentIndexChanged.connect(self._controls_changed)
+        self.c_distortion.toggled.connect(self._controls_changed)
+        self.c_exag.valueChanged.connect(self._controls_changed)
+        self.c_sun_az.valueChanged.connect(self._controls_changed)
+        self.c_sun_alt.valueChanged.connect(self._controls_changed)
+        self.c_shadows.toggled.connect(self._controls_changed)
+        self.c_outlines.toggled.connect(self._controls_changed)
+        self.c_quality.currentIndexChanged.connect(self._controls_changed)
+        return box
+
+    def _sync_controls(self):
+        """Show the current settings in the controls (no signals)."""
+        p = self.params
+        ws = (self.c_method, self.c_distortion, self.c_exag, self.c_sun_az, self.c_sun_alt,
+              self.c_shadows, self.c_outlines, self.c_quality)
+        for w in ws:
+            w.blockSignals(True)
+        self.c_method.setCurrentIndex(max(0, self.c_method.findData(p.method)))
+        self.c_distortion.setChecked(self.distortion)
+        self.c_exag.setValue(p.exaggeration)
+        self.c_sun_az.setValue(p.sun_azimuth % 360.0)
+        self.c_sun_alt.setValue(p.sun_altitude)
+        self.c_shadows.setChecked(p.shadows)
+        self.c_outlines.setChecked(p.outlines)
+        self.c_quality.setCurrentIndex(max(0, self.c_quality.findData(self.quality)))
+        for w in ws:
+            w.blockSignals(False)
+
+    def _controls_changed(self, *_):
+        if self.params is None or self.scene is None:
+            return
+        self._safe(self.apply_settings, method=self.c_method.currentData(),
+                   distortion=self.c_distortion.isChecked(),
+                   exaggeration=self.c_exag.value(), sun_azimuth=self.c_sun_az.value(),
+                   sun_altitude=self.c_sun_alt.value(), shadows=self.c_shadows.isChecked(),
+                   outlines=self.c_outlines.isChecked(), quality=self.c_quality.currentData())
+
+    def apply_settings(self, method=None, distortion=None, quality=None, **params):
+        """Change the view's settings and re-render it, without rebuilding the
+        scene: ``method`` ('flatten' | 'projection'; the other mapping is
+        computed once when first asked), ``distortion`` (the heat map),
+        ``quality`` (spp of the view), and any of RenderParams' exaggeration,
+        sun_azimuth, sun_altitude, shadows, outlines."""
+        changes = dict(params)
+        if method is not None and method != self.params.method:
+            self._wait_tasks()
+            self._ensure_method(method)
+            changes["method"] = method
+        if distortion is not None:
+            self.distortion = bool(distortion)
+            if self.distortion:
+                self._wait_tasks()
+                for m in pipeline.METHODS:
+                    self._ensure_method(m)
+        if quality is not None:
+            self.quality = int(quality)
+        if changes:
+            self.params = self.params.copy(**changes)
+        self._sync_controls()
+        self.update_figures()
+        return self.render_full()
+
+    def _wait_tasks(self, timeout_ms=60000):
+        """Cancel and wait for the running renders (before the scene changes:
+        a new mapping, another exaggeration)."""
+        for t in list(self._tasks):
+            try:
+                t.cancel()
+                t.waitForFinished(timeout_ms)
+            except (AttributeError, RuntimeError):
+                pass
+
+    # -- distortion figures ----------------------------------------------------------
+    def fid_index(self):
+        if self._fid_index is None:
+            n = self.scene.info().parcels
+            self._fid_index = {self.scene.parcel_fid(i): i for i in range(n)}
+        return self._fid_index
+
+    def scene_figures(self):
+        """{method: Distortion} of the whole scene for the mappings computed."""
+        out = {}
+        for m in pipeline.METHODS:
+            try:
+                out[m] = self.scene.distortion(m)
+            except _ts().TerrasceneError:
+                pass
+        return out
+
+    def parcel_figures(self, fid):
+        """{method: Distortion} of parcel ``fid`` for the mappings computed."""
+        i = self.fid_index().get(int(fid))
+        if i is None:
+            return {}
+        out = {}
+        for m in pipeline.METHODS:
+            try:
+                out[m] = self.scene.distortion(m, parcel=i)
+            except _ts().TerrasceneError:
+                pass
+        return out
+
+    def figures_text(self, fid=None):
+        def line(what, figs):
+            parts = []
+            for m in pipeline.METHODS:
+                d = figs.get(m)
+                if d is not None and d.triangles:
+                    parts.append("%s L2 %s, Linf %s" % (METHOD_LABEL[m], pipeline.fmt_stretch(
+                        d.l2_stretch), pipeline.fmt_stretch(d.linf_stretch)))
+            return "%s: %s" % (what, "; ".join(parts)) if parts else ""
+        rows = [line(tr("Scene"), self.figures)]
+        if fid is not None:
+            rows.append(line(tr("Parcel %d") % fid, self.parcel_figures(fid)))
+        return "\n".join(r for r in rows if r)
+
+    def update_figures(self):
+        if self.scene is None:
+            return
+        self.figures = self.scene_figures()
+        self.figures_label.setText(self.figures_text(self.highlight))
+        if self.distortion:
+            stops = pipeline.stretch_scale()
+            self.view.legend = stops if stops else []
+            self.view.legend_title = tr("L2 stretch of %s (1 = none)") % ", ".join(
+                METHOD_LABEL[m] for m in self.methods())
+        else:
+            self.view.legend = None
+        self.view.update()
 
     # -- scene ownership ---------------------------------------------------------------
     def set_result(self, scene, results, params, layer, side_by_side=False):
@@ -215,6 +557,9 @@ class ResultDock(QgsDockWidget):
         self.orbit = dict(self.home)
         self.side_by_side = bool(side_by_side)
         self.highlight = None
+        self._fid_index = None
+        self._sync_controls()
+        self.update_figures()
         self.act_side.blockSignals(True)
         self.act_side.setChecked(self.side_by_side)
         self.act_side.blockSignals(False)
@@ -230,12 +575,20 @@ class ResultDock(QgsDockWidget):
 
     def release(self):
         """Close the scene (plugin unload)."""
-        if self._task is not None:
+        for t in list(self._tasks) + [getattr(self, "_anim", None)]:
             try:
-                self._task.cancel()
+                if t is not None:
+                    t.cancel()
             except RuntimeError:
                 pass
         self._drop_scene()
+
+    def _close_orphans(self):
+        """Close the scenes dropped while a task still read them."""
+        if not self._busy:
+            for s in self._orphans:
+                s.close()
+            self._orphans = []
 
     def closeEvent(self, ev):  # noqa: N802
         super().closeEvent(ev)
@@ -248,7 +601,7 @@ class ResultDock(QgsDockWidget):
         an orbit about its look point."""
         asked = {k: v for k, v in (params.camera or {}).items() if v is not None}
         if asked.get("pos") is not None:
-            v = _ts().Scene.view_from_camera(cam)
+            v = view_of_camera(cam)
             return {"azimuth": v.azimuth, "tilt": v.tilt, "distance": v.distance,
                     "target": tuple(v.target), "vfov": v.vfov}
         return asked
@@ -257,14 +610,43 @@ class ResultDock(QgsDockWidget):
         """Azimuth and tilt of the current view (read back from its camera when
         the request leaves them to the default)."""
         if "azimuth" not in self.orbit or "tilt" not in self.orbit:
-            v = _ts().Scene.view_from_camera(self.camera())
+            v = view_of_camera(self.camera())
             self.orbit.setdefault("azimuth", v.azimuth)
             self.orbit.setdefault("tilt", v.tilt)
 
     def camera(self):
-        """The camera of the dock's current view request (trs_view_camera)."""
-        aspect = self.params.width / float(self.params.height)
-        return self.scene.view_camera(pipeline.view_of(self.orbit), aspect)
+        """The camera of the dock's current view request (trs_view_camera),
+        at the aspect of the view's own images."""
+        w, h = self.view_size()
+        return self.scene.view_camera(pipeline.view_of(self.orbit), w / float(h))
+
+    def view_size(self):
+        """The size of one view image: what the widget shows (device pixels),
+        never the export size of the dialog (a 4000 x 2500 export must not
+        make every orbit step a 4000 x 2500 render)."""
+        per = len(self.methods()) if self.params is not None else 1
+        ratio = self.devicePixelRatioF() if hasattr(self, "devicePixelRatioF") else 1.0
+        vw = int(self.view.width() * ratio)
+        vh = int(self.view.height() * ratio)
+        if self.stacked():
+            vh //= per
+        else:
+            vw //= per
+        return max(16, min(2048, vw)), max(16, min(2048, vh))
+
+    def stacked(self):
+        """Side by side: one above the other when that gives each image the
+        larger short side (a tall, narrow dock), else left and right."""
+        if not self.side_by_side:
+            return False
+        w, h = self.view.width(), self.view.height()
+        return min(w, h / 2.0) > min(w / 2.0, h)
+
+    def view_params(self, preview=False):
+        """The export settings with the view's own size and quality."""
+        w, h = self.view_size()
+        return self.params.copy(width=w, height=h, spp=self.quality, preview=preview,
+                                shade="stretch" if self.distortion else "texture")
 
     def methods(self):
         m = [self.params.method]
@@ -281,47 +663,71 @@ class ResultDock(QgsDockWidget):
             self.scene.prepare_render(method)
 
     def preview_size(self):
-        """The output size scaled down to what the view shows (never up)."""
-        w, h = self.params.width, self.params.height
-        per = len(self.methods())
-        vw, vh = max(16, self.view.width() // per), max(16, self.view.height())
-        s = min(1.0, vw / float(w), vh / float(h))
-        return max(16, int(w * s)), max(16, int(h * s))
+        """The size of the drag preview images (the view's own size)."""
+        return self.view_size()
 
     def render_now(self, preview):
         """Synchronous render of the current camera (the drag preview: render
         option preview=1 at the size the view shows)."""
         cam = self.camera()
-        p = self.params.copy(preview=preview)
-        if preview:
-            p.width, p.height = self.preview_size()
+        p = self.view_params(preview=preview)
         for m in self.methods():
-            self.results[m] = pipeline.render(self.scene, p.copy(method=m), camera=cam)
+            rgba, fid = self._buffers(m, p.width, p.height)
+            self.results[m] = pipeline.render(self.scene, p.copy(method=m), camera=cam,
+                                              rgba=rgba, fid=fid)
         self._show()
 
+    def _buffers(self, method, w, h):
+        """The preview's own rgba/fid buffers, reused frame after frame (the
+        core renders into them; the shown QImage points at rgba, no copy).
+        Background renders get fresh ones."""
+        if not self.fast_display:
+            return None, None
+        key = (method, w, h)
+        bufs = self._bufs.get(method)
+        if bufs is None or bufs[0] != key:
+            bufs = (key, np.zeros((h, w, 4), np.uint8), np.zeros((h, w), np.int64))
+            self._bufs[method] = bufs
+        return bufs[1], bufs[2]
+
     def render_full(self):
-        """Full-quality render in the background; the newest request wins."""
+        """Full-quality render of the view in the background: the newest
+        request wins, every older one still running is cancelled."""
         if self.scene is None:
-            return
+            return None
         self._generation += 1
         gen = self._generation
-        task = _FullRender(self.scene, self.params, self.camera(), self.methods(),
+        if self._last_exag is not None and self.params.exaggeration != self._last_exag:
+            # the BVH is rebuilt for a new exaggeration: not while another
+            # render reads it; one small render here rebuilds it first
+            self._wait_tasks()
+            pipeline.render(self.scene, self.params.copy(width=16, height=16, spp=1,
+                                                         preview=True), camera=self.camera())
+        self._last_exag = self.params.exaggeration
+        for old in self._tasks:
+            try:
+                old.cancel()
+            except RuntimeError:   # already deleted by the task manager
+                pass
+        task = _FullRender(self.scene, self.view_params(), self.camera(), self.methods(),
                            lambda t, ok, gen=gen: self._full_done(t, ok, gen))
         self._busy += 1
         self._task = task
+        self._tasks.append(task)
         QgsApplication.taskManager().addTask(task)
+        return task
 
     def _full_done(self, task, ok, gen):
         self._busy -= 1
+        if task in self._tasks:
+            self._tasks.remove(task)
+        self.finished_renders.append((gen, bool(ok)))
+        del self.finished_renders[:-50]
         if self._task is task:
             self._task = None
-        if not self._busy:
-            for s in self._orphans:
-                s.close()
-            self._orphans = []
+        self._close_orphans()
         if task.error:
-            self.status.setText(task.error)
-            QgsMessageLog.logMessage(task.error, "terrascene", Qgis.Critical)
+            self._say(task.error, Qgis.Critical)
         if ok and gen == self._generation and task.scene is self.scene:
             self.results.update(task.results)
             self._show()
@@ -333,6 +739,67 @@ class ResultDock(QgsDockWidget):
         self.orbit["azimuth"] = (self.orbit["azimuth"] - dx * DRAG_DEG_PER_PX) % 360.0
         self.orbit["tilt"] = max(0.0, min(MAX_TILT, self.orbit["tilt"] - dy * TILT_DEG_PER_PX))
         self._safe(self.render_now, True)
+
+    def _explicit_orbit(self):
+        """Make the view request explicit (azimuth, tilt, distance, target,
+        vfov of the current camera) so that moving its target keeps the rest."""
+        if not all(k in self.orbit for k in ("azimuth", "tilt", "distance", "target")):
+            v = view_of_camera(self.camera())
+            self.orbit = {"azimuth": v.azimuth, "tilt": v.tilt, "distance": v.distance,
+                          "target": tuple(v.target), "vfov": v.vfov}
+
+    def pan_by(self, dx, dy):
+        """Move the view's target so that the ground under the view follows a
+        drag of (dx, dy) pixels (right / shift drag, shift + arrows)."""
+        self._explicit_orbit()
+        cam = self.camera()
+        pos, look, up = (np.asarray(cam.pos, float), np.asarray(cam.look, float),
+                         np.asarray(cam.up, float))
+        fwd = look - pos
+        d = float(np.linalg.norm(fwd))
+        fwd /= d
+        right = np.cross(fwd, up)
+        right /= np.linalg.norm(right)
+        sup = np.cross(right, fwd)               # screen up
+        # their directions on the ground (the target moves in its plane)
+        rg = np.array([right[0], right[1], 0.0])
+        ug = np.array([sup[0], sup[1], 0.0])
+        if np.linalg.norm(ug) < 1e-9:            # horizontal view: up is z
+            ug = np.array([fwd[0], fwd[1], 0.0])
+        rg /= max(1e-12, np.linalg.norm(rg))
+        ug /= max(1e-12, np.linalg.norm(ug))
+        per_px = 2.0 * d * math.tan(math.radians(cam.vfov) / 2.0) / max(1, self.view.height())
+        # the ground follows the cursor: the target moves the other way
+        t = np.asarray(self.orbit["target"], float) - dx * per_px * rg + dy * per_px * ug
+        self.orbit["target"] = tuple(float(v) for v in t)
+
+    def _pan(self, dx, dy):
+        if self.scene is None:
+            return
+        self.pan_by(dx, dy)
+        self._safe(self.render_now, True)
+
+    def _key(self, key, mods):
+        if self.scene is None:
+            return
+        shift = bool(mods & int(Qt.ShiftModifier))
+        if key == Qt.Key_Home:
+            return self.reset_view()
+        if key in (Qt.Key_Plus, Qt.Key_Equal):
+            return self._wheel(1.0)
+        if key == Qt.Key_Minus:
+            return self._wheel(-1.0)
+        if shift:
+            dx = {Qt.Key_Left: -KEY_PAN_PX, Qt.Key_Right: KEY_PAN_PX}.get(key, 0)
+            dy = {Qt.Key_Up: -KEY_PAN_PX, Qt.Key_Down: KEY_PAN_PX}.get(key, 0)
+            self.pan_by(dx, dy)
+        else:
+            self._angles()
+            da = {Qt.Key_Left: KEY_ORBIT_DEG, Qt.Key_Right: -KEY_ORBIT_DEG}.get(key, 0.0)
+            dt = {Qt.Key_Up: -KEY_ORBIT_DEG, Qt.Key_Down: KEY_ORBIT_DEG}.get(key, 0.0)
+            self.orbit["azimuth"] = (self.orbit["azimuth"] + da) % 360.0
+            self.orbit["tilt"] = max(0.0, min(MAX_TILT, self.orbit["tilt"] + dt))
+        self._safe(self.render_full)
 
     def _drag_done(self):
         self._safe(self.render_full)
@@ -356,24 +823,25 @@ class ResultDock(QgsDockWidget):
         if self._busy:
             # computing the other mapping changes the scene: not while a
             # background render reads it
-            try:
-                self._task.waitForFinished(60000)
-            except (AttributeError, RuntimeError):
-                pass
+            for t in list(self._tasks):
+                try:
+                    t.waitForFinished(60000)
+                except (AttributeError, RuntimeError):
+                    pass
         try:
             for m in self.methods():
                 self._ensure_method(m)
         except Exception as exc:
-            self.status.setText(str(exc))
+            self._say(str(exc), Qgis.Warning)
             return
+        self.update_figures()
         self._safe(self.render_full)
 
-    def _safe(self, fn, *args):
+    def _safe(self, fn, *args, **kw):
         try:
-            fn(*args)
+            return fn(*args, **kw)
         except Exception as exc:  # show it, no traceback dialog
-            self.status.setText(str(exc))
-            QgsMessageLog.logMessage(str(exc), "terrascene", Qgis.Warning)
+            self._say(str(exc), Qgis.Warning)
 
     # -- display ---------------------------------------------------------------------------
     def composed(self):
@@ -383,13 +851,42 @@ class ResultDock(QgsDockWidget):
             r = self.results.get(m)
             if r is None or r.rgba is None:
                 continue
-            parts.append(pipeline.composite_sky(r.rgba, *pipeline.sky_of(r)))
+            if self.fast_display and r.options.composite_sky:
+                parts.append(r.rgba[..., :3])    # the core composited the sky
+            else:
+                parts.append(pipeline.composite_sky(r.rgba, *pipeline.sky_of(r)))
         if not parts:
             return None
+        if self.stacked():
+            w = min(p.shape[1] for p in parts)
+            return np.concatenate([p[:, :w] for p in parts], axis=0)
         h = min(p.shape[0] for p in parts)
         return np.concatenate([p[:h] for p in parts], axis=1)
 
     def _show(self):
+        import time
+        t0 = time.perf_counter()
+        ms = self.methods()
+        r = self.results.get(ms[0])
+        if (self.fast_display and len(ms) == 1 and self.highlight is None and r is not None
+                and r.rgba is not None and r.options.composite_sky):
+            # one view, sky composited by the core (alpha 255): hand its
+            # buffer to QImage as it is (no numpy pass, no copy)
+            a = r.rgba
+            if a.flags.c_contiguous:
+                self._shown_buffer = a
+                img = QImage(a.data, a.shape[1], a.shape[0], a.strides[0],
+                             QImage.Format_RGBA8888)
+                self.view.stacked = False
+                self.view.set_image(img, [])
+                self.frame_ms = {"core": r.stats.render_ms,
+                                 "display": 1000.0 * (time.perf_counter() - t0)}
+                return
+        self._show_composed()
+        self.frame_ms = {"core": r.stats.render_ms if r is not None else 0.0,
+                         "display": 1000.0 * (time.perf_counter() - t0)}
+
+    def _show_composed(self):
         img = self.composed()
         if img is None:
             return
@@ -397,12 +894,17 @@ class ResultDock(QgsDockWidget):
             ms = self.methods()
             fids = [self.results[m].fid for m in ms if self.results.get(m) is not None]
             if fids and all(f is not None for f in fids):
-                h = min(f.shape[0] for f in fids)
-                mask = np.concatenate([f[:h] for f in fids], axis=1) == self.highlight
+                if self.stacked():
+                    w = min(f.shape[1] for f in fids)
+                    mask = np.concatenate([f[:, :w] for f in fids], axis=0) == self.highlight
+                else:
+                    h = min(f.shape[0] for f in fids)
+                    mask = np.concatenate([f[:h] for f in fids], axis=1) == self.highlight
                 if mask.shape == img.shape[:2]:
                     img = img.copy()
                     img[mask] = (0.55 * img[mask] + 0.45 * np.array(HIGHLIGHT)).astype(np.uint8)
-        labels = self.methods() if self.side_by_side else []
+        labels = [METHOD_LABEL[m] for m in self.methods()] if self.side_by_side else []
+        self.view.stacked = self.stacked()
         self.view.set_image(pipeline.to_qimage(img), labels)
 
     # -- identify ------------------------------------------------------------------------------
@@ -412,6 +914,11 @@ class ResultDock(QgsDockWidget):
         r0 = self.results.get(ms[0])
         if r0 is None or r0.fid is None:
             return -1
+        if self.stacked():
+            h = r0.fid.shape[0]
+            k = min(len(ms) - 1, y // h)
+            r = self.results.get(ms[k])
+            return int(r.fid[y - k * h, min(x, r.fid.shape[1] - 1)])
         w = r0.fid.shape[1]
         k = min(len(ms) - 1, x // w)
         r = self.results.get(ms[k])
@@ -440,6 +947,19 @@ class ResultDock(QgsDockWidget):
             attrs[fld.name()] = v
             self.table.setItem(i + 1, 0, QTableWidgetItem(fld.name()))
             self.table.setItem(i + 1, 1, QTableWidgetItem("" if v is None else str(v)))
+        figs = self.parcel_figures(fid)
+        for m in pipeline.METHODS:
+            d = figs.get(m)
+            if d is None or not d.triangles:
+                continue
+            for what, v in (("L2", d.l2_stretch), ("Linf", d.linf_stretch)):
+                r = self.table.rowCount()
+                self.table.insertRow(r)
+                self.table.setItem(r, 0, QTableWidgetItem(tr("%s stretch (%s)")
+                                                          % (what, METHOD_LABEL[m])))
+                self.table.setItem(r, 1, QTableWidgetItem(pipeline.fmt_stretch(v)))
+                attrs["%s_%s" % (what.lower(), m)] = v
+        self.figures_label.setText(self.figures_text(fid))
         self.status.setText(tr("parcel %d of '%s'") % (fid, layer.name()))
         if self.canvas is not None:
             try:
@@ -449,19 +969,234 @@ class ResultDock(QgsDockWidget):
         return attrs
 
     # -- save -----------------------------------------------------------------------------------
+    # -- print layouts -------------------------------------------------------------------
+    LAYOUT_NAME = "terrascene"
+
+    def caption(self):
+        """The view's caption: mapping(s) and the scene's figures."""
+        figs = self.figures or self.scene_figures()
+        parts = []
+        for m in self.methods():
+            d = figs.get(m)
+            txt = METHOD_LABEL[m]
+            if d is not None and d.triangles:
+                txt += " (L2 stretch %s, Linf %s)" % (pipeline.fmt_stretch(d.l2_stretch),
+                                                      pipeline.fmt_stretch(d.linf_stretch))
+            parts.append(txt)
+        what = tr("distortion of ") if self.distortion else ""
+        return tr("terrascene 3D view, %s%s") % (what, "; ".join(parts))
+
+    def add_to_layout(self, layout=None, width_mm=180.0, dpi=None, pos_mm=(15.0, 15.0)):
+        """Put the current view into a print ``layout`` (default: the
+        project's layout "terrascene", created when missing) as a picture of
+        ``width_mm`` at the view's aspect, rendered for the layout's export
+        resolution (``dpi``, default the layout's) at the export quality: not
+        an upscaled screen grab.  A caption below names the mapping and its
+        figures.  Returns (layout, picture, label, (width_px, height_px))."""
+        import base64
+        from qgis.core import (QgsLayoutItemLabel, QgsLayoutItemPicture, QgsLayoutPoint,
+                               QgsLayoutSize, QgsPrintLayout, QgsUnitTypes)
+        from qgis.PyQt.QtCore import QBuffer, QByteArray, QIODevice
+        if self.scene is None:
+            raise OSError(tr("nothing to add: no view yet"))
+        prj = QgsProject.instance()
+        if layout is None:
+            layout = prj.layoutManager().layoutByName(self.LAYOUT_NAME)
+            if layout is None:
+                layout = QgsPrintLayout(prj)
+                layout.initializeDefaults()
+                layout.setName(self.LAYOUT_NAME)
+                prj.layoutManager().addLayout(layout)
+        dpi = float(dpi or layout.renderContext().dpi() or 300.0)
+        vw, vh = self.view_size()
+        per = len(self.methods())
+        if self.stacked():
+            aspect = vw / float(vh * per)
+        else:
+            aspect = vw * per / float(vh)
+        height_mm = width_mm / aspect
+        wpx = max(16, int(round(width_mm / 25.4 * dpi)))
+        hpx = max(16, int(round(height_mm / 25.4 * dpi)))
+        one = (wpx // per, hpx) if not self.stacked() else (wpx, hpx // per)
+        cam = self.scene.view_camera(pipeline.view_of(self.orbit), one[0] / float(one[1]))
+        p = self.params.copy(width=one[0], height=one[1], preview=False,
+                             shade="stretch" if self.distortion else "texture")
+        parts = []
+        for m in self.methods():
+            r = pipeline.render(self.scene, p.copy(method=m), camera=cam)
+            parts.append(r.rgba[..., :3] if r.options.composite_sky else
+                         pipeline.composite_sky(r.rgba, *pipeline.sky_of(r)))
+        img = np.concatenate(parts, axis=0 if self.stacked() else 1)
+        q = pipeline.to_qimage(img)
+        data = QByteArray()
+        buf = QBuffer(data)
+        buf.open(QIODevice.WriteOnly)
+        q.save(buf, "PNG")
+        buf.close()
+        pic = QgsLayoutItemPicture(layout)
+        pic.setId("terrascene view")
+        # embedded in the project (base64), no side file to lose
+        pic.setPicturePath("base64:" + base64.b64encode(bytes(data)).decode("ascii"),
+                           QgsLayoutItemPicture.FormatRaster)
+        pic.setResizeMode(QgsLayoutItemPicture.Stretch)
+        layout.addLayoutItem(pic)
+        # on the export's pixel grid: one image pixel per exported pixel
+        mm = 25.4 / dpi
+        px0 = (round(pos_mm[0] / mm) * mm, round(pos_mm[1] / mm) * mm)
+        pic.attemptMove(QgsLayoutPoint(px0[0], px0[1], QgsUnitTypes.LayoutMillimeters))
+        pic.attemptResize(QgsLayoutSize(img.shape[1] * mm, img.shape[0] * mm,
+                                        QgsUnitTypes.LayoutMillimeters))
+        pos_mm = px0
+        label = QgsLayoutItemLabel(layout)
+        label.setId("terrascene caption")
+        label.setText(self.caption())
+        layout.addLayoutItem(label)
+        label.attemptMove(QgsLayoutPoint(pos_mm[0], pos_mm[1] + pic.sizeWithUnits().height() + 2,
+                                         QgsUnitTypes.LayoutMillimeters))
+        label.attemptResize(QgsLayoutSize(width_mm, 12, QgsUnitTypes.LayoutMillimeters))
+        self.layout_image = img
+        return layout, pic, label, (img.shape[1], img.shape[0])
+
+    def add_to_layout_action(self):
+        layout, _pic, _label, size = self.add_to_layout()
+        self._say(tr("added the view to the print layout '%s' (%d x %d px at %d dpi)")
+                  % (layout.name(), size[0], size[1], layout.renderContext().dpi()),
+                  Qgis.Success)
+
+    # -- animation ------------------------------------------------------------------------
+    def animate(self, gif, frames=36, degrees=360.0, fps=12.0, folder=None):
+        """Start a background orbit of the current view (the view's size and
+        quality) to PNG frames in ``folder`` (default: next to ``gif``, in
+        "<name>_frames") and the animated GIF ``gif``.  Returns the task."""
+        if self.scene is None:
+            raise OSError(tr("nothing to animate: no view yet"))
+        if os.path.splitext(gif)[1].lower() != ".gif":
+            gif += ".gif"
+        folder = folder or os.path.splitext(gif)[0] + "_frames"
+        os.makedirs(folder, exist_ok=True)
+        self._wait_tasks()
+        self._explicit_orbit()
+        views = pipeline.orbit_views(self.orbit, frames, degrees)
+        w, h = self.view_size() if not self.side_by_side else (self.view.width(),
+                                                               self.view.height())
+        p = self.view_params().copy(width=w, height=h)
+        task = _AnimationTask(self.scene, p, views, folder, gif, fps, self._animation_done)
+        self._busy += 1
+        self._anim = task
+        QgsApplication.taskManager().addTask(task)
+        return task
+
+    def _animation_done(self, task, ok):
+        self._busy -= 1
+        self._anim = None
+        self._close_orphans()
+        self.last_animation = (task.gif, list(task.paths), bool(ok), task.cancelled)
+        if task.error:
+            self._say(task.error, Qgis.Critical)
+        elif task.cancelled:
+            self._say(tr("animation cancelled (%d frames written in %s)")
+                      % (len(task.paths), task.folder), Qgis.Info)
+        elif ok:
+            self._say(tr("wrote the orbit animation %s (%d frames in %s)")
+                      % (task.gif, len(task.paths), task.folder), Qgis.Success)
+
+    def animate_dialog(self):
+        start = os.path.join(os.path.dirname(self.save_start_path()), "terrascene_orbit.gif")
+        path, _f = QFileDialog.getSaveFileName(self, tr("Orbit animation"), start,
+                                               tr("Animated GIF (*.gif)"))
+        if path:
+            return self.animate(path)
+        return None
+
+    def _say(self, text, level=Qgis.Info):
+        """A result or an error for the user: the message bar when the plugin
+        gave one (``notify``), else the status line; always the log."""
+        QgsMessageLog.logMessage(text, "terrascene",
+                                 Qgis.Info if level in (Qgis.Info, Qgis.Success) else level)
+        if self.notify is not None:
+            self.notify(text, level)
+        else:
+            self.status.setText(text)
+
     def save_image(self, path):
+        """Write the shown view; a name without a known suffix gets ".png".
+        Returns the path written (raises OSError)."""
         img = self.composed()
         if img is None:
             raise OSError("nothing rendered yet")
-        return pipeline.save_image(img, path)
+        if os.path.splitext(path)[1].lower() not in pipeline.IMAGE_FORMATS:
+            path += ".png"
+        out = pipeline.save_image(img, path)
+        self.save_folder = os.path.dirname(os.path.abspath(out))
+        QgsSettings().setValue("terrascene/save_folder", self.save_folder)
+        return out
+
+    def save_start_path(self):
+        """Where the save dialog opens: the folder of the last save, else the
+        project's folder, else the home folder (never the process's cwd)."""
+        d = self.save_folder or QgsSettings().value("terrascene/save_folder", "", type=str)
+        if not d or not os.path.isdir(d):
+            d = QgsProject.instance().homePath() or ""
+        if not d or not os.path.isdir(d):
+            d = os.path.expanduser("~")
+        return os.path.join(d, "terrascene.png")
 
     def save_dialog(self):
+        """Save image...: the current camera rendered at the export size and
+        quality of the dialog (not the view's own size), in the background;
+        the result or the error goes to the message bar.  Returns the task
+        (None when nothing was started)."""
         path, _f = QFileDialog.getSaveFileName(
-            self, tr("Save the view"), "terrascene.png",
+            self, tr("Save the view"), self.save_start_path(),
             tr("PNG (*.png);;JPEG (*.jpg *.jpeg);;TIFF (*.tif *.tiff)"))
-        if path:
+        if not path:
+            return None
+        try:
+            return self.save_export(path)
+        except OSError as exc:
+            self._say(str(exc), Qgis.Critical)
+            return None
+
+    def save_export(self, path):
+        """Start the export-size render of the current view to ``path`` (a
+        bare name gets .png); raises OSError for a bad name or folder."""
+        if self.scene is None:
+            raise OSError(tr("nothing rendered yet"))
+        if os.path.splitext(path)[1].lower() not in pipeline.IMAGE_FORMATS:
+            path += ".png"
+        d = os.path.dirname(os.path.abspath(path))
+        if not os.path.isdir(d):
+            raise OSError("cannot write '%s': folder %s does not exist" % (path, d))
+        p = self.params.copy(preview=False, shade="stretch" if self.distortion else "texture")
+        cam = self.scene.view_camera(pipeline.view_of(self.orbit), p.width / float(p.height))
+        stacked = self.stacked()
+
+        def done(task, ok, path=path, stacked=stacked):
+            self._busy -= 1
+            self._close_orphans()
+            if task.error:
+                self._say(task.error, Qgis.Critical)
+                return
+            if not ok:
+                self._say(tr("saving %s cancelled") % path, Qgis.Info)
+                return
+            parts = [task.results[m].rgba[..., :3] if task.results[m].options.composite_sky
+                     else pipeline.composite_sky(task.results[m].rgba,
+                                                 *pipeline.sky_of(task.results[m]))
+                     for m in task.methods]
+            img = np.concatenate(parts, axis=0 if stacked else 1)
             try:
-                self.save_image(path)
-                self.status.setText(tr("saved %s") % path)
+                out = pipeline.save_image(img, path)
             except OSError as exc:
-                self.status.setText(str(exc))
+                self._say(str(exc), Qgis.Critical)
+                return
+            self.save_folder = os.path.dirname(os.path.abspath(out))
+            QgsSettings().setValue("terrascene/save_folder", self.save_folder)
+            self.last_saved = out
+            self._say(tr("saved the view to %s (%d x %d)") % (out, img.shape[1], img.shape[0]),
+                      Qgis.Success)
+        task = _FullRender(self.scene, p, cam, self.methods(), done)
+        self._busy += 1
+        self._save_task = task
+        QgsApplication.taskManager().addTask(task)
+        return task

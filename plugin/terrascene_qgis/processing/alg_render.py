@@ -7,11 +7,11 @@ thread) only when WRITE_TEXTURE_FIELD is true.
 """
 import os
 
-from qgis.core import (QgsProcessing, QgsProcessingAlgorithm, QgsProcessingException,
+from qgis.core import (QgsProcessingAlgorithm, QgsProcessingException,
                        QgsProcessingParameterBoolean, QgsProcessingParameterEnum,
-                       QgsProcessingParameterFileDestination, QgsProcessingParameterField,
+                       QgsProcessingParameterFileDestination,
                        QgsProcessingParameterNumber, QgsProcessingParameterRasterDestination,
-                       QgsProcessingParameterString, QgsProcessingParameterVectorLayer)
+                       QgsProcessingParameterString)
 
 from ..core import adapters, pipeline, writeback
 from . import common
@@ -31,6 +31,34 @@ def _xyz(text, name):
     if len(v) != 3:
         raise QgsProcessingException("%s: '%s' is not x,y,z" % (name, text))
     return v
+
+
+ENUMS = {"METHOD": METHODS, "TEXTURE_SCALE": SCALES}
+
+
+def enum_name(value, options, name):
+    """An enum parameter's value as its option name: the name itself or its
+    index (QGIS's help for enums says numbers are accepted: 1 = options[1]).
+    None/"" -> None; anything else raises QgsProcessingException."""
+    if value is None or (isinstance(value, str) and value.strip() == ""):
+        return None
+    if isinstance(value, (list, tuple)) and len(value) == 1:
+        value = value[0]
+    if isinstance(value, bool):
+        value = str(value)
+    if isinstance(value, (int, float)) and float(value).is_integer():
+        value = int(value)
+    text = str(value).strip()
+    if text in options:
+        return text
+    try:
+        k = int(text)
+    except ValueError:
+        k = None
+    if k is not None and 0 <= k < len(options):
+        return options[k]
+    raise QgsProcessingException("%s: '%s' is not one of %s (or their numbers 0-%d)"
+                                 % (name, value, ", ".join(options), len(options) - 1))
 
 
 class RenderAlgorithm(QgsProcessingAlgorithm):
@@ -62,18 +90,7 @@ class RenderAlgorithm(QgsProcessingAlgorithm):
 
     def initAlgorithm(self, config=None):  # noqa: N802
         common.add_parcel_params(self)
-        self.addParameter(QgsProcessingParameterVectorLayer(
-            "ELEVATION", tr("Elevation points (PointZ, or a Z field)"),
-            [QgsProcessing.TypeVectorPoint], None, True))
-        self.addParameter(QgsProcessingParameterField(
-            "Z_FIELD", tr("Z field of the elevation points (empty: the geometry's Z)"), None,
-            "ELEVATION", QgsProcessingParameterField.Numeric, False, True))
-        from qgis.core import QgsProcessingParameterRasterLayer
-        self.addParameter(QgsProcessingParameterRasterLayer(
-            "DEM", tr("DEM raster (instead of or besides the points)"), None, True))
-        self.addParameter(QgsProcessingParameterVectorLayer(
-            "TIN", tr("Existing TIN (triangles with Z)"), [QgsProcessing.TypeVectorPolygon],
-            None, True))
+        common.add_elevation_params(self)
         common.add_texture_param(self)
         num = QgsProcessingParameterNumber
         self.addParameter(num("WIDTH", tr("Image width (pixels)"), num.Integer, 1280, True, 16,
@@ -124,6 +141,22 @@ class RenderAlgorithm(QgsProcessingAlgorithm):
         self.addParameter(QgsProcessingParameterRasterDestination(
             "ORTHO_OUTPUT", tr("Orthographic top-down GeoTIFF"), None, True, False))
 
+    def checkParameterValues(self, parameters, context):  # noqa: N802
+        """Enums by name or number (METHOD=1 is projection); the rest as QGIS
+        checks it."""
+        fixed = dict(parameters)
+        for name, options in ENUMS.items():
+            try:
+                v = enum_name(parameters.get(name), options, name)
+            except QgsProcessingException as exc:
+                return False, str(exc)
+            if v is not None:
+                fixed[name] = v
+        ok, msg = common.check_textures(parameters)
+        if not ok:
+            return False, msg
+        return super().checkParameterValues(fixed, context)
+
     # -- main thread: read the layers ------------------------------------------------
     def prepareAlgorithm(self, parameters, context, feedback):  # noqa: N802
         # an exception here would reach the user only as "There were errors
@@ -137,34 +170,27 @@ class RenderAlgorithm(QgsProcessingAlgorithm):
 
     def _read_layers(self, parameters, context):
         layer, parcels = common.parcels(self, parameters, context)
-        elevation = []
-        ev = self.parameterAsVectorLayer(parameters, "ELEVATION", context)
-        zf = self.parameterAsString(parameters, "Z_FIELD", context) or None
-        try:
-            if ev is not None:
-                elevation.append(adapters.points_from_layer(ev, zf))
-            dem = self.parameterAsRasterLayer(parameters, "DEM", context)
-            if dem is not None:
-                elevation.append(adapters.dem_from_raster(dem))
-            tin = self.parameterAsVectorLayer(parameters, "TIN", context)
-            if tin is not None:
-                elevation.append(adapters.tin_from_layer(tin))
-        except adapters.InputProblem as exc:
-            raise QgsProcessingException("ELEVATION: %s" % exc)
-        if not elevation:
-            raise QgsProcessingException(tr("ELEVATION: give elevation points, a DEM or a TIN"))
+        elevation = common.elevation(self, parameters, context)
         table = common.textures(self, parameters, context)
         unused = self.parameterAsString(parameters, "UNUSED_TYPE", context) or "unused"
         self._inputs = pipeline.SceneInputs(parcels, elevation, table, unused_type=unused)
         self._layer = layer
         self._write = self.parameterAsBool(parameters, "WRITE_TEXTURE_FIELD", context)
+        if self._write:
+            # checked before the work: QGIS 3.22 reports an exception of
+            # postProcessAlgorithm but still returns the run as a success
+            name = adapters.texture_field_name(layer)
+            why = writeback.read_only_reason(layer, layer.fields().indexOf(name) < 0)
+            if why:
+                raise QgsProcessingException("WRITE_TEXTURE_FIELD: %s; nothing was written"
+                                             % why)
 
     def _params(self, parameters, context):
         g = self.parameterAsDouble
         w = self.parameterAsInt(parameters, "WIDTH", context) or 1280
         h = self.parameterAsInt(parameters, "HEIGHT", context) or 800
-        method = self.parameterAsEnumString(parameters, "METHOD", context) or "flatten"
-        scale = self.parameterAsEnumString(parameters, "TEXTURE_SCALE", context) or "fit"
+        method = enum_name(parameters.get("METHOD"), METHODS, "METHOD") or "flatten"
+        scale = enum_name(parameters.get("TEXTURE_SCALE"), SCALES, "TEXTURE_SCALE") or "fit"
         spp = self.parameterAsInt(parameters, "SPP", context) or 4
         if spp not in (1, 4, 9, 16):
             raise QgsProcessingException("SPP: %d is not one of 1, 4, 9, 16" % spp)
@@ -263,6 +289,5 @@ class RenderAlgorithm(QgsProcessingAlgorithm):
                                                 pipeline.texture_values(self._selection))
                 feedback.pushInfo(tr("wrote %s for %d parcels") % (name, len(self._selection)))
             except writeback.WriteBackError as exc:
-                feedback.reportError(str(exc), True)
                 raise QgsProcessingException(str(exc))
         return dict(self._results)

@@ -27,13 +27,30 @@ def add_parcel_params(alg):
 
 
 def add_texture_param(alg):
+    # flagged optional only so that the Processing dialog does not pre-fill it
+    # with the first vector layer (the parcels); check_textures requires it
     p = QgsProcessingParameterMapLayer(
-        "TEXTURES", tr("Texture table (CSV file id,vegetation,path, or a table layer)"),
-        None, False, [QgsProcessing.TypeVector])
+        "TEXTURES", tr("Texture table (CSV / GeoPackage file id,vegetation,path, or a "
+                       "table layer; required)"),
+        None, True, [QgsProcessing.TypeVector])
     alg.addParameter(p)
     alg.addParameter(QgsProcessingParameterString(
         "UNUSED_TYPE", tr("Vegetation type for parcels without any area"), "unused",
         False, True))
+
+
+def check_textures(parameters):
+    """(ok, message) for checkParameterValues: TEXTURES must be given."""
+    raw = parameters.get("TEXTURES")
+    if raw is None or (isinstance(raw, str) and not raw.strip()):
+        return False, tr("TEXTURES: no texture table given (a CSV or GeoPackage file with "
+                         "columns id, vegetation, path, or a table layer)")
+    if isinstance(raw, str) and os.sep in raw:
+        path = raw.split("|")[0]
+        spec = path.rsplit(":", 1)[0] if ":" in os.path.basename(path) else path  # PATH:LAYER
+        if not os.path.exists(path) and not os.path.exists(spec):
+            return False, tr("TEXTURES: the file '%s' does not exist") % raw
+    return True, ""
 
 
 def fail(msg):
@@ -65,6 +82,9 @@ def parcels(alg, parameters, context):
 
 def textures(alg, parameters, context):
     raw = parameters.get("TEXTURES")
+    ok, msg = check_textures(parameters)
+    if not ok:
+        fail(msg)
     try:
         if isinstance(raw, str) and os.path.isfile(raw):
             return adapters.textures_from_file(raw)
@@ -88,3 +108,40 @@ def bindings():
 def core_error(exc):
     """QgsProcessingException from a bindings error (no traceback for the user)."""
     return QgsProcessingException(str(exc))
+
+
+def add_elevation_params(alg):
+    """ELEVATION (points), Z_FIELD, DEM, TIN: at least one of them."""
+    from qgis.core import QgsProcessingParameterRasterLayer
+    alg.addParameter(QgsProcessingParameterVectorLayer(
+        "ELEVATION", tr("Elevation points (PointZ, or a Z field)"),
+        [QgsProcessing.TypeVectorPoint], None, True))
+    alg.addParameter(QgsProcessingParameterField(
+        "Z_FIELD", tr("Z field of the elevation points (empty: the geometry's Z)"), None,
+        "ELEVATION", QgsProcessingParameterField.Numeric, False, True))
+    alg.addParameter(QgsProcessingParameterRasterLayer(
+        "DEM", tr("DEM raster (instead of or besides the points)"), None, True))
+    alg.addParameter(QgsProcessingParameterVectorLayer(
+        "TIN", tr("Existing TIN (triangles with Z)"), [QgsProcessing.TypeVectorPolygon],
+        None, True))
+
+
+def elevation(alg, parameters, context):
+    """[adapters.Elevation] of ELEVATION / DEM / TIN (main thread)."""
+    out = []
+    ev = alg.parameterAsVectorLayer(parameters, "ELEVATION", context)
+    zf = alg.parameterAsString(parameters, "Z_FIELD", context) or None
+    try:
+        if ev is not None:
+            out.append(adapters.points_from_layer(ev, zf))
+        dem = alg.parameterAsRasterLayer(parameters, "DEM", context)
+        if dem is not None:
+            out.append(adapters.dem_from_raster(dem))
+        tin = alg.parameterAsVectorLayer(parameters, "TIN", context)
+        if tin is not None:
+            out.append(adapters.tin_from_layer(tin))
+    except adapters.InputProblem as exc:
+        fail("ELEVATION: %s" % exc)
+    if not out:
+        fail(tr("ELEVATION: give elevation points, a DEM or a TIN"))
+    return out

@@ -1,4 +1,4 @@
-"""Processing provider ``terrascene`` (algorithms selecttextures, render)."""
+"""Processing provider ``terrascene`` (algorithms selecttextures, render, tin, flatten, animation)."""
 import os
 
 from qgis.core import QgsProcessingProvider
@@ -13,8 +13,13 @@ class TerrasceneProvider(QgsProcessingProvider):
     def loadAlgorithms(self):  # noqa: N802 - QGIS API
         from .alg_render import RenderAlgorithm
         from .alg_select import SelectTexturesAlgorithm
+        from .alg_tin import FlattenAlgorithm, TinAlgorithm
         self.addAlgorithm(SelectTexturesAlgorithm())
         self.addAlgorithm(RenderAlgorithm())
+        self.addAlgorithm(TinAlgorithm())
+        self.addAlgorithm(FlattenAlgorithm())
+        from .alg_animation import AnimationAlgorithm
+        self.addAlgorithm(AnimationAlgorithm())
 
     def id(self):
         return "terrascene"
