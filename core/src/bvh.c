@@ -1117,24 +1117,38 @@ void bvh_destroy(bvh *b)
  *  never culls a box the ray touches. */
 #define BVH_BOX_WIDEN 1.0000004f
 
-/* Lane @p l of a block in double precision (the fallback of Woop et al. when
- * an edge function is exactly zero in float). */
-static int lane_double(float ax, float ay, float bx, float by, float cx, float cy, float az,
-                       float bz, float cz, float tmin, float tmax, float *t, float *b1,
-                       float *b2)
+/* Lane @p l of a block on the exact ray (od, dd) in double precision: the
+ * decision for a triangle whose float test is within its error bound of an
+ * edge (an edge function exactly zero counts as inside: the ray meets the
+ * edge, and the neighbour across it gives the same t). */
+static int lane_exact(const bvh_tri4 *blk, int l, const bvh_ray *r, float tmin, float tmax, float *t,
+                      float *b1, float *b2)
 {
-    double U = (double)cx * by - (double)cy * bx;
-    double V = (double)ax * cy - (double)ay * cx;
-    double W = (double)bx * ay - (double)by * ax;
-    double det, T, tt;
+    const int kx = r->kx, ky = r->ky, kz = r->kz;
+    const double Sz = 1.0 / r->dd[kz], Sx = r->dd[kx] * Sz, Sy = r->dd[ky] * Sz;
+    double ax = (double)blk->v[0][kx][l] - r->od[kx], ay = (double)blk->v[0][ky][l] - r->od[ky];
+    double az = (double)blk->v[0][kz][l] - r->od[kz];
+    double bx = (double)blk->v[1][kx][l] - r->od[kx], by = (double)blk->v[1][ky][l] - r->od[ky];
+    double bz = (double)blk->v[1][kz][l] - r->od[kz];
+    double cx = (double)blk->v[2][kx][l] - r->od[kx], cy = (double)blk->v[2][ky][l] - r->od[ky];
+    double cz = (double)blk->v[2][kz][l] - r->od[kz];
+    double U, V, W, det, T, tt;
+    ax -= Sx * az, ay -= Sy * az;
+    bx -= Sx * bz, by -= Sy * bz;
+    cx -= Sx * cz, cy -= Sy * cz;
+    U = cx * by - cy * bx;
+    V = ax * cy - ay * cx;
+    W = bx * ay - by * ax;
     if ((U < 0 || V < 0 || W < 0) && (U > 0 || V > 0 || W > 0))
         return 0;
     det = U + V + W;
     if (det == 0)
         return 0;
-    T = U * az + V * bz + W * cz;
+    T = (U * az + V * bz + W * cz) * Sz;
     tt = T / det;
-    if (!(tt > tmin && tt <= tmax))
+    /* the range test on the float t the hit keeps (a tie with an equal
+     * triangle seen earlier stays a tie) */
+    if (!((float)tt > tmin && (float)tt <= tmax))
         return 0;
     *t = (float)tt;
     *b1 = (float)(V / det);
@@ -1166,17 +1180,29 @@ static inline __attribute__((always_inline)) int tri4_test(const bvh_tri4 *blk, 
     __m128 W = _mm_sub_ps(_mm_mul_ps(Bx, Ay), _mm_mul_ps(By, Ax));
     __m128 lanes = _mm_castsi128_ps(
         _mm_cmpgt_epi32(_mm_load_si128((const __m128i *)blk->id), _mm_set1_epi32(-1)));
-    __m128 zl = _mm_or_ps(_mm_or_ps(_mm_cmpeq_ps(U, zero), _mm_cmpeq_ps(V, zero)),
-                          _mm_cmpeq_ps(W, zero));
-    /* no edge function zero (zl) and all of one sign: all > 0 or all < 0
-     * (a NaN lane may pass here, and fails the t test below: det and T
-     * are NaN) */
-    __m128 same = _mm_or_ps(_mm_cmpgt_ps(_mm_min_ps(_mm_min_ps(U, V), W), zero),
-                            _mm_cmplt_ps(_mm_max_ps(_mm_max_ps(U, V), W), zero));
+    /* the error bound of the edge functions against the exact ray: the
+     * float ray is within E = eo + ed |depth| + round * P of it (P: the
+     * corners' sheared coordinates, sum of magnitudes), so each edge
+     * function is within P (E + round / 4 P) + 2 E^2 of its exact value */
+    const __m128 absm = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff)), rnd = _mm_set1_ps(BVH_ROUND);
+    __m128 P = _mm_add_ps(_mm_add_ps(_mm_add_ps(_mm_and_ps(Ax, absm), _mm_and_ps(Ay, absm)),
+                                     _mm_add_ps(_mm_and_ps(Bx, absm), _mm_and_ps(By, absm))),
+                          _mm_add_ps(_mm_and_ps(Cx, absm), _mm_and_ps(Cy, absm)));
+    __m128 Mz = _mm_max_ps(_mm_max_ps(_mm_and_ps(Az, absm), _mm_and_ps(Bz, absm)), _mm_and_ps(Cz, absm));
+    __m128 E = _mm_add_ps(_mm_add_ps(_mm_set1_ps(r->eo), _mm_mul_ps(_mm_set1_ps(r->ed), Mz)), _mm_mul_ps(rnd, P));
+    __m128 err = _mm_add_ps(_mm_mul_ps(P, _mm_add_ps(E, _mm_mul_ps(_mm_set1_ps(0.25f * BVH_ROUND), P))),
+                            _mm_mul_ps(_mm_add_ps(E, E), E));
+    __m128 nerr = _mm_xor_ps(err, _mm_set1_ps(-0.0f));
+    __m128 mn = _mm_min_ps(_mm_min_ps(U, V), W), mx = _mm_max_ps(_mm_max_ps(U, V), W);
+    /* certainly inside: all beyond the bound, of one sign; certainly
+     * outside: one beyond it on each side; the rest (zl) is decided on the
+     * exact ray (a NaN lane lands there and fails: det and T are NaN) */
+    __m128 same = _mm_or_ps(_mm_cmpgt_ps(mn, err), _mm_cmplt_ps(mx, nerr));
+    __m128 outside = _mm_and_ps(_mm_cmpgt_ps(mx, err), _mm_cmplt_ps(mn, nerr));
+    __m128 zl = _mm_andnot_ps(_mm_or_ps(same, outside), lanes);
     __m128 det, T, sgn, Ts, adet, valid, sz;
     int m, zm, hitmask = 0, l;
-    zl = _mm_and_ps(zl, lanes);
-    valid = _mm_andnot_ps(zl, _mm_and_ps(same, lanes));
+    valid = _mm_and_ps(same, lanes);
     m = _mm_movemask_ps(valid);
     zm = _mm_movemask_ps(zl);
     if (!m && !zm)
@@ -1241,22 +1267,11 @@ static inline __attribute__((always_inline)) int tri4_test(const bvh_tri4 *blk, 
         }
     }
     if (zm) {
-        float a[9][4];
-        _mm_storeu_ps(a[0], Ax);
-        _mm_storeu_ps(a[1], Ay);
-        _mm_storeu_ps(a[2], Bx);
-        _mm_storeu_ps(a[3], By);
-        _mm_storeu_ps(a[4], Cx);
-        _mm_storeu_ps(a[5], Cy);
-        _mm_storeu_ps(a[6], Az);
-        _mm_storeu_ps(a[7], Bz);
-        _mm_storeu_ps(a[8], Cz);
         for (l = 0; l < 4; l++) {
             float t, b1, b2;
             if (!(zm >> l & 1))
                 continue;
-            if (!lane_double(a[0][l], a[1][l], a[2][l], a[3][l], a[4][l], a[5][l], a[6][l],
-                             a[7][l], a[8][l], tmin, *tmax, &t, &b1, &b2))
+            if (!lane_exact(blk, l, r, tmin, *tmax, &t, &b1, &b2))
                 continue;
             if (anyhit)
                 return 1 << l;
@@ -1286,6 +1301,39 @@ static inline int block_test(const bvh_tri4 *blk, const bvh_ray *r, float tmin, 
                      _mm_sub_ps(_mm_load_ps(blk->v[2][ky]), oy), tmin, tmax, hit, anyhit);
 }
 
+/** Farthest distance (metres) the box widening accounts for: the camera
+ *  range of camera.c. */
+#define BVH_PAD_RANGE 1e9f
+
+/* How far the boxes are widened for a ray: its float ray's distance from
+ * the exact ray anywhere in the tree (t at most sqrt 3 dm, dm the largest
+ * coordinate distance from the origin to the bounds); 0 for a float ray
+ * that is its own exact ray (the slab tests' rounding is BVH_BOX_WIDEN's). */
+static float ray_pad(const bvh *b, const bvh_ray *r)
+{
+    float dm = 0;
+    int k;
+    if (r->pe == 0 && r->pd == 0)
+        return 0;
+    for (k = 0; k < 3; k++) {
+        dm = fmaxf(dm, fabsf(b->lo[k] - r->o[k]));
+        dm = fmaxf(dm, fabsf(b->hi[k] - r->o[k]));
+    }
+    return r->pe + 1.7321f * r->pd * fminf(dm, BVH_PAD_RANGE);
+}
+
+/* The origins of the near and far slab planes of a box widened by @p pad:
+ * (lo - pad - o) = (lo - (o + pad)) for a rising direction, and so on. */
+static inline void pad_origins(const float o[3], const float d[3], float pad, float on[3], float of[3])
+{
+    int k;
+    for (k = 0; k < 3; k++) {
+        float s = d[k] >= 0 ? pad : -pad;
+        on[k] = o[k] + s;
+        of[k] = o[k] - s;
+    }
+}
+
 typedef struct bstack {
     int32_t ref;
     float t;
@@ -1298,7 +1346,8 @@ static int traverse(const bvh *b, const bvh_ray *r, float tmin, float tmax, bvh_
     int sp = 0, found = 0;
     const int nx = r->d[0] >= 0 ? 0 : 3, ny = r->d[1] >= 0 ? 1 : 4, nz = r->d[2] >= 0 ? 2 : 5;
     const int fx = 3 - nx, fy = 5 - ny, fz = 7 - nz;
-    const __m128 ox = _mm_set1_ps(r->o[0]), oy = _mm_set1_ps(r->o[1]), oz = _mm_set1_ps(r->o[2]);
+    float on[3], of[3];
+    __m128 oxn, oyn, ozn, oxf, oyf, ozf;
     const __m128 ix = _mm_set1_ps(r->inv[0]), iy = _mm_set1_ps(r->inv[1]),
                  iz = _mm_set1_ps(r->inv[2]);
     const __m128 tminv = _mm_set1_ps(tmin), widen = _mm_set1_ps(BVH_BOX_WIDEN);
@@ -1306,18 +1355,21 @@ static int traverse(const bvh *b, const bvh_ray *r, float tmin, float tmax, bvh_
     int32_t ref;
     if (!b->nnodes)
         return 0;
+    pad_origins(r->o, r->d, ray_pad(b, r), on, of);
+    oxn = _mm_set1_ps(on[0]), oyn = _mm_set1_ps(on[1]), ozn = _mm_set1_ps(on[2]);
+    oxf = _mm_set1_ps(of[0]), oyf = _mm_set1_ps(of[1]), ozf = _mm_set1_ps(of[2]);
     hit->tri = -1;
     hit->t = tmax;
     ref = 0;
     for (;;) {
         if (ref >= 0) {
             const bvh_node4 *n = &b->nodes[ref];
-            __m128 t0x = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(n->b[nx]), ox), ix);
-            __m128 t1x = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(n->b[fx]), ox), ix);
-            __m128 t0y = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(n->b[ny]), oy), iy);
-            __m128 t1y = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(n->b[fy]), oy), iy);
-            __m128 t0z = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(n->b[nz]), oz), iz);
-            __m128 t1z = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(n->b[fz]), oz), iz);
+            __m128 t0x = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(n->b[nx]), oxn), ix);
+            __m128 t1x = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(n->b[fx]), oxf), ix);
+            __m128 t0y = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(n->b[ny]), oyn), iy);
+            __m128 t1y = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(n->b[fy]), oyf), iy);
+            __m128 t0z = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(n->b[nz]), ozn), iz);
+            __m128 t1z = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(n->b[fz]), ozf), iz);
             __m128 tn = _mm_max_ps(_mm_max_ps(t0x, t0y), _mm_max_ps(t0z, tminv));
             __m128 tf = _mm_min_ps(_mm_min_ps(t1x, t1y), _mm_min_ps(t1z, _mm_set1_ps(best)));
             int mask = _mm_movemask_ps(_mm_cmple_ps(tn, _mm_mul_ps(tf, widen)));
@@ -1396,7 +1448,7 @@ void bvh_intersect4(const bvh *b, const bvh_ray r[4], int active, float tmin, bv
     bstack4 stack[BVH_STACK];
     int sp = 0, l, first = -1, sgn, mask;
     float best[4];
-    __m128 ox, oy, oz, ix, iy, iz, bestv;
+    __m128 ox, oy, oz, ix, iy, iz, bestv, oxf, oyf, ozf;
     const __m128 tminv = _mm_set1_ps(tmin), widen = _mm_set1_ps(BVH_BOX_WIDEN);
     int nx, ny, nz, fx, fy, fz;
     int32_t ref;
@@ -1425,14 +1477,17 @@ void bvh_intersect4(const bvh *b, const bvh_ray r[4], int active, float tmin, bv
     if (!mask)
         return;
     {
-        float t[6][4];
+        float t[9][4], on[3], of[3];
         for (l = 0; l < 4; l++) {
             const bvh_ray *rl = &r[(mask >> l & 1) ? l : first];
-            t[0][l] = rl->o[0], t[1][l] = rl->o[1], t[2][l] = rl->o[2];
+            pad_origins(rl->o, rl->d, ray_pad(b, rl), on, of);
+            t[0][l] = on[0], t[1][l] = on[1], t[2][l] = on[2];
             t[3][l] = rl->inv[0], t[4][l] = rl->inv[1], t[5][l] = rl->inv[2];
+            t[6][l] = of[0], t[7][l] = of[1], t[8][l] = of[2];
         }
         ox = _mm_loadu_ps(t[0]), oy = _mm_loadu_ps(t[1]), oz = _mm_loadu_ps(t[2]);
         ix = _mm_loadu_ps(t[3]), iy = _mm_loadu_ps(t[4]), iz = _mm_loadu_ps(t[5]);
+        oxf = _mm_loadu_ps(t[6]), oyf = _mm_loadu_ps(t[7]), ozf = _mm_loadu_ps(t[8]);
     }
     nx = sgn & 1 ? 3 : 0, ny = sgn & 2 ? 4 : 1, nz = sgn & 4 ? 5 : 2;
     fx = 3 - nx, fy = 5 - ny, fz = 7 - nz;
@@ -1448,11 +1503,11 @@ void bvh_intersect4(const bvh *b, const bvh_ray r[4], int active, float tmin, bv
             __m128 tfw = _mm_mul_ps(bestv, widen);
             for (c = 0; c < 4; c++) {
                 __m128 t0x = _mm_mul_ps(_mm_sub_ps(_mm_set1_ps(n->b[nx][c]), ox), ix);
-                __m128 t1x = _mm_mul_ps(_mm_sub_ps(_mm_set1_ps(n->b[fx][c]), ox), ix);
+                __m128 t1x = _mm_mul_ps(_mm_sub_ps(_mm_set1_ps(n->b[fx][c]), oxf), ix);
                 __m128 t0y = _mm_mul_ps(_mm_sub_ps(_mm_set1_ps(n->b[ny][c]), oy), iy);
-                __m128 t1y = _mm_mul_ps(_mm_sub_ps(_mm_set1_ps(n->b[fy][c]), oy), iy);
+                __m128 t1y = _mm_mul_ps(_mm_sub_ps(_mm_set1_ps(n->b[fy][c]), oyf), iy);
                 __m128 t0z = _mm_mul_ps(_mm_sub_ps(_mm_set1_ps(n->b[nz][c]), oz), iz);
-                __m128 t1z = _mm_mul_ps(_mm_sub_ps(_mm_set1_ps(n->b[fz][c]), oz), iz);
+                __m128 t1z = _mm_mul_ps(_mm_sub_ps(_mm_set1_ps(n->b[fz][c]), ozf), iz);
                 __m128 a = _mm_max_ps(_mm_max_ps(t0x, t0y), _mm_max_ps(t0z, tminv));
                 __m128 f = _mm_min_ps(_mm_min_ps(t1x, t1y), t1z);
                 /* same test as the single ray: tn <= min(tf, best) * widen */
@@ -1542,8 +1597,8 @@ static void packet_common(const bvh *b, const bvh_ray *r, int n, float tmin, bvh
     const int fx = 3 - nx, fy = 5 - ny, fz = 7 - nz;
     const int ng = (n + 3) / 4, nq = (ng + 3) / 4, gmask = (int)((1u << ng) - 1u);
     __m128 gl[3][BVH_PACKET_MAX / 16], gh[3][BVH_PACKET_MAX / 16];
-    const __m128 ox = _mm_set1_ps(r[0].o[0]), oy = _mm_set1_ps(r[0].o[1]), oz = _mm_set1_ps(r[0].o[2]);
-    const __m128 o3[3] = {ox, oy, oz};
+    const __m128 o3[3] = {_mm_set1_ps(r[0].o[0]), _mm_set1_ps(r[0].o[1]), _mm_set1_ps(r[0].o[2])};
+    __m128 oxn, oyn, ozn, oxf, oyf, ozf;
     const __m128 tminv = _mm_set1_ps(tmin), widen = _mm_set1_ps(BVH_BOX_WIDEN);
     __m128 ilx, ily, ilz, ihx, ihy, ihz;
     int sp = 0, l, k;
@@ -1590,14 +1645,25 @@ static void packet_common(const bvh *b, const bvh_ray *r, int n, float tmin, bvh
                 gh[ax][k] = _mm_max_ps(_mm_max_ps(g0, g1), _mm_max_ps(g2, g3));
             }
         }
+        {
+            /* the boxes widened by the largest pad of the packet's rays
+             * (one origin, one octant: the slab planes' origins are the
+             * packet's) */
+            float pad = 0, on[3], of[3];
+            for (l = 0; l < n; l++)
+                pad = fmaxf(pad, ray_pad(b, &r[l]));
+            pad_origins(r[0].o, r[0].d, pad, on, of);
+            oxn = _mm_set1_ps(on[0]), oyn = _mm_set1_ps(on[1]), ozn = _mm_set1_ps(on[2]);
+            oxf = _mm_set1_ps(of[0]), oyf = _mm_set1_ps(of[1]), ozf = _mm_set1_ps(of[2]);
+        }
         ilx = _mm_shuffle_ps(lo4, lo4, 0x00), ily = _mm_shuffle_ps(lo4, lo4, 0x55), ilz = _mm_shuffle_ps(lo4, lo4, 0xaa);
         ihx = _mm_shuffle_ps(hi4, hi4, 0x00), ihy = _mm_shuffle_ps(hi4, hi4, 0x55), ihz = _mm_shuffle_ps(hi4, hi4, 0xaa);
     }
     for (;;) {
         const bvh_node4 *nd = &b->nodes[ref];
-        __m128 ax = _mm_sub_ps(_mm_load_ps(nd->b[nx]), ox), bx = _mm_sub_ps(_mm_load_ps(nd->b[fx]), ox);
-        __m128 ay = _mm_sub_ps(_mm_load_ps(nd->b[ny]), oy), by = _mm_sub_ps(_mm_load_ps(nd->b[fy]), oy);
-        __m128 az = _mm_sub_ps(_mm_load_ps(nd->b[nz]), oz), bz = _mm_sub_ps(_mm_load_ps(nd->b[fz]), oz);
+        __m128 ax = _mm_sub_ps(_mm_load_ps(nd->b[nx]), oxn), bx = _mm_sub_ps(_mm_load_ps(nd->b[fx]), oxf);
+        __m128 ay = _mm_sub_ps(_mm_load_ps(nd->b[ny]), oyn), by = _mm_sub_ps(_mm_load_ps(nd->b[fy]), oyf);
+        __m128 az = _mm_sub_ps(_mm_load_ps(nd->b[nz]), ozn), bz = _mm_sub_ps(_mm_load_ps(nd->b[fz]), ozf);
         __m128 tn = _mm_max_ps(_mm_max_ps(_mm_min_ps(_mm_mul_ps(ax, ilx), _mm_mul_ps(ax, ihx)),
                                           _mm_min_ps(_mm_mul_ps(ay, ily), _mm_mul_ps(ay, ihy))),
                                _mm_max_ps(_mm_min_ps(_mm_mul_ps(az, ilz), _mm_mul_ps(az, ihz)), tminv));

@@ -39,13 +39,26 @@ int bvh_build(trs_ctx *ctx, const float *vtx, size_t nv, const int32_t *tri, siz
               int nthreads, bvh **out);
 void bvh_destroy(bvh *b);
 
-/** A ray prepared for traversal (origin, unit or any direction). */
+/** A ray prepared for traversal (origin, unit or any direction): the float
+ *  ray the traversal uses, and the ray it stands for (od, dd: the pixel's
+ *  double-precision ray, or the float ray itself).  The traversal keeps
+ *  every box the exact ray enters (boxes widened by a bound on the distance
+ *  between the two rays) and decides in double precision, on the exact
+ *  ray, every triangle whose float test is within its error bound of an
+ *  edge: the hit is the exact ray's nearest triangle up to double rounding. */
 typedef struct bvh_ray {
     float o[3], d[3];
     float inv[3];
     int kx, ky, kz;
     float sx, sy, sz;
+    double od[3], dd[3];
+    float eo, ed; /* error bound of the float ray's tests: eo + ed * depth (bvh_ray_exact) */
+    float pe, pd; /* distance of the float ray from the exact one: pe + pd * t (0: the same ray) */
 } bvh_ray;
+
+/** Relative rounding allowance of the float ray tests (2^-19: well above
+ *  the few float roundings between a corner and its edge function). */
+#define BVH_ROUND 1.9073486e-6f
 
 typedef struct bvh_hit {
     float t;        /* along d, FLT_MAX / +inf on a miss */
@@ -84,6 +97,44 @@ static inline void bvh_ray_setup(bvh_ray *r, const float o[3], const float d[3])
     r->sz = r->inv[kz]; /* |d[kz]| is the largest component: never guarded */
     r->sx = d[kx] * r->sz;
     r->sy = d[ky] * r->sz;
+    r->od[0] = o[0], r->od[1] = o[1], r->od[2] = o[2];
+    r->dd[0] = d[0], r->dd[1] = d[1], r->dd[2] = d[2];
+    {
+        float ao;
+        ao = o[0] < 0 ? -o[0] : o[0];
+        ao = ao > (o[1] < 0 ? -o[1] : o[1]) ? ao : (o[1] < 0 ? -o[1] : o[1]);
+        ao = ao > (o[2] < 0 ? -o[2] : o[2]) ? ao : (o[2] < 0 ? -o[2] : o[2]);
+        r->eo = BVH_ROUND * ao;
+        r->ed = BVH_ROUND;
+        r->pe = r->pd = 0;
+    }
+}
+
+/** Set the exact ray a prepared float ray stands for (after
+ *  bvh_ray_setup): origin @p o, direction @p d at the float direction's
+ *  scale (t along both is the same). */
+static inline void bvh_ray_exact(bvh_ray *r, const double o[3], const double d[3])
+{
+    double eo = 0, ed = 0, ao = 0, m = 0;
+    int k;
+    for (k = 0; k < 3; k++) {
+        double a = o[k] - (double)r->o[k], b = d[k] - (double)r->d[k];
+        r->od[k] = o[k];
+        r->dd[k] = d[k];
+        eo = eo > (a < 0 ? -a : a) ? eo : (a < 0 ? -a : a);
+        ed = ed > (b < 0 ? -b : b) ? ed : (b < 0 ? -b : b);
+        ao = ao > (o[k] < 0 ? -o[k] : o[k]) ? ao : (o[k] < 0 ? -o[k] : o[k]);
+        m = m > (d[k] < 0 ? -d[k] : d[k]) ? m : (d[k] < 0 ? -d[k] : d[k]);
+    }
+    /* the float ray's distance from the exact ray at depth z along kz:
+     * origin error (times 1 + |sx| + |sy| <= 3 after the shear) plus the
+     * direction error over |d[kz]| >= |d| / sqrt 3 per unit of depth */
+    r->eo = (float)(4.0 * eo + (double)BVH_ROUND * ao);
+    r->ed = (float)(8.0 * ed / (m > 0 ? m : 1.0) + (double)BVH_ROUND);
+    /* |float ray (t) - exact ray (t)| <= eo + t ed per axis; the boxes are
+     * widened by that (and the rounding of o +- pad) */
+    r->pe = eo > 0 || ed > 0 ? (float)(1.01 * eo + 2.4e-7 * ao) : 0.0f;
+    r->pd = (float)(1.01 * ed / (m > 0 ? m : 1.0));
 }
 /** Closest hit with t in (tmin, tmax]; returns 1 on a hit. */
 int bvh_intersect(const bvh *b, const bvh_ray *r, float tmin, float tmax, bvh_hit *hit);

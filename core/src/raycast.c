@@ -442,6 +442,7 @@ static void ray_at(const rjob *j, double fx, double fy, bvh_ray *ray)
             df[k] = (float)d[k];
         }
         bvh_ray_setup(ray, of, df);
+        bvh_ray_exact(ray, o, d);
         return;
     }
     /* affine in float, normalised in float */
@@ -456,6 +457,11 @@ static void ray_at(const rjob *j, double fx, double fy, bvh_ray *ray)
     df[1] *= il;
     df[2] *= il;
     bvh_ray_setup(ray, of, df);
+    {
+        double o[3], d[3];
+        cam_ray(c, fx, fy, o, d);
+        bvh_ray_exact(ray, o, d);
+    }
 }
 
 /** Most samples traced together as one packet: 8x8 pixels at 1 spp, 4x4
@@ -533,6 +539,15 @@ static void rays_of_group(const rjob *j, const rsample *smp, int ns, bvh_ray *ra
         r->sz = r->inv[kz];
         r->sx = r->d[kx] * r->sz;
         r->sy = r->d[ky] * r->sz;
+        {
+            double dd[3], il2;
+            for (k = 0; k < 3; k++)
+                dd[k] = c->D0[k] + smp[i].fx * c->Dx[k] + smp[i].fy * c->Dy[k];
+            il2 = 1.0 / sqrt(dd[0] * dd[0] + dd[1] * dd[1] + dd[2] * dd[2]);
+            for (k = 0; k < 3; k++)
+                dd[k] *= il2;
+            bvh_ray_exact(r, c->pos, dd);
+        }
     }
 }
 
