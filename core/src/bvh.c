@@ -1181,16 +1181,19 @@ static inline __attribute__((always_inline)) int tri4_test(const bvh_tri4 *blk, 
     __m128 lanes = _mm_castsi128_ps(
         _mm_cmpgt_epi32(_mm_load_si128((const __m128i *)blk->id), _mm_set1_epi32(-1)));
     /* the error bound of the edge functions against the exact ray: the
-     * float ray is within E = eo + ed |depth| + round * P of it (P: the
-     * corners' sheared coordinates, sum of magnitudes), so each edge
-     * function is within P (E + round / 4 P) + 2 E^2 of its exact value */
-    const __m128 absm = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff)), rnd = _mm_set1_ps(BVH_ROUND);
+     * float ray's sheared corners are within E = eo + (ed + 5u) Mz + 2u P
+     * of the exact ray's (Mz: the largest corner depth along kz; P: the sum
+     * of the sheared coordinates' magnitudes; u = 2^-24: the roundings of
+     * v - o, sx Az and the shear), so each edge function is within
+     * E (P + 2 E) + 2u P^2 of its exact value */
+    const __m128 absm = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
     __m128 P = _mm_add_ps(_mm_add_ps(_mm_add_ps(_mm_and_ps(Ax, absm), _mm_and_ps(Ay, absm)),
                                      _mm_add_ps(_mm_and_ps(Bx, absm), _mm_and_ps(By, absm))),
                           _mm_add_ps(_mm_and_ps(Cx, absm), _mm_and_ps(Cy, absm)));
     __m128 Mz = _mm_max_ps(_mm_max_ps(_mm_and_ps(Az, absm), _mm_and_ps(Bz, absm)), _mm_and_ps(Cz, absm));
-    __m128 E = _mm_add_ps(_mm_add_ps(_mm_set1_ps(r->eo), _mm_mul_ps(_mm_set1_ps(r->ed), Mz)), _mm_mul_ps(rnd, P));
-    __m128 err = _mm_add_ps(_mm_mul_ps(P, _mm_add_ps(E, _mm_mul_ps(_mm_set1_ps(0.25f * BVH_ROUND), P))),
+    __m128 E = _mm_add_ps(_mm_add_ps(_mm_set1_ps(r->eo), _mm_mul_ps(_mm_set1_ps(r->ed + 5.0f * BVH_ROUND), Mz)),
+                          _mm_mul_ps(_mm_set1_ps(2.0f * BVH_ROUND), P));
+    __m128 err = _mm_add_ps(_mm_mul_ps(P, _mm_add_ps(_mm_add_ps(E, E), _mm_mul_ps(_mm_set1_ps(2.0f * BVH_ROUND), P))),
                             _mm_mul_ps(_mm_add_ps(E, E), E));
     __m128 nerr = _mm_xor_ps(err, _mm_set1_ps(-0.0f));
     __m128 mn = _mm_min_ps(_mm_min_ps(U, V), W), mx = _mm_max_ps(_mm_max_ps(U, V), W);
@@ -1309,17 +1312,25 @@ static inline int block_test(const bvh_tri4 *blk, const bvh_ray *r, float tmin, 
  * the exact ray anywhere in the tree (t at most sqrt 3 dm, dm the largest
  * coordinate distance from the origin to the bounds); 0 for a float ray
  * that is its own exact ray (the slab tests' rounding is BVH_BOX_WIDEN's). */
-static float ray_pad(const bvh *b, const bvh_ray *r)
+static float ray_depth(const bvh *b, const float o[3])
 {
     float dm = 0;
     int k;
+    for (k = 0; k < 3; k++) {
+        float a = b->lo[k] - o[k], c = b->hi[k] - o[k];
+        a = a < 0 ? -a : a;
+        c = c < 0 ? -c : c;
+        dm = a > dm ? a : dm; /* a NaN bound leaves dm */
+        dm = c > dm ? c : dm;
+    }
+    return dm < BVH_PAD_RANGE ? dm : BVH_PAD_RANGE;
+}
+
+static float ray_pad(const bvh *b, const bvh_ray *r)
+{
     if (r->pe == 0 && r->pd == 0)
         return 0;
-    for (k = 0; k < 3; k++) {
-        dm = fmaxf(dm, fabsf(b->lo[k] - r->o[k]));
-        dm = fmaxf(dm, fabsf(b->hi[k] - r->o[k]));
-    }
-    return r->pe + 1.7321f * r->pd * fminf(dm, BVH_PAD_RANGE);
+    return r->pe + 1.7321f * r->pd * ray_depth(b, r->o);
 }
 
 /* The origins of the near and far slab planes of a box widened by @p pad:
@@ -1649,9 +1660,12 @@ static void packet_common(const bvh *b, const bvh_ray *r, int n, float tmin, bvh
             /* the boxes widened by the largest pad of the packet's rays
              * (one origin, one octant: the slab planes' origins are the
              * packet's) */
-            float pad = 0, on[3], of[3];
-            for (l = 0; l < n; l++)
-                pad = fmaxf(pad, ray_pad(b, &r[l]));
+            float pe = 0, pd = 0, pad, on[3], of[3];
+            for (l = 0; l < n; l++) {
+                pe = r[l].pe > pe ? r[l].pe : pe;
+                pd = r[l].pd > pd ? r[l].pd : pd;
+            }
+            pad = pe == 0 && pd == 0 ? 0.0f : pe + 1.7321f * pd * ray_depth(b, r[0].o);
             pad_origins(r[0].o, r[0].d, pad, on, of);
             oxn = _mm_set1_ps(on[0]), oyn = _mm_set1_ps(on[1]), ozn = _mm_set1_ps(on[2]);
             oxf = _mm_set1_ps(of[0]), oyf = _mm_set1_ps(of[1]), ozf = _mm_set1_ps(of[2]);

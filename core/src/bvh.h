@@ -56,9 +56,8 @@ typedef struct bvh_ray {
     float pe, pd; /* distance of the float ray from the exact one: pe + pd * t (0: the same ray) */
 } bvh_ray;
 
-/** Relative rounding allowance of the float ray tests (2^-19: well above
- *  the few float roundings between a corner and its edge function). */
-#define BVH_ROUND 1.9073486e-6f
+/** Unit roundoff of float (2^-24): the float tests' error bounds. */
+#define BVH_ROUND 5.9604645e-8f
 
 typedef struct bvh_hit {
     float t;        /* along d, FLT_MAX / +inf on a miss */
@@ -99,42 +98,37 @@ static inline void bvh_ray_setup(bvh_ray *r, const float o[3], const float d[3])
     r->sy = d[ky] * r->sz;
     r->od[0] = o[0], r->od[1] = o[1], r->od[2] = o[2];
     r->dd[0] = d[0], r->dd[1] = d[1], r->dd[2] = d[2];
-    {
-        float ao;
-        ao = o[0] < 0 ? -o[0] : o[0];
-        ao = ao > (o[1] < 0 ? -o[1] : o[1]) ? ao : (o[1] < 0 ? -o[1] : o[1]);
-        ao = ao > (o[2] < 0 ? -o[2] : o[2]) ? ao : (o[2] < 0 ? -o[2] : o[2]);
-        r->eo = BVH_ROUND * ao;
-        r->ed = BVH_ROUND;
-        r->pe = r->pd = 0;
-    }
+    r->eo = r->ed = 0; /* the float ray is its own exact ray */
+    r->pe = r->pd = 0;
 }
 
 /** Set the exact ray a prepared float ray stands for (after
- *  bvh_ray_setup): origin @p o, direction @p d at the float direction's
- *  scale (t along both is the same). */
+ *  bvh_ray_setup): origin @p o and unit direction @p d, which the float
+ *  ray rounds (t along both is the same). */
 static inline void bvh_ray_exact(bvh_ray *r, const double o[3], const double d[3])
 {
-    double eo = 0, ed = 0, ao = 0, m = 0;
-    int k;
-    for (k = 0; k < 3; k++) {
-        double a = o[k] - (double)r->o[k], b = d[k] - (double)r->d[k];
-        r->od[k] = o[k];
-        r->dd[k] = d[k];
-        eo = eo > (a < 0 ? -a : a) ? eo : (a < 0 ? -a : a);
-        ed = ed > (b < 0 ? -b : b) ? ed : (b < 0 ? -b : b);
-        ao = ao > (o[k] < 0 ? -o[k] : o[k]) ? ao : (o[k] < 0 ? -o[k] : o[k]);
-        m = m > (d[k] < 0 ? -d[k] : d[k]) ? m : (d[k] < 0 ? -d[k] : d[k]);
-    }
-    /* the float ray's distance from the exact ray at depth z along kz:
-     * origin error (times 1 + |sx| + |sy| <= 3 after the shear) plus the
-     * direction error over |d[kz]| >= |d| / sqrt 3 per unit of depth */
-    r->eo = (float)(4.0 * eo + (double)BVH_ROUND * ao);
-    r->ed = (float)(8.0 * ed / (m > 0 ? m : 1.0) + (double)BVH_ROUND);
+    double e0 = o[0] - (double)r->o[0], e1 = o[1] - (double)r->o[1], e2 = o[2] - (double)r->o[2];
+    double f0 = d[0] - (double)r->d[0], f1 = d[1] - (double)r->d[1], f2 = d[2] - (double)r->d[2];
+    double eo, ed, ao;
+    e0 = e0 < 0 ? -e0 : e0, e1 = e1 < 0 ? -e1 : e1, e2 = e2 < 0 ? -e2 : e2;
+    f0 = f0 < 0 ? -f0 : f0, f1 = f1 < 0 ? -f1 : f1, f2 = f2 < 0 ? -f2 : f2;
+    eo = e0 > e1 ? e0 : e1;
+    eo = eo > e2 ? eo : e2;
+    ed = f0 > f1 ? f0 : f1;
+    ed = ed > f2 ? ed : f2;
+    ao = (o[0] < 0 ? -o[0] : o[0]) + (o[1] < 0 ? -o[1] : o[1]) + (o[2] < 0 ? -o[2] : o[2]);
+    r->od[0] = o[0], r->od[1] = o[1], r->od[2] = o[2];
+    r->dd[0] = d[0], r->dd[1] = d[1], r->dd[2] = d[2];
+    /* the float ray's distance from the exact ray in the sheared frame at
+     * depth z along kz: the origin error (times 1 + |sx| + |sy| <= 3) plus
+     * z times the shear's error, (|dd x| + |sx| |dd z|) / |d z| <= 2 sqrt 3 ed
+     * (|d z| >= 1 / sqrt 3 for a unit direction) */
+    r->eo = (float)(3.03 * eo);
+    r->ed = (float)(3.5 * ed);
     /* |float ray (t) - exact ray (t)| <= eo + t ed per axis; the boxes are
      * widened by that (and the rounding of o +- pad) */
     r->pe = eo > 0 || ed > 0 ? (float)(1.01 * eo + 2.4e-7 * ao) : 0.0f;
-    r->pd = (float)(1.01 * ed / (m > 0 ? m : 1.0));
+    r->pd = (float)(1.01 * ed);
 }
 /** Closest hit with t in (tmin, tmax]; returns 1 on a hit. */
 int bvh_intersect(const bvh *b, const bvh_ray *r, float tmin, float tmax, bvh_hit *hit);
