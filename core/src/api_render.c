@@ -523,11 +523,9 @@ TRS_API int trs_scene_render(trs_ctx *ctx, trs_scene *scene, const trs_camera *c
     if (!scene->tin)
         return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_render: build the TIN first (trs_scene_build_tin)");
     trs_progress_init(&prog, progress, user);
-    if ((r = rc_prepare(ctx, scene, opts->exaggeration, &build_ms)) != TRS_OK)
+    if ((r = scene_render_prepare(ctx, scene, opts->exaggeration, opts, &build_ms)) != TRS_OK)
         return r;
-    if ((r = rc_prepare_extras(ctx, scene, opts)) != TRS_OK)
-        return r;
-    r = rc_render(ctx, scene, cam, opts, bufs, stats, progress ? &prog : NULL);
+    r = scene_render(ctx, scene, cam, opts, bufs, stats, progress ? &prog : NULL);
     if (stats)
         stats->build_ms = build_ms;
     return r;
@@ -547,13 +545,11 @@ TRS_API int trs_scene_prepare_render(trs_ctx *ctx, trs_scene *scene, int method)
     trs_render_opts_init(&o);
     o.method = method;
     o.outlines = 1;
-    if ((r = rc_prepare(ctx, scene, scene->rcache ? scene->rcache->exag : 1.0, &ms)) != TRS_OK)
-        return r;
-    if ((r = rc_prepare_extras(ctx, scene, &o)) != TRS_OK)
+    if ((r = scene_render_prepare(ctx, scene, scene->rcache ? scene->rcache->exag : 1.0, &o, &ms)) != TRS_OK)
         return r;
     if (scene->uv[method]) {
         o.shade = TRS_SHADE_STRETCH;
-        if ((r = rc_prepare_extras(ctx, scene, &o)) != TRS_OK)
+        if ((r = scene_render_prepare(ctx, scene, scene->rcache->exag, &o, &ms)) != TRS_OK)
             return r;
     }
     return TRS_OK;

@@ -10,9 +10,7 @@
  * not depend on the thread count; progress and cancel from the calling
  * thread (worker 0).  GPL-2.0-or-later. */
 #include "raycast.h"
-#include "flatten.h"
 #include "metrics.h"
-#include "scene.h"
 #include "shade.h"
 
 #include <math.h>
@@ -53,15 +51,14 @@ void render_cache_destroy(struct render_cache *rc)
     trs_mfree(rc);
 }
 
-int rc_prepare(trs_ctx *ctx, trs_scene *s, double exag, double *build_ms)
+int rc_prepare(trs_ctx *ctx, const rc_input *m, double exag, struct render_cache **cache, double *build_ms)
 {
-    const tin_mesh *m = s->tin;
     struct render_cache *rc;
     size_t i;
     double zsum = 0, t0 = trs_now_seconds();
     int rc_code, k;
     *build_ms = 0;
-    if (s->rcache && s->rcache->exag == exag)
+    if (*cache && (*cache)->exag == exag)
         return TRS_OK;
     rc = trs_calloc(1, sizeof *rc);
     if (!rc)
@@ -128,17 +125,16 @@ int rc_prepare(trs_ctx *ctx, trs_scene *s, double exag, double *build_ms)
         render_cache_destroy(rc);
         return rc_code;
     }
-    render_cache_destroy(s->rcache);
-    s->rcache = rc;
+    render_cache_destroy(*cache);
+    *cache = rc;
     *build_ms = 1000.0 * (trs_now_seconds() - t0);
     return TRS_OK;
 }
 
 /* Parcel-boundary edges: an edge whose neighbour across it has another
  * parcel tag (or, for scenes from parcels, none). */
-static int build_edge_mask(trs_ctx *ctx, const trs_scene *s, struct render_cache *rc)
+static int build_edge_mask(trs_ctx *ctx, const rc_input *m, struct render_cache *rc)
 {
-    const tin_mesh *m = s->tin;
     size_t nv = m->nv, nt = m->nt, i;
     size_t *start = trs_calloc(nv + 1, sizeof *start);
     int32_t *inc = trs_mallocarray(3 * nt + 1, sizeof *inc);
@@ -187,7 +183,7 @@ static int build_edge_mask(trs_ctx *ctx, const trs_scene *s, struct render_cache
                 }
             }
             if (nb < 0) {
-                if (!s->from_mesh && p >= 0)
+                if (!m->from_mesh && p >= 0)
                     mask[i] |= (uint8_t)(1u << c);
             } else if ((m->tri_parcel ? m->tri_parcel[nb] : 0) != p) {
                 mask[i] |= (uint8_t)(1u << c);
@@ -200,14 +196,14 @@ static int build_edge_mask(trs_ctx *ctx, const trs_scene *s, struct render_cache
     return TRS_OK;
 }
 
-static int build_stretch(trs_ctx *ctx, const trs_scene *s, struct render_cache *rc, int method)
+static int build_stretch(trs_ctx *ctx, const rc_input *m, struct render_cache *rc, int method)
 {
-    const tin_mesh *m = s->tin;
-    const flat_result *fr = s->uv[method];
+    const double *uv = m->uv[method];
+    const int32_t *comp = m->tri_component[method];
     double *sv;
     float *st;
     size_t p, i;
-    if (!fr)
+    if (!uv)
         return trs_err(ctx, TRS_ERR_MISUSE,
                        "trs_scene_render: STRETCH shading needs the %s texture coordinates (trs_scene_flatten)",
                        method == TRS_MAP_PROJECTION ? "projection" : "flattening");
@@ -226,8 +222,8 @@ static int build_stretch(trs_ctx *ctx, const trs_scene *s, struct render_cache *
         int rc_code;
         if (b <= a)
             continue;
-        rc_code = metrics_distortion(ctx, m->xyz, b - a, m->tri + 3 * a, fr->uv + 6 * a,
-                                     fr->tri_component ? fr->tri_component + a : NULL, &d, sv + 2 * a);
+        rc_code = metrics_distortion(ctx, m->xyz, b - a, m->tri + 3 * a, uv + 6 * a, comp ? comp + a : NULL, &d,
+                                     sv + 2 * a);
         if (rc_code != TRS_OK) {
             trs_mfree(sv);
             trs_mfree(st);
@@ -299,7 +295,7 @@ static void srec_range(void *user, size_t begin, size_t end, int worker)
 
 /* The shading records of one mapping, 64-byte aligned (one cache line per
  * triangle). */
-static int build_srec(trs_ctx *ctx, const trs_scene *s, struct render_cache *rc, int method)
+static int build_srec(trs_ctx *ctx, const rc_input *s, struct render_cache *rc, int method)
 {
     srec_job j;
     uintptr_t a;
@@ -308,9 +304,9 @@ static int build_srec(trs_ctx *ctx, const trs_scene *s, struct render_cache *rc,
         return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (%zu triangles)", rc->nt);
     a = ((uintptr_t)mem + 63) & ~(uintptr_t)63;
     j.rc = rc;
-    j.tri = s->tin->tri;
-    j.tri_parcel = s->tin->tri_parcel;
-    j.uv = s->uv[method] ? s->uv[method]->uv : NULL;
+    j.tri = s->tri;
+    j.tri_parcel = s->tri_parcel;
+    j.uv = s->uv[method];
     j.out = (rc_srec *)a;
     trs_par_for(trs_ctx_nthreads(ctx), rc->nt, 4096, srec_range, &j);
     rc->srec_mem[method] = mem;
@@ -318,47 +314,14 @@ static int build_srec(trs_ctx *ctx, const trs_scene *s, struct render_cache *rc,
     return TRS_OK;
 }
 
-/* Texture rows the render uses: from a selection, or row 0 of a mesh scene. */
-static int load_textures(trs_ctx *ctx, trs_scene *s, int method)
+int rc_prepare_extras(trs_ctx *ctx, struct render_cache *rc, const rc_input *s, const trs_render_opts *o)
 {
-    uint8_t *need;
-    size_t i;
-    int rc_code = TRS_OK, any = 0;
-    if (!s->ntex || !s->uv[method])
-        return TRS_OK;
-    need = trs_calloc(s->ntex, 1);
-    if (!need)
-        return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory");
-    if (s->selected && s->parcel_tex) {
-        for (i = 0; i < s->nparcels; i++)
-            if (s->parcel_tex[i] >= 0 && (size_t)s->parcel_tex[i] < s->ntex) {
-                need[s->parcel_tex[i]] = 1;
-                any = 1;
-            }
-    } else if (s->from_mesh) {
-        need[0] = 1;
-        any = 1;
-    }
-    if (any)
-        rc_code = scene_load_textures(ctx, s, need);
-    for (i = 0; rc_code == TRS_OK && i < s->ntex; i++)
-        if (need[i] && s->tex_img[i].rgba && tex_build_mips(&s->tex_img[i]) != TRS_OK)
-            rc_code = trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (mipmaps)");
-    trs_mfree(need);
-    return rc_code;
-}
-
-int rc_prepare_extras(trs_ctx *ctx, trs_scene *s, const trs_render_opts *o)
-{
-    struct render_cache *rc = s->rcache;
     int r;
     int method = o->method == TRS_MAP_PROJECTION ? TRS_MAP_PROJECTION : TRS_MAP_FLATTEN;
     if (o->outlines && !rc->edge_mask && (r = build_edge_mask(ctx, s, rc)) != TRS_OK)
         return r;
     if (o->shade == TRS_SHADE_STRETCH && !rc->stretch[method] &&
         (r = build_stretch(ctx, s, rc, method)) != TRS_OK)
-        return r;
-    if (o->shade != TRS_SHADE_STRETCH && (r = load_textures(ctx, s, method)) != TRS_OK)
         return r;
     if (!rc->srec[method] && (r = build_srec(ctx, s, rc, method)) != TRS_OK)
         return r;
@@ -367,7 +330,7 @@ int rc_prepare_extras(trs_ctx *ctx, trs_scene *s, const trs_render_opts *o)
             tex_build_mips(&rc->ground) != TRS_OK)
             return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory");
     }
-    if (s->from_mesh && !s->ntex && s->uv[method] && !rc->checker.rgba) {
+    if (s->from_mesh && s->uv[method] && (!s->parcel_img || !s->parcel_img[0]) && !rc->checker.rgba) {
         if (tex_make_checker(&rc->checker, RC_PROC_TEX, RC_CHECKER_CELLS) != TRS_OK ||
             tex_build_mips(&rc->checker) != TRS_OK)
             return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory");
@@ -382,7 +345,7 @@ int rc_debug_scalar_shading = 0;
 typedef struct rjob {
     trs_ctx *ctx;
     trs_progress *prog;
-    const trs_scene *s;
+    const rc_input *s;
     const bvh *bvh;
     const cam_frame *cam;
     const shade_env *env;
@@ -416,52 +379,34 @@ static uint8_t to8(float v)
     return (uint8_t)(v * 255.0f + 0.5f);
 }
 
-static int64_t fid_of(const trs_scene *s, int32_t tri)
+static int64_t fid_of(const rc_input *s, int32_t tri)
 {
     int32_t p;
     if (tri < 0)
         return TRS_FID_MISS;
     if (s->tri_fid)
         return s->tri_fid[tri];
-    p = s->tin->tri_parcel ? s->tin->tri_parcel[tri] : 0;
+    p = s->tri_parcel ? s->tri_parcel[tri] : 0;
     if (p < 0)
         return TRS_FID_OUTSIDE;
-    return s->fid && (size_t)p < s->nparcels ? s->fid[p] : 0;
+    return s->parcel_fid && (size_t)p < s->nparcel_fid ? s->parcel_fid[p] : 0;
 }
 
 static void ray_at(const rjob *j, double fx, double fy, bvh_ray *ray)
 {
     const cam_frame *c = j->cam;
-    float of[3], df[3], il, x, y;
+    double o[3], d[3];
+    float of[3], df[3];
     int k;
-    if (c->ortho) {
-        double o[3], d[3];
-        cam_ray_raw(c, fx, fy, o, d);
-        for (k = 0; k < 3; k++) {
-            of[k] = (float)o[k];
-            df[k] = (float)d[k];
-        }
-        bvh_ray_setup(ray, of, df);
-        bvh_ray_exact(ray, o, d);
-        return;
-    }
-    /* affine in float, normalised in float */
-    x = (float)fx;
-    y = (float)fy;
+    /* the double ray, rounded to float (the traversal's float ray), and
+     * kept as the exact ray the hits are decided on */
+    cam_ray(c, fx, fy, o, d);
     for (k = 0; k < 3; k++) {
-        of[k] = (float)c->pos[k];
-        df[k] = c->D0f[k] + x * c->Dxf[k] + y * c->Dyf[k];
+        of[k] = (float)o[k];
+        df[k] = (float)d[k];
     }
-    il = 1.0f / sqrtf(df[0] * df[0] + df[1] * df[1] + df[2] * df[2]);
-    df[0] *= il;
-    df[1] *= il;
-    df[2] *= il;
     bvh_ray_setup(ray, of, df);
-    {
-        double o[3], d[3];
-        cam_ray(c, fx, fy, o, d);
-        bvh_ray_exact(ray, o, d);
-    }
+    bvh_ray_exact(ray, o, d);
 }
 
 /** Most samples traced together as one packet: 8x8 pixels at 1 spp, 4x4
@@ -475,13 +420,14 @@ typedef struct rsample {
     int centre;    /* the pixel-centre sample of its pixel */
 } rsample;
 
-/* The rays of a group, four at a time in SSE: the same float operations in
- * the same order as ray_at and bvh_ray_setup (no FMA on this target), so
- * the rays are bit for bit those of ray_at. */
+/* The rays of a group: each the double pixel ray of ray_at (the same
+ * double operations, so the rays are bit for bit ray_at's), its float
+ * rounding set up four at a time in SSE. */
 static void rays_of_group(const rjob *j, const rsample *smp, int ns, bvh_ray *rays)
 {
     const cam_frame *c = j->cam;
-    float xs[RC_GROUP], ys[RC_GROUP], d[3][RC_GROUP], iv[3][RC_GROUP];
+    float d[3][RC_GROUP], iv[3][RC_GROUP];
+    double dd[RC_GROUP][3];
     const __m128 one = _mm_set1_ps(1.0f), eps = _mm_set1_ps(BVH_DIR_EPS), neps = _mm_set1_ps(-BVH_DIR_EPS);
     const __m128 zero = _mm_setzero_ps(), absm = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
     int i, k, n4 = (ns + 3) & ~3;
@@ -493,21 +439,20 @@ static void rays_of_group(const rjob *j, const rsample *smp, int ns, bvh_ray *ra
     }
     for (i = 0; i < n4; i++) {
         int q = i < ns ? i : ns - 1;
-        xs[i] = (float)smp[q].fx;
-        ys[i] = (float)smp[q].fy;
+        double il;
+        for (k = 0; k < 3; k++)
+            dd[i][k] = c->D0[k] + smp[q].fx * c->Dx[k] + smp[q].fy * c->Dy[k];
+        il = 1.0 / sqrt(dd[i][0] * dd[i][0] + dd[i][1] * dd[i][1] + dd[i][2] * dd[i][2]);
+        for (k = 0; k < 3; k++) {
+            dd[i][k] *= il;
+            d[k][i] = (float)dd[i][k];
+        }
     }
     for (i = 0; i < n4; i += 4) {
-        __m128 x = _mm_loadu_ps(xs + i), y = _mm_loadu_ps(ys + i), dd[3], l, il;
-        for (k = 0; k < 3; k++)
-            dd[k] = _mm_add_ps(_mm_add_ps(_mm_set1_ps(c->D0f[k]), _mm_mul_ps(x, _mm_set1_ps(c->Dxf[k]))),
-                               _mm_mul_ps(y, _mm_set1_ps(c->Dyf[k])));
-        l = _mm_add_ps(_mm_add_ps(_mm_mul_ps(dd[0], dd[0]), _mm_mul_ps(dd[1], dd[1])), _mm_mul_ps(dd[2], dd[2]));
-        il = _mm_div_ps(one, _mm_sqrt_ps(l));
         for (k = 0; k < 3; k++) {
-            __m128 v = _mm_mul_ps(dd[k], il), guard, g;
+            __m128 v = _mm_loadu_ps(d[k] + i), guard, g;
             guard = _mm_blendv_ps(eps, neps, _mm_cmplt_ps(v, zero));
             g = _mm_blendv_ps(v, guard, _mm_cmplt_ps(_mm_and_ps(v, absm), eps));
-            _mm_storeu_ps(d[k] + i, v);
             _mm_storeu_ps(iv[k] + i, _mm_div_ps(one, g));
         }
     }
@@ -539,15 +484,7 @@ static void rays_of_group(const rjob *j, const rsample *smp, int ns, bvh_ray *ra
         r->sz = r->inv[kz];
         r->sx = r->d[kx] * r->sz;
         r->sy = r->d[ky] * r->sz;
-        {
-            double dd[3], il2;
-            for (k = 0; k < 3; k++)
-                dd[k] = c->D0[k] + smp[i].fx * c->Dx[k] + smp[i].fy * c->Dy[k];
-            il2 = 1.0 / sqrt(dd[0] * dd[0] + dd[1] * dd[1] + dd[2] * dd[2]);
-            for (k = 0; k < 3; k++)
-                dd[k] *= il2;
-            bvh_ray_exact(r, c->pos, dd);
-        }
+        bvh_ray_exact(r, c->pos, dd[i]);
     }
 }
 
@@ -889,10 +826,10 @@ static void tile_job(void *user, size_t begin, size_t end, int worker)
     atomic_fetch_add(&j->shadow, nshadow);
 }
 
-int rc_render(trs_ctx *ctx, trs_scene *s, const trs_camera *cam, const trs_render_opts *o,
-              const trs_render_buffers *bufs, trs_render_stats *stats, trs_progress *prog)
+int rc_render(trs_ctx *ctx, const struct render_cache *rc, const rc_input *s, const trs_camera *cam,
+              const trs_render_opts *o, const trs_render_buffers *bufs, trs_render_stats *stats,
+              trs_progress *prog)
 {
-    struct render_cache *rc = s->rcache;
     cam_frame cf;
     shade_env env;
     rjob *j;
@@ -907,21 +844,19 @@ int rc_render(trs_ctx *ctx, trs_scene *s, const trs_camera *cam, const trs_rende
         return r;
     memset(&env, 0, sizeof env);
     env.rc = rc;
-    env.tris = s->tin->tri;
+    env.tris = s->tri;
     env.srec = rc->srec[method];
     env.has_uv = s->uv[method] != NULL;
-    env.nparcels = s->tin->nparcels;
+    env.nparcels = s->nparcels;
     if (env.nparcels) {
+        /* the parcels' textures; a mesh without one shows the checker */
         pimg = trs_calloc(env.nparcels, sizeof *pimg);
         if (!pimg)
             return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory");
         for (i = 0; i < env.nparcels; i++) {
-            const trs_image *img = NULL;
-            if (s->selected && s->parcel_tex && i < s->nparcels && s->parcel_tex[i] >= 0 &&
-                (size_t)s->parcel_tex[i] < s->ntex)
-                img = &s->tex_img[s->parcel_tex[i]];
-            else if (s->from_mesh)
-                img = s->ntex ? &s->tex_img[0] : &rc->checker;
+            const trs_image *img = s->parcel_img ? s->parcel_img[i] : NULL;
+            if (!img && s->from_mesh)
+                img = &rc->checker;
             if (img && !img->rgba)
                 img = NULL;
             pimg[i] = img;

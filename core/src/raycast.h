@@ -1,5 +1,6 @@
-/* raycast.h - render cache (BVH, normals, mips) kept in the scene, camera
- * frames (camera.c) and the tiled renderer (raycast.c).
+/* raycast.h - the renderer on plain arrays (rc_input): render cache (BVH,
+ * normals, shading records) kept by the caller, camera frames (camera.c)
+ * and the tiled renderer (raycast.c).
  * GPL-2.0-or-later. */
 #ifndef TRS_RAYCAST_H
 #define TRS_RAYCAST_H
@@ -72,19 +73,46 @@ void cam_ray_raw(const cam_frame *c, double fx, double fy, double o[3], double d
 void cam_orbit(const double target[3], double azimuth, double tilt, double distance, double vfov,
                trs_camera *out);
 
-/** Build or rebuild the render cache for @p exaggeration (no-op if cached).
+/** The scene as the renderer sees it: plain arrays owned by the caller
+ *  (scene.c's scene_render_input fills it from a scene; any other caller
+ *  may fill it from its own mesh).  Textures come loaded (and mipmapped:
+ *  tex_build_mips) by the caller; the renderer reads nothing else. */
+typedef struct rc_input {
+    double origin[3];               /* absolute coordinates of the local origin */
+    size_t nv, nt;
+    const double *xyz;              /* nv * 3, relative to the origin, unexaggerated */
+    const int32_t *tri;             /* nt * 3 */
+    const int32_t *tri_parcel;      /* nt parcel index per triangle (-1 outside), or NULL: all 0 */
+    size_t nparcels;                /* parcels of the TIN's tags */
+    const size_t *parcel_tri_start; /* nparcels + 1: the triangles of parcel p are
+                                       [start[p], start[p + 1]) (stretch only) */
+    const double *uv[2];            /* per mapping (enum trs_mapping): nt * 6, or NULL */
+    const int32_t *tri_component[2];/* per mapping: nt connected-part ids, or NULL */
+    const trs_image *const *parcel_img; /* nparcels: the parcel's texture (loaded), or NULL */
+    const int64_t *tri_fid;         /* nt: fid per triangle, or NULL: from parcel_fid */
+    const int64_t *parcel_fid;      /* nparcel_fid: fid per parcel (tri_fid NULL) */
+    size_t nparcel_fid;
+    int from_mesh;                  /* a plain mesh: grey, checker texture, no
+                                       outlines on the mesh border */
+} rc_input;
+
+/** Build or rebuild the render cache @p *cache for @p exaggeration (no-op
+ *  if *cache was built for it; the old cache is destroyed on a rebuild).
  *  *build_ms gets the time spent (0 if cached). */
-struct trs_scene;
-int rc_prepare(trs_ctx *ctx, struct trs_scene *s, double exaggeration, double *build_ms);
-/** Make sure what @p o needs exists: outline masks, stretch of the mapping,
- *  texture images and their mips, procedural textures. */
-int rc_prepare_extras(trs_ctx *ctx, struct trs_scene *s, const trs_render_opts *o);
+int rc_prepare(trs_ctx *ctx, const rc_input *in, double exaggeration, struct render_cache **cache,
+               double *build_ms);
+/** Make sure what @p o needs exists in @p rc: outline masks, stretch of
+ *  the mapping, shading records, procedural textures. */
+int rc_prepare_extras(trs_ctx *ctx, struct render_cache *rc, const rc_input *in, const trs_render_opts *o);
 /** Tests only: nonzero makes pinhole renders shade hit by hit with
  *  shade_hit instead of four at a time with shade_hit4 (same colours). */
 extern int rc_debug_scalar_shading;
 
-/** Render with a prepared cache (validated arguments). */
-int rc_render(trs_ctx *ctx, struct trs_scene *s, const trs_camera *cam, const trs_render_opts *o,
-              const trs_render_buffers *bufs, trs_render_stats *stats, trs_progress *prog);
+/** Render with a prepared cache (validated arguments; rc_prepare_extras
+ *  done for @p o).  The cache and the input are only read: renders of one
+ *  prepared cache may run on several threads at once. */
+int rc_render(trs_ctx *ctx, const struct render_cache *rc, const rc_input *in, const trs_camera *cam,
+              const trs_render_opts *o, const trs_render_buffers *bufs, trs_render_stats *stats,
+              trs_progress *prog);
 
 #endif

@@ -6,6 +6,8 @@
 #include "io.h"
 #include "raycast.h"
 #include "ring.h"
+#include "texture.h"
+#include "tin.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -422,4 +424,126 @@ TRS_API void trs_scene_destroy(trs_scene *s)
     scene_dem_destroy(s->dem);
     trs_mfree(s->unused_type);
     trs_mfree(s);
+}
+
+/* ---- the scene as the renderer's input ------------------------------------ */
+
+/* The plain arrays the renderer reads; @p pimg gets
+ * the parcels' textures (s->tin->nparcels entries, NULL: none; the caller
+ * frees it).  TRS_ERR_NOMEM. */
+static int render_input(trs_ctx *ctx, const trs_scene *s, rc_input *in, const trs_image ***pimg)
+{
+    const tin_mesh *m = s->tin;
+    const trs_image **img = NULL;
+    size_t i;
+    memset(in, 0, sizeof *in);
+    memcpy(in->origin, s->origin, sizeof in->origin);
+    in->nv = m->nv;
+    in->nt = m->nt;
+    in->xyz = m->xyz;
+    in->tri = m->tri;
+    in->tri_parcel = m->tri_parcel;
+    in->nparcels = m->nparcels;
+    in->parcel_tri_start = m->parcel_tri_start;
+    for (i = 0; i < 2; i++) {
+        in->uv[i] = s->uv[i] ? s->uv[i]->uv : NULL;
+        in->tri_component[i] = s->uv[i] ? s->uv[i]->tri_component : NULL;
+    }
+    in->tri_fid = s->tri_fid;
+    in->parcel_fid = s->fid;
+    in->nparcel_fid = s->nparcels;
+    in->from_mesh = s->from_mesh;
+    *pimg = NULL;
+    if (m->nparcels) {
+        img = trs_calloc(m->nparcels, sizeof *img);
+        if (!img)
+            return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory");
+        for (i = 0; i < m->nparcels; i++) {
+            if (s->selected && s->parcel_tex && i < s->nparcels && s->parcel_tex[i] >= 0 &&
+                (size_t)s->parcel_tex[i] < s->ntex)
+                img[i] = &s->tex_img[s->parcel_tex[i]];
+            else if (s->from_mesh && s->ntex)
+                img[i] = &s->tex_img[0];
+        }
+    }
+    in->parcel_img = img;
+    *pimg = img;
+    return TRS_OK;
+}
+
+/* Texture rows the render uses: from a selection, or row 0 of a mesh
+ * scene; read and mipmapped. */
+static int render_textures(trs_ctx *ctx, trs_scene *s, int method)
+{
+    uint8_t *need;
+    size_t i;
+    int rc_code = TRS_OK, any = 0;
+    if (!s->ntex || !s->uv[method])
+        return TRS_OK;
+    need = trs_calloc(s->ntex, 1);
+    if (!need)
+        return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory");
+    if (s->selected && s->parcel_tex) {
+        for (i = 0; i < s->nparcels; i++)
+            if (s->parcel_tex[i] >= 0 && (size_t)s->parcel_tex[i] < s->ntex) {
+                need[s->parcel_tex[i]] = 1;
+                any = 1;
+            }
+    } else if (s->from_mesh) {
+        need[0] = 1;
+        any = 1;
+    }
+    if (any)
+        rc_code = scene_load_textures(ctx, s, need);
+    for (i = 0; rc_code == TRS_OK && i < s->ntex; i++)
+        if (need[i] && s->tex_img[i].rgba && tex_build_mips(&s->tex_img[i]) != TRS_OK)
+            rc_code = trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (mipmaps)");
+    trs_mfree(need);
+    return rc_code;
+}
+
+int scene_render_cache(trs_ctx *ctx, trs_scene *s, double exaggeration, double *build_ms)
+{
+    rc_input in;
+    const trs_image **pimg;
+    int r;
+    *build_ms = 0;
+    if ((r = render_input(ctx, s, &in, &pimg)) != TRS_OK)
+        return r;
+    r = rc_prepare(ctx, &in, exaggeration, &s->rcache, build_ms);
+    trs_mfree(pimg);
+    return r;
+}
+
+int scene_render_prepare(trs_ctx *ctx, trs_scene *s, double exaggeration, const trs_render_opts *o,
+                         double *build_ms)
+{
+    rc_input in;
+    const trs_image **pimg;
+    int method = o->method == TRS_MAP_PROJECTION ? TRS_MAP_PROJECTION : TRS_MAP_FLATTEN, r;
+    *build_ms = 0;
+    if (o->shade != TRS_SHADE_STRETCH && (r = render_textures(ctx, s, method)) != TRS_OK)
+        return r;
+    if ((r = render_input(ctx, s, &in, &pimg)) != TRS_OK)
+        return r;
+    r = rc_prepare(ctx, &in, exaggeration, &s->rcache, build_ms);
+    if (r == TRS_OK)
+        r = rc_prepare_extras(ctx, s->rcache, &in, o);
+    trs_mfree(pimg);
+    return r;
+}
+
+int scene_render(trs_ctx *ctx, const trs_scene *s, const trs_camera *cam, const trs_render_opts *o,
+                 const trs_render_buffers *bufs, trs_render_stats *stats, trs_progress *prog)
+{
+    rc_input in;
+    const trs_image **pimg;
+    int r;
+    if (!s->rcache)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_render: the scene is not prepared for rendering");
+    if ((r = render_input(ctx, s, &in, &pimg)) != TRS_OK)
+        return r;
+    r = rc_render(ctx, s->rcache, &in, cam, o, bufs, stats, prog);
+    trs_mfree(pimg);
+    return r;
 }

@@ -120,6 +120,20 @@ void scene_free_textures(trs_scene *s);
 int scene_texture_alpha(trs_ctx *ctx, trs_scene *s, size_t row, const char *path);
 int scene_load_textures(trs_ctx *ctx, trs_scene *s, const uint8_t *rows_needed);
 
+/* ---- the scene as the renderer's input (scene.c; raycast.h) -------------- */
+struct rc_input;
+/* Build the render cache for @p exaggeration and what @p o needs (outlines,
+ * stretch, shading records), after loading and mipmapping the textures the
+ * render shows.  *build_ms: the cache's build time (0 if it was cached). */
+int scene_render_prepare(trs_ctx *ctx, trs_scene *s, double exaggeration, const trs_render_opts *o,
+                         double *build_ms);
+/* The render cache alone (vertices, normals, BVH) for @p exaggeration. */
+int scene_render_cache(trs_ctx *ctx, trs_scene *s, double exaggeration, double *build_ms);
+/* Render a prepared scene (scene_render_prepare for @p o): the scene is
+ * only read, so renders of one prepared scene may run side by side. */
+int scene_render(trs_ctx *ctx, const trs_scene *s, const trs_camera *cam, const trs_render_opts *o,
+                 const trs_render_buffers *bufs, trs_render_stats *stats, trs_progress *prog);
+
 /* Parse one WKB Polygon/MultiPolygon into the scene's ring arrays (scene.c);
  * coordinates are appended as given (no CRS change).  @p prog (may be NULL)
  * is reported during the check of long rings; TRS_ERR_CANCELLED when it

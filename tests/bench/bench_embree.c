@@ -144,7 +144,7 @@ int main(void)
     s = bench_terrain(ctx, ntri, &size);
     if (!s)
         return 1;
-    rc_prepare(ctx, s, 1.0, &our_build_ms);
+    scene_render_cache(ctx, s, 1.0, &our_build_ms);
     rc = s->rcache;
     trs_render_opts_init(&o);
     o.width = W, o.height = H;

@@ -139,7 +139,7 @@ int main(void)
                 double c0 = bench_cpu_now(), w0 = trs_now_seconds(), w;
                 render_cache_destroy(s->rcache);
                 s->rcache = NULL;
-                rc_prepare(ctx, s, 1.0, &build_ms);
+                scene_render_cache(ctx, s, 1.0, &build_ms);
                 w = trs_now_seconds() - w0;
                 if (rep == 0)
                     first_w = w;
@@ -157,7 +157,7 @@ int main(void)
             /* shading records, mipmaps, procedural textures: built by the
              * first render of a mapping, kept out of the timed renders */
             double w0 = trs_now_seconds();
-            rc_prepare_extras(ctx, s, &o);
+            scene_render_prepare(ctx, s, 1.0, &o, &build_ms);
             printf("#   shading records + textures (first render only): %.1f ms wall\n",
                    1000 * (trs_now_seconds() - w0));
         }
