@@ -138,6 +138,40 @@ static uint64_t embree_cast_all(RTCScene sc, const fcam *fc, int W, int H, int n
     return hits;
 }
 
+/** Rays of one stream call (embree_cast_stream): an 8 x 8 block of samples. */
+#define EMBREE_STREAM 64
+
+/* Cast every sample ray as embree_cast_all does, as streams: the rays of
+ * each 8 x 8 block of the sample grid in one rtcIntersect1M call (coherent
+ * context).  Returns the number of hits; *nrays gets the rays cast. */
+static inline uint64_t embree_cast_stream(RTCScene sc, const fcam *fc, int W, int H, int n, uint64_t *nrays)
+{
+    int gw = W * n, gh = H * n, bx, by;
+    uint64_t hits = 0, rays = 0;
+    float inv_n = 1.0f / (float)n;
+    struct RTCIntersectContext ic;
+    struct RTCRayHit rh[EMBREE_STREAM] __attribute__((aligned(64)));
+    rtcInitIntersectContext(&ic);
+    ic.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+    for (by = 0; by < gh; by += 8)
+        for (bx = 0; bx < gw; bx += 8) {
+            unsigned m = 0, i;
+            int sx, sy;
+            for (sy = by; sy < by + 8 && sy < gh; sy++)
+                for (sx = bx; sx < bx + 8 && sx < gw; sx++) {
+                    float d[3];
+                    fcam_dir(fc, ((float)sx + 0.5f) * inv_n, ((float)sy + 0.5f) * inv_n, d);
+                    embree_ray1(&rh[m++], fc->o, d);
+                }
+            rtcIntersect1M(sc, &ic, rh, m, sizeof rh[0]);
+            for (i = 0; i < m; i++)
+                hits += rh[i].hit.geomID != RTC_INVALID_GEOMETRY_ID;
+            rays += m;
+        }
+    *nrays = rays;
+    return hits;
+}
+
 /* ---- command line ------------------------------------------------------ */
 
 #endif
