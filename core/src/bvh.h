@@ -130,6 +130,32 @@ static inline void bvh_ray_exact(bvh_ray *r, const double o[3], const double d[3
     r->pe = eo > 0 || ed > 0 ? (float)(1.01 * eo + 2.4e-7 * ao) : 0.0f;
     r->pd = (float)(1.01 * ed);
 }
+/** The error fields bvh_ray_exact sets, for rays whose float direction is
+ *  their exact unit direction rounded to float (each component within
+ *  2^-24 of it) and whose origin @p o rounds to the float origin @p of:
+ *  the same for every ray of one origin (set them with bvh_ray_errors). */
+typedef struct bvh_ray_err {
+    float eo, ed, pe, pd;
+} bvh_ray_err;
+static inline bvh_ray_err bvh_ray_rounded_err(const double o[3], const float of[3])
+{
+    bvh_ray_err e;
+    double eo = 0, ao = 0;
+    int k;
+    for (k = 0; k < 3; k++) {
+        double a = o[k] - (double)of[k];
+        a = a < 0 ? -a : a;
+        eo = a > eo ? a : eo;
+        ao += o[k] < 0 ? -o[k] : o[k];
+    }
+    /* as bvh_ray_exact with ed = 2^-24 */
+    e.eo = (float)(3.03 * eo);
+    e.ed = (float)(3.5 * 5.9604645e-8);
+    e.pe = (float)(1.01 * eo + 2.4e-7 * ao);
+    e.pd = (float)(1.01 * 5.9604645e-8);
+    return e;
+}
+
 /** Closest hit with t in (tmin, tmax]; returns 1 on a hit. */
 int bvh_intersect(const bvh *b, const bvh_ray *r, float tmin, float tmax, bvh_hit *hit);
 /** Closest hits of up to four coherent rays at once (a packet: the lanes

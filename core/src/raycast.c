@@ -432,20 +432,26 @@ static void rays_of_group(const rjob *j, const rsample *smp, int ns, bvh_ray *ra
     const __m128 zero = _mm_setzero_ps(), absm = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
     int i, k, n4 = (ns + 3) & ~3;
     float of[3];
+    bvh_ray_err err;
     if (c->ortho) {
         for (i = 0; i < ns; i++)
             ray_at(j, smp[i].fx, smp[i].fy, &rays[i]);
         return;
     }
-    for (i = 0; i < n4; i++) {
-        int q = i < ns ? i : ns - 1;
-        double il;
+    for (i = 0; i < n4; i += 2) {
+        /* two rays at a time in SSE2 double: the operations of cam_ray */
+        int q0 = i < ns ? i : ns - 1, q1 = i + 1 < ns ? i + 1 : ns - 1;
+        __m128d fx = _mm_set_pd(smp[q1].fx, smp[q0].fx), fy = _mm_set_pd(smp[q1].fy, smp[q0].fy), v[3], l;
+        _Alignas(16) double t[2];
         for (k = 0; k < 3; k++)
-            dd[i][k] = c->D0[k] + smp[q].fx * c->Dx[k] + smp[q].fy * c->Dy[k];
-        il = 1.0 / sqrt(dd[i][0] * dd[i][0] + dd[i][1] * dd[i][1] + dd[i][2] * dd[i][2]);
+            v[k] = _mm_add_pd(_mm_add_pd(_mm_set1_pd(c->D0[k]), _mm_mul_pd(fx, _mm_set1_pd(c->Dx[k]))),
+                              _mm_mul_pd(fy, _mm_set1_pd(c->Dy[k])));
+        l = _mm_add_pd(_mm_add_pd(_mm_mul_pd(v[0], v[0]), _mm_mul_pd(v[1], v[1])), _mm_mul_pd(v[2], v[2]));
+        l = _mm_div_pd(_mm_set1_pd(1.0), _mm_sqrt_pd(l));
         for (k = 0; k < 3; k++) {
-            dd[i][k] *= il;
-            d[k][i] = (float)dd[i][k];
+            _mm_store_pd(t, _mm_mul_pd(v[k], l));
+            dd[i][k] = t[0], dd[i + 1][k] = t[1];
+            d[k][i] = (float)t[0], d[k][i + 1] = (float)t[1];
         }
     }
     for (i = 0; i < n4; i += 4) {
@@ -458,6 +464,7 @@ static void rays_of_group(const rjob *j, const rsample *smp, int ns, bvh_ray *ra
     }
     for (k = 0; k < 3; k++)
         of[k] = (float)c->pos[k];
+    err = bvh_ray_rounded_err(c->pos, of);
     for (i = 0; i < ns; i++) {
         bvh_ray *r = &rays[i];
         float ad0, ad1, ad2;
@@ -484,7 +491,11 @@ static void rays_of_group(const rjob *j, const rsample *smp, int ns, bvh_ray *ra
         r->sz = r->inv[kz];
         r->sx = r->d[kx] * r->sz;
         r->sy = r->d[ky] * r->sz;
-        bvh_ray_exact(r, c->pos, dd[i]);
+        for (k = 0; k < 3; k++) {
+            r->od[k] = c->pos[k];
+            r->dd[k] = dd[i][k];
+        }
+        r->eo = err.eo, r->ed = err.ed, r->pe = err.pe, r->pd = err.pd;
     }
 }
 
