@@ -196,10 +196,36 @@ int main(void)
             p.width = 960 * 2, p.height = 540 * 2; /* preview: half of this, 1 spp */
             p.preview = 1;
             for (ci = 0; ci < 2; ci++) {
-                render_once(ctx, s, &cams[ci], &p, &b, repeat < 3 ? 3 : repeat, &r);
+                /* the preview beside a plain 960x540 1-spp render of the
+                 * same rays (issue 19 item 4), and that render without
+                 * shadows (the preview casts none), interleaved */
+                trs_render_opts h = o, hn;
+                result rh, rn;
+                int rep;
+                h.width = 960, h.height = 540, h.spp = 1;
+                hn = h;
+                hn.shadows = 0;
+                memset(&rh, 0, sizeof rh);
+                r = rn = rh;
+                r.cpu_s = rh.cpu_s = rn.cpu_s = INFINITY;
+                for (rep = 0; rep < (repeat < 3 ? 3 : repeat); rep++) {
+                    result t;
+                    render_once(ctx, s, &cams[ci], &p, &b, 1, &t);
+                    if (t.cpu_s < r.cpu_s)
+                        r = t;
+                    render_once(ctx, s, &cams[ci], &h, &b, 1, &t);
+                    if (t.cpu_s < rh.cpu_s)
+                        rh = t;
+                    render_once(ctx, s, &cams[ci], &hn, &b, 1, &t);
+                    if (t.cpu_s < rn.cpu_s)
+                        rn = t;
+                }
                 printf("# preview 960x540 1 spp (no shadows), %zu tris, 2 threads, %s camera: %.1f ms wall, "
                        "%.1f ms CPU (target < 40 ms on 2 cores)\n",
                        s->tin->nt, ci ? "oblique" : "default", 1000 * r.wall_s, 1000 * r.cpu_s);
+                printf("#   plain 960x540 1 spp: %.1f ms CPU (%.2fx the preview); without shadows %.1f ms CPU "
+                       "(%.2fx: the rest is the texture filter, one probe per sample in the preview, anisotropic otherwise)\n",
+                       1000 * rh.cpu_s, rh.cpu_s / r.cpu_s, 1000 * rn.cpu_s, rn.cpu_s / r.cpu_s);
             }
         }
         if (s->tin->nt >= 1500000)
