@@ -39,13 +39,25 @@ int bvh_build(trs_ctx *ctx, const float *vtx, size_t nv, const int32_t *tri, siz
               int nthreads, bvh **out);
 void bvh_destroy(bvh *b);
 
-/** A ray prepared for traversal (origin, unit or any direction). */
+/** A ray prepared for traversal (origin, unit or any direction): the float
+ *  ray the traversal uses, and the ray it stands for (od, dd: the pixel's
+ *  double-precision ray, or the float ray itself).  The traversal keeps
+ *  every box the exact ray enters (boxes widened by a bound on the distance
+ *  between the two rays) and decides in double precision, on the exact
+ *  ray, every triangle whose float test is within its error bound of an
+ *  edge: the hit is the exact ray's nearest triangle up to double rounding. */
 typedef struct bvh_ray {
     float o[3], d[3];
     float inv[3];
     int kx, ky, kz;
     float sx, sy, sz;
+    double od[3], dd[3];
+    float eo, ed; /* error bound of the float ray's tests: eo + ed * depth (bvh_ray_exact) */
+    float pe, pd; /* distance of the float ray from the exact one: pe + pd * t (0: the same ray) */
 } bvh_ray;
+
+/** Unit roundoff of float (2^-24): the float tests' error bounds. */
+#define BVH_ROUND 5.9604645e-8f
 
 typedef struct bvh_hit {
     float t;        /* along d, FLT_MAX / +inf on a miss */
@@ -84,7 +96,66 @@ static inline void bvh_ray_setup(bvh_ray *r, const float o[3], const float d[3])
     r->sz = r->inv[kz]; /* |d[kz]| is the largest component: never guarded */
     r->sx = d[kx] * r->sz;
     r->sy = d[ky] * r->sz;
+    r->od[0] = o[0], r->od[1] = o[1], r->od[2] = o[2];
+    r->dd[0] = d[0], r->dd[1] = d[1], r->dd[2] = d[2];
+    r->eo = r->ed = 0; /* the float ray is its own exact ray */
+    r->pe = r->pd = 0;
 }
+
+/** Set the exact ray a prepared float ray stands for (after
+ *  bvh_ray_setup): origin @p o and unit direction @p d, which the float
+ *  ray rounds (t along both is the same). */
+static inline void bvh_ray_exact(bvh_ray *r, const double o[3], const double d[3])
+{
+    double e0 = o[0] - (double)r->o[0], e1 = o[1] - (double)r->o[1], e2 = o[2] - (double)r->o[2];
+    double f0 = d[0] - (double)r->d[0], f1 = d[1] - (double)r->d[1], f2 = d[2] - (double)r->d[2];
+    double eo, ed, ao;
+    e0 = e0 < 0 ? -e0 : e0, e1 = e1 < 0 ? -e1 : e1, e2 = e2 < 0 ? -e2 : e2;
+    f0 = f0 < 0 ? -f0 : f0, f1 = f1 < 0 ? -f1 : f1, f2 = f2 < 0 ? -f2 : f2;
+    eo = e0 > e1 ? e0 : e1;
+    eo = eo > e2 ? eo : e2;
+    ed = f0 > f1 ? f0 : f1;
+    ed = ed > f2 ? ed : f2;
+    ao = (o[0] < 0 ? -o[0] : o[0]) + (o[1] < 0 ? -o[1] : o[1]) + (o[2] < 0 ? -o[2] : o[2]);
+    r->od[0] = o[0], r->od[1] = o[1], r->od[2] = o[2];
+    r->dd[0] = d[0], r->dd[1] = d[1], r->dd[2] = d[2];
+    /* the float ray's distance from the exact ray in the sheared frame at
+     * depth z along kz: the origin error (times 1 + |sx| + |sy| <= 3) plus
+     * z times the shear's error, (|dd x| + |sx| |dd z|) / |d z| <= 2 sqrt 3 ed
+     * (|d z| >= 1 / sqrt 3 for a unit direction) */
+    r->eo = (float)(3.03 * eo);
+    r->ed = (float)(3.5 * ed);
+    /* |float ray (t) - exact ray (t)| <= eo + t ed per axis; the boxes are
+     * widened by that (and the rounding of o +- pad) */
+    r->pe = eo > 0 || ed > 0 ? (float)(1.01 * eo + 2.4e-7 * ao) : 0.0f;
+    r->pd = (float)(1.01 * ed);
+}
+/** The error fields bvh_ray_exact sets, for rays whose float direction is
+ *  their exact unit direction rounded to float (each component within
+ *  2^-24 of it) and whose origin @p o rounds to the float origin @p of:
+ *  the same for every ray of one origin (set them with bvh_ray_errors). */
+typedef struct bvh_ray_err {
+    float eo, ed, pe, pd;
+} bvh_ray_err;
+static inline bvh_ray_err bvh_ray_rounded_err(const double o[3], const float of[3])
+{
+    bvh_ray_err e;
+    double eo = 0, ao = 0;
+    int k;
+    for (k = 0; k < 3; k++) {
+        double a = o[k] - (double)of[k];
+        a = a < 0 ? -a : a;
+        eo = a > eo ? a : eo;
+        ao += o[k] < 0 ? -o[k] : o[k];
+    }
+    /* as bvh_ray_exact with ed = 2^-24 */
+    e.eo = (float)(3.03 * eo);
+    e.ed = (float)(3.5 * 5.9604645e-8);
+    e.pe = (float)(1.01 * eo + 2.4e-7 * ao);
+    e.pd = (float)(1.01 * 5.9604645e-8);
+    return e;
+}
+
 /** Closest hit with t in (tmin, tmax]; returns 1 on a hit. */
 int bvh_intersect(const bvh *b, const bvh_ray *r, float tmin, float tmax, bvh_hit *hit);
 /** Closest hits of up to four coherent rays at once (a packet: the lanes
