@@ -28,7 +28,6 @@
 #include "compare_lib.h"
 #include "io.h"
 #include "io_vector.h"
-#include "metrics.h"
 
 #include <errno.h>
 #include <math.h>
@@ -83,8 +82,9 @@ typedef struct cmp_mesh {
 typedef struct cmp_method {
     const double *uv;       /* borrowed, 6 per triangle */
     const int32_t *comp;    /* borrowed */
-    double *tri_l2;         /* per triangle, NaN outside */
-    trs_distortion total;
+    const double *tri_l2;   /* per triangle, NaN outside (borrowed from cmp) */
+    trs_distortion total;   /* the clean parcels' (all when none is flagged) */
+    trs_distortion total_all; /* every parcel's */
     trs_distortion *parcel; /* nparcels */
     double *aligned;        /* 6 per parcel triangle: aligned to the reference */
     double sim[4];          /* synthetic: the alignment (one surface) */
@@ -111,8 +111,19 @@ typedef struct cmp_run {
     const char **pveg;
     size_t *ptex;
     cmp_method M[2];
+    trs_compare *cmp;          /* the library's comparison */
+    trs_compare_summary sum;
+    trs_compare_parcel *cpar;  /* nparcels */
     double *ref;     /* 6 per parcel triangle, normalised reference */
     double ref_l2;   /* stretch of the reference map */
+    double *ref_pl2; /* per parcel: the reference map's L2 stretch */
+    size_t snr_ok_parcels;        /* real land: parcels whose reference is less stretched
+                                     than both methods (SNR counted there) */
+    size_t ref_beaten[2];         /* parcels where a method is no more stretched than the reference */
+    double snr_ok[2];             /* pooled SNR over those parcels */
+    int snr_ok_exact[2];
+    size_t snr_ok_pixels;
+    char lab_over[2][200], lab_close[2][200], lab_heat[2][200]; /* per method, as drawn */
     uint8_t *ref_rgba;
     size_t snr_pixels, nsurf, snr_close_pixels;
     double *snr_acc;  /* 3 per parcel: sum ref^2, sum diff^2 flatten, projection */
@@ -426,88 +437,63 @@ static double tri_area3(const double p[9], double n[3])
     return 0.5 * sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
 }
 
-/* Per parcel: the metrics module's figures (trs_scene_get_distortion) and,
- * per triangle, the L2 stretch from the same module's singular values. */
-static int method_metrics(cmp_run *r, int method)
+/* The library's comparison (trs_compare_run): per parcel both methods'
+ * figures, slopes and the artefact flag; per triangle the L2 stretch; the
+ * robust figures and the verdict.  Also the texture coordinates used for
+ * the OBJs, alignment and renders. */
+static int compare_stage(cmp_run *r)
 {
-    cmp_method *M = &r->M[method];
-    trs_uv_view uv;
-    double *sv = NULL;
-    size_t p, t;
-    if (trs_scene_get_uv(r->ctx, r->scene, method, &uv))
-        return fail(r, "reading texture coordinates");
-    if (uv.triangles != r->m.nt) {
-        cli_error(CMD, "internal: %zu uv triangles for %zu TIN triangles", uv.triangles, r->m.nt);
-        return 1;
+    size_t p;
+    int mth;
+    for (mth = 0; mth < 2; mth++) {
+        cmp_method *M = &r->M[mth];
+        trs_uv_view uv;
+        if (trs_scene_get_uv(r->ctx, r->scene, mth, &uv))
+            return fail(r, "reading texture coordinates");
+        if (uv.triangles != r->m.nt) {
+            cli_error(CMD, "internal: %zu uv triangles for %zu TIN triangles", uv.triangles,
+                      r->m.nt);
+            return 1;
+        }
+        M->uv = uv.uv;
+        M->comp = uv.tri_component;
     }
-    M->uv = uv.uv;
-    M->comp = uv.tri_component;
-    M->tri_l2 = trs_mallocarray(r->m.nt, sizeof(double));
-    M->parcel = trs_calloc(r->m.nparcels, sizeof *M->parcel);
-    sv = trs_mallocarray(2 * (r->m.nt ? r->m.nt : 1), sizeof(double));
-    if (!M->tri_l2 || !M->parcel || !sv) {
-        trs_mfree(sv);
+    if (trs_compare_run(r->ctx, r->scene, NULL, &r->cmp) ||
+        trs_compare_get_summary(r->ctx, r->cmp, &r->sum))
+        return fail(r, "comparing the methods");
+    r->cpar = trs_calloc(r->m.nparcels ? r->m.nparcels : 1, sizeof *r->cpar);
+    for (mth = 0; mth < 2; mth++)
+        r->M[mth].parcel = trs_calloc(r->m.nparcels ? r->m.nparcels : 1, sizeof(trs_distortion));
+    if (!r->cpar || !r->M[0].parcel || !r->M[1].parcel)
         return nomem();
-    }
-    for (t = 0; t < r->m.nt; t++)
-        M->tri_l2[t] = NAN;
     for (p = 0; p < r->m.nparcels; p++) {
-        size_t a = r->m.pstart[p], b = r->m.pstart[p + 1];
-        trs_distortion chk;
-        if (trs_scene_get_distortion(r->ctx, r->scene, method, p, &M->parcel[p])) {
-            trs_mfree(sv);
-            return fail(r, "measuring distortion");
-        }
-        if (b == a)
-            continue;
-        if (metrics_distortion(r->ctx, r->m.xyz, b - a, r->m.tri + 3 * a, M->uv + 6 * a,
-                               M->comp + a, &chk, sv + 2 * a)) {
-            trs_mfree(sv);
-            return fail(r, "measuring distortion");
-        }
-        for (t = a; t < b; t++)
-            M->tri_l2[t] = sqrt(0.5 * (sv[2 * t] * sv[2 * t] + sv[2 * t + 1] * sv[2 * t + 1]));
+        if (trs_compare_get_parcel(r->ctx, r->cmp, p, &r->cpar[p]))
+            return fail(r, "comparing the methods");
+        for (mth = 0; mth < 2; mth++)
+            r->M[mth].parcel[p] = r->cpar[p].method[mth];
     }
-    trs_mfree(sv);
-    if (trs_scene_get_distortion(r->ctx, r->scene, method, (size_t)-1, &M->total))
-        return fail(r, "measuring distortion");
+    for (mth = 0; mth < 2; mth++) {
+        r->M[mth].tri_l2 = trs_compare_triangle_l2(r->cmp, mth, NULL);
+        r->M[mth].total = r->sum.clean[mth].total;
+        r->M[mth].total_all = r->sum.all[mth].total;
+    }
     return 0;
 }
 
 static int parcel_stats(cmp_run *r)
 {
-    size_t p, t, np = r->m.nparcels;
-    uint32_t *stamp = trs_calloc(r->m.nv ? r->m.nv : 1, sizeof *stamp);
-    r->pvert = trs_calloc(np, sizeof *r->pvert);
-    r->pslope = trs_calloc(np, sizeof *r->pslope);
-    r->parea = trs_calloc(np, sizeof *r->parea);
-    r->pveg = trs_calloc(np, sizeof *r->pveg);
-    r->ptex = trs_calloc(np, sizeof *r->ptex);
-    if (!stamp || !r->pvert || !r->pslope || !r->parea || !r->pveg || !r->ptex) {
-        trs_mfree(stamp);
+    size_t p, np = r->m.nparcels;
+    r->pvert = trs_calloc(np ? np : 1, sizeof *r->pvert);
+    r->pslope = trs_calloc(np ? np : 1, sizeof *r->pslope);
+    r->parea = trs_calloc(np ? np : 1, sizeof *r->parea);
+    r->pveg = trs_calloc(np ? np : 1, sizeof *r->pveg);
+    r->ptex = trs_calloc(np ? np : 1, sizeof *r->ptex);
+    if (!r->pvert || !r->pslope || !r->parea || !r->pveg || !r->ptex)
         return nomem();
-    }
     for (p = 0; p < np; p++) {
-        double w = 0, s = 0;
-        int k;
-        for (t = r->m.pstart[p]; t < r->m.pstart[p + 1]; t++) {
-            double q[9], n[3], a;
-            tri_corners(&r->m, t, q);
-            a = tri_area3(q, n);
-            if (a > 0) {
-                s += a * acos(fmin(1.0, fabs(n[2]) / (2.0 * a))) * 180.0 / TRS_PI;
-                w += a;
-            }
-            for (k = 0; k < 3; k++) {
-                int32_t v = r->m.tri[3 * t + (size_t)k];
-                if (stamp[v] != (uint32_t)p + 1) {
-                    stamp[v] = (uint32_t)p + 1;
-                    r->pvert[p]++;
-                }
-            }
-        }
-        r->pslope[p] = w > 0 ? s / w : NAN;
-        r->parea[p] = w;
+        r->pvert[p] = r->cpar[p].vertices;
+        r->pslope[p] = r->cpar[p].mean_slope_deg;
+        r->parea[p] = r->cpar[p].surface_area;
         if (r->synthetic) {
             r->pveg[p] = "synthetic";
             r->ptex[p] = 0;
@@ -516,7 +502,6 @@ static int parcel_stats(cmp_run *r)
             r->ptex[p] = 0;
         }
     }
-    trs_mfree(stamp);
     r->steep = 0;
     for (p = 1; p < np; p++)
         if (r->pslope[p] > r->pslope[r->steep] || !isfinite(r->pslope[r->steep]))
@@ -611,7 +596,7 @@ static int align_methods(cmp_run *r)
 
 static int make_reference(cmp_run *r)
 {
-    size_t t, n = r->np_tri;
+    size_t t, p, n = r->np_tri;
     int k;
     trs_distortion d;
     r->ref = trs_mallocarray(6 * (n ? n : 1), sizeof(double));
@@ -624,9 +609,14 @@ static int make_reference(cmp_run *r)
                 r->ref[6 * t + 2 * (size_t)k] = r->syn.uv_exact[2 * (size_t)v];
                 r->ref[6 * t + 2 * (size_t)k + 1] = r->syn.uv_exact[2 * (size_t)v + 1];
             }
-        if (metrics_distortion(r->ctx, r->m.xyz, n, r->m.tri, r->ref, NULL, &d, NULL))
+        if (trs_mesh_distortion(r->ctx, r->syn.nv, r->syn.xyz, r->syn.nt, r->syn.tri,
+                                r->syn.uv_exact, &d))
             return fail(r, "measuring the reference");
         r->ref_l2 = d.l2_stretch;
+        r->ref_pl2 = trs_calloc(1, sizeof *r->ref_pl2);
+        if (!r->ref_pl2)
+            return nomem();
+        r->ref_pl2[0] = d.l2_stretch;
     } else {
         trs_uv_view uv;
         if (flatten_method(r, TRS_MAP_FLATTEN, r->o.ref_refine))
@@ -637,6 +627,14 @@ static int make_reference(cmp_run *r)
         if (trs_scene_get_distortion(r->ctx, r->scene, TRS_MAP_FLATTEN, (size_t)-1, &d))
             return fail(r, "measuring the reference");
         r->ref_l2 = d.l2_stretch;
+        r->ref_pl2 = trs_calloc(r->m.nparcels ? r->m.nparcels : 1, sizeof *r->ref_pl2);
+        if (!r->ref_pl2)
+            return nomem();
+        for (p = 0; p < r->m.nparcels; p++) {
+            if (trs_scene_get_distortion(r->ctx, r->scene, TRS_MAP_FLATTEN, p, &d))
+                return fail(r, "measuring the reference");
+            r->ref_pl2[p] = d.l2_stretch;
+        }
     }
     return 0;
 }
@@ -912,10 +910,15 @@ static int render_views(cmp_run *r)
             return 1;
     }
     /* projection left, flatten right */
-    snprintf(lab[0], sizeof lab[0], "projection (top-down draping)  L2 stretch %.3f",
-             r->M[TRS_MAP_PROJECTION].total.l2_stretch);
-    snprintf(lab[1], sizeof lab[1], "flatten (geodesic MDS + ARAP)  L2 stretch %.3f",
-             r->M[TRS_MAP_FLATTEN].total.l2_stretch);
+    {
+        char fl[64], pr[64];
+        cmp_fmt_pair(r->M[TRS_MAP_FLATTEN].total.l2_stretch, r->M[TRS_MAP_PROJECTION].total.l2_stretch,
+                 fl, pr, sizeof fl);
+        snprintf(lab[0], sizeof lab[0], "projection (top-down draping)  L2 %s", pr);
+        snprintf(lab[1], sizeof lab[1], "flatten (geodesic MDS + ARAP)  L2 %s", fl);
+        memcpy(r->lab_over[TRS_MAP_PROJECTION], lab[0], sizeof lab[0]);
+        memcpy(r->lab_over[TRS_MAP_FLATTEN], lab[1], sizeof lab[1]);
+    }
     labels[0] = lab[0], labels[1] = lab[1];
     im[0] = r->M[TRS_MAP_PROJECTION].over, im[1] = r->M[TRS_MAP_FLATTEN].over;
     {
@@ -933,10 +936,17 @@ static int render_views(cmp_run *r)
         size_t p = r->steep;
         snprintf(title, sizeof title, "close-up: steepest parcel, fid %lld, mean slope %.1f deg",
                  (long long)r->m.fid[p], r->pslope[p]);
-        snprintf(lab[0], sizeof lab[0], "projection  L2 stretch %.3f",
-                 r->M[TRS_MAP_PROJECTION].parcel[p].l2_stretch);
-        snprintf(lab[1], sizeof lab[1], "flatten  L2 stretch %.3f",
-                 r->M[TRS_MAP_FLATTEN].parcel[p].l2_stretch);
+        {
+            char fl[64], pr[64], fi[64], pi[64];
+            cmp_fmt_pair(r->M[TRS_MAP_FLATTEN].parcel[p].l2_stretch,
+                     r->M[TRS_MAP_PROJECTION].parcel[p].l2_stretch, fl, pr, sizeof fl);
+            cmp_fmt_pair(r->M[TRS_MAP_FLATTEN].parcel[p].linf_stretch,
+                     r->M[TRS_MAP_PROJECTION].parcel[p].linf_stretch, fi, pi, sizeof fi);
+            snprintf(lab[0], sizeof lab[0], "projection  L2 %s  Linf %s", pr, pi);
+            snprintf(lab[1], sizeof lab[1], "flatten  L2 %s  Linf %s", fl, fi);
+            memcpy(r->lab_close[TRS_MAP_PROJECTION], lab[0], sizeof lab[0]);
+            memcpy(r->lab_close[TRS_MAP_FLATTEN], lab[1], sizeof lab[1]);
+        }
         im[0] = r->M[TRS_MAP_PROJECTION].close, im[1] = r->M[TRS_MAP_FLATTEN].close;
         if (write_panels(r, "closeup.png", title, 2, im, labels, PANEL_BG, 0))
             return 1;
@@ -1003,8 +1013,12 @@ static int heat_maps(cmp_run *r)
             goto done;
         }
         cmp_blit_rgba(&c, 0, 0, W, H, heat[mth], 0, CMP_COLOUR_BACKGROUND);
-        snprintf(text, sizeof text, "%s: L2 stretch %.3f", METHOD_NAME[mth],
-                 r->M[mth].total.l2_stretch);
+        {
+            char fl[64], pr[64];
+            cmp_fmt_pair(r->M[0].total.l2_stretch, r->M[1].total.l2_stretch, fl, pr, sizeof fl);
+            snprintf(text, sizeof text, "%s: L2 stretch %s", METHOD_NAME[mth], mth ? pr : fl);
+            snprintf(r->lab_heat[mth], sizeof r->lab_heat[mth], "%s", text);
+        }
         cmp_text(&c, 8, H + 6, sc, text, INK);
         cmp_legend(&c, 0, H + lh + 4, W, sc);
         snprintf(name, sizeof name, "heatmap_%s.png", METHOD_NAME[mth]);
@@ -1018,10 +1032,12 @@ static int heat_maps(cmp_run *r)
             goto done;
         }
     }
-    snprintf(lab[0], sizeof lab[0], "projection: L2 stretch %.3f",
-             r->M[TRS_MAP_PROJECTION].total.l2_stretch);
-    snprintf(lab[1], sizeof lab[1], "flatten: L2 stretch %.3f",
-             r->M[TRS_MAP_FLATTEN].total.l2_stretch);
+    {
+        char fl[64], pr[64];
+        cmp_fmt_pair(r->M[0].total.l2_stretch, r->M[1].total.l2_stretch, fl, pr, sizeof fl);
+        snprintf(lab[0], sizeof lab[0], "projection: L2 stretch %s", pr);
+        snprintf(lab[1], sizeof lab[1], "flatten: L2 stretch %s", fl);
+    }
     labels[0] = lab[0], labels[1] = lab[1];
     im[0] = heat[TRS_MAP_PROJECTION], im[1] = heat[TRS_MAP_FLATTEN];
     rc = write_panels(r, "heatmaps.png", "texture stretch per triangle, fixed colour scale", 2, im,
@@ -1188,6 +1204,22 @@ done:
     return rc;
 }
 
+/* Real land: is parcel p's SNR reference less stretched (L2) than both
+ * methods' maps there (so that SNR against it means something)?  The exact
+ * unfolding of a synthetic surface always is the ground truth. */
+static int ref_ok(const cmp_run *r, size_t p)
+{
+    int mth;
+    if (r->synthetic)
+        return 1;
+    if (!r->cpar[p].triangles || !isfinite(r->ref_pl2[p]))
+        return 0;
+    for (mth = 0; mth < 2; mth++)
+        if (!(r->ref_pl2[p] < r->M[mth].parcel[p].l2_stretch))
+            return 0;
+    return 1;
+}
+
 /* SNR_rms from sums; identical renders (den 0) give +inf. */
 static double snr_of(double num, double den)
 {
@@ -1237,6 +1269,8 @@ static int snr(cmp_run *r)
                 if (r->pslope[order[j]] > r->pslope[order[best]] || !isfinite(r->pslope[order[best]]))
                     best = j;
             p = order[k], order[k] = order[best], order[best] = p;
+            if (!ref_ok(r, order[k]))
+                continue;
             num += r->snr_acc[3 * order[k]];
             den[0] += r->snr_acc[3 * order[k] + 1];
             den[1] += r->snr_acc[3 * order[k] + 2];
@@ -1244,8 +1278,37 @@ static int snr(cmp_run *r)
         r->steep_q = q;
         r->steep_q_slope = r->pslope[order[q - 1]];
         for (mth = 0; mth < 2; mth++)
-            r->M[mth].snr_steep = snr_bounded(num, den[mth], &r->M[mth].snr_steep_exact);
+            r->M[mth].snr_steep =
+                num > 0 ? snr_bounded(num, den[mth], &r->M[mth].snr_steep_exact) : NAN;
         trs_mfree(order);
+    }
+    /* real land: SNR only over the parcels whose reference map is less
+     * stretched (L2) than both methods' maps; the parcels where a method is
+     * no more stretched than the reference are counted */
+    if (r->synthetic) {
+        r->snr_ok_parcels = np;
+        r->snr_ok_pixels = r->snr_pixels;
+        for (mth = 0; mth < 2; mth++)
+            r->snr_ok[mth] = r->M[mth].snr, r->snr_ok_exact[mth] = r->M[mth].snr_exact;
+    } else {
+        double num = 0, den[2] = {0, 0};
+        for (p = 0; p < np; p++) {
+            if (!r->cpar[p].triangles)
+                continue;
+            for (mth = 0; mth < 2; mth++)
+                if (!(r->ref_pl2[p] < r->M[mth].parcel[p].l2_stretch))
+                    r->ref_beaten[mth]++;
+            if (!ref_ok(r, p))
+                continue;
+            r->snr_ok_parcels++;
+            r->snr_ok_pixels += r->snr_px[p];
+            num += r->snr_acc[3 * p];
+            den[0] += r->snr_acc[3 * p + 1];
+            den[1] += r->snr_acc[3 * p + 2];
+        }
+        for (mth = 0; mth < 2; mth++)
+            r->snr_ok[mth] = r->snr_ok_pixels ? snr_bounded(num, den[mth], &r->snr_ok_exact[mth])
+                                              : NAN;
     }
     if (r->have_close) {
         uint8_t *ref = alloc_rgba(r), *im[2] = {alloc_rgba(r), alloc_rgba(r)};
@@ -1258,7 +1321,8 @@ static int snr(cmp_run *r)
         if (rc)
             return 1;
         for (mth = 0; mth < 2; mth++)
-            r->M[mth].snr_close = v[mth], r->M[mth].snr_close_exact = ex[mth];
+            r->M[mth].snr_close = ref_ok(r, r->steep) ? v[mth] : NAN,
+            r->M[mth].snr_close_exact = ex[mth] && ref_ok(r, r->steep);
     }
     {
         char lab[3][160], title[200];
@@ -1266,11 +1330,17 @@ static int snr(cmp_run *r)
         uint8_t *im[3];
         snprintf(lab[0], sizeof lab[0], "reference (%s)",
                  r->synthetic ? "exact unfolding" : "converged ARAP map");
-        snprintf(lab[1], sizeof lab[1], "flatten  SNR_rms %s%.2f%s",
-                 r->M[TRS_MAP_FLATTEN].snr_exact ? ">= " : "", r->M[TRS_MAP_FLATTEN].snr,
-                 r->M[TRS_MAP_FLATTEN].snr_exact ? " (identical)" : "");
-        snprintf(lab[2], sizeof lab[2], "projection  SNR_rms %s%.2f",
-                 r->M[TRS_MAP_PROJECTION].snr_exact ? ">= " : "", r->M[TRS_MAP_PROJECTION].snr);
+        if (r->snr_ok_pixels) {
+            snprintf(lab[1], sizeof lab[1], "flatten  SNR_rms %s%.4g%s",
+                     r->snr_ok_exact[TRS_MAP_FLATTEN] ? ">= " : "", r->snr_ok[TRS_MAP_FLATTEN],
+                     r->snr_ok_exact[TRS_MAP_FLATTEN] ? " (identical)" : "");
+            snprintf(lab[2], sizeof lab[2], "projection  SNR_rms %s%.4g%s",
+                     r->snr_ok_exact[TRS_MAP_PROJECTION] ? ">= " : "", r->snr_ok[TRS_MAP_PROJECTION],
+                     r->snr_ok_exact[TRS_MAP_PROJECTION] ? " (identical)" : "");
+        } else {
+            snprintf(lab[1], sizeof lab[1], "flatten  SNR_rms n/a (no valid reference)");
+            snprintf(lab[2], sizeof lab[2], "projection  SNR_rms n/a (no valid reference)");
+        }
         labels[0] = lab[0], labels[1] = lab[1], labels[2] = lab[2];
         im[0] = r->ref_rgba, im[1] = r->M[TRS_MAP_FLATTEN].unlit,
         im[2] = r->M[TRS_MAP_PROJECTION].unlit;
@@ -1281,6 +1351,8 @@ static int snr(cmp_run *r)
 }
 
 /* ---- tables --------------------------------------------------------------------------------- */
+
+static const char *WIN_NAME[4] = {"tie", "flatten", "projection", "mixed"};
 
 static int write_csv(cmp_run *r)
 {
@@ -1294,7 +1366,8 @@ static int write_csv(cmp_run *r)
         fprintf(f, ",%s_l2,%s_linf,%s_angle,%s_area,%s_flipped,%s_mirrored", METHOD_NAME[mth],
                 METHOD_NAME[mth], METHOD_NAME[mth], METHOD_NAME[mth], METHOD_NAME[mth],
                 METHOD_NAME[mth]);
-    fprintf(f, ",snr_pixels,flatten_snr,projection_snr\n");
+    fprintf(f, ",snr_pixels,flatten_snr,projection_snr,max_slope_deg,steep_triangles,artefact,"
+               "l2_winner,linf_winner,reference_l2\n");
     for (p = 0; p < r->m.nparcels; p++) {
         const char *v = r->pveg[p];
         fprintf(f, "%lld,", (long long)r->m.fid[p]);
@@ -1325,6 +1398,12 @@ static int write_csv(cmp_run *r)
         csvnum(f, snr_of(r->snr_acc[3 * p], r->snr_acc[3 * p + 1]));
         fputc(',', f);
         csvnum(f, snr_of(r->snr_acc[3 * p], r->snr_acc[3 * p + 2]));
+        fputc(',', f);
+        csvnum(f, r->cpar[p].max_slope_deg);
+        fprintf(f, ",%zu,%d,%s,%s,", r->cpar[p].steep_triangles, r->cpar[p].artefact ? 1 : 0,
+                r->cpar[p].triangles ? WIN_NAME[r->cpar[p].l2_winner] : "",
+                r->cpar[p].triangles ? WIN_NAME[r->cpar[p].linf_winner] : "");
+        csvnum(f, r->ref_pl2 ? r->ref_pl2[r->synthetic ? 0 : p] : NAN);
         fputc('\n', f);
     }
     return close_out(f, r, "metrics.csv");
@@ -1360,6 +1439,82 @@ static void json_camera(FILE *f, const trs_camera *c)
             c->up[1], c->up[2], c->vfov);
 }
 
+static void json_tally(FILE *f, const char *key, const trs_compare_tally *t, int last)
+{
+    fprintf(f, "    \"%s\": {\"flatten\": %zu, \"projection\": %zu, \"ties\": %zu}%s\n", key,
+            t->flatten, t->projection, t->ties, last ? "" : ",");
+}
+
+static void json_figs(FILE *f, const char *key, const trs_compare_figures *F,
+                      const trs_compare_figures *P, int last)
+{
+    const trs_compare_figures *x[2] = {F, P};
+    int m;
+    fprintf(f, "    \"%s\": {", key);
+    for (m = 0; m < 2; m++) {
+        fprintf(f, "%s\"%s\": {\"l2_stretch\": ", m ? ", " : "", METHOD_NAME[m]);
+        jnum(f, x[m]->total.l2_stretch);
+        fputs(", \"linf_stretch\": ", f);
+        jnum(f, x[m]->total.linf_stretch);
+        fputs(", \"median_l2\": ", f);
+        jnum(f, x[m]->median_l2);
+        fputs(", \"median_linf\": ", f);
+        jnum(f, x[m]->median_linf);
+        fputs(", \"area_mean_l2\": ", f);
+        jnum(f, x[m]->area_mean_l2);
+        fputs(", \"surface_area_m2\": ", f);
+        jnum(f, x[m]->total.surface_area);
+        fputs("}", f);
+    }
+    fprintf(f, "}%s\n", last ? "" : ",");
+}
+
+/* "comparison": the per-parcel outcome, robust figures, artefact parcels. */
+static void json_comparison(FILE *f, const cmp_run *r)
+{
+    const trs_compare_summary *S = &r->sum;
+    size_t p, k = 0;
+    json_dist_pair(f, "l2_stretch_all_parcels", S->all[0].total.l2_stretch,
+                   S->all[1].total.l2_stretch, 0);
+    json_dist_pair(f, "linf_stretch_all_parcels", S->all[0].total.linf_stretch,
+                   S->all[1].total.linf_stretch, 0);
+    fprintf(f, "  \"comparison\": {\n    \"verdict_l2\": \"%s\",\n    \"verdict_linf\": \"%s\",\n",
+            WIN_NAME[S->l2_verdict], WIN_NAME[S->linf_verdict]);
+    fputs("    \"totals_cover\": ", f);
+    cli_json_str(f, S->artefact_parcels && S->artefact_parcels < S->parcels
+                        ? "parcels not flagged as TIN artefacts"
+                        : "every parcel");
+    fprintf(f, ",\n    \"parcels\": %zu,\n    \"artefact_parcels\": %zu,\n", S->parcels,
+            S->artefact_parcels);
+    fputs("    \"source_max_slope_deg\": ", f);
+    jnum(f, S->source_max_slope_deg);
+    fprintf(f, ",\n    \"tie_tolerance\": %g,\n", TRS_COMPARE_TIE);
+    json_tally(f, "l2_wins", &S->l2_clean, 0);
+    json_tally(f, "linf_wins", &S->linf_clean, 0);
+    json_tally(f, "l2_wins_all_parcels", &S->l2_all, 0);
+    json_tally(f, "linf_wins_all_parcels", &S->linf_all, 0);
+    json_figs(f, "clean", &S->clean[0], &S->clean[1], 0);
+    json_figs(f, "all", &S->all[0], &S->all[1], 0);
+    json_figs(f, "artefact", &S->artefact[0], &S->artefact[1], 0);
+    fputs("    \"artefact_list\": [", f);
+    for (p = 0; p < r->m.nparcels; p++) {
+        const trs_compare_parcel *c = &r->cpar[p];
+        if (!c->artefact)
+            continue;
+        fprintf(f, "%s\n      {\"fid\": %lld, \"steep_triangles\": %zu, \"steep_area_m2\": ",
+                k++ ? "," : "", (long long)c->fid, c->steep_triangles);
+        jnum(f, c->steep_area);
+        fputs(", \"max_slope_deg\": ", f);
+        jnum(f, c->max_slope_deg);
+        fputs(", \"l2_stretch\": {\"flatten\": ", f);
+        jnum(f, c->method[0].l2_stretch);
+        fputs(", \"projection\": ", f);
+        jnum(f, c->method[1].l2_stretch);
+        fputs("}}", f);
+    }
+    fprintf(f, "%s]\n  },\n", k ? "\n    " : "");
+}
+
 static int write_json(cmp_run *r)
 {
     FILE *f = open_out(r, "summary.json");
@@ -1378,9 +1533,10 @@ static int write_json(cmp_run *r)
         cli_json_str(f, r->syn.description);
         fputs(",\n", f);
     }
-    json_dist_pair(f, "snr_rms", r->M[0].snr, r->M[1].snr, 0);
+    json_dist_pair(f, "snr_rms", r->snr_ok[0], r->snr_ok[1], 0);
     fprintf(f, "  \"snr_identical\": {\"flatten\": %s, \"projection\": %s},\n",
-            r->M[0].snr_exact ? "true" : "false", r->M[1].snr_exact ? "true" : "false");
+            r->snr_ok_exact[0] ? "true" : "false", r->snr_ok_exact[1] ? "true" : "false");
+    json_dist_pair(f, "snr_rms_all_pixels", r->M[0].snr, r->M[1].snr, 0);
     if (r->steep_q) {
         json_dist_pair(f, "snr_rms_steep_quarter", r->M[0].snr_steep, r->M[1].snr_steep, 0);
         fprintf(f, "  \"snr_steep_quarter_identical\": {\"flatten\": %s, \"projection\": %s},\n",
@@ -1402,6 +1558,7 @@ static int write_json(cmp_run *r)
     json_dist_pair(f, "area_distortion", F->area_distortion, P->area_distortion, 0);
     json_dist_pair(f, "flipped", (double)F->flipped, (double)P->flipped, 0);
     json_dist_pair(f, "mirrored", (double)F->mirrored, (double)P->mirrored, 0);
+    json_comparison(f, r);
     fputs("  \"surface_area_m2\": ", f);
     jnum(f, F->surface_area);
     fprintf(f, ",\n  \"parcels\": %zu,\n  \"surfaces\": %zu,\n  \"triangles\": %zu,\n"
@@ -1413,6 +1570,14 @@ static int write_json(cmp_run *r)
         fprintf(f, ", \"refine\": %d", r->o.ref_refine);
     fputs(", \"l2_stretch\": ", f);
     jnum(f, r->ref_l2);
+    fputs(", \"rule\": ", f);
+    cli_json_str(f, r->synthetic ? "ground truth: every parcel"
+                                 : "SNR only over parcels whose reference L2 is lower than both "
+                                   "methods' L2");
+    fprintf(f, ", \"parcels_used\": %zu, \"pixels_used\": %zu, "
+               "\"parcels_where_flatten_beats_reference\": %zu, "
+               "\"parcels_where_projection_beats_reference\": %zu",
+            r->snr_ok_parcels, r->snr_ok_pixels, r->ref_beaten[0], r->ref_beaten[1]);
     fprintf(f, ", \"pixels\": %zu, \"luma\": \"Rec. 709\", \"texture\": ", r->snr_pixels);
     cli_json_str(f, r->tex_desc);
     fputs("},\n", f);
@@ -1459,6 +1624,23 @@ static int write_json(cmp_run *r)
             CMP_COLOUR_INVALID[0], CMP_COLOUR_INVALID[1], CMP_COLOUR_INVALID[2],
             CMP_COLOUR_OUTSIDE[0], CMP_COLOUR_OUTSIDE[1], CMP_COLOUR_OUTSIDE[2],
             CMP_COLOUR_BACKGROUND[0], CMP_COLOUR_BACKGROUND[1], CMP_COLOUR_BACKGROUND[2]);
+    fputs("  \"labels\": {", f);
+    {
+        const char *nm[3] = {"overview", "closeup", "heatmap"};
+        char(*L[3])[200] = {r->lab_over, r->lab_close, r->lab_heat};
+        int k, first = 1;
+        for (k = 0; k < 3; k++) {
+            if (!L[k][0][0])
+                continue;
+            fprintf(f, "%s\"%s\": {\"flatten\": ", first ? "" : ", ", nm[k]);
+            cli_json_str(f, L[k][0]);
+            fputs(", \"projection\": ", f);
+            cli_json_str(f, L[k][1]);
+            fputs("}", f);
+            first = 0;
+        }
+    }
+    fputs("},\n", f);
     if (r->wrote_field) {
         fputs("  \"stretch_field\": ", f);
         cli_json_str(f, r->field_used);
@@ -1497,6 +1679,72 @@ static void md_worst(FILE *f, cmp_run *r, size_t *order, int method)
     }
 }
 
+/* An SNR table cell: "n/a (no valid reference)" for NaN. */
+static void snr_cell(double v, int exact, char *buf, size_t n)
+{
+    if (isnan(v))
+        snprintf(buf, n, "n/a (no valid reference)");
+    else
+        snprintf(buf, n, "%s%.4g", exact ? "&ge; " : "", v);
+}
+
+/* The verdict paragraph: per-parcel outcome first, then what the totals
+ * say, and whether the two agree. */
+static void md_verdict(FILE *f, const cmp_run *r)
+{
+    const trs_compare_summary *S = &r->sum;
+    size_t nclean = S->parcels - (S->artefact_parcels < S->parcels ? S->artefact_parcels : 0);
+    static const char *VERDICT[4] = {"neither (a tie)", "flattening", "projection",
+                                     "mixed: the totals and the per-parcel majority disagree"};
+    fprintf(f, "**Lower L2 stretch: %s.**  Lower Linf stretch: %s.\n\n", VERDICT[S->l2_verdict],
+            VERDICT[S->linf_verdict]);
+    fprintf(f, "Per parcel (%zu%s; a tie = within %g relative): L2 lower with flattening on %zu, "
+               "with projection on %zu, tied on %zu; Linf: %zu / %zu / %zu.\n\n",
+            nclean, S->artefact_parcels && S->artefact_parcels < S->parcels
+                        ? " not flagged as TIN artefacts"
+                        : "",
+            TRS_COMPARE_TIE, S->l2_clean.flatten, S->l2_clean.projection, S->l2_clean.ties,
+            S->linf_clean.flatten, S->linf_clean.projection, S->linf_clean.ties);
+    if (S->artefact_parcels) {
+        size_t p;
+        fprintf(f, "**%zu parcel(s) flagged as TIN artefacts**: their TIN has triangles steeper "
+                   "than the source data's steepest facet (%.2f deg) by more than %.1f deg "
+                   "(walls where Z is extrapolated beyond the data); they are reported apart and "
+                   "left out of the totals above the line \"every parcel\".%s\n\n",
+                S->artefact_parcels, S->source_max_slope_deg, TRS_COMPARE_STEEP_MARGIN,
+                S->artefact_parcels == S->parcels ? "  (Every parcel is flagged: the totals cover them all.)" : "");
+        fprintf(f, "| fid | steep triangles | steep area (m^2) | steepest (deg) | flatten L2 | "
+                   "projection L2 |\n|---:|---:|---:|---:|---:|---:|\n");
+        for (p = 0; p < r->m.nparcels; p++) {
+            const trs_compare_parcel *c = &r->cpar[p];
+            char a1[64], b1[64];
+            if (!c->artefact)
+                continue;
+            cmp_fmt_pair(c->method[0].l2_stretch, c->method[1].l2_stretch, a1, b1, sizeof a1);
+            fprintf(f, "| %lld | %zu | %.1f | %.1f | %s | %s |\n", (long long)c->fid,
+                    c->steep_triangles, c->steep_area, c->max_slope_deg, a1, b1);
+        }
+        fputc('\n', f);
+    } else if (!r->synthetic) {
+        fprintf(f, "No parcel has TIN triangles steeper than the source data's steepest facet "
+                   "(%.2f deg).\n\n",
+                S->source_max_slope_deg);
+    }
+    if (!r->synthetic) {
+        fprintf(f, "SNR reference: the as-rigid-as-possible map refined for %d iterations, which "
+                   "is derived from flattening; SNR is therefore counted only over the %zu "
+                   "parcel(s) (%zu pixels) where that reference is less stretched (L2) than both "
+                   "methods.  ",
+                r->o.ref_refine, r->snr_ok_parcels, r->snr_ok_pixels);
+        if (r->ref_beaten[0] || r->ref_beaten[1])
+            fprintf(f, "The reference is no better than flattening on %zu parcel(s) and no "
+                       "better than projection on %zu: there a method beats the reference and "
+                       "SNR says nothing.",
+                    r->ref_beaten[0], r->ref_beaten[1]);
+        fputs("\n\n", f);
+    }
+}
+
 static int write_md(cmp_run *r)
 {
     FILE *f = open_out(r, "summary.md");
@@ -1508,23 +1756,62 @@ static int write_md(cmp_run *r)
         fprintf(f, "# terrascene compare: %s\n\n%s.\n\n", r->syn.name, r->syn.description);
     else
         fprintf(f, "# terrascene compare: flattening vs. projection\n\n");
+    md_verdict(f, r);
     fprintf(f, "| | flatten | projection |\n|---|---:|---:|\n");
-    fprintf(f, "| SNR_rms vs. %s (larger is better) | %s%.3f | %s%.3f |\n",
-            r->synthetic ? "exact unfolding" : "converged ARAP map",
-            r->M[0].snr_exact ? "&ge; " : "", r->M[0].snr, r->M[1].snr_exact ? "&ge; " : "",
-            r->M[1].snr);
-    if (r->steep_q)
-        fprintf(f, "| SNR_rms, steepest quarter of the parcels (%zu, mean slope >= %.1f deg) | "
-                   "%s%.3f | %s%.3f |\n",
-                r->steep_q, r->steep_q_slope, r->M[0].snr_steep_exact ? "&ge; " : "",
-                r->M[0].snr_steep, r->M[1].snr_steep_exact ? "&ge; " : "", r->M[1].snr_steep);
-    if (r->have_close)
-        fprintf(f, "| SNR_rms, close-up of the steepest parcel | %s%.3f | %s%.3f |\n",
-                r->M[0].snr_close_exact ? "&ge; " : "", r->M[0].snr_close,
-                r->M[1].snr_close_exact ? "&ge; " : "", r->M[1].snr_close);
-    fprintf(f, "| L2 stretch (1 = isometric) | %.4f | %.4f |\n", F->l2_stretch, P->l2_stretch);
-    fprintf(f, "| Linf stretch (worst triangle) | %.4f | %.4f |\n", F->linf_stretch,
-            P->linf_stretch);
+    if (r->snr_ok_pixels)
+        fprintf(f, "| SNR_rms vs. %s (larger is better)%s | %s%.4g | %s%.4g |\n",
+                r->synthetic ? "exact unfolding" : "converged ARAP map",
+                r->synthetic ? "" : ", parcels where the reference is less stretched than both",
+                r->snr_ok_exact[0] ? "&ge; " : "", r->snr_ok[0], r->snr_ok_exact[1] ? "&ge; " : "",
+                r->snr_ok[1]);
+    else
+        fprintf(f, "| SNR_rms | not reported: no parcel's reference map is less stretched than "
+                   "both methods | |\n");
+    if (!r->synthetic)
+        fprintf(f, "| SNR_rms over all pixels (reference derived from flattening) | %s%.4g | "
+                   "%s%.4g |\n",
+                r->M[0].snr_exact ? "&ge; " : "", r->M[0].snr, r->M[1].snr_exact ? "&ge; " : "",
+                r->M[1].snr);
+    if (r->steep_q) {
+        char a1[48], b1[48];
+        snr_cell(r->M[0].snr_steep, r->M[0].snr_steep_exact, a1, sizeof a1);
+        snr_cell(r->M[1].snr_steep, r->M[1].snr_steep_exact, b1, sizeof b1);
+        fprintf(f, "| SNR_rms, steepest quarter of the parcels (%zu, mean slope >= %.1f deg)%s | "
+                   "%s | %s |\n",
+                r->steep_q, r->steep_q_slope,
+                r->synthetic ? "" : ", where the reference is less stretched than both", a1, b1);
+    }
+    if (r->have_close) {
+        char a1[48], b1[48];
+        snr_cell(r->M[0].snr_close, r->M[0].snr_close_exact, a1, sizeof a1);
+        snr_cell(r->M[1].snr_close, r->M[1].snr_close_exact, b1, sizeof b1);
+        fprintf(f, "| SNR_rms, close-up of the steepest parcel | %s | %s |\n", a1, b1);
+    }
+    {
+        char a1[64], b1[64];
+        const trs_compare_summary *S = &r->sum;
+        const char *which = S->artefact_parcels && S->artefact_parcels < S->parcels
+                                ? ", parcels not flagged"
+                                : "";
+        cmp_fmt_pair(F->l2_stretch, P->l2_stretch, a1, b1, sizeof a1);
+        fprintf(f, "| L2 stretch (1 = isometric)%s | %s | %s |\n", which, a1, b1);
+        cmp_fmt_pair(F->linf_stretch, P->linf_stretch, a1, b1, sizeof a1);
+        fprintf(f, "| Linf stretch (worst triangle)%s | %s | %s |\n", which, a1, b1);
+        cmp_fmt_pair(S->clean[0].median_l2, S->clean[1].median_l2, a1, b1, sizeof a1);
+        fprintf(f, "| median parcel L2%s | %s | %s |\n", which, a1, b1);
+        cmp_fmt_pair(S->clean[0].median_linf, S->clean[1].median_linf, a1, b1, sizeof a1);
+        fprintf(f, "| median parcel Linf%s | %s | %s |\n", which, a1, b1);
+        cmp_fmt_pair(S->clean[0].area_mean_l2, S->clean[1].area_mean_l2, a1, b1, sizeof a1);
+        fprintf(f, "| area-weighted mean parcel L2%s | %s | %s |\n", which, a1, b1);
+        if (S->artefact_parcels) {
+            cmp_fmt_pair(S->all[0].total.l2_stretch, S->all[1].total.l2_stretch, a1, b1, sizeof a1);
+            fprintf(f, "| L2 stretch, every parcel (artefacts included) | %s | %s |\n", a1, b1);
+            cmp_fmt_pair(S->artefact[0].total.l2_stretch, S->artefact[1].total.l2_stretch, a1, b1,
+                     sizeof a1);
+            fprintf(f, "| L2 stretch, the %zu flagged parcel(s) only | %s | %s |\n",
+                    S->artefact_parcels, a1, b1);
+        }
+    }
     fprintf(f, "| angle distortion (1 = conformal) | %.4f | %.4f |\n", F->angle_distortion,
             P->angle_distortion);
     fprintf(f, "| area distortion (1 = equiareal) | %.4f | %.4f |\n", F->area_distortion,
@@ -1731,10 +2018,11 @@ static void run_free(cmp_run *r)
     int mth;
     for (mth = 0; mth < 2; mth++) {
         cmp_method *M = &r->M[mth];
-        trs_mfree(M->tri_l2), trs_mfree(M->parcel), trs_mfree(M->aligned);
+        trs_mfree(M->parcel), trs_mfree(M->aligned);
         trs_mfree(M->over), trs_mfree(M->close), trs_mfree(M->unlit);
     }
-    trs_mfree(r->snr_acc), trs_mfree(r->snr_px);
+    trs_mfree(r->snr_acc), trs_mfree(r->snr_px), trs_mfree(r->ref_pl2), trs_mfree(r->cpar);
+    trs_compare_destroy(r->cmp);
     trs_mfree(r->ref), trs_mfree(r->ref_rgba), trs_mfree(r->tris_buf), trs_mfree(r->obj_face);
     trs_mfree(r->pvert), trs_mfree(r->pslope), trs_mfree(r->parea);
     trs_mfree((void *)r->pveg), trs_mfree(r->ptex), trs_mfree(r->m.fid), trs_mfree(r->syn_xyz);
@@ -1807,8 +2095,8 @@ int cmd_compare(int argc, char **argv)
     }
     memset(R.obj_face, 0xff, (R.m.nt ? R.m.nt : 1) * sizeof *R.obj_face);
     if (make_reference(&R) || flatten_method(&R, TRS_MAP_FLATTEN, R.o.refine) ||
-        flatten_method(&R, TRS_MAP_PROJECTION, R.o.refine) || method_metrics(&R, TRS_MAP_FLATTEN) ||
-        method_metrics(&R, TRS_MAP_PROJECTION) || parcel_stats(&R))
+        flatten_method(&R, TRS_MAP_PROJECTION, R.o.refine) || compare_stage(&R) ||
+        parcel_stats(&R))
         goto out;
     if (!R.quiet)
         fprintf(stderr, "terrascene compare: L2 stretch flatten %.4f, projection %.4f\n",

@@ -51,6 +51,26 @@ void cmp_scale_colour(double l2, uint8_t rgb[3])
     memcpy(rgb, cmp_scale_rgb[CMP_SCALE_N - 1], 3);
 }
 
+/* Two figures near 1 (stretch) as "1 + d.dde-0x" with as many digits as it
+ * takes for the two to read differently whenever they differ (up to 12
+ * significant digits of x - 1): labels that separate the methods. */
+void cmp_fmt_pair(double a, double b, char *sa, char *sb, size_t n)
+{
+    int d;
+    for (d = 2; d <= 11; d++) {
+        if (isfinite(a))
+            snprintf(sa, n, "1 + %.*e", d, a - 1.0);
+        else
+            snprintf(sa, n, "n/a");
+        if (isfinite(b))
+            snprintf(sb, n, "1 + %.*e", d, b - 1.0);
+        else
+            snprintf(sb, n, "n/a");
+        if (strcmp(sa, sb) || a == b)
+            return;
+    }
+}
+
 /* ---- canvas ---------------------------------------------------------------- */
 int cmp_canvas_init(cmp_canvas *c, int w, int h, const uint8_t bg[3])
 {

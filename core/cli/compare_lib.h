@@ -88,6 +88,11 @@ extern const uint8_t CMP_COLOUR_OUTSIDE[3]; /* land outside every parcel */
 extern const uint8_t CMP_COLOUR_BACKGROUND[3]; /* nothing hit */
 /** Colour of L2 value @p l2 on the fixed scale (rounded to nearest). */
 void cmp_scale_colour(double l2, uint8_t rgb[3]);
+/** Two figures near 1 (stretch) as "1 + d.dde-0x", with as many digits as
+ *  it takes for the two strings to differ whenever the values do (up to 12
+ *  significant digits of x - 1); "n/a" for a non-finite value.  sa, sb: n
+ *  bytes each. */
+void cmp_fmt_pair(double a, double b, char *sa, char *sb, size_t n);
 /** Height of the legend strip drawn by cmp_legend at @p scale. */
 int cmp_legend_height(int scale);
 /** Draw the labelled legend (title, colour bar with equal-width segments

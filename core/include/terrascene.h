@@ -996,6 +996,131 @@ TRS_API int trs_scene_run(trs_ctx *ctx, trs_scene *scene, const trs_run_opts *op
 TRS_API double trs_estimate_seconds(const trs_scene *scene, const trs_run_opts *run,
                                     const trs_render_opts *render);
 
+/* ======================================================================
+ * Comparison: flattening vs. projection (issue 14; api_compare.c)
+ * ==================================================================== */
+
+/** Options of trs_compare_run (trs_compare_opts_init fills the defaults). */
+typedef struct trs_compare_opts {
+    /** Two per-parcel figures are a tie when they differ by at most
+     *  tie_tolerance times the larger (default TRS_COMPARE_TIE, 1e-7). */
+    double tie_tolerance;
+    /** A parcel is flagged as a TIN artefact when one of its triangles is
+     *  steeper than the source data's steepest facet by more than this
+     *  (degrees, default TRS_COMPARE_STEEP_MARGIN, 1). */
+    double steep_margin_deg;
+} trs_compare_opts;
+
+#define TRS_COMPARE_TIE 1e-7
+#define TRS_COMPARE_STEEP_MARGIN 1.0
+
+TRS_API void trs_compare_opts_init(trs_compare_opts *opts);
+
+/** Which method is better on one figure (lower stretch). */
+enum trs_compare_winner {
+    TRS_WIN_TIE = 0,    /**< within tie_tolerance */
+    TRS_WIN_FLATTEN = 1,    /**< flattening lower */
+    TRS_WIN_PROJECTION = 2,  /**< projection lower */
+    TRS_WIN_MIXED = 3       /**< summary only: the clean totals and the
+                                      per-parcel majority disagree */
+};
+
+/** One parcel of a comparison (input order). */
+typedef struct trs_compare_parcel {
+    int64_t fid;
+    trs_distortion method[2];  /**< per enum trs_mapping */
+    double mean_slope_deg;     /**< area-weighted mean slope of its TIN triangles */
+    double max_slope_deg;      /**< its steepest TIN triangle */
+    double surface_area;       /**< m^2 (3D) */
+    size_t vertices, triangles;
+    size_t steep_triangles;    /**< triangles steeper than the source data (+ margin) */
+    double steep_area;         /**< their surface area, m^2 */
+    int artefact;              /**< non-zero: steep_triangles > 0 (reported apart) */
+    int l2_winner, linf_winner;/**< enum trs_compare_winner (never MIXED) */
+} trs_compare_parcel;
+
+/** Per-parcel outcome counts of one figure. */
+typedef struct trs_compare_tally {
+    size_t flatten, projection, ties; /**< parcels where each is lower / ties */
+} trs_compare_tally;
+
+/** Robust figures of one method over a set of parcels. */
+typedef struct trs_compare_figures {
+    trs_distortion total;      /**< combined (L2: sqrt of the area-weighted mean of
+                                    squared L2; Linf the maximum) */
+    double median_l2, median_linf; /**< medians of the per-parcel figures */
+    double area_mean_l2;       /**< area-weighted mean of per-parcel L2 */
+} trs_compare_figures;
+
+/** The scene's comparison.  "clean" = the parcels not flagged as
+ *  artefacts (all parcels when none is); "all" = every parcel with
+ *  triangles; "artefact" = the flagged ones. */
+typedef struct trs_compare_summary {
+    size_t parcels;            /**< parcels with triangles */
+    size_t artefact_parcels;
+    double source_max_slope_deg; /**< steepest facet of the source data: the
+                                    elevation points' own triangles in the TIN
+                                    (three point corners), an input TIN's
+                                    triangles, the DEM's cells (two triangles
+                                    each), or a mesh scene's triangles */
+    trs_compare_figures all[2], clean[2], artefact[2]; /**< per enum trs_mapping */
+    trs_compare_tally l2_clean, linf_clean, l2_all, linf_all;
+    /** Verdict on L2 over the clean parcels (enum trs_compare_winner): the
+     *  lower clean total when the per-parcel majority (wins vs. losses,
+     *  ties aside) agrees; TIE when both are ties (or there are no
+     *  parcels); MIXED when they disagree. */
+    int l2_verdict;
+    int linf_verdict;          /**< the same for Linf */
+} trs_compare_summary;
+
+typedef struct trs_compare trs_compare;
+
+/** Compare the two mappings of @p scene (both must have been computed,
+ *  trs_scene_flatten with TRS_MAP_FLATTEN and TRS_MAP_PROJECTION, or
+ *  trs_scene_run with both bits): per parcel the distortion of each
+ *  method, slopes, the TIN-artefact flag and the winner of L2 and Linf;
+ *  per triangle each method's L2 stretch (scaled as in trs_distortion,
+ *  per surface); the scene's robust figures and verdict.  The result is
+ *  a snapshot: it does not change when the scene does.  opts NULL:
+ *  defaults.  @return TRS_OK, TRS_ERR_MISUSE (NULL argument, a mapping
+ *  missing, bad option), TRS_ERR_NOMEM.  Since 0.2. */
+TRS_API int trs_compare_run(trs_ctx *ctx, const trs_scene *scene, const trs_compare_opts *opts,
+                            trs_compare **out);
+TRS_API void trs_compare_destroy(trs_compare *cmp);
+
+/** The summary.  @return TRS_OK, TRS_ERR_MISUSE. */
+TRS_API int trs_compare_get_summary(trs_ctx *ctx, const trs_compare *cmp,
+                                    trs_compare_summary *out);
+/** Parcels compared (the scene's TIN parcels, with or without triangles). */
+TRS_API size_t trs_compare_parcel_count(const trs_compare *cmp);
+/** Parcel @p i (input order).  @return TRS_OK, TRS_ERR_MISUSE (range). */
+TRS_API int trs_compare_get_parcel(trs_ctx *ctx, const trs_compare *cmp, size_t i,
+                                   trs_compare_parcel *out);
+/** Per TIN triangle L2 stretch of @p method, borrowed (valid while @p cmp
+ *  lives): *count gets the TIN's triangle count; NaN for "outside" and
+ *  zero-area triangles, +inf for degenerate UV triangles.  NULL on misuse. */
+TRS_API const double *trs_compare_triangle_l2(const trs_compare *cmp, int method, size_t *count);
+/** Per TIN triangle: non-zero when it is steeper than the source data
+ *  (+ margin), borrowed as above. */
+TRS_API const uint8_t *trs_compare_triangle_steep(const trs_compare *cmp, size_t *count);
+
+/* ---- the one stretch colour scale ----------------------------------------
+ * Used by render --shade stretch, compare's heat maps and the plugin's
+ * distortion view: piecewise linear in L2 stretch between TRS_STRETCH_STOPS
+ * stops (trs_stretch_scale_stop), clamped below the first and above the
+ * last; a non-finite value (degenerate UV triangle) gets the "invalid"
+ * colour. */
+#define TRS_STRETCH_STOPS 7
+
+/** Colour of L2 stretch @p l2 on the scale (RGB8, rounded to nearest).
+ *  Thread-safe, no context.  Since 0.2. */
+TRS_API void trs_stretch_colour(double l2, uint8_t rgb[3]);
+/** Stop @p i (0 .. TRS_STRETCH_STOPS-1): its L2 value and colour.
+ *  @return the value, NaN for i out of range (rgb untouched). */
+TRS_API double trs_stretch_scale_stop(int i, uint8_t rgb[3]);
+/** The colour of non-finite values (a degenerate UV triangle). */
+TRS_API void trs_stretch_invalid_colour(uint8_t rgb[3]);
+
 #ifdef __cplusplus
 }
 #endif

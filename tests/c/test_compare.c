@@ -182,6 +182,33 @@ TEST(colour_scale_hits_its_stops_and_clamps)
         CHECK(cmp_scale_stops[i] < cmp_scale_stops[i + 1]);
 }
 
+/* Labels: two stretch figures that differ must read differently (the old
+ * "%.3f" labels read "1.000" for both 1.0001 and 1.0004, and "1.018" for
+ * 1.01770 and 1.01771); equal figures read the same; each string is the
+ * value to its printed precision. */
+TEST(labels_separate_figures_that_differ)
+{
+    static const double pairs[][2] = {{1.0001, 1.0004},   {1.01770, 1.01771}, {1.0, 1.00001},
+                                      {1.5, 1.50001},     {1 + 3e-14, 1.0177}, {1.25, 1.25},
+                                      {1.000000001, 1.000000002}};
+    size_t i;
+    char a[64], b[64];
+    for (i = 0; i < sizeof pairs / sizeof pairs[0]; i++) {
+        double x = pairs[i][0], y = pairs[i][1], va, vb;
+        cmp_fmt_pair(x, y, a, b, sizeof a);
+        if (x != y)
+            CHECK(strcmp(a, b) != 0);
+        else
+            CHECK(strcmp(a, b) == 0);
+        CHECK(sscanf(a, "1 + %lf", &va) == 1);
+        CHECK(sscanf(b, "1 + %lf", &vb) == 1);
+        CHECK_NEAR(1.0 + va, x, 1e-3 * fabs(x - 1.0) + 1e-15);
+        CHECK_NEAR(1.0 + vb, y, 1e-3 * fabs(y - 1.0) + 1e-15);
+    }
+    cmp_fmt_pair(NAN, 1.5, a, b, sizeof a);
+    CHECK(strcmp(a, "n/a") == 0);
+}
+
 TEST(font_draws_every_label_character)
 {
     const char *chars = "ABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789 .,:;-+=()/%<>?!_[]'*#|^~";
@@ -253,6 +280,7 @@ int main(void)
     RUN(similarity_fit_recovers_a_known_transform);
     RUN(similarity_fit_never_reflects);
     RUN(colour_scale_hits_its_stops_and_clamps);
+    RUN(labels_separate_figures_that_differ);
     RUN(font_draws_every_label_character);
     RUN(canvas_text_and_compositing);
     RUN(legend_fits_and_paints_the_scale);

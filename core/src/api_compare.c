@@ -1,0 +1,522 @@
+/* api_compare.c - the comparison stage (flattening vs. projection) and the
+ * one stretch colour scale: per parcel each method's distortion (the
+ * metrics module), slopes, the TIN-artefact flag (triangles steeper than
+ * the source data's steepest facet), the winner of L2 and Linf; per
+ * triangle each method's L2 stretch; the scene's robust figures (totals,
+ * medians, area-weighted means, clean / artefact split) and a verdict that
+ * agrees with the per-parcel majority or says it does not.
+ * GPL-2.0-or-later. */
+#include "trs_internal.h"
+#include "flatten.h"
+#include "metrics.h"
+#include "scene.h"
+#include "tin.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+struct trs_compare {
+    size_t nparcels, nt;
+    trs_compare_parcel *parcel;
+    double *tri_l2[2];
+    uint8_t *tri_steep;
+    trs_compare_summary sum;
+};
+
+/* ---- the stretch colour scale ---------------------------------------------
+ * L2 = 1 is no stretch.  Stops are closer together near 1 so the small
+ * stretch of flattening (1.00-1.02) and the large one of projection on steep
+ * slopes (1.1-2) are both readable; a diverging blue-yellow-red ramp
+ * (ColorBrewer RdYlBu colours). */
+static const double SCALE_STOPS[TRS_STRETCH_STOPS] = {1.00, 1.02, 1.05, 1.10, 1.25, 1.50, 2.00};
+static const uint8_t SCALE_RGB[TRS_STRETCH_STOPS][3] = {
+    {49, 54, 149}, {69, 117, 180}, {116, 173, 209}, {254, 224, 144},
+    {253, 174, 97}, {244, 109, 67}, {165, 0, 38}};
+static const uint8_t SCALE_INVALID[3] = {0, 0, 0};
+
+static uint8_t lerp8(uint8_t a, uint8_t b, double f)
+{
+    double v = a + f * ((double)b - (double)a);
+    return (uint8_t)lround(fmin(255.0, fmax(0.0, v)));
+}
+
+TRS_API void trs_stretch_colour(double l2, uint8_t rgb[3])
+{
+    int i;
+    if (!rgb)
+        return;
+    if (!isfinite(l2)) {
+        memcpy(rgb, SCALE_INVALID, 3);
+        return;
+    }
+    if (l2 <= SCALE_STOPS[0]) {
+        memcpy(rgb, SCALE_RGB[0], 3);
+        return;
+    }
+    for (i = 0; i + 1 < TRS_STRETCH_STOPS; i++)
+        if (l2 < SCALE_STOPS[i + 1]) {
+            double f = (l2 - SCALE_STOPS[i]) / (SCALE_STOPS[i + 1] - SCALE_STOPS[i]);
+            rgb[0] = lerp8(SCALE_RGB[i][0], SCALE_RGB[i + 1][0], f);
+            rgb[1] = lerp8(SCALE_RGB[i][1], SCALE_RGB[i + 1][1], f);
+            rgb[2] = lerp8(SCALE_RGB[i][2], SCALE_RGB[i + 1][2], f);
+            return;
+        }
+    memcpy(rgb, SCALE_RGB[TRS_STRETCH_STOPS - 1], 3);
+}
+
+TRS_API double trs_stretch_scale_stop(int i, uint8_t rgb[3])
+{
+    if (i < 0 || i >= TRS_STRETCH_STOPS)
+        return NAN;
+    if (rgb)
+        memcpy(rgb, SCALE_RGB[i], 3);
+    return SCALE_STOPS[i];
+}
+
+TRS_API void trs_stretch_invalid_colour(uint8_t rgb[3])
+{
+    if (rgb)
+        memcpy(rgb, SCALE_INVALID, 3);
+}
+
+/* ---- the comparison ------------------------------------------------------- */
+
+TRS_API void trs_compare_opts_init(trs_compare_opts *opts)
+{
+    if (!opts)
+        return;
+    memset(opts, 0, sizeof *opts);
+    opts->tie_tolerance = TRS_COMPARE_TIE;
+    opts->steep_margin_deg = TRS_COMPARE_STEEP_MARGIN;
+}
+
+/* Slope of a triangle (degrees from horizontal), and its 3D area. */
+static double tri_slope(const double *a, const double *b, const double *c, double *area)
+{
+    double e1[3], e2[3], n[3], nn;
+    int k;
+    for (k = 0; k < 3; k++)
+        e1[k] = b[k] - a[k], e2[k] = c[k] - a[k];
+    n[0] = e1[1] * e2[2] - e1[2] * e2[1];
+    n[1] = e1[2] * e2[0] - e1[0] * e2[2];
+    n[2] = e1[0] * e2[1] - e1[1] * e2[0];
+    nn = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+    if (area)
+        *area = 0.5 * nn;
+    if (!(nn > 0))
+        return NAN;
+    return acos(fmin(1.0, fabs(n[2]) / nn)) * 180.0 / TRS_PI;
+}
+
+static int cmp_xy(const void *pa, const void *pb)
+{
+    const double *a = pa, *b = pb;
+    if (a[0] != b[0])
+        return a[0] < b[0] ? -1 : 1;
+    if (a[1] != b[1])
+        return a[1] < b[1] ? -1 : 1;
+    return 0;
+}
+
+static int has_xy(const double *sorted, size_t n, double x, double y)
+{
+    size_t lo = 0, hi = n;
+    double key[2] = {x, y};
+    while (lo < hi) {
+        size_t mid = lo + (hi - lo) / 2;
+        int c = cmp_xy(sorted + 2 * mid, key);
+        if (!c)
+            return 1;
+        if (c < 0)
+            lo = mid + 1;
+        else
+            hi = mid;
+    }
+    return 0;
+}
+
+static int cmp_double(const void *pa, const void *pb)
+{
+    double a = *(const double *)pa, b = *(const double *)pb;
+    return a < b ? -1 : a > b ? 1 : 0;
+}
+
+static double median(double *v, size_t n)
+{
+    if (!n)
+        return NAN;
+    qsort(v, n, sizeof *v, cmp_double);
+    return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+/** Facets of the points counted as source data: longest plan edge at most
+ *  this times the median (the TIN's coverage rule, tin.h). */
+#define SOURCE_COVER_K 3.0
+
+static double longest_plan_edge(const tin_mesh *m, const int32_t *v)
+{
+    double l = 0;
+    int k;
+    for (k = 0; k < 3; k++) {
+        const double *a = m->xyz + 3 * (size_t)v[k], *b = m->xyz + 3 * (size_t)v[(k + 1) % 3];
+        l = fmax(l, hypot(b[0] - a[0], b[1] - a[1]));
+    }
+    return l;
+}
+
+/* The steepest facet of the source data (degrees; NaN when unknown). */
+static int source_max_slope(trs_ctx *ctx, const trs_scene *s, double *out)
+{
+    const tin_mesh *m = s->tin;
+    double best = -INFINITY;
+    size_t t, i;
+    if (s->from_mesh) {
+        for (t = 0; t < m->nt; t++) {
+            const int32_t *v = m->tri + 3 * t;
+            double sl = tri_slope(m->xyz + 3 * (size_t)v[0], m->xyz + 3 * (size_t)v[1],
+                                  m->xyz + 3 * (size_t)v[2], NULL);
+            if (sl > best)
+                best = sl;
+        }
+    }
+    for (t = 0; t < s->ntin_in; t++) {
+        const double *q = s->tin_in + 9 * t;
+        double sl = tri_slope(q, q + 3, q + 6, NULL);
+        if (sl > best)
+            best = sl;
+    }
+    if (s->dem) {
+        const scene_dem *d = s->dem;
+        double px = hypot(d->gt[1], d->gt[4]), py = hypot(d->gt[2], d->gt[5]);
+        size_t r, c;
+        for (r = d->r0; r + 1 < d->r0 + d->ch && r + 1 < d->h; r++)
+            for (c = d->c0; c + 1 < d->c0 + d->cw && c + 1 < d->w; c++) {
+                double za = d->z[r * d->w + c], zb = d->z[r * d->w + c + 1];
+                double zc = d->z[(r + 1) * d->w + c], zd = d->z[(r + 1) * d->w + c + 1];
+                double g1 = NAN, g2 = NAN;
+                if (isfinite(za) && isfinite(zb) && isfinite(zc))
+                    g1 = hypot((zb - za) / px, (zc - za) / py);
+                if (isfinite(zb) && isfinite(zc) && isfinite(zd))
+                    g2 = hypot((zd - zc) / px, (zd - zb) / py);
+                if (isfinite(g1) && atan(g1) * 180.0 / TRS_PI > best)
+                    best = atan(g1) * 180.0 / TRS_PI;
+                if (isfinite(g2) && atan(g2) * 180.0 / TRS_PI > best)
+                    best = atan(g2) * 180.0 / TRS_PI;
+            }
+    }
+    if (s->npoints >= 3) {
+        /* the points' own facets: TIN triangles whose three corners are
+         * elevation points (parcel boundaries and fill vertices split the
+         * rest; a facet split by a boundary keeps its slope) */
+        double *xy = trs_mallocarray(2 * s->npoints, sizeof *xy);
+        uint8_t *isp = trs_calloc(m->nv ? m->nv : 1, 1);
+        if (!xy || !isp) {
+            trs_mfree(xy), trs_mfree(isp);
+            return trs_err(ctx, TRS_ERR_NOMEM, "comparison: out of memory (%zu elevation points)",
+                           s->npoints);
+        }
+        for (i = 0; i < s->npoints; i++)
+            xy[2 * i] = s->pts[3 * i], xy[2 * i + 1] = s->pts[3 * i + 1];
+        qsort(xy, s->npoints, 2 * sizeof *xy, cmp_xy);
+        for (i = 0; i < m->nv; i++)
+            isp[i] = (uint8_t)has_xy(xy, s->npoints, m->xyz[3 * i], m->xyz[3 * i + 1]);
+        /* the points' coverage (as the TIN's rule, tin.h): facets whose
+         * longest plan edge is at most 3 x the median one; long hull slivers
+         * beyond it have any slope at all */
+        {
+            size_t nd = 0;
+            double *le = trs_mallocarray(m->nt ? m->nt : 1, sizeof *le), lmed;
+            if (!le) {
+                trs_mfree(xy), trs_mfree(isp);
+                return trs_err(ctx, TRS_ERR_NOMEM, "comparison: out of memory (%zu triangles)",
+                               m->nt);
+            }
+            for (t = 0; t < m->nt; t++) {
+                const int32_t *v = m->tri + 3 * t;
+                if (isp[v[0]] && isp[v[1]] && isp[v[2]])
+                    le[nd++] = longest_plan_edge(m, v);
+            }
+            lmed = nd ? median(le, nd) : 0;
+            for (t = 0; t < m->nt; t++) {
+                const int32_t *v = m->tri + 3 * t;
+                double sl;
+                if (!isp[v[0]] || !isp[v[1]] || !isp[v[2]] ||
+                    longest_plan_edge(m, v) > SOURCE_COVER_K * lmed)
+                    continue;
+                sl = tri_slope(m->xyz + 3 * (size_t)v[0], m->xyz + 3 * (size_t)v[1],
+                               m->xyz + 3 * (size_t)v[2], NULL);
+                if (sl > best)
+                    best = sl;
+            }
+            trs_mfree(le);
+        }
+        trs_mfree(xy), trs_mfree(isp);
+    }
+    *out = isfinite(best) ? best : NAN;
+    return TRS_OK;
+}
+
+static int winner(double f, double p, double tol)
+{
+    double m = fmax(fabs(f), fabs(p));
+    if (!isfinite(f) && !isfinite(p))
+        return TRS_WIN_TIE;
+    if (!isfinite(f))
+        return TRS_WIN_PROJECTION;
+    if (!isfinite(p))
+        return TRS_WIN_FLATTEN;
+    if (fabs(f - p) <= tol * m)
+        return TRS_WIN_TIE;
+    return f < p ? TRS_WIN_FLATTEN : TRS_WIN_PROJECTION;
+}
+
+static void tally_add(trs_compare_tally *t, int w)
+{
+    if (w == TRS_WIN_FLATTEN)
+        t->flatten++;
+    else if (w == TRS_WIN_PROJECTION)
+        t->projection++;
+    else
+        t->ties++;
+}
+
+/* Figures of method @p mth over the parcels whose artefact flag is @p want
+ * (-1: all).  scratch: 2 * nparcels doubles; parts: nparcels. */
+static void figures(const trs_compare *c, int mth, int want, double *scratch,
+                    trs_distortion *parts, trs_compare_figures *out)
+{
+    size_t i, n = 0;
+    double w = 0, wl2 = 0;
+    double *l2 = scratch, *linf = scratch + c->nparcels;
+    for (i = 0; i < c->nparcels; i++) {
+        const trs_compare_parcel *p = &c->parcel[i];
+        const trs_distortion *d = &p->method[mth];
+        if (!p->triangles || (want >= 0 && (p->artefact != 0) != want))
+            continue;
+        parts[n] = *d;
+        if (isfinite(d->l2_stretch) && d->surface_area > 0) {
+            w += d->surface_area;
+            wl2 += d->surface_area * d->l2_stretch;
+        }
+        l2[n] = isfinite(d->l2_stretch) ? d->l2_stretch : INFINITY;
+        linf[n] = isfinite(d->linf_stretch) ? d->linf_stretch : INFINITY;
+        n++;
+    }
+    metrics_combine(n, parts, &out->total);
+    out->area_mean_l2 = w > 0 ? wl2 / w : NAN;
+    out->median_l2 = median(l2, n);
+    out->median_linf = median(linf, n);
+}
+
+static int verdict(double ftot, double ptot, const trs_compare_tally *t, double tol)
+{
+    int tw = winner(ftot, ptot, tol);
+    int mw = t->flatten > t->projection   ? TRS_WIN_FLATTEN
+             : t->projection > t->flatten ? TRS_WIN_PROJECTION
+                                          : TRS_WIN_TIE;
+    if (tw == mw)
+        return tw;
+    return TRS_WIN_MIXED;
+}
+
+TRS_API int trs_compare_run(trs_ctx *ctx, const trs_scene *scene, const trs_compare_opts *opts,
+                            trs_compare **out)
+{
+    trs_compare_opts o;
+    trs_compare *c = NULL;
+    const tin_mesh *m;
+    double *sv = NULL, *scratch = NULL, smax_src = NAN;
+    trs_distortion *parts = NULL;
+    uint32_t *stamp = NULL;
+    size_t p, t;
+    int mth, rc;
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (out)
+        *out = NULL;
+    if (!scene || !out)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_compare_run: NULL scene or out");
+    if (opts)
+        o = *opts;
+    else
+        trs_compare_opts_init(&o);
+    if (!(o.tie_tolerance >= 0 && o.tie_tolerance < 1))
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_compare_run: tie_tolerance %g must be in [0, 1)",
+                       o.tie_tolerance);
+    if (!(o.steep_margin_deg >= 0 && o.steep_margin_deg <= 90))
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_compare_run: steep_margin_deg %g must be in [0, 90]",
+                       o.steep_margin_deg);
+    m = scene->tin;
+    if (!m || !scene->uv[0] || !scene->uv[1])
+        return trs_err(ctx, TRS_ERR_MISUSE,
+                       "comparison: needs the TIN and both mappings (flatten and projection) "
+                       "computed first");
+    c = trs_calloc(1, sizeof *c);
+    if (!c)
+        return trs_err(ctx, TRS_ERR_NOMEM, "comparison: out of memory");
+    c->nparcels = m->nparcels;
+    c->nt = m->nt;
+    c->parcel = trs_calloc(c->nparcels ? c->nparcels : 1, sizeof *c->parcel);
+    c->tri_l2[0] = trs_mallocarray(c->nt ? c->nt : 1, sizeof(double));
+    c->tri_l2[1] = trs_mallocarray(c->nt ? c->nt : 1, sizeof(double));
+    c->tri_steep = trs_calloc(c->nt ? c->nt : 1, 1);
+    sv = trs_mallocarray(2 * (c->nt ? c->nt : 1), sizeof(double));
+    scratch = trs_mallocarray(2 * (c->nparcels ? c->nparcels : 1), sizeof(double));
+    parts = trs_mallocarray(c->nparcels ? c->nparcels : 1, sizeof *parts);
+    stamp = trs_calloc(m->nv ? m->nv : 1, sizeof *stamp);
+    if (!c->parcel || !c->tri_l2[0] || !c->tri_l2[1] || !c->tri_steep || !sv || !scratch ||
+        !parts || !stamp) {
+        rc = trs_err(ctx, TRS_ERR_NOMEM, "comparison: out of memory (%zu triangles)", c->nt);
+        goto fail;
+    }
+    for (t = 0; t < c->nt; t++)
+        c->tri_l2[0][t] = c->tri_l2[1][t] = NAN;
+    if ((rc = source_max_slope(ctx, scene, &smax_src)) != TRS_OK)
+        goto fail;
+    c->sum.source_max_slope_deg = smax_src;
+    for (p = 0; p < c->nparcels; p++) {
+        trs_compare_parcel *P = &c->parcel[p];
+        size_t a = m->parcel_tri_start[p], b = m->parcel_tri_start[p + 1];
+        double w = 0, s = 0;
+        P->fid = scene->fid ? scene->fid[p] : 0;
+        P->triangles = b - a;
+        P->mean_slope_deg = P->max_slope_deg = NAN;
+        for (t = a; t < b; t++) {
+            const int32_t *v = m->tri + 3 * t;
+            double ar, sl = tri_slope(m->xyz + 3 * (size_t)v[0], m->xyz + 3 * (size_t)v[1],
+                                      m->xyz + 3 * (size_t)v[2], &ar);
+            int k;
+            for (k = 0; k < 3; k++)
+                if (stamp[v[k]] != (uint32_t)p + 1) {
+                    stamp[v[k]] = (uint32_t)p + 1;
+                    P->vertices++;
+                }
+            if (!isfinite(sl))
+                continue;
+            w += ar;
+            s += ar * sl;
+            if (!(sl <= P->max_slope_deg))
+                P->max_slope_deg = sl;
+            if (isfinite(smax_src) && sl > smax_src + o.steep_margin_deg) {
+                c->tri_steep[t] = 1;
+                P->steep_triangles++;
+                P->steep_area += ar;
+            }
+        }
+        P->surface_area = w;
+        P->mean_slope_deg = w > 0 ? s / w : NAN;
+        P->artefact = P->steep_triangles > 0;
+        for (mth = 0; mth < 2; mth++) {
+            const flat_result *fr = scene->uv[mth];
+            trs_distortion chk;
+            if ((rc = flat_distortion(ctx, m, fr, p, &P->method[mth])) != TRS_OK)
+                goto fail;
+            if (b == a)
+                continue;
+            if ((rc = metrics_distortion(ctx, m->xyz, b - a, m->tri + 3 * a, fr->uv + 6 * a,
+                                         fr->tri_component + a, &chk, sv + 2 * a)) != TRS_OK)
+                goto fail;
+            for (t = a; t < b; t++)
+                c->tri_l2[mth][t] =
+                    sqrt(0.5 * (sv[2 * t] * sv[2 * t] + sv[2 * t + 1] * sv[2 * t + 1]));
+        }
+        if (!P->triangles)
+            continue;
+        P->l2_winner = winner(P->method[0].l2_stretch, P->method[1].l2_stretch, o.tie_tolerance);
+        P->linf_winner =
+            winner(P->method[0].linf_stretch, P->method[1].linf_stretch, o.tie_tolerance);
+        c->sum.parcels++;
+        if (P->artefact)
+            c->sum.artefact_parcels++;
+        tally_add(&c->sum.l2_all, P->l2_winner);
+        tally_add(&c->sum.linf_all, P->linf_winner);
+        if (!P->artefact) {
+            tally_add(&c->sum.l2_clean, P->l2_winner);
+            tally_add(&c->sum.linf_clean, P->linf_winner);
+        }
+    }
+    for (mth = 0; mth < 2; mth++) {
+        figures(c, mth, -1, scratch, parts, &c->sum.all[mth]);
+        figures(c, mth, 1, scratch, parts, &c->sum.artefact[mth]);
+        if (c->sum.artefact_parcels < c->sum.parcels)
+            figures(c, mth, 0, scratch, parts, &c->sum.clean[mth]);
+        else
+            c->sum.clean[mth] = c->sum.all[mth];
+    }
+    if (c->sum.artefact_parcels == c->sum.parcels) {
+        /* everything flagged: judge on all parcels rather than on none */
+        c->sum.l2_clean = c->sum.l2_all;
+        c->sum.linf_clean = c->sum.linf_all;
+    }
+    c->sum.l2_verdict = verdict(c->sum.clean[0].total.l2_stretch, c->sum.clean[1].total.l2_stretch,
+                                &c->sum.l2_clean, o.tie_tolerance);
+    c->sum.linf_verdict =
+        verdict(c->sum.clean[0].total.linf_stretch, c->sum.clean[1].total.linf_stretch,
+                &c->sum.linf_clean, o.tie_tolerance);
+    trs_mfree(sv), trs_mfree(scratch), trs_mfree(parts), trs_mfree(stamp);
+    *out = c;
+    return TRS_OK;
+fail:
+    trs_mfree(sv), trs_mfree(scratch), trs_mfree(parts), trs_mfree(stamp);
+    trs_compare_destroy(c);
+    return rc;
+}
+
+TRS_API void trs_compare_destroy(trs_compare *c)
+{
+    if (!c)
+        return;
+    trs_mfree(c->parcel);
+    trs_mfree(c->tri_l2[0]);
+    trs_mfree(c->tri_l2[1]);
+    trs_mfree(c->tri_steep);
+    trs_mfree(c);
+}
+
+TRS_API int trs_compare_get_summary(trs_ctx *ctx, const trs_compare *c, trs_compare_summary *out)
+{
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (!c || !out)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_compare_get_summary: NULL comparison or out");
+    *out = c->sum;
+    return TRS_OK;
+}
+
+TRS_API size_t trs_compare_parcel_count(const trs_compare *c)
+{
+    return c ? c->nparcels : 0;
+}
+
+TRS_API int trs_compare_get_parcel(trs_ctx *ctx, const trs_compare *c, size_t i,
+                                   trs_compare_parcel *out)
+{
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (!c || !out)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_compare_get_parcel: NULL comparison or out");
+    if (i >= c->nparcels)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_compare_get_parcel: parcel %zu out of range (%zu parcels)",
+                       i, c->nparcels);
+    *out = c->parcel[i];
+    return TRS_OK;
+}
+
+TRS_API const double *trs_compare_triangle_l2(const trs_compare *c, int method, size_t *count)
+{
+    if (!c || (method != TRS_MAP_FLATTEN && method != TRS_MAP_PROJECTION))
+        return NULL;
+    if (count)
+        *count = c->nt;
+    return c->tri_l2[method];
+}
+
+TRS_API const uint8_t *trs_compare_triangle_steep(const trs_compare *c, size_t *count)
+{
+    if (!c)
+        return NULL;
+    if (count)
+        *count = c->nt;
+    return c->tri_steep;
+}
