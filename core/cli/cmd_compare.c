@@ -26,8 +26,6 @@
 #include "cli.h"
 #include "cli_out.h"
 #include "compare_lib.h"
-#include "io.h"
-#include "io_vector.h"
 
 #include <errno.h>
 #include <math.h>
@@ -62,6 +60,12 @@ static const char *METHOD_NAME[2] = {"flatten", "projection"};
 static const uint8_t PANEL_BG[3] = {214, 226, 238};
 static const uint8_t FIG_BG[3] = {250, 250, 250};
 static const uint8_t INK[3] = {20, 20, 20};
+
+/* The texture of the SNR renders: RGBA8, w x h, tightly packed. */
+typedef struct cmp_texture {
+    int w, h;
+    uint8_t *rgba;
+} cmp_texture;
 
 typedef struct cmp_opts {
     const char *outdir, *synthetic, *texture, *field;
@@ -130,7 +134,7 @@ typedef struct cmp_run {
     size_t *snr_px;   /* SNR pixels per parcel */
     size_t steep_q;   /* parcels in the steepest quarter */
     double steep_q_slope; /* their smallest mean slope */
-    trs_image tex;
+    cmp_texture tex;
     char tex_desc[1024];
     trs_camera cam_over, cam_close;
     int have_close;
@@ -159,7 +163,7 @@ static int nomem(void)
 static char *path_in(const cmp_run *r, const char *name)
 {
     size_t n = strlen(r->o.outdir) + strlen(name) + 2;
-    char *p = trs_malloc(n);
+    char *p = trs_alloc_array(n, 1);
     if (p)
         snprintf(p, n, "%s/%s", r->o.outdir, name);
     return p;
@@ -184,14 +188,14 @@ static FILE *open_out(const cmp_run *r, const char *name)
         ;
     if (k == CMP_OPEN_OUTS) {
         cli_error(CMD, "cannot write %s: too many files open", p);
-        trs_mfree(p);
+        trs_free(p);
         return NULL;
     }
     f = cli_out_open(CMD, p, "wb", &open_outs[k]);
     if (f)
         open_paths[k] = p;
     else
-        trs_mfree(p);
+        trs_free(p);
     return f;
 }
 
@@ -205,7 +209,7 @@ static int close_out(FILE *f, const cmp_run *r, const char *name)
     if (k == CMP_OPEN_OUTS)
         return 1;
     rc = cli_out_close(CMD, &open_outs[k]);
-    trs_mfree(open_paths[k]);
+    trs_free(open_paths[k]);
     open_paths[k] = NULL;
     return rc;
 }
@@ -219,7 +223,7 @@ static void discard_out(FILE *f)
     if (k == CMP_OPEN_OUTS)
         return;
     cli_out_discard(&open_outs[k]);
-    trs_mfree(open_paths[k]);
+    trs_free(open_paths[k]);
     open_paths[k] = NULL;
 }
 
@@ -292,20 +296,19 @@ static uint32_t hash2(uint32_t x, uint32_t y)
     return h;
 }
 
-static int make_texture(trs_image *img)
+static int make_texture(cmp_texture *img)
 {
     const int n = CMP_TEX_SIDE;
     int x, y;
-    img->rgba = trs_mallocarray((size_t)n * n, 4);
+    img->rgba = trs_alloc_array((size_t)n * n, 4);
     if (!img->rgba)
         return TRS_ERR_NOMEM;
     img->w = img->h = n;
-    img->mips = NULL;
     for (y = 0; y < n; y++)
         for (x = 0; x < n; x++) {
             double v = ((x / 64 + y / 64) & 1) ? 165.0 : 95.0;
             uint8_t *p = img->rgba + 4 * ((size_t)y * n + x);
-            v += 35.0 * sin(2.0 * TRS_PI * (x + 0.25 * y) / 32.0);
+            v += 35.0 * sin(2.0 * CMP_PI * (x + 0.25 * y) / 32.0);
             v += (double)(hash2((uint32_t)(x / 4) & 127u, (uint32_t)(y / 4) & 127u) % 51u) - 25.0;
             v = fmin(255.0, fmax(0.0, v));
             p[0] = (uint8_t)lround(0.85 * v);
@@ -341,8 +344,8 @@ static int load_synthetic(cmp_run *r)
     }
     if (rc)
         return nomem();
-    r->syn_xyz = trs_mallocarray(3 * r->syn.nv, sizeof(double));
-    r->m.fid = trs_calloc(1, sizeof(int64_t));
+    r->syn_xyz = trs_alloc_array(3 * r->syn.nv, sizeof(double));
+    r->m.fid = trs_alloc_zero(1, sizeof(int64_t));
     r->m.pstart = NULL;
     if (!r->syn_xyz || !r->m.fid)
         return nomem();
@@ -394,7 +397,7 @@ static int load_scene(cmp_run *r, cli_inputs *in)
     memcpy(r->m.origin, tv.origin, sizeof r->m.origin);
     r->m.tri = tv.tris;
     r->m.pstart = tv.parcel_tri_start;
-    r->m.fid = trs_mallocarray(tv.parcels ? tv.parcels : 1, sizeof(int64_t));
+    r->m.fid = trs_alloc_array(tv.parcels ? tv.parcels : 1, sizeof(int64_t));
     if (!r->m.fid)
         return nomem();
     for (i = 0; i < tv.parcels; i++)
@@ -461,9 +464,9 @@ static int compare_stage(cmp_run *r)
     if (trs_compare_run(r->ctx, r->scene, NULL, &r->cmp) ||
         trs_compare_get_summary(r->ctx, r->cmp, &r->sum))
         return fail(r, "comparing the methods");
-    r->cpar = trs_calloc(r->m.nparcels ? r->m.nparcels : 1, sizeof *r->cpar);
+    r->cpar = trs_alloc_zero(r->m.nparcels ? r->m.nparcels : 1, sizeof *r->cpar);
     for (mth = 0; mth < 2; mth++)
-        r->M[mth].parcel = trs_calloc(r->m.nparcels ? r->m.nparcels : 1, sizeof(trs_distortion));
+        r->M[mth].parcel = trs_alloc_zero(r->m.nparcels ? r->m.nparcels : 1, sizeof(trs_distortion));
     if (!r->cpar || !r->M[0].parcel || !r->M[1].parcel)
         return nomem();
     for (p = 0; p < r->m.nparcels; p++) {
@@ -483,11 +486,11 @@ static int compare_stage(cmp_run *r)
 static int parcel_stats(cmp_run *r)
 {
     size_t p, np = r->m.nparcels;
-    r->pvert = trs_calloc(np ? np : 1, sizeof *r->pvert);
-    r->pslope = trs_calloc(np ? np : 1, sizeof *r->pslope);
-    r->parea = trs_calloc(np ? np : 1, sizeof *r->parea);
-    r->pveg = trs_calloc(np ? np : 1, sizeof *r->pveg);
-    r->ptex = trs_calloc(np ? np : 1, sizeof *r->ptex);
+    r->pvert = trs_alloc_zero(np ? np : 1, sizeof *r->pvert);
+    r->pslope = trs_alloc_zero(np ? np : 1, sizeof *r->pslope);
+    r->parea = trs_alloc_zero(np ? np : 1, sizeof *r->parea);
+    r->pveg = trs_alloc_zero(np ? np : 1, sizeof *r->pveg);
+    r->ptex = trs_alloc_zero(np ? np : 1, sizeof *r->ptex);
     if (!r->pvert || !r->pslope || !r->parea || !r->pveg || !r->ptex)
         return nomem();
     for (p = 0; p < np; p++) {
@@ -518,15 +521,15 @@ static int align_methods(cmp_run *r)
 {
     size_t p, t, k, n = r->np_tri;
     const int32_t *comp = r->M[TRS_MAP_FLATTEN].comp;
-    double *src = trs_mallocarray(6 * (n ? n : 1), sizeof(double));
-    double *dst = trs_mallocarray(6 * (n ? n : 1), sizeof(double));
-    double *w = trs_mallocarray(3 * (n ? n : 1), sizeof(double));
-    size_t *idx = trs_mallocarray(n ? n : 1, sizeof(size_t));
+    double *src = trs_alloc_array(6 * (n ? n : 1), sizeof(double));
+    double *dst = trs_alloc_array(6 * (n ? n : 1), sizeof(double));
+    double *w = trs_alloc_array(3 * (n ? n : 1), sizeof(double));
+    size_t *idx = trs_alloc_array(n ? n : 1, sizeof(size_t));
     int mth;
     for (mth = 0; mth < 2; mth++)
-        r->M[mth].aligned = trs_mallocarray(6 * (n ? n : 1), sizeof(double));
+        r->M[mth].aligned = trs_alloc_array(6 * (n ? n : 1), sizeof(double));
     if (!src || !dst || !w || !idx || !r->M[0].aligned || !r->M[1].aligned) {
-        trs_mfree(src), trs_mfree(dst), trs_mfree(w), trs_mfree(idx);
+        trs_free(src), trs_free(dst), trs_free(w), trs_free(idx);
         return nomem();
     }
     r->nsurf = 0;
@@ -590,7 +593,7 @@ static int align_methods(cmp_run *r)
             }
         }
     }
-    trs_mfree(src), trs_mfree(dst), trs_mfree(w), trs_mfree(idx);
+    trs_free(src), trs_free(dst), trs_free(w), trs_free(idx);
     return 0;
 }
 
@@ -599,7 +602,7 @@ static int make_reference(cmp_run *r)
     size_t t, p, n = r->np_tri;
     int k;
     trs_distortion d;
-    r->ref = trs_mallocarray(6 * (n ? n : 1), sizeof(double));
+    r->ref = trs_alloc_array(6 * (n ? n : 1), sizeof(double));
     if (!r->ref)
         return nomem();
     if (r->synthetic) {
@@ -613,7 +616,7 @@ static int make_reference(cmp_run *r)
                                 r->syn.uv_exact, &d))
             return fail(r, "measuring the reference");
         r->ref_l2 = d.l2_stretch;
-        r->ref_pl2 = trs_calloc(1, sizeof *r->ref_pl2);
+        r->ref_pl2 = trs_alloc_zero(1, sizeof *r->ref_pl2);
         if (!r->ref_pl2)
             return nomem();
         r->ref_pl2[0] = d.l2_stretch;
@@ -627,7 +630,7 @@ static int make_reference(cmp_run *r)
         if (trs_scene_get_distortion(r->ctx, r->scene, TRS_MAP_FLATTEN, (size_t)-1, &d))
             return fail(r, "measuring the reference");
         r->ref_l2 = d.l2_stretch;
-        r->ref_pl2 = trs_calloc(r->m.nparcels ? r->m.nparcels : 1, sizeof *r->ref_pl2);
+        r->ref_pl2 = trs_alloc_zero(r->m.nparcels ? r->m.nparcels : 1, sizeof *r->ref_pl2);
         if (!r->ref_pl2)
             return nomem();
         for (p = 0; p < r->m.nparcels; p++) {
@@ -697,15 +700,15 @@ static int write_obj(cmp_run *r, const char *name, const char *mtl, const double
                      const int32_t *comp, const char *what)
 {
     FILE *f = open_out(r, name);
-    int32_t *vt_of = trs_mallocarray(r->m.nv ? r->m.nv : 1, sizeof *vt_of);
-    int32_t *v_of = trs_mallocarray(r->m.nv ? r->m.nv : 1, sizeof *v_of);
-    size_t *vt_stamp = trs_calloc(r->m.nv ? r->m.nv : 1, sizeof *vt_stamp);
+    int32_t *vt_of = trs_alloc_array(r->m.nv ? r->m.nv : 1, sizeof *vt_of);
+    int32_t *v_of = trs_alloc_array(r->m.nv ? r->m.nv : 1, sizeof *v_of);
+    size_t *vt_stamp = trs_alloc_zero(r->m.nv ? r->m.nv : 1, sizeof *vt_stamp);
     size_t p, t, v, nvt = 0, stamp = 0, face = 0, nvo = 0;
     int k;
     if (!f || !vt_of || !vt_stamp || !v_of) {
         if (f)
             discard_out(f);
-        trs_mfree(vt_of), trs_mfree(vt_stamp), trs_mfree(v_of);
+        trs_free(vt_of), trs_free(vt_stamp), trs_free(v_of);
         return f ? nomem() : 1;
     }
     fprintf(f, "# terrascene compare: %s texture coordinates\n", what);
@@ -767,7 +770,7 @@ static int write_obj(cmp_run *r, const char *name, const char *mtl, const double
             }
         }
     }
-    trs_mfree(vt_of), trs_mfree(vt_stamp), trs_mfree(v_of);
+    trs_free(vt_of), trs_free(vt_stamp), trs_free(v_of);
     return close_out(f, r, name);
 }
 
@@ -796,7 +799,7 @@ static int render(cmp_run *r, trs_scene *s, const trs_camera *cam, int method, i
 
 static uint8_t *alloc_rgba(const cmp_run *r)
 {
-    return trs_mallocarray((size_t)r->o.width * (size_t)r->o.height, 4);
+    return trs_alloc_array((size_t)r->o.width * (size_t)r->o.height, 4);
 }
 
 /* Side-by-side figure: title, then each panel with its label above. */
@@ -823,7 +826,7 @@ static int write_panels(cmp_run *r, const char *name, const char *title, int n,
         cmp_legend(&c, gap, th + lh + H + gap, cw - 2 * gap, sc);
     path = path_in(r, name);
     rc = path ? trs_image_write(r->ctx, path, c.w, c.h, 3, c.rgb, 3 * (size_t)c.w) : TRS_ERR_NOMEM;
-    trs_mfree(path);
+    trs_free(path);
     cmp_canvas_free(&c);
     if (rc)
         return fail(r, "writing a figure");
@@ -862,14 +865,14 @@ static int parcel_camera(cmp_run *r, size_t p, trs_camera *cam, int *ok)
             rad = fmax(rad, d);
         }
     /* stand on the downhill side (where the mean normal leans), look uphill */
-    az = hypot(nrm[0], nrm[1]) > 1e-9 * fabs(nrm[2]) ? atan2(nrm[0], nrm[1]) * 180.0 / TRS_PI
+    az = hypot(nrm[0], nrm[1]) > 1e-9 * fabs(nrm[2]) ? atan2(nrm[0], nrm[1]) * 180.0 / CMP_PI
                                                       : 200.0;
     if (az < 0)
         az += 360.0;
     for (k = 0; k < 3; k++)
         c[k] += r->m.origin[k];
     if (trs_camera_orbit(r->ctx, r->scene, c, az, CMP_CLOSE_TILT,
-                         CMP_CLOSE_MARGIN * rad / sin(0.5 * CMP_CLOSE_VFOV * TRS_PI / 180.0) *
+                         CMP_CLOSE_MARGIN * rad / sin(0.5 * CMP_CLOSE_VFOV * CMP_PI / 180.0) *
                              fmax(1.0, (double)r->o.height / r->o.width),
                          CMP_CLOSE_VFOV, cam))
         return fail(r, "placing the close-up camera");
@@ -971,14 +974,14 @@ static void heat_pixel(const cmp_run *r, int mth, int32_t t, uint8_t *px)
 static int heat_maps(cmp_run *r)
 {
     size_t npx = (size_t)r->o.width * (size_t)r->o.height, i;
-    int32_t *tri = trs_mallocarray(npx, sizeof *tri);
+    int32_t *tri = trs_alloc_array(npx, sizeof *tri);
     uint8_t *heat[2] = {alloc_rgba(r), alloc_rgba(r)};
     int mth, rc = 1;
     char lab[2][160];
     const char *labels[2];
     uint8_t *im[2];
     FILE *f;
-    r->tris_buf = trs_mallocarray(npx, sizeof *r->tris_buf);
+    r->tris_buf = trs_alloc_array(npx, sizeof *r->tris_buf);
     if (!tri || !heat[0] || !heat[1] || !r->tris_buf) {
         nomem();
         goto done;
@@ -1025,7 +1028,7 @@ static int heat_maps(cmp_run *r)
         path = path_in(r, name);
         wr = path ? trs_image_write(r->ctx, path, c.w, c.h, 3, c.rgb, 3 * (size_t)c.w)
                   : TRS_ERR_NOMEM;
-        trs_mfree(path);
+        trs_free(path);
         cmp_canvas_free(&c);
         if (wr) {
             fail(r, "writing a heat map");
@@ -1043,7 +1046,7 @@ static int heat_maps(cmp_run *r)
     rc = write_panels(r, "heatmaps.png", "texture stretch per triangle, fixed colour scale", 2, im,
                       labels, CMP_COLOUR_BACKGROUND, 1);
 done:
-    trs_mfree(tri), trs_mfree(heat[0]), trs_mfree(heat[1]);
+    trs_free(tri), trs_free(heat[0]), trs_free(heat[1]);
     return rc;
 }
 
@@ -1054,12 +1057,12 @@ static int render_uv(cmp_run *r, const trs_camera *cam, const double *uv6, doubl
 {
     size_t n = r->np_tri, t;
     int k, d, rc;
-    double *xyz = trs_mallocarray(9 * n, sizeof(double));
-    double *uv = trs_mallocarray(6 * n, sizeof(double));
-    int32_t *ix = trs_mallocarray(3 * n, sizeof(int32_t));
+    double *xyz = trs_alloc_array(9 * n, sizeof(double));
+    double *uv = trs_alloc_array(6 * n, sizeof(double));
+    int32_t *ix = trs_alloc_array(3 * n, sizeof(int32_t));
     trs_scene *s = NULL;
     if (!xyz || !uv || !ix) {
-        trs_mfree(xyz), trs_mfree(uv), trs_mfree(ix);
+        trs_free(xyz), trs_free(uv), trs_free(ix);
         return nomem();
     }
     /* corners duplicated per triangle: each surface has its own uv */
@@ -1073,7 +1076,7 @@ static int render_uv(cmp_run *r, const trs_camera *cam, const double *uv6, doubl
             ix[3 * t + (size_t)k] = (int32_t)(3 * t + (size_t)k);
         }
     rc = trs_scene_create_from_mesh(r->ctx, 3 * n, xyz, n, ix, uv, &s);
-    trs_mfree(xyz), trs_mfree(uv), trs_mfree(ix);
+    trs_free(xyz), trs_free(uv), trs_free(ix);
     if (rc)
         return fail(r, "making a scene for the SNR renders");
     rc = set_texture(r, s);
@@ -1108,7 +1111,7 @@ static double view_metres_per_repeat(const cmp_run *r, const trs_camera *cam)
     u[0] = rr[1] * f[2] - rr[2] * f[1];
     u[1] = rr[2] * f[0] - rr[0] * f[2];
     u[2] = rr[0] * f[1] - rr[1] * f[0];
-    ty = tan(0.5 * cam->vfov * TRS_PI / 180.0);
+    ty = tan(0.5 * cam->vfov * CMP_PI / 180.0);
     tx = ty * r->o.width / r->o.height;
     alpha = 2.0 * ty / r->o.height; /* radians per pixel, near the centre */
     for (t = 0; t < r->np_tri; t++) {
@@ -1147,10 +1150,10 @@ static int snr_view(cmp_run *r, const trs_camera *cam, uint8_t *ref_rgba, uint8_
                     double out[2], int exact[2], size_t *pixels, double *acc, size_t *px)
 {
     size_t npx = (size_t)r->o.width * (size_t)r->o.height, i;
-    int32_t *tri = trs_mallocarray(npx, sizeof *tri);
-    uint8_t *mask = trs_mallocarray(npx, 1);
-    double *yr = trs_mallocarray(npx, sizeof(double)), *yt = trs_mallocarray(npx, sizeof(double));
-    int32_t *tpar = trs_mallocarray(r->np_tri ? r->np_tri : 1, sizeof *tpar);
+    int32_t *tri = trs_alloc_array(npx, sizeof *tri);
+    uint8_t *mask = trs_alloc_array(npx, 1);
+    double *yr = trs_alloc_array(npx, sizeof(double)), *yt = trs_alloc_array(npx, sizeof(double));
+    int32_t *tpar = trs_alloc_array(r->np_tri ? r->np_tri : 1, sizeof *tpar);
     int mth, rc = 1;
     size_t p, t;
     double L;
@@ -1200,7 +1203,7 @@ static int snr_view(cmp_run *r, const trs_camera *cam, uint8_t *ref_rgba, uint8_
     }
     rc = 0;
 done:
-    trs_mfree(tri), trs_mfree(mask), trs_mfree(yr), trs_mfree(yt), trs_mfree(tpar);
+    trs_free(tri), trs_free(mask), trs_free(yr), trs_free(yt), trs_free(tpar);
     return rc;
 }
 
@@ -1243,8 +1246,8 @@ static int snr(cmp_run *r)
     r->ref_rgba = alloc_rgba(r);
     r->M[0].unlit = alloc_rgba(r);
     r->M[1].unlit = alloc_rgba(r);
-    r->snr_acc = trs_calloc(3 * (np ? np : 1), sizeof(double));
-    r->snr_px = trs_calloc(np ? np : 1, sizeof(size_t));
+    r->snr_acc = trs_alloc_zero(3 * (np ? np : 1), sizeof(double));
+    r->snr_px = trs_alloc_zero(np ? np : 1, sizeof(size_t));
     if (!r->ref_rgba || !r->M[0].unlit || !r->M[1].unlit || !r->snr_acc || !r->snr_px)
         return nomem();
     {
@@ -1257,7 +1260,7 @@ static int snr(cmp_run *r)
     }
     /* the steepest quarter of the parcels (by mean slope), pooled */
     if (np > 1) {
-        size_t *order = trs_mallocarray(np, sizeof *order), q = (np + 3) / 4, k;
+        size_t *order = trs_alloc_array(np, sizeof *order), q = (np + 3) / 4, k;
         double num = 0, den[2] = {0, 0};
         if (!order)
             return nomem();
@@ -1280,7 +1283,7 @@ static int snr(cmp_run *r)
         for (mth = 0; mth < 2; mth++)
             r->M[mth].snr_steep =
                 num > 0 ? snr_bounded(num, den[mth], &r->M[mth].snr_steep_exact) : NAN;
-        trs_mfree(order);
+        trs_free(order);
     }
     /* real land: SNR only over the parcels whose reference map is less
      * stretched (L2) than both methods' maps; the parcels where a method is
@@ -1317,7 +1320,7 @@ static int snr(cmp_run *r)
             rc = snr_view(r, &r->cam_close, ref, im, v, ex, &r->snr_close_pixels, NULL, NULL);
         else
             nomem();
-        trs_mfree(ref), trs_mfree(im[0]), trs_mfree(im[1]);
+        trs_free(ref), trs_free(im[0]), trs_free(im[1]);
         if (rc)
             return 1;
         for (mth = 0; mth < 2; mth++)
@@ -1517,6 +1520,7 @@ static void json_comparison(FILE *f, const cmp_run *r)
 
 static int write_json(cmp_run *r)
 {
+    uint8_t inv[3];
     FILE *f = open_out(r, "summary.json");
     const trs_distortion *F = &r->M[TRS_MAP_FLATTEN].total, *P = &r->M[TRS_MAP_PROJECTION].total;
     int i, mth;
@@ -1588,7 +1592,7 @@ static int write_json(cmp_run *r)
             fprintf(f, "%s\"%s\": {\"scale\": ", mth ? ", " : "", METHOD_NAME[mth]);
             jnum(f, hypot(s[0], s[1]));
             fputs(", \"rotation_deg\": ", f);
-            jnum(f, atan2(s[1], s[0]) * 180.0 / TRS_PI);
+            jnum(f, atan2(s[1], s[0]) * 180.0 / CMP_PI);
             fputs(", \"tx\": ", f);
             jnum(f, s[2]);
             fputs(", \"ty\": ", f);
@@ -1613,15 +1617,18 @@ static int write_json(cmp_run *r)
         fputs("},\n", f);
     }
     fputs("  \"colour_scale\": {\"quantity\": \"per-triangle L2 stretch\", \"stops\": [", f);
-    for (i = 0; i < CMP_SCALE_N; i++)
-        fprintf(f, "%s%.2f", i ? ", " : "", cmp_scale_stops[i]);
+    for (i = 0; i < TRS_STRETCH_STOPS; i++)
+        fprintf(f, "%s%.2f", i ? ", " : "", trs_stretch_scale_stop(i, NULL));
     fputs("], \"rgb\": [", f);
-    for (i = 0; i < CMP_SCALE_N; i++)
-        fprintf(f, "%s[%d, %d, %d]", i ? ", " : "", cmp_scale_rgb[i][0], cmp_scale_rgb[i][1],
-                cmp_scale_rgb[i][2]);
+    for (i = 0; i < TRS_STRETCH_STOPS; i++) {
+        uint8_t c[3];
+        trs_stretch_scale_stop(i, c);
+        fprintf(f, "%s[%d, %d, %d]", i ? ", " : "", c[0], c[1], c[2]);
+    }
+    trs_stretch_invalid_colour(inv);
     fprintf(f, "], \"interpolation\": \"linear in L2 between stops, clamped\", "
                "\"invalid\": [%d, %d, %d], \"outside\": [%d, %d, %d], \"background\": [%d, %d, %d]},\n",
-            CMP_COLOUR_INVALID[0], CMP_COLOUR_INVALID[1], CMP_COLOUR_INVALID[2],
+            inv[0], inv[1], inv[2],
             CMP_COLOUR_OUTSIDE[0], CMP_COLOUR_OUTSIDE[1], CMP_COLOUR_OUTSIDE[2],
             CMP_COLOUR_BACKGROUND[0], CMP_COLOUR_BACKGROUND[1], CMP_COLOUR_BACKGROUND[2]);
     fputs("  \"labels\": {", f);
@@ -1836,14 +1843,14 @@ static int write_md(cmp_run *r)
         fprintf(f, "![close-up of the steepest parcel (fid %lld, %.1f deg)](closeup.png)\n\n",
                 (long long)r->m.fid[r->steep], r->pslope[r->steep]);
     fprintf(f, "![texture stretch heat maps](heatmaps.png)\n\n![SNR renders](snr.png)\n");
-    order = trs_mallocarray(r->m.nparcels ? r->m.nparcels : 1, sizeof *order);
+    order = trs_alloc_array(r->m.nparcels ? r->m.nparcels : 1, sizeof *order);
     if (order && r->m.nparcels > 1) {
         for (p = 0; p < r->m.nparcels; p++)
             order[p] = p;
         md_worst(f, r, order, TRS_MAP_PROJECTION);
         md_worst(f, r, order, TRS_MAP_FLATTEN);
     }
-    trs_mfree(order);
+    trs_free(order);
     fprintf(f, "\nPer-parcel figures: metrics.csv.  Texture coordinates: flatten.obj, "
                "projection.obj%s.\n",
             r->synthetic ? ", reference.obj (exact unfolding)" : "");
@@ -1853,23 +1860,23 @@ static int write_md(cmp_run *r)
 static int write_stretch_field(cmp_run *r, const cli_inputs *in)
 {
     size_t n = r->m.nparcels, p;
-    double *v = trs_mallocarray(n ? n : 1, sizeof *v);
+    double *v = trs_alloc_array(n ? n : 1, sizeof *v);
     int method = 0, rc;
     if (!v)
         return nomem();
     for (p = 0; p < n; p++)
         v[p] = r->M[r->o.method].parcel[p].l2_stretch;
-    rc = io_vector_write_field(r->ctx, in->parcels, r->o.field, IO_FIELD_REAL, n, r->m.fid, NULL,
+    rc = trs_layer_write_field(r->ctx, in->parcels, r->o.field, TRS_FIELD_REAL, n, r->m.fid, NULL,
                                v, r->field_used, sizeof r->field_used, &method);
-    trs_mfree(v);
+    trs_free(v);
     if (rc)
-        return fail(r, method == IO_WRITE_PARTIAL ? "writing the stretch field (stopped half-way)"
+        return fail(r, method == TRS_WRITE_PARTIAL ? "writing the stretch field (stopped half-way)"
                                                   : "writing the stretch field (the layer is unchanged)");
     r->wrote_field = 1;
     if (!r->quiet)
         fprintf(stderr, "terrascene compare: wrote %s L2 stretch of %zu parcels to field %s (%s)\n",
                 METHOD_NAME[r->o.method], n, r->field_used,
-                method == IO_WRITE_TRANSACTION ? "one transaction" : "copy and rename");
+                method == TRS_WRITE_TRANSACTION ? "one transaction" : "copy and rename");
     return 0;
 }
 
@@ -2018,15 +2025,15 @@ static void run_free(cmp_run *r)
     int mth;
     for (mth = 0; mth < 2; mth++) {
         cmp_method *M = &r->M[mth];
-        trs_mfree(M->parcel), trs_mfree(M->aligned);
-        trs_mfree(M->over), trs_mfree(M->close), trs_mfree(M->unlit);
+        trs_free(M->parcel), trs_free(M->aligned);
+        trs_free(M->over), trs_free(M->close), trs_free(M->unlit);
     }
-    trs_mfree(r->snr_acc), trs_mfree(r->snr_px), trs_mfree(r->ref_pl2), trs_mfree(r->cpar);
+    trs_free(r->snr_acc), trs_free(r->snr_px), trs_free(r->ref_pl2), trs_free(r->cpar);
     trs_compare_destroy(r->cmp);
-    trs_mfree(r->ref), trs_mfree(r->ref_rgba), trs_mfree(r->tris_buf), trs_mfree(r->obj_face);
-    trs_mfree(r->pvert), trs_mfree(r->pslope), trs_mfree(r->parea);
-    trs_mfree((void *)r->pveg), trs_mfree(r->ptex), trs_mfree(r->m.fid), trs_mfree(r->syn_xyz);
-    trs_mfree(r->tex.rgba);
+    trs_free(r->ref), trs_free(r->ref_rgba), trs_free(r->tris_buf), trs_free(r->obj_face);
+    trs_free(r->pvert), trs_free(r->pslope), trs_free(r->parea);
+    trs_free((void *)r->pveg), trs_free(r->ptex), trs_free(r->m.fid), trs_free(r->syn_xyz);
+    trs_free(r->tex.rgba);
     synth_mesh_free(&r->syn);
     trs_scene_destroy(r->scene);
     trs_ctx_destroy(r->ctx);
@@ -2064,7 +2071,7 @@ int cmd_compare(int argc, char **argv)
     }
     /* the texture of the SNR renders (and of the synthetic surfaces) */
     if (R.o.texture) {
-        if (io_image_read(R.ctx, R.o.texture, &R.tex)) {
+        if (trs_image_read(R.ctx, R.o.texture, &R.tex.w, &R.tex.h, &R.tex.rgba)) {
             fail(&R, "--texture");
             goto out;
         }
@@ -2088,7 +2095,7 @@ int cmd_compare(int argc, char **argv)
         goto out;
     }
     R.np_tri = R.m.pstart[R.m.nparcels];
-    R.obj_face = trs_mallocarray(R.m.nt ? R.m.nt : 1, sizeof *R.obj_face);
+    R.obj_face = trs_alloc_array(R.m.nt ? R.m.nt : 1, sizeof *R.obj_face);
     if (!R.obj_face) {
         nomem();
         goto out;
@@ -2110,7 +2117,7 @@ int cmd_compare(int argc, char **argv)
         char *tp = path_in(&R, "texture.png");
         int w = tp ? trs_image_write(R.ctx, tp, R.tex.w, R.tex.h, 4, R.tex.rgba, 4 * (size_t)R.tex.w)
                    : TRS_ERR_NOMEM;
-        trs_mfree(tp);
+        trs_free(tp);
         if (w) {
             fail(&R, "writing texture.png");
             goto out;

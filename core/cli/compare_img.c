@@ -3,52 +3,18 @@
  * labels, and the fixed colour scale of L2 texture stretch with its
  * legend.  GPL-2.0-or-later. */
 #include "compare_lib.h"
-#include "trs_internal.h"
 
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
 
-/* ---- the fixed stretch colour scale --------------------------------------
- * L2 = 1 is no stretch.  Stops are closer together near 1 so the small
- * stretch of flattening (1.00-1.02) and the large one of projection on
- * steep slopes (1.1-2) are both readable; a diverging blue-yellow-red ramp
- * (ColorBrewer RdYlBu colours).  Documented in the README section "Does flattening help?" and
- * written to summary.json ("colour_scale"). */
-const double cmp_scale_stops[CMP_SCALE_N] = {1.00, 1.02, 1.05, 1.10, 1.25, 1.50, 2.00};
-const uint8_t cmp_scale_rgb[CMP_SCALE_N][3] = {
-    {49, 54, 149}, {69, 117, 180}, {116, 173, 209}, {254, 224, 144},
-    {253, 174, 97}, {244, 109, 67}, {165, 0, 38}};
-const uint8_t CMP_COLOUR_INVALID[3] = {0, 0, 0};
+/* ---- the stretch colour scale: the library's one (trs_stretch_colour) --- */
 const uint8_t CMP_COLOUR_OUTSIDE[3] = {150, 150, 150};
 const uint8_t CMP_COLOUR_BACKGROUND[3] = {255, 255, 255};
 
-static uint8_t lerp8(uint8_t a, uint8_t b, double f)
-{
-    double v = a + f * ((double)b - (double)a);
-    return (uint8_t)lround(fmin(255.0, fmax(0.0, v)));
-}
-
 void cmp_scale_colour(double l2, uint8_t rgb[3])
 {
-    int i;
-    if (!isfinite(l2)) {
-        memcpy(rgb, CMP_COLOUR_INVALID, 3);
-        return;
-    }
-    if (l2 <= cmp_scale_stops[0]) {
-        memcpy(rgb, cmp_scale_rgb[0], 3);
-        return;
-    }
-    for (i = 0; i + 1 < CMP_SCALE_N; i++)
-        if (l2 < cmp_scale_stops[i + 1]) {
-            double f = (l2 - cmp_scale_stops[i]) / (cmp_scale_stops[i + 1] - cmp_scale_stops[i]);
-            rgb[0] = lerp8(cmp_scale_rgb[i][0], cmp_scale_rgb[i + 1][0], f);
-            rgb[1] = lerp8(cmp_scale_rgb[i][1], cmp_scale_rgb[i + 1][1], f);
-            rgb[2] = lerp8(cmp_scale_rgb[i][2], cmp_scale_rgb[i + 1][2], f);
-            return;
-        }
-    memcpy(rgb, cmp_scale_rgb[CMP_SCALE_N - 1], 3);
+    trs_stretch_colour(l2, rgb);
 }
 
 /* Two figures near 1 (stretch) as "1 + d.dde-0x" with as many digits as it
@@ -79,7 +45,7 @@ int cmp_canvas_init(cmp_canvas *c, int w, int h, const uint8_t bg[3])
     if (w <= 0 || h <= 0)
         return TRS_ERR_MISUSE;
     n = (size_t)w * (size_t)h;
-    c->rgb = trs_mallocarray(n, 3);
+    c->rgb = trs_alloc_array(n, 3);
     if (!c->rgb)
         return TRS_ERR_NOMEM;
     c->w = w, c->h = h;
@@ -92,7 +58,7 @@ void cmp_canvas_free(cmp_canvas *c)
 {
     if (!c)
         return;
-    trs_mfree(c->rgb);
+    trs_free(c->rgb);
     memset(c, 0, sizeof *c);
 }
 
@@ -238,7 +204,8 @@ void cmp_legend(cmp_canvas *c, int x, int y, int w, int scale)
 {
     static const uint8_t ink[3] = {20, 20, 20};
     int margin = 4 * scale + 2 * cmp_text_width(scale, "2.00+") / 3;
-    int barw = w - 2 * margin, nseg = CMP_SCALE_N - 1, i, px;
+    int barw = w - 2 * margin, nseg = TRS_STRETCH_STOPS - 1, i, px;
+    uint8_t invalid[3];
     int ybar = y + 12 * scale, hbar = 14 * scale, ytick = ybar + hbar + 2 * scale;
     int ysw = ytick + 12 * scale;
     char buf[32];
@@ -253,24 +220,27 @@ void cmp_legend(cmp_canvas *c, int x, int y, int w, int scale)
         double l2;
         if (seg >= nseg)
             seg = nseg - 1;
-        l2 = cmp_scale_stops[seg] + (s - seg) * (cmp_scale_stops[seg + 1] - cmp_scale_stops[seg]);
+        l2 = trs_stretch_scale_stop(seg, NULL) +
+             (s - seg) * (trs_stretch_scale_stop(seg + 1, NULL) - trs_stretch_scale_stop(seg, NULL));
         cmp_scale_colour(l2, rgb);
         cmp_fill_rect(c, x + margin + px, ybar, 1, hbar, rgb);
     }
-    for (i = 0; i < CMP_SCALE_N; i++) {
+    for (i = 0; i < TRS_STRETCH_STOPS; i++) {
         int tx = x + margin + (int)lround((double)i * barw / nseg);
         int tw;
-        snprintf(buf, sizeof buf, i + 1 == CMP_SCALE_N ? "%.2f+" : "%.2f", cmp_scale_stops[i]);
+        snprintf(buf, sizeof buf, i + 1 == TRS_STRETCH_STOPS ? "%.2f+" : "%.2f",
+                 trs_stretch_scale_stop(i, NULL));
         tw = cmp_text_width(scale, buf);
         cmp_fill_rect(c, tx - scale / 2, ybar + hbar, scale > 1 ? scale : 1, 2 * scale, ink);
-        cmp_text(c, tx - (i + 1 == CMP_SCALE_N ? cmp_text_width(scale, "2.00") / 2 : tw / 2),
+        cmp_text(c, tx - (i + 1 == TRS_STRETCH_STOPS ? cmp_text_width(scale, "2.00") / 2 : tw / 2),
                  ytick + scale, scale, buf, ink);
     }
     px = x + margin;
     cmp_fill_rect(c, px, ysw, 8 * scale, 7 * scale, CMP_COLOUR_OUTSIDE);
     px += 10 * scale;
     px += cmp_text(c, px, ysw, scale, "outside parcels", ink) + 6 * scale;
-    cmp_fill_rect(c, px, ysw, 8 * scale, 7 * scale, CMP_COLOUR_INVALID);
+    trs_stretch_invalid_colour(invalid);
+    cmp_fill_rect(c, px, ysw, 8 * scale, 7 * scale, invalid);
     px += 10 * scale;
     cmp_text(c, px, ysw, scale, "degenerate texture triangle", ink);
 }

@@ -4,7 +4,7 @@
  * (compare_synth.c), and image composition: canvas, built-in bitmap font,
  * the fixed stretch colour scale and its legend (compare_img.c).
  *
- * Plain arrays, no GDAL/PROJ/OIIO; allocation through trs_malloc & co so
+ * Plain arrays, no GDAL/PROJ/OIIO; allocation through trs_alloc_array & co (the library's allocator) so
  * the C tests (tests/c/test_compare.c, which compiles these files in) can
  * inject failures.  GPL-2.0-or-later. */
 #ifndef TRS_CLI_COMPARE_LIB_H
@@ -14,6 +14,8 @@
 
 #include <stddef.h>
 #include <stdint.h>
+
+#define CMP_PI 3.14159265358979323846
 
 /* ---- synthetic developable surfaces (compare_synth.c) ------------------ */
 
@@ -77,16 +79,12 @@ void cmp_blit_rgba(cmp_canvas *c, int x, int y, int w, int h, const uint8_t *rgb
 int cmp_text(cmp_canvas *c, int x, int y, int scale, const char *s, const uint8_t rgb[3]);
 int cmp_text_width(int scale, const char *s);
 
-/* The fixed stretch colour scale: piecewise linear in L2 between
- * CMP_SCALE_N stops; below the first stop the first colour, above the last
- * the last colour; a non-finite value is CMP_COLOUR_INVALID. */
-#define CMP_SCALE_N 7
-extern const double cmp_scale_stops[CMP_SCALE_N];
-extern const uint8_t cmp_scale_rgb[CMP_SCALE_N][3];
-extern const uint8_t CMP_COLOUR_INVALID[3]; /* degenerate UV triangle */
+/* The stretch colour scale is the library's (trs_stretch_colour,
+ * trs_stretch_scale_stop, trs_stretch_invalid_colour in terrascene.h), the
+ * same as render --shade stretch and the plugin's. */
 extern const uint8_t CMP_COLOUR_OUTSIDE[3]; /* land outside every parcel */
 extern const uint8_t CMP_COLOUR_BACKGROUND[3]; /* nothing hit */
-/** Colour of L2 value @p l2 on the fixed scale (rounded to nearest). */
+/** Colour of L2 value @p l2 on the scale (trs_stretch_colour). */
 void cmp_scale_colour(double l2, uint8_t rgb[3]);
 /** Two figures near 1 (stretch) as "1 + d.dde-0x", with as many digits as
  *  it takes for the two strings to differ whenever the values do (up to 12

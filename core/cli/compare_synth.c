@@ -27,7 +27,6 @@
  * reflection); in 2D its solution is the complex least-squares fit
  * z -> c z + t.  GPL-2.0-or-later. */
 #include "compare_lib.h"
-#include "trs_internal.h"
 
 #include <math.h>
 #include <string.h>
@@ -54,9 +53,9 @@ void synth_mesh_free(synth_mesh *m)
 {
     if (!m)
         return;
-    trs_mfree(m->xyz);
-    trs_mfree(m->tri);
-    trs_mfree(m->uv_exact);
+    trs_free(m->xyz);
+    trs_free(m->tri);
+    trs_free(m->uv_exact);
     memset(m, 0, sizeof *m);
 }
 
@@ -64,9 +63,9 @@ static int synth_alloc(synth_mesh *m, size_t nv, size_t nt)
 {
     m->nv = nv;
     m->nt = nt;
-    m->xyz = trs_mallocarray(3 * nv, sizeof *m->xyz);
-    m->tri = trs_mallocarray(3 * nt, sizeof *m->tri);
-    m->uv_exact = trs_mallocarray(2 * nv, sizeof *m->uv_exact);
+    m->xyz = trs_alloc_array(3 * nv, sizeof *m->xyz);
+    m->tri = trs_alloc_array(3 * nt, sizeof *m->tri);
+    m->uv_exact = trs_alloc_array(2 * nv, sizeof *m->uv_exact);
     if (!m->xyz || !m->tri || !m->uv_exact) {
         synth_mesh_free(m);
         return TRS_ERR_NOMEM;
@@ -93,7 +92,7 @@ static void grid_tris(synth_mesh *m, int na, int nb)
 static int make_ridge(synth_mesh *m)
 {
     const int n = SYNTH_GRID;
-    double ts = tan(RIDGE_SLOPE * TRS_PI / 180.0), cs = cos(RIDGE_SLOPE * TRS_PI / 180.0);
+    double ts = tan(RIDGE_SLOPE * CMP_PI / 180.0), cs = cos(RIDGE_SLOPE * CMP_PI / 180.0);
     int a, b;
     if (synth_alloc(m, (size_t)n * n, 2 * (size_t)(n - 1) * (n - 1)))
         return TRS_ERR_NOMEM;
@@ -117,7 +116,7 @@ static int make_ridge(synth_mesh *m)
 static int make_cylinder(synth_mesh *m)
 {
     const int n = SYNTH_GRID;
-    double half = CYL_HALF * TRS_PI / 180.0, dth = 2.0 * half / (n - 1);
+    double half = CYL_HALF * CMP_PI / 180.0, dth = 2.0 * half / (n - 1);
     double chord = 2.0 * CYL_R * sin(0.5 * dth);
     int a, b;
     if (synth_alloc(m, (size_t)n * n, 2 * (size_t)(n - 1) * (n - 1)))
@@ -140,8 +139,8 @@ static int make_cylinder(synth_mesh *m)
 static int make_cone(synth_mesh *m)
 {
     const int na = 31, nb = SYNTH_GRID; /* a: plan radius, b: polar angle */
-    double al = CONE_SLOPE * TRS_PI / 180.0, ca = cos(al), sa = sin(al);
-    double dphi = CONE_SECTOR * TRS_PI / 180.0 / (nb - 1);
+    double al = CONE_SLOPE * CMP_PI / 180.0, ca = cos(al), sa = sin(al);
+    double dphi = CONE_SECTOR * CMP_PI / 180.0 / (nb - 1);
     double gam = acos(ca * ca * cos(dphi) + sa * sa); /* 3D angle between generators */
     double h = CONE_R1 * tan(al);
     int a, b;

@@ -903,7 +903,9 @@ typedef struct trs_render_opts {
     double outline_width;  /**< outline width in pixels (default 1.5) */
     uint8_t sky_top[3], sky_horizon[3]; /**< sky gradient */
     int preview;           /**< non-zero: half resolution, 1 spp, no shadows */
-    double stretch_max;    /**< STRETCH shade: L2 value at the top of the colour scale (default 2) */
+    double stretch_max;    /**< STRETCH shade: L2 value at the top stop of the stretch colour scale
+                                (trs_stretch_colour; default 2 = the scale as documented, other values
+                                stretch it linearly from 1) */
     int composite_sky;     /**< non-zero: the sky is composited into rgba where rays miss
                                 (alpha 255 everywhere); 0 (default): straight alpha, alpha =
                                 covered share of the pixel, 0 where nothing was hit */
@@ -1103,6 +1105,22 @@ TRS_API const double *trs_compare_triangle_l2(const trs_compare *cmp, int method
 /** Per TIN triangle: non-zero when it is steeper than the source data
  *  (+ margin), borrowed as above. */
 TRS_API const uint8_t *trs_compare_triangle_steep(const trs_compare *cmp, size_t *count);
+
+/* ---- helpers for front ends written in C (the CLI) ----------------------- */
+
+/** Allocate @p count x @p size bytes through the library's allocator (so
+ *  trs_debug_fail_alloc_after reaches the caller's allocations too), NULL
+ *  on overflow or failure; release with trs_free.  _zero: zeroed.
+ *  Since 0.2. */
+TRS_API void *trs_alloc_array(size_t count, size_t size);
+TRS_API void *trs_alloc_zero(size_t count, size_t size);
+
+/** Read an image file (PNG, JPEG, TIFF, ... through OpenImageIO) as RGBA8,
+ *  rows top to bottom, tightly packed (grey / RGB expanded, alpha 255 when
+ *  absent): *rgba is the caller's (trs_free).  @return TRS_OK,
+ *  TRS_ERR_MISUSE, TRS_ERR_IO (naming the file), TRS_ERR_NOMEM.
+ *  Since 0.2. */
+TRS_API int trs_image_read(trs_ctx *ctx, const char *path, int *w, int *h, uint8_t **rgba);
 
 /* ---- the one stretch colour scale ----------------------------------------
  * Used by render --shade stretch, compare's heat maps and the plugin's

@@ -36,31 +36,17 @@ void shade_sky(const shade_env *e, const float d[3], float rgb[3])
 
 void shade_heat(float s, float smax, float rgb[3])
 {
-    float x;
     if (!(s == s)) {
         rgb[0] = SHADE_NEUTRAL[0];
         rgb[1] = SHADE_NEUTRAL[1];
         rgb[2] = SHADE_NEUTRAL[2];
         return;
     }
-    x = smax > 1.0f ? (s - 1.0f) / (smax - 1.0f) : 0.0f;
-    if (x < 0)
-        x = 0;
-    if (x > 1)
-        x = 1;
-    /* blue -> cyan -> green -> yellow -> red */
-    if (x < 0.25f) {
-        float f = x / 0.25f;
-        rgb[0] = 0.15f, rgb[1] = 0.25f + 0.55f * f, rgb[2] = 0.90f;
-    } else if (x < 0.5f) {
-        float f = (x - 0.25f) / 0.25f;
-        rgb[0] = 0.15f, rgb[1] = 0.80f, rgb[2] = 0.90f - 0.70f * f;
-    } else if (x < 0.75f) {
-        float f = (x - 0.5f) / 0.25f;
-        rgb[0] = 0.15f + 0.80f * f, rgb[1] = 0.80f + 0.10f * f, rgb[2] = 0.20f;
-    } else {
-        float f = (x - 0.75f) / 0.25f;
-        rgb[0] = 0.95f, rgb[1] = 0.90f - 0.70f * f, rgb[2] = 0.20f - 0.05f * f;
+    /* the one stretch colour scale (trs_stretch_colour), its top stop at smax */
+    {
+        uint8_t c[3];
+        trs_stretch_colour(smax > 1.0f ? 1.0 + (s - 1.0) / (smax - 1.0) : (double)s, c);
+        rgb[0] = c[0] / 255.0f, rgb[1] = c[1] / 255.0f, rgb[2] = c[2] / 255.0f;
     }
 }
 

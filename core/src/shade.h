@@ -58,7 +58,8 @@ void shade_hit4(const shade_env *e, const cam_frame *cam, float step, const bvh_
 float shade_shadow(const shade_env *e, const bvh_ray *ray, const bvh_hit *h, uint64_t *nshadow);
 /** Sky colour seen along unit direction @p d. */
 void shade_sky(const shade_env *e, const float d[3], float rgb[3]);
-/** Heat-map colour of a stretch value (1 = blue .. stretch_max = red). */
+/** Heat-map colour of a stretch value: trs_stretch_colour with L2 =
+ *  stretch_max at the scale's top stop (2.00); NaN: neutral. */
 void shade_heat(float s, float smax, float rgb[3]);
 
 #endif

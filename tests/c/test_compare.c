@@ -4,6 +4,7 @@
  * canvas.  The CLI helper files are compiled in (they are not part of the
  * library).  Ground truth is analytic throughout.  GPL-2.0-or-later. */
 #include "tcheck.h"
+#include "trs_internal.h"
 
 #include "../../core/cli/compare_img.c"
 #include "../../core/cli/compare_synth.c"
@@ -155,31 +156,43 @@ TEST(similarity_fit_never_reflects)
     }
 }
 
+/* The one stretch colour scale (public: trs_stretch_colour), against the
+ * values the README documents. */
+static const double DOC_STOPS[7] = {1.00, 1.02, 1.05, 1.10, 1.25, 1.50, 2.00};
+static const uint8_t DOC_RGB[7][3] = {{49, 54, 149},  {69, 117, 180}, {116, 173, 209},
+                                      {254, 224, 144}, {253, 174, 97}, {244, 109, 67},
+                                      {165, 0, 38}};
+
 TEST(colour_scale_hits_its_stops_and_clamps)
 {
-    uint8_t c[3];
+    uint8_t c[3], inv[3];
     int i, k;
-    for (i = 0; i < CMP_SCALE_N; i++) {
-        cmp_scale_colour(cmp_scale_stops[i], c);
-        for (k = 0; k < 3; k++)
-            CHECK_EQ_INT(c[k], cmp_scale_rgb[i][k]);
+    CHECK_EQ_INT(TRS_STRETCH_STOPS, 7);
+    for (i = 0; i < TRS_STRETCH_STOPS; i++) {
+        uint8_t sc[3];
+        CHECK_NEAR(trs_stretch_scale_stop(i, sc), DOC_STOPS[i], 0);
+        cmp_scale_colour(DOC_STOPS[i], c);
+        for (k = 0; k < 3; k++) {
+            CHECK_EQ_INT(c[k], DOC_RGB[i][k]);
+            CHECK_EQ_INT(sc[k], DOC_RGB[i][k]);
+        }
     }
-    for (i = 0; i + 1 < CMP_SCALE_N; i++) {
-        cmp_scale_colour(0.5 * (cmp_scale_stops[i] + cmp_scale_stops[i + 1]), c);
+    CHECK(isnan(trs_stretch_scale_stop(-1, NULL)) && isnan(trs_stretch_scale_stop(7, NULL)));
+    for (i = 0; i + 1 < TRS_STRETCH_STOPS; i++) {
+        trs_stretch_colour(0.5 * (DOC_STOPS[i] + DOC_STOPS[i + 1]), c);
         for (k = 0; k < 3; k++)
-            CHECK(abs((int)c[k] - (int)lround(0.5 * (cmp_scale_rgb[i][k] + cmp_scale_rgb[i + 1][k]))) <= 1);
+            CHECK(abs((int)c[k] - (int)lround(0.5 * (DOC_RGB[i][k] + DOC_RGB[i + 1][k]))) <= 1);
     }
-    cmp_scale_colour(0.5, c);
-    CHECK(c[0] == cmp_scale_rgb[0][0] && c[2] == cmp_scale_rgb[0][2]);
-    cmp_scale_colour(1e9, c);
-    CHECK(c[0] == cmp_scale_rgb[CMP_SCALE_N - 1][0] && c[1] == cmp_scale_rgb[CMP_SCALE_N - 1][1]);
-    cmp_scale_colour(NAN, c);
-    CHECK(c[0] == CMP_COLOUR_INVALID[0] && c[1] == CMP_COLOUR_INVALID[1]);
-    cmp_scale_colour(INFINITY, c);
-    CHECK(c[2] == CMP_COLOUR_INVALID[2]);
-    /* monotone stops */
-    for (i = 0; i + 1 < CMP_SCALE_N; i++)
-        CHECK(cmp_scale_stops[i] < cmp_scale_stops[i + 1]);
+    trs_stretch_colour(0.5, c);
+    CHECK(c[0] == DOC_RGB[0][0] && c[2] == DOC_RGB[0][2]);
+    trs_stretch_colour(1e9, c);
+    CHECK(c[0] == DOC_RGB[6][0] && c[1] == DOC_RGB[6][1]);
+    trs_stretch_invalid_colour(inv);
+    CHECK(inv[0] == 0 && inv[1] == 0 && inv[2] == 0);
+    trs_stretch_colour(NAN, c);
+    CHECK(c[0] == inv[0] && c[1] == inv[1]);
+    trs_stretch_colour(INFINITY, c);
+    CHECK(c[2] == inv[2]);
 }
 
 /* Labels: two stretch figures that differ must read differently (the old
@@ -262,9 +275,9 @@ TEST(legend_fits_and_paints_the_scale)
     /* the bar row holds the first and the last colour of the scale */
     for (x = 0; x < 800; x++) {
         const uint8_t *p = c.rgb + 3 * (size_t)(30 * 800 + x);
-        if (p[0] == cmp_scale_rgb[0][0] && p[1] == cmp_scale_rgb[0][1] && p[2] == cmp_scale_rgb[0][2])
+        if (p[0] == DOC_RGB[0][0] && p[1] == DOC_RGB[0][1] && p[2] == DOC_RGB[0][2])
             found |= 1;
-        if (p[0] == cmp_scale_rgb[CMP_SCALE_N - 1][0] && p[1] == cmp_scale_rgb[CMP_SCALE_N - 1][1])
+        if (p[0] == DOC_RGB[6][0] && p[1] == DOC_RGB[6][1])
             found |= 2;
     }
     CHECK_EQ_INT(found, 3);

@@ -227,3 +227,35 @@ def test_snr_only_where_the_reference_is_less_stretched(land):
     assert "derived from flattening" in land["md"]
     # the old all-pixel figures stay available under their own key
     assert set(js["snr_rms_all_pixels"]) == {"flatten", "projection"}
+
+
+# ---- the one stretch colour scale (item 3) ------------------------------------
+
+DOC_SCALE = {"stops": [1.00, 1.02, 1.05, 1.10, 1.25, 1.50, 2.00],
+             "rgb": [[49, 54, 149], [69, 117, 180], [116, 173, 209], [254, 224, 144],
+                     [253, 174, 97], [244, 109, 67], [165, 0, 38]], "invalid": [0, 0, 0]}
+
+
+def test_render_shade_stretch_uses_the_compare_scale(tmp_path):
+    """render --shade stretch colours the ridge's projection (L2 1.0177 on
+    every face, recomputed from the OBJ) with the README's scale: lit, so
+    every surface pixel is the scale colour times a light factor."""
+    d = tmp_path / "ridge"
+    r = cc.run("compare", "--synthetic", "ridge", "-o", d, "-q", *cc.SMALL)
+    assert r.returncode == 0, r.stderr
+    _, _, face_l2, _, _, _ = cc.obj_figures(d / "projection.obj")
+    assert np.ptp(face_l2) < 1e-6
+    want = cc.scale_colour(float(face_l2[0]), DOC_SCALE)
+    want = want / np.linalg.norm(want)
+    out = tmp_path / "stretch.png"
+    r = cc.run("render", "--mesh", d / "projection.obj", "--shade", "stretch", "--width", 200,
+               "--height", 150, "-o", out, "-q")
+    assert r.returncode == 0, r.stderr
+    px = cc.read_png(out)[:3].reshape(3, -1).T.astype(float)
+    cos = (px / np.maximum(np.linalg.norm(px, axis=1), 1e-9)[:, None]) @ want
+    # the ridge fills a good part of the frame; the rest is sky
+    assert (cos > 0.9999).mean() > 0.1
+    # and the compare heat map of the same surface has the unlit colour itself
+    js = json.loads((d / "summary.json").read_text())
+    assert js["colour_scale"]["stops"] == DOC_SCALE["stops"]
+    assert js["colour_scale"]["rgb"] == DOC_SCALE["rgb"]

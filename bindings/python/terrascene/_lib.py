@@ -272,12 +272,57 @@ class trs_render_stats(Structure):
                 _SLACK]
 
 
+# ---- comparison (issue 14; api_compare.c) ----------------------------------
+# embedded in other structs: exact layouts (no slack); the outer ones get it
+_DISTORTION_FIELDS = [f for f in trs_distortion._fields_ if not f[0].startswith("_")]
+
+
+class _trs_distortion_exact(Structure):
+    _fields_ = _DISTORTION_FIELDS
+
+
+class trs_compare_opts(Structure):
+    _fields_ = [("tie_tolerance", c_double), ("steep_margin_deg", c_double), _SLACK]
+
+
+class trs_compare_parcel(Structure):
+    _fields_ = [("fid", c_int64), ("method", _trs_distortion_exact * 2),
+                ("mean_slope_deg", c_double), ("max_slope_deg", c_double),
+                ("surface_area", c_double), ("vertices", c_size_t), ("triangles", c_size_t),
+                ("steep_triangles", c_size_t), ("steep_area", c_double), ("artefact", c_int),
+                ("l2_winner", c_int), ("linf_winner", c_int), _SLACK]
+
+
+class trs_compare_tally(Structure):
+    _fields_ = [("flatten", c_size_t), ("projection", c_size_t), ("ties", c_size_t)]
+
+
+class trs_compare_figures(Structure):
+    _fields_ = [("total", _trs_distortion_exact), ("median_l2", c_double),
+                ("median_linf", c_double), ("area_mean_l2", c_double)]
+
+
+class trs_compare_summary(Structure):
+    _fields_ = [("parcels", c_size_t), ("artefact_parcels", c_size_t),
+                ("source_max_slope_deg", c_double), ("all", trs_compare_figures * 2),
+                ("clean", trs_compare_figures * 2), ("artefact", trs_compare_figures * 2),
+                ("l2_clean", trs_compare_tally), ("linf_clean", trs_compare_tally),
+                ("l2_all", trs_compare_tally), ("linf_all", trs_compare_tally),
+                ("l2_verdict", c_int), ("linf_verdict", c_int), _SLACK]
+
+
+TRS_WIN_TIE, TRS_WIN_FLATTEN, TRS_WIN_PROJECTION, TRS_WIN_MIXED = 0, 1, 2, 3
+TRS_STRETCH_STOPS = 7
+
+
 #: struct name in terrascene.h -> ctypes class (tests compare the fields)
 STRUCTS = {cls.__name__: cls for cls in (
     trs_scene_opts, trs_scene_info, trs_crs_report, trs_source_info, trs_select_opts, trs_tin_opts,
     trs_tin_view, trs_flatten_opts, trs_uv_view, trs_distortion, trs_flatten_part, trs_run_opts,
     trs_camera, trs_view, trs_render_opts,
-    trs_render_buffers, trs_render_stats)}
+    trs_render_buffers, trs_render_stats,
+    trs_compare_opts, trs_compare_parcel, trs_compare_tally, trs_compare_figures,
+    trs_compare_summary)}
 
 # ---------------------------------------------------------------------------
 # every foreign function: name -> (restype, argtypes)
@@ -398,6 +443,21 @@ FUNCTIONS = {
                                  _P(trs_render_buffers), _P(trs_render_stats), PROGRESS_FN,
                                  c_void_p]),
     "trs_scene_prepare_render": (c_int, [c_ctx_p, c_scene_p, c_int]),
+    # comparison (issue 14; api_compare.c)
+    "trs_compare_opts_init": (None, [_P(trs_compare_opts)]),
+    "trs_compare_run": (c_int, [c_ctx_p, c_scene_p, _P(trs_compare_opts), _P(c_void_p)]),
+    "trs_compare_destroy": (None, [c_void_p]),
+    "trs_compare_get_summary": (c_int, [c_ctx_p, c_void_p, _P(trs_compare_summary)]),
+    "trs_compare_parcel_count": (c_size_t, [c_void_p]),
+    "trs_compare_get_parcel": (c_int, [c_ctx_p, c_void_p, c_size_t, _P(trs_compare_parcel)]),
+    "trs_compare_triangle_l2": (_dptr, [c_void_p, c_int, _P(c_size_t)]),
+    "trs_compare_triangle_steep": (_P(c_uint8), [c_void_p, _P(c_size_t)]),
+    "trs_alloc_array": (c_void_p, [c_size_t, c_size_t]),
+    "trs_alloc_zero": (c_void_p, [c_size_t, c_size_t]),
+    "trs_image_read": (c_int, [c_ctx_p, c_char_p, _P(c_int), _P(c_int), _P(_P(c_uint8))]),
+    "trs_stretch_colour": (None, [c_double, _P(c_uint8)]),
+    "trs_stretch_scale_stop": (c_double, [c_int, _P(c_uint8)]),
+    "trs_stretch_invalid_colour": (None, [_P(c_uint8)]),
 }
 
 

@@ -783,6 +783,22 @@ class Scene:
              p, byref(d))
         return Distortion(d)
 
+    def compare(self, tie_tolerance=None, steep_margin_deg=None):
+        """Compare the two mappings (both must be computed: ``flatten`` with
+        ``method="flatten"`` and ``"projection"``, or ``run`` with both):
+        ``trs_compare_run``.  Returns a :class:`Comparison` with per-parcel
+        L2/Linf of both methods, TIN-artefact flags, winners, per-triangle
+        L2 and the scene's robust figures (see terrascene.h)."""
+        o = _lib.trs_compare_opts()
+        _lib.lib().trs_compare_opts_init(byref(o))
+        if tie_tolerance is not None:
+            o.tie_tolerance = float(tie_tolerance)
+        if steep_margin_deg is not None:
+            o.steep_margin_deg = float(steep_margin_deg)
+        h = ctypes.c_void_p()
+        call("trs_compare_run", self.handle, byref(o), byref(h))
+        return Comparison(h)
+
     def flatten_parts(self, parcel, method="flatten"):
         """How the flattening of each surface of parcel index ``parcel`` went
         (``trs_scene_get_flatten_parts``): a list of dicts with iterations,
@@ -1187,3 +1203,118 @@ def snr_rms(reference, test, mask=None):
     out = c_double()
     call("trs_snr_rms", ref.size, _ptr(ref, c_double), _ptr(tst, c_double), mp, byref(out))
     return out.value if not math.isnan(out.value) else float("nan")
+
+
+# ---- comparison and the stretch colour scale (issue 14; api_compare.c) ------
+WINNERS = {0: "tie", 1: "flatten", 2: "projection", 3: "mixed"}
+
+
+def _figures(f):
+    return {"total": Distortion(f.total), "median_l2": f.median_l2,
+            "median_linf": f.median_linf, "area_mean_l2": f.area_mean_l2}
+
+
+class Comparison:
+    """Result of :meth:`Scene.compare` (``trs_compare``): a snapshot.
+
+    ``summary()`` -> dict (parcels, artefact_parcels, source_max_slope_deg,
+    ``all`` / ``clean`` / ``artefact`` figures per method, tallies, verdicts as
+    "flatten" / "projection" / "tie" / "mixed"); ``parcel(i)`` -> dict
+    (fid, ``flatten`` and ``projection`` :class:`Distortion`, slopes, flags,
+    winners); ``parcels()`` all of them; ``triangle_l2(method)`` and
+    ``triangle_steep()`` numpy copies per TIN triangle.
+    """
+
+    def __init__(self, handle):
+        self.handle = handle
+
+    def close(self):
+        h, self.handle = getattr(self, "handle", None), None
+        if h:
+            try:
+                _lib.lib().trs_compare_destroy(h)
+            except Exception:  # interpreter shutdown
+                pass
+
+    def __del__(self):
+        self.close()
+
+    def __len__(self):
+        return int(_lib.lib().trs_compare_parcel_count(self.handle))
+
+    def summary(self):
+        s = _lib.trs_compare_summary()
+        call("trs_compare_get_summary", self.handle, byref(s))
+        out = {"parcels": s.parcels, "artefact_parcels": s.artefact_parcels,
+               "source_max_slope_deg": s.source_max_slope_deg,
+               "l2_verdict": WINNERS[s.l2_verdict], "linf_verdict": WINNERS[s.linf_verdict]}
+        for key in ("all", "clean", "artefact"):
+            arr = getattr(s, key)
+            out[key] = {"flatten": _figures(arr[0]), "projection": _figures(arr[1])}
+        for key in ("l2_clean", "linf_clean", "l2_all", "linf_all"):
+            t = getattr(s, key)
+            out[key] = {"flatten": t.flatten, "projection": t.projection, "ties": t.ties}
+        return out
+
+    def parcel(self, i):
+        p = _lib.trs_compare_parcel()
+        call("trs_compare_get_parcel", self.handle, int(i), byref(p))
+        d = {k: getattr(p, k) for k in ("fid", "mean_slope_deg", "max_slope_deg", "surface_area",
+                                        "vertices", "triangles", "steep_triangles", "steep_area")}
+        d["artefact"] = bool(p.artefact)
+        d["flatten"] = Distortion(p.method[0])
+        d["projection"] = Distortion(p.method[1])
+        d["l2_winner"] = WINNERS[p.l2_winner]
+        d["linf_winner"] = WINNERS[p.linf_winner]
+        return d
+
+    def parcels(self):
+        return [self.parcel(i) for i in range(len(self))]
+
+    def triangle_l2(self, method="flatten"):
+        n = c_size_t()
+        ptr = _lib.lib().trs_compare_triangle_l2(self.handle, _enum(method, METHODS, "mapping method"),
+                                                 byref(n))
+        if not ptr:
+            raise _lib.MisuseError("no comparison (closed)", _lib.TRS_ERR_MISUSE, "trs_compare_triangle_l2")
+        return np.ctypeslib.as_array(ptr, shape=(n.value,)).copy() if n.value else np.zeros(0)
+
+    def triangle_steep(self):
+        n = c_size_t()
+        ptr = _lib.lib().trs_compare_triangle_steep(self.handle, byref(n))
+        if not ptr:
+            raise _lib.MisuseError("no comparison (closed)", _lib.TRS_ERR_MISUSE, "trs_compare_triangle_steep")
+        return (np.ctypeslib.as_array(ptr, shape=(n.value,)).astype(bool) if n.value
+                else np.zeros(0, bool))
+
+
+def stretch_colour(l2):
+    """RGB (0-255 ints) of L2 stretch ``l2`` on the one stretch colour scale
+    (``trs_stretch_colour``; the heat maps of compare, render --shade stretch)."""
+    c = (c_uint8 * 3)()
+    _lib.lib().trs_stretch_colour(float(l2), c)
+    return tuple(int(v) for v in c)
+
+
+def stretch_scale():
+    """The scale's stops: a list of (L2 value, (r, g, b)), plus the colour of
+    invalid values as the key ``None``: ``{"stops": [...], "invalid": rgb}``."""
+    stops = []
+    for i in range(_lib.TRS_STRETCH_STOPS):
+        c = (c_uint8 * 3)()
+        v = _lib.lib().trs_stretch_scale_stop(i, c)
+        stops.append((float(v), tuple(int(x) for x in c)))
+    inv = (c_uint8 * 3)()
+    _lib.lib().trs_stretch_invalid_colour(inv)
+    return {"stops": stops, "invalid": tuple(int(x) for x in inv)}
+
+
+def read_image(path):
+    """Read an image file as an (h, w, 4) uint8 RGBA array (``trs_image_read``)."""
+    w, h = ctypes.c_int(), ctypes.c_int()
+    px = POINTER(c_uint8)()
+    call("trs_image_read", os.fsencode(path), byref(w), byref(h), byref(px))
+    try:
+        return np.ctypeslib.as_array(px, shape=(h.value, w.value, 4)).copy()
+    finally:
+        _lib.lib().trs_free(ctypes.cast(px, ctypes.c_void_p))

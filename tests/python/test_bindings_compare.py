@@ -1,0 +1,152 @@
+"""Bindings of the comparison stage and the stretch colour scale (issue 14):
+Scene.compare() (trs_compare_run), stretch_colour / stretch_scale,
+read_image.  Ground truth: the metrics through another entry point
+(Scene.distortion), triangle areas and slopes recomputed with numpy from the
+TIN, the README's documented colour stops, the generated land's stray point
+found with OGR.  GPL-2.0-or-later.
+"""
+import math
+import os
+import sys
+
+import numpy as np
+import pytest
+from osgeo import ogr
+
+import terrascene as ts
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "cli"))
+import compare_land  # noqa: E402
+
+DOC_STOPS = [(1.00, (49, 54, 149)), (1.02, (69, 117, 180)), (1.05, (116, 173, 209)),
+             (1.10, (254, 224, 144)), (1.25, (253, 174, 97)), (1.50, (244, 109, 67)),
+             (2.00, (165, 0, 38))]
+
+
+@pytest.fixture(scope="module")
+def land(tmp_path_factory):
+    d = tmp_path_factory.mktemp("bind_compare")
+    pp, ep, tp = compare_land.write(str(d))
+    s = ts.Scene()
+    s.read_parcels(pp + ":parcels", ("corn", "wheat"))
+    s.read_elevation(ep)
+    s.read_textures(tp)
+    s.run(("flatten", "projection"), prepare=False)
+    return s, s.compare(), pp
+
+
+def tri_geometry(tin):
+    P = tin.xyz[tin.tris]
+    n = np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0])
+    nn = np.linalg.norm(n, axis=1)
+    return 0.5 * nn, np.degrees(np.arccos(np.clip(np.abs(n[:, 2]) / np.where(nn > 0, nn, 1), 0, 1)))
+
+
+def test_per_parcel_figures_are_the_metrics_modules(land):
+    s, c, _ = land
+    assert len(c) == s.info().parcels
+    for i in range(len(c)):
+        p = c.parcel(i)
+        assert p["fid"] == s.parcel_fid(i)
+        for m in ("flatten", "projection"):
+            d = s.distortion(m, parcel=i)
+            assert p[m].l2_stretch == pytest.approx(d.l2_stretch, rel=1e-12)
+            assert p[m].linf_stretch == pytest.approx(d.linf_stretch, rel=1e-12)
+
+
+def test_triangle_l2_aggregates_to_the_parcel_figure(land):
+    s, c, _ = land
+    tin = s.tin()
+    area, _ = tri_geometry(tin)
+    for m in ("flatten", "projection"):
+        l2 = c.triangle_l2(m)
+        assert l2.shape == (len(tin.tris),)
+        assert np.isnan(l2[tin.tri_parcel < 0]).all()
+        for i in range(len(c)):
+            a, b = tin.parcel_tri_start[i], tin.parcel_tri_start[i + 1]
+            w = area[a:b] > 0
+            rms = math.sqrt((area[a:b][w] * l2[a:b][w] ** 2).sum() / area[a:b][w].sum())
+            assert rms == pytest.approx(c.parcel(i)[m].l2_stretch, rel=1e-9)
+
+
+def test_steep_triangles_and_artefact_flags(land):
+    s, c, pp = land
+    tin = s.tin()
+    _, slope = tri_geometry(tin)
+    summ = c.summary()
+    steep = c.triangle_steep()
+    thr = summ["source_max_slope_deg"] + 1.0  # TRS_COMPARE_STEEP_MARGIN, the default
+    inside = tin.tri_parcel >= 0
+    assert (steep[inside] == (slope[inside] > thr)).all()
+    flagged = set()
+    for i in range(len(c)):
+        p = c.parcel(i)
+        a, b = tin.parcel_tri_start[i], tin.parcel_tri_start[i + 1]
+        assert p["steep_triangles"] == int(steep[a:b].sum())
+        assert p["artefact"] == (p["steep_triangles"] > 0)
+        if p["artefact"]:
+            flagged.add(p["fid"])
+    assert summ["artefact_parcels"] == len(flagged) >= 1
+    ds = ogr.Open(pp)
+    pt = ogr.Geometry(ogr.wkbPoint)
+    pt.AddPoint_2D(compare_land.E0 + compare_land.STRAY[0], compare_land.N0 + compare_land.STRAY[1])
+    stray = [f.GetFID() for f in ds.GetLayer(0) if f.GetGeometryRef().Contains(pt)]
+    assert stray and stray[0] in flagged
+
+
+def test_tallies_and_verdict(land):
+    _, c, _ = land
+    summ = c.summary()
+    ps = [p for p in c.parcels() if p["triangles"] and not p["artefact"]]
+    for fig in ("l2", "linf"):
+        t = summ[fig + "_clean"]
+        w = [p[fig + "_winner"] for p in ps]
+        assert (t["flatten"], t["projection"], t["ties"]) == \
+            (w.count("flatten"), w.count("projection"), w.count("tie"))
+        # the winner of each parcel is the lower figure (ties within 1e-7)
+        for p in ps:
+            f = getattr(p["flatten"], fig + "_stretch")
+            q = getattr(p["projection"], fig + "_stretch")
+            if abs(f - q) > 1e-7 * max(f, q):
+                assert p[fig + "_winner"] == ("flatten" if f < q else "projection")
+    assert summ["l2_verdict"] in ("flatten", "projection", "tie", "mixed")
+    med = np.median([p["flatten"].l2_stretch for p in ps])
+    assert summ["clean"]["flatten"]["median_l2"] == pytest.approx(med, rel=1e-12)
+
+
+def test_compare_needs_both_mappings(tmp_path):
+    pp, ep, tp = compare_land.write(str(tmp_path))
+    s = ts.Scene()
+    s.read_parcels(pp + ":parcels", ("corn", "wheat"))
+    s.read_elevation(ep)
+    s.run(("flatten",), select=False, prepare=False)
+    with pytest.raises(ts.MisuseError) as e:
+        s.compare()
+    assert "both mappings" in str(e.value)
+
+
+def test_stretch_scale_is_the_documented_one():
+    sc = ts.stretch_scale()
+    assert [(round(v, 6), rgb) for v, rgb in sc["stops"]] == DOC_STOPS
+    assert sc["invalid"] == (0, 0, 0)
+    for v, rgb in DOC_STOPS:
+        assert ts.stretch_colour(v) == rgb
+    assert ts.stretch_colour(0.3) == DOC_STOPS[0][1]
+    assert ts.stretch_colour(7.0) == DOC_STOPS[-1][1]
+    assert ts.stretch_colour(float("nan")) == (0, 0, 0)
+    mid = ts.stretch_colour(1.075)
+    want = [round(0.5 * (a + b)) for a, b in zip(DOC_STOPS[2][1], DOC_STOPS[3][1])]
+    assert all(abs(x - y) <= 1 for x, y in zip(mid, want))
+
+
+def test_read_image_round_trip(tmp_path):
+    rng = np.random.default_rng(5)
+    img = rng.integers(0, 256, (13, 17, 4), dtype=np.uint8)
+    img[..., 3] = 255  # (OpenImageIO associates a partial alpha on reading)
+    p = tmp_path / "x.png"
+    ts.write_image(p, img)
+    back = ts.read_image(p)
+    assert back.shape == (13, 17, 4) and (back == img).all()
+    with pytest.raises(ts.FileError) as e:
+        ts.read_image(tmp_path / "missing.png")
+    assert "missing.png" in str(e.value)
