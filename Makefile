@@ -7,7 +7,7 @@
 #   make test-asan  ASan+UBSan build of the C tests
 #   make test-faults full-disk (tmpfs, or RLIMIT_FSIZE) and kill -9 tests of every write path
 #   make bench      benchmarks (tests/bench), figures and ratios; never fails on timing
-#   make demo       runs the main job on samples/hilla into out/
+#   make demo       runs the main job on samples/hilla into out/, and compare on samples/steep
 #   make install    PREFIX=/usr/local DESTDIR=
 #   make plugin-zip build/terrascene_qgis.zip
 #   make check-header, make clean

@@ -4,7 +4,11 @@
 #
 # It writes out/selection.json (each parcel's dominant vegetation and
 # texture), out/view1..3.png (the textured scene from three viewpoints) and
-# out/compare_ridge/ (flattening vs. projection on a developable ridge).
+# out/compare_ridge/ (flattening vs. projection on a developable ridge), and
+# on the steep sample (samples/steep: fields on 20-40 degree slopes)
+# out/steep_view.png (the default camera), out/compare_steep/ and
+# out/steep_closeup.png (its steepest parcel, projection beside flattening,
+# with their L2 and Linf stretch).
 set -eu
 
 TRS=${TRS:-build/terrascene}
@@ -61,3 +65,26 @@ if ! "$TRS" compare --quiet --synthetic ridge -o "$OUT/compare_ridge" > /dev/nul
 fi
 echo "demo: wrote $OUT/compare_ridge/ (overview.png, heatmaps.png, summary.md):"
 grep -A3 -i "snr" "$OUT/compare_ridge/summary.md" | head -n 4 | sed 's/^/demo:   /'
+
+# the steep sample: fields on 20-40 degree slopes (valley sides, hillside
+# terraces, vineyards on a cone), where projection's smearing shows
+T=samples/steep
+T_IN="--parcels $T/parcels.gpkg:parcels --veg wheat,barley,vineyard,unused --elevation $T/elevation.gpkg --textures $T/textures.csv"
+# shellcheck disable=SC2086
+if ! "$TRS" render $T_IN --quiet --shadows --outlines --width 1280 --height 800 --spp 4 \
+        -o "$OUT/steep_view.png.tmp.png" --stats 2> "$OUT/steep_view.stats"; then
+    cat "$OUT/steep_view.stats" >&2
+    rm -f "$OUT/steep_view.png.tmp.png"
+    echo "demo: terrascene render failed on $T" >&2
+    exit 1
+fi
+mv "$OUT/steep_view.png.tmp.png" "$OUT/steep_view.png"
+echo "demo: wrote $OUT/steep_view.png (the steep sample, default camera)"
+# shellcheck disable=SC2086
+if ! "$TRS" compare $T_IN --quiet -o "$OUT/compare_steep" > /dev/null; then
+    echo "demo: terrascene compare failed on $T" >&2
+    exit 1
+fi
+cp "$OUT/compare_steep/closeup.png" "$OUT/steep_closeup.png"
+echo "demo: wrote $OUT/compare_steep/ and $OUT/steep_closeup.png (steepest parcel, projection | flatten):"
+grep -m 2 -E "^\*\*Lower|^\| L2 stretch" "$OUT/compare_steep/summary.md" | sed 's/^/demo:   /'
