@@ -11,6 +11,7 @@
 
 #include <math.h>
 #include <stdlib.h>
+#include <string.h>
 
 static double tri_area_uv(const double *uv, const int32_t *t)
 {
@@ -284,6 +285,127 @@ TEST(legend_fits_and_paints_the_scale)
     cmp_canvas_free(&c);
 }
 
+/* The comparison stage (trs_compare_run) on the ridge, whose figures are
+ * analytic: projection's L2 = sqrt((1/cos 40 + cos 40) / 2) after area
+ * scaling, Linf = sqrt(1/cos 40); flattening isometric; the source data is
+ * the mesh itself (steepest facet 40 degrees), so nothing is flagged. */
+static trs_scene *ridge_scene(trs_ctx *ctx, synth_mesh *m, int both)
+{
+    trs_scene *s = NULL;
+    trs_flatten_opts fo;
+    CHECK_EQ_INT(synth_make("ridge", m), TRS_OK);
+    CHECK_EQ_INT(trs_scene_create_from_mesh(ctx, m->nv, m->xyz, m->nt, m->tri, NULL, &s), TRS_OK);
+    trs_flatten_opts_init(&fo);
+    CHECK_EQ_INT(trs_scene_flatten(ctx, s, &fo, NULL, NULL), TRS_OK);
+    if (both) {
+        fo.method = TRS_MAP_PROJECTION;
+        CHECK_EQ_INT(trs_scene_flatten(ctx, s, &fo, NULL, NULL), TRS_OK);
+    }
+    return s;
+}
+
+TEST(compare_stage_on_the_ridge_is_analytic)
+{
+    trs_ctx *ctx = NULL;
+    trs_scene *s;
+    trs_compare *c = NULL;
+    trs_compare_summary sum;
+    trs_compare_parcel p;
+    synth_mesh m;
+    const double c40 = cos(40.0 * TRS_PI / 180.0);
+    const double *l2;
+    const uint8_t *steep;
+    size_t n, t;
+    CHECK_EQ_INT(trs_ctx_create(&ctx), TRS_OK);
+    s = ridge_scene(ctx, &m, 1);
+    CHECK_EQ_INT(trs_compare_run(ctx, s, NULL, &c), TRS_OK);
+    CHECK_EQ_INT(trs_compare_get_summary(ctx, c, &sum), TRS_OK);
+    CHECK_EQ_INT((int)trs_compare_parcel_count(c), 1);
+    CHECK_EQ_INT(trs_compare_get_parcel(ctx, c, 0, &p), TRS_OK);
+    CHECK_NEAR(p.method[TRS_MAP_PROJECTION].l2_stretch, sqrt(0.5 * (1.0 / c40 + c40)), 1e-9);
+    CHECK_NEAR(p.method[TRS_MAP_PROJECTION].linf_stretch, sqrt(1.0 / c40), 1e-9);
+    CHECK_NEAR(p.method[TRS_MAP_FLATTEN].l2_stretch, 1.0, 1e-9);
+    CHECK_NEAR(p.mean_slope_deg, 40.0, 1e-9);
+    CHECK_NEAR(p.max_slope_deg, 40.0, 1e-9);
+    CHECK_NEAR(sum.source_max_slope_deg, 40.0, 1e-9);
+    CHECK_EQ_INT((int)p.steep_triangles, 0);
+    CHECK_EQ_INT(p.artefact, 0);
+    CHECK_EQ_INT((int)p.vertices, (int)m.nv);
+    CHECK_EQ_INT((int)p.triangles, (int)m.nt);
+    CHECK_EQ_INT(p.l2_winner, TRS_WIN_FLATTEN);
+    CHECK_EQ_INT(p.linf_winner, TRS_WIN_FLATTEN);
+    CHECK_EQ_INT((int)sum.parcels, 1);
+    CHECK_EQ_INT((int)sum.artefact_parcels, 0);
+    CHECK_EQ_INT((int)sum.l2_clean.flatten, 1);
+    CHECK_EQ_INT(sum.l2_verdict, TRS_WIN_FLATTEN);
+    CHECK_EQ_INT(sum.linf_verdict, TRS_WIN_FLATTEN);
+    CHECK_NEAR(sum.clean[1].median_l2, p.method[1].l2_stretch, 0);
+    CHECK_NEAR(sum.all[1].total.l2_stretch, p.method[1].l2_stretch, 1e-12);
+    CHECK(isnan(sum.artefact[1].total.l2_stretch));
+    l2 = trs_compare_triangle_l2(c, TRS_MAP_PROJECTION, &n);
+    steep = trs_compare_triangle_steep(c, NULL);
+    CHECK(l2 != NULL && steep != NULL && n == m.nt);
+    for (t = 0; t < n; t++) {
+        CHECK_NEAR(l2[t], sqrt(0.5 * (1.0 / c40 + c40)), 1e-9);
+        CHECK_EQ_INT(steep[t], 0);
+    }
+    CHECK(trs_compare_triangle_l2(c, 7, &n) == NULL);
+    CHECK_EQ_INT(trs_compare_get_parcel(ctx, c, 1, &p), TRS_ERR_MISUSE);
+    /* a margin of 0 still flags nothing: no TIN triangle is steeper than the mesh */
+    {
+        trs_compare_opts o;
+        trs_compare *c2 = NULL;
+        trs_compare_opts_init(&o);
+        o.steep_margin_deg = 0;
+        CHECK_EQ_INT(trs_compare_run(ctx, s, &o, &c2), TRS_OK);
+        CHECK_EQ_INT(trs_compare_get_summary(ctx, c2, &sum), TRS_OK);
+        CHECK_EQ_INT((int)sum.artefact_parcels, 0);
+        trs_compare_destroy(c2);
+        o.tie_tolerance = 2;
+        CHECK_EQ_INT(trs_compare_run(ctx, s, &o, &c2), TRS_ERR_MISUSE);
+        CHECK(c2 == NULL);
+    }
+    trs_compare_destroy(c);
+    trs_compare_destroy(NULL);
+    trs_scene_destroy(s);
+    synth_mesh_free(&m);
+    trs_ctx_destroy(ctx);
+}
+
+TEST(compare_stage_needs_both_mappings_and_survives_allocation_failure)
+{
+    trs_ctx *ctx = NULL;
+    trs_scene *s;
+    trs_compare *c = (trs_compare *)&c;
+    synth_mesh m;
+    long k, nalloc;
+    int rc;
+    CHECK_EQ_INT(trs_ctx_create(&ctx), TRS_OK);
+    s = ridge_scene(ctx, &m, 0);
+    CHECK_EQ_INT(trs_compare_run(ctx, s, NULL, &c), TRS_ERR_MISUSE);
+    CHECK(c == NULL);
+    CHECK(strstr(trs_ctx_errmsg(ctx), "both mappings") != NULL);
+    CHECK_EQ_INT(trs_compare_run(ctx, NULL, NULL, &c), TRS_ERR_MISUSE);
+    trs_scene_destroy(s);
+    synth_mesh_free(&m);
+    s = ridge_scene(ctx, &m, 1);
+    trs_debug_fail_alloc_after(-1);
+    CHECK_EQ_INT(trs_compare_run(ctx, s, NULL, &c), TRS_OK);
+    nalloc = trs_debug_fail_alloc_after(-1);
+    trs_compare_destroy(c);
+    CHECK(nalloc > 0);
+    for (k = 0; k < nalloc; k++) {
+        trs_debug_fail_alloc_after(k);
+        rc = trs_compare_run(ctx, s, NULL, &c);
+        trs_debug_fail_alloc_after(-1);
+        CHECK_EQ_INT(rc, TRS_ERR_NOMEM);
+        CHECK(c == NULL);
+    }
+    trs_scene_destroy(s);
+    synth_mesh_free(&m);
+    trs_ctx_destroy(ctx);
+}
+
 int main(void)
 {
     RUN(synth_surfaces_unfold_exactly_and_keep_orientation);
@@ -294,6 +416,8 @@ int main(void)
     RUN(similarity_fit_never_reflects);
     RUN(colour_scale_hits_its_stops_and_clamps);
     RUN(labels_separate_figures_that_differ);
+    RUN(compare_stage_on_the_ridge_is_analytic);
+    RUN(compare_stage_needs_both_mappings_and_survives_allocation_failure);
     RUN(font_draws_every_label_character);
     RUN(canvas_text_and_compositing);
     RUN(legend_fits_and_paints_the_scale);
