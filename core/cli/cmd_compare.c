@@ -106,7 +106,7 @@ typedef struct cmp_run {
     trs_ctx *ctx;
     trs_scene *scene;
     int synthetic;
-    synth_mesh syn;
+    trs_synth_surface syn;
     double *syn_xyz; /* synthetic vertices with the offset (absolute) */
     cmp_mesh m;
     size_t np_tri;   /* triangles of parcels: pstart[nparcels] */
@@ -336,7 +336,7 @@ static int set_texture(cmp_run *r, trs_scene *s)
 static int load_synthetic(cmp_run *r)
 {
     size_t i;
-    int rc = synth_make(r->o.synthetic, &r->syn);
+    int rc = trs_synth_make(r->ctx, r->o.synthetic, &r->syn);
     if (rc == TRS_ERR_MISUSE) {
         cli_error(CMD, "--synthetic: unknown surface '%s' (ridge, cylinder, cone, three-triangles)",
                   r->o.synthetic);
@@ -584,8 +584,8 @@ static int align_methods(cmp_run *r)
                 double sim[4];
                 for (j = 0; j < m; j++)
                     memcpy(src + 6 * j, M->uv + 6 * idx[j], 6 * sizeof(double));
-                compare_fit_similarity(3 * m, src, dst, w, sim);
-                compare_apply_similarity(sim, 3 * m, src, src);
+                trs_fit_similarity(3 * m, src, dst, w, sim);
+                trs_apply_similarity(sim, 3 * m, src, src);
                 for (j = 0; j < m; j++)
                     memcpy(M->aligned + 6 * idx[j], src + 6 * j, 6 * sizeof(double));
                 if (r->nsurf == 1)
@@ -2034,7 +2034,7 @@ static void run_free(cmp_run *r)
     trs_free(r->pvert), trs_free(r->pslope), trs_free(r->parea);
     trs_free((void *)r->pveg), trs_free(r->ptex), trs_free(r->m.fid), trs_free(r->syn_xyz);
     trs_free(r->tex.rgba);
-    synth_mesh_free(&r->syn);
+    trs_synth_free(&r->syn);
     trs_scene_destroy(r->scene);
     trs_ctx_destroy(r->ctx);
 }

@@ -1,12 +1,10 @@
-/* compare_lib.h - pieces of `terrascene compare` (cmd_compare.c): the
- * developable test surfaces with their exact unfolding (compare_synth.c),
- * the similarity alignment of texture coordinates and per-triangle stretch
- * (compare_synth.c), and image composition: canvas, built-in bitmap font,
- * the fixed stretch colour scale and its legend (compare_img.c).
+/* compare_lib.h - pieces of `terrascene compare` (cmd_compare.c): image
+ * composition (compare_img.c): canvas, built-in bitmap font, the labels'
+ * number format, the stretch colour scale's legend.
  *
- * Plain arrays, no GDAL/PROJ/OIIO; allocation through trs_alloc_array & co (the library's allocator) so
- * the C tests (tests/c/test_compare.c, which compiles these files in) can
- * inject failures.  GPL-2.0-or-later. */
+ * Plain arrays, no GDAL/PROJ/OIIO; allocation through trs_alloc_array & co
+ * (the library's allocator) so the C tests (tests/c/test_compare.c, which
+ * compiles compare_img.c in) can inject failures.  GPL-2.0-or-later. */
 #ifndef TRS_CLI_COMPARE_LIB_H
 #define TRS_CLI_COMPARE_LIB_H
 
@@ -17,46 +15,8 @@
 
 #define CMP_PI 3.14159265358979323846
 
-/* ---- synthetic developable surfaces (compare_synth.c) ------------------ */
-
-/** A test surface: a height field (triangles counter-clockwise seen from
- *  above) whose exact isometric unfolding is known.  All arrays owned
- *  (synth_mesh_free). */
-typedef struct synth_mesh {
-    const char *name;        /* "ridge", "cylinder", "cone", "three-triangles" (static) */
-    const char *description; /* one line, static */
-    size_t nv, nt;
-    double *xyz;             /* 3 per vertex, metres, near (0, 0) */
-    int32_t *tri;            /* 3 per triangle */
-    double *uv_exact;        /* 2 per vertex: the exact unfolding (metres, isometric,
-                                same orientation as the surface seen from above) */
-} synth_mesh;
-
-/** Names accepted by synth_make, NULL-terminated. */
-extern const char *const synth_names[];
-
-/** Make surface @p name (one of synth_names).  Returns TRS_OK,
- *  TRS_ERR_MISUSE (unknown name), TRS_ERR_NOMEM; on failure @p out is
- *  empty. */
-int synth_make(const char *name, synth_mesh *out);
-void synth_mesh_free(synth_mesh *m);
-
-/** Largest relative edge-length error of a per-vertex uv against the 3D
- *  edges (0 for an exact unfolding) -- a self-check of synth_make. */
-double synth_isometry_error(const synth_mesh *m, const double *uv);
-
-/* ---- similarity alignment ------------------------------------------------ */
-
-/** Least-squares similarity without reflection (Umeyama 1991 restricted
- *  to proper rotations; in 2D the closed form z -> c z + t with complex
- *  c): dst ~ s R src + t.  n points of 2 doubles, optional weights w
- *  (NULL = 1).  sim receives {a, b, tx, ty} with s R = [[a, -b], [b, a]]
- *  (s = hypot(a, b), rotation atan2(b, a)).  Returns 0, or -1 when the
- *  source points are all equal (sim is then a pure translation). */
-int compare_fit_similarity(size_t n, const double *src, const double *dst, const double *w,
-                           double sim[4]);
-/** Apply a similarity to n points of 2 doubles (in place allowed). */
-void compare_apply_similarity(const double sim[4], size_t n, const double *in, double *out);
+/* The synthetic surfaces and the similarity fit are the library's
+ * (trs_synth_make, trs_fit_similarity in terrascene.h). */
 
 /* ---- images (compare_img.c) ------------------------------------------------ */
 

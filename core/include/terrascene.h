@@ -1106,6 +1106,41 @@ TRS_API const double *trs_compare_triangle_l2(const trs_compare *cmp, int method
  *  (+ margin), borrowed as above. */
 TRS_API const uint8_t *trs_compare_triangle_steep(const trs_compare *cmp, size_t *count);
 
+/* ---- developable test surfaces and the similarity fit ---------------------
+ * The surfaces `compare --synthetic` and the tests use (compare_synth.c):
+ * height fields whose triangulation is itself developable, with the exact
+ * isometric unfolding: "ridge" (two 40-degree faces), "cylinder" (slopes to
+ * 70 degrees), "cone" (35 degrees), "three-triangles" (the seed paper's
+ * strip). */
+typedef struct trs_synth_surface {
+    const char *name;        /**< static */
+    const char *description; /**< one line, static */
+    size_t nv, nt;
+    double *xyz;             /**< 3 per vertex, metres, near (0, 0) */
+    int32_t *tri;            /**< 3 per triangle, counter-clockwise seen from above */
+    double *uv_exact;        /**< 2 per vertex: the exact unfolding (metres, isometric,
+                                  the orientation of the surface seen from above) */
+} trs_synth_surface;
+
+/** Name of surface @p i (0 ..), NULL past the last.  Since 0.2. */
+TRS_API const char *trs_synth_name(size_t i);
+/** Make surface @p name into @p out (its arrays are the caller's:
+ *  trs_synth_free).  @return TRS_OK, TRS_ERR_MISUSE (unknown name: the
+ *  message lists the names), TRS_ERR_NOMEM; on failure @p out is empty.
+ *  Since 0.2. */
+TRS_API int trs_synth_make(trs_ctx *ctx, const char *name, trs_synth_surface *out);
+TRS_API void trs_synth_free(trs_synth_surface *s);
+
+/** Least-squares similarity without reflection (Umeyama 1991 restricted to
+ *  rotations; in 2D z -> c z + t): dst ~ s R src + t over @p n points of 2
+ *  doubles, optional weights @p w (NULL = 1); sim = {a, b, tx, ty} with
+ *  s R = [[a, -b], [b, a]].  @return 0, or -1 when the source points are
+ *  all equal (sim is then a translation).  Since 0.2. */
+TRS_API int trs_fit_similarity(size_t n, const double *src, const double *dst, const double *w,
+                               double sim[4]);
+/** Apply @p sim to n points of 2 doubles (in place allowed).  Since 0.2. */
+TRS_API void trs_apply_similarity(const double sim[4], size_t n, const double *in, double *out);
+
 /* ---- helpers for front ends written in C (the CLI) ----------------------- */
 
 /** Allocate @p count x @p size bytes through the library's allocator (so

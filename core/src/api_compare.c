@@ -7,6 +7,7 @@
  * agrees with the per-parcel majority or says it does not.
  * GPL-2.0-or-later. */
 #include "trs_internal.h"
+#include "compare_synth.h"
 #include "flatten.h"
 #include "io.h"
 #include "metrics.h"
@@ -553,4 +554,55 @@ TRS_API int trs_image_read(trs_ctx *ctx, const char *path, int *w, int *h, uint8
     img.rgba = NULL;
     trs_image_clear(&img);
     return TRS_OK;
+}
+
+/* ---- synthetic surfaces and the similarity fit (compare_synth.c) ------------ */
+
+TRS_API const char *trs_synth_name(size_t i)
+{
+    size_t k;
+    for (k = 0; synth_names[k]; k++)
+        if (k == i)
+            return synth_names[k];
+    return NULL;
+}
+
+TRS_API int trs_synth_make(trs_ctx *ctx, const char *name, trs_synth_surface *out)
+{
+    int rc;
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (!out)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_synth_make: NULL out");
+    rc = synth_make(name, out);
+    if (rc == TRS_ERR_MISUSE)
+        return trs_err(ctx, rc, "synthetic surface: unknown name '%s' (ridge, cylinder, cone, "
+                                "three-triangles)",
+                       name ? name : "(null)");
+    if (rc)
+        return trs_err(ctx, rc, "synthetic surface '%s': out of memory", name);
+    return TRS_OK;
+}
+
+TRS_API void trs_synth_free(trs_synth_surface *s)
+{
+    synth_mesh_free(s);
+}
+
+TRS_API int trs_fit_similarity(size_t n, const double *src, const double *dst, const double *w,
+                               double sim[4])
+{
+    if (!sim)
+        return -1;
+    if (!src || !dst) {
+        sim[0] = 1, sim[1] = sim[2] = sim[3] = 0;
+        return -1;
+    }
+    return compare_fit_similarity(n, src, dst, w, sim);
+}
+
+TRS_API void trs_apply_similarity(const double sim[4], size_t n, const double *in, double *out)
+{
+    if (sim && in && out)
+        compare_apply_similarity(sim, n, in, out);
 }

@@ -1,13 +1,15 @@
 /* test_compare.c - the pieces of `terrascene compare` that are not the CLI
- * plumbing: the developable test surfaces and their exact unfolding, the
- * similarity alignment, the fixed colour scale, the bitmap font and the
- * canvas.  The CLI helper files are compiled in (they are not part of the
- * library).  Ground truth is analytic throughout.  GPL-2.0-or-later. */
+ * plumbing: the developable test surfaces and their exact unfolding and the
+ * similarity alignment (the library's compare_synth.c, public as
+ * trs_synth_make / trs_fit_similarity), the comparison stage, the colour
+ * scale, the label format, the bitmap font and the canvas (compare_img.c,
+ * a CLI file, is compiled in).  Ground truth is analytic throughout.
+ * GPL-2.0-or-later. */
 #include "tcheck.h"
 #include "trs_internal.h"
 
 #include "../../core/cli/compare_img.c"
-#include "../../core/cli/compare_synth.c"
+#include "compare_synth.h"
 
 #include <math.h>
 #include <stdlib.h>
@@ -406,6 +408,41 @@ TEST(compare_stage_needs_both_mappings_and_survives_allocation_failure)
     trs_ctx_destroy(ctx);
 }
 
+/* The public face of the generator: the same surfaces, names listed, an
+ * unknown name refused with the names in the message. */
+TEST(public_synth_surfaces_are_the_generators)
+{
+    trs_ctx *ctx = NULL;
+    trs_synth_surface s;
+    synth_mesh m;
+    size_t i;
+    double sim[4], src[4] = {0, 0, 1, 0}, dst[4] = {5, 5, 5, 7}, back[4];
+    CHECK_EQ_INT(trs_ctx_create(&ctx), TRS_OK);
+    for (i = 0; trs_synth_name(i); i++) {
+        CHECK(strcmp(trs_synth_name(i), synth_names[i]) == 0);
+        CHECK_EQ_INT(trs_synth_make(ctx, trs_synth_name(i), &s), TRS_OK);
+        CHECK_EQ_INT(synth_make(synth_names[i], &m), TRS_OK);
+        CHECK(s.nv == m.nv && s.nt == m.nt && !strcmp(s.name, m.name));
+        CHECK(!memcmp(s.xyz, m.xyz, 3 * s.nv * sizeof(double)));
+        CHECK(synth_isometry_error(&s, s.uv_exact) < 1e-12);
+        trs_synth_free(&s);
+        synth_mesh_free(&m);
+    }
+    CHECK_EQ_INT((int)i, 4);
+    CHECK_EQ_INT(trs_synth_make(ctx, "sphere", &s), TRS_ERR_MISUSE);
+    CHECK(strstr(trs_ctx_errmsg(ctx), "sphere") && strstr(trs_ctx_errmsg(ctx), "cylinder"));
+    CHECK(s.xyz == NULL);
+    trs_synth_free(NULL);
+    /* (0,0)->(5,5), (1,0)->(5,7): scale 2, rotation +90 degrees */
+    CHECK_EQ_INT(trs_fit_similarity(2, src, dst, NULL, sim), 0);
+    CHECK_NEAR(hypot(sim[0], sim[1]), 2.0, 1e-12);
+    CHECK_NEAR(atan2(sim[1], sim[0]), 0.5 * TRS_PI, 1e-12);
+    trs_apply_similarity(sim, 2, src, back);
+    for (i = 0; i < 4; i++)
+        CHECK_NEAR(back[i], dst[i], 1e-12);
+    trs_ctx_destroy(ctx);
+}
+
 int main(void)
 {
     RUN(synth_surfaces_unfold_exactly_and_keep_orientation);
@@ -416,6 +453,7 @@ int main(void)
     RUN(similarity_fit_never_reflects);
     RUN(colour_scale_hits_its_stops_and_clamps);
     RUN(labels_separate_figures_that_differ);
+    RUN(public_synth_surfaces_are_the_generators);
     RUN(compare_stage_on_the_ridge_is_analytic);
     RUN(compare_stage_needs_both_mappings_and_survives_allocation_failure);
     RUN(font_draws_every_label_character);

@@ -150,3 +150,40 @@ def test_read_image_round_trip(tmp_path):
     with pytest.raises(ts.FileError) as e:
         ts.read_image(tmp_path / "missing.png")
     assert "missing.png" in str(e.value)
+
+
+def test_synthetic_surfaces_unfold_isometrically():
+    """The generator compare --synthetic uses, through the bindings: every
+    edge keeps its 3D length in the exact unfolding (numpy), triangles keep
+    their orientation seen from above."""
+    names = ts.synthetic_names()
+    assert names == ["ridge", "cylinder", "cone", "three-triangles"]
+    for n in names:
+        s = ts.synthetic_surface(n)
+        X, T, U = s["xyz"], s["tris"], s["uv_exact"]
+        for a, b in ((0, 1), (1, 2), (2, 0)):
+            l3 = np.linalg.norm(X[T[:, b]] - X[T[:, a]], axis=1)
+            l2 = np.linalg.norm(U[T[:, b]] - U[T[:, a]], axis=1)
+            assert np.abs(l2 / l3 - 1).max() < 1e-9, n
+        P, Q = X[T][:, :, :2], U[T]
+        sa = np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0])
+        sb = np.cross(Q[:, 1] - Q[:, 0], Q[:, 2] - Q[:, 0])
+        assert (sa > 0).all() and (sb > 0).all(), n
+    ridge = ts.synthetic_surface("ridge")
+    assert np.degrees(np.arctan(np.abs(ridge["xyz"][:, 2]).max() / np.abs(ridge["xyz"][:, 0]).max())) \
+        == pytest.approx(40.0, abs=1e-9)
+    with pytest.raises(ts.MisuseError) as e:
+        ts.synthetic_surface("sphere")
+    assert "sphere" in str(e.value)
+
+
+def test_fit_similarity_recovers_a_rotation_and_scale():
+    rng = np.random.default_rng(3)
+    src = rng.normal(size=(30, 2))
+    ang, sc, t = 0.7, 1.9, np.array([4.0, -2.0])
+    R = np.array([[math.cos(ang), -math.sin(ang)], [math.sin(ang), math.cos(ang)]])
+    dst = sc * src @ R.T + t
+    a, b, tx, ty = ts.fit_similarity(src, dst)
+    assert math.hypot(a, b) == pytest.approx(sc, rel=1e-12)
+    assert math.atan2(b, a) == pytest.approx(ang, abs=1e-12)
+    assert (tx, ty) == pytest.approx(tuple(t), abs=1e-12)

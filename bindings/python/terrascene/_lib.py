@@ -311,6 +311,12 @@ class trs_compare_summary(Structure):
                 ("l2_verdict", c_int), ("linf_verdict", c_int), _SLACK]
 
 
+class trs_synth_surface(Structure):
+    _fields_ = [("name", c_char_p), ("description", c_char_p), ("nv", c_size_t),
+                ("nt", c_size_t), ("xyz", POINTER(c_double)), ("tri", POINTER(c_int32)),
+                ("uv_exact", POINTER(c_double)), _SLACK]
+
+
 TRS_WIN_TIE, TRS_WIN_FLATTEN, TRS_WIN_PROJECTION, TRS_WIN_MIXED = 0, 1, 2, 3
 TRS_STRETCH_STOPS = 7
 
@@ -322,7 +328,7 @@ STRUCTS = {cls.__name__: cls for cls in (
     trs_camera, trs_view, trs_render_opts,
     trs_render_buffers, trs_render_stats,
     trs_compare_opts, trs_compare_parcel, trs_compare_tally, trs_compare_figures,
-    trs_compare_summary)}
+    trs_compare_summary, trs_synth_surface)}
 
 # ---------------------------------------------------------------------------
 # every foreign function: name -> (restype, argtypes)
@@ -458,6 +464,11 @@ FUNCTIONS = {
     "trs_stretch_colour": (None, [c_double, _P(c_uint8)]),
     "trs_stretch_scale_stop": (c_double, [c_int, _P(c_uint8)]),
     "trs_stretch_invalid_colour": (None, [_P(c_uint8)]),
+    "trs_synth_name": (c_char_p, [c_size_t]),
+    "trs_synth_make": (c_int, [c_ctx_p, c_char_p, _P(trs_synth_surface)]),
+    "trs_synth_free": (None, [_P(trs_synth_surface)]),
+    "trs_fit_similarity": (c_int, [c_size_t, _dptr, _dptr, _dptr, _dptr]),
+    "trs_apply_similarity": (None, [_dptr, c_size_t, _dptr, _dptr]),
 }
 
 

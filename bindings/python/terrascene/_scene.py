@@ -1318,3 +1318,47 @@ def read_image(path):
         return np.ctypeslib.as_array(px, shape=(h.value, w.value, 4)).copy()
     finally:
         _lib.lib().trs_free(ctypes.cast(px, ctypes.c_void_p))
+
+
+def synthetic_names():
+    """Names of the developable test surfaces (``trs_synth_name``)."""
+    out, i = [], 0
+    while True:
+        n = _lib.lib().trs_synth_name(i)
+        if not n:
+            return out
+        out.append(n.decode())
+        i += 1
+
+
+def synthetic_surface(name):
+    """A developable test surface with its exact unfolding (``trs_synth_make``,
+    the surfaces of ``compare --synthetic``): dict with ``name``,
+    ``description``, ``xyz`` (n, 3), ``tris`` (m, 3) int32, ``uv_exact`` (n, 2)."""
+    s = _lib.trs_synth_surface()
+    call("trs_synth_make", _enc(name), byref(s))
+    try:
+        return {"name": s.name.decode(), "description": s.description.decode(),
+                "xyz": np.ctypeslib.as_array(s.xyz, shape=(s.nv, 3)).copy(),
+                "tris": np.ctypeslib.as_array(s.tri, shape=(s.nt, 3)).copy(),
+                "uv_exact": np.ctypeslib.as_array(s.uv_exact, shape=(s.nv, 2)).copy()}
+    finally:
+        _lib.lib().trs_synth_free(byref(s))
+
+
+def fit_similarity(src, dst, weights=None):
+    """Least-squares similarity without reflection mapping ``src`` (n, 2) onto
+    ``dst`` (``trs_fit_similarity``): (a, b, tx, ty), s R = [[a, -b], [b, a]]."""
+    a = np.ascontiguousarray(src, dtype=np.float64).reshape(-1, 2)
+    b = np.ascontiguousarray(dst, dtype=np.float64).reshape(-1, 2)
+    if a.shape != b.shape:
+        raise ValueError("fit_similarity: src and dst differ in size (%d, %d)" % (len(a), len(b)))
+    w = None
+    if weights is not None:
+        w = np.ascontiguousarray(weights, dtype=np.float64).reshape(-1)
+        if w.size != len(a):
+            raise ValueError("fit_similarity: %d weights for %d points" % (w.size, len(a)))
+    sim = (c_double * 4)()
+    _lib.lib().trs_fit_similarity(len(a), _ptr(a, c_double), _ptr(b, c_double),
+                                  _ptr(w, c_double) if w is not None else None, sim)
+    return tuple(sim)

@@ -25,8 +25,11 @@
  * Similarity: Umeyama (1991), "Least-squares estimation of transformation
  * parameters between two point patterns", restricted to rotations (no
  * reflection); in 2D its solution is the complex least-squares fit
- * z -> c z + t.  GPL-2.0-or-later. */
-#include "compare_lib.h"
+ * z -> c z + t.  Library file (public through api_compare.c: trs_synth_make,
+ * trs_fit_similarity); `compare` and the tests use the same surfaces.
+ * GPL-2.0-or-later. */
+#include "compare_synth.h"
+#include "trs_internal.h"
 
 #include <math.h>
 #include <string.h>
@@ -92,7 +95,7 @@ static void grid_tris(synth_mesh *m, int na, int nb)
 static int make_ridge(synth_mesh *m)
 {
     const int n = SYNTH_GRID;
-    double ts = tan(RIDGE_SLOPE * CMP_PI / 180.0), cs = cos(RIDGE_SLOPE * CMP_PI / 180.0);
+    double ts = tan(RIDGE_SLOPE * TRS_PI / 180.0), cs = cos(RIDGE_SLOPE * TRS_PI / 180.0);
     int a, b;
     if (synth_alloc(m, (size_t)n * n, 2 * (size_t)(n - 1) * (n - 1)))
         return TRS_ERR_NOMEM;
@@ -116,7 +119,7 @@ static int make_ridge(synth_mesh *m)
 static int make_cylinder(synth_mesh *m)
 {
     const int n = SYNTH_GRID;
-    double half = CYL_HALF * CMP_PI / 180.0, dth = 2.0 * half / (n - 1);
+    double half = CYL_HALF * TRS_PI / 180.0, dth = 2.0 * half / (n - 1);
     double chord = 2.0 * CYL_R * sin(0.5 * dth);
     int a, b;
     if (synth_alloc(m, (size_t)n * n, 2 * (size_t)(n - 1) * (n - 1)))
@@ -139,8 +142,8 @@ static int make_cylinder(synth_mesh *m)
 static int make_cone(synth_mesh *m)
 {
     const int na = 31, nb = SYNTH_GRID; /* a: plan radius, b: polar angle */
-    double al = CONE_SLOPE * CMP_PI / 180.0, ca = cos(al), sa = sin(al);
-    double dphi = CONE_SECTOR * CMP_PI / 180.0 / (nb - 1);
+    double al = CONE_SLOPE * TRS_PI / 180.0, ca = cos(al), sa = sin(al);
+    double dphi = CONE_SECTOR * TRS_PI / 180.0 / (nb - 1);
     double gam = acos(ca * ca * cos(dphi) + sa * sa); /* 3D angle between generators */
     double h = CONE_R1 * tan(al);
     int a, b;
