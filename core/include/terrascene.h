@@ -1075,6 +1075,16 @@ typedef struct trs_compare_summary {
     int linf_verdict;          /**< the same for Linf */
 } trs_compare_summary;
 
+/* For a distortion view (the plugin's dock): run trs_compare_run once both
+ * mappings exist; colour TIN triangle t by trs_stretch_colour(
+ * trs_compare_triangle_l2(cmp, method, NULL)[t]) (NaN: outside land, draw
+ * it neutral; trs_render_buffers.tri gives the TIN triangle per
+ * pixel), draw the legend from trs_stretch_scale_stop; the scene's figures
+ * for both methods are trs_compare_get_summary's clean[] / all[] and the
+ * verdicts, a clicked parcel's (the fid buffer -> parcel index) are
+ * trs_compare_get_parcel's method[TRS_MAP_FLATTEN / _PROJECTION] L2 and
+ * Linf.  Costs about 1 microsecond per triangle (9 ms for the 12,864
+ * triangles of samples/hilla). */
 typedef struct trs_compare trs_compare;
 
 /** Compare the two mappings of @p scene (both must have been computed,
