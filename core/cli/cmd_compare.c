@@ -1716,8 +1716,9 @@ static void md_verdict(FILE *f, const cmp_run *r)
         size_t p;
         fprintf(f, "**%zu parcel(s) flagged as TIN artefacts**: their TIN has triangles steeper "
                    "than the source data's steepest facet (%.2f deg) by more than %.1f deg "
-                   "(walls where Z is extrapolated beyond the data); they are reported apart and "
-                   "left out of the totals above the line \"every parcel\".%s\n\n",
+                   "(walls where Z is extrapolated beyond the data).  They are reported apart: the "
+                   "table's totals, medians and means below cover the other parcels, its rows "
+                   "\"every parcel\" and \"flagged parcel(s) only\" include them.%s\n\n",
                 S->artefact_parcels, S->source_max_slope_deg, TRS_COMPARE_STEEP_MARGIN,
                 S->artefact_parcels == S->parcels ? "  (Every parcel is flagged: the totals cover them all.)" : "");
         fprintf(f, "| fid | steep triangles | steep area (m^2) | steepest (deg) | flatten L2 | "

@@ -1068,9 +1068,10 @@ typedef struct trs_compare_summary {
     trs_compare_figures all[2], clean[2], artefact[2]; /**< per enum trs_mapping */
     trs_compare_tally l2_clean, linf_clean, l2_all, linf_all;
     /** Verdict on L2 over the clean parcels (enum trs_compare_winner): the
-     *  lower clean total when the per-parcel majority (wins vs. losses,
-     *  ties aside) agrees; TIE when both are ties (or there are no
-     *  parcels); MIXED when they disagree. */
+     *  method with the lower clean total and the per-parcel majority (wins
+     *  vs. losses, ties aside) when they agree or one of them is a tie;
+     *  TIE when both are (or there are no parcels); MIXED when they point
+     *  to opposite methods. */
     int l2_verdict;
     int linf_verdict;          /**< the same for Linf */
 } trs_compare_summary;

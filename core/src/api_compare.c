@@ -317,9 +317,11 @@ static int verdict(double ftot, double ptot, const trs_compare_tally *t, double 
     int mw = t->flatten > t->projection   ? TRS_WIN_FLATTEN
              : t->projection > t->flatten ? TRS_WIN_PROJECTION
                                           : TRS_WIN_TIE;
-    if (tw == mw)
+    if (tw == mw || mw == TRS_WIN_TIE)
         return tw;
-    return TRS_WIN_MIXED;
+    if (tw == TRS_WIN_TIE)
+        return mw;
+    return TRS_WIN_MIXED; /* opposite signs */
 }
 
 TRS_API int trs_compare_run(trs_ctx *ctx, const trs_scene *scene, const trs_compare_opts *opts,

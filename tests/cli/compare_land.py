@@ -117,5 +117,27 @@ def write(outdir):
     return pp, ep, os.path.join(outdir, "textures.csv")
 
 
+def write_dem(outdir):
+    """The same land as a 10 m DEM (GeoTIFF) whose data stops short of the
+    east edge parcels (nodata there), written beside write()'s files."""
+    rng = random.Random(SEED)
+    ph = [rng.uniform(0, 2 * math.pi) for _ in range(3)]
+    w = h = 90
+    z = np.full((h, w), np.nan, np.float32)
+    for r in range(h):
+        for c in range(66):
+            x, y = -45.0 + 10 * c, 845.0 - 10 * r
+            z[r, c] = z_land(x, y, ph)
+    p = os.path.join(outdir, "dem.tif")
+    ds = gdal.GetDriverByName("GTiff").Create(p, w, h, 1, gdal.GDT_Float32)
+    ds.SetGeoTransform((E0 - 50.0, 10.0, 0.0, N0 + 850.0, 0.0, -10.0))
+    ds.SetProjection(_srs().ExportToWkt())
+    b = ds.GetRasterBand(1)
+    b.SetNoDataValue(float("nan"))
+    b.WriteArray(z)
+    ds = None
+    return p
+
+
 if __name__ == "__main__":
     print(write(sys.argv[1]))

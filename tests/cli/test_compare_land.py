@@ -143,6 +143,16 @@ def test_wins_losses_ties_recomputed_from_the_objs(land):
     assert cmp["l2_wins"]["flatten"] >= 1
 
 
+def expected_verdict(tot, maj):
+    """The totals' winner and the majority's: one method when they agree or
+    one is a tie, "mixed" only when they name opposite methods."""
+    if tot == maj or maj == "tie":
+        return tot
+    if tot == "tie":
+        return maj
+    return "mixed"
+
+
 def test_totals_agree_with_the_per_parcel_majority_or_say_mixed(land):
     js = land["js"]
     cmp = js["comparison"]
@@ -151,10 +161,7 @@ def test_totals_agree_with_the_per_parcel_majority_or_say_mixed(land):
     w = cmp["l2_wins"]
     maj = "flatten" if w["flatten"] > w["projection"] else \
         "projection" if w["projection"] > w["flatten"] else "tie"
-    if tot == maj:
-        assert cmp["verdict_l2"] == tot
-    else:
-        assert cmp["verdict_l2"] == "mixed"
+    assert cmp["verdict_l2"] == expected_verdict(tot, maj)
     # the clean totals leave the flagged parcels out: recomputed from the OBJ
     F, _, _ = obj_parcels(land["dir"] / "flatten.obj")
     flagged = {a["fid"] for a in cmp["artefact_list"]}
@@ -259,3 +266,25 @@ def test_render_shade_stretch_uses_the_compare_scale(tmp_path):
     js = json.loads((d / "summary.json").read_text())
     assert js["colour_scale"]["stops"] == DOC_SCALE["stops"]
     assert js["colour_scale"]["rgb"] == DOC_SCALE["rgb"]
+
+
+def test_verdict_on_a_dem_scene_whose_totals_tie(tmp_path):
+    """Gentle land from a DEM: both totals within the tie tolerance while
+    flattening wins the parcels that are not ties; the verdict is then
+    flattening, not "mixed" (it was)."""
+    pp, _, tp = compare_land.write(str(tmp_path / "in"))
+    dem = compare_land.write_dem(str(tmp_path / "in"))
+    out = tmp_path / "out"
+    r = cc.run("compare", "--parcels", pp, "--veg", "corn,wheat", "--elevation", dem,
+               "--textures", tp, "-o", out, "-q", *cc.SMALL)
+    assert r.returncode == 0, r.stderr
+    js = json.loads((out / "summary.json").read_text())
+    cmp = js["comparison"]
+    tot = winner(js["l2_stretch"]["flatten"], js["l2_stretch"]["projection"])
+    w = cmp["l2_wins"]
+    maj = "flatten" if w["flatten"] > w["projection"] else \
+        "projection" if w["projection"] > w["flatten"] else "tie"
+    assert cmp["verdict_l2"] == expected_verdict(tot, maj)
+    assert cmp["verdict_l2"] != "mixed" or {tot, maj} == {"flatten", "projection"}
+    # the DEM's own cells are the source facets: gentle land
+    assert cmp["source_max_slope_deg"] < 6
