@@ -514,86 +514,26 @@ static int parcel_stats(cmp_run *r)
 
 /* ---- reference map and alignment ---------------------------------------------------- */
 
-/* Scale each surface of the reference to metres (its UV area to its surface
- * area; exact unfoldings already are), then align each method to it per
- * surface.  The texture scale of a view is set when rendering (snr_view). */
+/* Scale each surface of the reference to metres and align each method to it
+ * per surface (the library's trs_compare_align).  The texture scale of a
+ * view is set when rendering (snr_view). */
 static int align_methods(cmp_run *r)
 {
-    size_t p, t, k, n = r->np_tri;
-    const int32_t *comp = r->M[TRS_MAP_FLATTEN].comp;
-    double *src = trs_alloc_array(6 * (n ? n : 1), sizeof(double));
-    double *dst = trs_alloc_array(6 * (n ? n : 1), sizeof(double));
-    double *w = trs_alloc_array(3 * (n ? n : 1), sizeof(double));
-    size_t *idx = trs_alloc_array(n ? n : 1, sizeof(size_t));
+    size_t n = r->np_tri;
+    const double *uv[2];
+    double *al[2], sim[8] = {1, 0, 0, 0, 1, 0, 0, 0};
     int mth;
-    for (mth = 0; mth < 2; mth++)
+    for (mth = 0; mth < 2; mth++) {
         r->M[mth].aligned = trs_alloc_array(6 * (n ? n : 1), sizeof(double));
-    if (!src || !dst || !w || !idx || !r->M[0].aligned || !r->M[1].aligned) {
-        trs_free(src), trs_free(dst), trs_free(w), trs_free(idx);
-        return nomem();
+        if (!r->M[mth].aligned)
+            return nomem();
+        uv[mth] = r->M[mth].uv;
+        al[mth] = r->M[mth].aligned;
     }
-    r->nsurf = 0;
-    for (p = 0; p < r->m.nparcels; p++) {
-        size_t a = r->m.pstart[p], b = r->m.pstart[p + 1];
-        int32_t c, ncomp = 0;
-        for (t = a; t < b; t++)
-            if (comp[t] + 1 > ncomp)
-                ncomp = comp[t] + 1;
-        for (c = 0; c < ncomp; c++) {
-            size_t m = 0, j;
-            double lo[2] = {INFINITY, INFINITY}, hi[2] = {-INFINITY, -INFINITY}, side;
-            for (t = a; t < b; t++)
-                if (comp[t] == c)
-                    idx[m++] = t;
-            if (!m)
-                continue;
-            r->nsurf++;
-            for (j = 0; j < m; j++)
-                for (k = 0; k < 3; k++) {
-                    const double *q = r->ref + 6 * idx[j] + 2 * k;
-                    lo[0] = fmin(lo[0], q[0]), hi[0] = fmax(hi[0], q[0]);
-                    lo[1] = fmin(lo[1], q[1]), hi[1] = fmax(hi[1], q[1]);
-                }
-            /* metres: the reference's UV area scaled to the surface area */
-            {
-                double a3 = 0, auv = 0;
-                for (j = 0; j < m; j++) {
-                    double q[9], nn[3];
-                    const double *g = r->ref + 6 * idx[j];
-                    tri_corners(&r->m, idx[j], q);
-                    a3 += tri_area3(q, nn);
-                    auv += 0.5 * fabs((g[2] - g[0]) * (g[5] - g[1]) - (g[4] - g[0]) * (g[3] - g[1]));
-                }
-                side = auv > 0 && a3 > 0 ? sqrt(auv / a3) : 1.0;
-            }
-            for (j = 0; j < m; j++) {
-                double q[9], nn[3], ar;
-                tri_corners(&r->m, idx[j], q);
-                ar = tri_area3(q, nn);
-                for (k = 0; k < 3; k++) {
-                    double *g = r->ref + 6 * idx[j] + 2 * k;
-                    g[0] = (g[0] - lo[0]) / side;
-                    g[1] = (g[1] - lo[1]) / side;
-                    dst[6 * j + 2 * k] = g[0];
-                    dst[6 * j + 2 * k + 1] = g[1];
-                    w[3 * j + k] = ar / 3.0;
-                }
-            }
-            for (mth = 0; mth < 2; mth++) {
-                cmp_method *M = &r->M[mth];
-                double sim[4];
-                for (j = 0; j < m; j++)
-                    memcpy(src + 6 * j, M->uv + 6 * idx[j], 6 * sizeof(double));
-                trs_fit_similarity(3 * m, src, dst, w, sim);
-                trs_apply_similarity(sim, 3 * m, src, src);
-                for (j = 0; j < m; j++)
-                    memcpy(M->aligned + 6 * idx[j], src + 6 * j, 6 * sizeof(double));
-                if (r->nsurf == 1)
-                    memcpy(M->sim, sim, sizeof sim);
-            }
-        }
-    }
-    trs_free(src), trs_free(dst), trs_free(w), trs_free(idx);
+    if (trs_compare_align(r->ctx, r->scene, r->ref, 2, uv, al, sim, &r->nsurf))
+        return fail(r, "aligning the maps to the reference");
+    for (mth = 0; mth < 2; mth++)
+        memcpy(r->M[mth].sim, sim + 4 * mth, sizeof r->M[mth].sim);
     return 0;
 }
 

@@ -1076,6 +1076,23 @@ typedef struct trs_compare_summary {
     int linf_verdict;          /**< the same for Linf */
 } trs_compare_summary;
 
+/** The SNR protocol's alignment (README "Does flattening help?"), per
+ *  surface (parcel and tri_component of the flattening) of the scene's
+ *  parcel triangles (the first parcel_tri_start[parcels] TIN triangles):
+ *  @p reference (6 doubles per such triangle: corner u, v) is scaled in
+ *  place to metres (its UV area to the surface's 3D area) and moved to
+ *  start at (0, 0); then each of the @p n maps uv[k] (6 doubles per TIN
+ *  triangle, e.g. trs_uv_view.uv) is mapped onto it by the least-squares
+ *  similarity without reflection (trs_fit_similarity), corners weighted by
+ *  a third of their triangle's area, into aligned[k] (6 per parcel
+ *  triangle).  first_sim (optional, 4 per map) gets each map's similarity
+ *  on the first surface, *surfaces (optional) the surface count.
+ *  @return TRS_OK, TRS_ERR_MISUSE (NULL argument, no TIN or flattening),
+ *  TRS_ERR_NOMEM.  Since 0.2. */
+TRS_API int trs_compare_align(trs_ctx *ctx, const trs_scene *scene, double *reference, size_t n,
+                              const double *const *uv, double *const *aligned, double *first_sim,
+                              size_t *surfaces);
+
 /* For a distortion view (the plugin's dock): run trs_compare_run once both
  * mappings exist; colour TIN triangle t by trs_stretch_colour(
  * trs_compare_triangle_l2(cmp, method, NULL)[t]) (NaN: outside land, draw

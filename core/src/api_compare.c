@@ -608,3 +608,96 @@ TRS_API void trs_apply_similarity(const double sim[4], size_t n, const double *i
     if (sim && in && out)
         compare_apply_similarity(sim, n, in, out);
 }
+
+/* ---- the SNR protocol's alignment --------------------------------------------- */
+
+static double tri_area_of(const tin_mesh *m, size_t t)
+{
+    const int32_t *v = m->tri + 3 * t;
+    double a;
+    tri_slope(m->xyz + 3 * (size_t)v[0], m->xyz + 3 * (size_t)v[1], m->xyz + 3 * (size_t)v[2], &a);
+    return a;
+}
+
+TRS_API int trs_compare_align(trs_ctx *ctx, const trs_scene *scene, double *reference, size_t n,
+                              const double *const *uv, double *const *aligned, double *first_sim,
+                              size_t *surfaces)
+{
+    const tin_mesh *m;
+    const int32_t *comp;
+    double *src = NULL, *dst = NULL, *w = NULL;
+    size_t *idx = NULL, np, p, t, k, nsurf = 0, mth;
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (!scene || !reference || (n && (!uv || !aligned)))
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_compare_align: NULL scene, reference or maps");
+    for (mth = 0; mth < n; mth++)
+        if (!uv[mth] || !aligned[mth])
+            return trs_err(ctx, TRS_ERR_MISUSE, "trs_compare_align: map %zu is NULL", mth);
+    m = scene->tin;
+    if (!m || !scene->uv[TRS_MAP_FLATTEN])
+        return trs_err(ctx, TRS_ERR_MISUSE,
+                       "trs_compare_align: needs the TIN and the flattening (its surfaces)");
+    comp = scene->uv[TRS_MAP_FLATTEN]->tri_component;
+    np = m->parcel_tri_start[m->nparcels];
+    src = trs_mallocarray(6 * (np ? np : 1), sizeof(double));
+    dst = trs_mallocarray(6 * (np ? np : 1), sizeof(double));
+    w = trs_mallocarray(3 * (np ? np : 1), sizeof(double));
+    idx = trs_mallocarray(np ? np : 1, sizeof(size_t));
+    if (!src || !dst || !w || !idx) {
+        trs_mfree(src), trs_mfree(dst), trs_mfree(w), trs_mfree(idx);
+        return trs_err(ctx, TRS_ERR_NOMEM, "alignment: out of memory (%zu triangles)", np);
+    }
+    for (p = 0; p < m->nparcels; p++) {
+        size_t a = m->parcel_tri_start[p], b = m->parcel_tri_start[p + 1];
+        int32_t c, ncomp = 0;
+        for (t = a; t < b; t++)
+            if (comp[t] + 1 > ncomp)
+                ncomp = comp[t] + 1;
+        for (c = 0; c < ncomp; c++) {
+            size_t cnt = 0, j;
+            double lo[2] = {INFINITY, INFINITY}, a3 = 0, auv = 0, side;
+            for (t = a; t < b; t++)
+                if (comp[t] == c)
+                    idx[cnt++] = t;
+            if (!cnt)
+                continue;
+            nsurf++;
+            for (j = 0; j < cnt; j++) {
+                const double *g = reference + 6 * idx[j];
+                for (k = 0; k < 3; k++)
+                    lo[0] = fmin(lo[0], g[2 * k]), lo[1] = fmin(lo[1], g[2 * k + 1]);
+                a3 += tri_area_of(m, idx[j]);
+                auv += 0.5 * fabs((g[2] - g[0]) * (g[5] - g[1]) - (g[4] - g[0]) * (g[3] - g[1]));
+            }
+            /* metres: the reference's UV area scaled to the surface area */
+            side = auv > 0 && a3 > 0 ? sqrt(auv / a3) : 1.0;
+            for (j = 0; j < cnt; j++) {
+                double ar = tri_area_of(m, idx[j]);
+                for (k = 0; k < 3; k++) {
+                    double *g = reference + 6 * idx[j] + 2 * k;
+                    g[0] = (g[0] - lo[0]) / side;
+                    g[1] = (g[1] - lo[1]) / side;
+                    dst[6 * j + 2 * k] = g[0];
+                    dst[6 * j + 2 * k + 1] = g[1];
+                    w[3 * j + k] = ar / 3.0;
+                }
+            }
+            for (mth = 0; mth < n; mth++) {
+                double sim[4];
+                for (j = 0; j < cnt; j++)
+                    memcpy(src + 6 * j, uv[mth] + 6 * idx[j], 6 * sizeof(double));
+                compare_fit_similarity(3 * cnt, src, dst, w, sim);
+                compare_apply_similarity(sim, 3 * cnt, src, src);
+                for (j = 0; j < cnt; j++)
+                    memcpy(aligned[mth] + 6 * idx[j], src + 6 * j, 6 * sizeof(double));
+                if (nsurf == 1 && first_sim)
+                    memcpy(first_sim + 4 * mth, sim, sizeof sim);
+            }
+        }
+    }
+    trs_mfree(src), trs_mfree(dst), trs_mfree(w), trs_mfree(idx);
+    if (surfaces)
+        *surfaces = nsurf;
+    return TRS_OK;
+}

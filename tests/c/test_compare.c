@@ -443,6 +443,68 @@ TEST(public_synth_surfaces_are_the_generators)
     trs_ctx_destroy(ctx);
 }
 
+/* The alignment stage: a reference given in any similarity frame (here the
+ * exact unfolding rotated by 30 degrees, scaled by 3 and moved) comes out
+ * in metres from (0, 0); the flattening, isometric on the ridge, aligns
+ * onto it to rounding, the projection does not. */
+TEST(alignment_stage_normalises_the_reference_and_aligns_the_maps)
+{
+    trs_ctx *ctx = NULL;
+    trs_scene *s;
+    synth_mesh m;
+    trs_uv_view fv, pv;
+    size_t t, k, nsurf = 0;
+    double *ref, *al[2], sim[8], lo[2] = {INFINITY, INFINITY}, auv = 0, a3 = 0, err[2] = {0, 0};
+    const double *uv[2];
+    const double ca = cos(30.0 * TRS_PI / 180.0), sa = sin(30.0 * TRS_PI / 180.0);
+    CHECK_EQ_INT(trs_ctx_create(&ctx), TRS_OK);
+    s = ridge_scene(ctx, &m, 1);
+    ref = trs_mallocarray(6 * m.nt, sizeof(double));
+    al[0] = trs_mallocarray(6 * m.nt, sizeof(double));
+    al[1] = trs_mallocarray(6 * m.nt, sizeof(double));
+    CHECK(ref && al[0] && al[1]);
+    for (t = 0; t < m.nt; t++)
+        for (k = 0; k < 3; k++) {
+            const double *q = m.uv_exact + 2 * (size_t)m.tri[3 * t + k];
+            ref[6 * t + 2 * k] = 3.0 * (ca * q[0] - sa * q[1]) + 1234.5;
+            ref[6 * t + 2 * k + 1] = 3.0 * (sa * q[0] + ca * q[1]) - 77.0;
+        }
+    CHECK_EQ_INT(trs_scene_get_uv(ctx, s, TRS_MAP_FLATTEN, &fv), TRS_OK);
+    CHECK_EQ_INT(trs_scene_get_uv(ctx, s, TRS_MAP_PROJECTION, &pv), TRS_OK);
+    uv[0] = fv.uv, uv[1] = pv.uv;
+    CHECK_EQ_INT(trs_compare_align(ctx, s, ref, 2, uv, al, sim, &nsurf), TRS_OK);
+    CHECK_EQ_INT((int)nsurf, 1);
+    for (t = 0; t < m.nt; t++) {
+        const double *g = ref + 6 * t;
+        const int32_t *v = m.tri + 3 * t;
+        double e1[3], e2[3], cr[3];
+        for (k = 0; k < 3; k++) {
+            lo[0] = fmin(lo[0], g[2 * k]), lo[1] = fmin(lo[1], g[2 * k + 1]);
+            e1[k] = m.xyz[3 * v[1] + k] - m.xyz[3 * v[0] + k];
+            e2[k] = m.xyz[3 * v[2] + k] - m.xyz[3 * v[0] + k];
+        }
+        cr[0] = e1[1] * e2[2] - e1[2] * e2[1], cr[1] = e1[2] * e2[0] - e1[0] * e2[2];
+        cr[2] = e1[0] * e2[1] - e1[1] * e2[0];
+        a3 += 0.5 * sqrt(cr[0] * cr[0] + cr[1] * cr[1] + cr[2] * cr[2]);
+        auv += 0.5 * fabs((g[2] - g[0]) * (g[5] - g[1]) - (g[4] - g[0]) * (g[3] - g[1]));
+        for (k = 0; k < 6; k++) {
+            err[0] = fmax(err[0], fabs(al[0][6 * t + k] - g[k]));
+            err[1] = fmax(err[1], fabs(al[1][6 * t + k] - g[k]));
+        }
+    }
+    CHECK_NEAR(lo[0], 0, 1e-9);
+    CHECK_NEAR(lo[1], 0, 1e-9);
+    CHECK_NEAR(auv / a3, 1.0, 1e-9);
+    CHECK(err[0] < 1e-6);
+    CHECK(err[1] > 1.0); /* projection: compressed across the 40-degree faces */
+    CHECK(hypot(sim[0], sim[1]) > 100); /* FIT uv: [0, 1] over a ~157 m side */
+    CHECK_EQ_INT(trs_compare_align(ctx, s, NULL, 2, uv, al, sim, NULL), TRS_ERR_MISUSE);
+    trs_free(ref), trs_free(al[0]), trs_free(al[1]);
+    trs_scene_destroy(s);
+    synth_mesh_free(&m);
+    trs_ctx_destroy(ctx);
+}
+
 int main(void)
 {
     RUN(synth_surfaces_unfold_exactly_and_keep_orientation);
@@ -455,6 +517,7 @@ int main(void)
     RUN(labels_separate_figures_that_differ);
     RUN(public_synth_surfaces_are_the_generators);
     RUN(compare_stage_on_the_ridge_is_analytic);
+    RUN(alignment_stage_normalises_the_reference_and_aligns_the_maps);
     RUN(compare_stage_needs_both_mappings_and_survives_allocation_failure);
     RUN(font_draws_every_label_character);
     RUN(canvas_text_and_compositing);

@@ -458,6 +458,8 @@ FUNCTIONS = {
     "trs_compare_get_parcel": (c_int, [c_ctx_p, c_void_p, c_size_t, _P(trs_compare_parcel)]),
     "trs_compare_triangle_l2": (_dptr, [c_void_p, c_int, _P(c_size_t)]),
     "trs_compare_triangle_steep": (_P(c_uint8), [c_void_p, _P(c_size_t)]),
+    "trs_compare_align": (c_int, [c_ctx_p, c_scene_p, _dptr, c_size_t, _P(_dptr), _P(_dptr), _dptr,
+                                  _P(c_size_t)]),
     "trs_alloc_array": (c_void_p, [c_size_t, c_size_t]),
     "trs_alloc_zero": (c_void_p, [c_size_t, c_size_t]),
     "trs_image_read": (c_int, [c_ctx_p, c_char_p, _P(c_int), _P(c_int), _P(_P(c_uint8))]),
