@@ -44,10 +44,6 @@
 #define CMP_CLOSE_TILT 55.0
 #define CMP_CLOSE_VFOV 40.0
 #define CMP_CLOSE_MARGIN 1.15
-/** SNR renders: pixels one texel spans at least (texture magnified), and the
- *  smallest cosine of the view angle taken into account for that. */
-#define CMP_TEXEL_PIXELS 1.5
-#define CMP_GRAZING 0.25
 /** Side of the procedural texture (pixels; a power of two so it tiles). */
 #define CMP_TEX_SIDE 512
 /** Label scale of the bitmap font in figures (pixel size of one font dot). */
@@ -992,159 +988,30 @@ done:
 
 /* ---- SNR_rms ----------------------------------------------------------------------------- */
 
-static int render_uv(cmp_run *r, const trs_camera *cam, const double *uv6, double scale,
-                     uint8_t *rgba, int32_t *tri)
-{
-    size_t n = r->np_tri, t;
-    int k, d, rc;
-    double *xyz = trs_alloc_array(9 * n, sizeof(double));
-    double *uv = trs_alloc_array(6 * n, sizeof(double));
-    int32_t *ix = trs_alloc_array(3 * n, sizeof(int32_t));
-    trs_scene *s = NULL;
-    if (!xyz || !uv || !ix) {
-        trs_free(xyz), trs_free(uv), trs_free(ix);
-        return nomem();
-    }
-    /* corners duplicated per triangle: each surface has its own uv */
-    for (t = 0; t < n; t++)
-        for (k = 0; k < 3; k++) {
-            const double *q = r->m.xyz + 3 * (size_t)r->m.tri[3 * t + (size_t)k];
-            for (d = 0; d < 3; d++)
-                xyz[9 * t + 3 * (size_t)k + (size_t)d] = q[d] + r->m.origin[d];
-            uv[6 * t + 2 * (size_t)k] = scale * uv6[6 * t + 2 * (size_t)k];
-            uv[6 * t + 2 * (size_t)k + 1] = scale * uv6[6 * t + 2 * (size_t)k + 1];
-            ix[3 * t + (size_t)k] = (int32_t)(3 * t + (size_t)k);
-        }
-    rc = trs_scene_create_from_mesh(r->ctx, 3 * n, xyz, n, ix, uv, &s);
-    trs_free(xyz), trs_free(uv), trs_free(ix);
-    if (rc)
-        return fail(r, "making a scene for the SNR renders");
-    rc = set_texture(r, s);
-    if (!rc)
-        rc = render(r, s, cam, TRS_MAP_FLATTEN, TRS_SHADE_UNLIT, r->o.spp, rgba, tri);
-    trs_scene_destroy(s);
-    return rc;
-}
-
-/* Ground metres per texture repeat for the SNR renders of a view: the
- * texture is magnified everywhere in the view (one texel spans at least
- * CMP_TEXEL_PIXELS pixels, surfaces seen at grazing angles counted up to
- * CMP_GRAZING), so that the renders differ by the mapping and not by
- * texture-filter decisions (mip level, anisotropic taps) that jump with
- * tiny changes of the texture coordinates. */
-static double view_metres_per_repeat(const cmp_run *r, const trs_camera *cam)
-{
-    double f[3], rr[3], u[3], nf, nr, tx, ty, alpha, worst = 0;
-    size_t t;
-    int k;
-    for (k = 0; k < 3; k++)
-        f[k] = cam->look[k] - cam->pos[k];
-    nf = sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]);
-    for (k = 0; k < 3; k++)
-        f[k] /= nf;
-    rr[0] = f[1] * cam->up[2] - f[2] * cam->up[1];
-    rr[1] = f[2] * cam->up[0] - f[0] * cam->up[2];
-    rr[2] = f[0] * cam->up[1] - f[1] * cam->up[0];
-    nr = sqrt(rr[0] * rr[0] + rr[1] * rr[1] + rr[2] * rr[2]);
-    for (k = 0; k < 3; k++)
-        rr[k] /= nr;
-    u[0] = rr[1] * f[2] - rr[2] * f[1];
-    u[1] = rr[2] * f[0] - rr[0] * f[2];
-    u[2] = rr[0] * f[1] - rr[1] * f[0];
-    ty = tan(0.5 * cam->vfov * CMP_PI / 180.0);
-    tx = ty * r->o.width / r->o.height;
-    alpha = 2.0 * ty / r->o.height; /* radians per pixel, near the centre */
-    for (t = 0; t < r->np_tri; t++) {
-        double q[9], n[3], c[3], d[3], a, z, dist, cs;
-        tri_corners(&r->m, t, q);
-        a = tri_area3(q, n);
-        if (!(a > 0))
-            continue;
-        for (k = 0; k < 3; k++) {
-            c[k] = (q[k] + q[3 + k] + q[6 + k]) / 3.0 + r->m.origin[k];
-            d[k] = c[k] - cam->pos[k];
-        }
-        z = d[0] * f[0] + d[1] * f[1] + d[2] * f[2];
-        if (z <= 0 || fabs(d[0] * rr[0] + d[1] * rr[1] + d[2] * rr[2]) > tx * z ||
-            fabs(d[0] * u[0] + d[1] * u[1] + d[2] * u[2]) > ty * z)
-            continue;
-        dist = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
-        cs = fabs(d[0] * n[0] + d[1] * n[1] + d[2] * n[2]) / (dist * 2.0 * a);
-        worst = fmax(worst, dist * alpha / fmax(cs, CMP_GRAZING));
-    }
-    if (!(worst > 0))
-        worst = 1.0;
-    return worst * CMP_TEXEL_PIXELS * (double)r->tex.w;
-}
-
-static double luma(const uint8_t *p)
-{
-    return 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2];
-}
-
-/* SNR_rms of one view.  out[m]: value (the bound sqrt(sum ref^2) when the
- * renders are identical, exact[m] = 1); acc (optional, 3 per parcel: sum
- * ref^2, sum diff^2 flatten, sum diff^2 projection) and px (pixels per
- * parcel) accumulate per parcel through the triangle hit. */
+/* SNR_rms of one view (the library's trs_compare_snr).  out[m]: value (the
+ * bound sqrt(sum ref^2) when the renders are identical, exact[m] = 1); acc
+ * (optional, 3 per parcel: sum ref^2, sum diff^2 flatten, sum diff^2
+ * projection) and px (pixels per parcel) accumulate per parcel. */
 static int snr_view(cmp_run *r, const trs_camera *cam, uint8_t *ref_rgba, uint8_t *const *rgba,
                     double out[2], int exact[2], size_t *pixels, double *acc, size_t *px)
 {
-    size_t npx = (size_t)r->o.width * (size_t)r->o.height, i;
-    int32_t *tri = trs_alloc_array(npx, sizeof *tri);
-    uint8_t *mask = trs_alloc_array(npx, 1);
-    double *yr = trs_alloc_array(npx, sizeof(double)), *yt = trs_alloc_array(npx, sizeof(double));
-    int32_t *tpar = trs_alloc_array(r->np_tri ? r->np_tri : 1, sizeof *tpar);
-    int mth, rc = 1;
-    size_t p, t;
-    double L;
-    if (!tri || !mask || !yr || !yt || !tpar) {
-        nomem();
-        goto done;
-    }
-    for (p = 0; p < r->m.nparcels; p++)
-        for (t = r->m.pstart[p]; t < r->m.pstart[p + 1]; t++)
-            tpar[t] = (int32_t)p;
-    L = view_metres_per_repeat(r, cam);
-    if (render_uv(r, cam, r->ref, 1.0 / L, ref_rgba, tri))
-        goto done;
-    *pixels = 0;
-    for (i = 0; i < npx; i++) {
-        mask[i] = tri[i] >= 0 && (size_t)tri[i] < r->np_tri && ref_rgba[4 * i + 3] == 255;
-        *pixels += mask[i];
-        yr[i] = luma(ref_rgba + 4 * i);
-        if (mask[i] && acc) {
-            acc[3 * (size_t)tpar[tri[i]]] += yr[i] * yr[i];
-            px[tpar[tri[i]]]++;
-        }
-    }
-    for (mth = 0; mth < 2; mth++) {
-        if (render_uv(r, cam, r->M[mth].aligned, 1.0 / L, rgba[mth], NULL))
-            goto done;
-        for (i = 0; i < npx; i++) {
-            yt[i] = luma(rgba[mth] + 4 * i);
-            if (mask[i] && acc)
-                acc[3 * (size_t)tpar[tri[i]] + 1 + (size_t)mth] += (yr[i] - yt[i]) * (yr[i] - yt[i]);
-        }
-        if (trs_snr_rms(r->ctx, npx, yr, yt, mask, &out[mth])) {
-            fail(r, "SNR_rms");
-            goto done;
-        }
-        exact[mth] = 0;
-        if (isinf(out[mth])) {
-            /* identical 8-bit renders: report the bound for one luma level
-             * of difference in one pixel (SNR >= it), flagged as exact */
-            double num = 0;
-            for (i = 0; i < npx; i++)
-                if (mask[i])
-                    num += yr[i] * yr[i];
-            out[mth] = sqrt(num);
-            exact[mth] = 1;
-        }
-    }
-    rc = 0;
-done:
-    trs_free(tri), trs_free(mask), trs_free(yr), trs_free(yt), trs_free(tpar);
-    return rc;
+    trs_snr_view v;
+    const double *maps[2];
+    uint8_t *im[3];
+    memset(&v, 0, sizeof v);
+    v.width = r->o.width;
+    v.height = r->o.height;
+    v.spp = r->o.spp;
+    v.camera = *cam;
+    v.texture = r->tex.rgba;
+    v.tex_w = r->tex.w;
+    v.tex_h = r->tex.h;
+    v.texture_name = r->tex_desc;
+    maps[0] = r->M[0].aligned, maps[1] = r->M[1].aligned;
+    im[0] = ref_rgba, im[1] = rgba[0], im[2] = rgba[1];
+    if (trs_compare_snr(r->ctx, r->scene, &v, r->ref, 2, maps, out, exact, pixels, acc, px, im))
+        return fail(r, "SNR renders");
+    return 0;
 }
 
 /* Real land: is parcel p's SNR reference less stretched (L2) than both

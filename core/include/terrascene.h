@@ -1093,6 +1093,34 @@ TRS_API int trs_compare_align(trs_ctx *ctx, const trs_scene *scene, double *refe
                               const double *const *uv, double *const *aligned, double *first_sim,
                               size_t *surfaces);
 
+/** One view of the SNR protocol (README "Does flattening help?"). */
+typedef struct trs_snr_view {
+    int width, height, spp;     /**< render size and samples per pixel (1, 4, 9, 16) */
+    trs_camera camera;
+    const uint8_t *texture;     /**< RGBA8, tex_w x tex_h, tightly packed; it tiles */
+    int tex_w, tex_h;
+    const char *texture_name;   /**< for messages (NULL: "texture") */
+} trs_snr_view;
+
+/** SNR_rms of @p n maps against @p reference in one view: the scene's
+ *  parcel triangles (as trs_compare_align: 6 doubles per parcel triangle,
+ *  reference and maps aligned to it, in metres) rendered unlit with the
+ *  texture, one repeat set so that the texture is magnified everywhere in
+ *  view (a texel spans at least 1.5 pixels, grazing views counted up to
+ *  cos = 0.25); Rec. 709 luma over the pixels whose centre ray hits a parcel
+ *  and that are fully covered.  snr[k] gets map k's SNR_rms; identical
+ *  renders (+inf) give the bound for one luma level in one pixel,
+ *  sqrt(sum ref^2), with identical[k] = 1.  *pixels (optional) the pixels
+ *  counted; per parcel (optional): parcel_sums 1 + n doubles (sum ref^2,
+ *  then sum (ref - map k)^2), parcel_pixels, accumulated (+=);
+ *  rgba (optional, n + 1 buffers of width * height * 4): the reference's
+ *  then each map's render.  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_NOMEM,
+ *  TRS_ERR_CANCELLED never (no progress).  Since 0.2. */
+TRS_API int trs_compare_snr(trs_ctx *ctx, const trs_scene *scene, const trs_snr_view *view,
+                            const double *reference, size_t n, const double *const *maps,
+                            double *snr, int *identical, size_t *pixels, double *parcel_sums,
+                            size_t *parcel_pixels, uint8_t *const *rgba);
+
 /* For a distortion view (the plugin's dock): run trs_compare_run once both
  * mappings exist; colour TIN triangle t by trs_stretch_colour(
  * trs_compare_triangle_l2(cmp, method, NULL)[t]) (NaN: outside land, draw

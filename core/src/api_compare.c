@@ -701,3 +701,205 @@ TRS_API int trs_compare_align(trs_ctx *ctx, const trs_scene *scene, double *refe
         *surfaces = nsurf;
     return TRS_OK;
 }
+
+/* ---- one view of the SNR protocol ------------------------------------------------ */
+
+/** SNR renders: pixels one texel spans at least (texture magnified), and the
+ *  smallest cosine of the view angle taken into account for that. */
+#define SNR_TEXEL_PIXELS 1.5
+#define SNR_GRAZING 0.25
+
+/* Ground metres per texture repeat for the renders of a view: the texture
+ * is magnified everywhere in view, so that the renders differ by the
+ * mapping and not by texture-filter decisions (mip level, anisotropic
+ * taps) that jump with tiny changes of the texture coordinates. */
+static double view_metres_per_repeat(const tin_mesh *m, const double origin[3], size_t np,
+                                     const trs_snr_view *v)
+{
+    const trs_camera *cam = &v->camera;
+    double f[3], rr[3], u[3], nf, nr, tx, ty, alpha, worst = 0;
+    size_t t;
+    int k;
+    for (k = 0; k < 3; k++)
+        f[k] = cam->look[k] - cam->pos[k];
+    nf = sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]);
+    for (k = 0; k < 3; k++)
+        f[k] /= nf;
+    rr[0] = f[1] * cam->up[2] - f[2] * cam->up[1];
+    rr[1] = f[2] * cam->up[0] - f[0] * cam->up[2];
+    rr[2] = f[0] * cam->up[1] - f[1] * cam->up[0];
+    nr = sqrt(rr[0] * rr[0] + rr[1] * rr[1] + rr[2] * rr[2]);
+    for (k = 0; k < 3; k++)
+        rr[k] /= nr;
+    u[0] = rr[1] * f[2] - rr[2] * f[1];
+    u[1] = rr[2] * f[0] - rr[0] * f[2];
+    u[2] = rr[0] * f[1] - rr[1] * f[0];
+    ty = tan(0.5 * cam->vfov * TRS_PI / 180.0);
+    tx = ty * v->width / v->height;
+    alpha = 2.0 * ty / v->height; /* radians per pixel, near the centre */
+    for (t = 0; t < np; t++) {
+        const int32_t *tv = m->tri + 3 * t;
+        const double *q0 = m->xyz + 3 * (size_t)tv[0], *q1 = m->xyz + 3 * (size_t)tv[1],
+                     *q2 = m->xyz + 3 * (size_t)tv[2];
+        double e1[3], e2[3], n[3], c[3], d[3], a, z, dist, cs;
+        for (k = 0; k < 3; k++)
+            e1[k] = q1[k] - q0[k], e2[k] = q2[k] - q0[k];
+        n[0] = e1[1] * e2[2] - e1[2] * e2[1];
+        n[1] = e1[2] * e2[0] - e1[0] * e2[2];
+        n[2] = e1[0] * e2[1] - e1[1] * e2[0];
+        a = 0.5 * sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+        if (!(a > 0))
+            continue;
+        for (k = 0; k < 3; k++) {
+            c[k] = (q0[k] + q1[k] + q2[k]) / 3.0 + origin[k];
+            d[k] = c[k] - cam->pos[k];
+        }
+        z = d[0] * f[0] + d[1] * f[1] + d[2] * f[2];
+        if (z <= 0 || fabs(d[0] * rr[0] + d[1] * rr[1] + d[2] * rr[2]) > tx * z ||
+            fabs(d[0] * u[0] + d[1] * u[1] + d[2] * u[2]) > ty * z)
+            continue;
+        dist = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+        cs = fabs(d[0] * n[0] + d[1] * n[1] + d[2] * n[2]) / (dist * 2.0 * a);
+        worst = fmax(worst, dist * alpha / fmax(cs, SNR_GRAZING));
+    }
+    if (!(worst > 0))
+        worst = 1.0;
+    return worst * SNR_TEXEL_PIXELS * (double)v->tex_w;
+}
+
+/* Render the parcel triangles with per-corner uv6 * scale, unlit. */
+static int render_uv(trs_ctx *ctx, const tin_mesh *m, const double origin[3], size_t np,
+                     const trs_snr_view *v, const double *uv6, double scale, uint8_t *rgba,
+                     int32_t *tri)
+{
+    size_t t;
+    int k, d, rc;
+    double *xyz = trs_mallocarray(9 * (np ? np : 1), sizeof(double));
+    double *uv = trs_mallocarray(6 * (np ? np : 1), sizeof(double));
+    int32_t *ix = trs_mallocarray(3 * (np ? np : 1), sizeof(int32_t));
+    trs_scene *s = NULL;
+    int64_t id = 1;
+    const char *veg = "compare", *path = v->texture_name ? v->texture_name : "texture";
+    trs_render_opts ro;
+    trs_render_buffers b;
+    if (!xyz || !uv || !ix) {
+        trs_mfree(xyz), trs_mfree(uv), trs_mfree(ix);
+        return trs_err(ctx, TRS_ERR_NOMEM, "SNR renders: out of memory (%zu triangles)", np);
+    }
+    /* corners duplicated per triangle: each surface has its own uv */
+    for (t = 0; t < np; t++)
+        for (k = 0; k < 3; k++) {
+            const double *q = m->xyz + 3 * (size_t)m->tri[3 * t + (size_t)k];
+            for (d = 0; d < 3; d++)
+                xyz[9 * t + 3 * (size_t)k + (size_t)d] = q[d] + origin[d];
+            uv[6 * t + 2 * (size_t)k] = scale * uv6[6 * t + 2 * (size_t)k];
+            uv[6 * t + 2 * (size_t)k + 1] = scale * uv6[6 * t + 2 * (size_t)k + 1];
+            ix[3 * t + (size_t)k] = (int32_t)(3 * t + (size_t)k);
+        }
+    rc = trs_scene_create_from_mesh(ctx, 3 * np, xyz, np, ix, uv, &s);
+    trs_mfree(xyz), trs_mfree(uv), trs_mfree(ix);
+    if (rc)
+        return rc;
+    if ((rc = trs_scene_set_textures(ctx, s, 1, &id, &veg, &path)) != TRS_OK ||
+        (rc = trs_scene_set_texture_rgba(ctx, s, 0, (size_t)v->tex_w, (size_t)v->tex_h, v->texture,
+                                         4 * (size_t)v->tex_w)) != TRS_OK) {
+        trs_scene_destroy(s);
+        return rc;
+    }
+    trs_render_opts_init(&ro);
+    ro.width = v->width;
+    ro.height = v->height;
+    ro.spp = v->spp;
+    ro.method = TRS_MAP_FLATTEN;
+    ro.shade = TRS_SHADE_UNLIT;
+    memset(&b, 0, sizeof b);
+    b.rgba = rgba;
+    b.tri = tri;
+    rc = trs_scene_render(ctx, s, &v->camera, &ro, &b, NULL, NULL, NULL);
+    trs_scene_destroy(s);
+    return rc;
+}
+
+static double luma(const uint8_t *p)
+{
+    return 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2];
+}
+
+TRS_API int trs_compare_snr(trs_ctx *ctx, const trs_scene *scene, const trs_snr_view *view,
+                            const double *reference, size_t n, const double *const *maps,
+                            double *snr, int *identical, size_t *pixels, double *parcel_sums,
+                            size_t *parcel_pixels, uint8_t *const *rgba)
+{
+    trs_tin_view tv;
+    const tin_mesh *m;
+    size_t npx, i, p, t, np, mth, count = 0;
+    int32_t *tri = NULL, *tpar = NULL;
+    uint8_t *mask = NULL, *img = NULL;
+    double *yr = NULL, L;
+    int rc = TRS_OK;
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (!scene || !view || !reference || (n && (!maps || !snr || !identical)))
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_compare_snr: NULL scene, view, reference or maps");
+    if (view->width < 1 || view->height < 1 || !view->texture || view->tex_w < 1 || view->tex_h < 1)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_compare_snr: empty render size or texture");
+    if ((rc = trs_scene_get_tin(ctx, scene, &tv)) != TRS_OK)
+        return rc;
+    m = scene->tin;
+    np = m->parcel_tri_start[m->nparcels];
+    npx = (size_t)view->width * (size_t)view->height;
+    tri = trs_mallocarray(npx, sizeof *tri);
+    mask = trs_mallocarray(npx, 1);
+    yr = trs_mallocarray(npx, sizeof(double));
+    tpar = trs_mallocarray(np ? np : 1, sizeof *tpar);
+    img = rgba ? NULL : trs_mallocarray(npx, 4);
+    if (!tri || !mask || !yr || !tpar || (!rgba && !img)) {
+        rc = trs_err(ctx, TRS_ERR_NOMEM, "SNR renders: out of memory (%d x %d pixels)", view->width,
+                     view->height);
+        goto done;
+    }
+    for (p = 0; p < m->nparcels; p++)
+        for (t = m->parcel_tri_start[p]; t < m->parcel_tri_start[p + 1]; t++)
+            tpar[t] = (int32_t)p;
+    L = view_metres_per_repeat(m, tv.origin, np, view);
+    {
+        uint8_t *ref_rgba = rgba ? rgba[0] : img;
+        if ((rc = render_uv(ctx, m, tv.origin, np, view, reference, 1.0 / L, ref_rgba, tri)))
+            goto done;
+        for (i = 0; i < npx; i++) {
+            mask[i] = tri[i] >= 0 && (size_t)tri[i] < np && ref_rgba[4 * i + 3] == 255;
+            count += mask[i];
+            yr[i] = luma(ref_rgba + 4 * i);
+            if (mask[i] && parcel_sums)
+                parcel_sums[(1 + n) * (size_t)tpar[tri[i]]] += yr[i] * yr[i];
+            if (mask[i] && parcel_pixels)
+                parcel_pixels[tpar[tri[i]]]++;
+        }
+    }
+    /* tri keeps the reference's hits: every map renders the same triangles */
+    for (mth = 0; mth < n; mth++) {
+        uint8_t *im = rgba ? rgba[1 + mth] : img;
+        double num = 0, den = 0;
+        if ((rc = render_uv(ctx, m, tv.origin, np, view, maps[mth], 1.0 / L, im, NULL)))
+            goto done;
+        for (i = 0; i < npx; i++) {
+            double dd;
+            if (!mask[i])
+                continue;
+            dd = yr[i] - luma(im + 4 * i);
+            num += yr[i] * yr[i];
+            den += dd * dd;
+            if (parcel_sums)
+                parcel_sums[(1 + n) * (size_t)tpar[tri[i]] + 1 + mth] += dd * dd;
+        }
+        /* identical 8-bit renders: the bound for one luma level of
+         * difference in one pixel (SNR >= it), flagged */
+        identical[mth] = !(den > 0);
+        snr[mth] = den > 0 ? sqrt(num / den) : sqrt(num);
+    }
+done:
+    trs_mfree(tri), trs_mfree(mask), trs_mfree(yr), trs_mfree(tpar), trs_mfree(img);
+    if (pixels)
+        *pixels = count;
+    return rc;
+}

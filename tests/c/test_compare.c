@@ -505,6 +505,94 @@ TEST(alignment_stage_normalises_the_reference_and_aligns_the_maps)
     trs_ctx_destroy(ctx);
 }
 
+/* One SNR view: the figure is the formula over the returned renders
+ * (recomputed here from the RGBA buffers: Rec. 709 luma, pixels the
+ * reference covers fully), the isometric flattening is orders of magnitude
+ * closer to the exact unfolding than the projection, and the per-parcel
+ * sums add up to the view's. */
+TEST(snr_view_is_the_formula_over_its_renders)
+{
+    trs_ctx *ctx = NULL;
+    trs_scene *s;
+    synth_mesh m;
+    trs_uv_view fv, pv;
+    trs_snr_view v;
+    size_t t, k, i, px = 0, ppx[1] = {0}, npx;
+    double *ref, *al[2], snr[2], sums[3] = {0, 0, 0};
+    const double *uv[2];
+    int ident[2], mth;
+    uint8_t *tex, *im[3];
+    CHECK_EQ_INT(trs_ctx_create(&ctx), TRS_OK);
+    s = ridge_scene(ctx, &m, 1);
+    ref = trs_mallocarray(6 * m.nt, sizeof(double));
+    al[0] = trs_mallocarray(6 * m.nt, sizeof(double));
+    al[1] = trs_mallocarray(6 * m.nt, sizeof(double));
+    tex = trs_mallocarray(64 * 64, 4);
+    memset(&v, 0, sizeof v);
+    v.width = 160, v.height = 120, v.spp = 1;
+    npx = (size_t)v.width * v.height;
+    for (k = 0; k < 3; k++)
+        im[k] = trs_mallocarray(npx, 4);
+    CHECK(ref && al[0] && al[1] && tex && im[0] && im[1] && im[2]);
+    for (i = 0; i < 64 * 64; i++) {
+        uint8_t g = (uint8_t)((((i % 64) / 8 + (i / 64) / 8) & 1) ? 200 : 40);
+        tex[4 * i] = g, tex[4 * i + 1] = (uint8_t)(255 - g), tex[4 * i + 2] = (uint8_t)(i % 251),
+        tex[4 * i + 3] = 255;
+    }
+    v.texture = tex, v.tex_w = 64, v.tex_h = 64;
+    for (t = 0; t < m.nt; t++)
+        for (k = 0; k < 3; k++) {
+            ref[6 * t + 2 * k] = m.uv_exact[2 * (size_t)m.tri[3 * t + k]];
+            ref[6 * t + 2 * k + 1] = m.uv_exact[2 * (size_t)m.tri[3 * t + k] + 1];
+        }
+    CHECK_EQ_INT(trs_scene_get_uv(ctx, s, TRS_MAP_FLATTEN, &fv), TRS_OK);
+    CHECK_EQ_INT(trs_scene_get_uv(ctx, s, TRS_MAP_PROJECTION, &pv), TRS_OK);
+    uv[0] = fv.uv, uv[1] = pv.uv;
+    CHECK_EQ_INT(trs_compare_align(ctx, s, ref, 2, uv, al, NULL, NULL), TRS_OK);
+    CHECK_EQ_INT(trs_camera_default(ctx, s, (double)v.width / v.height, &v.camera), TRS_OK);
+    CHECK_EQ_INT(trs_compare_snr(ctx, s, &v, ref, 2, (const double *const *)al, snr, ident, &px,
+                                 sums, ppx, im),
+                 TRS_OK);
+    CHECK(px > npx / 10);
+    CHECK_EQ_INT((int)ppx[0], (int)px);
+    CHECK(snr[0] > 100.0 * snr[1]);
+    CHECK(snr[1] > 1.0 && snr[1] < 50.0);
+    for (mth = 0; mth < 2; mth++) {
+        double num = 0, den = 0;
+        size_t cnt = 0;
+        for (i = 0; i < npx; i++) {
+            const uint8_t *a = im[0] + 4 * i, *b = im[1 + mth] + 4 * i;
+            double ya = 0.2126 * a[0] + 0.7152 * a[1] + 0.0722 * a[2];
+            double yb = 0.2126 * b[0] + 0.7152 * b[1] + 0.0722 * b[2];
+            if (a[3] != 255)
+                continue;
+            cnt++;
+            num += ya * ya;
+            den += (ya - yb) * (ya - yb);
+        }
+        CHECK_EQ_INT((int)cnt, (int)px);
+        CHECK_NEAR(sums[0], num, 1e-6 * num);
+        CHECK_NEAR(sums[1 + mth], den, 1e-6 * den + 1e-9);
+        if (den > 0) {
+            CHECK_EQ_INT(ident[mth], 0);
+            CHECK_NEAR(snr[mth], sqrt(num / den), 1e-9 * snr[mth]);
+        } else {
+            CHECK_EQ_INT(ident[mth], 1);
+            CHECK_NEAR(snr[mth], sqrt(num), 1e-9 * snr[mth]);
+        }
+    }
+    v.tex_w = 0;
+    CHECK_EQ_INT(trs_compare_snr(ctx, s, &v, ref, 2, (const double *const *)al, snr, ident, NULL,
+                                 NULL, NULL, NULL),
+                 TRS_ERR_MISUSE);
+    for (k = 0; k < 3; k++)
+        trs_free(im[k]);
+    trs_free(tex), trs_free(ref), trs_free(al[0]), trs_free(al[1]);
+    trs_scene_destroy(s);
+    synth_mesh_free(&m);
+    trs_ctx_destroy(ctx);
+}
+
 int main(void)
 {
     RUN(synth_surfaces_unfold_exactly_and_keep_orientation);
@@ -518,6 +606,7 @@ int main(void)
     RUN(public_synth_surfaces_are_the_generators);
     RUN(compare_stage_on_the_ridge_is_analytic);
     RUN(alignment_stage_normalises_the_reference_and_aligns_the_maps);
+    RUN(snr_view_is_the_formula_over_its_renders);
     RUN(compare_stage_needs_both_mappings_and_survives_allocation_failure);
     RUN(font_draws_every_label_character);
     RUN(canvas_text_and_compositing);

@@ -317,6 +317,16 @@ class trs_synth_surface(Structure):
                 ("uv_exact", POINTER(c_double)), _SLACK]
 
 
+class _trs_camera_exact(Structure):
+    _fields_ = [f for f in trs_camera._fields_ if not f[0].startswith("_")]
+
+
+class trs_snr_view(Structure):
+    _fields_ = [("width", c_int), ("height", c_int), ("spp", c_int),
+                ("camera", _trs_camera_exact), ("texture", POINTER(c_uint8)), ("tex_w", c_int),
+                ("tex_h", c_int), ("texture_name", c_char_p), _SLACK]
+
+
 TRS_WIN_TIE, TRS_WIN_FLATTEN, TRS_WIN_PROJECTION, TRS_WIN_MIXED = 0, 1, 2, 3
 TRS_STRETCH_STOPS = 7
 
@@ -328,7 +338,7 @@ STRUCTS = {cls.__name__: cls for cls in (
     trs_camera, trs_view, trs_render_opts,
     trs_render_buffers, trs_render_stats,
     trs_compare_opts, trs_compare_parcel, trs_compare_tally, trs_compare_figures,
-    trs_compare_summary, trs_synth_surface)}
+    trs_compare_summary, trs_synth_surface, trs_snr_view)}
 
 # ---------------------------------------------------------------------------
 # every foreign function: name -> (restype, argtypes)
@@ -458,6 +468,9 @@ FUNCTIONS = {
     "trs_compare_get_parcel": (c_int, [c_ctx_p, c_void_p, c_size_t, _P(trs_compare_parcel)]),
     "trs_compare_triangle_l2": (_dptr, [c_void_p, c_int, _P(c_size_t)]),
     "trs_compare_triangle_steep": (_P(c_uint8), [c_void_p, _P(c_size_t)]),
+    "trs_compare_snr": (c_int, [c_ctx_p, c_scene_p, _P(trs_snr_view), _dptr, c_size_t, _P(_dptr),
+                                _dptr, _P(c_int), _P(c_size_t), _dptr, _P(c_size_t),
+                                _P(_P(c_uint8))]),
     "trs_compare_align": (c_int, [c_ctx_p, c_scene_p, _dptr, c_size_t, _P(_dptr), _P(_dptr), _dptr,
                                   _P(c_size_t)]),
     "trs_alloc_array": (c_void_p, [c_size_t, c_size_t]),
