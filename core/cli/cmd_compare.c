@@ -26,9 +26,6 @@
 #include "cli.h"
 #include "cli_out.h"
 #include "compare_lib.h"
-#include "io.h"
-#include "io_vector.h"
-#include "metrics.h"
 
 #include <errno.h>
 #include <math.h>
@@ -47,10 +44,6 @@
 #define CMP_CLOSE_TILT 55.0
 #define CMP_CLOSE_VFOV 40.0
 #define CMP_CLOSE_MARGIN 1.15
-/** SNR renders: pixels one texel spans at least (texture magnified), and the
- *  smallest cosine of the view angle taken into account for that. */
-#define CMP_TEXEL_PIXELS 1.5
-#define CMP_GRAZING 0.25
 /** Side of the procedural texture (pixels; a power of two so it tiles). */
 #define CMP_TEX_SIDE 512
 /** Label scale of the bitmap font in figures (pixel size of one font dot). */
@@ -63,6 +56,12 @@ static const char *METHOD_NAME[2] = {"flatten", "projection"};
 static const uint8_t PANEL_BG[3] = {214, 226, 238};
 static const uint8_t FIG_BG[3] = {250, 250, 250};
 static const uint8_t INK[3] = {20, 20, 20};
+
+/* The texture of the SNR renders: RGBA8, w x h, tightly packed. */
+typedef struct cmp_texture {
+    int w, h;
+    uint8_t *rgba;
+} cmp_texture;
 
 typedef struct cmp_opts {
     const char *outdir, *synthetic, *texture, *field;
@@ -83,8 +82,9 @@ typedef struct cmp_mesh {
 typedef struct cmp_method {
     const double *uv;       /* borrowed, 6 per triangle */
     const int32_t *comp;    /* borrowed */
-    double *tri_l2;         /* per triangle, NaN outside */
-    trs_distortion total;
+    const double *tri_l2;   /* per triangle, NaN outside (borrowed from cmp) */
+    trs_distortion total;   /* the clean parcels' (all when none is flagged) */
+    trs_distortion total_all; /* every parcel's */
     trs_distortion *parcel; /* nparcels */
     double *aligned;        /* 6 per parcel triangle: aligned to the reference */
     double sim[4];          /* synthetic: the alignment (one surface) */
@@ -102,7 +102,7 @@ typedef struct cmp_run {
     trs_ctx *ctx;
     trs_scene *scene;
     int synthetic;
-    synth_mesh syn;
+    trs_synth_surface syn;
     double *syn_xyz; /* synthetic vertices with the offset (absolute) */
     cmp_mesh m;
     size_t np_tri;   /* triangles of parcels: pstart[nparcels] */
@@ -111,15 +111,26 @@ typedef struct cmp_run {
     const char **pveg;
     size_t *ptex;
     cmp_method M[2];
+    trs_compare *cmp;          /* the library's comparison */
+    trs_compare_summary sum;
+    trs_compare_parcel *cpar;  /* nparcels */
     double *ref;     /* 6 per parcel triangle, normalised reference */
     double ref_l2;   /* stretch of the reference map */
+    double *ref_pl2; /* per parcel: the reference map's L2 stretch */
+    size_t snr_ok_parcels;        /* real land: parcels whose reference is less stretched
+                                     than both methods (SNR counted there) */
+    size_t ref_beaten[2];         /* parcels where a method is no more stretched than the reference */
+    double snr_ok[2];             /* pooled SNR over those parcels */
+    int snr_ok_exact[2];
+    size_t snr_ok_pixels;
+    char lab_over[2][200], lab_close[2][200], lab_heat[2][200]; /* per method, as drawn */
     uint8_t *ref_rgba;
     size_t snr_pixels, nsurf, snr_close_pixels;
     double *snr_acc;  /* 3 per parcel: sum ref^2, sum diff^2 flatten, projection */
     size_t *snr_px;   /* SNR pixels per parcel */
     size_t steep_q;   /* parcels in the steepest quarter */
     double steep_q_slope; /* their smallest mean slope */
-    trs_image tex;
+    cmp_texture tex;
     char tex_desc[1024];
     trs_camera cam_over, cam_close;
     int have_close;
@@ -148,7 +159,7 @@ static int nomem(void)
 static char *path_in(const cmp_run *r, const char *name)
 {
     size_t n = strlen(r->o.outdir) + strlen(name) + 2;
-    char *p = trs_malloc(n);
+    char *p = trs_alloc_array(n, 1);
     if (p)
         snprintf(p, n, "%s/%s", r->o.outdir, name);
     return p;
@@ -173,14 +184,14 @@ static FILE *open_out(const cmp_run *r, const char *name)
         ;
     if (k == CMP_OPEN_OUTS) {
         cli_error(CMD, "cannot write %s: too many files open", p);
-        trs_mfree(p);
+        trs_free(p);
         return NULL;
     }
     f = cli_out_open(CMD, p, "wb", &open_outs[k]);
     if (f)
         open_paths[k] = p;
     else
-        trs_mfree(p);
+        trs_free(p);
     return f;
 }
 
@@ -194,7 +205,7 @@ static int close_out(FILE *f, const cmp_run *r, const char *name)
     if (k == CMP_OPEN_OUTS)
         return 1;
     rc = cli_out_close(CMD, &open_outs[k]);
-    trs_mfree(open_paths[k]);
+    trs_free(open_paths[k]);
     open_paths[k] = NULL;
     return rc;
 }
@@ -208,7 +219,7 @@ static void discard_out(FILE *f)
     if (k == CMP_OPEN_OUTS)
         return;
     cli_out_discard(&open_outs[k]);
-    trs_mfree(open_paths[k]);
+    trs_free(open_paths[k]);
     open_paths[k] = NULL;
 }
 
@@ -281,20 +292,19 @@ static uint32_t hash2(uint32_t x, uint32_t y)
     return h;
 }
 
-static int make_texture(trs_image *img)
+static int make_texture(cmp_texture *img)
 {
     const int n = CMP_TEX_SIDE;
     int x, y;
-    img->rgba = trs_mallocarray((size_t)n * n, 4);
+    img->rgba = trs_alloc_array((size_t)n * n, 4);
     if (!img->rgba)
         return TRS_ERR_NOMEM;
     img->w = img->h = n;
-    img->mips = NULL;
     for (y = 0; y < n; y++)
         for (x = 0; x < n; x++) {
             double v = ((x / 64 + y / 64) & 1) ? 165.0 : 95.0;
             uint8_t *p = img->rgba + 4 * ((size_t)y * n + x);
-            v += 35.0 * sin(2.0 * TRS_PI * (x + 0.25 * y) / 32.0);
+            v += 35.0 * sin(2.0 * CMP_PI * (x + 0.25 * y) / 32.0);
             v += (double)(hash2((uint32_t)(x / 4) & 127u, (uint32_t)(y / 4) & 127u) % 51u) - 25.0;
             v = fmin(255.0, fmax(0.0, v));
             p[0] = (uint8_t)lround(0.85 * v);
@@ -322,7 +332,7 @@ static int set_texture(cmp_run *r, trs_scene *s)
 static int load_synthetic(cmp_run *r)
 {
     size_t i;
-    int rc = synth_make(r->o.synthetic, &r->syn);
+    int rc = trs_synth_make(r->ctx, r->o.synthetic, &r->syn);
     if (rc == TRS_ERR_MISUSE) {
         cli_error(CMD, "--synthetic: unknown surface '%s' (ridge, cylinder, cone, three-triangles)",
                   r->o.synthetic);
@@ -330,8 +340,8 @@ static int load_synthetic(cmp_run *r)
     }
     if (rc)
         return nomem();
-    r->syn_xyz = trs_mallocarray(3 * r->syn.nv, sizeof(double));
-    r->m.fid = trs_calloc(1, sizeof(int64_t));
+    r->syn_xyz = trs_alloc_array(3 * r->syn.nv, sizeof(double));
+    r->m.fid = trs_alloc_zero(1, sizeof(int64_t));
     r->m.pstart = NULL;
     if (!r->syn_xyz || !r->m.fid)
         return nomem();
@@ -383,7 +393,7 @@ static int load_scene(cmp_run *r, cli_inputs *in)
     memcpy(r->m.origin, tv.origin, sizeof r->m.origin);
     r->m.tri = tv.tris;
     r->m.pstart = tv.parcel_tri_start;
-    r->m.fid = trs_mallocarray(tv.parcels ? tv.parcels : 1, sizeof(int64_t));
+    r->m.fid = trs_alloc_array(tv.parcels ? tv.parcels : 1, sizeof(int64_t));
     if (!r->m.fid)
         return nomem();
     for (i = 0; i < tv.parcels; i++)
@@ -426,88 +436,63 @@ static double tri_area3(const double p[9], double n[3])
     return 0.5 * sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
 }
 
-/* Per parcel: the metrics module's figures (trs_scene_get_distortion) and,
- * per triangle, the L2 stretch from the same module's singular values. */
-static int method_metrics(cmp_run *r, int method)
+/* The library's comparison (trs_compare_run): per parcel both methods'
+ * figures, slopes and the artefact flag; per triangle the L2 stretch; the
+ * robust figures and the verdict.  Also the texture coordinates used for
+ * the OBJs, alignment and renders. */
+static int compare_stage(cmp_run *r)
 {
-    cmp_method *M = &r->M[method];
-    trs_uv_view uv;
-    double *sv = NULL;
-    size_t p, t;
-    if (trs_scene_get_uv(r->ctx, r->scene, method, &uv))
-        return fail(r, "reading texture coordinates");
-    if (uv.triangles != r->m.nt) {
-        cli_error(CMD, "internal: %zu uv triangles for %zu TIN triangles", uv.triangles, r->m.nt);
-        return 1;
+    size_t p;
+    int mth;
+    for (mth = 0; mth < 2; mth++) {
+        cmp_method *M = &r->M[mth];
+        trs_uv_view uv;
+        if (trs_scene_get_uv(r->ctx, r->scene, mth, &uv))
+            return fail(r, "reading texture coordinates");
+        if (uv.triangles != r->m.nt) {
+            cli_error(CMD, "internal: %zu uv triangles for %zu TIN triangles", uv.triangles,
+                      r->m.nt);
+            return 1;
+        }
+        M->uv = uv.uv;
+        M->comp = uv.tri_component;
     }
-    M->uv = uv.uv;
-    M->comp = uv.tri_component;
-    M->tri_l2 = trs_mallocarray(r->m.nt, sizeof(double));
-    M->parcel = trs_calloc(r->m.nparcels, sizeof *M->parcel);
-    sv = trs_mallocarray(2 * (r->m.nt ? r->m.nt : 1), sizeof(double));
-    if (!M->tri_l2 || !M->parcel || !sv) {
-        trs_mfree(sv);
+    if (trs_compare_run(r->ctx, r->scene, NULL, &r->cmp) ||
+        trs_compare_get_summary(r->ctx, r->cmp, &r->sum))
+        return fail(r, "comparing the methods");
+    r->cpar = trs_alloc_zero(r->m.nparcels ? r->m.nparcels : 1, sizeof *r->cpar);
+    for (mth = 0; mth < 2; mth++)
+        r->M[mth].parcel = trs_alloc_zero(r->m.nparcels ? r->m.nparcels : 1, sizeof(trs_distortion));
+    if (!r->cpar || !r->M[0].parcel || !r->M[1].parcel)
         return nomem();
-    }
-    for (t = 0; t < r->m.nt; t++)
-        M->tri_l2[t] = NAN;
     for (p = 0; p < r->m.nparcels; p++) {
-        size_t a = r->m.pstart[p], b = r->m.pstart[p + 1];
-        trs_distortion chk;
-        if (trs_scene_get_distortion(r->ctx, r->scene, method, p, &M->parcel[p])) {
-            trs_mfree(sv);
-            return fail(r, "measuring distortion");
-        }
-        if (b == a)
-            continue;
-        if (metrics_distortion(r->ctx, r->m.xyz, b - a, r->m.tri + 3 * a, M->uv + 6 * a,
-                               M->comp + a, &chk, sv + 2 * a)) {
-            trs_mfree(sv);
-            return fail(r, "measuring distortion");
-        }
-        for (t = a; t < b; t++)
-            M->tri_l2[t] = sqrt(0.5 * (sv[2 * t] * sv[2 * t] + sv[2 * t + 1] * sv[2 * t + 1]));
+        if (trs_compare_get_parcel(r->ctx, r->cmp, p, &r->cpar[p]))
+            return fail(r, "comparing the methods");
+        for (mth = 0; mth < 2; mth++)
+            r->M[mth].parcel[p] = r->cpar[p].method[mth];
     }
-    trs_mfree(sv);
-    if (trs_scene_get_distortion(r->ctx, r->scene, method, (size_t)-1, &M->total))
-        return fail(r, "measuring distortion");
+    for (mth = 0; mth < 2; mth++) {
+        r->M[mth].tri_l2 = trs_compare_triangle_l2(r->cmp, mth, NULL);
+        r->M[mth].total = r->sum.clean[mth].total;
+        r->M[mth].total_all = r->sum.all[mth].total;
+    }
     return 0;
 }
 
 static int parcel_stats(cmp_run *r)
 {
-    size_t p, t, np = r->m.nparcels;
-    uint32_t *stamp = trs_calloc(r->m.nv ? r->m.nv : 1, sizeof *stamp);
-    r->pvert = trs_calloc(np, sizeof *r->pvert);
-    r->pslope = trs_calloc(np, sizeof *r->pslope);
-    r->parea = trs_calloc(np, sizeof *r->parea);
-    r->pveg = trs_calloc(np, sizeof *r->pveg);
-    r->ptex = trs_calloc(np, sizeof *r->ptex);
-    if (!stamp || !r->pvert || !r->pslope || !r->parea || !r->pveg || !r->ptex) {
-        trs_mfree(stamp);
+    size_t p, np = r->m.nparcels;
+    r->pvert = trs_alloc_zero(np ? np : 1, sizeof *r->pvert);
+    r->pslope = trs_alloc_zero(np ? np : 1, sizeof *r->pslope);
+    r->parea = trs_alloc_zero(np ? np : 1, sizeof *r->parea);
+    r->pveg = trs_alloc_zero(np ? np : 1, sizeof *r->pveg);
+    r->ptex = trs_alloc_zero(np ? np : 1, sizeof *r->ptex);
+    if (!r->pvert || !r->pslope || !r->parea || !r->pveg || !r->ptex)
         return nomem();
-    }
     for (p = 0; p < np; p++) {
-        double w = 0, s = 0;
-        int k;
-        for (t = r->m.pstart[p]; t < r->m.pstart[p + 1]; t++) {
-            double q[9], n[3], a;
-            tri_corners(&r->m, t, q);
-            a = tri_area3(q, n);
-            if (a > 0) {
-                s += a * acos(fmin(1.0, fabs(n[2]) / (2.0 * a))) * 180.0 / TRS_PI;
-                w += a;
-            }
-            for (k = 0; k < 3; k++) {
-                int32_t v = r->m.tri[3 * t + (size_t)k];
-                if (stamp[v] != (uint32_t)p + 1) {
-                    stamp[v] = (uint32_t)p + 1;
-                    r->pvert[p]++;
-                }
-            }
-        }
-        r->pslope[p] = w > 0 ? s / w : NAN;
-        r->parea[p] = w;
+        r->pvert[p] = r->cpar[p].vertices;
+        r->pslope[p] = r->cpar[p].mean_slope_deg;
+        r->parea[p] = r->cpar[p].surface_area;
         if (r->synthetic) {
             r->pveg[p] = "synthetic";
             r->ptex[p] = 0;
@@ -516,7 +501,6 @@ static int parcel_stats(cmp_run *r)
             r->ptex[p] = 0;
         }
     }
-    trs_mfree(stamp);
     r->steep = 0;
     for (p = 1; p < np; p++)
         if (r->pslope[p] > r->pslope[r->steep] || !isfinite(r->pslope[r->steep]))
@@ -526,95 +510,35 @@ static int parcel_stats(cmp_run *r)
 
 /* ---- reference map and alignment ---------------------------------------------------- */
 
-/* Scale each surface of the reference to metres (its UV area to its surface
- * area; exact unfoldings already are), then align each method to it per
- * surface.  The texture scale of a view is set when rendering (snr_view). */
+/* Scale each surface of the reference to metres and align each method to it
+ * per surface (the library's trs_compare_align).  The texture scale of a
+ * view is set when rendering (snr_view). */
 static int align_methods(cmp_run *r)
 {
-    size_t p, t, k, n = r->np_tri;
-    const int32_t *comp = r->M[TRS_MAP_FLATTEN].comp;
-    double *src = trs_mallocarray(6 * (n ? n : 1), sizeof(double));
-    double *dst = trs_mallocarray(6 * (n ? n : 1), sizeof(double));
-    double *w = trs_mallocarray(3 * (n ? n : 1), sizeof(double));
-    size_t *idx = trs_mallocarray(n ? n : 1, sizeof(size_t));
+    size_t n = r->np_tri;
+    const double *uv[2];
+    double *al[2], sim[8] = {1, 0, 0, 0, 1, 0, 0, 0};
     int mth;
+    for (mth = 0; mth < 2; mth++) {
+        r->M[mth].aligned = trs_alloc_array(6 * (n ? n : 1), sizeof(double));
+        if (!r->M[mth].aligned)
+            return nomem();
+        uv[mth] = r->M[mth].uv;
+        al[mth] = r->M[mth].aligned;
+    }
+    if (trs_compare_align(r->ctx, r->scene, r->ref, 2, uv, al, sim, &r->nsurf))
+        return fail(r, "aligning the maps to the reference");
     for (mth = 0; mth < 2; mth++)
-        r->M[mth].aligned = trs_mallocarray(6 * (n ? n : 1), sizeof(double));
-    if (!src || !dst || !w || !idx || !r->M[0].aligned || !r->M[1].aligned) {
-        trs_mfree(src), trs_mfree(dst), trs_mfree(w), trs_mfree(idx);
-        return nomem();
-    }
-    r->nsurf = 0;
-    for (p = 0; p < r->m.nparcels; p++) {
-        size_t a = r->m.pstart[p], b = r->m.pstart[p + 1];
-        int32_t c, ncomp = 0;
-        for (t = a; t < b; t++)
-            if (comp[t] + 1 > ncomp)
-                ncomp = comp[t] + 1;
-        for (c = 0; c < ncomp; c++) {
-            size_t m = 0, j;
-            double lo[2] = {INFINITY, INFINITY}, hi[2] = {-INFINITY, -INFINITY}, side;
-            for (t = a; t < b; t++)
-                if (comp[t] == c)
-                    idx[m++] = t;
-            if (!m)
-                continue;
-            r->nsurf++;
-            for (j = 0; j < m; j++)
-                for (k = 0; k < 3; k++) {
-                    const double *q = r->ref + 6 * idx[j] + 2 * k;
-                    lo[0] = fmin(lo[0], q[0]), hi[0] = fmax(hi[0], q[0]);
-                    lo[1] = fmin(lo[1], q[1]), hi[1] = fmax(hi[1], q[1]);
-                }
-            /* metres: the reference's UV area scaled to the surface area */
-            {
-                double a3 = 0, auv = 0;
-                for (j = 0; j < m; j++) {
-                    double q[9], nn[3];
-                    const double *g = r->ref + 6 * idx[j];
-                    tri_corners(&r->m, idx[j], q);
-                    a3 += tri_area3(q, nn);
-                    auv += 0.5 * fabs((g[2] - g[0]) * (g[5] - g[1]) - (g[4] - g[0]) * (g[3] - g[1]));
-                }
-                side = auv > 0 && a3 > 0 ? sqrt(auv / a3) : 1.0;
-            }
-            for (j = 0; j < m; j++) {
-                double q[9], nn[3], ar;
-                tri_corners(&r->m, idx[j], q);
-                ar = tri_area3(q, nn);
-                for (k = 0; k < 3; k++) {
-                    double *g = r->ref + 6 * idx[j] + 2 * k;
-                    g[0] = (g[0] - lo[0]) / side;
-                    g[1] = (g[1] - lo[1]) / side;
-                    dst[6 * j + 2 * k] = g[0];
-                    dst[6 * j + 2 * k + 1] = g[1];
-                    w[3 * j + k] = ar / 3.0;
-                }
-            }
-            for (mth = 0; mth < 2; mth++) {
-                cmp_method *M = &r->M[mth];
-                double sim[4];
-                for (j = 0; j < m; j++)
-                    memcpy(src + 6 * j, M->uv + 6 * idx[j], 6 * sizeof(double));
-                compare_fit_similarity(3 * m, src, dst, w, sim);
-                compare_apply_similarity(sim, 3 * m, src, src);
-                for (j = 0; j < m; j++)
-                    memcpy(M->aligned + 6 * idx[j], src + 6 * j, 6 * sizeof(double));
-                if (r->nsurf == 1)
-                    memcpy(M->sim, sim, sizeof sim);
-            }
-        }
-    }
-    trs_mfree(src), trs_mfree(dst), trs_mfree(w), trs_mfree(idx);
+        memcpy(r->M[mth].sim, sim + 4 * mth, sizeof r->M[mth].sim);
     return 0;
 }
 
 static int make_reference(cmp_run *r)
 {
-    size_t t, n = r->np_tri;
+    size_t t, p, n = r->np_tri;
     int k;
     trs_distortion d;
-    r->ref = trs_mallocarray(6 * (n ? n : 1), sizeof(double));
+    r->ref = trs_alloc_array(6 * (n ? n : 1), sizeof(double));
     if (!r->ref)
         return nomem();
     if (r->synthetic) {
@@ -624,9 +548,14 @@ static int make_reference(cmp_run *r)
                 r->ref[6 * t + 2 * (size_t)k] = r->syn.uv_exact[2 * (size_t)v];
                 r->ref[6 * t + 2 * (size_t)k + 1] = r->syn.uv_exact[2 * (size_t)v + 1];
             }
-        if (metrics_distortion(r->ctx, r->m.xyz, n, r->m.tri, r->ref, NULL, &d, NULL))
+        if (trs_mesh_distortion(r->ctx, r->syn.nv, r->syn.xyz, r->syn.nt, r->syn.tri,
+                                r->syn.uv_exact, &d))
             return fail(r, "measuring the reference");
         r->ref_l2 = d.l2_stretch;
+        r->ref_pl2 = trs_alloc_zero(1, sizeof *r->ref_pl2);
+        if (!r->ref_pl2)
+            return nomem();
+        r->ref_pl2[0] = d.l2_stretch;
     } else {
         trs_uv_view uv;
         if (flatten_method(r, TRS_MAP_FLATTEN, r->o.ref_refine))
@@ -637,6 +566,14 @@ static int make_reference(cmp_run *r)
         if (trs_scene_get_distortion(r->ctx, r->scene, TRS_MAP_FLATTEN, (size_t)-1, &d))
             return fail(r, "measuring the reference");
         r->ref_l2 = d.l2_stretch;
+        r->ref_pl2 = trs_alloc_zero(r->m.nparcels ? r->m.nparcels : 1, sizeof *r->ref_pl2);
+        if (!r->ref_pl2)
+            return nomem();
+        for (p = 0; p < r->m.nparcels; p++) {
+            if (trs_scene_get_distortion(r->ctx, r->scene, TRS_MAP_FLATTEN, p, &d))
+                return fail(r, "measuring the reference");
+            r->ref_pl2[p] = d.l2_stretch;
+        }
     }
     return 0;
 }
@@ -699,15 +636,15 @@ static int write_obj(cmp_run *r, const char *name, const char *mtl, const double
                      const int32_t *comp, const char *what)
 {
     FILE *f = open_out(r, name);
-    int32_t *vt_of = trs_mallocarray(r->m.nv ? r->m.nv : 1, sizeof *vt_of);
-    int32_t *v_of = trs_mallocarray(r->m.nv ? r->m.nv : 1, sizeof *v_of);
-    size_t *vt_stamp = trs_calloc(r->m.nv ? r->m.nv : 1, sizeof *vt_stamp);
+    int32_t *vt_of = trs_alloc_array(r->m.nv ? r->m.nv : 1, sizeof *vt_of);
+    int32_t *v_of = trs_alloc_array(r->m.nv ? r->m.nv : 1, sizeof *v_of);
+    size_t *vt_stamp = trs_alloc_zero(r->m.nv ? r->m.nv : 1, sizeof *vt_stamp);
     size_t p, t, v, nvt = 0, stamp = 0, face = 0, nvo = 0;
     int k;
     if (!f || !vt_of || !vt_stamp || !v_of) {
         if (f)
             discard_out(f);
-        trs_mfree(vt_of), trs_mfree(vt_stamp), trs_mfree(v_of);
+        trs_free(vt_of), trs_free(vt_stamp), trs_free(v_of);
         return f ? nomem() : 1;
     }
     fprintf(f, "# terrascene compare: %s texture coordinates\n", what);
@@ -769,7 +706,7 @@ static int write_obj(cmp_run *r, const char *name, const char *mtl, const double
             }
         }
     }
-    trs_mfree(vt_of), trs_mfree(vt_stamp), trs_mfree(v_of);
+    trs_free(vt_of), trs_free(vt_stamp), trs_free(v_of);
     return close_out(f, r, name);
 }
 
@@ -798,7 +735,7 @@ static int render(cmp_run *r, trs_scene *s, const trs_camera *cam, int method, i
 
 static uint8_t *alloc_rgba(const cmp_run *r)
 {
-    return trs_mallocarray((size_t)r->o.width * (size_t)r->o.height, 4);
+    return trs_alloc_array((size_t)r->o.width * (size_t)r->o.height, 4);
 }
 
 /* Side-by-side figure: title, then each panel with its label above. */
@@ -825,7 +762,7 @@ static int write_panels(cmp_run *r, const char *name, const char *title, int n,
         cmp_legend(&c, gap, th + lh + H + gap, cw - 2 * gap, sc);
     path = path_in(r, name);
     rc = path ? trs_image_write(r->ctx, path, c.w, c.h, 3, c.rgb, 3 * (size_t)c.w) : TRS_ERR_NOMEM;
-    trs_mfree(path);
+    trs_free(path);
     cmp_canvas_free(&c);
     if (rc)
         return fail(r, "writing a figure");
@@ -864,14 +801,14 @@ static int parcel_camera(cmp_run *r, size_t p, trs_camera *cam, int *ok)
             rad = fmax(rad, d);
         }
     /* stand on the downhill side (where the mean normal leans), look uphill */
-    az = hypot(nrm[0], nrm[1]) > 1e-9 * fabs(nrm[2]) ? atan2(nrm[0], nrm[1]) * 180.0 / TRS_PI
+    az = hypot(nrm[0], nrm[1]) > 1e-9 * fabs(nrm[2]) ? atan2(nrm[0], nrm[1]) * 180.0 / CMP_PI
                                                       : 200.0;
     if (az < 0)
         az += 360.0;
     for (k = 0; k < 3; k++)
         c[k] += r->m.origin[k];
     if (trs_camera_orbit(r->ctx, r->scene, c, az, CMP_CLOSE_TILT,
-                         CMP_CLOSE_MARGIN * rad / sin(0.5 * CMP_CLOSE_VFOV * TRS_PI / 180.0) *
+                         CMP_CLOSE_MARGIN * rad / sin(0.5 * CMP_CLOSE_VFOV * CMP_PI / 180.0) *
                              fmax(1.0, (double)r->o.height / r->o.width),
                          CMP_CLOSE_VFOV, cam))
         return fail(r, "placing the close-up camera");
@@ -912,10 +849,15 @@ static int render_views(cmp_run *r)
             return 1;
     }
     /* projection left, flatten right */
-    snprintf(lab[0], sizeof lab[0], "projection (top-down draping)  L2 stretch %.3f",
-             r->M[TRS_MAP_PROJECTION].total.l2_stretch);
-    snprintf(lab[1], sizeof lab[1], "flatten (geodesic MDS + ARAP)  L2 stretch %.3f",
-             r->M[TRS_MAP_FLATTEN].total.l2_stretch);
+    {
+        char fl[64], pr[64];
+        cmp_fmt_pair(r->M[TRS_MAP_FLATTEN].total.l2_stretch, r->M[TRS_MAP_PROJECTION].total.l2_stretch,
+                 fl, pr, sizeof fl);
+        snprintf(lab[0], sizeof lab[0], "projection (top-down draping)  L2 %s", pr);
+        snprintf(lab[1], sizeof lab[1], "flatten (geodesic MDS + ARAP)  L2 %s", fl);
+        memcpy(r->lab_over[TRS_MAP_PROJECTION], lab[0], sizeof lab[0]);
+        memcpy(r->lab_over[TRS_MAP_FLATTEN], lab[1], sizeof lab[1]);
+    }
     labels[0] = lab[0], labels[1] = lab[1];
     im[0] = r->M[TRS_MAP_PROJECTION].over, im[1] = r->M[TRS_MAP_FLATTEN].over;
     {
@@ -933,10 +875,17 @@ static int render_views(cmp_run *r)
         size_t p = r->steep;
         snprintf(title, sizeof title, "close-up: steepest parcel, fid %lld, mean slope %.1f deg",
                  (long long)r->m.fid[p], r->pslope[p]);
-        snprintf(lab[0], sizeof lab[0], "projection  L2 stretch %.3f",
-                 r->M[TRS_MAP_PROJECTION].parcel[p].l2_stretch);
-        snprintf(lab[1], sizeof lab[1], "flatten  L2 stretch %.3f",
-                 r->M[TRS_MAP_FLATTEN].parcel[p].l2_stretch);
+        {
+            char fl[64], pr[64], fi[64], pi[64];
+            cmp_fmt_pair(r->M[TRS_MAP_FLATTEN].parcel[p].l2_stretch,
+                     r->M[TRS_MAP_PROJECTION].parcel[p].l2_stretch, fl, pr, sizeof fl);
+            cmp_fmt_pair(r->M[TRS_MAP_FLATTEN].parcel[p].linf_stretch,
+                     r->M[TRS_MAP_PROJECTION].parcel[p].linf_stretch, fi, pi, sizeof fi);
+            snprintf(lab[0], sizeof lab[0], "projection  L2 %s  Linf %s", pr, pi);
+            snprintf(lab[1], sizeof lab[1], "flatten  L2 %s  Linf %s", fl, fi);
+            memcpy(r->lab_close[TRS_MAP_PROJECTION], lab[0], sizeof lab[0]);
+            memcpy(r->lab_close[TRS_MAP_FLATTEN], lab[1], sizeof lab[1]);
+        }
         im[0] = r->M[TRS_MAP_PROJECTION].close, im[1] = r->M[TRS_MAP_FLATTEN].close;
         if (write_panels(r, "closeup.png", title, 2, im, labels, PANEL_BG, 0))
             return 1;
@@ -961,14 +910,14 @@ static void heat_pixel(const cmp_run *r, int mth, int32_t t, uint8_t *px)
 static int heat_maps(cmp_run *r)
 {
     size_t npx = (size_t)r->o.width * (size_t)r->o.height, i;
-    int32_t *tri = trs_mallocarray(npx, sizeof *tri);
+    int32_t *tri = trs_alloc_array(npx, sizeof *tri);
     uint8_t *heat[2] = {alloc_rgba(r), alloc_rgba(r)};
     int mth, rc = 1;
     char lab[2][160];
     const char *labels[2];
     uint8_t *im[2];
     FILE *f;
-    r->tris_buf = trs_mallocarray(npx, sizeof *r->tris_buf);
+    r->tris_buf = trs_alloc_array(npx, sizeof *r->tris_buf);
     if (!tri || !heat[0] || !heat[1] || !r->tris_buf) {
         nomem();
         goto done;
@@ -1003,189 +952,82 @@ static int heat_maps(cmp_run *r)
             goto done;
         }
         cmp_blit_rgba(&c, 0, 0, W, H, heat[mth], 0, CMP_COLOUR_BACKGROUND);
-        snprintf(text, sizeof text, "%s: L2 stretch %.3f", METHOD_NAME[mth],
-                 r->M[mth].total.l2_stretch);
+        {
+            char fl[64], pr[64];
+            cmp_fmt_pair(r->M[0].total.l2_stretch, r->M[1].total.l2_stretch, fl, pr, sizeof fl);
+            snprintf(text, sizeof text, "%s: L2 stretch %s", METHOD_NAME[mth], mth ? pr : fl);
+            snprintf(r->lab_heat[mth], sizeof r->lab_heat[mth], "%s", text);
+        }
         cmp_text(&c, 8, H + 6, sc, text, INK);
         cmp_legend(&c, 0, H + lh + 4, W, sc);
         snprintf(name, sizeof name, "heatmap_%s.png", METHOD_NAME[mth]);
         path = path_in(r, name);
         wr = path ? trs_image_write(r->ctx, path, c.w, c.h, 3, c.rgb, 3 * (size_t)c.w)
                   : TRS_ERR_NOMEM;
-        trs_mfree(path);
+        trs_free(path);
         cmp_canvas_free(&c);
         if (wr) {
             fail(r, "writing a heat map");
             goto done;
         }
     }
-    snprintf(lab[0], sizeof lab[0], "projection: L2 stretch %.3f",
-             r->M[TRS_MAP_PROJECTION].total.l2_stretch);
-    snprintf(lab[1], sizeof lab[1], "flatten: L2 stretch %.3f",
-             r->M[TRS_MAP_FLATTEN].total.l2_stretch);
+    {
+        char fl[64], pr[64];
+        cmp_fmt_pair(r->M[0].total.l2_stretch, r->M[1].total.l2_stretch, fl, pr, sizeof fl);
+        snprintf(lab[0], sizeof lab[0], "projection: L2 stretch %s", pr);
+        snprintf(lab[1], sizeof lab[1], "flatten: L2 stretch %s", fl);
+    }
     labels[0] = lab[0], labels[1] = lab[1];
     im[0] = heat[TRS_MAP_PROJECTION], im[1] = heat[TRS_MAP_FLATTEN];
     rc = write_panels(r, "heatmaps.png", "texture stretch per triangle, fixed colour scale", 2, im,
                       labels, CMP_COLOUR_BACKGROUND, 1);
 done:
-    trs_mfree(tri), trs_mfree(heat[0]), trs_mfree(heat[1]);
+    trs_free(tri), trs_free(heat[0]), trs_free(heat[1]);
     return rc;
 }
 
 /* ---- SNR_rms ----------------------------------------------------------------------------- */
 
-static int render_uv(cmp_run *r, const trs_camera *cam, const double *uv6, double scale,
-                     uint8_t *rgba, int32_t *tri)
-{
-    size_t n = r->np_tri, t;
-    int k, d, rc;
-    double *xyz = trs_mallocarray(9 * n, sizeof(double));
-    double *uv = trs_mallocarray(6 * n, sizeof(double));
-    int32_t *ix = trs_mallocarray(3 * n, sizeof(int32_t));
-    trs_scene *s = NULL;
-    if (!xyz || !uv || !ix) {
-        trs_mfree(xyz), trs_mfree(uv), trs_mfree(ix);
-        return nomem();
-    }
-    /* corners duplicated per triangle: each surface has its own uv */
-    for (t = 0; t < n; t++)
-        for (k = 0; k < 3; k++) {
-            const double *q = r->m.xyz + 3 * (size_t)r->m.tri[3 * t + (size_t)k];
-            for (d = 0; d < 3; d++)
-                xyz[9 * t + 3 * (size_t)k + (size_t)d] = q[d] + r->m.origin[d];
-            uv[6 * t + 2 * (size_t)k] = scale * uv6[6 * t + 2 * (size_t)k];
-            uv[6 * t + 2 * (size_t)k + 1] = scale * uv6[6 * t + 2 * (size_t)k + 1];
-            ix[3 * t + (size_t)k] = (int32_t)(3 * t + (size_t)k);
-        }
-    rc = trs_scene_create_from_mesh(r->ctx, 3 * n, xyz, n, ix, uv, &s);
-    trs_mfree(xyz), trs_mfree(uv), trs_mfree(ix);
-    if (rc)
-        return fail(r, "making a scene for the SNR renders");
-    rc = set_texture(r, s);
-    if (!rc)
-        rc = render(r, s, cam, TRS_MAP_FLATTEN, TRS_SHADE_UNLIT, r->o.spp, rgba, tri);
-    trs_scene_destroy(s);
-    return rc;
-}
-
-/* Ground metres per texture repeat for the SNR renders of a view: the
- * texture is magnified everywhere in the view (one texel spans at least
- * CMP_TEXEL_PIXELS pixels, surfaces seen at grazing angles counted up to
- * CMP_GRAZING), so that the renders differ by the mapping and not by
- * texture-filter decisions (mip level, anisotropic taps) that jump with
- * tiny changes of the texture coordinates. */
-static double view_metres_per_repeat(const cmp_run *r, const trs_camera *cam)
-{
-    double f[3], rr[3], u[3], nf, nr, tx, ty, alpha, worst = 0;
-    size_t t;
-    int k;
-    for (k = 0; k < 3; k++)
-        f[k] = cam->look[k] - cam->pos[k];
-    nf = sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]);
-    for (k = 0; k < 3; k++)
-        f[k] /= nf;
-    rr[0] = f[1] * cam->up[2] - f[2] * cam->up[1];
-    rr[1] = f[2] * cam->up[0] - f[0] * cam->up[2];
-    rr[2] = f[0] * cam->up[1] - f[1] * cam->up[0];
-    nr = sqrt(rr[0] * rr[0] + rr[1] * rr[1] + rr[2] * rr[2]);
-    for (k = 0; k < 3; k++)
-        rr[k] /= nr;
-    u[0] = rr[1] * f[2] - rr[2] * f[1];
-    u[1] = rr[2] * f[0] - rr[0] * f[2];
-    u[2] = rr[0] * f[1] - rr[1] * f[0];
-    ty = tan(0.5 * cam->vfov * TRS_PI / 180.0);
-    tx = ty * r->o.width / r->o.height;
-    alpha = 2.0 * ty / r->o.height; /* radians per pixel, near the centre */
-    for (t = 0; t < r->np_tri; t++) {
-        double q[9], n[3], c[3], d[3], a, z, dist, cs;
-        tri_corners(&r->m, t, q);
-        a = tri_area3(q, n);
-        if (!(a > 0))
-            continue;
-        for (k = 0; k < 3; k++) {
-            c[k] = (q[k] + q[3 + k] + q[6 + k]) / 3.0 + r->m.origin[k];
-            d[k] = c[k] - cam->pos[k];
-        }
-        z = d[0] * f[0] + d[1] * f[1] + d[2] * f[2];
-        if (z <= 0 || fabs(d[0] * rr[0] + d[1] * rr[1] + d[2] * rr[2]) > tx * z ||
-            fabs(d[0] * u[0] + d[1] * u[1] + d[2] * u[2]) > ty * z)
-            continue;
-        dist = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
-        cs = fabs(d[0] * n[0] + d[1] * n[1] + d[2] * n[2]) / (dist * 2.0 * a);
-        worst = fmax(worst, dist * alpha / fmax(cs, CMP_GRAZING));
-    }
-    if (!(worst > 0))
-        worst = 1.0;
-    return worst * CMP_TEXEL_PIXELS * (double)r->tex.w;
-}
-
-static double luma(const uint8_t *p)
-{
-    return 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2];
-}
-
-/* SNR_rms of one view.  out[m]: value (the bound sqrt(sum ref^2) when the
- * renders are identical, exact[m] = 1); acc (optional, 3 per parcel: sum
- * ref^2, sum diff^2 flatten, sum diff^2 projection) and px (pixels per
- * parcel) accumulate per parcel through the triangle hit. */
+/* SNR_rms of one view (the library's trs_compare_snr).  out[m]: value (the
+ * bound sqrt(sum ref^2) when the renders are identical, exact[m] = 1); acc
+ * (optional, 3 per parcel: sum ref^2, sum diff^2 flatten, sum diff^2
+ * projection) and px (pixels per parcel) accumulate per parcel. */
 static int snr_view(cmp_run *r, const trs_camera *cam, uint8_t *ref_rgba, uint8_t *const *rgba,
                     double out[2], int exact[2], size_t *pixels, double *acc, size_t *px)
 {
-    size_t npx = (size_t)r->o.width * (size_t)r->o.height, i;
-    int32_t *tri = trs_mallocarray(npx, sizeof *tri);
-    uint8_t *mask = trs_mallocarray(npx, 1);
-    double *yr = trs_mallocarray(npx, sizeof(double)), *yt = trs_mallocarray(npx, sizeof(double));
-    int32_t *tpar = trs_mallocarray(r->np_tri ? r->np_tri : 1, sizeof *tpar);
-    int mth, rc = 1;
-    size_t p, t;
-    double L;
-    if (!tri || !mask || !yr || !yt || !tpar) {
-        nomem();
-        goto done;
-    }
-    for (p = 0; p < r->m.nparcels; p++)
-        for (t = r->m.pstart[p]; t < r->m.pstart[p + 1]; t++)
-            tpar[t] = (int32_t)p;
-    L = view_metres_per_repeat(r, cam);
-    if (render_uv(r, cam, r->ref, 1.0 / L, ref_rgba, tri))
-        goto done;
-    *pixels = 0;
-    for (i = 0; i < npx; i++) {
-        mask[i] = tri[i] >= 0 && (size_t)tri[i] < r->np_tri && ref_rgba[4 * i + 3] == 255;
-        *pixels += mask[i];
-        yr[i] = luma(ref_rgba + 4 * i);
-        if (mask[i] && acc) {
-            acc[3 * (size_t)tpar[tri[i]]] += yr[i] * yr[i];
-            px[tpar[tri[i]]]++;
-        }
-    }
-    for (mth = 0; mth < 2; mth++) {
-        if (render_uv(r, cam, r->M[mth].aligned, 1.0 / L, rgba[mth], NULL))
-            goto done;
-        for (i = 0; i < npx; i++) {
-            yt[i] = luma(rgba[mth] + 4 * i);
-            if (mask[i] && acc)
-                acc[3 * (size_t)tpar[tri[i]] + 1 + (size_t)mth] += (yr[i] - yt[i]) * (yr[i] - yt[i]);
-        }
-        if (trs_snr_rms(r->ctx, npx, yr, yt, mask, &out[mth])) {
-            fail(r, "SNR_rms");
-            goto done;
-        }
-        exact[mth] = 0;
-        if (isinf(out[mth])) {
-            /* identical 8-bit renders: report the bound for one luma level
-             * of difference in one pixel (SNR >= it), flagged as exact */
-            double num = 0;
-            for (i = 0; i < npx; i++)
-                if (mask[i])
-                    num += yr[i] * yr[i];
-            out[mth] = sqrt(num);
-            exact[mth] = 1;
-        }
-    }
-    rc = 0;
-done:
-    trs_mfree(tri), trs_mfree(mask), trs_mfree(yr), trs_mfree(yt), trs_mfree(tpar);
-    return rc;
+    trs_snr_view v;
+    const double *maps[2];
+    uint8_t *im[3];
+    memset(&v, 0, sizeof v);
+    v.width = r->o.width;
+    v.height = r->o.height;
+    v.spp = r->o.spp;
+    v.camera = *cam;
+    v.texture = r->tex.rgba;
+    v.tex_w = r->tex.w;
+    v.tex_h = r->tex.h;
+    v.texture_name = r->tex_desc;
+    maps[0] = r->M[0].aligned, maps[1] = r->M[1].aligned;
+    im[0] = ref_rgba, im[1] = rgba[0], im[2] = rgba[1];
+    if (trs_compare_snr(r->ctx, r->scene, &v, r->ref, 2, maps, out, exact, pixels, acc, px, im))
+        return fail(r, "SNR renders");
+    return 0;
+}
+
+/* Real land: is parcel p's SNR reference less stretched (L2) than both
+ * methods' maps there (so that SNR against it means something)?  The exact
+ * unfolding of a synthetic surface always is the ground truth. */
+static int ref_ok(const cmp_run *r, size_t p)
+{
+    int mth;
+    if (r->synthetic)
+        return 1;
+    if (!r->cpar[p].triangles || !isfinite(r->ref_pl2[p]))
+        return 0;
+    for (mth = 0; mth < 2; mth++)
+        if (!(r->ref_pl2[p] < r->M[mth].parcel[p].l2_stretch))
+            return 0;
+    return 1;
 }
 
 /* SNR_rms from sums; identical renders (den 0) give +inf. */
@@ -1211,8 +1053,8 @@ static int snr(cmp_run *r)
     r->ref_rgba = alloc_rgba(r);
     r->M[0].unlit = alloc_rgba(r);
     r->M[1].unlit = alloc_rgba(r);
-    r->snr_acc = trs_calloc(3 * (np ? np : 1), sizeof(double));
-    r->snr_px = trs_calloc(np ? np : 1, sizeof(size_t));
+    r->snr_acc = trs_alloc_zero(3 * (np ? np : 1), sizeof(double));
+    r->snr_px = trs_alloc_zero(np ? np : 1, sizeof(size_t));
     if (!r->ref_rgba || !r->M[0].unlit || !r->M[1].unlit || !r->snr_acc || !r->snr_px)
         return nomem();
     {
@@ -1225,7 +1067,7 @@ static int snr(cmp_run *r)
     }
     /* the steepest quarter of the parcels (by mean slope), pooled */
     if (np > 1) {
-        size_t *order = trs_mallocarray(np, sizeof *order), q = (np + 3) / 4, k;
+        size_t *order = trs_alloc_array(np, sizeof *order), q = (np + 3) / 4, k;
         double num = 0, den[2] = {0, 0};
         if (!order)
             return nomem();
@@ -1237,6 +1079,8 @@ static int snr(cmp_run *r)
                 if (r->pslope[order[j]] > r->pslope[order[best]] || !isfinite(r->pslope[order[best]]))
                     best = j;
             p = order[k], order[k] = order[best], order[best] = p;
+            if (!ref_ok(r, order[k]))
+                continue;
             num += r->snr_acc[3 * order[k]];
             den[0] += r->snr_acc[3 * order[k] + 1];
             den[1] += r->snr_acc[3 * order[k] + 2];
@@ -1244,8 +1088,37 @@ static int snr(cmp_run *r)
         r->steep_q = q;
         r->steep_q_slope = r->pslope[order[q - 1]];
         for (mth = 0; mth < 2; mth++)
-            r->M[mth].snr_steep = snr_bounded(num, den[mth], &r->M[mth].snr_steep_exact);
-        trs_mfree(order);
+            r->M[mth].snr_steep =
+                num > 0 ? snr_bounded(num, den[mth], &r->M[mth].snr_steep_exact) : NAN;
+        trs_free(order);
+    }
+    /* real land: SNR only over the parcels whose reference map is less
+     * stretched (L2) than both methods' maps; the parcels where a method is
+     * no more stretched than the reference are counted */
+    if (r->synthetic) {
+        r->snr_ok_parcels = np;
+        r->snr_ok_pixels = r->snr_pixels;
+        for (mth = 0; mth < 2; mth++)
+            r->snr_ok[mth] = r->M[mth].snr, r->snr_ok_exact[mth] = r->M[mth].snr_exact;
+    } else {
+        double num = 0, den[2] = {0, 0};
+        for (p = 0; p < np; p++) {
+            if (!r->cpar[p].triangles)
+                continue;
+            for (mth = 0; mth < 2; mth++)
+                if (!(r->ref_pl2[p] < r->M[mth].parcel[p].l2_stretch))
+                    r->ref_beaten[mth]++;
+            if (!ref_ok(r, p))
+                continue;
+            r->snr_ok_parcels++;
+            r->snr_ok_pixels += r->snr_px[p];
+            num += r->snr_acc[3 * p];
+            den[0] += r->snr_acc[3 * p + 1];
+            den[1] += r->snr_acc[3 * p + 2];
+        }
+        for (mth = 0; mth < 2; mth++)
+            r->snr_ok[mth] = r->snr_ok_pixels ? snr_bounded(num, den[mth], &r->snr_ok_exact[mth])
+                                              : NAN;
     }
     if (r->have_close) {
         uint8_t *ref = alloc_rgba(r), *im[2] = {alloc_rgba(r), alloc_rgba(r)};
@@ -1254,11 +1127,12 @@ static int snr(cmp_run *r)
             rc = snr_view(r, &r->cam_close, ref, im, v, ex, &r->snr_close_pixels, NULL, NULL);
         else
             nomem();
-        trs_mfree(ref), trs_mfree(im[0]), trs_mfree(im[1]);
+        trs_free(ref), trs_free(im[0]), trs_free(im[1]);
         if (rc)
             return 1;
         for (mth = 0; mth < 2; mth++)
-            r->M[mth].snr_close = v[mth], r->M[mth].snr_close_exact = ex[mth];
+            r->M[mth].snr_close = ref_ok(r, r->steep) ? v[mth] : NAN,
+            r->M[mth].snr_close_exact = ex[mth] && ref_ok(r, r->steep);
     }
     {
         char lab[3][160], title[200];
@@ -1266,11 +1140,17 @@ static int snr(cmp_run *r)
         uint8_t *im[3];
         snprintf(lab[0], sizeof lab[0], "reference (%s)",
                  r->synthetic ? "exact unfolding" : "converged ARAP map");
-        snprintf(lab[1], sizeof lab[1], "flatten  SNR_rms %s%.2f%s",
-                 r->M[TRS_MAP_FLATTEN].snr_exact ? ">= " : "", r->M[TRS_MAP_FLATTEN].snr,
-                 r->M[TRS_MAP_FLATTEN].snr_exact ? " (identical)" : "");
-        snprintf(lab[2], sizeof lab[2], "projection  SNR_rms %s%.2f",
-                 r->M[TRS_MAP_PROJECTION].snr_exact ? ">= " : "", r->M[TRS_MAP_PROJECTION].snr);
+        if (r->snr_ok_pixels) {
+            snprintf(lab[1], sizeof lab[1], "flatten  SNR_rms %s%.4g%s",
+                     r->snr_ok_exact[TRS_MAP_FLATTEN] ? ">= " : "", r->snr_ok[TRS_MAP_FLATTEN],
+                     r->snr_ok_exact[TRS_MAP_FLATTEN] ? " (identical)" : "");
+            snprintf(lab[2], sizeof lab[2], "projection  SNR_rms %s%.4g%s",
+                     r->snr_ok_exact[TRS_MAP_PROJECTION] ? ">= " : "", r->snr_ok[TRS_MAP_PROJECTION],
+                     r->snr_ok_exact[TRS_MAP_PROJECTION] ? " (identical)" : "");
+        } else {
+            snprintf(lab[1], sizeof lab[1], "flatten  SNR_rms n/a (no valid reference)");
+            snprintf(lab[2], sizeof lab[2], "projection  SNR_rms n/a (no valid reference)");
+        }
         labels[0] = lab[0], labels[1] = lab[1], labels[2] = lab[2];
         im[0] = r->ref_rgba, im[1] = r->M[TRS_MAP_FLATTEN].unlit,
         im[2] = r->M[TRS_MAP_PROJECTION].unlit;
@@ -1281,6 +1161,8 @@ static int snr(cmp_run *r)
 }
 
 /* ---- tables --------------------------------------------------------------------------------- */
+
+static const char *WIN_NAME[4] = {"tie", "flatten", "projection", "mixed"};
 
 static int write_csv(cmp_run *r)
 {
@@ -1294,7 +1176,8 @@ static int write_csv(cmp_run *r)
         fprintf(f, ",%s_l2,%s_linf,%s_angle,%s_area,%s_flipped,%s_mirrored", METHOD_NAME[mth],
                 METHOD_NAME[mth], METHOD_NAME[mth], METHOD_NAME[mth], METHOD_NAME[mth],
                 METHOD_NAME[mth]);
-    fprintf(f, ",snr_pixels,flatten_snr,projection_snr\n");
+    fprintf(f, ",snr_pixels,flatten_snr,projection_snr,max_slope_deg,steep_triangles,artefact,"
+               "l2_winner,linf_winner,reference_l2\n");
     for (p = 0; p < r->m.nparcels; p++) {
         const char *v = r->pveg[p];
         fprintf(f, "%lld,", (long long)r->m.fid[p]);
@@ -1325,6 +1208,12 @@ static int write_csv(cmp_run *r)
         csvnum(f, snr_of(r->snr_acc[3 * p], r->snr_acc[3 * p + 1]));
         fputc(',', f);
         csvnum(f, snr_of(r->snr_acc[3 * p], r->snr_acc[3 * p + 2]));
+        fputc(',', f);
+        csvnum(f, r->cpar[p].max_slope_deg);
+        fprintf(f, ",%zu,%d,%s,%s,", r->cpar[p].steep_triangles, r->cpar[p].artefact ? 1 : 0,
+                r->cpar[p].triangles ? WIN_NAME[r->cpar[p].l2_winner] : "",
+                r->cpar[p].triangles ? WIN_NAME[r->cpar[p].linf_winner] : "");
+        csvnum(f, r->ref_pl2 ? r->ref_pl2[r->synthetic ? 0 : p] : NAN);
         fputc('\n', f);
     }
     return close_out(f, r, "metrics.csv");
@@ -1360,8 +1249,85 @@ static void json_camera(FILE *f, const trs_camera *c)
             c->up[1], c->up[2], c->vfov);
 }
 
+static void json_tally(FILE *f, const char *key, const trs_compare_tally *t, int last)
+{
+    fprintf(f, "    \"%s\": {\"flatten\": %zu, \"projection\": %zu, \"ties\": %zu}%s\n", key,
+            t->flatten, t->projection, t->ties, last ? "" : ",");
+}
+
+static void json_figs(FILE *f, const char *key, const trs_compare_figures *F,
+                      const trs_compare_figures *P, int last)
+{
+    const trs_compare_figures *x[2] = {F, P};
+    int m;
+    fprintf(f, "    \"%s\": {", key);
+    for (m = 0; m < 2; m++) {
+        fprintf(f, "%s\"%s\": {\"l2_stretch\": ", m ? ", " : "", METHOD_NAME[m]);
+        jnum(f, x[m]->total.l2_stretch);
+        fputs(", \"linf_stretch\": ", f);
+        jnum(f, x[m]->total.linf_stretch);
+        fputs(", \"median_l2\": ", f);
+        jnum(f, x[m]->median_l2);
+        fputs(", \"median_linf\": ", f);
+        jnum(f, x[m]->median_linf);
+        fputs(", \"area_mean_l2\": ", f);
+        jnum(f, x[m]->area_mean_l2);
+        fputs(", \"surface_area_m2\": ", f);
+        jnum(f, x[m]->total.surface_area);
+        fputs("}", f);
+    }
+    fprintf(f, "}%s\n", last ? "" : ",");
+}
+
+/* "comparison": the per-parcel outcome, robust figures, artefact parcels. */
+static void json_comparison(FILE *f, const cmp_run *r)
+{
+    const trs_compare_summary *S = &r->sum;
+    size_t p, k = 0;
+    json_dist_pair(f, "l2_stretch_all_parcels", S->all[0].total.l2_stretch,
+                   S->all[1].total.l2_stretch, 0);
+    json_dist_pair(f, "linf_stretch_all_parcels", S->all[0].total.linf_stretch,
+                   S->all[1].total.linf_stretch, 0);
+    fprintf(f, "  \"comparison\": {\n    \"verdict_l2\": \"%s\",\n    \"verdict_linf\": \"%s\",\n",
+            WIN_NAME[S->l2_verdict], WIN_NAME[S->linf_verdict]);
+    fputs("    \"totals_cover\": ", f);
+    cli_json_str(f, S->artefact_parcels && S->artefact_parcels < S->parcels
+                        ? "parcels not flagged as TIN artefacts"
+                        : "every parcel");
+    fprintf(f, ",\n    \"parcels\": %zu,\n    \"artefact_parcels\": %zu,\n", S->parcels,
+            S->artefact_parcels);
+    fputs("    \"source_max_slope_deg\": ", f);
+    jnum(f, S->source_max_slope_deg);
+    fprintf(f, ",\n    \"tie_tolerance\": %g,\n", TRS_COMPARE_TIE);
+    json_tally(f, "l2_wins", &S->l2_clean, 0);
+    json_tally(f, "linf_wins", &S->linf_clean, 0);
+    json_tally(f, "l2_wins_all_parcels", &S->l2_all, 0);
+    json_tally(f, "linf_wins_all_parcels", &S->linf_all, 0);
+    json_figs(f, "clean", &S->clean[0], &S->clean[1], 0);
+    json_figs(f, "all", &S->all[0], &S->all[1], 0);
+    json_figs(f, "artefact", &S->artefact[0], &S->artefact[1], 0);
+    fputs("    \"artefact_list\": [", f);
+    for (p = 0; p < r->m.nparcels; p++) {
+        const trs_compare_parcel *c = &r->cpar[p];
+        if (!c->artefact)
+            continue;
+        fprintf(f, "%s\n      {\"fid\": %lld, \"steep_triangles\": %zu, \"steep_area_m2\": ",
+                k++ ? "," : "", (long long)c->fid, c->steep_triangles);
+        jnum(f, c->steep_area);
+        fputs(", \"max_slope_deg\": ", f);
+        jnum(f, c->max_slope_deg);
+        fputs(", \"l2_stretch\": {\"flatten\": ", f);
+        jnum(f, c->method[0].l2_stretch);
+        fputs(", \"projection\": ", f);
+        jnum(f, c->method[1].l2_stretch);
+        fputs("}}", f);
+    }
+    fprintf(f, "%s]\n  },\n", k ? "\n    " : "");
+}
+
 static int write_json(cmp_run *r)
 {
+    uint8_t inv[3];
     FILE *f = open_out(r, "summary.json");
     const trs_distortion *F = &r->M[TRS_MAP_FLATTEN].total, *P = &r->M[TRS_MAP_PROJECTION].total;
     int i, mth;
@@ -1378,9 +1344,10 @@ static int write_json(cmp_run *r)
         cli_json_str(f, r->syn.description);
         fputs(",\n", f);
     }
-    json_dist_pair(f, "snr_rms", r->M[0].snr, r->M[1].snr, 0);
+    json_dist_pair(f, "snr_rms", r->snr_ok[0], r->snr_ok[1], 0);
     fprintf(f, "  \"snr_identical\": {\"flatten\": %s, \"projection\": %s},\n",
-            r->M[0].snr_exact ? "true" : "false", r->M[1].snr_exact ? "true" : "false");
+            r->snr_ok_exact[0] ? "true" : "false", r->snr_ok_exact[1] ? "true" : "false");
+    json_dist_pair(f, "snr_rms_all_pixels", r->M[0].snr, r->M[1].snr, 0);
     if (r->steep_q) {
         json_dist_pair(f, "snr_rms_steep_quarter", r->M[0].snr_steep, r->M[1].snr_steep, 0);
         fprintf(f, "  \"snr_steep_quarter_identical\": {\"flatten\": %s, \"projection\": %s},\n",
@@ -1402,6 +1369,7 @@ static int write_json(cmp_run *r)
     json_dist_pair(f, "area_distortion", F->area_distortion, P->area_distortion, 0);
     json_dist_pair(f, "flipped", (double)F->flipped, (double)P->flipped, 0);
     json_dist_pair(f, "mirrored", (double)F->mirrored, (double)P->mirrored, 0);
+    json_comparison(f, r);
     fputs("  \"surface_area_m2\": ", f);
     jnum(f, F->surface_area);
     fprintf(f, ",\n  \"parcels\": %zu,\n  \"surfaces\": %zu,\n  \"triangles\": %zu,\n"
@@ -1413,6 +1381,14 @@ static int write_json(cmp_run *r)
         fprintf(f, ", \"refine\": %d", r->o.ref_refine);
     fputs(", \"l2_stretch\": ", f);
     jnum(f, r->ref_l2);
+    fputs(", \"rule\": ", f);
+    cli_json_str(f, r->synthetic ? "ground truth: every parcel"
+                                 : "SNR only over parcels whose reference L2 is lower than both "
+                                   "methods' L2");
+    fprintf(f, ", \"parcels_used\": %zu, \"pixels_used\": %zu, "
+               "\"parcels_where_flatten_beats_reference\": %zu, "
+               "\"parcels_where_projection_beats_reference\": %zu",
+            r->snr_ok_parcels, r->snr_ok_pixels, r->ref_beaten[0], r->ref_beaten[1]);
     fprintf(f, ", \"pixels\": %zu, \"luma\": \"Rec. 709\", \"texture\": ", r->snr_pixels);
     cli_json_str(f, r->tex_desc);
     fputs("},\n", f);
@@ -1423,7 +1399,7 @@ static int write_json(cmp_run *r)
             fprintf(f, "%s\"%s\": {\"scale\": ", mth ? ", " : "", METHOD_NAME[mth]);
             jnum(f, hypot(s[0], s[1]));
             fputs(", \"rotation_deg\": ", f);
-            jnum(f, atan2(s[1], s[0]) * 180.0 / TRS_PI);
+            jnum(f, atan2(s[1], s[0]) * 180.0 / CMP_PI);
             fputs(", \"tx\": ", f);
             jnum(f, s[2]);
             fputs(", \"ty\": ", f);
@@ -1448,17 +1424,37 @@ static int write_json(cmp_run *r)
         fputs("},\n", f);
     }
     fputs("  \"colour_scale\": {\"quantity\": \"per-triangle L2 stretch\", \"stops\": [", f);
-    for (i = 0; i < CMP_SCALE_N; i++)
-        fprintf(f, "%s%.2f", i ? ", " : "", cmp_scale_stops[i]);
+    for (i = 0; i < TRS_STRETCH_STOPS; i++)
+        fprintf(f, "%s%.2f", i ? ", " : "", trs_stretch_scale_stop(i, NULL));
     fputs("], \"rgb\": [", f);
-    for (i = 0; i < CMP_SCALE_N; i++)
-        fprintf(f, "%s[%d, %d, %d]", i ? ", " : "", cmp_scale_rgb[i][0], cmp_scale_rgb[i][1],
-                cmp_scale_rgb[i][2]);
+    for (i = 0; i < TRS_STRETCH_STOPS; i++) {
+        uint8_t c[3];
+        trs_stretch_scale_stop(i, c);
+        fprintf(f, "%s[%d, %d, %d]", i ? ", " : "", c[0], c[1], c[2]);
+    }
+    trs_stretch_invalid_colour(inv);
     fprintf(f, "], \"interpolation\": \"linear in L2 between stops, clamped\", "
                "\"invalid\": [%d, %d, %d], \"outside\": [%d, %d, %d], \"background\": [%d, %d, %d]},\n",
-            CMP_COLOUR_INVALID[0], CMP_COLOUR_INVALID[1], CMP_COLOUR_INVALID[2],
+            inv[0], inv[1], inv[2],
             CMP_COLOUR_OUTSIDE[0], CMP_COLOUR_OUTSIDE[1], CMP_COLOUR_OUTSIDE[2],
             CMP_COLOUR_BACKGROUND[0], CMP_COLOUR_BACKGROUND[1], CMP_COLOUR_BACKGROUND[2]);
+    fputs("  \"labels\": {", f);
+    {
+        const char *nm[3] = {"overview", "closeup", "heatmap"};
+        char(*L[3])[200] = {r->lab_over, r->lab_close, r->lab_heat};
+        int k, first = 1;
+        for (k = 0; k < 3; k++) {
+            if (!L[k][0][0])
+                continue;
+            fprintf(f, "%s\"%s\": {\"flatten\": ", first ? "" : ", ", nm[k]);
+            cli_json_str(f, L[k][0]);
+            fputs(", \"projection\": ", f);
+            cli_json_str(f, L[k][1]);
+            fputs("}", f);
+            first = 0;
+        }
+    }
+    fputs("},\n", f);
     if (r->wrote_field) {
         fputs("  \"stretch_field\": ", f);
         cli_json_str(f, r->field_used);
@@ -1497,6 +1493,73 @@ static void md_worst(FILE *f, cmp_run *r, size_t *order, int method)
     }
 }
 
+/* An SNR table cell: "n/a (no valid reference)" for NaN. */
+static void snr_cell(double v, int exact, char *buf, size_t n)
+{
+    if (isnan(v))
+        snprintf(buf, n, "n/a (no valid reference)");
+    else
+        snprintf(buf, n, "%s%.4g", exact ? "&ge; " : "", v);
+}
+
+/* The verdict paragraph: per-parcel outcome first, then what the totals
+ * say, and whether the two agree. */
+static void md_verdict(FILE *f, const cmp_run *r)
+{
+    const trs_compare_summary *S = &r->sum;
+    size_t nclean = S->parcels - (S->artefact_parcels < S->parcels ? S->artefact_parcels : 0);
+    static const char *VERDICT[4] = {"neither (a tie)", "flattening", "projection",
+                                     "mixed: the totals and the per-parcel majority disagree"};
+    fprintf(f, "**Lower L2 stretch: %s.**  Lower Linf stretch: %s.\n\n", VERDICT[S->l2_verdict],
+            VERDICT[S->linf_verdict]);
+    fprintf(f, "Per parcel (%zu%s; a tie = within %g relative): L2 lower with flattening on %zu, "
+               "with projection on %zu, tied on %zu; Linf: %zu / %zu / %zu.\n\n",
+            nclean, S->artefact_parcels && S->artefact_parcels < S->parcels
+                        ? " not flagged as TIN artefacts"
+                        : "",
+            TRS_COMPARE_TIE, S->l2_clean.flatten, S->l2_clean.projection, S->l2_clean.ties,
+            S->linf_clean.flatten, S->linf_clean.projection, S->linf_clean.ties);
+    if (S->artefact_parcels) {
+        size_t p;
+        fprintf(f, "**%zu parcel(s) flagged as TIN artefacts**: their TIN has triangles steeper "
+                   "than the source data's steepest facet (%.2f deg) by more than %.1f deg "
+                   "(walls where Z is extrapolated beyond the data).  They are reported apart: the "
+                   "table's totals, medians and means below cover the other parcels, its rows "
+                   "\"every parcel\" and \"flagged parcel(s) only\" include them.%s\n\n",
+                S->artefact_parcels, S->source_max_slope_deg, TRS_COMPARE_STEEP_MARGIN,
+                S->artefact_parcels == S->parcels ? "  (Every parcel is flagged: the totals cover them all.)" : "");
+        fprintf(f, "| fid | steep triangles | steep area (m^2) | steepest (deg) | flatten L2 | "
+                   "projection L2 |\n|---:|---:|---:|---:|---:|---:|\n");
+        for (p = 0; p < r->m.nparcels; p++) {
+            const trs_compare_parcel *c = &r->cpar[p];
+            char a1[64], b1[64];
+            if (!c->artefact)
+                continue;
+            cmp_fmt_pair(c->method[0].l2_stretch, c->method[1].l2_stretch, a1, b1, sizeof a1);
+            fprintf(f, "| %lld | %zu | %.1f | %.1f | %s | %s |\n", (long long)c->fid,
+                    c->steep_triangles, c->steep_area, c->max_slope_deg, a1, b1);
+        }
+        fputc('\n', f);
+    } else if (!r->synthetic) {
+        fprintf(f, "No parcel has TIN triangles steeper than the source data's steepest facet "
+                   "(%.2f deg).\n\n",
+                S->source_max_slope_deg);
+    }
+    if (!r->synthetic) {
+        fprintf(f, "SNR reference: the as-rigid-as-possible map refined for %d iterations, which "
+                   "is derived from flattening; SNR is therefore counted only over the %zu "
+                   "parcel(s) (%zu pixels) where that reference is less stretched (L2) than both "
+                   "methods.  ",
+                r->o.ref_refine, r->snr_ok_parcels, r->snr_ok_pixels);
+        if (r->ref_beaten[0] || r->ref_beaten[1])
+            fprintf(f, "The reference is no better than flattening on %zu parcel(s) and no "
+                       "better than projection on %zu: there a method beats the reference and "
+                       "SNR says nothing.",
+                    r->ref_beaten[0], r->ref_beaten[1]);
+        fputs("\n\n", f);
+    }
+}
+
 static int write_md(cmp_run *r)
 {
     FILE *f = open_out(r, "summary.md");
@@ -1508,23 +1571,62 @@ static int write_md(cmp_run *r)
         fprintf(f, "# terrascene compare: %s\n\n%s.\n\n", r->syn.name, r->syn.description);
     else
         fprintf(f, "# terrascene compare: flattening vs. projection\n\n");
+    md_verdict(f, r);
     fprintf(f, "| | flatten | projection |\n|---|---:|---:|\n");
-    fprintf(f, "| SNR_rms vs. %s (larger is better) | %s%.3f | %s%.3f |\n",
-            r->synthetic ? "exact unfolding" : "converged ARAP map",
-            r->M[0].snr_exact ? "&ge; " : "", r->M[0].snr, r->M[1].snr_exact ? "&ge; " : "",
-            r->M[1].snr);
-    if (r->steep_q)
-        fprintf(f, "| SNR_rms, steepest quarter of the parcels (%zu, mean slope >= %.1f deg) | "
-                   "%s%.3f | %s%.3f |\n",
-                r->steep_q, r->steep_q_slope, r->M[0].snr_steep_exact ? "&ge; " : "",
-                r->M[0].snr_steep, r->M[1].snr_steep_exact ? "&ge; " : "", r->M[1].snr_steep);
-    if (r->have_close)
-        fprintf(f, "| SNR_rms, close-up of the steepest parcel | %s%.3f | %s%.3f |\n",
-                r->M[0].snr_close_exact ? "&ge; " : "", r->M[0].snr_close,
-                r->M[1].snr_close_exact ? "&ge; " : "", r->M[1].snr_close);
-    fprintf(f, "| L2 stretch (1 = isometric) | %.4f | %.4f |\n", F->l2_stretch, P->l2_stretch);
-    fprintf(f, "| Linf stretch (worst triangle) | %.4f | %.4f |\n", F->linf_stretch,
-            P->linf_stretch);
+    if (r->snr_ok_pixels)
+        fprintf(f, "| SNR_rms vs. %s (larger is better)%s | %s%.4g | %s%.4g |\n",
+                r->synthetic ? "exact unfolding" : "converged ARAP map",
+                r->synthetic ? "" : ", parcels where the reference is less stretched than both",
+                r->snr_ok_exact[0] ? "&ge; " : "", r->snr_ok[0], r->snr_ok_exact[1] ? "&ge; " : "",
+                r->snr_ok[1]);
+    else
+        fprintf(f, "| SNR_rms | not reported: no parcel's reference map is less stretched than "
+                   "both methods | |\n");
+    if (!r->synthetic)
+        fprintf(f, "| SNR_rms over all pixels (reference derived from flattening) | %s%.4g | "
+                   "%s%.4g |\n",
+                r->M[0].snr_exact ? "&ge; " : "", r->M[0].snr, r->M[1].snr_exact ? "&ge; " : "",
+                r->M[1].snr);
+    if (r->steep_q) {
+        char a1[48], b1[48];
+        snr_cell(r->M[0].snr_steep, r->M[0].snr_steep_exact, a1, sizeof a1);
+        snr_cell(r->M[1].snr_steep, r->M[1].snr_steep_exact, b1, sizeof b1);
+        fprintf(f, "| SNR_rms, steepest quarter of the parcels (%zu, mean slope >= %.1f deg)%s | "
+                   "%s | %s |\n",
+                r->steep_q, r->steep_q_slope,
+                r->synthetic ? "" : ", where the reference is less stretched than both", a1, b1);
+    }
+    if (r->have_close) {
+        char a1[48], b1[48];
+        snr_cell(r->M[0].snr_close, r->M[0].snr_close_exact, a1, sizeof a1);
+        snr_cell(r->M[1].snr_close, r->M[1].snr_close_exact, b1, sizeof b1);
+        fprintf(f, "| SNR_rms, close-up of the steepest parcel | %s | %s |\n", a1, b1);
+    }
+    {
+        char a1[64], b1[64];
+        const trs_compare_summary *S = &r->sum;
+        const char *which = S->artefact_parcels && S->artefact_parcels < S->parcels
+                                ? ", parcels not flagged"
+                                : "";
+        cmp_fmt_pair(F->l2_stretch, P->l2_stretch, a1, b1, sizeof a1);
+        fprintf(f, "| L2 stretch (1 = isometric)%s | %s | %s |\n", which, a1, b1);
+        cmp_fmt_pair(F->linf_stretch, P->linf_stretch, a1, b1, sizeof a1);
+        fprintf(f, "| Linf stretch (worst triangle)%s | %s | %s |\n", which, a1, b1);
+        cmp_fmt_pair(S->clean[0].median_l2, S->clean[1].median_l2, a1, b1, sizeof a1);
+        fprintf(f, "| median parcel L2%s | %s | %s |\n", which, a1, b1);
+        cmp_fmt_pair(S->clean[0].median_linf, S->clean[1].median_linf, a1, b1, sizeof a1);
+        fprintf(f, "| median parcel Linf%s | %s | %s |\n", which, a1, b1);
+        cmp_fmt_pair(S->clean[0].area_mean_l2, S->clean[1].area_mean_l2, a1, b1, sizeof a1);
+        fprintf(f, "| area-weighted mean parcel L2%s | %s | %s |\n", which, a1, b1);
+        if (S->artefact_parcels) {
+            cmp_fmt_pair(S->all[0].total.l2_stretch, S->all[1].total.l2_stretch, a1, b1, sizeof a1);
+            fprintf(f, "| L2 stretch, every parcel (artefacts included) | %s | %s |\n", a1, b1);
+            cmp_fmt_pair(S->artefact[0].total.l2_stretch, S->artefact[1].total.l2_stretch, a1, b1,
+                     sizeof a1);
+            fprintf(f, "| L2 stretch, the %zu flagged parcel(s) only | %s | %s |\n",
+                    S->artefact_parcels, a1, b1);
+        }
+    }
     fprintf(f, "| angle distortion (1 = conformal) | %.4f | %.4f |\n", F->angle_distortion,
             P->angle_distortion);
     fprintf(f, "| area distortion (1 = equiareal) | %.4f | %.4f |\n", F->area_distortion,
@@ -1549,14 +1651,14 @@ static int write_md(cmp_run *r)
         fprintf(f, "![close-up of the steepest parcel (fid %lld, %.1f deg)](closeup.png)\n\n",
                 (long long)r->m.fid[r->steep], r->pslope[r->steep]);
     fprintf(f, "![texture stretch heat maps](heatmaps.png)\n\n![SNR renders](snr.png)\n");
-    order = trs_mallocarray(r->m.nparcels ? r->m.nparcels : 1, sizeof *order);
+    order = trs_alloc_array(r->m.nparcels ? r->m.nparcels : 1, sizeof *order);
     if (order && r->m.nparcels > 1) {
         for (p = 0; p < r->m.nparcels; p++)
             order[p] = p;
         md_worst(f, r, order, TRS_MAP_PROJECTION);
         md_worst(f, r, order, TRS_MAP_FLATTEN);
     }
-    trs_mfree(order);
+    trs_free(order);
     fprintf(f, "\nPer-parcel figures: metrics.csv.  Texture coordinates: flatten.obj, "
                "projection.obj%s.\n",
             r->synthetic ? ", reference.obj (exact unfolding)" : "");
@@ -1566,23 +1668,23 @@ static int write_md(cmp_run *r)
 static int write_stretch_field(cmp_run *r, const cli_inputs *in)
 {
     size_t n = r->m.nparcels, p;
-    double *v = trs_mallocarray(n ? n : 1, sizeof *v);
+    double *v = trs_alloc_array(n ? n : 1, sizeof *v);
     int method = 0, rc;
     if (!v)
         return nomem();
     for (p = 0; p < n; p++)
         v[p] = r->M[r->o.method].parcel[p].l2_stretch;
-    rc = io_vector_write_field(r->ctx, in->parcels, r->o.field, IO_FIELD_REAL, n, r->m.fid, NULL,
+    rc = trs_layer_write_field(r->ctx, in->parcels, r->o.field, TRS_FIELD_REAL, n, r->m.fid, NULL,
                                v, r->field_used, sizeof r->field_used, &method);
-    trs_mfree(v);
+    trs_free(v);
     if (rc)
-        return fail(r, method == IO_WRITE_PARTIAL ? "writing the stretch field (stopped half-way)"
+        return fail(r, method == TRS_WRITE_PARTIAL ? "writing the stretch field (stopped half-way)"
                                                   : "writing the stretch field (the layer is unchanged)");
     r->wrote_field = 1;
     if (!r->quiet)
         fprintf(stderr, "terrascene compare: wrote %s L2 stretch of %zu parcels to field %s (%s)\n",
                 METHOD_NAME[r->o.method], n, r->field_used,
-                method == IO_WRITE_TRANSACTION ? "one transaction" : "copy and rename");
+                method == TRS_WRITE_TRANSACTION ? "one transaction" : "copy and rename");
     return 0;
 }
 
@@ -1731,15 +1833,16 @@ static void run_free(cmp_run *r)
     int mth;
     for (mth = 0; mth < 2; mth++) {
         cmp_method *M = &r->M[mth];
-        trs_mfree(M->tri_l2), trs_mfree(M->parcel), trs_mfree(M->aligned);
-        trs_mfree(M->over), trs_mfree(M->close), trs_mfree(M->unlit);
+        trs_free(M->parcel), trs_free(M->aligned);
+        trs_free(M->over), trs_free(M->close), trs_free(M->unlit);
     }
-    trs_mfree(r->snr_acc), trs_mfree(r->snr_px);
-    trs_mfree(r->ref), trs_mfree(r->ref_rgba), trs_mfree(r->tris_buf), trs_mfree(r->obj_face);
-    trs_mfree(r->pvert), trs_mfree(r->pslope), trs_mfree(r->parea);
-    trs_mfree((void *)r->pveg), trs_mfree(r->ptex), trs_mfree(r->m.fid), trs_mfree(r->syn_xyz);
-    trs_mfree(r->tex.rgba);
-    synth_mesh_free(&r->syn);
+    trs_free(r->snr_acc), trs_free(r->snr_px), trs_free(r->ref_pl2), trs_free(r->cpar);
+    trs_compare_destroy(r->cmp);
+    trs_free(r->ref), trs_free(r->ref_rgba), trs_free(r->tris_buf), trs_free(r->obj_face);
+    trs_free(r->pvert), trs_free(r->pslope), trs_free(r->parea);
+    trs_free((void *)r->pveg), trs_free(r->ptex), trs_free(r->m.fid), trs_free(r->syn_xyz);
+    trs_free(r->tex.rgba);
+    trs_synth_free(&r->syn);
     trs_scene_destroy(r->scene);
     trs_ctx_destroy(r->ctx);
 }
@@ -1776,7 +1879,7 @@ int cmd_compare(int argc, char **argv)
     }
     /* the texture of the SNR renders (and of the synthetic surfaces) */
     if (R.o.texture) {
-        if (io_image_read(R.ctx, R.o.texture, &R.tex)) {
+        if (trs_image_read(R.ctx, R.o.texture, &R.tex.w, &R.tex.h, &R.tex.rgba)) {
             fail(&R, "--texture");
             goto out;
         }
@@ -1800,15 +1903,15 @@ int cmd_compare(int argc, char **argv)
         goto out;
     }
     R.np_tri = R.m.pstart[R.m.nparcels];
-    R.obj_face = trs_mallocarray(R.m.nt ? R.m.nt : 1, sizeof *R.obj_face);
+    R.obj_face = trs_alloc_array(R.m.nt ? R.m.nt : 1, sizeof *R.obj_face);
     if (!R.obj_face) {
         nomem();
         goto out;
     }
     memset(R.obj_face, 0xff, (R.m.nt ? R.m.nt : 1) * sizeof *R.obj_face);
     if (make_reference(&R) || flatten_method(&R, TRS_MAP_FLATTEN, R.o.refine) ||
-        flatten_method(&R, TRS_MAP_PROJECTION, R.o.refine) || method_metrics(&R, TRS_MAP_FLATTEN) ||
-        method_metrics(&R, TRS_MAP_PROJECTION) || parcel_stats(&R))
+        flatten_method(&R, TRS_MAP_PROJECTION, R.o.refine) || compare_stage(&R) ||
+        parcel_stats(&R))
         goto out;
     if (!R.quiet)
         fprintf(stderr, "terrascene compare: L2 stretch flatten %.4f, projection %.4f\n",
@@ -1822,7 +1925,7 @@ int cmd_compare(int argc, char **argv)
         char *tp = path_in(&R, "texture.png");
         int w = tp ? trs_image_write(R.ctx, tp, R.tex.w, R.tex.h, 4, R.tex.rgba, 4 * (size_t)R.tex.w)
                    : TRS_ERR_NOMEM;
-        trs_mfree(tp);
+        trs_free(tp);
         if (w) {
             fail(&R, "writing texture.png");
             goto out;

@@ -903,7 +903,9 @@ typedef struct trs_render_opts {
     double outline_width;  /**< outline width in pixels (default 1.5) */
     uint8_t sky_top[3], sky_horizon[3]; /**< sky gradient */
     int preview;           /**< non-zero: half resolution, 1 spp, no shadows */
-    double stretch_max;    /**< STRETCH shade: L2 value at the top of the colour scale (default 2) */
+    double stretch_max;    /**< STRETCH shade: L2 value at the top stop of the stretch colour scale
+                                (trs_stretch_colour; default 2 = the scale as documented, other values
+                                stretch it linearly from 1) */
     int composite_sky;     /**< non-zero: the sky is composited into rgba where rays miss
                                 (alpha 255 everywhere); 0 (default): straight alpha, alpha =
                                 covered share of the pixel, 0 where nothing was hit */
@@ -995,6 +997,238 @@ TRS_API int trs_scene_run(trs_ctx *ctx, trs_scene *scene, const trs_run_opts *op
  *  scene.  Since 0.2. */
 TRS_API double trs_estimate_seconds(const trs_scene *scene, const trs_run_opts *run,
                                     const trs_render_opts *render);
+
+/* ======================================================================
+ * Comparison: flattening vs. projection (issue 14; api_compare.c)
+ * ==================================================================== */
+
+/** Options of trs_compare_run (trs_compare_opts_init fills the defaults). */
+typedef struct trs_compare_opts {
+    /** Two per-parcel figures are a tie when they differ by at most
+     *  tie_tolerance times the larger (default TRS_COMPARE_TIE, 1e-7). */
+    double tie_tolerance;
+    /** A parcel is flagged as a TIN artefact when one of its triangles is
+     *  steeper than the source data's steepest facet by more than this
+     *  (degrees, default TRS_COMPARE_STEEP_MARGIN, 1). */
+    double steep_margin_deg;
+} trs_compare_opts;
+
+#define TRS_COMPARE_TIE 1e-7
+#define TRS_COMPARE_STEEP_MARGIN 1.0
+
+TRS_API void trs_compare_opts_init(trs_compare_opts *opts);
+
+/** Which method is better on one figure (lower stretch). */
+enum trs_compare_winner {
+    TRS_WIN_TIE = 0,    /**< within tie_tolerance */
+    TRS_WIN_FLATTEN = 1,    /**< flattening lower */
+    TRS_WIN_PROJECTION = 2,  /**< projection lower */
+    TRS_WIN_MIXED = 3       /**< summary only: the clean totals and the
+                                      per-parcel majority disagree */
+};
+
+/** One parcel of a comparison (input order). */
+typedef struct trs_compare_parcel {
+    int64_t fid;
+    trs_distortion method[2];  /**< per enum trs_mapping */
+    double mean_slope_deg;     /**< area-weighted mean slope of its TIN triangles */
+    double max_slope_deg;      /**< its steepest TIN triangle */
+    double surface_area;       /**< m^2 (3D) */
+    size_t vertices, triangles;
+    size_t steep_triangles;    /**< triangles steeper than the source data (+ margin) */
+    double steep_area;         /**< their surface area, m^2 */
+    int artefact;              /**< non-zero: steep_triangles > 0 (reported apart) */
+    int l2_winner, linf_winner;/**< enum trs_compare_winner (never MIXED) */
+} trs_compare_parcel;
+
+/** Per-parcel outcome counts of one figure. */
+typedef struct trs_compare_tally {
+    size_t flatten, projection, ties; /**< parcels where each is lower / ties */
+} trs_compare_tally;
+
+/** Robust figures of one method over a set of parcels. */
+typedef struct trs_compare_figures {
+    trs_distortion total;      /**< combined (L2: sqrt of the area-weighted mean of
+                                    squared L2; Linf the maximum) */
+    double median_l2, median_linf; /**< medians of the per-parcel figures */
+    double area_mean_l2;       /**< area-weighted mean of per-parcel L2 */
+} trs_compare_figures;
+
+/** The scene's comparison.  "clean" = the parcels not flagged as
+ *  artefacts (all parcels when none is); "all" = every parcel with
+ *  triangles; "artefact" = the flagged ones. */
+typedef struct trs_compare_summary {
+    size_t parcels;            /**< parcels with triangles */
+    size_t artefact_parcels;
+    double source_max_slope_deg; /**< steepest facet of the source data: the
+                                    elevation points' own triangles in the TIN
+                                    (three point corners), an input TIN's
+                                    triangles, the DEM's cells (two triangles
+                                    each), or a mesh scene's triangles */
+    trs_compare_figures all[2], clean[2], artefact[2]; /**< per enum trs_mapping */
+    trs_compare_tally l2_clean, linf_clean, l2_all, linf_all;
+    /** Verdict on L2 over the clean parcels (enum trs_compare_winner): the
+     *  method with the lower clean total and the per-parcel majority (wins
+     *  vs. losses, ties aside) when they agree or one of them is a tie;
+     *  TIE when both are (or there are no parcels); MIXED when they point
+     *  to opposite methods. */
+    int l2_verdict;
+    int linf_verdict;          /**< the same for Linf */
+} trs_compare_summary;
+
+/** The SNR protocol's alignment (README "Does flattening help?"), per
+ *  surface (parcel and tri_component of the flattening) of the scene's
+ *  parcel triangles (the first parcel_tri_start[parcels] TIN triangles):
+ *  @p reference (6 doubles per such triangle: corner u, v) is scaled in
+ *  place to metres (its UV area to the surface's 3D area) and moved to
+ *  start at (0, 0); then each of the @p n maps uv[k] (6 doubles per TIN
+ *  triangle, e.g. trs_uv_view.uv) is mapped onto it by the least-squares
+ *  similarity without reflection (trs_fit_similarity), corners weighted by
+ *  a third of their triangle's area, into aligned[k] (6 per parcel
+ *  triangle).  first_sim (optional, 4 per map) gets each map's similarity
+ *  on the first surface, *surfaces (optional) the surface count.
+ *  @return TRS_OK, TRS_ERR_MISUSE (NULL argument, no TIN or flattening),
+ *  TRS_ERR_NOMEM.  Since 0.2. */
+TRS_API int trs_compare_align(trs_ctx *ctx, const trs_scene *scene, double *reference, size_t n,
+                              const double *const *uv, double *const *aligned, double *first_sim,
+                              size_t *surfaces);
+
+/** One view of the SNR protocol (README "Does flattening help?"). */
+typedef struct trs_snr_view {
+    int width, height, spp;     /**< render size and samples per pixel (1, 4, 9, 16) */
+    trs_camera camera;
+    const uint8_t *texture;     /**< RGBA8, tex_w x tex_h, tightly packed; it tiles */
+    int tex_w, tex_h;
+    const char *texture_name;   /**< for messages (NULL: "texture") */
+} trs_snr_view;
+
+/** SNR_rms of @p n maps against @p reference in one view: the scene's
+ *  parcel triangles (as trs_compare_align: 6 doubles per parcel triangle,
+ *  reference and maps aligned to it, in metres) rendered unlit with the
+ *  texture, one repeat set so that the texture is magnified everywhere in
+ *  view (a texel spans at least 1.5 pixels, grazing views counted up to
+ *  cos = 0.25); Rec. 709 luma over the pixels whose centre ray hits a parcel
+ *  and that are fully covered.  snr[k] gets map k's SNR_rms; identical
+ *  renders (+inf) give the bound for one luma level in one pixel,
+ *  sqrt(sum ref^2), with identical[k] = 1.  *pixels (optional) the pixels
+ *  counted; per parcel (optional): parcel_sums 1 + n doubles (sum ref^2,
+ *  then sum (ref - map k)^2), parcel_pixels, accumulated (+=);
+ *  rgba (optional, n + 1 buffers of width * height * 4): the reference's
+ *  then each map's render.  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_NOMEM,
+ *  TRS_ERR_CANCELLED never (no progress).  Since 0.2. */
+TRS_API int trs_compare_snr(trs_ctx *ctx, const trs_scene *scene, const trs_snr_view *view,
+                            const double *reference, size_t n, const double *const *maps,
+                            double *snr, int *identical, size_t *pixels, double *parcel_sums,
+                            size_t *parcel_pixels, uint8_t *const *rgba);
+
+/* For a distortion view (the plugin's dock): run trs_compare_run once both
+ * mappings exist; colour TIN triangle t by trs_stretch_colour(
+ * trs_compare_triangle_l2(cmp, method, NULL)[t]) (NaN: outside land, draw
+ * it neutral; trs_render_buffers.tri gives the TIN triangle per
+ * pixel), draw the legend from trs_stretch_scale_stop; the scene's figures
+ * for both methods are trs_compare_get_summary's clean[] / all[] and the
+ * verdicts, a clicked parcel's (the fid buffer -> parcel index) are
+ * trs_compare_get_parcel's method[TRS_MAP_FLATTEN / _PROJECTION] L2 and
+ * Linf.  Costs about 1 microsecond per triangle (9 ms for the 12,864
+ * triangles of samples/hilla). */
+typedef struct trs_compare trs_compare;
+
+/** Compare the two mappings of @p scene (both must have been computed,
+ *  trs_scene_flatten with TRS_MAP_FLATTEN and TRS_MAP_PROJECTION, or
+ *  trs_scene_run with both bits): per parcel the distortion of each
+ *  method, slopes, the TIN-artefact flag and the winner of L2 and Linf;
+ *  per triangle each method's L2 stretch (scaled as in trs_distortion,
+ *  per surface); the scene's robust figures and verdict.  The result is
+ *  a snapshot: it does not change when the scene does.  opts NULL:
+ *  defaults.  @return TRS_OK, TRS_ERR_MISUSE (NULL argument, a mapping
+ *  missing, bad option), TRS_ERR_NOMEM.  Since 0.2. */
+TRS_API int trs_compare_run(trs_ctx *ctx, const trs_scene *scene, const trs_compare_opts *opts,
+                            trs_compare **out);
+TRS_API void trs_compare_destroy(trs_compare *cmp);
+
+/** The summary.  @return TRS_OK, TRS_ERR_MISUSE. */
+TRS_API int trs_compare_get_summary(trs_ctx *ctx, const trs_compare *cmp,
+                                    trs_compare_summary *out);
+/** Parcels compared (the scene's TIN parcels, with or without triangles). */
+TRS_API size_t trs_compare_parcel_count(const trs_compare *cmp);
+/** Parcel @p i (input order).  @return TRS_OK, TRS_ERR_MISUSE (range). */
+TRS_API int trs_compare_get_parcel(trs_ctx *ctx, const trs_compare *cmp, size_t i,
+                                   trs_compare_parcel *out);
+/** Per TIN triangle L2 stretch of @p method, borrowed (valid while @p cmp
+ *  lives): *count gets the TIN's triangle count; NaN for "outside" and
+ *  zero-area triangles, +inf for degenerate UV triangles.  NULL on misuse. */
+TRS_API const double *trs_compare_triangle_l2(const trs_compare *cmp, int method, size_t *count);
+/** Per TIN triangle: non-zero when it is steeper than the source data
+ *  (+ margin), borrowed as above. */
+TRS_API const uint8_t *trs_compare_triangle_steep(const trs_compare *cmp, size_t *count);
+
+/* ---- developable test surfaces and the similarity fit ---------------------
+ * The surfaces `compare --synthetic` and the tests use (compare_synth.c):
+ * height fields whose triangulation is itself developable, with the exact
+ * isometric unfolding: "ridge" (two 40-degree faces), "cylinder" (slopes to
+ * 70 degrees), "cone" (35 degrees), "three-triangles" (the seed paper's
+ * strip). */
+typedef struct trs_synth_surface {
+    const char *name;        /**< static */
+    const char *description; /**< one line, static */
+    size_t nv, nt;
+    double *xyz;             /**< 3 per vertex, metres, near (0, 0) */
+    int32_t *tri;            /**< 3 per triangle, counter-clockwise seen from above */
+    double *uv_exact;        /**< 2 per vertex: the exact unfolding (metres, isometric,
+                                  the orientation of the surface seen from above) */
+} trs_synth_surface;
+
+/** Name of surface @p i (0 ..), NULL past the last.  Since 0.2. */
+TRS_API const char *trs_synth_name(size_t i);
+/** Make surface @p name into @p out (its arrays are the caller's:
+ *  trs_synth_free).  @return TRS_OK, TRS_ERR_MISUSE (unknown name: the
+ *  message lists the names), TRS_ERR_NOMEM; on failure @p out is empty.
+ *  Since 0.2. */
+TRS_API int trs_synth_make(trs_ctx *ctx, const char *name, trs_synth_surface *out);
+TRS_API void trs_synth_free(trs_synth_surface *s);
+
+/** Least-squares similarity without reflection (Umeyama 1991 restricted to
+ *  rotations; in 2D z -> c z + t): dst ~ s R src + t over @p n points of 2
+ *  doubles, optional weights @p w (NULL = 1); sim = {a, b, tx, ty} with
+ *  s R = [[a, -b], [b, a]].  @return 0, or -1 when the source points are
+ *  all equal (sim is then a translation).  Since 0.2. */
+TRS_API int trs_fit_similarity(size_t n, const double *src, const double *dst, const double *w,
+                               double sim[4]);
+/** Apply @p sim to n points of 2 doubles (in place allowed).  Since 0.2. */
+TRS_API void trs_apply_similarity(const double sim[4], size_t n, const double *in, double *out);
+
+/* ---- helpers for front ends written in C (the CLI) ----------------------- */
+
+/** Allocate @p count x @p size bytes through the library's allocator (so
+ *  trs_debug_fail_alloc_after reaches the caller's allocations too), NULL
+ *  on overflow or failure; release with trs_free.  _zero: zeroed.
+ *  Since 0.2. */
+TRS_API void *trs_alloc_array(size_t count, size_t size);
+TRS_API void *trs_alloc_zero(size_t count, size_t size);
+
+/** Read an image file (PNG, JPEG, TIFF, ... through OpenImageIO) as RGBA8,
+ *  rows top to bottom, tightly packed (grey / RGB expanded, alpha 255 when
+ *  absent): *rgba is the caller's (trs_free).  @return TRS_OK,
+ *  TRS_ERR_MISUSE, TRS_ERR_IO (naming the file), TRS_ERR_NOMEM.
+ *  Since 0.2. */
+TRS_API int trs_image_read(trs_ctx *ctx, const char *path, int *w, int *h, uint8_t **rgba);
+
+/* ---- the one stretch colour scale ----------------------------------------
+ * Used by render --shade stretch, compare's heat maps and the plugin's
+ * distortion view: piecewise linear in L2 stretch between TRS_STRETCH_STOPS
+ * stops (trs_stretch_scale_stop), clamped below the first and above the
+ * last; a non-finite value (degenerate UV triangle) gets the "invalid"
+ * colour. */
+#define TRS_STRETCH_STOPS 7
+
+/** Colour of L2 stretch @p l2 on the scale (RGB8, rounded to nearest).
+ *  Thread-safe, no context.  Since 0.2. */
+TRS_API void trs_stretch_colour(double l2, uint8_t rgb[3]);
+/** Stop @p i (0 .. TRS_STRETCH_STOPS-1): its L2 value and colour.
+ *  @return the value, NaN for i out of range (rgb untouched). */
+TRS_API double trs_stretch_scale_stop(int i, uint8_t rgb[3]);
+/** The colour of non-finite values (a degenerate UV triangle). */
+TRS_API void trs_stretch_invalid_colour(uint8_t rgb[3]);
 
 #ifdef __cplusplus
 }

@@ -25,8 +25,10 @@
  * Similarity: Umeyama (1991), "Least-squares estimation of transformation
  * parameters between two point patterns", restricted to rotations (no
  * reflection); in 2D its solution is the complex least-squares fit
- * z -> c z + t.  GPL-2.0-or-later. */
-#include "compare_lib.h"
+ * z -> c z + t.  Library file (public through api_compare.c: trs_synth_make,
+ * trs_fit_similarity); `compare` and the tests use the same surfaces.
+ * GPL-2.0-or-later. */
+#include "compare_synth.h"
 #include "trs_internal.h"
 
 #include <math.h>
@@ -54,9 +56,9 @@ void synth_mesh_free(synth_mesh *m)
 {
     if (!m)
         return;
-    trs_mfree(m->xyz);
-    trs_mfree(m->tri);
-    trs_mfree(m->uv_exact);
+    trs_free(m->xyz);
+    trs_free(m->tri);
+    trs_free(m->uv_exact);
     memset(m, 0, sizeof *m);
 }
 
@@ -64,9 +66,9 @@ static int synth_alloc(synth_mesh *m, size_t nv, size_t nt)
 {
     m->nv = nv;
     m->nt = nt;
-    m->xyz = trs_mallocarray(3 * nv, sizeof *m->xyz);
-    m->tri = trs_mallocarray(3 * nt, sizeof *m->tri);
-    m->uv_exact = trs_mallocarray(2 * nv, sizeof *m->uv_exact);
+    m->xyz = trs_alloc_array(3 * nv, sizeof *m->xyz);
+    m->tri = trs_alloc_array(3 * nt, sizeof *m->tri);
+    m->uv_exact = trs_alloc_array(2 * nv, sizeof *m->uv_exact);
     if (!m->xyz || !m->tri || !m->uv_exact) {
         synth_mesh_free(m);
         return TRS_ERR_NOMEM;
