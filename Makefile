@@ -54,7 +54,7 @@ BENCHES:= $(BENCH_C:tests/bench/%.c=$(B)/bench/%)
 SO      := $(B)/libterrascene.so.$(VERSION)
 AR_LIB  := $(B)/libterrascene.a
 
-.PHONY: all deps check-test-deps test test-c test-asan test-faults test-valgrind test-cli test-python test-plugin bench demo install \
+.PHONY: web-deps all deps check-test-deps test test-c test-asan test-faults test-valgrind test-cli test-python test-plugin bench demo install \
         plugin-zip check-header clean check-deps
 .DEFAULT_GOAL := all
 
@@ -163,7 +163,15 @@ test-valgrind: all $(VG_TESTS)
 	  valgrind -q --error-exitcode=99 --leak-check=full --errors-for-leak-kinds=definite \
 	    --suppressions=tests/tools/valgrind.supp $$t || fail=1; done; exit $$fail
 
-test-cli: all $(EMBREE_REF) $(CGAL_REF)
+# ---- npm packages (pinned in core/web/package.json + package-lock.json): three.js
+# for the exported web page's viewer, the Khronos glTF Validator for the tests.
+WEB_NODE := core/web/node_modules/.package-lock.json
+$(WEB_NODE): core/web/package.json core/web/package-lock.json
+	@if command -v npm >/dev/null 2>&1; then cd core/web && npm ci --no-audit --no-fund; \
+	  else echo "npm not found: the export tests that need node packages will say so"; fi
+web-deps: $(WEB_NODE)
+
+test-cli: all web-deps $(EMBREE_REF) $(CGAL_REF)
 	$(PYTHON) -m pytest -q -p no:cacheprovider tests/cli
 
 # full-disk scans and kill -9 loops over every write path (tests/faults);

@@ -3,8 +3,6 @@
  * (+ MTL) and a metrics JSON file.  GPL-2.0-or-later. */
 #include "cli.h"
 #include "cli_out.h"
-#include "trs_internal.h"
-#include "io_vector.h"
 
 #include <errno.h>
 #include <math.h>
@@ -89,154 +87,25 @@ static void json_distortion(FILE *f, const trs_distortion *d)
     fprintf(f, ", \"flipped\": %zu, \"mirrored\": %zu", d->flipped, d->mirrored);
 }
 
-/* Material name from a vegetation type: letters, digits, '_', '-'. */
-static void mtl_name(char *buf, size_t n, const char *veg, size_t row)
+/* The OBJ through the library's export table: parcels only, map_Kd naming
+ * the texture table's images where they are (the layout flatten -o has
+ * always written). */
+static int write_obj(trs_ctx *ctx, trs_scene *scene, const char *outp, int method, const char *header)
 {
-    size_t i = 0;
-    const char *s = veg ? veg : "";
-    for (; *s && i + 1 < n; s++)
-        buf[i++] = ((*s >= 'a' && *s <= 'z') || (*s >= 'A' && *s <= 'Z') || (*s >= '0' && *s <= '9') ||
-                    *s == '-' || *s == '_')
-                       ? *s
-                       : '_';
-    buf[i] = 0;
-    if (!i)
-        snprintf(buf, n, "texture_%zu", row);
-}
-
-static const char *basename_of(const char *p)
-{
-    const char *s = strrchr(p, '/');
-    return s ? s + 1 : p;
-}
-
-static int write_obj(trs_ctx *ctx, trs_scene *scene, const char *outp, int have_tex, int method,
-                     const char *header)
-{
-    trs_tin_view tv;
-    trs_uv_view uvv;
-    trs_scene_info info;
-    char *mtlp = NULL;
-    FILE *f = NULL, *m = NULL;
-    cli_outfile fo_obj, fo_mtl;
-    int32_t *vmap = NULL, *vtmap = NULL;
-    uint8_t *row_used = NULL;
-    size_t n = strlen(outp), p, t, nvout = 0, nvt = 0;
-    int ok = 0;
-    memset(&fo_obj, 0, sizeof fo_obj);
-    memset(&fo_mtl, 0, sizeof fo_mtl);
-    if (trs_scene_get_tin(ctx, scene, &tv) || trs_scene_get_uv(ctx, scene, method, &uvv) ||
-        trs_scene_get_info(ctx, scene, &info)) {
+    trs_export_opts eo;
+    trs_export_opts_init(&eo);
+    eo.format = TRS_EXPORT_OBJ;
+    eo.method = method;
+    eo.both_mappings = 0;
+    eo.outside = 0;
+    eo.copy_textures = 0;
+    eo.producer = "flatten";
+    eo.comment = header;
+    if (trs_scene_export(ctx, scene, outp, &eo, NULL, NULL) != TRS_OK) {
         cli_error("flatten", "%s", trs_ctx_errmsg(ctx));
         return 1;
     }
-    mtlp = malloc(n + 5);
-    vmap = malloc((tv.vertices + 1) * sizeof *vmap);
-    vtmap = malloc((tv.vertices + 1) * sizeof *vtmap);
-    row_used = calloc(info.textures + 1, 1);
-    if (!mtlp || !vmap || !vtmap || !row_used) {
-        cli_error("flatten", "out of memory");
-        goto done;
-    }
-    memcpy(mtlp, outp, n + 1);
-    if (n > 4 && !strcasecmp(mtlp + n - 4, ".obj"))
-        mtlp[n - 4] = 0;
-    strcat(mtlp, ".mtl");
-    f = cli_out_open("flatten", outp, "w", &fo_obj);
-    if (!f)
-        goto done;
-    fprintf(f, "# terrascene %s flatten: %s\n# v: working CRS %s, metres; vt: v up\n", trs_version(),
-            header, info.crs ? info.crs : "(unknown)");
-    fprintf(f, "mtllib %s\n", basename_of(mtlp));
-    for (t = 0; t < tv.vertices; t++)
-        vmap[t] = vtmap[t] = -1;
-    for (t = 0; t < tv.parcel_tri_start[tv.parcels]; t++) {
-        int k;
-        for (k = 0; k < 3; k++) {
-            int32_t v = tv.tris[3 * t + (size_t)k];
-            if (vmap[v] < 0) {
-                vmap[v] = (int32_t)++nvout;
-                fprintf(f, "v %.9f %.9f %.9f\n", tv.xyz[3 * (size_t)v] + tv.origin[0],
-                        tv.xyz[3 * (size_t)v + 1] + tv.origin[1], tv.xyz[3 * (size_t)v + 2] + tv.origin[2]);
-            }
-        }
-    }
-    for (p = 0; p < tv.parcels; p++) {
-        size_t t0 = tv.parcel_tri_start[p], t1 = tv.parcel_tri_start[p + 1], row = 0;
-        int32_t ncomp = 0, c;
-        int64_t fid = 0;
-        char mname[128] = "parcel";
-        trs_scene_parcel_fid(ctx, scene, p, &fid);
-        if (have_tex) {
-            const char *veg = NULL;
-            if (trs_scene_parcel_texture(ctx, scene, p, &row, NULL) == TRS_OK &&
-                trs_scene_texture_row(ctx, scene, row, NULL, &veg, NULL) == TRS_OK) {
-                mtl_name(mname, sizeof mname, veg, row);
-                row_used[row] = 1;
-            }
-        }
-        for (t = t0; t < t1; t++)
-            if (uvv.tri_component[t] + 1 > ncomp)
-                ncomp = uvv.tri_component[t] + 1;
-        for (c = 0; c < ncomp; c++) {
-            if (ncomp > 1)
-                fprintf(f, "g parcel_%lld_%d\n", (long long)fid, c + 1);
-            else
-                fprintf(f, "g parcel_%lld\n", (long long)fid);
-            fprintf(f, "usemtl %s\n", mname);
-            for (t = t0; t < t1; t++) {
-                int k;
-                if (uvv.tri_component[t] != c)
-                    continue;
-                for (k = 0; k < 3; k++) {
-                    int32_t v = tv.tris[3 * t + (size_t)k];
-                    if (vtmap[v] < 0) {
-                        vtmap[v] = (int32_t)++nvt;
-                        fprintf(f, "vt %.12g %.12g\n", uvv.uv[6 * t + 2 * (size_t)k],
-                                uvv.uv[6 * t + 2 * (size_t)k + 1]);
-                    }
-                }
-                fprintf(f, "f %d/%d %d/%d %d/%d\n", vmap[tv.tris[3 * t]], vtmap[tv.tris[3 * t]],
-                        vmap[tv.tris[3 * t + 1]], vtmap[tv.tris[3 * t + 1]], vmap[tv.tris[3 * t + 2]],
-                        vtmap[tv.tris[3 * t + 2]]);
-            }
-            for (t = t0; t < t1; t++) /* a vertex gets a new vt in each surface */
-                if (uvv.tri_component[t] == c) {
-                    vtmap[tv.tris[3 * t]] = vtmap[tv.tris[3 * t + 1]] = vtmap[tv.tris[3 * t + 2]] = -1;
-                }
-        }
-    }
-    f = NULL;
-    if (cli_out_close("flatten", &fo_obj))
-        goto done;
-    m = cli_out_open("flatten", mtlp, "w", &fo_mtl);
-    if (!m)
-        goto done;
-    fprintf(m, "# terrascene flatten: one material per texture image\n");
-    if (have_tex) {
-        for (p = 0; p < info.textures; p++) {
-            const char *veg = NULL, *path = NULL;
-            char mname[128];
-            if (!row_used[p] || trs_scene_texture_row(ctx, scene, p, NULL, &veg, &path) != TRS_OK)
-                continue;
-            mtl_name(mname, sizeof mname, veg, p);
-            fprintf(m, "newmtl %s\nKa 1 1 1\nKd 1 1 1\nKs 0 0 0\nillum 1\nmap_Kd %s\n\n", mname, path);
-        }
-    } else {
-        fprintf(m, "newmtl parcel\nKa 1 1 1\nKd 0.7 0.7 0.7\nKs 0 0 0\nillum 1\n");
-    }
-    m = NULL;
-    if (cli_out_close("flatten", &fo_mtl))
-        goto done;
-    ok = 1;
-done:
-    cli_out_discard(&fo_obj);
-    cli_out_discard(&fo_mtl);
-    free(mtlp);
-    free(vmap);
-    free(vtmap);
-    free(row_used);
-    return ok ? 0 : 1;
+    return 0;
 }
 
 int cmd_flatten(int argc, char **argv)
@@ -373,7 +242,7 @@ int cmd_flatten(int argc, char **argv)
     }
     if (azfield || az_all != 0) {
         trs_scene_info info;
-        size_t k, j;
+        size_t k;
         if (trs_scene_get_info(ctx, scene, &info) != TRS_OK) {
             cli_error("flatten", "%s", trs_ctx_errmsg(ctx));
             goto done;
@@ -386,33 +255,29 @@ int cmd_flatten(int argc, char **argv)
         for (k = 0; k < info.parcels; k++)
             az[k] = az_all;
         if (azfield) {
-            io_parcels ip;
-            memset(&ip, 0, sizeof ip);
-            if (io_vector_read_parcel_azimuths(ctx, in.parcels, azfield, &ip) != TRS_OK) {
-                cli_error("flatten", "%s", trs_ctx_errmsg(ctx));
-                io_parcels_free(&ip);
+            double *field = malloc((info.parcels + 1) * sizeof *field);
+            if (!field) {
+                cli_error("flatten", "out of memory");
                 goto done;
             }
-            for (k = 0; k < info.parcels; k++) {
-                int64_t fid = 0;
-                trs_scene_parcel_fid(ctx, scene, k, &fid);
-                for (j = 0; j < ip.n; j++)
-                    if (ip.fid[j] == fid) {
-                        if (isfinite(ip.areas[j]))
-                            az[k] = ip.areas[j];
-                        break;
-                    }
+            if (trs_scene_read_parcel_numbers(ctx, scene, in.parcels, azfield, field) != TRS_OK) {
+                cli_error("flatten", "%s", trs_ctx_errmsg(ctx));
+                free(field);
+                goto done;
             }
-            io_parcels_free(&ip);
+            for (k = 0; k < info.parcels; k++)
+                if (isfinite(field[k]))
+                    az[k] = field[k];
+            free(field);
         }
         fo.azimuth = az;
     }
-    t0 = trs_now_seconds();
+    t0 = trs_clock_seconds();
     if (trs_scene_flatten(ctx, scene, &fo, in.quiet ? NULL : cli_progress, NULL) != TRS_OK) {
         cli_error("flatten", "%s", trs_ctx_errmsg(ctx));
         goto done;
     }
-    t1 = trs_now_seconds();
+    t1 = trs_clock_seconds();
     if (fo.scale == TRS_SCALE_FIT)
         snprintf(header, sizeof header, "method %s, scale fit, refine %d",
                  fo.method == TRS_MAP_FLATTEN ? "flatten" : "projection",
@@ -421,7 +286,7 @@ int cmd_flatten(int argc, char **argv)
         snprintf(header, sizeof header, "method %s, scale metric:%.6g, refine %d",
                  fo.method == TRS_MAP_FLATTEN ? "flatten" : "projection", fo.metres_per_repeat,
                  fo.method == TRS_MAP_FLATTEN ? fo.refine : 0);
-    if (outp && write_obj(ctx, scene, outp, in.textures != NULL, fo.method, header))
+    if (outp && write_obj(ctx, scene, outp, fo.method, header))
         goto done;
     {
         trs_scene_info info;

@@ -12,6 +12,7 @@ int cmd_flatten(int argc, char **argv);
 int cmd_geodesic(int argc, char **argv);
 int cmd_render(int argc, char **argv);
 int cmd_compare(int argc, char **argv);
+int cmd_export(int argc, char **argv);
 
 static const struct {
     const char *name;
@@ -25,6 +26,7 @@ static const struct {
     {"geodesic", cmd_geodesic, "fast-marching distances on an OBJ mesh from one vertex"},
     {"render", cmd_render, "ray-cast the textured scene to an image"},
     {"compare", cmd_compare, "flattening vs. projection: renders, heat maps, metrics"},
+    {"export", cmd_export, "the textured scene as glTF/GLB, textured OBJ or a web page"},
 };
 
 static void usage(FILE *f)

@@ -996,6 +996,121 @@ TRS_API int trs_scene_run(trs_ctx *ctx, trs_scene *scene, const trs_run_opts *op
 TRS_API double trs_estimate_seconds(const trs_scene *scene, const trs_run_opts *run,
                                     const trs_render_opts *render);
 
+/* ======================================================================
+ * Export (api_export.c): one call, one format table, one writer file per
+ * format (export_gltf.c, export_obj.c, export_web.c; the TIN formats are
+ * io_tin.c's).  Adding a format = one row in api_export.c + its writer.
+ * ==================================================================== */
+
+/** Export formats (rows of the format table, trs_export_format_get). */
+enum trs_export_format {
+    TRS_EXPORT_AUTO = 0,     /**< from the path: .glb .gltf .obj, a folder ("/" at the end
+                                  or an existing folder): WEB */
+    TRS_EXPORT_GLB = 1,      /**< glTF 2.0 binary, textures embedded */
+    TRS_EXPORT_GLTF = 2,     /**< glTF 2.0 JSON + <name>.bin + texture images beside it */
+    TRS_EXPORT_OBJ = 3,      /**< textured Wavefront OBJ + MTL (+ texture images beside it) */
+    TRS_EXPORT_WEB = 4,      /**< a folder: index.html + scene.glb + a three.js viewer */
+    TRS_EXPORT_TIN_GPKG = 5, /**< the TIN as GeoPackage (what `tin -o X.gpkg` writes) */
+    TRS_EXPORT_TIN_OBJ = 6   /**< the TIN as untextured OBJ (what `tin -o X.obj` writes) */
+};
+
+/** One row of the format table. */
+typedef struct trs_export_format_info {
+    int format;              /**< enum trs_export_format */
+    const char *name;        /**< "glb", "gltf", "obj", "web", "tin-gpkg", "tin-obj" */
+    const char *extension;   /**< ".glb", ...; "/" for a folder */
+    const char *description; /**< one line */
+} trs_export_format_info;
+
+/** Number of rows in the format table.  Since 0.2. */
+TRS_API size_t trs_export_format_count(void);
+/** Row @p i (0 .. count-1) of the format table (static strings).
+ *  @return TRS_OK, TRS_ERR_MISUSE (i out of range, out NULL).  Since 0.2. */
+TRS_API int trs_export_format_get(size_t i, trs_export_format_info *out);
+/** The format of @p path by its extension (TRS_EXPORT_AUTO's rule; the TIN
+ *  formats are never guessed), or -1 when none fits.  Since 0.2. */
+TRS_API int trs_export_format_from_path(const char *path);
+
+/** Export options.  trs_export_opts_init fills the defaults. */
+typedef struct trs_export_opts {
+    int format;            /**< enum trs_export_format (default AUTO) */
+    int method;            /**< the mapping whose texture coordinates are the main ones
+                                (glTF TEXCOORD_0, OBJ vt; default TRS_MAP_FLATTEN) */
+    int both_mappings;     /**< glTF/GLB/web: non-zero (default) also exports the other
+                                mapping as TEXCOORD_1 when the scene has it */
+    double exaggeration;   /**< vertical exaggeration baked into the positions (default 1;
+                                z is scaled about the origin's z; the factor is in the
+                                asset's extras) */
+    int outside;           /**< non-zero (default): land outside the parcels too
+                                (node/group "outside", the ground texture) */
+    int copy_textures;     /**< OBJ: non-zero (default) copies the texture images beside
+                                the OBJ (<stem>_<material>.<ext>) and map_Kd names the copy;
+                                0: map_Kd names the table's path (flatten -o's layout) */
+    const char *producer;  /**< OBJ/MTL comment: the command named in the header
+                                (default "export") */
+    const char *comment;   /**< OBJ: text after the producer on the first line (NULL: the
+                                mapping's name) */
+    const char *web_assets;/**< WEB: folder holding three.module.min.js, OrbitControls.js,
+                                viewer.js and index.html (NULL: TERRASCENE_WEB_DIR from the
+                                environment, else the folder the library was built with) */
+    double camera_aspect;  /**< glTF/web: aspect (W/H) of the default camera stored in the
+                                asset's extras (default 1.6) */
+} trs_export_opts;
+
+TRS_API void trs_export_opts_init(trs_export_opts *opts);
+
+/** Export the scene to @p path.  Needs the TIN and the texture coordinates
+ *  of opts->method (the TIN formats: the TIN only).  Every file goes
+ *  through the safe output helpers (a failed export leaves an existing
+ *  file as it was).
+ *
+ *  glTF 2.0 (GLB, glTF; the web page's scene.glb) layout:
+ *   - one node per parcel named "parcel_<fid>" (input order), its mesh one
+ *     primitive per connected surface of the parcel, then node "outside"
+ *     (opts->outside); attributes POSITION, NORMAL (smooth, area-weighted
+ *     over the whole TIN), TEXCOORD_0 (opts->method), TEXCOORD_1 (the other
+ *     mapping, when exported), indices;
+ *   - axes: x east, y up, z south (glTF's y-up right-handed frame); float
+ *     positions relative to the scene's local origin:
+ *       X = origin[0] + x,  Y = origin[1] - z,  Z = origin[2] + y / exaggeration
+ *     (working CRS, metres); texture coordinates (u, 1 - v) (glTF's v down);
+ *     outside land: the ground texture, one repeat per 40 m;
+ *   - one material per texture image used (metallic 0, roughness 1), named
+ *     after the vegetation type; "ground" for outside; sampler REPEAT,
+ *     linear / mipmapped filters (mipmaps left to the viewer); GLB embeds
+ *     the images (PNG and JPEG as they are, other formats as PNG);
+ *   - node extras: fid, vegetation, texture_id, areas {field: m^2 or null},
+ *     stretch {mapping: {l2, linf}}; asset extras: crs (as the scene names
+ *     it), crs_wkt (WKT2 2019), epsg (0 when none), origin [3], z_scale,
+ *     exaggeration, axes, mappings ["flatten", ...] in TEXCOORD order, sun
+ *     {azimuth, altitude} (the renderer's defaults), camera {position,
+ *     target, vfov, aspect} (trs_camera_default, in the glTF frame).
+ *  OBJ: 'v' in the working CRS (absolute, metres), 'vt' with v up, one group
+ *  per parcel surface "g parcel_<fid>" ("parcel_<fid>_<k>" for the k-th of
+ *  several, k from 1), then "g outside", faces "f v/vt"; <stem>.mtl beside
+ *  it, one material per texture image (map_Kd), "ground" for outside (its
+ *  image <stem>_ground.png is written beside), "parcel" (grey) without a
+ *  texture table.  With outside = 0 and copy_textures = 0 this is exactly
+ *  the OBJ `flatten -o` writes.
+ *  progress: stage "export".
+ *  @return TRS_OK, TRS_ERR_MISUSE (NULL, bad option, no TIN or mapping, a
+ *  format that does not fit the path), TRS_ERR_IO (a file; a texture image
+ *  that cannot be read), TRS_ERR_CRS, TRS_ERR_NOMEM, TRS_ERR_CANCELLED.
+ *  Reads the scene only.  Since 0.2. */
+TRS_API int trs_scene_export(trs_ctx *ctx, const trs_scene *scene, const char *path,
+                             const trs_export_opts *opts, trs_progress_fn progress, void *user);
+
+/** Per-parcel number read from a numeric field of the parcel layer @p spec
+ *  (e.g. a texture azimuth): @p out gets one value per scene parcel (input
+ *  order), matched by fid; NaN for NULL or a fid the layer lacks.
+ *  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_IO (file, layer, missing or
+ *  non-numeric field), TRS_ERR_NOMEM.  Since 0.2. */
+TRS_API int trs_scene_read_parcel_numbers(trs_ctx *ctx, const trs_scene *scene, const char *spec,
+                                          const char *field, double *out);
+
+/** Monotonic clock in seconds (for front ends' timings).  Since 0.2. */
+TRS_API double trs_clock_seconds(void);
+
 #ifdef __cplusplus
 }
 #endif

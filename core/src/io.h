@@ -46,6 +46,8 @@ typedef struct io_crs_scale {
 /** Scale factors of @p crs at (x, y) given in that CRS.  TRS_ERR_CRS when
  *  the point cannot be brought to longitude/latitude. */
 int io_crs_scale_at(trs_ctx *ctx, const char *crs, double x, double y, io_crs_scale *out);
+/** The WKT2 (2019, one line) of @p crs; *wkt malloc'd (trs_mfree). */
+int io_crs_wkt(trs_ctx *ctx, const char *crs, char **wkt);
 /** Release the context's PROJ context (called by trs_ctx_destroy). */
 void io_crs_ctx_release(trs_ctx *ctx);
 

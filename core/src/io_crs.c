@@ -441,3 +441,36 @@ done:
     proj_destroy(obj);
     return st;
 }
+
+/* The WKT2 (2019, one line) of a CRS text; malloc'd (trs_mfree).  For
+ * exports that carry the working CRS (glTF extras). */
+int io_crs_wkt(trs_ctx *ctx, const char *crs, char **wkt_out)
+{
+    io_proj *p;
+    PJ *obj;
+    const char *opts[] = {"MULTILINE=NO", NULL};
+    const char *wkt;
+    int st;
+    if (wkt_out)
+        *wkt_out = NULL;
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (!crs || !crs[0] || !wkt_out)
+        return trs_err(ctx, TRS_ERR_MISUSE, "empty CRS text");
+    st = proj_state(ctx, &p);
+    if (st)
+        return st;
+    st = crs_create(ctx, p, crs, "the", &obj);
+    if (st)
+        return st;
+    wkt = proj_as_wkt(p->pc, obj, PJ_WKT2_2019, opts);
+    if (!wkt) {
+        proj_destroy(obj);
+        trs_err(ctx, TRS_ERR_CRS, "cannot export the CRS '%.200s' as WKT", crs);
+        return proj_fail(ctx, p, TRS_ERR_CRS, NULL);
+    }
+    *wkt_out = trs_strdup(wkt);
+    proj_destroy(obj);
+    p->msg[0] = '\0';
+    return *wkt_out ? TRS_OK : trs_err(ctx, TRS_ERR_NOMEM, "out of memory writing a CRS as WKT");
+}
