@@ -21,7 +21,8 @@ SUITE ?=
 
 DEB_BUILD := build-essential pkg-config libgdal-dev libproj-dev libopenimageio-dev
 DEB_TEST  := gdal-bin python3-numpy python3-scipy python3-gdal python3-pytest qgis python3-qgis \
-             qgis-providers xvfb x11-apps imagemagick valgrind libembree-dev libcgal-dev libeigen3-dev
+             qgis-providers xvfb x11-apps imagemagick valgrind libembree-dev libcgal-dev libeigen3-dev \
+             chromium
 PKGS := gdal proj OpenImageIO
 
 VERSION := 0.1.0
@@ -169,7 +170,21 @@ WEB_NODE := core/web/node_modules/.package-lock.json
 $(WEB_NODE): core/web/package.json core/web/package-lock.json
 	@if command -v npm >/dev/null 2>&1; then cd core/web && npm ci --no-audit --no-fund; \
 	  else echo "npm not found: the export tests that need node packages will say so"; fi
-web-deps: $(WEB_NODE)
+# build/web: the viewer files every `export --web` copies (the library's
+# default web assets folder, TRS_WEB_DIR; TERRASCENE_WEB_DIR overrides it)
+WEB_OUT := $(B)/web
+WEB_ASSETS := $(WEB_OUT)/index.html $(WEB_OUT)/viewer.js $(WEB_OUT)/three.min.js $(WEB_OUT)/three.LICENSE
+$(WEB_OUT)/index.html $(WEB_OUT)/viewer.js: $(WEB_OUT)/%: core/web/%
+	@mkdir -p $(dir $@)
+	cp $< $@
+$(WEB_OUT)/three.min.js: $(WEB_NODE)
+	@mkdir -p $(dir $@)
+	@if [ -f core/web/node_modules/three/build/three.min.js ]; then cp core/web/node_modules/three/build/three.min.js $@; fi
+$(WEB_OUT)/three.LICENSE: $(WEB_NODE)
+	@mkdir -p $(dir $@)
+	@if [ -f core/web/node_modules/three/LICENSE ]; then cp core/web/node_modules/three/LICENSE $@; fi
+web-deps: $(WEB_NODE) $(WEB_ASSETS)
+$(B)/obj/export_web.o: CFLAGS_ALL += -DTRS_WEB_DIR='"$(abspath $(WEB_OUT))"'
 
 test-cli: all web-deps $(EMBREE_REF) $(CGAL_REF)
 	$(PYTHON) -m pytest -q -p no:cacheprovider tests/cli
