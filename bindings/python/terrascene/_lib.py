@@ -272,12 +272,26 @@ class trs_render_stats(Structure):
                 _SLACK]
 
 
+# ---- export (trs_scene_export; engineer "export") ----
+class trs_export_format_info(Structure):
+    # filled by the library from its static table: exact layout, no slack
+    _fields_ = [("format", c_int), ("name", c_char_p), ("extension", c_char_p),
+                ("description", c_char_p)]
+
+
+class trs_export_opts(Structure):
+    _fields_ = [("format", c_int), ("method", c_int), ("both_mappings", c_int),
+                ("exaggeration", c_double), ("outside", c_int), ("copy_textures", c_int),
+                ("producer", c_char_p), ("comment", c_char_p), ("web_assets", c_char_p),
+                ("camera_aspect", c_double), _SLACK]
+
+
 #: struct name in terrascene.h -> ctypes class (tests compare the fields)
 STRUCTS = {cls.__name__: cls for cls in (
     trs_scene_opts, trs_scene_info, trs_crs_report, trs_source_info, trs_select_opts, trs_tin_opts,
     trs_tin_view, trs_flatten_opts, trs_uv_view, trs_distortion, trs_flatten_part, trs_run_opts,
     trs_camera, trs_view, trs_render_opts,
-    trs_render_buffers, trs_render_stats)}
+    trs_render_buffers, trs_render_stats, trs_export_format_info, trs_export_opts)}
 
 # ---------------------------------------------------------------------------
 # every foreign function: name -> (restype, argtypes)
@@ -390,6 +404,15 @@ FUNCTIONS = {
     "trs_run_opts_init": (None, [_P(trs_run_opts)]),
     "trs_scene_run": (c_int, [c_ctx_p, c_scene_p, _P(trs_run_opts), PROGRESS_FN, c_void_p]),
     "trs_estimate_seconds": (c_double, [c_scene_p, _P(trs_run_opts), _P(trs_render_opts)]),
+    # export (one format table)
+    "trs_export_format_count": (c_size_t, []),
+    "trs_export_format_get": (c_int, [c_size_t, _P(trs_export_format_info)]),
+    "trs_export_format_from_path": (c_int, [c_char_p]),
+    "trs_export_opts_init": (None, [_P(trs_export_opts)]),
+    "trs_scene_export": (c_int, [c_ctx_p, c_scene_p, c_char_p, _P(trs_export_opts), PROGRESS_FN,
+                                 c_void_p]),
+    "trs_scene_read_parcel_numbers": (c_int, [c_ctx_p, c_scene_p, c_char_p, c_char_p, _dptr]),
+    "trs_clock_seconds": (c_double, []),
     "trs_view_init": (None, [_P(trs_view)]),
     "trs_view_camera": (c_int, [c_ctx_p, c_scene_p, _P(trs_view), c_double, _P(trs_camera)]),
     "trs_view_from_camera": (c_int, [c_ctx_p, _P(trs_camera), _P(trs_view)]),

@@ -759,6 +759,56 @@ class Scene:
         o, _keep = _run_opts(methods, select, unused_type, tin, flatten, prepare)
         Progress(progress).call("trs_scene_run", self.handle, byref(o))
 
+    # -- export (one format table in the library; engineer "export") -----------
+    EXPORT_FORMATS = {"auto": 0, "glb": 1, "gltf": 2, "obj": 3, "web": 4, "tin-gpkg": 5, "tin-obj": 6}
+
+    def export(self, path, format="auto", method="flatten", both_mappings=True, exaggeration=1.0,
+               outside=True, copy_textures=True, progress=None, web_assets=None):
+        """Export the scene (``trs_scene_export``): glTF 2.0 binary (.glb),
+        glTF JSON (.gltf + .bin + images), textured OBJ (.obj + .mtl +
+        images), a web page (a folder), or the TIN (tin-gpkg, tin-obj).
+
+        Parameters
+        ----------
+        path : str
+            The output file (or folder for 'web').
+        format : 'auto' | 'glb' | 'gltf' | 'obj' | 'web' | 'tin-gpkg' | 'tin-obj'
+            'auto': by the extension (a folder or a trailing '/' is 'web').
+        method : 'flatten' | 'projection'
+            The main texture coordinates (TEXCOORD_0, OBJ vt); needs that mapping.
+        both_mappings : bool
+            glTF / web: also the other mapping as TEXCOORD_1 when it was built.
+        exaggeration : float
+            Vertical exaggeration baked into the positions (stated in the extras).
+        outside : bool
+            Also the land outside the parcels (node / group "outside").
+        copy_textures : bool
+            OBJ: copy the texture images beside it (map_Kd names the copies).
+        progress : callable(fraction, stage) -> bool, optional
+        web_assets : str, optional
+            Folder of the web viewer's files (default: the library's).
+
+        Examples
+        --------
+        >>> scene.run(("flatten", "projection"), prepare=False)     # doctest: +SKIP
+        >>> scene.export("farm.glb")                                 # doctest: +SKIP
+        """
+        if format not in self.EXPORT_FORMATS:
+            raise ValueError("format must be one of %s, got %r" % (sorted(self.EXPORT_FORMATS), format))
+        if method not in ("flatten", "projection"):
+            raise ValueError("method must be 'flatten' or 'projection', got %r" % (method,))
+        o = _lib.trs_export_opts()
+        lib()._get("trs_export_opts_init")(byref(o))
+        o.format = self.EXPORT_FORMATS[format]
+        o.method = 0 if method == "flatten" else 1
+        o.both_mappings = 1 if both_mappings else 0
+        o.exaggeration = float(exaggeration)
+        o.outside = 1 if outside else 0
+        o.copy_textures = 1 if copy_textures else 0
+        keep = _enc(web_assets)
+        o.web_assets = keep
+        Progress(progress).call("trs_scene_export", self.handle, _enc(str(path)), byref(o))
+
     def estimate_seconds(self, methods=("flatten",), render=None, build=True, **run_fields):
         """The runner's cost model (``trs_estimate_seconds``): expected seconds
         of :meth:`run` with ``methods`` (when ``build``) plus one render with

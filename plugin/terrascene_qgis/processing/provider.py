@@ -15,6 +15,8 @@ class TerrasceneProvider(QgsProcessingProvider):
         from .alg_select import SelectTexturesAlgorithm
         self.addAlgorithm(SelectTexturesAlgorithm())
         self.addAlgorithm(RenderAlgorithm())
+        from .alg_export import ExportAlgorithm
+        self.addAlgorithm(ExportAlgorithm())
 
     def id(self):
         return "terrascene"
