@@ -179,7 +179,11 @@ class ResultDock(QgsDockWidget):
         self.act_side.setObjectName("terrasceneSideBySide")
         self.act_side.setCheckable(True)
         self.act_side.toggled.connect(self.set_side_by_side)
-        for a in (self.act_reset, self.act_save, self.act_side):
+        # "Export 3D scene..." (engineer "export": the library's trs_scene_export)
+        self.act_export = QAction(tr("Export 3D scene..."), self)
+        self.act_export.setObjectName("terrasceneExportScene")
+        self.act_export.triggered.connect(self.export_dialog)
+        for a in (self.act_reset, self.act_save, self.act_side, self.act_export):
             tb.addAction(a)
         lay.addWidget(tb)
         split = QSplitter(Qt.Vertical)
@@ -465,3 +469,34 @@ class ResultDock(QgsDockWidget):
                 self.status.setText(tr("saved %s") % path)
             except OSError as exc:
                 self.status.setText(str(exc))
+
+    # -- export (the library's format table: GLB, glTF, OBJ, web page) --------------------------
+    EXPORT_FILTERS = (("glb", "glTF binary (*.glb)"), ("gltf", "glTF (*.gltf)"),
+                      ("obj", "Wavefront OBJ, textured (*.obj)"), ("web", "Web page (a folder) (*)"))
+
+    def export_scene(self, path, fmt="glb"):
+        """Export the dock's scene with its mapping and exaggeration (``Scene.export``)."""
+        if self.scene is None:
+            raise OSError("nothing to export yet")
+        try:
+            self.scene.export(path, format=fmt, method=self.params.method,
+                              exaggeration=getattr(self.params, "exaggeration", 1.0) or 1.0)
+        except Exception as exc:  # the bindings' TerrasceneError: show its message
+            raise OSError(str(exc)) from None
+        return path
+
+    def export_dialog(self):
+        filters = ";;".join(tr(f) for _k, f in self.EXPORT_FILTERS)
+        path, chosen = QFileDialog.getSaveFileName(self, tr("Export 3D scene"), "terrascene.glb",
+                                                   filters)
+        if not path:
+            return
+        fmt = next((k for k, f in self.EXPORT_FILTERS if tr(f) == chosen), "glb")
+        ext = {"glb": ".glb", "gltf": ".gltf", "obj": ".obj"}.get(fmt)
+        if ext and not path.lower().endswith(ext):
+            path += ext
+        try:
+            self.export_scene(path, fmt)
+            self.status.setText(tr("exported %s") % path)
+        except OSError as exc:
+            self.status.setText(str(exc))
