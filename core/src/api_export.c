@@ -261,6 +261,7 @@ int exp_image_bytes(trs_ctx *ctx, const exp_scene *e, int row, const char *scrat
                     size_t *n, const char **mime, const char **ext)
 {
     trs_image img;
+    const trs_image *src = NULL;
     char *tmp = NULL;
     size_t len;
     int rc;
@@ -269,27 +270,37 @@ int exp_image_bytes(trs_ctx *ctx, const exp_scene *e, int row, const char *scrat
     memset(&img, 0, sizeof img);
     if (row >= 0) {
         const char *path = e->tex[row].path;
+        const trs_image *mem = e->tex[row].img;
         rc = exp_read_file(ctx, "texture image", path, data, n);
-        if (rc)
+        if (rc && mem && mem->rgba) {
+            /* not readable as a file (an image given in memory): encode the scene's copy */
+            ctx->errmsg[0] = 0;
+            src = mem;
+        } else if (rc) {
             return rc;
-        if (*n >= 8 && !memcmp(*data, "\x89PNG\r\n\x1a\n", 8)) {
-            *mime = "image/png";
-            *ext = ".png";
-            return TRS_OK;
+        } else {
+            if (*n >= 8 && !memcmp(*data, "\x89PNG\r\n\x1a\n", 8)) {
+                *mime = "image/png";
+                *ext = ".png";
+                return TRS_OK;
+            }
+            if (*n >= 3 && (*data)[0] == 0xFF && (*data)[1] == 0xD8 && (*data)[2] == 0xFF) {
+                *mime = "image/jpeg";
+                *ext = ".jpg";
+                return TRS_OK;
+            }
+            trs_mfree(*data);
+            *data = NULL;
+            *n = 0;
+            rc = io_image_read(ctx, path, &img);
+            if (rc)
+                return rc;
+            src = &img;
         }
-        if (*n >= 3 && (*data)[0] == 0xFF && (*data)[1] == 0xD8 && (*data)[2] == 0xFF) {
-            *mime = "image/jpeg";
-            *ext = ".jpg";
-            return TRS_OK;
-        }
-        trs_mfree(*data);
-        *data = NULL;
-        *n = 0;
-        rc = io_image_read(ctx, path, &img);
-        if (rc)
-            return rc;
-    } else if (tex_make_ground(&img, EXP_GROUND_SIDE) != TRS_OK) {
-        return trs_err(ctx, TRS_ERR_NOMEM, "export: out of memory making the ground texture");
+    } else {
+        if (tex_make_ground(&img, EXP_GROUND_SIDE) != TRS_OK)
+            return trs_err(ctx, TRS_ERR_NOMEM, "export: out of memory making the ground texture");
+        src = &img;
     }
     /* re-encode as PNG through a scratch file beside the output */
     len = strlen(scratch_dir) + 64;
@@ -299,7 +310,7 @@ int exp_image_bytes(trs_ctx *ctx, const exp_scene *e, int row, const char *scrat
         return trs_err(ctx, TRS_ERR_NOMEM, "export: out of memory");
     }
     snprintf(tmp, len, "%s/.terrascene-tmp-%ld-img%d.png", scratch_dir, (long)getpid(), row);
-    rc = io_image_write(ctx, tmp, img.w, img.h, 4, img.rgba, (size_t)img.w * 4);
+    rc = io_image_write(ctx, tmp, src->w, src->h, 4, src->rgba, (size_t)src->w * 4);
     trs_image_clear(&img);
     if (rc == TRS_OK)
         rc = exp_read_file(ctx, "encoded texture image", tmp, data, n);
@@ -387,6 +398,7 @@ static int exp_scene_build(trs_ctx *ctx, const trs_scene *s, const trs_export_op
         e->tex[k].id = s->tex_id[k];
         e->tex[k].vegetation = s->tex_veg[k];
         e->tex[k].path = s->tex_path[k];
+        e->tex[k].img = s->tex_img ? &s->tex_img[k] : NULL;
         mtl_name(e->tex[k].material, sizeof e->tex[k].material, s->tex_veg[k], k);
     }
     for (p = 0; p < e->nparcels; p++) {

@@ -50,6 +50,7 @@ typedef struct exp_texture {
     int64_t id;
     const char *vegetation;
     const char *path;
+    const struct trs_image *img; /* the scene's decoded image (NULL / rgba NULL: not loaded) */
     char material[128];    /* material name: vegetation with [A-Za-z0-9_-] kept */
 } exp_texture;
 

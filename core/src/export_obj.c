@@ -174,9 +174,8 @@ int exp_write_obj(trs_ctx *ctx, const exp_scene *e, const char *path)
     memcpy(stem, bn, strlen(bn) + 1);
     if (strlen(stem) > 4 && !strcasecmp(stem + strlen(stem) - 4, ".obj"))
         stem[strlen(stem) - 4] = 0;
-    rc = write_obj_file(ctx, e, path, base_name(mtlp));
-    if (rc)
-        goto done;
+    /* the images and the MTL first, the OBJ last: a failed export leaves an
+     * existing OBJ as it was */
     rc = io_out_begin(ctx, "MTL output", mtlp, NULL, 0, &out);
     if (rc)
         goto done;
@@ -220,6 +219,8 @@ int exp_write_obj(trs_ctx *ctx, const exp_scene *e, const char *path)
         goto done;
     }
     rc = close_out(ctx, m, &out, mtlp);
+    if (rc == TRS_OK)
+        rc = write_obj_file(ctx, e, path, base_name(mtlp));
 done:
     trs_mfree(mtlp);
     trs_mfree(dir);
