@@ -200,6 +200,7 @@ int exp_write_obj(trs_ctx *ctx, const exp_scene *e, const char *path)
             unsigned char *data = NULL;
             size_t nb = 0;
             const char *mime, *ext;
+            fpath[0] = 0;
             rc = exp_image_bytes(ctx, e, row, dir[0] ? dir : ".", &data, &nb, &mime, &ext);
             if (rc == TRS_OK) {
                 snprintf(fpath, n + 300, "%s%s_%s%s", dir, stem, mat, ext);

@@ -7,6 +7,7 @@
  * bytes per triangle and the ratios.  Never fails on timing.
  *
  *   build/bench/bench_export [grid_side]   (default 1001: 2M triangles)
+ *   BENCH_EXPORT_KEEP=DIR keeps the last GLB as DIR/bench.glb (to validate it)
  *
  * Public API only.  GPL-2.0-or-later. */
 #include "terrascene.h"
@@ -129,6 +130,12 @@ int main(int argc, char **argv)
                 unlink(bin);
             }
             printf("  round %d  %-10s %6.2f s  %8.1f MB\n", round + 1, names[k], t, bytes[k] / 1048576.0);
+            if (k == 0 && round == 1 && getenv("BENCH_EXPORT_KEEP")) {
+                char keep[512];
+                snprintf(keep, sizeof keep, "%s/bench.glb", getenv("BENCH_EXPORT_KEEP"));
+                if (rename(path[k], keep) != 0)
+                    printf("  could not keep %s as %s\n", path[k], keep);
+            }
             unlink(path[k]);
             if (k == 2) {
                 char mtl[128];
