@@ -445,3 +445,14 @@ def test_validator_steep_scene(tmp_path):
             pos = accessor(doc, bins, prim["attributes"]["POSITION"]).astype(np.float64)
             area += tri_area(pos[accessor(doc, bins, prim["indices"]).reshape(-1, 3)]).sum()
         assert area == pytest.approx(tri_area(tv[faces]).sum(), rel=1e-5)
+
+
+def test_web_without_viewer_files_is_named(tmp_path):
+    """--web with a web assets folder that lacks the viewer: a message naming the missing file
+    and how to get it; nothing written."""
+    env = dict(os.environ, TERRASCENE_WEB_DIR=str(tmp_path / "nowhere"))
+    r = subprocess.run([str(BIN), "export", *map(str, INPUTS), "-o", str(tmp_path / "site"), "--web"],
+                       capture_output=True, text=True, timeout=600, env=env)
+    assert r.returncode == 1
+    assert "nowhere/index.html" in r.stderr and "make web-deps" in r.stderr
+    assert not (tmp_path / "site").exists()
