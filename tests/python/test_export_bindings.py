@@ -54,3 +54,37 @@ def test_export_from_the_bindings(tmp_path):
     assert {nd["name"] for nd in doc["nodes"]} == fids | {"outside"}
     obj = (tmp_path / "a.obj").read_text()
     assert "g outside" not in obj and "mtllib a.mtl" in obj
+
+
+def test_web_assets_beside_the_library(tmp_path):
+    """As in the plugin zip (the package with the library and web/ beside it): that web/
+    folder is used for the page, TERRASCENE_WEB_DIR pointing nowhere does not matter."""
+    import shutil
+    import subprocess
+    web = ROOT / "build" / "web"
+    if not (web / "viewer.js").exists():
+        pytest.skip("build/web is not made (make web-deps)")
+    pkg = tmp_path / "ext" / "terrascene"
+    shutil.copytree(ROOT / "bindings" / "python" / "terrascene", pkg)
+    shutil.copy(os.path.realpath(LIB), pkg / "libterrascene.so.0")
+    shutil.copytree(web, pkg / "web")
+    env = {k: v for k, v in os.environ.items() if k != "TERRASCENE_LIBRARY"}
+    env.update(PYTHONPATH=str(tmp_path / "ext"), TERRASCENE_WEB_DIR=str(tmp_path / "nowhere"))
+    code = """
+import sys, terrascene as ts
+S = sys.argv[1]
+with ts.Scene() as sc:
+    sc.read_parcels(S + "/parcels.gpkg:parcels")
+    sc.read_elevation(S + "/elevation.gpkg")
+    sc.run(("projection",), prepare=False, select=False)
+    sc.export(sys.argv[2], format="web", method="projection")
+    try:
+        sc.export(sys.argv[2] + "2", format="web", method="projection", web_assets=sys.argv[3])
+    except ts.TerrasceneError as e:
+        print("refused:", e)
+"""
+    r = subprocess.run([sys.executable, "-c", code, str(SAMPLE), str(tmp_path / "site"),
+                        str(tmp_path / "nowhere")], capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "refused:" in r.stdout and "nowhere" in r.stdout
+    assert (tmp_path / "site" / "viewer.js").read_bytes() == (web / "viewer.js").read_bytes()

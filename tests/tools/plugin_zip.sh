@@ -6,6 +6,8 @@
 #   terrascene_qgis/ext/terrascene/  the Python bindings, with
 #   terrascene_qgis/ext/terrascene/libterrascene.so.0   (a real file; the
 #                                    bindings look next to the package first)
+#   terrascene_qgis/ext/terrascene/web/  the exported web page's viewer files
+#                                    (build/web, when make web-deps made them)
 # The library is the Linux x86_64 build of this tree against Debian's GDAL,
 # PROJ and OpenImageIO.  Called by `make plugin-zip` (after `make`).
 # TERRASCENE_ZIP_LIB / TERRASCENE_ZIP_OUT override the library and the zip path.
@@ -27,6 +29,8 @@ mkdir -p "$STAGE/terrascene_qgis/ext" "$(dirname "$ZIP")"
 cp -L "$LIB" "$STAGE/terrascene_qgis/ext/terrascene/libterrascene.so.0"
 strip --strip-debug "$STAGE/terrascene_qgis/ext/terrascene/libterrascene.so.0" 2>/dev/null || true
 cp LICENSE "$STAGE/terrascene_qgis/LICENSE" 2>/dev/null || true
+# the web page's viewer files (make web-deps), found by Scene.export beside the library
+if [ -f build/web/three.min.js ]; then cp -r build/web "$STAGE/terrascene_qgis/ext/terrascene/web"; fi
 rm -f "$ZIP"
 "$PY" - "$STAGE" "$ZIP" <<'PYEOF'
 import os, sys, zipfile

@@ -786,7 +786,9 @@ class Scene:
             OBJ: copy the texture images beside it (map_Kd names the copies).
         progress : callable(fraction, stage) -> bool, optional
         web_assets : str, optional
-            Folder of the web viewer's files (default: the library's).
+            Folder of the web viewer's files (default: ``web/`` beside the loaded
+            library when it has them, as in the plugin zip, else the library's own
+            default: ``TERRASCENE_WEB_DIR`` or the build's ``build/web``).
 
         Examples
         --------
@@ -805,6 +807,11 @@ class Scene:
         o.exaggeration = float(exaggeration)
         o.outside = 1 if outside else 0
         o.copy_textures = 1 if copy_textures else 0
+        if web_assets is None and format == "web":
+            # a plugin zip carries the viewer files in web/ beside the library
+            beside = os.path.join(os.path.dirname(os.path.abspath(lib().path or "")), "web")
+            if os.path.isfile(os.path.join(beside, "viewer.js")):
+                web_assets = beside
         keep = _enc(web_assets)
         o.web_assets = keep
         Progress(progress).call("trs_scene_export", self.handle, _enc(str(path)), byref(o))
