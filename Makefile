@@ -184,7 +184,8 @@ $(WEB_OUT)/three.LICENSE: $(WEB_NODE)
 	@mkdir -p $(dir $@)
 	@if [ -f core/web/node_modules/three/LICENSE ]; then cp core/web/node_modules/three/LICENSE $@; fi
 web-deps: $(WEB_NODE) $(WEB_ASSETS)
-$(B)/obj/export_web.o: CFLAGS_ALL += -DTRS_WEB_DIR='"$(abspath $(WEB_OUT))"'
+$(B)/obj/export_web.o: CFLAGS_ALL += -DTRS_WEB_DIR='"$(abspath $(WEB_OUT))"' \
+                                      -DTRS_WEB_DIR_INSTALLED='"$(PREFIX)/share/terrascene/web"'
 
 test-cli: all web-deps $(EMBREE_REF) $(CGAL_REF)
 	$(PYTHON) -m pytest -q -p no:cacheprovider tests/cli
@@ -247,6 +248,9 @@ install: all
 	install -m 755 $(B)/terrascene $(DESTDIR)$(PREFIX)/bin/terrascene
 	sed -e 's|@PREFIX@|$(PREFIX)|g' -e 's|@VERSION@|$(VERSION)|g' core/terrascene.pc.in \
 	  > $(DESTDIR)$(PREFIX)/lib/pkgconfig/terrascene.pc
+	@if [ -f $(WEB_OUT)/three.min.js ]; then install -d $(DESTDIR)$(PREFIX)/share/terrascene/web && \
+	  install -m 644 $(WEB_ASSETS) $(DESTDIR)$(PREFIX)/share/terrascene/web/; \
+	  else echo "install: no web viewer files (make web-deps): export --web will need TERRASCENE_WEB_DIR"; fi
 
 # ---- plugin zip ---------------------------------------------------------------
 plugin-zip: all

@@ -1050,9 +1050,10 @@ typedef struct trs_export_opts {
                                 (default "export") */
     const char *comment;   /**< OBJ: text after the producer on the first line (NULL: the
                                 mapping's name) */
-    const char *web_assets;/**< WEB: folder holding three.module.min.js, OrbitControls.js,
-                                viewer.js and index.html (NULL: TERRASCENE_WEB_DIR from the
-                                environment, else the folder the library was built with) */
+    const char *web_assets;/**< WEB: folder holding index.html, viewer.js, three.min.js and
+                                three.LICENSE (NULL: TERRASCENE_WEB_DIR from the environment,
+                                else the build's build/web when it has them, else the
+                                installed PREFIX/share/terrascene/web) */
     double camera_aspect;  /**< glTF/web: aspect (W/H) of the default camera stored in the
                                 asset's extras (default 1.6) */
 } trs_export_opts;

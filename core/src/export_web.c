@@ -12,8 +12,14 @@
 #include <string.h>
 #include <sys/stat.h>
 
+/* The build's web assets folder (build/web) and the installed one
+ * (PREFIX/share/terrascene/web), set by the Makefile; tried in this order
+ * after opts->web_assets and TERRASCENE_WEB_DIR. */
 #ifndef TRS_WEB_DIR
-#define TRS_WEB_DIR "/usr/local/share/terrascene/web"
+#define TRS_WEB_DIR "build/web"
+#endif
+#ifndef TRS_WEB_DIR_INSTALLED
+#define TRS_WEB_DIR_INSTALLED "/usr/local/share/terrascene/web"
 #endif
 
 /** The files of the viewer copied into every exported site. */
@@ -68,8 +74,14 @@ int exp_write_web(trs_ctx *ctx, const exp_scene *e, const char *dir)
     memset(&js, 0, sizeof js);
     if (!assets || !assets[0])
         assets = getenv("TERRASCENE_WEB_DIR");
-    if (!assets || !assets[0])
-        assets = TRS_WEB_DIR;
+    if (!assets || !assets[0]) {
+        struct stat bs;
+        char *probe = join(TRS_WEB_DIR, "viewer.js");
+        if (!probe)
+            return trs_err(ctx, TRS_ERR_NOMEM, "export: out of memory");
+        assets = stat(probe, &bs) == 0 ? TRS_WEB_DIR : TRS_WEB_DIR_INSTALLED;
+        trs_mfree(probe);
+    }
     for (i = 0; i < WEB_NFILES; i++) {
         src = join(assets, web_files[i]);
         if (!src)
