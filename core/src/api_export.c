@@ -228,7 +228,71 @@ int exp_read_file(trs_ctx *ctx, const char *what, const char *path, unsigned cha
     return TRS_OK;
 }
 
-int exp_write_file(trs_ctx *ctx, const char *what, const char *path, const void *data, size_t n)
+struct exp_pending {
+    io_out *out;
+    long long *expect;
+    size_t n, cap;
+};
+
+exp_pending *exp_pending_new(void)
+{
+    return trs_calloc(1, sizeof(exp_pending));
+}
+
+int exp_pending_add(trs_ctx *ctx, exp_pending *set, io_out *o, long long expect)
+{
+    if (!set)
+        return io_out_commit(ctx, o, expect);
+    if (set->n == set->cap) {
+        size_t cap = set->cap ? 2 * set->cap : 8;
+        io_out *no = trs_reallocarray(set->out, cap, sizeof *no);
+        long long *ne;
+        if (no)
+            set->out = no;
+        ne = no ? trs_reallocarray(set->expect, cap, sizeof *ne) : NULL;
+        if (ne)
+            set->expect = ne;
+        if (!no || !ne) {
+            io_out_abort(o);
+            return trs_err(ctx, TRS_ERR_NOMEM, "export: out of memory");
+        }
+        set->cap = cap;
+    }
+    set->out[set->n] = *o;
+    set->expect[set->n] = expect;
+    set->n++;
+    return TRS_OK;
+}
+
+int exp_pending_commit(trs_ctx *ctx, exp_pending *set)
+{
+    size_t i;
+    int rc = TRS_OK;
+    if (!set)
+        return TRS_OK;
+    for (i = 0; i < set->n; i++) {
+        if (rc == TRS_OK)
+            rc = io_out_commit(ctx, &set->out[i], set->expect[i]);
+        else
+            io_out_abort(&set->out[i]);
+    }
+    set->n = 0;
+    return rc;
+}
+
+void exp_pending_free(exp_pending *set)
+{
+    size_t i;
+    if (!set)
+        return;
+    for (i = 0; i < set->n; i++)
+        io_out_abort(&set->out[i]);
+    trs_mfree(set->out);
+    trs_mfree(set->expect);
+    trs_mfree(set);
+}
+
+int exp_write_file(trs_ctx *ctx, exp_pending *set, const char *what, const char *path, const void *data, size_t n)
 {
     io_out out;
     FILE *f;
@@ -254,7 +318,7 @@ int exp_write_file(trs_ctx *ctx, const char *what, const char *path, const void 
         return trs_err(ctx, TRS_ERR_IO, "%s: writing '%s' failed: %s; the old file is kept", what, path,
                        strerror(e));
     }
-    return io_out_commit(ctx, &out, (long long)n);
+    return exp_pending_add(ctx, set, &out, (long long)n);
 }
 
 int exp_image_bytes(trs_ctx *ctx, const exp_scene *e, int row, const char *scratch_dir, unsigned char **data,

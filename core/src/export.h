@@ -100,8 +100,23 @@ const char *exp_map_name(int method);
 void exp_gltf_pos(const exp_scene *e, int32_t v, double out[3]);
 /** Bytes of a file (trs_mfree); TRS_ERR_IO naming @p what and the path. */
 int exp_read_file(trs_ctx *ctx, const char *what, const char *path, unsigned char **data, size_t *n);
-/** Write @p n bytes to @p path safely (trs_output_*). */
-int exp_write_file(trs_ctx *ctx, const char *what, const char *path, const void *data, size_t n);
+/** Files of one export written to their temporary names and put in place
+ * together at the end (exp_pending_commit, in the order added: the main
+ * file last), so that a failure before that leaves every old file as it
+ * was.  (api_export.c) */
+typedef struct exp_pending exp_pending;
+struct io_out;
+exp_pending *exp_pending_new(void);
+/** Take over a finished temporary file @p o (expected size, -1: any); on
+ *  failure (out of memory) @p o is aborted.  @p set NULL: commit now. */
+int exp_pending_add(trs_ctx *ctx, exp_pending *set, struct io_out *o, long long expect);
+/** Commit every file in order; on the first failure the rest are dropped. */
+int exp_pending_commit(trs_ctx *ctx, exp_pending *set);
+/** Drop what was not committed and free @p set (NULL: no-op). */
+void exp_pending_free(exp_pending *set);
+/** Write @p n bytes to @p path safely: its temporary file goes to @p set
+ *  (NULL: put in place at once). */
+int exp_write_file(trs_ctx *ctx, exp_pending *set, const char *what, const char *path, const void *data, size_t n);
 /** The image bytes to embed or copy for texture row @p row (-1: the ground
  *  texture): PNG and JPEG files as they are, others re-encoded as PNG.
  *  *mime "image/png" or "image/jpeg", *ext ".png" / ".jpg". */

@@ -596,6 +596,7 @@ int exp_write_gltf(trs_ctx *ctx, const exp_scene *e, const char *path, int binar
     exp_buf json;
     char *dir = NULL, *stem = NULL, *binname = NULL, *fpath = NULL;
     io_out out;
+    exp_pending *pend = NULL;
     FILE *f = NULL;
     int rc = TRS_OK, have_out = 0;
     size_t i;
@@ -639,9 +640,14 @@ int exp_write_gltf(trs_ctx *ctx, const exp_scene *e, const char *path, int binar
             rc = trs_err(ctx, TRS_ERR_NOMEM, "export: out of memory");
             goto done;
         }
+        pend = exp_pending_new();
+        if (!pend) {
+            rc = trs_err(ctx, TRS_ERR_NOMEM, "export: out of memory");
+            goto done;
+        }
         for (i = 0; i < g->nimg && rc == TRS_OK; i++) {
             snprintf(fpath, len, "%s%s", dir, g->img[i].file);
-            rc = exp_write_file(ctx, "glTF texture image", fpath, g->img[i].data, g->img[i].n);
+            rc = exp_write_file(ctx, pend, "glTF texture image", fpath, g->img[i].data, g->img[i].n);
         }
         if (rc)
             goto done;
@@ -665,9 +671,12 @@ int exp_write_gltf(trs_ctx *ctx, const exp_scene *e, const char *path, int binar
         }
         f = NULL;
         have_out = 0;
-        rc = io_out_commit(ctx, &out, (long long)g->binlen);
+        rc = exp_pending_add(ctx, pend, &out, (long long)g->binlen);
         if (rc == TRS_OK)
-            rc = exp_write_file(ctx, "glTF output", path, json.p, json.n);
+            rc = exp_write_file(ctx, pend, "glTF output", path, json.p, json.n);
+        /* every file written: now all of them go in place, the .gltf last */
+        if (rc == TRS_OK)
+            rc = exp_pending_commit(ctx, pend);
         goto done;
     }
     /* GLB: header, JSON chunk (padded with spaces), BIN chunk (zeros) */
@@ -734,6 +743,7 @@ done:
         fclose(f);
     if (have_out)
         io_out_abort(&out);
+    exp_pending_free(pend);
     exp_buf_free(&json);
     trs_mfree(dir);
     trs_mfree(stem);

@@ -18,7 +18,7 @@ static const char *base_name(const char *p)
     return s ? s + 1 : p;
 }
 
-static int close_out(trs_ctx *ctx, FILE *f, io_out *out, const char *path)
+static int close_out(trs_ctx *ctx, exp_pending *set, FILE *f, io_out *out, const char *path)
 {
     if (fflush(f) != 0 || ferror(f)) {
         int e = errno;
@@ -31,7 +31,7 @@ static int close_out(trs_ctx *ctx, FILE *f, io_out *out, const char *path)
         io_out_abort(out);
         return trs_err(ctx, TRS_ERR_IO, "export: writing '%s' failed: %s; the old file is kept", path, strerror(e));
     }
-    return io_out_commit(ctx, out, -1);
+    return exp_pending_add(ctx, set, out, -1);
 }
 
 static const char *surface_material(const exp_scene *e, int32_t p)
@@ -43,7 +43,8 @@ static const char *surface_material(const exp_scene *e, int32_t p)
     return "parcel";
 }
 
-static int write_obj_file(trs_ctx *ctx, const exp_scene *e, const char *path, const char *mtl_base)
+static int write_obj_file(trs_ctx *ctx, exp_pending *set, const exp_scene *e, const char *path,
+                          const char *mtl_base)
 {
     const trs_export_opts *o = e->opts;
     int32_t *vmap = NULL, *vtmap = NULL;
@@ -142,7 +143,7 @@ static int write_obj_file(trs_ctx *ctx, const exp_scene *e, const char *path, co
         io_out_abort(&out);
         return rc;
     }
-    return close_out(ctx, f, &out, path);
+    return close_out(ctx, set, f, &out, path);
 }
 
 int exp_write_obj(trs_ctx *ctx, const exp_scene *e, const char *path)
@@ -152,6 +153,7 @@ int exp_write_obj(trs_ctx *ctx, const exp_scene *e, const char *path)
     char *mtlp = NULL, *stem = NULL, *dir = NULL, *fpath = NULL;
     const char *bn = base_name(path);
     int rc = TRS_OK, outside = 0;
+    exp_pending *pend = exp_pending_new();
     io_out out;
     FILE *m;
     for (s = 0; s < e->nsurf; s++)
@@ -160,7 +162,7 @@ int exp_write_obj(trs_ctx *ctx, const exp_scene *e, const char *path)
     dir = trs_malloc(n + 2);
     stem = trs_malloc(n + 1);
     fpath = trs_malloc(n + 300);
-    if (!mtlp || !dir || !stem || !fpath) {
+    if (!mtlp || !dir || !stem || !fpath || !pend) {
         rc = trs_err(ctx, TRS_ERR_NOMEM, "export: out of memory");
         goto done;
     }
@@ -174,8 +176,9 @@ int exp_write_obj(trs_ctx *ctx, const exp_scene *e, const char *path)
     memcpy(stem, bn, strlen(bn) + 1);
     if (strlen(stem) > 4 && !strcasecmp(stem + strlen(stem) - 4, ".obj"))
         stem[strlen(stem) - 4] = 0;
-    /* the images and the MTL first, the OBJ last: a failed export leaves an
-     * existing OBJ as it was */
+    /* the images, the MTL and the OBJ are written to temporary files and put
+     * in place together at the end (the OBJ last): a failed export leaves
+     * every old file as it was */
     rc = io_out_begin(ctx, "MTL output", mtlp, NULL, 0, &out);
     if (rc)
         goto done;
@@ -204,7 +207,7 @@ int exp_write_obj(trs_ctx *ctx, const exp_scene *e, const char *path)
             rc = exp_image_bytes(ctx, e, row, dir[0] ? dir : ".", &data, &nb, &mime, &ext);
             if (rc == TRS_OK) {
                 snprintf(fpath, n + 300, "%s%s_%s%s", dir, stem, mat, ext);
-                rc = exp_write_file(ctx, "OBJ texture image", fpath, data, nb);
+                rc = exp_write_file(ctx, pend, "OBJ texture image", fpath, data, nb);
             }
             trs_mfree(data);
             ref = base_name(fpath);
@@ -219,10 +222,13 @@ int exp_write_obj(trs_ctx *ctx, const exp_scene *e, const char *path)
         io_out_abort(&out);
         goto done;
     }
-    rc = close_out(ctx, m, &out, mtlp);
+    rc = close_out(ctx, pend, m, &out, mtlp);
     if (rc == TRS_OK)
-        rc = write_obj_file(ctx, e, path, base_name(mtlp));
+        rc = write_obj_file(ctx, pend, e, path, base_name(mtlp));
+    if (rc == TRS_OK)
+        rc = exp_pending_commit(ctx, pend);
 done:
+    exp_pending_free(pend);
     trs_mfree(mtlp);
     trs_mfree(dir);
     trs_mfree(stem);

@@ -124,7 +124,7 @@ int exp_write_web(trs_ctx *ctx, const exp_scene *e, const char *dir)
     data = NULL;
     if (rc == TRS_OK) {
         p = join(dir, "scene_glb.js");
-        rc = p ? exp_write_file(ctx, "web page", p, js.p, js.n) : trs_err(ctx, TRS_ERR_NOMEM, "export: out of memory");
+        rc = p ? exp_write_file(ctx, NULL, "web page", p, js.p, js.n) : trs_err(ctx, TRS_ERR_NOMEM, "export: out of memory");
         trs_mfree(p);
         p = NULL;
     }
@@ -137,7 +137,7 @@ int exp_write_web(trs_ctx *ctx, const exp_scene *e, const char *dir)
         if (rc == TRS_OK)
             rc = exp_read_file(ctx, "web viewer file", src, &data, &n);
         if (rc == TRS_OK)
-            rc = exp_write_file(ctx, "web page", p, data, n);
+            rc = exp_write_file(ctx, NULL, "web page", p, data, n);
         trs_mfree(data);
         data = NULL;
         trs_mfree(src);

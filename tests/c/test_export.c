@@ -235,13 +235,32 @@ static int cancel_at_half(double f, const char *stage, void *user)
     return f < 0.5;
 }
 
+static void put_old(const char *p)
+{
+    FILE *f = fopen(p, "w");
+    if (f) {
+        fputs("old", f);
+        fclose(f);
+    }
+}
+
+static int is_old(const char *p)
+{
+    size_t len;
+    unsigned char *d = slurp(p, &len);
+    int ok = d && len == 3 && !memcmp(d, "old", 3);
+    free(d);
+    return ok;
+}
+
 TEST(export_cancel_and_every_allocation_failing_keep_the_old_file)
 {
+    /* the main file and its sidecars (the MTL, the .bin) all stay as they were */
     trs_ctx *ctx = NULL;
     trs_scene *s;
     trs_export_opts eo;
-    const char *fmts[2] = {"f.glb", "f.obj"};
-    int k;
+    const char *files[3][2] = {{"f.glb", NULL}, {"f.obj", "f.mtl"}, {"f.gltf", "f.bin"}};
+    int k, j;
     CHECK_EQ_INT(trs_ctx_create(&ctx), TRS_OK);
     s = make_scene(ctx);
     if (!s || build(ctx, s)) {
@@ -252,40 +271,34 @@ TEST(export_cancel_and_every_allocation_failing_keep_the_old_file)
     }
     trs_export_opts_init(&eo);
     eo.method = TRS_MAP_PROJECTION;
-    for (k = 0; k < 2; k++) {
-        const char *p = pth(fmts[k]);
-        FILE *f = fopen(p, "w");
+    for (k = 0; k < 3; k++) {
+        const char *p = pth(files[k][0]);
         long n, i;
-        size_t len;
-        unsigned char *d;
-        fputs("old", f);
-        fclose(f);
+        for (j = 0; j < 2; j++)
+            if (files[k][j])
+                put_old(pth(files[k][j]));
         CHECK_EQ_INT(trs_scene_export(ctx, s, p, &eo, cancel_at_half, NULL), TRS_ERR_CANCELLED);
-        d = slurp(p, &len);
-        CHECK(d && len == 3 && !memcmp(d, "old", 3));
-        free(d);
+        for (j = 0; j < 2; j++)
+            if (files[k][j])
+                CHECK_MSG(is_old(pth(files[k][j])), "%s after a cancel", files[k][j]);
         trs_debug_fail_alloc_after(-1);
         CHECK_EQ_INT(trs_scene_export(ctx, s, p, &eo, NULL, NULL), TRS_OK);
         n = trs_debug_fail_alloc_after(-1);
         CHECK(n > 10);
-        f = fopen(p, "w");
-        fputs("old", f);
-        fclose(f);
         for (i = 0; i < n; i++) {
             int rc;
+            for (j = 0; j < 2; j++)
+                if (files[k][j])
+                    put_old(pth(files[k][j]));
             trs_debug_fail_alloc_after(i);
             rc = trs_scene_export(ctx, s, p, &eo, NULL, NULL);
             trs_debug_fail_alloc_after(-1);
-            if (rc == TRS_OK) { /* an allocation whose failure has a fallback */
-                f = fopen(p, "w");
-                fputs("old", f);
-                fclose(f);
+            if (rc == TRS_OK) /* an allocation whose failure has a fallback */
                 continue;
-            }
-            d = slurp(p, &len);
-            CHECK_MSG(d && len == 3 && !memcmp(d, "old", 3), "%s: allocation %ld failing left the file changed",
-                      fmts[k], i);
-            free(d);
+            for (j = 0; j < 2; j++)
+                if (files[k][j])
+                    CHECK_MSG(is_old(pth(files[k][j])), "%s: allocation %ld failing changed %s", files[k][0], i,
+                              files[k][j]);
         }
     }
     trs_scene_destroy(s);
