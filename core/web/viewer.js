@@ -145,6 +145,8 @@
     return s.replace(/[&<>"']/g, function (c) { return '&#' + c.charCodeAt(0) + ';'; });
   }
 
+  function fmt4(v) { return typeof v === 'number' ? v.toFixed(4) : fmt(v); }
+
   async function main() {
     const buf = window.TRS_SCENE_GLB_BASE64 ? base64Bytes(window.TRS_SCENE_GLB_BASE64)
       : await (await fetch('scene.glb')).arrayBuffer();
@@ -208,7 +210,7 @@
       let html = '<b>parcel ' + fmt(x.fid) + '</b><table><tr><td>vegetation</td><td>' + fmt(x.vegetation) +
         '</td></tr><tr><td>texture id</td><td>' + fmt(x.texture_id) + '</td></tr>';
       for (const k in (x.areas || {})) html += '<tr><td>' + fmt(k) + '</td><td>' + fmt(x.areas[k]) + ' m&sup2;</td></tr>';
-      for (const k in (x.stretch || {})) html += '<tr><td>' + fmt(k) + ' L2 / Linf</td><td>' + fmt(x.stretch[k].l2) + ' / ' + fmt(x.stretch[k].linf) + '</td></tr>';
+      for (const k in (x.stretch || {})) html += '<tr><td>' + fmt(k) + ' L2 / Linf</td><td>' + fmt4(x.stretch[k].l2) + ' / ' + fmt4(x.stretch[k].linf) + '</td></tr>';
       panel.innerHTML = html + '</table>';
       return 'fid=' + x.fid + ' vegetation=' + x.vegetation;
     };
