@@ -199,11 +199,24 @@
 
     // picking
     const panel = document.getElementById('panel'), ray = new THREE.Raycaster(), ndc = new THREE.Vector2();
+    // the picked parcel is tinted (a tinted copy of its material while picked)
+    let picked = null;
+    function highlight(obj) {
+      if (picked) { picked.mesh.material = picked.material; picked = null; }
+      if (obj && !obj.userData.extras.outside) {
+        const m = obj.material.clone();
+        m.emissive = new THREE.Color(0x8a8a30);
+        picked = { mesh: obj, material: obj.material };
+        obj.material = m;
+      }
+      draw();
+    }
     rig.onclick = function (e) {
       const rect = canvas.getBoundingClientRect();
       ndc.set(((e.clientX - rect.left) / rect.width) * 2 - 1, -((e.clientY - rect.top) / rect.height) * 2 + 1);
       ray.setFromCamera(ndc, camera);
       const hit = ray.intersectObjects(built.meshes, false)[0];
+      highlight(hit ? hit.object : null);
       if (!hit) { panel.innerHTML = ''; return 'miss'; }
       const x = hit.object.userData.extras;
       if (x.outside) { panel.textContent = 'outside the parcels'; return 'outside'; }
