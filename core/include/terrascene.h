@@ -1066,7 +1066,8 @@ TRS_API void trs_export_opts_init(trs_export_opts *opts);
  *  file as it was).
  *
  *  glTF 2.0 (GLB, glTF; the web page's scene.glb) layout:
- *   - one node per parcel named "parcel_<fid>" (input order), its mesh one
+ *   - one node per parcel named "parcel_<fid>" (input order; a parcel the
+ *     TIN gave no triangle has none), its mesh one
  *     primitive per connected surface of the parcel, then node "outside"
  *     (opts->outside); attributes POSITION, NORMAL (smooth, area-weighted
  *     over the whole TIN), TEXCOORD_0 (opts->method), TEXCOORD_1 (the other
