@@ -21,7 +21,8 @@ SUITE ?=
 
 DEB_BUILD := build-essential pkg-config libgdal-dev libproj-dev libopenimageio-dev
 DEB_TEST  := gdal-bin python3-numpy python3-scipy python3-gdal python3-pytest qgis python3-qgis python3-pil \
-             qgis-providers xvfb x11-apps imagemagick valgrind libembree-dev libcgal-dev libeigen3-dev
+             qgis-providers xvfb x11-apps imagemagick valgrind libembree-dev libcgal-dev libeigen3-dev \
+             chromium
 PKGS := gdal proj OpenImageIO
 
 VERSION := 0.1.0
@@ -54,7 +55,7 @@ BENCHES:= $(BENCH_C:tests/bench/%.c=$(B)/bench/%)
 SO      := $(B)/libterrascene.so.$(VERSION)
 AR_LIB  := $(B)/libterrascene.a
 
-.PHONY: all deps check-test-deps test test-c test-asan test-faults test-valgrind test-cli test-python test-plugin bench demo install \
+.PHONY: web-deps all deps check-test-deps test test-c test-asan test-faults test-valgrind test-cli test-python test-plugin bench demo install \
         plugin-zip check-header clean check-deps
 .DEFAULT_GOAL := all
 
@@ -163,7 +164,30 @@ test-valgrind: all $(VG_TESTS)
 	  valgrind -q --error-exitcode=99 --leak-check=full --errors-for-leak-kinds=definite \
 	    --suppressions=tests/tools/valgrind.supp $$t || fail=1; done; exit $$fail
 
-test-cli: all $(EMBREE_REF) $(CGAL_REF)
+# ---- npm packages (pinned in core/web/package.json + package-lock.json): three.js
+# for the exported web page's viewer, the Khronos glTF Validator for the tests.
+WEB_NODE := core/web/node_modules/.package-lock.json
+$(WEB_NODE): core/web/package.json core/web/package-lock.json
+	@if command -v npm >/dev/null 2>&1; then cd core/web && npm ci --no-audit --no-fund; \
+	  else echo "npm not found: the export tests that need node packages will say so"; fi
+# build/web: the viewer files every `export --web` copies (the library's
+# default web assets folder, TRS_WEB_DIR; TERRASCENE_WEB_DIR overrides it)
+WEB_OUT := $(B)/web
+WEB_ASSETS := $(WEB_OUT)/index.html $(WEB_OUT)/viewer.js $(WEB_OUT)/three.min.js $(WEB_OUT)/three.LICENSE
+$(WEB_OUT)/index.html $(WEB_OUT)/viewer.js: $(WEB_OUT)/%: core/web/%
+	@mkdir -p $(dir $@)
+	cp $< $@
+$(WEB_OUT)/three.min.js: $(WEB_NODE)
+	@mkdir -p $(dir $@)
+	@if [ -f core/web/node_modules/three/build/three.min.js ]; then cp core/web/node_modules/three/build/three.min.js $@; fi
+$(WEB_OUT)/three.LICENSE: $(WEB_NODE)
+	@mkdir -p $(dir $@)
+	@if [ -f core/web/node_modules/three/LICENSE ]; then cp core/web/node_modules/three/LICENSE $@; fi
+web-deps: $(WEB_NODE) $(WEB_ASSETS)
+$(B)/obj/export_web.o: CFLAGS_ALL += -DTRS_WEB_DIR='"$(abspath $(WEB_OUT))"' \
+                                      -DTRS_WEB_DIR_INSTALLED='"$(PREFIX)/share/terrascene/web"'
+
+test-cli: all web-deps $(EMBREE_REF) $(CGAL_REF)
 	$(PYTHON) -m pytest -q -p no:cacheprovider tests/cli
 
 # full-disk scans and kill -9 loops over every write path (tests/faults);
@@ -227,6 +251,9 @@ install: all
 	install -m 755 $(B)/terrascene $(DESTDIR)$(PREFIX)/bin/terrascene
 	sed -e 's|@PREFIX@|$(PREFIX)|g' -e 's|@VERSION@|$(VERSION)|g' core/terrascene.pc.in \
 	  > $(DESTDIR)$(PREFIX)/lib/pkgconfig/terrascene.pc
+	@if [ -f $(WEB_OUT)/three.min.js ]; then install -d $(DESTDIR)$(PREFIX)/share/terrascene/web && \
+	  install -m 644 $(WEB_ASSETS) $(DESTDIR)$(PREFIX)/share/terrascene/web/; \
+	  else echo "install: no web viewer files (make web-deps): export --web will need TERRASCENE_WEB_DIR"; fi
 
 # ---- plugin zip ---------------------------------------------------------------
 plugin-zip: all

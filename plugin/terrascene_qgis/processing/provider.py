@@ -20,6 +20,8 @@ class TerrasceneProvider(QgsProcessingProvider):
         self.addAlgorithm(FlattenAlgorithm())
         from .alg_animation import AnimationAlgorithm
         self.addAlgorithm(AnimationAlgorithm())
+        from .alg_export import ExportAlgorithm
+        self.addAlgorithm(ExportAlgorithm())
 
     def id(self):
         return "terrascene"
