@@ -1229,6 +1229,8 @@ TRS_API void trs_stretch_colour(double l2, uint8_t rgb[3]);
 TRS_API double trs_stretch_scale_stop(int i, uint8_t rgb[3]);
 /** The colour of non-finite values (a degenerate UV triangle). */
 TRS_API void trs_stretch_invalid_colour(uint8_t rgb[3]);
+
+/* ====================================================================
  * Export (api_export.c): one call, one format table, one writer file per
  * format (export_gltf.c, export_obj.c, export_web.c; the TIN formats are
  * io_tin.c's).  Adding a format = one row in api_export.c + its writer.
