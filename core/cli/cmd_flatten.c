@@ -37,6 +37,8 @@ static void help(FILE *f)
             "                       clockwise from north) on every parcel (default 0: north)\n"
             "  --azimuth-field NAME per-parcel bearing from a numeric field of the parcel\n"
             "                       layer (NULL: --azimuth or north)\n"
+            "  --mix dominant|strips  TIN: a parcel with several vegetation types gets\n"
+            "                       strips of each type (as tin; default dominant)\n"
             "  --landmarks K        force landmark MDS with K landmarks (default: automatic\n"
             "                       by the memory budget)\n"
             "  -o, --output OUT.obj textured OBJ: 'v' in the working CRS (metres), 'vt' with\n"
@@ -245,6 +247,7 @@ int cmd_flatten(int argc, char **argv)
     trs_ctx *ctx = NULL;
     trs_scene *scene = NULL;
     trs_flatten_opts fo;
+    trs_tin_opts to;
     const char *outp = NULL, *metp = NULL, *azfield = NULL;
     double az_all = 0, *az = NULL;
     char header[160];
@@ -253,6 +256,7 @@ int cmd_flatten(int argc, char **argv)
 
     cli_inputs_init(&in);
     trs_flatten_opts_init(&fo);
+    trs_tin_opts_init(&to);
     while (i < argc) {
         int r;
         const char *a = argv[i];
@@ -299,6 +303,15 @@ int cmd_flatten(int argc, char **argv)
                 fo.refine = (int)n;
             else
                 fo.landmarks = (size_t)n;
+            i += 2;
+            continue;
+        }
+        if (!strcmp(a, "--mix")) {
+            if (!v || (strcmp(v, "dominant") && strcmp(v, "strips"))) {
+                cli_error("flatten", "--mix wants 'dominant' or 'strips', got '%s'", v ? v : "");
+                return 2;
+            }
+            to.mix = strcmp(v, "strips") ? TRS_MIX_DOMINANT : TRS_MIX_STRIPS;
             i += 2;
             continue;
         }
@@ -367,7 +380,7 @@ int cmd_flatten(int argc, char **argv)
             goto done;
         }
     }
-    if (trs_scene_build_tin(ctx, scene, NULL, in.quiet ? NULL : cli_progress, NULL) != TRS_OK) {
+    if (trs_scene_build_tin(ctx, scene, &to, in.quiet ? NULL : cli_progress, NULL) != TRS_OK) {
         cli_error("flatten", "%s", trs_ctx_errmsg(ctx));
         goto done;
     }

@@ -31,6 +31,8 @@ static const char *RENDER_HELP =
     "         metric: one repeat per 25 m) --refine N (ARAP iterations, as flatten)\n"
     "terrain: --dem-tolerance M (with a DEM: largest vertical error of the TIN, metres,\n"
     "         as tin; default 0.5)\n"
+    "         --mix dominant|strips (a parcel with several vegetation types: its\n"
+    "         dominant type's texture, default, or strips of each type, as tin)\n"
     "         --sun az,alt (default 315,45) --shadows --exaggeration E (default 1)\n"
     "         --outlines [--outline-width PX] --haze PER_KM --flat (face normals)\n"
     "         --transparent (alpha 0 where nothing is hit instead of the sky)\n"
@@ -241,6 +243,7 @@ int cmd_render(int argc, char **argv)
     int have_pos = 0, have_look = 0, have_target = 0, ortho = 0, stats = 0, transparent = 0,
         have_height = 0, threads = 0, i, rc = 1, uv_scale = TRS_SCALE_FIT, refine = -1;
     double uv_metres = 0, dem_tol = NAN;
+    int mix = TRS_MIX_DOMINANT;
     size_t npx;
     memset(&in, 0, sizeof in);
     cli_inputs_init(&in);
@@ -348,6 +351,11 @@ int cmd_render(int argc, char **argv)
             NEED_VAL();
             if (parse_num(v, &dem_tol) || !(dem_tol >= 1e-6 && dem_tol <= 1e6))
                 return usage_err("--dem-tolerance wants metres in [1e-6, 1e6], got", v);
+        } else if (!strcmp(a, "--mix")) {
+            NEED_VAL();
+            if (strcmp(v, "dominant") && strcmp(v, "strips"))
+                return usage_err("--mix wants dominant or strips, got", v);
+            mix = strcmp(v, "strips") ? TRS_MIX_DOMINANT : TRS_MIX_STRIPS;
         } else if (!strcmp(a, "--refine")) {
             double d;
             NEED_VAL();
@@ -473,6 +481,7 @@ int cmd_render(int argc, char **argv)
         trs_tin_opts_init(&tin_o);
         if (!isnan(dem_tol))
             tin_o.dem_tolerance = dem_tol;
+        tin_o.mix = mix;
         trs_run_opts_init(&run);
         run.tin_opts = &tin_o;
         run.select = in.textures != NULL;

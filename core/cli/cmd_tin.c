@@ -4,8 +4,6 @@
  * GPL-2.0-or-later. */
 #include "cli.h"
 #include "cli_out.h"
-#include "scene.h"
-#include "tin.h"
 
 #include <errno.h>
 #include <math.h>
@@ -22,8 +20,10 @@ static void help(FILE *f)
             "as edges, each triangle tagged with its parcel (or \"outside\"), and write it in\n"
             "the working CRS:\n"
             "  .gpkg  layer 'tin', one Polygon Z feature per triangle, fields parcel_fid\n"
-            "         (Integer64, NULL outside parcels) and texture (the parcel's image path,\n"
-            "         the --unused-type texture outside; NULL without --textures)\n"
+            "         (Integer64, NULL outside parcels), texture (the parcel's image path,\n"
+            "         its strip's with --mix strips, the --unused-type texture outside; NULL\n"
+            "         without --textures) and vegetation (the strip's or parcel's type; NULL\n"
+            "         outside or without --textures)\n"
             "  .obj   'v x y z' once per vertex (shared by adjacent parcels), groups\n"
             "         'g parcel_<fid>' and 'g outside', faces 'f a b c' counter-clockwise\n"
             "         seen from above\n\n"
@@ -37,6 +37,11 @@ static void help(FILE *f)
             "  --dem-tolerance M        with a DEM: largest vertical error of the TIN at any\n"
             "                           DEM cell centre inside the parcels, metres\n"
             "                           (default 0.5); the DEM is triangulated adaptively\n"
+            "  --mix dominant|strips    a parcel with several vegetation types: its dominant\n"
+            "                           type's texture (default), or strips along its\n"
+            "                           crop-row bearing (the long side of its minimum-area\n"
+            "                           rectangle), one per type, areas proportional to\n"
+            "                           the types' areas, in texture-table order\n"
             "  --json                   print a JSON summary on stdout\n\n"
             "rules: duplicate elevation points (same x, y) become one vertex with the mean\n"
             "Z; parcel vertices get Z by linear interpolation in the points' triangulation\n"
@@ -75,9 +80,9 @@ int cmd_tin(int argc, char **argv)
     trs_scene *scene = NULL;
     trs_tin_opts to;
     trs_tin_view tv;
-    const char *outp = NULL, **ptex = NULL, *ground = NULL;
+    const char *outp = NULL;
     int i = 1, json = 0, status = 1, rc;
-    size_t k, nout = 0;
+    size_t nout = 0;
 
     cli_inputs_init(&in);
     trs_tin_opts_init(&to);
@@ -119,6 +124,15 @@ int cmd_tin(int argc, char **argv)
         if (!strcmp(a, "--dem-tolerance")) {
             if (parse_num(a, v, 1e-6, 1e6, &to.dem_tolerance))
                 return 2;
+            i += 2;
+            continue;
+        }
+        if (!strcmp(a, "--mix")) {
+            if (!v || (strcmp(v, "dominant") && strcmp(v, "strips"))) {
+                cli_error("tin", "--mix wants 'dominant' or 'strips', got '%s'", v ? v : "");
+                return 2;
+            }
+            to.mix = strcmp(v, "strips") ? TRS_MIX_DOMINANT : TRS_MIX_STRIPS;
             i += 2;
             continue;
         }
@@ -164,35 +178,12 @@ int cmd_tin(int argc, char **argv)
     }
     if (in.textures) {
         trs_select_opts so;
-        trs_scene_info info;
         trs_select_opts_init(&so);
         so.unused_type = in.unused_type;
         so.check_images = 0;
-        if (trs_scene_select_textures(ctx, scene, &so) != TRS_OK ||
-            trs_scene_get_info(ctx, scene, &info) != TRS_OK) {
+        if (trs_scene_select_textures(ctx, scene, &so) != TRS_OK) {
             cli_error("tin", "%s", trs_ctx_errmsg(ctx));
             goto done;
-        }
-        ptex = calloc(info.parcels ? info.parcels : 1, sizeof *ptex);
-        if (!ptex) {
-            cli_error("tin", "out of memory");
-            goto done;
-        }
-        for (k = 0; k < info.parcels; k++) {
-            size_t row;
-            if (trs_scene_parcel_texture(ctx, scene, k, &row, NULL) != TRS_OK ||
-                trs_scene_texture_row(ctx, scene, row, NULL, NULL, &ptex[k]) != TRS_OK) {
-                cli_error("tin", "%s", trs_ctx_errmsg(ctx));
-                goto done;
-            }
-        }
-        for (k = 0; k < info.textures; k++) {
-            const char *veg = NULL, *path = NULL;
-            if (trs_scene_texture_row(ctx, scene, k, NULL, &veg, &path) == TRS_OK && veg &&
-                !strcmp(veg, in.unused_type)) {
-                ground = path;
-                break;
-            }
         }
     }
     if (trs_scene_build_tin(ctx, scene, &to, in.quiet ? NULL : cli_progress, NULL) != TRS_OK) {
@@ -203,7 +194,7 @@ int cmd_tin(int argc, char **argv)
         cli_error("tin", "%s", trs_ctx_errmsg(ctx));
         goto done;
     }
-    if (io_tin_write(ctx, scene, outp, ptex, ground) != TRS_OK) {
+    if (trs_scene_write_tin(ctx, scene, outp) != TRS_OK) {
         cli_error("tin", "%s", trs_ctx_errmsg(ctx));
         goto done;
     }
@@ -226,7 +217,6 @@ int cmd_tin(int argc, char **argv)
     }
     status = 0;
 done:
-    free(ptex);
     trs_scene_destroy(scene);
     trs_ctx_destroy(ctx);
     return status;

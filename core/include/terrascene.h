@@ -548,7 +548,32 @@ typedef struct trs_tin_opts {
      *  cell centre with data inside the parcels (default
      *  TRS_DEM_TOLERANCE_DEFAULT; 0 = that default).  Since 0.2. */
     double dem_tolerance;
+    /** How a parcel with several vegetation types is drawn: TRS_MIX_DOMINANT
+     *  (default: one texture, the largest area's) or TRS_MIX_STRIPS (strips,
+     *  see below).  Since 0.3. */
+    int mix;
 } trs_tin_opts;
+
+/** trs_tin_opts.mix values.
+ *
+ *  TRS_MIX_STRIPS: every parcel with two or more vegetation fields of
+ *  positive area is divided into parallel strips, one per type, whose
+ *  plan areas are proportional to the types' areas (a type below 0.01 %
+ *  of the parcel's total gets none).  The strips run along the parcel's
+ *  crop-row bearing: the long side of the minimum-area rectangle around
+ *  its outer rings (one side on a convex-hull edge); they follow one
+ *  another across it (towards the left of the bearing) in the order of the
+ *  texture table (the row of each type; field order without a table, or
+ *  for types without a row), the table as it is when the TIN is built.
+ *  The dividing lines are edges of the TIN (breaklines: Steiner vertices
+ *  where they meet the boundary and terrain edges), so every triangle lies
+ *  in one strip; trs_tin_view.tri_veg gives its type and the render, the
+ *  TIN writers and the export use that type's texture.  Texture
+ *  coordinates are still computed per parcel (a strip is flattened as part
+ *  of its parcel).  A parcel with one type is triangulated as with
+ *  TRS_MIX_DOMINANT (its boundary may get extra vertices where a mixed
+ *  neighbour's strip line ends on a shared edge). */
+enum { TRS_MIX_DOMINANT = 0, TRS_MIX_STRIPS = 1 };
 
 /** Default trs_tin_opts.dem_tolerance, metres: keeps the relief of gentle
  *  farmland DEMs (1-4 degree slopes, 1-10 m cells, decimetre vertical
@@ -632,6 +657,11 @@ typedef struct trs_tin_view {
     const int32_t *tri_parcel;      /**< parcel index per triangle, -1 for outside */
     size_t parcels;
     const size_t *parcel_tri_start; /**< parcels + 1 entries */
+    /** Per triangle: the vegetation field (index into the scene's
+     *  vegetation fields) of its mixed-crop strip (TRS_MIX_STRIPS), -1 for
+     *  triangles of unmixed parcels, outside, or without strips; NULL when
+     *  the TIN was built without strips.  Since 0.3. */
+    const int32_t *tri_veg;
 } trs_tin_view;
 
 #define TRS_FID_MISS ((int64_t)-1)    /**< id buffer: ray hit nothing */
@@ -641,6 +671,23 @@ typedef struct trs_tin_view {
  *  @return TRS_OK, TRS_ERR_MISUSE (NULL argument, TIN not built).  May be
  *  called from several threads once the TIN is built.  Since 0.1. */
 TRS_API int trs_scene_get_tin(trs_ctx *ctx, const trs_scene *scene, trs_tin_view *out);
+
+/** Write the TIN to @p path (working CRS, origin added; an existing file is
+ *  replaced through the safe output helpers):
+ *   - ".gpkg": GeoPackage, layer "tin", one Polygon Z feature per triangle
+ *     (the three corners, closed), fields parcel_fid (Integer64, NULL
+ *     outside), texture (the image path: the triangle's mixed-crop strip's
+ *     type's row, else its parcel's selected row, outside the unused type's
+ *     row; NULL without trs_scene_select_textures) and vegetation (the
+ *     strip's type, else the parcel's selected type; NULL outside or
+ *     without a selection); an R-tree spatial index;
+ *   - ".obj": Wavefront OBJ, "v x y z" once per vertex, groups
+ *     "g parcel_<fid>" in parcel order then "g outside", faces "f a b c"
+ *     counter-clockwise seen from above.
+ *  @return TRS_OK, TRS_ERR_MISUSE (no TIN, another extension),
+ *  TRS_ERR_IO (the message names the file), TRS_ERR_NOMEM.  One thread at
+ *  a time per scene.  Since 0.3. */
+TRS_API int trs_scene_write_tin(trs_ctx *ctx, const trs_scene *scene, const char *path);
 
 /** Make a scene from a plain mesh instead of parcels + elevation (for
  *  rendering an OBJ, checks and tests): nv vertices (3 doubles each, any

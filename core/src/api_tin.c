@@ -2,6 +2,8 @@
  * the scene -> tin_input glue (elevation points, input TIN, DEM sampling)
  * and the borrowed view.  GPL-2.0-or-later. */
 #include "scene.h"
+#include "select.h"
+#include "strips.h"
 #include "tin.h"
 
 #include <math.h>
@@ -113,6 +115,8 @@ TRS_API int trs_scene_build_tin(trs_ctx *ctx, trs_scene *s, const trs_tin_opts *
     tin_input in;
     tin_mesh *m = NULL;
     int64_t *fid = NULL;
+    int32_t *tveg = NULL;
+    strip_plan sp;
     trs_progress prog;
     int rc;
     size_t i;
@@ -134,6 +138,9 @@ TRS_API int trs_scene_build_tin(trs_ctx *ctx, trs_scene *s, const trs_tin_opts *
     if (!(o.min_angle >= 0 && o.min_angle <= 30))
         return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_build_tin: min_angle %g must be in [0, 30] degrees",
                        o.min_angle);
+    if (o.mix != TRS_MIX_DOMINANT && o.mix != TRS_MIX_STRIPS)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_build_tin: mix %d is not TRS_MIX_DOMINANT or TRS_MIX_STRIPS",
+                       o.mix);
     if (s->from_mesh)
         return trs_err(ctx, TRS_ERR_MISUSE,
                        "trs_scene_build_tin: the scene was made from a mesh; its TIN is that mesh");
@@ -159,23 +166,50 @@ TRS_API int trs_scene_build_tin(trs_ctx *ctx, trs_scene *s, const trs_tin_opts *
     in.src_kind = s->ntin_in ? TIN_SRC_TIN : TIN_SRC_POINTS;
     if (o.max_edge > 0 && (rc = check_refine_budget(ctx, &in, o.max_edge)) != TRS_OK)
         return rc;
+    memset(&sp, 0, sizeof sp);
+    if (o.mix == TRS_MIX_STRIPS) {
+        /* strips in the order of the texture table (field order without one) */
+        int32_t *rank = trs_mallocarray(s->nveg ? s->nveg : 1, sizeof *rank);
+        if (!rank)
+            return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_build_tin: out of memory");
+        for (i = 0; i < s->nveg; i++) {
+            int32_t row = s->ntex ? select_find_row(s->ntex, s->tex_veg, s->veg_names[i]) : -1;
+            rank[i] = row >= 0 ? row : INT32_MAX;
+        }
+        rc = strips_plan(ctx, &in, s->nveg, s->areas, rank, &sp);
+        trs_mfree(rank);
+        if (rc != TRS_OK)
+            return rc;
+        in.cuts = sp.cuts;
+        in.ncuts = sp.ncuts;
+    }
     trs_progress_init(&prog, progress, user);
     if (s->dem)
         rc = dem_build_tin(ctx, s, &in, &o, &prog, &m);
     else
         rc = tin_build(ctx, &in, &o, &prog, &m);
-    if (rc != TRS_OK)
+    if (rc != TRS_OK) {
+        strips_free(&sp);
         return rc;
+    }
     fid = trs_mallocarray(m->nt ? m->nt : 1, sizeof(int64_t));
-    if (!fid) {
+    if (o.mix == TRS_MIX_STRIPS)
+        tveg = trs_mallocarray(m->nt ? m->nt : 1, sizeof(int32_t));
+    if (!fid || (o.mix == TRS_MIX_STRIPS && !tveg)) {
         tin_mesh_destroy(m);
+        strips_free(&sp);
+        trs_mfree(fid);
         return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_build_tin: out of memory");
     }
     for (i = 0; i < m->nt; i++)
         fid[i] = m->tri_parcel[i] < 0 ? TRS_FID_OUTSIDE : s->fid[m->tri_parcel[i]];
+    if (tveg)
+        strips_tag(&sp, m, tveg);
+    strips_free(&sp);
     scene_drop_derived(s, 1);
     s->tin = m;
     s->tri_fid = fid;
+    s->tri_veg = tveg;
     return TRS_OK;
 }
 
@@ -197,5 +231,32 @@ TRS_API int trs_scene_get_tin(trs_ctx *ctx, const trs_scene *s, trs_tin_view *ou
     out->tri_parcel = s->tin->tri_parcel;
     out->parcels = s->tin->nparcels;
     out->parcel_tri_start = s->tin->parcel_tri_start;
+    out->tri_veg = s->tri_veg;
     return TRS_OK;
+}
+
+TRS_API int trs_scene_write_tin(trs_ctx *ctx, const trs_scene *s, const char *path)
+{
+    const char **ptex = NULL, *ground = NULL;
+    size_t i;
+    int rc;
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (!s || !path)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_write_tin: NULL argument");
+    if (!s->tin)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_write_tin: the TIN is not built (trs_scene_build_tin)");
+    if (s->selected && s->parcel_tex) {
+        int32_t g = select_find_row(s->ntex, s->tex_veg, s->unused_type ? s->unused_type : "unused");
+        ptex = trs_mallocarray(s->nparcels ? s->nparcels : 1, sizeof *ptex);
+        if (!ptex)
+            return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_write_tin: out of memory");
+        for (i = 0; i < s->nparcels; i++)
+            ptex[i] = s->parcel_tex[i] >= 0 && (size_t)s->parcel_tex[i] < s->ntex ? s->tex_path[s->parcel_tex[i]]
+                                                                                   : NULL;
+        ground = g >= 0 ? s->tex_path[g] : NULL;
+    }
+    rc = io_tin_write(ctx, s, path, ptex, ground);
+    trs_mfree(ptex);
+    return rc;
 }

@@ -6,6 +6,7 @@
  * GPL-2.0-or-later. */
 #include "io_out.h"
 #include "scene.h"
+#include "select.h"
 #include "tin.h"
 
 #pragma GCC diagnostic push
@@ -42,11 +43,30 @@ static void CPL_STDCALL tcap_handler(CPLErr cls, CPLErrorNum no, const char *msg
         snprintf(c->err, sizeof c->err, "%s", msg);
 }
 
-static const char *tri_texture(const char *const *ptex, const char *ground, int32_t parcel)
+static const char *tri_texture(const trs_scene *s, const char *const *ptex, const char *ground, size_t t,
+                               int32_t parcel)
 {
     if (parcel < 0)
         return ground;
+    if (ptex && s->tri_veg && s->tri_veg[t] >= 0) { /* a mixed-crop strip: its type's row */
+        int32_t row = select_find_row(s->ntex, s->tex_veg, s->veg_names[s->tri_veg[t]]);
+        if (row >= 0)
+            return s->tex_path[row];
+    }
     return ptex ? ptex[parcel] : NULL;
+}
+
+/* The vegetation type of triangle t: its strip's, else its parcel's
+ * selected type; NULL outside and without a selection. */
+static const char *tri_vegetation(const trs_scene *s, size_t t, int32_t parcel)
+{
+    if (parcel < 0)
+        return NULL;
+    if (s->tri_veg && s->tri_veg[t] >= 0)
+        return s->veg_names[s->tri_veg[t]];
+    if (s->selected && s->parcel_veg && (size_t)parcel < s->nparcels)
+        return s->parcel_veg[parcel] >= 0 ? s->veg_names[s->parcel_veg[parcel]] : s->unused_type;
+    return NULL;
 }
 
 /* Thread-local GDAL config options set for one write and restored after
@@ -415,7 +435,7 @@ static int write_gpkg(trs_ctx *ctx, const trs_scene *s, const char *path, const 
     char **lopt = NULL;
     io_out out;
     const char *tmp;
-    int rc = TRS_OK, ifid, itex, ntrig = 0;
+    int rc = TRS_OK, ifid, itex, iveg, ntrig = 0;
     size_t t, node_size = 0;
     char rtname[300], *trig_name[IO_TIN_MAX_TRIGGERS], *trig_sql[IO_TIN_MAX_TRIGGERS];
     rt_box *boxes = NULL;
@@ -467,6 +487,12 @@ static int write_gpkg(trs_ctx *ctx, const trs_scene *s, const char *path, const 
     fd = OGR_Fld_Create("texture", OFTString);
     if (OGR_L_CreateField(lyr, fd, TRUE) != OGRERR_NONE)
         rc = trs_err(ctx, TRS_ERR_IO, "tin: cannot create field texture in '%s': %s", path, cap.err);
+    OGR_Fld_Destroy(fd);
+    if (rc)
+        goto done;
+    fd = OGR_Fld_Create("vegetation", OFTString);
+    if (OGR_L_CreateField(lyr, fd, TRUE) != OGRERR_NONE)
+        rc = trs_err(ctx, TRS_ERR_IO, "tin: cannot create field vegetation in '%s': %s", path, cap.err);
     OGR_Fld_Destroy(fd);
     if (rc)
         goto done;
@@ -527,6 +553,7 @@ static int write_gpkg(trs_ctx *ctx, const trs_scene *s, const char *path, const 
     defn = OGR_L_GetLayerDefn(lyr);
     ifid = OGR_FD_GetFieldIndex(defn, "parcel_fid");
     itex = OGR_FD_GetFieldIndex(defn, "texture");
+    iveg = OGR_FD_GetFieldIndex(defn, "vegetation");
     /* one feature and one triangle geometry, reused for every row */
     f = OGR_F_Create(defn);
     {
@@ -544,7 +571,7 @@ static int write_gpkg(trs_ctx *ctx, const trs_scene *s, const char *path, const 
     }
     for (t = 0; t < m->nt && !rc; t++) {
         int32_t p = m->tri_parcel[t];
-        const char *tex = tri_texture(ptex, ground, p);
+        const char *tex = tri_texture(s, ptex, ground, t, p), *veg = tri_vegetation(s, t, p);
         double bx[4] = {INFINITY, -INFINITY, INFINITY, -INFINITY};
         for (int k = 0; k <= 3; k++) {
             const double *v = m->xyz + 3 * (size_t)m->tri[3 * t + (k % 3)];
@@ -573,6 +600,10 @@ static int write_gpkg(trs_ctx *ctx, const trs_scene *s, const char *path, const 
             OGR_F_SetFieldString(f, itex, tex);
         else
             OGR_F_SetFieldNull(f, itex);
+        if (veg)
+            OGR_F_SetFieldString(f, iveg, veg);
+        else
+            OGR_F_SetFieldNull(f, iveg);
         if (OGR_L_CreateFeature(lyr, f) != OGRERR_NONE)
             rc = trs_err(ctx, TRS_ERR_IO, "tin: '%s': cannot write triangle %zu: %s", path, t, cap.err);
     }

@@ -13,6 +13,7 @@
 #include "flatten.h"
 #include "metrics.h"
 #include "scene.h"
+#include "select.h"
 #include "shade.h"
 
 #include <math.h>
@@ -246,6 +247,12 @@ typedef struct srec_job {
     const int32_t *tri, *tri_parcel;
     const double *uv; /* 6 per triangle, or NULL */
     rc_srec *out;
+    /* mixed-crop strips (tinmix): per triangle its strip's vegetation field
+     * (-1 none) and per field its texture row (-1 none); such a triangle's
+     * image slot is nparcels + row (the texture rows follow the parcels in
+     * shade_env.parcel_img) */
+    const int32_t *tri_veg, *veg_row;
+    size_t nparcels;
 } srec_job;
 
 static void srec_range(void *user, size_t begin, size_t end, int worker)
@@ -294,6 +301,8 @@ static void srec_range(void *user, size_t begin, size_t end, int worker)
             r->dv2 = (float)(q[5] - q[1]);
         }
         r->parcel = j->tri_parcel ? j->tri_parcel[t] : 0;
+        if (j->tri_veg && j->tri_veg[t] >= 0 && j->veg_row[j->tri_veg[t]] >= 0)
+            r->parcel = (int32_t)(j->nparcels + (size_t)j->veg_row[j->tri_veg[t]]);
     }
 }
 
@@ -312,7 +321,22 @@ static int build_srec(trs_ctx *ctx, const trs_scene *s, struct render_cache *rc,
     j.tri_parcel = s->tin->tri_parcel;
     j.uv = s->uv[method] ? s->uv[method]->uv : NULL;
     j.out = (rc_srec *)a;
+    j.tri_veg = NULL;
+    j.veg_row = NULL;
+    j.nparcels = s->tin->nparcels;
+    if (s->tri_veg && s->nveg && s->ntex) {
+        int32_t *vr = trs_mallocarray(s->nveg, sizeof *vr);
+        if (!vr) {
+            trs_mfree(mem);
+            return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (%zu triangles)", rc->nt);
+        }
+        for (size_t k = 0; k < s->nveg; k++)
+            vr[k] = select_find_row(s->ntex, s->tex_veg, s->veg_names[k]);
+        j.tri_veg = s->tri_veg;
+        j.veg_row = vr;
+    }
     trs_par_for(trs_ctx_nthreads(ctx), rc->nt, 4096, srec_range, &j);
+    trs_mfree((void *)j.veg_row);
     rc->srec_mem[method] = mem;
     rc->srec[method] = j.out;
     return TRS_OK;
@@ -335,6 +359,11 @@ static int load_textures(trs_ctx *ctx, trs_scene *s, int method)
                 need[s->parcel_tex[i]] = 1;
                 any = 1;
             }
+        for (i = 0; s->tri_veg && i < s->nveg; i++) { /* mixed-crop strips: every type's row */
+            int32_t row = select_find_row(s->ntex, s->tex_veg, s->veg_names[i]);
+            if (row >= 0)
+                need[row] = 1, any = 1;
+        }
     } else if (s->from_mesh) {
         need[0] = 1;
         any = 1;
@@ -895,7 +924,7 @@ int rc_render(trs_ctx *ctx, trs_scene *s, const trs_camera *cam, const trs_rende
     env.tris = s->tin->tri;
     env.srec = rc->srec[method];
     env.has_uv = s->uv[method] != NULL;
-    env.nparcels = s->tin->nparcels;
+    env.nparcels = s->tin->nparcels + (s->tri_veg && s->selected ? s->ntex : 0); /* strips: rows follow */
     if (env.nparcels) {
         pimg = trs_calloc(env.nparcels, sizeof *pimg);
         if (!pimg)
@@ -905,6 +934,8 @@ int rc_render(trs_ctx *ctx, trs_scene *s, const trs_camera *cam, const trs_rende
             if (s->selected && s->parcel_tex && i < s->nparcels && s->parcel_tex[i] >= 0 &&
                 (size_t)s->parcel_tex[i] < s->ntex)
                 img = &s->tex_img[s->parcel_tex[i]];
+            else if (i >= s->tin->nparcels) /* a mixed-crop strip's texture row */
+                img = &s->tex_img[i - s->tin->nparcels];
             else if (s->from_mesh)
                 img = s->ntex ? &s->tex_img[0] : &rc->checker;
             if (img && !img->rgba)

@@ -291,6 +291,8 @@ void scene_drop_derived(trs_scene *s, int stage)
         s->tin = NULL;
         trs_mfree(s->tri_fid);
         s->tri_fid = NULL;
+        trs_mfree(s->tri_veg);
+        s->tri_veg = NULL;
     }
     if (stage <= 0) {
         trs_mfree(s->parcel_tex);

@@ -96,6 +96,8 @@ struct trs_scene {
     /* derived stages */
     tin_mesh *tin;             /* NULL until built */
     int64_t *tri_fid;          /* per TIN triangle */
+    int32_t *tri_veg;          /* per TIN triangle: vegetation field of its mixed-crop strip, -1 none;
+                                * NULL without strips (api_tin.c, TRS_MIX_STRIPS) */
     struct flat_result *uv[2]; /* per enum trs_mapping, NULL until flattened */
     struct render_cache *rcache;
 

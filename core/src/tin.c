@@ -1075,6 +1075,73 @@ snap:
     return TRS_OK;
 }
 
+/* Does the constraint owner set s hold ring r? */
+static int owns_ring(const cdt *c, int32_t s, int32_t r)
+{
+    for (; s >= 0; s = c->own_next[s])
+        if (c->own_ring[s] == r)
+            return 1;
+    return 0;
+}
+
+/* The vertex where a chord on the line (A, B) meets ring r's segment from
+ * mesh vertex u0 to w0 (its ends): the chain of ring r's constrained edges
+ * is walked from u0 towards w0 and the piece the line crosses is split
+ * there (split_crossing); an end on the line is that end.  If the line
+ * misses the segment (snapping moved an end), the end nearer the line. */
+static int cut_end(cdt *c, int32_t u0, int32_t w0, int32_t r, const double *A, const double *B, int32_t *out)
+{
+    double fu, fw, dx, dy;
+    int32_t cur = u0, prev = -1;
+    long steps = 0;
+    *out = u0;
+    if (u0 == w0)
+        return TRS_OK;
+    fu = pred_orient2d(A, B, PXY(c, u0));
+    fw = pred_orient2d(A, B, PXY(c, w0));
+    if (fu == 0 || fw == 0 || (fu > 0) == (fw > 0)) {
+        *out = fabs(fu) <= fabs(fw) ? u0 : w0;
+        return TRS_OK;
+    }
+    dx = c->xy[2 * (size_t)w0] - c->xy[2 * (size_t)u0];
+    dy = c->xy[2 * (size_t)w0 + 1] - c->xy[2 * (size_t)u0 + 1];
+    while (cur != w0 && steps++ < TIN_SEGMENT_STEP_LIMIT) {
+        int32_t t = c->vtri[cur], start = t, best = -1;
+        double bcos = -2, fx;
+        int k = c->tv[3 * (size_t)t] == cur ? 0 : (c->tv[3 * (size_t)t + 1] == cur ? 1 : 2), i;
+        do {
+            const int32_t *v = &c->tv[3 * (size_t)t];
+            int32_t x = v[NXT[k]], he;
+            if (x && x != prev && owns_ring(c, c->tc[3 * (size_t)t + PRV[k]], r)) {
+                double ex = c->xy[2 * (size_t)x] - c->xy[2 * (size_t)cur];
+                double ey = c->xy[2 * (size_t)x + 1] - c->xy[2 * (size_t)cur + 1], l = hypot(ex, ey);
+                double cs = l > 0 ? (ex * dx + ey * dy) / l : -2;
+                if (cs > bcos)
+                    bcos = cs, best = x;
+            }
+            he = c->tn[3 * (size_t)t + PRV[k]];
+            t = he >> 2;
+            k = PRV[he & 3];
+        } while (t != start);
+        if (best < 0 || bcos <= 0)
+            break;
+        fx = pred_orient2d(A, B, PXY(c, best));
+        if (fx == 0) {
+            *out = best;
+            return TRS_OK;
+        }
+        if ((fx > 0) != (fu > 0)) {
+            if (!find_edge(c, cur, best, &t, &i))
+                break;
+            return split_crossing(c, t, i, A[0], A[1], B[0], B[1], out);
+        }
+        prev = cur;
+        cur = best;
+    }
+    *out = fabs(fu) <= fabs(fw) ? u0 : w0;
+    return TRS_OK;
+}
+
 static int sloan_flips(cdt *c, int32_t a, int32_t b)
 {
     double A[2] = {c->xy[2 * (size_t)a], c->xy[2 * (size_t)a + 1]};
@@ -2202,6 +2269,7 @@ void tin_opts_defaults(trs_tin_opts *o)
     o->max_edge = 0.0;
     o->min_angle = 0.0;
     o->use_parcel_z = 0;
+    o->mix = TRS_MIX_DOMINANT;
 }
 
 /* Ring vertices snapped to the first earlier ring vertex within tol:
@@ -2746,6 +2814,28 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
                 (rc = trs_progress_report(ctx, prog, 0.65 + 0.2 * (double)r / (double)in->nrings,
                                           "tin: constraints")))
                 goto fail;
+        }
+        /* ---- chords dividing parcels (mixed-crop strips): breaklines of
+         * no parcel whose ends split the boundary segments they meet */
+        for (size_t k = 0; k < in->ncuts; k++) {
+            const tin_cut *ct = &in->cuts[k];
+            int32_t qa, qb;
+            size_t oa = in->ring_off[ct->ring_a], na = in->ring_off[ct->ring_a + 1] - oa;
+            size_t ob = in->ring_off[ct->ring_b], nb = in->ring_off[ct->ring_b + 1] - ob;
+            rc = cut_end(c, rvert[oa + (size_t)ct->seg_a], rvert[oa + ((size_t)ct->seg_a + 1) % na], ct->ring_a,
+                         ct->a, ct->b, &qa);
+            if (!rc)
+                rc = cut_end(c, rvert[ob + (size_t)ct->seg_b], rvert[ob + ((size_t)ct->seg_b + 1) % nb],
+                             ct->ring_b, ct->a, ct->b, &qb);
+            if (!rc && qa != qb)
+                rc = insert_segment(c, qa, qb, -1);
+            if (rc) {
+                if (rc != TRS_ERR_NOMEM && rc != TRS_ERR_CANCELLED)
+                    trs_err_append(ctx, " (mixed-crop strips of parcel fid %lld)",
+                                   (long long)(in->fid ? in->fid[in->ring_parcel[ct->ring_a]]
+                                                       : (int64_t)in->ring_parcel[ct->ring_a]));
+                goto fail;
+            }
         }
         /* ---- fill vertices outside the data's coverage: a quality
          * refinement (edges <= TIN_FILL_K median edges, angles >=

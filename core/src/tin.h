@@ -70,6 +70,16 @@
 
 #include "trs_internal.h"
 
+/** A chord that divides a parcel (mixed-crop strips, strips.c): a
+ *  straight segment from a to b inside the parcel, each end on a segment of
+ *  one of its rings (ring_a's segment from vertex seg_a to seg_a + 1, in
+ *  ring order, wrapping; likewise b).  tin_build makes it a chain of edges
+ *  (a breakline of no parcel) whose ends split those boundary segments. */
+typedef struct tin_cut {
+    double a[2], b[2];
+    int32_t ring_a, seg_a, ring_b, seg_b;
+} tin_cut;
+
 /** What tin_build triangulates.  All coordinates relative to the local
  *  origin (metres). */
 typedef struct tin_input {
@@ -95,6 +105,9 @@ typedef struct tin_input {
     /* what the elevation is, for messages (TIN_SRC_*; AUTO: DEM when
      * zfunc is set, else input TIN when tri_xyz is, else points) */
     int src_kind;
+    /* optional chords inserted after the parcel boundaries (NULL: none) */
+    const tin_cut *cuts;
+    size_t ncuts;
 } tin_input;
 
 enum { TIN_SRC_AUTO = 0, TIN_SRC_POINTS = 1, TIN_SRC_DEM = 2, TIN_SRC_TIN = 3 };

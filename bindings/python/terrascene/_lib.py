@@ -197,14 +197,16 @@ class trs_select_opts(Structure):
 
 class trs_tin_opts(Structure):
     _fields_ = [("snap_tolerance", c_double), ("max_edge", c_double), ("min_angle", c_double),
-                ("use_parcel_z", c_int), ("dem_tolerance", c_double), _SLACK]
+                ("use_parcel_z", c_int), ("dem_tolerance", c_double),
+                ("mix", c_int), _SLACK]  # mix: TRS_MIX_DOMINANT 0 / TRS_MIX_STRIPS 1 (tinmix)
 
 
 class trs_tin_view(Structure):
     _fields_ = [("vertices", c_size_t), ("xyz", POINTER(c_double)), ("origin", c_double * 3),
                 ("triangles", c_size_t), ("tris", POINTER(c_int32)),
                 ("tri_fid", POINTER(c_int64)), ("tri_parcel", POINTER(c_int32)),
-                ("parcels", c_size_t), ("parcel_tri_start", POINTER(c_size_t)), _SLACK]
+                ("parcels", c_size_t), ("parcel_tri_start", POINTER(c_size_t)),
+                ("tri_veg", POINTER(c_int32)), _SLACK]  # tri_veg: mixed-crop strips (tinmix)
 
 
 class trs_flatten_opts(Structure):
@@ -361,6 +363,7 @@ FUNCTIONS = {
     "trs_scene_build_tin": (c_int, [c_ctx_p, c_scene_p, _P(trs_tin_opts), PROGRESS_FN,
                                     c_void_p]),
     "trs_scene_get_tin": (c_int, [c_ctx_p, c_scene_p, _P(trs_tin_view)]),
+    "trs_scene_write_tin": (c_int, [c_ctx_p, c_scene_p, c_char_p]),
     "trs_scene_create_from_mesh": (c_int, [c_ctx_p, c_size_t, _dptr, c_size_t, _i32ptr, _dptr,
                                            _P(c_scene_p)]),
     # texture coordinates

@@ -324,6 +324,9 @@ class TinView:
         self.parcel_tri_start = arr(v.parcel_tri_start, v.parcels + 1, c_size_t,
                                     (v.parcels + 1,))
         self.vertices, self.triangles, self.parcels = v.vertices, v.triangles, v.parcels
+        # mixed-crop strips: vegetation field per triangle (-1 none); None without strips
+        self.tri_veg = (arr(v.tri_veg, v.triangles, c_int32, (v.triangles,))
+                        if v.tri_veg else None)
 
 
 class UVView:
@@ -702,7 +705,7 @@ class Scene:
             Return False to cancel (raises :class:`CancelledError`).
         **fields
             TinOptions fields (snap_tolerance, max_edge, min_angle, use_parcel_z,
-            dem_tolerance).
+            dem_tolerance, mix: 0 dominant, 1 mixed-crop strips).
         """
         o = options.replace(**fields) if options is not None else TinOptions(**fields)
         Progress(progress).call("trs_scene_build_tin", self.handle, byref(o))
@@ -712,6 +715,13 @@ class Scene:
         v = _lib.trs_tin_view()
         call("trs_scene_get_tin", self.handle, byref(v))
         return TinView(self, v, copy)
+
+    def write_tin(self, path):
+        """Write the TIN as GeoPackage (.gpkg) or OBJ (``trs_scene_write_tin``).
+
+        >>> scene.write_tin("tin.gpkg")  # doctest: +SKIP
+        """
+        call("trs_scene_write_tin", self.handle, os.fsencode(path))
 
     # -- texture coordinates ---------------------------------------------------
     def flatten(self, options=None, progress=None, azimuth=None, **fields):
