@@ -18,6 +18,7 @@
 #include <ogr_api.h>
 #include <ogr_srs_api.h>
 #pragma GCC diagnostic pop
+#include <sqlite3.h>
 
 #include <errno.h>
 #include <math.h>
@@ -269,8 +270,11 @@ static void sb_json_ints(sqlbuf *b, const int64_t *v, size_t n)
  * fids 1..n) into the shadow tables of rtree @p rt whose nodes are
  * @p node_size bytes.  Few statements: GDAL's ExecuteSQL costs per call,
  * so the rowid and parent tables come from one JSON array each. */
-static int rtree_load(GDALDatasetH ds, const char *rt, rt_box *box, size_t n, size_t node_size)
+/* With @p db (GDAL's own SQLite connection), prepared statements with bound
+ * blobs and integers instead of SQL text. */
+static int rtree_load(GDALDatasetH ds, sqlite3 *db, const char *rt, rt_box *box, size_t n, size_t node_size)
 {
+    sqlite3_stmt *st_node = NULL, *st_root = NULL;
     size_t per = (node_size - 4) / 24, level_n = n, k, next_node = 2, depth = 0, nnodes = 0;
     rt_box *lvl = box, *up = NULL;
     unsigned char *node = trs_malloc(node_size);
@@ -298,6 +302,15 @@ static int rtree_load(GDALDatasetH ds, const char *rt, rt_box *box, size_t n, si
         trs_mfree(leaf_of);
         trs_mfree(parent_of);
         return -1;
+    }
+    if (db) {
+        char q[400];
+        snprintf(q, sizeof q, "INSERT INTO \"%s_node\"(nodeno, data) VALUES (?, ?)", rt);
+        if (sqlite3_prepare_v2(db, q, -1, &st_node, NULL) != SQLITE_OK)
+            rc = -1;
+        snprintf(q, sizeof q, "UPDATE \"%s_node\" SET data = ? WHERE nodeno = 1", rt);
+        if (!rc && sqlite3_prepare_v2(db, q, -1, &st_root, NULL) != SQLITE_OK)
+            rc = -1;
     }
     for (;;) {
         size_t groups = (level_n + per - 1) / per, g;
@@ -330,6 +343,21 @@ static int rtree_load(GDALDatasetH ds, const char *rt, rt_box *box, size_t n, si
                     leaf_of[lvl[c].id - 1] = nodeno;
                 else
                     parent_of[lvl[c].id - 2] = nodeno;
+            }
+            if (db) {
+                sqlite3_stmt *q = is_root ? st_root : st_node;
+                if (is_root) {
+                    sqlite3_bind_blob(q, 1, node, (int)node_size, SQLITE_STATIC);
+                } else {
+                    sqlite3_bind_int64(q, 1, (sqlite3_int64)nodeno);
+                    sqlite3_bind_blob(q, 2, node, (int)node_size, SQLITE_STATIC);
+                    up[g].id = nodeno;
+                    memcpy(up[g].b, bb, sizeof bb);
+                }
+                if (sqlite3_step(q) != SQLITE_DONE)
+                    rc = -1;
+                sqlite3_reset(q);
+                continue;
             }
             if (is_root) {
                 if (sb_flush(ds, &nodes))
@@ -375,20 +403,48 @@ static int rtree_load(GDALDatasetH ds, const char *rt, rt_box *box, size_t n, si
     }
     if (lvl && lvl != box)
         trs_mfree(lvl);
-    if (!rc) {
+    if (!rc && db) {
+        sqlite3_stmt *q = NULL;
+        char sqlq[400];
+        snprintf(sqlq, sizeof sqlq, "INSERT INTO \"%s_rowid\"(rowid, nodeno) VALUES (?, ?)", rt);
+        if (sqlite3_prepare_v2(db, sqlq, -1, &q, NULL) != SQLITE_OK)
+            rc = -1;
+        for (k = 0; !rc && k < n; k++) {
+            sqlite3_bind_int64(q, 1, (sqlite3_int64)k + 1);
+            sqlite3_bind_int64(q, 2, (sqlite3_int64)leaf_of[k]);
+            if (sqlite3_step(q) != SQLITE_DONE)
+                rc = -1;
+            sqlite3_reset(q);
+        }
+        sqlite3_finalize(q);
+        q = NULL;
+        snprintf(sqlq, sizeof sqlq, "INSERT INTO \"%s_parent\"(nodeno, parentnode) VALUES (?, ?)", rt);
+        if (!rc && next_node > 2 && sqlite3_prepare_v2(db, sqlq, -1, &q, NULL) != SQLITE_OK)
+            rc = -1;
+        for (k = 0; !rc && k + 2 < next_node; k++) {
+            sqlite3_bind_int64(q, 1, (sqlite3_int64)k + 2);
+            sqlite3_bind_int64(q, 2, (sqlite3_int64)parent_of[k]);
+            if (sqlite3_step(q) != SQLITE_DONE)
+                rc = -1;
+            sqlite3_reset(q);
+        }
+        sqlite3_finalize(q);
+    } else if (!rc) {
         sb_add(&js, "INSERT INTO \"%s_rowid\"(rowid,nodeno) SELECT key + 1, value FROM json_each('", rt);
         sb_json_ints(&js, leaf_of, n);
         sb_add(&js, "')");
         if (sb_flush(ds, &js))
             rc = -1;
     }
-    if (!rc && next_node > 2) {
+    if (!rc && !db && next_node > 2) {
         sb_add(&js, "INSERT INTO \"%s_parent\"(nodeno,parentnode) SELECT key + 2, value FROM json_each('", rt);
         sb_json_ints(&js, parent_of, next_node - 2);
         sb_add(&js, "')");
         if (sb_flush(ds, &js))
             rc = -1;
     }
+    sqlite3_finalize(st_node);
+    sqlite3_finalize(st_root);
     trs_mfree(nodes.s);
     trs_mfree(js.s);
     trs_mfree(node);
@@ -416,6 +472,138 @@ static int check_gpkg(trs_ctx *ctx, tcap *cap, const char *tmp, const char *path
                        "tin: '%s': the written file holds %lld of %zu triangles; the old file is kept",
                        path, (long long)n, nt);
     return TRS_OK;
+}
+
+/* ---- rows through SQLite prepared statements ----------------------------------
+ * OGR_L_CreateFeature costs about 6x the whole OBJ output per triangle
+ * (feature and geometry objects, generic binding, per-row bookkeeping).
+ * The rows go instead through one prepared INSERT on GDAL's own SQLite
+ * connection (GDALGetInternalHandle "SQLITE_HANDLE"), inside GDAL's
+ * transaction, each geometry encoded here as a GeoPackage blob (header
+ * "GP", version 0, XY envelope, then ISO WKB Polygon Z, 1003).  GDAL did
+ * not see these rows, so the layer's extent (gpkg_contents) and feature
+ * count (gpkg_ogr_contents) are written here too. */
+
+/** Bytes of one triangle's GeoPackage geometry: 8 header + 32 envelope +
+ *  13 WKB polygon header + 4 points of 3 doubles. */
+#define IO_TIN_GPKG_BLOB (8 + 32 + 13 + 4 * 24)
+
+static void put_u32(unsigned char *p, uint32_t v)
+{
+    memcpy(p, &v, 4);
+}
+
+static void put_f64(unsigned char *p, double v)
+{
+    memcpy(p, &v, 8);
+}
+
+/* 0: rows written; -1: SQLite failed (message in cap), -2: no handle (use OGR) */
+static int gpkg_rows_sqlite(GDALDatasetH ds, const trs_scene *s, const char *const *ptex, const char *ground,
+                            const char *fidcol, const char *gcol, rt_box *boxes, double ext[4], tcap *cap)
+{
+    const tin_mesh *m = s->tin;
+    sqlite3 *db = GDALGetInternalHandle(ds, "SQLITE_HANDLE");
+    sqlite3_stmt *st = NULL;
+    char sql[512];
+    unsigned char blob[IO_TIN_GPKG_BLOB];
+    const uint16_t one = 1;
+    const unsigned char le = *(const unsigned char *)&one; /* host byte order: the blob's */
+    int32_t srs_id = 0;
+    int rc = -1;
+    size_t t;
+    if (!db)
+        return -2;
+    snprintf(sql, sizeof sql, "SELECT srs_id FROM gpkg_geometry_columns WHERE lower(table_name) = 'tin'");
+    if (sqlite3_prepare_v2(db, sql, -1, &st, NULL) != SQLITE_OK)
+        goto done;
+    if (sqlite3_step(st) == SQLITE_ROW)
+        srs_id = sqlite3_column_int(st, 0);
+    sqlite3_finalize(st);
+    snprintf(sql, sizeof sql,
+             "INSERT INTO \"tin\" (\"%s\", \"%s\", \"parcel_fid\", \"texture\", \"vegetation\") "
+             "VALUES (?, ?, ?, ?, ?)",
+             fidcol, gcol);
+    if (sqlite3_prepare_v2(db, sql, -1, &st, NULL) != SQLITE_OK)
+        goto done;
+    blob[0] = 'G', blob[1] = 'P', blob[2] = 0;
+    blob[3] = (unsigned char)(le | (1u << 1)); /* byte order, envelope [minx, maxx, miny, maxy] */
+    memcpy(blob + 4, &srs_id, 4);
+    blob[40] = le;
+    put_u32(blob + 41, 1003u); /* Polygon Z */
+    put_u32(blob + 45, 1u);
+    put_u32(blob + 49, 4u);
+    for (t = 0; t < m->nt; t++) {
+        int32_t p = m->tri_parcel[t];
+        const char *tex = tri_texture(s, ptex, ground, t, p), *veg = tri_vegetation(s, t, p);
+        double bx[4] = {INFINITY, -INFINITY, INFINITY, -INFINITY};
+        for (int k = 0; k <= 3; k++) {
+            const double *v = m->xyz + 3 * (size_t)m->tri[3 * t + (k % 3)];
+            double x = v[0] + s->origin[0], y = v[1] + s->origin[1];
+            put_f64(blob + 53 + 24 * k, x);
+            put_f64(blob + 61 + 24 * k, y);
+            put_f64(blob + 69 + 24 * k, v[2] + s->origin[2]);
+            bx[0] = fmin(bx[0], x);
+            bx[1] = fmax(bx[1], x);
+            bx[2] = fmin(bx[2], y);
+            bx[3] = fmax(bx[3], y);
+        }
+        for (int k = 0; k < 4; k++)
+            put_f64(blob + 8 + 8 * k, bx[k]);
+        boxes[t].b[0] = f_down(bx[0]);
+        boxes[t].b[1] = f_up(bx[1]);
+        boxes[t].b[2] = f_down(bx[2]);
+        boxes[t].b[3] = f_up(bx[3]);
+        boxes[t].id = (int64_t)t + 1;
+        ext[0] = fmin(ext[0], bx[0]);
+        ext[1] = fmax(ext[1], bx[1]);
+        ext[2] = fmin(ext[2], bx[2]);
+        ext[3] = fmax(ext[3], bx[3]);
+        sqlite3_bind_int64(st, 1, (sqlite3_int64)t + 1);
+        sqlite3_bind_blob(st, 2, blob, (int)sizeof blob, SQLITE_STATIC);
+        if (p >= 0)
+            sqlite3_bind_int64(st, 3, (sqlite3_int64)s->fid[p]);
+        else
+            sqlite3_bind_null(st, 3);
+        if (tex)
+            sqlite3_bind_text(st, 4, tex, -1, SQLITE_STATIC);
+        else
+            sqlite3_bind_null(st, 4);
+        if (veg)
+            sqlite3_bind_text(st, 5, veg, -1, SQLITE_STATIC);
+        else
+            sqlite3_bind_null(st, 5);
+        if (sqlite3_step(st) != SQLITE_DONE)
+            goto done;
+        sqlite3_reset(st);
+    }
+    sqlite3_finalize(st);
+    st = NULL;
+    /* what GDAL would have recorded for these rows */
+    snprintf(sql, sizeof sql,
+             "UPDATE gpkg_contents SET min_x = ?, max_x = ?, min_y = ?, max_y = ? WHERE lower(table_name) = 'tin'");
+    if (sqlite3_prepare_v2(db, sql, -1, &st, NULL) != SQLITE_OK)
+        goto done;
+    for (int k = 0; k < 4; k++) {
+        if (m->nt)
+            sqlite3_bind_double(st, k + 1, ext[k]);
+        else
+            sqlite3_bind_null(st, k + 1);
+    }
+    if (sqlite3_step(st) != SQLITE_DONE)
+        goto done;
+    sqlite3_finalize(st);
+    st = NULL;
+    snprintf(sql, sizeof sql, "UPDATE gpkg_ogr_contents SET feature_count = %zu WHERE lower(table_name) = 'tin'",
+             m->nt);
+    if (sqlite3_exec(db, sql, NULL, NULL, NULL) != SQLITE_OK)
+        goto done;
+    rc = 0;
+done:
+    if (rc)
+        snprintf(cap->err, sizeof cap->err, "%s", sqlite3_errmsg(db));
+    sqlite3_finalize(st);
+    return rc;
 }
 
 static int write_gpkg(trs_ctx *ctx, const trs_scene *s, const char *path, const char *const *ptex,
@@ -508,8 +696,10 @@ static int write_gpkg(trs_ctx *ctx, const trs_scene *s, const char *path, const 
             rc = trs_err(ctx, TRS_ERR_IO, "tin: '%s': cannot create the spatial index: %s", path, cap.err);
             goto done;
         }
-        snprintf(sql, sizeof sql, "SELECT name, sql FROM sqlite_master WHERE type = 'trigger' AND name LIKE '%s%%'",
-                 rtname);
+        /* every trigger on the table: the R-tree's and GDAL's feature count
+         * (one UPDATE of gpkg_ogr_contents per row otherwise) */
+        snprintf(sql, sizeof sql, "SELECT name, sql FROM sqlite_master WHERE type = 'trigger' AND "
+                                  "lower(tbl_name) = 'tin'");
         res = GDALDatasetExecuteSQL(ds, sql, NULL, NULL);
         while (res && (tf = OGR_L_GetNextFeature(res)) != NULL) {
             if (ntrig < IO_TIN_MAX_TRIGGERS) {
@@ -569,7 +759,17 @@ static int write_gpkg(trs_ctx *ctx, const trs_scene *s, const char *path, const 
         rc = trs_err(ctx, TRS_ERR_IO, "tin: '%s': cannot start a transaction: %s", path, cap.err);
         goto done;
     }
-    for (t = 0; t < m->nt && !rc; t++) {
+    {
+        const char *fidcol = OGR_L_GetFIDColumn(lyr), *gcol = OGR_L_GetGeometryColumn(lyr);
+        int r = gpkg_rows_sqlite(ds, s, ptex, ground, fidcol && *fidcol ? fidcol : "fid",
+                                 gcol && *gcol ? gcol : "geom", boxes, ext, &cap);
+        t = 0;
+        if (r == -1)
+            rc = trs_err(ctx, TRS_ERR_IO, "tin: '%s': cannot write the triangles: %s", path, cap.err);
+        else if (r == 0)
+            t = m->nt; /* done: the OGR loop below is the fallback */
+    }
+    for (; t < m->nt && !rc; t++) {
         int32_t p = m->tri_parcel[t];
         const char *tex = tri_texture(s, ptex, ground, t, p), *veg = tri_vegetation(s, t, p);
         double bx[4] = {INFINITY, -INFINITY, INFINITY, -INFINITY};
@@ -617,7 +817,7 @@ static int write_gpkg(trs_ctx *ctx, const trs_scene *s, const char *path, const 
             uint32_t qy = (uint32_t)fmin(65535.0, fmax(0.0, cy * sy));
             boxes[t].key = spread16(qx) | (spread16(qy) << 1);
         }
-        if (rtree_load(ds, rtname, boxes, m->nt, node_size))
+        if (rtree_load(ds, GDALGetInternalHandle(ds, "SQLITE_HANDLE"), rtname, boxes, m->nt, node_size))
             rc = trs_err(ctx, TRS_ERR_IO, "tin: '%s': cannot write the spatial index: %s", path,
                          cap.err[0] ? cap.err : "out of memory");
         for (int k = 0; k < ntrig && !rc; k++)

@@ -23,6 +23,7 @@
 
 #include <stdlib.h>
 #include <string.h>
+#include <sys/resource.h>
 #include <sys/stat.h>
 #include <sys/time.h>
 #include <unistd.h>
@@ -35,6 +36,16 @@ static double wall(void)
     struct timeval tv;
     gettimeofday(&tv, NULL);
     return (double)tv.tv_sec + 1e-6 * (double)tv.tv_usec;
+}
+
+/* CPU seconds of this process (user + system): the writes are one thread,
+ * so this is steadier than wall time on a busy machine */
+static double cpu(void)
+{
+    struct rusage ru;
+    getrusage(RUSAGE_SELF, &ru);
+    return (double)ru.ru_utime.tv_sec + 1e-6 * (double)ru.ru_utime.tv_usec + (double)ru.ru_stime.tv_sec +
+           1e-6 * (double)ru.ru_stime.tv_usec;
 }
 
 static double fsize_mb(const char *p)
@@ -98,7 +109,7 @@ int main(int argc, char **argv)
     size_t nvert = argc > 1 ? (size_t)strtoull(argv[1], NULL, 10) : 1000000;
     trs_ctx *ctx = NULL;
     trs_scene *s;
-    double size, t, best_obj = 1e30, best_gpkg = 1e30, t_gdal = -1;
+    double size, t, c, best_obj = 1e30, best_gpkg = 1e30, t_gdal = -1, cpu_obj = 1e30, cpu_gpkg = 1e30;
     char dir[] = "/tmp/trs-bench-gpkg-XXXXXX", obj[64], gpkg[64], ref[64];
     int round;
     const char *skip_ref = getenv("BENCH_GPKG_NO_GDAL");
@@ -115,25 +126,33 @@ int main(int argc, char **argv)
     snprintf(gpkg, sizeof gpkg, "%s/tin.gpkg", dir);
     snprintf(ref, sizeof ref, "%s/ref.gpkg", dir);
     printf("bench_gpkg: TIN of %zu vertices, %zu triangles, written to %s\n", s->tin->nv, s->tin->nt, dir);
-    for (round = 0; round < 2; round++) {
+    for (round = 0; round < 3; round++) {
         t = wall();
+        c = cpu();
         if (io_tin_write(ctx, s, obj, NULL, NULL) != TRS_OK)
             printf("  obj: %s\n", trs_ctx_errmsg(ctx));
         t = wall() - t;
+        c = cpu() - c;
         best_obj = t < best_obj ? t : best_obj;
-        printf("  round %d  -o .obj   %7.2f s  (%.0f MB)\n", round + 1, t, fsize_mb(obj));
+        cpu_obj = c < cpu_obj ? c : cpu_obj;
+        printf("  round %d  -o .obj   %7.2f s  %7.2f s CPU  (%.0f MB)\n", round + 1, t, c, fsize_mb(obj));
         t = wall();
+        c = cpu();
         if (io_tin_write(ctx, s, gpkg, NULL, NULL) != TRS_OK)
             printf("  gpkg: %s\n", trs_ctx_errmsg(ctx));
         t = wall() - t;
+        c = cpu() - c;
         best_gpkg = t < best_gpkg ? t : best_gpkg;
-        printf("  round %d  -o .gpkg  %7.2f s  (%.0f MB, R-tree bulk-loaded)\n", round + 1, t, fsize_mb(gpkg));
+        cpu_gpkg = c < cpu_gpkg ? c : cpu_gpkg;
+        printf("  round %d  -o .gpkg  %7.2f s  %7.2f s CPU  (%.0f MB, R-tree bulk-loaded)\n", round + 1, t, c,
+               fsize_mb(gpkg));
         unlink(obj);
         unlink(gpkg);
     }
     printf("bench_gpkg: best .gpkg %.2f s / best .obj %.2f s = %.2fx (write alone; goal for the whole "
            "tin command <= 2x)\n",
            best_gpkg, best_obj, best_gpkg / best_obj);
+    printf("bench_gpkg: CPU: best .gpkg %.2f s / best .obj %.2f s = %.2fx\n", cpu_gpkg, cpu_obj, cpu_gpkg / cpu_obj);
     trs_scene_destroy(s);
     s = NULL;
     /* GDAL's default writer is slow: compared on a smaller mesh */

@@ -300,3 +300,38 @@ def test_bad_mix_value_is_named(land):
         r = run(cmd, *inputs(land), "--mix", "stripes", "-o", land / ("x.gpkg" if cmd == "tin" else "x.png"))
         assert r.returncode == 2
         assert "--mix" in r.stderr and "stripes" in r.stderr
+
+
+def test_gpkg_rows_keep_gdal_metadata_and_triggers(land, strips_tin):
+    # the rows go in through SQLite prepared statements (issue 12 item 8):
+    # what GDAL would record must still be there, checked independently of
+    # GDAL's cache (sqlite3) and through GDAL after an edit
+    import shutil
+    import sqlite3
+    path = land / "meta.gpkg"
+    shutil.copy(land / "strips.gpkg", path)
+    xs = [q[0] for _, _, _, p in strips_tin for q in p]
+    ys = [q[1] for _, _, _, p in strips_tin for q in p]
+    db = sqlite3.connect(str(path))
+    n = db.execute("SELECT count(*) FROM tin").fetchone()[0]
+    assert n == len(strips_tin)
+    assert db.execute("SELECT feature_count FROM gpkg_ogr_contents WHERE table_name = 'tin'").fetchone()[0] == n
+    ext = db.execute("SELECT min_x, min_y, max_x, max_y FROM gpkg_contents WHERE table_name = 'tin'").fetchone()
+    assert ext == (min(xs), min(ys), max(xs), max(ys))
+    trig = {r[0] for r in db.execute("SELECT name FROM sqlite_master WHERE type = 'trigger' AND tbl_name = 'tin'")}
+    assert any(t.startswith("rtree_tin_") for t in trig)
+    assert db.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+    db.close()
+    # an edit through GDAL afterwards: the count and the R-tree follow it
+    ds = ogr.Open(str(path), 1)
+    lyr = ds.GetLayer("tin")
+    f = ogr.Feature(lyr.GetLayerDefn())
+    f.SetGeometry(ogr.CreateGeometryFromWkt("POLYGON Z ((0 0 1, 1 0 1, 0 1 1, 0 0 1))"))
+    lyr.CreateFeature(f)
+    ds = None
+    ds = ogr.Open(str(path))
+    lyr = ds.GetLayer("tin")
+    assert lyr.GetFeatureCount() == n + 1
+    lyr.SetSpatialFilterRect(-1, -1, 2, 2)
+    assert lyr.GetFeatureCount() == 1
+    ds = None
