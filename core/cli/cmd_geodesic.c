@@ -2,7 +2,6 @@
  * distances on an OBJ mesh from one vertex, one number per line (vertex
  * order of the file), nothing else on stdout.  GPL-2.0-or-later. */
 #include "cli.h"
-#include "fmm.h"
 #include "objload.h"
 
 #include <errno.h>
@@ -55,11 +54,10 @@ int cmd_geodesic(int argc, char **argv)
     obj_mesh om;
     char err[1024];
     trs_ctx *ctx = NULL;
-    fmm_mesh *fm = NULL;
+    trs_geodesic_opts go;
     double *dist = NULL;
-    int32_t s32, *ftri = NULL;
-    double *fxyz = NULL;
-    size_t v, fnv = 0, fnt = 0;
+    int32_t s32;
+    size_t v;
     for (i = 1; i < argc; i++) {
         const char *a = argv[i];
         if (!strcmp(a, "-h") || !strcmp(a, "--help")) {
@@ -122,23 +120,16 @@ int cmd_geodesic(int argc, char **argv)
     rc = trs_ctx_create(&ctx);
     if (!rc && threads > 0)
         rc = trs_ctx_set_threads(ctx, (int)threads);
-    if (sub < 0)
-        sub = om.nv > 2000000 ? 1 : om.nv > 200000 ? 2 : 3;
-    if (!rc && sub > 1) {
-        rc = fmm_subdivide(ctx, om.nv, om.xyz, om.nt, om.tri, (int)sub, &fnv, &fxyz, &fnt, &ftri);
-    } else if (!rc) {
-        fnv = om.nv, fxyz = om.xyz, fnt = om.nt, ftri = om.tri;
-    }
-    if (!rc)
-        rc = fmm_mesh_create_ex(ctx, fnv, fxyz, fnt, ftri, FMM_MESH_WIDE, &fm);
+    trs_geodesic_opts_init(&go);
+    go.solver = !strcmp(solver, "planar") ? TRS_GEODESIC_PLANAR : TRS_GEODESIC_POINT;
+    go.subdivide = sub < 0 ? 0 : (int)sub; /* 0: by size */
     if (!rc) {
-        fmm_mesh_set_solver(fm, !strcmp(solver, "planar") ? FMM_SOLVER_PLANAR : FMM_SOLVER_POINT);
-        dist = trs_mallocarray(fnv, sizeof *dist);
+        dist = malloc(om.nv * sizeof *dist);
         if (!dist)
             rc = TRS_ERR_NOMEM;
     }
     if (!rc)
-        rc = fmm_distances(ctx, fm, 1, &s32, dist, 1, NULL);
+        rc = trs_geodesic_ex(ctx, om.nv, om.xyz, om.nt, om.tri, 1, &s32, &go, dist);
     if (rc) {
         cli_error("geodesic", "%s: %s", mesh, ctx && trs_ctx_errmsg(ctx)[0] ? trs_ctx_errmsg(ctx)
                                                                           : trs_errstr(rc));
@@ -154,12 +145,7 @@ int cmd_geodesic(int argc, char **argv)
             rc = TRS_ERR_IO;
         }
     }
-    trs_mfree(dist);
-    if (fxyz != om.xyz)
-        trs_mfree(fxyz);
-    if (ftri != om.tri)
-        trs_mfree(ftri);
-    fmm_mesh_destroy(fm);
+    free(dist);
     trs_ctx_destroy(ctx);
     obj_mesh_free(&om);
     return rc ? 1 : 0;

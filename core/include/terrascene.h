@@ -804,6 +804,29 @@ TRS_API int trs_scene_get_distortion(trs_ctx *ctx, const trs_scene *scene, int m
 TRS_API int trs_geodesic(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt,
                          const int32_t *tris, size_t nsrc, const int32_t *src, double *dist);
 
+/** trs_geodesic_opts.solver: the fast-marching local update. */
+enum { TRS_GEODESIC_POINT = 0,  /**< default: the unfolded front's virtual point source */
+       TRS_GEODESIC_PLANAR = 1  /**< Kimmel-Sethian planar front */ };
+
+/** Options of trs_geodesic_ex (trs_geodesic_opts_init: point solver, no
+ *  subdivision). */
+typedef struct trs_geodesic_opts {
+    int solver;    /**< TRS_GEODESIC_POINT or TRS_GEODESIC_PLANAR */
+    /** k x k linear subdivision of every triangle before marching (the same
+     *  surface; distances converge to the exact polyhedral geodesics as k
+     *  grows); 1 = none, 0 = by size (3 up to 200k vertices, 2 up to 2M,
+     *  else 1), at most 16.  Distances are returned for the input's
+     *  vertices. */
+    int subdivide;
+} trs_geodesic_opts;
+
+TRS_API void trs_geodesic_opts_init(trs_geodesic_opts *opts);
+
+/** trs_geodesic with options (NULL: defaults, the same as trs_geodesic).
+ *  @return as trs_geodesic; TRS_ERR_MISUSE for a bad option.  Since 0.3. */
+TRS_API int trs_geodesic_ex(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int32_t *tris,
+                            size_t nsrc, const int32_t *src, const trs_geodesic_opts *opts, double *dist);
+
 /** Flatten one mesh surface (must be connected, every vertex in a
  *  triangle, triangles counter-clockwise seen from above): uv receives 2
  *  doubles per vertex.  Uses opts->method/scale/refine/landmarks (azimuth

@@ -1,0 +1,38 @@
+"""The CLI commands that reach the library through terrascene.h alone
+(issue 11 item 6): their own includes, followed through the CLI's headers,
+name no private header of core/src.  ARCHITECTURE.md lists the CLI files
+that still do; these two must not be among them.
+
+Run: /usr/bin/python3 -m pytest -q -p no:cacheprovider tests/cli/test_cli_public_header.py
+GPL-2.0-or-later.
+"""
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+CLI = ROOT / "core" / "cli"
+PRIVATE = {p.name for p in (ROOT / "core" / "src").glob("*.h")}
+
+
+def local_includes(path, seen=None):
+    seen = set() if seen is None else seen
+    for name in re.findall(r'^\s*#\s*include\s+"([^"]+)"', path.read_text(), re.M):
+        if name in seen:
+            continue
+        seen.add(name)
+        if (CLI / name).exists():
+            local_includes(CLI / name, seen)
+    return seen
+
+
+@pytest.mark.parametrize("name", ["cmd_tin.c", "cmd_geodesic.c"])
+def test_command_includes_only_the_public_header(name):
+    inc = local_includes(CLI / name)
+    assert "terrascene.h" in inc
+    assert not (inc & PRIVATE), sorted(inc & PRIVATE)
+    arch = (ROOT / "ARCHITECTURE.md").read_text()
+    section = arch[arch.index("CLI files still include private headers"):]
+    section = section[:section.index("\n- ")] if "\n- " in section else section
+    assert f"`{name}` (" not in section
