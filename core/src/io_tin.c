@@ -487,6 +487,8 @@ static int check_gpkg(trs_ctx *ctx, tcap *cap, const char *tmp, const char *path
 /** Bytes of one triangle's GeoPackage geometry: 8 header + 32 envelope +
  *  13 WKB polygon header + 4 points of 3 doubles. */
 #define IO_TIN_GPKG_BLOB (8 + 32 + 13 + 4 * 24)
+/** SQLite page size of a written GeoPackage (bytes). */
+#define IO_TIN_GPKG_PAGE 65536
 
 static void put_u32(unsigned char *p, uint32_t v)
 {
@@ -619,7 +621,8 @@ static int write_gpkg(trs_ctx *ctx, const trs_scene *s, const char *path, const 
     OGRFeatureDefnH defn;
     OGRFeatureH f = NULL;
     OGRGeometryH ring;
-    cfg_save cfg[2];
+    cfg_save cfg[3];
+    char pragma[512];
     char **lopt = NULL;
     io_out out;
     const char *tmp;
@@ -638,6 +641,14 @@ static int write_gpkg(trs_ctx *ctx, const trs_scene *s, const char *path, const 
      * it is fsync'd and checked before it replaces anything */
     cfg_set(&cfg[0], "OGR_SQLITE_JOURNAL", "OFF");
     cfg_set(&cfg[1], "OGR_SQLITE_SYNCHRONOUS", "OFF");
+    /* 64 KiB pages (SQLite's largest; set before the first table): a
+     * sixth less CPU for the rows and the R-tree than 4 KiB (bench_gpkg) */
+    {
+        const char *up = CPLGetConfigOption("OGR_SQLITE_PRAGMA", NULL);
+        snprintf(pragma, sizeof pragma, "%s%spage_size=%d", up && *up ? up : "", up && *up ? "," : "",
+                 IO_TIN_GPKG_PAGE);
+        cfg_set(&cfg[2], "OGR_SQLITE_PRAGMA", pragma);
+    }
     if (GDALGetDriverCount() == 0)
         GDALAllRegister();
     drv = GDALGetDriverByName("GPKG");
@@ -843,6 +854,7 @@ done:
     }
     if (srs)
         OSRDestroySpatialReference(srs);
+    cfg_restore(&cfg[2]);
     cfg_restore(&cfg[1]);
     cfg_restore(&cfg[0]);
     if (!rc) {
