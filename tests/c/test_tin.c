@@ -6,6 +6,7 @@
  * location for interpolated Z).  GPL-2.0-or-later. */
 #include "tcheck.h"
 #include "tin.h"
+#include "strips.h"
 #include "predicates.h"
 #include "scene.h"
 #include "support_wkb.h"
@@ -1879,6 +1880,98 @@ TEST(tin_shared_boundaries_stay_shared_at_any_snap)
     inb_free(&b);
 }
 
+/* Mixed-crop strips (strips.c + tin_build's cuts): on a rotated square with
+ * a hole, a concave L and a one-crop parcel, each strip's tagged plan area
+ * is its vegetation's share of the parcel (the chords are edges, so the
+ * split is exact up to the bisection), every triangle of a strip lies in
+ * its band across the bearing, and the one-crop parcel has no strip. */
+TEST(tin_mixed_strips_split_areas_exactly)
+{
+    inb b = {0};
+    double sq[8], hole[8], L[12] = {300, -100, 520, -100, 520, -40, 380, -40, 380, 120, 300, 120};
+    double one[8] = {-300, -250, -150, -250, -150, -120, -300, -120};
+    double areas[3 * 3] = {3.0, 2.0, 1.0, /* p0 */ 1.0, NAN, 1.0, /* p1 */ 0.0, 4.0, NAN /* p2 */};
+    double a = 20.0 * TRS_PI / 180.0, c = cos(a), s = sin(a);
+    double base[8] = {-100, -100, 100, -100, 100, 100, -100, 100};
+    double hb[8] = {-50, -20, -50, 40, 10, 40, 10, -20};
+    trs_ctx *ctx;
+    strip_plan sp;
+    tin_input in;
+    tin_mesh *m;
+    for (int k = 0; k < 4; k++) {
+        sq[2 * k] = c * base[2 * k] - s * base[2 * k + 1];
+        sq[2 * k + 1] = s * base[2 * k] + c * base[2 * k + 1];
+        hole[2 * k] = c * hb[2 * k] - s * hb[2 * k + 1];
+        hole[2 * k + 1] = s * hb[2 * k] + c * hb[2 * k + 1];
+    }
+    for (int i = 0; i < 6000; i++) {
+        double x = urand() * 900 - 350, y = urand() * 450 - 280;
+        inb_point(&b, x, y, gentle_z(x, y));
+    }
+    inb_ring(&b, 0, sq, 4, 0);
+    inb_ring(&b, 0, hole, 4, 1);
+    inb_ring(&b, 1, L, 6, 0);
+    inb_ring(&b, 2, one, 4, 0);
+    in = inb_input(&b);
+    trs_ctx_create(&ctx);
+    CHECK_EQ_INT(strips_plan(ctx, &in, 3, areas, NULL, &sp), TRS_OK);
+    CHECK(sp.off[1] - sp.off[0] == 3 && sp.off[2] - sp.off[1] == 2 && sp.off[3] == sp.off[2]);
+    /* the square's bearing is one of its sides (20 or 110 degrees) */
+    CHECK_MSG(fabs(fmod(sp.bearing[0] - 70.0 + 180.0, 90.0)) < 1e-9 ||
+                  fabs(fmod(sp.bearing[0] - 70.0 + 180.0, 90.0) - 90.0) < 1e-9,
+              "bearing %.12g", sp.bearing[0]);
+    in.cuts = sp.cuts;
+    in.ncuts = sp.ncuts;
+    m = build(&in, NULL, ctx);
+    CHECK(m != NULL);
+    if (m) {
+        int32_t *tv = malloc(m->nt * sizeof *tv);
+        strips_tag(&sp, m, tv);
+        for (size_t p = 0; p < 3; p++) {
+            double tot = parcel_area(m, p), sum = 0, wsum = 0, share[3] = {0, 0, 0};
+            size_t s0 = sp.off[p], s1 = sp.off[p + 1];
+            for (size_t k = 0; k < 3; k++) {
+                double w = areas[3 * p + k];
+                wsum += isfinite(w) && w > 0 ? w : 0;
+            }
+            for (size_t t = m->parcel_tri_start[p]; t < m->parcel_tri_start[p + 1]; t++) {
+                const int32_t *v = m->tri + 3 * t;
+                double ar = tri_area(m->xyz + 3 * v[0], m->xyz + 3 * v[1], m->xyz + 3 * v[2]);
+                if (s1 == s0) {
+                    CHECK(tv[t] == -1);
+                    continue;
+                }
+                CHECK(tv[t] >= 0 && tv[t] < 3);
+                share[tv[t]] += ar;
+                sum += ar;
+                /* in its band: every corner between the strip's lines */
+                for (size_t k = s0; k < s1; k++)
+                    if (sp.veg[k] == tv[t])
+                        for (int q = 0; q < 3; q++) {
+                            const double *x = m->xyz + 3 * v[q];
+                            double u = sp.nrm[2 * p] * x[0] + sp.nrm[2 * p + 1] * x[1];
+                            double lo = k > s0 ? sp.hi[k - 1] : -INFINITY;
+                            CHECK_MSG(u >= lo - 1e-6 && u <= sp.hi[k] + 1e-6, "parcel %zu strip %zu: %.9g not in [%.9g, %.9g]",
+                                      p, k, u, lo, sp.hi[k]);
+                        }
+            }
+            if (s1 == s0)
+                continue;
+            CHECK_NEAR(sum, tot, 1e-9 * tot);
+            for (size_t k = 0; k < 3; k++) {
+                double w = areas[3 * p + k], want = isfinite(w) && w > 0 ? w / wsum : 0;
+                CHECK_MSG(fabs(share[k] / tot - want) <= 1e-9, "parcel %zu type %zu: share %.12g, want %.12g", p, k,
+                          share[k] / tot, want);
+            }
+        }
+        free(tv);
+    }
+    tin_mesh_destroy(m);
+    strips_free(&sp);
+    trs_ctx_destroy(ctx);
+    inb_free(&b);
+}
+
 int main(void)
 {
     RUN(tin_duplicate_points_mean_z);
@@ -1902,5 +1995,6 @@ int main(void)
     RUN(tin_zfunc_nan_means_no_data_and_is_filled_smoothly);
     RUN(tin_refinement_never_makes_the_terrain_worse);
     RUN(tin_shared_boundaries_stay_shared_at_any_snap);
+    RUN(tin_mixed_strips_split_areas_exactly);
     return tcheck_summary("tin");
 }

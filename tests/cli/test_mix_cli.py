@@ -335,3 +335,38 @@ def test_gpkg_rows_keep_gdal_metadata_and_triggers(land, strips_tin):
     lyr.SetSpatialFilterRect(-1, -1, 2, 2)
     assert lyr.GetFeatureCount() == 1
     ds = None
+
+
+def test_strips_on_a_dem(land):
+    # the DEM path rebuilds the TIN until every cell is within tolerance:
+    # the strips' chords go in every round
+    dem = land / "dem.tif"
+    if not dem.exists():
+        srs = osr.SpatialReference()
+        srs.ImportFromEPSG(32638)
+        nx, ny, cs = 170, 130, 5.0
+        ds = gdal.GetDriverByName("GTiff").Create(str(dem), nx, ny, 1, gdal.GDT_Float32)
+        ds.SetGeoTransform((X0 - 25, cs, 0, Y0 + 625, 0, -cs))
+        ds.SetProjection(srs.ExportToWkt())
+        xs = X0 - 25 + cs * (np.arange(nx) + 0.5)
+        ys = Y0 + 625 - cs * (np.arange(ny) + 0.5)
+        z = np.array([[zf(x, y) for x in xs] for y in ys], dtype=np.float32)
+        ds.GetRasterBand(1).WriteArray(z)
+        ds = None
+    out = land / "dem_strips.gpkg"
+    r = run("tin", "--parcels", land / "parcels.gpkg", "--elevation", dem, "--textures", land / "textures.csv",
+            "-q", "--mix", "strips", "-o", out)
+    assert r.returncode == 0, r.stderr
+    area = defaultdict(float)
+    total = defaultdict(float)
+    for fid, veg, _, p in tin_triangles(out):
+        if fid is not None:
+            area[(fid, veg)] += plan_area(p)
+            total[fid] += plan_area(p)
+    for fid, _, vals in parcels():
+        vals = {v: a for v, a in vals.items() if a}
+        if len(vals) < 2:
+            continue
+        s = sum(vals.values())
+        for v, a in vals.items():
+            assert abs(area[(fid, v)] / total[fid] / (a / s) - 1) <= 0.005, (fid, v)
