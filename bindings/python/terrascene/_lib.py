@@ -209,6 +209,10 @@ class trs_tin_view(Structure):
                 ("tri_veg", POINTER(c_int32)), _SLACK]  # tri_veg: mixed-crop strips (tinmix)
 
 
+class trs_geodesic_opts(Structure):
+    _fields_ = [("solver", c_int), ("subdivide", c_int), _SLACK]  # tinmix: trs_geodesic_ex
+
+
 class trs_flatten_opts(Structure):
     _fields_ = [("method", c_int), ("scale", c_int), ("metres_per_repeat", c_double),
                 ("refine", c_int), ("azimuth", POINTER(c_double)), ("landmarks", c_size_t),
@@ -377,6 +381,9 @@ FUNCTIONS = {
                                             _P(_P(trs_flatten_part))]),
     "trs_geodesic": (c_int, [c_ctx_p, c_size_t, _dptr, c_size_t, _i32ptr, c_size_t, _i32ptr,
                              _dptr]),
+    "trs_geodesic_opts_init": (None, [_P(trs_geodesic_opts)]),
+    "trs_geodesic_ex": (c_int, [c_ctx_p, c_size_t, _dptr, c_size_t, _i32ptr, c_size_t, _i32ptr,
+                                _P(trs_geodesic_opts), _dptr]),
     "trs_mesh_flatten": (c_int, [c_ctx_p, c_size_t, _dptr, c_size_t, _i32ptr,
                                  _P(trs_flatten_opts), _dptr]),
     "trs_mesh_distortion": (c_int, [c_ctx_p, c_size_t, _dptr, c_size_t, _i32ptr, _dptr,
