@@ -559,7 +559,8 @@ typedef struct trs_tin_opts {
  *  TRS_MIX_STRIPS: every parcel with two or more vegetation fields of
  *  positive area is divided into parallel strips, one per type, whose
  *  plan areas are proportional to the types' areas (a type below 0.01 %
- *  of the parcel's total gets none).  The strips run along the parcel's
+ *  of the parcel's total, or whose strip would be narrower than 10 snap
+ *  tolerances and 5 cm, gets none: its area goes to the others).  The strips run along the parcel's
  *  crop-row bearing: the long side of the minimum-area rectangle around
  *  its outer rings (one side on a convex-hull edge); they follow one
  *  another across it (towards the left of the bearing) in the order of the

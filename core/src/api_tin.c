@@ -26,6 +26,12 @@ TRS_API void trs_tin_opts_init(trs_tin_opts *opts)
  *  triangles per vertex. */
 #define TIN_EQUILATERAL_AREA 0.4330127018922193
 
+/** Mixed-crop strips: none narrower than this many snap tolerances, nor
+ *  than TIN_STRIP_MIN_WIDTH metres (a chord closer than the snap tolerance
+ *  to the boundary or to the next chord would be snapped onto it). */
+#define TIN_STRIP_MIN_SNAPS 10.0
+#define TIN_STRIP_MIN_WIDTH 0.05
+
 typedef struct hpt {
     double x, y;
 } hpt;
@@ -176,7 +182,8 @@ TRS_API int trs_scene_build_tin(trs_ctx *ctx, trs_scene *s, const trs_tin_opts *
             int32_t row = s->ntex ? select_find_row(s->ntex, s->tex_veg, s->veg_names[i]) : -1;
             rank[i] = row >= 0 ? row : INT32_MAX;
         }
-        rc = strips_plan(ctx, &in, s->nveg, s->areas, rank, &sp);
+        rc = strips_plan(ctx, &in, s->nveg, s->areas, rank, TRS_MAX(TIN_STRIP_MIN_SNAPS * o.snap_tolerance,
+                                                                     TIN_STRIP_MIN_WIDTH), &sp);
         trs_mfree(rank);
         if (rc != TRS_OK)
             return rc;

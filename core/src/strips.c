@@ -193,7 +193,7 @@ static int grow(void **a, size_t *cap, size_t need, size_t el)
 }
 
 int strips_plan(trs_ctx *ctx, const tin_input *in, size_t nveg, const double *areas, const int32_t *veg_rank,
-                strip_plan *out)
+                double min_width, strip_plan *out)
 {
     size_t np = in->nparcels, *roff = NULL, *rl = NULL, capcut = 0, capx = 0, capp = 0, i;
     double *sg = NULL;
@@ -289,27 +289,48 @@ int strips_plan(trs_ctx *ctx, const tin_input *in, size_t nveg, const double *ar
         atot = area_below(in, rl + r0, sg + r0, nr, n, INFINITY);
         if (!(atot > 0))
             continue;
-        lo = tmin;
-        for (size_t j = 0; j < m; j++) {
-            size_t s = out->nstrips + j;
-            out->veg[s] = vs[j].veg;
-            out->share[s] = vs[j].share / tot;
-            cum += vs[j].share;
-            if (j + 1 == m) {
-                out->hi[s] = INFINITY;
-                break;
-            }
-            {
-                double target = atot * (cum / tot), a = lo, b = tmax;
-                for (int it = 0; it < STRIPS_BISECT_STEPS; it++) {
-                    double mid = 0.5 * (a + b);
-                    if (area_below(in, rl + r0, sg + r0, nr, n, mid) < target)
-                        a = mid;
-                    else
-                        b = mid;
+        /* the dividing lines; a type whose strip would be narrower than
+         * min_width across the bearing is dropped (the narrowest first)
+         * and the lines placed again */
+        for (;;) {
+            size_t narrow = m;
+            tot = 0;
+            for (size_t j = 0; j < m; j++)
+                tot += vs[j].share;
+            cum = 0;
+            lo = tmin;
+            for (size_t j = 0; j < m; j++) {
+                size_t s = out->nstrips + j;
+                double hi = tmax;
+                out->veg[s] = vs[j].veg;
+                out->share[s] = vs[j].share / tot;
+                cum += vs[j].share;
+                if (j + 1 < m) {
+                    double target = atot * (cum / tot), a = lo, b = tmax;
+                    for (int it = 0; it < STRIPS_BISECT_STEPS; it++) {
+                        double mid = 0.5 * (a + b);
+                        if (area_below(in, rl + r0, sg + r0, nr, n, mid) < target)
+                            a = mid;
+                        else
+                            b = mid;
+                    }
+                    hi = 0.5 * (a + b);
                 }
-                out->hi[s] = lo = 0.5 * (a + b);
+                out->hi[s] = j + 1 < m ? hi : INFINITY;
+                if (hi - lo < min_width && (narrow == m || vs[j].share < vs[narrow].share))
+                    narrow = j;
+                lo = hi;
             }
+            if (narrow == m)
+                break;
+            memmove(vs + narrow, vs + narrow + 1, (m - narrow - 1) * sizeof *vs);
+            if (--m < 2)
+                break;
+        }
+        if (m < 2)
+            continue;
+        for (size_t j = 0; j + 1 < m; j++) {
+            size_t s = out->nstrips + j;
             /* the chords of this line */
             {
                 size_t nx = 0;

@@ -28,10 +28,12 @@ typedef struct strip_plan {
 /** Plan the strips.  @p rings: the parcels' rings as in tin_input;
  *  @p areas: nparcels x nveg vegetation areas (NaN = NULL);
  *  @p veg_rank: per vegetation field its place in the order of strips
- *  (the texture table's row; fields with the same rank keep field order).
- *  TRS_OK, TRS_ERR_NOMEM (the message names the stage). */
+ *  (the texture table's row; fields with the same rank keep field order);
+ *  @p min_width: a type whose strip would be narrower than this across the
+ *  bearing (metres) gets none (its area goes to the others; fewer than two
+ *  left: no strips).  TRS_OK, TRS_ERR_NOMEM (the message names the stage). */
 int strips_plan(trs_ctx *ctx, const tin_input *rings, size_t nveg, const double *areas, const int32_t *veg_rank,
-                strip_plan *out);
+                double min_width, strip_plan *out);
 void strips_free(strip_plan *p);
 
 /** Vegetation field of every triangle of @p m: the strip that holds its

@@ -1914,7 +1914,7 @@ TEST(tin_mixed_strips_split_areas_exactly)
     inb_ring(&b, 2, one, 4, 0);
     in = inb_input(&b);
     trs_ctx_create(&ctx);
-    CHECK_EQ_INT(strips_plan(ctx, &in, 3, areas, NULL, &sp), TRS_OK);
+    CHECK_EQ_INT(strips_plan(ctx, &in, 3, areas, NULL, 0.1, &sp), TRS_OK);
     CHECK(sp.off[1] - sp.off[0] == 3 && sp.off[2] - sp.off[1] == 2 && sp.off[3] == sp.off[2]);
     /* the square's bearing is one of its sides (20 or 110 degrees) */
     CHECK_MSG(fabs(fmod(sp.bearing[0] - 70.0 + 180.0, 90.0)) < 1e-9 ||
@@ -1972,6 +1972,39 @@ TEST(tin_mixed_strips_split_areas_exactly)
     inb_free(&b);
 }
 
+/* A type whose strip would be narrower than min_width gets none (a 2 cm
+ * strip on a 100 m field was snapped into the boundary at the default
+ * 1 cm snap: its share came out 5 % of the asked one); the others keep
+ * their proportions. */
+TEST(tin_mixed_strips_drop_types_too_narrow_to_draw)
+{
+    inb b = {0};
+    double areas[2 * 3] = {0.9998, 0.0002, NAN, /* p0: two types, one too narrow */
+                           0.6, 0.3998, 0.0002 /* p1: three */};
+    trs_ctx *ctx;
+    strip_plan sp;
+    tin_input in;
+    inb_rect(&b, 0, 0, 0, 100, 100, 0);
+    inb_rect(&b, 1, 200, 0, 300, 100, 0);
+    in = inb_input(&b);
+    trs_ctx_create(&ctx);
+    CHECK_EQ_INT(strips_plan(ctx, &in, 3, areas, NULL, 0.1, &sp), TRS_OK);
+    CHECK_EQ_INT((int)(sp.off[1] - sp.off[0]), 0);
+    CHECK_EQ_INT((int)(sp.off[2] - sp.off[1]), 2);
+    if (sp.off[2] - sp.off[1] == 2) {
+        CHECK_NEAR(sp.share[sp.off[1]], 0.6 / 0.9998, 1e-12);
+        CHECK_NEAR(sp.share[sp.off[1] + 1], 0.3998 / 0.9998, 1e-12);
+    }
+    strips_free(&sp);
+    /* with no width limit the narrow strips are planned */
+    CHECK_EQ_INT(strips_plan(ctx, &in, 3, areas, NULL, 0.0, &sp), TRS_OK);
+    CHECK_EQ_INT((int)(sp.off[1] - sp.off[0]), 2);
+    CHECK_EQ_INT((int)(sp.off[2] - sp.off[1]), 3);
+    strips_free(&sp);
+    trs_ctx_destroy(ctx);
+    inb_free(&b);
+}
+
 int main(void)
 {
     RUN(tin_duplicate_points_mean_z);
@@ -1996,5 +2029,6 @@ int main(void)
     RUN(tin_refinement_never_makes_the_terrain_worse);
     RUN(tin_shared_boundaries_stay_shared_at_any_snap);
     RUN(tin_mixed_strips_split_areas_exactly);
+    RUN(tin_mixed_strips_drop_types_too_narrow_to_draw);
     return tcheck_summary("tin");
 }
