@@ -270,12 +270,17 @@ int strips_plan(trs_ctx *ctx, const tin_input *in, size_t nveg, const double *ar
         }
         if (!min_rect_dir(pts, nv, hull, dir))
             continue;
-        n[0] = -dir[1], n[1] = dir[0];
         {
+            /* the bearing in [0, 180) degrees clockwise from grid north, dir
+             * pointing that way: the strips follow one another to its left */
             double b = atan2(dir[0], dir[1]) * 180.0 / TRS_PI;
-            b = fmod(b + 360.0, 180.0);
+            if (b < 0 || b >= 180.0) {
+                dir[0] = -dir[0], dir[1] = -dir[1];
+                b = b < 0 ? b + 180.0 : b - 180.0;
+            }
             out->bearing[p] = b;
         }
+        n[0] = -dir[1], n[1] = dir[0];
         out->nrm[2 * p] = n[0], out->nrm[2 * p + 1] = n[1];
         for (size_t k = 0; k < nr; k++) {
             size_t r = rl[r0 + k];

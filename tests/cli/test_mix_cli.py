@@ -226,12 +226,11 @@ def test_rectangle_strips_run_along_the_long_side_in_table_order(strips_tin):
     shares = {"corn": 5.5 / 10, "wheat": 3.0 / 10, "barley": 1.5 / 10}
     for v, s in shares.items():
         assert band[v][1] - band[v][0] == pytest.approx(s * RECT_W, abs=1e-6), v
+    # the bearing is 60 degrees (clockwise from north); the strips follow
+    # one another to its left, i.e. along (nx, ny), in table order
     order = sorted(band, key=lambda v: band[v][0])
-    lo = -RECT_W / 2
-    assert order in (["barley", "corn", "wheat"], ["wheat", "corn", "barley"])
-    if order[0] == "wheat":
-        lo = -RECT_W / 2
-    assert band[order[0]][0] == pytest.approx(lo, abs=1e-6)
+    assert order == ["barley", "corn", "wheat"]
+    assert band["barley"][0] == pytest.approx(-RECT_W / 2, abs=1e-6)
 
 
 def test_one_crop_parcels_are_unchanged(land, strips_tin):
