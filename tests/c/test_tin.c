@@ -2005,6 +2005,41 @@ TEST(tin_mixed_strips_drop_types_too_narrow_to_draw)
     inb_free(&b);
 }
 
+/* The bearing is in [0, 180) degrees and the strips follow one another to
+ * its left: nrm = (-cos b, sin b) for every orientation of the parcel. */
+TEST(tin_mixed_strips_follow_to_the_left_of_the_bearing)
+{
+    int bad = 0;
+    for (int deg = 0; deg < 360; deg += 7) {
+        inb b = {0};
+        double a = deg * TRS_PI / 180.0, r[8], base[8] = {0, 0, 30, 0, 30, 100, 0, 100};
+        double areas[2] = {1.0, 1.0};
+        trs_ctx *ctx;
+        strip_plan sp;
+        tin_input in;
+        for (int k = 0; k < 4; k++) {
+            r[2 * k] = cos(a) * base[2 * k] - sin(a) * base[2 * k + 1];
+            r[2 * k + 1] = sin(a) * base[2 * k] + cos(a) * base[2 * k + 1];
+        }
+        inb_ring(&b, 0, r, 4, 0);
+        in = inb_input(&b);
+        trs_ctx_create(&ctx);
+        if (strips_plan(ctx, &in, 2, areas, NULL, 0.1, &sp) == TRS_OK) {
+            double be = sp.bearing[0] * TRS_PI / 180.0;
+            /* the long side is the base's y axis turned by deg */
+            double want = fmod(fmod(-(double)deg, 180.0) + 180.0, 180.0);
+            CHECK_MSG(sp.bearing[0] >= 0 && sp.bearing[0] < 180.0, "deg %d: bearing %g", deg, sp.bearing[0]);
+            CHECK_MSG(fabs(sp.bearing[0] - want) < 1e-9 || fabs(fabs(sp.bearing[0] - want) - 180.0) < 1e-9,
+                      "deg %d: bearing %.12g, want %.12g", deg, sp.bearing[0], want);
+            bad += fabs(sp.nrm[0] + cos(be)) > 1e-12 || fabs(sp.nrm[1] - sin(be)) > 1e-12;
+            strips_free(&sp);
+        }
+        trs_ctx_destroy(ctx);
+        inb_free(&b);
+    }
+    CHECK_MSG(bad == 0, "%d orientations with the strips to the right of the bearing", bad);
+}
+
 int main(void)
 {
     RUN(tin_duplicate_points_mean_z);
@@ -2030,5 +2065,6 @@ int main(void)
     RUN(tin_shared_boundaries_stay_shared_at_any_snap);
     RUN(tin_mixed_strips_split_areas_exactly);
     RUN(tin_mixed_strips_drop_types_too_narrow_to_draw);
+    RUN(tin_mixed_strips_follow_to_the_left_of_the_bearing);
     return tcheck_summary("tin");
 }
