@@ -548,7 +548,33 @@ typedef struct trs_tin_opts {
      *  cell centre with data inside the parcels (default
      *  TRS_DEM_TOLERANCE_DEFAULT; 0 = that default).  Since 0.2. */
     double dem_tolerance;
+    /** How a parcel with several vegetation types is drawn: TRS_MIX_DOMINANT
+     *  (default: one texture, the largest area's) or TRS_MIX_STRIPS (strips,
+     *  see below).  Since 0.3. */
+    int mix;
 } trs_tin_opts;
+
+/** trs_tin_opts.mix values.
+ *
+ *  TRS_MIX_STRIPS: every parcel with two or more vegetation fields of
+ *  positive area is divided into parallel strips, one per type, whose
+ *  plan areas are proportional to the types' areas (a type below 0.01 %
+ *  of the parcel's total, or whose strip would be narrower than 10 snap
+ *  tolerances and 5 cm, gets none: its area goes to the others).  The strips run along the parcel's
+ *  crop-row bearing: the long side of the minimum-area rectangle around
+ *  its outer rings (one side on a convex-hull edge); they follow one
+ *  another across it (towards the left of the bearing) in the order of the
+ *  texture table (the row of each type; field order without a table, or
+ *  for types without a row), the table as it is when the TIN is built.
+ *  The dividing lines are edges of the TIN (breaklines: Steiner vertices
+ *  where they meet the boundary and terrain edges), so every triangle lies
+ *  in one strip; trs_tin_view.tri_veg gives its type and the render, the
+ *  TIN writers and the export use that type's texture.  Texture
+ *  coordinates are still computed per parcel (a strip is flattened as part
+ *  of its parcel).  A parcel with one type is triangulated as with
+ *  TRS_MIX_DOMINANT (its boundary may get extra vertices where a mixed
+ *  neighbour's strip line ends on a shared edge). */
+enum { TRS_MIX_DOMINANT = 0, TRS_MIX_STRIPS = 1 };
 
 /** Default trs_tin_opts.dem_tolerance, metres: keeps the relief of gentle
  *  farmland DEMs (1-4 degree slopes, 1-10 m cells, decimetre vertical
@@ -632,6 +658,11 @@ typedef struct trs_tin_view {
     const int32_t *tri_parcel;      /**< parcel index per triangle, -1 for outside */
     size_t parcels;
     const size_t *parcel_tri_start; /**< parcels + 1 entries */
+    /** Per triangle: the vegetation field (index into the scene's
+     *  vegetation fields) of its mixed-crop strip (TRS_MIX_STRIPS), -1 for
+     *  triangles of unmixed parcels, outside, or without strips; NULL when
+     *  the TIN was built without strips.  Since 0.3. */
+    const int32_t *tri_veg;
 } trs_tin_view;
 
 #define TRS_FID_MISS ((int64_t)-1)    /**< id buffer: ray hit nothing */
@@ -641,6 +672,23 @@ typedef struct trs_tin_view {
  *  @return TRS_OK, TRS_ERR_MISUSE (NULL argument, TIN not built).  May be
  *  called from several threads once the TIN is built.  Since 0.1. */
 TRS_API int trs_scene_get_tin(trs_ctx *ctx, const trs_scene *scene, trs_tin_view *out);
+
+/** Write the TIN to @p path (working CRS, origin added; an existing file is
+ *  replaced through the safe output helpers):
+ *   - ".gpkg": GeoPackage, layer "tin", one Polygon Z feature per triangle
+ *     (the three corners, closed), fields parcel_fid (Integer64, NULL
+ *     outside), texture (the image path: the triangle's mixed-crop strip's
+ *     type's row, else its parcel's selected row, outside the unused type's
+ *     row; NULL without trs_scene_select_textures) and vegetation (the
+ *     strip's type, else the parcel's selected type; NULL outside or
+ *     without a selection); an R-tree spatial index;
+ *   - ".obj": Wavefront OBJ, "v x y z" once per vertex, groups
+ *     "g parcel_<fid>" in parcel order then "g outside", faces "f a b c"
+ *     counter-clockwise seen from above.
+ *  @return TRS_OK, TRS_ERR_MISUSE (no TIN, another extension),
+ *  TRS_ERR_IO (the message names the file), TRS_ERR_NOMEM.  One thread at
+ *  a time per scene.  Since 0.3. */
+TRS_API int trs_scene_write_tin(trs_ctx *ctx, const trs_scene *scene, const char *path);
 
 /** Make a scene from a plain mesh instead of parcels + elevation (for
  *  rendering an OBJ, checks and tests): nv vertices (3 doubles each, any
@@ -756,6 +804,29 @@ TRS_API int trs_scene_get_distortion(trs_ctx *ctx, const trs_scene *scene, int m
  *  Since 0.1. */
 TRS_API int trs_geodesic(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt,
                          const int32_t *tris, size_t nsrc, const int32_t *src, double *dist);
+
+/** trs_geodesic_opts.solver: the fast-marching local update. */
+enum { TRS_GEODESIC_POINT = 0,  /**< default: the unfolded front's virtual point source */
+       TRS_GEODESIC_PLANAR = 1  /**< Kimmel-Sethian planar front */ };
+
+/** Options of trs_geodesic_ex (trs_geodesic_opts_init: point solver, no
+ *  subdivision). */
+typedef struct trs_geodesic_opts {
+    int solver;    /**< TRS_GEODESIC_POINT or TRS_GEODESIC_PLANAR */
+    /** k x k linear subdivision of every triangle before marching (the same
+     *  surface; distances converge to the exact polyhedral geodesics as k
+     *  grows); 1 = none, 0 = by size (3 up to 200k vertices, 2 up to 2M,
+     *  else 1), at most 16.  Distances are returned for the input's
+     *  vertices. */
+    int subdivide;
+} trs_geodesic_opts;
+
+TRS_API void trs_geodesic_opts_init(trs_geodesic_opts *opts);
+
+/** trs_geodesic with options (NULL: defaults, the same as trs_geodesic).
+ *  @return as trs_geodesic; TRS_ERR_MISUSE for a bad option.  Since 0.3. */
+TRS_API int trs_geodesic_ex(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int32_t *tris,
+                            size_t nsrc, const int32_t *src, const trs_geodesic_opts *opts, double *dist);
 
 /** Flatten one mesh surface (must be connected, every vertex in a
  *  triangle, triangles counter-clockwise seen from above): uv receives 2

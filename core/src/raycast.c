@@ -242,6 +242,12 @@ typedef struct srec_job {
     const int32_t *tri, *tri_parcel;
     const double *uv; /* 6 per triangle, or NULL */
     rc_srec *out;
+    /* mixed-crop strips (tinmix): per triangle its strip's vegetation field
+     * (-1 none) and per field its texture row (-1 none); such a triangle's
+     * image slot is nparcels + row (the texture rows follow the parcels in
+     * shade_env.parcel_img) */
+    const int32_t *tri_veg, *veg_row;
+    size_t nparcels;
 } srec_job;
 
 static void srec_range(void *user, size_t begin, size_t end, int worker)
@@ -290,6 +296,8 @@ static void srec_range(void *user, size_t begin, size_t end, int worker)
             r->dv2 = (float)(q[5] - q[1]);
         }
         r->parcel = j->tri_parcel ? j->tri_parcel[t] : 0;
+        if (j->tri_veg && j->tri_veg[t] >= 0 && j->veg_row[j->tri_veg[t]] >= 0)
+            r->parcel = (int32_t)(j->nparcels + (size_t)j->veg_row[j->tri_veg[t]]);
     }
 }
 
@@ -308,6 +316,9 @@ static int build_srec(trs_ctx *ctx, const rc_input *s, struct render_cache *rc, 
     j.tri_parcel = s->tri_parcel;
     j.uv = s->uv[method];
     j.out = (rc_srec *)a;
+    j.tri_veg = s->veg_row ? s->tri_veg : NULL;
+    j.veg_row = s->veg_row;
+    j.nparcels = s->nparcels;
     trs_par_for(trs_ctx_nthreads(ctx), rc->nt, 4096, srec_range, &j);
     rc->srec_mem[method] = mem;
     rc->srec[method] = j.out;
@@ -858,7 +869,7 @@ int rc_render(trs_ctx *ctx, const struct render_cache *rc, const rc_input *s, co
     env.tris = s->tri;
     env.srec = rc->srec[method];
     env.has_uv = s->uv[method] != NULL;
-    env.nparcels = s->nparcels;
+    env.nparcels = s->nimg ? s->nimg : s->nparcels; /* strips: texture rows follow */
     if (env.nparcels) {
         /* the parcels' textures; a mesh without one shows the checker */
         pimg = trs_calloc(env.nparcels, sizeof *pimg);

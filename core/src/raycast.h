@@ -88,7 +88,14 @@ typedef struct rc_input {
                                        [start[p], start[p + 1]) (stretch only) */
     const double *uv[2];            /* per mapping (enum trs_mapping): nt * 6, or NULL */
     const int32_t *tri_component[2];/* per mapping: nt connected-part ids, or NULL */
-    const trs_image *const *parcel_img; /* nparcels: the parcel's texture (loaded), or NULL */
+    const trs_image *const *parcel_img; /* nimg (nparcels if nimg is 0): the parcel's texture
+                                       (loaded), or NULL; with mixed-crop strips the
+                                       texture rows follow the parcels */
+    size_t nimg;                    /* entries of parcel_img; 0: nparcels */
+    const int32_t *tri_veg;         /* nt: vegetation field of the triangle's mixed-crop
+                                       strip (-1 none), or NULL: no strips */
+    const int32_t *veg_row;         /* per vegetation field: its texture row (-1 none);
+                                       a strip triangle's image is parcel_img[nparcels + row] */
     const int64_t *tri_fid;         /* nt: fid per triangle, or NULL: from parcel_fid */
     const int64_t *parcel_fid;      /* nparcel_fid: fid per parcel (tri_fid NULL) */
     size_t nparcel_fid;

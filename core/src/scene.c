@@ -6,6 +6,7 @@
 #include "io.h"
 #include "raycast.h"
 #include "ring.h"
+#include "select.h"
 #include "texture.h"
 #include "tin.h"
 
@@ -293,6 +294,8 @@ void scene_drop_derived(trs_scene *s, int stage)
         s->tin = NULL;
         trs_mfree(s->tri_fid);
         s->tri_fid = NULL;
+        trs_mfree(s->tri_veg);
+        s->tri_veg = NULL;
     }
     if (stage <= 0) {
         trs_mfree(s->parcel_tex);
@@ -455,9 +458,23 @@ static int render_input(trs_ctx *ctx, const trs_scene *s, rc_input *in, const tr
     in->from_mesh = s->from_mesh;
     *pimg = NULL;
     if (m->nparcels) {
-        img = trs_calloc(m->nparcels, sizeof *img);
+        /* mixed-crop strips: the texture rows follow the parcels' images,
+         * and the field -> row table after them (one block, one free) */
+        int strips = s->tri_veg && s->selected && s->ntex && s->nveg;
+        size_t nimg = m->nparcels + (strips ? s->ntex : 0);
+        img = trs_calloc(nimg + (strips ? s->nveg : 0), sizeof *img);
         if (!img)
             return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory");
+        if (strips) {
+            int32_t *vr = (int32_t *)(void *)(img + nimg);
+            for (i = 0; i < s->ntex; i++)
+                img[m->nparcels + i] = &s->tex_img[i];
+            for (i = 0; i < s->nveg; i++)
+                vr[i] = select_find_row(s->ntex, s->tex_veg, s->veg_names[i]);
+            in->nimg = nimg;
+            in->tri_veg = s->tri_veg;
+            in->veg_row = vr;
+        }
         for (i = 0; i < m->nparcels; i++) {
             if (s->selected && s->parcel_tex && i < s->nparcels && s->parcel_tex[i] >= 0 &&
                 (size_t)s->parcel_tex[i] < s->ntex)
@@ -489,6 +506,11 @@ static int render_textures(trs_ctx *ctx, trs_scene *s, int method)
                 need[s->parcel_tex[i]] = 1;
                 any = 1;
             }
+        for (i = 0; s->tri_veg && i < s->nveg; i++) { /* mixed-crop strips: every type's row */
+            int32_t row = select_find_row(s->ntex, s->tex_veg, s->veg_names[i]);
+            if (row >= 0)
+                need[row] = 1, any = 1;
+        }
     } else if (s->from_mesh) {
         need[0] = 1;
         any = 1;
