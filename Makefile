@@ -19,10 +19,10 @@ CXX ?= g++
 PYTHON ?= /usr/bin/python3
 SUITE ?=
 
-DEB_BUILD := build-essential pkg-config libgdal-dev libproj-dev libopenimageio-dev
+DEB_BUILD := build-essential pkg-config libgdal-dev libproj-dev libopenimageio-dev libsqlite3-dev
 DEB_TEST  := gdal-bin python3-numpy python3-scipy python3-gdal python3-pytest qgis python3-qgis \
              qgis-providers xvfb x11-apps imagemagick valgrind libembree-dev libcgal-dev libeigen3-dev
-PKGS := gdal proj OpenImageIO
+PKGS := gdal proj OpenImageIO sqlite3
 
 VERSION := 0.1.0
 SOMAJOR := 0

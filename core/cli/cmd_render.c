@@ -8,13 +8,19 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 static const char *RENDER_HELP =
     "usage: terrascene render [input options] -o OUT.png|.jpg|.tif|.exr [options]\n"
     "       terrascene render --mesh M.obj [--texture IMG] -o OUT [options]\n"
+    "       terrascene render --scene SCENE.gpkg -o OUT [options]\n"
     "\n"
     "Ray-casts the textured scene (parcels + elevation + texture table) or a plain\n"
-    "OBJ mesh (z up; its vt with --texture IMG or a built-in checker; grey without vt).\n"
+    "OBJ mesh (z up; its vt with --texture IMG or a built-in checker; grey without vt),\n"
+    "or a scene file written by `terrascene build` (--scene: nothing is rebuilt; the\n"
+    "same image as from the inputs; a scene whose inputs changed since the build is\n"
+    "refused, naming them, unless --stale-ok; --scale, --refine, --dem-tolerance are\n"
+    "then build options).\n"
     "\n"
     "image:   --width W --height H (default 1280 x 800) --spp 1|4|9|16 (default 4)\n"
     "         --filter box|tent (default tent) --threads N (0 = all cores)\n"
@@ -38,7 +44,8 @@ static const char *RENDER_HELP =
     "         row-major from the top row, the pixel-centre ray: t (+inf miss), parcel\n"
     "         fid (-1 miss, -2 outside), triangle index (-1 miss))\n"
     "         --stats: one JSON line on stderr (triangles, build_ms, render_ms, rays,\n"
-    "         mrays_per_s, threads, shadow_rays)\n";
+    "         mrays_per_s, threads, shadow_rays, load_ms and prepare_ms: reading the\n"
+    "         --scene file and preparing its render state, 0 otherwise)\n";
 
 
 static int parse_vec(const char *s, int n, double *out)
@@ -217,6 +224,13 @@ static int mesh_scene(trs_ctx *ctx, const char *path, const char *texture, trs_s
 /** Largest image side the CLI accepts (the library's own limit). */
 #define RENDER_CLI_MAX_SIDE 32768
 
+static double now_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
 static int usage_err(const char *msg, const char *arg)
 {
     fprintf(stderr, "terrascene render: %s%s%s (terrascene render --help)\n", msg, arg ? " " : "",
@@ -234,13 +248,14 @@ int cmd_render(int argc, char **argv)
     trs_render_opts ro;
     trs_render_buffers bufs;
     trs_render_stats st;
-    const char *out = NULL, *mesh = NULL, *texture = NULL, *depth_out = NULL, *ids_out = NULL,
+    const char *out = NULL, *mesh = NULL, *texture = NULL, *scene_file = NULL, *depth_out = NULL, *ids_out = NULL,
                *tris_out = NULL;
     double pos[3], look[3], up[3] = {0, 0, 1}, target[3], vfov = NAN, az = NAN, tilt = NAN,
                                                               dist = NAN, v2[2];
     int have_pos = 0, have_look = 0, have_target = 0, ortho = 0, stats = 0, transparent = 0,
-        have_height = 0, threads = 0, i, rc = 1, uv_scale = TRS_SCALE_FIT, refine = -1;
-    double uv_metres = 0, dem_tol = NAN;
+        have_height = 0, threads = 0, i, rc = 1, uv_scale = TRS_SCALE_FIT, refine = -1, stale_ok = 0;
+    const char *build_opt = NULL; /* a build option given (refused with --scene) */
+    double uv_metres = 0, dem_tol = NAN, load_ms = 0, prepare_ms = 0, t_load = 0;
     size_t npx;
     memset(&in, 0, sizeof in);
     cli_inputs_init(&in);
@@ -265,6 +280,11 @@ int cmd_render(int argc, char **argv)
         } else if (!strcmp(a, "--mesh")) {
             NEED_VAL();
             mesh = v;
+        } else if (!strcmp(a, "--scene")) {
+            NEED_VAL();
+            scene_file = v;
+        } else if (!strcmp(a, "--stale-ok")) {
+            stale_ok = 1;
         } else if (!strcmp(a, "--texture")) {
             NEED_VAL();
             texture = v;
@@ -344,16 +364,19 @@ int cmd_render(int argc, char **argv)
             NEED_VAL();
             if (cli_parse_scale("render", v, &uv_scale, &uv_metres))
                 return 2;
+            build_opt = a;
         } else if (!strcmp(a, "--dem-tolerance")) {
             NEED_VAL();
             if (parse_num(v, &dem_tol) || !(dem_tol >= 1e-6 && dem_tol <= 1e6))
                 return usage_err("--dem-tolerance wants metres in [1e-6, 1e6], got", v);
+            build_opt = a;
         } else if (!strcmp(a, "--refine")) {
             double d;
             NEED_VAL();
             if (parse_num(v, &d) || !(d >= 0 && d <= 1000) || d != floor(d))
                 return usage_err("--refine wants an iteration count 0..1000, got", v);
             refine = (int)d;
+            build_opt = a;
         } else if (!strcmp(a, "--shade")) {
             NEED_VAL();
             if (!strcmp(v, "texture"))
@@ -423,6 +446,15 @@ int cmd_render(int argc, char **argv)
     }
     if (!out && !depth_out && !ids_out && !tris_out)
         return usage_err("nothing to write: give -o OUT (or --depth/--ids/--tris)", NULL);
+    if (scene_file && (mesh || in.parcels || in.elevation || in.textures))
+        return usage_err("--scene renders a built scene: give it without --mesh or input options", NULL);
+    if (scene_file && build_opt) {
+        fprintf(stderr, "terrascene render: %s is a build option: give it to terrascene build (the scene file "
+                        "holds the texture coordinates and TIN as built)\n", build_opt);
+        return 2;
+    }
+    if (stale_ok && !scene_file)
+        return usage_err("--stale-ok goes with --scene", NULL);
     if (have_pos != have_look)
         return usage_err("--pos and --look go together", NULL);
     if (ro.spp != 1 && ro.spp != 4 && ro.spp != 9 && ro.spp != 16)
@@ -430,8 +462,8 @@ int cmd_render(int argc, char **argv)
     if (out && transparent && (ext_is(out, "jpg") || ext_is(out, "jpeg")))
         return usage_err("--transparent needs an output with alpha (PNG, TIFF, EXR), not JPEG", NULL);
     {
-        const char *outs[4] = {out, depth_out, ids_out, tris_out}, *extra[2] = {mesh, texture};
-        if (cli_out_check("render", &in, outs, 4, extra, 2))
+        const char *outs[4] = {out, depth_out, ids_out, tris_out}, *extra[3] = {mesh, texture, scene_file};
+        if (cli_out_check("render", &in, outs, 4, extra, 3))
             return 2;
     }
     if (threads == 0 && in.threads > 0)
@@ -444,7 +476,33 @@ int cmd_render(int argc, char **argv)
     trs_ctx_set_log(ctx, cli_log, NULL);
 
     /* ---- the scene ---- */
-    if (mesh) {
+    if (scene_file) {
+        t_load = now_s();
+        trs_scene_load_opts lo;
+        trs_scene_load_opts_init(&lo);
+        lo.check = stale_ok ? TRS_SCENE_CHECK_WARN : TRS_SCENE_CHECK_INPUTS;
+        lo.methods = 1u << ro.method; /* the other mapping is not read */
+        if (trs_scene_load(ctx, scene_file, &lo, &scene) != TRS_OK) {
+            fprintf(stderr, "terrascene render: %s%s\n", trs_ctx_errmsg(ctx),
+                    strstr(trs_ctx_errmsg(ctx), "out of date") ? " (terrascene build; or --stale-ok)" : "");
+            goto done;
+        }
+        {
+            trs_uv_view uvv;
+            if (trs_scene_get_uv(ctx, scene, ro.method, &uvv) != TRS_OK) {
+                fprintf(stderr, "terrascene render: scene file '%s' has no %s texture coordinates\n", scene_file,
+                        ro.method == TRS_MAP_PROJECTION ? "projection" : "flattening");
+                goto done;
+            }
+            load_ms = 1000.0 * (now_s() - t_load);
+            t_load = now_s();
+            if (trs_scene_prepare_render(ctx, scene, ro.method) != TRS_OK) {
+                fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
+                goto done;
+            }
+            prepare_ms = 1000.0 * (now_s() - t_load);
+        }
+    } else if (mesh) {
         if (mesh_scene(ctx, mesh, texture, &scene, &tri_src))
             goto done;
     } else {
@@ -541,10 +599,11 @@ int cmd_render(int argc, char **argv)
     if (stats) {
         fprintf(stderr,
                 "{\"triangles\": %zu, \"build_ms\": %.3f, \"render_ms\": %.3f, \"rays\": %llu, "
-                "\"mrays_per_s\": %.3f, \"threads\": %d, \"shadow_rays\": %llu}\n",
+                "\"mrays_per_s\": %.3f, \"threads\": %d, \"shadow_rays\": %llu, \"load_ms\": %.3f, "
+                "\"prepare_ms\": %.3f}\n",
                 st.triangles, st.build_ms, st.render_ms, (unsigned long long)st.rays,
                 st.render_ms > 0 ? (double)st.rays / (st.render_ms * 1000.0) : 0.0, st.threads,
-                (unsigned long long)st.shadow_rays);
+                (unsigned long long)st.shadow_rays, load_ms, prepare_ms);
     }
     rc = 0;
     if (out) {

@@ -11,6 +11,7 @@ int cmd_tin(int argc, char **argv);
 int cmd_flatten(int argc, char **argv);
 int cmd_geodesic(int argc, char **argv);
 int cmd_render(int argc, char **argv);
+int cmd_build(int argc, char **argv);
 int cmd_compare(int argc, char **argv);
 
 static const struct {
@@ -23,6 +24,7 @@ static const struct {
     {"tin", cmd_tin, "build the constrained TIN and write it (.gpkg or .obj)"},
     {"flatten", cmd_flatten, "texture coordinates by flattening or projection (.obj)"},
     {"geodesic", cmd_geodesic, "fast-marching distances on an OBJ mesh from one vertex"},
+    {"build", cmd_build, "build once and write a scene file (.gpkg) for render --scene"},
     {"render", cmd_render, "ray-cast the textured scene to an image"},
     {"compare", cmd_compare, "flattening vs. projection: renders, heat maps, metrics"},
 };

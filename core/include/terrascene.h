@@ -996,6 +996,93 @@ TRS_API int trs_scene_run(trs_ctx *ctx, trs_scene *scene, const trs_run_opts *op
 TRS_API double trs_estimate_seconds(const trs_scene *scene, const trs_run_opts *run,
                                     const trs_render_opts *render);
 
+/* ======================================================================
+ * Scene files: build once, render many (scenefile.c)
+ * ==================================================================== */
+
+/** What trs_scene_save records besides the scene.  trs_scene_save_opts_init:
+ *  nothing. */
+typedef struct trs_scene_save_opts {
+    /** The inputs the scene was built from ("PATH[:LAYER]", as given to the
+     *  readers): each file of each (a Shapefile's parts, a raster's
+     *  side-cars, as GDAL lists them) is recorded with its absolute path,
+     *  size, modification time and SHA-256 so that trs_scene_load can tell
+     *  when one changed.  The texture images of the table are recorded
+     *  too, always. */
+    size_t ninputs;
+    const char *const *inputs;
+    const char *const *input_roles; /**< per input: "parcels", "elevation",
+                                         "textures"... (NULL: "input") */
+    /** Build settings to record, "key=value" lines (table
+     *  terrascene_settings, for the user and for reports; NULL: none). */
+    const char *settings;
+} trs_scene_save_opts;
+
+TRS_API void trs_scene_save_opts_init(trs_scene_save_opts *opts);
+
+/** Write everything a render needs to the GeoPackage @p path, through a
+ *  temporary file that replaces it only when complete.  Layers a GIS user
+ *  can open: "tin" (one Polygon Z per triangle, working CRS: parcel_fid,
+ *  NULL outside; vegetation and texture of its parcel; flatten_u0..v2 and
+ *  projection_u0..v2, the corners' texture coordinates of each mapping
+ *  built, and flatten_part / projection_part, the surface index), "parcels"
+ *  (MultiPolygon, parcel_fid, the vegetation areas, the selected
+ *  vegetation, texture_id and texture), the attribute tables "textures"
+ *  (id, vegetation, path), "terrascene_inputs" (role, path, size, mtime_ns,
+ *  sha256), "terrascene_settings" (key, value: format version, working
+ *  CRS, origin, the mappings' options, the caller's settings) and
+ *  "terrascene_arrays" (name, type, count, data: the same TIN, mappings,
+ *  selection and parcels as exact little-endian arrays, which
+ *  trs_scene_load reads; editing the GIS layers does not change a load).
+ *  Needs the TIN (not a scene from a mesh); saves each mapping built and
+ *  the selection when made.  An output that is one of the inputs is
+ *  refused.
+ *  @return TRS_OK, TRS_ERR_MISUSE (NULL, no TIN, a mesh scene),
+ *  TRS_ERR_IO (the file, an input that cannot be read for its hash),
+ *  TRS_ERR_NOMEM.  Reads the scene only.  Since 0.2. */
+TRS_API int trs_scene_save(trs_ctx *ctx, const trs_scene *scene, const char *path,
+                           const trs_scene_save_opts *opts);
+
+/** How trs_scene_load treats the recorded inputs. */
+enum trs_scene_check {
+    /** An input whose size, or modification time and SHA-256, differ from
+     *  the record (or that is missing) is TRS_ERR_INPUT naming the file
+     *  and what changed; a changed texture image is a warning only (images
+     *  are read when rendering, so the render uses the new one). */
+    TRS_SCENE_CHECK_INPUTS = 0,
+    /** Changed inputs are warnings; the saved scene is loaded as it is. */
+    TRS_SCENE_CHECK_WARN = 1,
+    /** No check. */
+    TRS_SCENE_CHECK_NONE = 2
+};
+
+/** What trs_scene_load reads.  trs_scene_load_opts_init: check the
+ *  inputs, every mapping. */
+typedef struct trs_scene_load_opts {
+    int check;          /**< enum trs_scene_check */
+    /** Mappings to read: bits 1u << TRS_MAP_FLATTEN / PROJECTION; 0 = every
+     *  one saved.  A render needs only its own: the other is not read (a
+     *  third of the file on a large TIN). */
+    unsigned methods;
+} trs_scene_load_opts;
+
+TRS_API void trs_scene_load_opts_init(trs_scene_load_opts *opts);
+
+/** Read a scene file written by trs_scene_save into a new scene that holds
+ *  the working CRS, origin, parcels, selection, texture table, TIN and
+ *  the mappings asked for exactly as saved (bit for bit): renders,
+ *  cameras, exports and queries on it give what they gave on the saved
+ *  scene.  It has no elevation inputs: rebuilding its TIN is refused.
+ *  Texture images are read from their recorded paths when rendering.
+ *  @param opts  NULL: trs_scene_load_opts_init's defaults.
+ *  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_IO (not a terrascene scene file,
+ *  a newer format, a damaged array: the message names the file and the
+ *  array), TRS_ERR_INPUT (changed inputs, see enum trs_scene_check),
+ *  TRS_ERR_NOMEM.  *out NULL on failure; free with trs_scene_destroy.
+ *  Since 0.2. */
+TRS_API int trs_scene_load(trs_ctx *ctx, const char *path, const trs_scene_load_opts *opts,
+                           trs_scene **out);
+
 #ifdef __cplusplus
 }
 #endif

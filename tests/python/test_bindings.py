@@ -887,3 +887,34 @@ def test_stage_runner_matches_the_stages_one_by_one(textures):
             c.run(progress=stop)
         c.run()                       # and the scene is still usable
         assert c.uv("flatten").uv.shape[0] == c.info().tin_triangles
+
+
+# ---- scene files (trs_scene_save / trs_scene_load) -----------------------------
+
+SAMPLE = os.path.join(ROOT, "samples", "hilla")
+
+
+@needs("trs_scene_save", "trs_scene_load")
+def test_scene_save_load_renders_the_same_and_notices_a_changed_input(tmp_path):
+    shutil.copy(os.path.join(SAMPLE, "parcels.gpkg"), tmp_path / "parcels.gpkg")
+    with ts.Scene() as s:
+        s.read_parcels(str(tmp_path / "parcels.gpkg"))
+        s.read_elevation(os.path.join(SAMPLE, "elevation.gpkg"))
+        s.read_textures(os.path.join(SAMPLE, "textures.csv"))
+        s.run(methods=("flatten", "projection"))
+        want = s.render(width=160, height=100)
+        tin = s.tin(copy=True)
+        s.save(str(tmp_path / "scene.gpkg"), inputs=[("parcels", str(tmp_path / "parcels.gpkg"))],
+               settings={"note": "bindings test"})
+    with ts.Scene.load(str(tmp_path / "scene.gpkg")) as s2:
+        got = s2.render(width=160, height=100)
+        assert np.array_equal(got.rgba, want.rgba)
+        t2 = s2.tin(copy=True)
+        assert np.array_equal(t2.xyz, tin.xyz) and np.array_equal(t2.tris, tin.tris)
+        assert s2.info().tin_triangles == tin.tris.shape[0]
+    with open(tmp_path / "parcels.gpkg", "ab") as f:  # the recorded input grows
+        f.write(b"\0" * 4096)
+    with pytest.raises(ts.InputError) as ei:
+        ts.Scene.load(str(tmp_path / "scene.gpkg"))
+    assert "parcels.gpkg" in str(ei.value) and "out of date" in str(ei.value)
+    ts.Scene.load(str(tmp_path / "scene.gpkg"), check=ts.Scene.CHECK_NONE).close()

@@ -231,6 +231,16 @@ class trs_run_opts(Structure):
                 ("methods", c_uint), ("prepare", c_int), _SLACK]
 
 
+class trs_scene_save_opts(Structure):
+    # scene files (scene engineer's block)
+    _fields_ = [("ninputs", c_size_t), ("inputs", POINTER(c_char_p)),
+                ("input_roles", POINTER(c_char_p)), ("settings", c_char_p), _SLACK]
+
+
+class trs_scene_load_opts(Structure):
+    _fields_ = [("check", c_int), ("methods", c_uint), _SLACK]
+
+
 class trs_flatten_part(Structure):
     # read as an array the library owns: exact layout, no slack
     _fields_ = [("iterations", c_int), ("converged", c_int), ("energy", c_double),
@@ -398,6 +408,11 @@ FUNCTIONS = {
                                  _P(trs_render_buffers), _P(trs_render_stats), PROGRESS_FN,
                                  c_void_p]),
     "trs_scene_prepare_render": (c_int, [c_ctx_p, c_scene_p, c_int]),
+    # scene files (build once, render many)
+    "trs_scene_save_opts_init": (None, [_P(trs_scene_save_opts)]),
+    "trs_scene_save": (c_int, [c_ctx_p, c_scene_p, c_char_p, _P(trs_scene_save_opts)]),
+    "trs_scene_load_opts_init": (None, [_P(trs_scene_load_opts)]),
+    "trs_scene_load": (c_int, [c_ctx_p, c_char_p, _P(trs_scene_load_opts), _P(c_scene_p)]),
 }
 
 

@@ -441,6 +441,79 @@ class Scene:
              _ptr(tris, c_int32), uvp, byref(h))
         return cls(_handle=h)
 
+    # -- scene files (trs_scene_save / trs_scene_load) ---------------------
+    CHECK_INPUTS, CHECK_WARN, CHECK_NONE = 0, 1, 2
+
+    @classmethod
+    def load(cls, path, check=0, methods=None):
+        """Open a scene file written by :meth:`save` or ``terrascene build``
+        (``trs_scene_load``): TIN, mappings, selection and texture table as
+        saved, nothing rebuilt.
+
+        Parameters
+        ----------
+        path : str
+            The GeoPackage scene file.
+        check : int
+            ``Scene.CHECK_INPUTS`` (default: an input changed since the build
+            raises :class:`InputError` naming it), ``Scene.CHECK_WARN`` (a
+            warning) or ``Scene.CHECK_NONE``.
+        methods : sequence of str, optional
+            Mappings to read ("flatten", "projection"); default all saved.
+
+        Examples
+        --------
+        >>> with Scene.load("scene.gpkg") as s:   # doctest: +SKIP
+        ...     img = s.render(width=640, height=400)
+        """
+        o = _lib.trs_scene_load_opts()
+        lib().trs_scene_load_opts_init(byref(o))
+        o.check = int(check)
+        if methods:
+            names = {"flatten": TRS_MAP_FLATTEN, "projection": TRS_MAP_PROJECTION}
+            for m in methods:
+                if m not in names:
+                    raise ValueError("methods: %r is not 'flatten' or 'projection'" % (m,))
+                o.methods |= 1 << names[m]
+        h = ctypes.c_void_p()
+        call("trs_scene_load", os.fsencode(path), byref(o), byref(h))
+        return cls(_handle=h)
+
+    def save(self, path, inputs=(), settings=None):
+        """Write this scene (its TIN built) as a scene file (``trs_scene_save``).
+
+        Parameters
+        ----------
+        path : str
+            GeoPackage to write (replaced only when complete).
+        inputs : sequence of (role, spec)
+            Input files to record (size, mtime, SHA-256) so that a later
+            :meth:`load` notices when they changed, e.g.
+            ``[("parcels", "parcels.gpkg"), ("elevation", "dem.tif")]``.
+            The texture images are recorded always.
+        settings : dict, optional
+            Build settings recorded as ``build.KEY`` in terrascene_settings.
+
+        Examples
+        --------
+        >>> s.save("scene.gpkg", inputs=[("parcels", "parcels.gpkg")])  # doctest: +SKIP
+        """
+        o = _lib.trs_scene_save_opts()
+        lib().trs_scene_save_opts_init(byref(o))
+        inputs = list(inputs)
+        specs = [os.fsencode(sp) for _, sp in inputs]
+        roles = [_enc(r) for r, _ in inputs]
+        arr_s = (c_char_p * max(len(specs), 1))(*specs)
+        arr_r = (c_char_p * max(len(roles), 1))(*roles)
+        o.ninputs = len(specs)
+        o.inputs = ctypes.cast(arr_s, ctypes.POINTER(c_char_p))
+        o.input_roles = ctypes.cast(arr_r, ctypes.POINTER(c_char_p))
+        text = None
+        if settings:
+            text = _enc("".join("%s=%s\n" % (k, v) for k, v in settings.items()))
+            o.settings = text
+        call("trs_scene_save", self.handle, os.fsencode(path), byref(o))
+
     # -- lifetime -----------------------------------------------------------
     @property
     def handle(self):

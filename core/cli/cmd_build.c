@@ -1,0 +1,175 @@
+/* cmd_build.c - `terrascene build -o scene.gpkg`: run the stages a render
+ * needs once (selection, TIN, both mappings) and write them as a scene
+ * file (trs_scene_save) that `render --scene` uses without rebuilding.
+ * GPL-2.0-or-later. */
+#include "cli.h"
+#include "cli_out.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+static const char *BUILD_HELP =
+    "usage: terrascene build [input options] -o SCENE.gpkg [options]\n"
+    "\n"
+    "Builds what a render needs once (texture selection, the TIN, the flattening and\n"
+    "the projection texture coordinates) and writes it as one GeoPackage scene file\n"
+    "that `terrascene render --scene SCENE.gpkg` renders without rebuilding, any\n"
+    "number of times, with any camera and shading options.  A GIS user can open it:\n"
+    "  tin        one Polygon Z per triangle: parcel_fid (NULL outside), vegetation,\n"
+    "             texture, flatten_u0..v2 / projection_u0..v2 (the corners' texture\n"
+    "             coordinates), flatten_part / projection_part (surface index)\n"
+    "  parcels    the parcels with their vegetation areas, the selected vegetation,\n"
+    "             texture_id and texture\n"
+    "  textures   the texture table (id, vegetation, image path)\n"
+    "  terrascene_inputs    every input file with its size, mtime and SHA-256: render\n"
+    "             --scene refuses a scene whose inputs changed since (names them)\n"
+    "  terrascene_settings  working CRS, origin, the build options\n"
+    "  terrascene_arrays    the same data as exact arrays (what render --scene reads)\n"
+    "\n"
+    "options: -o, --output SCENE.gpkg (required)\n"
+    "         --scale fit|metric[:METRES] --refine N (texture coordinates, as render)\n"
+    "         --dem-tolerance M (with a DEM, as render)\n"
+    "         --json (a summary on stdout)\n";
+
+static int usage_err(const char *msg, const char *arg)
+{
+    fprintf(stderr, "terrascene build: %s%s%s (terrascene build --help)\n", msg, arg ? " " : "", arg ? arg : "");
+    return 2;
+}
+
+int cmd_build(int argc, char **argv)
+{
+    cli_inputs in;
+    trs_ctx *ctx = NULL;
+    trs_scene *scene = NULL;
+    trs_flatten_opts fo;
+    trs_select_opts so;
+    trs_tin_opts tin_o;
+    trs_run_opts run;
+    trs_scene_save_opts sv;
+    trs_scene_info info;
+    const char *out = NULL, *specs[3], *roles[3];
+    char settings[2048];
+    int i, rc = 1, uv_scale = TRS_SCALE_FIT, refine = -1, json = 0;
+    double uv_metres = 0, dem_tol = NAN;
+    size_t n = 0;
+    memset(&in, 0, sizeof in);
+    cli_inputs_init(&in);
+    for (i = 1; i < argc; i++) {
+        const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
+        char *end;
+        if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
+            fputs(BUILD_HELP, stdout);
+            fputs(cli_input_help(), stdout);
+            return 0;
+        }
+        if (!strcmp(a, "-o") || !strcmp(a, "--output")) {
+            if (!v)
+                return usage_err("missing value after", a);
+            out = argv[++i];
+        } else if (!strcmp(a, "--scale")) {
+            if (!v)
+                return usage_err("missing value after", a);
+            if (cli_parse_scale("build", argv[++i], &uv_scale, &uv_metres))
+                return 2;
+        } else if (!strcmp(a, "--refine")) {
+            double d;
+            if (!v)
+                return usage_err("missing value after", a);
+            d = strtod(v, &end);
+            if (end == v || *end || !(d >= 0 && d <= 1000) || d != floor(d))
+                return usage_err("--refine wants an iteration count 0..1000, got", v);
+            refine = (int)d;
+            i++;
+        } else if (!strcmp(a, "--dem-tolerance")) {
+            if (!v)
+                return usage_err("missing value after", a);
+            dem_tol = strtod(v, &end);
+            if (end == v || *end || !(dem_tol >= 1e-6 && dem_tol <= 1e6))
+                return usage_err("--dem-tolerance wants metres in [1e-6, 1e6], got", v);
+            i++;
+        } else if (!strcmp(a, "--json")) {
+            json = 1;
+        } else {
+            int r = cli_parse_input_option(&in, argc, argv, &i);
+            if (r < 0)
+                return 2;
+            if (r == 0)
+                return usage_err("unknown option", a);
+            i--;
+        }
+    }
+    if (!out)
+        return usage_err("give the scene file to write: -o SCENE.gpkg", NULL);
+    {
+        const char *outs[1] = {out};
+        if (cli_out_check("build", &in, outs, 1, NULL, 0))
+            return 2;
+    }
+    if (trs_ctx_create(&ctx) != TRS_OK) {
+        fprintf(stderr, "terrascene build: out of memory\n");
+        return 1;
+    }
+    if (in.threads > 0)
+        trs_ctx_set_threads(ctx, in.threads);
+    trs_ctx_set_log(ctx, cli_log, NULL);
+    if (cli_load_scene(ctx, &in, CLI_NEED_ELEVATION | (in.textures ? CLI_NEED_TEXTURES : 0u), &scene))
+        goto done;
+    trs_select_opts_init(&so);
+    if (in.unused_type)
+        so.unused_type = in.unused_type;
+    trs_flatten_opts_init(&fo);
+    fo.scale = uv_scale;
+    if (uv_metres > 0)
+        fo.metres_per_repeat = uv_metres;
+    if (refine >= 0)
+        fo.refine = refine;
+    trs_tin_opts_init(&tin_o);
+    if (!isnan(dem_tol))
+        tin_o.dem_tolerance = dem_tol;
+    trs_run_opts_init(&run);
+    run.tin_opts = &tin_o;
+    run.select = in.textures != NULL;
+    run.select_opts = &so;
+    run.flatten_opts = &fo;
+    run.methods = 1u << TRS_MAP_FLATTEN | 1u << TRS_MAP_PROJECTION;
+    run.prepare = 0; /* a render prepares its own mapping */
+    if (trs_scene_run(ctx, scene, &run, in.quiet ? NULL : cli_progress, NULL) != TRS_OK) {
+        fprintf(stderr, "terrascene build: %s\n", trs_ctx_errmsg(ctx));
+        goto done;
+    }
+    specs[n] = in.parcels, roles[n++] = "parcels";
+    if (in.elevation)
+        specs[n] = in.elevation, roles[n++] = "elevation";
+    if (in.textures)
+        specs[n] = in.textures, roles[n++] = "textures";
+    snprintf(settings, sizeof settings,
+             "parcels=%s\nvegetation=%s\nelevation=%s\nz_field=%s\ntextures=%s\nscale=%s\nmetres_per_repeat=%.17g\n"
+             "refine=%d\ndem_tolerance=%.17g\nunused_type=%s\n",
+             in.parcels, in.veg ? in.veg : "", in.elevation ? in.elevation : "", in.z_field ? in.z_field : "",
+             in.textures ? in.textures : "", uv_scale == TRS_SCALE_METRIC ? "metric" : "fit", fo.metres_per_repeat,
+             fo.refine, tin_o.dem_tolerance, so.unused_type ? so.unused_type : "");
+    trs_scene_save_opts_init(&sv);
+    sv.ninputs = n;
+    sv.inputs = specs;
+    sv.input_roles = roles;
+    sv.settings = settings;
+    if (trs_scene_save(ctx, scene, out, &sv) != TRS_OK) {
+        fprintf(stderr, "terrascene build: %s\n", trs_ctx_errmsg(ctx));
+        goto done;
+    }
+    rc = 0;
+    if (json && trs_scene_get_info(ctx, scene, &info) == TRS_OK) {
+        printf("{\"scene\": ");
+        cli_json_str(stdout, out);
+        printf(", \"parcels\": %zu, \"tin_vertices\": %zu, \"tin_triangles\": %zu, \"crs\": ", info.parcels,
+               info.tin_vertices, info.tin_triangles);
+        cli_json_str(stdout, info.crs);
+        printf("}\n");
+    }
+done:
+    trs_scene_destroy(scene);
+    trs_ctx_destroy(ctx);
+    return rc;
+}

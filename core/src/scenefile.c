@@ -1,0 +1,1520 @@
+/* scenefile.c - scene files: trs_scene_save writes one GeoPackage that holds
+ * everything a render needs (GIS layers for the user, exact arrays for the
+ * loader) and trs_scene_load reads it back into a scene without rebuilding
+ * anything.  The I/O edge of the scene (GDAL/OGR); GDAL errors are captured
+ * with a temporary handler and appended to ours.  Layout: terrascene.h,
+ * trs_scene_save.  GPL-2.0-or-later. */
+#if !defined(_DEFAULT_SOURCE)
+#define _DEFAULT_SOURCE 1 /* realpath */
+#endif
+#include "flatten.h"
+#include "io_out.h"
+#include "scene.h"
+#include "scenefile.h"
+#include "tin.h"
+
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wpedantic"
+#include <cpl_conv.h>
+#include <cpl_error.h>
+#include <cpl_string.h>
+#include <gdal.h>
+#include <ogr_api.h>
+#include <ogr_srs_api.h>
+#pragma GCC diagnostic pop
+#include <sqlite3.h>
+
+#include <errno.h>
+#include <limits.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <strings.h>
+#include <sys/stat.h>
+
+/** Files recorded per input at most (a Shapefile has 3-8). */
+#define SF_MAX_FILES_PER_INPUT 64
+/** Numbers per trs_flatten_part in the <mapping>_parts array. */
+#define SF_PART_FIELDS 7
+/** SQLite memory-map size while the arrays are read (address space only:
+ *  pages are mapped from the file, not copied). */
+#define SF_MMAP_BYTES_STR "4294967296"
+
+static const char *const MAP_NAME[2] = {"flatten", "projection"};
+
+typedef struct sfcap {
+    char err[768];
+} sfcap;
+
+static void CPL_STDCALL sf_handler(CPLErr cls, CPLErrorNum no, const char *msg)
+{
+    sfcap *c = CPLGetErrorHandlerUserData();
+    (void)no;
+    if (c && msg && (cls == CE_Failure || cls == CE_Fatal))
+        snprintf(c->err, sizeof c->err, "%s", msg);
+}
+
+TRS_API void trs_scene_save_opts_init(trs_scene_save_opts *o)
+{
+    if (o)
+        memset(o, 0, sizeof *o);
+}
+
+static int host_is_le(void)
+{
+    const uint16_t probe = 1;
+    return *(const unsigned char *)&probe == 1;
+}
+
+/* little-endian <-> host, in place, n elements of @p size bytes */
+static void swap_le(void *data, size_t n, size_t size)
+{
+    unsigned char *p = data;
+    size_t i, k;
+    if (host_is_le() || size == 1)
+        return;
+    for (i = 0; i < n; i++, p += size)
+        for (k = 0; k < size / 2; k++) {
+            unsigned char t = p[k];
+            p[k] = p[size - 1 - k];
+            p[size - 1 - k] = t;
+        }
+}
+
+static size_t type_size(const char *t)
+{
+    if (!strcmp(t, "f64") || !strcmp(t, "i64") || !strcmp(t, "u64"))
+        return 8;
+    if (!strcmp(t, "i32"))
+        return 4;
+    if (!strcmp(t, "u8"))
+        return 1;
+    return 0;
+}
+
+/* ======================================================================
+ * Input records
+ * ==================================================================== */
+
+typedef struct sf_input {
+    char *role;
+    char *path;    /* absolute */
+    int64_t size;
+    int64_t mtime_ns;
+    char sha[65];
+} sf_input;
+
+typedef struct sf_inputs {
+    sf_input *v;
+    size_t n, cap;
+} sf_inputs;
+
+static void inputs_free(sf_inputs *in)
+{
+    size_t i;
+    for (i = 0; i < in->n; i++) {
+        trs_mfree(in->v[i].role);
+        trs_mfree(in->v[i].path);
+    }
+    trs_mfree(in->v);
+    memset(in, 0, sizeof *in);
+}
+
+static int64_t mtime_ns(const struct stat *st)
+{
+    return (int64_t)st->st_mtim.tv_sec * 1000000000 + (int64_t)st->st_mtim.tv_nsec;
+}
+
+/* Record @p file (an existing file) under @p role, once. */
+static int inputs_add(trs_ctx *ctx, sf_inputs *in, const char *role, const char *file)
+{
+    char *abs = realpath(file, NULL), *p;
+    struct stat st;
+    sf_input *r;
+    size_t i;
+    int rc;
+    if (!abs)
+        return trs_err(ctx, TRS_ERR_IO, "scene file: the %s input '%s' cannot be found: %s", role, file,
+                       strerror(errno));
+    p = trs_strdup(abs);
+    free(abs); /* realpath's own allocation */
+    if (!p)
+        return trs_err(ctx, TRS_ERR_NOMEM, "scene file: out of memory");
+    for (i = 0; i < in->n; i++)
+        if (!strcmp(in->v[i].path, p)) {
+            trs_mfree(p);
+            return TRS_OK;
+        }
+    if (stat(p, &st) != 0 || !S_ISREG(st.st_mode)) {
+        rc = trs_err(ctx, TRS_ERR_IO, "scene file: the %s input '%s' is not a readable file", role, p);
+        trs_mfree(p);
+        return rc;
+    }
+    if (in->n == in->cap) {
+        size_t nc = in->cap ? 2 * in->cap : 8;
+        sf_input *nv = trs_reallocarray(in->v, nc, sizeof *nv);
+        if (!nv) {
+            trs_mfree(p);
+            return trs_err(ctx, TRS_ERR_NOMEM, "scene file: out of memory");
+        }
+        in->v = nv;
+        in->cap = nc;
+    }
+    r = &in->v[in->n];
+    memset(r, 0, sizeof *r);
+    r->path = p;
+    r->role = trs_strdup(role);
+    if (!r->role) {
+        trs_mfree(p);
+        return trs_err(ctx, TRS_ERR_NOMEM, "scene file: out of memory");
+    }
+    r->size = (int64_t)st.st_size;
+    r->mtime_ns = mtime_ns(&st);
+    in->n++;
+    {
+        char what[128];
+        snprintf(what, sizeof what, "scene file: %s input", role);
+        if ((rc = sf_sha256_file(ctx, p, what, r->sha)) != TRS_OK)
+            return rc;
+    }
+    return TRS_OK;
+}
+
+/* The files of an input spec "PATH[:LAYER]": every file GDAL lists for the
+ * dataset (a Shapefile's parts, side-cars), else the path itself. */
+static int inputs_add_spec(trs_ctx *ctx, sf_inputs *in, const char *role, const char *spec)
+{
+    struct stat st;
+    char *path = trs_strdup(spec);
+    GDALDatasetH ds;
+    char **files;
+    int rc = TRS_OK, k;
+    if (!path)
+        return trs_err(ctx, TRS_ERR_NOMEM, "scene file: out of memory");
+    if (stat(path, &st) != 0) {
+        char *c = strrchr(path, ':');
+        if (c)
+            *c = '\0';
+        if (!c || stat(path, &st) != 0) {
+            rc = trs_err(ctx, TRS_ERR_IO, "scene file: the %s input '%s' cannot be found", role, spec);
+            trs_mfree(path);
+            return rc;
+        }
+    }
+    if (GDALGetDriverCount() == 0)
+        GDALAllRegister();
+    ds = GDALOpenEx(path, GDAL_OF_VECTOR | GDAL_OF_RASTER | GDAL_OF_READONLY, NULL, NULL, NULL);
+    files = ds ? GDALGetFileList(ds) : NULL;
+    if (ds)
+        GDALClose(ds);
+    rc = inputs_add(ctx, in, role, path);
+    for (k = 0; rc == TRS_OK && files && files[k] && k < SF_MAX_FILES_PER_INPUT; k++)
+        if (stat(files[k], &st) == 0 && S_ISREG(st.st_mode))
+            rc = inputs_add(ctx, in, role, files[k]);
+    CSLDestroy(files);
+    trs_mfree(path);
+    return rc;
+}
+
+/* ======================================================================
+ * Writing
+ * ==================================================================== */
+
+typedef struct sfw {
+    trs_ctx *ctx;
+    GDALDatasetH ds;
+    OGRLayerH set, arr;
+    sfcap *cap;
+    const char *path;
+    int rc;
+} sfw;
+
+static OGRLayerH make_table(sfw *w, const char *name, OGRSpatialReferenceH srs, OGRwkbGeometryType g)
+{
+    OGRLayerH l;
+    if (w->rc)
+        return NULL;
+    l = GDALDatasetCreateLayer(w->ds, name, srs, g, NULL);
+    if (!l)
+        w->rc = trs_err(w->ctx, TRS_ERR_IO, "scene file '%s': cannot create table %s: %s", w->path, name,
+                        w->cap->err);
+    return l;
+}
+
+static void make_field(sfw *w, OGRLayerH l, const char *name, OGRFieldType t)
+{
+    OGRFieldDefnH fd;
+    if (w->rc || !l)
+        return;
+    fd = OGR_Fld_Create(name, t);
+    if (OGR_L_CreateField(l, fd, TRUE) != OGRERR_NONE)
+        w->rc = trs_err(w->ctx, TRS_ERR_IO, "scene file '%s': cannot create field %s: %s", w->path, name,
+                        w->cap->err);
+    OGR_Fld_Destroy(fd);
+}
+
+static void put_feature(sfw *w, OGRLayerH l, OGRFeatureH f, const char *what)
+{
+    if (!w->rc && OGR_L_CreateFeature(l, f) != OGRERR_NONE)
+        w->rc = trs_err(w->ctx, TRS_ERR_IO, "scene file '%s': cannot write %s: %s", w->path, what, w->cap->err);
+}
+
+static void put_setting(sfw *w, const char *key, const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 3, 4)))
+#endif
+    ;
+static void put_setting(sfw *w, const char *key, const char *fmt, ...)
+{
+    char val[2048];
+    va_list ap;
+    OGRFeatureH f;
+    if (w->rc)
+        return;
+    va_start(ap, fmt);
+    vsnprintf(val, sizeof val, fmt, ap);
+    va_end(ap);
+    f = OGR_F_Create(OGR_L_GetLayerDefn(w->set));
+    OGR_F_SetFieldString(f, 0, key);
+    OGR_F_SetFieldString(f, 1, val);
+    put_feature(w, w->set, f, "a setting");
+    OGR_F_Destroy(f);
+}
+
+/* A long text value (a CRS's WKT) without the 2 kB cut of put_setting. */
+static void put_setting_str(sfw *w, const char *key, const char *val)
+{
+    OGRFeatureH f;
+    if (w->rc)
+        return;
+    f = OGR_F_Create(OGR_L_GetLayerDefn(w->set));
+    OGR_F_SetFieldString(f, 0, key);
+    OGR_F_SetFieldString(f, 1, val ? val : "");
+    put_feature(w, w->set, f, "a setting");
+    OGR_F_Destroy(f);
+}
+
+static void put_array(sfw *w, const char *name, const char *type, const void *data, size_t count)
+{
+    size_t es = type_size(type), bytes = es * count;
+    void *le = NULL;
+    const void *src = data;
+    OGRFeatureH f;
+    if (w->rc)
+        return;
+    if (bytes / (es ? es : 1) != count || bytes > (size_t)INT_MAX) {
+        w->rc = trs_err(w->ctx, TRS_ERR_IO, "scene file '%s': array %s of %zu values is too large for one "
+                                            "GeoPackage value (2 GB)", w->path, name, count);
+        return;
+    }
+    if (!host_is_le() && es > 1 && bytes) {
+        le = trs_malloc(bytes);
+        if (!le) {
+            w->rc = trs_err(w->ctx, TRS_ERR_NOMEM, "scene file: out of memory");
+            return;
+        }
+        memcpy(le, data, bytes);
+        swap_le(le, count, es);
+        src = le;
+    }
+    f = OGR_F_Create(OGR_L_GetLayerDefn(w->arr));
+    OGR_F_SetFieldString(f, 0, name);
+    OGR_F_SetFieldString(f, 1, type);
+    OGR_F_SetFieldInteger64(f, 2, (GIntBig)count);
+    OGR_F_SetFieldBinary(f, 3, (int)bytes, bytes ? src : (const void *)"");
+    put_feature(w, w->arr, f, name);
+    OGR_F_Destroy(f);
+    trs_mfree(le);
+}
+
+static const char *const RESERVED_PARCEL_FIELDS[] = {"parcel_fid", "vegetation", "texture_id", "texture", "fid",
+                                                     "geom", NULL};
+
+static void parcel_area_field(const char *veg, char *buf, size_t n)
+{
+    int k;
+    for (k = 0; RESERVED_PARCEL_FIELDS[k]; k++)
+        if (!strcasecmp(veg, RESERVED_PARCEL_FIELDS[k])) {
+            snprintf(buf, n, "area_%s", veg);
+            return;
+        }
+    snprintf(buf, n, "%s", veg);
+}
+
+/* vegetation and texture path of parcel p (NULL when not selected) */
+static void parcel_choice(const trs_scene *s, int32_t p, const char **veg, const char **tex, int64_t *tex_id)
+{
+    *veg = *tex = NULL;
+    *tex_id = -1;
+    if (!s->selected || !s->parcel_tex)
+        return;
+    if (p < 0) { /* outside: the unused type's texture, as tin -o writes it */
+        const char *ut = s->unused_type ? s->unused_type : "unused";
+        size_t k;
+        for (k = 0; k < s->ntex; k++)
+            if (!strcmp(s->tex_veg[k], ut)) {
+                *tex = s->tex_path[k];
+                *tex_id = s->tex_id[k];
+                break;
+            }
+        return;
+    }
+    if (s->parcel_veg && s->parcel_veg[p] >= 0 && (size_t)s->parcel_veg[p] < s->nveg)
+        *veg = s->veg_names[s->parcel_veg[p]];
+    else
+        *veg = s->unused_type;
+    if (s->parcel_tex[p] >= 0 && (size_t)s->parcel_tex[p] < s->ntex) {
+        *tex = s->tex_path[s->parcel_tex[p]];
+        *tex_id = s->tex_id[s->parcel_tex[p]];
+    }
+}
+
+static void write_parcels_layer(sfw *w, const trs_scene *s, OGRSpatialReferenceH srs)
+{
+    OGRLayerH l = make_table(w, "parcels", srs, wkbMultiPolygon);
+    OGRFeatureDefnH defn;
+    size_t p, r = 0, v;
+    char fname[300];
+    make_field(w, l, "parcel_fid", OFTInteger64);
+    for (v = 0; v < s->nveg; v++) {
+        parcel_area_field(s->veg_names[v], fname, sizeof fname);
+        make_field(w, l, fname, OFTReal);
+    }
+    make_field(w, l, "vegetation", OFTString);
+    make_field(w, l, "texture_id", OFTInteger64);
+    make_field(w, l, "texture", OFTString);
+    if (w->rc)
+        return;
+    defn = OGR_L_GetLayerDefn(l);
+    for (p = 0; p < s->nparcels && !w->rc; p++) {
+        OGRFeatureH f = OGR_F_Create(defn);
+        OGRGeometryH mp = OGR_G_CreateGeometry(wkbMultiPolygon), poly = NULL;
+        int32_t part = -1;
+        const char *veg, *tex;
+        int64_t tid;
+        OGR_F_SetFieldInteger64(f, 0, (GIntBig)s->fid[p]);
+        for (v = 0; v < s->nveg; v++) {
+            double a = s->areas[p * s->nveg + v];
+            if (isnan(a))
+                OGR_F_SetFieldNull(f, 1 + (int)v);
+            else
+                OGR_F_SetFieldDouble(f, 1 + (int)v, a);
+        }
+        parcel_choice(s, (int32_t)p, &veg, &tex, &tid);
+        if (veg)
+            OGR_F_SetFieldString(f, 1 + (int)s->nveg, veg);
+        if (tid >= 0 || tex)
+            OGR_F_SetFieldInteger64(f, 2 + (int)s->nveg, (GIntBig)tid);
+        if (tex)
+            OGR_F_SetFieldString(f, 3 + (int)s->nveg, tex);
+        /* rings are stored parcel by parcel, each part's outer ring first */
+        while (r < s->nrings && s->ring_parcel[r] < (int32_t)p)
+            r++;
+        for (; r < s->nrings && s->ring_parcel[r] == (int32_t)p; r++) {
+            OGRGeometryH ring = OGR_G_CreateGeometry(wkbLinearRing);
+            size_t a = s->ring_off[r], b = s->ring_off[r + 1], q;
+            if (s->ring_part[r] != part || !poly) {
+                if (poly)
+                    OGR_G_AddGeometryDirectly(mp, poly);
+                poly = OGR_G_CreateGeometry(wkbPolygon);
+                part = s->ring_part[r];
+            }
+            for (q = a; q <= b && b > a; q++) {
+                size_t k = q < b ? q : a;
+                OGR_G_AddPoint_2D(ring, s->ring_xy[2 * k] + s->origin[0], s->ring_xy[2 * k + 1] + s->origin[1]);
+            }
+            OGR_G_AddGeometryDirectly(poly, ring);
+        }
+        if (poly)
+            OGR_G_AddGeometryDirectly(mp, poly);
+        OGR_F_SetGeometryDirectly(f, mp);
+        put_feature(w, l, f, "a parcel");
+        OGR_F_Destroy(f);
+    }
+}
+
+static void write_tin_layer(sfw *w, const trs_scene *s, OGRSpatialReferenceH srs)
+{
+    const tin_mesh *m = s->tin;
+    OGRLayerH l = make_table(w, "tin", srs, wkbPolygon25D);
+    OGRFeatureDefnH defn;
+    OGRFeatureH f;
+    OGRGeometryH ring;
+    int mth, k, iuv[2] = {-1, -1}, ipart[2] = {-1, -1};
+    size_t t;
+    make_field(w, l, "parcel_fid", OFTInteger64);
+    make_field(w, l, "vegetation", OFTString);
+    make_field(w, l, "texture", OFTString);
+    for (mth = 0; mth < 2; mth++) {
+        char nm[64];
+        if (!s->uv[mth])
+            continue;
+        for (k = 0; k < 6; k++) {
+            snprintf(nm, sizeof nm, "%s_%c%d", MAP_NAME[mth], k % 2 ? 'v' : 'u', k / 2);
+            make_field(w, l, nm, OFTReal);
+        }
+        snprintf(nm, sizeof nm, "%s_part", MAP_NAME[mth]);
+        make_field(w, l, nm, OFTInteger);
+    }
+    if (w->rc)
+        return;
+    defn = OGR_L_GetLayerDefn(l);
+    for (mth = 0, k = 3; mth < 2; mth++)
+        if (s->uv[mth]) {
+            iuv[mth] = k;
+            ipart[mth] = k + 6;
+            k += 7;
+        }
+    f = OGR_F_Create(defn);
+    {
+        OGRGeometryH poly = OGR_G_CreateGeometry(wkbPolygon25D);
+        ring = OGR_G_CreateGeometry(wkbLinearRing);
+        for (k = 0; k <= 3; k++)
+            OGR_G_AddPoint(ring, 0, 0, 0);
+        OGR_G_AddGeometryDirectly(poly, ring);
+        OGR_F_SetGeometryDirectly(f, poly);
+        ring = OGR_G_GetGeometryRef(OGR_F_GetGeometryRef(f), 0);
+    }
+    for (t = 0; t < m->nt && !w->rc; t++) {
+        int32_t p = m->tri_parcel[t];
+        const char *veg, *tex;
+        int64_t tid;
+        for (k = 0; k <= 3; k++) {
+            const double *v = m->xyz + 3 * (size_t)m->tri[3 * t + (size_t)(k % 3)];
+            OGR_G_SetPoint(ring, k, v[0] + s->origin[0], v[1] + s->origin[1], v[2] + s->origin[2]);
+        }
+        OGR_F_SetFID(f, (GIntBig)t + 1);
+        if (p >= 0)
+            OGR_F_SetFieldInteger64(f, 0, (GIntBig)s->fid[p]);
+        else
+            OGR_F_SetFieldNull(f, 0);
+        parcel_choice(s, p, &veg, &tex, &tid);
+        if (veg)
+            OGR_F_SetFieldString(f, 1, veg);
+        else
+            OGR_F_SetFieldNull(f, 1);
+        if (tex)
+            OGR_F_SetFieldString(f, 2, tex);
+        else
+            OGR_F_SetFieldNull(f, 2);
+        for (mth = 0; mth < 2; mth++) {
+            if (iuv[mth] < 0)
+                continue;
+            if (p < 0) {
+                for (k = 0; k < 7; k++)
+                    OGR_F_SetFieldNull(f, iuv[mth] + k);
+                continue;
+            }
+            for (k = 0; k < 6; k++)
+                OGR_F_SetFieldDouble(f, iuv[mth] + k, s->uv[mth]->uv[6 * t + (size_t)k]);
+            OGR_F_SetFieldInteger(f, ipart[mth], s->uv[mth]->tri_component[t]);
+        }
+        put_feature(w, l, f, "a triangle");
+    }
+    OGR_F_Destroy(f);
+}
+
+static void write_arrays(sfw *w, const trs_scene *s)
+{
+    const tin_mesh *m = s->tin;
+    size_t npts = s->nrings ? s->ring_off[s->nrings] : 0;
+    int mth;
+    put_array(w, "origin", "f64", s->origin, 3);
+    put_array(w, "pextent", "f64", s->pextent, 4);
+    put_array(w, "crs_centre", "f64", s->crs_centre, 2);
+    put_array(w, "parcel_fid", "i64", s->fid, s->nparcels);
+    put_array(w, "areas", "f64", s->areas, s->nparcels * s->nveg);
+    {
+        uint64_t *off = trs_mallocarray(s->nrings + 1, sizeof *off);
+        size_t r;
+        if (!off) {
+            w->rc = w->rc ? w->rc : trs_err(w->ctx, TRS_ERR_NOMEM, "scene file: out of memory");
+            return;
+        }
+        for (r = 0; r <= s->nrings; r++)
+            off[r] = s->nrings ? (uint64_t)s->ring_off[r] : 0;
+        put_array(w, "ring_off", "u64", off, s->nrings + 1);
+        trs_mfree(off);
+    }
+    put_array(w, "ring_xy", "f64", s->ring_xy, 2 * npts);
+    put_array(w, "ring_z", "f64", s->ring_z, s->ring_z ? npts : 0);
+    put_array(w, "ring_parcel", "i32", s->ring_parcel, s->nrings);
+    put_array(w, "ring_part", "i32", s->ring_part, s->nrings);
+    put_array(w, "ring_hole", "u8", s->ring_hole, s->nrings);
+    put_array(w, "tin_xyz", "f64", m->xyz, 3 * m->nv);
+    put_array(w, "tin_tri", "i32", m->tri, 3 * m->nt);
+    put_array(w, "tin_tri_parcel", "i32", m->tri_parcel, m->nt);
+    {
+        uint64_t *st = trs_mallocarray(m->nparcels + 2, sizeof *st);
+        size_t p;
+        if (!st) {
+            w->rc = w->rc ? w->rc : trs_err(w->ctx, TRS_ERR_NOMEM, "scene file: out of memory");
+            return;
+        }
+        for (p = 0; p < m->nparcels + 2; p++)
+            st[p] = (uint64_t)m->parcel_tri_start[p];
+        put_array(w, "tin_parcel_tri_start", "u64", st, m->nparcels + 2);
+        trs_mfree(st);
+    }
+    if (s->selected) {
+        put_array(w, "parcel_tex", "i32", s->parcel_tex, s->nparcels);
+        put_array(w, "parcel_veg", "i32", s->parcel_veg, s->parcel_veg ? s->nparcels : 0);
+    }
+    for (mth = 0; mth < 2; mth++) {
+        const flat_result *fr = s->uv[mth];
+        char nm[64];
+        size_t np, i;
+        uint64_t *ps;
+        double *pv;
+        if (!fr)
+            continue;
+        np = fr->part_start ? fr->part_start[m->nparcels] : 0;
+        snprintf(nm, sizeof nm, "%s_uv", MAP_NAME[mth]);
+        put_array(w, nm, "f64", fr->uv, 6 * fr->nt);
+        snprintf(nm, sizeof nm, "%s_component", MAP_NAME[mth]);
+        put_array(w, nm, "i32", fr->tri_component, fr->tri_component ? fr->nt : 0);
+        ps = trs_mallocarray(m->nparcels + 1, sizeof *ps);
+        pv = trs_mallocarray(SF_PART_FIELDS * np + 1, sizeof *pv);
+        if (!ps || !pv) {
+            trs_mfree(ps);
+            trs_mfree(pv);
+            w->rc = w->rc ? w->rc : trs_err(w->ctx, TRS_ERR_NOMEM, "scene file: out of memory");
+            return;
+        }
+        for (i = 0; i <= m->nparcels; i++)
+            ps[i] = fr->part_start ? (uint64_t)fr->part_start[i] : 0;
+        for (i = 0; i < np; i++) {
+            const trs_flatten_part *q = &fr->parts[i];
+            double *o = pv + SF_PART_FIELDS * i;
+            o[0] = q->iterations;
+            o[1] = q->converged;
+            o[2] = q->energy;
+            o[3] = q->energy_start;
+            o[4] = q->start;
+            o[5] = q->guard;
+            o[6] = (double)q->triangles;
+        }
+        snprintf(nm, sizeof nm, "%s_part_start", MAP_NAME[mth]);
+        put_array(w, nm, "u64", ps, fr->part_start ? m->nparcels + 1 : 0);
+        snprintf(nm, sizeof nm, "%s_parts", MAP_NAME[mth]);
+        put_array(w, nm, "f64", pv, SF_PART_FIELDS * np);
+        trs_mfree(ps);
+        trs_mfree(pv);
+    }
+}
+
+static void write_settings(sfw *w, const trs_scene *s, const trs_scene_save_opts *o)
+{
+    size_t v;
+    int mth;
+    put_setting(w, "format_version", "%d", SF_FORMAT_VERSION);
+    put_setting(w, "terrascene_version", "%s", TRS_VERSION_STRING);
+    put_setting_str(w, "crs", s->crs);
+    put_setting(w, "crs_choice", "%d", s->crs_choice);
+    put_setting(w, "crs_reason", "%s", s->crs_reason ? s->crs_reason : "");
+    put_setting_str(w, "crs_parcels", s->crs_parcels);
+    put_setting(w, "crs_scale", "%.17g", s->crs_scale);
+    put_setting(w, "crs_parcels_scale", "%.17g", s->crs_parcels_scale);
+    put_setting(w, "origin", "%.17g,%.17g,%.17g", s->origin[0], s->origin[1], s->origin[2]);
+    put_setting(w, "z_scale", "%.17g", s->opts.z_scale);
+    put_setting(w, "parcels", "%zu", s->nparcels);
+    put_setting(w, "parts", "%zu", s->nparts);
+    put_setting(w, "vegetation_fields", "%zu", s->nveg);
+    for (v = 0; v < s->nveg; v++) {
+        char key[64];
+        snprintf(key, sizeof key, "vegetation_%zu", v);
+        put_setting_str(w, key, s->veg_names[v]);
+    }
+    put_setting(w, "tin_vertices", "%zu", s->tin->nv);
+    put_setting(w, "tin_triangles", "%zu", s->tin->nt);
+    put_setting(w, "tin_vertices_from_points", "%zu", s->tin->nv_points);
+    put_setting(w, "selected", "%d", s->selected ? 1 : 0);
+    put_setting_str(w, "unused_type", s->unused_type ? s->unused_type : "");
+    put_setting(w, "mappings", "%s%s%s", s->uv[0] ? "flatten" : "", s->uv[0] && s->uv[1] ? "," : "",
+                s->uv[1] ? "projection" : "");
+    for (mth = 0; mth < 2; mth++) {
+        const flat_result *fr = s->uv[mth];
+        char key[64];
+        if (!fr)
+            continue;
+        snprintf(key, sizeof key, "%s_scale", MAP_NAME[mth]);
+        put_setting(w, key, "%s", fr->opts.scale == TRS_SCALE_METRIC ? "metric" : "fit");
+        snprintf(key, sizeof key, "%s_metres_per_repeat", MAP_NAME[mth]);
+        put_setting(w, key, "%.17g", fr->opts.metres_per_repeat);
+        snprintf(key, sizeof key, "%s_refine", MAP_NAME[mth]);
+        put_setting(w, key, "%d", fr->opts.refine);
+        snprintf(key, sizeof key, "%s_landmarks", MAP_NAME[mth]);
+        put_setting(w, key, "%zu", fr->opts.landmarks);
+    }
+    if (o && o->settings) { /* the caller's lines, as "build.KEY" */
+        const char *p = o->settings;
+        while (*p && !w->rc) {
+            const char *e = strchr(p, '\n'), *eq;
+            size_t n = e ? (size_t)(e - p) : strlen(p);
+            char key[256], val[2048];
+            eq = memchr(p, '=', n);
+            if (eq && eq > p) {
+                size_t kn = (size_t)(eq - p), vn = n - kn - 1;
+                snprintf(key, sizeof key, "build.%.*s", (int)TRS_MIN(kn, (size_t)200), p);
+                snprintf(val, sizeof val, "%.*s", (int)TRS_MIN(vn, sizeof val - 1), eq + 1);
+                put_setting_str(w, key, val);
+            }
+            p += n;
+            if (*p == '\n')
+                p++;
+        }
+    }
+}
+
+TRS_API int trs_scene_save(trs_ctx *ctx, const trs_scene *s, const char *path, const trs_scene_save_opts *o)
+{
+    sfcap cap = {""};
+    sf_inputs in = {0};
+    io_out out;
+    sfw w;
+    GDALDriverH drv;
+    OGRSpatialReferenceH srs = NULL;
+    const char **inpaths = NULL;
+    size_t i;
+    int rc;
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (!s || !path || !*path)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_save: NULL argument");
+    if (s->from_mesh)
+        return trs_err(ctx, TRS_ERR_MISUSE, "scene file '%s': a scene made from a mesh cannot be saved", path);
+    if (!s->tin)
+        return trs_err(ctx, TRS_ERR_MISUSE, "scene file '%s': build the TIN first (trs_scene_run)", path);
+    if (o && o->ninputs && !o->inputs)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_save: ninputs without inputs");
+    /* the input records (content hashes) before anything is written */
+    CPLPushErrorHandlerEx(sf_handler, &cap);
+    rc = TRS_OK;
+    for (i = 0; o && i < o->ninputs && rc == TRS_OK; i++)
+        if (o->inputs[i])
+            rc = inputs_add_spec(ctx, &in, o->input_roles && o->input_roles[i] ? o->input_roles[i] : "input",
+                                 o->inputs[i]);
+    for (i = 0; i < s->ntex && rc == TRS_OK; i++)
+        if (s->tex_path[i]) {
+            struct stat st;
+            if (stat(s->tex_path[i], &st) == 0)
+                rc = inputs_add(ctx, &in, "texture image", s->tex_path[i]);
+        }
+    if (rc == TRS_OK && in.n) {
+        inpaths = trs_calloc(in.n, sizeof *inpaths);
+        if (!inpaths)
+            rc = trs_err(ctx, TRS_ERR_NOMEM, "scene file: out of memory");
+        for (i = 0; inpaths && i < in.n; i++)
+            inpaths[i] = in.v[i].path;
+    }
+    if (rc == TRS_OK)
+        rc = io_out_begin(ctx, "scene file", path, inpaths, in.n, &out);
+    trs_mfree(inpaths);
+    if (rc != TRS_OK) {
+        CPLPopErrorHandler();
+        inputs_free(&in);
+        return rc;
+    }
+    memset(&w, 0, sizeof w);
+    w.ctx = ctx;
+    w.cap = &cap;
+    w.path = path;
+    if (GDALGetDriverCount() == 0)
+        GDALAllRegister();
+    drv = GDALGetDriverByName("GPKG");
+    if (!drv)
+        w.rc = trs_err(ctx, TRS_ERR_IO, "scene file: GDAL has no GPKG driver");
+    else if (!(w.ds = GDALCreate(drv, out.tmp, 0, 0, 0, GDT_Unknown, NULL)))
+        w.rc = trs_err(ctx, TRS_ERR_IO, "scene file '%s': cannot create it: %s", path, cap.err);
+    if (!w.rc && s->crs && s->crs[0]) {
+        srs = OSRNewSpatialReference(NULL);
+        if (OSRSetFromUserInput(srs, s->crs) != OGRERR_NONE) {
+            OSRDestroySpatialReference(srs);
+            srs = NULL;
+        } else {
+            OSRSetAxisMappingStrategy(srs, OAMS_TRADITIONAL_GIS_ORDER);
+        }
+    }
+    if (!w.rc && GDALDatasetStartTransaction(w.ds, FALSE) != OGRERR_NONE)
+        w.rc = trs_err(ctx, TRS_ERR_IO, "scene file '%s': cannot start a transaction: %s", path, cap.err);
+    /* attribute tables */
+    w.set = make_table(&w, "terrascene_settings", NULL, wkbNone);
+    make_field(&w, w.set, "key", OFTString);
+    make_field(&w, w.set, "value", OFTString);
+    w.arr = make_table(&w, "terrascene_arrays", NULL, wkbNone);
+    make_field(&w, w.arr, "name", OFTString);
+    make_field(&w, w.arr, "type", OFTString);
+    make_field(&w, w.arr, "count", OFTInteger64);
+    make_field(&w, w.arr, "data", OFTBinary);
+    {
+        OGRLayerH l = make_table(&w, "terrascene_inputs", NULL, wkbNone);
+        make_field(&w, l, "role", OFTString);
+        make_field(&w, l, "path", OFTString);
+        make_field(&w, l, "size", OFTInteger64);
+        make_field(&w, l, "mtime_ns", OFTInteger64);
+        make_field(&w, l, "sha256", OFTString);
+        for (i = 0; i < in.n && !w.rc; i++) {
+            OGRFeatureH f = OGR_F_Create(OGR_L_GetLayerDefn(l));
+            OGR_F_SetFieldString(f, 0, in.v[i].role);
+            OGR_F_SetFieldString(f, 1, in.v[i].path);
+            OGR_F_SetFieldInteger64(f, 2, (GIntBig)in.v[i].size);
+            OGR_F_SetFieldInteger64(f, 3, (GIntBig)in.v[i].mtime_ns);
+            OGR_F_SetFieldString(f, 4, in.v[i].sha);
+            put_feature(&w, l, f, "an input record");
+            OGR_F_Destroy(f);
+        }
+    }
+    {
+        OGRLayerH l = make_table(&w, "textures", NULL, wkbNone);
+        make_field(&w, l, "id", OFTInteger64);
+        make_field(&w, l, "vegetation", OFTString);
+        make_field(&w, l, "path", OFTString);
+        for (i = 0; i < s->ntex && !w.rc; i++) {
+            OGRFeatureH f = OGR_F_Create(OGR_L_GetLayerDefn(l));
+            OGR_F_SetFieldInteger64(f, 0, (GIntBig)s->tex_id[i]);
+            OGR_F_SetFieldString(f, 1, s->tex_veg[i]);
+            OGR_F_SetFieldString(f, 2, s->tex_path[i]);
+            put_feature(&w, l, f, "a texture row");
+            OGR_F_Destroy(f);
+        }
+    }
+    write_settings(&w, s, o);
+    write_arrays(&w, s);
+    write_parcels_layer(&w, s, srs);
+    write_tin_layer(&w, s, srs);
+    if (!w.rc && GDALDatasetCommitTransaction(w.ds) != OGRERR_NONE)
+        w.rc = trs_err(ctx, TRS_ERR_IO, "scene file '%s': commit failed: %s", path, cap.err);
+    if (w.ds) {
+        cap.err[0] = '\0';
+        GDALClose(w.ds);
+        if (cap.err[0] && !w.rc)
+            w.rc = trs_err(ctx, TRS_ERR_IO, "scene file '%s': writing failed: %s", path, cap.err);
+    }
+    if (srs)
+        OSRDestroySpatialReference(srs);
+    CPLPopErrorHandler();
+    inputs_free(&in);
+    if (w.rc) {
+        io_out_abort(&out);
+        return w.rc;
+    }
+    return io_out_commit(ctx, &out, -1);
+}
+
+/* ======================================================================
+ * Reading
+ * ==================================================================== */
+
+typedef struct sf_arr {
+    char *name;
+    size_t count, esize;
+    void *data; /* host order, trs_malloc'd; NULL when count is 0 */
+} sf_arr;
+
+typedef struct sfr {
+    trs_ctx *ctx;
+    const char *path;
+    char **key, **val;
+    size_t nset;
+    sf_arr *arr;
+    size_t narr;
+} sfr;
+
+static void sfr_free(sfr *r)
+{
+    size_t i;
+    for (i = 0; i < r->nset; i++) {
+        trs_mfree(r->key[i]);
+        trs_mfree(r->val[i]);
+    }
+    trs_mfree(r->key);
+    trs_mfree(r->val);
+    for (i = 0; i < r->narr; i++) {
+        trs_mfree(r->arr[i].name);
+        trs_mfree(r->arr[i].data);
+    }
+    trs_mfree(r->arr);
+}
+
+static const char *setting(const sfr *r, const char *key)
+{
+    size_t i;
+    for (i = 0; i < r->nset; i++)
+        if (!strcmp(r->key[i], key))
+            return r->val[i];
+    return NULL;
+}
+
+static int setting_num(sfr *r, const char *key, double *out)
+{
+    const char *v = setting(r, key);
+    char *end;
+    if (!v)
+        return trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': setting %s is missing", r->path, key);
+    *out = strtod(v, &end);
+    if (end == v || *end)
+        return trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': setting %s = '%s' is not a number", r->path, key, v);
+    return TRS_OK;
+}
+
+static int setting_size(sfr *r, const char *key, size_t *out)
+{
+    double d;
+    int rc = setting_num(r, key, &d);
+    if (rc)
+        return rc;
+    if (!(d >= 0 && d <= 9e15) || d != floor(d))
+        return trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': setting %s = %g is not a count", r->path, key, d);
+    *out = (size_t)d;
+    return TRS_OK;
+}
+
+/* The array @p name of @p count values of @p type, taken out of the reader
+ * (the caller owns *out; NULL for count 0).  Missing or of another shape:
+ * TRS_ERR_IO naming it. */
+static int take(sfr *r, const char *name, const char *type, size_t count, void **out)
+{
+    size_t i;
+    *out = NULL;
+    for (i = 0; i < r->narr; i++)
+        if (!strcmp(r->arr[i].name, name)) {
+            if (r->arr[i].esize != type_size(type) || r->arr[i].count != count)
+                return trs_err(r->ctx, TRS_ERR_IO,
+                               "scene file '%s': array %s holds %zu values of %zu bytes, expected %zu of %s: the "
+                               "file is damaged",
+                               r->path, name, r->arr[i].count, r->arr[i].esize, count, type);
+            *out = r->arr[i].data;
+            r->arr[i].data = NULL;
+            if (!*out && count == 0)
+                return TRS_OK;
+            return TRS_OK;
+        }
+    return trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': array %s is missing: the file is damaged", r->path, name);
+}
+
+static int has_array(const sfr *r, const char *name)
+{
+    size_t i;
+    for (i = 0; i < r->narr; i++)
+        if (!strcmp(r->arr[i].name, name))
+            return 1;
+    return 0;
+}
+
+static int read_settings(sfr *r, GDALDatasetH ds)
+{
+    OGRLayerH l = GDALDatasetGetLayerByName(ds, "terrascene_settings");
+    OGRFeatureH f;
+    size_t cap = 0;
+    if (!l)
+        return trs_err(r->ctx, TRS_ERR_IO, "'%s' is not a terrascene scene file (no table terrascene_settings; "
+                                           "write one with terrascene build)", r->path);
+    OGR_L_ResetReading(l);
+    while ((f = OGR_L_GetNextFeature(l)) != NULL) {
+        if (r->nset == cap) {
+            size_t nc = cap ? 2 * cap : 64;
+            char **nk = trs_reallocarray(r->key, nc, sizeof *nk), **nv;
+            if (nk)
+                r->key = nk;
+            nv = nk ? trs_reallocarray(r->val, nc, sizeof *nv) : NULL;
+            if (nv)
+                r->val = nv;
+            if (!nk || !nv) {
+                OGR_F_Destroy(f);
+                return trs_err(r->ctx, TRS_ERR_NOMEM, "scene file: out of memory");
+            }
+            cap = nc;
+        }
+        r->key[r->nset] = trs_strdup(OGR_F_GetFieldAsString(f, 0));
+        r->val[r->nset] = trs_strdup(OGR_F_GetFieldAsString(f, 1));
+        OGR_F_Destroy(f);
+        if (!r->key[r->nset] || !r->val[r->nset]) {
+            trs_mfree(r->key[r->nset]);
+            trs_mfree(r->val[r->nset]);
+            return trs_err(r->ctx, TRS_ERR_NOMEM, "scene file: out of memory");
+        }
+        r->nset++;
+    }
+    return TRS_OK;
+}
+
+/* The exact arrays, straight from SQLite: sqlite3_blob_read copies each
+ * blob once into its final buffer (through OGR it was copied three times,
+ * a third of a render's time on a 600k-triangle scene).  The GeoPackage is
+ * an SQLite database; the table is the one trs_scene_save wrote through OGR
+ * (fid = rowid, columns name, type, count, data).  The mappings not asked
+ * for are not read. */
+static int read_arrays(sfr *r, unsigned methods)
+{
+    sqlite3 *db = NULL;
+    sqlite3_stmt *st = NULL;
+    size_t cap = 0;
+    int rc = TRS_OK, q;
+    if (sqlite3_open_v2(r->path, &db, SQLITE_OPEN_READONLY, NULL) != SQLITE_OK) {
+        rc = trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': cannot open it: %s", r->path,
+                     db ? sqlite3_errmsg(db) : "out of memory");
+        sqlite3_close(db);
+        return rc;
+    }
+    /* pages straight from the file mapping: no read() copy per page */
+    sqlite3_exec(db, "PRAGMA mmap_size = " SF_MMAP_BYTES_STR, NULL, NULL, NULL);
+    if (sqlite3_prepare_v2(db, "SELECT fid, name, type, count, length(data) FROM terrascene_arrays", -1, &st,
+                           NULL) != SQLITE_OK) {
+        rc = trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': table terrascene_arrays cannot be read (%s): the file is "
+                                         "damaged", r->path, sqlite3_errmsg(db));
+        sqlite3_close(db);
+        return rc;
+    }
+    while (rc == TRS_OK && (q = sqlite3_step(st)) == SQLITE_ROW) {
+        sqlite3_int64 rowid = sqlite3_column_int64(st, 0), cnt = sqlite3_column_int64(st, 3),
+                      nb = sqlite3_column_int64(st, 4);
+        const char *name = (const char *)sqlite3_column_text(st, 1), *type = (const char *)sqlite3_column_text(st, 2);
+        size_t es = type_size(type ? type : ""), k;
+        int skip = 0, mth;
+        sf_arr *a;
+        if (!name)
+            name = "";
+        for (mth = 0; mth < 2; mth++) {
+            size_t ln = strlen(MAP_NAME[mth]);
+            if (methods && !(methods >> mth & 1u) && !strncmp(name, MAP_NAME[mth], ln) && name[ln] == '_')
+                skip = 1;
+        }
+        if (skip)
+            continue;
+        if (!es || cnt < 0 || nb < 0 || (uint64_t)cnt * es != (uint64_t)nb || (uint64_t)nb > SIZE_MAX / 2) {
+            rc = trs_err(r->ctx, TRS_ERR_IO,
+                         "scene file '%s': array %s (%s, %lld values) has %lld bytes: the file is damaged", r->path,
+                         name, type ? type : "?", (long long)cnt, (long long)nb);
+            break;
+        }
+        if (r->narr == cap) {
+            size_t nc = cap ? 2 * cap : 32;
+            sf_arr *na = trs_reallocarray(r->arr, nc, sizeof *na);
+            if (!na) {
+                rc = trs_err(r->ctx, TRS_ERR_NOMEM, "scene file: out of memory");
+                break;
+            }
+            r->arr = na;
+            cap = nc;
+        }
+        a = &r->arr[r->narr];
+        memset(a, 0, sizeof *a);
+        a->count = (size_t)cnt;
+        a->esize = es;
+        a->name = trs_strdup(name);
+        a->data = nb > 0 ? trs_malloc((size_t)nb) : NULL;
+        if (!a->name || (nb > 0 && !a->data)) {
+            trs_mfree(a->name);
+            trs_mfree(a->data);
+            rc = trs_err(r->ctx, TRS_ERR_NOMEM, "scene file '%s': out of memory for array %s (%lld bytes)", r->path,
+                         name, (long long)nb);
+            break;
+        }
+        r->narr++;
+        if (nb > 0) {
+            sqlite3_blob *b = NULL;
+            /* in pieces of at most INT_MAX bytes (sqlite3_blob_read's int) */
+            if (sqlite3_blob_open(db, "main", "terrascene_arrays", "data", rowid, 0, &b) != SQLITE_OK) {
+                rc = trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': array %s cannot be read: %s", r->path, name,
+                             sqlite3_errmsg(db));
+                break;
+            }
+            for (k = 0; k < (size_t)nb && rc == TRS_OK;) {
+                size_t n = TRS_MIN((size_t)nb - k, (size_t)1 << 30);
+                if (sqlite3_blob_read(b, (char *)a->data + k, (int)n, (int)k) != SQLITE_OK)
+                    rc = trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': array %s cannot be read: %s", r->path, name,
+                                 sqlite3_errmsg(db));
+                k += n;
+            }
+            sqlite3_blob_close(b);
+            swap_le(a->data, a->count, es);
+        }
+    }
+    if (rc == TRS_OK && q != SQLITE_DONE)
+        rc = trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': table terrascene_arrays cannot be read: %s", r->path,
+                     sqlite3_errmsg(db));
+    sqlite3_finalize(st);
+    sqlite3_close(db);
+    return rc;
+}
+
+/* The recorded inputs against the files as they are now. */
+static int check_inputs(sfr *r, GDALDatasetH ds, int check)
+{
+    OGRLayerH l = GDALDatasetGetLayerByName(ds, "terrascene_inputs");
+    OGRFeatureH f;
+    char msg[4096];
+    size_t len = 0, nchanged = 0;
+    int rc = TRS_OK;
+    msg[0] = '\0';
+    if (!l || check == TRS_SCENE_CHECK_NONE)
+        return TRS_OK;
+    OGR_L_ResetReading(l);
+    while (rc == TRS_OK && (f = OGR_L_GetNextFeature(l)) != NULL) {
+        const char *role = OGR_F_GetFieldAsString(f, 0), *path = OGR_F_GetFieldAsString(f, 1),
+                   *sha = OGR_F_GetFieldAsString(f, 4);
+        int64_t size = (int64_t)OGR_F_GetFieldAsInteger64(f, 2), mt = (int64_t)OGR_F_GetFieldAsInteger64(f, 3);
+        struct stat st;
+        char why[256];
+        why[0] = '\0';
+        if (stat(path, &st) != 0) {
+            snprintf(why, sizeof why, "is missing");
+        } else if ((int64_t)st.st_size != size) {
+            snprintf(why, sizeof why, "changed: %lld bytes, %lld at the build", (long long)st.st_size,
+                     (long long)size);
+        } else if (mtime_ns(&st) != mt) {
+            char hex[65];
+            char what[128];
+            snprintf(what, sizeof what, "scene file '%s': its %s input", r->path, role);
+            rc = sf_sha256_file(r->ctx, path, what, hex);
+            if (rc == TRS_OK && strcmp(hex, sha))
+                snprintf(why, sizeof why, "changed: modified since the build and its content differs (SHA-256)");
+        }
+        if (rc == TRS_OK && why[0]) {
+            if (!strcmp(role, "texture image") || check == TRS_SCENE_CHECK_WARN) {
+                trs_warn(r->ctx, "scene file '%s': its %s '%s' %s%s", r->path, role, path, why,
+                         strcmp(role, "texture image") ? "; the scene as built is used"
+                                                       : "; the render reads the image as it is now");
+            } else {
+                int k = snprintf(msg + len, sizeof msg - len, "%s%s '%s' %s", nchanged ? "; " : "", role, path, why);
+                if (k > 0 && (size_t)k < sizeof msg - len)
+                    len += (size_t)k;
+                nchanged++;
+            }
+        }
+        OGR_F_Destroy(f);
+    }
+    if (rc == TRS_OK && nchanged)
+        rc = trs_err(r->ctx, TRS_ERR_INPUT,
+                     "scene file '%s' is out of date: its input%s changed since it was built: %s; build it again",
+                     r->path, nchanged == 1 ? "" : "s", msg);
+    return rc;
+}
+
+static int read_textures(sfr *r, GDALDatasetH ds, trs_scene *s)
+{
+    OGRLayerH l = GDALDatasetGetLayerByName(ds, "textures");
+    OGRFeatureH f;
+    size_t n = 0, cap = 0, i;
+    int64_t *ids = NULL;
+    char **veg = NULL, **path = NULL;
+    int rc = TRS_OK;
+    if (!l)
+        return trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': table textures is missing: the file is damaged", r->path);
+    OGR_L_ResetReading(l);
+    while (rc == TRS_OK && (f = OGR_L_GetNextFeature(l)) != NULL) {
+        if (n == cap) {
+            size_t nc = cap ? 2 * cap : 16;
+            int64_t *ni = trs_reallocarray(ids, nc, sizeof *ni);
+            char **nv = ni ? trs_reallocarray(veg, nc, sizeof *nv) : NULL, **np;
+            if (ni)
+                ids = ni;
+            if (nv)
+                veg = nv;
+            np = nv ? trs_reallocarray(path, nc, sizeof *np) : NULL;
+            if (np)
+                path = np;
+            if (!np) {
+                OGR_F_Destroy(f);
+                rc = trs_err(r->ctx, TRS_ERR_NOMEM, "scene file: out of memory");
+                break;
+            }
+            cap = nc;
+        }
+        ids[n] = (int64_t)OGR_F_GetFieldAsInteger64(f, 0);
+        veg[n] = trs_strdup(OGR_F_GetFieldAsString(f, 1));
+        path[n] = trs_strdup(OGR_F_GetFieldAsString(f, 2));
+        n++;
+        if (!veg[n - 1] || !path[n - 1])
+            rc = trs_err(r->ctx, TRS_ERR_NOMEM, "scene file: out of memory");
+        OGR_F_Destroy(f);
+    }
+    if (rc == TRS_OK && n)
+        rc = trs_scene_set_textures(r->ctx, s, n, ids, (const char *const *)veg, (const char *const *)path);
+    for (i = 0; i < n; i++) {
+        trs_mfree(veg[i]);
+        trs_mfree(path[i]);
+    }
+    trs_mfree(ids);
+    trs_mfree(veg);
+    trs_mfree(path);
+    return rc;
+}
+
+static int damaged(sfr *r, const char *what)
+{
+    return trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': %s: the file is damaged", r->path, what);
+}
+
+/* TIN, tags and mappings from the arrays, every index checked */
+static int load_tin(sfr *r, trs_scene *s)
+{
+    size_t nv, nt, np = s->nparcels, i;
+    tin_mesh *m;
+    uint64_t *st = NULL;
+    int rc, mth;
+    if ((rc = setting_size(r, "tin_vertices", &nv)) || (rc = setting_size(r, "tin_triangles", &nt)))
+        return rc;
+    if (nv > (size_t)INT32_MAX || nt > (size_t)INT32_MAX / 3)
+        return damaged(r, "the TIN is too large");
+    m = trs_calloc(1, sizeof *m);
+    if (!m)
+        return trs_err(r->ctx, TRS_ERR_NOMEM, "scene file: out of memory");
+    s->tin = m;
+    m->nv = nv;
+    m->nt = nt;
+    m->nparcels = np;
+    if ((rc = take(r, "tin_xyz", "f64", 3 * nv, (void **)&m->xyz)) ||
+        (rc = take(r, "tin_tri", "i32", 3 * nt, (void **)&m->tri)) ||
+        (rc = take(r, "tin_tri_parcel", "i32", nt, (void **)&m->tri_parcel)) ||
+        (rc = take(r, "tin_parcel_tri_start", "u64", np + 2, (void **)&st)))
+        return rc;
+    if (!m->xyz)
+        m->xyz = trs_calloc(1, 3 * sizeof(double));
+    if (!m->tri)
+        m->tri = trs_calloc(1, 3 * sizeof(int32_t));
+    if (!m->tri_parcel)
+        m->tri_parcel = trs_calloc(1, sizeof(int32_t));
+    m->parcel_tri_start = trs_mallocarray(np + 2, sizeof *m->parcel_tri_start);
+    if (!m->xyz || !m->tri || !m->tri_parcel || !m->parcel_tri_start) {
+        trs_mfree(st);
+        return trs_err(r->ctx, TRS_ERR_NOMEM, "scene file: out of memory");
+    }
+    for (i = 0; i < np + 2; i++)
+        m->parcel_tri_start[i] = (size_t)st[i];
+    trs_mfree(st);
+    {
+        double d;
+        if (setting_num(r, "tin_vertices_from_points", &d) == TRS_OK && d >= 0)
+            m->nv_points = (size_t)d;
+    }
+    for (i = 0; i < 3 * nv; i++)
+        if (!isfinite(m->xyz[i]))
+            return damaged(r, "a TIN vertex is not finite");
+    for (i = 0; i < 3 * nt; i++)
+        if (m->tri[i] < 0 || (size_t)m->tri[i] >= nv)
+            return damaged(r, "a TIN triangle names a vertex out of range");
+    for (i = 0; i <= np; i++)
+        if (m->parcel_tri_start[i] > nt || (i && m->parcel_tri_start[i] < m->parcel_tri_start[i - 1]))
+            return damaged(r, "the TIN's parcel ranges are out of order");
+    for (i = 0; i < nt; i++) {
+        int32_t p = m->tri_parcel[i];
+        if (p < -1 || (p >= 0 && (size_t)p >= np))
+            return damaged(r, "a TIN triangle names a parcel out of range");
+    }
+    /* per triangle its parcel's fid, as trs_scene_build_tin makes it */
+    s->tri_fid = trs_mallocarray(nt ? nt : 1, sizeof *s->tri_fid);
+    if (!s->tri_fid)
+        return trs_err(r->ctx, TRS_ERR_NOMEM, "scene file: out of memory");
+    for (i = 0; i < nt; i++)
+        s->tri_fid[i] = m->tri_parcel[i] < 0 ? TRS_FID_OUTSIDE : s->fid[m->tri_parcel[i]];
+    for (mth = 0; mth < 2; mth++) {
+        char nm[64];
+        flat_result *fr;
+        uint64_t *ps = NULL;
+        double *pv = NULL;
+        size_t nparts;
+        snprintf(nm, sizeof nm, "%s_uv", MAP_NAME[mth]);
+        if (!has_array(r, nm))
+            continue;
+        fr = trs_calloc(1, sizeof *fr);
+        if (!fr)
+            return trs_err(r->ctx, TRS_ERR_NOMEM, "scene file: out of memory");
+        s->uv[mth] = fr;
+        fr->nt = nt;
+        if ((rc = take(r, nm, "f64", 6 * nt, (void **)&fr->uv)))
+            return rc;
+        snprintf(nm, sizeof nm, "%s_component", MAP_NAME[mth]);
+        if ((rc = take(r, nm, "i32", nt, (void **)&fr->tri_component)))
+            return rc;
+        snprintf(nm, sizeof nm, "%s_part_start", MAP_NAME[mth]);
+        if ((rc = take(r, nm, "u64", np + 1, (void **)&ps)))
+            return rc;
+        nparts = ps ? (size_t)ps[np] : 0;
+        fr->part_start = trs_mallocarray(np + 1, sizeof *fr->part_start);
+        if (!fr->part_start) {
+            trs_mfree(ps);
+            return trs_err(r->ctx, TRS_ERR_NOMEM, "scene file: out of memory");
+        }
+        for (i = 0; i <= np; i++)
+            fr->part_start[i] = ps ? (size_t)ps[i] : 0;
+        trs_mfree(ps);
+        for (i = 1; i <= np; i++)
+            if (fr->part_start[i] < fr->part_start[i - 1])
+                return damaged(r, "a mapping's surface ranges are out of order");
+        snprintf(nm, sizeof nm, "%s_parts", MAP_NAME[mth]);
+        if (nparts > (SIZE_MAX / sizeof(double)) / SF_PART_FIELDS)
+            return damaged(r, "a mapping has too many surfaces");
+        if ((rc = take(r, nm, "f64", SF_PART_FIELDS * nparts, (void **)&pv)))
+            return rc;
+        fr->parts = trs_calloc(nparts + 1, sizeof *fr->parts);
+        if (!fr->parts) {
+            trs_mfree(pv);
+            return trs_err(r->ctx, TRS_ERR_NOMEM, "scene file: out of memory");
+        }
+        for (i = 0; i < nparts; i++) {
+            const double *q = pv + SF_PART_FIELDS * i;
+            fr->parts[i].iterations = (int)q[0];
+            fr->parts[i].converged = (int)q[1];
+            fr->parts[i].energy = q[2];
+            fr->parts[i].energy_start = q[3];
+            fr->parts[i].start = (int)q[4];
+            fr->parts[i].guard = (int)q[5];
+            fr->parts[i].triangles = q[6] >= 0 ? (size_t)q[6] : 0;
+        }
+        trs_mfree(pv);
+        if (!fr->uv || !fr->tri_component) {
+            trs_mfree(fr->uv);
+            trs_mfree(fr->tri_component);
+            fr->uv = trs_calloc(6 * nt + 1, sizeof *fr->uv);
+            fr->tri_component = trs_calloc(nt + 1, sizeof *fr->tri_component);
+            if (!fr->uv || !fr->tri_component)
+                return trs_err(r->ctx, TRS_ERR_NOMEM, "scene file: out of memory");
+        }
+        for (i = 0; i < nt; i++)
+            if (fr->tri_component[i] < -1 ||
+                (m->tri_parcel[i] >= 0 &&
+                 (size_t)fr->tri_component[i] >=
+                     fr->part_start[m->tri_parcel[i] + 1] - fr->part_start[m->tri_parcel[i]]))
+                return damaged(r, "a triangle names a surface out of range");
+        {
+            double d;
+            const char *sc;
+            fr->opts.method = mth;
+            snprintf(nm, sizeof nm, "%s_scale", MAP_NAME[mth]);
+            sc = setting(r, nm);
+            fr->opts.scale = sc && !strcmp(sc, "metric") ? TRS_SCALE_METRIC : TRS_SCALE_FIT;
+            snprintf(nm, sizeof nm, "%s_metres_per_repeat", MAP_NAME[mth]);
+            if (setting_num(r, nm, &d) == TRS_OK)
+                fr->opts.metres_per_repeat = d;
+            snprintf(nm, sizeof nm, "%s_refine", MAP_NAME[mth]);
+            if (setting_num(r, nm, &d) == TRS_OK)
+                fr->opts.refine = (int)d;
+            snprintf(nm, sizeof nm, "%s_landmarks", MAP_NAME[mth]);
+            if (setting_num(r, nm, &d) == TRS_OK && d >= 0)
+                fr->opts.landmarks = (size_t)d;
+        }
+    }
+    return TRS_OK;
+}
+
+static int load_parcels(sfr *r, trs_scene *s)
+{
+    size_t np, nveg, nparts, nrings, npts, i;
+    uint64_t *off = NULL;
+    double *v3 = NULL;
+    int rc;
+    if ((rc = setting_size(r, "parcels", &np)) || (rc = setting_size(r, "vegetation_fields", &nveg)) ||
+        (rc = setting_size(r, "parts", &nparts)))
+        return rc;
+    if (np > (size_t)INT32_MAX || nveg > 65536)
+        return damaged(r, "too many parcels or vegetation fields");
+    s->nveg = nveg;
+    s->veg_names = trs_calloc(nveg + 1, sizeof *s->veg_names);
+    if (!s->veg_names)
+        return trs_err(r->ctx, TRS_ERR_NOMEM, "scene file: out of memory");
+    for (i = 0; i < nveg; i++) {
+        char key[64];
+        const char *v;
+        snprintf(key, sizeof key, "vegetation_%zu", i);
+        if (!(v = setting(r, key)))
+            return damaged(r, "a vegetation field name is missing");
+        if (!(s->veg_names[i] = trs_strdup(v)))
+            return trs_err(r->ctx, TRS_ERR_NOMEM, "scene file: out of memory");
+    }
+    s->nparcels = np;
+    s->nparts = nparts;
+    if ((rc = take(r, "parcel_fid", "i64", np, (void **)&s->fid)) ||
+        (rc = take(r, "areas", "f64", np * nveg, (void **)&s->areas)))
+        return rc;
+    /* rings */
+    for (i = 0; i < r->narr; i++)
+        if (!strcmp(r->arr[i].name, "ring_off"))
+            break;
+    if (i == r->narr || r->arr[i].count < 1)
+        return damaged(r, "array ring_off is missing");
+    nrings = r->arr[i].count - 1;
+    if ((rc = take(r, "ring_off", "u64", nrings + 1, (void **)&off)))
+        return rc;
+    npts = off ? (size_t)off[nrings] : 0;
+    for (i = 0; i < nrings; i++)
+        if (off[i + 1] < off[i] || off[i + 1] > npts) {
+            trs_mfree(off);
+            return damaged(r, "the parcel rings are out of order");
+        }
+    s->nrings = nrings;
+    s->ring_off = trs_mallocarray(nrings + 1, sizeof *s->ring_off);
+    if (!s->ring_off) {
+        trs_mfree(off);
+        return trs_err(r->ctx, TRS_ERR_NOMEM, "scene file: out of memory");
+    }
+    for (i = 0; i <= nrings; i++)
+        s->ring_off[i] = (size_t)off[i];
+    trs_mfree(off);
+    if ((rc = take(r, "ring_xy", "f64", 2 * npts, (void **)&s->ring_xy)) ||
+        (rc = take(r, "ring_parcel", "i32", nrings, (void **)&s->ring_parcel)) ||
+        (rc = take(r, "ring_part", "i32", nrings, (void **)&s->ring_part)) ||
+        (rc = take(r, "ring_hole", "u8", nrings, (void **)&s->ring_hole)))
+        return rc;
+    for (i = 0; i < r->narr; i++)
+        if (!strcmp(r->arr[i].name, "ring_z") && r->arr[i].count)
+            if ((rc = take(r, "ring_z", "f64", npts, (void **)&s->ring_z)))
+                return rc;
+    for (i = 0; i < nrings; i++)
+        if (s->ring_parcel[i] < 0 || (size_t)s->ring_parcel[i] >= np)
+            return damaged(r, "a ring names a parcel out of range");
+    s->cap_ring_off = nrings + 1;
+    s->cap_rings = nrings;
+    s->cap_ring_pts = npts;
+    if ((rc = take(r, "origin", "f64", 3, (void **)&v3)))
+        return rc;
+    memcpy(s->origin, v3, sizeof s->origin);
+    trs_mfree(v3);
+    if ((rc = take(r, "pextent", "f64", 4, (void **)&v3)))
+        return rc;
+    memcpy(s->pextent, v3, sizeof s->pextent);
+    trs_mfree(v3);
+    if ((rc = take(r, "crs_centre", "f64", 2, (void **)&v3)))
+        return rc;
+    memcpy(s->crs_centre, v3, sizeof s->crs_centre);
+    trs_mfree(v3);
+    return TRS_OK;
+}
+
+static int load_selection(sfr *r, trs_scene *s)
+{
+    const char *sel = setting(r, "selected"), *ut = setting(r, "unused_type");
+    size_t i;
+    int rc;
+    if (!sel || strcmp(sel, "1"))
+        return TRS_OK;
+    if ((rc = take(r, "parcel_tex", "i32", s->nparcels, (void **)&s->parcel_tex)))
+        return rc;
+    if (has_array(r, "parcel_veg")) {
+        for (i = 0; i < r->narr; i++)
+            if (!strcmp(r->arr[i].name, "parcel_veg") && r->arr[i].count)
+                if ((rc = take(r, "parcel_veg", "i32", s->nparcels, (void **)&s->parcel_veg)))
+                    return rc;
+    }
+    for (i = 0; i < s->nparcels; i++) {
+        if (s->parcel_tex && (s->parcel_tex[i] < -1 || (s->parcel_tex[i] >= 0 && (size_t)s->parcel_tex[i] >= s->ntex)))
+            return damaged(r, "a parcel names a texture row out of range");
+        if (s->parcel_veg && (s->parcel_veg[i] < -1 || (s->parcel_veg[i] >= 0 && (size_t)s->parcel_veg[i] >= s->nveg)))
+            return damaged(r, "a parcel names a vegetation field out of range");
+    }
+    if (ut && *ut && !(s->unused_type = trs_strdup(ut)))
+        return trs_err(r->ctx, TRS_ERR_NOMEM, "scene file: out of memory");
+    if (!s->parcel_tex && s->nparcels)
+        return damaged(r, "the selection is missing");
+    s->selected = 1;
+    return TRS_OK;
+}
+
+TRS_API void trs_scene_load_opts_init(trs_scene_load_opts *o)
+{
+    if (o) {
+        memset(o, 0, sizeof *o);
+        o->check = TRS_SCENE_CHECK_INPUTS;
+    }
+}
+
+TRS_API int trs_scene_load(trs_ctx *ctx, const char *path, const trs_scene_load_opts *opts, trs_scene **out)
+{
+    trs_scene_load_opts defo;
+    int check;
+    sfcap cap = {""};
+    const char *drivers[2] = {"GPKG", NULL};
+    GDALDatasetH ds = NULL;
+    trs_scene *s = NULL;
+    sfr r;
+    int rc;
+    double d;
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (!out)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_load: out is NULL");
+    *out = NULL;
+    if (!path || !*path)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_load: no path");
+    if (!opts) {
+        trs_scene_load_opts_init(&defo);
+        opts = &defo;
+    }
+    check = opts->check;
+    if (check < TRS_SCENE_CHECK_INPUTS || check > TRS_SCENE_CHECK_NONE)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_load: check %d is not an enum trs_scene_check", check);
+    memset(&r, 0, sizeof r);
+    r.ctx = ctx;
+    r.path = path;
+    CPLPushErrorHandlerEx(sf_handler, &cap);
+    if (GDALGetDriverCount() == 0)
+        GDALAllRegister();
+    ds = GDALOpenEx(path, GDAL_OF_VECTOR | GDAL_OF_READONLY, drivers, NULL, NULL);
+    if (!ds) {
+        rc = trs_err(ctx, TRS_ERR_IO, "scene file '%s': cannot open it as a GeoPackage: %s", path,
+                     cap.err[0] ? cap.err : "not found");
+        goto done;
+    }
+    if ((rc = read_settings(&r, ds)))
+        goto done;
+    if ((rc = setting_num(&r, "format_version", &d)))
+        goto done;
+    if (d > SF_FORMAT_VERSION) {
+        rc = trs_err(ctx, TRS_ERR_IO, "scene file '%s' has format version %g, newer than this terrascene (%s) reads "
+                                      "(%d)", path, d, TRS_VERSION_STRING, SF_FORMAT_VERSION);
+        goto done;
+    }
+    if ((rc = check_inputs(&r, ds, check)))
+        goto done;
+    if (opts->methods & ~((1u << TRS_MAP_FLATTEN) | (1u << TRS_MAP_PROJECTION))) {
+        rc = trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_load: methods 0x%x has bits that are no mapping", opts->methods);
+        goto done;
+    }
+    if ((rc = read_arrays(&r, opts->methods)))
+        goto done;
+    if ((rc = trs_scene_create(ctx, NULL, &s)))
+        goto done;
+    {
+        const char *crs = setting(&r, "crs"), *cp = setting(&r, "crs_parcels"), *reason = setting(&r, "crs_reason");
+        if (!crs || !*crs) {
+            rc = damaged(&r, "the working CRS is missing");
+            goto done;
+        }
+        if (!(s->crs = trs_strdup(crs)) || (cp && *cp && !(s->crs_parcels = trs_strdup(cp)))) {
+            rc = trs_err(ctx, TRS_ERR_NOMEM, "scene file: out of memory");
+            goto done;
+        }
+        s->have_crs = 1;
+        if (setting_num(&r, "crs_choice", &d) == TRS_OK)
+            s->crs_choice = (int)d;
+        s->crs_reason = !reason ? ""
+                        : !strcmp(reason, "geographic") ? "geographic"
+                        : !strcmp(reason, "not metres") ? "not metres"
+                        : !strcmp(reason, "scale error") ? "scale error"
+                                                         : "";
+        s->crs_scale = setting_num(&r, "crs_scale", &d) == TRS_OK ? d : NAN;
+        s->crs_parcels_scale = setting_num(&r, "crs_parcels_scale", &d) == TRS_OK ? d : NAN;
+        if (setting_num(&r, "z_scale", &d) == TRS_OK && d > 0)
+            s->opts.z_scale = d;
+    }
+    if ((rc = load_parcels(&r, s)))
+        goto done;
+    if ((rc = read_textures(&r, ds, s)))
+        goto done;
+    if ((rc = load_selection(&r, s)))
+        goto done;
+    rc = load_tin(&r, s);
+done:
+    if (ds)
+        GDALClose(ds);
+    CPLPopErrorHandler();
+    sfr_free(&r);
+    if (rc != TRS_OK) {
+        trs_scene_destroy(s);
+        return rc;
+    }
+    *out = s;
+    return TRS_OK;
+}
