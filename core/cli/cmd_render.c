@@ -4,6 +4,7 @@
 #include "cli.h"
 #include "cli_out.h"
 #include "objload.h"
+#include "render_views.h"
 
 #include <math.h>
 #include <stdlib.h>
@@ -40,6 +41,14 @@ static const char *RENDER_HELP =
     "         --sun az,alt (default 315,45) --shadows --exaggeration E (default 1)\n"
     "         --outlines [--outline-width PX] --haze PER_KM --flat (face normals)\n"
     "         --transparent (alpha 0 where nothing is hit instead of the sky)\n"
+    "views:   --views VIEWS.csv: one frame per row (header row; columns name and any of\n"
+    "         azimuth, tilt, distance, vfov, zoom, target, pos, look, up (\"x,y,z\"),\n"
+    "         ortho (0/1); an empty cell keeps the command line's camera option)\n"
+    "         --orbit N: N frames around the target, azimuth stepping 360/N from the\n"
+    "         view's (target and distance of the first frame kept)\n"
+    "         every output is then written per frame as OUT_<name>.ext (orbit names\n"
+    "         000, 001, ...); --animation OUT.gif assembles the frames (looping,\n"
+    "         --fps F, default 10; 256 colours a frame), -o then optional\n"
     "buffers: --depth OUT.f32 --ids OUT.i64 --tris OUT.i32 (raw little-endian, W x H,\n"
     "         row-major from the top row, the pixel-centre ray: t (+inf miss), parcel\n"
     "         fid (-1 miss, -2 outside), triangle index (-1 miss))\n"
@@ -238,6 +247,194 @@ static int usage_err(const char *msg, const char *arg)
     return 2;
 }
 
+/* What every frame of one run shares. */
+typedef struct frame_env {
+    trs_ctx *ctx;
+    trs_scene *scene;
+    trs_render_opts *ro;
+    int transparent, stats, mesh;
+    double load_ms, prepare_ms;
+    const char *crs;           /* --crs (GeoTIFF of a mesh) */
+    const int32_t *tri_src;    /* --mesh: scene triangle -> OBJ triangle */
+    trs_animation *anim;       /* --animation, or NULL */
+} frame_env;
+
+/* Render one frame with @p cam and write the outputs asked for (NULL: not
+ * wanted) and the animation frame.  0, or 1 after a message. */
+static int render_frame(const frame_env *fe, const trs_camera *cam, int ortho, const char *out,
+                        const char *depth_out, const char *ids_out, const char *tris_out)
+{
+    trs_ctx *ctx = fe->ctx;
+    const trs_render_opts *ro = fe->ro;
+    trs_render_buffers bufs;
+    trs_render_stats st;
+    size_t npx = (size_t)ro->width * (size_t)ro->height;
+    int rc = 1;
+    memset(&bufs, 0, sizeof bufs);
+    bufs.rgba = out || fe->anim ? malloc(npx * 4) : NULL;
+    bufs.depth = depth_out ? malloc(npx * sizeof(float)) : NULL;
+    bufs.fid = ids_out ? malloc(npx * sizeof(int64_t)) : NULL;
+    bufs.tri = tris_out ? malloc(npx * sizeof(int32_t)) : NULL;
+    if (((out || fe->anim) && !bufs.rgba) || (depth_out && !bufs.depth) || (ids_out && !bufs.fid) ||
+        (tris_out && !bufs.tri)) {
+        fprintf(stderr, "terrascene render: out of memory for %d x %d buffers\n", ro->width, ro->height);
+        goto freebufs;
+    }
+    if (trs_scene_render(ctx, fe->scene, cam, ro, &bufs, &st, NULL, NULL) != TRS_OK) {
+        fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
+        goto freebufs;
+    }
+    if (fe->stats) {
+        fprintf(stderr,
+                "{\"triangles\": %zu, \"build_ms\": %.3f, \"render_ms\": %.3f, \"rays\": %llu, "
+                "\"mrays_per_s\": %.3f, \"threads\": %d, \"shadow_rays\": %llu, \"load_ms\": %.3f, "
+                "\"prepare_ms\": %.3f}\n",
+                st.triangles, st.build_ms, st.render_ms, (unsigned long long)st.rays,
+                st.render_ms > 0 ? (double)st.rays / (st.render_ms * 1000.0) : 0.0, st.threads,
+                (unsigned long long)st.shadow_rays, fe->load_ms, fe->prepare_ms);
+    }
+    rc = 0;
+    if (fe->anim && trs_animation_add_frame(ctx, fe->anim, 4, bufs.rgba, 0) != TRS_OK) {
+        fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
+        rc = 1;
+    }
+    if (out) {
+        int channels = fe->transparent ? 4 : 3;
+        size_t w;
+        if (channels == 3) /* pack RGB in place */
+            for (w = 0; w < npx; w++) {
+                bufs.rgba[3 * w] = bufs.rgba[4 * w];
+                bufs.rgba[3 * w + 1] = bufs.rgba[4 * w + 1];
+                bufs.rgba[3 * w + 2] = bufs.rgba[4 * w + 2];
+            }
+        if (ortho && (ext_is(out, "tif") || ext_is(out, "tiff"))) {
+            trs_scene_info info;
+            const char *crs = fe->crs;
+            double gt[6];
+            gt[0] = cam->ortho_extent[0];
+            gt[1] = (cam->ortho_extent[2] - cam->ortho_extent[0]) / ro->width;
+            gt[2] = 0;
+            gt[3] = cam->ortho_extent[3];
+            gt[4] = 0;
+            gt[5] = -(cam->ortho_extent[3] - cam->ortho_extent[1]) / ro->height;
+            if (!fe->mesh && trs_scene_get_info(ctx, fe->scene, &info) == TRS_OK && info.crs)
+                crs = info.crs;
+            if (trs_image_write_geotiff(ctx, out, ro->width, ro->height, channels, bufs.rgba, 0, gt, crs) !=
+                TRS_OK) {
+                fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
+                rc = 1;
+            }
+        } else if (trs_image_write(ctx, out, ro->width, ro->height, channels, bufs.rgba, 0) != TRS_OK) {
+            fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
+            rc = 1;
+        } else if (ortho) {
+            fprintf(stderr, "terrascene render: warning: %s is not a GeoTIFF (.tif): written without georeferencing\n",
+                    out);
+        }
+    }
+    if (depth_out && write_raw(depth_out, bufs.depth, npx, sizeof(float))) {
+        fprintf(stderr, "terrascene render: cannot write %s\n", depth_out);
+        rc = 1;
+    }
+    if (ids_out && write_raw(ids_out, bufs.fid, npx, sizeof(int64_t))) {
+        fprintf(stderr, "terrascene render: cannot write %s\n", ids_out);
+        rc = 1;
+    }
+    if (tris_out && fe->tri_src) /* the OBJ's own triangle numbers */
+        for (size_t px = 0; px < npx; px++)
+            if (bufs.tri[px] >= 0)
+                bufs.tri[px] = fe->tri_src[bufs.tri[px]];
+    if (tris_out && write_raw(tris_out, bufs.tri, npx, sizeof(int32_t))) {
+        fprintf(stderr, "terrascene render: cannot write %s\n", tris_out);
+        rc = 1;
+    }
+freebufs:
+    free(bufs.rgba);
+    free(bufs.depth);
+    free(bufs.fid);
+    free(bufs.tri);
+    return rc;
+}
+
+/* --views FILE / --orbit N: every frame in one run, outputs named
+ * OUT_<name>.ext, and the animation.  0, 1 or 2 after a message. */
+static int render_views(frame_env *fe, const trs_view *base, const char *views_csv, int orbit_n,
+                        const char *out, const char *depth_out, const char *ids_out, const char *tris_out,
+                        const char *animation, double fps, int quiet)
+{
+    trs_ctx *ctx = fe->ctx;
+    rv_view *views = NULL;
+    size_t nv = 0, k;
+    int rc = 1;
+    double aspect = (double)fe->ro->width / fe->ro->height;
+    if (views_csv) {
+        int r = rv_read_csv(views_csv, base, &views, &nv);
+        if (r)
+            return r < 0 ? 1 : r;
+    } else {
+        /* an orbit about one target at one distance: the framing of the
+         * first azimuth, kept for every frame */
+        trs_camera c0;
+        trs_view v0;
+        int digits = orbit_n > 1000 ? 4 : 3;
+        if (base->has_pos || base->ortho) {
+            fprintf(stderr, "terrascene render: --orbit turns an orbit camera: not with --pos/--look or --ortho\n");
+            return 2;
+        }
+        if (trs_view_camera(ctx, fe->scene, base, aspect, &c0) != TRS_OK ||
+            trs_view_from_camera(ctx, &c0, &v0) != TRS_OK) {
+            fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
+            return 1;
+        }
+        views = calloc((size_t)orbit_n, sizeof *views);
+        if (!views) {
+            fprintf(stderr, "terrascene render: out of memory\n");
+            return 1;
+        }
+        nv = (size_t)orbit_n;
+        for (k = 0; k < nv; k++) {
+            views[k].view = v0;
+            views[k].view.azimuth = fmod(v0.azimuth + 360.0 * (double)k / (double)orbit_n, 360.0);
+            snprintf(views[k].name, sizeof views[k].name, "%0*zu", digits, k);
+        }
+    }
+    if (animation && trs_animation_begin(ctx, animation, fe->ro->width, fe->ro->height, fps, &fe->anim) != TRS_OK) {
+        fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
+        free(views);
+        return 1;
+    }
+    rc = 0;
+    for (k = 0; k < nv && !rc; k++) {
+        trs_camera cam;
+        char *po = rv_frame_path(out, views[k].name), *pd = rv_frame_path(depth_out, views[k].name),
+             *pi = rv_frame_path(ids_out, views[k].name), *pt = rv_frame_path(tris_out, views[k].name);
+        if ((out && !po) || (depth_out && !pd) || (ids_out && !pi) || (tris_out && !pt)) {
+            fprintf(stderr, "terrascene render: out of memory\n");
+            rc = 1;
+        } else if (trs_view_camera(ctx, fe->scene, &views[k].view, aspect, &cam) != TRS_OK) {
+            fprintf(stderr, "terrascene render: view '%s'%s: %s\n", views[k].name, views_csv ? " (--views)" : "",
+                    trs_ctx_errmsg(ctx));
+            rc = 1;
+        } else {
+            if (!quiet)
+                fprintf(stderr, "terrascene render: view %zu/%zu '%s'\n", k + 1, nv, views[k].name);
+            rc = render_frame(fe, &cam, views[k].view.ortho, po, pd, pi, pt);
+        }
+        free(po), free(pd), free(pi), free(pt);
+    }
+    if (fe->anim) {
+        if (rc) {
+            trs_animation_abort(fe->anim);
+        } else if (trs_animation_end(ctx, fe->anim) != TRS_OK) {
+            fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
+            rc = 1;
+        }
+        fe->anim = NULL;
+    }
+    free(views);
+    return rc;
+}
+
 int cmd_render(int argc, char **argv)
 {
     cli_inputs in;
@@ -246,8 +443,9 @@ int cmd_render(int argc, char **argv)
     int32_t *tri_src = NULL;
     trs_camera cam;
     trs_render_opts ro;
-    trs_render_buffers bufs;
-    trs_render_stats st;
+    const char *views_csv = NULL, *animation = NULL;
+    int orbit_n = 0;
+    double fps = 10;
     const char *out = NULL, *mesh = NULL, *texture = NULL, *scene_file = NULL, *depth_out = NULL, *ids_out = NULL,
                *tris_out = NULL;
     double pos[3], look[3], up[3] = {0, 0, 1}, target[3], vfov = NAN, az = NAN, tilt = NAN,
@@ -256,7 +454,6 @@ int cmd_render(int argc, char **argv)
         have_height = 0, threads = 0, i, rc = 1, uv_scale = TRS_SCALE_FIT, refine = -1, stale_ok = 0;
     const char *build_opt = NULL; /* a build option given (refused with --scene) */
     double uv_metres = 0, dem_tol = NAN, load_ms = 0, prepare_ms = 0, t_load = 0;
-    size_t npx;
     memset(&in, 0, sizeof in);
     cli_inputs_init(&in);
     trs_render_opts_init(&ro);
@@ -283,6 +480,21 @@ int cmd_render(int argc, char **argv)
         } else if (!strcmp(a, "--scene")) {
             NEED_VAL();
             scene_file = v;
+        } else if (!strcmp(a, "--views")) {
+            NEED_VAL();
+            views_csv = v;
+        } else if (!strcmp(a, "--orbit")) {
+            NEED_VAL();
+            if (parse_num(v, &x) || x != floor(x) || x < 1 || x > 3600)
+                return usage_err("--orbit wants a frame count 1..3600, got", v);
+            orbit_n = (int)x;
+        } else if (!strcmp(a, "--animation")) {
+            NEED_VAL();
+            animation = v;
+        } else if (!strcmp(a, "--fps")) {
+            NEED_VAL();
+            if (parse_num(v, &fps) || !(fps >= 0.01 && fps <= 100))
+                return usage_err("--fps wants frames per second in [0.01, 100], got", v);
         } else if (!strcmp(a, "--stale-ok")) {
             stale_ok = 1;
         } else if (!strcmp(a, "--texture")) {
@@ -444,8 +656,12 @@ int cmd_render(int argc, char **argv)
         }
 #undef NEED_VAL
     }
-    if (!out && !depth_out && !ids_out && !tris_out)
-        return usage_err("nothing to write: give -o OUT (or --depth/--ids/--tris)", NULL);
+    if (!out && !depth_out && !ids_out && !tris_out && !animation)
+        return usage_err("nothing to write: give -o OUT (or --depth/--ids/--tris/--animation)", NULL);
+    if (views_csv && orbit_n)
+        return usage_err("--views and --orbit: give one of them", NULL);
+    if (animation && !views_csv && !orbit_n)
+        return usage_err("--animation assembles the frames of --views or --orbit", NULL);
     if (scene_file && (mesh || in.parcels || in.elevation || in.textures))
         return usage_err("--scene renders a built scene: give it without --mesh or input options", NULL);
     if (scene_file && build_opt) {
@@ -462,8 +678,9 @@ int cmd_render(int argc, char **argv)
     if (out && transparent && (ext_is(out, "jpg") || ext_is(out, "jpeg")))
         return usage_err("--transparent needs an output with alpha (PNG, TIFF, EXR), not JPEG", NULL);
     {
-        const char *outs[4] = {out, depth_out, ids_out, tris_out}, *extra[3] = {mesh, texture, scene_file};
-        if (cli_out_check("render", &in, outs, 4, extra, 3))
+        const char *outs[5] = {out, depth_out, ids_out, tris_out, animation},
+                   *extra[4] = {mesh, texture, scene_file, views_csv};
+        if (cli_out_check("render", &in, outs, 5, extra, 4))
             return 2;
     }
     if (threads == 0 && in.threads > 0)
@@ -544,122 +761,61 @@ int cmd_render(int argc, char **argv)
         }
     }
 
-    /* ---- the camera ---- */
-    if (ortho) {
-        if (trs_camera_ortho(ctx, scene, NULL, &cam) != TRS_OK) {
-            fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
-            goto done;
-        }
-        if (!have_height) {
-            double px = (cam.ortho_extent[2] - cam.ortho_extent[0]) / ro.width;
-            double hh = floor((cam.ortho_extent[3] - cam.ortho_extent[1]) / px + 0.5);
-            ro.height = hh < 1 ? 1 : hh > RENDER_CLI_MAX_SIDE ? RENDER_CLI_MAX_SIDE : (int)hh;
-            /* exactly square pixels: the extent keeps its top edge */
-            cam.ortho_extent[1] = cam.ortho_extent[3] - ro.height * px;
-        }
-    } else {
-        /* one view request: the policy (defaults, framing) is the library's */
-        trs_view view;
-        trs_view_init(&view);
-        view.azimuth = az;
-        view.tilt = tilt;
-        view.distance = dist;
-        view.vfov = vfov;
+    /* ---- the views ---- */
+    {
+        frame_env fe;
+        trs_view base;
+        memset(&fe, 0, sizeof fe);
+        fe.ctx = ctx;
+        fe.scene = scene;
+        fe.ro = &ro;
+        fe.transparent = transparent;
+        fe.stats = stats;
+        fe.load_ms = load_ms;
+        fe.prepare_ms = prepare_ms;
+        fe.crs = in.crs;
+        fe.mesh = mesh != NULL;
+        fe.tri_src = tri_src;
+        ro.composite_sky = !transparent;
+        trs_view_init(&base);
+        base.azimuth = az;
+        base.tilt = tilt;
+        base.distance = dist;
+        base.vfov = vfov;
         if (have_target)
-            memcpy(view.target, target, sizeof target);
+            memcpy(base.target, target, sizeof target);
         if (have_pos) {
-            view.has_pos = 1;
-            memcpy(view.pos, pos, sizeof pos);
-            memcpy(view.look, look, sizeof look);
-            memcpy(view.up, up, sizeof up);
+            base.has_pos = 1;
+            memcpy(base.pos, pos, sizeof pos);
+            memcpy(base.look, look, sizeof look);
+            memcpy(base.up, up, sizeof up);
         }
-        if (trs_view_camera(ctx, scene, &view, (double)ro.width / ro.height, &cam) != TRS_OK) {
-            fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
-            goto done;
-        }
-    }
-
-    /* ---- render ---- */
-    npx = (size_t)ro.width * (size_t)ro.height;
-    memset(&bufs, 0, sizeof bufs);
-    ro.composite_sky = !transparent;
-    bufs.rgba = out ? malloc(npx * 4) : NULL;
-    bufs.depth = depth_out ? malloc(npx * sizeof(float)) : NULL;
-    bufs.fid = ids_out ? malloc(npx * sizeof(int64_t)) : NULL;
-    bufs.tri = tris_out ? malloc(npx * sizeof(int32_t)) : NULL;
-    if ((out && !bufs.rgba) || (depth_out && !bufs.depth) || (ids_out && !bufs.fid) ||
-        (tris_out && !bufs.tri)) {
-        fprintf(stderr, "terrascene render: out of memory for %d x %d buffers\n", ro.width, ro.height);
-        goto freebufs;
-    }
-    if (trs_scene_render(ctx, scene, &cam, &ro, &bufs, &st, NULL, NULL) != TRS_OK) {
-        fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
-        goto freebufs;
-    }
-    if (stats) {
-        fprintf(stderr,
-                "{\"triangles\": %zu, \"build_ms\": %.3f, \"render_ms\": %.3f, \"rays\": %llu, "
-                "\"mrays_per_s\": %.3f, \"threads\": %d, \"shadow_rays\": %llu, \"load_ms\": %.3f, "
-                "\"prepare_ms\": %.3f}\n",
-                st.triangles, st.build_ms, st.render_ms, (unsigned long long)st.rays,
-                st.render_ms > 0 ? (double)st.rays / (st.render_ms * 1000.0) : 0.0, st.threads,
-                (unsigned long long)st.shadow_rays, load_ms, prepare_ms);
-    }
-    rc = 0;
-    if (out) {
-        int channels = transparent ? 4 : 3, w;
-        if (channels == 3) /* pack RGB in place */
-            for (w = 0; (size_t)w < npx; w++) {
-                bufs.rgba[3 * (size_t)w] = bufs.rgba[4 * (size_t)w];
-                bufs.rgba[3 * (size_t)w + 1] = bufs.rgba[4 * (size_t)w + 1];
-                bufs.rgba[3 * (size_t)w + 2] = bufs.rgba[4 * (size_t)w + 2];
-            }
-        if (ortho && (ext_is(out, "tif") || ext_is(out, "tiff"))) {
-            trs_scene_info info;
-            const char *crs = in.crs;
-            double gt[6];
-            gt[0] = cam.ortho_extent[0];
-            gt[1] = (cam.ortho_extent[2] - cam.ortho_extent[0]) / ro.width;
-            gt[2] = 0;
-            gt[3] = cam.ortho_extent[3];
-            gt[4] = 0;
-            gt[5] = -(cam.ortho_extent[3] - cam.ortho_extent[1]) / ro.height;
-            if (!mesh && trs_scene_get_info(ctx, scene, &info) == TRS_OK && info.crs)
-                crs = info.crs;
-            if (trs_image_write_geotiff(ctx, out, ro.width, ro.height, channels, bufs.rgba, 0, gt, crs) !=
-                TRS_OK) {
+        base.ortho = ortho;
+        if (!views_csv && !orbit_n) {
+            /* ---- one view ---- */
+            if (ortho) {
+                if (trs_camera_ortho(ctx, scene, NULL, &cam) != TRS_OK) {
+                    fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
+                    goto done;
+                }
+                if (!have_height) {
+                    double px = (cam.ortho_extent[2] - cam.ortho_extent[0]) / ro.width;
+                    double hh = floor((cam.ortho_extent[3] - cam.ortho_extent[1]) / px + 0.5);
+                    ro.height = hh < 1 ? 1 : hh > RENDER_CLI_MAX_SIDE ? RENDER_CLI_MAX_SIDE : (int)hh;
+                    /* exactly square pixels: the extent keeps its top edge */
+                    cam.ortho_extent[1] = cam.ortho_extent[3] - ro.height * px;
+                }
+            } else if (trs_view_camera(ctx, scene, &base, (double)ro.width / ro.height, &cam) != TRS_OK) {
+                /* one view request: the policy (defaults, framing) is the library's */
                 fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
-                rc = 1;
+                goto done;
             }
-        } else if (trs_image_write(ctx, out, ro.width, ro.height, channels, bufs.rgba, 0) != TRS_OK) {
-            fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
-            rc = 1;
-        } else if (ortho) {
-            fprintf(stderr, "terrascene render: warning: %s is not a GeoTIFF (.tif): written without georeferencing\n",
-                    out);
+            rc = render_frame(&fe, &cam, ortho, out, depth_out, ids_out, tris_out);
+        } else {
+            rc = render_views(&fe, &base, views_csv, orbit_n, out, depth_out, ids_out, tris_out, animation,
+                              fps, in.quiet);
         }
     }
-    if (depth_out && write_raw(depth_out, bufs.depth, npx, sizeof(float))) {
-        fprintf(stderr, "terrascene render: cannot write %s\n", depth_out);
-        rc = 1;
-    }
-    if (ids_out && write_raw(ids_out, bufs.fid, npx, sizeof(int64_t))) {
-        fprintf(stderr, "terrascene render: cannot write %s\n", ids_out);
-        rc = 1;
-    }
-    if (tris_out && tri_src) /* the OBJ's own triangle numbers */
-        for (size_t px = 0; px < npx; px++)
-            if (bufs.tri[px] >= 0)
-                bufs.tri[px] = tri_src[bufs.tri[px]];
-    if (tris_out && write_raw(tris_out, bufs.tri, npx, sizeof(int32_t))) {
-        fprintf(stderr, "terrascene render: cannot write %s\n", tris_out);
-        rc = 1;
-    }
-freebufs:
-    free(bufs.rgba);
-    free(bufs.depth);
-    free(bufs.fid);
-    free(bufs.tri);
 done:
     trs_free(tri_src); /* objload allocates with the core's allocator */
     trs_scene_destroy(scene);

@@ -1083,6 +1083,30 @@ TRS_API void trs_scene_load_opts_init(trs_scene_load_opts *opts);
 TRS_API int trs_scene_load(trs_ctx *ctx, const char *path, const trs_scene_load_opts *opts,
                            trs_scene **out);
 
+/** An animation being written (several frames of one size), e.g. an orbit
+ *  of rendered views.  Frames go to the file as they come (memory: one
+ *  frame), through a temporary file beside the target that replaces it
+ *  only at trs_animation_end.  Since 0.2. */
+typedef struct trs_animation trs_animation;
+
+/** Start an animation @p path of @p w x @p h frames at @p fps frames per
+ *  second (looping).  Format by extension: .gif (OpenImageIO's GIF writer:
+ *  256 colours per frame).  *out NULL on failure.
+ *  @return TRS_OK, TRS_ERR_MISUSE (size, fps), TRS_ERR_IO (a format
+ *  without frames, the folder not writable), TRS_ERR_NOMEM. */
+TRS_API int trs_animation_begin(trs_ctx *ctx, const char *path, int w, int h, double fps,
+                                trs_animation **out);
+/** Append a frame of @p channels (3 or 4; alpha is dropped) 8-bit
+ *  channels, rows of @p row_stride bytes (0: w * channels) from the top.
+ *  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_IO. */
+TRS_API int trs_animation_add_frame(trs_ctx *ctx, trs_animation *anim, int channels,
+                                    const uint8_t *px, size_t row_stride);
+/** Finish: close, check and rename into place; frees @p anim whatever the
+ *  result.  @return TRS_OK, TRS_ERR_MISUSE (no frame), TRS_ERR_IO. */
+TRS_API int trs_animation_end(trs_ctx *ctx, trs_animation *anim);
+/** Drop an unfinished animation (the target is untouched); NULL: no-op. */
+TRS_API void trs_animation_abort(trs_animation *anim);
+
 #ifdef __cplusplus
 }
 #endif

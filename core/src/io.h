@@ -20,6 +20,19 @@ int io_image_read(trs_ctx *ctx, const char *path, trs_image *out);
 int io_image_write(trs_ctx *ctx, const char *path, int w, int h, int channels,
                    const uint8_t *pixels, size_t row_stride);
 
+/* ---- io_image.cpp: multi-frame images (animated GIF) ---- */
+typedef struct io_anim io_anim;
+/** Open @p path (format by extension; it must support several subimages,
+ *  as OIIO's GIF writer does) for frames of w x h RGB8 at @p fps.
+ *  TRS_ERR_IO naming the file (a format without frames: says so). */
+int io_anim_open(trs_ctx *ctx, const char *path, int w, int h, double fps, io_anim **out);
+/** Append one frame: @p channels (3 or 4: alpha dropped) 8-bit channels,
+ *  rows of @p row_stride bytes (0: w * channels). */
+int io_anim_add(trs_ctx *ctx, io_anim *a, int channels, const uint8_t *px, size_t row_stride);
+/** Finish the file (TRS_ERR_MISUSE when no frame was added); frees @p a
+ *  (NULL: no-op).  @p ctx may be NULL (no message). */
+int io_anim_close(trs_ctx *ctx, io_anim *a);
+
 /* ---- io_crs.c (PROJ) ---- */
 /** Canonical name of a CRS text ("EPSG:n" when identifiable, else WKT2),
  *  its kind and unit: *projected = 1 for projected CRSs, *metres = 1 if its

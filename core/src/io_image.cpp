@@ -6,6 +6,7 @@
 #include <OpenImageIO/imageio.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -341,4 +342,95 @@ extern "C" int io_image_write(trs_ctx *ctx, const char *path, int w, int h, int 
     } catch (...) {
         return trs_err(ctx, TRS_ERR_IO, "cannot write image '%s': unknown error", path);
     }
+}
+
+/* ---- multi-frame images (scenefile_anim.c: trs_animation_*) -------------
+ * OIIO writes one subimage per frame (ImageOutput::AppendSubimage), so a
+ * frame goes to the file as soon as it is rendered: memory is one frame. */
+struct io_anim {
+    std::unique_ptr<ImageOutput> out;
+    ImageSpec spec;
+    std::string path;
+    int frames;
+    std::vector<uint8_t> rgb;
+};
+
+extern "C" int io_anim_open(trs_ctx *ctx, const char *path, int w, int h, double fps, io_anim **out)
+{
+    *out = nullptr;
+    try {
+        std::unique_ptr<io_anim> a(new io_anim());
+        a->out = ImageOutput::create(path);
+        if (!a->out) {
+            std::string e = OIIO::geterror();
+            return trs_err(ctx, TRS_ERR_IO, "cannot write animation '%s': %s", path, e.c_str());
+        }
+        if (!a->out->supports("multiimage") || !a->out->supports("appendsubimage"))
+            return trs_err(ctx, TRS_ERR_IO, "cannot write animation '%s': the %s format holds one image, not frames "
+                                            "(use .gif)", path, a->out->format_name());
+        a->spec = ImageSpec(w, h, 3, TypeDesc::UINT8);
+        int num = (int)std::lround(fps * 100.0), den = 100;
+        int rat[2] = {num > 0 ? num : 1, den};
+        a->spec.attribute("FramesPerSecond", OIIO::TypeRational, rat);
+        a->spec.attribute("oiio:LoopCount", 0); /* loop forever */
+        a->path = path;
+        a->frames = 0;
+        a->rgb.resize((size_t)w * (size_t)h * 3);
+        *out = a.release();
+        return TRS_OK;
+    } catch (const std::bad_alloc &) {
+        return trs_err(ctx, TRS_ERR_NOMEM, "animation '%s': out of memory", path);
+    } catch (const std::exception &e) {
+        return trs_err(ctx, TRS_ERR_IO, "cannot write animation '%s': %s", path, e.what());
+    } catch (...) {
+        return trs_err(ctx, TRS_ERR_IO, "cannot write animation '%s': unknown error", path);
+    }
+}
+
+extern "C" int io_anim_add(trs_ctx *ctx, io_anim *a, int channels, const uint8_t *px, size_t row_stride)
+{
+    try {
+        int w = a->spec.width, h = a->spec.height;
+        size_t rs = row_stride ? row_stride : (size_t)w * (size_t)channels;
+        for (int y = 0; y < h; y++)
+            for (int x = 0; x < w; x++)
+                for (int c = 0; c < 3; c++)
+                    a->rgb[((size_t)y * (size_t)w + (size_t)x) * 3 + (size_t)c] =
+                        px[(size_t)y * rs + (size_t)x * (size_t)channels + (size_t)c];
+        if (!a->out->open(a->path, a->spec, a->frames ? ImageOutput::AppendSubimage : ImageOutput::Create)) {
+            std::string e = a->out->geterror();
+            return trs_err(ctx, TRS_ERR_IO, "cannot write frame %d of animation '%s': %s", a->frames + 1,
+                           a->path.c_str(), e.c_str());
+        }
+        if (!a->out->write_image(TypeDesc::UINT8, a->rgb.data())) {
+            std::string e = a->out->geterror();
+            return trs_err(ctx, TRS_ERR_IO, "cannot write frame %d of animation '%s': %s", a->frames + 1,
+                           a->path.c_str(), e.c_str());
+        }
+        a->frames++;
+        return TRS_OK;
+    } catch (const std::exception &e) {
+        return trs_err(ctx, TRS_ERR_IO, "cannot write animation '%s': %s", a->path.c_str(), e.what());
+    } catch (...) {
+        return trs_err(ctx, TRS_ERR_IO, "cannot write animation '%s': unknown error", a->path.c_str());
+    }
+}
+
+extern "C" int io_anim_close(trs_ctx *ctx, io_anim *a)
+{
+    int rc = TRS_OK;
+    if (!a)
+        return TRS_OK;
+    try {
+        if (a->frames && !a->out->close()) {
+            std::string e = a->out->geterror();
+            rc = trs_err(ctx, TRS_ERR_IO, "cannot finish animation '%s': %s", a->path.c_str(), e.c_str());
+        }
+        if (!a->frames)
+            rc = trs_err(ctx, TRS_ERR_MISUSE, "animation '%s': no frames", a->path.c_str());
+    } catch (...) {
+        rc = trs_err(ctx, TRS_ERR_IO, "cannot finish animation '%s'", a->path.c_str());
+    }
+    delete a;
+    return rc;
 }

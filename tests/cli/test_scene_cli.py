@@ -337,3 +337,97 @@ def test_render_scene_is_pixel_identical_on_a_dem_scene(tmp_path, dem_inputs):
     ds = ogr.Open(str(tmp_path / "dem_scene.gpkg"))
     recs = {f.GetField("role") for f in ds.GetLayerByName("terrascene_inputs")}
     assert recs == {"parcels", "elevation", "textures", "texture image"}
+
+
+# ---- many views from one build (issue 17 item 2) ------------------------------------
+
+def png_rgb(path):
+    a = gdal.Open(str(path)).ReadAsArray()
+    return np.moveaxis(a[:3], 0, -1).astype(int)
+
+
+def test_views_csv_rows_render_as_the_same_options_on_the_command_line(tmp_path, sample_scene):
+    (tmp_path / "views.csv").write_text(
+        "name,azimuth,tilt,target,pos,look,vfov\n"
+        "north,0,40,,,,\n"
+        "\n"
+        "low-east,90,75,\"446400,3593800,30\",,,35\n"
+        "eye,,,,\"446000 3593200 500\",\"446400,3593800,30\",\n")
+    size = ("--width", "160", "--height", "100", "--spp", "1")
+    r = run("render", "--scene", sample_scene, "--views", tmp_path / "views.csv", "-o", tmp_path / "v.png",
+            "--ids", tmp_path / "v.i64", *size)
+    assert sorted(p.name for p in tmp_path.glob("v_*")) == sorted(
+        ["v_north.png", "v_low-east.png", "v_eye.png", "v_north.i64", "v_low-east.i64", "v_eye.i64"])
+    single = {"north": ("--azimuth", "0", "--tilt", "40"),
+              "low-east": ("--azimuth", "90", "--tilt", "75", "--target", "446400,3593800,30", "--vfov", "35"),
+              "eye": ("--pos", "446000,3593200,500", "--look", "446400,3593800,30")}
+    for name, opts in single.items():
+        run("render", "--scene", sample_scene, "-o", tmp_path / ("s_%s.png" % name), *size, *opts)
+        assert (tmp_path / ("v_%s.png" % name)).read_bytes() == (tmp_path / ("s_%s.png" % name)).read_bytes(), name
+    assert len({(tmp_path / ("v_%s.png" % n)).read_bytes() for n in single}) == 3
+    # the command line's options are every row's defaults: a row without tilt takes --tilt
+    (tmp_path / "v2.csv").write_text("name,azimuth\na,30\n")
+    run("render", "--scene", sample_scene, "--views", tmp_path / "v2.csv", "--tilt", "20", "-o", tmp_path / "w.png",
+        *size)
+    run("render", "--scene", sample_scene, "--azimuth", "30", "--tilt", "20", "-o", tmp_path / "w1.png", *size)
+    assert (tmp_path / "w_a.png").read_bytes() == (tmp_path / "w1.png").read_bytes()
+
+
+@pytest.mark.parametrize("text,where", [
+    ("name,azimuth,bogus\na,1,2\n", "line 1, column bogus"),
+    ("name,azimuth,tilt\na,10,20\nb,10,4x0\n", "line 3, column tilt"),
+    ("name,tilt\na,200\n", "line 2, column tilt"),
+    ("name,target\na,\"1,2\"\n", "line 2, column target"),
+    ("name,azimuth\na,1\na,2\n", "line 3, column name"),
+    ("name,azimuth\nx/y,1\n", "line 2, column name"),
+    ("azimuth,tilt\n10,20\n", "line 1"),
+    ("name,pos\na,\"1,2,3\"\n", "line 2, column look"),
+    ("name,azimuth\n\"a,1\n", "line 2"),
+])
+def test_views_csv_errors_name_the_line_and_column(tmp_path, sample_scene, text, where):
+    (tmp_path / "views.csv").write_text(text)
+    r = run("render", "--scene", sample_scene, "--views", tmp_path / "views.csv", "-o", tmp_path / "v.png", ok=False)
+    assert r.returncode != 0 and "views.csv " + where in r.stderr, r.stderr
+    assert not list(tmp_path.glob("v_*"))
+
+
+def test_orbit_writes_n_frames_and_an_animation_an_independent_reader_counts(tmp_path, sample_scene):
+    size = ("--width", "96", "--height", "60", "--spp", "1")
+    run("render", "--scene", sample_scene, "--orbit", "36", "--animation", tmp_path / "orbit.gif", "-o",
+        tmp_path / "f.png", "--fps", "12.5", *size, "--quiet")
+    frames = sorted(tmp_path.glob("f_*.png"))
+    assert [p.name for p in frames] == ["f_%03d.png" % k for k in range(36)]
+    # ImageMagick reads the GIF: 36 frames of 96 x 60, 8/100 s each
+    ident = subprocess.run(["identify", "-format", "%w %h %T\n", str(tmp_path / "orbit.gif")], capture_output=True,
+                           text=True, check=True).stdout.split("\n")
+    ident = [l for l in ident if l.strip()]
+    assert len(ident) == 36 and all(l == "96 60 8" for l in ident)
+    # frame 0 is the default view (the orbit starts at its azimuth): equal
+    # up to the rounding of turning its camera into an orbit request
+    run("render", "--scene", sample_scene, "-o", tmp_path / "d.png", *size)
+    d = np.abs(png_rgb(frames[0]) - png_rgb(tmp_path / "d.png"))
+    assert (d == 0).mean() > 0.99 and d.mean() < 0.5
+    # a full turn: frame k and its opposite differ, neighbours are alike
+    imgs = [png_rgb(p) for p in frames]
+    near = np.mean([np.abs(imgs[k] - imgs[k + 1]).mean() for k in range(35)])
+    far = np.mean([np.abs(imgs[k] - imgs[(k + 18) % 36]).mean() for k in range(36)])
+    assert far > 1.5 * near
+    # the GIF frame is the PNG frame within the 256-colour quantisation
+    gds = gdal.Open(str(tmp_path / "orbit.gif"))  # GDAL: one paletted band per frame
+    assert gds.RasterCount == 36
+    ct = gds.GetRasterBand(1).GetColorTable()
+    lut = np.array([ct.GetColorEntry(i)[:3] for i in range(ct.GetCount())])
+    g = lut[gds.GetRasterBand(1).ReadAsArray()]
+    assert np.abs(g.astype(int) - imgs[0]).mean() < 12
+
+
+def test_animation_only_and_usage_errors(tmp_path, sample_scene):
+    size = ("--width", "64", "--height", "40", "--spp", "1")
+    run("render", "--scene", sample_scene, "--orbit", "3", "--animation", tmp_path / "a.gif", *size, "--quiet")
+    assert (tmp_path / "a.gif").stat().st_size > 0 and not list(tmp_path.glob("*.png"))
+    r = run("render", "--scene", sample_scene, "--animation", tmp_path / "b.gif", *size, ok=False)
+    assert r.returncode == 2 and "--views or --orbit" in r.stderr
+    r = run("render", "--scene", sample_scene, "--orbit", "3", "--animation", tmp_path / "b.png", *size, ok=False)
+    assert r.returncode == 1 and "b.png" in r.stderr and not (tmp_path / "b.png").exists()
+    r = run("render", "--scene", sample_scene, "--orbit", "0", "-o", tmp_path / "c.png", ok=False)
+    assert r.returncode == 2
