@@ -41,6 +41,11 @@ static const char *RENDER_HELP =
     "         --sun az,alt (default 315,45) --shadows --exaggeration E (default 1)\n"
     "         --outlines [--outline-width PX] --haze PER_KM --flat (face normals)\n"
     "         --transparent (alpha 0 where nothing is hit instead of the sky)\n"
+    "large:   images over 16 Mpx (4096 x 4096) are rendered and written in bands of\n"
+    "         256 rows (PNG rows, TIFF strips): memory is one band's, any size up to\n"
+    "         32768 x 32768; --band-rows N (a multiple of 16) sets the band, 0 renders\n"
+    "         the whole image at once; the pixels are the same either way; --stats\n"
+    "         then adds bands (not for --ortho GeoTIFF or --animation frames)\n"
     "views:   --views VIEWS.csv: one frame per row (header row; columns name and any of\n"
     "         azimuth, tilt, distance, vfov, zoom, target, pos, look, up (\"x,y,z\"),\n"
     "         ortho (0/1); an empty cell keeps the command line's camera option)\n"
@@ -257,7 +262,149 @@ typedef struct frame_env {
     const char *crs;           /* --crs (GeoTIFF of a mesh) */
     const int32_t *tri_src;    /* --mesh: scene triangle -> OBJ triangle */
     trs_animation *anim;       /* --animation, or NULL */
+    int band_rows;             /* --band-rows: 0 never, < 0 automatic */
 } frame_env;
+
+/** Images above this many pixels are rendered and written in bands of
+ *  RENDER_CLI_BAND_ROWS rows (unless --band-rows says otherwise): memory
+ *  then stays the band's, whatever the size. */
+#define RENDER_CLI_BAND_PIXELS (16u << 20)
+#define RENDER_CLI_BAND_ROWS 256
+
+/* A raw little-endian output written band by band (cli_out.h). */
+typedef struct raw_out {
+    cli_outfile of;
+    FILE *f;
+} raw_out;
+
+static int raw_put(FILE *f, const void *data, size_t n, size_t size)
+{
+    const unsigned char *p = data;
+    const uint16_t probe = 1;
+    size_t i, k;
+    if (*(const unsigned char *)&probe == 1)
+        return fwrite(data, size, n, f) == n ? 0 : -1;
+    for (i = 0; i < n; i++) {
+        unsigned char b[8];
+        for (k = 0; k < size; k++)
+            b[k] = p[i * size + size - 1 - k];
+        if (fwrite(b, size, 1, f) != 1)
+            return -1;
+    }
+    return 0;
+}
+
+/* The frame rendered as bands of full-width rows (trs_render_opts.window),
+ * each written out before the next is rendered: PNG/TIFF/JPEG rows through
+ * trs_image_stream, raw buffers appended.  Pixel for pixel the whole
+ * frame's render.  0, or 1 after a message. */
+static int render_bands(const frame_env *fe, const trs_camera *cam, int band_rows, const char *out,
+                        const char *depth_out, const char *ids_out, const char *tris_out)
+{
+    trs_ctx *ctx = fe->ctx;
+    trs_render_opts ro = *fe->ro;
+    trs_render_buffers bufs;
+    trs_render_stats st, sum;
+    trs_image_stream *img = NULL;
+    raw_out raw[3];
+    const char *rawp[3] = {depth_out, ids_out, tris_out};
+    const size_t rsz[3] = {sizeof(float), sizeof(int64_t), sizeof(int32_t)};
+    size_t bpx = (size_t)ro.width * (size_t)band_rows, w;
+    int channels = fe->transparent ? 4 : 3, y0, k, rc = 1;
+    memset(&bufs, 0, sizeof bufs);
+    memset(&sum, 0, sizeof sum);
+    memset(raw, 0, sizeof raw);
+    bufs.rgba = out ? malloc(bpx * 4) : NULL;
+    bufs.depth = depth_out ? malloc(bpx * sizeof(float)) : NULL;
+    bufs.fid = ids_out ? malloc(bpx * sizeof(int64_t)) : NULL;
+    bufs.tri = tris_out ? malloc(bpx * sizeof(int32_t)) : NULL;
+    if ((out && !bufs.rgba) || (depth_out && !bufs.depth) || (ids_out && !bufs.fid) || (tris_out && !bufs.tri)) {
+        fprintf(stderr, "terrascene render: out of memory for %d x %d band buffers\n", ro.width, band_rows);
+        goto done;
+    }
+    if (out && trs_image_stream_begin(ctx, out, ro.width, ro.height, channels, &img) != TRS_OK) {
+        fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
+        goto done;
+    }
+    for (k = 0; k < 3; k++)
+        if (rawp[k] && !(raw[k].f = cli_out_open("render", rawp[k], "wb", &raw[k].of)))
+            goto done;
+    for (y0 = 0; y0 < ro.height; y0 += band_rows) {
+        int rows = band_rows < ro.height - y0 ? band_rows : ro.height - y0;
+        size_t npx = (size_t)ro.width * (size_t)rows;
+        ro.window[0] = 0;
+        ro.window[1] = y0;
+        ro.window[2] = ro.width;
+        ro.window[3] = rows;
+        if (trs_scene_render(ctx, fe->scene, cam, &ro, &bufs, &st, NULL, NULL) != TRS_OK) {
+            fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
+            goto done;
+        }
+        sum.build_ms += st.build_ms;
+        sum.render_ms += st.render_ms;
+        sum.rays += st.rays;
+        sum.shadow_rays += st.shadow_rays;
+        sum.threads = st.threads;
+        sum.triangles = st.triangles;
+        if (img) {
+            if (channels == 3) /* pack RGB in place */
+                for (w = 0; w < npx; w++) {
+                    bufs.rgba[3 * w] = bufs.rgba[4 * w];
+                    bufs.rgba[3 * w + 1] = bufs.rgba[4 * w + 1];
+                    bufs.rgba[3 * w + 2] = bufs.rgba[4 * w + 2];
+                }
+            if (trs_image_stream_write(ctx, img, rows, bufs.rgba, 0) != TRS_OK) {
+                fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
+                goto done;
+            }
+        }
+        if (tris_out && fe->tri_src)
+            for (w = 0; w < npx; w++)
+                if (bufs.tri[w] >= 0)
+                    bufs.tri[w] = fe->tri_src[bufs.tri[w]];
+        for (k = 0; k < 3; k++)
+            if (raw[k].f && raw_put(raw[k].f, k == 0 ? (const void *)bufs.depth : k == 1 ? (const void *)bufs.fid
+                                                                                   : (const void *)bufs.tri,
+                                    npx, rsz[k])) {
+                fprintf(stderr, "terrascene render: cannot write %s\n", rawp[k]);
+                goto done;
+            }
+    }
+    if (fe->stats)
+        fprintf(stderr,
+                "{\"triangles\": %zu, \"build_ms\": %.3f, \"render_ms\": %.3f, \"rays\": %llu, "
+                "\"mrays_per_s\": %.3f, \"threads\": %d, \"shadow_rays\": %llu, \"load_ms\": %.3f, "
+                "\"prepare_ms\": %.3f, \"bands\": %d}\n",
+                sum.triangles, sum.build_ms, sum.render_ms, (unsigned long long)sum.rays,
+                sum.render_ms > 0 ? (double)sum.rays / (sum.render_ms * 1000.0) : 0.0, sum.threads,
+                (unsigned long long)sum.shadow_rays, fe->load_ms, fe->prepare_ms,
+                (ro.height + band_rows - 1) / band_rows);
+    rc = 0;
+    if (img) {
+        int r = trs_image_stream_end(ctx, img);
+        img = NULL;
+        if (r != TRS_OK) {
+            fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
+            rc = 1;
+        }
+    }
+    for (k = 0; k < 3; k++)
+        if (raw[k].f) {
+            raw[k].f = NULL;
+            if (cli_out_close("render", &raw[k].of))
+                rc = 1;
+        }
+done:
+    trs_image_stream_abort(img);
+    for (k = 0; k < 3; k++)
+        if (raw[k].f)
+            cli_out_discard(&raw[k].of);
+    free(bufs.rgba);
+    free(bufs.depth);
+    free(bufs.fid);
+    free(bufs.tri);
+    return rc;
+}
 
 /* Render one frame with @p cam and write the outputs asked for (NULL: not
  * wanted) and the animation frame.  0, or 1 after a message. */
@@ -269,7 +416,23 @@ static int render_frame(const frame_env *fe, const trs_camera *cam, int ortho, c
     trs_render_buffers bufs;
     trs_render_stats st;
     size_t npx = (size_t)ro->width * (size_t)ro->height;
-    int rc = 1;
+    int rc = 1, band = fe->band_rows;
+    if (band < 0) /* automatic: large stills */
+        band = npx > RENDER_CLI_BAND_PIXELS ? RENDER_CLI_BAND_ROWS : 0;
+    if (band > 0 && band < ro->height) {
+        if (fe->anim) {
+            fprintf(stderr, "terrascene render: an animation frame of %d x %d is not rendered by bands: give a "
+                            "smaller frame\n", ro->width, ro->height);
+            return 1;
+        }
+        if (ortho && out && (ext_is(out, "tif") || ext_is(out, "tiff"))) {
+            fprintf(stderr, "terrascene render: the --ortho GeoTIFF %s (%d x %d) would be written by bands, which "
+                            "GeoTIFF output does not do yet: give --band-rows 0 (the whole image in memory) or a "
+                            "smaller --width\n", out, ro->width, ro->height);
+            return 1;
+        }
+        return render_bands(fe, cam, band, out, depth_out, ids_out, tris_out);
+    }
     memset(&bufs, 0, sizeof bufs);
     bufs.rgba = out || fe->anim ? malloc(npx * 4) : NULL;
     bufs.depth = depth_out ? malloc(npx * sizeof(float)) : NULL;
@@ -444,7 +607,7 @@ int cmd_render(int argc, char **argv)
     trs_camera cam;
     trs_render_opts ro;
     const char *views_csv = NULL, *animation = NULL;
-    int orbit_n = 0;
+    int orbit_n = 0, band_rows = -1;
     double fps = 10;
     const char *out = NULL, *mesh = NULL, *texture = NULL, *scene_file = NULL, *depth_out = NULL, *ids_out = NULL,
                *tris_out = NULL;
@@ -491,6 +654,12 @@ int cmd_render(int argc, char **argv)
         } else if (!strcmp(a, "--animation")) {
             NEED_VAL();
             animation = v;
+        } else if (!strcmp(a, "--band-rows")) {
+            NEED_VAL();
+            if (parse_num(v, &x) || x != floor(x) || x < 0 || x > RENDER_CLI_MAX_SIDE ||
+                ((int)x % TRS_RENDER_WINDOW_ALIGN))
+                return usage_err("--band-rows wants 0 (whole image) or a multiple of 16 rows, got", v);
+            band_rows = (int)x;
         } else if (!strcmp(a, "--fps")) {
             NEED_VAL();
             if (parse_num(v, &fps) || !(fps >= 0.01 && fps <= 100))
@@ -776,6 +945,7 @@ int cmd_render(int argc, char **argv)
         fe.crs = in.crs;
         fe.mesh = mesh != NULL;
         fe.tri_src = tri_src;
+        fe.band_rows = band_rows;
         ro.composite_sky = !transparent;
         trs_view_init(&base);
         base.azimuth = az;

@@ -907,12 +907,25 @@ typedef struct trs_render_opts {
     int composite_sky;     /**< non-zero: the sky is composited into rgba where rays miss
                                 (alpha 255 everywhere); 0 (default): straight alpha, alpha =
                                 covered share of the pixel, 0 where nothing was hit */
+    /** A window of the width x height frame to render: x, y, w, h in pixels
+     *  (w = 0, the default: the whole frame).  The buffers are then w x h
+     *  and get exactly the pixels of the whole frame's render there (the
+     *  camera is the whole frame's), so a large image can be rendered and
+     *  written band by band in bounded memory.  x and y must be multiples
+     *  of TRS_RENDER_WINDOW_ALIGN; the window must lie inside the frame.
+     *  Since 0.2. */
+    int window[4];
 } trs_render_opts;
+
+/** Alignment of trs_render_opts.window's x and y (pixels): the renderer
+ *  traces 8 x 8-pixel groups (16 x 16 in preview). */
+#define TRS_RENDER_WINDOW_ALIGN 16
 
 TRS_API void trs_render_opts_init(trs_render_opts *opts);
 
-/** Output buffers, caller-provided (NULL: not wanted), width x height,
- *  row-major from the top row.  In preview mode the buffers are still
+/** Output buffers, caller-provided (NULL: not wanted), width x height (the
+ *  window's w x h when trs_render_opts.window is set), row-major from the
+ *  top row.  In preview mode the buffers are still
  *  width x height (each preview pixel covers 2x2). */
 typedef struct trs_render_buffers {
     uint8_t *rgba;        /**< RGBA8 straight alpha, alpha 0 where nothing was hit */
@@ -1106,6 +1119,28 @@ TRS_API int trs_animation_add_frame(trs_ctx *ctx, trs_animation *anim, int chann
 TRS_API int trs_animation_end(trs_ctx *ctx, trs_animation *anim);
 /** Drop an unfinished animation (the target is untouched); NULL: no-op. */
 TRS_API void trs_animation_abort(trs_animation *anim);
+
+/** An image written band by band (rows top to bottom), for stills larger
+ *  than memory wants whole: PNG (rows through libpng), TIFF (strips of 16
+ *  rows), JPEG; memory is the caller's band.  Through a temporary file
+ *  beside @p path that replaces it only at trs_image_stream_end, when every
+ *  row was written.  Since 0.2. */
+typedef struct trs_image_stream trs_image_stream;
+
+/** Start @p path: @p w x @p h pixels of @p channels (1, 3 or 4) 8-bit
+ *  channels (format by extension).  *out NULL on failure.
+ *  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_IO, TRS_ERR_NOMEM. */
+TRS_API int trs_image_stream_begin(trs_ctx *ctx, const char *path, int w, int h, int channels,
+                                   trs_image_stream **out);
+/** The next @p nrows rows, @p row_stride bytes apart (0: w * channels).
+ *  @return TRS_OK, TRS_ERR_MISUSE (more rows than are left), TRS_ERR_IO. */
+TRS_API int trs_image_stream_write(trs_ctx *ctx, trs_image_stream *st, int nrows,
+                                   const uint8_t *px, size_t row_stride);
+/** Finish: every row written, closed, checked, renamed into place; frees
+ *  @p st whatever the result.  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_IO. */
+TRS_API int trs_image_stream_end(trs_ctx *ctx, trs_image_stream *st);
+/** Drop an unfinished image (the target is untouched); NULL: no-op. */
+TRS_API void trs_image_stream_abort(trs_image_stream *st);
 
 #ifdef __cplusplus
 }

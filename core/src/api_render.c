@@ -502,7 +502,18 @@ static int check_opts(trs_ctx *ctx, const trs_render_opts *o, const trs_render_b
         return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_render: outline width %g must be > 0", o->outline_width);
     if (o->shade == TRS_SHADE_STRETCH && !(o->stretch_max > 1))
         return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_render: stretch_max %g must be > 1", o->stretch_max);
-    if (b->rgba && b->rgba_stride && b->rgba_stride < 4 * (size_t)o->width)
+    if (o->window[2] || o->window[3] || o->window[0] || o->window[1]) {
+        const int *w = o->window;
+        if (w[2] < 1 || w[3] < 1 || w[0] < 0 || w[1] < 0 || w[0] > o->width - w[2] || w[1] > o->height - w[3])
+            return trs_err(ctx, TRS_ERR_MISUSE,
+                           "trs_scene_render: window %d,%d %d x %d is not inside the %d x %d frame (or empty)", w[0],
+                           w[1], w[2], w[3], o->width, o->height);
+        if (w[0] % TRS_RENDER_WINDOW_ALIGN || w[1] % TRS_RENDER_WINDOW_ALIGN)
+            return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_render: window origin %d,%d must be a multiple of %d pixels",
+                           w[0], w[1], TRS_RENDER_WINDOW_ALIGN);
+    }
+    if (b->rgba && b->rgba_stride &&
+        b->rgba_stride < 4 * (size_t)(o->window[2] > 0 ? o->window[2] : o->width))
         return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_render: rgba_stride %zu < 4 * width", b->rgba_stride);
     return TRS_OK;
 }

@@ -33,6 +33,17 @@ int io_anim_add(trs_ctx *ctx, io_anim *a, int channels, const uint8_t *px, size_
  *  (NULL: no-op).  @p ctx may be NULL (no message). */
 int io_anim_close(trs_ctx *ctx, io_anim *a);
 
+/* ---- io_image.cpp: an image written band by band (PNG rows, TIFF strips) ---- */
+typedef struct io_stream io_stream;
+/** Open @p path (format by extension) for w x h pixels of @p channels
+ *  (1, 3 or 4) 8-bit channels written top to bottom.  TRS_ERR_IO. */
+int io_stream_open(trs_ctx *ctx, const char *path, int w, int h, int channels, io_stream **out);
+/** The next @p nrows rows, @p row_stride bytes apart (0: w * channels). */
+int io_stream_write(trs_ctx *ctx, io_stream *s, int nrows, const uint8_t *px, size_t row_stride);
+/** Close (TRS_ERR_IO when rows are missing or the close fails); frees @p s.
+ *  @p ctx may be NULL (no message). */
+int io_stream_close(trs_ctx *ctx, io_stream *s);
+
 /* ---- io_crs.c (PROJ) ---- */
 /** Canonical name of a CRS text ("EPSG:n" when identifiable, else WKT2),
  *  its kind and unit: *projected = 1 for projected CRSs, *metres = 1 if its

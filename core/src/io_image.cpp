@@ -434,3 +434,95 @@ extern "C" int io_anim_close(trs_ctx *ctx, io_anim *a)
     delete a;
     return rc;
 }
+
+/* ---- an image written band by band (scenefile_anim.c: trs_image_stream_*) --
+ * OIIO's PNG and TIFF writers take scanlines in order and write them out
+ * (PNG rows through libpng, TIFF strips): memory is the caller's band. */
+struct io_stream {
+    std::unique_ptr<ImageOutput> out;
+    std::string path;
+    int w, h, channels, y;
+};
+
+extern "C" int io_stream_open(trs_ctx *ctx, const char *path, int w, int h, int channels, io_stream **out)
+{
+    *out = nullptr;
+    try {
+        std::unique_ptr<io_stream> s(new io_stream());
+        s->out = ImageOutput::create(path);
+        if (!s->out) {
+            std::string e = OIIO::geterror();
+            return trs_err(ctx, TRS_ERR_IO, "cannot write image '%s': %s", path, e.c_str());
+        }
+        std::string fmt = s->out->format_name();
+        if (channels == 4 && fmt == "jpeg")
+            return trs_err(ctx, TRS_ERR_IO, "cannot write image '%s': JPEG has no alpha channel", path);
+        ImageSpec spec(w, h, channels, TypeDesc::UINT8);
+        if (fmt == "jpeg")
+            spec.attribute("CompressionQuality", 92);
+        if (fmt == "tiff")
+            spec.attribute("tiff:RowsPerStrip", 16);
+        if (channels == 4) {
+            spec.alpha_channel = 3;
+            spec.attribute("oiio:UnassociatedAlpha", 1);
+        }
+        if (!s->out->open(path, spec)) {
+            std::string e = s->out->geterror();
+            return trs_err(ctx, TRS_ERR_IO, "cannot write image '%s': %s", path, e.c_str());
+        }
+        s->path = path;
+        s->w = w;
+        s->h = h;
+        s->channels = channels;
+        s->y = 0;
+        *out = s.release();
+        return TRS_OK;
+    } catch (const std::bad_alloc &) {
+        return trs_err(ctx, TRS_ERR_NOMEM, "image '%s': out of memory", path);
+    } catch (const std::exception &e) {
+        return trs_err(ctx, TRS_ERR_IO, "cannot write image '%s': %s", path, e.what());
+    } catch (...) {
+        return trs_err(ctx, TRS_ERR_IO, "cannot write image '%s': unknown error", path);
+    }
+}
+
+extern "C" int io_stream_write(trs_ctx *ctx, io_stream *s, int nrows, const uint8_t *px, size_t row_stride)
+{
+    try {
+        size_t rs = row_stride ? row_stride : (size_t)s->w * (size_t)s->channels;
+        if (nrows < 0 || nrows > s->h - s->y)
+            return trs_err(ctx, TRS_ERR_MISUSE, "image '%s': %d rows more than the %d left", s->path.c_str(), nrows,
+                           s->h - s->y);
+        if (nrows && !s->out->write_scanlines(s->y, s->y + nrows, 0, TypeDesc::UINT8, px,
+                                              (OIIO::stride_t)s->channels, (OIIO::stride_t)rs)) {
+            std::string e = s->out->geterror();
+            return trs_err(ctx, TRS_ERR_IO, "cannot write image '%s' (rows %d-%d): %s", s->path.c_str(), s->y,
+                           s->y + nrows - 1, e.c_str());
+        }
+        s->y += nrows;
+        return TRS_OK;
+    } catch (const std::exception &e) {
+        return trs_err(ctx, TRS_ERR_IO, "cannot write image '%s': %s", s->path.c_str(), e.what());
+    } catch (...) {
+        return trs_err(ctx, TRS_ERR_IO, "cannot write image '%s': unknown error", s->path.c_str());
+    }
+}
+
+extern "C" int io_stream_close(trs_ctx *ctx, io_stream *s)
+{
+    int rc = TRS_OK;
+    if (!s)
+        return TRS_OK;
+    try {
+        if (s->y != s->h)
+            rc = trs_err(ctx, TRS_ERR_IO, "image '%s': %d of %d rows written", s->path.c_str(), s->y, s->h);
+        if (!s->out->close() && rc == TRS_OK) {
+            std::string e = s->out->geterror();
+            rc = trs_err(ctx, TRS_ERR_IO, "cannot finish image '%s': %s", s->path.c_str(), e.c_str());
+        }
+    } catch (...) {
+        rc = trs_err(ctx, TRS_ERR_IO, "cannot finish image '%s'", s->path.c_str());
+    }
+    delete s;
+    return rc;
+}

@@ -389,6 +389,7 @@ typedef struct rjob {
     const trs_render_buffers *bufs;
     size_t rgba_stride;
     int W, H, gw, gh, scale, n, tent, composite, want_centre;
+    int ox, oy;   /* trs_render_opts.window origin, grid pixels: rays are the full frame's */
     int ntx;
     size_t ntiles;
     float off[4]; /* sample offsets within a grid pixel, per stratum (n <= 4) */
@@ -713,8 +714,8 @@ static void render_group1(rjob *j, int px, int py, int x1, int y1, uint64_t *nsh
             continue;
         gx[ns] = qx;
         gy[ns] = qy;
-        smp[ns].fx = ((double)px + j->pattern[i].fx) * j->scale;
-        smp[ns].fy = ((double)py + j->pattern[i].fy) * j->scale;
+        smp[ns].fx = ((double)(px + j->ox) + j->pattern[i].fx) * j->scale;
+        smp[ns].fy = ((double)(py + j->oy) + j->pattern[i].fy) * j->scale;
         smp[ns].centre = 1;
         ns++;
     }
@@ -788,8 +789,8 @@ static void render_tile(rjob *j, size_t tile, uint64_t *nshadow)
                 gy[np] = qy;
                 for (q = 0; q < nn; q++) {
                     const rsample *t = &j->pattern[i * nn + q];
-                    smp[ns].fx = ((double)px + t->fx) * j->scale;
-                    smp[ns].fy = ((double)py + t->fy) * j->scale;
+                    smp[ns].fx = ((double)(px + j->ox) + t->fx) * j->scale;
+                    smp[ns].fy = ((double)(py + j->oy) + t->fy) * j->scale;
                     smp[ns].centre = t->centre;
                     ns++;
                 }
@@ -836,7 +837,8 @@ static void render_tile(rjob *j, size_t tile, uint64_t *nshadow)
                 uint8_t px8[4] = {0, 0, 0, 0};
                 if (j->centre_ray && j->want_centre) {
                     bvh_ray ray;
-                    ray_at(j, ((double)gx[p] + 0.5) * j->scale, ((double)gy[p] + 0.5) * j->scale, &ray);
+                    ray_at(j, ((double)(gx[p] + j->ox) + 0.5) * j->scale, ((double)(gy[p] + j->oy) + 0.5) * j->scale,
+                           &ray);
                     bvh_intersect(j->bvh, &ray, 0.0f, INFINITY, &centre[p]);
                 }
                 if (j->bufs->rgba) {
@@ -954,10 +956,14 @@ int rc_render(trs_ctx *ctx, trs_scene *s, const trs_camera *cam, const trs_rende
     j->cam = &cf;
     j->env = &env;
     j->bufs = bufs;
-    j->W = o->width;
-    j->H = o->height;
-    j->rgba_stride = bufs->rgba_stride ? bufs->rgba_stride : 4 * (size_t)o->width;
     j->scale = o->preview ? 2 : 1;
+    /* a window of the full frame (checked in api_render.c): the buffers are
+     * its size, the rays those of the full frame's pixels */
+    j->W = o->window[2] > 0 ? o->window[2] : o->width;
+    j->H = o->window[2] > 0 ? o->window[3] : o->height;
+    j->ox = o->window[2] > 0 ? o->window[0] / j->scale : 0;
+    j->oy = o->window[2] > 0 ? o->window[1] / j->scale : 0;
+    j->rgba_stride = bufs->rgba_stride ? bufs->rgba_stride : 4 * (size_t)j->W;
     j->gw = (j->W + j->scale - 1) / j->scale;
     j->gh = (j->H + j->scale - 1) / j->scale;
     spp = o->preview ? 1 : o->spp;

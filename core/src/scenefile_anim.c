@@ -1,6 +1,8 @@
-/* scenefile_anim.c - animations from rendered frames (trs_animation_*):
- * argument checks and the safe output around io_image.cpp's multi-frame
- * writer.  GPL-2.0-or-later. */
+/* scenefile_anim.c - scene outputs written as they are rendered:
+ * animations (trs_animation_*: one frame at a time) and images written band
+ * by band (trs_image_stream_*: print-size stills in bounded memory).
+ * Argument checks and the safe output around io_image.cpp's writers.
+ * GPL-2.0-or-later. */
 #include "io.h"
 #include "io_out.h"
 
@@ -94,4 +96,79 @@ TRS_API void trs_animation_abort(trs_animation *an)
     io_anim_close(NULL, an->a); /* messages need a context: none here */
     io_out_abort(&an->out);
     trs_mfree(an);
+}
+
+/** Largest streamed image side (pixels). */
+#define STREAM_MAX_SIDE 65536
+
+struct trs_image_stream {
+    io_out out;
+    io_stream *s;
+};
+
+TRS_API int trs_image_stream_begin(trs_ctx *ctx, const char *path, int w, int h, int channels,
+                                   trs_image_stream **out)
+{
+    trs_image_stream *st;
+    int rc;
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (!out || !path || !*path)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_image_stream_begin: NULL argument");
+    *out = NULL;
+    if (w < 1 || h < 1 || w > STREAM_MAX_SIDE || h > STREAM_MAX_SIDE || (channels != 1 && channels != 3 && channels != 4))
+        return trs_err(ctx, TRS_ERR_MISUSE, "image '%s': %d x %d x %d channels (sides 1 .. %d, 1, 3 or 4 channels)",
+                       path, w, h, channels, STREAM_MAX_SIDE);
+    st = trs_calloc(1, sizeof *st);
+    if (!st)
+        return trs_err(ctx, TRS_ERR_NOMEM, "image '%s': out of memory", path);
+    if ((rc = io_out_begin(ctx, "image output", path, NULL, 0, &st->out)) != TRS_OK) {
+        trs_mfree(st);
+        return rc;
+    }
+    if ((rc = io_stream_open(ctx, st->out.tmp, w, h, channels, &st->s)) != TRS_OK) {
+        io_out_abort(&st->out);
+        trs_mfree(st);
+        return rc;
+    }
+    *out = st;
+    return TRS_OK;
+}
+
+TRS_API int trs_image_stream_write(trs_ctx *ctx, trs_image_stream *st, int nrows, const uint8_t *px,
+                                   size_t row_stride)
+{
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (!st || (!px && nrows))
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_image_stream_write: NULL argument");
+    return io_stream_write(ctx, st->s, nrows, px, row_stride);
+}
+
+TRS_API int trs_image_stream_end(trs_ctx *ctx, trs_image_stream *st)
+{
+    int rc;
+    if (!ctx) {
+        trs_image_stream_abort(st);
+        return TRS_ERR_MISUSE;
+    }
+    if (!st)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_image_stream_end: NULL stream");
+    rc = io_stream_close(ctx, st->s);
+    st->s = NULL;
+    if (rc == TRS_OK)
+        rc = io_out_commit(ctx, &st->out, -1);
+    else
+        io_out_abort(&st->out);
+    trs_mfree(st);
+    return rc;
+}
+
+TRS_API void trs_image_stream_abort(trs_image_stream *st)
+{
+    if (!st)
+        return;
+    io_stream_close(NULL, st->s);
+    io_out_abort(&st->out);
+    trs_mfree(st);
 }

@@ -431,3 +431,46 @@ def test_animation_only_and_usage_errors(tmp_path, sample_scene):
     assert r.returncode == 1 and "b.png" in r.stderr and not (tmp_path / "b.png").exists()
     r = run("render", "--scene", sample_scene, "--orbit", "0", "-o", tmp_path / "c.png", ok=False)
     assert r.returncode == 2
+
+
+# ---- print-size stills by bands (issue 17 item 3) ------------------------------------
+
+def read_px(path):
+    return gdal.Open(str(path)).ReadAsArray()
+
+
+@pytest.mark.parametrize("opts", [
+    (),
+    ("--spp", "1", "--outlines"),
+    ("--spp", "9", "--transparent", "--shadows"),
+    ("--spp", "16", "--filter", "box", "--method", "projection"),
+    ("--preview", "--haze", "1"),
+    ("--ortho", "--height", "190"),
+])
+@pytest.mark.parametrize("ext", ["png", "tif"])
+def test_banded_render_is_pixel_identical_to_the_whole_image(tmp_path, sample_scene, opts, ext):
+    size = ("--width", "250", "--height", "171") if "--height" not in opts else ("--width", "250")
+    if "--ortho" in opts and ext == "tif":
+        pytest.skip("an --ortho GeoTIFF is written whole (georeferenced), not by bands")
+    outs = {}
+    for b in ("0", "16", "48", "160"):
+        p = tmp_path / ("b%s" % b)
+        run("render", "--scene", sample_scene, "-o", "%s.%s" % (p, ext), "--depth", str(p) + ".f32", "--ids",
+            str(p) + ".i64", "--tris", str(p) + ".i32", "--band-rows", b, "--stats", *size, *opts, "--quiet")
+        outs[b] = (read_px("%s.%s" % (p, ext)).tobytes(),) + tuple(
+            Path(str(p) + e).read_bytes() for e in (".f32", ".i64", ".i32"))
+    for b in ("16", "48", "160"):
+        assert outs[b] == outs["0"], b
+    ids = np.frombuffer(outs["0"][2], "<i8")
+    assert (ids >= 0).sum() > ids.size // 5
+
+
+def test_banding_is_automatic_above_16_mpx_and_bad_band_rows_are_refused(tmp_path, sample_scene):
+    r = run("render", "--scene", sample_scene, "-o", tmp_path / "big.png", "--width", "4112", "--height", "4096",
+            "--spp", "1", "--stats", "--quiet")
+    st = json.loads([l for l in r.stderr.splitlines() if l.startswith("{")][-1])
+    assert st["bands"] == 16 and st["rays"] == 4112 * 4096
+    g = gdal.Open(str(tmp_path / "big.png"))
+    assert (g.RasterXSize, g.RasterYSize) == (4112, 4096)
+    r = run("render", "--scene", sample_scene, "-o", tmp_path / "x.png", "--band-rows", "20", ok=False)
+    assert r.returncode == 2 and "--band-rows" in r.stderr

@@ -267,7 +267,7 @@ class trs_render_opts(Structure):
                 ("smooth_normals", c_int), ("exaggeration", c_double), ("haze", c_double),
                 ("outlines", c_int), ("outline_width", c_double), ("sky_top", c_uint8 * 3),
                 ("sky_horizon", c_uint8 * 3), ("preview", c_int), ("stretch_max", c_double),
-                ("composite_sky", c_int), _SLACK]
+                ("composite_sky", c_int), ("window", c_int * 4), _SLACK]
 
 
 class trs_render_buffers(Structure):
@@ -417,6 +417,10 @@ FUNCTIONS = {
     "trs_animation_add_frame": (c_int, [c_ctx_p, c_void_p, c_int, _P(c_uint8), c_size_t]),
     "trs_animation_end": (c_int, [c_ctx_p, c_void_p]),
     "trs_animation_abort": (None, [c_void_p]),
+    "trs_image_stream_begin": (c_int, [c_ctx_p, c_char_p, c_int, c_int, c_int, _P(c_void_p)]),
+    "trs_image_stream_write": (c_int, [c_ctx_p, c_void_p, c_int, _P(c_uint8), c_size_t]),
+    "trs_image_stream_end": (c_int, [c_ctx_p, c_void_p]),
+    "trs_image_stream_abort": (None, [c_void_p]),
 }
 
 
