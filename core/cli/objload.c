@@ -3,7 +3,7 @@
  * GPL-2.0-or-later. */
 #include "objload.h"
 
-#include "trs_internal.h"
+#include "terrascene.h"
 
 #include <ctype.h>
 #include <errno.h>
@@ -13,6 +13,21 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+
+/* The library's allocator (terrascene.h): the mesh goes to the core and is
+ * released with trs_free, and the allocation-failure hook reaches it. */
+static void *obj_malloc(size_t n) { return trs_alloc(n); }
+static void *obj_mallocarray(size_t c, size_t n) { return trs_alloc_resize(NULL, c, n); }
+static void *obj_realloc(void *p, size_t n) { return trs_alloc_resize(p, n, 1); }
+static void *obj_reallocarray(void *p, size_t c, size_t n) { return trs_alloc_resize(p, c, n); }
+static char *obj_strdup(const char *s)
+{
+    size_t n = strlen(s) + 1;
+    char *d = obj_malloc(n);
+    if (d)
+        memcpy(d, s, n);
+    return d;
+}
 
 /** Initial capacity (elements) of the growing arrays. */
 #define OBJ_INITIAL_CAP 256
@@ -77,7 +92,7 @@ static int obj_grow(void **p, size_t *cap, size_t need, size_t sz)
             return -1;
         nc *= 2;
     }
-    q = trs_reallocarray(*p, nc, sz);
+    q = obj_reallocarray(*p, nc, sz);
     if (!q)
         return -1;
     *p = q;
@@ -91,13 +106,13 @@ static int obj_getline(FILE *f, char **buf, size_t *cap)
 {
     size_t len = 0;
     if (!*buf) {
-        *buf = trs_malloc(OBJ_LINE_CAP);
+        *buf = obj_malloc(OBJ_LINE_CAP);
         if (!*buf)
             return -2;
         *cap = OBJ_LINE_CAP;
     }
     for (;;) {
-        if (!fgets(*buf + len, (int)TRS_MIN(*cap - len, (size_t)0x7fffffff), f)) {
+        if (!fgets(*buf + len, (int)(*cap - len < (size_t)0x7fffffff ? *cap - len : (size_t)0x7fffffff), f)) {
             if (ferror(f))
                 return -1;
             if (len == 0)
@@ -113,7 +128,7 @@ static int obj_getline(FILE *f, char **buf, size_t *cap)
             char *nb;
             if (*cap > SIZE_MAX / 2)
                 return -2;
-            nb = trs_realloc(*buf, *cap * 2);
+            nb = obj_realloc(*buf, *cap * 2);
             if (!nb)
                 return -2;
             *buf = nb;
@@ -185,10 +200,10 @@ static long resolve(long raw, size_t count)
 
 static int set_group(obj_reader *r, const char *name)
 {
-    char *copy = trs_strdup(name);
+    char *copy = obj_strdup(name);
     if (!copy)
         return -1;
-    trs_mfree(r->gname);
+    trs_free(r->gname);
     r->gname = copy;
     r->gindex = -1;
     return 0;
@@ -205,7 +220,7 @@ static long current_group(obj_reader *r, obj_mesh *m)
             return r->gindex = (long)i;
     if (obj_grow((void **)&m->groups, &r->cap_g, m->ngroups + 1, sizeof *m->groups))
         return -1;
-    m->groups[m->ngroups] = trs_strdup(r->gname);
+    m->groups[m->ngroups] = obj_strdup(r->gname);
     if (!m->groups[m->ngroups])
         return -1;
     r->gindex = (long)m->ngroups++;
@@ -271,7 +286,7 @@ static int read_face(obj_reader *r, obj_mesh *m, char *s)
             int32_t *q;
             if (obj_grow((void **)&r->cv, &cap2, nc + 1, sizeof *r->cv))
                 return obj_fail(r, TRS_ERR_NOMEM, "out of memory");
-            q = trs_reallocarray(r->ct, cap2, sizeof *r->ct);
+            q = obj_reallocarray(r->ct, cap2, sizeof *r->ct);
             if (!q)
                 return obj_fail(r, TRS_ERR_NOMEM, "out of memory");
             r->ct = q;
@@ -298,12 +313,12 @@ static int read_face(obj_reader *r, obj_mesh *m, char *s)
         if (obj_grow((void **)&m->tri, &cap, need * 3, sizeof *m->tri))
             return obj_fail(r, TRS_ERR_NOMEM, "out of memory");
         if (cap != r->cap_t) {
-            int32_t *q1 = trs_reallocarray(m->tri_vt, cap, sizeof *m->tri_vt);
+            int32_t *q1 = obj_reallocarray(m->tri_vt, cap, sizeof *m->tri_vt);
             int32_t *q2;
             if (!q1)
                 return obj_fail(r, TRS_ERR_NOMEM, "out of memory");
             m->tri_vt = q1;
-            q2 = trs_reallocarray(m->tri_group, cap / 3 + 1, sizeof *m->tri_group);
+            q2 = obj_reallocarray(m->tri_group, cap / 3 + 1, sizeof *m->tri_group);
             if (!q2)
                 return obj_fail(r, TRS_ERR_NOMEM, "out of memory");
             m->tri_group = q2;
@@ -425,11 +440,11 @@ static int dedup_triangles(obj_mesh *m)
     while (cap < 2 * m->nt)
         cap *= 2;
     mask = cap - 1;
-    slot = trs_mallocarray(cap, sizeof *slot);
-    src = trs_mallocarray(m->nt + 1, sizeof *src);
+    slot = obj_mallocarray(cap, sizeof *slot);
+    src = obj_mallocarray(m->nt + 1, sizeof *src);
     if (!slot || !src) {
-        trs_mfree(slot);
-        trs_mfree(src);
+        trs_free(slot);
+        trs_free(src);
         return -1;
     }
     for (t = 0; t < cap; t++)
@@ -456,13 +471,13 @@ static int dedup_triangles(obj_mesh *m)
         src[w] = (int32_t)t;
         w++;
     }
-    trs_mfree(slot);
+    trs_free(slot);
     m->ndup = m->nt - w;
     m->nt = w;
     if (m->ndup)
         m->tri_src = src;
     else
-        trs_mfree(src);
+        trs_free(src);
     return 0;
 }
 
@@ -471,15 +486,15 @@ void obj_mesh_free(obj_mesh *m)
     size_t i;
     if (!m)
         return;
-    trs_mfree(m->xyz);
-    trs_mfree(m->vt);
-    trs_mfree(m->tri);
-    trs_mfree(m->tri_vt);
-    trs_mfree(m->tri_group);
-    trs_mfree(m->tri_src);
+    trs_free(m->xyz);
+    trs_free(m->vt);
+    trs_free(m->tri);
+    trs_free(m->tri_vt);
+    trs_free(m->tri_group);
+    trs_free(m->tri_src);
     for (i = 0; i < m->ngroups; i++)
-        trs_mfree(m->groups[i]);
-    trs_mfree(m->groups);
+        trs_free(m->groups[i]);
+    trs_free(m->groups);
     memset(m, 0, sizeof *m);
 }
 
@@ -527,7 +542,7 @@ int obj_load(const char *path, obj_mesh *out, char *err, size_t errlen)
             break;
     }
     fclose(f);
-    trs_mfree(buf);
+    trs_free(buf);
     if (!rc) {
         if (r.max_v >= 0 && (size_t)r.max_v >= out->nv) {
             r.line = r.max_v_line;
@@ -548,12 +563,12 @@ int obj_load(const char *path, obj_mesh *out, char *err, size_t errlen)
         rc = obj_fail(&r, TRS_ERR_NOMEM, "out of memory");
     }
     if (!rc && !r.any_vt) {
-        trs_mfree(out->tri_vt);
+        trs_free(out->tri_vt);
         out->tri_vt = NULL;
     }
-    trs_mfree(r.cv);
-    trs_mfree(r.ct);
-    trs_mfree(r.gname);
+    trs_free(r.cv);
+    trs_free(r.ct);
+    trs_free(r.gname);
     if (rc)
         obj_mesh_free(out);
     return rc;

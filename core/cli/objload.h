@@ -8,7 +8,8 @@
  * any `g` go to the group "default").  Every other statement (vn, o, s,
  * usemtl, mtllib, l, p, comments) is skipped.  Lines may end in CRLF.
  *
- * All arrays are allocated with trs_malloc & co; release with
+ * All arrays are allocated with the library's trs_alloc (terrascene.h: each
+ * one may go to trs_free); release the mesh with
  * obj_mesh_free().  Not thread-shared; any thread may load its own. */
 #ifndef TRS_CLI_OBJLOAD_H
 #define TRS_CLI_OBJLOAD_H

@@ -149,6 +149,14 @@ TRS_API int trs_ctx_set_log(trs_ctx *ctx, trs_log_fn fn, void *user);
 /** Free a plain buffer the core allocated (NULL: no-op).  Since 0.1. */
 TRS_API void trs_free(void *ptr);
 
+/** The library's allocator, for front ends whose buffers go to or come
+ *  from the library (released with trs_free): the core's own wrapper, so
+ *  trs_debug_fail_alloc_after reaches them too.  trs_alloc_resize is
+ *  realloc of @p count x @p size bytes with the product checked for
+ *  overflow.  NULL on failure (the old block is then kept).  Since 0.2. */
+TRS_API void *trs_alloc(size_t size);
+TRS_API void *trs_alloc_resize(void *ptr, size_t count, size_t size);
+
 /** TEST ONLY.  Make the @p n-th allocation from now on (0 = the next) fail,
  *  on this thread; n < 0 disarms.  Returns the number of allocations made
  *  on this thread since the last call (so tests can count a constructor's

@@ -87,3 +87,9 @@ char *trs_strdup(const char *s)
 void trs_mfree(void *ptr) { free(ptr); }
 
 TRS_API void trs_free(void *ptr) { free(ptr); }
+
+/* The allocator for front ends (terrascene.h): the same wrapper, so the
+ * allocation-failure hook reaches what they allocate too. */
+TRS_API void *trs_alloc(size_t size) { return trs_malloc(size); }
+
+TRS_API void *trs_alloc_resize(void *ptr, size_t count, size_t size) { return trs_reallocarray(ptr, count, size); }

@@ -310,6 +310,8 @@ FUNCTIONS = {
     "trs_ctx_set_mem_budget": (c_int, [c_ctx_p, c_size_t]),
     "trs_ctx_set_log": (c_int, [c_ctx_p, LOG_FN, c_void_p]),
     "trs_free": (None, [c_void_p]),
+    "trs_alloc": (c_void_p, [c_size_t]),
+    "trs_alloc_resize": (c_void_p, [c_void_p, c_size_t, c_size_t]),
     "trs_debug_fail_alloc_after": (c_long, [c_long]),
     # scene input
     "trs_scene_opts_init": (None, [_P(trs_scene_opts)]),

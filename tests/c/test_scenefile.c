@@ -1,0 +1,369 @@
+/* test_scenefile.c - scene files (trs_scene_save / trs_scene_load), their
+ * SHA-256 input records, and render windows (trs_render_opts.window).
+ * Ground truth: the FIPS 180-2 example digests; the scene that was saved
+ * (a load must give it back bit for bit); the whole frame's render (a
+ * window must be its sub-rectangle).  GPL-2.0-or-later. */
+#include "scenefile.h"
+#include "support_wkb.h"
+#include "tcheck.h"
+#include "terrascene.h"
+
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+static const double E0 = 446000.0, N0 = 3593000.0; /* UTM 38N */
+static char g_dir[256];
+
+TEST(sha256_matches_the_fips_examples)
+{
+    char hex[65], *m = malloc(1000000);
+    sf_sha256_bytes("", 0, hex);
+    CHECK(!strcmp(hex, "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855"));
+    sf_sha256_bytes("abc", 3, hex);
+    CHECK(!strcmp(hex, "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"));
+    sf_sha256_bytes("abcdbcdecdefdefgefghfghighijhijkijkljklmklmnlmnomnopnopq", 56, hex);
+    CHECK(!strcmp(hex, "248d6a61d20638b8e5c026930c3e6039a33ce45964ff2167f6ecedd419db06c1"));
+    CHECK(m != NULL);
+    if (m) {
+        memset(m, 'a', 1000000);
+        sf_sha256_bytes(m, 1000000, hex);
+        CHECK(!strcmp(hex, "cdc76e5c9914fb9281a1c7e284d73e67f1809a48a497200e046d39ccc7112cd0"));
+        free(m);
+    }
+}
+
+/* Three parcels (one with a hole) on gentle land with random points around
+ * them, two textures written here, both mappings built. */
+static trs_scene *build_scene(trs_ctx *ctx)
+{
+    static const char *const veg[] = {"corn", "wheat", "unused"};
+    const double areas[9] = {500, 100, 0, 0, 900, 0, 0, 0, 0};
+    double ring[3][8], hole[8], *pts;
+    const double *r0[2], *r1[1], *r2[1];
+    int n2[2] = {4, 4}, n1[1] = {4};
+    wkbbuf b[3] = {{0}, {0}, {0}};
+    const unsigned char *w[3];
+    size_t sz[3], i;
+    int64_t fid[3] = {7, 9, 30}, ids[3] = {1, 2, 3};
+    const char *tveg[3] = {"corn", "wheat", "unused"};
+    char paths[3][300];
+    const char *pp[3];
+    trs_scene *s = NULL;
+    trs_run_opts run;
+    uint8_t img[16 * 16 * 3];
+    unsigned seed = 12345;
+    for (i = 0; i < 3; i++) {
+        double x0 = E0 + 120.0 * (double)i, y0 = N0 + (i == 2 ? 130.0 : 0.0);
+        double q[8] = {x0, y0, x0 + 110, y0 + 3, x0 + 108, y0 + 115, x0 - 2, y0 + 112};
+        memcpy(ring[i], q, sizeof q);
+    }
+    {
+        double h[8] = {E0 + 30, N0 + 30, E0 + 60, N0 + 30, E0 + 60, N0 + 60, E0 + 30, N0 + 60};
+        memcpy(hole, h, sizeof h);
+    }
+    r0[0] = ring[0];
+    r0[1] = hole;
+    r1[0] = ring[1];
+    r2[0] = ring[2];
+    wkb_polygon(&b[0], 2, n2, r0);
+    wkb_polygon(&b[1], 1, n1, r1);
+    wkb_polygon(&b[2], 1, n1, r2);
+    for (i = 0; i < 3; i++) {
+        w[i] = b[i].p;
+        sz[i] = b[i].n;
+    }
+    if (trs_scene_create(ctx, NULL, &s) != TRS_OK ||
+        trs_scene_add_parcels_wkb(ctx, s, "EPSG:32638", 3, w, sz, fid, 3, veg, areas, 3 * sizeof(double)) != TRS_OK)
+        goto fail;
+    pts = malloc(400 * 3 * sizeof *pts);
+    if (!pts)
+        goto fail;
+    for (i = 0; i < 400; i++) { /* random points whose hull misses a corner */
+        double u, v;
+        seed = seed * 1103515245u + 12345u;
+        u = (double)(seed >> 8 & 0xffff) / 65535.0;
+        seed = seed * 1103515245u + 12345u;
+        v = (double)(seed >> 8 & 0xffff) / 65535.0;
+        pts[3 * i] = E0 - 20 + 380 * u;
+        pts[3 * i + 1] = N0 - 20 + 260 * v;
+        pts[3 * i + 2] = 30 + 0.03 * (pts[3 * i] - E0) + 2 * sin((pts[3 * i + 1] - N0) / 40.0);
+    }
+    if (trs_scene_add_points(ctx, s, "EPSG:32638", 400, pts, 3 * sizeof(double)) != TRS_OK) {
+        free(pts);
+        goto fail;
+    }
+    free(pts);
+    for (i = 0; i < 3; i++) {
+        size_t k;
+        for (k = 0; k < sizeof img; k++)
+            img[k] = (uint8_t)((k * (i + 3) + (k / 48) * 17) & 255);
+        snprintf(paths[i], sizeof paths[i], "%s/t%zu.png", g_dir, i);
+        pp[i] = paths[i];
+        if (trs_image_write(ctx, paths[i], 16, 16, 3, img, 0) != TRS_OK)
+            goto fail;
+    }
+    if (trs_scene_set_textures(ctx, s, 3, ids, tveg, pp) != TRS_OK)
+        goto fail;
+    trs_run_opts_init(&run);
+    run.methods = 1u << TRS_MAP_FLATTEN | 1u << TRS_MAP_PROJECTION;
+    if (trs_scene_run(ctx, s, &run, NULL, NULL) != TRS_OK)
+        goto fail;
+    for (i = 0; i < 3; i++)
+        wkb_free(&b[i]);
+    return s;
+fail:
+    fprintf(stderr, "build_scene: %s\n", trs_ctx_errmsg(ctx));
+    for (i = 0; i < 3; i++)
+        wkb_free(&b[i]);
+    trs_scene_destroy(s);
+    return NULL;
+}
+
+/* Render @p s at W x H (optionally a window) into fresh buffers. */
+static int render(trs_ctx *ctx, trs_scene *s, int W, int H, const int *window, int method, uint8_t **rgba,
+                  int64_t **fid, float **depth)
+{
+    trs_camera cam;
+    trs_render_opts ro;
+    trs_render_buffers bu;
+    int w = window ? window[2] : W, h = window ? window[3] : H, rc;
+    trs_render_opts_init(&ro);
+    ro.width = W;
+    ro.height = H;
+    ro.method = method;
+    ro.outlines = 1;
+    if (window)
+        memcpy(ro.window, window, sizeof ro.window);
+    if ((rc = trs_camera_default(ctx, s, (double)W / H, &cam)) != TRS_OK)
+        return rc;
+    memset(&bu, 0, sizeof bu);
+    bu.rgba = *rgba = malloc((size_t)w * (size_t)h * 4);
+    bu.fid = *fid = malloc((size_t)w * (size_t)h * sizeof(int64_t));
+    bu.depth = *depth = malloc((size_t)w * (size_t)h * sizeof(float));
+    if (!bu.rgba || !bu.fid || !bu.depth)
+        return TRS_ERR_NOMEM;
+    return trs_scene_render(ctx, s, &cam, &ro, &bu, NULL, NULL, NULL);
+}
+
+static void free3(uint8_t *a, int64_t *b, float *c)
+{
+    free(a);
+    free(b);
+    free(c);
+}
+
+TEST(scene_file_round_trip_is_bit_exact)
+{
+    trs_ctx *ctx;
+    trs_scene *s, *l = NULL;
+    char path[300];
+    trs_tin_view t1, t2;
+    trs_uv_view u1, u2;
+    trs_scene_save_opts so;
+    int m;
+    size_t i;
+    trs_ctx_create(&ctx);
+    s = build_scene(ctx);
+    CHECK(s != NULL);
+    if (!s) {
+        trs_ctx_destroy(ctx);
+        return;
+    }
+    snprintf(path, sizeof path, "%s/scene.gpkg", g_dir);
+    trs_scene_save_opts_init(&so);
+    CHECK_MSG(trs_scene_save(ctx, s, path, &so) == TRS_OK, "%s", trs_ctx_errmsg(ctx));
+    CHECK_MSG(trs_scene_load(ctx, path, NULL, &l) == TRS_OK, "%s", trs_ctx_errmsg(ctx));
+    if (!l) {
+        trs_scene_destroy(s);
+        trs_ctx_destroy(ctx);
+        return;
+    }
+    CHECK(trs_scene_get_tin(ctx, s, &t1) == TRS_OK && trs_scene_get_tin(ctx, l, &t2) == TRS_OK);
+    CHECK_EQ_INT(t1.vertices, t2.vertices);
+    CHECK_EQ_INT(t1.triangles, t2.triangles);
+    CHECK(t1.triangles > 50);
+    CHECK(!memcmp(t1.xyz, t2.xyz, 3 * t1.vertices * sizeof(double)));
+    CHECK(!memcmp(t1.origin, t2.origin, sizeof t1.origin));
+    CHECK(!memcmp(t1.tris, t2.tris, 3 * t1.triangles * sizeof(int32_t)));
+    CHECK(!memcmp(t1.tri_fid, t2.tri_fid, t1.triangles * sizeof(int64_t)));
+    CHECK(!memcmp(t1.tri_parcel, t2.tri_parcel, t1.triangles * sizeof(int32_t)));
+    CHECK(!memcmp(t1.parcel_tri_start, t2.parcel_tri_start, (t1.parcels + 1) * sizeof(size_t)));
+    for (m = 0; m < 2; m++) {
+        trs_distortion d1, d2;
+        CHECK(trs_scene_get_uv(ctx, s, m, &u1) == TRS_OK && trs_scene_get_uv(ctx, l, m, &u2) == TRS_OK);
+        CHECK(!memcmp(u1.uv, u2.uv, 6 * u1.triangles * sizeof(double)));
+        CHECK(!memcmp(u1.tri_component, u2.tri_component, u1.triangles * sizeof(int32_t)));
+        CHECK(trs_scene_get_distortion(ctx, s, m, (size_t)-1, &d1) == TRS_OK);
+        CHECK(trs_scene_get_distortion(ctx, l, m, (size_t)-1, &d2) == TRS_OK);
+        CHECK(d1.l2_stretch == d2.l2_stretch && d1.linf_stretch == d2.linf_stretch);
+    }
+    for (i = 0; i < 3; i++) {
+        size_t r1, r2;
+        const char *v1, *v2;
+        CHECK(trs_scene_parcel_texture(ctx, s, i, &r1, &v1) == TRS_OK);
+        CHECK(trs_scene_parcel_texture(ctx, l, i, &r2, &v2) == TRS_OK);
+        CHECK(r1 == r2 && !strcmp(v1, v2));
+    }
+    {
+        trs_camera c1, c2;
+        CHECK(trs_camera_default(ctx, s, 1.5, &c1) == TRS_OK && trs_camera_default(ctx, l, 1.5, &c2) == TRS_OK);
+        CHECK(!memcmp(&c1, &c2, sizeof c1));
+    }
+    for (m = 0; m < 2; m++) {
+        uint8_t *a1, *a2;
+        int64_t *f1, *f2;
+        float *z1, *z2;
+        CHECK(render(ctx, s, 96, 64, NULL, m, &a1, &f1, &z1) == TRS_OK);
+        CHECK(render(ctx, l, 96, 64, NULL, m, &a2, &f2, &z2) == TRS_OK);
+        CHECK(!memcmp(a1, a2, 96 * 64 * 4) && !memcmp(f1, f2, 96 * 64 * 8) && !memcmp(z1, z2, 96 * 64 * 4));
+        free3(a1, f1, z1);
+        free3(a2, f2, z2);
+    }
+    /* only one mapping asked: the other is not there */
+    trs_scene_destroy(l);
+    {
+        trs_scene_load_opts lo;
+        trs_scene_load_opts_init(&lo);
+        lo.methods = 1u << TRS_MAP_PROJECTION;
+        l = NULL;
+        CHECK(trs_scene_load(ctx, path, &lo, &l) == TRS_OK);
+        CHECK(l && trs_scene_get_uv(ctx, l, TRS_MAP_FLATTEN, &u2) == TRS_ERR_MISUSE);
+        CHECK(l && trs_scene_get_uv(ctx, l, TRS_MAP_PROJECTION, &u2) == TRS_OK);
+        trs_scene_destroy(l);
+    }
+    trs_scene_destroy(s);
+    trs_ctx_destroy(ctx);
+}
+
+TEST(render_window_is_the_whole_frames_sub_rectangle)
+{
+    trs_ctx *ctx;
+    trs_scene *s;
+    const int W = 100, H = 70;
+    const int wins[][4] = {{0, 0, 100, 70}, {16, 32, 48, 20}, {0, 48, 100, 22}, {96, 64, 4, 6}, {32, 0, 1, 1}};
+    uint8_t *a, *b;
+    int64_t *fa, *fb;
+    float *za, *zb;
+    size_t k;
+    trs_ctx_create(&ctx);
+    s = build_scene(ctx);
+    CHECK(s != NULL);
+    if (!s) {
+        trs_ctx_destroy(ctx);
+        return;
+    }
+    CHECK(render(ctx, s, W, H, NULL, TRS_MAP_FLATTEN, &a, &fa, &za) == TRS_OK);
+    for (k = 0; k < sizeof wins / sizeof wins[0]; k++) {
+        const int *w = wins[k];
+        int y, ok = 1;
+        CHECK_MSG(render(ctx, s, W, H, w, TRS_MAP_FLATTEN, &b, &fb, &zb) == TRS_OK, "%s", trs_ctx_errmsg(ctx));
+        for (y = 0; y < w[3]; y++) {
+            size_t so = (size_t)(w[1] + y) * W + (size_t)w[0], bo = (size_t)y * (size_t)w[2];
+            ok &= !memcmp(a + 4 * so, b + 4 * bo, 4 * (size_t)w[2]);
+            ok &= !memcmp(fa + so, fb + bo, sizeof *fa * (size_t)w[2]);
+            ok &= !memcmp(za + so, zb + bo, sizeof *za * (size_t)w[2]);
+        }
+        CHECK_MSG(ok, "window %d,%d %dx%d", w[0], w[1], w[2], w[3]);
+        free3(b, fb, zb);
+    }
+    {
+        const int bad[][4] = {{8, 0, 10, 10}, {0, 8, 10, 10}, {96, 0, 8, 10}, {0, 0, 0, 10}, {-16, 0, 4, 4}};
+        for (k = 0; k < sizeof bad / sizeof bad[0]; k++) {
+            CHECK_EQ_INT(render(ctx, s, W, H, bad[k], TRS_MAP_FLATTEN, &b, &fb, &zb), TRS_ERR_MISUSE);
+            CHECK(strstr(trs_ctx_errmsg(ctx), "window") != NULL);
+            free3(b, fb, zb);
+        }
+    }
+    free3(a, fa, za);
+    trs_scene_destroy(s);
+    trs_ctx_destroy(ctx);
+}
+
+TEST(scene_load_survives_every_allocation_failure)
+{
+    trs_ctx *ctx;
+    trs_scene *s, *l = NULL;
+    char path[300];
+    long n, count;
+    int fails = 0, rc;
+    trs_ctx_create(&ctx);
+    s = build_scene(ctx);
+    CHECK(s != NULL);
+    if (!s) {
+        trs_ctx_destroy(ctx);
+        return;
+    }
+    snprintf(path, sizeof path, "%s/scene_af.gpkg", g_dir);
+    CHECK(trs_scene_save(ctx, s, path, NULL) == TRS_OK);
+    trs_debug_fail_alloc_after(-1);
+    CHECK(trs_scene_load(ctx, path, NULL, &l) == TRS_OK);
+    count = trs_debug_fail_alloc_after(-1);
+    trs_scene_destroy(l);
+    CHECK(count > 10);
+    for (n = 0; n < count; n++) {
+        l = (trs_scene *)1;
+        trs_debug_fail_alloc_after(n);
+        rc = trs_scene_load(ctx, path, NULL, &l);
+        trs_debug_fail_alloc_after(-1);
+        if (rc != TRS_OK) {
+            fails++;
+            CHECK(l == NULL);
+            CHECK_MSG(rc == TRS_ERR_NOMEM, "allocation %ld: %d %s", n, rc, trs_ctx_errmsg(ctx));
+        } else {
+            trs_scene_destroy(l);
+        }
+    }
+    CHECK(fails > count / 2);
+    /* and the save: never a half-written file in place */
+    for (n = 0; n < 400; n += 7) {
+        trs_debug_fail_alloc_after(n);
+        rc = trs_scene_save(ctx, s, path, NULL);
+        trs_debug_fail_alloc_after(-1);
+        CHECK(rc == TRS_OK || rc == TRS_ERR_NOMEM || rc == TRS_ERR_IO);
+    }
+    l = NULL;
+    CHECK(trs_scene_load(ctx, path, NULL, &l) == TRS_OK); /* the last good file is there */
+    trs_scene_destroy(l);
+    trs_scene_destroy(s);
+    trs_ctx_destroy(ctx);
+}
+
+TEST(scene_load_refuses_what_is_not_a_scene_file)
+{
+    trs_ctx *ctx;
+    trs_scene *l = (trs_scene *)1;
+    char path[300];
+    FILE *f;
+    trs_ctx_create(&ctx);
+    snprintf(path, sizeof path, "%s/not_a_scene.gpkg", g_dir);
+    f = fopen(path, "wb");
+    CHECK(f != NULL);
+    if (f) {
+        fputs("hello", f);
+        fclose(f);
+    }
+    CHECK_EQ_INT(trs_scene_load(ctx, path, NULL, &l), TRS_ERR_IO);
+    CHECK(l == NULL && strstr(trs_ctx_errmsg(ctx), "not_a_scene.gpkg") != NULL);
+    CHECK_EQ_INT(trs_scene_load(ctx, NULL, NULL, &l), TRS_ERR_MISUSE);
+    CHECK_EQ_INT(trs_scene_save(ctx, NULL, path, NULL), TRS_ERR_MISUSE);
+    trs_ctx_destroy(ctx);
+}
+
+int main(void)
+{
+    char tmpl[] = "/tmp/trs_scenefile_XXXXXX";
+    char cmd[400];
+    if (!mkdtemp(tmpl))
+        return 1;
+    snprintf(g_dir, sizeof g_dir, "%s", tmpl);
+    RUN(sha256_matches_the_fips_examples);
+    RUN(scene_file_round_trip_is_bit_exact);
+    RUN(render_window_is_the_whole_frames_sub_rectangle);
+    RUN(scene_load_survives_every_allocation_failure);
+    RUN(scene_load_refuses_what_is_not_a_scene_file);
+    snprintf(cmd, sizeof cmd, "rm -rf '%s'", g_dir);
+    if (system(cmd) != 0)
+        fprintf(stderr, "could not remove %s\n", g_dir);
+    return tcheck_summary("scenefile");
+}
