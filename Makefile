@@ -193,6 +193,11 @@ $(B)/bench/%: tests/bench/%.c tests/bench/bench_terrain.h $(AR_LIB)
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_ALL) -O3 -Itests/c -o $@ $< $(AR_LIB) $(LDLIBS_ALL)
 
+# bench_scenefile builds its parcels with the tests' WKB helper.
+$(B)/bench/bench_scenefile: tests/bench/bench_scenefile.c tests/c/support_wkb.c $(AR_LIB)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_ALL) -O3 -Itests/c -o $@ $< tests/c/support_wkb.c $(AR_LIB) $(LDLIBS_ALL)
+
 # bench_embree measures Intel Embree beside our renderer when its header is
 # there (-DTRS_HAVE_EMBREE, -lembree3); without it, it says so and exits 0.
 $(B)/bench/bench_embree: tests/bench/bench_embree.c tests/tools/embree_cast.h tests/bench/bench_terrain.h $(AR_LIB)

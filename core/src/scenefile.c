@@ -438,12 +438,16 @@ static void write_parcels_layer(sfw *w, const trs_scene *s, OGRSpatialReferenceH
 static void write_tin_layer(sfw *w, const trs_scene *s, OGRSpatialReferenceH srs)
 {
     const tin_mesh *m = s->tin;
-    OGRLayerH l = make_table(w, "tin", srs, wkbPolygon25D);
+    char **lopt = CSLSetNameValue(NULL, "SPATIAL_INDEX", "NO"); /* made at the end, in one statement */
+    OGRLayerH l = w->rc ? NULL : GDALDatasetCreateLayer(w->ds, "tin", srs, wkbPolygon25D, lopt);
     OGRFeatureDefnH defn;
     OGRFeatureH f;
     OGRGeometryH ring;
     int mth, k, iuv[2] = {-1, -1}, ipart[2] = {-1, -1};
     size_t t;
+    CSLDestroy(lopt);
+    if (!l && !w->rc)
+        w->rc = trs_err(w->ctx, TRS_ERR_IO, "scene file '%s': cannot create table tin: %s", w->path, w->cap->err);
     make_field(w, l, "parcel_fid", OFTInteger64);
     make_field(w, l, "vegetation", OFTString);
     make_field(w, l, "texture", OFTString);
@@ -514,6 +518,18 @@ static void write_tin_layer(sfw *w, const trs_scene *s, OGRSpatialReferenceH srs
         put_feature(w, l, f, "a triangle");
     }
     OGR_F_Destroy(f);
+    if (!w->rc) { /* the R-tree from the whole table at once */
+        const char *g = OGR_L_GetGeometryColumn(l);
+        char sql[256];
+        OGRLayerH res;
+        snprintf(sql, sizeof sql, "SELECT CreateSpatialIndex('tin', '%s')", g && *g ? g : "geom");
+        CPLErrorReset();
+        res = GDALDatasetExecuteSQL(w->ds, sql, NULL, NULL);
+        if (res)
+            GDALDatasetReleaseResultSet(w->ds, res);
+        if (CPLGetLastErrorType() >= CE_Failure)
+            w->rc = trs_err(w->ctx, TRS_ERR_IO, "scene file '%s': cannot index table tin: %s", w->path, w->cap->err);
+    }
 }
 
 static void write_arrays(sfw *w, const trs_scene *s)

@@ -162,6 +162,15 @@ def test_scene_file_layers_read_back_with_ogr(tmp_path, sample_scene):
     crs = {f.GetField("key"): f.GetField("value") for f in ds.GetLayerByName("terrascene_settings")}
     assert crs["crs"] == "EPSG:32638" and crs["mappings"] == "flatten,projection"
     assert ds.GetLayerByName("tin").GetSpatialRef().GetAuthorityCode(None) == "32638"
+    # the tin layer's R-tree, checked by SQLite itself; a spatial filter finds triangles
+    import sqlite3
+    con = sqlite3.connect(str(sample_scene))
+    assert con.execute("SELECT rtreecheck('rtree_tin_geom')").fetchone()[0] == "ok"
+    assert con.execute("SELECT count(*) FROM rtree_tin_geom").fetchone()[0] == len(got)
+    con.close()
+    lyr = ds.GetLayerByName("tin")
+    lyr.SetSpatialFilterRect(446300, 3593700, 446500, 3593900)
+    assert 0 < lyr.GetFeatureCount() < len(got) // 4
 
 
 # ---- changed inputs --------------------------------------------------------------
