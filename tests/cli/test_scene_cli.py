@@ -166,11 +166,11 @@ def test_scene_file_layers_read_back_with_ogr(tmp_path, sample_scene):
     import sqlite3
     con = sqlite3.connect(str(sample_scene))
     assert con.execute("SELECT rtreecheck('rtree_tin_geom')").fetchone()[0] == "ok"
-    assert con.execute("SELECT count(*) FROM rtree_tin_geom").fetchone()[0] == len(got)
+    assert con.execute("SELECT count(*) FROM rtree_tin_geom").fetchone()[0] == len(ref)
     con.close()
     lyr = ds.GetLayerByName("tin")
     lyr.SetSpatialFilterRect(446300, 3593700, 446500, 3593900)
-    assert 0 < lyr.GetFeatureCount() < len(got) // 4
+    assert 0 < lyr.GetFeatureCount() < len(ref) // 4
 
 
 # ---- changed inputs --------------------------------------------------------------
