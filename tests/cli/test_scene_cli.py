@@ -483,3 +483,16 @@ def test_banding_is_automatic_above_16_mpx_and_bad_band_rows_are_refused(tmp_pat
     assert (g.RasterXSize, g.RasterYSize) == (4112, 4096)
     r = run("render", "--scene", sample_scene, "-o", tmp_path / "x.png", "--band-rows", "20", ok=False)
     assert r.returncode == 2 and "--band-rows" in r.stderr
+
+
+def test_scene_without_a_texture_table_renders_as_from_its_inputs(tmp_path):
+    inputs = ["--parcels", SAMPLES / "parcels.gpkg", "--elevation", SAMPLES / "elevation.gpkg", "--quiet"]
+    run("build", *inputs, "-o", tmp_path / "plain.gpkg", "--scale", "metric:10", "--refine", "20")
+    for view in (("--shade", "unlit"), ("--shade", "stretch", "--outlines")):
+        o = render_both(tmp_path, inputs + ["--scale", "metric:10", "--refine", "20"], tmp_path / "plain.gpkg", "p",
+                        "--width", "120", "--height", "80", *view)
+        assert o["inputs"] == o["scene"]
+    ds = ogr.Open(str(tmp_path / "plain.gpkg"))
+    kv = {f.GetField("key"): f.GetField("value") for f in ds.GetLayerByName("terrascene_settings")}
+    assert kv["selected"] == "0" and kv["flatten_scale"] == "metric" and kv["flatten_refine"] == "20"
+    assert kv["build.metres_per_repeat"] == "10" and ds.GetLayerByName("textures").GetFeatureCount() == 0
