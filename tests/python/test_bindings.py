@@ -918,3 +918,17 @@ def test_scene_save_load_renders_the_same_and_notices_a_changed_input(tmp_path):
         ts.Scene.load(str(tmp_path / "scene.gpkg"))
     assert "parcels.gpkg" in str(ei.value) and "out of date" in str(ei.value)
     ts.Scene.load(str(tmp_path / "scene.gpkg"), check=ts.Scene.CHECK_NONE).close()
+
+
+def test_render_window_is_the_frames_sub_rectangle(tmp_path):
+    with ts.Scene() as s:
+        s.read_parcels(os.path.join(SAMPLE, "parcels.gpkg"))
+        s.read_elevation(os.path.join(SAMPLE, "elevation.gpkg"))
+        s.read_textures(os.path.join(SAMPLE, "textures.csv"))
+        s.run(methods=("flatten",))
+        full = s.render(width=120, height=80, spp=1)
+        part = s.render(width=120, height=80, spp=1, window=(32, 16, 50, 40))
+        assert part.rgba.shape == (40, 50, 4)
+        assert np.array_equal(part.rgba, full.rgba[16:56, 32:82])
+        with pytest.raises(ts.MisuseError):
+            s.render(width=120, height=80, spp=1, window=(8, 0, 10, 10))

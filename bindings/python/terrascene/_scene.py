@@ -982,6 +982,8 @@ class Scene:
             raise ValueError("render: width and height must be positive, got %d x %d" % (w, h))
         if camera is None:
             camera = self.camera_default(w / h)
+        if o.window[2] > 0:  # a window of the w x h frame: the buffers are its size
+            w, h = int(o.window[2]), int(o.window[3])
         want = set(buffers)
         if rgba is None and "rgba" in want:
             rgba = np.zeros((h, w, 4), np.uint8)
