@@ -901,10 +901,8 @@ static int take(sfr *r, const char *name, const char *type, size_t count, void *
                                "scene file '%s': array %s holds %zu values of %zu bytes, expected %zu of %s: the "
                                "file is damaged",
                                r->path, name, r->arr[i].count, r->arr[i].esize, count, type);
-            *out = r->arr[i].data;
+            *out = r->arr[i].data; /* NULL for an empty array */
             r->arr[i].data = NULL;
-            if (!*out && count == 0)
-                return TRS_OK;
             return TRS_OK;
         }
     return trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': array %s is missing: the file is damaged", r->path, name);
