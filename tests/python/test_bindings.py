@@ -932,3 +932,29 @@ def test_render_window_is_the_frames_sub_rectangle(tmp_path):
         assert np.array_equal(part.rgba, full.rgba[16:56, 32:82])
         with pytest.raises(ts.MisuseError):
             s.render(width=120, height=80, spp=1, window=(8, 0, 10, 10))
+
+
+def test_animation_writes_frames_gdal_counts(tmp_path):
+    frames = [np.full((24, 32, 3), v, np.uint8) for v in (0, 120, 250)]
+    frames[1][:, :16] = (200, 30, 30)
+    with ts.Animation(str(tmp_path / "a.gif"), 32, 24, fps=5) as a:
+        for f in frames:
+            a.add(f)
+    ds = gdal_open(tmp_path / "a.gif")
+    assert ds.RasterCount == 3 and (ds.RasterXSize, ds.RasterYSize) == (32, 24)
+    ct = ds.GetRasterBand(2).GetColorTable() or ds.GetRasterBand(1).GetColorTable()
+    lut = np.array([ct.GetColorEntry(i)[:3] for i in range(ct.GetCount())])
+    got = lut[ds.GetRasterBand(2).ReadAsArray()]
+    assert np.abs(got.astype(int) - frames[1]).max() <= 8
+    with pytest.raises(ValueError):
+        with ts.Animation(str(tmp_path / "b.gif"), 32, 24) as b:
+            b.add(np.zeros((10, 10, 3), np.uint8))
+    assert not (tmp_path / "b.gif").exists()
+    with pytest.raises(ts.FileError):
+        ts.Animation(str(tmp_path / "c.png"), 32, 24)
+
+
+def gdal_open(path):
+    from osgeo import gdal
+    gdal.UseExceptions()
+    return gdal.Open(str(path))

@@ -21,7 +21,7 @@ from ._lib import (TRS_FID_MISS, TRS_FID_OUTSIDE, TRS_MAP_FLATTEN, TRS_MAP_PROJE
                    LibraryNotFoundError, MisuseError, NoMemoryError, NotAvailableError,
                    NumericError, TerrasceneError, has)
 from ._lib import ERRORS as _ERRORS
-from ._scene import (Camera, Distortion, FlattenOptions, RenderOptions, RenderResult,
+from ._scene import (Animation, Camera, Distortion, FlattenOptions, RenderOptions, RenderResult,
                      RenderStats, Scene, SceneInfo, TinOptions, TinView, UVView, View,
                      debug_fail_alloc_after, errstr, geodesic, mesh_distortion, mesh_flatten,
                      read_texture_table, texture_table_from_rows, write_field, write_geotiff,
@@ -49,5 +49,5 @@ __all__ = [
     "TRS_MAP_PROJECTION", "has", "version", "errstr", "set_threads", "set_mem_budget",
     "take_warnings", "debug_fail_alloc_after", "geodesic", "mesh_flatten", "mesh_distortion",
     "snr_rms", "library_path", "read_texture_table", "texture_table_from_rows", "write_field",
-    "write_image", "write_geotiff",
+    "write_image", "write_geotiff", "Animation",
 ]

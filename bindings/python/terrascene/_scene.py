@@ -1240,6 +1240,61 @@ def write_geotiff(path, img, geotransform, crs=None):
          _ptr(a, c_uint8), a.strides[0], gt, _enc(crs))
 
 
+class Animation:
+    """An animated GIF written frame by frame (``trs_animation_*``): the file
+    replaces ``path`` only at :meth:`close` (an exception inside ``with``
+    drops it).
+
+    Examples
+    --------
+    >>> with Animation("orbit.gif", 320, 200, fps=12) as a:   # doctest: +SKIP
+    ...     for az in range(0, 360, 10):
+    ...         a.add(scene.render(width=320, height=200, camera=cam_at(az)).rgba)
+    """
+
+    def __init__(self, path, width, height, fps=10.0):
+        h = ctypes.c_void_p()
+        call("trs_animation_begin", os.fsencode(path), int(width), int(height), float(fps), byref(h))
+        self._h, self.width, self.height = h, int(width), int(height)
+
+    def add(self, img):
+        """Append an (h, w, 3|4) uint8 frame (alpha dropped)."""
+        if not self._h:
+            raise MisuseError("terrascene: the animation is closed", _lib.TRS_ERR_MISUSE)
+        a = _pixels(img)
+        if a.shape[:2] != (self.height, self.width) or a.shape[2] not in (3, 4):
+            raise ValueError("frame: expected (%d, %d, 3|4), got %s" % (self.height, self.width, a.shape))
+        call("trs_animation_add_frame", self._h, a.shape[2], _ptr(a, c_uint8), a.strides[0])
+
+    def close(self):
+        """Finish the file (idempotent)."""
+        h, self._h = self._h, None
+        if h:
+            call("trs_animation_end", h)
+
+    def abort(self):
+        """Drop the unfinished file."""
+        h, self._h = self._h, None
+        if h:
+            lib().trs_animation_abort(h)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, *exc):
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+        return False
+
+    def __del__(self):
+        try:
+            self.abort()
+        except Exception:  # noqa: BLE001 - interpreter shutdown
+            pass
+
+
 def snr_rms(reference, test, mask=None):
     """SNR_rms = sqrt(sum ref^2 / sum (ref - test)^2) over the mask.
 
