@@ -149,6 +149,14 @@ TRS_API int trs_ctx_set_log(trs_ctx *ctx, trs_log_fn fn, void *user);
 /** Free a plain buffer the core allocated (NULL: no-op).  Since 0.1. */
 TRS_API void trs_free(void *ptr);
 
+/** The library's allocator, for front ends whose buffers go to or come
+ *  from the library (released with trs_free): the core's own wrapper, so
+ *  trs_debug_fail_alloc_after reaches them too.  trs_alloc_resize is
+ *  realloc of @p count x @p size bytes with the product checked for
+ *  overflow.  NULL on failure (the old block is then kept).  Since 0.2. */
+TRS_API void *trs_alloc(size_t size);
+TRS_API void *trs_alloc_resize(void *ptr, size_t count, size_t size);
+
 /** TEST ONLY.  Make the @p n-th allocation from now on (0 = the next) fail,
  *  on this thread; n < 0 disarms.  Returns the number of allocations made
  *  on this thread since the last call (so tests can count a constructor's
@@ -980,12 +988,25 @@ typedef struct trs_render_opts {
     int composite_sky;     /**< non-zero: the sky is composited into rgba where rays miss
                                 (alpha 255 everywhere); 0 (default): straight alpha, alpha =
                                 covered share of the pixel, 0 where nothing was hit */
+    /** A window of the width x height frame to render: x, y, w, h in pixels
+     *  (w = 0, the default: the whole frame).  The buffers are then w x h
+     *  and get exactly the pixels of the whole frame's render there (the
+     *  camera is the whole frame's), so a large image can be rendered and
+     *  written band by band in bounded memory.  x and y must be multiples
+     *  of TRS_RENDER_WINDOW_ALIGN; the window must lie inside the frame.
+     *  Since 0.2. */
+    int window[4];
 } trs_render_opts;
+
+/** Alignment of trs_render_opts.window's x and y (pixels): the renderer
+ *  traces 8 x 8-pixel groups (16 x 16 in preview). */
+#define TRS_RENDER_WINDOW_ALIGN 16
 
 TRS_API void trs_render_opts_init(trs_render_opts *opts);
 
-/** Output buffers, caller-provided (NULL: not wanted), width x height,
- *  row-major from the top row.  In preview mode the buffers are still
+/** Output buffers, caller-provided (NULL: not wanted), width x height (the
+ *  window's w x h when trs_render_opts.window is set), row-major from the
+ *  top row.  In preview mode the buffers are still
  *  width x height (each preview pixel covers 2x2). */
 typedef struct trs_render_buffers {
     uint8_t *rgba;        /**< RGBA8 straight alpha, alpha 0 where nothing was hit */
@@ -1417,6 +1438,139 @@ TRS_API int trs_scene_read_parcel_numbers(trs_ctx *ctx, const trs_scene *scene, 
 
 /** Monotonic clock in seconds (for front ends' timings).  Since 0.2. */
 TRS_API double trs_clock_seconds(void);
+
+/* ======================================================================
+ * Scene files: build once, render many (scenefile.c)
+ * ==================================================================== */
+
+/** What trs_scene_save records besides the scene.  trs_scene_save_opts_init:
+ *  nothing. */
+typedef struct trs_scene_save_opts {
+    /** The inputs the scene was built from ("PATH[:LAYER]", as given to the
+     *  readers): each file of each (a Shapefile's parts, a raster's
+     *  side-cars, as GDAL lists them) is recorded with its absolute path,
+     *  size, modification time and SHA-256 so that trs_scene_load can tell
+     *  when one changed.  The texture images of the table are recorded
+     *  too, always. */
+    size_t ninputs;
+    const char *const *inputs;
+    const char *const *input_roles; /**< per input: "parcels", "elevation",
+                                         "textures"... (NULL: "input") */
+    /** Build settings to record, "key=value" lines (table
+     *  terrascene_settings, for the user and for reports; NULL: none). */
+    const char *settings;
+} trs_scene_save_opts;
+
+TRS_API void trs_scene_save_opts_init(trs_scene_save_opts *opts);
+
+/** Write everything a render needs to the GeoPackage @p path, through a
+ *  temporary file that replaces it only when complete.  Layers a GIS user
+ *  can open: "tin" (one Polygon Z per triangle, working CRS: parcel_fid,
+ *  NULL outside; vegetation and texture of its parcel; flatten_u0..v2 and
+ *  projection_u0..v2, the corners' texture coordinates of each mapping
+ *  built, and flatten_part / projection_part, the surface index), "parcels"
+ *  (MultiPolygon, parcel_fid, the vegetation areas, the selected
+ *  vegetation, texture_id and texture), the attribute tables "textures"
+ *  (id, vegetation, path), "terrascene_inputs" (role, path, size, mtime_ns,
+ *  sha256), "terrascene_settings" (key, value: format version, working
+ *  CRS, origin, the mappings' options, the caller's settings) and
+ *  "terrascene_arrays" (name, type, count, data: the same TIN, mappings,
+ *  selection and parcels as exact little-endian arrays, which
+ *  trs_scene_load reads; editing the GIS layers does not change a load).
+ *  Needs the TIN (not a scene from a mesh); saves each mapping built and
+ *  the selection when made.  An output that is one of the inputs is
+ *  refused.
+ *  @return TRS_OK, TRS_ERR_MISUSE (NULL, no TIN, a mesh scene),
+ *  TRS_ERR_IO (the file, an input that cannot be read for its hash),
+ *  TRS_ERR_NOMEM.  Reads the scene only.  Since 0.2. */
+TRS_API int trs_scene_save(trs_ctx *ctx, const trs_scene *scene, const char *path,
+                           const trs_scene_save_opts *opts);
+
+/** How trs_scene_load treats the recorded inputs. */
+enum trs_scene_check {
+    /** An input whose size, or modification time and SHA-256, differ from
+     *  the record (or that is missing) is TRS_ERR_INPUT naming the file
+     *  and what changed; a changed texture image is a warning only (images
+     *  are read when rendering, so the render uses the new one). */
+    TRS_SCENE_CHECK_INPUTS = 0,
+    /** Changed inputs are warnings; the saved scene is loaded as it is. */
+    TRS_SCENE_CHECK_WARN = 1,
+    /** No check. */
+    TRS_SCENE_CHECK_NONE = 2
+};
+
+/** What trs_scene_load reads.  trs_scene_load_opts_init: check the
+ *  inputs, every mapping. */
+typedef struct trs_scene_load_opts {
+    int check;          /**< enum trs_scene_check */
+    /** Mappings to read: bits 1u << TRS_MAP_FLATTEN / PROJECTION; 0 = every
+     *  one saved.  A render needs only its own: the other is not read (a
+     *  third of the file on a large TIN). */
+    unsigned methods;
+} trs_scene_load_opts;
+
+TRS_API void trs_scene_load_opts_init(trs_scene_load_opts *opts);
+
+/** Read a scene file written by trs_scene_save into a new scene that holds
+ *  the working CRS, origin, parcels, selection, texture table, TIN and
+ *  the mappings asked for exactly as saved (bit for bit): renders,
+ *  cameras, exports and queries on it give what they gave on the saved
+ *  scene.  It has no elevation inputs: rebuilding its TIN is refused.
+ *  Texture images are read from their recorded paths when rendering.
+ *  @param opts  NULL: trs_scene_load_opts_init's defaults.
+ *  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_IO (not a terrascene scene file,
+ *  a newer format, a damaged array: the message names the file and the
+ *  array), TRS_ERR_INPUT (changed inputs, see enum trs_scene_check),
+ *  TRS_ERR_NOMEM.  *out NULL on failure; free with trs_scene_destroy.
+ *  Since 0.2. */
+TRS_API int trs_scene_load(trs_ctx *ctx, const char *path, const trs_scene_load_opts *opts,
+                           trs_scene **out);
+
+/** An animation being written (several frames of one size), e.g. an orbit
+ *  of rendered views.  Frames go to the file as they come (memory: one
+ *  frame), through a temporary file beside the target that replaces it
+ *  only at trs_animation_end.  Since 0.2. */
+typedef struct trs_animation trs_animation;
+
+/** Start an animation @p path of @p w x @p h frames at @p fps frames per
+ *  second (looping).  Format by extension: .gif (OpenImageIO's GIF writer:
+ *  256 colours per frame).  *out NULL on failure.
+ *  @return TRS_OK, TRS_ERR_MISUSE (size, fps), TRS_ERR_IO (a format
+ *  without frames, the folder not writable), TRS_ERR_NOMEM. */
+TRS_API int trs_animation_begin(trs_ctx *ctx, const char *path, int w, int h, double fps,
+                                trs_animation **out);
+/** Append a frame of @p channels (3 or 4; alpha is dropped) 8-bit
+ *  channels, rows of @p row_stride bytes (0: w * channels) from the top.
+ *  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_IO. */
+TRS_API int trs_animation_add_frame(trs_ctx *ctx, trs_animation *anim, int channels,
+                                    const uint8_t *px, size_t row_stride);
+/** Finish: close, check and rename into place; frees @p anim whatever the
+ *  result.  @return TRS_OK, TRS_ERR_MISUSE (no frame), TRS_ERR_IO. */
+TRS_API int trs_animation_end(trs_ctx *ctx, trs_animation *anim);
+/** Drop an unfinished animation (the target is untouched); NULL: no-op. */
+TRS_API void trs_animation_abort(trs_animation *anim);
+
+/** An image written band by band (rows top to bottom), for stills larger
+ *  than memory wants whole: PNG (rows through libpng), TIFF (strips of 16
+ *  rows), JPEG; memory is the caller's band.  Through a temporary file
+ *  beside @p path that replaces it only at trs_image_stream_end, when every
+ *  row was written.  Since 0.2. */
+typedef struct trs_image_stream trs_image_stream;
+
+/** Start @p path: @p w x @p h pixels of @p channels (1, 3 or 4) 8-bit
+ *  channels (format by extension).  *out NULL on failure.
+ *  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_IO, TRS_ERR_NOMEM. */
+TRS_API int trs_image_stream_begin(trs_ctx *ctx, const char *path, int w, int h, int channels,
+                                   trs_image_stream **out);
+/** The next @p nrows rows, @p row_stride bytes apart (0: w * channels).
+ *  @return TRS_OK, TRS_ERR_MISUSE (more rows than are left), TRS_ERR_IO. */
+TRS_API int trs_image_stream_write(trs_ctx *ctx, trs_image_stream *st, int nrows,
+                                   const uint8_t *px, size_t row_stride);
+/** Finish: every row written, closed, checked, renamed into place; frees
+ *  @p st whatever the result.  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_IO. */
+TRS_API int trs_image_stream_end(trs_ctx *ctx, trs_image_stream *st);
+/** Drop an unfinished image (the target is untouched); NULL: no-op. */
+TRS_API void trs_image_stream_abort(trs_image_stream *st);
 
 #ifdef __cplusplus
 }

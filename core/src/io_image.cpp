@@ -6,6 +6,7 @@
 #include <OpenImageIO/imageio.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -341,4 +342,187 @@ extern "C" int io_image_write(trs_ctx *ctx, const char *path, int w, int h, int 
     } catch (...) {
         return trs_err(ctx, TRS_ERR_IO, "cannot write image '%s': unknown error", path);
     }
+}
+
+/* ---- multi-frame images (scenefile_anim.c: trs_animation_*) -------------
+ * OIIO writes one subimage per frame (ImageOutput::AppendSubimage), so a
+ * frame goes to the file as soon as it is rendered: memory is one frame. */
+struct io_anim {
+    std::unique_ptr<ImageOutput> out;
+    ImageSpec spec;
+    std::string path;
+    int frames;
+    std::vector<uint8_t> rgb;
+};
+
+extern "C" int io_anim_open(trs_ctx *ctx, const char *path, int w, int h, double fps, io_anim **out)
+{
+    *out = nullptr;
+    try {
+        std::unique_ptr<io_anim> a(new io_anim());
+        a->out = ImageOutput::create(path);
+        if (!a->out) {
+            std::string e = OIIO::geterror();
+            return trs_err(ctx, TRS_ERR_IO, "cannot write animation '%s': %s", path, e.c_str());
+        }
+        if (!a->out->supports("multiimage") || !a->out->supports("appendsubimage"))
+            return trs_err(ctx, TRS_ERR_IO, "cannot write animation '%s': the %s format holds one image, not frames "
+                                            "(use .gif)", path, a->out->format_name());
+        a->spec = ImageSpec(w, h, 3, TypeDesc::UINT8);
+        int num = (int)std::lround(fps * 100.0), den = 100;
+        int rat[2] = {num > 0 ? num : 1, den};
+        a->spec.attribute("FramesPerSecond", OIIO::TypeRational, rat);
+        a->spec.attribute("oiio:LoopCount", 0); /* loop forever */
+        a->path = path;
+        a->frames = 0;
+        a->rgb.resize((size_t)w * (size_t)h * 3);
+        *out = a.release();
+        return TRS_OK;
+    } catch (const std::bad_alloc &) {
+        return trs_err(ctx, TRS_ERR_NOMEM, "animation '%s': out of memory", path);
+    } catch (const std::exception &e) {
+        return trs_err(ctx, TRS_ERR_IO, "cannot write animation '%s': %s", path, e.what());
+    } catch (...) {
+        return trs_err(ctx, TRS_ERR_IO, "cannot write animation '%s': unknown error", path);
+    }
+}
+
+extern "C" int io_anim_add(trs_ctx *ctx, io_anim *a, int channels, const uint8_t *px, size_t row_stride)
+{
+    try {
+        int w = a->spec.width, h = a->spec.height;
+        size_t rs = row_stride ? row_stride : (size_t)w * (size_t)channels;
+        for (int y = 0; y < h; y++)
+            for (int x = 0; x < w; x++)
+                for (int c = 0; c < 3; c++)
+                    a->rgb[((size_t)y * (size_t)w + (size_t)x) * 3 + (size_t)c] =
+                        px[(size_t)y * rs + (size_t)x * (size_t)channels + (size_t)c];
+        if (!a->out->open(a->path, a->spec, a->frames ? ImageOutput::AppendSubimage : ImageOutput::Create)) {
+            std::string e = a->out->geterror();
+            return trs_err(ctx, TRS_ERR_IO, "cannot write frame %d of animation '%s': %s", a->frames + 1,
+                           a->path.c_str(), e.c_str());
+        }
+        if (!a->out->write_image(TypeDesc::UINT8, a->rgb.data())) {
+            std::string e = a->out->geterror();
+            return trs_err(ctx, TRS_ERR_IO, "cannot write frame %d of animation '%s': %s", a->frames + 1,
+                           a->path.c_str(), e.c_str());
+        }
+        a->frames++;
+        return TRS_OK;
+    } catch (const std::exception &e) {
+        return trs_err(ctx, TRS_ERR_IO, "cannot write animation '%s': %s", a->path.c_str(), e.what());
+    } catch (...) {
+        return trs_err(ctx, TRS_ERR_IO, "cannot write animation '%s': unknown error", a->path.c_str());
+    }
+}
+
+extern "C" int io_anim_close(trs_ctx *ctx, io_anim *a)
+{
+    int rc = TRS_OK;
+    if (!a)
+        return TRS_OK;
+    try {
+        if (a->frames && !a->out->close()) {
+            std::string e = a->out->geterror();
+            rc = trs_err(ctx, TRS_ERR_IO, "cannot finish animation '%s': %s", a->path.c_str(), e.c_str());
+        }
+        if (!a->frames)
+            rc = trs_err(ctx, TRS_ERR_MISUSE, "animation '%s': no frames", a->path.c_str());
+    } catch (...) {
+        rc = trs_err(ctx, TRS_ERR_IO, "cannot finish animation '%s'", a->path.c_str());
+    }
+    delete a;
+    return rc;
+}
+
+/* ---- an image written band by band (scenefile_anim.c: trs_image_stream_*) --
+ * OIIO's PNG and TIFF writers take scanlines in order and write them out
+ * (PNG rows through libpng, TIFF strips): memory is the caller's band. */
+struct io_stream {
+    std::unique_ptr<ImageOutput> out;
+    std::string path;
+    int w, h, channels, y;
+};
+
+extern "C" int io_stream_open(trs_ctx *ctx, const char *path, int w, int h, int channels, io_stream **out)
+{
+    *out = nullptr;
+    try {
+        std::unique_ptr<io_stream> s(new io_stream());
+        s->out = ImageOutput::create(path);
+        if (!s->out) {
+            std::string e = OIIO::geterror();
+            return trs_err(ctx, TRS_ERR_IO, "cannot write image '%s': %s", path, e.c_str());
+        }
+        std::string fmt = s->out->format_name();
+        if (channels == 4 && fmt == "jpeg")
+            return trs_err(ctx, TRS_ERR_IO, "cannot write image '%s': JPEG has no alpha channel", path);
+        ImageSpec spec(w, h, channels, TypeDesc::UINT8);
+        if (fmt == "jpeg")
+            spec.attribute("CompressionQuality", 92);
+        if (fmt == "tiff")
+            spec.attribute("tiff:RowsPerStrip", 16);
+        if (channels == 4) {
+            spec.alpha_channel = 3;
+            spec.attribute("oiio:UnassociatedAlpha", 1);
+        }
+        if (!s->out->open(path, spec)) {
+            std::string e = s->out->geterror();
+            return trs_err(ctx, TRS_ERR_IO, "cannot write image '%s': %s", path, e.c_str());
+        }
+        s->path = path;
+        s->w = w;
+        s->h = h;
+        s->channels = channels;
+        s->y = 0;
+        *out = s.release();
+        return TRS_OK;
+    } catch (const std::bad_alloc &) {
+        return trs_err(ctx, TRS_ERR_NOMEM, "image '%s': out of memory", path);
+    } catch (const std::exception &e) {
+        return trs_err(ctx, TRS_ERR_IO, "cannot write image '%s': %s", path, e.what());
+    } catch (...) {
+        return trs_err(ctx, TRS_ERR_IO, "cannot write image '%s': unknown error", path);
+    }
+}
+
+extern "C" int io_stream_write(trs_ctx *ctx, io_stream *s, int nrows, const uint8_t *px, size_t row_stride)
+{
+    try {
+        size_t rs = row_stride ? row_stride : (size_t)s->w * (size_t)s->channels;
+        if (nrows < 0 || nrows > s->h - s->y)
+            return trs_err(ctx, TRS_ERR_MISUSE, "image '%s': %d rows more than the %d left", s->path.c_str(), nrows,
+                           s->h - s->y);
+        if (nrows && !s->out->write_scanlines(s->y, s->y + nrows, 0, TypeDesc::UINT8, px,
+                                              (OIIO::stride_t)s->channels, (OIIO::stride_t)rs)) {
+            std::string e = s->out->geterror();
+            return trs_err(ctx, TRS_ERR_IO, "cannot write image '%s' (rows %d-%d): %s", s->path.c_str(), s->y,
+                           s->y + nrows - 1, e.c_str());
+        }
+        s->y += nrows;
+        return TRS_OK;
+    } catch (const std::exception &e) {
+        return trs_err(ctx, TRS_ERR_IO, "cannot write image '%s': %s", s->path.c_str(), e.what());
+    } catch (...) {
+        return trs_err(ctx, TRS_ERR_IO, "cannot write image '%s': unknown error", s->path.c_str());
+    }
+}
+
+extern "C" int io_stream_close(trs_ctx *ctx, io_stream *s)
+{
+    int rc = TRS_OK;
+    if (!s)
+        return TRS_OK;
+    try {
+        if (s->y != s->h)
+            rc = trs_err(ctx, TRS_ERR_IO, "image '%s': %d of %d rows written", s->path.c_str(), s->y, s->h);
+        if (!s->out->close() && rc == TRS_OK) {
+            std::string e = s->out->geterror();
+            rc = trs_err(ctx, TRS_ERR_IO, "cannot finish image '%s': %s", s->path.c_str(), e.c_str());
+        }
+    } catch (...) {
+        rc = trs_err(ctx, TRS_ERR_IO, "cannot finish image '%s'", s->path.c_str());
+    }
+    delete s;
+    return rc;
 }

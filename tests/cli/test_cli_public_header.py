@@ -30,6 +30,8 @@ def local_includes(path, seen=None):
 
 def listed_in_architecture():
     arch = (ROOT / "ARCHITECTURE.md").read_text()
+    if "CLI files still include private headers" not in arch:
+        return set()  # none does
     section = arch[arch.index("CLI files still include private headers"):]
     section = section[:section.index("\n- ")] if "\n- " in section else section
     section = section.split(";")[0]  # the files named before the ';' still include them

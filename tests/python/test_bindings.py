@@ -887,3 +887,74 @@ def test_stage_runner_matches_the_stages_one_by_one(textures):
             c.run(progress=stop)
         c.run()                       # and the scene is still usable
         assert c.uv("flatten").uv.shape[0] == c.info().tin_triangles
+
+
+# ---- scene files (trs_scene_save / trs_scene_load) -----------------------------
+
+SAMPLE = os.path.join(ROOT, "samples", "hilla")
+
+
+@needs("trs_scene_save", "trs_scene_load")
+def test_scene_save_load_renders_the_same_and_notices_a_changed_input(tmp_path):
+    shutil.copy(os.path.join(SAMPLE, "parcels.gpkg"), tmp_path / "parcels.gpkg")
+    with ts.Scene() as s:
+        s.read_parcels(str(tmp_path / "parcels.gpkg"))
+        s.read_elevation(os.path.join(SAMPLE, "elevation.gpkg"))
+        s.read_textures(os.path.join(SAMPLE, "textures.csv"))
+        s.run(methods=("flatten", "projection"))
+        want = s.render(width=160, height=100)
+        tin = s.tin(copy=True)
+        s.save(str(tmp_path / "scene.gpkg"), inputs=[("parcels", str(tmp_path / "parcels.gpkg"))],
+               settings={"note": "bindings test"})
+    with ts.Scene.load(str(tmp_path / "scene.gpkg")) as s2:
+        got = s2.render(width=160, height=100)
+        assert np.array_equal(got.rgba, want.rgba)
+        t2 = s2.tin(copy=True)
+        assert np.array_equal(t2.xyz, tin.xyz) and np.array_equal(t2.tris, tin.tris)
+        assert s2.info().tin_triangles == tin.tris.shape[0]
+    with open(tmp_path / "parcels.gpkg", "ab") as f:  # the recorded input grows
+        f.write(b"\0" * 4096)
+    with pytest.raises(ts.InputError) as ei:
+        ts.Scene.load(str(tmp_path / "scene.gpkg"))
+    assert "parcels.gpkg" in str(ei.value) and "out of date" in str(ei.value)
+    ts.Scene.load(str(tmp_path / "scene.gpkg"), check=ts.Scene.CHECK_NONE).close()
+
+
+def test_render_window_is_the_frames_sub_rectangle(tmp_path):
+    with ts.Scene() as s:
+        s.read_parcels(os.path.join(SAMPLE, "parcels.gpkg"))
+        s.read_elevation(os.path.join(SAMPLE, "elevation.gpkg"))
+        s.read_textures(os.path.join(SAMPLE, "textures.csv"))
+        s.run(methods=("flatten",))
+        full = s.render(width=120, height=80, spp=1)
+        part = s.render(width=120, height=80, spp=1, window=(32, 16, 50, 40))
+        assert part.rgba.shape == (40, 50, 4)
+        assert np.array_equal(part.rgba, full.rgba[16:56, 32:82])
+        with pytest.raises(ts.MisuseError):
+            s.render(width=120, height=80, spp=1, window=(8, 0, 10, 10))
+
+
+def test_animation_writes_frames_gdal_counts(tmp_path):
+    frames = [np.full((24, 32, 3), v, np.uint8) for v in (0, 120, 250)]
+    frames[1][:, :16] = (200, 30, 30)
+    with ts.Animation(str(tmp_path / "a.gif"), 32, 24, fps=5) as a:
+        for f in frames:
+            a.add(f)
+    ds = gdal_open(tmp_path / "a.gif")
+    assert ds.RasterCount == 3 and (ds.RasterXSize, ds.RasterYSize) == (32, 24)
+    ct = ds.GetRasterBand(2).GetColorTable() or ds.GetRasterBand(1).GetColorTable()
+    lut = np.array([ct.GetColorEntry(i)[:3] for i in range(ct.GetCount())])
+    got = lut[ds.GetRasterBand(2).ReadAsArray()]
+    assert np.abs(got.astype(int) - frames[1]).max() <= 8
+    with pytest.raises(ValueError):
+        with ts.Animation(str(tmp_path / "b.gif"), 32, 24) as b:
+            b.add(np.zeros((10, 10, 3), np.uint8))
+    assert not (tmp_path / "b.gif").exists()
+    with pytest.raises(ts.FileError):
+        ts.Animation(str(tmp_path / "c.png"), 32, 24)
+
+
+def gdal_open(path):
+    from osgeo import gdal
+    gdal.UseExceptions()
+    return gdal.Open(str(path))

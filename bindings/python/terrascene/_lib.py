@@ -237,6 +237,16 @@ class trs_run_opts(Structure):
                 ("methods", c_uint), ("prepare", c_int), _SLACK]
 
 
+class trs_scene_save_opts(Structure):
+    # scene files (scene engineer's block)
+    _fields_ = [("ninputs", c_size_t), ("inputs", POINTER(c_char_p)),
+                ("input_roles", POINTER(c_char_p)), ("settings", c_char_p), _SLACK]
+
+
+class trs_scene_load_opts(Structure):
+    _fields_ = [("check", c_int), ("methods", c_uint), _SLACK]
+
+
 class trs_flatten_part(Structure):
     # read as an array the library owns: exact layout, no slack
     _fields_ = [("iterations", c_int), ("converged", c_int), ("energy", c_double),
@@ -263,7 +273,7 @@ class trs_render_opts(Structure):
                 ("smooth_normals", c_int), ("exaggeration", c_double), ("haze", c_double),
                 ("outlines", c_int), ("outline_width", c_double), ("sky_top", c_uint8 * 3),
                 ("sky_horizon", c_uint8 * 3), ("preview", c_int), ("stretch_max", c_double),
-                ("composite_sky", c_int), _SLACK]
+                ("composite_sky", c_int), ("window", c_int * 4), _SLACK]
 
 
 class trs_render_buffers(Structure):
@@ -382,6 +392,8 @@ FUNCTIONS = {
     "trs_ctx_set_mem_budget": (c_int, [c_ctx_p, c_size_t]),
     "trs_ctx_set_log": (c_int, [c_ctx_p, LOG_FN, c_void_p]),
     "trs_free": (None, [c_void_p]),
+    "trs_alloc": (c_void_p, [c_size_t]),
+    "trs_alloc_resize": (c_void_p, [c_void_p, c_size_t, c_size_t]),
     "trs_debug_fail_alloc_after": (c_long, [c_long]),
     # scene input
     "trs_scene_opts_init": (None, [_P(trs_scene_opts)]),
@@ -518,6 +530,19 @@ FUNCTIONS = {
     "trs_synth_free": (None, [_P(trs_synth_surface)]),
     "trs_fit_similarity": (c_int, [c_size_t, _dptr, _dptr, _dptr, _dptr]),
     "trs_apply_similarity": (None, [_dptr, c_size_t, _dptr, _dptr]),
+    # scene files (build once, render many)
+    "trs_scene_save_opts_init": (None, [_P(trs_scene_save_opts)]),
+    "trs_scene_save": (c_int, [c_ctx_p, c_scene_p, c_char_p, _P(trs_scene_save_opts)]),
+    "trs_scene_load_opts_init": (None, [_P(trs_scene_load_opts)]),
+    "trs_scene_load": (c_int, [c_ctx_p, c_char_p, _P(trs_scene_load_opts), _P(c_scene_p)]),
+    "trs_animation_begin": (c_int, [c_ctx_p, c_char_p, c_int, c_int, c_double, _P(c_void_p)]),
+    "trs_animation_add_frame": (c_int, [c_ctx_p, c_void_p, c_int, _P(c_uint8), c_size_t]),
+    "trs_animation_end": (c_int, [c_ctx_p, c_void_p]),
+    "trs_animation_abort": (None, [c_void_p]),
+    "trs_image_stream_begin": (c_int, [c_ctx_p, c_char_p, c_int, c_int, c_int, _P(c_void_p)]),
+    "trs_image_stream_write": (c_int, [c_ctx_p, c_void_p, c_int, _P(c_uint8), c_size_t]),
+    "trs_image_stream_end": (c_int, [c_ctx_p, c_void_p]),
+    "trs_image_stream_abort": (None, [c_void_p]),
 }
 
 

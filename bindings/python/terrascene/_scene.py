@@ -444,6 +444,79 @@ class Scene:
              _ptr(tris, c_int32), uvp, byref(h))
         return cls(_handle=h)
 
+    # -- scene files (trs_scene_save / trs_scene_load) ---------------------
+    CHECK_INPUTS, CHECK_WARN, CHECK_NONE = 0, 1, 2
+
+    @classmethod
+    def load(cls, path, check=0, methods=None):
+        """Open a scene file written by :meth:`save` or ``terrascene build``
+        (``trs_scene_load``): TIN, mappings, selection and texture table as
+        saved, nothing rebuilt.
+
+        Parameters
+        ----------
+        path : str
+            The GeoPackage scene file.
+        check : int
+            ``Scene.CHECK_INPUTS`` (default: an input changed since the build
+            raises :class:`InputError` naming it), ``Scene.CHECK_WARN`` (a
+            warning) or ``Scene.CHECK_NONE``.
+        methods : sequence of str, optional
+            Mappings to read ("flatten", "projection"); default all saved.
+
+        Examples
+        --------
+        >>> with Scene.load("scene.gpkg") as s:   # doctest: +SKIP
+        ...     img = s.render(width=640, height=400)
+        """
+        o = _lib.trs_scene_load_opts()
+        lib().trs_scene_load_opts_init(byref(o))
+        o.check = int(check)
+        if methods:
+            names = {"flatten": TRS_MAP_FLATTEN, "projection": TRS_MAP_PROJECTION}
+            for m in methods:
+                if m not in names:
+                    raise ValueError("methods: %r is not 'flatten' or 'projection'" % (m,))
+                o.methods |= 1 << names[m]
+        h = ctypes.c_void_p()
+        call("trs_scene_load", os.fsencode(path), byref(o), byref(h))
+        return cls(_handle=h)
+
+    def save(self, path, inputs=(), settings=None):
+        """Write this scene (its TIN built) as a scene file (``trs_scene_save``).
+
+        Parameters
+        ----------
+        path : str
+            GeoPackage to write (replaced only when complete).
+        inputs : sequence of (role, spec)
+            Input files to record (size, mtime, SHA-256) so that a later
+            :meth:`load` notices when they changed, e.g.
+            ``[("parcels", "parcels.gpkg"), ("elevation", "dem.tif")]``.
+            The texture images are recorded always.
+        settings : dict, optional
+            Build settings recorded as ``build.KEY`` in terrascene_settings.
+
+        Examples
+        --------
+        >>> s.save("scene.gpkg", inputs=[("parcels", "parcels.gpkg")])  # doctest: +SKIP
+        """
+        o = _lib.trs_scene_save_opts()
+        lib().trs_scene_save_opts_init(byref(o))
+        inputs = list(inputs)
+        specs = [os.fsencode(sp) for _, sp in inputs]
+        roles = [_enc(r) for r, _ in inputs]
+        arr_s = (c_char_p * max(len(specs), 1))(*specs)
+        arr_r = (c_char_p * max(len(roles), 1))(*roles)
+        o.ninputs = len(specs)
+        o.inputs = ctypes.cast(arr_s, ctypes.POINTER(c_char_p))
+        o.input_roles = ctypes.cast(arr_r, ctypes.POINTER(c_char_p))
+        text = None
+        if settings:
+            text = _enc("".join("%s=%s\n" % (k, v) for k, v in settings.items()))
+            o.settings = text
+        call("trs_scene_save", self.handle, os.fsencode(path), byref(o))
+
     # -- lifetime -----------------------------------------------------------
     @property
     def handle(self):
@@ -992,6 +1065,8 @@ class Scene:
             raise ValueError("render: width and height must be positive, got %d x %d" % (w, h))
         if camera is None:
             camera = self.camera_default(w / h)
+        if o.window[2] > 0:  # a window of the w x h frame: the buffers are its size
+            w, h = int(o.window[2]), int(o.window[3])
         want = set(buffers)
         if rgba is None and "rgba" in want:
             rgba = np.zeros((h, w, 4), np.uint8)
@@ -1246,6 +1321,61 @@ def write_geotiff(path, img, geotransform, crs=None):
     gt = (c_double * 6)(*[float(v) for v in geotransform])
     call("trs_image_write_geotiff", os.fsencode(path), a.shape[1], a.shape[0], a.shape[2],
          _ptr(a, c_uint8), a.strides[0], gt, _enc(crs))
+
+
+class Animation:
+    """An animated GIF written frame by frame (``trs_animation_*``): the file
+    replaces ``path`` only at :meth:`close` (an exception inside ``with``
+    drops it).
+
+    Examples
+    --------
+    >>> with Animation("orbit.gif", 320, 200, fps=12) as a:   # doctest: +SKIP
+    ...     for az in range(0, 360, 10):
+    ...         a.add(scene.render(width=320, height=200, camera=cam_at(az)).rgba)
+    """
+
+    def __init__(self, path, width, height, fps=10.0):
+        h = ctypes.c_void_p()
+        call("trs_animation_begin", os.fsencode(path), int(width), int(height), float(fps), byref(h))
+        self._h, self.width, self.height = h, int(width), int(height)
+
+    def add(self, img):
+        """Append an (h, w, 3|4) uint8 frame (alpha dropped)."""
+        if not self._h:
+            raise MisuseError("terrascene: the animation is closed", _lib.TRS_ERR_MISUSE)
+        a = _pixels(img)
+        if a.shape[:2] != (self.height, self.width) or a.shape[2] not in (3, 4):
+            raise ValueError("frame: expected (%d, %d, 3|4), got %s" % (self.height, self.width, a.shape))
+        call("trs_animation_add_frame", self._h, a.shape[2], _ptr(a, c_uint8), a.strides[0])
+
+    def close(self):
+        """Finish the file (idempotent)."""
+        h, self._h = self._h, None
+        if h:
+            call("trs_animation_end", h)
+
+    def abort(self):
+        """Drop the unfinished file."""
+        h, self._h = self._h, None
+        if h:
+            lib().trs_animation_abort(h)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, *exc):
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+        return False
+
+    def __del__(self):
+        try:
+            self.abort()
+        except Exception:  # noqa: BLE001 - interpreter shutdown
+            pass
 
 
 def snr_rms(reference, test, mask=None):
