@@ -91,13 +91,18 @@ $(B)/libterrascene.so: $(B)/libterrascene.so.$(SOMAJOR)
 $(AR_LIB): $(LIB_O)
 	rm -f $@ && ar rcs $@ $(LIB_O)
 
-# ---- CLI (links the static archive: it uses the io_ internals) -----------
-$(B)/obj/cli/%.o: core/cli/%.c core/include/terrascene.h $(wildcard core/cli/*.h) $(wildcard core/src/*.h)
+# ---- CLI: a thin front on the shared library --------------------------------
+# compiled with the public header only (-Icore/include, no core/src: a private
+# include fails to build) and linked against libterrascene.so (found beside
+# the binary, or in ../lib once installed)
+CLI_CFLAGS = -std=c11 -D_POSIX_C_SOURCE=200809L $(OPT) $(ARCH) -pthread $(WARN) -Icore/include -Icore/cli
+$(B)/obj/cli/%.o: core/cli/%.c core/include/terrascene.h $(wildcard core/cli/*.h)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_ALL) -Icore/cli -c $< -o $@
+	$(CC) $(CLI_CFLAGS) -c $< -o $@
 
-$(B)/terrascene: $(CLI_O) $(AR_LIB)
-	$(CC) -o $@ $(CLI_O) $(AR_LIB) $(LDLIBS_ALL)
+$(B)/terrascene: $(CLI_O) $(B)/libterrascene.so
+	$(CC) -o $@ $(CLI_O) -L$(B) -lterrascene -Wl,-rpath,'$$ORIGIN:$$ORIGIN/../lib' -lm -pthread \
+	  $(filter -fsanitize=%,$(LDLIBS_ALL))
 
 # ---- Intel Embree reference (optional: only where libembree-dev is installed) --
 # build/tools/embree_ref: the reference ray caster of tests/cli/test_embree_cli.py.

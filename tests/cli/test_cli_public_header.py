@@ -55,3 +55,18 @@ def test_command_includes_only_the_public_header(name):
     inc = local_includes(CLI / name)
     assert "terrascene.h" in inc or name == "compare_img.c"
     assert not (inc & PRIVATE), sorted(inc & PRIVATE)
+
+
+def test_cli_links_the_shared_library_which_exports_only_trs():
+    """Issue 11 item 6: build/terrascene is linked against libterrascene.so
+    (ldd names it) and the library's dynamic symbols are all trs_*."""
+    import subprocess
+    exe = ROOT / "build" / "terrascene"
+    so = ROOT / "build" / "libterrascene.so"
+    ldd = subprocess.run(["ldd", str(exe)], capture_output=True, text=True, check=True).stdout
+    assert "libterrascene.so.0 =>" in ldd, ldd
+    assert str((ROOT / "build").resolve()) in ldd.split("libterrascene.so.0 =>")[1].split("\n")[0]
+    nm = subprocess.run(["nm", "-D", "--defined-only", str(so)], capture_output=True, text=True,
+                        check=True).stdout
+    names = [ln.split()[-1] for ln in nm.splitlines() if ln.strip() and ln.split()[1] in "TDBR"]
+    assert names and all(n.startswith("trs_") for n in names), [n for n in names if not n.startswith("trs_")]
