@@ -30,6 +30,7 @@ static const char *BUILD_HELP =
     "options: -o, --output SCENE.gpkg (required)\n"
     "         --scale fit|metric[:METRES] --refine N (texture coordinates, as render)\n"
     "         --dem-tolerance M (with a DEM, as render)\n"
+    "         --mix dominant|strips (mixed-crop parcels, as render; the strips are kept)\n"
     "         --json (a summary on stdout)\n";
 
 static int usage_err(const char *msg, const char *arg)
@@ -53,6 +54,7 @@ int cmd_build(int argc, char **argv)
     char settings[2048];
     int i, rc = 1, uv_scale = TRS_SCALE_FIT, refine = -1, json = 0;
     double uv_metres = 0, dem_tol = NAN;
+    int mix = TRS_MIX_DOMINANT;
     size_t n = 0;
     memset(&in, 0, sizeof in);
     cli_inputs_init(&in);
@@ -88,6 +90,11 @@ int cmd_build(int argc, char **argv)
             dem_tol = strtod(v, &end);
             if (end == v || *end || !(dem_tol >= 1e-6 && dem_tol <= 1e6))
                 return usage_err("--dem-tolerance wants metres in [1e-6, 1e6], got", v);
+            i++;
+        } else if (!strcmp(a, "--mix")) {
+            if (!v || (strcmp(v, "dominant") && strcmp(v, "strips")))
+                return usage_err("--mix wants dominant or strips, got", v ? v : "nothing");
+            mix = strcmp(v, "strips") ? TRS_MIX_DOMINANT : TRS_MIX_STRIPS;
             i++;
         } else if (!strcmp(a, "--json")) {
             json = 1;
@@ -128,6 +135,7 @@ int cmd_build(int argc, char **argv)
     trs_tin_opts_init(&tin_o);
     if (!isnan(dem_tol))
         tin_o.dem_tolerance = dem_tol;
+    tin_o.mix = mix;
     trs_run_opts_init(&run);
     run.tin_opts = &tin_o;
     run.select = in.textures != NULL;

@@ -562,6 +562,8 @@ static void write_arrays(sfw *w, const trs_scene *s)
     put_array(w, "tin_xyz", "f64", m->xyz, 3 * m->nv);
     put_array(w, "tin_tri", "i32", m->tri, 3 * m->nt);
     put_array(w, "tin_tri_parcel", "i32", m->tri_parcel, m->nt);
+    if (s->tri_veg) /* mixed-crop strips: per triangle its strip's vegetation field */
+        put_array(w, "tin_tri_veg", "i32", s->tri_veg, m->nt);
     {
         uint64_t *st = trs_mallocarray(m->nparcels + 2, sizeof *st);
         size_t p;
@@ -1217,6 +1219,13 @@ static int load_tin(sfr *r, trs_scene *s)
         int32_t p = m->tri_parcel[i];
         if (p < -1 || (p >= 0 && (size_t)p >= np))
             return damaged(r, "a TIN triangle names a parcel out of range");
+    }
+    if (has_array(r, "tin_tri_veg")) { /* mixed-crop strips (--mix strips) */
+        if ((rc = take(r, "tin_tri_veg", "i32", nt, (void **)&s->tri_veg)))
+            return rc;
+        for (i = 0; s->tri_veg && i < nt; i++)
+            if (s->tri_veg[i] < -1 || (s->tri_veg[i] >= 0 && (size_t)s->tri_veg[i] >= s->nveg))
+                return damaged(r, "a TIN triangle names a vegetation field out of range");
     }
     /* per triangle its parcel's fid, as trs_scene_build_tin makes it */
     s->tri_fid = trs_mallocarray(nt ? nt : 1, sizeof *s->tri_fid);

@@ -294,6 +294,28 @@ def test_render_shows_each_crop_in_its_share(land):
         assert near / n == pytest.approx(s, abs=0.02), v
 
 
+def test_scene_file_keeps_the_strips(land):
+    """build --mix strips, then render --scene: the same image, ids and
+    depth as render --mix strips from the inputs (the scene file carries each
+    triangle's strip), and unlike the dominant-crop render."""
+    common = ["--ortho", "--shade", "unlit", "--width", 320, "--height", 240]
+    scene = land / "mix_scene.gpkg"
+    r = run("build", *inputs(land), "--mix", "strips", "-o", scene)
+    assert r.returncode == 0, r.stderr
+    outs = {}
+    for name, args in (("direct", [*inputs(land), "--mix", "strips"]),
+                       ("scene", ["--scene", scene, "-q"]),
+                       ("dominant", inputs(land))):
+        img, ids = land / f"sc_{name}.png", land / f"sc_{name}.i64"
+        r = run("render", *args, *common, "--ids", ids, "-o", img)
+        assert r.returncode == 0, r.stderr
+        ds = gdal.Open(str(img))
+        outs[name] = (ds.ReadAsArray(), np.fromfile(ids, dtype="<i8"))
+    assert np.array_equal(outs["scene"][0], outs["direct"][0])
+    assert np.array_equal(outs["scene"][1], outs["direct"][1])
+    assert not np.array_equal(outs["dominant"][0], outs["direct"][0])
+
+
 def test_bad_mix_value_is_named(land):
     for cmd in ("tin", "render", "flatten"):
         r = run(cmd, *inputs(land), "--mix", "stripes", "-o", land / ("x.gpkg" if cmd == "tin" else "x.png"))
