@@ -57,6 +57,106 @@ static int brute(const float *vtx, const int32_t *tri, size_t nt, const bvh_ray 
     return best->tri >= 0;
 }
 
+/* The nearest triangle of the exact ray o + t d in long double (an
+ * independent computation: triple products of the corners relative to o);
+ * *margin gets the smallest barycentric coordinate of its hit. */
+static int32_t ref_nearest(const float *vtx, const int32_t *tri, size_t nt, const double o[3], const double d[3],
+                           double *margin)
+{
+    size_t i;
+    int32_t best = -1;
+    long double bt = INFINITY;
+    *margin = 0;
+    for (i = 0; i < nt; i++) {
+        long double p[3][3], l[3], sum, t, n[3];
+        int c, k;
+        for (c = 0; c < 3; c++)
+            for (k = 0; k < 3; k++)
+                p[c][k] = (long double)vtx[3 * tri[3 * i + (size_t)c] + (size_t)k] - o[k];
+        for (c = 0; c < 3; c++) {
+            const long double *a = p[(c + 1) % 3], *b = p[(c + 2) % 3];
+            l[c] = d[0] * (a[1] * b[2] - a[2] * b[1]) + d[1] * (a[2] * b[0] - a[0] * b[2]) +
+                   d[2] * (a[0] * b[1] - a[1] * b[0]);
+        }
+        sum = l[0] + l[1] + l[2];
+        if (sum == 0 || l[0] / sum < 0 || l[1] / sum < 0 || l[2] / sum < 0)
+            continue;
+        for (k = 0; k < 3; k++)
+            n[k] = 0;
+        for (c = 0; c < 3; c++) {
+            const long double *a = p[(c + 1) % 3], *b = p[(c + 2) % 3];
+            n[0] += a[1] * b[2] - a[2] * b[1];
+            n[1] += a[2] * b[0] - a[0] * b[2];
+            n[2] += a[0] * b[1] - a[1] * b[0];
+        }
+        t = (p[0][0] * n[0] + p[0][1] * n[1] + p[0][2] * n[2]) / sum;
+        if (t > 0 && t < bt) {
+            long double m = l[0] / sum;
+            m = l[1] / sum < m ? l[1] / sum : m;
+            m = l[2] / sum < m ? l[2] / sum : m;
+            bt = t;
+            best = (int32_t)i;
+            *margin = (double)m;
+        }
+    }
+    return best;
+}
+
+TEST(bvh_exact_rays_give_the_exact_nearest_triangle)
+{
+    /* pinhole packets from a far camera whose double origin and directions
+     * are not floats: single rays, packets and brute force agree, and a
+     * triangle other than the long-double nearest one is only taken when
+     * that one is entered within 1e-7 of its edge */
+    float *vtx;
+    int32_t *tri;
+    size_t nv, nt;
+    bvh *b = NULL;
+    int k, l, bad = 0, badref = 0, hits = 0;
+    grid_mesh(40, 100.0f, &vtx, &tri, &nv, &nt);
+    CHECK(bvh_build(NULL, vtx, nv, tri, nt, 2, &b) == TRS_OK);
+    for (k = 0; k < 100; k++) {
+        bvh_ray r[BVH_PACKET_MAX];
+        bvh_hit hp[BVH_PACKET_MAX];
+        const double o[3] = {-29000.3 - 7000 * frand(), -25000.7 - 3000 * frand(), 600.1 + 8000 * frand()};
+        const double c0[3] = {100 * frand(), 100 * frand(), 0};
+        const double px = 0.04 + 0.4 * frand();
+        for (l = 0; l < BVH_PACKET_MAX; l++) {
+            double d[3] = {c0[0] + px * (l % 8) - o[0], c0[1] + px * (l / 8) - o[1], c0[2] - o[2]}, len;
+            float of[3], df[3];
+            int q;
+            len = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+            for (q = 0; q < 3; q++) {
+                d[q] /= len;
+                of[q] = (float)o[q];
+                df[q] = (float)d[q];
+            }
+            bvh_ray_setup(&r[l], of, df);
+            bvh_ray_exact(&r[l], o, d);
+        }
+        bvh_intersect_packet(b, r, BVH_PACKET_MAX, 0.0f, hp);
+        for (l = 0; l < BVH_PACKET_MAX; l++) {
+            bvh_hit h1, hb;
+            double m = 0;
+            int32_t ref;
+            bvh_intersect(b, &r[l], 0.0f, INFINITY, &h1);
+            brute(vtx, tri, nt, &r[l], &hb);
+            if (h1.tri != hp[l].tri || hb.tri != h1.tri)
+                bad++;
+            ref = ref_nearest(vtx, tri, nt, r[l].od, r[l].dd, &m);
+            hits += ref >= 0;
+            if (ref != h1.tri && m > 1e-7)
+                badref++;
+        }
+    }
+    CHECK_EQ_INT(bad, 0);
+    CHECK_EQ_INT(badref, 0);
+    CHECK(hits > 1000);
+    bvh_destroy(b);
+    free(vtx);
+    free(tri);
+}
+
 TEST(bvh_empty_and_single)
 {
     bvh *b = NULL;
@@ -450,6 +550,7 @@ int main(void)
     RUN(bvh_packets_match_single_rays);
     RUN(bvh_big_packets_match_single_rays);
     RUN(bvh_packet_ties_pick_lowest_id);
+    RUN(bvh_exact_rays_give_the_exact_nearest_triangle);
     RUN(bvh_empty_and_single);
     RUN(bvh_matches_brute_force);
     RUN(bvh_build_independent_of_threads);
