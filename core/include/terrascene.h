@@ -941,7 +941,8 @@ typedef struct trs_render_stats {
  *  opts->composite_sky.  Progress is reported per tile; cancel returns
  *  TRS_ERR_CANCELLED with the buffers partly written.
  *  Builds the BVH on first use (not thread-safe then; call
- *  trs_scene_prepare_render first to render from several threads).
+ *  trs_scene_prepare_render first to render from several threads, or
+ *  trs_scene_render_prepared, which takes the scene const).
  *  @param stats  optional out.
  *  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_IO (a texture image),
  *  TRS_ERR_NOMEM, TRS_ERR_CANCELLED.  Since 0.1. */
@@ -957,6 +958,20 @@ TRS_API int trs_scene_render(trs_ctx *ctx, trs_scene *scene, const trs_camera *c
  *  with that exaggeration.  @return TRS_OK, TRS_ERR_MISUSE (no TIN),
  *  TRS_ERR_IO (a texture image), TRS_ERR_NOMEM.  Since 0.1. */
 TRS_API int trs_scene_prepare_render(trs_ctx *ctx, trs_scene *scene, int method);
+
+/* ---- rendering a prepared scene (render block) ---- */
+
+/** Render a prepared scene: the same image as trs_scene_render, but the
+ *  scene is const, so renders may run from several threads at once (each
+ *  with its own context) by the types.  Prepared means: rendered or
+ *  trs_scene_prepare_render'd before with what @p opts needs (the same
+ *  exaggeration, mapping method, outlines, stretch, textures); otherwise
+ *  TRS_ERR_MISUSE names what is missing and changes nothing.
+ *  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_NOMEM, TRS_ERR_CANCELLED.
+ *  Since 0.2. */
+TRS_API int trs_scene_render_prepared(trs_ctx *ctx, const trs_scene *scene, const trs_camera *cam,
+                                      const trs_render_opts *opts, const trs_render_buffers *bufs,
+                                      trs_render_stats *stats, trs_progress_fn progress, void *user);
 
 /* ======================================================================
  * Stage runner

@@ -645,3 +645,21 @@ nomem:
     return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_create_from_mesh: out of memory (%zu vertices, %zu triangles)",
                    nv, nt);
 }
+
+TRS_API int trs_scene_render_prepared(trs_ctx *ctx, const trs_scene *scene, const trs_camera *cam,
+                                      const trs_render_opts *opts, const trs_render_buffers *bufs,
+                                      trs_render_stats *stats, trs_progress_fn progress, void *user)
+{
+    trs_progress prog;
+    int r;
+    if (!ctx || !scene || !cam || !opts || !bufs)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_render_prepared: NULL argument");
+    if (stats)
+        memset(stats, 0, sizeof *stats);
+    if ((r = check_opts(ctx, opts, bufs)) != TRS_OK)
+        return r;
+    if ((r = scene_render_ready(ctx, scene, opts)) != TRS_OK)
+        return r;
+    trs_progress_init(&prog, progress, user);
+    return scene_render(ctx, scene, cam, opts, bufs, stats, progress ? &prog : NULL);
+}

@@ -547,3 +547,39 @@ int scene_render(trs_ctx *ctx, const trs_scene *s, const trs_camera *cam, const 
     trs_mfree(pimg);
     return r;
 }
+
+int scene_render_ready(trs_ctx *ctx, const trs_scene *s, const trs_render_opts *o)
+{
+    static const char *const what = "trs_scene_render_prepared: the scene is not prepared for these options";
+    const struct render_cache *rc = s->rcache;
+    int method = o->method == TRS_MAP_PROJECTION ? TRS_MAP_PROJECTION : TRS_MAP_FLATTEN;
+    size_t i;
+    if (!s->tin)
+        return trs_err(ctx, TRS_ERR_MISUSE, "%s: build the TIN first (trs_scene_build_tin)", what);
+    if (!rc)
+        return trs_err(ctx, TRS_ERR_MISUSE, "%s: call trs_scene_prepare_render or trs_scene_render first", what);
+    if (rc->exag != o->exaggeration)
+        return trs_err(ctx, TRS_ERR_MISUSE, "%s: prepared for exaggeration %g, asked for %g", what, rc->exag,
+                       o->exaggeration);
+    if (!rc->srec[method] || !rc->ground.rgba)
+        return trs_err(ctx, TRS_ERR_MISUSE, "%s: the %s mapping is not prepared", what,
+                       method == TRS_MAP_PROJECTION ? "projection" : "flattening");
+    if (o->outlines && !rc->edge_mask)
+        return trs_err(ctx, TRS_ERR_MISUSE, "%s: outlines are not prepared", what);
+    if (o->shade == TRS_SHADE_STRETCH && !rc->stretch[method])
+        return trs_err(ctx, TRS_ERR_MISUSE, "%s: stretch shading is not prepared", what);
+    if (o->shade != TRS_SHADE_STRETCH && s->uv[method]) {
+        if (s->from_mesh && !s->ntex && !rc->checker.rgba)
+            return trs_err(ctx, TRS_ERR_MISUSE, "%s: the checker texture is not prepared", what);
+        for (i = 0; i < s->ntex; i++) {
+            int need = s->selected && s->parcel_tex ? 0 : s->from_mesh && i == 0;
+            size_t p;
+            for (p = 0; !need && s->selected && s->parcel_tex && p < s->nparcels; p++)
+                need = s->parcel_tex[p] == (int32_t)i;
+            if (need && (!s->tex_img[i].rgba || !s->tex_img[i].mips))
+                return trs_err(ctx, TRS_ERR_MISUSE, "%s: texture row %zu ('%s') is not loaded", what, i + 1,
+                               s->tex_veg && s->tex_veg[i] ? s->tex_veg[i] : "");
+        }
+    }
+    return TRS_OK;
+}

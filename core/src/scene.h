@@ -129,6 +129,11 @@ int scene_render_prepare(trs_ctx *ctx, trs_scene *s, double exaggeration, const 
                          double *build_ms);
 /* The render cache alone (vertices, normals, BVH) for @p exaggeration. */
 int scene_render_cache(trs_ctx *ctx, trs_scene *s, double exaggeration, double *build_ms);
+/* TRS_OK when the scene has everything a render with @p o reads (cache for
+ * its exaggeration, shading records of its mapping, outline masks, stretch,
+ * loaded and mipmapped textures); else TRS_ERR_MISUSE naming what is not
+ * prepared. */
+int scene_render_ready(trs_ctx *ctx, const trs_scene *s, const trs_render_opts *o);
 /* Render a prepared scene (scene_render_prepare for @p o): the scene is
  * only read, so renders of one prepared scene may run side by side. */
 int scene_render(trs_ctx *ctx, const trs_scene *s, const trs_camera *cam, const trs_render_opts *o,

@@ -11,6 +11,7 @@
 #include "texture.h"
 
 #include <math.h>
+#include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -446,6 +447,75 @@ TEST(render_bit_identical_across_threads)
         bufs_free(&b2);
         bufs_free(&b7);
     }
+}
+
+typedef struct prepared_job {
+    const trs_scene *s;
+    const trs_camera *cam;
+    const trs_render_opts *o;
+    trs_render_buffers b;
+    int rc;
+} prepared_job;
+
+static void *prepared_thread(void *user)
+{
+    prepared_job *j = user;
+    trs_ctx *ctx = mkctx(1);
+    j->rc = trs_scene_render_prepared(ctx, j->s, j->cam, j->o, &j->b, NULL, NULL, NULL);
+    trs_ctx_destroy(ctx);
+    return NULL;
+}
+
+/* A prepared scene renders through the const call from several threads at
+ * once, each image bit for bit trs_scene_render's; an unprepared one (or
+ * other options than prepared) is refused by name. */
+TEST(render_prepared_const_from_threads)
+{
+    const int W = 120, H = 80;
+    trs_ctx *ctx = mkctx(2);
+    trs_scene *s = terrain(ctx, 40, 500, 400000, 3600000, 1), *s2 = terrain(ctx, 10, 100, 0, 0, 1);
+    trs_camera cam;
+    trs_render_opts o, oe;
+    trs_render_buffers ref;
+    prepared_job jobs[3];
+    pthread_t th[3];
+    size_t n = (size_t)W * H;
+    int i;
+    trs_camera_default(ctx, s, (double)W / H, &cam);
+    trs_render_opts_init(&o);
+    o.width = W, o.height = H, o.spp = 4, o.outlines = 1;
+    /* not prepared: refused */
+    bufs_alloc(&ref, W, H);
+    CHECK_EQ_INT(trs_scene_render_prepared(ctx, s2, &cam, &o, &ref, NULL, NULL, NULL), TRS_ERR_MISUSE);
+    CHECK(strstr(trs_ctx_errmsg(ctx), "not prepared") != NULL);
+    CHECK_EQ_INT(trs_scene_prepare_render(ctx, s, TRS_MAP_FLATTEN), TRS_OK);
+    oe = o;
+    oe.exaggeration = 2;
+    CHECK_EQ_INT(trs_scene_render_prepared(ctx, s, &cam, &oe, &ref, NULL, NULL, NULL), TRS_ERR_MISUSE);
+    CHECK(strstr(trs_ctx_errmsg(ctx), "exaggeration") != NULL);
+    for (i = 0; i < 3; i++) {
+        jobs[i].s = s;
+        jobs[i].cam = &cam;
+        jobs[i].o = &o;
+        jobs[i].rc = -1;
+        bufs_alloc(&jobs[i].b, W, H);
+        CHECK(pthread_create(&th[i], NULL, prepared_thread, &jobs[i]) == 0);
+    }
+    for (i = 0; i < 3; i++)
+        pthread_join(th[i], NULL);
+    CHECK_EQ_INT(trs_scene_render(ctx, s, &cam, &o, &ref, NULL, NULL, NULL), TRS_OK);
+    for (i = 0; i < 3; i++) {
+        CHECK_EQ_INT(jobs[i].rc, TRS_OK);
+        CHECK(!memcmp(jobs[i].b.rgba, ref.rgba, 4 * n));
+        CHECK(!memcmp(jobs[i].b.depth, ref.depth, 4 * n));
+        CHECK(!memcmp(jobs[i].b.tri, ref.tri, 4 * n));
+        CHECK(!memcmp(jobs[i].b.fid, ref.fid, 8 * n));
+        bufs_free(&jobs[i].b);
+    }
+    bufs_free(&ref);
+    trs_scene_destroy(s);
+    trs_scene_destroy(s2);
+    trs_ctx_destroy(ctx);
 }
 
 /* A pinhole camera's hits are shaded four at a time (shade_hit4); every
@@ -1237,6 +1307,7 @@ int main(void)
     RUN(render_watertight_fan);
     RUN(render_ortho_grid_through_vertices);
     RUN(render_bit_identical_across_threads);
+    RUN(render_prepared_const_from_threads);
     RUN(render_batched_shading_matches_scalar);
     RUN(render_fid_is_tin_tag);
     RUN(render_box_shadow_where_geometry_says);

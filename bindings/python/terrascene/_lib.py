@@ -398,6 +398,10 @@ FUNCTIONS = {
                                  _P(trs_render_buffers), _P(trs_render_stats), PROGRESS_FN,
                                  c_void_p]),
     "trs_scene_prepare_render": (c_int, [c_ctx_p, c_scene_p, c_int]),
+    # render block: the const render of a prepared scene
+    "trs_scene_render_prepared": (c_int, [c_ctx_p, c_scene_p, _P(trs_camera), _P(trs_render_opts),
+                                          _P(trs_render_buffers), _P(trs_render_stats), PROGRESS_FN,
+                                          c_void_p]),
 }
 
 
