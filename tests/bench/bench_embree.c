@@ -209,7 +209,7 @@ int main(void)
         trs_render_buffers b;
         struct render_cache *rc;
         RTCScene sc[2];
-        double size, our_ms = INFINITY, emb_ms[2] = {INFINITY, INFINITY};
+        double size, our_ms = INFINITY, bvh_ms = INFINITY, emb_ms[2] = {INFINITY, INFINITY};
         int q, rep;
         trs_ctx_create(&ctx);
         trs_ctx_set_threads(ctx, 1);
@@ -226,6 +226,16 @@ int main(void)
             our_ms = ms < our_ms ? ms : our_ms;
         }
         rc = s->rcache;
+        for (rep = 0; rep < 2; rep++) {
+            /* the BVH alone over the same float vertices (what Embree builds) */
+            double c0 = bench_cpu_now(), ms;
+            bvh *bb = NULL;
+            if (bvh_build(ctx, rc->vtx, rc->nv, s->tin->tri, rc->nt, 1, &bb) != TRS_OK)
+                return 1;
+            ms = 1000 * (bench_cpu_now() - c0);
+            bvh_destroy(bb);
+            bvh_ms = ms < bvh_ms ? ms : bvh_ms;
+        }
         for (q = 0; q < 2; q++)
             for (rep = 0; rep < 2; rep++) {
                 double ms;
@@ -242,11 +252,11 @@ int main(void)
         trs_render_opts_init(&o);
         o.width = W, o.height = H;
         bench_cameras(ctx, s, size, (double)W / H, cams);
-        printf("# %zu triangles: build, 1 thread, CPU, best of 2: ours (render cache: BVH + normals) %.1f ms "
-               "(%.3f s/M), Embree dflt %.1f ms (%.3f s/M), high %.1f ms (%.3f s/M); ours / Embree dflt %.2f "
-               "(target <= 1)\n",
-               rc->nt, our_ms, our_ms / 1e3 / (rc->nt / 1e6), emb_ms[0], emb_ms[0] / 1e3 / (rc->nt / 1e6), emb_ms[1],
-               emb_ms[1] / 1e3 / (rc->nt / 1e6), our_ms / emb_ms[0]);
+        printf("# %zu triangles: build, 1 thread, CPU, best of 2: ours BVH %.1f ms (%.3f s/M; render cache with "
+               "normals %.1f ms), Embree dflt %.1f ms (%.3f s/M), high %.1f ms (%.3f s/M); ours BVH / Embree dflt "
+               "%.2f (target <= 1)\n",
+               rc->nt, bvh_ms, bvh_ms / 1e3 / (rc->nt / 1e6), our_ms, emb_ms[0], emb_ms[0] / 1e3 / (rc->nt / 1e6),
+               emb_ms[1], emb_ms[1] / 1e3 / (rc->nt / 1e6), bvh_ms / emb_ms[0]);
         printf("%-9s %-8s %4s %3s | %6s | %6s %6s %6s | %6s %6s | %8s %8s %8s %8s | %8s\n", "tris", "camera", "hit%",
                "spp", "ours", "E1-hi", "Epk-hi", "Est-hi", "Epk-df", "Est-df", "/Epk-hi", "/Est-hi", "/Epk-df",
                "/Est-df", "same-tri%");
