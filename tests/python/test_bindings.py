@@ -646,6 +646,32 @@ def test_render_from_worker_thread_with_progress(built):
     assert out["threads"] <= {"render-worker"}
 
 
+@needs("trs_scene_render_prepared")
+def test_prepared_render_from_threads_equals_render(built):
+    """The const render of a prepared scene (textured parcels) from three
+    threads at once: each image is the plain render's; before preparing
+    for the options (here: other exaggeration) it is refused by name."""
+    built.prepare_render("flatten")
+    ref = built.render(width=96, height=60, spp=4)
+    with pytest.raises(ts.MisuseError, match="exaggeration"):
+        built.render(width=96, height=60, spp=4, exaggeration=2.0, prepared=True)
+    out = [None] * 3
+
+    def work(i):
+        out[i] = built.render(width=96, height=60, spp=4, prepared=True)
+
+    ths = [threading.Thread(target=work, args=(i,)) for i in range(3)]
+    for t in ths:
+        t.start()
+    for t in ths:
+        t.join(120)
+    for r in out:
+        assert r is not None
+        assert np.array_equal(r.rgba, ref.rgba)
+        assert np.array_equal(r.tri, ref.tri)
+        assert np.array_equal(r.fid, ref.fid)
+
+
 def test_uv_and_distortion_views(built):
     tin = built.tin()
     for m in ("flatten", "projection"):

@@ -867,7 +867,7 @@ class Scene:
         call("trs_scene_prepare_render", self.handle, _enum(method, METHODS, "mapping method"))
 
     def render(self, camera=None, options=None, *, rgba=None, depth=None, fid=None, tri=None,
-               buffers=("rgba", "depth", "fid", "tri"), progress=None, **fields):
+               buffers=("rgba", "depth", "fid", "tri"), progress=None, prepared=False, **fields):
         """Render the scene into numpy buffers (``trs_scene_render``).
 
         Parameters
@@ -885,6 +885,11 @@ class Scene:
         progress : callable(fraction, stage) -> bool, optional
             Return False to cancel (raises :class:`CancelledError`); safe
             from a worker thread.
+        prepared : bool
+            Render through ``trs_scene_render_prepared``: the scene is only
+            read (safe from several threads at once) and must have been
+            prepared for these options (:meth:`prepare_render` or an
+            earlier render); else :class:`MisuseError` names what is missing.
         **fields
             RenderOptions fields (width, height, spp, method, preview, ...).
 
@@ -941,8 +946,8 @@ class Scene:
                 raise ValueError("%s: expected a C-contiguous array" % name)
             setattr(b, name, _ptr(arr, ct))
         st = _lib.trs_render_stats()
-        Progress(progress).call("trs_scene_render", self.handle, byref(camera), byref(o),
-                                byref(b), byref(st))
+        Progress(progress).call("trs_scene_render_prepared" if prepared else "trs_scene_render",
+                                self.handle, byref(camera), byref(o), byref(b), byref(st))
         return RenderResult(rgba, depth, fid, tri, RenderStats(st), camera, o)
 
 
