@@ -1180,32 +1180,43 @@ static inline __attribute__((always_inline)) int tri4_test(const bvh_tri4 *blk, 
     __m128 W = _mm_sub_ps(_mm_mul_ps(Bx, Ay), _mm_mul_ps(By, Ax));
     __m128 lanes = _mm_castsi128_ps(
         _mm_cmpgt_epi32(_mm_load_si128((const __m128i *)blk->id), _mm_set1_epi32(-1)));
-    /* the error bound of the edge functions against the exact ray: the
-     * float ray's sheared corners are within E = eo + (ed + 5u) Mz + 2u P
-     * of the exact ray's (Mz: the largest corner depth along kz; P: the sum
-     * of the sheared coordinates' magnitudes; u = 2^-24: the roundings of
-     * v - o, sx Az and the shear), so each edge function is within
-     * E (P + 2 E) + 2u P^2 of its exact value */
-    const __m128 absm = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
-    __m128 P = _mm_add_ps(_mm_add_ps(_mm_add_ps(_mm_and_ps(Ax, absm), _mm_and_ps(Ay, absm)),
-                                     _mm_add_ps(_mm_and_ps(Bx, absm), _mm_and_ps(By, absm))),
-                          _mm_add_ps(_mm_and_ps(Cx, absm), _mm_and_ps(Cy, absm)));
-    __m128 Mz = _mm_max_ps(_mm_max_ps(_mm_and_ps(Az, absm), _mm_and_ps(Bz, absm)), _mm_and_ps(Cz, absm));
-    __m128 E = _mm_add_ps(_mm_add_ps(_mm_set1_ps(r->eo), _mm_mul_ps(_mm_set1_ps(r->ed + 5.0f * BVH_ROUND), Mz)),
-                          _mm_mul_ps(_mm_set1_ps(2.0f * BVH_ROUND), P));
-    __m128 err = _mm_add_ps(_mm_mul_ps(P, _mm_add_ps(_mm_add_ps(E, E), _mm_mul_ps(_mm_set1_ps(2.0f * BVH_ROUND), P))),
-                            _mm_mul_ps(_mm_add_ps(E, E), E));
-    __m128 nerr = _mm_xor_ps(err, _mm_set1_ps(-0.0f));
-    __m128 mn = _mm_min_ps(_mm_min_ps(U, V), W), mx = _mm_max_ps(_mm_max_ps(U, V), W);
-    /* certainly inside: all beyond the bound, of one sign; certainly
-     * outside: one beyond it on each side; the rest (zl) is decided on the
-     * exact ray (a NaN lane lands there and fails: det and T are NaN) */
-    __m128 same = _mm_or_ps(_mm_cmpgt_ps(mn, err), _mm_cmplt_ps(mx, nerr));
-    __m128 outside = _mm_and_ps(_mm_cmpgt_ps(mx, err), _mm_cmplt_ps(mn, nerr));
-    __m128 zl = _mm_andnot_ps(_mm_or_ps(same, outside), lanes);
+    __m128 mn = _mm_min_ps(_mm_min_ps(U, V), W), mx = _mm_max_ps(_mm_max_ps(U, V), W), same, zl;
+    if (r->eo == 0 && r->ed == 0) {
+        /* a ray that is its own exact ray (bvh_ray_setup alone: shadow
+         * rays): the float watertight test decides, all > 0 or all < 0;
+         * an edge function exactly zero goes to double (zl) */
+        zl = _mm_and_ps(_mm_or_ps(_mm_or_ps(_mm_cmpeq_ps(U, zero), _mm_cmpeq_ps(V, zero)), _mm_cmpeq_ps(W, zero)),
+                        lanes);
+        same = _mm_or_ps(_mm_cmpgt_ps(mn, zero), _mm_cmplt_ps(mx, zero));
+    } else {
+        /* the error bound of the edge functions against the exact ray: the
+         * float ray's sheared corners are within E = eo + (ed + 5u) Mz + 2u P
+         * of the exact ray's (Mz: the largest corner depth along kz; P: the
+         * sum of the sheared coordinates' magnitudes; u = 2^-24: the
+         * roundings of v - o, sx Az and the shear), so each edge function is
+         * within E (P + 2 E) + 2u P^2 of its exact value */
+        const __m128 absm = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
+        __m128 P = _mm_add_ps(_mm_add_ps(_mm_add_ps(_mm_and_ps(Ax, absm), _mm_and_ps(Ay, absm)),
+                                         _mm_add_ps(_mm_and_ps(Bx, absm), _mm_and_ps(By, absm))),
+                              _mm_add_ps(_mm_and_ps(Cx, absm), _mm_and_ps(Cy, absm)));
+        __m128 Mz = _mm_max_ps(_mm_max_ps(_mm_and_ps(Az, absm), _mm_and_ps(Bz, absm)), _mm_and_ps(Cz, absm));
+        __m128 E = _mm_add_ps(_mm_add_ps(_mm_set1_ps(r->eo), _mm_mul_ps(_mm_set1_ps(r->ed + 5.0f * BVH_ROUND), Mz)),
+                              _mm_mul_ps(_mm_set1_ps(2.0f * BVH_ROUND), P));
+        __m128 err = _mm_add_ps(
+            _mm_mul_ps(P, _mm_add_ps(_mm_add_ps(E, E), _mm_mul_ps(_mm_set1_ps(2.0f * BVH_ROUND), P))),
+            _mm_mul_ps(_mm_add_ps(E, E), E));
+        __m128 nerr = _mm_xor_ps(err, _mm_set1_ps(-0.0f));
+        /* certainly inside: all beyond the bound, of one sign; certainly
+         * outside: one beyond it on each side; the rest (zl) is decided on
+         * the exact ray (a NaN lane lands there and fails: det and T are
+         * NaN) */
+        __m128 outside = _mm_and_ps(_mm_cmpgt_ps(mx, err), _mm_cmplt_ps(mn, nerr));
+        same = _mm_or_ps(_mm_cmpgt_ps(mn, err), _mm_cmplt_ps(mx, nerr));
+        zl = _mm_andnot_ps(_mm_or_ps(same, outside), lanes);
+    }
     __m128 det, T, sgn, Ts, adet, valid, sz;
     int m, zm, hitmask = 0, l;
-    valid = _mm_and_ps(same, lanes);
+    valid = _mm_andnot_ps(zl, _mm_and_ps(same, lanes));
     m = _mm_movemask_ps(valid);
     zm = _mm_movemask_ps(zl);
     if (!m && !zm)

@@ -45,7 +45,10 @@ void bvh_destroy(bvh *b);
  *  every box the exact ray enters (boxes widened by a bound on the distance
  *  between the two rays) and decides in double precision, on the exact
  *  ray, every triangle whose float test is within its error bound of an
- *  edge: the hit is the exact ray's nearest triangle up to double rounding. */
+ *  edge: the hit is the exact ray's nearest triangle up to double rounding.
+ *  A ray set up by bvh_ray_setup alone (its own exact ray: shadow rays)
+ *  keeps the float watertight test, double only on an edge function that
+ *  is exactly zero. */
 typedef struct bvh_ray {
     float o[3], d[3];
     float inv[3];
