@@ -543,6 +543,10 @@ FUNCTIONS = {
     "trs_image_stream_write": (c_int, [c_ctx_p, c_void_p, c_int, _P(c_uint8), c_size_t]),
     "trs_image_stream_end": (c_int, [c_ctx_p, c_void_p]),
     "trs_image_stream_abort": (None, [c_void_p]),
+    # render block: the const render of a prepared scene
+    "trs_scene_render_prepared": (c_int, [c_ctx_p, c_scene_p, _P(trs_camera), _P(trs_render_opts),
+                                          _P(trs_render_buffers), _P(trs_render_stats), PROGRESS_FN,
+                                          c_void_p]),
 }
 
 
