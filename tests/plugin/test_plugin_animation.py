@@ -137,3 +137,39 @@ def test_dock_release_during_an_animation(qgis_app, sample, tmp_path):
     assert scene.closed and dock.last_animation[3]      # cancelled, then closed
     dock.deleteLater()
     QgsProject.instance().removeAllMapLayers()
+
+
+@needs_render()
+def test_dock_camera_path_animation(qgis_app, sample, tmp_path):
+    """Two saved views: the path's first and last frames are those views'
+    cameras (1e-6), the middle one lies between them."""
+    from test_plugin_distortion import _dock, wait_idle
+    from terrascene_qgis.core import pipeline
+    dock, _parcels = _dock(sample)
+    try:
+        dock.orbit.update({"azimuth": 350.0, "tilt": 40.0})
+        dock.add_keyframe()
+        c0 = dock.camera()
+        dock.orbit.update({"azimuth": 30.0, "tilt": 60.0})
+        dock.orbit["zoom"] = 0.7
+        dock.add_keyframe()
+        c1 = dock.camera()
+        task = dock.animate_path(str(tmp_path / "path.gif"), frames_per_segment=4)
+        views, p = task.views, task.params
+        wait_idle()
+        gif, paths, ok, _c = dock.last_animation
+        assert ok and len(paths) == 5 and PIL.open(gif).n_frames == 5
+        asp = p.width / float(p.height)
+        for v, want in ((views[0], c0), (views[-1], c1)):
+            c = dock.scene.view_camera(pipeline.view_of(v), asp)
+            assert np.allclose(c.pos, want.pos, atol=1e-6) and np.allclose(c.look, want.look,
+                                                                          atol=1e-6)
+        # the short way round 350 -> 30 (through north), tilt in between
+        assert views[2]["azimuth"] == pytest.approx(10.0)
+        assert views[2]["tilt"] == pytest.approx(50.0)
+        with pytest.raises(ValueError):
+            pipeline.path_views(dock.camera_path[:1])
+    finally:
+        dock.release()
+        dock.deleteLater()
+        QgsProject.instance().removeAllMapLayers()

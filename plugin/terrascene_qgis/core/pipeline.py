@@ -295,6 +295,35 @@ def orbit_views(view, frames, degrees=360.0):
     return out
 
 
+def path_views(keys, frames_per_segment=24):
+    """View requests along a path of saved views ``keys`` (explicit requests:
+    azimuth, tilt, distance, target, vfov): ``frames_per_segment`` steps
+    between consecutive keys (azimuth the short way round, distance
+    geometric, the rest linear), ending on the last key exactly."""
+    keys = [dict(k) for k in keys]
+    if len(keys) < 2:
+        raise ValueError("a camera path needs at least 2 saved views (%d given)" % len(keys))
+    out = []
+    n = max(1, int(frames_per_segment))
+    for a, b in zip(keys, keys[1:]):
+        da = ((float(b["azimuth"]) - float(a["azimuth"]) + 180.0) % 360.0) - 180.0
+        for k in range(n):
+            t = k / float(n)
+            v = {"azimuth": (float(a["azimuth"]) + da * t) % 360.0,
+                 "tilt": float(a["tilt"]) + (float(b["tilt"]) - float(a["tilt"])) * t,
+                 "distance": float(a["distance"]) * (float(b["distance"]) /
+                                                     float(a["distance"])) ** t,
+                 "target": tuple(float(x) + (float(y) - float(x)) * t
+                                 for x, y in zip(a["target"], b["target"])),
+                 "vfov": float(a.get("vfov", 45.0)) + (float(b.get("vfov", 45.0)) -
+                                                       float(a.get("vfov", 45.0))) * t}
+            out.append(v)
+    out.append({k: (tuple(v) if isinstance(v, (list, tuple)) else v)
+                for k, v in keys[-1].items() if k in ("azimuth", "tilt", "distance",
+                                                      "target", "vfov")})
+    return out
+
+
 def render_frames(scene, params, views, folder, progress=None, stem="frame", paths=None):
     """Render one image per view request into ``folder`` (PNG, numbered from
     0000); ``progress(fraction, stage)`` returning False cancels (raises the

@@ -302,6 +302,7 @@ class ResultDock(QgsDockWidget):
         self.figures = {}        # {method: trs_distortion of the scene}
         self._fid_index = None   # {fid: parcel index}
         self._last_exag = None
+        self.camera_path = []      # saved view requests (Add view to camera path)
         self.fast_display = True  # the core's buffer straight into the QImage
         self._bufs = {}
         self._shown_buffer = None  # keeps the array behind the shown QImage alive
@@ -415,6 +416,16 @@ class ResultDock(QgsDockWidget):
                                     "GIF (and its PNG frames), in the background"))
         self.act_anim.triggered.connect(lambda: self._safe(self.animate_dialog))
         box.addAction(self.act_anim)
+        self.act_key = QAction(tr("Add view to camera path"), self)
+        self.act_key.setObjectName("terrasceneAddKeyframe")
+        self.act_key.setToolTip(tr("Remember the current view as the next point of a camera "
+                                   "path (Animate path... renders it)"))
+        self.act_key.triggered.connect(lambda: self._safe(self.add_keyframe))
+        box.addAction(self.act_key)
+        self.act_path = QAction(tr("Animate path..."), self)
+        self.act_path.setObjectName("terrasceneAnimatePath")
+        self.act_path.triggered.connect(lambda: self._safe(self.animate_path_dialog))
+        box.addAction(self.act_path)
         self.c_method.currentIndexChanged.connect(self._controls_changed)
         self.c_distortion.toggled.connect(self._controls_changed)
         self.c_exag.valueChanged.connect(self._controls_changed)
@@ -1064,7 +1075,17 @@ class ResultDock(QgsDockWidget):
                   Qgis.Success)
 
     # -- animation ------------------------------------------------------------------------
-    def animate(self, gif, frames=36, degrees=360.0, fps=12.0, folder=None):
+    def add_keyframe(self):
+        """Remember the current view (an explicit request) on the camera path."""
+        self._explicit_orbit()
+        v = view_of_camera(self.camera())
+        key = {"azimuth": v.azimuth, "tilt": v.tilt, "distance": v.distance,
+               "target": tuple(v.target), "vfov": v.vfov}
+        self.camera_path.append(key)
+        self._say(tr("camera path: %d views") % len(self.camera_path), Qgis.Info)
+        return key
+
+    def animate(self, gif, frames=36, degrees=360.0, fps=12.0, folder=None, views=None):
         """Start a background orbit of the current view (the view's size and
         quality) to PNG frames in ``folder`` (default: next to ``gif``, in
         "<name>_frames") and the animated GIF ``gif``.  Returns the task."""
@@ -1075,8 +1096,9 @@ class ResultDock(QgsDockWidget):
         folder = folder or os.path.splitext(gif)[0] + "_frames"
         os.makedirs(folder, exist_ok=True)
         self._wait_tasks()
-        self._explicit_orbit()
-        views = pipeline.orbit_views(self.orbit, frames, degrees)
+        if views is None:
+            self._explicit_orbit()
+            views = pipeline.orbit_views(self.orbit, frames, degrees)
         w, h = self.view_size() if not self.side_by_side else (self.view.width(),
                                                                self.view.height())
         p = self.view_params().copy(width=w, height=h)
@@ -1099,6 +1121,20 @@ class ResultDock(QgsDockWidget):
         elif ok:
             self._say(tr("wrote the orbit animation %s (%d frames in %s)")
                       % (task.gif, len(task.paths), task.folder), Qgis.Success)
+
+    def animate_path(self, gif, frames_per_segment=24, fps=12.0, folder=None):
+        """Animate the saved camera path (at least 2 views) to ``gif``."""
+        views = pipeline.path_views(self.camera_path, frames_per_segment)
+        return self.animate(gif, fps=fps, folder=folder, views=views)
+
+    def animate_path_dialog(self):
+        if len(self.camera_path) < 2:
+            raise OSError(tr("the camera path has %d view(s): add at least 2 with 'Add view "
+                             "to camera path'") % len(self.camera_path))
+        start = os.path.join(os.path.dirname(self.save_start_path()), "terrascene_path.gif")
+        path, _f = QFileDialog.getSaveFileName(self, tr("Camera path animation"), start,
+                                               tr("Animated GIF (*.gif)"))
+        return self.animate_path(path) if path else None
 
     def animate_dialog(self):
         start = os.path.join(os.path.dirname(self.save_start_path()), "terrascene_orbit.gif")
