@@ -162,7 +162,10 @@ class TerrascenePlugin:
                           "exaggeration": d.params.exaggeration,
                           "sun_azimuth": d.params.sun_azimuth,
                           "sun_altitude": d.params.sun_altitude,
-                          "shadows": d.params.shadows, "outlines": d.params.outlines}
+                          "shadows": d.params.shadows, "outlines": d.params.outlines,
+                          "camera_path": [{k: (list(v) if isinstance(v, tuple) else v)
+                                           for k, v in key.items()}
+                                          for key in d.camera_path]}
         elif self.restored:
             for k in ("view", "camera", "dock"):
                 if k in self.restored:
@@ -366,6 +369,7 @@ class TerrascenePlugin:
         task.scene = None  # the dock owns it now
         ds = job.get("dock")
         if ds:
+            self.dock.camera_path = [dict(k) for k in ds.get("camera_path") or []]
             self.dock.apply_settings(quality=ds.get("quality"), distortion=ds.get("distortion"))
         self.dock.show()
         self.dock.raise_()

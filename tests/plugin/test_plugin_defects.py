@@ -645,6 +645,8 @@ def test_project_saves_inputs_settings_and_camera(qgis_app, sample, tmp_path):
         dock.orbit.update({"azimuth": 77.123456789, "tilt": 41.5, "zoom": 0.8})
         dock.apply_settings(quality=1, distortion=True)
         wait_idle()
+        dock.add_keyframe()
+        keys = [dict(k) for k in dock.camera_path]
         cam = dock.camera()
         saved = (tuple(cam.pos), tuple(cam.look), cam.vfov)
         assert QgsProject.instance().write(qgz)
@@ -678,6 +680,9 @@ def test_project_saves_inputs_settings_and_camera(qgis_app, sample, tmp_path):
             assert abs(a - b) <= 1e-6, (saved, c2)
         assert abs(saved[2] - c2.vfov) <= 1e-6
         assert dock2.quality == 1 and dock2.distortion
+        assert len(dock2.camera_path) == 1
+        assert dock2.camera_path[0]["azimuth"] == pytest.approx(keys[0]["azimuth"], abs=1e-9)
+        assert np.allclose(dock2.camera_path[0]["target"], keys[0]["target"], atol=1e-6)
         assert dock2.params.method == "projection" and dock2.params.exaggeration == 2.5
     finally:
         plugin2.unload()
