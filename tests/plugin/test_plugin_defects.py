@@ -717,3 +717,32 @@ def test_processing_write_back_error_reported_once(provider, sample, tmp_path):
     hits = [e for e in seen if "read-only" in e]
     assert len(hits) == 1 and hits[0].startswith("WRITE_TEXTURE_FIELD"), seen
     assert not out.exists()
+
+
+@needs_render()
+def test_processing_render_stretch_shade(provider, sample, tmp_path):
+    """SHADE=stretch (or 1): the heat map of the mapping's stretch, the image a
+    direct render with the library's STRETCH shading gives."""
+    import processing
+    from terrascene_qgis.core import adapters, pipeline
+    base = {"PARCELS": str(sample / "parcels.gpkg"), "ELEVATION": str(sample / "elevation.gpkg"),
+            "TEXTURES": str(sample / "textures.csv"), "WIDTH": 96, "HEIGHT": 60, "SPP": 1}
+    imgs = {}
+    for key, v in (("tex", "texture"), ("heat", "stretch"), ("num", 1)):
+        out = str(tmp_path / ("%s.png" % key))
+        processing.run("terrascene:render", dict(base, SHADE=v, OUTPUT=out))
+        imgs[key] = _read_rgb(out)
+    assert np.array_equal(imgs["heat"], imgs["num"])
+    assert not np.array_equal(imgs["heat"], imgs["tex"])
+    pl = layer(str(sample / "parcels.gpkg"))
+    el = layer(str(sample / "elevation.gpkg"), "e")
+    inputs = pipeline.SceneInputs(adapters.parcels_from_layer(pl, VEG),
+                                  [adapters.points_from_layer(el)],
+                                  adapters.textures_from_file(str(sample / "textures.csv")))
+    params = pipeline.RenderParams(width=96, height=60, spp=1, shade="stretch")
+    scene = pipeline.build_scene(inputs, ["flatten"], params)
+    try:
+        want = pipeline.render(scene, params).rgba[..., :3]
+    finally:
+        scene.close()
+    assert np.abs(imgs["heat"].astype(int) - want.astype(int)).max() <= 1

@@ -19,6 +19,7 @@ from .common import tr
 
 METHODS = ["flatten", "projection"]
 SCALES = ["fit", "metric"]
+SHADES = ["texture", "stretch"]
 
 
 def _xyz(text, name):
@@ -33,7 +34,7 @@ def _xyz(text, name):
     return v
 
 
-ENUMS = {"METHOD": METHODS, "TEXTURE_SCALE": SCALES}
+ENUMS = {"METHOD": METHODS, "TEXTURE_SCALE": SCALES, "SHADE": SHADES}
 
 
 def enum_name(value, options, name):
@@ -132,6 +133,11 @@ class RenderAlgorithm(QgsProcessingAlgorithm):
                               True, 0.01))
         self.addParameter(QgsProcessingParameterBoolean("SHADOWS", tr("Cast shadows"), False,
                                                         True))
+        sh = QgsProcessingParameterEnum(
+            "SHADE", tr("Shading: the textures, or the heat map of the mapping's L2 stretch "
+                        "(as render --shade stretch)"), SHADES, False, "texture", True)
+        sh.setUsesStaticStrings(True)
+        self.addParameter(sh)
         self.addParameter(QgsProcessingParameterBoolean("OUTLINES", tr("Draw parcel outlines"),
                                                         False, True))
         self.addParameter(QgsProcessingParameterBoolean(
@@ -223,7 +229,8 @@ class RenderAlgorithm(QgsProcessingAlgorithm):
             sun_altitude=g(parameters, "SUN_ALTITUDE", context),
             exaggeration=g(parameters, "EXAGGERATION", context) or 1.0,
             shadows=self.parameterAsBool(parameters, "SHADOWS", context),
-            outlines=self.parameterAsBool(parameters, "OUTLINES", context), camera=cam)
+            outlines=self.parameterAsBool(parameters, "OUTLINES", context), camera=cam,
+            shade=enum_name(parameters.get("SHADE"), SHADES, "SHADE") or "texture")
 
     # -- any thread: arrays only ---------------------------------------------------------
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
