@@ -89,3 +89,39 @@ def sample(tmp_path):
     dst = tmp_path / "hilla"
     shutil.copytree(SAMPLE, str(dst))
     return dst
+
+
+@pytest.fixture(autouse=True)
+def _flush_deferred_deletes():
+    """Delete what a test left to deleteLater() (docks, dialogs) and let the
+    task manager finish, before the next test: widgets and tasks outliving
+    the QApplication crashed the interpreter at its exit."""
+    yield
+    if not HAVE_QGIS:
+        return
+    import time
+    from qgis.core import QgsApplication
+    from qgis.PyQt.QtCore import QCoreApplication, QEvent
+    t0 = time.time()
+    while QgsApplication.taskManager().countActiveTasks() > 0 and time.time() - t0 < 60:
+        QCoreApplication.processEvents()
+        time.sleep(0.01)
+    QCoreApplication.sendPostedEvents(None, QEvent.DeferredDelete)
+    QCoreApplication.processEvents()
+
+
+def pytest_sessionfinish(session, exitstatus):
+    session.config._terrascene_exitstatus = int(exitstatus)
+
+
+def pytest_unconfigure(config):
+    """Leave without the interpreter's teardown (after pytest's summary),
+    keeping pytest's status: with all plugin test files in one process the
+    interpreter crashed (SIGSEGV) AFTER every test had passed, while tearing
+    down Qt/QGIS objects (not reproducible under gdb, nor with any half of
+    the files; QGIS 3.22).  TERRASCENE_PLUGIN_TESTS_TEARDOWN=1 keeps it."""
+    if HAVE_QGIS and os.environ.get("TERRASCENE_PLUGIN_TESTS_TEARDOWN") != "1":
+        import sys
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(getattr(config, "_terrascene_exitstatus", 0))

@@ -693,29 +693,62 @@ def test_project_saves_inputs_settings_and_camera(qgis_app, sample, tmp_path):
 # 10. a Processing error is reported once by the algorithm (QGIS adds its log
 #     copy); a write-back that cannot happen fails the run, before the work
 # ---------------------------------------------------------------------------
-@needs_render()
-def test_processing_write_back_error_reported_once(provider, sample, tmp_path):
-    from qgis.core import QgsProcessingFeedback
-    lyr = layer(str(sample / "parcels.gpkg"))
-    lyr.setReadOnly(True)
-    seen = []
+CHILD_WRITE_BACK = r"""
+import json, os, sys
+sys.path[:0] = sys.argv[3].split(os.pathsep)
+from qgis.testing import start_app
+app = start_app()
+from processing.core.Processing import Processing
+Processing.initialize()
+from qgis.core import (QgsApplication, QgsProcessingContext, QgsProcessingFeedback,
+                       QgsVectorLayer)
+from terrascene_qgis.processing.provider import TerrasceneProvider
+prov = TerrasceneProvider()
+QgsApplication.processingRegistry().addProvider(prov)
+sample, out = sys.argv[1], sys.argv[2]
+lyr = QgsVectorLayer(os.path.join(sample, "parcels.gpkg"), "parcels", "ogr")
+lyr.setReadOnly(True)
+seen = []
 
-    class FB(QgsProcessingFeedback):
-        def reportError(self, error, fatalError=False):  # noqa: N802,N803
-            seen.append(error)
-            super().reportError(error, fatalError)
+
+class FB(QgsProcessingFeedback):
+    def reportError(self, error, fatalError=False):
+        seen.append(error)
+        super().reportError(error, fatalError)
+
+
+alg = QgsApplication.processingRegistry().createAlgorithmById("terrascene:render")
+_res, ok = alg.run({
+    "PARCELS": lyr, "ELEVATION": os.path.join(sample, "elevation.gpkg"),
+    "TEXTURES": os.path.join(sample, "textures.csv"), "WIDTH": 48, "HEIGHT": 30, "SPP": 1,
+    "WRITE_TEXTURE_FIELD": True, "OUTPUT": out}, QgsProcessingContext(), FB())
+print("RESULT " + json.dumps({"ok": ok, "seen": seen}))
+sys.stdout.flush()
+os._exit(0)
+"""
+
+
+@needs_render()
+def test_processing_write_back_error_reported_once(qgis_app, sample, tmp_path):
+    """Run in a child process: this in-process run made the test process crash
+    at its exit (SIGSEGV after every test passed; QGIS 3.22, cause not found)."""
+    import json
+    import subprocess
+    import sys
+    from conftest import PLUGIN_DIR, ROOT
     out = tmp_path / "v.png"
+    paths = os.pathsep.join([PLUGIN_DIR, os.path.join(ROOT, "bindings", "python"),
+                             "/usr/share/qgis/python/plugins"])
+    r = subprocess.run([sys.executable, "-c", CHILD_WRITE_BACK, str(sample), str(out), paths],
+                       capture_output=True, text=True, timeout=300, env=dict(os.environ))
+    line = [ln for ln in r.stdout.splitlines() if ln.startswith("RESULT ")]
+    assert line, r.stdout[-2000:] + r.stderr[-2000:]
+    res = json.loads(line[-1][len("RESULT "):])
     # the run fails (QGIS 3.22 let a failed write in postProcessAlgorithm pass
     # as a success) before any rendering, with the reason reported once
-    from qgis.core import QgsProcessingContext
-    alg = QgsApplication.processingRegistry().createAlgorithmById("terrascene:render")
-    _res, ok = alg.run({
-        "PARCELS": lyr, "ELEVATION": str(sample / "elevation.gpkg"),
-        "TEXTURES": str(sample / "textures.csv"), "WIDTH": 48, "HEIGHT": 30, "SPP": 1,
-        "WRITE_TEXTURE_FIELD": True, "OUTPUT": str(out)}, QgsProcessingContext(), FB())
-    assert not ok
-    hits = [e for e in seen if "read-only" in e]
-    assert len(hits) == 1 and hits[0].startswith("WRITE_TEXTURE_FIELD"), seen
+    assert res["ok"] is False
+    hits = [e for e in res["seen"] if "read-only" in e]
+    assert len(hits) == 1 and hits[0].startswith("WRITE_TEXTURE_FIELD"), res["seen"]
     assert not out.exists()
 
 

@@ -17,6 +17,7 @@ from .common import tr
 
 
 class AnimationAlgorithm(RenderAlgorithm):
+    RENDER_OUTPUTS = False
     def name(self):
         return "animation"
 
@@ -33,10 +34,7 @@ class AnimationAlgorithm(RenderAlgorithm):
         return AnimationAlgorithm()
 
     def initAlgorithm(self, config=None):  # noqa: N802
-        super().initAlgorithm(config)
-        # the render's outputs are not this algorithm's
-        for name in ("OUTPUT", "ORTHO_OUTPUT", "WRITE_TEXTURE_FIELD"):
-            self.removeParameter(name)
+        super().initAlgorithm(config)        # the render's inputs, not its outputs
         num = QgsProcessingParameterNumber
         self.addParameter(num("FRAMES", tr("Frames"), num.Integer, 36, False, 2, 3600))
         self.addParameter(num("DEGREES", tr("Orbit (degrees)"), num.Double, 360.0, False,
@@ -47,6 +45,12 @@ class AnimationAlgorithm(RenderAlgorithm):
             "FRAMES_FOLDER", tr("Frames folder (PNG)"), None, True))
         self.addParameter(QgsProcessingParameterFileDestination(
             "OUTPUT", tr("Animated GIF"), tr("GIF (*.gif)")))
+
+    def checkParameterValues(self, parameters, context):  # noqa: N802
+        out = parameters.get("OUTPUT")
+        if isinstance(out, str) and out and os.path.splitext(out)[1].lower() != ".gif":
+            return False, "OUTPUT: '%s': the animation is a .gif file" % out
+        return super().checkParameterValues(parameters, context)
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
         if self._prepare_error:

@@ -89,6 +89,9 @@ class RenderAlgorithm(QgsProcessingAlgorithm):
     def createInstance(self):  # noqa: N802
         return RenderAlgorithm()
 
+    #: the render's own outputs (an algorithm built on these inputs may leave them out)
+    RENDER_OUTPUTS = True
+
     def initAlgorithm(self, config=None):  # noqa: N802
         common.add_parcel_params(self)
         common.add_elevation_params(self)
@@ -140,6 +143,8 @@ class RenderAlgorithm(QgsProcessingAlgorithm):
         self.addParameter(sh)
         self.addParameter(QgsProcessingParameterBoolean("OUTLINES", tr("Draw parcel outlines"),
                                                         False, True))
+        if not self.RENDER_OUTPUTS:
+            return
         self.addParameter(QgsProcessingParameterBoolean(
             "WRITE_TEXTURE_FIELD", tr("Write Texture_image to the parcel layer"), False, True))
         self.addParameter(QgsProcessingParameterFileDestination(
