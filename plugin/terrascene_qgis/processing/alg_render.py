@@ -19,6 +19,7 @@ from .common import tr
 
 METHODS = ["flatten", "projection"]
 SCALES = ["fit", "metric"]
+SHADES = ["texture", "stretch"]
 
 
 def _xyz(text, name):
@@ -33,7 +34,7 @@ def _xyz(text, name):
     return v
 
 
-ENUMS = {"METHOD": METHODS, "TEXTURE_SCALE": SCALES}
+ENUMS = {"METHOD": METHODS, "TEXTURE_SCALE": SCALES, "SHADE": SHADES}
 
 
 def enum_name(value, options, name):
@@ -88,6 +89,9 @@ class RenderAlgorithm(QgsProcessingAlgorithm):
     def createInstance(self):  # noqa: N802
         return RenderAlgorithm()
 
+    #: the render's own outputs (an algorithm built on these inputs may leave them out)
+    RENDER_OUTPUTS = True
+
     def initAlgorithm(self, config=None):  # noqa: N802
         common.add_parcel_params(self)
         common.add_elevation_params(self)
@@ -132,8 +136,15 @@ class RenderAlgorithm(QgsProcessingAlgorithm):
                               True, 0.01))
         self.addParameter(QgsProcessingParameterBoolean("SHADOWS", tr("Cast shadows"), False,
                                                         True))
+        sh = QgsProcessingParameterEnum(
+            "SHADE", tr("Shading: the textures, or the heat map of the mapping's L2 stretch "
+                        "(as render --shade stretch)"), SHADES, False, "texture", True)
+        sh.setUsesStaticStrings(True)
+        self.addParameter(sh)
         self.addParameter(QgsProcessingParameterBoolean("OUTLINES", tr("Draw parcel outlines"),
                                                         False, True))
+        if not self.RENDER_OUTPUTS:
+            return
         self.addParameter(QgsProcessingParameterBoolean(
             "WRITE_TEXTURE_FIELD", tr("Write Texture_image to the parcel layer"), False, True))
         self.addParameter(QgsProcessingParameterFileDestination(
@@ -223,7 +234,8 @@ class RenderAlgorithm(QgsProcessingAlgorithm):
             sun_altitude=g(parameters, "SUN_ALTITUDE", context),
             exaggeration=g(parameters, "EXAGGERATION", context) or 1.0,
             shadows=self.parameterAsBool(parameters, "SHADOWS", context),
-            outlines=self.parameterAsBool(parameters, "OUTLINES", context), camera=cam)
+            outlines=self.parameterAsBool(parameters, "OUTLINES", context), camera=cam,
+            shade=enum_name(parameters.get("SHADE"), SHADES, "SHADE") or "texture")
 
     # -- any thread: arrays only ---------------------------------------------------------
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
