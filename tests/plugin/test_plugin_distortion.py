@@ -167,17 +167,13 @@ def test_distortion_view_heat_map_legend_and_figures(qgis_app, sample, tmp_path)
         assert v.legend is not None
         bar_y = origin.y() + 2 + 7
         row = [shot.pixelColor(origin.x() + dx, bar_y) for dx in range(lr.width())]
-        if stops:
-            # the bar runs through the library's stops: first and last colour
-            c0, c1 = row[1], row[-2]
-            assert max(abs(c0.red() - stops[0][1][0]), abs(c0.green() - stops[0][1][1]),
-                       abs(c0.blue() - stops[0][1][2])) <= 40
-            assert max(abs(c1.red() - stops[-1][1][0]), abs(c1.green() - stops[-1][1][1]),
-                       abs(c1.blue() - stops[-1][1][2])) <= 40
-        else:
-            # the backing box of the legend is there (white-ish over the image)
-            c = shot.pixelColor(origin.x() - 2, origin.y() + 20)
-            assert min(c.red(), c.green(), c.blue()) > 200
+        assert stops and len(stops) >= 2       # the library's one scale (trs_stretch_scale_stop)
+        # the bar runs through the library's stops: first and last colour
+        c0, c1 = row[1], row[-2]
+        assert max(abs(c0.red() - stops[0][1][0]), abs(c0.green() - stops[0][1][1]),
+                   abs(c0.blue() - stops[0][1][2])) <= 40
+        assert max(abs(c1.red() - stops[-1][1][0]), abs(c1.green() - stops[-1][1][1]),
+                   abs(c1.blue() - stops[-1][1][2])) <= 40
         # the heat map in the shot: image pixels of the view equal the composed ones
         tr_ = v.target_rect()
         assert tr_.width() >= 300

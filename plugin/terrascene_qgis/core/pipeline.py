@@ -174,25 +174,13 @@ def render(scene, params, camera=None, progress=None, rgba=None, fid=None):
 
 def stretch_scale():
     """The stops of the library's one stretch colour scale as
-    [(l2, (r, g, b))], or None when the loaded library predates it
-    (trs_stretch_scale_stop, the comparison issue)."""
-    import ctypes
+    [(l2, (r, g, b))] (the bindings' ``stretch_scale``, i.e.
+    trs_stretch_scale_stop), or None when the loaded library predates it."""
     try:
-        from terrascene import _lib
-        dll = _lib.lib()._dll
-        f = dll.trs_stretch_scale_stop
+        import terrascene
+        return list(terrascene.stretch_scale()["stops"]) or None
     except (ImportError, AttributeError, OSError):
         return None
-    f.restype = ctypes.c_double
-    f.argtypes = [ctypes.c_int, ctypes.POINTER(ctypes.c_uint8 * 3)]
-    out = []
-    for i in range(64):
-        rgb = (ctypes.c_uint8 * 3)()
-        v = f(i, ctypes.byref(rgb))
-        if not math.isfinite(v):
-            break
-        out.append((v, tuple(rgb)))
-    return out or None
 
 
 def fmt_stretch(v):
