@@ -337,23 +337,26 @@ def render_frames(scene, params, views, folder, progress=None, stem="frame", pat
 
 
 def write_gif(paths, out, fps=12.0):
-    """An animated GIF (looping) of the PNG ``paths`` with Pillow
-    (python3-pil); raises OSError when Pillow is missing or the write fails."""
-    try:
-        from PIL import Image
-    except ImportError:
-        raise OSError("cannot write the animated GIF '%s': Pillow (python3-pil) is not "
-                      "installed; the frames are in %s" % (out, os.path.dirname(paths[0])))
+    """An animated GIF (looping) of the PNG ``paths``, written by the
+    library (``terrascene.Animation``: trs_animation_*, OpenImageIO's GIF
+    writer; the file replaces ``out`` only when complete); raises OSError
+    when the write fails."""
+    import terrascene
     if not paths:
         raise OSError("cannot write '%s': no frames" % out)
     d = os.path.dirname(os.path.abspath(out))
     if not os.path.isdir(d):
         raise OSError("cannot write '%s': folder %s does not exist" % (out, d))
-    frames = [Image.open(p).convert("RGB").quantize(256, method=Image.Quantize.MEDIANCUT)
-              for p in paths]
     try:
-        frames[0].save(out, save_all=True, append_images=frames[1:], loop=0,
-                       duration=int(round(1000.0 / fps)), optimize=False)
-    except (OSError, ValueError) as exc:
+        first = terrascene.read_image(paths[0])
+        h, w = first.shape[:2]
+        with terrascene.Animation(out, w, h, fps=fps) as anim:
+            for k, p in enumerate(paths):
+                img = first if k == 0 else terrascene.read_image(p)
+                if img.shape[:2] != (h, w):
+                    raise OSError("frame '%s' is %d x %d, the first %d x %d"
+                                  % (p, img.shape[1], img.shape[0], w, h))
+                anim.add(img)
+    except terrascene.TerrasceneError as exc:
         raise OSError("cannot write the animated GIF '%s': %s" % (out, exc)) from None
     return out

@@ -1,5 +1,5 @@
 """terrascene:animation - an orbit of the scene rendered to numbered PNG
-frames and an animated GIF (Pillow, python3-pil), with progress and cancel.
+frames and an animated GIF (written by the library), with progress and cancel.
 
 Takes the render algorithm's inputs and settings (camera parameters give the
 first frame; the library frames the rest), plus FRAMES, DEGREES and FPS.
@@ -28,7 +28,7 @@ class AnimationAlgorithm(RenderAlgorithm):
         return tr("Renders FRAMES views orbiting the scene by DEGREES (360 = a full turn) "
                   "about the view of the camera parameters (default: the framed default "
                   "view), as numbered PNG frames in FRAMES_FOLDER and an animated GIF "
-                  "(OUTPUT, looping, FPS frames a second; needs Pillow, python3-pil).")
+                  "(OUTPUT, looping, FPS frames a second).")
 
     def createInstance(self):  # noqa: N802
         return AnimationAlgorithm()
