@@ -467,7 +467,14 @@ TRS_API int trs_view_from_camera(trs_ctx *ctx, const trs_camera *cam, trs_view *
     if (!(len > 0) || !isfinite(len))
         return trs_err(ctx, TRS_ERR_MISUSE, "trs_view_from_camera: pos and look are the same point");
     h = sqrt(d[0] * d[0] + d[1] * d[1]);
-    out->azimuth = h > 0 ? fmod(atan2(d[0], d[1]) * 180.0 / TRS_PI + 360.0, 360.0) : 0.0;
+    if (h > 1e-9 * len) {
+        out->azimuth = fmod(atan2(d[0], d[1]) * 180.0 / TRS_PI + 360.0, 360.0);
+    } else {
+        /* straight down: the azimuth is in the up vector, which points away
+         * from where an orbit camera at that azimuth stands: -(sin a, cos a) */
+        double hu = sqrt(cam->up[0] * cam->up[0] + cam->up[1] * cam->up[1]);
+        out->azimuth = hu > 1e-12 ? fmod(atan2(-cam->up[0], -cam->up[1]) * 180.0 / TRS_PI + 360.0, 360.0) : 0.0;
+    }
     out->tilt = acos(fmax(-1.0, fmin(1.0, d[2] / len))) * 180.0 / TRS_PI;
     out->distance = len;
     memcpy(out->target, cam->look, sizeof out->target);

@@ -962,6 +962,20 @@ TEST(render_view_request_policy)
         CHECK_NEAR(ref.pos[k], cam.pos[k], 1e-6);
         CHECK_NEAR(ref.look[k], cam.look[k], 1e-6);
     }
+    /* straight down (tilt 0): the azimuth comes back from the up vector
+     * (it read 0 before, which turned the dock's view on its first pan) */
+    for (a = 0; a < 4; a++) {
+        trs_view_init(&v);
+        v.tilt = 0;
+        v.azimuth = 37 + 90.0 * a;
+        CHECK(trs_view_camera(ctx, s, &v, (double)W / H, &cam) == TRS_OK);
+        CHECK(trs_view_from_camera(ctx, &cam, &back) == TRS_OK);
+        CHECK_NEAR(back.tilt, 0, 1e-6);
+        CHECK_NEAR(back.azimuth, v.azimuth, 1e-6);
+        CHECK(trs_view_camera(ctx, s, &back, (double)W / H, &ref) == TRS_OK);
+        for (k = 0; k < 3; k++)
+            CHECK_NEAR(ref.up[k], cam.up[k], 1e-9);
+    }
     /* a horizontal view has no framing: about the scene's centre */
     trs_view_init(&v);
     v.tilt = 90;

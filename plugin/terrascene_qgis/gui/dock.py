@@ -192,16 +192,9 @@ METHOD_LABEL = {"flatten": "flattening", "projection": "projection"}
 
 
 def view_of_camera(cam):
-    """trs_view_from_camera, with the azimuth of a top-down camera (tilt 0)
-    read from its up vector (the library reports 0 there, which turned the
-    view when a pan or a key made the request explicit)."""
-    v = _ts().Scene.view_from_camera(cam)
-    if abs(v.tilt) < 1e-6:
-        ux, uy = cam.up[0], cam.up[1]
-        if math.hypot(ux, uy) > 1e-9:
-            # the up vector of a camera at azimuth a is -(sin a, cos a) on the ground
-            v.azimuth = math.degrees(math.atan2(-ux, -uy)) % 360.0
-    return v
+    """The orbit request of a camera (trs_view_from_camera; a top-down
+    camera's azimuth comes from its up vector)."""
+    return _ts().Scene.view_from_camera(cam)
 
 
 class _FullRender(QgsTask):
