@@ -45,6 +45,8 @@ static void help(FILE *f)
             "  --scale S            texture scale, as flatten: fit (default) or metric[:METRES]\n"
             "  --refine N           ARAP iterations, as flatten (default 100)\n"
             "  --dem-tolerance M    with a DEM: the TIN's largest vertical error (as tin)\n"
+            "  --mix dominant|strips  mixed-crop parcels as render: strips are primitives with\n"
+            "                       their crop's material (extras strip_vegetation, texture_id)\n"
             "  --json               print a summary as JSON on stdout\n\n%s",
             cli_input_help());
 }
@@ -82,6 +84,7 @@ int cmd_export(int argc, char **argv)
     const char *outp = NULL;
     int i = 1, web = 0, both = 1, json = 0, status = 1;
     double dem_tol = NAN, t0, t1;
+    int mix = TRS_MIX_DOMINANT;
 
     cli_inputs_init(&in);
     trs_flatten_opts_init(&fo);
@@ -141,6 +144,10 @@ int cmd_export(int argc, char **argv)
         } else if (!strcmp(a, "--dem-tolerance")) {
             if (num(v, 1e-6, 1e6, &dem_tol))
                 return bad(a, v, "expected metres in [1e-6, 1e6]");
+        } else if (!strcmp(a, "--mix")) {
+            if (!v || (strcmp(v, "dominant") && strcmp(v, "strips")))
+                return bad(a, v, "expected dominant or strips");
+            mix = strcmp(v, "strips") ? TRS_MIX_DOMINANT : TRS_MIX_STRIPS;
         } else {
             r = cli_parse_input_option(&in, argc, argv, &i);
             if (r < 0)
@@ -187,6 +194,7 @@ int cmd_export(int argc, char **argv)
     trs_tin_opts_init(&to);
     if (!isnan(dem_tol))
         to.dem_tolerance = dem_tol;
+    to.mix = mix;
     trs_run_opts_init(&run);
     run.select = in.textures != NULL;
     run.select_opts = &so;

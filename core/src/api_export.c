@@ -9,6 +9,7 @@
 #include "io_out.h"
 #include "io_vector.h"
 #include "scene.h"
+#include "select.h"
 #include "texture.h"
 #include "tin.h"
 
@@ -410,12 +411,23 @@ static void exp_scene_free(exp_scene *e)
     trs_mfree(e->crs_wkt);
 }
 
+/* The texture row of triangle @p t's mixed-crop strip, -1: none (the
+ * parcel's own texture). */
+static int32_t strip_row(const trs_scene *s, const int32_t *veg_row, size_t t)
+{
+    int32_t v;
+    if (!veg_row)
+        return -1;
+    v = s->tri_veg[t];
+    return v >= 0 && (size_t)v < s->nveg ? veg_row[v] : -1;
+}
+
 static int exp_scene_build(trs_ctx *ctx, const trs_scene *s, const trs_export_opts *o, exp_scene *e)
 {
     const tin_mesh *m = s->tin;
     trs_uv_view uv;
-    size_t p, k, t, nsurf = 0, pos = 0;
-    int32_t *count = NULL;
+    size_t p, k, t, nsurf = 0, pos = 0, first;
+    int32_t *count = NULL, *veg_row = NULL;
     memset(e, 0, sizeof *e);
     e->opts = o;
     e->nv = m->nv;
@@ -487,6 +499,16 @@ static int exp_scene_build(trs_ctx *ctx, const trs_scene *s, const trs_export_op
         }
     }
     ctx->errmsg[0] = 0;
+    /* mixed-crop strips (--mix strips): each strip triangle takes its crop's
+     * texture row; a component is split by row, the parcel's own texture
+     * first */
+    if (e->textured && s->tri_veg && s->nveg) {
+        veg_row = trs_mallocarray(s->nveg, sizeof *veg_row);
+        if (!veg_row)
+            goto nomem;
+        for (k = 0; k < s->nveg; k++)
+            veg_row[k] = select_find_row(s->ntex, s->tex_veg, s->veg_names[k]);
+    }
     /* surfaces: each parcel's components in order (counting sort), then outside */
     count = trs_calloc(m->nt + 2, sizeof *count);
     if (!count)
@@ -504,25 +526,37 @@ static int exp_scene_build(trs_ctx *ctx, const trs_scene *s, const trs_export_op
         for (t = a; t < b; t++)
             if (e->comp[t] >= 0 && e->comp[t] < ncomp)
                 count[e->comp[t]]++;
+        first = nsurf;
         for (c = 0; c < ncomp; c++) {
-            size_t start = pos;
+            int32_t row, rmax = veg_row ? (int32_t)e->ntex - 1 : -1;
             if (!count[c])
                 continue;
-            for (t = a; t < b; t++)
-                if (e->comp[t] == c)
-                    e->order[pos++] = (int32_t)t;
-            e->surf[nsurf].parcel = (int32_t)p;
-            e->surf[nsurf].component = c;
-            e->surf[nsurf].ncomp = ncomp;
-            e->surf[nsurf].t0 = start;
-            e->surf[nsurf].t1 = pos;
-            nsurf++;
+            for (row = -1; row <= rmax; row++) {
+                size_t start = pos;
+                for (t = a; t < b; t++)
+                    if (e->comp[t] == c && strip_row(s, veg_row, t) == row)
+                        e->order[pos++] = (int32_t)t;
+                if (pos == start)
+                    continue;
+                if (row >= 0)
+                    e->tex[row].used = 1;
+                e->surf[nsurf].parcel = (int32_t)p;
+                /* without strips: the mapping's component, as flatten -o names it */
+                e->surf[nsurf].component = veg_row ? (int32_t)(nsurf - first) : c;
+                e->surf[nsurf].tex_row = row;
+                e->surf[nsurf].t0 = start;
+                e->surf[nsurf].t1 = pos;
+                nsurf++;
+            }
         }
+        for (k = first; k < nsurf; k++) /* surfaces of this parcel: components (x strips) */
+            e->surf[k].ncomp = veg_row ? (int32_t)(nsurf - first) : ncomp;
     }
     if (o->outside && m->parcel_tri_start[m->nparcels] < m->nt) {
         e->surf[nsurf].parcel = -1;
         e->surf[nsurf].component = 0;
         e->surf[nsurf].ncomp = 1;
+        e->surf[nsurf].tex_row = -1;
         e->surf[nsurf].t0 = pos;
         for (t = m->parcel_tri_start[m->nparcels]; t < m->nt; t++)
             e->order[pos++] = (int32_t)t;
@@ -531,9 +565,11 @@ static int exp_scene_build(trs_ctx *ctx, const trs_scene *s, const trs_export_op
     }
     e->nsurf = nsurf;
     trs_mfree(count);
+    trs_mfree(veg_row);
     return TRS_OK;
 nomem:
     trs_mfree(count);
+    trs_mfree(veg_row);
     exp_scene_free(e);
     return trs_err(ctx, TRS_ERR_NOMEM, "export: out of memory");
 }

@@ -42,6 +42,7 @@ typedef struct exp_surface {
     int32_t parcel;
     int32_t component;
     int32_t ncomp;         /* surfaces of this parcel */
+    int32_t tex_row;       /* a mixed-crop strip's texture row, -1: the parcel's texture */
     size_t t0, t1;         /* range in exp_scene.order */
 } exp_surface;
 

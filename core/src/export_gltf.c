@@ -343,12 +343,15 @@ static void json_extras_parcel(exp_buf *b, const exp_scene *e, int32_t p, int32_
     exp_buf_printf(b, "},\"surfaces\":%d}", nsurf);
 }
 
-static int material_of(const gl_state *g, int32_t parcel)
+static int material_of(const gl_state *g, const exp_surface *sf)
 {
     const exp_scene *e = g->e;
+    int32_t parcel = sf->parcel;
     /* materials: one per image (in image order), then "parcel" (grey) */
     if (parcel < 0)
         return g->ground_image;
+    if (sf->tex_row >= 0 && (size_t)sf->tex_row < e->ntex && g->tex_image[sf->tex_row] >= 0)
+        return g->tex_image[sf->tex_row]; /* a mixed-crop strip: its crop's */
     if (e->parcel_tex && e->parcel_tex[parcel] >= 0 && g->tex_image[e->parcel_tex[parcel]] >= 0)
         return g->tex_image[e->parcel_tex[parcel]];
     return (int)g->nimg;
@@ -389,7 +392,7 @@ static int build_json(gl_state *g, exp_buf *b, int binary, const char *bin_name)
         int32_t p = e->surf[s].parcel;
         int first = s == 0 || p != e->surf[s - 1].parcel;
         int last = s + 1 == e->nsurf || e->surf[s + 1].parcel != p;
-        int mat = material_of(g, p);
+        int mat = material_of(g, &e->surf[s]);
         if (first) {
             if (s)
                 exp_buf_lit(b, ",");
@@ -406,7 +409,14 @@ static int build_json(gl_state *g, exp_buf *b, int binary, const char *bin_name)
                        acc + 2);
         if (e->nmaps > 1)
             exp_buf_printf(b, ",\"TEXCOORD_1\":%zu", acc + 3);
-        exp_buf_printf(b, "},\"indices\":%zu,\"material\":%d,\"mode\":4}", acc + 2 + (size_t)e->nmaps, mat);
+        exp_buf_printf(b, "},\"indices\":%zu,\"material\":%d,\"mode\":4", acc + 2 + (size_t)e->nmaps, mat);
+        if (e->surf[s].tex_row >= 0) { /* a mixed-crop strip: its crop */
+            const exp_texture *tx = &e->tex[e->surf[s].tex_row];
+            exp_buf_lit(b, ",\"extras\":{\"strip_vegetation\":");
+            exp_buf_json_str(b, tx->vegetation);
+            exp_buf_printf(b, ",\"texture_id\":%lld}", (long long)tx->id);
+        }
+        exp_buf_lit(b, "}");
         acc += 3 + (size_t)e->nmaps;
         if (last)
             exp_buf_lit(b, "]}");

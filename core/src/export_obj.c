@@ -34,10 +34,13 @@ static int close_out(trs_ctx *ctx, exp_pending *set, FILE *f, io_out *out, const
     return exp_pending_add(ctx, set, out, -1);
 }
 
-static const char *surface_material(const exp_scene *e, int32_t p)
+static const char *surface_material(const exp_scene *e, const exp_surface *sf)
 {
+    int32_t p = sf->parcel;
     if (p < 0)
         return "ground";
+    if (e->textured && sf->tex_row >= 0 && (size_t)sf->tex_row < e->ntex)
+        return e->tex[sf->tex_row].material; /* a mixed-crop strip: its crop's */
     if (e->textured && e->parcel_tex[p] >= 0 && (size_t)e->parcel_tex[p] < e->ntex)
         return e->tex[e->parcel_tex[p]].material;
     return "parcel";
@@ -108,7 +111,7 @@ static int write_obj_file(trs_ctx *ctx, exp_pending *set, const exp_scene *e, co
             fprintf(f, "g parcel_%lld_%d\n", (long long)e->fid[sf->parcel], sf->component + 1);
         else
             fprintf(f, "g parcel_%lld\n", (long long)e->fid[sf->parcel]);
-        fprintf(f, "usemtl %s\n", surface_material(e, sf->parcel));
+        fprintf(f, "usemtl %s\n", surface_material(e, sf));
         for (i = sf->t0; i < sf->t1; i++) {
             size_t tt = (size_t)e->order[i];
             const int32_t *c = e->tris + 3 * tt;

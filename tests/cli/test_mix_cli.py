@@ -316,6 +316,54 @@ def test_scene_file_keeps_the_strips(land):
     assert not np.array_equal(outs["dominant"][0], outs["direct"][0])
 
 
+def _glb_json(path):
+    import json
+    import struct
+    data = Path(path).read_bytes()
+    magic, _version, _length = struct.unpack_from("<4sII", data, 0)
+    assert magic == b"glTF"
+    clen, ctype = struct.unpack_from("<II", data, 12)
+    assert ctype == 0x4E4F534A  # JSON
+    return json.loads(data[20:20 + clen])
+
+
+def test_export_strips_are_primitives_with_their_crop(land, strips_tin):
+    """export --mix strips: a mixed parcel's node has one primitive per strip
+    (and part), with its crop's material and extras; per parcel and crop the
+    triangle count is the TIN's (tin -o X.gpkg --mix strips, read by OGR)."""
+    out = land / "mix.glb"
+    r = run("export", *inputs(land), "--mix", "strips", "-o", out)
+    assert r.returncode == 0, r.stderr
+    g = _glb_json(out)
+    want = defaultdict(int)
+    for fid, veg, _, _p in strips_tin:
+        if fid is not None:
+            want[(fid, veg)] += 1
+    got = defaultdict(int)
+    mixed = set()
+    for node in g["nodes"]:
+        if not node.get("name", "").startswith("parcel_"):
+            continue
+        fid = node["extras"]["fid"]
+        for prim in g["meshes"][node["mesh"]]["primitives"]:
+            veg = prim.get("extras", {}).get("strip_vegetation")
+            if veg is None:
+                continue
+            mixed.add(fid)
+            mat = g["materials"][prim["material"]]["name"]
+            assert veg in mat, (fid, veg, mat)
+            got[(fid, veg)] += g["accessors"][prim["indices"]]["count"] // 3
+    assert mixed, "no strip primitive"
+    for fid in mixed:
+        for key in [k for k in want if k[0] == fid]:
+            assert got[key] == want[key], key
+    # without --mix strips: no strip primitive at all
+    r = run("export", *inputs(land), "-o", land / "dom.glb")
+    assert r.returncode == 0, r.stderr
+    g = _glb_json(land / "dom.glb")
+    assert not any("extras" in p for m in g["meshes"] for p in m["primitives"])
+
+
 def test_bad_mix_value_is_named(land):
     for cmd in ("tin", "render", "flatten"):
         r = run(cmd, *inputs(land), "--mix", "stripes", "-o", land / ("x.gpkg" if cmd == "tin" else "x.png"))
