@@ -456,3 +456,27 @@ def test_web_without_viewer_files_is_named(tmp_path):
     assert r.returncode == 1
     assert "nowhere/index.html" in r.stderr and "make web-deps" in r.stderr
     assert not (tmp_path / "site").exists()
+
+
+STEEP = ROOT / "samples" / "steep"
+
+
+@pytest.mark.skipif(not (STEEP / "parcels.gpkg").exists(), reason="samples/steep missing")
+def test_validator_bundled_steep_sample(tmp_path):
+    """The bundled steep sample (samples/steep, fields on 20-40 degree
+    slopes): its GLB and glTF pass the Khronos validator with 0 errors and 0
+    warnings, one node per parcel of the layer."""
+    args = ["--parcels", str(STEEP / "parcels.gpkg") + ":parcels", "--veg",
+            "wheat,barley,vineyard,unused", "--elevation", STEEP / "elevation.gpkg", "--textures",
+            STEEP / "textures.csv", "--quiet"]
+    run("export", *args, "-o", tmp_path / "steep.glb")
+    run("export", *args, "-o", tmp_path / "steep.gltf")
+    rep = validate(tmp_path / "steep.glb")
+    assert rep["info"]["hasTextures"]
+    assert validate(tmp_path / "steep.gltf")["info"]["totalTriangleCount"] == \
+        rep["info"]["totalTriangleCount"]
+    doc, _bins = read_gltf(tmp_path / "steep.glb")
+    ds = ogr.Open(str(STEEP / "parcels.gpkg"))
+    n = ds.GetLayerByName("parcels").GetFeatureCount()
+    ds = None
+    assert sum(1 for nd in doc["nodes"] if nd.get("name", "").startswith("parcel_")) == n
