@@ -8,11 +8,9 @@ processAlgorithm (arrays only).
 """
 import os
 
-from qgis.core import (QgsProcessing, QgsProcessingAlgorithm, QgsProcessingException,
+from qgis.core import (QgsProcessingAlgorithm, QgsProcessingException,
                        QgsProcessingParameterBoolean, QgsProcessingParameterEnum,
-                       QgsProcessingParameterField, QgsProcessingParameterFileDestination,
-                       QgsProcessingParameterNumber, QgsProcessingParameterRasterLayer,
-                       QgsProcessingParameterVectorLayer)
+                       QgsProcessingParameterFileDestination, QgsProcessingParameterNumber)
 
 from ..core import pipeline
 from . import common
@@ -52,17 +50,7 @@ class ExportAlgorithm(QgsProcessingAlgorithm):
 
     def initAlgorithm(self, config=None):  # noqa: N802
         common.add_parcel_params(self)
-        self.addParameter(QgsProcessingParameterVectorLayer(
-            "ELEVATION", tr("Elevation points (PointZ, or a Z field)"),
-            [QgsProcessing.TypeVectorPoint], None, True))
-        self.addParameter(QgsProcessingParameterField(
-            "Z_FIELD", tr("Z field of the elevation points (empty: the geometry's Z)"), None,
-            "ELEVATION", QgsProcessingParameterField.Numeric, False, True))
-        self.addParameter(QgsProcessingParameterRasterLayer(
-            "DEM", tr("DEM raster (instead of or besides the points)"), None, True))
-        self.addParameter(QgsProcessingParameterVectorLayer(
-            "TIN", tr("Existing TIN (triangles with Z)"), [QgsProcessing.TypeVectorPolygon],
-            None, True))
+        common.add_elevation_params(self)
         common.add_texture_param(self)
         num = QgsProcessingParameterNumber
         m = QgsProcessingParameterEnum("METHOD", tr("Texture mapping"), METHODS, False,

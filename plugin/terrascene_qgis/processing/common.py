@@ -3,8 +3,7 @@ import os
 
 from qgis.core import (QgsProcessing, QgsProcessingException, QgsProcessingParameterBoolean,
                        QgsProcessingParameterField, QgsProcessingParameterMapLayer,
-                       QgsProcessingParameterString, QgsProcessingParameterVectorLayer,
-                       QgsProject)
+                       QgsProcessingParameterString, QgsProcessingParameterVectorLayer)
 from qgis.PyQt.QtCore import QCoreApplication
 
 from ..core import adapters
