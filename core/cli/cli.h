@@ -88,6 +88,31 @@ void cli_free_list(char **items, size_t n);
  *  bad value, 0 on success. */
 int cli_parse_scale(const char *cmd, const char *v, int *scale, double *metres);
 
+/** The build options of the commands that run the stages (render, build,
+ *  export): texture scale, ARAP cap, DEM tolerance, mixed crops.
+ *  cli_stage_opts_init: the library's defaults (refine -1, dem_tolerance
+ *  NaN: not given). */
+typedef struct cli_stage_opts {
+    int uv_scale;           /* enum trs_uv_scale */
+    double uv_metres;       /* > 0: metres per texture repeat (metric scale) */
+    int refine;             /* >= 0: ARAP iteration cap */
+    double dem_tolerance;   /* finite: the DEM triangulation's vertical error */
+    int mix;                /* enum trs_mix */
+} cli_stage_opts;
+void cli_stage_opts_init(cli_stage_opts *o);
+/** The library options @p o and @p in stand for (each struct initialised
+ *  with the library's defaults first). */
+void cli_stage_resolve(const cli_inputs *in, const cli_stage_opts *o, trs_select_opts *so,
+                       trs_flatten_opts *fo, trs_tin_opts *to);
+
+/** Run the stages a command needs on @p scene with the library's stage
+ *  runner (selection when the inputs name a texture table, TIN, the
+ *  mappings in @p methods, the render state when @p prepare), progress on
+ *  stderr unless quiet.  Prints "terrascene CMD: <message>" and returns 1 on
+ *  failure, 0 on success. */
+int cli_run_stages(const char *cmd, trs_ctx *ctx, trs_scene *scene, const cli_inputs *in,
+                   const cli_stage_opts *o, unsigned methods, int prepare);
+
 /** JSON helpers: write a string with escapes, a double (null for NaN/inf). */
 void cli_json_str(FILE *f, const char *s);
 void cli_json_num(FILE *f, double v);

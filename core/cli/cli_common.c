@@ -479,6 +479,55 @@ fail:
     return 1;
 }
 
+void cli_stage_opts_init(cli_stage_opts *o)
+{
+    o->uv_scale = TRS_SCALE_FIT;
+    o->uv_metres = 0;
+    o->refine = -1;
+    o->dem_tolerance = NAN;
+    o->mix = TRS_MIX_DOMINANT;
+}
+
+void cli_stage_resolve(const cli_inputs *in, const cli_stage_opts *o, trs_select_opts *so,
+                       trs_flatten_opts *fo, trs_tin_opts *to)
+{
+    trs_select_opts_init(so);
+    if (in->unused_type)
+        so->unused_type = in->unused_type;
+    trs_flatten_opts_init(fo);
+    fo->scale = o->uv_scale;
+    if (o->uv_metres > 0)
+        fo->metres_per_repeat = o->uv_metres;
+    if (o->refine >= 0)
+        fo->refine = o->refine;
+    trs_tin_opts_init(to);
+    if (!isnan(o->dem_tolerance))
+        to->dem_tolerance = o->dem_tolerance;
+    to->mix = o->mix;
+}
+
+int cli_run_stages(const char *cmd, trs_ctx *ctx, trs_scene *scene, const cli_inputs *in,
+                   const cli_stage_opts *o, unsigned methods, int prepare)
+{
+    trs_select_opts so;
+    trs_flatten_opts fo;
+    trs_tin_opts to;
+    trs_run_opts run;
+    cli_stage_resolve(in, o, &so, &fo, &to);
+    trs_run_opts_init(&run);
+    run.tin_opts = &to;
+    run.select = in->textures != NULL;
+    run.select_opts = &so;
+    run.flatten_opts = &fo;
+    run.methods = methods;
+    run.prepare = prepare;
+    if (trs_scene_run(ctx, scene, &run, in->quiet ? NULL : cli_progress, NULL) != TRS_OK) {
+        cli_error(cmd, "%s", trs_ctx_errmsg(ctx));
+        return 1;
+    }
+    return 0;
+}
+
 int cli_parse_scale(const char *cmd, const char *v, int *scale, double *metres)
 {
     if (v && !strcmp(v, "fit")) {

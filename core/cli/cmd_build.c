@@ -47,7 +47,6 @@ int cmd_build(int argc, char **argv)
     trs_flatten_opts fo;
     trs_select_opts so;
     trs_tin_opts tin_o;
-    trs_run_opts run;
     trs_scene_save_opts sv;
     trs_scene_info info;
     const char *out = NULL, *specs[3], *roles[3];
@@ -123,29 +122,18 @@ int cmd_build(int argc, char **argv)
     trs_ctx_set_log(ctx, cli_log, NULL);
     if (cli_load_scene(ctx, &in, CLI_NEED_ELEVATION | (in.textures ? CLI_NEED_TEXTURES : 0u), &scene))
         goto done;
-    trs_select_opts_init(&so);
-    if (in.unused_type)
-        so.unused_type = in.unused_type;
-    trs_flatten_opts_init(&fo);
-    fo.scale = uv_scale;
-    if (uv_metres > 0)
-        fo.metres_per_repeat = uv_metres;
-    if (refine >= 0)
-        fo.refine = refine;
-    trs_tin_opts_init(&tin_o);
-    if (!isnan(dem_tol))
-        tin_o.dem_tolerance = dem_tol;
-    tin_o.mix = mix;
-    trs_run_opts_init(&run);
-    run.tin_opts = &tin_o;
-    run.select = in.textures != NULL;
-    run.select_opts = &so;
-    run.flatten_opts = &fo;
-    run.methods = 1u << TRS_MAP_FLATTEN | 1u << TRS_MAP_PROJECTION;
-    run.prepare = 0; /* a render prepares its own mapping */
-    if (trs_scene_run(ctx, scene, &run, in.quiet ? NULL : cli_progress, NULL) != TRS_OK) {
-        fprintf(stderr, "terrascene build: %s\n", trs_ctx_errmsg(ctx));
-        goto done;
+    {
+        cli_stage_opts st;
+        cli_stage_opts_init(&st);
+        st.uv_scale = uv_scale;
+        st.uv_metres = uv_metres;
+        st.refine = refine;
+        st.dem_tolerance = dem_tol;
+        st.mix = mix;
+        /* both mappings; a render prepares its own */
+        cli_stage_resolve(&in, &st, &so, &fo, &tin_o); /* the settings recorded below */
+        if (cli_run_stages("build", ctx, scene, &in, &st, 1u << TRS_MAP_FLATTEN | 1u << TRS_MAP_PROJECTION, 0))
+            goto done;
     }
     specs[n] = in.parcels, roles[n++] = "parcels";
     if (in.elevation)

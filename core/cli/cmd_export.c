@@ -77,9 +77,6 @@ int cmd_export(int argc, char **argv)
     trs_ctx *ctx = NULL;
     trs_scene *scene = NULL;
     trs_flatten_opts fo;
-    trs_select_opts so;
-    trs_tin_opts to;
-    trs_run_opts run;
     trs_export_opts eo;
     const char *outp = NULL;
     int i = 1, web = 0, both = 1, json = 0, status = 1;
@@ -188,25 +185,19 @@ int cmd_export(int argc, char **argv)
     trs_ctx_set_log(ctx, cli_log, NULL);
     if (cli_load_scene(ctx, &in, CLI_NEED_ELEVATION | (in.textures ? CLI_NEED_TEXTURES : 0u), &scene))
         goto done;
-    trs_select_opts_init(&so);
-    if (in.unused_type)
-        so.unused_type = in.unused_type;
-    trs_tin_opts_init(&to);
-    if (!isnan(dem_tol))
-        to.dem_tolerance = dem_tol;
-    to.mix = mix;
-    trs_run_opts_init(&run);
-    run.select = in.textures != NULL;
-    run.select_opts = &so;
-    run.tin_opts = &to;
-    run.flatten_opts = &fo;
-    run.methods = 1u << eo.method;
-    if (both && eo.format != TRS_EXPORT_OBJ)
-        run.methods |= 1u << (1 - eo.method);
-    run.prepare = 0;
-    if (trs_scene_run(ctx, scene, &run, in.quiet ? NULL : cli_progress, NULL) != TRS_OK) {
-        cli_error("export", "%s", trs_ctx_errmsg(ctx));
-        goto done;
+    {
+        cli_stage_opts st;
+        unsigned methods = 1u << eo.method;
+        if (both && eo.format != TRS_EXPORT_OBJ)
+            methods |= 1u << (1 - eo.method);
+        cli_stage_opts_init(&st);
+        st.uv_scale = fo.scale;
+        st.uv_metres = fo.metres_per_repeat;
+        st.refine = fo.refine;
+        st.dem_tolerance = dem_tol;
+        st.mix = mix;
+        if (cli_run_stages("export", ctx, scene, &in, &st, methods, 0))
+            goto done;
     }
     t0 = trs_clock_seconds();
     if (trs_scene_export(ctx, scene, outp, &eo, in.quiet ? NULL : cli_progress, NULL) != TRS_OK) {

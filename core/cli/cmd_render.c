@@ -901,10 +901,6 @@ int cmd_render(int argc, char **argv)
         if (mesh_scene(ctx, mesh, texture, &scene, &tri_src))
             goto done;
     } else {
-        trs_flatten_opts fo;
-        trs_select_opts so;
-        trs_tin_opts tin_o;
-        trs_run_opts run;
         if (!in.parcels) {
             fprintf(stderr, "terrascene render: give the inputs (--parcels, --elevation, --textures) "
                             "or --mesh M.obj\n");
@@ -914,29 +910,17 @@ int cmd_render(int argc, char **argv)
         if (cli_load_scene(ctx, &in, CLI_NEED_ELEVATION | (in.textures ? CLI_NEED_TEXTURES : 0u), &scene))
             goto done;
         /* the stages a render needs, by the library's stage runner */
-        trs_select_opts_init(&so);
-        if (in.unused_type)
-            so.unused_type = in.unused_type;
-        trs_flatten_opts_init(&fo);
-        fo.scale = uv_scale;
-        if (uv_metres > 0)
-            fo.metres_per_repeat = uv_metres;
-        if (refine >= 0)
-            fo.refine = refine;
-        trs_tin_opts_init(&tin_o);
-        if (!isnan(dem_tol))
-            tin_o.dem_tolerance = dem_tol;
-        tin_o.mix = mix;
-        trs_run_opts_init(&run);
-        run.tin_opts = &tin_o;
-        run.select = in.textures != NULL;
-        run.select_opts = &so;
-        run.flatten_opts = &fo;
-        run.methods = ro.shade != TRS_SHADE_UNLIT || in.textures ? 1u << ro.method : 0u;
-        run.prepare = run.methods != 0;
-        if (trs_scene_run(ctx, scene, &run, in.quiet ? NULL : cli_progress, NULL) != TRS_OK) {
-            fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
-            goto done;
+        {
+            cli_stage_opts st;
+            unsigned methods = ro.shade != TRS_SHADE_UNLIT || in.textures ? 1u << ro.method : 0u;
+            cli_stage_opts_init(&st);
+            st.uv_scale = uv_scale;
+            st.uv_metres = uv_metres;
+            st.refine = refine;
+            st.dem_tolerance = dem_tol;
+            st.mix = mix;
+            if (cli_run_stages("render", ctx, scene, &in, &st, methods, methods != 0))
+                goto done;
         }
     }
 
