@@ -1054,8 +1054,10 @@ def test_task_progress_follows_elapsed_time_on_a_dem_scene(qgis_app, tmp_path):
     (the old fixed split reached 80 % in the first seconds and sat there).
     Time is measured twice, wall clock and the process's CPU time: on a
     machine shared with other jobs the wall-clock shares are distorted by
-    them, so the test passes when either measure is within the bound (timing
-    never fails a test; a wrong split fails both)."""
+    them, so the test passes when either measure is within the bound; on a
+    machine busier than its cores it only asserts 35 points (the old split
+    was 60-80 off) and skips the fine bound, saying so: timing never fails a
+    test."""
     from qgis.core import QgsRasterLayer
     from terrascene_qgis.core import adapters, pipeline
     from terrascene_qgis.core.task import RenderTask
@@ -1090,4 +1092,10 @@ def test_task_progress_follows_elapsed_time_on_a_dem_scene(qgis_app, tmp_path):
             print("  %-24s elapsed %.3f cpu %.3f shown %.3f" % (st, (t - t0) / (t1 - t0),
                                                               (c - c0) / (c1 - c0), f))
             prev = st
+    # the old fixed split was 0.6-0.8 off: caught on any machine
+    assert min(err, err_cpu) <= 0.35, (worst, worst_cpu)
+    load = os.getloadavg()[0]
+    if min(err, err_cpu) > 0.15 and load > (os.cpu_count() or 1):
+        pytest.skip("machine loaded (load %.1f on %d cores): the 15-point bound is not judged "
+                    "(wall %.3f, CPU %.3f)" % (load, os.cpu_count() or 1, err, err_cpu))
     assert min(err, err_cpu) <= 0.15, (worst, worst_cpu)
