@@ -38,12 +38,7 @@
 #define CMP_DEFAULT_H 640
 #define CMP_DEFAULT_SPP 4
 /** ARAP iterations of the reference map on real terrain (no exact unfolding). */
-#define CMP_REF_REFINE 200
-/** Close-up camera: tilt (degrees from straight down), vertical field of view,
- *  and margin factor on the parcel's radius. */
-#define CMP_CLOSE_TILT 55.0
-#define CMP_CLOSE_VFOV 40.0
-#define CMP_CLOSE_MARGIN 1.15
+#define CMP_REF_REFINE TRS_COMPARE_REF_REFINE
 /** Side of the procedural texture (pixels; a power of two so it tiles). */
 #define CMP_TEX_SIDE 512
 /** Label scale of the bitmap font in figures (pixel size of one font dot). */
@@ -416,26 +411,6 @@ static int flatten_method(cmp_run *r, int method, int refine)
     return 0;
 }
 
-static void tri_corners(const cmp_mesh *m, size_t t, double p[9])
-{
-    int k, d;
-    for (k = 0; k < 3; k++)
-        for (d = 0; d < 3; d++)
-            p[3 * k + d] = m->xyz[3 * (size_t)m->tri[3 * t + (size_t)k] + (size_t)d];
-}
-
-static double tri_area3(const double p[9], double n[3])
-{
-    double e1[3], e2[3];
-    int k;
-    for (k = 0; k < 3; k++)
-        e1[k] = p[3 + k] - p[k], e2[k] = p[6 + k] - p[k];
-    n[0] = e1[1] * e2[2] - e1[2] * e2[1];
-    n[1] = e1[2] * e2[0] - e1[0] * e2[2];
-    n[2] = e1[0] * e2[1] - e1[1] * e2[0];
-    return 0.5 * sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
-}
-
 /* The library's comparison (trs_compare_run): per parcel both methods'
  * figures, slopes and the artefact flag; per triangle the L2 stretch; the
  * robust figures and the verdict.  Also the texture coordinates used for
@@ -501,10 +476,7 @@ static int parcel_stats(cmp_run *r)
             r->ptex[p] = 0;
         }
     }
-    r->steep = 0;
-    for (p = 1; p < np; p++)
-        if (r->pslope[p] > r->pslope[r->steep] || !isfinite(r->pslope[r->steep]))
-            r->steep = p;
+    r->steep = trs_compare_steepest_parcel(r->cmp);
     return 0;
 }
 
@@ -533,48 +505,19 @@ static int align_methods(cmp_run *r)
     return 0;
 }
 
+/* The SNR reference map (the library's trs_compare_reference): the exact
+ * unfolding of a synthetic surface, the refined ARAP map on real land. */
 static int make_reference(cmp_run *r)
 {
-    size_t t, p, n = r->np_tri;
-    int k;
-    trs_distortion d;
+    size_t n = r->np_tri, np = r->m.nparcels;
     r->ref = trs_alloc_array(6 * (n ? n : 1), sizeof(double));
-    if (!r->ref)
+    r->ref_pl2 = trs_alloc_zero(np ? np : 1, sizeof *r->ref_pl2);
+    if (!r->ref || !r->ref_pl2)
         return nomem();
-    if (r->synthetic) {
-        for (t = 0; t < n; t++)
-            for (k = 0; k < 3; k++) {
-                int32_t v = r->m.tri[3 * t + (size_t)k];
-                r->ref[6 * t + 2 * (size_t)k] = r->syn.uv_exact[2 * (size_t)v];
-                r->ref[6 * t + 2 * (size_t)k + 1] = r->syn.uv_exact[2 * (size_t)v + 1];
-            }
-        if (trs_mesh_distortion(r->ctx, r->syn.nv, r->syn.xyz, r->syn.nt, r->syn.tri,
-                                r->syn.uv_exact, &d))
-            return fail(r, "measuring the reference");
-        r->ref_l2 = d.l2_stretch;
-        r->ref_pl2 = trs_alloc_zero(1, sizeof *r->ref_pl2);
-        if (!r->ref_pl2)
-            return nomem();
-        r->ref_pl2[0] = d.l2_stretch;
-    } else {
-        trs_uv_view uv;
-        if (flatten_method(r, TRS_MAP_FLATTEN, r->o.ref_refine))
-            return 1;
-        if (trs_scene_get_uv(r->ctx, r->scene, TRS_MAP_FLATTEN, &uv))
-            return fail(r, "reading texture coordinates");
-        memcpy(r->ref, uv.uv, 6 * n * sizeof(double));
-        if (trs_scene_get_distortion(r->ctx, r->scene, TRS_MAP_FLATTEN, (size_t)-1, &d))
-            return fail(r, "measuring the reference");
-        r->ref_l2 = d.l2_stretch;
-        r->ref_pl2 = trs_alloc_zero(r->m.nparcels ? r->m.nparcels : 1, sizeof *r->ref_pl2);
-        if (!r->ref_pl2)
-            return nomem();
-        for (p = 0; p < r->m.nparcels; p++) {
-            if (trs_scene_get_distortion(r->ctx, r->scene, TRS_MAP_FLATTEN, p, &d))
-                return fail(r, "measuring the reference");
-            r->ref_pl2[p] = d.l2_stretch;
-        }
-    }
+    if (trs_compare_reference(r->ctx, r->scene, r->synthetic ? &r->syn : NULL, r->o.ref_refine,
+                              r->quiet ? NULL : cli_progress, NULL, r->ref, &r->ref_l2,
+                              r->ref_pl2))
+        return fail(r, "making the SNR reference map");
     return 0;
 }
 
@@ -769,50 +712,12 @@ static int write_panels(cmp_run *r, const char *name, const char *title, int n,
     return 0;
 }
 
-/* A camera on the parcel's downhill side looking uphill at it (the mean
- * normal's bearing), framing the whole parcel; *ok = 0 if it has no area. */
+/* The close-up camera of parcel p (the library's trs_compare_parcel_camera);
+ * *ok = 0 if it has no area. */
 static int parcel_camera(cmp_run *r, size_t p, trs_camera *cam, int *ok)
 {
-    size_t t, a = r->m.pstart[p], b = r->m.pstart[p + 1];
-    double c[3] = {0, 0, 0}, nrm[3] = {0, 0, 0}, w = 0, rad = 0, az;
-    int k;
-    *ok = 0;
-    if (b == a)
-        return 0;
-    for (t = a; t < b; t++) {
-        double q[9], n[3], ar = 0;
-        tri_corners(&r->m, t, q);
-        ar = tri_area3(q, n);
-        for (k = 0; k < 3; k++) {
-            c[k] += ar * (q[k] + q[3 + k] + q[6 + k]) / 3.0;
-            nrm[k] += n[k];
-        }
-        w += ar;
-    }
-    if (!(w > 0))
-        return 0;
-    for (k = 0; k < 3; k++)
-        c[k] /= w;
-    for (t = a; t < b; t++)
-        for (k = 0; k < 3; k++) {
-            const double *q = r->m.xyz + 3 * (size_t)r->m.tri[3 * t + (size_t)k];
-            double d = sqrt((q[0] - c[0]) * (q[0] - c[0]) + (q[1] - c[1]) * (q[1] - c[1]) +
-                            (q[2] - c[2]) * (q[2] - c[2]));
-            rad = fmax(rad, d);
-        }
-    /* stand on the downhill side (where the mean normal leans), look uphill */
-    az = hypot(nrm[0], nrm[1]) > 1e-9 * fabs(nrm[2]) ? atan2(nrm[0], nrm[1]) * 180.0 / CMP_PI
-                                                      : 200.0;
-    if (az < 0)
-        az += 360.0;
-    for (k = 0; k < 3; k++)
-        c[k] += r->m.origin[k];
-    if (trs_camera_orbit(r->ctx, r->scene, c, az, CMP_CLOSE_TILT,
-                         CMP_CLOSE_MARGIN * rad / sin(0.5 * CMP_CLOSE_VFOV * CMP_PI / 180.0) *
-                             fmax(1.0, (double)r->o.height / r->o.width),
-                         CMP_CLOSE_VFOV, cam))
+    if (trs_compare_parcel_camera(r->ctx, r->scene, p, r->o.width, r->o.height, cam, ok))
         return fail(r, "placing the close-up camera");
-    *ok = 1;
     return 0;
 }
 
@@ -1014,20 +919,10 @@ static int snr_view(cmp_run *r, const trs_camera *cam, uint8_t *ref_rgba, uint8_
     return 0;
 }
 
-/* Real land: is parcel p's SNR reference less stretched (L2) than both
- * methods' maps there (so that SNR against it means something)?  The exact
- * unfolding of a synthetic surface always is the ground truth. */
+/* Does parcel p's SNR count (the library's rule, trs_compare_snr_counts)? */
 static int ref_ok(const cmp_run *r, size_t p)
 {
-    int mth;
-    if (r->synthetic)
-        return 1;
-    if (!r->cpar[p].triangles || !isfinite(r->ref_pl2[p]))
-        return 0;
-    for (mth = 0; mth < 2; mth++)
-        if (!(r->ref_pl2[p] < r->M[mth].parcel[p].l2_stretch))
-            return 0;
-    return 1;
+    return trs_compare_snr_counts(r->cmp, p, r->synthetic ? NULL : r->ref_pl2);
 }
 
 /* SNR_rms from sums; identical renders (den 0) give +inf. */
@@ -1036,20 +931,11 @@ static double snr_of(double num, double den)
     return den > 0 ? sqrt(num / den) : num > 0 ? INFINITY : NAN;
 }
 
-/* A pooled SNR for summary.json / summary.md: +inf becomes the bound
- * sqrt(sum ref^2) with *exact = 1, as for the whole view. */
-static double snr_bounded(double num, double den, int *exact)
-{
-    double v = snr_of(num, den);
-    *exact = isinf(v);
-    return *exact ? sqrt(num) : v;
-}
-
 static int snr(cmp_run *r)
 {
     int mth, ex[2];
     double v[2];
-    size_t np = r->m.nparcels, p;
+    size_t np = r->m.nparcels;
     r->ref_rgba = alloc_rgba(r);
     r->M[0].unlit = alloc_rgba(r);
     r->M[1].unlit = alloc_rgba(r);
@@ -1065,60 +951,25 @@ static int snr(cmp_run *r)
         for (mth = 0; mth < 2; mth++)
             r->M[mth].snr = v[mth], r->M[mth].snr_exact = ex[mth];
     }
-    /* the steepest quarter of the parcels (by mean slope), pooled */
-    if (np > 1) {
-        size_t *order = trs_alloc_array(np, sizeof *order), q = (np + 3) / 4, k;
-        double num = 0, den[2] = {0, 0};
-        if (!order)
-            return nomem();
-        for (p = 0; p < np; p++)
-            order[p] = p;
-        for (k = 0; k < q; k++) { /* partial selection sort: q is small */
-            size_t best = k, j;
-            for (j = k + 1; j < np; j++)
-                if (r->pslope[order[j]] > r->pslope[order[best]] || !isfinite(r->pslope[order[best]]))
-                    best = j;
-            p = order[k], order[k] = order[best], order[best] = p;
-            if (!ref_ok(r, order[k]))
-                continue;
-            num += r->snr_acc[3 * order[k]];
-            den[0] += r->snr_acc[3 * order[k] + 1];
-            den[1] += r->snr_acc[3 * order[k] + 2];
+    /* which parcels' SNR counts, the steepest quarter: the library's pooling */
+    {
+        trs_snr_pool pool;
+        double vs[2] = {r->M[0].snr, r->M[1].snr};
+        int vi[2] = {r->M[0].snr_exact, r->M[1].snr_exact};
+        if (trs_compare_snr_pool(r->ctx, r->cmp, r->synthetic ? NULL : r->ref_pl2, r->snr_acc,
+                                 r->snr_px, vs, vi, r->snr_pixels, &pool))
+            return fail(r, "pooling the SNR");
+        r->snr_ok_parcels = pool.parcels;
+        r->snr_ok_pixels = pool.pixels;
+        r->steep_q = pool.steep_quarter;
+        r->steep_q_slope = pool.steep_quarter_min_slope_deg;
+        for (mth = 0; mth < 2; mth++) {
+            r->snr_ok[mth] = pool.snr[mth];
+            r->snr_ok_exact[mth] = pool.identical[mth];
+            r->ref_beaten[mth] = pool.ref_beaten[mth];
+            r->M[mth].snr_steep = pool.snr_steep[mth];
+            r->M[mth].snr_steep_exact = pool.steep_identical[mth];
         }
-        r->steep_q = q;
-        r->steep_q_slope = r->pslope[order[q - 1]];
-        for (mth = 0; mth < 2; mth++)
-            r->M[mth].snr_steep =
-                num > 0 ? snr_bounded(num, den[mth], &r->M[mth].snr_steep_exact) : NAN;
-        trs_free(order);
-    }
-    /* real land: SNR only over the parcels whose reference map is less
-     * stretched (L2) than both methods' maps; the parcels where a method is
-     * no more stretched than the reference are counted */
-    if (r->synthetic) {
-        r->snr_ok_parcels = np;
-        r->snr_ok_pixels = r->snr_pixels;
-        for (mth = 0; mth < 2; mth++)
-            r->snr_ok[mth] = r->M[mth].snr, r->snr_ok_exact[mth] = r->M[mth].snr_exact;
-    } else {
-        double num = 0, den[2] = {0, 0};
-        for (p = 0; p < np; p++) {
-            if (!r->cpar[p].triangles)
-                continue;
-            for (mth = 0; mth < 2; mth++)
-                if (!(r->ref_pl2[p] < r->M[mth].parcel[p].l2_stretch))
-                    r->ref_beaten[mth]++;
-            if (!ref_ok(r, p))
-                continue;
-            r->snr_ok_parcels++;
-            r->snr_ok_pixels += r->snr_px[p];
-            num += r->snr_acc[3 * p];
-            den[0] += r->snr_acc[3 * p + 1];
-            den[1] += r->snr_acc[3 * p + 2];
-        }
-        for (mth = 0; mth < 2; mth++)
-            r->snr_ok[mth] = r->snr_ok_pixels ? snr_bounded(num, den[mth], &r->snr_ok_exact[mth])
-                                              : NAN;
     }
     if (r->have_close) {
         uint8_t *ref = alloc_rgba(r), *im[2] = {alloc_rgba(r), alloc_rgba(r)};

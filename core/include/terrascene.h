@@ -1269,6 +1269,92 @@ TRS_API const double *trs_compare_triangle_l2(const trs_compare *cmp, int method
  *  (+ margin), borrowed as above. */
 TRS_API const uint8_t *trs_compare_triangle_steep(const trs_compare *cmp, size_t *count);
 
+/* ---- the SNR protocol's rules (what `compare` reports; issue 14) ----------
+ * The steps of `terrascene compare`'s SNR, in order: trs_compare_reference
+ * (the reference map), trs_compare_align, trs_compare_snr per view with
+ * per-parcel sums, trs_compare_snr_pool (which parcels count, the steepest
+ * quarter), and trs_compare_parcel_camera for the close-up of
+ * trs_compare_steepest_parcel. */
+
+/** ARAP iterations of the real-land reference map (`compare
+ *  --reference-refine` default). */
+#define TRS_COMPARE_REF_REFINE 200
+
+/** The SNR reference map of @p scene's parcel triangles into @p ref (6
+ *  doubles per parcel triangle: corner u, v).  With @p exact (a synthetic
+ *  surface whose mesh @p scene was made from, trs_scene_create_from_mesh):
+ *  its exact unfolding; *ref_l2 and parcel_l2[0] its own L2 stretch.
+ *  Without (real land, which has none): the flattening refined with
+ *  @p refine ARAP iterations (< 0: the default trs_flatten_opts), computed
+ *  into the scene's TRS_MAP_FLATTEN mapping (flatten again afterwards for
+ *  the method under test); *ref_l2 the scene's L2 and parcel_l2[p] (one per
+ *  TIN parcel) each parcel's.  ref_l2 / parcel_l2 optional.
+ *  @return TRS_OK, TRS_ERR_MISUSE (NULL argument, no TIN, @p exact not the
+ *  scene's mesh), TRS_ERR_NOMEM, a flattening error.  Since 0.2. */
+struct trs_synth_surface;
+TRS_API int trs_compare_reference(trs_ctx *ctx, trs_scene *scene,
+                                  const struct trs_synth_surface *exact,
+                                  int refine, trs_progress_fn progress, void *user, double *ref,
+                                  double *ref_l2, double *parcel_l2);
+
+/** Does parcel @p p's SNR count?  Always with an exact reference
+ *  (@p ref_parcel_l2 NULL); on real land only where the parcel has
+ *  triangles and its reference map's L2 (@p ref_parcel_l2[p], from
+ *  trs_compare_reference) is finite and lower than both methods' (so that
+ *  SNR against it means something).  0 on misuse. */
+TRS_API int trs_compare_snr_counts(const trs_compare *cmp, size_t p, const double *ref_parcel_l2);
+
+/** The parcel with the largest mean slope (the first of equals; a parcel
+ *  without triangles never wins over one with).  0 when there is none. */
+TRS_API size_t trs_compare_steepest_parcel(const trs_compare *cmp);
+
+/** SNR figures pooled from one view's per-parcel sums. */
+typedef struct trs_snr_pool {
+    /** Over the parcels whose SNR counts (trs_compare_snr_counts): with an
+     *  exact reference the whole view's figures as given. */
+    size_t parcels, pixels;
+    double snr[2];             /**< per enum trs_mapping; NaN when no pixel counts */
+    int identical[2];          /**< renders identical there: snr is the bound */
+    /** Real land: parcels (with triangles) where a method is no more
+     *  stretched (L2) than the reference; 0 with an exact reference. */
+    size_t ref_beaten[2];
+    /** The steepest quarter of the parcels (ceil(n / 4) by mean slope,
+     *  n > 1 TIN parcels; 0 otherwise), pooled over those whose SNR counts. */
+    size_t steep_quarter;
+    double steep_quarter_min_slope_deg; /**< their smallest mean slope */
+    double snr_steep[2];       /**< NaN when none of them counts */
+    int steep_identical[2];
+} trs_snr_pool;
+
+/** Pool one view's SNR sums (trs_compare_snr's parcel_sums with n = 2 and
+ *  parcel_pixels, one set per TIN parcel) per the rules above;
+ *  @p view_snr / @p view_identical / @p view_pixels are that call's whole
+ *  view figures (used as they are with an exact reference).  A pooled
+ *  figure is sqrt(sum ref^2 / sum (ref - map)^2); identical renders give
+ *  the bound sqrt(sum ref^2) with identical = 1.
+ *  @return TRS_OK, TRS_ERR_MISUSE (NULL argument), TRS_ERR_NOMEM.
+ *  Since 0.2. */
+TRS_API int trs_compare_snr_pool(trs_ctx *ctx, const trs_compare *cmp, const double *ref_parcel_l2,
+                                 const double *parcel_sums, const size_t *parcel_pixels,
+                                 const double view_snr[2], const int view_identical[2],
+                                 size_t view_pixels, trs_snr_pool *out);
+
+/** Close-up camera tilt (degrees from straight down), vertical field of
+ *  view (degrees) and margin on the parcel's radius. */
+#define TRS_COMPARE_CLOSE_TILT 55.0
+#define TRS_COMPARE_CLOSE_VFOV 40.0
+#define TRS_COMPARE_CLOSE_MARGIN 1.15
+
+/** The close-up camera of TIN parcel @p p for a @p width x @p height view:
+ *  on the parcel's downhill side (the bearing of its area-weighted mean
+ *  normal; 200 degrees when level) looking uphill at its area centroid,
+ *  tilt TRS_COMPARE_CLOSE_TILT, distance framing the whole parcel.
+ *  *ok = 0 (camera untouched) when the parcel has no area.
+ *  @return TRS_OK, TRS_ERR_MISUSE (NULL argument, no TIN, range).
+ *  Since 0.2. */
+TRS_API int trs_compare_parcel_camera(trs_ctx *ctx, const trs_scene *scene, size_t p, int width,
+                                      int height, trs_camera *cam, int *ok);
+
 /* ---- developable test surfaces and the similarity fit ---------------------
  * The surfaces `compare --synthetic` and the tests use (compare_synth.c):
  * height fields whose triangulation is itself developable, with the exact

@@ -903,3 +903,248 @@ done:
         *pixels = count;
     return rc;
 }
+
+/* ---- the SNR protocol's rules: reference, which parcels count, pooling,
+ * the close-up camera ------------------------------------------------------ */
+
+TRS_API int trs_compare_reference(trs_ctx *ctx, trs_scene *scene,
+                                  const struct trs_synth_surface *exact, int refine,
+                                  trs_progress_fn progress, void *user, double *ref,
+                                  double *ref_l2, double *parcel_l2)
+{
+    const tin_mesh *m;
+    trs_distortion d;
+    size_t t, p, n;
+    int k, rc;
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (!scene || !ref)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_compare_reference: NULL scene or ref");
+    m = scene->tin;
+    if (!m)
+        return trs_err(ctx, TRS_ERR_MISUSE, "SNR reference: needs the TIN built first");
+    n = m->parcel_tri_start[m->nparcels];
+    if (exact) {
+        if (!exact->tri || !exact->uv_exact || !exact->xyz || exact->nt != n ||
+            exact->nv != m->nv)
+            return trs_err(ctx, TRS_ERR_MISUSE,
+                           "SNR reference: surface '%s' (%zu triangles) is not the scene's "
+                           "mesh (%zu parcel triangles)",
+                           exact->name ? exact->name : "?", exact->nt, n);
+        for (t = 0; t < n; t++)
+            for (k = 0; k < 3; k++) {
+                int32_t v = exact->tri[3 * t + (size_t)k];
+                ref[6 * t + 2 * (size_t)k] = exact->uv_exact[2 * (size_t)v];
+                ref[6 * t + 2 * (size_t)k + 1] = exact->uv_exact[2 * (size_t)v + 1];
+            }
+        rc = trs_mesh_distortion(ctx, exact->nv, exact->xyz, exact->nt, exact->tri,
+                                 exact->uv_exact, &d);
+        if (rc)
+            return rc;
+        if (ref_l2)
+            *ref_l2 = d.l2_stretch;
+        if (parcel_l2)
+            parcel_l2[0] = d.l2_stretch;
+        return TRS_OK;
+    }
+    {
+        trs_flatten_opts fo;
+        trs_uv_view uv;
+        trs_flatten_opts_init(&fo);
+        fo.method = TRS_MAP_FLATTEN;
+        if (refine >= 0)
+            fo.refine = refine;
+        if ((rc = trs_scene_flatten(ctx, scene, &fo, progress, user)) != TRS_OK)
+            return rc;
+        if ((rc = trs_scene_get_uv(ctx, scene, TRS_MAP_FLATTEN, &uv)) != TRS_OK)
+            return rc;
+        memcpy(ref, uv.uv, 6 * n * sizeof(double));
+        if (ref_l2) {
+            if ((rc = trs_scene_get_distortion(ctx, scene, TRS_MAP_FLATTEN, (size_t)-1, &d)))
+                return rc;
+            *ref_l2 = d.l2_stretch;
+        }
+        if (parcel_l2)
+            for (p = 0; p < m->nparcels; p++) {
+                if ((rc = trs_scene_get_distortion(ctx, scene, TRS_MAP_FLATTEN, p, &d)))
+                    return rc;
+                parcel_l2[p] = d.l2_stretch;
+            }
+    }
+    return TRS_OK;
+}
+
+TRS_API int trs_compare_snr_counts(const trs_compare *cmp, size_t p, const double *ref_parcel_l2)
+{
+    int mth;
+    if (!cmp || p >= cmp->nparcels)
+        return 0;
+    if (!ref_parcel_l2)
+        return 1;
+    if (!cmp->parcel[p].triangles || !isfinite(ref_parcel_l2[p]))
+        return 0;
+    for (mth = 0; mth < 2; mth++)
+        if (!(ref_parcel_l2[p] < cmp->parcel[p].method[mth].l2_stretch))
+            return 0;
+    return 1;
+}
+
+TRS_API size_t trs_compare_steepest_parcel(const trs_compare *cmp)
+{
+    size_t p, best = 0;
+    if (!cmp)
+        return 0;
+    for (p = 1; p < cmp->nparcels; p++)
+        if (cmp->parcel[p].mean_slope_deg > cmp->parcel[best].mean_slope_deg ||
+            !isfinite(cmp->parcel[best].mean_slope_deg))
+            best = p;
+    return best;
+}
+
+/* sqrt(num / den); identical renders (den 0) give the bound sqrt(num) with
+ * *identical = 1 */
+static double snr_bounded(double num, double den, int *identical)
+{
+    double v = den > 0 ? sqrt(num / den) : num > 0 ? INFINITY : NAN;
+    *identical = isinf(v);
+    return *identical ? sqrt(num) : v;
+}
+
+TRS_API int trs_compare_snr_pool(trs_ctx *ctx, const trs_compare *cmp, const double *ref_parcel_l2,
+                                 const double *parcel_sums, const size_t *parcel_pixels,
+                                 const double view_snr[2], const int view_identical[2],
+                                 size_t view_pixels, trs_snr_pool *out)
+{
+    size_t np, p;
+    int mth;
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (!cmp || !parcel_sums || !parcel_pixels || !view_snr || !view_identical || !out)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_compare_snr_pool: NULL argument");
+    memset(out, 0, sizeof *out);
+    np = cmp->nparcels;
+    out->snr[0] = out->snr[1] = NAN;
+    out->snr_steep[0] = out->snr_steep[1] = NAN;
+    out->steep_quarter_min_slope_deg = NAN;
+    /* the steepest quarter of the parcels (by mean slope), pooled */
+    if (np > 1) {
+        size_t *order = trs_mallocarray(np, sizeof *order), q = (np + 3) / 4, k;
+        double num = 0, den[2] = {0, 0};
+        if (!order)
+            return trs_err(ctx, TRS_ERR_NOMEM, "SNR: out of memory (%zu parcels)", np);
+        for (p = 0; p < np; p++)
+            order[p] = p;
+        for (k = 0; k < q; k++) { /* partial selection sort: q is small */
+            size_t best = k, j;
+            for (j = k + 1; j < np; j++)
+                if (cmp->parcel[order[j]].mean_slope_deg >
+                        cmp->parcel[order[best]].mean_slope_deg ||
+                    !isfinite(cmp->parcel[order[best]].mean_slope_deg))
+                    best = j;
+            p = order[k], order[k] = order[best], order[best] = p;
+            if (!trs_compare_snr_counts(cmp, order[k], ref_parcel_l2))
+                continue;
+            num += parcel_sums[3 * order[k]];
+            den[0] += parcel_sums[3 * order[k] + 1];
+            den[1] += parcel_sums[3 * order[k] + 2];
+        }
+        out->steep_quarter = q;
+        out->steep_quarter_min_slope_deg = cmp->parcel[order[q - 1]].mean_slope_deg;
+        for (mth = 0; mth < 2; mth++)
+            if (num > 0)
+                out->snr_steep[mth] = snr_bounded(num, den[mth], &out->steep_identical[mth]);
+        trs_mfree(order);
+    }
+    if (!ref_parcel_l2) {
+        /* an exact reference: every parcel counts, the whole view's figures */
+        out->parcels = np;
+        out->pixels = view_pixels;
+        for (mth = 0; mth < 2; mth++)
+            out->snr[mth] = view_snr[mth], out->identical[mth] = view_identical[mth];
+    } else {
+        double num = 0, den[2] = {0, 0};
+        for (p = 0; p < np; p++) {
+            if (!cmp->parcel[p].triangles)
+                continue;
+            for (mth = 0; mth < 2; mth++)
+                if (!(ref_parcel_l2[p] < cmp->parcel[p].method[mth].l2_stretch))
+                    out->ref_beaten[mth]++;
+            if (!trs_compare_snr_counts(cmp, p, ref_parcel_l2))
+                continue;
+            out->parcels++;
+            out->pixels += parcel_pixels[p];
+            num += parcel_sums[3 * p];
+            den[0] += parcel_sums[3 * p + 1];
+            den[1] += parcel_sums[3 * p + 2];
+        }
+        if (out->pixels)
+            for (mth = 0; mth < 2; mth++)
+                out->snr[mth] = snr_bounded(num, den[mth], &out->identical[mth]);
+    }
+    return TRS_OK;
+}
+
+TRS_API int trs_compare_parcel_camera(trs_ctx *ctx, const trs_scene *scene, size_t p, int width,
+                                      int height, trs_camera *cam, int *ok)
+{
+    const tin_mesh *m;
+    size_t t, a, b;
+    double c[3] = {0, 0, 0}, nrm[3] = {0, 0, 0}, w = 0, rad = 0, az;
+    const double pi = 3.14159265358979323846;
+    int k, rc;
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (ok)
+        *ok = 0;
+    if (!scene || !cam || !ok || width < 1 || height < 1)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_compare_parcel_camera: NULL argument or bad size");
+    m = scene->tin;
+    if (!m || p >= m->nparcels)
+        return trs_err(ctx, TRS_ERR_MISUSE, "close-up camera: no TIN or no parcel %zu", p);
+    a = m->parcel_tri_start[p], b = m->parcel_tri_start[p + 1];
+    if (b == a)
+        return TRS_OK;
+    for (t = a; t < b; t++) {
+        const int32_t *v = m->tri + 3 * t;
+        double q[9], e1[3], e2[3], n[3], ar;
+        for (k = 0; k < 9; k++)
+            q[k] = m->xyz[3 * (size_t)v[k / 3] + (size_t)(k % 3)];
+        for (k = 0; k < 3; k++)
+            e1[k] = q[3 + k] - q[k], e2[k] = q[6 + k] - q[k];
+        n[0] = e1[1] * e2[2] - e1[2] * e2[1];
+        n[1] = e1[2] * e2[0] - e1[0] * e2[2];
+        n[2] = e1[0] * e2[1] - e1[1] * e2[0];
+        ar = 0.5 * sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+        for (k = 0; k < 3; k++) {
+            c[k] += ar * (q[k] + q[3 + k] + q[6 + k]) / 3.0;
+            nrm[k] += n[k];
+        }
+        w += ar;
+    }
+    if (!(w > 0))
+        return TRS_OK;
+    for (k = 0; k < 3; k++)
+        c[k] /= w;
+    for (t = a; t < b; t++)
+        for (k = 0; k < 3; k++) {
+            const double *q = m->xyz + 3 * (size_t)m->tri[3 * t + (size_t)k];
+            double d = sqrt((q[0] - c[0]) * (q[0] - c[0]) + (q[1] - c[1]) * (q[1] - c[1]) +
+                            (q[2] - c[2]) * (q[2] - c[2]));
+            rad = fmax(rad, d);
+        }
+    /* stand on the downhill side (where the mean normal leans), look uphill */
+    az = hypot(nrm[0], nrm[1]) > 1e-9 * fabs(nrm[2]) ? atan2(nrm[0], nrm[1]) * 180.0 / pi : 200.0;
+    if (az < 0)
+        az += 360.0;
+    for (k = 0; k < 3; k++)
+        c[k] += scene->origin[k];
+    rc = trs_camera_orbit(ctx, scene, c, az, TRS_COMPARE_CLOSE_TILT,
+                          TRS_COMPARE_CLOSE_MARGIN * rad /
+                              sin(0.5 * TRS_COMPARE_CLOSE_VFOV * pi / 180.0) *
+                              fmax(1.0, (double)height / width),
+                          TRS_COMPARE_CLOSE_VFOV, cam);
+    if (rc)
+        return rc;
+    *ok = 1;
+    return TRS_OK;
+}

@@ -593,6 +593,114 @@ TEST(snr_view_is_the_formula_over_its_renders)
     trs_ctx_destroy(ctx);
 }
 
+/* The SNR protocol's rules in the library (issue 14 item 1): on the ridge
+ * the exact reference is the surface's own unfolding (L2 exactly 1, so it
+ * counts), the one parcel is the steepest, the close-up looks at the area
+ * centroid at tilt 55; misuse is refused by name. */
+TEST(snr_rules_reference_pool_and_close_up_on_the_ridge)
+{
+    trs_ctx *ctx = NULL;
+    trs_scene *s = NULL;
+    trs_compare *c = NULL;
+    trs_synth_surface ridge, cone;
+    trs_flatten_opts fo;
+    trs_camera cam;
+    trs_snr_pool pool;
+    double *ref, l2 = 0, pl2[1] = {0}, cen[3] = {0, 0, 0}, w = 0, sums[3] = {400, 4, 0};
+    double vs[2] = {9.5, 3.25}, d[3];
+    int vi[2] = {0, 0}, ok = 0, k;
+    size_t t, px[1] = {77};
+    memset(&ridge, 0, sizeof ridge);
+    memset(&cone, 0, sizeof cone);
+    CHECK_EQ_INT(trs_ctx_create(&ctx), TRS_OK);
+    CHECK_EQ_INT(trs_synth_make(ctx, "ridge", &ridge), TRS_OK);
+    CHECK_EQ_INT(trs_synth_make(ctx, "cone", &cone), TRS_OK);
+    CHECK_EQ_INT(trs_scene_create_from_mesh(ctx, ridge.nv, ridge.xyz, ridge.nt, ridge.tri, NULL, &s),
+                 TRS_OK);
+    trs_flatten_opts_init(&fo);
+    CHECK_EQ_INT(trs_scene_flatten(ctx, s, &fo, NULL, NULL), TRS_OK);
+    fo.method = TRS_MAP_PROJECTION;
+    CHECK_EQ_INT(trs_scene_flatten(ctx, s, &fo, NULL, NULL), TRS_OK);
+    ref = calloc(6 * ridge.nt, sizeof *ref);
+    CHECK(ref != NULL);
+    CHECK_EQ_INT(trs_compare_reference(ctx, s, &ridge, -1, NULL, NULL, ref, &l2, pl2), TRS_OK);
+    for (t = 0; t < ridge.nt; t++)
+        for (k = 0; k < 3; k++) {
+            int32_t v = ridge.tri[3 * t + (size_t)k];
+            CHECK_NEAR(ref[6 * t + 2 * (size_t)k], ridge.uv_exact[2 * (size_t)v], 0);
+            CHECK_NEAR(ref[6 * t + 2 * (size_t)k + 1], ridge.uv_exact[2 * (size_t)v + 1], 0);
+        }
+    CHECK_NEAR(l2, 1.0, 1e-12);
+    CHECK_NEAR(pl2[0], 1.0, 1e-12);
+    /* another surface is not this scene's mesh */
+    CHECK_EQ_INT(trs_compare_reference(ctx, s, &cone, -1, NULL, NULL, ref, &l2, pl2),
+                 TRS_ERR_MISUSE);
+    CHECK(strstr(trs_ctx_errmsg(ctx), "cone") != NULL);
+    CHECK_EQ_INT(trs_compare_reference(ctx, s, &ridge, -1, NULL, NULL, NULL, NULL, NULL),
+                 TRS_ERR_MISUSE);
+    CHECK_EQ_INT(trs_compare_run(ctx, s, NULL, &c), TRS_OK);
+    CHECK_EQ_INT(trs_compare_snr_counts(c, 0, NULL), 1);
+    /* a per-parcel reference counts only when finite and below both methods */
+    pl2[0] = 0.5;
+    CHECK_EQ_INT(trs_compare_snr_counts(c, 0, pl2), 1);
+    pl2[0] = 1e9;
+    CHECK_EQ_INT(trs_compare_snr_counts(c, 0, pl2), 0);
+    pl2[0] = NAN;
+    CHECK_EQ_INT(trs_compare_snr_counts(c, 0, pl2), 0);
+    CHECK_EQ_INT(trs_compare_snr_counts(c, 1, NULL), 0);
+    CHECK_EQ_INT(trs_compare_snr_counts(NULL, 0, NULL), 0);
+    CHECK_EQ_INT((int)trs_compare_steepest_parcel(c), 0);
+    /* pooling: one parcel, no steep quarter (n = 1); projection identical */
+    pl2[0] = 0.5;
+    CHECK_EQ_INT(trs_compare_snr_pool(ctx, c, pl2, sums, px, vs, vi, 123, &pool), TRS_OK);
+    CHECK_EQ_INT((int)pool.parcels, 1);
+    CHECK_EQ_INT((int)pool.pixels, 77);
+    CHECK_NEAR(pool.snr[0], 10.0, 1e-12); /* sqrt(400 / 4) */
+    CHECK_NEAR(pool.snr[1], 20.0, 1e-12); /* identical: the bound sqrt(400) */
+    CHECK_EQ_INT(pool.identical[0], 0);
+    CHECK_EQ_INT(pool.identical[1], 1);
+    CHECK_EQ_INT((int)pool.steep_quarter, 0);
+    CHECK(isnan(pool.snr_steep[0]) && isnan(pool.snr_steep[1]));
+    CHECK_EQ_INT(trs_compare_snr_pool(ctx, c, NULL, sums, px, vs, vi, 123, &pool), TRS_OK);
+    CHECK_EQ_INT((int)pool.pixels, 123);
+    CHECK_NEAR(pool.snr[0], 9.5, 0);
+    CHECK_NEAR(pool.snr[1], 3.25, 0);
+    CHECK_EQ_INT(trs_compare_snr_pool(ctx, c, NULL, NULL, px, vs, vi, 123, &pool),
+                 TRS_ERR_MISUSE);
+    /* the close-up camera: looks at the area centroid, tilt 55, vfov 40 */
+    for (t = 0; t < ridge.nt; t++) {
+        const int32_t *v = ridge.tri + 3 * t;
+        const double *a = ridge.xyz + 3 * (size_t)v[0], *b = ridge.xyz + 3 * (size_t)v[1],
+                     *e = ridge.xyz + 3 * (size_t)v[2];
+        double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+        double q[3] = {e[0] - a[0], e[1] - a[1], e[2] - a[2]};
+        double n[3] = {u[1] * q[2] - u[2] * q[1], u[2] * q[0] - u[0] * q[2],
+                       u[0] * q[1] - u[1] * q[0]};
+        double ar = 0.5 * sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+        for (k = 0; k < 3; k++)
+            cen[k] += ar * (a[k] + b[k] + e[k]) / 3.0;
+        w += ar;
+    }
+    CHECK_EQ_INT(trs_compare_parcel_camera(ctx, s, 0, 960, 640, &cam, &ok), TRS_OK);
+    CHECK_EQ_INT(ok, 1);
+    for (k = 0; k < 3; k++) {
+        CHECK_NEAR(cam.look[k], cen[k] / w, 1e-6);
+        d[k] = cam.look[k] - cam.pos[k];
+    }
+    CHECK_NEAR(acos(-d[2] / sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])) * 180.0 / TRS_PI, 55.0,
+               1e-6);
+    CHECK_NEAR(cam.vfov, 40.0, 1e-12);
+    CHECK_EQ_INT(trs_compare_parcel_camera(ctx, s, 1, 960, 640, &cam, &ok), TRS_ERR_MISUSE);
+    CHECK_EQ_INT(ok, 0);
+    CHECK_EQ_INT(trs_compare_parcel_camera(ctx, s, 0, 0, 640, &cam, &ok), TRS_ERR_MISUSE);
+    trs_compare_destroy(c);
+    trs_scene_destroy(s);
+    free(ref);
+    trs_synth_free(&ridge);
+    trs_synth_free(&cone);
+    trs_ctx_destroy(ctx);
+}
+
 int main(void)
 {
     RUN(synth_surfaces_unfold_exactly_and_keep_orientation);
@@ -611,5 +719,6 @@ int main(void)
     RUN(font_draws_every_label_character);
     RUN(canvas_text_and_compositing);
     RUN(legend_fits_and_paints_the_scale);
+    RUN(snr_rules_reference_pool_and_close_up_on_the_ridge);
     return tcheck_summary("compare");
 }

@@ -187,3 +187,127 @@ def test_fit_similarity_recovers_a_rotation_and_scale():
     assert math.hypot(a, b) == pytest.approx(sc, rel=1e-12)
     assert math.atan2(b, a) == pytest.approx(ang, abs=1e-12)
     assert (tx, ty) == pytest.approx(tuple(t), abs=1e-12)
+
+
+# ---- the SNR protocol's rules in the library (issue 14 item 1) --------------
+# trs_compare_reference / _snr_counts / _steepest_parcel / _snr_pool /
+# _parcel_camera: what `compare` used to decide in cmd_compare.c.  Ground
+# truth: the rule as README / terrascene.h state it, computed here with numpy
+# from the comparison's per-parcel figures and the TIN.
+
+def _pooled(num, den):
+    if den > 0:
+        return math.sqrt(num / den), False
+    return math.sqrt(num), True
+
+
+def test_snr_counts_and_pool_follow_the_stated_rule(land):
+    s, c, _ = land
+    n = len(c)
+    assert n >= 8
+    pars = c.parcels()
+    rng = np.random.default_rng(14)
+    # a reference whose per-parcel L2 is below both methods on some parcels,
+    # above one of them on others, NaN on one
+    pl2 = np.empty(n)
+    for i, p in enumerate(pars):
+        lo = min(p["flatten"].l2_stretch, p["projection"].l2_stretch)
+        pl2[i] = lo - 1e-6 if i % 3 else max(p["flatten"].l2_stretch, p["projection"].l2_stretch)
+    pl2[1] = float("nan")
+    expect = [p["triangles"] > 0 and math.isfinite(pl2[i])
+              and pl2[i] < p["flatten"].l2_stretch and pl2[i] < p["projection"].l2_stretch
+              for i, p in enumerate(pars)]
+    assert 0 < sum(expect) < n
+    assert [c.snr_counts(i, pl2) for i in range(n)] == expect
+    assert all(c.snr_counts(i) for i in range(n))  # exact reference: all count
+    assert not c.snr_counts(n, pl2)                # out of range
+
+    sums = rng.uniform(1.0, 10.0, (n, 3))
+    sums[:, 0] *= 100.0
+    px = rng.integers(0, 500, n)
+    sums[4, 2] = 0.0  # projection identical to the reference on parcel 4
+    got = c.snr_pool(sums, px, (11.0, 7.0), (False, True), 12345, ref_parcel_l2=pl2)
+    idx = [i for i in range(n) if expect[i]]
+    assert got["parcels"] == len(idx)
+    assert got["pixels"] == int(px[idx].sum())
+    num = sums[idx, 0].sum()
+    for k, m in enumerate(("flatten", "projection")):
+        v, ident = _pooled(num, sums[idx, 1 + k].sum())
+        assert got["snr"][m] == pytest.approx(v, rel=1e-12)
+        assert got["identical"][m] == ident
+        beaten = sum(1 for i, p in enumerate(pars)
+                     if p["triangles"] > 0 and not (pl2[i] < p[m].l2_stretch))
+        assert got["ref_beaten"][m] == beaten
+    # the steepest quarter: ceil(n / 4) parcels by mean slope, counted ones pooled
+    slopes = np.array([p["mean_slope_deg"] for p in pars])
+    q = (n + 3) // 4
+    top = list(np.argsort(-slopes, kind="stable")[:q])
+    assert got["steep_quarter"] == q
+    assert got["steep_quarter_min_slope_deg"] == pytest.approx(slopes[top].min(), rel=1e-12)
+    topc = [i for i in top if expect[i]]
+    for k, m in enumerate(("flatten", "projection")):
+        if topc:
+            v, ident = _pooled(sums[topc, 0].sum(), sums[topc, 1 + k].sum())
+            assert got["snr_steep"][m] == pytest.approx(v, rel=1e-12)
+            assert got["steep_identical"][m] == ident
+        else:
+            assert math.isnan(got["snr_steep"][m])
+    # an exact reference: the whole view's figures as given, nothing beaten
+    ex = c.snr_pool(sums, px, (11.0, 7.0), (False, True), 12345)
+    assert ex["parcels"] == n and ex["pixels"] == 12345
+    assert ex["snr"] == {"flatten": 11.0, "projection": 7.0}
+    assert ex["identical"] == {"flatten": False, "projection": True}
+    assert ex["ref_beaten"] == {"flatten": 0, "projection": 0}
+
+
+def test_steepest_parcel_and_its_close_up_camera(land):
+    s, c, _ = land
+    tin = s.tin()
+    P = tin.xyz[tin.tris]
+    nrm = np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0])
+    area = 0.5 * np.linalg.norm(nrm, axis=1)
+    slope = np.degrees(np.arccos(np.clip(np.abs(nrm[:, 2]) / np.where(area > 0, 2 * area, 1), 0, 1)))
+    mean = []
+    for i in range(len(c)):
+        a, b = tin.parcel_tri_start[i], tin.parcel_tri_start[i + 1]
+        mean.append((area[a:b] * slope[a:b]).sum() / area[a:b].sum() if b > a else float("nan"))
+    best = int(np.nanargmax(mean))
+    assert c.steepest_parcel() == best
+    cam = s.parcel_camera(best, 960, 640)
+    assert cam is not None
+    a, b = tin.parcel_tri_start[best], tin.parcel_tri_start[best + 1]
+    cen = (area[a:b, None] * P[a:b].mean(axis=1)).sum(axis=0) / area[a:b].sum() + np.array(tin.origin)
+    look = np.array(cam.look[:])
+    pos = np.array(cam.pos[:])
+    assert look[:2] == pytest.approx(cen[:2], abs=1e-6)
+    # it stands downhill: the horizontal view direction points along -(mean normal)
+    n_mean = nrm[a:b].sum(axis=0)
+    d = look - pos
+    assert np.dot(d[:2], n_mean[:2]) < 0
+    # tilt 55 degrees from straight down; every corner of the parcel in the view cone
+    tilt = math.degrees(math.acos(-d[2] / np.linalg.norm(d)))
+    assert tilt == pytest.approx(55.0, abs=1e-6)
+    assert cam.vfov == pytest.approx(40.0)
+    corners = P[a:b].reshape(-1, 3) + np.array(tin.origin)
+    rays = corners - pos
+    cosang = rays @ d / (np.linalg.norm(rays, axis=1) * np.linalg.norm(d))
+    assert (cosang > math.cos(math.radians(20.0))).all()
+
+
+def test_real_land_reference_is_the_refined_flattening(tmp_path):
+    pp, ep, tp = compare_land.write(str(tmp_path))
+    s = ts.Scene()
+    s.read_parcels(pp + ":parcels", ("corn", "wheat"))
+    s.read_elevation(ep)
+    s.read_textures(tp)
+    s.build_tin()
+    ref, l2, pl2 = s.compare_reference(refine=30)
+    uv = s.uv("flatten", copy=True)
+    tin = s.tin()
+    n = int(tin.parcel_tri_start[len(pl2)])
+    assert ref.shape == (n, 6)
+    assert np.array_equal(ref, np.asarray(uv.uv).reshape(-1, 6)[:n])
+    assert l2 == pytest.approx(s.distortion("flatten").l2_stretch, rel=1e-12)
+    for i in range(len(pl2)):
+        assert pl2[i] == pytest.approx(s.distortion("flatten", parcel=i).l2_stretch, rel=1e-12,
+                                       nan_ok=True)

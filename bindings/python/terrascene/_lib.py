@@ -343,6 +343,14 @@ class trs_snr_view(Structure):
                 ("tex_h", c_int), ("texture_name", c_char_p), _SLACK]
 
 
+class trs_snr_pool(Structure):
+    _fields_ = [("parcels", c_size_t), ("pixels", c_size_t), ("snr", c_double * 2),
+                ("identical", c_int * 2), ("ref_beaten", c_size_t * 2),
+                ("steep_quarter", c_size_t), ("steep_quarter_min_slope_deg", c_double),
+                ("snr_steep", c_double * 2), ("steep_identical", c_int * 2), _SLACK]
+
+
+TRS_COMPARE_REF_REFINE = 200
 TRS_WIN_TIE, TRS_WIN_FLATTEN, TRS_WIN_PROJECTION, TRS_WIN_MIXED = 0, 1, 2, 3
 TRS_STRETCH_STOPS = 7
 
@@ -368,7 +376,7 @@ STRUCTS = {cls.__name__: cls for cls in (
     trs_camera, trs_view, trs_render_opts,
     trs_render_buffers, trs_render_stats,
     trs_compare_opts, trs_compare_parcel, trs_compare_tally, trs_compare_figures,
-    trs_compare_summary, trs_synth_surface, trs_snr_view,
+    trs_compare_summary, trs_synth_surface, trs_snr_view, trs_snr_pool,
     trs_export_format_info, trs_export_opts)}
 
 # ---------------------------------------------------------------------------
@@ -519,6 +527,14 @@ FUNCTIONS = {
                                 _P(_P(c_uint8))]),
     "trs_compare_align": (c_int, [c_ctx_p, c_scene_p, _dptr, c_size_t, _P(_dptr), _P(_dptr), _dptr,
                                   _P(c_size_t)]),
+    "trs_compare_reference": (c_int, [c_ctx_p, c_scene_p, _P(trs_synth_surface), c_int,
+                                      PROGRESS_FN, c_void_p, _dptr, _dptr, _dptr]),
+    "trs_compare_snr_counts": (c_int, [c_void_p, c_size_t, _dptr]),
+    "trs_compare_steepest_parcel": (c_size_t, [c_void_p]),
+    "trs_compare_snr_pool": (c_int, [c_ctx_p, c_void_p, _dptr, _dptr, _P(c_size_t), _dptr,
+                                     _P(c_int), c_size_t, _P(trs_snr_pool)]),
+    "trs_compare_parcel_camera": (c_int, [c_ctx_p, c_scene_p, c_size_t, c_int, c_int,
+                                          _P(trs_camera), _P(c_int)]),
     "trs_alloc_array": (c_void_p, [c_size_t, c_size_t]),
     "trs_alloc_zero": (c_void_p, [c_size_t, c_size_t]),
     "trs_image_read": (c_int, [c_ctx_p, c_char_p, _P(c_int), _P(c_int), _P(_P(c_uint8))]),

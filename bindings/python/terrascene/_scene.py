@@ -939,6 +939,37 @@ class Scene:
         call("trs_compare_run", self.handle, byref(o), byref(h))
         return Comparison(h)
 
+    def compare_reference(self, refine=None, progress=None):
+        """The real-land SNR reference map (``trs_compare_reference`` without
+        an exact surface): the flattening refined with ``refine`` ARAP
+        iterations (None: ``TRS_COMPARE_REF_REFINE``, 200), computed into the
+        scene's flatten mapping (flatten again afterwards for the method
+        under test).  Returns ``(ref, l2, parcel_l2)``: ref an (n, 6) array
+        per parcel triangle, the scene's L2 and an array of each TIN
+        parcel's L2 (for :meth:`Comparison.snr_counts` / ``snr_pool``)."""
+        tv = _lib.trs_tin_view()
+        call("trs_scene_get_tin", self.handle, byref(tv))
+        n = int(tv.parcel_tri_start[tv.parcels]) if tv.parcels else 0
+        ref = np.zeros((max(n, 1), 6))
+        pl2 = np.zeros(max(int(tv.parcels), 1))
+        l2 = c_double()
+        fn = _lib.Progress(progress)
+        call("trs_compare_reference", self.handle, None,
+             _lib.TRS_COMPARE_REF_REFINE if refine is None else int(refine), fn.fn, None,
+             _ptr(ref, c_double), byref(l2), _ptr(pl2, c_double))
+        return ref[:n].copy(), l2.value, pl2[:int(tv.parcels)].copy()
+
+    def parcel_camera(self, parcel, width=960, height=640):
+        """The compare close-up camera of parcel index ``parcel`` for a
+        ``width`` x ``height`` view (``trs_compare_parcel_camera``: downhill
+        side looking uphill, tilt 55, framing the parcel); None when the
+        parcel has no area."""
+        cam = Camera()
+        ok = ctypes.c_int()
+        call("trs_compare_parcel_camera", self.handle, int(parcel), int(width), int(height),
+             byref(cam), byref(ok))
+        return cam if ok.value else None
+
     def flatten_parts(self, parcel, method="flatten"):
         """How the flattening of each surface of parcel index ``parcel`` went
         (``trs_scene_get_flatten_parts``): a list of dicts with iterations,
@@ -1472,6 +1503,60 @@ class Comparison:
 
     def parcels(self):
         return [self.parcel(i) for i in range(len(self))]
+
+    def steepest_parcel(self):
+        """Index of the parcel with the largest mean slope
+        (``trs_compare_steepest_parcel``: compare's close-up parcel)."""
+        return int(_lib.lib().trs_compare_steepest_parcel(self.handle))
+
+    def snr_counts(self, i, ref_parcel_l2=None):
+        """Does parcel ``i``'s SNR count (``trs_compare_snr_counts``)?  With
+        ``ref_parcel_l2`` None (an exact reference) always; else only where
+        the reference's L2 there is finite and below both methods'."""
+        pl2 = None
+        if ref_parcel_l2 is not None:
+            pl2 = np.ascontiguousarray(ref_parcel_l2, dtype=np.float64)
+            if pl2.size < len(self):
+                raise ValueError("snr_counts: ref_parcel_l2 has %d values for %d parcels"
+                                 % (pl2.size, len(self)))
+            pl2 = _ptr(pl2, c_double)
+        return bool(_lib.lib().trs_compare_snr_counts(self.handle, int(i), pl2))
+
+    def snr_pool(self, parcel_sums, parcel_pixels, view_snr, view_identical, view_pixels,
+                 ref_parcel_l2=None):
+        """Pool one view's SNR sums (``trs_compare_snr_pool``): parcel_sums
+        (parcels, 3) = sum ref^2, sum diff^2 flatten, projection; parcel_pixels
+        per parcel; the whole view's (flatten, projection) SNR and identical
+        flags and its pixel count.  Returns a dict: parcels, pixels, snr,
+        identical, ref_beaten (each {"flatten", "projection"}), steep_quarter,
+        steep_quarter_min_slope_deg, snr_steep, steep_identical."""
+        n = len(self)
+        sums = np.ascontiguousarray(parcel_sums, dtype=np.float64).reshape(-1)
+        px = np.ascontiguousarray(parcel_pixels, dtype=np.uint64).reshape(-1)
+        if sums.size < 3 * n or px.size < n:
+            raise ValueError("snr_pool: %d sums / %d pixel counts for %d parcels"
+                             % (sums.size, px.size, n))
+        pl2 = None
+        if ref_parcel_l2 is not None:
+            pl2a = np.ascontiguousarray(ref_parcel_l2, dtype=np.float64)
+            if pl2a.size < n:
+                raise ValueError("snr_pool: ref_parcel_l2 has %d values for %d parcels"
+                                 % (pl2a.size, n))
+            pl2 = _ptr(pl2a, c_double)
+        vs = (c_double * 2)(*[float(v) for v in view_snr])
+        vi = (ctypes.c_int * 2)(*[int(bool(v)) for v in view_identical])
+        o = _lib.trs_snr_pool()
+        call("trs_compare_snr_pool", self.handle, pl2, _ptr(sums, c_double), _ptr(px, c_size_t),
+             vs, vi, int(view_pixels), byref(o))
+
+        def pair(a, cast):
+            return {"flatten": cast(a[0]), "projection": cast(a[1])}
+        return {"parcels": o.parcels, "pixels": o.pixels, "snr": pair(o.snr, float),
+                "identical": pair(o.identical, bool), "ref_beaten": pair(o.ref_beaten, int),
+                "steep_quarter": o.steep_quarter,
+                "steep_quarter_min_slope_deg": o.steep_quarter_min_slope_deg,
+                "snr_steep": pair(o.snr_steep, float),
+                "steep_identical": pair(o.steep_identical, bool)}
 
     def triangle_l2(self, method="flatten"):
         n = c_size_t()
