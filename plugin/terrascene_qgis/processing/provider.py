@@ -1,4 +1,4 @@
-"""Processing provider ``terrascene`` (algorithms selecttextures, render, tin, flatten, animation)."""
+"""Processing provider ``terrascene`` (algorithms selecttextures, render, tin, flatten, animation, export, compare)."""
 import os
 
 from qgis.core import QgsProcessingProvider
@@ -22,6 +22,8 @@ class TerrasceneProvider(QgsProcessingProvider):
         self.addAlgorithm(AnimationAlgorithm())
         from .alg_export import ExportAlgorithm
         self.addAlgorithm(ExportAlgorithm())
+        from .alg_compare import CompareAlgorithm
+        self.addAlgorithm(CompareAlgorithm())
 
     def id(self):
         return "terrascene"
