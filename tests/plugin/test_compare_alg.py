@@ -11,11 +11,12 @@ import math
 import os
 import shutil
 import subprocess
+import sys
 
 import pytest
 from osgeo import ogr
 
-from conftest import PLUGIN_DIR, needs_render
+from conftest import PLUGIN_DIR, ROOT, needs_render
 
 QP = shutil.which("qgis_process.bin") or "/usr/bin/qgis_process.bin"
 pytestmark = pytest.mark.skipif(not os.path.exists(QP), reason="qgis_process.bin not installed")
@@ -116,3 +117,70 @@ def test_qgis_process_compare_needs_elevation(qp, sample, tmp_path):
     out = r.stdout + r.stderr
     assert "ELEVATION" in out and "Traceback" not in out
     assert not (tmp_path / "s.json").exists()
+
+
+@needs_render()
+def test_compare_in_a_model_after_tin_and_as_a_batch(provider, sample, tmp_path):
+    """tin -> compare in a Processing model (compare reads tin's triangles as
+    its existing TIN: the parcels' figures come out for every parcel), and
+    compare run as a batch of two parameter sets on generated land with TIN
+    walls: with STEEP_MARGIN=90 no parcel can be flagged; with 0 exactly the
+    parcels whose steepest TIN triangle is steeper than the source data's
+    steepest facet are (at least one)."""
+    import processing
+    from qgis.core import (QgsProcessingContext, QgsProcessingFeedback,
+                           QgsProcessingModelAlgorithm, QgsProcessingModelChildAlgorithm,
+                           QgsProcessingModelChildParameterSource as Src,
+                           QgsProcessingModelParameter, QgsProcessingParameterVectorLayer,
+                           QgsVectorLayer)
+    m = QgsProcessingModelAlgorithm("tin then compare", "tests")
+    m.addModelParameter(QgsProcessingParameterVectorLayer("parcels", "parcels"),
+                        QgsProcessingModelParameter("parcels"))
+    tin = QgsProcessingModelChildAlgorithm("terrascene:tin")
+    tin.setChildId("tin")
+    tin.addParameterSources("PARCELS", [Src.fromModelParameter("parcels")])
+    tin.addParameterSources("ELEVATION", [Src.fromStaticValue(str(sample / "elevation.gpkg"))])
+    tin.addParameterSources("OUTPUT", [Src.fromStaticValue(str(tmp_path / "tin.gpkg"))])
+    m.addChildAlgorithm(tin)
+    cp = QgsProcessingModelChildAlgorithm("terrascene:compare")
+    cp.setChildId("cmp")
+    cp.addParameterSources("PARCELS", [Src.fromModelParameter("parcels")])
+    cp.addParameterSources("TIN", [Src.fromChildOutput("tin", "OUTPUT")])
+    cp.addParameterSources("TEXTURES", [Src.fromStaticValue(str(sample / "textures.csv"))])
+    out = str(tmp_path / "model_cmp.gpkg")
+    cp.addParameterSources("OUTPUT", [Src.fromStaticValue(out)])
+    cp.addParameterSources("SUMMARY", [Src.fromStaticValue(str(tmp_path / "model.json"))])
+    m.addChildAlgorithm(cp)
+    lyr = QgsVectorLayer(str(sample / "parcels.gpkg"), "parcels", "ogr")
+    ok, _res = m.run({"parcels": lyr}, QgsProcessingContext(), QgsProcessingFeedback())
+    assert ok
+    ds = ogr.Open(out)
+    rows = {f.GetField("parcel_fid"): f.GetField("projection_l2") for f in ds.GetLayer(0)}
+    pds = ogr.Open(str(sample / "parcels.gpkg"))
+    assert set(rows) == {f.GetFID() for f in pds.GetLayer(0)}
+    assert all(v >= 1.0 - 1e-9 for v in rows.values() if v is not None)
+    # batch: two parameter sets, on generated real-like land whose stray
+    # survey point beyond the data makes TIN walls (tests/cli/compare_land.py)
+    sys.path.insert(0, os.path.join(ROOT, "tests", "cli"))
+    import compare_land
+    pp, ep, tp = compare_land.write(str(tmp_path / "land"))
+    base = {"PARCELS": pp, "ELEVATION": ep, "TEXTURES": tp,
+            "VEG_FIELDS": ["corn", "wheat"]}
+    got = {}
+    for margin in (0.0, 90.0):  # 0: flagged when steeper than the source at all
+        o = str(tmp_path / ("batch_%d.gpkg" % margin))
+        j = str(tmp_path / ("batch_%d.json" % margin))
+        processing.run("terrascene:compare", dict(base, STEEP_MARGIN=margin, OUTPUT=o, SUMMARY=j))
+        bds = ogr.Open(o)
+        feats = [(f.GetField("artefact"), f.GetField("max_slope_deg"), f.GetField("triangles"))
+                 for f in bds.GetLayer(0)]
+        with open(j, encoding="utf-8") as fh:
+            got[margin] = (feats, json.load(fh))
+    feats, js = got[90.0]
+    assert all(a == 0 for a, _, _ in feats) and js["artefact_parcels"] == 0
+    feats, js = got[0.0]
+    src = js["source_max_slope_deg"]
+    expect = sum(1 for _, mx, n in feats if n and mx > src)
+    assert sum(a for a, _, _ in feats) == expect == js["artefact_parcels"]
+    assert expect >= 1  # the generated land's stray point makes TIN walls
+    assert len(js["artefact_fids"]) == expect
