@@ -22,7 +22,10 @@
  * the least-squares similarity without reflection (compare_synth.c); the
  * three versions are rendered unlit with the same camera and compared as
  * Rec. 709 luma over the pixels whose centre ray hits the surface and that
- * are fully covered. */
+ * are fully covered.  The protocol's steps and rules are the library's
+ * (trs_compare_run, _reference, _align, _snr, _snr_pool, _snr_counts,
+ * _steepest_parcel, _parcel_camera); this file orders them, makes the
+ * procedural texture, and draws and writes the reports. */
 #include "cli.h"
 #include "cli_out.h"
 #include "compare_lib.h"

@@ -1331,7 +1331,8 @@ typedef struct trs_snr_pool {
  *  @p view_snr / @p view_identical / @p view_pixels are that call's whole
  *  view figures (used as they are with an exact reference).  A pooled
  *  figure is sqrt(sum ref^2 / sum (ref - map)^2); identical renders give
- *  the bound sqrt(sum ref^2) with identical = 1.
+ *  the bound sqrt(sum ref^2) with identical = 1.  Memory: one index per
+ *  parcel while it runs.
  *  @return TRS_OK, TRS_ERR_MISUSE (NULL argument), TRS_ERR_NOMEM.
  *  Since 0.2. */
 TRS_API int trs_compare_snr_pool(trs_ctx *ctx, const trs_compare *cmp, const double *ref_parcel_l2,
