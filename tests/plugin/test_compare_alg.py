@@ -184,3 +184,35 @@ def test_compare_in_a_model_after_tin_and_as_a_batch(provider, sample, tmp_path)
     assert sum(a for a, _, _ in feats) == expect == js["artefact_parcels"]
     assert expect >= 1  # the generated land's stray point makes TIN walls
     assert len(js["artefact_fids"]) == expect
+
+
+@needs_render()
+def test_compare_with_geometry_gives_each_row_its_parcel(provider, sample, tmp_path):
+    """WITH_GEOMETRY=true: each row carries its parcel's polygon (area and
+    centroid equal to the parcel's in the source file, read with OGR); the
+    figures are those of the table without geometry."""
+    import processing
+    base = {"PARCELS": str(sample / "parcels.gpkg"), "ELEVATION": str(sample / "elevation.gpkg"),
+            "TEXTURES": str(sample / "textures.csv")}
+    g_out, t_out = str(tmp_path / "geom.gpkg"), str(tmp_path / "table.gpkg")
+    processing.run("terrascene:compare", dict(base, WITH_GEOMETRY=True, OUTPUT=g_out,
+                                              SUMMARY=str(tmp_path / "g.json")))
+    processing.run("terrascene:compare", dict(base, OUTPUT=t_out, SUMMARY=str(tmp_path / "t.json")))
+    pds = ogr.Open(str(sample / "parcels.gpkg"))
+    src = {f.GetFID(): f.GetGeometryRef().Clone() for f in pds.GetLayer(0)}
+    gds, tds = ogr.Open(g_out), ogr.Open(t_out)
+    glyr = gds.GetLayer(0)
+    assert ogr.GT_Flatten(glyr.GetGeomType()) in (ogr.wkbPolygon, ogr.wkbMultiPolygon)
+    assert glyr.GetSpatialRef() is not None
+    trows = {f.GetField("parcel_fid"): f.GetField("flatten_l2") for f in tds.GetLayer(0)}
+    n = 0
+    for f in glyr:
+        fid = f.GetField("parcel_fid")
+        g = f.GetGeometryRef()
+        assert g is not None
+        assert g.GetArea() == pytest.approx(src[fid].GetArea(), rel=1e-9)
+        c1, c2 = g.Centroid(), src[fid].Centroid()
+        assert (c1.GetX(), c1.GetY()) == pytest.approx((c2.GetX(), c2.GetY()), abs=1e-6)
+        assert f.GetField("flatten_l2") == trows[fid]
+        n += 1
+    assert n == len(src) == len(trows)

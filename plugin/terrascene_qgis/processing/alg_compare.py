@@ -8,7 +8,8 @@ main thread by the same code), the tie tolerance and the TIN-artefact
 margin.  processAlgorithm builds the TIN, computes both mappings and
 compares them (arrays only).  Outputs:
 
-- OUTPUT: a table without geometry, one row per parcel (input order):
+- OUTPUT: a table without geometry (WITH_GEOMETRY: the parcels' polygons
+  in the layer's CRS), one row per parcel (input order):
   ``parcel_fid``, ``flatten_l2``, ``flatten_linf``, ``projection_l2``,
   ``projection_linf``, ``l2_winner``, ``linf_winner`` ("flatten",
   "projection", "tie"), ``artefact`` (1: its TIN has triangles steeper than
@@ -25,8 +26,9 @@ import json
 import math
 import os
 
-from qgis.core import (QgsCoordinateReferenceSystem, QgsFeature, QgsFeatureSink, QgsField,
-                       QgsFields, QgsProcessingAlgorithm, QgsProcessingException,
+from qgis.core import (QgsCoordinateReferenceSystem, QgsFeature, QgsFeatureRequest,
+                       QgsFeatureSink, QgsField, QgsFields, QgsGeometry, QgsProcessingAlgorithm,
+                       QgsProcessingException, QgsProcessingParameterBoolean,
                        QgsProcessingParameterFeatureSink, QgsProcessingParameterFileDestination,
                        QgsProcessingParameterNumber, QgsWkbTypes)
 from qgis.PyQt.QtCore import QVariant
@@ -88,6 +90,9 @@ class CompareAlgorithm(QgsProcessingAlgorithm):
         self._layer = None
         self._write = False
         self._prepare_error = None
+        self._geoms = None
+        self._geom_type = QgsWkbTypes.NoGeometry
+        self._crs = QgsCoordinateReferenceSystem()
 
     def name(self):
         return "compare"
@@ -117,6 +122,9 @@ class CompareAlgorithm(QgsProcessingAlgorithm):
         self.addParameter(num("STEEP_MARGIN", tr("TIN-artefact margin over the source data's "
                                                  "steepest facet (degrees)"),
                               num.Double, 1.0, True, 0.0, 90.0))
+        self.addParameter(QgsProcessingParameterBoolean(
+            "WITH_GEOMETRY", tr("Give the table the parcels' polygons (to map the winners)"),
+            False, True))
         self.addParameter(QgsProcessingParameterFeatureSink(
             "OUTPUT", tr("Per-parcel comparison")))
         self.addParameter(QgsProcessingParameterFileDestination(
@@ -125,8 +133,19 @@ class CompareAlgorithm(QgsProcessingAlgorithm):
     # -- main thread: read the layers (the same code as terrascene:render) ---------------
     def prepareAlgorithm(self, parameters, context, feedback):  # noqa: N802
         self._prepare_error = None
+        self._geoms = None
+        self._geom_type = QgsWkbTypes.NoGeometry
+        self._crs = QgsCoordinateReferenceSystem()
         try:
             RenderAlgorithm._read_layers(self, parameters, context)
+            if self.parameterAsBool(parameters, "WITH_GEOMETRY", context):
+                # copies of the parcels' polygons (the worker thread reads no layer)
+                layer = self._layer
+                fids = [int(f) for f in self._inputs.parcels.fid]
+                req = QgsFeatureRequest().setFilterFids(fids)
+                self._geoms = {f.id(): QgsGeometry(f.geometry()) for f in layer.getFeatures(req)}
+                self._geom_type = layer.wkbType()
+                self._crs = layer.crs()
         except QgsProcessingException as exc:
             self._prepare_error = str(exc)
         return True
@@ -143,7 +162,7 @@ class CompareAlgorithm(QgsProcessingAlgorithm):
         for name, typ in COLUMNS:
             fields.append(QgsField(name, typ))
         sink, dest = self.parameterAsSink(parameters, "OUTPUT", context, fields,
-                                          QgsWkbTypes.NoGeometry, QgsCoordinateReferenceSystem())
+                                          self._geom_type, self._crs)
         if sink is None:
             raise QgsProcessingException("OUTPUT: the table could not be created")
 
@@ -159,6 +178,8 @@ class CompareAlgorithm(QgsProcessingAlgorithm):
             cmp = scene.compare(tie_tolerance=tie, steep_margin_deg=margin)
             for p in cmp.parcels():
                 f = QgsFeature(fields)
+                if self._geoms is not None and int(p["fid"]) in self._geoms:
+                    f.setGeometry(self._geoms[int(p["fid"])])
                 f.setAttributes([int(p["fid"]), _num(p["flatten"].l2_stretch),
                                  _num(p["flatten"].linf_stretch),
                                  _num(p["projection"].l2_stretch),
