@@ -311,3 +311,25 @@ def test_real_land_reference_is_the_refined_flattening(tmp_path):
     for i in range(len(pl2)):
         assert pl2[i] == pytest.approx(s.distortion("flatten", parcel=i).l2_stretch, rel=1e-12,
                                        nan_ok=True)
+
+
+def test_exact_reference_is_the_surfaces_unfolding():
+    """On a synthetic surface the reference is its exact unfolding, whose L2
+    stretch is exactly 1 (isometric); the projection's is sqrt((1/c + c)/2)
+    on the 40-degree ridge, so the one parcel counts."""
+    surf = ts.synthetic_surface("ridge")
+    s = ts.Scene.from_mesh(surf["xyz"], surf["tris"])
+    s.flatten(method="flatten")
+    s.flatten(method="projection")
+    ref, l2, pl2 = s.compare_reference(exact=surf)
+    want = surf["uv_exact"][surf["tris"]].reshape(-1, 6)
+    assert np.array_equal(ref, want)
+    assert l2 == pytest.approx(1.0, abs=1e-12) and pl2[0] == pytest.approx(1.0, abs=1e-12)
+    c = s.compare()
+    c40 = math.cos(math.radians(40.0))
+    assert c.parcel(0)["projection"].l2_stretch == pytest.approx(math.sqrt(0.5 * (1 / c40 + c40)))
+    # the exact reference always counts; another surface is not this mesh
+    assert c.snr_counts(0)
+    other = ts.synthetic_surface("cone")
+    with pytest.raises(ts.MisuseError):
+        s.compare_reference(exact=other)

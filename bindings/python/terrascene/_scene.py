@@ -939,14 +939,16 @@ class Scene:
         call("trs_compare_run", self.handle, byref(o), byref(h))
         return Comparison(h)
 
-    def compare_reference(self, refine=None, progress=None):
-        """The real-land SNR reference map (``trs_compare_reference`` without
-        an exact surface): the flattening refined with ``refine`` ARAP
-        iterations (None: ``TRS_COMPARE_REF_REFINE``, 200), computed into the
-        scene's flatten mapping (flatten again afterwards for the method
-        under test).  Returns ``(ref, l2, parcel_l2)``: ref an (n, 6) array
-        per parcel triangle, the scene's L2 and an array of each TIN
-        parcel's L2 (for :meth:`Comparison.snr_counts` / ``snr_pool``)."""
+    def compare_reference(self, refine=None, progress=None, exact=None):
+        """The SNR reference map (``trs_compare_reference``).  With ``exact``
+        (a dict of :func:`synthetic_surface` whose mesh this scene was made
+        from, :meth:`from_mesh`): its exact unfolding.  Without (real land):
+        the flattening refined with ``refine`` ARAP iterations (None:
+        ``TRS_COMPARE_REF_REFINE``, 200), computed into the scene's flatten
+        mapping (flatten again afterwards for the method under test).
+        Returns ``(ref, l2, parcel_l2)``: ref an (n, 6) array per parcel
+        triangle, the reference's L2 and an array of each TIN parcel's L2
+        (for :meth:`Comparison.snr_counts` / ``snr_pool``)."""
         tv = _lib.trs_tin_view()
         call("trs_scene_get_tin", self.handle, byref(tv))
         n = int(tv.parcel_tri_start[tv.parcels]) if tv.parcels else 0
@@ -954,7 +956,20 @@ class Scene:
         pl2 = np.zeros(max(int(tv.parcels), 1))
         l2 = c_double()
         fn = _lib.Progress(progress)
-        call("trs_compare_reference", self.handle, None,
+        ex, keep = None, None
+        if exact is not None:
+            keep = (np.ascontiguousarray(exact["xyz"], dtype=np.float64),
+                    np.ascontiguousarray(exact["tris"], dtype=np.int32),
+                    np.ascontiguousarray(exact["uv_exact"], dtype=np.float64),
+                    _enc(str(exact.get("name", "surface"))))
+            ex = _lib.trs_synth_surface()
+            ex.name = keep[3]
+            ex.nv, ex.nt = keep[0].shape[0], keep[1].shape[0]
+            ex.xyz = _ptr(keep[0], c_double)
+            ex.tri = _ptr(keep[1], c_int32)
+            ex.uv_exact = _ptr(keep[2], c_double)
+            ex = byref(ex)
+        call("trs_compare_reference", self.handle, ex,
              _lib.TRS_COMPARE_REF_REFINE if refine is None else int(refine), fn.fn, None,
              _ptr(ref, c_double), byref(l2), _ptr(pl2, c_double))
         return ref[:n].copy(), l2.value, pl2[:int(tv.parcels)].copy()
