@@ -24,8 +24,8 @@
  * Rec. 709 luma over the pixels whose centre ray hits the surface and that
  * are fully covered.  The protocol's steps and rules are the library's
  * (trs_compare_run, _reference, _align, _snr, _snr_pool, _snr_counts,
- * _steepest_parcel, _parcel_camera); this file orders them, makes the
- * procedural texture, and draws and writes the reports. */
+ * _steepest_parcel, _parcel_camera, _texture); this file orders them and
+ * draws and writes the reports. */
 #include "cli.h"
 #include "cli_out.h"
 #include "compare_lib.h"
@@ -42,8 +42,8 @@
 #define CMP_DEFAULT_SPP 4
 /** ARAP iterations of the reference map on real terrain (no exact unfolding). */
 #define CMP_REF_REFINE TRS_COMPARE_REF_REFINE
-/** Side of the procedural texture (pixels; a power of two so it tiles). */
-#define CMP_TEX_SIDE 512
+/** Side of the procedural texture (pixels; the library's). */
+#define CMP_TEX_SIDE TRS_COMPARE_TEXTURE_SIDE
 /** Label scale of the bitmap font in figures (pixel size of one font dot). */
 #define CMP_FONT 2
 /** Rows listed in summary.md's worst-parcel tables. */
@@ -279,37 +279,15 @@ static int parse_int(const char *s, int lo, int hi, int *out)
  * Tileable 512 x 512 structure at several scales (so that stretch changes
  * what a pixel sees): a 64-pixel checker, crop-row-like sinusoidal stripes,
  * and 4-pixel value noise. */
-static uint32_t hash2(uint32_t x, uint32_t y)
-{
-    uint32_t h = x * 0x8da6b343u ^ y * 0xd8163841u ^ 0x9e3779b9u;
-    h ^= h >> 15;
-    h *= 0x2c1b3c6du;
-    h ^= h >> 12;
-    h *= 0x297a2d39u;
-    h ^= h >> 15;
-    return h;
-}
-
+/* The built-in texture of the SNR renders (the library's trs_compare_texture). */
 static int make_texture(cmp_texture *img)
 {
-    const int n = CMP_TEX_SIDE;
-    int x, y;
+    const int n = TRS_COMPARE_TEXTURE_SIDE;
     img->rgba = trs_alloc_array((size_t)n * n, 4);
     if (!img->rgba)
         return TRS_ERR_NOMEM;
     img->w = img->h = n;
-    for (y = 0; y < n; y++)
-        for (x = 0; x < n; x++) {
-            double v = ((x / 64 + y / 64) & 1) ? 165.0 : 95.0;
-            uint8_t *p = img->rgba + 4 * ((size_t)y * n + x);
-            v += 35.0 * sin(2.0 * CMP_PI * (x + 0.25 * y) / 32.0);
-            v += (double)(hash2((uint32_t)(x / 4) & 127u, (uint32_t)(y / 4) & 127u) % 51u) - 25.0;
-            v = fmin(255.0, fmax(0.0, v));
-            p[0] = (uint8_t)lround(0.85 * v);
-            p[1] = (uint8_t)lround(v);
-            p[2] = (uint8_t)lround(0.55 * v);
-            p[3] = 255;
-        }
+    trs_compare_texture(img->rgba);
     return TRS_OK;
 }
 

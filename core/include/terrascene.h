@@ -1340,6 +1340,18 @@ TRS_API int trs_compare_snr_pool(trs_ctx *ctx, const trs_compare *cmp, const dou
                                  const double view_snr[2], const int view_identical[2],
                                  size_t view_pixels, trs_snr_pool *out);
 
+/** Side of the built-in texture of compare's SNR renders (pixels). */
+#define TRS_COMPARE_TEXTURE_SIDE 512
+
+/** The built-in texture of compare's SNR renders (when no --texture is
+ *  given) into @p rgba (TRS_COMPARE_TEXTURE_SIDE^2 RGBA8 pixels, rows top to
+ *  bottom, the caller's): grey level v = a checker of 64-pixel squares (95 /
+ *  165) + 35 sin(2 pi (x + y / 4) / 32) + a noise of -25..25 constant over
+ *  4 x 4 pixel blocks, clamped to 0..255; R, G, B = 0.85 v, v, 0.55 v
+ *  (rounded), alpha 255.  It tiles (every term's period divides the side)
+ *  and is the same on every machine.  Since 0.2. */
+TRS_API void trs_compare_texture(uint8_t *rgba);
+
 /** Close-up camera tilt (degrees from straight down), vertical field of
  *  view (degrees) and margin on the parcel's radius. */
 #define TRS_COMPARE_CLOSE_TILT 55.0

@@ -1148,3 +1148,38 @@ TRS_API int trs_compare_parcel_camera(trs_ctx *ctx, const trs_scene *scene, size
     *ok = 1;
     return TRS_OK;
 }
+
+/* ---- the built-in texture of the SNR renders -------------------------------- */
+
+static uint32_t tex_hash2(uint32_t x, uint32_t y)
+{
+    uint32_t h = x * 0x8da6b343u ^ y * 0xd8163841u ^ 0x9e3779b9u;
+    h ^= h >> 15;
+    h *= 0x2c1b3c6du;
+    h ^= h >> 12;
+    h *= 0x297a2d39u;
+    h ^= h >> 15;
+    return h;
+}
+
+TRS_API void trs_compare_texture(uint8_t *rgba)
+{
+    const int n = TRS_COMPARE_TEXTURE_SIDE;
+    const double pi = 3.14159265358979323846;
+    int x, y;
+    if (!rgba)
+        return;
+    for (y = 0; y < n; y++)
+        for (x = 0; x < n; x++) {
+            double v = ((x / 64 + y / 64) & 1) ? 165.0 : 95.0;
+            uint8_t *p = rgba + 4 * ((size_t)y * (size_t)n + (size_t)x);
+            v += 35.0 * sin(2.0 * pi * (x + 0.25 * y) / 32.0);
+            v += (double)(tex_hash2((uint32_t)(x / 4) & 127u, (uint32_t)(y / 4) & 127u) % 51u) -
+                 25.0;
+            v = fmin(255.0, fmax(0.0, v));
+            p[0] = (uint8_t)lround(0.85 * v);
+            p[1] = (uint8_t)lround(v);
+            p[2] = (uint8_t)lround(0.55 * v);
+            p[3] = 255;
+        }
+}

@@ -333,3 +333,26 @@ def test_exact_reference_is_the_surfaces_unfolding():
     other = ts.synthetic_surface("cone")
     with pytest.raises(ts.MisuseError):
         s.compare_reference(exact=other)
+
+
+def test_compare_texture_is_the_documented_pattern():
+    """trs_compare_texture against the formula terrascene.h states: checker
+    (95 / 165, 64 px) + 35 sin(2 pi (x + y/4) / 32) + block noise in -25..25
+    constant over 4 x 4 pixels; R, B = 0.85, 0.55 of G; opaque."""
+    t = ts.compare_texture()
+    assert t.shape == (512, 512, 4) and t.dtype == np.uint8
+    assert (t[..., 3] == 255).all()
+    y, x = np.mgrid[0:512, 0:512]
+    base = np.where(((x // 64 + y // 64) & 1) == 1, 165.0, 95.0)
+    base += 35.0 * np.sin(2.0 * np.pi * (x + 0.25 * y) / 32.0)
+    g = t[..., 1].astype(float)
+    free = (base > 26) & (base < 229)  # never clamped
+    res = (g - base)[free]
+    assert res.min() >= -25.5 - 1e-9 and res.max() <= 25.5 + 1e-9
+    assert res.max() - res.min() > 40  # the noise is there
+    # constant over 4 x 4 blocks: the residual varies by rounding only
+    r = np.where(free, g - base, np.nan).reshape(128, 4, 128, 4)
+    spread = np.nanmax(r, axis=(1, 3)) - np.nanmin(r, axis=(1, 3))
+    assert np.nanmax(spread) <= 1.0 + 1e-9
+    assert (np.abs(t[..., 0] - 0.85 * g) <= 0.5 + 0.85 * 0.5 + 1e-9).all()
+    assert (np.abs(t[..., 2] - 0.55 * g) <= 0.5 + 0.55 * 0.5 + 1e-9).all()

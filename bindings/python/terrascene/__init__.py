@@ -26,7 +26,7 @@ from ._scene import (Animation, Camera, Comparison, Distortion, FlattenOptions, 
                      debug_fail_alloc_after, errstr, geodesic, mesh_distortion, mesh_flatten,
                      read_texture_table, texture_table_from_rows, write_field, write_geotiff,
                      write_image, stretch_colour, stretch_scale, read_image,
-                     synthetic_names, synthetic_surface, fit_similarity,
+                     synthetic_names, synthetic_surface, fit_similarity, compare_texture,
                      set_mem_budget, set_threads, snr_rms, take_warnings, version)
 
 __version__ = "0.1.0"
@@ -51,5 +51,5 @@ __all__ = [
     "take_warnings", "debug_fail_alloc_after", "geodesic", "mesh_flatten", "mesh_distortion",
     "snr_rms", "library_path", "read_texture_table", "texture_table_from_rows", "write_field",
     "write_image", "write_geotiff", "Animation", "Comparison", "stretch_colour", "stretch_scale", "read_image",
-    "synthetic_names", "synthetic_surface", "fit_similarity",
+    "synthetic_names", "synthetic_surface", "fit_similarity", "compare_texture",
 ]

@@ -351,6 +351,7 @@ class trs_snr_pool(Structure):
 
 
 TRS_COMPARE_REF_REFINE = 200
+TRS_COMPARE_TEXTURE_SIDE = 512
 TRS_WIN_TIE, TRS_WIN_FLATTEN, TRS_WIN_PROJECTION, TRS_WIN_MIXED = 0, 1, 2, 3
 TRS_STRETCH_STOPS = 7
 
@@ -530,6 +531,7 @@ FUNCTIONS = {
     "trs_compare_reference": (c_int, [c_ctx_p, c_scene_p, _P(trs_synth_surface), c_int,
                                       PROGRESS_FN, c_void_p, _dptr, _dptr, _dptr]),
     "trs_compare_snr_counts": (c_int, [c_void_p, c_size_t, _dptr]),
+    "trs_compare_texture": (None, [_P(c_uint8)]),
     "trs_compare_steepest_parcel": (c_size_t, [c_void_p]),
     "trs_compare_snr_pool": (c_int, [c_ctx_p, c_void_p, _dptr, _dptr, _P(c_size_t), _dptr,
                                      _P(c_int), c_size_t, _P(trs_snr_pool)]),

@@ -1622,6 +1622,15 @@ def read_image(path):
         _lib.lib().trs_free(ctypes.cast(px, ctypes.c_void_p))
 
 
+def compare_texture():
+    """The built-in texture of compare's SNR renders (``trs_compare_texture``)
+    as a (512, 512, 4) uint8 RGBA array."""
+    n = _lib.TRS_COMPARE_TEXTURE_SIDE
+    out = np.zeros((n, n, 4), dtype=np.uint8)
+    _lib.lib().trs_compare_texture(_ptr(out, c_uint8))
+    return out
+
+
 def synthetic_names():
     """Names of the developable test surfaces (``trs_synth_name``)."""
     out, i = [], 0
