@@ -30,6 +30,10 @@ SOMAJOR := 0
 
 PKG_CFLAGS = $(shell pkg-config --cflags $(PKGS) 2>/dev/null)
 PKG_LIBS   = $(shell pkg-config --libs $(PKGS) 2>/dev/null)
+# libterrascene.so links GDAL, PROJ and SQLite only; OpenImageIO is linked by
+# the image module build/libterrascene_image.so.0, dlopen'ed on first image use
+LIB_PKG_LIBS = $(shell pkg-config --libs gdal proj sqlite3 2>/dev/null)
+MOD_PKG_LIBS = $(shell pkg-config --libs OpenImageIO 2>/dev/null)
 
 WARN := -Wall -Wextra -Wpedantic -Werror -Wshadow
 OPT ?= -O2 -g
@@ -39,6 +43,7 @@ CFLAGS_ALL = -std=c11 -D_POSIX_C_SOURCE=200809L $(OPT) $(ARCH) -fPIC -pthread $(
 CXXFLAGS_ALL = -std=c++17 $(OPT) $(ARCH) -fPIC -Wall -Wextra -Wpedantic -Werror \
              -fvisibility=hidden -DTRS_BUILDING -Icore/include -Icore/src $(PKG_CFLAGS)
 LDLIBS_ALL = $(PKG_LIBS) -lstdc++ -lm -pthread
+SAN_LIBS = $(filter -fsanitize=%,$(LDLIBS_ALL))
 
 B := build
 LIB_C   := $(sort $(wildcard core/src/*.c))
@@ -47,19 +52,25 @@ CLI_C   := $(sort $(wildcard core/cli/*.c))
 TEST_C  := $(sort $(wildcard tests/c/test_*.c))
 BENCH_C := $(sort $(wildcard tests/bench/bench_*.c))
 
-LIB_O  := $(LIB_C:core/src/%.c=$(B)/obj/%.o) $(LIB_CXX:core/src/%.cpp=$(B)/obj/%.o)
+# LIB_O: the shared library (image_module.o loads the image module MOD_O);
+# AR_O: the static archive, which links io_image.cpp directly (io_image.o)
+# instead of the loader, so programs linking it need no module beside them
+LIB_O  := $(LIB_C:core/src/%.c=$(B)/obj/%.o)
+MOD_O  := $(B)/obj/io_image_mod.o
+AR_O   := $(filter-out $(B)/obj/image_module.o,$(LIB_O)) $(LIB_CXX:core/src/%.cpp=$(B)/obj/%.o)
 CLI_O  := $(CLI_C:core/cli/%.c=$(B)/obj/cli/%.o)
 TESTS  := $(TEST_C:tests/c/%.c=$(B)/tests/%)
 BENCHES:= $(BENCH_C:tests/bench/%.c=$(B)/bench/%)
 
 SO      := $(B)/libterrascene.so.$(VERSION)
+MOD_SO  := $(B)/libterrascene_image.so.0
 AR_LIB  := $(B)/libterrascene.a
 
 .PHONY: web-deps all deps check-test-deps test test-c test-asan test-faults test-valgrind test-cli test-python test-plugin bench demo install \
         plugin-zip check-header clean check-deps
 .DEFAULT_GOAL := all
 
-all: check-deps $(B)/libterrascene.so $(B)/terrascene
+all: check-deps $(B)/libterrascene.so $(MOD_SO) $(B)/terrascene
 
 # ---- dependencies -------------------------------------------------------
 check-deps:
@@ -80,16 +91,28 @@ $(B)/obj/%.o: core/src/%.cpp core/include/terrascene.h $(wildcard core/src/*.h)
 	@mkdir -p $(dir $@)
 	$(CXX) $(CXXFLAGS_ALL) -c $< -o $@
 
+$(B)/obj/io_image_mod.o: core/src/io_image.cpp core/include/terrascene.h $(wildcard core/src/*.h)
+	@mkdir -p $(dir $@)
+	$(CXX) $(CXXFLAGS_ALL) -DTRS_IMAGE_MODULE -c $< -o $@
+
+$(B)/obj/image_module.o: CFLAGS_ALL += -DTRS_IMAGE_MODULE_DIR='"$(PREFIX)/lib"'
+
 $(SO): $(LIB_O)
-	$(CC) -shared -Wl,-soname,libterrascene.so.$(SOMAJOR) -Wl,--no-undefined -Wl,--version-script=core/terrascene.map -o $@ $(LIB_O) $(LDLIBS_ALL)
+	$(CC) -shared -Wl,-soname,libterrascene.so.$(SOMAJOR) -Wl,--no-undefined -Wl,--version-script=core/terrascene.map \
+	  -o $@ $(LIB_O) $(LIB_PKG_LIBS) -ldl -lm -pthread $(SAN_LIBS)
+
+# the image module: io_image.cpp + OpenImageIO; exports trs_image_module_open only
+$(MOD_SO): $(MOD_O)
+	$(CXX) -shared -Wl,-soname,libterrascene_image.so.0 -Wl,--no-undefined -o $@ $(MOD_O) \
+	  $(MOD_PKG_LIBS) -lm -pthread $(SAN_LIBS)
 
 $(B)/libterrascene.so.$(SOMAJOR): $(SO)
 	ln -sf libterrascene.so.$(VERSION) $@
 $(B)/libterrascene.so: $(B)/libterrascene.so.$(SOMAJOR)
 	ln -sf libterrascene.so.$(SOMAJOR) $@
 
-$(AR_LIB): $(LIB_O)
-	rm -f $@ && ar rcs $@ $(LIB_O)
+$(AR_LIB): $(AR_O)
+	rm -f $@ && ar rcs $@ $(AR_O)
 
 # ---- CLI: a thin front on the shared library --------------------------------
 # compiled with the public header only (-Icore/include, no core/src: a private
@@ -102,7 +125,7 @@ $(B)/obj/cli/%.o: core/cli/%.c core/include/terrascene.h $(wildcard core/cli/*.h
 
 $(B)/terrascene: $(CLI_O) $(B)/libterrascene.so
 	$(CC) -o $@ $(CLI_O) -L$(B) -lterrascene -Wl,-rpath,'$$ORIGIN:$$ORIGIN/../lib' -lm -pthread \
-	  $(filter -fsanitize=%,$(LDLIBS_ALL))
+	  $(SAN_LIBS)
 
 # ---- Intel Embree reference (optional: only where libembree-dev is installed) --
 # build/tools/embree_ref: the reference ray caster of tests/cli/test_embree_cli.py.
@@ -256,6 +279,7 @@ install: all
 	install -d $(DESTDIR)$(PREFIX)/include $(DESTDIR)$(PREFIX)/lib/pkgconfig $(DESTDIR)$(PREFIX)/bin
 	install -m 644 core/include/terrascene.h $(DESTDIR)$(PREFIX)/include/terrascene.h
 	install -m 755 $(SO) $(DESTDIR)$(PREFIX)/lib/libterrascene.so.$(VERSION)
+	install -m 755 $(MOD_SO) $(DESTDIR)$(PREFIX)/lib/libterrascene_image.so.0
 	ln -sf libterrascene.so.$(VERSION) $(DESTDIR)$(PREFIX)/lib/libterrascene.so.$(SOMAJOR)
 	ln -sf libterrascene.so.$(SOMAJOR) $(DESTDIR)$(PREFIX)/lib/libterrascene.so
 	install -m 755 $(B)/terrascene $(DESTDIR)$(PREFIX)/bin/terrascene

@@ -11,7 +11,11 @@
 extern "C" {
 #endif
 
-/* ---- io_image.cpp (OpenImageIO) ---- */
+/* ---- io_image.cpp (OpenImageIO) ----
+ * In libterrascene.so these eight calls are image_module.c's: it loads the
+ * image module libterrascene_image.so.0 (io_image.cpp) on the first call and
+ * forwards to it; a missing module is TRS_ERR_IO naming it and the file.
+ * The static archive links io_image.cpp's own definitions. */
 /** Read PNG/JPEG/TIFF/... into RGBA8 (grey/RGB expanded, alpha 255 when
  *  absent, 16-bit/float converted).  TRS_ERR_IO naming the file. */
 int io_image_read(trs_ctx *ctx, const char *path, trs_image *out);

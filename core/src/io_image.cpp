@@ -1,13 +1,21 @@
 // io_image.cpp - the one C++ file: an extern "C" shim over OpenImageIO for
 // reading textures into RGBA8 and writing rendered images.  No exception
-// escapes these functions.  GPL-2.0-or-later.
+// escapes these functions.  Built twice: with -DTRS_IMAGE_MODULE it is the
+// image module build/libterrascene_image.so.0 that libterrascene.so loads on
+// first image use (image_module.c; its io_* functions are then hidden and
+// reached through the table of image_module.h, and it calls the library's
+// error, warning and allocator through the host table it is given);
+// without, the static archive's io_image.o, linked directly.
+// GPL-2.0-or-later.
 #include "io.h"
+#include "image_module.h"
 
 #include <OpenImageIO/imageio.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cerrno>
+#include <cstdint>
 #include <cstdio>
 #include <cstring>
 #include <exception>
@@ -19,6 +27,18 @@
 #include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
+
+#ifdef TRS_IMAGE_MODULE
+/* the library's calls, through the host table (set by trs_image_module_open) */
+static trs_image_host host;
+#define trs_err(...) host.err(__VA_ARGS__)
+#define trs_warn(...) host.warn(__VA_ARGS__)
+#define trs_mallocarray(n, s) host.mallocarray((n), (s))
+#define trs_mfree(p) host.mfree(p)
+#define IO_MEM_BUDGET(ctx) host.mem_budget(ctx)
+#else
+#define IO_MEM_BUDGET(ctx) ((ctx) ? (ctx)->mem_budget : SIZE_MAX)
+#endif
 
 using OIIO::ImageInput;
 using OIIO::ImageOutput;
@@ -225,11 +245,11 @@ extern "C" int io_image_read(trs_ctx *ctx, const char *path, trs_image *out)
         int f = (side + IO_TEXTURE_MAX_SIDE - 1) / IO_TEXTURE_MAX_SIDE;
         int ow = (w + f - 1) / f, oh = (h + f - 1) / f;
         size_t bytes = (size_t)ow * (size_t)oh * 4, need = bytes + bytes / 3; /* + mip chain */
-        if (ctx && need > ctx->mem_budget) {
+        if (need > IO_MEM_BUDGET(ctx)) {
             close_quietly(in.get());
             return trs_err(ctx, TRS_ERR_NOMEM,
                            "image '%s' (%dx%d) needs %zu MiB as a texture, more than the memory budget of %zu MiB",
-                           path, ow, oh, (need + (1u << 20) - 1) >> 20, ctx->mem_budget >> 20);
+                           path, ow, oh, (need + (1u << 20) - 1) >> 20, IO_MEM_BUDGET(ctx) >> 20);
         }
         if (nc > IO_TEXTURE_MAX_CHANNELS)
             trs_warn(ctx, "image '%s' has %d channels: only the first %d (RGBA) are read", path, nc,
@@ -526,3 +546,20 @@ extern "C" int io_stream_close(trs_ctx *ctx, io_stream *s)
     delete s;
     return rc;
 }
+
+#ifdef TRS_IMAGE_MODULE
+/* ---- the module's one exported symbol (image_module.h) ---- */
+static const trs_image_module module_table = {
+    TRS_IMAGE_MODULE_ABI, io_image_read,  io_image_write, io_anim_open,    io_anim_add,
+    io_anim_close,        io_stream_open, io_stream_write, io_stream_close,
+};
+
+extern "C" __attribute__((visibility("default"))) const trs_image_module *
+trs_image_module_open(const trs_image_host *h)
+{
+    if (!h || h->abi != TRS_IMAGE_MODULE_ABI)
+        return nullptr;
+    host = *h;
+    return &module_table;
+}
+#endif

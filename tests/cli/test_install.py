@@ -1,5 +1,6 @@
 """make install DESTDIR=... PREFIX=/usr/local gives a header, a library with
-its soname links and a pkg-config file that a C program builds against."""
+its soname links, its image module and a pkg-config file that a C program
+builds against; the installed CLI writes a PNG through the installed module."""
 import os
 import subprocess
 import tempfile
@@ -40,3 +41,20 @@ def test_install_layout_and_pkg_config_build():
         out = subprocess.run([exe], env=dict(os.environ, LD_LIBRARY_PATH=lib),
                              capture_output=True, text=True, check=True).stdout
         assert out.strip() == "success"
+        # the image module beside the library (found there by the library: the
+        # DESTDIR tree is not PREFIX, so only "beside" can find it)
+        mod = os.path.join(lib, "libterrascene_image.so.0")
+        assert os.path.isfile(mod) and not os.path.islink(mod)
+        obj = os.path.join(d, "m.obj")
+        with open(obj, "w") as f:
+            f.write("v 0 0 0\nv 10 0 0\nv 10 10 1\nf 1 2 3\n")
+        png = os.path.join(d, "m.png")
+        env = dict(os.environ, LD_DEBUG="files")
+        r = subprocess.run([os.path.join(pre, "bin", "terrascene"), "render", "--mesh", obj, "--width", "16",
+                            "--height", "8", "-o", png], env=env, capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, r.stderr[-2000:]
+        files = {l.split("file=")[1].split()[0] for l in r.stderr.splitlines() if "file=" in l}
+        files = {os.path.realpath(f) for f in files if "libterrascene_image" in f}
+        assert files == {os.path.realpath(mod)}, files
+        with open(png, "rb") as f:
+            assert f.read(8) == b"\x89PNG\r\n\x1a\n"

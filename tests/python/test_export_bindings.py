@@ -67,6 +67,9 @@ def test_web_assets_beside_the_library(tmp_path):
     pkg = tmp_path / "ext" / "terrascene"
     shutil.copytree(ROOT / "bindings" / "python" / "terrascene", pkg)
     shutil.copy(os.path.realpath(LIB), pkg / "libterrascene.so.0")
+    mod = os.path.join(os.path.dirname(os.path.realpath(LIB)), "libterrascene_image.so.0")
+    if os.path.exists(mod):
+        shutil.copy(mod, pkg / "libterrascene_image.so.0")
     shutil.copytree(web, pkg / "web")
     env = {k: v for k, v in os.environ.items() if k != "TERRASCENE_LIBRARY"}
     env.update(PYTHONPATH=str(tmp_path / "ext"), TERRASCENE_WEB_DIR=str(tmp_path / "nowhere"))

@@ -6,17 +6,23 @@
 #   terrascene_qgis/ext/terrascene/  the Python bindings, with
 #   terrascene_qgis/ext/terrascene/libterrascene.so.0   (a real file; the
 #                                    bindings look next to the package first)
+#   terrascene_qgis/ext/terrascene/libterrascene_image.so.0  the image module
+#                                    (OpenImageIO), loaded by the library from
+#                                    beside itself on the first image use
 #   terrascene_qgis/ext/terrascene/web/  the exported web page's viewer files
 #                                    (build/web, when make web-deps made them)
 # The library is the Linux x86_64 build of this tree against Debian's GDAL,
 # PROJ and OpenImageIO.  Called by `make plugin-zip` (after `make`).
-# TERRASCENE_ZIP_LIB / TERRASCENE_ZIP_OUT override the library and the zip path.
+# TERRASCENE_ZIP_LIB / TERRASCENE_ZIP_OUT override the library and the zip path
+# (the image module is taken from beside TERRASCENE_ZIP_LIB).
 set -eu
 cd "$(dirname "$0")/../.."
 LIB=${TERRASCENE_ZIP_LIB:-build/libterrascene.so.0}
 ZIP=${TERRASCENE_ZIP_OUT:-build/terrascene_qgis.zip}
 PY=${PYTHON:-/usr/bin/python3}
+MOD=$(dirname "$LIB")/libterrascene_image.so.0
 [ -e "$LIB" ] || { echo "plugin_zip: $LIB is missing; run make first" >&2; exit 1; }
+[ -e "$MOD" ] || { echo "plugin_zip: $MOD (the image module) is missing; run make first" >&2; exit 1; }
 STAGE=$(mktemp -d "${TMPDIR:-/tmp}/terrascene-zip.XXXXXX")
 trap 'rm -rf "$STAGE"' EXIT
 mkdir -p "$STAGE/terrascene_qgis/ext" "$(dirname "$ZIP")"
@@ -28,6 +34,8 @@ mkdir -p "$STAGE/terrascene_qgis/ext" "$(dirname "$ZIP")"
 # the library as a real file (cp -L follows the soname symlink)
 cp -L "$LIB" "$STAGE/terrascene_qgis/ext/terrascene/libterrascene.so.0"
 strip --strip-debug "$STAGE/terrascene_qgis/ext/terrascene/libterrascene.so.0" 2>/dev/null || true
+cp -L "$MOD" "$STAGE/terrascene_qgis/ext/terrascene/libterrascene_image.so.0"
+strip --strip-debug "$STAGE/terrascene_qgis/ext/terrascene/libterrascene_image.so.0" 2>/dev/null || true
 cp LICENSE "$STAGE/terrascene_qgis/LICENSE" 2>/dev/null || true
 # the web page's viewer files (make web-deps), found by Scene.export beside the library
 if [ -f build/web/three.min.js ]; then cp -r build/web "$STAGE/terrascene_qgis/ext/terrascene/web"; fi

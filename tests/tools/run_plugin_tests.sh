@@ -44,6 +44,7 @@ mkdir -p "$ART"
 SNAP="$ART/lib"
 mkdir -p "$SNAP"
 cp -L build/libterrascene.so.0 "$SNAP/libterrascene.so.0"
+cp -L build/libterrascene_image.so.0 "$SNAP/libterrascene_image.so.0"
 
 # -- 1. headless ---------------------------------------------------------------
 say "1/4 headless plugin tests"
@@ -67,7 +68,8 @@ tops = {n.split("/")[0] for n in names}
 assert tops == {"terrascene_qgis"}, tops
 for need in ("terrascene_qgis/metadata.txt", "terrascene_qgis/__init__.py",
              "terrascene_qgis/icon.png", "terrascene_qgis/ext/terrascene/_lib.py",
-             "terrascene_qgis/ext/terrascene/libterrascene.so.0"):
+             "terrascene_qgis/ext/terrascene/libterrascene.so.0",
+             "terrascene_qgis/ext/terrascene/libterrascene_image.so.0"):
     assert need in names, need
 info = z.getinfo("terrascene_qgis/ext/terrascene/libterrascene.so.0")
 assert (info.external_attr >> 28) != 0xA, "the library is a symlink"

@@ -15,6 +15,11 @@ Library search order
 4. the installed location: the dynamic loader's search path (ldconfig cache,
    ``LD_LIBRARY_PATH``), then ``/usr/local/lib`` and ``/usr/lib``.
 
+Image reading and writing are in the library's image module
+``libterrascene_image.so.0`` (OpenImageIO), which the library itself loads
+from beside its own file on the first image use (then from its install
+folder): a copy of ``libterrascene.so.0`` needs the module next to it.
+
 Functions are looked up lazily: declaring a function that the loaded library
 does not export yet does not break ``import terrascene``; calling it raises
 :class:`NotAvailableError` (a :class:`TerrasceneError`).
@@ -598,7 +603,10 @@ class _Library:
     def __init__(self):
         self._dll, self.path = _load()
         self._funcs = {}
-        self._lock = threading.Lock()
+        # re-entrant: setting restype/argtypes below can run the garbage
+        # collector, whose finalizers (a Scene's destroy) look functions up
+        # here on the same thread; a plain Lock hung the process there
+        self._lock = threading.RLock()
 
     def has(self, name):
         """True when the library exports the declared function ``name``."""
