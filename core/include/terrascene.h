@@ -1315,7 +1315,8 @@ TRS_API void *trs_alloc_zero(size_t count, size_t size);
 
 /** Read an image file (PNG, JPEG, TIFF, ... through OpenImageIO) as RGBA8,
  *  rows top to bottom, tightly packed (grey / RGB expanded, alpha 255 when
- *  absent): *rgba is the caller's (trs_free).  @return TRS_OK,
+ *  absent; straight alpha: colours as stored, not multiplied by a partial
+ *  alpha): *rgba is the caller's (trs_free).  @return TRS_OK,
  *  TRS_ERR_MISUSE, TRS_ERR_IO (naming the file), TRS_ERR_NOMEM.
  *  Since 0.2. */
 TRS_API int trs_image_read(trs_ctx *ctx, const char *path, int *w, int *h, uint8_t **rgba);

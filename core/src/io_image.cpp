@@ -222,7 +222,12 @@ extern "C" int io_image_read(trs_ctx *ctx, const char *path, trs_image *out)
             rc = png_check(ctx, path);
         if (rc != TRS_OK)
             return rc;
-        auto in = ImageInput::open(path);
+        /* straight (unassociated) alpha, as the writer and the compositing
+         * over the ground (tex_composite_over_ground) take it: by default
+         * OIIO premultiplies colours by a partial alpha when reading */
+        ImageSpec config;
+        config.attribute("oiio:UnassociatedAlpha", 1);
+        auto in = ImageInput::open(path, &config);
         if (!in) {
             std::string e = OIIO::geterror();
             for (char &c : e)

@@ -49,3 +49,24 @@ def test_first_image_use_from_eight_threads(tmp_path):
                        capture_output=True, text=True, timeout=120, env=dict(os.environ))
     assert r.returncode == 0, r.stderr[-3000:]
     assert r.stdout.strip() == "1"
+
+
+def test_partial_alpha_is_read_straight(tmp_path):
+    """A PNG's colours under a partial alpha come back as stored (straight
+    alpha, as trs_image_write writes and the ground compositing takes them);
+    OpenImageIO premultiplied them by alpha (78 with alpha 34 read as 10)."""
+    import numpy as np
+    from PIL import Image
+    sys.path.insert(0, os.path.join(ROOT, "bindings", "python"))
+    import terrascene as ts
+    rng = np.random.default_rng(12)
+    rgba = rng.integers(0, 256, size=(29, 31, 4), dtype=np.uint8)
+    rgba[0, 0] = (78, 204, 64, 34)
+    Image.fromarray(rgba, "RGBA").save(tmp_path / "a.png")
+    got = ts.read_image(tmp_path / "a.png")
+    assert tuple(got[0, 0]) == (78, 204, 64, 34)
+    assert (got == rgba).all(), int(np.abs(got.astype(int) - rgba).max())
+    # and the library's own writer round-trips it
+    ts.write_image(tmp_path / "b.png", rgba)
+    assert (np.asarray(Image.open(tmp_path / "b.png").convert("RGBA")) == rgba).all()
+    assert (ts.read_image(tmp_path / "b.png") == rgba).all()
