@@ -9,7 +9,7 @@ processAlgorithm (arrays only).
 import os
 
 from qgis.core import (QgsProcessingAlgorithm, QgsProcessingException,
-                       QgsProcessingParameterBoolean, QgsProcessingParameterEnum,
+                       QgsProcessingParameterBoolean,
                        QgsProcessingParameterFileDestination, QgsProcessingParameterNumber)
 
 from ..core import pipeline
@@ -53,14 +53,8 @@ class ExportAlgorithm(QgsProcessingAlgorithm):
         common.add_elevation_params(self)
         common.add_texture_param(self)
         num = QgsProcessingParameterNumber
-        m = QgsProcessingParameterEnum("METHOD", tr("Texture mapping"), METHODS, False,
-                                       "flatten", True)
-        m.setUsesStaticStrings(True)
-        self.addParameter(m)
-        s = QgsProcessingParameterEnum("TEXTURE_SCALE", tr("Texture scale"), SCALES, False,
-                                       "fit", True)
-        s.setUsesStaticStrings(True)
-        self.addParameter(s)
+        common.add_enum_param(self, "METHOD", tr("Texture mapping"), METHODS, "flatten")
+        common.add_enum_param(self, "TEXTURE_SCALE", tr("Texture scale"), SCALES, "fit")
         self.addParameter(num("METRES_PER_REPEAT", tr("Metres per texture repeat (metric)"),
                               num.Double, 25.0, True, 0.01))
         self.addParameter(num("EXAGGERATION", tr("Vertical exaggeration (baked into the model)"),
@@ -70,9 +64,7 @@ class ExportAlgorithm(QgsProcessingAlgorithm):
                                 "page's toggle)"), True, True))
         self.addParameter(QgsProcessingParameterBoolean(
             "OUTSIDE", tr("Include the land outside the parcels"), True, True))
-        f = QgsProcessingParameterEnum("FORMAT", tr("Format"), FORMATS, False, "glb", True)
-        f.setUsesStaticStrings(True)
-        self.addParameter(f)
+        common.add_enum_param(self, "FORMAT", tr("Format"), FORMATS, "glb")
         self.addParameter(QgsProcessingParameterFileDestination(
             "OUTPUT", tr("Output file (a folder for the web page)"),
             tr("glTF binary (*.glb);;glTF (*.gltf);;Wavefront OBJ (*.obj);;All files (*)")))

@@ -8,7 +8,7 @@ thread) only when WRITE_TEXTURE_FIELD is true.
 import os
 
 from qgis.core import (QgsProcessingAlgorithm, QgsProcessingException,
-                       QgsProcessingParameterBoolean, QgsProcessingParameterEnum,
+                       QgsProcessingParameterBoolean,
                        QgsProcessingParameterFileDestination,
                        QgsProcessingParameterNumber, QgsProcessingParameterRasterDestination,
                        QgsProcessingParameterString)
@@ -101,14 +101,8 @@ class RenderAlgorithm(QgsProcessingAlgorithm):
                               16384))
         self.addParameter(num("HEIGHT", tr("Image height (pixels)"), num.Integer, 800, True,
                               16, 16384))
-        m = QgsProcessingParameterEnum("METHOD", tr("Texture mapping"), METHODS, False,
-                                       "flatten", True)
-        m.setUsesStaticStrings(True)
-        self.addParameter(m)
-        s = QgsProcessingParameterEnum("TEXTURE_SCALE", tr("Texture scale"), SCALES, False,
-                                       "fit", True)
-        s.setUsesStaticStrings(True)
-        self.addParameter(s)
+        common.add_enum_param(self, "METHOD", tr("Texture mapping"), METHODS, "flatten")
+        common.add_enum_param(self, "TEXTURE_SCALE", tr("Texture scale"), SCALES, "fit")
         self.addParameter(num("METRES_PER_REPEAT", tr("Metres per texture repeat (metric)"),
                               num.Double, 25.0, True, 0.01))
         self.addParameter(num("SPP", tr("Samples per pixel (1, 4, 9, 16)"), num.Integer, 4,
@@ -136,11 +130,9 @@ class RenderAlgorithm(QgsProcessingAlgorithm):
                               True, 0.01))
         self.addParameter(QgsProcessingParameterBoolean("SHADOWS", tr("Cast shadows"), False,
                                                         True))
-        sh = QgsProcessingParameterEnum(
-            "SHADE", tr("Shading: the textures, or the heat map of the mapping's L2 stretch "
-                        "(as render --shade stretch)"), SHADES, False, "texture", True)
-        sh.setUsesStaticStrings(True)
-        self.addParameter(sh)
+        common.add_enum_param(self, "SHADE", tr("Shading: the textures, or the heat map of the "
+                                                "mapping's L2 stretch (as render --shade stretch)"),
+                              SHADES, "texture")
         self.addParameter(QgsProcessingParameterBoolean("OUTLINES", tr("Draw parcel outlines"),
                                                         False, True))
         if not self.RENDER_OUTPUTS:

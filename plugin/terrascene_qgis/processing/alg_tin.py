@@ -15,7 +15,7 @@ processAlgorithm on arrays only; the outputs are feature sinks:
 from qgis.core import (QgsCoordinateReferenceSystem, QgsFeature, QgsFeatureSink, QgsField,
                        QgsFields, QgsGeometry, QgsLineString, QgsPoint, QgsPolygon,
                        QgsProcessing, QgsProcessingAlgorithm, QgsProcessingException,
-                       QgsProcessingOutputNumber, QgsProcessingParameterEnum,
+                       QgsProcessingOutputNumber,
                        QgsProcessingParameterFeatureSink, QgsProcessingParameterNumber,
                        QgsWkbTypes)
 from qgis.PyQt.QtCore import QVariant
@@ -197,14 +197,8 @@ class FlattenAlgorithm(_StageAlgorithm):
         common.add_parcel_params(self)
         common.add_elevation_params(self)
         _tin_params(self)
-        m = QgsProcessingParameterEnum("METHOD", tr("Mapping"), FLATTEN_METHODS, False,
-                                       "flatten", True)
-        m.setUsesStaticStrings(True)
-        self.addParameter(m)
-        s = QgsProcessingParameterEnum("TEXTURE_SCALE", tr("Texture scale"), SCALES, False,
-                                       "fit", True)
-        s.setUsesStaticStrings(True)
-        self.addParameter(s)
+        common.add_enum_param(self, "METHOD", tr("Mapping"), FLATTEN_METHODS, "flatten")
+        common.add_enum_param(self, "TEXTURE_SCALE", tr("Texture scale"), SCALES, "fit")
         num = QgsProcessingParameterNumber
         self.addParameter(num("METRES_PER_REPEAT", tr("Metres per texture repeat (metric)"),
                               num.Double, 25.0, True, 0.01))

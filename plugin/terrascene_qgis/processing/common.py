@@ -109,6 +109,15 @@ def core_error(exc):
     return QgsProcessingException(str(exc))
 
 
+def add_enum_param(alg, name, label, options, default):
+    """An optional enum parameter whose value is the option's name (static
+    strings; enum_name also takes its number)."""
+    from qgis.core import QgsProcessingParameterEnum
+    e = QgsProcessingParameterEnum(name, label, options, False, default, True)
+    e.setUsesStaticStrings(True)
+    alg.addParameter(e)
+
+
 def add_elevation_params(alg):
     """ELEVATION (points), Z_FIELD, DEM, TIN: at least one of them."""
     from qgis.core import QgsProcessingParameterRasterLayer
