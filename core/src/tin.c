@@ -161,6 +161,13 @@ static void hint_huge(void *p, size_t bytes)
 
 #define TIN_DEGEN (-1) /* internal: insertion would make a degenerate triangle */
 
+/* the point-location walks' random state at the start of a build (and of
+ * zpoints_rebuild: the same triangulation again) */
+#define TIN_RNG_SEED 0x2545F4914F6CDD1Dull
+
+/* cdt.mark: a triangle in the cavity being built / tested and outside it */
+enum { MARK_IN = 1, MARK_OUT = 2 };
+
 /* VK_CROSS: where a segment crosses a constrained (terrain) edge; like
  * points and ring vertices a corner for refinement's concentric shells */
 enum { VK_DEAD = 0, VK_POINT = 1, VK_RING = 2, VK_STEINER = 3, VK_CROSS = 4 };
@@ -184,16 +191,13 @@ typedef struct cdt {
     uint32_t nv, capv;
     double *xy;     /* 2 per vertex, relative to the origin */
     double *zs;     /* sum of Z (points) / final Z */
-    uint32_t *zc;   /* points merged into the vertex */
     uint8_t *vk;    /* VK_* */
     uint8_t *vext;  /* 1: Z extrapolated (outside the data) */
-    int32_t *vtri;  /* a triangle incident to the vertex */
-    int32_t *vscr;  /* scratch (cavity linking) */
+    int32_t *vtri;  /* a triangle incident to the vertex (cdt_insert also links its cavity through it) */
     /* triangles */
     uint32_t nt, capt;
     int32_t *tv, *tn, *tc; /* tc: constraint owner set per half-edge, -1 none; NULL before */
-    uint32_t *mark;
-    uint32_t stamp;
+    uint8_t *mark;         /* cdt_insert's MARK_IN / MARK_OUT, 0 between insertions */
     int32_t last;
     /* scratch */
     int32_t *cav;
@@ -220,6 +224,9 @@ typedef struct cdt {
     size_t nsegst, capsegst;
     double tol;
     uint32_t nnew;      /* triangles made by the last cdt_insert (in cav[]) */
+    uint32_t ncav_m, nbnd_m; /* entries of cav[] / bnd[] whose triangles cavity() marked */
+    int32_t zv2, zv3;   /* the points' first triangle: vertices 1, zv2, zv3 (insert_points) */
+    uint64_t zhash;     /* lean builds: tri_hash of the copy (zpoints_rebuild checks against it) */
     double psnap;       /* insert_vertex: an existing corner this close counts as a duplicate */
     int zdirect;        /* terrain = the points' triangulation: ring and crossing vertices get
                          * their Z when inserted (VK_RING / VK_CROSS skip the Z pass) */
@@ -287,12 +294,11 @@ static int reserve_tris(cdt *c, size_t need)
             return TRS_ERR_NOMEM;
         c->tcov = p;
     }
-    p = trs_reallocarray(c->mark, nc, sizeof(uint32_t));
+    p = trs_reallocarray(c->mark, nc, 1);
     if (!p)
         return TRS_ERR_NOMEM;
     c->mark = p;
-    hint_huge(p, nc * sizeof(uint32_t));
-    memset(c->mark + c->capt, 0, (nc - c->capt) * sizeof(uint32_t));
+    memset(c->mark + c->capt, 0, nc - c->capt);
     c->capt = (uint32_t)nc;
     return TRS_OK;
 }
@@ -316,11 +322,9 @@ static int reserve_verts(cdt *c, size_t need)
     c->field = p;
     RV_(xy, 2 * sizeof(double));
     RV_(zs, sizeof(double));
-    RV_(zc, sizeof(uint32_t));
     RV_(vk, 1);
     RV_(vext, 1);
     RV_(vtri, sizeof(int32_t));
-    RV_(vscr, sizeof(int32_t));
 #undef RV_
     c->capv = (uint32_t)nc;
     return TRS_OK;
@@ -332,7 +336,6 @@ static uint32_t new_vertex(cdt *c, double x, double y, uint8_t kind)
     c->xy[2 * (size_t)v] = x;
     c->xy[2 * (size_t)v + 1] = y;
     c->zs[v] = 0.0;
-    c->zc[v] = 0;
     c->vk[v] = kind;
     c->vext[v] = 0;
     c->vtri[v] = -1;
@@ -440,28 +443,46 @@ static int push_cav(cdt *c, uint32_t *n, int32_t t)
  * cavity never crosses a constrained edge.  With validate, checks that
  * every new triangle is counter-clockwise first and returns TIN_DEGEN
  * (nothing changed) if not. */
+static int cavity(cdt *c, int32_t p, int32_t t0, int split_i, int validate);
+static void unmark(cdt *c);
+
 static int cdt_insert(cdt *c, int32_t p, int32_t t0, int split_i, int validate)
 {
+    int rc = cavity(c, p, t0, split_i, validate);
+    unmark(c);
+    return rc;
+}
+
+/* Clear the marks cavity() left (the cavity's triangles and those across its
+ * boundary: every marked triangle is in one of the two lists). */
+static void unmark(cdt *c)
+{
+    for (uint32_t k = 0; k < c->ncav_m; k++)
+        c->mark[c->cav[k]] = 0;
+    for (uint32_t j = 0; j < c->nbnd_m; j++)
+        c->mark[c->bnd[j].he >> 2] = 0;
+    c->ncav_m = c->nbnd_m = 0;
+}
+
+static int cavity(cdt *c, int32_t p, int32_t t0, int split_i, int validate)
+{
     const double *pp = PXY(c, p);
-    uint32_t in, out, ncav = 0, nbnd = 0, k, j;
+    const uint8_t in = MARK_IN, out = MARK_OUT;
+    uint32_t ncav = 0, nbnd = 0, k, j;
     int32_t split_own = -1, su = -1, sw = -1;
     size_t need;
 
-    if (c->stamp > 0xFFFFFFF0u) {
-        memset(c->mark, 0, (size_t)c->capt * sizeof(uint32_t));
-        c->stamp = 0;
-    }
-    c->stamp += 2;
-    in = c->stamp;
-    out = in + 1;
+    c->ncav_m = c->nbnd_m = 0;
     if (push_cav(c, &ncav, t0))
         return TRS_ERR_NOMEM;
     c->mark[t0] = in;
+    c->ncav_m = ncav;
     if (split_i >= 0) {
         int32_t he = c->tn[3 * (size_t)t0 + split_i];
         if (push_cav(c, &ncav, he >> 2))
             return TRS_ERR_NOMEM;
         c->mark[he >> 2] = in;
+        c->ncav_m = ncav;
         split_own = c->tc[3 * (size_t)t0 + split_i];
         su = c->tv[3 * (size_t)t0 + NXT[split_i]];
         sw = c->tv[3 * (size_t)t0 + PRV[split_i]];
@@ -478,13 +499,17 @@ static int cdt_insert(cdt *c, int32_t p, int32_t t0, int split_i, int validate)
                     if (push_cav(c, &ncav, tt))
                         return TRS_ERR_NOMEM;
                     c->mark[tt] = in;
+                    c->ncav_m = ncav;
                     continue;
                 }
+                /* (marked before it is listed: a failing push_bnd leaves
+                 * one mark unlisted, but then the build fails and frees) */
                 c->mark[tt] = out;
             }
             if (push_bnd(c, &nbnd, c->tv[3 * (size_t)t + NXT[i]], c->tv[3 * (size_t)t + PRV[i]], he,
                          cons, c->tcov ? c->tcov[t] : 0))
                 return TRS_ERR_NOMEM;
+            c->nbnd_m = nbnd;
         }
     }
     if (c->tc || validate)
@@ -510,6 +535,7 @@ static int cdt_insert(cdt *c, int32_t p, int32_t t0, int split_i, int validate)
     for (j = ncav; j < nbnd; j++)
         if (push_cav(c, &ncav, (int32_t)c->nt++))
             return TRS_ERR_NOMEM;
+    c->ncav_m = ncav; /* (the new slots are unmarked: clearing them is harmless) */
     /* ncav == nbnd now */
     for (j = 0; j < nbnd; j++) {
         const bedge *e = &c->bnd[j];
@@ -524,12 +550,16 @@ static int cdt_insert(cdt *c, int32_t p, int32_t t0, int split_i, int validate)
             c->tc[3 * (size_t)T] = e->cons;
         if (c->tcov)
             c->tcov[T] = e->cls; /* the side of (a, b): one class (its bounds are constrained) */
-        c->vscr[e->a] = T;
-        c->mark[T] = 0;
+        /* vtri as scratch: the new triangle that starts at a.  The loop
+         * below reads vtri[b] before it writes vtri[a] and vtri[b]; each
+         * vertex is the start of one boundary edge and the end of one, so
+         * an entry is only overwritten with its own value or after its
+         * read; the final vtri is what that loop writes */
+        c->vtri[e->a] = T;
     }
     for (j = 0; j < nbnd; j++) {
         const bedge *e = &c->bnd[j];
-        int32_t T = c->cav[j], T2 = c->vscr[e->b];
+        int32_t T = c->cav[j], T2 = c->vtri[e->b];
         c->tn[3 * (size_t)T + 1] = (T2 << 2) | 2;
         c->tn[3 * (size_t)T2 + 2] = (T << 2) | 1;
         if (c->tc) {
@@ -1468,7 +1498,8 @@ typedef struct tagger {
     size_t nreg, capreg;
     int32_t *pool;
     size_t npool, cappool;
-    int32_t *front;           /* 3 per entry: tri, from region, owner set */
+    int32_t *front;           /* half-edges (t << 2 | i) across which a region ends at a parcel edge:
+                               * the triangle beyond, the region of t and the owner set tc follow */
     size_t nfront, capfront, hfront;
     int32_t *stk;
     size_t capstk;
@@ -1503,12 +1534,9 @@ static int flood(cdt *c, tagger *g, int32_t seed, int32_t r)
             if (cons >= 0 && c->own_ring[cons] < 0 && c->own_next[cons] < 0)
                 cons = -1; /* a breakline only: same region */
             if (cons >= 0) {
-                if (grow_arr((void **)&g->front, &g->capfront, 3 * (g->nfront + 1), sizeof(int32_t)))
+                if (grow_arr((void **)&g->front, &g->capfront, g->nfront + 1, sizeof(int32_t)))
                     return TRS_ERR_NOMEM;
-                g->front[3 * g->nfront] = tt;
-                g->front[3 * g->nfront + 1] = r;
-                g->front[3 * g->nfront + 2] = cons;
-                g->nfront++;
+                g->front[g->nfront++] = (t << 2) | i;
             } else {
                 g->region[tt] = r;
                 if (grow_arr((void **)&g->stk, &g->capstk, n + 1, sizeof(int32_t)))
@@ -1546,8 +1574,9 @@ static int new_region(tagger *g, const int32_t *cov, size_t n)
     return TRS_OK;
 }
 
-/* Region of every triangle and the parcels covering each region. */
-static int tag_regions(cdt *c, const int32_t *ring_parcel, tagger *g)
+/* Region of every triangle and the parcels covering each region (seed: a
+ * ghost triangle, in the outside region 0). */
+static int tag_regions(cdt *c, const int32_t *ring_parcel, int32_t seed, tagger *g)
 {
     int rc;
     memset(g, 0, sizeof *g);
@@ -1559,11 +1588,11 @@ static int tag_regions(cdt *c, const int32_t *ring_parcel, tagger *g)
         g->region[t] = -1;
     if ((rc = new_region(g, NULL, 0)))
         return rc;
-    if ((rc = flood(c, g, c->vtri[0], 0)))
+    if ((rc = flood(c, g, seed, 0)))
         return rc;
     while (g->hfront < g->nfront) {
-        int32_t tt = g->front[3 * g->hfront], fr = g->front[3 * g->hfront + 1];
-        int32_t s = g->front[3 * g->hfront + 2];
+        int32_t he = g->front[g->hfront], t0 = he >> 2, e0 = he & 3;
+        int32_t tt = c->tn[3 * (size_t)t0 + e0] >> 2, fr = g->region[t0], s = c->tc[3 * (size_t)t0 + e0];
         size_t nt = 0, nf, nout = 0, a = 0, b = 0;
         g->hfront++;
         if (g->region[tt] >= 0)
@@ -2239,7 +2268,6 @@ static void cdt_free(cdt *c)
 {
     trs_mfree(c->xy);
     trs_mfree(c->zs);
-    trs_mfree(c->zc);
     trs_mfree(c->vk);
     trs_mfree(c->vext);
     trs_mfree(c->zcov);
@@ -2247,7 +2275,6 @@ static void cdt_free(cdt *c)
     trs_mfree(c->nearz);
     trs_mfree(c->chain);
     trs_mfree(c->vtri);
-    trs_mfree(c->vscr);
     trs_mfree(c->tv);
     trs_mfree(c->tn);
     trs_mfree(c->tc);
@@ -2261,6 +2288,128 @@ static void cdt_free(cdt *c)
     trs_mfree(c->q1.d);
     trs_mfree(c->q2.d);
     trs_mfree(c->segst);
+}
+
+/* Delaunay triangulation of the elevation points (vertices 1 .. c->nv - 1,
+ * in insertion order), started from the first three non-collinear ones
+ * (kept in c->zv2 / c->zv3).  first = 1: the build's own run (duplicates
+ * merged: their Z summed into the first, then the mean taken, the others
+ * VK_DEAD and in vdup when given); first = 0: the same triangulation made
+ * again on the same vertices for Z (zpoints_rebuild): the same steps from
+ * the same random state, duplicates skipped. */
+static int insert_points(cdt *c, int first, trs_progress *prog, int32_t *vdup)
+{
+    trs_ctx *ctx = c->ctx;
+    int32_t v1 = 1, v2 = -1, v3 = -1, *dl = NULL;
+    size_t ndl = 0, capdl = 0;
+    uint32_t npv = c->nv;
+    int rc = TRS_OK;
+    if (first) {
+        for (uint32_t v = 2; v < c->nv && v2 < 0; v++)
+            if (c->xy[2 * v] != c->xy[2] || c->xy[2 * v + 1] != c->xy[3])
+                v2 = (int32_t)v;
+        for (uint32_t v = 2; v2 > 0 && v < c->nv && v3 < 0; v++)
+            if (pred_orient2d(PXY(c, v1), PXY(c, v2), PXY(c, v)) != 0)
+                v3 = (int32_t)v;
+        if (v3 < 0)
+            return trs_err(ctx, TRS_ERR_INPUT,
+                           "tin: the elevation points are all collinear (need three non-collinear points)");
+        c->zv2 = v2;
+        c->zv3 = v3;
+    } else {
+        v2 = c->zv2;
+        v3 = c->zv3;
+    }
+    make_initial(c, v1, v2, v3);
+    for (uint32_t v = 2; v < npv; v++) {
+        int32_t dup;
+        if ((int32_t)v == v2 || (int32_t)v == v3)
+            continue;
+        rc = insert_vertex(c, (int32_t)v, &dup, 0);
+        if (rc == TIN_DEGEN)
+            rc = trs_err(ctx, TRS_ERR_INTERNAL, "tin: degenerate point insertion");
+        if (rc)
+            goto done;
+        if (dup >= 0 && first) {
+            c->zs[dup] += c->zs[v];
+            c->vk[v] = VK_DEAD;
+            if (vdup)
+                vdup[v] = dup;
+            if ((rc = grow_arr((void **)&dl, &capdl, ndl + 1, sizeof(int32_t))))
+                goto done;
+            dl[ndl++] = dup;
+        }
+        if (first && (v & (TIN_PROGRESS_EVERY - 1)) == 0 &&
+            (rc = trs_progress_report(ctx, prog, 0.6 * (double)v / (double)npv, "tin: points")))
+            goto done;
+    }
+    /* the mean Z of merged points: the sum over the count (one list entry
+     * per merged duplicate; a vertex without any keeps its Z, z / 1) */
+    if (ndl) {
+        qsort(dl, ndl, sizeof(int32_t), cmp_i32);
+        for (size_t i = 0, j; i < ndl; i = j) {
+            for (j = i + 1; j < ndl && dl[j] == dl[i]; j++)
+                ;
+            c->zs[dl[i]] /= (double)(j - i + 1);
+        }
+    }
+done:
+    trs_mfree(dl);
+    return rc;
+}
+
+/* FNV-1a over the corners and twins of n triangles (zpoints_rebuild's check) */
+static uint64_t tri_hash(const int32_t *tv, const int32_t *tn, uint32_t n)
+{
+    uint64_t h = 1469598103934665603ull;
+    for (size_t k = 0; k < 3 * (size_t)n; k++) {
+        h = (h ^ (uint32_t)tv[k]) * 1099511628211ull;
+        h = (h ^ (uint32_t)tn[k]) * 1099511628211ull;
+    }
+    return h;
+}
+
+/* Lean builds (no copy of the points' triangulation through the
+ * constraints): if a vertex left for the Z pass needs the points'
+ * triangulation (a Steiner vertex of a refinement or fill, a crossing of an
+ * edge whose ends have no Z yet), make it again as c->ztv / c->ztn: the same
+ * vertices in the same order from the same random state give the same
+ * triangles in the same slots, so Z is what the copy gave. */
+static int zpoints_rebuild(cdt *c)
+{
+    cdt z;
+    int rc, need = 0;
+    for (uint32_t v = 1; v < c->nv && !need; v++)
+        need = c->vk[v] != VK_DEAD && c->vk[v] != VK_POINT &&
+               !(c->zdirect && (c->vk[v] == VK_RING || c->vk[v] == VK_CROSS)) && c->vext[v] != 2;
+    if (!need)
+        return TRS_OK;
+    memset(&z, 0, sizeof z);
+    z.ctx = c->ctx;
+    z.rng = TIN_RNG_SEED;
+    z.xy = c->xy; /* borrowed: only read */
+    z.nv = z.capv = c->znv;
+    z.zv2 = c->zv2;
+    z.zv3 = c->zv3;
+    z.vtri = trs_mallocarray(c->znv, sizeof(int32_t));
+    rc = z.vtri ? reserve_tris(&z, c->znt) : TRS_ERR_NOMEM;
+    if (!rc)
+        rc = insert_points(&z, 0, NULL, NULL);
+    if (!rc && (z.nt != c->znt || tri_hash(z.tv, z.tn, z.nt) != c->zhash))
+        rc = trs_err(c->ctx, TRS_ERR_INTERNAL, "tin: the points' triangulation made again differs (%u triangles, %u before)",
+                     z.nt, c->znt);
+    if (!rc) {
+        c->ztv = z.tv;
+        c->ztn = z.tn;
+        z.tv = z.tn = NULL;
+    }
+    trs_mfree(z.tv);
+    trs_mfree(z.tn);
+    trs_mfree(z.mark);
+    trs_mfree(z.vtri);
+    trs_mfree(z.cav);
+    trs_mfree(z.bnd);
+    return rc;
 }
 
 void tin_opts_defaults(trs_tin_opts *o)
@@ -2438,688 +2587,809 @@ static int cmp_pair(const void *a, const void *b)
     return (x[1] > y[1]) - (x[1] < y[1]);
 }
 
+/* ---- tin_build, phase by phase ------------------------------------------------
+ * One struct carries what the phases hand each other; each phase frees what
+ * no later phase reads (the build's peak memory is the constraint phase's
+ * mesh plus what is alive beside it). */
+
+typedef struct bld {
+    trs_ctx *ctx;
+    const tin_input *in;
+    trs_tin_opts opts;
+    trs_progress *prog;
+    cdt c;
+    size_t nrv;          /* ring vertices */
+    size_t np;           /* elevation points (finite, all sources) */
+    size_t nst_est;      /* expected crossing vertices (reserve) */
+    double t0, tp;       /* CPU seconds at the start, at the constraints' start */
+    double ext_scale;    /* largest |x|, |y| of the points (refinement's shortest segment) */
+    int lean;            /* no copy of the points' triangulation (points_for_z) */
+    /* gather_points .. load_points */
+    double *pts;         /* the gathered copy, or NULL (src = in->pts) */
+    const double *src;
+    uint32_t *order;     /* Hilbert order of src */
+    int32_t *tcg, *ginv, *vdup; /* input-TIN corners -> gathered points -> vertices */
+    /* ring_vertices .. cut_chords */
+    uint32_t *rep;       /* ring vertex -> the earlier one it snaps to */
+    int32_t *rvert;      /* ring vertex -> mesh vertex */
+    seg_map sm;
+    /* z_pass .. mark_extrapolated */
+    zgrid zg;
+    int have_zg;
+    int32_t flood_seed;  /* a ghost triangle (tag_regions starts there) */
+    uint8_t *textr;      /* per triangle: 1 = outside the data */
+    /* tags, mesh, warnings */
+    tagger tg;
+    int32_t *vmap;       /* vertex -> mesh vertex, -1 none */
+    double *parea;       /* per parcel: area, extrapolated area (m^2) */
+    tin_mesh *m;
+} bld;
+
+static void bld_free(bld *b)
+{
+    tin_mesh_destroy(b->m);
+    trs_mfree(b->pts);
+    trs_mfree(b->order);
+    trs_mfree(b->tcg);
+    trs_mfree(b->ginv);
+    trs_mfree(b->vdup);
+    trs_mfree(b->rep);
+    trs_mfree(b->rvert);
+    trs_mfree(b->textr);
+    trs_mfree(b->vmap);
+    trs_mfree(b->parea);
+    tagger_free(&b->tg);
+    zgrid_free(&b->zg);
+    seg_map_free(&b->sm);
+    cdt_free(&b->c);
+}
+
+static int finite3(const double *p)
+{
+    return isfinite(p[0]) && isfinite(p[1]) && isfinite(p[2]);
+}
+
+/* The elevation points: in->pts, or a copy when there is more than one
+ * source (input-TIN corners, parcel Z) or a non-finite value; then their
+ * Hilbert order. */
+static int gather_points(bld *b)
+{
+    const tin_input *in = b->in;
+    size_t i, np = in->npts + 3 * in->ntri_in;
+    int direct;
+    if (b->opts.use_parcel_z && in->ring_z)
+        for (i = 0; i < b->nrv; i++)
+            np += isfinite(in->ring_z[i]) ? 1 : 0;
+    direct = np == in->npts;
+    for (i = 0; direct && i < in->npts; i++)
+        direct = finite3(in->pts + 3 * i);
+    b->order = trs_mallocarray(np ? np : 1, sizeof(uint32_t));
+    if (!b->order)
+        return TRS_ERR_NOMEM;
+    if (direct) {
+        b->src = in->pts;
+    } else {
+        size_t k = 0;
+        double *pts = b->pts = trs_mallocarray(np ? np : 1, 3 * sizeof(double));
+        if (!pts)
+            return TRS_ERR_NOMEM;
+        for (i = 0; i < in->npts; i++)
+            if (finite3(in->pts + 3 * i)) {
+                memcpy(pts + 3 * k, in->pts + 3 * i, 3 * sizeof(double));
+                k++;
+            }
+        if (in->ntri_in && !(b->tcg = trs_mallocarray(3 * in->ntri_in, sizeof(int32_t))))
+            return TRS_ERR_NOMEM;
+        for (i = 0; i < 3 * in->ntri_in; i++)
+            if (finite3(in->tri_xyz + 3 * i)) {
+                memcpy(pts + 3 * k, in->tri_xyz + 3 * i, 3 * sizeof(double));
+                b->tcg[i] = (int32_t)k;
+                k++;
+            } else {
+                b->tcg[i] = -1;
+            }
+        if (b->opts.use_parcel_z && in->ring_z)
+            for (i = 0; i < b->nrv; i++)
+                if (isfinite(in->ring_z[i])) {
+                    pts[3 * k] = in->ring_xy[2 * i];
+                    pts[3 * k + 1] = in->ring_xy[2 * i + 1];
+                    pts[3 * k + 2] = in->ring_z[i];
+                    k++;
+                }
+        np = k;
+        b->src = pts;
+    }
+    b->np = np;
+    if (np < 3)
+        return trs_err(b->ctx, TRS_ERR_INPUT, "tin: fewer than three elevation points (%zu)", np);
+    return hilbert_order(b->src, np, b->order, trs_ctx_nthreads(b->ctx));
+}
+
+/* Reserve the mesh from known counts.  Steiner vertices where boundaries
+ * cross terrain edges: a segment of length L crosses about 2.2 L
+ * sqrt(density) Delaunay edges of uniform points (measured on the
+ * benchmark; shared boundaries count twice in the sum below, once in the
+ * mesh): reserving them up front avoids regrowth copies (untouched reserve
+ * costs no RSS). */
+static int reserve_mesh(bld *b)
+{
+    const tin_input *in = b->in;
+    size_t nst = 0, np = b->np, nrv = b->nrv;
+    int rc;
+    if (!in->ntri_in && nrv) {
+        double xmin = INFINITY, xmax = -INFINITY, ymin = INFINITY, ymax = -INFINITY, len = 0, area;
+        for (size_t i = 0; i < np; i += 1 + np / 4096) {
+            const double *p = b->src + 3 * i;
+            xmin = TRS_MIN(xmin, p[0]), xmax = TRS_MAX(xmax, p[0]);
+            ymin = TRS_MIN(ymin, p[1]), ymax = TRS_MAX(ymax, p[1]);
+        }
+        for (size_t r = 0; r < in->nrings; r++) {
+            size_t o = in->ring_off[r], n = in->ring_off[r + 1] - o;
+            for (size_t k = 0; k < n; k++) {
+                const double *a = in->ring_xy + 2 * (o + k), *q = in->ring_xy + 2 * (o + (k + 1) % n);
+                len += hypot(q[0] - a[0], q[1] - a[1]);
+            }
+        }
+        area = (xmax - xmin) * (ymax - ymin);
+        if (area > 0 && isfinite(len)) {
+            double e = 1.25 * len * sqrt((double)np / area);
+            nst = e < (double)np ? (size_t)e : np;
+        }
+    }
+    b->nst_est = nst;
+    if ((rc = reserve_verts(&b->c, 1 + np + nrv + nrv / 8 + nst + 64)))
+        return rc;
+    return reserve_tris(&b->c, 2 * (np + nrv + nst) + nrv / 4 + 64);
+}
+
+/* The points become vertices 1 .. np in Hilbert order (0 is the infinite
+ * vertex); the gathered copy and the order go. */
+static int load_points(bld *b)
+{
+    cdt *c = &b->c;
+    size_t i, np = b->np;
+    new_vertex(c, 0, 0, VK_DEAD); /* the infinite vertex */
+    for (i = 0; i < np; i++) {
+        const double *p = b->src + 3 * (size_t)b->order[i];
+        uint32_t v = new_vertex(c, p[0], p[1], VK_POINT);
+        c->zs[v] = p[2];
+        b->ext_scale = TRS_MAX(b->ext_scale, TRS_MAX(fabs(p[0]), fabs(p[1])));
+    }
+    trs_mfree(b->pts);
+    b->pts = NULL;
+    b->src = NULL;
+    if (b->tcg) {
+        b->ginv = trs_mallocarray(np, sizeof(int32_t));
+        b->vdup = trs_mallocarray((size_t)c->nv, sizeof(int32_t));
+        if (!b->ginv || !b->vdup)
+            return TRS_ERR_NOMEM;
+        for (i = 0; i < np; i++)
+            b->ginv[b->order[i]] = (int32_t)(i + 1);
+        for (i = 0; i < c->nv; i++)
+            b->vdup[i] = -1;
+    }
+    trs_mfree(b->order);
+    b->order = NULL;
+    return TRS_OK;
+}
+
+/* The data's coverage, then a copy of the points-only triangulation for Z.
+ * Coverage: not for an input TIN (its triangles are the terrain), not for a
+ * DEM's chosen cells (their triangulation is checked against the DEM cell
+ * by cell, and sparse flat land is not a gap).  Points with parcels and no
+ * refinement (lean): the copy goes after the ring vertices have their Z
+ * (ring_vertices), so the parcel segments (the peak of the build) run
+ * without it; crossings take Z from their edge, and if the Z pass has
+ * vertices left that need the triangulation, it is made again
+ * (zpoints_rebuild, checked against the copy's hash).  Otherwise the copy
+ * stays (an input TIN or DEM may need it for any vertex; refinement reads
+ * it while it inserts). */
+static int points_for_z(bld *b)
+{
+    cdt *c = &b->c;
+    const tin_input *in = b->in;
+    int rc;
+    if (!in->ntri_in && in->src_kind != TIN_SRC_DEM && (rc = cover_mark(c)))
+        return rc;
+    c->znt = c->nt;
+    c->znv = c->nv;
+    c->zlast = c->last;
+    c->zdirect = !in->zfunc && !in->ntri_in;
+    b->lean = c->zdirect && in->nrings && c->zcov && !(b->opts.max_edge > 0) && !(b->opts.min_angle > 0);
+    c->ztv = trs_mallocarray(c->nt, 3 * sizeof(int32_t));
+    c->ztn = trs_mallocarray(c->nt, 3 * sizeof(int32_t));
+    if (!c->ztv || !c->ztn)
+        return TRS_ERR_NOMEM;
+    hint_huge(c->ztv, (size_t)c->nt * 3 * sizeof(int32_t));
+    hint_huge(c->ztn, (size_t)c->nt * 3 * sizeof(int32_t));
+    memcpy(c->ztv, c->tv, (size_t)c->nt * 3 * sizeof(int32_t));
+    memcpy(c->ztn, c->tn, (size_t)c->nt * 3 * sizeof(int32_t));
+    if (b->lean)
+        c->zhash = tri_hash(c->ztv, c->ztn, c->znt);
+    return TRS_OK;
+}
+
+/* The terrain's edges become breaklines (constraints of no parcel) before
+ * any parcel vertex goes in: every later vertex lands inside one terrain
+ * triangle (or on one terrain edge, which it splits), and a parcel segment
+ * crossing a terrain edge gets a Steiner vertex there, so every triangle of
+ * the final mesh lies in one triangle of the terrain and the mesh has
+ * exactly the terrain's surface: boundaries are draped on it, never cut
+ * through it.  Terrain: edges of the coverage (outside it the points'
+ * triangles are no surface: the fill decides).  With an input TIN its own
+ * edges are the terrain (tin_breaklines), not the points-only
+ * triangulation of its corners. */
+static int terrain_breaklines(bld *b)
+{
+    cdt *c = &b->c;
+    const tin_input *in = b->in;
+    c->tc = trs_mallocarray(c->capt, 3 * sizeof(int32_t));
+    if (!c->tc)
+        return TRS_ERR_NOMEM;
+    hint_huge(c->tc, (size_t)c->capt * 3 * sizeof(int32_t));
+    memset(c->tc, 0xFF, (size_t)c->nt * 3 * sizeof(int32_t)); /* new triangles set theirs */
+    if (!in->ntri_in && (in->nrings || b->opts.max_edge > 0 || b->opts.min_angle > 0)) {
+        int32_t s0 = own_add(c, -1, -1);
+        if (s0 < 0)
+            return TRS_ERR_NOMEM;
+        if (c->zcov) { /* coverage classes of the live triangles (tri_uncovered) */
+            c->tcov = trs_mallocarray(c->capt, 1);
+            if (!c->tcov)
+                return TRS_ERR_NOMEM;
+            for (uint32_t t = 0; t < c->nt; t++)
+                c->tcov[t] = (uint8_t)!c->zcov[t];
+        }
+        for (size_t k = 0; k < 3 * (size_t)c->nt; k++) {
+            size_t t = k / 3;
+            int e = (int)(k - 3 * t);
+            if (c->tv[3 * t + NXT[e]] && c->tv[3 * t + PRV[e]] &&
+                (!c->zcov || c->zcov[t] || c->zcov[c->tn[k] >> 2]))
+                c->tc[k] = s0;
+        }
+    }
+    return TRS_OK;
+}
+
+/* The input TIN's edges are breaklines (constraints of no parcel), so the
+ * mesh keeps the input's surface between its vertices. */
+static int tin_breaklines(bld *b)
+{
+    cdt *c = &b->c;
+    const tin_input *in = b->in;
+    int rc;
+    for (size_t t = 0; b->tcg && t < in->ntri_in; t++) {
+        for (int k = 0; k < 3; k++) {
+            int32_t ga = b->tcg[3 * t + k], gb = b->tcg[3 * t + (k + 1) % 3], va, vb;
+            if (ga < 0 || gb < 0)
+                continue;
+            va = b->ginv[ga];
+            vb = b->ginv[gb];
+            if (b->vdup[va] >= 0)
+                va = b->vdup[va];
+            if (b->vdup[vb] >= 0)
+                vb = b->vdup[vb];
+            if (va == vb)
+                continue;
+            if ((rc = insert_segment(c, va, vb, -1))) {
+                if (rc != TRS_ERR_NOMEM && rc != TRS_ERR_CANCELLED)
+                    trs_err_append(b->ctx, " (input TIN triangle %zu)", t);
+                return rc;
+            }
+        }
+        if ((t & 4095) == 0 &&
+            (rc = trs_progress_report(b->ctx, b->prog, 0.6 + 0.05 * (double)t / (double)in->ntri_in,
+                                      "tin: constraints")))
+            return rc;
+    }
+    return TRS_OK;
+}
+
+/* The ring vertices: snapped to earlier ones within the tolerance, then
+ * inserted (one within TIN_POINT_SNAP of an elevation point becomes it);
+ * with the points' triangulation as the terrain they get their Z now
+ * (split_crossing reads it).  Lean builds: then the copy of the points'
+ * triangulation goes. */
+static int ring_vertices(bld *b)
+{
+    cdt *c = &b->c;
+    const tin_input *in = b->in;
+    size_t nrv = b->nrv;
+    int rc;
+    b->rep = trs_mallocarray(nrv ? nrv : 1, sizeof(uint32_t));
+    b->rvert = trs_mallocarray(nrv ? nrv : 1, sizeof(int32_t));
+    if (!b->rep || !b->rvert)
+        return TRS_ERR_NOMEM;
+    if ((rc = snap_ring_vertices(in->ring_xy, nrv, c->tol, b->rep)))
+        return rc;
+    c->psnap = TRS_MIN(c->tol, TIN_POINT_SNAP);
+    for (size_t i = 0; i < nrv; i++) {
+        int32_t dup, v;
+        if (b->rep[i] != i) {
+            b->rvert[i] = b->rvert[b->rep[i]];
+            continue;
+        }
+        if ((rc = reserve_verts(c, (size_t)c->nv + 1)))
+            return rc;
+        v = (int32_t)new_vertex(c, in->ring_xy[2 * i], in->ring_xy[2 * i + 1], VK_RING);
+        rc = insert_vertex(c, v, &dup, 0);
+        if (rc == TIN_DEGEN)
+            rc = trs_err(b->ctx, TRS_ERR_INTERNAL, "tin: degenerate ring vertex insertion");
+        if (rc)
+            return rc;
+        if (dup >= 0) {
+            c->nv--;
+            b->rvert[i] = dup;
+        } else {
+            b->rvert[i] = v;
+            if (c->zdirect) {
+                int ext = 0;
+                c->zs[v] = z_points(c, PXY(c, v), &ext, &c->zlast, &c->rng);
+                c->vext[v] = (uint8_t)ext;
+            }
+        }
+    }
+    c->psnap = 0;
+    if (b->lean) { /* no later phase reads the copy before the Z pass */
+        trs_mfree(c->ztv);
+        trs_mfree(c->ztn);
+        c->ztv = c->ztn = NULL;
+    }
+    return trs_progress_report(b->ctx, b->prog, 0.65, "tin: constraints");
+}
+
+/* The parcel segments, ring by ring.  A segment shared by neighbours (same
+ * two end vertices) is inserted once; the neighbour's ring marks the same
+ * chain of edges. */
+static int parcel_segments(bld *b)
+{
+    cdt *c = &b->c;
+    const tin_input *in = b->in;
+    int rc;
+    {
+        /* one owner set per constraint edge marked: reserve for the
+         * segments and the expected crossings (no regrowth copies) */
+        size_t want = (size_t)c->nown + 2 * b->nrv + 2 * b->nst_est + 64, cap = c->capown, cap2 = c->capown;
+        if (grow_arr((void **)&c->own_ring, &cap, want, sizeof(int32_t)) ||
+            grow_arr((void **)&c->own_next, &cap2, want, sizeof(int32_t)))
+            return TRS_ERR_NOMEM;
+        c->capown = (uint32_t)TRS_MIN(cap, cap2);
+    }
+    if ((rc = seg_map_init(&b->sm, b->nrv)))
+        return rc;
+    for (size_t r = 0; r < in->nrings; r++) {
+        size_t o = in->ring_off[r], n = in->ring_off[r + 1] - o;
+        for (size_t k = 0; k < n; k++) {
+            int32_t va = b->rvert[o + k], vb = b->rvert[o + (k + 1) % n];
+            size_t slot;
+            if (va == vb)
+                continue;
+            slot = seg_map_slot(&b->sm, va, vb);
+            if (b->sm.key[slot]) {
+                /* inserted before (a shared boundary): mark its chain */
+                rc = mark_chain(c, c->chain + b->sm.off[slot], b->sm.len[slot], (int32_t)r);
+            } else {
+                size_t c0 = c->nchain;
+                c->chain_rec = 1;
+                rc = chain_push(c, va);
+                if (!rc)
+                    rc = insert_segment(c, va, vb, (int32_t)r);
+                c->chain_rec = 0;
+                if (!rc)
+                    seg_map_put(&b->sm, slot, va, vb, c0, c->nchain - c0);
+            }
+            if (rc) {
+                if (rc != TRS_ERR_NOMEM && rc != TRS_ERR_CANCELLED)
+                    trs_err_append(b->ctx, " (parcel fid %lld)",
+                                   (long long)(in->fid ? in->fid[in->ring_parcel[r]] : (int64_t)in->ring_parcel[r]));
+                return rc;
+            }
+        }
+        if ((r & 255) == 0 &&
+            (rc = trs_progress_report(b->ctx, b->prog, 0.65 + 0.2 * (double)r / (double)in->nrings,
+                                      "tin: constraints")))
+            return rc;
+    }
+    /* the chains and their map are not read again */
+    seg_map_free(&b->sm);
+    memset(&b->sm, 0, sizeof b->sm);
+    trs_mfree(c->chain);
+    c->chain = NULL;
+    c->nchain = c->capchain = 0;
+    return TRS_OK;
+}
+
+/* Chords dividing parcels (mixed-crop strips): breaklines of no parcel
+ * whose ends split the boundary segments they meet. */
+static int cut_chords(bld *b)
+{
+    cdt *c = &b->c;
+    const tin_input *in = b->in;
+    int rc = TRS_OK;
+    for (size_t k = 0; k < in->ncuts && !rc; k++) {
+        const tin_cut *ct = &in->cuts[k];
+        int32_t qa, qb;
+        size_t oa = in->ring_off[ct->ring_a], na = in->ring_off[ct->ring_a + 1] - oa;
+        size_t ob = in->ring_off[ct->ring_b], nb = in->ring_off[ct->ring_b + 1] - ob;
+        rc = cut_end(c, b->rvert[oa + (size_t)ct->seg_a], b->rvert[oa + ((size_t)ct->seg_a + 1) % na], ct->ring_a,
+                     ct->a, ct->b, &qa);
+        if (!rc)
+            rc = cut_end(c, b->rvert[ob + (size_t)ct->seg_b], b->rvert[ob + ((size_t)ct->seg_b + 1) % nb],
+                         ct->ring_b, ct->a, ct->b, &qb);
+        if (!rc && qa != qb)
+            rc = insert_segment(c, qa, qb, -1);
+        if (rc && rc != TRS_ERR_NOMEM && rc != TRS_ERR_CANCELLED)
+            trs_err_append(b->ctx, " (mixed-crop strips of parcel fid %lld)",
+                           (long long)(in->fid ? in->fid[in->ring_parcel[ct->ring_a]]
+                                               : (int64_t)in->ring_parcel[ct->ring_a]));
+    }
+    trs_mfree(b->rep);
+    trs_mfree(b->rvert);
+    b->rep = NULL;
+    b->rvert = NULL;
+    return rc;
+}
+
+/* Fill vertices outside the data's coverage: a quality refinement (edges <=
+ * TIN_FILL_K median edges, angles >= TIN_FILL_MIN_ANGLE) of the uncovered
+ * part only, so the extrapolated surface has vertices of its own instead of
+ * long thin triangles between far data. */
+static int fill_uncovered(bld *b)
+{
+    cdt *c = &b->c;
+    double h, xmin = INFINITY, xmax = -INFINITY, ymin = INFINITY, ymax = -INFINITY;
+    size_t added = 0, budget;
+    if (b->in->ntri_in || !c->zcov || !(c->cov_len > 0) || !b->nrv)
+        return TRS_OK;
+    h = TIN_FILL_K * c->cov_len / TIN_COVER_K;
+    /* at least the mean spacing of the points over their extent (clustered
+     * data: a tiny median must not make the fill dense) */
+    for (uint32_t v = 1; v < c->znv; v++)
+        if (c->vk[v] == VK_POINT) {
+            xmin = TRS_MIN(xmin, c->xy[2 * v]), xmax = TRS_MAX(xmax, c->xy[2 * v]);
+            ymin = TRS_MIN(ymin, c->xy[2 * v + 1]), ymax = TRS_MAX(ymax, c->xy[2 * v + 1]);
+        }
+    if (xmax > xmin && ymax > ymin)
+        h = TRS_MAX(h, sqrt((xmax - xmin) * (ymax - ymin) / (double)b->np));
+    budget = (size_t)(TIN_FILL_PER_POINT * (double)b->np + TIN_FILL_EXTRA);
+    return refine(c, h, TIN_FILL_MIN_ANGLE, budget, TRS_MAX(b->ext_scale, 1.0) * TIN_REFINE_MIN_SEG, NULL, &added,
+                  1);
+}
+
+/* The user's refinement (max_edge, min_angle). */
+static int refinement(bld *b)
+{
+    cdt *c = &b->c;
+    const trs_tin_opts *o = &b->opts;
+    size_t budget, added = 0;
+    trs_progress sub;
+    int rc;
+    if (!(o->max_edge > 0) && !(o->min_angle > 0))
+        return TRS_OK;
+    if (o->min_angle > 0 && c->nown && c->own_ring[0] < 0 && !b->in->ntri_in) {
+        /* Quality refinement cannot keep the terrain's edges: their own
+         * small angles would make Ruppert's splitting cascade without end.
+         * Release them (edges that are terrain only, set 0) and restore the
+         * constrained Delaunay property; every vertex stays on the terrain
+         * (its Z is interpolated there), boundaries keep their vertices
+         * where they cross terrain edges. */
+        c->q2.n = 0;
+        c->q2.head = 0;
+        for (size_t k = 0; k < 3 * (size_t)c->nt; k++)
+            if (c->tc[k] == 0) {
+                size_t t = k / 3;
+                int e = (int)(k - 3 * t);
+                c->tc[k] = -1;
+                if ((rc = pq_push(&c->q2, c->tv[3 * t + NXT[e]], c->tv[3 * t + PRV[e]])))
+                    return rc;
+            }
+        if ((rc = lawson(c)))
+            return rc;
+        /* the coverage's boundary may be flipped away: the classes of the
+         * live triangles are no longer kept (point location) */
+        trs_mfree(c->tcov);
+        c->tcov = NULL;
+    }
+    budget = (size_t)TIN_REFINE_PER_VERTEX * c->nv + TIN_REFINE_EXTRA;
+    if (o->max_edge > 0) {
+        /* enough for equilateral triangles of side max_edge over the extent */
+        double xmin = INFINITY, xmax = -INFINITY, ymin = INFINITY, ymax = -INFINITY, want;
+        for (uint32_t v = 1; v < c->nv; v++) {
+            xmin = TRS_MIN(xmin, c->xy[2 * v]), xmax = TRS_MAX(xmax, c->xy[2 * v]);
+            ymin = TRS_MIN(ymin, c->xy[2 * v + 1]), ymax = TRS_MAX(ymax, c->xy[2 * v + 1]);
+        }
+        want = 2.0 * (xmax - xmin) * (ymax - ymin) / (0.433 * o->max_edge * o->max_edge);
+        if (want > (double)budget)
+            budget = want < (double)TIN_REFINE_MAX ? (size_t)want : (size_t)TIN_REFINE_MAX;
+    }
+    sub = b->prog ? trs_progress_sub(b->prog, 0.85, 0.9) : (trs_progress){0};
+    return refine(c, o->max_edge, o->min_angle, budget, TRS_MAX(b->ext_scale, 1.0) * TIN_REFINE_MIN_SEG,
+                  b->prog ? &sub : NULL, &added, 0);
+}
+
+/* Z of the vertices that are not elevation points (in parallel), then the
+ * feet of elevation points on segments take the point's Z (data) and the
+ * smooth Z outside the data (harmonic fill).  Nothing is inserted from here
+ * on: the marks and vertex links go first. */
+static int z_pass(bld *b)
+{
+    cdt *c = &b->c;
+    const tin_input *in = b->in;
+    int rc;
+    if (in->ntri_in && (rc = zgrid_build(&b->zg, in->tri_xyz, in->ntri_in)))
+        return rc;
+    b->have_zg = in->ntri_in > 0;
+    b->flood_seed = c->vtri[0];
+    trs_mfree(c->mark);
+    trs_mfree(c->vtri);
+    c->mark = NULL;
+    c->vtri = NULL;
+    if (b->lean && (rc = zpoints_rebuild(c)))
+        return rc;
+    {
+        zpass zp = {c, in, b->have_zg ? &b->zg : NULL};
+        /* the DEM callback is not known to be thread-safe: one thread */
+        int nth = in->zfunc ? 1 : trs_ctx_nthreads(b->ctx);
+        if (nth > 1 && c->nv > 2 * TIN_ZPASS_GRAIN)
+            trs_par_for(nth, c->nv, TIN_ZPASS_GRAIN, zpass_chunk, &zp);
+        else /* the same chunks (bit-identical Z, whatever the thread count) */
+            for (size_t b0 = 0; b0 < c->nv; b0 += TIN_ZPASS_GRAIN)
+                zpass_chunk(&zp, b0, TRS_MIN(b0 + TIN_ZPASS_GRAIN, (size_t)c->nv), 0);
+    }
+    for (uint32_t k = 0; k < c->nnear; k++) {
+        int32_t q = c->nearz[2 * (size_t)k], pt = c->nearz[2 * (size_t)k + 1];
+        if (c->vext[q]) {
+            c->zs[q] = c->zs[pt];
+            c->vext[q] = 0;
+        }
+    }
+    return harmonic_fill(c);
+}
+
+/* Which triangles lie outside the data (for the warning's areas): outside
+ * the coverage (whose boundary is constrained, so a triangle is wholly on
+ * one side), or where zfunc has no data at the centroid.  Then the points'
+ * triangulation and the coverage classes go. */
+static int mark_extrapolated(bld *b)
+{
+    cdt *c = &b->c;
+    const tin_input *in = b->in;
+    uint8_t *textr = b->textr = trs_calloc(c->nt ? c->nt : 1, 1);
+    if (!textr)
+        return TRS_ERR_NOMEM;
+    for (uint32_t t = 0; t < c->nt; t++) {
+        const int32_t *tv = &c->tv[3 * (size_t)t];
+        if (!tv[0] || !tv[1] || !tv[2] ||
+            !(c->vext[tv[0]] | c->vext[tv[1]] | c->vext[tv[2]] | (c->tcov != NULL)))
+            continue; /* (without the classes: triangles with an extrapolated corner) */
+        if (c->zcov && tri_uncovered(c, (int32_t)t))
+            textr[t] = 1;
+        else if (in->zfunc) {
+            double gx = (c->xy[2 * (size_t)tv[0]] + c->xy[2 * (size_t)tv[1]] + c->xy[2 * (size_t)tv[2]]) / 3.0;
+            double gy = (c->xy[2 * (size_t)tv[0] + 1] + c->xy[2 * (size_t)tv[1] + 1] + c->xy[2 * (size_t)tv[2] + 1]) / 3.0;
+            textr[t] = !isfinite(in->zfunc(in->zuser, gx, gy));
+        } else if (!c->zcov && c->vext[tv[0]] + c->vext[tv[1]] + c->vext[tv[2]] >= 2) {
+            textr[t] = 1; /* input TIN: outside its triangles */
+        }
+    }
+    trs_mfree(c->ztv);
+    trs_mfree(c->ztn);
+    trs_mfree(c->zcov);
+    trs_mfree(c->tcov);
+    c->ztv = c->ztn = NULL;
+    c->zcov = c->tcov = NULL;
+    return TRS_OK;
+}
+
+/* Tags (tag_regions); then the constraint flags, the owner sets and the
+ * adjacency go (the mesh is made from tv). */
+static int tags(bld *b)
+{
+    cdt *c = &b->c;
+    int rc = tag_regions(c, b->in->ring_parcel, b->flood_seed, &b->tg);
+    if (rc)
+        return rc;
+    trs_mfree(c->tc);
+    trs_mfree(c->tn);
+    trs_mfree(c->own_ring);
+    trs_mfree(c->own_next);
+    c->tc = c->tn = c->own_ring = c->own_next = NULL;
+    c->nown = c->capown = 0;
+    return TRS_OK;
+}
+
+/* tag of triangle t: the first parcel covering its region, -1 outside */
+static int32_t tri_tag(const tagger *g, uint32_t t)
+{
+    int32_t r = g->region[t];
+    return (r >= 0 && g->cov_len[r]) ? g->pool[g->cov_off[r]] : -1;
+}
+
+/* The mesh: live vertices renumbered in order, triangles grouped by tag
+ * (counting sort, outside last), and each parcel's area and extrapolated
+ * area.  The vertices are copied first and the cdt's vertex arrays freed
+ * (the areas are computed from the copies: the same doubles). */
+static int make_mesh(bld *b)
+{
+    cdt *c = &b->c;
+    const tin_input *in = b->in;
+    size_t np1 = in->nparcels, *cnt, *cur;
+    tin_mesh *m = b->m = trs_calloc(1, sizeof *m);
+    int32_t *vmap = b->vmap = trs_mallocarray(c->nv, sizeof(int32_t));
+    if (!m || !vmap)
+        return TRS_ERR_NOMEM;
+    m->nparcels = in->nparcels;
+    for (uint32_t v = 0; v < c->nv; v++)
+        vmap[v] = (v == 0 || c->vk[v] == VK_DEAD) ? -1 : (int32_t)m->nv++;
+    for (uint32_t t = 0; t < c->nt; t++)
+        if (!is_ghost(c->tv, (int32_t)t))
+            m->nt++;
+    m->xyz = trs_mallocarray(m->nv ? m->nv : 1, 3 * sizeof(double));
+    if (!m->xyz)
+        return TRS_ERR_NOMEM;
+    hint_huge(m->xyz, m->nv * 3 * sizeof(double));
+    for (uint32_t v = 1; v < c->nv; v++) {
+        if (vmap[v] >= 0) {
+            double *o = m->xyz + 3 * (size_t)vmap[v];
+            o[0] = c->xy[2 * v];
+            o[1] = c->xy[2 * v + 1];
+            o[2] = c->zs[v];
+        }
+        if (c->vk[v] == VK_POINT)
+            m->nv_points++;
+    }
+    trs_mfree(c->xy);
+    trs_mfree(c->zs);
+    trs_mfree(c->vk);
+    trs_mfree(c->vext);
+    c->xy = c->zs = NULL;
+    c->vk = c->vext = NULL;
+    m->tri = trs_mallocarray(m->nt ? m->nt : 1, 3 * sizeof(int32_t));
+    m->tri_parcel = trs_mallocarray(m->nt ? m->nt : 1, sizeof(int32_t));
+    m->parcel_tri_start = trs_calloc(in->nparcels + 2, sizeof(size_t));
+    b->parea = trs_calloc(in->nparcels ? 2 * in->nparcels : 1, sizeof(double));
+    cur = trs_mallocarray(np1 + 1, sizeof(size_t));
+    if (!m->tri || !m->tri_parcel || !m->parcel_tri_start || !b->parea || !cur) {
+        trs_mfree(cur);
+        return TRS_ERR_NOMEM;
+    }
+    hint_huge(m->tri, m->nt * 3 * sizeof(int32_t));
+    hint_huge(m->tri_parcel, m->nt * sizeof(int32_t));
+    cnt = m->parcel_tri_start;
+    for (uint32_t t = 0; t < c->nt; t++) {
+        int32_t tag;
+        if (is_ghost(c->tv, (int32_t)t))
+            continue;
+        tag = tri_tag(&b->tg, t);
+        cnt[(tag < 0 ? np1 : (size_t)tag) + 1]++;
+    }
+    for (size_t p = 0; p <= np1; p++)
+        cnt[p + 1] += cnt[p];
+    /* cnt[p] is now the start of p; fill using a moving cursor */
+    memcpy(cur, cnt, (np1 + 1) * sizeof(size_t));
+    for (uint32_t t = 0; t < c->nt; t++) {
+        int32_t tag, *o;
+        size_t slot;
+        if (is_ghost(c->tv, (int32_t)t))
+            continue;
+        tag = tri_tag(&b->tg, t);
+        slot = cur[tag < 0 ? np1 : (size_t)tag]++;
+        o = m->tri + 3 * slot;
+        o[0] = vmap[c->tv[3 * (size_t)t]];
+        o[1] = vmap[c->tv[3 * (size_t)t + 1]];
+        o[2] = vmap[c->tv[3 * (size_t)t + 2]];
+        m->tri_parcel[slot] = tag;
+        if (tag >= 0) {
+            const double *a = m->xyz + 3 * (size_t)o[0], *q = m->xyz + 3 * (size_t)o[1], *d = m->xyz + 3 * (size_t)o[2];
+            double ar = 0.5 * fabs((q[0] - a[0]) * (d[1] - a[1]) - (q[1] - a[1]) * (d[0] - a[0]));
+            b->parea[2 * (size_t)tag] += ar;
+            if (b->textr[t])
+                b->parea[2 * (size_t)tag + 1] += ar;
+        }
+    }
+    trs_mfree(cur);
+    return TRS_OK;
+}
+
+/* Warnings: overlapping parcels (the (first, other) fid pairs of regions
+ * with more than one cover) and the extrapolated areas. */
+static int warn_build(bld *b)
+{
+    const tin_input *in = b->in;
+    const tagger *tg = &b->tg;
+    int32_t *pairs = NULL;
+    size_t npairs = 0, cappairs = 0;
+    for (size_t r = 0; r < tg->nreg; r++) {
+        const int32_t *cv = tg->pool + tg->cov_off[r];
+        for (uint32_t k = 1; k < tg->cov_len[r]; k++) {
+            if (grow_arr((void **)&pairs, &cappairs, 2 * (npairs + 1), sizeof(int32_t))) {
+                trs_mfree(pairs);
+                return TRS_ERR_NOMEM;
+            }
+            pairs[2 * npairs] = cv[0];
+            pairs[2 * npairs + 1] = cv[k];
+            npairs++;
+        }
+    }
+    if (npairs) {
+        char buf[1024];
+        size_t len = 0, nu = 0;
+        qsort(pairs, npairs, 2 * sizeof(int32_t), cmp_pair);
+        for (size_t i = 0; i < npairs; i++) {
+            if (i && pairs[2 * i] == pairs[2 * i - 2] && pairs[2 * i + 1] == pairs[2 * i - 1])
+                continue;
+            if (nu < 30 && len + 48 < sizeof buf)
+                len += (size_t)snprintf(buf + len, sizeof buf - len, "%s(%lld, %lld)", nu ? ", " : "",
+                                        (long long)(in->fid ? in->fid[pairs[2 * i]] : pairs[2 * i]),
+                                        (long long)(in->fid ? in->fid[pairs[2 * i + 1]] : pairs[2 * i + 1]));
+            nu++;
+        }
+        trs_warn(b->ctx, "tin: %zu pair(s) of overlapping parcels; each overlap goes to the first "
+                         "parcel of the pair (fids): %s%s", nu, buf, nu > 30 ? ", ..." : "");
+    }
+    trs_mfree(pairs);
+    warn_extrapolated(b->ctx, in, b->parea);
+    return TRS_OK;
+}
+
 int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, trs_progress *prog,
               tin_mesh **out)
 {
-    cdt cc, *c = &cc;
-    trs_tin_opts opts;
-    double *pts = NULL;
-    const double *src = NULL;
-    int32_t *tcg = NULL, *ginv = NULL, *vdup = NULL; /* input-TIN corners -> vertices */
-    uint32_t *order = NULL, *rep = NULL;
-    int32_t *rvert = NULL, *vmap = NULL, *pairs = NULL;
-    double *parea = NULL; /* per parcel: area, extrapolated area (m^2) */
-    uint8_t *textr = NULL; /* per triangle: 1 = outside the data */
-    size_t np = 0, nrv, i, npairs = 0, cappairs = 0, nst_est = 0;
-    tin_mesh *m = NULL;
-    tagger tg;
-    zgrid zg;
-    seg_map sm = {0};
-    int rc = TRS_OK, have_zg = 0;
-    int32_t v1 = -1, v2 = -1, v3 = -1;
-    double t0 = cpu_seconds(), ext_scale = 0;
+    bld bb, *b = &bb;
+    cdt *c = &b->c;
+    double tr, tz;
+    int rc;
 
-    memset(c, 0, sizeof *c);
-    memset(&tg, 0, sizeof tg);
-    memset(&zg, 0, sizeof zg);
     if (!out)
         return trs_err(ctx, TRS_ERR_MISUSE, "tin_build: out is NULL");
     *out = NULL;
     if (!in)
         return trs_err(ctx, TRS_ERR_MISUSE, "tin_build: input is NULL");
+    memset(b, 0, sizeof *b);
+    b->t0 = cpu_seconds();
+    b->ctx = ctx;
+    b->in = in;
+    b->prog = prog;
     if (opts_in)
-        opts = *opts_in;
+        b->opts = *opts_in;
     else
-        tin_opts_defaults(&opts);
+        tin_opts_defaults(&b->opts);
+    b->nrv = in->nrings ? in->ring_off[in->nrings] : 0;
     c->ctx = ctx;
-    c->rng = 0x2545F4914F6CDD1Dull;
-    c->tol = opts.snap_tolerance > 0 ? opts.snap_tolerance : 0;
-    nrv = in->nrings ? in->ring_off[in->nrings] : 0;
+    c->rng = TIN_RNG_SEED;
+    c->tol = b->opts.snap_tolerance > 0 ? b->opts.snap_tolerance : 0;
 
-    /* ---- gather the elevation points (copied only when there is more
-     * than one source or a non-finite value) */
-    np = in->npts + 3 * in->ntri_in;
-    if (opts.use_parcel_z && in->ring_z)
-        for (i = 0; i < nrv; i++)
-            np += isfinite(in->ring_z[i]) ? 1 : 0;
-    {
-        int direct = np == in->npts;
-        for (i = 0; direct && i < in->npts; i++)
-            direct = isfinite(in->pts[3 * i]) && isfinite(in->pts[3 * i + 1]) && isfinite(in->pts[3 * i + 2]);
-        order = trs_mallocarray(np ? np : 1, sizeof(uint32_t));
-        if (!order) {
-            rc = TRS_ERR_NOMEM;
-            goto fail;
-        }
-        if (direct) {
-            src = in->pts;
-        } else {
-            size_t k = 0;
-            pts = trs_mallocarray(np ? np : 1, 3 * sizeof(double));
-            if (!pts) {
-                rc = TRS_ERR_NOMEM;
-                goto fail;
-            }
-            for (i = 0; i < in->npts; i++)
-                if (isfinite(in->pts[3 * i]) && isfinite(in->pts[3 * i + 1]) && isfinite(in->pts[3 * i + 2])) {
-                    memcpy(pts + 3 * k, in->pts + 3 * i, 3 * sizeof(double));
-                    k++;
-                }
-            if (in->ntri_in) {
-                tcg = trs_mallocarray(3 * in->ntri_in, sizeof(int32_t));
-                if (!tcg) {
-                    rc = TRS_ERR_NOMEM;
-                    goto fail;
-                }
-            }
-            for (i = 0; i < 3 * in->ntri_in; i++)
-                if (isfinite(in->tri_xyz[3 * i]) && isfinite(in->tri_xyz[3 * i + 1]) &&
-                    isfinite(in->tri_xyz[3 * i + 2])) {
-                    memcpy(pts + 3 * k, in->tri_xyz + 3 * i, 3 * sizeof(double));
-                    tcg[i] = (int32_t)k;
-                    k++;
-                } else {
-                    tcg[i] = -1;
-                }
-            if (opts.use_parcel_z && in->ring_z)
-                for (i = 0; i < nrv; i++)
-                    if (isfinite(in->ring_z[i])) {
-                        pts[3 * k] = in->ring_xy[2 * i];
-                        pts[3 * k + 1] = in->ring_xy[2 * i + 1];
-                        pts[3 * k + 2] = in->ring_z[i];
-                        k++;
-                    }
-            np = k;
-            src = pts;
-        }
-    }
-    if (np < 3) {
-        rc = trs_err(ctx, TRS_ERR_INPUT, "tin: fewer than three elevation points (%zu)", np);
+    /* points: the elevation's Delaunay triangulation, its coverage */
+    if ((rc = gather_points(b)) || (rc = reserve_mesh(b)) || (rc = load_points(b)) ||
+        (rc = insert_points(c, 1, prog, b->vdup)) || (rc = points_for_z(b)))
         goto fail;
-    }
-    if ((rc = hilbert_order(src, np, order, trs_ctx_nthreads(ctx))))
+    /* constraints: terrain, input TIN, parcel rings, strips, the fill */
+    b->tp = cpu_seconds();
+    if ((rc = terrain_breaklines(b)) || (rc = tin_breaklines(b)) || (rc = ring_vertices(b)) ||
+        (rc = parcel_segments(b)) || (rc = cut_chords(b)) || (rc = fill_uncovered(b)))
         goto fail;
-    {
-        /* Steiner vertices where boundaries cross terrain edges: a segment
-         * of length L crosses about 2.2 L sqrt(density) Delaunay edges of
-         * uniform points (measured on the benchmark; shared boundaries
-         * count twice in the sum below, once in the mesh): reserving them
-         * up front avoids regrowth copies (untouched reserve costs no RSS) */
-        size_t nst = 0;
-        if (!in->ntri_in && nrv) {
-            double xmin = INFINITY, xmax = -INFINITY, ymin = INFINITY, ymax = -INFINITY, len = 0, area;
-            for (i = 0; i < np; i += 1 + np / 4096) {
-                const double *p = src + 3 * i;
-                xmin = TRS_MIN(xmin, p[0]), xmax = TRS_MAX(xmax, p[0]);
-                ymin = TRS_MIN(ymin, p[1]), ymax = TRS_MAX(ymax, p[1]);
-            }
-            for (size_t r = 0; r < in->nrings; r++) {
-                size_t o = in->ring_off[r], n = in->ring_off[r + 1] - o;
-                for (size_t k = 0; k < n; k++) {
-                    const double *a = in->ring_xy + 2 * (o + k), *b = in->ring_xy + 2 * (o + (k + 1) % n);
-                    len += hypot(b[0] - a[0], b[1] - a[1]);
-                }
-            }
-            area = (xmax - xmin) * (ymax - ymin);
-            if (area > 0 && isfinite(len)) {
-                double e = 1.25 * len * sqrt((double)np / area);
-                nst = e < (double)np ? (size_t)e : np;
-            }
-        }
-        nst_est = nst;
-        if ((rc = reserve_verts(c, 1 + np + nrv + nrv / 8 + nst + 64)) ||
-            (rc = reserve_tris(c, 2 * (np + nrv + nst) + nrv / 4 + 64)))
-            goto fail;
-    }
-    new_vertex(c, 0, 0, VK_DEAD); /* the infinite vertex */
-    for (i = 0; i < np; i++) {
-        const double *p = src + 3 * (size_t)order[i];
-        uint32_t v = new_vertex(c, p[0], p[1], VK_POINT);
-        c->zs[v] = p[2];
-        c->zc[v] = 1;
-        ext_scale = TRS_MAX(ext_scale, TRS_MAX(fabs(p[0]), fabs(p[1])));
-    }
-    trs_mfree(pts);
-    pts = NULL;
-    if (tcg) {
-        ginv = trs_mallocarray(np, sizeof(int32_t));
-        vdup = trs_mallocarray((size_t)c->nv, sizeof(int32_t));
-        if (!ginv || !vdup) {
-            rc = TRS_ERR_NOMEM;
-            goto fail;
-        }
-        for (i = 0; i < np; i++)
-            ginv[order[i]] = (int32_t)(i + 1);
-        for (i = 0; i < c->nv; i++)
-            vdup[i] = -1;
-    }
-    trs_mfree(order);
-    order = NULL;
-
-    /* ---- initial triangle: the first three non-collinear points */
-    v1 = 1;
-    for (uint32_t v = 2; v < c->nv && v2 < 0; v++)
-        if (c->xy[2 * v] != c->xy[2] || c->xy[2 * v + 1] != c->xy[3])
-            v2 = (int32_t)v;
-    for (uint32_t v = 2; v2 > 0 && v < c->nv && v3 < 0; v++)
-        if (pred_orient2d(PXY(c, v1), PXY(c, v2), PXY(c, v)) != 0)
-            v3 = (int32_t)v;
-    if (v3 < 0) {
-        rc = trs_err(ctx, TRS_ERR_INPUT,
-                     "tin: the elevation points are all collinear (need three non-collinear points)");
+    c->seconds[1] = cpu_seconds() - b->tp;
+    c->seconds[0] = b->tp - b->t0;
+    /* refinement */
+    tr = cpu_seconds();
+    if ((rc = refinement(b)))
         goto fail;
-    }
-    make_initial(c, v1, v2, v3);
-    {
-        uint32_t npv = c->nv;
-        for (uint32_t v = 2; v < npv; v++) {
-            int32_t dup;
-            if ((int32_t)v == v2 || (int32_t)v == v3)
-                continue;
-            rc = insert_vertex(c, (int32_t)v, &dup, 0);
-            if (rc == TIN_DEGEN)
-                rc = trs_err(ctx, TRS_ERR_INTERNAL, "tin: degenerate point insertion");
-            if (rc)
-                goto fail;
-            if (dup >= 0) {
-                c->zs[dup] += c->zs[v];
-                c->zc[dup]++;
-                c->vk[v] = VK_DEAD;
-                if (vdup)
-                    vdup[v] = dup;
-            }
-            if ((v & (TIN_PROGRESS_EVERY - 1)) == 0 &&
-                (rc = trs_progress_report(ctx, prog, 0.6 * (double)v / (double)npv, "tin: points")))
-                goto fail;
-        }
-        for (uint32_t v = 1; v < npv; v++)
-            if (c->vk[v] == VK_POINT)
-                c->zs[v] /= (double)c->zc[v];
-    }
-    /* the data's coverage (not for an input TIN: its triangles are the
-     * terrain; not for a DEM's chosen cells: their triangulation is checked
-     * against the DEM cell by cell, and sparse flat land is not a gap) */
-    if (!in->ntri_in && in->src_kind != TIN_SRC_DEM && (rc = cover_mark(c)))
-        goto fail;
-    /* the points-only triangulation, kept for Z */
-    c->znt = c->nt;
-    c->znv = c->nv;
-    c->zlast = c->last;
-    c->ztv = trs_mallocarray(c->nt, 3 * sizeof(int32_t));
-    c->ztn = trs_mallocarray(c->nt, 3 * sizeof(int32_t));
-    if (!c->ztv || !c->ztn) {
-        rc = TRS_ERR_NOMEM;
-        goto fail;
-    }
-    hint_huge(c->ztv, (size_t)c->nt * 3 * sizeof(int32_t));
-    hint_huge(c->ztn, (size_t)c->nt * 3 * sizeof(int32_t));
-    memcpy(c->ztv, c->tv, (size_t)c->nt * 3 * sizeof(int32_t));
-    memcpy(c->ztn, c->tn, (size_t)c->nt * 3 * sizeof(int32_t));
-    {
-        double tp = cpu_seconds();
-
-        /* ---- the terrain's edges become breaklines (constraints of no
-         * parcel) before any parcel vertex goes in: every later vertex
-         * lands inside one terrain triangle (or on one terrain edge, which
-         * it splits), and a parcel segment crossing a terrain edge gets a
-         * Steiner vertex there, so every triangle of the final mesh lies in
-         * one triangle of the terrain and the mesh has exactly the
-         * terrain's surface: boundaries are draped on it, never cut
-         * through it.  With an input TIN its own edges are the terrain
-         * (the points-only triangulation of its corners is not). */
-        c->tc = trs_mallocarray(c->capt, 3 * sizeof(int32_t));
-        if (!c->tc) {
-            rc = TRS_ERR_NOMEM;
-            goto fail;
-        }
-        hint_huge(c->tc, (size_t)c->capt * 3 * sizeof(int32_t));
-        memset(c->tc, 0xFF, (size_t)c->nt * 3 * sizeof(int32_t)); /* new triangles set theirs */
-        if (!in->ntri_in && (in->nrings || opts.max_edge > 0 || opts.min_angle > 0)) {
-            int32_t s0 = own_add(c, -1, -1);
-            if (s0 < 0) {
-                rc = TRS_ERR_NOMEM;
-                goto fail;
-            }
-            if (c->zcov) { /* coverage classes of the live triangles (tri_uncovered) */
-                c->tcov = trs_mallocarray(c->capt, 1);
-                if (!c->tcov) {
-                    rc = TRS_ERR_NOMEM;
-                    goto fail;
-                }
-                for (uint32_t t = 0; t < c->nt; t++)
-                    c->tcov[t] = (uint8_t)!c->zcov[t];
-            }
-            for (size_t k = 0; k < 3 * (size_t)c->nt; k++) {
-                size_t t = k / 3;
-                int e = (int)(k - 3 * t);
-                /* terrain: edges of the coverage (outside it the
-                 * points' triangles are no surface: the fill decides) */
-                if (c->tv[3 * t + NXT[e]] && c->tv[3 * t + PRV[e]] &&
-                    (!c->zcov || c->zcov[t] || c->zcov[c->tn[k] >> 2]))
-                    c->tc[k] = s0;
-            }
-        }
-        /* the input TIN's edges are breaklines (constraints of no parcel), so
-         * the mesh keeps the input's surface between its vertices */
-        for (size_t t = 0; tcg && t < in->ntri_in; t++) {
-            for (int k = 0; k < 3; k++) {
-                int32_t ga = tcg[3 * t + k], gb = tcg[3 * t + (k + 1) % 3], a, b;
-                if (ga < 0 || gb < 0)
-                    continue;
-                a = ginv[ga];
-                b = ginv[gb];
-                if (vdup[a] >= 0)
-                    a = vdup[a];
-                if (vdup[b] >= 0)
-                    b = vdup[b];
-                if (a == b)
-                    continue;
-                rc = insert_segment(c, a, b, -1);
-                if (rc) {
-                    if (rc != TRS_ERR_NOMEM && rc != TRS_ERR_CANCELLED)
-                        trs_err_append(ctx, " (input TIN triangle %zu)", t);
-                    goto fail;
-                }
-            }
-            if ((t & 4095) == 0 &&
-                (rc = trs_progress_report(ctx, prog, 0.6 + 0.05 * (double)t / (double)in->ntri_in,
-                                          "tin: constraints")))
-                goto fail;
-        }
-
-        /* ---- ring vertices */
-        c->zdirect = !in->zfunc && !in->ntri_in;
-        rep = trs_mallocarray(nrv ? nrv : 1, sizeof(uint32_t));
-        rvert = trs_mallocarray(nrv ? nrv : 1, sizeof(int32_t));
-        if (!rep || !rvert) {
-            rc = TRS_ERR_NOMEM;
-            goto fail;
-        }
-        if ((rc = snap_ring_vertices(in->ring_xy, nrv, c->tol, rep)))
-            goto fail;
-        c->psnap = TRS_MIN(c->tol, TIN_POINT_SNAP);
-        for (i = 0; i < nrv; i++) {
-            int32_t dup, v;
-            if (rep[i] != i) {
-                rvert[i] = rvert[rep[i]];
-                continue;
-            }
-            if ((rc = reserve_verts(c, (size_t)c->nv + 1)))
-                goto fail;
-            v = (int32_t)new_vertex(c, in->ring_xy[2 * i], in->ring_xy[2 * i + 1], VK_RING);
-            rc = insert_vertex(c, v, &dup, 0);
-            if (rc == TIN_DEGEN)
-                rc = trs_err(ctx, TRS_ERR_INTERNAL, "tin: degenerate ring vertex insertion");
-            if (rc)
-                goto fail;
-            if (dup >= 0) {
-                c->nv--;
-                rvert[i] = dup;
-            } else {
-                rvert[i] = v;
-                if (c->zdirect) {
-                    int ext = 0;
-                    c->zs[v] = z_points(c, PXY(c, v), &ext, &c->zlast, &c->rng);
-                    c->vext[v] = (uint8_t)ext;
-                }
-            }
-        }
-        c->psnap = 0;
-        if ((rc = trs_progress_report(ctx, prog, 0.65, "tin: constraints")))
-            goto fail;
-
-        /* ---- parcel segments */
-        {
-            /* one owner set per constraint edge marked: reserve for the
-             * segments and the expected crossings (no regrowth copies) */
-            size_t want = (size_t)c->nown + 2 * nrv + 2 * nst_est + 64, cap = c->capown, cap2 = c->capown;
-            if (grow_arr((void **)&c->own_ring, &cap, want, sizeof(int32_t)) ||
-                grow_arr((void **)&c->own_next, &cap2, want, sizeof(int32_t))) {
-                rc = TRS_ERR_NOMEM;
-                goto fail;
-            }
-            c->capown = (uint32_t)TRS_MIN(cap, cap2);
-        }
-        if ((rc = seg_map_init(&sm, nrv)))
-            goto fail;
-        for (size_t r = 0; r < in->nrings; r++) {
-            size_t o = in->ring_off[r], n = in->ring_off[r + 1] - o;
-            for (size_t k = 0; k < n; k++) {
-                int32_t a = rvert[o + k], b = rvert[o + (k + 1) % n];
-                size_t slot;
-                if (a == b)
-                    continue;
-                slot = seg_map_slot(&sm, a, b);
-                if (sm.key[slot]) {
-                    /* inserted before (a shared boundary): mark its chain */
-                    rc = mark_chain(c, c->chain + sm.off[slot], sm.len[slot], (int32_t)r);
-                } else {
-                    size_t c0 = c->nchain;
-                    c->chain_rec = 1;
-                    rc = chain_push(c, a);
-                    if (!rc)
-                        rc = insert_segment(c, a, b, (int32_t)r);
-                    c->chain_rec = 0;
-                    if (!rc)
-                        seg_map_put(&sm, slot, a, b, c0, c->nchain - c0);
-                }
-                if (rc) {
-                    if (rc != TRS_ERR_NOMEM && rc != TRS_ERR_CANCELLED)
-                        trs_err_append(ctx, " (parcel fid %lld)",
-                                       (long long)(in->fid ? in->fid[in->ring_parcel[r]] : (int64_t)in->ring_parcel[r]));
-                    goto fail;
-                }
-            }
-            if ((r & 255) == 0 &&
-                (rc = trs_progress_report(ctx, prog, 0.65 + 0.2 * (double)r / (double)in->nrings,
-                                          "tin: constraints")))
-                goto fail;
-        }
-        /* ---- chords dividing parcels (mixed-crop strips): breaklines of
-         * no parcel whose ends split the boundary segments they meet */
-        for (size_t k = 0; k < in->ncuts; k++) {
-            const tin_cut *ct = &in->cuts[k];
-            int32_t qa, qb;
-            size_t oa = in->ring_off[ct->ring_a], na = in->ring_off[ct->ring_a + 1] - oa;
-            size_t ob = in->ring_off[ct->ring_b], nb = in->ring_off[ct->ring_b + 1] - ob;
-            rc = cut_end(c, rvert[oa + (size_t)ct->seg_a], rvert[oa + ((size_t)ct->seg_a + 1) % na], ct->ring_a,
-                         ct->a, ct->b, &qa);
-            if (!rc)
-                rc = cut_end(c, rvert[ob + (size_t)ct->seg_b], rvert[ob + ((size_t)ct->seg_b + 1) % nb],
-                             ct->ring_b, ct->a, ct->b, &qb);
-            if (!rc && qa != qb)
-                rc = insert_segment(c, qa, qb, -1);
-            if (rc) {
-                if (rc != TRS_ERR_NOMEM && rc != TRS_ERR_CANCELLED)
-                    trs_err_append(ctx, " (mixed-crop strips of parcel fid %lld)",
-                                   (long long)(in->fid ? in->fid[in->ring_parcel[ct->ring_a]]
-                                                       : (int64_t)in->ring_parcel[ct->ring_a]));
-                goto fail;
-            }
-        }
-        /* ---- fill vertices outside the data's coverage: a quality
-         * refinement (edges <= TIN_FILL_K median edges, angles >=
-         * TIN_FILL_MIN_ANGLE) of the uncovered part only, so the
-         * extrapolated surface has vertices of its own instead of long thin
-         * triangles between far data */
-        if (!in->ntri_in && c->zcov && c->cov_len > 0 && nrv) {
-            double h = TIN_FILL_K * c->cov_len / TIN_COVER_K, xmin = INFINITY, xmax = -INFINITY, ymin = INFINITY,
-                   ymax = -INFINITY;
-            /* at least the mean spacing of the points over their extent
-             * (clustered data: a tiny median must not make the fill dense) */
-            for (uint32_t v = 1; v < c->znv; v++)
-                if (c->vk[v] == VK_POINT) {
-                    xmin = TRS_MIN(xmin, c->xy[2 * v]), xmax = TRS_MAX(xmax, c->xy[2 * v]);
-                    ymin = TRS_MIN(ymin, c->xy[2 * v + 1]), ymax = TRS_MAX(ymax, c->xy[2 * v + 1]);
-                }
-            if (xmax > xmin && ymax > ymin)
-                h = TRS_MAX(h, sqrt((xmax - xmin) * (ymax - ymin) / (double)np));
-            size_t added = 0, budget = (size_t)(TIN_FILL_PER_POINT * (double)np + TIN_FILL_EXTRA);
-            if ((rc = refine(c, h, TIN_FILL_MIN_ANGLE, budget, TRS_MAX(ext_scale, 1.0) * TIN_REFINE_MIN_SEG, NULL,
-                             &added, 1)))
-                goto fail;
-        }
-        c->seconds[1] = cpu_seconds() - tp;
-        c->seconds[0] = tp - t0;
-    }
-
-    /* ---- refinement */
-    if (opts.max_edge > 0 || opts.min_angle > 0) {
-        double tr = cpu_seconds();
-        if (opts.min_angle > 0 && c->nown && c->own_ring[0] < 0 && !in->ntri_in) {
-            /* Quality refinement cannot keep the terrain's edges: their own
-             * small angles would make Ruppert's splitting cascade without
-             * end.  Release them (edges that are terrain only, set 0) and
-             * restore the constrained Delaunay property; every vertex stays
-             * on the terrain (its Z is interpolated there), boundaries keep
-             * their vertices where they cross terrain edges. */
-            c->q2.n = 0;
-            c->q2.head = 0;
-            for (size_t k = 0; k < 3 * (size_t)c->nt; k++)
-                if (c->tc[k] == 0) {
-                    size_t t = k / 3;
-                    int e = (int)(k - 3 * t);
-                    c->tc[k] = -1;
-                    if ((rc = pq_push(&c->q2, c->tv[3 * t + NXT[e]], c->tv[3 * t + PRV[e]])))
-                        goto fail;
-                }
-            if ((rc = lawson(c)))
-                goto fail;
-            /* the coverage's boundary may be flipped away: the classes of
-             * the live triangles are no longer kept (point location) */
-            trs_mfree(c->tcov);
-            c->tcov = NULL;
-        }
-        size_t budget = (size_t)TIN_REFINE_PER_VERTEX * c->nv + TIN_REFINE_EXTRA, added = 0;
-        if (opts.max_edge > 0) {
-            /* enough for equilateral triangles of side max_edge over the extent */
-            double xmin = INFINITY, xmax = -INFINITY, ymin = INFINITY, ymax = -INFINITY, want;
-            for (uint32_t v = 1; v < c->nv; v++) {
-                xmin = TRS_MIN(xmin, c->xy[2 * v]), xmax = TRS_MAX(xmax, c->xy[2 * v]);
-                ymin = TRS_MIN(ymin, c->xy[2 * v + 1]), ymax = TRS_MAX(ymax, c->xy[2 * v + 1]);
-            }
-            want = 2.0 * (xmax - xmin) * (ymax - ymin) / (0.433 * opts.max_edge * opts.max_edge);
-            if (want > (double)budget)
-                budget = want < (double)TIN_REFINE_MAX ? (size_t)want : (size_t)TIN_REFINE_MAX;
-        }
-        trs_progress sub = prog ? trs_progress_sub(prog, 0.85, 0.9) : (trs_progress){0};
-        rc = refine(c, opts.max_edge, opts.min_angle, budget,
-                    TRS_MAX(ext_scale, 1.0) * TIN_REFINE_MIN_SEG, prog ? &sub : NULL, &added, 0);
-        if (rc)
-            goto fail;
+    if (b->opts.max_edge > 0 || b->opts.min_angle > 0)
         c->seconds[2] = cpu_seconds() - tr;
-    }
-
-    /* ---- Z of the vertices that are not elevation points */
-    {
-        double tz = cpu_seconds();
-        if (in->ntri_in && (rc = zgrid_build(&zg, in->tri_xyz, in->ntri_in)))
-            goto fail;
-        have_zg = in->ntri_in > 0;
-        {
-            zpass zp = {c, in, have_zg ? &zg : NULL};
-            /* the DEM callback is not known to be thread-safe: one thread */
-            int nth = in->zfunc ? 1 : trs_ctx_nthreads(ctx);
-            if (nth > 1 && c->nv > 2 * TIN_ZPASS_GRAIN)
-                trs_par_for(nth, c->nv, TIN_ZPASS_GRAIN, zpass_chunk, &zp);
-            else /* the same chunks (bit-identical Z, whatever the thread count) */
-                for (size_t b0 = 0; b0 < c->nv; b0 += TIN_ZPASS_GRAIN)
-                    zpass_chunk(&zp, b0, TRS_MIN(b0 + TIN_ZPASS_GRAIN, (size_t)c->nv), 0);
-        }
-        /* ---- smooth Z outside the data (harmonic fill); the feet of
-         * elevation points on segments take the point's Z (data) */
-        for (uint32_t k = 0; k < c->nnear; k++) {
-            int32_t q = c->nearz[2 * (size_t)k], pt = c->nearz[2 * (size_t)k + 1];
-            if (c->vext[q]) {
-                c->zs[q] = c->zs[pt];
-                c->vext[q] = 0;
-            }
-        }
-        if ((rc = harmonic_fill(c)))
-            goto fail;
-        /* which triangles lie outside the data (for the warning's areas):
-         * outside the coverage (whose boundary is constrained, so a
-         * triangle is wholly on one side), or where zfunc has no data at
-         * the centroid */
-        textr = trs_calloc(c->nt ? c->nt : 1, 1);
-        if (!textr) {
-            rc = TRS_ERR_NOMEM;
-            goto fail;
-        }
-        for (uint32_t t = 0; t < c->nt; t++) {
-            const int32_t *tv = &c->tv[3 * (size_t)t];
-            if (!tv[0] || !tv[1] || !tv[2] ||
-                !(c->vext[tv[0]] | c->vext[tv[1]] | c->vext[tv[2]] | (c->tcov != NULL)))
-                continue; /* (without the classes: triangles with an extrapolated corner) */
-            if (c->zcov && tri_uncovered(c, (int32_t)t))
-                textr[t] = 1;
-            else if (in->zfunc) {
-                double gx = (c->xy[2 * (size_t)tv[0]] + c->xy[2 * (size_t)tv[1]] + c->xy[2 * (size_t)tv[2]]) / 3.0;
-                double gy = (c->xy[2 * (size_t)tv[0] + 1] + c->xy[2 * (size_t)tv[1] + 1] + c->xy[2 * (size_t)tv[2] + 1]) / 3.0;
-                textr[t] = !isfinite(in->zfunc(in->zuser, gx, gy));
-            } else if (!c->zcov && c->vext[tv[0]] + c->vext[tv[1]] + c->vext[tv[2]] >= 2) {
-                textr[t] = 1; /* input TIN: outside its triangles */
-            }
-        }
-
-        /* the points-only triangulation is not needed any more */
-        trs_mfree(c->ztv);
-        trs_mfree(c->ztn);
-        c->ztv = c->ztn = NULL;
-
-        /* ---- tags */
-        if ((rc = tag_regions(c, in->ring_parcel, &tg)))
-            goto fail;
-        /* nor are the constraint flags and marks, the adjacency and the
-         * vertex links (lower peak memory: the mesh is made from tv) */
-        trs_mfree(c->tc);
-        trs_mfree(c->mark);
-        trs_mfree(c->tcov);
-        c->tcov = NULL;
-        trs_mfree(c->tn);
-        trs_mfree(c->vtri);
-        trs_mfree(c->vscr);
-        trs_mfree(c->zc);
-        c->tc = c->tn = c->vtri = c->vscr = NULL;
-        c->mark = c->zc = NULL;
-
-        /* ---- the mesh */
-        m = trs_calloc(1, sizeof *m);
-        vmap = trs_mallocarray(c->nv, sizeof(int32_t));
-        if (!m || !vmap) {
-            rc = TRS_ERR_NOMEM;
-            goto fail;
-        }
-        m->nparcels = in->nparcels;
-        for (uint32_t v = 0; v < c->nv; v++)
-            vmap[v] = (v == 0 || c->vk[v] == VK_DEAD) ? -1 : (int32_t)m->nv++;
-        for (uint32_t t = 0; t < c->nt; t++)
-            if (!is_ghost(c->tv, (int32_t)t))
-                m->nt++;
-        m->xyz = trs_mallocarray(m->nv ? m->nv : 1, 3 * sizeof(double));
-        m->tri = trs_mallocarray(m->nt ? m->nt : 1, 3 * sizeof(int32_t));
-        m->tri_parcel = trs_mallocarray(m->nt ? m->nt : 1, sizeof(int32_t));
-        m->parcel_tri_start = trs_calloc(in->nparcels + 2, sizeof(size_t));
-        parea = trs_calloc(in->nparcels ? 2 * in->nparcels : 1, sizeof(double));
-        if (!m->xyz || !m->tri || !m->tri_parcel || !m->parcel_tri_start || !parea) {
-            rc = TRS_ERR_NOMEM;
-            goto fail;
-        }
-        hint_huge(m->xyz, m->nv * 3 * sizeof(double));
-        hint_huge(m->tri, m->nt * 3 * sizeof(int32_t));
-        hint_huge(m->tri_parcel, m->nt * sizeof(int32_t));
-        for (uint32_t v = 1; v < c->nv; v++)
-            if (vmap[v] >= 0) {
-                double *o = m->xyz + 3 * (size_t)vmap[v];
-                o[0] = c->xy[2 * v];
-                o[1] = c->xy[2 * v + 1];
-                o[2] = c->zs[v];
-            }
-        /* counting sort of the triangles by tag; outside (-1) last */
-        {
-            size_t *cnt = m->parcel_tri_start, np1 = in->nparcels;
-            for (uint32_t t = 0; t < c->nt; t++) {
-                int32_t r, tag;
-                if (is_ghost(c->tv, (int32_t)t))
-                    continue;
-                r = tg.region[t];
-                tag = (r >= 0 && tg.cov_len[r]) ? tg.pool[tg.cov_off[r]] : -1;
-                cnt[(tag < 0 ? np1 : (size_t)tag) + 1]++;
-            }
-            for (size_t p = 0; p <= np1; p++)
-                cnt[p + 1] += cnt[p];
-            /* cnt[p] is now the start of p; fill using a moving cursor */
-            {
-                size_t *cur = trs_mallocarray(np1 + 1, sizeof(size_t));
-                if (!cur) {
-                    rc = TRS_ERR_NOMEM;
-                    goto fail;
-                }
-                memcpy(cur, cnt, (np1 + 1) * sizeof(size_t));
-                for (uint32_t t = 0; t < c->nt; t++) {
-                    int32_t r, tag;
-                    size_t slot;
-                    if (is_ghost(c->tv, (int32_t)t))
-                        continue;
-                    r = tg.region[t];
-                    tag = (r >= 0 && tg.cov_len[r]) ? tg.pool[tg.cov_off[r]] : -1;
-                    slot = cur[tag < 0 ? np1 : (size_t)tag]++;
-                    m->tri[3 * slot] = vmap[c->tv[3 * (size_t)t]];
-                    m->tri[3 * slot + 1] = vmap[c->tv[3 * (size_t)t + 1]];
-                    m->tri[3 * slot + 2] = vmap[c->tv[3 * (size_t)t + 2]];
-                    m->tri_parcel[slot] = tag;
-                    if (tag >= 0) {
-                        const int32_t *tv = &c->tv[3 * (size_t)t];
-                        const double *a = PXY(c, tv[0]), *b = PXY(c, tv[1]), *d = PXY(c, tv[2]);
-                        double ar = 0.5 * fabs((b[0] - a[0]) * (d[1] - a[1]) - (b[1] - a[1]) * (d[0] - a[0]));
-                        parea[2 * (size_t)tag] += ar;
-                        if (textr[t])
-                            parea[2 * (size_t)tag + 1] += ar;
-                    }
-                }
-                trs_mfree(cur);
-            }
-        }
-        /* ---- warnings: overlaps and extrapolation */
-        for (size_t r = 0; r < tg.nreg; r++) {
-            const int32_t *cv = tg.pool + tg.cov_off[r];
-            for (uint32_t k = 1; k < tg.cov_len[r]; k++) {
-                if (grow_arr((void **)&pairs, &cappairs, 2 * (npairs + 1), sizeof(int32_t))) {
-                    rc = TRS_ERR_NOMEM;
-                    goto fail;
-                }
-                pairs[2 * npairs] = cv[0];
-                pairs[2 * npairs + 1] = cv[k];
-                npairs++;
-            }
-        }
-        if (npairs) {
-            char buf[1024];
-            size_t len = 0, nu = 0;
-            qsort(pairs, npairs, 2 * sizeof(int32_t), cmp_pair);
-            for (i = 0; i < npairs; i++) {
-                if (i && pairs[2 * i] == pairs[2 * i - 2] && pairs[2 * i + 1] == pairs[2 * i - 1])
-                    continue;
-                if (nu < 30 && len + 48 < sizeof buf)
-                    len += (size_t)snprintf(buf + len, sizeof buf - len, "%s(%lld, %lld)", nu ? ", " : "",
-                                            (long long)(in->fid ? in->fid[pairs[2 * i]] : pairs[2 * i]),
-                                            (long long)(in->fid ? in->fid[pairs[2 * i + 1]] : pairs[2 * i + 1]));
-                nu++;
-            }
-            trs_warn(ctx, "tin: %zu pair(s) of overlapping parcels; each overlap goes to the first "
-                          "parcel of the pair (fids): %s%s", nu, buf, nu > 30 ? ", ..." : "");
-        }
-        warn_extrapolated(ctx, in, parea);
-        c->seconds[3] = cpu_seconds() - tz;
-        memcpy(m->seconds, c->seconds, sizeof m->seconds);
-        m->nv_points = 0;
-        for (uint32_t v = 1; v < c->nv; v++)
-            if (c->vk[v] == VK_POINT)
-                m->nv_points++;
-    }
+    /* Z, tags, the mesh, warnings */
+    tz = cpu_seconds();
+    if ((rc = z_pass(b)) || (rc = mark_extrapolated(b)) || (rc = tags(b)) || (rc = make_mesh(b)) ||
+        (rc = warn_build(b)))
+        goto fail;
+    c->seconds[3] = cpu_seconds() - tz;
+    memcpy(b->m->seconds, c->seconds, sizeof b->m->seconds);
     if ((rc = trs_progress_report(ctx, prog, 1.0, "tin")))
         goto fail;
-    *out = m;
-    m = NULL;
+    *out = b->m;
+    b->m = NULL;
 fail:
     if (rc == TRS_ERR_NOMEM)
         trs_err(ctx, TRS_ERR_NOMEM, "tin: out of memory");
-    tin_mesh_destroy(m);
-    trs_mfree(pts);
-    trs_mfree(order);
-    trs_mfree(tcg);
-    trs_mfree(ginv);
-    trs_mfree(vdup);
-    trs_mfree(rep);
-    trs_mfree(rvert);
-    trs_mfree(vmap);
-    trs_mfree(pairs);
-    trs_mfree(parea);
-    trs_mfree(textr);
-    tagger_free(&tg);
-    zgrid_free(&zg);
-    seg_map_free(&sm);
-    cdt_free(c);
+    bld_free(b);
     return rc;
 }
 

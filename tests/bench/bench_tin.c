@@ -259,6 +259,8 @@ static double in_child(int kind, size_t n, result *r)
             run_gdal(n, &rr);
         else if (kind == 4)
             write_scene(n, getenv("TRS_BENCH_SCENE"), &rr);
+        else if (kind == 5)
+            ; /* nothing: the child's own RSS before any work */
         else
             run_ours(n, kind == 1 || kind == 3, kind == 3 ? 2 : 1, &rr);
         if (write(fd[1], &rr, sizeof rr) != (ssize_t)sizeof rr)
@@ -359,10 +361,15 @@ int main(void)
             double cs = 0, cmb = 0, m2;
             result r3;
             if (run_cgal(n, &cs, &cmb)) {
+                result r0;
+                double m0;
                 m2 = in_child(1, n, &r3);
+                m0 = in_child(5, 0, &r0);
                 printf("             CGAL CDT (points, constraints, tags) %.3f s, peak RSS %.0f MB; terrascene %.3f s, "
                        "peak %.0f MB: time ratio %.2fx, memory ratio %.2fx (terrascene / CGAL)\n",
                        cs, cmb, r3.seconds, m2, r3.seconds / cs, m2 / cmb);
+                printf("             (the terrascene peak includes %.0f MB that an idle child of this bench holds: "
+                       "its libraries and GDAL's drivers; CGAL's process holds its own)\n", m0);
             } else {
                 printf("             CGAL CDT reference not built (libcgal-dev missing)\n");
             }
