@@ -110,10 +110,10 @@ static void cfg_restore(cfg_save *c)
 /** R-tree nodes per multi-row INSERT of the bulk load (a few MB of SQL). */
 #define IO_TIN_RTREE_BATCH 2048
 
-typedef struct rt_box {
+typedef struct rt_box { /* 24 bytes (the writer's largest array: one per triangle) */
     float b[4];      /* minx, maxx, miny, maxy */
-    int64_t id;      /* fid (leaves) or child node number */
-    uint64_t key;    /* Morton key of the centre (32 bits used) */
+    uint32_t id;     /* fid (leaves) or child node number */
+    uint32_t key;    /* Morton key of the centre */
 } rt_box;
 
 static float f_down(double d)
@@ -257,7 +257,7 @@ static int sb_flush(GDALDatasetH ds, sqlbuf *b)
 }
 
 /* Append "[v0,v1,...]" of @p n integers to @p b. */
-static void sb_json_ints(sqlbuf *b, const int64_t *v, size_t n)
+static void sb_json_ints(sqlbuf *b, const int32_t *v, size_t n)
 {
     size_t i;
     sb_add(b, "[");
@@ -266,53 +266,206 @@ static void sb_json_ints(sqlbuf *b, const int64_t *v, size_t n)
     sb_add(b, "]");
 }
 
-/* Write the packed tree of @p n leaf boxes (sorted in place; ids are the
- * fids 1..n) into the shadow tables of rtree @p rt whose nodes are
- * @p node_size bytes.  Few statements: GDAL's ExecuteSQL costs per call,
- * so the rowid and parent tables come from one JSON array each. */
-/* With @p db (GDAL's own SQLite connection), prepared statements with bound
- * blobs and integers instead of SQL text. */
-static int rtree_load(GDALDatasetH ds, sqlite3 *db, const char *rt, rt_box *box, size_t n, size_t node_size)
+/* Writing the nodes of rtree @p rt: with @p db (GDAL's own SQLite
+ * connection) through prepared statements with bound blobs, else as SQL
+ * text through GDAL (few statements: GDAL's ExecuteSQL costs per call;
+ * multi-row INSERTs of IO_TIN_RTREE_BATCH nodes, the rowid and parent
+ * tables from one JSON array each). */
+typedef struct rt_writer {
+    GDALDatasetH ds;
+    sqlite3 *db;
+    const char *rt;
+    size_t node_size;
+    unsigned char *node;          /* the node being written */
+    sqlite3_stmt *st_node, *st_root;
+    sqlbuf nodes;                 /* SQL text: the pending statement */
+    size_t nnodes;                /* SQL text: nodes in the pending INSERT */
+} rt_writer;
+
+static int rt_writer_init(rt_writer *w, GDALDatasetH ds, sqlite3 *db, const char *rt, size_t node_size)
 {
-    sqlite3_stmt *st_node = NULL, *st_root = NULL;
-    size_t per = (node_size - 4) / 24, level_n = n, k, next_node = 2, depth = 0, nnodes = 0;
-    rt_box *lvl = box, *up = NULL;
-    unsigned char *node = trs_malloc(node_size);
-    int64_t *leaf_of = trs_mallocarray(n ? n : 1, sizeof *leaf_of);
-    int64_t *parent_of = NULL; /* by node number - 2 */
-    size_t total_nodes = 0;
-    sqlbuf nodes = {0}, js = {0};
-    int rc = 0;
-    static const char hx[] = "0123456789ABCDEF";
-    if (!node || !leaf_of || per < 2) {
-        trs_mfree(node);
-        trs_mfree(leaf_of);
+    memset(w, 0, sizeof *w);
+    w->ds = ds;
+    w->db = db;
+    w->rt = rt;
+    w->node_size = node_size;
+    w->node = trs_malloc(node_size);
+    if (!w->node)
         return -1;
-    }
-    for (k = n; k > 1; k = (k + per - 1) / per)
-        total_nodes += (k + per - 1) / per;
-    parent_of = trs_mallocarray(total_nodes + 1, sizeof *parent_of);
-    if (!parent_of) {
-        trs_mfree(node);
-        trs_mfree(leaf_of);
-        return -1;
-    }
-    if (rt_sort(box, n)) {
-        trs_mfree(node);
-        trs_mfree(leaf_of);
-        trs_mfree(parent_of);
-        return -1;
-    }
     if (db) {
         char q[400];
         snprintf(q, sizeof q, "INSERT INTO \"%s_node\"(nodeno, data) VALUES (?, ?)", rt);
-        if (sqlite3_prepare_v2(db, q, -1, &st_node, NULL) != SQLITE_OK)
-            rc = -1;
+        if (sqlite3_prepare_v2(db, q, -1, &w->st_node, NULL) != SQLITE_OK)
+            return -1;
         snprintf(q, sizeof q, "UPDATE \"%s_node\" SET data = ? WHERE nodeno = 1", rt);
-        if (!rc && sqlite3_prepare_v2(db, q, -1, &st_root, NULL) != SQLITE_OK)
-            rc = -1;
+        if (sqlite3_prepare_v2(db, q, -1, &w->st_root, NULL) != SQLITE_OK)
+            return -1;
     }
-    for (;;) {
+    return 0;
+}
+
+static void rt_writer_free(rt_writer *w)
+{
+    sqlite3_finalize(w->st_node);
+    sqlite3_finalize(w->st_root);
+    trs_mfree(w->nodes.s);
+    trs_mfree(w->node);
+}
+
+/* Fill w->node with the cells lvl[a, b) (the tree's depth on the root
+ * only) and their bounds in @p bb; each child's parent node is recorded
+ * (leaf_of by fid - 1 on the leaf level, else parent_of by node - 2). */
+static void rt_node_fill(rt_writer *w, const rt_box *lvl, size_t a, size_t b, int is_root, size_t depth,
+                         int32_t nodeno, float bb[4], int32_t *leaf_of, int32_t *parent_of)
+{
+    unsigned char *node = w->node;
+    memset(node, 0, w->node_size);
+    node[0] = (unsigned char)(is_root ? depth >> 8 : 0);
+    node[1] = (unsigned char)(is_root ? depth & 0xff : 0);
+    node[2] = (unsigned char)((b - a) >> 8);
+    node[3] = (unsigned char)((b - a) & 0xff);
+    bb[0] = bb[2] = INFINITY;
+    bb[1] = bb[3] = -INFINITY;
+    for (size_t c = a; c < b; c++) {
+        unsigned char *cell = node + 4 + 24 * (c - a);
+        put_be64(cell, (uint64_t)lvl[c].id);
+        for (int j = 0; j < 4; j++)
+            put_bef(cell + 8 + 4 * j, lvl[c].b[j]);
+        bb[0] = fminf(bb[0], lvl[c].b[0]);
+        bb[1] = fmaxf(bb[1], lvl[c].b[1]);
+        bb[2] = fminf(bb[2], lvl[c].b[2]);
+        bb[3] = fmaxf(bb[3], lvl[c].b[3]);
+        if (depth == 0)
+            leaf_of[lvl[c].id - 1] = nodeno;
+        else
+            parent_of[lvl[c].id - 2] = nodeno;
+    }
+}
+
+/* Write w->node as node @p nodeno (the root, 1, exists already: updated). */
+static int rt_node_put(rt_writer *w, int32_t nodeno, int is_root)
+{
+    static const char hx[] = "0123456789ABCDEF";
+    int rc = 0;
+    if (w->db) {
+        sqlite3_stmt *q = is_root ? w->st_root : w->st_node;
+        if (is_root) {
+            sqlite3_bind_blob(q, 1, w->node, (int)w->node_size, SQLITE_STATIC);
+        } else {
+            sqlite3_bind_int64(q, 1, (sqlite3_int64)nodeno);
+            sqlite3_bind_blob(q, 2, w->node, (int)w->node_size, SQLITE_STATIC);
+        }
+        if (sqlite3_step(q) != SQLITE_DONE)
+            rc = -1;
+        sqlite3_reset(q);
+        return rc;
+    }
+    if (is_root) {
+        if (sb_flush(w->ds, &w->nodes))
+            rc = -1;
+        w->nnodes = 0;
+        sb_add(&w->nodes, "UPDATE \"%s_node\" SET data = x'", w->rt);
+    } else {
+        if (w->nnodes == 0)
+            sb_add(&w->nodes, "INSERT INTO \"%s_node\"(nodeno,data) VALUES ", w->rt);
+        sb_add(&w->nodes, "%s(%lld,x'", w->nnodes ? "," : "", (long long)nodeno);
+    }
+    /* the node's bytes as hex, straight into the statement */
+    sb_add(&w->nodes, "%*s", (int)(2 * w->node_size), "");
+    if (!w->nodes.bad) {
+        char *hex = w->nodes.s + w->nodes.n - 2 * w->node_size;
+        for (size_t k = 0; k < w->node_size; k++) {
+            hex[2 * k] = hx[w->node[k] >> 4];
+            hex[2 * k + 1] = hx[w->node[k] & 15];
+        }
+    }
+    if (is_root) {
+        sb_add(&w->nodes, "' WHERE nodeno = 1");
+        if (sb_flush(w->ds, &w->nodes))
+            rc = -1;
+    } else {
+        sb_add(&w->nodes, "')");
+        if (++w->nnodes == IO_TIN_RTREE_BATCH) {
+            w->nnodes = 0;
+            if (sb_flush(w->ds, &w->nodes))
+                rc = -1;
+        }
+    }
+    return rc;
+}
+
+/* The rowid table (leaf node of every fid 1..n) and the parent table (of
+ * nodes 2 .. nparent + 1). */
+static int rt_links(rt_writer *w, const int32_t *leaf_of, size_t n, const int32_t *parent_of, size_t nparent)
+{
+    int rc = 0;
+    if (w->db) {
+        sqlite3_stmt *q = NULL;
+        char sqlq[400];
+        snprintf(sqlq, sizeof sqlq, "INSERT INTO \"%s_rowid\"(rowid, nodeno) VALUES (?, ?)", w->rt);
+        if (sqlite3_prepare_v2(w->db, sqlq, -1, &q, NULL) != SQLITE_OK)
+            rc = -1;
+        for (size_t k = 0; !rc && k < n; k++) {
+            sqlite3_bind_int64(q, 1, (sqlite3_int64)k + 1);
+            sqlite3_bind_int64(q, 2, (sqlite3_int64)leaf_of[k]);
+            if (sqlite3_step(q) != SQLITE_DONE)
+                rc = -1;
+            sqlite3_reset(q);
+        }
+        sqlite3_finalize(q);
+        q = NULL;
+        snprintf(sqlq, sizeof sqlq, "INSERT INTO \"%s_parent\"(nodeno, parentnode) VALUES (?, ?)", w->rt);
+        if (!rc && nparent && sqlite3_prepare_v2(w->db, sqlq, -1, &q, NULL) != SQLITE_OK)
+            rc = -1;
+        for (size_t k = 0; !rc && k < nparent; k++) {
+            sqlite3_bind_int64(q, 1, (sqlite3_int64)k + 2);
+            sqlite3_bind_int64(q, 2, (sqlite3_int64)parent_of[k]);
+            if (sqlite3_step(q) != SQLITE_DONE)
+                rc = -1;
+            sqlite3_reset(q);
+        }
+        sqlite3_finalize(q);
+        return rc;
+    }
+    {
+        sqlbuf js = {0};
+        sb_add(&js, "INSERT INTO \"%s_rowid\"(rowid,nodeno) SELECT key + 1, value FROM json_each('", w->rt);
+        sb_json_ints(&js, leaf_of, n);
+        sb_add(&js, "')");
+        if (sb_flush(w->ds, &js))
+            rc = -1;
+        if (!rc && nparent) {
+            sb_add(&js, "INSERT INTO \"%s_parent\"(nodeno,parentnode) SELECT key + 2, value FROM json_each('", w->rt);
+            sb_json_ints(&js, parent_of, nparent);
+            sb_add(&js, "')");
+            if (sb_flush(w->ds, &js))
+                rc = -1;
+        }
+        trs_mfree(js.s);
+    }
+    return rc;
+}
+
+/* Write the packed tree of @p n leaf boxes (sorted in place; ids are the
+ * fids 1..n) into the shadow tables of rtree @p rt whose nodes are
+ * @p node_size bytes: level by level from the leaves, @p per cells a node,
+ * the root (node 1) last; then the rowid and parent tables.  @p db: GDAL's
+ * own SQLite connection (prepared statements), or NULL (SQL text). */
+static int rtree_load(GDALDatasetH ds, sqlite3 *db, const char *rt, rt_box *box, size_t n, size_t node_size)
+{
+    size_t per = (node_size - 4) / 24, level_n = n, k, depth = 0, total_nodes = 0;
+    int32_t next_node = 2;
+    rt_box *lvl = box, *up = NULL;
+    int32_t *leaf_of = trs_mallocarray(n ? n : 1, sizeof *leaf_of);
+    int32_t *parent_of = NULL; /* by node number - 2 */
+    rt_writer w;
+    int rc = rt_writer_init(&w, ds, db, rt, node_size);
+    for (k = n; k > 1; k = (k + per - 1) / per)
+        total_nodes += (k + per - 1) / per;
+    if (!rc && (!leaf_of || per < 2 || !(parent_of = trs_mallocarray(total_nodes + 1, sizeof *parent_of)) ||
+                rt_sort(box, n)))
+        rc = -1;
+    while (!rc) {
         size_t groups = (level_n + per - 1) / per, g;
         int is_root = groups == 1;
         up = is_root ? NULL : trs_mallocarray(groups, sizeof *up);
@@ -321,75 +474,13 @@ static int rtree_load(GDALDatasetH ds, sqlite3 *db, const char *rt, rt_box *box,
             break;
         }
         for (g = 0; g < groups && !rc; g++) {
-            size_t a = g * per, b = TRS_MIN(level_n, a + per), c;
-            int64_t nodeno = is_root ? 1 : (int64_t)next_node++;
-            float bb[4] = {INFINITY, -INFINITY, INFINITY, -INFINITY};
-            char *hex;
-            memset(node, 0, node_size);
-            node[0] = (unsigned char)(is_root ? depth >> 8 : 0);
-            node[1] = (unsigned char)(is_root ? depth & 0xff : 0);
-            node[2] = (unsigned char)((b - a) >> 8);
-            node[3] = (unsigned char)((b - a) & 0xff);
-            for (c = a; c < b; c++) {
-                unsigned char *cell = node + 4 + 24 * (c - a);
-                put_be64(cell, (uint64_t)lvl[c].id);
-                for (int j = 0; j < 4; j++)
-                    put_bef(cell + 8 + 4 * j, lvl[c].b[j]);
-                bb[0] = fminf(bb[0], lvl[c].b[0]);
-                bb[1] = fmaxf(bb[1], lvl[c].b[1]);
-                bb[2] = fminf(bb[2], lvl[c].b[2]);
-                bb[3] = fmaxf(bb[3], lvl[c].b[3]);
-                if (depth == 0)
-                    leaf_of[lvl[c].id - 1] = nodeno;
-                else
-                    parent_of[lvl[c].id - 2] = nodeno;
-            }
-            if (db) {
-                sqlite3_stmt *q = is_root ? st_root : st_node;
-                if (is_root) {
-                    sqlite3_bind_blob(q, 1, node, (int)node_size, SQLITE_STATIC);
-                } else {
-                    sqlite3_bind_int64(q, 1, (sqlite3_int64)nodeno);
-                    sqlite3_bind_blob(q, 2, node, (int)node_size, SQLITE_STATIC);
-                    up[g].id = nodeno;
-                    memcpy(up[g].b, bb, sizeof bb);
-                }
-                if (sqlite3_step(q) != SQLITE_DONE)
-                    rc = -1;
-                sqlite3_reset(q);
-                continue;
-            }
-            if (is_root) {
-                if (sb_flush(ds, &nodes))
-                    rc = -1;
-                nnodes = 0;
-                sb_add(&nodes, "UPDATE \"%s_node\" SET data = x'", rt);
-            } else {
-                if (nnodes == 0)
-                    sb_add(&nodes, "INSERT INTO \"%s_node\"(nodeno,data) VALUES ", rt);
-                sb_add(&nodes, "%s(%lld,x'", nnodes ? "," : "", (long long)nodeno);
-            }
-            /* the node's bytes as hex, straight into the statement */
-            sb_add(&nodes, "%*s", (int)(2 * node_size), "");
-            if (!nodes.bad) {
-                hex = nodes.s + nodes.n - 2 * node_size;
-                for (k = 0; k < node_size; k++) {
-                    hex[2 * k] = hx[node[k] >> 4];
-                    hex[2 * k + 1] = hx[node[k] & 15];
-                }
-            }
-            if (is_root) {
-                sb_add(&nodes, "' WHERE nodeno = 1");
-                if (sb_flush(ds, &nodes))
-                    rc = -1;
-            } else {
-                sb_add(&nodes, "')");
-                if (++nnodes == IO_TIN_RTREE_BATCH) {
-                    nnodes = 0;
-                    if (sb_flush(ds, &nodes))
-                        rc = -1;
-                }
-                up[g].id = nodeno;
+            int32_t nodeno = is_root ? 1 : next_node++;
+            float bb[4];
+            rt_node_fill(&w, lvl, g * per, TRS_MIN(level_n, g * per + per), is_root, depth, nodeno, bb, leaf_of,
+                         parent_of);
+            rc = rt_node_put(&w, nodeno, is_root);
+            if (!is_root) {
+                up[g].id = (uint32_t)nodeno;
                 memcpy(up[g].b, bb, sizeof bb);
             }
         }
@@ -403,51 +494,9 @@ static int rtree_load(GDALDatasetH ds, sqlite3 *db, const char *rt, rt_box *box,
     }
     if (lvl && lvl != box)
         trs_mfree(lvl);
-    if (!rc && db) {
-        sqlite3_stmt *q = NULL;
-        char sqlq[400];
-        snprintf(sqlq, sizeof sqlq, "INSERT INTO \"%s_rowid\"(rowid, nodeno) VALUES (?, ?)", rt);
-        if (sqlite3_prepare_v2(db, sqlq, -1, &q, NULL) != SQLITE_OK)
-            rc = -1;
-        for (k = 0; !rc && k < n; k++) {
-            sqlite3_bind_int64(q, 1, (sqlite3_int64)k + 1);
-            sqlite3_bind_int64(q, 2, (sqlite3_int64)leaf_of[k]);
-            if (sqlite3_step(q) != SQLITE_DONE)
-                rc = -1;
-            sqlite3_reset(q);
-        }
-        sqlite3_finalize(q);
-        q = NULL;
-        snprintf(sqlq, sizeof sqlq, "INSERT INTO \"%s_parent\"(nodeno, parentnode) VALUES (?, ?)", rt);
-        if (!rc && next_node > 2 && sqlite3_prepare_v2(db, sqlq, -1, &q, NULL) != SQLITE_OK)
-            rc = -1;
-        for (k = 0; !rc && k + 2 < next_node; k++) {
-            sqlite3_bind_int64(q, 1, (sqlite3_int64)k + 2);
-            sqlite3_bind_int64(q, 2, (sqlite3_int64)parent_of[k]);
-            if (sqlite3_step(q) != SQLITE_DONE)
-                rc = -1;
-            sqlite3_reset(q);
-        }
-        sqlite3_finalize(q);
-    } else if (!rc) {
-        sb_add(&js, "INSERT INTO \"%s_rowid\"(rowid,nodeno) SELECT key + 1, value FROM json_each('", rt);
-        sb_json_ints(&js, leaf_of, n);
-        sb_add(&js, "')");
-        if (sb_flush(ds, &js))
-            rc = -1;
-    }
-    if (!rc && !db && next_node > 2) {
-        sb_add(&js, "INSERT INTO \"%s_parent\"(nodeno,parentnode) SELECT key + 2, value FROM json_each('", rt);
-        sb_json_ints(&js, parent_of, next_node - 2);
-        sb_add(&js, "')");
-        if (sb_flush(ds, &js))
-            rc = -1;
-    }
-    sqlite3_finalize(st_node);
-    sqlite3_finalize(st_root);
-    trs_mfree(nodes.s);
-    trs_mfree(js.s);
-    trs_mfree(node);
+    if (!rc)
+        rc = rt_links(&w, leaf_of, n, parent_of, (size_t)next_node - 2);
+    rt_writer_free(&w);
     trs_mfree(leaf_of);
     trs_mfree(parent_of);
     return rc;
@@ -498,6 +547,21 @@ static void put_u32(unsigned char *p, uint32_t v)
 static void put_f64(unsigned char *p, double v)
 {
     memcpy(p, &v, 8);
+}
+
+/* Leaf @p t of the R-tree: the triangle's box @p bx (minx, maxx, miny, maxy)
+ * rounded outwards to float, fid t + 1; the layer's extent grows by it. */
+static void leaf_box(rt_box *boxes, double ext[4], size_t t, const double bx[4])
+{
+    boxes[t].b[0] = f_down(bx[0]);
+    boxes[t].b[1] = f_up(bx[1]);
+    boxes[t].b[2] = f_down(bx[2]);
+    boxes[t].b[3] = f_up(bx[3]);
+    boxes[t].id = (uint32_t)(t + 1);
+    ext[0] = fmin(ext[0], bx[0]);
+    ext[1] = fmax(ext[1], bx[1]);
+    ext[2] = fmin(ext[2], bx[2]);
+    ext[3] = fmax(ext[3], bx[3]);
 }
 
 /* 0: rows written; -1: SQLite failed (message in cap), -2: no handle (use OGR) */
@@ -552,15 +616,7 @@ static int gpkg_rows_sqlite(GDALDatasetH ds, const trs_scene *s, const char *con
         }
         for (int k = 0; k < 4; k++)
             put_f64(blob + 8 + 8 * k, bx[k]);
-        boxes[t].b[0] = f_down(bx[0]);
-        boxes[t].b[1] = f_up(bx[1]);
-        boxes[t].b[2] = f_down(bx[2]);
-        boxes[t].b[3] = f_up(bx[3]);
-        boxes[t].id = (int64_t)t + 1;
-        ext[0] = fmin(ext[0], bx[0]);
-        ext[1] = fmax(ext[1], bx[1]);
-        ext[2] = fmin(ext[2], bx[2]);
-        ext[3] = fmax(ext[3], bx[3]);
+        leaf_box(boxes, ext, t, bx);
         sqlite3_bind_int64(st, 1, (sqlite3_int64)t + 1);
         sqlite3_bind_blob(st, 2, blob, (int)sizeof blob, SQLITE_STATIC);
         if (p >= 0)
@@ -608,154 +664,133 @@ done:
     return rc;
 }
 
-static int write_gpkg(trs_ctx *ctx, const trs_scene *s, const char *path, const char *const *ptex,
-                      const char *ground)
-{
-    const tin_mesh *m = s->tin;
-    tcap cap = {""};
-    GDALDriverH drv;
-    GDALDatasetH ds = NULL;
+/* What write_gpkg's steps hand each other. */
+typedef struct gpkg_w {
+    trs_ctx *ctx;
+    const trs_scene *s;
+    const char *path;        /* the user's path (messages) */
+    tcap cap;
+    GDALDatasetH ds;
     OGRLayerH lyr;
-    OGRSpatialReferenceH srs = NULL;
-    OGRFieldDefnH fd;
-    OGRFeatureDefnH defn;
-    OGRFeatureH f = NULL;
-    OGRGeometryH ring;
-    cfg_save cfg[3];
-    char pragma[512];
-    char **lopt = NULL;
-    io_out out;
-    const char *tmp;
-    int rc = TRS_OK, ifid, itex, iveg, ntrig = 0;
-    size_t t, node_size = 0;
-    char rtname[300], *trig_name[IO_TIN_MAX_TRIGGERS], *trig_sql[IO_TIN_MAX_TRIGGERS];
-    rt_box *boxes = NULL;
-    double ext[4] = {INFINITY, -INFINITY, INFINITY, -INFINITY};
+    OGRSpatialReferenceH srs;
+    char rtname[300];        /* the R-tree's virtual table */
+    size_t node_size;        /* its node size (bytes) */
+    int ntrig;               /* the table's triggers, set aside while loading */
+    char *trig_name[IO_TIN_MAX_TRIGGERS], *trig_sql[IO_TIN_MAX_TRIGGERS];
+    rt_box *boxes;           /* per triangle: its box and fid (the R-tree's leaves) */
+    double ext[4];           /* the layer's extent: minx, maxx, miny, maxy */
+} gpkg_w;
 
-    rc = io_out_begin(ctx, "tin output", path, NULL, 0, &out);
-    if (rc)
-        return rc;
-    tmp = out.tmp;
-    CPLPushErrorHandlerEx(tcap_handler, &cap);
-    /* the temporary file needs no journal and no syncs while it is written:
-     * it is fsync'd and checked before it replaces anything */
-    cfg_set(&cfg[0], "OGR_SQLITE_JOURNAL", "OFF");
-    cfg_set(&cfg[1], "OGR_SQLITE_SYNCHRONOUS", "OFF");
-    /* 64 KiB pages (SQLite's largest; set before the first table): a
-     * sixth less CPU for the rows and the R-tree than 4 KiB (bench_gpkg) */
-    {
-        const char *up = CPLGetConfigOption("OGR_SQLITE_PRAGMA", NULL);
-        snprintf(pragma, sizeof pragma, "%s%spage_size=%d", up && *up ? up : "", up && *up ? "," : "",
-                 IO_TIN_GPKG_PAGE);
-        cfg_set(&cfg[2], "OGR_SQLITE_PRAGMA", pragma);
-    }
+/* The dataset at @p tmp and its layer 'tin' (Polygon Z, the working CRS)
+ * with the fields parcel_fid, texture, vegetation; no spatial index yet. */
+static int gpkg_create(gpkg_w *g, const char *tmp)
+{
+    static const struct {
+        const char *name;
+        OGRFieldType type;
+    } fields[3] = {{"parcel_fid", OFTInteger64}, {"texture", OFTString}, {"vegetation", OFTString}};
+    const trs_scene *s = g->s;
+    GDALDriverH drv;
+    char **lopt = NULL;
     if (GDALGetDriverCount() == 0)
         GDALAllRegister();
     drv = GDALGetDriverByName("GPKG");
-    if (!drv) {
-        rc = trs_err(ctx, TRS_ERR_IO, "tin: GDAL has no GPKG driver");
-        goto done;
-    }
-    ds = GDALCreate(drv, tmp, 0, 0, 0, GDT_Unknown, NULL);
-    if (!ds) {
-        rc = trs_err(ctx, TRS_ERR_IO, "tin: cannot create '%s': %s", path, cap.err);
-        goto done;
-    }
+    if (!drv)
+        return trs_err(g->ctx, TRS_ERR_IO, "tin: GDAL has no GPKG driver");
+    g->ds = GDALCreate(drv, tmp, 0, 0, 0, GDT_Unknown, NULL);
+    if (!g->ds)
+        return trs_err(g->ctx, TRS_ERR_IO, "tin: cannot create '%s': %s", g->path, g->cap.err);
     if (s->crs && s->crs[0]) {
-        srs = OSRNewSpatialReference(NULL);
-        if (OSRSetFromUserInput(srs, s->crs) != OGRERR_NONE) {
-            OSRDestroySpatialReference(srs);
-            srs = NULL;
+        g->srs = OSRNewSpatialReference(NULL);
+        if (OSRSetFromUserInput(g->srs, s->crs) != OGRERR_NONE) {
+            OSRDestroySpatialReference(g->srs);
+            g->srs = NULL;
         } else {
-            OSRSetAxisMappingStrategy(srs, OAMS_TRADITIONAL_GIS_ORDER);
+            OSRSetAxisMappingStrategy(g->srs, OAMS_TRADITIONAL_GIS_ORDER);
         }
     }
     lopt = CSLSetNameValue(lopt, "SPATIAL_INDEX", "NO"); /* made below, bulk-loaded */
-    lyr = GDALDatasetCreateLayer(ds, "tin", srs, wkbPolygon25D, lopt);
+    g->lyr = GDALDatasetCreateLayer(g->ds, "tin", g->srs, wkbPolygon25D, lopt);
     CSLDestroy(lopt);
-    if (!lyr) {
-        rc = trs_err(ctx, TRS_ERR_IO, "tin: cannot create layer 'tin' in '%s': %s", path, cap.err);
-        goto done;
+    if (!g->lyr)
+        return trs_err(g->ctx, TRS_ERR_IO, "tin: cannot create layer 'tin' in '%s': %s", g->path, g->cap.err);
+    for (int k = 0; k < 3; k++) {
+        OGRFieldDefnH fd = OGR_Fld_Create(fields[k].name, fields[k].type);
+        int bad = OGR_L_CreateField(g->lyr, fd, TRUE) != OGRERR_NONE;
+        OGR_Fld_Destroy(fd);
+        if (bad)
+            return trs_err(g->ctx, TRS_ERR_IO, "tin: cannot create field %s in '%s': %s", fields[k].name, g->path,
+                           g->cap.err);
     }
-    fd = OGR_Fld_Create("parcel_fid", OFTInteger64);
-    if (OGR_L_CreateField(lyr, fd, TRUE) != OGRERR_NONE)
-        rc = trs_err(ctx, TRS_ERR_IO, "tin: cannot create field parcel_fid in '%s': %s", path, cap.err);
-    OGR_Fld_Destroy(fd);
-    if (rc)
-        goto done;
-    fd = OGR_Fld_Create("texture", OFTString);
-    if (OGR_L_CreateField(lyr, fd, TRUE) != OGRERR_NONE)
-        rc = trs_err(ctx, TRS_ERR_IO, "tin: cannot create field texture in '%s': %s", path, cap.err);
-    OGR_Fld_Destroy(fd);
-    if (rc)
-        goto done;
-    fd = OGR_Fld_Create("vegetation", OFTString);
-    if (OGR_L_CreateField(lyr, fd, TRUE) != OGRERR_NONE)
-        rc = trs_err(ctx, TRS_ERR_IO, "tin: cannot create field vegetation in '%s': %s", path, cap.err);
-    OGR_Fld_Destroy(fd);
-    if (rc)
-        goto done;
-    /* the R-tree while the table is empty; its triggers set aside */
-    {
-        char sql[512];
-        const char *gcol = OGR_L_GetGeometryColumn(lyr);
-        OGRLayerH res;
-        OGRFeatureH tf;
-        snprintf(rtname, sizeof rtname, "rtree_tin_%s", gcol && *gcol ? gcol : "geom");
-        snprintf(sql, sizeof sql, "SELECT CreateSpatialIndex('tin', '%s')", gcol && *gcol ? gcol : "geom");
-        if (sql_exec(ds, sql)) {
-            rc = trs_err(ctx, TRS_ERR_IO, "tin: '%s': cannot create the spatial index: %s", path, cap.err);
-            goto done;
+    return TRS_OK;
+}
+
+/* The R-tree while the table is empty (GDAL's CreateSpatialIndex), every
+ * trigger of the table saved and dropped (the R-tree's and GDAL's feature
+ * count: one UPDATE of gpkg_ogr_contents per row otherwise), the node size
+ * read back; the leaf boxes allocated. */
+static int gpkg_index_begin(gpkg_w *g)
+{
+    char sql[512];
+    const char *gcol = OGR_L_GetGeometryColumn(g->lyr);
+    OGRLayerH res;
+    OGRFeatureH tf;
+    size_t nt = g->s->tin->nt;
+    snprintf(g->rtname, sizeof g->rtname, "rtree_tin_%s", gcol && *gcol ? gcol : "geom");
+    snprintf(sql, sizeof sql, "SELECT CreateSpatialIndex('tin', '%s')", gcol && *gcol ? gcol : "geom");
+    if (sql_exec(g->ds, sql))
+        return trs_err(g->ctx, TRS_ERR_IO, "tin: '%s': cannot create the spatial index: %s", g->path, g->cap.err);
+    snprintf(sql, sizeof sql, "SELECT name, sql FROM sqlite_master WHERE type = 'trigger' AND "
+                              "lower(tbl_name) = 'tin'");
+    res = GDALDatasetExecuteSQL(g->ds, sql, NULL, NULL);
+    while (res && (tf = OGR_L_GetNextFeature(res)) != NULL) {
+        if (g->ntrig < IO_TIN_MAX_TRIGGERS) {
+            g->trig_name[g->ntrig] = trs_strdup(OGR_F_GetFieldAsString(tf, 0));
+            g->trig_sql[g->ntrig] = trs_strdup(OGR_F_GetFieldAsString(tf, 1));
+            g->ntrig++;
         }
-        /* every trigger on the table: the R-tree's and GDAL's feature count
-         * (one UPDATE of gpkg_ogr_contents per row otherwise) */
-        snprintf(sql, sizeof sql, "SELECT name, sql FROM sqlite_master WHERE type = 'trigger' AND "
-                                  "lower(tbl_name) = 'tin'");
-        res = GDALDatasetExecuteSQL(ds, sql, NULL, NULL);
-        while (res && (tf = OGR_L_GetNextFeature(res)) != NULL) {
-            if (ntrig < IO_TIN_MAX_TRIGGERS) {
-                trig_name[ntrig] = trs_strdup(OGR_F_GetFieldAsString(tf, 0));
-                trig_sql[ntrig] = trs_strdup(OGR_F_GetFieldAsString(tf, 1));
-                ntrig++;
-            }
-            OGR_F_Destroy(tf);
-        }
-        if (res)
-            GDALDatasetReleaseResultSet(ds, res);
-        snprintf(sql, sizeof sql, "SELECT length(data) FROM \"%s_node\" WHERE nodeno = 1", rtname);
-        res = GDALDatasetExecuteSQL(ds, sql, NULL, NULL);
-        if (res && (tf = OGR_L_GetNextFeature(res)) != NULL) {
-            node_size = (size_t)OGR_F_GetFieldAsInteger(tf, 0);
-            OGR_F_Destroy(tf);
-        }
-        if (res)
-            GDALDatasetReleaseResultSet(ds, res);
-        for (int k = 0; k < ntrig; k++) {
-            if (!trig_name[k] || !trig_sql[k]) {
-                rc = trs_err(ctx, TRS_ERR_NOMEM, "tin: out of memory");
-                goto done;
-            }
-            snprintf(sql, sizeof sql, "DROP TRIGGER \"%s\"", trig_name[k]);
-            if (sql_exec(ds, sql)) {
-                rc = trs_err(ctx, TRS_ERR_IO, "tin: '%s': cannot prepare the spatial index: %s", path, cap.err);
-                goto done;
-            }
-        }
-        if (ntrig == 0 || node_size < 4 + 2 * 24) {
-            rc = trs_err(ctx, TRS_ERR_IO, "tin: '%s': the spatial index has an unexpected layout", path);
-            goto done;
-        }
-        boxes = trs_mallocarray(m->nt ? m->nt : 1, sizeof *boxes);
-        if (!boxes) {
-            rc = trs_err(ctx, TRS_ERR_NOMEM, "tin: out of memory for the spatial index of %zu triangles", m->nt);
-            goto done;
-        }
+        OGR_F_Destroy(tf);
     }
-    defn = OGR_L_GetLayerDefn(lyr);
-    ifid = OGR_FD_GetFieldIndex(defn, "parcel_fid");
-    itex = OGR_FD_GetFieldIndex(defn, "texture");
-    iveg = OGR_FD_GetFieldIndex(defn, "vegetation");
-    /* one feature and one triangle geometry, reused for every row */
+    if (res)
+        GDALDatasetReleaseResultSet(g->ds, res);
+    snprintf(sql, sizeof sql, "SELECT length(data) FROM \"%s_node\" WHERE nodeno = 1", g->rtname);
+    res = GDALDatasetExecuteSQL(g->ds, sql, NULL, NULL);
+    if (res && (tf = OGR_L_GetNextFeature(res)) != NULL) {
+        g->node_size = (size_t)OGR_F_GetFieldAsInteger(tf, 0);
+        OGR_F_Destroy(tf);
+    }
+    if (res)
+        GDALDatasetReleaseResultSet(g->ds, res);
+    for (int k = 0; k < g->ntrig; k++) {
+        if (!g->trig_name[k] || !g->trig_sql[k])
+            return trs_err(g->ctx, TRS_ERR_NOMEM, "tin: out of memory");
+        snprintf(sql, sizeof sql, "DROP TRIGGER \"%s\"", g->trig_name[k]);
+        if (sql_exec(g->ds, sql))
+            return trs_err(g->ctx, TRS_ERR_IO, "tin: '%s': cannot prepare the spatial index: %s", g->path,
+                           g->cap.err);
+    }
+    if (g->ntrig == 0 || g->node_size < 4 + 2 * 24)
+        return trs_err(g->ctx, TRS_ERR_IO, "tin: '%s': the spatial index has an unexpected layout", g->path);
+    g->boxes = trs_mallocarray(nt ? nt : 1, sizeof *g->boxes);
+    if (!g->boxes)
+        return trs_err(g->ctx, TRS_ERR_NOMEM, "tin: out of memory for the spatial index of %zu triangles", nt);
+    return TRS_OK;
+}
+
+/* Fallback when GDAL gives no SQLite handle: triangles from @p t0 on through
+ * OGR_L_CreateFeature (one feature and one geometry, reused). */
+static int gpkg_rows_ogr(gpkg_w *g, const char *const *ptex, const char *ground, size_t t0)
+{
+    const trs_scene *s = g->s;
+    const tin_mesh *m = s->tin;
+    OGRFeatureDefnH defn = OGR_L_GetLayerDefn(g->lyr);
+    int ifid = OGR_FD_GetFieldIndex(defn, "parcel_fid"), itex = OGR_FD_GetFieldIndex(defn, "texture");
+    int iveg = OGR_FD_GetFieldIndex(defn, "vegetation"), rc = TRS_OK;
+    OGRFeatureH f;
+    OGRGeometryH ring;
+    size_t t;
+    if (t0 >= m->nt)
+        return TRS_OK;
     f = OGR_F_Create(defn);
     {
         OGRGeometryH poly = OGR_G_CreateGeometry(wkbPolygon25D);
@@ -766,21 +801,7 @@ static int write_gpkg(trs_ctx *ctx, const trs_scene *s, const char *path, const 
         OGR_F_SetGeometryDirectly(f, poly);
         ring = OGR_G_GetGeometryRef(OGR_F_GetGeometryRef(f), 0);
     }
-    if (GDALDatasetStartTransaction(ds, FALSE) != OGRERR_NONE) {
-        rc = trs_err(ctx, TRS_ERR_IO, "tin: '%s': cannot start a transaction: %s", path, cap.err);
-        goto done;
-    }
-    {
-        const char *fidcol = OGR_L_GetFIDColumn(lyr), *gcol = OGR_L_GetGeometryColumn(lyr);
-        int r = gpkg_rows_sqlite(ds, s, ptex, ground, fidcol && *fidcol ? fidcol : "fid",
-                                 gcol && *gcol ? gcol : "geom", boxes, ext, &cap);
-        t = 0;
-        if (r == -1)
-            rc = trs_err(ctx, TRS_ERR_IO, "tin: '%s': cannot write the triangles: %s", path, cap.err);
-        else if (r == 0)
-            t = m->nt; /* done: the OGR loop below is the fallback */
-    }
-    for (; t < m->nt && !rc; t++) {
+    for (t = t0; t < m->nt && !rc; t++) {
         int32_t p = m->tri_parcel[t];
         const char *tex = tri_texture(s, ptex, ground, t, p), *veg = tri_vegetation(s, t, p);
         double bx[4] = {INFINITY, -INFINITY, INFINITY, -INFINITY};
@@ -793,15 +814,7 @@ static int write_gpkg(trs_ctx *ctx, const trs_scene *s, const char *path, const 
             bx[2] = fmin(bx[2], y);
             bx[3] = fmax(bx[3], y);
         }
-        boxes[t].b[0] = f_down(bx[0]);
-        boxes[t].b[1] = f_up(bx[1]);
-        boxes[t].b[2] = f_down(bx[2]);
-        boxes[t].b[3] = f_up(bx[3]);
-        boxes[t].id = (int64_t)t + 1;
-        ext[0] = fmin(ext[0], bx[0]);
-        ext[1] = fmax(ext[1], bx[1]);
-        ext[2] = fmin(ext[2], bx[2]);
-        ext[3] = fmax(ext[3], bx[3]);
+        leaf_box(g->boxes, g->ext, t, bx);
         OGR_F_SetFID(f, (GIntBig)t + 1);
         if (p >= 0)
             OGR_F_SetFieldInteger64(f, ifid, (GIntBig)s->fid[p]);
@@ -815,51 +828,110 @@ static int write_gpkg(trs_ctx *ctx, const trs_scene *s, const char *path, const 
             OGR_F_SetFieldString(f, iveg, veg);
         else
             OGR_F_SetFieldNull(f, iveg);
-        if (OGR_L_CreateFeature(lyr, f) != OGRERR_NONE)
-            rc = trs_err(ctx, TRS_ERR_IO, "tin: '%s': cannot write triangle %zu: %s", path, t, cap.err);
+        if (OGR_L_CreateFeature(g->lyr, f) != OGRERR_NONE)
+            rc = trs_err(g->ctx, TRS_ERR_IO, "tin: '%s': cannot write triangle %zu: %s", g->path, t, g->cap.err);
     }
-    if (!rc) { /* the R-tree, packed, then its triggers back */
-        double sx = ext[1] > ext[0] ? 65535.0 / (ext[1] - ext[0]) : 0.0;
-        double sy = ext[3] > ext[2] ? 65535.0 / (ext[3] - ext[2]) : 0.0;
-        for (t = 0; t < m->nt; t++) {
-            double cx = 0.5 * ((double)boxes[t].b[0] + boxes[t].b[1]) - ext[0];
-            double cy = 0.5 * ((double)boxes[t].b[2] + boxes[t].b[3]) - ext[2];
-            uint32_t qx = (uint32_t)fmin(65535.0, fmax(0.0, cx * sx));
-            uint32_t qy = (uint32_t)fmin(65535.0, fmax(0.0, cy * sy));
-            boxes[t].key = spread16(qx) | (spread16(qy) << 1);
-        }
-        if (rtree_load(ds, GDALGetInternalHandle(ds, "SQLITE_HANDLE"), rtname, boxes, m->nt, node_size))
-            rc = trs_err(ctx, TRS_ERR_IO, "tin: '%s': cannot write the spatial index: %s", path,
-                         cap.err[0] ? cap.err : "out of memory");
-        for (int k = 0; k < ntrig && !rc; k++)
-            if (sql_exec(ds, trig_sql[k]))
-                rc = trs_err(ctx, TRS_ERR_IO, "tin: '%s': cannot restore the spatial index triggers: %s",
-                             path, cap.err);
+    OGR_F_Destroy(f);
+    return rc;
+}
+
+/* The R-tree, packed from the leaves in Morton order of their centres,
+ * then its triggers back. */
+static int gpkg_index_end(gpkg_w *g)
+{
+    const double *ext = g->ext;
+    size_t nt = g->s->tin->nt;
+    double sx = ext[1] > ext[0] ? 65535.0 / (ext[1] - ext[0]) : 0.0;
+    double sy = ext[3] > ext[2] ? 65535.0 / (ext[3] - ext[2]) : 0.0;
+    for (size_t t = 0; t < nt; t++) {
+        rt_box *bx = &g->boxes[t];
+        double cx = 0.5 * ((double)bx->b[0] + bx->b[1]) - ext[0];
+        double cy = 0.5 * ((double)bx->b[2] + bx->b[3]) - ext[2];
+        uint32_t qx = (uint32_t)fmin(65535.0, fmax(0.0, cx * sx));
+        uint32_t qy = (uint32_t)fmin(65535.0, fmax(0.0, cy * sy));
+        bx->key = (uint32_t)(spread16(qx) | (spread16(qy) << 1));
     }
-    if (!rc && GDALDatasetCommitTransaction(ds) != OGRERR_NONE)
-        rc = trs_err(ctx, TRS_ERR_IO, "tin: '%s': commit failed: %s", path, cap.err);
-done:
-    for (int k = 0; k < ntrig; k++) {
-        trs_mfree(trig_name[k]);
-        trs_mfree(trig_sql[k]);
+    if (rtree_load(g->ds, GDALGetInternalHandle(g->ds, "SQLITE_HANDLE"), g->rtname, g->boxes, nt, g->node_size))
+        return trs_err(g->ctx, TRS_ERR_IO, "tin: '%s': cannot write the spatial index: %s", g->path,
+                       g->cap.err[0] ? g->cap.err : "out of memory");
+    for (int k = 0; k < g->ntrig; k++)
+        if (sql_exec(g->ds, g->trig_sql[k]))
+            return trs_err(g->ctx, TRS_ERR_IO, "tin: '%s': cannot restore the spatial index triggers: %s", g->path,
+                           g->cap.err);
+    return TRS_OK;
+}
+
+/* The GeoPackage: written to a temporary file (no journal, no syncs, 64 KiB
+ * pages), the rows in one transaction, the R-tree bulk-loaded, then
+ * re-opened and checked before it replaces @p path. */
+static int write_gpkg(trs_ctx *ctx, const trs_scene *s, const char *path, const char *const *ptex,
+                      const char *ground)
+{
+    const tin_mesh *m = s->tin;
+    gpkg_w gg, *g = &gg;
+    cfg_save cfg[3];
+    char pragma[512];
+    io_out out;
+    int rc;
+
+    memset(g, 0, sizeof *g);
+    g->ctx = ctx;
+    g->s = s;
+    g->path = path;
+    g->ext[0] = g->ext[2] = INFINITY;
+    g->ext[1] = g->ext[3] = -INFINITY;
+    rc = io_out_begin(ctx, "tin output", path, NULL, 0, &out);
+    if (rc)
+        return rc;
+    CPLPushErrorHandlerEx(tcap_handler, &g->cap);
+    /* the temporary file needs no journal and no syncs while it is written:
+     * it is fsync'd and checked before it replaces anything */
+    cfg_set(&cfg[0], "OGR_SQLITE_JOURNAL", "OFF");
+    cfg_set(&cfg[1], "OGR_SQLITE_SYNCHRONOUS", "OFF");
+    /* 64 KiB pages (SQLite's largest; set before the first table): a
+     * sixth less CPU for the rows and the R-tree than 4 KiB (bench_gpkg) */
+    {
+        const char *up = CPLGetConfigOption("OGR_SQLITE_PRAGMA", NULL);
+        snprintf(pragma, sizeof pragma, "%s%spage_size=%d", up && *up ? up : "", up && *up ? "," : "",
+                 IO_TIN_GPKG_PAGE);
+        cfg_set(&cfg[2], "OGR_SQLITE_PRAGMA", pragma);
     }
-    trs_mfree(boxes);
-    if (f)
-        OGR_F_Destroy(f);
-    if (ds) {
-        cap.err[0] = '\0';
-        GDALClose(ds);
-        if (cap.err[0] && !rc)
-            rc = trs_err(ctx, TRS_ERR_IO, "tin: writing '%s' failed: %s", path, cap.err);
+    if (!(rc = gpkg_create(g, out.tmp)) && !(rc = gpkg_index_begin(g))) {
+        if (GDALDatasetStartTransaction(g->ds, FALSE) != OGRERR_NONE)
+            rc = trs_err(ctx, TRS_ERR_IO, "tin: '%s': cannot start a transaction: %s", path, g->cap.err);
     }
-    if (srs)
-        OSRDestroySpatialReference(srs);
+    if (!rc) {
+        const char *fidcol = OGR_L_GetFIDColumn(g->lyr), *gcol = OGR_L_GetGeometryColumn(g->lyr);
+        int r = gpkg_rows_sqlite(g->ds, s, ptex, ground, fidcol && *fidcol ? fidcol : "fid",
+                                 gcol && *gcol ? gcol : "geom", g->boxes, g->ext, &g->cap);
+        if (r == -1)
+            rc = trs_err(ctx, TRS_ERR_IO, "tin: '%s': cannot write the triangles: %s", path, g->cap.err);
+        else /* done, or the OGR fallback */
+            rc = gpkg_rows_ogr(g, ptex, ground, r == 0 ? m->nt : 0);
+    }
+    if (!rc)
+        rc = gpkg_index_end(g);
+    if (!rc && GDALDatasetCommitTransaction(g->ds) != OGRERR_NONE)
+        rc = trs_err(ctx, TRS_ERR_IO, "tin: '%s': commit failed: %s", path, g->cap.err);
+    for (int k = 0; k < g->ntrig; k++) {
+        trs_mfree(g->trig_name[k]);
+        trs_mfree(g->trig_sql[k]);
+    }
+    trs_mfree(g->boxes);
+    if (g->ds) {
+        g->cap.err[0] = '\0';
+        GDALClose(g->ds);
+        if (g->cap.err[0] && !rc)
+            rc = trs_err(ctx, TRS_ERR_IO, "tin: writing '%s' failed: %s", path, g->cap.err);
+    }
+    if (g->srs)
+        OSRDestroySpatialReference(g->srs);
     cfg_restore(&cfg[2]);
     cfg_restore(&cfg[1]);
     cfg_restore(&cfg[0]);
     if (!rc) {
-        cap.err[0] = '\0';
-        rc = check_gpkg(ctx, &cap, tmp, path, m->nt);
+        g->cap.err[0] = '\0';
+        rc = check_gpkg(ctx, &g->cap, out.tmp, path, m->nt);
     }
     CPLPopErrorHandler();
     if (rc) {
