@@ -1631,6 +1631,85 @@ TEST(tin_points_hull_inside_parcels_no_walls)
     inb_free(&b);
 }
 
+/* The lean build (points + parcels, no refinement: the copy of the points'
+ * triangulation goes after the ring vertices and the Z pass makes it again
+ * when a vertex needs it): at UTM scale, parcels reaching past the points'
+ * hull (their crossings near extrapolated ring vertices and the fill's
+ * vertices need the points' triangulation in the Z pass).  Every vertex
+ * strictly inside a covered triangle of the points' own Delaunay
+ * triangulation (built without parcels, interpolated here) has exactly
+ * that linear Z (1e-9 m); and every allocation failing on the way is
+ * TRS_ERR_NOMEM with nothing leaked. */
+TEST(tin_lean_build_z_is_the_points_interpolation_and_survives_allocation_failures)
+{
+    inb b = {0};
+    double X = 6.2e5, Y = 4.1e6;
+    trs_ctx *ctx;
+    tin_input in, pin;
+    tin_mesh *m, *z;
+    long nalloc, k, nomem = 0, other = 0;
+    size_t nchk = 0, nbad = 0;
+    for (int i = 0; i < 1500; i++) { /* a 500 m survey block under 700 m of parcels */
+        double x = urand() * 500 - 250, y = urand() * 500 - 250;
+        inb_point(&b, X + x, Y + y, gentle_z(x, y));
+    }
+    grid_parcels(&b, X - 350, Y - 350, 700, 700, 6, 6);
+    in = inb_input(&b);
+    pin = in;
+    pin.nrings = pin.nparcels = 0;
+    trs_ctx_create(&ctx);
+    trs_ctx_set_log(ctx, NULL, NULL);
+    m = build(&in, NULL, ctx);
+    z = build(&pin, NULL, ctx);
+    if (m && z) {
+        uint8_t *cov = cover_flags(z);
+        for (size_t v = 0; v < m->nv; v++) {
+            const double *p = m->xyz + 3 * v;
+            size_t kz = 0;
+            double zr = surf_z(z, p, &kz);
+            int corner = 0;
+            if (!isfinite(zr) || !cov[kz])
+                continue;
+            for (int e = 0; e < 3; e++)
+                corner |=
+                           hypot(z->xyz[3 * z->tri[3 * kz + e]] - p[0], z->xyz[3 * z->tri[3 * kz + e] + 1] - p[1]) < 1e-6;
+            if (corner)
+                continue; /* an elevation point (its own Z) */
+            nchk++; /* ring vertices inside, crossings on the points' edges (linear along them) */
+            nbad += fabs(p[2] - zr) > 1e-9;
+        }
+        free(cov);
+        CHECK_MSG(nchk > 500, "only %zu vertices inside covered triangles", nchk);
+        CHECK_MSG(nbad == 0, "%zu of %zu vertices off the points' linear interpolation", nbad, nchk);
+    }
+    tin_mesh_destroy(m);
+    tin_mesh_destroy(z);
+    trs_debug_fail_alloc_after(-1);
+    m = build(&in, NULL, ctx);
+    nalloc = trs_debug_fail_alloc_after(-1);
+    tin_mesh_destroy(m);
+    CHECK(nalloc > 10);
+    for (k = 0; k < nalloc + 2; k++) {
+        int rc;
+        m = NULL;
+        trs_debug_fail_alloc_after(k);
+        rc = tin_build(ctx, &in, NULL, NULL, &m);
+        trs_debug_fail_alloc_after(-1);
+        if (rc == TRS_ERR_NOMEM) {
+            nomem++;
+            CHECK(m == NULL);
+        } else if (rc == TRS_OK) {
+            tin_mesh_destroy(m);
+        } else {
+            other++;
+        }
+    }
+    CHECK_MSG(other == 0, "%ld failures that were not NOMEM", other);
+    CHECK(nomem >= nalloc - 1);
+    trs_ctx_destroy(ctx);
+    inb_free(&b);
+}
+
 /* A DEM-like Z source (tin_input.zfunc) with nodata: a plane of ~3 degrees
  * inside a disc, NaN outside it and in a hole; the points are its grid
  * nodes that have data (as the DEM glue passes them).  The contract: NaN
@@ -2060,6 +2139,7 @@ int main(void)
     RUN(tin_scene_dem_plane_and_alloc_walk);
     RUN(tin_fuzz_messy_layers);
     RUN(tin_points_hull_inside_parcels_no_walls);
+    RUN(tin_lean_build_z_is_the_points_interpolation_and_survives_allocation_failures);
     RUN(tin_zfunc_nan_means_no_data_and_is_filled_smoothly);
     RUN(tin_refinement_never_makes_the_terrain_worse);
     RUN(tin_shared_boundaries_stay_shared_at_any_snap);
