@@ -3108,8 +3108,10 @@ static int refinement(bld *b)
 
 /* Z of the vertices that are not elevation points (in parallel), then the
  * feet of elevation points on segments take the point's Z (data) and the
- * smooth Z outside the data (harmonic fill).  Nothing is inserted from here
- * on: the marks and vertex links go first. */
+ * smooth Z outside the data (harmonic fill).  Runs after the tags, on the
+ * corners alone (tv): the adjacency and the constraints are gone, so a
+ * lean build's second points' triangulation (zpoints_rebuild) is not
+ * beside them. */
 static int z_pass(bld *b)
 {
     cdt *c = &b->c;
@@ -3118,11 +3120,6 @@ static int z_pass(bld *b)
     if (in->ntri_in && (rc = zgrid_build(&b->zg, in->tri_xyz, in->ntri_in)))
         return rc;
     b->have_zg = in->ntri_in > 0;
-    b->flood_seed = c->vtri[0];
-    trs_mfree(c->mark);
-    trs_mfree(c->vtri);
-    c->mark = NULL;
-    c->vtri = NULL;
     if (b->lean && (rc = zpoints_rebuild(c)))
         return rc;
     {
@@ -3180,14 +3177,25 @@ static int mark_extrapolated(bld *b)
     return TRS_OK;
 }
 
-/* Tags (tag_regions); then the constraint flags, the owner sets and the
- * adjacency go (the mesh is made from tv). */
+/* Tags (tag_regions).  Nothing is inserted from here on: the marks and
+ * vertex links go first; after the tags the constraint flags, the owner
+ * sets, the adjacency and the flood's scratch (the rest is made from tv). */
 static int tags(bld *b)
 {
     cdt *c = &b->c;
-    int rc = tag_regions(c, b->in->ring_parcel, b->flood_seed, &b->tg);
-    if (rc)
+    int rc;
+    b->flood_seed = c->vtri[0];
+    trs_mfree(c->mark);
+    trs_mfree(c->vtri);
+    c->mark = NULL;
+    c->vtri = NULL;
+    if ((rc = tag_regions(c, b->in->ring_parcel, b->flood_seed, &b->tg)))
         return rc;
+    trs_mfree(b->tg.front);
+    trs_mfree(b->tg.stk);
+    trs_mfree(b->tg.tmp);
+    b->tg.front = b->tg.stk = b->tg.tmp = NULL;
+    b->tg.capfront = b->tg.capstk = b->tg.captmp = 0;
     trs_mfree(c->tc);
     trs_mfree(c->tn);
     trs_mfree(c->own_ring);
@@ -3375,9 +3383,9 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
         goto fail;
     if (b->opts.max_edge > 0 || b->opts.min_angle > 0)
         c->seconds[2] = cpu_seconds() - tr;
-    /* Z, tags, the mesh, warnings */
+    /* tags, Z, the mesh, warnings */
     tz = cpu_seconds();
-    if ((rc = z_pass(b)) || (rc = mark_extrapolated(b)) || (rc = tags(b)) || (rc = make_mesh(b)) ||
+    if ((rc = tags(b)) || (rc = z_pass(b)) || (rc = mark_extrapolated(b)) || (rc = make_mesh(b)) ||
         (rc = warn_build(b)))
         goto fail;
     c->seconds[3] = cpu_seconds() - tz;
