@@ -110,11 +110,18 @@ static void cfg_restore(cfg_save *c)
 /** R-tree nodes per multi-row INSERT of the bulk load (a few MB of SQL). */
 #define IO_TIN_RTREE_BATCH 2048
 
-typedef struct rt_box { /* 24 bytes (the writer's largest array: one per triangle) */
+typedef struct rt_box { /* a cell of a node */
     float b[4];      /* minx, maxx, miny, maxy */
     uint32_t id;     /* fid (leaves) or child node number */
-    uint32_t key;    /* Morton key of the centre */
 } rt_box;
+
+/* A leaf in the packing order: 8 bytes per triangle (the writer's one
+ * array per triangle; its box is computed again from the mesh when its
+ * node is written) */
+typedef struct rt_leaf {
+    uint32_t key;    /* Morton key of the box's centre */
+    uint32_t id;     /* fid: triangle + 1 */
+} rt_leaf;
 
 static float f_down(double d)
 {
@@ -132,11 +139,11 @@ static float f_up(double d)
     return f;
 }
 
-/* Sort @p n boxes by their 32-bit key: LSD radix sort, 4 passes of 8
+/* Sort @p n leaves by their 32-bit key: LSD radix sort, 4 passes of 8
  * bits (stable; a tenth of qsort's time at 1M boxes).  -1 on no memory. */
-static int rt_sort(rt_box *box, size_t n)
+static int rt_sort(rt_leaf *box, size_t n)
 {
-    rt_box *tmp = trs_mallocarray(n ? n : 1, sizeof *tmp), *src = box, *dst = tmp, *sw;
+    rt_leaf *tmp = trs_mallocarray(n ? n : 1, sizeof *tmp), *src = box, *dst = tmp, *sw;
     size_t cnt[256], i;
     int pass;
     if (!tmp)
@@ -254,6 +261,33 @@ static int sb_flush(GDALDatasetH ds, sqlbuf *b)
     if (b->s)
         b->s[0] = '\0';
     return r;
+}
+
+/* Triangle @p t's box in the working CRS: minx, maxx, miny, maxy. */
+static void tri_box(const trs_scene *s, size_t t, double bx[4])
+{
+    const tin_mesh *m = s->tin;
+    bx[0] = bx[2] = INFINITY;
+    bx[1] = bx[3] = -INFINITY;
+    for (int k = 0; k < 3; k++) {
+        const double *v = m->xyz + 3 * (size_t)m->tri[3 * t + k];
+        double x = v[0] + s->origin[0], y = v[1] + s->origin[1];
+        bx[0] = fmin(bx[0], x);
+        bx[1] = fmax(bx[1], x);
+        bx[2] = fmin(bx[2], y);
+        bx[3] = fmax(bx[3], y);
+    }
+}
+
+/* ... as the R-tree stores it: rounded outwards to float */
+static void tri_fbox(const trs_scene *s, size_t t, float b[4])
+{
+    double bx[4];
+    tri_box(s, t, bx);
+    b[0] = f_down(bx[0]);
+    b[1] = f_up(bx[1]);
+    b[2] = f_down(bx[2]);
+    b[3] = f_up(bx[3]);
 }
 
 /* Append "[v0,v1,...]" of @p n integers to @p b. */
@@ -446,16 +480,18 @@ static int rt_links(rt_writer *w, const int32_t *leaf_of, size_t n, const int32_
     return rc;
 }
 
-/* Write the packed tree of @p n leaf boxes (sorted in place; ids are the
- * fids 1..n) into the shadow tables of rtree @p rt whose nodes are
- * @p node_size bytes: level by level from the leaves, @p per cells a node,
- * the root (node 1) last; then the rowid and parent tables.  @p db: GDAL's
- * own SQLite connection (prepared statements), or NULL (SQL text). */
-static int rtree_load(GDALDatasetH ds, sqlite3 *db, const char *rt, rt_box *box, size_t n, size_t node_size)
+/* Write the packed tree of the @p n triangles of @p s (leaves sorted in
+ * place along their keys; ids are the fids 1..n) into the shadow tables of
+ * rtree @p rt whose nodes are @p node_size bytes: level by level from the
+ * leaves, @p per cells a node, the root (node 1) last; then the rowid and
+ * parent tables.  @p db: GDAL's own SQLite connection (prepared
+ * statements), or NULL (SQL text). */
+static int rtree_load(GDALDatasetH ds, sqlite3 *db, const char *rt, const trs_scene *s, rt_leaf *leaves, size_t n,
+                      size_t node_size)
 {
     size_t per = (node_size - 4) / 24, level_n = n, k, depth = 0, total_nodes = 0;
     int32_t next_node = 2;
-    rt_box *lvl = box, *up = NULL;
+    rt_box *lvl = NULL, *up = NULL, *cells = NULL;
     int32_t *leaf_of = trs_mallocarray(n ? n : 1, sizeof *leaf_of);
     int32_t *parent_of = NULL; /* by node number - 2 */
     rt_writer w;
@@ -463,7 +499,7 @@ static int rtree_load(GDALDatasetH ds, sqlite3 *db, const char *rt, rt_box *box,
     for (k = n; k > 1; k = (k + per - 1) / per)
         total_nodes += (k + per - 1) / per;
     if (!rc && (!leaf_of || per < 2 || !(parent_of = trs_mallocarray(total_nodes + 1, sizeof *parent_of)) ||
-                rt_sort(box, n)))
+                !(cells = trs_mallocarray(per, sizeof *cells)) || rt_sort(leaves, n)))
         rc = -1;
     while (!rc) {
         size_t groups = (level_n + per - 1) / per, g;
@@ -475,28 +511,35 @@ static int rtree_load(GDALDatasetH ds, sqlite3 *db, const char *rt, rt_box *box,
         }
         for (g = 0; g < groups && !rc; g++) {
             int32_t nodeno = is_root ? 1 : next_node++;
+            size_t a = g * per, b = TRS_MIN(level_n, a + per);
             float bb[4];
-            rt_node_fill(&w, lvl, g * per, TRS_MIN(level_n, g * per + per), is_root, depth, nodeno, bb, leaf_of,
-                         parent_of);
+            if (depth == 0) { /* the leaves' boxes, from their triangles */
+                for (size_t c = a; c < b; c++) {
+                    cells[c - a].id = leaves[c].id;
+                    tri_fbox(s, (size_t)leaves[c].id - 1, cells[c - a].b);
+                }
+                rt_node_fill(&w, cells, 0, b - a, is_root, depth, nodeno, bb, leaf_of, parent_of);
+            } else {
+                rt_node_fill(&w, lvl, a, b, is_root, depth, nodeno, bb, leaf_of, parent_of);
+            }
             rc = rt_node_put(&w, nodeno, is_root);
             if (!is_root) {
                 up[g].id = (uint32_t)nodeno;
                 memcpy(up[g].b, bb, sizeof bb);
             }
         }
-        if (lvl != box)
-            trs_mfree(lvl);
+        trs_mfree(lvl);
         lvl = up;
         if (rc || !up)
             break;
         level_n = groups;
         depth++;
     }
-    if (lvl && lvl != box)
-        trs_mfree(lvl);
+    trs_mfree(lvl);
     if (!rc)
         rc = rt_links(&w, leaf_of, n, parent_of, (size_t)next_node - 2);
     rt_writer_free(&w);
+    trs_mfree(cells);
     trs_mfree(leaf_of);
     trs_mfree(parent_of);
     return rc;
@@ -549,15 +592,9 @@ static void put_f64(unsigned char *p, double v)
     memcpy(p, &v, 8);
 }
 
-/* Leaf @p t of the R-tree: the triangle's box @p bx (minx, maxx, miny, maxy)
- * rounded outwards to float, fid t + 1; the layer's extent grows by it. */
-static void leaf_box(rt_box *boxes, double ext[4], size_t t, const double bx[4])
+/* The layer's extent grows by a triangle's box @p bx. */
+static void ext_add(double ext[4], const double bx[4])
 {
-    boxes[t].b[0] = f_down(bx[0]);
-    boxes[t].b[1] = f_up(bx[1]);
-    boxes[t].b[2] = f_down(bx[2]);
-    boxes[t].b[3] = f_up(bx[3]);
-    boxes[t].id = (uint32_t)(t + 1);
     ext[0] = fmin(ext[0], bx[0]);
     ext[1] = fmax(ext[1], bx[1]);
     ext[2] = fmin(ext[2], bx[2]);
@@ -566,7 +603,7 @@ static void leaf_box(rt_box *boxes, double ext[4], size_t t, const double bx[4])
 
 /* 0: rows written; -1: SQLite failed (message in cap), -2: no handle (use OGR) */
 static int gpkg_rows_sqlite(GDALDatasetH ds, const trs_scene *s, const char *const *ptex, const char *ground,
-                            const char *fidcol, const char *gcol, rt_box *boxes, double ext[4], tcap *cap)
+                            const char *fidcol, const char *gcol, double ext[4], tcap *cap)
 {
     const tin_mesh *m = s->tin;
     sqlite3 *db = GDALGetInternalHandle(ds, "SQLITE_HANDLE");
@@ -616,7 +653,7 @@ static int gpkg_rows_sqlite(GDALDatasetH ds, const trs_scene *s, const char *con
         }
         for (int k = 0; k < 4; k++)
             put_f64(blob + 8 + 8 * k, bx[k]);
-        leaf_box(boxes, ext, t, bx);
+        ext_add(ext, bx);
         sqlite3_bind_int64(st, 1, (sqlite3_int64)t + 1);
         sqlite3_bind_blob(st, 2, blob, (int)sizeof blob, SQLITE_STATIC);
         if (p >= 0)
@@ -677,7 +714,6 @@ typedef struct gpkg_w {
     size_t node_size;        /* its node size (bytes) */
     int ntrig;               /* the table's triggers, set aside while loading */
     char *trig_name[IO_TIN_MAX_TRIGGERS], *trig_sql[IO_TIN_MAX_TRIGGERS];
-    rt_box *boxes;           /* per triangle: its box and fid (the R-tree's leaves) */
     double ext[4];           /* the layer's extent: minx, maxx, miny, maxy */
 } gpkg_w;
 
@@ -728,14 +764,13 @@ static int gpkg_create(gpkg_w *g, const char *tmp)
 /* The R-tree while the table is empty (GDAL's CreateSpatialIndex), every
  * trigger of the table saved and dropped (the R-tree's and GDAL's feature
  * count: one UPDATE of gpkg_ogr_contents per row otherwise), the node size
- * read back; the leaf boxes allocated. */
+ * read back. */
 static int gpkg_index_begin(gpkg_w *g)
 {
     char sql[512];
     const char *gcol = OGR_L_GetGeometryColumn(g->lyr);
     OGRLayerH res;
     OGRFeatureH tf;
-    size_t nt = g->s->tin->nt;
     snprintf(g->rtname, sizeof g->rtname, "rtree_tin_%s", gcol && *gcol ? gcol : "geom");
     snprintf(sql, sizeof sql, "SELECT CreateSpatialIndex('tin', '%s')", gcol && *gcol ? gcol : "geom");
     if (sql_exec(g->ds, sql))
@@ -771,9 +806,6 @@ static int gpkg_index_begin(gpkg_w *g)
     }
     if (g->ntrig == 0 || g->node_size < 4 + 2 * 24)
         return trs_err(g->ctx, TRS_ERR_IO, "tin: '%s': the spatial index has an unexpected layout", g->path);
-    g->boxes = trs_mallocarray(nt ? nt : 1, sizeof *g->boxes);
-    if (!g->boxes)
-        return trs_err(g->ctx, TRS_ERR_NOMEM, "tin: out of memory for the spatial index of %zu triangles", nt);
     return TRS_OK;
 }
 
@@ -814,7 +846,7 @@ static int gpkg_rows_ogr(gpkg_w *g, const char *const *ptex, const char *ground,
             bx[2] = fmin(bx[2], y);
             bx[3] = fmax(bx[3], y);
         }
-        leaf_box(g->boxes, g->ext, t, bx);
+        ext_add(g->ext, bx);
         OGR_F_SetFID(f, (GIntBig)t + 1);
         if (p >= 0)
             OGR_F_SetFieldInteger64(f, ifid, (GIntBig)s->fid[p]);
@@ -843,15 +875,26 @@ static int gpkg_index_end(gpkg_w *g)
     size_t nt = g->s->tin->nt;
     double sx = ext[1] > ext[0] ? 65535.0 / (ext[1] - ext[0]) : 0.0;
     double sy = ext[3] > ext[2] ? 65535.0 / (ext[3] - ext[2]) : 0.0;
+    rt_leaf *leaves = trs_mallocarray(nt ? nt : 1, sizeof *leaves);
+    int bad;
+    if (!leaves)
+        return trs_err(g->ctx, TRS_ERR_NOMEM, "tin: out of memory for the spatial index of %zu triangles", nt);
     for (size_t t = 0; t < nt; t++) {
-        rt_box *bx = &g->boxes[t];
-        double cx = 0.5 * ((double)bx->b[0] + bx->b[1]) - ext[0];
-        double cy = 0.5 * ((double)bx->b[2] + bx->b[3]) - ext[2];
-        uint32_t qx = (uint32_t)fmin(65535.0, fmax(0.0, cx * sx));
-        uint32_t qy = (uint32_t)fmin(65535.0, fmax(0.0, cy * sy));
-        bx->key = (uint32_t)(spread16(qx) | (spread16(qy) << 1));
+        float b[4];
+        double cx, cy;
+        uint32_t qx, qy;
+        tri_fbox(g->s, t, b);
+        cx = 0.5 * ((double)b[0] + b[1]) - ext[0];
+        cy = 0.5 * ((double)b[2] + b[3]) - ext[2];
+        qx = (uint32_t)fmin(65535.0, fmax(0.0, cx * sx));
+        qy = (uint32_t)fmin(65535.0, fmax(0.0, cy * sy));
+        leaves[t].key = (uint32_t)(spread16(qx) | (spread16(qy) << 1));
+        leaves[t].id = (uint32_t)(t + 1);
     }
-    if (rtree_load(g->ds, GDALGetInternalHandle(g->ds, "SQLITE_HANDLE"), g->rtname, g->boxes, nt, g->node_size))
+    bad = rtree_load(g->ds, GDALGetInternalHandle(g->ds, "SQLITE_HANDLE"), g->rtname, g->s, leaves, nt,
+                     g->node_size);
+    trs_mfree(leaves);
+    if (bad)
         return trs_err(g->ctx, TRS_ERR_IO, "tin: '%s': cannot write the spatial index: %s", g->path,
                        g->cap.err[0] ? g->cap.err : "out of memory");
     for (int k = 0; k < g->ntrig; k++)
@@ -903,7 +946,7 @@ static int write_gpkg(trs_ctx *ctx, const trs_scene *s, const char *path, const 
     if (!rc) {
         const char *fidcol = OGR_L_GetFIDColumn(g->lyr), *gcol = OGR_L_GetGeometryColumn(g->lyr);
         int r = gpkg_rows_sqlite(g->ds, s, ptex, ground, fidcol && *fidcol ? fidcol : "fid",
-                                 gcol && *gcol ? gcol : "geom", g->boxes, g->ext, &g->cap);
+                                 gcol && *gcol ? gcol : "geom", g->ext, &g->cap);
         if (r == -1)
             rc = trs_err(ctx, TRS_ERR_IO, "tin: '%s': cannot write the triangles: %s", path, g->cap.err);
         else /* done, or the OGR fallback */
@@ -917,7 +960,6 @@ static int write_gpkg(trs_ctx *ctx, const trs_scene *s, const char *path, const 
         trs_mfree(g->trig_name[k]);
         trs_mfree(g->trig_sql[k]);
     }
-    trs_mfree(g->boxes);
     if (g->ds) {
         g->cap.err[0] = '\0';
         GDALClose(g->ds);
