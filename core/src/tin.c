@@ -208,7 +208,8 @@ typedef struct cdt {
     /* constraint owner sets: set s = {own_ring[s]} u set(own_next[s]) */
     int32_t *own_ring, *own_next;
     uint32_t nown, capown;
-    /* points-only triangulation for Z */
+    /* points-only triangulation for Z (a copy; NULL in a lean build between
+     * the ring vertices and zpoints_rebuild: points_for_z) */
     int32_t *ztv, *ztn;
     uint32_t znt, znv;
     int32_t zlast;

@@ -14,7 +14,9 @@
  * At 1M points, CGAL's constrained Delaunay triangulation (build/tools/
  * cgal_cdt_ref, where libcgal-dev is installed) on the same scene, with the
  * time and peak-memory ratios (TRS_BENCH_CGAL_ALL=1: at every size;
- * TRS_BENCH_TIN_N=n: size n alone with CGAL, no GDAL, no thread runs).
+ * TRS_BENCH_TIN_N=n: size n alone with CGAL, no GDAL, no thread runs),
+ * and the peak RSS of an idle child (what every child holds before any
+ * work: this bench's libraries and GDAL's drivers, part of our peak).
  * Timings on a shared machine are noisy: compare ratios from one run.
  * GPL-2.0-or-later. */
 #define _DEFAULT_SOURCE 1 /* wait4 */
