@@ -394,20 +394,20 @@ TRS_API int trs_scene_add_parcels_wkb(trs_ctx *ctx, trs_scene *s, const char *cr
                                               row_stride, NULL, NULL);
 }
 
-TRS_API int trs_scene_add_parcels_wkb_progress(trs_ctx *ctx, trs_scene *s, const char *crs, size_t n,
-                                               const unsigned char *const *wkb, const size_t *wkb_size,
-                                               const int64_t *fid, size_t nveg,
-                                               const char *const *veg_names, const double *areas,
-                                               size_t row_stride, trs_progress_fn progress, void *user)
+/* The row of parcel @p i's vegetation areas (@p row_stride bytes apart). */
+static const double *area_row(const double *areas, size_t row_stride, size_t i)
 {
-    const char *src = NULL;
-    size_t i, j, npts;
-    int rc;
-    int64_t *sorted;
-    double ext[4] = {INFINITY, INFINITY, -INFINITY, -INFINITY};
-    trs_progress prog;
-    if (!ctx)
-        return TRS_ERR_MISUSE;
+    return (const double *)(const void *)((const char *)areas + i * row_stride);
+}
+
+/* Arguments of trs_scene_add_parcels_wkb: handles, counts, stride,
+ * vegetation names, one geometry per parcel. */
+static int parcels_check_args(trs_ctx *ctx, const trs_scene *s, size_t n,
+                              const unsigned char *const *wkb, const size_t *wkb_size,
+                              const int64_t *fid, size_t nveg, const char *const *veg_names,
+                              const double *areas, size_t row_stride)
+{
+    size_t i, j;
     if (!s || !wkb || !wkb_size || !fid || !veg_names || !areas)
         return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_add_parcels_wkb: NULL argument");
     if (s->nparcels || s->from_mesh)
@@ -431,21 +431,30 @@ TRS_API int trs_scene_add_parcels_wkb_progress(trs_ctx *ctx, trs_scene *s, const
     for (i = 0; i < n; i++)
         if (!wkb[i] || wkb_size[i] == 0)
             return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: empty geometry", (long long)fid[i]);
-    rc = input_crs(ctx, s, crs, "parcels", &src);
-    if (rc != TRS_OK)
-        return rc;
+    return TRS_OK;
+}
 
-    /* values */
+/* Every area finite (NaN = none) and >= 0. */
+static int parcels_check_areas(trs_ctx *ctx, size_t n, const int64_t *fid, size_t nveg,
+                               const char *const *veg_names, const double *areas, size_t row_stride)
+{
+    size_t i, j;
     for (i = 0; i < n; i++) {
-        const double *row = (const double *)(const void *)((const char *)areas + i * row_stride);
+        const double *row = area_row(areas, row_stride, i);
         for (j = 0; j < nveg; j++)
             if (isinf(row[j]) || row[j] < 0)
                 return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: field '%s' has %s area %g",
                                (long long)fid[i], veg_names[j], isinf(row[j]) ? "an infinite" : "a negative",
                                row[j]);
     }
-    /* unique fids */
-    sorted = trs_mallocarray(n, sizeof *sorted);
+    return TRS_OK;
+}
+
+/* No fid twice. */
+static int parcels_check_unique_fids(trs_ctx *ctx, size_t n, const int64_t *fid)
+{
+    int64_t *sorted = trs_mallocarray(n, sizeof *sorted);
+    size_t i;
     if (!sorted)
         return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_add_parcels_wkb: out of memory");
     memcpy(sorted, fid, n * sizeof *sorted);
@@ -457,21 +466,39 @@ TRS_API int trs_scene_add_parcels_wkb_progress(trs_ctx *ctx, trs_scene *s, const
             return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld appears twice", d);
         }
     trs_mfree(sorted);
+    return TRS_OK;
+}
 
+/* Copies the fids, the vegetation names and the area table into the scene
+ * (TRS_ERR_NOMEM without a message; parcels_drop frees a partial copy). */
+static int parcels_copy_attributes(trs_scene *s, size_t n, const int64_t *fid, size_t nveg,
+                                   const char *const *veg_names, const double *areas, size_t row_stride)
+{
+    size_t i, j;
     s->fid = trs_mallocarray(n, sizeof *s->fid);
     s->areas = trs_mallocarray(n * nveg, sizeof *s->areas);
     s->veg_names = trs_calloc(nveg, sizeof *s->veg_names);
     if (!s->fid || !s->areas || !s->veg_names)
-        goto nomem;
+        return TRS_ERR_NOMEM;
     s->nveg = nveg;
     for (j = 0; j < nveg; j++)
         if (!(s->veg_names[j] = trs_strdup(veg_names[j])))
-            goto nomem;
+            return TRS_ERR_NOMEM;
     for (i = 0; i < n; i++) {
-        const double *row = (const double *)(const void *)((const char *)areas + i * row_stride);
         s->fid[i] = fid[i];
-        memcpy(s->areas + i * nveg, row, nveg * sizeof(double));
+        memcpy(s->areas + i * nveg, area_row(areas, row_stride, i), nveg * sizeof(double));
     }
+    return TRS_OK;
+}
+
+/* Every parcel's WKB into the scene's rings, one progress step each. */
+static int parcels_parse_geometries(trs_ctx *ctx, trs_scene *s, size_t n, const unsigned char *const *wkb,
+                                    const size_t *wkb_size, const int64_t *fid, trs_progress_fn progress,
+                                    void *user)
+{
+    trs_progress prog;
+    size_t i;
+    int rc;
     trs_progress_init(&prog, progress, user);
     for (i = 0; i < n; i++) {
         trs_progress sub = trs_progress_sub(&prog, (double)i / (double)n, (double)(i + 1) / (double)n);
@@ -479,33 +506,39 @@ TRS_API int trs_scene_add_parcels_wkb_progress(trs_ctx *ctx, trs_scene *s, const
         if (rc == TRS_OK)
             rc = scene_parse_wkb(ctx, s, (int32_t)i, fid[i], wkb[i], wkb_size[i], progress ? &sub : NULL);
         if (rc != TRS_OK)
-            goto fail;
+            return rc;
     }
-    npts = s->ring_off[s->nrings];
+    return TRS_OK;
+}
 
-    /* working CRS */
-    rc = choose_working_crs(ctx, s, src, npts);
-    if (rc == TRS_ERR_NOMEM)
-        goto nomem;
+/* The rings' npts vertices from @p src into the working CRS, Z scaled, each
+ * within the limits (range_problem). */
+static int parcels_to_working(trs_ctx *ctx, trs_scene *s, const char *src, size_t npts)
+{
+    size_t i, j;
+    int rc = to_working(ctx, s, src, npts, s->ring_xy, 2, "parcels");
     if (rc != TRS_OK)
-        goto fail;
-    s->have_crs = 1;
-    rc = to_working(ctx, s, src, npts, s->ring_xy, 2, "parcels");
-    if (rc != TRS_OK)
-        goto fail;
+        return rc;
     for (i = 0; i < npts; i++)
         if (!isnan(s->ring_z[i]))
             s->ring_z[i] *= s->opts.z_scale;
     for (j = 0; j < s->nrings; j++)
         for (i = s->ring_off[j]; i < s->ring_off[j + 1]; i++) {
             const char *why = range_problem(s->ring_xy[2 * i], s->ring_xy[2 * i + 1], s->ring_z[i]);
-            if (*why) {
-                rc = trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: vertex (%.10g, %.10g, Z %g): %s",
-                             (long long)s->fid[s->ring_parcel[j]], s->ring_xy[2 * i], s->ring_xy[2 * i + 1],
-                             s->ring_z[i], why);
-                goto fail;
-            }
+            if (*why)
+                return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: vertex (%.10g, %.10g, Z %g): %s",
+                               (long long)s->fid[s->ring_parcel[j]], s->ring_xy[2 * i], s->ring_xy[2 * i + 1],
+                               s->ring_z[i], why);
         }
+    return TRS_OK;
+}
+
+/* The parcels' extent and the local origin (its centre, rounded to the
+ * metre); the rings made relative to it. */
+static void parcels_set_origin(trs_scene *s, size_t npts)
+{
+    double ext[4] = {INFINITY, INFINITY, -INFINITY, -INFINITY};
+    size_t i;
     for (i = 0; i < npts; i++) {
         ext[0] = fmin(ext[0], s->ring_xy[2 * i]);
         ext[1] = fmin(ext[1], s->ring_xy[2 * i + 1]);
@@ -513,7 +546,6 @@ TRS_API int trs_scene_add_parcels_wkb_progress(trs_ctx *ctx, trs_scene *s, const
         ext[3] = fmax(ext[3], s->ring_xy[2 * i + 1]);
     }
     memcpy(s->pextent, ext, sizeof ext);
-    /* local origin: centre of the parcels' extent, rounded to the metre */
     s->origin[0] = floor(0.5 * (ext[0] + ext[2]) + 0.5);
     s->origin[1] = floor(0.5 * (ext[1] + ext[3]) + 0.5);
     s->origin[2] = 0;
@@ -521,13 +553,12 @@ TRS_API int trs_scene_add_parcels_wkb_progress(trs_ctx *ctx, trs_scene *s, const
         s->ring_xy[2 * i] -= s->origin[0];
         s->ring_xy[2 * i + 1] -= s->origin[1];
     }
-    s->nparcels = n;
-    scene_drop_derived(s, 0);
-    return TRS_OK;
-nomem:
-    rc = trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_add_parcels_wkb: out of memory");
-fail:
-    /* leave the scene as it was: no parcels */
+}
+
+/* Leaves the scene as it was before a failed add: no parcels. */
+static void parcels_drop(trs_scene *s, size_t nveg)
+{
+    size_t j;
     trs_mfree(s->fid);
     trs_mfree(s->areas);
     if (s->veg_names)
@@ -545,7 +576,54 @@ fail:
     s->nveg = 0;
     s->nrings = 0;
     s->nparts = 0;
-    return rc;
+}
+
+TRS_API int trs_scene_add_parcels_wkb_progress(trs_ctx *ctx, trs_scene *s, const char *crs, size_t n,
+                                               const unsigned char *const *wkb, const size_t *wkb_size,
+                                               const int64_t *fid, size_t nveg,
+                                               const char *const *veg_names, const double *areas,
+                                               size_t row_stride, trs_progress_fn progress, void *user)
+{
+    const char *src = NULL;
+    size_t npts;
+    int rc;
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    /* the arguments, then the values, before the scene changes */
+    rc = parcels_check_args(ctx, s, n, wkb, wkb_size, fid, nveg, veg_names, areas, row_stride);
+    if (rc == TRS_OK)
+        rc = input_crs(ctx, s, crs, "parcels", &src);
+    if (rc == TRS_OK)
+        rc = parcels_check_areas(ctx, n, fid, nveg, veg_names, areas, row_stride);
+    if (rc == TRS_OK)
+        rc = parcels_check_unique_fids(ctx, n, fid);
+    if (rc != TRS_OK)
+        return rc;
+
+    /* attributes, rings, working CRS, local origin */
+    rc = parcels_copy_attributes(s, n, fid, nveg, veg_names, areas, row_stride);
+    if (rc == TRS_ERR_NOMEM)
+        rc = trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_add_parcels_wkb: out of memory");
+    if (rc == TRS_OK)
+        rc = parcels_parse_geometries(ctx, s, n, wkb, wkb_size, fid, progress, user);
+    npts = rc == TRS_OK ? s->ring_off[s->nrings] : 0;
+    if (rc == TRS_OK) {
+        rc = choose_working_crs(ctx, s, src, npts);
+        if (rc == TRS_ERR_NOMEM)
+            rc = trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_add_parcels_wkb: out of memory");
+    }
+    if (rc == TRS_OK) {
+        s->have_crs = 1;
+        rc = parcels_to_working(ctx, s, src, npts);
+    }
+    if (rc != TRS_OK) {
+        parcels_drop(s, nveg);
+        return rc;
+    }
+    parcels_set_origin(s, npts);
+    s->nparcels = n;
+    scene_drop_derived(s, 0);
+    return TRS_OK;
 }
 
 /* Copies n xyz points (byte stride) into a new array, transformed into the
