@@ -525,39 +525,6 @@ TRS_API const uint8_t *trs_compare_triangle_steep(const trs_compare *c, size_t *
     return c->tri_steep;
 }
 
-/* ---- helpers for C front ends ---------------------------------------------- */
-
-TRS_API void *trs_alloc_array(size_t count, size_t size)
-{
-    return trs_mallocarray(count, size);
-}
-
-TRS_API void *trs_alloc_zero(size_t count, size_t size)
-{
-    return trs_calloc(count, size);
-}
-
-TRS_API int trs_image_read(trs_ctx *ctx, const char *path, int *w, int *h, uint8_t **rgba)
-{
-    trs_image img;
-    int rc;
-    if (!ctx)
-        return TRS_ERR_MISUSE;
-    if (rgba)
-        *rgba = NULL;
-    if (!path || !w || !h || !rgba)
-        return trs_err(ctx, TRS_ERR_MISUSE, "trs_image_read: NULL path or out");
-    memset(&img, 0, sizeof img);
-    if ((rc = io_image_read(ctx, path, &img)) != TRS_OK)
-        return rc;
-    *w = img.w;
-    *h = img.h;
-    *rgba = img.rgba;
-    img.rgba = NULL;
-    trs_image_clear(&img);
-    return TRS_OK;
-}
-
 /* ---- synthetic surfaces and the similarity fit (compare_synth.c) ------------ */
 
 TRS_API const char *trs_synth_name(size_t i)

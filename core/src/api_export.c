@@ -7,7 +7,6 @@
 #include "export.h"
 #include "io.h"
 #include "io_out.h"
-#include "io_vector.h"
 #include "scene.h"
 #include "select.h"
 #include "texture.h"
@@ -90,11 +89,6 @@ TRS_API void trs_export_opts_init(trs_export_opts *o)
     o->comment = NULL;
     o->web_assets = NULL;
     o->camera_aspect = EXP_DEFAULT_ASPECT;
-}
-
-TRS_API double trs_clock_seconds(void)
-{
-    return trs_now_seconds();
 }
 
 /* ---- buffers -------------------------------------------------------------- */
@@ -687,32 +681,4 @@ TRS_API int trs_scene_export(trs_ctx *ctx, const trs_scene *scene, const char *p
         rc = trs_progress_report(ctx, &prog, 1.0, "export");
     exp_scene_free(&e);
     return rc;
-}
-
-TRS_API int trs_scene_read_parcel_numbers(trs_ctx *ctx, const trs_scene *scene, const char *spec,
-                                          const char *field, double *out)
-{
-    io_parcels ip;
-    size_t k, j;
-    int rc;
-    if (!ctx)
-        return TRS_ERR_MISUSE;
-    if (!scene || !spec || !field || !out)
-        return trs_err(ctx, TRS_ERR_MISUSE, "reading a parcel field: NULL argument");
-    memset(&ip, 0, sizeof ip);
-    rc = io_vector_read_parcel_azimuths(ctx, spec, field, &ip);
-    if (rc) {
-        io_parcels_free(&ip);
-        return rc;
-    }
-    for (k = 0; k < scene->nparcels; k++) {
-        out[k] = NAN;
-        for (j = 0; j < ip.n; j++)
-            if (ip.fid[j] == scene->fid[k]) {
-                out[k] = ip.areas[j];
-                break;
-            }
-    }
-    io_parcels_free(&ip);
-    return TRS_OK;
 }

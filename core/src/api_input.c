@@ -1,13 +1,12 @@
-/* api_input.c - public entry points of the file edge: reading the parcel
- * layer, the elevation source and the texture table from a path, the
- * all-or-nothing field write-back, and image / GeoTIFF writing.  Argument
- * validation lives here; the work is in io_vector.c, io_raster.c and
- * io_image.cpp, and the data go into the scene through the same public
- * calls an in-memory front end uses (trs_scene_add_*), so a file and a
- * QGIS layer are held to one set of rules.  GPL-2.0-or-later. */
+/* api_input.c - the inputs stage's file edge: reading the parcel layer,
+ * the elevation source and the texture table from a path, a number per
+ * parcel from a layer field, the all-or-nothing field write-back, and
+ * reading an image (the writers and the safe output files are
+ * api_output.c's).  Argument validation lives here; the work is in
+ * io_vector.c and io_image.cpp, and the data go into the scene through
+ * the same public calls an in-memory front end uses (trs_scene_add_*), so
+ * a file and a QGIS layer are held to one set of rules.  GPL-2.0-or-later. */
 #include "io.h"
-#include "io_out.h"
-#include "io_raster.h"
 #include "io_vector.h"
 #include "scene.h"
 #include "textable.h"
@@ -327,105 +326,55 @@ TRS_API int trs_layer_write_field(trs_ctx *ctx, const char *spec, const char *fi
                                  str, num, used_name, used_size, method);
 }
 
-/* ---- safe output files ----------------------------------------------------- */
+/* ---- a number per parcel from a layer field ------------------------------ */
 
-struct trs_output {
-    io_out o;
-};
-
-TRS_API int trs_output_begin(trs_ctx *ctx, const char *path, trs_output **out)
+TRS_API int trs_scene_read_parcel_numbers(trs_ctx *ctx, const trs_scene *scene, const char *spec,
+                                          const char *field, double *out)
 {
-    trs_output *o;
+    io_parcels ip;
+    size_t k, j;
     int rc;
-    if (out)
-        *out = NULL;
-    if (!ctx || !path || !out)
-        return trs_err(ctx, TRS_ERR_MISUSE, "trs_output_begin: NULL argument");
-    if (!(o = trs_calloc(1, sizeof *o)))
-        return trs_err(ctx, TRS_ERR_NOMEM, "output '%s': out of memory", path);
-    if ((rc = io_out_begin(ctx, "output", path, NULL, 0, &o->o)) != TRS_OK) {
-        trs_mfree(o);
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (!scene || !spec || !field || !out)
+        return trs_err(ctx, TRS_ERR_MISUSE, "reading a parcel field: NULL argument");
+    memset(&ip, 0, sizeof ip);
+    rc = io_vector_read_parcel_azimuths(ctx, spec, field, &ip);
+    if (rc) {
+        io_parcels_free(&ip);
         return rc;
     }
-    *out = o;
+    for (k = 0; k < scene->nparcels; k++) {
+        out[k] = NAN;
+        for (j = 0; j < ip.n; j++)
+            if (ip.fid[j] == scene->fid[k]) {
+                out[k] = ip.areas[j];
+                break;
+            }
+    }
+    io_parcels_free(&ip);
     return TRS_OK;
 }
 
-TRS_API const char *trs_output_tmp_path(const trs_output *o)
-{
-    return o ? o->o.tmp : NULL;
-}
+/* ---- images --------------------------------------------------------------- */
 
-TRS_API int trs_output_commit(trs_ctx *ctx, trs_output *o)
+TRS_API int trs_image_read(trs_ctx *ctx, const char *path, int *w, int *h, uint8_t **rgba)
 {
+    trs_image img;
     int rc;
-    if (!ctx || !o) {
-        trs_output_abort(o);
-        return trs_err(ctx, TRS_ERR_MISUSE, "trs_output_commit: NULL argument");
-    }
-    rc = io_out_commit(ctx, &o->o, -1);
-    trs_mfree(o);
-    return rc;
-}
-
-TRS_API void trs_output_abort(trs_output *o)
-{
-    if (!o)
-        return;
-    io_out_abort(&o->o);
-    trs_mfree(o);
-}
-
-TRS_API int trs_output_collides(trs_ctx *ctx, const char *output, const char *input_spec)
-{
-    char *path = NULL, *layer = NULL;
-    int hit;
-    if (!ctx || !output || !input_spec || io_vector_split_spec(ctx, input_spec, &path, &layer) != TRS_OK)
-        return 0;
-    hit = io_out_collides(output, path) != 0;
-    trs_mfree(path);
-    trs_mfree(layer);
-    return hit;
-}
-
-TRS_API int trs_same_file(const char *a, const char *b)
-{
-    return a && b && io_out_same_file(a, b) != 0;
-}
-
-static int check_pixels(trs_ctx *ctx, const char *fn, const char *path, int w, int h, int channels,
-                        const uint8_t *px, size_t row_stride)
-{
-    if (!ctx || !path || !px)
-        return trs_err(ctx, TRS_ERR_MISUSE, "%s: NULL argument", fn);
-    if (w < 1 || h < 1 || (channels != 1 && channels != 3 && channels != 4))
-        return trs_err(ctx, TRS_ERR_MISUSE, "%s: '%s': %d x %d pixels of %d channels (need >= 1 x 1 of 1, 3 or 4)",
-                       fn, path, w, h, channels);
-    if (row_stride && row_stride < (size_t)w * (size_t)channels)
-        return trs_err(ctx, TRS_ERR_MISUSE, "%s: '%s': row stride %zu < %d x %d bytes", fn, path,
-                       row_stride, w, channels);
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (rgba)
+        *rgba = NULL;
+    if (!path || !w || !h || !rgba)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_image_read: NULL path or out");
+    memset(&img, 0, sizeof img);
+    if ((rc = io_image_read(ctx, path, &img)) != TRS_OK)
+        return rc;
+    *w = img.w;
+    *h = img.h;
+    *rgba = img.rgba;
+    img.rgba = NULL;
+    trs_image_clear(&img);
     return TRS_OK;
-}
-
-TRS_API int trs_image_write(trs_ctx *ctx, const char *path, int w, int h, int channels,
-                            const uint8_t *px, size_t row_stride)
-{
-    int rc = check_pixels(ctx, "trs_image_write", path, w, h, channels, px, row_stride);
-    if (rc != TRS_OK)
-        return rc;
-    return io_raster_save_image(ctx, path, w, h, channels, px,
-                          row_stride ? row_stride : (size_t)w * (size_t)channels);
-}
-
-TRS_API int trs_image_write_geotiff(trs_ctx *ctx, const char *path, int w, int h, int channels,
-                                    const uint8_t *px, size_t row_stride, const double gt[6],
-                                    const char *crs)
-{
-    int rc = check_pixels(ctx, "trs_image_write_geotiff", path, w, h, channels, px, row_stride);
-    if (rc != TRS_OK)
-        return rc;
-    if (!gt)
-        return trs_err(ctx, TRS_ERR_MISUSE, "trs_image_write_geotiff: NULL geotransform");
-    return io_raster_write_geotiff(ctx, path, w, h, channels, px,
-                                   row_stride ? row_stride : (size_t)w * (size_t)channels, gt, crs);
 }

@@ -17,7 +17,7 @@
  *     TRS_CRS_MAX_SCALE_ERROR; geographic, feet or distorting -> UTM of the
  *     data's centre; --crs overrides but must be within the same error;
  *     missing CRS is an error unless --assume-crs) is applied by the scene
- *     (api.c) with these answers.
+ *     (api_scene.c) with these answers.
  *   - Messages name the CRS and the cause, never a function of this file.
  *   - Axis order is always x = east / longitude, y = north / latitude
  *     (proj_normalize_for_visualization), whatever the authority says.

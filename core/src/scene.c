@@ -1,6 +1,7 @@
 /* scene.c - scene storage: WKB parsing into rings, ring validation,
  * derived-stage bookkeeping, texture loading, destruction.
- * Public argument validation is in api.c.  GPL-2.0-or-later. */
+ * Public argument validation is in the api_<stage>.c files (api_scene.c for
+ * the inputs).  GPL-2.0-or-later. */
 #include "scene.h"
 #include "flatten.h"
 #include "io.h"

@@ -1,5 +1,5 @@
 /* scene.h - the private layout of trs_scene, shared by the modules that
- * fill it (api.c/scene.c inputs, select.c, tin.c glue, flatten.c glue,
+ * fill it (api_scene.c/scene.c inputs, select.c, tin.c glue, flatten.c glue,
  * render glue).  GPL-2.0-or-later. */
 #ifndef TRS_SCENE_H
 #define TRS_SCENE_H
