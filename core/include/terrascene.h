@@ -1067,6 +1067,26 @@ TRS_API int trs_scene_render_prepared(trs_ctx *ctx, const trs_scene *scene, cons
                                       const trs_render_opts *opts, const trs_render_buffers *bufs,
                                       trs_render_stats *stats, trs_progress_fn progress, void *user);
 
+/* ---- preparing for one set of render options (split block) ---- */
+
+/** Prepare the scene for exactly what @p opts needs (the exaggeration's
+ *  BVH, the mapping's shading records, its textures and mipmaps, outlines,
+ *  stretch): what trs_scene_render does lazily before it renders, so that
+ *  trs_scene_prepare_render_opts + trs_scene_render_prepared with the same
+ *  @p opts gives trs_scene_render's image.  Nothing is rebuilt that is
+ *  already prepared.  Writes the scene: one thread, while no render of it
+ *  runs; the renders that follow (const) may run from several threads.
+ *  The Python bindings' Scene.render takes this path.
+ *  @param opts      in: the render options (validated as by trs_scene_render;
+ *                   the image size and window are checked, not used).
+ *  @param build_ms  optional out: milliseconds spent building (0 when
+ *                   everything was prepared already; trs_render_stats'
+ *                   build_ms of the lazy path).
+ *  @return TRS_OK, TRS_ERR_MISUSE (bad options, no TIN), TRS_ERR_IO (a
+ *  texture image), TRS_ERR_NOMEM.  Since 0.2. */
+TRS_API int trs_scene_prepare_render_opts(trs_ctx *ctx, trs_scene *scene, const trs_render_opts *opts,
+                                          double *build_ms);
+
 /* ======================================================================
  * Stage runner
  * ==================================================================== */

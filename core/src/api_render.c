@@ -573,6 +573,30 @@ TRS_API int trs_scene_prepare_render(trs_ctx *ctx, trs_scene *scene, int method)
     return TRS_OK;
 }
 
+/* ---- preparing for one set of render options (split block) ---- */
+
+TRS_API int trs_scene_prepare_render_opts(trs_ctx *ctx, trs_scene *scene, const trs_render_opts *opts,
+                                          double *build_ms)
+{
+    trs_render_buffers none;
+    double ms = 0;
+    int r;
+    if (build_ms)
+        *build_ms = 0;
+    if (!ctx || !scene || !opts)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_prepare_render_opts: NULL argument");
+    memset(&none, 0, sizeof none);
+    if ((r = check_opts(ctx, opts, &none)) != TRS_OK)
+        return r;
+    if (!scene->tin)
+        return trs_err(ctx, TRS_ERR_MISUSE,
+                       "trs_scene_prepare_render_opts: build the TIN first (trs_scene_build_tin)");
+    r = scene_render_prepare(ctx, scene, opts->exaggeration, opts, &ms);
+    if (build_ms)
+        *build_ms = ms;
+    return r;
+}
+
 TRS_API int trs_scene_create_from_mesh(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt,
                                        const int32_t *tris, const double *uv, trs_scene **out)
 {

@@ -512,6 +512,37 @@ TEST(render_prepared_const_from_threads)
         CHECK(!memcmp(jobs[i].b.fid, ref.fid, 8 * n));
         bufs_free(&jobs[i].b);
     }
+    /* prepared for other options by trs_scene_prepare_render_opts (the
+     * bindings' Scene.render path): then the const render from threads is
+     * trs_scene_render's image with those options, and nothing is left to
+     * build (neither for a second prepare nor for trs_scene_render) */
+    {
+        double ms = -1;
+        trs_render_stats st;
+        CHECK_EQ_INT(trs_scene_prepare_render_opts(ctx, s, NULL, &ms), TRS_ERR_MISUSE);
+        CHECK_EQ_INT(trs_scene_prepare_render_opts(ctx, s, &oe, &ms), TRS_OK);
+        CHECK(ms > 0); /* the BVH for exaggeration 2 */
+        CHECK_EQ_INT(trs_scene_prepare_render_opts(ctx, s, &oe, &ms), TRS_OK);
+        CHECK(ms == 0);
+        for (i = 0; i < 3; i++) {
+            jobs[i].o = &oe;
+            jobs[i].rc = -1;
+            bufs_alloc(&jobs[i].b, W, H);
+            CHECK(pthread_create(&th[i], NULL, prepared_thread, &jobs[i]) == 0);
+        }
+        for (i = 0; i < 3; i++)
+            pthread_join(th[i], NULL);
+        CHECK_EQ_INT(trs_scene_render(ctx, s, &cam, &oe, &ref, &st, NULL, NULL), TRS_OK);
+        CHECK(st.build_ms == 0);
+        for (i = 0; i < 3; i++) {
+            CHECK_EQ_INT(jobs[i].rc, TRS_OK);
+            CHECK(!memcmp(jobs[i].b.rgba, ref.rgba, 4 * n));
+            CHECK(!memcmp(jobs[i].b.depth, ref.depth, 4 * n));
+            CHECK(!memcmp(jobs[i].b.tri, ref.tri, 4 * n));
+            CHECK(!memcmp(jobs[i].b.fid, ref.fid, 8 * n));
+            bufs_free(&jobs[i].b);
+        }
+    }
     bufs_free(&ref);
     trs_scene_destroy(s);
     trs_scene_destroy(s2);

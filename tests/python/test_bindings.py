@@ -672,6 +672,83 @@ def test_prepared_render_from_threads_equals_render(built):
         assert np.array_equal(r.fid, ref.fid)
 
 
+def _lazy_render(scene, monkeypatch, *args, **kw):
+    """Scene.render through the library's lazy, non-const trs_scene_render
+    (the bindings' path for a library without trs_scene_prepare_render_opts):
+    the reference the explicit prepare + const render must equal."""
+    real_has = _lib.has
+    with monkeypatch.context() as m:
+        m.setattr(_lib, "has", lambda n: n != "trs_scene_prepare_render_opts" and real_has(n))
+        return scene.render(*args, **kw)
+
+
+def _timing_free(stats):
+    return {k: v for k, v in stats.__dict__.items() if not k.endswith("_ms") and not k.endswith("_s")}
+
+
+@needs("trs_scene_render_prepared", "trs_scene_prepare_render_opts")
+def test_scene_render_is_an_explicit_prepare_then_the_const_render(built, monkeypatch):
+    """Scene.render prepares explicitly (trs_scene_prepare_render_opts) only
+    when the scene is not prepared for the options, then renders through the
+    const trs_scene_render_prepared: its buffers and statistics are those of
+    the lazy trs_scene_render; after the prepare, renders from four threads
+    at once call no function that writes the scene (no trs_scene_render, no
+    prepare) and are bit-identical to a one-thread render."""
+    opts = dict(width=96, height=60, spp=4, exaggeration=1.7, outlines=1)
+    cam = built.camera_default(96 / 60)
+    # not prepared for exaggeration 1.7: the explicit prepare builds it
+    first = built.render(cam, **opts)
+    assert first.stats.build_ms > 0
+    lazy = _lazy_render(built, monkeypatch, cam, **opts)
+    assert lazy.stats.build_ms == 0   # nothing left for trs_scene_render to build
+    for name in ("rgba", "depth", "fid", "tri"):
+        assert np.array_equal(getattr(first, name), getattr(lazy, name)), name
+    assert _timing_free(first.stats) == _timing_free(lazy.stats)
+    assert built.prepare_render_for(**opts) == 0.0   # nothing to build any more
+
+    # which library functions each thread calls, by name (the real calls run)
+    L = _lib.lib()
+    real_get = L._get
+    seen = []
+
+    def spy(name):
+        f = real_get(name)
+
+        def called(*args):
+            seen.append((threading.current_thread().name, name))
+            return f(*args)
+        return called
+
+    monkeypatch.setattr(L, "_get", spy)
+    out = [None] * 4
+
+    def work(i):
+        out[i] = built.render(cam, **opts)
+
+    ths = [threading.Thread(target=work, args=(i,), name="render-%d" % i) for i in range(4)]
+    for t in ths:
+        t.start()
+    for t in ths:
+        t.join(120)
+    names = {n for th, n in seen if th.startswith("render-")}
+    assert "trs_scene_render_prepared" in names
+    assert not names & {"trs_scene_render", "trs_scene_prepare_render_opts",
+                        "trs_scene_prepare_render"}, names
+    for r in out:
+        assert r is not None
+        for name in ("rgba", "depth", "fid", "tri"):
+            assert np.array_equal(getattr(r, name), getattr(first, name)), name
+        assert r.stats.build_ms == 0
+
+
+@needs("trs_scene_prepare_render_opts")
+def test_prepare_render_for_refuses_bad_options_and_a_scene_without_tin(scene):
+    with pytest.raises(ts.MisuseError, match="build the TIN first"):
+        scene.prepare_render_for(width=32, height=20)
+    with pytest.raises(ts.MisuseError, match="build the TIN first"):
+        scene.render(width=32, height=20)
+
+
 def test_uv_and_distortion_views(built):
     tin = built.tin()
     for m in ("flatten", "projection"):

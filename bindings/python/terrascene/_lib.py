@@ -570,6 +570,10 @@ FUNCTIONS = {
     "trs_scene_render_prepared": (c_int, [c_ctx_p, c_scene_p, _P(trs_camera), _P(trs_render_opts),
                                           _P(trs_render_buffers), _P(trs_render_stats), PROGRESS_FN,
                                           c_void_p]),
+    # split block: preparing for one set of render options (Scene.render's
+    # explicit prepare before the const render)
+    "trs_scene_prepare_render_opts": (c_int, [c_ctx_p, c_scene_p, _P(trs_render_opts),
+                                              POINTER(c_double)]),
 }
 
 

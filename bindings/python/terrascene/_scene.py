@@ -1068,9 +1068,50 @@ class Scene:
         """Build what rendering needs so that renders may run in parallel."""
         call("trs_scene_prepare_render", self.handle, _enum(method, METHODS, "mapping method"))
 
+    def _prepare_render_opts(self, o):
+        ms = c_double(0.0)
+        call("trs_scene_prepare_render_opts", self.handle, byref(o), byref(ms))
+        return ms.value
+
+    def prepare_render_for(self, options=None, **fields):
+        """Prepare the scene for exactly these render options
+        (``trs_scene_prepare_render_opts``): the exaggeration's BVH, the
+        mapping's shading, its textures, outlines, stretch; what
+        :meth:`render` would otherwise prepare on its first call with them.
+
+        Writes the scene: call it from one thread while no render of the
+        scene runs; the renders with these options that follow only read
+        it (``trs_scene_render_prepared``) and may run from several threads.
+
+        Parameters
+        ----------
+        options : RenderOptions, optional
+        **fields
+            RenderOptions fields (method, shade, outlines, exaggeration, ...).
+
+        Returns
+        -------
+        float
+            Milliseconds spent building (0.0 when all was prepared).
+
+        Examples
+        --------
+        >>> scene.prepare_render_for(width=320, height=200, exaggeration=2.0)  # doctest: +SKIP
+        """
+        o = options.replace(**fields) if options is not None else RenderOptions(**fields)
+        return self._prepare_render_opts(o)
+
     def render(self, camera=None, options=None, *, rgba=None, depth=None, fid=None, tri=None,
                buffers=("rgba", "depth", "fid", "tri"), progress=None, prepared=False, **fields):
-        """Render the scene into numpy buffers (``trs_scene_render``).
+        """Render the scene into numpy buffers: the const render of a
+        prepared scene (``trs_scene_render_prepared``), preceded by the
+        explicit prepare (``trs_scene_prepare_render_opts``, as
+        :meth:`prepare_render_for`) only when the scene is not yet prepared
+        for these options; the image, buffers and statistics are
+        ``trs_scene_render``'s.  Once prepared for the options (by
+        :meth:`prepare_render_for`, :meth:`prepare_render` or an earlier
+        render with them), a render only reads the scene: renders from
+        several threads at once are safe.
 
         Parameters
         ----------
@@ -1088,9 +1129,9 @@ class Scene:
             Return False to cancel (raises :class:`CancelledError`); safe
             from a worker thread.
         prepared : bool
-            Render through ``trs_scene_render_prepared``: the scene is only
-            read (safe from several threads at once) and must have been
-            prepared for these options (:meth:`prepare_render` or an
+            Only the const ``trs_scene_render_prepared``, never a prepare:
+            the scene must have been prepared for these options
+            (:meth:`prepare_render_for`, :meth:`prepare_render` or an
             earlier render); else :class:`MisuseError` names what is missing.
         **fields
             RenderOptions fields (width, height, spp, method, preview, ...).
@@ -1150,8 +1191,20 @@ class Scene:
                 raise ValueError("%s: expected a C-contiguous array" % name)
             setattr(b, name, _ptr(arr, ct))
         st = _lib.trs_render_stats()
-        Progress(progress).call("trs_scene_render_prepared" if prepared else "trs_scene_render",
-                                self.handle, byref(camera), byref(o), byref(b), byref(st))
+        args = (self.handle, byref(camera), byref(o), byref(b), byref(st))
+        if prepared:
+            Progress(progress).call("trs_scene_render_prepared", *args)
+        elif not _lib.has("trs_scene_prepare_render_opts"):   # a library older than 0.2
+            Progress(progress).call("trs_scene_render", *args)
+        else:
+            # the const render when the scene is prepared for these options
+            # (it only reads the scene); else the explicit prepare, then it
+            try:
+                Progress(progress).call("trs_scene_render_prepared", *args)
+            except MisuseError:
+                build_ms = self._prepare_render_opts(o)
+                Progress(progress).call("trs_scene_render_prepared", *args)
+                st.build_ms = build_ms
         return RenderResult(rgba, depth, fid, tri, RenderStats(st), camera, o)
 
 
