@@ -19,6 +19,11 @@
  * GDAL errors are captured with a temporary thread-local error handler
  * (CPLPushErrorHandlerEx) for the duration of each call and appended to the
  * context's message as ": GDAL: <text>".  Nothing is printed.
+ *
+ * Every reader and the write-back reach their source through one helper,
+ * ogr_src: src_locate (PATH[:LAYER], must exist), src_open (capture GDAL's
+ * errors, open, pick the layer), src_close (on every path); each then
+ * reads in phases (layer type, fields, features, CRS) of its own.
  */
 #include "io_vector.h"
 #include "io_out.h"
@@ -477,6 +482,113 @@ static int have_geos(void)
     return OGRGetGEOSVersion(&a, &b, &c) ? 1 : 0;
 }
 
+/* ---- one OGR source: PATH[:LAYER] located, opened, its layer picked, closed ---- */
+
+/* A vector source being read or checked: the names messages use (r), the
+ * GDAL error capture, the dataset and its chosen layer.  src_locate, then
+ * src_open (or the steps it is made of), then src_close on every path. */
+typedef struct ogr_src {
+    gdal_cap cap;
+    src_ref r;       /* what, path, layer: "<what> '<path>' layer '<layer>'" */
+    char *path;      /* PATH of PATH[:LAYER], owned (src_take hands it on) */
+    char *layer_arg; /* LAYER of PATH[:LAYER], NULL when none; owned */
+    char *layer;     /* the chosen layer's name once picked (r.layer), owned */
+    GDALDatasetH ds;
+    OGRLayerH lyr;
+    int capturing;   /* GDAL errors are captured (cap_begin): src_close ends it */
+} ogr_src;
+
+/* Splits @p spec into PATH[:LAYER] (io_vector_split_spec's rules) and
+ * checks that the path exists; messages name @p what. */
+static int src_locate(trs_ctx *ctx, ogr_src *o, const char *what, const char *spec)
+{
+    int rc;
+    memset(o, 0, sizeof *o);
+    o->r.what = what;
+    rc = io_vector_split_spec(ctx, spec, &o->path, &o->layer_arg);
+    if (rc)
+        return rc;
+    o->r.path = o->path;
+    o->r.layer = o->layer_arg;
+    return check_exists(ctx, &o->r);
+}
+
+/* From here GDAL's errors go into o->cap (and GDAL is registered). */
+static void src_capture(ogr_src *o)
+{
+    cap_begin(&o->cap);
+    o->capturing = 1;
+}
+
+/* Picks the layer (pick_layer's rule for @p p) and keeps its name. */
+static int src_pick_layer(trs_ctx *ctx, ogr_src *o, enum purpose p)
+{
+    int rc = pick_layer(ctx, &o->cap, &o->r, o->ds, p, &o->lyr);
+    if (rc)
+        return rc;
+    if (!(o->layer = trs_strdup(o->r.layer)))
+        return nomem(ctx, &o->r);
+    o->r.layer = o->layer;
+    return TRS_OK;
+}
+
+/* Captures GDAL's errors, opens the dataset (read-only: after completing
+ * an interrupted write-back; open_vector) and picks the layer for @p p. */
+static int src_open(trs_ctx *ctx, ogr_src *o, int update, enum purpose p)
+{
+    int rc;
+    src_capture(o);
+    o->ds = open_vector(ctx, &o->cap, &o->r, update, &rc);
+    if (!o->ds)
+        return rc;
+    return src_pick_layer(ctx, o, p);
+}
+
+/* The dataset's driver short name, copied; NULL when out of memory. */
+static char *src_driver(const ogr_src *o)
+{
+    return trs_strdup(GDALGetDriverShortName(GDALGetDatasetDriver(o->ds)));
+}
+
+/* Closes the dataset (the names and the capture stay for messages). */
+static void src_close_dataset(ogr_src *o)
+{
+    if (o->ds)
+        GDALClose(o->ds);
+    o->ds = NULL;
+    o->lyr = NULL;
+}
+
+/* Hands an owned string of @p o on to the caller. */
+static char *src_take(char **s)
+{
+    char *t = *s;
+    *s = NULL;
+    return t;
+}
+
+/* Closes everything src_locate / src_open made; safe on any path. */
+static void src_close(ogr_src *o)
+{
+    src_close_dataset(o);
+    if (o->capturing)
+        cap_end();
+    o->capturing = 0;
+    trs_mfree(o->path);
+    trs_mfree(o->layer_arg);
+    trs_mfree(o->layer);
+    o->path = o->layer_arg = o->layer = NULL;
+}
+
+/* "reading the <things> failed" when GDAL reported an error while the
+ * features were read. */
+static int src_check_read(trs_ctx *ctx, ogr_src *o, const char *things)
+{
+    if (o->cap.err[0])
+        return src_err(ctx, &o->cap, &o->r, TRS_ERR_IO, "reading the %s failed", things);
+    return TRS_OK;
+}
+
 /* ---- parcels ------------------------------------------------------------------ */
 
 void io_parcels_free(io_parcels *p)
@@ -540,203 +652,195 @@ static int check_parcel_geom(trs_ctx *ctx, gdal_cap *cap, const src_ref *r, long
     return TRS_OK;
 }
 
+/* The layer's declared geometry type must be polygonal (or unknown). */
+static int parcels_check_layer_type(trs_ctx *ctx, ogr_src *o)
+{
+    OGRwkbGeometryType lt = OGR_L_GetGeomType(o->lyr);
+    if (OGR_GT_Flatten(lt) != wkbUnknown && !is_polygonal(lt))
+        return src_err(ctx, &o->cap, &o->r, TRS_ERR_INPUT,
+                       "the layer holds %s geometries, not polygons (a parcel layer needs "
+                       "Polygon or MultiPolygon features)",
+                       lt == wkbNone ? "no" : OGRGeometryTypeToName(lt));
+    return TRS_OK;
+}
+
+/* The index of each of the @p nveg fields (vegetation areas, or the one
+ * --azimuth-field); every missing or non-numeric one named at once. */
+static int parcels_field_indexes(trs_ctx *ctx, ogr_src *o, size_t nveg, const char *const *veg,
+                                 int azimuth, int **idx_out)
+{
+    OGRFeatureDefnH defn = OGR_L_GetLayerDefn(o->lyr);
+    char missing[512], bad[512], fields[512];
+    size_t ml = 0, bl = 0, j;
+    int *idx = trs_mallocarray(nveg, sizeof *idx);
+    *idx_out = idx;
+    if (!idx)
+        return nomem(ctx, &o->r);
+    missing[0] = bad[0] = '\0';
+    for (j = 0; j < nveg; j++) {
+        int w;
+        idx[j] = OGR_FD_GetFieldIndex(defn, veg[j]);
+        if (idx[j] < 0) {
+            w = snprintf(missing + ml, sizeof missing - ml, "%s'%s'", ml ? ", " : "", veg[j]);
+            if (w > 0 && (size_t)w < sizeof missing - ml)
+                ml += (size_t)w;
+        } else {
+            OGRFieldType t = OGR_Fld_GetType(OGR_FD_GetFieldDefn(defn, idx[j]));
+            if (!field_is_numeric(t)) {
+                w = snprintf(bad + bl, sizeof bad - bl, "%s'%s' is %s", bl ? ", " : "", veg[j],
+                             OGR_GetFieldTypeName(t));
+                if (w > 0 && (size_t)w < sizeof bad - bl)
+                    bl += (size_t)w;
+            }
+        }
+    }
+    if (!ml && !bl)
+        return TRS_OK;
+    field_list(defn, 0, fields, sizeof fields);
+    if (ml && azimuth)
+        return src_err(ctx, &o->cap, &o->r, TRS_ERR_INPUT,
+                       "--azimuth-field %s is not a field of the layer (its fields: %s)", missing,
+                       fields);
+    if (ml)
+        return src_err(ctx, &o->cap, &o->r, TRS_ERR_INPUT,
+                       "missing vegetation field%s %s%s%s (the layer's fields: %s)",
+                       strchr(missing, ',') ? "s" : "", missing, bl ? "; non-numeric: " : "", bad,
+                       fields);
+    return src_err(ctx, &o->cap, &o->r, TRS_ERR_INPUT, "%s%s %s, not numeric (%s must be numbers)",
+                   azimuth ? "--azimuth-field" : "vegetation field",
+                   !azimuth && strchr(bad, ',') ? "s" : "", bad, azimuth ? "azimuths" : "areas");
+}
+
+/* Room in the parcel arrays of @p out for one more parcel. */
+typedef struct parcel_caps {
+    size_t wkb, sz, fid, area;
+} parcel_caps;
+
+/* Feature @p fid's geometry, checked (check_parcel_geom) and linearised,
+ * as ISO WKB at out->wkb[out->n] (out->n grows by one once it owns it). */
+static int parcels_add_geometry(trs_ctx *ctx, ogr_src *o, OGRFeatureH f, long long fid, int geos,
+                                size_t nveg, parcel_caps *caps, io_parcels *out)
+{
+    OGRGeometryH g = OGR_F_GetGeometryRef(f), lin = NULL;
+    size_t n = out->n, sz;
+    int rc = check_parcel_geom(ctx, &o->cap, &o->r, fid, g, geos, &lin);
+    if (rc)
+        return rc;
+    if (lin)
+        g = lin;
+    if (grow((void **)&out->wkb, &caps->wkb, n + 1, sizeof *out->wkb) ||
+        grow((void **)&out->wkb_size, &caps->sz, n + 1, sizeof *out->wkb_size) ||
+        grow((void **)&out->fid, &caps->fid, n + 1, sizeof *out->fid) ||
+        grow((void **)&out->areas, &caps->area, (n + 1) * nveg, sizeof *out->areas)) {
+        rc = nomem(ctx, &o->r);
+    } else {
+        sz = OGR_G_WkbSizeEx(g);
+        out->wkb[n] = trs_malloc(sz);
+        if (!out->wkb[n]) {
+            rc = nomem(ctx, &o->r);
+        } else {
+            out->n = n + 1; /* owns wkb[n] from here */
+            if (OGR_G_ExportToIsoWkb(g, wkbNDR, out->wkb[n]) != OGRERR_NONE)
+                rc = src_err(ctx, &o->cap, &o->r, TRS_ERR_INPUT, "fid %lld: cannot export its geometry", fid);
+            else
+                out->wkb_size[n] = sz;
+        }
+    }
+    if (lin)
+        OGR_G_DestroyGeometry(lin);
+    return rc;
+}
+
+/* Feature @p fid's @p nveg values into @p row: NULL is NaN; areas finite
+ * and >= 0, azimuths finite. */
+static int parcels_read_values(trs_ctx *ctx, ogr_src *o, OGRFeatureH f, long long fid, size_t nveg,
+                               const char *const *veg, const int *idx, int azimuth, double *row)
+{
+    size_t j;
+    for (j = 0; j < nveg; j++) {
+        double v;
+        if (!OGR_F_IsFieldSetAndNotNull(f, idx[j])) {
+            row[j] = NAN;
+            continue;
+        }
+        v = OGR_F_GetFieldAsDouble(f, idx[j]);
+        if (azimuth && !isfinite(v))
+            return src_err(ctx, &o->cap, &o->r, TRS_ERR_INPUT,
+                           "fid %lld: --azimuth-field '%s' is %s; azimuths are finite degrees "
+                           "(leave it NULL for the default)",
+                           fid, veg[j], isnan(v) ? "NaN" : "infinite");
+        if (!azimuth && (!isfinite(v) || v < 0))
+            return src_err(ctx, &o->cap, &o->r, TRS_ERR_INPUT,
+                           "fid %lld: vegetation field '%s' has %s area (%g); areas must be "
+                           "finite and >= 0 (leave it NULL for none)",
+                           fid, veg[j], isnan(v) ? "a NaN" : isinf(v) ? "an infinite" : "a negative", v);
+        row[j] = v;
+    }
+    return TRS_OK;
+}
+
+/* Every feature of the layer: its geometry as WKB, its fid, its values. */
+static int parcels_read_features(trs_ctx *ctx, ogr_src *o, size_t nveg, const char *const *veg,
+                                 const int *idx, int azimuth, io_parcels *out)
+{
+    parcel_caps caps = {0, 0, 0, 0};
+    OGRFeatureH f;
+    int geos = have_geos(), rc = TRS_OK;
+    OGR_L_ResetReading(o->lyr);
+    cap_clear(&o->cap);
+    while (rc == TRS_OK && (f = OGR_L_GetNextFeature(o->lyr)) != NULL) {
+        long long fid = (long long)OGR_F_GetFID(f);
+        rc = parcels_add_geometry(ctx, o, f, fid, geos, nveg, &caps, out);
+        if (rc == TRS_OK) {
+            size_t n = out->n - 1;
+            out->fid[n] = (int64_t)fid;
+            rc = parcels_read_values(ctx, o, f, fid, nveg, veg, idx, azimuth, out->areas + n * nveg);
+        }
+        OGR_F_Destroy(f);
+    }
+    if (rc == TRS_OK)
+        rc = src_check_read(ctx, o, "features");
+    if (rc == TRS_OK && out->n == 0)
+        rc = src_err(ctx, &o->cap, &o->r, TRS_ERR_INPUT, "the layer has no features");
+    return rc;
+}
+
 /* @p azimuth: the one field is --azimuth-field (degrees, any finite value),
  * not vegetation areas; messages name it so. */
 static int read_parcels(trs_ctx *ctx, const char *spec, size_t nveg, const char *const *veg,
                         int azimuth, io_parcels *out)
 {
-    gdal_cap cap;
-    src_ref r = {"parcels", NULL, NULL};
-    GDALDatasetH ds = NULL;
-    OGRLayerH lyr;
-    OGRFeatureDefnH defn;
-    OGRFeatureH f = NULL;
-    int *idx = NULL, rc, geos;
-    size_t cap_sz = 0, cap_fid = 0, cap_area = 0, cap_wkb = 0, j;
-    char *path = NULL, *layer = NULL;
+    ogr_src o;
+    int *idx = NULL, rc;
 
     if (!ctx)
         return TRS_ERR_MISUSE;
     if (!out || !veg || nveg == 0)
         return trs_err(ctx, TRS_ERR_MISUSE, "io_vector_read_parcels: bad arguments");
     memset(out, 0, sizeof *out);
-    rc = io_vector_split_spec(ctx, spec, &path, &layer);
+    rc = src_locate(ctx, &o, "parcels", spec);
+    if (!rc)
+        rc = src_open(ctx, &o, 0, PURPOSE_POLYGONS);
+    if (!rc && !(out->driver = src_driver(&o)))
+        rc = nomem(ctx, &o.r);
+    if (!rc)
+        rc = parcels_check_layer_type(ctx, &o);
+    if (!rc)
+        rc = parcels_field_indexes(ctx, &o, nveg, veg, azimuth, &idx);
+    if (!rc)
+        rc = parcels_read_features(ctx, &o, nveg, veg, idx, azimuth, out);
+    if (!rc) {
+        out->nveg = nveg;
+        rc = srs_text(ctx, &o.cap, &o.r, OGR_L_GetSpatialRef(o.lyr), &out->crs);
+    }
+    trs_mfree(idx);
+    if (!rc) {
+        out->path = src_take(&o.path);
+        out->layer = src_take(&o.layer);
+    }
+    src_close(&o);
     if (rc)
-        return rc;
-    out->path = path;
-    r.path = path;
-    r.layer = layer;
-    rc = check_exists(ctx, &r);
-    if (rc) {
-        trs_mfree(layer);
         io_parcels_free(out);
-        return rc;
-    }
-    cap_begin(&cap);
-    ds = open_vector(ctx, &cap, &r, 0, &rc);
-    if (!ds)
-        goto fail;
-    rc = pick_layer(ctx, &cap, &r, ds, PURPOSE_POLYGONS, &lyr);
-    if (rc)
-        goto fail;
-    if (!(out->layer = trs_strdup(r.layer)) ||
-        !(out->driver = trs_strdup(GDALGetDriverShortName(GDALGetDatasetDriver(ds))))) {
-        rc = nomem(ctx, &r);
-        goto fail;
-    }
-    r.layer = out->layer;
-    {
-        OGRwkbGeometryType lt = OGR_L_GetGeomType(lyr);
-        if (OGR_GT_Flatten(lt) != wkbUnknown && !is_polygonal(lt)) {
-            rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
-                         "the layer holds %s geometries, not polygons (a parcel layer needs "
-                         "Polygon or MultiPolygon features)",
-                         lt == wkbNone ? "no" : OGRGeometryTypeToName(lt));
-            goto fail;
-        }
-    }
-    defn = OGR_L_GetLayerDefn(lyr);
-    idx = trs_mallocarray(nveg, sizeof *idx);
-    if (!idx) {
-        rc = nomem(ctx, &r);
-        goto fail;
-    }
-    {
-        char missing[512], bad[512];
-        size_t ml = 0, bl = 0;
-        missing[0] = bad[0] = '\0';
-        for (j = 0; j < nveg; j++) {
-            int w;
-            idx[j] = OGR_FD_GetFieldIndex(defn, veg[j]);
-            if (idx[j] < 0) {
-                w = snprintf(missing + ml, sizeof missing - ml, "%s'%s'", ml ? ", " : "", veg[j]);
-                if (w > 0 && (size_t)w < sizeof missing - ml)
-                    ml += (size_t)w;
-            } else {
-                OGRFieldType t = OGR_Fld_GetType(OGR_FD_GetFieldDefn(defn, idx[j]));
-                if (!field_is_numeric(t)) {
-                    w = snprintf(bad + bl, sizeof bad - bl, "%s'%s' is %s", bl ? ", " : "",
-                                 veg[j], OGR_GetFieldTypeName(t));
-                    if (w > 0 && (size_t)w < sizeof bad - bl)
-                        bl += (size_t)w;
-                }
-            }
-        }
-        if (ml || bl) {
-            char fields[512];
-            field_list(defn, 0, fields, sizeof fields);
-            if (ml && azimuth)
-                rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
-                             "--azimuth-field %s is not a field of the layer (its fields: %s)",
-                             missing, fields);
-            else if (ml)
-                rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
-                             "missing vegetation field%s %s%s%s (the layer's fields: %s)",
-                             strchr(missing, ',') ? "s" : "", missing, bl ? "; non-numeric: " : "",
-                             bad, fields);
-            else
-                rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
-                             "%s%s %s, not numeric (%s must be numbers)",
-                             azimuth ? "--azimuth-field" : "vegetation field",
-                             !azimuth && strchr(bad, ',') ? "s" : "", bad,
-                             azimuth ? "azimuths" : "areas");
-            goto fail;
-        }
-    }
-    geos = have_geos();
-    OGR_L_ResetReading(lyr);
-    cap_clear(&cap);
-    while ((f = OGR_L_GetNextFeature(lyr)) != NULL) {
-        OGRGeometryH g = OGR_F_GetGeometryRef(f), lin = NULL;
-        long long fid = (long long)OGR_F_GetFID(f);
-        size_t n = out->n, sz;
-        double *row;
-        rc = check_parcel_geom(ctx, &cap, &r, fid, g, geos, &lin);
-        if (rc)
-            goto fail;
-        if (lin)
-            g = lin;
-        if (grow((void **)&out->wkb, &cap_wkb, n + 1, sizeof *out->wkb) ||
-            grow((void **)&out->wkb_size, &cap_sz, n + 1, sizeof *out->wkb_size) ||
-            grow((void **)&out->fid, &cap_fid, n + 1, sizeof *out->fid) ||
-            grow((void **)&out->areas, &cap_area, (n + 1) * nveg, sizeof *out->areas)) {
-            if (lin)
-                OGR_G_DestroyGeometry(lin);
-            rc = nomem(ctx, &r);
-            goto fail;
-        }
-        sz = OGR_G_WkbSizeEx(g);
-        out->wkb[n] = trs_malloc(sz);
-        if (!out->wkb[n]) {
-            if (lin)
-                OGR_G_DestroyGeometry(lin);
-            rc = nomem(ctx, &r);
-            goto fail;
-        }
-        out->n = n + 1; /* owns wkb[n] from here */
-        if (OGR_G_ExportToIsoWkb(g, wkbNDR, out->wkb[n]) != OGRERR_NONE) {
-            if (lin)
-                OGR_G_DestroyGeometry(lin);
-            rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT, "fid %lld: cannot export its geometry", fid);
-            goto fail;
-        }
-        if (lin)
-            OGR_G_DestroyGeometry(lin);
-        out->wkb_size[n] = sz;
-        out->fid[n] = (int64_t)fid;
-        row = out->areas + n * nveg;
-        for (j = 0; j < nveg; j++) {
-            double v;
-            if (!OGR_F_IsFieldSetAndNotNull(f, idx[j])) {
-                row[j] = NAN;
-                continue;
-            }
-            v = OGR_F_GetFieldAsDouble(f, idx[j]);
-            if (azimuth && !isfinite(v)) {
-                rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
-                             "fid %lld: --azimuth-field '%s' is %s; azimuths are finite degrees "
-                             "(leave it NULL for the default)",
-                             fid, veg[j], isnan(v) ? "NaN" : "infinite");
-                goto fail;
-            }
-            if (!azimuth && (!isfinite(v) || v < 0)) {
-                rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
-                             "fid %lld: vegetation field '%s' has %s area (%g); areas must be "
-                             "finite and >= 0 (leave it NULL for none)",
-                             fid, veg[j], isnan(v) ? "a NaN" : isinf(v) ? "an infinite" : "a negative", v);
-                goto fail;
-            }
-            row[j] = v;
-        }
-        OGR_F_Destroy(f);
-        f = NULL;
-    }
-    if (cap.err[0]) {
-        rc = src_err(ctx, &cap, &r, TRS_ERR_IO, "reading the features failed");
-        goto fail;
-    }
-    if (out->n == 0) {
-        rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT, "the layer has no features");
-        goto fail;
-    }
-    out->nveg = nveg;
-    rc = srs_text(ctx, &cap, &r, OGR_L_GetSpatialRef(lyr), &out->crs);
-    if (rc)
-        goto fail;
-    trs_mfree(idx);
-    trs_mfree(layer);
-    GDALClose(ds);
-    cap_end();
-    return TRS_OK;
-fail:
-    if (f)
-        OGR_F_Destroy(f);
-    trs_mfree(idx);
-    trs_mfree(layer);
-    if (ds)
-        GDALClose(ds);
-    cap_end();
-    io_parcels_free(out);
     return rc;
 }
 
@@ -899,18 +1003,186 @@ static int read_dem(trs_ctx *ctx, gdal_cap *cap, src_ref *r, io_elevation *out)
     return rc;
 }
 
+/* What the layer's declared geometry type says it holds: *mode
+ * IO_ELEV_POINTS / IO_ELEV_TIN, or 0 (unknown: the features decide). */
+static int elev_layer_mode(trs_ctx *ctx, ogr_src *o, int *mode)
+{
+    OGRwkbGeometryType lt = OGR_L_GetGeomType(o->lyr);
+    *mode = 0;
+    if (OGR_GT_Flatten(lt) != wkbUnknown) {
+        if (is_pointlike(lt))
+            *mode = IO_ELEV_POINTS;
+        else if (is_trianglelike(lt))
+            *mode = IO_ELEV_TIN;
+        else
+            return src_err(ctx, &o->cap, &o->r, TRS_ERR_INPUT,
+                           "the layer holds %s geometries; elevation needs points with Z (or a "
+                           "Z field), a TIN layer of triangles, or a DEM raster",
+                           lt == wkbNone ? "no" : OGRGeometryTypeToName(lt));
+    }
+    if (*mode == IO_ELEV_TIN && !OGR_GT_HasZ(lt))
+        return src_err(ctx, &o->cap, &o->r, TRS_ERR_INPUT,
+                       "the layer holds 2D %s geometries; elevation needs points with Z (or a Z "
+                       "field), a TIN layer of triangles with Z, or a DEM raster",
+                       OGRGeometryTypeToName(lt));
+    return TRS_OK;
+}
+
+/* The index of --z-field (*zi, -1 without one): numeric, points only; a
+ * point layer without Z needs one. */
+static int elev_z_field(trs_ctx *ctx, ogr_src *o, const char *z_field, int mode, int *zi)
+{
+    OGRFeatureDefnH defn = OGR_L_GetLayerDefn(o->lyr);
+    char fields[512];
+    *zi = -1;
+    if (z_field) {
+        *zi = OGR_FD_GetFieldIndex(defn, z_field);
+        if (*zi < 0 || !field_is_numeric(OGR_Fld_GetType(OGR_FD_GetFieldDefn(defn, *zi)))) {
+            field_list(defn, 1, fields, sizeof fields);
+            return src_err(ctx, &o->cap, &o->r, TRS_ERR_INPUT, "%s Z field '%s' (numeric fields: %s)",
+                           *zi < 0 ? "no" : "non-numeric", z_field, fields);
+        }
+        if (mode == IO_ELEV_TIN)
+            return src_err(ctx, &o->cap, &o->r, TRS_ERR_INPUT,
+                           "--z-field applies to point layers; a TIN layer needs triangles with Z");
+    } else if (mode == IO_ELEV_POINTS && !OGR_GT_HasZ(OGR_L_GetGeomType(o->lyr))) {
+        field_list(defn, 1, fields, sizeof fields);
+        return src_err(ctx, &o->cap, &o->r, TRS_ERR_INPUT,
+                       "the points have no Z; name the field holding the elevation with --z-field "
+                       "(numeric fields: %s)",
+                       fields);
+    }
+    return TRS_OK;
+}
+
+/* The points of a Point / MultiPoint feature, Z from the geometry or from
+ * field @p zi. */
+static int elev_add_points(trs_ctx *ctx, ogr_src *o, OGRFeatureH f, OGRGeometryH g, long long fid,
+                           int zi, const char *z_field, io_elevation *out, size_t *capv)
+{
+    OGRwkbGeometryType t = OGR_G_GetGeometryType(g);
+    double zf = 0;
+    int k, rc, multi = OGR_GT_Flatten(t) == wkbMultiPoint, np = multi ? OGR_G_GetGeometryCount(g) : 1;
+    if (zi >= 0) {
+        if (!OGR_F_IsFieldSetAndNotNull(f, zi))
+            return src_err(ctx, &o->cap, &o->r, TRS_ERR_INPUT, "fid %lld: Z field '%s' is NULL", fid,
+                           z_field);
+        zf = OGR_F_GetFieldAsDouble(f, zi);
+    }
+    for (k = 0; k < np; k++) {
+        OGRGeometryH p = multi ? OGR_G_GetGeometryRef(g, k) : g;
+        double x = OGR_G_GetX(p, 0), y = OGR_G_GetY(p, 0);
+        double z = zi >= 0 ? zf : OGR_G_GetZ(p, 0);
+        if (OGR_G_IsEmpty(p))
+            continue;
+        rc = check_xyz(ctx, &o->cap, &o->r, fid, x, y, z);
+        if (!rc)
+            rc = add_xyz(ctx, &o->r, out, capv, x, y, z);
+        if (rc)
+            return rc;
+    }
+    return TRS_OK;
+}
+
+/* The triangles of a Polygon / Triangle / MultiPolygon / TIN /
+ * PolyhedralSurface feature. */
+static int elev_add_triangles(trs_ctx *ctx, ogr_src *o, OGRGeometryH g, long long fid, io_elevation *out,
+                              size_t *capv)
+{
+    OGRwkbGeometryType ft = OGR_GT_Flatten(OGR_G_GetGeometryType(g));
+    int k, ng, rc = TRS_OK;
+    if (ft == wkbPolygon || ft == wkbTriangle)
+        return read_triangle(ctx, &o->cap, &o->r, fid, g, out, capv);
+    ng = OGR_G_GetGeometryCount(g);
+    for (k = 0; k < ng && !rc; k++)
+        rc = read_triangle(ctx, &o->cap, &o->r, fid, OGR_G_GetGeometryRef(g, k), out, capv);
+    return rc;
+}
+
+/* One feature: a geometry of the layer's one kind (*mode fixed by the
+ * first feature when the layer did not say), with Z. */
+static int elev_add_feature(trs_ctx *ctx, ogr_src *o, OGRFeatureH f, int *mode, int zi,
+                            const char *z_field, io_elevation *out, size_t *capv)
+{
+    OGRGeometryH g = OGR_F_GetGeometryRef(f);
+    long long fid = (long long)OGR_F_GetFID(f);
+    OGRwkbGeometryType t;
+    int fmode;
+    if (!g || OGR_G_IsEmpty(g))
+        /* OGR reads a point with a NaN x or y as an empty point (the
+         * GeoPackage encoding of POINT EMPTY is NaN coordinates) */
+        return src_err(ctx, &o->cap, &o->r, TRS_ERR_INPUT,
+                       !g ? "fid %lld has no geometry"
+                          : "fid %lld has an empty geometry or a NaN coordinate (read as empty)",
+                       fid);
+    t = OGR_G_GetGeometryType(g);
+    fmode = is_pointlike(t) ? IO_ELEV_POINTS : is_trianglelike(t) ? IO_ELEV_TIN : 0;
+    if (!fmode || (*mode && fmode != *mode))
+        return src_err(ctx, &o->cap, &o->r, TRS_ERR_INPUT, "fid %lld is a %s; expected %s", fid,
+                       OGRGeometryTypeToName(t),
+                       *mode == IO_ELEV_TIN ? "triangles" : "points (or a TIN of triangles)");
+    *mode = fmode;
+    if (!OGR_G_Is3D(g) && zi < 0)
+        return src_err(ctx, &o->cap, &o->r, TRS_ERR_INPUT, "fid %lld has no Z (give --z-field NAME for points)",
+                       fid);
+    if (*mode == IO_ELEV_POINTS)
+        return elev_add_points(ctx, o, f, g, fid, zi, z_field, out, capv);
+    return elev_add_triangles(ctx, o, g, fid, out, capv);
+}
+
+/* Every feature of the layer, then the checks on the whole: no read
+ * error, three non-collinear points. */
+static int elev_read_features(trs_ctx *ctx, ogr_src *o, int mode, int zi, const char *z_field,
+                              io_elevation *out)
+{
+    OGRFeatureH f;
+    size_t capv = 0;
+    int rc = TRS_OK;
+    OGR_L_ResetReading(o->lyr);
+    cap_clear(&o->cap);
+    while (rc == TRS_OK && (f = OGR_L_GetNextFeature(o->lyr)) != NULL) {
+        rc = elev_add_feature(ctx, o, f, &mode, zi, z_field, out, &capv);
+        OGR_F_Destroy(f);
+    }
+    if (rc == TRS_OK)
+        rc = src_check_read(ctx, o, "features");
+    if (rc == TRS_OK && !has_three_noncollinear(out->xyz, out->n, 3))
+        rc = src_err(ctx, &o->cap, &o->r, TRS_ERR_INPUT,
+                     "fewer than three non-collinear points (%zu point%s); a terrain needs at "
+                     "least three points not on one line",
+                     out->n, out->n == 1 ? "" : "s");
+    if (rc == TRS_OK) {
+        out->kind = mode;
+        if (mode == IO_ELEV_TIN)
+            out->n /= 3; /* triangles */
+    }
+    return rc;
+}
+
+/* Opens @p o's path as a vector dataset with layers (*is_vector 1) or, when
+ * it is none and no layer was named, reads it as a DEM raster into @p out
+ * (*is_vector 0). */
+static int elev_open(trs_ctx *ctx, ogr_src *o, io_elevation *out, int *is_vector)
+{
+    *is_vector = 0;
+    src_capture(o);
+    o->ds = GDALOpenEx(o->path, GDAL_OF_VECTOR | GDAL_OF_READONLY, NULL, NULL, NULL);
+    if (o->ds && GDALDatasetGetLayerCount(o->ds) > 0) {
+        *is_vector = 1;
+        return TRS_OK;
+    }
+    src_close_dataset(o);
+    cap_clear(&o->cap);
+    if (o->layer_arg)
+        return src_err(ctx, &o->cap, &o->r, TRS_ERR_IO, "cannot open as a vector dataset");
+    return read_dem(ctx, &o->cap, &o->r, out);
+}
+
 int io_vector_read_elevation(trs_ctx *ctx, const char *spec, const char *z_field,
                              io_elevation *out)
 {
-    gdal_cap cap;
-    src_ref r = {"elevation", NULL, NULL};
-    GDALDatasetH ds = NULL;
-    OGRLayerH lyr;
-    OGRFeatureH f = NULL;
-    OGRwkbGeometryType lt;
-    int rc, zi = -1, mode = 0; /* mode: IO_ELEV_POINTS / IO_ELEV_TIN, 0 = undecided */
-    size_t capv = 0;
-    char *path = NULL, *layer = NULL;
+    ogr_src o;
+    int rc, is_vector = 0, zi = -1, mode = 0; /* mode: IO_ELEV_POINTS / IO_ELEV_TIN, 0 = undecided */
 
     if (!ctx)
         return TRS_ERR_MISUSE;
@@ -918,184 +1190,27 @@ int io_vector_read_elevation(trs_ctx *ctx, const char *spec, const char *z_field
         return trs_err(ctx, TRS_ERR_MISUSE, "io_vector_read_elevation: out is NULL");
     memset(out, 0, sizeof *out);
     out->nodata = NAN;
-    rc = io_vector_split_spec(ctx, spec, &path, &layer);
+    rc = src_locate(ctx, &o, "elevation", spec);
+    if (!rc)
+        rc = elev_open(ctx, &o, out, &is_vector);
+    if (!rc && is_vector) {
+        rc = src_pick_layer(ctx, &o, PURPOSE_ELEVATION);
+        if (!rc)
+            rc = elev_layer_mode(ctx, &o, &mode);
+        if (!rc)
+            rc = elev_z_field(ctx, &o, z_field, mode, &zi);
+        if (!rc)
+            rc = elev_read_features(ctx, &o, mode, zi, z_field, out);
+        if (!rc)
+            rc = srs_text(ctx, &o.cap, &o.r, OGR_L_GetSpatialRef(o.lyr), &out->crs);
+        if (!rc)
+            out->layer = src_take(&o.layer);
+    }
+    if (!rc)
+        out->path = src_take(&o.path);
+    src_close(&o);
     if (rc)
-        return rc;
-    out->path = path;
-    r.path = path;
-    r.layer = layer;
-    rc = check_exists(ctx, &r);
-    if (rc)
-        goto fail_nocap;
-    cap_begin(&cap);
-    ds = GDALOpenEx(path, GDAL_OF_VECTOR | GDAL_OF_READONLY, NULL, NULL, NULL);
-    if (!ds || GDALDatasetGetLayerCount(ds) == 0) {
-        if (ds)
-            GDALClose(ds);
-        ds = NULL;
-        cap_clear(&cap);
-        if (layer) {
-            rc = src_err(ctx, &cap, &r, TRS_ERR_IO, "cannot open as a vector dataset");
-            goto fail;
-        }
-        rc = read_dem(ctx, &cap, &r, out);
-        if (rc)
-            goto fail;
-        cap_end();
-        return TRS_OK;
-    }
-    rc = pick_layer(ctx, &cap, &r, ds, PURPOSE_ELEVATION, &lyr);
-    if (rc)
-        goto fail;
-    if (!(out->layer = trs_strdup(r.layer))) {
-        rc = nomem(ctx, &r);
-        goto fail;
-    }
-    r.layer = out->layer;
-    lt = OGR_L_GetGeomType(lyr);
-    if (OGR_GT_Flatten(lt) != wkbUnknown) {
-        if (is_pointlike(lt))
-            mode = IO_ELEV_POINTS;
-        else if (is_trianglelike(lt))
-            mode = IO_ELEV_TIN;
-        else {
-            rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
-                         "the layer holds %s geometries; elevation needs points with Z (or a "
-                         "Z field), a TIN layer of triangles, or a DEM raster",
-                         lt == wkbNone ? "no" : OGRGeometryTypeToName(lt));
-            goto fail;
-        }
-    }
-    if (mode == IO_ELEV_TIN && !OGR_GT_HasZ(lt)) {
-        rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
-                     "the layer holds 2D %s geometries; elevation needs points with Z (or a Z "
-                     "field), a TIN layer of triangles with Z, or a DEM raster",
-                     OGRGeometryTypeToName(lt));
-        goto fail;
-    }
-    if (z_field) {
-        OGRFeatureDefnH defn = OGR_L_GetLayerDefn(lyr);
-        char fields[512];
-        zi = OGR_FD_GetFieldIndex(defn, z_field);
-        if (zi < 0 || !field_is_numeric(OGR_Fld_GetType(OGR_FD_GetFieldDefn(defn, zi)))) {
-            field_list(defn, 1, fields, sizeof fields);
-            rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT, "%s Z field '%s' (numeric fields: %s)",
-                         zi < 0 ? "no" : "non-numeric", z_field, fields);
-            goto fail;
-        }
-        if (mode == IO_ELEV_TIN) {
-            rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
-                         "--z-field applies to point layers; a TIN layer needs triangles with Z");
-            goto fail;
-        }
-    } else if (mode == IO_ELEV_POINTS && !OGR_GT_HasZ(lt)) {
-        char fields[512];
-        field_list(OGR_L_GetLayerDefn(lyr), 1, fields, sizeof fields);
-        rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
-                     "the points have no Z; name the field holding the elevation with --z-field "
-                     "(numeric fields: %s)",
-                     fields);
-        goto fail;
-    }
-    OGR_L_ResetReading(lyr);
-    cap_clear(&cap);
-    while ((f = OGR_L_GetNextFeature(lyr)) != NULL) {
-        OGRGeometryH g = OGR_F_GetGeometryRef(f);
-        long long fid = (long long)OGR_F_GetFID(f);
-        OGRwkbGeometryType t;
-        int fmode;
-        if (!g || OGR_G_IsEmpty(g)) {
-            /* OGR reads a point with a NaN x or y as an empty point (the
-             * GeoPackage encoding of POINT EMPTY is NaN coordinates) */
-            rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
-                         !g ? "fid %lld has no geometry"
-                            : "fid %lld has an empty geometry or a NaN coordinate (read as empty)",
-                         fid);
-            goto fail;
-        }
-        t = OGR_G_GetGeometryType(g);
-        fmode = is_pointlike(t) ? IO_ELEV_POINTS : is_trianglelike(t) ? IO_ELEV_TIN : 0;
-        if (!fmode || (mode && fmode != mode)) {
-            rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT, "fid %lld is a %s; expected %s", fid,
-                         OGRGeometryTypeToName(t),
-                         mode == IO_ELEV_TIN ? "triangles" : "points (or a TIN of triangles)");
-            goto fail;
-        }
-        mode = fmode;
-        if (!OGR_G_Is3D(g) && zi < 0) {
-            rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
-                         "fid %lld has no Z (give --z-field NAME for points)", fid);
-            goto fail;
-        }
-        if (mode == IO_ELEV_POINTS) {
-            double zf = 0;
-            int k, np = OGR_GT_Flatten(t) == wkbMultiPoint ? OGR_G_GetGeometryCount(g) : 1;
-            if (zi >= 0) {
-                if (!OGR_F_IsFieldSetAndNotNull(f, zi)) {
-                    rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT, "fid %lld: Z field '%s' is NULL",
-                                 fid, z_field);
-                    goto fail;
-                }
-                zf = OGR_F_GetFieldAsDouble(f, zi);
-            }
-            for (k = 0; k < np; k++) {
-                OGRGeometryH p = OGR_GT_Flatten(t) == wkbMultiPoint ? OGR_G_GetGeometryRef(g, k) : g;
-                double x = OGR_G_GetX(p, 0), y = OGR_G_GetY(p, 0);
-                double z = zi >= 0 ? zf : OGR_G_GetZ(p, 0);
-                if (OGR_G_IsEmpty(p))
-                    continue;
-                rc = check_xyz(ctx, &cap, &r, fid, x, y, z);
-                if (!rc)
-                    rc = add_xyz(ctx, &r, out, &capv, x, y, z);
-                if (rc)
-                    goto fail;
-            }
-        } else {
-            OGRwkbGeometryType ft = OGR_GT_Flatten(t);
-            if (ft == wkbPolygon || ft == wkbTriangle) {
-                rc = read_triangle(ctx, &cap, &r, fid, g, out, &capv);
-            } else {
-                int k, ng = OGR_G_GetGeometryCount(g);
-                rc = TRS_OK;
-                for (k = 0; k < ng && !rc; k++)
-                    rc = read_triangle(ctx, &cap, &r, fid, OGR_G_GetGeometryRef(g, k), out, &capv);
-            }
-            if (rc)
-                goto fail;
-        }
-        OGR_F_Destroy(f);
-        f = NULL;
-    }
-    if (cap.err[0]) {
-        rc = src_err(ctx, &cap, &r, TRS_ERR_IO, "reading the features failed");
-        goto fail;
-    }
-    if (!has_three_noncollinear(out->xyz, out->n, 3)) {
-        rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
-                     "fewer than three non-collinear points (%zu point%s); a terrain needs at "
-                     "least three points not on one line",
-                     out->n, out->n == 1 ? "" : "s");
-        goto fail;
-    }
-    out->kind = mode;
-    if (mode == IO_ELEV_TIN)
-        out->n /= 3; /* triangles */
-    rc = srs_text(ctx, &cap, &r, OGR_L_GetSpatialRef(lyr), &out->crs);
-    if (rc)
-        goto fail;
-    trs_mfree(layer);
-    GDALClose(ds);
-    cap_end();
-    return TRS_OK;
-fail:
-    if (f)
-        OGR_F_Destroy(f);
-    if (ds)
-        GDALClose(ds);
-    cap_end();
-fail_nocap:
-    trs_mfree(layer);
-    io_elevation_free(out);
+        io_elevation_free(out);
     return rc;
 }
 
@@ -1120,134 +1235,130 @@ void io_textures_free(io_textures *t)
     memset(t, 0, sizeof *t);
 }
 
+/* The texture table as cells of text (NULL for a NULL cell), row by row:
+ * the layer's field names and every row's values; the rule is textable.c's. */
+typedef struct tex_cells {
+    int nf;
+    char **names;
+    size_t ncells, cap, nrows;
+    char **cells;
+} tex_cells;
+
+static void tex_cells_free(tex_cells *t)
+{
+    size_t i;
+    int c;
+    for (i = 0; i < t->ncells; i++)
+        trs_mfree(t->cells[i]);
+    for (c = 0; t->names && c < t->nf; c++)
+        trs_mfree(t->names[c]);
+    trs_mfree(t->cells);
+    trs_mfree(t->names);
+    memset(t, 0, sizeof *t);
+}
+
+/* The layer's field names. */
+static int tex_read_names(trs_ctx *ctx, ogr_src *o, tex_cells *t)
+{
+    OGRFeatureDefnH defn = OGR_L_GetLayerDefn(o->lyr);
+    int c;
+    t->nf = OGR_FD_GetFieldCount(defn);
+    if (t->nf > 0 && !(t->names = trs_calloc((size_t)t->nf, sizeof *t->names)))
+        return nomem(ctx, &o->r);
+    for (c = 0; c < t->nf; c++)
+        if (!(t->names[c] = trs_strdup(OGR_Fld_GetNameRef(OGR_FD_GetFieldDefn(defn, c)))))
+            return nomem(ctx, &o->r);
+    return TRS_OK;
+}
+
+/* One row's cells. */
+static int tex_read_row(trs_ctx *ctx, ogr_src *o, OGRFeatureH f, tex_cells *t)
+{
+    int c;
+    if (grow((void **)&t->cells, &t->cap, t->ncells + (size_t)t->nf + 1, sizeof *t->cells))
+        return nomem(ctx, &o->r);
+    for (c = 0; c < t->nf; c++) {
+        const char *v = OGR_F_IsFieldSetAndNotNull(f, c) ? OGR_F_GetFieldAsString(f, c) : NULL;
+        t->cells[t->ncells] = v ? trs_strdup(v) : NULL;
+        if (v && !t->cells[t->ncells])
+            return nomem(ctx, &o->r);
+        t->ncells++;
+    }
+    t->nrows++;
+    return TRS_OK;
+}
+
+/* Every row of the layer. */
+static int tex_read_rows(trs_ctx *ctx, ogr_src *o, tex_cells *t)
+{
+    OGRFeatureH f;
+    int rc = TRS_OK;
+    OGR_L_ResetReading(o->lyr);
+    cap_clear(&o->cap);
+    while (rc == TRS_OK && (f = OGR_L_GetNextFeature(o->lyr)) != NULL) {
+        rc = tex_read_row(ctx, o, f, t);
+        OGR_F_Destroy(f);
+    }
+    return rc == TRS_OK ? src_check_read(ctx, o, "rows") : rc;
+}
+
+/* The cells as texture rows (textable_from_cells: ids, types, image paths
+ * resolved against @p dir), messages naming "textures '<path>' layer '<l>'". */
+static int tex_rows_from_cells(trs_ctx *ctx, ogr_src *o, const tex_cells *t, const char *dir,
+                               const char *id_col, const char *veg_col, const char *path_col,
+                               io_textures *out)
+{
+    size_t wl = strlen(o->path) + strlen(o->r.layer) + 32;
+    char *where = trs_malloc(wl);
+    int rc;
+    if (!where)
+        return nomem(ctx, &o->r);
+    snprintf(where, wl, "textures '%s' layer '%s'", o->path, o->r.layer);
+    rc = textable_from_cells(ctx, where, (size_t)t->nf, (const char *const *)t->names, t->nrows,
+                             (const char *const *)t->cells, dir, id_col, veg_col, path_col, out);
+    trs_mfree(where);
+    return rc;
+}
+
 int io_vector_read_textures(trs_ctx *ctx, const char *spec, const char *id_col,
                             const char *veg_col, const char *path_col, io_textures *out)
 {
-    gdal_cap cap;
-    src_ref r = {"textures", NULL, NULL};
-    GDALDatasetH ds = NULL;
-    OGRLayerH lyr;
-    OGRFeatureDefnH defn;
-    OGRFeatureH f = NULL;
-    int rc, nf = 0, c;
-    size_t ncells = 0, cap_cells = 0, nrows = 0, i;
-    char *path = NULL, *layer = NULL, *dir = NULL, *where = NULL;
-    char **names = NULL, **cells = NULL;
+    ogr_src o;
+    tex_cells t;
+    char *dir = NULL;
+    int rc;
     if (!ctx)
         return TRS_ERR_MISUSE;
     if (!out)
         return trs_err(ctx, TRS_ERR_MISUSE, "io_vector_read_textures: out is NULL");
     memset(out, 0, sizeof *out);
-    rc = io_vector_split_spec(ctx, spec, &path, &layer);
-    if (rc)
-        return rc;
-    out->path = path;
-    r.path = path;
-    r.layer = layer;
-    rc = check_exists(ctx, &r);
-    if (rc) {
-        trs_mfree(layer);
-        io_textures_free(out);
-        return rc;
-    }
-    rc = textable_abs_dir_of(path, &dir);
-    if (rc) {
-        trs_mfree(layer);
+    memset(&t, 0, sizeof t);
+    rc = src_locate(ctx, &o, "textures", spec);
+    if (!rc) {
+        /* image paths are relative to the table's folder */
+        rc = textable_abs_dir_of(o.path, &dir);
         if (rc == TRS_ERR_NOMEM)
-            nomem(ctx, &r);
-        else
-            trs_err(ctx, rc, "textures '%s': cannot resolve its folder: %s", path, strerror(errno));
+            nomem(ctx, &o.r);
+        else if (rc)
+            trs_err(ctx, rc, "textures '%s': cannot resolve its folder: %s", o.path, strerror(errno));
+    }
+    if (!rc)
+        rc = src_open(ctx, &o, 0, PURPOSE_TABLE);
+    if (!rc)
+        rc = tex_read_names(ctx, &o, &t);
+    if (!rc)
+        rc = tex_read_rows(ctx, &o, &t);
+    if (!rc)
+        rc = tex_rows_from_cells(ctx, &o, &t, dir, id_col, veg_col, path_col, out);
+    tex_cells_free(&t);
+    trs_mfree(dir);
+    if (!rc) {
+        out->path = src_take(&o.path);
+        out->layer = src_take(&o.layer);
+    }
+    src_close(&o);
+    if (rc)
         io_textures_free(out);
-        return rc;
-    }
-    cap_begin(&cap);
-    ds = open_vector(ctx, &cap, &r, 0, &rc);
-    if (!ds)
-        goto fail;
-    rc = pick_layer(ctx, &cap, &r, ds, PURPOSE_TABLE, &lyr);
-    if (rc)
-        goto fail;
-    if (!(out->layer = trs_strdup(r.layer))) {
-        rc = nomem(ctx, &r);
-        goto fail;
-    }
-    r.layer = out->layer;
-    /* the table as cells of text; the rule is textable.c's */
-    defn = OGR_L_GetLayerDefn(lyr);
-    nf = OGR_FD_GetFieldCount(defn);
-    if (nf > 0 && !(names = trs_calloc((size_t)nf, sizeof *names))) {
-        rc = nomem(ctx, &r);
-        goto fail;
-    }
-    for (c = 0; c < nf; c++)
-        if (!(names[c] = trs_strdup(OGR_Fld_GetNameRef(OGR_FD_GetFieldDefn(defn, c))))) {
-            rc = nomem(ctx, &r);
-            goto fail;
-        }
-    OGR_L_ResetReading(lyr);
-    cap_clear(&cap);
-    while ((f = OGR_L_GetNextFeature(lyr)) != NULL) {
-        if (grow((void **)&cells, &cap_cells, ncells + (size_t)nf + 1, sizeof *cells)) {
-            rc = nomem(ctx, &r);
-            goto fail;
-        }
-        for (c = 0; c < nf; c++) {
-            const char *v = OGR_F_IsFieldSetAndNotNull(f, c) ? OGR_F_GetFieldAsString(f, c) : NULL;
-            cells[ncells] = v ? trs_strdup(v) : NULL;
-            if (v && !cells[ncells]) {
-                rc = nomem(ctx, &r);
-                goto fail;
-            }
-            ncells++;
-        }
-        nrows++;
-        OGR_F_Destroy(f);
-        f = NULL;
-    }
-    if (cap.err[0]) {
-        rc = src_err(ctx, &cap, &r, TRS_ERR_IO, "reading the rows failed");
-        goto fail;
-    }
-    {
-        size_t wl = strlen(path) + strlen(r.layer) + 32;
-        if (!(where = trs_malloc(wl))) {
-            rc = nomem(ctx, &r);
-            goto fail;
-        }
-        snprintf(where, wl, "textures '%s' layer '%s'", path, r.layer);
-    }
-    rc = textable_from_cells(ctx, where, (size_t)nf, (const char *const *)names, nrows,
-                             (const char *const *)cells, dir, id_col, veg_col, path_col, out);
-    if (rc)
-        goto fail;
-    for (i = 0; i < ncells; i++)
-        trs_mfree(cells[i]);
-    for (c = 0; c < nf; c++)
-        trs_mfree(names[c]);
-    trs_mfree(cells);
-    trs_mfree(names);
-    trs_mfree(where);
-    trs_mfree(dir);
-    trs_mfree(layer);
-    GDALClose(ds);
-    cap_end();
-    return TRS_OK;
-fail:
-    if (f)
-        OGR_F_Destroy(f);
-    for (i = 0; i < ncells; i++)
-        trs_mfree(cells[i]);
-    for (c = 0; names && c < nf; c++)
-        trs_mfree(names[c]);
-    trs_mfree(cells);
-    trs_mfree(names);
-    trs_mfree(where);
-    trs_mfree(dir);
-    trs_mfree(layer);
-    if (ds)
-        GDALClose(ds);
-    cap_end();
-    io_textures_free(out);
     return rc;
 }
 
@@ -1729,402 +1840,454 @@ typedef struct repl {
     int is_new; /* GDAL added it (e.g. a .cpg) */
 } repl;
 
+/* A copy-and-rename write-back in progress: the dataset's files, the
+ * temporary folder beside them holding the written copy, the replacements
+ * and their journal.  Each phase below fills its part; copy_cleanup frees
+ * all (and removes the temporary folder unless the journal owns it). */
+typedef struct copy_job {
+    trs_ctx *ctx;
+    gdal_cap *cap;
+    src_ref *r;
+    const write_job *job;
+    char **files;       /* the dataset's files (GDALGetFileList), borrowed */
+    const char *driver;
+    int nfiles;
+    char **real;        /* each file followed through symbolic links */
+    char *dir;          /* their one folder */
+    char *main_real;    /* the main file, followed */
+    char *tmpl;         /* the temporary folder */
+    int made;           /* the temporary folder is ours to remove */
+    char *tmp_main;     /* the main file's copy in it */
+    repl *rep;          /* the changed files of the copy over their originals */
+    size_t nrep, done_k;
+    char *jpath;        /* the journal of a multi-file replacement */
+} copy_job;
+
+/* Every file of the dataset: followed through symlinks, a plain file with
+ * one link, all in one folder (where the copy is made). */
+static int copy_resolve_files(copy_job *c)
+{
+    trs_ctx *ctx = c->ctx;
+    gdal_cap *cap = c->cap;
+    src_ref *r = c->r;
+    dev_t dev = 0;
+    int i;
+    for (c->nfiles = 0; c->files[c->nfiles]; c->nfiles++)
+        ;
+    c->real = trs_calloc((size_t)c->nfiles + 1, sizeof *c->real);
+    if (!c->real)
+        return nomem(ctx, r);
+    for (i = 0; i < c->nfiles; i++) {
+        struct stat st;
+        const char *fs;
+        char *fdir;
+        const char *file = c->files[i];
+        c->real[i] = io_out_resolve(file);
+        if (!c->real[i])
+            return src_err(ctx, cap, r, TRS_ERR_IO, "cannot follow '%s': %s; nothing was written", file,
+                           strerror(errno));
+        if (stat(c->real[i], &st) != 0 || !S_ISREG(st.st_mode))
+            return src_err(ctx, cap, r, TRS_ERR_IO,
+                           "cannot write all-or-nothing: dataset file '%s' is not a plain file; "
+                           "nothing was written",
+                           file);
+        if (st.st_nlink > 1)
+            return src_err(ctx, cap, r, TRS_ERR_IO,
+                           "dataset file '%s' has %lu hard links, which a copy-and-rename write "
+                           "would break: nothing was written (remove the other links, or convert "
+                           "the layer to GeoPackage)",
+                           file, (unsigned long)st.st_nlink);
+        fs = strrchr(c->real[i], '/');
+        fdir = fs ? dup_n(c->real[i], fs == c->real[i] ? 1 : (size_t)(fs - c->real[i])) : trs_strdup(".");
+        if (!fdir)
+            return nomem(ctx, r);
+        if (!c->dir) {
+            c->dir = fdir;
+            dev = st.st_dev;
+        } else {
+            int same = !strcmp(c->dir, fdir) && st.st_dev == dev;
+            trs_mfree(fdir);
+            if (!same)
+                return src_err(ctx, cap, r, TRS_ERR_IO,
+                               "cannot write all-or-nothing: the dataset's files (symbolic links "
+                               "followed) are in different folders ('%s' is not beside the "
+                               "others); nothing was written",
+                               file);
+        }
+    }
+    c->main_real = io_out_resolve(r->path);
+    return c->main_real ? TRS_OK : nomem(ctx, r);
+}
+
+/* A journal left by a killed run completes first; then stale folders go;
+ * then the temporary folder of this write is made beside the files. */
+static int copy_make_tmpdir(copy_job *c)
+{
+    char nm[64];
+    if (recover_journals(c->dir) < 0)
+        return src_err(c->ctx, c->cap, c->r, TRS_ERR_IO,
+                       "an earlier interrupted write-back in '%s' cannot be completed (see its "
+                       "%s* file); nothing was written",
+                       c->dir, IO_JOURNAL_PREFIX);
+    io_out_clean_stale(c->dir);
+    snprintf(nm, sizeof nm, ".terrascene-write-%ld-XXXXXX", (long)getpid());
+    c->tmpl = path_join(c->dir, nm);
+    if (!c->tmpl)
+        return nomem(c->ctx, c->r);
+    if (!mkdtemp(c->tmpl))
+        return src_err(c->ctx, c->cap, c->r, TRS_ERR_IO,
+                       "cannot create a temporary folder in '%s': %s; nothing was written", c->dir,
+                       strerror(errno));
+    c->made = 1;
+    return TRS_OK;
+}
+
+/* Every file of the dataset copied into the temporary folder. */
+static int copy_files(copy_job *c)
+{
+    int i;
+    for (i = 0; i < c->nfiles; i++) {
+        char *to = path_join(c->tmpl, base_name(c->files[i]));
+        if (!to)
+            return nomem(c->ctx, c->r);
+        if (copy_file(c->real[i], to) != 0) {
+            int rc = src_err(c->ctx, c->cap, c->r, TRS_ERR_IO, "cannot copy '%s' to '%s': %s; nothing was written",
+                             c->files[i], to, strerror(errno));
+            trs_mfree(to);
+            return rc;
+        }
+        trs_mfree(to);
+    }
+    c->tmp_main = path_join(c->tmpl, base_name(c->r->path));
+    return c->tmp_main ? TRS_OK : nomem(c->ctx, c->r);
+}
+
+/* Shapefile without a .cpg: GDAL would store non-Latin-1 text as '?'.
+ * When the .dbf holds ASCII only, add a .cpg saying UTF-8 (the old values
+ * read the same) and write UTF-8. */
+static int copy_add_cpg(copy_job *c)
+{
+    const write_job *job = c->job;
+    int any = 0, has_cpg = 0, i;
+    char *dbf = NULL, *cpg;
+    size_t j, L;
+    FILE *cf;
+    const char *dot;
+    if (strcmp(c->driver, "ESRI Shapefile") || job->type != IO_FIELD_STRING)
+        return TRS_OK;
+    for (j = 0; j < job->n && !any; j++)
+        any = !is_ascii(job->str[j]);
+    for (i = 0; i < c->nfiles; i++) {
+        size_t fl = strlen(c->files[i]);
+        if (fl > 4 && !strcasecmp(c->files[i] + fl - 4, ".cpg"))
+            has_cpg = 1;
+    }
+    if (!any || has_cpg)
+        return TRS_OK;
+    for (i = 0; i < c->nfiles; i++) {
+        size_t fl = strlen(c->files[i]);
+        if (fl > 4 && !strcasecmp(c->files[i] + fl - 4, ".dbf"))
+            dbf = c->real[i];
+    }
+    if (!dbf || !dbf_is_ascii(dbf))
+        return TRS_OK;
+    L = strlen(c->tmp_main);
+    cpg = trs_malloc(L + 5);
+    dot = strrchr(base_name(c->tmp_main), '.');
+    if (!cpg)
+        return nomem(c->ctx, c->r);
+    memcpy(cpg, c->tmp_main, L + 1);
+    if (dot)
+        cpg[L - strlen(dot)] = '\0';
+    strcat(cpg, ".cpg");
+    cf = fopen(cpg, "w");
+    if (!cf || fputs("UTF-8\n", cf) < 0 || fflush(cf) != 0 || fsync(fileno(cf)) != 0) {
+        int rc = src_err(c->ctx, c->cap, c->r, TRS_ERR_IO, "cannot write '%s': %s; nothing was written", cpg,
+                         strerror(errno));
+        if (cf)
+            fclose(cf);
+        trs_mfree(cpg);
+        return rc;
+    }
+    fclose(cf);
+    trs_mfree(cpg);
+    return TRS_OK;
+}
+
+/* The field written into the temporary copy, which is then closed. */
+static int copy_write(copy_job *c)
+{
+    const char *drivers[2] = {c->driver, NULL};
+    GDALDatasetH ds;
+    OGRLayerH lyr;
+    int rc;
+    ds = GDALOpenEx(c->tmp_main, GDAL_OF_VECTOR | GDAL_OF_UPDATE | GDAL_OF_VERBOSE_ERROR, drivers, NULL, NULL);
+    if (!ds)
+        return src_err(c->ctx, c->cap, c->r, TRS_ERR_IO,
+                       "cannot open the temporary copy for writing; nothing was written");
+    lyr = GDALDatasetGetLayerByName(ds, c->r->layer);
+    if (!lyr) {
+        rc = src_err(c->ctx, c->cap, c->r, TRS_ERR_IO, "layer missing in the temporary copy; nothing was written");
+        GDALClose(ds);
+        return rc;
+    }
+    rc = write_features(c->ctx, c->cap, c->r, lyr, c->job);
+    GDALClose(ds); /* flushes */
+    if (rc)
+        return rc;
+    if (c->cap->err[0])
+        return src_err(c->ctx, c->cap, c->r, TRS_ERR_IO, "flushing the temporary copy failed; nothing was written");
+    return TRS_OK;
+}
+
+/* Every file of the copy on disk (fsync). */
+static int copy_sync(copy_job *c)
+{
+    DIR *d = opendir(c->tmpl);
+    struct dirent *e;
+    int rc = TRS_OK;
+    if (!d)
+        return src_err(c->ctx, c->cap, c->r, TRS_ERR_IO, "cannot list '%s': %s; nothing was written", c->tmpl,
+                       strerror(errno));
+    while (rc == TRS_OK && (e = readdir(d)) != NULL) {
+        char *from;
+        if (!strcmp(e->d_name, ".") || !strcmp(e->d_name, ".."))
+            continue;
+        from = path_join(c->tmpl, e->d_name);
+        if (!from)
+            rc = nomem(c->ctx, c->r);
+        else if (fsync_path(from) != 0)
+            rc = src_err(c->ctx, c->cap, c->r, TRS_ERR_IO, "cannot sync the written copy '%s': %s; nothing was written",
+                         from, strerror(errno));
+        trs_mfree(from);
+    }
+    closedir(d);
+    return rc;
+}
+
+/* One file of the copy, @p name: its replacement (into c->rep) when it
+ * differs from the file it replaces (or is new); a replaced file keeps the
+ * original's mode and owner. */
+static int copy_collect_one(copy_job *c, const char *name)
+{
+    char *from, *to = NULL;
+    repl *nr;
+    int is_new = 1, i, rc;
+    from = path_join(c->tmpl, name);
+    for (i = 0; i < c->nfiles; i++)
+        if (!strcmp(base_name(c->files[i]), name)) {
+            to = trs_strdup(c->real[i]);
+            is_new = 0;
+            break;
+        }
+    if (is_new)
+        to = path_join(c->dir, name);
+    if (!from || !to) {
+        rc = nomem(c->ctx, c->r);
+        goto drop;
+    }
+    if (files_equal(from, to)) {
+        rc = TRS_OK;
+        goto drop;
+    }
+    if (!is_new) { /* GDAL may have made the file anew: the original's mode and owner */
+        struct stat so, sn;
+        if (stat(to, &so) != 0 || stat(from, &sn) != 0 ||
+            ((sn.st_uid != so.st_uid || sn.st_gid != so.st_gid) && chown(from, so.st_uid, so.st_gid) != 0) ||
+            chmod(from, so.st_mode & 07777) != 0) {
+            rc = src_err(c->ctx, c->cap, c->r, TRS_ERR_IO,
+                         "cannot give the written copy of '%s' its mode and owner: %s; nothing "
+                         "was written",
+                         to, strerror(errno));
+            goto drop;
+        }
+    }
+    nr = trs_realloc(c->rep, (c->nrep + 1) * sizeof *c->rep);
+    if (!nr) {
+        rc = nomem(c->ctx, c->r);
+        goto drop;
+    }
+    c->rep = nr;
+    c->rep[c->nrep].from = from;
+    c->rep[c->nrep].to = to;
+    c->rep[c->nrep].is_new = is_new;
+    c->nrep++;
+    return TRS_OK;
+drop:
+    trs_mfree(from);
+    trs_mfree(to);
+    return rc;
+}
+
+/* The replacements: each changed file of the copy (including any GDAL
+ * added) over its original; unchanged ones are left alone, so that for a
+ * Shapefile field only the .dbf is replaced, in one atomic rename. */
+static int copy_collect(copy_job *c)
+{
+    DIR *d = opendir(c->tmpl);
+    struct dirent *e;
+    int rc = TRS_OK;
+    if (!d)
+        return src_err(c->ctx, c->cap, c->r, TRS_ERR_IO, "cannot list '%s': %s; nothing was written", c->tmpl,
+                       strerror(errno));
+    while (rc == TRS_OK && (e = readdir(d)) != NULL)
+        if (strcmp(e->d_name, ".") && strcmp(e->d_name, ".."))
+            rc = copy_collect_one(c, e->d_name);
+    closedir(d);
+    return rc;
+}
+
+/* New files first (a .cpg saying UTF-8 beside an ASCII .dbf changes
+ * nothing that is already there), then the changed ones; with more than
+ * one rename, the journal that completes them after a crash, on disk
+ * before the first. */
+static int copy_write_journal(copy_job *c)
+{
+    FILE *jf;
+    char nm[PATH_MAX];
+    size_t k;
+    for (k = 1; k < c->nrep; k++)
+        if (c->rep[k].is_new && !c->rep[0].is_new) {
+            repl t = c->rep[0];
+            c->rep[0] = c->rep[k];
+            c->rep[k] = t;
+        }
+    if (c->nrep <= 1)
+        return TRS_OK;
+    snprintf(nm, sizeof nm, "%s%ld-%s", IO_JOURNAL_PREFIX, (long)getpid(), base_name(c->main_real));
+    c->jpath = path_join(c->dir, nm);
+    if (!c->jpath)
+        return nomem(c->ctx, c->r);
+    jf = fopen(c->jpath, "w");
+    for (k = 0; jf && k < c->nrep; k++)
+        fprintf(jf, "%s\t%s\n", c->rep[k].from, c->rep[k].to);
+    if (!jf || fflush(jf) != 0 || ferror(jf) || fsync(fileno(jf)) != 0 || fclose(jf) != 0 ||
+        io_out_fsync_dir(c->dir) != 0) {
+        int rc = src_err(c->ctx, c->cap, c->r, TRS_ERR_IO, "cannot write the journal '%s': %s; nothing was written",
+                         c->jpath, strerror(errno));
+        unlink(c->jpath);
+        trs_mfree(c->jpath);
+        c->jpath = NULL;
+        return rc;
+    }
+    c->made = 0; /* the journal now owns the temporary folder */
+    return TRS_OK;
+}
+
+/* The renames; *partial when some but not all were made. */
+static int copy_replace(copy_job *c, int *partial)
+{
+    size_t k;
+    int rc = TRS_OK;
+    for (k = 0; k < c->nrep; k++) {
+        if (rename(c->rep[k].from, c->rep[k].to) != 0) {
+            int en = errno;
+            if (k == 0) {
+                rc = src_err(c->ctx, c->cap, c->r, TRS_ERR_IO,
+                             "cannot replace '%s' by its written copy: %s; nothing was written", c->rep[k].to,
+                             strerror(en));
+                if (c->jpath) {
+                    unlink(c->jpath);
+                    c->made = 1;
+                }
+            } else {
+                *partial = 1;
+                rc = src_err(c->ctx, c->cap, c->r, TRS_ERR_IO,
+                             "replacing the dataset's files stopped after %zu of %zu (%s: %s): "
+                             "the field is PARTLY written; the journal '%s' completes it on the "
+                             "next write-back to this folder",
+                             k, c->nrep, c->rep[k].to, strerror(en), c->jpath);
+            }
+            return rc;
+        }
+        c->done_k = k + 1;
+    }
+    if (io_out_fsync_dir(c->dir) != 0) {
+        rc = src_err(c->ctx, c->cap, c->r, TRS_ERR_IO, "the field was written, but syncing '%s' failed: %s", c->dir,
+                     strerror(errno));
+        *partial = 1;
+    }
+    if (c->jpath && c->done_k == c->nrep) {
+        unlink(c->jpath);
+        io_out_fsync_dir(c->dir);
+        c->made = 1;
+    }
+    return rc;
+}
+
+static void copy_cleanup(copy_job *c)
+{
+    size_t k;
+    int i;
+    if (c->made)
+        remove_tmpdir(c->tmpl);
+    for (k = 0; k < c->nrep; k++) {
+        trs_mfree(c->rep[k].from);
+        trs_mfree(c->rep[k].to);
+    }
+    trs_mfree(c->rep);
+    if (c->real)
+        for (i = 0; i < c->nfiles; i++)
+            trs_mfree(c->real[i]);
+    trs_mfree(c->real);
+    trs_mfree(c->jpath);
+    trs_mfree(c->main_real);
+    trs_mfree(c->tmp_main);
+    trs_mfree(c->tmpl);
+    trs_mfree(c->dir);
+}
+
+/* The write-back of a format without transactions: the dataset's files are
+ * copied beside it, the field is written into the copy, the copy is
+ * synced and read back (verify_copy), then each changed file replaces its
+ * original by rename (several: through a journal). */
 static int write_copy_rename(trs_ctx *ctx, gdal_cap *cap, src_ref *r, const write_job *job,
                              char **files, const char *driver, GIntBig count0, int *partial)
 {
-    char *dir = NULL, *tmpl = NULL, *tmp_main = NULL, *main_real = NULL, *jpath = NULL;
-    char **real = NULL;
-    const char *drivers[2] = {driver, NULL};
-    GDALDatasetH ds = NULL;
-    OGRLayerH lyr;
-    int rc = TRS_OK, i, made = 0, nfiles = 0, need_cpg = 0;
-    size_t nrep = 0, k, done_k = 0;
-    repl *rep = NULL;
-    DIR *d = NULL;
-    struct dirent *e;
-    dev_t dev = 0;
-
+    copy_job c;
+    int rc;
     *partial = 0;
     if (!files || !files[0])
         return src_err(ctx, cap, r, TRS_ERR_IO,
                        "the %s format has neither transactions nor files to copy: cannot write "
                        "all-or-nothing",
                        driver);
-    for (nfiles = 0; files[nfiles]; nfiles++)
-        ;
-    real = trs_calloc((size_t)nfiles + 1, sizeof *real);
-    if (!real)
-        return nomem(ctx, r);
-    /* every file of the dataset: followed through symlinks, a plain file
-     * with one link, all in one folder (where the copy is made) */
-    for (i = 0; i < nfiles; i++) {
-        struct stat st;
-        const char *fs;
-        char *fdir;
-        real[i] = io_out_resolve(files[i]);
-        if (!real[i]) {
-            rc = src_err(ctx, cap, r, TRS_ERR_IO, "cannot follow '%s': %s; nothing was written",
-                         files[i], strerror(errno));
-            goto done;
-        }
-        if (stat(real[i], &st) != 0 || !S_ISREG(st.st_mode)) {
-            rc = src_err(ctx, cap, r, TRS_ERR_IO,
-                         "cannot write all-or-nothing: dataset file '%s' is not a plain file; "
-                         "nothing was written",
-                         files[i]);
-            goto done;
-        }
-        if (st.st_nlink > 1) {
-            rc = src_err(ctx, cap, r, TRS_ERR_IO,
-                         "dataset file '%s' has %lu hard links, which a copy-and-rename write "
-                         "would break: nothing was written (remove the other links, or convert "
-                         "the layer to GeoPackage)",
-                         files[i], (unsigned long)st.st_nlink);
-            goto done;
-        }
-        fs = strrchr(real[i], '/');
-        fdir = fs ? dup_n(real[i], fs == real[i] ? 1 : (size_t)(fs - real[i])) : trs_strdup(".");
-        if (!fdir) {
-            rc = nomem(ctx, r);
-            goto done;
-        }
-        if (!dir) {
-            dir = fdir;
-            dev = st.st_dev;
-        } else {
-            int same = !strcmp(dir, fdir) && st.st_dev == dev;
-            trs_mfree(fdir);
-            if (!same) {
-                rc = src_err(ctx, cap, r, TRS_ERR_IO,
-                             "cannot write all-or-nothing: the dataset's files (symbolic links "
-                             "followed) are in different folders ('%s' is not beside the "
-                             "others); nothing was written",
-                             files[i]);
-                goto done;
-            }
-        }
-    }
-    main_real = io_out_resolve(r->path);
-    if (!main_real) {
-        rc = nomem(ctx, r);
-        goto done;
-    }
-    /* a journal left by a killed run completes first; then stale folders go */
-    if (recover_journals(dir) < 0) {
-        rc = src_err(ctx, cap, r, TRS_ERR_IO,
-                     "an earlier interrupted write-back in '%s' cannot be completed (see its "
-                     "%s* file); nothing was written",
-                     dir, IO_JOURNAL_PREFIX);
-        goto done;
-    }
-    io_out_clean_stale(dir);
-    {
-        char nm[64];
-        snprintf(nm, sizeof nm, ".terrascene-write-%ld-XXXXXX", (long)getpid());
-        tmpl = path_join(dir, nm);
-    }
-    if (!tmpl) {
-        rc = nomem(ctx, r);
-        goto done;
-    }
-    if (!mkdtemp(tmpl)) {
-        rc = src_err(ctx, cap, r, TRS_ERR_IO,
-                     "cannot create a temporary folder in '%s': %s; nothing was written", dir,
-                     strerror(errno));
-        goto done;
-    }
-    made = 1;
-    for (i = 0; i < nfiles; i++) {
-        char *to = path_join(tmpl, base_name(files[i]));
-        if (!to) {
-            rc = nomem(ctx, r);
-            goto done;
-        }
-        if (copy_file(real[i], to) != 0) {
-            rc = src_err(ctx, cap, r, TRS_ERR_IO, "cannot copy '%s' to '%s': %s; nothing was written",
-                         files[i], to, strerror(errno));
-            trs_mfree(to);
-            goto done;
-        }
-        trs_mfree(to);
-    }
-    tmp_main = path_join(tmpl, base_name(r->path));
-    if (!tmp_main) {
-        rc = nomem(ctx, r);
-        goto done;
-    }
-    /* Shapefile without a .cpg: GDAL would store non-Latin-1 text as '?'.
-     * When the .dbf holds ASCII only, add a .cpg saying UTF-8 (the old
-     * values read the same) and write UTF-8. */
-    if (!strcmp(driver, "ESRI Shapefile") && job->type == IO_FIELD_STRING) {
-        int any = 0, has_cpg = 0;
-        size_t j;
-        for (j = 0; j < job->n && !any; j++)
-            any = !is_ascii(job->str[j]);
-        for (i = 0; i < nfiles; i++) {
-            size_t L = strlen(files[i]);
-            if (L > 4 && !strcasecmp(files[i] + L - 4, ".cpg"))
-                has_cpg = 1;
-        }
-        if (any && !has_cpg) {
-            char *dbf = NULL;
-            for (i = 0; i < nfiles; i++) {
-                size_t L = strlen(files[i]);
-                if (L > 4 && !strcasecmp(files[i] + L - 4, ".dbf"))
-                    dbf = real[i];
-            }
-            if (dbf && dbf_is_ascii(dbf))
-                need_cpg = 1;
-        }
-    }
-    if (need_cpg) {
-        size_t L = strlen(tmp_main);
-        char *cpg = trs_malloc(L + 5);
-        FILE *cf;
-        const char *dot = strrchr(base_name(tmp_main), '.');
-        if (!cpg) {
-            rc = nomem(ctx, r);
-            goto done;
-        }
-        memcpy(cpg, tmp_main, L + 1);
-        if (dot)
-            cpg[L - strlen(dot)] = '\0';
-        strcat(cpg, ".cpg");
-        cf = fopen(cpg, "w");
-        if (!cf || fputs("UTF-8\n", cf) < 0 || fflush(cf) != 0 || fsync(fileno(cf)) != 0) {
-            rc = src_err(ctx, cap, r, TRS_ERR_IO, "cannot write '%s': %s; nothing was written", cpg,
-                         strerror(errno));
-            if (cf)
-                fclose(cf);
-            trs_mfree(cpg);
-            goto done;
-        }
-        fclose(cf);
-        trs_mfree(cpg);
-    }
-    ds = GDALOpenEx(tmp_main, GDAL_OF_VECTOR | GDAL_OF_UPDATE | GDAL_OF_VERBOSE_ERROR, drivers,
-                    NULL, NULL);
-    if (!ds) {
-        rc = src_err(ctx, cap, r, TRS_ERR_IO, "cannot open the temporary copy for writing; nothing was written");
-        goto done;
-    }
-    lyr = GDALDatasetGetLayerByName(ds, r->layer);
-    if (!lyr) {
-        rc = src_err(ctx, cap, r, TRS_ERR_IO, "layer missing in the temporary copy; nothing was written");
-        goto done;
-    }
-    rc = write_features(ctx, cap, r, lyr, job);
-    if (rc)
-        goto done;
-    GDALClose(ds); /* flushes */
-    ds = NULL;
-    if (cap->err[0]) {
-        rc = src_err(ctx, cap, r, TRS_ERR_IO, "flushing the temporary copy failed; nothing was written");
-        goto done;
-    }
-    /* every file of the copy on disk, then read back and checked */
-    d = opendir(tmpl);
-    if (!d) {
-        rc = src_err(ctx, cap, r, TRS_ERR_IO, "cannot list '%s': %s; nothing was written", tmpl,
-                     strerror(errno));
-        goto done;
-    }
-    while ((e = readdir(d)) != NULL) {
-        char *from;
-        if (!strcmp(e->d_name, ".") || !strcmp(e->d_name, ".."))
-            continue;
-        from = path_join(tmpl, e->d_name);
-        if (!from) {
-            rc = nomem(ctx, r);
-            goto done;
-        }
-        if (fsync_path(from) != 0) {
-            rc = src_err(ctx, cap, r, TRS_ERR_IO, "cannot sync the written copy '%s': %s; nothing was written",
-                         from, strerror(errno));
-            trs_mfree(from);
-            goto done;
-        }
-        trs_mfree(from);
-    }
-    closedir(d);
-    d = NULL;
-    rc = verify_copy(ctx, cap, r, tmp_main, driver, job, count0);
-    if (rc)
-        goto done;
-    /* the replacements: each changed file of the copy (including any GDAL
-     * added) over its original; unchanged ones are left alone, so that for
-     * a Shapefile field only the .dbf is replaced, in one atomic rename */
-    d = opendir(tmpl);
-    if (!d) {
-        rc = src_err(ctx, cap, r, TRS_ERR_IO, "cannot list '%s': %s; nothing was written", tmpl,
-                     strerror(errno));
-        goto done;
-    }
-    while ((e = readdir(d)) != NULL) {
-        char *from, *to = NULL;
-        repl *nr;
-        int is_new = 1;
-        if (!strcmp(e->d_name, ".") || !strcmp(e->d_name, ".."))
-            continue;
-        from = path_join(tmpl, e->d_name);
-        for (i = 0; i < nfiles; i++)
-            if (!strcmp(base_name(files[i]), e->d_name)) {
-                to = trs_strdup(real[i]);
-                is_new = 0;
-                break;
-            }
-        if (is_new)
-            to = path_join(dir, e->d_name);
-        if (!from || !to) {
-            trs_mfree(from);
-            trs_mfree(to);
-            rc = nomem(ctx, r);
-            goto done;
-        }
-        if (files_equal(from, to)) {
-            trs_mfree(from);
-            trs_mfree(to);
-            continue;
-        }
-        if (!is_new) { /* GDAL may have made the file anew: the original's mode and owner */
-            struct stat so, sn;
-            if (stat(to, &so) != 0 || stat(from, &sn) != 0 ||
-                ((sn.st_uid != so.st_uid || sn.st_gid != so.st_gid) && chown(from, so.st_uid, so.st_gid) != 0) ||
-                chmod(from, so.st_mode & 07777) != 0) {
-                rc = src_err(ctx, cap, r, TRS_ERR_IO,
-                             "cannot give the written copy of '%s' its mode and owner: %s; nothing "
-                             "was written",
-                             to, strerror(errno));
-                trs_mfree(from);
-                trs_mfree(to);
-                goto done;
-            }
-        }
-        nr = trs_realloc(rep, (nrep + 1) * sizeof *rep);
-        if (!nr) {
-            trs_mfree(from);
-            trs_mfree(to);
-            rc = nomem(ctx, r);
-            goto done;
-        }
-        rep = nr;
-        rep[nrep].from = from;
-        rep[nrep].to = to;
-        rep[nrep].is_new = is_new;
-        nrep++;
-    }
-    closedir(d);
-    d = NULL;
-    /* new files first (a .cpg saying UTF-8 beside an ASCII .dbf changes
-     * nothing that is already there), then the changed ones */
-    for (k = 1; k < nrep; k++)
-        if (rep[k].is_new && !rep[0].is_new) {
-            repl t = rep[0];
-            rep[0] = rep[k];
-            rep[k] = t;
-        }
-    if (nrep > 1) {
-        FILE *jf;
-        char nm[PATH_MAX];
-        snprintf(nm, sizeof nm, "%s%ld-%s", IO_JOURNAL_PREFIX, (long)getpid(), base_name(main_real));
-        jpath = path_join(dir, nm);
-        if (!jpath) {
-            rc = nomem(ctx, r);
-            goto done;
-        }
-        jf = fopen(jpath, "w");
-        for (k = 0; jf && k < nrep; k++)
-            fprintf(jf, "%s\t%s\n", rep[k].from, rep[k].to);
-        if (!jf || fflush(jf) != 0 || ferror(jf) || fsync(fileno(jf)) != 0 || fclose(jf) != 0 ||
-            io_out_fsync_dir(dir) != 0) {
-            rc = src_err(ctx, cap, r, TRS_ERR_IO, "cannot write the journal '%s': %s; nothing was written",
-                         jpath, strerror(errno));
-            unlink(jpath);
-            trs_mfree(jpath);
-            jpath = NULL;
-            goto done;
-        }
-        made = 0; /* the journal now owns the temporary folder */
-    }
-    for (k = 0; k < nrep; k++) {
-        if (rename(rep[k].from, rep[k].to) != 0) {
-            int en = errno;
-            if (k == 0) {
-                rc = src_err(ctx, cap, r, TRS_ERR_IO, "cannot replace '%s' by its written copy: %s; nothing was written",
-                             rep[k].to, strerror(en));
-                if (jpath) {
-                    unlink(jpath);
-                    made = 1;
-                }
-            } else {
-                *partial = 1;
-                rc = src_err(ctx, cap, r, TRS_ERR_IO,
-                             "replacing the dataset's files stopped after %zu of %zu (%s: %s): "
-                             "the field is PARTLY written; the journal '%s' completes it on the "
-                             "next write-back to this folder",
-                             k, nrep, rep[k].to, strerror(en), jpath);
-            }
-            goto done;
-        }
-        done_k = k + 1;
-    }
-    if (io_out_fsync_dir(dir) != 0) {
-        rc = src_err(ctx, cap, r, TRS_ERR_IO, "the field was written, but syncing '%s' failed: %s", dir,
-                     strerror(errno));
-        *partial = 1;
-    }
-    if (jpath && done_k == nrep) {
-        unlink(jpath);
-        io_out_fsync_dir(dir);
-        made = 1;
-    }
-done:
-    if (d)
-        closedir(d);
-    if (ds)
-        GDALClose(ds);
-    if (made)
-        remove_tmpdir(tmpl);
-    for (k = 0; k < nrep; k++) {
-        trs_mfree(rep[k].from);
-        trs_mfree(rep[k].to);
-    }
-    trs_mfree(rep);
-    if (real)
-        for (i = 0; i < nfiles; i++)
-            trs_mfree(real[i]);
-    trs_mfree(real);
-    trs_mfree(jpath);
-    trs_mfree(main_real);
-    trs_mfree(tmp_main);
-    trs_mfree(tmpl);
-    trs_mfree(dir);
+    memset(&c, 0, sizeof c);
+    c.ctx = ctx;
+    c.cap = cap;
+    c.r = r;
+    c.job = job;
+    c.files = files;
+    c.driver = driver;
+    rc = copy_resolve_files(&c);
+    if (!rc)
+        rc = copy_make_tmpdir(&c);
+    if (!rc)
+        rc = copy_files(&c);
+    if (!rc)
+        rc = copy_add_cpg(&c);
+    if (!rc)
+        rc = copy_write(&c);
+    if (!rc)
+        rc = copy_sync(&c);
+    if (!rc)
+        rc = verify_copy(ctx, cap, r, c.tmp_main, driver, job, count0);
+    if (!rc)
+        rc = copy_collect(&c);
+    if (!rc)
+        rc = copy_write_journal(&c);
+    if (!rc)
+        rc = copy_replace(&c, partial);
+    copy_cleanup(&c);
     return rc;
 }
 
-int io_vector_write_field(trs_ctx *ctx, const char *spec, const char *field, int type, size_t n,
-                          const int64_t *fid, const char *const *str, const double *num,
-                          char *used_name, size_t used_size, int *method)
+/* io_vector_write_field's arguments. */
+static int write_check_args(trs_ctx *ctx, const char *field, int type, size_t n, const int64_t *fid,
+                            const char *const *str, const double *num, size_t name_max)
 {
-    gdal_cap cap;
-    src_ref r = {"parcels", NULL, NULL};
-    GDALDatasetH ds = NULL;
-    OGRLayerH lyr;
-    OGRFeatureDefnH defn;
-    char *path = NULL, *layer = NULL, *lname = NULL, *driver = NULL, **files = NULL;
-    char name[64];
-    int rc, fi, transactional, partial = 0;
-    size_t i, maxlen = 0;
-    write_job job;
-    GIntBig count0;
-
-    if (!ctx)
-        return TRS_ERR_MISUSE;
-    if (method)
-        *method = 0;
-    if (used_name && used_size)
-        used_name[0] = '\0';
-    if (!field || !*field || strlen(field) >= sizeof name || n == 0 || !fid ||
+    size_t i;
+    if (!field || !*field || strlen(field) >= name_max || n == 0 || !fid ||
         (type == IO_FIELD_STRING && !str) || (type == IO_FIELD_REAL && !num) ||
         (type != IO_FIELD_STRING && type != IO_FIELD_REAL))
         return trs_err(ctx, TRS_ERR_MISUSE, "io_vector_write_field: bad arguments");
@@ -2132,137 +2295,170 @@ int io_vector_write_field(trs_ctx *ctx, const char *spec, const char *field, int
         for (i = 0; i < n; i++)
             if (!str[i])
                 return trs_err(ctx, TRS_ERR_MISUSE, "io_vector_write_field: string %zu is NULL", i);
-    rc = io_vector_split_spec(ctx, spec, &path, &layer);
-    if (rc)
-        return rc;
-    r.path = path;
-    r.layer = layer;
-    rc = check_exists(ctx, &r);
-    if (rc) {
-        trs_mfree(path);
-        trs_mfree(layer);
-        return rc;
-    }
-    cap_begin(&cap);
-    /* 1. checks on a read-only open: nothing on disk changes if they fail */
-    ds = open_vector(ctx, &cap, &r, 0, &rc);
-    if (!ds)
-        goto done;
-    rc = pick_layer(ctx, &cap, &r, ds, PURPOSE_POLYGONS, &lyr);
-    if (rc)
-        goto done;
-    lname = trs_strdup(r.layer);
-    driver = trs_strdup(GDALGetDriverShortName(GDALGetDatasetDriver(ds)));
-    if (!lname || !driver) {
-        rc = nomem(ctx, &r);
-        goto done;
-    }
-    r.layer = lname;
-    if (!strcmp(driver, "ESRI Shapefile"))
-        maxlen = IO_DBF_NAME_MAX;
-    snprintf(name, sizeof name, "%s", field);
-    if (maxlen && strlen(name) > maxlen) {
-        name[maxlen] = '\0';
+    return TRS_OK;
+}
+
+/* The name written: @p field, shortened (with a warning) to the format's
+ * limit (dBase: IO_DBF_NAME_MAX); *maxlen is that limit, 0 for none. */
+static void write_field_name(trs_ctx *ctx, const ogr_src *o, const char *driver, const char *field,
+                             char *name, size_t size, size_t *maxlen)
+{
+    *maxlen = !strcmp(driver, "ESRI Shapefile") ? IO_DBF_NAME_MAX : 0;
+    snprintf(name, size, "%s", field);
+    if (*maxlen && strlen(name) > *maxlen) {
+        name[*maxlen] = '\0';
         trs_warn(ctx,
                  "%s '%s': the %s format limits field names to %zu characters: writing field "
                  "'%s' for '%s'",
-                 r.what, path, driver, maxlen, name, field);
+                 o->r.what, o->path, driver, *maxlen, name, field);
     }
-    defn = OGR_L_GetLayerDefn(lyr);
-    fi = OGR_FD_GetFieldIndex(defn, name);
-    job.width = 0;
+}
+
+/* An existing field must have the type written and room for each value; a
+ * new String field of a dBase file gets the longest value's width
+ * (*width, 0 = the driver's default). */
+static int write_check_field(trs_ctx *ctx, ogr_src *o, const char *driver, const char *name, size_t maxlen,
+                             const write_job *job, int *width)
+{
+    OGRFeatureDefnH defn = OGR_L_GetLayerDefn(o->lyr);
+    int fi = OGR_FD_GetFieldIndex(defn, name);
+    size_t i;
+    *width = 0;
     if (fi >= 0) {
         OGRFieldDefnH fd = OGR_FD_GetFieldDefn(defn, fi);
         OGRFieldType t = OGR_Fld_GetType(fd);
-        if ((type == IO_FIELD_STRING && t != OFTString) || (type == IO_FIELD_REAL && t != OFTReal)) {
-            rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
-                         "field '%s' exists as %s; it must be %s to be written", name,
-                         OGR_GetFieldTypeName(t), type == IO_FIELD_STRING ? "String" : "Real");
-            goto done;
-        }
-        if (type == IO_FIELD_STRING && OGR_Fld_GetWidth(fd) > 0)
-            for (i = 0; i < n; i++)
-                if (strlen(str[i]) > (size_t)OGR_Fld_GetWidth(fd)) {
-                    rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
-                                 "fid %lld: the value (%zu characters) does not fit field '%s' "
-                                 "(width %d)",
-                                 (long long)fid[i], strlen(str[i]), name, OGR_Fld_GetWidth(fd));
-                    goto done;
-                }
-    } else if (type == IO_FIELD_STRING && maxlen) {
+        if ((job->type == IO_FIELD_STRING && t != OFTString) || (job->type == IO_FIELD_REAL && t != OFTReal))
+            return src_err(ctx, &o->cap, &o->r, TRS_ERR_INPUT, "field '%s' exists as %s; it must be %s to be written",
+                           name, OGR_GetFieldTypeName(t), job->type == IO_FIELD_STRING ? "String" : "Real");
+        if (job->type == IO_FIELD_STRING && OGR_Fld_GetWidth(fd) > 0)
+            for (i = 0; i < job->n; i++)
+                if (strlen(job->str[i]) > (size_t)OGR_Fld_GetWidth(fd))
+                    return src_err(ctx, &o->cap, &o->r, TRS_ERR_INPUT,
+                                   "fid %lld: the value (%zu characters) does not fit field '%s' "
+                                   "(width %d)",
+                                   (long long)job->fid[i], strlen(job->str[i]), name, OGR_Fld_GetWidth(fd));
+    } else if (job->type == IO_FIELD_STRING && maxlen) {
         size_t w = 1;
-        for (i = 0; i < n; i++)
-            w = TRS_MAX(w, strlen(str[i]));
-        if (w > IO_DBF_STRING_MAX) {
-            rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT,
-                         "a value of %zu characters does not fit a %s string field (%d at most)",
-                         w, driver, IO_DBF_STRING_MAX);
-            goto done;
-        }
-        job.width = (int)w;
+        for (i = 0; i < job->n; i++)
+            w = TRS_MAX(w, strlen(job->str[i]));
+        if (w > IO_DBF_STRING_MAX)
+            return src_err(ctx, &o->cap, &o->r, TRS_ERR_INPUT,
+                           "a value of %zu characters does not fit a %s string field (%d at most)", w, driver,
+                           IO_DBF_STRING_MAX);
+        *width = (int)w;
     }
-    for (i = 0; i < n; i++) {
-        OGRFeatureH f = OGR_L_GetFeature(lyr, (GIntBig)fid[i]);
+    return TRS_OK;
+}
+
+/* Every fid written is a feature of the layer. */
+static int write_check_fids(trs_ctx *ctx, ogr_src *o, const write_job *job)
+{
+    size_t i;
+    for (i = 0; i < job->n; i++) {
+        OGRFeatureH f = OGR_L_GetFeature(o->lyr, (GIntBig)job->fid[i]);
         if (!f) {
-            cap_clear(&cap);
-            rc = src_err(ctx, &cap, &r, TRS_ERR_INPUT, "no feature with fid %lld",
-                         (long long)fid[i]);
-            goto done;
+            cap_clear(&o->cap);
+            return src_err(ctx, &o->cap, &o->r, TRS_ERR_INPUT, "no feature with fid %lld",
+                           (long long)job->fid[i]);
         }
         OGR_F_Destroy(f);
     }
-    count0 = OGR_L_GetFeatureCount(lyr, TRUE);
-    transactional = GDALDatasetTestCapability(ds, ODsCTransactions);
-    if (!transactional) {
-        char **fl = GDALGetFileList(ds);
-        int k, cnt = CSLCount(fl);
-        files = trs_calloc((size_t)cnt + 1, sizeof *files);
-        if (!files) {
-            CSLDestroy(fl);
-            rc = nomem(ctx, &r);
-            goto done;
-        }
-        for (k = 0; k < cnt; k++)
-            if (!(files[k] = trs_strdup(fl[k]))) {
-                CSLDestroy(fl);
-                rc = nomem(ctx, &r);
-                goto done;
-            }
-        CSLDestroy(fl);
-    }
-    GDALClose(ds);
-    ds = NULL;
-    cap_clear(&cap);
+    return TRS_OK;
+}
 
-    /* 2. write */
+/* The dataset's files (GDALGetFileList), copied, NULL-terminated. */
+static int write_file_list(trs_ctx *ctx, ogr_src *o, char ***out)
+{
+    char **fl = GDALGetFileList(o->ds);
+    int k, cnt = CSLCount(fl), rc = TRS_OK;
+    char **files = trs_calloc((size_t)cnt + 1, sizeof *files);
+    *out = files;
+    if (!files)
+        rc = nomem(ctx, &o->r);
+    for (k = 0; files && k < cnt; k++)
+        if (!(files[k] = trs_strdup(fl[k]))) {
+            rc = nomem(ctx, &o->r);
+            break;
+        }
+    CSLDestroy(fl);
+    return rc;
+}
+
+static void free_file_list(char **files)
+{
+    size_t i;
+    if (files)
+        for (i = 0; files[i]; i++)
+            trs_mfree(files[i]);
+    trs_mfree(files);
+}
+
+int io_vector_write_field(trs_ctx *ctx, const char *spec, const char *field, int type, size_t n,
+                          const int64_t *fid, const char *const *str, const double *num,
+                          char *used_name, size_t used_size, int *method)
+{
+    ogr_src o;
+    char *driver = NULL, **files = NULL;
+    char name[64];
+    int rc, transactional = 0, partial = 0;
+    size_t maxlen = 0;
+    write_job job;
+    GIntBig count0 = 0;
+
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (method)
+        *method = 0;
+    if (used_name && used_size)
+        used_name[0] = '\0';
+    rc = write_check_args(ctx, field, type, n, fid, str, num, sizeof name);
+    if (rc)
+        return rc;
+    memset(&job, 0, sizeof job);
     job.name = name;
     job.type = type;
     job.n = n;
     job.fid = fid;
     job.str = str;
     job.num = num;
-    if (transactional) {
-        rc = write_transaction(ctx, &cap, &r, &job);
-        if (!rc && method)
-            *method = IO_WRITE_TRANSACTION;
-    } else {
-        rc = write_copy_rename(ctx, &cap, &r, &job, files, driver, count0, &partial);
-        if (method && (!rc || partial))
-            *method = partial ? IO_WRITE_PARTIAL : IO_WRITE_COPY_RENAME;
+
+    /* 1. checks on a read-only open: nothing on disk changes if they fail */
+    rc = src_locate(ctx, &o, "parcels", spec);
+    if (!rc)
+        rc = src_open(ctx, &o, 0, PURPOSE_POLYGONS);
+    if (!rc && !(driver = src_driver(&o)))
+        rc = nomem(ctx, &o.r);
+    if (!rc) {
+        write_field_name(ctx, &o, driver, field, name, sizeof name, &maxlen);
+        rc = write_check_field(ctx, &o, driver, name, maxlen, &job, &job.width);
     }
-    if (!rc && used_name && used_size)
-        snprintf(used_name, used_size, "%s", name);
-done:
-    if (ds)
-        GDALClose(ds);
-    cap_end();
-    if (files)
-        for (i = 0; files[i]; i++)
-            trs_mfree(files[i]);
-    trs_mfree(files);
+    if (!rc)
+        rc = write_check_fids(ctx, &o, &job);
+    if (!rc) {
+        count0 = OGR_L_GetFeatureCount(o.lyr, TRUE);
+        transactional = GDALDatasetTestCapability(o.ds, ODsCTransactions);
+        if (!transactional)
+            rc = write_file_list(ctx, &o, &files);
+    }
+    src_close_dataset(&o);
+
+    /* 2. write: in one transaction, else on a copy renamed over the files */
+    if (!rc) {
+        cap_clear(&o.cap);
+        if (transactional) {
+            rc = write_transaction(ctx, &o.cap, &o.r, &job);
+            if (!rc && method)
+                *method = IO_WRITE_TRANSACTION;
+        } else {
+            rc = write_copy_rename(ctx, &o.cap, &o.r, &job, files, driver, count0, &partial);
+            if (method && (!rc || partial))
+                *method = partial ? IO_WRITE_PARTIAL : IO_WRITE_COPY_RENAME;
+        }
+        if (!rc && used_name && used_size)
+            snprintf(used_name, used_size, "%s", name);
+    }
+    src_close(&o);
+    free_file_list(files);
     trs_mfree(driver);
-    trs_mfree(lname);
-    trs_mfree(layer);
-    trs_mfree(path);
     return rc;
 }
