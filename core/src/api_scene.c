@@ -130,6 +130,144 @@ static void lonlat_text(const double c[2], char *buf, size_t size)
              c[0] < 0 ? 'W' : 'E');
 }
 
+/* The extent of the parcels' npts ring vertices (still in their own CRS)
+ * and its centre. */
+static void parcels_extent(const trs_scene *s, size_t npts, double lo[2], double hi[2], double mid[2])
+{
+    size_t i;
+    lo[0] = lo[1] = INFINITY;
+    hi[0] = hi[1] = -INFINITY;
+    for (i = 0; i < npts; i++) {
+        lo[0] = fmin(lo[0], s->ring_xy[2 * i]);
+        lo[1] = fmin(lo[1], s->ring_xy[2 * i + 1]);
+        hi[0] = fmax(hi[0], s->ring_xy[2 * i]);
+        hi[1] = fmax(hi[1], s->ring_xy[2 * i + 1]);
+    }
+    mid[0] = 0.5 * (lo[0] + hi[0]);
+    mid[1] = 0.5 * (lo[1] + hi[1]);
+}
+
+/* Parcels in a geographic CRS: their coordinates must be longitudes and
+ * latitudes; the message names the coordinate that is none. */
+static int check_lonlat_range(trs_ctx *ctx, const char *canon, const double lo[2], const double hi[2],
+                              const double mid[2])
+{
+    double bad[2];
+    if (lo[0] >= -540.0 && hi[0] <= 540.0 && lo[1] >= -90.0 && hi[1] <= 90.0)
+        return TRS_OK;
+    if (!(lo[0] >= -540.0 && hi[0] <= 540.0)) {
+        bad[0] = fabs(lo[0]) > fabs(hi[0]) ? lo[0] : hi[0];
+        bad[1] = mid[1];
+    } else {
+        bad[0] = mid[0];
+        bad[1] = fabs(lo[1]) > fabs(hi[1]) ? lo[1] : hi[1];
+    }
+    return trs_err(ctx, TRS_ERR_CRS,
+                   "the parcels' CRS %.200s is geographic (longitude/latitude in "
+                   "degrees) but their coordinates reach (%.10g, %.10g), which is no "
+                   "longitude/latitude",
+                   canon, bad[0], bad[1]);
+}
+
+/* The parcels' centre @p mid (in @p src) as longitude/latitude @p ll and,
+ * for a projected CRS in metres, the CRS's scale there (*psc; the report's
+ * crs_parcels_scale).  *local: an engineering (local) frame in metres with
+ * no longitude/latitude, when no working CRS is asked: nothing to measure. */
+static int centre_lonlat(trs_ctx *ctx, trs_scene *s, const char *src, int proj, int metres,
+                         const double mid[2], double ll[2], io_crs_scale *psc, int *local)
+{
+    int rc;
+    *local = 0;
+    ll[0] = mid[0];
+    ll[1] = mid[1];
+    if (!proj)
+        return TRS_OK;
+    rc = io_crs_transform(ctx, src, "EPSG:4326", 1, ll, 2);
+    if (rc != TRS_OK && metres && !s->opt_working_crs) {
+        ctx->errmsg[0] = '\0';
+        *local = 1;
+        return TRS_OK;
+    }
+    if (rc != TRS_OK) {
+        trs_err_append(ctx, " (the centre of the parcels)");
+        return rc;
+    }
+    if (metres) {
+        rc = io_crs_scale_at(ctx, src, mid[0], mid[1], psc);
+        if (rc != TRS_OK)
+            return rc;
+        if (psc->known)
+            s->crs_parcels_scale = psc->worst;
+    }
+    return TRS_OK;
+}
+
+/* The place names of the messages: the centre as text, its UTM zone's
+ * code ("EPSG:32638") and name ("UTM zone 38N"). */
+typedef struct crs_place {
+    char where[64], utm[32], zone[32];
+} crs_place;
+
+/* --crs: kept unless its scale error at the parcels' centre exceeds
+ * TRS_CRS_MAX_SCALE_ERROR. */
+static int use_option_crs(trs_ctx *ctx, trs_scene *s, const char *src, const double mid[2],
+                          const crs_place *pl)
+{
+    double w[2] = {mid[0], mid[1]};
+    io_crs_scale sc;
+    int rc;
+    s->crs_choice = TRS_CRS_FROM_OPTION;
+    rc = io_crs_transform(ctx, src, s->opt_working_crs, 1, w, 2);
+    if (rc != TRS_OK) {
+        trs_err_append(ctx, " (the centre of the parcels)");
+        return rc;
+    }
+    rc = io_crs_scale_at(ctx, s->opt_working_crs, w[0], w[1], &sc);
+    if (rc != TRS_OK)
+        return rc;
+    if (sc.known && sc.error > TRS_CRS_MAX_SCALE_ERROR)
+        return trs_err(ctx, TRS_ERR_CRS,
+                       "working CRS %.200s is not metric at the parcels' centre (%s): its "
+                       "scale factor there is %.4f east-west and %.4f north-south (lengths "
+                       "%+.2f %%, areas %+.2f %%; at most %g %% on lengths is accepted); use "
+                       "a CRS made for the area, e.g. %s (%s)",
+                       s->opt_working_crs, pl->where, sc.parallel, sc.meridional,
+                       100.0 * (sc.worst - 1.0), 100.0 * (sc.areal - 1.0),
+                       100.0 * TRS_CRS_MAX_SCALE_ERROR, pl->utm, pl->zone);
+    s->crs_scale = sc.known ? sc.worst : NAN;
+    s->crs = trs_strdup(s->opt_working_crs);
+    return s->crs ? TRS_OK : TRS_ERR_NOMEM;
+}
+
+/* The UTM zone of the centre @p ll, for the reason given; its scale there. */
+static int use_utm(trs_ctx *ctx, trs_scene *s, const char *reason, const double ll[2], const crs_place *pl)
+{
+    double w[2] = {ll[0], ll[1]};
+    io_crs_scale sc;
+    int rc;
+    s->crs_choice = TRS_CRS_FROM_UTM;
+    s->crs_reason = reason;
+    s->crs = trs_strdup(pl->utm);
+    if (!s->crs)
+        return TRS_ERR_NOMEM;
+    rc = io_crs_transform(ctx, "EPSG:4326", pl->utm, 1, w, 2);
+    if (rc == TRS_OK)
+        rc = io_crs_scale_at(ctx, pl->utm, w[0], w[1], &sc);
+    if (rc != TRS_OK)
+        return rc;
+    s->crs_scale = sc.known ? sc.worst : NAN;
+    return TRS_OK;
+}
+
+/* The parcels' own CRS as the working CRS (*scale: its scale factor). */
+static int use_parcels_crs(trs_scene *s, const char *canon, double scale)
+{
+    s->crs_choice = TRS_CRS_FROM_PARCELS;
+    s->crs_scale = scale;
+    s->crs = trs_strdup(canon);
+    return s->crs ? TRS_OK : TRS_ERR_NOMEM;
+}
+
 /* The working CRS of a scene whose parcels (s->ring_xy, npts points, still
  * in @p src) were just read: --crs if given (refused when its scale error
  * at the parcels' centre exceeds TRS_CRS_MAX_SCALE_ERROR), else the
@@ -138,11 +276,10 @@ static void lonlat_text(const double c[2], char *buf, size_t size)
 static int choose_working_crs(trs_ctx *ctx, trs_scene *s, const char *src, size_t npts)
 {
     char *canon = NULL;
-    int proj = 0, metres = 0, rc;
-    size_t i;
-    double lo[2] = {INFINITY, INFINITY}, hi[2] = {-INFINITY, -INFINITY}, mid[2], ll[2];
-    char utm[32], zone[32], where[64];
-    io_crs_scale sc, psc;
+    int proj = 0, metres = 0, local = 0, rc;
+    double lo[2], hi[2], mid[2], ll[2];
+    io_crs_scale psc;
+    crs_place pl;
 
     memset(&psc, 0, sizeof psc);
     s->crs_scale = s->crs_parcels_scale = NAN;
@@ -154,120 +291,36 @@ static int choose_working_crs(trs_ctx *ctx, trs_scene *s, const char *src, size_
         return rc;
     }
     s->crs_parcels = canon;
-    for (i = 0; i < npts; i++) {
-        lo[0] = fmin(lo[0], s->ring_xy[2 * i]);
-        lo[1] = fmin(lo[1], s->ring_xy[2 * i + 1]);
-        hi[0] = fmax(hi[0], s->ring_xy[2 * i]);
-        hi[1] = fmax(hi[1], s->ring_xy[2 * i + 1]);
-    }
-    mid[0] = 0.5 * (lo[0] + hi[0]);
-    mid[1] = 0.5 * (lo[1] + hi[1]);
-    if (!proj) {
-        /* geographic: the coordinates must be longitudes/latitudes */
-        if (!(lo[0] >= -540.0 && hi[0] <= 540.0 && lo[1] >= -90.0 && hi[1] <= 90.0)) {
-            double bad[2] = {lo[0], lo[1]};
-            if (!(lo[0] >= -540.0 && hi[0] <= 540.0)) {
-                bad[0] = fabs(lo[0]) > fabs(hi[0]) ? lo[0] : hi[0];
-                bad[1] = mid[1];
-            } else {
-                bad[0] = mid[0];
-                bad[1] = fabs(lo[1]) > fabs(hi[1]) ? lo[1] : hi[1];
-            }
-            return trs_err(ctx, TRS_ERR_CRS,
-                           "the parcels' CRS %.200s is geographic (longitude/latitude in "
-                           "degrees) but their coordinates reach (%.10g, %.10g), which is no "
-                           "longitude/latitude",
-                           canon, bad[0], bad[1]);
-        }
-        ll[0] = mid[0];
-        ll[1] = mid[1];
-    } else {
-        ll[0] = mid[0];
-        ll[1] = mid[1];
-        rc = io_crs_transform(ctx, src, "EPSG:4326", 1, ll, 2);
-        if (rc != TRS_OK && metres && !s->opt_working_crs) {
-            /* an engineering (local) frame, with no longitude/latitude:
-             * nothing to measure, kept as it is */
-            ctx->errmsg[0] = '\0';
-            s->crs_choice = TRS_CRS_FROM_PARCELS;
-            s->crs = trs_strdup(canon);
-            return s->crs ? TRS_OK : TRS_ERR_NOMEM;
-        }
-        if (rc != TRS_OK) {
-            trs_err_append(ctx, " (the centre of the parcels)");
-            return rc;
-        }
-        if (metres) {
-            rc = io_crs_scale_at(ctx, src, mid[0], mid[1], &psc);
-            if (rc != TRS_OK)
-                return rc;
-            if (psc.known)
-                s->crs_parcels_scale = psc.worst;
-        }
-    }
-    s->crs_centre[0] = ll[0];
-    s->crs_centre[1] = ll[1];
-    lonlat_text(ll, where, sizeof where);
-    rc = io_crs_utm_for(ctx, ll[0], ll[1], utm, sizeof utm);
+    parcels_extent(s, npts, lo, hi, mid);
+    if (!proj && (rc = check_lonlat_range(ctx, canon, lo, hi, mid)) != TRS_OK)
+        return rc;
+    rc = centre_lonlat(ctx, s, src, proj, metres, mid, ll, &psc, &local);
     if (rc != TRS_OK)
         return rc;
-    utm_zone_name(utm, zone, sizeof zone);
+    if (local) /* kept as it is */
+        return use_parcels_crs(s, canon, NAN);
+    s->crs_centre[0] = ll[0];
+    s->crs_centre[1] = ll[1];
+    lonlat_text(ll, pl.where, sizeof pl.where);
+    rc = io_crs_utm_for(ctx, ll[0], ll[1], pl.utm, sizeof pl.utm);
+    if (rc != TRS_OK)
+        return rc;
+    utm_zone_name(pl.utm, pl.zone, sizeof pl.zone);
 
-    if (s->opt_working_crs) {
-        double w[2] = {mid[0], mid[1]};
-        s->crs_choice = TRS_CRS_FROM_OPTION;
-        rc = io_crs_transform(ctx, src, s->opt_working_crs, 1, w, 2);
-        if (rc != TRS_OK) {
-            trs_err_append(ctx, " (the centre of the parcels)");
-            return rc;
-        }
-        rc = io_crs_scale_at(ctx, s->opt_working_crs, w[0], w[1], &sc);
-        if (rc != TRS_OK)
-            return rc;
-        if (sc.known && sc.error > TRS_CRS_MAX_SCALE_ERROR)
-            return trs_err(ctx, TRS_ERR_CRS,
-                           "working CRS %.200s is not metric at the parcels' centre (%s): its "
-                           "scale factor there is %.4f east-west and %.4f north-south (lengths "
-                           "%+.2f %%, areas %+.2f %%; at most %g %% on lengths is accepted); use "
-                           "a CRS made for the area, e.g. %s (%s)",
-                           s->opt_working_crs, where, sc.parallel, sc.meridional,
-                           100.0 * (sc.worst - 1.0), 100.0 * (sc.areal - 1.0),
-                           100.0 * TRS_CRS_MAX_SCALE_ERROR, utm, zone);
-        s->crs_scale = sc.known ? sc.worst : NAN;
-        s->crs = trs_strdup(s->opt_working_crs);
-        return s->crs ? TRS_OK : TRS_ERR_NOMEM;
-    }
+    if (s->opt_working_crs)
+        return use_option_crs(ctx, s, src, mid, &pl);
     if (proj && metres) {
         /* kept unless PROJ measures a scale error beyond the threshold */
-        if (!psc.known || psc.error <= TRS_CRS_MAX_SCALE_ERROR) {
-            s->crs_choice = TRS_CRS_FROM_PARCELS;
-            s->crs_scale = psc.known ? psc.worst : NAN;
-            s->crs = trs_strdup(canon);
-            return s->crs ? TRS_OK : TRS_ERR_NOMEM;
-        }
-        sc = psc;
+        if (!psc.known || psc.error <= TRS_CRS_MAX_SCALE_ERROR)
+            return use_parcels_crs(s, canon, psc.known ? psc.worst : NAN);
         trs_warn(ctx,
                  "the parcels' CRS %.200s is not metric at their centre (%s): scale factor "
                  "%.4f east-west and %.4f north-south (lengths %+.2f %%, areas %+.2f %%; at "
                  "most %g %% on lengths is accepted); working in %s (%s) instead",
-                 canon, where, sc.parallel, sc.meridional, 100.0 * (sc.worst - 1.0),
-                 100.0 * (sc.areal - 1.0), 100.0 * TRS_CRS_MAX_SCALE_ERROR, utm, zone);
+                 canon, pl.where, psc.parallel, psc.meridional, 100.0 * (psc.worst - 1.0),
+                 100.0 * (psc.areal - 1.0), 100.0 * TRS_CRS_MAX_SCALE_ERROR, pl.utm, pl.zone);
     }
-    s->crs_choice = TRS_CRS_FROM_UTM;
-    s->crs_reason = !proj ? "geographic" : !metres ? "not metres" : "scale error";
-    s->crs = trs_strdup(utm);
-    if (!s->crs)
-        return TRS_ERR_NOMEM;
-    {
-        double w[2] = {ll[0], ll[1]};
-        rc = io_crs_transform(ctx, "EPSG:4326", utm, 1, w, 2);
-        if (rc == TRS_OK)
-            rc = io_crs_scale_at(ctx, utm, w[0], w[1], &sc);
-        if (rc != TRS_OK)
-            return rc;
-        s->crs_scale = sc.known ? sc.worst : NAN;
-    }
-    return TRS_OK;
+    return use_utm(ctx, s, !proj ? "geographic" : !metres ? "not metres" : "scale error", ll, &pl);
 }
 
 TRS_API int trs_scene_get_crs_report(trs_ctx *ctx, const trs_scene *s, trs_crs_report *out)

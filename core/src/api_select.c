@@ -17,12 +17,83 @@ TRS_API void trs_select_opts_init(trs_select_opts *opts)
     opts->check_images = 1;
 }
 
+/* The names of a message ("'a', 'b'"), cut at the buffer's end. */
+typedef struct name_list {
+    char buf[1024];
+    size_t len, n;
+} name_list;
+
+static void name_list_add(name_list *l, const char *text)
+{
+    int w = snprintf(l->buf + l->len, sizeof l->buf - l->len, "%s", text);
+    if (w > 0 && (size_t)w < sizeof l->buf - l->len)
+        l->len += (size_t)w;
+}
+
+/* The texture row of each vegetation field (INT32_MAX when the table has
+ * none: listed in @p missing). */
+static void select_veg_rows(const trs_scene *s, int32_t *veg_row, name_list *missing)
+{
+    size_t i;
+    for (i = 0; i < s->nveg; i++) {
+        veg_row[i] = select_find_row(s->ntex, s->tex_veg, s->veg_names[i]);
+        if (veg_row[i] < 0) {
+            char item[sizeof missing->buf];
+            snprintf(item, sizeof item, "%s'%s'", missing->n ? ", " : "", s->veg_names[i]);
+            name_list_add(missing, item);
+            missing->n++;
+            veg_row[i] = INT32_MAX;
+        }
+    }
+}
+
+/* Parcels whose areas are all zero or NULL need the unused type's row:
+ * named once in @p missing when the table has none (the unused type may
+ * also be a vegetation field listed already). */
+static void select_name_unused(const trs_scene *s, const int32_t *veg_row, const char *unused_type,
+                               name_list *missing)
+{
+    char item[sizeof missing->buf];
+    size_t k;
+    int listed = 0;
+    for (k = 0; k < s->nveg; k++)
+        if (veg_row[k] == INT32_MAX && !strcmp(s->veg_names[k], unused_type))
+            listed = 1;
+    if (listed)
+        snprintf(item, sizeof item, " (also the type for parcels whose areas are all zero or NULL)");
+    else
+        snprintf(item, sizeof item, "%s'%s' (the type for parcels whose areas are all zero or NULL)",
+                 missing->n ? ", " : "", unused_type);
+    name_list_add(missing, item);
+    if (!listed)
+        missing->n++;
+}
+
+/* The selection into the scene (it takes *prow and *pveg). */
+static int select_store(trs_ctx *ctx, trs_scene *s, const char *unused_type, int32_t **prow, int32_t **pveg)
+{
+    size_t i;
+    for (i = 0; i < s->nparcels; i++)
+        if ((*prow)[i] == INT32_MAX) /* cannot happen: missing rows were reported */
+            return trs_err(ctx, TRS_ERR_INTERNAL, "trs_scene_select_textures: unresolved row");
+    scene_drop_selection(s);
+    trs_mfree(s->unused_type);
+    s->unused_type = trs_strdup(unused_type);
+    if (!s->unused_type)
+        return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_select_textures: out of memory");
+    s->parcel_tex = *prow;
+    s->parcel_veg = *pveg;
+    *prow = *pveg = NULL;
+    s->selected = 1;
+    return TRS_OK;
+}
+
 TRS_API int trs_scene_select_textures(trs_ctx *ctx, trs_scene *s, const trs_select_opts *opts)
 {
     trs_select_opts def;
     int32_t *veg_row = NULL, *prow = NULL, *pveg = NULL, unused_row;
-    char missing[1024];
-    size_t mlen = 0, nmissing = 0, i, fallback;
+    name_list missing;
+    size_t fallback;
     int rc = TRS_OK;
     if (!ctx)
         return TRS_ERR_MISUSE;
@@ -45,69 +116,28 @@ TRS_API int trs_scene_select_textures(trs_ctx *ctx, trs_scene *s, const trs_sele
         rc = trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_select_textures: out of memory");
         goto done;
     }
-    missing[0] = 0;
-    for (i = 0; i < s->nveg; i++) {
-        veg_row[i] = select_find_row(s->ntex, s->tex_veg, s->veg_names[i]);
-        if (veg_row[i] < 0) {
-            int w = snprintf(missing + mlen, sizeof missing - mlen, "%s'%s'", nmissing ? ", " : "",
-                             s->veg_names[i]);
-            if (w > 0 && (size_t)w < sizeof missing - mlen)
-                mlen += (size_t)w;
-            nmissing++;
-            veg_row[i] = INT32_MAX;
-        }
-    }
+    /* each parcel's row (select.c's rule), every missing row named */
+    memset(&missing, 0, sizeof missing);
+    select_veg_rows(s, veg_row, &missing);
     unused_row = select_find_row(s->ntex, s->tex_veg, opts->unused_type);
     fallback = select_dominant(s->nparcels, s->nveg, s->areas, veg_row, unused_row, prow, pveg);
-    if (fallback && unused_row < 0) {
-        /* name it once: the unused type may also be a vegetation field
-         * listed above */
-        size_t k;
-        int listed = 0, w = 0;
-        for (k = 0; k < s->nveg; k++)
-            if (veg_row[k] == INT32_MAX && !strcmp(s->veg_names[k], opts->unused_type))
-                listed = 1;
-        if (listed)
-            w = snprintf(missing + mlen, sizeof missing - mlen,
-                         " (also the type for parcels whose areas are all zero or NULL)");
-        else
-            w = snprintf(missing + mlen, sizeof missing - mlen, "%s'%s' (the type for parcels whose areas are all "
-                         "zero or NULL)", nmissing ? ", " : "", opts->unused_type);
-        if (w > 0 && (size_t)w < sizeof missing - mlen)
-            mlen += (size_t)w;
-        if (!listed)
-            nmissing++;
-    }
+    if (fallback && unused_row < 0)
+        select_name_unused(s, veg_row, opts->unused_type, &missing);
+    /* the images, checked (and loaded) before the answer */
     if (opts->check_images) {
         rc = scene_load_textures(ctx, s, NULL);
         if (rc == TRS_ERR_NOMEM)
             goto done;
     }
-    if (nmissing) {
+    if (missing.n) {
         char imgmsg[TRS_ERRMSG_MAX];
         snprintf(imgmsg, sizeof imgmsg, "%s", rc != TRS_OK ? trs_ctx_errmsg(ctx) : "");
-        rc = trs_err(ctx, TRS_ERR_INPUT, "no texture row for vegetation type%s %s%s%s", nmissing == 1 ? "" : "s",
-                     missing, imgmsg[0] ? "; also " : "", imgmsg);
+        rc = trs_err(ctx, TRS_ERR_INPUT, "no texture row for vegetation type%s %s%s%s", missing.n == 1 ? "" : "s",
+                     missing.buf, imgmsg[0] ? "; also " : "", imgmsg);
         goto done;
     }
-    if (rc != TRS_OK)
-        goto done;
-    for (i = 0; i < s->nparcels; i++)
-        if (prow[i] == INT32_MAX) { /* cannot happen: missing rows were reported */
-            rc = trs_err(ctx, TRS_ERR_INTERNAL, "trs_scene_select_textures: unresolved row");
-            goto done;
-        }
-    scene_drop_selection(s);
-    trs_mfree(s->unused_type);
-    s->unused_type = trs_strdup(opts->unused_type);
-    if (!s->unused_type) {
-        rc = trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_select_textures: out of memory");
-        goto done;
-    }
-    s->parcel_tex = prow;
-    s->parcel_veg = pveg;
-    prow = pveg = NULL;
-    s->selected = 1;
+    if (rc == TRS_OK)
+        rc = select_store(ctx, s, opts->unused_type, &prow, &pveg);
 done:
     trs_mfree(veg_row);
     trs_mfree(prow);
