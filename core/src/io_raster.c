@@ -106,7 +106,7 @@ int io_raster_save_image(trs_ctx *ctx, const char *path, int w, int h, int chann
     return io_out_commit(ctx, &out, -1);
 }
 
-static int write_geotiff(trs_ctx *ctx, const char *path, int w, int h, int channels,
+static int write_geotiff(trs_ctx *ctx, const char *tmp, const char *path, int w, int h, int channels,
                          const uint8_t *px, size_t row_stride, const double gt[6],
                          const char *crs);
 
@@ -119,7 +119,7 @@ int io_raster_write_geotiff(trs_ctx *ctx, const char *path, int w, int h, int ch
     int rc = io_out_begin(ctx, "GeoTIFF output", path, NULL, 0, &out);
     if (rc)
         return rc;
-    rc = write_geotiff(ctx, out.tmp, w, h, channels, px, row_stride, gt, crs);
+    rc = write_geotiff(ctx, out.tmp, path, w, h, channels, px, row_stride, gt, crs);
     if (!rc) {
         memset(&err, 0, sizeof err);
         CPLPushErrorHandlerEx(capture, &err);
@@ -135,7 +135,9 @@ int io_raster_write_geotiff(trs_ctx *ctx, const char *path, int w, int h, int ch
     return io_out_commit(ctx, &out, -1);
 }
 
-static int write_geotiff(trs_ctx *ctx, const char *path, int w, int h, int channels,
+/* Writes the GeoTIFF into @p tmp (the temporary file beside the target);
+ * messages name @p path, the file the user asked for, and the cause. */
+static int write_geotiff(trs_ctx *ctx, const char *tmp, const char *path, int w, int h, int channels,
                          const uint8_t *px, size_t row_stride, const double gt[6],
                          const char *crs)
 {
@@ -147,7 +149,7 @@ static int write_geotiff(trs_ctx *ctx, const char *path, int w, int h, int chann
     uint8_t *row;
     double g[6];
     if (w <= 0 || h <= 0 || (channels != 1 && channels != 3 && channels != 4))
-        return trs_err(ctx, TRS_ERR_MISUSE, "io_raster_write_geotiff '%s': bad size %dx%dx%d", path, w, h, channels);
+        return trs_err(ctx, TRS_ERR_MISUSE, "GeoTIFF '%s': bad size %dx%dx%d", path, w, h, channels);
     if (!row_stride)
         row_stride = (size_t)w * (size_t)channels;
     row = trs_malloc((size_t)w);
@@ -167,23 +169,27 @@ static int write_geotiff(trs_ctx *ctx, const char *path, int w, int h, int chann
         copts = CSLSetNameValue(copts, "PHOTOMETRIC", "RGB");
     if (channels == 4)
         copts = CSLSetNameValue(copts, "ALPHA", "UNASSOCIATED");
-    ds = GDALCreate(drv, path, w, h, channels, GDT_Byte, copts);
+    ds = GDALCreate(drv, tmp, w, h, channels, GDT_Byte, copts);
     CSLDestroy(copts);
     if (!ds) {
         CPLPopErrorHandler();
         trs_mfree(row);
-        return trs_err(ctx, TRS_ERR_IO, "cannot create GeoTIFF '%s': %s", path, err.msg[0] ? err.msg : "GDAL error");
+        return trs_err(ctx, TRS_ERR_IO, "cannot create GeoTIFF '%s': %s; the old file is kept", path,
+                       err.msg[0] ? err.msg : "GDAL error");
     }
     memcpy(g, gt, sizeof g);
     if (GDALSetGeoTransform(ds, g) != CE_None)
-        rc = trs_err(ctx, TRS_ERR_IO, "GeoTIFF '%s': cannot set the geotransform: %s", path, err.msg);
+        rc = trs_err(ctx, TRS_ERR_IO, "GeoTIFF '%s': cannot set the geotransform: %s; the old file is kept", path,
+                     err.msg[0] ? err.msg : "GDAL error");
     if (rc == TRS_OK && crs && crs[0]) {
         OGRSpatialReferenceH srs = OSRNewSpatialReference(NULL);
         char *wkt = NULL;
         if (!srs || OSRSetFromUserInput(srs, crs) != OGRERR_NONE || OSRExportToWkt(srs, &wkt) != OGRERR_NONE)
-            rc = trs_err(ctx, TRS_ERR_CRS, "GeoTIFF '%s': cannot use CRS '%s': %s", path, crs, err.msg);
+            rc = trs_err(ctx, TRS_ERR_CRS, "GeoTIFF '%s': cannot use CRS '%s': %s; the old file is kept", path, crs,
+                         err.msg[0] ? err.msg : "not a CRS that GDAL/PROJ recognise (EPSG:n, WKT, PROJ string)");
         else if (GDALSetProjection(ds, wkt) != CE_None)
-            rc = trs_err(ctx, TRS_ERR_IO, "GeoTIFF '%s': cannot set the CRS: %s", path, err.msg);
+            rc = trs_err(ctx, TRS_ERR_IO, "GeoTIFF '%s': cannot set the CRS: %s; the old file is kept", path,
+                         err.msg[0] ? err.msg : "GDAL error");
         CPLFree(wkt);
         if (srs)
             OSRDestroySpatialReference(srs);
@@ -198,7 +204,8 @@ static int write_geotiff(trs_ctx *ctx, const char *path, int w, int h, int chann
             for (x = 0; x < w; x++)
                 row[x] = src[(size_t)x * (size_t)channels + (size_t)b];
             if (GDALRasterIO(band, GF_Write, 0, y, w, 1, row, w, 1, GDT_Byte, 0, 0) != CE_None) {
-                rc = trs_err(ctx, TRS_ERR_IO, "cannot write GeoTIFF '%s': %s", path, err.msg);
+                rc = trs_err(ctx, TRS_ERR_IO, "cannot write GeoTIFF '%s': %s; the old file is kept", path,
+                             err.msg[0] ? err.msg : "GDAL error");
                 break;
             }
         }
@@ -206,7 +213,7 @@ static int write_geotiff(trs_ctx *ctx, const char *path, int w, int h, int chann
     GDALClose(ds);
     CPLPopErrorHandler();
     if (rc == TRS_OK && err.msg[0])
-        rc = trs_err(ctx, TRS_ERR_IO, "cannot write GeoTIFF '%s': %s", path, err.msg);
+        rc = trs_err(ctx, TRS_ERR_IO, "cannot write GeoTIFF '%s': %s; the old file is kept", path, err.msg);
     trs_mfree(row);
     return rc;
 }

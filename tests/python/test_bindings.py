@@ -952,6 +952,25 @@ def test_file_edge_readers_and_writers(tmp_path):
     assert gdal.Open(str(tmp_path / "a.tif")).GetGeoTransform() == (E0, 1, 0, N0, 0, -1)
 
 
+def test_geotiff_failure_names_the_file_asked_for_and_keeps_the_old_one(tmp_path):
+    """A GeoTIFF that cannot be written (a CRS nobody knows) fails naming the
+    file the user asked for (not the temporary file beside it it was being
+    written to), the CRS and a cause; the old file is byte-identical and no
+    temporary file is left beside it."""
+    target = tmp_path / "ortho.tif"
+    target.write_bytes(b"the old ortho")
+    img = np.zeros((2, 3, 4), np.uint8)
+    with pytest.raises(ts.TerrasceneError) as ei:
+        ts.write_geotiff(str(target), img, (E0, 1, 0, N0, 0, -1), "NOT_A_CRS")
+    msg = str(ei.value)
+    assert "'%s'" % target in msg, msg
+    assert ".terrascene-tmp" not in msg, msg
+    cause = msg.split("'NOT_A_CRS': ", 1)[1].split(";")[0]
+    assert cause.strip(), msg
+    assert target.read_bytes() == b"the old ortho"
+    assert [p.name for p in tmp_path.iterdir()] == ["ortho.tif"]
+
+
 def test_stage_runner_matches_the_stages_one_by_one(textures):
     """Scene.run (trs_scene_run) = select + TIN + each mapping + prepare, with
     one monotonic progress in [0, 1] ending at 1; cancelling stops it with the
