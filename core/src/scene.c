@@ -152,6 +152,69 @@ static int rd_header(wkb_reader *r, uint32_t *base, int *ncoord, int *hasz)
 }
 
 /* Reads one polygon body (after its header) as part @p part of parcel. */
+/* Ring @p k's @p np vertices from the WKB into the scene's next ring slot
+ * (reserved: xy, ring_z from @p base), consecutive duplicates dropped;
+ * *n is the number kept (the closing vertex included). */
+static int read_ring_vertices(trs_ctx *ctx, trs_scene *s, wkb_reader *r, int ncoord, int hasz, int64_t fid,
+                              uint32_t k, uint32_t np, size_t base, size_t *n_out)
+{
+    double *xy = s->ring_xy + 2 * base;
+    size_t n = 0;
+    uint32_t i;
+    for (i = 0; i < np; i++) {
+        double c[4] = {0, 0, NAN, 0};
+        int d;
+        for (d = 0; d < ncoord; d++)
+            if (!rd_f64(r, &c[d]))
+                return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: truncated WKB", (long long)fid);
+        if (!isfinite(c[0]) || !isfinite(c[1]))
+            return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: ring %u vertex %u is not finite",
+                           (long long)fid, k, i);
+        if (fabs(c[0]) > SCENE_MAX_INPUT_COORD || fabs(c[1]) > SCENE_MAX_INPUT_COORD)
+            return trs_err(ctx, TRS_ERR_INPUT,
+                           "parcel fid %lld: ring %u vertex %u (%g, %g) is out of range (at most %g in the "
+                           "layer's CRS)",
+                           (long long)fid, k, i, c[0], c[1], SCENE_MAX_INPUT_COORD);
+        if (!hasz)
+            c[2] = NAN;
+        /* drop consecutive duplicates */
+        if (n > 0 && xy[2 * (n - 1)] == c[0] && xy[2 * (n - 1) + 1] == c[1])
+            continue;
+        xy[2 * n] = c[0];
+        xy[2 * n + 1] = c[1];
+        s->ring_z[base + n] = c[2];
+        n++;
+    }
+    *n_out = n;
+    return TRS_OK;
+}
+
+/* Ring @p k (@p n vertices read, the closing one included) must be closed,
+ * simple and of non-zero area; *n loses the closing vertex. */
+static int check_ring(trs_ctx *ctx, const double *xy, size_t *n, int64_t fid, uint32_t k, trs_progress *prog)
+{
+    int si;
+    if (*n < 2 || xy[0] != xy[2 * (*n - 1)] || xy[1] != xy[2 * (*n - 1) + 1])
+        return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: ring %u is not closed", (long long)fid, k);
+    (*n)--; /* drop the closing vertex */
+    if (*n < 3)
+        return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: ring %u has zero area", (long long)fid, k);
+    /* self-intersection first: a symmetric bow-tie also has zero signed area */
+    si = ring_self_intersects(ctx, xy, *n, prog);
+    if (si == -2)
+        return TRS_ERR_CANCELLED; /* the message is set */
+    if (si < 0)
+        return trs_err(ctx, TRS_ERR_NOMEM, "parcel fid %lld: out of memory", (long long)fid);
+    if (si)
+        return trs_err(ctx, TRS_ERR_INPUT,
+                       "parcel fid %lld: ring %u self-intersects (invalid geometry; repair it, "
+                       "e.g. with QGIS 'Fix geometries')",
+                       (long long)fid, k);
+    if (ring_area2(xy, *n) == 0.0)
+        return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: ring %u has zero area", (long long)fid, k);
+    return TRS_OK;
+}
+
 static int parse_polygon(trs_ctx *ctx, trs_scene *s, wkb_reader *r, int ncoord, int hasz,
                          int32_t parcel, int64_t fid, int32_t part, trs_progress *prog)
 {
@@ -161,10 +224,9 @@ static int parse_polygon(trs_ctx *ctx, trs_scene *s, wkb_reader *r, int ncoord, 
     if (nr == 0)
         return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: empty polygon", (long long)fid);
     for (k = 0; k < nr; k++) {
-        uint32_t np, i;
-        size_t base, n;
-        double *xy;
-        int si;
+        uint32_t np;
+        size_t base, n = 0;
+        int rc;
         if (!rd_u32(r, &np))
             return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: truncated WKB", (long long)fid);
         if ((size_t)np > (r->size - r->pos) / (size_t)(8 * ncoord))
@@ -176,50 +238,11 @@ static int parse_polygon(trs_ctx *ctx, trs_scene *s, wkb_reader *r, int ncoord, 
         if (!rings_reserve(s, 1, np))
             return trs_err(ctx, TRS_ERR_NOMEM, "parcel fid %lld: out of memory", (long long)fid);
         base = s->ring_off[s->nrings];
-        xy = s->ring_xy + 2 * base;
-        n = 0;
-        for (i = 0; i < np; i++) {
-            double c[4] = {0, 0, NAN, 0};
-            int d;
-            for (d = 0; d < ncoord; d++)
-                if (!rd_f64(r, &c[d]))
-                    return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: truncated WKB", (long long)fid);
-            if (!isfinite(c[0]) || !isfinite(c[1]))
-                return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: ring %u vertex %u is not finite",
-                               (long long)fid, k, i);
-            if (fabs(c[0]) > SCENE_MAX_INPUT_COORD || fabs(c[1]) > SCENE_MAX_INPUT_COORD)
-                return trs_err(ctx, TRS_ERR_INPUT,
-                               "parcel fid %lld: ring %u vertex %u (%g, %g) is out of range (at most %g in the "
-                               "layer's CRS)",
-                               (long long)fid, k, i, c[0], c[1], SCENE_MAX_INPUT_COORD);
-            if (!hasz)
-                c[2] = NAN;
-            /* drop consecutive duplicates */
-            if (n > 0 && xy[2 * (n - 1)] == c[0] && xy[2 * (n - 1) + 1] == c[1])
-                continue;
-            xy[2 * n] = c[0];
-            xy[2 * n + 1] = c[1];
-            s->ring_z[base + n] = c[2];
-            n++;
-        }
-        if (n < 2 || xy[0] != xy[2 * (n - 1)] || xy[1] != xy[2 * (n - 1) + 1])
-            return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: ring %u is not closed", (long long)fid, k);
-        n--; /* drop the closing vertex */
-        if (n < 3)
-            return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: ring %u has zero area", (long long)fid, k);
-        /* self-intersection first: a symmetric bow-tie also has zero signed area */
-        si = ring_self_intersects(ctx, xy, n, prog);
-        if (si == -2)
-            return TRS_ERR_CANCELLED; /* the message is set */
-        if (si < 0)
-            return trs_err(ctx, TRS_ERR_NOMEM, "parcel fid %lld: out of memory", (long long)fid);
-        if (si)
-            return trs_err(ctx, TRS_ERR_INPUT,
-                           "parcel fid %lld: ring %u self-intersects (invalid geometry; repair it, "
-                           "e.g. with QGIS 'Fix geometries')",
-                           (long long)fid, k);
-        if (ring_area2(xy, n) == 0.0)
-            return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: ring %u has zero area", (long long)fid, k);
+        rc = read_ring_vertices(ctx, s, r, ncoord, hasz, fid, k, np, base, &n);
+        if (rc == TRS_OK)
+            rc = check_ring(ctx, s->ring_xy + 2 * base, &n, fid, k, prog);
+        if (rc != TRS_OK)
+            return rc;
         s->ring_parcel[s->nrings] = parcel;
         s->ring_part[s->nrings] = part;
         s->ring_hole[s->nrings] = k > 0;
