@@ -1,78 +1,17 @@
-/* api.c - the public entry points: argument validation, then the modules.
- * This is the only place that validates public arguments.
+/* api_scene.c - the scene and its in-memory inputs: creation, parcels (WKB),
+ * elevation points, TIN triangles, the texture table as arrays, the working
+ * CRS choice, scene queries.  Like every api_<stage>.c, it validates the
+ * public arguments before calling into the modules.
  * GPL-2.0-or-later. */
 #include "trs_internal.h"
 #include "io.h"
+#include "scene.h"
 
 #include <math.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
-/** Default memory budget for one dense matrix (bytes). */
-#define TRS_DEFAULT_MEM_BUDGET ((size_t)512 << 20)
-
-/* ---- context ----------------------------------------------------------- */
-
-TRS_API int trs_ctx_create(trs_ctx **out)
-{
-    trs_ctx *c;
-    if (!out)
-        return TRS_ERR_MISUSE;
-    *out = NULL;
-    c = trs_calloc(1, sizeof *c);
-    if (!c)
-        return TRS_ERR_NOMEM;
-    c->threads = 0;
-    c->mem_budget = TRS_DEFAULT_MEM_BUDGET;
-    *out = c;
-    return TRS_OK;
-}
-
-TRS_API void trs_ctx_destroy(trs_ctx *ctx)
-{
-    if (!ctx)
-        return;
-    io_crs_ctx_release(ctx);
-    trs_mfree(ctx);
-}
-
-TRS_API const char *trs_ctx_errmsg(const trs_ctx *ctx) { return ctx ? ctx->errmsg : ""; }
-
-TRS_API int trs_ctx_set_threads(trs_ctx *ctx, int n)
-{
-    if (!ctx)
-        return TRS_ERR_MISUSE;
-    if (n < 0 || n > 1024)
-        return trs_err(ctx, TRS_ERR_MISUSE, "trs_ctx_set_threads: thread count %d out of range 0..1024", n);
-    ctx->threads = n;
-    return TRS_OK;
-}
-
-TRS_API int trs_ctx_set_mem_budget(trs_ctx *ctx, size_t bytes)
-{
-    if (!ctx)
-        return TRS_ERR_MISUSE;
-    if (bytes < ((size_t)1 << 20))
-        return trs_err(ctx, TRS_ERR_MISUSE, "trs_ctx_set_mem_budget: %zu bytes is below the 1 MiB minimum", bytes);
-    ctx->mem_budget = bytes;
-    return TRS_OK;
-}
-
-TRS_API int trs_ctx_set_log(trs_ctx *ctx, trs_log_fn fn, void *user)
-{
-    if (!ctx)
-        return TRS_ERR_MISUSE;
-    ctx->log = fn;
-    ctx->log_user = user;
-    return TRS_OK;
-}
-
-/* ======================================================================
- * Scene inputs
- * ==================================================================== */
-#include "scene.h"
-
-#include <stdlib.h>
 
 /** Largest accepted number of parcels / points / texture rows (guards
  *  against garbage counts; ~2^31 keeps int32 indices valid). */
@@ -191,6 +130,144 @@ static void lonlat_text(const double c[2], char *buf, size_t size)
              c[0] < 0 ? 'W' : 'E');
 }
 
+/* The extent of the parcels' npts ring vertices (still in their own CRS)
+ * and its centre. */
+static void parcels_extent(const trs_scene *s, size_t npts, double lo[2], double hi[2], double mid[2])
+{
+    size_t i;
+    lo[0] = lo[1] = INFINITY;
+    hi[0] = hi[1] = -INFINITY;
+    for (i = 0; i < npts; i++) {
+        lo[0] = fmin(lo[0], s->ring_xy[2 * i]);
+        lo[1] = fmin(lo[1], s->ring_xy[2 * i + 1]);
+        hi[0] = fmax(hi[0], s->ring_xy[2 * i]);
+        hi[1] = fmax(hi[1], s->ring_xy[2 * i + 1]);
+    }
+    mid[0] = 0.5 * (lo[0] + hi[0]);
+    mid[1] = 0.5 * (lo[1] + hi[1]);
+}
+
+/* Parcels in a geographic CRS: their coordinates must be longitudes and
+ * latitudes; the message names the coordinate that is none. */
+static int check_lonlat_range(trs_ctx *ctx, const char *canon, const double lo[2], const double hi[2],
+                              const double mid[2])
+{
+    double bad[2];
+    if (lo[0] >= -540.0 && hi[0] <= 540.0 && lo[1] >= -90.0 && hi[1] <= 90.0)
+        return TRS_OK;
+    if (!(lo[0] >= -540.0 && hi[0] <= 540.0)) {
+        bad[0] = fabs(lo[0]) > fabs(hi[0]) ? lo[0] : hi[0];
+        bad[1] = mid[1];
+    } else {
+        bad[0] = mid[0];
+        bad[1] = fabs(lo[1]) > fabs(hi[1]) ? lo[1] : hi[1];
+    }
+    return trs_err(ctx, TRS_ERR_CRS,
+                   "the parcels' CRS %.200s is geographic (longitude/latitude in "
+                   "degrees) but their coordinates reach (%.10g, %.10g), which is no "
+                   "longitude/latitude",
+                   canon, bad[0], bad[1]);
+}
+
+/* The parcels' centre @p mid (in @p src) as longitude/latitude @p ll and,
+ * for a projected CRS in metres, the CRS's scale there (*psc; the report's
+ * crs_parcels_scale).  *local: an engineering (local) frame in metres with
+ * no longitude/latitude, when no working CRS is asked: nothing to measure. */
+static int centre_lonlat(trs_ctx *ctx, trs_scene *s, const char *src, int proj, int metres,
+                         const double mid[2], double ll[2], io_crs_scale *psc, int *local)
+{
+    int rc;
+    *local = 0;
+    ll[0] = mid[0];
+    ll[1] = mid[1];
+    if (!proj)
+        return TRS_OK;
+    rc = io_crs_transform(ctx, src, "EPSG:4326", 1, ll, 2);
+    if (rc != TRS_OK && metres && !s->opt_working_crs) {
+        ctx->errmsg[0] = '\0';
+        *local = 1;
+        return TRS_OK;
+    }
+    if (rc != TRS_OK) {
+        trs_err_append(ctx, " (the centre of the parcels)");
+        return rc;
+    }
+    if (metres) {
+        rc = io_crs_scale_at(ctx, src, mid[0], mid[1], psc);
+        if (rc != TRS_OK)
+            return rc;
+        if (psc->known)
+            s->crs_parcels_scale = psc->worst;
+    }
+    return TRS_OK;
+}
+
+/* The place names of the messages: the centre as text, its UTM zone's
+ * code ("EPSG:32638") and name ("UTM zone 38N"). */
+typedef struct crs_place {
+    char where[64], utm[32], zone[32];
+} crs_place;
+
+/* --crs: kept unless its scale error at the parcels' centre exceeds
+ * TRS_CRS_MAX_SCALE_ERROR. */
+static int use_option_crs(trs_ctx *ctx, trs_scene *s, const char *src, const double mid[2],
+                          const crs_place *pl)
+{
+    double w[2] = {mid[0], mid[1]};
+    io_crs_scale sc;
+    int rc;
+    s->crs_choice = TRS_CRS_FROM_OPTION;
+    rc = io_crs_transform(ctx, src, s->opt_working_crs, 1, w, 2);
+    if (rc != TRS_OK) {
+        trs_err_append(ctx, " (the centre of the parcels)");
+        return rc;
+    }
+    rc = io_crs_scale_at(ctx, s->opt_working_crs, w[0], w[1], &sc);
+    if (rc != TRS_OK)
+        return rc;
+    if (sc.known && sc.error > TRS_CRS_MAX_SCALE_ERROR)
+        return trs_err(ctx, TRS_ERR_CRS,
+                       "working CRS %.200s is not metric at the parcels' centre (%s): its "
+                       "scale factor there is %.4f east-west and %.4f north-south (lengths "
+                       "%+.2f %%, areas %+.2f %%; at most %g %% on lengths is accepted); use "
+                       "a CRS made for the area, e.g. %s (%s)",
+                       s->opt_working_crs, pl->where, sc.parallel, sc.meridional,
+                       100.0 * (sc.worst - 1.0), 100.0 * (sc.areal - 1.0),
+                       100.0 * TRS_CRS_MAX_SCALE_ERROR, pl->utm, pl->zone);
+    s->crs_scale = sc.known ? sc.worst : NAN;
+    s->crs = trs_strdup(s->opt_working_crs);
+    return s->crs ? TRS_OK : TRS_ERR_NOMEM;
+}
+
+/* The UTM zone of the centre @p ll, for the reason given; its scale there. */
+static int use_utm(trs_ctx *ctx, trs_scene *s, const char *reason, const double ll[2], const crs_place *pl)
+{
+    double w[2] = {ll[0], ll[1]};
+    io_crs_scale sc;
+    int rc;
+    s->crs_choice = TRS_CRS_FROM_UTM;
+    s->crs_reason = reason;
+    s->crs = trs_strdup(pl->utm);
+    if (!s->crs)
+        return TRS_ERR_NOMEM;
+    rc = io_crs_transform(ctx, "EPSG:4326", pl->utm, 1, w, 2);
+    if (rc == TRS_OK)
+        rc = io_crs_scale_at(ctx, pl->utm, w[0], w[1], &sc);
+    if (rc != TRS_OK)
+        return rc;
+    s->crs_scale = sc.known ? sc.worst : NAN;
+    return TRS_OK;
+}
+
+/* The parcels' own CRS as the working CRS (*scale: its scale factor). */
+static int use_parcels_crs(trs_scene *s, const char *canon, double scale)
+{
+    s->crs_choice = TRS_CRS_FROM_PARCELS;
+    s->crs_scale = scale;
+    s->crs = trs_strdup(canon);
+    return s->crs ? TRS_OK : TRS_ERR_NOMEM;
+}
+
 /* The working CRS of a scene whose parcels (s->ring_xy, npts points, still
  * in @p src) were just read: --crs if given (refused when its scale error
  * at the parcels' centre exceeds TRS_CRS_MAX_SCALE_ERROR), else the
@@ -199,11 +276,10 @@ static void lonlat_text(const double c[2], char *buf, size_t size)
 static int choose_working_crs(trs_ctx *ctx, trs_scene *s, const char *src, size_t npts)
 {
     char *canon = NULL;
-    int proj = 0, metres = 0, rc;
-    size_t i;
-    double lo[2] = {INFINITY, INFINITY}, hi[2] = {-INFINITY, -INFINITY}, mid[2], ll[2];
-    char utm[32], zone[32], where[64];
-    io_crs_scale sc, psc;
+    int proj = 0, metres = 0, local = 0, rc;
+    double lo[2], hi[2], mid[2], ll[2];
+    io_crs_scale psc;
+    crs_place pl;
 
     memset(&psc, 0, sizeof psc);
     s->crs_scale = s->crs_parcels_scale = NAN;
@@ -215,120 +291,36 @@ static int choose_working_crs(trs_ctx *ctx, trs_scene *s, const char *src, size_
         return rc;
     }
     s->crs_parcels = canon;
-    for (i = 0; i < npts; i++) {
-        lo[0] = fmin(lo[0], s->ring_xy[2 * i]);
-        lo[1] = fmin(lo[1], s->ring_xy[2 * i + 1]);
-        hi[0] = fmax(hi[0], s->ring_xy[2 * i]);
-        hi[1] = fmax(hi[1], s->ring_xy[2 * i + 1]);
-    }
-    mid[0] = 0.5 * (lo[0] + hi[0]);
-    mid[1] = 0.5 * (lo[1] + hi[1]);
-    if (!proj) {
-        /* geographic: the coordinates must be longitudes/latitudes */
-        if (!(lo[0] >= -540.0 && hi[0] <= 540.0 && lo[1] >= -90.0 && hi[1] <= 90.0)) {
-            double bad[2] = {lo[0], lo[1]};
-            if (!(lo[0] >= -540.0 && hi[0] <= 540.0)) {
-                bad[0] = fabs(lo[0]) > fabs(hi[0]) ? lo[0] : hi[0];
-                bad[1] = mid[1];
-            } else {
-                bad[0] = mid[0];
-                bad[1] = fabs(lo[1]) > fabs(hi[1]) ? lo[1] : hi[1];
-            }
-            return trs_err(ctx, TRS_ERR_CRS,
-                           "the parcels' CRS %.200s is geographic (longitude/latitude in "
-                           "degrees) but their coordinates reach (%.10g, %.10g), which is no "
-                           "longitude/latitude",
-                           canon, bad[0], bad[1]);
-        }
-        ll[0] = mid[0];
-        ll[1] = mid[1];
-    } else {
-        ll[0] = mid[0];
-        ll[1] = mid[1];
-        rc = io_crs_transform(ctx, src, "EPSG:4326", 1, ll, 2);
-        if (rc != TRS_OK && metres && !s->opt_working_crs) {
-            /* an engineering (local) frame, with no longitude/latitude:
-             * nothing to measure, kept as it is */
-            ctx->errmsg[0] = '\0';
-            s->crs_choice = TRS_CRS_FROM_PARCELS;
-            s->crs = trs_strdup(canon);
-            return s->crs ? TRS_OK : TRS_ERR_NOMEM;
-        }
-        if (rc != TRS_OK) {
-            trs_err_append(ctx, " (the centre of the parcels)");
-            return rc;
-        }
-        if (metres) {
-            rc = io_crs_scale_at(ctx, src, mid[0], mid[1], &psc);
-            if (rc != TRS_OK)
-                return rc;
-            if (psc.known)
-                s->crs_parcels_scale = psc.worst;
-        }
-    }
-    s->crs_centre[0] = ll[0];
-    s->crs_centre[1] = ll[1];
-    lonlat_text(ll, where, sizeof where);
-    rc = io_crs_utm_for(ctx, ll[0], ll[1], utm, sizeof utm);
+    parcels_extent(s, npts, lo, hi, mid);
+    if (!proj && (rc = check_lonlat_range(ctx, canon, lo, hi, mid)) != TRS_OK)
+        return rc;
+    rc = centre_lonlat(ctx, s, src, proj, metres, mid, ll, &psc, &local);
     if (rc != TRS_OK)
         return rc;
-    utm_zone_name(utm, zone, sizeof zone);
+    if (local) /* kept as it is */
+        return use_parcels_crs(s, canon, NAN);
+    s->crs_centre[0] = ll[0];
+    s->crs_centre[1] = ll[1];
+    lonlat_text(ll, pl.where, sizeof pl.where);
+    rc = io_crs_utm_for(ctx, ll[0], ll[1], pl.utm, sizeof pl.utm);
+    if (rc != TRS_OK)
+        return rc;
+    utm_zone_name(pl.utm, pl.zone, sizeof pl.zone);
 
-    if (s->opt_working_crs) {
-        double w[2] = {mid[0], mid[1]};
-        s->crs_choice = TRS_CRS_FROM_OPTION;
-        rc = io_crs_transform(ctx, src, s->opt_working_crs, 1, w, 2);
-        if (rc != TRS_OK) {
-            trs_err_append(ctx, " (the centre of the parcels)");
-            return rc;
-        }
-        rc = io_crs_scale_at(ctx, s->opt_working_crs, w[0], w[1], &sc);
-        if (rc != TRS_OK)
-            return rc;
-        if (sc.known && sc.error > TRS_CRS_MAX_SCALE_ERROR)
-            return trs_err(ctx, TRS_ERR_CRS,
-                           "working CRS %.200s is not metric at the parcels' centre (%s): its "
-                           "scale factor there is %.4f east-west and %.4f north-south (lengths "
-                           "%+.2f %%, areas %+.2f %%; at most %g %% on lengths is accepted); use "
-                           "a CRS made for the area, e.g. %s (%s)",
-                           s->opt_working_crs, where, sc.parallel, sc.meridional,
-                           100.0 * (sc.worst - 1.0), 100.0 * (sc.areal - 1.0),
-                           100.0 * TRS_CRS_MAX_SCALE_ERROR, utm, zone);
-        s->crs_scale = sc.known ? sc.worst : NAN;
-        s->crs = trs_strdup(s->opt_working_crs);
-        return s->crs ? TRS_OK : TRS_ERR_NOMEM;
-    }
+    if (s->opt_working_crs)
+        return use_option_crs(ctx, s, src, mid, &pl);
     if (proj && metres) {
         /* kept unless PROJ measures a scale error beyond the threshold */
-        if (!psc.known || psc.error <= TRS_CRS_MAX_SCALE_ERROR) {
-            s->crs_choice = TRS_CRS_FROM_PARCELS;
-            s->crs_scale = psc.known ? psc.worst : NAN;
-            s->crs = trs_strdup(canon);
-            return s->crs ? TRS_OK : TRS_ERR_NOMEM;
-        }
-        sc = psc;
+        if (!psc.known || psc.error <= TRS_CRS_MAX_SCALE_ERROR)
+            return use_parcels_crs(s, canon, psc.known ? psc.worst : NAN);
         trs_warn(ctx,
                  "the parcels' CRS %.200s is not metric at their centre (%s): scale factor "
                  "%.4f east-west and %.4f north-south (lengths %+.2f %%, areas %+.2f %%; at "
                  "most %g %% on lengths is accepted); working in %s (%s) instead",
-                 canon, where, sc.parallel, sc.meridional, 100.0 * (sc.worst - 1.0),
-                 100.0 * (sc.areal - 1.0), 100.0 * TRS_CRS_MAX_SCALE_ERROR, utm, zone);
+                 canon, pl.where, psc.parallel, psc.meridional, 100.0 * (psc.worst - 1.0),
+                 100.0 * (psc.areal - 1.0), 100.0 * TRS_CRS_MAX_SCALE_ERROR, pl.utm, pl.zone);
     }
-    s->crs_choice = TRS_CRS_FROM_UTM;
-    s->crs_reason = !proj ? "geographic" : !metres ? "not metres" : "scale error";
-    s->crs = trs_strdup(utm);
-    if (!s->crs)
-        return TRS_ERR_NOMEM;
-    {
-        double w[2] = {ll[0], ll[1]};
-        rc = io_crs_transform(ctx, "EPSG:4326", utm, 1, w, 2);
-        if (rc == TRS_OK)
-            rc = io_crs_scale_at(ctx, utm, w[0], w[1], &sc);
-        if (rc != TRS_OK)
-            return rc;
-        s->crs_scale = sc.known ? sc.worst : NAN;
-    }
-    return TRS_OK;
+    return use_utm(ctx, s, !proj ? "geographic" : !metres ? "not metres" : "scale error", ll, &pl);
 }
 
 TRS_API int trs_scene_get_crs_report(trs_ctx *ctx, const trs_scene *s, trs_crs_report *out)
@@ -394,20 +386,20 @@ TRS_API int trs_scene_add_parcels_wkb(trs_ctx *ctx, trs_scene *s, const char *cr
                                               row_stride, NULL, NULL);
 }
 
-TRS_API int trs_scene_add_parcels_wkb_progress(trs_ctx *ctx, trs_scene *s, const char *crs, size_t n,
-                                               const unsigned char *const *wkb, const size_t *wkb_size,
-                                               const int64_t *fid, size_t nveg,
-                                               const char *const *veg_names, const double *areas,
-                                               size_t row_stride, trs_progress_fn progress, void *user)
+/* The row of parcel @p i's vegetation areas (@p row_stride bytes apart). */
+static const double *area_row(const double *areas, size_t row_stride, size_t i)
 {
-    const char *src = NULL;
-    size_t i, j, npts;
-    int rc;
-    int64_t *sorted;
-    double ext[4] = {INFINITY, INFINITY, -INFINITY, -INFINITY};
-    trs_progress prog;
-    if (!ctx)
-        return TRS_ERR_MISUSE;
+    return (const double *)(const void *)((const char *)areas + i * row_stride);
+}
+
+/* Arguments of trs_scene_add_parcels_wkb: handles, counts, stride,
+ * vegetation names, one geometry per parcel. */
+static int parcels_check_args(trs_ctx *ctx, const trs_scene *s, size_t n,
+                              const unsigned char *const *wkb, const size_t *wkb_size,
+                              const int64_t *fid, size_t nveg, const char *const *veg_names,
+                              const double *areas, size_t row_stride)
+{
+    size_t i, j;
     if (!s || !wkb || !wkb_size || !fid || !veg_names || !areas)
         return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_add_parcels_wkb: NULL argument");
     if (s->nparcels || s->from_mesh)
@@ -431,21 +423,30 @@ TRS_API int trs_scene_add_parcels_wkb_progress(trs_ctx *ctx, trs_scene *s, const
     for (i = 0; i < n; i++)
         if (!wkb[i] || wkb_size[i] == 0)
             return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: empty geometry", (long long)fid[i]);
-    rc = input_crs(ctx, s, crs, "parcels", &src);
-    if (rc != TRS_OK)
-        return rc;
+    return TRS_OK;
+}
 
-    /* values */
+/* Every area finite (NaN = none) and >= 0. */
+static int parcels_check_areas(trs_ctx *ctx, size_t n, const int64_t *fid, size_t nveg,
+                               const char *const *veg_names, const double *areas, size_t row_stride)
+{
+    size_t i, j;
     for (i = 0; i < n; i++) {
-        const double *row = (const double *)(const void *)((const char *)areas + i * row_stride);
+        const double *row = area_row(areas, row_stride, i);
         for (j = 0; j < nveg; j++)
             if (isinf(row[j]) || row[j] < 0)
                 return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: field '%s' has %s area %g",
                                (long long)fid[i], veg_names[j], isinf(row[j]) ? "an infinite" : "a negative",
                                row[j]);
     }
-    /* unique fids */
-    sorted = trs_mallocarray(n, sizeof *sorted);
+    return TRS_OK;
+}
+
+/* No fid twice. */
+static int parcels_check_unique_fids(trs_ctx *ctx, size_t n, const int64_t *fid)
+{
+    int64_t *sorted = trs_mallocarray(n, sizeof *sorted);
+    size_t i;
     if (!sorted)
         return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_add_parcels_wkb: out of memory");
     memcpy(sorted, fid, n * sizeof *sorted);
@@ -457,21 +458,39 @@ TRS_API int trs_scene_add_parcels_wkb_progress(trs_ctx *ctx, trs_scene *s, const
             return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld appears twice", d);
         }
     trs_mfree(sorted);
+    return TRS_OK;
+}
 
+/* Copies the fids, the vegetation names and the area table into the scene
+ * (TRS_ERR_NOMEM without a message; parcels_drop frees a partial copy). */
+static int parcels_copy_attributes(trs_scene *s, size_t n, const int64_t *fid, size_t nveg,
+                                   const char *const *veg_names, const double *areas, size_t row_stride)
+{
+    size_t i, j;
     s->fid = trs_mallocarray(n, sizeof *s->fid);
     s->areas = trs_mallocarray(n * nveg, sizeof *s->areas);
     s->veg_names = trs_calloc(nveg, sizeof *s->veg_names);
     if (!s->fid || !s->areas || !s->veg_names)
-        goto nomem;
+        return TRS_ERR_NOMEM;
     s->nveg = nveg;
     for (j = 0; j < nveg; j++)
         if (!(s->veg_names[j] = trs_strdup(veg_names[j])))
-            goto nomem;
+            return TRS_ERR_NOMEM;
     for (i = 0; i < n; i++) {
-        const double *row = (const double *)(const void *)((const char *)areas + i * row_stride);
         s->fid[i] = fid[i];
-        memcpy(s->areas + i * nveg, row, nveg * sizeof(double));
+        memcpy(s->areas + i * nveg, area_row(areas, row_stride, i), nveg * sizeof(double));
     }
+    return TRS_OK;
+}
+
+/* Every parcel's WKB into the scene's rings, one progress step each. */
+static int parcels_parse_geometries(trs_ctx *ctx, trs_scene *s, size_t n, const unsigned char *const *wkb,
+                                    const size_t *wkb_size, const int64_t *fid, trs_progress_fn progress,
+                                    void *user)
+{
+    trs_progress prog;
+    size_t i;
+    int rc;
     trs_progress_init(&prog, progress, user);
     for (i = 0; i < n; i++) {
         trs_progress sub = trs_progress_sub(&prog, (double)i / (double)n, (double)(i + 1) / (double)n);
@@ -479,33 +498,39 @@ TRS_API int trs_scene_add_parcels_wkb_progress(trs_ctx *ctx, trs_scene *s, const
         if (rc == TRS_OK)
             rc = scene_parse_wkb(ctx, s, (int32_t)i, fid[i], wkb[i], wkb_size[i], progress ? &sub : NULL);
         if (rc != TRS_OK)
-            goto fail;
+            return rc;
     }
-    npts = s->ring_off[s->nrings];
+    return TRS_OK;
+}
 
-    /* working CRS */
-    rc = choose_working_crs(ctx, s, src, npts);
-    if (rc == TRS_ERR_NOMEM)
-        goto nomem;
+/* The rings' npts vertices from @p src into the working CRS, Z scaled, each
+ * within the limits (range_problem). */
+static int parcels_to_working(trs_ctx *ctx, trs_scene *s, const char *src, size_t npts)
+{
+    size_t i, j;
+    int rc = to_working(ctx, s, src, npts, s->ring_xy, 2, "parcels");
     if (rc != TRS_OK)
-        goto fail;
-    s->have_crs = 1;
-    rc = to_working(ctx, s, src, npts, s->ring_xy, 2, "parcels");
-    if (rc != TRS_OK)
-        goto fail;
+        return rc;
     for (i = 0; i < npts; i++)
         if (!isnan(s->ring_z[i]))
             s->ring_z[i] *= s->opts.z_scale;
     for (j = 0; j < s->nrings; j++)
         for (i = s->ring_off[j]; i < s->ring_off[j + 1]; i++) {
             const char *why = range_problem(s->ring_xy[2 * i], s->ring_xy[2 * i + 1], s->ring_z[i]);
-            if (*why) {
-                rc = trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: vertex (%.10g, %.10g, Z %g): %s",
-                             (long long)s->fid[s->ring_parcel[j]], s->ring_xy[2 * i], s->ring_xy[2 * i + 1],
-                             s->ring_z[i], why);
-                goto fail;
-            }
+            if (*why)
+                return trs_err(ctx, TRS_ERR_INPUT, "parcel fid %lld: vertex (%.10g, %.10g, Z %g): %s",
+                               (long long)s->fid[s->ring_parcel[j]], s->ring_xy[2 * i], s->ring_xy[2 * i + 1],
+                               s->ring_z[i], why);
         }
+    return TRS_OK;
+}
+
+/* The parcels' extent and the local origin (its centre, rounded to the
+ * metre); the rings made relative to it. */
+static void parcels_set_origin(trs_scene *s, size_t npts)
+{
+    double ext[4] = {INFINITY, INFINITY, -INFINITY, -INFINITY};
+    size_t i;
     for (i = 0; i < npts; i++) {
         ext[0] = fmin(ext[0], s->ring_xy[2 * i]);
         ext[1] = fmin(ext[1], s->ring_xy[2 * i + 1]);
@@ -513,7 +538,6 @@ TRS_API int trs_scene_add_parcels_wkb_progress(trs_ctx *ctx, trs_scene *s, const
         ext[3] = fmax(ext[3], s->ring_xy[2 * i + 1]);
     }
     memcpy(s->pextent, ext, sizeof ext);
-    /* local origin: centre of the parcels' extent, rounded to the metre */
     s->origin[0] = floor(0.5 * (ext[0] + ext[2]) + 0.5);
     s->origin[1] = floor(0.5 * (ext[1] + ext[3]) + 0.5);
     s->origin[2] = 0;
@@ -521,13 +545,12 @@ TRS_API int trs_scene_add_parcels_wkb_progress(trs_ctx *ctx, trs_scene *s, const
         s->ring_xy[2 * i] -= s->origin[0];
         s->ring_xy[2 * i + 1] -= s->origin[1];
     }
-    s->nparcels = n;
-    scene_drop_derived(s, 0);
-    return TRS_OK;
-nomem:
-    rc = trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_add_parcels_wkb: out of memory");
-fail:
-    /* leave the scene as it was: no parcels */
+}
+
+/* Leaves the scene as it was before a failed add: no parcels. */
+static void parcels_drop(trs_scene *s, size_t nveg)
+{
+    size_t j;
     trs_mfree(s->fid);
     trs_mfree(s->areas);
     if (s->veg_names)
@@ -545,7 +568,54 @@ fail:
     s->nveg = 0;
     s->nrings = 0;
     s->nparts = 0;
-    return rc;
+}
+
+TRS_API int trs_scene_add_parcels_wkb_progress(trs_ctx *ctx, trs_scene *s, const char *crs, size_t n,
+                                               const unsigned char *const *wkb, const size_t *wkb_size,
+                                               const int64_t *fid, size_t nveg,
+                                               const char *const *veg_names, const double *areas,
+                                               size_t row_stride, trs_progress_fn progress, void *user)
+{
+    const char *src = NULL;
+    size_t npts;
+    int rc;
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    /* the arguments, then the values, before the scene changes */
+    rc = parcels_check_args(ctx, s, n, wkb, wkb_size, fid, nveg, veg_names, areas, row_stride);
+    if (rc == TRS_OK)
+        rc = input_crs(ctx, s, crs, "parcels", &src);
+    if (rc == TRS_OK)
+        rc = parcels_check_areas(ctx, n, fid, nveg, veg_names, areas, row_stride);
+    if (rc == TRS_OK)
+        rc = parcels_check_unique_fids(ctx, n, fid);
+    if (rc != TRS_OK)
+        return rc;
+
+    /* attributes, rings, working CRS, local origin */
+    rc = parcels_copy_attributes(s, n, fid, nveg, veg_names, areas, row_stride);
+    if (rc == TRS_ERR_NOMEM)
+        rc = trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_add_parcels_wkb: out of memory");
+    if (rc == TRS_OK)
+        rc = parcels_parse_geometries(ctx, s, n, wkb, wkb_size, fid, progress, user);
+    npts = rc == TRS_OK ? s->ring_off[s->nrings] : 0;
+    if (rc == TRS_OK) {
+        rc = choose_working_crs(ctx, s, src, npts);
+        if (rc == TRS_ERR_NOMEM)
+            rc = trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_add_parcels_wkb: out of memory");
+    }
+    if (rc == TRS_OK) {
+        s->have_crs = 1;
+        rc = parcels_to_working(ctx, s, src, npts);
+    }
+    if (rc != TRS_OK) {
+        parcels_drop(s, nveg);
+        return rc;
+    }
+    parcels_set_origin(s, npts);
+    s->nparcels = n;
+    scene_drop_derived(s, 0);
+    return TRS_OK;
 }
 
 /* Copies n xyz points (byte stride) into a new array, transformed into the
@@ -793,153 +863,5 @@ TRS_API int trs_scene_parcel_fid(trs_ctx *ctx, const trs_scene *s, size_t i, int
         return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_parcel_fid: index %zu out of range (%zu parcels)", i,
                        s->nparcels);
     *fid = s->fid[i];
-    return TRS_OK;
-}
-
-/* ======================================================================
- * Texture selection
- * ==================================================================== */
-#include "select.h"
-
-TRS_API void trs_select_opts_init(trs_select_opts *opts)
-{
-    if (!opts)
-        return;
-    opts->unused_type = "unused";
-    opts->check_images = 1;
-}
-
-TRS_API int trs_scene_select_textures(trs_ctx *ctx, trs_scene *s, const trs_select_opts *opts)
-{
-    trs_select_opts def;
-    int32_t *veg_row = NULL, *prow = NULL, *pveg = NULL, unused_row;
-    char missing[1024];
-    size_t mlen = 0, nmissing = 0, i, fallback;
-    int rc = TRS_OK;
-    if (!ctx)
-        return TRS_ERR_MISUSE;
-    if (!s)
-        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_select_textures: scene is NULL");
-    if (!opts) {
-        trs_select_opts_init(&def);
-        opts = &def;
-    }
-    if (!opts->unused_type || !*opts->unused_type)
-        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_select_textures: unused_type is empty");
-    if (!s->nparcels)
-        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_select_textures: the scene has no parcels");
-    if (!s->ntex)
-        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_select_textures: the scene has no texture table");
-    veg_row = trs_mallocarray(s->nveg, sizeof *veg_row);
-    prow = trs_mallocarray(s->nparcels, sizeof *prow);
-    pveg = trs_mallocarray(s->nparcels, sizeof *pveg);
-    if (!veg_row || !prow || !pveg) {
-        rc = trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_select_textures: out of memory");
-        goto done;
-    }
-    missing[0] = 0;
-    for (i = 0; i < s->nveg; i++) {
-        veg_row[i] = select_find_row(s->ntex, s->tex_veg, s->veg_names[i]);
-        if (veg_row[i] < 0) {
-            int w = snprintf(missing + mlen, sizeof missing - mlen, "%s'%s'", nmissing ? ", " : "",
-                             s->veg_names[i]);
-            if (w > 0 && (size_t)w < sizeof missing - mlen)
-                mlen += (size_t)w;
-            nmissing++;
-            veg_row[i] = INT32_MAX;
-        }
-    }
-    unused_row = select_find_row(s->ntex, s->tex_veg, opts->unused_type);
-    fallback = select_dominant(s->nparcels, s->nveg, s->areas, veg_row, unused_row, prow, pveg);
-    if (fallback && unused_row < 0) {
-        /* name it once: the unused type may also be a vegetation field
-         * listed above */
-        size_t k;
-        int listed = 0, w = 0;
-        for (k = 0; k < s->nveg; k++)
-            if (veg_row[k] == INT32_MAX && !strcmp(s->veg_names[k], opts->unused_type))
-                listed = 1;
-        if (listed)
-            w = snprintf(missing + mlen, sizeof missing - mlen,
-                         " (also the type for parcels whose areas are all zero or NULL)");
-        else
-            w = snprintf(missing + mlen, sizeof missing - mlen, "%s'%s' (the type for parcels whose areas are all "
-                         "zero or NULL)", nmissing ? ", " : "", opts->unused_type);
-        if (w > 0 && (size_t)w < sizeof missing - mlen)
-            mlen += (size_t)w;
-        if (!listed)
-            nmissing++;
-    }
-    if (opts->check_images) {
-        rc = scene_load_textures(ctx, s, NULL);
-        if (rc == TRS_ERR_NOMEM)
-            goto done;
-    }
-    if (nmissing) {
-        char imgmsg[TRS_ERRMSG_MAX];
-        snprintf(imgmsg, sizeof imgmsg, "%s", rc != TRS_OK ? trs_ctx_errmsg(ctx) : "");
-        rc = trs_err(ctx, TRS_ERR_INPUT, "no texture row for vegetation type%s %s%s%s", nmissing == 1 ? "" : "s",
-                     missing, imgmsg[0] ? "; also " : "", imgmsg);
-        goto done;
-    }
-    if (rc != TRS_OK)
-        goto done;
-    for (i = 0; i < s->nparcels; i++)
-        if (prow[i] == INT32_MAX) { /* cannot happen: missing rows were reported */
-            rc = trs_err(ctx, TRS_ERR_INTERNAL, "trs_scene_select_textures: unresolved row");
-            goto done;
-        }
-    scene_drop_selection(s);
-    trs_mfree(s->unused_type);
-    s->unused_type = trs_strdup(opts->unused_type);
-    if (!s->unused_type) {
-        rc = trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_select_textures: out of memory");
-        goto done;
-    }
-    s->parcel_tex = prow;
-    s->parcel_veg = pveg;
-    prow = pveg = NULL;
-    s->selected = 1;
-done:
-    trs_mfree(veg_row);
-    trs_mfree(prow);
-    trs_mfree(pveg);
-    return rc;
-}
-
-TRS_API int trs_scene_parcel_texture(trs_ctx *ctx, const trs_scene *s, size_t i, size_t *texture_row,
-                                     const char **vegetation)
-{
-    if (!ctx)
-        return TRS_ERR_MISUSE;
-    if (!s)
-        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_parcel_texture: scene is NULL");
-    if (!s->selected)
-        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_parcel_texture: call trs_scene_select_textures first");
-    if (i >= s->nparcels)
-        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_parcel_texture: index %zu out of range (%zu parcels)", i,
-                       s->nparcels);
-    if (texture_row)
-        *texture_row = (size_t)s->parcel_tex[i];
-    if (vegetation)
-        *vegetation = s->parcel_veg[i] < 0 ? s->unused_type : s->veg_names[s->parcel_veg[i]];
-    return TRS_OK;
-}
-
-TRS_API int trs_scene_texture_row(trs_ctx *ctx, const trs_scene *s, size_t row, int64_t *id,
-                                  const char **vegetation, const char **path)
-{
-    if (!ctx)
-        return TRS_ERR_MISUSE;
-    if (!s)
-        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_texture_row: scene is NULL");
-    if (row >= s->ntex)
-        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_texture_row: row %zu out of range (%zu rows)", row, s->ntex);
-    if (id)
-        *id = s->tex_id[row];
-    if (vegetation)
-        *vegetation = s->tex_veg[row];
-    if (path)
-        *path = s->tex_path[row];
     return TRS_OK;
 }
