@@ -42,6 +42,15 @@
 #define FLAT_GUARD_ROUNDS 40
 /** Passes over the triangles that grade the guard's blend factors. */
 #define FLAT_GUARD_GRADE 2
+/** In auto landmark mode, a valid projection whose ARAP energy is at most
+ *  this fraction of the surface area (a mean ||J - R||^2 of 1e-5: about
+ *  0.3% stretch, slopes up to ~5 degrees) is the refinement's start and
+ *  MDS is not computed: the energy is >= 0 whatever the start, so no MDS
+ *  start could end more than this below the projection's start energy,
+ *  while the fast marching + MDS took about a third of the flattening
+ *  time on gentle land and lost the start comparison on 9,983 of 10,000
+ *  small gentle parcels (bench_flatten's scene). */
+#define FLAT_SKIP_MDS_RTOL 1e-5
 
 void flat_result_destroy(flat_result *r)
 {
@@ -351,6 +360,40 @@ static void rotate_and_scale(size_t nv, double *uv, double azimuth, const trs_fl
     }
 }
 
+/* ARAP refinement of uv (the last 40% of the progress range); a
+ * degenerate surface (TRS_ERR_NUMERIC) keeps uv with a warning. */
+static int refine_map(trs_ctx *ctx, size_t nv, const double *p, size_t nt, const int32_t *tri,
+                      double *uv, const trs_flatten_opts *opts, int nth, trs_progress *prog,
+                      flat_stats *s)
+{
+    trs_progress sub = prog ? trs_progress_sub(prog, 0.6, 1.0) : (trs_progress){0};
+    double t0 = trs_now_seconds();
+    int rc = arap_refine(ctx, nv, p, nt, tri, uv, opts->refine, nth, prog ? &sub : NULL, &s->arap);
+    s->refine_s = trs_now_seconds() - t0;
+    if (rc == TRS_ERR_NUMERIC) { /* degenerate surface: keep the embedding */
+        trs_warn(ctx, "flatten: refinement skipped (%s)", ctx->errmsg);
+        ctx->errmsg[0] = 0;
+        rc = TRS_OK;
+    }
+    return rc;
+}
+
+/* Fills pr (2 per vertex) with the projection of p and says whether its
+ * ARAP energy is at most FLAT_SKIP_MDS_RTOL times the surface area. */
+static int projection_near_isometric(size_t nv, const double *p, size_t nt, const int32_t *tri,
+                                     double *pr)
+{
+    double a3 = 0;
+    size_t v, t;
+    for (v = 0; v < nv; v++) {
+        pr[2 * v] = p[3 * v];
+        pr[2 * v + 1] = p[3 * v + 1];
+    }
+    for (t = 0; t < nt; t++)
+        a3 += area3d(p, tri + 3 * t);
+    return a3 > 0 && arap_energy(p, nt, tri, pr) <= FLAT_SKIP_MDS_RTOL * a3;
+}
+
 int flat_surface(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int32_t *tri,
                  const trs_flatten_opts *opts, double azimuth, double *uv, trs_progress *prog,
                  flat_stats *st)
@@ -405,6 +448,16 @@ int flat_surface(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const in
                 uv[2 * v] = -uv[2 * v];
             s.reflected = 1;
         }
+    } else if (proj_valid && opts->refine > 0 && opts->landmarks == 0 &&
+               projection_near_isometric(nv, p, nt, tri, pr)) {
+        /* the projection is within FLAT_SKIP_MDS_RTOL of an isometry: no
+         * start can end more than that below it, so MDS is not computed */
+        memcpy(uv, pr, 2 * nv * sizeof *uv);
+        s.embedding = 0;
+        s.start = 1;
+        rc = refine_map(ctx, nv, p, nt, tri, uv, opts, nth, prog, &s);
+        if (rc)
+            goto out;
     } else {
         fmm_mesh *m = NULL;
         double t0 = trs_now_seconds(), a3 = 0, auv, k;
@@ -467,16 +520,7 @@ int flat_surface(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const in
             }
         }
         if (opts->refine > 0) {
-            trs_progress sub2 = prog ? trs_progress_sub(prog, 0.6, 1.0) : (trs_progress){0};
-            t0 = trs_now_seconds();
-            rc = arap_refine(ctx, nv, p, nt, tri, uv, opts->refine, nth, prog ? &sub2 : NULL,
-                             &s.arap);
-            s.refine_s = trs_now_seconds() - t0;
-            if (rc == TRS_ERR_NUMERIC) { /* degenerate surface: keep the embedding */
-                trs_warn(ctx, "flatten: refinement skipped (%s)", ctx->errmsg);
-                ctx->errmsg[0] = 0;
-                rc = TRS_OK;
-            }
+            rc = refine_map(ctx, nv, p, nt, tri, uv, opts, nth, prog, &s);
             if (rc)
                 goto out;
         }

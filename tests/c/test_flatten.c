@@ -615,6 +615,67 @@ TEST(flatten_refinement_converges_on_energy_tolerance)
     trs_ctx_destroy(ctx);
 }
 
+/* Surface area of a mesh (independent of flatten.c's helpers). */
+static double mesh_area(const mesh *m)
+{
+    double a = 0;
+    size_t t;
+    for (t = 0; t < m->nt; t++) {
+        const double *p = m->xyz + 3 * (size_t)m->tri[3 * t], *q = m->xyz + 3 * (size_t)m->tri[3 * t + 1],
+                     *r = m->xyz + 3 * (size_t)m->tri[3 * t + 2];
+        double u[3] = {q[0] - p[0], q[1] - p[1], q[2] - p[2]}, w[3] = {r[0] - p[0], r[1] - p[1], r[2] - p[2]};
+        double cx = u[1] * w[2] - u[2] * w[1], cy = u[2] * w[0] - u[0] * w[2], cz = u[0] * w[1] - u[1] * w[0];
+        a += 0.5 * sqrt(cx * cx + cy * cy + cz * cz);
+    }
+    return a;
+}
+
+/* Issue 13 item 4 (speed): on gentle and near-flat land, whose projection
+ * is within 1e-5 (mean ||J - R||^2) of an isometry, the default (auto
+ * landmarks) skips fast marching + MDS and refines from the projection;
+ * its final ARAP energy is at most 1e-5 x area above the one reached with
+ * MDS forced (landmarks 16, the old path), and its L2 / Linf no worse than
+ * that run's by more than 1e-6.  Steep land still computes MDS.  Before
+ * the change every case took MDS (embedding 1). */
+TEST(flatten_gentle_land_skips_mds_within_its_bound)
+{
+    static const struct { int n, kind; double L; int mds; } cases[] = {
+        {16, 0, 400.0, 0}, {24, 0, 900.0, 0}, {20, 1, 10000.0, 0}, {22, 2, 2000.0, 1}};
+    size_t c;
+    trs_ctx *ctx = new_ctx();
+    for (c = 0; c < sizeof cases / sizeof cases[0]; c++) {
+        mesh m = make_land(cases[c].n, cases[c].L, cases[c].kind, 11u + (unsigned)c);
+        trs_flatten_opts o;
+        flat_stats sa, sm;
+        trs_distortion da, dm;
+        double *uv = malloc(2 * m.nv * sizeof(double)), area = mesh_area(&m);
+        trs_flatten_opts_init(&o);
+        o.scale = TRS_SCALE_METRIC;
+        CHECK_EQ_INT(flat_surface(ctx, m.nv, m.xyz, m.nt, m.tri, &o, 0.0, uv, NULL, &sa), TRS_OK);
+        CHECK_EQ_INT(trs_mesh_distortion(ctx, m.nv, m.xyz, m.nt, m.tri, uv, &da), TRS_OK);
+        o.landmarks = 16;
+        CHECK_EQ_INT(flat_surface(ctx, m.nv, m.xyz, m.nt, m.tri, &o, 0.0, uv, NULL, &sm), TRS_OK);
+        CHECK_EQ_INT(trs_mesh_distortion(ctx, m.nv, m.xyz, m.nt, m.tri, uv, &dm), TRS_OK);
+        printf("  kind %d, %zu vertices: auto embedding %d energy %.6g (L2 %.9f Linf %.6f), "
+               "MDS forced energy %.6g (L2 %.9f Linf %.6f), bound 1e-5 x area %.6g m^2\n",
+               cases[c].kind, m.nv, sa.embedding, sa.arap.energy_end, da.l2_stretch, da.linf_stretch,
+               sm.arap.energy_end, dm.l2_stretch, dm.linf_stretch, 1e-5 * area);
+        CHECK_EQ_INT(sm.embedding, 1);
+        CHECK_EQ_INT(sa.embedding, cases[c].mds ? 1 : 0);
+        if (!cases[c].mds) {
+            CHECK_EQ_INT(sa.start, 1);
+            CHECK_MSG(sa.arap.energy_end <= sm.arap.energy_end + 1e-5 * area, "case %zu: energy %.6g > %.6g + bound",
+                      c, sa.arap.energy_end, sm.arap.energy_end);
+            CHECK(da.l2_stretch <= dm.l2_stretch + 1e-6);
+            CHECK(da.linf_stretch <= dm.linf_stretch + 1e-6);
+            CHECK_EQ_INT(da.flipped, 0);
+        }
+        free(uv);
+        mesh_free(&m);
+    }
+    trs_ctx_destroy(ctx);
+}
+
 /* The projection guard.  On very steep, coarse terrain (slopes to ~60
  * degrees over 140 m cells) the converged ARAP map is far better than the
  * projection in L2 but has a triangle more stretched than the projection's
@@ -1054,6 +1115,7 @@ int main(void)
     RUN(flatten_vertical_wall_and_degenerate);
     RUN(flatten_never_worse_than_projection_on_land);
     RUN(flatten_refinement_converges_on_energy_tolerance);
+    RUN(flatten_gentle_land_skips_mds_within_its_bound);
     RUN(arap_energy_matches_closed_form);
     RUN(flatten_alloc_failures_walked);
     RUN(flatten_guard_bounds_steep_coarse_terrain_by_projection);
