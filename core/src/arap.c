@@ -592,31 +592,6 @@ static size_t count_flipped(size_t nt, const int32_t *tri, const double *uv)
     return n;
 }
 
-/* Sander L2 stretch of uv on the mesh, UV area scaled to the surface area
- * (+inf if a triangle is degenerate in UV). */
-static double l2_stretch(const double *xyz, size_t nt, const int32_t *tri, const double *uv)
-{
-    double s2 = 0, a3s = 0, auvs = 0;
-    size_t t;
-    for (t = 0; t < nt; t++) {
-        double p[9], q[6], smax, smin, auv, a3;
-        int k, c;
-        for (k = 0; k < 3; k++) {
-            for (c = 0; c < 3; c++)
-                p[3 * k + c] = xyz[3 * (size_t)tri[3 * t + k] + (size_t)c];
-            q[2 * k] = uv[2 * (size_t)tri[3 * t + k]];
-            q[2 * k + 1] = uv[2 * (size_t)tri[3 * t + k] + 1];
-        }
-        metrics_tri_sv(p, q, &smax, &smin, &auv, &a3);
-        if (a3 <= 0)
-            continue;
-        s2 += a3 * 0.5 * (smax * smax + smin * smin);
-        a3s += a3;
-        auvs += fabs(auv);
-    }
-    return a3s > 0 ? sqrt(s2 / a3s * (auvs / a3s)) : INFINITY;
-}
-
 /* Surface area of triangle tv. */
 static double area3(const double *xyz, const int32_t *tv)
 {
@@ -1055,7 +1030,6 @@ int arap_refine(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int
     }
     diam = hypot(bb[2] - bb[0], bb[3] - bb[1]);
     flipped = inf.flipped_start;
-    inf.l2_start = l2_stretch(xyz, nt, tri, uv);
     J.nt = nt;
     J.tri = tri;
     J.at = at;
@@ -1069,7 +1043,7 @@ int arap_refine(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int
     if (!(e_prev > ARAP_ENERGY_ATOL * area))
         inf.converged = 1;
     for (it = 0; it < iters && !inf.converged; it++) {
-        double maxmove = 0, sc, e;
+        double maxmove2 = 0, sc, e;
         size_t nf;
         int h;
         memset(b, 0, 2 * nv * sizeof *b);
@@ -1130,11 +1104,14 @@ int arap_refine(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int
         /* local step: the next rotations and the energy of this iterate */
         trs_par_for(nthreads, nt, 4096, local_step, &J);
         e = sum_energy(nt, en);
-        for (v = 0; v < nv; v++)
-            maxmove = fmax(maxmove, hypot(uv[2 * v] - old[2 * v], uv[2 * v + 1] - old[2 * v + 1]));
+        for (v = 0; v < nv; v++) {
+            double dx = uv[2 * v] - old[2 * v], dy = uv[2 * v + 1] - old[2 * v + 1];
+            if (dx * dx + dy * dy > maxmove2)
+                maxmove2 = dx * dx + dy * dy;
+        }
         inf.energy_end = e;
         if (e_prev - e <= ARAP_ENERGY_RTOL * e_prev || e <= ARAP_ENERGY_ATOL * area ||
-            maxmove <= ARAP_TOL * diam)
+            maxmove2 <= ARAP_TOL * diam * ARAP_TOL * diam)
             inf.converged = 1;
         e_prev = e;
         if (prog) {
@@ -1167,7 +1144,6 @@ int arap_refine(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int
         trs_mfree(vtl);
         inf.energy_end = arap_energy(xyz, nt, tri, uv);
     }
-    inf.l2_end = l2_stretch(xyz, nt, tri, uv);
     inf.iterate_s = trs_now_seconds() - t0;
 done:
     if (info)

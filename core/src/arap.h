@@ -45,7 +45,6 @@ typedef struct arap_info {
                               or the flip guard */
     double energy_start;   /* ARAP energy sum_t A_t ||J_t - R_t||_F^2 (m^2) at the start */
     double energy_end;     /* ... at the result */
-    double l2_start, l2_end; /* Sander L2 stretch (area-normalised) before / after */
     size_t flipped_start;  /* triangles with negative UV area before / after */
     size_t flipped_end;
     size_t nnz_l;          /* entries of the Cholesky factor (0: CG was used) */
