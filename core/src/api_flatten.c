@@ -351,49 +351,45 @@ static int part_is_big(const flat_part *pt, int nth, size_t budget, int many_big
             pt->nv > budget / (size_t)nth / sizeof(double) / pt->nv);
 }
 
-int flat_tin(trs_ctx *ctx, const tin_mesh *tin, const int64_t *fid,
-             const trs_flatten_opts *opts, trs_progress *prog, flat_result **out)
+/* The parts of a scene and the order they run in (flat_tin's plan). */
+typedef struct flat_plan {
+    flat_part *parts;
+    size_t nparts;
+    int32_t *ptri;    /* triangles of each part, contiguous (parts[k].off) */
+    size_t *order;    /* small parts, largest first */
+    size_t nsmall;
+    size_t max_t, max_v;           /* largest part (worker 0 also runs the big ones) */
+    size_t max_small_t, max_small_v;
+    int many_big;
+} flat_plan;
+
+static void plan_free(flat_plan *pl)
 {
-    flat_result *r = NULL;
-    int32_t *loc = NULL, *par = NULL, *glob = NULL, *cmap = NULL, *ptri = NULL;
-    size_t *cnv = NULL, *fill = NULL, *order = NULL;
-    flat_part *parts = NULL;
-    part_key *keys = NULL;
-    flat_worker *w = NULL;
-    flat_sched S;
-    size_t maxt = 0, p, t, total, nparts = 0, capparts = 0, nsmall = 0, maxsmall_t = 0, maxsmall_v = 0, maxall_t = 0,
-           maxall_v = 0, k, budget;
-    int rc = TRS_OK, nth = trs_ctx_nthreads(ctx), nw, i, many_big = 0;
-    int full_mds = opts->landmarks == MDS_LANDMARKS_FULL;
-    *out = NULL;
-    r = trs_calloc(1, sizeof *r);
-    if (!r)
-        return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_flatten: out of memory");
-    r->nt = tin->nt;
-    r->opts = *opts;
-    r->opts.azimuth = NULL;
-    r->uv = trs_calloc(6 * tin->nt + 1, sizeof *r->uv);
-    r->tri_component = trs_mallocarray(tin->nt + 1, sizeof *r->tri_component);
-    r->part_start = trs_calloc(tin->nparcels + 1, sizeof *r->part_start);
-    loc = trs_mallocarray(tin->nv + 1, sizeof *loc);
-    if (!r->uv || !r->tri_component || !r->part_start || !loc)
-        goto nomem;
+    trs_mfree(pl->parts);
+    trs_mfree(pl->ptri);
+    trs_mfree(pl->order);
+    memset(pl, 0, sizeof *pl);
+}
+
+/* Pass 1: the connected components of every parcel (r->tri_component, -1
+ * outside parcels), their vertex and triangle counts into pl->parts,
+ * numbered parcel by parcel, component by component (r->part_start).
+ * loc: TIN vertex -> -1 on entry and on return. */
+static int plan_components(const tin_mesh *tin, int32_t *loc, flat_result *r, flat_plan *pl)
+{
+    int32_t *par = NULL, *glob = NULL, *cmap = NULL;
+    size_t *cnv = NULL, maxt = 0, p, t, capparts = 0;
+    int rc = TRS_ERR_NOMEM;
     for (t = 0; t < tin->nt; t++)
         r->tri_component[t] = -1;
-    for (t = 0; t < tin->nv; t++)
-        loc[t] = -1;
     for (p = 0; p < tin->nparcels; p++)
         maxt = TRS_MAX(maxt, tin->parcel_tri_start[p + 1] - tin->parcel_tri_start[p]);
-    total = tin->parcel_tri_start[tin->nparcels];
     par = trs_mallocarray(3 * maxt + 1, sizeof *par);
     glob = trs_mallocarray(3 * maxt + 1, sizeof *glob);
     cmap = trs_mallocarray(3 * maxt + 1, sizeof *cmap);
     cnv = trs_calloc(3 * maxt + 1, sizeof *cnv);
     if (!par || !glob || !cmap || !cnv)
-        goto nomem;
-    /* pass 1: components of every parcel (tri_component) and the parts'
-     * vertex counts; parts numbered parcel by parcel, component by
-     * component */
+        goto done;
     for (p = 0; p < tin->nparcels; p++) {
         size_t t0 = tin->parcel_tri_start[p], t1 = tin->parcel_tri_start[p + 1];
         size_t nl = 0, j, ncomp = 0;
@@ -430,98 +426,133 @@ int flat_tin(trs_ctx *ctx, const tin_mesh *tin, const int64_t *fid,
             cnv[cmap[uf_find(par, (int32_t)j)]]++;
         for (j = 0; j < nl; j++)
             loc[glob[j]] = -1;
-        if (nparts + ncomp > capparts) { /* geometric growth: no quadratic copying */
-            size_t cap = TRS_MAX(2 * capparts, nparts + ncomp);
-            flat_part *np = trs_reallocarray(parts, TRS_MAX(cap, (size_t)16), sizeof *np);
+        if (pl->nparts + ncomp > capparts) { /* geometric growth: no quadratic copying */
+            size_t cap = TRS_MAX(TRS_MAX(2 * capparts, pl->nparts + ncomp), (size_t)16);
+            flat_part *np = trs_reallocarray(pl->parts, cap, sizeof *np);
             if (!np)
-                goto nomem;
-            parts = np;
-            capparts = TRS_MAX(cap, (size_t)16);
+                goto done;
+            pl->parts = np;
+            capparts = cap;
         }
-        if (ncomp) {
-            for (j = 0; j < ncomp; j++) {
-                parts[nparts + j].parcel = p;
-                parts[nparts + j].comp = (int32_t)j;
-                parts[nparts + j].nv = cnv[j];
-                parts[nparts + j].nt = 0;
-                parts[nparts + j].pad = 0;
-            }
-            for (t = t0; t < t1; t++)
-                parts[nparts + (size_t)r->tri_component[t]].nt++;
-            nparts += ncomp;
+        for (j = 0; j < ncomp; j++) {
+            flat_part *pt = &pl->parts[pl->nparts + j];
+            pt->parcel = p;
+            pt->comp = (int32_t)j;
+            pt->nv = cnv[j];
+            pt->nt = 0;
+            pt->pad = 0;
         }
-        r->part_start[p + 1] = nparts;
+        for (t = t0; t < t1; t++)
+            pl->parts[pl->nparts + (size_t)r->tri_component[t]].nt++;
+        pl->nparts += ncomp;
+        r->part_start[p + 1] = pl->nparts;
     }
+    rc = TRS_OK;
+done:
     trs_mfree(par);
     trs_mfree(glob);
     trs_mfree(cmap);
     trs_mfree(cnv);
-    par = glob = cmap = NULL;
-    cnv = NULL;
-    r->parts = trs_calloc(nparts + 1, sizeof *r->parts);
-    if (!r->parts)
-        goto nomem;
-    /* pass 2: the triangle list of every part (in triangle order) */
-    ptri = trs_mallocarray(total + 1, sizeof *ptri);
-    fill = trs_mallocarray(nparts + 1, sizeof *fill);
-    if (!ptri || !fill)
-        goto nomem;
-    for (k = 0, t = 0; k < nparts; k++) {
-        parts[k].off = t;
-        fill[k] = t;
-        t += parts[k].nt;
+    return rc;
+}
+
+/* Pass 2: the triangle list of every part (in triangle order). */
+static int plan_triangles(const tin_mesh *tin, const flat_result *r, flat_plan *pl)
+{
+    size_t *fill = trs_mallocarray(pl->nparts + 1, sizeof *fill), k, t, p, base = 0;
+    pl->ptri = trs_mallocarray(tin->parcel_tri_start[tin->nparcels] + 1, sizeof *pl->ptri);
+    if (!pl->ptri || !fill) {
+        trs_mfree(fill);
+        return TRS_ERR_NOMEM;
     }
-    {
-        size_t base = 0;
-        for (p = 0; p < tin->nparcels; p++) {
-            size_t t0 = tin->parcel_tri_start[p], t1 = tin->parcel_tri_start[p + 1];
-            int32_t nc = -1;
-            for (t = t0; t < t1; t++) {
-                ptri[fill[base + (size_t)r->tri_component[t]]++] = (int32_t)t;
-                nc = TRS_MAX(nc, r->tri_component[t]);
-            }
-            base += (size_t)(nc + 1);
+    for (k = 0, t = 0; k < pl->nparts; k++) {
+        pl->parts[k].off = t;
+        fill[k] = t;
+        t += pl->parts[k].nt;
+    }
+    for (p = 0; p < tin->nparcels; p++) {
+        size_t t0 = tin->parcel_tri_start[p], t1 = tin->parcel_tri_start[p + 1];
+        int32_t nc = -1;
+        for (t = t0; t < t1; t++) {
+            pl->ptri[fill[base + (size_t)r->tri_component[t]]++] = (int32_t)t;
+            nc = TRS_MAX(nc, r->tri_component[t]);
         }
+        base += (size_t)(nc + 1);
     }
     trs_mfree(fill);
-    fill = NULL;
-    /* which parts are small (parallel over parts) */
-    budget = ctx->mem_budget;
-    keys = trs_mallocarray(nparts + 1, sizeof *keys);
-    order = trs_mallocarray(nparts + 1, sizeof *order);
-    if (!keys || !order)
-        goto nomem;
-    {
-        size_t nbig = 0;
-        for (k = 0; k < nparts; k++)
-            nbig += parts[k].nt >= FLAT_BIG_TRIS && !part_is_big(&parts[k], nth, budget, 1, full_mds);
-        many_big = nth > 1 && nbig >= (size_t)nth;
+    return TRS_OK;
+}
+
+/* Which parts are small (the parallel loop, pl->order, largest first) and
+ * the sizes the workers' buffers need. */
+static int plan_order(flat_plan *pl, int nth, size_t budget, int full_mds)
+{
+    part_key *keys = trs_mallocarray(pl->nparts + 1, sizeof *keys);
+    size_t k, nbig = 0;
+    pl->order = trs_mallocarray(pl->nparts + 1, sizeof *pl->order);
+    if (!keys || !pl->order) {
+        trs_mfree(keys);
+        return TRS_ERR_NOMEM;
     }
-    for (k = 0; k < nparts; k++) {
-        const flat_part *pt = &parts[k];
-        int big = part_is_big(pt, nth, budget, many_big, full_mds);
-        maxall_t = TRS_MAX(maxall_t, pt->nt);
-        maxall_v = TRS_MAX(maxall_v, pt->nv);
-        if (!big) {
-            keys[nsmall].nt = pt->nt;
-            keys[nsmall].k = k;
-            nsmall++;
-            maxsmall_t = TRS_MAX(maxsmall_t, pt->nt);
-            maxsmall_v = TRS_MAX(maxsmall_v, pt->nv);
+    for (k = 0; k < pl->nparts; k++)
+        nbig += pl->parts[k].nt >= FLAT_BIG_TRIS && !part_is_big(&pl->parts[k], nth, budget, 1, full_mds);
+    pl->many_big = nth > 1 && nbig >= (size_t)nth;
+    pl->nsmall = 0;
+    for (k = 0; k < pl->nparts; k++) {
+        const flat_part *pt = &pl->parts[k];
+        pl->max_t = TRS_MAX(pl->max_t, pt->nt);
+        pl->max_v = TRS_MAX(pl->max_v, pt->nv);
+        if (!part_is_big(pt, nth, budget, pl->many_big, full_mds)) {
+            keys[pl->nsmall].nt = pt->nt;
+            keys[pl->nsmall].k = k;
+            pl->nsmall++;
+            pl->max_small_t = TRS_MAX(pl->max_small_t, pt->nt);
+            pl->max_small_v = TRS_MAX(pl->max_small_v, pt->nv);
         }
     }
-    qsort(keys, nsmall, sizeof *keys, key_cmp);
-    for (k = 0; k < nsmall; k++)
-        order[k] = keys[k].k;
+    qsort(keys, pl->nsmall, sizeof *keys, key_cmp);
+    for (k = 0; k < pl->nsmall; k++)
+        pl->order[k] = keys[k].k;
     trs_mfree(keys);
-    keys = NULL;
-    /* workers: worker 0 (the calling thread) also runs the big parts */
-    nw = nsmall > 1 ? (int)TRS_MIN((size_t)nth, nsmall) : 1;
-    w = trs_calloc((size_t)nw, sizeof *w);
+    return TRS_OK;
+}
+
+static void workers_destroy(flat_worker *w, int nw)
+{
+    int i;
     if (!w)
-        goto nomem;
+        return;
     for (i = 0; i < nw; i++) {
-        size_t mt = i == 0 ? maxall_t : maxsmall_t, mv = i == 0 ? maxall_v : maxsmall_v;
+        size_t m;
+        trs_mfree(w[i].loc);
+        trs_mfree(w[i].glob);
+        trs_mfree(w[i].ltri);
+        trs_mfree(w[i].lxyz);
+        trs_mfree(w[i].luv);
+        for (m = 0; m < w[i].nwarn; m++)
+            trs_mfree(w[i].warn[m].msg);
+        trs_mfree(w[i].warn);
+    }
+    trs_mfree(w);
+}
+
+/* nw workers, each with a copy of ctx's settings (one inner thread, its
+ * own message and warning log) and buffers for the largest part it may
+ * run: worker 0 (the calling thread) any, the others the small ones.
+ * Worker 0 takes loc0 (a TIN vertex map, all -1) as its own; it is freed
+ * with the workers, or here on failure. */
+static flat_worker *workers_create(const trs_ctx *ctx, const tin_mesh *tin, const flat_plan *pl, int nw,
+                                   int32_t *loc0)
+{
+    flat_worker *w = trs_calloc((size_t)nw, sizeof *w);
+    int i;
+    if (!w) {
+        trs_mfree(loc0);
+        return NULL;
+    }
+    w[0].loc = loc0;
+    for (i = 0; i < nw; i++) {
+        size_t mt = i == 0 ? pl->max_t : pl->max_small_t, mv = i == 0 ? pl->max_v : pl->max_small_v, t;
         w[i].wc = *ctx;
         w[i].wc.errmsg[0] = 0;
         w[i].wc.threads = 1;
@@ -529,136 +560,179 @@ int flat_tin(trs_ctx *ctx, const tin_mesh *tin, const int64_t *fid,
         w[i].wc.log = ctx->log ? worker_log : NULL; /* no sink: nothing to collect */
         w[i].wc.log_user = &w[i];
         w[i].err_part = (size_t)-1;
-        w[i].loc = i == 0 ? loc : trs_mallocarray(tin->nv + 1, sizeof *w[i].loc);
+        if (i > 0) {
+            w[i].loc = trs_mallocarray(tin->nv + 1, sizeof *w[i].loc);
+            if (w[i].loc)
+                for (t = 0; t < tin->nv; t++)
+                    w[i].loc[t] = -1;
+        }
         w[i].glob = trs_mallocarray(mv + 1, sizeof *w[i].glob);
         w[i].ltri = trs_mallocarray(3 * mt + 1, sizeof *w[i].ltri);
         w[i].lxyz = trs_mallocarray(3 * mv + 1, sizeof *w[i].lxyz);
         w[i].luv = trs_mallocarray(2 * mv + 1, sizeof *w[i].luv);
         if (!w[i].loc || !w[i].glob || !w[i].ltri || !w[i].lxyz || !w[i].luv) {
-            nw = i + 1;
-            goto nomem;
+            workers_destroy(w, i + 1);
+            return NULL;
         }
-        if (i > 0)
-            for (t = 0; t < tin->nv; t++)
-                w[i].loc[t] = -1;
     }
-    loc = NULL; /* owned by worker 0 now */
+    return w;
+}
+
+/* The big parts, one after another on the calling thread (worker 0), every
+ * thread inside, each with its own slice of the progress. */
+static int run_big_parts(flat_sched *S, const flat_plan *pl, int nth, size_t budget, int full_mds)
+{
+    flat_worker *w0 = &S->w[0];
+    size_t k;
+    int rc = TRS_OK;
+    w0->wc.threads = nth;
+    for (k = 0; k < pl->nparts && !rc; k++) {
+        const flat_part *pt = &pl->parts[k];
+        trs_progress sub;
+        size_t d;
+        if (!part_is_big(pt, nth, budget, pl->many_big, full_mds))
+            continue;
+        d = atomic_load(&S->done);
+        if (S->prog && S->total)
+            sub = trs_progress_sub(S->prog, (double)d / (double)S->total,
+                                   (double)(d + pt->nt) / (double)S->total);
+        rc = run_part(S, w0, k, S->prog && pt->nt >= FLAT_BIG_TRIS ? &sub : NULL);
+        if (rc) {
+            part_failed(w0, k, rc);
+            break;
+        }
+        atomic_fetch_add(&S->done, pt->nt);
+        if (S->prog && S->total)
+            rc = trs_progress_report(S->ctx, S->prog, (double)(d + pt->nt) / (double)S->total, "flattening");
+    }
+    w0->wc.threads = 1;
+    return rc;
+}
+
+/* The first failing part in part order among those that ran (any worker)
+ * gives the error, naming its parcel's fid; rc if none failed. */
+static int first_failure(trs_ctx *ctx, const flat_worker *w, int nw, const flat_plan *pl, const int64_t *fid,
+                         int rc)
+{
+    size_t fk = (size_t)-1;
+    int fw = -1, i;
+    for (i = 0; i < nw; i++)
+        if (w[i].err_part != (size_t)-1 && (fk == (size_t)-1 || w[i].err_part < fk)) {
+            fk = w[i].err_part;
+            fw = i;
+        }
+    if (fw < 0)
+        return rc;
+    rc = trs_err(ctx, w[fw].err_rc, "%s", w[fw].err_msg);
+    if (fid)
+        trs_err_append(ctx, " (parcel fid %lld)", (long long)fid[pl->parts[fk].parcel]);
+    return rc;
+}
+
+/* The warnings raised inside parts, in part order, on the calling thread,
+ * each naming its parcel. */
+static void replay_warnings(trs_ctx *ctx, const flat_worker *w, int nw, const flat_plan *pl, const int64_t *fid)
+{
+    size_t nwarn = 0, m = 0;
+    flat_warn *all;
+    int lost = 0, i;
+    if (!ctx->log)
+        return;
+    for (i = 0; i < nw; i++) {
+        nwarn += w[i].nwarn;
+        lost |= w[i].warn_nomem;
+    }
+    all = nwarn ? trs_mallocarray(nwarn, sizeof *all) : NULL;
+    if (all) {
+        for (i = 0; i < nw; i++)
+            if (w[i].nwarn) {
+                memcpy(all + m, w[i].warn, w[i].nwarn * sizeof *all);
+                m += w[i].nwarn;
+            }
+        qsort(all, nwarn, sizeof *all, warn_cmp);
+        for (m = 0; m < nwarn; m++) {
+            const flat_part *pt = &pl->parts[all[m].part];
+            if (fid)
+                trs_warn(ctx, "parcel fid %lld, part %d: %s", (long long)fid[pt->parcel], (int)pt->comp,
+                         all[m].msg);
+            else
+                trs_warn(ctx, "parcel %zu, part %d: %s", pt->parcel, (int)pt->comp, all[m].msg);
+        }
+        trs_mfree(all);
+    }
+    if (lost || (nwarn && !all))
+        trs_warn(ctx, "flatten: some warnings were lost (out of memory)");
+}
+
+int flat_tin(trs_ctx *ctx, const tin_mesh *tin, const int64_t *fid,
+             const trs_flatten_opts *opts, trs_progress *prog, flat_result **out)
+{
+    flat_result *r = NULL;
+    int32_t *loc = NULL;
+    flat_plan pl;
+    flat_worker *w = NULL;
+    flat_sched S;
+    size_t budget = ctx->mem_budget, i;
+    int rc = TRS_OK, nth = trs_ctx_nthreads(ctx), nw = 0;
+    int full_mds = opts->landmarks == MDS_LANDMARKS_FULL;
+    memset(&pl, 0, sizeof pl);
+    *out = NULL;
+    r = trs_calloc(1, sizeof *r);
+    if (!r)
+        return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_flatten: out of memory");
+    r->nt = tin->nt;
+    r->opts = *opts;
+    r->opts.azimuth = NULL;
+    r->uv = trs_calloc(6 * tin->nt + 1, sizeof *r->uv);
+    r->tri_component = trs_mallocarray(tin->nt + 1, sizeof *r->tri_component);
+    r->part_start = trs_calloc(tin->nparcels + 1, sizeof *r->part_start);
+    loc = trs_mallocarray(tin->nv + 1, sizeof *loc);
+    if (!r->uv || !r->tri_component || !r->part_start || !loc)
+        goto nomem;
+    for (i = 0; i < tin->nv; i++)
+        loc[i] = -1;
+    /* plan: parts, their triangles, the big ones and the small ones' order */
+    if (plan_components(tin, loc, r, &pl) || plan_triangles(tin, r, &pl) ||
+        plan_order(&pl, nth, budget, full_mds))
+        goto nomem;
+    r->parts = trs_calloc(pl.nparts + 1, sizeof *r->parts);
+    if (!r->parts)
+        goto nomem;
+    /* workers: worker 0 (the calling thread, owning loc now) also runs the
+     * big parts */
+    nw = pl.nsmall > 1 ? (int)TRS_MIN((size_t)nth, pl.nsmall) : 1;
+    w = workers_create(ctx, tin, &pl, nw, loc);
+    loc = NULL;
+    if (!w)
+        goto nomem;
     S.ctx = ctx;
     S.tin = tin;
     S.opts = opts;
     S.r = r;
-    S.parts = parts;
-    S.ptri = ptri;
-    S.order = order;
+    S.parts = pl.parts;
+    S.ptri = pl.ptri;
+    S.order = pl.order;
     S.w = w;
     S.prog = prog;
-    S.total = total;
+    S.total = tin->parcel_tri_start[tin->nparcels];
     atomic_init(&S.done, 0);
     atomic_init(&S.stop, 0);
     S.cancel_rc = TRS_OK;
-    /* big parts, one at a time, every thread inside */
-    w[0].wc.threads = nth;
-    for (k = 0; k < nparts && !rc; k++) {
-        const flat_part *pt = &parts[k];
-        int big = part_is_big(pt, nth, budget, many_big, full_mds);
-        trs_progress sub;
-        size_t d;
-        if (!big)
-            continue;
-        d = atomic_load(&S.done);
-        if (prog && total)
-            sub = trs_progress_sub(prog, (double)d / (double)total, (double)(d + pt->nt) / (double)total);
-        rc = run_part(&S, &w[0], k, prog && pt->nt >= FLAT_BIG_TRIS ? &sub : NULL);
-        if (rc) {
-            part_failed(&w[0], k, rc);
-            break;
-        }
-        atomic_fetch_add(&S.done, pt->nt);
-        if (prog && total)
-            rc = trs_progress_report(ctx, prog, (double)(d + pt->nt) / (double)total, "flattening");
-    }
-    w[0].wc.threads = 1;
+    rc = run_big_parts(&S, &pl, nth, budget, full_mds);
     /* small parts, in parallel over parts */
     if (!rc && w[0].err_part == (size_t)-1) {
-        trs_par_for(nw, nsmall, 1, small_parts, &S);
+        trs_par_for(nw, pl.nsmall, 1, small_parts, &S);
         rc = S.cancel_rc;
     }
-    /* the first failure in part order */
-    {
-        size_t fk = (size_t)-1;
-        int fw = -1;
-        for (i = 0; i < nw; i++)
-            if (w[i].err_part != (size_t)-1 && (fk == (size_t)-1 || w[i].err_part < fk)) {
-                fk = w[i].err_part;
-                fw = i;
-            }
-        if (fw >= 0) {
-            rc = trs_err(ctx, w[fw].err_rc, "%s", w[fw].err_msg);
-            if (fid)
-                trs_err_append(ctx, " (parcel fid %lld)", (long long)fid[parts[fk].parcel]);
-        }
-    }
-    /* warnings, in part order, on the calling thread */
-    if (ctx->log) {
-        size_t nwarn = 0, m = 0;
-        flat_warn *all;
-        int lost = 0;
-        for (i = 0; i < nw; i++) {
-            nwarn += w[i].nwarn;
-            lost |= w[i].warn_nomem;
-        }
-        all = nwarn ? trs_mallocarray(nwarn, sizeof *all) : NULL;
-        if (all) {
-            for (i = 0; i < nw; i++)
-                if (w[i].nwarn) {
-                    memcpy(all + m, w[i].warn, w[i].nwarn * sizeof *all);
-                    m += w[i].nwarn;
-                }
-            qsort(all, nwarn, sizeof *all, warn_cmp);
-            for (m = 0; m < nwarn; m++) {
-                const flat_part *pt = &parts[all[m].part];
-                if (fid)
-                    trs_warn(ctx, "parcel fid %lld, part %d: %s", (long long)fid[pt->parcel], (int)pt->comp,
-                             all[m].msg);
-                else
-                    trs_warn(ctx, "parcel %zu, part %d: %s", pt->parcel, (int)pt->comp, all[m].msg);
-            }
-            trs_mfree(all);
-        }
-        if (lost || (nwarn && !all))
-            trs_warn(ctx, "flatten: some warnings were lost (out of memory)");
-    }
+    rc = first_failure(ctx, w, nw, &pl, fid, rc);
+    replay_warnings(ctx, w, nw, &pl, fid);
     goto done;
 nomem:
     rc = trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_flatten: out of memory (%zu triangles)", tin->nt);
 done:
-    if (w) {
-        for (i = 0; i < nw; i++) {
-            size_t m;
-            if (i > 0)
-                trs_mfree(w[i].loc);
-            else
-                loc = w[0].loc;
-            trs_mfree(w[i].glob);
-            trs_mfree(w[i].ltri);
-            trs_mfree(w[i].lxyz);
-            trs_mfree(w[i].luv);
-            for (m = 0; m < w[i].nwarn; m++)
-                trs_mfree(w[i].warn[m].msg);
-            trs_mfree(w[i].warn);
-        }
-        trs_mfree(w);
-    }
+    workers_destroy(w, nw);
     trs_mfree(loc);
-    trs_mfree(par);
-    trs_mfree(glob);
-    trs_mfree(cmap);
-    trs_mfree(cnv);
-    trs_mfree(ptri);
-    trs_mfree(fill);
-    trs_mfree(order);
-    trs_mfree(keys);
-    trs_mfree(parts);
+    plan_free(&pl);
     if (rc) {
         flat_result_destroy(r);
         return rc;
