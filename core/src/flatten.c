@@ -379,9 +379,10 @@ static int refine_map(trs_ctx *ctx, size_t nv, const double *p, size_t nt, const
 }
 
 /* Fills pr (2 per vertex) with the projection of p and says whether its
- * ARAP energy is at most FLAT_SKIP_MDS_RTOL times the surface area. */
+ * ARAP energy (into *ep) is at most FLAT_SKIP_MDS_RTOL times the surface
+ * area. */
 static int projection_near_isometric(size_t nv, const double *p, size_t nt, const int32_t *tri,
-                                     double *pr)
+                                     double *pr, double *ep)
 {
     double a3 = 0;
     size_t v, t;
@@ -391,7 +392,8 @@ static int projection_near_isometric(size_t nv, const double *p, size_t nt, cons
     }
     for (t = 0; t < nt; t++)
         a3 += area3d(p, tri + 3 * t);
-    return a3 > 0 && arap_energy(p, nt, tri, pr) <= FLAT_SKIP_MDS_RTOL * a3;
+    *ep = arap_energy(p, nt, tri, pr);
+    return a3 > 0 && *ep <= FLAT_SKIP_MDS_RTOL * a3;
 }
 
 int flat_surface(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const int32_t *tri,
@@ -399,7 +401,7 @@ int flat_surface(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const in
                  flat_stats *st)
 {
     flat_stats s;
-    double *p = NULL, *pr = NULL, c[3] = {0, 0, 0}, bb[6];
+    double *p = NULL, *pr = NULL, c[3] = {0, 0, 0}, bb[6], ep = -1.0;
     size_t v, t;
     int rc = TRS_OK, nth = trs_ctx_nthreads(ctx), proj_valid = 0;
     memset(&s, 0, sizeof s);
@@ -449,7 +451,7 @@ int flat_surface(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const in
             s.reflected = 1;
         }
     } else if (proj_valid && opts->refine > 0 && opts->landmarks == 0 &&
-               projection_near_isometric(nv, p, nt, tri, pr)) {
+               projection_near_isometric(nv, p, nt, tri, pr, &ep)) {
         /* the projection is within FLAT_SKIP_MDS_RTOL of an isometry: no
          * start can end more than that below it, so MDS is not computed */
         memcpy(uv, pr, 2 * nv * sizeof *uv);
@@ -514,7 +516,9 @@ int flat_surface(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, const in
                 pr[2 * v] = p[3 * v];
                 pr[2 * v + 1] = p[3 * v + 1];
             }
-            if (!(em < arap_energy(p, nt, tri, pr))) {
+            if (ep < 0) /* not computed by the skip test */
+                ep = arap_energy(p, nt, tri, pr);
+            if (!(em < ep)) {
                 memcpy(uv, pr, 2 * nv * sizeof *uv);
                 s.start = 1;
             }
