@@ -2,15 +2,19 @@
  * generated steep terrain (N = 200,000 vertices by default), full vs
  * landmark MDS at N ~ 2,000, the whole sample scene through the CLI, and
  * scenes through the parcel / part scheduler (flat_tin) with 1 and 2
- * threads: 300k and 1M parcel triangles in 4 large parcels, and 100k
- * small parcels over 5M triangles (gentle land), each with its extra peak
- * heap memory per TIN vertex (the result's 52 bytes per triangle included).
- * Baselines measured in the same run: plain projection, unrefined MDS, one
- * thread, CGAL's ARAP_parameterizer_3 (tests/tools/cgal_arap_ref) on the
- * same steep terrain at 2,500 and 40,000 vertices.  Timings are wall-clock and process CPU seconds; the machine is
+ * threads: 300k and 1M parcel triangles in 4 large parcels, 100k small
+ * parcels over 5M triangles (gentle land) and 10k small parcels on steep
+ * land, each with its extra peak heap memory per TIN vertex (the result's
+ * 52 bytes per triangle included).  Baselines measured in the same run:
+ * plain projection, unrefined MDS, one thread, landmark MDS forced on
+ * every part (the start path before the MDS skip of gentle land), CGAL's
+ * ARAP_parameterizer_3 (tests/tools/cgal_arap_ref) on the same steep
+ * terrain at 2,500 and 40,000 vertices.  Timings are wall-clock and process CPU seconds; the machine is
  * shared, so wall times are noisy.  Never fails on timing.
  *   TRS_BENCH_N=VERTICES        size of the large terrain case (default 200000)
  *   TRS_BENCH_PARCELS=N         small parcels of the scene case (default 100000)
+ *   TRS_BENCH_STEEP_PARCELS=N   small parcels of the steep scene case (default 10000;
+ *                               heights x 5, where MDS is still computed)
  *   TRS_BENCH_SCENE_TRIS=T,T..  triangles of the large-parcel cases (default 300000,1000000)
  *   TRS_BENCH_CGAL=N,N..        vertices of the CGAL ARAP comparisons (default 2500,40000;
  *                               needs build/tools/cgal_arap_ref, else skipped)
@@ -216,9 +220,10 @@ static void cgal_case(trs_ctx *ctx, int side)
 /* ---- scenes through flat_tin ---------------------------------------------- */
 
 /* A TIN of G x G parcels of b x b cells (about 10 m, jittered) on gentle
- * land (1-4 degree slopes, long swells), every triangle in a parcel,
- * triangles grouped by parcel as tin_build leaves them. */
-static tin_mesh make_parcel_tin(int G, int b)
+ * land (1-4 degree slopes, long swells; heights times zk: 5 gives slopes
+ * of about 10-20 degrees), every triangle in a parcel, triangles grouped
+ * by parcel as tin_build leaves them. */
+static tin_mesh make_parcel_tin(int G, int b, double zk)
 {
     tin_mesh m;
     int n = G * b, i, j, p;
@@ -237,8 +242,8 @@ static tin_mesh make_parcel_tin(int G, int b)
             double x = 10.0 * i + 2.0 * sin(7.1 * i + 3.3 * j), y = 10.0 * j + 2.0 * cos(5.3 * i - 2.7 * j);
             m.xyz[3 * v] = x;
             m.xyz[3 * v + 1] = y;
-            m.xyz[3 * v + 2] = 0.03 * x - 0.01 * y + 25.0 * sin(x / 700.0) * cos(y / 900.0) +
-                               0.3 * sin(0.7 * x + 0.3 * y);
+            m.xyz[3 * v + 2] = zk * (0.03 * x - 0.01 * y + 25.0 * sin(x / 700.0) * cos(y / 900.0) +
+                                     0.3 * sin(0.7 * x + 0.3 * y));
         }
     for (p = 0; p < G * G; p++) {
         int pi = p % G, pj = p / G, ci, cj;
@@ -295,12 +300,12 @@ static void *peak_thread(void *p)
 }
 
 typedef struct scene_run {
-    double wall, cpu, l2;
+    double wall, cpu, l2, linf;
     long extra_kb; /* peak RSS above the RSS before the call, -1 unknown */
     int rc;
 } scene_run;
 
-static scene_run run_scene_here(const tin_mesh *m, int threads)
+static scene_run run_scene_here(const tin_mesh *m, int threads, size_t landmarks)
 {
     scene_run r;
     trs_ctx *ctx = NULL;
@@ -315,6 +320,7 @@ static scene_run run_scene_here(const tin_mesh *m, int threads)
     trs_ctx_create(&ctx);
     trs_ctx_set_threads(ctx, threads);
     trs_flatten_opts_init(&o);
+    o.landmarks = landmarks;
     before = heap_bytes();
     atomic_init(&ps.stop, 0);
     ps.peak = before;
@@ -329,11 +335,13 @@ static scene_run run_scene_here(const tin_mesh *m, int threads)
         pthread_join(th, NULL);
     }
     r.extra_kb = sampling ? (long)((ps.peak - before) / 1024) : -1;
-    r.l2 = NAN;
+    r.l2 = r.linf = NAN;
     if (r.rc)
         fprintf(stderr, "bench_flatten: %s\n", trs_ctx_errmsg(ctx));
-    else if (flat_distortion(ctx, m, res, (size_t)-1, &d) == TRS_OK)
+    else if (flat_distortion(ctx, m, res, (size_t)-1, &d) == TRS_OK) {
         r.l2 = d.l2_stretch;
+        r.linf = d.linf_stretch;
+    }
     flat_result_destroy(res);
     trs_ctx_destroy(ctx);
     return r;
@@ -341,7 +349,7 @@ static scene_run run_scene_here(const tin_mesh *m, int threads)
 
 /* in a child process, so that each run's peak memory is its own (memory
  * freed by an earlier run stays in the heap) */
-static scene_run run_scene(const tin_mesh *m, int threads)
+static scene_run run_scene(const tin_mesh *m, int threads, size_t landmarks)
 {
     scene_run r;
     int fd[2];
@@ -350,15 +358,15 @@ static scene_run run_scene(const tin_mesh *m, int threads)
     r.rc = -1;
     fflush(stdout);
     if (pipe(fd) != 0)
-        return run_scene_here(m, threads);
+        return run_scene_here(m, threads, landmarks);
     pid = fork();
     if (pid < 0) {
         close(fd[0]);
         close(fd[1]);
-        return run_scene_here(m, threads);
+        return run_scene_here(m, threads, landmarks);
     }
     if (pid == 0) {
-        scene_run c = run_scene_here(m, threads);
+        scene_run c = run_scene_here(m, threads, landmarks);
         ssize_t w = write(fd[1], &c, sizeof c);
         _exit(w == (ssize_t)sizeof c ? 0 : 1);
     }
@@ -370,15 +378,19 @@ static scene_run run_scene(const tin_mesh *m, int threads)
     return r;
 }
 
-/* one scene, 1 thread then 2 threads; prints both and the ratio */
-static void scene_case(const char *name, int G, int b)
+/* one scene, 1 thread then 2 threads; prints both and the ratio; then 2
+ * threads with landmark MDS forced (landmarks 16: fast marching + MDS for
+ * every part, the start the default took before it skipped MDS on
+ * near-isometric projections) as the baseline of that skip */
+static void scene_case(const char *name, int G, int b, double zk)
 {
-    tin_mesh m = make_parcel_tin(G, b);
-    scene_run r1, r2;
+    tin_mesh m = make_parcel_tin(G, b, zk);
+    scene_run r1, r2, rm;
     printf("scene %s: %zu parcels, %zu triangles, %zu vertices (flat_tin, default options)\n", name, m.nparcels,
            m.nt, m.nv);
-    r1 = run_scene(&m, 1);
-    r2 = run_scene(&m, 2);
+    r1 = run_scene(&m, 1, 0);
+    r2 = run_scene(&m, 2, 0);
+    rm = run_scene(&m, 2, 16);
     if (!r1.rc && !r2.rc) {
         printf("  1 thread : wall %7.3f s  cpu %7.3f s  L2 %.5f  extra heap peak %6.1f MB (%.0f bytes per vertex)\n",
                r1.wall, r1.cpu, r1.l2, r1.extra_kb / 1024.0, r1.extra_kb * 1024.0 / (double)m.nv);
@@ -387,6 +399,10 @@ static void scene_case(const char *name, int G, int b)
         printf("  speed-up 2 threads / 1 thread: wall %.2fx, cpu per triangle %.2f us (1 thread); same L2: %s\n",
                r1.wall / r2.wall, 1e6 * r1.cpu / (double)m.nt, r1.l2 == r2.l2 ? "yes" : "NO");
     }
+    if (!r2.rc && !rm.rc)
+        printf("  2 threads, MDS forced (landmarks 16, baseline): wall %7.3f s  cpu %7.3f s  L2 %.9f  Linf %.6f; "
+               "default: L2 %.9f  Linf %.6f; time default / forced: wall %.2f, cpu %.2f\n",
+               rm.wall, rm.cpu, rm.l2, rm.linf, r2.l2, r2.linf, r2.wall / rm.wall, r2.cpu / rm.cpu);
     free_parcel_tin(&m);
 }
 
@@ -472,6 +488,8 @@ int main(void)
     {
         const char *ev = getenv("TRS_BENCH_SCENE_TRIS");
         const char *pv = getenv("TRS_BENCH_PARCELS");
+        const char *sv = getenv("TRS_BENCH_STEEP_PARCELS");
+        long sp = sv ? atol(sv) : 10000;
         char list[256], *tok, *save = NULL;
         long np = pv ? atol(pv) : 100000;
         snprintf(list, sizeof list, "%s", ev ? ev : "300000,1000000");
@@ -482,13 +500,19 @@ int main(void)
             if (b < 2)
                 continue;
             snprintf(name, sizeof name, "%ldk triangles in 4 large parcels", nt / 1000);
-            scene_case(name, 2, b);
+            scene_case(name, 2, b, 1.0);
         }
         if (np > 0) {
             int G = (int)floor(sqrt((double)np) + 0.5);
             char name[64];
             snprintf(name, sizeof name, "%dk small parcels of 50 triangles", G * G / 1000);
-            scene_case(name, G, 5);
+            scene_case(name, G, 5, 1.0);
+        }
+        if (sp > 0) {
+            int G = (int)floor(sqrt((double)sp) + 0.5);
+            char name[80];
+            snprintf(name, sizeof name, "%dk small parcels of 50 triangles on steep land (z x 5)", G * G / 1000);
+            scene_case(name, G, 5, 5.0);
         }
     }
     trs_ctx_destroy(ctx);
