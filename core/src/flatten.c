@@ -45,11 +45,15 @@
 /** In auto landmark mode, a valid projection whose ARAP energy is at most
  *  this fraction of the surface area (a mean ||J - R||^2 of 1e-5: about
  *  0.3% stretch, slopes up to ~5 degrees) is the refinement's start and
- *  MDS is not computed: the energy is >= 0 whatever the start, so no MDS
- *  start could end more than this below the projection's start energy,
- *  while the fast marching + MDS took about a third of the flattening
- *  time on gentle land and lost the start comparison on 9,983 of 10,000
- *  small gentle parcels (bench_flatten's scene). */
+ *  MDS is not computed.  The refinement only lowers the energy and the
+ *  energy is >= 0 whatever the start, so the result ends at most this
+ *  fraction of the area above the one any other start could reach (and
+ *  Sander's L2, >= 1 for every map, within a few 1e-5 of 1: inside issue
+ *  13's 1e-4 against CGAL ARAP).  The fast marching + MDS took about half
+ *  of the flattening time on gentle land and lost the start comparison on
+ *  9,983 of 10,000 small gentle parcels (bench_flatten's scene); results
+ *  there are unchanged to 9 digits (tests/c/test_flatten.c,
+ *  flatten_gentle_land_skips_mds_within_its_bound). */
 #define FLAT_SKIP_MDS_RTOL 1e-5
 
 void flat_result_destroy(flat_result *r)
