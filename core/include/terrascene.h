@@ -722,7 +722,9 @@ typedef struct trs_flatten_opts {
     const double *azimuth;     /**< NULL: map north -> texture +v; else per parcel (input
                                     order) the azimuth (deg clockwise from north) that
                                     texture +v points to; NaN = north */
-    size_t landmarks;          /**< landmark count for landmark MDS (0 = auto) */
+    size_t landmarks;          /**< landmark count for landmark MDS (0 = auto; auto also
+                                    skips MDS where the projection's ARAP energy is at
+                                    most 1e-5 of the surface area, starting from it) */
 } trs_flatten_opts;
 
 TRS_API void trs_flatten_opts_init(trs_flatten_opts *opts);

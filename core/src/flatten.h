@@ -44,7 +44,9 @@ typedef struct flat_stats {
 /** Texture coordinates of one connected surface (nv vertices, xyz 3 per
  *  vertex in any metric frame, nt triangles CCW seen from above).  uv gets
  *  2 doubles per vertex, v up: for TRS_MAP_FLATTEN the (landmark) MDS
- *  embedding of fast-marching geodesic distances, reflected if mirrored,
+ *  embedding of fast-marching geodesic distances, reflected if mirrored
+ *  (not computed, in auto landmark mode, where the projection is within
+ *  FLAT_SKIP_MDS_RTOL of an isometry: the projection is the start then),
  *  refined by opts->refine ARAP iterations, then rotated and translated
  *  (best rigid motion without reflection, vertex-area weighted) onto the
  *  surface's x, y; for TRS_MAP_PROJECTION x, y.  Then rotated by
