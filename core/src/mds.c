@@ -96,7 +96,10 @@ static void tridiag_qr(size_t n, double *d, double *e, double *z)
         x = d[l] - mu;
         zz = e[l];
         for (k = l; k < m; k++) {
-            double r = hypot(x, zz), c, s, a, b, dk1, cc, ss, cs;
+            /* sqrt, not hypot: glibc's overflow-safe hypot cost ~3% of
+             * flattening small steep parcels (a 16 x 16 landmark problem
+             * per part); x, zz are squared metres, far from overflow */
+            double r = sqrt(x * x + zz * zz), c, s, a, b, dk1, cc, ss, cs;
             if (r == 0) {
                 c = 1;
                 s = 0;
