@@ -11,7 +11,8 @@
 #include "terrascene.h"
 #include <stdio.h>
 
-/* Common input options (cli_common.c parses them; see cli_input_help). */
+/* Common input options (cli_opt.c's rows parse them, cli_opt_parse; see
+ * cli_input_help). */
 typedef struct cli_inputs {
     const char *parcels;     /* --parcels PATH[:LAYER] */
     const char *veg;         /* --veg corn,wheat,barley,unused */
@@ -28,10 +29,6 @@ typedef struct cli_inputs {
 } cli_inputs;
 
 void cli_inputs_init(cli_inputs *in);
-/** If argv[*i] is a common input option, consume it (and its value), advance
- *  *i past it and return 1; return 0 if not one; -1 on a bad value (message
- *  printed). */
-int cli_parse_input_option(cli_inputs *in, int argc, char **argv, int *i);
 /** Help text of the common input options (for each command's --help). */
 const char *cli_input_help(void);
 

@@ -1,5 +1,5 @@
 /* cli_common.c - what every terrascene command shares: the common input
- * options, loading the inputs from files into a scene (through the
+ * options (their rows are in cli_opt.c), loading the inputs from files into a scene (through the
  * library's file readers, trs_scene_read_*), JSON helpers, progress and
  * warnings.
  * GPL-2.0-or-later.
@@ -52,108 +52,6 @@ void cli_error(const char *cmd, const char *fmt, ...)
     vsnprintf(buf, sizeof buf, fmt, ap);
     va_end(ap);
     fprintf(stderr, "terrascene %s: %s%s\n", cmd ? cmd : "", buf, cli_fid_note(buf));
-}
-
-/* Value of "--name VALUE" or "--name=VALUE"; NULL if argv[*i] is not --name. */
-static const char *opt_value(const char *name, int argc, char **argv, int *i, int *missing)
-{
-    const char *a = argv[*i];
-    size_t n = strlen(name);
-    *missing = 0;
-    if (strncmp(a, name, n))
-        return NULL;
-    if (a[n] == '=')
-        return a + n + 1;
-    if (a[n] != '\0')
-        return NULL;
-    if (*i + 1 >= argc) {
-        *missing = 1;
-        return NULL;
-    }
-    (*i)++;
-    return argv[*i];
-}
-
-int cli_parse_input_option(cli_inputs *in, int argc, char **argv, int *i)
-{
-    static const struct {
-        const char *name;
-        size_t off;
-    } strs[] = {
-        {"--parcels", offsetof(cli_inputs, parcels)},
-        {"--veg", offsetof(cli_inputs, veg)},
-        {"--elevation", offsetof(cli_inputs, elevation)},
-        {"--z-field", offsetof(cli_inputs, z_field)},
-        {"--textures", offsetof(cli_inputs, textures)},
-        {"--crs", offsetof(cli_inputs, crs)},
-        {"--assume-crs", offsetof(cli_inputs, assume_crs)},
-        {"--unused-type", offsetof(cli_inputs, unused_type)},
-        {"--texture-field", offsetof(cli_inputs, texture_field)},
-    };
-    size_t k;
-    int missing = 0;
-    const char *v;
-    const char *a = argv[*i];
-    if (!strcmp(a, "--quiet") || !strcmp(a, "-q")) {
-        in->quiet = 1;
-        (*i)++;
-        return 1;
-    }
-    for (k = 0; k < sizeof strs / sizeof strs[0]; k++) {
-        v = opt_value(strs[k].name, argc, argv, i, &missing);
-        if (missing) {
-            fprintf(stderr, "terrascene: option %s needs a value\n", strs[k].name);
-            return -1;
-        }
-        if (v) {
-            if (!*v) {
-                fprintf(stderr, "terrascene: option %s needs a non-empty value\n", strs[k].name);
-                return -1;
-            }
-            *(const char **)(void *)((char *)in + strs[k].off) = v;
-            (*i)++;
-            return 1;
-        }
-    }
-    v = opt_value("--z-scale", argc, argv, i, &missing);
-    if (missing || v) {
-        char *end;
-        double d;
-        if (missing) {
-            fprintf(stderr, "terrascene: option --z-scale needs a value\n");
-            return -1;
-        }
-        errno = 0;
-        d = strtod(v, &end);
-        if (end == v || *end || errno || !isfinite(d) || d <= 0) {
-            fprintf(stderr, "terrascene: --z-scale must be a positive number (e.g. 0.3048 for "
-                            "feet), got '%s'\n",
-                    v);
-            return -1;
-        }
-        in->z_scale = d;
-        (*i)++;
-        return 1;
-    }
-    v = opt_value("--threads", argc, argv, i, &missing);
-    if (missing || v) {
-        char *end;
-        long t;
-        if (missing) {
-            fprintf(stderr, "terrascene: option --threads needs a value\n");
-            return -1;
-        }
-        errno = 0;
-        t = strtol(v, &end, 10);
-        if (end == v || *end || errno || t < 0 || t > 1024) {
-            fprintf(stderr, "terrascene: --threads must be 0 (all cores) .. 1024, got '%s'\n", v);
-            return -1;
-        }
-        in->threads = (int)t;
-        (*i)++;
-        return 1;
-    }
-    return 0;
 }
 
 const char *cli_input_help(void)

@@ -3,6 +3,7 @@
  * file (trs_scene_save) that `render --scene` uses without rebuilding.
  * GPL-2.0-or-later. */
 #include "cli.h"
+#include "cli_opt.h"
 #include "cli_out.h"
 
 #include <math.h>
@@ -39,6 +40,12 @@ static int usage_err(const char *msg, const char *arg)
     return 2;
 }
 
+static void build_help(void)
+{
+    fputs(BUILD_HELP, stdout);
+    fputs(cli_input_help(), stdout);
+}
+
 int cmd_build(int argc, char **argv)
 {
     cli_inputs in;
@@ -51,60 +58,26 @@ int cmd_build(int argc, char **argv)
     trs_scene_info info;
     const char *out = NULL, *specs[3], *roles[3];
     char settings[2048];
-    int i, rc = 1, uv_scale = TRS_SCALE_FIT, refine = -1, json = 0;
+    int rc = 1, uv_scale = TRS_SCALE_FIT, refine = -1, json = 0;
     double uv_metres = 0, dem_tol = NAN;
     int mix = TRS_MIX_DOMINANT;
     size_t n = 0;
-    memset(&in, 0, sizeof in);
     cli_inputs_init(&in);
-    for (i = 1; i < argc; i++) {
-        const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
-        char *end;
-        if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
-            fputs(BUILD_HELP, stdout);
-            fputs(cli_input_help(), stdout);
-            return 0;
-        }
-        if (!strcmp(a, "-o") || !strcmp(a, "--output")) {
-            if (!v)
-                return usage_err("missing value after", a);
-            out = argv[++i];
-        } else if (!strcmp(a, "--scale")) {
-            if (!v)
-                return usage_err("missing value after", a);
-            if (cli_parse_scale("build", argv[++i], &uv_scale, &uv_metres))
-                return 2;
-        } else if (!strcmp(a, "--refine")) {
-            double d;
-            if (!v)
-                return usage_err("missing value after", a);
-            d = strtod(v, &end);
-            if (end == v || *end || !(d >= 0 && d <= 1000) || d != floor(d))
-                return usage_err("--refine wants an iteration count 0..1000, got", v);
-            refine = (int)d;
-            i++;
-        } else if (!strcmp(a, "--dem-tolerance")) {
-            if (!v)
-                return usage_err("missing value after", a);
-            dem_tol = strtod(v, &end);
-            if (end == v || *end || !(dem_tol >= 1e-6 && dem_tol <= 1e6))
-                return usage_err("--dem-tolerance wants metres in [1e-6, 1e6], got", v);
-            i++;
-        } else if (!strcmp(a, "--mix")) {
-            if (!v || (strcmp(v, "dominant") && strcmp(v, "strips")))
-                return usage_err("--mix wants dominant or strips, got", v ? v : "nothing");
-            mix = strcmp(v, "strips") ? TRS_MIX_DOMINANT : TRS_MIX_STRIPS;
-            i++;
-        } else if (!strcmp(a, "--json")) {
-            json = 1;
-        } else {
-            int r = cli_parse_input_option(&in, argc, argv, &i);
-            if (r < 0)
-                return 2;
-            if (r == 0)
-                return usage_err("unknown option", a);
-            i--;
-        }
+    {
+        static const int mixes[] = {TRS_MIX_DOMINANT, TRS_MIX_STRIPS};
+        cli_opt opts[] = {
+            CLI_STR("--output", "-o", &out, "a scene file path (.gpkg)"),
+            CLI_CUSTOM("--scale", &uv_scale, &uv_metres, cli_opt_scale, "fit or metric[:METRES]"),
+            CLI_INT("--refine", &refine, 0, 1000, "ARAP iterations"),
+            CLI_NUM("--dem-tolerance", &dem_tol, 1e-6, 1e6, 0, "metres"),
+            CLI_ENUM("--mix", &mix, "dominant|strips", mixes),
+            CLI_FLAG("--json", NULL, &json, 1),
+            CLI_END,
+        };
+        rc = cli_opt_parse("build", opts, &in, argc, argv, build_help);
+        if (rc)
+            return rc == 1 ? 0 : rc;
+        rc = 1;
     }
     if (!out)
         return usage_err("give the scene file to write: -o SCENE.gpkg", NULL);

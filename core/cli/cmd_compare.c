@@ -26,7 +26,7 @@
  * (trs_compare_run, _reference, _align, _snr, _snr_pool, _snr_counts,
  * _steepest_parcel, _parcel_camera, _texture); this file orders them and
  * draws and writes the reports. */
-#include "cli.h"
+#include "cli_opt.h"
 #include "cli_out.h"
 #include "compare_lib.h"
 
@@ -261,18 +261,6 @@ static void csvnum(FILE *f, double v)
         fprintf(f, "%.12g", v);
     else if (isinf(v) && v > 0)
         fputs("inf", f);
-}
-
-static int parse_int(const char *s, int lo, int hi, int *out)
-{
-    char *end;
-    long v;
-    errno = 0;
-    v = strtol(s, &end, 10);
-    if (end == s || *end || errno || v < lo || v > hi)
-        return -1;
-    *out = (int)v;
-    return 0;
 }
 
 /* ---- procedural texture ---------------------------------------------------------
@@ -1553,94 +1541,37 @@ static void usage(FILE *f)
             CMP_DEFAULT_W, CMP_DEFAULT_H, CMP_DEFAULT_SPP, CMP_REF_REFINE, cli_input_help());
 }
 
-static const char *opt_val(int argc, char **argv, int *i, const char *name, const char *alias,
-                           int *bad)
+static void compare_help(void)
 {
-    const char *a = argv[*i];
-    size_t n = strlen(name);
-    if ((alias && !strcmp(a, alias)) || !strcmp(a, name)) {
-        if (*i + 1 >= argc) {
-            cli_error(CMD, "option %s needs a value", name);
-            *bad = 1;
-            return NULL;
-        }
-        return argv[++*i];
-    }
-    if (!strncmp(a, name, n) && a[n] == '=')
-        return a + n + 1;
-    return NULL;
+    usage(stdout);
 }
 
+/* The option table and the checks that join options: 0, -1 (--help
+ * printed) or 2 (usage error, printed). */
 static int parse_args(cmp_run *r, cli_inputs *in, int argc, char **argv)
 {
-    int i;
-    for (i = 1; i < argc; i++) {
-        const char *v;
-        int bad = 0, k;
-        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
-            usage(stdout);
-            return -1;
-        }
-        k = i;
-        switch (cli_parse_input_option(in, argc, argv, &k)) {
-        case 1:
-            i = k - 1;
-            continue;
-        case -1:
-            return 2;
-        default:
-            break;
-        }
-        if ((v = opt_val(argc, argv, &i, "--output", "-o", &bad)))
-            r->o.outdir = v;
-        else if ((v = opt_val(argc, argv, &i, "--synthetic", NULL, &bad)))
-            r->o.synthetic = v;
-        else if ((v = opt_val(argc, argv, &i, "--texture", NULL, &bad)))
-            r->o.texture = v;
-        else if ((v = opt_val(argc, argv, &i, "--stretch-field", NULL, &bad)))
-            r->o.field = v;
-        else if ((v = opt_val(argc, argv, &i, "--width", NULL, &bad))) {
-            if (parse_int(v, 16, 8192, &r->o.width))
-                return cli_error(CMD, "--width: 16..8192, got '%s'", v), 2;
-        } else if ((v = opt_val(argc, argv, &i, "--height", NULL, &bad))) {
-            if (parse_int(v, 16, 8192, &r->o.height))
-                return cli_error(CMD, "--height: 16..8192, got '%s'", v), 2;
-        } else if ((v = opt_val(argc, argv, &i, "--spp", NULL, &bad))) {
-            if (parse_int(v, 1, 16, &r->o.spp) ||
-                (r->o.spp != 1 && r->o.spp != 4 && r->o.spp != 9 && r->o.spp != 16))
-                return cli_error(CMD, "--spp: 1, 4, 9 or 16, got '%s'", v), 2;
-        } else if ((v = opt_val(argc, argv, &i, "--refine", NULL, &bad))) {
-            if (parse_int(v, 0, 10000, &r->o.refine))
-                return cli_error(CMD, "--refine: 0..10000, got '%s'", v), 2;
-        } else if ((v = opt_val(argc, argv, &i, "--reference-refine", NULL, &bad))) {
-            if (parse_int(v, 1, 10000, &r->o.ref_refine))
-                return cli_error(CMD, "--reference-refine: 1..10000, got '%s'", v), 2;
-        } else if ((v = opt_val(argc, argv, &i, "--method", NULL, &bad))) {
-            if (!strcmp(v, "flatten"))
-                r->o.method = TRS_MAP_FLATTEN;
-            else if (!strcmp(v, "projection"))
-                r->o.method = TRS_MAP_PROJECTION;
-            else
-                return cli_error(CMD, "--method: flatten or projection, got '%s'", v), 2;
-        } else if ((v = opt_val(argc, argv, &i, "--offset", NULL, &bad))) {
-            char *end;
-            r->o.offset[0] = strtod(v, &end);
-            if (*end != ',' || !isfinite(r->o.offset[0]))
-                return cli_error(CMD, "--offset: X,Y, got '%s'", v), 2;
-            r->o.offset[1] = strtod(end + 1, &end);
-            if (*end || !isfinite(r->o.offset[1]))
-                return cli_error(CMD, "--offset: X,Y, got '%s'", v), 2;
-        } else if (!strcmp(argv[i], "--write-stretch")) {
-            r->o.write_stretch = 1;
-        } else if (bad) {
-            return 2;
-        } else {
-            cli_error(CMD, "unknown option '%s' (terrascene compare --help)", argv[i]);
-            return 2;
-        }
-        if (bad)
-            return 2;
-    }
+    static const int methods[] = {TRS_MAP_FLATTEN, TRS_MAP_PROJECTION};
+    cmp_opts *o = &r->o;
+    int rc;
+    cli_opt opts[] = {
+        CLI_STR("--output", "-o", &o->outdir, "a folder"),
+        CLI_STR("--synthetic", NULL, &o->synthetic, "ridge, cylinder, cone or three-triangles"),
+        CLI_STR("--texture", NULL, &o->texture, "an image path"),
+        CLI_STR("--stretch-field", NULL, &o->field, "a field name"),
+        CLI_INT("--width", &o->width, 16, 8192, "pixels"),
+        CLI_INT("--height", &o->height, 16, 8192, "pixels"),
+        {.name = "--spp", .type = CLI_OPT_INT, .dst = &o->spp, .lo = 1, .hi = 16, .choices = "1,4,9,16",
+         .note = "samples per pixel"},
+        CLI_INT("--refine", &o->refine, 0, 10000, "ARAP iterations"),
+        CLI_INT("--reference-refine", &o->ref_refine, 1, 10000, "ARAP iterations"),
+        CLI_ENUM("--method", &o->method, "flatten|projection", methods),
+        CLI_VEC("--offset", o->offset, 2, "map units"),
+        CLI_FLAG("--write-stretch", NULL, &o->write_stretch, 1),
+        CLI_END,
+    };
+    rc = cli_opt_parse(CMD, opts, in, argc, argv, compare_help);
+    if (rc)
+        return rc == 1 ? -1 : rc;
     if (!r->o.outdir) {
         cli_error(CMD, "-o DIR is required");
         return 2;

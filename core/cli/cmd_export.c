@@ -1,7 +1,7 @@
 /* cmd_export.c - `terrascene export`: the textured scene as glTF 2.0 (GLB or
  * .gltf), a textured OBJ + MTL, or a web page, through the library's export
  * format table (trs_scene_export).  GPL-2.0-or-later. */
-#include "cli.h"
+#include "cli_opt.h"
 
 #include <errno.h>
 #include <math.h>
@@ -51,24 +51,9 @@ static void help(FILE *f)
             cli_input_help());
 }
 
-static int bad(const char *opt, const char *v, const char *want)
+static void export_help(void)
 {
-    cli_error("export", "%s '%s': %s", opt, v ? v : "", want);
-    return 2;
-}
-
-static int num(const char *v, double lo, double hi, double *out)
-{
-    char *end;
-    double d;
-    if (!v)
-        return -1;
-    errno = 0;
-    d = strtod(v, &end);
-    if (errno || end == v || *end || !isfinite(d) || d < lo || d > hi)
-        return -1;
-    *out = d;
-    return 0;
+    help(stdout);
 }
 
 int cmd_export(int argc, char **argv)
@@ -79,83 +64,35 @@ int cmd_export(int argc, char **argv)
     trs_flatten_opts fo;
     trs_export_opts eo;
     const char *outp = NULL;
-    int i = 1, web = 0, both = 1, json = 0, status = 1;
+    int web = 0, both = 1, json = 0, status = 1;
     double dem_tol = NAN, t0, t1;
     int mix = TRS_MIX_DOMINANT;
 
     cli_inputs_init(&in);
     trs_flatten_opts_init(&fo);
     trs_export_opts_init(&eo);
-    while (i < argc) {
-        int r;
-        const char *a = argv[i];
-        const char *v = i + 1 < argc ? argv[i + 1] : NULL;
-        if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
-            help(stdout);
-            return 0;
-        }
-        if (!strcmp(a, "--web") || !strcmp(a, "--json")) {
-            if (a[2] == 'w')
-                web = 1;
-            else
-                json = 1;
-            i++;
-            continue;
-        }
-        if (!strcmp(a, "-o") || !strcmp(a, "--output")) {
-            if (!v)
-                return bad(a, v, "needs a path");
-            outp = v;
-        } else if (!strcmp(a, "--method")) {
-            if (v && !strcmp(v, "flatten"))
-                eo.method = TRS_MAP_FLATTEN;
-            else if (v && !strcmp(v, "projection"))
-                eo.method = TRS_MAP_PROJECTION;
-            else
-                return bad(a, v, "expected flatten or projection");
-        } else if (!strcmp(a, "--mappings")) {
-            if (v && !strcmp(v, "one"))
-                both = 0;
-            else if (v && !strcmp(v, "both"))
-                both = 1;
-            else
-                return bad(a, v, "expected one or both");
-        } else if (!strcmp(a, "--outside")) {
-            if (v && !strcmp(v, "include"))
-                eo.outside = 1;
-            else if (v && !strcmp(v, "omit"))
-                eo.outside = 0;
-            else
-                return bad(a, v, "expected include or omit");
-        } else if (!strcmp(a, "--exaggeration")) {
-            if (num(v, 1e-9, 1000, &eo.exaggeration) || eo.exaggeration <= 0)
-                return bad(a, v, "expected a factor in (0, 1000]");
-        } else if (!strcmp(a, "--scale")) {
-            if (cli_parse_scale("export", v, &fo.scale, &fo.metres_per_repeat))
-                return 2;
-        } else if (!strcmp(a, "--refine")) {
-            double d;
-            if (num(v, 0, 10000, &d) || d != floor(d))
-                return bad(a, v, "expected an integer in [0, 10000]");
-            fo.refine = (int)d;
-        } else if (!strcmp(a, "--dem-tolerance")) {
-            if (num(v, 1e-6, 1e6, &dem_tol))
-                return bad(a, v, "expected metres in [1e-6, 1e6]");
-        } else if (!strcmp(a, "--mix")) {
-            if (!v || (strcmp(v, "dominant") && strcmp(v, "strips")))
-                return bad(a, v, "expected dominant or strips");
-            mix = strcmp(v, "strips") ? TRS_MIX_DOMINANT : TRS_MIX_STRIPS;
-        } else {
-            r = cli_parse_input_option(&in, argc, argv, &i);
-            if (r < 0)
-                return 2;
-            if (r == 0) {
-                cli_error("export", "unknown option '%s' (terrascene export --help)", a);
-                return 2;
-            }
-            continue;
-        }
-        i += 2;
+    {
+        static const int methods[] = {TRS_MAP_FLATTEN, TRS_MAP_PROJECTION};
+        static const int mixes[] = {TRS_MIX_DOMINANT, TRS_MIX_STRIPS};
+        static const int one_both[] = {0, 1}, include_omit[] = {1, 0};
+        int rc;
+        cli_opt opts[] = {
+            CLI_FLAG("--web", NULL, &web, 1),
+            CLI_FLAG("--json", NULL, &json, 1),
+            CLI_STR("--output", "-o", &outp, "a .glb, .gltf or .obj path, or a folder with --web"),
+            CLI_ENUM("--method", &eo.method, "flatten|projection", methods),
+            CLI_ENUM("--mappings", &both, "one|both", one_both),
+            CLI_ENUM("--outside", &eo.outside, "include|omit", include_omit),
+            CLI_NUM("--exaggeration", &eo.exaggeration, 0, 1000, CLI_OPT_LO_OPEN, "a factor"),
+            CLI_CUSTOM("--scale", &fo.scale, &fo.metres_per_repeat, cli_opt_scale, "fit or metric[:METRES]"),
+            CLI_INT("--refine", &fo.refine, 0, 10000, "ARAP iterations"),
+            CLI_NUM("--dem-tolerance", &dem_tol, 1e-6, 1e6, 0, "metres"),
+            CLI_ENUM("--mix", &mix, "dominant|strips", mixes),
+            CLI_END,
+        };
+        rc = cli_opt_parse("export", opts, &in, argc, argv, export_help);
+        if (rc)
+            return rc == 1 ? 0 : rc;
     }
     if (!outp) {
         cli_error("export", "no output: give -o OUT.glb, OUT.gltf, OUT.obj or -o DIR --web");

@@ -2,6 +2,7 @@
  * flattening or top-down projection, written as a textured Wavefront OBJ
  * (+ MTL) and a metrics JSON file.  GPL-2.0-or-later. */
 #include "cli.h"
+#include "cli_opt.h"
 #include "cli_out.h"
 
 #include <errno.h>
@@ -54,24 +55,6 @@ static void help(FILE *f)
             cli_input_help());
 }
 
-static int parse_long(const char *opt, const char *v, long lo, long hi, long *out)
-{
-    char *end;
-    long d;
-    if (!v) {
-        cli_error("flatten", "%s needs a value", opt);
-        return -1;
-    }
-    errno = 0;
-    d = strtol(v, &end, 10);
-    if (errno || end == v || *end || d < lo || d > hi) {
-        cli_error("flatten", "%s '%s': expected an integer in [%ld, %ld]", opt, v, lo, hi);
-        return -1;
-    }
-    *out = d;
-    return 0;
-}
-
 static void json_distortion(FILE *f, const trs_distortion *d)
 {
     fputs("\"triangles\": ", f);
@@ -110,296 +93,280 @@ static int write_obj(trs_ctx *ctx, trs_scene *scene, const char *outp, int metho
     return 0;
 }
 
-int cmd_flatten(int argc, char **argv)
+static void flatten_help(void)
 {
+    help(stdout);
+}
+
+/* What the command line asks for. */
+typedef struct flatten_args {
     cli_inputs in;
-    trs_ctx *ctx = NULL;
-    trs_scene *scene = NULL;
     trs_flatten_opts fo;
     trs_tin_opts to;
-    const char *outp = NULL, *metp = NULL, *azfield = NULL;
-    double az_all = 0, *az = NULL;
-    char header[160];
-    int i = 1, json = 0, status = 1;
-    double t0, t1;
+    const char *outp, *metp, *azfield;
+    double az_all;
+    int json;
+} flatten_args;
 
-    cli_inputs_init(&in);
-    trs_flatten_opts_init(&fo);
-    trs_tin_opts_init(&to);
-    while (i < argc) {
-        int r;
-        const char *a = argv[i];
-        const char *v = i + 1 < argc ? argv[i + 1] : NULL;
-        if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
-            help(stdout);
-            return 0;
-        }
-        if (!strcmp(a, "-o") || !strcmp(a, "--output") || !strcmp(a, "--metrics")) {
-            if (!v) {
-                cli_error("flatten", "%s needs a path", a);
-                return 2;
-            }
-            if (!strcmp(a, "--metrics"))
-                metp = v;
-            else
-                outp = v;
-            i += 2;
-            continue;
-        }
-        if (!strcmp(a, "--method")) {
-            if (v && !strcmp(v, "flatten"))
-                fo.method = TRS_MAP_FLATTEN;
-            else if (v && !strcmp(v, "projection"))
-                fo.method = TRS_MAP_PROJECTION;
-            else {
-                cli_error("flatten", "--method '%s': expected flatten or projection", v ? v : "");
-                return 2;
-            }
-            i += 2;
-            continue;
-        }
-        if (!strcmp(a, "--scale")) {
-            if (cli_parse_scale("flatten", v, &fo.scale, &fo.metres_per_repeat))
-                return 2;
-            i += 2;
-            continue;
-        }
-        if (!strcmp(a, "--refine") || !strcmp(a, "--landmarks")) {
-            long n;
-            if (parse_long(a, v, 0, !strcmp(a, "--refine") ? 10000 : 100000000, &n))
-                return 2;
-            if (!strcmp(a, "--refine"))
-                fo.refine = (int)n;
-            else
-                fo.landmarks = (size_t)n;
-            i += 2;
-            continue;
-        }
-        if (!strcmp(a, "--mix")) {
-            if (!v || (strcmp(v, "dominant") && strcmp(v, "strips"))) {
-                cli_error("flatten", "--mix wants 'dominant' or 'strips', got '%s'", v ? v : "");
-                return 2;
-            }
-            to.mix = strcmp(v, "strips") ? TRS_MIX_DOMINANT : TRS_MIX_STRIPS;
-            i += 2;
-            continue;
-        }
-        if (!strcmp(a, "--azimuth-field")) {
-            if (!v) {
-                cli_error("flatten", "%s needs a field name", a);
-                return 2;
-            }
-            azfield = v;
-            i += 2;
-            continue;
-        }
-        if (!strcmp(a, "--azimuth")) {
-            char *end;
-            errno = 0;
-            az_all = v ? strtod(v, &end) : NAN;
-            if (!v || errno || end == v || *end || !isfinite(az_all)) {
-                cli_error("flatten", "--azimuth '%s': expected degrees", v ? v : "");
-                return 2;
-            }
-            i += 2;
-            continue;
-        }
-        if (!strcmp(a, "--json")) {
-            json = 1;
-            i++;
-            continue;
-        }
-        r = cli_parse_input_option(&in, argc, argv, &i);
-        if (r < 0)
-            return 2;
-        if (r == 0) {
-            cli_error("flatten", "unknown option '%s' (terrascene flatten --help)", a);
-            return 2;
-        }
-    }
-    if (outp) {
-        size_t n = strlen(outp);
-        if (!(n > 4 && !strcasecmp(outp + n - 4, ".obj"))) {
-            cli_error("flatten", "output '%s' must end in .obj", outp);
+/* The option table: 0, 1 (--help printed) or 2 (usage error, printed). */
+static int flatten_parse(flatten_args *fa, int argc, char **argv)
+{
+    static const int methods[] = {TRS_MAP_FLATTEN, TRS_MAP_PROJECTION};
+    static const int mixes[] = {TRS_MIX_DOMINANT, TRS_MIX_STRIPS};
+    int rc;
+    cli_opt opts[] = {
+        CLI_STR("--output", "-o", &fa->outp, "an .obj path"),
+        CLI_STR("--metrics", NULL, &fa->metp, "a .json path"),
+        CLI_ENUM("--method", &fa->fo.method, "flatten|projection", methods),
+        CLI_CUSTOM("--scale", &fa->fo.scale, &fa->fo.metres_per_repeat, cli_opt_scale, "fit or metric[:METRES]"),
+        CLI_INT("--refine", &fa->fo.refine, 0, 10000, "ARAP iterations"),
+        CLI_SIZE("--landmarks", &fa->fo.landmarks, 0, 100000000, "landmark count, 0 = automatic"),
+        CLI_ENUM("--mix", &fa->to.mix, "dominant|strips", mixes),
+        CLI_STR("--azimuth-field", NULL, &fa->azfield, "a numeric field name"),
+        CLI_NUM("--azimuth", &fa->az_all, -HUGE_VAL, HUGE_VAL, 0, "degrees clockwise from north"),
+        CLI_FLAG("--json", NULL, &fa->json, 1),
+        CLI_END,
+    };
+    memset(fa, 0, sizeof *fa);
+    cli_inputs_init(&fa->in);
+    trs_flatten_opts_init(&fa->fo);
+    trs_tin_opts_init(&fa->to);
+    rc = cli_opt_parse("flatten", opts, &fa->in, argc, argv, flatten_help);
+    if (rc)
+        return rc;
+    if (fa->outp) {
+        size_t n = strlen(fa->outp);
+        if (!(n > 4 && !strcasecmp(fa->outp + n - 4, ".obj"))) {
+            cli_error("flatten", "output '%s' must end in .obj", fa->outp);
             return 2;
         }
     }
     {
-        const char *outs[2] = {outp, metp};
-        if (cli_out_check("flatten", &in, outs, 2, NULL, 0))
+        const char *outs[2] = {fa->outp, fa->metp};
+        if (cli_out_check("flatten", &fa->in, outs, 2, NULL, 0))
             return 2;
     }
+    return 0;
+}
+
+/* The per-parcel bearings of texture +v (--azimuth, --azimuth-field) into
+ * *az (malloc'd, NULL when north everywhere).  0, or 1 after a message. */
+static int parcel_azimuths(trs_ctx *ctx, trs_scene *scene, const flatten_args *fa, double **az)
+{
+    trs_scene_info info;
+    double *field;
+    size_t k;
+    *az = NULL;
+    if (!fa->azfield && fa->az_all == 0)
+        return 0;
+    if (trs_scene_get_info(ctx, scene, &info) != TRS_OK) {
+        cli_error("flatten", "%s", trs_ctx_errmsg(ctx));
+        return 1;
+    }
+    *az = malloc((info.parcels + 1) * sizeof **az);
+    if (!*az) {
+        cli_error("flatten", "out of memory");
+        return 1;
+    }
+    for (k = 0; k < info.parcels; k++)
+        (*az)[k] = fa->az_all;
+    if (!fa->azfield)
+        return 0;
+    field = malloc((info.parcels + 1) * sizeof *field);
+    if (!field) {
+        cli_error("flatten", "out of memory");
+        return 1;
+    }
+    if (trs_scene_read_parcel_numbers(ctx, scene, fa->in.parcels, fa->azfield, field) != TRS_OK) {
+        cli_error("flatten", "%s", trs_ctx_errmsg(ctx));
+        free(field);
+        return 1;
+    }
+    for (k = 0; k < info.parcels; k++)
+        if (isfinite(field[k]))
+            (*az)[k] = field[k];
+    free(field);
+    return 0;
+}
+
+/* The inputs read, the texture selection (with --textures) and the TIN.
+ * 0, or 1 after a message. */
+static int flatten_load(trs_ctx *ctx, const flatten_args *fa, trs_scene **scene)
+{
+    const cli_inputs *in = &fa->in;
+    if (cli_load_scene(ctx, in, CLI_NEED_ELEVATION, scene))
+        return 1;
+    if (in->textures) {
+        trs_select_opts so;
+        trs_select_opts_init(&so);
+        so.unused_type = in->unused_type;
+        so.check_images = 0;
+        if (trs_scene_select_textures(ctx, *scene, &so) != TRS_OK) {
+            cli_error("flatten", "%s", trs_ctx_errmsg(ctx));
+            return 1;
+        }
+    }
+    if (trs_scene_build_tin(ctx, *scene, &fa->to, in->quiet ? NULL : cli_progress, NULL) != TRS_OK) {
+        cli_error("flatten", "%s", trs_ctx_errmsg(ctx));
+        return 1;
+    }
+    return 0;
+}
+
+static const char *guard_name(int guard)
+{
+    return guard == 0 ? "none" : guard == 1 ? "blend" : guard == 2 ? "projection" : "off";
+}
+
+/* One parcel's object of the metrics file; the refinement tallies added
+ * to @p parts_n, @p parts_conv, @p it_max.  0, or 1 after a message. */
+static int metrics_parcel(FILE *mf, trs_ctx *ctx, trs_scene *scene, const trs_flatten_opts *fo,
+                          const trs_uv_view *uvv, const trs_tin_view *tv, size_t p, size_t *parts_n,
+                          size_t *parts_conv, int *it_max)
+{
+    trs_distortion d;
+    int64_t fid = 0;
+    size_t t, np = 0, k;
+    int32_t ncomp = 0;
+    const trs_flatten_part *fp = NULL;
+    if (trs_scene_get_distortion(ctx, scene, fo->method, p, &d) != TRS_OK) {
+        cli_error("flatten", "%s", trs_ctx_errmsg(ctx));
+        return 1;
+    }
+    trs_scene_parcel_fid(ctx, scene, p, &fid);
+    for (t = tv->parcel_tri_start[p]; t < tv->parcel_tri_start[p + 1]; t++)
+        if (uvv->tri_component[t] + 1 > ncomp)
+            ncomp = uvv->tri_component[t] + 1;
+    fprintf(mf, "%s\n  {\"fid\": %lld, \"surfaces\": %d, ", p ? "," : "", (long long)fid, ncomp);
+    json_distortion(mf, &d);
+    if (fo->method == TRS_MAP_FLATTEN) {
+        if (trs_scene_get_flatten_parts(ctx, scene, fo->method, p, &np, &fp) != TRS_OK) {
+            cli_error("flatten", "%s", trs_ctx_errmsg(ctx));
+            return 1;
+        }
+        fputs(", \"parts\": [", mf);
+        for (k = 0; k < np; k++) {
+            fprintf(mf, "%s{\"triangles\": %zu, \"iterations\": %d, \"energy\": ", k ? ", " : "",
+                    fp[k].triangles, fp[k].iterations);
+            cli_json_num(mf, fp[k].energy);
+            fputs(", \"energy_start\": ", mf);
+            cli_json_num(mf, fp[k].energy_start);
+            fprintf(mf, ", \"converged\": %s, \"start\": \"%s\", \"guard\": \"%s\"}",
+                    fp[k].converged ? "true" : "false", fp[k].start ? "projection" : "mds",
+                    guard_name(fp[k].guard));
+            (*parts_n)++;
+            *parts_conv += fp[k].converged != 0;
+            if (fp[k].iterations > *it_max)
+                *it_max = fp[k].iterations;
+        }
+        fputs("]", mf);
+    }
+    fputs("}", mf);
+    return 0;
+}
+
+/* --metrics OUT.json: per-parcel distortion and totals (the layout in
+ * --help).  0, or 1 after a message. */
+static int write_metrics(trs_ctx *ctx, trs_scene *scene, const flatten_args *fa, const trs_distortion *tot,
+                         double seconds)
+{
+    const trs_flatten_opts *fo = &fa->fo;
+    trs_uv_view uvv;
+    trs_tin_view tv;
+    cli_outfile of;
+    size_t parts_n = 0, parts_conv = 0, p;
+    int it_max = 0;
+    FILE *mf = cli_out_open("flatten", fa->metp, "w", &of);
+    if (!mf)
+        return 1;
+    trs_scene_get_uv(ctx, scene, fo->method, &uvv);
+    trs_scene_get_tin(ctx, scene, &tv);
+    fprintf(mf, "{\"method\": \"%s\", \"scale\": \"%s\", \"metres_per_repeat\": ",
+            fo->method == TRS_MAP_FLATTEN ? "flatten" : "projection", fo->scale == TRS_SCALE_FIT ? "fit" : "metric");
+    cli_json_num(mf, fo->scale == TRS_SCALE_FIT ? NAN : fo->metres_per_repeat);
+    fprintf(mf, ", \"refine\": %d, \"seconds\": ", fo->method == TRS_MAP_FLATTEN ? fo->refine : 0);
+    cli_json_num(mf, seconds);
+    fputs(",\n \"parcels\": [", mf);
+    for (p = 0; p < tv.parcels; p++)
+        if (metrics_parcel(mf, ctx, scene, fo, &uvv, &tv, p, &parts_n, &parts_conv, &it_max)) {
+            cli_out_discard(&of);
+            return 1;
+        }
+    fputs("],\n \"total\": {", mf);
+    json_distortion(mf, tot);
+    fputs("}", mf);
+    if (fo->method == TRS_MAP_FLATTEN)
+        fprintf(mf, ",\n \"refinement\": {\"parts\": %zu, \"converged\": %zu, \"iterations_max\": %d}", parts_n,
+                parts_conv, it_max);
+    fputs("}\n", mf);
+    return cli_out_close("flatten", &of) ? 1 : 0;
+}
+
+/* The OBJ, the metrics file, the summary on stderr and --json.  0, or 1
+ * after a message. */
+static int flatten_outputs(trs_ctx *ctx, trs_scene *scene, const flatten_args *fa, double seconds)
+{
+    const trs_flatten_opts *fo = &fa->fo;
+    const char *mname = fo->method == TRS_MAP_FLATTEN ? "flatten" : "projection";
+    trs_scene_info info;
+    trs_distortion tot;
+    char header[160];
+    int refine = fo->method == TRS_MAP_FLATTEN ? fo->refine : 0;
+    if (fo->scale == TRS_SCALE_FIT)
+        snprintf(header, sizeof header, "method %s, scale fit, refine %d", mname, refine);
+    else
+        snprintf(header, sizeof header, "method %s, scale metric:%.6g, refine %d", mname, fo->metres_per_repeat,
+                 refine);
+    if (fa->outp && write_obj(ctx, scene, fa->outp, fo->method, header))
+        return 1;
+    if (trs_scene_get_info(ctx, scene, &info) != TRS_OK ||
+        trs_scene_get_distortion(ctx, scene, fo->method, (size_t)-1, &tot) != TRS_OK) {
+        cli_error("flatten", "%s", trs_ctx_errmsg(ctx));
+        return 1;
+    }
+    if (fa->metp && write_metrics(ctx, scene, fa, &tot, seconds))
+        return 1;
+    if (!fa->in.quiet)
+        fprintf(stderr,
+                "terrascene: flatten (%s): %zu parcels in %.3f s: L2 stretch %.4f, Linf %.3f, "
+                "%zu flipped, %zu mirrored triangles\n",
+                mname, info.parcels, seconds, tot.l2_stretch, tot.linf_stretch, tot.flipped, tot.mirrored);
+    if (fa->json) {
+        printf("{\"method\": \"%s\", \"seconds\": ", mname);
+        cli_json_num(stdout, seconds);
+        printf(", \"total\": {");
+        json_distortion(stdout, &tot);
+        printf("}}\n");
+    }
+    return 0;
+}
+
+int cmd_flatten(int argc, char **argv)
+{
+    flatten_args fa;
+    trs_ctx *ctx = NULL;
+    trs_scene *scene = NULL;
+    double *az = NULL, t0;
+    int status = 1, rc;
+
+    rc = flatten_parse(&fa, argc, argv);
+    if (rc)
+        return rc == 1 ? 0 : rc;
     if (trs_ctx_create(&ctx) != TRS_OK) {
         cli_error("flatten", "out of memory");
         return 1;
     }
-    if (in.threads)
-        trs_ctx_set_threads(ctx, in.threads);
-    if (cli_load_scene(ctx, &in, CLI_NEED_ELEVATION, &scene)) {
-        trs_ctx_destroy(ctx);
-        return 1;
-    }
-    if (in.textures) {
-        trs_select_opts so;
-        trs_select_opts_init(&so);
-        so.unused_type = in.unused_type;
-        so.check_images = 0;
-        if (trs_scene_select_textures(ctx, scene, &so) != TRS_OK) {
-            cli_error("flatten", "%s", trs_ctx_errmsg(ctx));
-            goto done;
-        }
-    }
-    if (trs_scene_build_tin(ctx, scene, &to, in.quiet ? NULL : cli_progress, NULL) != TRS_OK) {
-        cli_error("flatten", "%s", trs_ctx_errmsg(ctx));
+    if (fa.in.threads)
+        trs_ctx_set_threads(ctx, fa.in.threads);
+    if (flatten_load(ctx, &fa, &scene) || parcel_azimuths(ctx, scene, &fa, &az))
         goto done;
-    }
-    if (azfield || az_all != 0) {
-        trs_scene_info info;
-        size_t k;
-        if (trs_scene_get_info(ctx, scene, &info) != TRS_OK) {
-            cli_error("flatten", "%s", trs_ctx_errmsg(ctx));
-            goto done;
-        }
-        az = malloc((info.parcels + 1) * sizeof *az);
-        if (!az) {
-            cli_error("flatten", "out of memory");
-            goto done;
-        }
-        for (k = 0; k < info.parcels; k++)
-            az[k] = az_all;
-        if (azfield) {
-            double *field = malloc((info.parcels + 1) * sizeof *field);
-            if (!field) {
-                cli_error("flatten", "out of memory");
-                goto done;
-            }
-            if (trs_scene_read_parcel_numbers(ctx, scene, in.parcels, azfield, field) != TRS_OK) {
-                cli_error("flatten", "%s", trs_ctx_errmsg(ctx));
-                free(field);
-                goto done;
-            }
-            for (k = 0; k < info.parcels; k++)
-                if (isfinite(field[k]))
-                    az[k] = field[k];
-            free(field);
-        }
-        fo.azimuth = az;
-    }
+    fa.fo.azimuth = az;
     t0 = trs_clock_seconds();
-    if (trs_scene_flatten(ctx, scene, &fo, in.quiet ? NULL : cli_progress, NULL) != TRS_OK) {
+    if (trs_scene_flatten(ctx, scene, &fa.fo, fa.in.quiet ? NULL : cli_progress, NULL) != TRS_OK) {
         cli_error("flatten", "%s", trs_ctx_errmsg(ctx));
         goto done;
     }
-    t1 = trs_clock_seconds();
-    if (fo.scale == TRS_SCALE_FIT)
-        snprintf(header, sizeof header, "method %s, scale fit, refine %d",
-                 fo.method == TRS_MAP_FLATTEN ? "flatten" : "projection",
-                 fo.method == TRS_MAP_FLATTEN ? fo.refine : 0);
-    else
-        snprintf(header, sizeof header, "method %s, scale metric:%.6g, refine %d",
-                 fo.method == TRS_MAP_FLATTEN ? "flatten" : "projection", fo.metres_per_repeat,
-                 fo.method == TRS_MAP_FLATTEN ? fo.refine : 0);
-    if (outp && write_obj(ctx, scene, outp, fo.method, header))
-        goto done;
-    {
-        trs_scene_info info;
-        trs_distortion tot;
-        FILE *mf = NULL;
-        size_t p;
-        if (trs_scene_get_info(ctx, scene, &info) != TRS_OK ||
-            trs_scene_get_distortion(ctx, scene, fo.method, (size_t)-1, &tot) != TRS_OK) {
-            cli_error("flatten", "%s", trs_ctx_errmsg(ctx));
-            goto done;
-        }
-        if (metp) {
-            trs_uv_view uvv;
-            trs_tin_view tv;
-            cli_outfile fo_met;
-            size_t parts_n = 0, parts_conv = 0;
-            int it_max = 0;
-            mf = cli_out_open("flatten", metp, "w", &fo_met);
-            if (!mf)
-                goto done;
-            trs_scene_get_uv(ctx, scene, fo.method, &uvv);
-            trs_scene_get_tin(ctx, scene, &tv);
-            fprintf(mf, "{\"method\": \"%s\", \"scale\": \"%s\", \"metres_per_repeat\": ",
-                    fo.method == TRS_MAP_FLATTEN ? "flatten" : "projection",
-                    fo.scale == TRS_SCALE_FIT ? "fit" : "metric");
-            cli_json_num(mf, fo.scale == TRS_SCALE_FIT ? NAN : fo.metres_per_repeat);
-            fprintf(mf, ", \"refine\": %d, \"seconds\": ", fo.method == TRS_MAP_FLATTEN ? fo.refine : 0);
-            cli_json_num(mf, t1 - t0);
-            fputs(",\n \"parcels\": [", mf);
-            for (p = 0; p < tv.parcels; p++) {
-                trs_distortion d;
-                int64_t fid = 0;
-                size_t t;
-                int32_t ncomp = 0;
-                if (trs_scene_get_distortion(ctx, scene, fo.method, p, &d) != TRS_OK) {
-                    cli_error("flatten", "%s", trs_ctx_errmsg(ctx));
-                    cli_out_discard(&fo_met);
-                    goto done;
-                }
-                trs_scene_parcel_fid(ctx, scene, p, &fid);
-                for (t = tv.parcel_tri_start[p]; t < tv.parcel_tri_start[p + 1]; t++)
-                    if (uvv.tri_component[t] + 1 > ncomp)
-                        ncomp = uvv.tri_component[t] + 1;
-                fprintf(mf, "%s\n  {\"fid\": %lld, \"surfaces\": %d, ", p ? "," : "", (long long)fid, ncomp);
-                json_distortion(mf, &d);
-                if (fo.method == TRS_MAP_FLATTEN) {
-                    size_t np = 0, k;
-                    const trs_flatten_part *fp = NULL;
-                    if (trs_scene_get_flatten_parts(ctx, scene, fo.method, p, &np, &fp) != TRS_OK) {
-                        cli_error("flatten", "%s", trs_ctx_errmsg(ctx));
-                        cli_out_discard(&fo_met);
-                        goto done;
-                    }
-                    fputs(", \"parts\": [", mf);
-                    for (k = 0; k < np; k++) {
-                        fprintf(mf, "%s{\"triangles\": %zu, \"iterations\": %d, \"energy\": ", k ? ", " : "",
-                                fp[k].triangles, fp[k].iterations);
-                        cli_json_num(mf, fp[k].energy);
-                        fputs(", \"energy_start\": ", mf);
-                        cli_json_num(mf, fp[k].energy_start);
-                        fprintf(mf, ", \"converged\": %s, \"start\": \"%s\", \"guard\": \"%s\"}",
-                                fp[k].converged ? "true" : "false", fp[k].start ? "projection" : "mds",
-                                fp[k].guard == 0   ? "none"
-                                : fp[k].guard == 1 ? "blend"
-                                : fp[k].guard == 2 ? "projection"
-                                                   : "off");
-                        parts_n++;
-                        parts_conv += fp[k].converged != 0;
-                        if (fp[k].iterations > it_max)
-                            it_max = fp[k].iterations;
-                    }
-                    fputs("]", mf);
-                }
-                fputs("}", mf);
-            }
-            fputs("],\n \"total\": {", mf);
-            json_distortion(mf, &tot);
-            fputs("}", mf);
-            if (fo.method == TRS_MAP_FLATTEN)
-                fprintf(mf, ",\n \"refinement\": {\"parts\": %zu, \"converged\": %zu, \"iterations_max\": %d}",
-                        parts_n, parts_conv, it_max);
-            fputs("}\n", mf);
-            if (cli_out_close("flatten", &fo_met))
-                goto done;
-        }
-        if (!in.quiet)
-            fprintf(stderr,
-                    "terrascene: flatten (%s): %zu parcels in %.3f s: L2 stretch %.4f, Linf %.3f, "
-                    "%zu flipped, %zu mirrored triangles\n",
-                    fo.method == TRS_MAP_FLATTEN ? "flatten" : "projection", info.parcels, t1 - t0,
-                    tot.l2_stretch, tot.linf_stretch, tot.flipped, tot.mirrored);
-        if (json) {
-            printf("{\"method\": \"%s\", \"seconds\": ", fo.method == TRS_MAP_FLATTEN ? "flatten" : "projection");
-            cli_json_num(stdout, t1 - t0);
-            printf(", \"total\": {");
-            json_distortion(stdout, &tot);
-            printf("}}\n");
-        }
-    }
-    status = 0;
+    status = flatten_outputs(ctx, scene, &fa, trs_clock_seconds() - t0);
 done:
     free(az);
     trs_scene_destroy(scene);

@@ -1,7 +1,7 @@
 /* cmd_geodesic.c - `terrascene geodesic --mesh M.obj --source I`: fast-marching
  * distances on an OBJ mesh from one vertex, one number per line (vertex
  * order of the file), nothing else on stdout.  GPL-2.0-or-later. */
-#include "cli.h"
+#include "cli_opt.h"
 #include "objload.h"
 
 #include <errno.h>
@@ -34,23 +34,16 @@ static const char help[] =
     "                  point source) or 'planar' (Kimmel-Sethian planar front)\n"
     "  -h, --help      this help\n";
 
-static int parse_long(const char *s, long *out)
+static void geodesic_help(void)
 {
-    char *e;
-    long v;
-    errno = 0;
-    v = strtol(s, &e, 10);
-    if (e == s || *e || errno == ERANGE)
-        return -1;
-    *out = v;
-    return 0;
+    fputs(help, stdout);
 }
 
 int cmd_geodesic(int argc, char **argv)
 {
-    const char *mesh = NULL, *solver = "point";
-    long src = 0, threads = 0, sub = -1;
-    int have_src = 0, i, rc;
+    const char *mesh = NULL;
+    int src = 0, threads = 0, sub = -1, solver = TRS_GEODESIC_POINT;
+    int have_src = 0, rc;
     obj_mesh om;
     char err[1024];
     trs_ctx *ctx = NULL;
@@ -58,47 +51,20 @@ int cmd_geodesic(int argc, char **argv)
     double *dist = NULL;
     int32_t s32;
     size_t v;
-    for (i = 1; i < argc; i++) {
-        const char *a = argv[i];
-        if (!strcmp(a, "-h") || !strcmp(a, "--help")) {
-            fputs(help, stdout);
-            return 0;
-        }
-        if (!strcmp(a, "--mesh") || !strcmp(a, "--source") || !strcmp(a, "--threads") ||
-            !strcmp(a, "--solver") || !strcmp(a, "--subdivide")) {
-            if (i + 1 >= argc) {
-                cli_error("geodesic", "%s needs a value", a);
-                return 2;
-            }
-            if (!strcmp(a, "--mesh")) {
-                mesh = argv[++i];
-            } else if (!strcmp(a, "--solver")) {
-                solver = argv[++i];
-                if (strcmp(solver, "point") && strcmp(solver, "planar")) {
-                    cli_error("geodesic", "--solver must be 'point' or 'planar', not '%s'", solver);
-                    return 2;
-                }
-            } else if (!strcmp(a, "--subdivide")) {
-                if (parse_long(argv[++i], &sub) || sub < 1 || sub > 16) {
-                    cli_error("geodesic", "--subdivide needs an integer 1..16, not '%s'", argv[i]);
-                    return 2;
-                }
-            } else if (!strcmp(a, "--source")) {
-                if (parse_long(argv[++i], &src)) {
-                    cli_error("geodesic", "--source needs an integer, not '%s'", argv[i]);
-                    return 2;
-                }
-                have_src = 1;
-            } else {
-                if (parse_long(argv[++i], &threads) || threads < 0 || threads > 1024) {
-                    cli_error("geodesic", "--threads needs an integer 0..1024, not '%s'", argv[i]);
-                    return 2;
-                }
-            }
-            continue;
-        }
-        cli_error("geodesic", "unknown option '%s' (terrascene geodesic --help)", a);
-        return 2;
+    {
+        static const int solvers[] = {TRS_GEODESIC_POINT, TRS_GEODESIC_PLANAR};
+        cli_opt opts[] = {
+            CLI_STR("--mesh", NULL, &mesh, "an OBJ path"),
+            CLI_INT("--source", &src, -2147483647.0 - 1.0, 2147483647.0, "vertex index, negative: from the end"),
+            CLI_INT("--threads", &threads, 0, 1024, "worker threads, 0 = all cores"),
+            CLI_ENUM("--solver", &solver, "point|planar", solvers),
+            CLI_INT("--subdivide", &sub, 1, 16, "K x K split of every triangle"),
+            CLI_END,
+        };
+        rc = cli_opt_parse("geodesic", opts, NULL, argc, argv, geodesic_help);
+        if (rc)
+            return rc == 1 ? 0 : rc;
+        have_src = cli_opt_find(opts, "--source")->given != 0;
     }
     if (!mesh || !have_src) {
         cli_error("geodesic", "--mesh and --source are required (terrascene geodesic --help)");
@@ -110,19 +76,19 @@ int cmd_geodesic(int argc, char **argv)
         return 1;
     }
     if (src < 0)
-        src += (long)om.nv;
+        src += (int)om.nv;
     if (src < 0 || (size_t)src >= om.nv) {
-        cli_error("geodesic", "--source %ld out of range (%zu vertices in %s)", src, om.nv, mesh);
+        cli_error("geodesic", "--source %d out of range (%zu vertices in %s)", src, om.nv, mesh);
         obj_mesh_free(&om);
         return 2;
     }
     s32 = (int32_t)src;
     rc = trs_ctx_create(&ctx);
     if (!rc && threads > 0)
-        rc = trs_ctx_set_threads(ctx, (int)threads);
+        rc = trs_ctx_set_threads(ctx, threads);
     trs_geodesic_opts_init(&go);
-    go.solver = !strcmp(solver, "planar") ? TRS_GEODESIC_PLANAR : TRS_GEODESIC_POINT;
-    go.subdivide = sub < 0 ? 0 : (int)sub; /* 0: by size */
+    go.solver = solver;
+    go.subdivide = sub < 0 ? 0 : sub; /* 0: by size */
     if (!rc) {
         dist = malloc(om.nv * sizeof *dist);
         if (!dist)

@@ -17,7 +17,7 @@
  *    "elevation": {"kind": "points"|"tin"|"dem", "items": N} or null}
  * "textures" counts the rows of the texture table (0 without --textures);
  * "extent" covers the parcels and the elevation points, working CRS. */
-#include "cli.h"
+#include "cli_opt.h"
 
 #include <stdlib.h>
 #include <string.h>
@@ -35,6 +35,11 @@ static void help(FILE *f)
             cli_input_help());
 }
 
+static void info_help(void)
+{
+    help(stdout);
+}
+
 int cmd_info(int argc, char **argv)
 {
     cli_inputs in;
@@ -45,27 +50,17 @@ int cmd_info(int argc, char **argv)
     cli_sources src;
     char **veg = NULL;
     size_t nveg = 0, k;
-    int i = 1, json = 0, rc;
+    int json = 0, rc;
 
     cli_inputs_init(&in);
-    while (i < argc) {
-        int r;
-        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
-            help(stdout);
-            return 0;
-        }
-        if (!strcmp(argv[i], "--json")) {
-            json = 1;
-            i++;
-            continue;
-        }
-        r = cli_parse_input_option(&in, argc, argv, &i);
-        if (r < 0)
-            return 2;
-        if (r == 0) {
-            cli_error("info", "unknown option '%s' (terrascene info --help)", argv[i]);
-            return 2;
-        }
+    {
+        cli_opt opts[] = {
+            CLI_FLAG("--json", NULL, &json, 1),
+            CLI_END,
+        };
+        rc = cli_opt_parse("info", opts, &in, argc, argv, info_help);
+        if (rc)
+            return rc == 1 ? 0 : rc;
     }
     if (trs_ctx_create(&ctx) != TRS_OK) {
         cli_error("info", "out of memory");

@@ -2,6 +2,7 @@
  * plain OBJ mesh with --mesh) to an image, with optional raw depth, parcel
  * id and triangle buffers and a --stats JSON line.  GPL-2.0-or-later. */
 #include "cli.h"
+#include "cli_opt.h"
 #include "cli_out.h"
 #include "objload.h"
 #include "render_views.h"
@@ -23,6 +24,8 @@ static const char *RENDER_HELP =
     "refused, naming them, unless --stale-ok; --scale, --refine, --dem-tolerance are\n"
     "then build options).\n"
     "\n"
+    "output:  -o, --output OUT: the image (.png, .jpg, .tif, .exr; with --views or\n"
+    "         --orbit one per frame, see views)\n"
     "image:   --width W --height H (default 1280 x 800) --spp 1|4|9|16 (default 4)\n"
     "         --filter box|tent (default tent) --threads N (0 = all cores)\n"
     "         --preview (half resolution, 1 spp, no shadows)\n"
@@ -80,13 +83,6 @@ static int parse_vec(const char *s, int n, double *out)
         }
     }
     return *s ? -1 : 0;
-}
-
-static int parse_num(const char *s, double *out)
-{
-    char *end;
-    *out = strtod(s, &end);
-    return (end == s || *end || !isfinite(*out)) ? -1 : 0;
 }
 
 static const char *ext_of(const char *path)
@@ -600,387 +596,277 @@ static int render_views(frame_env *fe, const trs_view *base, const char *views_c
     return rc;
 }
 
+/* What the command line asks for (render_parse fills it). */
+typedef struct render_args {
+    cli_inputs in;
+    trs_render_opts ro;
+    cli_stage_opts st;       /* --scale, --refine, --dem-tolerance, --mix */
+    const char *out, *mesh, *texture, *scene_file, *depth_out, *ids_out, *tris_out, *views_csv,
+        *animation;
+    int orbit_n, band_rows, stats, transparent, ortho, stale_ok, have_height;
+    double fps;
+    trs_view view;           /* the camera request (unset fields: the library's defaults) */
+    const char *build_opt;   /* the last build option given (refused with --scale) */
+} render_args;
+
+static void render_help(void)
+{
+    fputs(RENDER_HELP, stdout);
+    fputs(cli_input_help(), stdout);
+}
+
+/* --sun az,alt: dst the azimuth, dst2 the altitude (degrees). */
+static int parse_sun(const char *cmd, const cli_opt *row, const char *v)
+{
+    double v2[2];
+    if (parse_vec(v, 2, v2) || !(v2[1] >= -90 && v2[1] <= 90)) {
+        cli_opt_bad(cmd, row, v);
+        return -1;
+    }
+    *(double *)row->dst = v2[0];
+    *(double *)row->dst2 = v2[1];
+    return 0;
+}
+
+/* The option table and the checks that join several options: 0, 1 (--help
+ * printed) or 2 (usage error, printed). */
+static int render_parse(render_args *ra, int argc, char **argv)
+{
+    static const int methods[] = {TRS_MAP_FLATTEN, TRS_MAP_PROJECTION};
+    static const int shades[] = {TRS_SHADE_TEXTURE, TRS_SHADE_UNLIT, TRS_SHADE_STRETCH};
+    static const int filters[] = {TRS_FILTER_BOX, TRS_FILTER_TENT};
+    static const int mixes[] = {TRS_MIX_DOMINANT, TRS_MIX_STRIPS};
+    trs_render_opts *ro = &ra->ro;
+    trs_view *w = &ra->view;
+    double pos[3], look[3], up[3] = {0, 0, 1}, target[3];
+    const cli_opt *b;
+    int rc;
+    cli_opt opts[] = {
+        CLI_STR("--output", "-o", &ra->out, "an image path"),
+        CLI_STR("--mesh", NULL, &ra->mesh, "an OBJ path"),
+        CLI_STR("--scene", NULL, &ra->scene_file, "a scene file from terrascene build"),
+        CLI_STR("--views", NULL, &ra->views_csv, "a CSV path"),
+        CLI_INT("--orbit", &ra->orbit_n, 1, 3600, "frames"),
+        CLI_STR("--animation", NULL, &ra->animation, "a GIF path"),
+        {.name = "--band-rows", .type = CLI_OPT_INT, .dst = &ra->band_rows, .lo = 0,
+         .hi = RENDER_CLI_MAX_SIDE, .ival = TRS_RENDER_WINDOW_ALIGN, .note = "rows; 0: the whole image at once"},
+        CLI_NUM("--fps", &ra->fps, 0.01, 100, 0, "frames per second"),
+        CLI_FLAG("--stale-ok", NULL, &ra->stale_ok, 1),
+        CLI_STR("--texture", NULL, &ra->texture, "an image path"),
+        CLI_INT("--width", &ro->width, 1, RENDER_CLI_MAX_SIDE, "pixels, the largest image side"),
+        CLI_INT("--height", &ro->height, 1, RENDER_CLI_MAX_SIDE, "pixels, the largest image side"),
+        {.name = "--spp", .type = CLI_OPT_INT, .dst = &ro->spp, .lo = 1, .hi = 16, .choices = "1,4,9,16",
+         .note = "samples per pixel"},
+        CLI_VEC("--pos", pos, 3, "camera position, working CRS"),
+        CLI_VEC("--look", look, 3, "point looked at, working CRS"),
+        CLI_VEC("--up", up, 3, "up direction"),
+        CLI_VEC("--target", target, 3, "orbit centre, working CRS"),
+        CLI_NUM("--vfov", &w->vfov, 0, 180, CLI_OPT_LO_OPEN | CLI_OPT_HI_OPEN, "degrees"),
+        CLI_NUM("--azimuth", &w->azimuth, -HUGE_VAL, HUGE_VAL, 0, "degrees clockwise from north"),
+        CLI_NUM("--tilt", &w->tilt, 0, 180, CLI_OPT_HI_OPEN, "degrees from straight down"),
+        CLI_NUM("--distance", &w->distance, 0, HUGE_VAL, CLI_OPT_LO_OPEN, "metres"),
+        CLI_FLAG("--ortho", NULL, &ra->ortho, 1),
+        CLI_ENUM("--method", &ro->method, "flatten|projection", methods),
+        CLI_CUSTOM("--scale", &ra->st.uv_scale, &ra->st.uv_metres, cli_opt_scale, "fit or metric[:METRES]"),
+        CLI_NUM("--dem-tolerance", &ra->st.dem_tolerance, 1e-6, 1e6, 0, "metres"),
+        CLI_ENUM("--mix", &ra->st.mix, "dominant|strips", mixes),
+        CLI_INT("--refine", &ra->st.refine, 0, 1000, "ARAP iterations"),
+        CLI_ENUM("--shade", &ro->shade, "texture|unlit|stretch", shades),
+        CLI_ENUM("--filter", &ro->filter, "box|tent", filters),
+        CLI_CUSTOM("--sun", &ro->sun_azimuth, &ro->sun_altitude, parse_sun,
+                   "azimuth,altitude in degrees, altitude in [-90, 90]"),
+        CLI_FLAG("--shadows", NULL, &ro->shadows, 1),
+        CLI_FLAG("--flat", NULL, &ro->smooth_normals, 0),
+        CLI_FLAG("--preview", NULL, &ro->preview, 1),
+        CLI_NUM("--exaggeration", &ro->exaggeration, 0, HUGE_VAL, CLI_OPT_LO_OPEN, "a factor"),
+        CLI_NUM("--haze", &ro->haze, 0, HUGE_VAL, 0, "density per km"),
+        CLI_FLAG("--outlines", NULL, &ro->outlines, 1),
+        CLI_NUM("--outline-width", &ro->outline_width, 0, HUGE_VAL, CLI_OPT_LO_OPEN, "pixels"),
+        CLI_FLAG("--transparent", NULL, &ra->transparent, 1),
+        CLI_STR("--depth", NULL, &ra->depth_out, "a path"),
+        CLI_STR("--ids", NULL, &ra->ids_out, "a path"),
+        CLI_STR("--tris", NULL, &ra->tris_out, "a path"),
+        CLI_FLAG("--stats", NULL, &ra->stats, 1),
+        CLI_END,
+    };
+    memset(ra, 0, sizeof *ra);
+    cli_inputs_init(&ra->in);
+    trs_render_opts_init(ro);
+    cli_stage_opts_init(&ra->st);
+    trs_view_init(w);
+    w->azimuth = w->tilt = w->distance = w->vfov = NAN; /* not given: the library's policy */
+    ra->band_rows = -1;
+    ra->fps = 10;
+    rc = cli_opt_parse("render", opts, &ra->in, argc, argv, render_help);
+    if (rc)
+        return rc;
+    ra->have_height = cli_opt_find(opts, "--height")->given != 0;
+    for (b = opts; b->name; b++) /* the last build option given */
+        if (b->given && (b->dst == &ra->st.uv_scale || b->dst == &ra->st.dem_tolerance ||
+                         b->dst == &ra->st.mix || b->dst == &ra->st.refine) &&
+            (!ra->build_opt || b->given > cli_opt_find(opts, ra->build_opt)->given))
+            ra->build_opt = b->name;
+    if (cli_opt_find(opts, "--target")->given)
+        memcpy(w->target, target, sizeof target);
+    if ((cli_opt_find(opts, "--pos")->given != 0) != (cli_opt_find(opts, "--look")->given != 0))
+        return usage_err("--pos and --look go together", NULL);
+    if (cli_opt_find(opts, "--pos")->given) {
+        w->has_pos = 1;
+        memcpy(w->pos, pos, sizeof pos);
+        memcpy(w->look, look, sizeof look);
+        memcpy(w->up, up, sizeof up);
+    }
+    w->ortho = ra->ortho;
+    return 0;
+}
+
+/* The checks that join several options: 0, or 2 after a message. */
+static int render_check(const render_args *ra)
+{
+    const cli_inputs *in = &ra->in;
+    if (!ra->out && !ra->depth_out && !ra->ids_out && !ra->tris_out && !ra->animation)
+        return usage_err("nothing to write: give -o OUT (or --depth/--ids/--tris/--animation)", NULL);
+    if (ra->views_csv && ra->orbit_n)
+        return usage_err("--views and --orbit: give one of them", NULL);
+    if (ra->animation && !ra->views_csv && !ra->orbit_n)
+        return usage_err("--animation assembles the frames of --views or --orbit", NULL);
+    if (ra->scene_file && (ra->mesh || in->parcels || in->elevation || in->textures))
+        return usage_err("--scene renders a built scene: give it without --mesh or input options", NULL);
+    if (ra->scene_file && ra->build_opt) {
+        fprintf(stderr, "terrascene render: %s is a build option: give it to terrascene build (the scene file "
+                        "holds the texture coordinates and TIN as built)\n", ra->build_opt);
+        return 2;
+    }
+    if (ra->stale_ok && !ra->scene_file)
+        return usage_err("--stale-ok goes with --scene", NULL);
+    if (ra->out && ra->transparent && (ext_is(ra->out, "jpg") || ext_is(ra->out, "jpeg")))
+        return usage_err("--transparent needs an output with alpha (PNG, TIFF, EXR), not JPEG", NULL);
+    {
+        const char *outs[5] = {ra->out, ra->depth_out, ra->ids_out, ra->tris_out, ra->animation},
+                   *extra[4] = {ra->mesh, ra->texture, ra->scene_file, ra->views_csv};
+        if (cli_out_check("render", in, outs, 5, extra, 4))
+            return 2;
+    }
+    return 0;
+}
+
+/* A scene file (--scene): read, checked against its inputs, its render
+ * state prepared; the times for --stats.  0, or 1 after a message. */
+static int load_scene_file(trs_ctx *ctx, const render_args *ra, trs_scene **scene, double *load_ms,
+                           double *prepare_ms)
+{
+    trs_scene_load_opts lo;
+    trs_uv_view uvv;
+    double t = now_s();
+    trs_scene_load_opts_init(&lo);
+    lo.check = ra->stale_ok ? TRS_SCENE_CHECK_WARN : TRS_SCENE_CHECK_INPUTS;
+    lo.methods = 1u << ra->ro.method; /* the other mapping is not read */
+    if (trs_scene_load(ctx, ra->scene_file, &lo, scene) != TRS_OK) {
+        fprintf(stderr, "terrascene render: %s%s\n", trs_ctx_errmsg(ctx),
+                strstr(trs_ctx_errmsg(ctx), "out of date") ? " (terrascene build; or --stale-ok)" : "");
+        return 1;
+    }
+    if (trs_scene_get_uv(ctx, *scene, ra->ro.method, &uvv) != TRS_OK) {
+        fprintf(stderr, "terrascene render: scene file '%s' has no %s texture coordinates\n", ra->scene_file,
+                ra->ro.method == TRS_MAP_PROJECTION ? "projection" : "flattening");
+        return 1;
+    }
+    *load_ms = 1000.0 * (now_s() - t);
+    t = now_s();
+    if (trs_scene_prepare_render(ctx, *scene, ra->ro.method) != TRS_OK) {
+        fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
+        return 1;
+    }
+    *prepare_ms = 1000.0 * (now_s() - t);
+    return 0;
+}
+
+/* The scene to render: a scene file, an OBJ mesh, or the inputs read and
+ * run through the stages a render needs.  0, 1 or 2 after a message. */
+static int render_load(trs_ctx *ctx, const render_args *ra, trs_scene **scene, int32_t **tri_src,
+                       double *load_ms, double *prepare_ms)
+{
+    const cli_inputs *in = &ra->in;
+    unsigned methods;
+    if (ra->scene_file)
+        return load_scene_file(ctx, ra, scene, load_ms, prepare_ms);
+    if (ra->mesh)
+        return mesh_scene(ctx, ra->mesh, ra->texture, scene, tri_src);
+    if (!in->parcels) {
+        fprintf(stderr, "terrascene render: give the inputs (--parcels, --elevation, --textures) "
+                        "or --mesh M.obj\n");
+        return 2;
+    }
+    if (cli_load_scene(ctx, in, CLI_NEED_ELEVATION | (in->textures ? CLI_NEED_TEXTURES : 0u), scene))
+        return 1;
+    /* the stages a render needs, by the library's stage runner */
+    methods = ra->ro.shade != TRS_SHADE_UNLIT || in->textures ? 1u << ra->ro.method : 0u;
+    return cli_run_stages("render", ctx, *scene, in, &ra->st, methods, methods != 0);
+}
+
+/* One view (the command line's camera) or the --views / --orbit frames,
+ * rendered and written.  0, 1 or 2 after a message. */
+static int render_outputs(frame_env *fe, render_args *ra)
+{
+    trs_render_opts *ro = &ra->ro;
+    trs_camera cam;
+    if (ra->views_csv || ra->orbit_n)
+        return render_views(fe, &ra->view, ra->views_csv, ra->orbit_n, ra->out, ra->depth_out, ra->ids_out,
+                            ra->tris_out, ra->animation, ra->fps, ra->in.quiet);
+    if (ra->ortho) {
+        if (trs_camera_ortho(fe->ctx, fe->scene, NULL, &cam) != TRS_OK) {
+            fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(fe->ctx));
+            return 1;
+        }
+        if (!ra->have_height) {
+            double px = (cam.ortho_extent[2] - cam.ortho_extent[0]) / ro->width;
+            double hh = floor((cam.ortho_extent[3] - cam.ortho_extent[1]) / px + 0.5);
+            ro->height = hh < 1 ? 1 : hh > RENDER_CLI_MAX_SIDE ? RENDER_CLI_MAX_SIDE : (int)hh;
+            /* exactly square pixels: the extent keeps its top edge */
+            cam.ortho_extent[1] = cam.ortho_extent[3] - ro->height * px;
+        }
+    } else if (trs_view_camera(fe->ctx, fe->scene, &ra->view, (double)ro->width / ro->height, &cam) != TRS_OK) {
+        /* one view request: the policy (defaults, framing) is the library's */
+        fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(fe->ctx));
+        return 1;
+    }
+    return render_frame(fe, &cam, ra->ortho, ra->out, ra->depth_out, ra->ids_out, ra->tris_out);
+}
+
 int cmd_render(int argc, char **argv)
 {
-    cli_inputs in;
+    render_args ra;
     trs_ctx *ctx = NULL;
     trs_scene *scene = NULL;
     int32_t *tri_src = NULL;
-    trs_camera cam;
-    trs_render_opts ro;
-    const char *views_csv = NULL, *animation = NULL;
-    int orbit_n = 0, band_rows = -1;
-    double fps = 10;
-    const char *out = NULL, *mesh = NULL, *texture = NULL, *scene_file = NULL, *depth_out = NULL, *ids_out = NULL,
-               *tris_out = NULL;
-    double pos[3], look[3], up[3] = {0, 0, 1}, target[3], vfov = NAN, az = NAN, tilt = NAN,
-                                                              dist = NAN, v2[2];
-    int have_pos = 0, have_look = 0, have_target = 0, ortho = 0, stats = 0, transparent = 0,
-        have_height = 0, threads = 0, i, rc = 1, uv_scale = TRS_SCALE_FIT, refine = -1, stale_ok = 0;
-    const char *build_opt = NULL; /* a build option given (refused with --scene) */
-    double uv_metres = 0, dem_tol = NAN, load_ms = 0, prepare_ms = 0, t_load = 0;
-    int mix = TRS_MIX_DOMINANT;
-    memset(&in, 0, sizeof in);
-    cli_inputs_init(&in);
-    trs_render_opts_init(&ro);
-    for (i = 1; i < argc; i++) {
-        const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
-        double x;
-        if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
-            fputs(RENDER_HELP, stdout);
-            fputs(cli_input_help(), stdout);
-            return 0;
-        }
-#define NEED_VAL()                                                                                 \
-    do {                                                                                           \
-        if (!v)                                                                                    \
-            return usage_err("missing value after", a);                                            \
-        i++;                                                                                       \
-    } while (0)
-        if (!strcmp(a, "-o") || !strcmp(a, "--output")) {
-            NEED_VAL();
-            out = v;
-        } else if (!strcmp(a, "--mesh")) {
-            NEED_VAL();
-            mesh = v;
-        } else if (!strcmp(a, "--scene")) {
-            NEED_VAL();
-            scene_file = v;
-        } else if (!strcmp(a, "--views")) {
-            NEED_VAL();
-            views_csv = v;
-        } else if (!strcmp(a, "--orbit")) {
-            NEED_VAL();
-            if (parse_num(v, &x) || x != floor(x) || x < 1 || x > 3600)
-                return usage_err("--orbit wants a frame count 1..3600, got", v);
-            orbit_n = (int)x;
-        } else if (!strcmp(a, "--animation")) {
-            NEED_VAL();
-            animation = v;
-        } else if (!strcmp(a, "--band-rows")) {
-            NEED_VAL();
-            if (parse_num(v, &x) || x != floor(x) || x < 0 || x > RENDER_CLI_MAX_SIDE ||
-                ((int)x % TRS_RENDER_WINDOW_ALIGN))
-                return usage_err("--band-rows wants 0 (whole image) or a multiple of 16 rows, got", v);
-            band_rows = (int)x;
-        } else if (!strcmp(a, "--fps")) {
-            NEED_VAL();
-            if (parse_num(v, &fps) || !(fps >= 0.01 && fps <= 100))
-                return usage_err("--fps wants frames per second in [0.01, 100], got", v);
-        } else if (!strcmp(a, "--stale-ok")) {
-            stale_ok = 1;
-        } else if (!strcmp(a, "--texture")) {
-            NEED_VAL();
-            texture = v;
-        } else if (!strcmp(a, "--width") || !strcmp(a, "--height") || !strcmp(a, "--spp")) {
-            NEED_VAL();
-            if (a[2] == 's' && (parse_num(v, &x) || (x != 1 && x != 4 && x != 9 && x != 16))) {
-                fprintf(stderr, "terrascene render: --spp must be 1, 4, 9 or 16 samples per pixel, "
-                                "got '%s'\n", v);
-                return 2;
-            }
-            if (parse_num(v, &x) || x != floor(x) || x < 1 || x > RENDER_CLI_MAX_SIDE) {
-                fprintf(stderr, "terrascene render: %s must be a whole number of pixels from 1 to %d "
-                                "(the largest image side), got '%s'\n", a, RENDER_CLI_MAX_SIDE, v);
-                return 2;
-            }
-            if (a[2] == 'w')
-                ro.width = (int)x;
-            else if (a[2] == 'h') {
-                ro.height = (int)x;
-                have_height = 1;
-            } else
-                ro.spp = (int)x;
-        } else if (!strcmp(a, "--threads")) {
-            NEED_VAL();
-            if (parse_num(v, &x) || x != floor(x) || x < 0 || x > 1024) {
-                fprintf(stderr, "terrascene render: --threads must be 0 (all cores) .. 1024, got "
-                                "'%s'\n", v);
-                return 2;
-            }
-            threads = (int)x;
-        } else if (!strcmp(a, "--pos")) {
-            NEED_VAL();
-            if (parse_vec(v, 3, pos))
-                return usage_err("--pos wants x,y,z, got", v);
-            have_pos = 1;
-        } else if (!strcmp(a, "--look")) {
-            NEED_VAL();
-            if (parse_vec(v, 3, look))
-                return usage_err("--look wants x,y,z, got", v);
-            have_look = 1;
-        } else if (!strcmp(a, "--up")) {
-            NEED_VAL();
-            if (parse_vec(v, 3, up))
-                return usage_err("--up wants x,y,z, got", v);
-        } else if (!strcmp(a, "--target")) {
-            NEED_VAL();
-            if (parse_vec(v, 3, target))
-                return usage_err("--target wants x,y,z, got", v);
-            have_target = 1;
-        } else if (!strcmp(a, "--vfov")) {
-            NEED_VAL();
-            if (parse_num(v, &vfov) || !(vfov > 0 && vfov < 180))
-                return usage_err("--vfov wants degrees in (0, 180), got", v);
-        } else if (!strcmp(a, "--azimuth")) {
-            NEED_VAL();
-            if (parse_num(v, &az))
-                return usage_err("bad --azimuth", v);
-        } else if (!strcmp(a, "--tilt")) {
-            NEED_VAL();
-            if (parse_num(v, &tilt) || !(tilt >= 0 && tilt < 180))
-                return usage_err("--tilt wants degrees in [0, 180), got", v);
-        } else if (!strcmp(a, "--distance")) {
-            NEED_VAL();
-            if (parse_num(v, &dist) || !(dist > 0))
-                return usage_err("--distance wants metres > 0, got", v);
-        } else if (!strcmp(a, "--ortho")) {
-            ortho = 1;
-        } else if (!strcmp(a, "--method")) {
-            NEED_VAL();
-            if (!strcmp(v, "flatten"))
-                ro.method = TRS_MAP_FLATTEN;
-            else if (!strcmp(v, "projection"))
-                ro.method = TRS_MAP_PROJECTION;
-            else
-                return usage_err("--method wants flatten or projection, got", v);
-        } else if (!strcmp(a, "--scale")) {
-            NEED_VAL();
-            if (cli_parse_scale("render", v, &uv_scale, &uv_metres))
-                return 2;
-            build_opt = a;
-        } else if (!strcmp(a, "--dem-tolerance")) {
-            NEED_VAL();
-            if (parse_num(v, &dem_tol) || !(dem_tol >= 1e-6 && dem_tol <= 1e6))
-                return usage_err("--dem-tolerance wants metres in [1e-6, 1e6], got", v);
-            build_opt = a;
-        } else if (!strcmp(a, "--mix")) {
-            NEED_VAL();
-            if (strcmp(v, "dominant") && strcmp(v, "strips"))
-                return usage_err("--mix wants dominant or strips, got", v);
-            mix = strcmp(v, "strips") ? TRS_MIX_DOMINANT : TRS_MIX_STRIPS;
-            build_opt = a;
-        } else if (!strcmp(a, "--refine")) {
-            double d;
-            NEED_VAL();
-            if (parse_num(v, &d) || !(d >= 0 && d <= 1000) || d != floor(d))
-                return usage_err("--refine wants an iteration count 0..1000, got", v);
-            refine = (int)d;
-            build_opt = a;
-        } else if (!strcmp(a, "--shade")) {
-            NEED_VAL();
-            if (!strcmp(v, "texture"))
-                ro.shade = TRS_SHADE_TEXTURE;
-            else if (!strcmp(v, "unlit"))
-                ro.shade = TRS_SHADE_UNLIT;
-            else if (!strcmp(v, "stretch"))
-                ro.shade = TRS_SHADE_STRETCH;
-            else
-                return usage_err("--shade wants texture, unlit or stretch, got", v);
-        } else if (!strcmp(a, "--filter")) {
-            NEED_VAL();
-            if (!strcmp(v, "box"))
-                ro.filter = TRS_FILTER_BOX;
-            else if (!strcmp(v, "tent"))
-                ro.filter = TRS_FILTER_TENT;
-            else
-                return usage_err("--filter wants box or tent, got", v);
-        } else if (!strcmp(a, "--sun")) {
-            NEED_VAL();
-            if (parse_vec(v, 2, v2) || !(v2[1] >= -90 && v2[1] <= 90))
-                return usage_err("--sun wants azimuth,altitude in degrees, got", v);
-            ro.sun_azimuth = v2[0];
-            ro.sun_altitude = v2[1];
-        } else if (!strcmp(a, "--shadows")) {
-            ro.shadows = 1;
-        } else if (!strcmp(a, "--flat")) {
-            ro.smooth_normals = 0;
-        } else if (!strcmp(a, "--preview")) {
-            ro.preview = 1;
-        } else if (!strcmp(a, "--exaggeration")) {
-            NEED_VAL();
-            if (parse_num(v, &ro.exaggeration) || !(ro.exaggeration > 0))
-                return usage_err("--exaggeration wants a factor > 0, got", v);
-        } else if (!strcmp(a, "--haze")) {
-            NEED_VAL();
-            if (parse_num(v, &ro.haze) || ro.haze < 0)
-                return usage_err("--haze wants a density per km >= 0, got", v);
-        } else if (!strcmp(a, "--outlines")) {
-            ro.outlines = 1;
-        } else if (!strcmp(a, "--outline-width")) {
-            NEED_VAL();
-            if (parse_num(v, &ro.outline_width) || !(ro.outline_width > 0))
-                return usage_err("--outline-width wants pixels > 0, got", v);
-        } else if (!strcmp(a, "--transparent")) {
-            transparent = 1;
-        } else if (!strcmp(a, "--depth")) {
-            NEED_VAL();
-            depth_out = v;
-        } else if (!strcmp(a, "--ids")) {
-            NEED_VAL();
-            ids_out = v;
-        } else if (!strcmp(a, "--tris")) {
-            NEED_VAL();
-            tris_out = v;
-        } else if (!strcmp(a, "--stats")) {
-            stats = 1;
-        } else {
-            int r = cli_parse_input_option(&in, argc, argv, &i);
-            if (r < 0)
-                return 2;
-            if (r == 0)
-                return usage_err("unknown option", a);
-            i--; /* cli_parse_input_option leaves i past the option; the loop adds one */
-        }
-#undef NEED_VAL
-    }
-    if (!out && !depth_out && !ids_out && !tris_out && !animation)
-        return usage_err("nothing to write: give -o OUT (or --depth/--ids/--tris/--animation)", NULL);
-    if (views_csv && orbit_n)
-        return usage_err("--views and --orbit: give one of them", NULL);
-    if (animation && !views_csv && !orbit_n)
-        return usage_err("--animation assembles the frames of --views or --orbit", NULL);
-    if (scene_file && (mesh || in.parcels || in.elevation || in.textures))
-        return usage_err("--scene renders a built scene: give it without --mesh or input options", NULL);
-    if (scene_file && build_opt) {
-        fprintf(stderr, "terrascene render: %s is a build option: give it to terrascene build (the scene file "
-                        "holds the texture coordinates and TIN as built)\n", build_opt);
-        return 2;
-    }
-    if (stale_ok && !scene_file)
-        return usage_err("--stale-ok goes with --scene", NULL);
-    if (have_pos != have_look)
-        return usage_err("--pos and --look go together", NULL);
-    if (ro.spp != 1 && ro.spp != 4 && ro.spp != 9 && ro.spp != 16)
-        return usage_err("--spp must be 1, 4, 9 or 16", NULL);
-    if (out && transparent && (ext_is(out, "jpg") || ext_is(out, "jpeg")))
-        return usage_err("--transparent needs an output with alpha (PNG, TIFF, EXR), not JPEG", NULL);
-    {
-        const char *outs[5] = {out, depth_out, ids_out, tris_out, animation},
-                   *extra[4] = {mesh, texture, scene_file, views_csv};
-        if (cli_out_check("render", &in, outs, 5, extra, 4))
-            return 2;
-    }
-    if (threads == 0 && in.threads > 0)
-        threads = in.threads;
+    frame_env fe;
+    int rc;
+    rc = render_parse(&ra, argc, argv);
+    if (rc)
+        return rc == 1 ? 0 : rc;
+    if ((rc = render_check(&ra)) != 0)
+        return rc;
     if (trs_ctx_create(&ctx) != TRS_OK) {
         fprintf(stderr, "terrascene render: out of memory\n");
         return 1;
     }
-    trs_ctx_set_threads(ctx, threads);
+    trs_ctx_set_threads(ctx, ra.in.threads);
     trs_ctx_set_log(ctx, cli_log, NULL);
-
-    /* ---- the scene ---- */
-    if (scene_file) {
-        t_load = now_s();
-        trs_scene_load_opts lo;
-        trs_scene_load_opts_init(&lo);
-        lo.check = stale_ok ? TRS_SCENE_CHECK_WARN : TRS_SCENE_CHECK_INPUTS;
-        lo.methods = 1u << ro.method; /* the other mapping is not read */
-        if (trs_scene_load(ctx, scene_file, &lo, &scene) != TRS_OK) {
-            fprintf(stderr, "terrascene render: %s%s\n", trs_ctx_errmsg(ctx),
-                    strstr(trs_ctx_errmsg(ctx), "out of date") ? " (terrascene build; or --stale-ok)" : "");
-            goto done;
-        }
-        {
-            trs_uv_view uvv;
-            if (trs_scene_get_uv(ctx, scene, ro.method, &uvv) != TRS_OK) {
-                fprintf(stderr, "terrascene render: scene file '%s' has no %s texture coordinates\n", scene_file,
-                        ro.method == TRS_MAP_PROJECTION ? "projection" : "flattening");
-                goto done;
-            }
-            load_ms = 1000.0 * (now_s() - t_load);
-            t_load = now_s();
-            if (trs_scene_prepare_render(ctx, scene, ro.method) != TRS_OK) {
-                fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
-                goto done;
-            }
-            prepare_ms = 1000.0 * (now_s() - t_load);
-        }
-    } else if (mesh) {
-        if (mesh_scene(ctx, mesh, texture, &scene, &tri_src))
-            goto done;
-    } else {
-        if (!in.parcels) {
-            fprintf(stderr, "terrascene render: give the inputs (--parcels, --elevation, --textures) "
-                            "or --mesh M.obj\n");
-            rc = 2;
-            goto done;
-        }
-        if (cli_load_scene(ctx, &in, CLI_NEED_ELEVATION | (in.textures ? CLI_NEED_TEXTURES : 0u), &scene))
-            goto done;
-        /* the stages a render needs, by the library's stage runner */
-        {
-            cli_stage_opts st;
-            unsigned methods = ro.shade != TRS_SHADE_UNLIT || in.textures ? 1u << ro.method : 0u;
-            cli_stage_opts_init(&st);
-            st.uv_scale = uv_scale;
-            st.uv_metres = uv_metres;
-            st.refine = refine;
-            st.dem_tolerance = dem_tol;
-            st.mix = mix;
-            if (cli_run_stages("render", ctx, scene, &in, &st, methods, methods != 0))
-                goto done;
-        }
-    }
-
-    /* ---- the views ---- */
-    {
-        frame_env fe;
-        trs_view base;
-        memset(&fe, 0, sizeof fe);
+    memset(&fe, 0, sizeof fe);
+    rc = render_load(ctx, &ra, &scene, &tri_src, &fe.load_ms, &fe.prepare_ms);
+    if (!rc) {
         fe.ctx = ctx;
         fe.scene = scene;
-        fe.ro = &ro;
-        fe.transparent = transparent;
-        fe.stats = stats;
-        fe.load_ms = load_ms;
-        fe.prepare_ms = prepare_ms;
-        fe.crs = in.crs;
-        fe.mesh = mesh != NULL;
+        fe.ro = &ra.ro;
+        fe.transparent = ra.transparent;
+        fe.stats = ra.stats;
+        fe.crs = ra.in.crs;
+        fe.mesh = ra.mesh != NULL;
         fe.tri_src = tri_src;
-        fe.band_rows = band_rows;
-        ro.composite_sky = !transparent;
-        trs_view_init(&base);
-        base.azimuth = az;
-        base.tilt = tilt;
-        base.distance = dist;
-        base.vfov = vfov;
-        if (have_target)
-            memcpy(base.target, target, sizeof target);
-        if (have_pos) {
-            base.has_pos = 1;
-            memcpy(base.pos, pos, sizeof pos);
-            memcpy(base.look, look, sizeof look);
-            memcpy(base.up, up, sizeof up);
-        }
-        base.ortho = ortho;
-        if (!views_csv && !orbit_n) {
-            /* ---- one view ---- */
-            if (ortho) {
-                if (trs_camera_ortho(ctx, scene, NULL, &cam) != TRS_OK) {
-                    fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
-                    goto done;
-                }
-                if (!have_height) {
-                    double px = (cam.ortho_extent[2] - cam.ortho_extent[0]) / ro.width;
-                    double hh = floor((cam.ortho_extent[3] - cam.ortho_extent[1]) / px + 0.5);
-                    ro.height = hh < 1 ? 1 : hh > RENDER_CLI_MAX_SIDE ? RENDER_CLI_MAX_SIDE : (int)hh;
-                    /* exactly square pixels: the extent keeps its top edge */
-                    cam.ortho_extent[1] = cam.ortho_extent[3] - ro.height * px;
-                }
-            } else if (trs_view_camera(ctx, scene, &base, (double)ro.width / ro.height, &cam) != TRS_OK) {
-                /* one view request: the policy (defaults, framing) is the library's */
-                fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
-                goto done;
-            }
-            rc = render_frame(&fe, &cam, ortho, out, depth_out, ids_out, tris_out);
-        } else {
-            rc = render_views(&fe, &base, views_csv, orbit_n, out, depth_out, ids_out, tris_out, animation,
-                              fps, in.quiet);
-        }
+        fe.band_rows = ra.band_rows;
+        ra.ro.composite_sky = !ra.transparent;
+        rc = render_outputs(&fe, &ra);
     }
-done:
     trs_free(tri_src); /* objload allocates with the core's allocator */
     trs_scene_destroy(scene);
     trs_ctx_destroy(ctx);

@@ -14,7 +14,7 @@
  * that is re-opened and verified before it is renamed over the files (see
  * io_vector.h for links, encodings and journals).  Without --write nothing
  * on disk changes.  The JSON is printed only after a successful write. */
-#include "cli.h"
+#include "cli_opt.h"
 
 #include <stdlib.h>
 #include <string.h>
@@ -38,6 +38,11 @@ static void help(FILE *f)
             cli_input_help());
 }
 
+static void select_help(void)
+{
+    help(stdout);
+}
+
 int cmd_select(int argc, char **argv)
 {
     cli_inputs in;
@@ -45,7 +50,7 @@ int cmd_select(int argc, char **argv)
     trs_scene *scene = NULL;
     trs_scene_info info;
     trs_select_opts so;
-    int i = 1, json = 0, write = 0, check_images = 1, rc, method = 0, status = 1;
+    int json = 0, write = 0, check_images = 1, rc, method = 0, status = 1;
     size_t k, n = 0;
     int64_t *fids = NULL;
     const char **paths = NULL, **vegs = NULL;
@@ -53,34 +58,16 @@ int cmd_select(int argc, char **argv)
     char used[64] = "";
 
     cli_inputs_init(&in);
-    while (i < argc) {
-        int r;
-        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
-            help(stdout);
-            return 0;
-        }
-        if (!strcmp(argv[i], "--json")) {
-            json = 1;
-            i++;
-            continue;
-        }
-        if (!strcmp(argv[i], "--write")) {
-            write = 1;
-            i++;
-            continue;
-        }
-        if (!strcmp(argv[i], "--no-check-images")) {
-            check_images = 0;
-            i++;
-            continue;
-        }
-        r = cli_parse_input_option(&in, argc, argv, &i);
-        if (r < 0)
-            return 2;
-        if (r == 0) {
-            cli_error("select", "unknown option '%s' (terrascene select --help)", argv[i]);
-            return 2;
-        }
+    {
+        cli_opt opts[] = {
+            CLI_FLAG("--json", NULL, &json, 1),
+            CLI_FLAG("--write", NULL, &write, 1),
+            CLI_FLAG("--no-check-images", NULL, &check_images, 0),
+            CLI_END,
+        };
+        rc = cli_opt_parse("select", opts, &in, argc, argv, select_help);
+        if (rc)
+            return rc == 1 ? 0 : rc;
     }
     if (trs_ctx_create(&ctx) != TRS_OK) {
         cli_error("select", "out of memory");

@@ -3,6 +3,7 @@
  * texture) or a Wavefront OBJ (.obj: shared vertices, groups per parcel).
  * GPL-2.0-or-later. */
 #include "cli.h"
+#include "cli_opt.h"
 #include "cli_out.h"
 
 #include <errno.h>
@@ -55,22 +56,9 @@ static void help(FILE *f)
             cli_input_help());
 }
 
-static int parse_num(const char *opt, const char *v, double lo, double hi, double *out)
+static void tin_help(void)
 {
-    char *end;
-    double d;
-    if (!v) {
-        cli_error("tin", "%s needs a value", opt);
-        return -1;
-    }
-    errno = 0;
-    d = strtod(v, &end);
-    if (errno || end == v || *end || !isfinite(d) || d < lo || d > hi) {
-        cli_error("tin", "%s '%s': expected a number in [%g, %g]", opt, v, lo, hi);
-        return -1;
-    }
-    *out = d;
-    return 0;
+    help(stdout);
 }
 
 int cmd_tin(int argc, char **argv)
@@ -81,78 +69,27 @@ int cmd_tin(int argc, char **argv)
     trs_tin_opts to;
     trs_tin_view tv;
     const char *outp = NULL;
-    int i = 1, json = 0, status = 1, rc;
+    int json = 0, status = 1, rc;
     size_t nout = 0;
 
     cli_inputs_init(&in);
     trs_tin_opts_init(&to);
-    while (i < argc) {
-        int r;
-        const char *a = argv[i];
-        const char *v = i + 1 < argc ? argv[i + 1] : NULL;
-        if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
-            help(stdout);
-            return 0;
-        }
-        if (!strcmp(a, "-o") || !strcmp(a, "--output")) {
-            if (!v) {
-                cli_error("tin", "%s needs a path", a);
-                return 2;
-            }
-            outp = v;
-            i += 2;
-            continue;
-        }
-        if (!strcmp(a, "--snap")) {
-            if (parse_num(a, v, 0, 1e6, &to.snap_tolerance))
-                return 2;
-            i += 2;
-            continue;
-        }
-        if (!strcmp(a, "--max-edge")) {
-            if (parse_num(a, v, 0, 1e9, &to.max_edge))
-                return 2;
-            i += 2;
-            continue;
-        }
-        if (!strcmp(a, "--min-angle")) {
-            if (parse_num(a, v, 0, 30, &to.min_angle))
-                return 2;
-            i += 2;
-            continue;
-        }
-        if (!strcmp(a, "--dem-tolerance")) {
-            if (parse_num(a, v, 1e-6, 1e6, &to.dem_tolerance))
-                return 2;
-            i += 2;
-            continue;
-        }
-        if (!strcmp(a, "--mix")) {
-            if (!v || (strcmp(v, "dominant") && strcmp(v, "strips"))) {
-                cli_error("tin", "--mix wants 'dominant' or 'strips', got '%s'", v ? v : "");
-                return 2;
-            }
-            to.mix = strcmp(v, "strips") ? TRS_MIX_DOMINANT : TRS_MIX_STRIPS;
-            i += 2;
-            continue;
-        }
-        if (!strcmp(a, "--use-parcel-z")) {
-            to.use_parcel_z = 1;
-            i++;
-            continue;
-        }
-        if (!strcmp(a, "--json")) {
-            json = 1;
-            i++;
-            continue;
-        }
-        r = cli_parse_input_option(&in, argc, argv, &i);
-        if (r < 0)
-            return 2;
-        if (r == 0) {
-            cli_error("tin", "unknown option '%s' (terrascene tin --help)", a);
-            return 2;
-        }
+    {
+        static const int mixes[] = {TRS_MIX_DOMINANT, TRS_MIX_STRIPS};
+        cli_opt opts[] = {
+            CLI_STR("--output", "-o", &outp, "a .gpkg or .obj path"),
+            CLI_NUM("--snap", &to.snap_tolerance, 0, 1e6, 0, "metres"),
+            CLI_NUM("--max-edge", &to.max_edge, 0, 1e9, 0, "metres, 0 = off"),
+            CLI_NUM("--min-angle", &to.min_angle, 0, 30, 0, "degrees, 0 = off"),
+            CLI_NUM("--dem-tolerance", &to.dem_tolerance, 1e-6, 1e6, 0, "metres"),
+            CLI_ENUM("--mix", &to.mix, "dominant|strips", mixes),
+            CLI_FLAG("--use-parcel-z", NULL, &to.use_parcel_z, 1),
+            CLI_FLAG("--json", NULL, &json, 1),
+            CLI_END,
+        };
+        rc = cli_opt_parse("tin", opts, &in, argc, argv, tin_help);
+        if (rc)
+            return rc == 1 ? 0 : rc;
     }
     if (!outp) {
         cli_error("tin", "-o OUT.gpkg or -o OUT.obj is required (terrascene tin --help)");

@@ -1,6 +1,6 @@
 /* main.c - `terrascene COMMAND [options]`: the command-line front end.
  * GPL-2.0-or-later. */
-#include "cli.h"
+#include "cli_opt.h"
 
 #include <stdio.h>
 #include <string.h>
@@ -60,6 +60,14 @@ int main(int argc, char **argv)
     for (i = 0; i < sizeof commands / sizeof commands[0]; i++)
         if (!strcmp(argv[1], commands[i].name))
             return commands[i].fn(argc - 1, argv + 1);
-    fprintf(stderr, "terrascene: unknown command '%s' (terrascene --help lists them)\n", argv[1]);
+    {
+        const char *near = cli_nearest(argv[1], &commands[0].name, sizeof commands / sizeof commands[0],
+                                       sizeof commands[0]);
+        if (near)
+            fprintf(stderr, "terrascene: unknown command '%s' (did you mean %s? terrascene --help lists them)\n",
+                    argv[1], near);
+        else
+            fprintf(stderr, "terrascene: unknown command '%s' (terrascene --help lists them)\n", argv[1]);
+    }
     return 2;
 }
