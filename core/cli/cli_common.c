@@ -54,34 +54,6 @@ void cli_error(const char *cmd, const char *fmt, ...)
     fprintf(stderr, "terrascene %s: %s%s\n", cmd ? cmd : "", buf, cli_fid_note(buf));
 }
 
-const char *cli_input_help(void)
-{
-    return "input options:\n"
-           "  --parcels PATH[:LAYER]   parcel layer (GeoPackage, Shapefile, GeoJSON, any OGR\n"
-           "                           format); Polygon/MultiPolygon, holes allowed\n"
-           "  --veg LIST               vegetation area fields, comma-separated\n"
-           "                           (default corn,wheat,barley,unused)\n"
-           "  --elevation PATH[:LAYER] elevation: PointZ/MultiPointZ layer, TIN layer of\n"
-           "                           triangle PolygonZ features, or a DEM raster\n"
-           "  --z-field NAME           take point Z from this numeric field\n"
-           "  --textures PATH[:LAYER]  texture table: CSV (id,vegetation,path) or OGR table;\n"
-           "                           image paths relative to the table's folder\n"
-           "  --crs EPSG:n             working CRS (projected, metres, at most 0.5 % scale\n"
-           "                           error at the parcels' centre); default: the\n"
-           "                           parcels' CRS if it is such a CRS, else the UTM\n"
-           "                           zone of the parcels' centre\n"
-           "  --assume-crs EPSG:n      CRS of inputs that have none (else an error)\n"
-           "  --z-scale F              multiply Z by F to get metres (0.3048 for feet)\n"
-           "  --unused-type NAME       texture type for parcels whose areas are all 0/NULL\n"
-           "                           (default unused)\n"
-           "  --texture-field NAME     write-back field (default Texture_image; Texture_im\n"
-           "                           in Shapefiles)\n"
-           "  --threads N              worker threads (0 = all cores)\n"
-           "  --quiet, -q              no progress messages\n"
-           "rules: invalid parcel geometry is rejected with its fid (not repaired); NULL\n"
-           "areas count as none; negative, NaN or infinite areas are errors.\n";
-}
-
 int cli_split_list(const char *s, char ***items, size_t *n)
 {
     size_t cnt = 1, k = 0;

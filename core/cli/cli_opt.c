@@ -10,33 +10,53 @@
 /** Largest edit distance at which an unknown option gets a "did you mean". */
 #define CLI_OPT_SUGGEST_DIST 2
 
-/* The common input options (cli.h's cli_inputs), as rows. */
+/* The common input options (cli.h's cli_inputs), as rows, in --help order. */
 static size_t input_rows(cli_inputs *in, cli_opt *r)
 {
     size_t n = 0;
     cli_opt rows[] = {
-        CLI_STR("--parcels", NULL, &in->parcels, "PATH[:LAYER]"),
-        CLI_STR("--veg", NULL, &in->veg, "comma-separated field names"),
-        CLI_STR("--elevation", NULL, &in->elevation, "PATH[:LAYER]"),
-        CLI_STR("--z-field", NULL, &in->z_field, "a field name"),
-        CLI_STR("--textures", NULL, &in->textures, "PATH[:LAYER]"),
-        CLI_STR("--crs", NULL, &in->crs, "EPSG:n"),
-        CLI_STR("--assume-crs", NULL, &in->assume_crs, "EPSG:n"),
-        CLI_STR("--unused-type", NULL, &in->unused_type, "a texture type"),
-        CLI_STR("--texture-field", NULL, &in->texture_field, "a field name"),
-        CLI_NUM("--z-scale", &in->z_scale, 0, HUGE_VAL, CLI_OPT_LO_OPEN,
-                "the factor to metres, e.g. 0.3048 for feet"),
-        CLI_INT("--threads", &in->threads, 0, 1024, "worker threads, 0 = all cores"),
-        CLI_FLAG("--quiet", "-q", &in->quiet, 1),
+        CLI_STR("--parcels", NULL, &in->parcels, "PATH[:LAYER]",
+                CLI_HELP("--parcels PATH[:LAYER]", "parcel layer (GeoPackage, Shapefile, GeoJSON, any OGR\n"
+                                                    "format); Polygon/MultiPolygon, holes allowed")),
+        CLI_STR("--veg", NULL, &in->veg, "comma-separated field names",
+                CLI_HELP("--veg LIST", "vegetation area fields, comma-separated\n"
+                                       "(default corn,wheat,barley,unused)")),
+        CLI_STR("--elevation", NULL, &in->elevation, "PATH[:LAYER]",
+                CLI_HELP("--elevation PATH[:LAYER]", "elevation: PointZ/MultiPointZ layer, TIN layer of\n"
+                                                      "triangle PolygonZ features, or a DEM raster")),
+        CLI_STR("--z-field", NULL, &in->z_field, "a field name",
+                CLI_HELP("--z-field NAME", "take point Z from this numeric field")),
+        CLI_STR("--textures", NULL, &in->textures, "PATH[:LAYER]",
+                CLI_HELP("--textures PATH[:LAYER]", "texture table: CSV (id,vegetation,path) or OGR table;\n"
+                                                     "image paths relative to the table's folder")),
+        CLI_STR("--crs", NULL, &in->crs, "EPSG:n",
+                CLI_HELP("--crs EPSG:n", "working CRS (projected, metres, at most 0.5 % scale\n"
+                                         "error at the parcels' centre); default: the\n"
+                                         "parcels' CRS if it is such a CRS, else the UTM\n"
+                                         "zone of the parcels' centre")),
+        CLI_STR("--assume-crs", NULL, &in->assume_crs, "EPSG:n",
+                CLI_HELP("--assume-crs EPSG:n", "CRS of inputs that have none (else an error)")),
+        CLI_NUM("--z-scale", &in->z_scale, 0, HUGE_VAL, CLI_OPT_LO_OPEN, "the factor to metres, e.g. 0.3048 for feet",
+                CLI_HELP("--z-scale F", "multiply Z by F to get metres (0.3048 for feet)")),
+        CLI_STR("--unused-type", NULL, &in->unused_type, "a texture type",
+                CLI_HELP("--unused-type NAME", "texture type for parcels whose areas are all 0/NULL\n"
+                                               "(default unused)")),
+        CLI_STR("--texture-field", NULL, &in->texture_field, "a field name",
+                CLI_HELP("--texture-field NAME", "write-back field (default Texture_image; Texture_im\n"
+                                                 "in Shapefiles)")),
+        CLI_INT("--threads", &in->threads, 0, 1024, "worker threads, 0 = all cores",
+                CLI_HELP("--threads N", "worker threads (0 = all cores)")),
+        CLI_FLAG("--quiet", "-q", &in->quiet, 1, CLI_HELP("--quiet, -q", "no progress messages")),
     };
     for (n = 0; n < sizeof rows / sizeof rows[0]; n++) {
         r[n] = rows[n];
         if (r[n].type == CLI_OPT_STR)
             r[n].flags |= CLI_OPT_NONEMPTY;
     }
+    r[n] = (cli_opt)CLI_END;
     return n;
 }
-#define INPUT_ROWS_MAX 16
+#define INPUT_ROWS_MAX 16 /* room for the rows and CLI_END */
 
 /* "a number in (0, 180)", "an integer in [1, 32768]", ... */
 static void describe(const cli_opt *o, char *buf, size_t n)
@@ -304,7 +324,7 @@ static void unknown(const char *cmd, const cli_opt *tab, size_t n, const char *a
 }
 
 int cli_opt_parse(const char *cmd, cli_opt *opts, cli_inputs *in, int argc, char **argv,
-                  void (*help)(void))
+                  void (*help)(const cli_opt *opts))
 {
     cli_opt *tab, *o;
     size_t n = 0, k, nin;
@@ -326,7 +346,7 @@ int cli_opt_parse(const char *cmd, cli_opt *opts, cli_inputs *in, int argc, char
         const char *a = argv[i], *eq, *v;
         if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
             if (help)
-                help();
+                help(opts);
             rc = 1;
             break;
         }
@@ -370,4 +390,44 @@ int cli_opt_scale(const char *cmd, const cli_opt *row, const char *value)
 {
     (void)row;
     return cli_parse_scale(cmd, value, (int *)row->dst, (double *)row->dst2);
+}
+
+void cli_opt_help(FILE *f, const cli_opt *opts, int col)
+{
+    for (; opts && opts->name; opts++) {
+        const char *label = opts->label ? opts->label : opts->name, *t = opts->help;
+        int len = 2 + (int)strlen(label);
+        if (!t)
+            continue;
+        fprintf(f, "  %s%*s", label, len < col ? col - len : 2, "");
+        for (;;) {
+            const char *e = strchr(t, '\n');
+            fprintf(f, "%.*s\n", (int)(e ? (size_t)(e - t) : strlen(t)), t);
+            if (!e)
+                break;
+            t = e + 1;
+            fprintf(f, "%*s", col, "");
+        }
+    }
+}
+
+const char *cli_input_help(void)
+{
+    static char text[4096];
+    static cli_inputs dummy;
+    cli_opt rows[INPUT_ROWS_MAX];
+    FILE *f;
+    if (text[0])
+        return text;
+    input_rows(&dummy, rows);
+    f = fmemopen(text, sizeof text - 1, "w");
+    if (!f)
+        return "input options: (out of memory)\n";
+    fputs("input options:\n", f);
+    cli_opt_help(f, rows, 27);
+    fputs("rules: invalid parcel geometry is rejected with its fid (not repaired); NULL\n"
+          "areas count as none; negative, NaN or infinite areas are errors.\n",
+          f);
+    fclose(f);
+    return text;
 }

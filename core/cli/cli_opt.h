@@ -10,9 +10,11 @@
  * given to a flag, an unknown option with the nearest name ("did you mean
  * --width?").  Values are "--name VALUE" or "--name=VALUE"; the last use of
  * an option wins.  The rows are built where the destinations live (each
- * command's locals), so a row is all there is to add an option; its --help
- * line stays in the command's help text (tests/cli/test_cli_options.py
- * checks that every row is in --help and every --help option is a row). */
+ * command's locals) and carry their --help entry (label and text), which
+ * cli_opt_help prints: a row is all there is to add an option.  render and
+ * build keep prose help that groups options (CLI_NOHELP rows);
+ * tests/cli/test_cli_options.py checks for every command that every row is
+ * in --help and every option --help names is a row. */
 #ifndef TRS_CLI_OPT_H
 #define TRS_CLI_OPT_H
 
@@ -50,32 +52,44 @@ struct cli_opt {
     int ival;            /* FLAG: value stored; VEC: count; INT: multiple of */
     const char *note;    /* meaning of the value, in messages ("pixels") */
     int (*parse)(const char *cmd, const cli_opt *row, const char *value);
+    const char *label;   /* --help: the left column ("-o, --output OUT.obj"; NULL: name) */
+    const char *help;    /* --help: the right column, lines split by '\n'; NULL: the row
+                            is not listed by cli_opt_help (documented in prose) */
     int given;           /* set by cli_opt_parse: argv index of the last use, 0 = not given */
 };
 
-/* Row constructors (designated initialisers; unnamed fields are zero). */
-#define CLI_FLAG(n, a, d, v) {.name = (n), .alias = (a), .type = CLI_OPT_FLAG, .dst = (d), .ival = (v)}
-#define CLI_STR(n, a, d, nt)                                                                       \
-    {.name = (n), .alias = (a), .type = CLI_OPT_STR, .dst = (d), .note = (nt)}
-#define CLI_INT(n, d, l, h, nt)                                                                    \
-    {.name = (n), .type = CLI_OPT_INT, .dst = (d), .lo = (l), .hi = (h), .note = (nt)}
-#define CLI_SIZE(n, d, l, h, nt)                                                                   \
-    {.name = (n), .type = CLI_OPT_SIZE, .dst = (d), .lo = (l), .hi = (h), .note = (nt)}
-#define CLI_NUM(n, d, l, h, fl, nt)                                                                \
-    {.name = (n), .type = CLI_OPT_NUM, .dst = (d), .lo = (l), .hi = (h), .flags = (fl), .note = (nt)}
-#define CLI_VEC(n, d, k, nt) {.name = (n), .type = CLI_OPT_VEC, .dst = (d), .ival = (k), .note = (nt)}
-#define CLI_ENUM(n, d, ch, vals)                                                                   \
-    {.name = (n), .type = CLI_OPT_ENUM, .dst = (d), .choices = (ch), .values = (vals)}
-#define CLI_CUSTOM(n, d, d2, fn, nt)                                                               \
-    {.name = (n), .type = CLI_OPT_CUSTOM, .dst = (d), .dst2 = (d2), .parse = (fn), .note = (nt)}
+/* Row constructors (designated initialisers; unnamed fields are zero).  The
+ * last argument is the row's --help entry, CLI_HELP(label, text), or
+ * CLI_NOHELP where the command's help is prose (render, build). */
+#define CLI_HELP(l, t) .label = (l), .help = (t)
+#define CLI_NOHELP .help = NULL
+#define CLI_FLAG(n, a, d, v, h) {.name = (n), .alias = (a), .type = CLI_OPT_FLAG, .dst = (d), .ival = (v), h}
+#define CLI_STR(n, a, d, nt, h)                                                                    \
+    {.name = (n), .alias = (a), .type = CLI_OPT_STR, .dst = (d), .note = (nt), h}
+#define CLI_INT(n, d, l, hi_, nt, h)                                                               \
+    {.name = (n), .type = CLI_OPT_INT, .dst = (d), .lo = (l), .hi = (hi_), .note = (nt), h}
+#define CLI_SIZE(n, d, l, hi_, nt, h)                                                              \
+    {.name = (n), .type = CLI_OPT_SIZE, .dst = (d), .lo = (l), .hi = (hi_), .note = (nt), h}
+#define CLI_NUM(n, d, l, hi_, fl, nt, h)                                                           \
+    {.name = (n), .type = CLI_OPT_NUM, .dst = (d), .lo = (l), .hi = (hi_), .flags = (fl), .note = (nt), h}
+#define CLI_VEC(n, d, k, nt, h) {.name = (n), .type = CLI_OPT_VEC, .dst = (d), .ival = (k), .note = (nt), h}
+#define CLI_ENUM(n, d, ch, vals, h)                                                                \
+    {.name = (n), .type = CLI_OPT_ENUM, .dst = (d), .choices = (ch), .values = (vals), h}
+#define CLI_CUSTOM(n, d, d2, fn, nt, h)                                                            \
+    {.name = (n), .type = CLI_OPT_CUSTOM, .dst = (d), .dst2 = (d2), .parse = (fn), .note = (nt), h}
 #define CLI_END {.name = NULL}
 
 /** Parse argv[1..argc-1] against @p opts and, when @p in is not NULL, the
- *  common input options into @p in.  "--help"/"-h" calls @p help (stdout)
- *  and returns 1.  0: parsed; 2: a usage error, printed as "terrascene CMD:
- *  ..." on stderr. */
+ *  common input options into @p in.  "--help"/"-h" calls @p help with the
+ *  command's rows (it prints to stdout) and returns 1.  0: parsed; 2: a
+ *  usage error, printed as "terrascene CMD: ..." on stderr. */
 int cli_opt_parse(const char *cmd, cli_opt *opts, cli_inputs *in, int argc, char **argv,
-                  void (*help)(void));
+                  void (*help)(const cli_opt *opts));
+
+/** Print the --help entries of @p opts (rows with a help text, in table
+ *  order): "  LABEL" padded to column @p col (two spaces when longer), then
+ *  the text, its further lines starting at column @p col. */
+void cli_opt_help(FILE *f, const cli_opt *opts, int col);
 
 /** The row named @p name of @p opts (NULL if none). */
 const cli_opt *cli_opt_find(const cli_opt *opts, const char *name);

@@ -40,8 +40,9 @@ static int usage_err(const char *msg, const char *arg)
     return 2;
 }
 
-static void build_help(void)
+static void build_help(const cli_opt *opts)
 {
+    (void)opts; /* the help is prose, its options checked by tests/cli/test_cli_options.py */
     fputs(BUILD_HELP, stdout);
     fputs(cli_input_help(), stdout);
 }
@@ -66,12 +67,12 @@ int cmd_build(int argc, char **argv)
     {
         static const int mixes[] = {TRS_MIX_DOMINANT, TRS_MIX_STRIPS};
         cli_opt opts[] = {
-            CLI_STR("--output", "-o", &out, "a scene file path (.gpkg)"),
-            CLI_CUSTOM("--scale", &uv_scale, &uv_metres, cli_opt_scale, "fit or metric[:METRES]"),
-            CLI_INT("--refine", &refine, 0, 1000, "ARAP iterations"),
-            CLI_NUM("--dem-tolerance", &dem_tol, 1e-6, 1e6, 0, "metres"),
-            CLI_ENUM("--mix", &mix, "dominant|strips", mixes),
-            CLI_FLAG("--json", NULL, &json, 1),
+            CLI_STR("--output", "-o", &out, "a scene file path (.gpkg)", CLI_NOHELP),
+            CLI_CUSTOM("--scale", &uv_scale, &uv_metres, cli_opt_scale, "fit or metric[:METRES]", CLI_NOHELP),
+            CLI_INT("--refine", &refine, 0, 1000, "ARAP iterations", CLI_NOHELP),
+            CLI_NUM("--dem-tolerance", &dem_tol, 1e-6, 1e6, 0, "metres", CLI_NOHELP),
+            CLI_ENUM("--mix", &mix, "dominant|strips", mixes, CLI_NOHELP),
+            CLI_FLAG("--json", NULL, &json, 1, CLI_NOHELP),
             CLI_END,
         };
         rc = cli_opt_parse("build", opts, &in, argc, argv, build_help);

@@ -37,6 +37,9 @@
 #include <sys/stat.h>
 
 /** Render size and samples per pixel of each panel (defaults). */
+/* a number macro as a string literal (the --help defaults) */
+#define CMP_STR_(x) #x
+#define CMP_XSTR(x) CMP_STR_(x)
 #define CMP_DEFAULT_W 960
 #define CMP_DEFAULT_H 640
 #define CMP_DEFAULT_SPP 4
@@ -1510,40 +1513,23 @@ static int write_stretch_field(cmp_run *r, const cli_inputs *in)
 
 /* ---- command line ------------------------------------------------------------------------------ */
 
-static void usage(FILE *f)
+static void compare_help(const cli_opt *opts)
 {
-    fprintf(f,
-            "usage: terrascene compare [input options] -o DIR [options]\n"
-            "       terrascene compare --synthetic ridge|cylinder|cone|three-triangles -o DIR\n\n"
-            "Flattening vs. top-down projection (ArcScene-style draping): side-by-side renders\n"
-            "(overview.png, closeup.png of the steepest parcel), per-triangle texture stretch\n"
-            "heat maps on a fixed colour scale (heatmap_*.png, heatmaps.png, tris.i32),\n"
-            "metrics.csv per parcel, summary.md, summary.json (snr_rms, l2_stretch, ...),\n"
-            "flatten.obj / projection.obj (the layout of terrascene flatten -o), snr.png.\n\n"
-            "options:\n"
-            "  -o, --output DIR        output folder (created)\n"
-            "  --synthetic NAME        a developable test surface with its exact unfolding\n"
-            "                          as the SNR reference instead of input layers\n"
-            "  --offset X,Y            synthetic: place the surface at X, Y (e.g.\n"
-            "                          400000,3600000 for UTM-scale coordinates)\n"
-            "  --texture PATH          texture image of the SNR renders (default: a built-in\n"
-            "                          procedural texture)\n"
-            "  --width N, --height N   panel size in pixels (default %d x %d)\n"
-            "  --spp N                 samples per pixel 1, 4, 9 or 16 (default %d)\n"
-            "  --refine N              flattening ARAP iterations (default: the library's)\n"
-            "  --reference-refine N    ARAP iterations of the SNR reference on real land\n"
-            "                          (default %d)\n"
-            "  --write-stretch         store each parcel's L2 stretch in the parcel layer\n"
-            "                          (all parcels or none)\n"
-            "  --stretch-field NAME    field name (default tex_stretch)\n"
-            "  --method flatten|projection  whose stretch --write-stretch stores (default\n"
-            "                          flatten)\n\n%s",
-            CMP_DEFAULT_W, CMP_DEFAULT_H, CMP_DEFAULT_SPP, CMP_REF_REFINE, cli_input_help());
-}
-
-static void compare_help(void)
-{
-    usage(stdout);
+    fputs("usage: terrascene compare [input options] -o DIR [options]\n"
+          "       terrascene compare --synthetic ridge|cylinder|cone|three-triangles -o DIR\n"
+          "\n"
+          "Flattening vs. top-down projection (ArcScene-style draping): side-by-side renders\n"
+          "(overview.png, closeup.png of the steepest parcel), per-triangle texture stretch\n"
+          "heat maps on a fixed colour scale (heatmap_*.png, heatmaps.png, tris.i32),\n"
+          "metrics.csv per parcel, summary.md, summary.json (snr_rms, l2_stretch, ...),\n"
+          "flatten.obj / projection.obj (the layout of terrascene flatten -o), snr.png.\n"
+          "\n"
+          "options:\n",
+          stdout);
+    cli_opt_help(stdout, opts, 26);
+    fputs("\n",
+          stdout);
+    fputs(cli_input_help(), stdout);
 }
 
 /* The option table and the checks that join options: 0, -1 (--help
@@ -1554,19 +1540,42 @@ static int parse_args(cmp_run *r, cli_inputs *in, int argc, char **argv)
     cmp_opts *o = &r->o;
     int rc;
     cli_opt opts[] = {
-        CLI_STR("--output", "-o", &o->outdir, "a folder"),
-        CLI_STR("--synthetic", NULL, &o->synthetic, "ridge, cylinder, cone or three-triangles"),
-        CLI_STR("--texture", NULL, &o->texture, "an image path"),
-        CLI_STR("--stretch-field", NULL, &o->field, "a field name"),
-        CLI_INT("--width", &o->width, 16, 8192, "pixels"),
-        CLI_INT("--height", &o->height, 16, 8192, "pixels"),
-        {.name = "--spp", .type = CLI_OPT_INT, .dst = &o->spp, .lo = 1, .hi = 16, .choices = "1,4,9,16",
-         .note = "samples per pixel"},
-        CLI_INT("--refine", &o->refine, 0, 10000, "ARAP iterations"),
-        CLI_INT("--reference-refine", &o->ref_refine, 1, 10000, "ARAP iterations"),
-        CLI_ENUM("--method", &o->method, "flatten|projection", methods),
-        CLI_VEC("--offset", o->offset, 2, "map units"),
-        CLI_FLAG("--write-stretch", NULL, &o->write_stretch, 1),
+        CLI_STR("--output", "-o", &o->outdir, "a folder",
+                CLI_HELP("-o, --output DIR", "output folder (created)")),
+        CLI_STR("--synthetic", NULL, &o->synthetic, "ridge, cylinder, cone or three-triangles",
+                CLI_HELP("--synthetic NAME", "a developable test surface with its exact unfolding\n"
+                                             "as the SNR reference instead of input layers")),
+        CLI_VEC("--offset", o->offset, 2, "map units",
+                CLI_HELP("--offset X,Y", "synthetic: place the surface at X, Y (e.g.\n"
+                                         "400000,3600000 for UTM-scale coordinates)")),
+        CLI_STR("--texture", NULL, &o->texture, "an image path",
+                CLI_HELP("--texture PATH", "texture image of the SNR renders (default: a built-in\n"
+                                           "procedural texture)")),
+        CLI_INT("--width", &o->width, 16, 8192, "pixels",
+                CLI_HELP("--width N, --height N", "panel size in pixels (default " CMP_XSTR(
+                                                      CMP_DEFAULT_W) " x " CMP_XSTR(CMP_DEFAULT_H) ")")),
+        CLI_INT("--height", &o->height, 16, 8192, "pixels", CLI_NOHELP),
+        {.name = "--spp",
+         .type = CLI_OPT_INT,
+         .dst = &o->spp,
+         .lo = 1,
+         .hi = 16,
+         .choices = "1,4,9,16",
+         .note = "samples per pixel",
+         CLI_HELP("--spp N", "samples per pixel 1, 4, 9 or 16 (default " CMP_XSTR(CMP_DEFAULT_SPP) ")")},
+        CLI_INT("--refine", &o->refine, 0, 10000, "ARAP iterations",
+                CLI_HELP("--refine N", "flattening ARAP iterations (default: the library's)")),
+        CLI_INT("--reference-refine", &o->ref_refine, 1, 10000, "ARAP iterations",
+                CLI_HELP("--reference-refine N", "ARAP iterations of the SNR reference on real land\n"
+                                                 "(default " CMP_XSTR(CMP_REF_REFINE) ")")),
+        CLI_FLAG("--write-stretch", NULL, &o->write_stretch, 1,
+                 CLI_HELP("--write-stretch", "store each parcel's L2 stretch in the parcel layer\n"
+                                             "(all parcels or none)")),
+        CLI_STR("--stretch-field", NULL, &o->field, "a field name",
+                CLI_HELP("--stretch-field NAME", "field name (default tex_stretch)")),
+        CLI_ENUM("--method", &o->method, "flatten|projection", methods,
+                 CLI_HELP("--method flatten|projection", "whose stretch --write-stretch stores (default\n"
+                                                         "flatten)")),
         CLI_END,
     };
     rc = cli_opt_parse(CMD, opts, in, argc, argv, compare_help);

@@ -9,51 +9,38 @@
 #include <string.h>
 #include <strings.h>
 
-static void help(FILE *f)
+static void export_help(const cli_opt *opts)
 {
-    fprintf(f,
-            "usage: terrascene export [input options] -o OUT.glb|OUT.gltf|OUT.obj|DIR/ [--web]\n"
-            "                         [--method flatten|projection] [--mappings one|both]\n"
-            "                         [--exaggeration E] [--outside include|omit]\n"
-            "                         [--scale fit|metric[:METRES]] [--refine N] [--dem-tolerance M]\n\n"
-            "Builds the scene as `render` does (selection, TIN, texture coordinates) and\n"
-            "exports it:\n"
-            "  OUT.glb    glTF 2.0 binary, texture images embedded\n"
-            "  OUT.gltf   glTF 2.0 JSON + OUT.bin + the texture images beside it\n"
-            "             (OUT_<material>.png|jpg)\n"
-            "  OUT.obj    textured Wavefront OBJ + OUT.mtl, the texture images copied beside\n"
-            "             it (OUT_<material>.png|jpg, map_Kd names them): Blender and\n"
-            "             MeshLab open it textured; 'v' in the working CRS (metres)\n"
-            "  DIR --web  a web page: DIR/index.html + DIR/scene.glb + a three.js viewer\n"
-            "             (orbit, parcel picking, the renderer's sun, a mapping toggle); it\n"
-            "             needs no network (open it through any local web server)\n\n"
-            "glTF layout: a node per parcel 'parcel_<fid>' (a primitive per connected part),\n"
-            "node 'outside' (ground texture), a material per texture image (REPEAT sampler);\n"
-            "extras per parcel (fid, vegetation, texture_id, areas, L2/Linf stretch) and on the\n"
-            "asset (crs, crs_wkt, epsg, origin, z_scale, exaggeration, axes, mappings, sun,\n"
-            "camera).  Axes x east, y up, z south; positions are float metres relative to\n"
-            "the origin: X = origin[0] + x, Y = origin[1] - z, Z = origin[2] + y / exaggeration.\n\n"
-            "options:\n"
-            "  -o, --output PATH    the output (format by its extension; a folder with --web)\n"
-            "  --web                PATH is a folder: write the web page there\n"
-            "  --method M           main texture coordinates: flatten (default) or projection\n"
-            "  --mappings one|both  glTF / web: also export the other mapping as TEXCOORD_1\n"
-            "                       (default both; the web page toggles between them)\n"
-            "  --exaggeration E     vertical exaggeration baked into the positions (default 1,\n"
-            "                       (0, 1000]; stated in the asset's extras)\n"
-            "  --outside include|omit  land outside the parcels (default include)\n"
-            "  --scale S            texture scale, as flatten: fit (default) or metric[:METRES]\n"
-            "  --refine N           ARAP iterations, as flatten (default 100)\n"
-            "  --dem-tolerance M    with a DEM: the TIN's largest vertical error (as tin)\n"
-            "  --mix dominant|strips  mixed-crop parcels as render: strips are primitives with\n"
-            "                       their crop's material (extras strip_vegetation, texture_id)\n"
-            "  --json               print a summary as JSON on stdout\n\n%s",
-            cli_input_help());
-}
-
-static void export_help(void)
-{
-    help(stdout);
+    fputs("usage: terrascene export [input options] -o OUT.glb|OUT.gltf|OUT.obj|DIR/ [--web]\n"
+          "                         [--method flatten|projection] [--mappings one|both]\n"
+          "                         [--exaggeration E] [--outside include|omit]\n"
+          "                         [--scale fit|metric[:METRES]] [--refine N] [--dem-tolerance M]\n"
+          "\n"
+          "Builds the scene as `render` does (selection, TIN, texture coordinates) and\n"
+          "exports it:\n"
+          "  OUT.glb    glTF 2.0 binary, texture images embedded\n"
+          "  OUT.gltf   glTF 2.0 JSON + OUT.bin + the texture images beside it\n"
+          "             (OUT_<material>.png|jpg)\n"
+          "  OUT.obj    textured Wavefront OBJ + OUT.mtl, the texture images copied beside\n"
+          "             it (OUT_<material>.png|jpg, map_Kd names them): Blender and\n"
+          "             MeshLab open it textured; 'v' in the working CRS (metres)\n"
+          "  DIR --web  a web page: DIR/index.html + DIR/scene.glb + a three.js viewer\n"
+          "             (orbit, parcel picking, the renderer's sun, a mapping toggle); it\n"
+          "             needs no network (open it through any local web server)\n"
+          "\n"
+          "glTF layout: a node per parcel 'parcel_<fid>' (a primitive per connected part),\n"
+          "node 'outside' (ground texture), a material per texture image (REPEAT sampler);\n"
+          "extras per parcel (fid, vegetation, texture_id, areas, L2/Linf stretch) and on the\n"
+          "asset (crs, crs_wkt, epsg, origin, z_scale, exaggeration, axes, mappings, sun,\n"
+          "camera).  Axes x east, y up, z south; positions are float metres relative to\n"
+          "the origin: X = origin[0] + x, Y = origin[1] - z, Z = origin[2] + y / exaggeration.\n"
+          "\n"
+          "options:\n",
+          stdout);
+    cli_opt_help(stdout, opts, 23);
+    fputs("\n",
+          stdout);
+    fputs(cli_input_help(), stdout);
 }
 
 int cmd_export(int argc, char **argv)
@@ -77,17 +64,33 @@ int cmd_export(int argc, char **argv)
         static const int one_both[] = {0, 1}, include_omit[] = {1, 0};
         int rc;
         cli_opt opts[] = {
-            CLI_FLAG("--web", NULL, &web, 1),
-            CLI_FLAG("--json", NULL, &json, 1),
-            CLI_STR("--output", "-o", &outp, "a .glb, .gltf or .obj path, or a folder with --web"),
-            CLI_ENUM("--method", &eo.method, "flatten|projection", methods),
-            CLI_ENUM("--mappings", &both, "one|both", one_both),
-            CLI_ENUM("--outside", &eo.outside, "include|omit", include_omit),
-            CLI_NUM("--exaggeration", &eo.exaggeration, 0, 1000, CLI_OPT_LO_OPEN, "a factor"),
-            CLI_CUSTOM("--scale", &fo.scale, &fo.metres_per_repeat, cli_opt_scale, "fit or metric[:METRES]"),
-            CLI_INT("--refine", &fo.refine, 0, 10000, "ARAP iterations"),
-            CLI_NUM("--dem-tolerance", &dem_tol, 1e-6, 1e6, 0, "metres"),
-            CLI_ENUM("--mix", &mix, "dominant|strips", mixes),
+            CLI_STR(
+                "--output", "-o", &outp, "a .glb, .gltf or .obj path, or a folder with --web",
+                CLI_HELP("-o, --output PATH", "the output (format by its extension; a folder with --web)")),
+            CLI_FLAG("--web", NULL, &web, 1, CLI_HELP("--web", "PATH is a folder: write the web page there")),
+            CLI_ENUM("--method", &eo.method, "flatten|projection", methods,
+                     CLI_HELP("--method M", "main texture coordinates: flatten (default) or projection")),
+            CLI_ENUM("--mappings", &both, "one|both", one_both,
+                     CLI_HELP("--mappings one|both",
+                              "glTF / web: also export the other mapping as TEXCOORD_1\n"
+                              "(default both; the web page toggles between them)")),
+            CLI_NUM("--exaggeration", &eo.exaggeration, 0, 1000, CLI_OPT_LO_OPEN, "a factor",
+                    CLI_HELP("--exaggeration E",
+                             "vertical exaggeration baked into the positions (default 1,\n"
+                             "(0, 1000]; stated in the asset's extras)")),
+            CLI_ENUM("--outside", &eo.outside, "include|omit", include_omit,
+                     CLI_HELP("--outside include|omit", "land outside the parcels (default include)")),
+            CLI_CUSTOM("--scale", &fo.scale, &fo.metres_per_repeat, cli_opt_scale, "fit or metric[:METRES]",
+                       CLI_HELP("--scale S", "texture scale, as flatten: fit (default) or metric[:METRES]")),
+            CLI_INT("--refine", &fo.refine, 0, 10000, "ARAP iterations",
+                    CLI_HELP("--refine N", "ARAP iterations, as flatten (default 100)")),
+            CLI_NUM("--dem-tolerance", &dem_tol, 1e-6, 1e6, 0, "metres",
+                    CLI_HELP("--dem-tolerance M", "with a DEM: the TIN's largest vertical error (as tin)")),
+            CLI_ENUM("--mix", &mix, "dominant|strips", mixes,
+                     CLI_HELP("--mix dominant|strips",
+                              "mixed-crop parcels as render: strips are primitives with\n"
+                              "their crop's material (extras strip_vegetation, texture_id)")),
+            CLI_FLAG("--json", NULL, &json, 1, CLI_HELP("--json", "print a summary as JSON on stdout")),
             CLI_END,
         };
         rc = cli_opt_parse("export", opts, &in, argc, argv, export_help);

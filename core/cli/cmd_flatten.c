@@ -12,49 +12,6 @@
 #include <string.h>
 #include <strings.h>
 
-static void help(FILE *f)
-{
-    fprintf(f,
-            "usage: terrascene flatten [input options] --method flatten|projection\n"
-            "                          --scale fit|metric[:METRES] [--refine N]\n"
-            "                          [-o OUT.obj] [--metrics OUT.json]\n\n"
-            "Per-parcel texture coordinates.  flatten: fast-marching geodesic distances\n"
-            "on each parcel surface, classical (or landmark) MDS to the plane, never\n"
-            "mirrored, then local/global ARAP iterations from the MDS map or the\n"
-            "projection (the lower ARAP energy) until converged, bounded by the projection\n"
-            "(never worse in L2 or Linf stretch where it is a valid map), rotated so that\n"
-            "map north points to texture +v; projection: u, v from x, y (top-down draping).\n\n"
-            "options:\n"
-            "  --method M           flatten (default) or projection\n"
-            "  --scale S            fit (default): each parcel surface fills [0,1]^2, aspect\n"
-            "                       kept; metric[:METRES]: one texture repeat per METRES of\n"
-            "                       ground (default 25)\n"
-            "  --refine N           most ARAP iterations (default 100; 0 = plain MDS); the\n"
-            "                       refinement stops earlier when an iteration lowers the\n"
-            "                       ARAP energy by less than 1e-4 of itself (converged)\n"
-            "  --azimuth DEG        texture +v points to this ground bearing (degrees\n"
-            "                       clockwise from north) on every parcel (default 0: north)\n"
-            "  --azimuth-field NAME per-parcel bearing from a numeric field of the parcel\n"
-            "                       layer (NULL: --azimuth or north)\n"
-            "  --mix dominant|strips  TIN: a parcel with several vegetation types gets\n"
-            "                       strips of each type (as tin; default dominant)\n"
-            "  --landmarks K        force landmark MDS with K landmarks (default: automatic\n"
-            "                       by the memory budget)\n"
-            "  -o, --output OUT.obj textured OBJ: 'v' in the working CRS (metres), 'vt' with\n"
-            "                       v up, one group per parcel surface 'g parcel_<fid>' (the\n"
-            "                       k-th part of a multi-part parcel 'g parcel_<fid>_<k>',\n"
-            "                       k from 1), faces 'f v/vt'; only parcels; OUT.mtl beside it\n"
-            "                       with one material per texture image (--textures), else\n"
-            "                       one grey material\n"
-            "  --metrics OUT.json   per-parcel distortion (Sander L2/Linf stretch, angle and\n"
-            "                       area distortion, flipped and mirrored triangles) and totals;\n"
-            "                       flatten: per parcel surface ('parts') the ARAP iterations,\n"
-            "                       final and starting energy, converged, start (mds or\n"
-            "                       projection) and guard (none, blend, projection, off)\n"
-            "  --json               print the totals as JSON on stdout\n\n%s",
-            cli_input_help());
-}
-
 static void json_distortion(FILE *f, const trs_distortion *d)
 {
     fputs("\"triangles\": ", f);
@@ -93,9 +50,25 @@ static int write_obj(trs_ctx *ctx, trs_scene *scene, const char *outp, int metho
     return 0;
 }
 
-static void flatten_help(void)
+static void flatten_help(const cli_opt *opts)
 {
-    help(stdout);
+    fputs("usage: terrascene flatten [input options] --method flatten|projection\n"
+          "                          --scale fit|metric[:METRES] [--refine N]\n"
+          "                          [-o OUT.obj] [--metrics OUT.json]\n"
+          "\n"
+          "Per-parcel texture coordinates.  flatten: fast-marching geodesic distances\n"
+          "on each parcel surface, classical (or landmark) MDS to the plane, never\n"
+          "mirrored, then local/global ARAP iterations from the MDS map or the\n"
+          "projection (the lower ARAP energy) until converged, bounded by the projection\n"
+          "(never worse in L2 or Linf stretch where it is a valid map), rotated so that\n"
+          "map north points to texture +v; projection: u, v from x, y (top-down draping).\n"
+          "\n"
+          "options:\n",
+          stdout);
+    cli_opt_help(stdout, opts, 23);
+    fputs("\n",
+          stdout);
+    fputs(cli_input_help(), stdout);
 }
 
 /* What the command line asks for. */
@@ -115,16 +88,45 @@ static int flatten_parse(flatten_args *fa, int argc, char **argv)
     static const int mixes[] = {TRS_MIX_DOMINANT, TRS_MIX_STRIPS};
     int rc;
     cli_opt opts[] = {
-        CLI_STR("--output", "-o", &fa->outp, "an .obj path"),
-        CLI_STR("--metrics", NULL, &fa->metp, "a .json path"),
-        CLI_ENUM("--method", &fa->fo.method, "flatten|projection", methods),
-        CLI_CUSTOM("--scale", &fa->fo.scale, &fa->fo.metres_per_repeat, cli_opt_scale, "fit or metric[:METRES]"),
-        CLI_INT("--refine", &fa->fo.refine, 0, 10000, "ARAP iterations"),
-        CLI_SIZE("--landmarks", &fa->fo.landmarks, 0, 100000000, "landmark count, 0 = automatic"),
-        CLI_ENUM("--mix", &fa->to.mix, "dominant|strips", mixes),
-        CLI_STR("--azimuth-field", NULL, &fa->azfield, "a numeric field name"),
-        CLI_NUM("--azimuth", &fa->az_all, -HUGE_VAL, HUGE_VAL, 0, "degrees clockwise from north"),
-        CLI_FLAG("--json", NULL, &fa->json, 1),
+        CLI_ENUM("--method", &fa->fo.method, "flatten|projection", methods,
+                 CLI_HELP("--method M", "flatten (default) or projection")),
+        CLI_CUSTOM("--scale", &fa->fo.scale, &fa->fo.metres_per_repeat, cli_opt_scale,
+                   "fit or metric[:METRES]",
+                   CLI_HELP("--scale S", "fit (default): each parcel surface fills [0,1]^2, aspect\n"
+                                         "kept; metric[:METRES]: one texture repeat per METRES of\n"
+                                         "ground (default 25)")),
+        CLI_INT("--refine", &fa->fo.refine, 0, 10000, "ARAP iterations",
+                CLI_HELP("--refine N", "most ARAP iterations (default 100; 0 = plain MDS); the\n"
+                                       "refinement stops earlier when an iteration lowers the\n"
+                                       "ARAP energy by less than 1e-4 of itself (converged)")),
+        CLI_NUM("--azimuth", &fa->az_all, -HUGE_VAL, HUGE_VAL, 0, "degrees clockwise from north",
+                CLI_HELP("--azimuth DEG", "texture +v points to this ground bearing (degrees\n"
+                                          "clockwise from north) on every parcel (default 0: north)")),
+        CLI_STR("--azimuth-field", NULL, &fa->azfield, "a numeric field name",
+                CLI_HELP("--azimuth-field NAME", "per-parcel bearing from a numeric field of the parcel\n"
+                                                 "layer (NULL: --azimuth or north)")),
+        CLI_ENUM("--mix", &fa->to.mix, "dominant|strips", mixes,
+                 CLI_HELP("--mix dominant|strips", "TIN: a parcel with several vegetation types gets\n"
+                                                   "strips of each type (as tin; default dominant)")),
+        CLI_SIZE("--landmarks", &fa->fo.landmarks, 0, 100000000, "landmark count, 0 = automatic",
+                 CLI_HELP("--landmarks K", "force landmark MDS with K landmarks (default: automatic\n"
+                                           "by the memory budget)")),
+        CLI_STR("--output", "-o", &fa->outp, "an .obj path",
+                CLI_HELP("-o, --output OUT.obj",
+                         "textured OBJ: 'v' in the working CRS (metres), 'vt' with\n"
+                         "v up, one group per parcel surface 'g parcel_<fid>' (the\n"
+                         "k-th part of a multi-part parcel 'g parcel_<fid>_<k>',\n"
+                         "k from 1), faces 'f v/vt'; only parcels; OUT.mtl beside it\n"
+                         "with one material per texture image (--textures), else\n"
+                         "one grey material")),
+        CLI_STR("--metrics", NULL, &fa->metp, "a .json path",
+                CLI_HELP("--metrics OUT.json",
+                         "per-parcel distortion (Sander L2/Linf stretch, angle and\n"
+                         "area distortion, flipped and mirrored triangles) and totals;\n"
+                         "flatten: per parcel surface ('parts') the ARAP iterations,\n"
+                         "final and starting energy, converged, start (mds or\n"
+                         "projection) and guard (none, blend, projection, off)")),
+        CLI_FLAG("--json", NULL, &fa->json, 1, CLI_HELP("--json", "print the totals as JSON on stdout")),
         CLI_END,
     };
     memset(fa, 0, sizeof *fa);

@@ -9,34 +9,22 @@
 #include <stdlib.h>
 #include <string.h>
 
-static const char help[] =
-    "usage: terrascene geodesic --mesh MESH.obj --source I [--subdivide K] [--threads N]\n"
-    "                           [--solver point|planar]\n"
-    "\n"
-    "Geodesic (along the surface) distance from vertex I (0-based, OBJ order) to\n"
-    "every vertex of a triangle mesh, by fast marching (Kimmel-Sethian, with\n"
-    "obtuse triangles split by unfolding).  Prints exactly one number per line,\n"
-    "one line per vertex, in the file's vertex order (metres, or the OBJ's\n"
-    "units); 'inf' for vertices not connected to the source.  Polygons are\n"
-    "fan-triangulated; vt, vn, groups and materials are ignored.\n"
-    "\n"
-    "  --mesh PATH     Wavefront OBJ file (v and f lines are used)\n"
-    "  --source I      source vertex index, 0-based (negative: from the end, -1 = last)\n"
-    "  --subdivide K   run on the mesh with every triangle split linearly K x K (the\n"
-    "                  same polyhedral surface; distances are read at the input\n"
-    "                  vertices): fast marching then converges to the exact\n"
-    "                  polyhedral geodesics (steep terrain test: mean error 0.32%\n"
-    "                  at K = 1, 0.09% at K = 3).  Default 3 (2 above 200,000\n"
-    "                  vertices, 1 above 2,000,000); 1 = the plain input mesh, as\n"
-    "                  the flattening stage uses it\n"
-    "  --threads N     worker threads for building the mesh\n"
-    "  --solver S      local update: 'point' (default; circular front from a virtual\n"
-    "                  point source) or 'planar' (Kimmel-Sethian planar front)\n"
-    "  -h, --help      this help\n";
-
-static void geodesic_help(void)
+static void geodesic_help(const cli_opt *opts)
 {
-    fputs(help, stdout);
+    fputs("usage: terrascene geodesic --mesh MESH.obj --source I [--subdivide K] [--threads N]\n"
+          "                           [--solver point|planar]\n"
+          "\n"
+          "Geodesic (along the surface) distance from vertex I (0-based, OBJ order) to\n"
+          "every vertex of a triangle mesh, by fast marching (Kimmel-Sethian, with\n"
+          "obtuse triangles split by unfolding).  Prints exactly one number per line,\n"
+          "one line per vertex, in the file's vertex order (metres, or the OBJ's\n"
+          "units); 'inf' for vertices not connected to the source.  Polygons are\n"
+          "fan-triangulated; vt, vn, groups and materials are ignored.\n"
+          "\n",
+          stdout);
+    cli_opt_help(stdout, opts, 18);
+    fputs("  -h, --help      this help\n",
+          stdout);
 }
 
 int cmd_geodesic(int argc, char **argv)
@@ -54,11 +42,25 @@ int cmd_geodesic(int argc, char **argv)
     {
         static const int solvers[] = {TRS_GEODESIC_POINT, TRS_GEODESIC_PLANAR};
         cli_opt opts[] = {
-            CLI_STR("--mesh", NULL, &mesh, "an OBJ path"),
-            CLI_INT("--source", &src, -2147483647.0 - 1.0, 2147483647.0, "vertex index, negative: from the end"),
-            CLI_INT("--threads", &threads, 0, 1024, "worker threads, 0 = all cores"),
-            CLI_ENUM("--solver", &solver, "point|planar", solvers),
-            CLI_INT("--subdivide", &sub, 1, 16, "K x K split of every triangle"),
+            CLI_STR("--mesh", NULL, &mesh, "an OBJ path",
+                    CLI_HELP("--mesh PATH", "Wavefront OBJ file (v and f lines are used)")),
+            CLI_INT(
+                "--source", &src, -2147483647.0 - 1.0, 2147483647.0, "vertex index, negative: from the end",
+                CLI_HELP("--source I", "source vertex index, 0-based (negative: from the end, -1 = last)")),
+            CLI_INT("--subdivide", &sub, 1, 16, "K x K split of every triangle",
+                    CLI_HELP("--subdivide K",
+                             "run on the mesh with every triangle split linearly K x K (the\n"
+                             "same polyhedral surface; distances are read at the input\n"
+                             "vertices): fast marching then converges to the exact\n"
+                             "polyhedral geodesics (steep terrain test: mean error 0.32%\n"
+                             "at K = 1, 0.09% at K = 3).  Default 3 (2 above 200,000\n"
+                             "vertices, 1 above 2,000,000); 1 = the plain input mesh, as\n"
+                             "the flattening stage uses it")),
+            CLI_INT("--threads", &threads, 0, 1024, "worker threads, 0 = all cores",
+                    CLI_HELP("--threads N", "worker threads for building the mesh")),
+            CLI_ENUM("--solver", &solver, "point|planar", solvers,
+                     CLI_HELP("--solver S", "local update: 'point' (default; circular front from a virtual\n"
+                                            "point source) or 'planar' (Kimmel-Sethian planar front)")),
             CLI_END,
         };
         rc = cli_opt_parse("geodesic", opts, NULL, argc, argv, geodesic_help);

@@ -22,22 +22,17 @@
 #include <stdlib.h>
 #include <string.h>
 
-static void help(FILE *f)
+static void info_help(const cli_opt *opts)
 {
-    fprintf(f, "usage: terrascene info --parcels PATH[:LAYER] [--elevation ...] [--textures ...] "
-               "[--json]\n\n"
-               "Read the inputs, bring them into the working CRS and summarise them.\n\n"
-               "  --json                   one JSON object on stdout: parcels, parts, points,\n"
-               "                           textures (rows of the table), crs, extent,\n"
-               "                           origin, vegetation_fields, z_scale, crs_choice\n"
-               "                           (parcels|utm|option), crs_reason, crs_scale_factor,\n"
-               "                           parcels_crs_scale_factor, centre_lonlat\n\n%s",
-            cli_input_help());
-}
-
-static void info_help(void)
-{
-    help(stdout);
+    fputs("usage: terrascene info --parcels PATH[:LAYER] [--elevation ...] [--textures ...] [--json]\n"
+          "\n"
+          "Read the inputs, bring them into the working CRS and summarise them.\n"
+          "\n",
+          stdout);
+    cli_opt_help(stdout, opts, 27);
+    fputs("\n",
+          stdout);
+    fputs(cli_input_help(), stdout);
 }
 
 int cmd_info(int argc, char **argv)
@@ -55,7 +50,12 @@ int cmd_info(int argc, char **argv)
     cli_inputs_init(&in);
     {
         cli_opt opts[] = {
-            CLI_FLAG("--json", NULL, &json, 1),
+            CLI_FLAG("--json", NULL, &json, 1,
+                     CLI_HELP("--json", "one JSON object on stdout: parcels, parts, points,\n"
+                                        "textures (rows of the table), crs, extent,\n"
+                                        "origin, vegetation_fields, z_scale, crs_choice\n"
+                                        "(parcels|utm|option), crs_reason, crs_scale_factor,\n"
+                                        "parcels_crs_scale_factor, centre_lonlat")),
             CLI_END,
         };
         rc = cli_opt_parse("info", opts, &in, argc, argv, info_help);

@@ -19,28 +19,20 @@
 #include <stdlib.h>
 #include <string.h>
 
-static void help(FILE *f)
+static void select_help(const cli_opt *opts)
 {
-    fprintf(f,
-            "usage: terrascene select --parcels PATH[:LAYER] --textures PATH [--write] [--json]\n\n"
-            "Pick each parcel's texture: the vegetation field with the largest area; ties go\n"
-            "to the field whose texture row comes first in the table; parcels whose areas are\n"
-            "all zero or NULL get the --unused-type texture.  A vegetation field without a\n"
-            "texture row, or an unreadable image, is an error listing every missing item.\n\n"
-            "  --write                  store the absolute image path in the parcels'\n"
-            "                           --texture-field (default Texture_image; Texture_im in\n"
-            "                           Shapefiles), all parcels or none\n"
-            "  --json                   one JSON object on stdout:\n"
-            "                           {\"parcels\": [{\"fid\", \"vegetation\", \"texture\",\n"
-            "                           \"texture_id\"}...], \"written\"} and, with --write,\n"
-            "                           \"field\" and \"write_method\"\n"
-            "  --no-check-images        do not read the images (only the table)\n\n%s",
-            cli_input_help());
-}
-
-static void select_help(void)
-{
-    help(stdout);
+    fputs("usage: terrascene select --parcels PATH[:LAYER] --textures PATH [--write] [--json]\n"
+          "\n"
+          "Pick each parcel's texture: the vegetation field with the largest area; ties go\n"
+          "to the field whose texture row comes first in the table; parcels whose areas are\n"
+          "all zero or NULL get the --unused-type texture.  A vegetation field without a\n"
+          "texture row, or an unreadable image, is an error listing every missing item.\n"
+          "\n",
+          stdout);
+    cli_opt_help(stdout, opts, 27);
+    fputs("\n",
+          stdout);
+    fputs(cli_input_help(), stdout);
 }
 
 int cmd_select(int argc, char **argv)
@@ -60,9 +52,17 @@ int cmd_select(int argc, char **argv)
     cli_inputs_init(&in);
     {
         cli_opt opts[] = {
-            CLI_FLAG("--json", NULL, &json, 1),
-            CLI_FLAG("--write", NULL, &write, 1),
-            CLI_FLAG("--no-check-images", NULL, &check_images, 0),
+            CLI_FLAG("--write", NULL, &write, 1,
+                     CLI_HELP("--write", "store the absolute image path in the parcels'\n"
+                                         "--texture-field (default Texture_image; Texture_im in\n"
+                                         "Shapefiles), all parcels or none")),
+            CLI_FLAG("--json", NULL, &json, 1,
+                     CLI_HELP("--json", "one JSON object on stdout:\n"
+                                        "{\"parcels\": [{\"fid\", \"vegetation\", \"texture\",\n"
+                                        "\"texture_id\"}...], \"written\"} and, with --write,\n"
+                                        "\"field\" and \"write_method\"")),
+            CLI_FLAG("--no-check-images", NULL, &check_images, 0,
+                     CLI_HELP("--no-check-images", "do not read the images (only the table)")),
             CLI_END,
         };
         rc = cli_opt_parse("select", opts, &in, argc, argv, select_help);

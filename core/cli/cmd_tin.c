@@ -12,53 +12,38 @@
 #include <string.h>
 #include <strings.h>
 
-static void help(FILE *f)
+static void tin_help(const cli_opt *opts)
 {
-    fprintf(f,
-            "usage: terrascene tin --parcels PATH[:LAYER] --elevation PATH[:LAYER]\n"
-            "                      [--textures PATH] -o OUT.gpkg|OUT.obj [tin options]\n\n"
-            "Build the constrained Delaunay TIN of the elevation with every parcel boundary\n"
-            "as edges, each triangle tagged with its parcel (or \"outside\"), and write it in\n"
-            "the working CRS:\n"
-            "  .gpkg  layer 'tin', one Polygon Z feature per triangle, fields parcel_fid\n"
-            "         (Integer64, NULL outside parcels), texture (the parcel's image path,\n"
-            "         its strip's with --mix strips, the --unused-type texture outside; NULL\n"
-            "         without --textures) and vegetation (the strip's or parcel's type; NULL\n"
-            "         outside or without --textures)\n"
-            "  .obj   'v x y z' once per vertex (shared by adjacent parcels), groups\n"
-            "         'g parcel_<fid>' and 'g outside', faces 'f a b c' counter-clockwise\n"
-            "         seen from above\n\n"
-            "tin options:\n"
-            "  -o, --output PATH        output file (.gpkg or .obj), required\n"
-            "  --snap M                 snap tolerance for nearly coincident parcel\n"
-            "                           vertices/boundaries, metres (default 0.01)\n"
-            "  --max-edge M             refine: longest edge, metres (default 0 = off)\n"
-            "  --min-angle DEG          refine: smallest angle, degrees, <= 30 (default 0)\n"
-            "  --use-parcel-z           parcel vertices that carry Z are elevation points\n"
-            "  --dem-tolerance M        with a DEM: largest vertical error of the TIN at any\n"
-            "                           DEM cell centre inside the parcels, metres\n"
-            "                           (default 0.5); the DEM is triangulated adaptively\n"
-            "  --mix dominant|strips    a parcel with several vegetation types: its dominant\n"
-            "                           type's texture (default), or strips along its\n"
-            "                           crop-row bearing (the long side of its minimum-area\n"
-            "                           rectangle), one per type, areas proportional to\n"
-            "                           the types' areas, in texture-table order\n"
-            "  --json                   print a JSON summary on stdout\n\n"
-            "rules: duplicate elevation points (same x, y) become one vertex with the mean\n"
-            "Z; parcel vertices get Z by linear interpolation in the points' triangulation\n"
-            "(for a DEM: the triangulation of its adaptively chosen cells, the DEM read in\n"
-            "its own CRS, nodata never a height; or the input TIN's triangles); where the\n"
-            "data stop being dense (points) or have none (DEM nodata, beyond the data) Z is\n"
-            "extrapolated smoothly (trend plane + harmonic fill; warned with each parcel's\n"
-            "extrapolated area);\n"
-            "overlapping parcels: the overlap goes to the parcel that comes first (warned\n"
-            "with fid pairs); gaps and slivers between parcels are \"outside\".\n\n%s",
-            cli_input_help());
-}
-
-static void tin_help(void)
-{
-    help(stdout);
+    fputs("usage: terrascene tin --parcels PATH[:LAYER] --elevation PATH[:LAYER]\n"
+          "                      [--textures PATH] -o OUT.gpkg|OUT.obj [tin options]\n"
+          "\n"
+          "Build the constrained Delaunay TIN of the elevation with every parcel boundary\n"
+          "as edges, each triangle tagged with its parcel (or \"outside\"), and write it in\n"
+          "the working CRS:\n"
+          "  .gpkg  layer 'tin', one Polygon Z feature per triangle, fields parcel_fid\n"
+          "         (Integer64, NULL outside parcels), texture (the parcel's image path,\n"
+          "         its strip's with --mix strips, the --unused-type texture outside; NULL\n"
+          "         without --textures) and vegetation (the strip's or parcel's type; NULL\n"
+          "         outside or without --textures)\n"
+          "  .obj   'v x y z' once per vertex (shared by adjacent parcels), groups\n"
+          "         'g parcel_<fid>' and 'g outside', faces 'f a b c' counter-clockwise\n"
+          "         seen from above\n"
+          "\n"
+          "tin options:\n",
+          stdout);
+    cli_opt_help(stdout, opts, 27);
+    fputs("\n"
+          "rules: duplicate elevation points (same x, y) become one vertex with the mean\n"
+          "Z; parcel vertices get Z by linear interpolation in the points' triangulation\n"
+          "(for a DEM: the triangulation of its adaptively chosen cells, the DEM read in\n"
+          "its own CRS, nodata never a height; or the input TIN's triangles); where the\n"
+          "data stop being dense (points) or have none (DEM nodata, beyond the data) Z is\n"
+          "extrapolated smoothly (trend plane + harmonic fill; warned with each parcel's\n"
+          "extrapolated area);\n"
+          "overlapping parcels: the overlap goes to the parcel that comes first (warned\n"
+          "with fid pairs); gaps and slivers between parcels are \"outside\".\n\n",
+          stdout);
+    fputs(cli_input_help(), stdout);
 }
 
 int cmd_tin(int argc, char **argv)
@@ -77,14 +62,29 @@ int cmd_tin(int argc, char **argv)
     {
         static const int mixes[] = {TRS_MIX_DOMINANT, TRS_MIX_STRIPS};
         cli_opt opts[] = {
-            CLI_STR("--output", "-o", &outp, "a .gpkg or .obj path"),
-            CLI_NUM("--snap", &to.snap_tolerance, 0, 1e6, 0, "metres"),
-            CLI_NUM("--max-edge", &to.max_edge, 0, 1e9, 0, "metres, 0 = off"),
-            CLI_NUM("--min-angle", &to.min_angle, 0, 30, 0, "degrees, 0 = off"),
-            CLI_NUM("--dem-tolerance", &to.dem_tolerance, 1e-6, 1e6, 0, "metres"),
-            CLI_ENUM("--mix", &to.mix, "dominant|strips", mixes),
-            CLI_FLAG("--use-parcel-z", NULL, &to.use_parcel_z, 1),
-            CLI_FLAG("--json", NULL, &json, 1),
+            CLI_STR("--output", "-o", &outp, "a .gpkg or .obj path",
+                    CLI_HELP("-o, --output PATH", "output file (.gpkg or .obj), required")),
+            CLI_NUM("--snap", &to.snap_tolerance, 0, 1e6, 0, "metres",
+                    CLI_HELP("--snap M", "snap tolerance for nearly coincident parcel\n"
+                                         "vertices/boundaries, metres (default 0.01)")),
+            CLI_NUM("--max-edge", &to.max_edge, 0, 1e9, 0, "metres, 0 = off",
+                    CLI_HELP("--max-edge M", "refine: longest edge, metres (default 0 = off)")),
+            CLI_NUM("--min-angle", &to.min_angle, 0, 30, 0, "degrees, 0 = off",
+                    CLI_HELP("--min-angle DEG", "refine: smallest angle, degrees, <= 30 (default 0)")),
+            CLI_FLAG("--use-parcel-z", NULL, &to.use_parcel_z, 1,
+                     CLI_HELP("--use-parcel-z", "parcel vertices that carry Z are elevation points")),
+            CLI_NUM("--dem-tolerance", &to.dem_tolerance, 1e-6, 1e6, 0, "metres",
+                    CLI_HELP("--dem-tolerance M", "with a DEM: largest vertical error of the TIN at any\n"
+                                                  "DEM cell centre inside the parcels, metres\n"
+                                                  "(default 0.5); the DEM is triangulated adaptively")),
+            CLI_ENUM("--mix", &to.mix, "dominant|strips", mixes,
+                     CLI_HELP("--mix dominant|strips",
+                              "a parcel with several vegetation types: its dominant\n"
+                              "type's texture (default), or strips along its\n"
+                              "crop-row bearing (the long side of its minimum-area\n"
+                              "rectangle), one per type, areas proportional to\n"
+                              "the types' areas, in texture-table order")),
+            CLI_FLAG("--json", NULL, &json, 1, CLI_HELP("--json", "print a JSON summary on stdout")),
             CLI_END,
         };
         rc = cli_opt_parse("tin", opts, &in, argc, argv, tin_help);

@@ -1,5 +1,7 @@
 """The CLI's option table (core/cli/cli_opt.c) against each command's --help.
 
+- the option lists of --help are printed from the table's rows (render and
+  build: prose), so:
 - every option a command's --help names is accepted by that command (the
   parser does not call it unknown), and every row of the command's option
   table (read from its source, core/cli/cmd_<name>.c, plus the common input
@@ -29,9 +31,9 @@ INPUTS = ["--parcels", HILLA / "parcels.gpkg", "--elevation", HILLA / "elevation
           "--textures", HILLA / "textures.csv"]
 COMMANDS = ["info", "select", "tin", "flatten", "geodesic", "build", "render", "compare", "export"]
 HELP_OPT = re.compile(r"(?<![\w\-/])(--[a-z][a-z0-9\-]*|-[a-z])\b")
-ROW = re.compile(r'CLI_(?:STR|FLAG)\("(--[a-z0-9-]+)",\s*(?:"(-[a-z])"|NULL)'
-                 r'|CLI_(?:INT|SIZE|NUM|VEC|ENUM|CUSTOM)\("(--[a-z0-9-]+)"'
-                 r'|\.name = "(--[a-z0-9-]+)"')
+ROW = re.compile(r'CLI_(?:STR|FLAG)\(\s*"(--[a-z0-9-]+)",\s*(?:"(-[a-z])"|NULL)'
+                 r'|CLI_(?:INT|SIZE|NUM|VEC|ENUM|CUSTOM)\(\s*"(--[a-z0-9-]+)"'
+                 r'|\.name\s*=\s*"(--[a-z0-9-]+)"')
 
 
 def run(*args, cwd=None):
