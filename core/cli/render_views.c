@@ -115,45 +115,54 @@ static int vec3(const char *s, double *out)
     return *s ? -1 : 0;
 }
 
-int rv_read_csv(const char *path, const trs_view *base, rv_view **out, size_t *n)
+/* The whole file (at most RV_MAX_FILE bytes, text) into *buf (malloc'd,
+ * NUL-terminated); *start past a UTF-8 byte order mark.  0, 2 (cannot read
+ * it: a usage error) or -1, after a message. */
+static int read_views_file(const char *path, char **buf, char **start)
 {
     FILE *f = fopen(path, "rb");
-    char *buf = NULL, *p, *cells[RV_MAX_COLS];
-    int colkind[RV_MAX_COLS], ncol, k, rc = -1, have_name = 0;
-    size_t len, line = 1, cap = 0, nv = 0;
-    rv_view *v = NULL;
-    *out = NULL;
-    *n = 0;
+    size_t len;
+    *buf = NULL;
     if (!f) {
         fprintf(stderr, "terrascene render: --views %s: cannot read it: %s\n", path, strerror(errno));
         return 2;
     }
-    buf = malloc(RV_MAX_FILE + 1);
-    if (!buf) {
+    *buf = malloc(RV_MAX_FILE + 1);
+    if (!*buf) {
         fclose(f);
         fprintf(stderr, "terrascene render: out of memory\n");
         return -1;
     }
-    len = fread(buf, 1, RV_MAX_FILE + 1, f);
+    len = fread(*buf, 1, RV_MAX_FILE + 1, f);
     fclose(f);
     if (len > RV_MAX_FILE) {
         fprintf(stderr, "terrascene render: --views %s is larger than %u bytes\n", path, RV_MAX_FILE);
-        goto done;
+        return -1;
     }
-    buf[len] = '\0';
-    if (memchr(buf, '\0', len)) {
+    (*buf)[len] = '\0';
+    if (memchr(*buf, '\0', len)) {
         fprintf(stderr, "terrascene render: --views %s is not a text (CSV) file\n", path);
-        goto done;
+        return -1;
     }
-    p = buf;
-    if (len >= 3 && (unsigned char)p[0] == 0xEF && (unsigned char)p[1] == 0xBB && (unsigned char)p[2] == 0xBF)
-        p += 3; /* UTF-8 byte order mark */
-    ncol = csv_record(&p, cells, &line);
-    if (ncol <= 0) {
+    *start = *buf;
+    if (len >= 3 && (unsigned char)(*buf)[0] == 0xEF && (unsigned char)(*buf)[1] == 0xBB &&
+        (unsigned char)(*buf)[2] == 0xBF)
+        *start += 3; /* UTF-8 byte order mark */
+    return 0;
+}
+
+/* The header row: each column's index in RV_COLS into colkind, their count
+ * into *ncol.  0, or -1 after a message. */
+static int read_header(const char *path, char **p, size_t *line, int *colkind, int *ncol)
+{
+    char *cells[RV_MAX_COLS];
+    int k, have_name = 0;
+    *ncol = csv_record(p, cells, line);
+    if (*ncol <= 0) {
         rv_err(path, 1, NULL, "a header row naming the columns is needed (name,azimuth,tilt,...)%s", NULL);
-        goto done;
+        return -1;
     }
-    for (k = 0; k < ncol; k++) {
+    for (k = 0; k < *ncol; k++) {
         const char *c = trim(cells[k]);
         int j, m;
         colkind[k] = -1;
@@ -165,19 +174,139 @@ int rv_read_csv(const char *path, const trs_view *base, rv_view **out, size_t *n
         }
         if (colkind[k] < 0) {
             rv_err(path, 1, c, "unknown column '%s' (known: name, azimuth, tilt, distance, vfov, zoom, target, pos, look, up, ortho)", c);
-            goto done;
+            return -1;
         }
         for (j = 0; j < k; j++)
             if (colkind[j] == colkind[k]) {
                 rv_err(path, 1, c, "column '%s' is given twice", c);
-                goto done;
+                return -1;
             }
         have_name |= colkind[k] == 0;
     }
     if (!have_name) {
         rv_err(path, 1, NULL, "the header has no 'name' column (it names each view's output files)%s", NULL);
-        goto done;
+        return -1;
     }
+    return 0;
+}
+
+/* One non-empty cell @p c of column kind @p kind into the view @p r (pos
+ * and look noted in *has_pos / *has_look).  0, or -1 after a message. */
+static int read_cell(const char *path, size_t rline, int kind, const char *c, rv_view *r, int *has_pos,
+                     int *has_look)
+{
+    const char *col = RV_COLS[kind];
+    double x, xyz[3];
+    size_t j;
+    switch (kind) {
+    case 0:
+        if (strlen(c) > RV_MAX_NAME) {
+            rv_err(path, rline, col, "name '%s' is longer than 63 characters", c);
+            return -1;
+        }
+        for (j = 0; c[j]; j++)
+            if (!isalnum((unsigned char)c[j]) && c[j] != '_' && c[j] != '-' && c[j] != '.') {
+                rv_err(path, rline, col,
+                       "name '%s' may hold only letters, digits, '_', '-' and '.' (it goes into file names)", c);
+                return -1;
+            }
+        strcpy(r->name, c);
+        return 0;
+    case 1: case 2: case 3: case 4: case 5:
+        if (num(c, &x)) {
+            rv_err(path, rline, col, "'%s' is not a number", c);
+            return -1;
+        }
+        if (kind == 1) {
+            r->view.azimuth = x;
+        } else if (kind == 2) {
+            if (!(x >= 0 && x < 180)) {
+                rv_err(path, rline, col, "tilt '%s' must be in [0, 180) degrees", c);
+                return -1;
+            }
+            r->view.tilt = x;
+        } else if (kind == 3) {
+            if (!(x > 0)) {
+                rv_err(path, rline, col, "distance '%s' must be > 0 metres", c);
+                return -1;
+            }
+            r->view.distance = x;
+        } else if (kind == 4) {
+            if (!(x > 0 && x < 180)) {
+                rv_err(path, rline, col, "vfov '%s' must be in (0, 180) degrees", c);
+                return -1;
+            }
+            r->view.vfov = x;
+        } else {
+            if (!(x > 0)) {
+                rv_err(path, rline, col, "zoom '%s' must be > 0", c);
+                return -1;
+            }
+            r->view.zoom = x;
+        }
+        return 0;
+    case 6: case 7: case 8: case 9:
+        if (vec3(c, xyz)) {
+            rv_err(path, rline, col, "'%s' is not three numbers x,y,z", c);
+            return -1;
+        }
+        memcpy(kind == 6 ? r->view.target : kind == 7 ? r->view.pos : kind == 8 ? r->view.look : r->view.up, xyz,
+               sizeof xyz);
+        *has_pos |= kind == 7;
+        *has_look |= kind == 8;
+        return 0;
+    case 10:
+        if (strcmp(c, "0") && strcmp(c, "1")) {
+            rv_err(path, rline, col, "ortho '%s' must be 0 or 1", c);
+            return -1;
+        }
+        r->view.ortho = c[0] == '1';
+        return 0;
+    default:
+        return 0;
+    }
+}
+
+/* The checks of a whole row @p r against the @p nv views before it.  0, or
+ * -1 after a message. */
+static int check_row(const char *path, size_t rline, const rv_view *v, size_t nv, rv_view *r, int has_pos,
+                     int has_look)
+{
+    size_t j;
+    if (!r->name[0]) {
+        rv_err(path, rline, "name", "every view needs a name%s", NULL);
+        return -1;
+    }
+    for (j = 0; j < nv; j++)
+        if (!strcmp(v[j].name, r->name)) {
+            rv_err(path, rline, "name", "name '%s' is used twice (it names the output files)", r->name);
+            return -1;
+        }
+    if (has_pos != has_look) {
+        rv_err(path, rline, has_pos ? "look" : "pos", "pos and look go together%s", NULL);
+        return -1;
+    }
+    if (has_pos)
+        r->view.has_pos = 1;
+    return 0;
+}
+
+int rv_read_csv(const char *path, const trs_view *base, rv_view **out, size_t *n)
+{
+    char *buf = NULL, *p, *cells[RV_MAX_COLS];
+    int colkind[RV_MAX_COLS], ncol, k, rc;
+    size_t line = 1, cap = 0, nv = 0;
+    rv_view *v = NULL;
+    *out = NULL;
+    *n = 0;
+    rc = read_views_file(path, &buf, &p);
+    if (rc) {
+        free(buf);
+        return rc;
+    }
+    rc = -1;
+    if (read_header(path, &p, &line, colkind, &ncol))
+        goto done;
     while (*p) {
         size_t rline = line;
         int nc = csv_record(&p, cells, &line), empty = 1, has_pos = 0, has_look = 0;
@@ -213,97 +342,12 @@ int rv_read_csv(const char *path, const trs_view *base, rv_view **out, size_t *n
         memset(r, 0, sizeof *r);
         r->view = *base;
         for (k = 0; k < nc; k++) {
-            const char *c = trim(cells[k]), *col = RV_COLS[colkind[k]];
-            double x, xyz[3];
-            size_t j;
-            if (!*c)
-                continue;
-            switch (colkind[k]) {
-            case 0:
-                if (strlen(c) > RV_MAX_NAME) {
-                    rv_err(path, rline, col, "name '%s' is longer than 63 characters", c);
-                    goto done;
-                }
-                for (j = 0; c[j]; j++)
-                    if (!isalnum((unsigned char)c[j]) && c[j] != '_' && c[j] != '-' && c[j] != '.') {
-                        rv_err(path, rline, col,
-                               "name '%s' may hold only letters, digits, '_', '-' and '.' (it goes into file names)",
-                               c);
-                        goto done;
-                    }
-                strcpy(r->name, c);
-                break;
-            case 1: case 2: case 3: case 4: case 5:
-                if (num(c, &x)) {
-                    rv_err(path, rline, col, "'%s' is not a number", c);
-                    goto done;
-                }
-                if (colkind[k] == 1)
-                    r->view.azimuth = x;
-                else if (colkind[k] == 2) {
-                    if (!(x >= 0 && x < 180)) {
-                        rv_err(path, rline, col, "tilt '%s' must be in [0, 180) degrees", c);
-                        goto done;
-                    }
-                    r->view.tilt = x;
-                } else if (colkind[k] == 3) {
-                    if (!(x > 0)) {
-                        rv_err(path, rline, col, "distance '%s' must be > 0 metres", c);
-                        goto done;
-                    }
-                    r->view.distance = x;
-                } else if (colkind[k] == 4) {
-                    if (!(x > 0 && x < 180)) {
-                        rv_err(path, rline, col, "vfov '%s' must be in (0, 180) degrees", c);
-                        goto done;
-                    }
-                    r->view.vfov = x;
-                } else {
-                    if (!(x > 0)) {
-                        rv_err(path, rline, col, "zoom '%s' must be > 0", c);
-                        goto done;
-                    }
-                    r->view.zoom = x;
-                }
-                break;
-            case 6: case 7: case 8: case 9:
-                if (vec3(c, xyz)) {
-                    rv_err(path, rline, col, "'%s' is not three numbers x,y,z", c);
-                    goto done;
-                }
-                memcpy(colkind[k] == 6 ? r->view.target : colkind[k] == 7 ? r->view.pos
-                                                      : colkind[k] == 8 ? r->view.look
-                                                                        : r->view.up,
-                       xyz, sizeof xyz);
-                has_pos |= colkind[k] == 7;
-                has_look |= colkind[k] == 8;
-                break;
-            case 10:
-                if (strcmp(c, "0") && strcmp(c, "1")) {
-                    rv_err(path, rline, col, "ortho '%s' must be 0 or 1", c);
-                    goto done;
-                }
-                r->view.ortho = c[0] == '1';
-                break;
-            default:
-                break;
-            }
-        }
-        if (!r->name[0]) {
-            rv_err(path, rline, "name", "every view needs a name%s", NULL);
-            goto done;
-        }
-        for (size_t j = 0; j < nv; j++)
-            if (!strcmp(v[j].name, r->name)) {
-                rv_err(path, rline, "name", "name '%s' is used twice (it names the output files)", r->name);
+            const char *c = trim(cells[k]);
+            if (*c && read_cell(path, rline, colkind[k], c, r, &has_pos, &has_look))
                 goto done;
-            }
-        if (has_pos != has_look) {
-            rv_err(path, rline, has_pos ? "look" : "pos", "pos and look go together%s", NULL);
-            goto done;
         }
-        if (has_pos)
-            r->view.has_pos = 1;
+        if (check_row(path, rline, v, nv, r, has_pos, has_look))
+            goto done;
         nv++;
     }
     if (!nv) {

@@ -67,6 +67,10 @@ RUNS = [
     ("render_bands", ["render", "-o", "rb.png", "--band-rows", "64", "--ids", "rb.i64"] + IMG + HIN),
     ("render_orbitn", ["render", "-o", "orb.png", "--orbit", "3", "--animation", "orb.gif",
                        "--fps", "5", "--width", "96", "--height", "64", "--spp", "1"] + HIN),
+    ("render_views", ["render", "--views", "views.csv", "-o", "v.png", "--ids", "v.i64", "--width", "96",
+                      "--height", "64", "--spp", "1"] + HIN),
+    ("err_views", ["render", "--views", "bad_views.csv", "-o", "bv.png", "--width", "32", "--height", "32"]
+     + HIN),
     ("render_steep", ["render", "-o", "steep.png", "--stats", "--target", "0,0,0",
                       "--distance", "900"] + IMG + SIN),
     ("export_glb", ["export", "-o", "s.glb", "--json"] + HIN),
@@ -121,6 +125,12 @@ def norm_text(text):
 def run_all(binary, folder):
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
+    (folder / "views.csv").write_text("\ufeffname,azimuth,tilt,distance,vfov,zoom,target,pos,look,up,ortho\n"
+                                      "a,30,40,,,,,,,,\n\n"
+                                      "b,,,900,50,1.5,\"0,0,0\",,,,\n"
+                                      "c,,,,,,,\"100,-500,400\",\"0,0,0\",\"0,0,1\",0\n"
+                                      "top,,,,,,,,,,1\n")
+    (folder / "bad_views.csv").write_text("name,tilt\na,200\n")
     env = dict(os.environ)
     log = {}
     for name, argv in RUNS:
