@@ -136,7 +136,7 @@ def run_all(binary, folder):
     for name, argv in RUNS:
         p = subprocess.run([str(Path(binary).resolve())] + argv, cwd=folder, capture_output=True, text=True,
                            env=env, timeout=600)
-        log[name] = {"rc": p.returncode, "stdout": p.stdout,
+        log[name] = {"rc": p.returncode, "stdout": p.stdout, "stderr": p.stderr,
                      "stats": [l for l in p.stderr.splitlines() if l.startswith("{")]}
         print("%-16s rc %d" % (name, p.returncode), file=sys.stderr)
     (folder / "_runs.json").write_text(json.dumps(log, indent=1))
