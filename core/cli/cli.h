@@ -4,6 +4,8 @@
  * Each command lives in cmd_<name>.c and has the signature
  *   int cmd_<name>(int argc, char **argv);   (argv[0] is the command name)
  * returning the process exit status (0 ok, 1 failure, 2 usage error).
+ * Its options are one table of cli_opt rows parsed by cli_opt_parse
+ * (cli_opt.h), which also knows the common input options below.
  * JSON goes to stdout as one object; messages go to stderr. */
 #ifndef TRS_CLI_H
 #define TRS_CLI_H
