@@ -4,6 +4,8 @@
  * Each command lives in cmd_<name>.c and has the signature
  *   int cmd_<name>(int argc, char **argv);   (argv[0] is the command name)
  * returning the process exit status (0 ok, 1 failure, 2 usage error).
+ * Its options are one table of cli_opt rows parsed by cli_opt_parse
+ * (cli_opt.h), which also knows the common input options below.
  * JSON goes to stdout as one object; messages go to stderr. */
 #ifndef TRS_CLI_H
 #define TRS_CLI_H
@@ -11,7 +13,8 @@
 #include "terrascene.h"
 #include <stdio.h>
 
-/* Common input options (cli_common.c parses them; see cli_input_help). */
+/* Common input options (cli_opt.c's rows parse them, cli_opt_parse; see
+ * cli_input_help). */
 typedef struct cli_inputs {
     const char *parcels;     /* --parcels PATH[:LAYER] */
     const char *veg;         /* --veg corn,wheat,barley,unused */
@@ -28,10 +31,6 @@ typedef struct cli_inputs {
 } cli_inputs;
 
 void cli_inputs_init(cli_inputs *in);
-/** If argv[*i] is a common input option, consume it (and its value), advance
- *  *i past it and return 1; return 0 if not one; -1 on a bad value (message
- *  printed). */
-int cli_parse_input_option(cli_inputs *in, int argc, char **argv, int *i);
 /** Help text of the common input options (for each command's --help). */
 const char *cli_input_help(void);
 

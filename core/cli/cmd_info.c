@@ -17,22 +17,22 @@
  *    "elevation": {"kind": "points"|"tin"|"dem", "items": N} or null}
  * "textures" counts the rows of the texture table (0 without --textures);
  * "extent" covers the parcels and the elevation points, working CRS. */
-#include "cli.h"
+#include "cli_opt.h"
 
 #include <stdlib.h>
 #include <string.h>
 
-static void help(FILE *f)
+static void info_help(const cli_opt *opts)
 {
-    fprintf(f, "usage: terrascene info --parcels PATH[:LAYER] [--elevation ...] [--textures ...] "
-               "[--json]\n\n"
-               "Read the inputs, bring them into the working CRS and summarise them.\n\n"
-               "  --json                   one JSON object on stdout: parcels, parts, points,\n"
-               "                           textures (rows of the table), crs, extent,\n"
-               "                           origin, vegetation_fields, z_scale, crs_choice\n"
-               "                           (parcels|utm|option), crs_reason, crs_scale_factor,\n"
-               "                           parcels_crs_scale_factor, centre_lonlat\n\n%s",
-            cli_input_help());
+    fputs("usage: terrascene info --parcels PATH[:LAYER] [--elevation ...] [--textures ...] [--json]\n"
+          "\n"
+          "Read the inputs, bring them into the working CRS and summarise them.\n"
+          "\n",
+          stdout);
+    cli_opt_help(stdout, opts, 27);
+    fputs("\n",
+          stdout);
+    fputs(cli_input_help(), stdout);
 }
 
 int cmd_info(int argc, char **argv)
@@ -45,27 +45,22 @@ int cmd_info(int argc, char **argv)
     cli_sources src;
     char **veg = NULL;
     size_t nveg = 0, k;
-    int i = 1, json = 0, rc;
+    int json = 0, rc;
 
     cli_inputs_init(&in);
-    while (i < argc) {
-        int r;
-        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
-            help(stdout);
-            return 0;
-        }
-        if (!strcmp(argv[i], "--json")) {
-            json = 1;
-            i++;
-            continue;
-        }
-        r = cli_parse_input_option(&in, argc, argv, &i);
-        if (r < 0)
-            return 2;
-        if (r == 0) {
-            cli_error("info", "unknown option '%s' (terrascene info --help)", argv[i]);
-            return 2;
-        }
+    {
+        cli_opt opts[] = {
+            CLI_FLAG("--json", NULL, &json, 1,
+                     CLI_HELP("--json", "one JSON object on stdout: parcels, parts, points,\n"
+                                        "textures (rows of the table), crs, extent,\n"
+                                        "origin, vegetation_fields, z_scale, crs_choice\n"
+                                        "(parcels|utm|option), crs_reason, crs_scale_factor,\n"
+                                        "parcels_crs_scale_factor, centre_lonlat")),
+            CLI_END,
+        };
+        rc = cli_opt_parse("info", opts, &in, argc, argv, info_help);
+        if (rc)
+            return rc == 1 ? 0 : rc;
     }
     if (trs_ctx_create(&ctx) != TRS_OK) {
         cli_error("info", "out of memory");

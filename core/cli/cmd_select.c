@@ -14,28 +14,25 @@
  * that is re-opened and verified before it is renamed over the files (see
  * io_vector.h for links, encodings and journals).  Without --write nothing
  * on disk changes.  The JSON is printed only after a successful write. */
-#include "cli.h"
+#include "cli_opt.h"
 
 #include <stdlib.h>
 #include <string.h>
 
-static void help(FILE *f)
+static void select_help(const cli_opt *opts)
 {
-    fprintf(f,
-            "usage: terrascene select --parcels PATH[:LAYER] --textures PATH [--write] [--json]\n\n"
-            "Pick each parcel's texture: the vegetation field with the largest area; ties go\n"
-            "to the field whose texture row comes first in the table; parcels whose areas are\n"
-            "all zero or NULL get the --unused-type texture.  A vegetation field without a\n"
-            "texture row, or an unreadable image, is an error listing every missing item.\n\n"
-            "  --write                  store the absolute image path in the parcels'\n"
-            "                           --texture-field (default Texture_image; Texture_im in\n"
-            "                           Shapefiles), all parcels or none\n"
-            "  --json                   one JSON object on stdout:\n"
-            "                           {\"parcels\": [{\"fid\", \"vegetation\", \"texture\",\n"
-            "                           \"texture_id\"}...], \"written\"} and, with --write,\n"
-            "                           \"field\" and \"write_method\"\n"
-            "  --no-check-images        do not read the images (only the table)\n\n%s",
-            cli_input_help());
+    fputs("usage: terrascene select --parcels PATH[:LAYER] --textures PATH [--write] [--json]\n"
+          "\n"
+          "Pick each parcel's texture: the vegetation field with the largest area; ties go\n"
+          "to the field whose texture row comes first in the table; parcels whose areas are\n"
+          "all zero or NULL get the --unused-type texture.  A vegetation field without a\n"
+          "texture row, or an unreadable image, is an error listing every missing item.\n"
+          "\n",
+          stdout);
+    cli_opt_help(stdout, opts, 27);
+    fputs("\n",
+          stdout);
+    fputs(cli_input_help(), stdout);
 }
 
 int cmd_select(int argc, char **argv)
@@ -45,7 +42,7 @@ int cmd_select(int argc, char **argv)
     trs_scene *scene = NULL;
     trs_scene_info info;
     trs_select_opts so;
-    int i = 1, json = 0, write = 0, check_images = 1, rc, method = 0, status = 1;
+    int json = 0, write = 0, check_images = 1, rc, method = 0, status = 1;
     size_t k, n = 0;
     int64_t *fids = NULL;
     const char **paths = NULL, **vegs = NULL;
@@ -53,34 +50,24 @@ int cmd_select(int argc, char **argv)
     char used[64] = "";
 
     cli_inputs_init(&in);
-    while (i < argc) {
-        int r;
-        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
-            help(stdout);
-            return 0;
-        }
-        if (!strcmp(argv[i], "--json")) {
-            json = 1;
-            i++;
-            continue;
-        }
-        if (!strcmp(argv[i], "--write")) {
-            write = 1;
-            i++;
-            continue;
-        }
-        if (!strcmp(argv[i], "--no-check-images")) {
-            check_images = 0;
-            i++;
-            continue;
-        }
-        r = cli_parse_input_option(&in, argc, argv, &i);
-        if (r < 0)
-            return 2;
-        if (r == 0) {
-            cli_error("select", "unknown option '%s' (terrascene select --help)", argv[i]);
-            return 2;
-        }
+    {
+        cli_opt opts[] = {
+            CLI_FLAG("--write", NULL, &write, 1,
+                     CLI_HELP("--write", "store the absolute image path in the parcels'\n"
+                                         "--texture-field (default Texture_image; Texture_im in\n"
+                                         "Shapefiles), all parcels or none")),
+            CLI_FLAG("--json", NULL, &json, 1,
+                     CLI_HELP("--json", "one JSON object on stdout:\n"
+                                        "{\"parcels\": [{\"fid\", \"vegetation\", \"texture\",\n"
+                                        "\"texture_id\"}...], \"written\"} and, with --write,\n"
+                                        "\"field\" and \"write_method\"")),
+            CLI_FLAG("--no-check-images", NULL, &check_images, 0,
+                     CLI_HELP("--no-check-images", "do not read the images (only the table)")),
+            CLI_END,
+        };
+        rc = cli_opt_parse("select", opts, &in, argc, argv, select_help);
+        if (rc)
+            return rc == 1 ? 0 : rc;
     }
     if (trs_ctx_create(&ctx) != TRS_OK) {
         cli_error("select", "out of memory");

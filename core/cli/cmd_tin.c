@@ -3,6 +3,7 @@
  * texture) or a Wavefront OBJ (.obj: shared vertices, groups per parcel).
  * GPL-2.0-or-later. */
 #include "cli.h"
+#include "cli_opt.h"
 #include "cli_out.h"
 
 #include <errno.h>
@@ -11,66 +12,38 @@
 #include <string.h>
 #include <strings.h>
 
-static void help(FILE *f)
+static void tin_help(const cli_opt *opts)
 {
-    fprintf(f,
-            "usage: terrascene tin --parcels PATH[:LAYER] --elevation PATH[:LAYER]\n"
-            "                      [--textures PATH] -o OUT.gpkg|OUT.obj [tin options]\n\n"
-            "Build the constrained Delaunay TIN of the elevation with every parcel boundary\n"
-            "as edges, each triangle tagged with its parcel (or \"outside\"), and write it in\n"
-            "the working CRS:\n"
-            "  .gpkg  layer 'tin', one Polygon Z feature per triangle, fields parcel_fid\n"
-            "         (Integer64, NULL outside parcels), texture (the parcel's image path,\n"
-            "         its strip's with --mix strips, the --unused-type texture outside; NULL\n"
-            "         without --textures) and vegetation (the strip's or parcel's type; NULL\n"
-            "         outside or without --textures)\n"
-            "  .obj   'v x y z' once per vertex (shared by adjacent parcels), groups\n"
-            "         'g parcel_<fid>' and 'g outside', faces 'f a b c' counter-clockwise\n"
-            "         seen from above\n\n"
-            "tin options:\n"
-            "  -o, --output PATH        output file (.gpkg or .obj), required\n"
-            "  --snap M                 snap tolerance for nearly coincident parcel\n"
-            "                           vertices/boundaries, metres (default 0.01)\n"
-            "  --max-edge M             refine: longest edge, metres (default 0 = off)\n"
-            "  --min-angle DEG          refine: smallest angle, degrees, <= 30 (default 0)\n"
-            "  --use-parcel-z           parcel vertices that carry Z are elevation points\n"
-            "  --dem-tolerance M        with a DEM: largest vertical error of the TIN at any\n"
-            "                           DEM cell centre inside the parcels, metres\n"
-            "                           (default 0.5); the DEM is triangulated adaptively\n"
-            "  --mix dominant|strips    a parcel with several vegetation types: its dominant\n"
-            "                           type's texture (default), or strips along its\n"
-            "                           crop-row bearing (the long side of its minimum-area\n"
-            "                           rectangle), one per type, areas proportional to\n"
-            "                           the types' areas, in texture-table order\n"
-            "  --json                   print a JSON summary on stdout\n\n"
-            "rules: duplicate elevation points (same x, y) become one vertex with the mean\n"
-            "Z; parcel vertices get Z by linear interpolation in the points' triangulation\n"
-            "(for a DEM: the triangulation of its adaptively chosen cells, the DEM read in\n"
-            "its own CRS, nodata never a height; or the input TIN's triangles); where the\n"
-            "data stop being dense (points) or have none (DEM nodata, beyond the data) Z is\n"
-            "extrapolated smoothly (trend plane + harmonic fill; warned with each parcel's\n"
-            "extrapolated area);\n"
-            "overlapping parcels: the overlap goes to the parcel that comes first (warned\n"
-            "with fid pairs); gaps and slivers between parcels are \"outside\".\n\n%s",
-            cli_input_help());
-}
-
-static int parse_num(const char *opt, const char *v, double lo, double hi, double *out)
-{
-    char *end;
-    double d;
-    if (!v) {
-        cli_error("tin", "%s needs a value", opt);
-        return -1;
-    }
-    errno = 0;
-    d = strtod(v, &end);
-    if (errno || end == v || *end || !isfinite(d) || d < lo || d > hi) {
-        cli_error("tin", "%s '%s': expected a number in [%g, %g]", opt, v, lo, hi);
-        return -1;
-    }
-    *out = d;
-    return 0;
+    fputs("usage: terrascene tin --parcels PATH[:LAYER] --elevation PATH[:LAYER]\n"
+          "                      [--textures PATH] -o OUT.gpkg|OUT.obj [tin options]\n"
+          "\n"
+          "Build the constrained Delaunay TIN of the elevation with every parcel boundary\n"
+          "as edges, each triangle tagged with its parcel (or \"outside\"), and write it in\n"
+          "the working CRS:\n"
+          "  .gpkg  layer 'tin', one Polygon Z feature per triangle, fields parcel_fid\n"
+          "         (Integer64, NULL outside parcels), texture (the parcel's image path,\n"
+          "         its strip's with --mix strips, the --unused-type texture outside; NULL\n"
+          "         without --textures) and vegetation (the strip's or parcel's type; NULL\n"
+          "         outside or without --textures)\n"
+          "  .obj   'v x y z' once per vertex (shared by adjacent parcels), groups\n"
+          "         'g parcel_<fid>' and 'g outside', faces 'f a b c' counter-clockwise\n"
+          "         seen from above\n"
+          "\n"
+          "tin options:\n",
+          stdout);
+    cli_opt_help(stdout, opts, 27);
+    fputs("\n"
+          "rules: duplicate elevation points (same x, y) become one vertex with the mean\n"
+          "Z; parcel vertices get Z by linear interpolation in the points' triangulation\n"
+          "(for a DEM: the triangulation of its adaptively chosen cells, the DEM read in\n"
+          "its own CRS, nodata never a height; or the input TIN's triangles); where the\n"
+          "data stop being dense (points) or have none (DEM nodata, beyond the data) Z is\n"
+          "extrapolated smoothly (trend plane + harmonic fill; warned with each parcel's\n"
+          "extrapolated area);\n"
+          "overlapping parcels: the overlap goes to the parcel that comes first (warned\n"
+          "with fid pairs); gaps and slivers between parcels are \"outside\".\n\n",
+          stdout);
+    fputs(cli_input_help(), stdout);
 }
 
 int cmd_tin(int argc, char **argv)
@@ -81,78 +54,42 @@ int cmd_tin(int argc, char **argv)
     trs_tin_opts to;
     trs_tin_view tv;
     const char *outp = NULL;
-    int i = 1, json = 0, status = 1, rc;
+    int json = 0, status = 1, rc;
     size_t nout = 0;
 
     cli_inputs_init(&in);
     trs_tin_opts_init(&to);
-    while (i < argc) {
-        int r;
-        const char *a = argv[i];
-        const char *v = i + 1 < argc ? argv[i + 1] : NULL;
-        if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
-            help(stdout);
-            return 0;
-        }
-        if (!strcmp(a, "-o") || !strcmp(a, "--output")) {
-            if (!v) {
-                cli_error("tin", "%s needs a path", a);
-                return 2;
-            }
-            outp = v;
-            i += 2;
-            continue;
-        }
-        if (!strcmp(a, "--snap")) {
-            if (parse_num(a, v, 0, 1e6, &to.snap_tolerance))
-                return 2;
-            i += 2;
-            continue;
-        }
-        if (!strcmp(a, "--max-edge")) {
-            if (parse_num(a, v, 0, 1e9, &to.max_edge))
-                return 2;
-            i += 2;
-            continue;
-        }
-        if (!strcmp(a, "--min-angle")) {
-            if (parse_num(a, v, 0, 30, &to.min_angle))
-                return 2;
-            i += 2;
-            continue;
-        }
-        if (!strcmp(a, "--dem-tolerance")) {
-            if (parse_num(a, v, 1e-6, 1e6, &to.dem_tolerance))
-                return 2;
-            i += 2;
-            continue;
-        }
-        if (!strcmp(a, "--mix")) {
-            if (!v || (strcmp(v, "dominant") && strcmp(v, "strips"))) {
-                cli_error("tin", "--mix wants 'dominant' or 'strips', got '%s'", v ? v : "");
-                return 2;
-            }
-            to.mix = strcmp(v, "strips") ? TRS_MIX_DOMINANT : TRS_MIX_STRIPS;
-            i += 2;
-            continue;
-        }
-        if (!strcmp(a, "--use-parcel-z")) {
-            to.use_parcel_z = 1;
-            i++;
-            continue;
-        }
-        if (!strcmp(a, "--json")) {
-            json = 1;
-            i++;
-            continue;
-        }
-        r = cli_parse_input_option(&in, argc, argv, &i);
-        if (r < 0)
-            return 2;
-        if (r == 0) {
-            cli_error("tin", "unknown option '%s' (terrascene tin --help)", a);
-            return 2;
-        }
+    {
+        static const int mixes[] = {TRS_MIX_DOMINANT, TRS_MIX_STRIPS};
+        cli_opt opts[] = {
+            CLI_STR("--output", "-o", &outp, "a .gpkg or .obj path",
+                    CLI_HELP("-o, --output PATH", "output file (.gpkg or .obj), required")),
+            CLI_NUM("--snap", &to.snap_tolerance, 0, 1e6, 0, "metres",
+                    CLI_HELP("--snap M", "snap tolerance for nearly coincident parcel\n"
+                                         "vertices/boundaries, metres (default 0.01)")),
+            CLI_NUM("--max-edge", &to.max_edge, 0, 1e9, 0, "metres, 0 = off",
+                    CLI_HELP("--max-edge M", "refine: longest edge, metres (default 0 = off)")),
+            CLI_NUM("--min-angle", &to.min_angle, 0, 30, 0, "degrees, 0 = off",
+                    CLI_HELP("--min-angle DEG", "refine: smallest angle, degrees, <= 30 (default 0)")),
+            CLI_FLAG("--use-parcel-z", NULL, &to.use_parcel_z, 1,
+                     CLI_HELP("--use-parcel-z", "parcel vertices that carry Z are elevation points")),
+            CLI_NUM("--dem-tolerance", &to.dem_tolerance, 1e-6, 1e6, 0, "metres",
+                    CLI_HELP("--dem-tolerance M", "with a DEM: largest vertical error of the TIN at any\n"
+                                                  "DEM cell centre inside the parcels, metres\n"
+                                                  "(default 0.5); the DEM is triangulated adaptively")),
+            CLI_ENUM("--mix", &to.mix, "dominant|strips", mixes,
+                     CLI_HELP("--mix dominant|strips",
+                              "a parcel with several vegetation types: its dominant\n"
+                              "type's texture (default), or strips along its\n"
+                              "crop-row bearing (the long side of its minimum-area\n"
+                              "rectangle), one per type, areas proportional to\n"
+                              "the types' areas, in texture-table order")),
+            CLI_FLAG("--json", NULL, &json, 1, CLI_HELP("--json", "print a JSON summary on stdout")),
+            CLI_END,
+        };
+        rc = cli_opt_parse("tin", opts, &in, argc, argv, tin_help);
+        if (rc)
+            return rc == 1 ? 0 : rc;
     }
     if (!outp) {
         cli_error("tin", "-o OUT.gpkg or -o OUT.obj is required (terrascene tin --help)");
