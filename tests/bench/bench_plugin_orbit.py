@@ -5,6 +5,11 @@ offscreen platform) at dock size; per step the wall time from the mouse event
 to the painted view, split into the core's render (render_ms) and the rest
 (Python, numpy, QImage, painting).  Baseline in the same run: the display path
 of before (numpy sky pass, fresh buffers, QImage copy: fast_display=False).
+Then the drag preview's frame-time budget (the dock's drag_budget_ms: a frame
+over it makes the next ones smaller, scaled up on screen) against the fixed
+view-size preview of before (budget off), interleaved, and the full-quality
+still after the release (the view's size and quality: its time from the
+release to the painted image, and that it is full size).
 Scenes: samples/hilla (points) and a DEM scene of ~300k TIN triangles.
 Figures are medians; nothing here fails on timing.
 
@@ -29,6 +34,10 @@ except ImportError:
     sys.exit(0)
 
 STEPS = 50
+try:
+    from terrascene_qgis.gui.dock import DRAG_BUDGET_MS as DEFAULT_BUDGET
+except ImportError:
+    DEFAULT_BUDGET = 30.0
 VIEW = (700, 460)       # the dock's view, pixels
 
 
@@ -91,11 +100,16 @@ def build_dock(parcels, elev, textures):
     return dock
 
 
-def drag(dock, fast):
-    """Median (total, core, other) ms per step of a 50-step drag."""
+def drag(dock, fast, budget=float("inf"), still=False):
+    """Median (total, core, other) ms per step of a 50-step drag, the shown
+    image's (h, w), the median drag_div; with ``still`` also the ms from the
+    release to the full-quality still (and its (h, w))."""
     from qgis.PyQt.QtCore import QCoreApplication, QEvent, QPoint, QPointF, Qt
     from qgis.PyQt.QtGui import QMouseEvent
     dock.fast_display = fast
+    dock.drag_budget_ms = budget
+    dock.drag_div = 1
+    divs = []
     v = dock.view
     c = v.rect().center() - QPoint(100, 0)
     QCoreApplication.sendEvent(v, QMouseEvent(QEvent.MouseButtonPress, QPointF(c),
@@ -110,12 +124,23 @@ def drag(dock, fast):
         if k > 1:          # the first step passes the click slop
             tot.append(1000.0 * (t1 - t0))
             core.append(dock.results["flatten"].stats.render_ms)
+            divs.append(dock.drag_div)
+    shape = dock.results["flatten"].rgba.shape[:2]
+    t0 = time.perf_counter()
     QCoreApplication.sendEvent(v, QMouseEvent(QEvent.MouseButtonRelease, QPointF(c),
                                               Qt.LeftButton, Qt.NoButton, Qt.NoModifier))
+    st = None
+    if still:      # the full-quality render ends and is shown
+        while dock._busy and time.perf_counter() - t0 < 120:
+            QCoreApplication.processEvents()
+            time.sleep(0.001)
+        v.repaint()
+        st = (1000.0 * (time.perf_counter() - t0), dock.results["flatten"].rgba.shape[:2],
+              dock.results["flatten"].options.spp)
     dock._wait_tasks()
     mt, mc = statistics.median(tot), statistics.median(core)
     other = statistics.median([a - b for a, b in zip(tot, core)])
-    return mt, mc, other, dock.results["flatten"].rgba.shape[:2]
+    return mt, mc, other, shape, statistics.median(divs), st
 
 
 def main():
@@ -149,6 +174,31 @@ def main():
             print("bench_plugin_orbit %-6s Python/Qt time per frame: %.2fx of the baseline; "
                   "frame time %.2fx" % (name, f[2] / b[2] if b[2] > 0 else float("nan"),
                                         f[0] / b[0]))
+            # the drag preview's frame budget (the dock's default) against the
+            # fixed view-size preview of before; the full-quality still after
+            rows = {}
+            for rnd in range(2):
+                for budget in (float("inf"), None):
+                    rows.setdefault(budget, []).append(
+                        drag(dock, True, budget if budget is not None else DEFAULT_BUDGET,
+                             still=budget is None))
+            for budget in (float("inf"), None):
+                best = min(rows[budget], key=lambda r: r[0])
+                label = ("fixed preview (before)" if budget is not None else
+                         "frame budget %.0f ms" % DEFAULT_BUDGET)
+                print("bench_plugin_orbit %-6s drag, %-23s median frame %6.1f ms (%5.1f fps): "
+                      "core %6.1f ms, Python/Qt %5.1f ms; preview %dx%d (median size 1/%g)"
+                      % (name, label, best[0], 1000.0 / best[0], best[1], best[2],
+                         best[3][1], best[3][0], best[4]))
+            f0 = min(rows[float("inf")], key=lambda r: r[0])
+            f1 = min(rows[None], key=lambda r: r[0])
+            print("bench_plugin_orbit %-6s drag frame time with the budget: %.2fx of the fixed "
+                  "preview" % (name, f1[0] / f0[0]))
+            sts = sorted(r[5][0] for r in rows[None])
+            s1 = rows[None][-1][5]
+            print("bench_plugin_orbit %-6s still after the release: %.0f ms (best of %d) to the "
+                  "full-quality image %dx%d, %d spp"
+                  % (name, sts[0], len(sts), s1[1][1], s1[1][0], s1[2]))
             dock.release()
             dock.deleteLater()
             QgsProject.instance().removeAllMapLayers()

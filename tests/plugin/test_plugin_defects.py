@@ -464,6 +464,90 @@ def test_superseded_dock_renders_are_cancelled_latest_wins(qgis_app, sample):
 
 
 # ---------------------------------------------------------------------------
+# feature 1, smooth orbit: drag frames over the budget get smaller, the still
+# after the release is full size and quality; a drag stops the full renders
+# ---------------------------------------------------------------------------
+def _mouse_drag(dock, steps, release=True, dx=6):
+    from qgis.PyQt.QtCore import QEvent, QPoint, QPointF
+    from qgis.PyQt.QtGui import QMouseEvent
+    v = dock.view
+    c = v.rect().center() - QPoint(60, 0)
+    shapes = []
+    QCoreApplication.sendEvent(v, QMouseEvent(QEvent.MouseButtonPress, QPointF(c),
+                                              Qt.LeftButton, Qt.LeftButton, Qt.NoModifier))
+    for k in range(1, steps + 1):
+        QCoreApplication.sendEvent(v, QMouseEvent(QEvent.MouseMove, QPointF(c + QPoint(dx * k, 0)),
+                                                  Qt.LeftButton, Qt.LeftButton, Qt.NoModifier))
+        shapes.append(dock.results["flatten"].rgba.shape[:2])   # dx is over the slop
+    if release:
+        QCoreApplication.sendEvent(v, QMouseEvent(QEvent.MouseButtonRelease,
+                                                  QPointF(c + QPoint(dx * steps, 0)),
+                                                  Qt.LeftButton, Qt.NoButton, Qt.NoModifier))
+    return shapes
+
+
+@needs_render()
+def test_drag_frames_over_budget_get_smaller_still_is_full(qgis_app, sample):
+    from terrascene_qgis.core import pipeline
+    from terrascene_qgis.gui.dock import DRAG_MAX_DIV
+    dock, _parcels = _dock_with_sample(sample)
+    try:
+        vw, vh = dock.view_size()
+        dock.drag_budget_ms = 0.0          # every frame is over it
+        shapes = _mouse_drag(dock, DRAG_MAX_DIV + 3)
+        # each frame one step smaller, down to a quarter of the view's size
+        want = [(vh // d, vw // d) for d in range(1, DRAG_MAX_DIV + 1)]
+        want += [want[-1]] * (len(shapes) - len(want))
+        assert shapes == want
+        assert dock.results["flatten"].options.preview == 1
+        # the small preview is scaled up to fill the view (not a small stamp)
+        tr_ = dock.view.target_rect()
+        assert tr_.width() >= dock.view.width() - 8 or tr_.height() >= dock.view.height() - 8
+        # the still after the release: the view's own size and quality, the
+        # image of a direct render of the request (not the upscaled preview)
+        wait_idle()
+        r = dock.results["flatten"]
+        assert r.rgba.shape[:2] == (vh, vw)
+        assert r.options.preview == 0 and r.options.spp == dock.quality
+        want = pipeline.render(dock.scene, dock.view_params(), camera=dock.camera())
+        assert np.array_equal(r.rgba, want.rgba)
+        # a frame well under the budget lets the size grow back, step by step
+        dock.drag_budget_ms = 1e12
+        shapes = _mouse_drag(dock, 3 + DRAG_MAX_DIV)
+        assert shapes[0] == (vh // DRAG_MAX_DIV, vw // DRAG_MAX_DIV)
+        assert shapes[-1] == (vh, vw) and dock.drag_div == 1
+        wait_idle()
+    finally:
+        dock.release()
+        dock.deleteLater()
+        QgsProject.instance().removeAllMapLayers()
+
+
+@needs_render()
+def test_drag_cancels_the_running_full_render(qgis_app, sample):
+    """A release's full-quality render still running when the next drag
+    starts: it is cancelled (it took the cores from the preview frames) and
+    its image, of the older camera, never replaces the drag preview."""
+    dock, _parcels = _dock_with_sample(sample)
+    try:
+        dock.quality = 16                 # slow: still running at the drag
+        task = dock.render_full()
+        gen = dock._generation
+        _mouse_drag(dock, 4, release=False)
+        assert task.isCanceled()
+        wait_idle()
+        assert dict(dock.finished_renders).get(gen) is False
+        r = dock.results["flatten"]
+        assert r.options.preview == 1     # the drag's frame is what is shown
+        assert np.allclose(r.camera.pos, dock.camera(dock.preview_size()).pos)
+        assert dock._tasks == []
+    finally:
+        dock.release()
+        dock.deleteLater()
+        QgsProject.instance().removeAllMapLayers()
+
+
+# ---------------------------------------------------------------------------
 # 12. save image: suffix, folder, feedback in the message bar
 # ---------------------------------------------------------------------------
 @needs_render()

@@ -3,7 +3,11 @@ side-by-side with the projection mapping.
 
 The dock owns the built scene and re-renders it through the bindings: a
 preview render (render option preview=1) on the main thread while the mouse
-drags, the full-quality render in a QgsTask on release.
+drags, the full-quality render in a QgsTask on release.  A drag frame that
+takes the core longer than ``drag_budget_ms`` makes the next ones smaller
+(the view size divided by ``drag_div``, up to DRAG_MAX_DIV, scaled up on
+screen); they grow back when there is time again.  The still after the
+release is always the view's own size and quality.
 """
 import math
 import os
@@ -27,6 +31,8 @@ MAX_TILT = 88.0
 HIGHLIGHT = (255, 230, 0)   # tint of the identified parcel
 KEY_ORBIT_DEG = 5.0         # arrows: azimuth / tilt step
 KEY_PAN_PX = 40             # shift + arrows: pan step, as a drag of that many pixels
+DRAG_BUDGET_MS = 30.0       # core time aimed at for one drag preview frame (~30 fps)
+DRAG_MAX_DIV = 4            # drag previews down to a quarter of the view's size
 KEYS = (Qt.Key_Left, Qt.Key_Right, Qt.Key_Up, Qt.Key_Down, Qt.Key_Plus, Qt.Key_Minus,
         Qt.Key_Equal, Qt.Key_Home)
 
@@ -87,6 +93,9 @@ class ImageView(QWidget):
         p.fillRect(self.rect(), QColor(60, 60, 60))
         if self.image is not None:
             r = self.target_rect()
+            if r.width() > self.image.width() + 1:
+                # a reduced drag preview scaled up: smooth, not blocks
+                p.setRenderHint(QPainter.SmoothPixmapTransform, True)
             p.drawImage(r, self.image)
             if self.labels:
                 p.setPen(QColor(255, 255, 255))
@@ -300,6 +309,8 @@ class ResultDock(QgsDockWidget):
         self._bufs = {}
         self._shown_buffer = None  # keeps the array behind the shown QImage alive
         self.frame_ms = {}         # the last frame's times: core, display
+        self.drag_budget_ms = DRAG_BUDGET_MS  # drag frames over it get smaller
+        self.drag_div = 1          # drag previews at the view size / drag_div (adapted)
 
         w = QWidget()
         lay = QVBoxLayout(w)
@@ -566,6 +577,7 @@ class ResultDock(QgsDockWidget):
         self.side_by_side = bool(side_by_side)
         self.highlight = None
         self._fid_index = None
+        self.drag_div = 1          # a new scene: its own frame time
         self._sync_controls()
         self.update_figures()
         self.act_side.blockSignals(True)
@@ -622,10 +634,10 @@ class ResultDock(QgsDockWidget):
             self.orbit.setdefault("azimuth", v.azimuth)
             self.orbit.setdefault("tilt", v.tilt)
 
-    def camera(self):
+    def camera(self, size=None):
         """The camera of the dock's current view request (trs_view_camera),
-        at the aspect of the view's own images."""
-        w, h = self.view_size()
+        at the aspect of the view's own images (or of ``size``, w x h)."""
+        w, h = size or self.view_size()
         return self.scene.view_camera(pipeline.view_of(self.orbit), w / float(h))
 
     def view_size(self):
@@ -671,19 +683,51 @@ class ResultDock(QgsDockWidget):
             self.scene.prepare_render(method)
 
     def preview_size(self):
-        """The size of the drag preview images (the view's own size)."""
-        return self.view_size()
+        """The size of the drag preview images: the view's own size divided
+        by ``drag_div`` (1 until a drag frame takes longer than the budget)."""
+        w, h = self.view_size()
+        d = max(1, int(self.drag_div))
+        return max(16, w // d), max(16, h // d)
 
     def render_now(self, preview):
         """Synchronous render of the current camera (the drag preview: render
-        option preview=1 at the size the view shows)."""
-        cam = self.camera()
-        p = self.view_params(preview=preview)
+        option preview=1 at ``preview_size()``, which adapts to the frame
+        time; else the view's own size and quality)."""
+        size = self.preview_size() if preview else self.view_size()
+        cam = self.camera(size)
+        p = self.view_params(preview=preview).copy(width=size[0], height=size[1])
+        core = 0.0
         for m in self.methods():
             rgba, fid = self._buffers(m, p.width, p.height)
             self.results[m] = pipeline.render(self.scene, p.copy(method=m), camera=cam,
                                               rgba=rgba, fid=fid)
+            core += self.results[m].stats.render_ms
         self._show()
+        if preview:
+            self._adapt_drag(core)
+
+    def _adapt_drag(self, core_ms):
+        """The next drag frame's size from this one's core time: smaller when
+        over ``drag_budget_ms``; larger again when even the larger size (its
+        cost taken as proportional to the pixels) stays well under it."""
+        d = max(1, int(self.drag_div))
+        if core_ms > self.drag_budget_ms and d < DRAG_MAX_DIV:
+            self.drag_div = d + 1
+        elif d > 1 and core_ms * (d / (d - 1.0)) ** 2 < 0.7 * self.drag_budget_ms:
+            self.drag_div = d - 1
+
+    def _interrupt_full(self):
+        """A drag or pan starts: the full-quality renders still running are
+        cancelled (they would take the cores from the preview frames, and
+        their image, of an older camera, would replace the preview)."""
+        if not self._tasks:
+            return
+        self._generation += 1
+        for t in list(self._tasks):
+            try:
+                t.cancel()
+            except RuntimeError:   # already deleted by the task manager
+                pass
 
     def _buffers(self, method, w, h):
         """The preview's own rgba/fid buffers, reused frame after frame (the
@@ -746,6 +790,7 @@ class ResultDock(QgsDockWidget):
         self._angles()
         self.orbit["azimuth"] = (self.orbit["azimuth"] - dx * DRAG_DEG_PER_PX) % 360.0
         self.orbit["tilt"] = max(0.0, min(MAX_TILT, self.orbit["tilt"] - dy * TILT_DEG_PER_PX))
+        self._interrupt_full()
         self._safe(self.render_now, True)
 
     def _explicit_orbit(self):
@@ -785,6 +830,7 @@ class ResultDock(QgsDockWidget):
         if self.scene is None:
             return
         self.pan_by(dx, dy)
+        self._interrupt_full()
         self._safe(self.render_now, True)
 
     def _key(self, key, mods):
