@@ -75,3 +75,37 @@ def test_qgis_process_lists_algorithms(qp):
     r = run_qp(qp, "list")
     assert r.returncode == 0
     assert "terrascene:render" in r.stdout and "terrascene:selecttextures" in r.stdout
+
+
+def _copies(text, line):
+    return sum(1 for ln in text.splitlines() if line in ln)
+
+
+def test_qgis_process_error_copies_no_more_than_qgis_own(qp, sample, tmp_path):
+    """Issue 16 defect 10: "Processing errors printed three times".  QGIS
+    3.22's qgis_process itself prints an algorithm's QgsProcessingException
+    three times (the message, "ERROR:\t" + message, the message again): a
+    built-in C++ algorithm failing the same way (native:fieldcalculator with a
+    formula that does not parse) is the yardstick; ours must print its error
+    no more often than that (no extra feedback.reportError copies)."""
+    r = run_qp(qp, "run", "native:fieldcalculator", "--",
+               "INPUT=%s" % (sample / "parcels.gpkg"), "FIELD_NAME=x", "FORMULA=1/",
+               "OUTPUT=%s" % (tmp_path / "fc.gpkg"))
+    assert r.returncode != 0
+    theirs = _copies(r.stdout + r.stderr, 'Parser error with formula expression "1/"')
+    assert theirs >= 1, r.stdout + r.stderr
+    for params, line in (
+            (["SPP=3"], "SPP: 3 is not one of 1, 4, 9, 16"),                  # our own check
+            (["ELEVATION=%s" % (sample / "parcels.gpkg")],                   # an input problem
+             "ELEVATION: elevation layer 'parcels' is not a point layer")):
+        args = ["PARCELS=%s" % (sample / "parcels.gpkg"),
+                "ELEVATION=%s" % (sample / "elevation.gpkg"),
+                "TEXTURES=%s" % (sample / "textures.csv"), "WIDTH=64", "HEIGHT=40",
+                "OUTPUT=%s" % (tmp_path / "o.png")]
+        args = [a for a in args if a.split("=")[0] not in {p.split("=")[0] for p in params}]
+        r = run_qp(qp, "run", "terrascene:render", "--", *(args + params))
+        assert r.returncode != 0
+        text = r.stdout + r.stderr
+        ours = _copies(text, line)
+        assert 1 <= ours <= theirs, (ours, theirs, text[-1500:])
+        assert "terrascene: terrascene:" not in text and "Traceback" not in text
