@@ -1296,9 +1296,11 @@ class ResultDock(QgsDockWidget):
         return path
 
     def export_dialog(self):
+        """Export 3D scene...: opens where Save image... would (the last
+        folder written, else the project's, never the process's cwd)."""
         filters = ";;".join(tr(f) for _k, f in self.EXPORT_FILTERS)
-        path, chosen = QFileDialog.getSaveFileName(self, tr("Export 3D scene"), "terrascene.glb",
-                                                   filters)
+        start = os.path.join(os.path.dirname(self.save_start_path()), "terrascene.glb")
+        path, chosen = QFileDialog.getSaveFileName(self, tr("Export 3D scene"), start, filters)
         if not path:
             return
         fmt = next((k for k, f in self.EXPORT_FILTERS if tr(f) == chosen), "glb")
@@ -1307,6 +1309,8 @@ class ResultDock(QgsDockWidget):
             path += ext
         try:
             self.export_scene(path, fmt)
+            self.save_folder = os.path.dirname(os.path.abspath(path))
+            QgsSettings().setValue("terrascene/save_folder", self.save_folder)
             self._say(tr("exported %s") % path, Qgis.Success)
         except OSError as exc:
             self._say(str(exc), Qgis.Critical)
