@@ -351,6 +351,12 @@ class TerrascenePlugin:
             except (writeback.WriteBackError, RuntimeError) as exc:
                 self._message(str(exc), Qgis.Warning, 12)
 
+    def _open_layout(self, layout):
+        try:
+            self.iface.openLayoutDesigner(layout)
+        except (AttributeError, RuntimeError, TypeError):
+            pass
+
     def show_result(self, task, job):
         from .gui.dock import ResultDock
         if self.dock is None:
@@ -358,6 +364,7 @@ class TerrascenePlugin:
             self.dock.setObjectName("TerrasceneResultDock")
             self.dock.canvas = self.iface.mapCanvas()
             self.dock.notify = lambda text, level: self._message(text, level, 8)
+            self.dock.open_layout = self._open_layout
             self.iface.addDockWidget(Qt.RightDockWidgetArea, self.dock)
             mw = self.iface.mainWindow()
             try:

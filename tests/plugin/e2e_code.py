@@ -258,7 +258,7 @@ def identified(d, fid):
     d.save_image(os.path.join(OUT, "view.png"))
     iface.mainWindow().grab().save(os.path.join(OUT, "04_main_window.png"))
     # side by side with the projection mapping: click the dock's toolbar button
-    tb = d.findChild(QToolBar, "TerrasceneDockToolbar")
+    tb = [b for b in d.findChildren(QToolBar) if d.act_side in b.actions()][0]
     QTest.mouseClick(tb.widgetForAction(d.act_side), Qt.LeftButton)
     wait_for(lambda: not d._tasks and "projection" in d.results and
              d.results["projection"].options.preview == 0 and

@@ -547,6 +547,76 @@ def test_drag_cancels_the_running_full_render(qgis_app, sample):
         QgsProject.instance().removeAllMapLayers()
 
 
+@needs_render()
+def test_dock_controls_all_visible_at_the_1366x768_dock_width(qgis_app, sample):
+    """Tried as a new user on a 1366 x 768 screen: QGIS gave the dock 606 px
+    and its one row of controls hid Outlines, quality, Add view to layout and
+    the animation behind the toolbar's ">>".  Every control and action is on
+    screen at that width now."""
+    from qgis.PyQt.QtWidgets import QToolBar
+    dock, _parcels = _dock_with_sample(sample, width=320, height=200, spp=1)
+    try:
+        dock.resize(606, 598)
+        for _ in range(20):
+            QCoreApplication.processEvents()
+        bars = [b for b in dock.findChildren(QToolBar)
+                if b.objectName().startswith("TerrasceneDock")]
+        assert len(bars) >= 2
+        hidden, seen = [], set()
+        for b in bars:
+            for a in b.actions():
+                if a.isSeparator():
+                    continue
+                w = b.widgetForAction(a)
+                name = w.objectName() or a.objectName() or a.text()
+                seen.add(name)
+                if w is None or not w.isVisible() or \
+                        w.mapTo(dock, w.rect().topRight()).x() > dock.width():
+                    hidden.append(name)
+        assert not hidden, hidden
+        for want in ("dockOutlines", "dockQuality", "dockShadows", "dockSunAltitude"):
+            assert want in seen, want
+        for act in (dock.act_layout, dock.act_anim, dock.act_key, dock.act_path, dock.act_save,
+                    dock.act_export, dock.act_side, dock.act_reset):
+            reach = [b for b in bars if act in b.actions()]
+            if not reach:       # in a menu of a visible button
+                btn = dock.path_button
+                assert act in btn.menu().actions() and btn.isVisible(), act.objectName()
+    finally:
+        dock.release()
+        dock.deleteLater()
+        QgsProject.instance().removeAllMapLayers()
+
+
+@needs_render()
+def test_add_to_layout_opens_the_designer_and_path_message(qgis_app, sample):
+    """Tried as a new user: "Add view to layout" said "added the view to the
+    print layout 'terrascene'" and nothing else opened (the layout is under
+    Project > Layouts); it opens that layout's designer now.  And "camera
+    path: 1 views"."""
+    iface, _mw, plugin, _parcels, dlg = plugin_with_sample(sample)
+    try:
+        dlg.buttons.button(dlg.buttons.Ok).click()
+        wait_idle()
+        dock = plugin.dock
+        assert dock is not None
+        dock.act_layout.trigger()
+        layout = QgsProject.instance().layoutManager().layoutByName(dock.LAYOUT_NAME)
+        assert layout is not None
+        iface.openLayoutDesigner.assert_called_once()
+        assert iface.openLayoutDesigner.call_args.args[0].name() == layout.name()
+        assert bar_texts(iface)[-1][1] == Qgis.Success
+        dock.act_key.trigger()
+        text = bar_texts(iface)[-1][0]
+        assert "1 view" in text and "1 views" not in text
+        dock.act_key.trigger()
+        assert "2 views" in bar_texts(iface)[-1][0]
+    finally:
+        plugin.unload()
+        QgsProject.instance().layoutManager().clear()
+        QgsProject.instance().removeAllMapLayers()
+
+
 # ---------------------------------------------------------------------------
 # 12. save image: suffix, folder, feedback in the message bar
 # ---------------------------------------------------------------------------

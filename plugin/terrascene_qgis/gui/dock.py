@@ -18,8 +18,9 @@ from qgis.gui import QgsDockWidget
 from qgis.PyQt.QtCore import QCoreApplication, QRect, Qt, pyqtSignal
 from qgis.PyQt.QtGui import QColor, QFont, QImage, QPainter
 from qgis.PyQt.QtWidgets import (QAction, QCheckBox, QComboBox, QDoubleSpinBox, QFileDialog,
-                                 QHeaderView, QLabel, QSplitter, QTableWidget,
-                                 QTableWidgetItem, QToolBar, QVBoxLayout, QWidget)
+                                 QHeaderView, QLabel, QMenu, QSplitter, QTableWidget,
+                                 QTableWidgetItem, QToolBar, QToolButton, QVBoxLayout,
+                                 QWidget)
 
 from ..bindings import terrascene as _ts
 from ..core import pipeline
@@ -293,6 +294,7 @@ class ResultDock(QgsDockWidget):
         self._tasks = []        # every render still running (superseded ones cancelled)
         self.quality = 4        # the view's own samples per pixel (not the export's)
         self.notify = None      # fn(text, level): the message bar (set by the plugin)
+        self.open_layout = None  # fn(layout): open its designer (set by the plugin)
         self.save_folder = None
         self._generation = 0
         self.finished_renders = []   # (generation, rendered) of the last 50 renders
@@ -325,16 +327,20 @@ class ResultDock(QgsDockWidget):
         self.act_save.triggered.connect(self.save_dialog)
         self.act_side = QAction(tr("Side by side with projection"), self)
         self.act_side.setObjectName("terrasceneSideBySide")
+        self.act_side.setIconText(tr("Side by side"))      # the toolbar's shorter label
+        self.act_side.setToolTip(tr("Side by side with the projection mapping"))
         self.act_side.setCheckable(True)
         self.act_side.toggled.connect(self.set_side_by_side)
         # "Export 3D scene..." (engineer "export": the library's trs_scene_export)
         self.act_export = QAction(tr("Export 3D scene..."), self)
         self.act_export.setObjectName("terrasceneExportScene")
         self.act_export.triggered.connect(self.export_dialog)
-        for a in (self.act_reset, self.act_save, self.act_side, self.act_export):
+        for a in (self.act_reset, self.act_save, self.act_export):
             tb.addAction(a)
         lay.addWidget(tb)
-        lay.addWidget(self._build_controls())
+        controls = self._build_controls()
+        tb.addAction(self.act_layout)
+        lay.addWidget(controls)
         split = QSplitter(Qt.Vertical)
         self.view = ImageView()
         self.view.dragged.connect(self._drag)
@@ -367,9 +373,14 @@ class ResultDock(QgsDockWidget):
 
     # -- live controls (no rebuild: the scene stays, only the view is rendered) --------
     def _build_controls(self):
-        # a toolbar: what does not fit the dock's width goes behind its ">>"
+        # two rows of toolbars, so that at the dock's width in a 1366 x 768
+        # QGIS window (~600 px) nothing hides behind a toolbar's ">>" (in one
+        # row, outlines, quality, layout and animation did); what does not fit
+        # a narrower dock still goes there
         box = QToolBar()
         box.setObjectName("TerrasceneDockControls")
+        box2 = QToolBar()
+        box2.setObjectName("TerrasceneDockControls2")
         self.c_method = QComboBox()
         self.c_method.setObjectName("dockMethod")
         self.c_method.addItem(tr("Flattening"), "flatten")
@@ -409,31 +420,45 @@ class ResultDock(QgsDockWidget):
             self.c_quality.addItem(tr("%d spp") % n, n)
         self.c_quality.setCurrentIndex(1)
         self.c_quality.setToolTip(tr("View quality (samples per pixel of the dock's view)"))
-        for w in (self.c_method, self.c_distortion, self.c_exag, self.c_sun_az, self.c_sun_alt,
-                  self.c_shadows, self.c_outlines, self.c_quality):
+        for w in (self.c_method, self.c_distortion, self.c_exag, self.c_sun_az, self.c_sun_alt):
             box.addWidget(w)
+        for w in (self.c_shadows, self.c_outlines, self.c_quality):
+            box2.addWidget(w)
+        box2.addAction(self.act_side)
         self.act_layout = QAction(tr("Add view to layout"), self)
         self.act_layout.setObjectName("terrasceneAddToLayout")
         self.act_layout.setToolTip(tr("Put the current view into a print layout, rendered at "
                                       "the layout's resolution, with a caption"))
+        self.act_layout.setIconText(tr("Add to layout"))
         self.act_layout.triggered.connect(lambda: self._safe(self.add_to_layout_action))
-        box.addAction(self.act_layout)
         self.act_anim = QAction(tr("Animate orbit..."), self)
         self.act_anim.setObjectName("terrasceneAnimate")
         self.act_anim.setToolTip(tr("Render a full orbit of the current view to an animated "
                                     "GIF (and its PNG frames), in the background"))
         self.act_anim.triggered.connect(lambda: self._safe(self.animate_dialog))
-        box.addAction(self.act_anim)
         self.act_key = QAction(tr("Add view to camera path"), self)
         self.act_key.setObjectName("terrasceneAddKeyframe")
         self.act_key.setToolTip(tr("Remember the current view as the next point of a camera "
                                    "path (Animate path... renders it)"))
         self.act_key.triggered.connect(lambda: self._safe(self.add_keyframe))
-        box.addAction(self.act_key)
         self.act_path = QAction(tr("Animate path..."), self)
         self.act_path.setObjectName("terrasceneAnimatePath")
         self.act_path.triggered.connect(lambda: self._safe(self.animate_path_dialog))
-        box.addAction(self.act_path)
+        # the animation's three actions behind one menu button
+        path_menu = QMenu(self)
+        path_menu.setObjectName("terrasceneAnimationMenu")
+        path_menu.addAction(self.act_anim)
+        path_menu.addSeparator()
+        path_menu.addAction(self.act_key)
+        path_menu.addAction(self.act_path)
+        self.path_button = QToolButton()
+        self.path_button.setObjectName("terrasceneAnimation")
+        self.path_button.setText(tr("Animation"))
+        self.path_button.setToolTip(tr("Animate an orbit of the view, or a path of saved views, "
+                                       "to an animated GIF"))
+        self.path_button.setMenu(path_menu)
+        self.path_button.setPopupMode(QToolButton.InstantPopup)
+        box2.addWidget(self.path_button)
         self.c_method.currentIndexChanged.connect(self._controls_changed)
         self.c_distortion.toggled.connect(self._controls_changed)
         self.c_exag.valueChanged.connect(self._controls_changed)
@@ -442,7 +467,14 @@ class ResultDock(QgsDockWidget):
         self.c_shadows.toggled.connect(self._controls_changed)
         self.c_outlines.toggled.connect(self._controls_changed)
         self.c_quality.currentIndexChanged.connect(self._controls_changed)
-        return box
+        rows = QWidget()
+        rows.setObjectName("TerrasceneDockControlRows")
+        v = QVBoxLayout(rows)
+        v.setContentsMargins(0, 0, 0, 0)
+        v.setSpacing(0)
+        v.addWidget(box)
+        v.addWidget(box2)
+        return rows
 
     def _sync_controls(self):
         """Show the current settings in the controls (no signals)."""
@@ -1116,6 +1148,11 @@ class ResultDock(QgsDockWidget):
         self._say(tr("added the view to the print layout '%s' (%d x %d px at %d dpi)")
                   % (layout.name(), size[0], size[1], layout.renderContext().dpi()),
                   Qgis.Success)
+        if self.open_layout is not None:
+            # show the result where the user goes on with it (a new user
+            # otherwise has to find it under Project > Layouts)
+            self.open_layout(layout)
+        return layout
 
     # -- animation ------------------------------------------------------------------------
     def add_keyframe(self):
@@ -1125,7 +1162,9 @@ class ResultDock(QgsDockWidget):
         key = {"azimuth": v.azimuth, "tilt": v.tilt, "distance": v.distance,
                "target": tuple(v.target), "vfov": v.vfov}
         self.camera_path.append(key)
-        self._say(tr("camera path: %d views") % len(self.camera_path), Qgis.Info)
+        n = len(self.camera_path)
+        self._say((tr("camera path: 1 view (add another, then Animate path...)") if n == 1 else
+                   tr("camera path: %d views") % n), Qgis.Info)
         return key
 
     def animate(self, gif, frames=36, degrees=360.0, fps=12.0, folder=None, views=None):
