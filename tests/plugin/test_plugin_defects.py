@@ -617,6 +617,41 @@ def test_add_to_layout_opens_the_designer_and_path_message(qgis_app, sample):
         QgsProject.instance().removeAllMapLayers()
 
 
+@needs_render()
+def test_resized_view_is_rendered_at_its_new_size(qgis_app, sample):
+    """Tried as a new user: after the dock's size changed (a resize, the
+    controls wrapping) the view kept the old image, letterboxed between grey
+    bars, until the next orbit; it is rendered again at its new size."""
+    from terrascene_qgis.core import pipeline
+    from terrascene_qgis.gui import dock as dock_mod
+    RESIZE_RENDER_MS = getattr(dock_mod, "RESIZE_RENDER_MS", 300)
+    dock, _parcels = _dock_with_sample(sample, width=320, height=200, spp=1)
+    try:
+        dock.render_full()
+        wait_idle()
+        w0, h0 = dock.view_size()
+        assert dock.results["flatten"].rgba.shape[:2] == (h0, w0)
+        dock.resize(dock.width() + 120, dock.height() - 90)
+        t0 = time.time()
+        while time.time() - t0 < 3 * RESIZE_RENDER_MS / 1000.0:
+            QCoreApplication.processEvents()
+            time.sleep(0.01)
+        wait_idle()
+        w1, h1 = dock.view_size()
+        assert (w1, h1) != (w0, h0)
+        r = dock.results["flatten"]
+        assert r.rgba.shape[:2] == (h1, w1) and r.options.preview == 0
+        want = pipeline.render(dock.scene, dock.view_params(), camera=dock.camera())
+        assert np.array_equal(r.rgba, want.rgba)
+        # the shown image fills the view's width or height again
+        tr_ = dock.view.target_rect()
+        assert tr_.width() >= dock.view.width() - 2 and tr_.height() >= dock.view.height() - 2
+    finally:
+        dock.release()
+        dock.deleteLater()
+        QgsProject.instance().removeAllMapLayers()
+
+
 # ---------------------------------------------------------------------------
 # 12. save image: suffix, folder, feedback in the message bar
 # ---------------------------------------------------------------------------

@@ -15,7 +15,7 @@ import os
 import numpy as np
 from qgis.core import Qgis, QgsApplication, QgsMessageLog, QgsProject, QgsSettings, QgsTask
 from qgis.gui import QgsDockWidget
-from qgis.PyQt.QtCore import QCoreApplication, QRect, Qt, pyqtSignal
+from qgis.PyQt.QtCore import QCoreApplication, QRect, Qt, QTimer, pyqtSignal
 from qgis.PyQt.QtGui import QColor, QFont, QImage, QPainter
 from qgis.PyQt.QtWidgets import (QAction, QCheckBox, QComboBox, QDoubleSpinBox, QFileDialog,
                                  QHeaderView, QLabel, QMenu, QSplitter, QTableWidget,
@@ -34,6 +34,7 @@ KEY_ORBIT_DEG = 5.0         # arrows: azimuth / tilt step
 KEY_PAN_PX = 40             # shift + arrows: pan step, as a drag of that many pixels
 DRAG_BUDGET_MS = 30.0       # core time aimed at for one drag preview frame (~30 fps)
 DRAG_MAX_DIV = 4            # drag previews down to a quarter of the view's size
+RESIZE_RENDER_MS = 300      # a resized view is rendered again after this pause
 KEYS = (Qt.Key_Left, Qt.Key_Right, Qt.Key_Up, Qt.Key_Down, Qt.Key_Plus, Qt.Key_Minus,
         Qt.Key_Equal, Qt.Key_Home)
 
@@ -51,6 +52,7 @@ class ImageView(QWidget):
     wheeled = pyqtSignal(float)          # steps (+ = zoom in)
     panned = pyqtSignal(int, int)        # dx, dy of a right (or shift+left) drag
     key = pyqtSignal(int, int)           # Qt key, modifiers
+    resized = pyqtSignal()
 
     def __init__(self, parent=None):
         super().__init__(parent)
@@ -67,6 +69,10 @@ class ImageView(QWidget):
         self.setMouseTracking(False)
         self.setFocusPolicy(Qt.StrongFocus)
         self._pan = False
+
+    def resizeEvent(self, ev):  # noqa: N802
+        super().resizeEvent(ev)
+        self.resized.emit()
 
     def set_image(self, image, labels=()):
         self.image = image
@@ -349,6 +355,13 @@ class ResultDock(QgsDockWidget):
         self.view.wheeled.connect(self._wheel)
         self.view.panned.connect(self._pan)
         self.view.key.connect(self._key)
+        # a resized view (dock resized, a toolbar row wrapping) is rendered
+        # again at its new size once the resizing pauses: not letterboxed
+        self._resize_timer = QTimer(self)
+        self._resize_timer.setSingleShot(True)
+        self._resize_timer.setInterval(RESIZE_RENDER_MS)
+        self._resize_timer.timeout.connect(self._view_resized)
+        self.view.resized.connect(self._resize_timer.start)
         split.addWidget(self.view)
         self.figures_label = QLabel()
         self.figures_label.setObjectName("TerrasceneFigures")
@@ -885,6 +898,17 @@ class ResultDock(QgsDockWidget):
             dt = {Qt.Key_Up: -KEY_ORBIT_DEG, Qt.Key_Down: KEY_ORBIT_DEG}.get(key, 0.0)
             self.orbit["azimuth"] = (self.orbit["azimuth"] + da) % 360.0
             self.orbit["tilt"] = max(0.0, min(MAX_TILT, self.orbit["tilt"] + dt))
+        self._safe(self.render_full)
+
+    def _view_resized(self):
+        """The view's size changed: the full-quality render at the new size
+        (unless a drag is on: its release renders anyway)."""
+        if self.scene is None or self.params is None or self.view._press is not None:
+            return
+        r = self.results.get(self.methods()[0])
+        w, h = self.view_size()
+        if r is not None and r.rgba is not None and r.rgba.shape[:2] == (h, w):
+            return
         self._safe(self.render_full)
 
     def _drag_done(self):
