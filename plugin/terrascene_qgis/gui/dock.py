@@ -909,6 +909,8 @@ class ResultDock(QgsDockWidget):
         w, h = self.view_size()
         if r is not None and r.rgba is not None and r.rgba.shape[:2] == (h, w):
             return
+        if any((t.params.width, t.params.height) == (w, h) for t in self._tasks):
+            return      # the render on its way is already at this size
         self._safe(self.render_full)
 
     def _drag_done(self):
