@@ -93,7 +93,7 @@ def build_dock(parcels, elev, textures):
     res = pipeline.render(scene, params)
     dock = ResultDock()
     dock.show()
-    dock.resize(VIEW[0] + 20, VIEW[1] + 260)
+    dock.resize(VIEW[0] + 20, VIEW[1] + 291)   # the view itself ~716 x 458
     for _ in range(10):
         QCoreApplication.processEvents()
     dock.set_result(scene, {"flatten": res}, params, parcels)
@@ -187,7 +187,7 @@ def main():
                 label = ("fixed preview (before)" if budget is not None else
                          "frame budget %.0f ms" % DEFAULT_BUDGET)
                 print("bench_plugin_orbit %-6s drag, %-23s median frame %6.1f ms (%5.1f fps): "
-                      "core %6.1f ms, Python/Qt %5.1f ms; preview %dx%d (median size 1/%g)"
+                      "core %6.1f ms, Python/Qt %5.1f ms; last preview %dx%d (median size 1/%g)"
                       % (name, label, best[0], 1000.0 / best[0], best[1], best[2],
                          best[3][1], best[3][0], best[4]))
             f0 = min(rows[float("inf")], key=lambda r: r[0])

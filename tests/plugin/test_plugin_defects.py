@@ -511,10 +511,14 @@ def test_drag_frames_over_budget_get_smaller_still_is_full(qgis_app, sample):
         assert r.options.preview == 0 and r.options.spp == dock.quality
         want = pipeline.render(dock.scene, dock.view_params(), camera=dock.camera())
         assert np.array_equal(r.rgba, want.rgba)
-        # a frame well under the budget lets the size grow back, step by step
+        # frames well under the budget let the size grow back, one step
+        # after DRAG_GROW_AFTER such frames in a row (no flicker)
+        from terrascene_qgis.gui.dock import DRAG_GROW_AFTER
         dock.drag_budget_ms = 1e12
-        shapes = _mouse_drag(dock, 3 + DRAG_MAX_DIV)
-        assert shapes[0] == (vh // DRAG_MAX_DIV, vw // DRAG_MAX_DIV)
+        shapes = _mouse_drag(dock, 2 + DRAG_GROW_AFTER * DRAG_MAX_DIV)
+        sizes = [(vh // d, vw // d) for d in range(DRAG_MAX_DIV, 0, -1)]
+        want = [s for s in sizes[:-1] for _ in range(DRAG_GROW_AFTER)]
+        assert shapes[:len(want)] == want
         assert shapes[-1] == (vh, vw) and dock.drag_div == 1
         wait_idle()
     finally:

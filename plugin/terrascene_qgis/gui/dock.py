@@ -34,6 +34,7 @@ KEY_ORBIT_DEG = 5.0         # arrows: azimuth / tilt step
 KEY_PAN_PX = 40             # shift + arrows: pan step, as a drag of that many pixels
 DRAG_BUDGET_MS = 30.0       # core time aimed at for one drag preview frame (~30 fps)
 DRAG_MAX_DIV = 4            # drag previews down to a quarter of the view's size
+DRAG_GROW_AFTER = 4         # frames under the budget before a drag preview grows again
 RESIZE_RENDER_MS = 300      # a resized view is rendered again after this pause
 KEYS = (Qt.Key_Left, Qt.Key_Right, Qt.Key_Up, Qt.Key_Down, Qt.Key_Plus, Qt.Key_Minus,
         Qt.Key_Equal, Qt.Key_Home)
@@ -319,6 +320,7 @@ class ResultDock(QgsDockWidget):
         self.frame_ms = {}         # the last frame's times: core, display
         self.drag_budget_ms = DRAG_BUDGET_MS  # drag frames over it get smaller
         self.drag_div = 1          # drag previews at the view size / drag_div (adapted)
+        self._drag_calm = 0        # frames in a row that would fit a larger size
 
         w = QWidget()
         lay = QVBoxLayout(w)
@@ -752,14 +754,23 @@ class ResultDock(QgsDockWidget):
             self._adapt_drag(core)
 
     def _adapt_drag(self, core_ms):
-        """The next drag frame's size from this one's core time: smaller when
-        over ``drag_budget_ms``; larger again when even the larger size (its
-        cost taken as proportional to the pixels) stays well under it."""
+        """The next drag frame's size from this one's core time: smaller at
+        once when over ``drag_budget_ms``; larger again after DRAG_GROW_AFTER
+        frames in a row for which the larger size (its cost taken as
+        proportional to the pixels, an overestimate) stays under it, so that
+        a noisy machine does not make the preview flicker between sizes."""
         d = max(1, int(self.drag_div))
-        if core_ms > self.drag_budget_ms and d < DRAG_MAX_DIV:
-            self.drag_div = d + 1
-        elif d > 1 and core_ms * (d / (d - 1.0)) ** 2 < 0.7 * self.drag_budget_ms:
-            self.drag_div = d - 1
+        if core_ms > self.drag_budget_ms:
+            self._drag_calm = 0
+            if d < DRAG_MAX_DIV:
+                self.drag_div = d + 1
+        elif d > 1 and core_ms * (d / (d - 1.0)) ** 2 < self.drag_budget_ms:
+            self._drag_calm += 1
+            if self._drag_calm >= DRAG_GROW_AFTER:
+                self._drag_calm = 0
+                self.drag_div = d - 1
+        else:
+            self._drag_calm = 0
 
     def _interrupt_full(self):
         """A drag or pan starts: the full-quality renders still running are
