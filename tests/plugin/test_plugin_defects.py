@@ -149,6 +149,25 @@ def test_dialog_fits_1366x768_with_buttons_visible(qgis_app, sample):
 # ---------------------------------------------------------------------------
 # 11. validate before closing
 # ---------------------------------------------------------------------------
+def test_metres_per_repeat_only_enabled_for_metric_scale(qgis_app, sample):
+    """Tried as a new user: "Texture scale: Fit each parcel [25.00 m]" looked
+    as if the 25 m counted; it only does for "Metres per repeat"."""
+    from qgis.core import QgsSettings
+    for saved in ("fit", "metric"):
+        QgsSettings().setValue("terrascene/scale", saved)
+        _iface, _mw, plugin, _parcels, dlg = plugin_with_sample(sample)
+        try:
+            assert dlg.scale.currentData() == saved
+            assert dlg.mpr.isEnabled() == (saved == "metric")
+            dlg.scale.setCurrentIndex(dlg.scale.findData("metric"))
+            assert dlg.mpr.isEnabled()
+            dlg.scale.setCurrentIndex(dlg.scale.findData("fit"))
+            assert not dlg.mpr.isEnabled()
+        finally:
+            plugin.unload()
+            QgsProject.instance().removeAllMapLayers()
+
+
 @pytest.mark.parametrize("problem", ["no_veg", "two_points", "empty_selection"])
 def test_dialog_validates_before_closing(qgis_app, sample, tmp_path, problem):
     iface, _mw, plugin, parcels, dlg = plugin_with_sample(sample)

@@ -134,6 +134,12 @@ class TerrasceneDialog(QDialog):
         self.mpr.setRange(0.1, 10000)
         self.mpr.setValue(25)
         self.mpr.setSuffix(" m")
+        self.mpr.setObjectName("metresPerRepeat")
+        self.mpr.setToolTip(tr("Ground metres per texture repeat (Metres per repeat only)"))
+        # the metres only count for "Metres per repeat": greyed out for "Fit"
+        self.scale.currentIndexChanged.connect(
+            lambda _i: self.mpr.setEnabled(self.scale.currentData() == "metric"))
+        self.mpr.setEnabled(False)
         row.addWidget(self.scale)
         row.addWidget(self.mpr)
         w = QWidget()
