@@ -181,7 +181,15 @@ class TerrascenePlugin:
                           Qgis.Warning, 8)
 
     def _project_cleared(self):
-        self.restored = None      # a new project: nothing of the old one's view
+        """A new or another project (File > New, Open): nothing of the old
+        one's view stays: the dock's scene is closed and the dock hidden (it
+        showed the old farm, identify named layers no longer loaded, and the
+        next save wrote the old camera into the new project)."""
+        self.restored = None
+        if self.dock is not None:
+            self.dock.release()
+            self.dock.clear_view()
+            self.dock.hide()
 
     def _read_project(self, *_):
         text, ok = QgsProject.instance().readEntry(PROJECT_SCOPE, PROJECT_KEY, "")

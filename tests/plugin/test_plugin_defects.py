@@ -675,6 +675,50 @@ def test_resized_view_is_rendered_at_its_new_size(qgis_app, sample):
         QgsProject.instance().removeAllMapLayers()
 
 
+@needs_render()
+def test_new_project_closes_the_old_view(qgis_app, sample, tmp_path):
+    """Tried as a new user: after File > New (or opening another project)
+    the dock still showed the old farm, a click named a layer no longer
+    loaded, and saving the new project wrote the old camera into it."""
+    iface, _mw, plugin, _parcels, dlg = plugin_with_sample(sample)
+    try:
+        dlg.buttons.button(dlg.buttons.Ok).click()
+        wait_idle()
+        dock = plugin.dock
+        assert dock is not None and dock.scene is not None
+        assert "camera" in plugin.project_state()
+        dock.show()
+        QgsProject.instance().clear()
+        wait_idle()
+        assert dock.scene is None and dock.view.image is None and dock.isHidden()
+        assert dock.results == {} and dock.camera_path == []
+        st = plugin.project_state()
+        assert "camera" not in st and "view" not in st
+        # the dock's controls and keys do nothing (no traceback) without a scene
+        said = []
+        dock.notify = lambda text, level: said.append((text, level))
+        dock.c_exag.setValue(3.0)
+        dock._key(Qt.Key_Left, 0)
+        dock._drag(10, 0)
+        assert dock.scene is None and not [t for t, lv in said if "Traceback" in t]
+        # and a new render shows the new view again
+        parcels = layer(str(sample / "parcels.gpkg"))
+        elev = layer(str(sample / "elevation.gpkg"), "elevation")
+        QgsProject.instance().addMapLayers([elev, parcels])
+        dlg = plugin.open_dialog(parcels)
+        dlg.elev.setLayer(elev)
+        dlg.tex_csv.setFilePath(str(sample / "textures.csv"))
+        dlg.width_.setValue(160)
+        dlg.height_.setValue(100)
+        dlg.buttons.button(dlg.buttons.Ok).click()
+        wait_idle()
+        assert plugin.dock is dock and dock.scene is not None and dock.view.image is not None
+        assert not dock.isHidden()
+    finally:
+        plugin.unload()
+        QgsProject.instance().removeAllMapLayers()
+
+
 # ---------------------------------------------------------------------------
 # 12. save image: suffix, folder, feedback in the message bar
 # ---------------------------------------------------------------------------

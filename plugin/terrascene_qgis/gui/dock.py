@@ -650,6 +650,23 @@ class ResultDock(QgsDockWidget):
                 pass
         self._drop_scene()
 
+    def clear_view(self):
+        """Forget the shown view (after release(): the project was closed)."""
+        self.results = {}
+        self.params = None
+        self.layer_id = None
+        self.orbit = self.home = None
+        self.highlight = None
+        self.figures = {}
+        self.camera_path = []
+        self._bufs = {}
+        self._shown_buffer = None
+        self.view.set_image(None)
+        self.view.legend = None
+        self.figures_label.setText("")
+        self.table.setRowCount(0)
+        self.status.setText(tr("Drag to orbit, wheel to zoom, click a parcel to identify it."))
+
     def _close_orphans(self):
         """Close the scenes dropped while a task still read them."""
         if not self._busy:
