@@ -52,6 +52,8 @@ TERRASCENE_LIBRARY="$SNAP/libterrascene.so.0" \
     timeout 900 "$PY" -m pytest -q -p no:cacheprovider tests/plugin/test_plugin_headless.py \
     tests/plugin/test_plugin_defects.py tests/plugin/test_plugin_distortion.py \
     tests/plugin/test_plugin_stages.py tests/plugin/test_plugin_animation.py \
+    tests/plugin/test_export_dock.py tests/plugin/test_export_alg.py \
+    tests/plugin/test_compare_alg.py \
     || { say "FAILED: headless plugin tests"; fail=1; }
 
 # -- 2. zip ------------------------------------------------------------------------
