@@ -272,7 +272,13 @@ class TerrascenePlugin:
         item = QgsMessageBarItem("terrascene", first, button, level, duration)
         item.setObjectName("terrasceneMessage")
         item.details = details
-        item.button = button       # keep the Python wrapper (and the widget) alive
+        item.button = button
+        # the item does not take the button (its widget argument is not
+        # /Transfer/): once the caller dropped the item's Python wrapper, the
+        # garbage collector deleted the button, and in the desktop the bar
+        # showed the first line with no Details button.  The item owns it now.
+        from qgis.PyQt import sip
+        sip.transferto(button, item)
         self.iface.messageBar().pushItem(item)
         return item
 

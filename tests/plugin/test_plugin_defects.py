@@ -376,6 +376,51 @@ def test_messages_no_doubled_prefix_and_multi_line_kept(qgis_app):
         plugin.unload()
 
 
+def test_details_button_survives_in_a_real_message_bar(qgis_app):
+    """Seen in the desktop: a multi-line error (a task's failure) showed its
+    first line in the bar but no Details button: nothing kept the button
+    alive once _message's caller dropped the item (the mocked bar's call
+    records did, so the test above passed): the item's Python wrapper went
+    with the bar's (made anew per messageBar() call), and with it the
+    Python-owned button."""
+    import gc
+    from processing.gui.AlgorithmDialog import AlgorithmDialog
+    from qgis.PyQt.QtWidgets import QPushButton
+    from terrascene_qgis import classFactory
+    iface, _mw = make_iface()
+    # a bar created by C++ (as QGIS's own; here the one of Processing's
+    # dialog base): its Python wrapper is made anew for each messageBar()
+    # call and dies after it, as in the desktop
+    mw = AlgorithmDialog(QgsApplication.processingRegistry().createAlgorithmById(
+        "native:buffer"))
+    iface.messageBar.side_effect = lambda: mw.messageBar()
+    mw.resize(1060, 300)
+    mw.show()
+    plugin = classFactory(iface)
+    plugin.initGui()
+    try:
+        def report():            # like _task_done: the returned item is dropped
+            plugin._message("terrascene: no texture row for vegetation types 'barley'; also "
+                            "1 texture image cannot be read:\n  row 1 (corn): cannot read "
+                            "image 'nowhere/corn.png'", Qgis.Critical, 0)
+        report()
+        gc.collect()
+        for _ in range(10):
+            QCoreApplication.processEvents()
+        item = mw.messageBar().currentItem()
+        assert item is not None and item.text().startswith("no texture row")
+        btn = item.findChild(QPushButton, "terrasceneDetails")
+        assert btn is not None and btn.isVisible()
+        assert btn.mapTo(mw, btn.rect().topRight()).x() <= mw.width()
+        btn.click()
+        box = plugin._details_box
+        assert "row 1 (corn): cannot read image" in box.detailedText()
+        box.close()
+    finally:
+        plugin.unload()
+        mw.close()
+
+
 @needs_render()
 def test_user_cancel_is_not_a_failure(qgis_app, sample):
     iface, _mw, plugin, parcels, dlg = plugin_with_sample(sample)
