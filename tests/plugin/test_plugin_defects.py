@@ -168,7 +168,8 @@ def test_metres_per_repeat_only_enabled_for_metric_scale(qgis_app, sample):
             QgsProject.instance().removeAllMapLayers()
 
 
-@pytest.mark.parametrize("problem", ["no_veg", "two_points", "empty_selection"])
+@pytest.mark.parametrize("problem", ["no_veg", "two_points", "empty_selection",
+                                     "missing_images", "missing_type"])
 def test_dialog_validates_before_closing(qgis_app, sample, tmp_path, problem):
     iface, _mw, plugin, parcels, dlg = plugin_with_sample(sample)
     try:
@@ -189,6 +190,18 @@ def test_dialog_validates_before_closing(qgis_app, sample, tmp_path, problem):
             QgsProject.instance().addMapLayer(pts)
             dlg.elev.setLayer(pts)
             want = "2 points"
+        elif problem in ("missing_images", "missing_type"):
+            # seen as a new user: the dialog closed, then the task failed
+            bad = tmp_path / "bad.csv"
+            if problem == "missing_images":
+                rows = ["%d,%s,nowhere/%s.png" % (k, v, v) for k, v in enumerate(VEG, 1)]
+                want = "texture image not found: '%s'" % (tmp_path / "nowhere" / "barley.png")
+            else:
+                rows = ["1,corn,%s" % os.path.abspath(str(next((sample / "textures")
+                                                               .glob("*.png"))))]
+                want = "no texture row for vegetation types"
+            bad.write_text("id,vegetation,path\n" + "\n".join(rows) + "\n")
+            dlg.tex_csv.setFilePath(str(bad))
         else:
             dlg.selected_only.setChecked(True)
             parcels.removeSelection()
@@ -204,6 +217,8 @@ def test_dialog_validates_before_closing(qgis_app, sample, tmp_path, problem):
             dlg.veg.item(0).setCheckState(Qt.Checked)
         elif problem == "two_points":
             dlg.elev.setLayer(QgsProject.instance().mapLayersByName("elevation")[0])
+        elif problem in ("missing_images", "missing_type"):
+            dlg.tex_csv.setFilePath(str(sample / "textures.csv"))
         else:
             parcels.selectByIds([next(parcels.getFeatures()).id()])
         dlg.buttons.button(dlg.buttons.Ok).click()

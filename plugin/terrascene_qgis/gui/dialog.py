@@ -233,15 +233,35 @@ class TerrasceneDialog(QDialog):
         stays open and says what to fix (``self.job`` holds the result)."""
         self.job = None
         try:
-            self.job = self.collect()
+            job = self.collect()
+            self.check_textures(job["inputs"])
+            self.job = job
         except adapters.InputProblem as exc:
             self.show_error(str(exc))
             return
-        except Exception as exc:  # bindings missing and the like: no traceback
+        except Exception as exc:  # the library's error, bindings missing: no traceback
             self.show_error(str(exc))
             return
         self.error.hide()
         super().accept()
+
+    @staticmethod
+    def check_textures(inputs):
+        """The texture table against the parcels before the dialog closes
+        (they failed in the background task after it had gone): the
+        library's selection without elevation (vegetation types without a
+        row) and that the chosen images exist (reading them all would cost
+        ~0.3 s on the sample; the task still reads them).  Raises the
+        library's error or InputProblem."""
+        sel = pipeline.select(inputs, check_images=False)
+        missing = sorted({d["texture"] for d in sel
+                          if d["texture"] and not os.path.isfile(d["texture"])})
+        if missing:
+            more = len(missing) - 3
+            raise adapters.InputProblem(
+                tr("texture image not found: %s") % ", ".join("'%s'" % m for m in missing[:3])
+                + (tr(" and %d more") % more if more > 0 else "")
+                + tr(" (paths in the texture table are relative to its file)"))
 
     def show_error(self, text):
         self.error.setText(text)
