@@ -779,6 +779,28 @@ def test_new_project_closes_the_old_view(qgis_app, sample, tmp_path):
         QgsProject.instance().removeAllMapLayers()
 
 
+@needs_render()
+def test_animation_says_it_started(qgis_app, sample, tmp_path):
+    """Tried as a new user: after Animate orbit... and the file dialog nothing
+    said that the animation was on its way (only the status bar's small
+    progress bar); the message bar says it, then the result."""
+    dock, _parcels = _dock_with_sample(sample, width=320, height=200, spp=1)
+    said = []
+    dock.notify = lambda text, level: said.append((text, level))
+    try:
+        dock.quality = 1
+        gif = str(tmp_path / "orbit.gif")
+        dock.animate(gif, frames=3)
+        assert said and said[0][1] == Qgis.Info
+        assert "in the background" in said[0][0] and "3 frames" in said[0][0] and gif in said[0][0]
+        wait_idle()
+        assert said[-1][1] == Qgis.Success and os.path.exists(gif)
+    finally:
+        dock.release()
+        dock.deleteLater()
+        QgsProject.instance().removeAllMapLayers()
+
+
 # ---------------------------------------------------------------------------
 # 12. save image: suffix, folder, feedback in the message bar
 # ---------------------------------------------------------------------------

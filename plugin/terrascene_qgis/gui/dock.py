@@ -1242,6 +1242,10 @@ class ResultDock(QgsDockWidget):
         self._busy += 1
         self._anim = task
         QgsApplication.taskManager().addTask(task)
+        # say so (as the main render does): else nothing but the status
+        # bar's small progress bar shows that the click did something
+        self._say(tr("rendering the animation in the background: %d frames of %d x %d "
+                     "to %s") % (len(views), w, h, gif), Qgis.Info)
         return task
 
     def _animation_done(self, task, ok):
