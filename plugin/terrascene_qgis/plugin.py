@@ -181,7 +181,15 @@ class TerrascenePlugin:
                           Qgis.Warning, 8)
 
     def _project_cleared(self):
-        self.restored = None      # a new project: nothing of the old one's view
+        """A new or another project (File > New, Open): nothing of the old
+        one's view stays: the dock's scene is closed and the dock hidden (it
+        showed the old farm, identify named layers no longer loaded, and the
+        next save wrote the old camera into the new project)."""
+        self.restored = None
+        if self.dock is not None:
+            self.dock.release()
+            self.dock.clear_view()
+            self.dock.hide()
 
     def _read_project(self, *_):
         text, ok = QgsProject.instance().readEntry(PROJECT_SCOPE, PROJECT_KEY, "")
@@ -264,7 +272,13 @@ class TerrascenePlugin:
         item = QgsMessageBarItem("terrascene", first, button, level, duration)
         item.setObjectName("terrasceneMessage")
         item.details = details
-        item.button = button       # keep the Python wrapper (and the widget) alive
+        item.button = button
+        # the item does not take the button (its widget argument is not
+        # /Transfer/): once the caller dropped the item's Python wrapper, the
+        # garbage collector deleted the button, and in the desktop the bar
+        # showed the first line with no Details button.  The item owns it now.
+        from qgis.PyQt import sip
+        sip.transferto(button, item)
         self.iface.messageBar().pushItem(item)
         return item
 
@@ -351,6 +365,12 @@ class TerrascenePlugin:
             except (writeback.WriteBackError, RuntimeError) as exc:
                 self._message(str(exc), Qgis.Warning, 12)
 
+    def _open_layout(self, layout):
+        try:
+            self.iface.openLayoutDesigner(layout)
+        except (AttributeError, RuntimeError, TypeError):
+            pass
+
     def show_result(self, task, job):
         from .gui.dock import ResultDock
         if self.dock is None:
@@ -358,6 +378,7 @@ class TerrascenePlugin:
             self.dock.setObjectName("TerrasceneResultDock")
             self.dock.canvas = self.iface.mapCanvas()
             self.dock.notify = lambda text, level: self._message(text, level, 8)
+            self.dock.open_layout = self._open_layout
             self.iface.addDockWidget(Qt.RightDockWidgetArea, self.dock)
             mw = self.iface.mainWindow()
             try:

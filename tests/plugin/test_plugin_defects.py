@@ -149,7 +149,27 @@ def test_dialog_fits_1366x768_with_buttons_visible(qgis_app, sample):
 # ---------------------------------------------------------------------------
 # 11. validate before closing
 # ---------------------------------------------------------------------------
-@pytest.mark.parametrize("problem", ["no_veg", "two_points", "empty_selection"])
+def test_metres_per_repeat_only_enabled_for_metric_scale(qgis_app, sample):
+    """Tried as a new user: "Texture scale: Fit each parcel [25.00 m]" looked
+    as if the 25 m counted; it only does for "Metres per repeat"."""
+    from qgis.core import QgsSettings
+    for saved in ("fit", "metric"):
+        QgsSettings().setValue("terrascene/scale", saved)
+        _iface, _mw, plugin, _parcels, dlg = plugin_with_sample(sample)
+        try:
+            assert dlg.scale.currentData() == saved
+            assert dlg.mpr.isEnabled() == (saved == "metric")
+            dlg.scale.setCurrentIndex(dlg.scale.findData("metric"))
+            assert dlg.mpr.isEnabled()
+            dlg.scale.setCurrentIndex(dlg.scale.findData("fit"))
+            assert not dlg.mpr.isEnabled()
+        finally:
+            plugin.unload()
+            QgsProject.instance().removeAllMapLayers()
+
+
+@pytest.mark.parametrize("problem", ["no_veg", "two_points", "empty_selection",
+                                     "missing_images", "missing_type"])
 def test_dialog_validates_before_closing(qgis_app, sample, tmp_path, problem):
     iface, _mw, plugin, parcels, dlg = plugin_with_sample(sample)
     try:
@@ -170,6 +190,18 @@ def test_dialog_validates_before_closing(qgis_app, sample, tmp_path, problem):
             QgsProject.instance().addMapLayer(pts)
             dlg.elev.setLayer(pts)
             want = "2 points"
+        elif problem in ("missing_images", "missing_type"):
+            # seen as a new user: the dialog closed, then the task failed
+            bad = tmp_path / "bad.csv"
+            if problem == "missing_images":
+                rows = ["%d,%s,nowhere/%s.png" % (k, v, v) for k, v in enumerate(VEG, 1)]
+                want = "texture image not found: '%s'" % (tmp_path / "nowhere" / "barley.png")
+            else:
+                rows = ["1,corn,%s" % os.path.abspath(str(next((sample / "textures")
+                                                               .glob("*.png"))))]
+                want = "no texture row for vegetation types"
+            bad.write_text("id,vegetation,path\n" + "\n".join(rows) + "\n")
+            dlg.tex_csv.setFilePath(str(bad))
         else:
             dlg.selected_only.setChecked(True)
             parcels.removeSelection()
@@ -185,6 +217,8 @@ def test_dialog_validates_before_closing(qgis_app, sample, tmp_path, problem):
             dlg.veg.item(0).setCheckState(Qt.Checked)
         elif problem == "two_points":
             dlg.elev.setLayer(QgsProject.instance().mapLayersByName("elevation")[0])
+        elif problem in ("missing_images", "missing_type"):
+            dlg.tex_csv.setFilePath(str(sample / "textures.csv"))
         else:
             parcels.selectByIds([next(parcels.getFeatures()).id()])
         dlg.buttons.button(dlg.buttons.Ok).click()
@@ -357,6 +391,51 @@ def test_messages_no_doubled_prefix_and_multi_line_kept(qgis_app):
         plugin.unload()
 
 
+def test_details_button_survives_in_a_real_message_bar(qgis_app):
+    """Seen in the desktop: a multi-line error (a task's failure) showed its
+    first line in the bar but no Details button: nothing kept the button
+    alive once _message's caller dropped the item (the mocked bar's call
+    records did, so the test above passed): the item's Python wrapper went
+    with the bar's (made anew per messageBar() call), and with it the
+    Python-owned button."""
+    import gc
+    from processing.gui.AlgorithmDialog import AlgorithmDialog
+    from qgis.PyQt.QtWidgets import QPushButton
+    from terrascene_qgis import classFactory
+    iface, _mw = make_iface()
+    # a bar created by C++ (as QGIS's own; here the one of Processing's
+    # dialog base): its Python wrapper is made anew for each messageBar()
+    # call and dies after it, as in the desktop
+    mw = AlgorithmDialog(QgsApplication.processingRegistry().createAlgorithmById(
+        "native:buffer"))
+    iface.messageBar.side_effect = lambda: mw.messageBar()
+    mw.resize(1060, 300)
+    mw.show()
+    plugin = classFactory(iface)
+    plugin.initGui()
+    try:
+        def report():            # like _task_done: the returned item is dropped
+            plugin._message("terrascene: no texture row for vegetation types 'barley'; also "
+                            "1 texture image cannot be read:\n  row 1 (corn): cannot read "
+                            "image 'nowhere/corn.png'", Qgis.Critical, 0)
+        report()
+        gc.collect()
+        for _ in range(10):
+            QCoreApplication.processEvents()
+        item = mw.messageBar().currentItem()
+        assert item is not None and item.text().startswith("no texture row")
+        btn = item.findChild(QPushButton, "terrasceneDetails")
+        assert btn is not None and btn.isVisible()
+        assert btn.mapTo(mw, btn.rect().topRight()).x() <= mw.width()
+        btn.click()
+        box = plugin._details_box
+        assert "row 1 (corn): cannot read image" in box.detailedText()
+        box.close()
+    finally:
+        plugin.unload()
+        mw.close()
+
+
 @needs_render()
 def test_user_cancel_is_not_a_failure(qgis_app, sample):
     iface, _mw, plugin, parcels, dlg = plugin_with_sample(sample)
@@ -457,6 +536,265 @@ def test_superseded_dock_renders_are_cancelled_latest_wins(qgis_app, sample):
         want = pipeline.render(dock.scene, last_params, camera=last_cam)
         assert np.array_equal(dock.results["flatten"].rgba, want.rgba)
         assert dock._tasks == []
+    finally:
+        dock.release()
+        dock.deleteLater()
+        QgsProject.instance().removeAllMapLayers()
+
+
+# ---------------------------------------------------------------------------
+# feature 1, smooth orbit: drag frames over the budget get smaller, the still
+# after the release is full size and quality; a drag stops the full renders
+# ---------------------------------------------------------------------------
+def _mouse_drag(dock, steps, release=True, dx=6):
+    from qgis.PyQt.QtCore import QEvent, QPoint, QPointF
+    from qgis.PyQt.QtGui import QMouseEvent
+    v = dock.view
+    c = v.rect().center() - QPoint(60, 0)
+    shapes = []
+    QCoreApplication.sendEvent(v, QMouseEvent(QEvent.MouseButtonPress, QPointF(c),
+                                              Qt.LeftButton, Qt.LeftButton, Qt.NoModifier))
+    for k in range(1, steps + 1):
+        QCoreApplication.sendEvent(v, QMouseEvent(QEvent.MouseMove, QPointF(c + QPoint(dx * k, 0)),
+                                                  Qt.LeftButton, Qt.LeftButton, Qt.NoModifier))
+        shapes.append(dock.results["flatten"].rgba.shape[:2])   # dx is over the slop
+    if release:
+        QCoreApplication.sendEvent(v, QMouseEvent(QEvent.MouseButtonRelease,
+                                                  QPointF(c + QPoint(dx * steps, 0)),
+                                                  Qt.LeftButton, Qt.NoButton, Qt.NoModifier))
+    return shapes
+
+
+@needs_render()
+def test_drag_frames_over_budget_get_smaller_still_is_full(qgis_app, sample):
+    from terrascene_qgis.core import pipeline
+    from terrascene_qgis.gui.dock import DRAG_MAX_DIV
+    dock, _parcels = _dock_with_sample(sample)
+    try:
+        vw, vh = dock.view_size()
+        dock.drag_budget_ms = 0.0          # every frame is over it
+        shapes = _mouse_drag(dock, DRAG_MAX_DIV + 3)
+        # each frame one step smaller, down to a quarter of the view's size
+        want = [(vh // d, vw // d) for d in range(1, DRAG_MAX_DIV + 1)]
+        want += [want[-1]] * (len(shapes) - len(want))
+        assert shapes == want
+        assert dock.results["flatten"].options.preview == 1
+        # the small preview is scaled up to fill the view (not a small stamp)
+        tr_ = dock.view.target_rect()
+        assert tr_.width() >= dock.view.width() - 8 or tr_.height() >= dock.view.height() - 8
+        # the still after the release: the view's own size and quality, the
+        # image of a direct render of the request (not the upscaled preview)
+        wait_idle()
+        r = dock.results["flatten"]
+        assert r.rgba.shape[:2] == (vh, vw)
+        assert r.options.preview == 0 and r.options.spp == dock.quality
+        want = pipeline.render(dock.scene, dock.view_params(), camera=dock.camera())
+        assert np.array_equal(r.rgba, want.rgba)
+        # frames well under the budget let the size grow back, one step
+        # after DRAG_GROW_AFTER such frames in a row (no flicker)
+        from terrascene_qgis.gui.dock import DRAG_GROW_AFTER
+        dock.drag_budget_ms = 1e12
+        shapes = _mouse_drag(dock, 2 + DRAG_GROW_AFTER * DRAG_MAX_DIV)
+        sizes = [(vh // d, vw // d) for d in range(DRAG_MAX_DIV, 0, -1)]
+        want = [s for s in sizes[:-1] for _ in range(DRAG_GROW_AFTER)]
+        assert shapes[:len(want)] == want
+        assert shapes[-1] == (vh, vw) and dock.drag_div == 1
+        wait_idle()
+    finally:
+        dock.release()
+        dock.deleteLater()
+        QgsProject.instance().removeAllMapLayers()
+
+
+@needs_render()
+def test_drag_cancels_the_running_full_render(qgis_app, sample):
+    """A release's full-quality render still running when the next drag
+    starts: it is cancelled (it took the cores from the preview frames) and
+    its image, of the older camera, never replaces the drag preview."""
+    dock, _parcels = _dock_with_sample(sample)
+    try:
+        dock.quality = 16                 # slow: still running at the drag
+        task = dock.render_full()
+        gen = dock._generation
+        _mouse_drag(dock, 4, release=False)
+        assert task.isCanceled()
+        wait_idle()
+        assert dict(dock.finished_renders).get(gen) is False
+        r = dock.results["flatten"]
+        assert r.options.preview == 1     # the drag's frame is what is shown
+        assert np.allclose(r.camera.pos, dock.camera(dock.preview_size()).pos)
+        assert dock._tasks == []
+    finally:
+        dock.release()
+        dock.deleteLater()
+        QgsProject.instance().removeAllMapLayers()
+
+
+@needs_render()
+def test_dock_controls_all_visible_at_the_1366x768_dock_width(qgis_app, sample):
+    """Tried as a new user on a 1366 x 768 screen: QGIS gave the dock 606 px
+    and its one row of controls hid Outlines, quality, Add view to layout and
+    the animation behind the toolbar's ">>".  Every control and action is on
+    screen at that width now."""
+    from qgis.PyQt.QtWidgets import QToolBar
+    dock, _parcels = _dock_with_sample(sample, width=320, height=200, spp=1)
+    try:
+        dock.resize(606, 598)
+        for _ in range(20):
+            QCoreApplication.processEvents()
+        bars = [b for b in dock.findChildren(QToolBar)
+                if b.objectName().startswith("TerrasceneDock")]
+        assert len(bars) >= 2
+        hidden, seen = [], set()
+        for b in bars:
+            for a in b.actions():
+                if a.isSeparator():
+                    continue
+                w = b.widgetForAction(a)
+                name = w.objectName() or a.objectName() or a.text()
+                seen.add(name)
+                if w is None or not w.isVisible() or \
+                        w.mapTo(dock, w.rect().topRight()).x() > dock.width():
+                    hidden.append(name)
+        assert not hidden, hidden
+        for want in ("dockOutlines", "dockQuality", "dockShadows", "dockSunAltitude"):
+            assert want in seen, want
+        for act in (dock.act_layout, dock.act_anim, dock.act_key, dock.act_path, dock.act_save,
+                    dock.act_export, dock.act_side, dock.act_reset):
+            reach = [b for b in bars if act in b.actions()]
+            if not reach:       # in a menu of a visible button
+                btn = dock.path_button
+                assert act in btn.menu().actions() and btn.isVisible(), act.objectName()
+    finally:
+        dock.release()
+        dock.deleteLater()
+        QgsProject.instance().removeAllMapLayers()
+
+
+@needs_render()
+def test_add_to_layout_opens_the_designer_and_path_message(qgis_app, sample):
+    """Tried as a new user: "Add view to layout" said "added the view to the
+    print layout 'terrascene'" and nothing else opened (the layout is under
+    Project > Layouts); it opens that layout's designer now.  And "camera
+    path: 1 views"."""
+    iface, _mw, plugin, _parcels, dlg = plugin_with_sample(sample)
+    try:
+        dlg.buttons.button(dlg.buttons.Ok).click()
+        wait_idle()
+        dock = plugin.dock
+        assert dock is not None
+        dock.act_layout.trigger()
+        layout = QgsProject.instance().layoutManager().layoutByName(dock.LAYOUT_NAME)
+        assert layout is not None
+        iface.openLayoutDesigner.assert_called_once()
+        assert iface.openLayoutDesigner.call_args.args[0].name() == layout.name()
+        assert bar_texts(iface)[-1][1] == Qgis.Success
+        dock.act_key.trigger()
+        text = bar_texts(iface)[-1][0]
+        assert "1 view" in text and "1 views" not in text
+        dock.act_key.trigger()
+        assert "2 views" in bar_texts(iface)[-1][0]
+    finally:
+        plugin.unload()
+        QgsProject.instance().layoutManager().clear()
+        QgsProject.instance().removeAllMapLayers()
+
+
+@needs_render()
+def test_resized_view_is_rendered_at_its_new_size(qgis_app, sample):
+    """Tried as a new user: after the dock's size changed (a resize, the
+    controls wrapping) the view kept the old image, letterboxed between grey
+    bars, until the next orbit; it is rendered again at its new size."""
+    from terrascene_qgis.core import pipeline
+    from terrascene_qgis.gui import dock as dock_mod
+    RESIZE_RENDER_MS = getattr(dock_mod, "RESIZE_RENDER_MS", 300)
+    dock, _parcels = _dock_with_sample(sample, width=320, height=200, spp=1)
+    try:
+        dock.render_full()
+        wait_idle()
+        w0, h0 = dock.view_size()
+        assert dock.results["flatten"].rgba.shape[:2] == (h0, w0)
+        dock.resize(dock.width() + 120, dock.height() - 90)
+        t0 = time.time()
+        while time.time() - t0 < 3 * RESIZE_RENDER_MS / 1000.0:
+            QCoreApplication.processEvents()
+            time.sleep(0.01)
+        wait_idle()
+        w1, h1 = dock.view_size()
+        assert (w1, h1) != (w0, h0)
+        r = dock.results["flatten"]
+        assert r.rgba.shape[:2] == (h1, w1) and r.options.preview == 0
+        want = pipeline.render(dock.scene, dock.view_params(), camera=dock.camera())
+        assert np.array_equal(r.rgba, want.rgba)
+        # the shown image fills the view's width or height again
+        tr_ = dock.view.target_rect()
+        assert tr_.width() >= dock.view.width() - 2 and tr_.height() >= dock.view.height() - 2
+    finally:
+        dock.release()
+        dock.deleteLater()
+        QgsProject.instance().removeAllMapLayers()
+
+
+@needs_render()
+def test_new_project_closes_the_old_view(qgis_app, sample, tmp_path):
+    """Tried as a new user: after File > New (or opening another project)
+    the dock still showed the old farm, a click named a layer no longer
+    loaded, and saving the new project wrote the old camera into it."""
+    iface, _mw, plugin, _parcels, dlg = plugin_with_sample(sample)
+    try:
+        dlg.buttons.button(dlg.buttons.Ok).click()
+        wait_idle()
+        dock = plugin.dock
+        assert dock is not None and dock.scene is not None
+        assert "camera" in plugin.project_state()
+        dock.show()
+        QgsProject.instance().clear()
+        wait_idle()
+        assert dock.scene is None and dock.view.image is None and dock.isHidden()
+        assert dock.results == {} and dock.camera_path == []
+        st = plugin.project_state()
+        assert "camera" not in st and "view" not in st
+        # the dock's controls and keys do nothing (no traceback) without a scene
+        said = []
+        dock.notify = lambda text, level: said.append((text, level))
+        dock.c_exag.setValue(3.0)
+        dock._key(Qt.Key_Left, 0)
+        dock._drag(10, 0)
+        assert dock.scene is None and not [t for t, lv in said if "Traceback" in t]
+        # and a new render shows the new view again
+        parcels = layer(str(sample / "parcels.gpkg"))
+        elev = layer(str(sample / "elevation.gpkg"), "elevation")
+        QgsProject.instance().addMapLayers([elev, parcels])
+        dlg = plugin.open_dialog(parcels)
+        dlg.elev.setLayer(elev)
+        dlg.tex_csv.setFilePath(str(sample / "textures.csv"))
+        dlg.width_.setValue(160)
+        dlg.height_.setValue(100)
+        dlg.buttons.button(dlg.buttons.Ok).click()
+        wait_idle()
+        assert plugin.dock is dock and dock.scene is not None and dock.view.image is not None
+        assert not dock.isHidden()
+    finally:
+        plugin.unload()
+        QgsProject.instance().removeAllMapLayers()
+
+
+@needs_render()
+def test_animation_says_it_started(qgis_app, sample, tmp_path):
+    """Tried as a new user: after Animate orbit... and the file dialog nothing
+    said that the animation was on its way (only the status bar's small
+    progress bar); the message bar says it, then the result."""
+    dock, _parcels = _dock_with_sample(sample, width=320, height=200, spp=1)
+    said = []
+    dock.notify = lambda text, level: said.append((text, level))
+    try:
+        dock.quality = 1
+        gif = str(tmp_path / "orbit.gif")
+        dock.animate(gif, frames=3)
+        assert said and said[0][1] == Qgis.Info
+        assert "in the background" in said[0][0] and "3 frames" in said[0][0] and gif in said[0][0]
+        wait_idle()
+        assert said[-1][1] == Qgis.Success and os.path.exists(gif)
     finally:
         dock.release()
         dock.deleteLater()

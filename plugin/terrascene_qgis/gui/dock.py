@@ -3,7 +3,11 @@ side-by-side with the projection mapping.
 
 The dock owns the built scene and re-renders it through the bindings: a
 preview render (render option preview=1) on the main thread while the mouse
-drags, the full-quality render in a QgsTask on release.
+drags, the full-quality render in a QgsTask on release.  A drag frame that
+takes the core longer than ``drag_budget_ms`` makes the next ones smaller
+(the view size divided by ``drag_div``, up to DRAG_MAX_DIV, scaled up on
+screen); they grow back when there is time again.  The still after the
+release is always the view's own size and quality.
 """
 import math
 import os
@@ -11,11 +15,12 @@ import os
 import numpy as np
 from qgis.core import Qgis, QgsApplication, QgsMessageLog, QgsProject, QgsSettings, QgsTask
 from qgis.gui import QgsDockWidget
-from qgis.PyQt.QtCore import QCoreApplication, QRect, Qt, pyqtSignal
+from qgis.PyQt.QtCore import QCoreApplication, QRect, Qt, QTimer, pyqtSignal
 from qgis.PyQt.QtGui import QColor, QFont, QImage, QPainter
 from qgis.PyQt.QtWidgets import (QAction, QCheckBox, QComboBox, QDoubleSpinBox, QFileDialog,
-                                 QHeaderView, QLabel, QSplitter, QTableWidget,
-                                 QTableWidgetItem, QToolBar, QVBoxLayout, QWidget)
+                                 QHeaderView, QLabel, QMenu, QSplitter, QTableWidget,
+                                 QTableWidgetItem, QToolBar, QToolButton, QVBoxLayout,
+                                 QWidget)
 
 from ..bindings import terrascene as _ts
 from ..core import pipeline
@@ -27,6 +32,10 @@ MAX_TILT = 88.0
 HIGHLIGHT = (255, 230, 0)   # tint of the identified parcel
 KEY_ORBIT_DEG = 5.0         # arrows: azimuth / tilt step
 KEY_PAN_PX = 40             # shift + arrows: pan step, as a drag of that many pixels
+DRAG_BUDGET_MS = 30.0       # core time aimed at for one drag preview frame (~30 fps)
+DRAG_MAX_DIV = 4            # drag previews down to a quarter of the view's size
+DRAG_GROW_AFTER = 4         # frames under the budget before a drag preview grows again
+RESIZE_RENDER_MS = 300      # a resized view is rendered again after this pause
 KEYS = (Qt.Key_Left, Qt.Key_Right, Qt.Key_Up, Qt.Key_Down, Qt.Key_Plus, Qt.Key_Minus,
         Qt.Key_Equal, Qt.Key_Home)
 
@@ -44,6 +53,7 @@ class ImageView(QWidget):
     wheeled = pyqtSignal(float)          # steps (+ = zoom in)
     panned = pyqtSignal(int, int)        # dx, dy of a right (or shift+left) drag
     key = pyqtSignal(int, int)           # Qt key, modifiers
+    resized = pyqtSignal()
 
     def __init__(self, parent=None):
         super().__init__(parent)
@@ -60,6 +70,10 @@ class ImageView(QWidget):
         self.setMouseTracking(False)
         self.setFocusPolicy(Qt.StrongFocus)
         self._pan = False
+
+    def resizeEvent(self, ev):  # noqa: N802
+        super().resizeEvent(ev)
+        self.resized.emit()
 
     def set_image(self, image, labels=()):
         self.image = image
@@ -87,6 +101,9 @@ class ImageView(QWidget):
         p.fillRect(self.rect(), QColor(60, 60, 60))
         if self.image is not None:
             r = self.target_rect()
+            if r.width() > self.image.width() + 1:
+                # a reduced drag preview scaled up: smooth, not blocks
+                p.setRenderHint(QPainter.SmoothPixmapTransform, True)
             p.drawImage(r, self.image)
             if self.labels:
                 p.setPen(QColor(255, 255, 255))
@@ -284,6 +301,7 @@ class ResultDock(QgsDockWidget):
         self._tasks = []        # every render still running (superseded ones cancelled)
         self.quality = 4        # the view's own samples per pixel (not the export's)
         self.notify = None      # fn(text, level): the message bar (set by the plugin)
+        self.open_layout = None  # fn(layout): open its designer (set by the plugin)
         self.save_folder = None
         self._generation = 0
         self.finished_renders = []   # (generation, rendered) of the last 50 renders
@@ -300,6 +318,9 @@ class ResultDock(QgsDockWidget):
         self._bufs = {}
         self._shown_buffer = None  # keeps the array behind the shown QImage alive
         self.frame_ms = {}         # the last frame's times: core, display
+        self.drag_budget_ms = DRAG_BUDGET_MS  # drag frames over it get smaller
+        self.drag_div = 1          # drag previews at the view size / drag_div (adapted)
+        self._drag_calm = 0        # frames in a row that would fit a larger size
 
         w = QWidget()
         lay = QVBoxLayout(w)
@@ -314,16 +335,20 @@ class ResultDock(QgsDockWidget):
         self.act_save.triggered.connect(self.save_dialog)
         self.act_side = QAction(tr("Side by side with projection"), self)
         self.act_side.setObjectName("terrasceneSideBySide")
+        self.act_side.setIconText(tr("Side by side"))      # the toolbar's shorter label
+        self.act_side.setToolTip(tr("Side by side with the projection mapping"))
         self.act_side.setCheckable(True)
         self.act_side.toggled.connect(self.set_side_by_side)
         # "Export 3D scene..." (engineer "export": the library's trs_scene_export)
         self.act_export = QAction(tr("Export 3D scene..."), self)
         self.act_export.setObjectName("terrasceneExportScene")
         self.act_export.triggered.connect(self.export_dialog)
-        for a in (self.act_reset, self.act_save, self.act_side, self.act_export):
+        for a in (self.act_reset, self.act_save, self.act_export):
             tb.addAction(a)
         lay.addWidget(tb)
-        lay.addWidget(self._build_controls())
+        controls = self._build_controls()
+        tb.addAction(self.act_layout)
+        lay.addWidget(controls)
         split = QSplitter(Qt.Vertical)
         self.view = ImageView()
         self.view.dragged.connect(self._drag)
@@ -332,6 +357,13 @@ class ResultDock(QgsDockWidget):
         self.view.wheeled.connect(self._wheel)
         self.view.panned.connect(self._pan)
         self.view.key.connect(self._key)
+        # a resized view (dock resized, a toolbar row wrapping) is rendered
+        # again at its new size once the resizing pauses: not letterboxed
+        self._resize_timer = QTimer(self)
+        self._resize_timer.setSingleShot(True)
+        self._resize_timer.setInterval(RESIZE_RENDER_MS)
+        self._resize_timer.timeout.connect(self._view_resized)
+        self.view.resized.connect(self._resize_timer.start)
         split.addWidget(self.view)
         self.figures_label = QLabel()
         self.figures_label.setObjectName("TerrasceneFigures")
@@ -356,9 +388,14 @@ class ResultDock(QgsDockWidget):
 
     # -- live controls (no rebuild: the scene stays, only the view is rendered) --------
     def _build_controls(self):
-        # a toolbar: what does not fit the dock's width goes behind its ">>"
+        # two rows of toolbars, so that at the dock's width in a 1366 x 768
+        # QGIS window (~600 px) nothing hides behind a toolbar's ">>" (in one
+        # row, outlines, quality, layout and animation did); what does not fit
+        # a narrower dock still goes there
         box = QToolBar()
         box.setObjectName("TerrasceneDockControls")
+        box2 = QToolBar()
+        box2.setObjectName("TerrasceneDockControls2")
         self.c_method = QComboBox()
         self.c_method.setObjectName("dockMethod")
         self.c_method.addItem(tr("Flattening"), "flatten")
@@ -398,31 +435,45 @@ class ResultDock(QgsDockWidget):
             self.c_quality.addItem(tr("%d spp") % n, n)
         self.c_quality.setCurrentIndex(1)
         self.c_quality.setToolTip(tr("View quality (samples per pixel of the dock's view)"))
-        for w in (self.c_method, self.c_distortion, self.c_exag, self.c_sun_az, self.c_sun_alt,
-                  self.c_shadows, self.c_outlines, self.c_quality):
+        for w in (self.c_method, self.c_distortion, self.c_exag, self.c_sun_az, self.c_sun_alt):
             box.addWidget(w)
+        for w in (self.c_shadows, self.c_outlines, self.c_quality):
+            box2.addWidget(w)
+        box2.addAction(self.act_side)
         self.act_layout = QAction(tr("Add view to layout"), self)
         self.act_layout.setObjectName("terrasceneAddToLayout")
         self.act_layout.setToolTip(tr("Put the current view into a print layout, rendered at "
                                       "the layout's resolution, with a caption"))
+        self.act_layout.setIconText(tr("Add to layout"))
         self.act_layout.triggered.connect(lambda: self._safe(self.add_to_layout_action))
-        box.addAction(self.act_layout)
         self.act_anim = QAction(tr("Animate orbit..."), self)
         self.act_anim.setObjectName("terrasceneAnimate")
         self.act_anim.setToolTip(tr("Render a full orbit of the current view to an animated "
                                     "GIF (and its PNG frames), in the background"))
         self.act_anim.triggered.connect(lambda: self._safe(self.animate_dialog))
-        box.addAction(self.act_anim)
         self.act_key = QAction(tr("Add view to camera path"), self)
         self.act_key.setObjectName("terrasceneAddKeyframe")
         self.act_key.setToolTip(tr("Remember the current view as the next point of a camera "
                                    "path (Animate path... renders it)"))
         self.act_key.triggered.connect(lambda: self._safe(self.add_keyframe))
-        box.addAction(self.act_key)
         self.act_path = QAction(tr("Animate path..."), self)
         self.act_path.setObjectName("terrasceneAnimatePath")
         self.act_path.triggered.connect(lambda: self._safe(self.animate_path_dialog))
-        box.addAction(self.act_path)
+        # the animation's three actions behind one menu button
+        path_menu = QMenu(self)
+        path_menu.setObjectName("terrasceneAnimationMenu")
+        path_menu.addAction(self.act_anim)
+        path_menu.addSeparator()
+        path_menu.addAction(self.act_key)
+        path_menu.addAction(self.act_path)
+        self.path_button = QToolButton()
+        self.path_button.setObjectName("terrasceneAnimation")
+        self.path_button.setText(tr("Animation"))
+        self.path_button.setToolTip(tr("Animate an orbit of the view, or a path of saved views, "
+                                       "to an animated GIF"))
+        self.path_button.setMenu(path_menu)
+        self.path_button.setPopupMode(QToolButton.InstantPopup)
+        box2.addWidget(self.path_button)
         self.c_method.currentIndexChanged.connect(self._controls_changed)
         self.c_distortion.toggled.connect(self._controls_changed)
         self.c_exag.valueChanged.connect(self._controls_changed)
@@ -431,7 +482,14 @@ class ResultDock(QgsDockWidget):
         self.c_shadows.toggled.connect(self._controls_changed)
         self.c_outlines.toggled.connect(self._controls_changed)
         self.c_quality.currentIndexChanged.connect(self._controls_changed)
-        return box
+        rows = QWidget()
+        rows.setObjectName("TerrasceneDockControlRows")
+        v = QVBoxLayout(rows)
+        v.setContentsMargins(0, 0, 0, 0)
+        v.setSpacing(0)
+        v.addWidget(box)
+        v.addWidget(box2)
+        return rows
 
     def _sync_controls(self):
         """Show the current settings in the controls (no signals)."""
@@ -566,6 +624,7 @@ class ResultDock(QgsDockWidget):
         self.side_by_side = bool(side_by_side)
         self.highlight = None
         self._fid_index = None
+        self.drag_div = 1          # a new scene: its own frame time
         self._sync_controls()
         self.update_figures()
         self.act_side.blockSignals(True)
@@ -590,6 +649,23 @@ class ResultDock(QgsDockWidget):
             except RuntimeError:
                 pass
         self._drop_scene()
+
+    def clear_view(self):
+        """Forget the shown view (after release(): the project was closed)."""
+        self.results = {}
+        self.params = None
+        self.layer_id = None
+        self.orbit = self.home = None
+        self.highlight = None
+        self.figures = {}
+        self.camera_path = []
+        self._bufs = {}
+        self._shown_buffer = None
+        self.view.set_image(None)
+        self.view.legend = None
+        self.figures_label.setText("")
+        self.table.setRowCount(0)
+        self.status.setText(tr("Drag to orbit, wheel to zoom, click a parcel to identify it."))
 
     def _close_orphans(self):
         """Close the scenes dropped while a task still read them."""
@@ -622,10 +698,10 @@ class ResultDock(QgsDockWidget):
             self.orbit.setdefault("azimuth", v.azimuth)
             self.orbit.setdefault("tilt", v.tilt)
 
-    def camera(self):
+    def camera(self, size=None):
         """The camera of the dock's current view request (trs_view_camera),
-        at the aspect of the view's own images."""
-        w, h = self.view_size()
+        at the aspect of the view's own images (or of ``size``, w x h)."""
+        w, h = size or self.view_size()
         return self.scene.view_camera(pipeline.view_of(self.orbit), w / float(h))
 
     def view_size(self):
@@ -671,19 +747,60 @@ class ResultDock(QgsDockWidget):
             self.scene.prepare_render(method)
 
     def preview_size(self):
-        """The size of the drag preview images (the view's own size)."""
-        return self.view_size()
+        """The size of the drag preview images: the view's own size divided
+        by ``drag_div`` (1 until a drag frame takes longer than the budget)."""
+        w, h = self.view_size()
+        d = max(1, int(self.drag_div))
+        return max(16, w // d), max(16, h // d)
 
     def render_now(self, preview):
         """Synchronous render of the current camera (the drag preview: render
-        option preview=1 at the size the view shows)."""
-        cam = self.camera()
-        p = self.view_params(preview=preview)
+        option preview=1 at ``preview_size()``, which adapts to the frame
+        time; else the view's own size and quality)."""
+        size = self.preview_size() if preview else self.view_size()
+        cam = self.camera(size)
+        p = self.view_params(preview=preview).copy(width=size[0], height=size[1])
+        core = 0.0
         for m in self.methods():
             rgba, fid = self._buffers(m, p.width, p.height)
             self.results[m] = pipeline.render(self.scene, p.copy(method=m), camera=cam,
                                               rgba=rgba, fid=fid)
+            core += self.results[m].stats.render_ms
         self._show()
+        if preview:
+            self._adapt_drag(core)
+
+    def _adapt_drag(self, core_ms):
+        """The next drag frame's size from this one's core time: smaller at
+        once when over ``drag_budget_ms``; larger again after DRAG_GROW_AFTER
+        frames in a row for which the larger size (its cost taken as
+        proportional to the pixels, an overestimate) stays under it, so that
+        a noisy machine does not make the preview flicker between sizes."""
+        d = max(1, int(self.drag_div))
+        if core_ms > self.drag_budget_ms:
+            self._drag_calm = 0
+            if d < DRAG_MAX_DIV:
+                self.drag_div = d + 1
+        elif d > 1 and core_ms * (d / (d - 1.0)) ** 2 < self.drag_budget_ms:
+            self._drag_calm += 1
+            if self._drag_calm >= DRAG_GROW_AFTER:
+                self._drag_calm = 0
+                self.drag_div = d - 1
+        else:
+            self._drag_calm = 0
+
+    def _interrupt_full(self):
+        """A drag or pan starts: the full-quality renders still running are
+        cancelled (they would take the cores from the preview frames, and
+        their image, of an older camera, would replace the preview)."""
+        if not self._tasks:
+            return
+        self._generation += 1
+        for t in list(self._tasks):
+            try:
+                t.cancel()
+            except RuntimeError:   # already deleted by the task manager
+                pass
 
     def _buffers(self, method, w, h):
         """The preview's own rgba/fid buffers, reused frame after frame (the
@@ -746,6 +863,7 @@ class ResultDock(QgsDockWidget):
         self._angles()
         self.orbit["azimuth"] = (self.orbit["azimuth"] - dx * DRAG_DEG_PER_PX) % 360.0
         self.orbit["tilt"] = max(0.0, min(MAX_TILT, self.orbit["tilt"] - dy * TILT_DEG_PER_PX))
+        self._interrupt_full()
         self._safe(self.render_now, True)
 
     def _explicit_orbit(self):
@@ -785,6 +903,7 @@ class ResultDock(QgsDockWidget):
         if self.scene is None:
             return
         self.pan_by(dx, dy)
+        self._interrupt_full()
         self._safe(self.render_now, True)
 
     def _key(self, key, mods):
@@ -807,6 +926,19 @@ class ResultDock(QgsDockWidget):
             dt = {Qt.Key_Up: -KEY_ORBIT_DEG, Qt.Key_Down: KEY_ORBIT_DEG}.get(key, 0.0)
             self.orbit["azimuth"] = (self.orbit["azimuth"] + da) % 360.0
             self.orbit["tilt"] = max(0.0, min(MAX_TILT, self.orbit["tilt"] + dt))
+        self._safe(self.render_full)
+
+    def _view_resized(self):
+        """The view's size changed: the full-quality render at the new size
+        (unless a drag is on: its release renders anyway)."""
+        if self.scene is None or self.params is None or self.view._press is not None:
+            return
+        r = self.results.get(self.methods()[0])
+        w, h = self.view_size()
+        if r is not None and r.rgba is not None and r.rgba.shape[:2] == (h, w):
+            return
+        if any((t.params.width, t.params.height) == (w, h) for t in self._tasks):
+            return      # the render on its way is already at this size
         self._safe(self.render_full)
 
     def _drag_done(self):
@@ -1070,6 +1202,11 @@ class ResultDock(QgsDockWidget):
         self._say(tr("added the view to the print layout '%s' (%d x %d px at %d dpi)")
                   % (layout.name(), size[0], size[1], layout.renderContext().dpi()),
                   Qgis.Success)
+        if self.open_layout is not None:
+            # show the result where the user goes on with it (a new user
+            # otherwise has to find it under Project > Layouts)
+            self.open_layout(layout)
+        return layout
 
     # -- animation ------------------------------------------------------------------------
     def add_keyframe(self):
@@ -1079,7 +1216,9 @@ class ResultDock(QgsDockWidget):
         key = {"azimuth": v.azimuth, "tilt": v.tilt, "distance": v.distance,
                "target": tuple(v.target), "vfov": v.vfov}
         self.camera_path.append(key)
-        self._say(tr("camera path: %d views") % len(self.camera_path), Qgis.Info)
+        n = len(self.camera_path)
+        self._say((tr("camera path: 1 view (add another, then Animate path...)") if n == 1 else
+                   tr("camera path: %d views") % n), Qgis.Info)
         return key
 
     def animate(self, gif, frames=36, degrees=360.0, fps=12.0, folder=None, views=None):
@@ -1103,6 +1242,10 @@ class ResultDock(QgsDockWidget):
         self._busy += 1
         self._anim = task
         QgsApplication.taskManager().addTask(task)
+        # say so (as the main render does): else nothing but the status
+        # bar's small progress bar shows that the click did something
+        self._say(tr("rendering the animation in the background: %d frames of %d x %d "
+                     "to %s") % (len(views), w, h, gif), Qgis.Info)
         return task
 
     def _animation_done(self, task, ok):
@@ -1250,9 +1393,11 @@ class ResultDock(QgsDockWidget):
         return path
 
     def export_dialog(self):
+        """Export 3D scene...: opens where Save image... would (the last
+        folder written, else the project's, never the process's cwd)."""
         filters = ";;".join(tr(f) for _k, f in self.EXPORT_FILTERS)
-        path, chosen = QFileDialog.getSaveFileName(self, tr("Export 3D scene"), "terrascene.glb",
-                                                   filters)
+        start = os.path.join(os.path.dirname(self.save_start_path()), "terrascene.glb")
+        path, chosen = QFileDialog.getSaveFileName(self, tr("Export 3D scene"), start, filters)
         if not path:
             return
         fmt = next((k for k, f in self.EXPORT_FILTERS if tr(f) == chosen), "glb")
@@ -1261,6 +1406,8 @@ class ResultDock(QgsDockWidget):
             path += ext
         try:
             self.export_scene(path, fmt)
+            self.save_folder = os.path.dirname(os.path.abspath(path))
+            QgsSettings().setValue("terrascene/save_folder", self.save_folder)
             self._say(tr("exported %s") % path, Qgis.Success)
         except OSError as exc:
             self._say(str(exc), Qgis.Critical)
