@@ -19,7 +19,7 @@ CXX ?= g++
 PYTHON ?= /usr/bin/python3
 SUITE ?=
 
-DEB_BUILD := build-essential pkg-config libgdal-dev libproj-dev libopenimageio-dev libsqlite3-dev
+DEB_BUILD := build-essential pkg-config libgdal-dev libproj-dev libopenimageio-dev libsqlite3-dev zlib1g-dev
 DEB_TEST  := gdal-bin python3-numpy python3-scipy python3-gdal python3-pytest qgis python3-qgis python3-pil \
              qgis-providers xvfb x11-apps imagemagick valgrind libembree-dev libcgal-dev libeigen3-dev \
              chromium
@@ -32,7 +32,7 @@ PKG_CFLAGS = $(shell pkg-config --cflags $(PKGS) 2>/dev/null)
 PKG_LIBS   = $(shell pkg-config --libs $(PKGS) 2>/dev/null)
 # libterrascene.so links GDAL, PROJ and SQLite only; OpenImageIO is linked by
 # the image module build/libterrascene_image.so.0, dlopen'ed on first image use
-LIB_PKG_LIBS = $(shell pkg-config --libs gdal proj sqlite3 2>/dev/null)
+LIB_PKG_LIBS = $(shell pkg-config --libs gdal proj sqlite3 zlib 2>/dev/null)
 MOD_PKG_LIBS = $(shell pkg-config --libs OpenImageIO 2>/dev/null)
 
 WARN := -Wall -Wextra -Wpedantic -Werror -Wshadow
@@ -42,7 +42,7 @@ CFLAGS_ALL = -std=c11 -D_POSIX_C_SOURCE=200809L $(OPT) $(ARCH) -fPIC -pthread $(
              -fvisibility=hidden -DTRS_BUILDING -Icore/include -Icore/src $(PKG_CFLAGS)
 CXXFLAGS_ALL = -std=c++17 $(OPT) $(ARCH) -fPIC -Wall -Wextra -Wpedantic -Werror \
              -fvisibility=hidden -DTRS_BUILDING -Icore/include -Icore/src $(PKG_CFLAGS)
-LDLIBS_ALL = $(PKG_LIBS) -lstdc++ -lm -pthread
+LDLIBS_ALL = $(PKG_LIBS) -lz -lstdc++ -lm -pthread
 SAN_LIBS = $(filter -fsanitize=%,$(LDLIBS_ALL))
 
 B := build

@@ -891,7 +891,9 @@ int cmd_render(int argc, char **argv)
             }
             load_ms = 1000.0 * (now_s() - t_load);
             t_load = now_s();
-            if (trs_scene_prepare_render(ctx, scene, ro.method) != TRS_OK) {
+            /* what these options need, nothing more (no stretch, no outline
+             * masks unless asked): the BVH and the textures come from the file */
+            if (trs_scene_prepare_render_opts(ctx, scene, &ro) != TRS_OK) {
                 fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
                 goto done;
             }

@@ -1591,7 +1591,13 @@ TRS_API void trs_scene_save_opts_init(trs_scene_save_opts *opts);
  *  CRS, origin, the mappings' options, the caller's settings) and
  *  "terrascene_arrays" (name, type, count, data: the same TIN, mappings,
  *  selection and parcels as exact little-endian arrays, which
- *  trs_scene_load reads; editing the GIS layers does not change a load).
+ *  trs_scene_load reads; editing the GIS layers does not change a load;
+ *  also, so that `render --scene` decodes and builds nothing: the render
+ *  BVH for exaggeration 1, array render_bvh, in a layout with a version
+ *  number, and the decoded, opaque pixels of every texture image the
+ *  render shows, arrays texture_<row>_rgba with settings
+ *  texture_<row>_pixels "width,height,texels,clear,partial" and
+ *  texture_<row>_source, the image's input record).
  *  Needs the TIN (not a scene from a mesh); saves each mapping built and
  *  the selection when made.  An output that is one of the inputs is
  *  refused.
@@ -1631,7 +1637,12 @@ TRS_API void trs_scene_load_opts_init(trs_scene_load_opts *opts);
  *  the mappings asked for exactly as saved (bit for bit): renders,
  *  cameras, exports and queries on it give what they gave on the saved
  *  scene.  It has no elevation inputs: rebuilding its TIN is refused.
- *  Texture images are read from their recorded paths when rendering.
+ *  Texture images are read from their recorded paths when rendering,
+ *  except those whose decoded pixels the file keeps and whose image is
+ *  unchanged since the build (size and mtime, or SHA-256, as recorded);
+ *  the render BVH the file keeps is used when it is of this terrascene's
+ *  layout, for this TIN and intact (else a warning says why and the
+ *  render builds it).
  *  @param opts  NULL: trs_scene_load_opts_init's defaults.
  *  @return TRS_OK, TRS_ERR_MISUSE, TRS_ERR_IO (not a terrascene scene file,
  *  a newer format, a damaged array: the message names the file and the
@@ -1640,6 +1651,19 @@ TRS_API void trs_scene_load_opts_init(trs_scene_load_opts *opts);
  *  Since 0.2. */
 TRS_API int trs_scene_load(trs_ctx *ctx, const char *path, const trs_scene_load_opts *opts,
                            trs_scene **out);
+
+/** Prepare exactly what a render with @p opts needs (the render BVH for
+ *  opts->exaggeration, the shading records of opts->method, the texture
+ *  images the render shows and their mipmaps, outline masks only with
+ *  opts->outlines, the stretch only for TRS_SHADE_STRETCH), so that
+ *  trs_scene_render_prepared with the same options works; what is there
+ *  already is kept.  trs_scene_prepare_render prepares every option of a
+ *  mapping instead.  A scene from trs_scene_load takes the file's render
+ *  BVH and decoded textures where they hold (see trs_scene_save).
+ *  @return TRS_OK, TRS_ERR_MISUSE (NULL, no TIN, bad options), TRS_ERR_IO
+ *  (a texture image), TRS_ERR_NOMEM.  Not thread-safe on @p scene.
+ *  Since 0.2. */
+TRS_API int trs_scene_prepare_render_opts(trs_ctx *ctx, trs_scene *scene, const trs_render_opts *opts);
 
 /** An animation being written (several frames of one size), e.g. an orbit
  *  of rendered views.  Frames go to the file as they come (memory: one

@@ -573,6 +573,23 @@ TRS_API int trs_scene_prepare_render(trs_ctx *ctx, trs_scene *scene, int method)
     return TRS_OK;
 }
 
+TRS_API int trs_scene_prepare_render_opts(trs_ctx *ctx, trs_scene *scene, const trs_render_opts *opts)
+{
+    double ms;
+    if (!ctx)
+        return TRS_ERR_MISUSE;
+    if (!scene || !opts)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_prepare_render_opts: NULL argument");
+    if (opts->method != TRS_MAP_FLATTEN && opts->method != TRS_MAP_PROJECTION)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_prepare_render_opts: unknown mapping method %d", opts->method);
+    if (!(opts->exaggeration > 0) || !isfinite(opts->exaggeration))
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_prepare_render_opts: exaggeration %g is not positive",
+                       opts->exaggeration);
+    if (!scene->tin)
+        return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_prepare_render_opts: build the TIN first");
+    return scene_render_prepare(ctx, scene, opts->exaggeration, opts, &ms);
+}
+
 TRS_API int trs_scene_create_from_mesh(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt,
                                        const int32_t *tris, const double *uv, trs_scene **out)
 {

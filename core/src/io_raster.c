@@ -2,6 +2,7 @@
  * renders as GeoTIFF).  GDAL errors are captured with a temporary
  * thread-local error handler and appended to ours.  GPL-2.0-or-later. */
 #include "io_raster.h"
+#include "io_png.h"
 #include "io.h"
 #include "io_out.h"
 
@@ -78,8 +79,13 @@ int io_raster_save_image(trs_ctx *ctx, const char *path, int w, int h, int chann
     int rc = io_out_begin(ctx, "image output", path, NULL, 0, &out);
     if (rc)
         return rc;
-    rc = io_image_write(ctx, out.tmp, w, h, channels, px, row_stride);
-    if (!rc) {
+    /* PNG by the zlib writer: the OpenImageIO module is not loaded for it */
+    rc = io_png_is_png(path) ? io_png_write(ctx, out.tmp, w, h, channels, px, row_stride)
+                             : io_image_write(ctx, out.tmp, w, h, channels, px, row_stride);
+    if (!rc && io_png_is_png(path)) {
+        /* read back by its own decoder and compared pixel for pixel */
+        rc = io_png_verify(ctx, out.tmp, path, w, h, channels, px, row_stride);
+    } else if (!rc) {
         memset(&err, 0, sizeof err);
         CPLPushErrorHandlerEx(capture, &err);
         rc = check_raster(ctx, &err, out.tmp, path, w, h, channels);

@@ -120,7 +120,13 @@ int rc_prepare(trs_ctx *ctx, const rc_input *m, double exag, struct render_cache
             n[2] = 1;
         }
     }
-    rc_code = bvh_build(ctx, rc->vtx, m->nv, m->tri, m->nt, trs_ctx_nthreads(ctx), &rc->bvh);
+    if (m->prebuilt && *m->prebuilt && m->prebuilt_exag == exag && (*m->prebuilt)->ntris == m->nt) {
+        rc->bvh = *m->prebuilt; /* a scene file's tree of these triangles (bvh_io.c) */
+        *m->prebuilt = NULL;
+        rc_code = TRS_OK;
+    } else {
+        rc_code = bvh_build(ctx, rc->vtx, m->nv, m->tri, m->nt, trs_ctx_nthreads(ctx), &rc->bvh);
+    }
     if (rc_code != TRS_OK) {
         render_cache_destroy(rc);
         return rc_code;

@@ -101,6 +101,12 @@ typedef struct rc_input {
     size_t nparcel_fid;
     int from_mesh;                  /* a plain mesh: grey, checker texture, no
                                        outlines on the mesh border */
+    bvh **prebuilt;                 /* or NULL: *prebuilt (or NULL), a BVH that bvh_build made
+                                       over these triangles at exaggeration prebuilt_exag (a
+                                       scene file's, bvh_io.c); rc_prepare takes it over (sets
+                                       *prebuilt NULL) instead of building one for that
+                                       exaggeration */
+    double prebuilt_exag;
 } rc_input;
 
 /** Build or rebuild the render cache @p *cache for @p exaggeration (no-op

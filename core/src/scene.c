@@ -296,6 +296,8 @@ void scene_drop_derived(trs_scene *s, int stage)
         s->tri_fid = NULL;
         trs_mfree(s->tri_veg);
         s->tri_veg = NULL;
+        bvh_destroy(s->bvh_stored);
+        s->bvh_stored = NULL;
     }
     if (stage <= 0) {
         trs_mfree(s->parcel_tex);
@@ -326,7 +328,15 @@ int scene_texture_alpha(trs_ctx *ctx, trs_scene *s, size_t row, const char *path
         return trs_err(ctx, TRS_ERR_NOMEM, "out of memory making texture '%s' opaque",
                        path ? path : s->tex_veg[row]);
     }
-    if (st.clear || st.partial) {
+    scene_texture_alpha_warn(ctx, s, row, path, &st);
+    return TRS_OK;
+}
+
+void scene_texture_alpha_warn(trs_ctx *ctx, const trs_scene *s, size_t row, const char *path,
+                              const tex_alpha_stats *stp)
+{
+    tex_alpha_stats st = *stp;
+    if ((st.clear || st.partial) && st.texels) {
         double pc = 100.0 * (double)st.clear / (double)st.texels;
         double pp = 100.0 * (double)st.partial / (double)st.texels;
         if (path)
@@ -341,7 +351,6 @@ int scene_texture_alpha(trs_ctx *ctx, trs_scene *s, size_t row, const char *path
                      "them",
                      row + 1, s->tex_veg[row], pc, pp);
     }
-    return TRS_OK;
 }
 
 int scene_load_textures(trs_ctx *ctx, trs_scene *s, const uint8_t *rows_needed)
@@ -488,6 +497,28 @@ static int render_input(trs_ctx *ctx, const trs_scene *s, rc_input *in, const tr
     return TRS_OK;
 }
 
+int scene_texture_rows_needed(const trs_scene *s, uint8_t *need)
+{
+    size_t i;
+    int any = 0;
+    if (s->selected && s->parcel_tex) {
+        for (i = 0; i < s->nparcels; i++)
+            if (s->parcel_tex[i] >= 0 && (size_t)s->parcel_tex[i] < s->ntex) {
+                need[s->parcel_tex[i]] = 1;
+                any = 1;
+            }
+        for (i = 0; s->tri_veg && i < s->nveg; i++) { /* mixed-crop strips: every type's row */
+            int32_t row = select_find_row(s->ntex, s->tex_veg, s->veg_names[i]);
+            if (row >= 0)
+                need[row] = 1, any = 1;
+        }
+    } else if (s->from_mesh && s->ntex) {
+        need[0] = 1;
+        any = 1;
+    }
+    return any;
+}
+
 /* Texture rows the render uses: from a selection, or row 0 of a mesh
  * scene; read and mipmapped. */
 static int render_textures(trs_ctx *ctx, trs_scene *s, int method)
@@ -500,21 +531,7 @@ static int render_textures(trs_ctx *ctx, trs_scene *s, int method)
     need = trs_calloc(s->ntex, 1);
     if (!need)
         return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory");
-    if (s->selected && s->parcel_tex) {
-        for (i = 0; i < s->nparcels; i++)
-            if (s->parcel_tex[i] >= 0 && (size_t)s->parcel_tex[i] < s->ntex) {
-                need[s->parcel_tex[i]] = 1;
-                any = 1;
-            }
-        for (i = 0; s->tri_veg && i < s->nveg; i++) { /* mixed-crop strips: every type's row */
-            int32_t row = select_find_row(s->ntex, s->tex_veg, s->veg_names[i]);
-            if (row >= 0)
-                need[row] = 1, any = 1;
-        }
-    } else if (s->from_mesh) {
-        need[0] = 1;
-        any = 1;
-    }
+    any = scene_texture_rows_needed(s, need);
     if (any)
         rc_code = scene_load_textures(ctx, s, need);
     for (i = 0; rc_code == TRS_OK && i < s->ntex; i++)
@@ -522,6 +539,31 @@ static int render_textures(trs_ctx *ctx, trs_scene *s, int method)
             rc_code = trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (mipmaps)");
     trs_mfree(need);
     return rc_code;
+}
+
+int scene_render_bvh(trs_ctx *ctx, const trs_scene *s, double exaggeration, const bvh **out, bvh **owned)
+{
+    rc_input in;
+    const trs_image **pimg;
+    struct render_cache *rc = NULL;
+    double ms;
+    int r;
+    *out = NULL;
+    *owned = NULL;
+    if (s->rcache && s->rcache->exag == exaggeration && s->rcache->bvh) {
+        *out = s->rcache->bvh;
+        return TRS_OK;
+    }
+    if ((r = render_input(ctx, s, &in, &pimg)) != TRS_OK)
+        return r;
+    r = rc_prepare(ctx, &in, exaggeration, &rc, &ms);
+    trs_mfree(pimg);
+    if (r != TRS_OK)
+        return r;
+    *out = *owned = rc->bvh;
+    rc->bvh = NULL;
+    render_cache_destroy(rc);
+    return TRS_OK;
 }
 
 int scene_render_cache(trs_ctx *ctx, trs_scene *s, double exaggeration, double *build_ms)
@@ -532,6 +574,8 @@ int scene_render_cache(trs_ctx *ctx, trs_scene *s, double exaggeration, double *
     *build_ms = 0;
     if ((r = render_input(ctx, s, &in, &pimg)) != TRS_OK)
         return r;
+    in.prebuilt = &s->bvh_stored;
+    in.prebuilt_exag = s->bvh_stored_exag;
     r = rc_prepare(ctx, &in, exaggeration, &s->rcache, build_ms);
     trs_mfree(pimg);
     return r;
@@ -548,6 +592,8 @@ int scene_render_prepare(trs_ctx *ctx, trs_scene *s, double exaggeration, const 
         return r;
     if ((r = render_input(ctx, s, &in, &pimg)) != TRS_OK)
         return r;
+    in.prebuilt = &s->bvh_stored;
+    in.prebuilt_exag = s->bvh_stored_exag;
     r = rc_prepare(ctx, &in, exaggeration, &s->rcache, build_ms);
     if (r == TRS_OK)
         r = rc_prepare_extras(ctx, s->rcache, &in, o);

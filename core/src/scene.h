@@ -100,6 +100,10 @@ struct trs_scene {
                                 * NULL without strips (api_tin.c, TRS_MIX_STRIPS) */
     struct flat_result *uv[2]; /* per enum trs_mapping, NULL until flattened */
     struct render_cache *rcache;
+    struct bvh *bvh_stored;    /* a scene file's render BVH (bvh_io.c) for exaggeration
+                                * bvh_stored_exag, taken over by the first render cache
+                                * built for it; NULL otherwise */
+    double bvh_stored_exag;
 
     int from_mesh;             /* created by trs_scene_create_from_mesh */
 };
@@ -121,6 +125,14 @@ void scene_free_textures(trs_scene *s);
  * transparent pixels.  TRS_OK, TRS_ERR_NOMEM. */
 int scene_texture_alpha(trs_ctx *ctx, trs_scene *s, size_t row, const char *path);
 int scene_load_textures(trs_ctx *ctx, trs_scene *s, const uint8_t *rows_needed);
+/** The alpha warning of scene_texture_alpha for row @p row's image, from
+ *  its composite counts @p st (scene files keep them with the pixels). */
+void scene_texture_alpha_warn(trs_ctx *ctx, const trs_scene *s, size_t row, const char *path,
+                              const tex_alpha_stats *st);
+/** Set need[row] = 1 (need: s->ntex bytes, zeroed by the caller) for every
+ *  texture row a render reads (the selection's rows, every vegetation
+ *  type's with mixed-crop strips, row 0 of a mesh scene); nonzero if any. */
+int scene_texture_rows_needed(const trs_scene *s, uint8_t *need);
 
 /* ---- the scene as the renderer's input (scene.c; raycast.h) -------------- */
 struct rc_input;
@@ -131,6 +143,12 @@ int scene_render_prepare(trs_ctx *ctx, trs_scene *s, double exaggeration, const 
                          double *build_ms);
 /* The render cache alone (vertices, normals, BVH) for @p exaggeration. */
 int scene_render_cache(trs_ctx *ctx, trs_scene *s, double exaggeration, double *build_ms);
+struct bvh;
+/* The render BVH a render cache for @p exaggeration has (the scene's own
+ * cache's, or one built as rc_prepare builds it: then *owned is it too,
+ * for bvh_destroy).  TRS_ERR_NOMEM. */
+int scene_render_bvh(trs_ctx *ctx, const trs_scene *s, double exaggeration, const struct bvh **out,
+                     struct bvh **owned);
 /* TRS_OK when the scene has everything a render with @p o reads (cache for
  * its exaggeration, shading records of its mapping, outline masks, stretch,
  * loaded and mipmapped textures); else TRS_ERR_MISUSE naming what is not

@@ -7,7 +7,9 @@
 #if !defined(_DEFAULT_SOURCE)
 #define _DEFAULT_SOURCE 1 /* realpath */
 #endif
+#include "bvh_io.h"
 #include "flatten.h"
+#include "io.h"
 #include "io_out.h"
 #include "scene.h"
 #include "scenefile.h"
@@ -41,6 +43,12 @@
 /** SQLite memory-map size while the arrays are read (address space only:
  *  pages are mapped from the file, not copied). */
 #define SF_MMAP_BYTES_STR "4294967296"
+/** Version of the decoded texture pixels a scene file keeps (arrays
+ *  texture_<row>_rgba, setting texture_pixels_version): bump it when
+ *  reading or compositing a texture (io_image_read,
+ *  tex_composite_over_ground) gives other pixels, so that the pixels of
+ *  older files are not used (the images are read again instead). */
+#define SF_TEXTURE_PIXELS_VERSION 1
 
 static const char *const MAP_NAME[2] = {"flatten", "projection"};
 
@@ -623,6 +631,80 @@ static void write_arrays(sfw *w, const trs_scene *s)
     }
 }
 
+/* The decoded, composited pixels of every texture row a render reads, so
+ * that `render --scene` decodes no image (and loads no image module): per
+ * row the array texture_<row>_rgba and the settings texture_<row>_pixels
+ * (width, height, texels, clear, partial: the alpha counts of its warning)
+ * and texture_<row>_source (the image's input record).  An image that
+ * cannot be read is left out (the render reads it and says why). */
+static void write_texture_pixels(sfw *w, const trs_scene *s)
+{
+    uint8_t *need;
+    size_t i;
+    if (w->rc || !s->ntex)
+        return;
+    need = trs_calloc(s->ntex, 1);
+    if (!need) {
+        w->rc = trs_err(w->ctx, TRS_ERR_NOMEM, "scene file: out of memory");
+        return;
+    }
+    scene_texture_rows_needed(s, need);
+    put_setting(w, "texture_pixels_version", "%d", SF_TEXTURE_PIXELS_VERSION);
+    for (i = 0; i < s->ntex && !w->rc; i++) {
+        trs_image im;
+        tex_alpha_stats st;
+        char nm[64], *abs;
+        if (!need[i] || !s->tex_path[i] || !(abs = realpath(s->tex_path[i], NULL)))
+            continue;
+        memset(&im, 0, sizeof im);
+        if (io_image_read(w->ctx, s->tex_path[i], &im) == TRS_OK && tex_composite_over_ground(&im, &st) == TRS_OK) {
+            snprintf(nm, sizeof nm, "texture_%zu_rgba", i);
+            put_array(w, nm, "u8", im.rgba, (size_t)im.w * (size_t)im.h * 4);
+            snprintf(nm, sizeof nm, "texture_%zu_pixels", i);
+            put_setting(w, nm, "%d,%d,%zu,%zu,%zu", im.w, im.h, st.texels, st.clear, st.partial);
+            snprintf(nm, sizeof nm, "texture_%zu_source", i);
+            put_setting_str(w, nm, abs);
+        }
+        trs_image_clear(&im);
+        free(abs); /* realpath's own allocation */
+    }
+    trs_mfree(need);
+}
+
+/** Exaggeration of the render BVH a scene file keeps (the default render's). */
+#define SF_BVH_EXAGGERATION 1.0
+
+/* What the render BVH is built from: the TIN's vertices and triangles and
+ * the exaggeration (bvh_io's source hash). */
+static uint64_t bvh_source(const tin_mesh *m, double exag)
+{
+    uint64_t h = bvh_io_hash(0, m->xyz, 3 * m->nv * sizeof *m->xyz);
+    h = bvh_io_hash(h, m->tri, 3 * m->nt * sizeof *m->tri);
+    return bvh_io_hash(h, &exag, sizeof exag);
+}
+
+/* The render BVH for exaggeration 1 (array render_bvh, bvh_io.c's bytes),
+ * so that `render --scene` does not build it; left out when it would not
+ * fit one GeoPackage value. */
+static void write_bvh(sfw *w, const trs_scene *s)
+{
+    const bvh *b;
+    bvh *owned = NULL;
+    void *blob = NULL;
+    size_t n = 0;
+    if (w->rc || !s->tin || !s->tin->nt)
+        return;
+    if ((w->rc = scene_render_bvh(w->ctx, s, SF_BVH_EXAGGERATION, &b, &owned)) != TRS_OK)
+        return;
+    w->rc = bvh_io_serialise(w->ctx, b, bvh_source(s->tin, SF_BVH_EXAGGERATION), &blob, &n);
+    bvh_destroy(owned);
+    if (!w->rc && n <= (size_t)INT_MAX) {
+        put_array(w, "render_bvh", "u8", blob, n);
+        put_setting(w, "render_bvh_exaggeration", "%.17g", SF_BVH_EXAGGERATION);
+    }
+    trs_mfree(blob);
+}
+
 static void write_settings(sfw *w, const trs_scene *s, const trs_scene_save_opts *o)
 {
     size_t v;
@@ -800,6 +882,8 @@ TRS_API int trs_scene_save(trs_ctx *ctx, const trs_scene *s, const char *path, c
     }
     write_settings(&w, s, o);
     write_arrays(&w, s);
+    write_texture_pixels(&w, s);
+    write_bvh(&w, s);
     write_parcels_layer(&w, s, srs);
     write_tin_layer(&w, s, srs);
     if (!w.rc && GDALDatasetCommitTransaction(w.ds) != OGRERR_NONE)
@@ -838,6 +922,9 @@ typedef struct sfr {
     size_t nset;
     sf_arr *arr;
     size_t narr;
+    char **tex_fresh; /* texture images whose input record still holds (absolute paths) */
+    size_t ntex_fresh;
+    sqlite3 *db;      /* the file, read-only (a GeoPackage is an SQLite database) */
 } sfr;
 
 static void sfr_free(sfr *r)
@@ -854,6 +941,63 @@ static void sfr_free(sfr *r)
         trs_mfree(r->arr[i].data);
     }
     trs_mfree(r->arr);
+    for (i = 0; i < r->ntex_fresh; i++)
+        trs_mfree(r->tex_fresh[i]);
+    trs_mfree(r->tex_fresh);
+    sqlite3_close(r->db);
+    r->db = NULL;
+}
+
+static const char *col_text(sqlite3_stmt *st, int i)
+{
+    const char *t = (const char *)sqlite3_column_text(st, i);
+    return t ? t : "";
+}
+
+/* A statement over one of the tables trs_scene_save wrote through OGR; a
+ * missing table: TRS_ERR_IO naming it (or @p missing's message). */
+static int sq_prepare(sfr *r, const char *sql, const char *table, sqlite3_stmt **st)
+{
+    if (sqlite3_prepare_v2(r->db, sql, -1, st, NULL) == SQLITE_OK)
+        return TRS_OK;
+    *st = NULL;
+    if (sqlite3_errcode(r->db) == SQLITE_NOTADB)
+        return trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': cannot open it as a GeoPackage: %s", r->path,
+                       sqlite3_errmsg(r->db));
+    return trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': table %s cannot be read (%s): the file is damaged", r->path,
+                   table, sqlite3_errmsg(r->db));
+}
+
+static int sq_table_exists(sfr *r, const char *table, int *exists)
+{
+    sqlite3_stmt *st = NULL;
+    int rc = sq_prepare(r, "SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = ?", "sqlite_master", &st);
+    if (rc)
+        return rc;
+    sqlite3_bind_text(st, 1, table, -1, SQLITE_STATIC);
+    rc = sqlite3_step(st);
+    *exists = rc == SQLITE_ROW;
+    sqlite3_finalize(st);
+    if (rc != SQLITE_ROW && rc != SQLITE_DONE)
+        return trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': cannot open it as a GeoPackage: %s", r->path,
+                       sqlite3_errmsg(r->db));
+    return TRS_OK;
+}
+
+/* Open the file with SQLite alone (no GDAL driver registration, no CRS
+ * lookups in PROJ's database: a third of a small scene's load). */
+static int sq_open(sfr *r)
+{
+    if (sqlite3_open_v2(r->path, &r->db, SQLITE_OPEN_READONLY, NULL) != SQLITE_OK) {
+        int rc = trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': cannot open it as a GeoPackage: %s", r->path,
+                         r->db ? sqlite3_errmsg(r->db) : "out of memory");
+        sqlite3_close(r->db);
+        r->db = NULL;
+        return rc;
+    }
+    /* pages straight from the file mapping: no read() copy per page */
+    sqlite3_exec(r->db, "PRAGMA mmap_size = " SF_MMAP_BYTES_STR, NULL, NULL, NULL);
+    return TRS_OK;
 }
 
 static const char *setting(const sfr *r, const char *key)
@@ -919,16 +1063,19 @@ static int has_array(const sfr *r, const char *name)
     return 0;
 }
 
-static int read_settings(sfr *r, GDALDatasetH ds)
+static int read_settings(sfr *r)
 {
-    OGRLayerH l = GDALDatasetGetLayerByName(ds, "terrascene_settings");
-    OGRFeatureH f;
+    sqlite3_stmt *st = NULL;
     size_t cap = 0;
-    if (!l)
+    int rc, q, exists = 0;
+    if ((rc = sq_table_exists(r, "terrascene_settings", &exists)))
+        return rc;
+    if (!exists)
         return trs_err(r->ctx, TRS_ERR_IO, "'%s' is not a terrascene scene file (no table terrascene_settings; "
                                            "write one with terrascene build)", r->path);
-    OGR_L_ResetReading(l);
-    while ((f = OGR_L_GetNextFeature(l)) != NULL) {
+    if ((rc = sq_prepare(r, "SELECT key, value FROM terrascene_settings ORDER BY fid", "terrascene_settings", &st)))
+        return rc;
+    while ((q = sqlite3_step(st)) == SQLITE_ROW) {
         if (r->nset == cap) {
             size_t nc = cap ? 2 * cap : 64;
             char **nk = trs_reallocarray(r->key, nc, sizeof *nk), **nv;
@@ -938,21 +1085,25 @@ static int read_settings(sfr *r, GDALDatasetH ds)
             if (nv)
                 r->val = nv;
             if (!nk || !nv) {
-                OGR_F_Destroy(f);
+                sqlite3_finalize(st);
                 return trs_err(r->ctx, TRS_ERR_NOMEM, "scene file: out of memory");
             }
             cap = nc;
         }
-        r->key[r->nset] = trs_strdup(OGR_F_GetFieldAsString(f, 0));
-        r->val[r->nset] = trs_strdup(OGR_F_GetFieldAsString(f, 1));
-        OGR_F_Destroy(f);
+        r->key[r->nset] = trs_strdup(col_text(st, 0));
+        r->val[r->nset] = trs_strdup(col_text(st, 1));
         if (!r->key[r->nset] || !r->val[r->nset]) {
             trs_mfree(r->key[r->nset]);
             trs_mfree(r->val[r->nset]);
+            sqlite3_finalize(st);
             return trs_err(r->ctx, TRS_ERR_NOMEM, "scene file: out of memory");
         }
         r->nset++;
     }
+    sqlite3_finalize(st);
+    if (q != SQLITE_DONE)
+        return trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': table terrascene_settings cannot be read: %s", r->path,
+                       sqlite3_errmsg(r->db));
     return TRS_OK;
 }
 
@@ -964,25 +1115,13 @@ static int read_settings(sfr *r, GDALDatasetH ds)
  * for are not read. */
 static int read_arrays(sfr *r, unsigned methods)
 {
-    sqlite3 *db = NULL;
+    sqlite3 *db = r->db;
     sqlite3_stmt *st = NULL;
     size_t cap = 0;
     int rc = TRS_OK, q;
-    if (sqlite3_open_v2(r->path, &db, SQLITE_OPEN_READONLY, NULL) != SQLITE_OK) {
-        rc = trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': cannot open it: %s", r->path,
-                     db ? sqlite3_errmsg(db) : "out of memory");
-        sqlite3_close(db);
+    if ((rc = sq_prepare(r, "SELECT fid, name, type, count, length(data) FROM terrascene_arrays",
+                         "terrascene_arrays", &st)))
         return rc;
-    }
-    /* pages straight from the file mapping: no read() copy per page */
-    sqlite3_exec(db, "PRAGMA mmap_size = " SF_MMAP_BYTES_STR, NULL, NULL, NULL);
-    if (sqlite3_prepare_v2(db, "SELECT fid, name, type, count, length(data) FROM terrascene_arrays", -1, &st,
-                           NULL) != SQLITE_OK) {
-        rc = trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': table terrascene_arrays cannot be read (%s): the file is "
-                                         "damaged", r->path, sqlite3_errmsg(db));
-        sqlite3_close(db);
-        return rc;
-    }
     while (rc == TRS_OK && (q = sqlite3_step(st)) == SQLITE_ROW) {
         sqlite3_int64 rowid = sqlite3_column_int64(st, 0), cnt = sqlite3_column_int64(st, 3),
                       nb = sqlite3_column_int64(st, 4);
@@ -1052,29 +1191,31 @@ static int read_arrays(sfr *r, unsigned methods)
         rc = trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': table terrascene_arrays cannot be read: %s", r->path,
                      sqlite3_errmsg(db));
     sqlite3_finalize(st);
-    sqlite3_close(db);
     return rc;
 }
 
 /* The recorded inputs against the files as they are now. */
-static int check_inputs(sfr *r, GDALDatasetH ds, int check)
+static int check_inputs(sfr *r, int check)
 {
-    OGRLayerH l = GDALDatasetGetLayerByName(ds, "terrascene_inputs");
-    OGRFeatureH f;
+    sqlite3_stmt *q = NULL;
     char msg[4096];
     size_t len = 0, nchanged = 0;
-    int rc = TRS_OK;
+    int rc = TRS_OK, exists = 0, step = SQLITE_DONE;
     msg[0] = '\0';
-    if (!l || check == TRS_SCENE_CHECK_NONE)
-        return TRS_OK;
-    OGR_L_ResetReading(l);
-    while (rc == TRS_OK && (f = OGR_L_GetNextFeature(l)) != NULL) {
-        const char *role = OGR_F_GetFieldAsString(f, 0), *path = OGR_F_GetFieldAsString(f, 1),
-                   *sha = OGR_F_GetFieldAsString(f, 4);
-        int64_t size = (int64_t)OGR_F_GetFieldAsInteger64(f, 2), mt = (int64_t)OGR_F_GetFieldAsInteger64(f, 3);
+    if ((rc = sq_table_exists(r, "terrascene_inputs", &exists)) || !exists)
+        return rc;
+    if ((rc = sq_prepare(r, "SELECT role, path, size, mtime_ns, sha256 FROM terrascene_inputs ORDER BY fid",
+                         "terrascene_inputs", &q)))
+        return rc;
+    while (rc == TRS_OK && (step = sqlite3_step(q)) == SQLITE_ROW) {
+        const char *role = col_text(q, 0), *path = col_text(q, 1), *sha = col_text(q, 4);
+        int64_t size = (int64_t)sqlite3_column_int64(q, 2), mt = (int64_t)sqlite3_column_int64(q, 3);
+        int is_tex = !strcmp(role, "texture image");
         struct stat st;
         char why[256];
         why[0] = '\0';
+        if (check == TRS_SCENE_CHECK_NONE && !is_tex) /* textures only: is their kept pixels' source intact? */
+            continue;
         if (stat(path, &st) != 0) {
             snprintf(why, sizeof why, "is missing");
         } else if ((int64_t)st.st_size != size) {
@@ -1088,8 +1229,19 @@ static int check_inputs(sfr *r, GDALDatasetH ds, int check)
             if (rc == TRS_OK && strcmp(hex, sha))
                 snprintf(why, sizeof why, "changed: modified since the build and its content differs (SHA-256)");
         }
+        if (rc == TRS_OK && !why[0] && is_tex) { /* its pixels in the file may be used */
+            char **nv = trs_reallocarray(r->tex_fresh, r->ntex_fresh + 1, sizeof *nv);
+            if (nv)
+                r->tex_fresh = nv;
+            if (!nv || !(r->tex_fresh[r->ntex_fresh] = trs_strdup(path)))
+                rc = trs_err(r->ctx, TRS_ERR_NOMEM, "scene file: out of memory");
+            else
+                r->ntex_fresh++;
+        }
+        if (rc == TRS_OK && why[0] && check == TRS_SCENE_CHECK_NONE)
+            why[0] = '\0'; /* not checked: the image is read as it is now, without a word */
         if (rc == TRS_OK && why[0]) {
-            if (!strcmp(role, "texture image") || check == TRS_SCENE_CHECK_WARN) {
+            if (is_tex || check == TRS_SCENE_CHECK_WARN) {
                 trs_warn(r->ctx, "scene file '%s': its %s '%s' %s%s", r->path, role, path, why,
                          strcmp(role, "texture image") ? "; the scene as built is used"
                                                        : "; the render reads the image as it is now");
@@ -1100,8 +1252,11 @@ static int check_inputs(sfr *r, GDALDatasetH ds, int check)
                 nchanged++;
             }
         }
-        OGR_F_Destroy(f);
     }
+    if (rc == TRS_OK && step != SQLITE_ROW && step != SQLITE_DONE)
+        rc = trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': table terrascene_inputs cannot be read: %s", r->path,
+                     sqlite3_errmsg(r->db));
+    sqlite3_finalize(q);
     if (rc == TRS_OK && nchanged)
         rc = trs_err(r->ctx, TRS_ERR_INPUT,
                      "scene file '%s' is out of date: its input%s changed since it was built: %s; build it again",
@@ -1109,18 +1264,20 @@ static int check_inputs(sfr *r, GDALDatasetH ds, int check)
     return rc;
 }
 
-static int read_textures(sfr *r, GDALDatasetH ds, trs_scene *s)
+static int read_textures(sfr *r, trs_scene *s)
 {
-    OGRLayerH l = GDALDatasetGetLayerByName(ds, "textures");
-    OGRFeatureH f;
+    sqlite3_stmt *q = NULL;
     size_t n = 0, cap = 0, i;
     int64_t *ids = NULL;
     char **veg = NULL, **path = NULL;
-    int rc = TRS_OK;
-    if (!l)
+    int rc = TRS_OK, exists = 0, step = SQLITE_DONE;
+    if ((rc = sq_table_exists(r, "textures", &exists)))
+        return rc;
+    if (!exists)
         return trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': table textures is missing: the file is damaged", r->path);
-    OGR_L_ResetReading(l);
-    while (rc == TRS_OK && (f = OGR_L_GetNextFeature(l)) != NULL) {
+    if ((rc = sq_prepare(r, "SELECT id, vegetation, path FROM textures ORDER BY fid", "textures", &q)))
+        return rc;
+    while (rc == TRS_OK && (step = sqlite3_step(q)) == SQLITE_ROW) {
         if (n == cap) {
             size_t nc = cap ? 2 * cap : 16;
             int64_t *ni = trs_reallocarray(ids, nc, sizeof *ni);
@@ -1133,20 +1290,22 @@ static int read_textures(sfr *r, GDALDatasetH ds, trs_scene *s)
             if (np)
                 path = np;
             if (!np) {
-                OGR_F_Destroy(f);
                 rc = trs_err(r->ctx, TRS_ERR_NOMEM, "scene file: out of memory");
                 break;
             }
             cap = nc;
         }
-        ids[n] = (int64_t)OGR_F_GetFieldAsInteger64(f, 0);
-        veg[n] = trs_strdup(OGR_F_GetFieldAsString(f, 1));
-        path[n] = trs_strdup(OGR_F_GetFieldAsString(f, 2));
+        ids[n] = (int64_t)sqlite3_column_int64(q, 0);
+        veg[n] = trs_strdup(col_text(q, 1));
+        path[n] = trs_strdup(col_text(q, 2));
         n++;
         if (!veg[n - 1] || !path[n - 1])
             rc = trs_err(r->ctx, TRS_ERR_NOMEM, "scene file: out of memory");
-        OGR_F_Destroy(f);
     }
+    if (rc == TRS_OK && step != SQLITE_ROW && step != SQLITE_DONE)
+        rc = trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': table textures cannot be read: %s", r->path,
+                     sqlite3_errmsg(r->db));
+    sqlite3_finalize(q);
     if (rc == TRS_OK && n)
         rc = trs_scene_set_textures(r->ctx, s, n, ids, (const char *const *)veg, (const char *const *)path);
     for (i = 0; i < n; i++) {
@@ -1162,6 +1321,89 @@ static int read_textures(sfr *r, GDALDatasetH ds, trs_scene *s)
 static int damaged(sfr *r, const char *what)
 {
     return trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': %s: the file is damaged", r->path, what);
+}
+
+/* The kept pixels of the texture rows (write_texture_pixels) whose image is
+ * unchanged since the build (its input record holds: size and mtime, or
+ * the SHA-256); the other rows are read from their images as they are now
+ * when the render needs them. */
+static int load_texture_pixels(sfr *r, trs_scene *s)
+{
+    double ver;
+    size_t i, k;
+    int rc;
+    if (setting_num(r, "texture_pixels_version", &ver) != TRS_OK || ver != SF_TEXTURE_PIXELS_VERSION)
+        return TRS_OK; /* none, or of another version: read the images */
+    for (i = 0; i < s->ntex; i++) {
+        char nm[64];
+        const char *px, *src;
+        int w, h, n = 0;
+        size_t texels, clear, partial;
+        void *data;
+        tex_alpha_stats st;
+        snprintf(nm, sizeof nm, "texture_%zu_pixels", i);
+        px = setting(r, nm);
+        snprintf(nm, sizeof nm, "texture_%zu_source", i);
+        src = setting(r, nm);
+        snprintf(nm, sizeof nm, "texture_%zu_rgba", i);
+        if (!px || !src || !has_array(r, nm))
+            continue;
+        for (k = 0; k < r->ntex_fresh && strcmp(r->tex_fresh[k], src); k++)
+            ;
+        if (k == r->ntex_fresh)
+            continue; /* changed or missing since the build */
+        if (sscanf(px, "%d,%d,%zu,%zu,%zu%n", &w, &h, &texels, &clear, &partial, &n) != 5 || px[n] || w <= 0 ||
+            h <= 0 || (size_t)w > SIZE_MAX / 4 / (size_t)h || texels != (size_t)w * (size_t)h || clear > texels ||
+            partial > texels - clear)
+            return damaged(r, "a texture's kept pixels have a bad size");
+        if ((rc = take(r, nm, "u8", (size_t)w * (size_t)h * 4, &data)))
+            return rc;
+        trs_image_clear(&s->tex_img[i]);
+        s->tex_img[i].w = w;
+        s->tex_img[i].h = h;
+        s->tex_img[i].rgba = data;
+        st.texels = texels;
+        st.clear = clear;
+        st.partial = partial;
+        scene_texture_alpha_warn(r->ctx, s, i, s->tex_path[i], &st);
+    }
+    return TRS_OK;
+}
+
+/* The kept render BVH (write_bvh) into s->bvh_stored when it is of this
+ * layout, for this TIN, and intact; otherwise a warning names the scene
+ * file and why, and the render builds the tree as from the inputs. */
+static int load_bvh(sfr *r, trs_scene *s)
+{
+    size_t i;
+    void *data = NULL;
+    double exag;
+    char why[256];
+    bvh *b = NULL;
+    int rc;
+    for (i = 0; i < r->narr && strcmp(r->arr[i].name, "render_bvh"); i++)
+        ;
+    if (i == r->narr)
+        return TRS_OK; /* an older file: the render builds it */
+    if (setting_num(r, "render_bvh_exaggeration", &exag) != TRS_OK || !(exag > 0))
+        return damaged(r, "the render BVH's exaggeration is missing");
+    if ((rc = take(r, "render_bvh", "u8", r->arr[i].count, &data)))
+        return rc;
+    why[0] = '\0';
+    rc = bvh_io_deserialise(r->ctx, data, r->arr[i].count, bvh_source(s->tin, exag), s->tin->nt, &b, why,
+                            sizeof why);
+    trs_mfree(data);
+    if (rc == TRS_OK) {
+        s->bvh_stored = b;
+        s->bvh_stored_exag = exag;
+        return TRS_OK;
+    }
+    if (rc == TRS_ERR_NOMEM)
+        return rc;
+    trs_warn(r->ctx, "scene file '%s': its render BVH is not used (%s%s): the render builds it again%s", r->path,
+             rc == BVH_IO_DAMAGED ? "damaged: " : "", why,
+             rc == BVH_IO_OTHER_LAYOUT ? " (terrascene build writes one of this version)" : "");
+    return TRS_OK;
 }
 
 /* TIN, tags and mappings from the arrays, every index checked */
@@ -1447,9 +1689,6 @@ TRS_API int trs_scene_load(trs_ctx *ctx, const char *path, const trs_scene_load_
 {
     trs_scene_load_opts defo;
     int check;
-    sfcap cap = {""};
-    const char *drivers[2] = {"GPKG", NULL};
-    GDALDatasetH ds = NULL;
     trs_scene *s = NULL;
     sfr r;
     int rc;
@@ -1471,16 +1710,7 @@ TRS_API int trs_scene_load(trs_ctx *ctx, const char *path, const trs_scene_load_
     memset(&r, 0, sizeof r);
     r.ctx = ctx;
     r.path = path;
-    CPLPushErrorHandlerEx(sf_handler, &cap);
-    if (GDALGetDriverCount() == 0)
-        GDALAllRegister();
-    ds = GDALOpenEx(path, GDAL_OF_VECTOR | GDAL_OF_READONLY, drivers, NULL, NULL);
-    if (!ds) {
-        rc = trs_err(ctx, TRS_ERR_IO, "scene file '%s': cannot open it as a GeoPackage: %s", path,
-                     cap.err[0] ? cap.err : "not found");
-        goto done;
-    }
-    if ((rc = read_settings(&r, ds)))
+    if ((rc = sq_open(&r)) || (rc = read_settings(&r)))
         goto done;
     if ((rc = setting_num(&r, "format_version", &d)))
         goto done;
@@ -1489,7 +1719,7 @@ TRS_API int trs_scene_load(trs_ctx *ctx, const char *path, const trs_scene_load_
                                       "(%d)", path, d, TRS_VERSION_STRING, SF_FORMAT_VERSION);
         goto done;
     }
-    if ((rc = check_inputs(&r, ds, check)))
+    if ((rc = check_inputs(&r, check)))
         goto done;
     if (opts->methods & ~((1u << TRS_MAP_FLATTEN) | (1u << TRS_MAP_PROJECTION))) {
         rc = trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_load: methods 0x%x has bits that are no mapping", opts->methods);
@@ -1524,15 +1754,16 @@ TRS_API int trs_scene_load(trs_ctx *ctx, const char *path, const trs_scene_load_
     }
     if ((rc = load_parcels(&r, s)))
         goto done;
-    if ((rc = read_textures(&r, ds, s)))
+    if ((rc = read_textures(&r, s)))
         goto done;
     if ((rc = load_selection(&r, s)))
         goto done;
-    rc = load_tin(&r, s);
+    if ((rc = load_texture_pixels(&r, s)))
+        goto done;
+    if ((rc = load_tin(&r, s)))
+        goto done;
+    rc = load_bvh(&r, s);
 done:
-    if (ds)
-        GDALClose(ds);
-    CPLPopErrorHandler();
     sfr_free(&r);
     if (rc != TRS_OK) {
         trs_scene_destroy(s);

@@ -1,24 +1,35 @@
 /* bench_scenefile.c - scene files: what `render --scene` adds to the ray
  * casting.  A terrain of TRS_BENCH_POINTS jittered elevation points
  * (default 250000: about 500k TIN triangles) under a 10 x 10 grid of
- * parcels is built (selection-free, projection mapping), saved, and loaded
- * back; the baseline, measured in the same run, is the ray casting alone on
- * the built scene (render state preparation + one 1280 x 800, 4 spp
- * render).  Prints save, load, prepare and render seconds, the scene file's
- * size, and load / ray casting; the target is load <= 10 % of the ray
- * casting + 0.2 s.  Never fails on timing.  GPL-2.0-or-later. */
+ * parcels with two crops and RGBA textures is built (projection mapping),
+ * saved, and loaded back; the in-process baseline, measured in the same
+ * run, is the ray casting alone on the built scene (render state
+ * preparation + one 1280 x 800, 4 spp render).  Prints save, load, prepare
+ * and render seconds, the scene file's size, and load / ray casting.
+ * Then the figure of issue 17: the CLI, `terrascene render --scene
+ * S.gpkg -o X.png --stats` (TRS_BENCH_CLI, default build/terrascene), on
+ * that DEM scene and on the sample (samples/hilla, built with `terrascene
+ * build`): wall time of the whole process (best of 3) against its own
+ * render_ms (the ray casting alone, from --stats), the ratio, and whether
+ * wall <= 1.1 x render_ms + 0.2 s.  Never fails on timing.
+ * GPL-2.0-or-later. */
 #define _GNU_SOURCE
 #include "support_wkb.h"
 #include "terrascene.h"
 #include "trs_internal.h"
 
+#include <fcntl.h>
 #include <math.h>
+#include <spawn.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
+#include <sys/wait.h>
 #include <time.h>
 #include <unistd.h>
+
+extern char **environ;
 
 static const double E0 = 446000.0, N0 = 3593000.0;
 
@@ -56,11 +67,123 @@ static int raycast(trs_ctx *ctx, trs_scene *s, double *prep_s, double *render_s)
     return rc;
 }
 
+/* One CLI run: wall seconds of the process, and the --stats figures
+ * (render_ms, load_ms, prepare_ms) it printed; 0 on success. */
+static int cli_run(char *const argv[], const char *errfile, double *wall, double st[3])
+{
+    posix_spawn_file_actions_t fa;
+    pid_t pid;
+    int status = 0;
+    double t0;
+    FILE *f;
+    char line[1024];
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_addopen(&fa, 2, errfile, O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    t0 = now();
+    if (posix_spawn(&pid, argv[0], &fa, NULL, argv, environ) != 0) {
+        posix_spawn_file_actions_destroy(&fa);
+        return -1;
+    }
+    waitpid(pid, &status, 0);
+    *wall = now() - t0;
+    posix_spawn_file_actions_destroy(&fa);
+    if (!WIFEXITED(status) || WEXITSTATUS(status) != 0)
+        return -1;
+    st[0] = st[1] = st[2] = -1;
+    f = fopen(errfile, "r");
+    while (f && fgets(line, sizeof line, f)) {
+        const char *k[3] = {"\"render_ms\": ", "\"load_ms\": ", "\"prepare_ms\": "};
+        int i;
+        for (i = 0; i < 3; i++) {
+            const char *p = strstr(line, k[i]);
+            if (p)
+                st[i] = strtod(p + strlen(k[i]), NULL);
+        }
+    }
+    if (f)
+        fclose(f);
+    return st[0] >= 0 ? 0 : -1;
+}
+
+/* `render --scene` of @p scene, best of 3 by wall; prints the figure. */
+static void cli_figure(const char *cli, const char *what, const char *scene, const char *method, const char *dir)
+{
+    char out[400], err[400];
+    char *argv[12];
+    double best = INFINITY, bst[3] = {0, 0, 0}, rmin = INFINITY;
+    int rep, n = 0;
+    snprintf(out, sizeof out, "%s/cli.png", dir);
+    snprintf(err, sizeof err, "%s/cli.err", dir);
+    argv[n++] = (char *)cli;
+    argv[n++] = "render";
+    argv[n++] = "--scene";
+    argv[n++] = (char *)scene;
+    argv[n++] = "-o";
+    argv[n++] = out;
+    argv[n++] = "--stats";
+    if (method) {
+        argv[n++] = "--method";
+        argv[n++] = (char *)method;
+    }
+    argv[n] = NULL;
+    for (rep = 0; rep < 3; rep++) {
+        double wall, st[3];
+        if (cli_run(argv, err, &wall, st) != 0) {
+            printf("  %s: `%s render --scene` failed (see a run by hand)\n", what, cli);
+            unlink(out);
+            unlink(err);
+            return;
+        }
+        if (wall < best) {
+            best = wall;
+            memcpy(bst, st, sizeof bst);
+        }
+        if (st[0] < rmin)
+            rmin = st[0];
+    }
+    printf("  %s: render --scene wall %.3f s (load %.3f, prepare %.3f, ray casting render_ms %.3f s; best of 3)\n"
+           "    wall / ray casting: %.2f; target wall <= 1.1 x ray casting + 0.2 s = %.3f s: %s\n",
+           what, best, bst[1] / 1000, bst[2] / 1000, bst[0] / 1000, best / (bst[0] / 1000),
+           1.1 * bst[0] / 1000 + 0.2, best <= 1.1 * bst[0] / 1000 + 0.2 ? "met" : "NOT met");
+    unlink(out);
+    unlink(err);
+}
+
+/* The sample built with the CLI, then its render --scene figure. */
+static void cli_sample(const char *cli, const char *dir)
+{
+    char scene[400], err[400];
+    char *argv[] = {(char *)cli, "build", "--parcels", "samples/hilla/parcels.gpkg", "--elevation",
+                    "samples/hilla/elevation.gpkg", "--textures", "samples/hilla/textures.csv", "--quiet", "-o",
+                    scene, NULL};
+    posix_spawn_file_actions_t fa;
+    pid_t pid;
+    int status = 1;
+    snprintf(scene, sizeof scene, "%s/hilla.gpkg", dir);
+    snprintf(err, sizeof err, "%s/build.err", dir);
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_addopen(&fa, 2, err, O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    if (posix_spawn(&pid, cli, &fa, NULL, argv, environ) == 0)
+        waitpid(pid, &status, 0);
+    posix_spawn_file_actions_destroy(&fa);
+    unlink(err);
+    if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+        printf("  sample: `%s build` failed\n", cli);
+        return;
+    }
+    cli_figure(cli, "sample (samples/hilla, 1280 x 800, 4 spp)", scene, NULL, dir);
+    unlink(scene);
+}
+
 int main(void)
 {
     const char *env = getenv("TRS_BENCH_POINTS");
     size_t npts = env ? (size_t)strtoul(env, NULL, 10) : 250000, i;
-    static const char *const veg[] = {"corn"};
+    static const char *const veg[] = {"corn", "wheat"};
+    static const int64_t tex_ids[2] = {1, 2};
+    char tex_path[2][300];
+    const char *tex_pp[2];
+    const char *cli = getenv("TRS_BENCH_CLI") ? getenv("TRS_BENCH_CLI") : "build/terrascene";
     double side = 2000.0, *pts = NULL, *areas = NULL;
     unsigned seed = 7;
     trs_ctx *ctx = NULL;
@@ -91,10 +214,36 @@ int main(void)
         sz[k] = wb[k].n;
         fid[k] = k + 1;
     }
-    areas = calloc(100, sizeof *areas);
+    areas = calloc(200, sizeof *areas);
+    for (k = 0; k < 200; k++) { /* mixed parcels: the larger area picks the texture */
+        seed = seed * 1103515245u + 12345u;
+        areas[k] = (double)(seed >> 8 & 0xffff);
+    }
     pts = malloc(npts * 3 * sizeof *pts);
     if (!areas || !pts || trs_scene_create(ctx, NULL, &s) != TRS_OK ||
-        trs_scene_add_parcels_wkb(ctx, s, "EPSG:32638", 100, w, sz, fid, 1, veg, areas, sizeof(double)) != TRS_OK)
+        trs_scene_add_parcels_wkb(ctx, s, "EPSG:32638", 100, w, sz, fid, 2, veg, areas, 2 * sizeof(double)) != TRS_OK)
+        goto fail;
+    for (k = 0; k < 2; k++) { /* 512 x 512 RGBA textures, a tenth of the texels half transparent */
+        uint8_t *img = malloc(512 * 512 * 4);
+        size_t t;
+        if (!img)
+            goto fail;
+        for (t = 0; t < 512 * 512; t++) {
+            seed = seed * 1103515245u + 12345u;
+            img[4 * t] = (uint8_t)(80 + 60 * k + (seed >> 20 & 63));
+            img[4 * t + 1] = (uint8_t)(120 - 30 * k + (seed >> 14 & 63));
+            img[4 * t + 2] = (uint8_t)(40 + (seed >> 26 & 31));
+            img[4 * t + 3] = (uint8_t)((seed >> 9) % 10 ? 255 : 128);
+        }
+        snprintf(tex_path[k], sizeof tex_path[k], "%s/%s.png", dir, veg[k]);
+        tex_pp[k] = tex_path[k];
+        rc = trs_image_write(ctx, tex_path[k], 512, 512, 4, img, 0);
+        free(img);
+        if (rc != TRS_OK)
+            goto fail;
+    }
+    rc = 1;
+    if (trs_scene_set_textures(ctx, s, 2, tex_ids, veg, tex_pp) != TRS_OK)
         goto fail;
     for (i = 0; i < npts; i++) {
         double u, v;
@@ -109,7 +258,7 @@ int main(void)
     if (trs_scene_add_points(ctx, s, "EPSG:32638", npts, pts, 3 * sizeof(double)) != TRS_OK)
         goto fail;
     trs_run_opts_init(&run);
-    run.select = 0;
+    run.select = 1;
     run.methods = 1u << TRS_MAP_PROJECTION;
     run.prepare = 0;
     if (trs_scene_run(ctx, s, &run, NULL, NULL) != TRS_OK)
@@ -166,12 +315,29 @@ int main(void)
         printf("  load / ray casting: %.3f (target: load <= 0.1 x ray casting + 0.2 s: %s)\n", bl / bb,
                bl <= 0.1 * bb + 0.2 ? "met" : "NOT met");
     }
+    /* the CLI figure: the whole process against its own ray casting */
+    trs_scene_destroy(l);
+    l = NULL;
+    trs_scene_destroy(s);
+    s = NULL;
+    if (access(cli, X_OK) == 0) {
+        printf("CLI %s (issue 17's figure):\n", cli);
+        cli_figure(cli, "DEM scene (1280 x 800, 4 spp)", path, "projection", dir);
+        cli_sample(cli, dir);
+    } else {
+        printf("CLI %s not built: no CLI figure\n", cli);
+    }
     rc = 0;
     goto done;
 fail:
     fprintf(stderr, "bench_scenefile: %s\n", trs_ctx_errmsg(ctx));
 done:
     unlink(path);
+    for (k = 0; k < 2; k++) {
+        char tp[300];
+        snprintf(tp, sizeof tp, "%s/%s.png", dir, veg[k]);
+        unlink(tp);
+    }
     rmdir(dir);
     for (k = 0; k < 100; k++)
         wkb_free(&wb[k]);

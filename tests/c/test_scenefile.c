@@ -3,11 +3,15 @@
  * Ground truth: the FIPS 180-2 example digests; the scene that was saved
  * (a load must give it back bit for bit); the whole frame's render (a
  * window must be its sub-rectangle).  GPL-2.0-or-later. */
+#include "bvh_io.h"
+#include "raycast.h"
+#include "scene.h"
 #include "scenefile.h"
 #include "support_wkb.h"
 #include "tcheck.h"
 #include "terrascene.h"
 
+#include <sqlite3.h>
 #include <stdlib.h>
 #include <string.h>
 #include <unistd.h>
@@ -280,6 +284,222 @@ TEST(render_window_is_the_whole_frames_sub_rectangle)
     trs_ctx_destroy(ctx);
 }
 
+/* ---- the render BVH kept in the file -------------------------------------- */
+
+static void log_keep(const char *msg, void *user)
+{
+    char *buf = user;
+    size_t n = strlen(buf);
+    snprintf(buf + n, 2048 - n, "%s\n", msg);
+}
+
+/* The bytes of array @p name in @p path's terrascene_arrays (malloc'd). */
+static unsigned char *read_blob(const char *path, const char *name, int *n)
+{
+    sqlite3 *db = NULL;
+    sqlite3_stmt *st = NULL;
+    unsigned char *out = NULL;
+    *n = 0;
+    if (sqlite3_open(path, &db) == SQLITE_OK &&
+        sqlite3_prepare_v2(db, "SELECT data FROM terrascene_arrays WHERE name = ?", -1, &st, NULL) == SQLITE_OK) {
+        sqlite3_bind_text(st, 1, name, -1, SQLITE_STATIC);
+        if (sqlite3_step(st) == SQLITE_ROW) {
+            *n = sqlite3_column_bytes(st, 0);
+            out = malloc((size_t)*n + 1);
+            if (out)
+                memcpy(out, sqlite3_column_blob(st, 0), (size_t)*n);
+        }
+    }
+    sqlite3_finalize(st);
+    sqlite3_close(db);
+    return out;
+}
+
+/* Replace array @p name's bytes (@p n) and value count in @p path. */
+static int write_blob(const char *path, const char *name, const unsigned char *data, int n, int count)
+{
+    sqlite3 *db = NULL;
+    sqlite3_stmt *st = NULL;
+    int ok = 0;
+    if (sqlite3_open(path, &db) == SQLITE_OK &&
+        sqlite3_prepare_v2(db, "UPDATE terrascene_arrays SET data = ?, count = ? WHERE name = ?", -1, &st, NULL) ==
+            SQLITE_OK) {
+        sqlite3_bind_blob(st, 1, data, n, SQLITE_TRANSIENT);
+        sqlite3_bind_int(st, 2, count);
+        sqlite3_bind_text(st, 3, name, -1, SQLITE_STATIC);
+        ok = sqlite3_step(st) == SQLITE_DONE && sqlite3_changes(db) == 1;
+    }
+    sqlite3_finalize(st);
+    sqlite3_close(db);
+    return ok;
+}
+
+static int same_render(trs_ctx *ctx, trs_scene *a, trs_scene *b)
+{
+    uint8_t *a1 = NULL, *a2 = NULL;
+    int64_t *f1 = NULL, *f2 = NULL;
+    float *z1 = NULL, *z2 = NULL;
+    int same = render(ctx, a, 96, 64, NULL, TRS_MAP_FLATTEN, &a1, &f1, &z1) == TRS_OK &&
+               render(ctx, b, 96, 64, NULL, TRS_MAP_FLATTEN, &a2, &f2, &z2) == TRS_OK &&
+               !memcmp(a1, a2, 96 * 64 * 4) && !memcmp(f1, f2, 96 * 64 * 8) && !memcmp(z1, z2, 96 * 64 * 4);
+    free3(a1, f1, z1);
+    free3(a2, f2, z2);
+    return same;
+}
+
+TEST(scene_file_render_bvh_is_the_built_tree_and_is_taken_over)
+{
+    trs_ctx *ctx;
+    trs_scene *s, *l = NULL;
+    char path[300];
+    trs_ctx_create(&ctx);
+    s = build_scene(ctx);
+    CHECK(s != NULL);
+    if (!s) {
+        trs_ctx_destroy(ctx);
+        return;
+    }
+    snprintf(path, sizeof path, "%s/scene_bvh.gpkg", g_dir);
+    CHECK_MSG(trs_scene_save(ctx, s, path, NULL) == TRS_OK, "%s", trs_ctx_errmsg(ctx));
+    CHECK_MSG(trs_scene_load(ctx, path, NULL, &l) == TRS_OK, "%s", trs_ctx_errmsg(ctx));
+    CHECK(l && l->bvh_stored && l->bvh_stored_exag == 1.0);
+    CHECK(same_render(ctx, s, l));
+    /* the render took the stored tree over; it is the tree the built scene's
+     * render made for itself, node for node */
+    CHECK(l && !l->bvh_stored && l->rcache && l->rcache->bvh);
+    if (l && l->rcache && s->rcache) {
+        const bvh *x = s->rcache->bvh, *y = l->rcache->bvh;
+        CHECK(x->nnodes == y->nnodes && x->nblocks == y->nblocks && x->ntris == y->ntris);
+        CHECK(x->nnodes == y->nnodes && !memcmp(x->nodes, y->nodes, x->nnodes * sizeof *x->nodes));
+        CHECK(x->nblocks == y->nblocks && !memcmp(x->blocks, y->blocks, x->nblocks * sizeof *x->blocks));
+    }
+    trs_scene_destroy(l);
+    /* another exaggeration: the stored tree (for 1) is not used, and the
+     * render is still the built scene's */
+    l = NULL;
+    CHECK(trs_scene_load(ctx, path, NULL, &l) == TRS_OK);
+    if (l) {
+        trs_render_opts ro;
+        trs_render_opts_init(&ro);
+        ro.exaggeration = 3;
+        CHECK(trs_scene_prepare_render_opts(ctx, l, &ro) == TRS_OK);
+        CHECK(l->bvh_stored != NULL && l->rcache && l->rcache->exag == 3);
+    }
+    trs_scene_destroy(l);
+    trs_scene_destroy(s);
+    trs_ctx_destroy(ctx);
+}
+
+TEST(scene_file_render_bvh_of_another_layout_damaged_or_stale_is_built_again)
+{
+    trs_ctx *ctx;
+    trs_scene *s, *l;
+    char path[300], log[2048];
+    unsigned char *blob, *bad;
+    int n, v;
+    static const char *const want[4] = {"version 99", "damaged", "damaged", "another TIN"};
+    trs_ctx_create(&ctx);
+    s = build_scene(ctx);
+    CHECK(s != NULL);
+    if (!s) {
+        trs_ctx_destroy(ctx);
+        return;
+    }
+    snprintf(path, sizeof path, "%s/scene_bvh_bad.gpkg", g_dir);
+    CHECK(trs_scene_save(ctx, s, path, NULL) == TRS_OK);
+    blob = read_blob(path, "render_bvh", &n);
+    CHECK(blob != NULL && n > 200);
+    trs_ctx_set_log(ctx, log_keep, log);
+    for (v = 0; blob && v < 4; v++) {
+        int nb = n;
+        CHECK(trs_scene_save(ctx, s, path, NULL) == TRS_OK);
+        bad = malloc((size_t)n);
+        memcpy(bad, blob, (size_t)n);
+        if (v == 0) { /* the layout version word (after the 8-byte magic) */
+            uint64_t ver = 99;
+            memcpy(bad + 8, &ver, 8);
+        } else if (v == 1) {
+            bad[n - 5] ^= 0x40; /* a bit of the last leaf block */
+        } else if (v == 2) {
+            nb = n - 16; /* truncated */
+        }
+        if (v == 3) { /* another TIN: one vertex moved 1 cm */
+            int nx;
+            unsigned char *xyz = read_blob(path, "tin_xyz", &nx);
+            double z;
+            CHECK(xyz != NULL && nx >= 24);
+            memcpy(&z, xyz + 16, 8);
+            z += 0.01;
+            memcpy(xyz + 16, &z, 8);
+            CHECK(xyz && write_blob(path, "tin_xyz", xyz, nx, nx / 8));
+            free(xyz);
+        } else {
+            CHECK(write_blob(path, "render_bvh", bad, nb, nb));
+        }
+        free(bad);
+        log[0] = '\0';
+        l = NULL;
+        CHECK_MSG(trs_scene_load(ctx, path, NULL, &l) == TRS_OK, "variant %d: %s", v, trs_ctx_errmsg(ctx));
+        CHECK_MSG(strstr(log, "render BVH") && strstr(log, want[v]) && strstr(log, path), "variant %d: %s", v, log);
+        CHECK(l && !l->bvh_stored);
+        if (l && v < 3)
+            CHECK_MSG(same_render(ctx, s, l), "variant %d", v); /* built again: the same image */
+        trs_scene_destroy(l);
+    }
+    free(blob);
+    trs_ctx_set_log(ctx, NULL, NULL);
+    trs_scene_destroy(s);
+    trs_ctx_destroy(ctx);
+}
+
+TEST(bvh_deserialise_refuses_references_out_of_range)
+{
+    trs_ctx *ctx;
+    bvh b, *out = (bvh *)1;
+    bvh_node4 nodes[2];
+    bvh_tri4 blk[1];
+    void *data = NULL;
+    size_t n = 0;
+    char why[200];
+    int k;
+    trs_ctx_create(&ctx);
+    memset(&b, 0, sizeof b);
+    memset(nodes, 0, sizeof nodes);
+    memset(blk, 0, sizeof blk);
+    for (k = 0; k < 4; k++)
+        blk[0].id[k] = k < 3 ? k : -1;
+    nodes[0].child[0] = 1;
+    nodes[0].child[1] = ~0;
+    nodes[1].child[0] = ~0;
+    b.nnodes = 2;
+    b.nblocks = 1;
+    b.ntris = 3;
+    b.nodes = nodes;
+    b.blocks = blk;
+    /* a good one first (the control) */
+    CHECK(bvh_io_serialise(ctx, &b, 42, &data, &n) == TRS_OK);
+    CHECK(bvh_io_deserialise(ctx, data, n, 42, 3, &out, why, sizeof why) == TRS_OK && out);
+    bvh_destroy(out);
+    CHECK(bvh_io_deserialise(ctx, data, n, 43, 3, &out, why, sizeof why) == BVH_IO_STALE && !out);
+    trs_mfree(data);
+    nodes[1].child[1] = 1; /* a cycle: a child not after its parent */
+    CHECK(bvh_io_serialise(ctx, &b, 42, &data, &n) == TRS_OK);
+    CHECK(bvh_io_deserialise(ctx, data, n, 42, 3, &out, why, sizeof why) == BVH_IO_DAMAGED && !out);
+    CHECK(strstr(why, "child") != NULL);
+    trs_mfree(data);
+    nodes[1].child[1] = ~1; /* a leaf block that does not exist */
+    CHECK(bvh_io_serialise(ctx, &b, 42, &data, &n) == TRS_OK);
+    CHECK(bvh_io_deserialise(ctx, data, n, 42, 3, &out, why, sizeof why) == BVH_IO_DAMAGED && !out);
+    trs_mfree(data);
+    nodes[1].child[1] = 0;
+    blk[0].id[3] = 3; /* a triangle that does not exist */
+    CHECK(bvh_io_serialise(ctx, &b, 42, &data, &n) == TRS_OK);
+    CHECK(bvh_io_deserialise(ctx, data, n, 42, 3, &out, why, sizeof why) == BVH_IO_DAMAGED && !out);
+    CHECK(strstr(why, "triangle") != NULL);
+    trs_mfree(data);
+    trs_ctx_destroy(ctx);
+}
+
 TEST(scene_load_survives_every_allocation_failure)
 {
     trs_ctx *ctx;
@@ -360,6 +580,9 @@ int main(void)
     RUN(sha256_matches_the_fips_examples);
     RUN(scene_file_round_trip_is_bit_exact);
     RUN(render_window_is_the_whole_frames_sub_rectangle);
+    RUN(scene_file_render_bvh_is_the_built_tree_and_is_taken_over);
+    RUN(scene_file_render_bvh_of_another_layout_damaged_or_stale_is_built_again);
+    RUN(bvh_deserialise_refuses_references_out_of_range);
     RUN(scene_load_survives_every_allocation_failure);
     RUN(scene_load_refuses_what_is_not_a_scene_file);
     snprintf(cmd, sizeof cmd, "rm -rf '%s'", g_dir);

@@ -60,15 +60,30 @@ def test_no_image_no_openimageio(args):
     assert not [f for f in files if 'OpenImageIO' in f or MODULE in f], sorted(files)
 
 
-def test_png_render_loads_the_module(tmp_path):
-    """The control of the two above: the same probe sees OIIO once an image is written."""
+def test_tiff_render_loads_the_module(tmp_path):
+    """The control of the two above: the same probe sees OIIO once an image
+    is written through it (a TIFF: PNG has its own zlib writer, below)."""
+    write_mesh(tmp_path / 'm.obj')
+    files, r = loaded_files(['render', '--mesh', str(tmp_path / 'm.obj'), '--width', '32', '--height', '24',
+                             '-o', str(tmp_path / 'm.tif')])
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert [f for f in files if f.endswith(MODULE)], sorted(files)
+    assert [f for f in files if 'libOpenImageIO.so' in f], sorted(files)
+    ds = gdal.Open(str(tmp_path / 'm.tif'))
+    assert (ds.RasterXSize, ds.RasterYSize, ds.RasterCount) == (32, 24, 3)
+
+
+def test_png_render_without_texture_reads_maps_no_openimageio(tmp_path):
+    """A PNG is written by core/src/io_png.c (zlib), so a render that reads no
+    image (a mesh without texture) never maps OIIO, and the file is a PNG
+    GDAL reads with the rendered size."""
     write_mesh(tmp_path / 'm.obj')
     files, r = loaded_files(['render', '--mesh', str(tmp_path / 'm.obj'), '--width', '32', '--height', '24',
                              '-o', str(tmp_path / 'm.png')])
     assert r.returncode == 0, r.stderr[-2000:]
-    assert [f for f in files if f.endswith(MODULE)], sorted(files)
-    assert [f for f in files if 'libOpenImageIO.so' in f], sorted(files)
+    assert not [f for f in files if 'OpenImageIO' in f or MODULE in f], sorted(files)
     ds = gdal.Open(str(tmp_path / 'm.png'))
+    assert ds.GetDriver().ShortName == 'PNG'
     assert (ds.RasterXSize, ds.RasterYSize, ds.RasterCount) == (32, 24, 3)
 
 
@@ -98,7 +113,7 @@ def test_missing_module_is_named(tmp_path):
             pytest.skip('an installed %s exists in %s' % (MODULE, d))
     exe = copy_cli(str(tmp_path / 'bin'), False)
     write_mesh(tmp_path / 'm.obj')
-    out = tmp_path / 'm.png'
+    out = tmp_path / 'm.tif'  # written through OIIO (a PNG is not: io_png.c)
     out.write_bytes(b'keep me')
     r = subprocess.run([exe, 'render', '--mesh', str(tmp_path / 'm.obj'), '--width', '20', '--height', '10',
                         '-o', str(out)], capture_output=True, text=True, timeout=300)

@@ -228,6 +228,51 @@ def test_changed_texture_image_is_a_warning_and_is_rendered_new(tmp_path, copied
     assert (tmp_path / "s.png").read_bytes() == (tmp_path / "i.png").read_bytes()
 
 
+def test_render_scene_to_png_decodes_no_image_and_builds_no_tree(tmp_path, sample_scene):
+    """The scene file keeps the decoded textures and the render BVH: a
+    render --scene to PNG never maps the image module (OpenImageIO), and
+    gives the image of render from the inputs."""
+    env = dict(os.environ, LD_DEBUG="files")
+    r = subprocess.run([str(BIN), "render", "--scene", str(sample_scene), "-o", str(tmp_path / "s.png"),
+                        "--width", "160", "--height", "100"], capture_output=True, text=True, timeout=300, env=env)
+    assert r.returncode == 0, r.stderr[-2000:]
+    files = {l.split("file=")[1].split()[0] for l in r.stderr.splitlines() if "file=" in l}
+    assert not [f for f in files if "libterrascene_image" in f or "OpenImageIO" in f], sorted(files)
+    run("render", *sample_inputs(), "-o", tmp_path / "i.png", "--width", 160, "--height", 100)
+    assert (tmp_path / "s.png").read_bytes() == (tmp_path / "i.png").read_bytes()
+    import sqlite3
+    con = sqlite3.connect(str(sample_scene))
+    names = {n for (n,) in con.execute("SELECT name FROM terrascene_arrays")}
+    con.close()
+    assert "render_bvh" in names and {"texture_%d_rgba" % i for i in range(4)} <= names
+
+
+def test_texture_changed_in_place_with_the_same_size_is_read_anew(tmp_path):
+    """A texture image rewritten with other pixels and the same file size
+    (uncompressed PNGs): the SHA-256 tells, so the scene file's decoded
+    pixels are not used and the render shows the new image, as render
+    from the inputs does."""
+    from PIL import Image
+    d = tmp_path / "in"
+    shutil.copytree(SAMPLES, d)
+    for p in (d / "textures").glob("*.png"):  # stored (uncompressed) deflate: size = f(width, height)
+        Image.open(p).convert("RGB").save(p, compress_level=0)
+    scene = tmp_path / "scene.gpkg"
+    run("build", *sample_inputs(d), "-o", scene)
+    view = ["--width", 200, "--height", 120]
+    run("render", "--scene", scene, "-o", tmp_path / "a.png", *view)
+    img = d / "textures" / "wheat.png"
+    size = img.stat().st_size
+    a = np.asarray(Image.open(img).convert("RGB"))
+    Image.fromarray(255 - a).save(img, compress_level=0)
+    assert img.stat().st_size == size
+    r = run("render", "--scene", scene, "-o", tmp_path / "b.png", *view)
+    assert "warning" in r.stderr and str(img.resolve()) in r.stderr and "SHA-256" in r.stderr
+    run("render", *sample_inputs(d), "-o", tmp_path / "c.png", *view)
+    assert (tmp_path / "b.png").read_bytes() == (tmp_path / "c.png").read_bytes()
+    assert (tmp_path / "b.png").read_bytes() != (tmp_path / "a.png").read_bytes()
+
+
 def test_scene_usage_errors(tmp_path, sample_scene):
     r = run("render", "--scene", sample_scene, "--scale", "metric", "-o", tmp_path / "x.png", ok=False)
     assert r.returncode == 2 and "--scale" in r.stderr and "build" in r.stderr

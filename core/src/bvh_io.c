@@ -1,0 +1,182 @@
+/* bvh_io.c - a BVH as one byte string and back (bvh_io.h): the scene
+ * file's copy of the render BVH, so that `render --scene` does not build
+ * it again.  The bytes are bvh.h's structs as they are in memory behind a
+ * header that names their layout; a tree of another layout, of another
+ * source, or damaged is refused with the reason and the caller builds one.
+ * Plain C on bvh.h's public struct (bvh.c's builder is not touched).
+ * GPL-2.0-or-later. */
+#include "bvh_io.h"
+
+#include <stdio.h>
+#include <string.h>
+
+/** Version of the tree layout this file reads and writes: bvh.h's
+ *  BVH_LAYOUT_VERSION once it has one.  Bump it (there) when bvh_node4,
+ *  bvh_tri4, the meaning of their fields (child encoding, empty slots,
+ *  leaf blocks) or the tree bvh_build makes for the same triangles change:
+ *  stored trees of another version are rebuilt. */
+#ifndef BVH_LAYOUT_VERSION
+#define BVH_LAYOUT_VERSION 1
+#endif
+
+static const char BVH_IO_MAGIC[8] = {'T', 'R', 'S', 'B', 'V', 'H', '4', '\0'};
+/** Header words after the magic. */
+enum { H_VERSION, H_NODE_SIZE, H_TRI4_SIZE, H_LEAF_MAX, H_ORDER, H_NTRIS, H_NNODES, H_NBLOCKS, H_PAYLOAD_HASH,
+       H_SOURCE, H_WORDS };
+#define BVH_IO_HEADER (sizeof BVH_IO_MAGIC + 8 * H_WORDS + 6 * sizeof(float))
+#define BVH_IO_ORDER 0x0102030405060708ull
+
+static uint64_t mix(uint64_t h, uint64_t w)
+{
+    h = (h ^ (w * 0x9E3779B97F4A7C15ull)) * 0xff51afd7ed558ccdull;
+    return h ^ (h >> 29);
+}
+
+uint64_t bvh_io_hash(uint64_t h, const void *data, size_t n)
+{
+    /* four lanes of 64-bit words, each mixed in with multiplies and a
+     * shift (independent chains: several bytes per cycle), then the tail
+     * byte by byte, then the lanes folded */
+    const unsigned char *p = data;
+    uint64_t l[4] = {h ^ 1, h ^ 2, h ^ 3, h ^ ((uint64_t)n * 0x9E3779B97F4A7C15ull)};
+    size_t i = 0;
+    int k;
+    for (; i + 32 <= n; i += 32)
+        for (k = 0; k < 4; k++) {
+            uint64_t w;
+            memcpy(&w, p + i + 8 * (size_t)k, 8);
+            l[k] = mix(l[k], w);
+        }
+    for (; i < n; i++)
+        l[0] = (l[0] ^ p[i]) * 0x100000001b3ull;
+    h = mix(mix(mix(mix(0, l[0]), l[1]), l[2]), l[3]);
+    h ^= h >> 33;
+    h *= 0xc4ceb9fe1a85ec53ull;
+    return h ^ (h >> 33);
+}
+
+static uint64_t payload_hash(const bvh *b)
+{
+    uint64_t h = bvh_io_hash(0, b->nodes, b->nnodes * sizeof(bvh_node4));
+    h = bvh_io_hash(h, b->blocks, b->nblocks * sizeof(bvh_tri4));
+    h = bvh_io_hash(h, b->lo, sizeof b->lo);
+    return bvh_io_hash(h, b->hi, sizeof b->hi);
+}
+
+int bvh_io_serialise(trs_ctx *ctx, const bvh *b, uint64_t source, void **out, size_t *n)
+{
+    uint64_t hd[H_WORDS];
+    size_t nb, bb, total;
+    unsigned char *p;
+    *out = NULL;
+    *n = 0;
+    nb = b->nnodes * sizeof(bvh_node4);
+    bb = b->nblocks * sizeof(bvh_tri4);
+    total = BVH_IO_HEADER + nb + bb;
+    p = trs_malloc(total);
+    if (!p)
+        return trs_err(ctx, TRS_ERR_NOMEM, "saving the render BVH: out of memory (%zu bytes)", total);
+    hd[H_VERSION] = BVH_LAYOUT_VERSION;
+    hd[H_NODE_SIZE] = sizeof(bvh_node4);
+    hd[H_TRI4_SIZE] = sizeof(bvh_tri4);
+    hd[H_LEAF_MAX] = BVH_LEAF_MAX;
+    hd[H_ORDER] = BVH_IO_ORDER;
+    hd[H_NTRIS] = b->ntris;
+    hd[H_NNODES] = b->nnodes;
+    hd[H_NBLOCKS] = b->nblocks;
+    hd[H_PAYLOAD_HASH] = payload_hash(b);
+    hd[H_SOURCE] = source;
+    memcpy(p, BVH_IO_MAGIC, sizeof BVH_IO_MAGIC);
+    memcpy(p + sizeof BVH_IO_MAGIC, hd, sizeof hd);
+    memcpy(p + sizeof BVH_IO_MAGIC + sizeof hd, b->lo, sizeof b->lo);
+    memcpy(p + sizeof BVH_IO_MAGIC + sizeof hd + sizeof b->lo, b->hi, sizeof b->hi);
+    if (nb)
+        memcpy(p + BVH_IO_HEADER, b->nodes, nb);
+    if (bb)
+        memcpy(p + BVH_IO_HEADER + nb, b->blocks, bb);
+    *out = p;
+    *n = total;
+    return TRS_OK;
+}
+
+int bvh_io_deserialise(trs_ctx *ctx, const void *data, size_t n, uint64_t source, size_t ntris, bvh **out,
+                       char *why, size_t whysize)
+{
+    const unsigned char *p = data;
+    uint64_t hd[H_WORDS];
+    size_t i, nb, bb;
+    int k;
+    bvh *b;
+    *out = NULL;
+    if (!p || n < BVH_IO_HEADER || memcmp(p, BVH_IO_MAGIC, sizeof BVH_IO_MAGIC)) {
+        snprintf(why, whysize, "not a render BVH (no header)");
+        return BVH_IO_DAMAGED;
+    }
+    memcpy(hd, p + sizeof BVH_IO_MAGIC, sizeof hd);
+    if (hd[H_ORDER] != BVH_IO_ORDER || hd[H_VERSION] != BVH_LAYOUT_VERSION || hd[H_NODE_SIZE] != sizeof(bvh_node4) ||
+        hd[H_TRI4_SIZE] != sizeof(bvh_tri4) || hd[H_LEAF_MAX] != BVH_LEAF_MAX) {
+        snprintf(why, whysize, "its layout is version %llu (nodes of %llu bytes), this terrascene's is %d (%zu bytes)",
+                 (unsigned long long)hd[H_VERSION], (unsigned long long)hd[H_NODE_SIZE], BVH_LAYOUT_VERSION,
+                 sizeof(bvh_node4));
+        return BVH_IO_OTHER_LAYOUT;
+    }
+    if (hd[H_SOURCE] != source || hd[H_NTRIS] != ntris) {
+        snprintf(why, whysize, "it was built for another TIN (%llu triangles, this one has %zu)",
+                 (unsigned long long)hd[H_NTRIS], ntris);
+        return BVH_IO_STALE;
+    }
+    if (hd[H_NNODES] > (SIZE_MAX - BVH_IO_HEADER) / 2 / sizeof(bvh_node4) ||
+        hd[H_NBLOCKS] > (SIZE_MAX - BVH_IO_HEADER) / 2 / sizeof(bvh_tri4) ||
+        BVH_IO_HEADER + hd[H_NNODES] * sizeof(bvh_node4) + hd[H_NBLOCKS] * sizeof(bvh_tri4) != n ||
+        hd[H_NNODES] > (uint64_t)INT32_MAX || hd[H_NBLOCKS] > (uint64_t)INT32_MAX ||
+        (ntris && (!hd[H_NNODES] || !hd[H_NBLOCKS]))) {
+        snprintf(why, whysize, "its size (%zu bytes) does not match its header", n);
+        return BVH_IO_DAMAGED;
+    }
+    b = trs_calloc(1, sizeof *b);
+    if (!b)
+        return trs_err(ctx, TRS_ERR_NOMEM, "loading the render BVH: out of memory");
+    b->ntris = ntris;
+    b->nnodes = (size_t)hd[H_NNODES];
+    b->nblocks = (size_t)hd[H_NBLOCKS];
+    nb = b->nnodes * sizeof(bvh_node4);
+    bb = b->nblocks * sizeof(bvh_tri4);
+    memcpy(b->lo, p + sizeof BVH_IO_MAGIC + sizeof hd, sizeof b->lo);
+    memcpy(b->hi, p + sizeof BVH_IO_MAGIC + sizeof hd + sizeof b->lo, sizeof b->hi);
+    b->nodes = trs_malloc(nb ? nb : 1);
+    b->blocks = trs_malloc(bb ? bb : 1);
+    if (!b->nodes || !b->blocks) {
+        bvh_destroy(b);
+        return trs_err(ctx, TRS_ERR_NOMEM, "loading the render BVH: out of memory (%zu bytes)", nb + bb);
+    }
+    memcpy(b->nodes, p + BVH_IO_HEADER, nb);
+    memcpy(b->blocks, p + BVH_IO_HEADER + nb, bb);
+    if (payload_hash(b) != hd[H_PAYLOAD_HASH]) {
+        bvh_destroy(b);
+        snprintf(why, whysize, "its content does not match its hash");
+        return BVH_IO_DAMAGED;
+    }
+    /* every reference in range, inner children after their parent (child
+     * 0, the root, marks an empty slot): the traversal ends and reads
+     * nothing outside the arrays */
+    for (i = 0; i < b->nnodes; i++)
+        for (k = 0; k < 4; k++) {
+            int32_t c = b->nodes[i].child[k];
+            if ((c > 0 && ((size_t)c <= i || (size_t)c >= b->nnodes)) || (c < 0 && (size_t)~c >= b->nblocks)) {
+                bvh_destroy(b);
+                snprintf(why, whysize, "node %zu names a child out of range", i);
+                return BVH_IO_DAMAGED;
+            }
+        }
+    for (i = 0; i < b->nblocks; i++)
+        for (k = 0; k < 4; k++) {
+            int32_t t = b->blocks[i].id[k];
+            if (t < -1 || (t >= 0 && (size_t)t >= ntris)) {
+                bvh_destroy(b);
+                snprintf(why, whysize, "leaf %zu names a triangle out of range", i);
+                return BVH_IO_DAMAGED;
+            }
+        }
+    *out = b;
+    return TRS_OK;
+}

@@ -1,0 +1,35 @@
+/* bvh_io.h - a BVH (bvh.h's public struct) as one byte string and back
+ * (bvh_io.c), so that a scene file keeps the tree `render --scene` would
+ * otherwise build.  Plain C, no foreign header.  GPL-2.0-or-later. */
+#ifndef TRS_BVH_IO_H
+#define TRS_BVH_IO_H
+
+#include "bvh.h"
+
+/** 64-bit hash of @p n bytes, chained from @p h (start with 0): detects a
+ *  damaged blob or a changed source array; not cryptographic. */
+uint64_t bvh_io_hash(uint64_t h, const void *data, size_t n);
+
+/** The serialised form of @p b: a header (magic, layout version, the sizes
+ *  of bvh_node4 / bvh_tri4, BVH_LEAF_MAX, byte order, counts, bounds, the
+ *  payload's hash and @p source, the caller's hash of what the tree was
+ *  built from) then the nodes and blocks as they are in memory.  *out is
+ *  trs_malloc'd (trs_mfree), *n its size.  TRS_ERR_NOMEM. */
+int bvh_io_serialise(trs_ctx *ctx, const bvh *b, uint64_t source, void **out, size_t *n);
+
+/** Outcomes of bvh_io_deserialise besides TRS_OK. */
+enum {
+    BVH_IO_OTHER_LAYOUT = 1, /* written for another layout (version, sizes, byte order) */
+    BVH_IO_STALE = 2,        /* built from another source (source hash differs) */
+    BVH_IO_DAMAGED = 3       /* truncated, hash mismatch, or an index out of range */
+};
+
+/** A BVH back from @p n bytes at @p data, checked: the layout, @p source
+ *  against the recorded source hash, @p ntris, the payload's hash, and
+ *  every child and triangle index (children after their parent, so the
+ *  traversal ends).  TRS_OK with *out (bvh_destroy), one of the BVH_IO_*
+ *  outcomes with *out NULL and a reason in @p why, or TRS_ERR_NOMEM. */
+int bvh_io_deserialise(trs_ctx *ctx, const void *data, size_t n, uint64_t source, size_t ntris, bvh **out,
+                       char *why, size_t whysize);
+
+#endif

@@ -1,0 +1,32 @@
+/* io_png.h - an 8-bit PNG writer on zlib alone (io_png.c), so that writing
+ * a rendered image does not load the OpenImageIO module (its start-up, some
+ * 150 shared libraries, costs more than a small render).  GPL-2.0-or-later. */
+#ifndef TRS_IO_PNG_H
+#define TRS_IO_PNG_H
+
+#include "trs_internal.h"
+
+/** zlib level of the PNG writer: 1-9.  Measured on 1280 x 800 renders of
+ *  the sample (bench: tests/bench/bench_scenefile.c prints it): level 2
+ *  deflates in about a fifth of level 6's time for files some 10 % larger. */
+#define IO_PNG_ZLEVEL 2
+
+/** Nonzero if @p path ends in ".png" (any case). */
+int io_png_is_png(const char *path);
+
+/** Write w x h pixels of @p channels (1 grey, 3 RGB, 4 RGBA straight alpha)
+ *  8-bit channels, rows of @p row_stride bytes (0: w * channels), top row
+ *  first, as a PNG (no gamma, colour-space or text chunk).  TRS_ERR_MISUSE
+ *  for a bad size, TRS_ERR_IO naming the file, TRS_ERR_NOMEM. */
+int io_png_write(trs_ctx *ctx, const char *path, int w, int h, int channels, const uint8_t *pixels,
+                 size_t row_stride);
+
+/** Read the PNG @p path back (every chunk's CRC, the header, the pixel
+ *  data inflated and unfiltered) and compare it with the pixels it was
+ *  written from (as io_png_write's arguments).  TRS_ERR_IO naming
+ *  @p target (the file the user asked for) and what is wrong; the
+ *  caller keeps the old file.  TRS_ERR_NOMEM. */
+int io_png_verify(trs_ctx *ctx, const char *path, const char *target, int w, int h, int channels,
+                  const uint8_t *pixels, size_t row_stride);
+
+#endif
