@@ -5,10 +5,14 @@
  * source, or damaged is refused with the reason and the caller builds one.
  * Plain C on bvh.h's public struct (bvh.c's builder is not touched).
  * GPL-2.0-or-later. */
+#if !defined(_DEFAULT_SOURCE)
+#define _DEFAULT_SOURCE 1 /* madvise */
+#endif
 #include "bvh_io.h"
 
 #include <stdio.h>
 #include <string.h>
+#include <sys/mman.h>
 
 /** Version of the tree layout this file reads and writes: bvh.h's
  *  BVH_LAYOUT_VERSION once it has one.  Bump it (there) when bvh_node4,
@@ -99,16 +103,57 @@ int bvh_io_serialise(trs_ctx *ctx, const bvh *b, uint64_t source, void **out, si
     return TRS_OK;
 }
 
+/** Blocks of at least this many bytes get the huge-page hint (a 600k-triangle
+ *  tree is some 40 MB: faulting it in 4 kB pages costs more than reading it). */
+#define BVH_IO_HUGE_BYTES ((size_t)4 << 20)
+
+static void *alloc_big(size_t n)
+{
+    void *p = trs_malloc(n ? n : 1);
+#if defined(MADV_HUGEPAGE)
+    if (p && n >= BVH_IO_HUGE_BYTES) {
+        const uintptr_t huge = (uintptr_t)2 << 20;
+        uintptr_t a = ((uintptr_t)p + huge - 1) & ~(huge - 1), e = ((uintptr_t)p + n) & ~(huge - 1);
+        if (e > a)
+            madvise((void *)a, (size_t)(e - a), MADV_HUGEPAGE); /* a hint only */
+    }
+#endif
+    return p;
+}
+
+typedef struct mem_src {
+    const unsigned char *p;
+    size_t n;
+} mem_src;
+
+static int mem_read(void *user, void *dst, size_t n, size_t offset)
+{
+    const mem_src *m = user;
+    if (offset > m->n || n > m->n - offset)
+        return -1;
+    memcpy(dst, m->p + offset, n);
+    return 0;
+}
+
 int bvh_io_deserialise(trs_ctx *ctx, const void *data, size_t n, uint64_t source, size_t ntris, bvh **out,
                        char *why, size_t whysize)
 {
-    const unsigned char *p = data;
+    mem_src m;
+    m.p = data;
+    m.n = data ? n : 0;
+    return bvh_io_read(ctx, mem_read, &m, m.n, source, ntris, out, why, whysize);
+}
+
+int bvh_io_read(trs_ctx *ctx, bvh_io_reader rd, void *user, size_t n, uint64_t source, size_t ntris, bvh **out,
+                char *why, size_t whysize)
+{
+    unsigned char p[BVH_IO_HEADER];
     uint64_t hd[H_WORDS];
     size_t i, nb, bb;
     int k;
     bvh *b;
     *out = NULL;
-    if (!p || n < BVH_IO_HEADER || memcmp(p, BVH_IO_MAGIC, sizeof BVH_IO_MAGIC)) {
+    if (n < BVH_IO_HEADER || rd(user, p, BVH_IO_HEADER, 0) != 0 || memcmp(p, BVH_IO_MAGIC, sizeof BVH_IO_MAGIC)) {
         snprintf(why, whysize, "not a render BVH (no header)");
         return BVH_IO_DAMAGED;
     }
@@ -143,14 +188,17 @@ int bvh_io_deserialise(trs_ctx *ctx, const void *data, size_t n, uint64_t source
     bb = b->nblocks * sizeof(bvh_tri4);
     memcpy(b->lo, p + sizeof BVH_IO_MAGIC + sizeof hd, sizeof b->lo);
     memcpy(b->hi, p + sizeof BVH_IO_MAGIC + sizeof hd + sizeof b->lo, sizeof b->hi);
-    b->nodes = trs_malloc(nb ? nb : 1);
-    b->blocks = trs_malloc(bb ? bb : 1);
+    b->nodes = alloc_big(nb);
+    b->blocks = alloc_big(bb);
     if (!b->nodes || !b->blocks) {
         bvh_destroy(b);
         return trs_err(ctx, TRS_ERR_NOMEM, "loading the render BVH: out of memory (%zu bytes)", nb + bb);
     }
-    memcpy(b->nodes, p + BVH_IO_HEADER, nb);
-    memcpy(b->blocks, p + BVH_IO_HEADER + nb, bb);
+    if ((nb && rd(user, b->nodes, nb, BVH_IO_HEADER) != 0) || (bb && rd(user, b->blocks, bb, BVH_IO_HEADER + nb) != 0)) {
+        bvh_destroy(b);
+        snprintf(why, whysize, "it cannot be read");
+        return BVH_IO_DAMAGED;
+    }
     if (payload_hash(b) != hd[H_PAYLOAD_HASH]) {
         bvh_destroy(b);
         snprintf(why, whysize, "its content does not match its hash");

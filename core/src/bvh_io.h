@@ -32,4 +32,14 @@ enum {
 int bvh_io_deserialise(trs_ctx *ctx, const void *data, size_t n, uint64_t source, size_t ntris, bvh **out,
                        char *why, size_t whysize);
 
+/** Reads @p n bytes at @p offset of a serialised BVH into @p dst; 0 on
+ *  success. */
+typedef int (*bvh_io_reader)(void *user, void *dst, size_t n, size_t offset);
+
+/** bvh_io_deserialise from a reader of @p n bytes (a database blob read
+ *  straight into the tree's arrays: no copy of the whole).  A failing
+ *  read is BVH_IO_DAMAGED. */
+int bvh_io_read(trs_ctx *ctx, bvh_io_reader rd, void *user, size_t n, uint64_t source, size_t ntris, bvh **out,
+                char *why, size_t whysize);
+
 #endif

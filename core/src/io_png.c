@@ -108,7 +108,7 @@ int io_png_write(trs_ctx *ctx, const char *path, int w, int h, int channels, con
     cand[1] = cand[0] + (n + 1);
     cand[2] = cand[1] + (n + 1);
     memset(&z, 0, sizeof z);
-    if (deflateInit(&z, IO_PNG_ZLEVEL) != Z_OK) {
+    if (deflateInit2(&z, IO_PNG_ZLEVEL, Z_DEFLATED, 15, 8, IO_PNG_ZSTRATEGY) != Z_OK) {
         rc = trs_err(ctx, TRS_ERR_NOMEM, "cannot write image '%s': zlib cannot start (out of memory)", path);
         goto done;
     }

@@ -6,10 +6,12 @@
 
 #include "trs_internal.h"
 
-/** zlib level of the PNG writer: 1-9.  Measured on 1280 x 800 renders of
- *  the sample (bench: tests/bench/bench_scenefile.c prints it): level 2
- *  deflates in about a fifth of level 6's time for files some 10 % larger. */
-#define IO_PNG_ZLEVEL 2
+/** zlib level and strategy of the PNG writer.  Measured on a 1280 x 800
+ *  render of the sample, the rows filtered as io_png_write does: run-length
+ *  matching (Z_RLE) deflates in 22 ms for 1.253 MB, level 2 in 37 ms for
+ *  1.242 MB, level 6 (OpenImageIO's default) in 114 ms for 1.217 MB. */
+#define IO_PNG_ZLEVEL 1
+#define IO_PNG_ZSTRATEGY Z_RLE
 
 /** Nonzero if @p path ends in ".png" (any case). */
 int io_png_is_png(const char *path);

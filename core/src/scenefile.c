@@ -34,6 +34,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <strings.h>
+#include <sys/mman.h>
 #include <sys/stat.h>
 
 /** Files recorded per input at most (a Shapefile has 3-8). */
@@ -51,6 +52,27 @@
 #define SF_TEXTURE_PIXELS_VERSION 1
 
 static const char *const MAP_NAME[2] = {"flatten", "projection"};
+
+/** Arrays of at least this many bytes are read into memory backed by huge
+ *  pages where the kernel has them (madvise): a 600k-triangle scene reads
+ *  some 150 MB, and faulting it in 4 kB pages cost more than copying it. */
+#define SF_HUGE_BYTES ((size_t)4 << 20)
+
+/* trs_malloc, with the huge-page hint for a large block (only a hint: no
+ * error when the kernel has none). */
+static void *sf_alloc_big(size_t n)
+{
+    void *p = trs_malloc(n);
+#if defined(MADV_HUGEPAGE)
+    if (p && n >= SF_HUGE_BYTES) {
+        const uintptr_t huge = (uintptr_t)2 << 20;
+        uintptr_t a = ((uintptr_t)p + huge - 1) & ~(huge - 1), e = ((uintptr_t)p + n) & ~(huge - 1);
+        if (e > a)
+            madvise((void *)a, (size_t)(e - a), MADV_HUGEPAGE);
+    }
+#endif
+    return p;
+}
 
 typedef struct sfcap {
     char err[768];
@@ -912,7 +934,9 @@ TRS_API int trs_scene_save(trs_ctx *ctx, const trs_scene *s, const char *path, c
 typedef struct sf_arr {
     char *name;
     size_t count, esize;
-    void *data; /* host order, trs_malloc'd; NULL when count is 0 */
+    void *data; /* host order, trs_malloc'd; NULL when count is 0 or deferred */
+    int64_t rowid;
+    int deferred; /* not read by read_arrays (render_bvh: load_bvh reads it in place) */
 } sf_arr;
 
 typedef struct sfr {
@@ -1158,8 +1182,18 @@ static int read_arrays(sfr *r, unsigned methods)
         memset(a, 0, sizeof *a);
         a->count = (size_t)cnt;
         a->esize = es;
+        a->rowid = (int64_t)rowid;
         a->name = trs_strdup(name);
-        a->data = nb > 0 ? trs_malloc((size_t)nb) : NULL;
+        if (!strcmp(name, "render_bvh") && es == 1) { /* read by load_bvh straight into the tree */
+            a->deferred = 1;
+            if (!a->name) {
+                rc = trs_err(r->ctx, TRS_ERR_NOMEM, "scene file: out of memory");
+                break;
+            }
+            r->narr++;
+            continue;
+        }
+        a->data = nb > 0 ? sf_alloc_big((size_t)nb) : NULL;
         if (!a->name || (nb > 0 && !a->data)) {
             trs_mfree(a->name);
             trs_mfree(a->data);
@@ -1373,26 +1407,43 @@ static int load_texture_pixels(sfr *r, trs_scene *s)
 /* The kept render BVH (write_bvh) into s->bvh_stored when it is of this
  * layout, for this TIN, and intact; otherwise a warning names the scene
  * file and why, and the render builds the tree as from the inputs. */
+static int blob_read(void *user, void *dst, size_t n, size_t offset)
+{
+    sqlite3_blob *b = user;
+    size_t k;
+    for (k = 0; k < n;) { /* in pieces of at most 1 GB (sqlite3_blob_read's int) */
+        size_t m = TRS_MIN(n - k, (size_t)1 << 30);
+        if (offset + k > (size_t)INT_MAX || sqlite3_blob_read(b, (char *)dst + k, (int)m, (int)(offset + k)) != SQLITE_OK)
+            return -1;
+        k += m;
+    }
+    return 0;
+}
+
 static int load_bvh(sfr *r, trs_scene *s)
 {
     size_t i;
-    void *data = NULL;
     double exag;
     char why[256];
     bvh *b = NULL;
+    sqlite3_blob *blob = NULL;
     int rc;
     for (i = 0; i < r->narr && strcmp(r->arr[i].name, "render_bvh"); i++)
         ;
-    if (i == r->narr)
+    if (i == r->narr || !r->arr[i].deferred)
         return TRS_OK; /* an older file: the render builds it */
     if (setting_num(r, "render_bvh_exaggeration", &exag) != TRS_OK || !(exag > 0))
         return damaged(r, "the render BVH's exaggeration is missing");
-    if ((rc = take(r, "render_bvh", "u8", r->arr[i].count, &data)))
-        return rc;
     why[0] = '\0';
-    rc = bvh_io_deserialise(r->ctx, data, r->arr[i].count, bvh_source(s->tin, exag), s->tin->nt, &b, why,
-                            sizeof why);
-    trs_mfree(data);
+    if (sqlite3_blob_open(r->db, "main", "terrascene_arrays", "data", (sqlite3_int64)r->arr[i].rowid, 0, &blob) !=
+        SQLITE_OK) {
+        snprintf(why, sizeof why, "it cannot be read: %s", sqlite3_errmsg(r->db));
+        rc = BVH_IO_DAMAGED;
+    } else {
+        rc = bvh_io_read(r->ctx, blob_read, blob, r->arr[i].count, bvh_source(s->tin, exag), s->tin->nt, &b, why,
+                         sizeof why);
+    }
+    sqlite3_blob_close(blob);
     if (rc == TRS_OK) {
         s->bvh_stored = b;
         s->bvh_stored_exag = exag;

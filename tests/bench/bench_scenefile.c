@@ -332,6 +332,10 @@ int main(void)
 fail:
     fprintf(stderr, "bench_scenefile: %s\n", trs_ctx_errmsg(ctx));
 done:
+    if (getenv("TRS_BENCH_KEEP")) { /* keep the DEM scene file (and its textures) for a run by hand */
+        printf("kept: %s\n", path);
+        return rc;
+    }
     unlink(path);
     for (k = 0; k < 2; k++) {
         char tp[300];
