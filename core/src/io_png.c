@@ -54,36 +54,49 @@ static int absdiff_paeth(int a, int b, int c)
     return pa <= pb && pa <= pc ? a : pb <= pc ? b : c;
 }
 
+/* |r| of a residual read as a signed byte */
+static unsigned mag(uint8_t r)
+{
+    return r < 128 ? r : 256u - r;
+}
+
 /* The filtered row (filter byte first) into out[0 .. n]: the filter of
  * types 1 (sub), 2 (up), 4 (Paeth) whose residuals, read as signed bytes,
- * have the smallest sum of magnitudes.  @p prev: the row above, or NULL. */
+ * have the smallest sum of magnitudes.  @p prev: the row above (a row of
+ * zeros above the first). */
 static void filter_row(const uint8_t *cur, const uint8_t *prev, size_t n, int bpp, uint8_t *cand[3],
                        uint8_t *out)
 {
     static const uint8_t TYPE[3] = {1, 2, 4};
-    unsigned long sum[3] = {0, 0, 0};
-    size_t i, best = 0;
-    int k;
-    for (i = 0; i < n; i++) {
-        int a = i >= (size_t)bpp ? cur[i - (size_t)bpp] : 0, b = prev ? prev[i] : 0,
-            c = prev && i >= (size_t)bpp ? prev[i - (size_t)bpp] : 0, x = cur[i];
-        uint8_t r0 = (uint8_t)(x - a), r1 = (uint8_t)(x - b), r2 = (uint8_t)(x - absdiff_paeth(a, b, c));
-        cand[0][i] = r0;
-        cand[1][i] = r1;
-        cand[2][i] = r2;
-        sum[0] += (unsigned long)abs((int)(int8_t)r0);
-        sum[1] += (unsigned long)abs((int)(int8_t)r1);
-        sum[2] += (unsigned long)abs((int)(int8_t)r2);
+    unsigned long s0 = 0, s1 = 0, s2 = 0;
+    uint8_t *c0 = cand[0], *c1 = cand[1], *c2 = cand[2];
+    size_t i, best = 0, nb = TRS_MIN((size_t)bpp, n);
+    for (i = 0; i < nb; i++) { /* no left neighbour: Paeth predicts the row above */
+        c0[i] = cur[i];
+        c1[i] = c2[i] = (uint8_t)(cur[i] - prev[i]);
+        s0 += mag(c0[i]);
+        s1 += mag(c1[i]);
     }
-    for (k = 1; k < 3; k++)
-        if (sum[k] < sum[best])
-            best = (size_t)k;
+    s2 = s1;
+    for (; i < n; i++) {
+        int a = cur[i - (size_t)bpp], b = prev[i], c = prev[i - (size_t)bpp], x = cur[i];
+        c0[i] = (uint8_t)(x - a);
+        c1[i] = (uint8_t)(x - b);
+        c2[i] = (uint8_t)(x - absdiff_paeth(a, b, c));
+        s0 += mag(c0[i]);
+        s1 += mag(c1[i]);
+        s2 += mag(c2[i]);
+    }
+    if (s1 < s0)
+        best = 1;
+    if (s2 < (best ? s1 : s0))
+        best = 2;
     out[0] = TYPE[best];
     memcpy(out + 1, cand[best], n);
 }
 
 int io_png_write(trs_ctx *ctx, const char *path, int w, int h, int channels, const uint8_t *pixels,
-                 size_t row_stride)
+                 size_t row_stride, uint32_t *rows_crc)
 {
     static const unsigned char SIG[8] = {137, 80, 78, 71, 13, 10, 26, 10};
     unsigned char ihdr[13];
@@ -91,6 +104,7 @@ int io_png_write(trs_ctx *ctx, const char *path, int w, int h, int channels, con
     size_t n, y;
     z_stream z;
     FILE *f = NULL;
+    uLong crc;
     int rc = TRS_OK, zinit = 0, zr = Z_OK;
     if (w <= 0 || h <= 0 || (channels != 1 && channels != 3 && channels != 4) || !pixels)
         return trs_err(ctx, TRS_ERR_MISUSE, "cannot write image '%s': bad size %dx%dx%d", path, w, h, channels);
@@ -98,7 +112,7 @@ int io_png_write(trs_ctx *ctx, const char *path, int w, int h, int channels, con
     if (!row_stride)
         row_stride = n;
     buf = trs_malloc(IO_PNG_CHUNK);
-    row = trs_mallocarray(4, n + 1);
+    row = trs_calloc(5, n + 1); /* the filtered row, three candidates, a row of zeros */
     if (!buf || !row) {
         trs_mfree(buf);
         trs_mfree(row);
@@ -127,11 +141,13 @@ int io_png_write(trs_ctx *ctx, const char *path, int w, int h, int channels, con
         goto werr;
     z.next_out = buf;
     z.avail_out = IO_PNG_CHUNK;
+    crc = crc32(0L, Z_NULL, 0);
     for (y = 0; y <= (size_t)h; y++) {
         int flush = y == (size_t)h ? Z_FINISH : Z_NO_FLUSH;
         if (y < (size_t)h) {
-            const uint8_t *cur = pixels + y * row_stride, *prev = y ? cur - row_stride : NULL;
+            const uint8_t *cur = pixels + y * row_stride, *prev = y ? cur - row_stride : cand[2] + (n + 1);
             filter_row(cur, prev, n, channels, cand, row);
+            crc = crc32(crc, row, (uInt)(n + 1));
             z.next_in = row;
             z.avail_in = (uInt)(n + 1);
         } else {
@@ -159,6 +175,8 @@ int io_png_write(trs_ctx *ctx, const char *path, int w, int h, int channels, con
         goto werr;
     }
     f = NULL;
+    if (rows_crc)
+        *rows_crc = (uint32_t)crc;
     goto done;
 werr:
     rc = trs_err(ctx, TRS_ERR_IO, "cannot write image '%s': %s", path, errno ? strerror(errno) : "write error");
@@ -177,27 +195,8 @@ static uint32_t rd32(const unsigned char *p)
     return (uint32_t)p[0] << 24 | (uint32_t)p[1] << 16 | (uint32_t)p[2] << 8 | (uint32_t)p[3];
 }
 
-/* Undo the filter of one row in place (@p prev: the row above, or NULL). */
-static int unfilter_row(int type, uint8_t *cur, const uint8_t *prev, size_t n, int bpp)
-{
-    size_t i;
-    for (i = 0; i < n; i++) {
-        int a = i >= (size_t)bpp ? cur[i - (size_t)bpp] : 0, b = prev ? prev[i] : 0,
-            c = prev && i >= (size_t)bpp ? prev[i - (size_t)bpp] : 0;
-        switch (type) {
-        case 0: break;
-        case 1: cur[i] = (uint8_t)(cur[i] + a); break;
-        case 2: cur[i] = (uint8_t)(cur[i] + b); break;
-        case 3: cur[i] = (uint8_t)(cur[i] + ((a + b) >> 1)); break;
-        case 4: cur[i] = (uint8_t)(cur[i] + absdiff_paeth(a, b, c)); break;
-        default: return -1;
-        }
-    }
-    return 0;
-}
-
 int io_png_verify(trs_ctx *ctx, const char *path, const char *target, int w, int h, int channels,
-                  const uint8_t *pixels, size_t row_stride)
+                  uint32_t rows_crc)
 {
     FILE *f = fopen(path, "rb");
     unsigned char *file = NULL, *rows = NULL;
@@ -206,8 +205,6 @@ int io_png_verify(trs_ctx *ctx, const char *path, const char *target, int w, int
     z_stream z;
     int zinit = 0, ok = 0, seen_ihdr = 0, seen_end = 0;
     const char *why = "unreadable";
-    if (!row_stride)
-        row_stride = n;
     if (!f || fseek(f, 0, SEEK_END) != 0 || (sz = ftell(f)) < 8 || fseek(f, 0, SEEK_SET) != 0)
         goto done;
     file = trs_malloc((size_t)sz);
@@ -260,13 +257,12 @@ int io_png_verify(trs_ctx *ctx, const char *path, const char *target, int w, int
         why = "it is truncated";
         goto done;
     }
-    why = "its pixels differ from the image's";
-    for (y = 0; y < (size_t)h; y++) {
-        uint8_t *cur = rows + y * (n + 1);
-        if (unfilter_row(cur[0], cur + 1, y ? cur - n : NULL, n, channels) != 0 ||
-            memcmp(cur + 1, pixels + y * row_stride, n))
-            goto done; /* cur - n: the row above's pixels, unfiltered (after its filter byte) */
-    }
+    why = "its pixel data differ from what was written";
+    for (y = 0; y < (size_t)h; y++)
+        if (rows[y * (n + 1)] > 4)
+            goto done;
+    if ((uint32_t)crc32(crc32(0L, Z_NULL, 0), rows, (uInt)need) != rows_crc)
+        goto done;
     ok = 1;
 done:
     if (f)

@@ -18,17 +18,22 @@ int io_png_is_png(const char *path);
 
 /** Write w x h pixels of @p channels (1 grey, 3 RGB, 4 RGBA straight alpha)
  *  8-bit channels, rows of @p row_stride bytes (0: w * channels), top row
- *  first, as a PNG (no gamma, colour-space or text chunk).  TRS_ERR_MISUSE
+ *  first, as a PNG (no gamma, colour-space or text chunk); *rows_crc (when
+ *  not NULL) gets the CRC-32 of the filtered rows it deflated, for
+ *  io_png_verify.  TRS_ERR_MISUSE
  *  for a bad size, TRS_ERR_IO naming the file, TRS_ERR_NOMEM. */
 int io_png_write(trs_ctx *ctx, const char *path, int w, int h, int channels, const uint8_t *pixels,
-                 size_t row_stride);
+                 size_t row_stride, uint32_t *rows_crc);
 
-/** Read the PNG @p path back (every chunk's CRC, the header, the pixel
- *  data inflated and unfiltered) and compare it with the pixels it was
- *  written from (as io_png_write's arguments).  TRS_ERR_IO naming
- *  @p target (the file the user asked for) and what is wrong; the
- *  caller keeps the old file.  TRS_ERR_NOMEM. */
+/** Read the PNG @p path back and check it is what io_png_write wrote:
+ *  the signature, every chunk's CRC, the header (w x h, 8-bit, the colour
+ *  type of @p channels), the pixel data inflated (zlib checks its Adler-32)
+ *  to exactly h filtered rows of known filter types whose CRC-32 is
+ *  @p rows_crc, the IEND.  (The filters themselves are tested against an
+ *  independent reader.)  TRS_ERR_IO naming @p target (the file the user
+ *  asked for) and what is wrong; the caller keeps the old file.
+ *  TRS_ERR_NOMEM. */
 int io_png_verify(trs_ctx *ctx, const char *path, const char *target, int w, int h, int channels,
-                  const uint8_t *pixels, size_t row_stride);
+                  uint32_t rows_crc);
 
 #endif

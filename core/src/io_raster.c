@@ -80,11 +80,12 @@ int io_raster_save_image(trs_ctx *ctx, const char *path, int w, int h, int chann
     if (rc)
         return rc;
     /* PNG by the zlib writer: the OpenImageIO module is not loaded for it */
-    rc = io_png_is_png(path) ? io_png_write(ctx, out.tmp, w, h, channels, px, row_stride)
+    uint32_t rows_crc = 0;
+    rc = io_png_is_png(path) ? io_png_write(ctx, out.tmp, w, h, channels, px, row_stride, &rows_crc)
                              : io_image_write(ctx, out.tmp, w, h, channels, px, row_stride);
     if (!rc && io_png_is_png(path)) {
-        /* read back by its own decoder and compared pixel for pixel */
-        rc = io_png_verify(ctx, out.tmp, path, w, h, channels, px, row_stride);
+        /* read back: every chunk, and the pixel data inflated to what was deflated */
+        rc = io_png_verify(ctx, out.tmp, path, w, h, channels, rows_crc);
     } else if (!rc) {
         memset(&err, 0, sizeof err);
         CPLPushErrorHandlerEx(capture, &err);
