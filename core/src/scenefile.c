@@ -44,6 +44,8 @@
 /** SQLite memory-map size while the arrays are read (address space only:
  *  pages are mapped from the file, not copied). */
 #define SF_MMAP_BYTES_STR "4294967296"
+/** SQLite page size of a scene file (the largest SQLite has). */
+#define SF_PAGE_SIZE_STR "65536"
 /** Version of the decoded texture pixels a scene file keeps (arrays
  *  texture_<row>_rgba, setting texture_pixels_version): bump it when
  *  reading or compositing a texture (io_image_read,
@@ -848,8 +850,20 @@ TRS_API int trs_scene_save(trs_ctx *ctx, const trs_scene *s, const char *path, c
     drv = GDALGetDriverByName("GPKG");
     if (!drv)
         w.rc = trs_err(ctx, TRS_ERR_IO, "scene file: GDAL has no GPKG driver");
-    else if (!(w.ds = GDALCreate(drv, out.tmp, 0, 0, 0, GDT_Unknown, NULL)))
-        w.rc = trs_err(ctx, TRS_ERR_IO, "scene file '%s': cannot create it: %s", path, cap.err);
+    else {
+        /* 64 kB database pages: a large array is a chain of 16 times fewer
+         * overflow pages for the load to walk (a fifth of a 570k-triangle
+         * scene's load) */
+        char *old = CPLGetThreadLocalConfigOption("OGR_SQLITE_PRAGMA", NULL)
+                        ? CPLStrdup(CPLGetThreadLocalConfigOption("OGR_SQLITE_PRAGMA", NULL))
+                        : NULL;
+        CPLSetThreadLocalConfigOption("OGR_SQLITE_PRAGMA", "page_size=" SF_PAGE_SIZE_STR);
+        w.ds = GDALCreate(drv, out.tmp, 0, 0, 0, GDT_Unknown, NULL);
+        CPLSetThreadLocalConfigOption("OGR_SQLITE_PRAGMA", old);
+        CPLFree(old);
+        if (!w.ds)
+            w.rc = trs_err(ctx, TRS_ERR_IO, "scene file '%s': cannot create it: %s", path, cap.err);
+    }
     if (!w.rc && s->crs && s->crs[0]) {
         srs = OSRNewSpatialReference(NULL);
         if (OSRSetFromUserInput(srs, s->crs) != OGRERR_NONE) {
