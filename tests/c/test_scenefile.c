@@ -447,6 +447,38 @@ TEST(scene_file_render_bvh_of_another_layout_damaged_or_stale_is_built_again)
         trs_scene_destroy(l);
     }
     free(blob);
+    /* a file written before the BVH and the texture pixels were kept (the
+     * rows removed): loaded without a word, the tree built and the images
+     * read at the render, the same image */
+    CHECK(trs_scene_save(ctx, s, path, NULL) == TRS_OK);
+    {
+        sqlite3 *db = NULL;
+        CHECK(sqlite3_open(path, &db) == SQLITE_OK);
+        CHECK(sqlite3_exec(db,
+                           "DELETE FROM terrascene_arrays WHERE name = 'render_bvh' OR name LIKE 'texture_%';"
+                           "DELETE FROM terrascene_settings WHERE key LIKE 'texture_%' OR key LIKE 'render_bvh%'",
+                           NULL, NULL, NULL) == SQLITE_OK);
+        sqlite3_close(db);
+    }
+    log[0] = '\0';
+    l = NULL;
+    CHECK_MSG(trs_scene_load(ctx, path, NULL, &l) == TRS_OK, "%s", trs_ctx_errmsg(ctx));
+    CHECK_MSG(!strstr(log, "render BVH"), "%s", log);
+    CHECK(l && !l->bvh_stored && l->ntex == 3 && !l->tex_img[0].rgba && !l->tex_img[1].rgba);
+    if (l)
+        CHECK(same_render(ctx, s, l));
+    trs_scene_destroy(l);
+    /* and the current file keeps the pixels of the rows the render shows */
+    CHECK(trs_scene_save(ctx, s, path, NULL) == TRS_OK);
+    l = NULL;
+    CHECK(trs_scene_load(ctx, path, NULL, &l) == TRS_OK);
+    if (l) {
+        size_t i, kept = 0;
+        for (i = 0; i < l->ntex; i++)
+            kept += l->tex_img[i].rgba != NULL && l->tex_img[i].w == 16 && l->tex_img[i].h == 16;
+        CHECK(kept >= 1);
+    }
+    trs_scene_destroy(l);
     trs_ctx_set_log(ctx, NULL, NULL);
     trs_scene_destroy(s);
     trs_ctx_destroy(ctx);
