@@ -558,6 +558,7 @@ FUNCTIONS = {
     "trs_scene_save": (c_int, [c_ctx_p, c_scene_p, c_char_p, _P(trs_scene_save_opts)]),
     "trs_scene_load_opts_init": (None, [_P(trs_scene_load_opts)]),
     "trs_scene_load": (c_int, [c_ctx_p, c_char_p, _P(trs_scene_load_opts), _P(c_scene_p)]),
+    "trs_scene_prepare_render_opts": (c_int, [c_ctx_p, c_scene_p, _P(trs_render_opts)]),
     "trs_animation_begin": (c_int, [c_ctx_p, c_char_p, c_int, c_int, c_double, _P(c_void_p)]),
     "trs_animation_add_frame": (c_int, [c_ctx_p, c_void_p, c_int, _P(c_uint8), c_size_t]),
     "trs_animation_end": (c_int, [c_ctx_p, c_void_p]),
