@@ -5,10 +5,15 @@
  * path frees what it took.  The failure counter is thread-local: it is the
  * only mutable static state of the library and is used by tests only.
  * GPL-2.0-or-later. */
+#if !defined(_DEFAULT_SOURCE)
+#define _DEFAULT_SOURCE 1 /* madvise */
+#endif
 #include "trs_internal.h"
 
+#include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/mman.h>
 
 static _Thread_local long fail_countdown = -1; /* <0: disarmed */
 static _Thread_local long alloc_count = 0;
@@ -48,6 +53,21 @@ void *trs_calloc(size_t count, size_t size)
     if (count == 0 || size == 0)
         return calloc(1, 1);
     return calloc(count, size);
+}
+
+void *trs_malloc_big(size_t count, size_t size)
+{
+    void *p = trs_mallocarray(count, size);
+#if defined(MADV_HUGEPAGE)
+    size_t n = count * size;
+    if (p && n >= TRS_BIG_ALLOC_BYTES) {
+        const uintptr_t huge = (uintptr_t)2 << 20;
+        uintptr_t a = ((uintptr_t)p + huge - 1) & ~(huge - 1), e = ((uintptr_t)p + n) & ~(huge - 1);
+        if (e > a)
+            madvise((void *)a, (size_t)(e - a), MADV_HUGEPAGE); /* a hint: no error without huge pages */
+    }
+#endif
+    return p;
 }
 
 void *trs_mallocarray(size_t count, size_t size)

@@ -5,14 +5,10 @@
  * source, or damaged is refused with the reason and the caller builds one.
  * Plain C on bvh.h's public struct (bvh.c's builder is not touched).
  * GPL-2.0-or-later. */
-#if !defined(_DEFAULT_SOURCE)
-#define _DEFAULT_SOURCE 1 /* madvise */
-#endif
 #include "bvh_io.h"
 
 #include <stdio.h>
 #include <string.h>
-#include <sys/mman.h>
 
 /** Version of the tree layout this file reads and writes: bvh.h's
  *  BVH_LAYOUT_VERSION once it has one.  Bump it (there) when bvh_node4,
@@ -103,23 +99,7 @@ int bvh_io_serialise(trs_ctx *ctx, const bvh *b, uint64_t source, void **out, si
     return TRS_OK;
 }
 
-/** Blocks of at least this many bytes get the huge-page hint (a 600k-triangle
- *  tree is some 40 MB: faulting it in 4 kB pages costs more than reading it). */
-#define BVH_IO_HUGE_BYTES ((size_t)4 << 20)
 
-static void *alloc_big(size_t n)
-{
-    void *p = trs_malloc(n ? n : 1);
-#if defined(MADV_HUGEPAGE)
-    if (p && n >= BVH_IO_HUGE_BYTES) {
-        const uintptr_t huge = (uintptr_t)2 << 20;
-        uintptr_t a = ((uintptr_t)p + huge - 1) & ~(huge - 1), e = ((uintptr_t)p + n) & ~(huge - 1);
-        if (e > a)
-            madvise((void *)a, (size_t)(e - a), MADV_HUGEPAGE); /* a hint only */
-    }
-#endif
-    return p;
-}
 
 typedef struct mem_src {
     const unsigned char *p;
@@ -188,8 +168,8 @@ int bvh_io_read(trs_ctx *ctx, bvh_io_reader rd, void *user, size_t n, uint64_t s
     bb = b->nblocks * sizeof(bvh_tri4);
     memcpy(b->lo, p + sizeof BVH_IO_MAGIC + sizeof hd, sizeof b->lo);
     memcpy(b->hi, p + sizeof BVH_IO_MAGIC + sizeof hd + sizeof b->lo, sizeof b->hi);
-    b->nodes = alloc_big(nb);
-    b->blocks = alloc_big(bb);
+    b->nodes = trs_malloc_big(nb ? nb : 1, 1);
+    b->blocks = trs_malloc_big(bb ? bb : 1, 1);
     if (!b->nodes || !b->blocks) {
         bvh_destroy(b);
         return trs_err(ctx, TRS_ERR_NOMEM, "loading the render BVH: out of memory (%zu bytes)", nb + bb);

@@ -313,7 +313,7 @@ static int build_srec(trs_ctx *ctx, const rc_input *s, struct render_cache *rc, 
 {
     srec_job j;
     uintptr_t a;
-    void *mem = trs_mallocarray(rc->nt + 2, sizeof(rc_srec));
+    void *mem = trs_malloc_big(rc->nt + 2, sizeof(rc_srec));
     if (!mem)
         return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (%zu triangles)", rc->nt);
     a = ((uintptr_t)mem + 63) & ~(uintptr_t)63;

@@ -34,7 +34,6 @@
 #include <stdlib.h>
 #include <string.h>
 #include <strings.h>
-#include <sys/mman.h>
 #include <sys/stat.h>
 
 /** Files recorded per input at most (a Shapefile has 3-8). */
@@ -55,26 +54,7 @@
 
 static const char *const MAP_NAME[2] = {"flatten", "projection"};
 
-/** Arrays of at least this many bytes are read into memory backed by huge
- *  pages where the kernel has them (madvise): a 600k-triangle scene reads
- *  some 150 MB, and faulting it in 4 kB pages cost more than copying it. */
-#define SF_HUGE_BYTES ((size_t)4 << 20)
 
-/* trs_malloc, with the huge-page hint for a large block (only a hint: no
- * error when the kernel has none). */
-static void *sf_alloc_big(size_t n)
-{
-    void *p = trs_malloc(n);
-#if defined(MADV_HUGEPAGE)
-    if (p && n >= SF_HUGE_BYTES) {
-        const uintptr_t huge = (uintptr_t)2 << 20;
-        uintptr_t a = ((uintptr_t)p + huge - 1) & ~(huge - 1), e = ((uintptr_t)p + n) & ~(huge - 1);
-        if (e > a)
-            madvise((void *)a, (size_t)(e - a), MADV_HUGEPAGE);
-    }
-#endif
-    return p;
-}
 
 typedef struct sfcap {
     char err[768];
@@ -1207,7 +1187,7 @@ static int read_arrays(sfr *r, unsigned methods)
             r->narr++;
             continue;
         }
-        a->data = nb > 0 ? sf_alloc_big((size_t)nb) : NULL;
+        a->data = nb > 0 ? trs_malloc_big((size_t)nb, 1) : NULL; /* huge pages: fewer faults */
         if (!a->name || (nb > 0 && !a->data)) {
             trs_mfree(a->name);
             trs_mfree(a->data);
