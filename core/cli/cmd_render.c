@@ -786,7 +786,9 @@ static int load_scene_file(trs_ctx *ctx, const render_args *ra, trs_scene **scen
     }
     *load_ms = 1000.0 * (now_s() - t);
     t = now_s();
-    if (trs_scene_prepare_render(ctx, *scene, ra->ro.method) != TRS_OK) {
+    /* what these options need, nothing more (no stretch, no outline
+     * masks unless asked): the BVH and the textures come from the file */
+    if (trs_scene_prepare_render_opts(ctx, *scene, &ra->ro, NULL) != TRS_OK) {
         fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(ctx));
         return 1;
     }

@@ -120,7 +120,13 @@ int rc_prepare(trs_ctx *ctx, const rc_input *m, double exag, struct render_cache
             n[2] = 1;
         }
     }
-    rc_code = bvh_build(ctx, rc->vtx, m->nv, m->tri, m->nt, trs_ctx_nthreads(ctx), &rc->bvh);
+    if (m->prebuilt && *m->prebuilt && m->prebuilt_exag == exag && (*m->prebuilt)->ntris == m->nt) {
+        rc->bvh = *m->prebuilt; /* a scene file's tree of these triangles (bvh_io.c) */
+        *m->prebuilt = NULL;
+        rc_code = TRS_OK;
+    } else {
+        rc_code = bvh_build(ctx, rc->vtx, m->nv, m->tri, m->nt, trs_ctx_nthreads(ctx), &rc->bvh);
+    }
     if (rc_code != TRS_OK) {
         render_cache_destroy(rc);
         return rc_code;
@@ -307,7 +313,7 @@ static int build_srec(trs_ctx *ctx, const rc_input *s, struct render_cache *rc, 
 {
     srec_job j;
     uintptr_t a;
-    void *mem = trs_mallocarray(rc->nt + 2, sizeof(rc_srec));
+    void *mem = trs_malloc_big(rc->nt + 2, sizeof(rc_srec));
     if (!mem)
         return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (%zu triangles)", rc->nt);
     a = ((uintptr_t)mem + 63) & ~(uintptr_t)63;
