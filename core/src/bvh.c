@@ -13,16 +13,25 @@
  * below BVH_TASK_PRIMS triangles (or 1/BVH_TASK_SPLIT of all), subtrees are
  * independent tasks built in parallel, largest first.  The 4-wide tree is written in
  * preorder, its lower subtrees by parallel jobs at precounted offsets.
+ * The triangles' boxes are kept in build order (each with its index) and
+ * moved by the partitions, so that binning and partitioning stream through
+ * memory instead of gathering through an index array.
  * Shortcuts that give the same tree as the plain binned SAH: leaves of at
  * most BVH_LEAF_MAX triangles without a SAH test, splits of small nodes
  * swept over their occupied bins only, empty bins never evaluated.
  * GPL-2.0-or-later. */
+#if defined(__linux__) && !defined(_DEFAULT_SOURCE)
+#define _DEFAULT_SOURCE 1 /* madvise, MADV_HUGEPAGE */
+#endif
 #include "bvh.h"
 
 #include <float.h>
 #include <math.h>
 #include <smmintrin.h>
 #include <string.h>
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
 
 /** SAH bins per axis. */
 #define BVH_BINS 16
@@ -74,8 +83,9 @@ typedef struct btask {
 } btask;
 
 typedef struct bbuild {
-    const float *plo, *phi;      /* 4 per triangle */
-    int32_t *idx;
+    float *ref;                  /* 8 per triangle, in build order: box lo x y z, triangle
+                                  * index (int32 bits), box hi x y z, 0 (bref_*) */
+    int32_t *idx;                /* triangle indices in ref's order (emission) */
     bnode *nodes;                /* 2*nt task slots, then top nodes */
     size_t nt;
     size_t task_prims;           /* top phase: nodes this small become tasks */
@@ -91,6 +101,36 @@ typedef struct bbuild {
     size_t bin_start;
     __m128 bin_cmin, bin_scale;
 } bbuild;
+
+/* A triangle's box in the build order: lo (w: its index's bits), hi (w 0). */
+static inline __m128 bref_lo(const float *ref, size_t i) { return _mm_loadu_ps(ref + 8 * i); }
+static inline __m128 bref_hi(const float *ref, size_t i) { return _mm_loadu_ps(ref + 8 * i + 4); }
+static inline int32_t bref_id(const float *ref, size_t i)
+{
+    int32_t t;
+    memcpy(&t, ref + 8 * i + 3, sizeof t);
+    return t;
+}
+/* Doubled centroid, lanes x y z (w 0: never the index's bits in arithmetic). */
+static inline __m128 bref_c2(__m128 lo, __m128 hi) { return _mm_blend_ps(_mm_add_ps(lo, hi), _mm_setzero_ps(), 8); }
+
+/* Ask for transparent huge pages over the 2 MiB-aligned inside of a large
+ * buffer not yet touched (Linux, THP in "madvise" mode; a hint only).  The
+ * build's buffers are written once each: with 4 KiB pages their first-touch
+ * faults were a fifth of the build's time at 2M triangles (perf; they are
+ * dearer still under a hypervisor). */
+static void huge_advise(void *p, size_t bytes)
+{
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+    const uintptr_t hp = (uintptr_t)2 << 20;
+    uintptr_t a = ((uintptr_t)p + hp - 1) & ~(hp - 1), e = ((uintptr_t)p + bytes) & ~(hp - 1);
+    if (p && bytes >= 4 * hp && e > a)
+        (void)madvise((void *)a, (size_t)(e - a), MADV_HUGEPAGE);
+#else
+    (void)p;
+    (void)bytes;
+#endif
+}
 
 static float box_area(const float lo[3], const float hi[3])
 {
@@ -141,15 +181,13 @@ static void bin_range(const bbuild *bb, size_t b, size_t e, bbin bins[3][BVH_BIN
                       __m128 scale)
 {
     /* locals: the bin stores cannot then alias the build's pointers */
-    const int32_t *idx = bb->idx;
-    const float *plo = bb->plo, *phi = bb->phi;
+    const float *ref = bb->ref;
     bbin *bins0 = bins[0], *bins1 = bins[1], *bins2 = bins[2];
     size_t i;
     bins_clear(bins);
     for (i = b; i < e; i++) {
-        size_t t = (size_t)idx[i];
-        __m128 lo = _mm_loadu_ps(plo + 4 * t), hi = _mm_loadu_ps(phi + 4 * t);
-        __m128i bi = bin_of(_mm_add_ps(lo, hi), cmin, scale);
+        __m128 lo = bref_lo(ref, i), hi = bref_hi(ref, i);
+        __m128i bi = bin_of(bref_c2(lo, hi), cmin, scale);
         bbin *b0 = bins0 + (uint32_t)_mm_cvtsi128_si32(bi), *b1 = bins1 + (uint32_t)_mm_extract_epi32(bi, 1),
              *b2 = bins2 + (uint32_t)_mm_extract_epi32(bi, 2);
         b0->n++;
@@ -189,8 +227,7 @@ static void range_bounds(const bbuild *bb, size_t start, size_t n, float lo[4], 
     size_t i;
     __m128 l = _mm_set1_ps(FLT_MAX), h = _mm_set1_ps(-FLT_MAX), cl = l, ch = h;
     for (i = start; i < start + n; i++) {
-        size_t t = (size_t)bb->idx[i];
-        __m128 a = _mm_loadu_ps(bb->plo + 4 * t), b = _mm_loadu_ps(bb->phi + 4 * t), c = _mm_add_ps(a, b);
+        __m128 a = bref_lo(bb->ref, i), b = bref_hi(bb->ref, i), c = bref_c2(a, b);
         l = _mm_min_ps(l, a);
         h = _mm_max_ps(h, b);
         cl = _mm_min_ps(cl, c);
@@ -243,16 +280,14 @@ static int split_small(const bbuild *bb, size_t start, size_t n, const int ok[3]
 {
     bbin bins[3][BVH_BINS]; /* only the bins in mask[k] are set */
     unsigned mask[3] = {0, 0, 0};
-    const int32_t *idx = bb->idx;
-    const float *plo = bb->plo, *phi = bb->phi;
+    const float *ref = bb->ref;
     const __m128 lim = _mm_set1_ps(BVH_LEAF_SAFE), sign = _mm_set1_ps(-0.0f);
     __m128 good = _mm_castsi128_ps(_mm_set1_epi32(-1));
     size_t i;
     int k, j;
     for (i = start; i < start + n; i++) {
-        size_t t = (size_t)idx[i];
-        __m128 lo = _mm_loadu_ps(plo + 4 * t), hi = _mm_loadu_ps(phi + 4 * t);
-        __m128i bv = bin_of(_mm_add_ps(lo, hi), sp->cmin, sp->scale);
+        __m128 lo = bref_lo(ref, i), hi = bref_hi(ref, i);
+        __m128i bv = bin_of(bref_c2(lo, hi), sp->cmin, sp->scale);
         int bi[3];
         good = _mm_and_ps(good, _mm_and_ps(_mm_cmplt_ps(_mm_andnot_ps(sign, lo), lim),
                                            _mm_cmplt_ps(_mm_andnot_ps(sign, hi), lim)));
@@ -413,13 +448,11 @@ static size_t partition(bbuild *bb, size_t start, size_t n, const bsplit *sp, fl
 {
     size_t i = start, j = start + n;
     int k = sp->axis, split = sp->bin;
-    int32_t *idx = bb->idx;
-    const float *plo = bb->plo, *phi = bb->phi;
+    float *ref = bb->ref;
     const __m128 cmin = sp->cmin, scale = sp->scale;
     __m128 ll = _mm_set1_ps(FLT_MAX), lh = _mm_set1_ps(-FLT_MAX), rl = ll, rh = lh;
     while (i < j) {
-        int32_t t = idx[i];
-        __m128 c2 = _mm_add_ps(_mm_loadu_ps(plo + 4 * (size_t)t), _mm_loadu_ps(phi + 4 * (size_t)t));
+        __m128 lo = bref_lo(ref, i), hi = bref_hi(ref, i), c2 = bref_c2(lo, hi);
         int32_t bi[4];
         _mm_storeu_si128((__m128i *)(void *)bi, bin_of(c2, cmin, scale));
         if (bi[k] < split) {
@@ -430,8 +463,10 @@ static size_t partition(bbuild *bb, size_t start, size_t n, const bsplit *sp, fl
             rl = _mm_min_ps(rl, c2);
             rh = _mm_max_ps(rh, c2);
             j--;
-            idx[i] = idx[j];
-            idx[j] = t;
+            _mm_storeu_ps(ref + 8 * i, bref_lo(ref, j));
+            _mm_storeu_ps(ref + 8 * i + 4, bref_hi(ref, j));
+            _mm_storeu_ps(ref + 8 * j, lo);
+            _mm_storeu_ps(ref + 8 * j + 4, hi);
         }
     }
     _mm_storeu_ps(lclo, ll);
@@ -481,9 +516,8 @@ static int leaf_safe(const bbuild *bb, size_t start, size_t n)
     __m128 ok = _mm_castsi128_ps(_mm_set1_epi32(-1));
     size_t i;
     for (i = start; i < start + n; i++) {
-        size_t t = (size_t)bb->idx[i];
-        __m128 lo = _mm_andnot_ps(sign, _mm_loadu_ps(bb->plo + 4 * t));
-        __m128 hi = _mm_andnot_ps(sign, _mm_loadu_ps(bb->phi + 4 * t));
+        __m128 lo = _mm_andnot_ps(sign, bref_lo(bb->ref, i));
+        __m128 hi = _mm_andnot_ps(sign, bref_hi(bb->ref, i));
         ok = _mm_and_ps(ok, _mm_and_ps(_mm_cmplt_ps(lo, lim), _mm_cmplt_ps(hi, lim)));
     }
     return (_mm_movemask_ps(ok) & 7) == 7;
@@ -984,7 +1018,7 @@ static int emit_tree(bemitall *ea, int32_t root, int nthreads)
 typedef struct bprep {
     const float *vtx;
     const int32_t *tri;
-    float *plo, *phi;
+    float *ref;
     int32_t *idx;
 } bprep;
 
@@ -996,14 +1030,27 @@ static void prep_job(void *user, size_t begin, size_t end, int worker)
     for (i = begin; i < end; i++) {
         const float *p0 = p->vtx + 3 * (size_t)p->tri[3 * i], *p1 = p->vtx + 3 * (size_t)p->tri[3 * i + 1],
                     *p2 = p->vtx + 3 * (size_t)p->tri[3 * i + 2];
+        float *r = p->ref + 8 * i;
+        int32_t id = (int32_t)i;
         int k;
         for (k = 0; k < 3; k++) {
-            p->plo[4 * i + (size_t)k] = TRS_MIN(p0[k], TRS_MIN(p1[k], p2[k]));
-            p->phi[4 * i + (size_t)k] = TRS_MAX(p0[k], TRS_MAX(p1[k], p2[k]));
+            r[k] = TRS_MIN(p0[k], TRS_MIN(p1[k], p2[k]));
+            r[4 + k] = TRS_MAX(p0[k], TRS_MAX(p1[k], p2[k]));
         }
-        p->plo[4 * i + 3] = p->phi[4 * i + 3] = 0.0f;
-        p->idx[i] = (int32_t)i;
+        memcpy(r + 3, &id, sizeof id);
+        r[7] = 0.0f;
     }
+}
+
+/* The triangle indices in build order, for the emission (the boxes'
+ * memory then becomes the blocks). */
+static void ids_job(void *user, size_t begin, size_t end, int worker)
+{
+    bprep *p = user;
+    size_t i;
+    TRS_UNUSED(worker);
+    for (i = begin; i < end; i++)
+        p->idx[i] = bref_id(p->ref, i);
 }
 
 int bvh_build(trs_ctx *ctx, const float *vtx, size_t nv, const int32_t *tri, size_t nt,
@@ -1045,12 +1092,13 @@ int bvh_build(trs_ctx *ctx, const float *vtx, size_t nv, const int32_t *tri, siz
     }
     if (!pb || !bb.idx || !bb.nodes || (nt > BVH_PAR_BIN_PRIMS && !bb.chunkbins))
         goto nomem;
-    bb.plo = pb;
-    bb.phi = pb + 4 * nt;
+    huge_advise(pb, nt * 8 * sizeof(float));
+    huge_advise(bb.idx, nt * 4);
+    huge_advise(bb.nodes, (2 * nt + 64) * sizeof(bnode));
+    bb.ref = pb;
     pp.vtx = vtx;
     pp.tri = tri;
-    pp.plo = pb;
-    pp.phi = pb + 4 * nt;
+    pp.ref = pb;
     pp.idx = bb.idx;
     trs_par_for(bb.nthreads, nt, BVH_BIN_CHUNK, prep_job, &pp);
     range_bounds(&bb, 0, nt, lo, hi, clo, chi);
@@ -1064,15 +1112,19 @@ int bvh_build(trs_ctx *ctx, const float *vtx, size_t nv, const int32_t *tri, siz
     if (order_tasks(&bb) < 0)
         goto nomem;
     trs_par_for(bb.nthreads, bb.ntasks, 1, task_job, &bb);
+    trs_par_for(bb.nthreads, nt, BVH_BIN_CHUNK, ids_job, &pp);
     count_nodes(bb.nodes, root, &inner, &leaves);
-    /* zeroed: unused child slots and padding are defined bytes */
+    /* the triangle boxes are no longer needed (their indices are in idx) */
+    trs_mfree(pb);
+    pb = NULL;
+    /* zeroed: unused child slots and padding are defined bytes; the blocks
+     * have every byte written by emit_leaf */
     b->nodes = trs_calloc(inner + 1, sizeof(bvh_node4));
-    /* the blocks (every byte written by emit_leaf) take over the triangle
-     * boxes' memory, no longer needed: its pages are already mapped */
-    if (b->nodes && (b->blocks = trs_reallocarray(pb, leaves, sizeof(bvh_tri4))) != NULL)
-        pb = NULL;
+    b->blocks = trs_mallocarray(leaves, sizeof(bvh_tri4));
     if (!b->nodes || !b->blocks)
         goto nomem;
+    huge_advise(b->nodes, (inner + 1) * sizeof(bvh_node4));
+    huge_advise(b->blocks, leaves * sizeof(bvh_tri4));
     memset(&ea, 0, sizeof ea);
     ea.em.bb = &bb;
     ea.em.vtx = vtx;
