@@ -175,31 +175,58 @@ static inline __m128i bin_of(__m128 c2, __m128 cmin, __m128 scale)
     return _mm_min_epi32(_mm_max_epi32(b, _mm_setzero_si128()), _mm_set1_epi32(BVH_BINS - 1));
 }
 
+static void bin_merge(bbin *d, const bbin *s)
+{
+    d->n += s->n;
+    _mm_storeu_ps(d->lo, _mm_min_ps(_mm_loadu_ps(d->lo), _mm_loadu_ps(s->lo)));
+    _mm_storeu_ps(d->hi, _mm_max_ps(_mm_loadu_ps(d->hi), _mm_loadu_ps(s->hi)));
+}
+
 /* Bin idx[b, e) on all three axes (an axis of zero extent has scale 0: its
  * triangles all land in bin 0 and find_split ignores it). */
 static void bin_range(const bbuild *bb, size_t b, size_t e, bbin bins[3][BVH_BINS], __m128 cmin,
                       __m128 scale)
 {
-    /* locals: the bin stores cannot then alias the build's pointers */
+    /* locals: the bin stores cannot then alias the build's pointers.  Two
+     * sets of bins, for even and odd positions, merged at the end (min, max
+     * and counts: the same bins exactly): neighbouring triangles mostly
+     * fall in the same bins, and one set would chain every update on the
+     * previous one's store. */
     const float *ref = bb->ref;
-    bbin *bins0 = bins[0], *bins1 = bins[1], *bins2 = bins[2];
+    bbin odd[3][BVH_BINS];
+    bbin *e0 = bins[0], *e1 = bins[1], *e2 = bins[2], *o0 = odd[0], *o1 = odd[1], *o2 = odd[2];
     size_t i;
+    int k, j;
     bins_clear(bins);
-    for (i = b; i < e; i++) {
+    bins_clear(odd);
+#define BIN_ADD(bn, l, h)                                                                                          \
+    do {                                                                                                           \
+        (bn)->n++;                                                                                                 \
+        _mm_storeu_ps((bn)->lo, _mm_min_ps(_mm_loadu_ps((bn)->lo), (l)));                                          \
+        _mm_storeu_ps((bn)->hi, _mm_max_ps(_mm_loadu_ps((bn)->hi), (h)));                                          \
+    } while (0)
+    for (i = b; i + 1 < e; i += 2) {
+        __m128 lo = bref_lo(ref, i), hi = bref_hi(ref, i), lo2 = bref_lo(ref, i + 1), hi2 = bref_hi(ref, i + 1);
+        __m128i bi = bin_of(bref_c2(lo, hi), cmin, scale), bj = bin_of(bref_c2(lo2, hi2), cmin, scale);
+        BIN_ADD(e0 + (uint32_t)_mm_cvtsi128_si32(bi), lo, hi);
+        BIN_ADD(o0 + (uint32_t)_mm_cvtsi128_si32(bj), lo2, hi2);
+        BIN_ADD(e1 + (uint32_t)_mm_extract_epi32(bi, 1), lo, hi);
+        BIN_ADD(o1 + (uint32_t)_mm_extract_epi32(bj, 1), lo2, hi2);
+        BIN_ADD(e2 + (uint32_t)_mm_extract_epi32(bi, 2), lo, hi);
+        BIN_ADD(o2 + (uint32_t)_mm_extract_epi32(bj, 2), lo2, hi2);
+    }
+    if (i < e) {
         __m128 lo = bref_lo(ref, i), hi = bref_hi(ref, i);
         __m128i bi = bin_of(bref_c2(lo, hi), cmin, scale);
-        bbin *b0 = bins0 + (uint32_t)_mm_cvtsi128_si32(bi), *b1 = bins1 + (uint32_t)_mm_extract_epi32(bi, 1),
-             *b2 = bins2 + (uint32_t)_mm_extract_epi32(bi, 2);
-        b0->n++;
-        _mm_storeu_ps(b0->lo, _mm_min_ps(_mm_loadu_ps(b0->lo), lo));
-        _mm_storeu_ps(b0->hi, _mm_max_ps(_mm_loadu_ps(b0->hi), hi));
-        b1->n++;
-        _mm_storeu_ps(b1->lo, _mm_min_ps(_mm_loadu_ps(b1->lo), lo));
-        _mm_storeu_ps(b1->hi, _mm_max_ps(_mm_loadu_ps(b1->hi), hi));
-        b2->n++;
-        _mm_storeu_ps(b2->lo, _mm_min_ps(_mm_loadu_ps(b2->lo), lo));
-        _mm_storeu_ps(b2->hi, _mm_max_ps(_mm_loadu_ps(b2->hi), hi));
+        BIN_ADD(e0 + (uint32_t)_mm_cvtsi128_si32(bi), lo, hi);
+        BIN_ADD(e1 + (uint32_t)_mm_extract_epi32(bi, 1), lo, hi);
+        BIN_ADD(e2 + (uint32_t)_mm_extract_epi32(bi, 2), lo, hi);
     }
+#undef BIN_ADD
+    for (k = 0; k < 3; k++)
+        for (j = 0; j < BVH_BINS; j++)
+            if (odd[k][j].n)
+                bin_merge(&bins[k][j], &odd[k][j]);
 }
 
 static void bin_chunk_job(void *user, size_t begin, size_t end, int worker)
@@ -211,13 +238,6 @@ static void bin_chunk_job(void *user, size_t begin, size_t end, int worker)
         size_t b = bb->bin_start + c * BVH_BIN_CHUNK;
         bin_range(bb, b, b + BVH_BIN_CHUNK, bb->chunkbins[c], bb->bin_cmin, bb->bin_scale);
     }
-}
-
-static void bin_merge(bbin *d, const bbin *s)
-{
-    d->n += s->n;
-    _mm_storeu_ps(d->lo, _mm_min_ps(_mm_loadu_ps(d->lo), _mm_loadu_ps(s->lo)));
-    _mm_storeu_ps(d->hi, _mm_max_ps(_mm_loadu_ps(d->hi), _mm_loadu_ps(s->hi)));
 }
 
 /* Bounds and doubled-centroid bounds of idx[start, start+n). */
