@@ -298,13 +298,16 @@ static void split_boxes(const bbin bins[BVH_BINS], uint32_t occupied, bsplit *sp
  * float costs, the same split. */
 static int split_small(const bbuild *bb, size_t start, size_t n, const int ok[3], bsplit *sp)
 {
-    bbin bins[3][BVH_BINS]; /* only the bins in mask[k] are set */
-    unsigned mask[3] = {0, 0, 0};
+    bbin bins[3][BVH_BINS];
+    unsigned mask[3] = {0, 0, 0}, mk; /* mask[k]: the occupied bins of axis k */
     const float *ref = bb->ref;
     const __m128 lim = _mm_set1_ps(BVH_LEAF_SAFE), sign = _mm_set1_ps(-0.0f);
     __m128 good = _mm_castsi128_ps(_mm_set1_epi32(-1));
     size_t i;
-    int k, j;
+    int k;
+    /* all bins cleared (cheaper than a mispredicted "first in its bin"
+     * branch per triangle and axis) */
+    bins_clear(bins);
     for (i = start; i < start + n; i++) {
         __m128 lo = bref_lo(ref, i), hi = bref_hi(ref, i);
         __m128i bv = bin_of(bref_c2(lo, hi), sp->cmin, sp->scale);
@@ -316,16 +319,10 @@ static int split_small(const bbuild *bb, size_t start, size_t n, const int ok[3]
         bi[2] = _mm_extract_epi32(bv, 2);
         for (k = 0; k < 3; k++) {
             bbin *bn = &bins[k][bi[k]];
-            if (mask[k] >> bi[k] & 1u) {
-                bn->n++;
-                _mm_storeu_ps(bn->lo, _mm_min_ps(_mm_loadu_ps(bn->lo), lo));
-                _mm_storeu_ps(bn->hi, _mm_max_ps(_mm_loadu_ps(bn->hi), hi));
-            } else {
-                mask[k] |= 1u << bi[k];
-                bn->n = 1;
-                _mm_storeu_ps(bn->lo, lo);
-                _mm_storeu_ps(bn->hi, hi);
-            }
+            mask[k] |= 1u << bi[k];
+            bn->n++;
+            _mm_storeu_ps(bn->lo, _mm_min_ps(_mm_loadu_ps(bn->lo), lo));
+            _mm_storeu_ps(bn->hi, _mm_max_ps(_mm_loadu_ps(bn->hi), hi));
         }
     }
     if ((_mm_movemask_ps(good) & 7) != 7)
@@ -337,9 +334,8 @@ static int split_small(const bbuild *bb, size_t start, size_t n, const int ok[3]
         __m128 alo, ahi;
         if (!ok[k])
             continue;
-        for (j = 0; j < BVH_BINS; j++)
-            if (mask[k] >> j & 1u)
-                js[m++] = j;
+        for (mk = mask[k]; mk; mk &= mk - 1u)
+            js[m++] = __builtin_ctz(mk);
         /* rarea[q], rn[q]: the bins js[q..m-1] */
         alo = _mm_set1_ps(FLT_MAX);
         ahi = _mm_set1_ps(-FLT_MAX);
@@ -1114,7 +1110,8 @@ int bvh_build(trs_ctx *ctx, const float *vtx, size_t nv, const int32_t *tri, siz
         goto nomem;
     huge_advise(pb, nt * 8 * sizeof(float));
     huge_advise(bb.idx, nt * 4);
-    huge_advise(bb.nodes, (2 * nt + 64) * sizeof(bnode));
+    /* not bb.nodes: its tasks' slots are used sparsely (huge pages there
+     * zeroed more memory than they saved in faults: 690 against 630 ms) */
     bb.ref = pb;
     pp.vtx = vtx;
     pp.tri = tri;
