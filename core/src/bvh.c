@@ -815,24 +815,38 @@ typedef struct bemitall {
     int nomem;
 } bemitall;
 
+/* A vertex as (x, y, z, 0), read without going past its three floats. */
+static inline __m128 vtx_load(const float *p)
+{
+    return _mm_movelh_ps(_mm_castsi128_ps(_mm_loadl_epi64((const __m128i *)(const void *)p)), _mm_load_ss(p + 2));
+}
+
 static void emit_leaf(bemit *em, const bnode *n)
 {
     bvh_tri4 *blk = &em->out->blocks[em->nb++];
     int32_t first = n->a, cnt = -n->b, l;
-    int c, k;
-    memset(blk, 0, sizeof *blk);
+    const int32_t *tri = em->tri;
+    __m128 c[3][4];
+    int k;
     for (l = 0; l < 4; l++) {
         if (l < cnt) {
             int32_t t = em->bb->idx[first + l];
+            const int32_t *tv = tri + 3 * (size_t)t;
             blk->id[l] = t;
-            for (c = 0; c < 3; c++) {
-                const float *p = em->vtx + 3 * (size_t)em->tri[3 * (size_t)t + (size_t)c];
-                for (k = 0; k < 3; k++)
-                    blk->v[c][k][l] = p[k];
-            }
+            for (k = 0; k < 3; k++)
+                c[k][l] = vtx_load(em->vtx + 3 * (size_t)tv[k]);
         } else {
             blk->id[l] = -1;
+            for (k = 0; k < 3; k++)
+                c[k][l] = _mm_setzero_ps();
         }
+    }
+    /* corner k of the four lanes, transposed to v[k][axis][lane] */
+    for (k = 0; k < 3; k++) {
+        _MM_TRANSPOSE4_PS(c[k][0], c[k][1], c[k][2], c[k][3]);
+        _mm_storeu_ps(blk->v[k][0], c[k][0]);
+        _mm_storeu_ps(blk->v[k][1], c[k][1]);
+        _mm_storeu_ps(blk->v[k][2], c[k][2]);
     }
 }
 
@@ -1019,6 +1033,13 @@ static void emit_job(void *user, size_t begin, size_t end, int worker)
 static int emit_tree(bemitall *ea, int32_t root, int nthreads)
 {
     size_t di = 0;
+    if (nthreads <= 1) {
+        /* one thread: the preorder in one pass (what the jobs below write) */
+        emit_node(&ea->em, root);
+        ea->em.out->nnodes = ea->em.nn;
+        ea->em.out->nblocks = ea->em.nb;
+        return 0;
+    }
     emit_top(ea, root, 0, &di);
     if (ea->nomem)
         return -1;
