@@ -56,6 +56,12 @@
 #define BVH_SMALL_PRIMS 16
 /** Binary depth after which splits become index medians (bounds depth). */
 #define BVH_MAX_SAH_DEPTH 48
+/** The triangle boxes' buffer is made large enough for the leaf blocks of
+ *  leaves of this many triangles on average (most meshes: close to
+ *  BVH_LEAF_MAX), so that the blocks are written over the boxes' pages,
+ *  already mapped (fresh pages cost their faults and zeroing: 80 MB at 2M
+ *  triangles); a tree with more leaves gets a buffer of its own. */
+#define BVH_BLOCK_RESERVE 3
 /** Traversal stack entries (4-wide: at most 3 per level). */
 #define BVH_STACK 512
 
@@ -1096,6 +1102,7 @@ int bvh_build(trs_ctx *ctx, const float *vtx, size_t nv, const int32_t *tri, siz
     bbuild bb;
     bvh *b;
     float *pb = NULL;
+    size_t pb_bytes;
     size_t inner = 0, leaves = 0;
     float lo[4], hi[4], clo[4], chi[4];
     int32_t root;
@@ -1119,7 +1126,8 @@ int bvh_build(trs_ctx *ctx, const float *vtx, size_t nv, const int32_t *tri, siz
     bb.nt = nt;
     bb.nthreads = nthreads < 1 ? 1 : nthreads;
     bb.task_prims = TRS_MAX((size_t)BVH_TASK_PRIMS, nt / BVH_TASK_SPLIT);
-    pb = trs_mallocarray(nt, 8 * sizeof(float));
+    pb_bytes = TRS_MAX(nt * 8 * sizeof(float), (nt / BVH_BLOCK_RESERVE + 1) * sizeof(bvh_tri4));
+    pb = trs_malloc(pb_bytes);
     bb.idx = trs_mallocarray(nt, sizeof(int32_t));
     bb.nodes = trs_mallocarray(2 * nt + 64, sizeof(bnode));
     bb.captop = 64;
@@ -1129,7 +1137,7 @@ int bvh_build(trs_ctx *ctx, const float *vtx, size_t nv, const int32_t *tri, siz
     }
     if (!pb || !bb.idx || !bb.nodes || (nt > BVH_PAR_BIN_PRIMS && !bb.chunkbins))
         goto nomem;
-    huge_advise(pb, nt * 8 * sizeof(float));
+    huge_advise(pb, pb_bytes);
     huge_advise(bb.idx, nt * 4);
     /* not bb.nodes: its tasks' slots are used sparsely (huge pages there
      * zeroed more memory than they saved in faults: 690 against 630 ms) */
@@ -1152,17 +1160,24 @@ int bvh_build(trs_ctx *ctx, const float *vtx, size_t nv, const int32_t *tri, siz
     trs_par_for(bb.nthreads, bb.ntasks, 1, task_job, &bb);
     trs_par_for(bb.nthreads, nt, BVH_BIN_CHUNK, ids_job, &pp);
     count_nodes(bb.nodes, root, &inner, &leaves);
-    /* the triangle boxes are no longer needed (their indices are in idx) */
-    trs_mfree(pb);
-    pb = NULL;
-    /* zeroed: unused child slots and padding are defined bytes; the blocks
-     * have every byte written by emit_leaf */
+    /* zeroed: unused child slots and padding are defined bytes */
     b->nodes = trs_calloc(inner + 1, sizeof(bvh_node4));
-    b->blocks = trs_mallocarray(leaves, sizeof(bvh_tri4));
-    if (!b->nodes || !b->blocks)
+    if (!b->nodes)
         goto nomem;
     huge_advise(b->nodes, (inner + 1) * sizeof(bvh_node4));
-    huge_advise(b->blocks, leaves * sizeof(bvh_tri4));
+    /* the blocks (every byte written by emit_leaf) over the triangle boxes,
+     * no longer needed (their indices are in idx), when they fit */
+    if (leaves * sizeof(bvh_tri4) <= pb_bytes) {
+        b->blocks = (bvh_tri4 *)(void *)pb;
+        pb = NULL;
+    } else {
+        trs_mfree(pb);
+        pb = NULL;
+        b->blocks = trs_mallocarray(leaves, sizeof(bvh_tri4));
+        if (!b->blocks)
+            goto nomem;
+        huge_advise(b->blocks, leaves * sizeof(bvh_tri4));
+    }
     memset(&ea, 0, sizeof ea);
     ea.em.bb = &bb;
     ea.em.vtx = vtx;

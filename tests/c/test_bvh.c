@@ -359,6 +359,77 @@ TEST(bvh_degenerate_input)
     free(tri);
 }
 
+TEST(bvh_blocks_of_small_leaves)
+{
+    /* clusters of 5 coincident triangles: a cluster cannot be split by its
+     * centroids and is halved (2 + 3), so leaves hold 2.5 triangles on
+     * average and the blocks outgrow the boxes' buffer (bvh_build's
+     * BVH_BLOCK_RESERVE 3): the blocks get a buffer of their own.  Every
+     * triangle in exactly one lane, the same tree on 1 and 2 threads, rays
+     * hit their own cluster, and every allocation may fail. */
+    const size_t nc = 300, nt = 5 * nc;
+    float *v = malloc(nc * 9 * sizeof *v);
+    int32_t *tri = malloc(nt * 3 * sizeof *tri), *seen = calloc(nt, sizeof *seen);
+    bvh *a = NULL, *c = NULL;
+    trs_ctx *ctx = NULL;
+    size_t i, k, bad = 0;
+    long n, f;
+    for (i = 0; i < nc; i++) {
+        const float x = 10.0f * (float)i, y = 3.0f * (float)(i % 7);
+        const float p[9] = {x, y, 0, x + 1, y, 0, x, y + 1, 0};
+        memcpy(v + 9 * i, p, sizeof p);
+        for (k = 0; k < 5; k++) {
+            tri[3 * (5 * i + k)] = (int32_t)(3 * i);
+            tri[3 * (5 * i + k) + 1] = (int32_t)(3 * i + 1);
+            tri[3 * (5 * i + k) + 2] = (int32_t)(3 * i + 2);
+        }
+    }
+    CHECK(bvh_build(NULL, v, 3 * nc, tri, nt, 1, &a) == TRS_OK);
+    CHECK(bvh_build(NULL, v, 3 * nc, tri, nt, 2, &c) == TRS_OK);
+    CHECK_MSG(a->nblocks > nt / 3 + 1, "%zu blocks for %zu triangles", a->nblocks, nt);
+    CHECK(a->nnodes == c->nnodes && !memcmp(a->nodes, c->nodes, a->nnodes * sizeof *a->nodes));
+    CHECK(a->nblocks == c->nblocks && !memcmp(a->blocks, c->blocks, a->nblocks * sizeof *a->blocks));
+    for (i = 0; i < a->nblocks; i++)
+        for (k = 0; k < 4; k++) {
+            int32_t t = a->blocks[i].id[k];
+            if (t >= 0 && (size_t)t < nt)
+                seen[t]++;
+            else if (t != -1)
+                bad++;
+        }
+    for (i = 0; i < nt; i++)
+        bad += seen[i] != 1;
+    CHECK_EQ_INT(bad, 0);
+    for (i = 0; i < nc; i++) {
+        bvh_ray r;
+        bvh_hit h;
+        float o[3] = {10.0f * (float)i + 0.25f, 3.0f * (float)(i % 7) + 0.25f, 5}, d[3] = {0, 0, -1};
+        bvh_ray_setup(&r, o, d);
+        if (!bvh_intersect(a, &r, 0, INFINITY, &h) || h.tri / 5 != (int32_t)i)
+            bad++;
+    }
+    CHECK_EQ_INT(bad, 0);
+    bvh_destroy(a);
+    bvh_destroy(c);
+    CHECK_EQ_INT(trs_ctx_create(&ctx), TRS_OK);
+    trs_debug_fail_alloc_after(-1);
+    CHECK_EQ_INT(bvh_build(ctx, v, 3 * nc, tri, nt, 1, &a), TRS_OK);
+    n = trs_debug_fail_alloc_after(-1);
+    bvh_destroy(a);
+    for (f = 0; f < n; f++) {
+        int rc;
+        a = (bvh *)&rc; /* must come back NULL */
+        trs_debug_fail_alloc_after(f);
+        rc = bvh_build(ctx, v, 3 * nc, tri, nt, 1, &a);
+        trs_debug_fail_alloc_after(-1);
+        CHECK_MSG(rc == TRS_ERR_NOMEM && a == NULL, "allocation %ld: rc %d", f, rc);
+    }
+    trs_ctx_destroy(ctx);
+    free(v);
+    free(tri);
+    free(seen);
+}
+
 TEST(bvh_watertight_shared_edges)
 {
     /* rays through exact vertices and edges of a grid, straight down and
@@ -558,6 +629,7 @@ int main(void)
     RUN(bvh_build_survives_allocation_failures);
     RUN(bvh_nonfinite_and_huge_coordinates);
     RUN(bvh_degenerate_input);
+    RUN(bvh_blocks_of_small_leaves);
     RUN(bvh_watertight_shared_edges);
     return tcheck_summary("bvh");
 }
