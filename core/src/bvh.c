@@ -77,8 +77,10 @@ typedef struct bnode {
 } bnode;
 
 typedef struct bbin {
-    float lo[4], hi[4];
+    _Alignas(16) float lo[4];
+    float hi[4];
     int32_t n;
+    int32_t pad[3]; /* 48 bytes: a bin never straddles a cache line */
 } bbin;
 
 typedef struct btask {
