@@ -51,6 +51,9 @@
 #define BVH_PAR_BIN_PRIMS 65536
 /** Chunk of triangles per parallel binning job. */
 #define BVH_BIN_CHUNK 16384
+/** Nodes of fewer triangles than this bin with one set of bins, larger ones
+ *  with two (even and odd positions, bin_range). */
+#define BVH_BIN_PAIRS_MIN 128
 /** Nodes of at most this many triangles (<= BVH_BINS) find their split over
  *  their non-empty bins only (the same split as the full sweep). */
 #define BVH_SMALL_PRIMS 16
@@ -103,6 +106,7 @@ typedef struct bbuild {
     size_t *order;               /* task indices, largest task first */
     int nthreads;
     int nomem;
+    int32_t bump;                /* one thread: the tasks' next node slot */
     /* parallel binning scratch */
     bbin (*chunkbins)[3][BVH_BINS];
     size_t nchunks;
@@ -206,7 +210,10 @@ static void bin_range(const bbuild *bb, size_t b, size_t e, bbin bins[3][BVH_BIN
     size_t i;
     int k, j;
     bins_clear(bins);
-    bins_clear(odd);
+    if (e - b < BVH_BIN_PAIRS_MIN)
+        o0 = e0, o1 = e1, o2 = e2; /* one set: clearing and merging a second costs more */
+    else
+        bins_clear(odd);
 #define BIN_ADD(bn, l, h)                                                                                          \
     do {                                                                                                           \
         (bn)->n++;                                                                                                 \
@@ -231,10 +238,11 @@ static void bin_range(const bbuild *bb, size_t b, size_t e, bbin bins[3][BVH_BIN
         BIN_ADD(e2 + (uint32_t)_mm_extract_epi32(bi, 2), lo, hi);
     }
 #undef BIN_ADD
-    for (k = 0; k < 3; k++)
-        for (j = 0; j < BVH_BINS; j++)
-            if (odd[k][j].n)
-                bin_merge(&bins[k][j], &odd[k][j]);
+    if (o0 != e0)
+        for (k = 0; k < 3; k++)
+            for (j = 0; j < BVH_BINS; j++)
+                if (odd[k][j].n)
+                    bin_merge(&bins[k][j], &odd[k][j]);
 }
 
 static void bin_chunk_job(void *user, size_t begin, size_t end, int worker)
@@ -760,11 +768,17 @@ static void task_job(void *user, size_t begin, size_t end, int worker)
     TRS_UNUSED(worker);
     for (i = begin; i < end; i++) {
         btask *t = &bb->tasks[bb->order[i]];
-        int32_t next = (int32_t)(2 * t->start);
+        /* a task of n triangles uses at most 2n - 1 slots: from 2 start
+         * they never meet another task's; on one thread the tasks run in
+         * turn and take their slots one after the other (fewer pages
+         * touched; slot numbers do not reach the output) */
+        int32_t next = bb->nthreads == 1 ? bb->bump : (int32_t)(2 * t->start);
         float lo[4] = {0, 0, 0, 0}, hi[4] = {0, 0, 0, 0};
         memcpy(lo, bb->nodes[t->node].lo, 3 * sizeof(float));
         memcpy(hi, bb->nodes[t->node].hi, 3 * sizeof(float));
         build_node(bb, t->node, t->start, t->n, lo, hi, t->clo, t->chi, t->depth, &next);
+        if (bb->nthreads == 1)
+            bb->bump = next;
     }
 }
 
@@ -1141,8 +1155,11 @@ int bvh_build(trs_ctx *ctx, const float *vtx, size_t nv, const int32_t *tri, siz
         goto nomem;
     huge_advise(pb, pb_bytes);
     huge_advise(bb.idx, nt * 4);
-    /* not bb.nodes: its tasks' slots are used sparsely (huge pages there
-     * zeroed more memory than they saved in faults: 690 against 630 ms) */
+    /* bb.nodes only on one thread: the tasks' slots are used sparsely
+     * otherwise (huge pages there zeroed more memory than they saved in
+     * faults: 690 against 630 ms) */
+    if (bb.nthreads == 1)
+        huge_advise(bb.nodes, (2 * nt + 64) * sizeof(bnode));
     bb.ref = pb;
     pp.vtx = vtx;
     pp.tri = tri;
