@@ -12,7 +12,10 @@
  * level in parallel, or one node with its binning spread over threads);
  * below BVH_TASK_PRIMS triangles (or 1/BVH_TASK_SPLIT of all), subtrees are
  * independent tasks built in parallel, largest first.  The 4-wide tree is written in
- * preorder, its lower subtrees by parallel jobs at precounted offsets.
+ * preorder, its lower subtrees by parallel jobs at precounted offsets (on
+ * one thread: in one pass).  The large buffers ask for transparent huge
+ * pages, and the leaf blocks are written over the triangle boxes' buffer:
+ * first-touch page faults were a fifth of the build.
  * The triangles' boxes are kept in build order (each with its index) and
  * moved by the partitions, so that binning and partitioning stream through
  * memory instead of gathering through an index array.
@@ -1142,8 +1145,10 @@ int bvh_build(trs_ctx *ctx, const float *vtx, size_t nv, const int32_t *tri, siz
     bb.nt = nt;
     bb.nthreads = nthreads < 1 ? 1 : nthreads;
     bb.task_prims = TRS_MAX((size_t)BVH_TASK_PRIMS, nt / BVH_TASK_SPLIT);
-    pb_bytes = TRS_MAX(nt * 8 * sizeof(float), (nt / BVH_BLOCK_RESERVE + 1) * sizeof(bvh_tri4));
-    pb = trs_malloc(pb_bytes);
+    pb_bytes = nt / BVH_BLOCK_RESERVE + 1 <= SIZE_MAX / sizeof(bvh_tri4) && nt <= SIZE_MAX / (8 * sizeof(float))
+                   ? TRS_MAX(nt * 8 * sizeof(float), (nt / BVH_BLOCK_RESERVE + 1) * sizeof(bvh_tri4))
+                   : 0;
+    pb = pb_bytes ? trs_malloc(pb_bytes) : NULL;
     bb.idx = trs_mallocarray(nt, sizeof(int32_t));
     bb.nodes = trs_mallocarray(2 * nt + 64, sizeof(bnode));
     bb.captop = 64;
