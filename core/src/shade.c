@@ -487,6 +487,18 @@ void shade_hit4(const shade_env *e, const cam_frame *c, float step, const bvh_ra
                     tduy[i] = tduy[first], tdvy[i] = tdvy[first];
                 }
             tex_sample4_fast(ti, tu, tvv, tdux, tdvx, tduy, tdvy, tc);
+        } else if (ntex > 1 && e->max_aniso > 0) {
+            /* the full filter, four lookups side by side (the same colours) */
+            int lanes = 0;
+            for (i = 0; i < 4; i++)
+                if (kind[i] <= 1) {
+                    lanes |= 1 << i;
+                } else { /* defined values in the unused lanes */
+                    ti[i] = ti[first];
+                    tu[i] = tu[first], tvv[i] = tvv[first], tdux[i] = tdux[first], tdvx[i] = tdvx[first];
+                    tduy[i] = tduy[first], tdvy[i] = tdvy[first];
+                }
+            tex_sample4(ti, tu, tvv, tdux, tdvx, tduy, tdvy, e->max_aniso, lanes, tc);
         } else {
             for (i = 0; i < 4; i++)
                 if (kind[i] <= 1) {

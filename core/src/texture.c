@@ -427,6 +427,86 @@ void tex_sample4_fast(const trs_image *const img[4], const float u[4], const flo
     }
 }
 
+void tex_sample4(const trs_image *const img[4], const float u[4], const float v[4], const float dux[4],
+                 const float dvx[4], const float duy[4], const float dvy[4], int max_aniso, int lanes,
+                 float out[4][4])
+{
+    _Alignas(16) float wf[4] = {1, 1, 1, 1}, hf[4] = {1, 1, 1, 1}, uw[4], vw[4], la4[4], lb4[4], maj4[4],
+                       min4[4], mu4[4], mv4[4], lodA[4], ratio[4];
+    tex_lv L[4];
+    int n[4], maxn = 0, l, i;
+    __m128 ax, ay, bx, by, la, lb, sel, major, minor, acc[4];
+    if (max_aniso > TEX_MAX_ANISO)
+        max_aniso = TEX_MAX_ANISO;
+    for (l = 0; l < 4; l++)
+        if (lanes >> l & 1) {
+            wf[l] = (float)img[l]->w;
+            hf[l] = (float)img[l]->h;
+        }
+    /* tex_sample's footprint, lane by lane the same operations */
+    _mm_store_ps(uw, wrap01_4(_mm_loadu_ps(u)));
+    _mm_store_ps(vw, wrap01_4(_mm_loadu_ps(v)));
+    ax = _mm_mul_ps(_mm_loadu_ps(dux), _mm_load_ps(wf));
+    ay = _mm_mul_ps(_mm_loadu_ps(dvx), _mm_load_ps(hf));
+    bx = _mm_mul_ps(_mm_loadu_ps(duy), _mm_load_ps(wf));
+    by = _mm_mul_ps(_mm_loadu_ps(dvy), _mm_load_ps(hf));
+    la = _mm_add_ps(_mm_mul_ps(ax, ax), _mm_mul_ps(ay, ay));
+    lb = _mm_add_ps(_mm_mul_ps(bx, bx), _mm_mul_ps(by, by));
+    sel = _mm_cmpge_ps(la, lb);
+    major = _mm_sqrt_ps(_mm_blendv_ps(lb, la, sel));
+    minor = _mm_sqrt_ps(_mm_blendv_ps(la, lb, sel));
+    _mm_store_ps(la4, la);
+    _mm_store_ps(lb4, lb);
+    _mm_store_ps(maj4, major);
+    _mm_store_ps(min4, minor);
+    _mm_store_ps(mu4, _mm_blendv_ps(_mm_loadu_ps(duy), _mm_loadu_ps(dux), sel));
+    _mm_store_ps(mv4, _mm_blendv_ps(_mm_loadu_ps(dvy), _mm_loadu_ps(dvx), sel));
+    _mm_store_ps(lodA, _mm_and_ps(_mm_cmpgt_ps(major, _mm_setzero_ps()), lod_log2_4(major)));
+    _mm_store_ps(ratio, _mm_add_ps(_mm_div_ps(major, minor), _mm_set1_ps(0.5f)));
+    for (l = 0; l < 4; l++) {
+        n[l] = 0;
+        if (!(lanes >> l & 1))
+            continue;
+        if (!(la4[l] == la4[l]) || !(lb4[l] == lb4[l])) {
+            float dx[2] = {dux[l], dvx[l]}, dy[2] = {duy[l], dvy[l]};
+            tex_sample(img[l], u[l], v[l], dx, dy, max_aniso, out[l]);
+            continue;
+        }
+        if (maj4[l] <= 1.0f || !img[l]->mips) {
+            pick_levels(img[l], img[l]->mips, lodA[l], 0, &L[l]);
+            n[l] = 1;
+        } else {
+            int k = min4[l] > 0.0f ? _mm_cvttss_si32(_mm_set_ss(ratio[l])) : max_aniso;
+            if (k > max_aniso)
+                k = max_aniso;
+            if (k < 1)
+                k = 1;
+            n[l] = k;
+            pick_levels(img[l], img[l]->mips, lod_log2(maj4[l] / (float)k), 0, &L[l]);
+        }
+        maxn = n[l] > maxn ? n[l] : maxn;
+        acc[l] = _mm_setzero_ps();
+    }
+    /* probe i of every lane in turn (independent lookups side by side),
+     * each lane's sum in tex_sample's order */
+    for (i = 0; i < maxn; i++)
+        for (l = 0; l < 4; l++) {
+            if (i >= n[l])
+                continue;
+            if (n[l] == 1) {
+                acc[l] = probe(&L[l], uw[l], vw[l]);
+            } else {
+                float inv_n = 1.0f / (float)n[l], s = ((float)i + 0.5f) * inv_n - 0.5f;
+                acc[l] = _mm_add_ps(acc[l], probe(&L[l], wrap01(uw[l] + s * mu4[l]), wrap01(vw[l] + s * mv4[l])));
+            }
+        }
+    for (l = 0; l < 4; l++)
+        if (n[l] == 1)
+            _mm_storeu_ps(out[l], _mm_mul_ps(acc[l], _mm_set1_ps(1.0f / 255.0f)));
+        else if (n[l] > 1)
+            _mm_storeu_ps(out[l], _mm_mul_ps(acc[l], _mm_set1_ps(1.0f / (float)n[l] / 255.0f)));
+}
+
 int tex_make_checker(trs_image *img, int size, int cells)
 {
     int x, y;

@@ -41,6 +41,16 @@ void tex_sample(const trs_image *img, float u, float v, const float dx[2], const
 void tex_sample4_fast(const trs_image *const img[4], const float u[4], const float v[4], const float dux[4],
                       const float dvx[4], const float duy[4], const float dvy[4], float out[4][4]);
 
+/** Four lookups of the full filter at once: lane l is tex_sample(img[l],
+ *  u[l], v[l], (dux[l], dvx[l]), (duy[l], dvy[l]), @p max_aniso (1 ..
+ *  TEX_MAX_ANISO), out[l]), bit for bit; the footprints, probe counts and
+ *  levels of the four lanes in SSE, their probes interleaved.  Lanes whose
+ *  bit is clear in @p lanes are not looked up.  Thread-safe once the mips
+ *  exist. */
+void tex_sample4(const trs_image *const img[4], const float u[4], const float v[4], const float dux[4],
+                 const float dvx[4], const float duy[4], const float dvy[4], int max_aniso, int lanes,
+                 float out[4][4]);
+
 /** Fill @p img with a size x size checker of cells x cells squares (light
  *  and dark grey-blue).  TRS_ERR_NOMEM. */
 int tex_make_checker(trs_image *img, int size, int cells);

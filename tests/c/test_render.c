@@ -1094,6 +1094,68 @@ TEST(texture_mips_average)
     CHECK(img.rgba == NULL && img.mips == NULL);
 }
 
+TEST(texture_sample4_matches_single_lookups)
+{
+    /* tex_sample4 is tex_sample lane by lane, bit for bit: random
+     * footprints from magnified to a whole texture, anisotropic up to 40:1
+     * at any angle, coordinates far outside [0, 1), a non-square random
+     * RGBA texture and a checker, random lane masks, and NaN / infinite
+     * lanes among good ones */
+    trs_image img[2];
+    uint32_t seed = 12345u;
+    int k, trial, bad = 0, lanes_seen = 0;
+    img[0].w = 40, img[0].h = 24, img[0].mips = NULL;
+    img[0].rgba = malloc((size_t)img[0].w * (size_t)img[0].h * 4);
+    for (k = 0; k < img[0].w * img[0].h * 4; k++) {
+        seed = seed * 1664525u + 1013904223u;
+        img[0].rgba[k] = (uint8_t)(seed >> 24);
+    }
+    CHECK(tex_build_mips(&img[0]) == TRS_OK);
+    CHECK(tex_make_checker(&img[1], 64, 8) == TRS_OK);
+    CHECK(tex_build_mips(&img[1]) == TRS_OK);
+#define RND() (seed = seed * 1664525u + 1013904223u, (float)(seed >> 8) / 16777216.0f)
+    for (trial = 0; trial < 20000; trial++) {
+        const trs_image *im4[4];
+        float u[4], v[4], dux[4], dvx[4], duy[4], dvy[4], o4[4][4], one[4];
+        const int aniso = trial & 1 ? TEX_MAX_ANISO : 1 + trial % TEX_MAX_ANISO;
+        int lanes = 1 + (int)(RND() * 15.0f), l;
+        for (l = 0; l < 4; l++) {
+            float size = powf(10.0f, -5.0f + 5.3f * RND()), ratio = 1.0f + 39.0f * RND() * RND();
+            float ang = 6.2831853f * RND(), c = cosf(ang), sn = sinf(ang);
+            im4[l] = &img[RND() < 0.5f ? 0 : 1];
+            u[l] = -50.0f + 100.0f * RND();
+            v[l] = -50.0f + 100.0f * RND();
+            dux[l] = size * c, dvx[l] = size * sn;
+            duy[l] = -size / ratio * sn, dvy[l] = size / ratio * c;
+            if (RND() < 0.5f) { /* the other axis the major one */
+                float t = dux[l];
+                dux[l] = duy[l], duy[l] = t;
+                t = dvx[l], dvx[l] = dvy[l], dvy[l] = t;
+            }
+            if (RND() < 0.02f)
+                u[l] = RND() < 0.5f ? NAN : INFINITY;
+            if (RND() < 0.02f)
+                dux[l] = RND() < 0.5f ? NAN : -INFINITY;
+            if (RND() < 0.02f)
+                duy[l] = dvy[l] = 0.0f; /* a zero minor axis */
+        }
+        tex_sample4(im4, u, v, dux, dvx, duy, dvy, aniso, lanes, o4);
+        for (l = 0; l < 4; l++) {
+            float dx[2] = {dux[l], dvx[l]}, dy[2] = {duy[l], dvy[l]};
+            if (!(lanes >> l & 1))
+                continue;
+            lanes_seen++;
+            tex_sample(im4[l], u[l], v[l], dx, dy, aniso, one);
+            bad += memcmp(o4[l], one, sizeof one) != 0;
+        }
+    }
+#undef RND
+    CHECK(lanes_seen > 30000);
+    CHECK_EQ_INT(bad, 0);
+    trs_image_clear(&img[0]);
+    trs_image_clear(&img[1]);
+}
+
 TEST(render_preview_covers_2x2)
 {
     const int W = 61, H = 40; /* odd width: the last column of blocks is cut */
@@ -1331,6 +1393,7 @@ int main(void)
     RUN(render_view_request_policy);
     RUN(render_exaggeration_scales_about_mean_height);
     RUN(texture_mips_average);
+    RUN(texture_sample4_matches_single_lookups);
     RUN(render_preview_covers_2x2);
     RUN(render_stretch_heat_map);
     RUN(render_misuse_and_cancel);
