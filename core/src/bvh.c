@@ -12,17 +12,29 @@
  * level in parallel, or one node with its binning spread over threads);
  * below BVH_TASK_PRIMS triangles (or 1/BVH_TASK_SPLIT of all), subtrees are
  * independent tasks built in parallel, largest first.  The 4-wide tree is written in
- * preorder, its lower subtrees by parallel jobs at precounted offsets.
+ * preorder, its lower subtrees by parallel jobs at precounted offsets (on
+ * one thread: in one pass).  The large buffers ask for transparent huge
+ * pages, and the leaf blocks are written over the triangle boxes' buffer:
+ * first-touch page faults were a fifth of the build.
+ * The triangles' boxes are kept in build order (each with its index) and
+ * moved by the partitions, so that binning and partitioning stream through
+ * memory instead of gathering through an index array.
  * Shortcuts that give the same tree as the plain binned SAH: leaves of at
  * most BVH_LEAF_MAX triangles without a SAH test, splits of small nodes
  * swept over their occupied bins only, empty bins never evaluated.
  * GPL-2.0-or-later. */
+#if defined(__linux__) && !defined(_DEFAULT_SOURCE)
+#define _DEFAULT_SOURCE 1 /* madvise, MADV_HUGEPAGE */
+#endif
 #include "bvh.h"
 
 #include <float.h>
 #include <math.h>
 #include <smmintrin.h>
 #include <string.h>
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
 
 /** SAH bins per axis. */
 #define BVH_BINS 16
@@ -42,11 +54,20 @@
 #define BVH_PAR_BIN_PRIMS 65536
 /** Chunk of triangles per parallel binning job. */
 #define BVH_BIN_CHUNK 16384
+/** Nodes of fewer triangles than this bin with one set of bins, larger ones
+ *  with two (even and odd positions, bin_range). */
+#define BVH_BIN_PAIRS_MIN 128
 /** Nodes of at most this many triangles (<= BVH_BINS) find their split over
  *  their non-empty bins only (the same split as the full sweep). */
 #define BVH_SMALL_PRIMS 16
 /** Binary depth after which splits become index medians (bounds depth). */
 #define BVH_MAX_SAH_DEPTH 48
+/** The triangle boxes' buffer is made large enough for the leaf blocks of
+ *  leaves of this many triangles on average (most meshes: close to
+ *  BVH_LEAF_MAX), so that the blocks are written over the boxes' pages,
+ *  already mapped (fresh pages cost their faults and zeroing: 80 MB at 2M
+ *  triangles); a tree with more leaves gets a buffer of its own. */
+#define BVH_BLOCK_RESERVE 3
 /** Traversal stack entries (4-wide: at most 3 per level). */
 #define BVH_STACK 512
 
@@ -62,8 +83,10 @@ typedef struct bnode {
 } bnode;
 
 typedef struct bbin {
-    float lo[4], hi[4];
+    _Alignas(16) float lo[4];
+    float hi[4];
     int32_t n;
+    int32_t pad[3]; /* 48 bytes: a bin never straddles a cache line */
 } bbin;
 
 typedef struct btask {
@@ -74,8 +97,9 @@ typedef struct btask {
 } btask;
 
 typedef struct bbuild {
-    const float *plo, *phi;      /* 4 per triangle */
-    int32_t *idx;
+    float *ref;                  /* 8 per triangle, in build order: box lo x y z, triangle
+                                  * index (int32 bits), box hi x y z, 0 (bref_*) */
+    int32_t *idx;                /* triangle indices in ref's order (emission) */
     bnode *nodes;                /* 2*nt task slots, then top nodes */
     size_t nt;
     size_t task_prims;           /* top phase: nodes this small become tasks */
@@ -85,12 +109,43 @@ typedef struct bbuild {
     size_t *order;               /* task indices, largest task first */
     int nthreads;
     int nomem;
+    int32_t bump;                /* one thread: the tasks' next node slot */
     /* parallel binning scratch */
     bbin (*chunkbins)[3][BVH_BINS];
     size_t nchunks;
     size_t bin_start;
     __m128 bin_cmin, bin_scale;
 } bbuild;
+
+/* A triangle's box in the build order: lo (w: its index's bits), hi (w 0). */
+static inline __m128 bref_lo(const float *ref, size_t i) { return _mm_loadu_ps(ref + 8 * i); }
+static inline __m128 bref_hi(const float *ref, size_t i) { return _mm_loadu_ps(ref + 8 * i + 4); }
+static inline int32_t bref_id(const float *ref, size_t i)
+{
+    int32_t t;
+    memcpy(&t, ref + 8 * i + 3, sizeof t);
+    return t;
+}
+/* Doubled centroid, lanes x y z (w 0: never the index's bits in arithmetic). */
+static inline __m128 bref_c2(__m128 lo, __m128 hi) { return _mm_blend_ps(_mm_add_ps(lo, hi), _mm_setzero_ps(), 8); }
+
+/* Ask for transparent huge pages over the 2 MiB-aligned inside of a large
+ * buffer not yet touched (Linux, THP in "madvise" mode; a hint only).  The
+ * build's buffers are written once each: with 4 KiB pages their first-touch
+ * faults were a fifth of the build's time at 2M triangles (perf; they are
+ * dearer still under a hypervisor). */
+static void huge_advise(void *p, size_t bytes)
+{
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+    const uintptr_t hp = (uintptr_t)2 << 20;
+    uintptr_t a = ((uintptr_t)p + hp - 1) & ~(hp - 1), e = ((uintptr_t)p + bytes) & ~(hp - 1);
+    if (p && bytes >= 4 * hp && e > a)
+        (void)madvise((void *)a, (size_t)(e - a), MADV_HUGEPAGE);
+#else
+    (void)p;
+    (void)bytes;
+#endif
+}
 
 static float box_area(const float lo[3], const float hi[3])
 {
@@ -135,33 +190,62 @@ static inline __m128i bin_of(__m128 c2, __m128 cmin, __m128 scale)
     return _mm_min_epi32(_mm_max_epi32(b, _mm_setzero_si128()), _mm_set1_epi32(BVH_BINS - 1));
 }
 
+static void bin_merge(bbin *d, const bbin *s)
+{
+    d->n += s->n;
+    _mm_storeu_ps(d->lo, _mm_min_ps(_mm_loadu_ps(d->lo), _mm_loadu_ps(s->lo)));
+    _mm_storeu_ps(d->hi, _mm_max_ps(_mm_loadu_ps(d->hi), _mm_loadu_ps(s->hi)));
+}
+
 /* Bin idx[b, e) on all three axes (an axis of zero extent has scale 0: its
  * triangles all land in bin 0 and find_split ignores it). */
 static void bin_range(const bbuild *bb, size_t b, size_t e, bbin bins[3][BVH_BINS], __m128 cmin,
                       __m128 scale)
 {
-    /* locals: the bin stores cannot then alias the build's pointers */
-    const int32_t *idx = bb->idx;
-    const float *plo = bb->plo, *phi = bb->phi;
-    bbin *bins0 = bins[0], *bins1 = bins[1], *bins2 = bins[2];
+    /* locals: the bin stores cannot then alias the build's pointers.  Two
+     * sets of bins, for even and odd positions, merged at the end (min, max
+     * and counts: the same bins exactly): neighbouring triangles mostly
+     * fall in the same bins, and one set would chain every update on the
+     * previous one's store. */
+    const float *ref = bb->ref;
+    bbin odd[3][BVH_BINS];
+    bbin *e0 = bins[0], *e1 = bins[1], *e2 = bins[2], *o0 = odd[0], *o1 = odd[1], *o2 = odd[2];
     size_t i;
+    int k, j;
     bins_clear(bins);
-    for (i = b; i < e; i++) {
-        size_t t = (size_t)idx[i];
-        __m128 lo = _mm_loadu_ps(plo + 4 * t), hi = _mm_loadu_ps(phi + 4 * t);
-        __m128i bi = bin_of(_mm_add_ps(lo, hi), cmin, scale);
-        bbin *b0 = bins0 + (uint32_t)_mm_cvtsi128_si32(bi), *b1 = bins1 + (uint32_t)_mm_extract_epi32(bi, 1),
-             *b2 = bins2 + (uint32_t)_mm_extract_epi32(bi, 2);
-        b0->n++;
-        _mm_storeu_ps(b0->lo, _mm_min_ps(_mm_loadu_ps(b0->lo), lo));
-        _mm_storeu_ps(b0->hi, _mm_max_ps(_mm_loadu_ps(b0->hi), hi));
-        b1->n++;
-        _mm_storeu_ps(b1->lo, _mm_min_ps(_mm_loadu_ps(b1->lo), lo));
-        _mm_storeu_ps(b1->hi, _mm_max_ps(_mm_loadu_ps(b1->hi), hi));
-        b2->n++;
-        _mm_storeu_ps(b2->lo, _mm_min_ps(_mm_loadu_ps(b2->lo), lo));
-        _mm_storeu_ps(b2->hi, _mm_max_ps(_mm_loadu_ps(b2->hi), hi));
+    if (e - b < BVH_BIN_PAIRS_MIN)
+        o0 = e0, o1 = e1, o2 = e2; /* one set: clearing and merging a second costs more */
+    else
+        bins_clear(odd);
+#define BIN_ADD(bn, l, h)                                                                                          \
+    do {                                                                                                           \
+        (bn)->n++;                                                                                                 \
+        _mm_storeu_ps((bn)->lo, _mm_min_ps(_mm_loadu_ps((bn)->lo), (l)));                                          \
+        _mm_storeu_ps((bn)->hi, _mm_max_ps(_mm_loadu_ps((bn)->hi), (h)));                                          \
+    } while (0)
+    for (i = b; i + 1 < e; i += 2) {
+        __m128 lo = bref_lo(ref, i), hi = bref_hi(ref, i), lo2 = bref_lo(ref, i + 1), hi2 = bref_hi(ref, i + 1);
+        __m128i bi = bin_of(bref_c2(lo, hi), cmin, scale), bj = bin_of(bref_c2(lo2, hi2), cmin, scale);
+        BIN_ADD(e0 + (uint32_t)_mm_cvtsi128_si32(bi), lo, hi);
+        BIN_ADD(o0 + (uint32_t)_mm_cvtsi128_si32(bj), lo2, hi2);
+        BIN_ADD(e1 + (uint32_t)_mm_extract_epi32(bi, 1), lo, hi);
+        BIN_ADD(o1 + (uint32_t)_mm_extract_epi32(bj, 1), lo2, hi2);
+        BIN_ADD(e2 + (uint32_t)_mm_extract_epi32(bi, 2), lo, hi);
+        BIN_ADD(o2 + (uint32_t)_mm_extract_epi32(bj, 2), lo2, hi2);
     }
+    if (i < e) {
+        __m128 lo = bref_lo(ref, i), hi = bref_hi(ref, i);
+        __m128i bi = bin_of(bref_c2(lo, hi), cmin, scale);
+        BIN_ADD(e0 + (uint32_t)_mm_cvtsi128_si32(bi), lo, hi);
+        BIN_ADD(e1 + (uint32_t)_mm_extract_epi32(bi, 1), lo, hi);
+        BIN_ADD(e2 + (uint32_t)_mm_extract_epi32(bi, 2), lo, hi);
+    }
+#undef BIN_ADD
+    if (o0 != e0)
+        for (k = 0; k < 3; k++)
+            for (j = 0; j < BVH_BINS; j++)
+                if (odd[k][j].n)
+                    bin_merge(&bins[k][j], &odd[k][j]);
 }
 
 static void bin_chunk_job(void *user, size_t begin, size_t end, int worker)
@@ -175,13 +259,6 @@ static void bin_chunk_job(void *user, size_t begin, size_t end, int worker)
     }
 }
 
-static void bin_merge(bbin *d, const bbin *s)
-{
-    d->n += s->n;
-    _mm_storeu_ps(d->lo, _mm_min_ps(_mm_loadu_ps(d->lo), _mm_loadu_ps(s->lo)));
-    _mm_storeu_ps(d->hi, _mm_max_ps(_mm_loadu_ps(d->hi), _mm_loadu_ps(s->hi)));
-}
-
 /* Bounds and doubled-centroid bounds of idx[start, start+n). */
 static void range_bounds(const bbuild *bb, size_t start, size_t n, float lo[4], float hi[4],
                          float clo[4], float chi[4])
@@ -189,8 +266,7 @@ static void range_bounds(const bbuild *bb, size_t start, size_t n, float lo[4], 
     size_t i;
     __m128 l = _mm_set1_ps(FLT_MAX), h = _mm_set1_ps(-FLT_MAX), cl = l, ch = h;
     for (i = start; i < start + n; i++) {
-        size_t t = (size_t)bb->idx[i];
-        __m128 a = _mm_loadu_ps(bb->plo + 4 * t), b = _mm_loadu_ps(bb->phi + 4 * t), c = _mm_add_ps(a, b);
+        __m128 a = bref_lo(bb->ref, i), b = bref_hi(bb->ref, i), c = bref_c2(a, b);
         l = _mm_min_ps(l, a);
         h = _mm_max_ps(h, b);
         cl = _mm_min_ps(cl, c);
@@ -241,18 +317,19 @@ static void split_boxes(const bbin bins[BVH_BINS], uint32_t occupied, bsplit *sp
  * float costs, the same split. */
 static int split_small(const bbuild *bb, size_t start, size_t n, const int ok[3], bsplit *sp)
 {
-    bbin bins[3][BVH_BINS]; /* only the bins in mask[k] are set */
-    unsigned mask[3] = {0, 0, 0};
-    const int32_t *idx = bb->idx;
-    const float *plo = bb->plo, *phi = bb->phi;
+    bbin bins[3][BVH_BINS];
+    unsigned mask[3] = {0, 0, 0}, mk; /* mask[k]: the occupied bins of axis k */
+    const float *ref = bb->ref;
     const __m128 lim = _mm_set1_ps(BVH_LEAF_SAFE), sign = _mm_set1_ps(-0.0f);
     __m128 good = _mm_castsi128_ps(_mm_set1_epi32(-1));
     size_t i;
-    int k, j;
+    int k;
+    /* all bins cleared (cheaper than a mispredicted "first in its bin"
+     * branch per triangle and axis) */
+    bins_clear(bins);
     for (i = start; i < start + n; i++) {
-        size_t t = (size_t)idx[i];
-        __m128 lo = _mm_loadu_ps(plo + 4 * t), hi = _mm_loadu_ps(phi + 4 * t);
-        __m128i bv = bin_of(_mm_add_ps(lo, hi), sp->cmin, sp->scale);
+        __m128 lo = bref_lo(ref, i), hi = bref_hi(ref, i);
+        __m128i bv = bin_of(bref_c2(lo, hi), sp->cmin, sp->scale);
         int bi[3];
         good = _mm_and_ps(good, _mm_and_ps(_mm_cmplt_ps(_mm_andnot_ps(sign, lo), lim),
                                            _mm_cmplt_ps(_mm_andnot_ps(sign, hi), lim)));
@@ -261,16 +338,10 @@ static int split_small(const bbuild *bb, size_t start, size_t n, const int ok[3]
         bi[2] = _mm_extract_epi32(bv, 2);
         for (k = 0; k < 3; k++) {
             bbin *bn = &bins[k][bi[k]];
-            if (mask[k] >> bi[k] & 1u) {
-                bn->n++;
-                _mm_storeu_ps(bn->lo, _mm_min_ps(_mm_loadu_ps(bn->lo), lo));
-                _mm_storeu_ps(bn->hi, _mm_max_ps(_mm_loadu_ps(bn->hi), hi));
-            } else {
-                mask[k] |= 1u << bi[k];
-                bn->n = 1;
-                _mm_storeu_ps(bn->lo, lo);
-                _mm_storeu_ps(bn->hi, hi);
-            }
+            mask[k] |= 1u << bi[k];
+            bn->n++;
+            _mm_storeu_ps(bn->lo, _mm_min_ps(_mm_loadu_ps(bn->lo), lo));
+            _mm_storeu_ps(bn->hi, _mm_max_ps(_mm_loadu_ps(bn->hi), hi));
         }
     }
     if ((_mm_movemask_ps(good) & 7) != 7)
@@ -282,9 +353,8 @@ static int split_small(const bbuild *bb, size_t start, size_t n, const int ok[3]
         __m128 alo, ahi;
         if (!ok[k])
             continue;
-        for (j = 0; j < BVH_BINS; j++)
-            if (mask[k] >> j & 1u)
-                js[m++] = j;
+        for (mk = mask[k]; mk; mk &= mk - 1u)
+            js[m++] = __builtin_ctz(mk);
         /* rarea[q], rn[q]: the bins js[q..m-1] */
         alo = _mm_set1_ps(FLT_MAX);
         ahi = _mm_set1_ps(-FLT_MAX);
@@ -413,13 +483,11 @@ static size_t partition(bbuild *bb, size_t start, size_t n, const bsplit *sp, fl
 {
     size_t i = start, j = start + n;
     int k = sp->axis, split = sp->bin;
-    int32_t *idx = bb->idx;
-    const float *plo = bb->plo, *phi = bb->phi;
+    float *ref = bb->ref;
     const __m128 cmin = sp->cmin, scale = sp->scale;
     __m128 ll = _mm_set1_ps(FLT_MAX), lh = _mm_set1_ps(-FLT_MAX), rl = ll, rh = lh;
     while (i < j) {
-        int32_t t = idx[i];
-        __m128 c2 = _mm_add_ps(_mm_loadu_ps(plo + 4 * (size_t)t), _mm_loadu_ps(phi + 4 * (size_t)t));
+        __m128 lo = bref_lo(ref, i), hi = bref_hi(ref, i), c2 = bref_c2(lo, hi);
         int32_t bi[4];
         _mm_storeu_si128((__m128i *)(void *)bi, bin_of(c2, cmin, scale));
         if (bi[k] < split) {
@@ -430,8 +498,10 @@ static size_t partition(bbuild *bb, size_t start, size_t n, const bsplit *sp, fl
             rl = _mm_min_ps(rl, c2);
             rh = _mm_max_ps(rh, c2);
             j--;
-            idx[i] = idx[j];
-            idx[j] = t;
+            _mm_storeu_ps(ref + 8 * i, bref_lo(ref, j));
+            _mm_storeu_ps(ref + 8 * i + 4, bref_hi(ref, j));
+            _mm_storeu_ps(ref + 8 * j, lo);
+            _mm_storeu_ps(ref + 8 * j + 4, hi);
         }
     }
     _mm_storeu_ps(lclo, ll);
@@ -481,9 +551,8 @@ static int leaf_safe(const bbuild *bb, size_t start, size_t n)
     __m128 ok = _mm_castsi128_ps(_mm_set1_epi32(-1));
     size_t i;
     for (i = start; i < start + n; i++) {
-        size_t t = (size_t)bb->idx[i];
-        __m128 lo = _mm_andnot_ps(sign, _mm_loadu_ps(bb->plo + 4 * t));
-        __m128 hi = _mm_andnot_ps(sign, _mm_loadu_ps(bb->phi + 4 * t));
+        __m128 lo = _mm_andnot_ps(sign, bref_lo(bb->ref, i));
+        __m128 hi = _mm_andnot_ps(sign, bref_hi(bb->ref, i));
         ok = _mm_and_ps(ok, _mm_and_ps(_mm_cmplt_ps(lo, lim), _mm_cmplt_ps(hi, lim)));
     }
     return (_mm_movemask_ps(ok) & 7) == 7;
@@ -702,11 +771,17 @@ static void task_job(void *user, size_t begin, size_t end, int worker)
     TRS_UNUSED(worker);
     for (i = begin; i < end; i++) {
         btask *t = &bb->tasks[bb->order[i]];
-        int32_t next = (int32_t)(2 * t->start);
+        /* a task of n triangles uses at most 2n - 1 slots: from 2 start
+         * they never meet another task's; on one thread the tasks run in
+         * turn and take their slots one after the other (fewer pages
+         * touched; slot numbers do not reach the output) */
+        int32_t next = bb->nthreads == 1 ? bb->bump : (int32_t)(2 * t->start);
         float lo[4] = {0, 0, 0, 0}, hi[4] = {0, 0, 0, 0};
         memcpy(lo, bb->nodes[t->node].lo, 3 * sizeof(float));
         memcpy(hi, bb->nodes[t->node].hi, 3 * sizeof(float));
         build_node(bb, t->node, t->start, t->n, lo, hi, t->clo, t->chi, t->depth, &next);
+        if (bb->nthreads == 1)
+            bb->bump = next;
     }
 }
 
@@ -765,24 +840,38 @@ typedef struct bemitall {
     int nomem;
 } bemitall;
 
+/* A vertex as (x, y, z, 0), read without going past its three floats. */
+static inline __m128 vtx_load(const float *p)
+{
+    return _mm_movelh_ps(_mm_castsi128_ps(_mm_loadl_epi64((const __m128i *)(const void *)p)), _mm_load_ss(p + 2));
+}
+
 static void emit_leaf(bemit *em, const bnode *n)
 {
     bvh_tri4 *blk = &em->out->blocks[em->nb++];
     int32_t first = n->a, cnt = -n->b, l;
-    int c, k;
-    memset(blk, 0, sizeof *blk);
+    const int32_t *tri = em->tri;
+    __m128 c[3][4];
+    int k;
     for (l = 0; l < 4; l++) {
         if (l < cnt) {
             int32_t t = em->bb->idx[first + l];
+            const int32_t *tv = tri + 3 * (size_t)t;
             blk->id[l] = t;
-            for (c = 0; c < 3; c++) {
-                const float *p = em->vtx + 3 * (size_t)em->tri[3 * (size_t)t + (size_t)c];
-                for (k = 0; k < 3; k++)
-                    blk->v[c][k][l] = p[k];
-            }
+            for (k = 0; k < 3; k++)
+                c[k][l] = vtx_load(em->vtx + 3 * (size_t)tv[k]);
         } else {
             blk->id[l] = -1;
+            for (k = 0; k < 3; k++)
+                c[k][l] = _mm_setzero_ps();
         }
+    }
+    /* corner k of the four lanes, transposed to v[k][axis][lane] */
+    for (k = 0; k < 3; k++) {
+        _MM_TRANSPOSE4_PS(c[k][0], c[k][1], c[k][2], c[k][3]);
+        _mm_storeu_ps(blk->v[k][0], c[k][0]);
+        _mm_storeu_ps(blk->v[k][1], c[k][1]);
+        _mm_storeu_ps(blk->v[k][2], c[k][2]);
     }
 }
 
@@ -969,6 +1058,13 @@ static void emit_job(void *user, size_t begin, size_t end, int worker)
 static int emit_tree(bemitall *ea, int32_t root, int nthreads)
 {
     size_t di = 0;
+    if (nthreads <= 1) {
+        /* one thread: the preorder in one pass (what the jobs below write) */
+        emit_node(&ea->em, root);
+        ea->em.out->nnodes = ea->em.nn;
+        ea->em.out->nblocks = ea->em.nb;
+        return 0;
+    }
     emit_top(ea, root, 0, &di);
     if (ea->nomem)
         return -1;
@@ -984,7 +1080,7 @@ static int emit_tree(bemitall *ea, int32_t root, int nthreads)
 typedef struct bprep {
     const float *vtx;
     const int32_t *tri;
-    float *plo, *phi;
+    float *ref;
     int32_t *idx;
 } bprep;
 
@@ -996,14 +1092,27 @@ static void prep_job(void *user, size_t begin, size_t end, int worker)
     for (i = begin; i < end; i++) {
         const float *p0 = p->vtx + 3 * (size_t)p->tri[3 * i], *p1 = p->vtx + 3 * (size_t)p->tri[3 * i + 1],
                     *p2 = p->vtx + 3 * (size_t)p->tri[3 * i + 2];
+        float *r = p->ref + 8 * i;
+        int32_t id = (int32_t)i;
         int k;
         for (k = 0; k < 3; k++) {
-            p->plo[4 * i + (size_t)k] = TRS_MIN(p0[k], TRS_MIN(p1[k], p2[k]));
-            p->phi[4 * i + (size_t)k] = TRS_MAX(p0[k], TRS_MAX(p1[k], p2[k]));
+            r[k] = TRS_MIN(p0[k], TRS_MIN(p1[k], p2[k]));
+            r[4 + k] = TRS_MAX(p0[k], TRS_MAX(p1[k], p2[k]));
         }
-        p->plo[4 * i + 3] = p->phi[4 * i + 3] = 0.0f;
-        p->idx[i] = (int32_t)i;
+        memcpy(r + 3, &id, sizeof id);
+        r[7] = 0.0f;
     }
+}
+
+/* The triangle indices in build order, for the emission (the boxes'
+ * memory then becomes the blocks). */
+static void ids_job(void *user, size_t begin, size_t end, int worker)
+{
+    bprep *p = user;
+    size_t i;
+    TRS_UNUSED(worker);
+    for (i = begin; i < end; i++)
+        p->idx[i] = bref_id(p->ref, i);
 }
 
 int bvh_build(trs_ctx *ctx, const float *vtx, size_t nv, const int32_t *tri, size_t nt,
@@ -1012,6 +1121,7 @@ int bvh_build(trs_ctx *ctx, const float *vtx, size_t nv, const int32_t *tri, siz
     bbuild bb;
     bvh *b;
     float *pb = NULL;
+    size_t pb_bytes;
     size_t inner = 0, leaves = 0;
     float lo[4], hi[4], clo[4], chi[4];
     int32_t root;
@@ -1035,7 +1145,10 @@ int bvh_build(trs_ctx *ctx, const float *vtx, size_t nv, const int32_t *tri, siz
     bb.nt = nt;
     bb.nthreads = nthreads < 1 ? 1 : nthreads;
     bb.task_prims = TRS_MAX((size_t)BVH_TASK_PRIMS, nt / BVH_TASK_SPLIT);
-    pb = trs_mallocarray(nt, 8 * sizeof(float));
+    pb_bytes = nt / BVH_BLOCK_RESERVE + 1 <= SIZE_MAX / sizeof(bvh_tri4) && nt <= SIZE_MAX / (8 * sizeof(float))
+                   ? TRS_MAX(nt * 8 * sizeof(float), (nt / BVH_BLOCK_RESERVE + 1) * sizeof(bvh_tri4))
+                   : 0;
+    pb = pb_bytes ? trs_malloc(pb_bytes) : NULL;
     bb.idx = trs_mallocarray(nt, sizeof(int32_t));
     bb.nodes = trs_mallocarray(2 * nt + 64, sizeof(bnode));
     bb.captop = 64;
@@ -1045,12 +1158,17 @@ int bvh_build(trs_ctx *ctx, const float *vtx, size_t nv, const int32_t *tri, siz
     }
     if (!pb || !bb.idx || !bb.nodes || (nt > BVH_PAR_BIN_PRIMS && !bb.chunkbins))
         goto nomem;
-    bb.plo = pb;
-    bb.phi = pb + 4 * nt;
+    huge_advise(pb, pb_bytes);
+    huge_advise(bb.idx, nt * 4);
+    /* bb.nodes only on one thread: the tasks' slots are used sparsely
+     * otherwise (huge pages there zeroed more memory than they saved in
+     * faults: 690 against 630 ms) */
+    if (bb.nthreads == 1)
+        huge_advise(bb.nodes, (2 * nt + 64) * sizeof(bnode));
+    bb.ref = pb;
     pp.vtx = vtx;
     pp.tri = tri;
-    pp.plo = pb;
-    pp.phi = pb + 4 * nt;
+    pp.ref = pb;
     pp.idx = bb.idx;
     trs_par_for(bb.nthreads, nt, BVH_BIN_CHUNK, prep_job, &pp);
     range_bounds(&bb, 0, nt, lo, hi, clo, chi);
@@ -1064,15 +1182,26 @@ int bvh_build(trs_ctx *ctx, const float *vtx, size_t nv, const int32_t *tri, siz
     if (order_tasks(&bb) < 0)
         goto nomem;
     trs_par_for(bb.nthreads, bb.ntasks, 1, task_job, &bb);
+    trs_par_for(bb.nthreads, nt, BVH_BIN_CHUNK, ids_job, &pp);
     count_nodes(bb.nodes, root, &inner, &leaves);
     /* zeroed: unused child slots and padding are defined bytes */
     b->nodes = trs_calloc(inner + 1, sizeof(bvh_node4));
-    /* the blocks (every byte written by emit_leaf) take over the triangle
-     * boxes' memory, no longer needed: its pages are already mapped */
-    if (b->nodes && (b->blocks = trs_reallocarray(pb, leaves, sizeof(bvh_tri4))) != NULL)
-        pb = NULL;
-    if (!b->nodes || !b->blocks)
+    if (!b->nodes)
         goto nomem;
+    huge_advise(b->nodes, (inner + 1) * sizeof(bvh_node4));
+    /* the blocks (every byte written by emit_leaf) over the triangle boxes,
+     * no longer needed (their indices are in idx), when they fit */
+    if (leaves * sizeof(bvh_tri4) <= pb_bytes) {
+        b->blocks = (bvh_tri4 *)(void *)pb;
+        pb = NULL;
+    } else {
+        trs_mfree(pb);
+        pb = NULL;
+        b->blocks = trs_mallocarray(leaves, sizeof(bvh_tri4));
+        if (!b->blocks)
+            goto nomem;
+        huge_advise(b->blocks, leaves * sizeof(bvh_tri4));
+    }
     memset(&ea, 0, sizeof ea);
     ea.em.bb = &bb;
     ea.em.vtx = vtx;
