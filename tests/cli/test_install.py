@@ -48,13 +48,15 @@ def test_install_layout_and_pkg_config_build():
         obj = os.path.join(d, "m.obj")
         with open(obj, "w") as f:
             f.write("v 0 0 0\nv 10 0 0\nv 10 10 1\nf 1 2 3\n")
-        png = os.path.join(d, "m.png")
+        # a TIFF output goes through OpenImageIO (a PNG is written by the
+        # library's own zlib writer and loads no module)
+        img = os.path.join(d, "m.tif")
         env = dict(os.environ, LD_DEBUG="files")
         r = subprocess.run([os.path.join(pre, "bin", "terrascene"), "render", "--mesh", obj, "--width", "16",
-                            "--height", "8", "-o", png], env=env, capture_output=True, text=True, timeout=300)
+                            "--height", "8", "-o", img], env=env, capture_output=True, text=True, timeout=300)
         assert r.returncode == 0, r.stderr[-2000:]
         files = {l.split("file=")[1].split()[0] for l in r.stderr.splitlines() if "file=" in l}
         files = {os.path.realpath(f) for f in files if "libterrascene_image" in f}
         assert files == {os.path.realpath(mod)}, files
-        with open(png, "rb") as f:
-            assert f.read(8) == b"\x89PNG\r\n\x1a\n"
+        with open(img, "rb") as f:
+            assert f.read(4) in (b"II*\x00", b"MM\x00*")
