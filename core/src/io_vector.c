@@ -2040,8 +2040,9 @@ static int copy_write(copy_job *c)
     return TRS_OK;
 }
 
-/* Every file of the copy on disk (fsync). */
-static int copy_sync(copy_job *c)
+/* @p fn on every file of the copy (each name but "." and ".."), until one
+ * fails. */
+static int copy_each(copy_job *c, int (*fn)(copy_job *, const char *))
 {
     DIR *d = opendir(c->tmpl);
     struct dirent *e;
@@ -2049,20 +2050,31 @@ static int copy_sync(copy_job *c)
     if (!d)
         return src_err(c->ctx, c->cap, c->r, TRS_ERR_IO, "cannot list '%s': %s; nothing was written", c->tmpl,
                        strerror(errno));
-    while (rc == TRS_OK && (e = readdir(d)) != NULL) {
-        char *from;
-        if (!strcmp(e->d_name, ".") || !strcmp(e->d_name, ".."))
-            continue;
-        from = path_join(c->tmpl, e->d_name);
-        if (!from)
-            rc = nomem(c->ctx, c->r);
-        else if (fsync_path(from) != 0)
-            rc = src_err(c->ctx, c->cap, c->r, TRS_ERR_IO, "cannot sync the written copy '%s': %s; nothing was written",
-                         from, strerror(errno));
-        trs_mfree(from);
-    }
+    while (rc == TRS_OK && (e = readdir(d)) != NULL)
+        if (strcmp(e->d_name, ".") && strcmp(e->d_name, ".."))
+            rc = fn(c, e->d_name);
     closedir(d);
     return rc;
+}
+
+/* One file of the copy, @p name, on disk (fsync). */
+static int copy_sync_one(copy_job *c, const char *name)
+{
+    char *from = path_join(c->tmpl, name);
+    int rc = TRS_OK;
+    if (!from)
+        rc = nomem(c->ctx, c->r);
+    else if (fsync_path(from) != 0)
+        rc = src_err(c->ctx, c->cap, c->r, TRS_ERR_IO, "cannot sync the written copy '%s': %s; nothing was written",
+                     from, strerror(errno));
+    trs_mfree(from);
+    return rc;
+}
+
+/* Every file of the copy on disk (fsync). */
+static int copy_sync(copy_job *c)
+{
+    return copy_each(c, copy_sync_one);
 }
 
 /* One file of the copy, @p name: its replacement (into c->rep) when it
@@ -2124,17 +2136,7 @@ drop:
  * Shapefile field only the .dbf is replaced, in one atomic rename. */
 static int copy_collect(copy_job *c)
 {
-    DIR *d = opendir(c->tmpl);
-    struct dirent *e;
-    int rc = TRS_OK;
-    if (!d)
-        return src_err(c->ctx, c->cap, c->r, TRS_ERR_IO, "cannot list '%s': %s; nothing was written", c->tmpl,
-                       strerror(errno));
-    while (rc == TRS_OK && (e = readdir(d)) != NULL)
-        if (strcmp(e->d_name, ".") && strcmp(e->d_name, ".."))
-            rc = copy_collect_one(c, e->d_name);
-    closedir(d);
-    return rc;
+    return copy_each(c, copy_collect_one);
 }
 
 /* New files first (a .cpg saying UTF-8 beside an ASCII .dbf changes
