@@ -26,41 +26,12 @@ enum { H_VERSION, H_NODE_SIZE, H_TRI4_SIZE, H_LEAF_MAX, H_ORDER, H_NTRIS, H_NNOD
 #define BVH_IO_HEADER (sizeof BVH_IO_MAGIC + 8 * H_WORDS + 6 * sizeof(float))
 #define BVH_IO_ORDER 0x0102030405060708ull
 
-static uint64_t mix(uint64_t h, uint64_t w)
-{
-    h = (h ^ (w * 0x9E3779B97F4A7C15ull)) * 0xff51afd7ed558ccdull;
-    return h ^ (h >> 29);
-}
-
-uint64_t bvh_io_hash(uint64_t h, const void *data, size_t n)
-{
-    /* four lanes of 64-bit words, each mixed in with multiplies and a
-     * shift (independent chains: several bytes per cycle), then the tail
-     * byte by byte, then the lanes folded */
-    const unsigned char *p = data;
-    uint64_t l[4] = {h ^ 1, h ^ 2, h ^ 3, h ^ ((uint64_t)n * 0x9E3779B97F4A7C15ull)};
-    size_t i = 0;
-    int k;
-    for (; i + 32 <= n; i += 32)
-        for (k = 0; k < 4; k++) {
-            uint64_t w;
-            memcpy(&w, p + i + 8 * (size_t)k, 8);
-            l[k] = mix(l[k], w);
-        }
-    for (; i < n; i++)
-        l[0] = (l[0] ^ p[i]) * 0x100000001b3ull;
-    h = mix(mix(mix(mix(0, l[0]), l[1]), l[2]), l[3]);
-    h ^= h >> 33;
-    h *= 0xc4ceb9fe1a85ec53ull;
-    return h ^ (h >> 33);
-}
-
 static uint64_t payload_hash(const bvh *b)
 {
-    uint64_t h = bvh_io_hash(0, b->nodes, b->nnodes * sizeof(bvh_node4));
-    h = bvh_io_hash(h, b->blocks, b->nblocks * sizeof(bvh_tri4));
-    h = bvh_io_hash(h, b->lo, sizeof b->lo);
-    return bvh_io_hash(h, b->hi, sizeof b->hi);
+    uint64_t h = trs_hash64(0, b->nodes, b->nnodes * sizeof(bvh_node4));
+    h = trs_hash64(h, b->blocks, b->nblocks * sizeof(bvh_tri4));
+    h = trs_hash64(h, b->lo, sizeof b->lo);
+    return trs_hash64(h, b->hi, sizeof b->hi);
 }
 
 int bvh_io_serialise(trs_ctx *ctx, const bvh *b, uint64_t source, void **out, size_t *n)

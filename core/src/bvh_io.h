@@ -6,10 +6,6 @@
 
 #include "bvh.h"
 
-/** 64-bit hash of @p n bytes, chained from @p h (start with 0): detects a
- *  damaged blob or a changed source array; not cryptographic. */
-uint64_t bvh_io_hash(uint64_t h, const void *data, size_t n);
-
 /** The serialised form of @p b: a header (magic, layout version, the sizes
  *  of bvh_node4 / bvh_tri4, BVH_LEAF_MAX, byte order, counts, bounds, the
  *  payload's hash and @p source, the caller's hash of what the tree was

@@ -682,9 +682,9 @@ static void write_texture_pixels(sfw *w, const trs_scene *s)
  * the exaggeration (bvh_io's source hash). */
 static uint64_t bvh_source(const tin_mesh *m, double exag)
 {
-    uint64_t h = bvh_io_hash(0, m->xyz, 3 * m->nv * sizeof *m->xyz);
-    h = bvh_io_hash(h, m->tri, 3 * m->nt * sizeof *m->tri);
-    return bvh_io_hash(h, &exag, sizeof exag);
+    uint64_t h = trs_hash64(0, m->xyz, 3 * m->nv * sizeof *m->xyz);
+    h = trs_hash64(h, m->tri, 3 * m->nt * sizeof *m->tri);
+    return trs_hash64(h, &exag, sizeof exag);
 }
 
 /* The render BVH for exaggeration 1 (array render_bvh, bvh_io.c's bytes),

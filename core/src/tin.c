@@ -2359,15 +2359,10 @@ done:
     return rc;
 }
 
-/* FNV-1a over the corners and twins of n triangles (zpoints_rebuild's check) */
+/* hash of the corners and twins of n triangles (zpoints_rebuild's check) */
 static uint64_t tri_hash(const int32_t *tv, const int32_t *tn, uint32_t n)
 {
-    uint64_t h = 1469598103934665603ull;
-    for (size_t k = 0; k < 3 * (size_t)n; k++) {
-        h = (h ^ (uint32_t)tv[k]) * 1099511628211ull;
-        h = (h ^ (uint32_t)tn[k]) * 1099511628211ull;
-    }
-    return h;
+    return trs_hash64(trs_hash64(0, tv, 3 * (size_t)n * sizeof *tv), tn, 3 * (size_t)n * sizeof *tn);
 }
 
 /* Lean builds (no copy of the points' triangulation through the

@@ -117,6 +117,9 @@ void trs_par_for(int nthreads, size_t n, size_t grain, trs_par_fn fn, void *user
 
 /* ---- misc --------------------------------------------------------------- */
 double trs_now_seconds(void); /* monotonic clock */
+/* 64-bit hash of @p n bytes chained from @p h (start with 0; hash.c):
+ * detects a damaged blob or a changed array; not cryptographic. */
+uint64_t trs_hash64(uint64_t h, const void *data, size_t n);
 
 #define TRS_MIN(a, b) ((a) < (b) ? (a) : (b))
 #define TRS_MAX(a, b) ((a) > (b) ? (a) : (b))
