@@ -30,9 +30,13 @@ SOMAJOR := 0
 
 PKG_CFLAGS = $(shell pkg-config --cflags $(PKGS) 2>/dev/null)
 PKG_LIBS   = $(shell pkg-config --libs $(PKGS) 2>/dev/null)
-# libterrascene.so links GDAL, PROJ and SQLite only; OpenImageIO is linked by
-# the image module build/libterrascene_image.so.0, dlopen'ed on first image use
-LIB_PKG_LIBS = $(shell pkg-config --libs gdal proj sqlite3 zlib 2>/dev/null)
+# libterrascene.so links SQLite and zlib only: GDAL and PROJ are dlopen'ed on
+# first use by their SONAMEs, read here from the development libraries
+# (core/src/gdal_lazy.c); OpenImageIO is linked by the image module
+# build/libterrascene_image.so.0, dlopen'ed on first image use
+LIB_PKG_LIBS = $(shell pkg-config --libs sqlite3 zlib 2>/dev/null)
+GDAL_SONAME := $(shell objdump -p $$($(CC) -print-file-name=libgdal.so) 2>/dev/null | awk '/SONAME/ {print $$2}')
+PROJ_SONAME := $(shell objdump -p $$($(CC) -print-file-name=libproj.so) 2>/dev/null | awk '/SONAME/ {print $$2}')
 MOD_PKG_LIBS = $(shell pkg-config --libs OpenImageIO 2>/dev/null)
 
 WARN := -Wall -Wextra -Wpedantic -Werror -Wshadow
@@ -96,6 +100,8 @@ $(B)/obj/io_image_mod.o: core/src/io_image.cpp core/include/terrascene.h $(wildc
 	$(CXX) $(CXXFLAGS_ALL) -DTRS_IMAGE_MODULE -c $< -o $@
 
 $(B)/obj/image_module.o: CFLAGS_ALL += -DTRS_IMAGE_MODULE_DIR='"$(PREFIX)/lib"'
+$(B)/obj/gdal_lazy.o: CFLAGS_ALL += -DTRS_GDAL_SONAME_BUILT='"$(GDAL_SONAME)"' -DTRS_PROJ_SONAME_BUILT='"$(PROJ_SONAME)"'
+$(B)/obj/gdal_lazy.o: Makefile
 
 $(SO): $(LIB_O)
 	$(CC) -shared -Wl,-soname,libterrascene.so.$(SOMAJOR) -Wl,--no-undefined -Wl,--version-script=core/terrascene.map \

@@ -35,6 +35,8 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "gdal_lazy.h" /* after proj.h: PROJ reached through the table loaded on first use */
+
 /** Minimum proj_identify() confidence (percent) for naming a CRS by the
  *  EPSG code PROJ found for it (90: equivalent up to axis order). */
 #define IO_CRS_IDENTIFY_MIN 90
@@ -60,16 +62,21 @@ static void proj_log_cb(void *user, int level, const char *msg)
         p->msg[--len] = '\0';
 }
 
-/* The context's PROJ state, created on first use. */
-static int proj_state(trs_ctx *ctx, io_proj **out)
+/* The context's PROJ state, created on first use (loading PROJ first: no
+ * PROJ call happens before this; @p crs names the CRS in the error). */
+static int proj_state(trs_ctx *ctx, const char *crs, io_proj **out)
 {
     io_proj *p = ctx->proj;
+    int st;
     *out = NULL;
     if (p) {
         p->msg[0] = '\0';
         *out = p;
         return TRS_OK;
     }
+    st = io_proj_need(ctx, "CRS '%.200s'", crs);
+    if (st)
+        return st;
     p = trs_calloc(1, sizeof *p);
     if (!p)
         return trs_err(ctx, TRS_ERR_NOMEM, "out of memory creating the PROJ context");
@@ -210,7 +217,7 @@ int io_crs_describe(trs_ctx *ctx, const char *crs, char **canonical, int *projec
         return TRS_ERR_MISUSE;
     if (!crs || !crs[0])
         return trs_err(ctx, TRS_ERR_MISUSE, "empty CRS text");
-    st = proj_state(ctx, &p);
+    st = proj_state(ctx, crs, &p);
     if (st)
         return st;
     st = crs_create(ctx, p, crs, "the", &obj);
@@ -312,7 +319,7 @@ int io_crs_transform(trs_ctx *ctx, const char *src, const char *dst, size_t n, d
         return trs_err(ctx, TRS_ERR_MISUSE, "coordinate transformation: bad arguments");
     if (n == 0 || !strcmp(src, dst))
         return TRS_OK;
-    st = proj_state(ctx, &p);
+    st = proj_state(ctx, src, &p);
     if (st)
         return st;
     st = crs_create(ctx, p, src, "source", &s);
@@ -378,7 +385,7 @@ int io_crs_scale_at(trs_ctx *ctx, const char *crs, double x, double y, io_crs_sc
     memset(out, 0, sizeof *out);
     out->meridional = out->parallel = out->areal = out->worst = NAN;
     out->lon = out->lat = NAN;
-    st = proj_state(ctx, &p);
+    st = proj_state(ctx, crs, &p);
     if (st)
         return st;
     st = crs_create(ctx, p, crs, "the", &obj);
@@ -457,7 +464,7 @@ int io_crs_wkt(trs_ctx *ctx, const char *crs, char **wkt_out)
         return TRS_ERR_MISUSE;
     if (!crs || !crs[0] || !wkt_out)
         return trs_err(ctx, TRS_ERR_MISUSE, "empty CRS text");
-    st = proj_state(ctx, &p);
+    st = proj_state(ctx, crs, &p);
     if (st)
         return st;
     st = crs_create(ctx, p, crs, "the", &obj);

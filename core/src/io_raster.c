@@ -15,6 +15,7 @@
 #include <gdal.h>
 #include <ogr_srs_api.h>
 #pragma GCC diagnostic pop
+#include "gdal_lazy.h" /* after GDAL's headers: GDAL reached through the table loaded on first use */
 #include <string.h>
 
 typedef struct io_raster_err {
@@ -86,7 +87,7 @@ int io_raster_save_image(trs_ctx *ctx, const char *path, int w, int h, int chann
     if (!rc && io_png_is_png(path)) {
         /* read back: every chunk, and the pixel data inflated to what was deflated */
         rc = io_png_verify(ctx, out.tmp, path, w, h, channels, rows_crc);
-    } else if (!rc) {
+    } else if (!rc && !(rc = io_gdal_need(ctx, "image '%s'", path))) {
         memset(&err, 0, sizeof err);
         CPLPushErrorHandlerEx(capture, &err);
         rc = check_raster(ctx, &err, out.tmp, path, w, h, channels);
@@ -123,7 +124,10 @@ int io_raster_write_geotiff(trs_ctx *ctx, const char *path, int w, int h, int ch
 {
     io_out out;
     io_raster_err err;
-    int rc = io_out_begin(ctx, "GeoTIFF output", path, NULL, 0, &out);
+    int rc = io_gdal_need(ctx, "GeoTIFF '%s'", path);
+    if (rc)
+        return rc;
+    rc = io_out_begin(ctx, "GeoTIFF output", path, NULL, 0, &out);
     if (rc)
         return rc;
     rc = write_geotiff(ctx, out.tmp, path, w, h, channels, px, row_stride, gt, crs);

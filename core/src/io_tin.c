@@ -18,6 +18,7 @@
 #include <ogr_api.h>
 #include <ogr_srs_api.h>
 #pragma GCC diagnostic pop
+#include "gdal_lazy.h" /* after GDAL's headers: GDAL reached through the table loaded on first use */
 #include <sqlite3.h>
 
 #include <errno.h>
@@ -923,6 +924,9 @@ static int write_gpkg(trs_ctx *ctx, const trs_scene *s, const char *path, const 
     g->path = path;
     g->ext[0] = g->ext[2] = INFINITY;
     g->ext[1] = g->ext[3] = -INFINITY;
+    rc = io_gdal_need(ctx, "tin '%s'", path);
+    if (rc)
+        return rc;
     rc = io_out_begin(ctx, "tin output", path, NULL, 0, &out);
     if (rc)
         return rc;

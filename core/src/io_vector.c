@@ -43,6 +43,7 @@
 #if defined(__GNUC__)
 #pragma GCC diagnostic pop
 #endif
+#include "gdal_lazy.h" /* after GDAL's headers: GDAL reached through the table loaded on first use */
 
 #include <ctype.h>
 #include <dirent.h>
@@ -498,8 +499,10 @@ typedef struct ogr_src {
     int capturing;   /* GDAL errors are captured (cap_begin): src_close ends it */
 } ogr_src;
 
-/* Splits @p spec into PATH[:LAYER] (io_vector_split_spec's rules) and
- * checks that the path exists; messages name @p what. */
+/* Splits @p spec into PATH[:LAYER] (io_vector_split_spec's rules),
+ * checks that the path exists and loads GDAL (every reader and the
+ * write-back start here: no GDAL call comes before it); messages name
+ * @p what. */
 static int src_locate(trs_ctx *ctx, ogr_src *o, const char *what, const char *spec)
 {
     int rc;
@@ -510,7 +513,10 @@ static int src_locate(trs_ctx *ctx, ogr_src *o, const char *what, const char *sp
         return rc;
     o->r.path = o->path;
     o->r.layer = o->layer_arg;
-    return check_exists(ctx, &o->r);
+    rc = check_exists(ctx, &o->r);
+    if (rc)
+        return rc;
+    return io_gdal_need(ctx, "reading %s '%s'", what, o->path);
 }
 
 /* From here GDAL's errors go into o->cap (and GDAL is registered). */

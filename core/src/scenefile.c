@@ -24,6 +24,7 @@
 #include <ogr_api.h>
 #include <ogr_srs_api.h>
 #pragma GCC diagnostic pop
+#include "gdal_lazy.h" /* after GDAL's headers: GDAL reached through the table loaded on first use */
 #include <sqlite3.h>
 
 #include <errno.h>
@@ -793,6 +794,9 @@ TRS_API int trs_scene_save(trs_ctx *ctx, const trs_scene *s, const char *path, c
         return trs_err(ctx, TRS_ERR_MISUSE, "scene file '%s': build the TIN first (trs_scene_run)", path);
     if (o && o->ninputs && !o->inputs)
         return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_save: ninputs without inputs");
+    rc = io_gdal_need(ctx, "scene file '%s'", path); /* GDAL writes the GeoPackage */
+    if (rc)
+        return rc;
     /* the input records (content hashes) before anything is written */
     CPLPushErrorHandlerEx(sf_handler, &cap);
     rc = TRS_OK;

@@ -41,7 +41,7 @@ def write_mesh(path):
 
 def test_library_does_not_link_openimageio():
     lib = needed(os.path.join(B, 'libterrascene.so'))
-    assert 'libgdal.so.32' in lib or any(n.startswith('libgdal') for n in lib), lib
+    assert 'libsqlite3.so.0' in lib, lib  # the probe reads NEEDED (GDAL / PROJ: gdal_lazy.c, test_lazy_gdal.py)
     assert not [n for n in lib if 'OpenImageIO' in n], lib
     assert 'libstdc++.so.6' not in lib, lib
     mod = needed(os.path.join(B, MODULE))
