@@ -303,6 +303,13 @@ TRS_API int trs_scene_set_texture_rgba(trs_ctx *ctx, trs_scene *scene, size_t ro
  * out when the dataset has one suitable layer (else the error lists them).
  * Every message names the file, the layer, and the feature id or field.
  *
+ * GDAL and PROJ are loaded on first use (the library does not link them; a
+ * process that reads no GIS file and names no CRS, e.g. one that only
+ * loads a scene file and renders, never maps them; inside QGIS the copy
+ * QGIS has loaded is used).  A call that needs one that cannot be loaded
+ * returns TRS_ERR_IO: "<file or CRS>: GDAL could not be loaded (<the
+ * loader's cause>)".  Thread-safe; since 0.1.
+ *
  * Texture table rule (one for all front ends, files and in-memory tables
  * alike): a CSV with a header row `id,vegetation,path`, or any OGR table
  * with those fields (names matched case-insensitively); `id` may be absent
