@@ -35,8 +35,12 @@ PKG_LIBS   = $(shell pkg-config --libs $(PKGS) 2>/dev/null)
 # (core/src/gdal_lazy.c); OpenImageIO is linked by the image module
 # build/libterrascene_image.so.0, dlopen'ed on first image use
 LIB_PKG_LIBS = $(shell pkg-config --libs sqlite3 zlib 2>/dev/null)
-GDAL_SONAME := $(shell objdump -p $$($(CC) -print-file-name=libgdal.so) 2>/dev/null | awk '/SONAME/ {print $$2}')
-PROJ_SONAME := $(shell objdump -p $$($(CC) -print-file-name=libproj.so) 2>/dev/null | awk '/SONAME/ {print $$2}')
+# $(call soname_of,PKG,libX.so): the SONAME of the library the linker would
+# take for -lX (pkg-config's libdir first, then the compiler's search path)
+soname_of = $(shell f=$$(pkg-config --variable=libdir $(1) 2>/dev/null)/$(2); [ -e "$$f" ] || \
+  f=$$($(CC) -print-file-name=$(2)); objdump -p "$$f" 2>/dev/null | awk '/SONAME/ {print $$2}')
+GDAL_SONAME := $(call soname_of,gdal,libgdal.so)
+PROJ_SONAME := $(call soname_of,proj,libproj.so)
 MOD_PKG_LIBS = $(shell pkg-config --libs OpenImageIO 2>/dev/null)
 
 WARN := -Wall -Wextra -Wpedantic -Werror -Wshadow
