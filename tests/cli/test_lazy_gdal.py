@@ -248,6 +248,52 @@ def test_missing_gdal_is_named(work):
     assert not (work / 'nogdal.gpkg').exists()
 
 
+def gdal_commands(work):
+    """Every kind of command that needs GDAL: (args, the file the message
+    must name, the output that must not appear / must keep its bytes)."""
+    p, t = os.path.join(SAMPLES, 'parcels.gpkg'), os.path.join(SAMPLES, 'textures.csv')
+    scene = str(work / 'hilla.gpkg')
+    return {
+        'info': (['info', '--json', *HILLA], "reading parcels '%s'" % p, None),
+        'select': (['select', '--json', '--parcels', p, '--textures', t], "reading parcels '%s'" % p, None),
+        'select-write': (['select', '--write', '--parcels', str(work / 'wb.gpkg'), '--textures', t],
+                         "reading parcels '%s'" % (work / 'wb.gpkg'), work / 'wb.gpkg'),
+        'tin': (['tin', *HILLA[:4], '-o', str(work / 'ng_tin.gpkg')], "reading parcels '%s'" % p,
+                work / 'ng_tin.gpkg'),
+        'build': (['build', *HILLA, '-o', str(work / 'ng_scene.gpkg')], "reading parcels '%s'" % p,
+                  work / 'ng_scene.gpkg'),
+        'export': (['export', *HILLA, '-o', str(work / 'ng.glb')], "reading parcels '%s'" % p, work / 'ng.glb'),
+        # a scene file needs no GDAL to render, but a GeoTIFF output does ...
+        'render-scene-geotiff': (['render', '--scene', scene, '--ortho', '--width', '40', '-o', str(work / 'ng.tif')],
+                                 "GeoTIFF '%s'" % (work / 'ng.tif'), work / 'ng.tif'),
+        # ... and so does the read-back check of an image written through OpenImageIO
+        'render-scene-jpg': (['render', '--scene', scene, *SMALL, '-o', str(work / 'ng.jpg')],
+                             "image '%s'" % (work / 'ng.jpg'), work / 'ng.jpg'),
+    }
+
+
+@pytest.mark.parametrize('which', ['info', 'select', 'select-write', 'tin', 'build', 'export',
+                                   'render-scene-geotiff', 'render-scene-jpg'])
+def test_every_gdal_command_names_missing_gdal(work, which):
+    """No GDAL call comes before the check: each command that needs GDAL
+    stops with the loader's message (not a GDAL-looking failure from a
+    stub), exit status 1, and no output is made or changed."""
+    args, names, out = gdal_commands(work)[which]
+    if which == 'select-write':
+        gdal.VectorTranslate(str(out), os.path.join(SAMPLES, 'parcels.gpkg'), format='GPKG')
+    elif out is not None and which.startswith('render'):
+        out.write_bytes(b'keep me')  # an old file the failed write must keep
+    before = out.read_bytes() if out is not None and out.exists() else None
+    r = run(args, env={'TRS_GDAL_SONAME': MISSING_GDAL})
+    assert r.returncode == 1, (r.returncode, r.stderr[-2000:])
+    assert '%s: GDAL could not be loaded (%s: cannot open shared object file' % (names, MISSING_GDAL) \
+        in r.stderr, r.stderr[-2000:]
+    if before is None:
+        assert out is None or not out.exists()
+    else:
+        assert out.read_bytes() == before
+
+
 def test_gdal_that_is_not_gdal_is_named(work):
     """A library that loads but lacks GDAL's functions: the missing symbol is named."""
     sqlite = subprocess.run(['cc', '-print-file-name=libsqlite3.so.0'], capture_output=True, text=True).stdout.strip()
