@@ -382,6 +382,32 @@ def test_bindings_load_gdal_only_to_write(tmp_path):
     assert 'libgdal.so' in out['end'], out
 
 
+SCENE_PROBE = r'''
+import os, sys
+sys.path.insert(0, os.path.join(%(root)r, 'bindings', 'python'))
+import numpy as np
+import terrascene as ts
+with ts.Scene.load(%(scene)r) as s:
+    img = s.render(width=64, height=40)
+    print('pixels', int((img.fid >= 0).sum()))
+with open('/proc/self/maps') as f:
+    names = {os.path.basename(l.split()[-1]) for l in f if '/' in l}
+print('mapped', sorted(n for n in names if n.startswith(('libgdal.so', 'libproj.so'))))
+'''
+
+
+def test_bindings_scene_file_render_maps_neither(work):
+    """The dock's path outside QGIS: a scene file loaded and rendered through
+    the bindings maps neither library, and the render shows parcels."""
+    code = SCENE_PROBE % {'root': ROOT, 'scene': str(work / 'hilla.gpkg')}
+    r = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=300,
+                       env=dict(os.environ, TERRASCENE_LIBRARY=LIB))
+    assert r.returncode == 0, r.stderr[-3000:]
+    out = dict(l.split(' ', 1) for l in r.stdout.strip().splitlines())
+    assert int(out['pixels']) > 64 * 40 // 4, out
+    assert out['mapped'] == '[]', out
+
+
 def test_bindings_missing_gdal_is_an_exception(tmp_path):
     out = bindings_probe(tmp_path, {'TRS_GDAL_SONAME': MISSING_GDAL})
     assert out['threads'] == '[]', out  # PROJ alone still does the CRS work
