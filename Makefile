@@ -35,12 +35,16 @@ PKG_LIBS   = $(shell pkg-config --libs $(PKGS) 2>/dev/null)
 # (core/src/gdal_lazy.c); OpenImageIO is linked by the image module
 # build/libterrascene_image.so.0, dlopen'ed on first image use
 LIB_PKG_LIBS = $(shell pkg-config --libs sqlite3 zlib 2>/dev/null)
-# $(call soname_of,PKG,libX.so): the SONAME of the library the linker would
-# take for -lX (pkg-config's libdir first, then the compiler's search path)
-soname_of = $(shell f=$$(pkg-config --variable=libdir $(1) 2>/dev/null)/$(2); [ -e "$$f" ] || \
-  f=$$($(CC) -print-file-name=$(2)); objdump -p "$$f" 2>/dev/null | awk '/SONAME/ {print $$2}')
-GDAL_SONAME := $(call soname_of,gdal,libgdal.so)
-PROJ_SONAME := $(call soname_of,proj,libproj.so)
+# $(call devlib_of,PKG,libX.so): the library the linker would take for -lX
+# (pkg-config's libdir first, then the compiler's search path); its SONAME
+# (objdump -p) is what gdal_lazy.c opens, rebuilt when the library changes
+devlib_of = $(shell f=$$(pkg-config --variable=libdir $(1) 2>/dev/null)/$(2); [ -e "$$f" ] || \
+  f=$$($(CC) -print-file-name=$(2)); echo "$$f")
+soname_of = $(shell objdump -p "$(1)" 2>/dev/null | awk '/SONAME/ {print $$2}')
+GDAL_DEVLIB := $(call devlib_of,gdal,libgdal.so)
+PROJ_DEVLIB := $(call devlib_of,proj,libproj.so)
+GDAL_SONAME := $(call soname_of,$(GDAL_DEVLIB))
+PROJ_SONAME := $(call soname_of,$(PROJ_DEVLIB))
 MOD_PKG_LIBS = $(shell pkg-config --libs OpenImageIO 2>/dev/null)
 
 WARN := -Wall -Wextra -Wpedantic -Werror -Wshadow
@@ -105,7 +109,7 @@ $(B)/obj/io_image_mod.o: core/src/io_image.cpp core/include/terrascene.h $(wildc
 
 $(B)/obj/image_module.o: CFLAGS_ALL += -DTRS_IMAGE_MODULE_DIR='"$(PREFIX)/lib"'
 $(B)/obj/gdal_lazy.o: CFLAGS_ALL += -DTRS_GDAL_SONAME_BUILT='"$(GDAL_SONAME)"' -DTRS_PROJ_SONAME_BUILT='"$(PROJ_SONAME)"'
-$(B)/obj/gdal_lazy.o: Makefile
+$(B)/obj/gdal_lazy.o: Makefile $(wildcard $(GDAL_DEVLIB) $(PROJ_DEVLIB))
 
 $(SO): $(LIB_O)
 	$(CC) -shared -Wl,-soname,libterrascene.so.$(SOMAJOR) -Wl,--no-undefined -Wl,--version-script=core/terrascene.map \
