@@ -60,6 +60,23 @@ static PJ_FACTORS stub_F(void)
     return f;
 }
 
+/* The kinds, checked by the compiler: a D / C / F entry is compatible with
+ * a function of unspecified parameters returning double / PJ_COORD /
+ * PJ_FACTORS, an I entry with none of those nor float.  (An entry with a
+ * float, char or short parameter would fail the D / C / F check and pass
+ * the I one whatever it returns: none has one today.) */
+#define LAZY_RETURNS(name, T) __builtin_types_compatible_p(__typeof__(name), T())
+#define LAZY_KIND_I(name)                                                                            \
+    (!LAZY_RETURNS(name, double) && !LAZY_RETURNS(name, float) && !LAZY_RETURNS(name, PJ_COORD) && \
+     !LAZY_RETURNS(name, PJ_FACTORS))
+#define LAZY_KIND_D(name) LAZY_RETURNS(name, double)
+#define LAZY_KIND_C(name) LAZY_RETURNS(name, PJ_COORD)
+#define LAZY_KIND_F(name) LAZY_RETURNS(name, PJ_FACTORS)
+#define LAZY_KIND_CHECK(name, kind) _Static_assert(LAZY_KIND_##kind(name), #name ": wrong stub kind in gdal_lazy.h");
+IO_GDAL_FUNCS(LAZY_KIND_CHECK)
+IO_PROJ_FUNCS(LAZY_KIND_CHECK)
+#undef LAZY_KIND_CHECK
+
 #define LAZY_STUB(name, kind) (__typeof__(name) *)(void (*)(void))stub_##kind,
 static const io_gdal_table gdal_stubs = {IO_GDAL_FUNCS(LAZY_STUB)};
 static const io_proj_table proj_stubs = {IO_PROJ_FUNCS(LAZY_STUB)};

@@ -22,7 +22,8 @@
  *     stub that returns zero / NULL (a bug to fix, but no crash).
  *
  * X(name, kind): kind is the stub's return class, I (integer, enum,
- * pointer or void), D (double), C (PJ_COORD), F (PJ_FACTORS).
+ * pointer or void), D (double), C (PJ_COORD), F (PJ_FACTORS); gdal_lazy.c
+ * checks each kind against the declaration at compile time.
  * GPL-2.0-or-later. */
 #ifndef TRS_GDAL_LAZY_H
 #define TRS_GDAL_LAZY_H
