@@ -5,8 +5,12 @@
  * procedural textures (checker, neutral ground).  GPL-2.0-or-later. */
 #include "texture.h"
 
+#include <immintrin.h>
 #include <math.h>
 #include <smmintrin.h>
+#include <stdatomic.h>
+#include <stdint.h>
+#include <stdlib.h>
 #include <string.h>
 
 /** Most mip levels (a 2^31 texture side). */
@@ -427,9 +431,290 @@ void tex_sample4_fast(const trs_image *const img[4], const float u[4], const flo
     }
 }
 
+/* ---- the wide path (AVX2, chosen at run time) -------------------------------
+ *
+ * tex_sample4's probes with eight bilinear lookups per step: the probes of
+ * all lanes in one list (probe i of every lane, then i + 1, ...), four at a
+ * time, each probe's two levels side by side (lookups k and k + 4; a
+ * bilinear probe repeats its level with blend weight 0, which leaves its
+ * colour as it is: c + (d - c) * 0 = c for c >= 0).  Per lookup the same
+ * float operations as bilinear() / trilinear2(), per channel in structure
+ * of arrays, texels by AVX2 gathers; each lane's probes summed in
+ * tex_sample's order.  So the colours are bit for bit the SSE path's
+ * (tests/c/test_render.c runs both).  Compiled for AVX2 without FMA (and
+ * -std=c11 keeps floating-point contraction off). */
+
+static _Atomic int tex_simd = -1; /* resolved level, -1: not yet */
+
+static int tex_simd_detect(void)
+{
+    const char *env = getenv("TRS_TEX_SIMD");
+    if (env && strcmp(env, "sse") == 0)
+        return TEX_SIMD_SSE;
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("avx2") ? TEX_SIMD_AVX2 : TEX_SIMD_SSE;
+}
+
+int tex_simd_level(void)
+{
+    int l = atomic_load_explicit(&tex_simd, memory_order_relaxed);
+    if (l < 0) {
+        l = tex_simd_detect();
+        atomic_store_explicit(&tex_simd, l, memory_order_relaxed);
+    }
+    return l;
+}
+
+int tex_simd_force(int level)
+{
+    int prev = tex_simd_level(), best;
+    __builtin_cpu_init();
+    best = __builtin_cpu_supports("avx2") ? TEX_SIMD_AVX2 : TEX_SIMD_SSE;
+    if (level < 0)
+        level = tex_simd_detect();
+    if (level > best)
+        level = best;
+    atomic_store_explicit(&tex_simd, level, memory_order_relaxed);
+    return prev;
+}
+
+#define TEX_AVX2 __attribute__((target("avx2")))
+#ifndef TEX_GATHER
+#define TEX_GATHER 0 /* 1: AVX2 gathers for the texels */
+#endif
+
+/* Eight RGBA8 texels: lookup k at byte offset off[k] from base, texel idx[k]
+ * (lookups 0-3 at offA's offsets, 4-7 at offB's). */
+static inline TEX_AVX2 __m256i gather8(const int *base, __m256i idx, __m256i offA, __m256i offB)
+{
+    __m256i lo = _mm256_add_epi64(_mm256_slli_epi64(_mm256_cvtepi32_epi64(_mm256_castsi256_si128(idx)), 2), offA);
+    __m256i hi = _mm256_add_epi64(_mm256_slli_epi64(_mm256_cvtepi32_epi64(_mm256_extracti128_si256(idx, 1)), 2), offB);
+    __m128i glo = _mm256_i64gather_epi32(base, lo, 1), ghi = _mm256_i64gather_epi32(base, hi, 1);
+    return _mm256_inserti128_si256(_mm256_castsi128_si256(glo), ghi, 1);
+}
+
+/* channel c (0 .. 3) of eight texels, as floats */
+static inline TEX_AVX2 __m256 chan8(__m256i t, int c)
+{
+    __m256i v = _mm256_srlv_epi32(t, _mm256_set1_epi32(8 * c));
+    return _mm256_cvtepi32_ps(_mm256_and_si256(v, _mm256_set1_epi32(0xff)));
+}
+
+static void tex_sample4_sse(const trs_image *const img[4], const float u[4], const float v[4], const float dux[4],
+                            const float dvx[4], const float duy[4], const float dvy[4], int max_aniso, int lanes,
+                            float out[4][4]);
+
+/* tex_sample4 with AVX2: the footprints, probe counts and levels of the
+ * four lanes in vectors (the same operations as tex_sample's, lane by
+ * lane), then probe i of every lane in one step, each probe's two levels
+ * side by side (lookups l and l + 4; a bilinear probe repeats its level
+ * and blends with weight 0, which leaves c + (d - c) * 0 = c as it is for
+ * c >= 0), per channel in structure of arrays, texels by gathers, lanes
+ * past their probe count adding 0 (acc + 0 = acc). */
+static TEX_AVX2 void tex_sample4_avx2(const trs_image *const img[4], const float u[4], const float v[4],
+                                      const float dux[4], const float dvx[4], const float duy[4],
+                                      const float dvy[4], int max_aniso, int lanes, float out[4][4])
+{
+    float wl[4], hl[4], nl[4];
+    int l, i, nmax = 0, first = -1, live = 0;
+    const tex_mips *mm[4];
+    __m128 wf, hf, uw, vw, ax, ay, bx, by, la, lb, sel, major, minor, mu, mv, lodA, lod, ok, single;
+    __m128i n4, k4;
+    _Alignas(16) int32_t nn[4], lv0[4];
+    _Alignas(16) float lodv[4], fr4[4];
+    const uint8_t *pa[4], *pb[4];
+    int wa[4], ha[4], wb[4], hb[4];
+    float fb[4];
+    for (l = 0; l < 4; l++) {
+        const int on = lanes >> l & 1;
+        wl[l] = on ? (float)img[l]->w : 1.0f;
+        hl[l] = on ? (float)img[l]->h : 1.0f;
+        mm[l] = on ? img[l]->mips : NULL;
+        nl[l] = mm[l] ? (float)(mm[l]->n - 1) : 0.0f;
+        if (on && (int64_t)img[l]->w * (int64_t)img[l]->h > INT32_MAX / 4) {
+            tex_sample4_sse(img, u, v, dux, dvx, duy, dvy, max_aniso, lanes, out); /* 32-bit texel indices */
+            return;
+        }
+    }
+    wf = _mm_setr_ps(wl[0], wl[1], wl[2], wl[3]);
+    hf = _mm_setr_ps(hl[0], hl[1], hl[2], hl[3]);
+    uw = wrap01_4(_mm_loadu_ps(u));
+    vw = wrap01_4(_mm_loadu_ps(v));
+    ax = _mm_mul_ps(_mm_loadu_ps(dux), wf);
+    ay = _mm_mul_ps(_mm_loadu_ps(dvx), hf);
+    bx = _mm_mul_ps(_mm_loadu_ps(duy), wf);
+    by = _mm_mul_ps(_mm_loadu_ps(dvy), hf);
+    la = _mm_add_ps(_mm_mul_ps(ax, ax), _mm_mul_ps(ay, ay));
+    lb = _mm_add_ps(_mm_mul_ps(bx, bx), _mm_mul_ps(by, by));
+    sel = _mm_cmpge_ps(la, lb);
+    major = _mm_sqrt_ps(_mm_blendv_ps(lb, la, sel));
+    minor = _mm_sqrt_ps(_mm_blendv_ps(la, lb, sel));
+    mu = _mm_blendv_ps(_mm_loadu_ps(duy), _mm_loadu_ps(dux), sel);
+    mv = _mm_blendv_ps(_mm_loadu_ps(dvy), _mm_loadu_ps(dvx), sel);
+    lodA = _mm_and_ps(_mm_cmpgt_ps(major, _mm_setzero_ps()), lod_log2_4(major));
+    /* lanes looked up here: asked for, footprint not NaN */
+    ok = _mm_and_ps(_mm_castsi128_ps(_mm_setr_epi32(-(lanes & 1), -(lanes >> 1 & 1), -(lanes >> 2 & 1), -(lanes >> 3 & 1))),
+                    _mm_cmpord_ps(la, lb));
+    /* probe counts: 1 for a small footprint or no mips, else the axis
+     * ratio rounded, clamped to 1 .. max_aniso (as tex_sample) */
+    single = _mm_or_ps(_mm_cmple_ps(major, _mm_set1_ps(1.0f)),
+                       _mm_castsi128_ps(_mm_setr_epi32(-!mm[0], -!mm[1], -!mm[2], -!mm[3])));
+    k4 = _mm_cvttps_epi32(_mm_add_ps(_mm_div_ps(major, minor), _mm_set1_ps(0.5f)));
+    k4 = _mm_blendv_epi8(_mm_set1_epi32(max_aniso), k4, _mm_castps_si128(_mm_cmpgt_ps(minor, _mm_setzero_ps())));
+    k4 = _mm_max_epi32(_mm_min_epi32(k4, _mm_set1_epi32(max_aniso)), _mm_set1_epi32(1));
+    n4 = _mm_blendv_epi8(k4, _mm_set1_epi32(1), _mm_castps_si128(single));
+    n4 = _mm_and_si128(n4, _mm_castps_si128(ok));
+    lod = _mm_blendv_ps(lod_log2_4(_mm_div_ps(major, _mm_cvtepi32_ps(k4))), lodA, single);
+    /* pick_levels (trilinear): level 0 at lod <= 0 or without mips, the
+     * last at lod >= its index, else (int)lod and the fraction */
+    {
+        __m128i l0 = _mm_cvttps_epi32(lod);
+        __m128 fr = _mm_sub_ps(lod, _mm_cvtepi32_ps(l0));
+        _mm_store_si128((__m128i *)(void *)nn, n4);
+        _mm_store_si128((__m128i *)(void *)lv0, l0);
+        _mm_store_ps(lodv, lod);
+        _mm_store_ps(fr4, fr);
+    }
+    for (l = 0; l < 4; l++) {
+        const tex_mips *m = mm[l];
+        if ((lanes >> l & 1) && !nn[l]) { /* a NaN footprint: tex_sample's plain bilinear */
+            float dx[2] = {dux[l], dvx[l]}, dy[2] = {duy[l], dvy[l]};
+            tex_sample(img[l], u[l], v[l], dx, dy, max_aniso, out[l]);
+        }
+        if (!nn[l])
+            continue;
+        live |= 1 << l;
+        if (first < 0)
+            first = l;
+        nmax = nn[l] > nmax ? nn[l] : nmax;
+        fb[l] = 0.0f;
+        if (!m || lodv[l] <= 0.0f) {
+            pa[l] = img[l]->rgba, wa[l] = img[l]->w, ha[l] = img[l]->h;
+        } else if (lodv[l] >= nl[l]) {
+            pa[l] = m->lv[m->n - 1], wa[l] = m->w[m->n - 1], ha[l] = m->h[m->n - 1];
+        } else {
+            const int l0 = lv0[l];
+            pa[l] = m->lv[l0], wa[l] = m->w[l0], ha[l] = m->h[l0];
+            if (fr4[l] > 0.0f) {
+                fb[l] = fr4[l];
+                pb[l] = m->lv[l0 + 1], wb[l] = m->w[l0 + 1], hb[l] = m->h[l0 + 1];
+            }
+        }
+        if (!(fb[l] > 0.0f))
+            pb[l] = pa[l], wb[l] = wa[l], hb[l] = ha[l];
+    }
+    if (first < 0)
+        return;
+    for (l = 0; l < 4; l++)
+        if (!(live >> l & 1)) /* idle lanes read in bounds */
+            pa[l] = pa[first], pb[l] = pb[first], wa[l] = wa[first], ha[l] = ha[first], wb[l] = wb[first],
+            hb[l] = hb[first], fb[l] = 0.0f;
+    {
+        const uint8_t *const bp[8] = {pa[0], pa[1], pa[2], pa[3], pb[0], pb[1], pb[2], pb[3]};
+        const int *base = (const int *)(const void *)pa[first];
+        const __m256i Wi = _mm256_setr_epi32(wa[0], wa[1], wa[2], wa[3], wb[0], wb[1], wb[2], wb[3]);
+        const __m256i Hi = _mm256_setr_epi32(ha[0], ha[1], ha[2], ha[3], hb[0], hb[1], hb[2], hb[3]);
+        const __m256 W = _mm256_cvtepi32_ps(Wi), H = _mm256_cvtepi32_ps(Hi);
+#define OFF(p) ((int64_t)((uintptr_t)(p) - (uintptr_t)pa[first]))
+        const __m256i offA = _mm256_setr_epi64x(OFF(pa[0]), OFF(pa[1]), OFF(pa[2]), OFF(pa[3]));
+        const __m256i offB = _mm256_setr_epi64x(OFF(pb[0]), OFF(pb[1]), OFF(pb[2]), OFF(pb[3]));
+#undef OFF
+        const __m128 fe = _mm_setr_ps(fb[0], fb[1], fb[2], fb[3]);
+        const __m128 nf = _mm_cvtepi32_ps(n4), one = _mm_castsi128_ps(_mm_cmpeq_epi32(n4, _mm_set1_epi32(1)));
+        const __m128 invn = _mm_div_ps(_mm_set1_ps(1.0f), _mm_max_ps(nf, _mm_set1_ps(1.0f)));
+        const __m256i zero = _mm256_setzero_si256();
+        __m128 acc[4], scale;
+        int c;
+        for (c = 0; c < 4; c++)
+            acc[c] = _mm_setzero_ps();
+        for (i = 0; i < nmax; i++) {
+            /* probe i: tex_sample's point along the major axis */
+            const __m128 s = _mm_sub_ps(_mm_mul_ps(_mm_set1_ps((float)i + 0.5f), invn), _mm_set1_ps(0.5f));
+            const __m128 up = _mm_blendv_ps(wrap01_4(_mm_add_ps(uw, _mm_mul_ps(s, mu))), uw, one);
+            const __m128 vp = _mm_blendv_ps(wrap01_4(_mm_add_ps(vw, _mm_mul_ps(s, mv))), vw, one);
+            const __m128 use = _mm_castsi128_ps(_mm_cmpgt_epi32(n4, _mm_set1_epi32(i)));
+            const __m256 u8 = _mm256_insertf128_ps(_mm256_castps128_ps256(up), up, 1);
+            const __m256 v8 = _mm256_insertf128_ps(_mm256_castps128_ps256(vp), vp, 1);
+            __m256 x, y, fx0, fy0, frx, fry;
+            __m256i x0, y0, x1, y1, r0, r1;
+            __m256i g00, g01, g10, g11;
+            /* bilinear() on both levels: texel coordinates, floors, fractions */
+            x = _mm256_sub_ps(_mm256_mul_ps(u8, W), _mm256_set1_ps(0.5f));
+            y = _mm256_sub_ps(_mm256_mul_ps(_mm256_sub_ps(_mm256_set1_ps(1.0f), v8), H), _mm256_set1_ps(0.5f));
+            fx0 = _mm256_floor_ps(x), fy0 = _mm256_floor_ps(y);
+            frx = _mm256_sub_ps(x, fx0), fry = _mm256_sub_ps(y, fy0);
+            x0 = _mm256_cvttps_epi32(fx0), y0 = _mm256_cvttps_epi32(fy0);
+            x0 = _mm256_add_epi32(x0, _mm256_and_si256(_mm256_cmpgt_epi32(zero, x0), Wi));
+            x0 = _mm256_sub_epi32(x0, _mm256_andnot_si256(_mm256_cmpgt_epi32(Wi, x0), Wi));
+            y0 = _mm256_add_epi32(y0, _mm256_and_si256(_mm256_cmpgt_epi32(zero, y0), Hi));
+            y0 = _mm256_sub_epi32(y0, _mm256_andnot_si256(_mm256_cmpgt_epi32(Hi, y0), Hi));
+            x1 = _mm256_add_epi32(x0, _mm256_set1_epi32(1));
+            x1 = _mm256_and_si256(x1, _mm256_cmpgt_epi32(Wi, x1));
+            y1 = _mm256_add_epi32(y0, _mm256_set1_epi32(1));
+            y1 = _mm256_and_si256(y1, _mm256_cmpgt_epi32(Hi, y1));
+            r0 = _mm256_mullo_epi32(y0, Wi), r1 = _mm256_mullo_epi32(y1, Wi);
+#if TEX_GATHER
+            g00 = gather8(base, _mm256_add_epi32(r0, x0), offA, offB);
+            g01 = gather8(base, _mm256_add_epi32(r0, x1), offA, offB);
+            g10 = gather8(base, _mm256_add_epi32(r1, x0), offA, offB);
+            g11 = gather8(base, _mm256_add_epi32(r1, x1), offA, offB);
+#else
+            (void)base, (void)offA, (void)offB;
+            {
+                /* texels by plain loads (faster than AVX2 gathers on the
+                 * CPUs measured), byte offsets within each lookup's level */
+                _Alignas(32) uint32_t o00[8], o01[8], o10[8], o11[8];
+                _mm256_store_si256((__m256i *)(void *)o00, _mm256_slli_epi32(_mm256_add_epi32(r0, x0), 2));
+                _mm256_store_si256((__m256i *)(void *)o01, _mm256_slli_epi32(_mm256_add_epi32(r0, x1), 2));
+                _mm256_store_si256((__m256i *)(void *)o10, _mm256_slli_epi32(_mm256_add_epi32(r1, x0), 2));
+                _mm256_store_si256((__m256i *)(void *)o11, _mm256_slli_epi32(_mm256_add_epi32(r1, x1), 2));
+#define LD(o, k) (*(const int32_t *)(const void *)(bp[k] + o[k]))
+#define LD8(o) _mm256_setr_epi32(LD(o, 0), LD(o, 1), LD(o, 2), LD(o, 3), LD(o, 4), LD(o, 5), LD(o, 6), LD(o, 7))
+                g00 = LD8(o00), g01 = LD8(o01), g10 = LD8(o10), g11 = LD8(o11);
+#undef LD8
+#undef LD
+            }
+#endif
+            for (c = 0; c < 4; c++) {
+                __m256 a = chan8(g00, c), b = chan8(g01, c), cc = chan8(g10, c), d = chan8(g11, c), r;
+                __m128 lo, hi;
+                a = _mm256_add_ps(a, _mm256_mul_ps(_mm256_sub_ps(b, a), frx));
+                cc = _mm256_add_ps(cc, _mm256_mul_ps(_mm256_sub_ps(d, cc), frx));
+                r = _mm256_add_ps(a, _mm256_mul_ps(_mm256_sub_ps(cc, a), fry));
+                /* trilinear2's blend of the two levels, then the sum */
+                lo = _mm256_castps256_ps128(r), hi = _mm256_extractf128_ps(r, 1);
+                lo = _mm_add_ps(lo, _mm_mul_ps(_mm_sub_ps(hi, lo), fe));
+                acc[c] = _mm_add_ps(acc[c], _mm_and_ps(lo, use));
+            }
+        }
+        /* 1 / n / 255 (1 / 255 for one probe: the same number) */
+        scale = _mm_div_ps(invn, _mm_set1_ps(255.0f));
+        for (c = 0; c < 4; c++)
+            acc[c] = _mm_mul_ps(acc[c], scale);
+        _MM_TRANSPOSE4_PS(acc[0], acc[1], acc[2], acc[3]);
+        for (l = 0; l < 4; l++)
+            if (live >> l & 1)
+                _mm_storeu_ps(out[l], acc[l]);
+    }
+}
+
 void tex_sample4(const trs_image *const img[4], const float u[4], const float v[4], const float dux[4],
                  const float dvx[4], const float duy[4], const float dvy[4], int max_aniso, int lanes,
                  float out[4][4])
+{
+    if (max_aniso > TEX_MAX_ANISO)
+        max_aniso = TEX_MAX_ANISO;
+    if (tex_simd_level() >= TEX_SIMD_AVX2)
+        tex_sample4_avx2(img, u, v, dux, dvx, duy, dvy, max_aniso, lanes, out);
+    else
+        tex_sample4_sse(img, u, v, dux, dvx, duy, dvy, max_aniso, lanes, out);
+}
+
+/* tex_sample4 with SSE4.1: the footprints in vectors, the probes one lane
+ * at a time, interleaved */
+static void tex_sample4_sse(const trs_image *const img[4], const float u[4], const float v[4], const float dux[4],
+                            const float dvx[4], const float duy[4], const float dvy[4], int max_aniso, int lanes,
+                            float out[4][4])
 {
     _Alignas(16) float wf[4] = {1, 1, 1, 1}, hf[4] = {1, 1, 1, 1}, uw[4], vw[4], la4[4], lb4[4], maj4[4],
                        min4[4], mu4[4], mv4[4], lodA[4], ratio[4];

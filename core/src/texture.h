@@ -51,6 +51,18 @@ void tex_sample4(const trs_image *const img[4], const float u[4], const float v[
                  const float dvx[4], const float duy[4], const float dvy[4], int max_aniso, int lanes,
                  float out[4][4]);
 
+/** Instruction sets of the lookups: tex_sample4 takes the AVX2 path where
+ *  the CPU has AVX2 (checked at run time; the build targets SSE4.2), the
+ *  SSE path otherwise or when the environment variable TRS_TEX_SIMD is
+ *  "sse" when first asked.  Both give the same colours, bit for bit. */
+enum { TEX_SIMD_SSE = 0, TEX_SIMD_AVX2 = 1 };
+/** The level in use (resolved on first call). */
+int tex_simd_level(void);
+/** Tests and benchmarks only: use @p level (at most what the CPU has; -1:
+ *  back to the automatic choice); returns the previous level.  Not to be
+ *  called while another thread renders. */
+int tex_simd_force(int level);
+
 /** Fill @p img with a size x size checker of cells x cells squares (light
  *  and dark grey-blue).  TRS_ERR_NOMEM. */
 int tex_make_checker(trs_image *img, int size, int cells);

@@ -1125,7 +1125,9 @@ TEST(texture_mips_average)
     CHECK(img.rgba == NULL && img.mips == NULL);
 }
 
-TEST(texture_sample4_matches_single_lookups)
+/* tex_sample4 on instruction-set path @p level (TEX_SIMD_*) against
+ * tex_sample (one lookup at a time, the plain SSE code) */
+static void sample4_vs_single(int level)
 {
     /* tex_sample4 is tex_sample lane by lane, bit for bit: random
      * footprints from magnified to a whole texture, anisotropic up to 40:1
@@ -1134,7 +1136,7 @@ TEST(texture_sample4_matches_single_lookups)
      * lanes among good ones */
     trs_image img[2];
     uint32_t seed = 12345u;
-    int k, trial, bad = 0, lanes_seen = 0;
+    int k, trial, bad = 0, lanes_seen = 0, prev = tex_simd_force(level);
     img[0].w = 40, img[0].h = 24, img[0].mips = NULL;
     img[0].rgba = malloc((size_t)img[0].w * (size_t)img[0].h * 4);
     for (k = 0; k < img[0].w * img[0].h * 4; k++) {
@@ -1185,6 +1187,27 @@ TEST(texture_sample4_matches_single_lookups)
     CHECK_EQ_INT(bad, 0);
     trs_image_clear(&img[0]);
     trs_image_clear(&img[1]);
+    tex_simd_force(prev);
+}
+
+TEST(texture_sample4_matches_single_lookups)
+{
+    sample4_vs_single(TEX_SIMD_SSE);
+}
+
+/* The AVX2 path (where the CPU has it; this machine and CI's do) gives
+ * tex_sample's colours too, and TRS_TEX_SIMD=sse / tex_simd_force select
+ * the SSE path that a CPU without AVX2 takes. */
+TEST(texture_sample4_wide_path_matches_single_lookups)
+{
+    int prev;
+    __builtin_cpu_init();
+    prev = tex_simd_force(TEX_SIMD_SSE);
+    CHECK_EQ_INT(tex_simd_level(), TEX_SIMD_SSE);
+    tex_simd_force(TEX_SIMD_AVX2);
+    CHECK_EQ_INT(tex_simd_level(), __builtin_cpu_supports("avx2") ? TEX_SIMD_AVX2 : TEX_SIMD_SSE);
+    tex_simd_force(prev);
+    sample4_vs_single(TEX_SIMD_AVX2);
 }
 
 TEST(render_preview_covers_2x2)
@@ -1425,6 +1448,7 @@ int main(void)
     RUN(render_exaggeration_scales_about_mean_height);
     RUN(texture_mips_average);
     RUN(texture_sample4_matches_single_lookups);
+    RUN(texture_sample4_wide_path_matches_single_lookups);
     RUN(render_preview_covers_2x2);
     RUN(render_stretch_heat_map);
     RUN(render_misuse_and_cancel);
