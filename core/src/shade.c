@@ -332,7 +332,7 @@ void shade_hit4(const shade_env *e, const cam_frame *c, float step, const bvh_ra
     __m128 R[16], D[4], H[4], N0[4], N1[4], N2[4];
     __m128 nx, ny, nz, dn, flip, b0, px, py, pz, sx, sy, sz, ok;
     __m128 qxx, qxy, qxz, qyx, qyy, qyz, db1x, db2x, db1y, db2y, u, v, dux, dvx, duy, dvy, diff;
-    float U[4], Vv[4], DUX[4], DVX[4], DUY[4], DVY[4], PX[4], PY[4], PZ[4], QX[2][4], QY[2][4], OK[4];
+    float PX[4], PY[4], PZ[4], OK[4];
     float NX[4], NY[4], NZ[4], DIFF[4], B[3][4], DB[4][4], BASE[4][3];
     int i, k;
     for (i = 0; i < 4; i++)
@@ -421,19 +421,9 @@ void shade_hit4(const shade_env *e, const cam_frame *c, float step, const bvh_ra
     duy = ADD(MUL(db1y, R[11]), MUL(db2y, R[13]));
     dvy = ADD(MUL(db1y, R[12]), MUL(db2y, R[14]));
     diff = _mm_max_ps(dot3(sx, sy, sz, V4(e->sun[0]), V4(e->sun[1]), V4(e->sun[2])), _mm_setzero_ps());
-    _mm_storeu_ps(U, u);
-    _mm_storeu_ps(Vv, v);
-    _mm_storeu_ps(DUX, dux);
-    _mm_storeu_ps(DVX, dvx);
-    _mm_storeu_ps(DUY, duy);
-    _mm_storeu_ps(DVY, dvy);
     _mm_storeu_ps(PX, px);
     _mm_storeu_ps(PY, py);
     _mm_storeu_ps(PZ, pz);
-    _mm_storeu_ps(QX[0], qxx);
-    _mm_storeu_ps(QX[1], qxy);
-    _mm_storeu_ps(QY[0], qyx);
-    _mm_storeu_ps(QY[1], qyy);
     _mm_storeu_ps(OK, ok);
     _mm_storeu_ps(NX, nx);
     _mm_storeu_ps(NY, ny);
@@ -450,7 +440,8 @@ void shade_hit4(const shade_env *e, const cam_frame *c, float step, const bvh_ra
         /* base colours: lane kinds 0 = parcel texture, 1 = ground texture,
          * 2 = neutral, 3 = stretch heat map */
         const trs_image *ti[4];
-        float tu[4], tvv[4], tdux[4], tdvx[4], tduy[4], tdvy[4], tc[4][4];
+        _Alignas(16) float tu[4], tvv[4], tdux[4], tdvx[4], tduy[4], tdvy[4];
+        float tc[4][4];
         int kind[4], ntex = 0, first = -1;
         const float gs = 1.0f / e->ground_repeat;
         for (i = 0; i < 4; i++) {
@@ -463,12 +454,9 @@ void shade_hit4(const shade_env *e, const cam_frame *c, float step, const bvh_ra
             } else if (img) {
                 kind[i] = 0;
                 ti[i] = img;
-                tu[i] = U[i], tvv[i] = Vv[i], tdux[i] = DUX[i], tdvx[i] = DVX[i], tduy[i] = DUY[i], tdvy[i] = DVY[i];
             } else if (parcel < 0 && rc->ground.rgba) {
                 kind[i] = 1;
                 ti[i] = &rc->ground;
-                tu[i] = PX[i] * gs, tvv[i] = PY[i] * gs;
-                tdux[i] = QX[0][i] * gs, tdvx[i] = QX[1][i] * gs, tduy[i] = QY[0][i] * gs, tdvy[i] = QY[1][i] * gs;
             } else {
                 kind[i] = 2;
             }
@@ -477,6 +465,24 @@ void shade_hit4(const shade_env *e, const cam_frame *c, float step, const bvh_ra
                 if (first < 0)
                     first = i;
             }
+        }
+        if (ntex) {
+            /* the lookups' inputs in vectors: uv and its derivatives on a
+             * parcel, the ground position and offsets / ground_repeat on
+             * outside land (the same products as one at a time); built in
+             * registers and stored whole, so tex_sample4's vector loads
+             * forward from the stores */
+            const __m128 g = _mm_castsi128_ps(_mm_insert_epi32(
+                _mm_insert_epi32(_mm_insert_epi32(_mm_cvtsi32_si128(-(kind[0] == 1)), -(kind[1] == 1), 1),
+                                 -(kind[2] == 1), 2),
+                -(kind[3] == 1), 3));
+            const __m128 gv = V4(gs);
+            _mm_store_ps(tu, _mm_blendv_ps(u, MUL(px, gv), g));
+            _mm_store_ps(tvv, _mm_blendv_ps(v, MUL(py, gv), g));
+            _mm_store_ps(tdux, _mm_blendv_ps(dux, MUL(qxx, gv), g));
+            _mm_store_ps(tdvx, _mm_blendv_ps(dvx, MUL(qxy, gv), g));
+            _mm_store_ps(tduy, _mm_blendv_ps(duy, MUL(qyx, gv), g));
+            _mm_store_ps(tdvy, _mm_blendv_ps(dvy, MUL(qyy, gv), g));
         }
         if (ntex > 1 && e->max_aniso == -1) {
             /* the preview's fast filtering: four lookups at once */

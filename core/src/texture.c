@@ -479,19 +479,6 @@ int tex_simd_force(int level)
 }
 
 #define TEX_AVX2 __attribute__((target("avx2")))
-#ifndef TEX_GATHER
-#define TEX_GATHER 0 /* 1: AVX2 gathers for the texels */
-#endif
-
-/* Eight RGBA8 texels: lookup k at byte offset off[k] from base, texel idx[k]
- * (lookups 0-3 at offA's offsets, 4-7 at offB's). */
-static inline TEX_AVX2 __m256i gather8(const int *base, __m256i idx, __m256i offA, __m256i offB)
-{
-    __m256i lo = _mm256_add_epi64(_mm256_slli_epi64(_mm256_cvtepi32_epi64(_mm256_castsi256_si128(idx)), 2), offA);
-    __m256i hi = _mm256_add_epi64(_mm256_slli_epi64(_mm256_cvtepi32_epi64(_mm256_extracti128_si256(idx, 1)), 2), offB);
-    __m128i glo = _mm256_i64gather_epi32(base, lo, 1), ghi = _mm256_i64gather_epi32(base, hi, 1);
-    return _mm256_inserti128_si256(_mm256_castsi128_si256(glo), ghi, 1);
-}
 
 /* channel c (0 .. 3) of eight texels, as floats */
 static inline TEX_AVX2 __m256 chan8(__m256i t, int c)
@@ -504,6 +491,11 @@ static void tex_sample4_sse(const trs_image *const img[4], const float u[4], con
                             const float dvx[4], const float duy[4], const float dvy[4], int max_aniso, int lanes,
                             float out[4][4]);
 
+static inline TEX_AVX2 __m128i set4i(int a, int b, int c, int d)
+{
+    return _mm_insert_epi32(_mm_insert_epi32(_mm_insert_epi32(_mm_cvtsi32_si128(a), b, 1), c, 2), d, 3);
+}
+
 /* tex_sample4 with AVX2: the footprints, probe counts and levels of the
  * four lanes in vectors (the same operations as tex_sample's, lane by
  * lane), then probe i of every lane in one step, each probe's two levels
@@ -515,29 +507,31 @@ static TEX_AVX2 void tex_sample4_avx2(const trs_image *const img[4], const float
                                       const float dux[4], const float dvx[4], const float duy[4],
                                       const float dvy[4], int max_aniso, int lanes, float out[4][4])
 {
-    float wl[4], hl[4], nl[4];
-    int l, i, nmax = 0, first = -1, live = 0;
+    int l, i, nmax, first, live;
     const tex_mips *mm[4];
-    __m128 wf, hf, uw, vw, ax, ay, bx, by, la, lb, sel, major, minor, mu, mv, lodA, lod, ok, single;
-    __m128i n4, k4;
-    _Alignas(16) int32_t nn[4], lv0[4];
-    _Alignas(16) float lodv[4], fr4[4];
-    const uint8_t *pa[4], *pb[4];
-    int wa[4], ha[4], wb[4], hb[4];
-    float fb[4];
+    const uint8_t *bp[8];
+    __m128 wf, hf, nl, uw, vw, ax, ay, bx, by, la, lb, sel, major, minor, mu, mv, lodA, lod, ok, single, fe;
+    __m128i n4, k4, nomip;
+    __m256i Wi, Hi;
     for (l = 0; l < 4; l++) {
-        const int on = lanes >> l & 1;
-        wl[l] = on ? (float)img[l]->w : 1.0f;
-        hl[l] = on ? (float)img[l]->h : 1.0f;
-        mm[l] = on ? img[l]->mips : NULL;
-        nl[l] = mm[l] ? (float)(mm[l]->n - 1) : 0.0f;
-        if (on && (int64_t)img[l]->w * (int64_t)img[l]->h > INT32_MAX / 4) {
+        mm[l] = lanes >> l & 1 ? img[l]->mips : NULL;
+        if ((lanes >> l & 1) && (int64_t)img[l]->w * (int64_t)img[l]->h > INT32_MAX / 4) {
             tex_sample4_sse(img, u, v, dux, dvx, duy, dvy, max_aniso, lanes, out); /* 32-bit texel indices */
             return;
         }
     }
-    wf = _mm_setr_ps(wl[0], wl[1], wl[2], wl[3]);
-    hf = _mm_setr_ps(hl[0], hl[1], hl[2], hl[3]);
+    /* vectors from scalars by inserts (not through memory: a vector load
+     * of four scalar stores waits for them) */
+#define ON(l) (lanes >> (l) & 1)
+#define LANES4(f) set4i(f(0), f(1), f(2), f(3))
+#define IW(l) (ON(l) ? img[l]->w : 1)
+#define IH(l) (ON(l) ? img[l]->h : 1)
+#define NL(l) (mm[l] ? mm[l]->n - 1 : 0)
+#define NOMIP(l) (-!mm[l])
+#define LANE(l) (-ON(l))
+    wf = _mm_cvtepi32_ps(LANES4(IW)); /* (float)w: the same rounding */
+    hf = _mm_cvtepi32_ps(LANES4(IH));
+    nl = _mm_cvtepi32_ps(LANES4(NL));
     uw = wrap01_4(_mm_loadu_ps(u));
     vw = wrap01_4(_mm_loadu_ps(v));
     ax = _mm_mul_ps(_mm_loadu_ps(dux), wf);
@@ -553,12 +547,18 @@ static TEX_AVX2 void tex_sample4_avx2(const trs_image *const img[4], const float
     mv = _mm_blendv_ps(_mm_loadu_ps(dvy), _mm_loadu_ps(dvx), sel);
     lodA = _mm_and_ps(_mm_cmpgt_ps(major, _mm_setzero_ps()), lod_log2_4(major));
     /* lanes looked up here: asked for, footprint not NaN */
-    ok = _mm_and_ps(_mm_castsi128_ps(_mm_setr_epi32(-(lanes & 1), -(lanes >> 1 & 1), -(lanes >> 2 & 1), -(lanes >> 3 & 1))),
-                    _mm_cmpord_ps(la, lb));
+    ok = _mm_and_ps(_mm_castsi128_ps(LANES4(LANE)), _mm_cmpord_ps(la, lb));
     /* probe counts: 1 for a small footprint or no mips, else the axis
      * ratio rounded, clamped to 1 .. max_aniso (as tex_sample) */
-    single = _mm_or_ps(_mm_cmple_ps(major, _mm_set1_ps(1.0f)),
-                       _mm_castsi128_ps(_mm_setr_epi32(-!mm[0], -!mm[1], -!mm[2], -!mm[3])));
+    nomip = LANES4(NOMIP);
+    single = _mm_or_ps(_mm_cmple_ps(major, _mm_set1_ps(1.0f)), _mm_castsi128_ps(nomip));
+#undef ON
+#undef LANES4
+#undef IW
+#undef IH
+#undef NL
+#undef NOMIP
+#undef LANE
     k4 = _mm_cvttps_epi32(_mm_add_ps(_mm_div_ps(major, minor), _mm_set1_ps(0.5f)));
     k4 = _mm_blendv_epi8(_mm_set1_epi32(max_aniso), k4, _mm_castps_si128(_mm_cmpgt_ps(minor, _mm_setzero_ps())));
     k4 = _mm_max_epi32(_mm_min_epi32(k4, _mm_set1_epi32(max_aniso)), _mm_set1_epi32(1));
@@ -566,60 +566,61 @@ static TEX_AVX2 void tex_sample4_avx2(const trs_image *const img[4], const float
     n4 = _mm_and_si128(n4, _mm_castps_si128(ok));
     lod = _mm_blendv_ps(lod_log2_4(_mm_div_ps(major, _mm_cvtepi32_ps(k4))), lodA, single);
     /* pick_levels (trilinear): level 0 at lod <= 0 or without mips, the
-     * last at lod >= its index, else (int)lod and the fraction */
+     * last at lod >= its index, else (int)lod and, with the fraction as
+     * weight where it is > 0, the next */
     {
-        __m128i l0 = _mm_cvttps_epi32(lod);
-        __m128 fr = _mm_sub_ps(lod, _mm_cvtepi32_ps(l0));
-        _mm_store_si128((__m128i *)(void *)nn, n4);
-        _mm_store_si128((__m128i *)(void *)lv0, l0);
-        _mm_store_ps(lodv, lod);
-        _mm_store_ps(fr4, fr);
-    }
-    for (l = 0; l < 4; l++) {
-        const tex_mips *m = mm[l];
-        if ((lanes >> l & 1) && !nn[l]) { /* a NaN footprint: tex_sample's plain bilinear */
-            float dx[2] = {dux[l], dvx[l]}, dy[2] = {duy[l], dvy[l]};
-            tex_sample(img[l], u[l], v[l], dx, dy, max_aniso, out[l]);
-        }
-        if (!nn[l])
-            continue;
-        live |= 1 << l;
-        if (first < 0)
-            first = l;
-        nmax = nn[l] > nmax ? nn[l] : nmax;
-        fb[l] = 0.0f;
-        if (!m || lodv[l] <= 0.0f) {
-            pa[l] = img[l]->rgba, wa[l] = img[l]->w, ha[l] = img[l]->h;
-        } else if (lodv[l] >= nl[l]) {
-            pa[l] = m->lv[m->n - 1], wa[l] = m->w[m->n - 1], ha[l] = m->h[m->n - 1];
-        } else {
-            const int l0 = lv0[l];
-            pa[l] = m->lv[l0], wa[l] = m->w[l0], ha[l] = m->h[l0];
-            if (fr4[l] > 0.0f) {
-                fb[l] = fr4[l];
-                pb[l] = m->lv[l0 + 1], wb[l] = m->w[l0 + 1], hb[l] = m->h[l0 + 1];
+        const __m128i l0 = _mm_cvttps_epi32(lod);
+        const __m128 fr = _mm_sub_ps(lod, _mm_cvtepi32_ps(l0));
+        const __m128 c0 = _mm_or_ps(_mm_cmple_ps(lod, _mm_setzero_ps()), _mm_castsi128_ps(nomip));
+        const __m128 c1 = _mm_andnot_ps(c0, _mm_cmpge_ps(lod, nl));
+        const __m128 mid = _mm_andnot_ps(_mm_or_ps(c0, c1), _mm_cmpgt_ps(fr, _mm_setzero_ps()));
+        const int nan_lanes = lanes & ~_mm_movemask_ps(_mm_castsi128_ps(_mm_cmpgt_epi32(n4, _mm_setzero_si128())));
+        __m128i lvA = _mm_blendv_epi8(l0, _mm_cvttps_epi32(nl), _mm_castps_si128(c1)), lvB;
+        lvA = _mm_andnot_si128(_mm_castps_si128(c0), lvA);
+        fe = _mm_and_ps(mid, fr);
+        lvB = _mm_sub_epi32(lvA, _mm_castps_si128(mid));
+        live = _mm_movemask_ps(_mm_castsi128_ps(_mm_cmpgt_epi32(n4, _mm_setzero_si128())));
+        for (l = 0; l < 4; l++)
+            if (nan_lanes >> l & 1) { /* a NaN footprint: tex_sample's plain bilinear */
+                float dx[2] = {dux[l], dvx[l]}, dy[2] = {duy[l], dvy[l]};
+                tex_sample(img[l], u[l], v[l], dx, dy, max_aniso, out[l]);
             }
+        if (!live)
+            return;
+        first = __builtin_ctz((unsigned)live);
+        {
+            /* idle lanes read lane first's level 0, in bounds */
+            const __m128i idle = _mm_cmpeq_epi32(n4, _mm_setzero_si128());
+            lvA = _mm_andnot_si128(idle, lvA);
+            lvB = _mm_andnot_si128(idle, lvB);
+            fe = _mm_andnot_ps(_mm_castsi128_ps(idle), fe);
         }
-        if (!(fb[l] > 0.0f))
-            pb[l] = pa[l], wb[l] = wa[l], hb[l] = ha[l];
+        {
+            /* each lane's two levels: pointers and sizes (level 0: the image) */
+#define LEVELS(l)                                                                                  \
+    const trs_image *im##l = live >> (l) & 1 ? img[l] : img[first];                              \
+    const tex_mips *m##l = im##l->mips;                                                          \
+    const int a##l = _mm_extract_epi32(lvA, l), b##l = _mm_extract_epi32(lvB, l);                \
+    const uint8_t *pa##l = a##l ? m##l->lv[a##l] : im##l->rgba, *pb##l = b##l ? m##l->lv[b##l] : im##l->rgba; \
+    const int wa##l = a##l ? m##l->w[a##l] : im##l->w, ha##l = a##l ? m##l->h[a##l] : im##l->h;   \
+    const int wb##l = b##l ? m##l->w[b##l] : im##l->w, hb##l = b##l ? m##l->h[b##l] : im##l->h
+            LEVELS(0);
+            LEVELS(1);
+            LEVELS(2);
+            LEVELS(3);
+#undef LEVELS
+            bp[0] = pa0, bp[1] = pa1, bp[2] = pa2, bp[3] = pa3;
+            bp[4] = pb0, bp[5] = pb1, bp[6] = pb2, bp[7] = pb3;
+            Wi = _mm256_set_m128i(set4i(wb0, wb1, wb2, wb3), set4i(wa0, wa1, wa2, wa3));
+            Hi = _mm256_set_m128i(set4i(hb0, hb1, hb2, hb3), set4i(ha0, ha1, ha2, ha3));
+        }
     }
-    if (first < 0)
-        return;
-    for (l = 0; l < 4; l++)
-        if (!(live >> l & 1)) /* idle lanes read in bounds */
-            pa[l] = pa[first], pb[l] = pb[first], wa[l] = wa[first], ha[l] = ha[first], wb[l] = wb[first],
-            hb[l] = hb[first], fb[l] = 0.0f;
     {
-        const uint8_t *const bp[8] = {pa[0], pa[1], pa[2], pa[3], pb[0], pb[1], pb[2], pb[3]};
-        const int *base = (const int *)(const void *)pa[first];
-        const __m256i Wi = _mm256_setr_epi32(wa[0], wa[1], wa[2], wa[3], wb[0], wb[1], wb[2], wb[3]);
-        const __m256i Hi = _mm256_setr_epi32(ha[0], ha[1], ha[2], ha[3], hb[0], hb[1], hb[2], hb[3]);
+        __m128i t = _mm_max_epi32(n4, _mm_shuffle_epi32(n4, _MM_SHUFFLE(1, 0, 3, 2)));
+        nmax = _mm_cvtsi128_si32(_mm_max_epi32(t, _mm_shuffle_epi32(t, _MM_SHUFFLE(2, 3, 0, 1))));
+    }
+    {
         const __m256 W = _mm256_cvtepi32_ps(Wi), H = _mm256_cvtepi32_ps(Hi);
-#define OFF(p) ((int64_t)((uintptr_t)(p) - (uintptr_t)pa[first]))
-        const __m256i offA = _mm256_setr_epi64x(OFF(pa[0]), OFF(pa[1]), OFF(pa[2]), OFF(pa[3]));
-        const __m256i offB = _mm256_setr_epi64x(OFF(pb[0]), OFF(pb[1]), OFF(pb[2]), OFF(pb[3]));
-#undef OFF
-        const __m128 fe = _mm_setr_ps(fb[0], fb[1], fb[2], fb[3]);
         const __m128 nf = _mm_cvtepi32_ps(n4), one = _mm_castsi128_ps(_mm_cmpeq_epi32(n4, _mm_set1_epi32(1)));
         const __m128 invn = _mm_div_ps(_mm_set1_ps(1.0f), _mm_max_ps(nf, _mm_set1_ps(1.0f)));
         const __m256i zero = _mm256_setzero_si256();
@@ -653,13 +654,6 @@ static TEX_AVX2 void tex_sample4_avx2(const trs_image *const img[4], const float
             y1 = _mm256_add_epi32(y0, _mm256_set1_epi32(1));
             y1 = _mm256_and_si256(y1, _mm256_cmpgt_epi32(Hi, y1));
             r0 = _mm256_mullo_epi32(y0, Wi), r1 = _mm256_mullo_epi32(y1, Wi);
-#if TEX_GATHER
-            g00 = gather8(base, _mm256_add_epi32(r0, x0), offA, offB);
-            g01 = gather8(base, _mm256_add_epi32(r0, x1), offA, offB);
-            g10 = gather8(base, _mm256_add_epi32(r1, x0), offA, offB);
-            g11 = gather8(base, _mm256_add_epi32(r1, x1), offA, offB);
-#else
-            (void)base, (void)offA, (void)offB;
             {
                 /* texels by plain loads (faster than AVX2 gathers on the
                  * CPUs measured), byte offsets within each lookup's level */
@@ -674,7 +668,6 @@ static TEX_AVX2 void tex_sample4_avx2(const trs_image *const img[4], const float
 #undef LD8
 #undef LD
             }
-#endif
             for (c = 0; c < 4; c++) {
                 __m256 a = chan8(g00, c), b = chan8(g01, c), cc = chan8(g10, c), d = chan8(g11, c), r;
                 __m128 lo, hi;
