@@ -480,11 +480,11 @@ int tex_simd_force(int level)
 
 #define TEX_AVX2 __attribute__((target("avx2")))
 
-/* channel c (0 .. 3) of eight texels, as floats */
+/* channel c (0 .. 3) of eight texels, as floats (one byte shuffle) */
 static inline TEX_AVX2 __m256 chan8(__m256i t, int c)
 {
-    __m256i v = _mm256_srlv_epi32(t, _mm256_set1_epi32(8 * c));
-    return _mm256_cvtepi32_ps(_mm256_and_si256(v, _mm256_set1_epi32(0xff)));
+    const __m256i pick = _mm256_add_epi8(_mm256_set1_epi32((int)0x80808000), _mm256_set1_epi32(c));
+    return _mm256_cvtepi32_ps(_mm256_shuffle_epi8(t, _mm256_add_epi32(pick, _mm256_setr_epi32(0, 4, 8, 12, 0, 4, 8, 12))));
 }
 
 static void tex_sample4_sse(const trs_image *const img[4], const float u[4], const float v[4], const float dux[4],
@@ -624,10 +624,7 @@ static TEX_AVX2 void tex_sample4_avx2(const trs_image *const img[4], const float
         const __m128 nf = _mm_cvtepi32_ps(n4), one = _mm_castsi128_ps(_mm_cmpeq_epi32(n4, _mm_set1_epi32(1)));
         const __m128 invn = _mm_div_ps(_mm_set1_ps(1.0f), _mm_max_ps(nf, _mm_set1_ps(1.0f)));
         const __m256i zero = _mm256_setzero_si256();
-        __m128 acc[4], scale;
-        int c;
-        for (c = 0; c < 4; c++)
-            acc[c] = _mm_setzero_ps();
+        __m128 acc0 = _mm_setzero_ps(), acc1 = acc0, acc2 = acc0, acc3 = acc0, scale;
         for (i = 0; i < nmax; i++) {
             /* probe i: tex_sample's point along the major axis */
             const __m128 s = _mm_sub_ps(_mm_mul_ps(_mm_set1_ps((float)i + 0.5f), invn), _mm_set1_ps(0.5f));
@@ -668,26 +665,38 @@ static TEX_AVX2 void tex_sample4_avx2(const trs_image *const img[4], const float
 #undef LD8
 #undef LD
             }
-            for (c = 0; c < 4; c++) {
-                __m256 a = chan8(g00, c), b = chan8(g01, c), cc = chan8(g10, c), d = chan8(g11, c), r;
-                __m128 lo, hi;
-                a = _mm256_add_ps(a, _mm256_mul_ps(_mm256_sub_ps(b, a), frx));
-                cc = _mm256_add_ps(cc, _mm256_mul_ps(_mm256_sub_ps(d, cc), frx));
-                r = _mm256_add_ps(a, _mm256_mul_ps(_mm256_sub_ps(cc, a), fry));
-                /* trilinear2's blend of the two levels, then the sum */
-                lo = _mm256_castps256_ps128(r), hi = _mm256_extractf128_ps(r, 1);
-                lo = _mm_add_ps(lo, _mm_mul_ps(_mm_sub_ps(hi, lo), fe));
-                acc[c] = _mm_add_ps(acc[c], _mm_and_ps(lo, use));
-            }
+            /* per channel (unrolled: the sums stay in registers) */
+#define CHANNEL(c)                                                                                 \
+    do {                                                                                           \
+        __m256 a = chan8(g00, c), b = chan8(g01, c), cc = chan8(g10, c), d = chan8(g11, c), r;     \
+        __m128 lo, hi;                                                                             \
+        a = _mm256_add_ps(a, _mm256_mul_ps(_mm256_sub_ps(b, a), frx));                             \
+        cc = _mm256_add_ps(cc, _mm256_mul_ps(_mm256_sub_ps(d, cc), frx));                          \
+        r = _mm256_add_ps(a, _mm256_mul_ps(_mm256_sub_ps(cc, a), fry));                            \
+        /* trilinear2's blend of the two levels, then the sum */                                   \
+        lo = _mm256_castps256_ps128(r), hi = _mm256_extractf128_ps(r, 1);                          \
+        lo = _mm_add_ps(lo, _mm_mul_ps(_mm_sub_ps(hi, lo), fe));                                   \
+        acc##c = _mm_add_ps(acc##c, _mm_and_ps(lo, use));                                          \
+    } while (0)
+            CHANNEL(0);
+            CHANNEL(1);
+            CHANNEL(2);
+            CHANNEL(3);
+#undef CHANNEL
         }
         /* 1 / n / 255 (1 / 255 for one probe: the same number) */
         scale = _mm_div_ps(invn, _mm_set1_ps(255.0f));
-        for (c = 0; c < 4; c++)
-            acc[c] = _mm_mul_ps(acc[c], scale);
-        _MM_TRANSPOSE4_PS(acc[0], acc[1], acc[2], acc[3]);
-        for (l = 0; l < 4; l++)
-            if (live >> l & 1)
-                _mm_storeu_ps(out[l], acc[l]);
+        acc0 = _mm_mul_ps(acc0, scale);
+        acc1 = _mm_mul_ps(acc1, scale);
+        acc2 = _mm_mul_ps(acc2, scale);
+        acc3 = _mm_mul_ps(acc3, scale);
+        _MM_TRANSPOSE4_PS(acc0, acc1, acc2, acc3);
+        {
+            const __m128 rows[4] = {acc0, acc1, acc2, acc3};
+            for (l = 0; l < 4; l++)
+                if (live >> l & 1)
+                    _mm_storeu_ps(out[l], rows[l]);
+        }
     }
 }
 
