@@ -2,7 +2,11 @@
  * 1983 "Pyramidal parametrics"), trilinear filtering with repeat wrap and a
  * simple anisotropic extension (several trilinear probes along the major
  * axis of the pixel footprint, as in Schilling et al. 1996 "Texram"), and
- * procedural textures (checker, neutral ground).  GPL-2.0-or-later. */
+ * procedural textures (checker, neutral ground).  The renderer's four
+ * lookups at a time (tex_sample4) run in SSE4.1, or in AVX2 where the CPU
+ * has it (checked at run time: the build targets x86-64-v2), both with the
+ * same float operations per channel as tex_sample, so the same colours bit
+ * for bit.  GPL-2.0-or-later. */
 #include "texture.h"
 
 #include <immintrin.h>
@@ -513,22 +517,29 @@ static TEX_AVX2 void tex_sample4_avx2(const trs_image *const img[4], const float
     __m128 wf, hf, nl, uw, vw, ax, ay, bx, by, la, lb, sel, major, minor, mu, mv, lodA, lod, ok, single, fe;
     __m128i n4, k4, nomip;
     __m256i Wi, Hi;
-    for (l = 0; l < 4; l++) {
-        mm[l] = lanes >> l & 1 ? img[l]->mips : NULL;
-        if ((lanes >> l & 1) && (int64_t)img[l]->w * (int64_t)img[l]->h > INT32_MAX / 4) {
-            tex_sample4_sse(img, u, v, dux, dvx, duy, dvy, max_aniso, lanes, out); /* 32-bit texel indices */
-            return;
-        }
+    const trs_image *im[4];
+    if (!(lanes & 15))
+        return;
+    /* lanes not asked for stand in with the first one asked for (their
+     * probe count is 0): every lane's fields loaded without branches */
+    first = __builtin_ctz((unsigned)lanes & 15u);
+    for (l = 0; l < 4; l++)
+        im[l] = lanes >> l & 1 ? img[l] : img[first];
+    if ((int64_t)im[0]->w * im[0]->h > INT32_MAX / 4 || (int64_t)im[1]->w * im[1]->h > INT32_MAX / 4 ||
+        (int64_t)im[2]->w * im[2]->h > INT32_MAX / 4 || (int64_t)im[3]->w * im[3]->h > INT32_MAX / 4) {
+        tex_sample4_sse(img, u, v, dux, dvx, duy, dvy, max_aniso, lanes, out); /* 32-bit texel indices */
+        return;
     }
+    for (l = 0; l < 4; l++)
+        mm[l] = im[l]->mips;
     /* vectors from scalars by inserts (not through memory: a vector load
      * of four scalar stores waits for them) */
-#define ON(l) (lanes >> (l) & 1)
 #define LANES4(f) set4i(f(0), f(1), f(2), f(3))
-#define IW(l) (ON(l) ? img[l]->w : 1)
-#define IH(l) (ON(l) ? img[l]->h : 1)
+#define IW(l) (im[l]->w)
+#define IH(l) (im[l]->h)
 #define NL(l) (mm[l] ? mm[l]->n - 1 : 0)
 #define NOMIP(l) (-!mm[l])
-#define LANE(l) (-ON(l))
+#define LANE(l) (-(lanes >> (l) & 1))
     wf = _mm_cvtepi32_ps(LANES4(IW)); /* (float)w: the same rounding */
     hf = _mm_cvtepi32_ps(LANES4(IH));
     nl = _mm_cvtepi32_ps(LANES4(NL));
@@ -552,7 +563,6 @@ static TEX_AVX2 void tex_sample4_avx2(const trs_image *const img[4], const float
      * ratio rounded, clamped to 1 .. max_aniso (as tex_sample) */
     nomip = LANES4(NOMIP);
     single = _mm_or_ps(_mm_cmple_ps(major, _mm_set1_ps(1.0f)), _mm_castsi128_ps(nomip));
-#undef ON
 #undef LANES4
 #undef IW
 #undef IH

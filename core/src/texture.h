@@ -44,9 +44,11 @@ void tex_sample4_fast(const trs_image *const img[4], const float u[4], const flo
 /** Four lookups of the full filter at once: lane l is tex_sample(img[l],
  *  u[l], v[l], (dux[l], dvx[l]), (duy[l], dvy[l]), @p max_aniso (1 ..
  *  TEX_MAX_ANISO), out[l]), bit for bit; the footprints, probe counts and
- *  levels of the four lanes in SSE, their probes interleaved.  Lanes whose
- *  bit is clear in @p lanes are not looked up.  Thread-safe once the mips
- *  exist. */
+ *  levels of the four lanes in vectors, then either (SSE path) their
+ *  probes interleaved lane by lane or (AVX2 path, tex_simd_level) probe i
+ *  of all four lanes in one 8-wide step with both mip levels side by side.
+ *  Lanes whose bit is clear in @p lanes are not looked up (nor written).
+ *  Thread-safe once the mips exist. */
 void tex_sample4(const trs_image *const img[4], const float u[4], const float v[4], const float dux[4],
                  const float dvx[4], const float duy[4], const float dvy[4], int max_aniso, int lanes,
                  float out[4][4]);
