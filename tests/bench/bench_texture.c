@@ -1,6 +1,9 @@
 /* bench_texture.c - the cost of texturing one sample (texture.c's
  * tex_sample4, the renderer's full anisotropic filter, TEX_MAX_ANISO
- * probes at most), old and new formulation in the same run:
+ * probes at most) and of shading one (shade.c's shade_hit4: normals, ray
+ * differentials, the lookup, Lambert + ambient light, four hits at a
+ * time, as the renderer calls it), old and new texture formulation in the
+ * same run:
  *   old: the SSE path (tex_simd_force(TEX_SIMD_SSE)), the code main had,
  *        kept as the path of CPUs without AVX2;
  *   new: the AVX2 path (probes of the four lanes in one list, eight
@@ -15,6 +18,7 @@
  * colours bit for bit.  Best of TRS_BENCH_REPEAT (default 5) interleaved
  * runs; timing on a shared machine is noisy: compare the ratio of one run.
  * Never fails on timing.  GPL-2.0-or-later. */
+#include "shade.h"
 #include "texture.h"
 
 #include <math.h>
@@ -70,6 +74,164 @@ static double run(const quad *q, float (*out)[4][4], int level)
             tex_sample4(q[i].img, q[i].u, q[i].v, q[i].dux, q[i].dvx, q[i].duy, q[i].dvy, TEX_MAX_ANISO, 15,
                         out[i]);
     return (cpu_now() - t) / NPASS;
+}
+
+/* ---- shading: hits of an oblique pinhole camera on a gently rolling
+ * gridded terrain (1-4 degree facets, 12 m cells, 25 m per texture repeat,
+ * a tenth of the cells "outside" land on the ground texture) ----------- */
+#define SH_N 256          /* cells per side */
+#define SH_CELL 12.0f     /* metres */
+#define SH_W 1920
+#define SH_H 1080
+#define SH_X0 800         /* the shaded window of the image (pixels) */
+#define SH_Y0 600
+#define SH_WW 320
+#define SH_WH 180
+#define SH_NQ (SH_WW / 2 * SH_WH / 2)
+
+typedef struct shade_set {
+    struct render_cache rc;
+    shade_env env;
+    cam_frame cam;
+    rc_srec *srec;
+    int32_t *tris;
+    const trs_image **pimg;
+    bvh_ray *rays; /* 4 per quad */
+    bvh_hit *hits;
+    float *fx, *fy;
+} shade_set;
+
+static float frac(float x)
+{
+    return x - floorf(x);
+}
+
+static int shade_set_make(shade_set *S, const trs_image *checker, const trs_image *ground)
+{
+    const size_t nt = (size_t)SH_N * SH_N * 2, nv = (size_t)(SH_N + 1) * (SH_N + 1);
+    const float o[3] = {0.5f * SH_N * SH_CELL, -400.0f, 350.0f};
+    float f[3] = {0.0f, 1.0f, -0.45f}, r[3] = {1.0f, 0.0f, 0.0f}, up[3], fl, tx, ty;
+    size_t t, v;
+    int q, k;
+    memset(S, 0, sizeof *S);
+    S->srec = malloc(sizeof *S->srec * nt);
+    S->tris = malloc(sizeof *S->tris * 3 * nt);
+    S->rc.vn = malloc(sizeof(float) * 3 * (nv + 1));
+    S->pimg = malloc(sizeof *S->pimg * 16);
+    S->rays = malloc(sizeof *S->rays * 4 * SH_NQ);
+    S->hits = malloc(sizeof *S->hits * 4 * SH_NQ);
+    S->fx = malloc(sizeof(float) * 4 * SH_NQ);
+    S->fy = malloc(sizeof(float) * 4 * SH_NQ);
+    if (!S->srec || !S->tris || !S->rc.vn || !S->pimg || !S->rays || !S->hits || !S->fx || !S->fy)
+        return -1;
+    for (k = 0; k < 16; k++)
+        S->pimg[k] = checker;
+    for (v = 0; v < nv; v++) { /* vertex normals 1-4 degrees off vertical */
+        float a = (1.0f + 3.0f * rnd()) * 0.0174533f, b = 6.2831853f * rnd();
+        S->rc.vn[3 * v] = sinf(a) * cosf(b), S->rc.vn[3 * v + 1] = sinf(a) * sinf(b), S->rc.vn[3 * v + 2] = cosf(a);
+    }
+    for (t = 0; t < nt; t++) {
+        const size_t cell = t / 2, cx = cell % SH_N, cy = cell / SH_N;
+        const int second = (int)(t & 1);
+        const float sgn = second ? -1.0f : 1.0f, x0 = (float)(cx + (size_t)second) * SH_CELL,
+                    y0 = (float)(cy + (size_t)second) * SH_CELL;
+        rc_srec *sr = &S->srec[t];
+        float a = (1.0f + 3.0f * rnd()) * 0.0174533f, b = 6.2831853f * rnd();
+        const size_t v00 = cy * (SH_N + 1) + cx;
+        sr->nx = sinf(a) * cosf(b), sr->ny = sinf(a) * sinf(b), sr->nz = cosf(a);
+        /* corner 0 at (x0, y0), 1 and 2 one cell along x and y (mirrored
+         * in the second triangle) */
+        sr->g1x = sgn / SH_CELL, sr->g1y = 0, sr->g1z = 0;
+        sr->g2x = 0, sr->g2y = sgn / SH_CELL, sr->g2z = 0;
+        sr->u0 = frac(x0 / 25.0f), sr->v0 = frac(y0 / 25.0f);
+        sr->du1 = sgn * SH_CELL / 25.0f, sr->dv1 = 0, sr->du2 = 0, sr->dv2 = sgn * SH_CELL / 25.0f;
+        sr->parcel = (cell * 2654435761u >> 7) % 10 == 0 ? -1 : (int32_t)(cell % 16);
+        S->tris[3 * t] = (int32_t)(second ? v00 + SH_N + 2 : v00);
+        S->tris[3 * t + 1] = (int32_t)(second ? v00 + SH_N + 1 : v00 + 1);
+        S->tris[3 * t + 2] = (int32_t)(second ? v00 + 1 : v00 + SH_N + 1);
+    }
+    /* the camera: up = r x f, tan(vfov / 2) = 0.4 */
+    fl = sqrtf(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]);
+    for (k = 0; k < 3; k++)
+        f[k] /= fl;
+    up[0] = r[1] * f[2] - r[2] * f[1], up[1] = r[2] * f[0] - r[0] * f[2], up[2] = r[0] * f[1] - r[1] * f[0];
+    ty = 0.4f, tx = ty * SH_W / SH_H;
+    for (k = 0; k < 3; k++) {
+        S->cam.D0f[k] = f[k] - tx * r[k] + ty * up[k];
+        S->cam.Dxf[k] = 2.0f * tx * r[k] / SH_W;
+        S->cam.Dyf[k] = -2.0f * ty * up[k] / SH_H;
+    }
+    for (q = 0; q < SH_NQ; q++) /* 2 x 2 pixel quads, row by row */
+        for (k = 0; k < 4; k++) {
+            const int px = SH_X0 + 2 * (q % (SH_WW / 2)) + (k & 1), py = SH_Y0 + 2 * (q / (SH_WW / 2)) + (k >> 1);
+            const float fx = (float)px + 0.5f, fy = (float)py + 0.5f;
+            float d[3], l, th, hx, hy, lx, ly;
+            size_t cx, cy;
+            bvh_hit *h = &S->hits[4 * q + k];
+            for (l = 0, v = 0; v < 3; v++) {
+                d[v] = S->cam.D0f[v] + fx * S->cam.Dxf[v] + fy * S->cam.Dyf[v];
+                l += d[v] * d[v];
+            }
+            for (v = 0; v < 3; v++)
+                d[v] /= sqrtf(l);
+            bvh_ray_setup(&S->rays[4 * q + k], o, d);
+            th = -o[2] / d[2]; /* the plane z = 0 (the facets' tilt only shades) */
+            hx = o[0] + th * d[0], hy = o[1] + th * d[1];
+            cx = (size_t)fminf(fmaxf(hx / SH_CELL, 0.0f), SH_N - 1.0f);
+            cy = (size_t)fminf(fmaxf(hy / SH_CELL, 0.0f), SH_N - 1.0f);
+            lx = hx / SH_CELL - (float)cx, ly = hy / SH_CELL - (float)cy;
+            lx = fminf(fmaxf(lx, 0.0f), 1.0f), ly = fminf(fmaxf(ly, 0.0f), 1.0f);
+            h->t = th;
+            if (lx + ly <= 1.0f) {
+                h->tri = (int32_t)(2 * (cy * SH_N + cx)), h->b1 = lx, h->b2 = ly;
+            } else {
+                h->tri = (int32_t)(2 * (cy * SH_N + cx) + 1), h->b1 = 1.0f - lx, h->b2 = 1.0f - ly;
+            }
+            S->fx[4 * q + k] = fx, S->fy[4 * q + k] = fy;
+        }
+    S->rc.ground = *ground;
+    S->env.rc = &S->rc;
+    S->env.tris = S->tris;
+    S->env.srec = S->srec;
+    S->env.has_uv = 1;
+    S->env.parcel_img = S->pimg;
+    S->env.nparcels = 16;
+    S->env.mode = TRS_SHADE_TEXTURE;
+    S->env.smooth = 1;
+    S->env.sun[0] = -0.5f, S->env.sun[1] = 0.5f, S->env.sun[2] = 0.70710678f; /* azimuth 315, altitude 45 */
+    S->env.ambient = 0.35f;
+    S->env.ground_repeat = 40.0f;
+    S->env.neutral[0] = 0.80f, S->env.neutral[1] = 0.77f, S->env.neutral[2] = 0.66f;
+    S->env.max_aniso = TEX_MAX_ANISO;
+    return 0;
+}
+
+static void shade_set_free(shade_set *S)
+{
+    free(S->srec);
+    free(S->tris);
+    free(S->rc.vn);
+    free(S->pimg);
+    free(S->rays);
+    free(S->hits);
+    free(S->fx);
+    free(S->fy);
+}
+
+static double shade_run(const shade_set *S, float (*rgb)[4][3], int level)
+{
+    static const int idx[4] = {0, 1, 2, 3};
+    const float vis[4] = {-1, -1, -1, -1};
+    uint64_t nshadow = 0;
+    double t;
+    int q, p;
+    tex_simd_force(level);
+    t = cpu_now();
+    for (p = 0; p < NPASS / 4; p++)
+        for (q = 0; q < SH_NQ; q++)
+            shade_hit4(&S->env, &S->cam, 1.0f, S->rays + 4 * q, S->hits + 4 * q, idx, S->fx + 4 * q, S->fy + 4 * q,
+                       vis, rgb[q], &nshadow);
+    return (cpu_now() - t) / (NPASS / 4);
 }
 
 int main(void)
@@ -133,6 +295,32 @@ int main(void)
                memcmp(o_old, o_new, sizeof *o_old * NQUAD) == 0 ? "yes" : "NO");
     } else {
         printf("  new (AVX2 path): this CPU has no AVX2, not measured\n");
+    }
+    {
+        shade_set S;
+        float(*s_old)[4][3] = malloc(sizeof *s_old * SH_NQ), (*s_new)[4][3] = malloc(sizeof *s_new * SH_NQ);
+        double so = 1e30, sn = 1e30;
+        if (!s_old || !s_new || shade_set_make(&S, &checker, &ground) != 0) {
+            printf("bench_texture: out of memory\n");
+            return 1;
+        }
+        for (r = 0; r < rep; r++) {
+            double a = shade_run(&S, s_old, TEX_SIMD_SSE), b = wide ? shade_run(&S, s_new, TEX_SIMD_AVX2) : a;
+            so = a < so ? a : so;
+            sn = b < sn ? b : sn;
+        }
+        tex_simd_force(-1);
+        printf("shade_hit4, textured + lit (smooth normals, no shadows): oblique camera, %d hits, 1920x1080 "
+               "pixel steps\n",
+               4 * SH_NQ);
+        printf("  old (SSE texture path)  %7.2f ns per shaded sample\n", 1e9 * so / (4.0 * SH_NQ));
+        if (wide)
+            printf("  new (AVX2 texture path) %7.2f ns per shaded sample; ratio old / new %.2fx; "
+                   "colours bit-identical: %s\n",
+                   1e9 * sn / (4.0 * SH_NQ), so / sn, memcmp(s_old, s_new, sizeof *s_old * SH_NQ) == 0 ? "yes" : "NO");
+        shade_set_free(&S);
+        free(s_old);
+        free(s_new);
     }
     trs_image_clear(&checker);
     trs_image_clear(&ground);
