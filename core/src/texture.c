@@ -515,7 +515,7 @@ static TEX_AVX2 void tex_sample4_avx2(const trs_image *const img[4], const float
     const tex_mips *mm[4];
     const uint8_t *bp[8];
     __m128 wf, hf, nl, uw, vw, ax, ay, bx, by, la, lb, sel, major, minor, mu, mv, lodA, lod, ok, single, fe;
-    __m128i n4, k4, nomip;
+    __m128i n4, k4, nomip, w0, h0;
     __m256i Wi, Hi;
     const trs_image *im[4];
     if (!(lanes & 15))
@@ -540,8 +540,10 @@ static TEX_AVX2 void tex_sample4_avx2(const trs_image *const img[4], const float
 #define NL(l) (mm[l] ? mm[l]->n - 1 : 0)
 #define NOMIP(l) (-!mm[l])
 #define LANE(l) (-(lanes >> (l) & 1))
-    wf = _mm_cvtepi32_ps(LANES4(IW)); /* (float)w: the same rounding */
-    hf = _mm_cvtepi32_ps(LANES4(IH));
+    w0 = LANES4(IW);
+    h0 = LANES4(IH);
+    wf = _mm_cvtepi32_ps(w0); /* (float)w: the same rounding */
+    hf = _mm_cvtepi32_ps(h0);
     nl = _mm_cvtepi32_ps(LANES4(NL));
     uw = wrap01_4(_mm_loadu_ps(u));
     vw = wrap01_4(_mm_loadu_ps(v));
@@ -597,23 +599,21 @@ static TEX_AVX2 void tex_sample4_avx2(const trs_image *const img[4], const float
             }
         if (!live)
             return;
-        first = __builtin_ctz((unsigned)live);
         {
-            /* idle lanes read lane first's level 0, in bounds */
+            /* idle lanes: level 0, no blend */
             const __m128i idle = _mm_cmpeq_epi32(n4, _mm_setzero_si128());
             lvA = _mm_andnot_si128(idle, lvA);
             lvB = _mm_andnot_si128(idle, lvB);
             fe = _mm_andnot_ps(_mm_castsi128_ps(idle), fe);
         }
         {
-            /* each lane's two levels: pointers and sizes (level 0: the image) */
+            /* each lane's two levels (level 0: the image; idle lanes, probe
+             * count 0, read level 0 of their stand-in image, in bounds) */
+            const __m128i one1 = _mm_set1_epi32(1);
 #define LEVELS(l)                                                                                  \
-    const trs_image *im##l = live >> (l) & 1 ? img[l] : img[first];                              \
-    const tex_mips *m##l = im##l->mips;                                                          \
+    const tex_mips *m##l = im[l]->mips;                                                          \
     const int a##l = _mm_extract_epi32(lvA, l), b##l = _mm_extract_epi32(lvB, l);                \
-    const uint8_t *pa##l = a##l ? m##l->lv[a##l] : im##l->rgba, *pb##l = b##l ? m##l->lv[b##l] : im##l->rgba; \
-    const int wa##l = a##l ? m##l->w[a##l] : im##l->w, ha##l = a##l ? m##l->h[a##l] : im##l->h;   \
-    const int wb##l = b##l ? m##l->w[b##l] : im##l->w, hb##l = b##l ? m##l->h[b##l] : im##l->h
+    const uint8_t *pa##l = a##l ? m##l->lv[a##l] : im[l]->rgba, *pb##l = b##l ? m##l->lv[b##l] : im[l]->rgba
             LEVELS(0);
             LEVELS(1);
             LEVELS(2);
@@ -621,8 +621,11 @@ static TEX_AVX2 void tex_sample4_avx2(const trs_image *const img[4], const float
 #undef LEVELS
             bp[0] = pa0, bp[1] = pa1, bp[2] = pa2, bp[3] = pa3;
             bp[4] = pb0, bp[5] = pb1, bp[6] = pb2, bp[7] = pb3;
-            Wi = _mm256_set_m128i(set4i(wb0, wb1, wb2, wb3), set4i(wa0, wa1, wa2, wa3));
-            Hi = _mm256_set_m128i(set4i(hb0, hb1, hb2, hb3), set4i(ha0, ha1, ha2, ha3));
+            /* level sizes without loads: tex_build_mips halves (rounding
+             * down, 1 at least), so level k of a w x h image is
+             * max(w >> k, 1) x max(h >> k, 1) */
+            Wi = _mm256_set_m128i(_mm_max_epi32(_mm_srlv_epi32(w0, lvB), one1), _mm_max_epi32(_mm_srlv_epi32(w0, lvA), one1));
+            Hi = _mm256_set_m128i(_mm_max_epi32(_mm_srlv_epi32(h0, lvB), one1), _mm_max_epi32(_mm_srlv_epi32(h0, lvA), one1));
         }
     }
     {
