@@ -574,18 +574,21 @@ TEST(render_batched_shading_matches_scalar)
         double t[3] = {400200, 3600200, 120};
         trs_camera_orbit(ctx, s, t, 30, 70, 350, 45, &cam);
     }
-    for (v = 0; v < 20; v++) {
+    /* both texture paths of shade_hit4 (tex_sample4: SSE, AVX2 where the
+     * CPU has it) against shade_hit's one-at-a-time lookups */
+    for (v = 0; v < 40; v++) {
+        const int prev = tex_simd_force(v < 20 ? TEX_SIMD_SSE : TEX_SIMD_AVX2);
         trs_render_opts_init(&o);
         o.width = W, o.height = H;
-        o.spp = v / 4 == 3 ? 4 : v / 4 == 4 ? 9 : 1;
+        o.spp = v % 20 / 4 == 3 ? 4 : v % 20 / 4 == 4 ? 9 : 1;
         o.smooth_normals = v & 1;
         if (v & 2) {
             o.shadows = 1;
             o.outlines = 1;
             o.haze = 2;
         }
-        o.shade = v / 4 == 0 ? TRS_SHADE_TEXTURE : v / 4 == 1 ? TRS_SHADE_UNLIT : TRS_SHADE_TEXTURE;
-        o.preview = v / 4 == 2;
+        o.shade = v % 20 / 4 == 0 ? TRS_SHADE_TEXTURE : v % 20 / 4 == 1 ? TRS_SHADE_UNLIT : TRS_SHADE_TEXTURE;
+        o.preview = v % 20 / 4 == 2;
         bufs_alloc(&b1, W, H);
         bufs_alloc(&b2, W, H);
         rc_debug_scalar_shading = 0;
@@ -599,9 +602,10 @@ TEST(render_batched_shading_matches_scalar)
             hit += b1.tri[i] >= 0;
         bufs_free(&b1);
         bufs_free(&b2);
+        tex_simd_force(prev);
     }
     CHECK_EQ_INT(differ, 0);
-    CHECK(hit > (int)(n * 20 / 2)); /* the camera sees mostly terrain */
+    CHECK(hit > (int)(n * 40 / 2)); /* the camera sees mostly terrain */
     trs_scene_destroy(s);
     trs_ctx_destroy(ctx);
 }
