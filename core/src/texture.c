@@ -437,16 +437,13 @@ void tex_sample4_fast(const trs_image *const img[4], const float u[4], const flo
 
 /* ---- the wide path (AVX2, chosen at run time) -------------------------------
  *
- * tex_sample4's probes with eight bilinear lookups per step: the probes of
- * all lanes in one list (probe i of every lane, then i + 1, ...), four at a
- * time, each probe's two levels side by side (lookups k and k + 4; a
- * bilinear probe repeats its level with blend weight 0, which leaves its
- * colour as it is: c + (d - c) * 0 = c for c >= 0).  Per lookup the same
- * float operations as bilinear() / trilinear2(), per channel in structure
- * of arrays, texels by AVX2 gathers; each lane's probes summed in
- * tex_sample's order.  So the colours are bit for bit the SSE path's
- * (tests/c/test_render.c runs both).  Compiled for AVX2 without FMA (and
- * -std=c11 keeps floating-point contraction off). */
+ * tex_sample4_avx2 below: the same float operations per channel in the same
+ * order as tex_sample4_sse / tex_sample, eight bilinear lookups per step
+ * (probe i of the four lanes, each probe's two mip levels side by side), so
+ * the colours are bit for bit the SSE path's (tests/c/test_render.c runs
+ * both).  Compiled for AVX2 without FMA (and -std=c11 keeps floating-point
+ * contraction off).  The level in use: detected once (CPU, TRS_TEX_SIMD),
+ * kept in an atomic; tex_simd_force is for tests and benchmarks. */
 
 static _Atomic int tex_simd = -1; /* resolved level, -1: not yet */
 
@@ -487,7 +484,7 @@ int tex_simd_force(int level)
 /* channel c (0 .. 3) of eight texels, as floats (one byte shuffle) */
 static inline TEX_AVX2 __m256 chan8(__m256i t, int c)
 {
-    const __m256i pick = _mm256_add_epi8(_mm256_set1_epi32((int)0x80808000), _mm256_set1_epi32(c));
+    const __m256i pick = _mm256_add_epi8(_mm256_set1_epi32(-0x7f7f8000) /* bytes 00 80 80 80 */, _mm256_set1_epi32(c));
     return _mm256_cvtepi32_ps(_mm256_shuffle_epi8(t, _mm256_add_epi32(pick, _mm256_setr_epi32(0, 4, 8, 12, 0, 4, 8, 12))));
 }
 
@@ -505,7 +502,7 @@ static inline TEX_AVX2 __m128i set4i(int a, int b, int c, int d)
  * lane), then probe i of every lane in one step, each probe's two levels
  * side by side (lookups l and l + 4; a bilinear probe repeats its level
  * and blends with weight 0, which leaves c + (d - c) * 0 = c as it is for
- * c >= 0), per channel in structure of arrays, texels by gathers, lanes
+ * c >= 0), per channel in structure of arrays, texels by plain loads, lanes
  * past their probe count adding 0 (acc + 0 = acc). */
 static TEX_AVX2 void tex_sample4_avx2(const trs_image *const img[4], const float u[4], const float v[4],
                                       const float dux[4], const float dvx[4], const float duy[4],
