@@ -371,8 +371,10 @@ static inline void bilinear4(const uint8_t *const px[4], const int32_t w[4], con
     }
 }
 
-void tex_sample4_fast(const trs_image *const img[4], const float u[4], const float v[4], const float dux[4],
-                      const float dvx[4], const float duy[4], const float dvy[4], float out[4][4])
+/* tex_sample4_fast with SSE4.1 */
+static void tex_sample4_fast_sse(const trs_image *const img[4], const float u[4], const float v[4],
+                                 const float dux[4], const float dvx[4], const float duy[4], const float dvy[4],
+                                 float out[4][4])
 {
     _Alignas(16) float wf[4], hf[4], lod[4], la4[4], lb4[4];
     const uint8_t *px[4], *px2[4];
@@ -515,6 +517,7 @@ static TEX_AVX2 void tex_sample4_avx2(const trs_image *const img[4], const float
     __m128i n4, k4, nomip, w0, h0;
     __m256i Wi, Hi;
     const trs_image *im[4];
+    const int fast = max_aniso < 0; /* tex_sample4_fast's filter */
     if (!(lanes & 15))
         return;
     /* lanes not asked for stand in with the first one asked for (their
@@ -524,7 +527,10 @@ static TEX_AVX2 void tex_sample4_avx2(const trs_image *const img[4], const float
         im[l] = lanes >> l & 1 ? img[l] : img[first];
     if ((int64_t)im[0]->w * im[0]->h > INT32_MAX / 4 || (int64_t)im[1]->w * im[1]->h > INT32_MAX / 4 ||
         (int64_t)im[2]->w * im[2]->h > INT32_MAX / 4 || (int64_t)im[3]->w * im[3]->h > INT32_MAX / 4) {
-        tex_sample4_sse(img, u, v, dux, dvx, duy, dvy, max_aniso, lanes, out); /* 32-bit texel indices */
+        if (fast) /* 32-bit texel indices */
+            tex_sample4_fast_sse(img, u, v, dux, dvx, duy, dvy, out);
+        else
+            tex_sample4_sse(img, u, v, dux, dvx, duy, dvy, max_aniso, lanes, out);
         return;
     }
     for (l = 0; l < 4; l++)
@@ -568,21 +574,35 @@ static TEX_AVX2 void tex_sample4_avx2(const trs_image *const img[4], const float
 #undef NL
 #undef NOMIP
 #undef LANE
-    k4 = _mm_cvttps_epi32(_mm_add_ps(_mm_div_ps(major, minor), _mm_set1_ps(0.5f)));
-    k4 = _mm_blendv_epi8(_mm_set1_epi32(max_aniso), k4, _mm_castps_si128(_mm_cmpgt_ps(minor, _mm_setzero_ps())));
-    k4 = _mm_max_epi32(_mm_min_epi32(k4, _mm_set1_epi32(max_aniso)), _mm_set1_epi32(1));
-    n4 = _mm_blendv_epi8(k4, _mm_set1_epi32(1), _mm_castps_si128(single));
-    n4 = _mm_and_si128(n4, _mm_castps_si128(ok));
-    lod = _mm_blendv_ps(lod_log2_4(_mm_div_ps(major, _mm_cvtepi32_ps(k4))), lodA, single);
-    /* pick_levels (trilinear): level 0 at lod <= 0 or without mips, the
+    if (fast) { /* the preview's mode: one probe at the major axis' level */
+        n4 = _mm_and_si128(_mm_set1_epi32(1), _mm_castps_si128(ok));
+        lod = lodA;
+    } else {
+        k4 = _mm_cvttps_epi32(_mm_add_ps(_mm_div_ps(major, minor), _mm_set1_ps(0.5f)));
+        k4 = _mm_blendv_epi8(_mm_set1_epi32(max_aniso), k4, _mm_castps_si128(_mm_cmpgt_ps(minor, _mm_setzero_ps())));
+        k4 = _mm_max_epi32(_mm_min_epi32(k4, _mm_set1_epi32(max_aniso)), _mm_set1_epi32(1));
+        n4 = _mm_blendv_epi8(k4, _mm_set1_epi32(1), _mm_castps_si128(single));
+        n4 = _mm_and_si128(n4, _mm_castps_si128(ok));
+        lod = _mm_blendv_ps(lod_log2_4(_mm_div_ps(major, _mm_cvtepi32_ps(k4))), lodA, single);
+    }
+    /* pick_levels: level 0 at lod <= 0 (fast: 0.25) or without mips, the
      * last at lod >= its index, else (int)lod and, with the fraction as
-     * weight where it is > 0, the next */
+     * weight where it is > 0, the next (fast, "brilinear": a fraction >=
+     * 0.75 takes the next level alone, <= 0.25 this one alone, between
+     * them the weight 2 (f - 0.25)) */
     {
-        const __m128i l0 = _mm_cvttps_epi32(lod);
-        const __m128 fr = _mm_sub_ps(lod, _mm_cvtepi32_ps(l0));
-        const __m128 c0 = _mm_or_ps(_mm_cmple_ps(lod, _mm_setzero_ps()), _mm_castsi128_ps(nomip));
+        __m128i l0 = _mm_cvttps_epi32(lod);
+        __m128 fr = _mm_sub_ps(lod, _mm_cvtepi32_ps(l0));
+        const __m128 c0 = _mm_or_ps(_mm_cmple_ps(lod, _mm_set1_ps(fast ? 0.25f : 0.0f)), _mm_castsi128_ps(nomip));
         const __m128 c1 = _mm_andnot_ps(c0, _mm_cmpge_ps(lod, nl));
-        const __m128 mid = _mm_andnot_ps(_mm_or_ps(c0, c1), _mm_cmpgt_ps(fr, _mm_setzero_ps()));
+        __m128 mid;
+        if (fast) {
+            const __m128 up = _mm_cmpge_ps(fr, _mm_set1_ps(0.75f));
+            l0 = _mm_sub_epi32(l0, _mm_castps_si128(up));
+            fr = _mm_andnot_ps(_mm_or_ps(up, _mm_cmple_ps(fr, _mm_set1_ps(0.25f))),
+                               _mm_mul_ps(_mm_set1_ps(2.0f), _mm_sub_ps(fr, _mm_set1_ps(0.25f))));
+        }
+        mid = _mm_andnot_ps(_mm_or_ps(c0, c1), _mm_cmpgt_ps(fr, _mm_setzero_ps()));
         const int nan_lanes = lanes & ~_mm_movemask_ps(_mm_castsi128_ps(_mm_cmpgt_epi32(n4, _mm_setzero_si128())));
         __m128i lvA = _mm_blendv_epi8(l0, _mm_cvttps_epi32(nl), _mm_castps_si128(c1)), lvB;
         lvA = _mm_andnot_si128(_mm_castps_si128(c0), lvA);
@@ -720,6 +740,15 @@ void tex_sample4(const trs_image *const img[4], const float u[4], const float v[
         tex_sample4_avx2(img, u, v, dux, dvx, duy, dvy, max_aniso, lanes, out);
     else
         tex_sample4_sse(img, u, v, dux, dvx, duy, dvy, max_aniso, lanes, out);
+}
+
+void tex_sample4_fast(const trs_image *const img[4], const float u[4], const float v[4], const float dux[4],
+                      const float dvx[4], const float duy[4], const float dvy[4], float out[4][4])
+{
+    if (tex_simd_level() >= TEX_SIMD_AVX2)
+        tex_sample4_avx2(img, u, v, dux, dvx, duy, dvy, -1, 15, out);
+    else
+        tex_sample4_fast_sse(img, u, v, dux, dvx, duy, dvy, out);
 }
 
 /* tex_sample4 with SSE4.1: the footprints in vectors, the probes one lane

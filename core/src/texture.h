@@ -35,9 +35,9 @@ int tex_build_mips(trs_image *img);
 void tex_sample(const trs_image *img, float u, float v, const float dx[2], const float dy[2], int max_aniso,
                 float out[4]);
 
-/** Four lookups of the fast mode at once (SSE): lane l is
- *  tex_sample(img[l], u[l], v[l], (dux[l], dvx[l]), (duy[l], dvy[l]), -1,
- *  out[l]), bit for bit.  Thread-safe once the mips exist. */
+/** Four lookups of the fast mode at once (SSE, or AVX2 as tex_sample4):
+ *  lane l is tex_sample(img[l], u[l], v[l], (dux[l], dvx[l]), (duy[l],
+ *  dvy[l]), -1, out[l]), bit for bit.  Thread-safe once the mips exist. */
 void tex_sample4_fast(const trs_image *const img[4], const float u[4], const float v[4], const float dux[4],
                       const float dvx[4], const float duy[4], const float dvy[4], float out[4][4]);
 

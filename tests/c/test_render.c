@@ -1140,7 +1140,7 @@ static void sample4_vs_single(int level)
      * lanes among good ones */
     trs_image img[2];
     uint32_t seed = 12345u;
-    int k, trial, bad = 0, lanes_seen = 0, prev = tex_simd_force(level);
+    int k, trial, bad = 0, bad_fast = 0, lanes_seen = 0, prev = tex_simd_force(level);
     img[0].w = 40, img[0].h = 24, img[0].mips = NULL;
     img[0].rgba = malloc((size_t)img[0].w * (size_t)img[0].h * 4);
     for (k = 0; k < img[0].w * img[0].h * 4; k++) {
@@ -1185,10 +1185,18 @@ static void sample4_vs_single(int level)
             tex_sample(im4[l], u[l], v[l], dx, dy, aniso, one);
             bad += memcmp(o4[l], one, sizeof one) != 0;
         }
+        /* the preview's fast mode, all four lanes */
+        tex_sample4_fast(im4, u, v, dux, dvx, duy, dvy, o4);
+        for (l = 0; l < 4; l++) {
+            float dx[2] = {dux[l], dvx[l]}, dy[2] = {duy[l], dvy[l]};
+            tex_sample(im4[l], u[l], v[l], dx, dy, -1, one);
+            bad_fast += memcmp(o4[l], one, sizeof one) != 0;
+        }
     }
 #undef RND
     CHECK(lanes_seen > 30000);
     CHECK_EQ_INT(bad, 0);
+    CHECK_EQ_INT(bad_fast, 0);
     trs_image_clear(&img[0]);
     trs_image_clear(&img[1]);
     tex_simd_force(prev);
