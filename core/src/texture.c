@@ -2,11 +2,19 @@
  * 1983 "Pyramidal parametrics"), trilinear filtering with repeat wrap and a
  * simple anisotropic extension (several trilinear probes along the major
  * axis of the pixel footprint, as in Schilling et al. 1996 "Texram"), and
- * procedural textures (checker, neutral ground).  GPL-2.0-or-later. */
+ * procedural textures (checker, neutral ground).  The renderer's four
+ * lookups at a time (tex_sample4) run in SSE4.1, or in AVX2 where the CPU
+ * has it (checked at run time: the build targets x86-64-v2), both with the
+ * same float operations per channel as tex_sample, so the same colours bit
+ * for bit.  GPL-2.0-or-later. */
 #include "texture.h"
 
+#include <immintrin.h>
 #include <math.h>
 #include <smmintrin.h>
+#include <stdatomic.h>
+#include <stdint.h>
+#include <stdlib.h>
 #include <string.h>
 
 /** Most mip levels (a 2^31 texture side). */
@@ -363,8 +371,10 @@ static inline void bilinear4(const uint8_t *const px[4], const int32_t w[4], con
     }
 }
 
-void tex_sample4_fast(const trs_image *const img[4], const float u[4], const float v[4], const float dux[4],
-                      const float dvx[4], const float duy[4], const float dvy[4], float out[4][4])
+/* tex_sample4_fast with SSE4.1 */
+static void tex_sample4_fast_sse(const trs_image *const img[4], const float u[4], const float v[4],
+                                 const float dux[4], const float dvx[4], const float duy[4], const float dvy[4],
+                                 float out[4][4])
 {
     _Alignas(16) float wf[4], hf[4], lod[4], la4[4], lb4[4];
     const uint8_t *px[4], *px2[4];
@@ -427,9 +437,325 @@ void tex_sample4_fast(const trs_image *const img[4], const float u[4], const flo
     }
 }
 
+/* ---- the wide path (AVX2, chosen at run time) -------------------------------
+ *
+ * tex_sample4_avx2 below: the same float operations per channel in the same
+ * order as tex_sample4_sse / tex_sample, eight bilinear lookups per step
+ * (probe i of the four lanes, each probe's two mip levels side by side), so
+ * the colours are bit for bit the SSE path's (tests/c/test_render.c runs
+ * both).  Compiled for AVX2 without FMA (and -std=c11 keeps floating-point
+ * contraction off).  The level in use: detected once (CPU, TRS_TEX_SIMD),
+ * kept in an atomic; tex_simd_force is for tests and benchmarks. */
+
+static _Atomic int tex_simd = -1; /* resolved level, -1: not yet */
+
+static int tex_simd_detect(void)
+{
+    const char *env = getenv("TRS_TEX_SIMD");
+    if (env && strcmp(env, "sse") == 0)
+        return TEX_SIMD_SSE;
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("avx2") ? TEX_SIMD_AVX2 : TEX_SIMD_SSE;
+}
+
+int tex_simd_level(void)
+{
+    int l = atomic_load_explicit(&tex_simd, memory_order_relaxed);
+    if (l < 0) {
+        l = tex_simd_detect();
+        atomic_store_explicit(&tex_simd, l, memory_order_relaxed);
+    }
+    return l;
+}
+
+int tex_simd_force(int level)
+{
+    int prev = tex_simd_level(), best;
+    __builtin_cpu_init();
+    best = __builtin_cpu_supports("avx2") ? TEX_SIMD_AVX2 : TEX_SIMD_SSE;
+    if (level < 0)
+        level = tex_simd_detect();
+    if (level > best)
+        level = best;
+    atomic_store_explicit(&tex_simd, level, memory_order_relaxed);
+    return prev;
+}
+
+#define TEX_AVX2 __attribute__((target("avx2")))
+
+/* channel c (0 .. 3) of eight texels, as floats (one byte shuffle) */
+static inline TEX_AVX2 __m256 chan8(__m256i t, int c)
+{
+    const __m256i pick = _mm256_add_epi8(_mm256_set1_epi32(-0x7f7f8000) /* bytes 00 80 80 80 */, _mm256_set1_epi32(c));
+    return _mm256_cvtepi32_ps(_mm256_shuffle_epi8(t, _mm256_add_epi32(pick, _mm256_setr_epi32(0, 4, 8, 12, 0, 4, 8, 12))));
+}
+
+static void tex_sample4_sse(const trs_image *const img[4], const float u[4], const float v[4], const float dux[4],
+                            const float dvx[4], const float duy[4], const float dvy[4], int max_aniso, int lanes,
+                            float out[4][4]);
+
+static inline TEX_AVX2 __m128i set4i(int a, int b, int c, int d)
+{
+    return _mm_insert_epi32(_mm_insert_epi32(_mm_insert_epi32(_mm_cvtsi32_si128(a), b, 1), c, 2), d, 3);
+}
+
+/* tex_sample4 with AVX2: the footprints, probe counts and levels of the
+ * four lanes in vectors (the same operations as tex_sample's, lane by
+ * lane), then probe i of every lane in one step, each probe's two levels
+ * side by side (lookups l and l + 4; a bilinear probe repeats its level
+ * and blends with weight 0, which leaves c + (d - c) * 0 = c as it is for
+ * c >= 0), per channel in structure of arrays, texels by plain loads, lanes
+ * past their probe count adding 0 (acc + 0 = acc). */
+static TEX_AVX2 void tex_sample4_avx2(const trs_image *const img[4], const float u[4], const float v[4],
+                                      const float dux[4], const float dvx[4], const float duy[4],
+                                      const float dvy[4], int max_aniso, int lanes, float out[4][4])
+{
+    int l, i, nmax, first, live;
+    const tex_mips *mm[4];
+    const uint8_t *bp[8];
+    __m128 wf, hf, nl, uw, vw, ax, ay, bx, by, la, lb, sel, major, minor, mu, mv, lodA, lod, ok, single, fe;
+    __m128i n4, k4, nomip, w0, h0;
+    __m256i Wi, Hi;
+    const trs_image *im[4];
+    const int fast = max_aniso < 0; /* tex_sample4_fast's filter */
+    if (!(lanes & 15))
+        return;
+    /* lanes not asked for stand in with the first one asked for (their
+     * probe count is 0): every lane's fields loaded without branches */
+    first = __builtin_ctz((unsigned)lanes & 15u);
+    for (l = 0; l < 4; l++)
+        im[l] = lanes >> l & 1 ? img[l] : img[first];
+    if ((int64_t)im[0]->w * im[0]->h > INT32_MAX / 4 || (int64_t)im[1]->w * im[1]->h > INT32_MAX / 4 ||
+        (int64_t)im[2]->w * im[2]->h > INT32_MAX / 4 || (int64_t)im[3]->w * im[3]->h > INT32_MAX / 4) {
+        if (fast) /* 32-bit texel indices */
+            tex_sample4_fast_sse(img, u, v, dux, dvx, duy, dvy, out);
+        else
+            tex_sample4_sse(img, u, v, dux, dvx, duy, dvy, max_aniso, lanes, out);
+        return;
+    }
+    for (l = 0; l < 4; l++)
+        mm[l] = im[l]->mips;
+    /* vectors from scalars by inserts (not through memory: a vector load
+     * of four scalar stores waits for them) */
+#define LANES4(f) set4i(f(0), f(1), f(2), f(3))
+#define IW(l) (im[l]->w)
+#define IH(l) (im[l]->h)
+#define NL(l) (mm[l] ? mm[l]->n - 1 : 0)
+#define NOMIP(l) (-!mm[l])
+#define LANE(l) (-(lanes >> (l) & 1))
+    w0 = LANES4(IW);
+    h0 = LANES4(IH);
+    wf = _mm_cvtepi32_ps(w0); /* (float)w: the same rounding */
+    hf = _mm_cvtepi32_ps(h0);
+    nl = _mm_cvtepi32_ps(LANES4(NL));
+    uw = wrap01_4(_mm_loadu_ps(u));
+    vw = wrap01_4(_mm_loadu_ps(v));
+    ax = _mm_mul_ps(_mm_loadu_ps(dux), wf);
+    ay = _mm_mul_ps(_mm_loadu_ps(dvx), hf);
+    bx = _mm_mul_ps(_mm_loadu_ps(duy), wf);
+    by = _mm_mul_ps(_mm_loadu_ps(dvy), hf);
+    la = _mm_add_ps(_mm_mul_ps(ax, ax), _mm_mul_ps(ay, ay));
+    lb = _mm_add_ps(_mm_mul_ps(bx, bx), _mm_mul_ps(by, by));
+    sel = _mm_cmpge_ps(la, lb);
+    major = _mm_sqrt_ps(_mm_blendv_ps(lb, la, sel));
+    minor = _mm_sqrt_ps(_mm_blendv_ps(la, lb, sel));
+    mu = _mm_blendv_ps(_mm_loadu_ps(duy), _mm_loadu_ps(dux), sel);
+    mv = _mm_blendv_ps(_mm_loadu_ps(dvy), _mm_loadu_ps(dvx), sel);
+    lodA = _mm_and_ps(_mm_cmpgt_ps(major, _mm_setzero_ps()), lod_log2_4(major));
+    /* lanes looked up here: asked for, footprint not NaN */
+    ok = _mm_and_ps(_mm_castsi128_ps(LANES4(LANE)), _mm_cmpord_ps(la, lb));
+    /* probe counts: 1 for a small footprint or no mips, else the axis
+     * ratio rounded, clamped to 1 .. max_aniso (as tex_sample) */
+    nomip = LANES4(NOMIP);
+    single = _mm_or_ps(_mm_cmple_ps(major, _mm_set1_ps(1.0f)), _mm_castsi128_ps(nomip));
+#undef LANES4
+#undef IW
+#undef IH
+#undef NL
+#undef NOMIP
+#undef LANE
+    if (fast) { /* the preview's mode: one probe at the major axis' level */
+        n4 = _mm_and_si128(_mm_set1_epi32(1), _mm_castps_si128(ok));
+        lod = lodA;
+    } else {
+        k4 = _mm_cvttps_epi32(_mm_add_ps(_mm_div_ps(major, minor), _mm_set1_ps(0.5f)));
+        k4 = _mm_blendv_epi8(_mm_set1_epi32(max_aniso), k4, _mm_castps_si128(_mm_cmpgt_ps(minor, _mm_setzero_ps())));
+        k4 = _mm_max_epi32(_mm_min_epi32(k4, _mm_set1_epi32(max_aniso)), _mm_set1_epi32(1));
+        n4 = _mm_blendv_epi8(k4, _mm_set1_epi32(1), _mm_castps_si128(single));
+        n4 = _mm_and_si128(n4, _mm_castps_si128(ok));
+        lod = _mm_blendv_ps(lod_log2_4(_mm_div_ps(major, _mm_cvtepi32_ps(k4))), lodA, single);
+    }
+    /* pick_levels: level 0 at lod <= 0 (fast: 0.25) or without mips, the
+     * last at lod >= its index, else (int)lod and, with the fraction as
+     * weight where it is > 0, the next (fast, "brilinear": a fraction >=
+     * 0.75 takes the next level alone, <= 0.25 this one alone, between
+     * them the weight 2 (f - 0.25)) */
+    {
+        __m128i l0 = _mm_cvttps_epi32(lod);
+        __m128 fr = _mm_sub_ps(lod, _mm_cvtepi32_ps(l0));
+        const __m128 c0 = _mm_or_ps(_mm_cmple_ps(lod, _mm_set1_ps(fast ? 0.25f : 0.0f)), _mm_castsi128_ps(nomip));
+        const __m128 c1 = _mm_andnot_ps(c0, _mm_cmpge_ps(lod, nl));
+        __m128 mid;
+        if (fast) {
+            const __m128 up = _mm_cmpge_ps(fr, _mm_set1_ps(0.75f));
+            l0 = _mm_sub_epi32(l0, _mm_castps_si128(up));
+            fr = _mm_andnot_ps(_mm_or_ps(up, _mm_cmple_ps(fr, _mm_set1_ps(0.25f))),
+                               _mm_mul_ps(_mm_set1_ps(2.0f), _mm_sub_ps(fr, _mm_set1_ps(0.25f))));
+        }
+        mid = _mm_andnot_ps(_mm_or_ps(c0, c1), _mm_cmpgt_ps(fr, _mm_setzero_ps()));
+        const int nan_lanes = lanes & ~_mm_movemask_ps(_mm_castsi128_ps(_mm_cmpgt_epi32(n4, _mm_setzero_si128())));
+        __m128i lvA = _mm_blendv_epi8(l0, _mm_cvttps_epi32(nl), _mm_castps_si128(c1)), lvB;
+        lvA = _mm_andnot_si128(_mm_castps_si128(c0), lvA);
+        fe = _mm_and_ps(mid, fr);
+        lvB = _mm_sub_epi32(lvA, _mm_castps_si128(mid));
+        live = _mm_movemask_ps(_mm_castsi128_ps(_mm_cmpgt_epi32(n4, _mm_setzero_si128())));
+        for (l = 0; l < 4; l++)
+            if (nan_lanes >> l & 1) { /* a NaN footprint: tex_sample's plain bilinear */
+                float dx[2] = {dux[l], dvx[l]}, dy[2] = {duy[l], dvy[l]};
+                tex_sample(img[l], u[l], v[l], dx, dy, max_aniso, out[l]);
+            }
+        if (!live)
+            return;
+        {
+            /* idle lanes: level 0, no blend */
+            const __m128i idle = _mm_cmpeq_epi32(n4, _mm_setzero_si128());
+            lvA = _mm_andnot_si128(idle, lvA);
+            lvB = _mm_andnot_si128(idle, lvB);
+            fe = _mm_andnot_ps(_mm_castsi128_ps(idle), fe);
+        }
+        {
+            /* each lane's two levels (level 0: the image; idle lanes, probe
+             * count 0, read level 0 of their stand-in image, in bounds) */
+            const __m128i one1 = _mm_set1_epi32(1);
+#define LEVELS(l)                                                                                  \
+    const tex_mips *m##l = im[l]->mips;                                                          \
+    const int a##l = _mm_extract_epi32(lvA, l), b##l = _mm_extract_epi32(lvB, l);                \
+    const uint8_t *pa##l = a##l ? m##l->lv[a##l] : im[l]->rgba, *pb##l = b##l ? m##l->lv[b##l] : im[l]->rgba
+            LEVELS(0);
+            LEVELS(1);
+            LEVELS(2);
+            LEVELS(3);
+#undef LEVELS
+            bp[0] = pa0, bp[1] = pa1, bp[2] = pa2, bp[3] = pa3;
+            bp[4] = pb0, bp[5] = pb1, bp[6] = pb2, bp[7] = pb3;
+            /* level sizes without loads: tex_build_mips halves (rounding
+             * down, 1 at least), so level k of a w x h image is
+             * max(w >> k, 1) x max(h >> k, 1) */
+            Wi = _mm256_set_m128i(_mm_max_epi32(_mm_srlv_epi32(w0, lvB), one1), _mm_max_epi32(_mm_srlv_epi32(w0, lvA), one1));
+            Hi = _mm256_set_m128i(_mm_max_epi32(_mm_srlv_epi32(h0, lvB), one1), _mm_max_epi32(_mm_srlv_epi32(h0, lvA), one1));
+        }
+    }
+    {
+        __m128i t = _mm_max_epi32(n4, _mm_shuffle_epi32(n4, _MM_SHUFFLE(1, 0, 3, 2)));
+        nmax = _mm_cvtsi128_si32(_mm_max_epi32(t, _mm_shuffle_epi32(t, _MM_SHUFFLE(2, 3, 0, 1))));
+    }
+    {
+        const __m256 W = _mm256_cvtepi32_ps(Wi), H = _mm256_cvtepi32_ps(Hi);
+        const __m128 nf = _mm_cvtepi32_ps(n4), one = _mm_castsi128_ps(_mm_cmpeq_epi32(n4, _mm_set1_epi32(1)));
+        const __m128 invn = _mm_div_ps(_mm_set1_ps(1.0f), _mm_max_ps(nf, _mm_set1_ps(1.0f)));
+        const __m256i zero = _mm256_setzero_si256();
+        __m128 acc0 = _mm_setzero_ps(), acc1 = acc0, acc2 = acc0, acc3 = acc0, scale;
+        for (i = 0; i < nmax; i++) {
+            /* probe i: tex_sample's point along the major axis */
+            const __m128 s = _mm_sub_ps(_mm_mul_ps(_mm_set1_ps((float)i + 0.5f), invn), _mm_set1_ps(0.5f));
+            const __m128 up = _mm_blendv_ps(wrap01_4(_mm_add_ps(uw, _mm_mul_ps(s, mu))), uw, one);
+            const __m128 vp = _mm_blendv_ps(wrap01_4(_mm_add_ps(vw, _mm_mul_ps(s, mv))), vw, one);
+            const __m128 use = _mm_castsi128_ps(_mm_cmpgt_epi32(n4, _mm_set1_epi32(i)));
+            const __m256 u8 = _mm256_insertf128_ps(_mm256_castps128_ps256(up), up, 1);
+            const __m256 v8 = _mm256_insertf128_ps(_mm256_castps128_ps256(vp), vp, 1);
+            __m256 x, y, fx0, fy0, frx, fry;
+            __m256i x0, y0, x1, y1, r0, r1;
+            __m256i g00, g01, g10, g11;
+            /* bilinear() on both levels: texel coordinates, floors, fractions */
+            x = _mm256_sub_ps(_mm256_mul_ps(u8, W), _mm256_set1_ps(0.5f));
+            y = _mm256_sub_ps(_mm256_mul_ps(_mm256_sub_ps(_mm256_set1_ps(1.0f), v8), H), _mm256_set1_ps(0.5f));
+            fx0 = _mm256_floor_ps(x), fy0 = _mm256_floor_ps(y);
+            frx = _mm256_sub_ps(x, fx0), fry = _mm256_sub_ps(y, fy0);
+            x0 = _mm256_cvttps_epi32(fx0), y0 = _mm256_cvttps_epi32(fy0);
+            x0 = _mm256_add_epi32(x0, _mm256_and_si256(_mm256_cmpgt_epi32(zero, x0), Wi));
+            x0 = _mm256_sub_epi32(x0, _mm256_andnot_si256(_mm256_cmpgt_epi32(Wi, x0), Wi));
+            y0 = _mm256_add_epi32(y0, _mm256_and_si256(_mm256_cmpgt_epi32(zero, y0), Hi));
+            y0 = _mm256_sub_epi32(y0, _mm256_andnot_si256(_mm256_cmpgt_epi32(Hi, y0), Hi));
+            x1 = _mm256_add_epi32(x0, _mm256_set1_epi32(1));
+            x1 = _mm256_and_si256(x1, _mm256_cmpgt_epi32(Wi, x1));
+            y1 = _mm256_add_epi32(y0, _mm256_set1_epi32(1));
+            y1 = _mm256_and_si256(y1, _mm256_cmpgt_epi32(Hi, y1));
+            r0 = _mm256_mullo_epi32(y0, Wi), r1 = _mm256_mullo_epi32(y1, Wi);
+            {
+                /* texels by plain loads (faster than AVX2 gathers on the
+                 * CPUs measured), byte offsets within each lookup's level */
+                _Alignas(32) uint32_t o00[8], o01[8], o10[8], o11[8];
+                _mm256_store_si256((__m256i *)(void *)o00, _mm256_slli_epi32(_mm256_add_epi32(r0, x0), 2));
+                _mm256_store_si256((__m256i *)(void *)o01, _mm256_slli_epi32(_mm256_add_epi32(r0, x1), 2));
+                _mm256_store_si256((__m256i *)(void *)o10, _mm256_slli_epi32(_mm256_add_epi32(r1, x0), 2));
+                _mm256_store_si256((__m256i *)(void *)o11, _mm256_slli_epi32(_mm256_add_epi32(r1, x1), 2));
+#define LD(o, k) (*(const int32_t *)(const void *)(bp[k] + o[k]))
+#define LD8(o) _mm256_setr_epi32(LD(o, 0), LD(o, 1), LD(o, 2), LD(o, 3), LD(o, 4), LD(o, 5), LD(o, 6), LD(o, 7))
+                g00 = LD8(o00), g01 = LD8(o01), g10 = LD8(o10), g11 = LD8(o11);
+#undef LD8
+#undef LD
+            }
+            /* per channel (unrolled: the sums stay in registers) */
+#define CHANNEL(c)                                                                                 \
+    do {                                                                                           \
+        __m256 a = chan8(g00, c), b = chan8(g01, c), cc = chan8(g10, c), d = chan8(g11, c), r;     \
+        __m128 lo, hi;                                                                             \
+        a = _mm256_add_ps(a, _mm256_mul_ps(_mm256_sub_ps(b, a), frx));                             \
+        cc = _mm256_add_ps(cc, _mm256_mul_ps(_mm256_sub_ps(d, cc), frx));                          \
+        r = _mm256_add_ps(a, _mm256_mul_ps(_mm256_sub_ps(cc, a), fry));                            \
+        /* trilinear2's blend of the two levels, then the sum */                                   \
+        lo = _mm256_castps256_ps128(r), hi = _mm256_extractf128_ps(r, 1);                          \
+        lo = _mm_add_ps(lo, _mm_mul_ps(_mm_sub_ps(hi, lo), fe));                                   \
+        acc##c = _mm_add_ps(acc##c, _mm_and_ps(lo, use));                                          \
+    } while (0)
+            CHANNEL(0);
+            CHANNEL(1);
+            CHANNEL(2);
+            CHANNEL(3);
+#undef CHANNEL
+        }
+        /* 1 / n / 255 (1 / 255 for one probe: the same number) */
+        scale = _mm_div_ps(invn, _mm_set1_ps(255.0f));
+        acc0 = _mm_mul_ps(acc0, scale);
+        acc1 = _mm_mul_ps(acc1, scale);
+        acc2 = _mm_mul_ps(acc2, scale);
+        acc3 = _mm_mul_ps(acc3, scale);
+        _MM_TRANSPOSE4_PS(acc0, acc1, acc2, acc3);
+        {
+            const __m128 rows[4] = {acc0, acc1, acc2, acc3};
+            for (l = 0; l < 4; l++)
+                if (live >> l & 1)
+                    _mm_storeu_ps(out[l], rows[l]);
+        }
+    }
+}
+
 void tex_sample4(const trs_image *const img[4], const float u[4], const float v[4], const float dux[4],
                  const float dvx[4], const float duy[4], const float dvy[4], int max_aniso, int lanes,
                  float out[4][4])
+{
+    if (max_aniso > TEX_MAX_ANISO)
+        max_aniso = TEX_MAX_ANISO;
+    if (tex_simd_level() >= TEX_SIMD_AVX2)
+        tex_sample4_avx2(img, u, v, dux, dvx, duy, dvy, max_aniso, lanes, out);
+    else
+        tex_sample4_sse(img, u, v, dux, dvx, duy, dvy, max_aniso, lanes, out);
+}
+
+void tex_sample4_fast(const trs_image *const img[4], const float u[4], const float v[4], const float dux[4],
+                      const float dvx[4], const float duy[4], const float dvy[4], float out[4][4])
+{
+    if (tex_simd_level() >= TEX_SIMD_AVX2)
+        tex_sample4_avx2(img, u, v, dux, dvx, duy, dvy, -1, 15, out);
+    else
+        tex_sample4_fast_sse(img, u, v, dux, dvx, duy, dvy, out);
+}
+
+/* tex_sample4 with SSE4.1: the footprints in vectors, the probes one lane
+ * at a time, interleaved */
+static void tex_sample4_sse(const trs_image *const img[4], const float u[4], const float v[4], const float dux[4],
+                            const float dvx[4], const float duy[4], const float dvy[4], int max_aniso, int lanes,
+                            float out[4][4])
 {
     _Alignas(16) float wf[4] = {1, 1, 1, 1}, hf[4] = {1, 1, 1, 1}, uw[4], vw[4], la4[4], lb4[4], maj4[4],
                        min4[4], mu4[4], mv4[4], lodA[4], ratio[4];

@@ -35,21 +35,35 @@ int tex_build_mips(trs_image *img);
 void tex_sample(const trs_image *img, float u, float v, const float dx[2], const float dy[2], int max_aniso,
                 float out[4]);
 
-/** Four lookups of the fast mode at once (SSE): lane l is
- *  tex_sample(img[l], u[l], v[l], (dux[l], dvx[l]), (duy[l], dvy[l]), -1,
- *  out[l]), bit for bit.  Thread-safe once the mips exist. */
+/** Four lookups of the fast mode at once (SSE, or AVX2 as tex_sample4):
+ *  lane l is tex_sample(img[l], u[l], v[l], (dux[l], dvx[l]), (duy[l],
+ *  dvy[l]), -1, out[l]), bit for bit.  Thread-safe once the mips exist. */
 void tex_sample4_fast(const trs_image *const img[4], const float u[4], const float v[4], const float dux[4],
                       const float dvx[4], const float duy[4], const float dvy[4], float out[4][4]);
 
 /** Four lookups of the full filter at once: lane l is tex_sample(img[l],
  *  u[l], v[l], (dux[l], dvx[l]), (duy[l], dvy[l]), @p max_aniso (1 ..
  *  TEX_MAX_ANISO), out[l]), bit for bit; the footprints, probe counts and
- *  levels of the four lanes in SSE, their probes interleaved.  Lanes whose
- *  bit is clear in @p lanes are not looked up.  Thread-safe once the mips
- *  exist. */
+ *  levels of the four lanes in vectors, then either (SSE path) their
+ *  probes interleaved lane by lane or (AVX2 path, tex_simd_level) probe i
+ *  of all four lanes in one 8-wide step with both mip levels side by side.
+ *  Lanes whose bit is clear in @p lanes are not looked up (nor written).
+ *  Thread-safe once the mips exist. */
 void tex_sample4(const trs_image *const img[4], const float u[4], const float v[4], const float dux[4],
                  const float dvx[4], const float duy[4], const float dvy[4], int max_aniso, int lanes,
                  float out[4][4]);
+
+/** Instruction sets of the lookups: tex_sample4 takes the AVX2 path where
+ *  the CPU has AVX2 (checked at run time; the build targets SSE4.2), the
+ *  SSE path otherwise or when the environment variable TRS_TEX_SIMD is
+ *  "sse" when first asked.  Both give the same colours, bit for bit. */
+enum { TEX_SIMD_SSE = 0, TEX_SIMD_AVX2 = 1 };
+/** The level in use (resolved on first call). */
+int tex_simd_level(void);
+/** Tests and benchmarks only: use @p level (at most what the CPU has; -1:
+ *  back to the automatic choice); returns the previous level.  Not to be
+ *  called while another thread renders. */
+int tex_simd_force(int level);
 
 /** Fill @p img with a size x size checker of cells x cells squares (light
  *  and dark grey-blue).  TRS_ERR_NOMEM. */

@@ -574,18 +574,21 @@ TEST(render_batched_shading_matches_scalar)
         double t[3] = {400200, 3600200, 120};
         trs_camera_orbit(ctx, s, t, 30, 70, 350, 45, &cam);
     }
-    for (v = 0; v < 20; v++) {
+    /* both texture paths of shade_hit4 (tex_sample4: SSE, AVX2 where the
+     * CPU has it) against shade_hit's one-at-a-time lookups */
+    for (v = 0; v < 40; v++) {
+        const int prev = tex_simd_force(v < 20 ? TEX_SIMD_SSE : TEX_SIMD_AVX2);
         trs_render_opts_init(&o);
         o.width = W, o.height = H;
-        o.spp = v / 4 == 3 ? 4 : v / 4 == 4 ? 9 : 1;
+        o.spp = v % 20 / 4 == 3 ? 4 : v % 20 / 4 == 4 ? 9 : 1;
         o.smooth_normals = v & 1;
         if (v & 2) {
             o.shadows = 1;
             o.outlines = 1;
             o.haze = 2;
         }
-        o.shade = v / 4 == 0 ? TRS_SHADE_TEXTURE : v / 4 == 1 ? TRS_SHADE_UNLIT : TRS_SHADE_TEXTURE;
-        o.preview = v / 4 == 2;
+        o.shade = v % 20 / 4 == 0 ? TRS_SHADE_TEXTURE : v % 20 / 4 == 1 ? TRS_SHADE_UNLIT : TRS_SHADE_TEXTURE;
+        o.preview = v % 20 / 4 == 2;
         bufs_alloc(&b1, W, H);
         bufs_alloc(&b2, W, H);
         rc_debug_scalar_shading = 0;
@@ -599,9 +602,10 @@ TEST(render_batched_shading_matches_scalar)
             hit += b1.tri[i] >= 0;
         bufs_free(&b1);
         bufs_free(&b2);
+        tex_simd_force(prev);
     }
     CHECK_EQ_INT(differ, 0);
-    CHECK(hit > (int)(n * 20 / 2)); /* the camera sees mostly terrain */
+    CHECK(hit > (int)(n * 40 / 2)); /* the camera sees mostly terrain */
     trs_scene_destroy(s);
     trs_ctx_destroy(ctx);
 }
@@ -1125,7 +1129,9 @@ TEST(texture_mips_average)
     CHECK(img.rgba == NULL && img.mips == NULL);
 }
 
-TEST(texture_sample4_matches_single_lookups)
+/* tex_sample4 on instruction-set path @p level (TEX_SIMD_*) against
+ * tex_sample (one lookup at a time, the plain SSE code) */
+static void sample4_vs_single(int level)
 {
     /* tex_sample4 is tex_sample lane by lane, bit for bit: random
      * footprints from magnified to a whole texture, anisotropic up to 40:1
@@ -1134,7 +1140,7 @@ TEST(texture_sample4_matches_single_lookups)
      * lanes among good ones */
     trs_image img[2];
     uint32_t seed = 12345u;
-    int k, trial, bad = 0, lanes_seen = 0;
+    int k, trial, bad = 0, bad_fast = 0, lanes_seen = 0, prev = tex_simd_force(level);
     img[0].w = 40, img[0].h = 24, img[0].mips = NULL;
     img[0].rgba = malloc((size_t)img[0].w * (size_t)img[0].h * 4);
     for (k = 0; k < img[0].w * img[0].h * 4; k++) {
@@ -1179,12 +1185,41 @@ TEST(texture_sample4_matches_single_lookups)
             tex_sample(im4[l], u[l], v[l], dx, dy, aniso, one);
             bad += memcmp(o4[l], one, sizeof one) != 0;
         }
+        /* the preview's fast mode, all four lanes */
+        tex_sample4_fast(im4, u, v, dux, dvx, duy, dvy, o4);
+        for (l = 0; l < 4; l++) {
+            float dx[2] = {dux[l], dvx[l]}, dy[2] = {duy[l], dvy[l]};
+            tex_sample(im4[l], u[l], v[l], dx, dy, -1, one);
+            bad_fast += memcmp(o4[l], one, sizeof one) != 0;
+        }
     }
 #undef RND
     CHECK(lanes_seen > 30000);
     CHECK_EQ_INT(bad, 0);
+    CHECK_EQ_INT(bad_fast, 0);
     trs_image_clear(&img[0]);
     trs_image_clear(&img[1]);
+    tex_simd_force(prev);
+}
+
+TEST(texture_sample4_matches_single_lookups)
+{
+    sample4_vs_single(TEX_SIMD_SSE);
+}
+
+/* The AVX2 path (where the CPU has it; this machine and CI's do) gives
+ * tex_sample's colours too, and TRS_TEX_SIMD=sse / tex_simd_force select
+ * the SSE path that a CPU without AVX2 takes. */
+TEST(texture_sample4_wide_path_matches_single_lookups)
+{
+    int prev;
+    __builtin_cpu_init();
+    prev = tex_simd_force(TEX_SIMD_SSE);
+    CHECK_EQ_INT(tex_simd_level(), TEX_SIMD_SSE);
+    tex_simd_force(TEX_SIMD_AVX2);
+    CHECK_EQ_INT(tex_simd_level(), __builtin_cpu_supports("avx2") ? TEX_SIMD_AVX2 : TEX_SIMD_SSE);
+    tex_simd_force(prev);
+    sample4_vs_single(TEX_SIMD_AVX2);
 }
 
 TEST(render_preview_covers_2x2)
@@ -1425,6 +1460,7 @@ int main(void)
     RUN(render_exaggeration_scales_about_mean_height);
     RUN(texture_mips_average);
     RUN(texture_sample4_matches_single_lookups);
+    RUN(texture_sample4_wide_path_matches_single_lookups);
     RUN(render_preview_covers_2x2);
     RUN(render_stretch_heat_map);
     RUN(render_misuse_and_cancel);
