@@ -1,9 +1,16 @@
 /* io_png.c - an 8-bit PNG writer on zlib (the PNG specification, ISO/IEC
  * 15948: signature, IHDR, IDAT, IEND; filter types 1-4 chosen per row by
  * the smallest sum of absolute signed residuals, the heuristic the
- * specification suggests).  Rows are filtered and deflated one at a time,
- * so memory is two rows and one output buffer.  The I/O edge: zlib errors
- * and file errors become TRS_ERR_IO naming the file.  GPL-2.0-or-later. */
+ * specification suggests).  The rows are cut into segments of about
+ * IO_PNG_SEGMENT bytes, each filtered and deflated as an independent raw
+ * deflate stream on its own thread (ending on a byte boundary,
+ * Z_SYNC_FLUSH; the last one with the final block), written in order
+ * behind one zlib header, with the Adler-32 of the whole from the
+ * segments' (adler32_combine): one valid zlib stream, as RFC 1950/1951
+ * allow.  Memory is one segment's output per thread, whatever the image's
+ * size.  The read-back check compares the re-read file's CRC-32 with the
+ * bytes written.  The I/O edge: zlib errors and file errors become
+ * TRS_ERR_IO naming the file.  GPL-2.0-or-later. */
 #include "io_png.h"
 
 #include <errno.h>
@@ -32,20 +39,6 @@ static void be32(unsigned char *p, uint32_t v)
     p[1] = (unsigned char)(v >> 16);
     p[2] = (unsigned char)(v >> 8);
     p[3] = (unsigned char)v;
-}
-
-/* one chunk: length, type, data, CRC of type + data */
-static int put_chunk(FILE *f, const char type[4], const unsigned char *data, uint32_t n)
-{
-    unsigned char hd[8], crc[4];
-    uLong c = crc32(0L, Z_NULL, 0);
-    be32(hd, n);
-    memcpy(hd + 4, type, 4);
-    c = crc32(c, hd + 4, 4);
-    if (n)
-        c = crc32(c, data, n);
-    be32(crc, (uint32_t)c);
-    return fwrite(hd, 1, 8, f) == 8 && (!n || fwrite(data, 1, n, f) == n) && fwrite(crc, 1, 4, f) == 4;
 }
 
 static int absdiff_paeth(int a, int b, int c)
@@ -95,40 +88,163 @@ static void filter_row(const uint8_t *cur, const uint8_t *prev, size_t n, int bp
     memcpy(out + 1, cand[best], n);
 }
 
+/** Filtered bytes per deflate segment, about (a segment is whole rows). */
+#define IO_PNG_SEGMENT (512u * 1024u)
+/** Most segments deflated at once (one per thread). */
+#define IO_PNG_MAX_SLOTS 16
+
+/* One thread's deflate state: a raw deflate stream (no zlib header or
+ * trailer) and its output buffer, reused segment after segment. */
+typedef struct png_slot {
+    z_stream z;
+    int zinit;
+    uint8_t *out, *row; /* deflateBound of a segment; the filtered row, three candidates, zeros */
+    size_t cap, len;    /* out's size, bytes of the current segment */
+    uLong adler;        /* Adler-32 of the segment's filtered rows */
+    int err;
+} png_slot;
+
+typedef struct png_job {
+    const uint8_t *pixels;
+    size_t row_stride, n, rows_per_seg, seg0; /* seg0: the round's first segment */
+    int h, bpp;
+    png_slot *slot;
+    size_t nseg;
+} png_job;
+
+/* Segment seg0 + i into slot i: its rows filtered (the row above from the
+ * image: the same bytes as one stream) and deflated as an independent raw
+ * stream ending on a byte boundary (Z_SYNC_FLUSH), the image's last
+ * segment with the final block (Z_FINISH).  With Z_RLE the streams lose
+ * nothing by starting afresh (matches reach one byte back only). */
+static void png_segment(void *user, size_t begin, size_t end, int worker)
+{
+    const png_job *j = user;
+    size_t i;
+    (void)worker;
+    for (i = begin; i < end; i++) {
+        png_slot *s = &j->slot[i];
+        size_t seg = j->seg0 + i, y0 = seg * j->rows_per_seg, y1 = TRS_MIN(y0 + j->rows_per_seg, (size_t)j->h), y;
+        uint8_t *cand[3];
+        int zr = Z_OK;
+        s->len = 0;
+        s->adler = adler32(0L, Z_NULL, 0);
+        s->err = deflateReset(&s->z) != Z_OK;
+        cand[0] = s->row + (j->n + 1);
+        cand[1] = cand[0] + (j->n + 1);
+        cand[2] = cand[1] + (j->n + 1);
+        s->z.next_out = s->out;
+        s->z.avail_out = (uInt)s->cap;
+        for (y = y0; y < y1 && !s->err; y++) {
+            const uint8_t *cur = j->pixels + y * j->row_stride, *prev = y ? cur - j->row_stride : cand[2] + (j->n + 1);
+            int flush = y + 1 < y1 ? Z_NO_FLUSH : y1 == (size_t)j->h ? Z_FINISH : Z_SYNC_FLUSH;
+            filter_row(cur, prev, j->n, j->bpp, cand, s->row);
+            s->adler = adler32(s->adler, s->row, (uInt)(j->n + 1));
+            s->z.next_in = s->row;
+            s->z.avail_in = (uInt)(j->n + 1);
+            zr = deflate(&s->z, flush);
+            /* out holds deflateBound of the segment: all of it in one call */
+            if (zr == Z_STREAM_ERROR || s->z.avail_in != 0 || s->z.avail_out == 0 ||
+                (flush == Z_FINISH && zr != Z_STREAM_END))
+                s->err = 1;
+        }
+        s->len = s->cap - s->z.avail_out;
+    }
+}
+
+typedef struct png_file {
+    FILE *f;
+    uLong crc; /* CRC-32 of every byte written */
+} png_file;
+
+static int put(png_file *pf, const void *p, size_t n)
+{
+    if (!n)
+        return 1;
+    pf->crc = crc32(pf->crc, p, (uInt)n);
+    return fwrite(p, 1, n, pf->f) == n;
+}
+
+/* one chunk: length, type, data, CRC of type + data */
+static int put_chunk2(png_file *pf, const char type[4], const unsigned char *data, uint32_t n)
+{
+    unsigned char hd[8], crc[4];
+    uLong c = crc32(0L, Z_NULL, 0);
+    be32(hd, n);
+    memcpy(hd + 4, type, 4);
+    c = crc32(c, hd + 4, 4);
+    if (n)
+        c = crc32(c, data, n);
+    be32(crc, (uint32_t)c);
+    return put(pf, hd, 8) && put(pf, data, n) && put(pf, crc, 4);
+}
+
+/* @p n bytes of zlib stream as IDAT chunks of at most IO_PNG_CHUNK */
+static int put_idat(png_file *pf, const uint8_t *p, size_t n)
+{
+    while (n) {
+        size_t k = TRS_MIN(n, (size_t)IO_PNG_CHUNK);
+        if (!put_chunk2(pf, "IDAT", p, (uint32_t)k))
+            return 0;
+        p += k;
+        n -= k;
+    }
+    return 1;
+}
+
 int io_png_write(trs_ctx *ctx, const char *path, int w, int h, int channels, const uint8_t *pixels,
-                 size_t row_stride, uint32_t *rows_crc)
+                 size_t row_stride, uint32_t *file_crc)
 {
     static const unsigned char SIG[8] = {137, 80, 78, 71, 13, 10, 26, 10};
-    unsigned char ihdr[13];
-    uint8_t *buf = NULL, *row = NULL, *cand[3];
-    size_t n, y;
-    z_stream z;
-    FILE *f = NULL;
-    uLong crc;
-    int rc = TRS_OK, zinit = 0, zr = Z_OK;
+    /* zlib header: deflate, 32 kB window, "fastest" level, no dictionary */
+    static const unsigned char ZHDR[2] = {0x78, 0x01};
+    unsigned char ihdr[13], tail[4];
+    png_slot slot[IO_PNG_MAX_SLOTS];
+    png_job j;
+    png_file pf;
+    size_t n, nseg, rows_per_seg, seg, i, nslot, rowbytes;
+    uLong adler;
+    int rc = TRS_OK, nthreads;
     if (w <= 0 || h <= 0 || (channels != 1 && channels != 3 && channels != 4) || !pixels)
         return trs_err(ctx, TRS_ERR_MISUSE, "cannot write image '%s': bad size %dx%dx%d", path, w, h, channels);
     n = (size_t)w * (size_t)channels;
     if (!row_stride)
         row_stride = n;
-    buf = trs_malloc(IO_PNG_CHUNK);
-    row = trs_calloc(5, n + 1); /* the filtered row, three candidates, a row of zeros */
-    if (!buf || !row) {
-        trs_mfree(buf);
-        trs_mfree(row);
-        return trs_err(ctx, TRS_ERR_NOMEM, "cannot write image '%s': out of memory", path);
+    /* segments of whole rows, about IO_PNG_SEGMENT each, deflated a round
+     * of nslot at a time (one per thread) and written in order: memory is
+     * nslot segments' output, whatever the image's size */
+    rowbytes = n + 1;
+    rows_per_seg = TRS_MAX((size_t)1, IO_PNG_SEGMENT / rowbytes);
+    nthreads = trs_ctx_nthreads(ctx);
+    nslot = (size_t)TRS_MAX(1, TRS_MIN(nthreads, IO_PNG_MAX_SLOTS));
+    if ((size_t)h * rowbytes < IO_PNG_SEGMENT / 4) /* a thumbnail: threads cost more than they save */
+        nslot = 1;
+    nseg = ((size_t)h + rows_per_seg - 1) / rows_per_seg;
+    if (nseg < nslot && (size_t)h >= nslot) { /* a small image: one segment per thread */
+        rows_per_seg = ((size_t)h + nslot - 1) / nslot;
+        nseg = ((size_t)h + rows_per_seg - 1) / rows_per_seg;
     }
-    cand[0] = row + (n + 1);
-    cand[1] = cand[0] + (n + 1);
-    cand[2] = cand[1] + (n + 1);
-    memset(&z, 0, sizeof z);
-    if (deflateInit2(&z, IO_PNG_ZLEVEL, Z_DEFLATED, 15, 8, IO_PNG_ZSTRATEGY) != Z_OK) {
-        rc = trs_err(ctx, TRS_ERR_NOMEM, "cannot write image '%s': zlib cannot start (out of memory)", path);
+    nslot = TRS_MIN(nslot, nseg);
+    memset(slot, 0, sizeof slot);
+    memset(&pf, 0, sizeof pf);
+    for (i = 0; i < nslot && rc == TRS_OK; i++) {
+        png_slot *s = &slot[i];
+        if (deflateInit2(&s->z, IO_PNG_ZLEVEL, Z_DEFLATED, -15, 8, IO_PNG_ZSTRATEGY) != Z_OK) {
+            rc = trs_err(ctx, TRS_ERR_NOMEM, "cannot write image '%s': zlib cannot start (out of memory)", path);
+            break;
+        }
+        s->zinit = 1;
+        s->cap = (size_t)deflateBound(&s->z, (uLong)(rows_per_seg * rowbytes)) + 64;
+        s->out = trs_malloc(s->cap);
+        s->row = trs_calloc(5, rowbytes); /* the filtered row, three candidates, a row of zeros */
+        if (!s->out || !s->row)
+            rc = trs_err(ctx, TRS_ERR_NOMEM, "cannot write image '%s': out of memory", path);
+    }
+    if (rc != TRS_OK)
         goto done;
-    }
-    zinit = 1;
-    f = fopen(path, "wb");
-    if (!f) {
+    pf.crc = crc32(0L, Z_NULL, 0);
+    pf.f = fopen(path, "wb");
+    if (!pf.f) {
         rc = trs_err(ctx, TRS_ERR_IO, "cannot write image '%s': %s", path, strerror(errno));
         goto done;
     }
@@ -137,56 +253,54 @@ int io_png_write(trs_ctx *ctx, const char *path, int w, int h, int channels, con
     ihdr[8] = 8;                                          /* bit depth */
     ihdr[9] = channels == 1 ? 0 : channels == 3 ? 2 : 6; /* grey, RGB, RGBA */
     ihdr[10] = ihdr[11] = ihdr[12] = 0;                  /* deflate, adaptive filters, no interlace */
-    if (fwrite(SIG, 1, 8, f) != 8 || !put_chunk(f, "IHDR", ihdr, 13))
+    if (!put(&pf, SIG, 8) || !put_chunk2(&pf, "IHDR", ihdr, 13) || !put_chunk2(&pf, "IDAT", ZHDR, 2))
         goto werr;
-    z.next_out = buf;
-    z.avail_out = IO_PNG_CHUNK;
-    crc = crc32(0L, Z_NULL, 0);
-    for (y = 0; y <= (size_t)h; y++) {
-        int flush = y == (size_t)h ? Z_FINISH : Z_NO_FLUSH;
-        if (y < (size_t)h) {
-            const uint8_t *cur = pixels + y * row_stride, *prev = y ? cur - row_stride : cand[2] + (n + 1);
-            filter_row(cur, prev, n, channels, cand, row);
-            crc = crc32(crc, row, (uInt)(n + 1));
-            z.next_in = row;
-            z.avail_in = (uInt)(n + 1);
-        } else {
-            z.next_in = NULL;
-            z.avail_in = 0;
-        }
-        do {
-            zr = deflate(&z, flush);
-            if (zr == Z_STREAM_ERROR) {
+    j.pixels = pixels;
+    j.row_stride = row_stride;
+    j.n = n;
+    j.rows_per_seg = rows_per_seg;
+    j.h = h;
+    j.bpp = channels;
+    j.slot = slot;
+    adler = adler32(0L, Z_NULL, 0);
+    for (seg = 0; seg < nseg; seg += nslot) {
+        j.seg0 = seg;
+        j.nseg = TRS_MIN(nslot, nseg - seg);
+        trs_par_for((int)j.nseg, j.nseg, 1, png_segment, &j);
+        for (i = 0; i < j.nseg; i++) {
+            size_t y0 = (seg + i) * rows_per_seg, y1 = TRS_MIN(y0 + rows_per_seg, (size_t)h);
+            if (slot[i].err) {
                 rc = trs_err(ctx, TRS_ERR_IO, "cannot write image '%s': zlib failed", path);
                 goto done;
             }
-            if (z.avail_out == 0 || (flush == Z_FINISH && zr == Z_STREAM_END)) {
-                if (!put_chunk(f, "IDAT", buf, (uint32_t)(IO_PNG_CHUNK - z.avail_out)))
-                    goto werr;
-                z.next_out = buf;
-                z.avail_out = IO_PNG_CHUNK;
-            }
-        } while (z.avail_in > 0 || (flush == Z_FINISH && zr != Z_STREAM_END));
+            /* the stream's Adler-32 from the segments' (zlib's combine) */
+            adler = adler32_combine(adler, slot[i].adler, (z_off_t)((y1 - y0) * rowbytes));
+            if (!put_idat(&pf, slot[i].out, slot[i].len))
+                goto werr;
+        }
     }
-    if (!put_chunk(f, "IEND", NULL, 0))
+    be32(tail, (uint32_t)adler);
+    if (!put_chunk2(&pf, "IDAT", tail, 4) || !put_chunk2(&pf, "IEND", NULL, 0))
         goto werr;
-    if (fclose(f) != 0) {
-        f = NULL;
+    if (fclose(pf.f) != 0) {
+        pf.f = NULL;
         goto werr;
     }
-    f = NULL;
-    if (rows_crc)
-        *rows_crc = (uint32_t)crc;
+    pf.f = NULL;
+    if (file_crc)
+        *file_crc = (uint32_t)pf.crc;
     goto done;
 werr:
     rc = trs_err(ctx, TRS_ERR_IO, "cannot write image '%s': %s", path, errno ? strerror(errno) : "write error");
 done:
-    if (f)
-        fclose(f);
-    if (zinit)
-        deflateEnd(&z);
-    trs_mfree(buf);
-    trs_mfree(row);
+    if (pf.f)
+        fclose(pf.f);
+    for (i = 0; i < IO_PNG_MAX_SLOTS; i++) {
+        if (slot[i].zinit)
+            deflateEnd(&slot[i].z);
+        trs_mfree(slot[i].out);
+        trs_mfree(slot[i].row);
+    }
     return rc;
 }
 
@@ -196,81 +310,59 @@ static uint32_t rd32(const unsigned char *p)
 }
 
 int io_png_verify(trs_ctx *ctx, const char *path, const char *target, int w, int h, int channels,
-                  uint32_t rows_crc)
+                  uint32_t file_crc)
 {
     FILE *f = fopen(path, "rb");
-    unsigned char *file = NULL, *rows = NULL;
+    unsigned char *buf = NULL, head[33], end[12];
+    static const unsigned char IEND[12] = {0, 0, 0, 0, 'I', 'E', 'N', 'D', 0xae, 0x42, 0x60, 0x82};
     long sz;
-    size_t n = (size_t)w * (size_t)channels, pos = 8, y, got = 0, need = (n + 1) * (size_t)h;
-    z_stream z;
-    int zinit = 0, ok = 0, seen_ihdr = 0, seen_end = 0;
+    size_t got;
+    uLong crc = crc32(0L, Z_NULL, 0);
+    int ok = 0;
     const char *why = "unreadable";
-    if (!f || fseek(f, 0, SEEK_END) != 0 || (sz = ftell(f)) < 8 || fseek(f, 0, SEEK_SET) != 0)
+    if (!f || fseek(f, 0, SEEK_END) != 0 || (sz = ftell(f)) < 33 + 12 || fseek(f, 0, SEEK_SET) != 0)
         goto done;
-    file = trs_malloc((size_t)sz);
-    rows = trs_malloc(need);
-    if (!file || !rows) {
-        if (f)
-            fclose(f);
-        trs_mfree(file);
-        trs_mfree(rows);
+    buf = trs_malloc(IO_PNG_CHUNK);
+    if (!buf) {
+        fclose(f);
         return trs_err(ctx, TRS_ERR_NOMEM, "image '%s': out of memory while checking it", target);
     }
-    if (fread(file, 1, (size_t)sz, f) != (size_t)sz || memcmp(file, "\x89PNG\r\n\x1a\n", 8))
+    /* the signature and the header: this image's */
+    if (fread(head, 1, sizeof head, f) != sizeof head || memcmp(head, "\x89PNG\r\n\x1a\n\0\0\0\x0dIHDR", 16)) {
+        why = "it is not a PNG";
         goto done;
-    memset(&z, 0, sizeof z);
-    if (inflateInit(&z) != Z_OK)
-        goto done;
-    zinit = 1;
-    z.next_out = rows;
-    z.avail_out = (uInt)need;
-    why = "a chunk is damaged";
-    while (pos + 12 <= (size_t)sz && !seen_end) {
-        uint32_t len = rd32(file + pos);
-        const unsigned char *typ = file + pos + 4, *data = file + pos + 8;
-        if (len > (size_t)sz - pos - 12 ||
-            crc32(crc32(0L, Z_NULL, 0), typ, len + 4) != rd32(file + pos + 8 + len))
-            goto done;
-        if (!memcmp(typ, "IHDR", 4)) {
-            if (len != 13 || rd32(data) != (uint32_t)w || rd32(data + 4) != (uint32_t)h || data[8] != 8 ||
-                data[9] != (channels == 1 ? 0 : channels == 3 ? 2 : 6)) {
-                why = "its header is not the image's";
-                goto done;
-            }
-            seen_ihdr = 1;
-        } else if (!memcmp(typ, "IDAT", 4)) {
-            int zr;
-            z.next_in = (unsigned char *)(uintptr_t)data;
-            z.avail_in = len;
-            zr = inflate(&z, Z_NO_FLUSH);
-            if (zr != Z_OK && zr != Z_STREAM_END && !(zr == Z_BUF_ERROR && z.avail_in == 0)) {
-                why = "its pixel data do not inflate";
-                goto done;
-            }
-        } else if (!memcmp(typ, "IEND", 4)) {
-            seen_end = 1;
-        }
-        pos += 12 + len;
     }
-    got = need - z.avail_out;
-    if (!seen_ihdr || !seen_end || got != need) {
+    if (rd32(head + 16) != (uint32_t)w || rd32(head + 20) != (uint32_t)h || head[24] != 8 ||
+        head[25] != (channels == 1 ? 0 : channels == 3 ? 2 : 6)) {
+        why = "its header is not the image's";
+        goto done;
+    }
+    /* every byte as written: the CRC-32 of the whole file */
+    crc = crc32(crc, head, sizeof head);
+    while ((got = fread(buf, 1, IO_PNG_CHUNK, f)) > 0) {
+        crc = crc32(crc, buf, (uInt)got);
+        if (got >= sizeof end)
+            memcpy(end, buf + got - sizeof end, sizeof end);
+        else { /* the last bytes straddle two reads */
+            memmove(end, end + got, sizeof end - got);
+            memcpy(end + sizeof end - got, buf, got);
+        }
+    }
+    if (ferror(f))
+        goto done;
+    if (memcmp(end, IEND, sizeof end)) {
         why = "it is truncated";
         goto done;
     }
-    why = "its pixel data differ from what was written";
-    for (y = 0; y < (size_t)h; y++)
-        if (rows[y * (n + 1)] > 4)
-            goto done;
-    if ((uint32_t)crc32(crc32(0L, Z_NULL, 0), rows, (uInt)need) != rows_crc)
+    if ((uint32_t)crc != file_crc) {
+        why = "its bytes differ from what was written";
         goto done;
+    }
     ok = 1;
 done:
     if (f)
         fclose(f);
-    if (zinit)
-        inflateEnd(&z);
-    trs_mfree(file);
-    trs_mfree(rows);
+    trs_mfree(buf);
     return ok ? TRS_OK
               : trs_err(ctx, TRS_ERR_IO, "image '%s': the written file does not read back (%s); the old file is kept",
                         target, why);

@@ -84,7 +84,7 @@ int io_raster_save_image(trs_ctx *ctx, const char *path, int w, int h, int chann
     rc = io_png_is_png(path) ? io_png_write(ctx, out.tmp, w, h, channels, px, row_stride, &rows_crc)
                              : io_image_write(ctx, out.tmp, w, h, channels, px, row_stride);
     if (!rc && io_png_is_png(path)) {
-        /* read back: every chunk, and the pixel data inflated to what was deflated */
+        /* read back: the header, and every byte as written (io_png_verify) */
         rc = io_png_verify(ctx, out.tmp, path, w, h, channels, rows_crc);
     } else if (!rc) {
         memset(&err, 0, sizeof err);

@@ -82,3 +82,72 @@ def test_png_writing_maps_no_openimageio(tmp_path):
                         str(tmp_path / "z.png")], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr[-3000:]
     assert r.stdout.strip() == "0"
+
+
+def _idat_stream(raw):
+    pos, idat = 8, b""
+    while pos < len(raw):
+        n, = struct.unpack(">I", raw[pos:pos + 4])
+        if raw[pos + 4:pos + 8] == b"IDAT":
+            idat += raw[pos + 8:pos + 8 + n]
+        pos += 12 + n
+    return idat
+
+
+@pytest.mark.parametrize("threads", [1, 2, 3, 8])
+def test_png_deflated_in_parallel_segments_reads_back_everywhere(tmp_path, threads):
+    """Several threads deflate independent segments behind one zlib header
+    (io_png.c): the file is one valid zlib stream (Python's zlib, which
+    checks the Adler-32 the writer combined from the segments'), and
+    Pillow, GDAL and OpenImageIO, three independent PNG readers, each give
+    back every pixel, for each thread count; an image of 1.9 MB of rows
+    makes several segments (about 512 kB each) and several rounds."""
+    from PIL import Image
+    from osgeo import gdal
+    import terrascene as ts
+    rng = np.random.default_rng(11 + threads)
+    h, w = 613, 1031
+    y, x = np.mgrid[0:h, 0:w]
+    # a render-like image: smooth sky over noisy ground, flat runs between
+    img = np.stack([(x * 255) // (w - 1), (y * 255) // (h - 1), (x ^ y) & 255], axis=-1).astype(np.uint8)
+    ground = y > h // 3
+    img[ground] = rng.integers(0, 256, size=(int(ground.sum()), 3), dtype=np.uint8)
+    img[100:140, 200:900] = (10, 200, 30)
+    ts.set_threads(threads)
+    try:
+        p = tmp_path / "par.png"
+        ts.write_image(p, img)
+    finally:
+        ts.set_threads(0)
+    raw = p.read_bytes()
+    rows = zlib.decompress(_idat_stream(raw))  # raises on a bad stream or Adler-32
+    assert len(rows) == h * (w * 3 + 1)
+    im = Image.open(p)
+    im.load()
+    assert (np.asarray(im) == img).all()
+    ds = gdal.Open(str(p))
+    assert ds is not None and (ds.RasterXSize, ds.RasterYSize, ds.RasterCount) == (w, h, 3)
+    got = np.stack([ds.GetRasterBand(b + 1).ReadAsArray() for b in range(3)], axis=-1)
+    ds = None
+    assert (got == img).all()
+    got = ts.read_image(p)  # trs_image_read: OpenImageIO's PNG reader (libpng)
+    assert (got[..., :3] == img).all() and (got[..., 3] == 255).all()
+
+
+def test_png_parallel_file_is_the_same_image_for_any_thread_count(tmp_path):
+    """One thread or eight: the same filtered rows (a segment's first row
+    is filtered against the image's row above it), so the inflated stream
+    is byte-identical."""
+    import terrascene as ts
+    rng = np.random.default_rng(3)
+    img = rng.integers(0, 40, size=(700, 900, 4), dtype=np.uint8)
+    streams = []
+    for threads in (1, 8):
+        ts.set_threads(threads)
+        try:
+            p = tmp_path / ("t%d.png" % threads)
+            ts.write_image(p, img)
+        finally:
+            ts.set_threads(0)
+        streams.append(zlib.decompress(_idat_stream(p.read_bytes())))
+    assert streams[0] == streams[1]
