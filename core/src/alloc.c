@@ -57,17 +57,26 @@ void *trs_calloc(size_t count, size_t size)
 
 void *trs_malloc_big(size_t count, size_t size)
 {
-    void *p = trs_mallocarray(count, size);
 #if defined(MADV_HUGEPAGE)
-    size_t n = count * size;
-    if (p && n >= TRS_BIG_ALLOC_BYTES) {
-        const uintptr_t huge = (uintptr_t)2 << 20;
-        uintptr_t a = ((uintptr_t)p + huge - 1) & ~(huge - 1), e = ((uintptr_t)p + n) & ~(huge - 1);
-        if (e > a)
-            madvise((void *)a, (size_t)(e - a), MADV_HUGEPAGE); /* a hint: no error without huge pages */
+    const size_t huge = (size_t)2 << 20;
+    size_t n = count * size, r;
+    void *p = NULL;
+    if (size && count > SIZE_MAX / size)
+        return NULL;
+    if (n >= TRS_BIG_ALLOC_BYTES && n <= SIZE_MAX - huge) {
+        /* whole 2 MB pages: aligned and rounded up, so that no part of the
+         * block falls back to 4 kB pages (a block of malloc's has up to
+         * 2 MB of them at each end: a thousand faults) */
+        if (should_fail())
+            return NULL;
+        r = (n + huge - 1) & ~(huge - 1);
+        if (posix_memalign(&p, huge, r) != 0)
+            return NULL;
+        madvise(p, r, MADV_HUGEPAGE); /* a hint: no error without huge pages */
+        return p;
     }
 #endif
-    return p;
+    return trs_mallocarray(count, size);
 }
 
 void *trs_mallocarray(size_t count, size_t size)

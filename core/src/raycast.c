@@ -66,8 +66,10 @@ int rc_prepare(trs_ctx *ctx, const rc_input *m, double exag, struct render_cache
     rc->exag = exag;
     rc->nv = m->nv;
     rc->nt = m->nt;
-    rc->vtx = trs_mallocarray(m->nv ? m->nv : 1, 3 * sizeof(float));
-    rc->vn = trs_calloc(m->nv + 1, 3 * sizeof(float)); /* + 1: 4-float loads (shade_hit4) */
+    rc->vtx = trs_malloc_big(m->nv ? m->nv : 1, 3 * sizeof(float)); /* 2 MB pages: fewer faults */
+    rc->vn = trs_malloc_big(m->nv + 1, 3 * sizeof(float)); /* + 1: 4-float loads (shade_hit4) */
+    if (rc->vn)
+        memset(rc->vn, 0, (m->nv + 1) * 3 * sizeof(float));
     if (!rc->vtx || !rc->vn) {
         render_cache_destroy(rc);
         return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (%zu vertices)", m->nv);

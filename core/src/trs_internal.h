@@ -70,9 +70,9 @@ void *trs_malloc(size_t size);
 void *trs_calloc(size_t count, size_t size);
 void *trs_realloc(void *ptr, size_t size);
 void *trs_mallocarray(size_t count, size_t size);
-/** Blocks of at least this many bytes from trs_malloc_big are hinted to be
- *  backed by huge pages. */
-#define TRS_BIG_ALLOC_BYTES ((size_t)4 << 20)
+/** Blocks of at least this many bytes from trs_malloc_big are 2 MB-aligned,
+ *  rounded up to whole 2 MB and hinted to be backed by huge pages. */
+#define TRS_BIG_ALLOC_BYTES ((size_t)2 << 20)
 /** trs_mallocarray for a large block that is written soon after (arrays
  *  read from a scene file, shading records): memory backed by 2 MB pages
  *  where the kernel has them (madvise MADV_HUGEPAGE, a hint), so that
