@@ -95,6 +95,17 @@ int bvh_io_deserialise(trs_ctx *ctx, const void *data, size_t n, uint64_t source
     return bvh_io_read(ctx, mem_read, &m, m.n, source, ntris, out, why, whysize);
 }
 
+int bvh_io_peek_source(bvh_io_reader rd, void *user, size_t n, uint64_t *source)
+{
+    unsigned char p[BVH_IO_HEADER];
+    uint64_t hd[H_WORDS];
+    if (n < BVH_IO_HEADER || rd(user, p, BVH_IO_HEADER, 0) != 0 || memcmp(p, BVH_IO_MAGIC, sizeof BVH_IO_MAGIC))
+        return BVH_IO_DAMAGED;
+    memcpy(hd, p + sizeof BVH_IO_MAGIC, sizeof hd);
+    *source = hd[H_SOURCE];
+    return 0;
+}
+
 int bvh_io_read(trs_ctx *ctx, bvh_io_reader rd, void *user, size_t n, uint64_t source, size_t ntris, bvh **out,
                 char *why, size_t whysize)
 {

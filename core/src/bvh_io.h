@@ -38,4 +38,10 @@ typedef int (*bvh_io_reader)(void *user, void *dst, size_t n, size_t offset);
 int bvh_io_read(trs_ctx *ctx, bvh_io_reader rd, void *user, size_t n, uint64_t source, size_t ntris, bvh **out,
                 char *why, size_t whysize);
 
+/** The source hash the header of the @p n serialised bytes behind @p rd
+ *  names, so that a reader may read the tree (bvh_io_read with it) before
+ *  it has the source arrays to hash, and compare the two afterwards.
+ *  0, or BVH_IO_DAMAGED without a header. */
+int bvh_io_peek_source(bvh_io_reader rd, void *user, size_t n, uint64_t *source);
+
 #endif

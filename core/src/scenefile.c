@@ -24,6 +24,7 @@
 #include <ogr_api.h>
 #include <ogr_srs_api.h>
 #pragma GCC diagnostic pop
+#include <pthread.h>
 #include <sqlite3.h>
 
 #include <errno.h>
@@ -1414,39 +1415,133 @@ static int blob_read(void *user, void *dst, size_t n, size_t offset)
     return 0;
 }
 
-static int load_bvh(sfr *r, trs_scene *s)
-{
-    size_t i;
-    double exag;
+/* The kept render BVH, read on a second thread with its own connection
+ * while the loader reads the other arrays (the two copies, their page
+ * faults and the BVH's hash overlap); its source (the TIN's hash) is
+ * compared once the TIN is read. */
+typedef struct sf_bvh_job {
+    const char *path;
+    size_t ntris;
+    trs_ctx *ctx;      /* the thread's own (trs_err is not shared) */
+    bvh *b;            /* the tree, or NULL */
+    uint64_t source;   /* the source hash its header names */
+    int rc, present;   /* bvh_io_read's result; the file has one */
     char why[256];
-    bvh *b = NULL;
+    pthread_t th;
+    int started;
+} sf_bvh_job;
+
+static void *bvh_job_run(void *arg)
+{
+    sf_bvh_job *j = arg;
+    sqlite3 *db = NULL;
+    sqlite3_stmt *st = NULL;
     sqlite3_blob *blob = NULL;
+    sqlite3_int64 rowid = 0, nb = 0;
+    j->rc = BVH_IO_DAMAGED;
+    if (sqlite3_open_v2(j->path, &db, SQLITE_OPEN_READONLY, NULL) != SQLITE_OK) {
+        snprintf(j->why, sizeof j->why, "it cannot be read: %s", db ? sqlite3_errmsg(db) : "out of memory");
+        goto out;
+    }
+    sqlite3_exec(db, "PRAGMA mmap_size = " SF_MMAP_BYTES_STR, NULL, NULL, NULL);
+    if (sqlite3_prepare_v2(db, "SELECT fid, length(data) FROM terrascene_arrays WHERE name = 'render_bvh' AND type = "
+                               "'u8'", -1, &st, NULL) != SQLITE_OK) {
+        snprintf(j->why, sizeof j->why, "it cannot be read: %s", sqlite3_errmsg(db));
+        goto out;
+    }
+    if (sqlite3_step(st) != SQLITE_ROW) {
+        j->present = 0; /* an older file: the render builds it */
+        j->rc = TRS_OK;
+        goto out;
+    }
+    j->present = 1;
+    rowid = sqlite3_column_int64(st, 0);
+    nb = sqlite3_column_int64(st, 1);
+    if (nb < 0 || sqlite3_blob_open(db, "main", "terrascene_arrays", "data", rowid, 0, &blob) != SQLITE_OK) {
+        snprintf(j->why, sizeof j->why, "it cannot be read: %s", sqlite3_errmsg(db));
+        goto out;
+    }
+    if (bvh_io_peek_source(blob_read, blob, (size_t)nb, &j->source) != 0) {
+        snprintf(j->why, sizeof j->why, "not a render BVH (no header)");
+        goto out;
+    }
+    j->rc = bvh_io_read(j->ctx, blob_read, blob, (size_t)nb, j->source, j->ntris, &j->b, j->why, sizeof j->why);
+out:
+    sqlite3_blob_close(blob);
+    sqlite3_finalize(st);
+    sqlite3_close(db);
+    return NULL;
+}
+
+/* Start the BVH's reader (on this thread if no other starts). */
+static int bvh_job_start(sfr *r, sf_bvh_job *j)
+{
+    double ex;
+    memset(j, 0, sizeof *j);
+    j->path = r->path;
+    if (setting_num(r, "render_bvh_exaggeration", &ex) != TRS_OK || setting_size(r, "tin_triangles", &j->ntris))
+        return TRS_OK; /* no BVH kept (load_bvh says what is wrong) */
+    if (trs_ctx_create(&j->ctx) != TRS_OK)
+        return trs_err(r->ctx, TRS_ERR_NOMEM, "scene file: out of memory");
+    if (pthread_create(&j->th, NULL, bvh_job_run, j) == 0)
+        j->started = 1;
+    else
+        bvh_job_run(j);
+    return TRS_OK;
+}
+
+static void bvh_job_finish(sf_bvh_job *j)
+{
+    if (j->started)
+        pthread_join(j->th, NULL);
+    j->started = 0;
+}
+
+static void bvh_job_free(sf_bvh_job *j)
+{
+    bvh_job_finish(j);
+    bvh_destroy(j->b);
+    j->b = NULL;
+    trs_ctx_destroy(j->ctx);
+    j->ctx = NULL;
+}
+
+/* The kept render BVH (write_bvh) into s->bvh_stored when it is of this
+ * layout, for this TIN, and intact; otherwise a warning names the scene
+ * file and why, and the render builds the tree as from the inputs. */
+static int load_bvh(sfr *r, trs_scene *s, sf_bvh_job *j)
+{
+    double exag;
     int rc;
-    for (i = 0; i < r->narr && strcmp(r->arr[i].name, "render_bvh"); i++)
-        ;
-    if (i == r->narr || !r->arr[i].deferred)
-        return TRS_OK; /* an older file: the render builds it */
+    if (!j->ctx) { /* not started: no exaggeration or no triangle count */
+        size_t i;
+        for (i = 0; i < r->narr && strcmp(r->arr[i].name, "render_bvh"); i++)
+            ;
+        if (i < r->narr && r->arr[i].deferred)
+            return damaged(r, "the render BVH's exaggeration is missing");
+        return TRS_OK;
+    }
+    bvh_job_finish(j);
     if (setting_num(r, "render_bvh_exaggeration", &exag) != TRS_OK || !(exag > 0))
         return damaged(r, "the render BVH's exaggeration is missing");
-    why[0] = '\0';
-    if (sqlite3_blob_open(r->db, "main", "terrascene_arrays", "data", (sqlite3_int64)r->arr[i].rowid, 0, &blob) !=
-        SQLITE_OK) {
-        snprintf(why, sizeof why, "it cannot be read: %s", sqlite3_errmsg(r->db));
-        rc = BVH_IO_DAMAGED;
-    } else {
-        rc = bvh_io_read(r->ctx, blob_read, blob, r->arr[i].count, bvh_source(s->tin, exag), s->tin->nt, &b, why,
-                         sizeof why);
+    rc = j->rc;
+    if (rc == TRS_OK && !j->present)
+        return TRS_OK; /* an older file: the render builds it */
+    if (rc == TRS_OK && j->source != bvh_source(s->tin, exag)) {
+        snprintf(j->why, sizeof j->why, "it was built for another TIN (%zu triangles, this one has %zu)", j->ntris,
+                 s->tin->nt);
+        rc = BVH_IO_STALE;
     }
-    sqlite3_blob_close(blob);
     if (rc == TRS_OK) {
-        s->bvh_stored = b;
+        s->bvh_stored = j->b;
         s->bvh_stored_exag = exag;
+        j->b = NULL;
         return TRS_OK;
     }
     if (rc == TRS_ERR_NOMEM)
-        return rc;
+        return trs_err(r->ctx, TRS_ERR_NOMEM, "%s", trs_ctx_errmsg(j->ctx));
     trs_warn(r->ctx, "scene file '%s': its render BVH is not used (%s%s): the render builds it again%s", r->path,
-             rc == BVH_IO_DAMAGED ? "damaged: " : "", why,
+             rc == BVH_IO_DAMAGED ? "damaged: " : "", j->why,
              rc == BVH_IO_OTHER_LAYOUT ? " (terrascene build writes one of this version)" : "");
     return TRS_OK;
 }
@@ -1515,7 +1610,7 @@ static int load_tin(sfr *r, trs_scene *s)
                 return damaged(r, "a TIN triangle names a vegetation field out of range");
     }
     /* per triangle its parcel's fid, as trs_scene_build_tin makes it */
-    s->tri_fid = trs_mallocarray(nt ? nt : 1, sizeof *s->tri_fid);
+    s->tri_fid = trs_malloc_big(nt ? nt : 1, sizeof *s->tri_fid);
     if (!s->tri_fid)
         return trs_err(r->ctx, TRS_ERR_NOMEM, "scene file: out of memory");
     for (i = 0; i < nt; i++)
@@ -1733,6 +1828,7 @@ TRS_API void trs_scene_load_opts_init(trs_scene_load_opts *o)
 TRS_API int trs_scene_load(trs_ctx *ctx, const char *path, const trs_scene_load_opts *opts, trs_scene **out)
 {
     trs_scene_load_opts defo;
+    sf_bvh_job bj;
     int check;
     trs_scene *s = NULL;
     sfr r;
@@ -1753,6 +1849,7 @@ TRS_API int trs_scene_load(trs_ctx *ctx, const char *path, const trs_scene_load_
     if (check < TRS_SCENE_CHECK_INPUTS || check > TRS_SCENE_CHECK_NONE)
         return trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_load: check %d is not an enum trs_scene_check", check);
     memset(&r, 0, sizeof r);
+    memset(&bj, 0, sizeof bj);
     r.ctx = ctx;
     r.path = path;
     if ((rc = sq_open(&r)) || (rc = read_settings(&r)))
@@ -1770,6 +1867,8 @@ TRS_API int trs_scene_load(trs_ctx *ctx, const char *path, const trs_scene_load_
         rc = trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_load: methods 0x%x has bits that are no mapping", opts->methods);
         goto done;
     }
+    if ((rc = bvh_job_start(&r, &bj)))
+        goto done;
     if ((rc = read_arrays(&r, opts->methods)))
         goto done;
     if ((rc = trs_scene_create(ctx, NULL, &s)))
@@ -1807,8 +1906,9 @@ TRS_API int trs_scene_load(trs_ctx *ctx, const char *path, const trs_scene_load_
         goto done;
     if ((rc = load_tin(&r, s)))
         goto done;
-    rc = load_bvh(&r, s);
+    rc = load_bvh(&r, s, &bj);
 done:
+    bvh_job_free(&bj);
     sfr_free(&r);
     if (rc != TRS_OK) {
         trs_scene_destroy(s);
