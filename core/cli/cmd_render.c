@@ -1,6 +1,9 @@
 /* cmd_render.c - `terrascene render`: ray-cast the textured scene (or a
  * plain OBJ mesh with --mesh) to an image, with optional raw depth, parcel
  * id and triangle buffers and a --stats JSON line.  GPL-2.0-or-later. */
+#if !defined(_DEFAULT_SOURCE)
+#define _DEFAULT_SOURCE 1 /* madvise */
+#endif
 #include "cli.h"
 #include "cli_opt.h"
 #include "cli_out.h"
@@ -10,6 +13,7 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/mman.h>
 #include <time.h>
 
 static const char *RENDER_HELP =
@@ -132,6 +136,25 @@ static int write_raw(const char *path, const void *data, size_t n, size_t size)
         return -1;
     }
     return cli_out_close("render", &of) ? -1 : 0;
+}
+
+/* A frame buffer of @p n bytes (free() it): from 2 MB up in whole 2 MB
+ * pages where the kernel has them, as the library's big arrays, so that
+ * filling a 1280 x 800 frame takes two page faults instead of a thousand
+ * (several microseconds each in a virtual machine). */
+static void *frame_alloc(size_t n)
+{
+    const size_t huge = (size_t)2 << 20;
+    size_t r = (n + huge - 1) & ~(huge - 1);
+    void *p = NULL;
+    if (n < huge || r < n)
+        return malloc(n);
+    if (posix_memalign(&p, huge, r) != 0)
+        return NULL;
+#if defined(MADV_HUGEPAGE)
+    madvise(p, r, MADV_HUGEPAGE); /* a hint */
+#endif
+    return p;
 }
 
 /* OBJ -> scene: vertices split where one position carries several vt.
@@ -432,7 +455,7 @@ static int render_frame(const frame_env *fe, const trs_camera *cam, int ortho, c
         return render_bands(fe, cam, band, out, depth_out, ids_out, tris_out);
     }
     memset(&bufs, 0, sizeof bufs);
-    bufs.rgba = out || fe->anim ? malloc(npx * 4) : NULL;
+    bufs.rgba = out || fe->anim ? frame_alloc(npx * 4) : NULL;
     bufs.depth = depth_out ? malloc(npx * sizeof(float)) : NULL;
     bufs.fid = ids_out ? malloc(npx * sizeof(int64_t)) : NULL;
     bufs.tri = tris_out ? malloc(npx * sizeof(int32_t)) : NULL;
