@@ -4,11 +4,11 @@
  * specification suggests).  The rows are cut into segments of about
  * IO_PNG_SEGMENT bytes, each filtered and deflated as an independent raw
  * deflate stream on its own thread (ending on a byte boundary,
- * Z_SYNC_FLUSH; the last one with the final block), written in order
- * behind one zlib header, with the Adler-32 of the whole from the
- * segments' (adler32_combine): one valid zlib stream, as RFC 1950/1951
- * allow.  Memory is one segment's output per thread, whatever the image's
- * size.  The read-back check compares the re-read file's CRC-32 with the
+ * Z_SYNC_FLUSH; the last one with the final block) by whichever thread
+ * is free, a batch of IO_PNG_BATCH at a time, written in order behind one
+ * zlib header, with the Adler-32 of the whole from the segments'
+ * (adler32_combine): one valid zlib stream, as RFC 1950/1951 allow.
+ * Memory is a batch's output (at most 16 MB), whatever the image's size.  The read-back check compares the re-read file's CRC-32 with the
  * bytes written.  The I/O edge: zlib errors and file errors become
  * TRS_ERR_IO naming the file.  GPL-2.0-or-later. */
 #include "io_png.h"
@@ -90,65 +90,73 @@ static void filter_row(const uint8_t *cur, const uint8_t *prev, size_t n, int bp
 
 /** Filtered bytes per deflate segment, about (a segment is whole rows). */
 #define IO_PNG_SEGMENT (512u * 1024u)
-/** Most segments deflated at once (one per thread). */
-#define IO_PNG_MAX_SLOTS 16
+/** Most deflating threads. */
+#define IO_PNG_MAX_WORKERS 16
+/** Segments deflated per batch (taken by whichever thread is free), then
+ *  written in order: memory is a batch's output, whatever the image's size. */
+#define IO_PNG_BATCH 32
 
-/* One thread's deflate state: a raw deflate stream (no zlib header or
- * trailer) and its output buffer, reused segment after segment. */
-typedef struct png_slot {
+/* One thread's deflate state, reused segment after segment: a raw deflate
+ * stream (no zlib header or trailer) and its row buffers. */
+typedef struct png_worker {
     z_stream z;
     int zinit;
-    uint8_t *out, *row; /* deflateBound of a segment; the filtered row, three candidates, zeros */
-    size_t cap, len;    /* out's size, bytes of the current segment */
-    uLong adler;        /* Adler-32 of the segment's filtered rows */
+    uint8_t *row; /* the filtered row, three candidates, a row of zeros */
+} png_worker;
+
+/* One segment's output. */
+typedef struct png_seg {
+    uint8_t *out;
+    size_t cap, len;
+    uLong adler; /* Adler-32 of the segment's filtered rows */
     int err;
-} png_slot;
+} png_seg;
 
 typedef struct png_job {
     const uint8_t *pixels;
-    size_t row_stride, n, rows_per_seg, seg0; /* seg0: the round's first segment */
+    size_t row_stride, n, rows_per_seg, seg0; /* seg0: the batch's first segment */
     int h, bpp;
-    png_slot *slot;
-    size_t nseg;
+    png_worker *wk;
+    png_seg *seg;
 } png_job;
 
-/* Segment seg0 + i into slot i: its rows filtered (the row above from the
- * image: the same bytes as one stream) and deflated as an independent raw
- * stream ending on a byte boundary (Z_SYNC_FLUSH), the image's last
+/* Segments seg0 + [begin, end): rows filtered (the row above from the
+ * image: the same bytes as one stream) and deflated as independent raw
+ * streams ending on a byte boundary (Z_SYNC_FLUSH), the image's last
  * segment with the final block (Z_FINISH).  With Z_RLE the streams lose
  * nothing by starting afresh (matches reach one byte back only). */
 static void png_segment(void *user, size_t begin, size_t end, int worker)
 {
     const png_job *j = user;
+    png_worker *w = &j->wk[worker];
     size_t i;
-    (void)worker;
     for (i = begin; i < end; i++) {
-        png_slot *s = &j->slot[i];
+        png_seg *s = &j->seg[i];
         size_t seg = j->seg0 + i, y0 = seg * j->rows_per_seg, y1 = TRS_MIN(y0 + j->rows_per_seg, (size_t)j->h), y;
         uint8_t *cand[3];
         int zr = Z_OK;
         s->len = 0;
         s->adler = adler32(0L, Z_NULL, 0);
-        s->err = deflateReset(&s->z) != Z_OK;
-        cand[0] = s->row + (j->n + 1);
+        s->err = deflateReset(&w->z) != Z_OK;
+        cand[0] = w->row + (j->n + 1);
         cand[1] = cand[0] + (j->n + 1);
         cand[2] = cand[1] + (j->n + 1);
-        s->z.next_out = s->out;
-        s->z.avail_out = (uInt)s->cap;
+        w->z.next_out = s->out;
+        w->z.avail_out = (uInt)s->cap;
         for (y = y0; y < y1 && !s->err; y++) {
             const uint8_t *cur = j->pixels + y * j->row_stride, *prev = y ? cur - j->row_stride : cand[2] + (j->n + 1);
             int flush = y + 1 < y1 ? Z_NO_FLUSH : y1 == (size_t)j->h ? Z_FINISH : Z_SYNC_FLUSH;
-            filter_row(cur, prev, j->n, j->bpp, cand, s->row);
-            s->adler = adler32(s->adler, s->row, (uInt)(j->n + 1));
-            s->z.next_in = s->row;
-            s->z.avail_in = (uInt)(j->n + 1);
-            zr = deflate(&s->z, flush);
+            filter_row(cur, prev, j->n, j->bpp, cand, w->row);
+            s->adler = adler32(s->adler, w->row, (uInt)(j->n + 1));
+            w->z.next_in = w->row;
+            w->z.avail_in = (uInt)(j->n + 1);
+            zr = deflate(&w->z, flush);
             /* out holds deflateBound of the segment: all of it in one call */
-            if (zr == Z_STREAM_ERROR || s->z.avail_in != 0 || s->z.avail_out == 0 ||
+            if (zr == Z_STREAM_ERROR || w->z.avail_in != 0 || w->z.avail_out == 0 ||
                 (flush == Z_FINISH && zr != Z_STREAM_END))
                 s->err = 1;
         }
-        s->len = s->cap - s->z.avail_out;
+        s->len = s->cap - w->z.avail_out;
     }
 }
 
@@ -199,45 +207,46 @@ int io_png_write(trs_ctx *ctx, const char *path, int w, int h, int channels, con
     /* zlib header: deflate, 32 kB window, "fastest" level, no dictionary */
     static const unsigned char ZHDR[2] = {0x78, 0x01};
     unsigned char ihdr[13], tail[4];
-    png_slot slot[IO_PNG_MAX_SLOTS];
+    png_worker wk[IO_PNG_MAX_WORKERS];
+    png_seg seg[IO_PNG_BATCH];
     png_job j;
     png_file pf;
-    size_t n, nseg, rows_per_seg, seg, i, nslot, rowbytes;
+    size_t n, nseg, rows_per_seg, s0, i, nwk, nbatch, rowbytes;
     uLong adler;
-    int rc = TRS_OK, nthreads;
+    int rc = TRS_OK;
     if (w <= 0 || h <= 0 || (channels != 1 && channels != 3 && channels != 4) || !pixels)
         return trs_err(ctx, TRS_ERR_MISUSE, "cannot write image '%s': bad size %dx%dx%d", path, w, h, channels);
     n = (size_t)w * (size_t)channels;
     if (!row_stride)
         row_stride = n;
-    /* segments of whole rows, about IO_PNG_SEGMENT each, deflated a round
-     * of nslot at a time (one per thread) and written in order: memory is
-     * nslot segments' output, whatever the image's size */
+    /* segments of whole rows, about IO_PNG_SEGMENT each (at least one per
+     * thread), deflated a batch at a time by whichever thread is free and
+     * written in order */
     rowbytes = n + 1;
-    rows_per_seg = TRS_MAX((size_t)1, IO_PNG_SEGMENT / rowbytes);
-    nthreads = trs_ctx_nthreads(ctx);
-    nslot = (size_t)TRS_MAX(1, TRS_MIN(nthreads, IO_PNG_MAX_SLOTS));
+    nwk = (size_t)TRS_MAX(1, TRS_MIN(trs_ctx_nthreads(ctx), IO_PNG_MAX_WORKERS));
     if ((size_t)h * rowbytes < IO_PNG_SEGMENT / 4) /* a thumbnail: threads cost more than they save */
-        nslot = 1;
+        nwk = 1;
+    rows_per_seg = TRS_MAX((size_t)1, IO_PNG_SEGMENT / rowbytes);
+    if ((size_t)h < nwk * rows_per_seg) /* a small image: one segment per thread */
+        rows_per_seg = ((size_t)h + nwk - 1) / nwk;
     nseg = ((size_t)h + rows_per_seg - 1) / rows_per_seg;
-    if (nseg < nslot && (size_t)h >= nslot) { /* a small image: one segment per thread */
-        rows_per_seg = ((size_t)h + nslot - 1) / nslot;
-        nseg = ((size_t)h + rows_per_seg - 1) / rows_per_seg;
-    }
-    nslot = TRS_MIN(nslot, nseg);
-    memset(slot, 0, sizeof slot);
+    nwk = TRS_MIN(nwk, nseg);
+    nbatch = TRS_MIN(nseg, (size_t)IO_PNG_BATCH);
+    memset(wk, 0, sizeof wk);
+    memset(seg, 0, sizeof seg);
     memset(&pf, 0, sizeof pf);
-    for (i = 0; i < nslot && rc == TRS_OK; i++) {
-        png_slot *s = &slot[i];
-        if (deflateInit2(&s->z, IO_PNG_ZLEVEL, Z_DEFLATED, -15, 8, IO_PNG_ZSTRATEGY) != Z_OK) {
+    for (i = 0; i < nwk && rc == TRS_OK; i++) {
+        if (deflateInit2(&wk[i].z, IO_PNG_ZLEVEL, Z_DEFLATED, -15, 8, IO_PNG_ZSTRATEGY) != Z_OK) {
             rc = trs_err(ctx, TRS_ERR_NOMEM, "cannot write image '%s': zlib cannot start (out of memory)", path);
             break;
         }
-        s->zinit = 1;
-        s->cap = (size_t)deflateBound(&s->z, (uLong)(rows_per_seg * rowbytes)) + 64;
-        s->out = trs_malloc(s->cap);
-        s->row = trs_calloc(5, rowbytes); /* the filtered row, three candidates, a row of zeros */
-        if (!s->out || !s->row)
+        wk[i].zinit = 1;
+        if (!(wk[i].row = trs_calloc(5, rowbytes)))
+            rc = trs_err(ctx, TRS_ERR_NOMEM, "cannot write image '%s': out of memory", path);
+    }
+    for (i = 0; i < nbatch && rc == TRS_OK; i++) {
+        seg[i].cap = (size_t)deflateBound(&wk[0].z, (uLong)(rows_per_seg * rowbytes)) + 64;
+        if (!(seg[i].out = trs_malloc(seg[i].cap))) /* only what is written is touched */
             rc = trs_err(ctx, TRS_ERR_NOMEM, "cannot write image '%s': out of memory", path);
     }
     if (rc != TRS_OK)
@@ -261,21 +270,22 @@ int io_png_write(trs_ctx *ctx, const char *path, int w, int h, int channels, con
     j.rows_per_seg = rows_per_seg;
     j.h = h;
     j.bpp = channels;
-    j.slot = slot;
+    j.wk = wk;
+    j.seg = seg;
     adler = adler32(0L, Z_NULL, 0);
-    for (seg = 0; seg < nseg; seg += nslot) {
-        j.seg0 = seg;
-        j.nseg = TRS_MIN(nslot, nseg - seg);
-        trs_par_for((int)j.nseg, j.nseg, 1, png_segment, &j);
-        for (i = 0; i < j.nseg; i++) {
-            size_t y0 = (seg + i) * rows_per_seg, y1 = TRS_MIN(y0 + rows_per_seg, (size_t)h);
-            if (slot[i].err) {
+    for (s0 = 0; s0 < nseg; s0 += nbatch) {
+        size_t nb = TRS_MIN(nbatch, nseg - s0);
+        j.seg0 = s0;
+        trs_par_for((int)TRS_MIN(nwk, nb), nb, 1, png_segment, &j);
+        for (i = 0; i < nb; i++) {
+            size_t y0 = (s0 + i) * rows_per_seg, y1 = TRS_MIN(y0 + rows_per_seg, (size_t)h);
+            if (seg[i].err) {
                 rc = trs_err(ctx, TRS_ERR_IO, "cannot write image '%s': zlib failed", path);
                 goto done;
             }
             /* the stream's Adler-32 from the segments' (zlib's combine) */
-            adler = adler32_combine(adler, slot[i].adler, (z_off_t)((y1 - y0) * rowbytes));
-            if (!put_idat(&pf, slot[i].out, slot[i].len))
+            adler = adler32_combine(adler, seg[i].adler, (z_off_t)((y1 - y0) * rowbytes));
+            if (!put_idat(&pf, seg[i].out, seg[i].len))
                 goto werr;
         }
     }
@@ -295,12 +305,13 @@ werr:
 done:
     if (pf.f)
         fclose(pf.f);
-    for (i = 0; i < IO_PNG_MAX_SLOTS; i++) {
-        if (slot[i].zinit)
-            deflateEnd(&slot[i].z);
-        trs_mfree(slot[i].out);
-        trs_mfree(slot[i].row);
+    for (i = 0; i < IO_PNG_MAX_WORKERS; i++) {
+        if (wk[i].zinit)
+            deflateEnd(&wk[i].z);
+        trs_mfree(wk[i].row);
     }
+    for (i = 0; i < IO_PNG_BATCH; i++)
+        trs_mfree(seg[i].out);
     return rc;
 }
 
