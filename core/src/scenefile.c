@@ -1126,18 +1126,80 @@ static int read_settings(sfr *r)
     return TRS_OK;
 }
 
+/** Bytes of arrays from which a second thread reads about half of them. */
+#define SF_SPLIT_READ_BYTES ((size_t)8 << 20)
+
+/* One array's blob into its buffer (sqlite3_blob_read in pieces of at most
+ * 1 GB, its int), host order; 0, or -1 with the SQLite message in @p msg. */
+static int read_blob_into(sqlite3 *db, sf_arr *a, size_t nb, char *msg, size_t msgsize)
+{
+    sqlite3_blob *b = NULL;
+    size_t k;
+    int bad = 0;
+    if (sqlite3_blob_open(db, "main", "terrascene_arrays", "data", (sqlite3_int64)a->rowid, 0, &b) != SQLITE_OK)
+        bad = 1;
+    for (k = 0; !bad && k < nb;) {
+        size_t n = TRS_MIN(nb - k, (size_t)1 << 30);
+        if (sqlite3_blob_read(b, (char *)a->data + k, (int)n, (int)k) != SQLITE_OK)
+            bad = 1;
+        k += n;
+    }
+    if (bad)
+        snprintf(msg, msgsize, "%s", sqlite3_errmsg(db));
+    sqlite3_blob_close(b);
+    if (!bad)
+        swap_le(a->data, a->count, a->esize);
+    return bad ? -1 : 0;
+}
+
+/* The arrays a second thread reads, on its own connection (the copies and
+ * their page faults overlap the loader's). */
+typedef struct sf_read_job {
+    const char *path;
+    sf_arr *arr;
+    const size_t *idx;
+    size_t n;
+    size_t failed; /* index into idx + 1 of the array that failed, 0 none */
+    char msg[256];
+    pthread_t th;
+} sf_read_job;
+
+static void *read_job_run(void *arg)
+{
+    sf_read_job *j = arg;
+    sqlite3 *db = NULL;
+    size_t i;
+    if (sqlite3_open_v2(j->path, &db, SQLITE_OPEN_READONLY, NULL) != SQLITE_OK) {
+        snprintf(j->msg, sizeof j->msg, "%s", db ? sqlite3_errmsg(db) : "out of memory");
+        j->failed = 1;
+    } else {
+        sqlite3_exec(db, "PRAGMA mmap_size = " SF_MMAP_BYTES_STR, NULL, NULL, NULL);
+        for (i = 0; i < j->n && !j->failed; i++) {
+            sf_arr *a = &j->arr[j->idx[i]];
+            if (read_blob_into(db, a, a->count * a->esize, j->msg, sizeof j->msg) != 0)
+                j->failed = i + 1;
+        }
+    }
+    sqlite3_close(db);
+    return NULL;
+}
+
 /* The exact arrays, straight from SQLite: sqlite3_blob_read copies each
  * blob once into its final buffer (through OGR it was copied three times,
  * a third of a render's time on a 600k-triangle scene).  The GeoPackage is
  * an SQLite database; the table is the one trs_scene_save wrote through OGR
  * (fid = rowid, columns name, type, count, data).  The mappings not asked
- * for are not read. */
+ * for are not read.  First every row's shape is checked and its buffer
+ * allocated; then, over SF_SPLIT_READ_BYTES, a second thread reads the
+ * largest arrays (about half the bytes) on its own connection while this
+ * one reads the rest. */
 static int read_arrays(sfr *r, unsigned methods)
 {
     sqlite3 *db = r->db;
     sqlite3_stmt *st = NULL;
-    size_t cap = 0;
+    size_t cap = 0, total = 0, i, *idx = NULL, nmine = 0, nother = 0, other_bytes = 0;
     int rc = TRS_OK, q;
+    sf_read_job job;
     if ((rc = sq_prepare(r, "SELECT fid, name, type, count, length(data) FROM terrascene_arrays",
                          "terrascene_arrays", &st)))
         return rc;
@@ -1145,7 +1207,7 @@ static int read_arrays(sfr *r, unsigned methods)
         sqlite3_int64 rowid = sqlite3_column_int64(st, 0), cnt = sqlite3_column_int64(st, 3),
                       nb = sqlite3_column_int64(st, 4);
         const char *name = (const char *)sqlite3_column_text(st, 1), *type = (const char *)sqlite3_column_text(st, 2);
-        size_t es = type_size(type ? type : ""), k;
+        size_t es = type_size(type ? type : "");
         int skip = 0, mth;
         sf_arr *a;
         if (!name)
@@ -1197,29 +1259,58 @@ static int read_arrays(sfr *r, unsigned methods)
             break;
         }
         r->narr++;
-        if (nb > 0) {
-            sqlite3_blob *b = NULL;
-            /* in pieces of at most INT_MAX bytes (sqlite3_blob_read's int) */
-            if (sqlite3_blob_open(db, "main", "terrascene_arrays", "data", rowid, 0, &b) != SQLITE_OK) {
-                rc = trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': array %s cannot be read: %s", r->path, name,
-                             sqlite3_errmsg(db));
-                break;
-            }
-            for (k = 0; k < (size_t)nb && rc == TRS_OK;) {
-                size_t n = TRS_MIN((size_t)nb - k, (size_t)1 << 30);
-                if (sqlite3_blob_read(b, (char *)a->data + k, (int)n, (int)k) != SQLITE_OK)
-                    rc = trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': array %s cannot be read: %s", r->path, name,
-                                 sqlite3_errmsg(db));
-                k += n;
-            }
-            sqlite3_blob_close(b);
-            swap_le(a->data, a->count, es);
-        }
+        total += (size_t)nb;
     }
     if (rc == TRS_OK && q != SQLITE_DONE)
         rc = trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': table terrascene_arrays cannot be read: %s", r->path,
                      sqlite3_errmsg(db));
     sqlite3_finalize(st);
+    if (rc != TRS_OK)
+        return rc;
+    /* who reads what: the largest arrays to the other thread until it has
+     * about half the bytes (idx: [0, nother) the other's, then this one's) */
+    idx = trs_mallocarray(r->narr + 1, sizeof *idx);
+    if (!idx)
+        return trs_err(r->ctx, TRS_ERR_NOMEM, "scene file: out of memory");
+    for (i = 0; i < r->narr; i++)
+        if (!r->arr[i].deferred && r->arr[i].data)
+            idx[nmine++] = i;
+    if (total >= SF_SPLIT_READ_BYTES)
+        while (nother < nmine) { /* selection by size, largest first */
+            size_t k, best = nother;
+            for (k = nother + 1; k < nmine; k++)
+                if (r->arr[idx[k]].count * r->arr[idx[k]].esize > r->arr[idx[best]].count * r->arr[idx[best]].esize)
+                    best = k;
+            if (other_bytes + r->arr[idx[best]].count * r->arr[idx[best]].esize > total / 2 + total / 8 &&
+                other_bytes > 0)
+                break;
+            k = idx[nother];
+            idx[nother] = idx[best];
+            idx[best] = k;
+            other_bytes += r->arr[idx[nother]].count * r->arr[idx[nother]].esize;
+            nother++;
+        }
+    memset(&job, 0, sizeof job);
+    job.path = r->path;
+    job.arr = r->arr;
+    job.idx = idx;
+    job.n = nother;
+    if (nother && pthread_create(&job.th, NULL, read_job_run, &job) != 0)
+        read_job_run(&job), nother = 0; /* no thread: read them here, now */
+    else if (!nother)
+        job.n = 0;
+    for (i = job.n; i < nmine && rc == TRS_OK; i++) {
+        char msg[256];
+        sf_arr *a = &r->arr[idx[i]];
+        if (read_blob_into(db, a, a->count * a->esize, msg, sizeof msg) != 0)
+            rc = trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': array %s cannot be read: %s", r->path, a->name, msg);
+    }
+    if (nother)
+        pthread_join(job.th, NULL);
+    if (rc == TRS_OK && job.failed)
+        rc = trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': array %s cannot be read: %s", r->path,
+                     r->arr[idx[job.failed - 1 < job.n ? job.failed - 1 : 0]].name, job.msg);
+    trs_mfree(idx);
     return rc;
 }
 
