@@ -1127,7 +1127,7 @@ static int read_settings(sfr *r)
 }
 
 /** Bytes of arrays from which a second thread reads about half of them. */
-#define SF_SPLIT_READ_BYTES ((size_t)8 << 20)
+#define SF_SPLIT_READ_BYTES ((size_t)2 << 20)
 
 /* One array's blob into its buffer (sqlite3_blob_read in pieces of at most
  * 1 GB, its int), host order; 0, or -1 with the SQLite message in @p msg. */
@@ -1190,7 +1190,7 @@ static void *read_job_run(void *arg)
  * an SQLite database; the table is the one trs_scene_save wrote through OGR
  * (fid = rowid, columns name, type, count, data).  The mappings not asked
  * for are not read.  First every row's shape is checked and its buffer
- * allocated; then, over SF_SPLIT_READ_BYTES, a second thread reads the
+ * allocated; then, from SF_SPLIT_READ_BYTES on, a second thread reads the
  * largest arrays (about half the bytes) on its own connection while this
  * one reads the rest. */
 static int read_arrays(sfr *r, unsigned methods)

@@ -37,9 +37,10 @@ TEST(sha256_matches_the_fips_examples)
     }
 }
 
-/* Three parcels (one with a hole) on gentle land with random points around
- * them, two textures written here, both mappings built. */
-static trs_scene *build_scene(trs_ctx *ctx)
+/* Three parcels (one with a hole) on gentle land with @p npts random
+ * points around them, two textures written here, the mappings @p methods
+ * built. */
+static trs_scene *build_scene_n(trs_ctx *ctx, size_t npts, unsigned methods)
 {
     static const char *const veg[] = {"corn", "wheat", "unused"};
     const double areas[9] = {500, 100, 0, 0, 900, 0, 0, 0, 0};
@@ -80,10 +81,10 @@ static trs_scene *build_scene(trs_ctx *ctx)
     if (trs_scene_create(ctx, NULL, &s) != TRS_OK ||
         trs_scene_add_parcels_wkb(ctx, s, "EPSG:32638", 3, w, sz, fid, 3, veg, areas, 3 * sizeof(double)) != TRS_OK)
         goto fail;
-    pts = malloc(400 * 3 * sizeof *pts);
+    pts = malloc(npts * 3 * sizeof *pts);
     if (!pts)
         goto fail;
-    for (i = 0; i < 400; i++) { /* random points whose hull misses a corner */
+    for (i = 0; i < npts; i++) { /* random points whose hull misses a corner */
         double u, v;
         seed = seed * 1103515245u + 12345u;
         u = (double)(seed >> 8 & 0xffff) / 65535.0;
@@ -93,7 +94,7 @@ static trs_scene *build_scene(trs_ctx *ctx)
         pts[3 * i + 1] = N0 - 20 + 260 * v;
         pts[3 * i + 2] = 30 + 0.03 * (pts[3 * i] - E0) + 2 * sin((pts[3 * i + 1] - N0) / 40.0);
     }
-    if (trs_scene_add_points(ctx, s, "EPSG:32638", 400, pts, 3 * sizeof(double)) != TRS_OK) {
+    if (trs_scene_add_points(ctx, s, "EPSG:32638", npts, pts, 3 * sizeof(double)) != TRS_OK) {
         free(pts);
         goto fail;
     }
@@ -110,7 +111,7 @@ static trs_scene *build_scene(trs_ctx *ctx)
     if (trs_scene_set_textures(ctx, s, 3, ids, tveg, pp) != TRS_OK)
         goto fail;
     trs_run_opts_init(&run);
-    run.methods = 1u << TRS_MAP_FLATTEN | 1u << TRS_MAP_PROJECTION;
+    run.methods = methods;
     if (trs_scene_run(ctx, s, &run, NULL, NULL) != TRS_OK)
         goto fail;
     for (i = 0; i < 3; i++)
@@ -122,6 +123,11 @@ fail:
         wkb_free(&b[i]);
     trs_scene_destroy(s);
     return NULL;
+}
+
+static trs_scene *build_scene(trs_ctx *ctx)
+{
+    return build_scene_n(ctx, 400, 1u << TRS_MAP_FLATTEN | 1u << TRS_MAP_PROJECTION);
 }
 
 /* Render @p s at W x H (optionally a window) into fresh buffers. */
@@ -334,17 +340,22 @@ static int write_blob(const char *path, const char *name, const unsigned char *d
     return ok;
 }
 
-static int same_render(trs_ctx *ctx, trs_scene *a, trs_scene *b)
+static int same_render_method(trs_ctx *ctx, trs_scene *a, trs_scene *b, int method)
 {
     uint8_t *a1 = NULL, *a2 = NULL;
     int64_t *f1 = NULL, *f2 = NULL;
     float *z1 = NULL, *z2 = NULL;
-    int same = render(ctx, a, 96, 64, NULL, TRS_MAP_FLATTEN, &a1, &f1, &z1) == TRS_OK &&
-               render(ctx, b, 96, 64, NULL, TRS_MAP_FLATTEN, &a2, &f2, &z2) == TRS_OK &&
+    int same = render(ctx, a, 96, 64, NULL, method, &a1, &f1, &z1) == TRS_OK &&
+               render(ctx, b, 96, 64, NULL, method, &a2, &f2, &z2) == TRS_OK &&
                !memcmp(a1, a2, 96 * 64 * 4) && !memcmp(f1, f2, 96 * 64 * 8) && !memcmp(z1, z2, 96 * 64 * 4);
     free3(a1, f1, z1);
     free3(a2, f2, z2);
     return same;
+}
+
+static int same_render(trs_ctx *ctx, trs_scene *a, trs_scene *b)
+{
+    return same_render_method(ctx, a, b, TRS_MAP_FLATTEN);
 }
 
 TEST(scene_file_render_bvh_is_the_built_tree_and_is_taken_over)
@@ -602,6 +613,82 @@ TEST(scene_load_refuses_what_is_not_a_scene_file)
     trs_ctx_destroy(ctx);
 }
 
+/* Over 2 MB of arrays the load reads about half of them (the largest, the
+ * mapping's uv here) on a second thread and connection, and the render BVH
+ * on a third: what comes back is what was saved, bit for bit, the tree
+ * is taken over and renders the same image; a damaged array read beside
+ * those threads fails the load naming it and the file (and, under ASan,
+ * leaks nothing of what the threads read). */
+TEST(scene_file_arrays_read_on_two_threads_are_bit_exact_and_damage_is_named)
+{
+    trs_ctx *ctx;
+    trs_scene *s, *l = NULL;
+    trs_scene_load_opts lo;
+    char path[300];
+    unsigned char *tri;
+    int n;
+    trs_ctx_create(&ctx);
+    s = build_scene_n(ctx, 16000, 1u << TRS_MAP_PROJECTION);
+    CHECK(s != NULL);
+    if (!s) {
+        trs_ctx_destroy(ctx);
+        return;
+    }
+    snprintf(path, sizeof path, "%s/scene_split.gpkg", g_dir);
+    CHECK_MSG(trs_scene_save(ctx, s, path, NULL) == TRS_OK, "%s", trs_ctx_errmsg(ctx));
+    { /* the arrays (the BVH apart) are over the split's 2 MB: the test reads on two threads */
+        sqlite3 *db = NULL;
+        sqlite3_stmt *st = NULL;
+        sqlite3_int64 bytes = 0;
+        CHECK(sqlite3_open(path, &db) == SQLITE_OK);
+        CHECK(sqlite3_prepare_v2(db, "SELECT sum(length(data)) FROM terrascene_arrays WHERE name <> 'render_bvh'", -1,
+                                 &st, NULL) == SQLITE_OK);
+        if (sqlite3_step(st) == SQLITE_ROW)
+            bytes = sqlite3_column_int64(st, 0);
+        sqlite3_finalize(st);
+        sqlite3_close(db);
+        CHECK_MSG(bytes >= (sqlite3_int64)2 << 20, "%lld bytes", (long long)bytes);
+    }
+    trs_scene_load_opts_init(&lo);
+    lo.methods = 1u << TRS_MAP_PROJECTION;
+    CHECK_MSG(trs_scene_load(ctx, path, &lo, &l) == TRS_OK, "%s", trs_ctx_errmsg(ctx));
+    if (l) {
+        const tin_mesh *a = s->tin, *b = l->tin;
+        CHECK(b->nv == a->nv && b->nt == a->nt);
+        CHECK(!memcmp(a->xyz, b->xyz, 3 * a->nv * sizeof *a->xyz));
+        CHECK(!memcmp(a->tri, b->tri, 3 * a->nt * sizeof *a->tri));
+        CHECK(!memcmp(a->tri_parcel, b->tri_parcel, a->nt * sizeof *a->tri_parcel));
+        trs_uv_view ua, ub;
+        CHECK(trs_scene_get_uv(ctx, l, TRS_MAP_FLATTEN, &ub) == TRS_ERR_MISUSE);
+        if (trs_scene_get_uv(ctx, s, TRS_MAP_PROJECTION, &ua) == TRS_OK &&
+            trs_scene_get_uv(ctx, l, TRS_MAP_PROJECTION, &ub) == TRS_OK) {
+            CHECK(!memcmp(ua.uv, ub.uv, 6 * a->nt * sizeof(double)));
+            CHECK(!memcmp(ua.tri_component, ub.tri_component, a->nt * sizeof(int32_t)));
+        } else {
+            CHECK_MSG(0, "%s", trs_ctx_errmsg(ctx));
+        }
+        CHECK(l->bvh_stored != NULL);
+        CHECK(same_render_method(ctx, s, l, TRS_MAP_PROJECTION));
+        trs_scene_destroy(l);
+        l = NULL;
+    }
+    /* a triangle naming a vertex past the end */
+    tri = read_blob(path, "tin_tri", &n);
+    CHECK(tri != NULL && n >= 12);
+    if (tri) {
+        int32_t bad = (int32_t)s->tin->nv + 5;
+        memcpy(tri + 4, &bad, 4);
+        CHECK(write_blob(path, "tin_tri", tri, n, n / 4));
+        free(tri);
+        CHECK_EQ_INT(trs_scene_load(ctx, path, &lo, &l), TRS_ERR_IO);
+        CHECK(l == NULL);
+        CHECK_MSG(strstr(trs_ctx_errmsg(ctx), "vertex out of range") && strstr(trs_ctx_errmsg(ctx), path), "%s",
+                  trs_ctx_errmsg(ctx));
+    }
+    trs_scene_destroy(s);
+    trs_ctx_destroy(ctx);
+}
+
 int main(void)
 {
     char tmpl[] = "/tmp/trs_scenefile_XXXXXX";
@@ -617,6 +704,7 @@ int main(void)
     RUN(bvh_deserialise_refuses_references_out_of_range);
     RUN(scene_load_survives_every_allocation_failure);
     RUN(scene_load_refuses_what_is_not_a_scene_file);
+    RUN(scene_file_arrays_read_on_two_threads_are_bit_exact_and_damage_is_named);
     snprintf(cmd, sizeof cmd, "rm -rf '%s'", g_dir);
     if (system(cmd) != 0)
         fprintf(stderr, "could not remove %s\n", g_dir);
