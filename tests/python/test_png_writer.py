@@ -151,3 +151,26 @@ def test_png_parallel_file_is_the_same_image_for_any_thread_count(tmp_path):
             ts.set_threads(0)
         streams.append(zlib.decompress(_idat_stream(p.read_bytes())))
     assert streams[0] == streams[1]
+
+
+def test_png_of_more_segments_than_one_batch_reads_back(tmp_path):
+    """2400 x 2500 RGB is 18 MB of rows: 36 segments, more than one batch
+    of 32 (io_png.c writes a batch, then deflates the next), on 3 threads:
+    one valid zlib stream, every pixel back through Pillow."""
+    from PIL import Image
+    import terrascene as ts
+    h, w = 2500, 2400
+    y, x = np.mgrid[0:h, 0:w]
+    img = np.stack([(x * 7 + y) & 255, (y * 3) & 255, ((x // 16) ^ (y // 16)) & 255], axis=-1).astype(np.uint8)
+    img[1200:1300] = np.random.default_rng(2).integers(0, 256, size=(100, w, 3), dtype=np.uint8)
+    ts.set_threads(3)
+    try:
+        p = tmp_path / "batches.png"
+        ts.write_image(p, img)
+    finally:
+        ts.set_threads(0)
+    rows = zlib.decompress(_idat_stream(p.read_bytes()))
+    assert len(rows) == h * (w * 3 + 1)
+    im = Image.open(p)
+    im.load()
+    assert (np.asarray(im) == img).all()
