@@ -7,11 +7,16 @@
  * preparation + one 1280 x 800, 4 spp render).  Prints save, load, prepare
  * and render seconds, the scene file's size, and load / ray casting.
  * Then the figure of issue 17: the CLI, `terrascene render --scene
- * S.gpkg -o X.png --stats` (TRS_BENCH_CLI, default build/terrascene), on
- * that DEM scene and on the sample (samples/hilla, built with `terrascene
- * build`): wall time of the whole process (best of 3) against its own
- * render_ms (the ray casting alone, from --stats), the ratio, and whether
- * wall <= 1.1 x render_ms + 0.2 s.  Never fails on timing.
+ * S.gpkg -o X.png --stats` (TRS_BENCH_CLI, default build/terrascene; and a
+ * baseline build TRS_BENCH_CLI_BASE when set, e.g. the main branch's, run
+ * by run interleaved with it), on that DEM scene and on the sample
+ * (samples/hilla, built with `terrascene build`): wall time of the whole
+ * process (best of 5) against its own render_ms (the ray casting alone,
+ * from --stats), the ratio, and whether wall <= 1.1 x render_ms + 0.2 s;
+ * the wall broken down into start-up (`terrascene --help`, measured
+ * apart), load_ms, prepare_ms, render_ms and the rest (image write, its
+ * read-back check, fsyncs, exit), and the figure without the start-up.
+ * Never fails on timing.
  * GPL-2.0-or-later. */
 #define _GNU_SOURCE
 #include "support_wkb.h"
@@ -105,16 +110,53 @@ static int cli_run(char *const argv[], const char *errfile, double *wall, double
     return st[0] >= 0 ? 0 : -1;
 }
 
-/* `render --scene` of @p scene, best of 3 by wall; prints the figure. */
-static void cli_figure(const char *cli, const char *what, const char *scene, const char *method, const char *dir)
+/** Runs of each CLI per figure (best by wall). */
+#define BENCH_CLI_REPS 5
+
+/* Wall seconds of `CLI --help` (the process start-up: the shared
+ * libraries loaded and relocated, nothing read), 0 on success. */
+static int cli_startup(const char *cli, const char *dir, double *wall)
+{
+    char err[400];
+    char *argv[3];
+    posix_spawn_file_actions_t fa;
+    pid_t pid;
+    int status = 1;
+    double t0;
+    snprintf(err, sizeof err, "%s/help.out", dir);
+    argv[0] = (char *)cli;
+    argv[1] = "--help";
+    argv[2] = NULL;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_addopen(&fa, 1, err, O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    posix_spawn_file_actions_addopen(&fa, 2, err, O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    t0 = now();
+    if (posix_spawn(&pid, cli, &fa, NULL, argv, environ) == 0)
+        waitpid(pid, &status, 0);
+    *wall = now() - t0;
+    posix_spawn_file_actions_destroy(&fa);
+    unlink(err);
+    return WIFEXITED(status) && WEXITSTATUS(status) == 0 ? 0 : -1;
+}
+
+typedef struct cli_best {
+    const char *cli;
+    double wall, st[3], startup; /* best wall, its --stats (render, load, prepare ms), best start-up */
+    int failed;
+} cli_best;
+
+/* `render --scene` of @p scene by each of @p ncli CLIs, interleaved run by
+ * run (a shared machine's load hits all alike), best of BENCH_CLI_REPS by
+ * wall; prints the figure of each with its breakdown. */
+static void cli_figure(cli_best *cb, int ncli, const char *what, const char *scene, const char *method,
+                       const char *dir)
 {
     char out[400], err[400];
     char *argv[12];
-    double best = INFINITY, bst[3] = {0, 0, 0}, rmin = INFINITY;
-    int rep, n = 0;
+    int rep, n = 0, c;
     snprintf(out, sizeof out, "%s/cli.png", dir);
     snprintf(err, sizeof err, "%s/cli.err", dir);
-    argv[n++] = (char *)cli;
+    argv[n++] = NULL;
     argv[n++] = "render";
     argv[n++] = "--scene";
     argv[n++] = (char *)scene;
@@ -126,34 +168,50 @@ static void cli_figure(const char *cli, const char *what, const char *scene, con
         argv[n++] = (char *)method;
     }
     argv[n] = NULL;
-    for (rep = 0; rep < 3; rep++) {
-        double wall, st[3];
-        if (cli_run(argv, err, &wall, st) != 0) {
-            printf("  %s: `%s render --scene` failed (see a run by hand)\n", what, cli);
-            unlink(out);
-            unlink(err);
-            return;
-        }
-        if (wall < best) {
-            best = wall;
-            memcpy(bst, st, sizeof bst);
-        }
-        if (st[0] < rmin)
-            rmin = st[0];
+    for (c = 0; c < ncli; c++) {
+        cb[c].wall = INFINITY;
+        cb[c].failed = 0;
     }
-    printf("  %s: render --scene wall %.3f s (load %.3f, prepare %.3f, ray casting render_ms %.3f s; best of 3)\n"
-           "    wall / ray casting: %.2f; target wall <= 1.1 x ray casting + 0.2 s = %.3f s: %s\n",
-           what, best, bst[1] / 1000, bst[2] / 1000, bst[0] / 1000, best / (bst[0] / 1000),
-           1.1 * bst[0] / 1000 + 0.2, best <= 1.1 * bst[0] / 1000 + 0.2 ? "met" : "NOT met");
+    for (rep = 0; rep < BENCH_CLI_REPS; rep++)
+        for (c = 0; c < ncli; c++) {
+            double wall, st[3];
+            if (cb[c].failed)
+                continue;
+            argv[0] = (char *)cb[c].cli;
+            if (cli_run(argv, err, &wall, st) != 0) {
+                cb[c].failed = 1;
+                continue;
+            }
+            if (wall < cb[c].wall) {
+                cb[c].wall = wall;
+                memcpy(cb[c].st, st, sizeof st);
+            }
+        }
+    printf("  %s:\n", what);
+    for (c = 0; c < ncli; c++) {
+        double r = cb[c].st[0] / 1000, l = cb[c].st[1] / 1000, p = cb[c].st[2] / 1000, target = 1.1 * r + 0.2;
+        double rest = cb[c].wall - cb[c].startup - l - p - r;
+        if (cb[c].failed) {
+            printf("    %s: `render --scene` failed (see a run by hand)\n", cb[c].cli);
+            continue;
+        }
+        printf("    %s: render --scene wall %.3f s = start-up %.3f + load %.3f + prepare %.3f + ray casting "
+               "(render_ms) %.3f + rest %.3f (image write, its read-back check, fsyncs, exit); best of %d\n"
+               "      wall / ray casting %.2f; target wall <= 1.1 x ray casting + 0.2 s = %.3f s: %s (margin %.3f s); "
+               "without the start-up: %.3f s: %s\n",
+               cb[c].cli, cb[c].wall, cb[c].startup, l, p, r, rest, BENCH_CLI_REPS, cb[c].wall / r, target,
+               cb[c].wall <= target ? "met" : "NOT met", target - cb[c].wall, cb[c].wall - cb[c].startup,
+               cb[c].wall - cb[c].startup <= target ? "met" : "NOT met");
+    }
     unlink(out);
     unlink(err);
 }
 
-/* The sample built with the CLI, then its render --scene figure. */
-static void cli_sample(const char *cli, const char *dir)
+/* The sample built with the (first) CLI, then its render --scene figure. */
+static void cli_sample(cli_best *cb, int ncli, const char *dir)
 {
     char scene[400], err[400];
-    char *argv[] = {(char *)cli, "build", "--parcels", "samples/hilla/parcels.gpkg", "--elevation",
+    char *argv[] = {(char *)cb[ncli - 1].cli, "build", "--parcels", "samples/hilla/parcels.gpkg", "--elevation",
                     "samples/hilla/elevation.gpkg", "--textures", "samples/hilla/textures.csv", "--quiet", "-o",
                     scene, NULL};
     posix_spawn_file_actions_t fa;
@@ -163,16 +221,41 @@ static void cli_sample(const char *cli, const char *dir)
     snprintf(err, sizeof err, "%s/build.err", dir);
     posix_spawn_file_actions_init(&fa);
     posix_spawn_file_actions_addopen(&fa, 2, err, O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    if (posix_spawn(&pid, cli, &fa, NULL, argv, environ) == 0)
+    if (posix_spawn(&pid, argv[0], &fa, NULL, argv, environ) == 0)
         waitpid(pid, &status, 0);
     posix_spawn_file_actions_destroy(&fa);
     unlink(err);
     if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
-        printf("  sample: `%s build` failed\n", cli);
+        printf("  sample: `%s build` failed\n", argv[0]);
         return;
     }
-    cli_figure(cli, "sample (samples/hilla, 1280 x 800, 4 spp)", scene, NULL, dir);
+    cli_figure(cb, ncli, "sample (samples/hilla, 1280 x 800, 4 spp)", scene, NULL, dir);
     unlink(scene);
+}
+
+/* The CLIs to compare: TRS_BENCH_CLI_BASE (a baseline build, e.g. the main
+ * branch's, when set and runnable) and TRS_BENCH_CLI; their start-up
+ * measured interleaved, best of BENCH_CLI_REPS.  The number of CLIs. */
+static int cli_list(cli_best cb[2], const char *cli, const char *dir)
+{
+    const char *base = getenv("TRS_BENCH_CLI_BASE");
+    int n = 0, rep, c;
+    memset(cb, 0, 2 * sizeof *cb);
+    if (base && *base && access(base, X_OK) == 0)
+        cb[n++].cli = base;
+    cb[n++].cli = cli;
+    for (c = 0; c < n; c++)
+        cb[c].startup = INFINITY;
+    for (rep = 0; rep < BENCH_CLI_REPS; rep++)
+        for (c = 0; c < n; c++) {
+            double w;
+            if (cli_startup(cb[c].cli, dir, &w) == 0 && w < cb[c].startup)
+                cb[c].startup = w;
+        }
+    for (c = 0; c < n; c++)
+        if (!isfinite(cb[c].startup))
+            cb[c].startup = 0;
+    return n;
 }
 
 int main(void)
@@ -321,9 +404,14 @@ int main(void)
     trs_scene_destroy(s);
     s = NULL;
     if (access(cli, X_OK) == 0) {
-        printf("CLI %s (issue 17's figure):\n", cli);
-        cli_figure(cli, "DEM scene (1280 x 800, 4 spp)", path, "projection", dir);
-        cli_sample(cli, dir);
+        cli_best cb[2];
+        int ncli = cli_list(cb, cli, dir), c;
+        printf("CLI (issue 17's figure; TRS_BENCH_CLI_BASE=%s, runs interleaved):\n",
+               ncli > 1 ? cb[0].cli : "(none)");
+        for (c = 0; c < ncli; c++)
+            printf("  start-up of %s (`--help`, best of %d): %.3f s\n", cb[c].cli, BENCH_CLI_REPS, cb[c].startup);
+        cli_figure(cb, ncli, "DEM scene (1280 x 800, 4 spp)", path, "projection", dir);
+        cli_sample(cb, ncli, dir);
     } else {
         printf("CLI %s not built: no CLI figure\n", cli);
     }
