@@ -66,7 +66,8 @@ void *trs_malloc_big(size_t count, size_t size)
     if (n >= TRS_BIG_ALLOC_BYTES && n <= SIZE_MAX - huge) {
         /* whole 2 MB pages: aligned and rounded up, so that no part of the
          * block falls back to 4 kB pages (a block of malloc's has up to
-         * 2 MB of them at each end: a thousand faults) */
+         * 2 MB of them at each end: a thousand faults); the price is at
+         * most one partly used 2 MB page resident per block */
         if (should_fail())
             return NULL;
         r = (n + huge - 1) & ~(huge - 1);
