@@ -45,8 +45,9 @@ static void be32(unsigned char *p, uint32_t v)
  * the sample's) deflated as io_png_write does, it comes within 0.1-0.7 %
  * of the size of choosing per row among sub, up and Paeth by the smallest
  * sum of signed residuals (Paeth was that choice for 70-80 % of the rows;
- * always sub: +1.2-2.5 %, always up: +5-13 %), at a third of the work: one
- * residual per byte, no candidates, no sums, no copy.  The predictor reads
+ * always sub: +1.2-2.5 %, always up: +5-13 %; a --transparent RGBA render
+ * of the sample: +3 %), for about 20 % less CPU in the write: one residual
+ * per byte, no candidates, no sums, no copy.  The predictor reads
  * only unfiltered bytes, so the loop has no carried dependency.  @p prev:
  * the row above (a row of zeros above the first). */
 static void filter_row(const uint8_t *cur, const uint8_t *prev, size_t n, int bpp, uint8_t *out)
