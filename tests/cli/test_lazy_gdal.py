@@ -123,6 +123,15 @@ def test_gdal_commands_load_it(work):
 
 # ---- GDAL commands: the same outputs as a reference build ------------------------
 
+
+def same_pixels(a, b):
+    """The two images' pixels (GDAL reads them): the PNG bytes themselves
+    may differ between builds (filters, deflate segments), the pixels not."""
+    da, db = gdal.Open(str(a)), gdal.Open(str(b))
+    assert da is not None and db is not None
+    return np.array_equal(da.ReadAsArray(), db.ReadAsArray())
+
+
 def ref_cli():
     if not (os.path.isfile(REF) and os.access(REF, os.X_OK)):
         pytest.skip('no reference build at %s (TRS_REF_CLI)' % REF)
@@ -178,12 +187,12 @@ def write_lonlat_parcels(path):
     return path
 
 
-def test_render_from_geopackage_same_bytes_as_reference(work):
+def test_render_from_geopackage_same_pixels_as_reference(work):
     ref = ref_cli()
     a, b = work / 'new.png', work / 'ref.png'
     assert run(['render', *HILLA, *SMALL, '-o', str(a)]).returncode == 0
     assert run(['render', *HILLA, *SMALL, '-o', str(b)], exe=ref).returncode == 0
-    assert a.read_bytes() == b.read_bytes()
+    assert same_pixels(a, b)
 
 
 def test_tin_gpkg_same_content_as_reference(work):
@@ -198,7 +207,7 @@ def test_tin_gpkg_same_content_as_reference(work):
     assert da == gpkg_dump(b)
 
 
-def test_dem_read_same_bytes_as_reference(work):
+def test_dem_read_same_pixels_as_reference(work):
     ref = ref_cli()
     dem = write_dem(work / 'dem.tif')
     args = ['render', '--parcels', os.path.join(SAMPLES, 'parcels.gpkg'), '--elevation', str(dem),
@@ -207,7 +216,7 @@ def test_dem_read_same_bytes_as_reference(work):
     r = run([*args, '-o', str(a)])
     assert r.returncode == 0, r.stderr[-2000:]
     assert run([*args, '-o', str(b)], exe=ref).returncode == 0
-    assert a.read_bytes() == b.read_bytes()
+    assert same_pixels(a, b)
 
 
 def test_reprojection_same_as_reference(work):
@@ -226,7 +235,7 @@ def test_reprojection_same_as_reference(work):
     a, b = work / 'll_new.png', work / 'll_ref.png'
     assert run(['render', *args, *SMALL, '-o', str(a)]).returncode == 0
     assert run(['render', *args, *SMALL, '-o', str(b)], exe=ref).returncode == 0
-    assert a.read_bytes() == b.read_bytes()
+    assert same_pixels(a, b)
 
 
 # ---- a GDAL / PROJ that cannot be loaded ------------------------------------------
