@@ -1250,17 +1250,17 @@ void bvh_destroy(bvh *b)
  * decision for a triangle whose float test is within its error bound of an
  * edge (an edge function exactly zero counts as inside: the ray meets the
  * edge, and the neighbour across it gives the same t). */
-static int lane_exact(const bvh_tri4 *blk, int l, const bvh_ray *r, float tmin, float tmax, float *t,
-                      float *b1, float *b2)
+static int corners_exact(const float *v0, const float *v1, const float *v2, const bvh_ray *r, float tmin, float tmax,
+                         float *t, float *b1, float *b2)
 {
     const int kx = r->kx, ky = r->ky, kz = r->kz;
     const double Sz = 1.0 / r->dd[kz], Sx = r->dd[kx] * Sz, Sy = r->dd[ky] * Sz;
-    double ax = (double)blk->v[0][kx][l] - r->od[kx], ay = (double)blk->v[0][ky][l] - r->od[ky];
-    double az = (double)blk->v[0][kz][l] - r->od[kz];
-    double bx = (double)blk->v[1][kx][l] - r->od[kx], by = (double)blk->v[1][ky][l] - r->od[ky];
-    double bz = (double)blk->v[1][kz][l] - r->od[kz];
-    double cx = (double)blk->v[2][kx][l] - r->od[kx], cy = (double)blk->v[2][ky][l] - r->od[ky];
-    double cz = (double)blk->v[2][kz][l] - r->od[kz];
+    double ax = (double)v0[kx] - r->od[kx], ay = (double)v0[ky] - r->od[ky];
+    double az = (double)v0[kz] - r->od[kz];
+    double bx = (double)v1[kx] - r->od[kx], by = (double)v1[ky] - r->od[ky];
+    double bz = (double)v1[kz] - r->od[kz];
+    double cx = (double)v2[kx] - r->od[kx], cy = (double)v2[ky] - r->od[ky];
+    double cz = (double)v2[kz] - r->od[kz];
     double U, V, W, det, T, tt;
     ax -= Sx * az, ay -= Sy * az;
     bx -= Sx * bz, by -= Sy * bz;
@@ -1283,6 +1283,16 @@ static int lane_exact(const bvh_tri4 *blk, int l, const bvh_ray *r, float tmin, 
     *b1 = (float)(V / det);
     *b2 = (float)(W / det);
     return 1;
+}
+static int lane_exact(const bvh_tri4 *blk, int l, const bvh_ray *r, float tmin, float tmax, float *t,
+                      float *b1, float *b2)
+{
+    float v[3][3];
+    int c, k;
+    for (c = 0; c < 3; c++)
+        for (k = 0; k < 3; k++)
+            v[c][k] = blk->v[c][k][l];
+    return corners_exact(v[0], v[1], v[2], r, tmin, tmax, t, b1, b2);
 }
 
 /* The test of a block of four triangles given its corners relative to the
@@ -1983,6 +1993,62 @@ int bvh_occluded(const bvh *b, const bvh_ray *r, float tmin, float tmax)
 {
     bvh_hit h;
     return traverse(b, r, tmin, tmax, &h, 1);
+}
+
+/* min_ps / max_ps of one lane: a < b ? a : b, a > b ? a : b (NaN: b) */
+static inline float lmin(float a, float b) { return a < b ? a : b; }
+static inline float lmax(float a, float b) { return a > b ? a : b; }
+
+int bvh_tri_hit(const bvh_ray *r, const float *v0, const float *v1, const float *v2, int32_t id, bvh_hit *hit)
+{
+    /* tri4_test's operations on one lane, in the same order (float, no
+     * contraction: x86-64-v2 has no FMA), with tmin 0 and tmax +inf */
+    const int kx = r->kx, ky = r->ky, kz = r->kz;
+    const float sx = r->sx, sy = r->sy, sz = r->sz;
+    float Az = v0[kz] - r->o[kz], Bz = v1[kz] - r->o[kz], Cz = v2[kz] - r->o[kz];
+    float Ax = (v0[kx] - r->o[kx]) - sx * Az, Ay = (v0[ky] - r->o[ky]) - sy * Az;
+    float Bx = (v1[kx] - r->o[kx]) - sx * Bz, By = (v1[ky] - r->o[ky]) - sy * Bz;
+    float Cx = (v2[kx] - r->o[kx]) - sx * Cz, Cy = (v2[ky] - r->o[ky]) - sy * Cz;
+    float U = Cx * By - Cy * Bx, V = Ax * Cy - Ay * Cx, W = Bx * Ay - By * Ax;
+    float mn = lmin(lmin(U, V), W), mx = lmax(lmax(U, V), W);
+    int same, zl;
+    if (r->eo == 0 && r->ed == 0) {
+        zl = U == 0 || V == 0 || W == 0;
+        same = mn > 0 || mx < 0;
+    } else {
+        float P = ((fabsf(Ax) + fabsf(Ay)) + (fabsf(Bx) + fabsf(By))) + (fabsf(Cx) + fabsf(Cy));
+        float Mz = lmax(lmax(fabsf(Az), fabsf(Bz)), fabsf(Cz));
+        float E = (r->eo + (r->ed + 5.0f * BVH_ROUND) * Mz) + (2.0f * BVH_ROUND) * P;
+        float err = P * ((E + E) + (2.0f * BVH_ROUND) * P) + (E + E) * E, nerr = -err;
+        int outside = mx > err && mn < nerr;
+        same = mn > err || mx < nerr;
+        zl = !(same || outside);
+    }
+    hit->tri = -1;
+    if (zl) {
+        float t, b1, b2;
+        if (!corners_exact(v0, v1, v2, r, 0.0f, INFINITY, &t, &b1, &b2))
+            return 0;
+        hit->t = t, hit->b1 = b1, hit->b2 = b2, hit->tri = id;
+        return 1;
+    }
+    if (!same)
+        return 0;
+    {
+        float det = (U + V) + W;
+        float T = (U * (sz * Az) + V * (sz * Bz)) + W * (sz * Cz);
+        float Ts = signbit(det) ? -T : T, adet = fabsf(det), t;
+        if (!(det != 0) || !(Ts > 0.0f * adet) || !(Ts <= INFINITY * adet))
+            return 0;
+        t = T / det;
+        if (!(t > 0.0f))
+            return 0;
+        hit->t = t;
+        hit->b1 = V / det;
+        hit->b2 = W / det;
+        hit->tri = id;
+        return 1;
+    }
 }
 
 int bvh_tri_intersect(const bvh_ray *r, const float *v0, const float *v1, const float *v2,

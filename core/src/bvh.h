@@ -182,5 +182,11 @@ int bvh_occluded(const bvh *b, const bvh_ray *r, float tmin, float tmax);
  *  brute-force baseline: returns 1 with t and barycentrics on a hit. */
 int bvh_tri_intersect(const bvh_ray *r, const float *v0, const float *v1, const float *v2,
                       float tmin, float tmax, bvh_hit *hit);
+/** The hit of one triangle (index @p id) that the traversals give for
+ *  @p r with t in (0, inf): bvh_tri_intersect's test with tmin 0 and tmax
+ *  +inf, bit for bit, without building a block (the visibility pass, vis.c,
+ *  intersects each sample's ray with its triangle only).  Returns 1 with
+ *  *hit set, 0 (hit->tri -1) when the test does not take the ray. */
+int bvh_tri_hit(const bvh_ray *r, const float *v0, const float *v1, const float *v2, int32_t id, bvh_hit *hit);
 
 #endif

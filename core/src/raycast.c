@@ -12,6 +12,7 @@
 #include "raycast.h"
 #include "metrics.h"
 #include "shade.h"
+#include "vis.h"
 
 #include <math.h>
 #include <smmintrin.h>
@@ -358,6 +359,7 @@ int rc_prepare_extras(trs_ctx *ctx, struct render_cache *rc, const rc_input *s, 
 /* ---- the tiled renderer ------------------------------------------------------ */
 
 int rc_debug_scalar_shading = 0;
+int rc_vis_mode = 0;
 
 typedef struct rjob {
     trs_ctx *ctx;
@@ -376,6 +378,8 @@ typedef struct rjob {
     int step;     /* a group is step x step grid pixels */
     int centre_ray; /* the pixel-centre ray is not a sample: cast it apart */
     struct rsample *pattern; /* a group's samples relative to its corner pixel */
+    vis_plan *vis;  /* primary visibility by rasterisation (vis.c), or NULL: the BVH */
+    vis_band *bands; /* per worker: the band of tiles it renders */
     atomic_int cancel;
     atomic_size_t done;
     atomic_uint_fast64_t shadow;
@@ -436,7 +440,36 @@ static void ray_at(const rjob *j, double fx, double fy, bvh_ray *ray)
 typedef struct rsample {
     double fx, fy;
     int centre;    /* the pixel-centre sample of its pixel */
+    int col, row;  /* the pattern: stratum; a group's samples: column and row of the sample grid */
 } rsample;
+
+/* The nearest hits of a group's rays from the visibility pass: each
+ * sample's triangle intersected alone with the BVH's own test (so the hit
+ * is bit for bit the one the BVH gives when it picks that triangle); a
+ * ray that the test does not take (a sample on an edge, decided the other
+ * way in float) goes through the BVH. */
+static void trace_vis(const rjob *j, const vis_band *v, const rsample *smp, const bvh_ray *rays, int ns,
+                      bvh_hit *hits)
+{
+    const float *vtx = j->env->rc->vtx;
+    const int32_t *tris = j->s->tri;
+    int i;
+    for (i = 0; i < ns; i++) {
+        int32_t t = vis_at(v, smp[i].col, smp[i].row);
+        if (t < 0) {
+            hits[i].t = INFINITY;
+            hits[i].b1 = hits[i].b2 = 0;
+            hits[i].tri = -1;
+            continue;
+        }
+        {
+            const int32_t *tv = tris + 3 * (size_t)t;
+            if (!bvh_tri_hit(&rays[i], vtx + 3 * (size_t)tv[0], vtx + 3 * (size_t)tv[1], vtx + 3 * (size_t)tv[2], t,
+                             &hits[i]))
+                bvh_intersect(j->bvh, &rays[i], 0.0f, INFINITY, &hits[i]);
+        }
+    }
+}
 
 /* The rays of a group: each the double pixel ray of ray_at (the same
  * double operations, so the rays are bit for bit ray_at's), its float
@@ -678,7 +711,7 @@ static inline __attribute__((always_inline)) void put_pixel(const rjob *j, int g
 /* One group at 1 spp (the preview's and the 1-spp path): each sample is
  * its pixel's centre ray; hits are shaded four at a time.  The same values
  * as the general path of render_tile with n = 1. */
-static void render_group1(rjob *j, int px, int py, int x1, int y1, uint64_t *nshadow)
+static void render_group1(rjob *j, int px, int py, int x1, int y1, const vis_band *vb, uint64_t *nshadow)
 {
     const shade_env *e = j->env;
     const int step = j->step;
@@ -697,10 +730,15 @@ static void render_group1(rjob *j, int px, int py, int x1, int y1, uint64_t *nsh
         smp[ns].fx = ((double)(px + j->ox) + j->pattern[i].fx) * j->scale;
         smp[ns].fy = ((double)(py + j->oy) + j->pattern[i].fy) * j->scale;
         smp[ns].centre = 1;
+        smp[ns].col = qx;
+        smp[ns].row = qy;
         ns++;
     }
     rays_of_group(j, smp, ns, rays);
-    bvh_intersect_packet(j->bvh, rays, ns, 0.0f, hits);
+    if (vb)
+        trace_vis(j, vb, smp, rays, ns, hits);
+    else
+        bvh_intersect_packet(j->bvh, rays, ns, 0.0f, hits);
     sh.n = 0;
     for (i = 0; i < ns; i++) {
         if (hits[i].tri < 0) {
@@ -737,7 +775,9 @@ static void render_group1(rjob *j, int px, int py, int x1, int y1, uint64_t *nsh
     }
 }
 
-static void render_tile(rjob *j, size_t tile, uint64_t *nshadow)
+/* One tile; its hits from the band buffer @p vb (the visibility pass) or,
+ * NULL, from the BVH. */
+static void render_tile(rjob *j, size_t tile, const vis_band *vb, uint64_t *nshadow)
 {
     int tx = (int)(tile % (size_t)j->ntx), ty = (int)(tile / (size_t)j->ntx);
     int x0 = tx * RC_TILE, y0 = ty * RC_TILE;
@@ -747,7 +787,7 @@ static void render_tile(rjob *j, size_t tile, uint64_t *nshadow)
     if (n == 1) {
         for (py = y0; py < y1; py += step)
             for (px = x0; px < x1; px += step)
-                render_group1(j, px, py, x1, y1, nshadow);
+                render_group1(j, px, py, x1, y1, vb, nshadow);
         return;
     }
     for (py = y0; py < y1; py += step)
@@ -772,6 +812,8 @@ static void render_tile(rjob *j, size_t tile, uint64_t *nshadow)
                     smp[ns].fx = ((double)(px + j->ox) + t->fx) * j->scale;
                     smp[ns].fy = ((double)(py + j->oy) + t->fy) * j->scale;
                     smp[ns].centre = t->centre;
+                    smp[ns].col = qx * n + t->col;
+                    smp[ns].row = qy * n + t->row;
                     ns++;
                 }
                 nhit[np] = 0;
@@ -782,7 +824,10 @@ static void render_tile(rjob *j, size_t tile, uint64_t *nshadow)
                 np++;
             }
             rays_of_group(j, smp, ns, rays);
-            bvh_intersect_packet(j->bvh, rays, ns, 0.0f, hits);
+            if (vb)
+                trace_vis(j, vb, smp, rays, ns, hits);
+            else
+                bvh_intersect_packet(j->bvh, rays, ns, 0.0f, hits);
             sh.n = 0;
             for (p = 0; p < np; p++)
                 pixel_jobs(j, smp, rays, hits, p * nn, nn, p, &sh, all_rgb[p], &centre[p], nshadow);
@@ -845,8 +890,35 @@ static void tile_job(void *user, size_t begin, size_t end, int worker)
     uint64_t nshadow = 0;
     for (t = begin; t < end; t++) {
         if (!atomic_load(&j->cancel))
-            render_tile(j, t, &nshadow);
+            render_tile(j, t, NULL, &nshadow);
         atomic_fetch_add(&j->done, 1);
+        if (worker == 0 && j->prog && j->prog->fn && !atomic_load(&j->cancel)) {
+            double f = (double)atomic_load(&j->done) / (double)j->ntiles;
+            if (trs_progress_report(j->ctx, j->prog, f, "render") != TRS_OK)
+                atomic_store(&j->cancel, 1);
+        }
+    }
+    atomic_fetch_add(&j->shadow, nshadow);
+}
+
+/* Rows of tiles with the visibility pass: each row's band rasterised into
+ * the worker's buffer, then its tiles shaded from it (cells a triangle
+ * crossing the camera plane covers from the BVH). */
+static void band_job(void *user, size_t begin, size_t end, int worker)
+{
+    rjob *j = user;
+    size_t row, t;
+    uint64_t nshadow = 0;
+    vis_band *vb = &j->bands[worker];
+    for (row = begin; row < end; row++) {
+        if (!atomic_load(&j->cancel)) {
+            vis_band_raster(j->vis, (int)row, vb);
+            for (t = row * (size_t)j->ntx; t < (row + 1) * (size_t)j->ntx; t++) {
+                int x0 = (int)(t % (size_t)j->ntx) * RC_TILE;
+                render_tile(j, t, vis_fallback(j->vis, x0, (int)row * RC_TILE) ? NULL : vb, &nshadow);
+            }
+        }
+        atomic_fetch_add(&j->done, (size_t)j->ntx);
         if (worker == 0 && j->prog && j->prog->fn && !atomic_load(&j->cancel)) {
             double f = (double)atomic_load(&j->done) / (double)j->ntiles;
             if (trs_progress_report(j->ctx, j->prog, f, "render") != TRS_OK)
@@ -966,6 +1038,8 @@ int rc_render(trs_ctx *ctx, const struct render_cache *rc, const rc_input *s, co
                 t->fx = (double)(g % j->step) + j->off[sx];
                 t->fy = (double)(g / j->step) + j->off[sy];
                 t->centre = n == 1 || (sx == cidx && sy == cidx);
+                t->col = sx;
+                t->row = sy;
             }
         j->pattern = pattern;
     }
@@ -975,13 +1049,38 @@ int rc_render(trs_ctx *ctx, const struct render_cache *rc, const rc_input *s, co
     atomic_init(&j->done, 0);
     atomic_init(&j->shadow, 0);
     t0 = trs_now_seconds();
+    if (rc_vis_mode != 1 && !cf.ortho && o->window[2] <= 0) {
+        /* primary visibility by rasterisation for a full pinhole frame
+         * (windows and orthographic frames keep the BVH) */
+        int nw = TRS_MAX(1, TRS_MIN(threads, 64)), w;
+        r = vis_plan_build(ctx, rc, s->tri, &cf, j->gw, j->gh, j->scale, n, j->off, j->step, &j->vis);
+        if (r == TRS_OK && j->vis) {
+            j->bands = trs_calloc((size_t)nw, sizeof *j->bands);
+            for (w = 0; r == TRS_OK && w < nw; w++)
+                if (!j->bands || vis_band_alloc(j->vis, &j->bands[w]) != TRS_OK)
+                    r = trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (visibility bands)");
+        }
+        if (r == TRS_OK && j->vis)
+            trs_par_for(threads, (size_t)j->vis->nband, 1, band_job, j);
+        if (j->bands)
+            for (w = 0; w < nw; w++)
+                vis_band_free(&j->bands[w]);
+        trs_mfree(j->bands);
+        if (r != TRS_OK) {
+            vis_plan_destroy(j->vis);
+            trs_mfree(j);
+            trs_mfree(pimg);
+            return r;
+        }
+    }
     /* runs of consecutive tiles (up to a row of tiles) per worker, at least
      * 8 runs per thread for balance: interleaving single tiles between
      * threads cost 20% more CPU (caches and shared lines) */
     {
         size_t grain = j->ntiles / (8 * (size_t)(threads > 0 ? threads : 1));
         grain = TRS_MAX((size_t)1, TRS_MIN((size_t)j->ntx, grain));
-        trs_par_for(threads, j->ntiles, grain, tile_job, j);
+        if (!j->vis)
+            trs_par_for(threads, j->ntiles, grain, tile_job, j);
     }
     if (stats) {
         stats->render_ms = 1000.0 * (trs_now_seconds() - t0);
@@ -991,6 +1090,7 @@ int rc_render(trs_ctx *ctx, const struct render_cache *rc, const rc_input *s, co
         stats->triangles = rc->nt;
     }
     r = atomic_load(&j->cancel) ? TRS_ERR_CANCELLED : TRS_OK;
+    vis_plan_destroy(j->vis);
     trs_mfree(j);
     trs_mfree(pimg);
     if (r == TRS_OK && prog)

@@ -1,0 +1,393 @@
+/* vis.c - primary visibility of a pinhole frame by rasterisation: every
+ * vertex projected once in double, every triangle in front of the camera
+ * binned to the bands (rows of tiles) it touches, then each band drawn over
+ * the renderer's sample grid into a worker's band buffer with edge
+ * functions in double and a depth test on 1 / depth (affine over the
+ * screen), just before its tiles are shaded.  Triangles crossing the camera
+ * plane mark the cells their part inside the view frustum covers: the
+ * renderer sends those to the BVH.  The renderer intersects each sample's
+ * ray with its triangle only (bvh_tri_hit: the BVH's own arithmetic).
+ * GPL-2.0-or-later. */
+#include "vis.h"
+
+#include <math.h>
+#include <string.h>
+
+/** Vertices nearer the camera plane than this (metres, along the view)
+ *  make their triangles go through the crossing path. */
+#define VIS_ZNEAR 1e-6
+/** Widening of the frustum the crossing triangles are clipped to (and 4
+ *  film pixels each side). */
+#define VIS_FRUSTUM_WIDEN 1.01
+
+struct vis_pt {
+    double X, Y, w; /* film position; w = 1 / depth, 0 behind the camera plane, -1 on it */
+};
+
+/* First index whose position is >= x, last whose is <= x (positions
+ * ascending; g: a guess). */
+static inline int first_ge(const double *xs, int nx, double x, int g)
+{
+    if (g < 0)
+        g = 0;
+    if (g > nx)
+        g = nx;
+    while (g < nx && xs[g] < x)
+        g++;
+    while (g > 0 && xs[g - 1] >= x)
+        g--;
+    return g;
+}
+static inline int last_le(const double *xs, int nx, double x, int g)
+{
+    if (g < -1)
+        g = -1;
+    if (g > nx - 1)
+        g = nx - 1;
+    while (g >= 0 && xs[g] > x)
+        g--;
+    while (g + 1 < nx && xs[g + 1] <= x)
+        g++;
+    return g;
+}
+/* The index a film position x falls near (positions about (i + 1/2) / cn). */
+static inline int guess(double x, double cn, int nx)
+{
+    double g = x * cn - 0.5;
+    return g < -1.0 ? -1 : g > (double)nx ? nx : (int)g;
+}
+
+static inline double dmin(double a, double b) { return a < b ? a : b; }
+static inline double dmax(double a, double b) { return a > b ? a : b; }
+
+/* The samples a triangle's bounding box holds: columns [c0, c1], rows
+ * [r0, r1]; 0 if none. */
+static inline int sample_box(const vis_plan *v, const struct vis_pt *a, const struct vis_pt *b,
+                             const struct vis_pt *c, int box[4])
+{
+    double Y0 = dmin(dmin(a->Y, b->Y), c->Y), Y1 = dmax(dmax(a->Y, b->Y), c->Y);
+    double X0, X1;
+    box[2] = first_ge(v->ys, v->nrow, Y0, guess(Y0, v->cn, v->nrow));
+    box[3] = last_le(v->ys, v->nrow, Y1, guess(Y1, v->cn, v->nrow));
+    if (box[2] > box[3])
+        return 0;
+    X0 = dmin(dmin(a->X, b->X), c->X);
+    X1 = dmax(dmax(a->X, b->X), c->X);
+    box[0] = first_ge(v->xs, v->ncol, X0, guess(X0, v->cn, v->ncol));
+    box[1] = last_le(v->xs, v->ncol, X1, guess(X1, v->cn, v->ncol));
+    return box[0] <= box[1];
+}
+
+/* Clip the camera-space polygon p (m corners) to a*z + s*p[ax] >= 0;
+ * returns the corners left (at most m + 1). */
+static int clip_plane(double p[][3], int m, int ax, double a, double s, double out[][3])
+{
+    int i, k = 0;
+    for (i = 0; i < m; i++) {
+        const double *u = p[i], *q = p[(i + 1) % m];
+        double du = a * u[2] + s * u[ax], dq = a * q[2] + s * q[ax];
+        if (du >= 0)
+            memcpy(out[k++], u, sizeof(double) * 3);
+        if ((du >= 0) != (dq >= 0)) {
+            double t = du / (du - dq);
+            int c;
+            for (c = 0; c < 3; c++)
+                out[k][c] = u[c] + t * (q[c] - u[c]);
+            k++;
+        }
+    }
+    return k;
+}
+
+/* A triangle crossing the camera plane: mark the cells its part inside
+ * the (widened) frustum covers; 1 (the whole frame to the BVH) when that
+ * part reaches the camera plane. */
+static int mark_crossing(vis_plan *v, const cam_frame *c, const int32_t *tv, int scale, int gw, int gh)
+{
+    double p[8][3], q[8][3], X0 = INFINITY, X1 = -INFINITY, Y0 = INFINITY, Y1 = -INFINITY;
+    const double a = c->tx * (VIS_FRUSTUM_WIDEN + 8.0 / c->W), b = c->ty * (VIS_FRUSTUM_WIDEN + 8.0 / c->H);
+    const double sx = c->W / (2.0 * c->tx), sy = c->H / (2.0 * c->ty);
+    int m = 3, i, k, gx0, gx1, gy0, gy1, cx, cy;
+    for (i = 0; i < 3; i++) {
+        const float *s = v->rc->vtx + 3 * (size_t)tv[i];
+        double d[3];
+        for (k = 0; k < 3; k++)
+            d[k] = (double)s[k] - c->pos[k];
+        p[i][0] = d[0] * c->r[0] + d[1] * c->r[1] + d[2] * c->r[2];
+        p[i][1] = d[0] * c->u[0] + d[1] * c->u[1] + d[2] * c->u[2];
+        p[i][2] = d[0] * c->f[0] + d[1] * c->f[1] + d[2] * c->f[2];
+    }
+    m = clip_plane(p, m, 0, a, -1.0, q);
+    m = clip_plane(q, m, 0, a, 1.0, p);
+    m = clip_plane(p, m, 1, b, -1.0, q);
+    m = clip_plane(q, m, 1, b, 1.0, p);
+    if (m == 0)
+        return 0; /* outside the view */
+    for (i = 0; i < m; i++) {
+        double X, Y;
+        if (!(p[i][2] > VIS_ZNEAR))
+            return 1;
+        X = (p[i][0] / p[i][2] + c->tx) * sx;
+        Y = (c->ty - p[i][1] / p[i][2]) * sy;
+        X0 = X < X0 ? X : X0, X1 = X > X1 ? X : X1;
+        Y0 = Y < Y0 ? Y : Y0, Y1 = Y > Y1 ? Y : Y1;
+    }
+    /* grid pixels, one more each side (samples up to a pixel off theirs) */
+    gx0 = (int)fmax(0.0, floor(X0 / scale) - 1), gx1 = (int)fmin((double)(gw - 1), floor(X1 / scale) + 1);
+    gy0 = (int)fmax(0.0, floor(Y0 / scale) - 1), gy1 = (int)fmin((double)(gh - 1), floor(Y1 / scale) + 1);
+    if (gx0 > gx1 || gy0 > gy1)
+        return 0;
+    for (cy = gy0 / VIS_CELL; cy <= gy1 / VIS_CELL; cy++)
+        for (cx = gx0 / VIS_CELL; cx <= gx1 / VIS_CELL; cx++)
+            v->fallback[(size_t)cy * (size_t)v->ncx + (size_t)cx] = 1;
+    return 0;
+}
+
+typedef struct proj_job_t {
+    const struct render_cache *rc;
+    const cam_frame *cam;
+    struct vis_pt *p;
+} proj_job_t;
+
+static void proj_job(void *user, size_t begin, size_t end, int worker)
+{
+    proj_job_t *j = user;
+    const cam_frame *c = j->cam;
+    const double sx = c->W / (2.0 * c->tx), sy = c->H / (2.0 * c->ty);
+    size_t i;
+    (void)worker;
+    for (i = begin; i < end; i++) {
+        const float *q = j->rc->vtx + 3 * i;
+        double a = (double)q[0] - c->pos[0], b = (double)q[1] - c->pos[1], d = (double)q[2] - c->pos[2];
+        double x = a * c->r[0] + b * c->r[1] + d * c->r[2];
+        double y = a * c->u[0] + b * c->u[1] + d * c->u[2];
+        double z = a * c->f[0] + b * c->f[1] + d * c->f[2];
+        struct vis_pt *o = &j->p[i];
+        if (z > VIS_ZNEAR) {
+            double iz = 1.0 / z;
+            o->w = iz;
+            o->X = (x * iz + c->tx) * sx;
+            o->Y = (c->ty - y * iz) * sy;
+        } else {
+            o->X = o->Y = 0;
+            o->w = z > 0 ? -1.0 : 0.0;
+        }
+    }
+}
+
+/* Film positions of the samples along one axis of ng grid pixels; 0 if
+ * they do not ascend with their index. */
+static int sample_axis(int ng, int n, int scale, int step, const float off[4], double *pos)
+{
+    int g, s;
+    for (g = 0; g < ng; g++)
+        for (s = 0; s < n; s++)
+            pos[g * n + s] = ((double)(g - g % step) + ((double)(g % step) + (double)off[s])) * scale;
+    for (g = 1; g < ng * n; g++)
+        if (!(pos[g] >= pos[g - 1]))
+            return 0;
+    return 1;
+}
+
+void vis_plan_destroy(vis_plan *v)
+{
+    if (!v)
+        return;
+    trs_mfree(v->p);
+    trs_mfree(v->xs);
+    trs_mfree(v->ys);
+    trs_mfree(v->band_start);
+    trs_mfree(v->band_tris);
+    trs_mfree(v->band_box);
+    trs_mfree(v->fallback);
+    trs_mfree(v);
+}
+
+int vis_plan_build(trs_ctx *ctx, const struct render_cache *rc, const int32_t *tri, const cam_frame *cam, int gw,
+                   int gh, int scale, int n, const float off[4], int step, vis_plan **out)
+{
+    vis_plan *v;
+    int32_t *range = NULL; /* per triangle: its sample box (c0, c1, r0, r1), c0 > c1: none */
+    size_t t, nt = rc->nt, total;
+    const int brow = VIS_CELL * n; /* sample rows per band */
+    int b;
+    proj_job_t pj;
+    *out = NULL;
+    if (cam->ortho || gw <= 0 || gh <= 0 || n < 1 || n > 4 || nt > (size_t)INT32_MAX)
+        return TRS_OK;
+    v = trs_calloc(1, sizeof *v);
+    if (!v)
+        return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (visibility)");
+    v->rc = rc;
+    v->tri = tri;
+    v->n = n;
+    v->ncol = gw * n;
+    v->nrow = gh * n;
+    v->cn = (double)n / (double)scale;
+    v->ncx = (gw + VIS_CELL - 1) / VIS_CELL;
+    v->ncy = (gh + VIS_CELL - 1) / VIS_CELL;
+    v->nband = v->ncy;
+    v->p = trs_malloc_big(rc->nv ? rc->nv : 1, sizeof *v->p);
+    v->xs = trs_mallocarray((size_t)v->ncol, sizeof *v->xs);
+    v->ys = trs_mallocarray((size_t)v->nrow, sizeof *v->ys);
+    v->band_start = trs_calloc((size_t)v->nband + 1, sizeof *v->band_start);
+    v->fallback = trs_calloc((size_t)v->ncx * (size_t)v->ncy, 1);
+    range = trs_malloc_big(nt ? nt : 1, 4 * sizeof *range);
+    if (!v->p || !v->xs || !v->ys || !v->band_start || !v->fallback || !range) {
+        vis_plan_destroy(v);
+        trs_mfree(range);
+        return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (visibility, %zu triangles)", nt);
+    }
+    if (!sample_axis(gw, n, scale, step, off, v->xs) || !sample_axis(gh, n, scale, step, off, v->ys)) {
+        vis_plan_destroy(v);
+        trs_mfree(range);
+        return TRS_OK;
+    }
+    pj.rc = rc;
+    pj.cam = cam;
+    pj.p = v->p;
+    /* one thread: the caller's par_for over bands follows (and the bench's
+     * figures are one thread's) */
+    proj_job(&pj, 0, rc->nv, 0);
+    /* each triangle's band range (or none), counted per band */
+    for (t = 0; t < nt; t++) {
+        const int32_t *tv = tri + 3 * t;
+        const struct vis_pt *a = &v->p[tv[0]], *bb = &v->p[tv[1]], *c = &v->p[tv[2]];
+        int *box = range + 4 * t, r0, r1;
+        box[0] = 0, box[1] = -1;
+        if (!(a->w > 0 && bb->w > 0 && c->w > 0)) {
+            if ((a->w != 0 || bb->w != 0 || c->w != 0) && mark_crossing(v, cam, tv, scale, gw, gh)) {
+                vis_plan_destroy(v);
+                trs_mfree(range);
+                return TRS_OK; /* a triangle reaches the camera: the BVH for the frame */
+            }
+            continue;
+        }
+        if (!sample_box(v, a, bb, c, box))
+            continue; /* covers no sample */
+        r0 = box[2] / brow;
+        r1 = box[3] / brow;
+        for (b = r0; b <= r1; b++)
+            v->band_start[b + 1]++;
+    }
+    for (b = 0; b < v->nband; b++)
+        v->band_start[b + 1] += v->band_start[b];
+    total = v->band_start[v->nband];
+    v->band_tris = trs_malloc_big(total ? total : 1, sizeof *v->band_tris);
+    v->band_box = trs_malloc_big(total ? total : 1, 2 * sizeof *v->band_box);
+    if (!v->band_tris || !v->band_box) {
+        vis_plan_destroy(v);
+        trs_mfree(range);
+        return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (visibility, %zu entries)", total);
+    }
+    {
+        size_t *fill = v->band_start; /* advanced, then shifted back */
+        for (t = 0; t < nt; t++) {
+            const int32_t *box = range + 4 * t;
+            if (box[0] > box[1])
+                continue;
+            for (b = box[2] / brow; b <= box[3] / brow; b++) {
+                size_t e = fill[b]++;
+                v->band_tris[e] = (int32_t)t;
+                v->band_box[2 * e] = box[0] | (int64_t)box[1] << 32;
+                v->band_box[2 * e + 1] = box[2] | (int64_t)box[3] << 32;
+            }
+        }
+        for (b = v->nband; b > 0; b--)
+            fill[b] = fill[b - 1];
+        fill[0] = 0;
+    }
+    trs_mfree(range);
+    *out = v;
+    return TRS_OK;
+}
+
+int vis_band_alloc(const vis_plan *v, vis_band *b)
+{
+    size_t m = (size_t)v->ncol * (size_t)(VIS_CELL * v->n);
+    b->ncol = v->ncol;
+    b->row0 = b->nrow = 0;
+    b->tri = trs_mallocarray(m, sizeof *b->tri);
+    b->w = trs_mallocarray(m, sizeof *b->w);
+    if (!b->tri || !b->w) {
+        vis_band_free(b);
+        return TRS_ERR_NOMEM;
+    }
+    return TRS_OK;
+}
+
+void vis_band_free(vis_band *b)
+{
+    trs_mfree(b->tri);
+    trs_mfree(b->w);
+    b->tri = NULL;
+    b->w = NULL;
+}
+
+void vis_band_raster(const vis_plan *v, int band, vis_band *bd)
+{
+    const struct vis_pt *P = v->p;
+    const double *xs = v->xs, *ys = v->ys;
+    const int ncol = v->ncol, brow = VIS_CELL * v->n;
+    const int rlo = band * brow, rhi = TRS_MIN(rlo + brow, v->nrow); /* rows [rlo, rhi) */
+    size_t i, k, m;
+    bd->row0 = rlo;
+    bd->nrow = rhi - rlo;
+    m = (size_t)bd->nrow * (size_t)ncol;
+    for (i = 0; i < m; i++) {
+        bd->tri[i] = -1;
+        bd->w[i] = -INFINITY;
+    }
+    for (k = v->band_start[band]; k < v->band_start[band + 1]; k++) {
+        const int32_t t = v->band_tris[k], *tv = v->tri + 3 * (size_t)t;
+        const struct vis_pt *a = &P[tv[0]], *b = &P[tv[1]], *c = &P[tv[2]];
+        double area, A = 0, B = 0, C = 0;
+        double ex[3], ey[3], ox[3], oy[3], sg[3];
+        const int64_t bx = v->band_box[2 * k], by = v->band_box[2 * k + 1];
+        const int c0 = (int)(int32_t)(bx & 0xffffffff), c1 = (int)(bx >> 32);
+        int r0 = TRS_MAX(rlo, (int)(int32_t)(by & 0xffffffff)), r1 = TRS_MIN(rhi - 1, (int)(by >> 32)), r, e, plane = 0;
+        area = (b->X - a->X) * (c->Y - a->Y) - (b->Y - a->Y) * (c->X - a->X);
+        if (!(area != 0) || !isfinite(area))
+            continue; /* edge-on: its neighbours cover it */
+        /* edges from the lower vertex index, so that both triangles of a
+         * shared edge evaluate the same expression; sg orients each to be
+         * >= 0 inside */
+        for (e = 0; e < 3; e++) {
+            int32_t ia = tv[e], ib = tv[e == 2 ? 0 : e + 1];
+            const struct vis_pt *lo = &P[ia < ib ? ia : ib], *hi = &P[ia < ib ? ib : ia];
+            ox[e] = lo->X, oy[e] = lo->Y;
+            ex[e] = hi->X - lo->X, ey[e] = hi->Y - lo->Y;
+            sg[e] = (ia < ib) == (area > 0) ? 1.0 : -1.0;
+        }
+        for (r = r0; r <= r1; r++) {
+            const double py = ys[r];
+            const double k0 = ex[0] * (py - oy[0]), k1 = ex[1] * (py - oy[1]), k2 = ex[2] * (py - oy[2]);
+            int32_t *tr = bd->tri + (size_t)(r - rlo) * (size_t)ncol;
+            double *wrow = bd->w + (size_t)(r - rlo) * (size_t)ncol;
+            int cc;
+            for (cc = c0; cc <= c1; cc++) {
+                const double px = xs[cc];
+                double e0 = sg[0] * (k0 - ey[0] * (px - ox[0]));
+                double e1 = sg[1] * (k1 - ey[1] * (px - ox[1]));
+                double e2 = sg[2] * (k2 - ey[2] * (px - ox[2]));
+                if (e0 >= 0 && e1 >= 0 && e2 >= 0) {
+                    double wv;
+                    if (!plane) {
+                        /* 1 / depth, affine over the film (set up for
+                         * the triangles that cover a sample only) */
+                        double ia = 1.0 / area;
+                        A = ((b->w - a->w) * (c->Y - a->Y) - (c->w - a->w) * (b->Y - a->Y)) * ia;
+                        B = ((c->w - a->w) * (b->X - a->X) - (b->w - a->w) * (c->X - a->X)) * ia;
+                        C = a->w - A * a->X - B * a->Y;
+                        plane = 1;
+                    }
+                    wv = A * px + (B * py + C);
+                    if (wv > wrow[cc]) {
+                        wrow[cc] = wv;
+                        tr[cc] = t;
+                    }
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,75 @@
+/* vis.h - primary visibility of a pinhole frame by rasterisation (vis.c):
+ * which triangle is nearest at each sample position of the renderer's
+ * sample grid, decided over the screen band by band instead of per ray in
+ * the BVH.  Plain arrays only.  GPL-2.0-or-later. */
+#ifndef TRS_VIS_H
+#define TRS_VIS_H
+
+#include "trs_internal.h"
+#include "raycast.h"
+
+/** Grid pixels per band side (the renderer's tile): a band is one row of
+ *  tiles, the fallback cells are the tiles. */
+#define VIS_CELL 16
+
+/** A frame's visibility plan: each vertex projected once, the triangles in
+ *  front of the camera binned to the bands of VIS_CELL grid rows their
+ *  sample rows touch (ascending index in each band), and the cells a
+ *  triangle crossing the camera plane may cover (their samples go to the
+ *  BVH).  Samples are the renderer's: column c = gx * n + sx at film x
+ *  ((gx - gx % step) + (gx % step + off[sx])) * scale, rows the same.
+ *  Memory: 24 bytes per vertex, 16 per triangle (while planning) and 20
+ *  per (triangle, band) pair, plus 16 per sample column and row; a band
+ *  buffer (per worker) 12 bytes per sample of VIS_CELL grid rows. */
+typedef struct vis_plan {
+    const struct render_cache *rc;
+    const int32_t *tri;
+    int ncol, nrow, n, nband, ncx, ncy;
+    double cn;            /* sample columns per film unit (n / scale) */
+    struct vis_pt *p;     /* per vertex */
+    double *xs, *ys;      /* film position of each sample column, row */
+    size_t *band_start;   /* nband + 1 */
+    int32_t *band_tris;
+    int64_t *band_box;    /* per entry: its triangle's sample columns c0 | c1 << 32, rows r0 | r1 << 32 */
+    uint8_t *fallback;    /* ncx * ncy */
+} vis_plan;
+
+/** The samples of one band (a worker's buffer, reused band after band):
+ *  the nearest triangle per sample of rows [row0, row0 + nrow). */
+typedef struct vis_band {
+    int row0, nrow, ncol;
+    int32_t *tri;         /* nrow * ncol, -1: none */
+    double *w;            /* 1 / depth of the kept triangle */
+} vis_band;
+
+/** Plan the frame of pinhole camera @p cam over a gw x gh grid (@p scale
+ *  film pixels per grid pixel, n x n samples per grid pixel at offsets
+ *  @p off, groups of @p step pixels).  *out NULL (and TRS_OK) for a frame
+ *  the pass does not take: orthographic, sample positions not ascending
+ *  with their index, or a triangle through the camera's own position.
+ *  TRS_ERR_NOMEM. */
+int vis_plan_build(trs_ctx *ctx, const struct render_cache *rc, const int32_t *tri, const cam_frame *cam, int gw,
+                   int gh, int scale, int n, const float off[4], int step, vis_plan **out);
+void vis_plan_destroy(vis_plan *v);
+/** A band buffer for @p v (0 or TRS_ERR_NOMEM); vis_band_free releases it. */
+int vis_band_alloc(const vis_plan *v, vis_band *b);
+void vis_band_free(vis_band *b);
+/** Rasterise band @p band of @p v into @p b: each sample keeps the
+ *  triangle whose plane is nearest along its ray (ties: the lower index,
+ *  as the BVH), coverage by edge functions in double on the projected
+ *  corners, evaluated the same way for both triangles of a shared edge (no
+ *  sample falls between them). */
+void vis_band_raster(const vis_plan *v, int band, vis_band *b);
+
+/** Nonzero if grid pixel (gx, gy)'s cell must go to the BVH. */
+static inline int vis_fallback(const vis_plan *v, int gx, int gy)
+{
+    return v->fallback[(size_t)(gy / VIS_CELL) * (size_t)v->ncx + (size_t)(gx / VIS_CELL)];
+}
+/** The triangle kept at sample column @p c, row @p r of band @p b (-1: none). */
+static inline int32_t vis_at(const vis_band *b, int c, int r)
+{
+    return b->tri[(size_t)(r - b->row0) * (size_t)b->ncol + (size_t)c];
+}
+
+#endif
