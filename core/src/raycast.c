@@ -49,6 +49,8 @@ void render_cache_destroy(struct render_cache *rc)
     trs_mfree(rc->srec_mem[1]);
     trs_image_clear(&rc->checker);
     trs_image_clear(&rc->ground);
+    vis_scratch_free(rc->vis_scratch);
+    trs_mfree(rc->vis_scratch);
     trs_mfree(rc);
 }
 
@@ -938,7 +940,7 @@ int rc_render(trs_ctx *ctx, const struct render_cache *rc, const rc_input *s, co
     const trs_image **pimg = NULL;
     rsample pattern[RC_GROUP];
     int method = o->method == TRS_MAP_PROJECTION ? TRS_MAP_PROJECTION : TRS_MAP_FLATTEN;
-    int r, k, spp, n, threads = trs_ctx_nthreads(ctx);
+    int r, k, spp, n, threads = trs_ctx_nthreads(ctx), rendered = 0;
     double t0, az, alt, diag;
     size_t i;
     r = cam_setup(ctx, cam, s->origin, o->width, o->height, rc->hi[2] > rc->lo[2] ? rc->hi[2] : 0.0, &cf);
@@ -1052,22 +1054,39 @@ int rc_render(trs_ctx *ctx, const struct render_cache *rc, const rc_input *s, co
     if (rc_vis_mode != 1 && !cf.ortho && o->window[2] <= 0) {
         /* primary visibility by rasterisation for a full pinhole frame
          * (windows and orthographic frames keep the BVH) */
-        int nw = TRS_MAX(1, TRS_MIN(threads, 64)), w;
-        r = vis_plan_build(ctx, rc, s->tri, &cf, j->gw, j->gh, j->scale, n, j->off, j->step, &j->vis);
+        int nw = TRS_MAX(1, TRS_MIN(threads, 64)), w, mine = 0;
+        /* the cache's scratch memory when no other render holds it (the
+         * cache is otherwise only read: its pages, not its contents, are
+         * what the next frame reuses) */
+        struct render_cache *mrc = (struct render_cache *)(uintptr_t)rc;
+        int expect = 0;
+        vis_scratch *sc = NULL;
+        if (atomic_compare_exchange_strong(&mrc->vis_busy, &expect, 1)) {
+            mine = 1;
+            if (!mrc->vis_scratch)
+                mrc->vis_scratch = trs_calloc(1, sizeof *mrc->vis_scratch);
+            sc = mrc->vis_scratch;
+        }
+        r = vis_plan_build(ctx, rc, s->tri, &cf, j->gw, j->gh, j->scale, n, j->off, j->step, sc, &j->vis);
         if (r == TRS_OK && j->vis) {
             j->bands = trs_calloc((size_t)nw, sizeof *j->bands);
             for (w = 0; r == TRS_OK && w < nw; w++)
                 if (!j->bands || vis_band_alloc(j->vis, &j->bands[w]) != TRS_OK)
                     r = trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (visibility bands)");
         }
-        if (r == TRS_OK && j->vis)
+        if (r == TRS_OK && j->vis) {
             trs_par_for(threads, (size_t)j->vis->nband, 1, band_job, j);
+            rendered = 1;
+        }
         if (j->bands)
             for (w = 0; w < nw; w++)
                 vis_band_free(&j->bands[w]);
         trs_mfree(j->bands);
+        vis_plan_destroy(j->vis);
+        j->vis = NULL;
+        if (mine)
+            atomic_store(&mrc->vis_busy, 0);
         if (r != TRS_OK) {
-            vis_plan_destroy(j->vis);
             trs_mfree(j);
             trs_mfree(pimg);
             return r;
@@ -1079,7 +1098,7 @@ int rc_render(trs_ctx *ctx, const struct render_cache *rc, const rc_input *s, co
     {
         size_t grain = j->ntiles / (8 * (size_t)(threads > 0 ? threads : 1));
         grain = TRS_MAX((size_t)1, TRS_MIN((size_t)j->ntx, grain));
-        if (!j->vis)
+        if (!rendered)
             trs_par_for(threads, j->ntiles, grain, tile_job, j);
     }
     if (stats) {
@@ -1090,7 +1109,6 @@ int rc_render(trs_ctx *ctx, const struct render_cache *rc, const rc_input *s, co
         stats->triangles = rc->nt;
     }
     r = atomic_load(&j->cancel) ? TRS_ERR_CANCELLED : TRS_OK;
-    vis_plan_destroy(j->vis);
     trs_mfree(j);
     trs_mfree(pimg);
     if (r == TRS_OK && prog)

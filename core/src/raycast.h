@@ -9,6 +9,8 @@
 #include "bvh.h"
 #include "texture.h"
 
+#include <stdatomic.h>
+
 /** Per-triangle shading data for one texture mapping (64 bytes, triangle
  *  order), derived once from the corners so that shading a hit reads one
  *  cache line instead of recomputing edges, normal and barycentric
@@ -38,6 +40,10 @@ struct render_cache {
     rc_srec *srec[2];     /* nt per mapping (uv 0 without one), 64-byte aligned;
                              NULL until rendered */
     void *srec_mem[2];    /* the allocations behind srec */
+    struct vis_scratch *vis_scratch; /* the visibility pass's memory (vis.c), kept between
+                             frames (at most 24 bytes per vertex, 16 per triangle and
+                             20 per triangle and band of the largest frame), or NULL */
+    atomic_int vis_busy;  /* a render is using vis_scratch (others plan in their own) */
     trs_image checker;    /* built-in texture of textured meshes without one */
     trs_image ground;     /* neutral texture of "outside" land */
     double lo[3], hi[3];  /* bounds, relative, exaggerated */

@@ -189,22 +189,53 @@ static int sample_axis(int ng, int n, int scale, int step, const float off[4], d
     return 1;
 }
 
+/* Slot @p slot of the scratch memory, at least @p bytes (grown when
+ * smaller), or a new block without scratch; NULL: out of memory. */
+static void *scratch_get(vis_scratch *sc, int slot, size_t bytes)
+{
+    if (!sc)
+        return trs_malloc_big(bytes ? bytes : 1, 1);
+    if (sc->cap[slot] < bytes || !sc->mem[slot]) {
+        trs_mfree(sc->mem[slot]);
+        sc->mem[slot] = trs_malloc_big(bytes ? bytes : 1, 1);
+        sc->cap[slot] = sc->mem[slot] ? bytes : 0;
+    }
+    return sc->mem[slot];
+}
+static void scratch_put(const vis_scratch *sc, void *p)
+{
+    if (!sc)
+        trs_mfree(p);
+}
+
+void vis_scratch_free(vis_scratch *sc)
+{
+    int i;
+    if (!sc)
+        return;
+    for (i = 0; i < 4; i++) {
+        trs_mfree(sc->mem[i]);
+        sc->mem[i] = NULL;
+        sc->cap[i] = 0;
+    }
+}
+
 void vis_plan_destroy(vis_plan *v)
 {
     if (!v)
         return;
-    trs_mfree(v->p);
+    scratch_put(v->sc, v->p);
+    scratch_put(v->sc, v->band_tris);
+    scratch_put(v->sc, v->band_box);
     trs_mfree(v->xs);
     trs_mfree(v->ys);
     trs_mfree(v->band_start);
-    trs_mfree(v->band_tris);
-    trs_mfree(v->band_box);
     trs_mfree(v->fallback);
     trs_mfree(v);
 }
 
 int vis_plan_build(trs_ctx *ctx, const struct render_cache *rc, const int32_t *tri, const cam_frame *cam, int gw,
-                   int gh, int scale, int n, const float off[4], int step, vis_plan **out)
+                   int gh, int scale, int n, const float off[4], int step, vis_scratch *sc, vis_plan **out)
 {
     vis_plan *v;
     int32_t *range = NULL; /* per triangle: its sample box (c0, c1, r0, r1), c0 > c1: none */
@@ -220,6 +251,7 @@ int vis_plan_build(trs_ctx *ctx, const struct render_cache *rc, const int32_t *t
         return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (visibility)");
     v->rc = rc;
     v->tri = tri;
+    v->sc = sc;
     v->n = n;
     v->ncol = gw * n;
     v->nrow = gh * n;
@@ -227,20 +259,20 @@ int vis_plan_build(trs_ctx *ctx, const struct render_cache *rc, const int32_t *t
     v->ncx = (gw + VIS_CELL - 1) / VIS_CELL;
     v->ncy = (gh + VIS_CELL - 1) / VIS_CELL;
     v->nband = v->ncy;
-    v->p = trs_malloc_big(rc->nv ? rc->nv : 1, sizeof *v->p);
+    v->p = scratch_get(sc, 0, rc->nv * sizeof *v->p);
     v->xs = trs_mallocarray((size_t)v->ncol, sizeof *v->xs);
     v->ys = trs_mallocarray((size_t)v->nrow, sizeof *v->ys);
     v->band_start = trs_calloc((size_t)v->nband + 1, sizeof *v->band_start);
     v->fallback = trs_calloc((size_t)v->ncx * (size_t)v->ncy, 1);
-    range = trs_malloc_big(nt ? nt : 1, 4 * sizeof *range);
+    range = scratch_get(sc, 1, nt * 4 * sizeof *range);
     if (!v->p || !v->xs || !v->ys || !v->band_start || !v->fallback || !range) {
         vis_plan_destroy(v);
-        trs_mfree(range);
+        scratch_put(sc, range);
         return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (visibility, %zu triangles)", nt);
     }
     if (!sample_axis(gw, n, scale, step, off, v->xs) || !sample_axis(gh, n, scale, step, off, v->ys)) {
         vis_plan_destroy(v);
-        trs_mfree(range);
+        scratch_put(sc, range);
         return TRS_OK;
     }
     pj.rc = rc;
@@ -258,7 +290,7 @@ int vis_plan_build(trs_ctx *ctx, const struct render_cache *rc, const int32_t *t
         if (!(a->w > 0 && bb->w > 0 && c->w > 0)) {
             if ((a->w != 0 || bb->w != 0 || c->w != 0) && mark_crossing(v, cam, tv, scale, gw, gh)) {
                 vis_plan_destroy(v);
-                trs_mfree(range);
+                scratch_put(sc, range);
                 return TRS_OK; /* a triangle reaches the camera: the BVH for the frame */
             }
             continue;
@@ -273,11 +305,11 @@ int vis_plan_build(trs_ctx *ctx, const struct render_cache *rc, const int32_t *t
     for (b = 0; b < v->nband; b++)
         v->band_start[b + 1] += v->band_start[b];
     total = v->band_start[v->nband];
-    v->band_tris = trs_malloc_big(total ? total : 1, sizeof *v->band_tris);
-    v->band_box = trs_malloc_big(total ? total : 1, 2 * sizeof *v->band_box);
+    v->band_tris = scratch_get(sc, 2, total * sizeof *v->band_tris);
+    v->band_box = scratch_get(sc, 3, total * 2 * sizeof *v->band_box);
     if (!v->band_tris || !v->band_box) {
         vis_plan_destroy(v);
-        trs_mfree(range);
+        scratch_put(sc, range);
         return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (visibility, %zu entries)", total);
     }
     {
@@ -297,7 +329,7 @@ int vis_plan_build(trs_ctx *ctx, const struct render_cache *rc, const int32_t *t
             fill[b] = fill[b - 1];
         fill[0] = 0;
     }
-    trs_mfree(range);
+    scratch_put(sc, range);
     *out = v;
     return TRS_OK;
 }

@@ -12,6 +12,15 @@
  *  tiles, the fallback cells are the tiles. */
 #define VIS_CELL 16
 
+/** Memory for the visibility pass kept between frames (a render cache's:
+ *  the projections, boxes and bins of its last planned frame, so that the
+ *  next frame reuses the pages instead of faulting fresh ones in). */
+typedef struct vis_scratch {
+    void *mem[4];
+    size_t cap[4];
+} vis_scratch;
+void vis_scratch_free(vis_scratch *sc);
+
 /** A frame's visibility plan: each vertex projected once, the triangles in
  *  front of the camera binned to the bands of VIS_CELL grid rows their
  *  sample rows touch (ascending index in each band), and the cells a
@@ -24,6 +33,7 @@
 typedef struct vis_plan {
     const struct render_cache *rc;
     const int32_t *tri;
+    vis_scratch *sc;      /* where p, band_tris, band_box live (NULL: own) */
     int ncol, nrow, n, nband, ncx, ncy;
     double cn;            /* sample columns per film unit (n / scale) */
     struct vis_pt *p;     /* per vertex */
@@ -47,9 +57,10 @@ typedef struct vis_band {
  *  @p off, groups of @p step pixels).  *out NULL (and TRS_OK) for a frame
  *  the pass does not take: orthographic, sample positions not ascending
  *  with their index, or a triangle through the camera's own position.
- *  TRS_ERR_NOMEM. */
+ *  @p sc: scratch memory the plan uses until vis_plan_destroy (one plan
+ *  at a time), or NULL.  TRS_ERR_NOMEM. */
 int vis_plan_build(trs_ctx *ctx, const struct render_cache *rc, const int32_t *tri, const cam_frame *cam, int gw,
-                   int gh, int scale, int n, const float off[4], int step, vis_plan **out);
+                   int gh, int scale, int n, const float off[4], int step, vis_scratch *sc, vis_plan **out);
 void vis_plan_destroy(vis_plan *v);
 /** A band buffer for @p v (0 or TRS_ERR_NOMEM); vis_band_free releases it. */
 int vis_band_alloc(const vis_plan *v, vis_band *b);

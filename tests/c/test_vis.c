@@ -1,0 +1,318 @@
+/* test_vis.c - the visibility pass (vis.c) and the single-triangle hit it
+ * uses (bvh_tri_hit): against a brute-force double-precision referee over
+ * every triangle, against the BVH path's images, and on frames a triangle
+ * crossing the camera plane touches.  GPL-2.0-or-later. */
+#include "tcheck.h"
+#include "bvh.h"
+#include "raycast.h"
+#include "scene.h"
+#include "vis.h"
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+static uint64_t rng_state = 88172645463325252ull;
+static double urand(void)
+{
+    rng_state ^= rng_state << 13;
+    rng_state ^= rng_state >> 7;
+    rng_state ^= rng_state << 17;
+    return (double)(rng_state >> 11) / 9007199254740992.0;
+}
+
+/* A messy terrain at UTM scale: a jittered grid of n x n cells over
+ * size metres with random diagonals, a 2.5 degree slope with metre-scale
+ * bumps, and about 3 % of the triangles left out (holes, a ragged hull). */
+static trs_scene *messy_terrain(trs_ctx *ctx, int n, double size, double x0, double y0)
+{
+    size_t nv = (size_t)(n + 1) * (size_t)(n + 1), nt = 0;
+    double *xyz = malloc(nv * 3 * sizeof *xyz);
+    int32_t *tri = malloc(2 * (size_t)n * (size_t)n * 3 * sizeof *tri);
+    trs_scene *s = NULL;
+    int i, j;
+    for (j = 0; j <= n; j++)
+        for (i = 0; i <= n; i++) {
+            size_t v = (size_t)j * (size_t)(n + 1) + (size_t)i;
+            double jx = i > 0 && i < n ? 0.6 * (urand() - 0.5) : 0, jy = j > 0 && j < n ? 0.6 * (urand() - 0.5) : 0;
+            double x = size * (i + jx) / n, y = size * (j + jy) / n;
+            xyz[3 * v] = x0 + x;
+            xyz[3 * v + 1] = y0 + y;
+            xyz[3 * v + 2] = 212.0 + tan(2.5 * TRS_PI / 180) * x + 3.0 * sin(x / 37.0) * cos(y / 23.0) + 0.2 * urand();
+        }
+    for (j = 0; j < n; j++)
+        for (i = 0; i < n; i++) {
+            int32_t a = j * (n + 1) + i, b = a + 1, c = a + n + 1, d = c + 1;
+            int32_t t6[6];
+            int k;
+            if (urand() < 0.5)
+                t6[0] = a, t6[1] = b, t6[2] = d, t6[3] = a, t6[4] = d, t6[5] = c;
+            else
+                t6[0] = a, t6[1] = b, t6[2] = c, t6[3] = b, t6[4] = d, t6[5] = c;
+            for (k = 0; k < 2; k++) {
+                if (urand() < 0.03)
+                    continue;
+                memcpy(tri + 3 * nt, t6 + 3 * k, 3 * sizeof *tri);
+                nt++;
+            }
+        }
+    trs_scene_create_from_mesh(ctx, nv, xyz, nt, tri, NULL, &s);
+    free(xyz);
+    free(tri);
+    return s;
+}
+
+/* Ray-triangle in double (Moller-Trumbore): t and the smallest barycentric
+ * weight (negative outside); 0 if the ray is parallel to the plane. */
+static int ref_hit(const double o[3], const double d[3], const float *a, const float *b, const float *c, double *t,
+                   double *mb)
+{
+    double e1[3], e2[3], p[3], q[3], s[3], det, u, v;
+    int k;
+    for (k = 0; k < 3; k++) {
+        e1[k] = (double)b[k] - a[k];
+        e2[k] = (double)c[k] - a[k];
+        s[k] = o[k] - a[k];
+    }
+    p[0] = d[1] * e2[2] - d[2] * e2[1];
+    p[1] = d[2] * e2[0] - d[0] * e2[2];
+    p[2] = d[0] * e2[1] - d[1] * e2[0];
+    det = e1[0] * p[0] + e1[1] * p[1] + e1[2] * p[2];
+    if (det == 0)
+        return 0;
+    u = (s[0] * p[0] + s[1] * p[1] + s[2] * p[2]) / det;
+    q[0] = s[1] * e1[2] - s[2] * e1[1];
+    q[1] = s[2] * e1[0] - s[0] * e1[2];
+    q[2] = s[0] * e1[1] - s[1] * e1[0];
+    v = (d[0] * q[0] + d[1] * q[1] + d[2] * q[2]) / det;
+    *t = (e2[0] * q[0] + e2[1] * q[1] + e2[2] * q[2]) / det;
+    *mb = fmin(fmin(u, v), 1 - u - v);
+    return 1;
+}
+
+/* Render the tri buffer and colours with the visibility pass (mode 0) and
+ * with the BVH alone (mode 1); check every pixel-centre triangle against
+ * the brute-force nearest of the exact double ray: equal, or a tie on an
+ * edge (the referee's triangle entered by less than 1e-7 of barycentric
+ * weight, ours touched within 1e-7, at the same depth). */
+static void check_camera(trs_ctx *ctx, trs_scene *s, const trs_camera *cam, int W, int H, int spp, int filter,
+                         int *bad, int *differ, int *colour_differ, int *hits)
+{
+    trs_render_opts o;
+    trs_render_buffers b0, b1;
+    const struct render_cache *rc;
+    cam_frame cf;
+    int x, y, mode;
+    size_t n = (size_t)W * (size_t)H, i;
+    memset(&b0, 0, sizeof b0);
+    memset(&b1, 0, sizeof b1);
+    b0.tri = malloc(n * sizeof *b0.tri);
+    b1.tri = malloc(n * sizeof *b1.tri);
+    b0.rgba = malloc(4 * n);
+    b1.rgba = malloc(4 * n);
+    trs_render_opts_init(&o);
+    o.width = W, o.height = H, o.spp = spp, o.filter = filter;
+    for (mode = 0; mode < 2; mode++) {
+        rc_vis_mode = mode;
+        CHECK(trs_scene_render(ctx, s, cam, &o, mode ? &b1 : &b0, NULL, NULL, NULL) == TRS_OK);
+    }
+    rc_vis_mode = 0;
+    rc = s->rcache;
+    CHECK(cam_setup(ctx, cam, s->origin, W, H, rc->hi[2], &cf) == TRS_OK);
+    for (i = 0; i < n; i++) {
+        *differ += b0.tri[i] != b1.tri[i];
+        *colour_differ += memcmp(b0.rgba + 4 * i, b1.rgba + 4 * i, 4) != 0;
+    }
+    for (y = 0; y < H; y++)
+        for (x = 0; x < W; x++) {
+            double oo[3], d[3], best = INFINITY, mbest = 0, to = 0, mo = -1;
+            int32_t ref = -1, ours = b0.tri[(size_t)y * W + x];
+            size_t t;
+            cam_ray(&cf, x + 0.5, y + 0.5, oo, d);
+            for (t = 0; t < rc->nt; t++) {
+                const int32_t *tv = s->tin->tri + 3 * t;
+                double tt, mb;
+                if (!ref_hit(oo, d, rc->vtx + 3 * (size_t)tv[0], rc->vtx + 3 * (size_t)tv[1],
+                             rc->vtx + 3 * (size_t)tv[2], &tt, &mb))
+                    continue;
+                if ((int32_t)t == ours)
+                    to = tt, mo = mb;
+                if (mb >= 0 && tt > 0 && tt < best)
+                    best = tt, ref = (int32_t)t, mbest = mb;
+            }
+            *hits += ours >= 0;
+            if (ours == ref)
+                continue;
+            if (ours >= 0 && ref >= 0 && mo > -1e-7 && (mbest < 1e-7 || mo < 1e-7) && fabs(to - best) <= 1e-6 * best)
+                continue; /* both on a shared edge */
+            if (ours < 0 && ref >= 0 && mbest < 1e-7)
+                continue; /* the referee's grazes its edge */
+            if (ours >= 0 && ref < 0 && mo > -1e-7 && mo < 1e-7)
+                continue; /* ours touches its edge: the referee misses by rounding */
+            if (*bad < 5)
+                fprintf(stderr, "  pixel (%d, %d): ours %d (t %.9g, margin %.3g), referee %d (t %.9g, margin %.3g)\n",
+                        x, y, (int)ours, to, mo, (int)ref, best, mbest);
+            (*bad)++;
+        }
+    free(b0.tri);
+    free(b1.tri);
+    free(b0.rgba);
+    free(b1.rgba);
+}
+
+static void cameras(trs_ctx *ctx, trs_scene *s, double x0, double y0, double size, trs_camera cam[4])
+{
+    double t1[3] = {x0 + 0.5 * size, y0 + 0.45 * size, 230};
+    trs_camera_default(ctx, s, 96.0 / 64.0, &cam[0]);
+    trs_camera_orbit(ctx, s, t1, 30, 62, 0.6 * size, 45, &cam[1]);
+    /* low over the land, looking ahead and slightly down: the triangles
+     * under and behind the camera cross its plane, those in front are
+     * seen to the horizon */
+    trs_camera_init(&cam[2]);
+    cam[2].pos[0] = x0 + 0.41 * size, cam[2].pos[1] = y0 + 0.37 * size;
+    cam[2].pos[2] = 212.0 + tan(2.5 * TRS_PI / 180) * 0.41 * size + 2.0 + 3.0;
+    cam[2].look[0] = cam[2].pos[0] + 80, cam[2].look[1] = cam[2].pos[1] + 200, cam[2].look[2] = cam[2].pos[2] - 40;
+    cam[2].vfov = 70;
+    /* top-down-ish from high above, beyond the land's edge */
+    trs_camera_init(&cam[3]);
+    cam[3].pos[0] = x0 - 0.2 * size, cam[3].pos[1] = y0 + 0.5 * size, cam[3].pos[2] = 900;
+    cam[3].look[0] = x0 + 0.5 * size, cam[3].look[1] = y0 + 0.5 * size, cam[3].look[2] = 230;
+    cam[3].vfov = 40;
+}
+
+TEST(vis_nearest_triangle_matches_referee)
+{
+    const double x0 = 412345.6, y0 = 3712345.8, size = 600;
+    const int W = 96, H = 64;
+    trs_ctx *ctx = NULL;
+    trs_scene *s;
+    trs_camera cam[4];
+    int ci, spp, f;
+    trs_ctx_create(&ctx);
+    trs_ctx_set_threads(ctx, 2);
+    s = messy_terrain(ctx, 24, size, x0, y0);
+    CHECK(s != NULL);
+    cameras(ctx, s, x0, y0, size, cam);
+    for (ci = 0; ci < 4; ci++)
+        for (spp = 1; spp <= 4; spp += 3)
+            for (f = 0; f < 2; f++) {
+                int bad = 0, differ = 0, cdiff = 0, hits = 0;
+                check_camera(ctx, s, &cam[ci], W, H, spp, f, &bad, &differ, &cdiff, &hits);
+                CHECK_MSG(bad == 0, "camera %d spp %d filter %d: %d pixels off the referee", ci, spp, f, bad);
+                /* the two paths pick the same triangle but on edges, and
+                 * then shade it alike */
+                CHECK_MSG(differ <= W * H / 200, "camera %d spp %d: %d pixel triangles differ", ci, spp, differ);
+                CHECK_MSG(cdiff <= W * H / 100, "camera %d spp %d: %d pixel colours differ", ci, spp, cdiff);
+                CHECK_MSG(hits > W * H / 4, "camera %d sees the land (%d hits)", ci, hits);
+            }
+    trs_scene_destroy(s);
+    trs_ctx_destroy(ctx);
+}
+
+TEST(vis_crossing_triangles_fall_back)
+{
+    /* the low camera: the triangles under it cross the camera plane and
+     * their cells go to the BVH; a camera exactly on a vertex puts the
+     * whole frame there */
+    const double x0 = 412345.6, y0 = 3712345.8, size = 600;
+    const int W = 96, H = 64;
+    const float off[4] = {0.5f, 0, 0, 0};
+    trs_ctx *ctx = NULL;
+    trs_scene *s;
+    trs_camera cam[4], on_vertex;
+    trs_render_opts o;
+    trs_render_buffers b;
+    cam_frame cf;
+    vis_plan *v = NULL;
+    size_t i, nfb = 0;
+    trs_ctx_create(&ctx);
+    trs_ctx_set_threads(ctx, 1);
+    s = messy_terrain(ctx, 24, size, x0, y0);
+    cameras(ctx, s, x0, y0, size, cam);
+    trs_render_opts_init(&o);
+    o.width = W, o.height = H, o.spp = 1;
+    memset(&b, 0, sizeof b);
+    b.rgba = malloc(4 * (size_t)W * H);
+    CHECK(trs_scene_render(ctx, s, &cam[2], &o, &b, NULL, NULL, NULL) == TRS_OK);
+    CHECK(cam_setup(ctx, &cam[2], s->origin, W, H, s->rcache->hi[2], &cf) == TRS_OK);
+    CHECK(vis_plan_build(ctx, s->rcache, s->tin->tri, &cf, W, H, 1, 1, off, 8, NULL, &v) == TRS_OK);
+    CHECK(v != NULL);
+    if (v) {
+        for (i = 0; i < (size_t)v->ncx * (size_t)v->ncy; i++)
+            nfb += v->fallback[i];
+        CHECK(nfb > 0);                                   /* the bottom row of cells, at least */
+        CHECK(nfb < (size_t)v->ncx * (size_t)v->ncy);     /* not the sky's */
+        vis_plan_destroy(v);
+    }
+    v = NULL;
+    on_vertex = cam[1];
+    for (i = 0; i < 3; i++)
+        on_vertex.pos[i] = s->origin[i] + s->rcache->vtx[3 * 100 + i];
+    on_vertex.look[2] = on_vertex.pos[2] - 50;
+    CHECK(cam_setup(ctx, &on_vertex, s->origin, W, H, s->rcache->hi[2], &cf) == TRS_OK);
+    CHECK(vis_plan_build(ctx, s->rcache, s->tin->tri, &cf, W, H, 1, 1, off, 8, NULL, &v) == TRS_OK);
+    CHECK(v == NULL);
+    vis_plan_destroy(v);
+    free(b.rgba);
+    trs_scene_destroy(s);
+    trs_ctx_destroy(ctx);
+}
+
+TEST(vis_tri_hit_is_the_blocks_test)
+{
+    /* bvh_tri_hit against bvh_tri_intersect (the block test the
+     * traversals run) on random rays, exact-ray error fields and not, rays
+     * aimed at corners and edges (where the double decision runs): the same
+     * answer and the same bits */
+    int it, same = 0, hitn = 0, n = 20000;
+    for (it = 0; it < n; it++) {
+        float v[3][3], of[3], df[3];
+        double o[3], d[3], aim[3], l = 0;
+        bvh_ray r;
+        bvh_hit h1, h2;
+        int k, c, r1, r2, kind = it % 4;
+        for (c = 0; c < 3; c++)
+            for (k = 0; k < 3; k++)
+                v[c][k] = (float)(500 * (urand() - 0.5) + (k == 2 ? 0 : 1000 * (c == 1) + 300 * (urand() - 0.5)));
+        double w1 = urand(), w2 = urand() * (1 - w1);
+        for (k = 0; k < 3; k++) {
+            if (kind == 1) /* a corner */
+                aim[k] = v[0][k];
+            else if (kind == 2) /* an edge */
+                aim[k] = v[0][k] + w1 * ((double)v[1][k] - v[0][k]);
+            else
+                aim[k] = v[0][k] + w1 * ((double)v[1][k] - v[0][k]) + w2 * ((double)v[2][k] - v[0][k]);
+            o[k] = 4000 * (urand() - 0.5) + (k == 2 ? 2000 : 0);
+        }
+        if (kind == 2)
+            for (k = 0; k < 3; k++)
+                aim[k] = v[0][k] + 0.37 * ((double)v[1][k] - v[0][k]);
+        for (k = 0; k < 3; k++)
+            l += (aim[k] - o[k]) * (aim[k] - o[k]);
+        l = sqrt(l);
+        for (k = 0; k < 3; k++) {
+            d[k] = (aim[k] - o[k]) / l;
+            of[k] = (float)o[k];
+            df[k] = (float)d[k];
+        }
+        bvh_ray_setup(&r, of, df);
+        if (it % 3)
+            bvh_ray_exact(&r, o, d);
+        r1 = bvh_tri_hit(&r, v[0], v[1], v[2], 7, &h1);
+        r2 = bvh_tri_intersect(&r, v[0], v[1], v[2], 0.0f, INFINITY, &h2);
+        if (r2)
+            h2.tri = 7;
+        hitn += r2;
+        same += r1 == r2 && (!r1 || (!memcmp(&h1.t, &h2.t, 4) && !memcmp(&h1.b1, &h2.b1, 4) &&
+                                     !memcmp(&h1.b2, &h2.b2, 4) && h1.tri == h2.tri));
+    }
+    CHECK_EQ_INT(same, n);
+    CHECK(hitn > n / 2);
+}
+
+int main(void)
+{
+    RUN(vis_tri_hit_is_the_blocks_test);
+    RUN(vis_crossing_triangles_fall_back);
+    RUN(vis_nearest_triangle_matches_referee);
+    return tcheck_summary("vis");
+}
