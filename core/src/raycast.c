@@ -32,6 +32,12 @@
 /** Colour of untextured meshes and of parcels without a texture. */
 static const float RC_MESH_GREY[3] = {0.72f, 0.72f, 0.72f};
 static const float RC_PARCEL_NEUTRAL[3] = {0.80f, 0.77f, 0.66f};
+/** The visibility pass (vis.c) is the default for frames of at least this
+ *  many samples per triangle: below, planning costs what it saves on the
+ *  BVH's packets (bench_embree, 1 thread, 1920x1080: 1 spp over 2M
+ *  triangles 0.97-1.04x the BVH path's rays per CPU-second, 4 spp 1.05-1.10x,
+ *  200k triangles 1.06-1.14x). */
+#define RC_VIS_MIN_SPT 2
 /** Cells per side of the built-in checker. */
 #define RC_CHECKER_CELLS 8
 
@@ -1051,7 +1057,9 @@ int rc_render(trs_ctx *ctx, const struct render_cache *rc, const rc_input *s, co
     atomic_init(&j->done, 0);
     atomic_init(&j->shadow, 0);
     t0 = trs_now_seconds();
-    if (rc_vis_mode != 1 && !cf.ortho && o->window[2] <= 0) {
+    if (!cf.ortho && o->window[2] <= 0 &&
+        (rc_vis_mode == 2 ||
+         (rc_vis_mode == 0 && (uint64_t)j->gw * (uint64_t)j->gh * (uint64_t)(n * n) >= RC_VIS_MIN_SPT * (uint64_t)rc->nt))) {
         /* primary visibility by rasterisation for a full pinhole frame
          * (windows and orthographic frames keep the BVH) */
         int nw = TRS_MAX(1, TRS_MIN(threads, 64)), w, mine = 0;

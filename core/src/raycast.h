@@ -127,9 +127,11 @@ int rc_prepare_extras(trs_ctx *ctx, struct render_cache *rc, const rc_input *in,
  *  shade_hit instead of four at a time with shade_hit4 (same colours). */
 extern int rc_debug_scalar_shading;
 /** Primary visibility of pinhole frames (vis.c) instead of the BVH's
- *  packets: 0 (default) for full pinhole frames; 1 never (the BVH alone:
- *  tests and benches compare the two).  Orthographic cameras and windows
- *  always take the BVH. */
+ *  packets: 0 (default) for full pinhole frames of at least RC_VIS_MIN_SPT
+ *  (raycast.c) samples per triangle, where it is the faster path; 1 never
+ *  (the BVH alone); 2 for every full pinhole frame (tests and benches
+ *  compare the paths).  Orthographic cameras and windows always take the
+ *  BVH. */
 extern int rc_vis_mode;
 
 /** Render with a prepared cache (validated arguments; rc_prepare_extras

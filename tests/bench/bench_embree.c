@@ -9,6 +9,9 @@
  *           0.25/0.75 at 4 spp), generated in float like ours, on the same
  *           float vertices (relative to the scene origin), scene built with
  *           RTC_BUILD_QUALITY_HIGH, default scene flags.
+ * Ours three ways, interleaved: the default ("ours"), the BVH's packets
+ * alone ("o-bvh", rc_vis_mode 1) and the visibility pass of vis.c always
+ * ("o-vis", rc_vis_mode 2), with vis/bv the ratio of the last two.
  * Also Embree at its default build quality (medium) and streams
  * (rtcIntersect1M of 8 x 8 samples), on the 200k and 2M terrains, and the
  * BVH build times (ours: the render cache; one thread, CPU) beside Embree's
@@ -257,8 +260,8 @@ int main(void)
                "%.2f (target <= 1)\n",
                rc->nt, bvh_ms, bvh_ms / 1e3 / (rc->nt / 1e6), our_ms, emb_ms[0], emb_ms[0] / 1e3 / (rc->nt / 1e6),
                emb_ms[1], emb_ms[1] / 1e3 / (rc->nt / 1e6), bvh_ms / emb_ms[0]);
-        printf("%-9s %-8s %4s %3s | %6s %6s %6s | %6s %6s %6s | %6s %6s | %8s %8s %8s %8s | %8s\n", "tris", "camera",
-               "hit%", "spp", "ours", "o-bvh", "vis/bv", "E1-hi", "Epk-hi", "Est-hi", "Epk-df", "Est-df", "/Epk-hi", "/Est-hi", "/Epk-df",
+        printf("%-9s %-8s %4s %3s | %6s %6s %6s %6s | %6s %6s %6s | %6s %6s | %8s %8s %8s %8s | %8s\n", "tris",
+               "camera", "hit%", "spp", "ours", "o-bvh", "o-vis", "vis/bv", "E1-hi", "Epk-hi", "Est-hi", "Epk-df", "Est-df", "/Epk-hi", "/Est-hi", "/Epk-df",
                "/Est-df", "same-tri%");
         memset(&b, 0, sizeof b);
         b.rgba = malloc((size_t)W * H * 4);
@@ -294,9 +297,9 @@ int main(void)
                  * 0 ours, 1 E single (high), 2/3 E packets / streams (high),
                  * 4/5 E packets / streams (default) */
                 int n = spp == 4 ? 2 : 1, r, m;
-                double hit = 0, t, best[7], mr[7];
-                uint64_t rays[7] = {0, 0, 0, 0, 0, 0, 0};
-                for (m = 0; m < 7; m++)
+                double hit = 0, t, best[8], mr[8];
+                uint64_t rays[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+                for (m = 0; m < 8; m++)
                     best[m] = INFINITY, mr[m] = 0;
                 o.spp = spp;
                 for (r = 0; r < repeat; r++) {
@@ -304,14 +307,17 @@ int main(void)
                     if (t < 0)
                         return 1;
                     best[0] = t < best[0] ? t : best[0];
-                    /* 6: ours through the BVH alone (rc_vis_mode 1), the
-                     * path the default replaces where it is faster */
-                    rc_vis_mode = 1;
-                    t = ours_time(ctx, s, &cams[ci], &o, &b, &rays[6]);
-                    rc_vis_mode = 0;
-                    if (t < 0)
-                        return 1;
-                    best[6] = t < best[6] ? t : best[6];
+                    /* 6 / 7: ours through the BVH alone (rc_vis_mode 1)
+                     * and through the visibility pass always (2): the
+                     * default takes the second where it is the faster */
+                    for (m = 6; m < 8; m++) {
+                        rc_vis_mode = m == 6 ? 1 : 2;
+                        t = ours_time(ctx, s, &cams[ci], &o, &b, &rays[m]);
+                        rc_vis_mode = 0;
+                        if (t < 0)
+                            return 1;
+                        best[m] = t < best[m] ? t : best[m];
+                    }
                     for (m = 1; m < 6; m++) {
                         int width = m == 1 ? 1 : (m == 2 || m == 4) ? pw : 0;
                         if (m != 1 && m % 2 == 0 && !pw)
@@ -320,7 +326,7 @@ int main(void)
                         best[m] = t < best[m] ? t : best[m];
                     }
                 }
-                for (m = 0; m < 7; m++)
+                for (m = 0; m < 8; m++)
                     mr[m] = rays[m] ? (double)rays[m] / best[m] / 1e6 : 0;
                 for (m = 2; m < 6; m++)
                     if (mr[m] > 0) {
@@ -330,10 +336,10 @@ int main(void)
                         else
                             worst_stream = ratio < worst_stream ? ratio : worst_stream;
                     }
-                printf("%-9zu %-8s %4.0f %3d | %6.2f %6.2f %5.2fx | %6.2f %6.2f %6.2f | %6.2f %6.2f | %7.2fx %7.2fx "
-                       "%7.2fx %7.2fx | %8.3f\n",
+                printf("%-9zu %-8s %4.0f %3d | %6.2f %6.2f %6.2f %5.2fx | %6.2f %6.2f %6.2f | %6.2f %6.2f | %7.2fx "
+                       "%7.2fx %7.2fx %7.2fx | %8.3f\n",
                        rc->nt, ci == 0 ? "default" : ci == 1 ? "oblique" : "horizon", 100 * hit, spp, mr[0], mr[6],
-                       mr[6] > 0 ? mr[0] / mr[6] : 0.0, mr[1],
+                       mr[7], mr[6] > 0 ? mr[7] / mr[6] : 0.0, mr[1],
                        mr[2], mr[3], mr[4], mr[5], mr[2] > 0 ? mr[0] / mr[2] : 0.0, mr[0] / mr[3],
                        mr[4] > 0 ? mr[0] / mr[4] : 0.0, mr[0] / mr[5], 100 * agree);
                 fflush(stdout);

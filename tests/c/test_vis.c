@@ -89,8 +89,8 @@ static int ref_hit(const double o[3], const double d[3], const float *a, const f
     return 1;
 }
 
-/* Render the tri buffer and colours with the visibility pass (mode 0) and
- * with the BVH alone (mode 1); check every pixel-centre triangle against
+/* Render the tri buffer and colours with the visibility pass (rc_vis_mode
+ * 2) and with the BVH alone (1); check every pixel-centre triangle against
  * the brute-force nearest of the exact double ray: equal, or a tie on an
  * edge (the referee's triangle entered by less than 1e-7 of barycentric
  * weight, ours touched within 1e-7, at the same depth). */
@@ -112,7 +112,7 @@ static void check_camera(trs_ctx *ctx, trs_scene *s, const trs_camera *cam, int 
     trs_render_opts_init(&o);
     o.width = W, o.height = H, o.spp = spp, o.filter = filter;
     for (mode = 0; mode < 2; mode++) {
-        rc_vis_mode = mode;
+        rc_vis_mode = mode ? 1 : 2;
         CHECK(trs_scene_render(ctx, s, cam, &o, mode ? &b1 : &b0, NULL, NULL, NULL) == TRS_OK);
     }
     rc_vis_mode = 0;
