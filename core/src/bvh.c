@@ -2051,6 +2051,113 @@ int bvh_tri_hit(const bvh_ray *r, const float *v0, const float *v1, const float 
     }
 }
 
+int bvh_tri_hit4(const bvh_ray r[4], const float *vtx, const int32_t *tris, const int32_t id[4], bvh_hit hit[4])
+{
+    const int kx = r[0].kx, ky = r[0].ky, kz = r[0].kz;
+    const float *p[4][3];
+    int l, c, act = 0, first = -1, took = 0;
+    for (l = 0; l < 4; l++)
+        hit[l].tri = -1;
+    for (l = 0; l < 4; l++) {
+        if (id[l] < 0)
+            continue;
+        act |= 1 << l;
+        if (first < 0)
+            first = l;
+        /* one origin (same bits), one shear, exact-ray error fields set: else one by one */
+        if (r[l].kx != kx || r[l].ky != ky || r[l].kz != kz || memcmp(r[l].o, r[0].o, sizeof r[0].o) ||
+            (r[l].eo == 0 && r[l].ed == 0)) {
+            int q;
+            for (q = 0; q < 4; q++) {
+                const int32_t *tv = tris + 3 * (size_t)(id[q] < 0 ? 0 : id[q]);
+                if (id[q] >= 0 && bvh_tri_hit(&r[q], vtx + 3 * (size_t)tv[0], vtx + 3 * (size_t)tv[1],
+                                              vtx + 3 * (size_t)tv[2], id[q], &hit[q]))
+                    took |= 1 << q;
+            }
+            return took;
+        }
+    }
+    if (!act)
+        return 0;
+    for (l = 0; l < 4; l++) {
+        const int32_t *tv = tris + 3 * (size_t)id[id[l] < 0 ? first : l];
+        for (c = 0; c < 3; c++)
+            p[l][c] = vtx + 3 * (size_t)tv[c];
+    }
+    {
+        /* tri4_test's lane operations, one ray per lane (its own sx, sy,
+         * sz and error fields) */
+        const __m128 ox = _mm_set1_ps(r[0].o[kx]), oy = _mm_set1_ps(r[0].o[ky]), oz = _mm_set1_ps(r[0].o[kz]);
+        const __m128 sx = _mm_setr_ps(r[0].sx, r[1].sx, r[2].sx, r[3].sx);
+        const __m128 sy = _mm_setr_ps(r[0].sy, r[1].sy, r[2].sy, r[3].sy);
+        const __m128 sz = _mm_setr_ps(r[0].sz, r[1].sz, r[2].sz, r[3].sz);
+        const __m128 eo = _mm_setr_ps(r[0].eo, r[1].eo, r[2].eo, r[3].eo);
+        const __m128 edc = _mm_setr_ps(r[0].ed + 5.0f * BVH_ROUND, r[1].ed + 5.0f * BVH_ROUND,
+                                       r[2].ed + 5.0f * BVH_ROUND, r[3].ed + 5.0f * BVH_ROUND);
+        const __m128 zero = _mm_setzero_ps(), absm = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
+        const __m128 u2 = _mm_set1_ps(2.0f * BVH_ROUND);
+#define TH4_LD(c, k) _mm_setr_ps(p[0][c][k], p[1][c][k], p[2][c][k], p[3][c][k])
+        __m128 Az = _mm_sub_ps(TH4_LD(0, kz), oz), Bz = _mm_sub_ps(TH4_LD(1, kz), oz), Cz = _mm_sub_ps(TH4_LD(2, kz), oz);
+        __m128 Ax = _mm_sub_ps(_mm_sub_ps(TH4_LD(0, kx), ox), _mm_mul_ps(sx, Az));
+        __m128 Ay = _mm_sub_ps(_mm_sub_ps(TH4_LD(0, ky), oy), _mm_mul_ps(sy, Az));
+        __m128 Bx = _mm_sub_ps(_mm_sub_ps(TH4_LD(1, kx), ox), _mm_mul_ps(sx, Bz));
+        __m128 By = _mm_sub_ps(_mm_sub_ps(TH4_LD(1, ky), oy), _mm_mul_ps(sy, Bz));
+        __m128 Cx = _mm_sub_ps(_mm_sub_ps(TH4_LD(2, kx), ox), _mm_mul_ps(sx, Cz));
+        __m128 Cy = _mm_sub_ps(_mm_sub_ps(TH4_LD(2, ky), oy), _mm_mul_ps(sy, Cz));
+#undef TH4_LD
+        __m128 U = _mm_sub_ps(_mm_mul_ps(Cx, By), _mm_mul_ps(Cy, Bx));
+        __m128 V = _mm_sub_ps(_mm_mul_ps(Ax, Cy), _mm_mul_ps(Ay, Cx));
+        __m128 W = _mm_sub_ps(_mm_mul_ps(Bx, Ay), _mm_mul_ps(By, Ax));
+        __m128 mn = _mm_min_ps(_mm_min_ps(U, V), W), mx = _mm_max_ps(_mm_max_ps(U, V), W);
+        __m128 P = _mm_add_ps(_mm_add_ps(_mm_add_ps(_mm_and_ps(Ax, absm), _mm_and_ps(Ay, absm)),
+                                         _mm_add_ps(_mm_and_ps(Bx, absm), _mm_and_ps(By, absm))),
+                              _mm_add_ps(_mm_and_ps(Cx, absm), _mm_and_ps(Cy, absm)));
+        __m128 Mz = _mm_max_ps(_mm_max_ps(_mm_and_ps(Az, absm), _mm_and_ps(Bz, absm)), _mm_and_ps(Cz, absm));
+        __m128 E = _mm_add_ps(_mm_add_ps(eo, _mm_mul_ps(edc, Mz)), _mm_mul_ps(u2, P));
+        __m128 err = _mm_add_ps(_mm_mul_ps(P, _mm_add_ps(_mm_add_ps(E, E), _mm_mul_ps(u2, P))),
+                                _mm_mul_ps(_mm_add_ps(E, E), E));
+        __m128 nerr = _mm_xor_ps(err, _mm_set1_ps(-0.0f));
+        __m128 outside = _mm_and_ps(_mm_cmpgt_ps(mx, err), _mm_cmplt_ps(mn, nerr));
+        __m128 same = _mm_or_ps(_mm_cmpgt_ps(mn, err), _mm_cmplt_ps(mx, nerr));
+        int zm = ~_mm_movemask_ps(_mm_or_ps(same, outside)) & act;
+        int m = _mm_movemask_ps(same) & act & ~zm;
+        if (m) {
+            __m128 det = _mm_add_ps(_mm_add_ps(U, V), W), T, sgn, Ts, adet, valid;
+            _Alignas(16) float tt[4], b1[4], b2[4];
+            Az = _mm_mul_ps(sz, Az);
+            Bz = _mm_mul_ps(sz, Bz);
+            Cz = _mm_mul_ps(sz, Cz);
+            T = _mm_add_ps(_mm_add_ps(_mm_mul_ps(U, Az), _mm_mul_ps(V, Bz)), _mm_mul_ps(W, Cz));
+            sgn = _mm_and_ps(det, _mm_set1_ps(-0.0f));
+            Ts = _mm_xor_ps(T, sgn);
+            adet = _mm_xor_ps(det, sgn);
+            valid = _mm_cmpneq_ps(det, zero);
+            valid = _mm_and_ps(valid, _mm_cmpgt_ps(Ts, _mm_mul_ps(zero, adet)));
+            valid = _mm_and_ps(valid, _mm_cmple_ps(Ts, _mm_mul_ps(_mm_set1_ps(INFINITY), adet)));
+            T = _mm_div_ps(T, det);
+            valid = _mm_and_ps(valid, _mm_cmpgt_ps(T, zero));
+            m &= _mm_movemask_ps(valid);
+            _mm_store_ps(tt, T);
+            _mm_store_ps(b1, _mm_div_ps(V, det));
+            _mm_store_ps(b2, _mm_div_ps(W, det));
+            for (; m; m &= m - 1) {
+                l = __builtin_ctz((unsigned)m);
+                hit[l].t = tt[l], hit[l].b1 = b1[l], hit[l].b2 = b2[l], hit[l].tri = id[l];
+                took |= 1 << l;
+            }
+        }
+        for (; zm; zm &= zm - 1) {
+            float t, b1, b2;
+            l = __builtin_ctz((unsigned)zm);
+            if (corners_exact(p[l][0], p[l][1], p[l][2], &r[l], 0.0f, INFINITY, &t, &b1, &b2)) {
+                hit[l].t = t, hit[l].b1 = b1, hit[l].b2 = b2, hit[l].tri = id[l];
+                took |= 1 << l;
+            }
+        }
+    }
+    return took;
+}
+
 int bvh_tri_intersect(const bvh_ray *r, const float *v0, const float *v1, const float *v2,
                       float tmin, float tmax, bvh_hit *hit)
 {

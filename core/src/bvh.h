@@ -188,5 +188,10 @@ int bvh_tri_intersect(const bvh_ray *r, const float *v0, const float *v1, const 
  *  intersects each sample's ray with its triangle only).  Returns 1 with
  *  *hit set, 0 (hit->tri -1) when the test does not take the ray. */
 int bvh_tri_hit(const bvh_ray *r, const float *v0, const float *v1, const float *v2, int32_t id, bvh_hit *hit);
+/** bvh_tri_hit for four rays at once, lane l: ray r[l] and triangle id[l]
+ *  (corners tris[3 id .. 3 id + 2] into vtx; id < 0: none, hit->tri -1).
+ *  The same bits as bvh_tri_hit lane by lane (rays of one origin and
+ *  shear in SSE, others one by one).  Returns the mask of lanes hit. */
+int bvh_tri_hit4(const bvh_ray r[4], const float *vtx, const int32_t *tris, const int32_t id[4], bvh_hit hit[4]);
 
 #endif

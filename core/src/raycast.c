@@ -461,20 +461,34 @@ static void trace_vis(const rjob *j, const vis_band *v, const rsample *smp, cons
 {
     const float *vtx = j->env->rc->vtx;
     const int32_t *tris = j->s->tri;
-    int i;
-    for (i = 0; i < ns; i++) {
-        int32_t t = vis_at(v, smp[i].col, smp[i].row);
-        if (t < 0) {
-            hits[i].t = INFINITY;
-            hits[i].b1 = hits[i].b2 = 0;
-            hits[i].tri = -1;
-            continue;
+    int i, l;
+    for (i = 0; i < ns; i += 4) {
+        int32_t id[4];
+        int took, nl = TRS_MIN(4, ns - i);
+        bvh_ray pad[4];
+        const bvh_ray *r4 = rays + i;
+        for (l = 0; l < 4; l++)
+            id[l] = l < nl ? vis_at(v, smp[i + l].col, smp[i + l].row) : -1;
+        if (nl < 4) {
+            /* the group's last rays: lanes past it repeat the first */
+            for (l = 0; l < 4; l++)
+                pad[l] = rays[i + (l < nl ? l : 0)];
+            r4 = pad;
         }
         {
-            const int32_t *tv = tris + 3 * (size_t)t;
-            if (!bvh_tri_hit(&rays[i], vtx + 3 * (size_t)tv[0], vtx + 3 * (size_t)tv[1], vtx + 3 * (size_t)tv[2], t,
-                             &hits[i]))
-                bvh_intersect(j->bvh, &rays[i], 0.0f, INFINITY, &hits[i]);
+            bvh_hit h4[4];
+            took = bvh_tri_hit4(r4, vtx, tris, id, h4);
+            for (l = 0; l < nl; l++) {
+                if (took >> l & 1) {
+                    hits[i + l] = h4[l];
+                } else if (id[l] < 0) {
+                    hits[i + l].t = INFINITY;
+                    hits[i + l].b1 = hits[i + l].b2 = 0;
+                    hits[i + l].tri = -1;
+                } else {
+                    bvh_intersect(j->bvh, &rays[i + l], 0.0f, INFINITY, &hits[i + l]);
+                }
+            }
         }
     }
 }

@@ -164,13 +164,14 @@ static void cameras(trs_ctx *ctx, trs_scene *s, double x0, double y0, double siz
     double t1[3] = {x0 + 0.5 * size, y0 + 0.45 * size, 230};
     trs_camera_default(ctx, s, 96.0 / 64.0, &cam[0]);
     trs_camera_orbit(ctx, s, t1, 30, 62, 0.6 * size, 45, &cam[1]);
-    /* low over the land, looking ahead and slightly down: the triangles
-     * under and behind the camera cross its plane, those in front are
-     * seen to the horizon */
+    /* low over the land (about 5 m), looking ahead and 40 degrees down
+     * with a 70 degree field: the camera plane meets the ground some 5 m
+     * behind the camera's foot, the view 1.5 m ahead of it, so the
+     * triangles under the camera cross the plane inside the view */
     trs_camera_init(&cam[2]);
     cam[2].pos[0] = x0 + 0.41 * size, cam[2].pos[1] = y0 + 0.37 * size;
     cam[2].pos[2] = 212.0 + tan(2.5 * TRS_PI / 180) * 0.41 * size + 2.0 + 3.0;
-    cam[2].look[0] = cam[2].pos[0] + 80, cam[2].look[1] = cam[2].pos[1] + 200, cam[2].look[2] = cam[2].pos[2] - 40;
+    cam[2].look[0] = cam[2].pos[0] + 80, cam[2].look[1] = cam[2].pos[1] + 200, cam[2].look[2] = cam[2].pos[2] - 180;
     cam[2].vfov = 70;
     /* top-down-ish from high above, beyond the land's edge */
     trs_camera_init(&cam[3]);
@@ -181,6 +182,7 @@ static void cameras(trs_ctx *ctx, trs_scene *s, double x0, double y0, double siz
 
 TEST(vis_nearest_triangle_matches_referee)
 {
+    rng_state = 88172645463325252ull; /* each test its own data, whatever ran before */
     const double x0 = 412345.6, y0 = 3712345.8, size = 600;
     const int W = 96, H = 64;
     trs_ctx *ctx = NULL;
@@ -210,44 +212,56 @@ TEST(vis_nearest_triangle_matches_referee)
 
 TEST(vis_crossing_triangles_fall_back)
 {
-    /* the low camera: the triangles under it cross the camera plane and
-     * their cells go to the BVH; a camera exactly on a vertex puts the
-     * whole frame there */
-    const double x0 = 412345.6, y0 = 3712345.8, size = 600;
+    /* two triangles of a 1 km square at UTM coordinates, a camera 5 m over
+     * its middle looking 40 degrees down with a 70 degree field: both
+     * triangles cross the camera plane and fill the view, so their cells go
+     * to the BVH (and the image is the referee's); a camera exactly on a
+     * corner of the land puts the whole frame there */
+    const double x0 = 412000, y0 = 3712000;
+    const double xyz[12] = {x0 - 500, y0 - 500, 200, x0 + 500, y0 - 500, 210,
+                            x0 + 500, y0 + 500, 215, x0 - 500, y0 + 500, 205};
+    const int32_t tri[6] = {0, 1, 2, 0, 2, 3};
     const int W = 96, H = 64;
     const float off[4] = {0.5f, 0, 0, 0};
     trs_ctx *ctx = NULL;
-    trs_scene *s;
-    trs_camera cam[4], on_vertex;
+    trs_scene *s = NULL;
+    trs_camera cam, on_vertex;
     trs_render_opts o;
     trs_render_buffers b;
     cam_frame cf;
     vis_plan *v = NULL;
     size_t i, nfb = 0;
+    int bad = 0, differ = 0, cdiff = 0, hits = 0;
     trs_ctx_create(&ctx);
     trs_ctx_set_threads(ctx, 1);
-    s = messy_terrain(ctx, 24, size, x0, y0);
-    cameras(ctx, s, x0, y0, size, cam);
+    CHECK(trs_scene_create_from_mesh(ctx, 4, xyz, 2, tri, NULL, &s) == TRS_OK);
+    trs_camera_init(&cam);
+    cam.pos[0] = x0 + 3, cam.pos[1] = y0 - 7, cam.pos[2] = 207.5 + 5;
+    cam.look[0] = cam.pos[0] + 80, cam.look[1] = cam.pos[1] + 200, cam.look[2] = cam.pos[2] - 180;
+    cam.vfov = 70;
     trs_render_opts_init(&o);
     o.width = W, o.height = H, o.spp = 1;
     memset(&b, 0, sizeof b);
     b.rgba = malloc(4 * (size_t)W * H);
-    CHECK(trs_scene_render(ctx, s, &cam[2], &o, &b, NULL, NULL, NULL) == TRS_OK);
-    CHECK(cam_setup(ctx, &cam[2], s->origin, W, H, s->rcache->hi[2], &cf) == TRS_OK);
+    CHECK(trs_scene_render(ctx, s, &cam, &o, &b, NULL, NULL, NULL) == TRS_OK);
+    CHECK(cam_setup(ctx, &cam, s->origin, W, H, s->rcache->hi[2], &cf) == TRS_OK);
     CHECK(vis_plan_build(ctx, s->rcache, s->tin->tri, &cf, W, H, 1, 1, off, 8, NULL, &v) == TRS_OK);
     CHECK(v != NULL);
     if (v) {
         for (i = 0; i < (size_t)v->ncx * (size_t)v->ncy; i++)
             nfb += v->fallback[i];
-        CHECK(nfb > 0);                                   /* the bottom row of cells, at least */
-        CHECK(nfb < (size_t)v->ncx * (size_t)v->ncy);     /* not the sky's */
+        CHECK(nfb == (size_t)v->ncx * (size_t)v->ncy); /* the land fills the view */
         vis_plan_destroy(v);
     }
+    check_camera(ctx, s, &cam, W, H, 1, 1, &bad, &differ, &cdiff, &hits);
+    CHECK_EQ_INT(bad, 0);
+    CHECK_EQ_INT(differ, 0);
+    CHECK_EQ_INT(hits, W * H);
     v = NULL;
-    on_vertex = cam[1];
+    on_vertex = cam;
     for (i = 0; i < 3; i++)
-        on_vertex.pos[i] = s->origin[i] + s->rcache->vtx[3 * 100 + i];
-    on_vertex.look[2] = on_vertex.pos[2] - 50;
+        on_vertex.pos[i] = s->origin[i] + s->rcache->vtx[3 * 2 + i];
+    on_vertex.look[0] = x0, on_vertex.look[1] = y0, on_vertex.look[2] = 150;
     CHECK(cam_setup(ctx, &on_vertex, s->origin, W, H, s->rcache->hi[2], &cf) == TRS_OK);
     CHECK(vis_plan_build(ctx, s->rcache, s->tin->tri, &cf, W, H, 1, 1, off, 8, NULL, &v) == TRS_OK);
     CHECK(v == NULL);
@@ -259,6 +273,7 @@ TEST(vis_crossing_triangles_fall_back)
 
 TEST(vis_tri_hit_is_the_blocks_test)
 {
+    rng_state = 88172645463325252ull; /* each test its own data, whatever ran before */
     /* bvh_tri_hit against bvh_tri_intersect (the block test the
      * traversals run) on random rays, exact-ray error fields and not, rays
      * aimed at corners and edges (where the double decision runs): the same
@@ -309,8 +324,76 @@ TEST(vis_tri_hit_is_the_blocks_test)
     CHECK(hitn > n / 2);
 }
 
+TEST(vis_tri_hit4_is_tri_hit_lane_by_lane)
+{
+    rng_state = 88172645463325252ull; /* each test its own data, whatever ran before */
+    /* four rays of one origin at four triangles (corners, edges, inside,
+     * misses), lanes left out, rays of another shear mixed in: each lane
+     * the bits bvh_tri_hit gives */
+    float vtx[12 * 3];
+    int32_t tris[4 * 3];
+    int it, k, l, same = 0, lanes = 0, hits = 0;
+    for (it = 0; it < 5000; it++) {
+        double o[3], d[3];
+        float of[3], df[3];
+        bvh_ray r[4];
+        bvh_hit h4[4], h1;
+        int32_t id[4];
+        int took;
+        for (k = 0; k < 36; k++)
+            vtx[k] = (float)(400 * (urand() - 0.5) + (k % 3 == 2 ? 0 : 3000));
+        for (k = 0; k < 12; k++)
+            tris[k] = (int32_t)((k / 3) * 3 + (k % 3 == 0 ? 0 : k % 3 == 1 ? 2 : 1));
+        for (k = 0; k < 3; k++) {
+            o[k] = 3000 + 2000 * (urand() - 0.5) + (k == 2 ? 1500 : 0) + 0.3 * urand();
+            of[k] = (float)o[k];
+        }
+        for (l = 0; l < 4; l++) {
+            const float *a = vtx + 3 * tris[3 * l], *b = vtx + 3 * tris[3 * l + 1], *c = vtx + 3 * tris[3 * l + 2];
+            double w1 = urand(), w2 = urand() * (1 - w1), aim[3], len = 0;
+            int kind = (it + l) % 5;
+            if (kind == 1)
+                w1 = 0, w2 = 0; /* a corner */
+            else if (kind == 2)
+                w2 = 0; /* an edge */
+            else if (kind == 3)
+                w1 = 1.2, w2 = 0.3; /* outside */
+            for (k = 0; k < 3; k++) {
+                aim[k] = a[k] + w1 * ((double)b[k] - a[k]) + w2 * ((double)c[k] - a[k]);
+                if (kind == 4 && k == 0)
+                    aim[k] += 5000; /* another shear (or a miss) */
+                len += (aim[k] - o[k]) * (aim[k] - o[k]);
+            }
+            for (k = 0; k < 3; k++) {
+                d[k] = (aim[k] - o[k]) / sqrt(len);
+                df[k] = (float)d[k];
+            }
+            bvh_ray_setup(&r[l], of, df);
+            bvh_ray_exact(&r[l], o, d);
+            id[l] = urand() < 0.15 ? -1 : l;
+        }
+        took = bvh_tri_hit4(r, vtx, tris, id, h4);
+        for (l = 0; l < 4; l++) {
+            int t1;
+            if (id[l] < 0) {
+                same += !(took >> l & 1) && h4[l].tri == -1;
+                lanes++;
+                continue;
+            }
+            t1 = bvh_tri_hit(&r[l], vtx + 3 * tris[3 * l], vtx + 3 * tris[3 * l + 1], vtx + 3 * tris[3 * l + 2], l, &h1);
+            hits += t1;
+            lanes++;
+            same += t1 == (took >> l & 1) && (!t1 || (!memcmp(&h1.t, &h4[l].t, 4) && !memcmp(&h1.b1, &h4[l].b1, 4) &&
+                                                     !memcmp(&h1.b2, &h4[l].b2, 4) && h1.tri == h4[l].tri));
+        }
+    }
+    CHECK_EQ_INT(same, lanes);
+    CHECK_MSG(hits > lanes / 5, "%d hits of %d lanes", hits, lanes);
+}
+
 int main(void)
 {
+    RUN(vis_tri_hit4_is_tri_hit_lane_by_lane);
     RUN(vis_tri_hit_is_the_blocks_test);
     RUN(vis_crossing_triangles_fall_back);
     RUN(vis_nearest_triangle_matches_referee);
