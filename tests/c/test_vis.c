@@ -95,7 +95,7 @@ static int ref_hit(const double o[3], const double d[3], const float *a, const f
  * edge (the referee's triangle entered by less than 1e-7 of barycentric
  * weight, ours touched within 1e-7, at the same depth). */
 static void check_camera(trs_ctx *ctx, trs_scene *s, const trs_camera *cam, int W, int H, int spp, int filter,
-                         int *bad, int *differ, int *colour_differ, int *hits)
+                         int preview, int *bad, int *differ, int *colour_differ, int *hits)
 {
     trs_render_opts o;
     trs_render_buffers b0, b1;
@@ -110,7 +110,7 @@ static void check_camera(trs_ctx *ctx, trs_scene *s, const trs_camera *cam, int 
     b0.rgba = malloc(4 * n);
     b1.rgba = malloc(4 * n);
     trs_render_opts_init(&o);
-    o.width = W, o.height = H, o.spp = spp, o.filter = filter;
+    o.width = W, o.height = H, o.spp = spp, o.filter = filter, o.preview = preview;
     for (mode = 0; mode < 2; mode++) {
         rc_vis_mode = mode ? 1 : 2;
         CHECK(trs_scene_render(ctx, s, cam, &o, mode ? &b1 : &b0, NULL, NULL, NULL) == TRS_OK);
@@ -127,7 +127,11 @@ static void check_camera(trs_ctx *ctx, trs_scene *s, const trs_camera *cam, int 
             double oo[3], d[3], best = INFINITY, mbest = 0, to = 0, mo = -1;
             int32_t ref = -1, ours = b0.tri[(size_t)y * W + x];
             size_t t;
-            cam_ray(&cf, x + 0.5, y + 0.5, oo, d);
+            /* the pixel's centre ray (the preview: its 2 x 2 block's) */
+            if (preview)
+                cam_ray(&cf, (double)(x / 2 * 2) + 1.0, (double)(y / 2 * 2) + 1.0, oo, d);
+            else
+                cam_ray(&cf, x + 0.5, y + 0.5, oo, d);
             for (t = 0; t < rc->nt; t++) {
                 const int32_t *tv = s->tin->tri + 3 * t;
                 double tt, mb;
@@ -189,6 +193,7 @@ TEST(vis_nearest_triangle_matches_referee)
     trs_scene *s;
     trs_camera cam[4];
     int ci, spp, f;
+    int pv;
     trs_ctx_create(&ctx);
     trs_ctx_set_threads(ctx, 2);
     s = messy_terrain(ctx, 24, size, x0, y0);
@@ -196,9 +201,10 @@ TEST(vis_nearest_triangle_matches_referee)
     cameras(ctx, s, x0, y0, size, cam);
     for (ci = 0; ci < 4; ci++)
         for (spp = 1; spp <= 4; spp += 3)
-            for (f = 0; f < 2; f++) {
+            for (f = 0; f < 2 + (spp == 1); f++) {
                 int bad = 0, differ = 0, cdiff = 0, hits = 0;
-                check_camera(ctx, s, &cam[ci], W, H, spp, f, &bad, &differ, &cdiff, &hits);
+                pv = f == 2; /* the preview (one sample per 2 x 2 pixels) */
+                check_camera(ctx, s, &cam[ci], W, H, spp, f & 1, pv, &bad, &differ, &cdiff, &hits);
                 CHECK_MSG(bad == 0, "camera %d spp %d filter %d: %d pixels off the referee", ci, spp, f, bad);
                 /* the two paths pick the same triangle but on edges, and
                  * then shade it alike */
@@ -253,7 +259,7 @@ TEST(vis_crossing_triangles_fall_back)
         CHECK(nfb == (size_t)v->ncx * (size_t)v->ncy); /* the land fills the view */
         vis_plan_destroy(v);
     }
-    check_camera(ctx, s, &cam, W, H, 1, 1, &bad, &differ, &cdiff, &hits);
+    check_camera(ctx, s, &cam, W, H, 1, 1, 0, &bad, &differ, &cdiff, &hits);
     CHECK_EQ_INT(bad, 0);
     CHECK_EQ_INT(differ, 0);
     CHECK_EQ_INT(hits, W * H);
