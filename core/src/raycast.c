@@ -1089,7 +1089,7 @@ int rc_render(trs_ctx *ctx, const struct render_cache *rc, const rc_input *s, co
                 mrc->vis_scratch = trs_calloc(1, sizeof *mrc->vis_scratch);
             sc = mrc->vis_scratch;
         }
-        r = vis_plan_build(ctx, rc, s->tri, &cf, j->gw, j->gh, j->scale, n, j->off, j->step, sc, &j->vis);
+        r = vis_plan_build(ctx, rc, s->tri, &cf, j->gw, j->gh, j->scale, n, j->off, j->step, threads, sc, &j->vis);
         if (r == TRS_OK && j->vis) {
             j->bands = trs_calloc((size_t)nw, sizeof *j->bands);
             for (w = 0; r == TRS_OK && w < nw; w++)

@@ -234,9 +234,39 @@ void vis_plan_destroy(vis_plan *v)
     trs_mfree(v);
 }
 
-int vis_plan_build(trs_ctx *ctx, const struct render_cache *rc, const int32_t *tri, const cam_frame *cam, int gw,
-                   int gh, int scale, int n, const float off[4], int step, vis_scratch *sc, vis_plan **out)
+typedef struct box_job_t {
+    const vis_plan *v;
+    int32_t *range;
+} box_job_t;
+
+/* Each triangle's sample box (c0 > c1: none; c0 -2: it crosses the
+ * camera plane, for the serial pass to mark). */
+static void box_job(void *user, size_t begin, size_t end, int worker)
 {
+    box_job_t *j = user;
+    const vis_plan *v = j->v;
+    size_t t;
+    (void)worker;
+    for (t = begin; t < end; t++) {
+        const int32_t *tv = v->tri + 3 * t;
+        const struct vis_pt *a = &v->p[tv[0]], *bb = &v->p[tv[1]], *c = &v->p[tv[2]];
+        int *box = j->range + 4 * t;
+        box[0] = 0, box[1] = -1;
+        if (!(a->w > 0 && bb->w > 0 && c->w > 0)) {
+            if (a->w != 0 || bb->w != 0 || c->w != 0)
+                box[0] = -2;
+            continue;
+        }
+        if (!sample_box(v, a, bb, c, box))
+            box[0] = 0, box[1] = -1; /* covers no sample */
+    }
+}
+
+int vis_plan_build(trs_ctx *ctx, const struct render_cache *rc, const int32_t *tri, const cam_frame *cam, int gw,
+                   int gh, int scale, int n, const float off[4], int step, int nthreads, vis_scratch *sc,
+                   vis_plan **out)
+{
+    box_job_t bj;
     vis_plan *v;
     int32_t *range = NULL; /* per triangle: its sample box (c0, c1, r0, r1), c0 > c1: none */
     size_t t, nt = rc->nt, total;
@@ -278,25 +308,24 @@ int vis_plan_build(trs_ctx *ctx, const struct render_cache *rc, const int32_t *t
     pj.rc = rc;
     pj.cam = cam;
     pj.p = v->p;
-    /* one thread: the caller's par_for over bands follows (and the bench's
-     * figures are one thread's) */
-    proj_job(&pj, 0, rc->nv, 0);
-    /* each triangle's band range (or none), counted per band */
+    trs_par_for(nthreads, rc->nv, 65536, proj_job, &pj);
+    bj.v = v;
+    bj.range = range;
+    trs_par_for(nthreads, nt, 65536, box_job, &bj);
+    /* the crossing triangles marked, the others' band ranges counted */
     for (t = 0; t < nt; t++) {
-        const int32_t *tv = tri + 3 * t;
-        const struct vis_pt *a = &v->p[tv[0]], *bb = &v->p[tv[1]], *c = &v->p[tv[2]];
         int *box = range + 4 * t, r0, r1;
-        box[0] = 0, box[1] = -1;
-        if (!(a->w > 0 && bb->w > 0 && c->w > 0)) {
-            if ((a->w != 0 || bb->w != 0 || c->w != 0) && mark_crossing(v, cam, tv, scale, gw, gh)) {
+        if (box[0] == -2) {
+            box[0] = 0, box[1] = -1;
+            if (mark_crossing(v, cam, tri + 3 * t, scale, gw, gh)) {
                 vis_plan_destroy(v);
                 scratch_put(sc, range);
                 return TRS_OK; /* a triangle reaches the camera: the BVH for the frame */
             }
             continue;
         }
-        if (!sample_box(v, a, bb, c, box))
-            continue; /* covers no sample */
+        if (box[0] > box[1])
+            continue;
         r0 = box[2] / brow;
         r1 = box[3] / brow;
         for (b = r0; b <= r1; b++)

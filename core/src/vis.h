@@ -57,10 +57,12 @@ typedef struct vis_band {
  *  @p off, groups of @p step pixels).  *out NULL (and TRS_OK) for a frame
  *  the pass does not take: orthographic, sample positions not ascending
  *  with their index, or a triangle through the camera's own position.
- *  @p sc: scratch memory the plan uses until vis_plan_destroy (one plan
- *  at a time), or NULL.  TRS_ERR_NOMEM. */
+ *  Projection and boxes on @p nthreads threads (the plan does not depend
+ *  on it).  @p sc: scratch memory the plan uses until vis_plan_destroy
+ *  (one plan at a time), or NULL.  TRS_ERR_NOMEM. */
 int vis_plan_build(trs_ctx *ctx, const struct render_cache *rc, const int32_t *tri, const cam_frame *cam, int gw,
-                   int gh, int scale, int n, const float off[4], int step, vis_scratch *sc, vis_plan **out);
+                   int gh, int scale, int n, const float off[4], int step, int nthreads, vis_scratch *sc,
+                   vis_plan **out);
 void vis_plan_destroy(vis_plan *v);
 /** A band buffer for @p v (0 or TRS_ERR_NOMEM); vis_band_free releases it. */
 int vis_band_alloc(const vis_plan *v, vis_band *b);

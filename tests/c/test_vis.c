@@ -251,7 +251,7 @@ TEST(vis_crossing_triangles_fall_back)
     b.rgba = malloc(4 * (size_t)W * H);
     CHECK(trs_scene_render(ctx, s, &cam, &o, &b, NULL, NULL, NULL) == TRS_OK);
     CHECK(cam_setup(ctx, &cam, s->origin, W, H, s->rcache->hi[2], &cf) == TRS_OK);
-    CHECK(vis_plan_build(ctx, s->rcache, s->tin->tri, &cf, W, H, 1, 1, off, 8, NULL, &v) == TRS_OK);
+    CHECK(vis_plan_build(ctx, s->rcache, s->tin->tri, &cf, W, H, 1, 1, off, 8, 2, NULL, &v) == TRS_OK);
     CHECK(v != NULL);
     if (v) {
         for (i = 0; i < (size_t)v->ncx * (size_t)v->ncy; i++)
@@ -269,7 +269,7 @@ TEST(vis_crossing_triangles_fall_back)
         on_vertex.pos[i] = s->origin[i] + s->rcache->vtx[3 * 2 + i];
     on_vertex.look[0] = x0, on_vertex.look[1] = y0, on_vertex.look[2] = 150;
     CHECK(cam_setup(ctx, &on_vertex, s->origin, W, H, s->rcache->hi[2], &cf) == TRS_OK);
-    CHECK(vis_plan_build(ctx, s->rcache, s->tin->tri, &cf, W, H, 1, 1, off, 8, NULL, &v) == TRS_OK);
+    CHECK(vis_plan_build(ctx, s->rcache, s->tin->tri, &cf, W, H, 1, 1, off, 8, 2, NULL, &v) == TRS_OK);
     CHECK(v == NULL);
     vis_plan_destroy(v);
     free(b.rgba);
