@@ -12,6 +12,7 @@
 #include "raycast.h"
 #include "metrics.h"
 #include "shade.h"
+#include "vis.h"
 
 #include <math.h>
 #include <smmintrin.h>
@@ -31,6 +32,12 @@
 /** Colour of untextured meshes and of parcels without a texture. */
 static const float RC_MESH_GREY[3] = {0.72f, 0.72f, 0.72f};
 static const float RC_PARCEL_NEUTRAL[3] = {0.80f, 0.77f, 0.66f};
+/** The visibility pass (vis.c) is the default for frames of at least this
+ *  many samples per triangle: below, planning costs what it saves on the
+ *  BVH's packets (bench_embree, 1 thread, 1920x1080: 1 spp over 2M
+ *  triangles 0.97-1.04x the BVH path's rays per CPU-second, 4 spp 1.05-1.10x,
+ *  200k triangles 1.06-1.14x). */
+#define RC_VIS_MIN_SPT 2
 /** Cells per side of the built-in checker. */
 #define RC_CHECKER_CELLS 8
 
@@ -48,6 +55,8 @@ void render_cache_destroy(struct render_cache *rc)
     trs_mfree(rc->srec_mem[1]);
     trs_image_clear(&rc->checker);
     trs_image_clear(&rc->ground);
+    vis_scratch_free(rc->vis_scratch);
+    trs_mfree(rc->vis_scratch);
     trs_mfree(rc);
 }
 
@@ -360,6 +369,7 @@ int rc_prepare_extras(trs_ctx *ctx, struct render_cache *rc, const rc_input *s, 
 /* ---- the tiled renderer ------------------------------------------------------ */
 
 int rc_debug_scalar_shading = 0;
+int rc_vis_mode = 0;
 
 typedef struct rjob {
     trs_ctx *ctx;
@@ -378,6 +388,8 @@ typedef struct rjob {
     int step;     /* a group is step x step grid pixels */
     int centre_ray; /* the pixel-centre ray is not a sample: cast it apart */
     struct rsample *pattern; /* a group's samples relative to its corner pixel */
+    vis_plan *vis;  /* primary visibility by rasterisation (vis.c), or NULL: the BVH */
+    vis_band *bands; /* per worker: the band of tiles it renders */
     atomic_int cancel;
     atomic_size_t done;
     atomic_uint_fast64_t shadow;
@@ -438,7 +450,50 @@ static void ray_at(const rjob *j, double fx, double fy, bvh_ray *ray)
 typedef struct rsample {
     double fx, fy;
     int centre;    /* the pixel-centre sample of its pixel */
+    int col, row;  /* the pattern: stratum; a group's samples: column and row of the sample grid */
 } rsample;
+
+/* The nearest hits of a group's rays from the visibility pass: each
+ * sample's triangle intersected alone with the BVH's own test (so the hit
+ * is bit for bit the one the BVH gives when it picks that triangle); a
+ * ray that the test does not take (a sample on an edge, decided the other
+ * way in float) goes through the BVH. */
+static void trace_vis(const rjob *j, const vis_band *v, const rsample *smp, const bvh_ray *rays, int ns,
+                      bvh_hit *hits)
+{
+    const float *vtx = j->env->rc->vtx;
+    const int32_t *tris = j->s->tri;
+    int i, l;
+    for (i = 0; i < ns; i += 4) {
+        int32_t id[4];
+        int took, nl = TRS_MIN(4, ns - i);
+        bvh_ray pad[4];
+        const bvh_ray *r4 = rays + i;
+        for (l = 0; l < 4; l++)
+            id[l] = l < nl ? vis_at(v, smp[i + l].col, smp[i + l].row) : -1;
+        if (nl < 4) {
+            /* the group's last rays: lanes past it repeat the first */
+            for (l = 0; l < 4; l++)
+                pad[l] = rays[i + (l < nl ? l : 0)];
+            r4 = pad;
+        }
+        {
+            bvh_hit h4[4];
+            took = bvh_tri_hit4(r4, vtx, tris, id, h4);
+            for (l = 0; l < nl; l++) {
+                if (took >> l & 1) {
+                    hits[i + l] = h4[l];
+                } else if (id[l] < 0) {
+                    hits[i + l].t = INFINITY;
+                    hits[i + l].b1 = hits[i + l].b2 = 0;
+                    hits[i + l].tri = -1;
+                } else {
+                    bvh_intersect(j->bvh, &rays[i + l], 0.0f, INFINITY, &hits[i + l]);
+                }
+            }
+        }
+    }
+}
 
 /* The rays of a group: each the double pixel ray of ray_at (the same
  * double operations, so the rays are bit for bit ray_at's), its float
@@ -680,7 +735,7 @@ static inline __attribute__((always_inline)) void put_pixel(const rjob *j, int g
 /* One group at 1 spp (the preview's and the 1-spp path): each sample is
  * its pixel's centre ray; hits are shaded four at a time.  The same values
  * as the general path of render_tile with n = 1. */
-static void render_group1(rjob *j, int px, int py, int x1, int y1, uint64_t *nshadow)
+static void render_group1(rjob *j, int px, int py, int x1, int y1, const vis_band *vb, uint64_t *nshadow)
 {
     const shade_env *e = j->env;
     const int step = j->step;
@@ -699,10 +754,15 @@ static void render_group1(rjob *j, int px, int py, int x1, int y1, uint64_t *nsh
         smp[ns].fx = ((double)(px + j->ox) + j->pattern[i].fx) * j->scale;
         smp[ns].fy = ((double)(py + j->oy) + j->pattern[i].fy) * j->scale;
         smp[ns].centre = 1;
+        smp[ns].col = qx;
+        smp[ns].row = qy;
         ns++;
     }
     rays_of_group(j, smp, ns, rays);
-    bvh_intersect_packet(j->bvh, rays, ns, 0.0f, hits);
+    if (vb)
+        trace_vis(j, vb, smp, rays, ns, hits);
+    else
+        bvh_intersect_packet(j->bvh, rays, ns, 0.0f, hits);
     sh.n = 0;
     for (i = 0; i < ns; i++) {
         if (hits[i].tri < 0) {
@@ -739,7 +799,9 @@ static void render_group1(rjob *j, int px, int py, int x1, int y1, uint64_t *nsh
     }
 }
 
-static void render_tile(rjob *j, size_t tile, uint64_t *nshadow)
+/* One tile; its hits from the band buffer @p vb (the visibility pass) or,
+ * NULL, from the BVH. */
+static void render_tile(rjob *j, size_t tile, const vis_band *vb, uint64_t *nshadow)
 {
     int tx = (int)(tile % (size_t)j->ntx), ty = (int)(tile / (size_t)j->ntx);
     int x0 = tx * RC_TILE, y0 = ty * RC_TILE;
@@ -749,7 +811,7 @@ static void render_tile(rjob *j, size_t tile, uint64_t *nshadow)
     if (n == 1) {
         for (py = y0; py < y1; py += step)
             for (px = x0; px < x1; px += step)
-                render_group1(j, px, py, x1, y1, nshadow);
+                render_group1(j, px, py, x1, y1, vb, nshadow);
         return;
     }
     for (py = y0; py < y1; py += step)
@@ -774,6 +836,8 @@ static void render_tile(rjob *j, size_t tile, uint64_t *nshadow)
                     smp[ns].fx = ((double)(px + j->ox) + t->fx) * j->scale;
                     smp[ns].fy = ((double)(py + j->oy) + t->fy) * j->scale;
                     smp[ns].centre = t->centre;
+                    smp[ns].col = qx * n + t->col;
+                    smp[ns].row = qy * n + t->row;
                     ns++;
                 }
                 nhit[np] = 0;
@@ -784,7 +848,10 @@ static void render_tile(rjob *j, size_t tile, uint64_t *nshadow)
                 np++;
             }
             rays_of_group(j, smp, ns, rays);
-            bvh_intersect_packet(j->bvh, rays, ns, 0.0f, hits);
+            if (vb)
+                trace_vis(j, vb, smp, rays, ns, hits);
+            else
+                bvh_intersect_packet(j->bvh, rays, ns, 0.0f, hits);
             sh.n = 0;
             for (p = 0; p < np; p++)
                 pixel_jobs(j, smp, rays, hits, p * nn, nn, p, &sh, all_rgb[p], &centre[p], nshadow);
@@ -847,8 +914,35 @@ static void tile_job(void *user, size_t begin, size_t end, int worker)
     uint64_t nshadow = 0;
     for (t = begin; t < end; t++) {
         if (!atomic_load(&j->cancel))
-            render_tile(j, t, &nshadow);
+            render_tile(j, t, NULL, &nshadow);
         atomic_fetch_add(&j->done, 1);
+        if (worker == 0 && j->prog && j->prog->fn && !atomic_load(&j->cancel)) {
+            double f = (double)atomic_load(&j->done) / (double)j->ntiles;
+            if (trs_progress_report(j->ctx, j->prog, f, "render") != TRS_OK)
+                atomic_store(&j->cancel, 1);
+        }
+    }
+    atomic_fetch_add(&j->shadow, nshadow);
+}
+
+/* Rows of tiles with the visibility pass: each row's band rasterised into
+ * the worker's buffer, then its tiles shaded from it (cells a triangle
+ * crossing the camera plane covers from the BVH). */
+static void band_job(void *user, size_t begin, size_t end, int worker)
+{
+    rjob *j = user;
+    size_t row, t;
+    uint64_t nshadow = 0;
+    vis_band *vb = &j->bands[worker];
+    for (row = begin; row < end; row++) {
+        if (!atomic_load(&j->cancel)) {
+            vis_band_raster(j->vis, (int)row, vb);
+            for (t = row * (size_t)j->ntx; t < (row + 1) * (size_t)j->ntx; t++) {
+                int x0 = (int)(t % (size_t)j->ntx) * RC_TILE;
+                render_tile(j, t, vis_fallback(j->vis, x0, (int)row * RC_TILE) ? NULL : vb, &nshadow);
+            }
+        }
+        atomic_fetch_add(&j->done, (size_t)j->ntx);
         if (worker == 0 && j->prog && j->prog->fn && !atomic_load(&j->cancel)) {
             double f = (double)atomic_load(&j->done) / (double)j->ntiles;
             if (trs_progress_report(j->ctx, j->prog, f, "render") != TRS_OK)
@@ -868,7 +962,7 @@ int rc_render(trs_ctx *ctx, const struct render_cache *rc, const rc_input *s, co
     const trs_image **pimg = NULL;
     rsample pattern[RC_GROUP];
     int method = o->method == TRS_MAP_PROJECTION ? TRS_MAP_PROJECTION : TRS_MAP_FLATTEN;
-    int r, k, spp, n, threads = trs_ctx_nthreads(ctx);
+    int r, k, spp, n, threads = trs_ctx_nthreads(ctx), rendered = 0;
     double t0, az, alt, diag;
     size_t i;
     r = cam_setup(ctx, cam, s->origin, o->width, o->height, rc->hi[2] > rc->lo[2] ? rc->hi[2] : 0.0, &cf);
@@ -968,6 +1062,8 @@ int rc_render(trs_ctx *ctx, const struct render_cache *rc, const rc_input *s, co
                 t->fx = (double)(g % j->step) + j->off[sx];
                 t->fy = (double)(g / j->step) + j->off[sy];
                 t->centre = n == 1 || (sx == cidx && sy == cidx);
+                t->col = sx;
+                t->row = sy;
             }
         j->pattern = pattern;
     }
@@ -977,13 +1073,57 @@ int rc_render(trs_ctx *ctx, const struct render_cache *rc, const rc_input *s, co
     atomic_init(&j->done, 0);
     atomic_init(&j->shadow, 0);
     t0 = trs_now_seconds();
+    if (!cf.ortho && o->window[2] <= 0 &&
+        (rc_vis_mode == 2 ||
+         (rc_vis_mode == 0 && (uint64_t)j->gw * (uint64_t)j->gh * (uint64_t)(n * n) >= RC_VIS_MIN_SPT * (uint64_t)rc->nt))) {
+        /* primary visibility by rasterisation for a full pinhole frame
+         * (windows and orthographic frames keep the BVH) */
+        int nw = TRS_MAX(1, TRS_MIN(threads, 64)), w, mine = 0;
+        /* the cache's scratch memory when no other render holds it (the
+         * cache is otherwise only read: its pages, not its contents, are
+         * what the next frame reuses) */
+        struct render_cache *mrc = (struct render_cache *)(uintptr_t)rc;
+        int expect = 0;
+        vis_scratch *sc = NULL;
+        if (atomic_compare_exchange_strong(&mrc->vis_busy, &expect, 1)) {
+            mine = 1;
+            if (!mrc->vis_scratch)
+                mrc->vis_scratch = trs_calloc(1, sizeof *mrc->vis_scratch);
+            sc = mrc->vis_scratch;
+        }
+        r = vis_plan_build(ctx, rc, s->tri, &cf, j->gw, j->gh, j->scale, n, j->off, j->step, threads, sc, &j->vis);
+        if (r == TRS_OK && j->vis) {
+            j->bands = trs_calloc((size_t)nw, sizeof *j->bands);
+            for (w = 0; r == TRS_OK && w < nw; w++)
+                if (!j->bands || vis_band_alloc(j->vis, &j->bands[w]) != TRS_OK)
+                    r = trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (visibility bands)");
+        }
+        if (r == TRS_OK && j->vis) {
+            trs_par_for(threads, (size_t)j->vis->nband, 1, band_job, j);
+            rendered = 1;
+        }
+        if (j->bands)
+            for (w = 0; w < nw; w++)
+                vis_band_free(&j->bands[w]);
+        trs_mfree(j->bands);
+        vis_plan_destroy(j->vis);
+        j->vis = NULL;
+        if (mine)
+            atomic_store(&mrc->vis_busy, 0);
+        if (r != TRS_OK) {
+            trs_mfree(j);
+            trs_mfree(pimg);
+            return r;
+        }
+    }
     /* runs of consecutive tiles (up to a row of tiles) per worker, at least
      * 8 runs per thread for balance: interleaving single tiles between
      * threads cost 20% more CPU (caches and shared lines) */
     {
         size_t grain = j->ntiles / (8 * (size_t)(threads > 0 ? threads : 1));
         grain = TRS_MAX((size_t)1, TRS_MIN((size_t)j->ntx, grain));
-        trs_par_for(threads, j->ntiles, grain, tile_job, j);
+        if (!rendered)
+            trs_par_for(threads, j->ntiles, grain, tile_job, j);
     }
     if (stats) {
         stats->render_ms = 1000.0 * (trs_now_seconds() - t0);

@@ -9,6 +9,8 @@
 #include "bvh.h"
 #include "texture.h"
 
+#include <stdatomic.h>
+
 /** Per-triangle shading data for one texture mapping (64 bytes, triangle
  *  order), derived once from the corners so that shading a hit reads one
  *  cache line instead of recomputing edges, normal and barycentric
@@ -38,6 +40,10 @@ struct render_cache {
     rc_srec *srec[2];     /* nt per mapping (uv 0 without one), 64-byte aligned;
                              NULL until rendered */
     void *srec_mem[2];    /* the allocations behind srec */
+    struct vis_scratch *vis_scratch; /* the visibility pass's memory (vis.c), kept between
+                             frames (at most 24 bytes per vertex, 16 per triangle and
+                             20 per triangle and band of the largest frame), or NULL */
+    atomic_int vis_busy;  /* a render is using vis_scratch (others plan in their own) */
     trs_image checker;    /* built-in texture of textured meshes without one */
     trs_image ground;     /* neutral texture of "outside" land */
     double lo[3], hi[3];  /* bounds, relative, exaggerated */
@@ -120,6 +126,13 @@ int rc_prepare_extras(trs_ctx *ctx, struct render_cache *rc, const rc_input *in,
 /** Tests only: nonzero makes pinhole renders shade hit by hit with
  *  shade_hit instead of four at a time with shade_hit4 (same colours). */
 extern int rc_debug_scalar_shading;
+/** Primary visibility of pinhole frames (vis.c) instead of the BVH's
+ *  packets: 0 (default) for full pinhole frames of at least RC_VIS_MIN_SPT
+ *  (raycast.c) samples per triangle, where it is the faster path; 1 never
+ *  (the BVH alone); 2 for every full pinhole frame (tests and benches
+ *  compare the paths).  Orthographic cameras and windows always take the
+ *  BVH. */
+extern int rc_vis_mode;
 
 /** Render with a prepared cache (validated arguments; rc_prepare_extras
  *  done for @p o).  The cache and the input are only read: renders of one
