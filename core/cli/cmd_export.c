@@ -12,12 +12,14 @@
 static void export_help(const cli_opt *opts)
 {
     fputs("usage: terrascene export [input options] -o OUT.glb|OUT.gltf|OUT.obj|DIR/ [--web]\n"
+          "       terrascene export --scene SCENE.gpkg [--stale-ok] -o OUT [options]\n"
           "                         [--method flatten|projection] [--mappings one|both]\n"
           "                         [--exaggeration E] [--outside include|omit]\n"
           "                         [--scale fit|metric[:METRES]] [--refine N] [--dem-tolerance M]\n"
           "\n"
           "Builds the scene as `render` does (selection, TIN, texture coordinates) and\n"
-          "exports it:\n"
+          "exports it (--scene: the scene file written by `terrascene build`, nothing\n"
+          "rebuilt; its inputs are checked as by render --scene):\n"
           "  OUT.glb    glTF 2.0 binary, texture images embedded\n"
           "  OUT.gltf   glTF 2.0 JSON + OUT.bin + the texture images beside it\n"
           "             (OUT_<material>.png|jpg)\n"
@@ -53,7 +55,8 @@ int cmd_export(int argc, char **argv)
     const char *outp = NULL;
     int web = 0, both = 1, json = 0, status = 1;
     double dem_tol = NAN, t0, t1;
-    int mix = TRS_MIX_DOMINANT;
+    int mix = TRS_MIX_DOMINANT, stale_ok = 0;
+    const char *scene_file = NULL, *build_opt = NULL;
 
     cli_inputs_init(&in);
     trs_flatten_opts_init(&fo);
@@ -90,18 +93,41 @@ int cmd_export(int argc, char **argv)
                      CLI_HELP("--mix dominant|strips",
                               "mixed-crop parcels as render: strips are primitives with\n"
                               "their crop's material (extras strip_vegetation, texture_id)")),
+            CLI_STR("--scene", NULL, &scene_file, "a scene file from terrascene build",
+                    CLI_HELP("--scene SCENE.gpkg", "export a scene file from terrascene build (no input\n"
+                                                   "options; --scale, --refine, --dem-tolerance, --mix are\n"
+                                                   "then build options)")),
+            CLI_FLAG("--stale-ok", NULL, &stale_ok, 1,
+                     CLI_HELP("--stale-ok", "with --scene: export it as built even if its inputs changed")),
             CLI_FLAG("--json", NULL, &json, 1, CLI_HELP("--json", "print a summary as JSON on stdout")),
             CLI_END,
         };
+        const cli_opt *b;
         rc = cli_opt_parse("export", opts, &in, argc, argv, export_help);
         if (rc)
             return rc == 1 ? 0 : rc;
+        for (b = opts; b->name; b++) /* a build option, refused with --scene */
+            if (b->given && (b->dst == &fo.scale || b->dst == &fo.refine || b->dst == &dem_tol || b->dst == &mix))
+                build_opt = b->name;
+    }
+    if (scene_file && (in.parcels || in.elevation || in.textures)) {
+        cli_error("export", "--scene exports a built scene: give it without input options");
+        return 2;
+    }
+    if (scene_file && build_opt) {
+        cli_error("export", "%s is a build option: give it to terrascene build (the scene file holds the TIN and "
+                            "texture coordinates as built)", build_opt);
+        return 2;
+    }
+    if (stale_ok && !scene_file) {
+        cli_error("export", "--stale-ok goes with --scene");
+        return 2;
     }
     if (!outp) {
         cli_error("export", "no output: give -o OUT.glb, OUT.gltf, OUT.obj or -o DIR --web");
         return 2;
     }
-    if (!in.parcels || !in.elevation) {
+    if (!scene_file && (!in.parcels || !in.elevation)) {
         cli_error("export", "give the inputs --parcels and --elevation (and --textures)");
         return 2;
     }
@@ -123,9 +149,18 @@ int cmd_export(int argc, char **argv)
     if (in.threads)
         trs_ctx_set_threads(ctx, in.threads);
     trs_ctx_set_log(ctx, cli_log, NULL);
-    if (cli_load_scene(ctx, &in, CLI_NEED_ELEVATION | (in.textures ? CLI_NEED_TEXTURES : 0u), &scene))
+    if (scene_file) {
+        trs_scene_load_opts lo;
+        trs_scene_load_opts_init(&lo);
+        lo.check = stale_ok ? TRS_SCENE_CHECK_WARN : TRS_SCENE_CHECK_INPUTS;
+        if (trs_scene_load(ctx, scene_file, &lo, &scene) != TRS_OK) {
+            cli_error("export", "%s%s", trs_ctx_errmsg(ctx),
+                      strstr(trs_ctx_errmsg(ctx), "out of date") ? " (terrascene build; or --stale-ok)" : "");
+            goto done;
+        }
+    } else if (cli_load_scene(ctx, &in, CLI_NEED_ELEVATION | (in.textures ? CLI_NEED_TEXTURES : 0u), &scene)) {
         goto done;
-    {
+    } else {
         cli_stage_opts st;
         unsigned methods = 1u << eo.method;
         if (both && eo.format != TRS_EXPORT_OBJ)

@@ -8,6 +8,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <strings.h>
 
 /** Largest views file read (bytes) and most views in one run. */
 #define RV_MAX_FILE (16u << 20)
@@ -277,9 +278,13 @@ static int check_row(const char *path, size_t rline, const rv_view *v, size_t nv
         rv_err(path, rline, "name", "every view needs a name%s", NULL);
         return -1;
     }
-    for (j = 0; j < nv; j++)
-        if (!strcmp(v[j].name, r->name)) {
-            rv_err(path, rline, "name", "name '%s' is used twice (it names the output files)", r->name);
+    for (j = 0; j < nv; j++) /* in any case: 'a' and 'A' are one file on Windows and macOS disks */
+        if (!strcasecmp(v[j].name, r->name)) {
+            if (strcmp(v[j].name, r->name))
+                rv_err(path, rline, "name", "name '%s' differs from an earlier view's only in case (one file "
+                                            "name on Windows and macOS disks)", r->name);
+            else
+                rv_err(path, rline, "name", "name '%s' is used twice (it names the output files)", r->name);
             return -1;
         }
     if (has_pos != has_look) {

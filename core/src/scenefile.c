@@ -338,6 +338,11 @@ static void put_array(sfw *w, const char *name, const char *type, const void *da
     OGR_F_SetFieldBinary(f, 3, (int)bytes, bytes ? src : (const void *)"");
     put_feature(w, w->arr, f, name);
     OGR_F_Destroy(f);
+    { /* its checksum (setting hash_<name>): render --scene refuses a damaged array */
+        char key[96];
+        snprintf(key, sizeof key, "hash_%s", name);
+        put_setting(w, key, "%016llx", (unsigned long long)trs_hash64(0, src, bytes));
+    }
     trs_mfree(le);
 }
 
@@ -1222,6 +1227,35 @@ static int read_arrays(sfr *r, unsigned methods)
     return rc;
 }
 
+/* Every array read against the checksum trs_scene_save stored (setting
+ * hash_<name>, the little-endian bytes; files without it are not checked),
+ * and every array that has one is there (a mapping not read excepted). */
+static int check_array_hashes(sfr *r, unsigned methods)
+{
+    size_t i, k;
+    for (i = 0; host_is_le() && i < r->nset; i++) {
+        const char *name = r->key[i] + 5;
+        int found = 0, mth;
+        if (strncmp(r->key[i], "hash_", 5))
+            continue;
+        for (k = 0; k < r->narr && !found; k++)
+            if (!strcmp(r->arr[k].name, name)) {
+                found = 1;
+                if (!r->arr[k].deferred && /* render_bvh: bvh_io checks its own hash */
+                    strtoull(r->val[i], NULL, 16) != trs_hash64(0, r->arr[k].data, r->arr[k].count * r->arr[k].esize))
+                    return trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': array %s does not match its checksum: the "
+                                                       "file is damaged", r->path, name);
+            }
+        for (mth = 0; mth < 2 && !found; mth++)
+            if (methods && !(methods >> mth & 1u) && !strncmp(name, MAP_NAME[mth], strlen(MAP_NAME[mth])))
+                found = 1; /* not read */
+        if (!found)
+            return trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': array %s is missing: the file is damaged", r->path,
+                           name);
+    }
+    return TRS_OK;
+}
+
 /* The recorded inputs against the files as they are now. */
 static int check_inputs(sfr *r, int check)
 {
@@ -1230,8 +1264,11 @@ static int check_inputs(sfr *r, int check)
     size_t len = 0, nchanged = 0;
     int rc = TRS_OK, exists = 0, step = SQLITE_DONE;
     msg[0] = '\0';
-    if ((rc = sq_table_exists(r, "terrascene_inputs", &exists)) || !exists)
+    if ((rc = sq_table_exists(r, "terrascene_inputs", &exists)))
         return rc;
+    if (!exists) /* trs_scene_save always writes it (empty without inputs) */
+        return trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': table terrascene_inputs is missing: the file is damaged",
+                       r->path);
     if ((rc = sq_prepare(r, "SELECT role, path, size, mtime_ns, sha256 FROM terrascene_inputs ORDER BY fid",
                          "terrascene_inputs", &q)))
         return rc;
@@ -1770,7 +1807,7 @@ TRS_API int trs_scene_load(trs_ctx *ctx, const char *path, const trs_scene_load_
         rc = trs_err(ctx, TRS_ERR_MISUSE, "trs_scene_load: methods 0x%x has bits that are no mapping", opts->methods);
         goto done;
     }
-    if ((rc = read_arrays(&r, opts->methods)))
+    if ((rc = read_arrays(&r, opts->methods)) || (rc = check_array_hashes(&r, opts->methods)))
         goto done;
     if ((rc = trs_scene_create(ctx, NULL, &s)))
         goto done;

@@ -433,6 +433,13 @@ TEST(scene_file_render_bvh_of_another_layout_damaged_or_stale_is_built_again)
             memcpy(xyz + 16, &z, 8);
             CHECK(xyz && write_blob(path, "tin_xyz", xyz, nx, nx / 8));
             free(xyz);
+            { /* as in a file without the arrays' checksums (those refuse the moved vertex) */
+                sqlite3 *db = NULL;
+                CHECK(sqlite3_open(path, &db) == SQLITE_OK);
+                CHECK(sqlite3_exec(db, "DELETE FROM terrascene_settings WHERE key = 'hash_tin_xyz'", NULL, NULL,
+                                   NULL) == SQLITE_OK);
+                sqlite3_close(db);
+            }
         } else {
             CHECK(write_blob(path, "render_bvh", bad, nb, nb));
         }
@@ -447,8 +454,8 @@ TEST(scene_file_render_bvh_of_another_layout_damaged_or_stale_is_built_again)
         trs_scene_destroy(l);
     }
     free(blob);
-    /* a file written before the BVH and the texture pixels were kept (the
-     * rows removed): loaded without a word, the tree built and the images
+    /* a file written before the BVH, the texture pixels and the arrays'
+     * checksums were kept (the rows removed): loaded without a word, the tree built and the images
      * read at the render, the same image */
     CHECK(trs_scene_save(ctx, s, path, NULL) == TRS_OK);
     {
@@ -456,7 +463,8 @@ TEST(scene_file_render_bvh_of_another_layout_damaged_or_stale_is_built_again)
         CHECK(sqlite3_open(path, &db) == SQLITE_OK);
         CHECK(sqlite3_exec(db,
                            "DELETE FROM terrascene_arrays WHERE name = 'render_bvh' OR name LIKE 'texture_%';"
-                           "DELETE FROM terrascene_settings WHERE key LIKE 'texture_%' OR key LIKE 'render_bvh%'",
+                           "DELETE FROM terrascene_settings WHERE key LIKE 'texture_%' OR key LIKE 'render_bvh%' "
+                           "OR key LIKE 'hash_%'",
                            NULL, NULL, NULL) == SQLITE_OK);
         sqlite3_close(db);
     }
