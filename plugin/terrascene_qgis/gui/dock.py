@@ -343,6 +343,18 @@ class ResultDock(QgsDockWidget):
         self.act_export = QAction(tr("Export 3D scene..."), self)
         self.act_export.setObjectName("terrasceneExportScene")
         self.act_export.triggered.connect(self.export_dialog)
+        # scene files (issue 17): what `terrascene build` writes and `render --scene` reads
+        self.act_save_scene = QAction(tr("Save scene file..."), self)
+        self.act_save_scene.setObjectName("terrasceneSaveSceneFile")
+        self.act_save_scene.triggered.connect(self.save_scene_file_dialog)
+        self.act_open_scene = QAction(tr("Open scene file..."), self)
+        self.act_open_scene.setObjectName("terrasceneOpenSceneFile")
+        self.act_open_scene.triggered.connect(self.open_scene_file_dialog)
+        # on the export button's drop-down (the bars have no room left at 606 px)
+        scene_menu = QMenu(self)
+        scene_menu.addAction(self.act_save_scene)
+        scene_menu.addAction(self.act_open_scene)
+        self.act_export.setMenu(scene_menu)
         for a in (self.act_reset, self.act_save, self.act_export):
             tb.addAction(a)
         lay.addWidget(tb)
@@ -1376,6 +1388,68 @@ class ResultDock(QgsDockWidget):
         self._save_task = task
         QgsApplication.taskManager().addTask(task)
         return task
+
+    # -- scene files (the library's trs_scene_save / trs_scene_load) ----------------------------
+    SCENE_FILTER = "terrascene scene file (*.gpkg)"
+
+    def save_scene_file(self, path):
+        """Save the dock's scene as a scene file (``Scene.save``), the file
+        ``terrascene render --scene`` and :meth:`open_scene_file` read; the
+        parcel layer's file (when it is one) and the texture images are
+        recorded, so that opening it later says when they changed."""
+        if self.scene is None:
+            raise OSError("nothing to save yet")
+        lyr = QgsProject.instance().mapLayer(self.layer_id) if self.layer_id else None
+        src = lyr.source().split("|")[0] if lyr is not None else ""
+        try:
+            self.scene.save(path, inputs=[("parcels", src)] if src and os.path.isfile(src) else [])
+        except Exception as exc:  # the bindings' TerrasceneError: show its message
+            raise OSError(str(exc)) from None
+        return path
+
+    def open_scene_file(self, path, params=None):
+        """Show the scene file ``path`` (``Scene.load``: nothing rebuilt; an
+        input changed since it was saved is an OSError naming it) with
+        ``params`` (default: the dock's options, the default view)."""
+        try:
+            scene = _ts().Scene.load(path)
+        except Exception as exc:
+            raise OSError(str(exc)) from None
+        if params is None:
+            params = self.params.copy(camera=None) if self.params is not None else pipeline.RenderParams()
+        try:
+            results = {params.method: pipeline.render(scene, params)}
+        except Exception as exc:
+            scene.close()
+            raise OSError(str(exc)) from None
+        self.set_result(scene, results, params, None)
+        return scene
+
+    def save_scene_file_dialog(self):
+        start = os.path.join(os.path.dirname(self.save_start_path()), "terrascene_scene.gpkg")
+        path, _f = QFileDialog.getSaveFileName(self, tr("Save scene file"), start, tr(self.SCENE_FILTER))
+        if not path:
+            return
+        if not path.lower().endswith(".gpkg"):
+            path += ".gpkg"
+        try:
+            self.save_scene_file(path)
+            self.save_folder = os.path.dirname(os.path.abspath(path))
+            QgsSettings().setValue("terrascene/save_folder", self.save_folder)
+            self._say(tr("saved %s") % path, Qgis.Success)
+        except OSError as exc:
+            self._say(str(exc), Qgis.Critical)
+
+    def open_scene_file_dialog(self):
+        start = os.path.dirname(self.save_start_path())
+        path, _f = QFileDialog.getOpenFileName(self, tr("Open scene file"), start, tr(self.SCENE_FILTER))
+        if not path:
+            return
+        try:
+            self.open_scene_file(path)
+            self._say(tr("opened %s") % path, Qgis.Success)
+        except OSError as exc:
+            self._say(str(exc), Qgis.Critical)
 
     # -- export (the library's format table: GLB, glTF, OBJ, web page) --------------------------
     EXPORT_FILTERS = (("glb", "glTF binary (*.glb)"), ("gltf", "glTF (*.gltf)"),
