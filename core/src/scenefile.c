@@ -225,6 +225,12 @@ static int inputs_add_spec(trs_ctx *ctx, sf_inputs *in, const char *role, const 
     for (k = 0; rc == TRS_OK && files && files[k] && k < SF_MAX_FILES_PER_INPUT; k++)
         if (stat(files[k], &st) == 0 && S_ISREG(st.st_mode))
             rc = inputs_add(ctx, in, role, files[k]);
+    { /* a GeoPackage's (SQLite's) write-ahead log: edits a program holding it open has not written into it yet */
+        char wal[PATH_MAX + 8];
+        if (rc == TRS_OK && snprintf(wal, sizeof wal, "%s-wal", path) < (int)sizeof wal && stat(wal, &st) == 0 &&
+            S_ISREG(st.st_mode) && st.st_size > 0)
+            rc = inputs_add(ctx, in, role, wal);
+    }
     CSLDestroy(files);
     trs_mfree(path);
     return rc;
@@ -1256,6 +1262,18 @@ static int check_array_hashes(sfr *r, unsigned methods)
     return TRS_OK;
 }
 
+/* Whether terrascene_inputs records @p path. */
+static int input_recorded(sfr *r, const char *path)
+{
+    sqlite3_stmt *q = NULL;
+    int found = 0;
+    if (sqlite3_prepare_v2(r->db, "SELECT 1 FROM terrascene_inputs WHERE path = ?", -1, &q, NULL) == SQLITE_OK &&
+        sqlite3_bind_text(q, 1, path, -1, SQLITE_STATIC) == SQLITE_OK)
+        found = sqlite3_step(q) == SQLITE_ROW;
+    sqlite3_finalize(q);
+    return found;
+}
+
 /* The recorded inputs against the files as they are now. */
 static int check_inputs(sfr *r, int check)
 {
@@ -1277,7 +1295,7 @@ static int check_inputs(sfr *r, int check)
         int64_t size = (int64_t)sqlite3_column_int64(q, 2), mt = (int64_t)sqlite3_column_int64(q, 3);
         int is_tex = !strcmp(role, "texture image");
         struct stat st;
-        char why[256];
+        char why[PATH_MAX + 200], wal[PATH_MAX + 8];
         why[0] = '\0';
         if (check == TRS_SCENE_CHECK_NONE && !is_tex) /* textures only: is their kept pixels' source intact? */
             continue;
@@ -1294,6 +1312,10 @@ static int check_inputs(sfr *r, int check)
             if (rc == TRS_OK && strcmp(hex, sha))
                 snprintf(why, sizeof why, "changed: modified since the build and its content differs (SHA-256)");
         }
+        if (rc == TRS_OK && !why[0] && !is_tex && snprintf(wal, sizeof wal, "%s-wal", path) < (int)sizeof wal &&
+            stat(wal, &st) == 0 && st.st_size > 0 && !input_recorded(r, wal)) /* edited, still in its WAL */
+            snprintf(why, sizeof why, "changed: it has edits not yet written into it, in its write-ahead log '%s' (a "
+                                      "program such as QGIS holds it open)", wal);
         if (rc == TRS_OK && !why[0] && is_tex) { /* its pixels in the file may be used */
             char **nv = trs_reallocarray(r->tex_fresh, r->ntex_fresh + 1, sizeof *nv);
             if (nv)

@@ -365,6 +365,44 @@ def test_changed_texture_image_warns_and_a_deleted_one_is_named(tmp_path, fresh)
     assert r.returncode == 1 and str(img) in r.stderr and not (tmp_path / "b.png").exists()
 
 
+def open_in_wal_mode(path):
+    """The GeoPackage opened for update as QGIS does (SQLite write-ahead log):
+    committed edits stay in PATH-wal until the last connection closes."""
+    gdal.SetConfigOption("OGR_SQLITE_JOURNAL", "WAL")
+    try:
+        return ogr.Open(str(path), 1)
+    finally:
+        gdal.SetConfigOption("OGR_SQLITE_JOURNAL", None)
+
+
+def test_parcel_edits_still_in_the_geopackage_wal_are_stale(tmp_path, fresh):
+    """QGIS keeps an edited GeoPackage open in WAL mode: the edits are in
+    'parcelles été.gpkg-wal', the .gpkg itself keeps its bytes and mtime, and
+    render --scene said nothing while render from the inputs drew the edit."""
+    d, inputs, scene = fresh
+    gpkg = d / "parcelles été.gpkg"
+    open_in_wal_mode(gpkg)  # a GeoPackage QGIS has edited once is in WAL mode (its header says so)
+    run("build", *inputs, "-o", scene)
+    ds = open_in_wal_mode(gpkg)
+    r = render_scene(scene, tmp_path / "a.png")  # open, not edited: not stale
+    assert r.returncode == 0, r.stderr
+    lyr = ds.GetLayerByName(realland.LAYER)
+    f = lyr.GetFeature(5)
+    f.SetField("barley", 777.0)
+    lyr.SetFeature(f)
+    ds.FlushCache()
+    assert Path(str(gpkg) + "-wal").stat().st_size > 0
+    r = render_scene(scene, tmp_path / "b.png")
+    assert r.returncode == 1 and "out of date" in r.stderr and str(gpkg) + "-wal" in r.stderr, r.stderr
+    # a scene built while the edits are in the log is not stale while they stay there
+    run("build", *inputs, "-o", d / "s2.gpkg")
+    r = render_scene(d / "s2.gpkg", tmp_path / "c.png")
+    assert r.returncode == 0, r.stderr
+    ds = None  # closed: the edits go into the .gpkg, which then differs from the first build
+    r = render_scene(scene, tmp_path / "d.png")
+    assert r.returncode == 1 and "parcels '%s' changed" % gpkg in r.stderr, r.stderr
+
+
 def damage_array(name, where):
     def f(db):
         d = bytearray(db.execute("SELECT data FROM terrascene_arrays WHERE name=?", (name,)).fetchone()[0])
