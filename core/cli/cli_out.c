@@ -51,6 +51,28 @@ int cli_out_check(const char *cmd, const cli_inputs *in, const char *const *outs
     return bad ? 2 : 0;
 }
 
+int cli_out_check_images(const char *cmd, trs_ctx *ctx, const trs_scene *scene, const char *const *outs,
+                         size_t nouts)
+{
+    trs_scene_info info;
+    size_t i, k;
+    if (!scene || trs_scene_get_info(ctx, scene, &info) != TRS_OK)
+        return 0;
+    for (k = 0; k < info.textures; k++) {
+        int64_t id;
+        const char *veg, *path;
+        if (trs_scene_texture_row(ctx, scene, k, &id, &veg, &path) != TRS_OK || !path)
+            continue;
+        for (i = 0; i < nouts; i++)
+            if (outs[i] && trs_output_collides(ctx, outs[i], path)) {
+                cli_error(cmd, "output '%s' is the texture image of '%s' (texture table row %zu): refusing to "
+                               "overwrite an input; choose another output path", outs[i], veg ? veg : "", k + 1);
+                return 2;
+            }
+    }
+    return 0;
+}
+
 FILE *cli_out_open(const char *cmd, const char *path, const char *mode, cli_outfile *of)
 {
     trs_ctx *ctx = NULL;

@@ -21,6 +21,13 @@ typedef struct cli_outfile {
 int cli_out_check(const char *cmd, const cli_inputs *in, const char *const *outs, size_t nouts,
                   const char *const *extra, size_t nextra);
 
+/** Refuse (message, return 2) when any of the @p nouts outputs (NULL
+ *  entries skipped) is one of the texture images of @p scene's texture
+ *  table (known only once the table is read: cli_out_check cannot see
+ *  them).  0 when none is. */
+int cli_out_check_images(const char *cmd, trs_ctx *ctx, const trs_scene *scene, const char *const *outs,
+                         size_t nouts);
+
 /** Open a temporary file for @p path ("w" or "wb"); NULL after a message. */
 FILE *cli_out_open(const char *cmd, const char *path, const char *mode, cli_outfile *of);
 

@@ -869,6 +869,10 @@ int cmd_render(int argc, char **argv)
     trs_ctx_set_log(ctx, cli_log, NULL);
     memset(&fe, 0, sizeof fe);
     rc = render_load(ctx, &ra, &scene, &tri_src, &fe.load_ms, &fe.prepare_ms);
+    if (!rc) { /* no output over a texture image (known now that the table is read) */
+        const char *outs[5] = {ra.out, ra.depth_out, ra.ids_out, ra.tris_out, ra.animation};
+        rc = cli_out_check_images("render", ctx, scene, outs, 5);
+    }
     if (!rc) {
         fe.ctx = ctx;
         fe.scene = scene;

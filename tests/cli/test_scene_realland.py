@@ -403,6 +403,23 @@ def test_parcel_edits_still_in_the_geopackage_wal_are_stale(tmp_path, fresh):
     assert r.returncode == 1 and "parcels '%s' changed" % gpkg in r.stderr, r.stderr
 
 
+@pytest.mark.parametrize("src", ["inputs", "scene"])
+def test_a_render_is_never_written_over_a_texture_image(tmp_path, fresh, src):
+    """render -o onto one of the texture images (an input: the scene file
+    records them) silently replaced the user's image with the render."""
+    d, inputs, scene = fresh
+    args = inputs if src == "inputs" else ["--scene", scene]
+    imgs = sorted((d / "images é").iterdir())
+    before = {p: p.read_bytes() for p in imgs}
+    (tmp_path / "lien.png").symlink_to(d / "images é" / "riz.png")
+    for extra in (("-o", d / "images é" / "corn.png"),
+                  ("-o", tmp_path / "ok.png", "--ids", d / "images é" / ".." / "images é" / "blé dur.png"),
+                  ("-o", tmp_path / "lien.png")):
+        r = run("render", *args, *extra, "--width", "40", "--height", "30", "--spp", "1", "-q", ok=False)
+        assert r.returncode == 2 and "is the texture image of" in r.stderr and "refusing" in r.stderr, r.stderr
+    assert {p: p.read_bytes() for p in imgs} == before and not (tmp_path / "ok.png").exists()
+
+
 def damage_array(name, where):
     def f(db):
         d = bytearray(db.execute("SELECT data FROM terrascene_arrays WHERE name=?", (name,)).fetchone()[0])
