@@ -261,6 +261,7 @@ typedef struct frame_env {
     const int32_t *tri_src;    /* --mesh: scene triangle -> OBJ triangle */
     trs_animation *anim;       /* --animation, or NULL */
     int band_rows;             /* --band-rows: 0 never, < 0 automatic */
+    int have_height;           /* --height given (else an --ortho frame's height makes square pixels) */
 } frame_env;
 
 /** Images above this many pixels are rendered and written in bands of
@@ -517,6 +518,25 @@ freebufs:
     return rc;
 }
 
+/* The --ortho camera over the scene's extent; without --height the frame's
+ * height is set from its width for square pixels.  0, or 1 after a message. */
+static int ortho_camera(frame_env *fe, trs_camera *cam)
+{
+    trs_render_opts *ro = fe->ro;
+    if (trs_camera_ortho(fe->ctx, fe->scene, NULL, cam) != TRS_OK) {
+        fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(fe->ctx));
+        return 1;
+    }
+    if (!fe->have_height) {
+        double px = (cam->ortho_extent[2] - cam->ortho_extent[0]) / ro->width;
+        double hh = floor((cam->ortho_extent[3] - cam->ortho_extent[1]) / px + 0.5);
+        ro->height = hh < 1 ? 1 : hh > RENDER_CLI_MAX_SIDE ? RENDER_CLI_MAX_SIDE : (int)hh;
+        /* exactly square pixels: the extent keeps its top edge */
+        cam->ortho_extent[1] = cam->ortho_extent[3] - ro->height * px;
+    }
+    return 0;
+}
+
 /* --views FILE / --orbit N: every frame in one run, outputs named
  * OUT_<name>.ext, and the animation.  0, 1 or 2 after a message. */
 static int render_views(frame_env *fe, const trs_view *base, const char *views_csv, int orbit_n,
@@ -579,7 +599,14 @@ static int render_views(frame_env *fe, const trs_view *base, const char *views_c
         } else {
             if (!quiet)
                 fprintf(stderr, "terrascene render: view %zu/%zu '%s'\n", k + 1, nv, views[k].name);
-            rc = render_frame(fe, &cam, views[k].view.ortho, po, pd, pi, pt);
+            int h = fe->ro->height;
+            /* an ortho row sized as --ortho on the command line: square pixels
+             * unless --height is given (an animation keeps one frame size) */
+            if (views[k].view.ortho && !fe->have_height && !animation)
+                rc = ortho_camera(fe, &cam);
+            if (!rc)
+                rc = render_frame(fe, &cam, views[k].view.ortho, po, pd, pi, pt);
+            fe->ro->height = h;
         }
         free(po), free(pd), free(pi), free(pt);
     }
@@ -829,17 +856,8 @@ static int render_outputs(frame_env *fe, render_args *ra)
         return render_views(fe, &ra->view, ra->views_csv, ra->orbit_n, ra->out, ra->depth_out, ra->ids_out,
                             ra->tris_out, ra->animation, ra->fps, ra->in.quiet);
     if (ra->ortho) {
-        if (trs_camera_ortho(fe->ctx, fe->scene, NULL, &cam) != TRS_OK) {
-            fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(fe->ctx));
+        if (ortho_camera(fe, &cam))
             return 1;
-        }
-        if (!ra->have_height) {
-            double px = (cam.ortho_extent[2] - cam.ortho_extent[0]) / ro->width;
-            double hh = floor((cam.ortho_extent[3] - cam.ortho_extent[1]) / px + 0.5);
-            ro->height = hh < 1 ? 1 : hh > RENDER_CLI_MAX_SIDE ? RENDER_CLI_MAX_SIDE : (int)hh;
-            /* exactly square pixels: the extent keeps its top edge */
-            cam.ortho_extent[1] = cam.ortho_extent[3] - ro->height * px;
-        }
     } else if (trs_view_camera(fe->ctx, fe->scene, &ra->view, (double)ro->width / ro->height, &cam) != TRS_OK) {
         /* one view request: the policy (defaults, framing) is the library's */
         fprintf(stderr, "terrascene render: %s\n", trs_ctx_errmsg(fe->ctx));
@@ -883,6 +901,7 @@ int cmd_render(int argc, char **argv)
         fe.mesh = ra.mesh != NULL;
         fe.tri_src = tri_src;
         fe.band_rows = ra.band_rows;
+        fe.have_height = ra.have_height;
         ra.ro.composite_sky = !ra.transparent;
         rc = render_outputs(&fe, &ra);
     }

@@ -525,6 +525,29 @@ def test_views_csv_messy_but_valid_rows_stay_in_the_output_folder(tmp_path, pts_
         assert (out / ("v_%s.png" % name)).read_bytes() == (tmp_path / "one.png").read_bytes(), name
 
 
+@pytest.mark.parametrize("ext", ["tif", "png"])
+def test_an_ortho_views_row_is_the_ortho_still_of_the_command_line(tmp_path, pts_land, ext):
+    """A views row with ortho 1 and no --height came out 60 x 800 (the default
+    height: pixels 33 m x 1.35 m, a stretched GeoTIFF) where --ortho --width 60
+    gives square pixels (60 x 32)."""
+    from PIL import Image
+    d, _ = pts_land
+    scene = d / "scène strips.gpkg"
+    (tmp_path / "views.csv").write_text("name,ortho,azimuth\nhaut,1,\ncôté,0,90\n".replace("côté", "cote"))
+    run("render", "--scene", scene, "--views", tmp_path / "views.csv", "-o", tmp_path / ("v." + ext), "--width", "60",
+        "--ids", tmp_path / "v.i64", "-q")
+    run("render", "--scene", scene, "--ortho", "-o", tmp_path / ("one." + ext), "--width", "60", "--ids",
+        tmp_path / "one.i64", "-q")
+    assert (tmp_path / ("v_haut." + ext)).read_bytes() == (tmp_path / ("one." + ext)).read_bytes()
+    assert (tmp_path / "v_haut.i64").read_bytes() == (tmp_path / "one.i64").read_bytes()
+    w, h = Image.open(tmp_path / ("v_haut." + ext)).size
+    assert w == 60 and h < 60
+    if ext == "tif":
+        gt = gdal.Open(str(tmp_path / "v_haut.tif")).GetGeoTransform()
+        assert abs(gt[1] + gt[5]) < 1e-9 * gt[1]  # square pixels
+    assert Image.open(tmp_path / ("v_cote." + ext)).size == (60, 800)  # the perspective row: the frame size
+
+
 def test_orbit_36_frames_and_a_36_frame_gif_in_a_non_ascii_folder(tmp_path, dem_land):
     from PIL import Image
     d, _ = dem_land
