@@ -180,6 +180,17 @@ def test_scene_coordinates_put_vertices_back_where_the_inputs_are(request, which
         # this wavy land, 2 cm on a plane; see the report of issue 17's QA)
         if which == "dem_land" or not realland.hull_cut(cx + 60, cy - 60):
             assert abs(v[k, 2] - realland.zf(cx, cy)) < 0.6, (cx, cy, v[k, 2], realland.zf(cx, cy))
+    # what render --scene reads: the arrays, relative to the origin array, put them there too
+    ds = None
+    db = sqlite3.connect(str(d / "scène strips.gpkg"))
+    arr = {n: bytes(b) for n, b in db.execute("SELECT name, data FROM terrascene_arrays WHERE name IN "
+                                              "('origin', 'tin_xyz')")}
+    db.close()
+    o = np.frombuffer(arr["origin"], "<f8")
+    assert tuple(o[:2]) == (ox, oy)
+    xyz = np.frombuffer(arr["tin_xyz"], "<f8").reshape(-1, 3) + o
+    for cx, cy in corners:
+        assert np.hypot(xyz[:, 0] - cx, xyz[:, 1] - cy).min() < 1e-3, (cx, cy)
 
 
 def glb_doc(path):
