@@ -1296,11 +1296,13 @@ static int check_inputs(sfr *r, int check)
         int is_tex = !strcmp(role, "texture image");
         struct stat st;
         char why[PATH_MAX + 200], wal[PATH_MAX + 8];
+        int missing = 0;
         why[0] = '\0';
         if (check == TRS_SCENE_CHECK_NONE && !is_tex) /* textures only: is their kept pixels' source intact? */
             continue;
         if (stat(path, &st) != 0) {
             snprintf(why, sizeof why, "is missing");
+            missing = 1;
         } else if ((int64_t)st.st_size != size) {
             snprintf(why, sizeof why, "changed: %lld bytes, %lld at the build", (long long)st.st_size,
                      (long long)size);
@@ -1316,7 +1318,8 @@ static int check_inputs(sfr *r, int check)
             stat(wal, &st) == 0 && st.st_size > 0 && !input_recorded(r, wal)) /* edited, still in its WAL */
             snprintf(why, sizeof why, "changed: it has edits not yet written into it, in its write-ahead log '%s' (a "
                                       "program such as QGIS holds it open)", wal);
-        if (rc == TRS_OK && !why[0] && is_tex) { /* its pixels in the file may be used */
+        if (rc == TRS_OK && (!why[0] || missing) && is_tex) { /* its pixels in the file may be used (a moved
+                                                               * folder: the only pixels there are) */
             char **nv = trs_reallocarray(r->tex_fresh, r->ntex_fresh + 1, sizeof *nv);
             if (nv)
                 r->tex_fresh = nv;
@@ -1330,8 +1333,9 @@ static int check_inputs(sfr *r, int check)
         if (rc == TRS_OK && why[0]) {
             if (is_tex || check == TRS_SCENE_CHECK_WARN) {
                 trs_warn(r->ctx, "scene file '%s': its %s '%s' %s%s", r->path, role, path, why,
-                         strcmp(role, "texture image") ? "; the scene as built is used"
-                                                       : "; the render reads the image as it is now");
+                         !is_tex  ? "; the scene as built is used"
+                         : missing ? "; the render uses the pixels the scene file keeps of it"
+                                   : "; the render reads the image as it is now");
             } else {
                 int k = snprintf(msg + len, sizeof msg - len, "%s%s '%s' %s", nchanged ? "; " : "", role, path, why);
                 if (k > 0 && (size_t)k < sizeof msg - len)

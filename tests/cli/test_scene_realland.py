@@ -368,12 +368,31 @@ def test_touched_inputs_and_another_working_folder_are_not_stale(tmp_path, fresh
 def test_changed_texture_image_warns_and_a_deleted_one_is_named(tmp_path, fresh):
     d, inputs, scene = fresh
     img = d / "images é" / "corn.png"
+    render_scene(scene, tmp_path / "built.png", "--width", "200", "--height", "130")
     realland.texture_png(img, (250, 20, 20), 99)
-    r = render_scene(scene, tmp_path / "a.png")
+    r = render_scene(scene, tmp_path / "a.png", "--width", "200", "--height", "130")
     assert r.returncode == 0 and "texture image '%s' changed" % img in r.stderr, r.stderr
-    img.unlink()
-    r = render_scene(scene, tmp_path / "b.png")
-    assert r.returncode == 1 and str(img) in r.stderr and not (tmp_path / "b.png").exists()
+    assert (tmp_path / "a.png").read_bytes() != (tmp_path / "built.png").read_bytes()  # the image as it is now
+    img.unlink()  # gone: the pixels the scene file keeps of it (it failed: "cannot read image")
+    r = render_scene(scene, tmp_path / "b.png", "--width", "200", "--height", "130")
+    assert r.returncode == 0 and "texture image '%s' is missing" % img in r.stderr, r.stderr
+    assert (tmp_path / "b.png").read_bytes() == (tmp_path / "built.png").read_bytes()
+
+
+def test_a_moved_project_folder_renders_as_built_with_stale_ok(tmp_path, fresh):
+    """The whole folder (inputs, images, scene file) moved or copied to
+    another machine: every input is named as missing; --stale-ok renders
+    the scene as built, textures from the pixels the file keeps (it failed
+    on the first missing image)."""
+    d, inputs, scene = fresh
+    r = render_scene(scene, tmp_path / "built.png", "--width", "200", "--height", "130")
+    moved = tmp_path / "ailleurs" / "projet déplacé"
+    shutil.move(str(d), str(moved))
+    r = render_scene(moved / "s.gpkg", tmp_path / "a.png")
+    assert r.returncode == 1 and "parcels '%s' is missing" % (d / "parcelles été.gpkg") in r.stderr, r.stderr
+    r = render_scene(moved / "s.gpkg", tmp_path / "b.png", "--width", "200", "--height", "130", "--stale-ok")
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "b.png").read_bytes() == (tmp_path / "built.png").read_bytes()
 
 
 def open_in_wal_mode(path):
