@@ -58,7 +58,7 @@ int cmd_build(int argc, char **argv)
     trs_scene_save_opts sv;
     trs_scene_info info;
     const char *out = NULL, *specs[3], *roles[3];
-    char settings[2048];
+    char settings[3 * 4096 + 2048]; /* three input paths of up to PATH_MAX and the rest */
     int rc = 1, uv_scale = TRS_SCALE_FIT, refine = -1, json = 0;
     double uv_metres = 0, dem_tol = NAN;
     int mix = TRS_MIX_DOMINANT;
@@ -116,10 +116,11 @@ int cmd_build(int argc, char **argv)
         specs[n] = in.textures, roles[n++] = "textures";
     snprintf(settings, sizeof settings,
              "parcels=%s\nvegetation=%s\nelevation=%s\nz_field=%s\ntextures=%s\nscale=%s\nmetres_per_repeat=%.17g\n"
-             "refine=%d\ndem_tolerance=%.17g\nunused_type=%s\n",
+             "refine=%d\ndem_tolerance=%.17g\nunused_type=%s\nmix=%s\n",
              in.parcels, in.veg ? in.veg : "", in.elevation ? in.elevation : "", in.z_field ? in.z_field : "",
              in.textures ? in.textures : "", uv_scale == TRS_SCALE_METRIC ? "metric" : "fit", fo.metres_per_repeat,
-             fo.refine, tin_o.dem_tolerance, so.unused_type ? so.unused_type : "");
+             fo.refine, tin_o.dem_tolerance, so.unused_type ? so.unused_type : "",
+             mix == TRS_MIX_STRIPS ? "strips" : "dominant");
     trs_scene_save_opts_init(&sv);
     sv.ninputs = n;
     sv.inputs = specs;

@@ -138,6 +138,31 @@ def test_scene_file_opens_in_gdal_with_the_layers_the_readme_names(pts_land):
             assert got[fid][v] == areas.get(v), (fid, v)
 
 
+def test_build_settings_keep_long_paths_and_the_mix(tmp_path, dem_land):
+    """Inputs under a deep folder (Shapefile, GeoTIFF, CSV: 900-byte paths):
+    the build.* settings were cut at 2 kB (build.textures truncated, the
+    rest missing); build.mix was never recorded."""
+    d, _ = dem_land
+    deep = tmp_path.joinpath(*["dossier très long " * 12] * 4)
+    deep.mkdir(parents=True)
+    gdal.VectorTranslate(str(deep / "parcelles.shp"), str(d / "parcelles été.gpkg"), format="ESRI Shapefile",
+                         layers=[realland.LAYER])
+    shutil.copy(d / "mnt 4326.tif", deep)
+    shutil.copy(d / "textures.csv", deep)
+    shutil.copytree(d / "images é", deep / "images é")
+    ins = {"parcels": deep / "parcelles.shp", "elevation": deep / "mnt 4326.tif", "textures": deep / "textures.csv"}
+    run("build", "--parcels", ins["parcels"], "--elevation", ins["elevation"], "--textures", ins["textures"],
+        "--veg", ",".join(realland.VEG), "--mix", "strips", "-q", "-o", tmp_path / "s.gpkg")
+    ds = ogr.Open(str(tmp_path / "s.gpkg"))
+    kv = {f.GetField("key"): f.GetField("value") for f in ds.GetLayerByName("terrascene_settings")}
+    for role, path in ins.items():
+        assert kv["build." + role] == str(path)
+    assert kv["build.unused_type"] == "unused" and kv["build.mix"] == "strips"
+    ds = ogr.Open(str(d / "scène dominant.gpkg"))  # kept while its layer is read
+    kv = {f.GetField("key"): f.GetField("value") for f in ds.GetLayerByName("terrascene_settings")}
+    assert kv["build.mix"] == "dominant"
+
+
 def utm_corners(wkt):
     """The input parcel's corners as the user's file holds them (EPSG:3857),
     taken to UTM 38N by OGR/PROJ, independently of terrascene."""
