@@ -610,6 +610,41 @@ TEST(scene_load_refuses_what_is_not_a_scene_file)
     trs_ctx_destroy(ctx);
 }
 
+TEST(scene_load_refuses_an_array_that_no_longer_matches_its_checksum)
+{
+    /* a flipped byte in an array (here a vertex's x, one bit of its
+     * exponent) loaded silently and rendered another image; each array
+     * now has a checksum (setting hash_<name>) */
+    static const char *const names[3] = {"tin_xyz", "tin_tri_parcel", "parcel_fid"};
+    trs_ctx *ctx;
+    trs_scene *s, *l;
+    char path[300];
+    int k;
+    trs_ctx_create(&ctx);
+    s = build_scene(ctx);
+    CHECK(s != NULL);
+    snprintf(path, sizeof path, "%s/scene_flipped.gpkg", g_dir);
+    for (k = 0; s && k < 3; k++) {
+        int n = 0;
+        unsigned char *b;
+        CHECK(trs_scene_save(ctx, s, path, NULL) == TRS_OK);
+        b = read_blob(path, names[k], &n);
+        CHECK(b != NULL && n >= 8);
+        if (!b)
+            continue;
+        b[7] ^= 0x01;
+        CHECK(write_blob(path, names[k], b, n, k == 0 ? n / 8 : k == 1 ? n / 4 : n / 8));
+        free(b);
+        l = (trs_scene *)1;
+        CHECK_EQ_INT(trs_scene_load(ctx, path, NULL, &l), TRS_ERR_IO);
+        CHECK_MSG(l == NULL && strstr(trs_ctx_errmsg(ctx), names[k]) && strstr(trs_ctx_errmsg(ctx), "checksum") &&
+                      strstr(trs_ctx_errmsg(ctx), "scene_flipped.gpkg"),
+                  "%s: %s", names[k], trs_ctx_errmsg(ctx));
+    }
+    trs_scene_destroy(s);
+    trs_ctx_destroy(ctx);
+}
+
 int main(void)
 {
     char tmpl[] = "/tmp/trs_scenefile_XXXXXX";
@@ -625,6 +660,7 @@ int main(void)
     RUN(bvh_deserialise_refuses_references_out_of_range);
     RUN(scene_load_survives_every_allocation_failure);
     RUN(scene_load_refuses_what_is_not_a_scene_file);
+    RUN(scene_load_refuses_an_array_that_no_longer_matches_its_checksum);
     snprintf(cmd, sizeof cmd, "rm -rf '%s'", g_dir);
     if (system(cmd) != 0)
         fprintf(stderr, "could not remove %s\n", g_dir);
