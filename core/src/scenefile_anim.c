@@ -8,6 +8,7 @@
 
 #include <math.h>
 #include <string.h>
+#include <strings.h>
 
 /** Largest frame side of an animation (pixels) and frame-rate range. */
 #define ANIM_MAX_SIDE 16384
@@ -35,6 +36,12 @@ TRS_API int trs_animation_begin(trs_ctx *ctx, const char *path, int w, int h, do
     if (!(fps >= ANIM_MIN_FPS && fps <= ANIM_MAX_FPS))
         return trs_err(ctx, TRS_ERR_MISUSE, "animation '%s': %g frames per second is outside %g .. %g", path, fps,
                        ANIM_MIN_FPS, ANIM_MAX_FPS);
+    { /* the one format written: said with the user's path, not the temporary file's and OIIO's words */
+        const char *dot = strrchr(path, '.');
+        if (!dot || strchr(dot, '/') || strcasecmp(dot, ".gif"))
+            return trs_err(ctx, TRS_ERR_IO, "animation '%s': only GIF animations are written (give a .gif path)",
+                           path);
+    }
     an = trs_calloc(1, sizeof *an);
     if (!an)
         return trs_err(ctx, TRS_ERR_NOMEM, "animation '%s': out of memory", path);

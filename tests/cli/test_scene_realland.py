@@ -617,6 +617,19 @@ def test_orbit_36_frames_and_a_36_frame_gif_in_a_non_ascii_folder(tmp_path, dem_
     assert np.abs(frames[0] - frames[18]).mean() > 1.5 * np.abs(frames[0] - frames[1]).mean()
 
 
+@pytest.mark.parametrize("name", ["tour.mp4", "tour.png", "tour"])
+def test_an_animation_that_is_not_a_gif_is_named_as_the_user_gave_it(tmp_path, pts_land, name):
+    """--animation tour.mp4 (the issue says "(or .mp4)") said: cannot write animation
+    './.terrascene-tmp-22587-1-tour.mp4': OpenImageIO could not find a format writer
+    for ...: a temporary file the user never named."""
+    d, _ = pts_land
+    r = run("render", "--scene", d / "scène dominant.gpkg", "--orbit", "2", "--animation", tmp_path / name,
+            "--width", "40", "--height", "30", "-q", ok=False)
+    assert r.returncode == 1 and "animation '%s'" % (tmp_path / name) in r.stderr and ".gif" in r.stderr, r.stderr
+    assert "terrascene-tmp" not in r.stderr and "OpenImageIO" not in r.stderr, r.stderr
+    assert os.listdir(tmp_path) == []
+
+
 def test_a_killed_orbit_leaves_only_whole_frames_and_no_animation(tmp_path, pts_land):
     from PIL import Image
     d, _ = pts_land
