@@ -167,6 +167,15 @@ static int read_header(const char *path, char **p, size_t *line, int *colkind, i
         const char *c = trim(cells[k]);
         int j, m;
         colkind[k] = -1;
+        if (!c[0]) { /* an empty file, or a header with an empty cell (a trailing comma) */
+            char at[32];
+            snprintf(at, sizeof at, "%d", k + 1);
+            if (*ncol == 1)
+                rv_err(path, 1, NULL, "a header row naming the columns is needed (name,azimuth,tilt,...)%s", NULL);
+            else
+                rv_err(path, 1, NULL, "header cell %s is empty (a column needs a name; a trailing comma?)", at);
+            return -1;
+        }
         for (j = 0; RV_COLS[j]; j++) {
             for (m = 0; c[m] && RV_COLS[j][m] && tolower((unsigned char)c[m]) == RV_COLS[j][m]; m++)
                 ;

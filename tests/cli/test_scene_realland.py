@@ -549,6 +549,8 @@ def test_truncated_or_scribbled_scene_files_are_refused_never_rendered(tmp_path,
     ("name,azimuth\nété,10\n", "line 2, column name"),
     ("name,azimuth\na,10,20\n", "line 2"),
     ("name,distance\na,-5\n", "line 2, column distance"),
+    ("", "line 1: a header row naming the columns is needed"),  # said: unknown column ''
+    ("name,azimuth,\na,10,\n", "line 1: header cell 3 is empty"),
 ])
 def test_views_csv_errors_name_the_row_and_column_and_write_nothing(tmp_path, pts_land, text, where):
     d, _ = pts_land
@@ -558,6 +560,7 @@ def test_views_csv_errors_name_the_row_and_column_and_write_nothing(tmp_path, pt
     r = run("render", "--scene", d / "scène dominant.gpkg", "--views", tmp_path / "views.csv", "-o", out / "v.png",
             "--width", "40", "--height", "30", "--spp", "1", "-q", ok=False)
     assert r.returncode != 0 and "views.csv " + where in r.stderr, r.stderr
+    assert "column ''" not in r.stderr and "column :" not in r.stderr, r.stderr
     assert sorted(os.listdir(tmp_path)) == ["views.csv", "vues é"] and not os.listdir(out)
 
 
