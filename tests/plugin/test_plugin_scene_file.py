@@ -106,6 +106,20 @@ def test_dock_saves_and_opens_a_scene_file_of_messy_land(qgis_app, tmp_path, mon
         with pytest.raises(OSError) as err:
             ResultDock().open_scene_file(path, params)
         assert str(d / "parcelles été.gpkg") in str(err.value) and "changed" in str(err.value)
+        # the dialog asks whether to open it as saved: No leaves the dock as it was, Yes opens it
+        asked = []
+        monkeypatch.setattr(dock_mod.QFileDialog, "getOpenFileName",
+                            lambda *a: (path, dock_mod.ResultDock.SCENE_FILTER))
+        for answer in (dock_mod.QMessageBox.No, dock_mod.QMessageBox.Yes):
+            monkeypatch.setattr(dock_mod.QMessageBox, "question",
+                                lambda parent, title, text, a=answer: asked.append(text) or a)
+            dock3 = ResultDock()
+            dock3.notify = lambda text, level: said.append((text, level))
+            dock3.open_scene_file_dialog()
+            assert str(d / "parcelles été.gpkg") in asked[-1]
+            assert (dock3.scene is None) == (answer == dock_mod.QMessageBox.No)
+            assert said[-1][1] == (Qgis.Critical if answer == dock_mod.QMessageBox.No else Qgis.Success), said
+            dock3.close()
         with pytest.raises(OSError):
             ResultDock().save_scene_file(str(tmp_path / "empty.gpkg"))  # nothing to save yet
     finally:

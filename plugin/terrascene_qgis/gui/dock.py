@@ -18,7 +18,7 @@ from qgis.gui import QgsDockWidget
 from qgis.PyQt.QtCore import QCoreApplication, QRect, Qt, QTimer, pyqtSignal
 from qgis.PyQt.QtGui import QColor, QFont, QImage, QPainter
 from qgis.PyQt.QtWidgets import (QAction, QCheckBox, QComboBox, QDoubleSpinBox, QFileDialog,
-                                 QHeaderView, QLabel, QMenu, QSplitter, QTableWidget,
+                                 QHeaderView, QLabel, QMenu, QMessageBox, QSplitter, QTableWidget,
                                  QTableWidgetItem, QToolBar, QToolButton, QVBoxLayout,
                                  QWidget)
 
@@ -1407,12 +1407,14 @@ class ResultDock(QgsDockWidget):
             raise OSError(str(exc)) from None
         return path
 
-    def open_scene_file(self, path, params=None):
+    def open_scene_file(self, path, params=None, stale_ok=False):
         """Show the scene file ``path`` (``Scene.load``: nothing rebuilt; an
-        input changed since it was saved is an OSError naming it) with
+        input changed since it was saved is an OSError naming it, unless
+        ``stale_ok``: then the scene as saved, with a warning in the log) with
         ``params`` (default: the dock's options, the default view)."""
+        ts = _ts()
         try:
-            scene = _ts().Scene.load(path)
+            scene = ts.Scene.load(path, check=ts.Scene.CHECK_WARN if stale_ok else ts.Scene.CHECK_INPUTS)
         except Exception as exc:
             raise OSError(str(exc)) from None
         if params is None:
@@ -1446,7 +1448,14 @@ class ResultDock(QgsDockWidget):
         if not path:
             return
         try:
-            self.open_scene_file(path)
+            try:
+                self.open_scene_file(path)
+            except OSError as exc:  # inputs changed since (a moved project folder too): ask
+                if "out of date" not in str(exc) or QMessageBox.question(
+                        self, tr("Open scene file"),
+                        tr("%s\n\nOpen the scene as it was saved?") % exc) != QMessageBox.Yes:
+                    raise
+                self.open_scene_file(path, stale_ok=True)
             self._say(tr("opened %s") % path, Qgis.Success)
         except OSError as exc:
             self._say(str(exc), Qgis.Critical)
