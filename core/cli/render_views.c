@@ -29,10 +29,11 @@ static void rv_err(const char *path, size_t line, const char *col, const char *f
 }
 
 /* One CSV record from *p (RFC 4180: commas, "quoted" cells with ""
- * escapes, CRLF or LF).  Cells are NUL-terminated in place (the buffer is
- * rewritten); *line counts newlines.  Returns the cell count, -1 on an
- * unterminated quote, -2 on too many cells. */
-static int csv_record(char **p, char **cells, size_t *line)
+ * escapes, CRLF or LF; or semicolons, as a European spreadsheet writes it,
+ * when the header row has semicolons and no comma: @p sep).  Cells are
+ * NUL-terminated in place (the buffer is rewritten); *line counts newlines.
+ * Returns the cell count, -1 on an unterminated quote, -2 on too many cells. */
+static int csv_record(char **p, char **cells, size_t *line, char sep)
 {
     char *s = *p, *w;
     int n = 0;
@@ -57,13 +58,13 @@ static int csv_record(char **p, char **cells, size_t *line)
                     *w++ = *s++;
                 }
             }
-            while (*s && *s != ',' && *s != '\n' && *s != '\r')
+            while (*s && *s != sep && *s != '\n' && *s != '\r')
                 *w++ = *s++; /* text after the closing quote: kept */
         } else {
-            while (*s && *s != ',' && *s != '\n' && *s != '\r')
+            while (*s && *s != sep && *s != '\n' && *s != '\r')
                 *w++ = *s++;
         }
-        if (*s == ',') {
+        if (*s == sep) {
             *w = '\0';
             s++;
             continue;
@@ -154,11 +155,11 @@ static int read_views_file(const char *path, char **buf, char **start)
 
 /* The header row: each column's index in RV_COLS into colkind, their count
  * into *ncol.  0, or -1 after a message. */
-static int read_header(const char *path, char **p, size_t *line, int *colkind, int *ncol)
+static int read_header(const char *path, char **p, size_t *line, int *colkind, int *ncol, char sep)
 {
     char *cells[RV_MAX_COLS];
     int k, have_name = 0;
-    *ncol = csv_record(p, cells, line);
+    *ncol = csv_record(p, cells, line, sep);
     if (*ncol <= 0) {
         rv_err(path, 1, NULL, "a header row naming the columns is needed (name,azimuth,tilt,...)%s", NULL);
         return -1;
@@ -309,7 +310,8 @@ int rv_read_csv(const char *path, const trs_view *base, rv_view **out, size_t *n
 {
     char *buf = NULL, *p, *cells[RV_MAX_COLS];
     int colkind[RV_MAX_COLS], ncol, k, rc;
-    size_t line = 1, cap = 0, nv = 0;
+    size_t line = 1, cap = 0, nv = 0, hl;
+    char sep;
     rv_view *v = NULL;
     *out = NULL;
     *n = 0;
@@ -319,11 +321,13 @@ int rv_read_csv(const char *path, const trs_view *base, rv_view **out, size_t *n
         return rc;
     }
     rc = -1;
-    if (read_header(path, &p, &line, colkind, &ncol))
+    hl = strcspn(p, "\r\n");
+    sep = memchr(p, ';', hl) && !memchr(p, ',', hl) ? ';' : ',';
+    if (read_header(path, &p, &line, colkind, &ncol, sep))
         goto done;
     while (*p) {
         size_t rline = line;
-        int nc = csv_record(&p, cells, &line), empty = 1, has_pos = 0, has_look = 0;
+        int nc = csv_record(&p, cells, &line, sep), empty = 1, has_pos = 0, has_look = 0;
         rv_view *r;
         if (nc == -1) {
             rv_err(path, rline, NULL, "a quoted cell is not closed%s", NULL);

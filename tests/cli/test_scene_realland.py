@@ -583,6 +583,22 @@ def test_views_csv_messy_but_valid_rows_stay_in_the_output_folder(tmp_path, pts_
         assert (out / ("v_%s.png" % name)).read_bytes() == (tmp_path / "one.png").read_bytes(), name
 
 
+def test_views_csv_from_a_european_spreadsheet_with_semicolons(tmp_path, pts_land):
+    """Excel and LibreOffice in French/German locales write 'name;azimuth;tilt'
+    (the texture table, read by GDAL, accepts it): it was one unknown column
+    'name;azimuth;tilt'."""
+    d, _ = pts_land
+    scene = d / "scène dominant.gpkg"
+    (tmp_path / "vues.csv").write_bytes("\ufeffname;azimuth;tilt;target\r\nnord;10;40;\r\n"
+                                         "est;90;;\"446400,3593300,30\"\r\n".encode("utf-8"))
+    size = ("--width", "48", "--height", "30", "--spp", "1", "-q")
+    run("render", "--scene", scene, "--views", tmp_path / "vues.csv", "-o", tmp_path / "v.png", *size)
+    for name, opts in (("nord", ("--azimuth", "10", "--tilt", "40")),
+                       ("est", ("--azimuth", "90", "--target", "446400,3593300,30"))):
+        run("render", "--scene", scene, "-o", tmp_path / "one.png", *opts, *size)
+        assert (tmp_path / ("v_%s.png" % name)).read_bytes() == (tmp_path / "one.png").read_bytes(), name
+
+
 @pytest.mark.parametrize("ext", ["tif", "png"])
 def test_an_ortho_views_row_is_the_ortho_still_of_the_command_line(tmp_path, pts_land, ext):
     """A views row with ortho 1 and no --height came out 60 x 800 (the default
