@@ -126,3 +126,28 @@ def test_dock_saves_and_opens_a_scene_file_of_messy_land(qgis_app, tmp_path, mon
         dock.close()
         dock2.close()
         QgsProject.instance().removeMapLayer(parcels.id())
+
+
+@needs_render()
+@pytest.mark.skipif(not os.path.exists(BIN), reason="build/terrascene not built")
+def test_dock_opens_a_scene_file_terrascene_build_wrote(qgis_app, tmp_path):
+    """A DEM scene (EPSG:4326 DEM with a nodata hole, Web Mercator parcels,
+    mixed-crop strips) built by the CLI opens in the dock; its parcels are
+    identified by the fids the layer has."""
+    from terrascene_qgis.core import pipeline
+    from terrascene_qgis.gui.dock import ResultDock
+    d, inputs = realland.make(tmp_path, dem=True)
+    path = str(d / "scène cli.gpkg")
+    r = subprocess.run([BIN, "build", *inputs, "--mix", "strips", "-o", path], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr
+    dock = ResultDock()
+    try:
+        params = pipeline.RenderParams(width=200, height=130, spp=1, method="projection")
+        dock.open_scene_file(path, params)
+        fid = np.asarray(dock.results["projection"].fid)
+        seen = set(np.unique(fid[fid >= 0]).tolist())
+        assert len(seen) > 10 and seen <= {f for f, _, _ in realland.parcels()}
+        assert dock.fid_index() and set(dock.fid_index()) == {f for f, _, _ in realland.parcels()}
+    finally:
+        dock.close()
