@@ -8,6 +8,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <strings.h>
 
 /** Largest views file read (bytes) and most views in one run. */
 #define RV_MAX_FILE (16u << 20)
@@ -28,10 +29,11 @@ static void rv_err(const char *path, size_t line, const char *col, const char *f
 }
 
 /* One CSV record from *p (RFC 4180: commas, "quoted" cells with ""
- * escapes, CRLF or LF).  Cells are NUL-terminated in place (the buffer is
- * rewritten); *line counts newlines.  Returns the cell count, -1 on an
- * unterminated quote, -2 on too many cells. */
-static int csv_record(char **p, char **cells, size_t *line)
+ * escapes, CRLF or LF; or semicolons, as a European spreadsheet writes it,
+ * when the header row has semicolons and no comma: @p sep).  Cells are
+ * NUL-terminated in place (the buffer is rewritten); *line counts newlines.
+ * Returns the cell count, -1 on an unterminated quote, -2 on too many cells. */
+static int csv_record(char **p, char **cells, size_t *line, char sep)
 {
     char *s = *p, *w;
     int n = 0;
@@ -56,13 +58,13 @@ static int csv_record(char **p, char **cells, size_t *line)
                     *w++ = *s++;
                 }
             }
-            while (*s && *s != ',' && *s != '\n' && *s != '\r')
+            while (*s && *s != sep && *s != '\n' && *s != '\r')
                 *w++ = *s++; /* text after the closing quote: kept */
         } else {
-            while (*s && *s != ',' && *s != '\n' && *s != '\r')
+            while (*s && *s != sep && *s != '\n' && *s != '\r')
                 *w++ = *s++;
         }
-        if (*s == ',') {
+        if (*s == sep) {
             *w = '\0';
             s++;
             continue;
@@ -153,11 +155,11 @@ static int read_views_file(const char *path, char **buf, char **start)
 
 /* The header row: each column's index in RV_COLS into colkind, their count
  * into *ncol.  0, or -1 after a message. */
-static int read_header(const char *path, char **p, size_t *line, int *colkind, int *ncol)
+static int read_header(const char *path, char **p, size_t *line, int *colkind, int *ncol, char sep)
 {
     char *cells[RV_MAX_COLS];
     int k, have_name = 0;
-    *ncol = csv_record(p, cells, line);
+    *ncol = csv_record(p, cells, line, sep);
     if (*ncol <= 0) {
         rv_err(path, 1, NULL, "a header row naming the columns is needed (name,azimuth,tilt,...)%s", NULL);
         return -1;
@@ -166,6 +168,15 @@ static int read_header(const char *path, char **p, size_t *line, int *colkind, i
         const char *c = trim(cells[k]);
         int j, m;
         colkind[k] = -1;
+        if (!c[0]) { /* an empty file, or a header with an empty cell (a trailing comma) */
+            char at[32];
+            snprintf(at, sizeof at, "%d", k + 1);
+            if (*ncol == 1)
+                rv_err(path, 1, NULL, "a header row naming the columns is needed (name,azimuth,tilt,...)%s", NULL);
+            else
+                rv_err(path, 1, NULL, "header cell %s is empty (a column needs a name; a trailing comma?)", at);
+            return -1;
+        }
         for (j = 0; RV_COLS[j]; j++) {
             for (m = 0; c[m] && RV_COLS[j][m] && tolower((unsigned char)c[m]) == RV_COLS[j][m]; m++)
                 ;
@@ -277,9 +288,13 @@ static int check_row(const char *path, size_t rline, const rv_view *v, size_t nv
         rv_err(path, rline, "name", "every view needs a name%s", NULL);
         return -1;
     }
-    for (j = 0; j < nv; j++)
-        if (!strcmp(v[j].name, r->name)) {
-            rv_err(path, rline, "name", "name '%s' is used twice (it names the output files)", r->name);
+    for (j = 0; j < nv; j++) /* in any case: 'a' and 'A' are one file on Windows and macOS disks */
+        if (!strcasecmp(v[j].name, r->name)) {
+            if (strcmp(v[j].name, r->name))
+                rv_err(path, rline, "name", "name '%s' differs from an earlier view's only in case (one file "
+                                            "name on Windows and macOS disks)", r->name);
+            else
+                rv_err(path, rline, "name", "name '%s' is used twice (it names the output files)", r->name);
             return -1;
         }
     if (has_pos != has_look) {
@@ -295,7 +310,8 @@ int rv_read_csv(const char *path, const trs_view *base, rv_view **out, size_t *n
 {
     char *buf = NULL, *p, *cells[RV_MAX_COLS];
     int colkind[RV_MAX_COLS], ncol, k, rc;
-    size_t line = 1, cap = 0, nv = 0;
+    size_t line = 1, cap = 0, nv = 0, hl;
+    char sep;
     rv_view *v = NULL;
     *out = NULL;
     *n = 0;
@@ -305,11 +321,13 @@ int rv_read_csv(const char *path, const trs_view *base, rv_view **out, size_t *n
         return rc;
     }
     rc = -1;
-    if (read_header(path, &p, &line, colkind, &ncol))
+    hl = strcspn(p, "\r\n");
+    sep = memchr(p, ';', hl) && !memchr(p, ',', hl) ? ';' : ',';
+    if (read_header(path, &p, &line, colkind, &ncol, sep))
         goto done;
     while (*p) {
         size_t rline = line;
-        int nc = csv_record(&p, cells, &line), empty = 1, has_pos = 0, has_look = 0;
+        int nc = csv_record(&p, cells, &line, sep), empty = 1, has_pos = 0, has_look = 0;
         rv_view *r;
         if (nc == -1) {
             rv_err(path, rline, NULL, "a quoted cell is not closed%s", NULL);

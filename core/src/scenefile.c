@@ -227,6 +227,12 @@ static int inputs_add_spec(trs_ctx *ctx, sf_inputs *in, const char *role, const 
     for (k = 0; rc == TRS_OK && files && files[k] && k < SF_MAX_FILES_PER_INPUT; k++)
         if (stat(files[k], &st) == 0 && S_ISREG(st.st_mode))
             rc = inputs_add(ctx, in, role, files[k]);
+    { /* a GeoPackage's (SQLite's) write-ahead log: edits a program holding it open has not written into it yet */
+        char wal[PATH_MAX + 8];
+        if (rc == TRS_OK && snprintf(wal, sizeof wal, "%s-wal", path) < (int)sizeof wal && stat(wal, &st) == 0 &&
+            S_ISREG(st.st_mode) && st.st_size > 0)
+            rc = inputs_add(ctx, in, role, wal);
+    }
     CSLDestroy(files);
     trs_mfree(path);
     return rc;
@@ -340,6 +346,11 @@ static void put_array(sfw *w, const char *name, const char *type, const void *da
     OGR_F_SetFieldBinary(f, 3, (int)bytes, bytes ? src : (const void *)"");
     put_feature(w, w->arr, f, name);
     OGR_F_Destroy(f);
+    { /* its checksum (setting hash_<name>): render --scene refuses a damaged array */
+        char key[96];
+        snprintf(key, sizeof key, "hash_%s", name);
+        put_setting(w, key, "%016llx", (unsigned long long)trs_hash64(0, src, bytes));
+    }
     trs_mfree(le);
 }
 
@@ -936,6 +947,8 @@ typedef struct sf_arr {
     void *data; /* host order, trs_malloc'd; NULL when count is 0 or deferred */
     int64_t rowid;
     int deferred; /* not read by read_arrays (render_bvh: load_bvh reads it in place) */
+    int hashed;   /* hash is trs_hash64 of the bytes as stored, taken by the thread that read them */
+    uint64_t hash;
 } sf_arr;
 
 typedef struct sfr {
@@ -1151,8 +1164,11 @@ static int read_blob_into(sqlite3 *db, sf_arr *a, size_t nb, char *msg, size_t m
     if (bad)
         snprintf(msg, msgsize, "%s", sqlite3_errmsg(db));
     sqlite3_blob_close(b);
-    if (!bad)
+    if (!bad) { /* the checksum here, on the reading thread, while the bytes are fresh */
+        a->hash = trs_hash64(0, a->data, nb);
+        a->hashed = 1;
         swap_le(a->data, a->count, a->esize);
+    }
     return bad ? -1 : 0;
 }
 
@@ -1318,6 +1334,49 @@ static int read_arrays(sfr *r, unsigned methods)
     return rc;
 }
 
+/* Every array read against the checksum trs_scene_save stored (setting
+ * hash_<name>, the little-endian bytes; files without it are not checked),
+ * and every array that has one is there (a mapping not read excepted). */
+static int check_array_hashes(sfr *r, unsigned methods)
+{
+    size_t i, k;
+    for (i = 0; host_is_le() && i < r->nset; i++) {
+        const char *name = r->key[i] + 5;
+        int found = 0, mth;
+        if (strncmp(r->key[i], "hash_", 5))
+            continue;
+        for (k = 0; k < r->narr && !found; k++)
+            if (!strcmp(r->arr[k].name, name)) {
+                found = 1;
+                if (!r->arr[k].deferred && /* render_bvh: bvh_io checks its own hash */
+                    strtoull(r->val[i], NULL, 16) !=
+                        (r->arr[k].hashed ? r->arr[k].hash
+                                          : trs_hash64(0, r->arr[k].data, r->arr[k].count * r->arr[k].esize)))
+                    return trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': array %s does not match its checksum: the "
+                                                       "file is damaged", r->path, name);
+            }
+        for (mth = 0; mth < 2 && !found; mth++)
+            if (methods && !(methods >> mth & 1u) && !strncmp(name, MAP_NAME[mth], strlen(MAP_NAME[mth])))
+                found = 1; /* not read */
+        if (!found)
+            return trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': array %s is missing: the file is damaged", r->path,
+                           name);
+    }
+    return TRS_OK;
+}
+
+/* Whether terrascene_inputs records @p path. */
+static int input_recorded(sfr *r, const char *path)
+{
+    sqlite3_stmt *q = NULL;
+    int found = 0;
+    if (sqlite3_prepare_v2(r->db, "SELECT 1 FROM terrascene_inputs WHERE path = ?", -1, &q, NULL) == SQLITE_OK &&
+        sqlite3_bind_text(q, 1, path, -1, SQLITE_STATIC) == SQLITE_OK)
+        found = sqlite3_step(q) == SQLITE_ROW;
+    sqlite3_finalize(q);
+    return found;
+}
+
 /* The recorded inputs against the files as they are now. */
 static int check_inputs(sfr *r, int check)
 {
@@ -1326,8 +1385,11 @@ static int check_inputs(sfr *r, int check)
     size_t len = 0, nchanged = 0;
     int rc = TRS_OK, exists = 0, step = SQLITE_DONE;
     msg[0] = '\0';
-    if ((rc = sq_table_exists(r, "terrascene_inputs", &exists)) || !exists)
+    if ((rc = sq_table_exists(r, "terrascene_inputs", &exists)))
         return rc;
+    if (!exists) /* trs_scene_save always writes it (empty without inputs) */
+        return trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': table terrascene_inputs is missing: the file is damaged",
+                       r->path);
     if ((rc = sq_prepare(r, "SELECT role, path, size, mtime_ns, sha256 FROM terrascene_inputs ORDER BY fid",
                          "terrascene_inputs", &q)))
         return rc;
@@ -1336,12 +1398,14 @@ static int check_inputs(sfr *r, int check)
         int64_t size = (int64_t)sqlite3_column_int64(q, 2), mt = (int64_t)sqlite3_column_int64(q, 3);
         int is_tex = !strcmp(role, "texture image");
         struct stat st;
-        char why[256];
+        char why[PATH_MAX + 200], wal[PATH_MAX + 8];
+        int missing = 0;
         why[0] = '\0';
         if (check == TRS_SCENE_CHECK_NONE && !is_tex) /* textures only: is their kept pixels' source intact? */
             continue;
         if (stat(path, &st) != 0) {
             snprintf(why, sizeof why, "is missing");
+            missing = 1;
         } else if ((int64_t)st.st_size != size) {
             snprintf(why, sizeof why, "changed: %lld bytes, %lld at the build", (long long)st.st_size,
                      (long long)size);
@@ -1353,7 +1417,12 @@ static int check_inputs(sfr *r, int check)
             if (rc == TRS_OK && strcmp(hex, sha))
                 snprintf(why, sizeof why, "changed: modified since the build and its content differs (SHA-256)");
         }
-        if (rc == TRS_OK && !why[0] && is_tex) { /* its pixels in the file may be used */
+        if (rc == TRS_OK && !why[0] && !is_tex && snprintf(wal, sizeof wal, "%s-wal", path) < (int)sizeof wal &&
+            stat(wal, &st) == 0 && st.st_size > 0 && !input_recorded(r, wal)) /* edited, still in its WAL */
+            snprintf(why, sizeof why, "changed: it has edits not yet written into it, in its write-ahead log '%s' (a "
+                                      "program such as QGIS holds it open)", wal);
+        if (rc == TRS_OK && (!why[0] || missing) && is_tex) { /* its pixels in the file may be used (a moved
+                                                               * folder: the only pixels there are) */
             char **nv = trs_reallocarray(r->tex_fresh, r->ntex_fresh + 1, sizeof *nv);
             if (nv)
                 r->tex_fresh = nv;
@@ -1367,8 +1436,9 @@ static int check_inputs(sfr *r, int check)
         if (rc == TRS_OK && why[0]) {
             if (is_tex || check == TRS_SCENE_CHECK_WARN) {
                 trs_warn(r->ctx, "scene file '%s': its %s '%s' %s%s", r->path, role, path, why,
-                         strcmp(role, "texture image") ? "; the scene as built is used"
-                                                       : "; the render reads the image as it is now");
+                         !is_tex  ? "; the scene as built is used"
+                         : missing ? "; the render uses the pixels the scene file keeps of it"
+                                   : "; the render reads the image as it is now");
             } else {
                 int k = snprintf(msg + len, sizeof msg - len, "%s%s '%s' %s", nchanged ? "; " : "", role, path, why);
                 if (k > 0 && (size_t)k < sizeof msg - len)
@@ -1964,7 +2034,7 @@ TRS_API int trs_scene_load(trs_ctx *ctx, const char *path, const trs_scene_load_
     }
     if ((rc = bvh_job_start(&r, &bj)))
         goto done;
-    if ((rc = read_arrays(&r, opts->methods)))
+    if ((rc = read_arrays(&r, opts->methods)) || (rc = check_array_hashes(&r, opts->methods)))
         goto done;
     if ((rc = trs_scene_create(ctx, NULL, &s)))
         goto done;

@@ -444,6 +444,13 @@ TEST(scene_file_render_bvh_of_another_layout_damaged_or_stale_is_built_again)
             memcpy(xyz + 16, &z, 8);
             CHECK(xyz && write_blob(path, "tin_xyz", xyz, nx, nx / 8));
             free(xyz);
+            { /* as in a file without the arrays' checksums (those refuse the moved vertex) */
+                sqlite3 *db = NULL;
+                CHECK(sqlite3_open(path, &db) == SQLITE_OK);
+                CHECK(sqlite3_exec(db, "DELETE FROM terrascene_settings WHERE key = 'hash_tin_xyz'", NULL, NULL,
+                                   NULL) == SQLITE_OK);
+                sqlite3_close(db);
+            }
         } else {
             CHECK(write_blob(path, "render_bvh", bad, nb, nb));
         }
@@ -458,8 +465,8 @@ TEST(scene_file_render_bvh_of_another_layout_damaged_or_stale_is_built_again)
         trs_scene_destroy(l);
     }
     free(blob);
-    /* a file written before the BVH and the texture pixels were kept (the
-     * rows removed): loaded without a word, the tree built and the images
+    /* a file written before the BVH, the texture pixels and the arrays'
+     * checksums were kept (the rows removed): loaded without a word, the tree built and the images
      * read at the render, the same image */
     CHECK(trs_scene_save(ctx, s, path, NULL) == TRS_OK);
     {
@@ -467,7 +474,8 @@ TEST(scene_file_render_bvh_of_another_layout_damaged_or_stale_is_built_again)
         CHECK(sqlite3_open(path, &db) == SQLITE_OK);
         CHECK(sqlite3_exec(db,
                            "DELETE FROM terrascene_arrays WHERE name = 'render_bvh' OR name LIKE 'texture_%';"
-                           "DELETE FROM terrascene_settings WHERE key LIKE 'texture_%' OR key LIKE 'render_bvh%'",
+                           "DELETE FROM terrascene_settings WHERE key LIKE 'texture_%' OR key LIKE 'render_bvh%' "
+                           "OR key LIKE 'hash_%'",
                            NULL, NULL, NULL) == SQLITE_OK);
         sqlite3_close(db);
     }
@@ -682,8 +690,43 @@ TEST(scene_file_arrays_read_on_two_threads_are_bit_exact_and_damage_is_named)
         free(tri);
         CHECK_EQ_INT(trs_scene_load(ctx, path, &lo, &l), TRS_ERR_IO);
         CHECK(l == NULL);
-        CHECK_MSG(strstr(trs_ctx_errmsg(ctx), "vertex out of range") && strstr(trs_ctx_errmsg(ctx), path), "%s",
+        CHECK_MSG(strstr(trs_ctx_errmsg(ctx), "tin_tri does not match its checksum") && strstr(trs_ctx_errmsg(ctx), path), "%s",
                   trs_ctx_errmsg(ctx));
+    }
+    trs_scene_destroy(s);
+    trs_ctx_destroy(ctx);
+}
+
+TEST(scene_load_refuses_an_array_that_no_longer_matches_its_checksum)
+{
+    /* a flipped byte in an array (here a vertex's x, one bit of its
+     * exponent) loaded silently and rendered another image; each array
+     * now has a checksum (setting hash_<name>) */
+    static const char *const names[3] = {"tin_xyz", "tin_tri_parcel", "parcel_fid"};
+    trs_ctx *ctx;
+    trs_scene *s, *l;
+    char path[300];
+    int k;
+    trs_ctx_create(&ctx);
+    s = build_scene(ctx);
+    CHECK(s != NULL);
+    snprintf(path, sizeof path, "%s/scene_flipped.gpkg", g_dir);
+    for (k = 0; s && k < 3; k++) {
+        int n = 0;
+        unsigned char *b;
+        CHECK(trs_scene_save(ctx, s, path, NULL) == TRS_OK);
+        b = read_blob(path, names[k], &n);
+        CHECK(b != NULL && n >= 8);
+        if (!b)
+            continue;
+        b[7] ^= 0x01;
+        CHECK(write_blob(path, names[k], b, n, k == 0 ? n / 8 : k == 1 ? n / 4 : n / 8));
+        free(b);
+        l = (trs_scene *)1;
+        CHECK_EQ_INT(trs_scene_load(ctx, path, NULL, &l), TRS_ERR_IO);
+        CHECK_MSG(l == NULL && strstr(trs_ctx_errmsg(ctx), names[k]) && strstr(trs_ctx_errmsg(ctx), "checksum") &&
+                      strstr(trs_ctx_errmsg(ctx), "scene_flipped.gpkg"),
+                  "%s: %s", names[k], trs_ctx_errmsg(ctx));
     }
     trs_scene_destroy(s);
     trs_ctx_destroy(ctx);
@@ -705,6 +748,7 @@ int main(void)
     RUN(scene_load_survives_every_allocation_failure);
     RUN(scene_load_refuses_what_is_not_a_scene_file);
     RUN(scene_file_arrays_read_on_two_threads_are_bit_exact_and_damage_is_named);
+    RUN(scene_load_refuses_an_array_that_no_longer_matches_its_checksum);
     snprintf(cmd, sizeof cmd, "rm -rf '%s'", g_dir);
     if (system(cmd) != 0)
         fprintf(stderr, "could not remove %s\n", g_dir);
