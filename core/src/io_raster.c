@@ -87,11 +87,15 @@ int io_raster_save_image(trs_ctx *ctx, const char *path, int w, int h, int chann
     if (!rc && io_png_is_png(path)) {
         /* read back: the header, and every byte as written (io_png_verify) */
         rc = io_png_verify(ctx, out.tmp, path, w, h, channels, rows_crc);
-    } else if (!rc && !(rc = io_gdal_need(ctx, "image '%s'", path))) {
-        memset(&err, 0, sizeof err);
-        CPLPushErrorHandlerEx(capture, &err);
-        rc = check_raster(ctx, &err, out.tmp, path, w, h, channels);
-        CPLPopErrorHandler();
+    } else if (!rc) {
+        if (io_gdal_need(ctx, "image '%s'", path) == TRS_OK) {
+            memset(&err, 0, sizeof err);
+            CPLPushErrorHandlerEx(capture, &err);
+            rc = check_raster(ctx, &err, out.tmp, path, w, h, channels);
+            CPLPopErrorHandler();
+        } else {
+            rc = 1; /* GDAL cannot be loaded: the image was written without it, read it back the same way */
+        }
         if (rc == 1) { /* a format GDAL does not read: read it back with OIIO */
             trs_image im;
             memset(&im, 0, sizeof im);

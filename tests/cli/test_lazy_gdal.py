@@ -112,6 +112,20 @@ def test_render_scene_works_without_any_gdal(work):
     assert a.read_bytes() == b.read_bytes()
 
 
+def test_render_scene_jpeg_without_gdal_is_read_back_by_openimageio(work):
+    """A JPEG (or any non-PNG image) is written through OpenImageIO and read
+    back by GDAL when GDAL can be loaded; when it cannot, the read-back is
+    OpenImageIO's, and the render succeeds with the same pixels (it failed
+    with "GDAL could not be loaded" before)."""
+    a, b = work / 'with_gdal.jpg', work / 'without_gdal.jpg'
+    scene = str(work / 'hilla.gpkg')
+    r = run(['render', '--scene', scene, *SMALL, '-o', str(a)])
+    assert r.returncode == 0, r.stderr[-2000:]
+    r = run(['render', '--scene', scene, *SMALL, '-o', str(b)], env={'TRS_GDAL_SONAME': MISSING_GDAL})
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert same_pixels(a, b)
+
+
 def test_gdal_commands_load_it(work):
     """The control of the checks above: the same probe sees libgdal and
     libproj once a GeoPackage is read."""
@@ -275,14 +289,11 @@ def gdal_commands(work):
         # a scene file needs no GDAL to render, but a GeoTIFF output does ...
         'render-scene-geotiff': (['render', '--scene', scene, '--ortho', '--width', '40', '-o', str(work / 'ng.tif')],
                                  "GeoTIFF '%s'" % (work / 'ng.tif'), work / 'ng.tif'),
-        # ... and so does the read-back check of an image written through OpenImageIO
-        'render-scene-jpg': (['render', '--scene', scene, *SMALL, '-o', str(work / 'ng.jpg')],
-                             "image '%s'" % (work / 'ng.jpg'), work / 'ng.jpg'),
     }
 
 
 @pytest.mark.parametrize('which', ['info', 'select', 'select-write', 'tin', 'build', 'export',
-                                   'render-scene-geotiff', 'render-scene-jpg'])
+                                   'render-scene-geotiff'])
 def test_every_gdal_command_names_missing_gdal(work, which):
     """No GDAL call comes before the check: each command that needs GDAL
     stops with the loader's message (not a GDAL-looking failure from a
