@@ -961,6 +961,9 @@ typedef struct sfr {
     char **tex_fresh; /* texture images whose input record still holds (absolute paths) */
     size_t ntex_fresh;
     sqlite3 *db;      /* the file, read-only (a GeoPackage is an SQLite database) */
+    struct stat id;   /* the file db opened (st_dev, st_ino), id_ok when known: a reader
+                         thread's own connection must open the same file */
+    int id_ok;
 } sfr;
 
 static void sfr_free(sfr *r)
@@ -1033,6 +1036,7 @@ static int sq_open(sfr *r)
     }
     /* pages straight from the file mapping: no read() copy per page */
     sqlite3_exec(r->db, "PRAGMA mmap_size = " SF_MMAP_BYTES_STR, NULL, NULL, NULL);
+    r->id_ok = stat(r->path, &r->id) == 0;
     return TRS_OK;
 }
 
@@ -1180,6 +1184,9 @@ typedef struct sf_read_job {
     const size_t *idx;
     size_t n;
     size_t failed; /* index into idx + 1 of the array that failed, 0 none */
+    const struct stat *id; /* the loader's file, or NULL */
+    int replaced;  /* the path is another file now (saved over since the loader opened it):
+                      nothing read, the loader reads these arrays from its own file */
     char msg[256];
     pthread_t th;
 } sf_read_job;
@@ -1193,8 +1200,11 @@ static void *read_job_run(void *arg)
         snprintf(j->msg, sizeof j->msg, "%s", db ? sqlite3_errmsg(db) : "out of memory");
         j->failed = 1;
     } else {
+        struct stat st;
         sqlite3_exec(db, "PRAGMA mmap_size = " SF_MMAP_BYTES_STR, NULL, NULL, NULL);
-        for (i = 0; i < j->n && !j->failed; i++) {
+        if (j->id && (stat(j->path, &st) != 0 || st.st_dev != j->id->st_dev || st.st_ino != j->id->st_ino))
+            j->replaced = 1;
+        for (i = 0; i < j->n && !j->failed && !j->replaced; i++) {
             sf_arr *a = &j->arr[j->idx[i]];
             if (read_blob_into(db, a, a->count * a->esize, j->msg, sizeof j->msg) != 0)
                 j->failed = i + 1;
@@ -1315,6 +1325,7 @@ static int read_arrays(sfr *r, unsigned methods)
     job.arr = r->arr;
     job.idx = idx;
     job.n = nother;
+    job.id = r->id_ok ? &r->id : NULL;
     if (nother && pthread_create(&job.th, NULL, read_job_run, &job) != 0)
         read_job_run(&job), nother = 0; /* no thread: read them here, now */
     else if (!nother)
@@ -1327,6 +1338,13 @@ static int read_arrays(sfr *r, unsigned methods)
     }
     if (nother)
         pthread_join(job.th, NULL);
+    for (i = 0; job.replaced && i < job.n && rc == TRS_OK; i++) { /* this file's arrays, not the new one's */
+        char msg[256];
+        sf_arr *a = &r->arr[idx[i]];
+        job.failed = 0;
+        if (read_blob_into(db, a, a->count * a->esize, msg, sizeof msg) != 0)
+            rc = trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': array %s cannot be read: %s", r->path, a->name, msg);
+    }
     if (rc == TRS_OK && job.failed)
         rc = trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': array %s cannot be read: %s", r->path,
                      r->arr[idx[job.failed - 1 < job.n ? job.failed - 1 : 0]].name, job.msg);
