@@ -234,31 +234,76 @@ void vis_plan_destroy(vis_plan *v)
     trs_mfree(v);
 }
 
+/** Chunks of triangles the plan's box, count and fill passes split into
+ *  (per chunk a count per band, so that the chunks fill their bands in
+ *  parallel and each band still lists its triangles in ascending order). */
+#define VIS_CHUNKS 64
+
 typedef struct box_job_t {
     const vis_plan *v;
     int32_t *range;
+    size_t nt, nchunk;
+    int brow;
+    size_t *cnt;     /* nchunk * nband: entries of chunk c in band b, then their first index */
+    size_t *ncross;  /* nchunk: triangles crossing the camera plane */
 } box_job_t;
 
-/* Each triangle's sample box (c0 > c1: none; c0 -2: it crosses the
- * camera plane, for the serial pass to mark). */
+static inline size_t chunk_lo(const box_job_t *j, size_t c) { return (size_t)((uint64_t)j->nt * c / j->nchunk); }
+
+/* Each triangle's sample box of chunks [begin, end) (c0 > c1: none; c0
+ * -2: it crosses the camera plane, for the serial pass to mark), and each
+ * chunk's entries per band. */
 static void box_job(void *user, size_t begin, size_t end, int worker)
 {
     box_job_t *j = user;
     const vis_plan *v = j->v;
-    size_t t;
+    size_t ch, t;
     (void)worker;
-    for (t = begin; t < end; t++) {
-        const int32_t *tv = v->tri + 3 * t;
-        const struct vis_pt *a = &v->p[tv[0]], *bb = &v->p[tv[1]], *c = &v->p[tv[2]];
-        int *box = j->range + 4 * t;
-        box[0] = 0, box[1] = -1;
-        if (!(a->w > 0 && bb->w > 0 && c->w > 0)) {
-            if (a->w != 0 || bb->w != 0 || c->w != 0)
-                box[0] = -2;
-            continue;
+    for (ch = begin; ch < end; ch++) {
+        size_t *cnt = j->cnt + ch * (size_t)v->nband, ncross = 0;
+        for (t = chunk_lo(j, ch); t < chunk_lo(j, ch + 1); t++) {
+            const int32_t *tv = v->tri + 3 * t;
+            const struct vis_pt *a = &v->p[tv[0]], *bb = &v->p[tv[1]], *c = &v->p[tv[2]];
+            int *box = j->range + 4 * t, b;
+            box[0] = 0, box[1] = -1;
+            if (!(a->w > 0 && bb->w > 0 && c->w > 0)) {
+                if (a->w != 0 || bb->w != 0 || c->w != 0)
+                    box[0] = -2, ncross++;
+                continue;
+            }
+            if (!sample_box(v, a, bb, c, box)) {
+                box[0] = 0, box[1] = -1; /* covers no sample */
+                continue;
+            }
+            for (b = box[2] / j->brow; b <= box[3] / j->brow; b++)
+                cnt[b]++;
         }
-        if (!sample_box(v, a, bb, c, box))
-            box[0] = 0, box[1] = -1; /* covers no sample */
+        j->ncross[ch] = ncross;
+    }
+}
+
+/* Chunks [begin, end) list their triangles in the bands (from each
+ * chunk's first index per band). */
+static void fill_job(void *user, size_t begin, size_t end, int worker)
+{
+    box_job_t *j = user;
+    vis_plan *v = (vis_plan *)(uintptr_t)j->v;
+    size_t ch, t;
+    (void)worker;
+    for (ch = begin; ch < end; ch++) {
+        size_t *fill = j->cnt + ch * (size_t)v->nband;
+        for (t = chunk_lo(j, ch); t < chunk_lo(j, ch + 1); t++) {
+            const int32_t *box = j->range + 4 * t;
+            int b;
+            if (box[0] > box[1])
+                continue;
+            for (b = box[2] / j->brow; b <= box[3] / j->brow; b++) {
+                size_t e = fill[b]++;
+                v->band_tris[e] = (int32_t)t;
+                v->band_box[2 * e] = box[0] | (int64_t)box[1] << 32;
+                v->band_box[2 * e + 1] = box[2] | (int64_t)box[3] << 32;
+            }
+        }
     }
 }
 
@@ -269,7 +314,7 @@ int vis_plan_build(trs_ctx *ctx, const struct render_cache *rc, const int32_t *t
     box_job_t bj;
     vis_plan *v;
     int32_t *range = NULL; /* per triangle: its sample box (c0, c1, r0, r1), c0 > c1: none */
-    size_t t, nt = rc->nt, total;
+    size_t t, ch, nt = rc->nt, total;
     const int brow = VIS_CELL * n; /* sample rows per band */
     int b;
     proj_job_t pj;
@@ -311,53 +356,61 @@ int vis_plan_build(trs_ctx *ctx, const struct render_cache *rc, const int32_t *t
     trs_par_for(nthreads, rc->nv, 65536, proj_job, &pj);
     bj.v = v;
     bj.range = range;
-    trs_par_for(nthreads, nt, 65536, box_job, &bj);
-    /* the crossing triangles marked, the others' band ranges counted */
-    for (t = 0; t < nt; t++) {
-        int *box = range + 4 * t, r0, r1;
-        if (box[0] == -2) {
+    bj.nt = nt;
+    bj.nchunk = nt < VIS_CHUNKS * 4096 ? (nt + 4095) / 4096 : VIS_CHUNKS;
+    bj.nchunk = bj.nchunk ? bj.nchunk : 1;
+    bj.brow = brow;
+    bj.cnt = trs_calloc(bj.nchunk * (size_t)v->nband, sizeof *bj.cnt);
+    bj.ncross = trs_calloc(bj.nchunk, sizeof *bj.ncross);
+    if (!bj.cnt || !bj.ncross) {
+        trs_mfree(bj.cnt);
+        trs_mfree(bj.ncross);
+        vis_plan_destroy(v);
+        scratch_put(sc, range);
+        return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (visibility, %zu triangles)", nt);
+    }
+    trs_par_for(nthreads, bj.nchunk, 1, box_job, &bj);
+    /* the crossing triangles marked (serially: they share cells) */
+    for (ch = 0; ch < bj.nchunk; ch++) {
+        if (!bj.ncross[ch])
+            continue;
+        for (t = chunk_lo(&bj, ch); t < chunk_lo(&bj, ch + 1); t++) {
+            int *box = range + 4 * t;
+            if (box[0] != -2)
+                continue;
             box[0] = 0, box[1] = -1;
             if (mark_crossing(v, cam, tri + 3 * t, scale, gw, gh)) {
+                trs_mfree(bj.cnt);
+                trs_mfree(bj.ncross);
                 vis_plan_destroy(v);
                 scratch_put(sc, range);
                 return TRS_OK; /* a triangle reaches the camera: the BVH for the frame */
             }
-            continue;
         }
-        if (box[0] > box[1])
-            continue;
-        r0 = box[2] / brow;
-        r1 = box[3] / brow;
-        for (b = r0; b <= r1; b++)
-            v->band_start[b + 1]++;
     }
-    for (b = 0; b < v->nband; b++)
-        v->band_start[b + 1] += v->band_start[b];
-    total = v->band_start[v->nband];
+    /* each band's entries, chunk by chunk (ascending triangle index) */
+    total = 0;
+    for (b = 0; b < v->nband; b++) {
+        v->band_start[b] = total;
+        for (ch = 0; ch < bj.nchunk; ch++) {
+            size_t *c = bj.cnt + ch * (size_t)v->nband + (size_t)b, k = *c;
+            *c = total;
+            total += k;
+        }
+    }
+    v->band_start[v->nband] = total;
     v->band_tris = scratch_get(sc, 2, total * sizeof *v->band_tris);
     v->band_box = scratch_get(sc, 3, total * 2 * sizeof *v->band_box);
     if (!v->band_tris || !v->band_box) {
+        trs_mfree(bj.cnt);
+        trs_mfree(bj.ncross);
         vis_plan_destroy(v);
         scratch_put(sc, range);
         return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (visibility, %zu entries)", total);
     }
-    {
-        size_t *fill = v->band_start; /* advanced, then shifted back */
-        for (t = 0; t < nt; t++) {
-            const int32_t *box = range + 4 * t;
-            if (box[0] > box[1])
-                continue;
-            for (b = box[2] / brow; b <= box[3] / brow; b++) {
-                size_t e = fill[b]++;
-                v->band_tris[e] = (int32_t)t;
-                v->band_box[2 * e] = box[0] | (int64_t)box[1] << 32;
-                v->band_box[2 * e + 1] = box[2] | (int64_t)box[3] << 32;
-            }
-        }
-        for (b = v->nband; b > 0; b--)
-            fill[b] = fill[b - 1];
-        fill[0] = 0;
-    }
+    trs_par_for(nthreads, bj.nchunk, 1, fill_job, &bj);
+    trs_mfree(bj.cnt);
+    trs_mfree(bj.ncross);
     scratch_put(sc, range);
     *out = v;
     return TRS_OK;
