@@ -8,7 +8,8 @@
  * before the bands are drawn).  "def/best" is the default path's wall time
  * over the faster path's: above 1 means the default chose the slower one.
  * TRS_BENCH_PLAN=N: the plan alone, best of N (no renders).
- * TRS_BENCH_THREADS=2 / TRS_BENCH_SPP=4: only that thread count / spp.
+ * TRS_BENCH_THREADS=2 / TRS_BENCH_SPP=4 / TRS_BENCH_CAMERA=2: only that
+ * thread count / spp / camera (0 default, 1 oblique, 2 horizon).
  * Never fails on timing.  GPL-2.0-or-later. */
 #define _GNU_SOURCE
 #include "raycast.h"
@@ -81,7 +82,8 @@ int main(void)
                     int rep, m;
                     memset(&sc, 0, sizeof sc);
                     if ((getenv("TRS_BENCH_THREADS") && atoi(getenv("TRS_BENCH_THREADS")) != thr) ||
-                        (getenv("TRS_BENCH_SPP") && atoi(getenv("TRS_BENCH_SPP")) != spp))
+                        (getenv("TRS_BENCH_SPP") && atoi(getenv("TRS_BENCH_SPP")) != spp) ||
+                        (getenv("TRS_BENCH_CAMERA") && atoi(getenv("TRS_BENCH_CAMERA")) != ci))
                         continue;
                     trs_ctx_set_threads(ctx, thr);
                     o.spp = spp;

@@ -397,8 +397,142 @@ TEST(vis_tri_hit4_is_tri_hit_lane_by_lane)
     CHECK_MSG(hits > lanes / 5, "%d hits of %d lanes", hits, lanes);
 }
 
+/* The plan's band lists against an independent binning: every vertex
+ * projected here, every triangle's sample box found by a linear scan of
+ * the sample positions, listed in ascending order in each band of
+ * VIS_CELL grid rows its box touches; the same lists on 1, 2 and 3
+ * threads (the plan bins chunks of triangles in parallel). */
+TEST(vis_plan_bands_match_independent_binning)
+{
+    rng_state = 0x9e3779b97f4a7c15ull;
+    const double x0 = 433210.4, y0 = 3698765.2, size = 900;
+    const int W = 192, H = 128;
+    trs_ctx *ctx = NULL;
+    trs_scene *s;
+    trs_camera cam[4];
+    int ci, n, th;
+    trs_ctx_create(&ctx);
+    trs_ctx_set_threads(ctx, 1);
+    s = messy_terrain(ctx, 80, size, x0, y0); /* 12,800 triangles: several chunks */
+    CHECK(s != NULL);
+    cameras(ctx, s, x0, y0, size, cam);
+    {
+        /* render once so that the render cache exists */
+        trs_render_opts o;
+        trs_render_buffers b;
+        trs_render_opts_init(&o);
+        o.width = W, o.height = H, o.spp = 1;
+        memset(&b, 0, sizeof b);
+        b.rgba = malloc(4 * (size_t)W * H);
+        CHECK(trs_scene_render(ctx, s, &cam[0], &o, &b, NULL, NULL, NULL) == TRS_OK);
+        free(b.rgba);
+    }
+    for (ci = 0; ci < 4; ci++)
+        for (n = 1; n <= 2; n++) {
+            const float off1[4] = {0.5f, 0, 0, 0}, off2[4] = {0.25f, 0.75f, 0, 0};
+            const struct render_cache *rc = s->rcache;
+            const size_t nt = rc->nt, nv = rc->nv;
+            const int brow = VIS_CELL * n;
+            cam_frame cf;
+            double *X = malloc(nv * sizeof *X), *Y = malloc(nv * sizeof *Y), *Wd = malloc(nv * sizeof *Wd);
+            size_t v, t, total = 0, nbad = 0, ncross = 0;
+            int nband = 0;
+            size_t *start = NULL;
+            int32_t *list = NULL, *box = malloc(nt * 4 * sizeof *box);
+            vis_plan *pl = NULL;
+            CHECK(cam_setup(ctx, &cam[ci], s->origin, W, H, rc->hi[2], &cf) == TRS_OK);
+            /* the reference: projection and boxes */
+            CHECK(vis_plan_build(ctx, rc, s->tin->tri, &cf, W, H, 1, n, n == 1 ? off1 : off2, n == 1 ? 8 : 4, 1,
+                                 NULL, &pl) == TRS_OK);
+            if (!pl) {
+                free(X), free(Y), free(Wd), free(box);
+                continue; /* a frame the pass does not take */
+            }
+            nband = pl->nband;
+            for (v = 0; v < nv; v++) {
+                const float *q = rc->vtx + 3 * v;
+                double a = (double)q[0] - cf.pos[0], b = (double)q[1] - cf.pos[1], d = (double)q[2] - cf.pos[2];
+                double x = a * cf.r[0] + b * cf.r[1] + d * cf.r[2];
+                double y = a * cf.u[0] + b * cf.u[1] + d * cf.u[2];
+                double z = a * cf.f[0] + b * cf.f[1] + d * cf.f[2];
+                Wd[v] = z > 1e-6 ? 1.0 / z : -1.0;
+                X[v] = Wd[v] > 0 ? (x * Wd[v] + cf.tx) * (cf.W / (2.0 * cf.tx)) : 0;
+                Y[v] = Wd[v] > 0 ? (cf.ty - y * Wd[v]) * (cf.H / (2.0 * cf.ty)) : 0;
+            }
+            for (t = 0; t < nt; t++) {
+                const int32_t *tv = s->tin->tri + 3 * t;
+                double lx = INFINITY, hx = -INFINITY, ly = INFINITY, hy = -INFINITY;
+                int k, c;
+                int32_t *bx = box + 4 * t;
+                bx[0] = 0, bx[1] = -1, bx[2] = 0, bx[3] = -1;
+                if (!(Wd[tv[0]] > 0 && Wd[tv[1]] > 0 && Wd[tv[2]] > 0)) {
+                    ncross++;
+                    continue;
+                }
+                for (k = 0; k < 3; k++) {
+                    lx = fmin(lx, X[tv[k]]), hx = fmax(hx, X[tv[k]]);
+                    ly = fmin(ly, Y[tv[k]]), hy = fmax(hy, Y[tv[k]]);
+                }
+                for (c = 0; c < pl->ncol && pl->xs[c] < lx; c++)
+                    ;
+                bx[0] = c;
+                for (c = pl->ncol - 1; c >= 0 && pl->xs[c] > hx; c--)
+                    ;
+                bx[1] = c;
+                for (c = 0; c < pl->nrow && pl->ys[c] < ly; c++)
+                    ;
+                bx[2] = c;
+                for (c = pl->nrow - 1; c >= 0 && pl->ys[c] > hy; c--)
+                    ;
+                bx[3] = c;
+                if (bx[0] > bx[1] || bx[2] > bx[3])
+                    bx[0] = 0, bx[1] = -1;
+            }
+            start = calloc((size_t)nband + 1, sizeof *start);
+            for (t = 0; t < nt; t++)
+                if (box[4 * t] <= box[4 * t + 1])
+                    total += (size_t)(box[4 * t + 3] / brow - box[4 * t + 2] / brow + 1);
+            list = malloc((total ? total : 1) * sizeof *list);
+            total = 0;
+            for (v = 0; v < (size_t)nband; v++) {
+                start[v] = total;
+                for (t = 0; t < nt; t++)
+                    if (box[4 * t] <= box[4 * t + 1] && box[4 * t + 2] / brow <= (int)v && box[4 * t + 3] / brow >= (int)v)
+                        list[total++] = (int32_t)t;
+            }
+            start[nband] = total;
+            vis_plan_destroy(pl);
+            CHECK_MSG(total > 0, "camera %d: %zu band entries", ci, total);
+            for (th = 1; th <= 3; th++) {
+                pl = NULL;
+                CHECK(vis_plan_build(ctx, rc, s->tin->tri, &cf, W, H, 1, n, n == 1 ? off1 : off2, n == 1 ? 8 : 4, th,
+                                     NULL, &pl) == TRS_OK);
+                CHECK(pl != NULL);
+                if (!pl)
+                    continue;
+                nbad = 0;
+                CHECK_EQ_INT(pl->nband, nband);
+                for (v = 0; v <= (size_t)nband && pl->nband == nband; v++)
+                    nbad += pl->band_start[v] != start[v];
+                for (v = 0; nbad == 0 && v < total; v++) {
+                    const int32_t t2 = list[v], *bx = box + 4 * t2;
+                    nbad += pl->band_tris[v] != t2;
+                    nbad += pl->band_box[2 * v] != (bx[0] | (int64_t)bx[1] << 32);
+                    nbad += pl->band_box[2 * v + 1] != (bx[2] | (int64_t)bx[3] << 32);
+                }
+                CHECK_MSG(nbad == 0, "camera %d, %d spp per axis, %d threads: %zu band entries differ (%zu crossing)",
+                          ci, n, th, nbad, ncross);
+                vis_plan_destroy(pl);
+            }
+            free(X), free(Y), free(Wd), free(box), free(start), free(list);
+        }
+    trs_scene_destroy(s);
+    trs_ctx_destroy(ctx);
+}
+
 int main(void)
 {
+    RUN(vis_plan_bands_match_independent_binning);
     RUN(vis_tri_hit4_is_tri_hit_lane_by_lane);
     RUN(vis_tri_hit_is_the_blocks_test);
     RUN(vis_crossing_triangles_fall_back);
