@@ -28,7 +28,8 @@ void vis_scratch_free(vis_scratch *sc);
  *  BVH).  Samples are the renderer's: column c = gx * n + sx at film x
  *  ((gx - gx % step) + (gx % step + off[sx])) * scale, rows the same.
  *  Memory: 24 bytes per vertex, 16 per triangle (while planning) and 20
- *  per (triangle, band) pair, plus 16 per sample column and row; a band
+ *  per (triangle, band) pair, plus 16 per sample column and row and 8 per
+ *  band for each of at most 64 chunks of triangles binned in parallel; a band
  *  buffer (per worker) 12 bytes per sample of VIS_CELL grid rows. */
 typedef struct vis_plan {
     const struct render_cache *rc;
