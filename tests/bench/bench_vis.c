@@ -7,7 +7,8 @@
  * three cameras, 1 and 4 spp.  Also the visibility plan alone (the part
  * before the bands are drawn).  "def/best" is the default path's wall time
  * over the faster path's: above 1 means the default chose the slower one.
- * TRS_BENCH_PLAN=N: the plan alone, best of N (no renders).
+ * TRS_BENCH_DUMP=DIR: each case's image of the visibility pass written there
+ * as raw RGBA (to cmp two builds' images).  TRS_BENCH_PLAN=N: the plan alone, best of N (no renders).
  * TRS_BENCH_THREADS=2 / TRS_BENCH_SPP=4 / TRS_BENCH_CAMERA=2: only that
  * thread count / spp / camera (0 default, 1 oblique, 2 horizon).
  * Never fails on timing.  GPL-2.0-or-later. */
@@ -97,6 +98,17 @@ int main(void)
                                 return 1;
                             if (w < best[m])
                                 best[m] = w;
+                            if (m == 1 && rep == 0 && getenv("TRS_BENCH_DUMP")) {
+                                char path[512];
+                                FILE *f;
+                                snprintf(path, sizeof path, "%s/vis_%zu_%d_%d_%d.rgba", getenv("TRS_BENCH_DUMP"),
+                                         s->tin->nt, ci, spp, thr);
+                                f = fopen(path, "wb");
+                                if (f) {
+                                    fwrite(b.rgba, 4, (size_t)W * H, f);
+                                    fclose(f);
+                                }
+                            }
                         }
                         rc_vis_mode = 0;
                         {
