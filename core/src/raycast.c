@@ -1110,6 +1110,8 @@ int rc_render(trs_ctx *ctx, const struct render_cache *rc, const rc_input *s, co
         j->vis = NULL;
         if (mine)
             atomic_store(&mrc->vis_busy, 0);
+        if (r == TRS_ERR_NOMEM && !rendered)
+            r = TRS_OK; /* the BVH path needs none of the pass's memory: the frame goes through it */
         if (r != TRS_OK) {
             trs_mfree(j);
             trs_mfree(pimg);

@@ -216,6 +216,68 @@ TEST(vis_nearest_triangle_matches_referee)
     trs_ctx_destroy(ctx);
 }
 
+/* Out of memory inside the visibility pass (its plan, bins or band
+ * buffers) is no reason to fail the render: the BVH path needs none of that
+ * memory, so the frame is rendered through it (before, the render failed
+ * with TRS_ERR_NOMEM where main's BVH-only renderer had finished).  Every
+ * allocation of a warm frame fails once in turn: the render either succeeds
+ * with the pass's image or the BVH's, or reports out of memory; and some of
+ * those failures come back as the BVH's image. */
+TEST(vis_out_of_memory_renders_through_the_bvh)
+{
+    rng_state = 88172645463325252ull;
+    const double x0 = 412345.6, y0 = 3712345.8, size = 600;
+    const int W = 96, H = 64;
+    trs_ctx *ctx = NULL;
+    trs_scene *s;
+    trs_camera cam[4];
+    trs_render_opts o;
+    trs_render_buffers b;
+    uint8_t *ref_vis = malloc(4 * (size_t)W * H), *ref_bvh = malloc(4 * (size_t)W * H);
+    long n, count;
+    int oks = 0, bvh_image = 0, r;
+    trs_ctx_create(&ctx);
+    trs_ctx_set_threads(ctx, 1); /* the failure counter is per thread */
+    s = messy_terrain(ctx, 24, size, x0, y0);
+    CHECK(s != NULL && ref_vis && ref_bvh);
+    cameras(ctx, s, x0, y0, size, cam);
+    trs_render_opts_init(&o);
+    o.width = W, o.height = H, o.spp = 4;
+    memset(&b, 0, sizeof b);
+    b.rgba = malloc(4 * (size_t)W * H);
+    rc_vis_mode = 1;
+    CHECK(trs_scene_render(ctx, s, &cam[1], &o, &b, NULL, NULL, NULL) == TRS_OK);
+    memcpy(ref_bvh, b.rgba, 4 * (size_t)W * H);
+    rc_vis_mode = 2;
+    CHECK(trs_scene_render(ctx, s, &cam[1], &o, &b, NULL, NULL, NULL) == TRS_OK);
+    memcpy(ref_vis, b.rgba, 4 * (size_t)W * H);
+    trs_debug_fail_alloc_after(-1);
+    CHECK(trs_scene_render(ctx, s, &cam[1], &o, &b, NULL, NULL, NULL) == TRS_OK);
+    count = trs_debug_fail_alloc_after(-1);
+    CHECK(count > 2);
+    for (n = 0; n < count; n++) {
+        memset(b.rgba, 0, 4 * (size_t)W * H);
+        trs_debug_fail_alloc_after(n);
+        r = trs_scene_render(ctx, s, &cam[1], &o, &b, NULL, NULL, NULL);
+        trs_debug_fail_alloc_after(-1);
+        CHECK_MSG(r == TRS_OK || r == TRS_ERR_NOMEM, "allocation %ld: %d %s", n, r, trs_ctx_errmsg(ctx));
+        if (r != TRS_OK)
+            continue;
+        oks++;
+        CHECK_MSG(!memcmp(b.rgba, ref_vis, 4 * (size_t)W * H) || !memcmp(b.rgba, ref_bvh, 4 * (size_t)W * H),
+                  "allocation %ld: the image is neither path's", n);
+        bvh_image += !memcmp(b.rgba, ref_bvh, 4 * (size_t)W * H);
+    }
+    CHECK_MSG(oks > 0 && bvh_image > 0, "%d of %ld failed allocations rendered (%d the BVH's image)", oks, count,
+              bvh_image);
+    rc_vis_mode = 0;
+    free(b.rgba);
+    free(ref_vis);
+    free(ref_bvh);
+    trs_scene_destroy(s);
+    trs_ctx_destroy(ctx);
+}
+
 TEST(vis_crossing_triangles_fall_back)
 {
     /* two triangles of a 1 km square at UTM coordinates, a camera 5 m over
@@ -533,6 +595,7 @@ TEST(vis_plan_bands_match_independent_binning)
 int main(void)
 {
     RUN(vis_plan_bands_match_independent_binning);
+    RUN(vis_out_of_memory_renders_through_the_bvh);
     RUN(vis_tri_hit4_is_tri_hit_lane_by_lane);
     RUN(vis_tri_hit_is_the_blocks_test);
     RUN(vis_crossing_triangles_fall_back);
