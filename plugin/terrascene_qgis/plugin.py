@@ -386,7 +386,7 @@ class TerrascenePlugin:
             except (AttributeError, TypeError):
                 pass
         self.dock.set_result(task.scene, task.results, job["params"], job["layer"],
-                             side_by_side=job["side_by_side"])
+                             side_by_side=job["side_by_side"], inputs=job.get("inputs"))
         task.scene = None  # the dock owns it now
         ds = job.get("dock")
         if ds:

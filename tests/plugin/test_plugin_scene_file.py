@@ -151,3 +151,47 @@ def test_dock_opens_a_scene_file_terrascene_build_wrote(qgis_app, tmp_path):
         assert dock.fid_index() and set(dock.fid_index()) == {f for f, _, _ in realland.parcels()}
     finally:
         dock.close()
+
+
+@needs_render()
+def test_dock_scene_file_records_the_elevation_and_texture_table_files(qgis_app, tmp_path):
+    """A scene saved from the dock recorded only the parcel layer's file (and
+    the texture images): an edit of the survey points since was not seen
+    and the old terrain was shown without a word.  The dock now records the
+    files of every input it was built from; opening after an elevation edit
+    names that file."""
+    from terrascene_qgis.core.task import RenderTask
+    from terrascene_qgis.gui.dock import ResultDock
+    d, _ = realland.make(tmp_path)
+    parcels, inputs, params = job(d)
+    elev_file, table_file = str(d / "relevés utm.gpkg"), str(d / "textures.csv")
+    assert [e.source for e in inputs.elevation] == [elev_file]
+    QgsProject.instance().addMapLayer(parcels)
+    task = RenderTask(inputs, params, ["flatten"])
+    assert task.run(), task.error
+    dock = ResultDock()
+    try:
+        dock.set_result(task.scene, task.results, params, parcels, inputs=inputs)
+        path = str(tmp_path / "scène.gpkg")
+        dock.save_scene_file(path)
+        ds = ogr.Open(path)
+        recs = {(f.GetField("role"), f.GetField("path")) for f in ds.GetLayerByName("terrascene_inputs")}
+        ds = None
+        assert {("parcels", str(d / "parcelles été.gpkg")), ("elevation", elev_file),
+                ("textures", table_file)} <= recs, recs
+        ResultDock().open_scene_file(path, params).close()  # unchanged: opens
+        # a survey point 2 m higher since the save
+        ds = ogr.Open(elev_file, 1)
+        lyr = ds.GetLayer(0)
+        f = lyr.GetNextFeature()
+        g = f.GetGeometryRef().Clone()
+        g.SetPoint(0, g.GetX(0), g.GetY(0), g.GetZ(0) + 2.0)
+        f.SetGeometry(g)
+        lyr.SetFeature(f)
+        ds = None
+        with pytest.raises(OSError) as err:
+            ResultDock().open_scene_file(path, params)
+        assert elev_file in str(err.value) and "changed" in str(err.value), str(err.value)
+    finally:
+        dock.close()
+        QgsProject.instance().removeMapLayer(parcels.id())

@@ -169,10 +169,12 @@ def parcels_from_layer(layer, veg_fields, selected_only=False):
 
 class Elevation:
     """One elevation source: kind 'points' (xyz (n,3)), 'tin' (tri (n,9)) or
-    'dem' (z (h,w) float32, geotransform, nodata)."""
+    'dem' (z (h,w) float32, geotransform, nodata); ``source``: the file it was
+    read from ('' when it is no file), which a saved scene file records."""
 
     def __init__(self, kind, crs, **data):
         self.kind, self.crs = kind, crs
+        self.source = ""
         self.__dict__.update(data)
 
     def add_to(self, scene):
@@ -184,6 +186,18 @@ class Elevation:
             scene.add_dem(self.z, self.geotransform, nodata=self.nodata, crs=self.crs)
 
 
+def _records_source(read):
+    """The Elevation ``read(layer, ...)`` returns knows the layer's file."""
+    def wrapped(layer, *args, **kwargs):
+        elev = read(layer, *args, **kwargs)
+        if isinstance(elev, Elevation) and not elev.source:
+            elev.source = layer_file(layer)
+        return elev
+    wrapped.__name__, wrapped.__doc__ = read.__name__, read.__doc__
+    return wrapped
+
+
+@_records_source
 def points_from_layer(layer, z_field=None, selected_only=False):
     """Elevation points from a point layer: Z of the geometry, or ``z_field``."""
     if not isinstance(layer, QgsVectorLayer) or not layer.isValid():
@@ -225,6 +239,7 @@ def points_from_layer(layer, z_field=None, selected_only=False):
     return Elevation("points", crs_string(layer.crs()), xyz=np.array(out, dtype=np.float64))
 
 
+@_records_source
 def tin_from_layer(layer):
     """Triangles (polygons with Z, 3 corners each) as an existing TIN."""
     if not isinstance(layer, QgsVectorLayer) or not layer.isValid():
@@ -253,6 +268,7 @@ def tin_from_layer(layer):
     return Elevation("tin", crs_string(layer.crs()), tri=np.array(tris, dtype=np.float64))
 
 
+@_records_source
 def dem_from_raster(layer, band=1):
     """A DEM raster layer's first band as float32 with its geotransform."""
     if not isinstance(layer, QgsRasterLayer) or not layer.isValid():
@@ -298,6 +314,7 @@ class TextureTable:
 
     def __init__(self, ids, vegetation, paths, source=""):
         self.ids, self.vegetation, self.paths, self.source = ids, vegetation, paths, source
+        self.file = ""  # the table's file ('' when it is none), which a saved scene file records
 
     def __len__(self):
         return len(self.vegetation)
@@ -322,7 +339,9 @@ def textures_from_file(path):
         raise InputProblem("no texture table given")
     ts = _ts()
     try:
-        return _table(ts.read_texture_table(path), "'%s'" % path)
+        table = _table(ts.read_texture_table(path), "'%s'" % path)
+        table.file = path  # PATH[:LAYER], as a scene file records it
+        return table
     except ts.TerrasceneError as exc:
         raise InputProblem(str(exc)) from None
 
@@ -342,9 +361,11 @@ def textures_from_layer(layer):
     base = os.path.dirname(layer_file(layer)) if layer_file(layer) else None
     ts = _ts()
     try:
-        return _table(ts.texture_table_from_rows(header, rows, base_dir=base,
-                                                 where="layer '%s'" % layer.name()),
-                      "layer '%s'" % layer.name())
+        table = _table(ts.texture_table_from_rows(header, rows, base_dir=base,
+                                                  where="layer '%s'" % layer.name()),
+                       "layer '%s'" % layer.name())
+        table.file = layer_file(layer)
+        return table
     except ts.TerrasceneError as exc:
         raise InputProblem(str(exc)) from None
 

@@ -292,6 +292,7 @@ class ResultDock(QgsDockWidget):
         super().__init__(tr("terrascene 3D view"), parent)
         self.scene = None
         self.layer_id = None
+        self.scene_inputs = None  # pipeline.SceneInputs of the scene shown (set_result)
         self.params = None
         self.results = {}
         self.side_by_side = False
@@ -624,11 +625,14 @@ class ResultDock(QgsDockWidget):
         self.view.update()
 
     # -- scene ownership ---------------------------------------------------------------
-    def set_result(self, scene, results, params, layer, side_by_side=False):
-        """Take ``scene`` (owned from now on) and show ``results``."""
+    def set_result(self, scene, results, params, layer, side_by_side=False, inputs=None):
+        """Take ``scene`` (owned from now on) and show ``results``; ``inputs``
+        (pipeline.SceneInputs, optional): what it was built from, whose files
+        a saved scene file records."""
         self._drop_scene()
         self.scene, self.params = scene, params
         self.layer_id = layer.id() if layer is not None else None
+        self.scene_inputs = inputs
         self.results = dict(results)
         cam = self.results[params.method].camera
         self.home = self._home_of(cam, params)
@@ -667,6 +671,7 @@ class ResultDock(QgsDockWidget):
         self.results = {}
         self.params = None
         self.layer_id = None
+        self.scene_inputs = None
         self.orbit = self.home = None
         self.highlight = None
         self.figures = {}
@@ -1401,8 +1406,17 @@ class ResultDock(QgsDockWidget):
             raise OSError("nothing to save yet")
         lyr = QgsProject.instance().mapLayer(self.layer_id) if self.layer_id else None
         src = lyr.source().split("|")[0] if lyr is not None else ""
+        recs = [("parcels", src)] if src and os.path.isfile(src) else []
+        inputs = getattr(self, "scene_inputs", None)
+        if inputs is not None:  # the elevation and texture table files too, when they are files
+            for e in inputs.elevation:
+                if getattr(e, "source", "") and ("elevation", e.source) not in recs:
+                    recs.append(("elevation", e.source))
+            tfile = getattr(inputs.textures, "file", "")
+            if tfile and (os.path.exists(tfile) or os.path.exists(tfile.rsplit(":", 1)[0])):  # PATH[:LAYER]
+                recs.append(("textures", tfile))
         try:
-            self.scene.save(path, inputs=[("parcels", src)] if src and os.path.isfile(src) else [])
+            self.scene.save(path, inputs=recs)
         except Exception as exc:  # the bindings' TerrasceneError: show its message
             raise OSError(str(exc)) from None
         return path
