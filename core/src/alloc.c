@@ -80,6 +80,19 @@ void *trs_malloc_big(size_t count, size_t size)
     return trs_mallocarray(count, size);
 }
 
+void trs_hint_huge(void *p, size_t bytes)
+{
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+    const uintptr_t hp = (uintptr_t)2 << 20;
+    uintptr_t a = ((uintptr_t)p + hp - 1) & ~(hp - 1), e = ((uintptr_t)p + bytes) & ~(hp - 1);
+    if (p && bytes >= 4 * hp && e > a)
+        (void)madvise((void *)a, (size_t)(e - a), MADV_HUGEPAGE);
+#else
+    (void)p;
+    (void)bytes;
+#endif
+}
+
 void *trs_mallocarray(size_t count, size_t size)
 {
     if (size && count > SIZE_MAX / size)

@@ -3,7 +3,6 @@
  * validation, then flatten.c / metrics.c; and the parcel / part scheduler
  * flat_tin (declared in flatten.h), which runs the parts on the worker
  * threads.  GPL-2.0-or-later. */
-#define _DEFAULT_SOURCE 1 /* madvise (transparent huge pages for the result arrays) */
 #include "trs_internal.h"
 #include "flatten.h"
 #include "mds.h"
@@ -15,7 +14,6 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/mman.h>
 
 /** Default cap on ARAP iterations.  The refinement stops earlier when
  *  converged (relative energy tolerance, arap.h): 20-55 iterations on
@@ -353,24 +351,6 @@ static int part_is_big(const flat_part *pt, int nth, size_t budget, int many_big
             pt->nv > budget / (size_t)nth / sizeof(double) / pt->nv);
 }
 
-/* Ask for transparent huge pages on a large buffer not yet touched (Linux,
- * THP in "madvise" mode): the result's texture coordinates, 48 bytes per
- * TIN triangle (240 MB at 5M triangles), are first written part by part,
- * and each 4 kB page fault cost a kernel entry.  A hint only (as
- * fmm_hint_huge in fmm.c). */
-static void hint_huge(void *p, size_t bytes)
-{
-#if defined(__linux__) && defined(MADV_HUGEPAGE)
-    const uintptr_t hp = (uintptr_t)2 << 20;
-    uintptr_t a = ((uintptr_t)p + hp - 1) & ~(hp - 1), e = ((uintptr_t)p + bytes) & ~(hp - 1);
-    if (bytes >= 4 * hp && e > a)
-        (void)madvise((void *)a, (size_t)(e - a), MADV_HUGEPAGE);
-#else
-    (void)p;
-    (void)bytes;
-#endif
-}
-
 /* The parts of a scene and the order they run in (flat_tin's plan). */
 typedef struct flat_plan {
     flat_part *parts;
@@ -705,7 +685,7 @@ int flat_tin(trs_ctx *ctx, const tin_mesh *tin, const int64_t *fid,
     r->opts.azimuth = NULL;
     r->uv = trs_calloc(6 * tin->nt + 1, sizeof *r->uv);
     if (r->uv)
-        hint_huge(r->uv, (6 * tin->nt + 1) * sizeof *r->uv);
+        trs_hint_huge(r->uv, (6 * tin->nt + 1) * sizeof *r->uv);
     r->tri_component = trs_mallocarray(tin->nt + 1, sizeof *r->tri_component);
     r->part_start = trs_calloc(tin->nparcels + 1, sizeof *r->part_start);
     loc = trs_mallocarray(tin->nv + 1, sizeof *loc);

@@ -23,18 +23,12 @@
  * most BVH_LEAF_MAX triangles without a SAH test, splits of small nodes
  * swept over their occupied bins only, empty bins never evaluated.
  * GPL-2.0-or-later. */
-#if defined(__linux__) && !defined(_DEFAULT_SOURCE)
-#define _DEFAULT_SOURCE 1 /* madvise, MADV_HUGEPAGE */
-#endif
 #include "bvh.h"
 
 #include <float.h>
 #include <math.h>
 #include <smmintrin.h>
 #include <string.h>
-#if defined(__linux__)
-#include <sys/mman.h>
-#endif
 
 /** SAH bins per axis. */
 #define BVH_BINS 16
@@ -128,24 +122,6 @@ static inline int32_t bref_id(const float *ref, size_t i)
 }
 /* Doubled centroid, lanes x y z (w 0: never the index's bits in arithmetic). */
 static inline __m128 bref_c2(__m128 lo, __m128 hi) { return _mm_blend_ps(_mm_add_ps(lo, hi), _mm_setzero_ps(), 8); }
-
-/* Ask for transparent huge pages over the 2 MiB-aligned inside of a large
- * buffer not yet touched (Linux, THP in "madvise" mode; a hint only).  The
- * build's buffers are written once each: with 4 KiB pages their first-touch
- * faults were a fifth of the build's time at 2M triangles (perf; they are
- * dearer still under a hypervisor). */
-static void huge_advise(void *p, size_t bytes)
-{
-#if defined(__linux__) && defined(MADV_HUGEPAGE)
-    const uintptr_t hp = (uintptr_t)2 << 20;
-    uintptr_t a = ((uintptr_t)p + hp - 1) & ~(hp - 1), e = ((uintptr_t)p + bytes) & ~(hp - 1);
-    if (p && bytes >= 4 * hp && e > a)
-        (void)madvise((void *)a, (size_t)(e - a), MADV_HUGEPAGE);
-#else
-    (void)p;
-    (void)bytes;
-#endif
-}
 
 static float box_area(const float lo[3], const float hi[3])
 {
@@ -1158,13 +1134,13 @@ int bvh_build(trs_ctx *ctx, const float *vtx, size_t nv, const int32_t *tri, siz
     }
     if (!pb || !bb.idx || !bb.nodes || (nt > BVH_PAR_BIN_PRIMS && !bb.chunkbins))
         goto nomem;
-    huge_advise(pb, pb_bytes);
-    huge_advise(bb.idx, nt * 4);
+    trs_hint_huge(pb, pb_bytes);
+    trs_hint_huge(bb.idx, nt * 4);
     /* bb.nodes only on one thread: the tasks' slots are used sparsely
      * otherwise (huge pages there zeroed more memory than they saved in
      * faults: 690 against 630 ms) */
     if (bb.nthreads == 1)
-        huge_advise(bb.nodes, (2 * nt + 64) * sizeof(bnode));
+        trs_hint_huge(bb.nodes, (2 * nt + 64) * sizeof(bnode));
     bb.ref = pb;
     pp.vtx = vtx;
     pp.tri = tri;
@@ -1188,7 +1164,7 @@ int bvh_build(trs_ctx *ctx, const float *vtx, size_t nv, const int32_t *tri, siz
     b->nodes = trs_calloc(inner + 1, sizeof(bvh_node4));
     if (!b->nodes)
         goto nomem;
-    huge_advise(b->nodes, (inner + 1) * sizeof(bvh_node4));
+    trs_hint_huge(b->nodes, (inner + 1) * sizeof(bvh_node4));
     /* the blocks (every byte written by emit_leaf) over the triangle boxes,
      * no longer needed (their indices are in idx), when they fit */
     if (leaves * sizeof(bvh_tri4) <= pb_bytes) {
@@ -1200,7 +1176,7 @@ int bvh_build(trs_ctx *ctx, const float *vtx, size_t nv, const int32_t *tri, siz
         b->blocks = trs_mallocarray(leaves, sizeof(bvh_tri4));
         if (!b->blocks)
             goto nomem;
-        huge_advise(b->blocks, leaves * sizeof(bvh_tri4));
+        trs_hint_huge(b->blocks, leaves * sizeof(bvh_tri4));
     }
     memset(&ea, 0, sizeof ea);
     ea.em.bb = &bb;

@@ -40,17 +40,11 @@
  * (used by `terrascene geodesic`).
  *
  * GPL-2.0-or-later. */
-#if defined(__linux__) && !defined(_DEFAULT_SOURCE)
-#define _DEFAULT_SOURCE 1 /* madvise, MADV_HUGEPAGE */
-#endif
 #include "fmm.h"
 
 #include <math.h>
 #include <stdatomic.h>
 #include <string.h>
-#if defined(__linux__)
-#include <sys/mman.h>
-#endif
 
 /** Most triangles unfolded to split one obtuse angle (K&S bound it by the
  *  mesh's smallest angle; 16 covers angles up to about 175 degrees). */
@@ -119,22 +113,6 @@ struct fmm_mesh {
 };
 
 /* ---- mesh preparation -------------------------------------------------- */
-
-/* Ask for transparent huge pages on a large buffer about to be filled
- * (Linux, THP in "madvise" mode): 512x fewer page faults, which were a
- * third of fmm_mesh_create's time at 200k vertices.  A hint only. */
-static void fmm_hint_huge(void *p, size_t bytes)
-{
-#if defined(__linux__) && defined(MADV_HUGEPAGE)
-    const uintptr_t hp = (uintptr_t)2 << 20;
-    uintptr_t a = ((uintptr_t)p + hp - 1) & ~(hp - 1), e = ((uintptr_t)p + bytes) & ~(hp - 1);
-    if (bytes >= 4 * hp && e > a)
-        (void)madvise((void *)a, (size_t)(e - a), MADV_HUGEPAGE);
-#else
-    (void)p;
-    (void)bytes;
-#endif
-}
 
 static double dist3(const double *p, const double *q)
 {
@@ -567,7 +545,7 @@ int fmm_mesh_create_ex(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, co
     pcnt = trs_calloc(3 * nparts, sizeof *pcnt);
     if (!st || !pcnt)
         goto nomem;
-    fmm_hint_huge(st, cap * sizeof *st);
+    trs_hint_huge(st, cap * sizeof *st);
     {
         gen_job gj;
         gj.loc = loc;
@@ -600,7 +578,7 @@ int fmm_mesh_create_ex(trs_ctx *ctx, size_t nv, const double *xyz, size_t nt, co
     m->upd = trs_mallocarray(2 * ns + 1, sizeof *m->upd);
     if (!m->upd_off || !m->upd)
         goto nomem;
-    fmm_hint_huge(m->upd, (2 * ns + 1) * sizeof *m->upd);
+    trs_hint_huge(m->upd, (2 * ns + 1) * sizeof *m->upd);
     if (nt) {
         group_job gj;
         int nth = trs_ctx_nthreads(ctx);

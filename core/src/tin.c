@@ -56,7 +56,6 @@
  * t is opposite its corner i and runs from corner i+1 to corner i+2;
  * tn[3t+i] is the twin half-edge, encoded (t' << 2) | i'.
  * GPL-2.0-or-later. */
-#define _DEFAULT_SOURCE 1 /* madvise (transparent huge pages for the big arrays) */
 #include "tin.h"
 #include "predicates.h"
 
@@ -65,9 +64,6 @@
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
-#if defined(__linux__)
-#include <sys/mman.h>
-#endif
 
 /** Point-insertion steps between progress reports / cancel checks. */
 #define TIN_PROGRESS_EVERY 65536u
@@ -136,27 +132,6 @@ static double cpu_seconds(void)
     if (clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts))
         return trs_now_seconds();
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
-/** Arrays at least this large ask the kernel for transparent huge pages
- *  (Linux, MADV_HUGEPAGE): far fewer page faults when a large TIN's
- *  arrays are first touched. */
-#define TIN_HUGE_MIN ((size_t)8 << 20)
-
-static void hint_huge(void *p, size_t bytes)
-{
-#if defined(__linux__) && defined(MADV_HUGEPAGE)
-    uintptr_t a = (uintptr_t)p, e = a + bytes, pg = 4096;
-    if (!p || bytes < TIN_HUGE_MIN)
-        return;
-    a = (a + pg - 1) & ~(pg - 1);
-    e &= ~(pg - 1);
-    if (e > a)
-        (void)madvise((void *)a, e - a, MADV_HUGEPAGE);
-#else
-    (void)p;
-    (void)bytes;
-#endif
 }
 
 #define TIN_DEGEN (-1) /* internal: insertion would make a degenerate triangle */
@@ -276,18 +251,18 @@ static int reserve_tris(cdt *c, size_t need)
     if (!p)
         return TRS_ERR_NOMEM;
     c->tv = p;
-    hint_huge(p, nc * 3 * sizeof(int32_t));
+    trs_hint_huge(p, nc * 3 * sizeof(int32_t));
     p = trs_reallocarray(c->tn, nc, 3 * sizeof(int32_t));
     if (!p)
         return TRS_ERR_NOMEM;
     c->tn = p;
-    hint_huge(p, nc * 3 * sizeof(int32_t));
+    trs_hint_huge(p, nc * 3 * sizeof(int32_t));
     if (c->tc) {
         p = trs_reallocarray(c->tc, nc, 3 * sizeof(int32_t));
         if (!p)
             return TRS_ERR_NOMEM;
         c->tc = p;
-        hint_huge(p, nc * 3 * sizeof(int32_t));
+        trs_hint_huge(p, nc * 3 * sizeof(int32_t));
     }
     if (c->tcov) {
         p = trs_reallocarray(c->tcov, nc, 1);
@@ -319,7 +294,7 @@ static int reserve_verts(cdt *c, size_t need)
     p = trs_reallocarray(c->field, nc, el);                                              \
     if (!p)                                                                              \
         return TRS_ERR_NOMEM;                                                            \
-    hint_huge(p, nc * (el));                                                             \
+    trs_hint_huge(p, nc * (el));                                                         \
     c->field = p;
     RV_(xy, 2 * sizeof(double));
     RV_(zs, sizeof(double));
@@ -755,8 +730,8 @@ static int hilbert_order(const double *xyz, size_t n, uint32_t *order, int nthre
         trs_mfree(b);
         return TRS_ERR_NOMEM;
     }
-    hint_huge(a, n * sizeof(uint64_t));
-    hint_huge(b, n * sizeof(uint64_t));
+    trs_hint_huge(a, n * sizeof(uint64_t));
+    trs_hint_huge(b, n * sizeof(uint64_t));
     while (bits < 16 && ((size_t)1 << (2 * bits)) < 4 * n)
         bits++;
     side = (double)((1u << bits) - 1u);
@@ -1584,7 +1559,7 @@ static int tag_regions(cdt *c, const int32_t *ring_parcel, int32_t seed, tagger 
     g->region = trs_mallocarray(c->nt, sizeof(int32_t));
     if (!g->region)
         return TRS_ERR_NOMEM;
-    hint_huge(g->region, (size_t)c->nt * sizeof(int32_t));
+    trs_hint_huge(g->region, (size_t)c->nt * sizeof(int32_t));
     for (uint32_t t = 0; t < c->nt; t++)
         g->region[t] = -1;
     if ((rc = new_region(g, NULL, 0)))
@@ -2796,8 +2771,8 @@ static int points_for_z(bld *b)
     c->ztn = trs_mallocarray(c->nt, 3 * sizeof(int32_t));
     if (!c->ztv || !c->ztn)
         return TRS_ERR_NOMEM;
-    hint_huge(c->ztv, (size_t)c->nt * 3 * sizeof(int32_t));
-    hint_huge(c->ztn, (size_t)c->nt * 3 * sizeof(int32_t));
+    trs_hint_huge(c->ztv, (size_t)c->nt * 3 * sizeof(int32_t));
+    trs_hint_huge(c->ztn, (size_t)c->nt * 3 * sizeof(int32_t));
     memcpy(c->ztv, c->tv, (size_t)c->nt * 3 * sizeof(int32_t));
     memcpy(c->ztn, c->tn, (size_t)c->nt * 3 * sizeof(int32_t));
     if (b->lean)
@@ -2822,7 +2797,7 @@ static int terrain_breaklines(bld *b)
     c->tc = trs_mallocarray(c->capt, 3 * sizeof(int32_t));
     if (!c->tc)
         return TRS_ERR_NOMEM;
-    hint_huge(c->tc, (size_t)c->capt * 3 * sizeof(int32_t));
+    trs_hint_huge(c->tc, (size_t)c->capt * 3 * sizeof(int32_t));
     memset(c->tc, 0xFF, (size_t)c->nt * 3 * sizeof(int32_t)); /* new triangles set theirs */
     if (!in->ntri_in && (in->nrings || b->opts.max_edge > 0 || b->opts.min_angle > 0)) {
         int32_t s0 = own_add(c, -1, -1);
@@ -3230,7 +3205,7 @@ static int make_mesh(bld *b)
     m->xyz = trs_mallocarray(m->nv ? m->nv : 1, 3 * sizeof(double));
     if (!m->xyz)
         return TRS_ERR_NOMEM;
-    hint_huge(m->xyz, m->nv * 3 * sizeof(double));
+    trs_hint_huge(m->xyz, m->nv * 3 * sizeof(double));
     for (uint32_t v = 1; v < c->nv; v++) {
         if (vmap[v] >= 0) {
             double *o = m->xyz + 3 * (size_t)vmap[v];
@@ -3256,8 +3231,8 @@ static int make_mesh(bld *b)
         trs_mfree(cur);
         return TRS_ERR_NOMEM;
     }
-    hint_huge(m->tri, m->nt * 3 * sizeof(int32_t));
-    hint_huge(m->tri_parcel, m->nt * sizeof(int32_t));
+    trs_hint_huge(m->tri, m->nt * 3 * sizeof(int32_t));
+    trs_hint_huge(m->tri_parcel, m->nt * sizeof(int32_t));
     cnt = m->parcel_tri_start;
     for (uint32_t t = 0; t < c->nt; t++) {
         int32_t tag;

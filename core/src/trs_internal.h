@@ -79,6 +79,12 @@ void *trs_mallocarray(size_t count, size_t size);
  *  filling 40 MB takes some 20 page faults instead of 10000 (a fault costs
  *  several microseconds in a virtual machine). */
 void *trs_malloc_big(size_t count, size_t size);
+/** Ask for transparent huge pages over the 2 MB-aligned inside of a buffer
+ *  of at least 8 MB not yet touched (Linux, THP in "madvise" mode; a hint,
+ *  nothing on failure or elsewhere): its first-touch page faults, a fifth
+ *  to a third of some stages' time in a virtual machine, drop 512-fold.
+ *  For buffers from malloc/calloc/realloc; trs_malloc_big does it itself. */
+void trs_hint_huge(void *p, size_t bytes);
 void *trs_reallocarray(void *ptr, size_t count, size_t size);
 char *trs_strdup(const char *s);
 void trs_mfree(void *ptr);
