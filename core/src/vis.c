@@ -316,9 +316,11 @@ int vis_plan_build(trs_ctx *ctx, const struct render_cache *rc, const int32_t *t
     int32_t *range = NULL; /* per triangle: its sample box (c0, c1, r0, r1), c0 > c1: none */
     size_t t, ch, nt = rc->nt, total;
     const int brow = VIS_CELL * n; /* sample rows per band */
-    int b;
+    int b, r = TRS_OK;
     proj_job_t pj;
     *out = NULL;
+    bj.cnt = NULL;
+    bj.ncross = NULL;
     if (cam->ortho || gw <= 0 || gh <= 0 || n < 1 || n > 4 || nt > (size_t)INT32_MAX)
         return TRS_OK;
     v = trs_calloc(1, sizeof *v);
@@ -341,15 +343,11 @@ int vis_plan_build(trs_ctx *ctx, const struct render_cache *rc, const int32_t *t
     v->fallback = trs_calloc((size_t)v->ncx * (size_t)v->ncy, 1);
     range = scratch_get(sc, 1, nt * 4 * sizeof *range);
     if (!v->p || !v->xs || !v->ys || !v->band_start || !v->fallback || !range) {
-        vis_plan_destroy(v);
-        scratch_put(sc, range);
-        return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (visibility, %zu triangles)", nt);
+        r = trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (visibility, %zu triangles)", nt);
+        goto done;
     }
-    if (!sample_axis(gw, n, scale, step, off, v->xs) || !sample_axis(gh, n, scale, step, off, v->ys)) {
-        vis_plan_destroy(v);
-        scratch_put(sc, range);
-        return TRS_OK;
-    }
+    if (!sample_axis(gw, n, scale, step, off, v->xs) || !sample_axis(gh, n, scale, step, off, v->ys))
+        goto done; /* no plan: the BVH */
     pj.rc = rc;
     pj.cam = cam;
     pj.p = v->p;
@@ -363,11 +361,8 @@ int vis_plan_build(trs_ctx *ctx, const struct render_cache *rc, const int32_t *t
     bj.cnt = trs_calloc(bj.nchunk * (size_t)v->nband, sizeof *bj.cnt);
     bj.ncross = trs_calloc(bj.nchunk, sizeof *bj.ncross);
     if (!bj.cnt || !bj.ncross) {
-        trs_mfree(bj.cnt);
-        trs_mfree(bj.ncross);
-        vis_plan_destroy(v);
-        scratch_put(sc, range);
-        return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (visibility, %zu triangles)", nt);
+        r = trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (visibility, %zu triangles)", nt);
+        goto done;
     }
     trs_par_for(nthreads, bj.nchunk, 1, box_job, &bj);
     /* the crossing triangles marked (serially: they share cells) */
@@ -379,13 +374,8 @@ int vis_plan_build(trs_ctx *ctx, const struct render_cache *rc, const int32_t *t
             if (box[0] != -2)
                 continue;
             box[0] = 0, box[1] = -1;
-            if (mark_crossing(v, cam, tri + 3 * t, scale, gw, gh)) {
-                trs_mfree(bj.cnt);
-                trs_mfree(bj.ncross);
-                vis_plan_destroy(v);
-                scratch_put(sc, range);
-                return TRS_OK; /* a triangle reaches the camera: the BVH for the frame */
-            }
+            if (mark_crossing(v, cam, tri + 3 * t, scale, gw, gh))
+                goto done; /* a triangle reaches the camera: the BVH for the frame */
         }
     }
     /* each band's entries, chunk by chunk (ascending triangle index) */
@@ -402,18 +392,18 @@ int vis_plan_build(trs_ctx *ctx, const struct render_cache *rc, const int32_t *t
     v->band_tris = scratch_get(sc, 2, total * sizeof *v->band_tris);
     v->band_box = scratch_get(sc, 3, total * 2 * sizeof *v->band_box);
     if (!v->band_tris || !v->band_box) {
-        trs_mfree(bj.cnt);
-        trs_mfree(bj.ncross);
-        vis_plan_destroy(v);
-        scratch_put(sc, range);
-        return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (visibility, %zu entries)", total);
+        r = trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (visibility, %zu entries)", total);
+        goto done;
     }
     trs_par_for(nthreads, bj.nchunk, 1, fill_job, &bj);
+    *out = v;
+    v = NULL;
+done: /* *out set: the plan; else none (r: why, or TRS_OK for the BVH) */
     trs_mfree(bj.cnt);
     trs_mfree(bj.ncross);
+    vis_plan_destroy(v);
     scratch_put(sc, range);
-    *out = v;
-    return TRS_OK;
+    return r;
 }
 
 int vis_band_alloc(const vis_plan *v, vis_band *b)
