@@ -3,10 +3,11 @@
  * libgdal / libproj and a process that needs neither (render --scene,
  * --help, the plugin's dock) never maps them.
  *
- * Include it in an I/O-edge file AFTER that file's GDAL / PROJ headers:
- * from here on every listed name, e.g. GDALOpenEx, is a macro for the
- * table's member, (io_gdal_fns()->GDALOpenEx), so the call sites stay as
- * they were (a macro is not re-expanded inside its own expansion).
+ * An I/O-edge file includes it instead of GDAL's and PROJ's headers (it
+ * includes them): from there on every listed name, e.g. GDALOpenEx, is a
+ * macro for the table's member, (io_gdal_fns()->GDALOpenEx), so the call
+ * sites stay as they were (a macro is not re-expanded inside its own
+ * expansion).
  *
  * Rules for the files that include it:
  *   - every path that can reach a GDAL (PROJ) call goes first through

@@ -31,11 +31,10 @@
 #include "io.h"
 
 #include <math.h>
-#include <proj.h>
 #include <stdio.h>
 #include <string.h>
 
-#include "gdal_lazy.h" /* after proj.h: PROJ reached through the table loaded on first use */
+#include "gdal_lazy.h" /* GDAL's and PROJ's headers; their functions through the table loaded on first use */
 
 /** Minimum proj_identify() confidence (percent) for naming a CRS by the
  *  EPSG code PROJ found for it (90: equivalent up to axis order). */

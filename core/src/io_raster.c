@@ -7,15 +7,7 @@
 #include "io_out.h"
 
 /* GDAL's headers use enumerators outside int (ogr_core.h) */
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wpedantic"
-#include <cpl_conv.h>
-#include <cpl_error.h>
-#include <cpl_string.h>
-#include <gdal.h>
-#include <ogr_srs_api.h>
-#pragma GCC diagnostic pop
-#include "gdal_lazy.h" /* after GDAL's headers: GDAL reached through the table loaded on first use */
+#include "gdal_lazy.h" /* GDAL's and PROJ's headers; their functions through the table loaded on first use */
 #include <string.h>
 
 typedef struct io_raster_err {

@@ -30,20 +30,7 @@
 #include "textable.h"
 
 /* GDAL's headers use enumerators beyond int (wkbPoint25D...): not -Wpedantic clean. */
-#if defined(__GNUC__)
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wpedantic"
-#endif
-#include <cpl_conv.h>
-#include <cpl_error.h>
-#include <cpl_string.h>
-#include <gdal.h>
-#include <ogr_api.h>
-#include <ogr_srs_api.h>
-#if defined(__GNUC__)
-#pragma GCC diagnostic pop
-#endif
-#include "gdal_lazy.h" /* after GDAL's headers: GDAL reached through the table loaded on first use */
+#include "gdal_lazy.h" /* GDAL's and PROJ's headers; their functions through the table loaded on first use */
 
 #include <ctype.h>
 #include <dirent.h>

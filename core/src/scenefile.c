@@ -15,16 +15,7 @@
 #include "scenefile.h"
 #include "tin.h"
 
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wpedantic"
-#include <cpl_conv.h>
-#include <cpl_error.h>
-#include <cpl_string.h>
-#include <gdal.h>
-#include <ogr_api.h>
-#include <ogr_srs_api.h>
-#pragma GCC diagnostic pop
-#include "gdal_lazy.h" /* after GDAL's headers: GDAL reached through the table loaded on first use */
+#include "gdal_lazy.h" /* GDAL's and PROJ's headers; their functions through the table loaded on first use */
 #include <pthread.h>
 #include <sqlite3.h>
 
