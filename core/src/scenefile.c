@@ -1205,6 +1205,20 @@ static void *read_job_run(void *arg)
     return NULL;
 }
 
+/* Arrays idx[from, to) read on the loader's own connection. */
+static int read_here(sfr *r, const size_t *idx, size_t from, size_t to)
+{
+    size_t i;
+    for (i = from; i < to; i++) {
+        char msg[256];
+        sf_arr *a = &r->arr[idx[i]];
+        if (read_blob_into(r->db, a, a->count * a->esize, msg, sizeof msg) != 0)
+            return trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': array %s cannot be read: %s", r->path, a->name,
+                           msg);
+    }
+    return TRS_OK;
+}
+
 /* The exact arrays, straight from SQLite: sqlite3_blob_read copies each
  * blob once into its final buffer (through OGR it was copied three times,
  * a third of a render's time on a 600k-triangle scene).  The GeoPackage is
@@ -1321,21 +1335,11 @@ static int read_arrays(sfr *r, unsigned methods)
         read_job_run(&job), nother = 0; /* no thread: read them here, now */
     else if (!nother)
         job.n = 0;
-    for (i = job.n; i < nmine && rc == TRS_OK; i++) {
-        char msg[256];
-        sf_arr *a = &r->arr[idx[i]];
-        if (read_blob_into(db, a, a->count * a->esize, msg, sizeof msg) != 0)
-            rc = trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': array %s cannot be read: %s", r->path, a->name, msg);
-    }
+    rc = read_here(r, idx, job.n, nmine);
     if (nother)
         pthread_join(job.th, NULL);
-    for (i = 0; job.replaced && i < job.n && rc == TRS_OK; i++) { /* this file's arrays, not the new one's */
-        char msg[256];
-        sf_arr *a = &r->arr[idx[i]];
-        job.failed = 0;
-        if (read_blob_into(db, a, a->count * a->esize, msg, sizeof msg) != 0)
-            rc = trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': array %s cannot be read: %s", r->path, a->name, msg);
-    }
+    if (rc == TRS_OK && job.replaced) /* this file's arrays, not the new one's */
+        rc = read_here(r, idx, 0, job.n);
     if (rc == TRS_OK && job.failed)
         rc = trs_err(r->ctx, TRS_ERR_IO, "scene file '%s': array %s cannot be read: %s", r->path,
                      r->arr[idx[job.failed - 1 < job.n ? job.failed - 1 : 0]].name, job.msg);
