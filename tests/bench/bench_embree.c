@@ -1,6 +1,7 @@
 /* bench_embree.c - our renderer beside Intel Embree 3, in one run, on one
  * thread, at 1920x1080, on the 200k-triangle terrain and the default /
- * oblique / horizon cameras of bench_render.c:
+ * oblique / horizon cameras of bench_render.c plus a top-down one (tilt 0,
+ * the whole terrain framed):
  *   ours:   trs_scene_render, textured + lit (the defaults: smooth normals,
  *           mipmapped checker, sun 315/45), 4 spp and 1 spp;
  *   Embree: rtcIntersect1 and the widest natively supported packet call
@@ -163,6 +164,7 @@ static double embree_mode_time(RTCScene sc, const fcam *fc, int W, int H, int n,
 int main(void)
 {
     static const int widths[3] = {16, 8, 4};
+    static const char *const cam_name[4] = {"default", "oblique", "horizon", "top-down"};
     static const enum RTCDeviceProperty native[3] = {RTC_DEVICE_PROPERTY_NATIVE_RAY16_SUPPORTED,
                                                      RTC_DEVICE_PROPERTY_NATIVE_RAY8_SUPPORTED,
                                                      RTC_DEVICE_PROPERTY_NATIVE_RAY4_SUPPORTED};
@@ -207,7 +209,7 @@ int main(void)
     for (si = 0; si < nsizes; si++) {
         trs_ctx *ctx = NULL;
         trs_scene *s;
-        trs_camera cams[3];
+        trs_camera cams[4];
         trs_render_opts o;
         trs_render_buffers b;
         struct render_cache *rc;
@@ -255,6 +257,11 @@ int main(void)
         trs_render_opts_init(&o);
         o.width = W, o.height = H;
         bench_cameras(ctx, s, size, (double)W / H, cams);
+        /* the fourth view: straight down on the whole terrain */
+        if (trs_camera_frame(ctx, s, (double)W / H, 200, 0, &cams[3]) != TRS_OK) {
+            fprintf(stderr, "bench_embree: %s\n", trs_ctx_errmsg(ctx));
+            return 1;
+        }
         printf("# %zu triangles: build, 1 thread, CPU, best of 2: ours BVH %.1f ms (%.3f s/M; render cache with "
                "normals %.1f ms), Embree dflt %.1f ms (%.3f s/M), high %.1f ms (%.3f s/M); ours BVH / Embree dflt "
                "%.2f (target <= 1)\n",
@@ -265,7 +272,7 @@ int main(void)
                "/Est-df", "same-tri%");
         memset(&b, 0, sizeof b);
         b.rgba = malloc((size_t)W * H * 4);
-        for (ci = 0; ci < 3; ci++) {
+        for (ci = 0; ci < 4; ci++) {
             cam_frame cf;
             fcam fc;
             int spp;
@@ -338,7 +345,7 @@ int main(void)
                     }
                 printf("%-9zu %-8s %4.0f %3d | %6.2f %6.2f %6.2f %5.2fx | %6.2f %6.2f %6.2f | %6.2f %6.2f | %7.2fx "
                        "%7.2fx %7.2fx %7.2fx | %8.3f\n",
-                       rc->nt, ci == 0 ? "default" : ci == 1 ? "oblique" : "horizon", 100 * hit, spp, mr[0], mr[6],
+                       rc->nt, cam_name[ci], 100 * hit, spp, mr[0], mr[6],
                        mr[7], mr[6] > 0 ? mr[7] / mr[6] : 0.0, mr[1],
                        mr[2], mr[3], mr[4], mr[5], mr[2] > 0 ? mr[0] / mr[2] : 0.0, mr[0] / mr[3],
                        mr[4] > 0 ? mr[0] / mr[4] : 0.0, mr[0] / mr[5], 100 * agree);
