@@ -369,6 +369,7 @@ int rc_prepare_extras(trs_ctx *ctx, struct render_cache *rc, const rc_input *s, 
 /* ---- the tiled renderer ------------------------------------------------------ */
 
 int rc_debug_scalar_shading = 0;
+int rc_debug_all_samples = 0;
 int rc_vis_mode = 0;
 
 typedef struct rjob {
@@ -388,6 +389,7 @@ typedef struct rjob {
     int step;     /* a group is step x step grid pixels */
     int centre_ray; /* the pixel-centre ray is not a sample: cast it apart */
     struct rsample *pattern; /* a group's samples relative to its corner pixel */
+    int8_t rep4[16]; /* 2 x 2 samples: rep_of each set of a pixel's samples */
     vis_plan *vis;  /* primary visibility by rasterisation (vis.c), or NULL: the BVH */
     vis_band *bands; /* per worker: the band of tiles it renders */
     atomic_int cancel;
@@ -453,13 +455,12 @@ typedef struct rsample {
     int col, row;  /* the pattern: stratum; a group's samples: column and row of the sample grid */
 } rsample;
 
-/* The nearest hits of a group's rays from the visibility pass: each
- * sample's triangle intersected alone with the BVH's own test (so the hit
- * is bit for bit the one the BVH gives when it picks that triangle); a
- * ray that the test does not take (a sample on an edge, decided the other
- * way in float) goes through the BVH. */
-static void trace_vis(const rjob *j, const vis_band *v, const rsample *smp, const bvh_ray *rays, int ns,
-                      bvh_hit *hits)
+/* The nearest hits of rays whose visibility-pass triangle is id[i] (-1:
+ * none, a miss): each ray's triangle intersected alone with the BVH's own
+ * test (so the hit is bit for bit the one the BVH gives when it picks that
+ * triangle); a ray that the test does not take (a sample on an edge,
+ * decided the other way in float) goes through the BVH. */
+static void trace_ids(const rjob *j, const bvh_ray *rays, const int32_t *ids, int ns, bvh_hit *hits)
 {
     const float *vtx = j->env->rc->vtx;
     const int32_t *tris = j->s->tri;
@@ -468,31 +469,41 @@ static void trace_vis(const rjob *j, const vis_band *v, const rsample *smp, cons
         int32_t id[4];
         int took, nl = TRS_MIN(4, ns - i);
         bvh_ray pad[4];
+        bvh_hit h4[4];
         const bvh_ray *r4 = rays + i;
         for (l = 0; l < 4; l++)
-            id[l] = l < nl ? vis_at(v, smp[i + l].col, smp[i + l].row) : -1;
+            id[l] = l < nl ? ids[i + l] : -1;
         if (nl < 4) {
             /* the group's last rays: lanes past it repeat the first */
             for (l = 0; l < 4; l++)
                 pad[l] = rays[i + (l < nl ? l : 0)];
             r4 = pad;
         }
-        {
-            bvh_hit h4[4];
-            took = bvh_tri_hit4(r4, vtx, tris, id, h4);
-            for (l = 0; l < nl; l++) {
-                if (took >> l & 1) {
-                    hits[i + l] = h4[l];
-                } else if (id[l] < 0) {
-                    hits[i + l].t = INFINITY;
-                    hits[i + l].b1 = hits[i + l].b2 = 0;
-                    hits[i + l].tri = -1;
-                } else {
-                    bvh_intersect(j->bvh, &rays[i + l], 0.0f, INFINITY, &hits[i + l]);
-                }
+        took = bvh_tri_hit4(r4, vtx, tris, id, h4);
+        for (l = 0; l < nl; l++) {
+            if (took >> l & 1) {
+                hits[i + l] = h4[l];
+            } else if (id[l] < 0) {
+                hits[i + l].t = INFINITY;
+                hits[i + l].b1 = hits[i + l].b2 = 0;
+                hits[i + l].tri = -1;
+            } else {
+                bvh_intersect(j->bvh, &rays[i + l], 0.0f, INFINITY, &hits[i + l]);
             }
         }
     }
+}
+
+/* The nearest hits of a group's rays from the visibility pass (trace_ids
+ * on each sample's triangle in the band). */
+static void trace_vis(const rjob *j, const vis_band *v, const rsample *smp, const bvh_ray *rays, int ns,
+                      bvh_hit *hits)
+{
+    int32_t ids[RC_GROUP];
+    int i;
+    for (i = 0; i < ns; i++)
+        ids[i] = vis_at(v, smp[i].col, smp[i].row);
+    trace_ids(j, rays, ids, ns, hits);
 }
 
 /* The rays of a group: each the double pixel ray of ray_at (the same
@@ -598,25 +609,60 @@ typedef struct rshade {
     int n;
 } rshade;
 
+/* The representative of the samples @p mask (bit q: stratum q of a pixel,
+ * in the pattern's order) of one pixel hit by one triangle: the sample
+ * nearest the mean of their positions (the first of equals), on the
+ * pattern's offsets within the pixel (the same choice in every pixel; on a
+ * pixel's film coordinates it is the same whenever those are exact, i.e.
+ * below 2^20 pixels).  2 x 2 samples: from the table rjob.rep4. */
+static int rep_of_slow(const rjob *j, uint32_t mask)
+{
+    double mx = 0, my = 0, bd = INFINITY;
+    int cnt = 0, q, rep = 0;
+    uint32_t b;
+    for (b = mask; b; b &= b - 1) {
+        q = __builtin_ctz(b);
+        mx += (double)j->off[j->pattern[q].col];
+        my += (double)j->off[j->pattern[q].row];
+        cnt++;
+    }
+    mx /= cnt;
+    my /= cnt;
+    for (b = mask; b; b &= b - 1) {
+        double dx, dy, dd;
+        q = __builtin_ctz(b);
+        dx = (double)j->off[j->pattern[q].col] - mx;
+        dy = (double)j->off[j->pattern[q].row] - my;
+        dd = dx * dx + dy * dy;
+        if (dd < bd) {
+            bd = dd;
+            rep = q;
+        }
+    }
+    return rep;
+}
+static inline int rep_of(const rjob *j, uint32_t mask)
+{
+    return j->n == 2 ? j->rep4[mask & 15] : rep_of_slow(j, mask);
+}
+
 /* The shading jobs of one pixel's samples smp[i0 .. i0 + nn): with one
  * sample per pixel, the hit itself; with several, once per triangle hit (at
- * the sample nearest the mean of its samples: the pixel's footprint drives
- * texture filtering), weighted by its samples, shadows per sample so their
- * edges stay smooth.  Misses see the sky per sample (into all_rgb). */
+ * its representative, rep_of: the pixel's footprint drives texture
+ * filtering), weighted by its samples, shadows per sample so their edges
+ * stay smooth.  Misses see the sky per sample (into all_rgb). */
 static void pixel_jobs(const rjob *j, const rsample *smp, const bvh_ray *rays, const bvh_hit *hits, int i0, int nn,
                        int p, rshade *sh, float all_rgb[3], bvh_hit *centre, uint64_t *nshadow)
 {
-    uint8_t done[16];
+    uint32_t done = 0;
     int i, k, m = sh->n;
     const int want_vis = j->env->shadows && j->env->mode != TRS_SHADE_UNLIT && nn > 1;
-    memset(done, 0, sizeof done);
     for (i = i0; i < i0 + nn; i++) {
-        double mx = 0, my = 0, bd = INFINITY;
         int cnt = 0, q, rep = i;
         float vis = -1.0f;
         if (smp[i].centre)
             *centre = hits[i];
-        if (done[i - i0])
+        if (done >> (i - i0) & 1)
             continue;
         if (hits[i].tri < 0) {
             float c[3];
@@ -626,25 +672,16 @@ static void pixel_jobs(const rjob *j, const rsample *smp, const bvh_ray *rays, c
             continue;
         }
         if (nn > 1) {
+            uint32_t mask = 0;
             for (q = i; q < i0 + nn; q++)
-                if (!done[q - i0] && hits[q].tri == hits[i].tri) {
-                    mx += smp[q].fx;
-                    my += smp[q].fy;
+                if (!(done >> (q - i0) & 1) && hits[q].tri == hits[i].tri) {
+                    mask |= 1u << (q - i0);
                     cnt++;
-                }
-            mx /= cnt;
-            my /= cnt;
-            for (q = i; q < i0 + nn; q++)
-                if (!done[q - i0] && hits[q].tri == hits[i].tri) {
-                    double dd = (smp[q].fx - mx) * (smp[q].fx - mx) + (smp[q].fy - my) * (smp[q].fy - my);
-                    if (dd < bd) {
-                        bd = dd;
-                        rep = q;
-                    }
-                    done[q - i0] = 1;
                     if (want_vis)
                         vis = (vis < 0 ? 0.0f : vis) + shade_shadow(j->env, &rays[q], &hits[q], nshadow);
                 }
+            done |= mask;
+            rep = i0 + rep_of(j, mask);
             if (vis >= 0)
                 vis /= (float)cnt;
         } else {
@@ -799,6 +836,271 @@ static void render_group1(rjob *j, int px, int py, int x1, int y1, const vis_ban
     }
 }
 
+/* One group of n x n samples per pixel (n > 1): step x step pixels, their
+ * samples and what the pixels accumulate. */
+typedef struct rgroup {
+    rsample smp[RC_GROUP];
+    int np, ns;
+    int gx[RC_GROUP_PIX], gy[RC_GROUP_PIX], nhit[RC_GROUP_PIX];
+    float hit_rgb[RC_GROUP_PIX][3], all_rgb[RC_GROUP_PIX][3];
+    bvh_hit centre[RC_GROUP_PIX];
+} rgroup;
+
+/* The group at grid pixel (px, py), clipped to (x1, y1): step x step pixels
+ * of n x n samples each, from the pattern of sample offsets within a group. */
+static void group_samples(const rjob *j, int px, int py, int x1, int y1, rgroup *g)
+{
+    const int n = j->n, nn = n * n, step = j->step;
+    int i, q, k, np = 0, ns = 0;
+    for (i = 0; i < step * step; i++) {
+        int qx = px + i % step, qy = py + i / step;
+        if (qx >= x1 || qy >= y1)
+            continue;
+        g->gx[np] = qx;
+        g->gy[np] = qy;
+        for (q = 0; q < nn; q++) {
+            const rsample *t = &j->pattern[i * nn + q];
+            g->smp[ns].fx = ((double)(px + j->ox) + t->fx) * j->scale;
+            g->smp[ns].fy = ((double)(py + j->oy) + t->fy) * j->scale;
+            g->smp[ns].centre = t->centre;
+            g->smp[ns].col = qx * n + t->col;
+            g->smp[ns].row = qy * n + t->row;
+            ns++;
+        }
+        g->nhit[np] = 0;
+        g->centre[np].tri = -1;
+        g->centre[np].t = INFINITY;
+        for (k = 0; k < 3; k++)
+            g->hit_rgb[np][k] = g->all_rgb[np][k] = 0.0f;
+        np++;
+    }
+    g->np = np;
+    g->ns = ns;
+}
+
+/* The rest of a group once its jobs are known: shade them (rays, hits and
+ * samples @p tsm indexed by sh->idx), weight them into their pixels, cast
+ * the centre rays the buffers need and store the pixels. */
+static void group_finish(const rjob *j, rgroup *g, const rsample *tsm, const bvh_ray *rays, const bvh_hit *hits,
+                         rshade *sh, uint64_t *nshadow)
+{
+    const shade_env *e = j->env;
+    const float inv = 1.0f / (float)(j->n * j->n);
+    int p, q, k;
+    /* shading reads per-triangle data the traversal did not touch (the
+     * shading record, then the corners' normals): ask for it for all the
+     * group's jobs first so the misses overlap */
+    for (q = 0; q < sh->n; q++) {
+        __builtin_prefetch(e->srec + hits[sh->idx[q]].tri);
+        if (e->smooth)
+            __builtin_prefetch(e->tris + 3 * (size_t)hits[sh->idx[q]].tri);
+    }
+    if (e->smooth)
+        for (q = 0; q < sh->n; q++) {
+            const int32_t *tv = e->tris + 3 * (size_t)hits[sh->idx[q]].tri;
+            for (k = 0; k < 3; k++)
+                __builtin_prefetch(e->rc->vn + 3 * (size_t)tv[k]);
+        }
+    shade_jobs(j, tsm, rays, hits, sh, nshadow);
+    for (q = 0; q < sh->n; q++) {
+        float w = (float)sh->cnt[q];
+        p = sh->pix[q];
+        g->nhit[p] += sh->cnt[q];
+        for (k = 0; k < 3; k++) {
+            g->hit_rgb[p][k] += w * sh->rgb[q][k];
+            g->all_rgb[p][k] += w * sh->rgb[q][k];
+        }
+    }
+    for (p = 0; p < g->np; p++) {
+        uint8_t px8[4] = {0, 0, 0, 0};
+        if (j->centre_ray && j->want_centre) {
+            bvh_ray ray;
+            ray_at(j, ((double)(g->gx[p] + j->ox) + 0.5) * j->scale, ((double)(g->gy[p] + j->oy) + 0.5) * j->scale,
+                   &ray);
+            bvh_intersect(j->bvh, &ray, 0.0f, INFINITY, &g->centre[p]);
+        }
+        if (j->bufs->rgba) {
+            if (j->composite) {
+                for (k = 0; k < 3; k++)
+                    px8[k] = to8(g->all_rgb[p][k] * inv);
+                px8[3] = 255;
+            } else if (g->nhit[p]) {
+                float in = 1.0f / (float)g->nhit[p];
+                for (k = 0; k < 3; k++)
+                    px8[k] = to8(g->hit_rgb[p][k] * in);
+                px8[3] = to8((float)g->nhit[p] * inv);
+            }
+        }
+        put_pixel(j, g->gx[p], g->gy[p], px8, &g->centre[p]);
+    }
+}
+
+/* Sky colours of the samples at film points (fx[i], fy[i]) (pinhole),
+ * added to their pixels' all_rgb (in the order given): the direction of
+ * rays_of_group's double operations (the same bits as its rays' d), two at
+ * a time. */
+static void sky_add(const rjob *j, const double *fx, const double *fy, const int *pix, int n, rgroup *g)
+{
+    const cam_frame *c = j->cam;
+    int i, k, l;
+    for (i = 0; i < n; i += 2) {
+        int q1 = i + 1 < n ? i + 1 : i;
+        __m128d vx = _mm_set_pd(fx[q1], fx[i]), vy = _mm_set_pd(fy[q1], fy[i]), v[3], len;
+        _Alignas(16) double t[3][2];
+        for (k = 0; k < 3; k++)
+            v[k] = _mm_add_pd(_mm_add_pd(_mm_set1_pd(c->D0[k]), _mm_mul_pd(vx, _mm_set1_pd(c->Dx[k]))),
+                              _mm_mul_pd(vy, _mm_set1_pd(c->Dy[k])));
+        len = _mm_add_pd(_mm_add_pd(_mm_mul_pd(v[0], v[0]), _mm_mul_pd(v[1], v[1])), _mm_mul_pd(v[2], v[2]));
+        len = _mm_div_pd(_mm_set1_pd(1.0), _mm_sqrt_pd(len));
+        for (k = 0; k < 3; k++)
+            _mm_store_pd(t[k], _mm_mul_pd(v[k], len));
+        for (l = 0; l < 2 && i + l < n; l++) {
+            float d[3], rgb[3];
+            for (k = 0; k < 3; k++)
+                d[k] = (float)t[k][l];
+            shade_sky(j->env, d, rgb);
+            for (k = 0; k < 3; k++)
+                g->all_rgb[pix[i + l]][k] += rgb[k];
+        }
+    }
+}
+
+/* A group of several samples per pixel from the visibility pass, when no
+ * sample needs a hit of its own (no shadows): each pixel's samples grouped
+ * by their triangle in the band first (coverage from the pass's exact
+ * double edge functions), and only each group's representative (rep_of,
+ * as pixel_jobs picks it) gets a ray and a hit, plus the pixel-centre
+ * sample (n odd) when the centre buffers are asked.  A representative the
+ * float test does not take goes to the BVH, as in trace_ids; when the BVH
+ * finds no hit for it, its group's samples see the sky.  The same colours
+ * as tracing every sample (render_tile's general path, rc_debug_all_samples)
+ * but in pixels where a sample lies on an edge within float rounding
+ * (there the float test sends it to the BVH, which may count it for the
+ * triangle across the edge). */
+static void render_group_vis(const rjob *j, int px, int py, int x1, int y1, const vis_band *vb, uint64_t *nshadow)
+{
+    const int n = j->n, nn = n * n, step = j->step, odd_centre = (n & 1) && j->want_centre;
+    const uint32_t full = (uint32_t)((1u << nn) - 1u);
+    const double X = (double)(px + j->ox), Y = (double)(py + j->oy), sc = (double)j->scale;
+    rgroup g;
+    rsample tsm[RC_GROUP];
+    int32_t tid[RC_GROUP];
+    bvh_ray rays[RC_GROUP];
+    bvh_hit hits[RC_GROUP];
+    uint32_t jmask[RC_GROUP];
+    double mfx[RC_GROUP], mfy[RC_GROUP];
+    int mpix[RC_GROUP], ctr[RC_GROUP_PIX];
+    rshade sh;
+    int i, p, q, k, m = 0, nt = 0, nm = 0, np = 0;
+    for (i = 0; i < step * step; i++) {
+        const int qx = px + i % step, qy = py + i / step;
+        const rsample *pat = &j->pattern[i * nn];
+        int32_t id[16];
+        uint32_t left = full;
+        if (qx >= x1 || qy >= y1)
+            continue;
+        p = np++;
+        g.gx[p] = qx;
+        g.gy[p] = qy;
+        g.nhit[p] = 0;
+        g.centre[p].tri = -1;
+        g.centre[p].t = INFINITY;
+        for (k = 0; k < 3; k++)
+            g.hit_rgb[p][k] = g.all_rgb[p][k] = 0.0f;
+        ctr[p] = -1;
+        for (q = 0; q < nn; q++)
+            id[q] = vis_at(vb, qx * n + pat[q].col, qy * n + pat[q].row);
+        /* misses in sample order (their sky into all_rgb before the jobs'
+         * colours, as pixel_jobs adds them), jobs in order of their first
+         * sample */
+        while (left) {
+            const int q0 = __builtin_ctz(left);
+            const int32_t t = id[q0];
+            uint32_t mask = 0;
+            int rep, cnt;
+            if (t < 0) {
+                mfx[nm] = (X + pat[q0].fx) * sc;
+                mfy[nm] = (Y + pat[q0].fy) * sc;
+                mpix[nm++] = p;
+                left &= left - 1;
+                continue;
+            }
+            for (q = q0; q < nn; q++)
+                mask |= (uint32_t)(id[q] == t) << q;
+            mask &= left;
+            left &= ~mask;
+            rep = rep_of(j, mask);
+            cnt = __builtin_popcount(mask);
+            tsm[nt].fx = (X + pat[rep].fx) * sc;
+            tsm[nt].fy = (Y + pat[rep].fy) * sc;
+            tid[nt] = t;
+            sh.idx[m] = nt;
+            sh.pix[m] = p;
+            sh.cnt[m] = cnt;
+            sh.fx[m] = (float)tsm[nt].fx;
+            sh.fy[m] = (float)tsm[nt].fy;
+            sh.vis[m] = -1.0f;
+            jmask[m] = mask;
+            if (odd_centre && pat[rep].centre)
+                ctr[p] = nt;
+            nt++;
+            m++;
+        }
+        if (odd_centre && ctr[p] < 0) {
+            /* the centre sample is not its group's representative: its own
+             * hit (none on a miss) */
+            for (q = 0; q < nn && !pat[q].centre; q++)
+                ;
+            if (q < nn && id[q] >= 0) {
+                tsm[nt].fx = (X + pat[q].fx) * sc;
+                tsm[nt].fy = (Y + pat[q].fy) * sc;
+                tid[nt] = id[q];
+                ctr[p] = nt++;
+            }
+        }
+    }
+    g.np = np;
+    g.ns = 0;
+    sh.n = m;
+    if (nm)
+        sky_add(j, mfx, mfy, mpix, nm, &g);
+    if (nt) {
+        rays_of_group(j, tsm, nt, rays);
+        trace_ids(j, rays, tid, nt, hits);
+    }
+    if (odd_centre)
+        for (p = 0; p < np; p++)
+            if (ctr[p] >= 0)
+                g.centre[p] = hits[ctr[p]];
+    /* a representative the BVH finds no hit for: its samples see the sky */
+    for (q = 0, m = 0, nm = 0; q < sh.n; q++) {
+        if (hits[sh.idx[q]].tri < 0) {
+            uint32_t b;
+            int gi;
+            p = sh.pix[q];
+            gi = (g.gy[p] - py) * step + (g.gx[p] - px);
+            for (b = jmask[q]; b; b &= b - 1) {
+                const rsample *t = &j->pattern[gi * nn + __builtin_ctz(b)];
+                mfx[nm] = (X + t->fx) * sc;
+                mfy[nm] = (Y + t->fy) * sc;
+                mpix[nm++] = p;
+            }
+            continue;
+        }
+        sh.idx[m] = sh.idx[q];
+        sh.pix[m] = sh.pix[q];
+        sh.cnt[m] = sh.cnt[q];
+        sh.fx[m] = sh.fx[q];
+        sh.fy[m] = sh.fy[q];
+        sh.vis[m] = sh.vis[q];
+        m++;
+    }
+    sh.n = m;
+    if (nm)
+        sky_add(j, mfx, mfy, mpix, nm, &g);
+    group_finish(j, &g, tsm, rays, hits, &sh, nshadow);
+}
+
 /* One tile; its hits from the band buffer @p vb (the visibility pass) or,
  * NULL, from the BVH. */
 static void render_tile(rjob *j, size_t tile, const vis_band *vb, uint64_t *nshadow)
@@ -806,104 +1108,36 @@ static void render_tile(rjob *j, size_t tile, const vis_band *vb, uint64_t *nsha
     int tx = (int)(tile % (size_t)j->ntx), ty = (int)(tile / (size_t)j->ntx);
     int x0 = tx * RC_TILE, y0 = ty * RC_TILE;
     int x1 = TRS_MIN(x0 + RC_TILE, j->gw), y1 = TRS_MIN(y0 + RC_TILE, j->gh);
-    int n = j->n, nn = n * n, px, py, k, step = j->step;
-    const float inv = 1.0f / (float)nn;
+    int n = j->n, nn = n * n, px, py, step = j->step;
     if (n == 1) {
         for (py = y0; py < y1; py += step)
             for (px = x0; px < x1; px += step)
                 render_group1(j, px, py, x1, y1, vb, nshadow);
         return;
     }
+    if (vb && !(j->env->shadows && j->env->mode != TRS_SHADE_UNLIT) && !rc_debug_all_samples) {
+        for (py = y0; py < y1; py += step)
+            for (px = x0; px < x1; px += step)
+                render_group_vis(j, px, py, x1, y1, vb, nshadow);
+        return;
+    }
     for (py = y0; py < y1; py += step)
         for (px = x0; px < x1; px += step) {
-            rsample smp[RC_GROUP];
+            rgroup g;
             bvh_ray rays[RC_GROUP];
             bvh_hit hits[RC_GROUP];
             rshade sh;
-            float hit_rgb[RC_GROUP_PIX][3], all_rgb[RC_GROUP_PIX][3];
-            int nhit[RC_GROUP_PIX], gx[RC_GROUP_PIX], gy[RC_GROUP_PIX], np = 0, ns = 0, i, p, q;
-            bvh_hit centre[RC_GROUP_PIX];
-            /* the group: step x step pixels of n x n samples each, from the
-             * pattern of sample offsets within a group */
-            for (i = 0; i < step * step; i++) {
-                int qx = px + i % step, qy = py + i / step;
-                if (qx >= x1 || qy >= y1)
-                    continue;
-                gx[np] = qx;
-                gy[np] = qy;
-                for (q = 0; q < nn; q++) {
-                    const rsample *t = &j->pattern[i * nn + q];
-                    smp[ns].fx = ((double)(px + j->ox) + t->fx) * j->scale;
-                    smp[ns].fy = ((double)(py + j->oy) + t->fy) * j->scale;
-                    smp[ns].centre = t->centre;
-                    smp[ns].col = qx * n + t->col;
-                    smp[ns].row = qy * n + t->row;
-                    ns++;
-                }
-                nhit[np] = 0;
-                centre[np].tri = -1;
-                centre[np].t = INFINITY;
-                for (k = 0; k < 3; k++)
-                    hit_rgb[np][k] = all_rgb[np][k] = 0.0f;
-                np++;
-            }
-            rays_of_group(j, smp, ns, rays);
+            int p;
+            group_samples(j, px, py, x1, y1, &g);
+            rays_of_group(j, g.smp, g.ns, rays);
             if (vb)
-                trace_vis(j, vb, smp, rays, ns, hits);
+                trace_vis(j, vb, g.smp, rays, g.ns, hits);
             else
-                bvh_intersect_packet(j->bvh, rays, ns, 0.0f, hits);
+                bvh_intersect_packet(j->bvh, rays, g.ns, 0.0f, hits);
             sh.n = 0;
-            for (p = 0; p < np; p++)
-                pixel_jobs(j, smp, rays, hits, p * nn, nn, p, &sh, all_rgb[p], &centre[p], nshadow);
-            {
-                /* shading reads per-triangle data the traversal did not
-                 * touch (the shading record, then the corners' normals): ask
-                 * for it for all the group's jobs first so the misses overlap */
-                const shade_env *e = j->env;
-                for (q = 0; q < sh.n; q++) {
-                    __builtin_prefetch(e->srec + hits[sh.idx[q]].tri);
-                    if (e->smooth)
-                        __builtin_prefetch(e->tris + 3 * (size_t)hits[sh.idx[q]].tri);
-                }
-                if (e->smooth)
-                    for (q = 0; q < sh.n; q++) {
-                        const int32_t *tv = e->tris + 3 * (size_t)hits[sh.idx[q]].tri;
-                        for (k = 0; k < 3; k++)
-                            __builtin_prefetch(e->rc->vn + 3 * (size_t)tv[k]);
-                    }
-            }
-            shade_jobs(j, smp, rays, hits, &sh, nshadow);
-            for (q = 0; q < sh.n; q++) {
-                float w = (float)sh.cnt[q];
-                p = sh.pix[q];
-                nhit[p] += sh.cnt[q];
-                for (k = 0; k < 3; k++) {
-                    hit_rgb[p][k] += w * sh.rgb[q][k];
-                    all_rgb[p][k] += w * sh.rgb[q][k];
-                }
-            }
-            for (p = 0; p < np; p++) {
-                uint8_t px8[4] = {0, 0, 0, 0};
-                if (j->centre_ray && j->want_centre) {
-                    bvh_ray ray;
-                    ray_at(j, ((double)(gx[p] + j->ox) + 0.5) * j->scale, ((double)(gy[p] + j->oy) + 0.5) * j->scale,
-                           &ray);
-                    bvh_intersect(j->bvh, &ray, 0.0f, INFINITY, &centre[p]);
-                }
-                if (j->bufs->rgba) {
-                    if (j->composite) {
-                        for (k = 0; k < 3; k++)
-                            px8[k] = to8(all_rgb[p][k] * inv);
-                        px8[3] = 255;
-                    } else if (nhit[p]) {
-                        float in = 1.0f / (float)nhit[p];
-                        for (k = 0; k < 3; k++)
-                            px8[k] = to8(hit_rgb[p][k] * in);
-                        px8[3] = to8((float)nhit[p] * inv);
-                    }
-                }
-                put_pixel(j, gx[p], gy[p], px8, &centre[p]);
-            }
+            for (p = 0; p < g.np; p++)
+                pixel_jobs(j, g.smp, rays, hits, p * nn, nn, p, &sh, g.all_rgb[p], &g.centre[p], nshadow);
+            group_finish(j, &g, g.smp, rays, hits, &sh, nshadow);
         }
 }
 
@@ -1066,6 +1300,9 @@ int rc_render(trs_ctx *ctx, const struct render_cache *rc, const rc_input *s, co
                 t->row = sy;
             }
         j->pattern = pattern;
+        if (n == 2)
+            for (g = 0; g < 16; g++)
+                j->rep4[g] = (int8_t)rep_of_slow(j, (uint32_t)g);
     }
     j->ntx = (j->gw + RC_TILE - 1) / RC_TILE;
     j->ntiles = (size_t)j->ntx * (size_t)((j->gh + RC_TILE - 1) / RC_TILE);

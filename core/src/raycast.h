@@ -126,6 +126,12 @@ int rc_prepare_extras(trs_ctx *ctx, struct render_cache *rc, const rc_input *in,
 /** Tests only: nonzero makes pinhole renders shade hit by hit with
  *  shade_hit instead of four at a time with shade_hit4 (same colours). */
 extern int rc_debug_scalar_shading;
+/** Tests only: nonzero makes the visibility pass's frames of several
+ *  samples per pixel trace every sample (render_tile's general path)
+ *  instead of each pixel's triangle representatives only
+ *  (render_group_vis in raycast.c): the same colours but in pixels where a
+ *  sample lies on an edge within float rounding. */
+extern int rc_debug_all_samples;
 /** Primary visibility of pinhole frames (vis.c) instead of the BVH's
  *  packets: 0 (default) for full pinhole frames of at least RC_VIS_MIN_SPT
  *  (raycast.c) samples per triangle, where it is the faster path; 1 never
