@@ -1439,6 +1439,247 @@ TEST(texture_alpha_opaque_image_untouched_and_nomem_leaves_it)
     trs_image_clear(&img);
 }
 
+/* ---- representatives of a pixel's samples (render_group_vis) -------------- */
+
+static uint64_t rep_rng = 0x9E3779B97F4A7C15ull;
+static double rep_urand(void)
+{
+    rep_rng ^= rep_rng << 13;
+    rep_rng ^= rep_rng >> 7;
+    rep_rng ^= rep_rng << 17;
+    return (double)(rep_rng >> 11) / 9007199254740992.0;
+}
+
+/* Exact-ray test against one triangle in double (Moller-Trumbore): t, the
+ * weights of corners 1 and 2 and the smallest weight (negative outside). */
+static int rep_tri(const double o[3], const double d[3], const double *a, const double *b, const double *c,
+                   double *t, double *u, double *v, double *mb)
+{
+    double e1[3], e2[3], p[3], q[3], s[3], det;
+    int k;
+    for (k = 0; k < 3; k++) {
+        e1[k] = b[k] - a[k];
+        e2[k] = c[k] - a[k];
+        s[k] = o[k] - a[k];
+    }
+    tcross(d, e2, p);
+    det = e1[0] * p[0] + e1[1] * p[1] + e1[2] * p[2];
+    if (det == 0)
+        return 0;
+    *u = (s[0] * p[0] + s[1] * p[1] + s[2] * p[2]) / det;
+    tcross(s, e1, q);
+    *v = (d[0] * q[0] + d[1] * q[1] + d[2] * q[2]) / det;
+    *t = (e2[0] * q[0] + e2[1] * q[1] + e2[2] * q[2]) / det;
+    *mb = fmin(fmin(*u, *v), 1 - *u - *v);
+    return 1;
+}
+
+/* Several samples per pixel shade each triangle a pixel's samples see once,
+ * at its representative (the sample nearest the mean of that triangle's
+ * samples, the first in row order among equals), weighted by its samples;
+ * with the visibility pass only the representatives are traced.  Against a
+ * reference computed here in double: a bumpy untextured mesh at UTM scale
+ * (holes, a ragged hull, steep facets so the smooth normal turns across a
+ * pixel), lit, box filter; per sample the nearest triangle of the exact ray
+ * by brute force, per pixel the grey times Lambert + ambient of the smooth
+ * normal (area-weighted vertex normals) at each representative's hit,
+ * alpha the covered fraction.  Every pixel none of whose samples lies within
+ * 1e-5 (barycentric) of an edge matches within 1/255, on the visibility
+ * pass and on the BVH; the centre-sample triangle buffer (9 spp) is the
+ * referee's there.  And the documented rule between tracing every sample
+ * (rc_debug_all_samples) and the representatives only: the same image but
+ * in such edge pixels. */
+TEST(render_representatives_match_exact_reference)
+{
+    const int n = 20, W = 80, H = 56;
+    const double x0 = 512345.25, y0 = 4212345.75, size = 200, cell = size / n;
+    size_t nv = (size_t)(n + 1) * (size_t)(n + 1), nt = 0, i;
+    double *xyz = malloc(nv * 3 * sizeof *xyz), *vn = calloc(nv * 3, sizeof *vn), sun[3], org[3];
+    int32_t *tri = malloc(2 * (size_t)n * (size_t)n * 3 * sizeof *tri);
+    int32_t *rtri = malloc((size_t)W * H * 16 * sizeof *rtri);
+    double *rb = malloc((size_t)W * H * 16 * 3 * sizeof *rb);
+    uint8_t *edge = calloc((size_t)W * H, 1), *ref = malloc(4 * (size_t)W * H), *img0 = malloc(4 * (size_t)W * H);
+    trs_ctx *ctx = mkctx(2);
+    trs_scene *s = NULL;
+    trs_camera cam;
+    trs_render_opts o;
+    tcam tc;
+    int a, b, spp, mode;
+    rep_rng = 0x9E3779B97F4A7C15ull;
+    for (b = 0; b <= n; b++)
+        for (a = 0; a <= n; a++) {
+            size_t v = (size_t)b * (size_t)(n + 1) + (size_t)a;
+            xyz[3 * v] = x0 + cell * (a + (a > 0 && a < n ? 0.5 * (rep_urand() - 0.5) : 0));
+            xyz[3 * v + 1] = y0 + cell * (b + (b > 0 && b < n ? 0.5 * (rep_urand() - 0.5) : 0));
+            /* 2 degrees of slope and facets up to about 30 degrees steep */
+            xyz[3 * v + 2] = 90.0 + 0.035 * cell * a + 0.6 * cell * (rep_urand() - 0.5);
+        }
+    for (b = 0; b < n; b++)
+        for (a = 0; a < n; a++) {
+            int32_t p = b * (n + 1) + a, q = p + 1, r = p + n + 1, t = r + 1, k;
+            int32_t t6[6] = {p, q, t, p, t, r};
+            if (rep_urand() < 0.5)
+                t6[0] = p, t6[1] = q, t6[2] = r, t6[3] = q, t6[4] = t, t6[5] = r;
+            for (k = 0; k < 2; k++)
+                if (rep_urand() >= 0.04) /* holes */
+                    memcpy(tri + 3 * nt++, t6 + 3 * k, 3 * sizeof *tri);
+        }
+    CHECK(trs_scene_create_from_mesh(ctx, nv, xyz, nt, tri, NULL, &s) == TRS_OK);
+    if (!s)
+        return;
+    /* vertex normals: the sum of the faces' e1 x e2 (area-weighted), unit */
+    for (i = 0; i < nt; i++) {
+        const double *p0 = xyz + 3 * tri[3 * i], *p1 = xyz + 3 * tri[3 * i + 1], *p2 = xyz + 3 * tri[3 * i + 2];
+        double e1[3], e2[3], fn[3];
+        int c, k;
+        for (k = 0; k < 3; k++)
+            e1[k] = p1[k] - p0[k], e2[k] = p2[k] - p0[k];
+        tcross(e1, e2, fn);
+        for (c = 0; c < 3; c++)
+            for (k = 0; k < 3; k++)
+                vn[3 * tri[3 * i + c] + k] += fn[k];
+    }
+    for (i = 0; i < nv; i++)
+        if (vn[3 * i] != 0 || vn[3 * i + 1] != 0 || vn[3 * i + 2] != 0)
+            tnorm(vn + 3 * i);
+    trs_camera_init(&cam);
+    cam.pos[0] = x0 + 0.5 * size, cam.pos[1] = y0 - 0.25 * size, cam.pos[2] = 90 + 0.8 * size;
+    cam.look[0] = x0 + 0.5 * size, cam.look[1] = y0 + 0.45 * size, cam.look[2] = 95;
+    cam.vfov = 50;
+    tcam_make(&tc, &cam, W, H);
+    trs_render_opts_init(&o);
+    o.width = W, o.height = H, o.filter = TRS_FILTER_BOX, o.shade = TRS_SHADE_TEXTURE;
+    sun[0] = sin(o.sun_azimuth * TRS_PI / 180) * cos(o.sun_altitude * TRS_PI / 180);
+    sun[1] = cos(o.sun_azimuth * TRS_PI / 180) * cos(o.sun_altitude * TRS_PI / 180);
+    sun[2] = sin(o.sun_altitude * TRS_PI / 180);
+    memcpy(org, tc.pos, sizeof org);
+    for (spp = 4; spp <= 9; spp += 5) {
+        const int m = spp == 4 ? 2 : 3, mm = m * m;
+        int x, y, nedge = 0, ncov = 0;
+        /* the reference */
+        for (y = 0; y < H; y++)
+            for (x = 0; x < W; x++) {
+                size_t pi = (size_t)y * W + (size_t)x;
+                double rgb[3] = {0, 0, 0};
+                int q, nh = 0, k;
+                uint32_t left = (1u << mm) - 1;
+                for (q = 0; q < mm; q++) {
+                    double d[3], best = INFINITY, bu = 0, bv = 0, mbest = 1;
+                    int32_t bt = -1;
+                    tcam_dir(&tc, x + (q % m + 0.5) / m, y + (q / m + 0.5) / m, d);
+                    for (i = 0; i < nt; i++) {
+                        double t, u, v, mb;
+                        if (!rep_tri(org, d, xyz + 3 * tri[3 * i], xyz + 3 * tri[3 * i + 1], xyz + 3 * tri[3 * i + 2],
+                                     &t, &u, &v, &mb) || t <= 0)
+                            continue;
+                        if (fabs(mb) < 1e-5)
+                            edge[pi] = 1; /* on an edge (or a hull's): either side may take it */
+                        if (mb >= 0 && t < best)
+                            best = t, bt = (int32_t)i, bu = u, bv = v, mbest = mb;
+                    }
+                    (void)mbest;
+                    rtri[pi * 16 + (size_t)q] = bt;
+                    rb[(pi * 16 + (size_t)q) * 3] = bu;
+                    rb[(pi * 16 + (size_t)q) * 3 + 1] = bv;
+                    if (bt < 0)
+                        left &= ~(1u << q);
+                }
+                nedge += edge[pi];
+                while (left) {
+                    int q0 = __builtin_ctz(left), rep = -1, cnt = 0;
+                    int32_t t0 = rtri[pi * 16 + (size_t)q0];
+                    double mx = 0, my = 0, bd = INFINITY, ns[3], l, ng[3], e1[3], e2[3], df, dd[3];
+                    const int32_t *tv = tri + 3 * t0;
+                    uint32_t mask = 0;
+                    for (q = q0; q < mm; q++)
+                        if ((left >> q & 1) && rtri[pi * 16 + (size_t)q] == t0)
+                            mask |= 1u << q, mx += q % m, my += q / m, cnt++;
+                    mx /= cnt, my /= cnt;
+                    for (q = 0; q < mm; q++)
+                        if ((mask >> q & 1) && (q % m - mx) * (q % m - mx) + (q / m - my) * (q / m - my) < bd - 1e-12)
+                            bd = (q % m - mx) * (q % m - mx) + (q / m - my) * (q / m - my), rep = q;
+                    left &= ~mask;
+                    nh += cnt;
+                    {
+                        const double u = rb[(pi * 16 + (size_t)rep) * 3], v = rb[(pi * 16 + (size_t)rep) * 3 + 1];
+                        for (k = 0; k < 3; k++) {
+                            ns[k] = (1 - u - v) * vn[3 * tv[0] + k] + u * vn[3 * tv[1] + k] + v * vn[3 * tv[2] + k];
+                            e1[k] = xyz[3 * tv[1] + k] - xyz[3 * tv[0] + k];
+                            e2[k] = xyz[3 * tv[2] + k] - xyz[3 * tv[0] + k];
+                        }
+                    }
+                    tcross(e1, e2, ng);
+                    tcam_dir(&tc, x + (rep % m + 0.5) / m, y + (rep / m + 0.5) / m, dd);
+                    if (ng[0] * dd[0] + ng[1] * dd[1] + ng[2] * dd[2] > 0)
+                        ng[0] = -ng[0], ng[1] = -ng[1], ng[2] = -ng[2];
+                    l = sqrt(ns[0] * ns[0] + ns[1] * ns[1] + ns[2] * ns[2]);
+                    if (ns[0] * ng[0] + ns[1] * ng[1] + ns[2] * ng[2] < 0)
+                        l = -l;
+                    df = fmax(0.0, (ns[0] * sun[0] + ns[1] * sun[1] + ns[2] * sun[2]) / l);
+                    for (k = 0; k < 3; k++)
+                        rgb[k] += cnt * 0.72 * (o.ambient + (1 - o.ambient) * df);
+                }
+                for (k = 0; k < 3; k++)
+                    ref[4 * pi + k] = nh ? (uint8_t)(rgb[k] / nh * 255.0 + 0.5) : 0;
+                ref[4 * pi + 3] = (uint8_t)((double)nh / mm * 255.0 + 0.5);
+                ncov += nh > 0;
+            }
+        CHECK_MSG(ncov > W * H / 2 && nedge < W * H / 4, "spp %d: %d pixels covered, %d on edges", spp, ncov, nedge);
+        for (mode = 0; mode < 3; mode++) {
+            /* 0: the pass, representatives only; 1: the pass, every sample
+             * traced; 2: the BVH */
+            trs_render_buffers bb;
+            int32_t *tb = malloc((size_t)W * H * sizeof *tb);
+            uint8_t *img = mode == 0 ? img0 : malloc(4 * (size_t)W * H);
+            int bad = 0, badtri = 0, maxd = 0, other = 0;
+            memset(&bb, 0, sizeof bb);
+            bb.rgba = img;
+            bb.tri = tb;
+            o.spp = spp;
+            rc_vis_mode = mode == 2 ? 1 : 2;
+            rc_debug_all_samples = mode == 1;
+            CHECK(trs_scene_render(ctx, s, &cam, &o, &bb, NULL, NULL, NULL) == TRS_OK);
+            rc_vis_mode = 0;
+            rc_debug_all_samples = 0;
+            for (i = 0; i < (size_t)W * H; i++) {
+                int k, dm = 0;
+                if (edge[i])
+                    continue;
+                for (k = 0; k < 4; k++)
+                    dm = TRS_MAX(dm, abs((int)img[4 * i + k] - (int)ref[4 * i + k]));
+                maxd = TRS_MAX(maxd, dm);
+                if (dm > 1 && bad++ < 3)
+                    fprintf(stderr, "  spp %d mode %d pixel (%d, %d): %d %d %d %d, referee %d %d %d %d\n", spp, mode,
+                            (int)(i % W), (int)(i / W), img[4 * i], img[4 * i + 1], img[4 * i + 2], img[4 * i + 3],
+                            ref[4 * i], ref[4 * i + 1], ref[4 * i + 2], ref[4 * i + 3]);
+                /* the tri buffer is the centre sample's (9 spp) */
+                badtri += m == 3 && tb[i] != rtri[i * 16 + 4];
+                other += mode == 1 && memcmp(img + 4 * i, img0 + 4 * i, 4) != 0;
+            }
+            CHECK_MSG(bad == 0, "spp %d mode %d: %d pixels off the reference (largest difference %d)", spp, mode, bad,
+                      maxd);
+            CHECK_MSG(badtri == 0, "spp %d mode %d: %d centre triangles off the reference", spp, mode, badtri);
+            /* the rule between the two ways of the pass */
+            CHECK_MSG(other == 0, "spp %d: tracing every sample differs from the representatives in %d pixels "
+                                  "with no sample on an edge", spp, other);
+            if (mode)
+                free(img);
+            free(tb);
+        }
+        memset(edge, 0, (size_t)W * H);
+    }
+    trs_scene_destroy(s);
+    trs_ctx_destroy(ctx);
+    free(xyz);
+    free(vn);
+    free(tri);
+    free(rtri);
+    free(rb);
+    free(edge);
+    free(ref);
+    free(img0);
+}
+
 int main(void)
 {
     RUN(render_single_triangle_camera_convention);
@@ -1465,5 +1706,6 @@ int main(void)
     RUN(render_stretch_heat_map);
     RUN(render_misuse_and_cancel);
     RUN(render_allocation_failures);
+    RUN(render_representatives_match_exact_reference);
     return tcheck_summary("render");
 }
