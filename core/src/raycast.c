@@ -404,13 +404,15 @@ static float tent_warp(float u)
     return 0.5f + x;
 }
 
-static uint8_t to8(float v)
+/* Four colour values in [0, 1] to bytes, packed in memory order: NaN and
+ * v <= 0 give 0, v >= 1 gives 255, else v * 255 + 0.5 truncated. */
+static inline uint32_t to8x4(__m128 v)
 {
-    if (!(v > 0))
-        return 0;
-    if (v >= 1)
-        return 255;
-    return (uint8_t)(v * 255.0f + 0.5f);
+    __m128i q;
+    v = _mm_min_ps(_mm_max_ps(v, _mm_setzero_ps()), _mm_set1_ps(1.0f)); /* max: NaN gives 0 */
+    q = _mm_cvttps_epi32(_mm_add_ps(_mm_mul_ps(v, _mm_set1_ps(255.0f)), _mm_set1_ps(0.5f)));
+    q = _mm_packus_epi16(_mm_packs_epi32(q, q), q);
+    return (uint32_t)_mm_cvtsi128_si32(q);
 }
 
 static int64_t fid_of(const rc_input *s, int32_t tri)
@@ -769,6 +771,31 @@ static inline __attribute__((always_inline)) void put_pixel(const rjob *j, int g
     }
 }
 
+/* Ask for the output lines of the group of grid pixels [px, x1) x [py, y1)
+ * (for writing) while the group is traced and shaded: the image is larger
+ * than the caches, and each row of a group touches its own line. */
+static void prefetch_out(const rjob *j, int px, int py, int x1, int y1)
+{
+    const int sc = j->scale, x = px * sc, w = TRS_MIN((x1 - px) * sc, j->W - x) - 1;
+    int y, ye = TRS_MIN(y1 * sc, j->H);
+    for (y = py * sc; y < ye; y++) {
+        if (j->bufs->rgba) {
+            const uint8_t *o = j->bufs->rgba + (size_t)y * j->rgba_stride + 4 * (size_t)x;
+            __builtin_prefetch(o, 1);
+            __builtin_prefetch(o + 4 * w, 1);
+        }
+        if (j->want_centre) {
+            size_t pi = (size_t)y * (size_t)j->W + (size_t)x;
+            if (j->bufs->depth)
+                __builtin_prefetch(j->bufs->depth + pi, 1), __builtin_prefetch(j->bufs->depth + pi + w, 1);
+            if (j->bufs->tri)
+                __builtin_prefetch(j->bufs->tri + pi, 1), __builtin_prefetch(j->bufs->tri + pi + w, 1);
+            if (j->bufs->fid)
+                __builtin_prefetch(j->bufs->fid + pi, 1), __builtin_prefetch(j->bufs->fid + pi + w, 1);
+        }
+    }
+}
+
 /* One group at 1 spp (the preview's and the 1-spp path): each sample is
  * its pixel's centre ray; hits are shaded four at a time.  The same values
  * as the general path of render_tile with n = 1. */
@@ -780,8 +807,9 @@ static void render_group1(rjob *j, int px, int py, int x1, int y1, const vis_ban
     bvh_ray rays[RC_GROUP];
     bvh_hit hits[RC_GROUP];
     rshade sh;
-    float rgb[RC_GROUP][3];
+    _Alignas(16) float rgb[RC_GROUP][4];
     int gx[RC_GROUP], gy[RC_GROUP], ns = 0, i, k, q;
+    prefetch_out(j, px, py, TRS_MIN(px + step, x1), TRS_MIN(py + step, y1));
     for (i = 0; i < step * step; i++) {
         int qx = px + i % step, qy = py + i / step;
         if (qx >= x1 || qy >= y1)
@@ -828,9 +856,8 @@ static void render_group1(rjob *j, int px, int py, int x1, int y1, const vis_ban
     for (i = 0; i < ns; i++) {
         uint8_t px8[4] = {0, 0, 0, 0};
         if (j->bufs->rgba && (j->composite || hits[i].tri >= 0)) {
-            for (k = 0; k < 3; k++)
-                px8[k] = to8(rgb[i][k]);
-            px8[3] = 255;
+            uint32_t c = to8x4(_mm_load_ps(rgb[i])) | 0xff000000u; /* alpha 255 (little-endian) */
+            memcpy(px8, &c, 4);
         }
         put_pixel(j, gx[i], gy[i], px8, &hits[i]);
     }
@@ -842,7 +869,8 @@ typedef struct rgroup {
     rsample smp[RC_GROUP];
     int np, ns;
     int gx[RC_GROUP_PIX], gy[RC_GROUP_PIX], nhit[RC_GROUP_PIX];
-    float hit_rgb[RC_GROUP_PIX][3], all_rgb[RC_GROUP_PIX][3];
+    _Alignas(16) float hit_rgb[RC_GROUP_PIX][4];
+    _Alignas(16) float all_rgb[RC_GROUP_PIX][4];
     bvh_hit centre[RC_GROUP_PIX];
 } rgroup;
 
@@ -920,16 +948,16 @@ static void group_finish(const rjob *j, rgroup *g, const rsample *tsm, const bvh
             bvh_intersect(j->bvh, &ray, 0.0f, INFINITY, &g->centre[p]);
         }
         if (j->bufs->rgba) {
+            uint32_t c = 0;
             if (j->composite) {
-                for (k = 0; k < 3; k++)
-                    px8[k] = to8(g->all_rgb[p][k] * inv);
-                px8[3] = 255;
+                c = to8x4(_mm_mul_ps(_mm_load_ps(g->all_rgb[p]), _mm_set1_ps(inv))) | 0xff000000u;
             } else if (g->nhit[p]) {
+                /* colour times 1 / nhit, alpha nhit / nn */
                 float in = 1.0f / (float)g->nhit[p];
-                for (k = 0; k < 3; k++)
-                    px8[k] = to8(g->hit_rgb[p][k] * in);
-                px8[3] = to8((float)g->nhit[p] * inv);
+                __m128 v = _mm_insert_ps(_mm_load_ps(g->hit_rgb[p]), _mm_set_ss((float)g->nhit[p]), 0x30);
+                c = to8x4(_mm_mul_ps(v, _mm_setr_ps(in, in, in, inv)));
             }
+            memcpy(px8, &c, 4);
         }
         put_pixel(j, g->gx[p], g->gy[p], px8, &g->centre[p]);
     }
@@ -992,6 +1020,7 @@ static void render_group_vis(const rjob *j, int px, int py, int x1, int y1, cons
     int mpix[RC_GROUP], ctr[RC_GROUP_PIX];
     rshade sh;
     int i, p, q, k, m = 0, nt = 0, nm = 0, np = 0;
+    prefetch_out(j, px, py, TRS_MIN(px + step, x1), TRS_MIN(py + step, y1));
     for (i = 0; i < step * step; i++) {
         const int qx = px + i % step, qy = py + i / step;
         const rsample *pat = &j->pattern[i * nn];
@@ -1128,6 +1157,7 @@ static void render_tile(rjob *j, size_t tile, const vis_band *vb, uint64_t *nsha
             bvh_hit hits[RC_GROUP];
             rshade sh;
             int p;
+            prefetch_out(j, px, py, TRS_MIN(px + step, x1), TRS_MIN(py + step, y1));
             group_samples(j, px, py, x1, y1, &g);
             rays_of_group(j, g.smp, g.ns, rays);
             if (vb)
