@@ -386,7 +386,8 @@ typedef struct rjob {
     int ntx;
     size_t ntiles;
     float off[4]; /* sample offsets within a grid pixel, per stratum (n <= 4) */
-    int step;     /* a group is step x step grid pixels */
+    int step;     /* a group is step x step grid pixels (8, 4 or 2) */
+    int step_log2;
     int centre_ray; /* the pixel-centre ray is not a sample: cast it apart */
     struct rsample *pattern; /* a group's samples relative to its corner pixel */
     int8_t rep4[16]; /* 2 x 2 samples: rep_of each set of a pixel's samples */
@@ -796,22 +797,53 @@ static void prefetch_out(const rjob *j, int px, int py, int x1, int y1)
     }
 }
 
+/* Sky colours of the samples at film points (fx[i], fy[i]) (pinhole,
+ * n <= RC_GROUP): the direction of rays_of_group's double operations (the
+ * same bits as its rays' d), two at a time, without a ray. */
+static void sky_rgb(const rjob *j, const double *fx, const double *fy, int n, float (*rgb)[4])
+{
+    const cam_frame *c = j->cam;
+    int i, k, l;
+    for (i = 0; i < n; i += 2) {
+        int q1 = i + 1 < n ? i + 1 : i;
+        __m128d vx = _mm_set_pd(fx[q1], fx[i]), vy = _mm_set_pd(fy[q1], fy[i]), v[3], len;
+        _Alignas(16) double t[3][2];
+        for (k = 0; k < 3; k++)
+            v[k] = _mm_add_pd(_mm_add_pd(_mm_set1_pd(c->D0[k]), _mm_mul_pd(vx, _mm_set1_pd(c->Dx[k]))),
+                              _mm_mul_pd(vy, _mm_set1_pd(c->Dy[k])));
+        len = _mm_add_pd(_mm_add_pd(_mm_mul_pd(v[0], v[0]), _mm_mul_pd(v[1], v[1])), _mm_mul_pd(v[2], v[2]));
+        len = _mm_div_pd(_mm_set1_pd(1.0), _mm_sqrt_pd(len));
+        for (k = 0; k < 3; k++)
+            _mm_store_pd(t[k], _mm_mul_pd(v[k], len));
+        for (l = 0; l < 2 && i + l < n; l++) {
+            float d[3];
+            for (k = 0; k < 3; k++)
+                d[k] = (float)t[k][l];
+            shade_sky(j->env, d, rgb[i + l]);
+        }
+    }
+}
+
 /* One group at 1 spp (the preview's and the 1-spp path): each sample is
  * its pixel's centre ray; hits are shaded four at a time.  The same values
- * as the general path of render_tile with n = 1. */
+ * as the general path of render_tile with n = 1.  From the visibility pass
+ * only the samples on a triangle get a ray (the others see the sky along
+ * their direction, sky_rgb). */
 static void render_group1(rjob *j, int px, int py, int x1, int y1, const vis_band *vb, uint64_t *nshadow)
 {
     const shade_env *e = j->env;
     const int step = j->step;
     rsample smp[RC_GROUP];
     bvh_ray rays[RC_GROUP];
-    bvh_hit hits[RC_GROUP];
+    bvh_hit hits[RC_GROUP], th[RC_GROUP];
     rshade sh;
-    _Alignas(16) float rgb[RC_GROUP][4];
-    int gx[RC_GROUP], gy[RC_GROUP], ns = 0, i, k, q;
+    _Alignas(16) float rgb[RC_GROUP][4], srgb[RC_GROUP][4];
+    int32_t tid[RC_GROUP];
+    double mfx[RC_GROUP], mfy[RC_GROUP];
+    int gx[RC_GROUP], gy[RC_GROUP], ti[RC_GROUP], mi[RC_GROUP], ns = 0, nt = 0, nm = 0, i, k, q;
     prefetch_out(j, px, py, TRS_MIN(px + step, x1), TRS_MIN(py + step, y1));
     for (i = 0; i < step * step; i++) {
-        int qx = px + i % step, qy = py + i / step;
+        int qx = px + (i & (step - 1)), qy = py + (i >> j->step_log2);
         if (qx >= x1 || qy >= y1)
             continue;
         gx[ns] = qx;
@@ -823,36 +855,67 @@ static void render_group1(rjob *j, int px, int py, int x1, int y1, const vis_ban
         smp[ns].row = qy;
         ns++;
     }
-    rays_of_group(j, smp, ns, rays);
-    if (vb)
-        trace_vis(j, vb, smp, rays, ns, hits);
-    else
-        bvh_intersect_packet(j->bvh, rays, ns, 0.0f, hits);
+    if (vb) {
+        /* the samples on a triangle traced (their ray ti[k] -> sample), the
+         * rest the sky */
+        for (i = 0; i < ns; i++) {
+            const int32_t t = vis_at(vb, smp[i].col, smp[i].row);
+            if (t >= 0) {
+                smp[nt].fx = smp[i].fx, smp[nt].fy = smp[i].fy; /* nt <= i: in place */
+                tid[nt] = t;
+                ti[nt++] = i;
+            } else {
+                mfx[nm] = smp[i].fx, mfy[nm] = smp[i].fy;
+                mi[nm++] = i;
+                hits[i].t = INFINITY;
+                hits[i].b1 = hits[i].b2 = 0;
+                hits[i].tri = -1;
+            }
+        }
+        if (nm) {
+            sky_rgb(j, mfx, mfy, nm, srgb);
+            for (q = 0; q < nm; q++)
+                memcpy(rgb[mi[q]], srgb[q], sizeof srgb[q]);
+        }
+        if (nt) {
+            rays_of_group(j, smp, nt, rays);
+            trace_ids(j, rays, tid, nt, th);
+        }
+    } else {
+        rays_of_group(j, smp, ns, rays);
+        bvh_intersect_packet(j->bvh, rays, ns, 0.0f, th);
+        nt = ns;
+        for (i = 0; i < ns; i++)
+            ti[i] = i;
+    }
+    /* traced k: ray rays[k], hit th[k], sample ti[k] (film point smp[k]) */
     sh.n = 0;
-    for (i = 0; i < ns; i++) {
-        if (hits[i].tri < 0) {
-            shade_sky(e, rays[i].d, rgb[i]);
+    for (k = 0; k < nt; k++) {
+        i = ti[k];
+        hits[i] = th[k];
+        if (th[k].tri < 0) {
+            shade_sky(e, rays[k].d, rgb[i]);
             continue;
         }
-        __builtin_prefetch(e->srec + hits[i].tri);
+        __builtin_prefetch(e->srec + th[k].tri);
         if (e->smooth)
-            __builtin_prefetch(e->tris + 3 * (size_t)hits[i].tri);
-        sh.idx[sh.n] = i;
-        sh.fx[sh.n] = (float)smp[i].fx;
-        sh.fy[sh.n] = (float)smp[i].fy;
+            __builtin_prefetch(e->tris + 3 * (size_t)th[k].tri);
+        sh.idx[sh.n] = k;
+        sh.fx[sh.n] = (float)smp[k].fx;
+        sh.fy[sh.n] = (float)smp[k].fy;
         sh.vis[sh.n] = -1.0f;
         sh.n++;
     }
     if (e->smooth)
         for (q = 0; q < sh.n; q++) {
-            const int32_t *tv = e->tris + 3 * (size_t)hits[sh.idx[q]].tri;
+            const int32_t *tv = e->tris + 3 * (size_t)th[sh.idx[q]].tri;
             for (k = 0; k < 3; k++)
                 __builtin_prefetch(e->rc->vn + 3 * (size_t)tv[k]);
         }
-    shade_jobs(j, smp, rays, hits, &sh, nshadow);
+    shade_jobs(j, smp, rays, th, &sh, nshadow);
     for (q = 0; q < sh.n; q++)
         for (k = 0; k < 3; k++)
-            rgb[sh.idx[q]][k] = sh.rgb[q][k];
+            rgb[ti[sh.idx[q]]][k] = sh.rgb[q][k];
     for (i = 0; i < ns; i++) {
         uint8_t px8[4] = {0, 0, 0, 0};
         if (j->bufs->rgba && (j->composite || hits[i].tri >= 0)) {
@@ -881,7 +944,7 @@ static void group_samples(const rjob *j, int px, int py, int x1, int y1, rgroup 
     const int n = j->n, nn = n * n, step = j->step;
     int i, q, k, np = 0, ns = 0;
     for (i = 0; i < step * step; i++) {
-        int qx = px + i % step, qy = py + i / step;
+        int qx = px + (i & (step - 1)), qy = py + (i >> j->step_log2);
         if (qx >= x1 || qy >= y1)
             continue;
         g->gx[np] = qx;
@@ -963,34 +1026,16 @@ static void group_finish(const rjob *j, rgroup *g, const rsample *tsm, const bvh
     }
 }
 
-/* Sky colours of the samples at film points (fx[i], fy[i]) (pinhole),
- * added to their pixels' all_rgb (in the order given): the direction of
- * rays_of_group's double operations (the same bits as its rays' d), two at
- * a time. */
+/* Sky colours of the samples at film points (fx[i], fy[i]) (pinhole)
+ * added to their pixels' all_rgb (in the order given). */
 static void sky_add(const rjob *j, const double *fx, const double *fy, const int *pix, int n, rgroup *g)
 {
-    const cam_frame *c = j->cam;
-    int i, k, l;
-    for (i = 0; i < n; i += 2) {
-        int q1 = i + 1 < n ? i + 1 : i;
-        __m128d vx = _mm_set_pd(fx[q1], fx[i]), vy = _mm_set_pd(fy[q1], fy[i]), v[3], len;
-        _Alignas(16) double t[3][2];
+    _Alignas(16) float rgb[RC_GROUP][4];
+    int i, k;
+    sky_rgb(j, fx, fy, n, rgb);
+    for (i = 0; i < n; i++)
         for (k = 0; k < 3; k++)
-            v[k] = _mm_add_pd(_mm_add_pd(_mm_set1_pd(c->D0[k]), _mm_mul_pd(vx, _mm_set1_pd(c->Dx[k]))),
-                              _mm_mul_pd(vy, _mm_set1_pd(c->Dy[k])));
-        len = _mm_add_pd(_mm_add_pd(_mm_mul_pd(v[0], v[0]), _mm_mul_pd(v[1], v[1])), _mm_mul_pd(v[2], v[2]));
-        len = _mm_div_pd(_mm_set1_pd(1.0), _mm_sqrt_pd(len));
-        for (k = 0; k < 3; k++)
-            _mm_store_pd(t[k], _mm_mul_pd(v[k], len));
-        for (l = 0; l < 2 && i + l < n; l++) {
-            float d[3], rgb[3];
-            for (k = 0; k < 3; k++)
-                d[k] = (float)t[k][l];
-            shade_sky(j->env, d, rgb);
-            for (k = 0; k < 3; k++)
-                g->all_rgb[pix[i + l]][k] += rgb[k];
-        }
-    }
+            g->all_rgb[pix[i]][k] += rgb[i][k];
 }
 
 /* A group of several samples per pixel from the visibility pass, when no
@@ -1022,7 +1067,7 @@ static void render_group_vis(const rjob *j, int px, int py, int x1, int y1, cons
     int i, p, q, k, m = 0, nt = 0, nm = 0, np = 0;
     prefetch_out(j, px, py, TRS_MIN(px + step, x1), TRS_MIN(py + step, y1));
     for (i = 0; i < step * step; i++) {
-        const int qx = px + i % step, qy = py + i / step;
+        const int qx = px + (i & (step - 1)), qy = py + (i >> j->step_log2);
         const rsample *pat = &j->pattern[i * nn];
         int32_t id[16];
         uint32_t left = full;
@@ -1315,6 +1360,7 @@ int rc_render(trs_ctx *ctx, const struct render_cache *rc, const rc_input *s, co
         j->off[k] = j->tent ? tent_warp(u) : u;
     }
     j->step = n == 1 ? 8 : n == 2 ? 4 : 2;
+    j->step_log2 = n == 1 ? 3 : n == 2 ? 2 : 1;
     j->centre_ray = n % 2 == 0;
     {
         const int cidx = n & 1 ? n / 2 : -1;
