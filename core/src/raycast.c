@@ -669,6 +669,8 @@ static void pixel_jobs(const rjob *j, const rsample *smp, const bvh_ray *rays, c
             continue;
         if (hits[i].tri < 0) {
             float c[3];
+            if (!j->composite)
+                continue; /* the sky shows only when composited */
             shade_sky(j->env, rays[i].d, c);
             for (k = 0; k < 3; k++)
                 all_rgb[k] += c[k];
@@ -872,7 +874,7 @@ static void render_group1(rjob *j, int px, int py, int x1, int y1, const vis_ban
                 hits[i].tri = -1;
             }
         }
-        if (nm) {
+        if (nm && j->composite) { /* the sky shows only when composited */
             sky_rgb(j, mfx, mfy, nm, srgb);
             for (q = 0; q < nm; q++)
                 memcpy(rgb[mi[q]], srgb[q], sizeof srgb[q]);
@@ -894,7 +896,8 @@ static void render_group1(rjob *j, int px, int py, int x1, int y1, const vis_ban
         i = ti[k];
         hits[i] = th[k];
         if (th[k].tri < 0) {
-            shade_sky(e, rays[k].d, rgb[i]);
+            if (j->composite)
+                shade_sky(e, rays[k].d, rgb[i]);
             continue;
         }
         __builtin_prefetch(e->srec + th[k].tri);
@@ -1032,6 +1035,8 @@ static void sky_add(const rjob *j, const double *fx, const double *fy, const int
 {
     _Alignas(16) float rgb[RC_GROUP][4];
     int i, k;
+    if (!j->composite)
+        return; /* all_rgb is read only when the sky is composited */
     sky_rgb(j, fx, fy, n, rgb);
     for (i = 0; i < n; i++)
         for (k = 0; k < 3; k++)
