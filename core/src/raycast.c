@@ -6,7 +6,9 @@
  * of trs_par_for in runs of consecutive tiles; within a tile, groups of up
  * to 64 samples (8 x 8 pixels at 1 spp) are traced as one packet, then
  * their (pixel, triangle) shading jobs are shaded four at a time
- * (shade_hit4).  Each pixel is computed independently, so the image does
+ * (shade_hit4); on the visibility pass (vis.c) a group's samples are
+ * grouped by their triangle there first and only what is shaded gets a ray
+ * (render_group_vis, render_group1).  Each pixel is computed independently, so the image does
  * not depend on the thread count; progress and cancel from the calling
  * thread (worker 0).  GPL-2.0-or-later. */
 #include "raycast.h"
