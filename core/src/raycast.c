@@ -512,8 +512,11 @@ static void trace_vis(const rjob *j, const vis_band *v, const rsample *smp, cons
 }
 
 /* The rays of a group: each the double pixel ray of ray_at (the same
- * double operations, so the rays are bit for bit ray_at's), its float
- * rounding set up four at a time in SSE. */
+ * double operations, so the double and float rays are bit for bit ray_at's),
+ * its float rounding set up four at a time in SSE.  The error fields are
+ * the bound bvh_ray_rounded_err gives for every ray of the origin, not
+ * ray_at's per-ray ones (bvh_ray_exact): a hit decided near that bound may
+ * differ from ray_at's in the last bit of t. */
 static void rays_of_group(const rjob *j, const rsample *smp, int ns, bvh_ray *rays)
 {
     const cam_frame *c = j->cam;
@@ -1007,14 +1010,18 @@ static void group_finish(const rjob *j, rgroup *g, const rsample *tsm, const bvh
             g->all_rgb[p][k] += w * sh->rgb[q][k];
         }
     }
+    if (j->centre_ray && j->want_centre && g->np) {
+        /* the pixel-centre rays the buffers need, not samples (n even):
+         * ray_at's rays (their own error bounds), traced as one packet (the
+         * hits bvh_intersect gives them) */
+        bvh_ray cr[RC_GROUP_PIX];
+        for (p = 0; p < g->np; p++)
+            ray_at(j, ((double)(g->gx[p] + j->ox) + 0.5) * j->scale, ((double)(g->gy[p] + j->oy) + 0.5) * j->scale,
+                   &cr[p]);
+        bvh_intersect_packet(j->bvh, cr, g->np, 0.0f, g->centre);
+    }
     for (p = 0; p < g->np; p++) {
         uint8_t px8[4] = {0, 0, 0, 0};
-        if (j->centre_ray && j->want_centre) {
-            bvh_ray ray;
-            ray_at(j, ((double)(g->gx[p] + j->ox) + 0.5) * j->scale, ((double)(g->gy[p] + j->oy) + 0.5) * j->scale,
-                   &ray);
-            bvh_intersect(j->bvh, &ray, 0.0f, INFINITY, &g->centre[p]);
-        }
         if (j->bufs->rgba) {
             uint32_t c = 0;
             if (j->composite) {
@@ -1089,8 +1096,12 @@ static void render_group_vis(const rjob *j, int px, int py, int x1, int y1, cons
         for (k = 0; k < 3; k++)
             g.hit_rgb[p][k] = g.all_rgb[p][k] = 0.0f;
         ctr[p] = -1;
-        for (q = 0; q < nn; q++)
-            id[q] = vis_at(vb, qx * n + pat[q].col, qy * n + pat[q].row);
+        {
+            /* the pixel's samples in the band (vis_at) */
+            const int32_t *b0 = vb->tri + (size_t)(qy * n - vb->row0) * (size_t)vb->ncol + (size_t)(qx * n);
+            for (q = 0; q < nn; q++)
+                id[q] = b0[(size_t)pat[q].row * (size_t)vb->ncol + (size_t)pat[q].col];
+        }
         /* misses in sample order (their sky into all_rgb before the jobs'
          * colours, as pixel_jobs adds them), jobs in order of their first
          * sample */
@@ -1154,7 +1165,9 @@ static void render_group_vis(const rjob *j, int px, int py, int x1, int y1, cons
             if (ctr[p] >= 0)
                 g.centre[p] = hits[ctr[p]];
     /* a representative the BVH finds no hit for: its samples see the sky */
-    for (q = 0, m = 0, nm = 0; q < sh.n; q++) {
+    for (q = 0; q < sh.n && hits[sh.idx[q]].tri >= 0; q++)
+        ;
+    for (m = q, nm = 0; q < sh.n; q++) {
         if (hits[sh.idx[q]].tri < 0) {
             uint32_t b;
             int gi;
