@@ -1483,9 +1483,10 @@ static int rep_tri(const double o[3], const double d[3], const double *a, const 
  * pixel), lit, box filter; per sample the nearest triangle of the exact ray
  * by brute force, per pixel the grey times Lambert + ambient of the smooth
  * normal (area-weighted vertex normals) at each representative's hit,
- * alpha the covered fraction.  Every pixel none of whose samples lies within
- * 1e-5 (barycentric) of an edge matches within 1/255, on the visibility
- * pass and on the BVH; the centre-sample triangle buffer (9 spp) is the
+ * alpha the covered fraction, at 4, 9 and 16 spp.  Every pixel none of
+ * whose samples lies within 1e-5 (barycentric) of an edge matches within
+ * 1/255, on the visibility pass and on the BVH; the centre-sample triangle
+ * buffer (9 spp) is the
  * referee's there.  And the documented rule between tracing every sample
  * (rc_debug_all_samples) and the representatives only: the same image but
  * in such edge pixels. */
@@ -1553,8 +1554,8 @@ TEST(render_representatives_match_exact_reference)
     sun[1] = cos(o.sun_azimuth * TRS_PI / 180) * cos(o.sun_altitude * TRS_PI / 180);
     sun[2] = sin(o.sun_altitude * TRS_PI / 180);
     memcpy(org, tc.pos, sizeof org);
-    for (spp = 4; spp <= 9; spp += 5) {
-        const int m = spp == 4 ? 2 : 3, mm = m * m;
+    for (spp = 4; spp <= 16; spp = spp == 4 ? 9 : spp == 9 ? 16 : 17) {
+        const int m = spp == 4 ? 2 : spp == 9 ? 3 : 4, mm = m * m;
         int x, y, nedge = 0, ncov = 0;
         /* the reference */
         for (y = 0; y < H; y++)
