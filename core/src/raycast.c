@@ -53,6 +53,7 @@ void render_cache_destroy(struct render_cache *rc)
     trs_mfree(rc->stretch[1]);
     trs_mfree(rc->srec_mem[0]);
     trs_mfree(rc->srec_mem[1]);
+    trs_mfree(rc->cnorm);
     trs_image_clear(&rc->checker);
     trs_image_clear(&rc->ground);
     vis_scratch_free(rc->vis_scratch);
@@ -265,6 +266,7 @@ typedef struct srec_job {
      * shade_env.parcel_img) */
     const int32_t *tri_veg, *veg_row;
     size_t nparcels;
+    float *cnorm; /* the corners' normals to fill (render_cache.cnorm), or NULL */
 } srec_job;
 
 static void srec_range(void *user, size_t begin, size_t end, int worker)
@@ -315,18 +317,31 @@ static void srec_range(void *user, size_t begin, size_t end, int worker)
         r->parcel = j->tri_parcel ? j->tri_parcel[t] : 0;
         if (j->tri_veg && j->tri_veg[t] >= 0 && j->veg_row[j->tri_veg[t]] >= 0)
             r->parcel = (int32_t)(j->nparcels + (size_t)j->veg_row[j->tri_veg[t]]);
+        if (j->cnorm)
+            for (k = 0; k < 3; k++)
+                memcpy(j->cnorm + 9 * t + 3 * (size_t)k, j->rc->vn + 3 * (size_t)j->tri[3 * t + (size_t)k],
+                       3 * sizeof(float));
     }
 }
 
 /* The shading records of one mapping, 64-byte aligned (one cache line per
- * triangle). */
+ * triangle), and with the first mapping's the corners' normals (smooth
+ * shading reads them beside the record instead of three vertex normals
+ * found through the triangle's corners). */
 static int build_srec(trs_ctx *ctx, const rc_input *s, struct render_cache *rc, int method)
 {
     srec_job j;
     uintptr_t a;
     void *mem = trs_malloc_big(rc->nt + 2, sizeof(rc_srec));
-    if (!mem)
+    float *cn = rc->cnorm ? NULL : trs_malloc_big(9 * rc->nt + 3, sizeof(float));
+    if (!mem || (!rc->cnorm && !cn)) {
+        trs_mfree(mem);
+        trs_mfree(cn);
         return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (%zu triangles)", rc->nt);
+    }
+    if (cn)
+        memset(cn + 9 * rc->nt, 0, 3 * sizeof(float));
+    j.cnorm = cn;
     a = ((uintptr_t)mem + 63) & ~(uintptr_t)63;
     j.rc = rc;
     j.tri = s->tri;
@@ -339,6 +354,8 @@ static int build_srec(trs_ctx *ctx, const rc_input *s, struct render_cache *rc, 
     trs_par_for(trs_ctx_nthreads(ctx), rc->nt, 4096, srec_range, &j);
     rc->srec_mem[method] = mem;
     rc->srec[method] = j.out;
+    if (cn)
+        rc->cnorm = cn;
     return TRS_OK;
 }
 
@@ -661,8 +678,9 @@ static void pixel_jobs(const rjob *j, const rsample *smp, const bvh_ray *rays, c
     sh->n = m;
 }
 
-/* Colours of the group's jobs: four at a time for a pinhole camera
- * (shade_hit4), one at a time otherwise (shade_hit, the same colours). */
+/* Colours of the group's jobs: in batches for a pinhole camera
+ * (shade_hits: eight or four at a time), one at a time otherwise
+ * (shade_hit, the same colours). */
 static void shade_jobs(const rjob *j, const rsample *smp, const bvh_ray *rays, const bvh_hit *hits, rshade *sh,
                        uint64_t *nshadow)
 {
@@ -670,15 +688,7 @@ static void shade_jobs(const rjob *j, const rsample *smp, const bvh_ray *rays, c
     if (!n)
         return;
     if (!j->cam->ortho && !rc_debug_scalar_shading) {
-        for (q = n; q < ((n + 3) & ~3); q++) {
-            sh->idx[q] = sh->idx[n - 1];
-            sh->fx[q] = sh->fx[n - 1];
-            sh->fy[q] = sh->fy[n - 1];
-            sh->vis[q] = sh->vis[n - 1];
-        }
-        for (q = 0; q < n; q += 4)
-            shade_hit4(j->env, j->cam, (float)j->scale, rays, hits, sh->idx + q, sh->fx + q, sh->fy + q,
-                       sh->vis + q, sh->rgb + q, nshadow);
+        shade_hits(j->env, j->cam, (float)j->scale, rays, hits, n, sh->idx, sh->fx, sh->fy, sh->vis, sh->rgb, nshadow);
     } else {
         shade_film film;
         film.cam = j->cam;
@@ -769,21 +779,13 @@ static void render_group1(rjob *j, int px, int py, int x1, int y1, const vis_ban
             shade_sky(e, rays[i].d, rgb[i]);
             continue;
         }
-        __builtin_prefetch(e->srec + hits[i].tri);
-        if (e->smooth)
-            __builtin_prefetch(e->tris + 3 * (size_t)hits[i].tri);
+        shade_prefetch(e, hits[i].tri);
         sh.idx[sh.n] = i;
         sh.fx[sh.n] = (float)smp[i].fx;
         sh.fy[sh.n] = (float)smp[i].fy;
         sh.vis[sh.n] = -1.0f;
         sh.n++;
     }
-    if (e->smooth)
-        for (q = 0; q < sh.n; q++) {
-            const int32_t *tv = e->tris + 3 * (size_t)hits[sh.idx[q]].tri;
-            for (k = 0; k < 3; k++)
-                __builtin_prefetch(e->rc->vn + 3 * (size_t)tv[k]);
-        }
     shade_jobs(j, smp, rays, hits, &sh, nshadow);
     for (q = 0; q < sh.n; q++)
         for (k = 0; k < 3; k++)
@@ -855,23 +857,10 @@ static void render_tile(rjob *j, size_t tile, const vis_band *vb, uint64_t *nsha
             sh.n = 0;
             for (p = 0; p < np; p++)
                 pixel_jobs(j, smp, rays, hits, p * nn, nn, p, &sh, all_rgb[p], &centre[p], nshadow);
-            {
-                /* shading reads per-triangle data the traversal did not
-                 * touch (the shading record, then the corners' normals): ask
-                 * for it for all the group's jobs first so the misses overlap */
-                const shade_env *e = j->env;
-                for (q = 0; q < sh.n; q++) {
-                    __builtin_prefetch(e->srec + hits[sh.idx[q]].tri);
-                    if (e->smooth)
-                        __builtin_prefetch(e->tris + 3 * (size_t)hits[sh.idx[q]].tri);
-                }
-                if (e->smooth)
-                    for (q = 0; q < sh.n; q++) {
-                        const int32_t *tv = e->tris + 3 * (size_t)hits[sh.idx[q]].tri;
-                        for (k = 0; k < 3; k++)
-                            __builtin_prefetch(e->rc->vn + 3 * (size_t)tv[k]);
-                    }
-            }
+            /* shading reads per-triangle data the traversal did not touch:
+             * ask for it for all the group's jobs first so the misses overlap */
+            for (q = 0; q < sh.n; q++)
+                shade_prefetch(j->env, hits[sh.idx[q]].tri);
             shade_jobs(j, smp, rays, hits, &sh, nshadow);
             for (q = 0; q < sh.n; q++) {
                 float w = (float)sh.cnt[q];
@@ -972,6 +961,7 @@ int rc_render(trs_ctx *ctx, const struct render_cache *rc, const rc_input *s, co
     env.rc = rc;
     env.tris = s->tri;
     env.srec = rc->srec[method];
+    env.cnorm = rc->cnorm;
     env.has_uv = s->uv[method] != NULL;
     env.nparcels = s->nimg ? s->nimg : s->nparcels; /* strips: texture rows follow */
     if (env.nparcels) {

@@ -40,6 +40,10 @@ struct render_cache {
     rc_srec *srec[2];     /* nt per mapping (uv 0 without one), 64-byte aligned;
                              NULL until rendered */
     void *srec_mem[2];    /* the allocations behind srec */
+    float *cnorm;         /* nt * 9 + 3: per triangle its corners' smooth normals
+                             (vn of corners 0, 1, 2, x y z each; 3 floats of
+                             padding for 4-float loads), built with the first
+                             srec; NULL until then */
     struct vis_scratch *vis_scratch; /* the visibility pass's memory (vis.c), kept between
                              frames (at most 24 bytes per vertex, 16 per triangle and
                              20 per triangle and band of the largest frame), or NULL */

@@ -12,8 +12,9 @@
 #include "shade.h"
 
 #include <math.h>
-#include <smmintrin.h>
+#include <immintrin.h>
 #include <stddef.h>
+#include <string.h>
 
 /** Colour of stretch-less triangles in the STRETCH heat map. */
 static const float SHADE_NEUTRAL[3] = {0.80f, 0.77f, 0.66f};
@@ -212,8 +213,9 @@ void shade_hit(const shade_env *e, const bvh_ray *ray, const bvh_hit *h, const s
     }
     if (e->smooth) {
         const int32_t *tv = e->tris + 3 * (size_t)t;
-        const float *n0 = rc->vn + 3 * (size_t)tv[0], *n1 = rc->vn + 3 * (size_t)tv[1],
-                    *n2 = rc->vn + 3 * (size_t)tv[2];
+        const float *n0 = e->cnorm ? e->cnorm + 9 * (size_t)t : rc->vn + 3 * (size_t)tv[0],
+                    *n1 = e->cnorm ? n0 + 3 : rc->vn + 3 * (size_t)tv[1],
+                    *n2 = e->cnorm ? n0 + 6 : rc->vn + 3 * (size_t)tv[2];
         float l;
         for (k = 0; k < 3; k++)
             ns[k] = b0 * n0[k] + b1 * n1[k] + b2 * n2[k];
@@ -289,14 +291,142 @@ void shade_hit(const shade_env *e, const bvh_ray *ray, const bvh_hit *h, const s
         rgb[k] = base[k];
 }
 
-/* ---- four hits at once ------------------------------------------------------ */
+/* ---- four or eight hits at once --------------------------------------------- */
 
-/* shade_hit4 reads a record as four rows of four floats */
+/* shade_hit4 / shade_hit8 read a record as four rows of four floats */
 _Static_assert(sizeof(rc_srec) == 64 && offsetof(rc_srec, g1x) == 12 && offsetof(rc_srec, u0) == 36 &&
                    offsetof(rc_srec, parcel) == 60,
                "rc_srec: 16 floats in the order shade_hit4 transposes");
 _Static_assert(offsetof(bvh_hit, t) == 0 && offsetof(bvh_hit, b1) == 4 && offsetof(bvh_hit, b2) == 8,
                "bvh_hit: t, b1, b2 first (shade_hit4 loads them as one row)");
+
+/** Most hits one batch shades (shade_hit8's lanes). */
+#define SHADE_LANES 8
+
+/* What the vector part of a batch leaves for its per-lane part: lane kinds
+ * (0 = parcel texture, 1 = ground texture, 2 = neutral, 3 = stretch heat
+ * map, 4 = a padding lane, not shaded), the texture lookups' inputs, and
+ * per lane the hit point, the geometric normal facing the ray, the Lambert
+ * term, the light (no shadows), the barycentrics and their steps. */
+typedef struct shade_lanes {
+    _Alignas(32) float tu[SHADE_LANES], tv[SHADE_LANES], tdux[SHADE_LANES], tdvx[SHADE_LANES];
+    _Alignas(32) float tduy[SHADE_LANES], tdvy[SHADE_LANES];
+    _Alignas(32) float px[SHADE_LANES], py[SHADE_LANES], pz[SHADE_LANES], ok[SHADE_LANES];
+    _Alignas(32) float nx[SHADE_LANES], ny[SHADE_LANES], nz[SHADE_LANES], diff[SHADE_LANES];
+    _Alignas(32) float light[SHADE_LANES], b[3][SHADE_LANES], db[4][SHADE_LANES];
+    const trs_image *ti[SHADE_LANES];
+    int kind[SHADE_LANES];
+} shade_lanes;
+
+/* Lane kinds and textures of lanes [0, nl) of which [0, nreal) are real;
+ * returns how many lanes look up a texture. */
+static inline int lane_kinds(const shade_env *e, const rc_srec *const *r, int nl, int nreal, shade_lanes *L)
+{
+    int i, ntex = 0;
+    for (i = 0; i < nl; i++) {
+        const int32_t parcel = r[i]->parcel;
+        const trs_image *img = NULL;
+        L->ti[i] = NULL;
+        if (i >= nreal) {
+            L->kind[i] = 4;
+            continue;
+        }
+        if (e->mode != TRS_SHADE_STRETCH && parcel >= 0 && (size_t)parcel < e->nparcels && e->has_uv)
+            img = e->parcel_img[parcel];
+        if (e->mode == TRS_SHADE_STRETCH) {
+            L->kind[i] = 3;
+        } else if (img) {
+            L->kind[i] = 0;
+            L->ti[i] = img;
+        } else if (parcel < 0 && e->rc->ground.rgba) {
+            L->kind[i] = 1;
+            L->ti[i] = &e->rc->ground;
+        } else {
+            L->kind[i] = 2;
+        }
+        ntex += L->kind[i] <= 1;
+    }
+    return ntex;
+}
+
+/* The texture lookups of lanes l0 .. l0 + 3: four side by side where two or
+ * more look one up (tex_sample4 / tex_sample4_fast give tex_sample's colours
+ * bit for bit), one at a time otherwise. */
+static void lookups4(const shade_env *e, shade_lanes *L, int l0, float tc[][4])
+{
+    int i, ntex = 0, first = -1, lanes = 0;
+    for (i = l0; i < l0 + 4; i++)
+        if (L->kind[i] <= 1) {
+            ntex++;
+            lanes |= 1 << (i - l0);
+            if (first < 0)
+                first = i;
+        }
+    if (ntex > 1 && (e->max_aniso == -1 || e->max_aniso > 0)) {
+        if (ntex < 4)
+            for (i = l0; i < l0 + 4; i++)
+                if (L->kind[i] > 1) { /* defined values in the unused lanes */
+                    L->ti[i] = L->ti[first];
+                    L->tu[i] = L->tu[first], L->tv[i] = L->tv[first], L->tdux[i] = L->tdux[first];
+                    L->tdvx[i] = L->tdvx[first], L->tduy[i] = L->tduy[first], L->tdvy[i] = L->tdvy[first];
+                }
+        if (e->max_aniso == -1) /* the preview's fast filtering */
+            tex_sample4_fast(L->ti + l0, L->tu + l0, L->tv + l0, L->tdux + l0, L->tdvx + l0, L->tduy + l0,
+                             L->tdvy + l0, tc + l0);
+        else
+            tex_sample4(L->ti + l0, L->tu + l0, L->tv + l0, L->tdux + l0, L->tdvx + l0, L->tduy + l0,
+                        L->tdvy + l0, e->max_aniso, lanes, tc + l0);
+    } else if (ntex) {
+        for (i = l0; i < l0 + 4; i++)
+            if (L->kind[i] <= 1) {
+                float dx[2], dy[2];
+                dx[0] = L->tdux[i], dx[1] = L->tdvx[i], dy[0] = L->tduy[i], dy[1] = L->tdvy[i];
+                tex_sample(L->ti[i], L->tu[i], L->tv[i], dx, dy, e->max_aniso, tc[i]);
+            }
+    }
+}
+
+/* The per-lane part of a batch of nl lanes (4 or 8), the first nreal real:
+ * lookups, then light, outlines and haze lane by lane (the operations of
+ * shade_hit). */
+static void shade_finish(const shade_env *e, float step, const bvh_hit *hits, const int *idx, shade_lanes *L,
+                         int nl, int nreal, int ntex, const float *vis, float (*rgb)[3], uint64_t *nshadow)
+{
+    const struct render_cache *rc = e->rc;
+    float tc[SHADE_LANES][4];
+    int i, k;
+    if (ntex)
+        for (i = 0; i < nl; i += 4)
+            lookups4(e, L, i, tc);
+    for (i = 0; i < nreal; i++) {
+        const int32_t t = hits[idx[i]].tri;
+        float base[3];
+        if (L->kind[i] == 3) {
+            shade_heat(e->stretch ? e->stretch[t] : NAN, e->stretch_max, base);
+        } else if (L->kind[i] == 2) {
+            base[0] = e->neutral[0], base[1] = e->neutral[1], base[2] = e->neutral[2];
+        } else {
+            base[0] = tc[i][0], base[1] = tc[i][1], base[2] = tc[i][2];
+        }
+        if (e->mode != TRS_SHADE_UNLIT) {
+            float light = e->shadows ? sun_light(e, L->diff[i], vis[i], &L->nx[i], &L->ny[i], &L->nz[i], &L->px[i],
+                                                 &L->py[i], &L->pz[i], nshadow)
+                                     : L->light[i];
+            for (k = 0; k < 3; k++)
+                base[k] *= light;
+        }
+        if (e->outlines && rc->edge_mask && rc->edge_mask[t] && L->ok[i] != 0.0f) {
+            const float bc[3] = {L->b[0][i], L->b[1][i], L->b[2][i]};
+            const float gx[3] = {-L->db[0][i] - L->db[1][i], L->db[0][i], L->db[1][i]};
+            const float gy[3] = {-L->db[2][i] - L->db[3][i], L->db[2][i], L->db[3][i]};
+            outline_blend(e, rc->edge_mask[t], bc, gx, gy, step, base);
+        }
+        if (e->haze_per_m > 0)
+            haze_blend(e, hits[idx[i]].t, base);
+        for (k = 0; k < 3; k++)
+            rgb[i][k] = base[k];
+    }
+}
 
 #define V4(x) _mm_set1_ps(x)
 #define ADD _mm_add_ps
@@ -323,18 +453,19 @@ static inline __m128 dot3(__m128 ax, __m128 ay, __m128 az, __m128 bx, __m128 by,
     return ADD(ADD(MUL(ax, bx), MUL(ay, by)), MUL(az, bz));
 }
 
-void shade_hit4(const shade_env *e, const cam_frame *c, float step, const bvh_ray *rays, const bvh_hit *hits,
-                const int idx[4], const float fx[4], const float fy[4], const float vis[4], float rgb[4][3],
-                uint64_t *nshadow)
+/* shade_hit4 on lanes of which the first nreal are real (the others copies,
+ * neither looked up nor shaded) */
+static void shade4(const shade_env *e, const cam_frame *c, float step, const bvh_ray *rays, const bvh_hit *hits,
+                   const int idx[4], const float fx[4], const float fy[4], const float vis[4], float rgb[4][3],
+                   int nreal, uint64_t *nshadow)
 {
     const struct render_cache *rc = e->rc;
     const rc_srec *r[4];
+    shade_lanes L;
     __m128 R[16], D[4], H[4], N0[4], N1[4], N2[4];
     __m128 nx, ny, nz, dn, flip, b0, px, py, pz, sx, sy, sz, ok;
     __m128 qxx, qxy, qxz, qyx, qyy, qyz, db1x, db2x, db1y, db2y, u, v, dux, dvx, duy, dvy, diff;
-    float PX[4], PY[4], PZ[4], OK[4];
-    float NX[4], NY[4], NZ[4], DIFF[4], B[3][4], DB[4][4], BASE[4][3];
-    int i, k;
+    int i, k, ntex;
     for (i = 0; i < 4; i++)
         r[i] = e->srec + hits[idx[i]].tri;
     for (k = 0; k < 4; k++)
@@ -361,15 +492,28 @@ void shade_hit4(const shade_env *e, const cam_frame *c, float step, const bvh_ra
     dn = negif(dn, flip);
     if (e->smooth) {
         __m128 l, il, neg, big;
-        const int32_t *tv[4];
-        for (i = 0; i < 4; i++)
-            tv[i] = e->tris + 3 * (size_t)hits[idx[i]].tri;
-        load_t4(rc->vn + 3 * (size_t)tv[0][0], rc->vn + 3 * (size_t)tv[1][0], rc->vn + 3 * (size_t)tv[2][0],
-                rc->vn + 3 * (size_t)tv[3][0], N0);
-        load_t4(rc->vn + 3 * (size_t)tv[0][1], rc->vn + 3 * (size_t)tv[1][1], rc->vn + 3 * (size_t)tv[2][1],
-                rc->vn + 3 * (size_t)tv[3][1], N1);
-        load_t4(rc->vn + 3 * (size_t)tv[0][2], rc->vn + 3 * (size_t)tv[1][2], rc->vn + 3 * (size_t)tv[2][2],
-                rc->vn + 3 * (size_t)tv[3][2], N2);
+        if (e->cnorm) {
+            /* the corners' normals beside the record: three rows of four */
+            const float *cn[4];
+            __m128 C[12];
+            for (i = 0; i < 4; i++)
+                cn[i] = e->cnorm + 9 * (size_t)hits[idx[i]].tri;
+            for (k = 0; k < 3; k++)
+                load_t4(cn[0] + 4 * k, cn[1] + 4 * k, cn[2] + 4 * k, cn[3] + 4 * k, C + 4 * k);
+            N0[0] = C[0], N0[1] = C[1], N0[2] = C[2];
+            N1[0] = C[3], N1[1] = C[4], N1[2] = C[5];
+            N2[0] = C[6], N2[1] = C[7], N2[2] = C[8];
+        } else {
+            const int32_t *tv[4];
+            for (i = 0; i < 4; i++)
+                tv[i] = e->tris + 3 * (size_t)hits[idx[i]].tri;
+            load_t4(rc->vn + 3 * (size_t)tv[0][0], rc->vn + 3 * (size_t)tv[1][0], rc->vn + 3 * (size_t)tv[2][0],
+                    rc->vn + 3 * (size_t)tv[3][0], N0);
+            load_t4(rc->vn + 3 * (size_t)tv[0][1], rc->vn + 3 * (size_t)tv[1][1], rc->vn + 3 * (size_t)tv[2][1],
+                    rc->vn + 3 * (size_t)tv[3][1], N1);
+            load_t4(rc->vn + 3 * (size_t)tv[0][2], rc->vn + 3 * (size_t)tv[1][2], rc->vn + 3 * (size_t)tv[2][2],
+                    rc->vn + 3 * (size_t)tv[3][2], N2);
+        }
         sx = ADD(ADD(MUL(b0, N0[0]), MUL(H[1], N1[0])), MUL(H[2], N2[0]));
         sy = ADD(ADD(MUL(b0, N0[1]), MUL(H[1], N1[1])), MUL(H[2], N2[1]));
         sz = ADD(ADD(MUL(b0, N0[2]), MUL(H[1], N1[2])), MUL(H[2], N2[2]));
@@ -421,126 +565,277 @@ void shade_hit4(const shade_env *e, const cam_frame *c, float step, const bvh_ra
     duy = ADD(MUL(db1y, R[11]), MUL(db2y, R[13]));
     dvy = ADD(MUL(db1y, R[12]), MUL(db2y, R[14]));
     diff = _mm_max_ps(dot3(sx, sy, sz, V4(e->sun[0]), V4(e->sun[1]), V4(e->sun[2])), _mm_setzero_ps());
-    _mm_storeu_ps(PX, px);
-    _mm_storeu_ps(PY, py);
-    _mm_storeu_ps(PZ, pz);
-    _mm_storeu_ps(OK, ok);
-    _mm_storeu_ps(NX, nx);
-    _mm_storeu_ps(NY, ny);
-    _mm_storeu_ps(NZ, nz);
-    _mm_storeu_ps(DIFF, diff);
-    _mm_storeu_ps(B[0], b0);
-    _mm_storeu_ps(B[1], H[1]);
-    _mm_storeu_ps(B[2], H[2]);
-    _mm_storeu_ps(DB[0], db1x);
-    _mm_storeu_ps(DB[1], db2x);
-    _mm_storeu_ps(DB[2], db1y);
-    _mm_storeu_ps(DB[3], db2y);
-    {
-        /* base colours: lane kinds 0 = parcel texture, 1 = ground texture,
-         * 2 = neutral, 3 = stretch heat map */
-        const trs_image *ti[4];
-        _Alignas(16) float tu[4], tvv[4], tdux[4], tdvx[4], tduy[4], tdvy[4];
-        float tc[4][4];
-        int kind[4], ntex = 0, first = -1;
-        const float gs = 1.0f / e->ground_repeat;
-        for (i = 0; i < 4; i++) {
-            const int32_t parcel = r[i]->parcel;
-            const trs_image *img = NULL;
-            if (e->mode != TRS_SHADE_STRETCH && parcel >= 0 && (size_t)parcel < e->nparcels && e->has_uv)
-                img = e->parcel_img[parcel];
-            if (e->mode == TRS_SHADE_STRETCH) {
-                kind[i] = 3;
-            } else if (img) {
-                kind[i] = 0;
-                ti[i] = img;
-            } else if (parcel < 0 && rc->ground.rgba) {
-                kind[i] = 1;
-                ti[i] = &rc->ground;
-            } else {
-                kind[i] = 2;
-            }
-            if (kind[i] <= 1) {
-                ntex++;
-                if (first < 0)
-                    first = i;
-            }
-        }
-        if (ntex) {
-            /* the lookups' inputs in vectors: uv and its derivatives on a
-             * parcel, the ground position and offsets / ground_repeat on
-             * outside land (the same products as one at a time); built in
-             * registers and stored whole, so tex_sample4's vector loads
-             * forward from the stores */
-            const __m128 g = _mm_castsi128_ps(_mm_insert_epi32(
-                _mm_insert_epi32(_mm_insert_epi32(_mm_cvtsi32_si128(-(kind[0] == 1)), -(kind[1] == 1), 1),
-                                 -(kind[2] == 1), 2),
-                -(kind[3] == 1), 3));
-            const __m128 gv = V4(gs);
-            _mm_store_ps(tu, _mm_blendv_ps(u, MUL(px, gv), g));
-            _mm_store_ps(tvv, _mm_blendv_ps(v, MUL(py, gv), g));
-            _mm_store_ps(tdux, _mm_blendv_ps(dux, MUL(qxx, gv), g));
-            _mm_store_ps(tdvx, _mm_blendv_ps(dvx, MUL(qxy, gv), g));
-            _mm_store_ps(tduy, _mm_blendv_ps(duy, MUL(qyx, gv), g));
-            _mm_store_ps(tdvy, _mm_blendv_ps(dvy, MUL(qyy, gv), g));
-        }
-        if (ntex > 1 && e->max_aniso == -1) {
-            /* the preview's fast filtering: four lookups at once */
-            for (i = 0; i < 4; i++)
-                if (kind[i] > 1) { /* a lookup that is not used, in bounds */
-                    ti[i] = ti[first];
-                    tu[i] = tu[first], tvv[i] = tvv[first], tdux[i] = tdux[first], tdvx[i] = tdvx[first];
-                    tduy[i] = tduy[first], tdvy[i] = tdvy[first];
-                }
-            tex_sample4_fast(ti, tu, tvv, tdux, tdvx, tduy, tdvy, tc);
-        } else if (ntex > 1 && e->max_aniso > 0) {
-            /* the full filter, four lookups side by side (the same colours) */
-            int lanes = 0;
-            for (i = 0; i < 4; i++)
-                if (kind[i] <= 1) {
-                    lanes |= 1 << i;
-                } else { /* defined values in the unused lanes */
-                    ti[i] = ti[first];
-                    tu[i] = tu[first], tvv[i] = tvv[first], tdux[i] = tdux[first], tdvx[i] = tdvx[first];
-                    tduy[i] = tduy[first], tdvy[i] = tdvy[first];
-                }
-            tex_sample4(ti, tu, tvv, tdux, tdvx, tduy, tdvy, e->max_aniso, lanes, tc);
-        } else {
-            for (i = 0; i < 4; i++)
-                if (kind[i] <= 1) {
-                    float dx[2], dy[2];
-                    dx[0] = tdux[i], dx[1] = tdvx[i], dy[0] = tduy[i], dy[1] = tdvy[i];
-                    tex_sample(ti[i], tu[i], tvv[i], dx, dy, e->max_aniso, tc[i]);
-                }
-        }
-        for (i = 0; i < 4; i++) {
-            if (kind[i] == 3) {
-                const int32_t t = hits[idx[i]].tri;
-                shade_heat(e->stretch ? e->stretch[t] : NAN, e->stretch_max, BASE[i]);
-            } else if (kind[i] == 2) {
-                BASE[i][0] = e->neutral[0], BASE[i][1] = e->neutral[1], BASE[i][2] = e->neutral[2];
-            } else {
-                BASE[i][0] = tc[i][0], BASE[i][1] = tc[i][1], BASE[i][2] = tc[i][2];
-            }
-        }
+    _mm_store_ps(L.px, px);
+    _mm_store_ps(L.py, py);
+    _mm_store_ps(L.pz, pz);
+    _mm_store_ps(L.ok, ok);
+    _mm_store_ps(L.nx, nx);
+    _mm_store_ps(L.ny, ny);
+    _mm_store_ps(L.nz, nz);
+    _mm_store_ps(L.diff, diff);
+    /* sun_light without shadows: the same operations */
+    _mm_store_ps(L.light, ADD(V4(e->ambient), MUL(V4(1.0f - e->ambient), diff)));
+    _mm_store_ps(L.b[0], b0);
+    _mm_store_ps(L.b[1], H[1]);
+    _mm_store_ps(L.b[2], H[2]);
+    _mm_store_ps(L.db[0], db1x);
+    _mm_store_ps(L.db[1], db2x);
+    _mm_store_ps(L.db[2], db1y);
+    _mm_store_ps(L.db[3], db2y);
+    ntex = lane_kinds(e, r, 4, nreal, &L);
+    if (ntex) {
+        /* the lookups' inputs in vectors: uv and its derivatives on a
+         * parcel, the ground position and offsets / ground_repeat on
+         * outside land (the same products as one at a time); built in
+         * registers and stored whole, so tex_sample4's vector loads
+         * forward from the stores */
+        const __m128 g = _mm_castsi128_ps(_mm_insert_epi32(
+            _mm_insert_epi32(_mm_insert_epi32(_mm_cvtsi32_si128(-(L.kind[0] == 1)), -(L.kind[1] == 1), 1),
+                             -(L.kind[2] == 1), 2),
+            -(L.kind[3] == 1), 3));
+        const __m128 gv = V4(1.0f / e->ground_repeat);
+        _mm_store_ps(L.tu, _mm_blendv_ps(u, MUL(px, gv), g));
+        _mm_store_ps(L.tv, _mm_blendv_ps(v, MUL(py, gv), g));
+        _mm_store_ps(L.tdux, _mm_blendv_ps(dux, MUL(qxx, gv), g));
+        _mm_store_ps(L.tdvx, _mm_blendv_ps(dvx, MUL(qxy, gv), g));
+        _mm_store_ps(L.tduy, _mm_blendv_ps(duy, MUL(qyx, gv), g));
+        _mm_store_ps(L.tdvy, _mm_blendv_ps(dvy, MUL(qyy, gv), g));
     }
-    for (i = 0; i < 4; i++) {
-        const int32_t t = hits[idx[i]].tri;
-        float *base = BASE[i];
-        if (e->mode != TRS_SHADE_UNLIT) {
-            float light = sun_light(e, DIFF[i], vis[i], &NX[i], &NY[i], &NZ[i], &PX[i], &PY[i], &PZ[i], nshadow);
-            for (k = 0; k < 3; k++)
-                base[k] *= light;
+    shade_finish(e, step, hits, idx, &L, 4, nreal, ntex, vis, rgb, nshadow);
+}
+
+void shade_hit4(const shade_env *e, const cam_frame *c, float step, const bvh_ray *rays, const bvh_hit *hits,
+                const int idx[4], const float fx[4], const float fy[4], const float vis[4], float rgb[4][3],
+                uint64_t *nshadow)
+{
+    shade4(e, c, step, rays, hits, idx, fx, fy, vis, rgb, 4, nshadow);
+}
+
+#undef V4
+#undef ADD
+#undef SUB
+#undef MUL
+#undef DIV
+
+/* ---- eight at once: the same operations in AVX2 (no FMA; -std=c11 keeps
+ * contraction off), so every colour is shade_hit4's and shade_hit's ---- */
+
+#define SHADE_AVX2 __attribute__((target("avx2")))
+#define V8(x) _mm256_set1_ps(x)
+#define ADD8 _mm256_add_ps
+#define SUB8 _mm256_sub_ps
+#define MUL8 _mm256_mul_ps
+#define DIV8 _mm256_div_ps
+
+/* Eight 4-float rows, transposed: out[c][lane] = p[lane][c]. */
+static inline SHADE_AVX2 void load_t8(const float *const p[8], __m256 out[4])
+{
+#define PAIR(i) _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_loadu_ps(p[i])), _mm_loadu_ps(p[(i) + 4]), 1)
+    const __m256 a = PAIR(0), b = PAIR(1), c = PAIR(2), d = PAIR(3);
+#undef PAIR
+    const __m256 t0 = _mm256_unpacklo_ps(a, b), t1 = _mm256_unpackhi_ps(a, b);
+    const __m256 t2 = _mm256_unpacklo_ps(c, d), t3 = _mm256_unpackhi_ps(c, d);
+    out[0] = _mm256_shuffle_ps(t0, t2, _MM_SHUFFLE(1, 0, 1, 0));
+    out[1] = _mm256_shuffle_ps(t0, t2, _MM_SHUFFLE(3, 2, 3, 2));
+    out[2] = _mm256_shuffle_ps(t1, t3, _MM_SHUFFLE(1, 0, 1, 0));
+    out[3] = _mm256_shuffle_ps(t1, t3, _MM_SHUFFLE(3, 2, 3, 2));
+}
+
+static inline SHADE_AVX2 __m256 negif8(__m256 x, __m256 a)
+{
+    return _mm256_xor_ps(x, _mm256_and_ps(a, _mm256_set1_ps(-0.0f)));
+}
+
+static inline SHADE_AVX2 __m256 dot3_8(__m256 ax, __m256 ay, __m256 az, __m256 bx, __m256 by, __m256 bz)
+{
+    return ADD8(ADD8(MUL8(ax, bx), MUL8(ay, by)), MUL8(az, bz));
+}
+
+/* shade4's eight-lane twin (the first nreal lanes real) */
+static SHADE_AVX2 void shade8(const shade_env *e, const cam_frame *c, float step, const bvh_ray *rays,
+                              const bvh_hit *hits, const int idx[8], const float fx[8], const float fy[8],
+                              const float vis[8], float rgb[8][3], int nreal, uint64_t *nshadow)
+{
+    const struct render_cache *rc = e->rc;
+    const rc_srec *r[8];
+    const float *p[8];
+    shade_lanes L;
+    const __m256 zero = _mm256_setzero_ps();
+    __m256 R[16], D[4], H[4];
+    __m256 nx, ny, nz, dn, flip, b0, px, py, pz, sx, sy, sz, ok;
+    __m256 qxx, qxy, qxz, qyx, qyy, qyz, db1x, db2x, db1y, db2y, u, v, dux, dvx, duy, dvy, diff;
+    int i, k, ntex;
+    for (i = 0; i < 8; i++)
+        r[i] = e->srec + hits[idx[i]].tri;
+    for (k = 0; k < 4; k++) {
+        for (i = 0; i < 8; i++)
+            p[i] = (const float *)(const void *)r[i] + 4 * k;
+        load_t8(p, R + 4 * k);
+    }
+    /* R: nx ny nz g1x | g1y g1z g2x g2y | g2z u0 v0 du1 | dv1 du2 dv2 parcel */
+    for (i = 0; i < 8; i++)
+        p[i] = rays[idx[i]].d; /* d[0..2], inv[0] */
+    load_t8(p, D);
+    for (i = 0; i < 8; i++)
+        p[i] = (const float *)(const void *)&hits[idx[i]]; /* t, b1, b2, tri */
+    load_t8(p, H);
+    b0 = SUB8(SUB8(V8(1.0f), H[1]), H[2]);
+    px = ADD8(V8(rays[idx[0]].o[0]), MUL8(H[0], D[0]));
+    py = ADD8(V8(rays[idx[0]].o[1]), MUL8(H[0], D[1]));
+    pz = ADD8(V8(rays[idx[0]].o[2]), MUL8(H[0], D[2]));
+    dn = dot3_8(D[0], D[1], D[2], R[0], R[1], R[2]);
+    flip = _mm256_cmp_ps(dn, zero, _CMP_GT_OS);
+    nx = negif8(R[0], flip);
+    ny = negif8(R[1], flip);
+    nz = negif8(R[2], flip);
+    dn = negif8(dn, flip);
+    if (e->smooth) {
+        __m256 l, il, neg, big, C[12];
+        if (e->cnorm) {
+            /* the corners' normals beside the record: three rows of four */
+            const float *cn[8];
+            for (i = 0; i < 8; i++)
+                cn[i] = e->cnorm + 9 * (size_t)hits[idx[i]].tri;
+            for (k = 0; k < 3; k++) {
+                for (i = 0; i < 8; i++)
+                    p[i] = cn[i] + 4 * k;
+                load_t8(p, C + 4 * k);
+            }
+        } else {
+            int32_t tv[8][3];
+            for (i = 0; i < 8; i++)
+                memcpy(tv[i], e->tris + 3 * (size_t)hits[idx[i]].tri, sizeof tv[i]);
+            for (k = 0; k < 3; k++) {
+                __m256 N[4];
+                for (i = 0; i < 8; i++)
+                    p[i] = rc->vn + 3 * (size_t)tv[i][k];
+                load_t8(p, N);
+                C[3 * k] = N[0], C[3 * k + 1] = N[1], C[3 * k + 2] = N[2];
+            }
         }
-        if (e->outlines && rc->edge_mask && rc->edge_mask[t] && OK[i] != 0.0f) {
-            const float bc[3] = {B[0][i], B[1][i], B[2][i]};
-            const float gx[3] = {-DB[0][i] - DB[1][i], DB[0][i], DB[1][i]};
-            const float gy[3] = {-DB[2][i] - DB[3][i], DB[2][i], DB[3][i]};
-            outline_blend(e, rc->edge_mask[t], bc, gx, gy, step, base);
+        /* C: corner 0 x y z, corner 1 x y z, corner 2 x y z */
+        sx = ADD8(ADD8(MUL8(b0, C[0]), MUL8(H[1], C[3])), MUL8(H[2], C[6]));
+        sy = ADD8(ADD8(MUL8(b0, C[1]), MUL8(H[1], C[4])), MUL8(H[2], C[7]));
+        sz = ADD8(ADD8(MUL8(b0, C[2]), MUL8(H[1], C[5])), MUL8(H[2], C[8]));
+        l = dot3_8(sx, sy, sz, sx, sy, sz);
+        big = _mm256_cmp_ps(l, zero, _CMP_GT_OS);
+        il = DIV8(V8(1.0f), _mm256_sqrt_ps(l));
+        neg = _mm256_cmp_ps(dot3_8(sx, sy, sz, nx, ny, nz), zero, _CMP_LT_OS);
+        il = negif8(il, neg);
+        sx = _mm256_blendv_ps(nx, MUL8(sx, il), big);
+        sy = _mm256_blendv_ps(ny, MUL8(sy, il), big);
+        sz = _mm256_blendv_ps(nz, MUL8(sz, il), big);
+    } else {
+        sx = nx, sy = ny, sz = nz;
+    }
+    {
+        /* film offsets (film_offsets, pinhole) */
+        __m256 fxv = _mm256_loadu_ps(fx), fyv = _mm256_loadu_ps(fy), st = V8(step), cx, cy, cz, ax, ay, az, bx, by,
+               bz;
+        __m256 dna, dnb, sa, sb, t = H[0];
+        cx = ADD8(ADD8(V8(c->D0f[0]), MUL8(fxv, V8(c->Dxf[0]))), MUL8(fyv, V8(c->Dyf[0])));
+        cy = ADD8(ADD8(V8(c->D0f[1]), MUL8(fxv, V8(c->Dxf[1]))), MUL8(fyv, V8(c->Dyf[1])));
+        cz = ADD8(ADD8(V8(c->D0f[2]), MUL8(fxv, V8(c->Dxf[2]))), MUL8(fyv, V8(c->Dyf[2])));
+        ax = ADD8(cx, MUL8(st, V8(c->Dxf[0])));
+        ay = ADD8(cy, MUL8(st, V8(c->Dxf[1])));
+        az = ADD8(cz, MUL8(st, V8(c->Dxf[2])));
+        bx = ADD8(cx, MUL8(st, V8(c->Dyf[0])));
+        by = ADD8(cy, MUL8(st, V8(c->Dyf[1])));
+        bz = ADD8(cz, MUL8(st, V8(c->Dyf[2])));
+        dna = dot3_8(ax, ay, az, nx, ny, nz);
+        dnb = dot3_8(bx, by, bz, nx, ny, nz);
+        ok = _mm256_and_ps(_mm256_cmp_ps(dn, zero, _CMP_NEQ_UQ),
+                           _mm256_and_ps(_mm256_cmp_ps(dna, zero, _CMP_NEQ_UQ), _mm256_cmp_ps(dnb, zero, _CMP_NEQ_UQ)));
+        sa = DIV8(MUL8(t, dn), dna);
+        sb = DIV8(MUL8(t, dn), dnb);
+        qxx = _mm256_and_ps(ok, SUB8(MUL8(sa, ax), MUL8(t, D[0])));
+        qxy = _mm256_and_ps(ok, SUB8(MUL8(sa, ay), MUL8(t, D[1])));
+        qxz = _mm256_and_ps(ok, SUB8(MUL8(sa, az), MUL8(t, D[2])));
+        qyx = _mm256_and_ps(ok, SUB8(MUL8(sb, bx), MUL8(t, D[0])));
+        qyy = _mm256_and_ps(ok, SUB8(MUL8(sb, by), MUL8(t, D[1])));
+        qyz = _mm256_and_ps(ok, SUB8(MUL8(sb, bz), MUL8(t, D[2])));
+    }
+    db1x = _mm256_and_ps(ok, dot3_8(R[3], R[4], R[5], qxx, qxy, qxz));
+    db2x = _mm256_and_ps(ok, dot3_8(R[6], R[7], R[8], qxx, qxy, qxz));
+    db1y = _mm256_and_ps(ok, dot3_8(R[3], R[4], R[5], qyx, qyy, qyz));
+    db2y = _mm256_and_ps(ok, dot3_8(R[6], R[7], R[8], qyx, qyy, qyz));
+    u = ADD8(ADD8(R[9], MUL8(H[1], R[11])), MUL8(H[2], R[13]));
+    v = ADD8(ADD8(R[10], MUL8(H[1], R[12])), MUL8(H[2], R[14]));
+    dux = ADD8(MUL8(db1x, R[11]), MUL8(db2x, R[13]));
+    dvx = ADD8(MUL8(db1x, R[12]), MUL8(db2x, R[14]));
+    duy = ADD8(MUL8(db1y, R[11]), MUL8(db2y, R[13]));
+    dvy = ADD8(MUL8(db1y, R[12]), MUL8(db2y, R[14]));
+    diff = _mm256_max_ps(dot3_8(sx, sy, sz, V8(e->sun[0]), V8(e->sun[1]), V8(e->sun[2])), zero);
+    _mm256_store_ps(L.px, px);
+    _mm256_store_ps(L.py, py);
+    _mm256_store_ps(L.pz, pz);
+    _mm256_store_ps(L.ok, ok);
+    _mm256_store_ps(L.nx, nx);
+    _mm256_store_ps(L.ny, ny);
+    _mm256_store_ps(L.nz, nz);
+    _mm256_store_ps(L.diff, diff);
+    _mm256_store_ps(L.light, ADD8(V8(e->ambient), MUL8(V8(1.0f - e->ambient), diff)));
+    _mm256_store_ps(L.b[0], b0);
+    _mm256_store_ps(L.b[1], H[1]);
+    _mm256_store_ps(L.b[2], H[2]);
+    _mm256_store_ps(L.db[0], db1x);
+    _mm256_store_ps(L.db[1], db2x);
+    _mm256_store_ps(L.db[2], db1y);
+    _mm256_store_ps(L.db[3], db2y);
+    ntex = lane_kinds(e, r, 8, nreal, &L);
+    if (ntex) {
+        /* the lookups' inputs, as shade4 */
+        const __m256 g = _mm256_castsi256_ps(_mm256_setr_epi32(-(L.kind[0] == 1), -(L.kind[1] == 1), -(L.kind[2] == 1),
+                                                               -(L.kind[3] == 1), -(L.kind[4] == 1), -(L.kind[5] == 1),
+                                                               -(L.kind[6] == 1), -(L.kind[7] == 1)));
+        const __m256 gv = V8(1.0f / e->ground_repeat);
+        _mm256_store_ps(L.tu, _mm256_blendv_ps(u, MUL8(px, gv), g));
+        _mm256_store_ps(L.tv, _mm256_blendv_ps(v, MUL8(py, gv), g));
+        _mm256_store_ps(L.tdux, _mm256_blendv_ps(dux, MUL8(qxx, gv), g));
+        _mm256_store_ps(L.tdvx, _mm256_blendv_ps(dvx, MUL8(qxy, gv), g));
+        _mm256_store_ps(L.tduy, _mm256_blendv_ps(duy, MUL8(qyx, gv), g));
+        _mm256_store_ps(L.tdvy, _mm256_blendv_ps(dvy, MUL8(qyy, gv), g));
+    }
+    shade_finish(e, step, hits, idx, &L, 8, nreal, ntex, vis, rgb, nshadow);
+}
+
+#undef V8
+#undef ADD8
+#undef SUB8
+#undef MUL8
+#undef DIV8
+
+void shade_hits(const shade_env *e, const cam_frame *c, float step, const bvh_ray *rays, const bvh_hit *hits, int n,
+                const int *idx, const float *fx, const float *fy, const float *vis, float (*rgb)[3],
+                uint64_t *nshadow)
+{
+    const int w = tex_simd_level() >= TEX_SIMD_AVX2 ? 8 : 4;
+    int q, i;
+    for (q = 0; q < n; q += w) {
+        const int m = n - q < w ? n - q : w;
+        if (m == 8) {
+            shade8(e, c, step, rays, hits, idx + q, fx + q, fy + q, vis + q, rgb + q, 8, nshadow);
+            continue;
         }
-        if (e->haze_per_m > 0)
-            haze_blend(e, hits[idx[i]].t, base);
-        for (k = 0; k < 3; k++)
-            rgb[i][k] = base[k];
+        if (m == 4) {
+            shade4(e, c, step, rays, hits, idx + q, fx + q, fy + q, vis + q, rgb + q, 4, nshadow);
+            continue;
+        }
+        {
+            /* the last few jobs: lanes past them repeat the first */
+            int pidx[SHADE_LANES];
+            _Alignas(32) float pfx[SHADE_LANES], pfy[SHADE_LANES], pvis[SHADE_LANES];
+            float prgb[SHADE_LANES][3];
+            const int nl = m > 4 ? 8 : 4;
+            for (i = 0; i < nl; i++) {
+                const int s = q + (i < m ? i : 0);
+                pidx[i] = idx[s], pfx[i] = fx[s], pfy[i] = fy[s], pvis[i] = vis[s];
+            }
+            if (nl == 8)
+                shade8(e, c, step, rays, hits, pidx, pfx, pfy, pvis, prgb, m, nshadow);
+            else
+                shade4(e, c, step, rays, hits, pidx, pfx, pfy, pvis, prgb, m, nshadow);
+            memcpy(rgb + q, prgb, (size_t)m * sizeof *prgb);
+        }
     }
 }

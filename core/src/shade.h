@@ -11,6 +11,8 @@ typedef struct shade_env {
     const struct render_cache *rc;
     const int32_t *tris;          /* 3 per triangle */
     const rc_srec *srec;          /* per triangle: normal, gradients, uv, parcel */
+    const float *cnorm;           /* per triangle its corners' vertex normals (9 floats,
+                                     render_cache.cnorm), or NULL: from tris and rc->vn */
     int has_uv;                   /* the mapping exists (else no parcel textures) */
     const trs_image *const *parcel_img; /* per parcel, NULL entry: neutral colour */
     size_t nparcels;
@@ -30,6 +32,23 @@ typedef struct shade_env {
     float neutral[3];             /* colour of parcels without a texture */
     int max_aniso;                /* texture probes along the footprint (1 = isotropic; < 0: fast, tex_sample) */
 } shade_env;
+
+/** Ask for what shading triangle @p tri reads beyond the traversal's data
+ *  (its shading record; with smooth normals its corners' normals: those
+ *  beside the record, else the corner indices, whose normals then follow
+ *  in shade_hit's loads), ahead of a batch of shade_hits. */
+static inline void shade_prefetch(const shade_env *e, int32_t tri)
+{
+    __builtin_prefetch(e->srec + tri);
+    if (e->smooth) {
+        if (e->cnorm) {
+            __builtin_prefetch(e->cnorm + 9 * (size_t)tri);
+            __builtin_prefetch(e->cnorm + 9 * (size_t)tri + 8); /* a record may straddle two lines */
+        } else {
+            __builtin_prefetch(e->tris + 3 * (size_t)tri);
+        }
+    }
+}
 
 /** Where a sample came from, for ray differentials (offset rays step pixels
  *  to the right and down). */
@@ -52,6 +71,18 @@ void shade_hit(const shade_env *e, const bvh_ray *ray, const bvh_hit *h, const s
  *  copy of a used one. */
 void shade_hit4(const shade_env *e, const cam_frame *cam, float step, const bvh_ray *rays, const bvh_hit *hits,
                 const int idx[4], const float fx[4], const float fy[4], const float vis[4], float rgb[4][3],
+                uint64_t *nshadow);
+/** Shade @p n jobs of one pinhole camera, job q as lane q of shade_hit4
+ *  (ray rays[idx[q]], hit hits[idx[q]], film point (fx[q], fy[q]), sun
+ *  visibility vis[q]; colour to rgb[q]): eight at a time in AVX2 where
+ *  tex_simd_level() says AVX2 (so TRS_TEX_SIMD=sse and tex_simd_force pick
+ *  the SSE path here too), four at a time in SSE otherwise; a short last
+ *  batch is padded inside (the arrays need only n entries) and its padding
+ *  lanes are neither looked up nor shaded nor cast shadow rays.  The same
+ *  operations in the same order as shade_hit in both paths: every colour
+ *  is bit for bit shade_hit's. */
+void shade_hits(const shade_env *e, const cam_frame *cam, float step, const bvh_ray *rays, const bvh_hit *hits, int n,
+                const int *idx, const float *fx, const float *fy, const float *vis, float (*rgb)[3],
                 uint64_t *nshadow);
 /** Sun visibility (0 or 1) of a hit by a shadow ray (counted in *nshadow);
  *  0 without a ray where the surface faces away from the sun. */
