@@ -610,6 +610,53 @@ TEST(render_batched_shading_matches_scalar)
     trs_ctx_destroy(ctx);
 }
 
+/* With shadows on, a 1-spp pinhole render casts exactly one shadow ray per
+ * pixel whose hit faces the sun (every hit of a level plane under a sun
+ * 45 degrees up): the count is the number of pixels that hit, whatever
+ * the batches the hits are shaded in (a short last batch pads its lanes;
+ * padding lanes cast none).  Frames where the plane's edge cuts groups
+ * into odd job counts, at UTM-scale coordinates. */
+TEST(render_shadow_rays_one_per_sunlit_hit)
+{
+    static const double xyz[] = {400000, 3600000, 50, 400400, 3600000, 50, 400400, 3600400, 50, 400000, 3600400, 50};
+    static const int32_t tri[] = {0, 1, 2, 0, 2, 3};
+    trs_ctx *ctx = mkctx(2);
+    trs_scene *s = NULL;
+    int v, simd;
+    CHECK(trs_scene_create_from_mesh(ctx, 4, xyz, 2, tri, NULL, &s) == TRS_OK);
+    for (simd = 0; simd < 2; simd++)
+        for (v = 0; v < 4; v++) {
+            const int prev = tex_simd_force(simd ? TEX_SIMD_AVX2 : TEX_SIMD_SSE);
+            const int W = 97 + 30 * v, H = 61 + 17 * v;
+            double t[3] = {400000 + 37.0 * v, 3600000 + 23.0 * v, 50};
+            trs_camera cam;
+            trs_render_opts o;
+            trs_render_buffers b;
+            trs_render_stats st;
+            uint64_t nhit = 0;
+            size_t i;
+            trs_camera_orbit(ctx, s, t, 30 + 40 * v, 50 + 5 * v, 300, 45, &cam);
+            trs_render_opts_init(&o);
+            o.width = W, o.height = H;
+            o.spp = 1;
+            o.shadows = 1;
+            o.smooth_normals = v & 1;
+            o.sun_azimuth = 120;
+            o.sun_altitude = 45;
+            bufs_alloc(&b, W, H);
+            CHECK(trs_scene_render(ctx, s, &cam, &o, &b, &st, NULL, NULL) == TRS_OK);
+            for (i = 0; i < (size_t)W * H; i++)
+                nhit += b.tri[i] >= 0;
+            CHECK(nhit > (uint64_t)W * H / 8 && nhit < (uint64_t)W * H); /* the plane's edge is in the frame */
+            CHECK_MSG(st.shadow_rays == nhit, "%llu shadow rays for %llu sunlit hits (simd %d, view %d)",
+                      (unsigned long long)st.shadow_rays, (unsigned long long)nhit, simd, v);
+            bufs_free(&b);
+            tex_simd_force(prev);
+        }
+    trs_scene_destroy(s);
+    trs_ctx_destroy(ctx);
+}
+
 TEST(render_fid_is_tin_tag)
 {
     /* tag the terrain's triangles with three parcels and outside land */
@@ -1451,6 +1498,7 @@ int main(void)
     RUN(render_bit_identical_across_threads);
     RUN(render_prepared_const_from_threads);
     RUN(render_batched_shading_matches_scalar);
+    RUN(render_shadow_rays_one_per_sunlit_hit);
     RUN(render_fid_is_tin_tag);
     RUN(render_box_shadow_where_geometry_says);
     RUN(render_utm_scale_same_image_as_near_origin);
