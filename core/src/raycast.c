@@ -266,7 +266,6 @@ typedef struct srec_job {
      * shade_env.parcel_img) */
     const int32_t *tri_veg, *veg_row;
     size_t nparcels;
-    float *cnorm; /* the corners' normals to fill (render_cache.cnorm), or NULL */
 } srec_job;
 
 static void srec_range(void *user, size_t begin, size_t end, int worker)
@@ -317,31 +316,18 @@ static void srec_range(void *user, size_t begin, size_t end, int worker)
         r->parcel = j->tri_parcel ? j->tri_parcel[t] : 0;
         if (j->tri_veg && j->tri_veg[t] >= 0 && j->veg_row[j->tri_veg[t]] >= 0)
             r->parcel = (int32_t)(j->nparcels + (size_t)j->veg_row[j->tri_veg[t]]);
-        if (j->cnorm)
-            for (k = 0; k < 3; k++)
-                memcpy(j->cnorm + 9 * t + 3 * (size_t)k, j->rc->vn + 3 * (size_t)j->tri[3 * t + (size_t)k],
-                       3 * sizeof(float));
     }
 }
 
 /* The shading records of one mapping, 64-byte aligned (one cache line per
- * triangle), and with the first mapping's the corners' normals (smooth
- * shading reads them beside the record instead of three vertex normals
- * found through the triangle's corners). */
+ * triangle). */
 static int build_srec(trs_ctx *ctx, const rc_input *s, struct render_cache *rc, int method)
 {
     srec_job j;
     uintptr_t a;
     void *mem = trs_malloc_big(rc->nt + 2, sizeof(rc_srec));
-    float *cn = rc->cnorm ? NULL : trs_malloc_big(9 * rc->nt + 3, sizeof(float));
-    if (!mem || (!rc->cnorm && !cn)) {
-        trs_mfree(mem);
-        trs_mfree(cn);
+    if (!mem)
         return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (%zu triangles)", rc->nt);
-    }
-    if (cn)
-        memset(cn + 9 * rc->nt, 0, 3 * sizeof(float));
-    j.cnorm = cn;
     a = ((uintptr_t)mem + 63) & ~(uintptr_t)63;
     j.rc = rc;
     j.tri = s->tri;
@@ -354,8 +340,49 @@ static int build_srec(trs_ctx *ctx, const rc_input *s, struct render_cache *rc, 
     trs_par_for(trs_ctx_nthreads(ctx), rc->nt, 4096, srec_range, &j);
     rc->srec_mem[method] = mem;
     rc->srec[method] = j.out;
-    if (cn)
-        rc->cnorm = cn;
+    return TRS_OK;
+}
+
+/* Renders of @p o with smooth normals read the corners' normals beside the
+ * shading records (render_cache.cnorm) unless rc_cnorm_mode says never. */
+int rc_cnorm_mode = 0;
+
+static int rc_wants_cnorm(const trs_render_opts *o)
+{
+    return o->smooth_normals && rc_cnorm_mode != 1;
+}
+
+typedef struct cnorm_job {
+    const float *vn;
+    const int32_t *tri;
+    float *out;
+} cnorm_job;
+
+static void cnorm_range(void *user, size_t begin, size_t end, int worker)
+{
+    const cnorm_job *j = user;
+    size_t t;
+    int k;
+    (void)worker;
+    for (t = begin; t < end; t++)
+        for (k = 0; k < 3; k++)
+            memcpy(j->out + 9 * t + 3 * (size_t)k, j->vn + 3 * (size_t)j->tri[3 * t + (size_t)k], 3 * sizeof(float));
+}
+
+/* The corners' normals per triangle (render_cache.cnorm: 36 bytes per
+ * triangle, whatever the mapping). */
+static int build_cnorm(trs_ctx *ctx, const rc_input *s, struct render_cache *rc)
+{
+    cnorm_job j;
+    float *cn = trs_malloc_big(9 * rc->nt + 3, sizeof(float));
+    if (!cn)
+        return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (%zu triangles)", rc->nt);
+    memset(cn + 9 * rc->nt, 0, 3 * sizeof(float));
+    j.vn = rc->vn;
+    j.tri = s->tri;
+    j.out = cn;
+    trs_par_for(trs_ctx_nthreads(ctx), rc->nt, 8192, cnorm_range, &j);
+    rc->cnorm = cn;
     return TRS_OK;
 }
 
@@ -369,6 +396,8 @@ int rc_prepare_extras(trs_ctx *ctx, struct render_cache *rc, const rc_input *s, 
         (r = build_stretch(ctx, s, rc, method)) != TRS_OK)
         return r;
     if (!rc->srec[method] && (r = build_srec(ctx, s, rc, method)) != TRS_OK)
+        return r;
+    if (!rc->cnorm && rc_wants_cnorm(o) && (r = build_cnorm(ctx, s, rc)) != TRS_OK)
         return r;
     if (!rc->ground.rgba) {
         if (tex_make_ground(&rc->ground, RC_PROC_TEX) != TRS_OK ||
@@ -786,6 +815,7 @@ static void render_group1(rjob *j, int px, int py, int x1, int y1, const vis_ban
         sh.vis[sh.n] = -1.0f;
         sh.n++;
     }
+    shade_prefetch_corners(e, hits, sh.idx, sh.n);
     shade_jobs(j, smp, rays, hits, &sh, nshadow);
     for (q = 0; q < sh.n; q++)
         for (k = 0; k < 3; k++)
@@ -861,6 +891,7 @@ static void render_tile(rjob *j, size_t tile, const vis_band *vb, uint64_t *nsha
              * ask for it for all the group's jobs first so the misses overlap */
             for (q = 0; q < sh.n; q++)
                 shade_prefetch(j->env, hits[sh.idx[q]].tri);
+            shade_prefetch_corners(j->env, hits, sh.idx, sh.n);
             shade_jobs(j, smp, rays, hits, &sh, nshadow);
             for (q = 0; q < sh.n; q++) {
                 float w = (float)sh.cnt[q];
@@ -961,7 +992,7 @@ int rc_render(trs_ctx *ctx, const struct render_cache *rc, const rc_input *s, co
     env.rc = rc;
     env.tris = s->tri;
     env.srec = rc->srec[method];
-    env.cnorm = rc->cnorm;
+    env.cnorm = rc_wants_cnorm(o) ? rc->cnorm : NULL;
     env.has_uv = s->uv[method] != NULL;
     env.nparcels = s->nimg ? s->nimg : s->nparcels; /* strips: texture rows follow */
     if (env.nparcels) {

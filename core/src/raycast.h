@@ -42,8 +42,8 @@ struct render_cache {
     void *srec_mem[2];    /* the allocations behind srec */
     float *cnorm;         /* nt * 9 + 3: per triangle its corners' smooth normals
                              (vn of corners 0, 1, 2, x y z each; 3 floats of
-                             padding for 4-float loads), built with the first
-                             srec; NULL until then */
+                             padding for 4-float loads), built for the first
+                             render with smooth normals; NULL until then */
     struct vis_scratch *vis_scratch; /* the visibility pass's memory (vis.c), kept between
                              frames (at most 24 bytes per vertex, 16 per triangle and
                              20 per triangle and band of the largest frame), or NULL */
@@ -130,6 +130,11 @@ int rc_prepare_extras(trs_ctx *ctx, struct render_cache *rc, const rc_input *in,
 /** Tests only: nonzero makes pinhole renders shade hit by hit with
  *  shade_hit instead of four at a time with shade_hit4 (same colours). */
 extern int rc_debug_scalar_shading;
+/** Smooth shading reads the corners' normals beside the shading records
+ *  (render_cache.cnorm): 0 (default), or 1 never (the vertex normals
+ *  through the corner indices, as shade_env.cnorm NULL; tests compare the
+ *  two: the same colours). */
+extern int rc_cnorm_mode;
 /** Primary visibility of pinhole frames (vis.c) instead of the BVH's
  *  packets: 0 (default) for full pinhole frames of at least RC_VIS_MIN_SPT
  *  (raycast.c) samples per triangle, where it is the faster path; 1 never

@@ -12,7 +12,11 @@ typedef struct shade_env {
     const int32_t *tris;          /* 3 per triangle */
     const rc_srec *srec;          /* per triangle: normal, gradients, uv, parcel */
     const float *cnorm;           /* per triangle its corners' vertex normals (9 floats,
-                                     render_cache.cnorm), or NULL: from tris and rc->vn */
+                                     render_cache.cnorm: one or two cache lines beside
+                                     the record instead of the corner indices and three
+                                     vertex normals found through them; 1920x1080, 1
+                                     thread: 2-5 % faster renders at 200k and 2M
+                                     triangles), or NULL: from tris and rc->vn */
     int has_uv;                   /* the mapping exists (else no parcel textures) */
     const trs_image *const *parcel_img; /* per parcel, NULL entry: neutral colour */
     size_t nparcels;
@@ -33,21 +37,37 @@ typedef struct shade_env {
     int max_aniso;                /* texture probes along the footprint (1 = isotropic; < 0: fast, tex_sample) */
 } shade_env;
 
-/** Ask for what shading triangle @p tri reads beyond the traversal's data
- *  (its shading record; with smooth normals its corners' normals: those
- *  beside the record, else the corner indices, whose normals then follow
- *  in shade_hit's loads), ahead of a batch of shade_hits. */
-static inline void shade_prefetch(const shade_env *e, int32_t tri)
+/** Ask for what shading triangle @p tri reads beyond the traversal's data:
+ *  its shading record and, with smooth normals, its corners' normals
+ *  beside the records (or, without those, its corner indices: then
+ *  shade_prefetch_corners).  Best issued hit by hit as the jobs are
+ *  gathered (1920x1080, 2M triangles: 8 % faster than the same prefetches
+ *  in one loop after the gathering).  always_inline: GCC finds a
+ *  function of prefetches alone free of side effects and drops its calls
+ *  before inlining it. */
+static inline __attribute__((always_inline)) void shade_prefetch(const shade_env *e, int32_t tri)
 {
     __builtin_prefetch(e->srec + tri);
-    if (e->smooth) {
-        if (e->cnorm) {
-            __builtin_prefetch(e->cnorm + 9 * (size_t)tri);
-            __builtin_prefetch(e->cnorm + 9 * (size_t)tri + 8); /* a record may straddle two lines */
-        } else {
-            __builtin_prefetch(e->tris + 3 * (size_t)tri);
-        }
+    if (e->smooth && e->cnorm) {
+        __builtin_prefetch(e->cnorm + 9 * (size_t)tri);
+        __builtin_prefetch(e->cnorm + 9 * (size_t)tri + 8); /* a record may straddle two lines */
+    } else if (e->smooth) {
+        __builtin_prefetch(e->tris + 3 * (size_t)tri);
     }
+}
+
+/** After shade_prefetch of the jobs' triangles hits[idx[q]].tri, q < n:
+ *  with smooth normals and no corners' normals beside the records, ask
+ *  for the vertex normals of their corners. */
+static inline __attribute__((always_inline)) void shade_prefetch_corners(const shade_env *e, const bvh_hit *hits, const int *idx, int n)
+{
+    int q, k;
+    if (e->smooth && !e->cnorm)
+        for (q = 0; q < n; q++) {
+            const int32_t *tv = e->tris + 3 * (size_t)hits[idx[q]].tri;
+            for (k = 0; k < 3; k++)
+                __builtin_prefetch(e->rc->vn + 3 * (size_t)tv[k]);
+        }
 }
 
 /** Where a sample came from, for ray differentials (offset rays step pixels

@@ -549,9 +549,11 @@ TEST(render_prepared_const_from_threads)
     trs_ctx_destroy(ctx);
 }
 
-/* A pinhole camera's hits are shaded four at a time (shade_hit4); every
- * colour must be bit for bit the one shade_hit gives, in every shading
- * variant, at 1 spp, in preview and with several samples per pixel. */
+/* A pinhole camera's hits are shaded in batches (shade_hits: eight at a
+ * time in AVX2, four in SSE); every colour must be bit for bit the one
+ * shade_hit gives, in every shading variant, at 1 spp, in preview and with
+ * several samples per pixel, with the corners' normals beside the shading
+ * records or through the vertex normals. */
 TEST(render_batched_shading_matches_scalar)
 {
     trs_ctx *ctx = mkctx(2);
@@ -563,6 +565,7 @@ TEST(render_batched_shading_matches_scalar)
     const int W = 150, H = 97;
     size_t i, n = (size_t)W * H;
     int v, differ = 0, hit = 0;
+    uint64_t sums[40];
     m->nparcels = 2;
     trs_mfree(m->parcel_tri_start);
     m->parcel_tri_start = trs_calloc(3, sizeof(size_t));
@@ -576,8 +579,11 @@ TEST(render_batched_shading_matches_scalar)
     }
     /* both texture paths of shade_hit4 (tex_sample4: SSE, AVX2 where the
      * CPU has it) against shade_hit's one-at-a-time lookups */
-    for (v = 0; v < 40; v++) {
-        const int prev = tex_simd_force(v < 20 ? TEX_SIMD_SSE : TEX_SIMD_AVX2);
+    for (v = 0; v < 80; v++) {
+        const int prev = tex_simd_force(v % 40 < 20 ? TEX_SIMD_SSE : TEX_SIMD_AVX2);
+        /* smooth normals from the corners' normals beside the shading
+         * records, then from the vertex normals through the corners */
+        rc_cnorm_mode = v < 40 ? 0 : 1;
         trs_render_opts_init(&o);
         o.width = W, o.height = H;
         o.spp = v % 20 / 4 == 3 ? 4 : v % 20 / 4 == 4 ? 9 : 1;
@@ -598,14 +604,25 @@ TEST(render_batched_shading_matches_scalar)
         rc_debug_scalar_shading = 0;
         if (memcmp(b1.rgba, b2.rgba, 4 * n))
             differ++;
+        {
+            /* and the same image from either source of the normals */
+            uint64_t h = 1469598103934665603u;
+            for (i = 0; i < 4 * n; i++)
+                h = (h ^ b1.rgba[i]) * 1099511628211u;
+            if (v < 40)
+                sums[v] = h;
+            else if (sums[v - 40] != h)
+                differ++;
+        }
         for (i = 0; i < n; i++)
             hit += b1.tri[i] >= 0;
         bufs_free(&b1);
         bufs_free(&b2);
         tex_simd_force(prev);
     }
+    rc_cnorm_mode = 0;
     CHECK_EQ_INT(differ, 0);
-    CHECK(hit > (int)(n * 40 / 2)); /* the camera sees mostly terrain */
+    CHECK(hit > (int)(n * 80 / 2)); /* the camera sees mostly terrain */
     trs_scene_destroy(s);
     trs_ctx_destroy(ctx);
 }
