@@ -40,9 +40,9 @@ typedef struct shade_env {
 /** Ask for what shading triangle @p tri reads beyond the traversal's data:
  *  its shading record and, with smooth normals, its corners' normals
  *  beside the records (or, without those, its corner indices: then
- *  shade_prefetch_corners).  Best issued hit by hit as the jobs are
- *  gathered (1920x1080, 2M triangles: 8 % faster than the same prefetches
- *  in one loop after the gathering).  always_inline: GCC finds a
+ *  shade_prefetch_corners), issued hit by hit as the jobs are gathered
+ *  (1920x1080, 2M triangles, 1 spp: renders without these prefetches took
+ *  7-8 % longer).  always_inline: GCC finds a
  *  function of prefetches alone free of side effects and drops its calls
  *  before inlining it. */
 static inline __attribute__((always_inline)) void shade_prefetch(const shade_env *e, int32_t tri)
