@@ -398,6 +398,15 @@ static void shade_finish(const shade_env *e, float step, const bvh_hit *hits, co
     if (ntex)
         for (i = 0; i < nl; i += 4)
             lookups4(e, L, i, tc);
+    if (e->mode == TRS_SHADE_TEXTURE && !e->shadows && !(e->outlines && rc->edge_mask) && !(e->haze_per_m > 0)) {
+        /* the default: texture or neutral colour times the light (kinds 0 to
+         * 2; the same products as below) */
+        for (i = 0; i < nreal; i++) {
+            const float *c = L->kind[i] == 2 ? e->neutral : tc[i], light = L->light[i];
+            rgb[i][0] = c[0] * light, rgb[i][1] = c[1] * light, rgb[i][2] = c[2] * light;
+        }
+        return;
+    }
     for (i = 0; i < nreal; i++) {
         const int32_t t = hits[idx[i]].tri;
         float base[3];
