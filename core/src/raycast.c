@@ -1,12 +1,13 @@
 /* raycast.c - the render cache (float vertices relative to the origin with
  * vertical exaggeration, smooth normals, BVH, outline masks, stretch, and a
- * 64-byte shading record per triangle and mapping) and the tiled renderer:
+ * 64-byte shading record per triangle and mapping, the corners' normals)
+ * and the tiled renderer:
  * n x n stratified supersampling (box, or tent by filter importance
  * sampling: Ernst et al. 2006).  Tiles of 16 x 16 pixels go to the workers
  * of trs_par_for in runs of consecutive tiles; within a tile, groups of up
  * to 64 samples (8 x 8 pixels at 1 spp) are traced as one packet, then
- * their (pixel, triangle) shading jobs are shaded four at a time
- * (shade_hit4).  Each pixel is computed independently, so the image does
+ * their (pixel, triangle) shading jobs are shaded in batches (shade_hits:
+ * eight or four at a time).  Each pixel is computed independently, so the image does
  * not depend on the thread count; progress and cancel from the calling
  * thread (worker 0).  GPL-2.0-or-later. */
 #include "raycast.h"
@@ -77,7 +78,7 @@ int rc_prepare(trs_ctx *ctx, const rc_input *m, double exag, struct render_cache
     rc->nv = m->nv;
     rc->nt = m->nt;
     rc->vtx = trs_malloc_big(m->nv ? m->nv : 1, 3 * sizeof(float)); /* 2 MB pages: fewer faults */
-    rc->vn = trs_malloc_big(m->nv + 1, 3 * sizeof(float)); /* + 1: 4-float loads (shade_hit4) */
+    rc->vn = trs_malloc_big(m->nv + 1, 3 * sizeof(float)); /* + 1: 4-float loads (shade.c) */
     if (rc->vn)
         memset(rc->vn, 0, (m->nv + 1) * 3 * sizeof(float));
     if (!rc->vtx || !rc->vn) {

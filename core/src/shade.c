@@ -6,9 +6,11 @@
  * derivatives give the screen-space distance to parcel-boundary edges for
  * outlines.  Lighting: Lambert + ambient from a sun at azimuth/altitude, with
  * optional shadow rays.  Per-triangle data comes from the render cache's
- * shading records (normal, barycentric gradients, uv); shade_hit4 does the
- * geometric part for four hits in SSE with the same operations as
- * shade_hit, textures per lane.  GPL-2.0-or-later. */
+ * shading records (normal, barycentric gradients, uv) and, for smooth
+ * normals, the corners' normals beside them; shade_hits does the geometric
+ * part for eight hits in AVX2 (shade8) or four in SSE (shade4, shade_hit4)
+ * with the same operations as shade_hit, then lookups, light, outlines and
+ * haze per lane (shade_finish).  GPL-2.0-or-later. */
 #include "shade.h"
 
 #include <math.h>
