@@ -1,14 +1,15 @@
 /* raycast.c - the render cache (float vertices relative to the origin with
  * vertical exaggeration, smooth normals, BVH, outline masks, stretch, and a
- * 64-byte shading record per triangle and mapping) and the tiled renderer:
+ * 64-byte shading record per triangle and mapping, the corners' normals)
+ * and the tiled renderer:
  * n x n stratified supersampling (box, or tent by filter importance
  * sampling: Ernst et al. 2006).  Tiles of 16 x 16 pixels go to the workers
  * of trs_par_for in runs of consecutive tiles; within a tile, groups of up
  * to 64 samples (8 x 8 pixels at 1 spp) are traced as one packet, then
- * their (pixel, triangle) shading jobs are shaded four at a time
- * (shade_hit4); on the visibility pass (vis.c) a group's samples are
- * grouped by their triangle there first and only what is shaded gets a ray
- * (render_group_vis, render_group1).  Each pixel is computed independently, so the image does
+ * their (pixel, triangle) shading jobs are shaded in batches (shade_hits:
+ * eight or four at a time); on the visibility pass (vis.c) a group's samples
+ * are grouped by their triangle there first and only what is shaded gets a
+ * ray (render_group_vis, render_group1).  Each pixel is computed independently, so the image does
  * not depend on the thread count; progress and cancel from the calling
  * thread (worker 0).  GPL-2.0-or-later. */
 #include "raycast.h"
@@ -55,6 +56,7 @@ void render_cache_destroy(struct render_cache *rc)
     trs_mfree(rc->stretch[1]);
     trs_mfree(rc->srec_mem[0]);
     trs_mfree(rc->srec_mem[1]);
+    trs_mfree(rc->cnorm);
     trs_image_clear(&rc->checker);
     trs_image_clear(&rc->ground);
     vis_scratch_free(rc->vis_scratch);
@@ -78,7 +80,7 @@ int rc_prepare(trs_ctx *ctx, const rc_input *m, double exag, struct render_cache
     rc->nv = m->nv;
     rc->nt = m->nt;
     rc->vtx = trs_malloc_big(m->nv ? m->nv : 1, 3 * sizeof(float)); /* 2 MB pages: fewer faults */
-    rc->vn = trs_malloc_big(m->nv + 1, 3 * sizeof(float)); /* + 1: 4-float loads (shade_hit4) */
+    rc->vn = trs_malloc_big(m->nv + 1, 3 * sizeof(float)); /* + 1: 4-float loads (shade.c) */
     if (rc->vn)
         memset(rc->vn, 0, (m->nv + 1) * 3 * sizeof(float));
     if (!rc->vtx || !rc->vn) {
@@ -344,6 +346,49 @@ static int build_srec(trs_ctx *ctx, const rc_input *s, struct render_cache *rc, 
     return TRS_OK;
 }
 
+/* Renders of @p o with smooth normals read the corners' normals beside the
+ * shading records (render_cache.cnorm) unless rc_cnorm_mode says never. */
+int rc_cnorm_mode = 0;
+
+static int rc_wants_cnorm(const trs_render_opts *o)
+{
+    return o->smooth_normals && rc_cnorm_mode != 1;
+}
+
+typedef struct cnorm_job {
+    const float *vn;
+    const int32_t *tri;
+    float *out;
+} cnorm_job;
+
+static void cnorm_range(void *user, size_t begin, size_t end, int worker)
+{
+    const cnorm_job *j = user;
+    size_t t;
+    int k;
+    (void)worker;
+    for (t = begin; t < end; t++)
+        for (k = 0; k < 3; k++)
+            memcpy(j->out + 9 * t + 3 * (size_t)k, j->vn + 3 * (size_t)j->tri[3 * t + (size_t)k], 3 * sizeof(float));
+}
+
+/* The corners' normals per triangle (render_cache.cnorm: 36 bytes per
+ * triangle, whatever the mapping). */
+static int build_cnorm(trs_ctx *ctx, const rc_input *s, struct render_cache *rc)
+{
+    cnorm_job j;
+    float *cn = trs_malloc_big(9 * rc->nt + 3, sizeof(float));
+    if (!cn)
+        return trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (%zu triangles)", rc->nt);
+    memset(cn + 9 * rc->nt, 0, 3 * sizeof(float));
+    j.vn = rc->vn;
+    j.tri = s->tri;
+    j.out = cn;
+    trs_par_for(trs_ctx_nthreads(ctx), rc->nt, 8192, cnorm_range, &j);
+    rc->cnorm = cn;
+    return TRS_OK;
+}
+
 int rc_prepare_extras(trs_ctx *ctx, struct render_cache *rc, const rc_input *s, const trs_render_opts *o)
 {
     int r;
@@ -354,6 +399,8 @@ int rc_prepare_extras(trs_ctx *ctx, struct render_cache *rc, const rc_input *s, 
         (r = build_stretch(ctx, s, rc, method)) != TRS_OK)
         return r;
     if (!rc->srec[method] && (r = build_srec(ctx, s, rc, method)) != TRS_OK)
+        return r;
+    if (!rc->cnorm && rc_wants_cnorm(o) && (r = build_cnorm(ctx, s, rc)) != TRS_OK)
         return r;
     if (!rc->ground.rgba) {
         if (tex_make_ground(&rc->ground, RC_PROC_TEX) != TRS_OK ||
@@ -708,8 +755,9 @@ static void pixel_jobs(const rjob *j, const rsample *smp, const bvh_ray *rays, c
     sh->n = m;
 }
 
-/* Colours of the group's jobs: four at a time for a pinhole camera
- * (shade_hit4), one at a time otherwise (shade_hit, the same colours). */
+/* Colours of the group's jobs: in batches for a pinhole camera
+ * (shade_hits: eight or four at a time), one at a time otherwise
+ * (shade_hit, the same colours). */
 static void shade_jobs(const rjob *j, const rsample *smp, const bvh_ray *rays, const bvh_hit *hits, rshade *sh,
                        uint64_t *nshadow)
 {
@@ -717,15 +765,7 @@ static void shade_jobs(const rjob *j, const rsample *smp, const bvh_ray *rays, c
     if (!n)
         return;
     if (!j->cam->ortho && !rc_debug_scalar_shading) {
-        for (q = n; q < ((n + 3) & ~3); q++) {
-            sh->idx[q] = sh->idx[n - 1];
-            sh->fx[q] = sh->fx[n - 1];
-            sh->fy[q] = sh->fy[n - 1];
-            sh->vis[q] = sh->vis[n - 1];
-        }
-        for (q = 0; q < n; q += 4)
-            shade_hit4(j->env, j->cam, (float)j->scale, rays, hits, sh->idx + q, sh->fx + q, sh->fy + q,
-                       sh->vis + q, sh->rgb + q, nshadow);
+        shade_hits(j->env, j->cam, (float)j->scale, rays, hits, n, sh->idx, sh->fx, sh->fy, sh->vis, sh->rgb, nshadow);
     } else {
         shade_film film;
         film.cam = j->cam;
@@ -905,21 +945,14 @@ static void render_group1(rjob *j, int px, int py, int x1, int y1, const vis_ban
                 shade_sky(e, rays[k].d, rgb[i]);
             continue;
         }
-        __builtin_prefetch(e->srec + th[k].tri);
-        if (e->smooth)
-            __builtin_prefetch(e->tris + 3 * (size_t)th[k].tri);
+        shade_prefetch(e, th[k].tri);
         sh.idx[sh.n] = k;
         sh.fx[sh.n] = (float)smp[k].fx;
         sh.fy[sh.n] = (float)smp[k].fy;
         sh.vis[sh.n] = -1.0f;
         sh.n++;
     }
-    if (e->smooth)
-        for (q = 0; q < sh.n; q++) {
-            const int32_t *tv = e->tris + 3 * (size_t)th[sh.idx[q]].tri;
-            for (k = 0; k < 3; k++)
-                __builtin_prefetch(e->rc->vn + 3 * (size_t)tv[k]);
-        }
+    shade_prefetch_corners(e, th, sh.idx, sh.n);
     shade_jobs(j, smp, rays, th, &sh, nshadow);
     for (q = 0; q < sh.n; q++)
         for (k = 0; k < 3; k++)
@@ -989,17 +1022,9 @@ static void group_finish(const rjob *j, rgroup *g, const rsample *tsm, const bvh
     /* shading reads per-triangle data the traversal did not touch (the
      * shading record, then the corners' normals): ask for it for all the
      * group's jobs first so the misses overlap */
-    for (q = 0; q < sh->n; q++) {
-        __builtin_prefetch(e->srec + hits[sh->idx[q]].tri);
-        if (e->smooth)
-            __builtin_prefetch(e->tris + 3 * (size_t)hits[sh->idx[q]].tri);
-    }
-    if (e->smooth)
-        for (q = 0; q < sh->n; q++) {
-            const int32_t *tv = e->tris + 3 * (size_t)hits[sh->idx[q]].tri;
-            for (k = 0; k < 3; k++)
-                __builtin_prefetch(e->rc->vn + 3 * (size_t)tv[k]);
-        }
+    for (q = 0; q < sh->n; q++)
+        shade_prefetch(e, hits[sh->idx[q]].tri);
+    shade_prefetch_corners(e, hits, sh->idx, sh->n);
     shade_jobs(j, tsm, rays, hits, sh, nshadow);
     for (q = 0; q < sh->n; q++) {
         float w = (float)sh->cnt[q];
@@ -1301,6 +1326,7 @@ int rc_render(trs_ctx *ctx, const struct render_cache *rc, const rc_input *s, co
     env.rc = rc;
     env.tris = s->tri;
     env.srec = rc->srec[method];
+    env.cnorm = rc_wants_cnorm(o) ? rc->cnorm : NULL;
     env.has_uv = s->uv[method] != NULL;
     env.nparcels = s->nimg ? s->nimg : s->nparcels; /* strips: texture rows follow */
     if (env.nparcels) {
