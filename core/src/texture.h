@@ -31,21 +31,55 @@ int tex_build_mips(trs_image *img);
  *  only in the middle half between two levels, one bilinear lookup
  *  elsewhere: the preview's fast mode).  Falls back
  *  to bilinear level 0 without mips.  out: RGBA in [0, 1].  Thread-safe
- *  once the mips exist. */
+ *  once the mips exist.
+ *
+ *  The definition (tests/c/test_texture.c holds an independent
+ *  double-precision reference of it; the SIMD code meets it within 1/255
+ *  per channel, floats, FMA and a polynomial log2 being its only
+ *  departures):
+ *  - wrap: u' = u - floor(u), v' likewise (a NaN or infinite coordinate
+ *    reads as 0);
+ *  - texel-space axes a = (du/dx w, dv/dx h), b = (du/dy w, dv/dy h) of
+ *    the w x h image; the major axis is a if |a| >= |b|, else b;
+ *    major = max(|a|, |b|), minor = min(|a|, |b|);
+ *  - a footprint with a NaN component, major <= 1 or no mips: one bilinear
+ *    lookup of level 0 at (u', v');
+ *  - else n = round(major / minor) (halves up; minor = 0: the limit),
+ *    clamped to 1 .. the probe limit (1 in the fast mode without a count),
+ *    and lod = log2(major / n);
+ *  - levels: lod <= 0 (fast mode: <= 0.25) level 0; lod >= the last
+ *    level's index the last level; else level l = floor(lod) blended with
+ *    l + 1 by f = lod - l (fast mode: f >= 0.75 takes l + 1 alone, f <=
+ *    0.25 level l alone, between them the weight 2 (f - 0.25));
+ *  - the result is the mean of n probes at (u', v') + s_i (du, dv) of the
+ *    major axis, s_i = (i + 1/2) / n - 1/2, i = 0 .. n - 1, each position
+ *    wrapped, each probe (1 - f) B(l) + f B(l + 1);
+ *  - B(level of W x H texels) at (u, v) in [0, 1): x = u W - 1/2,
+ *    y = (1 - v) H - 1/2 (row 0 on top), texels (floor x + {0, 1}) mod W,
+ *    (floor y + {0, 1}) mod H, weights of the fractions of x and y;
+ *    channel values / 255.
+ *  Level k of the mip chain is the box mean of 2 x 2 texels of level k - 1
+ *  (clamped at an odd edge, rounded half up), max(w >> k, 1) x
+ *  max(h >> k, 1) texels, down to 1 x 1. */
 void tex_sample(const trs_image *img, float u, float v, const float dx[2], const float dy[2], int max_aniso,
                 float out[4]);
 
 /** Four lookups of the fast mode at once (SSE, or AVX2 as tex_sample4):
  *  lane l is tex_sample(img[l], u[l], v[l], (dux[l], dvx[l]), (duy[l],
- *  dvy[l]), -1, out[l]), bit for bit.  Thread-safe once the mips exist. */
+ *  dvy[l]), -1, out[l]), bit for bit on one instruction-set path.
+ *  Thread-safe once the mips exist. */
 void tex_sample4_fast(const trs_image *const img[4], const float u[4], const float v[4], const float dux[4],
                       const float dvx[4], const float duy[4], const float dvy[4], float out[4][4]);
 
 /** Four lookups of the full filter at once: lane l is tex_sample(img[l],
  *  u[l], v[l], (dux[l], dvx[l]), (duy[l], dvy[l]), @p max_aniso (1 ..
- *  TEX_MAX_ANISO), out[l]), bit for bit; the footprints, probe counts and
- *  levels of the four lanes in vectors, then either (SSE path) their
- *  probes interleaved lane by lane or (AVX2 path, tex_simd_level) probe i
+ *  TEX_MAX_ANISO), out[l]), bit for bit on one instruction-set path (a
+ *  lane's colour never depends on the other lanes; tex_sample is this
+ *  code on one lane).  The footprints, probe counts and levels of the four
+ *  lanes in vectors without square roots or divisions (n from comparisons
+ *  of the squared axes against (k - 1/2)^2, lod from the squared major
+ *  axis' exponent and a cubic), then either (SSE path) their probes
+ *  interleaved lane by lane or (AVX2 + FMA path, tex_simd_level) probe i
  *  of all four lanes in one 8-wide step with both mip levels side by side.
  *  Lanes whose bit is clear in @p lanes are not looked up (nor written).
  *  Thread-safe once the mips exist. */
@@ -53,10 +87,12 @@ void tex_sample4(const trs_image *const img[4], const float u[4], const float v[
                  const float dvx[4], const float duy[4], const float dvy[4], int max_aniso, int lanes,
                  float out[4][4]);
 
-/** Instruction sets of the lookups: tex_sample4 takes the AVX2 path where
- *  the CPU has AVX2 (checked at run time; the build targets SSE4.2), the
- *  SSE path otherwise or when the environment variable TRS_TEX_SIMD is
- *  "sse" when first asked.  Both give the same colours, bit for bit. */
+/** Instruction sets of the lookups: tex_sample and tex_sample4 take the
+ *  AVX2 + FMA path where the CPU has both (checked at run time; the build
+ *  targets SSE4.2), the SSE path otherwise or when the environment
+ *  variable TRS_TEX_SIMD is "sse" when first asked.  The two agree with
+ *  each other and with the definition within 1/255 per channel (not bit
+ *  for bit: FMA rounds once). */
 enum { TEX_SIMD_SSE = 0, TEX_SIMD_AVX2 = 1 };
 /** The level in use (resolved on first call). */
 int tex_simd_level(void);

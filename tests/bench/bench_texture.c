@@ -4,18 +4,22 @@
  * differentials, the lookup, Lambert + ambient light, four hits at a
  * time, as the renderer calls it), old and new texture formulation in the
  * same run:
- *   old: the SSE path (tex_simd_force(TEX_SIMD_SSE)), the code main had,
- *        kept as the path of CPUs without AVX2;
- *   new: the AVX2 path (probes of the four lanes in one list, eight
- *        bilinear lookups per step, texels by gathers), where the CPU has it.
+ *   old: the SSE path (tex_simd_force(TEX_SIMD_SSE)), the path of CPUs
+ *        without AVX2;
+ *   new: the AVX2 + FMA path (probes of the four lanes in one list, eight
+ *        bilinear lookups per step, four texel weights per lookup and four
+ *        FMAs per channel), where the CPU has it.
+ * (Against main's build: run its build/bench/bench_texture interleaved
+ * with this one; both paths share the footprint code, which takes no
+ * square root or division since issue 19.)
  * Inputs: quads of four neighbouring samples as the renderer makes them
  * (shade_hit4): the 256 x 256 mipmapped checker and neutral ground of the
  * bench scenes, footprints from magnified to 40 texels, anisotropy 1 to
  * about 12 (about 2.2 probes per sample on average, as perf measured on
  * bench_embree's oblique camera), lanes of a quad close together with
  * nearly the same footprint.  Prints ns per textured sample of each, the
- * ratio old / new, the mean probe count, and whether the two gave the same
- * colours bit for bit.  Best of TRS_BENCH_REPEAT (default 5) interleaved
+ * ratio old / new, the mean probe count, and the largest difference of
+ * the two paths' colours (within 1/255 by tests/c/test_texture.c).  Best of TRS_BENCH_REPEAT (default 5) interleaved
  * runs; timing on a shared machine is noisy: compare the ratio of one run.
  * Never fails on timing.  GPL-2.0-or-later. */
 #include "shade.h"
@@ -61,6 +65,15 @@ static int probes_of(float ax, float ay, float bx, float by)
         return 1;
     n = minor > 0 ? (int)(major / minor + 0.5f) : TEX_MAX_ANISO;
     return n < 1 ? 1 : n > TEX_MAX_ANISO ? TEX_MAX_ANISO : n;
+}
+
+static double maxdiff(const float *a, const float *b, size_t n)
+{
+    double m = 0;
+    size_t i;
+    for (i = 0; i < n; i++)
+        m = fmax(m, fabs((double)a[i] - b[i]));
+    return m;
 }
 
 static double run(const quad *q, float (*out)[4][4], int level)
@@ -291,8 +304,8 @@ int main(void)
     printf("  old (SSE path)  %7.2f ns per sample\n", 1e9 * best_old / (4.0 * NQUAD));
     if (wide) {
         printf("  new (AVX2 path) %7.2f ns per sample\n", 1e9 * best_new / (4.0 * NQUAD));
-        printf("  ratio old / new %.2fx; colours bit-identical: %s\n", best_old / best_new,
-               memcmp(o_old, o_new, sizeof *o_old * NQUAD) == 0 ? "yes" : "NO");
+        printf("  ratio old / new %.2fx; max |old - new| %.2g of a channel\n", best_old / best_new,
+               maxdiff(&o_old[0][0][0], &o_new[0][0][0], (size_t)16 * NQUAD));
     } else {
         printf("  new (AVX2 path): this CPU has no AVX2, not measured\n");
     }
@@ -316,8 +329,8 @@ int main(void)
         printf("  old (SSE texture path)  %7.2f ns per shaded sample\n", 1e9 * so / (4.0 * SH_NQ));
         if (wide)
             printf("  new (AVX2 texture path) %7.2f ns per shaded sample; ratio old / new %.2fx; "
-                   "colours bit-identical: %s\n",
-                   1e9 * sn / (4.0 * SH_NQ), so / sn, memcmp(s_old, s_new, sizeof *s_old * SH_NQ) == 0 ? "yes" : "NO");
+                   "max |old - new| %.2g\n",
+                   1e9 * sn / (4.0 * SH_NQ), so / sn, maxdiff(&s_old[0][0][0], &s_new[0][0][0], (size_t)12 * SH_NQ));
         shade_set_free(&S);
         free(s_old);
         free(s_new);

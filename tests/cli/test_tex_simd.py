@@ -1,9 +1,12 @@
 # The texture filter's two instruction-set paths (texture.c: SSE4.1, and
-# AVX2 chosen at run time where the CPU has it) through the real CLI: the
-# sample scene rendered with the automatic choice and with TRS_TEX_SIMD=sse
-# (the path of a CPU without AVX2) must give the same image, pixel for
-# pixel, at 1 and 4 spp, from the default camera and a grazing one (long
-# anisotropic footprints, many probes), and in the preview.
+# AVX2 + FMA chosen at run time where the CPU has them) through the real
+# CLI: the sample scene rendered with the automatic choice and with
+# TRS_TEX_SIMD=sse (the path of a CPU without AVX2) must give the same
+# image within one 8-bit step per channel (the paths agree within 1/255
+# of a texture channel, tests/c/test_texture.c; shading scales that by at
+# most 1 before rounding), at 1 and 4 spp, from the default camera and a
+# grazing one (long anisotropic footprints, many probes), and in the
+# preview; nearly all pixels bit for bit.
 # GPL-2.0-or-later.
 #
 #   /usr/bin/python3 -m pytest -q tests/cli/test_tex_simd.py
@@ -57,5 +60,10 @@ def test_sse_and_avx2_paths_render_the_same_image(tmp_path, extra):
     assert wide.shape == sse.shape
     # a real textured view, not a blank frame: many distinct colours
     assert len(np.unique(wide[:3].reshape(3, -1), axis=1).T) > 500
-    diff = np.argwhere(np.any(wide != sse, axis=0))
-    assert len(diff) == 0, 'pixels differ between the texture paths, first at (row, col) %s' % (diff[:5].tolist(),)
+    d = np.abs(wide.astype(np.int16) - sse.astype(np.int16))
+    far = np.argwhere(np.any(d > 1, axis=0))
+    assert len(far) == 0, 'pixels differ by more than 1 between the texture paths, first at (row, col) %s' % (
+        far[:5].tolist(),)
+    # the paths differ only in rounding: few pixels differ at all
+    differ = int(np.count_nonzero(np.any(d > 0, axis=0)))
+    assert differ <= d.shape[1] * d.shape[2] // 100, '%d pixels differ' % differ
