@@ -21,67 +21,93 @@
 /** Most mip levels (a 2^31 texture side). */
 #define TEX_MAX_LEVELS 32
 
+/* The mip chain: every level (level 0 a copy of the image) stored with one
+ * more column and one more row, copies of column 0 and row 0, so the two
+ * texels of a bilinear lookup's row are always side by side (one 8-byte
+ * load) and its second row is always the next one: row stride w + 1
+ * texels.  Memory: about 4/3 of the image again (the levels) plus the
+ * level-0 copy, (w + 1) (h + 1) texels. */
 typedef struct tex_mips {
-    int n;                          /* levels, level 0 is the image itself */
+    int n;                          /* levels, level 0 the image's size */
     int w[TEX_MAX_LEVELS], h[TEX_MAX_LEVELS];
-    uint8_t *lv[TEX_MAX_LEVELS];    /* lv[0] borrowed from the image */
+    uint8_t *lv[TEX_MAX_LEVELS];    /* (w + 1) x (h + 1) texels each, owned */
 } tex_mips;
+
+static void mips_free(tex_mips *m)
+{
+    int i;
+    for (i = 0; i < m->n; i++)
+        trs_mfree(m->lv[i]);
+    trs_mfree(m);
+}
 
 void trs_image_clear(trs_image *img)
 {
-    tex_mips *m;
-    int i;
     if (!img)
         return;
-    m = img->mips;
-    if (m) {
-        for (i = 1; i < m->n; i++)
-            trs_mfree(m->lv[i]);
-        trs_mfree(m);
-    }
+    if (img->mips)
+        mips_free(img->mips);
     trs_mfree(img->rgba);
     img->rgba = NULL;
     img->mips = NULL;
     img->w = img->h = 0;
 }
 
+/* the wrap copies of level @p px (w x h, stride w + 1): column w = column
+ * 0, row h = row 0 */
+static void mips_pad(uint8_t *px, int w, int h)
+{
+    const size_t st = (size_t)w + 1;
+    int y;
+    for (y = 0; y < h; y++)
+        memcpy(px + ((size_t)y * st + (size_t)w) * 4, px + (size_t)y * st * 4, 4);
+    memcpy(px + (size_t)h * st * 4, px, st * 4);
+}
+
 int tex_build_mips(trs_image *img)
 {
     tex_mips *m;
-    int l;
+    int y;
     if (img->mips || !img->rgba || img->w <= 0 || img->h <= 0)
         return TRS_OK;
     m = trs_calloc(1, sizeof *m);
     if (!m)
         return TRS_ERR_NOMEM;
-    m->n = 1;
     m->w[0] = img->w;
     m->h[0] = img->h;
-    m->lv[0] = img->rgba;
+    m->lv[0] = trs_mallocarray(((size_t)img->w + 1) * ((size_t)img->h + 1), 4);
+    if (!m->lv[0]) {
+        trs_mfree(m);
+        return TRS_ERR_NOMEM;
+    }
+    m->n = 1;
+    for (y = 0; y < img->h; y++)
+        memcpy(m->lv[0] + (size_t)y * ((size_t)img->w + 1) * 4, img->rgba + (size_t)y * (size_t)img->w * 4,
+               (size_t)img->w * 4);
+    mips_pad(m->lv[0], img->w, img->h);
     while ((m->w[m->n - 1] > 1 || m->h[m->n - 1] > 1) && m->n < TEX_MAX_LEVELS) {
-        int pw = m->w[m->n - 1], ph = m->h[m->n - 1];
-        int w = pw > 1 ? pw / 2 : 1, h = ph > 1 ? ph / 2 : 1, x, y, c;
+        const int pw = m->w[m->n - 1], ph = m->h[m->n - 1];
+        const int w = pw > 1 ? pw / 2 : 1, h = ph > 1 ? ph / 2 : 1;
+        const size_t ps = (size_t)pw + 1, st = (size_t)w + 1;
         const uint8_t *src = m->lv[m->n - 1];
-        uint8_t *dst = trs_mallocarray((size_t)w * (size_t)h, 4);
+        uint8_t *dst = trs_mallocarray(st * ((size_t)h + 1), 4);
+        int x, c;
         if (!dst) {
-            for (l = 1; l < m->n; l++)
-                trs_mfree(m->lv[l]);
-            trs_mfree(m);
+            mips_free(m);
             return TRS_ERR_NOMEM;
         }
         for (y = 0; y < h; y++) {
-            int y0 = TRS_MIN(2 * y, ph - 1), y1 = TRS_MIN(2 * y + 1, ph - 1);
+            const size_t y0 = (size_t)TRS_MIN(2 * y, ph - 1), y1 = (size_t)TRS_MIN(2 * y + 1, ph - 1);
             for (x = 0; x < w; x++) {
-                int x0 = TRS_MIN(2 * x, pw - 1), x1 = TRS_MIN(2 * x + 1, pw - 1);
+                const size_t x0 = (size_t)TRS_MIN(2 * x, pw - 1), x1 = (size_t)TRS_MIN(2 * x + 1, pw - 1);
                 for (c = 0; c < 4; c++) {
-                    unsigned s = (unsigned)src[((size_t)y0 * (size_t)pw + (size_t)x0) * 4 + (size_t)c] +
-                                 src[((size_t)y0 * (size_t)pw + (size_t)x1) * 4 + (size_t)c] +
-                                 src[((size_t)y1 * (size_t)pw + (size_t)x0) * 4 + (size_t)c] +
-                                 src[((size_t)y1 * (size_t)pw + (size_t)x1) * 4 + (size_t)c];
-                    dst[((size_t)y * (size_t)w + (size_t)x) * 4 + (size_t)c] = (uint8_t)((s + 2) / 4);
+                    unsigned sum = (unsigned)src[(y0 * ps + x0) * 4 + (size_t)c] + src[(y0 * ps + x1) * 4 + (size_t)c] +
+                                   src[(y1 * ps + x0) * 4 + (size_t)c] + src[(y1 * ps + x1) * 4 + (size_t)c];
+                    dst[((size_t)y * st + (size_t)x) * 4 + (size_t)c] = (uint8_t)((sum + 2) / 4);
                 }
             }
         }
+        mips_pad(dst, w, h);
         m->w[m->n] = w;
         m->h[m->n] = h;
         m->lv[m->n] = dst;
@@ -246,7 +272,8 @@ static inline __attribute__((always_inline)) void footprint4(const trs_image *co
 
 /* Bilinear lookup at one level, in texel units (0 .. 255 per channel);
  * u, v already reduced to [0, 1). */
-static inline __attribute__((always_inline)) __m128 bilinear(const uint8_t *px, int w, int h, float u, float v)
+static inline __attribute__((always_inline)) __m128 bilinear(const uint8_t *px, int w, int h, int st, float u,
+                                                              float v)
 {
     float x = u * (float)w - 0.5f, y = (1.0f - v) * (float)h - 0.5f;
     float fx0 = floorf(x), fy0 = floorf(y);
@@ -264,8 +291,8 @@ static inline __attribute__((always_inline)) __m128 bilinear(const uint8_t *px, 
         y0 -= h;
     x1 = x0 + 1 >= w ? 0 : x0 + 1;
     y1 = y0 + 1 >= h ? 0 : y0 + 1;
-    r0 = px + (size_t)y0 * (size_t)w * 4;
-    r1 = px + (size_t)y1 * (size_t)w * 4;
+    r0 = px + (size_t)y0 * (size_t)st * 4;
+    r1 = px + (size_t)y1 * (size_t)st * 4;
 #define TEXEL(row, xx)                                                                             \
     _mm_cvtepi32_ps(_mm_cvtepu8_epi32(_mm_cvtsi32_si128(*(const int32_t *)(const void *)((row) + (size_t)(xx) * 4))))
     a = TEXEL(r0, x0);
@@ -279,11 +306,12 @@ static inline __attribute__((always_inline)) __m128 bilinear(const uint8_t *px, 
     return _mm_add_ps(a, _mm_mul_ps(_mm_sub_ps(c, a), _mm_set1_ps(fy)));
 }
 
-/** Which levels a lookup blends: level l (w x h texels at px), and with
- *  weight f > 0 the next one (w2 x h2 at px2). */
+/** Which levels a lookup blends: level l (w x h texels at px, rows st
+ *  texels apart), and with weight f > 0 the next one (w2 x h2 at px2, rows
+ *  st2 apart). */
 typedef struct tex_lv {
     const uint8_t *px, *px2;
-    int w, h, w2, h2;
+    int w, h, w2, h2, st, st2;
     float f;
 } tex_lv;
 
@@ -308,10 +336,10 @@ static inline __attribute__((always_inline)) __m128 trilinear2(const tex_lv *L, 
     i1 = _mm_and_si128(i1, _mm_cmplt_epi32(i1, size));
     _mm_store_si128((__m128i *)(void *)a, i0);
     _mm_store_si128((__m128i *)(void *)b, i1);
-    r0 = L->px + (size_t)a[1] * (size_t)L->w * 4;
-    r1 = L->px + (size_t)b[1] * (size_t)L->w * 4;
-    s0 = L->px2 + (size_t)a[3] * (size_t)L->w2 * 4;
-    s1 = L->px2 + (size_t)b[3] * (size_t)L->w2 * 4;
+    r0 = L->px + (size_t)a[1] * (size_t)L->st * 4;
+    r1 = L->px + (size_t)b[1] * (size_t)L->st * 4;
+    s0 = L->px2 + (size_t)a[3] * (size_t)L->st2 * 4;
+    s1 = L->px2 + (size_t)b[3] * (size_t)L->st2 * 4;
 #define TEXEL(row, xx)                                                                             \
     _mm_cvtepi32_ps(_mm_cvtepu8_epi32(_mm_cvtsi32_si128(*(const int32_t *)(const void *)((row) + (size_t)(xx) * 4))))
     c00 = TEXEL(r0, a[0]);
@@ -336,7 +364,7 @@ static inline __attribute__((always_inline)) __m128 probe(const tex_lv *L, float
 {
     if (L->f > 0.0f)
         return trilinear2(L, u, v);
-    return bilinear(L->px, L->w, L->h, u, v);
+    return bilinear(L->px, L->w, L->h, L->st, u, v);
 }
 
 /* lanes not asked for stand in with the first one asked for; 0: none */
@@ -381,13 +409,15 @@ static void tex_sample4_sse(const trs_image *const img[4], const float u[4], con
         acc[l] = _mm_setzero_ps();
         if (!n[l])
             continue;
-        L[l].px = la[l] ? m->lv[la[l]] : im[l]->rgba;
-        L[l].w = la[l] ? m->w[la[l]] : im[l]->w;
-        L[l].h = la[l] ? m->h[la[l]] : im[l]->h;
         L[l].f = fe[l];
-        L[l].px2 = lb[l] ? m->lv[lb[l]] : im[l]->rgba;
-        L[l].w2 = lb[l] ? m->w[lb[l]] : im[l]->w;
-        L[l].h2 = lb[l] ? m->h[lb[l]] : im[l]->h;
+        if (m) {
+            L[l].px = m->lv[la[l]], L[l].w = m->w[la[l]], L[l].h = m->h[la[l]], L[l].st = L[l].w + 1;
+            L[l].px2 = m->lv[lb[l]], L[l].w2 = m->w[lb[l]], L[l].h2 = m->h[lb[l]], L[l].st2 = L[l].w2 + 1;
+        } else { /* no mips: the image (level 0 alone) */
+            L[l].px = L[l].px2 = im[l]->rgba;
+            L[l].w = L[l].w2 = L[l].st = L[l].st2 = im[l]->w;
+            L[l].h = L[l].h2 = im[l]->h;
+        }
     }
     /* probe i of every lane in turn (independent lookups side by side) */
     for (i = 0; i < F.nmax; i++)
@@ -474,23 +504,25 @@ static TEX_AVX2 void tex_sample4_avx2(const trs_image *const img[4], const float
     int l, i;
     if (!stand_ins(img, lanes, im))
         return;
-    if ((int64_t)im[0]->w * im[0]->h > INT32_MAX / 4 || (int64_t)im[1]->w * im[1]->h > INT32_MAX / 4 ||
-        (int64_t)im[2]->w * im[2]->h > INT32_MAX / 4 || (int64_t)im[3]->w * im[3]->h > INT32_MAX / 4) {
-        tex_sample4_sse(img, u, v, dux, dvx, duy, dvy, max_aniso, lanes, out); /* 32-bit texel indices */
+    /* padded mip levels (texture.c's tex_mips) and 32-bit texel offsets,
+     * else the SSE path */
+#define BIG(l) (!im[l]->mips || ((int64_t)im[l]->w + 1) * ((int64_t)im[l]->h + 1) > INT32_MAX / 4)
+    if (BIG(0) || BIG(1) || BIG(2) || BIG(3)) {
+        tex_sample4_sse(img, u, v, dux, dvx, duy, dvy, max_aniso, lanes, out);
         return;
     }
+#undef BIG
     footprint4(im, u, v, dux, dvx, duy, dvy, max_aniso, lanes, &F);
     if (!F.live)
         return;
     {
-        /* each lane's two levels (level 0: the image; idle lanes read
-         * level 0 of their stand-in image, in bounds) */
+        /* each lane's two levels (idle lanes read level 0 of their
+         * stand-in image, in bounds) */
         const __m128i one1 = _mm_set1_epi32(1);
 #define LEVELS(l)                                                                                  \
     const tex_mips *m##l = im[l]->mips;                                                          \
-    const int a##l = _mm_extract_epi32(F.lvA, l), b##l = _mm_extract_epi32(F.lvB, l);            \
-    bp[l] = a##l ? m##l->lv[a##l] : im[l]->rgba;                                                 \
-    bp[(l) + 4] = b##l ? m##l->lv[b##l] : im[l]->rgba
+    bp[l] = m##l->lv[_mm_extract_epi32(F.lvA, l)];                                               \
+    bp[(l) + 4] = m##l->lv[_mm_extract_epi32(F.lvB, l)]
         LEVELS(0);
         LEVELS(1);
         LEVELS(2);
@@ -505,12 +537,14 @@ static TEX_AVX2 void tex_sample4_avx2(const trs_image *const img[4], const float
     {
         const __m256 W = _mm256_cvtepi32_ps(Wi), Hm = _mm256_sub_ps(_mm256_cvtepi32_ps(Hi), _mm256_set1_ps(0.5f));
         const __m256 H = _mm256_cvtepi32_ps(Hi), half = _mm256_set1_ps(0.5f);
+        /* row strides in texels (the padded levels: w + 1), in bytes */
+        const __m256i St = _mm256_add_epi32(Wi, _mm256_set1_epi32(1)), Sb = _mm256_slli_epi32(St, 2);
         const __m128 one = _mm_castsi128_ps(_mm_cmpeq_epi32(F.n4, _mm_set1_epi32(1)));
         const __m128 k = _mm_mul_ps(F.invn, _mm_set1_ps(1.0f / 255.0f));
         /* per lookup: the level's weight / (n 255) (levels A, then B) */
         const __m256 wl = _mm256_set_m128(_mm_mul_ps(k, F.fe), _mm_sub_ps(k, _mm_mul_ps(k, F.fe)));
         const __m256i n8 = _mm256_set_m128i(F.n4, F.n4), zero = _mm256_setzero_si256();
-        __m256 s0 = _mm256_setzero_ps(), s1 = s0, s2 = s0, s3 = s0, t0 = s0, t1 = s0, t2 = s0, t3 = s0;
+        __m256 s0 = _mm256_setzero_ps(), s1 = s0, s2 = s0, s3 = s0;
         for (i = 0; i < F.nmax; i++) {
             /* probe i: its point along the major axis (one probe: the centre) */
             const __m128 s = _mm_fmsub_ps(_mm_set1_ps((float)i + 0.5f), F.invn, _mm_set1_ps(0.5f));
@@ -519,7 +553,7 @@ static TEX_AVX2 void tex_sample4_avx2(const trs_image *const img[4], const float
             const __m256 u8 = _mm256_set_m128(up, up), v8 = _mm256_set_m128(vp, vp);
             const __m256 sc = _mm256_and_ps(wl, _mm256_castsi256_ps(_mm256_cmpgt_epi32(n8, _mm256_set1_epi32(i))));
             __m256 x, y, fx0, fy0, frx, fry, wy0, wy1, w00, w01, w10, w11;
-            __m256i x0, y0, x1, y1, r0, r1, g00, g01, g10, g11;
+            __m256i x0, y0, g00, g01, g10, g11;
             /* texel coordinates, floors, fractions; the four weights */
             x = _mm256_fmsub_ps(u8, W, half);
             y = _mm256_fnmadd_ps(v8, H, Hm);
@@ -529,37 +563,43 @@ static TEX_AVX2 void tex_sample4_avx2(const trs_image *const img[4], const float
             wy0 = _mm256_sub_ps(sc, wy1);
             w01 = _mm256_mul_ps(wy0, frx), w11 = _mm256_mul_ps(wy1, frx);
             w00 = _mm256_sub_ps(wy0, w01), w10 = _mm256_sub_ps(wy1, w11);
+            /* the first texel's column and row, wrapped into the level
+             * (the second ones follow in the padded layout) */
             x0 = _mm256_cvttps_epi32(fx0), y0 = _mm256_cvttps_epi32(fy0);
             x0 = _mm256_add_epi32(x0, _mm256_and_si256(_mm256_cmpgt_epi32(zero, x0), Wi));
             x0 = _mm256_sub_epi32(x0, _mm256_andnot_si256(_mm256_cmpgt_epi32(Wi, x0), Wi));
             y0 = _mm256_add_epi32(y0, _mm256_and_si256(_mm256_cmpgt_epi32(zero, y0), Hi));
             y0 = _mm256_sub_epi32(y0, _mm256_andnot_si256(_mm256_cmpgt_epi32(Hi, y0), Hi));
-            x1 = _mm256_add_epi32(x0, _mm256_set1_epi32(1));
-            x1 = _mm256_and_si256(x1, _mm256_cmpgt_epi32(Wi, x1));
-            y1 = _mm256_add_epi32(y0, _mm256_set1_epi32(1));
-            y1 = _mm256_and_si256(y1, _mm256_cmpgt_epi32(Hi, y1));
-            r0 = _mm256_mullo_epi32(y0, Wi), r1 = _mm256_mullo_epi32(y1, Wi);
             {
-                /* texels by plain loads (faster than AVX2 gathers on the
-                 * CPUs measured), byte offsets within each lookup's level */
-                _Alignas(32) uint32_t o00[8], o01[8], o10[8], o11[8];
-                _mm256_store_si256((__m256i *)(void *)o00, _mm256_slli_epi32(_mm256_add_epi32(r0, x0), 2));
-                _mm256_store_si256((__m256i *)(void *)o01, _mm256_slli_epi32(_mm256_add_epi32(r0, x1), 2));
-                _mm256_store_si256((__m256i *)(void *)o10, _mm256_slli_epi32(_mm256_add_epi32(r1, x0), 2));
-                _mm256_store_si256((__m256i *)(void *)o11, _mm256_slli_epi32(_mm256_add_epi32(r1, x1), 2));
-#define LD(o, k) (*(const int32_t *)(const void *)(bp[k] + o[k]))
-#define LD8(o) _mm256_setr_epi32(LD(o, 0), LD(o, 1), LD(o, 2), LD(o, 3), LD(o, 4), LD(o, 5), LD(o, 6), LD(o, 7))
-                g00 = LD8(o00), g01 = LD8(o01), g10 = LD8(o10), g11 = LD8(o11);
-#undef LD8
-#undef LD
+                /* each lookup's two texel pairs by two 8-byte loads (rows
+                 * y0 and y0 + 1), two lookups per 16 bytes, then the left
+                 * and the right texels of the eight lookups apart */
+                _Alignas(32) uint32_t o0[8], o1[8];
+                const __m256i off = _mm256_slli_epi32(_mm256_add_epi32(_mm256_mullo_epi32(y0, St), x0), 2);
+                _mm256_store_si256((__m256i *)(void *)o0, off);
+                _mm256_store_si256((__m256i *)(void *)o1, _mm256_add_epi32(off, Sb));
+#define PAIR(o, a, b)                                                                              \
+    _mm_castpd_ps(_mm_loadh_pd(_mm_castsi128_pd(_mm_loadl_epi64((const __m128i *)(const void *)(bp[a] + o[a]))), \
+                               (const double *)(const void *)(bp[b] + o[b])))
+                {
+                    const __m256 ra = _mm256_set_m128(PAIR(o0, 4, 5), PAIR(o0, 0, 1));
+                    const __m256 rb = _mm256_set_m128(PAIR(o0, 6, 7), PAIR(o0, 2, 3));
+                    const __m256 qa = _mm256_set_m128(PAIR(o1, 4, 5), PAIR(o1, 0, 1));
+                    const __m256 qb = _mm256_set_m128(PAIR(o1, 6, 7), PAIR(o1, 2, 3));
+                    g00 = _mm256_castps_si256(_mm256_shuffle_ps(ra, rb, _MM_SHUFFLE(2, 0, 2, 0)));
+                    g01 = _mm256_castps_si256(_mm256_shuffle_ps(ra, rb, _MM_SHUFFLE(3, 1, 3, 1)));
+                    g10 = _mm256_castps_si256(_mm256_shuffle_ps(qa, qb, _MM_SHUFFLE(2, 0, 2, 0)));
+                    g11 = _mm256_castps_si256(_mm256_shuffle_ps(qa, qb, _MM_SHUFFLE(3, 1, 3, 1)));
+                }
+#undef PAIR
             }
-            /* per channel: two sums of two FMAs each (short chains) */
+            /* per channel: four FMAs into its sum */
 #define CHANNEL(c)                                                                                 \
     do {                                                                                           \
         s##c = _mm256_fmadd_ps(w00, chan8(g00, c), s##c);                                          \
-        t##c = _mm256_fmadd_ps(w10, chan8(g10, c), t##c);                                          \
         s##c = _mm256_fmadd_ps(w01, chan8(g01, c), s##c);                                          \
-        t##c = _mm256_fmadd_ps(w11, chan8(g11, c), t##c);                                          \
+        s##c = _mm256_fmadd_ps(w10, chan8(g10, c), s##c);                                          \
+        s##c = _mm256_fmadd_ps(w11, chan8(g11, c), s##c);                                          \
     } while (0)
             CHANNEL(0);
             CHANNEL(1);
@@ -569,7 +609,7 @@ static TEX_AVX2 void tex_sample4_avx2(const trs_image *const img[4], const float
         }
         {
             /* both levels' halves together, then lanes as rows */
-#define FOLD(c) _mm_add_ps(_mm256_castps256_ps128(_mm256_add_ps(s##c, t##c)), _mm256_extractf128_ps(_mm256_add_ps(s##c, t##c), 1))
+#define FOLD(c) _mm_add_ps(_mm256_castps256_ps128(s##c), _mm256_extractf128_ps(s##c, 1))
             __m128 a0 = FOLD(0), a1 = FOLD(1), a2 = FOLD(2), a3 = FOLD(3);
 #undef FOLD
             _MM_TRANSPOSE4_PS(a0, a1, a2, a3);
