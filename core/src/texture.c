@@ -28,6 +28,7 @@
  * texels.  Memory: about 4/3 of the image again (the levels) plus the
  * level-0 copy, (w + 1) (h + 1) texels. */
 typedef struct tex_mips {
+    int32_t rec[4];                 /* w, h, n - 1, -1 if (w + 1) (h + 1) 4 < 2^31 (tex_sample4_avx2) */
     int n;                          /* levels, level 0 the image's size */
     int w[TEX_MAX_LEVELS], h[TEX_MAX_LEVELS];
     uint8_t *lv[TEX_MAX_LEVELS];    /* (w + 1) x (h + 1) texels each, owned */
@@ -113,6 +114,8 @@ int tex_build_mips(trs_image *img)
         m->lv[m->n] = dst;
         m->n++;
     }
+    m->rec[0] = img->w, m->rec[1] = img->h, m->rec[2] = m->n - 1;
+    m->rec[3] = ((int64_t)img->w + 1) * ((int64_t)img->h + 1) <= INT32_MAX / 4 ? -1 : 0;
     img->mips = m;
     return TRS_OK;
 }
@@ -188,27 +191,31 @@ typedef struct tex_fp {
 
 /* The definition in texture.h on four lanes; im[] all valid (stand-ins
  * for lanes not asked for, which get no probes). */
-static inline __attribute__((always_inline)) void footprint4(const trs_image *const im[4], const float u[4],
-                                                             const float v[4], const float dux[4],
-                                                             const float dvx[4], const float duy[4],
-                                                             const float dvy[4], int max_aniso, int lanes,
-                                                             tex_fp *F)
+/* lane masks of a 4-bit lane set */
+static const int32_t tex_lanes[16][4] = {
+    {0, 0, 0, 0},  {-1, 0, 0, 0},  {0, -1, 0, 0},  {-1, -1, 0, 0},  {0, 0, -1, 0},  {-1, 0, -1, 0},
+    {0, -1, -1, 0}, {-1, -1, -1, 0}, {0, 0, 0, -1}, {-1, 0, 0, -1}, {0, -1, 0, -1}, {-1, -1, 0, -1},
+    {0, 0, -1, -1}, {-1, 0, -1, -1}, {0, -1, -1, -1}, {-1, -1, -1, -1}};
+
+/* The definition in texture.h on four lanes: level-0 sizes w0 x h0, last
+ * level indices nl, lanes without mips in nomip. */
+static inline __attribute__((always_inline)) void footprint4(__m128i w0, __m128i h0, __m128 nl, __m128i nomip,
+                                                             const float u[4], const float v[4],
+                                                             const float dux[4], const float dvx[4],
+                                                             const float duy[4], const float dvy[4],
+                                                             int max_aniso, int lanes, tex_fp *F)
 {
     const int fast = max_aniso < 0;
     int amax = fast ? -max_aniso : max_aniso, k;
-    __m128 wf, hf, nl, ax, ay, bx, by, la, lb, sel, L, S, flat, invn, l2n, lod, fr, c0, c1, mid;
-    __m128i nomip, n4, l0, idle, lanem;
+    __m128 wf, hf, ax, ay, bx, by, la, lb, sel, L, S, flat, invn, l2n, lod, fr, c0, c1, mid;
+    __m128i n4, l0, idle;
+    const __m128i lanem = _mm_loadu_si128((const __m128i *)(const void *)tex_lanes[lanes & 15]);
     if (amax > TEX_MAX_ANISO)
         amax = TEX_MAX_ANISO;
     if (amax < 1)
         amax = 1;
-#define NL(l) (im[l]->mips ? ((const tex_mips *)im[l]->mips)->n - 1 : 0)
-    F->w0 = set4i(im[0]->w, im[1]->w, im[2]->w, im[3]->w);
-    F->h0 = set4i(im[0]->h, im[1]->h, im[2]->h, im[3]->h);
-    nl = _mm_cvtepi32_ps(set4i(NL(0), NL(1), NL(2), NL(3)));
-    nomip = set4i(-!im[0]->mips, -!im[1]->mips, -!im[2]->mips, -!im[3]->mips);
-    lanem = set4i(-(lanes & 1), -(lanes >> 1 & 1), -(lanes >> 2 & 1), -(lanes >> 3 & 1));
-#undef NL
+    F->w0 = w0;
+    F->h0 = h0;
     wf = _mm_cvtepi32_ps(F->w0);
     hf = _mm_cvtepi32_ps(F->h0);
     F->uw = wrap01_4(_mm_loadu_ps(u));
@@ -229,8 +236,8 @@ static inline __attribute__((always_inline)) void footprint4(const trs_image *co
     n4 = _mm_set1_epi32(1);
     invn = _mm_set1_ps(1.0f);
     l2n = _mm_setzero_ps();
-    for (k = 2; k <= amax; k++) {
-        const __m128 ge = _mm_cmpge_ps(L, _mm_mul_ps(_mm_set1_ps(tex_T[k]), S));
+    for (k = 2; k <= TEX_MAX_ANISO; k++) { /* unrolled; past the limit L >= inf S fails */
+        const __m128 ge = _mm_cmpge_ps(L, _mm_mul_ps(_mm_set1_ps(k <= amax ? tex_T[k] : INFINITY), S));
         n4 = _mm_sub_epi32(n4, _mm_castps_si128(ge));
         invn = _mm_blendv_ps(invn, _mm_set1_ps(tex_inv[k]), ge);
         l2n = _mm_blendv_ps(l2n, _mm_set1_ps(tex_l2[k]), ge);
@@ -394,7 +401,12 @@ static void tex_sample4_sse(const trs_image *const img[4], const float u[4], con
     int l, i;
     if (!stand_ins(img, lanes, im))
         return;
-    footprint4(im, u, v, dux, dvx, duy, dvy, max_aniso, lanes, &F);
+#define NL(l) (im[l]->mips ? ((const tex_mips *)im[l]->mips)->n - 1 : 0)
+    footprint4(set4i(im[0]->w, im[1]->w, im[2]->w, im[3]->w), set4i(im[0]->h, im[1]->h, im[2]->h, im[3]->h),
+               _mm_cvtepi32_ps(set4i(NL(0), NL(1), NL(2), NL(3))),
+               set4i(-!im[0]->mips, -!im[1]->mips, -!im[2]->mips, -!im[3]->mips), u, v, dux, dvx, duy, dvy,
+               max_aniso, lanes, &F);
+#undef NL
     _mm_store_ps(uw, F.uw);
     _mm_store_ps(vw, F.vw);
     _mm_store_ps(mu, F.mu);
@@ -498,21 +510,36 @@ static TEX_AVX2 void tex_sample4_avx2(const trs_image *const img[4], const float
                                       const float dvy[4], int max_aniso, int lanes, float out[4][4])
 {
     const trs_image *im[4];
+    const tex_mips *mm[4];
     const uint8_t *bp[8];
     tex_fp F;
     __m256i Wi, Hi;
     int l, i;
-    if (!stand_ins(img, lanes, im))
+    if ((lanes & 15) == 15) {
+        im[0] = img[0], im[1] = img[1], im[2] = img[2], im[3] = img[3];
+    } else if (!stand_ins(img, lanes, im)) {
         return;
-    /* padded mip levels (texture.c's tex_mips) and 32-bit texel offsets,
-     * else the SSE path */
-#define BIG(l) (!im[l]->mips || ((int64_t)im[l]->w + 1) * ((int64_t)im[l]->h + 1) > INT32_MAX / 4)
-    if (BIG(0) || BIG(1) || BIG(2) || BIG(3)) {
+    }
+    mm[0] = im[0]->mips, mm[1] = im[1]->mips, mm[2] = im[2]->mips, mm[3] = im[3]->mips;
+    if (!mm[0] || !mm[1] || !mm[2] || !mm[3]) {
         tex_sample4_sse(img, u, v, dux, dvx, duy, dvy, max_aniso, lanes, out);
         return;
     }
-#undef BIG
-    footprint4(im, u, v, dux, dvx, duy, dvy, max_aniso, lanes, &F);
+    {
+        /* each lane's (w, h, last level, 32-bit offsets fit), transposed */
+        const __m128i r0 = _mm_loadu_si128((const __m128i *)(const void *)mm[0]->rec);
+        const __m128i r1 = _mm_loadu_si128((const __m128i *)(const void *)mm[1]->rec);
+        const __m128i r2 = _mm_loadu_si128((const __m128i *)(const void *)mm[2]->rec);
+        const __m128i r3 = _mm_loadu_si128((const __m128i *)(const void *)mm[3]->rec);
+        const __m128i t0 = _mm_unpacklo_epi32(r0, r1), t1 = _mm_unpacklo_epi32(r2, r3);
+        const __m128i t2 = _mm_unpackhi_epi32(r0, r1), t3 = _mm_unpackhi_epi32(r2, r3);
+        if (_mm_movemask_ps(_mm_castsi128_ps(_mm_unpackhi_epi64(t2, t3))) != 15) {
+            tex_sample4_sse(img, u, v, dux, dvx, duy, dvy, max_aniso, lanes, out); /* a huge level */
+            return;
+        }
+        footprint4(_mm_unpacklo_epi64(t0, t1), _mm_unpackhi_epi64(t0, t1), _mm_cvtepi32_ps(_mm_unpacklo_epi64(t2, t3)),
+                   _mm_setzero_si128(), u, v, dux, dvx, duy, dvy, max_aniso, lanes, &F);
+    }
     if (!F.live)
         return;
     {
@@ -520,9 +547,8 @@ static TEX_AVX2 void tex_sample4_avx2(const trs_image *const img[4], const float
          * stand-in image, in bounds) */
         const __m128i one1 = _mm_set1_epi32(1);
 #define LEVELS(l)                                                                                  \
-    const tex_mips *m##l = im[l]->mips;                                                          \
-    bp[l] = m##l->lv[_mm_extract_epi32(F.lvA, l)];                                               \
-    bp[(l) + 4] = m##l->lv[_mm_extract_epi32(F.lvB, l)]
+    bp[l] = mm[l]->lv[_mm_extract_epi32(F.lvA, l)];                                              \
+    bp[(l) + 4] = mm[l]->lv[_mm_extract_epi32(F.lvB, l)]
         LEVELS(0);
         LEVELS(1);
         LEVELS(2);
