@@ -229,10 +229,12 @@ static inline __attribute__((always_inline)) void footprint4(__m128i w0, __m128i
     sel = _mm_cmpge_ps(la, lb);
     L = _mm_blendv_ps(lb, la, sel);
     S = _mm_blendv_ps(la, lb, sel);
-    F->mu = _mm_blendv_ps(_mm_loadu_ps(duy), _mm_loadu_ps(dux), sel);
-    F->mv = _mm_blendv_ps(_mm_loadu_ps(dvy), _mm_loadu_ps(dvx), sel);
     /* one bilinear lookup of level 0: a NaN footprint, major <= 1, no mips */
     flat = _mm_or_ps(_mm_or_ps(_mm_cmpunord_ps(la, lb), _mm_cmple_ps(L, _mm_set1_ps(1.0f))), _mm_castsi128_ps(nomip));
+    /* the major axis; 0 for a flat lookup (its one probe, s = 0, stays at
+     * the centre even for a NaN axis) */
+    F->mu = _mm_andnot_ps(flat, _mm_blendv_ps(_mm_loadu_ps(duy), _mm_loadu_ps(dux), sel));
+    F->mv = _mm_andnot_ps(flat, _mm_blendv_ps(_mm_loadu_ps(dvy), _mm_loadu_ps(dvx), sel));
     n4 = _mm_set1_epi32(1);
     invn = _mm_set1_ps(1.0f);
     l2n = _mm_setzero_ps();
@@ -565,17 +567,18 @@ static TEX_AVX2 void tex_sample4_avx2(const trs_image *const img[4], const float
         const __m256 H = _mm256_cvtepi32_ps(Hi), half = _mm256_set1_ps(0.5f);
         /* row strides in texels (the padded levels: w + 1), in bytes */
         const __m256i St = _mm256_add_epi32(Wi, _mm256_set1_epi32(1)), Sb = _mm256_slli_epi32(St, 2);
-        const __m128 one = _mm_castsi128_ps(_mm_cmpeq_epi32(F.n4, _mm_set1_epi32(1)));
+        const __m256i Wm1 = _mm256_sub_epi32(Wi, _mm256_set1_epi32(1)), Hm1 = _mm256_sub_epi32(Hi, _mm256_set1_epi32(1));
         const __m128 k = _mm_mul_ps(F.invn, _mm_set1_ps(1.0f / 255.0f));
         /* per lookup: the level's weight / (n 255) (levels A, then B) */
         const __m256 wl = _mm256_set_m128(_mm_mul_ps(k, F.fe), _mm_sub_ps(k, _mm_mul_ps(k, F.fe)));
         const __m256i n8 = _mm256_set_m128i(F.n4, F.n4), zero = _mm256_setzero_si256();
         __m256 s0 = _mm256_setzero_ps(), s1 = s0, s2 = s0, s3 = s0;
         for (i = 0; i < F.nmax; i++) {
-            /* probe i: its point along the major axis (one probe: the centre) */
+            /* probe i: its point along the major axis (one probe: s = 0,
+             * the centre, exactly) */
             const __m128 s = _mm_fmsub_ps(_mm_set1_ps((float)i + 0.5f), F.invn, _mm_set1_ps(0.5f));
-            const __m128 up = _mm_blendv_ps(wrap01_4(_mm_fmadd_ps(s, F.mu, F.uw)), F.uw, one);
-            const __m128 vp = _mm_blendv_ps(wrap01_4(_mm_fmadd_ps(s, F.mv, F.vw)), F.vw, one);
+            const __m128 up = wrap01_4(_mm_fmadd_ps(s, F.mu, F.uw));
+            const __m128 vp = wrap01_4(_mm_fmadd_ps(s, F.mv, F.vw));
             const __m256 u8 = _mm256_set_m128(up, up), v8 = _mm256_set_m128(vp, vp);
             const __m256 sc = _mm256_and_ps(wl, _mm256_castsi256_ps(_mm256_cmpgt_epi32(n8, _mm256_set1_epi32(i))));
             __m256 x, y, fx0, fy0, frx, fry, wy0, wy1, w00, w01, w10, w11;
@@ -590,12 +593,12 @@ static TEX_AVX2 void tex_sample4_avx2(const trs_image *const img[4], const float
             w01 = _mm256_mul_ps(wy0, frx), w11 = _mm256_mul_ps(wy1, frx);
             w00 = _mm256_sub_ps(wy0, w01), w10 = _mm256_sub_ps(wy1, w11);
             /* the first texel's column and row, wrapped into the level
-             * (the second ones follow in the padded layout) */
+             * (the second ones follow in the padded layout): u, v in [0,
+             * 1) put x, y in [-1/2, W - 1/2], so -1 is W - 1; the clamp
+             * keeps a rounding at a huge side in bounds */
             x0 = _mm256_cvttps_epi32(fx0), y0 = _mm256_cvttps_epi32(fy0);
-            x0 = _mm256_add_epi32(x0, _mm256_and_si256(_mm256_cmpgt_epi32(zero, x0), Wi));
-            x0 = _mm256_sub_epi32(x0, _mm256_andnot_si256(_mm256_cmpgt_epi32(Wi, x0), Wi));
-            y0 = _mm256_add_epi32(y0, _mm256_and_si256(_mm256_cmpgt_epi32(zero, y0), Hi));
-            y0 = _mm256_sub_epi32(y0, _mm256_andnot_si256(_mm256_cmpgt_epi32(Hi, y0), Hi));
+            x0 = _mm256_min_epi32(_mm256_add_epi32(x0, _mm256_and_si256(_mm256_cmpgt_epi32(zero, x0), Wi)), Wm1);
+            y0 = _mm256_min_epi32(_mm256_add_epi32(y0, _mm256_and_si256(_mm256_cmpgt_epi32(zero, y0), Hi)), Hm1);
             {
                 /* each lookup's two texel pairs by two 8-byte loads (rows
                  * y0 and y0 + 1), two lookups per 16 bytes, then the left
