@@ -250,6 +250,12 @@ static inline __attribute__((always_inline)) void footprint4(__m128i w0, __m128i
     /* the levels */
     c0 = _mm_or_ps(_mm_cmple_ps(lod, _mm_set1_ps(fast ? 0.25f : 0.0f)), flat);
     c1 = _mm_andnot_ps(c0, _mm_cmpge_ps(lod, nl));
+    /* the last level is 1 x 1 (tex_build_mips goes down to it): there
+     * every probe reads its one texel, so one probe gives their mean */
+    n4 = _mm_blendv_epi8(n4, _mm_set1_epi32(1), _mm_castps_si128(c1));
+    F->invn = _mm_blendv_ps(F->invn, _mm_set1_ps(1.0f), c1);
+    F->mu = _mm_andnot_ps(c1, F->mu);
+    F->mv = _mm_andnot_ps(c1, F->mv);
     lod = _mm_andnot_ps(_mm_or_ps(c0, c1), lod); /* in range where used */
     l0 = _mm_cvttps_epi32(lod);
     fr = _mm_sub_ps(lod, _mm_cvtepi32_ps(l0));
