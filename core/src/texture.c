@@ -145,17 +145,20 @@ static const float tex_inv[TEX_MAX_ANISO + 1] = {
 static const float tex_l2[TEX_MAX_ANISO + 1] = {
     0, 0, 1, 1.5849625007f, 2, 2.3219280949f, 2.5849625007f, 2.8073549221f, 3};
 
-/* log2(x) for x > 0 finite (error below 7e-4; +inf gives about 128) */
-static inline __m128 log2_4(__m128 x)
+/* log2(x) / 2 - d for x > 0 finite (error of log2 below 7e-4; +inf gives
+ * about 64 - d): the exponent, and a cubic in the mantissa m in [1, 2)
+ * (halved coefficients), evaluated as (c0 + c1 m) + m^2 (c2 + c3 m) and
+ * the exponent's part beside it, for a short dependency chain */
+static inline __m128 half_log2_sub(__m128 x, __m128 d)
 {
     const __m128i i = _mm_castps_si128(x);
-    const __m128 e = _mm_cvtepi32_ps(_mm_sub_epi32(_mm_srli_epi32(i, 23), _mm_set1_epi32(127)));
+    const __m128 e = _mm_sub_ps(
+        _mm_mul_ps(_mm_cvtepi32_ps(_mm_sub_epi32(_mm_srli_epi32(i, 23), _mm_set1_epi32(127))), _mm_set1_ps(0.5f)), d);
     const __m128 m =
         _mm_castsi128_ps(_mm_or_si128(_mm_and_si128(i, _mm_set1_epi32(0x7fffff)), _mm_set1_epi32(0x3f800000)));
-    __m128 p = _mm_add_ps(_mm_mul_ps(_mm_set1_ps(0.15824726f), m), _mm_set1_ps(-1.05186903f));
-    p = _mm_add_ps(_mm_mul_ps(p, m), _mm_set1_ps(3.04787636f));
-    p = _mm_add_ps(_mm_mul_ps(p, m), _mm_set1_ps(-2.15361738f));
-    return _mm_add_ps(e, p);
+    const __m128 lo = _mm_add_ps(_mm_mul_ps(_mm_set1_ps(1.52393818f), m), _mm_set1_ps(-1.07680869f));
+    const __m128 hi = _mm_add_ps(_mm_mul_ps(_mm_set1_ps(0.07912363f), m), _mm_set1_ps(-0.52593452f));
+    return _mm_add_ps(e, _mm_add_ps(lo, _mm_mul_ps(_mm_mul_ps(m, m), hi)));
 }
 
 /* x - floor(x) in [0, 1) on four lanes; NaN and infinite coordinates give
@@ -207,7 +210,7 @@ static inline __attribute__((always_inline)) void footprint4(__m128i w0, __m128i
 {
     const int fast = max_aniso < 0;
     int amax = fast ? -max_aniso : max_aniso, k;
-    __m128 wf, hf, ax, ay, bx, by, la, lb, sel, L, S, flat, invn, l2n, lod, fr, c0, c1, mid;
+    __m128 wf, hf, ax, ay, bx, by, la, lb, sel, L, S, flat, invn, l2n, lod, fr, c1, mid;
     __m128i n4, l0, idle;
     const __m128i lanem = _mm_loadu_si128((const __m128i *)(const void *)tex_lanes[lanes & 15]);
     if (amax > TEX_MAX_ANISO)
@@ -246,17 +249,19 @@ static inline __attribute__((always_inline)) void footprint4(__m128i w0, __m128i
     }
     n4 = _mm_blendv_epi8(n4, _mm_set1_epi32(1), _mm_castps_si128(flat));
     F->invn = _mm_blendv_ps(invn, _mm_set1_ps(1.0f), flat);
-    lod = _mm_sub_ps(_mm_mul_ps(_mm_set1_ps(0.5f), log2_4(L)), l2n);
-    /* the levels */
-    c0 = _mm_or_ps(_mm_cmple_ps(lod, _mm_set1_ps(fast ? 0.25f : 0.0f)), flat);
-    c1 = _mm_andnot_ps(c0, _mm_cmpge_ps(lod, nl));
+    lod = half_log2_sub(L, l2n);
+    /* the levels: lod clamped to [0, the last level] (0 for a flat
+     * lookup; max gives 0 for a NaN), level floor(lod) blended with the
+     * next by the fraction (the fast mode's fraction as the definition's;
+     * its "<= 0.25: level 0" is that rule's f <= 0.25) */
+    c1 = _mm_andnot_ps(flat, _mm_cmpge_ps(lod, nl));
     /* the last level is 1 x 1 (tex_build_mips goes down to it): there
      * every probe reads its one texel, so one probe gives their mean */
     n4 = _mm_blendv_epi8(n4, _mm_set1_epi32(1), _mm_castps_si128(c1));
     F->invn = _mm_blendv_ps(F->invn, _mm_set1_ps(1.0f), c1);
     F->mu = _mm_andnot_ps(c1, F->mu);
     F->mv = _mm_andnot_ps(c1, F->mv);
-    lod = _mm_andnot_ps(_mm_or_ps(c0, c1), lod); /* in range where used */
+    lod = _mm_andnot_ps(flat, _mm_min_ps(_mm_max_ps(lod, _mm_setzero_ps()), nl));
     l0 = _mm_cvttps_epi32(lod);
     fr = _mm_sub_ps(lod, _mm_cvtepi32_ps(l0));
     if (fast) {
@@ -265,10 +270,10 @@ static inline __attribute__((always_inline)) void footprint4(__m128i w0, __m128i
         fr = _mm_andnot_ps(_mm_or_ps(up, _mm_cmple_ps(fr, _mm_set1_ps(0.25f))),
                            _mm_mul_ps(_mm_set1_ps(2.0f), _mm_sub_ps(fr, _mm_set1_ps(0.25f))));
     }
-    mid = _mm_andnot_ps(_mm_or_ps(c0, c1), _mm_cmpgt_ps(fr, _mm_setzero_ps()));
-    F->lvA = _mm_andnot_si128(_mm_castps_si128(c0), _mm_blendv_epi8(l0, _mm_cvttps_epi32(nl), _mm_castps_si128(c1)));
-    F->fe = _mm_and_ps(mid, fr);
-    F->lvB = _mm_sub_epi32(F->lvA, _mm_castps_si128(mid));
+    mid = _mm_cmpgt_ps(fr, _mm_setzero_ps());
+    F->lvA = l0;
+    F->fe = fr;
+    F->lvB = _mm_sub_epi32(l0, _mm_castps_si128(mid));
     /* lanes not asked for: no probes, level 0 */
     n4 = _mm_and_si128(n4, lanem);
     idle = _mm_cmpeq_epi32(n4, _mm_setzero_si128());
