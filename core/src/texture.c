@@ -511,6 +511,13 @@ int tex_simd_force(int level)
 
 #define TEX_AVX2 __attribute__((target("avx2,fma")))
 
+/* wrap01_4 on eight lanes */
+static inline TEX_AVX2 __m256 wrap01_8(__m256 x)
+{
+    x = _mm256_sub_ps(x, _mm256_floor_ps(x));
+    return _mm256_and_ps(_mm256_cmp_ps(x, _mm256_set1_ps(1.0f), _CMP_LT_OQ), x);
+}
+
 /* channel c (0 .. 3) of eight texels, as floats (one byte shuffle) */
 static inline TEX_AVX2 __m256 chan8(__m256i t, int c)
 {
@@ -583,14 +590,16 @@ static TEX_AVX2 void tex_sample4_avx2(const trs_image *const img[4], const float
         /* per lookup: the level's weight / (n 255) (levels A, then B) */
         const __m256 wl = _mm256_set_m128(_mm_mul_ps(k, F.fe), _mm_sub_ps(k, _mm_mul_ps(k, F.fe)));
         const __m256i n8 = _mm256_set_m128i(F.n4, F.n4), zero = _mm256_setzero_si256();
+        /* both halves (levels A, B) of the eight lookups at the same points */
+        const __m256 uw8 = _mm256_set_m128(F.uw, F.uw), vw8 = _mm256_set_m128(F.vw, F.vw);
+        const __m256 mu8 = _mm256_set_m128(F.mu, F.mu), mv8 = _mm256_set_m128(F.mv, F.mv);
+        const __m256 invn8 = _mm256_set_m128(F.invn, F.invn);
         __m256 s0 = _mm256_setzero_ps(), s1 = s0, s2 = s0, s3 = s0;
         for (i = 0; i < F.nmax; i++) {
             /* probe i: its point along the major axis (one probe: s = 0,
              * the centre, exactly) */
-            const __m128 s = _mm_fmsub_ps(_mm_set1_ps((float)i + 0.5f), F.invn, _mm_set1_ps(0.5f));
-            const __m128 up = wrap01_4(_mm_fmadd_ps(s, F.mu, F.uw));
-            const __m128 vp = wrap01_4(_mm_fmadd_ps(s, F.mv, F.vw));
-            const __m256 u8 = _mm256_set_m128(up, up), v8 = _mm256_set_m128(vp, vp);
+            const __m256 s = _mm256_fmsub_ps(_mm256_set1_ps((float)i + 0.5f), invn8, _mm256_set1_ps(0.5f));
+            const __m256 u8 = wrap01_8(_mm256_fmadd_ps(s, mu8, uw8)), v8 = wrap01_8(_mm256_fmadd_ps(s, mv8, vw8));
             const __m256 sc = _mm256_and_ps(wl, _mm256_castsi256_ps(_mm256_cmpgt_epi32(n8, _mm256_set1_epi32(i))));
             __m256 x, y, fx0, fy0, frx, fry, wy0, wy1, w00, w01, w10, w11;
             __m256i x0, y0, g00, g01, g10, g11;
