@@ -21,23 +21,23 @@
 /** Most mip levels (a 2^31 texture side). */
 #define TEX_MAX_LEVELS 32
 
-/* The mip chain: every level (level 0 a copy of the image) stored with one
- * more column and one more row, copies of column 0 and row 0, so the two
- * texels of a bilinear lookup's row are always side by side (one 8-byte
- * load) and its second row is always the next one: row stride w + 1
- * texels.  Memory: about 4/3 of the image again (the levels) plus the
- * level-0 copy, (w + 1) (h + 1) texels. */
+/* The mip chain: level 0 is the image itself (rows w texels apart);
+ * every further level is stored with one more column and one more row,
+ * copies of its column 0 and row 0, so the two texels of a bilinear
+ * lookup's row are always side by side (one 8-byte load) and its second
+ * row is always the next one: row stride w + 1 texels.  Memory: about a
+ * third of the image (the levels 1 .. n - 1 and their wrap copies). */
 typedef struct tex_mips {
     int32_t rec[4];                 /* w, h, n - 1, -1 if (w + 1) (h + 1) 4 < 2^31 (tex_sample4_avx2) */
-    int n;                          /* levels, level 0 the image's size */
+    int n;                          /* levels, level 0 the image */
     int w[TEX_MAX_LEVELS], h[TEX_MAX_LEVELS];
-    uint8_t *lv[TEX_MAX_LEVELS];    /* (w + 1) x (h + 1) texels each, owned */
+    uint8_t *lv[TEX_MAX_LEVELS];    /* lv[0] borrowed from the image; the rest (w + 1) x (h + 1), owned */
 } tex_mips;
 
 static void mips_free(tex_mips *m)
 {
     int i;
-    for (i = 0; i < m->n; i++)
+    for (i = 1; i < m->n; i++)
         trs_mfree(m->lv[i]);
     trs_mfree(m);
 }
@@ -76,20 +76,12 @@ int tex_build_mips(trs_image *img)
         return TRS_ERR_NOMEM;
     m->w[0] = img->w;
     m->h[0] = img->h;
-    m->lv[0] = trs_mallocarray(((size_t)img->w + 1) * ((size_t)img->h + 1), 4);
-    if (!m->lv[0]) {
-        trs_mfree(m);
-        return TRS_ERR_NOMEM;
-    }
+    m->lv[0] = img->rgba;
     m->n = 1;
-    for (y = 0; y < img->h; y++)
-        memcpy(m->lv[0] + (size_t)y * ((size_t)img->w + 1) * 4, img->rgba + (size_t)y * (size_t)img->w * 4,
-               (size_t)img->w * 4);
-    mips_pad(m->lv[0], img->w, img->h);
     while ((m->w[m->n - 1] > 1 || m->h[m->n - 1] > 1) && m->n < TEX_MAX_LEVELS) {
         const int pw = m->w[m->n - 1], ph = m->h[m->n - 1];
         const int w = pw > 1 ? pw / 2 : 1, h = ph > 1 ? ph / 2 : 1;
-        const size_t ps = (size_t)pw + 1, st = (size_t)w + 1;
+        const size_t ps = (size_t)pw + (m->n > 1), st = (size_t)w + 1; /* row strides */
         const uint8_t *src = m->lv[m->n - 1];
         uint8_t *dst = trs_mallocarray(st * ((size_t)h + 1), 4);
         int x, c;
@@ -436,8 +428,8 @@ static void tex_sample4_sse(const trs_image *const img[4], const float u[4], con
             continue;
         L[l].f = fe[l];
         if (m) {
-            L[l].px = m->lv[la[l]], L[l].w = m->w[la[l]], L[l].h = m->h[la[l]], L[l].st = L[l].w + 1;
-            L[l].px2 = m->lv[lb[l]], L[l].w2 = m->w[lb[l]], L[l].h2 = m->h[lb[l]], L[l].st2 = L[l].w2 + 1;
+            L[l].px = m->lv[la[l]], L[l].w = m->w[la[l]], L[l].h = m->h[la[l]], L[l].st = L[l].w + (la[l] > 0);
+            L[l].px2 = m->lv[lb[l]], L[l].w2 = m->w[lb[l]], L[l].h2 = m->h[lb[l]], L[l].st2 = L[l].w2 + (lb[l] > 0);
         } else { /* no mips: the image (level 0 alone) */
             L[l].px = L[l].px2 = im[l]->rgba;
             L[l].w = L[l].w2 = L[l].st = L[l].st2 = im[l]->w;
@@ -468,9 +460,12 @@ static void tex_sample4_sse(const trs_image *const img[4], const float u[4], con
  * the four lanes in one step of eight bilinear lookups (each probe's two
  * mip levels side by side), each lookup's four texel weights formed once
  * (bilinear weights times the level's weight times 1 / (n 255), 0 for a
- * lane past its probe count), per channel four FMAs into the sums.  The
- * level in use: detected once (CPU, TRS_TEX_SIMD), kept in an atomic;
- * tex_simd_force is for tests and benchmarks. */
+ * lane past its probe count), per channel four FMAs into the sums; the
+ * texels by two 8-byte loads per lookup from the padded levels, or one by
+ * one where a lookup of the call reads level 0 (the image, unpadded; the
+ * same texels, so the same colours).  The level in use: detected once
+ * (CPU, TRS_TEX_SIMD), kept in an atomic; tex_simd_force is for tests and
+ * benchmarks. */
 
 static _Atomic int tex_simd = -1; /* resolved level, -1: not yet */
 
@@ -533,8 +528,9 @@ static TEX_AVX2 void tex_sample4_avx2(const trs_image *const img[4], const float
     const tex_mips *mm[4];
     const uint8_t *bp[8];
     tex_fp F;
-    __m256i Wi, Hi;
-    int l, i;
+    __m256i Wi, Hi, St;
+    __m128i nli, lvA, lvB;
+    int l, i, pad;
     if ((lanes & 15) == 15) {
         im[0] = img[0], im[1] = img[1], im[2] = img[2], im[3] = img[3];
     } else if (!stand_ins(img, lanes, im)) {
@@ -557,18 +553,23 @@ static TEX_AVX2 void tex_sample4_avx2(const trs_image *const img[4], const float
             tex_sample4_sse(img, u, v, dux, dvx, duy, dvy, max_aniso, lanes, out); /* a huge level */
             return;
         }
-        footprint4(_mm_unpacklo_epi64(t0, t1), _mm_unpackhi_epi64(t0, t1), _mm_cvtepi32_ps(_mm_unpacklo_epi64(t2, t3)),
-                   _mm_setzero_si128(), u, v, dux, dvx, duy, dvy, max_aniso, lanes, &F);
+        nli = _mm_unpacklo_epi64(t2, t3);
+        footprint4(_mm_unpacklo_epi64(t0, t1), _mm_unpackhi_epi64(t0, t1), _mm_cvtepi32_ps(nli), _mm_setzero_si128(),
+                   u, v, dux, dvx, duy, dvy, max_aniso, lanes, &F);
     }
     if (!F.live)
         return;
     {
-        /* each lane's two levels (idle lanes read level 0 of their
-         * stand-in image, in bounds) */
-        const __m128i one1 = _mm_set1_epi32(1);
+        /* each lane's two levels (idle lanes, weight 0, read the last
+         * level of their stand-in image, in bounds); all of them past
+         * level 0 (the image, unpadded): the padded layout's loads */
+        const __m128i one1 = _mm_set1_epi32(1), idle = _mm_cmpeq_epi32(F.n4, _mm_setzero_si128());
+        lvA = _mm_blendv_epi8(F.lvA, nli, idle);
+        lvB = _mm_blendv_epi8(F.lvB, nli, idle);
+        pad = _mm_movemask_ps(_mm_castsi128_ps(_mm_cmpgt_epi32(lvA, _mm_setzero_si128()))) == 15;
 #define LEVELS(l)                                                                                  \
-    bp[l] = mm[l]->lv[_mm_extract_epi32(F.lvA, l)];                                              \
-    bp[(l) + 4] = mm[l]->lv[_mm_extract_epi32(F.lvB, l)]
+    bp[l] = mm[l]->lv[_mm_extract_epi32(lvA, l)];                                                \
+    bp[(l) + 4] = mm[l]->lv[_mm_extract_epi32(lvB, l)]
         LEVELS(0);
         LEVELS(1);
         LEVELS(2);
@@ -577,14 +578,15 @@ static TEX_AVX2 void tex_sample4_avx2(const trs_image *const img[4], const float
         /* level sizes without loads: tex_build_mips halves (rounding
          * down, 1 at least), so level k of a w x h image is
          * max(w >> k, 1) x max(h >> k, 1) */
-        Wi = _mm256_set_m128i(_mm_max_epi32(_mm_srlv_epi32(F.w0, F.lvB), one1), _mm_max_epi32(_mm_srlv_epi32(F.w0, F.lvA), one1));
-        Hi = _mm256_set_m128i(_mm_max_epi32(_mm_srlv_epi32(F.h0, F.lvB), one1), _mm_max_epi32(_mm_srlv_epi32(F.h0, F.lvA), one1));
+        Wi = _mm256_set_m128i(_mm_max_epi32(_mm_srlv_epi32(F.w0, lvB), one1), _mm_max_epi32(_mm_srlv_epi32(F.w0, lvA), one1));
+        Hi = _mm256_set_m128i(_mm_max_epi32(_mm_srlv_epi32(F.h0, lvB), one1), _mm_max_epi32(_mm_srlv_epi32(F.h0, lvA), one1));
+        /* row strides in texels: w + 1 past level 0, w at it */
+        St = _mm256_sub_epi32(Wi, _mm256_cmpgt_epi32(_mm256_set_m128i(lvB, lvA), _mm256_setzero_si256()));
     }
     {
         const __m256 W = _mm256_cvtepi32_ps(Wi), Hm = _mm256_sub_ps(_mm256_cvtepi32_ps(Hi), _mm256_set1_ps(0.5f));
         const __m256 H = _mm256_cvtepi32_ps(Hi), half = _mm256_set1_ps(0.5f);
-        /* row strides in texels (the padded levels: w + 1), in bytes */
-        const __m256i St = _mm256_add_epi32(Wi, _mm256_set1_epi32(1)), Sb = _mm256_slli_epi32(St, 2);
+        const __m256i Sb = _mm256_slli_epi32(St, 2); /* row strides in bytes */
         const __m256i Wm1 = _mm256_sub_epi32(Wi, _mm256_set1_epi32(1)), Hm1 = _mm256_sub_epi32(Hi, _mm256_set1_epi32(1));
         const __m128 k = _mm_mul_ps(F.invn, _mm_set1_ps(1.0f / 255.0f));
         /* per lookup: the level's weight / (n 255) (levels A, then B) */
@@ -612,14 +614,31 @@ static TEX_AVX2 void tex_sample4_avx2(const trs_image *const img[4], const float
             wy0 = _mm256_sub_ps(sc, wy1);
             w01 = _mm256_mul_ps(wy0, frx), w11 = _mm256_mul_ps(wy1, frx);
             w00 = _mm256_sub_ps(wy0, w01), w10 = _mm256_sub_ps(wy1, w11);
-            /* the first texel's column and row, wrapped into the level
-             * (the second ones follow in the padded layout): u, v in [0,
-             * 1) put x, y in [-1/2, W - 1/2], so -1 is W - 1; the clamp
-             * keeps a rounding at a huge side in bounds */
+            /* the first texel's column and row, wrapped into the level:
+             * u, v in [0, 1) put x, y in [-1/2, W - 1/2], so -1 is W - 1;
+             * the clamp keeps a rounding at a huge side in bounds */
             x0 = _mm256_cvttps_epi32(fx0), y0 = _mm256_cvttps_epi32(fy0);
             x0 = _mm256_min_epi32(_mm256_add_epi32(x0, _mm256_and_si256(_mm256_cmpgt_epi32(zero, x0), Wi)), Wm1);
             y0 = _mm256_min_epi32(_mm256_add_epi32(y0, _mm256_and_si256(_mm256_cmpgt_epi32(zero, y0), Hi)), Hm1);
-            {
+            if (!pad) {
+                /* level 0 among the lookups: the second column and row
+                 * wrapped, texels one by one (the same texels) */
+                _Alignas(32) uint32_t o00[8], o01[8], o10[8], o11[8];
+                __m256i x1 = _mm256_add_epi32(x0, _mm256_set1_epi32(1)), y1 = _mm256_add_epi32(y0, _mm256_set1_epi32(1));
+                __m256i r0 = _mm256_mullo_epi32(y0, St), r1;
+                x1 = _mm256_and_si256(x1, _mm256_cmpgt_epi32(Wi, x1));
+                y1 = _mm256_and_si256(y1, _mm256_cmpgt_epi32(Hi, y1));
+                r1 = _mm256_mullo_epi32(y1, St);
+                _mm256_store_si256((__m256i *)(void *)o00, _mm256_slli_epi32(_mm256_add_epi32(r0, x0), 2));
+                _mm256_store_si256((__m256i *)(void *)o01, _mm256_slli_epi32(_mm256_add_epi32(r0, x1), 2));
+                _mm256_store_si256((__m256i *)(void *)o10, _mm256_slli_epi32(_mm256_add_epi32(r1, x0), 2));
+                _mm256_store_si256((__m256i *)(void *)o11, _mm256_slli_epi32(_mm256_add_epi32(r1, x1), 2));
+#define LD(o, k) (*(const int32_t *)(const void *)(bp[k] + o[k]))
+#define LD8(o) _mm256_setr_epi32(LD(o, 0), LD(o, 1), LD(o, 2), LD(o, 3), LD(o, 4), LD(o, 5), LD(o, 6), LD(o, 7))
+                g00 = LD8(o00), g01 = LD8(o01), g10 = LD8(o10), g11 = LD8(o11);
+#undef LD8
+#undef LD
+            } else {
                 /* each lookup's two texel pairs by two 8-byte loads (rows
                  * y0 and y0 + 1), two lookups per 16 bytes, then the left
                  * and the right texels of the eight lookups apart */

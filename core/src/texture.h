@@ -18,8 +18,10 @@ void trs_image_clear(trs_image *img); /* frees rgba and mips, zeroes */
 #define TEX_MAX_ANISO 8
 
 /** Build the mip chain of @p img (box-filtered halvings down to 1x1) if it
- *  is not there yet.  Not thread-safe (call before rendering).
- *  TRS_OK, TRS_ERR_NOMEM. */
+ *  is not there yet: level 0 is the image itself, every further level is
+ *  stored with a wrap column and row (memory: about a third of the image,
+ *  beside it).  Not thread-safe (call before rendering).  TRS_OK,
+ *  TRS_ERR_NOMEM. */
 int tex_build_mips(trs_image *img);
 
 /** Filtered texture lookup: texture coordinates (u, v) (v up, repeat wrap)
