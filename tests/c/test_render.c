@@ -1130,7 +1130,9 @@ TEST(texture_mips_average)
 }
 
 /* tex_sample4 on instruction-set path @p level (TEX_SIMD_*) against
- * tex_sample (one lookup at a time, the plain SSE code) */
+ * tex_sample (one lookup at a time: lane 0 of the same path, so a lane's
+ * colour must not depend on the other lanes); test_texture.c checks both
+ * against the filter's definition */
 static void sample4_vs_single(int level)
 {
     /* tex_sample4 is tex_sample lane by lane, bit for bit: random
