@@ -391,11 +391,11 @@ static inline int stand_ins(const trs_image *const img[4], int lanes, const trs_
     return 1;
 }
 
-/* tex_sample4 with SSE4.1 (max_aniso < 0: the fast mode): the footprints
- * in vectors, the probes one lane at a time, interleaved */
-static void tex_sample4_sse(const trs_image *const img[4], const float u[4], const float v[4], const float dux[4],
-                            const float dvx[4], const float duy[4], const float dvy[4], int max_aniso, int lanes,
-                            float out[4][4])
+/* tex_sample4 with SSE4.1 for images of any size (size_t texel offsets):
+ * the footprints in vectors, the probes one lane at a time, interleaved */
+static void tex_sample4_sse_lanes(const trs_image *const img[4], const float u[4], const float v[4],
+                                  const float dux[4], const float dvx[4], const float duy[4], const float dvy[4],
+                                  int max_aniso, int lanes, float out[4][4])
 {
     _Alignas(16) float uw[4], vw[4], mu[4], mv[4], invn[4], fe[4];
     _Alignas(16) int32_t n[4], la[4], lb[4];
@@ -453,6 +453,136 @@ static void tex_sample4_sse(const trs_image *const img[4], const float u[4], con
         if (n[l])
             _mm_storeu_ps(out[l], _mm_mul_ps(acc[l], _mm_set1_ps(invn[l] * (1.0f / 255.0f))));
 }
+
+int tex_debug_sse_lanes = 0;
+
+/* channel c (0 .. 3) of four texels, as floats (one byte shuffle) */
+static inline __m128 chan4(__m128i t, int c)
+{
+    return _mm_cvtepi32_ps(_mm_shuffle_epi8(
+        t, _mm_add_epi32(_mm_add_epi8(_mm_set1_epi32(-0x7f7f8000) /* bytes 00 80 80 80 */, _mm_set1_epi32(c)),
+                         _mm_setr_epi32(0, 4, 8, 12))));
+}
+
+/* One level's bilinear lookups of probe i for the four lanes (u, v in [0,
+ * 1), level W x H texels at bp[l], rows St texels apart), weighted by sc
+ * (a lane's level weight / (n 255), 0 past its probes) into the sums. */
+static inline __attribute__((always_inline)) void sse_half(const uint8_t *const bp[4], __m128i Wi, __m128i Hi,
+                                                           __m128i St, __m128 u, __m128 v, __m128 sc, __m128 acc[4])
+{
+    const __m128 W = _mm_cvtepi32_ps(Wi), H = _mm_cvtepi32_ps(Hi);
+    const __m128i zero = _mm_setzero_si128(), one = _mm_set1_epi32(1);
+    const __m128 x = _mm_sub_ps(_mm_mul_ps(u, W), _mm_set1_ps(0.5f));
+    const __m128 y = _mm_sub_ps(_mm_sub_ps(H, _mm_mul_ps(v, H)), _mm_set1_ps(0.5f));
+    const __m128 fx0 = _mm_floor_ps(x), fy0 = _mm_floor_ps(y);
+    const __m128 frx = _mm_sub_ps(x, fx0), fry = _mm_sub_ps(y, fy0);
+    const __m128 wy1 = _mm_mul_ps(sc, fry), wy0 = _mm_sub_ps(sc, wy1);
+    const __m128 w01 = _mm_mul_ps(wy0, frx), w11 = _mm_mul_ps(wy1, frx);
+    const __m128 w00 = _mm_sub_ps(wy0, w01), w10 = _mm_sub_ps(wy1, w11);
+    __m128i x0 = _mm_cvttps_epi32(fx0), y0 = _mm_cvttps_epi32(fy0), x1, y1, r0, r1;
+    _Alignas(16) uint32_t o00[4], o01[4], o10[4], o11[4];
+    __m128i g00, g01, g10, g11;
+    int c;
+    /* u, v in [0, 1) put x, y in [-1/2, W - 1/2]: -1 is W - 1 (the clamp
+     * keeps a rounding at a huge side in bounds); the second column and
+     * row wrap */
+    x0 = _mm_min_epi32(_mm_add_epi32(x0, _mm_and_si128(_mm_cmpgt_epi32(zero, x0), Wi)), _mm_sub_epi32(Wi, one));
+    y0 = _mm_min_epi32(_mm_add_epi32(y0, _mm_and_si128(_mm_cmpgt_epi32(zero, y0), Hi)), _mm_sub_epi32(Hi, one));
+    x1 = _mm_add_epi32(x0, one);
+    x1 = _mm_and_si128(x1, _mm_cmpgt_epi32(Wi, x1));
+    y1 = _mm_add_epi32(y0, one);
+    y1 = _mm_and_si128(y1, _mm_cmpgt_epi32(Hi, y1));
+    r0 = _mm_mullo_epi32(y0, St), r1 = _mm_mullo_epi32(y1, St);
+    _mm_store_si128((__m128i *)(void *)o00, _mm_slli_epi32(_mm_add_epi32(r0, x0), 2));
+    _mm_store_si128((__m128i *)(void *)o01, _mm_slli_epi32(_mm_add_epi32(r0, x1), 2));
+    _mm_store_si128((__m128i *)(void *)o10, _mm_slli_epi32(_mm_add_epi32(r1, x0), 2));
+    _mm_store_si128((__m128i *)(void *)o11, _mm_slli_epi32(_mm_add_epi32(r1, x1), 2));
+#define LD(o, k) (*(const int32_t *)(const void *)(bp[k] + o[k]))
+#define LD4(o) _mm_setr_epi32(LD(o, 0), LD(o, 1), LD(o, 2), LD(o, 3))
+    g00 = LD4(o00), g01 = LD4(o01), g10 = LD4(o10), g11 = LD4(o11);
+#undef LD4
+#undef LD
+    for (c = 0; c < 4; c++)
+        acc[c] = _mm_add_ps(acc[c], _mm_add_ps(_mm_add_ps(_mm_mul_ps(w00, chan4(g00, c)), _mm_mul_ps(w01, chan4(g01, c))),
+                                               _mm_add_ps(_mm_mul_ps(w10, chan4(g10, c)), _mm_mul_ps(w11, chan4(g11, c)))));
+}
+
+/* tex_sample4 with SSE4.1 (max_aniso < 0: the fast mode): the footprints
+ * in vectors, then probe i of the four lanes in one step of two times four
+ * bilinear lookups (levels A and B), four texel weights per lookup (as
+ * the AVX2 path), texels one by one; a huge image (32-bit texel offsets)
+ * takes tex_sample4_sse_lanes. */
+static void tex_sample4_sse(const trs_image *const img[4], const float u[4], const float v[4], const float dux[4],
+                            const float dvx[4], const float duy[4], const float dvy[4], int max_aniso, int lanes,
+                            float out[4][4])
+{
+    const trs_image *im[4];
+    const uint8_t *pa[4], *pb[4];
+    _Alignas(16) int32_t la[4], lb[4];
+    tex_fp F;
+    __m128i WA, HA, WB, HB, SA, SB, idle;
+    __m128 acc[4], k, wA, wB;
+    int l, i;
+    if (!stand_ins(img, lanes, im))
+        return;
+    for (l = 0; l < 4; l++)
+        if (((int64_t)im[l]->w + 1) * ((int64_t)im[l]->h + 1) > INT32_MAX / 4 || tex_debug_sse_lanes) {
+            tex_sample4_sse_lanes(img, u, v, dux, dvx, duy, dvy, max_aniso, lanes, out);
+            return;
+        }
+#define NL(l) (im[l]->mips ? ((const tex_mips *)im[l]->mips)->n - 1 : 0)
+    footprint4(set4i(im[0]->w, im[1]->w, im[2]->w, im[3]->w), set4i(im[0]->h, im[1]->h, im[2]->h, im[3]->h),
+               _mm_cvtepi32_ps(set4i(NL(0), NL(1), NL(2), NL(3))),
+               set4i(-!im[0]->mips, -!im[1]->mips, -!im[2]->mips, -!im[3]->mips), u, v, dux, dvx, duy, dvy,
+               max_aniso, lanes, &F);
+#undef NL
+    if (!F.live)
+        return;
+    /* idle lanes (weight 0) read level 0 of their stand-in image */
+    idle = _mm_cmpeq_epi32(F.n4, _mm_setzero_si128());
+    _mm_store_si128((__m128i *)(void *)la, _mm_andnot_si128(idle, F.lvA));
+    _mm_store_si128((__m128i *)(void *)lb, _mm_andnot_si128(idle, F.lvB));
+    for (l = 0; l < 4; l++) {
+        const tex_mips *m = im[l]->mips;
+        pa[l] = m ? m->lv[la[l]] : im[l]->rgba;
+        pb[l] = m ? m->lv[lb[l]] : im[l]->rgba;
+    }
+    {
+        /* level sizes max(w >> k, 1) (tex_build_mips), row strides w + 1
+         * past level 0 */
+        const __m128i one = _mm_set1_epi32(1);
+        const __m128i a = _mm_load_si128((const __m128i *)(const void *)la), b = _mm_load_si128((const __m128i *)(const void *)lb);
+        _Alignas(16) int32_t w0[4], h0[4], wa[4], ha[4], wb[4], hb[4];
+        _mm_store_si128((__m128i *)(void *)w0, F.w0);
+        _mm_store_si128((__m128i *)(void *)h0, F.h0);
+        for (l = 0; l < 4; l++) {
+            wa[l] = w0[l] >> la[l] > 1 ? w0[l] >> la[l] : 1, ha[l] = h0[l] >> la[l] > 1 ? h0[l] >> la[l] : 1;
+            wb[l] = w0[l] >> lb[l] > 1 ? w0[l] >> lb[l] : 1, hb[l] = h0[l] >> lb[l] > 1 ? h0[l] >> lb[l] : 1;
+        }
+        WA = _mm_load_si128((const __m128i *)(const void *)wa), HA = _mm_load_si128((const __m128i *)(const void *)ha);
+        WB = _mm_load_si128((const __m128i *)(const void *)wb), HB = _mm_load_si128((const __m128i *)(const void *)hb);
+        SA = _mm_add_epi32(WA, _mm_and_si128(_mm_cmpgt_epi32(a, _mm_setzero_si128()), one));
+        SB = _mm_add_epi32(WB, _mm_and_si128(_mm_cmpgt_epi32(b, _mm_setzero_si128()), one));
+    }
+    k = _mm_mul_ps(F.invn, _mm_set1_ps(1.0f / 255.0f));
+    wB = _mm_mul_ps(k, F.fe);
+    wA = _mm_sub_ps(k, wB);
+    for (l = 0; l < 4; l++)
+        acc[l] = _mm_setzero_ps();
+    for (i = 0; i < F.nmax; i++) {
+        const __m128 s = _mm_sub_ps(_mm_mul_ps(_mm_set1_ps((float)i + 0.5f), F.invn), _mm_set1_ps(0.5f));
+        const __m128 up = wrap01_4(_mm_add_ps(_mm_mul_ps(s, F.mu), F.uw));
+        const __m128 vp = wrap01_4(_mm_add_ps(_mm_mul_ps(s, F.mv), F.vw));
+        const __m128 use = _mm_castsi128_ps(_mm_cmpgt_epi32(F.n4, _mm_set1_epi32(i)));
+        sse_half(pa, WA, HA, SA, up, vp, _mm_and_ps(wA, use), acc);
+        sse_half(pb, WB, HB, SB, up, vp, _mm_and_ps(wB, use), acc);
+    }
+    _MM_TRANSPOSE4_PS(acc[0], acc[1], acc[2], acc[3]);
+    for (l = 0; l < 4; l++)
+        if (F.live >> l & 1)
+            _mm_storeu_ps(out[l], acc[l]);
+}
+
 
 /* ---- the wide path (AVX2 + FMA, chosen at run time) --------------------------
  *

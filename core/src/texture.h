@@ -102,6 +102,9 @@ int tex_simd_level(void);
  *  back to the automatic choice); returns the previous level.  Not to be
  *  called while another thread renders. */
 int tex_simd_force(int level);
+/** Tests only: non-zero sends the SSE path's lookups through its per-lane
+ *  code, the one images of more than 2^29 texels take (size_t offsets). */
+extern int tex_debug_sse_lanes;
 
 /** Fill @p img with a size x size checker of cells x cells squares (light
  *  and dark grey-blue).  TRS_ERR_NOMEM. */

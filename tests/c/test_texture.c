@@ -370,11 +370,16 @@ TEST(texture_paths_meet_the_reference)
     texset T;
     trial *tr = malloc(sizeof *tr * NTRIAL);
     float(*ks)[3][4][4] = malloc(sizeof *ks * NTRIAL), (*kw)[3][4][4] = malloc(sizeof *kw * NTRIAL);
-    double wsse, wavx = 0, between = 0;
+    double wsse, wlanes, wavx = 0, between = 0;
     long looked, looked2 = 0;
     int t, l, c, j, wide;
     texset_make(&T);
     make_trials(tr);
+    /* the SSE path's per-lane code (images past 2^29 texels) too */
+    tex_debug_sse_lanes = 1;
+    wlanes = worst_of_path(&T, tr, TEX_SIMD_SSE, kw, &looked);
+    tex_debug_sse_lanes = 0;
+    CHECK(looked > 10000);
     wsse = worst_of_path(&T, tr, TEX_SIMD_SSE, ks, &looked);
     CHECK(looked > 10000);
     tex_simd_force(TEX_SIMD_AVX2);
@@ -390,8 +395,10 @@ TEST(texture_paths_meet_the_reference)
                         between = fmax(between, fabs((double)ks[t][j][l][c] - kw[t][j][l][c]));
         CHECK_MSG(between <= TOL, "SSE and AVX2 paths differ by %.6f", between);
     }
-    fprintf(stderr, "texture: max |error| vs the reference: SSE %.6f, AVX2 %s%.6f; SSE vs AVX2 %.6f (bound %.6f)\n",
-            wsse, wide ? "" : "(no AVX2) ", wavx, between, TOL);
+    fprintf(stderr,
+            "texture: max |error| vs the reference: SSE %.6f (per-lane code %.6f), AVX2 %s%.6f; SSE vs AVX2 %.6f "
+            "(bound %.6f)\n",
+            wsse, wlanes, wide ? "" : "(no AVX2) ", wavx, between, TOL);
     texset_free(&T);
     free(tr);
     free(ks);
