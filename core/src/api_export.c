@@ -316,6 +316,27 @@ int exp_write_file(trs_ctx *ctx, exp_pending *set, const char *what, const char 
     return exp_pending_add(ctx, set, &out, (long long)n);
 }
 
+/* Can this PNG hold transparent texels: colour type 4 or 6 (an alpha
+ * channel) or a tRNS chunk before the first IDAT?  Anything it cannot read
+ * as PNG chunks counts as yes (the image is then decoded and checked). */
+static int png_may_have_alpha(const unsigned char *d, size_t n)
+{
+    size_t at = 8;
+    if (n < 33 || d[25] == 4 || d[25] == 6)
+        return 1;
+    while (at + 12 <= n) {
+        size_t len = ((size_t)d[at] << 24) | ((size_t)d[at + 1] << 16) | ((size_t)d[at + 2] << 8) | d[at + 3];
+        if (!memcmp(d + at + 4, "tRNS", 4))
+            return 1;
+        if (!memcmp(d + at + 4, "IDAT", 4) || !memcmp(d + at + 4, "IEND", 4))
+            return 0;
+        if (len > n - at - 12)
+            return 1;
+        at += 12 + len;
+    }
+    return 1;
+}
+
 int exp_image_bytes(trs_ctx *ctx, const exp_scene *e, int row, const char *scratch_dir, unsigned char **data,
                     size_t *n, const char **mime, const char **ext)
 {
@@ -330,15 +351,24 @@ int exp_image_bytes(trs_ctx *ctx, const exp_scene *e, int row, const char *scrat
     if (row >= 0) {
         const char *path = e->tex[row].path;
         const trs_image *mem = e->tex[row].img;
+        tex_alpha_stats st;
+        int png;
         rc = exp_read_file(ctx, "texture image", path, data, n);
         if (rc && mem && mem->rgba) {
             /* not readable as a file (an image given in memory): encode the scene's copy */
+            size_t bytes = (size_t)mem->w * (size_t)mem->h * 4;
             ctx->errmsg[0] = 0;
-            src = mem;
+            img.rgba = trs_malloc(bytes);
+            if (!img.rgba)
+                return trs_err(ctx, TRS_ERR_NOMEM, "export: out of memory copying texture '%s'", path);
+            memcpy(img.rgba, mem->rgba, bytes);
+            img.w = mem->w;
+            img.h = mem->h;
         } else if (rc) {
             return rc;
         } else {
-            if (*n >= 8 && !memcmp(*data, "\x89PNG\r\n\x1a\n", 8)) {
+            png = *n >= 8 && !memcmp(*data, "\x89PNG\r\n\x1a\n", 8);
+            if (png && !png_may_have_alpha(*data, *n)) {
                 *mime = "image/png";
                 *ext = ".png";
                 return TRS_OK;
@@ -348,14 +378,37 @@ int exp_image_bytes(trs_ctx *ctx, const exp_scene *e, int row, const char *scrat
                 *ext = ".jpg";
                 return TRS_OK;
             }
+            rc = io_image_read(ctx, path, &img);
+            if (rc) {
+                trs_mfree(*data);
+                *data = NULL;
+                *n = 0;
+                return rc;
+            }
+            if (png) {
+                /* an alpha channel: the file as it is only if every texel is opaque */
+                size_t i, np = (size_t)img.w * (size_t)img.h;
+                for (i = 0; i < np && img.rgba[4 * i + 3] == 255; i++)
+                    ;
+                if (i == np) {
+                    trs_image_clear(&img);
+                    *mime = "image/png";
+                    *ext = ".png";
+                    return TRS_OK;
+                }
+            }
             trs_mfree(*data);
             *data = NULL;
             *n = 0;
-            rc = io_image_read(ctx, path, &img);
-            if (rc)
-                return rc;
-            src = &img;
         }
+        /* transparent texels as the renderer shows them: composited over the
+         * ground texture (viewers of an opaque material would show the RGB
+         * under alpha 0 instead) */
+        if (tex_composite_over_ground(&img, &st) != TRS_OK) {
+            trs_image_clear(&img);
+            return trs_err(ctx, TRS_ERR_NOMEM, "export: out of memory compositing texture '%s'", path);
+        }
+        src = &img;
     } else {
         if (tex_make_ground(&img, EXP_GROUND_SIDE) != TRS_OK)
             return trs_err(ctx, TRS_ERR_NOMEM, "export: out of memory making the ground texture");

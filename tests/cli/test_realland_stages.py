@@ -1,0 +1,164 @@
+"""The stages besides build / render --scene (select, tin, flatten, compare,
+export) tried on messy real-land-like data, as a demanding GIS analyst
+would (issue 19's QA; tests/cli/test_scene_realland.py covered the scene
+file).
+
+The data come from tests/tools/realland.py (parcels in Web Mercator in a
+GeoPackage with non-ASCII names, survey points in UTM 38N whose hull misses
+a parcel corner, RGB and RGBA textures), with what each test adds: survey
+points recorded twice (a re-surveyed point, or two merged files whose
+coordinates went through a reprojection: the same point a few micrometres
+to a few millimetres apart, with its own survey noise), an RGBA texture
+whose transparent texels hold magenta.
+
+Expected values come from the inputs or an independent computation: the
+land's analytic surface (realland.zf) and its slope, compositing done here
+with numpy over the ground texture the export writes (the README's rule),
+Pillow for PNG pixels, the Khronos glTF Validator for GLB / glTF.
+
+Run: /usr/bin/python3 -m pytest -q -p no:cacheprovider tests/cli/test_realland_stages.py
+GPL-2.0-or-later.
+"""
+import io
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from osgeo import gdal, ogr
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "tests" / "tools"))
+import realland  # noqa: E402
+
+gdal.UseExceptions()
+ogr.UseExceptions()
+
+BIN = Path(os.environ.get("TERRASCENE_BIN", ROOT / "build" / "terrascene"))
+VALIDATOR = ROOT / "tests" / "tools" / "gltf_validate.mjs"
+NODE_MODULES = ROOT / "core" / "web" / "node_modules"
+pytestmark = pytest.mark.skipif(not BIN.exists(), reason="build/terrascene not built")
+
+
+def run(*args, ok=True, timeout=300):
+    r = subprocess.run([str(BIN), *map(str, args)], capture_output=True, text=True, timeout=timeout)
+    if ok:
+        assert r.returncode == 0, r.stderr
+    return r
+
+
+def validate(path):
+    if shutil.which("node") is None:
+        pytest.skip("node is not installed: the Khronos glTF Validator (npm gltf-validator) cannot run")
+    assert (NODE_MODULES / "gltf-validator").is_dir(), \
+        "npm gltf-validator is not installed: run `make web-deps` (npm ci in core/web)"
+    r = subprocess.run(["node", str(VALIDATOR), str(path)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    rep = json.loads(r.stdout)
+    assert rep["numErrors"] == 0 and rep["numWarnings"] == 0, [m for m in rep["messages"] if m["severity"] <= 1][:5]
+    return rep
+
+
+def png_rgba(data):
+    from PIL import Image
+    im = Image.open(io.BytesIO(data))
+    return np.asarray(im.convert("RGBA"))
+
+
+# ---- export: RGBA textures as the renderer shows them ------------------------------
+
+MAGENTA = (255, 0, 255)
+
+
+def magenta_rgba_png(path, n=64, seed=11):
+    """A barley texture whose transparent texels hold magenta (what many
+    editors leave under alpha 0), 10 % fully transparent, 5 % half."""
+    rng = np.random.default_rng(seed)
+    rgb = np.clip(np.array((160, 170, 80), float)[:, None, None] + rng.normal(0, 15, (3, n, n)), 0, 255)
+    u = rng.uniform(size=(n, n))
+    a = np.where(u < 0.10, 0, np.where(u < 0.15, 128, 255))
+    rgb[:, a == 0] = np.array(MAGENTA, float)[:, None]
+    bands = [rgb[k].astype(np.uint8) for k in range(3)] + [a.astype(np.uint8)]
+    mem = gdal.GetDriverByName("MEM").Create("", n, n, 4, gdal.GDT_Byte)
+    for k, b in enumerate(bands):
+        mem.GetRasterBand(k + 1).WriteArray(b)
+    gdal.GetDriverByName("PNG").CreateCopy(str(path), mem)
+    return np.dstack(bands)
+
+
+@pytest.fixture(scope="module")
+def rgba_land(tmp_path_factory):
+    d, inputs = realland.make(tmp_path_factory.mktemp("rgba"))
+    src = magenta_rgba_png(d / "images é" / "barley rgba.png")
+    return d, inputs, src
+
+
+def composite(src, ground):
+    """The README's rule, here in numpy: rgb = (a rgb + (255 - a) ground + 127) // 255,
+    the ground texture tiled texel for texel from the top-left corner."""
+    h, w = src.shape[:2]
+    g = np.tile(ground[:, :, :3].astype(np.int64), (h // ground.shape[0] + 1, w // ground.shape[1] + 1, 1))[:h, :w]
+    a = src[:, :, 3:4].astype(np.int64)
+    rgb = (a * src[:, :, :3].astype(np.int64) + (255 - a) * g + 127) // 255
+    return np.dstack([rgb, np.full((h, w, 1), 255)]).astype(np.uint8)
+
+
+def gltf_images(doc, bin_, folder):
+    """{material name: (image bytes, ground?)} of a glTF document."""
+    out = {}
+    for m in doc["materials"]:
+        tex = doc["textures"][m["pbrMetallicRoughness"]["baseColorTexture"]["index"]]
+        im = doc["images"][tex["source"]]
+        if "uri" in im:
+            data = (folder / im["uri"]).read_bytes()
+        else:
+            bv = doc["bufferViews"][im["bufferView"]]
+            data = bin_[bv.get("byteOffset", 0):bv.get("byteOffset", 0) + bv["byteLength"]]
+        out[m["name"]] = data
+    return out
+
+
+def glb_doc(path):
+    b = Path(path).read_bytes()
+    n = int.from_bytes(b[12:16], "little")
+    doc = json.loads(b[20:20 + n])
+    off = 20 + n
+    blen = int.from_bytes(b[off:off + 4], "little")
+    return doc, b[off + 8:off + 8 + blen]
+
+
+def test_export_shows_transparent_texels_as_the_render_does(tmp_path, rgba_land):
+    """Exported RGBA textures were the files as they are, under glTF's
+    default OPAQUE material (and OBJ's map_Kd), so Blender, three.js and the
+    exported web page showed the magenta under alpha 0 where the render
+    shows the ground texture through it (README, Transparent textures)."""
+    d, inputs, src = rgba_land
+    out = tmp_path / "export é"
+    out.mkdir()
+    for name in ("ferme.glb", "ferme.gltf", "ferme.obj"):
+        run("export", *inputs, "-o", out / name)
+    doc, bin_ = glb_doc(out / "ferme.glb")
+    validate(out / "ferme.glb")
+    validate(out / "ferme.gltf")
+    gltf = json.loads((out / "ferme.gltf").read_text())
+    sets = {"glb": gltf_images(doc, bin_, out), "gltf": gltf_images(gltf, None, out)}
+    mtl = (out / "ferme.mtl").read_text().split("newmtl ")[1:]
+    sets["obj"] = {b.split()[0]: (out / b.split("map_Kd ")[1].splitlines()[0].strip()).read_bytes() for b in mtl}
+    table = {v: name for v, _, _, name in realland.TABLE}
+    for kind, imgs in sets.items():
+        assert "barley" in imgs and "ground" in imgs, (kind, sorted(imgs))
+        ground = png_rgba(imgs["ground"])
+        assert ground.shape == (256, 256, 4) and (ground[:, :, 3] == 255).all()
+        got = png_rgba(imgs["barley"])
+        assert (got[:, :, 3] == 255).all(), "%s: the barley texture keeps transparent texels" % kind
+        assert not (got[:, :, :3] == MAGENTA).all(axis=2).any(), "%s: magenta texels shown" % kind
+        np.testing.assert_array_equal(got, composite(src, ground), err_msg=kind)
+        # opaque images are still the files as they are, byte for byte
+        for veg in ("wheat", "corn", "unused"):
+            assert imgs[veg] == (d / "images é" / table[veg]).read_bytes(), (kind, veg)
+    # the other RGBA texture (rice, 10 % clear) is used by no parcel's dominant crop
+    assert "rice" not in sets["glb"]
