@@ -33,8 +33,8 @@ static void tin_help(const cli_opt *opts)
           stdout);
     cli_opt_help(stdout, opts, 27);
     fputs("\n"
-          "rules: duplicate elevation points (same x, y) become one vertex with the mean\n"
-          "Z; parcel vertices get Z by linear interpolation in the points' triangulation\n"
+          "rules: duplicate elevation points (same x, y, or within --snap of an earlier\n"
+          "one) become one vertex with the mean Z; parcel vertices get Z by linear interpolation in the points' triangulation\n"
           "(for a DEM: the triangulation of its adaptively chosen cells, the DEM read in\n"
           "its own CRS, nodata never a height; or the input TIN's triangles); where the\n"
           "data stop being dense (points) or have none (DEM nodata, beyond the data) Z is\n"
@@ -66,7 +66,8 @@ int cmd_tin(int argc, char **argv)
                     CLI_HELP("-o, --output PATH", "output file (.gpkg or .obj), required")),
             CLI_NUM("--snap", &to.snap_tolerance, 0, 1e6, 0, "metres",
                     CLI_HELP("--snap M", "snap tolerance for nearly coincident parcel\n"
-                                         "vertices/boundaries, metres (default 0.01)")),
+                                         "vertices/boundaries and elevation points,\n"
+                                         "metres (default 0.01)")),
             CLI_NUM("--max-edge", &to.max_edge, 0, 1e9, 0, "metres, 0 = off",
                     CLI_HELP("--max-edge M", "refine: longest edge, metres (default 0 = off)")),
             CLI_NUM("--min-angle", &to.min_angle, 0, 30, 0, "degrees, 0 = off",

@@ -542,8 +542,9 @@ TRS_API int trs_scene_texture_row(trs_ctx *ctx, const trs_scene *scene, size_t r
  * TIN
  * ==================================================================== */
 typedef struct trs_tin_opts {
-    /** Snap tolerance for nearly coincident parcel vertices / boundaries
-     *  (metres, default 0.01). */
+    /** Snap tolerance for nearly coincident parcel vertices / boundaries,
+     *  and for elevation points (within it of an earlier point: merged,
+     *  the mean Z; 0: only exact duplicates) (metres, default 0.01). */
     double snap_tolerance;
     /** Refinement: maximum edge length (metres, 0 = none, default 0).  A
      *  request whose vertices (at least the area the TIN covers over
@@ -609,7 +610,10 @@ TRS_API void trs_tin_opts_init(trs_tin_opts *opts);
  *  segment is an edge or a chain of edges (an input TIN's edges too, as
  *  breaklines, so its surface is kept); away from these it is Delaunay.  It covers the convex hull of the
  *  elevation points and the parcel vertices.  Rules:
- *   - elevation points with the same x, y: one vertex, Z = the mean;
+ *   - elevation points with the same x, y, or within snap_tolerance of
+ *     an earlier one (a point recorded twice: otherwise a needle of up
+ *     to 90 degrees): one vertex at one of their places, Z = the mean
+ *     (an input TIN's corners: exact duplicates only);
  *   - parcel vertices closer than snap_tolerance to an earlier parcel
  *     vertex become that vertex; a parcel vertex closer than
  *     snap_tolerance to another parcel's boundary segment splits it;

@@ -32,7 +32,8 @@
  *    first (overlaps are warned about); no cover = "outside".
  *
  * Rules (also in tin.h):
- *  - duplicate elevation points (same x, y): one vertex with the mean Z;
+ *  - duplicate elevation points (same x, y, or within the snap tolerance
+ *    of an earlier one): one vertex with the mean Z;
  *  - ring vertices within the snap tolerance of an earlier ring vertex
  *    become that vertex; a ring vertex within the tolerance of another
  *    ring's segment splits that segment (the segment bends through it);
@@ -204,6 +205,9 @@ typedef struct cdt {
     int32_t zv2, zv3;   /* the points' first triangle: vertices 1, zv2, zv3 (insert_points) */
     uint64_t zhash;     /* lean builds: tri_hash of the copy (zpoints_rebuild checks against it) */
     double psnap;       /* insert_vertex: an existing corner this close counts as a duplicate */
+    double pmerge;      /* insert_points: elevation points this close are one (the snap
+                         * tolerance; 0 for an input TIN's corners, whose short edges are
+                         * its own) */
     int zdirect;        /* terrain = the points' triangulation: ring and crossing vertices get
                          * their Z when inserted (VK_RING / VK_CROSS skip the Z pass) */
     double min_area;    /* refinement: no new triangle of a smaller plan area (m^2; 0 = any) */
@@ -833,6 +837,31 @@ static int insert_vertex(cdt *c, int32_t p, int32_t *dup, int validate)
     const int32_t *v = &c->tv[3 * (size_t)t];
     int split_i = -1;
     *dup = -1;
+    if (c->psnap > 0) {
+        /* the nearest corner of t, or of a triangle across one of its
+         * edges (a vertex that close just across an edge), within psnap;
+         * t may be a hull triangle (corner 0, the infinite vertex) */
+        double best = c->psnap * c->psnap;
+        for (int i = 0; i < 6; i++) {
+            int32_t w = v[i % 3];
+            if (i >= 3) {
+                int32_t tw = c->tn[3 * (size_t)t + (i - 3)];
+                if (tw < 0)
+                    continue;
+                w = c->tv[3 * (size_t)(tw >> 2) + (tw & 3)];
+            }
+            if (!w)
+                continue;
+            const double *q = PXY(c, w);
+            double dx = q[0] - pp[0], dy = q[1] - pp[1];
+            if (dx * dx + dy * dy <= best) {
+                best = dx * dx + dy * dy;
+                *dup = w;
+            }
+        }
+        if (*dup >= 0)
+            return TRS_OK;
+    }
     if (v[0] && v[1] && v[2]) {
         for (int i = 0; i < 3; i++) {
             const double *q = PXY(c, v[i]);
@@ -840,19 +869,6 @@ static int insert_vertex(cdt *c, int32_t p, int32_t *dup, int validate)
                 *dup = v[i];
                 return TRS_OK;
             }
-        }
-        if (c->psnap > 0) {
-            double best = c->psnap * c->psnap;
-            for (int i = 0; i < 3; i++) {
-                const double *q = PXY(c, v[i]);
-                double dx = q[0] - pp[0], dy = q[1] - pp[1];
-                if (dx * dx + dy * dy <= best) {
-                    best = dx * dx + dy * dy;
-                    *dup = v[i];
-                }
-            }
-            if (*dup >= 0)
-                return TRS_OK;
         }
         if (c->tc)
             for (int i = 0; i < 3; i++)
@@ -2266,13 +2282,22 @@ static void cdt_free(cdt *c)
     trs_mfree(c->segst);
 }
 
+/* Are vertices a and b more than the point merge distance (c->pmerge; 0:
+ * distinct) apart? */
+static int apart(const cdt *c, uint32_t a, uint32_t b)
+{
+    double dx = c->xy[2 * (size_t)a] - c->xy[2 * (size_t)b], dy = c->xy[2 * (size_t)a + 1] - c->xy[2 * (size_t)b + 1];
+    return dx * dx + dy * dy > c->pmerge * c->pmerge;
+}
+
 /* Delaunay triangulation of the elevation points (vertices 1 .. c->nv - 1,
  * in insertion order), started from the first three non-collinear ones
  * (kept in c->zv2 / c->zv3).  first = 1: the build's own run (duplicates
  * merged: their Z summed into the first, then the mean taken, the others
  * VK_DEAD and in vdup when given); first = 0: the same triangulation made
  * again on the same vertices for Z (zpoints_rebuild): the same steps from
- * the same random state, duplicates skipped. */
+ * the same random state, duplicates skipped.  Points within c->pmerge (the
+ * snap tolerance) of a vertex are its duplicates too (insert_vertex's psnap). */
 static int insert_points(cdt *c, int first, trs_progress *prog, int32_t *vdup)
 {
     trs_ctx *ctx = c->ctx;
@@ -2280,12 +2305,17 @@ static int insert_points(cdt *c, int first, trs_progress *prog, int32_t *vdup)
     size_t ndl = 0, capdl = 0;
     uint32_t npv = c->nv;
     int rc = TRS_OK;
+    /* elevation points within the snap tolerance of an earlier one are
+     * that point (the mean Z): a point recorded twice a few micrometres to
+     * millimetres apart, each with its own survey noise, otherwise makes a
+     * needle of up to 90 degrees (both passes: the same triangulation) */
+    c->psnap = c->pmerge;
     if (first) {
         for (uint32_t v = 2; v < c->nv && v2 < 0; v++)
-            if (c->xy[2 * v] != c->xy[2] || c->xy[2 * v + 1] != c->xy[3])
+            if (apart(c, 1, v))
                 v2 = (int32_t)v;
         for (uint32_t v = 2; v2 > 0 && v < c->nv && v3 < 0; v++)
-            if (pred_orient2d(PXY(c, v1), PXY(c, v2), PXY(c, v)) != 0)
+            if (pred_orient2d(PXY(c, v1), PXY(c, v2), PXY(c, v)) != 0 && apart(c, 1, v) && apart(c, (uint32_t)v2, v))
                 v3 = (int32_t)v;
         if (v3 < 0)
             return trs_err(ctx, TRS_ERR_INPUT,
@@ -2330,6 +2360,7 @@ static int insert_points(cdt *c, int first, trs_progress *prog, int32_t *vdup)
         }
     }
 done:
+    c->psnap = 0;
     trs_mfree(dl);
     return rc;
 }
@@ -2360,6 +2391,7 @@ static int zpoints_rebuild(cdt *c)
     z.rng = TIN_RNG_SEED;
     z.xy = c->xy; /* borrowed: only read */
     z.nv = z.capv = c->znv;
+    z.pmerge = c->pmerge;
     z.zv2 = c->zv2;
     z.zv3 = c->zv3;
     z.vtri = trs_mallocarray(c->znv, sizeof(int32_t));
@@ -3336,6 +3368,7 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
     c->ctx = ctx;
     c->rng = TIN_RNG_SEED;
     c->tol = b->opts.snap_tolerance > 0 ? b->opts.snap_tolerance : 0;
+    c->pmerge = in->ntri_in ? 0 : c->tol;
 
     /* points: the elevation's Delaunay triangulation, its coverage */
     if ((rc = gather_points(b)) || (rc = reserve_mesh(b)) || (rc = load_points(b)) ||

@@ -726,18 +726,18 @@ static tin_mesh *build(const tin_input *in, const trs_tin_opts *o, trs_ctx *ctx)
     return m;
 }
 
-static void run_scenario_(inb *b, int check_z, double area_rel, int check_slope)
+static void run_scenario_opts(inb *b, int check_z, double area_rel, int check_slope, const trs_tin_opts *o)
 {
     trs_ctx *ctx;
     tin_input in = inb_input(b), pin = in;
     tin_mesh *m, *z = NULL;
     checkopt co = {1, check_z, NULL, area_rel};
     trs_ctx_create(&ctx);
-    m = build(&in, NULL, ctx);
+    m = build(&in, o, ctx);
     /* the reference terrain: tin_build without rings (no constraint code) */
     pin.nrings = 0;
     pin.nparcels = 0;
-    z = build(&pin, NULL, ctx);
+    z = build(&pin, o, ctx);
     co.zref = z;
     if (m)
         check_mesh(&in, m, &co);
@@ -746,6 +746,10 @@ static void run_scenario_(inb *b, int check_z, double area_rel, int check_slope)
     tin_mesh_destroy(m);
     tin_mesh_destroy(z);
     trs_ctx_destroy(ctx);
+}
+static void run_scenario_(inb *b, int check_z, double area_rel, int check_slope)
+{
+    run_scenario_opts(b, check_z, area_rel, check_slope, NULL);
 }
 #define run_scenario(b, check_z, area_rel) run_scenario_(b, check_z, area_rel, 1)
 
@@ -840,7 +844,15 @@ TEST(tin_clusters_collinear_duplicates)
     }
     inb_point(&b, 0, 0, 0), inb_point(&b, 1000, 0, 0), inb_point(&b, 1000, 1000, 0), inb_point(&b, 0, 1000, 0);
     grid_parcels(&b, 50, 60, 900, 870, 5, 5);
-    run_scenario_(&b, 0, 1e-9, 2);
+    {
+        /* snap 0: every point stays a vertex (the clusters of 200 points
+         * within 1 mm exercise the predicates; with the default 1 cm snap
+         * each cluster would be one vertex) */
+        trs_tin_opts o;
+        tin_opts_defaults(&o);
+        o.snap_tolerance = 0;
+        run_scenario_opts(&b, 0, 1e-9, 2, &o);
+    }
     inb_free(&b);
 }
 
@@ -869,6 +881,97 @@ TEST(tin_duplicate_points_mean_z)
     tin_mesh_destroy(m);
     trs_ctx_destroy(ctx);
     inb_free(&b);
+}
+
+/* Steepest triangle of a mesh (degrees). */
+static double max_slope_deg(const tin_mesh *m)
+{
+    double worst = 0;
+    for (size_t k = 0; k < m->nt; k++) {
+        const double *a = m->xyz + 3 * m->tri[3 * k], *b = m->xyz + 3 * m->tri[3 * k + 1],
+                     *c = m->xyz + 3 * m->tri[3 * k + 2];
+        double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]}, v[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+        double n[3] = {u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]};
+        double len = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+        if (len > 0)
+            worst = fmax(worst, acos(fmin(1.0, fabs(n[2]) / len)) * 180 / 3.14159265358979);
+    }
+    return worst;
+}
+
+/* A survey point recorded twice (re-surveyed, or two files merged after a
+ * reprojection): the same point 1e-7 to 5 mm apart, each copy with its own
+ * Z (5 cm apart).  Kept as two vertices, they made needles of up to 90
+ * degrees on 2 degree land.  Within the snap tolerance (default 1 cm) they
+ * are one vertex with the mean Z, as exact duplicates are; snap 0 keeps
+ * every point. */
+TEST(tin_near_duplicate_points_merge_within_the_snap_tolerance)
+{
+    const double X = 4.0e5, Y = 3.6e6, W = 500, offs[4] = {1e-7, 1e-5, 1e-3, 5e-3};
+    inb plain = {0}, twice = {0};
+    trs_ctx *ctx;
+    double *p;
+    int n = 1500, ncopy = 200;
+    trs_ctx_create(&ctx);
+    for (int i = 0; i < n; i++) {
+        double x = X + urand() * W, y = Y + urand() * W;
+        double z = 40 + 0.03 * (x - X) + 0.02 * (y - Y); /* 2.1 degrees */
+        inb_point(&plain, x, y, z);
+        inb_point(&twice, x, y, z);
+    }
+    for (int i = 0; i < ncopy; i++) {
+        double a = urand() * 2 * 3.14159265358979, d = offs[i % 4];
+        p = plain.pts + 3 * (size_t)(i * 7);
+        inb_point(&twice, p[0] + d * cos(a), p[1] + d * sin(a), p[2] + 0.05);
+    }
+    {
+        double r[8] = {X + 100, Y + 100, X + 400, Y + 100, X + 400, Y + 400, X + 100, Y + 400};
+        inb_ring(&plain, 0, r, 4, 0);
+        inb_ring(&twice, 0, r, 4, 0);
+    }
+    {
+        tin_input ip = inb_input(&plain), it = inb_input(&twice);
+        tin_mesh *mp = build(&ip, NULL, ctx), *mt = build(&it, NULL, ctx), *m0;
+        trs_tin_opts o;
+        if (mp && mt) {
+            size_t merged = 0;
+            CHECK_EQ_INT(mt->nv, mp->nv);
+            CHECK_EQ_INT(mt->nt, mp->nt);
+            /* the 2.5 cm bumps of the mean Z next to a parcel vertex a few
+             * decimetres away tilt a triangle by a few degrees; a needle
+             * of two copies is 60-90 degrees */
+            CHECK_MSG(max_slope_deg(mt) < 15.0, "steepest triangle %.2f deg on 2.1 degree land", max_slope_deg(mt));
+            /* each pair: one vertex, at one of the two places, Z the mean */
+            for (int i = 0; i < ncopy; i++) {
+                const double *q = plain.pts + 3 * (size_t)(i * 7), *c = twice.pts + 3 * (size_t)(n + i);
+                int found = 0;
+                for (size_t v = 0; v < mt->nv; v++) {
+                    const double *w = mt->xyz + 3 * v;
+                    if ((w[0] == q[0] && w[1] == q[1]) || (w[0] == c[0] && w[1] == c[1])) {
+                        found++;
+                        CHECK_NEAR(w[2], 0.5 * (q[2] + c[2]), 1e-9);
+                    }
+                }
+                CHECK_MSG(found == 1, "copy %d (%.0e m away): %d vertices", i, offs[i % 4], found);
+                merged += found == 1;
+            }
+            CHECK_EQ_INT(merged, ncopy);
+        }
+        /* snap 0: every point is a vertex (and the needles are there) */
+        tin_opts_defaults(&o);
+        o.snap_tolerance = 0;
+        m0 = build(&it, &o, ctx);
+        if (m0 && mp) {
+            CHECK(m0->nv >= mp->nv + (size_t)ncopy); /* (and crossings of the ring's edges) */
+            CHECK(max_slope_deg(m0) > 60.0);
+        }
+        tin_mesh_destroy(mp);
+        tin_mesh_destroy(mt);
+        tin_mesh_destroy(m0);
+    }
+    trs_ctx_destroy(ctx);
+    inb_free(&plain);
+    inb_free(&twice);
 }
 
 TEST(tin_rejects_collinear_points)
@@ -1356,8 +1459,8 @@ TEST(tin_fuzz_messy_layers)
         }
         in = inb_input(&b);
         trs_ctx_create(&ctx);
+        trs_tin_opts o;
         {
-            trs_tin_opts o;
             tin_opts_defaults(&o);
             o.snap_tolerance = 0.01 * S;
             if (round % 4 == 1)
@@ -1377,6 +1480,9 @@ TEST(tin_fuzz_messy_layers)
                  * on the extrapolated part) */
                 tin_input pin = in;
                 tin_mesh *z = NULL;
+                trs_tin_opts po;
+                tin_opts_defaults(&po);
+                po.snap_tolerance = o.snap_tolerance; /* the same points merged */
                 pin.nrings = pin.nparcels = 0;
                 /* 1e-9 relative (of Z and of the extent), except at
                  * millimetre scale with UTM offsets: there a Steiner vertex
@@ -1386,7 +1492,7 @@ TEST(tin_fuzz_messy_layers)
                  * unscaled x: ~100 m/m) and slivers along boundaries
                  * magnify that: worst seen 9e-8 of the extent in 1000
                  * rounds (TIN_FUZZ=1000 TIN_DEBUG=1) */
-                if (tin_build(ctx, &pin, NULL, NULL, &z) == TRS_OK)
+                if (tin_build(ctx, &pin, &po, NULL, &z) == TRS_OK)
                     check_terrain_surface(m, z, 200, 0, 1e-9, (S < 1 && OX != 0) ? 1e-6 : 1e-9);
                 else
                     CHECK_MSG(0, "fuzz round %d: points-only reference failed", round);
@@ -2128,6 +2234,7 @@ int main(void)
     RUN(tin_utm_offsets);
     RUN(tin_grid_points_cocircular);
     RUN(tin_clusters_collinear_duplicates);
+    RUN(tin_near_duplicate_points_merge_within_the_snap_tolerance);
     RUN(tin_crossing_overlaps_first_parcel_wins);
     RUN(tin_snaps_near_coincident_neighbours_and_keeps_wide_gaps);
     RUN(tin_refinement_bounds_edges_and_angles);

@@ -162,3 +162,79 @@ def test_export_shows_transparent_texels_as_the_render_does(tmp_path, rgba_land)
             assert imgs[veg] == (d / "images é" / table[veg]).read_bytes(), (kind, veg)
     # the other RGBA texture (rice, 10 % clear) is used by no parcel's dominant crop
     assert "rice" not in sets["glb"]
+
+
+# ---- tin: survey points recorded twice -----------------------------------------------
+
+OFFSETS = (1e-7, 1e-5, 1e-3, 5e-3)  # metres between the two records of one point
+
+
+def twice_recorded_points(path, n=2500, ncopy=300, seed=23):
+    """realland's survey (UTM 38N, hull missing a parcel corner, 2 cm noise)
+    plus a second campaign that re-recorded ncopy of its points OFFSETS
+    apart, each record with its own noise.  Returns (points, copies) as
+    (x, y, z) arrays."""
+    rng = np.random.default_rng(seed)
+    x = realland.X0 - 60 + rng.random(n * 2) * 2000
+    y = realland.Y0 - 60 + rng.random(n * 2) * 1080
+    keep = ~realland.hull_cut(x, y)
+    x, y = x[keep][:n], y[keep][:n]
+    z = realland.zf(x, y) + rng.normal(0, 0.02, x.size)
+    k = rng.choice(x.size, ncopy, replace=False)
+    d = np.array(OFFSETS)[np.arange(ncopy) % len(OFFSETS)]
+    a = rng.uniform(0, 2 * np.pi, ncopy)
+    cx, cy = x[k] + d * np.cos(a), y[k] + d * np.sin(a)
+    cz = realland.zf(cx, cy) + rng.normal(0, 0.02, ncopy)
+    ds = ogr.GetDriverByName("GPKG").CreateDataSource(str(path))
+    lyr = ds.CreateLayer("relevés", realland.srs(32638), ogr.wkbPoint25D)
+    for a_, b_, c_ in zip(np.concatenate([x, cx]), np.concatenate([y, cy]), np.concatenate([z, cz])):
+        f = ogr.Feature(lyr.GetLayerDefn())
+        g = ogr.Geometry(ogr.wkbPoint25D)
+        g.AddPoint(float(a_), float(b_), float(c_))
+        f.SetGeometry(g)
+        lyr.CreateFeature(f)
+    ds = None
+    return np.column_stack([x[k], y[k], z[k]]), np.column_stack([cx, cy, cz]), d
+
+
+def tin_triangles(path):
+    ds = ogr.Open(str(path))
+    tris, fids = [], []
+    for f in ds.GetLayerByName("tin"):
+        r = f.GetGeometryRef().GetGeometryRef(0)
+        tris.append([r.GetPoint(i) for i in range(3)])
+        v = f.GetField("parcel_fid")
+        fids.append(-1 if v is None else v)
+    return np.array(tris), np.array(fids)
+
+
+def slopes_deg(tris):
+    n = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+    return np.degrees(np.arccos(np.abs(n[:, 2]) / np.linalg.norm(n, axis=1)))
+
+
+def test_tin_merges_points_recorded_twice_instead_of_raising_needles(tmp_path):
+    """Two records of one survey point 1e-7 to 5 mm apart, each with its own
+    2 cm noise, were two vertices: needles of 60-90 degrees inside the
+    parcels (walls in every render, steep 'terrain' in compare) on land of
+    at most 3.5 degrees.  Within --snap (1 cm) they are one vertex with the
+    mean Z, like exact duplicates."""
+    d, inputs = realland.make(tmp_path)
+    pts = d / "relevés fusionnés.gpkg"
+    orig, copy, off = twice_recorded_points(pts)
+    inputs[inputs.index("--elevation") + 1] = str(pts)
+    run("tin", *inputs, "-o", tmp_path / "tin.gpkg")
+    tris, fids = tin_triangles(tmp_path / "tin.gpkg")
+    inside = fids >= 0
+    s = slopes_deg(tris)
+    # the land: at most ~3.5 degrees; its noisy survey's own steepest facets stay well under 30
+    assert s[inside].max() < 30, "steepest parcel triangle %.1f deg" % s[inside].max()
+    V = np.unique(tris.reshape(-1, 3), axis=0)
+    for (ox, oy, oz), (cx, cy, cz), dd in zip(orig, copy, off):
+        near = np.hypot(V[:, 0] - ox, V[:, 1] - oy) <= 1.5 * dd + 1e-6
+        assert near.sum() == 1, ((ox, oy), dd, V[near])
+        assert abs(V[near][0, 2] - 0.5 * (oz + cz)) < 1e-6, (dd, V[near][0, 2], oz, cz)
+    # --snap 0: only exact duplicates merge (every record a vertex)
+    run("tin", *inputs, "--snap", "0", "-o", tmp_path / "tin0.gpkg")
+    V0 = np.unique(tin_triangles(tmp_path / "tin0.gpkg")[0].reshape(-1, 3), axis=0)
+    assert len(V0) >= len(V) + len(copy)
