@@ -54,6 +54,7 @@ TERRASCENE_LIBRARY="$SNAP/libterrascene.so.0" \
     tests/plugin/test_plugin_stages.py tests/plugin/test_plugin_animation.py \
     tests/plugin/test_export_dock.py tests/plugin/test_export_alg.py \
     tests/plugin/test_compare_alg.py tests/plugin/test_plugin_scene_file.py \
+    tests/plugin/test_plugin_realland.py \
     || { say "FAILED: headless plugin tests"; fail=1; }
 
 # -- 2. zip ------------------------------------------------------------------------

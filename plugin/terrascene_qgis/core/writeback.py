@@ -5,14 +5,23 @@ Two ways, as the issue asks:
 * :func:`write_edit_buffer` (the dialog): through the layer's edit buffer as
   ONE undoable edit command; the user saves the edits as with any QGIS edit;
   a layer already in edit mode keeps its other pending edits.
-* :func:`write_provider` (Processing ``selecttextures``): through the data
-  provider, all features or none (one changeAttributeValues call after the
-  field is added; on failure the field/values are put back).
+* :func:`write_provider` (Processing ``selecttextures``, ``render``): a
+  layer read from a file (OGR, not being edited, no subset) is written by
+  the library's all-or-nothing write-back (``trs_layer_write_field``, the
+  CLI's ``select --write``: a transaction, or a checked copy renamed over
+  the file; a value the format cannot hold, such as a path over 254 bytes
+  in a Shapefile, is refused instead of stored cut; a Shapefile's text is
+  UTF-8 with its .cpg), then the layer re-reads its file; other layers
+  (memory, database) through the data provider, all features or none (one
+  changeAttributeValues call after the field is added; on failure the
+  field/values are put back).
 
 Both raise :class:`WriteBackError` with a message for the user (read-only
 layers included) and leave the layer unchanged on failure.
 """
-from qgis.core import QgsField, QgsVectorDataProvider, QgsVectorLayer
+import os
+
+from qgis.core import QgsField, QgsProviderRegistry, QgsVectorDataProvider, QgsVectorLayer
 from qgis.PyQt.QtCore import QVariant
 
 from .adapters import texture_field_name
@@ -92,8 +101,56 @@ def write_edit_buffer(layer, values, field_name=None):
     return name
 
 
+def file_spec(layer):
+    """(path, ``PATH[:LAYER]``) of a layer the library can write in its file
+    (OGR, not in edit mode, no subset), else None."""
+    if layer.providerType() != "ogr" or layer.isEditable() or layer.subsetString():
+        return None
+    try:
+        parts = QgsProviderRegistry.instance().decodeUri("ogr", layer.source())
+    except Exception:
+        return None
+    path = parts.get("path") or ""
+    if not path or not os.path.isfile(path) or parts.get("subset"):
+        return None
+    name = parts.get("layerName") or ""
+    if not name:
+        if parts.get("layerId") not in (None, "", 0, "0"):
+            return None  # a layer by index in a multi-layer file: leave it to the provider
+        return path, path
+    return path, "%s:%s" % (path, name)
+
+
+def _write_file(layer, path, spec, values, name):
+    from ..bindings import terrascene as _bindings
+    ts = _bindings()
+    fids = [int(f) for f in values]
+    try:
+        used, _method = ts.write_field(spec, name, fids, [values[f] for f in values])
+    except ts.TerrasceneError as exc:
+        raise WriteBackError("terrascene: %s (layer '%s'); the layer is unchanged"
+                             % (exc, layer.name()))
+    # the file changed under the provider: read it again (new field, values),
+    # in UTF-8 where the write gave a Shapefile its .cpg (QGIS chose the
+    # encoding when it opened the file without one)
+    cpg = os.path.splitext(path)[0] + ".cpg"
+    try:
+        with open(cpg, encoding="ascii", errors="replace") as fh:
+            utf8 = fh.read().strip().lower().replace("-", "") == "utf8"
+    except OSError:
+        utf8 = False
+    if utf8 and layer.dataProvider().encoding().lower().replace("-", "") != "utf8":
+        layer.setProviderEncoding("UTF-8")
+    layer.dataProvider().reloadData()
+    layer.updateFields()
+    layer.reload()
+    layer.triggerRepaint()
+    return used
+
+
 def write_provider(layer, values, field_name=None):
-    """Write {fid: path} through the data provider, all features or none."""
+    """Write {fid: path} in the layer's file (the library's write-back) or
+    through the data provider; all features or none."""
     _check_layer(layer)
     name = field_name or texture_field_name(layer)
     prov = layer.dataProvider()
@@ -104,6 +161,9 @@ def write_provider(layer, values, field_name=None):
     why = read_only_reason(layer, idx < 0)
     if why:
         raise WriteBackError("terrascene: %s; %s was not written" % (why, name))
+    where = file_spec(layer)
+    if where is not None and values:
+        return _write_file(layer, where[0], where[1], values, name)
     added = False
     if idx < 0:
         if not prov.addAttributes([_new_field(name)]):

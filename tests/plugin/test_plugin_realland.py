@@ -1,0 +1,114 @@
+"""The Processing algorithms on messy real-land-like data (issue 19's QA):
+tests/tools/realland.py's folder (parcels in Web Mercator in a GeoPackage
+with non-ASCII folder, file and layer names; survey points in UTM 38N;
+RGB and RGBA textures), through processing.run as QGIS runs them.
+
+Expected values come from the inputs (the areas in the table) read back
+with OGR, never from a previous run.
+GPL-2.0-or-later.
+"""
+import os
+import shutil
+import sys
+
+import pytest
+from osgeo import gdal, ogr
+
+from conftest import ROOT, needs_render
+
+sys.path.insert(0, os.path.join(ROOT, "tests", "tools"))
+import realland  # noqa: E402
+
+from qgis.core import QgsProcessingException, QgsVectorLayer  # noqa: E402
+
+gdal.UseExceptions()
+ogr.UseExceptions()
+VEG = list(realland.VEG)
+
+
+def dominant(areas, table_order):
+    """The README's rule, here: the largest area; ties to the earlier table
+    row; all zero / NULL: unused."""
+    best, bv = None, 0.0
+    for v in table_order:
+        a = areas.get(v)
+        if a is not None and a > bv:
+            best, bv = v, a
+    return best or "unused"
+
+
+@pytest.fixture
+def land(tmp_path):
+    d, _ = realland.make(tmp_path)
+    return d
+
+
+def ogr_values(path, layer, field):
+    ds = ogr.Open(str(path))
+    lyr = ds.GetLayerByName(layer) if layer else ds.GetLayer(0)
+    idx = lyr.GetLayerDefn().GetFieldIndex(field)
+    return {f.GetFID(): (f.GetField(idx) if idx >= 0 else "<no field>") for f in lyr}
+
+
+def expected_paths(folder):
+    """fid -> the absolute image path the rule gives, from realland's table."""
+    order = [v for v, _, _, _ in realland.TABLE]
+    img = {v: str(folder / "images é" / name) for v, _, _, name in realland.TABLE}
+    return {fid: img[dominant(areas, order)] for fid, _, areas in realland.parcels()}
+
+
+def shapefile_of(land, tmp_path):
+    shp = tmp_path / "parcelles été.shp"
+    gdal.VectorTranslate(str(shp), str(land / "parcelles été.gpkg"), format="ESRI Shapefile",
+                         layers=[realland.LAYER])
+    return shp
+
+
+@needs_render()
+def test_selecttextures_on_a_shapefile_refuses_a_path_it_would_cut(provider, land, tmp_path):
+    """Processing selecttextures wrote through QGIS's data provider: on a
+    Shapefile a 400-byte image path was cut to 254 bytes and reported as
+    written (the CLI refuses it: nothing written), and the non-ASCII paths
+    went into the .dbf in QGIS's guessed 8-bit encoding with no .cpg, so
+    OGR and the CLI read other text.  Now the library's write-back: refused
+    naming the limit with the files unchanged, or UTF-8 with a .cpg."""
+    import processing
+    deep = tmp_path.joinpath(*["dossier très long " * 6] * 3)
+    deep.mkdir(parents=True)
+    shutil.copytree(land / "images é", deep / "images é")
+    shutil.copy(land / "textures.csv", deep / "textures.csv")
+    shp = shapefile_of(land, tmp_path)
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file()}
+    lyr = QgsVectorLayer(str(shp), "parcelles", "ogr")
+    assert lyr.isValid()
+    with pytest.raises(QgsProcessingException, match="254"):
+        processing.run("terrascene:selecttextures",
+                       {"PARCELS": lyr, "TEXTURES": str(deep / "textures.csv"), "VEG_FIELDS": VEG})
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file()} == before
+    assert lyr.fields().indexOf("Texture_im") < 0
+    # paths that fit: every parcel's path, as OGR reads the file, and as the layer shows it
+    res = processing.run("terrascene:selecttextures",
+                         {"PARCELS": lyr, "TEXTURES": str(land / "textures.csv"), "VEG_FIELDS": VEG})
+    assert res["COUNT"] == len(realland.parcels())
+    want = {fid - 1: p for fid, p in expected_paths(land).items()}  # a Shapefile counts fids from 0
+    assert (tmp_path / "parcelles été.cpg").read_text().strip().upper() in ("UTF-8", "UTF8")
+    assert ogr_values(shp, None, "Texture_im") == want
+    assert {f.id(): f["Texture_im"] for f in lyr.getFeatures()} == want
+
+
+@needs_render()
+def test_selecttextures_on_the_non_ascii_geopackage_layer(provider, land):
+    """The GeoPackage with non-ASCII folder, file and layer names, by the
+    fids QGIS shows; a second run updates the same field."""
+    import processing
+    gpkg = land / "parcelles été.gpkg"
+    lyr = QgsVectorLayer("%s|layername=%s" % (gpkg, realland.LAYER), "parcelles", "ogr")
+    assert lyr.isValid()
+    for _ in range(2):
+        res = processing.run("terrascene:selecttextures",
+                             {"PARCELS": lyr, "TEXTURES": str(land / "textures.csv"), "VEG_FIELDS": VEG})
+        assert res["COUNT"] == len(realland.parcels())
+    want = expected_paths(land)
+    assert ogr_values(gpkg, realland.LAYER, "Texture_image") == want
+    assert {f.id(): f["Texture_image"] for f in lyr.getFeatures()} == want
+    assert sum(n.startswith("Texture") for n in lyr.fields().names()) == 1
