@@ -238,3 +238,134 @@ def test_tin_merges_points_recorded_twice_instead_of_raising_needles(tmp_path):
     run("tin", *inputs, "--snap", "0", "-o", tmp_path / "tin0.gpkg")
     V0 = np.unique(tin_triangles(tmp_path / "tin0.gpkg")[0].reshape(-1, 3), axis=0)
     assert len(V0) >= len(V) + len(copy)
+
+
+# ---- compare: a 300 km^2 parcel beside thousands of small ones ----------------------
+
+def hilly_z(x, y):
+    """Steeper farmland: the realland tilt plus 400 m hills 900 m apart (slopes to ~25 degrees)."""
+    x = np.asarray(x, float) - realland.X0
+    y = np.asarray(y, float) - realland.Y0
+    return 100 + 0.03 * x + 0.02 * y + 400 * np.sin(x / 900.0) * np.cos(y / 1300.0)
+
+
+def big_and_small(root, nsmall=2000, nbig=9000, ndense=8000, side=17320.0, seed=29):
+    """One 17.3 x 17.3 km parcel (300 km^2) with nbig random survey points over
+    it, beside nsmall 23 m parcels on a 25 m grid with ndense points; UTM 38N."""
+    rng = np.random.default_rng(seed)
+    X0, Y0 = realland.X0, realland.Y0
+    ds = ogr.GetDriverByName("GPKG").CreateDataSource(str(root / "parcelles.gpkg"))
+    lyr = ds.CreateLayer("parcelles", realland.srs(32638), ogr.wkbPolygon)
+    for v in ("corn", "wheat"):
+        lyr.CreateField(ogr.FieldDefn(v, ogr.OFTReal))
+    ds.StartTransaction()
+
+    def add(pts, a, b):
+        f = ogr.Feature(lyr.GetLayerDefn())
+        f.SetGeometry(ogr.CreateGeometryFromWkt("POLYGON (%s)" % realland.ring_wkt(pts)))
+        f.SetField("corn", a)
+        f.SetField("wheat", b)
+        lyr.CreateFeature(f)
+    add(realland.rect(X0, Y0, side, side), 1e8, 2e8)
+    n, s, bx = int(np.ceil(np.sqrt(nsmall))), 25.0, X0 + side + 20
+    for k in range(nsmall):
+        add(realland.rect(bx + s * (k % n) + 1, Y0 + s * (k // n) + 1, s - 2, s - 2),
+            float(rng.integers(1, 9)), float(rng.integers(1, 9)))
+    ds.CommitTransaction()
+    ds = None
+    x = np.concatenate([X0 - 100 + rng.random(nbig) * (side + 200), bx - 30 + rng.random(ndense) * (n * s + 60)])
+    y = np.concatenate([Y0 - 100 + rng.random(nbig) * (side + 200), Y0 - 30 + rng.random(ndense) * (n * s + 60)])
+    z = hilly_z(x, y) + rng.normal(0, 0.02, x.size)
+    ds = ogr.GetDriverByName("GPKG").CreateDataSource(str(root / "relevés.gpkg"))
+    lyr = ds.CreateLayer("relevés", realland.srs(32638), ogr.wkbPoint25D)
+    ds.StartTransaction()
+    for a, b, c in zip(x, y, z):
+        g = ogr.Geometry(ogr.wkbPoint25D)
+        g.AddPoint(float(a), float(b), float(c))
+        f = ogr.Feature(lyr.GetLayerDefn())
+        f.SetGeometry(g)
+        lyr.CreateFeature(f)
+    ds.CommitTransaction()
+    ds = None
+    rows = ["id,vegetation,path"]
+    for k, (v, rgb) in enumerate((("corn", (60, 150, 40)), ("wheat", (200, 180, 90)), ("unused", (120, 95, 70)))):
+        realland.texture_png(root / ("%s.png" % v), rgb, k)
+        rows.append("%d,%s,%s.png" % (k + 1, v, v))
+    (root / "textures.csv").write_text("\n".join(rows) + "\n")
+    return ["--parcels", str(root / "parcelles.gpkg"), "--elevation", str(root / "relevés.gpkg"),
+            "--textures", str(root / "textures.csv"), "--veg", "corn,wheat", "-q"]
+
+
+# README, "What terrascene compare writes"
+SUMMARY_KEYS = ("snr_rms", "l2_stretch", "linf_stretch", "angle_distortion", "area_distortion", "flipped",
+                "mirrored", "snr_identical", "snr_rms_steep_quarter", "snr_rms_closeup", "surface_area_m2",
+                "parcels", "triangles", "snr_reference", "render", "steepest_parcel", "colour_scale", "seed_paper",
+                "snr_rms_all_pixels", "l2_stretch_all_parcels", "linf_stretch_all_parcels", "comparison", "labels")
+COMPARISON_KEYS = ("verdict_l2", "verdict_linf", "l2_wins", "linf_wins", "l2_wins_all_parcels",
+                   "linf_wins_all_parcels", "clean", "all", "artefact", "source_max_slope_deg", "artefact_list")
+CSV_COLUMNS = (["fid", "vegetation", "mean_slope_deg", "vertices", "triangles", "surface_area_m2"] +
+               ["%s_%s" % (m, k) for m in ("flatten", "projection")
+                for k in ("l2", "linf", "angle", "area", "flipped", "mirrored")] +
+               ["snr_pixels", "flatten_snr", "projection_snr", "max_slope_deg", "steep_triangles", "artefact",
+                "l2_winner", "linf_winner", "reference_l2"])
+
+
+def test_compare_on_a_300_km2_parcel_beside_2000_small_ones(tmp_path):
+    """Every documented key and column is there; the headline (totals,
+    medians, area-weighted means, wins, verdicts) is what the per-parcel
+    table gives; flattening is never more stretched than draping on any
+    parcel (steep hills, so MDS and ARAP both run); memory stays bounded
+    (the big parcel's 9000+ vertices as a full N x N MDS matrix would be
+    650 MB, past the 512 MiB budget)."""
+    import csv
+    import resource
+    inputs = big_and_small(tmp_path)
+    run("compare", *inputs, "-o", tmp_path / "cmp", "--width", "320", "--height", "200", timeout=600)
+    rss_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
+    assert rss_mb < 450, "compare peaked at %.0f MB" % rss_mb
+    s = json.loads((tmp_path / "cmp" / "summary.json").read_text())
+    with open(tmp_path / "cmp" / "metrics.csv", newline="") as fh:
+        rd = csv.DictReader(fh)
+        assert rd.fieldnames == CSV_COLUMNS
+        rows = list(rd)
+    for k in SUMMARY_KEYS:
+        assert k in s, k
+    c = s["comparison"]
+    for k in COMPARISON_KEYS:
+        assert k in c, k
+    for k in ("rule", "parcels_used", "pixels_used", "parcels_where_flatten_beats_reference",
+              "parcels_where_projection_beats_reference"):
+        assert k in s["snr_reference"], k
+    assert len(rows) == s["parcels"] == 2001
+    assert sum(int(r["triangles"]) for r in rows) == s["triangles"]
+    A = np.array([float(r["surface_area_m2"]) for r in rows])
+    assert A.sum() == pytest.approx(s["surface_area_m2"], rel=1e-9)
+    big = max(rows, key=lambda r: float(r["surface_area_m2"]))
+    assert float(big["surface_area_m2"]) > 300e6 and int(big["vertices"]) > 9000
+    art = np.array([r["artefact"] == "1" for r in rows])
+    col = {m: {k: np.array([float(r["%s_%s" % (m, k)]) for r in rows]) for k in ("l2", "linf")}
+           for m in ("flatten", "projection")}
+    for name, sel in (("all", np.ones(len(rows), bool)), ("clean", ~art)):
+        for m in ("flatten", "projection"):
+            l2, li, fig = col[m]["l2"][sel], col[m]["linf"][sel], c[name][m]
+            assert fig["l2_stretch"] == pytest.approx(np.sqrt((A[sel] * l2 ** 2).sum() / A[sel].sum()), abs=2e-9)
+            assert fig["linf_stretch"] == pytest.approx(li.max(), abs=2e-9)
+            assert fig["median_l2"] == pytest.approx(np.median(l2), abs=2e-9)
+            assert fig["median_linf"] == pytest.approx(np.median(li), abs=2e-9)
+            assert fig["area_mean_l2"] == pytest.approx((A[sel] * l2).sum() / A[sel].sum(), abs=2e-9)
+    for m in ("flatten", "projection"):
+        assert s["l2_stretch"][m] == c["clean"][m]["l2_stretch"]
+        assert s["l2_stretch_all_parcels"][m] == c["all"][m]["l2_stretch"]
+    for k, winner in (("l2", "l2_winner"), ("linf", "linf_winner")):
+        f, p = col["flatten"][k], col["projection"][k]
+        tie = np.abs(f - p) <= 1e-7 * np.maximum(f, p)
+        label = np.where(tie, "tie", np.where(f < p, "flatten", "projection"))
+        assert [r[winner] for r in rows] == label.tolist()
+        got = c["%s_wins_all_parcels" % k]
+        assert (got["flatten"], got["projection"], got["ties"]) == \
+            ((label == "flatten").sum(), (label == "projection").sum(), tie.sum())
+    # never more stretched than draping, and clearly better on the big hilly parcel
+    f, p = col["flatten"]["l2"], col["projection"]["l2"]
+    assert (f <= p * (1 + 1e-7)).all(), [r["fid"] for r, a, b in zip(rows, f, p) if a > b * (1 + 1e-7)][:5]
+    assert float(big["flatten_l2"]) - 1 < 0.5 * (float(big["projection_l2"]) - 1)
+    assert c["verdict_l2"] == "flatten" and c["verdict_linf"] == "flatten"
