@@ -112,3 +112,53 @@ def test_selecttextures_on_the_non_ascii_geopackage_layer(provider, land):
     assert ogr_values(gpkg, realland.LAYER, "Texture_image") == want
     assert {f.id(): f["Texture_image"] for f in lyr.getFeatures()} == want
     assert sum(n.startswith("Texture") for n in lyr.fields().names()) == 1
+
+
+@needs_render()
+@pytest.mark.parametrize("dem", [False, True], ids=["points", "dem"])
+def test_processing_tin_tags_triangles_by_the_parcel_under_them(provider, tmp_path, dem):
+    """terrascene:tin on the Web Mercator parcels with UTM survey points, or
+    the DEM in degrees with a nodata hole: the triangles are the CLI's
+    (`tin -o`), and each one's parcel_fid is the parcel OGR finds under its
+    centroid, -1 outside them as the help and README say (it wrote the
+    core's -2)."""
+    import processing
+    from osgeo import osr
+    from qgis.core import QgsRasterLayer
+    d, inputs = realland.make(tmp_path, dem=dem)
+    params = {"PARCELS": QgsVectorLayer("%s|layername=%s" % (d / "parcelles été.gpkg", realland.LAYER), "p", "ogr"),
+              "VEG_FIELDS": VEG, "OUTPUT": str(tmp_path / "tin.gpkg")}
+    if dem:
+        params["DEM"] = QgsRasterLayer(str(d / "mnt 4326.tif"), "mnt")
+    else:
+        params["ELEVATION"] = QgsVectorLayer(str(d / "relevés utm.gpkg"), "relevés", "ogr")
+    res = processing.run("terrascene:tin", params)
+    ds = ogr.Open(str(tmp_path / "tin.gpkg"))
+    lyr = ds.GetLayer(0)
+    assert lyr.GetSpatialRef().GetAuthorityCode(None) == "32638"
+    tris = [(f.GetField("parcel_fid"), f.GetGeometryRef().Clone()) for f in lyr]
+    assert len(tris) == res["TRIANGLES"] > 1000
+    # the CLI's TIN of the same inputs: the same triangles
+    import subprocess
+    r = subprocess.run([os.path.join(ROOT, "build", "terrascene"), "tin", *inputs, "-o", str(tmp_path / "cli.gpkg")],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    cds = ogr.Open(str(tmp_path / "cli.gpkg"))
+    key = lambda g: tuple(sorted(tuple(round(c, 6) for c in g.GetGeometryRef(0).GetPoint(i)) for i in range(3)))  # noqa: E731
+    assert sorted(key(g) for _, g in tris) == sorted(key(f.GetGeometryRef()) for f in cds.GetLayerByName("tin"))
+    # the parcels, taken to UTM 38N by OGR
+    t = osr.CoordinateTransformation(realland.srs(3857), realland.srs(32638))
+    pds = ogr.Open(str(d / "parcelles été.gpkg"))
+    polys = []
+    for f in pds.GetLayerByName(realland.LAYER):
+        g = f.GetGeometryRef().Clone()
+        g.AssignSpatialReference(None)
+        g.Transform(t)
+        polys.append((f.GetFID(), g))
+    fids = set()
+    for fid, g in tris:
+        c = g.Centroid()
+        under = [pf for pf, pg in polys if pg.Contains(c)]
+        assert fid == (under[0] if under else -1), (fid, under)
+        fids.add(fid)
+    assert -1 in fids and -2 not in fids and len(fids) == len(polys) + 1

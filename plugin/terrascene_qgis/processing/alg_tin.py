@@ -158,7 +158,10 @@ class TinAlgorithm(_StageAlgorithm):
                 poly.setExteriorRing(ring)
                 f = QgsFeature(fields)
                 f.setGeometry(QgsGeometry(poly))
-                f.setAttributes([int(tin.tri_fid[t]), int(tin.tri_parcel[t])])
+                # -1 outside the parcels, as documented (the core's
+                # TRS_FID_OUTSIDE is -2)
+                fid = int(tin.tri_fid[t])
+                f.setAttributes([fid if fid >= 0 else -1, int(tin.tri_parcel[t])])
                 sink.addFeature(f, QgsFeatureSink.FastInsert)
             for w in ts.take_warnings():
                 feedback.pushInfo(w)
