@@ -635,7 +635,8 @@ TRS_API void trs_tin_opts_init(trs_tin_opts *opts);
  *     data, outside the TIN's triangles) the mesh gets fill vertices
  *     (edges up to 2 median local spacings or the points' mean spacing)
  *     and Z is extrapolated smoothly: the least-squares plane through the
- *     data vertices bordering the gap plus a harmonic fill of the residual
+ *     data vertices bordering the gap (across a nearly straight border:
+ *     the slope of all the data's plane) plus a harmonic fill of the residual
  *     (edge weights 1 / length; exact on planar land).  One warning lists
  *     the parcels concerned with their extrapolated area in m^2 and %
  *     (triangle areas weighted by the share of extrapolated corners) and

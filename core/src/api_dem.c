@@ -557,9 +557,40 @@ static int verify(const scene_dem *d, const tin_mesh *m, double tol, int worst_o
 #define DEM_PROGRESS_ROUND0 0.3
 #define DEM_PROGRESS_ROUNDS 4
 
+/* The warnings of dem_build_tin's rounds: those of a round whose TIN is
+ * built again are dropped, the final round's reach the context's log after
+ * it (each round warned: the same "parcels lie partly outside the DEM" line
+ * came two to six times).  Kept as NUL-separated lines; a line that does not
+ * fit in memory goes to the log at once. */
+typedef struct dem_log {
+    trs_log_fn log;
+    void *user;
+    char *text;
+    size_t n, cap;
+} dem_log;
+
+static void dem_log_keep(const char *msg, void *user)
+{
+    dem_log *l = user;
+    size_t k = strlen(msg) + 1;
+    if (l->n + k > l->cap) {
+        size_t cap = TRS_MAX(2 * l->cap, l->n + k + 256);
+        char *p = trs_realloc(l->text, cap);
+        if (!p) {
+            l->log(msg, l->user);
+            return;
+        }
+        l->text = p;
+        l->cap = cap;
+    }
+    memcpy(l->text + l->n, msg, k);
+    l->n += k;
+}
+
 int dem_build_tin(trs_ctx *ctx, trs_scene *s, tin_input *in, const trs_tin_opts *o, trs_progress *prog,
                   tin_mesh **out)
 {
+    dem_log L = {NULL, NULL, NULL, 0, 0};
     scene_dem *d = s->dem;
     size_t nw = d->cw * d->ch, r, nfail = 0, cfail = 0;
     float *zw = NULL, *zf = NULL;
@@ -631,8 +662,15 @@ int dem_build_tin(trs_ctx *ctx, trs_scene *s, tin_input *in, const trs_tin_opts 
      * (measured on generated land: 1 to 5 extra rounds, each about as long
      * as round 0 without the simplification) */
     lo = 0.3;
+    if (ctx->log) {
+        L.log = ctx->log;
+        L.user = ctx->log_user;
+        ctx->log = dem_log_keep;
+        ctx->log_user = &L;
+    }
     for (round = 0;; round++) {
         size_t before = P.n;
+        L.n = 0; /* the previous round's TIN is built again: its warnings go */
         double hi = round == 0 ? lo + DEM_PROGRESS_ROUND0 * (1.0 - lo)
                                : lo + (1.0 - lo) / TRS_MAX(2.0, (double)(DEM_PROGRESS_ROUNDS + 1 - round));
         in->pts = P.p;
@@ -672,6 +710,13 @@ int dem_build_tin(trs_ctx *ctx, trs_scene *s, tin_input *in, const trs_tin_opts 
 nomem:
     rc = trs_err(ctx, TRS_ERR_NOMEM, "DEM: out of memory (%zux%zu cells under the parcels)", d->cw, d->ch);
 done:
+    if (L.log) {
+        ctx->log = L.log;
+        ctx->log_user = L.user;
+        for (size_t k = 0; k < L.n; k += strlen(L.text + k) + 1)
+            L.log(L.text + k, L.user);
+        trs_mfree(L.text);
+    }
     tin_mesh_destroy(m);
     trs_mfree(zw);
     trs_mfree(zf);

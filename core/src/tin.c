@@ -46,7 +46,8 @@
  *    spacings at both its ends; an alpha-shape-like rule on edge length, cf. Edelsbrunner,
  *    Kirkpatrick & Seidel 1983); elsewhere fill vertices (a refinement of
  *    the uncovered part) and a smooth extrapolation: the least-squares
- *    plane of the bordering data plus a harmonic fill of the residual
+ *    plane of the bordering data (across a nearly straight border, the
+ *    slope of all the data's plane) plus a harmonic fill of the residual
  *    (the discrete Dirichlet problem, minimising the membrane energy with
  *    1/length edge weights; harmonic interpolation as in e.g. Pinkall &
  *    Polthier 1993 with positive weights), solved by preconditioned
@@ -111,6 +112,13 @@
  *  (or the points' mean spacing over their extent, if larger) and angles
  *  of at least TIN_FILL_MIN_ANGLE degrees (0: edge length only) ... */
 #define TIN_FILL_K 2.0
+/** The extrapolation's trend plane: where the data bordering the gap are
+ *  elongated (their spread across is under this fraction of their spread
+ *  along: a straight edge of the data, such as a DEM tile's side or a
+ *  survey's straight hull), the plane's slope across them is fitted from
+ *  small offsets and can be anything (50 degrees seen on 2 degree land);
+ *  there the slope across comes from the plane of all the data instead. */
+#define TIN_TREND_ASPECT 0.25
 #define TIN_FILL_MIN_ANGLE 0.0
 /** The fill splits a segment at the foot of an elevation point closer to
  *  it than this fraction of the fill's edge length (and a quarter of the
@@ -2070,10 +2078,80 @@ done:
     return rc;
 }
 
+/* Least-squares plane z = g0 (x - cx) + g1 (y - cy) + g2 of the data
+ * vertices (elevation points, not extrapolated): its gradient to g[0..1].
+ * 0 when the data are collinear. */
+static int data_plane_gradient(const cdt *c, double g[2])
+{
+    double n = 0, cx = 0, cy = 0, sxx = 0, sxy = 0, syy = 0, sxz = 0, syz = 0, sz = 0;
+    for (uint32_t v = 1; v < c->nv; v++)
+        if (c->vk[v] == VK_POINT && !c->vext[v] && isfinite(c->zs[v]))
+            cx += c->xy[2 * (size_t)v], cy += c->xy[2 * (size_t)v + 1], sz += c->zs[v], n++;
+    if (n < 3)
+        return 0;
+    cx /= n, cy /= n, sz /= n;
+    for (uint32_t v = 1; v < c->nv; v++)
+        if (c->vk[v] == VK_POINT && !c->vext[v] && isfinite(c->zs[v])) {
+            double x = c->xy[2 * (size_t)v] - cx, y = c->xy[2 * (size_t)v + 1] - cy, z = c->zs[v] - sz;
+            sxx += x * x, sxy += x * y, syy += y * y, sxz += x * z, syz += y * z;
+        }
+    {
+        double det = sxx * syy - sxy * sxy;
+        if (!(det > 1e-12 * (sxx + syy) * (sxx + syy)))
+            return 0;
+        g[0] = (sxz * syy - syz * sxy) / det;
+        g[1] = (syz * sxx - sxz * sxy) / det;
+    }
+    return 1;
+}
+
+/* The trend over an elongated border (TIN_TREND_ASPECT): S, Sz the sums of
+ * harmonic_fill's border fit (x, y centred on trend[3], trend[4]); the slope
+ * along the border's long axis is fitted to it, the slope across is the
+ * data plane's.  Leaves trend as it is for a border spread both ways. */
+static void trend_across_elongated_border(const cdt *c, const double S[6], const double Sz[3], double trend[5])
+{
+    double n = S[5], mx = S[2] / n, my = S[4] / n;
+    double cxx = S[0] / n - mx * mx, cxy = S[1] / n - mx * my, cyy = S[3] / n - my * my;
+    double tr = cxx + cyy, dif = sqrt(TRS_MAX(0.0, 0.25 * (cxx - cyy) * (cxx - cyy) + cxy * cxy));
+    double l1 = 0.5 * tr + dif, l2 = 0.5 * tr - dif, ux, uy, len, g[2] = {0, 0}, suu = 0, suz = 0, zm, b, cw;
+    if (!(l1 > 0) || l2 >= TIN_TREND_ASPECT * TIN_TREND_ASPECT * l1)
+        return;
+    /* u: the long axis (eigenvector of l1), w = (-uy, ux) across */
+    if (fabs(cxy) > 1e-300 * TRS_MAX(1.0, tr))
+        ux = l1 - cyy, uy = cxy;
+    else if (cxx >= cyy)
+        ux = 1, uy = 0;
+    else
+        ux = 0, uy = 1;
+    len = hypot(ux, uy);
+    ux /= len, uy /= len;
+    if (!data_plane_gradient(c, g))
+        g[0] = g[1] = 0;
+    cw = -uy * g[0] + ux * g[1];
+    /* z = zm + b u + cw w about the border's mean point: b by least squares
+     * on the border once cw is fixed (sums of u u and u (z - cw w)) */
+    zm = Sz[2] / n;
+    suu = ux * ux * (S[0] - n * mx * mx) + 2 * ux * uy * (S[1] - n * mx * my) + uy * uy * (S[3] - n * my * my);
+    {
+        double sxz = Sz[0] - mx * Sz[2], syz = Sz[1] - my * Sz[2];
+        double sxw = -uy * (S[0] - n * mx * mx) + ux * (S[1] - n * mx * my);  /* sum x' w' */
+        double syw = -uy * (S[1] - n * mx * my) + ux * (S[3] - n * my * my);  /* sum y' w' */
+        suz = ux * (sxz - cw * sxw) + uy * (syz - cw * syw);
+    }
+    b = suu > 0 ? suz / suu : 0;
+    trend[0] = b * ux - cw * uy;
+    trend[1] = b * uy + cw * ux;
+    trend[3] += mx;
+    trend[4] += my;
+    trend[2] = zm;
+}
+
 /* Harmonic fill of the residual from the trend (the discrete Laplace
  * equation, as in harmonic interpolation / membrane fill): Z = P + r, P
  * the least-squares plane through the data vertices bordering the
- * extrapolated part, r minimising sum w_ij (r_i - r_j)^2 over the mesh
+ * extrapolated part (trend_across_elongated_border: across a nearly
+ * straight border the data plane's slope), r minimising sum w_ij (r_i - r_j)^2 over the mesh
  * edges with w_ij = 1 / |edge| in plan, the data's vertices held fixed
  * (r = z - P there): r of every extrapolated vertex (c->vext) is the
  * weighted mean of its neighbours'.  Smooth, exact on planar land (r = 0),
@@ -2116,7 +2194,8 @@ static int harmonic_fill(cdt *c)
         off[k + 1] += off[k];
     nnz = off[nu];
     /* the trend: least-squares plane through the data vertices that border
-     * the extrapolated part (once per bordering edge) */
+     * the extrapolated part (once per bordering edge); across an elongated
+     * border, the slope of all the data's plane (TIN_TREND_ASPECT) */
     {
         double S[6] = {0}, Sz[3] = {0}, n = 0, cx = 0, cy = 0;
         for (int pass = 0; pass < 2; pass++)
@@ -2150,6 +2229,8 @@ static int harmonic_fill(cdt *c)
                 trend[2] = (a11 * (a22 * b3 - b2 * a23) - a12 * (a12 * b3 - b2 * a13) + b1 * (a12 * a23 - a22 * a13)) / det;
             }
         }
+        if (S[5] >= 2)
+            trend_across_elongated_border(c, S, Sz, trend);
     }
     col = trs_mallocarray(nnz ? nnz : 1, sizeof(int32_t));
     w = trs_mallocarray(nnz ? nnz : 1, sizeof(double));

@@ -29,7 +29,8 @@
  *    median local spacings or the mean point spacing; a segment passing an
  *    elevation point closer than 5 % of that is split at the point's foot,
  *    which takes the point's Z), then the extrapolated vertices take the
- *    least-squares plane of the data vertices bordering them plus a
+ *    least-squares plane of the data vertices bordering them (across a
+ *    nearly straight border, TIN_TREND_ASPECT: all the data's slope) plus a
  *    harmonic fill of the residual (1/length edge weights): smooth, exact
  *    on planar land.  The parcels concerned are listed in one warning with
  *    their extrapolated area (m^2 and %), naming the source (src_kind).

@@ -369,3 +369,51 @@ def test_compare_on_a_300_km2_parcel_beside_2000_small_ones(tmp_path):
     assert (f <= p * (1 + 1e-7)).all(), [r["fid"] for r, a, b in zip(rows, f, p) if a > b * (1 + 1e-7)][:5]
     assert float(big["flatten_l2"]) - 1 < 0.5 * (float(big["projection_l2"]) - 1)
     assert c["verdict_l2"] == "flatten" and c["verdict_linf"] == "flatten"
+
+
+# ---- tin: extrapolation beyond a straight edge of the data ---------------------------
+
+def tilt(x, y):
+    """realland's land without its waves: the regional tilt (2.3 degrees)."""
+    return 42.0 + 0.035 * (np.asarray(x) - realland.X0) + 0.02 * (np.asarray(y) - realland.Y0)
+
+
+def test_tin_extrapolates_the_land_s_tilt_beyond_a_dem_tile_s_edge(tmp_path):
+    """A DEM tile that ends inside the farm (its east 30 % cut off: the
+    small parcels lie partly or wholly beyond it).  The extrapolation's
+    trend plane was fitted to the data vertices along the tile's straight
+    side alone, so its slope across that side came from their offsets of a
+    few metres: 19 m off the land at 600 m beyond the edge, on 2.3 degree
+    land with +-1.5 m waves.  The slope across a straight border now comes
+    from the plane of all the data: within the waves of the land's tilt.
+    Also the survey points' straight diagonal hull (the large parcel's
+    corner): 4.0 m off, now within the waves.  And the warning naming the
+    parcels beyond the DEM came once per round of the DEM check (twice
+    here), now once."""
+    d, inputs = realland.make(tmp_path, dem=True)
+    src = gdal.Open(str(d / "mnt 4326.tif"))
+    cut = tmp_path / "mnt coupé.tif"
+    gdal.Translate(str(cut), src, srcWin=[0, 0, int(src.RasterXSize * 0.7), src.RasterYSize])
+    gt = gdal.Open(str(cut)).GetGeoTransform()
+    east_lon = gt[0] + gt[1] * int(src.RasterXSize * 0.7)
+    src = None
+    inputs[inputs.index("--elevation") + 1] = str(cut)
+    r = run("tin", *inputs, "-o", tmp_path / "tin.gpkg")
+    # one warning, not one per round of the DEM check (each rebuilt TIN warned again)
+    assert r.stderr.count("lie partly outside the DEM") == 1, r.stderr
+    tris, _ = tin_triangles(tmp_path / "tin.gpkg")
+    V = np.unique(tris.reshape(-1, 3), axis=0)
+    from osgeo import osr
+    t = osr.CoordinateTransformation(realland.srs(32638), realland.srs(4326))
+    lon = np.array([t.TransformPoint(float(a), float(b))[0] for a, b in V[:, :2]])
+    beyond = lon > east_lon + 2e-4  # two cells east of the tile's edge
+    assert beyond.sum() > 20 and (V[beyond, 0] - V[beyond, 0].min()).max() > 400
+    off = np.abs(V[beyond, 2] - tilt(V[beyond, 0], V[beyond, 1]))
+    assert off.max() < 2.5, "extrapolated Z up to %.1f m off the land's tilt" % off.max()
+    # the survey points' straight hull: the large parcel's north-west corner
+    d2, inputs2 = realland.make(tmp_path / "points")
+    run("tin", *inputs2, "-o", tmp_path / "tin2.gpkg")
+    V2 = np.unique(tin_triangles(tmp_path / "tin2.gpkg")[0].reshape(-1, 3), axis=0)
+    corner = np.hypot(V2[:, 0] - realland.X0, V2[:, 1] - (realland.Y0 + 900)) < 1e-3
+    assert corner.sum() == 1
+    assert abs(V2[corner, 2][0] - tilt(realland.X0, realland.Y0 + 900)) < 2.0, V2[corner]
