@@ -112,6 +112,7 @@
  *  (or the points' mean spacing over their extent, if larger) and angles
  *  of at least TIN_FILL_MIN_ANGLE degrees (0: edge length only) ... */
 #define TIN_FILL_K 2.0
+#define TIN_FILL_MIN_ANGLE 0.0
 /** The extrapolation's trend plane: where the data bordering the gap are
  *  elongated (their spread across is under this fraction of their spread
  *  along: a straight edge of the data, such as a DEM tile's side or a
@@ -119,7 +120,6 @@
  *  small offsets and can be anything (50 degrees seen on 2 degree land);
  *  there the slope across comes from the plane of all the data instead. */
 #define TIN_TREND_ASPECT 0.25
-#define TIN_FILL_MIN_ANGLE 0.0
 /** The fill splits a segment at the foot of an elevation point closer to
  *  it than this fraction of the fill's edge length (and a quarter of the
  *  segment); the foot takes the point's Z, so no sliver joins the data to
