@@ -189,22 +189,34 @@ static int source_max_slope(trs_ctx *ctx, const trs_scene *s, double *out)
             best = sl;
     }
     if (s->dem) {
+        /* the cells' two triangles, in metres of the working CRS: the
+         * DEM's own units may be degrees (a geographic DEM gave 90 degrees
+         * for 2 degree land, so no TIN triangle could be an artefact) */
         const scene_dem *d = s->dem;
-        double px = hypot(d->gt[1], d->gt[4]), py = hypot(d->gt[2], d->gt[5]);
+        double ec[2], er[2];
         size_t r, c;
+        if (!dem_cell_axes(s, ec, er)) {
+            ec[0] = hypot(d->gt[1], d->gt[4]), ec[1] = 0;
+            er[0] = 0, er[1] = hypot(d->gt[2], d->gt[5]);
+        }
         for (r = d->r0; r + 1 < d->r0 + d->ch && r + 1 < d->h; r++)
             for (c = d->c0; c + 1 < d->c0 + d->cw && c + 1 < d->w; c++) {
                 double za = d->z[r * d->w + c], zb = d->z[r * d->w + c + 1];
                 double zc = d->z[(r + 1) * d->w + c], zd = d->z[(r + 1) * d->w + c + 1];
-                double g1 = NAN, g2 = NAN;
-                if (isfinite(za) && isfinite(zb) && isfinite(zc))
-                    g1 = hypot((zb - za) / px, (zc - za) / py);
-                if (isfinite(zb) && isfinite(zc) && isfinite(zd))
-                    g2 = hypot((zd - zc) / px, (zd - zb) / py);
-                if (isfinite(g1) && atan(g1) * 180.0 / TRS_PI > best)
-                    best = atan(g1) * 180.0 / TRS_PI;
-                if (isfinite(g2) && atan(g2) * 180.0 / TRS_PI > best)
-                    best = atan(g2) * 180.0 / TRS_PI;
+                double o[3] = {0, 0, 0}, pc[3] = {ec[0], ec[1], 0}, pr[3] = {er[0], er[1], 0};
+                double pd[3] = {ec[0] + er[0], ec[1] + er[1], 0}, sl;
+                if (isfinite(za) && isfinite(zb) && isfinite(zc)) {
+                    o[2] = za, pc[2] = zb, pr[2] = zc;
+                    sl = tri_slope(o, pc, pr, NULL);
+                    if (sl > best)
+                        best = sl;
+                }
+                if (isfinite(zb) && isfinite(zc) && isfinite(zd)) {
+                    pc[2] = zb, pr[2] = zc, pd[2] = zd;
+                    sl = tri_slope(pc, pd, pr, NULL);
+                    if (sl > best)
+                        best = sl;
+                }
             }
     }
     if (s->npoints >= 3) {

@@ -420,6 +420,27 @@ static int push_u32(uint32_t **a, size_t *n, size_t *cap, uint32_t v)
  * parcels' extent plus one cell, and that rectangle's sides get points one
  * cell apart with the DEM's bilinear Z (exactly collinear in the working
  * CRS).  Points from index @p first on are the DEM's. */
+int dem_cell_axes(const trs_scene *s, double ecol[2], double erow[2])
+{
+    const scene_dem *d = s->dem;
+    double cx = 0.5 * (s->pextent[0] + s->pextent[2]) - s->origin[0];
+    double cy = 0.5 * (s->pextent[1] + s->pextent[3]) - s->origin[1];
+    double c0, r0, c1, r1, c2, r2, a, b, c, e, det;
+    if (!d)
+        return 0;
+    work_to_pixel(d, cx, cy, &c0, &r0);
+    work_to_pixel(d, cx + 1, cy, &c1, &r1);
+    work_to_pixel(d, cx, cy + 1, &c2, &r2);
+    /* J = d(col, row) / d(x, y) = [a b; c e]; its inverse's columns */
+    a = c1 - c0, b = c2 - c0, c = r1 - r0, e = r2 - r0;
+    det = a * e - b * c;
+    if (!(fabs(det) > 0) || !isfinite(det))
+        return 0;
+    ecol[0] = e / det, ecol[1] = -c / det;
+    erow[0] = -b / det, erow[1] = a / det;
+    return 1;
+}
+
 static int add_frame(trs_ctx *ctx, const trs_scene *s, const scene_dem *d, size_t first, dem_pts *P)
 {
     double cx = 0.5 * (s->pextent[0] + s->pextent[2]) - s->origin[0];

@@ -32,6 +32,12 @@ typedef struct scene_dem {
 } scene_dem;
 
 void scene_dem_destroy(scene_dem *d);
+/** The plan vectors (working CRS, metres) of one column step and one row
+ *  step of the scene's DEM grid at the parcels' centre (the inverse of the
+ *  working-CRS -> pixel map's Jacobian there), for slopes of DEM cells
+ *  whose CRS is not in metres (api_dem.c).  0 when the grid is degenerate
+ *  there. */
+int dem_cell_axes(const trs_scene *s, double ecol[2], double erow[2]);
 /* The TIN of a scene with a DEM: simplified DEM cells (plus the scene's
  * points) through tin_build with the DEM as zfunc, checked and rebuilt until
  * every DEM cell centre inside the parcels is within the tolerance. */

@@ -417,3 +417,51 @@ def test_tin_extrapolates_the_land_s_tilt_beyond_a_dem_tile_s_edge(tmp_path):
     corner = np.hypot(V2[:, 0] - realland.X0, V2[:, 1] - (realland.Y0 + 900)) < 1e-3
     assert corner.sum() == 1
     assert abs(V2[corner, 2][0] - tilt(realland.X0, realland.Y0 + 900)) < 2.0, V2[corner]
+
+
+# ---- compare: the steepest facet of a DEM in degrees --------------------------------
+
+def dem_facet_slopes(path):
+    """Slope (degrees) of both triangles of every DEM cell quad (the cell
+    centres (r, c), (r, c+1), (r+1, c) and (r, c+1), (r+1, c+1), (r+1, c)),
+    the centres taken to UTM 38N by OGR/PROJ; NaN where a corner is nodata.
+    Returns (slopes, centre x, centre y) per triangle."""
+    from osgeo import osr
+    ds = gdal.Open(str(path))
+    b = ds.GetRasterBand(1)
+    z = b.ReadAsArray().astype(float)
+    nd = b.GetNoDataValue()
+    if nd is not None:
+        z[z == nd] = np.nan
+    gt = ds.GetGeoTransform()
+    h, w = z.shape
+    cc, rr = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
+    lon, lat = gt[0] + cc * gt[1] + rr * gt[2], gt[3] + cc * gt[4] + rr * gt[5]
+    t = osr.CoordinateTransformation(realland.srs(4326), realland.srs(32638))
+    xy = np.array(t.TransformPoints(np.column_stack([lon.ravel(), lat.ravel()])))[:, :2].reshape(h, w, 2)
+    P = np.dstack([xy, z])
+    out = []
+    for a, bb, c in ((P[:-1, :-1], P[:-1, 1:], P[1:, :-1]), (P[:-1, 1:], P[1:, 1:], P[1:, :-1])):
+        n = np.cross(bb - a, c - a)
+        s = np.degrees(np.arccos(np.abs(n[..., 2]) / np.linalg.norm(n, axis=-1)))
+        m = (a + bb + c) / 3
+        out.append((s.ravel(), m[..., 0].ravel(), m[..., 1].ravel()))
+    return tuple(np.concatenate(k) for k in zip(*out))
+
+
+def test_compare_measures_a_geographic_dem_s_slopes_in_metres(tmp_path):
+    """The comparison's source_max_slope_deg (the bound over which a TIN
+    triangle is flagged as an artefact) took a DEM's cell size in its own
+    CRS units: for the DEM in EPSG:4326 that is 1e-4 degrees, so 2-3 degree
+    land read as 89.99 degrees and no TIN wall could ever be flagged.  Now
+    the cells' slopes in metres, as OGR/PROJ and numpy give them here."""
+    d, inputs = realland.make(tmp_path, dem=True)
+    run("compare", *inputs, "-o", tmp_path / "cmp", "--width", "160", "--height", "100")
+    c = json.loads((tmp_path / "cmp" / "summary.json").read_text())["comparison"]
+    s, x, y = dem_facet_slopes(d / "mnt 4326.tif")
+    ext = np.array([c for _, wkt, _ in realland.parcels() for c in
+                    ogr.CreateGeometryFromWkt(wkt).GetEnvelope()]).reshape(-1, 4)
+    inner = (x > ext[:, 0].min()) & (x < ext[:, 1].max()) & (y > ext[:, 2].min()) & (y < ext[:, 3].max())
+    lo, hi = np.nanmax(s[inner]), np.nanmax(s)
+    assert hi < 5  # the land: 2.3 degrees of tilt plus gentle waves
+    assert lo - 0.05 <= c["source_max_slope_deg"] <= hi + 0.05, (c["source_max_slope_deg"], lo, hi)
