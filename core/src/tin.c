@@ -850,12 +850,21 @@ static int insert_vertex(cdt *c, int32_t p, int32_t *dup, int validate)
          * edges (a vertex that close just across an edge), within psnap;
          * t may be a hull triangle (corner 0, the infinite vertex) */
         double best = c->psnap * c->psnap;
+        int hull = !v[0] || !v[1] || !v[2];
         for (int i = 0; i < 6; i++) {
             int32_t w = v[i % 3];
             if (i >= 3) {
                 int32_t tw = c->tn[3 * (size_t)t + (i - 3)];
                 if (tw < 0)
                     continue;
+                if (!hull) {
+                    /* across edge i only when p is within psnap of it */
+                    const double *ea = PXY(c, v[NXT[i - 3]]), *eb = PXY(c, v[PRV[i - 3]]);
+                    double ex = eb[0] - ea[0], ey = eb[1] - ea[1];
+                    double cr = ex * (pp[1] - ea[1]) - ey * (pp[0] - ea[0]);
+                    if (cr * cr > c->psnap * c->psnap * (ex * ex + ey * ey))
+                        continue;
+                }
                 w = c->tv[3 * (size_t)(tw >> 2) + (tw & 3)];
             }
             if (!w)
