@@ -201,8 +201,9 @@ def test_scene_coordinates_put_vertices_back_where_the_inputs_are(request, which
         k = int(np.argmin(dist))
         assert dist[k] < 1e-3, (cx, cy, dist[k])
         # and its Z is the land's (survey noise 2 cm, DEM cells ~10 m on gentle land), except
-        # the large parcel's corner outside the points' hull: extrapolated (4 m off there on
-        # this wavy land, 2 cm on a plane; see the report of issue 17's QA)
+        # the large parcel's corner outside the points' hull: extrapolated (0.7 m off there on
+        # this wavy land since issue 19's QA, 4 m before; 2 cm on a plane; checked in
+        # tests/cli/test_realland_stages.py)
         if which == "dem_land" or not realland.hull_cut(cx + 60, cy - 60):
             assert abs(v[k, 2] - realland.zf(cx, cy)) < 0.6, (cx, cy, v[k, 2], realland.zf(cx, cy))
     # what render --scene reads: the arrays, relative to the origin array, put them there too
