@@ -420,6 +420,27 @@ static int push_u32(uint32_t **a, size_t *n, size_t *cap, uint32_t v)
  * parcels' extent plus one cell, and that rectangle's sides get points one
  * cell apart with the DEM's bilinear Z (exactly collinear in the working
  * CRS).  Points from index @p first on are the DEM's. */
+int dem_cell_axes(const trs_scene *s, double ecol[2], double erow[2])
+{
+    const scene_dem *d = s->dem;
+    double cx = 0.5 * (s->pextent[0] + s->pextent[2]) - s->origin[0];
+    double cy = 0.5 * (s->pextent[1] + s->pextent[3]) - s->origin[1];
+    double c0, r0, c1, r1, c2, r2, a, b, c, e, det;
+    if (!d)
+        return 0;
+    work_to_pixel(d, cx, cy, &c0, &r0);
+    work_to_pixel(d, cx + 1, cy, &c1, &r1);
+    work_to_pixel(d, cx, cy + 1, &c2, &r2);
+    /* J = d(col, row) / d(x, y) = [a b; c e]; its inverse's columns */
+    a = c1 - c0, b = c2 - c0, c = r1 - r0, e = r2 - r0;
+    det = a * e - b * c;
+    if (!(fabs(det) > 0) || !isfinite(det))
+        return 0;
+    ecol[0] = e / det, ecol[1] = -c / det;
+    erow[0] = -b / det, erow[1] = a / det;
+    return 1;
+}
+
 static int add_frame(trs_ctx *ctx, const trs_scene *s, const scene_dem *d, size_t first, dem_pts *P)
 {
     double cx = 0.5 * (s->pextent[0] + s->pextent[2]) - s->origin[0];
@@ -557,9 +578,40 @@ static int verify(const scene_dem *d, const tin_mesh *m, double tol, int worst_o
 #define DEM_PROGRESS_ROUND0 0.3
 #define DEM_PROGRESS_ROUNDS 4
 
+/* The warnings of dem_build_tin's rounds: those of a round whose TIN is
+ * built again are dropped, the final round's reach the context's log after
+ * it (each round warned: the same "parcels lie partly outside the DEM" line
+ * came two to six times).  Kept as NUL-separated lines; a line that does not
+ * fit in memory goes to the log at once. */
+typedef struct dem_log {
+    trs_log_fn log;
+    void *user;
+    char *text;
+    size_t n, cap;
+} dem_log;
+
+static void dem_log_keep(const char *msg, void *user)
+{
+    dem_log *l = user;
+    size_t k = strlen(msg) + 1;
+    if (l->n + k > l->cap) {
+        size_t cap = TRS_MAX(2 * l->cap, l->n + k + 256);
+        char *p = trs_realloc(l->text, cap);
+        if (!p) {
+            l->log(msg, l->user);
+            return;
+        }
+        l->text = p;
+        l->cap = cap;
+    }
+    memcpy(l->text + l->n, msg, k);
+    l->n += k;
+}
+
 int dem_build_tin(trs_ctx *ctx, trs_scene *s, tin_input *in, const trs_tin_opts *o, trs_progress *prog,
                   tin_mesh **out)
 {
+    dem_log L = {NULL, NULL, NULL, 0, 0};
     scene_dem *d = s->dem;
     size_t nw = d->cw * d->ch, r, nfail = 0, cfail = 0;
     float *zw = NULL, *zf = NULL;
@@ -631,8 +683,15 @@ int dem_build_tin(trs_ctx *ctx, trs_scene *s, tin_input *in, const trs_tin_opts 
      * (measured on generated land: 1 to 5 extra rounds, each about as long
      * as round 0 without the simplification) */
     lo = 0.3;
+    if (ctx->log) {
+        L.log = ctx->log;
+        L.user = ctx->log_user;
+        ctx->log = dem_log_keep;
+        ctx->log_user = &L;
+    }
     for (round = 0;; round++) {
         size_t before = P.n;
+        L.n = 0; /* the previous round's TIN is built again: its warnings go */
         double hi = round == 0 ? lo + DEM_PROGRESS_ROUND0 * (1.0 - lo)
                                : lo + (1.0 - lo) / TRS_MAX(2.0, (double)(DEM_PROGRESS_ROUNDS + 1 - round));
         in->pts = P.p;
@@ -672,6 +731,13 @@ int dem_build_tin(trs_ctx *ctx, trs_scene *s, tin_input *in, const trs_tin_opts 
 nomem:
     rc = trs_err(ctx, TRS_ERR_NOMEM, "DEM: out of memory (%zux%zu cells under the parcels)", d->cw, d->ch);
 done:
+    if (L.log) {
+        ctx->log = L.log;
+        ctx->log_user = L.user;
+        for (size_t k = 0; k < L.n; k += strlen(L.text + k) + 1)
+            L.log(L.text + k, L.user);
+        trs_mfree(L.text);
+    }
     tin_mesh_destroy(m);
     trs_mfree(zw);
     trs_mfree(zf);

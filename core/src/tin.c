@@ -32,7 +32,8 @@
  *    first (overlaps are warned about); no cover = "outside".
  *
  * Rules (also in tin.h):
- *  - duplicate elevation points (same x, y): one vertex with the mean Z;
+ *  - duplicate elevation points (same x, y, or within the snap tolerance
+ *    of an earlier one): one vertex with the mean Z;
  *  - ring vertices within the snap tolerance of an earlier ring vertex
  *    become that vertex; a ring vertex within the tolerance of another
  *    ring's segment splits that segment (the segment bends through it);
@@ -45,7 +46,8 @@
  *    spacings at both its ends; an alpha-shape-like rule on edge length, cf. Edelsbrunner,
  *    Kirkpatrick & Seidel 1983); elsewhere fill vertices (a refinement of
  *    the uncovered part) and a smooth extrapolation: the least-squares
- *    plane of the bordering data plus a harmonic fill of the residual
+ *    plane of the bordering data (across a nearly straight border, the
+ *    slope of all the data's plane) plus a harmonic fill of the residual
  *    (the discrete Dirichlet problem, minimising the membrane energy with
  *    1/length edge weights; harmonic interpolation as in e.g. Pinkall &
  *    Polthier 1993 with positive weights), solved by preconditioned
@@ -111,6 +113,13 @@
  *  of at least TIN_FILL_MIN_ANGLE degrees (0: edge length only) ... */
 #define TIN_FILL_K 2.0
 #define TIN_FILL_MIN_ANGLE 0.0
+/** The extrapolation's trend plane: where the data bordering the gap are
+ *  elongated (their spread across is under this fraction of their spread
+ *  along: a straight edge of the data, such as a DEM tile's side or a
+ *  survey's straight hull), the plane's slope across them is fitted from
+ *  small offsets and can be anything (50 degrees seen on 2 degree land);
+ *  there the slope across comes from the plane of all the data instead. */
+#define TIN_TREND_ASPECT 0.25
 /** The fill splits a segment at the foot of an elevation point closer to
  *  it than this fraction of the fill's edge length (and a quarter of the
  *  segment); the foot takes the point's Z, so no sliver joins the data to
@@ -204,6 +213,9 @@ typedef struct cdt {
     int32_t zv2, zv3;   /* the points' first triangle: vertices 1, zv2, zv3 (insert_points) */
     uint64_t zhash;     /* lean builds: tri_hash of the copy (zpoints_rebuild checks against it) */
     double psnap;       /* insert_vertex: an existing corner this close counts as a duplicate */
+    double pmerge;      /* insert_points: elevation points this close are one (the snap
+                         * tolerance; 0 for an input TIN's corners, whose short edges are
+                         * its own) */
     int zdirect;        /* terrain = the points' triangulation: ring and crossing vertices get
                          * their Z when inserted (VK_RING / VK_CROSS skip the Z pass) */
     double min_area;    /* refinement: no new triangle of a smaller plan area (m^2; 0 = any) */
@@ -833,6 +845,40 @@ static int insert_vertex(cdt *c, int32_t p, int32_t *dup, int validate)
     const int32_t *v = &c->tv[3 * (size_t)t];
     int split_i = -1;
     *dup = -1;
+    if (c->psnap > 0) {
+        /* the nearest corner of t, or of a triangle across one of its
+         * edges (a vertex that close just across an edge), within psnap;
+         * t may be a hull triangle (corner 0, the infinite vertex) */
+        double best = c->psnap * c->psnap;
+        int hull = !v[0] || !v[1] || !v[2];
+        for (int i = 0; i < 6; i++) {
+            int32_t w = v[i % 3];
+            if (i >= 3) {
+                int32_t tw = c->tn[3 * (size_t)t + (i - 3)];
+                if (tw < 0)
+                    continue;
+                if (!hull) {
+                    /* across edge i only when p is within psnap of it */
+                    const double *ea = PXY(c, v[NXT[i - 3]]), *eb = PXY(c, v[PRV[i - 3]]);
+                    double ex = eb[0] - ea[0], ey = eb[1] - ea[1];
+                    double cr = ex * (pp[1] - ea[1]) - ey * (pp[0] - ea[0]);
+                    if (cr * cr > c->psnap * c->psnap * (ex * ex + ey * ey))
+                        continue;
+                }
+                w = c->tv[3 * (size_t)(tw >> 2) + (tw & 3)];
+            }
+            if (!w)
+                continue;
+            const double *q = PXY(c, w);
+            double dx = q[0] - pp[0], dy = q[1] - pp[1];
+            if (dx * dx + dy * dy <= best) {
+                best = dx * dx + dy * dy;
+                *dup = w;
+            }
+        }
+        if (*dup >= 0)
+            return TRS_OK;
+    }
     if (v[0] && v[1] && v[2]) {
         for (int i = 0; i < 3; i++) {
             const double *q = PXY(c, v[i]);
@@ -840,19 +886,6 @@ static int insert_vertex(cdt *c, int32_t p, int32_t *dup, int validate)
                 *dup = v[i];
                 return TRS_OK;
             }
-        }
-        if (c->psnap > 0) {
-            double best = c->psnap * c->psnap;
-            for (int i = 0; i < 3; i++) {
-                const double *q = PXY(c, v[i]);
-                double dx = q[0] - pp[0], dy = q[1] - pp[1];
-                if (dx * dx + dy * dy <= best) {
-                    best = dx * dx + dy * dy;
-                    *dup = v[i];
-                }
-            }
-            if (*dup >= 0)
-                return TRS_OK;
         }
         if (c->tc)
             for (int i = 0; i < 3; i++)
@@ -2054,10 +2087,80 @@ done:
     return rc;
 }
 
+/* Least-squares plane z = g0 (x - cx) + g1 (y - cy) + g2 of the data
+ * vertices (elevation points, not extrapolated): its gradient to g[0..1].
+ * 0 when the data are collinear. */
+static int data_plane_gradient(const cdt *c, double g[2])
+{
+    double n = 0, cx = 0, cy = 0, sxx = 0, sxy = 0, syy = 0, sxz = 0, syz = 0, sz = 0;
+    for (uint32_t v = 1; v < c->nv; v++)
+        if (c->vk[v] == VK_POINT && !c->vext[v] && isfinite(c->zs[v]))
+            cx += c->xy[2 * (size_t)v], cy += c->xy[2 * (size_t)v + 1], sz += c->zs[v], n++;
+    if (n < 3)
+        return 0;
+    cx /= n, cy /= n, sz /= n;
+    for (uint32_t v = 1; v < c->nv; v++)
+        if (c->vk[v] == VK_POINT && !c->vext[v] && isfinite(c->zs[v])) {
+            double x = c->xy[2 * (size_t)v] - cx, y = c->xy[2 * (size_t)v + 1] - cy, z = c->zs[v] - sz;
+            sxx += x * x, sxy += x * y, syy += y * y, sxz += x * z, syz += y * z;
+        }
+    {
+        double det = sxx * syy - sxy * sxy;
+        if (!(det > 1e-12 * (sxx + syy) * (sxx + syy)))
+            return 0;
+        g[0] = (sxz * syy - syz * sxy) / det;
+        g[1] = (syz * sxx - sxz * sxy) / det;
+    }
+    return 1;
+}
+
+/* The trend over an elongated border (TIN_TREND_ASPECT): S, Sz the sums of
+ * harmonic_fill's border fit (x, y centred on trend[3], trend[4]); the slope
+ * along the border's long axis is fitted to it, the slope across is the
+ * data plane's.  Leaves trend as it is for a border spread both ways. */
+static void trend_across_elongated_border(const cdt *c, const double S[6], const double Sz[3], double trend[5])
+{
+    double n = S[5], mx = S[2] / n, my = S[4] / n;
+    double cxx = S[0] / n - mx * mx, cxy = S[1] / n - mx * my, cyy = S[3] / n - my * my;
+    double tr = cxx + cyy, dif = sqrt(TRS_MAX(0.0, 0.25 * (cxx - cyy) * (cxx - cyy) + cxy * cxy));
+    double l1 = 0.5 * tr + dif, l2 = 0.5 * tr - dif, ux, uy, len, g[2] = {0, 0}, suu = 0, suz = 0, zm, b, cw;
+    if (!(l1 > 0) || l2 >= TIN_TREND_ASPECT * TIN_TREND_ASPECT * l1)
+        return;
+    /* u: the long axis (eigenvector of l1), w = (-uy, ux) across */
+    if (fabs(cxy) > 1e-300 * TRS_MAX(1.0, tr))
+        ux = l1 - cyy, uy = cxy;
+    else if (cxx >= cyy)
+        ux = 1, uy = 0;
+    else
+        ux = 0, uy = 1;
+    len = hypot(ux, uy);
+    ux /= len, uy /= len;
+    if (!data_plane_gradient(c, g))
+        g[0] = g[1] = 0;
+    cw = -uy * g[0] + ux * g[1];
+    /* z = zm + b u + cw w about the border's mean point: b by least squares
+     * on the border once cw is fixed (sums of u u and u (z - cw w)) */
+    zm = Sz[2] / n;
+    suu = ux * ux * (S[0] - n * mx * mx) + 2 * ux * uy * (S[1] - n * mx * my) + uy * uy * (S[3] - n * my * my);
+    {
+        double sxz = Sz[0] - mx * Sz[2], syz = Sz[1] - my * Sz[2];
+        double sxw = -uy * (S[0] - n * mx * mx) + ux * (S[1] - n * mx * my);  /* sum x' w' */
+        double syw = -uy * (S[1] - n * mx * my) + ux * (S[3] - n * my * my);  /* sum y' w' */
+        suz = ux * (sxz - cw * sxw) + uy * (syz - cw * syw);
+    }
+    b = suu > 0 ? suz / suu : 0;
+    trend[0] = b * ux - cw * uy;
+    trend[1] = b * uy + cw * ux;
+    trend[3] += mx;
+    trend[4] += my;
+    trend[2] = zm;
+}
+
 /* Harmonic fill of the residual from the trend (the discrete Laplace
  * equation, as in harmonic interpolation / membrane fill): Z = P + r, P
  * the least-squares plane through the data vertices bordering the
- * extrapolated part, r minimising sum w_ij (r_i - r_j)^2 over the mesh
+ * extrapolated part (trend_across_elongated_border: across a nearly
+ * straight border the data plane's slope), r minimising sum w_ij (r_i - r_j)^2 over the mesh
  * edges with w_ij = 1 / |edge| in plan, the data's vertices held fixed
  * (r = z - P there): r of every extrapolated vertex (c->vext) is the
  * weighted mean of its neighbours'.  Smooth, exact on planar land (r = 0),
@@ -2100,7 +2203,8 @@ static int harmonic_fill(cdt *c)
         off[k + 1] += off[k];
     nnz = off[nu];
     /* the trend: least-squares plane through the data vertices that border
-     * the extrapolated part (once per bordering edge) */
+     * the extrapolated part (once per bordering edge); across an elongated
+     * border, the slope of all the data's plane (TIN_TREND_ASPECT) */
     {
         double S[6] = {0}, Sz[3] = {0}, n = 0, cx = 0, cy = 0;
         for (int pass = 0; pass < 2; pass++)
@@ -2134,6 +2238,8 @@ static int harmonic_fill(cdt *c)
                 trend[2] = (a11 * (a22 * b3 - b2 * a23) - a12 * (a12 * b3 - b2 * a13) + b1 * (a12 * a23 - a22 * a13)) / det;
             }
         }
+        if (S[5] >= 2)
+            trend_across_elongated_border(c, S, Sz, trend);
     }
     col = trs_mallocarray(nnz ? nnz : 1, sizeof(int32_t));
     w = trs_mallocarray(nnz ? nnz : 1, sizeof(double));
@@ -2266,13 +2372,22 @@ static void cdt_free(cdt *c)
     trs_mfree(c->segst);
 }
 
+/* Are vertices a and b more than the point merge distance (c->pmerge; 0:
+ * distinct) apart? */
+static int apart(const cdt *c, uint32_t a, uint32_t b)
+{
+    double dx = c->xy[2 * (size_t)a] - c->xy[2 * (size_t)b], dy = c->xy[2 * (size_t)a + 1] - c->xy[2 * (size_t)b + 1];
+    return dx * dx + dy * dy > c->pmerge * c->pmerge;
+}
+
 /* Delaunay triangulation of the elevation points (vertices 1 .. c->nv - 1,
  * in insertion order), started from the first three non-collinear ones
  * (kept in c->zv2 / c->zv3).  first = 1: the build's own run (duplicates
  * merged: their Z summed into the first, then the mean taken, the others
  * VK_DEAD and in vdup when given); first = 0: the same triangulation made
  * again on the same vertices for Z (zpoints_rebuild): the same steps from
- * the same random state, duplicates skipped. */
+ * the same random state, duplicates skipped.  Points within c->pmerge (the
+ * snap tolerance) of a vertex are its duplicates too (insert_vertex's psnap). */
 static int insert_points(cdt *c, int first, trs_progress *prog, int32_t *vdup)
 {
     trs_ctx *ctx = c->ctx;
@@ -2280,12 +2395,17 @@ static int insert_points(cdt *c, int first, trs_progress *prog, int32_t *vdup)
     size_t ndl = 0, capdl = 0;
     uint32_t npv = c->nv;
     int rc = TRS_OK;
+    /* elevation points within the snap tolerance of an earlier one are
+     * that point (the mean Z): a point recorded twice a few micrometres to
+     * millimetres apart, each with its own survey noise, otherwise makes a
+     * needle of up to 90 degrees (both passes: the same triangulation) */
+    c->psnap = c->pmerge;
     if (first) {
         for (uint32_t v = 2; v < c->nv && v2 < 0; v++)
-            if (c->xy[2 * v] != c->xy[2] || c->xy[2 * v + 1] != c->xy[3])
+            if (apart(c, 1, v))
                 v2 = (int32_t)v;
         for (uint32_t v = 2; v2 > 0 && v < c->nv && v3 < 0; v++)
-            if (pred_orient2d(PXY(c, v1), PXY(c, v2), PXY(c, v)) != 0)
+            if (pred_orient2d(PXY(c, v1), PXY(c, v2), PXY(c, v)) != 0 && apart(c, 1, v) && apart(c, (uint32_t)v2, v))
                 v3 = (int32_t)v;
         if (v3 < 0)
             return trs_err(ctx, TRS_ERR_INPUT,
@@ -2330,6 +2450,7 @@ static int insert_points(cdt *c, int first, trs_progress *prog, int32_t *vdup)
         }
     }
 done:
+    c->psnap = 0;
     trs_mfree(dl);
     return rc;
 }
@@ -2360,6 +2481,7 @@ static int zpoints_rebuild(cdt *c)
     z.rng = TIN_RNG_SEED;
     z.xy = c->xy; /* borrowed: only read */
     z.nv = z.capv = c->znv;
+    z.pmerge = c->pmerge;
     z.zv2 = c->zv2;
     z.zv3 = c->zv3;
     z.vtri = trs_mallocarray(c->znv, sizeof(int32_t));
@@ -3336,6 +3458,7 @@ int tin_build(trs_ctx *ctx, const tin_input *in, const trs_tin_opts *opts_in, tr
     c->ctx = ctx;
     c->rng = TIN_RNG_SEED;
     c->tol = b->opts.snap_tolerance > 0 ? b->opts.snap_tolerance : 0;
+    c->pmerge = in->ntri_in ? 0 : c->tol;
 
     /* points: the elevation's Delaunay triangulation, its coverage */
     if ((rc = gather_points(b)) || (rc = reserve_mesh(b)) || (rc = load_points(b)) ||
