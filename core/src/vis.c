@@ -10,6 +10,7 @@
  * GPL-2.0-or-later. */
 #include "vis.h"
 
+#include <emmintrin.h>
 #include <math.h>
 #include <string.h>
 
@@ -50,11 +51,38 @@ static inline int last_le(const double *xs, int nx, double x, int g)
         g++;
     return g;
 }
-/* The index a film position x falls near (positions about (i + 1/2) / cn). */
-static inline int guess(double x, double cn, int nx)
+/* The index a film position x falls near (positions about (i + 1/2) / cn),
+ * clamped to [lo, hi] (NaN: lo). */
+static inline int guess_in(double x, double cn, int lo, int hi)
 {
     double g = x * cn - 0.5;
-    return g < -1.0 ? -1 : g > (double)nx ? nx : (int)g;
+    g = g > (double)lo ? g : (double)lo;
+    g = g < (double)hi ? g : (double)hi;
+    return (int)g;
+}
+
+/* first_ge and last_le without the data-dependent walk: the guess moved
+ * by at most one each way without branches (xp has -inf at xp[-1] and
+ * +inf at xp[nx]), checked, and the walk only where the guess was off by
+ * more (the check is the definition of the answer, so the result is
+ * first_ge's / last_le's whatever the guess). */
+static inline int first_ge_fast(const double *xp, int nx, double x, double cn)
+{
+    int g = guess_in(x, cn, 0, nx);
+    g += xp[g] < x;
+    g -= xp[g - 1] >= x;
+    if (__builtin_expect(!(xp[g - 1] < x && xp[g] >= x), 0))
+        g = first_ge(xp, nx, x, g);
+    return g;
+}
+static inline int last_le_fast(const double *xp, int nx, double x, double cn)
+{
+    int g = guess_in(x, cn, 0, nx) ; /* g: first index whose position is > x */
+    g += xp[g] <= x;
+    g -= xp[g - 1] > x;
+    if (__builtin_expect(!(xp[g - 1] <= x && xp[g] > x), 0))
+        return last_le(xp, nx, x, g - 1);
+    return g - 1;
 }
 
 static inline double dmin(double a, double b) { return a < b ? a : b; }
@@ -67,14 +95,14 @@ static inline int sample_box(const vis_plan *v, const struct vis_pt *a, const st
 {
     double Y0 = dmin(dmin(a->Y, b->Y), c->Y), Y1 = dmax(dmax(a->Y, b->Y), c->Y);
     double X0, X1;
-    box[2] = first_ge(v->ys, v->nrow, Y0, guess(Y0, v->cn, v->nrow));
-    box[3] = last_le(v->ys, v->nrow, Y1, guess(Y1, v->cn, v->nrow));
+    box[2] = first_ge_fast(v->ys, v->nrow, Y0, v->cn);
+    box[3] = last_le_fast(v->ys, v->nrow, Y1, v->cn);
     if (box[2] > box[3])
         return 0;
     X0 = dmin(dmin(a->X, b->X), c->X);
     X1 = dmax(dmax(a->X, b->X), c->X);
-    box[0] = first_ge(v->xs, v->ncol, X0, guess(X0, v->cn, v->ncol));
-    box[1] = last_le(v->xs, v->ncol, X1, guess(X1, v->cn, v->ncol));
+    box[0] = first_ge_fast(v->xs, v->ncol, X0, v->cn);
+    box[1] = last_le_fast(v->xs, v->ncol, X1, v->cn);
     return box[0] <= box[1];
 }
 
@@ -227,8 +255,8 @@ void vis_plan_destroy(vis_plan *v)
     scratch_put(v->sc, v->p);
     scratch_put(v->sc, v->band_tris);
     scratch_put(v->sc, v->band_box);
-    trs_mfree(v->xs);
-    trs_mfree(v->ys);
+    trs_mfree(v->xs ? v->xs - 1 : NULL);
+    trs_mfree(v->ys ? v->ys - 1 : NULL);
     trs_mfree(v->band_start);
     trs_mfree(v->fallback);
     trs_mfree(v);
@@ -337,8 +365,12 @@ int vis_plan_build(trs_ctx *ctx, const struct render_cache *rc, const int32_t *t
     v->ncy = (gh + VIS_CELL - 1) / VIS_CELL;
     v->nband = v->ncy;
     v->p = scratch_get(sc, 0, rc->nv * sizeof *v->p);
-    v->xs = trs_mallocarray((size_t)v->ncol, sizeof *v->xs);
-    v->ys = trs_mallocarray((size_t)v->nrow, sizeof *v->ys);
+    v->xs = trs_mallocarray((size_t)v->ncol + 2, sizeof *v->xs);
+    v->ys = trs_mallocarray((size_t)v->nrow + 2, sizeof *v->ys);
+    if (v->xs) /* -inf before the first position and +inf after the last (first_ge_fast) */
+        v->xs[0] = -INFINITY, v->xs[v->ncol + 1] = INFINITY, v->xs++;
+    if (v->ys)
+        v->ys[0] = -INFINITY, v->ys[v->nrow + 1] = INFINITY, v->ys++;
     v->band_start = trs_calloc((size_t)v->nband + 1, sizeof *v->band_start);
     v->fallback = trs_calloc((size_t)v->ncx * (size_t)v->ncy, 1);
     range = scratch_get(sc, 1, nt * 4 * sizeof *range);
@@ -428,28 +460,92 @@ void vis_band_free(vis_band *b)
     b->w = NULL;
 }
 
+/** Boxes of at least this many sample columns are drawn row by row over
+ *  the span the edges leave (found from the crossing estimates and
+ *  checked with the edge functions themselves); narrower ones test every
+ *  sample of the box. */
+#define VIS_SPAN_MIN 8
+/** Entries of a band whose corners are fetched ahead of drawing them. */
+#define VIS_PREFETCH 8
+
+/* The edge functions of one triangle at film position px of a row (k =
+ * ex * (py - oy), once per row): the same expression for both triangles of
+ * a shared edge.  Each is monotone in px as evaluated (px - ox, the
+ * product and the difference are each rounded monotonically), so along a
+ * row the samples an edge keeps are a prefix or a suffix of the row. */
+typedef struct vis_edges {
+    double ex[3], ey[3], ox[3], oy[3], sg[3], k[3];
+    double cx[3];  /* the film x where the edge function is 0 on the row, less ox: k / ey */
+    double iey[3]; /* 1 / ey */
+    int inc[3], ninc, dec[3], ndec, cst[3], ncst; /* edges increasing / decreasing / constant along a row */
+} vis_edges;
+
+static inline double edge_at(const vis_edges *E, int e, double px)
+{
+    return E->sg[e] * (E->k[e] - E->ey[e] * (px - E->ox[e]));
+}
+/* All edges of list l (n of them) keep the sample at px. */
+static inline int edges_keep(const vis_edges *E, const int *l, int n, double px)
+{
+    int i;
+    for (i = 0; i < n; i++)
+        if (!(edge_at(E, l[i], px) >= 0))
+            return 0;
+    return 1;
+}
+
+/* 1 / depth as an affine function A X + B Y + C of the film position
+ * (set up for the triangles that cover a sample only). */
+static inline void vis_plane(const struct vis_pt *a, const struct vis_pt *b, const struct vis_pt *c, double area,
+                             double *A, double *B, double *C)
+{
+    double ia = 1.0 / area;
+    *A = ((b->w - a->w) * (c->Y - a->Y) - (c->w - a->w) * (b->Y - a->Y)) * ia;
+    *B = ((c->w - a->w) * (b->X - a->X) - (b->w - a->w) * (c->X - a->X)) * ia;
+    *C = a->w - *A * a->X - *B * a->Y;
+}
+
 void vis_band_raster(const vis_plan *v, int band, vis_band *bd)
 {
     const struct vis_pt *P = v->p;
     const double *xs = v->xs, *ys = v->ys;
     const int ncol = v->ncol, brow = VIS_CELL * v->n;
     const int rlo = band * brow, rhi = TRS_MIN(rlo + brow, v->nrow); /* rows [rlo, rhi) */
+    const double cn = v->cn;
+    const size_t kend = v->band_start[band + 1];
     size_t i, k, m;
     bd->row0 = rlo;
     bd->nrow = rhi - rlo;
     m = (size_t)bd->nrow * (size_t)ncol;
-    for (i = 0; i < m; i++) {
-        bd->tri[i] = -1;
-        bd->w[i] = -INFINITY;
+    memset(bd->tri, 0xff, m * sizeof *bd->tri); /* -1 */
+    {
+        const __m128d ninf = _mm_set1_pd(-INFINITY);
+        for (i = 0; i + 2 <= m; i += 2)
+            _mm_storeu_pd(bd->w + i, ninf);
+        for (; i < m; i++)
+            bd->w[i] = -INFINITY;
     }
-    for (k = v->band_start[band]; k < v->band_start[band + 1]; k++) {
+    for (k = v->band_start[band]; k < kend; k++) {
+        /* a band's triangles are spread over the mesh (a row of the screen
+         * crosses many rows of a height field): their corners fetched
+         * ahead, VIS_PREFETCH entries before they are drawn, their
+         * indices twice as far */
+        if (k + 2 * VIS_PREFETCH < kend)
+            __builtin_prefetch(v->tri + 3 * (size_t)v->band_tris[k + 2 * VIS_PREFETCH]);
+        if (k + VIS_PREFETCH < kend) {
+            const int32_t *tq = v->tri + 3 * (size_t)v->band_tris[k + VIS_PREFETCH];
+            __builtin_prefetch(&P[tq[0]]);
+            __builtin_prefetch(&P[tq[1]]);
+            __builtin_prefetch(&P[tq[2]]);
+        }
         const int32_t t = v->band_tris[k], *tv = v->tri + 3 * (size_t)t;
         const struct vis_pt *a = &P[tv[0]], *b = &P[tv[1]], *c = &P[tv[2]];
         double area, A = 0, B = 0, C = 0;
-        double ex[3], ey[3], ox[3], oy[3], sg[3];
+        vis_edges E;
         const int64_t bx = v->band_box[2 * k], by = v->band_box[2 * k + 1];
         const int c0 = (int)(int32_t)(bx & 0xffffffff), c1 = (int)(bx >> 32);
         int r0 = TRS_MAX(rlo, (int)(int32_t)(by & 0xffffffff)), r1 = TRS_MIN(rhi - 1, (int)(by >> 32)), r, e, plane = 0;
+        const int wide = c1 - c0 + 1 >= VIS_SPAN_MIN;
         area = (b->X - a->X) * (c->Y - a->Y) - (b->Y - a->Y) * (c->X - a->X);
         if (!(area != 0) || !isfinite(area))
             continue; /* edge-on: its neighbours cover it */
@@ -459,33 +555,95 @@ void vis_band_raster(const vis_plan *v, int band, vis_band *bd)
         for (e = 0; e < 3; e++) {
             int32_t ia = tv[e], ib = tv[e == 2 ? 0 : e + 1];
             const struct vis_pt *lo = &P[ia < ib ? ia : ib], *hi = &P[ia < ib ? ib : ia];
-            ox[e] = lo->X, oy[e] = lo->Y;
-            ex[e] = hi->X - lo->X, ey[e] = hi->Y - lo->Y;
-            sg[e] = (ia < ib) == (area > 0) ? 1.0 : -1.0;
+            E.ox[e] = lo->X, E.oy[e] = lo->Y;
+            E.ex[e] = hi->X - lo->X, E.ey[e] = hi->Y - lo->Y;
+            E.sg[e] = (ia < ib) == (area > 0) ? 1.0 : -1.0;
+        }
+        if (wide) {
+            /* sg * (k - ey * (px - ox)) rises along a row where sg * ey < 0 */
+            E.ninc = E.ndec = E.ncst = 0;
+            for (e = 0; e < 3; e++) {
+                if (E.ey[e] == 0)
+                    E.cst[E.ncst++] = e;
+                else if ((E.ey[e] < 0) == (E.sg[e] > 0))
+                    E.inc[E.ninc++] = e;
+                else
+                    E.dec[E.ndec++] = e;
+                E.iey[e] = E.ey[e] != 0 ? 1.0 / E.ey[e] : 0;
+            }
         }
         for (r = r0; r <= r1; r++) {
             const double py = ys[r];
-            const double k0 = ex[0] * (py - oy[0]), k1 = ex[1] * (py - oy[1]), k2 = ex[2] * (py - oy[2]);
             int32_t *tr = bd->tri + (size_t)(r - rlo) * (size_t)ncol;
             double *wrow = bd->w + (size_t)(r - rlo) * (size_t)ncol;
-            int cc;
-            for (cc = c0; cc <= c1; cc++) {
-                const double px = xs[cc];
-                double e0 = sg[0] * (k0 - ey[0] * (px - ox[0]));
-                double e1 = sg[1] * (k1 - ey[1] * (px - ox[1]));
-                double e2 = sg[2] * (k2 - ey[2] * (px - ox[2]));
-                if (e0 >= 0 && e1 >= 0 && e2 >= 0) {
-                    double wv;
-                    if (!plane) {
-                        /* 1 / depth, affine over the film (set up for
-                         * the triangles that cover a sample only) */
-                        double ia = 1.0 / area;
-                        A = ((b->w - a->w) * (c->Y - a->Y) - (c->w - a->w) * (b->Y - a->Y)) * ia;
-                        B = ((c->w - a->w) * (b->X - a->X) - (b->w - a->w) * (c->X - a->X)) * ia;
-                        C = a->w - A * a->X - B * a->Y;
-                        plane = 1;
+            int cc, L, R;
+            for (e = 0; e < 3; e++)
+                E.k[e] = E.ex[e] * (py - E.oy[e]);
+            if (!wide) {
+                /* a narrow box: every sample tested */
+                for (cc = c0; cc <= c1; cc++) {
+                    const double px = xs[cc];
+                    if (edge_at(&E, 0, px) >= 0 && edge_at(&E, 1, px) >= 0 && edge_at(&E, 2, px) >= 0) {
+                        double wv;
+                        if (!plane) {
+                            vis_plane(a, b, c, area, &A, &B, &C);
+                            plane = 1;
+                        }
+                        wv = A * px + (B * py + C);
+                        if (wv > wrow[cc]) {
+                            wrow[cc] = wv;
+                            tr[cc] = t;
+                        }
                     }
-                    wv = A * px + (B * py + C);
+                }
+                continue;
+            } else {
+                double lx = -INFINITY, rx = INFINITY;
+                if (E.ncst && !edges_keep(&E, E.cst, E.ncst, xs[c0]))
+                    continue; /* an edge along the row leaves it out */
+                for (i = 0; i < (size_t)E.ninc; i++) {
+                    const int q = E.inc[i];
+                    lx = dmax(lx, E.ox[q] + E.k[q] * E.iey[q]);
+                }
+                for (i = 0; i < (size_t)E.ndec; i++) {
+                    const int q = E.dec[i];
+                    rx = dmin(rx, E.ox[q] + E.k[q] * E.iey[q]);
+                }
+                /* the first sample the rising edges keep, the last the
+                 * falling ones keep: estimated, then walked to with the
+                 * edge functions (monotone, so the walk ends there; a
+                 * guess past the box walks back into it) */
+                L = E.ninc ? guess_in(lx, cn, c0, c1 + 1) : c0;
+                if (E.ninc) {
+                    if (L > c1 || edges_keep(&E, E.inc, E.ninc, xs[L])) {
+                        while (L > c0 && edges_keep(&E, E.inc, E.ninc, xs[L - 1]))
+                            L--;
+                    } else {
+                        while (L <= c1 && !edges_keep(&E, E.inc, E.ninc, xs[L]))
+                            L++;
+                    }
+                }
+                R = E.ndec ? guess_in(rx, cn, c0 - 1, c1) : c1;
+                if (E.ndec) {
+                    if (R < c0 || edges_keep(&E, E.dec, E.ndec, xs[R])) {
+                        while (R < c1 && edges_keep(&E, E.dec, E.ndec, xs[R + 1]))
+                            R++;
+                    } else {
+                        while (R >= c0 && !edges_keep(&E, E.dec, E.ndec, xs[R]))
+                            R--;
+                    }
+                }
+            }
+            if (L > R)
+                continue;
+            if (!plane) {
+                vis_plane(a, b, c, area, &A, &B, &C);
+                plane = 1;
+            }
+            {
+                const double bc = B * py + C;
+                for (cc = L; cc <= R; cc++) {
+                    const double wv = A * xs[cc] + bc;
                     if (wv > wrow[cc]) {
                         wrow[cc] = wv;
                         tr[cc] = t;

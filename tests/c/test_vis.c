@@ -592,8 +592,214 @@ TEST(vis_plan_bands_match_independent_binning)
     trs_ctx_destroy(ctx);
 }
 
+/* The messy terrain of messy_terrain (n x n cells) with extra triangles
+ * after it: exact copies of some triangles (the same corners in the same
+ * order: the same plane, a depth tie the lower index must win), copies
+ * raised 0.4 m (they hide the original from above, wherever they are in
+ * the order) and copies lowered 0.4 m (hidden). */
+static trs_scene *terrain_with_copies(trs_ctx *ctx, int n, double size, double x0, double y0, size_t *ncopy)
+{
+    trs_scene *base = messy_terrain(ctx, n, size, x0, y0), *s = NULL;
+    const tin_mesh *tin;
+    size_t nv, nt, t, extra = 0, k;
+    double *xyz;
+    int32_t *tri;
+    if (!base)
+        return NULL;
+    tin = base->tin;
+    nv = tin->nv, nt = tin->nt;
+    xyz = malloc((nv + 3 * nt) * 3 * sizeof *xyz);
+    tri = malloc(2 * nt * 3 * sizeof *tri);
+    for (k = 0; k < nv; k++) {
+        xyz[3 * k] = tin->xyz[3 * k] + base->origin[0];
+        xyz[3 * k + 1] = tin->xyz[3 * k + 1] + base->origin[1];
+        xyz[3 * k + 2] = tin->xyz[3 * k + 2] + base->origin[2];
+    }
+    memcpy(tri, tin->tri, nt * 3 * sizeof *tri);
+    for (t = 0; t < nt; t++) {
+        double u = urand();
+        int32_t *o = tri + 3 * (nt + extra);
+        if (u < 0.06) {
+            memcpy(o, tin->tri + 3 * t, 3 * sizeof *o); /* an exact tie */
+            extra++;
+        } else if (u < 0.12) {
+            double dz = u < 0.09 ? 0.4 : -0.4;
+            for (k = 0; k < 3; k++) {
+                size_t q = (size_t)tin->tri[3 * t + k];
+                xyz[3 * nv] = xyz[3 * q], xyz[3 * nv + 1] = xyz[3 * q + 1], xyz[3 * nv + 2] = xyz[3 * q + 2] + dz;
+                o[k] = (int32_t)nv++;
+            }
+            extra++;
+        }
+    }
+    trs_scene_destroy(base);
+    trs_scene_create_from_mesh(ctx, nv, xyz, nt + extra, tri, NULL, &s);
+    *ncopy = extra;
+    free(xyz);
+    free(tri);
+    return s;
+}
+
+/* Every sample of every band against a brute-force referee over all the
+ * triangles in front of the camera (no plan, boxes, bands, spans or
+ * order): the triangles whose edge functions (from the lower vertex index,
+ * as the pass defines them) are all >= 0 at the sample, the nearest by 1 /
+ * depth on the triangle's plane, ties to the lower index.  Cameras from
+ * above, oblique, under the camera plane and a horizon view across the
+ * bumps (hidden land); 1 to 4 samples per axis with the box and the tent
+ * offsets (the tent's 4 x 4 puts two samples on one position), grid scale
+ * 1 and 2 (the preview).  The pass's own sample positions are checked
+ * too.  (A span search that trusted a guess outside the box dropped
+ * samples at 4 spp with the tent filter: the first cut of the row spans.) */
+TEST(vis_band_samples_match_brute_force)
+{
+    rng_state = 0x243f6a8885a308d3ull;
+    const double x0 = 412345.6, y0 = 3712345.8, size = 600;
+    const int W = 96, H = 64;
+    trs_ctx *ctx = NULL;
+    trs_scene *s;
+    trs_camera cam[5];
+    size_t ncopy = 0, checked = 0, ties = 0, hidden = 0;
+    int ci, n, tent, scale;
+    trs_ctx_create(&ctx);
+    trs_ctx_set_threads(ctx, 1);
+    s = terrain_with_copies(ctx, 24, size, x0, y0, &ncopy);
+    CHECK(s != NULL && ncopy > 50);
+    if (!s)
+        return;
+    cameras(ctx, s, x0, y0, size, cam);
+    /* a horizon view: 3 m over the lowest edge, looking up the slope */
+    trs_camera_init(&cam[4]);
+    cam[4].pos[0] = x0 + 0.02 * size, cam[4].pos[1] = y0 + 0.3 * size, cam[4].pos[2] = 212.0 + 3.0 + 3.0;
+    cam[4].look[0] = x0 + 0.9 * size, cam[4].look[1] = y0 + 0.6 * size, cam[4].look[2] = 212.0 + 0.9 * size * 0.0437;
+    cam[4].vfov = 30;
+    {
+        trs_render_opts o;
+        trs_render_buffers b;
+        trs_render_opts_init(&o);
+        o.width = W, o.height = H, o.spp = 1;
+        memset(&b, 0, sizeof b);
+        b.rgba = malloc(4 * (size_t)W * H);
+        CHECK(trs_scene_render(ctx, s, &cam[0], &o, &b, NULL, NULL, NULL) == TRS_OK); /* the render cache */
+        free(b.rgba);
+    }
+    for (ci = 0; ci < 5; ci++)
+        for (n = 1; n <= 4; n++)
+            for (tent = 0; tent < 2; tent++)
+                for (scale = 1; scale <= 2; scale++) {
+                    const struct render_cache *rc = s->rcache;
+                    const size_t nt = rc->nt, nv = rc->nv;
+                    const int gw = (W + scale - 1) / scale, gh = (H + scale - 1) / scale, step = n == 1 ? 8 : n == 2 ? 4 : 2;
+                    float off[4] = {0, 0, 0, 0};
+                    double *X = malloc(nv * sizeof *X), *Y = malloc(nv * sizeof *Y), *Wd = malloc(nv * sizeof *Wd);
+                    double *box = malloc(nt * 4 * sizeof *box);
+                    cam_frame cf;
+                    vis_plan *pl = NULL;
+                    vis_band bd;
+                    size_t v, t, bad = 0, badpos = 0;
+                    int k, band, c, r;
+                    for (k = 0; k < n; k++) {
+                        /* raycast.c's offsets: the strata centres, warped by the tent */
+                        float u = ((float)k + 0.5f) / (float)n;
+                        off[k] = tent ? 0.5f + (u < 0.5f ? sqrtf(2.0f * u) - 1.0f : 1.0f - sqrtf(2.0f - 2.0f * u)) : u;
+                    }
+                    CHECK(cam_setup(ctx, &cam[ci], s->origin, W, H, rc->hi[2], &cf) == TRS_OK);
+                    CHECK(vis_plan_build(ctx, rc, s->tin->tri, &cf, gw, gh, scale, n, off, step, 1, NULL, &pl) ==
+                          TRS_OK);
+                    if (!pl) {
+                        CHECK_MSG(ci == 2, "camera %d: no plan", ci); /* only the camera under the plane may go */
+                        free(X), free(Y), free(Wd), free(box);
+                        continue;
+                    }
+                    for (c = 0; c < gw * n; c++)
+                        badpos += pl->xs[c] != ((double)(c / n) + (double)off[c % n]) * scale;
+                    for (r = 0; r < gh * n; r++)
+                        badpos += pl->ys[r] != ((double)(r / n) + (double)off[r % n]) * scale;
+                    CHECK_MSG(badpos == 0, "camera %d n %d: %zu sample positions", ci, n, badpos);
+                    for (v = 0; v < nv; v++) {
+                        const float *q = rc->vtx + 3 * v;
+                        double a = (double)q[0] - cf.pos[0], b = (double)q[1] - cf.pos[1], d = (double)q[2] - cf.pos[2];
+                        double x = a * cf.r[0] + b * cf.r[1] + d * cf.r[2];
+                        double y = a * cf.u[0] + b * cf.u[1] + d * cf.u[2];
+                        double z = a * cf.f[0] + b * cf.f[1] + d * cf.f[2];
+                        Wd[v] = z > 1e-6 ? 1.0 / z : -1.0;
+                        X[v] = Wd[v] > 0 ? (x * Wd[v] + cf.tx) * (cf.W / (2.0 * cf.tx)) : 0;
+                        Y[v] = Wd[v] > 0 ? (cf.ty - y * Wd[v]) * (cf.H / (2.0 * cf.ty)) : 0;
+                    }
+                    for (t = 0; t < nt; t++) {
+                        const int32_t *tv = s->tin->tri + 3 * t;
+                        double *bx = box + 4 * t;
+                        bx[0] = bx[2] = INFINITY, bx[1] = bx[3] = -INFINITY;
+                        if (!(Wd[tv[0]] > 0 && Wd[tv[1]] > 0 && Wd[tv[2]] > 0))
+                            continue; /* crossing the camera plane: the BVH's */
+                        for (k = 0; k < 3; k++) {
+                            bx[0] = fmin(bx[0], X[tv[k]]), bx[1] = fmax(bx[1], X[tv[k]]);
+                            bx[2] = fmin(bx[2], Y[tv[k]]), bx[3] = fmax(bx[3], Y[tv[k]]);
+                        }
+                    }
+                    CHECK(vis_band_alloc(pl, &bd) == TRS_OK);
+                    for (band = 0; band < pl->nband; band++) {
+                        vis_band_raster(pl, band, &bd);
+                        for (r = bd.row0; r < bd.row0 + bd.nrow; r++)
+                            for (c = 0; c < pl->ncol; c++) {
+                                const double px = pl->xs[c], py = pl->ys[r];
+                                double best = -INFINITY;
+                                int32_t ref = -1, ours = vis_at(&bd, c, r);
+                                int ncover = 0;
+                                for (t = 0; t < nt; t++) {
+                                    const int32_t *tv = s->tin->tri + 3 * t;
+                                    const double *bx = box + 4 * t;
+                                    double area, e[3], A, B, C, wv;
+                                    const int32_t ia = tv[0], ib = tv[1], ic = tv[2];
+                                    if (!(px >= bx[0] && px <= bx[1] && py >= bx[2] && py <= bx[3]))
+                                        continue;
+                                    area = (X[ib] - X[ia]) * (Y[ic] - Y[ia]) - (Y[ib] - Y[ia]) * (X[ic] - X[ia]);
+                                    if (!(area != 0) || !isfinite(area))
+                                        continue;
+                                    for (k = 0; k < 3; k++) {
+                                        int32_t p0 = tv[k], p1 = tv[(k + 1) % 3], lo = p0 < p1 ? p0 : p1,
+                                                hi = p0 < p1 ? p1 : p0;
+                                        double sg = (p0 < p1) == (area > 0) ? 1.0 : -1.0;
+                                        e[k] = sg * ((X[hi] - X[lo]) * (py - Y[lo]) - (Y[hi] - Y[lo]) * (px - X[lo]));
+                                    }
+                                    if (!(e[0] >= 0 && e[1] >= 0 && e[2] >= 0))
+                                        continue;
+                                    A = ((Wd[ib] - Wd[ia]) * (Y[ic] - Y[ia]) - (Wd[ic] - Wd[ia]) * (Y[ib] - Y[ia])) *
+                                        (1.0 / area);
+                                    B = ((Wd[ic] - Wd[ia]) * (X[ib] - X[ia]) - (Wd[ib] - Wd[ia]) * (X[ic] - X[ia])) *
+                                        (1.0 / area);
+                                    C = Wd[ia] - A * X[ia] - B * Y[ia];
+                                    wv = A * px + (B * py + C);
+                                    ncover++;
+                                    ties += wv == best;
+                                    if (wv > best)
+                                        best = wv, ref = (int32_t)t;
+                                }
+                                hidden += ncover > 1;
+                                checked++;
+                                if (ours != ref) {
+                                    if (bad < 3)
+                                        fprintf(stderr, "  camera %d n %d tent %d scale %d: sample (%d, %d) ours %d, referee %d\n",
+                                                ci, n, tent, scale, c, r, (int)ours, (int)ref);
+                                    bad++;
+                                }
+                            }
+                    }
+                    CHECK_MSG(bad == 0, "camera %d, %d x %d samples, tent %d, scale %d: %zu samples off the referee", ci, n,
+                              n, tent, scale, bad);
+                    vis_band_free(&bd);
+                    vis_plan_destroy(pl);
+                    free(X), free(Y), free(Wd), free(box);
+                }
+    /* the referee met the cases it is here for */
+    CHECK_MSG(ties > 1000 && hidden > 10000, "%zu exact ties, %zu samples with more than one triangle", ties, hidden);
+    trs_scene_destroy(s);
+    trs_ctx_destroy(ctx);
+}
+
 int main(void)
 {
+    RUN(vis_band_samples_match_brute_force);
     RUN(vis_plan_bands_match_independent_binning);
     RUN(vis_out_of_memory_renders_through_the_bvh);
     RUN(vis_tri_hit4_is_tri_hit_lane_by_lane);
