@@ -272,6 +272,7 @@ typedef struct box_job_t {
     int32_t *range;
     size_t nt, nchunk;
     int brow;
+    const int32_t *rowband; /* the band of each sample row, [-1, nrow] (the ends clamped) */
     size_t *cnt;     /* nchunk * nband: entries of chunk c in band b, then their first index */
     size_t *ncross;  /* nchunk: triangles crossing the camera plane */
 } box_job_t;
@@ -299,12 +300,20 @@ static void box_job(void *user, size_t begin, size_t end, int worker)
                     box[0] = -2, ncross++;
                 continue;
             }
-            if (!sample_box(v, a, bb, c, box)) {
-                box[0] = 0, box[1] = -1; /* covers no sample */
-                continue;
+            {
+                /* counted without a branch on whether the box holds a
+                 * sample (about half the triangles of a 2M-triangle
+                 * frame at 1 spp hold none) or on whether it spans one
+                 * band or two */
+                const size_t in = (size_t)sample_box(v, a, bb, c, box);
+                const int b0 = j->rowband[box[2]], b1 = j->rowband[box[3]];
+                box[1] = in ? box[1] : box[0] - 1; /* covers no sample */
+                cnt[b0] += in;
+                cnt[b1] += in & (b1 != b0);
+                if (__builtin_expect(in && b1 > b0 + 1, 0))
+                    for (b = b0 + 1; b < b1; b++)
+                        cnt[b]++;
             }
-            for (b = box[2] / j->brow; b <= box[3] / j->brow; b++)
-                cnt[b]++;
         }
         j->ncross[ch] = ncross;
     }
@@ -325,7 +334,7 @@ static void fill_job(void *user, size_t begin, size_t end, int worker)
             int b;
             if (box[0] > box[1])
                 continue;
-            for (b = box[2] / j->brow; b <= box[3] / j->brow; b++) {
+            for (b = j->rowband[box[2]]; b <= j->rowband[box[3]]; b++) {
                 size_t e = fill[b]++;
                 v->band_tris[e] = (int32_t)t;
                 v->band_box[2 * e] = box[0] | (int64_t)box[1] << 32;
@@ -342,6 +351,7 @@ int vis_plan_build(trs_ctx *ctx, const struct render_cache *rc, const int32_t *t
     box_job_t bj;
     vis_plan *v;
     int32_t *range = NULL; /* per triangle: its sample box (c0, c1, r0, r1), c0 > c1: none */
+    int32_t *rowband = NULL;
     size_t t, ch, nt = rc->nt, total;
     const int brow = VIS_CELL * n; /* sample rows per band */
     int b, r = TRS_OK;
@@ -374,7 +384,8 @@ int vis_plan_build(trs_ctx *ctx, const struct render_cache *rc, const int32_t *t
     v->band_start = trs_calloc((size_t)v->nband + 1, sizeof *v->band_start);
     v->fallback = trs_calloc((size_t)v->ncx * (size_t)v->ncy, 1);
     range = scratch_get(sc, 1, nt * 4 * sizeof *range);
-    if (!v->p || !v->xs || !v->ys || !v->band_start || !v->fallback || !range) {
+    rowband = trs_mallocarray((size_t)v->nrow + 2, sizeof *rowband);
+    if (!v->p || !v->xs || !v->ys || !v->band_start || !v->fallback || !range || !rowband) {
         r = trs_err(ctx, TRS_ERR_NOMEM, "trs_scene_render: out of memory (visibility, %zu triangles)", nt);
         goto done;
     }
@@ -390,6 +401,9 @@ int vis_plan_build(trs_ctx *ctx, const struct render_cache *rc, const int32_t *t
     bj.nchunk = nt < VIS_CHUNKS * 4096 ? (nt + 4095) / 4096 : VIS_CHUNKS;
     bj.nchunk = bj.nchunk ? bj.nchunk : 1;
     bj.brow = brow;
+    for (b = -1; b <= v->nrow; b++)
+        rowband[b + 1] = TRS_MIN(TRS_MAX(b, 0), v->nrow - 1) / brow;
+    bj.rowband = rowband + 1;
     bj.cnt = trs_calloc(bj.nchunk * (size_t)v->nband, sizeof *bj.cnt);
     bj.ncross = trs_calloc(bj.nchunk, sizeof *bj.ncross);
     if (!bj.cnt || !bj.ncross) {
@@ -433,6 +447,7 @@ int vis_plan_build(trs_ctx *ctx, const struct render_cache *rc, const int32_t *t
 done: /* *out set: the plan; else none (r: why, or TRS_OK for the BVH) */
     trs_mfree(bj.cnt);
     trs_mfree(bj.ncross);
+    trs_mfree(rowband);
     vis_plan_destroy(v);
     scratch_put(sc, range);
     return r;
