@@ -33,11 +33,15 @@
 static const float RC_MESH_GREY[3] = {0.72f, 0.72f, 0.72f};
 static const float RC_PARCEL_NEUTRAL[3] = {0.80f, 0.77f, 0.66f};
 /** The visibility pass (vis.c) is the default for frames of at least this
- *  many samples per triangle: below, planning costs what it saves on the
- *  BVH's packets (bench_embree, 1 thread, 1920x1080: 1 spp over 2M
- *  triangles 0.97-1.04x the BVH path's rays per CPU-second, 4 spp 1.05-1.10x,
- *  200k triangles 1.06-1.14x). */
-#define RC_VIS_MIN_SPT 2
+ *  many samples per triangle in the view (triangles counted by the share of
+ *  the vertices in the view frustum, vis_view_fraction): below, planning
+ *  costs what it saves on the BVH's packets.  1 thread, 1920x1080, 2M
+ *  triangles at 1 spp (CPU time, best of 5, two interleaved rounds, a busy
+ *  machine): the default camera, 1.04 samples per triangle in view, the
+ *  pass 1.05-1.08x the BVH path's rays per CPU-second; the oblique one,
+ *  1.77, 1.06-1.07x; the horizon one, 1.34, 0.92-0.98x (1.15x in an earlier
+ *  round); 4 spp and 200k triangles (4 and more per triangle) 1.05-1.14x. */
+#define RC_VIS_MIN_SPT 1.0
 /** Cells per side of the built-in checker. */
 #define RC_CHECKER_CELLS 8
 
@@ -1075,7 +1079,9 @@ int rc_render(trs_ctx *ctx, const struct render_cache *rc, const rc_input *s, co
     t0 = trs_now_seconds();
     if (!cf.ortho && o->window[2] <= 0 &&
         (rc_vis_mode == 2 ||
-         (rc_vis_mode == 0 && (uint64_t)j->gw * (uint64_t)j->gh * (uint64_t)(n * n) >= RC_VIS_MIN_SPT * (uint64_t)rc->nt))) {
+         (rc_vis_mode == 0 && ((double)j->gw * (double)j->gh * (double)(n * n) >= RC_VIS_MIN_SPT * (double)rc->nt ||
+                               (double)j->gw * (double)j->gh * (double)(n * n) >=
+                                   RC_VIS_MIN_SPT * (double)rc->nt * vis_view_fraction(rc, &cf))))) {
         /* primary visibility by rasterisation for a full pinhole frame
          * (windows and orthographic frames keep the BVH) */
         int nw = TRS_MAX(1, TRS_MIN(threads, 64)), w, mine = 0;

@@ -453,6 +453,28 @@ done: /* *out set: the plan; else none (r: why, or TRS_OK for the BVH) */
     return r;
 }
 
+/** Every how many vertices vis_view_fraction projects (prime: no beat with
+ *  the row length of a grid's vertices). */
+#define VIS_VIEW_STRIDE 61
+
+double vis_view_fraction(const struct render_cache *rc, const cam_frame *c)
+{
+    size_t i, in = 0, all = 0;
+    if (c->ortho || rc->nv == 0)
+        return 1.0;
+    for (i = 0; i < rc->nv; i += VIS_VIEW_STRIDE) {
+        /* proj_job's projection */
+        const float *q = rc->vtx + 3 * i;
+        double a = (double)q[0] - c->pos[0], b = (double)q[1] - c->pos[1], d = (double)q[2] - c->pos[2];
+        double x = a * c->r[0] + b * c->r[1] + d * c->r[2];
+        double y = a * c->u[0] + b * c->u[1] + d * c->u[2];
+        double z = a * c->f[0] + b * c->f[1] + d * c->f[2];
+        all++;
+        in += z > VIS_ZNEAR && fabs(x) <= c->tx * z && fabs(y) <= c->ty * z;
+    }
+    return (double)in / (double)all;
+}
+
 int vis_band_alloc(const vis_plan *v, vis_band *b)
 {
     size_t m = (size_t)v->ncol * (size_t)(VIS_CELL * v->n);

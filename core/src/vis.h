@@ -28,9 +28,10 @@ void vis_scratch_free(vis_scratch *sc);
  *  BVH).  Samples are the renderer's: column c = gx * n + sx at film x
  *  ((gx - gx % step) + (gx % step + off[sx])) * scale, rows the same.
  *  Memory: 24 bytes per vertex, 16 per triangle (while planning) and 20
- *  per (triangle, band) pair, plus 16 per sample column and row and 8 per
- *  band for each of at most 64 chunks of triangles binned in parallel; a band
- *  buffer (per worker) 12 bytes per sample of VIS_CELL grid rows. */
+ *  per (triangle, band) pair, plus 16 per sample column, 20 per sample row
+ *  and 8 per band for each of at most 64 chunks of triangles binned in
+ *  parallel; a band buffer (per worker) 12 bytes per sample of VIS_CELL grid
+ *  rows. */
 typedef struct vis_plan {
     const struct render_cache *rc;
     const int32_t *tri;
@@ -65,6 +66,11 @@ int vis_plan_build(trs_ctx *ctx, const struct render_cache *rc, const int32_t *t
                    int gh, int scale, int n, const float off[4], int step, int nthreads, vis_scratch *sc,
                    vis_plan **out);
 void vis_plan_destroy(vis_plan *v);
+/** The share of the mesh's vertices in front of pinhole camera @p cam and
+ *  on its film (every VIS_VIEW_STRIDE-th vertex: about 0.2 ms per million
+ *  vertices), an estimate of the share of the triangles the pass would
+ *  draw; 1 for an orthographic camera or a mesh without vertices. */
+double vis_view_fraction(const struct render_cache *rc, const cam_frame *cam);
 /** A band buffer for @p v (0 or TRS_ERR_NOMEM); vis_band_free releases it. */
 int vis_band_alloc(const vis_plan *v, vis_band *b);
 void vis_band_free(vis_band *b);
@@ -72,7 +78,10 @@ void vis_band_free(vis_band *b);
  *  triangle whose plane is nearest along its ray (ties: the lower index,
  *  as the BVH), coverage by edge functions in double on the projected
  *  corners, evaluated the same way for both triangles of a shared edge (no
- *  sample falls between them). */
+ *  sample falls between them).  Boxes of VIS_SPAN_MIN sample columns and
+ *  more are drawn over each row's span: found from the edges' crossings and
+ *  checked with the same edge functions (monotone along a row as
+ *  evaluated), so the samples kept are those a test of every sample keeps. */
 void vis_band_raster(const vis_plan *v, int band, vis_band *b);
 
 /** Nonzero if grid pixel (gx, gy)'s cell must go to the BVH. */

@@ -797,8 +797,53 @@ TEST(vis_band_samples_match_brute_force)
     trs_ctx_destroy(ctx);
 }
 
+/* vis_view_fraction (the renderer's choice between the pass and the BVH)
+ * against the exact share: a flat 1001 x 1001 grid of vertices over a
+ * 2 km square seen straight down from 500 m with a film of 800 x 450 m on
+ * the ground (0.09 of the square), half of it off the land (0.045), from
+ * under the land looking down (0) and orthographic (1). */
+TEST(vis_view_fraction_is_the_share_in_view)
+{
+    const int n = 1001;
+    struct render_cache rc;
+    cam_frame cf;
+    float *vtx = malloc((size_t)n * n * 3 * sizeof *vtx);
+    int i, j;
+    double f;
+    CHECK(vtx != NULL);
+    if (!vtx)
+        return;
+    for (j = 0; j < n; j++)
+        for (i = 0; i < n; i++) {
+            float *q = vtx + 3 * ((size_t)j * n + i);
+            q[0] = (float)(-1000.0 + 2000.0 * i / (n - 1));
+            q[1] = (float)(-1000.0 + 2000.0 * j / (n - 1));
+            q[2] = 0.0f;
+        }
+    memset(&rc, 0, sizeof rc);
+    rc.nv = (size_t)n * n;
+    rc.vtx = vtx;
+    memset(&cf, 0, sizeof cf);
+    cf.pos[0] = 100, cf.pos[1] = -50, cf.pos[2] = 500;
+    cf.f[2] = -1, cf.r[0] = 1, cf.u[1] = 1; /* looking down, x right, y up the film */
+    cf.tx = 400.0 / 500.0, cf.ty = 225.0 / 500.0;
+    cf.W = 1600, cf.H = 900;
+    f = vis_view_fraction(&rc, &cf);
+    CHECK_MSG(fabs(f - 0.09) < 0.01, "the film over the land: %.4f of the vertices, 0.09 in view", f);
+    cf.pos[0] = 1000; /* half the film off the land's east edge */
+    f = vis_view_fraction(&rc, &cf);
+    CHECK_MSG(fabs(f - 0.045) < 0.008, "half off the land: %.4f, 0.045 in view", f);
+    cf.pos[2] = -500; /* under the land, looking down: all behind the camera */
+    f = vis_view_fraction(&rc, &cf);
+    CHECK_MSG(f == 0, "behind the camera: %.4f", f);
+    cf.ortho = 1;
+    CHECK(vis_view_fraction(&rc, &cf) == 1.0);
+    free(vtx);
+}
+
 int main(void)
 {
+    RUN(vis_view_fraction_is_the_share_in_view);
     RUN(vis_band_samples_match_brute_force);
     RUN(vis_plan_bands_match_independent_binning);
     RUN(vis_out_of_memory_renders_through_the_bvh);
