@@ -7,6 +7,8 @@
  * three cameras, 1 and 4 spp.  Also the visibility plan alone (the part
  * before the bands are drawn).  "def/best" is the default path's wall time
  * over the faster path's: above 1 means the default chose the slower one.
+ * "bands_ms": the plan's bands rasterised alone, one after the other into
+ * one band buffer (1 thread, best of the rounds: vis_band_raster's share).
  * TRS_BENCH_DUMP=DIR: each case's image of the visibility pass written there
  * as raw RGBA (to cmp two builds' images).  TRS_BENCH_PLAN=N: the plan alone, best of N (no renders).
  * TRS_BENCH_THREADS=2 / TRS_BENCH_SPP=4 / TRS_BENCH_CAMERA=2: only that
@@ -61,8 +63,8 @@ int main(void)
     memset(&b, 0, sizeof b);
     b.rgba = malloc((size_t)W * H * 4);
     printf("bench_vis: %dx%d textured + lit, wall ms, best of %d interleaved rounds\n", W, H, repeat);
-    printf("%-8s %-8s %3s %3s %9s %9s %9s %9s %8s\n", "tris", "camera", "spp", "thr", "bvh_ms", "vis_ms",
-           "def_ms", "plan_ms", "def/best");
+    printf("%-8s %-8s %3s %3s %9s %9s %9s %9s %8s %9s\n", "tris", "camera", "spp", "thr", "bvh_ms", "vis_ms",
+           "def_ms", "plan_ms", "def/best", "bands_ms");
     for (si = 0; si < nsizes; si++) {
         double size, build_ms;
         trs_scene *s = bench_terrain(ctx, sizes[si], &size);
@@ -78,7 +80,7 @@ int main(void)
         for (ci = 0; ci < 3; ci++)
             for (spp = 1; spp <= 4; spp += 3)
                 for (thr = 1; thr <= 2; thr++) {
-                    double best[3] = {INFINITY, INFINITY, INFINITY}, plan = INFINITY, cpu;
+                    double best[3] = {INFINITY, INFINITY, INFINITY}, plan = INFINITY, bands = INFINITY, cpu;
                     vis_scratch sc; /* kept between plans, as the render cache's */
                     int rep, m;
                     memset(&sc, 0, sizeof sc);
@@ -124,17 +126,28 @@ int main(void)
                                 vis_plan_build(ctx, rc, s->tin->tri, &cf, W, H, 1, n, n == 1 ? off1 : off2, n == 1 ? 8 : 4,
                                                thr, &sc, &v) == TRS_OK) {
                                 double w = trs_now_seconds() - w0;
+                                vis_band bd;
                                 if (v && w < plan)
                                     plan = w;
+                                if (v && vis_band_alloc(v, &bd) == TRS_OK) {
+                                    int band;
+                                    w0 = trs_now_seconds();
+                                    for (band = 0; band < v->nband; band++)
+                                        vis_band_raster(v, band, &bd);
+                                    w = trs_now_seconds() - w0;
+                                    if (w < bands)
+                                        bands = w;
+                                    vis_band_free(&bd);
+                                }
                             }
                             vis_plan_destroy(v);
                         }
                     }
                     vis_scratch_free(&sc);
-                    printf("%-8zu %-8s %3d %3d %9.1f %9.1f %9.1f %9.1f %8.2f\n", s->tin->nt,
+                    printf("%-8zu %-8s %3d %3d %9.1f %9.1f %9.1f %9.1f %8.2f %9.1f\n", s->tin->nt,
                            ci == 0 ? "default" : ci == 1 ? "oblique" : "horizon", spp, thr, 1000 * best[0],
                            1000 * best[1], 1000 * best[2], isfinite(plan) ? 1000 * plan : -1.0,
-                           best[2] / (best[0] < best[1] ? best[0] : best[1]));
+                           best[2] / (best[0] < best[1] ? best[0] : best[1]), isfinite(bands) ? 1000 * bands : -1.0);
                     fflush(stdout);
                 }
         trs_scene_destroy(s);
