@@ -2,8 +2,10 @@
  * vertex projected once in double, every triangle in front of the camera
  * binned to the bands (rows of tiles) it touches, then each band drawn over
  * the renderer's sample grid into a worker's band buffer with edge
- * functions in double and a depth test on 1 / depth (affine over the
- * screen), just before its tiles are shaded.  Triangles crossing the camera
+ * functions in double (Pineda's edge functions; wide boxes row by row over
+ * the span the edges leave, checked with the same functions) and a depth
+ * test on 1 / depth (affine over the screen), just before its tiles are
+ * shaded.  Triangles crossing the camera
  * plane mark the cells their part inside the view frustum covers: the
  * renderer sends those to the BVH.  The renderer intersects each sample's
  * ray with its triangle only (bvh_tri_hit: the BVH's own arithmetic).
@@ -77,7 +79,7 @@ static inline int first_ge_fast(const double *xp, int nx, double x, double cn)
 }
 static inline int last_le_fast(const double *xp, int nx, double x, double cn)
 {
-    int g = guess_in(x, cn, 0, nx) ; /* g: first index whose position is > x */
+    int g = guess_in(x, cn, 0, nx); /* g: first index whose position is > x */
     g += xp[g] <= x;
     g -= xp[g - 1] > x;
     if (__builtin_expect(!(xp[g - 1] <= x && xp[g] > x), 0))

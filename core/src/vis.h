@@ -39,7 +39,7 @@ typedef struct vis_plan {
     int ncol, nrow, n, nband, ncx, ncy;
     double cn;            /* sample columns per film unit (n / scale) */
     struct vis_pt *p;     /* per vertex */
-    double *xs, *ys;      /* film position of each sample column, row */
+    double *xs, *ys;      /* film position of each sample column, row (xs[-1] -inf, xs[ncol] +inf; ys the same) */
     size_t *band_start;   /* nband + 1 */
     int32_t *band_tris;
     int64_t *band_box;    /* per entry: its triangle's sample columns c0 | c1 << 32, rows r0 | r1 << 32 */
