@@ -90,6 +90,83 @@ static inline int last_le_fast(const double *xp, int nx, double x, double cn)
 static inline double dmin(double a, double b) { return a < b ? a : b; }
 static inline double dmax(double a, double b) { return a > b ? a : b; }
 
+/** Distance from an integer (in grid pixels) below which count_before and
+ *  count_upto check their rounded count against the exact positions: far
+ *  above the rounding of u - off (under 2^-24 while |u| < 2^30; beyond, the
+ *  count is clamped to an end and checked). */
+#define VIS_COUNT_GAP 0x1p-20
+
+/* first_ge and last_le where sample g * n + s of an axis of ng grid
+ * pixels is at (g + off[s]) * scale exactly, scale a power of 2
+ * (vis_plan.periodic): the positions before x are, for each stratum s,
+ * the g in [0, ng) with g + off[s] < u = x / scale (exact but for
+ * underflow), ceil(u - off[s]) of them; that difference is rounded, so
+ * where it falls within VIS_COUNT_GAP of an integer the count is moved by
+ * one where the exact positions (g + off[s]) * scale next to it say so.
+ * Those at or before x: floor(u - off[s]) + 1, the same way.  Ascending
+ * positions (sample_axis) make the count the first index >= x.  No loads,
+ * and only the rare check branches. */
+static inline int count_before(const vis_plan *v, int ng, double x)
+{
+    const double u = x * v->iscale, top = (double)ng;
+    double sum = 0;
+    int s;
+    for (s = 0; s < v->n; s++) {
+        const double o = v->offd[s], t = u - o;
+        double g = ceil(t);
+        const double d = g - t;
+        g = g > 0 ? g : 0;
+        g = g < top ? g : top;
+        if (__builtin_expect(!(d >= VIS_COUNT_GAP && d <= 1 - VIS_COUNT_GAP), 0)) {
+            if (g > 0 && (g - 1 + o) * v->scale >= x)
+                g--;
+            else if (g < top && (g + o) * v->scale < x)
+                g++;
+        }
+        sum += g;
+    }
+    return (int)sum;
+}
+static inline int count_upto(const vis_plan *v, int ng, double x)
+{
+    const double u = x * v->iscale, top = (double)ng;
+    double sum = 0;
+    int s;
+    for (s = 0; s < v->n; s++) {
+        const double o = v->offd[s], t = u - o;
+        double g = floor(t);
+        const double d = t - g;
+        g += 1;
+        g = g > 0 ? g : 0;
+        g = g < top ? g : top;
+        if (__builtin_expect(!(d >= VIS_COUNT_GAP && d <= 1 - VIS_COUNT_GAP), 0)) {
+            if (g > 0 && (g - 1 + o) * v->scale > x)
+                g--;
+            else if (g < top && (g + o) * v->scale <= x)
+                g++;
+        }
+        sum += g;
+    }
+    return (int)sum;
+}
+
+/* The first sample column (rows: row) whose position is >= x, and the
+ * last whose position is <= x. */
+static inline int axis_first(const vis_plan *v, int rows, double x)
+{
+    if (v->periodic)
+        return count_before(v, rows ? v->ngy : v->ngx, x);
+    return rows ? first_ge_fast(v->ys, v->nrow, x, v->cn) : first_ge_fast(v->xs, v->ncol, x, v->cn);
+}
+static inline int axis_last(const vis_plan *v, int rows, double x)
+{
+    if (v->periodic)
+        return count_upto(v, rows ? v->ngy : v->ngx, x) - 1;
+    return rows ? last_le_fast(v->ys, v->nrow, x, v->cn) : last_le_fast(v->xs, v->ncol, x, v->cn);
+}
+int vis_first_sample(const vis_plan *v, int rows, double x) { return axis_first(v, rows, x); }
+int vis_last_sample(const vis_plan *v, int rows, double x) { return axis_last(v, rows, x); }
+
 /* The samples a triangle's bounding box holds: columns [c0, c1], rows
  * [r0, r1]; 0 if none. */
 static inline int sample_box(const vis_plan *v, const struct vis_pt *a, const struct vis_pt *b,
@@ -97,15 +174,15 @@ static inline int sample_box(const vis_plan *v, const struct vis_pt *a, const st
 {
     double Y0 = dmin(dmin(a->Y, b->Y), c->Y), Y1 = dmax(dmax(a->Y, b->Y), c->Y);
     double X0, X1;
-    box[2] = first_ge_fast(v->ys, v->nrow, Y0, v->cn);
-    box[3] = last_le_fast(v->ys, v->nrow, Y1, v->cn);
-    if (box[2] > box[3])
-        return 0;
+    box[2] = axis_first(v, 1, Y0);
+    box[3] = axis_last(v, 1, Y1);
+    if (!v->periodic && box[2] > box[3])
+        return 0; /* (the searches cost more than the test) */
     X0 = dmin(dmin(a->X, b->X), c->X);
     X1 = dmax(dmax(a->X, b->X), c->X);
-    box[0] = first_ge_fast(v->xs, v->ncol, X0, v->cn);
-    box[1] = last_le_fast(v->xs, v->ncol, X1, v->cn);
-    return box[0] <= box[1];
+    box[0] = axis_first(v, 0, X0);
+    box[1] = axis_last(v, 0, X1);
+    return box[0] <= box[1] && box[2] <= box[3];
 }
 
 /* Clip the camera-space polygon p (m corners) to a*z + s*p[ax] >= 0;
@@ -393,6 +470,22 @@ int vis_plan_build(trs_ctx *ctx, const struct render_cache *rc, const int32_t *t
     }
     if (!sample_axis(gw, n, scale, step, off, v->xs) || !sample_axis(gh, n, scale, step, off, v->ys))
         goto done; /* no plan: the BVH */
+    {
+        /* positions (g + off[s]) * scale with scale a power of 2 (the
+         * renderer's: exact in double): sample_box counts instead of
+         * searching */
+        int e, i;
+        v->periodic = frexp((double)scale, &e) == 0.5;
+        v->iscale = 1.0 / (double)scale;
+        v->scale = (double)scale;
+        v->ngx = gw, v->ngy = gh;
+        for (i = 0; i < n; i++)
+            v->offd[i] = (double)off[i];
+        for (i = 0; v->periodic && i < v->ncol; i++)
+            v->periodic = v->xs[i] == ((double)(i / n) + v->offd[i % n]) * v->scale;
+        for (i = 0; v->periodic && i < v->nrow; i++)
+            v->periodic = v->ys[i] == ((double)(i / n) + v->offd[i % n]) * v->scale;
+    }
     pj.rc = rc;
     pj.cam = cam;
     pj.p = v->p;

@@ -38,6 +38,9 @@ typedef struct vis_plan {
     vis_scratch *sc;      /* where p, band_tris, band_box live (NULL: own) */
     int ncol, nrow, n, nband, ncx, ncy;
     double cn;            /* sample columns per film unit (n / scale) */
+    int periodic;         /* sample g * n + s at (g + off[s]) * scale exactly, scale a power of 2: sample_box by formula */
+    double scale, iscale, offd[4]; /* scale, 1 / scale, off[] */
+    int ngx, ngy;         /* grid pixels across, down */
     struct vis_pt *p;     /* per vertex */
     double *xs, *ys;      /* film position of each sample column, row (xs[-1] -inf, xs[ncol] +inf; ys the same) */
     size_t *band_start;   /* nband + 1 */
@@ -66,6 +69,11 @@ int vis_plan_build(trs_ctx *ctx, const struct render_cache *rc, const int32_t *t
                    int gh, int scale, int n, const float off[4], int step, int nthreads, vis_scratch *sc,
                    vis_plan **out);
 void vis_plan_destroy(vis_plan *v);
+/** The first sample column of @p v (@p rows nonzero: row) whose film
+ *  position is >= @p x (the count of those before it), and the last whose
+ *  position is <= @p x (-1: none): the searches of the plan's boxes. */
+int vis_first_sample(const vis_plan *v, int rows, double x);
+int vis_last_sample(const vis_plan *v, int rows, double x);
 /** The share of the mesh's vertices in front of pinhole camera @p cam and
  *  on its film (every VIS_VIEW_STRIDE-th vertex: about 0.2 ms per million
  *  vertices), an estimate of the share of the triangles the pass would

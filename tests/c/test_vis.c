@@ -841,8 +841,106 @@ TEST(vis_view_fraction_is_the_share_in_view)
     free(vtx);
 }
 
+/* The plan's first / last sample searches (the boxes of every triangle)
+ * against a linear scan of the sample positions: the positions themselves,
+ * the doubles next to them, points between, far outside, on 1 to 4 samples
+ * per axis, box and tent offsets, grid scale 1, 2 (by formula: positions
+ * (g + off) * scale) and 3 (the search over the positions). */
+TEST(vis_sample_search_matches_linear_scan)
+{
+    rng_state = 0x13198a2e03707344ull;
+    const double x0 = 412345.6, y0 = 3712345.8, size = 600;
+    trs_ctx *ctx = NULL;
+    trs_scene *s;
+    trs_camera cam[4];
+    int n, tent, scale, periodic = 0, searched = 0;
+    size_t bad = 0, checked = 0;
+    trs_ctx_create(&ctx);
+    trs_ctx_set_threads(ctx, 1);
+    s = messy_terrain(ctx, 8, size, x0, y0);
+    CHECK(s != NULL);
+    if (!s)
+        return;
+    cameras(ctx, s, x0, y0, size, cam);
+    {
+        trs_render_opts o;
+        trs_render_buffers b;
+        trs_render_opts_init(&o);
+        o.width = 40, o.height = 24, o.spp = 1;
+        memset(&b, 0, sizeof b);
+        b.rgba = malloc(4 * 40 * 24);
+        CHECK(trs_scene_render(ctx, s, &cam[0], &o, &b, NULL, NULL, NULL) == TRS_OK);
+        free(b.rgba);
+    }
+    for (n = 1; n <= 4; n++)
+        for (tent = 0; tent < 2; tent++)
+            for (scale = 1; scale <= 3; scale++) {
+                const int gw = 37, gh = 23, step = n == 1 ? 8 : n == 2 ? 4 : 2;
+                float off[4] = {0, 0, 0, 0};
+                cam_frame cf;
+                vis_plan *pl = NULL;
+                int k, axis;
+                for (k = 0; k < n; k++) {
+                    float u = ((float)k + 0.5f) / (float)n;
+                    off[k] = tent ? 0.5f + (u < 0.5f ? sqrtf(2.0f * u) - 1.0f : 1.0f - sqrtf(2.0f - 2.0f * u)) : u;
+                }
+                CHECK(cam_setup(ctx, &cam[0], s->origin, gw * scale, gh * scale, s->rcache->hi[2], &cf) == TRS_OK);
+                CHECK(vis_plan_build(ctx, s->rcache, s->tin->tri, &cf, gw, gh, scale, n, off, step, 1, NULL, &pl) ==
+                      TRS_OK);
+                CHECK(pl != NULL);
+                if (!pl)
+                    continue;
+                periodic += pl->periodic;
+                searched += !pl->periodic;
+                CHECK_MSG(pl->periodic == (scale != 3), "n %d tent %d scale %d: periodic %d", n, tent, scale,
+                          pl->periodic);
+                for (axis = 0; axis < 2; axis++) {
+                    const double *pos = axis ? pl->ys : pl->xs;
+                    const int np = axis ? pl->nrow : pl->ncol;
+                    int i, q;
+                    for (i = -1; i <= 6 * np + 40; i++) {
+                        double x;
+                        int lt = 0, le = 0;
+                        if (i < 0)
+                            x = -1e300;
+                        else if (i < 6 * np) {
+                            const double p = pos[i / 6];
+                            const int kind = i % 6;
+                            x = kind == 0   ? p
+                                : kind == 1 ? nextafter(p, INFINITY)
+                                : kind == 2 ? nextafter(p, -INFINITY)
+                                : kind == 3 ? p + 0.5 * (i / 6 + 1 < np ? pos[i / 6 + 1] - p : 1.0)
+                                : kind == 4 ? p - 1e-9
+                                            : p + 1e-9;
+                        } else if (i < 6 * np + 30)
+                            x = (urand() * 1.2 - 0.1) * np / pl->cn;
+                        else
+                            x = i % 2 ? 1e300 : -(double)(i - 6 * np) * 1e6;
+                        for (q = 0; q < np; q++) {
+                            lt += pos[q] < x;
+                            le += pos[q] <= x;
+                        }
+                        checked++;
+                        if (vis_first_sample(pl, axis, x) != lt || vis_last_sample(pl, axis, x) != le - 1) {
+                            if (bad < 5)
+                                fprintf(stderr, "  n %d tent %d scale %d axis %d x %.17g: first %d (scan %d), last %d (%d)\n",
+                                        n, tent, scale, axis, x, vis_first_sample(pl, axis, x), lt,
+                                        vis_last_sample(pl, axis, x), le - 1);
+                            bad++;
+                        }
+                    }
+                }
+                vis_plan_destroy(pl);
+            }
+    CHECK_MSG(bad == 0, "%zu of %zu searches off the scan", bad, checked);
+    CHECK(periodic == 16 && searched == 8);
+    trs_scene_destroy(s);
+    trs_ctx_destroy(ctx);
+}
+
 int main(void)
 {
+    RUN(vis_sample_search_matches_linear_scan);
     RUN(vis_view_fraction_is_the_share_in_view);
     RUN(vis_band_samples_match_brute_force);
     RUN(vis_plan_bands_match_independent_binning);
