@@ -600,21 +600,25 @@ void vis_band_free(vis_band *b)
 /** Entries of a band whose corners are fetched ahead of drawing them. */
 #define VIS_PREFETCH 8
 
-/* The edge functions of one triangle at film position px of a row (k =
- * ex * (py - oy), once per row): the same expression for both triangles of
- * a shared edge.  Each is monotone in px as evaluated (px - ox, the
+/* The edge functions of one triangle at film position px of a row:
+ * sg * ((ex * (py - oy)) - ey * (px - ox)) for the edge from its lower
+ * vertex index (ox, oy) by (ex, ey), the same expression for both triangles
+ * of a shared edge, sg = +-1 orienting it.  Kept as k - ey' (px - ox) with
+ * ex' = sg ex, ey' = sg ey and k = ex' (py - oy) once per row: multiplying
+ * by +-1 is exact and rounding is symmetric, so the value is the same but
+ * perhaps for the sign of a zero (the same decision, >= 0), at one
+ * multiplication less.  Each is monotone in px as evaluated (px - ox, the
  * product and the difference are each rounded monotonically), so along a
  * row the samples an edge keeps are a prefix or a suffix of the row. */
 typedef struct vis_edges {
-    double ex[3], ey[3], ox[3], oy[3], sg[3], k[3];
-    double cx[3];  /* the film x where the edge function is 0 on the row, less ox: k / ey */
+    double ex[3], ey[3], ox[3], oy[3], k[3]; /* ex, ey: times sg */
     double iey[3]; /* 1 / ey */
     int inc[3], ninc, dec[3], ndec, cst[3], ncst; /* edges increasing / decreasing / constant along a row */
 } vis_edges;
 
 static inline double edge_at(const vis_edges *E, int e, double px)
 {
-    return E->sg[e] * (E->k[e] - E->ey[e] * (px - E->ox[e]));
+    return E->k[e] - E->ey[e] * (px - E->ox[e]);
 }
 /* All edges of list l (n of them) keep the sample at px. */
 static inline int edges_keep(const vis_edges *E, const int *l, int n, double px)
@@ -687,17 +691,17 @@ void vis_band_raster(const vis_plan *v, int band, vis_band *bd)
         for (e = 0; e < 3; e++) {
             int32_t ia = tv[e], ib = tv[e == 2 ? 0 : e + 1];
             const struct vis_pt *lo = &P[ia < ib ? ia : ib], *hi = &P[ia < ib ? ib : ia];
+            const double sg = (ia < ib) == (area > 0) ? 1.0 : -1.0;
             E.ox[e] = lo->X, E.oy[e] = lo->Y;
-            E.ex[e] = hi->X - lo->X, E.ey[e] = hi->Y - lo->Y;
-            E.sg[e] = (ia < ib) == (area > 0) ? 1.0 : -1.0;
+            E.ex[e] = sg * (hi->X - lo->X), E.ey[e] = sg * (hi->Y - lo->Y);
         }
         if (wide) {
-            /* sg * (k - ey * (px - ox)) rises along a row where sg * ey < 0 */
+            /* k - ey' (px - ox) rises along a row where ey' < 0 */
             E.ninc = E.ndec = E.ncst = 0;
             for (e = 0; e < 3; e++) {
                 if (E.ey[e] == 0)
                     E.cst[E.ncst++] = e;
-                else if ((E.ey[e] < 0) == (E.sg[e] > 0))
+                else if (E.ey[e] < 0)
                     E.inc[E.ninc++] = e;
                 else
                     E.dec[E.ndec++] = e;
