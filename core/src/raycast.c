@@ -36,11 +36,13 @@ static const float RC_PARCEL_NEUTRAL[3] = {0.80f, 0.77f, 0.66f};
  *  many samples per triangle in the view (triangles counted by the share of
  *  the vertices in the view frustum, vis_view_fraction): below, planning
  *  costs what it saves on the BVH's packets.  1 thread, 1920x1080, 2M
- *  triangles at 1 spp (CPU time, best of 5, two interleaved rounds, a busy
- *  machine): the default camera, 1.04 samples per triangle in view, the
- *  pass 1.05-1.08x the BVH path's rays per CPU-second; the oblique one,
- *  1.77, 1.06-1.07x; the horizon one, 1.34, 0.92-0.98x (1.15x in an earlier
- *  round); 4 spp and 200k triangles (4 and more per triangle) 1.05-1.14x. */
+ *  triangles at 1 spp (CPU time, best of 3-5, interleaved rounds on a busy
+ *  machine, 2026-12-22 00:40-01:20 UTC): the default camera, 1.04 samples
+ *  per triangle in view, the pass 1.05-1.08x the BVH path's rays per
+ *  CPU-second; the oblique one, 1.77, 1.06-1.09x; the horizon one, 1.34,
+ *  0.92-0.99x (its far triangles are planned but cover no sample; the
+ *  share in view does not see that); 4 spp and 200k triangles (4 and more
+ *  per triangle) 1.02-1.14x. */
 #define RC_VIS_MIN_SPT 1.0
 /** Cells per side of the built-in checker. */
 #define RC_CHECKER_CELLS 8
