@@ -139,11 +139,20 @@ def test_gdal_commands_load_it(work):
 
 
 def same_pixels(a, b):
-    """The two images' pixels (GDAL reads them): the PNG bytes themselves
-    may differ between builds (filters, deflate segments), the pixels not."""
+    """The two images' pixels (GDAL reads them) are the same scene: the PNG
+    bytes may differ between builds (filters, deflate segments), and a
+    reference build of other renderer code may round a texture lookup the
+    other way (the filter is specified within 1/255 of its definition,
+    tests/c/test_texture.c), so a pixel may differ by one 8-bit step in at
+    most 15 % of the pixels; data read or projected differently moves the
+    land and changes far more."""
     da, db = gdal.Open(str(a)), gdal.Open(str(b))
     assert da is not None and db is not None
-    return np.array_equal(da.ReadAsArray(), db.ReadAsArray())
+    pa, pb = da.ReadAsArray().astype(np.int16), db.ReadAsArray().astype(np.int16)
+    if pa.shape != pb.shape:
+        return False
+    d = np.abs(pa - pb)
+    return int(d.max()) <= 1 and float(np.count_nonzero(d.max(axis=0))) <= 0.15 * d[0].size
 
 
 def ref_cli():
