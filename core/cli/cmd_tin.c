@@ -34,11 +34,12 @@ static void tin_help(const cli_opt *opts)
     cli_opt_help(stdout, opts, 27);
     fputs("\n"
           "rules: duplicate elevation points (same x, y, or within --snap of an earlier\n"
-          "one) become one vertex with the mean Z; parcel vertices get Z by linear interpolation in the points' triangulation\n"
-          "(for a DEM: the triangulation of its adaptively chosen cells, the DEM read in\n"
-          "its own CRS, nodata never a height; or the input TIN's triangles); where the\n"
-          "data stop being dense (points) or have none (DEM nodata, beyond the data) Z is\n"
-          "extrapolated smoothly (trend plane + harmonic fill; warned with each parcel's\n"
+          "one) become one vertex with the mean Z; parcel vertices get Z by linear\n"
+          "interpolation in the points' triangulation (for a DEM: the triangulation of\n"
+          "its adaptively chosen cells, the DEM read in its own CRS, nodata never a\n"
+          "height; or the input TIN's triangles); where the data stop being dense\n"
+          "(points) or have none (DEM nodata, beyond the data) Z is extrapolated\n"
+          "smoothly (trend plane + harmonic fill; warned with each parcel's\n"
           "extrapolated area);\n"
           "overlapping parcels: the overlap goes to the parcel that comes first (warned\n"
           "with fid pairs); gaps and slivers between parcels are \"outside\".\n\n",

@@ -413,13 +413,6 @@ static int push_u32(uint32_t **a, size_t *n, size_t *cap, uint32_t v)
     return 0;
 }
 
-/* A DEM whose grid is not aligned with the working CRS's axes (another CRS,
- * or a rotated geotransform) has cells whose outer rows are not exactly
- * collinear there: their hull would be a chain of slivers, near-vertical
- * walls along the data's edges.  So the DEM's points are clipped to the
- * parcels' extent plus one cell, and that rectangle's sides get points one
- * cell apart with the DEM's bilinear Z (exactly collinear in the working
- * CRS).  Points from index @p first on are the DEM's. */
 int dem_cell_axes(const trs_scene *s, double ecol[2], double erow[2])
 {
     const scene_dem *d = s->dem;
@@ -441,6 +434,13 @@ int dem_cell_axes(const trs_scene *s, double ecol[2], double erow[2])
     return 1;
 }
 
+/* A DEM whose grid is not aligned with the working CRS's axes (another CRS,
+ * or a rotated geotransform) has cells whose outer rows are not exactly
+ * collinear there: their hull would be a chain of slivers, near-vertical
+ * walls along the data's edges.  So the DEM's points are clipped to the
+ * parcels' extent plus one cell, and that rectangle's sides get points one
+ * cell apart with the DEM's bilinear Z (exactly collinear in the working
+ * CRS).  Points from index @p first on are the DEM's. */
 static int add_frame(trs_ctx *ctx, const trs_scene *s, const scene_dem *d, size_t first, dem_pts *P)
 {
     double cx = 0.5 * (s->pextent[0] + s->pextent[2]) - s->origin[0];

@@ -162,3 +162,50 @@ def test_processing_tin_tags_triangles_by_the_parcel_under_them(provider, tmp_pa
         assert fid == (under[0] if under else -1), (fid, under)
         fids.add(fid)
     assert -1 in fids and -2 not in fids and len(fids) == len(polys) + 1
+
+
+@needs_render()
+def test_selecttextures_refuses_while_another_layer_edits_the_file(provider, land, tmp_path):
+    """The same Shapefile loaded twice, the second layer in edit mode with a
+    change not yet saved, Processing writing the textures through the first.
+    Either write loses something at that layer's save: the library's
+    (a checked copy renamed over the file) left the editing provider on the
+    old file, so the user's edit was gone (rice 10 instead of 77); QGIS's
+    provider path (main) rewrote the .dbf with the fields the editing layer
+    knew, so the texture field was gone.  Now refused, naming the editing
+    layer, the file unchanged; after the user saves, the write goes through
+    and the file holds both."""
+    import processing
+    from qgis.core import QgsProject
+    shp = shapefile_of(land, tmp_path)
+    a = QgsVectorLayer(str(shp), "parcelles", "ogr")
+    b = QgsVectorLayer(str(shp), "parcelles (edit)", "ogr")
+    assert a.isValid() and b.isValid()
+    QgsProject.instance().addMapLayers([a, b])
+    try:
+        rice = b.fields().indexOf("rice")
+        assert rice >= 0
+        assert b.startEditing()
+        assert b.changeAttributeValue(0, rice, 77.0)
+        before = {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file()}
+        args = {"PARCELS": a, "TEXTURES": str(land / "textures.csv"), "VEG_FIELDS": VEG}
+        with pytest.raises(QgsProcessingException, match=r"parcelles \(edit\)' is editing"):
+            processing.run("terrascene:selecttextures", args)
+        assert {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file()} == before
+        assert b.commitChanges(), b.commitErrors()
+        res = processing.run("terrascene:selecttextures", args)
+        assert res["COUNT"] == len(realland.parcels())
+        # the rule on the saved table: the large parcel (fid 0 here) now rice
+        order = [v for v, _, _, _ in realland.TABLE]
+        img = {v: str(land / "images é" / name) for v, _, _, name in realland.TABLE}
+        want = {}
+        for fid, _, areas in realland.parcels():
+            areas = dict(areas, rice=77.0) if fid == 1 else areas
+            want[fid - 1] = img[dominant(areas, order)]
+        assert want[0] == img["rice"]
+        assert ogr_values(shp, None, "Texture_im") == want
+        assert ogr_values(shp, None, "rice")[0] == 77.0
+        # the other layer of the file shows the new field too
+        assert {f.id(): f["Texture_im"] for f in b.getFeatures()} == want
+    finally:
+        QgsProject.instance().removeMapLayers([a.id(), b.id()])

@@ -11,17 +11,19 @@ Two ways, as the issue asks:
   CLI's ``select --write``: a transaction, or a checked copy renamed over
   the file; a value the format cannot hold, such as a path over 254 bytes
   in a Shapefile, is refused instead of stored cut; a Shapefile's text is
-  UTF-8 with its .cpg), then the layer re-reads its file; other layers
-  (memory, database) through the data provider, all features or none (one
-  changeAttributeValues call after the field is added; on failure the
-  field/values are put back).
+  UTF-8 with its .cpg), then the layer and the project's other layers of
+  that file re-read it; other layers (memory, database) through the data
+  provider, all features or none (one changeAttributeValues call after the
+  field is added; on failure the field/values are put back).  Refused,
+  nothing written, while another layer of the project is editing the same
+  file (its save would lose the edits or the new field).
 
 Both raise :class:`WriteBackError` with a message for the user (read-only
 layers included) and leave the layer unchanged on failure.
 """
 import os
 
-from qgis.core import QgsField, QgsProviderRegistry, QgsVectorDataProvider, QgsVectorLayer
+from qgis.core import QgsField, QgsProject, QgsProviderRegistry, QgsVectorDataProvider, QgsVectorLayer
 from qgis.PyQt.QtCore import QVariant
 
 from .adapters import texture_field_name
@@ -101,6 +103,29 @@ def write_edit_buffer(layer, values, field_name=None):
     return name
 
 
+def _ogr_path(layer):
+    """The file an OGR layer reads ("" for another provider or no file)."""
+    if layer.providerType() != "ogr":
+        return ""
+    try:
+        return QgsProviderRegistry.instance().decodeUri("ogr", layer.source()).get("path") or ""
+    except Exception:
+        return ""
+
+
+def same_file_layers(layer, path):
+    """The project's other vector layers that read the file at @p path."""
+    real = os.path.realpath(path)
+    out = []
+    for other in QgsProject.instance().mapLayers().values():
+        if other is layer or not isinstance(other, QgsVectorLayer):
+            continue
+        p = _ogr_path(other)
+        if p and os.path.realpath(p) == real:
+            out.append(other)
+    return out
+
+
 def file_spec(layer):
     """(path, ``PATH[:LAYER]``) of a layer the library can write in its file
     (OGR, not in edit mode, no subset), else None."""
@@ -141,10 +166,15 @@ def _write_file(layer, path, spec, values, name):
         utf8 = False
     if utf8 and layer.dataProvider().encoding().lower().replace("-", "") != "utf8":
         layer.setProviderEncoding("UTF-8")
-    layer.dataProvider().reloadData()
-    layer.updateFields()
-    layer.reload()
-    layer.triggerRepaint()
+    for lyr in [layer] + same_file_layers(layer, path):
+        # the layer written and the project's other layers of that file
+        # (none of them editing it: write_provider) read it again
+        if lyr is not layer and utf8 and lyr.dataProvider().encoding().lower().replace("-", "") != "utf8":
+            lyr.setProviderEncoding("UTF-8")
+        lyr.dataProvider().reloadData()
+        lyr.updateFields()
+        lyr.reload()
+        lyr.triggerRepaint()
     return used
 
 
@@ -161,6 +191,16 @@ def write_provider(layer, values, field_name=None):
     why = read_only_reason(layer, idx < 0)
     if why:
         raise WriteBackError("terrascene: %s; %s was not written" % (why, name))
+    path = _ogr_path(layer)
+    editing = [o.name() for o in same_file_layers(layer, path) if o.isEditable()] if path else []
+    if editing:
+        # either write would lose something at that layer's save: its
+        # provider keeps the file it opened (a Shapefile renamed over: the
+        # edits go to the old file) or rewrites the table with the fields it
+        # knew (the new field gone)
+        raise WriteBackError("terrascene: layer '%s' is editing the file of layer '%s' (%s): save or "
+                             "discard its edits first; %s was not written"
+                             % ("', '".join(editing), layer.name(), path, name))
     where = file_spec(layer)
     if where is not None and values:
         return _write_file(layer, where[0], where[1], values, name)
