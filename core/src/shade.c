@@ -9,8 +9,9 @@
  * shading records (normal, barycentric gradients, uv) and, for smooth
  * normals, the corners' normals beside them; shade_hits does the geometric
  * part for eight hits in AVX2 (shade8) or four in SSE (shade4, shade_hit4)
- * with the same operations as shade_hit, then lookups, light, outlines and
- * haze per lane (shade_finish).  GPL-2.0-or-later. */
+ * with the same operations as shade_hit, then lookups (eight at once in
+ * tex_sample8 for shade8, four in tex_sample4 for shade4), light, outlines
+ * and haze per lane (shade_finish).  GPL-2.0-or-later. */
 #include "shade.h"
 
 #include <math.h>
@@ -388,6 +389,34 @@ static void lookups4(const shade_env *e, shade_lanes *L, int l0, float tc[][4])
     }
 }
 
+/* The texture lookups of eight lanes: eight side by side (tex_sample8, the
+ * same colours bit for bit) where both halves look one up and two or more
+ * do, four at a time (lookups4) otherwise. */
+static void lookups8(const shade_env *e, shade_lanes *L, float tc[][4])
+{
+    int i, ntex = 0, first = -1, lanes = 0;
+    for (i = 0; i < 8; i++)
+        if (L->kind[i] <= 1) {
+            ntex++;
+            lanes |= 1 << i;
+            if (first < 0)
+                first = i;
+        }
+    if (!(lanes & 15) || !(lanes >> 4) || ntex < 2 || !(e->max_aniso == -1 || e->max_aniso > 0)) {
+        lookups4(e, L, 0, tc);
+        lookups4(e, L, 4, tc);
+        return;
+    }
+    if (ntex < 8)
+        for (i = 0; i < 8; i++)
+            if (L->kind[i] > 1) { /* defined values in the unused lanes */
+                L->ti[i] = L->ti[first];
+                L->tu[i] = L->tu[first], L->tv[i] = L->tv[first], L->tdux[i] = L->tdux[first];
+                L->tdvx[i] = L->tdvx[first], L->tduy[i] = L->tduy[first], L->tdvy[i] = L->tdvy[first];
+            }
+    tex_sample8(L->ti, L->tu, L->tv, L->tdux, L->tdvx, L->tduy, L->tdvy, e->max_aniso, lanes, tc);
+}
+
 /* The per-lane part of a batch of nl lanes (4 or 8), the first nreal real:
  * lookups, then light, outlines and haze lane by lane (the operations of
  * shade_hit). */
@@ -397,9 +426,12 @@ static void shade_finish(const shade_env *e, float step, const bvh_hit *hits, co
     const struct render_cache *rc = e->rc;
     float tc[SHADE_LANES][4];
     int i, k;
-    if (ntex)
-        for (i = 0; i < nl; i += 4)
-            lookups4(e, L, i, tc);
+    if (ntex) {
+        if (nl == 8)
+            lookups8(e, L, tc);
+        else
+            lookups4(e, L, 0, tc);
+    }
     if (e->mode == TRS_SHADE_TEXTURE && !e->shadows && !(e->outlines && rc->edge_mask) && !(e->haze_per_m > 0)) {
         /* the default: texture or neutral colour times the light (kinds 0 to
          * 2; the same products as below) */

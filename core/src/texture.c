@@ -3,7 +3,8 @@
  * simple anisotropic extension (several trilinear probes along the major
  * axis of the pixel footprint, as in Schilling et al. 1996 "Texram"), and
  * procedural textures (checker, neutral ground).  Lookups run four at a
- * time (tex_sample is one lane of it) in SSE4.1, or in AVX2 + FMA where the
+ * time (tex_sample is one lane of it; tex_sample8 eight at a time in AVX2,
+ * the same colours) in SSE4.1, or in AVX2 + FMA where the
  * CPU has them (checked at run time: the build targets x86-64-v2); the two
  * paths pick the same probes and levels and agree within 1/255 per channel
  * (tests/c/test_texture.c checks both against a double-precision reference
@@ -830,6 +831,338 @@ static inline void sample4_any(const trs_image *const img[4], const float u[4], 
         tex_sample4_avx2(img, u, v, dux, dvx, duy, dvy, max_aniso, lanes, out);
     else
         tex_sample4_sse(img, u, v, dux, dvx, duy, dvy, max_aniso, lanes, out);
+}
+
+/* ---- eight lookups at once (AVX2 + FMA) ------------------------------------
+ *
+ * tex_sample8_avx2: footprint4's arithmetic on eight lanes in 256-bit
+ * registers (the same operations in the same order: plain mul / add, so
+ * the same probes and levels), then probe i of the eight lanes in one or
+ * two 8-wide steps (level A of all eight, and level B where a lane blends
+ * two levels), with tex_sample4_avx2's texel weights, loads and FMAs per
+ * lookup, the sums of the two levels kept apart and added at the end: lane
+ * l's colour is tex_sample4_avx2's bit for bit. */
+
+/** What footprint8 finds for eight lookups (tex_fp on eight lanes). */
+typedef struct tex_fp8 {
+    __m256 uw, vw, mu, mv, invn, fe;
+    __m256i n8, lvA, lvB;
+    int live, nmax;
+} tex_fp8;
+
+/* half_log2_sub on eight lanes */
+static inline TEX_AVX2 __m256 half_log2_sub8(__m256 x, __m256 d)
+{
+    const __m256i i = _mm256_castps_si256(x);
+    const __m256 e = _mm256_sub_ps(
+        _mm256_mul_ps(_mm256_cvtepi32_ps(_mm256_sub_epi32(_mm256_srli_epi32(i, 23), _mm256_set1_epi32(127))),
+                      _mm256_set1_ps(0.5f)),
+        d);
+    const __m256 m = _mm256_castsi256_ps(
+        _mm256_or_si256(_mm256_and_si256(i, _mm256_set1_epi32(0x7fffff)), _mm256_set1_epi32(0x3f800000)));
+    const __m256 lo = _mm256_add_ps(_mm256_mul_ps(_mm256_set1_ps(1.52393818f), m), _mm256_set1_ps(-1.07680869f));
+    const __m256 hi = _mm256_add_ps(_mm256_mul_ps(_mm256_set1_ps(0.07912363f), m), _mm256_set1_ps(-0.52593452f));
+    return _mm256_add_ps(e, _mm256_add_ps(lo, _mm256_mul_ps(_mm256_mul_ps(m, m), hi)));
+}
+
+/* footprint4 on eight lanes (every lane has mips): level-0 sizes w0 x h0,
+ * last level indices nl; SSE's cmpge / cmple / cmpgt are the ordered
+ * predicates (false on NaN), as here */
+static inline __attribute__((always_inline)) TEX_AVX2 void footprint8(__m256i w0, __m256i h0, __m256 nl,
+                                                                      const float u[8], const float v[8],
+                                                                      const float dux[8], const float dvx[8],
+                                                                      const float duy[8], const float dvy[8],
+                                                                      int max_aniso, int lanes, tex_fp8 *F)
+{
+    const int fast = max_aniso < 0;
+    int amax = fast ? -max_aniso : max_aniso, k;
+    __m256 wf, hf, ax, ay, bx, by, la, lb, sel, L, S, flat, invn, l2n, lod, fr, c1, mid;
+    __m256i n8, l0, idle;
+    const __m256i lanem = _mm256_cmpgt_epi32(
+        _mm256_and_si256(_mm256_set1_epi32(lanes), _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128)),
+        _mm256_setzero_si256());
+    const __m256 one = _mm256_set1_ps(1.0f);
+    if (amax > TEX_MAX_ANISO)
+        amax = TEX_MAX_ANISO;
+    if (amax < 1)
+        amax = 1;
+    wf = _mm256_cvtepi32_ps(w0);
+    hf = _mm256_cvtepi32_ps(h0);
+    F->uw = wrap01_8(_mm256_loadu_ps(u));
+    F->vw = wrap01_8(_mm256_loadu_ps(v));
+    ax = _mm256_mul_ps(_mm256_loadu_ps(dux), wf);
+    ay = _mm256_mul_ps(_mm256_loadu_ps(dvx), hf);
+    bx = _mm256_mul_ps(_mm256_loadu_ps(duy), wf);
+    by = _mm256_mul_ps(_mm256_loadu_ps(dvy), hf);
+    la = _mm256_add_ps(_mm256_mul_ps(ax, ax), _mm256_mul_ps(ay, ay));
+    lb = _mm256_add_ps(_mm256_mul_ps(bx, bx), _mm256_mul_ps(by, by));
+    sel = _mm256_cmp_ps(la, lb, _CMP_GE_OS);
+    L = _mm256_blendv_ps(lb, la, sel);
+    S = _mm256_blendv_ps(la, lb, sel);
+    flat = _mm256_or_ps(_mm256_cmp_ps(la, lb, _CMP_UNORD_Q), _mm256_cmp_ps(L, one, _CMP_LE_OS));
+    F->mu = _mm256_andnot_ps(flat, _mm256_blendv_ps(_mm256_loadu_ps(duy), _mm256_loadu_ps(dux), sel));
+    F->mv = _mm256_andnot_ps(flat, _mm256_blendv_ps(_mm256_loadu_ps(dvy), _mm256_loadu_ps(dvx), sel));
+    n8 = _mm256_set1_epi32(1);
+    invn = one;
+    l2n = _mm256_setzero_ps();
+    for (k = 2; k <= TEX_MAX_ANISO; k++) {
+        const __m256 ge =
+            _mm256_cmp_ps(L, _mm256_mul_ps(_mm256_set1_ps(k <= amax ? tex_T[k] : INFINITY), S), _CMP_GE_OS);
+        n8 = _mm256_sub_epi32(n8, _mm256_castps_si256(ge));
+        invn = _mm256_blendv_ps(invn, _mm256_set1_ps(tex_inv[k]), ge);
+        l2n = _mm256_blendv_ps(l2n, _mm256_set1_ps(tex_l2[k]), ge);
+    }
+    n8 = _mm256_blendv_epi8(n8, _mm256_set1_epi32(1), _mm256_castps_si256(flat));
+    F->invn = _mm256_blendv_ps(invn, one, flat);
+    lod = half_log2_sub8(L, l2n);
+    c1 = _mm256_andnot_ps(flat, _mm256_cmp_ps(lod, nl, _CMP_GE_OS));
+    n8 = _mm256_blendv_epi8(n8, _mm256_set1_epi32(1), _mm256_castps_si256(c1));
+    F->invn = _mm256_blendv_ps(F->invn, one, c1);
+    F->mu = _mm256_andnot_ps(c1, F->mu);
+    F->mv = _mm256_andnot_ps(c1, F->mv);
+    lod = _mm256_andnot_ps(flat, _mm256_min_ps(_mm256_max_ps(lod, _mm256_setzero_ps()), nl));
+    l0 = _mm256_cvttps_epi32(lod);
+    fr = _mm256_sub_ps(lod, _mm256_cvtepi32_ps(l0));
+    if (fast) {
+        const __m256 up = _mm256_cmp_ps(fr, _mm256_set1_ps(0.75f), _CMP_GE_OS);
+        l0 = _mm256_sub_epi32(l0, _mm256_castps_si256(up));
+        fr = _mm256_andnot_ps(_mm256_or_ps(up, _mm256_cmp_ps(fr, _mm256_set1_ps(0.25f), _CMP_LE_OS)),
+                              _mm256_mul_ps(_mm256_set1_ps(2.0f), _mm256_sub_ps(fr, _mm256_set1_ps(0.25f))));
+    }
+    mid = _mm256_cmp_ps(fr, _mm256_setzero_ps(), _CMP_GT_OS);
+    n8 = _mm256_and_si256(n8, lanem);
+    idle = _mm256_cmpeq_epi32(n8, _mm256_setzero_si256());
+    F->lvA = _mm256_andnot_si256(idle, l0);
+    F->lvB = _mm256_andnot_si256(idle, _mm256_sub_epi32(l0, _mm256_castps_si256(mid)));
+    F->fe = _mm256_andnot_ps(_mm256_castsi256_ps(idle), fr);
+    F->n8 = n8;
+    F->live = _mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpgt_epi32(n8, _mm256_setzero_si256())));
+    {
+        __m128i t = _mm_max_epi32(_mm256_castsi256_si128(n8), _mm256_extracti128_si256(n8, 1));
+        t = _mm_max_epi32(t, _mm_shuffle_epi32(t, _MM_SHUFFLE(1, 0, 3, 2)));
+        F->nmax = _mm_cvtsi128_si32(_mm_max_epi32(t, _mm_shuffle_epi32(t, _MM_SHUFFLE(2, 3, 0, 1))));
+    }
+}
+
+/** One mip level of eight lookups (level k of lane l's image at bp[l]). */
+typedef struct tex_lv8 {
+    const uint8_t *bp[8];
+    __m256i Wi, Hi, St, Sb, Wm1, Hm1;
+    __m256 W, H, Hm;
+    int pad; /* all past level 0: the padded layout's loads */
+} tex_lv8;
+
+static inline __attribute__((always_inline)) TEX_AVX2 void lv8_init(tex_lv8 *P, const tex_mips *const mm[8],
+                                                                    __m256i w0, __m256i h0, __m256i lv)
+{
+    _Alignas(32) int32_t k[8];
+    const __m256i one = _mm256_set1_epi32(1), pos = _mm256_cmpgt_epi32(lv, _mm256_setzero_si256());
+    int l;
+    _mm256_store_si256((__m256i *)(void *)k, lv);
+    for (l = 0; l < 8; l++)
+        P->bp[l] = mm[l]->lv[k[l]];
+    /* max(w >> k, 1) x max(h >> k, 1) (tex_build_mips); rows w + 1 texels
+     * apart past level 0 */
+    P->Wi = _mm256_max_epi32(_mm256_srlv_epi32(w0, lv), one);
+    P->Hi = _mm256_max_epi32(_mm256_srlv_epi32(h0, lv), one);
+    P->St = _mm256_sub_epi32(P->Wi, pos);
+    P->Sb = _mm256_slli_epi32(P->St, 2);
+    P->Wm1 = _mm256_sub_epi32(P->Wi, one);
+    P->Hm1 = _mm256_sub_epi32(P->Hi, one);
+    P->W = _mm256_cvtepi32_ps(P->Wi);
+    P->H = _mm256_cvtepi32_ps(P->Hi);
+    P->Hm = _mm256_sub_ps(P->H, _mm256_set1_ps(0.5f));
+    P->pad = _mm256_movemask_ps(_mm256_castsi256_ps(pos)) == 255;
+}
+
+/* one level's bilinear lookups of a probe for the eight lanes at (u8, v8)
+ * in [0, 1), weighted by sc, into the sums s[4] (tex_sample4_avx2's
+ * operations per lookup) */
+static inline __attribute__((always_inline)) TEX_AVX2 void half8(const tex_lv8 *P, __m256 u8, __m256 v8, __m256 sc,
+                                                                 __m256 s[4])
+{
+    const __m256i zero = _mm256_setzero_si256();
+    __m256 x, y, fx0, fy0, frx, fry, wy0, wy1, w00, w01, w10, w11;
+    __m256i x0, y0, g00, g01, g10, g11;
+    x = _mm256_fmsub_ps(u8, P->W, _mm256_set1_ps(0.5f));
+    y = _mm256_fnmadd_ps(v8, P->H, P->Hm);
+    fx0 = _mm256_floor_ps(x), fy0 = _mm256_floor_ps(y);
+    frx = _mm256_sub_ps(x, fx0), fry = _mm256_sub_ps(y, fy0);
+    wy1 = _mm256_mul_ps(sc, fry);
+    wy0 = _mm256_sub_ps(sc, wy1);
+    w01 = _mm256_mul_ps(wy0, frx), w11 = _mm256_mul_ps(wy1, frx);
+    w00 = _mm256_sub_ps(wy0, w01), w10 = _mm256_sub_ps(wy1, w11);
+    x0 = _mm256_cvttps_epi32(fx0), y0 = _mm256_cvttps_epi32(fy0);
+    x0 = _mm256_min_epi32(_mm256_add_epi32(x0, _mm256_and_si256(_mm256_cmpgt_epi32(zero, x0), P->Wi)), P->Wm1);
+    y0 = _mm256_min_epi32(_mm256_add_epi32(y0, _mm256_and_si256(_mm256_cmpgt_epi32(zero, y0), P->Hi)), P->Hm1);
+    if (!P->pad) {
+        _Alignas(32) uint32_t o00[8], o01[8], o10[8], o11[8];
+        __m256i x1 = _mm256_add_epi32(x0, _mm256_set1_epi32(1)), y1 = _mm256_add_epi32(y0, _mm256_set1_epi32(1));
+        __m256i r0 = _mm256_mullo_epi32(y0, P->St), r1;
+        x1 = _mm256_and_si256(x1, _mm256_cmpgt_epi32(P->Wi, x1));
+        y1 = _mm256_and_si256(y1, _mm256_cmpgt_epi32(P->Hi, y1));
+        r1 = _mm256_mullo_epi32(y1, P->St);
+        _mm256_store_si256((__m256i *)(void *)o00, _mm256_slli_epi32(_mm256_add_epi32(r0, x0), 2));
+        _mm256_store_si256((__m256i *)(void *)o01, _mm256_slli_epi32(_mm256_add_epi32(r0, x1), 2));
+        _mm256_store_si256((__m256i *)(void *)o10, _mm256_slli_epi32(_mm256_add_epi32(r1, x0), 2));
+        _mm256_store_si256((__m256i *)(void *)o11, _mm256_slli_epi32(_mm256_add_epi32(r1, x1), 2));
+#define LD(o, k) (*(const int32_t *)(const void *)(P->bp[k] + o[k]))
+#define LD8(o) _mm256_setr_epi32(LD(o, 0), LD(o, 1), LD(o, 2), LD(o, 3), LD(o, 4), LD(o, 5), LD(o, 6), LD(o, 7))
+        g00 = LD8(o00), g01 = LD8(o01), g10 = LD8(o10), g11 = LD8(o11);
+#undef LD8
+#undef LD
+    } else {
+        _Alignas(32) uint32_t o0[8], o1[8];
+        const __m256i off = _mm256_slli_epi32(_mm256_add_epi32(_mm256_mullo_epi32(y0, P->St), x0), 2);
+        _mm256_store_si256((__m256i *)(void *)o0, off);
+        _mm256_store_si256((__m256i *)(void *)o1, _mm256_add_epi32(off, P->Sb));
+#define PAIR(o, a, b)                                                                              \
+    _mm_castpd_ps(_mm_loadh_pd(_mm_castsi128_pd(_mm_loadl_epi64((const __m128i *)(const void *)(P->bp[a] + o[a]))), \
+                               (const double *)(const void *)(P->bp[b] + o[b])))
+        {
+            const __m256 ra = _mm256_set_m128(PAIR(o0, 4, 5), PAIR(o0, 0, 1));
+            const __m256 rb = _mm256_set_m128(PAIR(o0, 6, 7), PAIR(o0, 2, 3));
+            const __m256 qa = _mm256_set_m128(PAIR(o1, 4, 5), PAIR(o1, 0, 1));
+            const __m256 qb = _mm256_set_m128(PAIR(o1, 6, 7), PAIR(o1, 2, 3));
+            g00 = _mm256_castps_si256(_mm256_shuffle_ps(ra, rb, _MM_SHUFFLE(2, 0, 2, 0)));
+            g01 = _mm256_castps_si256(_mm256_shuffle_ps(ra, rb, _MM_SHUFFLE(3, 1, 3, 1)));
+            g10 = _mm256_castps_si256(_mm256_shuffle_ps(qa, qb, _MM_SHUFFLE(2, 0, 2, 0)));
+            g11 = _mm256_castps_si256(_mm256_shuffle_ps(qa, qb, _MM_SHUFFLE(3, 1, 3, 1)));
+        }
+#undef PAIR
+    }
+#define CHANNEL(c)                                                                                 \
+    do {                                                                                           \
+        s[c] = _mm256_fmadd_ps(w00, chan8(g00, c), s[c]);                                          \
+        s[c] = _mm256_fmadd_ps(w01, chan8(g01, c), s[c]);                                          \
+        s[c] = _mm256_fmadd_ps(w10, chan8(g10, c), s[c]);                                          \
+        s[c] = _mm256_fmadd_ps(w11, chan8(g11, c), s[c]);                                          \
+    } while (0)
+    CHANNEL(0);
+    CHANNEL(1);
+    CHANNEL(2);
+    CHANNEL(3);
+#undef CHANNEL
+}
+
+/* each lane's (w, h, last level, 32-bit offsets fit) of four mip chains,
+ * transposed into rows */
+static inline __attribute__((always_inline)) void rec4(const tex_mips *const mm[4], __m128i r[4])
+{
+    const __m128i r0 = _mm_loadu_si128((const __m128i *)(const void *)mm[0]->rec);
+    const __m128i r1 = _mm_loadu_si128((const __m128i *)(const void *)mm[1]->rec);
+    const __m128i r2 = _mm_loadu_si128((const __m128i *)(const void *)mm[2]->rec);
+    const __m128i r3 = _mm_loadu_si128((const __m128i *)(const void *)mm[3]->rec);
+    const __m128i t0 = _mm_unpacklo_epi32(r0, r1), t1 = _mm_unpacklo_epi32(r2, r3);
+    const __m128i t2 = _mm_unpackhi_epi32(r0, r1), t3 = _mm_unpackhi_epi32(r2, r3);
+    r[0] = _mm_unpacklo_epi64(t0, t1), r[1] = _mm_unpackhi_epi64(t0, t1);
+    r[2] = _mm_unpacklo_epi64(t2, t3), r[3] = _mm_unpackhi_epi64(t2, t3);
+}
+
+/* tex_sample8 as two four-lane calls (the lanes of each half) */
+static void sample8_by4(const trs_image *const img[8], const float u[8], const float v[8], const float dux[8],
+                        const float dvx[8], const float duy[8], const float dvy[8], int max_aniso, int lanes,
+                        float out[8][4])
+{
+    if (lanes & 15)
+        sample4_any(img, u, v, dux, dvx, duy, dvy, max_aniso, lanes & 15, out);
+    if (lanes >> 4 & 15)
+        sample4_any(img + 4, u + 4, v + 4, dux + 4, dvx + 4, duy + 4, dvy + 4, max_aniso, lanes >> 4 & 15, out + 4);
+}
+
+static TEX_AVX2 void tex_sample8_avx2(const trs_image *const img[8], const float u[8], const float v[8],
+                                      const float dux[8], const float dvx[8], const float duy[8],
+                                      const float dvy[8], int max_aniso, int lanes, float out[8][4])
+{
+    const tex_mips *mm[8];
+    tex_fp8 F;
+    tex_lv8 A, B;
+    __m256i w0, h0, nli;
+    int l, i, useB;
+    if ((lanes & 255) == 255) {
+        for (l = 0; l < 8; l++)
+            mm[l] = img[l]->mips;
+    } else {
+        const int first = __builtin_ctz((unsigned)lanes & 255u);
+        for (l = 0; l < 8; l++)
+            mm[l] = (lanes >> l & 1 ? img[l] : img[first])->mips;
+    }
+    for (l = 0; l < 8; l++)
+        if (!mm[l]) {
+            sample8_by4(img, u, v, dux, dvx, duy, dvy, max_aniso, lanes, out);
+            return;
+        }
+    {
+        __m128i a[4], b[4];
+        rec4(mm, a);
+        rec4(mm + 4, b);
+        if (_mm256_movemask_ps(_mm256_castsi256_ps(_mm256_set_m128i(b[3], a[3]))) != 255) {
+            sample8_by4(img, u, v, dux, dvx, duy, dvy, max_aniso, lanes, out); /* a huge level */
+            return;
+        }
+        w0 = _mm256_set_m128i(b[0], a[0]), h0 = _mm256_set_m128i(b[1], a[1]), nli = _mm256_set_m128i(b[2], a[2]);
+    }
+    footprint8(w0, h0, _mm256_cvtepi32_ps(nli), u, v, dux, dvx, duy, dvy, max_aniso, lanes, &F);
+    if (!F.live)
+        return;
+    {
+        /* idle lanes (weight 0) read the last level of their stand-in
+         * image (in bounds); level B only where a lane blends two levels
+         * (with weight 0 everywhere its sums would stay +0) */
+        const __m256i idle = _mm256_cmpeq_epi32(F.n8, _mm256_setzero_si256());
+        lv8_init(&A, mm, w0, h0, _mm256_blendv_epi8(F.lvA, nli, idle));
+        useB = _mm256_movemask_ps(_mm256_cmp_ps(F.fe, _mm256_setzero_ps(), _CMP_GT_OQ)) != 0;
+        if (useB)
+            lv8_init(&B, mm, w0, h0, _mm256_blendv_epi8(F.lvB, nli, idle));
+    }
+    {
+        const __m256 k = _mm256_mul_ps(F.invn, _mm256_set1_ps(1.0f / 255.0f));
+        const __m256 wB = _mm256_mul_ps(k, F.fe), wA = _mm256_sub_ps(k, wB);
+        __m256 sA[4], sB[4];
+        for (l = 0; l < 4; l++)
+            sA[l] = sB[l] = _mm256_setzero_ps();
+        for (i = 0; i < F.nmax; i++) {
+            const __m256 s = _mm256_fmsub_ps(_mm256_set1_ps((float)i + 0.5f), F.invn, _mm256_set1_ps(0.5f));
+            const __m256 u8 = wrap01_8(_mm256_fmadd_ps(s, F.mu, F.uw)), v8 = wrap01_8(_mm256_fmadd_ps(s, F.mv, F.vw));
+            const __m256 use = _mm256_castsi256_ps(_mm256_cmpgt_epi32(F.n8, _mm256_set1_epi32(i)));
+            half8(&A, u8, v8, _mm256_and_ps(wA, use), sA);
+            if (useB)
+                half8(&B, u8, v8, _mm256_and_ps(wB, use), sB);
+        }
+        {
+            /* level A's sums plus level B's, then lanes as rows (the
+             * 4 x 4 transposes work within each 128-bit half) */
+            __m256 c0 = _mm256_add_ps(sA[0], sB[0]), c1 = _mm256_add_ps(sA[1], sB[1]);
+            __m256 c2 = _mm256_add_ps(sA[2], sB[2]), c3 = _mm256_add_ps(sA[3], sB[3]);
+            const __m256 t0 = _mm256_unpacklo_ps(c0, c1), t1 = _mm256_unpacklo_ps(c2, c3);
+            const __m256 t2 = _mm256_unpackhi_ps(c0, c1), t3 = _mm256_unpackhi_ps(c2, c3);
+            c0 = _mm256_castpd_ps(_mm256_unpacklo_pd(_mm256_castps_pd(t0), _mm256_castps_pd(t1)));
+            c1 = _mm256_castpd_ps(_mm256_unpackhi_pd(_mm256_castps_pd(t0), _mm256_castps_pd(t1)));
+            c2 = _mm256_castpd_ps(_mm256_unpacklo_pd(_mm256_castps_pd(t2), _mm256_castps_pd(t3)));
+            c3 = _mm256_castpd_ps(_mm256_unpackhi_pd(_mm256_castps_pd(t2), _mm256_castps_pd(t3)));
+            {
+                const __m256 rows[4] = {c0, c1, c2, c3};
+                for (l = 0; l < 4; l++) {
+                    if (F.live >> l & 1)
+                        _mm_storeu_ps(out[l], _mm256_castps256_ps128(rows[l]));
+                    if (F.live >> (l + 4) & 1)
+                        _mm_storeu_ps(out[l + 4], _mm256_extractf128_ps(rows[l], 1));
+                }
+            }
+        }
+    }
+}
+
+void tex_sample8(const trs_image *const img[8], const float u[8], const float v[8], const float dux[8],
+                 const float dvx[8], const float duy[8], const float dvy[8], int max_aniso, int lanes,
+                 float out[8][4])
+{
+    if (!(lanes & 255))
+        return;
+    if (tex_simd_level() >= TEX_SIMD_AVX2)
+        tex_sample8_avx2(img, u, v, dux, dvx, duy, dvy, max_aniso, lanes, out);
+    else
+        sample8_by4(img, u, v, dux, dvx, duy, dvy, max_aniso, lanes, out);
 }
 
 void tex_sample(const trs_image *img, float u, float v, const float dx[2], const float dy[2], int max_aniso,

@@ -89,6 +89,21 @@ void tex_sample4(const trs_image *const img[4], const float u[4], const float v[
                  const float dvx[4], const float duy[4], const float dvy[4], int max_aniso, int lanes,
                  float out[4][4]);
 
+/** Eight lookups at once: lane l (bit l of @p lanes set; the others are
+ *  not looked up nor written) is tex_sample(img[l], u[l], v[l], (dux[l],
+ *  dvx[l]), (duy[l], dvy[l]), @p max_aniso, out[l]) (max_aniso as
+ *  tex_sample's: negative is the fast mode), bit for bit on one
+ *  instruction-set path where every lane's image has mips (a group of
+ *  four with an image without takes the SSE code, as in tex_sample4:
+ *  within 1/255, not bit for bit).  AVX2 + FMA path: tex_sample4's footprint
+ *  arithmetic on eight lanes in 256-bit registers, then probe i of the
+ *  eight lanes in one 8-wide step per mip level (the second level only
+ *  where a lane blends two); SSE path: two tex_sample4 calls.  Thread-safe
+ *  once the mips exist. */
+void tex_sample8(const trs_image *const img[8], const float u[8], const float v[8], const float dux[8],
+                 const float dvx[8], const float duy[8], const float dvy[8], int max_aniso, int lanes,
+                 float out[8][4]);
+
 /** Instruction sets of the lookups: tex_sample and tex_sample4 take the
  *  AVX2 + FMA path where the CPU has both (checked at run time; the build
  *  targets SSE4.2), the SSE path otherwise or when the environment

@@ -4,7 +4,8 @@
  * probe count, level and blend, probe positions, bilinear lookup), not
  * from texture.c.  Both instruction-set paths (SSE4.1, and AVX2 + FMA where
  * the CPU has them), one lookup (tex_sample) and four (tex_sample4,
- * tex_sample4_fast), must stay within 1/255 per channel of it, and of each
+ * tex_sample4_fast) and eight (tex_sample8), must stay within 1/255 per
+ * channel of it, and of each
  * other, on random footprints: isotropic and anisotropic up to 40:1,
  * minified and magnified, coordinates far outside [0, 1) (wrap at the
  * edges), NaN and infinite coordinates and footprints, a zero minor axis,
@@ -405,6 +406,71 @@ TEST(texture_paths_meet_the_reference)
     free(kw);
 }
 
+/* tex_sample8 on both paths against the same reference: eight lanes of
+ * random lookups (the footprints of random_lookup, mostly mipmapped
+ * images so the 8-wide code runs, now and then the unmipmapped one),
+ * random lane sets, full filter counts 1 .. TEX_MAX_ANISO and the fast
+ * mode (-1, -4); lanes not asked for are not written; where every lane's
+ * image has mips, each lane is tex_sample's colour of the same path bit
+ * for bit (the header's promise; an image without mips sends its group of
+ * four to the SSE code, as tex_sample4 does). */
+TEST(texture_sample8_meets_the_reference)
+{
+    texset T;
+    int level, t, l;
+    texset_make(&T);
+    for (level = TEX_SIMD_SSE; level <= TEX_SIMD_AVX2; level++) {
+        const int prev = tex_simd_force(level);
+        double worst = 0;
+        long looked = 0, same = 0, differ = 0;
+        if (tex_simd_level() != level) { /* no AVX2 here */
+            tex_simd_force(prev);
+            continue;
+        }
+        for (t = 0; t < NTRIAL; t++) {
+            const trs_image *im8[8];
+            float u[8], v[8], dux[8], dvx[8], duy[8], dvy[8], o8[8][4];
+            const int aniso = t % 5 == 0 ? -1 : t % 11 == 0 ? -4 : 1 + t % TEX_MAX_ANISO;
+            const int lanes = t % 3 == 0 ? 255 : 1 + (int)(rnd() * 255.0);
+            int mipped = 1;
+            for (l = 0; l < 8; l++) {
+                float dx[2], dy[2];
+                im8[l] = &T.img[t % 7 == 0 ? (int)(rnd() * NIMG) : (int)(rnd() * 5)];
+                mipped &= im8[l]->mips != NULL;
+                random_lookup(&u[l], &v[l], dx, dy);
+                dux[l] = dx[0], dvx[l] = dx[1], duy[l] = dy[0], dvy[l] = dy[1];
+            }
+            memset(o8, 0, sizeof o8);
+            tex_sample8(im8, u, v, dux, dvx, duy, dvy, aniso, lanes, o8);
+            for (l = 0; l < 8; l++) {
+                const float dx[2] = {dux[l], dvx[l]}, dy[2] = {duy[l], dvy[l]};
+                float one[4];
+                double e;
+                if (!(lanes >> l & 1)) {
+                    CHECK(o8[l][0] == 0 && o8[l][1] == 0 && o8[l][2] == 0 && o8[l][3] == 0); /* not written */
+                    continue;
+                }
+                e = ref_err(&T.ref[im8[l] - T.img], u[l], v[l], dx, dy, aniso, o8[l]);
+                worst = fmax(worst, e);
+                CHECK_MSG(e <= TOL, "path %d, trial %d lane %d, tex_sample8 (aniso %d): error %.6f", level, t, l,
+                          aniso, e);
+                tex_sample(im8[l], u[l], v[l], dx, dy, aniso, one);
+                if (mipped) {
+                    differ += memcmp(one, o8[l], sizeof one) != 0;
+                    same++;
+                }
+                looked++;
+            }
+        }
+        CHECK(looked > 20000 && same > 20000);
+        CHECK_MSG(differ == 0, "path %d: %ld of %ld tex_sample8 lanes differ from tex_sample", level, differ, same);
+        fprintf(stderr, "texture: tex_sample8 on path %d: max |error| vs the reference %.6f over %ld lookups\n",
+                level, worst, looked);
+        tex_simd_force(prev);
+    }
+    texset_free(&T);
+}
+
 /* The reference tells filters apart: a wrong filter (every footprint
  * looked up isotropically, one probe at the major axis' level) misses it
  * by more than the bound in many anisotropic lookups, so the bound above
@@ -480,6 +546,7 @@ TEST(texture_known_values)
 int main(void)
 {
     RUN(texture_paths_meet_the_reference);
+    RUN(texture_sample8_meets_the_reference);
     RUN(texture_reference_rejects_a_wrong_filter);
     RUN(texture_known_values);
     return tcheck_summary("texture");
