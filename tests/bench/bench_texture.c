@@ -8,7 +8,10 @@
  *        without AVX2;
  *   new: the AVX2 + FMA path (probes of the four lanes in one list, eight
  *        bilinear lookups per step, four texel weights per lookup and four
- *        FMAs per channel), where the CPU has it.
+ *        FMAs per channel), where the CPU has it;
+ *   eight: tex_sample8 on the AVX2 path (two quads per call: the
+ *        footprints on eight lanes, one 8-wide step per mip level), as
+ *        shade8 calls it; ratio against new, the same colours bit for bit.
  * (Against main's build: run its build/bench/bench_texture interleaved
  * with this one; both paths share the footprint code, which takes no
  * square root or division since issue 19.)
@@ -85,6 +88,25 @@ static double run(const quad *q, float (*out)[4][4], int level)
     for (p = 0; p < NPASS; p++)
         for (i = 0; i < NQUAD; i++)
             tex_sample4(q[i].img, q[i].u, q[i].v, q[i].dux, q[i].dvx, q[i].duy, q[i].dvy, TEX_MAX_ANISO, 15,
+                        out[i]);
+    return (cpu_now() - t) / NPASS;
+}
+
+/** Eight lanes: quads 2k and 2k + 1 side by side (tex_sample8). */
+typedef struct oct {
+    const trs_image *img[8];
+    float u[8], v[8], dux[8], dvx[8], duy[8], dvy[8];
+} oct;
+
+static double run8(const oct *q, float (*out)[8][4])
+{
+    double t;
+    int i, p;
+    tex_simd_force(TEX_SIMD_AVX2);
+    t = cpu_now();
+    for (p = 0; p < NPASS; p++)
+        for (i = 0; i < NQUAD / 2; i++)
+            tex_sample8(q[i].img, q[i].u, q[i].v, q[i].dux, q[i].dvx, q[i].duy, q[i].dvy, TEX_MAX_ANISO, 255,
                         out[i]);
     return (cpu_now() - t) / NPASS;
 }
@@ -252,10 +274,12 @@ int main(void)
     trs_image checker, ground;
     quad *q = malloc(sizeof *q * NQUAD);
     float(*o_old)[4][4] = malloc(sizeof *o_old * NQUAD), (*o_new)[4][4] = malloc(sizeof *o_new * NQUAD);
+    oct *q8 = malloc(sizeof *q8 * (NQUAD / 2));
+    float(*o_8)[8][4] = malloc(sizeof *o_8 * (NQUAD / 2));
     const char *rep_env = getenv("TRS_BENCH_REPEAT");
     int rep = rep_env ? atoi(rep_env) : 5, r, i, l, wide;
-    double best_old = 1e30, best_new = 1e30, probes = 0;
-    if (!q || !o_old || !o_new || tex_make_checker(&checker, 256, 8) != TRS_OK ||
+    double best_old = 1e30, best_new = 1e30, best_8 = 1e30, probes = 0;
+    if (!q || !o_old || !o_new || !q8 || !o_8 || tex_make_checker(&checker, 256, 8) != TRS_OK ||
         tex_build_mips(&checker) != TRS_OK || tex_make_ground(&ground, TEX_GROUND_SIDE) != TRS_OK ||
         tex_build_mips(&ground) != TRS_OK) {
         printf("bench_texture: out of memory\n");
@@ -292,11 +316,20 @@ int main(void)
         }
         u0 += 2.0f * size * c, v0 += 2.0f * size * s;
     }
+    for (i = 0; i < NQUAD / 2; i++)
+        for (l = 0; l < 8; l++) {
+            const quad *a = &q[2 * i + l / 4];
+            q8[i].img[l] = a->img[l % 4], q8[i].u[l] = a->u[l % 4], q8[i].v[l] = a->v[l % 4];
+            q8[i].dux[l] = a->dux[l % 4], q8[i].dvx[l] = a->dvx[l % 4];
+            q8[i].duy[l] = a->duy[l % 4], q8[i].dvy[l] = a->dvy[l % 4];
+        }
     wide = tex_simd_force(TEX_SIMD_AVX2) >= 0 && tex_simd_level() == TEX_SIMD_AVX2;
     for (r = 0; r < rep; r++) {
         double a = run(q, o_old, TEX_SIMD_SSE), b = wide ? run(q, o_new, TEX_SIMD_AVX2) : a;
+        double c = wide ? run8(q8, o_8) : a;
         best_old = a < best_old ? a : best_old;
         best_new = b < best_new ? b : best_new;
+        best_8 = c < best_8 ? c : best_8;
     }
     tex_simd_force(-1);
     printf("bench_texture: tex_sample4, full filter (at most %d probes), %d samples, %.2f probes per sample\n",
@@ -306,6 +339,9 @@ int main(void)
         printf("  new (AVX2 path) %7.2f ns per sample\n", 1e9 * best_new / (4.0 * NQUAD));
         printf("  ratio old / new %.2fx; max |old - new| %.2g of a channel\n", best_old / best_new,
                maxdiff(&o_old[0][0][0], &o_new[0][0][0], (size_t)16 * NQUAD));
+        printf("  eight (tex_sample8, AVX2) %7.2f ns per sample; ratio new / eight %.2fx; max |new - eight| %.2g\n",
+               1e9 * best_8 / (4.0 * NQUAD), best_new / best_8,
+               maxdiff(&o_new[0][0][0], &o_8[0][0][0], (size_t)16 * NQUAD));
     } else {
         printf("  new (AVX2 path): this CPU has no AVX2, not measured\n");
     }
@@ -340,5 +376,7 @@ int main(void)
     free(q);
     free(o_old);
     free(o_new);
+    free(q8);
+    free(o_8);
     return 0;
 }
