@@ -984,6 +984,8 @@ static inline __attribute__((always_inline)) TEX_AVX2 void half8(const tex_lv8 *
     const __m256i zero = _mm256_setzero_si256();
     __m256 x, y, fx0, fy0, frx, fry, wy0, wy1, w00, w01, w10, w11;
     __m256i x0, y0, g00, g01, g10, g11;
+    _Alignas(32) uint32_t o0[8], o1[8];
+    int pairs = 0;
     x = _mm256_fmsub_ps(u8, P->W, _mm256_set1_ps(0.5f));
     y = _mm256_fnmadd_ps(v8, P->H, P->Hm);
     fx0 = _mm256_floor_ps(x), fy0 = _mm256_floor_ps(y);
@@ -995,41 +997,55 @@ static inline __attribute__((always_inline)) TEX_AVX2 void half8(const tex_lv8 *
     x0 = _mm256_cvttps_epi32(fx0), y0 = _mm256_cvttps_epi32(fy0);
     x0 = _mm256_min_epi32(_mm256_add_epi32(x0, _mm256_and_si256(_mm256_cmpgt_epi32(zero, x0), P->Wi)), P->Wm1);
     y0 = _mm256_min_epi32(_mm256_add_epi32(y0, _mm256_and_si256(_mm256_cmpgt_epi32(zero, y0), P->Hi)), P->Hm1);
-    if (!P->pad) {
-        _Alignas(32) uint32_t o00[8], o01[8], o10[8], o11[8];
-        __m256i x1 = _mm256_add_epi32(x0, _mm256_set1_epi32(1)), y1 = _mm256_add_epi32(y0, _mm256_set1_epi32(1));
-        __m256i r0 = _mm256_mullo_epi32(y0, P->St), r1;
-        x1 = _mm256_and_si256(x1, _mm256_cmpgt_epi32(P->Wi, x1));
-        y1 = _mm256_and_si256(y1, _mm256_cmpgt_epi32(P->Hi, y1));
-        r1 = _mm256_mullo_epi32(y1, P->St);
-        _mm256_store_si256((__m256i *)(void *)o00, _mm256_slli_epi32(_mm256_add_epi32(r0, x0), 2));
-        _mm256_store_si256((__m256i *)(void *)o01, _mm256_slli_epi32(_mm256_add_epi32(r0, x1), 2));
-        _mm256_store_si256((__m256i *)(void *)o10, _mm256_slli_epi32(_mm256_add_epi32(r1, x0), 2));
-        _mm256_store_si256((__m256i *)(void *)o11, _mm256_slli_epi32(_mm256_add_epi32(r1, x1), 2));
-#define LD(o, k) (*(const int32_t *)(const void *)(P->bp[k] + o[k]))
-#define LD8(o) _mm256_setr_epi32(LD(o, 0), LD(o, 1), LD(o, 2), LD(o, 3), LD(o, 4), LD(o, 5), LD(o, 6), LD(o, 7))
-        g00 = LD8(o00), g01 = LD8(o01), g10 = LD8(o10), g11 = LD8(o11);
-#undef LD8
-#undef LD
-    } else {
-        _Alignas(32) uint32_t o0[8], o1[8];
+    if (P->pad) {
+        /* rows y0 and y0 + 1 of the padded layout, each lookup's texel
+         * pairs by 8-byte loads */
         const __m256i off = _mm256_slli_epi32(_mm256_add_epi32(_mm256_mullo_epi32(y0, P->St), x0), 2);
         _mm256_store_si256((__m256i *)(void *)o0, off);
         _mm256_store_si256((__m256i *)(void *)o1, _mm256_add_epi32(off, P->Sb));
+        pairs = 1;
+    } else {
+        /* level 0 among the lookups (the image, unpadded): the second row
+         * wrapped; the pairs by 8-byte loads where no lookup is at the
+         * last column (both texels in the row), else texels one by one
+         * (the same texels either way) */
+        __m256i y1 = _mm256_add_epi32(y0, _mm256_set1_epi32(1));
+        y1 = _mm256_and_si256(y1, _mm256_cmpgt_epi32(P->Hi, y1));
+        if (_mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpgt_epi32(P->Wm1, x0))) == 255) {
+            _mm256_store_si256((__m256i *)(void *)o0, _mm256_slli_epi32(_mm256_add_epi32(_mm256_mullo_epi32(y0, P->St), x0), 2));
+            _mm256_store_si256((__m256i *)(void *)o1, _mm256_slli_epi32(_mm256_add_epi32(_mm256_mullo_epi32(y1, P->St), x0), 2));
+            pairs = 1;
+        } else {
+            _Alignas(32) uint32_t o00[8], o01[8], o10[8], o11[8];
+            __m256i x1 = _mm256_add_epi32(x0, _mm256_set1_epi32(1));
+            const __m256i r0 = _mm256_mullo_epi32(y0, P->St), r1 = _mm256_mullo_epi32(y1, P->St);
+            x1 = _mm256_and_si256(x1, _mm256_cmpgt_epi32(P->Wi, x1));
+            _mm256_store_si256((__m256i *)(void *)o00, _mm256_slli_epi32(_mm256_add_epi32(r0, x0), 2));
+            _mm256_store_si256((__m256i *)(void *)o01, _mm256_slli_epi32(_mm256_add_epi32(r0, x1), 2));
+            _mm256_store_si256((__m256i *)(void *)o10, _mm256_slli_epi32(_mm256_add_epi32(r1, x0), 2));
+            _mm256_store_si256((__m256i *)(void *)o11, _mm256_slli_epi32(_mm256_add_epi32(r1, x1), 2));
+#define LD(o, k) (*(const int32_t *)(const void *)(P->bp[k] + o[k]))
+#define LD8(o) _mm256_setr_epi32(LD(o, 0), LD(o, 1), LD(o, 2), LD(o, 3), LD(o, 4), LD(o, 5), LD(o, 6), LD(o, 7))
+            g00 = LD8(o00), g01 = LD8(o01), g10 = LD8(o10), g11 = LD8(o11);
+#undef LD8
+#undef LD
+        }
+    }
+    if (pairs) {
+        /* two lookups per 16 bytes, then the left and the right texels of
+         * the eight lookups apart */
 #define PAIR(o, a, b)                                                                              \
     _mm_castpd_ps(_mm_loadh_pd(_mm_castsi128_pd(_mm_loadl_epi64((const __m128i *)(const void *)(P->bp[a] + o[a]))), \
                                (const double *)(const void *)(P->bp[b] + o[b])))
-        {
-            const __m256 ra = _mm256_set_m128(PAIR(o0, 4, 5), PAIR(o0, 0, 1));
-            const __m256 rb = _mm256_set_m128(PAIR(o0, 6, 7), PAIR(o0, 2, 3));
-            const __m256 qa = _mm256_set_m128(PAIR(o1, 4, 5), PAIR(o1, 0, 1));
-            const __m256 qb = _mm256_set_m128(PAIR(o1, 6, 7), PAIR(o1, 2, 3));
-            g00 = _mm256_castps_si256(_mm256_shuffle_ps(ra, rb, _MM_SHUFFLE(2, 0, 2, 0)));
-            g01 = _mm256_castps_si256(_mm256_shuffle_ps(ra, rb, _MM_SHUFFLE(3, 1, 3, 1)));
-            g10 = _mm256_castps_si256(_mm256_shuffle_ps(qa, qb, _MM_SHUFFLE(2, 0, 2, 0)));
-            g11 = _mm256_castps_si256(_mm256_shuffle_ps(qa, qb, _MM_SHUFFLE(3, 1, 3, 1)));
-        }
+        const __m256 ra = _mm256_set_m128(PAIR(o0, 4, 5), PAIR(o0, 0, 1));
+        const __m256 rb = _mm256_set_m128(PAIR(o0, 6, 7), PAIR(o0, 2, 3));
+        const __m256 qa = _mm256_set_m128(PAIR(o1, 4, 5), PAIR(o1, 0, 1));
+        const __m256 qb = _mm256_set_m128(PAIR(o1, 6, 7), PAIR(o1, 2, 3));
 #undef PAIR
+        g00 = _mm256_castps_si256(_mm256_shuffle_ps(ra, rb, _MM_SHUFFLE(2, 0, 2, 0)));
+        g01 = _mm256_castps_si256(_mm256_shuffle_ps(ra, rb, _MM_SHUFFLE(3, 1, 3, 1)));
+        g10 = _mm256_castps_si256(_mm256_shuffle_ps(qa, qb, _MM_SHUFFLE(2, 0, 2, 0)));
+        g11 = _mm256_castps_si256(_mm256_shuffle_ps(qa, qb, _MM_SHUFFLE(3, 1, 3, 1)));
     }
 #define CHANNEL(c)                                                                                 \
     do {                                                                                           \
