@@ -390,8 +390,8 @@ static void lookups4(const shade_env *e, shade_lanes *L, int l0, float tc[][4])
 }
 
 /* The texture lookups of eight lanes: eight side by side (tex_sample8, the
- * same colours bit for bit) where both halves look one up and two or more
- * do, four at a time (lookups4) otherwise. */
+ * same colours bit for bit, any max_aniso) where both halves look one up,
+ * four at a time (lookups4) otherwise. */
 static void lookups8(const shade_env *e, shade_lanes *L, float tc[][4])
 {
     int i, ntex = 0, first = -1, lanes = 0;
@@ -402,7 +402,7 @@ static void lookups8(const shade_env *e, shade_lanes *L, float tc[][4])
             if (first < 0)
                 first = i;
         }
-    if (!(lanes & 15) || !(lanes >> 4) || ntex < 2 || !(e->max_aniso == -1 || e->max_aniso > 0)) {
+    if (!(lanes & 15) || !(lanes >> 4)) {
         lookups4(e, L, 0, tc);
         lookups4(e, L, 4, tc);
         return;
