@@ -6,8 +6,8 @@
  * the CPU has them), one lookup (tex_sample) and four (tex_sample4,
  * tex_sample4_fast) and eight (tex_sample8), must stay within 1/255 per
  * channel of it, and of each other, on random footprints: isotropic and
- * anisotropic up to 40:1, minified and magnified, coordinates far outside [0, 1) (wrap at the
- * edges), NaN and infinite coordinates and footprints, a zero minor axis,
+ * anisotropic up to 40:1, minified and magnified, coordinates far outside
+ * [0, 1) (wrap at the edges), NaN and infinite coordinates and footprints, a zero minor axis,
  * textures 1 x 1, 1 x 16, 37 x 23, 100 x 3 and a 64 x 64 checker, random
  * RGBA with alpha, with and without mips.
  *
