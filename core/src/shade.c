@@ -354,7 +354,10 @@ static inline int lane_kinds(const shade_env *e, const rc_srec *const *r, int nl
 
 /* The texture lookups of lanes l0 .. l0 + 3: four side by side where two or
  * more look one up (tex_sample4 / tex_sample4_fast give tex_sample's colours
- * bit for bit), one at a time otherwise. */
+ * bit for bit but for texture.h's case of an image without mips or over
+ * 2^29 texels beside others), one at a time otherwise.  The fast mode looks
+ * up all four lanes (a padding lane repeats a real one; its colour is not
+ * used). */
 static void lookups4(const shade_env *e, shade_lanes *L, int l0, float tc[][4])
 {
     int i, ntex = 0, first = -1, lanes = 0;

@@ -98,7 +98,9 @@ void shade_hit4(const shade_env *e, const cam_frame *cam, float step, const bvh_
  *  tex_simd_level() says AVX2 (so TRS_TEX_SIMD=sse and tex_simd_force pick
  *  the SSE path here too), four at a time in SSE otherwise; a short last
  *  batch is padded inside (the arrays need only n entries) and its padding
- *  lanes are neither looked up nor shaded nor cast shadow rays.  The same
+ *  lanes are neither shaded nor cast shadow rays, nor looked up but in the
+ *  preview's fast filter (tex_sample4_fast takes all four lanes; the
+ *  padding's colours are dropped).  The same
  *  operations in the same order as shade_hit in both paths: every colour
  *  is bit for bit shade_hit's. */
 void shade_hits(const shade_env *e, const cam_frame *cam, float step, const bvh_ray *rays, const bvh_hit *hits, int n,

@@ -185,8 +185,6 @@ typedef struct tex_fp {
     int live, nmax;    /* lanes with probes, most probes */
 } tex_fp;
 
-/* The definition in texture.h on four lanes; im[] all valid (stand-ins
- * for lanes not asked for, which get no probes). */
 /* lane masks of a 4-bit lane set */
 static const int32_t tex_lanes[16][4] = {
     {0, 0, 0, 0},  {-1, 0, 0, 0},  {0, -1, 0, 0},  {-1, -1, 0, 0},  {0, 0, -1, 0},  {-1, 0, -1, 0},

@@ -75,9 +75,13 @@ void tex_sample4_fast(const trs_image *const img[4], const float u[4], const flo
 
 /** Four lookups of the full filter at once: lane l is tex_sample(img[l],
  *  u[l], v[l], (dux[l], dvx[l]), (duy[l], dvy[l]), @p max_aniso (1 ..
- *  TEX_MAX_ANISO), out[l]), bit for bit on one instruction-set path (a
- *  lane's colour never depends on the other lanes; tex_sample is this
- *  code on one lane).  The footprints, probe counts and levels of the four
+ *  TEX_MAX_ANISO), out[l]), bit for bit on one instruction-set path
+ *  (tex_sample is this code on one lane), where every lane's image has mips
+ *  and at most 2^29 texels: a call with a lane whose image has none, or
+ *  more, takes the SSE per-lane code for all its lanes (within 1/255 of
+ *  the definition, not bit for bit).  The renderer's textures always have
+ *  mips and image files are capped at 8192 per side, so only an in-memory
+ *  image over about 23k x 23k (trs_scene_set_texture_rgba) reaches that.  The footprints, probe counts and levels of the four
  *  lanes in vectors without square roots or divisions (n from comparisons
  *  of the squared axes against (k - 1/2)^2, lod from the squared major
  *  axis' exponent and a cubic), then either (SSE path) their probes
