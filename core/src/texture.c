@@ -279,6 +279,22 @@ static inline __attribute__((always_inline)) void footprint4(__m128i w0, __m128i
     }
 }
 
+/* footprint4 of images im[0..3] (all valid), their sizes, last levels and
+ * whether they have mips read from the images. */
+static inline __attribute__((always_inline)) void footprint_of(const trs_image *const im[4], const float u[4],
+                                                               const float v[4], const float dux[4],
+                                                               const float dvx[4], const float duy[4],
+                                                               const float dvy[4], int max_aniso, int lanes,
+                                                               tex_fp *F)
+{
+#define NL(l) (im[l]->mips ? ((const tex_mips *)im[l]->mips)->n - 1 : 0)
+    footprint4(set4i(im[0]->w, im[1]->w, im[2]->w, im[3]->w), set4i(im[0]->h, im[1]->h, im[2]->h, im[3]->h),
+               _mm_cvtepi32_ps(set4i(NL(0), NL(1), NL(2), NL(3))),
+               set4i(-!im[0]->mips, -!im[1]->mips, -!im[2]->mips, -!im[3]->mips), u, v, dux, dvx, duy, dvy,
+               max_aniso, lanes, F);
+#undef NL
+}
+
 /* ---- the SSE path -------------------------------------------------------- */
 
 /* Bilinear lookup at one level, in texel units (0 .. 255 per channel);
@@ -405,12 +421,7 @@ static void tex_sample4_sse_lanes(const trs_image *const img[4], const float u[4
     int l, i;
     if (!stand_ins(img, lanes, im))
         return;
-#define NL(l) (im[l]->mips ? ((const tex_mips *)im[l]->mips)->n - 1 : 0)
-    footprint4(set4i(im[0]->w, im[1]->w, im[2]->w, im[3]->w), set4i(im[0]->h, im[1]->h, im[2]->h, im[3]->h),
-               _mm_cvtepi32_ps(set4i(NL(0), NL(1), NL(2), NL(3))),
-               set4i(-!im[0]->mips, -!im[1]->mips, -!im[2]->mips, -!im[3]->mips), u, v, dux, dvx, duy, dvy,
-               max_aniso, lanes, &F);
-#undef NL
+    footprint_of(im, u, v, dux, dvx, duy, dvy, max_aniso, lanes, &F);
     _mm_store_ps(uw, F.uw);
     _mm_store_ps(vw, F.vw);
     _mm_store_ps(mu, F.mu);
@@ -529,12 +540,7 @@ static void tex_sample4_sse(const trs_image *const img[4], const float u[4], con
             tex_sample4_sse_lanes(img, u, v, dux, dvx, duy, dvy, max_aniso, lanes, out);
             return;
         }
-#define NL(l) (im[l]->mips ? ((const tex_mips *)im[l]->mips)->n - 1 : 0)
-    footprint4(set4i(im[0]->w, im[1]->w, im[2]->w, im[3]->w), set4i(im[0]->h, im[1]->h, im[2]->h, im[3]->h),
-               _mm_cvtepi32_ps(set4i(NL(0), NL(1), NL(2), NL(3))),
-               set4i(-!im[0]->mips, -!im[1]->mips, -!im[2]->mips, -!im[3]->mips), u, v, dux, dvx, duy, dvy,
-               max_aniso, lanes, &F);
-#undef NL
+    footprint_of(im, u, v, dux, dvx, duy, dvy, max_aniso, lanes, &F);
     if (!F.live)
         return;
     /* idle lanes (weight 0) read level 0 of their stand-in image */
