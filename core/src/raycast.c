@@ -1130,8 +1130,33 @@ static void render_group_vis(const rjob *j, int px, int py, int x1, int y1, cons
         {
             /* the pixel's samples in the band (vis_at) */
             const int32_t *b0 = vb->tri + (size_t)(qy * n - vb->row0) * (size_t)vb->ncol + (size_t)(qx * n);
-            for (q = 0; q < nn; q++)
-                id[q] = b0[(size_t)pat[q].row * (size_t)vb->ncol + (size_t)pat[q].col];
+            if (nn == 4) {
+                /* 2 x 2: strata in the order (0,0) (1,0) (0,1) (1,1)
+                 * (stratum_of) */
+                id[0] = b0[0], id[1] = b0[1];
+                id[2] = b0[vb->ncol], id[3] = b0[vb->ncol + 1];
+                if (id[0] >= 0 && id[0] == id[1] && id[0] == id[2] && id[0] == id[3]) {
+                    /* one triangle under the pixel: one job for its four
+                     * samples (what the loop below gives them) */
+                    const int rep = j->rep4[15];
+                    tsm[nt].fx = (X + pat[rep].fx) * sc;
+                    tsm[nt].fy = (Y + pat[rep].fy) * sc;
+                    tid[nt] = id[0];
+                    sh.idx[m] = nt;
+                    sh.pix[m] = p;
+                    sh.cnt[m] = 4;
+                    sh.fx[m] = (float)tsm[nt].fx;
+                    sh.fy[m] = (float)tsm[nt].fy;
+                    sh.vis[m] = -1.0f;
+                    jmask[m] = 15;
+                    nt++;
+                    m++;
+                    continue;
+                }
+            } else {
+                for (q = 0; q < nn; q++)
+                    id[q] = b0[(size_t)pat[q].row * (size_t)vb->ncol + (size_t)pat[q].col];
+            }
         }
         /* misses in sample order (their sky into all_rgb before the jobs'
          * colours, as pixel_jobs adds them), jobs in order of their first
