@@ -963,6 +963,20 @@ static void render_group1(rjob *j, int px, int py, int x1, int y1, const vis_ban
     for (q = 0; q < sh.n; q++)
         for (k = 0; k < 3; k++)
             rgb[ti[sh.idx[q]]][k] = sh.rgb[q][k];
+    if (ns == step * step && j->scale == 1 && j->bufs->rgba && !j->want_centre) {
+        /* a whole group of colours only: its rows of step pixels stored
+         * whole (fewer stores waiting on the image's lines) */
+        uint32_t row[8];
+        for (k = 0; k < step; k++) {
+            uint8_t *o = j->bufs->rgba + (size_t)(py + k) * j->rgba_stride + 4 * (size_t)px;
+            for (q = 0; q < step; q++) {
+                i = k * step + q;
+                row[q] = j->composite || hits[i].tri >= 0 ? to8x4(_mm_load_ps(rgb[i])) | 0xff000000u : 0u;
+            }
+            memcpy(o, row, 4 * (size_t)step);
+        }
+        return;
+    }
     for (i = 0; i < ns; i++) {
         uint8_t px8[4] = {0, 0, 0, 0};
         if (j->bufs->rgba && (j->composite || hits[i].tri >= 0)) {
@@ -1050,6 +1064,30 @@ static void group_finish(const rjob *j, rgroup *g, const rsample *tsm, const bvh
             ray_at(j, ((double)(g->gx[p] + j->ox) + 0.5) * j->scale, ((double)(g->gy[p] + j->oy) + 0.5) * j->scale,
                    &cr[p]);
         bvh_intersect_packet(j->bvh, cr, g->np, 0.0f, g->centre);
+    }
+    if (g->np == j->step * j->step && j->scale == 1 && j->bufs->rgba && !j->want_centre) {
+        /* a whole group of colours only: its rows stored whole (fewer
+         * stores waiting on the image's lines); the colours of the loop
+         * below */
+        const int step = j->step, px = g->gx[0], py = g->gy[0];
+        uint32_t row[8];
+        int r;
+        for (r = 0; r < step; r++) {
+            for (k = 0; k < step; k++) {
+                uint32_t c = 0;
+                p = r * step + k;
+                if (j->composite) {
+                    c = to8x4(_mm_mul_ps(_mm_load_ps(g->all_rgb[p]), _mm_set1_ps(inv))) | 0xff000000u;
+                } else if (g->nhit[p]) {
+                    float in = 1.0f / (float)g->nhit[p];
+                    __m128 v = _mm_insert_ps(_mm_load_ps(g->hit_rgb[p]), _mm_set_ss((float)g->nhit[p]), 0x30);
+                    c = to8x4(_mm_mul_ps(v, _mm_setr_ps(in, in, in, inv)));
+                }
+                row[k] = c;
+            }
+            memcpy(j->bufs->rgba + (size_t)(py + r) * j->rgba_stride + 4 * (size_t)px, row, 4 * (size_t)step);
+        }
+        return;
     }
     for (p = 0; p < g->np; p++) {
         uint8_t px8[4] = {0, 0, 0, 0};

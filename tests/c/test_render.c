@@ -1747,6 +1747,67 @@ TEST(render_representatives_match_exact_reference)
     free(img0);
 }
 
+/* The colour image does not depend on which other buffers are asked for:
+ * groups of colours only store their rows whole (render_group1,
+ * group_finish), groups with centre buffers pixel by pixel.  A textured
+ * UTM-scale terrain in a frame that is no multiple of the 16-pixel tile
+ * (clipped groups at the right and bottom), 1 and 4 spp, sky composited
+ * or not, on the visibility pass and on the BVH: the colours alone are bit
+ * for bit those rendered beside the triangle buffer, and at 1 spp without
+ * the sky a pixel is opaque exactly where its centre ray hits (the
+ * triangle buffer) and clear elsewhere. */
+TEST(render_colours_same_with_or_without_centre_buffers)
+{
+    const int W = 173, H = 101;
+    const size_t n = (size_t)W * H;
+    trs_ctx *ctx = mkctx(1);
+    trs_scene *s = terrain(ctx, 40, 500, 512000, 4212000, 1);
+    trs_camera cam;
+    trs_render_opts o;
+    uint8_t *a = malloc(4 * n), *b = malloc(4 * n);
+    int32_t *tb = malloc(n * sizeof *tb);
+    int spp, comp, mode;
+    CHECK(s != NULL);
+    if (!s)
+        return;
+    trs_camera_default(ctx, s, (double)W / H, &cam);
+    for (spp = 1; spp <= 4; spp += 3)
+        for (comp = 0; comp < 2; comp++)
+            for (mode = 1; mode <= 2; mode++) {
+                trs_render_buffers ba, bb;
+                size_t i, hit = 0, opaque = 0, wrong = 0;
+                memset(&ba, 0, sizeof ba);
+                memset(&bb, 0, sizeof bb);
+                ba.rgba = a;
+                bb.rgba = b;
+                bb.tri = tb;
+                trs_render_opts_init(&o);
+                o.width = W, o.height = H, o.spp = spp, o.composite_sky = comp;
+                rc_vis_mode = mode;
+                CHECK(trs_scene_render(ctx, s, &cam, &o, &ba, NULL, NULL, NULL) == TRS_OK);
+                CHECK(trs_scene_render(ctx, s, &cam, &o, &bb, NULL, NULL, NULL) == TRS_OK);
+                rc_vis_mode = 0;
+                CHECK_MSG(!memcmp(a, b, 4 * n), "spp %d sky %d mode %d: colours differ with the triangle buffer",
+                          spp, comp, mode);
+                for (i = 0; i < n; i++) {
+                    hit += tb[i] >= 0;
+                    opaque += a[4 * i + 3] == 255;
+                    if (spp == 1 && !comp)
+                        wrong += (a[4 * i + 3] == 255) != (tb[i] >= 0) || (tb[i] < 0 && a[4 * i + 3] != 0);
+                }
+                CHECK_MSG(wrong == 0, "spp %d mode %d: %zu pixels whose alpha is not their centre hit", spp, mode,
+                          wrong);
+                /* the view shows land and sky */
+                CHECK_MSG(hit > n / 4 && hit < n, "spp %d: %zu of %zu pixels hit", spp, hit, n);
+                CHECK(!comp || opaque == n);
+            }
+    free(a);
+    free(b);
+    free(tb);
+    trs_scene_destroy(s);
+    trs_ctx_destroy(ctx);
+}
+
 int main(void)
 {
     RUN(render_single_triangle_camera_convention);
@@ -1775,5 +1836,6 @@ int main(void)
     RUN(render_misuse_and_cancel);
     RUN(render_allocation_failures);
     RUN(render_representatives_match_exact_reference);
+    RUN(render_colours_same_with_or_without_centre_buffers);
     return tcheck_summary("render");
 }
