@@ -680,7 +680,7 @@ static int parcels_field_indexes(trs_ctx *ctx, ogr_src *o, size_t nveg, const ch
         } else {
             OGRFieldType t = OGR_Fld_GetType(OGR_FD_GetFieldDefn(defn, idx[j]));
             if (!field_is_numeric(t)) {
-                w = snprintf(bad + bl, sizeof bad - bl, "%s'%s' is %s", bl ? ", " : "", veg[j],
+                w = snprintf(bad + bl, sizeof bad - bl, "%s'%s' (%s)", bl ? ", " : "", veg[j],
                              OGR_GetFieldTypeName(t));
                 if (w > 0 && (size_t)w < sizeof bad - bl)
                     bl += (size_t)w;
@@ -699,9 +699,10 @@ static int parcels_field_indexes(trs_ctx *ctx, ogr_src *o, size_t nveg, const ch
                        "missing vegetation field%s %s%s%s (the layer's fields: %s)",
                        strchr(missing, ',') ? "s" : "", missing, bl ? "; non-numeric: " : "", bad,
                        fields);
-    return src_err(ctx, &o->cap, &o->r, TRS_ERR_INPUT, "%s%s %s, not numeric (%s must be numbers)",
+    return src_err(ctx, &o->cap, &o->r, TRS_ERR_INPUT, "%s%s %s %s not numeric (%s must be numbers)",
                    azimuth ? "--azimuth-field" : "vegetation field",
-                   !azimuth && strchr(bad, ',') ? "s" : "", bad, azimuth ? "azimuths" : "areas");
+                   !azimuth && strchr(bad, ',') ? "s" : "", bad, strchr(bad, ',') ? "are" : "is",
+                   azimuth ? "azimuths" : "areas");
 }
 
 /* Room in the parcel arrays of @p out for one more parcel. */

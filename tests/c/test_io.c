@@ -317,6 +317,9 @@ TEST(io_parcel_errors_name_file_layer_fid_field)
     write_parcels(tpath("str.gpkg"), "GPKG", 32638, f, 3, OFTString);
     CHECK_EQ_INT(io_vector_read_parcels(c, tpath("str.gpkg"), 3, VEG3, &P), TRS_ERR_INPUT);
     CHECK(strstr(trs_ctx_errmsg(c), "not numeric") && strstr(trs_ctx_errmsg(c), "'corn'"));
+    /* one sentence naming each field with its type */
+    CHECK(strstr(trs_ctx_errmsg(c), "vegetation fields 'corn' (String), 'wheat' (String), 'barley' (String) are "
+                                    "not numeric (areas must be numbers)"));
     /* invalid (bow-tie) and empty geometry */
     f[2].wkt = "POLYGON((446000 3593100,446050 3593150,446050 3593100,446000 3593150,446000 3593100))";
     write_parcels(tpath("bow.gpkg"), "GPKG", 32638, f, 3, OFTReal);

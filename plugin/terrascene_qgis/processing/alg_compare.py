@@ -194,11 +194,22 @@ class CompareAlgorithm(QgsProcessingAlgorithm):
                 d = os.path.dirname(summary_path)
                 if d:
                     os.makedirs(d, exist_ok=True)
+                # whole or not at all: a temporary file beside it, flushed
+                # to disk, renamed over it; removed if anything fails
                 tmp = summary_path + ".tmp"
-                with open(tmp, "w", encoding="utf-8") as fh:
-                    json.dump(summ, fh, indent=2)
-                    fh.write("\n")
-                os.replace(tmp, summary_path)
+                try:
+                    with open(tmp, "w", encoding="utf-8") as fh:
+                        json.dump(summ, fh, indent=2)
+                        fh.write("\n")
+                        fh.flush()
+                        os.fsync(fh.fileno())
+                    os.replace(tmp, summary_path)
+                except BaseException:
+                    try:
+                        os.unlink(tmp)
+                    except OSError:
+                        pass
+                    raise
             feedback.setProgress(100.0)
             feedback.pushInfo("compared %d parcels (%d flagged as TIN artefacts): L2 stretch "
                               "flatten %.6f, projection %.6f; L2 verdict %s"
