@@ -19,6 +19,7 @@ import os
 import shutil
 import struct
 import subprocess
+import sys
 from collections import defaultdict
 from pathlib import Path
 
@@ -37,7 +38,8 @@ INPUTS = ["--parcels", str(SAMPLE / "parcels.gpkg") + ":parcels", "--veg", "corn
           "--elevation", SAMPLE / "elevation.gpkg", "--textures", SAMPLE / "textures.csv", "--quiet"]
 TEXFILE = {"corn": "corn.png", "wheat": "wheat.png", "barley": "barley.png", "unused": "soil.png"}
 VALIDATOR = ROOT / "tests" / "tools" / "gltf_validate.mjs"
-NODE_MODULES = ROOT / "core" / "web" / "node_modules"
+sys.path.insert(0, str(ROOT / "tests" / "tools"))
+from gltf_check import validate  # noqa: E402
 
 pytestmark = pytest.mark.skipif(not BIN.exists() or not SAMPLE.exists(),
                                 reason="build/terrascene or samples/hilla missing")
@@ -147,17 +149,6 @@ def out(tmp_path_factory):
     return d
 
 
-def validate(path):
-    if shutil.which("node") is None:
-        pytest.skip("node is not installed: the Khronos glTF Validator (npm gltf-validator) cannot run")
-    assert (NODE_MODULES / "gltf-validator").is_dir(), \
-        "npm gltf-validator is not installed: run `make web-deps` (npm ci in core/web)"
-    r = subprocess.run(["node", str(VALIDATOR), str(path)], capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0, r.stderr
-    rep = json.loads(r.stdout)
-    bad = [m for m in rep["messages"] if m["severity"] <= 1]
-    assert rep["numErrors"] == 0 and rep["numWarnings"] == 0, bad[:10]
-    return rep
 
 
 def test_validator_sample_glb_and_gltf(out):

@@ -22,7 +22,6 @@ GPL-2.0-or-later.
 import io
 import json
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -34,13 +33,12 @@ from osgeo import gdal, ogr
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tests" / "tools"))
 import realland  # noqa: E402
+from gltf_check import validate  # noqa: E402
 
 gdal.UseExceptions()
 ogr.UseExceptions()
 
 BIN = Path(os.environ.get("TERRASCENE_BIN", ROOT / "build" / "terrascene"))
-VALIDATOR = ROOT / "tests" / "tools" / "gltf_validate.mjs"
-NODE_MODULES = ROOT / "core" / "web" / "node_modules"
 pytestmark = pytest.mark.skipif(not BIN.exists(), reason="build/terrascene not built")
 
 
@@ -51,16 +49,6 @@ def run(*args, ok=True, timeout=300):
     return r
 
 
-def validate(path):
-    if shutil.which("node") is None:
-        pytest.skip("node is not installed: the Khronos glTF Validator (npm gltf-validator) cannot run")
-    assert (NODE_MODULES / "gltf-validator").is_dir(), \
-        "npm gltf-validator is not installed: run `make web-deps` (npm ci in core/web)"
-    r = subprocess.run(["node", str(VALIDATOR), str(path)], capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0, r.stderr
-    rep = json.loads(r.stdout)
-    assert rep["numErrors"] == 0 and rep["numWarnings"] == 0, [m for m in rep["messages"] if m["severity"] <= 1][:5]
-    return rep
 
 
 def png_rgba(data):

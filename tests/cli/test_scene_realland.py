@@ -36,13 +36,12 @@ from osgeo import gdal, ogr, osr
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tests" / "tools"))
 import realland  # noqa: E402
+from gltf_check import validate  # noqa: E402
 
 gdal.UseExceptions()
 ogr.UseExceptions()
 
 BIN = Path(os.environ.get("TERRASCENE_BIN", ROOT / "build" / "terrascene"))
-VALIDATOR = ROOT / "tests" / "tools" / "gltf_validate.mjs"
-NODE_MODULES = ROOT / "core" / "web" / "node_modules"
 pytestmark = pytest.mark.skipif(not BIN.exists(), reason="build/terrascene not built")
 
 
@@ -228,16 +227,6 @@ def glb_doc(path):
     return doc, b[off + 8:off + 8 + blen]
 
 
-def validate(path):
-    if shutil.which("node") is None:
-        pytest.skip("node is not installed: the Khronos glTF Validator (npm gltf-validator) cannot run")
-    assert (NODE_MODULES / "gltf-validator").is_dir(), \
-        "npm gltf-validator is not installed: run `make web-deps` (npm ci in core/web)"
-    r = subprocess.run(["node", str(VALIDATOR), str(path)], capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0, r.stderr
-    rep = json.loads(r.stdout)
-    assert rep["numErrors"] == 0 and rep["numWarnings"] == 0, [m for m in rep["messages"] if m["severity"] <= 1][:5]
-    return rep
 
 
 @pytest.mark.parametrize("which", ["pts_land", "dem_land"])
